@@ -1,0 +1,61 @@
+cmake_minimum_required(VERSION 3.16)
+project(iloc VERSION 0.1.0 LANGUAGES CXX)
+
+# Release unless asked otherwise.
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+option(ILOC_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(ILOC_BUILD_BENCHMARKS "Build the Google Benchmark targets" ON)
+
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
+find_package(Ceres 2.1 REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(glog REQUIRED)
+find_package(nlohmann_json 3.10 REQUIRED)
+
+# Warnings for our own targets only.
+function(iloc_warnings target)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic)
+endfunction()
+
+add_subdirectory(lib)
+add_subdirectory(factors)
+add_subdirectory(solvers)
+add_subdirectory(tools)
+
+if(ILOC_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(ILOC_BUILD_BENCHMARKS)
+  find_package(benchmark QUIET)
+  if(benchmark_FOUND)
+    add_subdirectory(bench)
+  endif()
+endif()
+
+# Package export: find_package(iloc) + iloc::core / iloc::factors / iloc::solvers.
+install(EXPORT ilocTargets
+        NAMESPACE iloc::
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/iloc)
+configure_package_config_file(
+  ${CMAKE_CURRENT_SOURCE_DIR}/ilocConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/ilocConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/iloc)
+write_basic_package_version_file(
+  ${CMAKE_CURRENT_BINARY_DIR}/ilocConfigVersion.cmake
+  VERSION ${PROJECT_VERSION}
+  COMPATIBILITY SameMajorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/ilocConfig.cmake
+              ${CMAKE_CURRENT_BINARY_DIR}/ilocConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/iloc)

@@ -1,0 +1,11 @@
+# Header-only Ceres cost functors (one header per factor).
+add_library(iloc_factors INTERFACE)
+add_library(iloc::factors ALIAS iloc_factors)
+set_target_properties(iloc_factors PROPERTIES EXPORT_NAME factors)
+target_include_directories(iloc_factors INTERFACE
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(iloc_factors INTERFACE iloc::core Ceres::ceres)
+
+install(TARGETS iloc_factors EXPORT ilocTargets)
+install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

@@ -1,0 +1,7 @@
+#pragma once
+#include <string>
+
+namespace iloc {
+/// The library's version, "MAJOR.MINOR.PATCH".
+std::string Version();
+}  // namespace iloc

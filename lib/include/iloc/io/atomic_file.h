@@ -1,0 +1,25 @@
+#pragma once
+/// Atomic file output: write to a temporary file beside the target, then
+/// rename it over the target. A failed or interrupted run never leaves a
+/// half-written file under the target's name.
+
+#include <functional>
+#include <ostream>
+#include <string>
+
+namespace iloc {
+
+/// Calls `write(stream)` on a temporary file in the target's directory,
+/// flushes it, and renames it to `path`. If `write` throws or the stream
+/// fails, the temporary file is removed and the target is left untouched.
+/// @throws std::runtime_error naming the path on any I/O failure.
+void WriteFileAtomically(const std::string& path,
+                         const std::function<void(std::ostream&)>& write);
+
+/// Convenience: writes `contents` atomically.
+void WriteStringAtomically(const std::string& path, const std::string& contents);
+
+/// Reads a whole file. @throws ParseError (line 0) when it cannot be opened.
+std::string ReadFileToString(const std::string& path);
+
+}  // namespace iloc

@@ -1,0 +1,43 @@
+#pragma once
+/// The named scenarios of `iloc simulate` (docs/simulator.md).
+///
+/// - `thesis-sim`: thesis Fig. 4.13; about 50 m x 40 m, 10 APs spread
+///   evenly, one rectangular route walked 10 times (about 900 steps), one
+///   scan per step as in the thesis's idealised simulation.
+/// - `attic`: 35 m x 7 m, 9 APs mostly on the edges, gypsum walls closing two
+///   end rooms, 212 reference points of 1 m^2 with 4 scans each.
+/// - `corridor`: the thesis's real experiment, a long L-shaped corridor from
+///   (0, 0) via (-41, 19) to (-55, 23) and back, 3 walkers with different
+///   phones, 21 marked locations each, magnetic disturbances.
+/// - `venue`: a large floor of corridors in a grid; size it with the options.
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "iloc/sim/simulator.h"
+
+namespace iloc {
+
+/// Sizes for the `venue` scenario.
+struct VenueOptions {
+  int sessions = 6;          ///< walkers (one session each)
+  int aps = 40;              ///< access points
+  double duration_s = 180;   ///< length of each session (s)
+  double width_m = 120;      ///< floor size
+  double height_m = 80;
+  double corridor_spacing_m = 20;
+  double imu_rate_hz = 50;
+  double scan_interval_s = 3;  ///< mean; scans every U(0.67, 1.33) x this
+};
+
+/// The scenario names `MakeScenario` accepts.
+std::vector<std::string> ScenarioNames();
+
+/// Builds a scenario. The seed draws the random parts of the layout (venue
+/// AP placement and routes, per-AP parameters, walker parameters).
+/// @throws std::invalid_argument for an unknown name or bad venue options.
+Scenario MakeScenario(const std::string& name, std::uint64_t seed,
+                      const VenueOptions& venue = {});
+
+}  // namespace iloc

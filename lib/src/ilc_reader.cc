@@ -1,0 +1,303 @@
+#include "iloc/io/ilc_reader.h"
+
+#include <glog/logging.h>
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <filesystem>
+#include <string_view>
+
+#include "iloc/core/errors.h"
+#include "iloc/io/atomic_file.h"
+
+namespace iloc {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr TimeNs kStaleAfterNs = 2 * kNsPerSecond;
+
+// One line split on tabs, with a trailing '\r' removed.
+void SplitTabs(std::string_view line, std::vector<std::string_view>* fields) {
+  fields->clear();
+  if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t tab = line.find('\t', start);
+    if (tab == std::string_view::npos) {
+      fields->push_back(line.substr(start));
+      return;
+    }
+    fields->push_back(line.substr(start, tab - start));
+    start = tab + 1;
+  }
+}
+
+bool ParseInt64(std::string_view s, std::int64_t* out) {
+  const auto r = std::from_chars(s.data(), s.data() + s.size(), *out);
+  return r.ec == std::errc() && r.ptr == s.data() + s.size();
+}
+
+bool ParseDouble(std::string_view s, double* out) {
+  const auto r = std::from_chars(s.data(), s.data() + s.size(), *out);
+  return r.ec == std::errc() && r.ptr == s.data() + s.size() &&
+         std::isfinite(*out);
+}
+
+// The IMU line types and where they go. `min_fields` counts the timestamp
+// and the type; the trailing accuracy / bias columns are not kept.
+struct ImuType {
+  std::string_view name;
+  ImuField flag;
+  std::size_t min_fields;
+};
+constexpr ImuType kImuTypes[] = {
+    {"TYPE_ACCELEROMETER", kImuAccel, 5},
+    {"TYPE_GYROSCOPE", kImuGyro, 5},
+    {"TYPE_MAGNETIC_FIELD", kImuMag, 5},
+    {"TYPE_ROTATION_VECTOR", kImuRotation, 5},
+    {"TYPE_LINEAR_ACCELERATION", kImuLinearAccel, 5},
+    {"TYPE_ACCELEROMETER_UNCALIBRATED", kImuAccelRaw, 5},
+    {"TYPE_GYROSCOPE_UNCALIBRATED", kImuGyroRaw, 5},
+    {"TYPE_MAGNETIC_FIELD_UNCALIBRATED", kImuMagRaw, 5},
+};
+
+Eigen::Vector3d* Slot(ImuSample* s, ImuField flag) {
+  switch (flag) {
+    case kImuAccel: return &s->accel_mps2;
+    case kImuGyro: return &s->gyro_radps;
+    case kImuMag: return &s->mag_ut;
+    case kImuLinearAccel: return &s->linear_accel_mps2;
+    case kImuAccelRaw: return &s->accel_raw_mps2;
+    case kImuGyroRaw: return &s->gyro_raw_radps;
+    case kImuMagRaw: return &s->mag_raw_ut;
+    default: return nullptr;
+  }
+}
+
+std::string HeaderValue(std::string_view token, std::string_view key) {
+  if (token.size() > key.size() && token.substr(0, key.size()) == key &&
+      token[key.size()] == ':') {
+    return std::string(token.substr(key.size() + 1));
+  }
+  return "";
+}
+
+}  // namespace
+
+IlcImportStats& IlcImportStats::operator+=(const IlcImportStats& o) {
+  traces += o.traces;
+  lines += o.lines;
+  imu_samples += o.imu_samples;
+  scans += o.scans;
+  readings += o.readings;
+  marks += o.marks;
+  skipped_lines += o.skipped_lines;
+  for (const auto& [type, n] : o.skipped_by_type) skipped_by_type[type] += n;
+  malformed_lines += o.malformed_lines;
+  duplicate_readings += o.duplicate_readings;
+  stale_readings += o.stale_readings;
+  out_of_order_lines += o.out_of_order_lines;
+  return *this;
+}
+
+Session ReadIlcTrace(const std::string& path,
+                     const IlcImportOptions& options,
+                     IlcImportStats* stats_out) {
+  const std::string text = ReadFileToString(path);
+  IlcImportStats stats;
+  stats.traces = 1;
+  Session session;
+  session.id = fs::path(path).stem().string();
+  session.source = "ilc:" + fs::path(path).filename().string();
+
+  std::map<TimeNs, ImuSample> imu;
+  std::map<TimeNs, WifiScan> scans;
+  std::vector<std::pair<MarkedLocation, std::size_t>> marks;  // + line order
+  std::string brand, model;
+  std::vector<std::string_view> f;
+  TimeNs last_t = std::numeric_limits<TimeNs>::min();
+
+  std::size_t pos = 0, line_no = 0;
+  while (pos < text.size()) {
+    std::size_t eol = text.find('\n', pos);
+    if (eol == std::string::npos) eol = text.size();
+    const std::string_view line(text.data() + pos, eol - pos);
+    pos = eol + 1;
+    ++line_no;
+    ++stats.lines;
+    if (line.empty() || line == "\r") continue;
+    SplitTabs(line, &f);
+    if (line[0] == '#') {
+      for (std::string_view token : f) {
+        std::string v;
+        if (!(v = HeaderValue(token, "SiteID")).empty()) session.building = v;
+        if (!(v = HeaderValue(token, "FloorName")).empty()) session.floor = v;
+        if (!(v = HeaderValue(token, "Brand")).empty()) brand = v;
+        if (!(v = HeaderValue(token, "Model")).empty()) model = v;
+      }
+      continue;
+    }
+    // A malformed line either throws or is skipped, as the options say.
+    auto malformed = [&](const std::string& what) {
+      if (!options.skip_malformed) throw ParseError(path, line_no, what);
+      LOG(WARNING) << path << ":" << line_no << ": " << what << " (skipped)";
+      ++stats.malformed_lines;
+    };
+    std::int64_t t_ms = 0;
+    if (f.size() < 2 || !ParseInt64(f[0], &t_ms)) {
+      malformed("expected '<unix_ms>\\t<TYPE>\\t...', got '" +
+                std::string(line.substr(0, 60)) + "'");
+      continue;
+    }
+    const TimeNs t = t_ms * kNsPerMillisecond;
+    const std::string_view type = f[1];
+    auto number = [&](std::size_t i, double* out) {
+      if (ParseDouble(f[i], out)) return true;
+      malformed(std::string(type) + ": field " + std::to_string(i + 1) +
+                " '" + std::string(f[i]) + "' is not a finite number");
+      return false;
+    };
+    auto need_fields = [&](std::size_t n) {
+      if (f.size() >= n) return true;
+      malformed(std::string(type) + ": expected at least " +
+                std::to_string(n) + " tab-separated fields, got " +
+                std::to_string(f.size()));
+      return false;
+    };
+
+    const ImuType* imu_type = nullptr;
+    for (const ImuType& it : kImuTypes) {
+      if (it.name == type) imu_type = &it;
+    }
+    bool imported = false;
+    if (imu_type != nullptr) {
+      double v[3];
+      if (!need_fields(imu_type->min_fields) || !number(2, &v[0]) ||
+          !number(3, &v[1]) || !number(4, &v[2])) {
+        continue;
+      }
+      ImuSample& s = imu[t];
+      s.t_ns = t;
+      if (imu_type->flag == kImuRotation) {
+        // Android's rotation vector is (x, y, z) of a unit quaternion with
+        // w >= 0 implied; it rotates device vectors into the earth frame.
+        const double w2 = 1.0 - v[0] * v[0] - v[1] * v[1] - v[2] * v[2];
+        s.rotation = Eigen::Quaterniond(std::sqrt(std::max(0.0, w2)), v[0],
+                                        v[1], v[2]);
+        s.rotation.normalize();
+      } else {
+        *Slot(&s, imu_type->flag) = Eigen::Vector3d(v[0], v[1], v[2]);
+      }
+      s.fields |= imu_type->flag;
+      imported = true;
+    } else if (type == "TYPE_WIFI") {
+      // ssid bssid rssi freq last_seen
+      std::int64_t freq = 0, last_seen_ms = 0;
+      double rssi = 0;
+      if (!need_fields(7) || !number(4, &rssi)) continue;
+      if (!ParseInt64(f[5], &freq) || freq < 0) {
+        malformed("TYPE_WIFI: frequency '" + std::string(f[5]) +
+                  "' is not a non-negative integer (MHz)");
+        continue;
+      }
+      if (!ParseInt64(f[6], &last_seen_ms)) {
+        malformed("TYPE_WIFI: last-seen time '" + std::string(f[6]) +
+                  "' is not an integer (ms)");
+        continue;
+      }
+      if (f[3].empty()) {
+        malformed("TYPE_WIFI: empty BSSID");
+        continue;
+      }
+      WifiReading r;
+      r.ssid = std::string(f[2]);
+      r.bssid = std::string(f[3]);
+      std::transform(r.bssid.begin(), r.bssid.end(), r.bssid.begin(),
+                     [](unsigned char c) { return std::tolower(c); });
+      r.rssi_dbm = rssi;
+      r.freq_mhz = static_cast<int>(freq);
+      r.last_seen_t_ns = last_seen_ms * kNsPerMillisecond;
+      WifiScan& scan = scans[t];
+      scan.t_ns = t;
+      auto dup = std::find_if(
+          scan.readings.begin(), scan.readings.end(),
+          [&](const WifiReading& o) { return o.bssid == r.bssid; });
+      if (dup == scan.readings.end()) {
+        scan.readings.push_back(std::move(r));
+      } else {
+        ++stats.duplicate_readings;
+        if (r.last_seen_t_ns > dup->last_seen_t_ns ||
+            (r.last_seen_t_ns == dup->last_seen_t_ns &&
+             r.rssi_dbm > dup->rssi_dbm)) {
+          *dup = std::move(r);
+        }
+      }
+      imported = true;
+    } else if (type == "TYPE_WAYPOINT") {
+      MarkedLocation m;
+      m.t_ns = t;
+      if (!need_fields(4) || !number(2, &m.x_m) || !number(3, &m.y_m)) {
+        continue;
+      }
+      marks.emplace_back(m, line_no);
+      imported = true;
+    }
+    if (!imported) {
+      ++stats.skipped_lines;
+      ++stats.skipped_by_type[std::string(type)];
+      continue;
+    }
+    if (t < last_t) ++stats.out_of_order_lines;
+    last_t = std::max(last_t, t);
+  }
+
+  session.device.model = brand.empty() ? model : brand + " " + model;
+  session.device.id = session.device.model;
+  session.imu.reserve(imu.size());
+  for (auto& [t, s] : imu) session.imu.push_back(std::move(s));
+  session.scans.reserve(scans.size());
+  for (auto& [t, scan] : scans) {
+    for (const WifiReading& r : scan.readings) {
+      if (scan.t_ns - r.last_seen_t_ns > kStaleAfterNs) ++stats.stale_readings;
+    }
+    session.scans.push_back(std::move(scan));
+  }
+  std::stable_sort(marks.begin(), marks.end(), [](const auto& a, const auto& b) {
+    return a.first.t_ns < b.first.t_ns;
+  });
+  for (const auto& [m, line] : marks) session.marks.push_back(m);
+
+  if (session.empty()) {
+    throw ParseError(path, 0,
+                     "no sensor, WiFi or waypoint lines: not an ILC path file "
+                     "or an empty trace");
+  }
+  stats.imu_samples = session.imu.size();
+  stats.scans = session.scans.size();
+  stats.readings = session.NumReadings();
+  stats.marks = session.marks.size();
+  if (stats_out != nullptr) *stats_out += stats;
+  return session;
+}
+
+std::vector<std::string> FindIlcTraces(const std::string& path) {
+  std::error_code ec;
+  if (!fs::exists(path, ec)) throw ParseError(path, 0, "no such file or directory");
+  std::vector<std::string> files;
+  if (!fs::is_directory(path, ec)) {
+    files.push_back(path);
+    return files;
+  }
+  for (const auto& entry : fs::recursive_directory_iterator(path, ec)) {
+    if (entry.is_regular_file() && entry.path().extension() == ".txt") {
+      files.push_back(entry.path().string());
+    }
+  }
+  std::sort(files.begin(), files.end());
+  if (files.empty()) throw ParseError(path, 0, "no ILC path files (*.txt) found");
+  return files;
+}
+
+}  // namespace iloc

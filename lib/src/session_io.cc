@@ -1,0 +1,541 @@
+// Reader and writer of iloc.session/1 (docs/session-format.md).
+//
+// The reader parses one line at a time with nlohmann::json and converts it
+// straight into the Session structs, so memory is the Session plus one line.
+// Every rule is checked by the same functions the writer uses
+// (internal::Check*), so the writer never emits a file the reader rejects.
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <ostream>
+#include <set>
+#include <sstream>
+#include <string_view>
+#include <unordered_set>
+
+#include <nlohmann/json.hpp>
+
+#include "iloc/core/errors.h"
+#include "iloc/io/atomic_file.h"
+#include "iloc/io/session_io.h"
+#include "session_rules.h"
+
+namespace iloc {
+namespace {
+
+using nlohmann::json;
+
+// Where a record came from, for messages.
+struct Where {
+  const std::string& path;
+  std::size_t line;
+  [[noreturn]] void Fail(const std::string& what) const {
+    throw ParseError(path, line, what);
+  }
+};
+
+void CheckKeys(const json& obj,
+               std::initializer_list<const char*> allowed,
+               const char* record,
+               const Where& where) {
+  for (auto it = obj.begin(); it != obj.end(); ++it) {
+    bool known = false;
+    for (const char* key : allowed) {
+      if (it.key() == key) {
+        known = true;
+        break;
+      }
+    }
+    if (!known) {
+      where.Fail(std::string("unknown field '") + it.key() + "' in " + record +
+                 " record");
+    }
+  }
+}
+
+const json* Find(const json& obj, const char* key) {
+  auto it = obj.find(key);
+  return it == obj.end() ? nullptr : &*it;
+}
+
+const json& Require(const json& obj, const char* key, const Where& where) {
+  const json* value = Find(obj, key);
+  if (value == nullptr) {
+    where.Fail(std::string("missing required field '") + key + "'");
+  }
+  return *value;
+}
+
+TimeNs ToTime(const json& value, const char* key, const Where& where) {
+  if (value.is_number_unsigned()) {
+    const auto u = value.get<std::uint64_t>();
+    if (u > static_cast<std::uint64_t>(std::numeric_limits<TimeNs>::max())) {
+      where.Fail(std::string("field '") + key + "': time out of range");
+    }
+    return static_cast<TimeNs>(u);
+  }
+  if (value.is_number_integer()) return value.get<std::int64_t>();
+  where.Fail(std::string("field '") + key +
+             "': expected an integer (nanoseconds), got " + value.type_name());
+}
+
+double ToFinite(const json& value, const char* key, const Where& where) {
+  if (!value.is_number()) {
+    where.Fail(std::string("field '") + key + "': expected a number, got " +
+               value.type_name());
+  }
+  const double v = value.get<double>();
+  if (!std::isfinite(v)) {
+    where.Fail(std::string("field '") + key + "': not a finite number");
+  }
+  return v;
+}
+
+int ToInt(const json& value, const char* key, const Where& where) {
+  if (!value.is_number_integer()) {
+    where.Fail(std::string("field '") + key + "': expected an integer, got " +
+               value.type_name());
+  }
+  const auto v = value.get<std::int64_t>();
+  if (v < std::numeric_limits<int>::min() ||
+      v > std::numeric_limits<int>::max()) {
+    where.Fail(std::string("field '") + key + "': integer out of range");
+  }
+  return static_cast<int>(v);
+}
+
+std::string ToString(const json& value, const char* key, const Where& where) {
+  if (!value.is_string()) {
+    where.Fail(std::string("field '") + key + "': expected a string, got " +
+               value.type_name());
+  }
+  return value.get<std::string>();
+}
+
+template <int N>
+Eigen::Matrix<double, N, 1> ToVector(const json& value,
+                                     const char* key,
+                                     const Where& where) {
+  if (!value.is_array() || value.size() != N) {
+    where.Fail(std::string("field '") + key + "': expected an array of " +
+               std::to_string(N) + " numbers");
+  }
+  Eigen::Matrix<double, N, 1> v;
+  for (int i = 0; i < N; ++i) v[i] = ToFinite(value[i], key, where);
+  return v;
+}
+
+void ParseHeader(const json& obj, const Where& where, Session* session) {
+  CheckKeys(obj,
+            {"format", "id", "device_id", "device_model", "building", "floor",
+             "source"},
+            "header",
+            where);
+  const json* format = Find(obj, "format");
+  if (format == nullptr || !format->is_string()) {
+    where.Fail("not an iloc session file: line 1 has no \"format\" string");
+  }
+  if (format->get<std::string>() != kSessionFormat) {
+    where.Fail("unsupported format '" + format->get<std::string>() +
+               "' (this build reads " + kSessionFormat + ")");
+  }
+  session->id = ToString(Require(obj, "id", where), "id", where);
+  if (session->id.empty()) where.Fail("field 'id': must not be empty");
+  auto optional_string = [&](const char* key, std::string* out) {
+    if (const json* v = Find(obj, key)) *out = ToString(*v, key, where);
+  };
+  optional_string("device_id", &session->device.id);
+  optional_string("device_model", &session->device.model);
+  optional_string("building", &session->building);
+  optional_string("floor", &session->floor);
+  optional_string("source", &session->source);
+}
+
+void ParseImu(const json& obj, const Where& where, ImuSample* s) {
+  CheckKeys(obj,
+            {"k", "t_ns", "acc", "gyr", "mag", "lin", "rot", "acc_raw",
+             "gyr_raw", "mag_raw"},
+            "imu",
+            where);
+  s->t_ns = ToTime(Require(obj, "t_ns", where), "t_ns", where);
+  struct Field {
+    const char* key;
+    ImuField flag;
+    Eigen::Vector3d* out;
+  };
+  const Field fields[] = {{"acc", kImuAccel, &s->accel_mps2},
+                          {"gyr", kImuGyro, &s->gyro_radps},
+                          {"mag", kImuMag, &s->mag_ut},
+                          {"lin", kImuLinearAccel, &s->linear_accel_mps2},
+                          {"acc_raw", kImuAccelRaw, &s->accel_raw_mps2},
+                          {"gyr_raw", kImuGyroRaw, &s->gyro_raw_radps},
+                          {"mag_raw", kImuMagRaw, &s->mag_raw_ut}};
+  for (const Field& f : fields) {
+    if (const json* v = Find(obj, f.key)) {
+      *f.out = ToVector<3>(*v, f.key, where);
+      s->fields |= f.flag;
+    }
+  }
+  if (const json* v = Find(obj, "rot")) {
+    const Eigen::Vector4d q = ToVector<4>(*v, "rot", where);  // w, x, y, z
+    s->rotation = Eigen::Quaterniond(q[0], q[1], q[2], q[3]);
+    s->fields |= kImuRotation;
+  }
+  const std::string error = internal::CheckImuSample(*s);
+  if (!error.empty()) where.Fail(error);
+  if (s->Has(kImuRotation)) s->rotation.normalize();
+}
+
+void ParseScan(const json& obj, const Where& where, WifiScan* scan) {
+  CheckKeys(obj, {"k", "t_ns", "readings"}, "scan", where);
+  scan->t_ns = ToTime(Require(obj, "t_ns", where), "t_ns", where);
+  const json& readings = Require(obj, "readings", where);
+  if (!readings.is_array()) where.Fail("field 'readings': expected an array");
+  scan->readings.reserve(readings.size());
+  for (std::size_t i = 0; i < readings.size(); ++i) {
+    const json& r = readings[i];
+    const std::string ctx = "readings[" + std::to_string(i) + "]";
+    if (!r.is_object()) where.Fail("field '" + ctx + "': expected an object");
+    const Where inner{where.path, where.line};
+    try {
+      CheckKeys(r,
+                {"bssid", "ssid", "rssi_dbm", "freq_mhz", "last_seen_t_ns"},
+                "reading",
+                inner);
+      WifiReading reading;
+      reading.bssid = ToString(Require(r, "bssid", inner), "bssid", inner);
+      if (const json* v = Find(r, "ssid")) {
+        reading.ssid = ToString(*v, "ssid", inner);
+      }
+      reading.rssi_dbm =
+          ToFinite(Require(r, "rssi_dbm", inner), "rssi_dbm", inner);
+      if (const json* v = Find(r, "freq_mhz")) {
+        reading.freq_mhz = ToInt(*v, "freq_mhz", inner);
+      }
+      reading.last_seen_t_ns = scan->t_ns;
+      if (const json* v = Find(r, "last_seen_t_ns")) {
+        reading.last_seen_t_ns = ToTime(*v, "last_seen_t_ns", inner);
+      }
+      scan->readings.push_back(std::move(reading));
+    } catch (const ParseError& e) {
+      where.Fail(ctx + ": " + e.reason());
+    }
+  }
+  const std::string error = internal::CheckScan(*scan);
+  if (!error.empty()) where.Fail(error);
+}
+
+void ParseMark(const json& obj, const Where& where, MarkedLocation* mark) {
+  CheckKeys(obj, {"k", "t_ns", "x_m", "y_m"}, "mark", where);
+  mark->t_ns = ToTime(Require(obj, "t_ns", where), "t_ns", where);
+  mark->x_m = ToFinite(Require(obj, "x_m", where), "x_m", where);
+  mark->y_m = ToFinite(Require(obj, "y_m", where), "y_m", where);
+}
+
+void ParseEnd(const json& obj, const Where& where, const Session& session) {
+  CheckKeys(obj, {"k", "imu", "scans", "marks", "readings"}, "end", where);
+  auto check = [&](const char* key, std::size_t actual) {
+    const json& v = Require(obj, key, where);
+    if (!v.is_number_unsigned() && !v.is_number_integer()) {
+      where.Fail(std::string("field '") + key + "': expected a count");
+    }
+    if (v.get<std::int64_t>() != static_cast<std::int64_t>(actual)) {
+      where.Fail(std::string("end record says ") + key + " = " + v.dump() +
+                 " but the file has " + std::to_string(actual));
+    }
+  };
+  check("imu", session.imu.size());
+  check("scans", session.scans.size());
+  check("marks", session.marks.size());
+  check("readings", session.NumReadings());
+}
+
+bool IsBlank(std::string_view line) {
+  return std::all_of(line.begin(), line.end(), [](char c) {
+    return c == ' ' || c == '\t' || c == '\r';
+  });
+}
+
+// --- writer helpers: compact, shortest round-trip numbers -----------------
+
+void AppendNumber(std::string* out, double v) {
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof(buf), v);
+  out->append(buf, r.ptr);
+}
+
+void AppendInt(std::string* out, std::int64_t v) {
+  char buf[24];
+  const auto r = std::to_chars(buf, buf + sizeof(buf), v);
+  out->append(buf, r.ptr);
+}
+
+void AppendString(std::string* out, const std::string& s) {
+  out->append(json(s).dump(-1, ' ', false, json::error_handler_t::replace));
+}
+
+void AppendVector(std::string* out, const char* key, const double* v, int n) {
+  out->append(",\"").append(key).append("\":[");
+  for (int i = 0; i < n; ++i) {
+    if (i > 0) out->push_back(',');
+    AppendNumber(out, v[i]);
+  }
+  out->push_back(']');
+}
+
+void AppendImu(std::string* out, const ImuSample& s) {
+  out->append("{\"k\":\"imu\",\"t_ns\":");
+  AppendInt(out, s.t_ns);
+  if (s.Has(kImuAccel)) AppendVector(out, "acc", s.accel_mps2.data(), 3);
+  if (s.Has(kImuGyro)) AppendVector(out, "gyr", s.gyro_radps.data(), 3);
+  if (s.Has(kImuMag)) AppendVector(out, "mag", s.mag_ut.data(), 3);
+  if (s.Has(kImuLinearAccel)) {
+    AppendVector(out, "lin", s.linear_accel_mps2.data(), 3);
+  }
+  if (s.Has(kImuRotation)) {
+    const double q[4] = {s.rotation.w(), s.rotation.x(), s.rotation.y(),
+                         s.rotation.z()};
+    AppendVector(out, "rot", q, 4);
+  }
+  if (s.Has(kImuAccelRaw)) {
+    AppendVector(out, "acc_raw", s.accel_raw_mps2.data(), 3);
+  }
+  if (s.Has(kImuGyroRaw)) {
+    AppendVector(out, "gyr_raw", s.gyro_raw_radps.data(), 3);
+  }
+  if (s.Has(kImuMagRaw)) AppendVector(out, "mag_raw", s.mag_raw_ut.data(), 3);
+  out->append("}\n");
+}
+
+void AppendScan(std::string* out, const WifiScan& scan) {
+  out->append("{\"k\":\"scan\",\"t_ns\":");
+  AppendInt(out, scan.t_ns);
+  out->append(",\"readings\":[");
+  for (std::size_t i = 0; i < scan.readings.size(); ++i) {
+    const WifiReading& r = scan.readings[i];
+    if (i > 0) out->push_back(',');
+    out->append("{\"bssid\":");
+    AppendString(out, r.bssid);
+    if (!r.ssid.empty()) {
+      out->append(",\"ssid\":");
+      AppendString(out, r.ssid);
+    }
+    out->append(",\"rssi_dbm\":");
+    AppendNumber(out, r.rssi_dbm);
+    if (r.freq_mhz != 0) {
+      out->append(",\"freq_mhz\":");
+      AppendInt(out, r.freq_mhz);
+    }
+    if (r.last_seen_t_ns != scan.t_ns) {
+      out->append(",\"last_seen_t_ns\":");
+      AppendInt(out, r.last_seen_t_ns);
+    }
+    out->push_back('}');
+  }
+  out->append("]}\n");
+}
+
+void AppendMark(std::string* out, const MarkedLocation& m) {
+  out->append("{\"k\":\"mark\",\"t_ns\":");
+  AppendInt(out, m.t_ns);
+  out->append(",\"x_m\":");
+  AppendNumber(out, m.x_m);
+  out->append(",\"y_m\":");
+  AppendNumber(out, m.y_m);
+  out->append("}\n");
+}
+
+}  // namespace
+
+Session ParseSession(const std::string& text, const std::string& name) {
+  Session session;
+  std::size_t line_no = 0;
+  std::size_t pos = 0;
+  bool have_header = false;
+  bool have_end = false;
+  TimeNs last_t = std::numeric_limits<TimeNs>::min();
+  std::string_view last_kind;
+  while (pos < text.size()) {
+    std::size_t eol = text.find('\n', pos);
+    if (eol == std::string::npos) eol = text.size();
+    const std::string_view line(text.data() + pos, eol - pos);
+    pos = eol + 1;
+    ++line_no;
+    const Where where{name, line_no};
+    if (IsBlank(line)) continue;
+    if (have_end) where.Fail("trailing data after the end record");
+    json obj;
+    try {
+      obj = json::parse(line.begin(), line.end());
+    } catch (const json::parse_error& e) {
+      // e.byte is 1-based within the line; keep nlohmann's reason only.
+      const std::string what = e.what();
+      const std::size_t column = what.find("column ");
+      const std::size_t colon =
+          column == std::string::npos ? column : what.find(": ", column);
+      where.Fail("malformed JSON at column " + std::to_string(e.byte) + ": " +
+                 (colon == std::string::npos ? what : what.substr(colon + 2)));
+    }
+    if (!obj.is_object()) where.Fail("expected a JSON object on each line");
+    if (!have_header) {
+      ParseHeader(obj, where, &session);
+      have_header = true;
+      continue;
+    }
+    const json* kind = Find(obj, "k");
+    if (kind == nullptr || !kind->is_string()) {
+      where.Fail("missing required field 'k' (the record kind)");
+    }
+    const std::string& k = kind->get_ref<const std::string&>();
+    TimeNs t = 0;
+    if (k == "imu") {
+      ImuSample sample;
+      ParseImu(obj, where, &sample);
+      if (!session.imu.empty() && sample.t_ns <= session.imu.back().t_ns) {
+        where.Fail("imu t_ns " + std::to_string(sample.t_ns) +
+                   " is not after the previous imu sample's " +
+                   std::to_string(session.imu.back().t_ns) +
+                   " (records must be in time order)");
+      }
+      t = sample.t_ns;
+      session.imu.push_back(std::move(sample));
+    } else if (k == "scan") {
+      WifiScan scan;
+      ParseScan(obj, where, &scan);
+      t = scan.t_ns;
+      session.scans.push_back(std::move(scan));
+    } else if (k == "mark") {
+      MarkedLocation mark;
+      ParseMark(obj, where, &mark);
+      t = mark.t_ns;
+      session.marks.push_back(mark);
+    } else if (k == "end") {
+      ParseEnd(obj, where, session);
+      have_end = true;
+      continue;
+    } else {
+      where.Fail("unknown record kind '" + k + "'");
+    }
+    if (t < last_t) {
+      where.Fail(k + " t_ns " + std::to_string(t) + " is before the previous " +
+                 std::string(last_kind) + " record's " +
+                 std::to_string(last_t) + " (records must be in time order)");
+    }
+    last_t = t;
+    last_kind = k == "imu" ? "imu" : k == "scan" ? "scan" : "mark";
+  }
+  if (!have_header) throw ParseError(name, 0, "empty file (no header line)");
+  if (!have_end) {
+    throw ParseError(name, line_no,
+                     "truncated: no end record (the file ends after line " +
+                         std::to_string(line_no) + ")");
+  }
+  if (session.empty()) {
+    throw ParseError(name, 0, "empty session: no imu, scan or mark records");
+  }
+  return session;
+}
+
+Session ReadSession(const std::string& path) {
+  return ParseSession(ReadFileToString(path), path);
+}
+
+void ValidateSession(const Session& session) {
+  if (session.id.empty()) throw std::invalid_argument("session id is empty");
+  if (session.empty()) {
+    throw std::invalid_argument("session '" + session.id +
+                                "' is empty: no imu, scans or marks");
+  }
+  for (std::size_t i = 0; i < session.imu.size(); ++i) {
+    std::string error = internal::CheckImuSample(session.imu[i]);
+    if (error.empty() && i > 0 &&
+        session.imu[i].t_ns <= session.imu[i - 1].t_ns) {
+      error = "t_ns is not after the previous sample's";
+    }
+    if (!error.empty()) {
+      throw std::invalid_argument("session '" + session.id + "' imu[" +
+                                  std::to_string(i) + "]: " + error);
+    }
+  }
+  for (std::size_t i = 0; i < session.scans.size(); ++i) {
+    std::string error = internal::CheckScan(session.scans[i]);
+    if (error.empty() && i > 0 &&
+        session.scans[i].t_ns < session.scans[i - 1].t_ns) {
+      error = "t_ns is before the previous scan's";
+    }
+    if (!error.empty()) {
+      throw std::invalid_argument("session '" + session.id + "' scans[" +
+                                  std::to_string(i) + "]: " + error);
+    }
+  }
+  for (std::size_t i = 0; i < session.marks.size(); ++i) {
+    const MarkedLocation& m = session.marks[i];
+    if (!std::isfinite(m.x_m) || !std::isfinite(m.y_m) ||
+        (i > 0 && m.t_ns < session.marks[i - 1].t_ns)) {
+      throw std::invalid_argument("session '" + session.id + "' marks[" +
+                                  std::to_string(i) +
+                                  "]: not finite or out of time order");
+    }
+  }
+}
+
+void WriteSession(std::ostream& out, const Session& session) {
+  std::string buf;
+  buf.reserve(1 << 20);
+  {
+    json header = {{"format", kSessionFormat}, {"id", session.id}};
+    if (!session.device.id.empty()) header["device_id"] = session.device.id;
+    if (!session.device.model.empty()) {
+      header["device_model"] = session.device.model;
+    }
+    if (!session.building.empty()) header["building"] = session.building;
+    if (!session.floor.empty()) header["floor"] = session.floor;
+    if (!session.source.empty()) header["source"] = session.source;
+    buf.append(header.dump(-1, ' ', false, json::error_handler_t::replace));
+    buf.push_back('\n');
+  }
+  // Merge the three time-sorted streams; on equal times marks first, then
+  // scans, then imu (any order would satisfy the reader).
+  std::size_t i = 0, j = 0, m = 0;
+  const auto& imu = session.imu;
+  const auto& scans = session.scans;
+  const auto& marks = session.marks;
+  constexpr TimeNs kEnd = std::numeric_limits<TimeNs>::max();
+  while (i < imu.size() || j < scans.size() || m < marks.size()) {
+    const TimeNs ti = i < imu.size() ? imu[i].t_ns : kEnd;
+    const TimeNs tj = j < scans.size() ? scans[j].t_ns : kEnd;
+    const TimeNs tm = m < marks.size() ? marks[m].t_ns : kEnd;
+    if (m < marks.size() && tm <= tj && tm <= ti) {
+      AppendMark(&buf, marks[m++]);
+    } else if (j < scans.size() && tj <= ti) {
+      AppendScan(&buf, scans[j++]);
+    } else {
+      AppendImu(&buf, imu[i++]);
+    }
+    if (buf.size() > (1u << 20)) {
+      out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
+      buf.clear();
+    }
+  }
+  buf.append("{\"k\":\"end\",\"imu\":");
+  AppendInt(&buf, static_cast<std::int64_t>(imu.size()));
+  buf.append(",\"scans\":");
+  AppendInt(&buf, static_cast<std::int64_t>(scans.size()));
+  buf.append(",\"marks\":");
+  AppendInt(&buf, static_cast<std::int64_t>(marks.size()));
+  buf.append(",\"readings\":");
+  AppendInt(&buf, static_cast<std::int64_t>(session.NumReadings()));
+  buf.append("}\n");
+  out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
+}
+
+void WriteSession(const std::string& path, const Session& session) {
+  ValidateSession(session);
+  WriteFileAtomically(path,
+                      [&](std::ostream& out) { WriteSession(out, session); });
+}
+
+}  // namespace iloc

@@ -1,0 +1,12 @@
+add_executable(iloc
+  main.cc
+  args.cc
+  common.cc
+  cmd_import.cc
+  cmd_info.cc
+  cmd_simulate.cc
+  cmd_validate.cc)
+target_link_libraries(iloc PRIVATE iloc::solvers iloc::core glog::glog
+  nlohmann_json::nlohmann_json)
+iloc_warnings(iloc)
+install(TARGETS iloc RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -1,0 +1,169 @@
+#include "args.h"
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <sstream>
+
+namespace iloc::tools {
+
+Args::Args(std::string command, std::vector<FlagSpec> specs)
+    : command_(std::move(command)), specs_(std::move(specs)) {}
+
+const FlagSpec* Args::Find(const std::string& name) const {
+  for (const FlagSpec& s : specs_) {
+    if (s.name == name) return &s;
+  }
+  return nullptr;
+}
+
+void Args::Parse(int argc, char** argv, int first) {
+  for (int i = first; i < argc; ++i) {
+    std::string word = argv[i];
+    if (word == "--help" || word == "-h") {
+      help_ = true;
+      continue;
+    }
+    if (word.rfind("--", 0) != 0 || word.size() == 2) {
+      throw UsageError("unexpected argument '" + word +
+                       "' (flags start with --; see iloc " + command_ +
+                       " --help)");
+    }
+    std::string name = word.substr(2);
+    std::vector<std::string> vals;
+    bool inline_value = false;
+    const std::size_t eq = name.find('=');
+    if (eq != std::string::npos) {
+      vals.push_back(name.substr(eq + 1));
+      name = name.substr(0, eq);
+      inline_value = true;
+    }
+    const FlagSpec* spec = Find(name);
+    if (spec == nullptr) {
+      throw UsageError("unknown flag --" + name + " for 'iloc " + command_ +
+                       "' (see iloc " + command_ + " --help)");
+    }
+    if (spec->value_name.empty()) {
+      if (inline_value) {
+        throw UsageError("--" + name + " takes no value");
+      }
+      vals.push_back("true");
+    } else if (!inline_value) {
+      while (i + 1 < argc && std::string(argv[i + 1]).rfind("--", 0) != 0) {
+        vals.push_back(argv[++i]);
+        if (!spec->multi) break;
+      }
+      if (vals.empty()) {
+        throw UsageError("--" + name + " needs a value (" + spec->value_name +
+                         ")");
+      }
+    }
+    auto existing = std::find_if(values_.begin(), values_.end(),
+                                 [&](const auto& v) { return v.first == name; });
+    if (existing != values_.end()) {
+      if (!spec->multi) throw UsageError("--" + name + " given twice");
+      existing->second.insert(existing->second.end(), vals.begin(), vals.end());
+    } else {
+      values_.emplace_back(name, std::move(vals));
+    }
+  }
+  if (help_) return;
+  for (const FlagSpec& s : specs_) {
+    if (s.required && !Has(s.name)) {
+      throw UsageError("missing required flag --" + s.name + " " +
+                       s.value_name + " (see iloc " + command_ + " --help)");
+    }
+  }
+}
+
+bool Args::Has(const std::string& name) const {
+  return std::any_of(values_.begin(), values_.end(),
+                     [&](const auto& v) { return v.first == name; });
+}
+
+std::vector<std::string> Args::GetAll(const std::string& name) const {
+  for (const auto& v : values_) {
+    if (v.first == name) return v.second;
+  }
+  const FlagSpec* spec = Find(name);
+  if (spec != nullptr && !spec->default_value.empty()) {
+    return {spec->default_value};
+  }
+  return {};
+}
+
+std::string Args::Get(const std::string& name) const {
+  const std::vector<std::string> all = GetAll(name);
+  if (all.empty()) throw UsageError("missing flag --" + name);
+  return all.back();
+}
+
+bool Args::Flag(const std::string& name) const { return Has(name); }
+
+double Args::GetDouble(const std::string& name, double lo, double hi) const {
+  const std::string s = Get(name);
+  char* end = nullptr;
+  errno = 0;
+  const double v = std::strtod(s.c_str(), &end);
+  if (s.empty() || *end != '\0' || errno != 0 || !std::isfinite(v) || v < lo ||
+      v > hi) {
+    std::ostringstream msg;
+    msg << "--" << name << ": '" << s << "' is not a number in [" << lo << ", "
+        << hi << "]";
+    throw UsageError(msg.str());
+  }
+  return v;
+}
+
+long long Args::GetInt(const std::string& name, long long lo,
+                       long long hi) const {
+  const std::string s = Get(name);
+  char* end = nullptr;
+  errno = 0;
+  const long long v = std::strtoll(s.c_str(), &end, 10);
+  if (s.empty() || *end != '\0' || errno != 0 || v < lo || v > hi) {
+    throw UsageError("--" + name + ": '" + s + "' is not an integer in [" +
+                     std::to_string(lo) + ", " + std::to_string(hi) + "]");
+  }
+  return v;
+}
+
+std::string Args::GetChoice(const std::string& name,
+                            const std::vector<std::string>& choices) const {
+  const std::string v = Get(name);
+  if (std::find(choices.begin(), choices.end(), v) != choices.end()) return v;
+  std::string list;
+  for (const std::string& c : choices) list += (list.empty() ? "" : "|") + c;
+  throw UsageError("--" + name + ": '" + v + "' is not one of " + list);
+}
+
+std::string Args::Help() const {
+  std::ostringstream out;
+  out << "Flags:\n";
+  for (const FlagSpec& s : specs_) {
+    std::string left = "  --" + s.name;
+    if (!s.value_name.empty()) {
+      left += " " + s.value_name + (s.multi ? "..." : "");
+    }
+    out << left;
+    if (left.size() < 26) {
+      out << std::string(26 - left.size(), ' ');
+    } else {
+      out << "\n" << std::string(26, ' ');
+    }
+    out << s.help;
+    if (s.required) out << " (required)";
+    if (!s.default_value.empty()) out << " [default: " << s.default_value << "]";
+    out << "\n";
+  }
+  out << "  --help                  this text\n";
+  return out.str();
+}
+
+std::vector<FlagSpec> CommonFlags() {
+  return {{"json", "", "print one JSON object on stdout instead of text"},
+          {"quiet", "", "no progress or warnings on stderr"}};
+}
+
+}  // namespace iloc::tools

@@ -1,0 +1,77 @@
+#pragma once
+// Command-line flags of the iloc subcommands.
+//
+// gflags keeps one global namespace of flags per program and takes one value
+// per flag; iloc's subcommands each have their own flags (listed by
+// `iloc <command> --help`) and some take several values (`--input A B C`),
+// so the tool parses its own. Forms: `--name value`, `--name=value`, and for
+// booleans `--name`. A multi-valued flag takes every following word that
+// does not start with "--".
+
+#include <functional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace iloc::tools {
+
+/// A usage error: bad or missing flags. The tool prints it and exits 1.
+class UsageError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct FlagSpec {
+  std::string name;        ///< without the leading "--"
+  std::string value_name;  ///< e.g. "DIR"; empty for a boolean flag
+  std::string help;        ///< with units
+  std::string default_value = "";  ///< shown in --help; "" = none
+  bool required = false;
+  bool multi = false;      ///< takes one or more values
+};
+
+class Args {
+ public:
+  Args(std::string command, std::vector<FlagSpec> specs);
+
+  /// Parses argv[first..argc). @throws UsageError.
+  void Parse(int argc, char** argv, int first);
+
+  bool Has(const std::string& name) const;
+  /// The value, or the default. @throws UsageError if neither.
+  std::string Get(const std::string& name) const;
+  std::vector<std::string> GetAll(const std::string& name) const;
+  bool Flag(const std::string& name) const;
+  /// Numeric values, checked to lie in [lo, hi]. @throws UsageError.
+  double GetDouble(const std::string& name, double lo, double hi) const;
+  long long GetInt(const std::string& name, long long lo, long long hi) const;
+  /// The value, which must be one of `choices`. @throws UsageError.
+  std::string GetChoice(const std::string& name,
+                        const std::vector<std::string>& choices) const;
+
+  /// The flags section of `iloc <command> --help`.
+  std::string Help() const;
+  bool help_requested() const { return help_; }
+
+ private:
+  const FlagSpec* Find(const std::string& name) const;
+  std::string command_;
+  std::vector<FlagSpec> specs_;
+  std::vector<std::pair<std::string, std::vector<std::string>>> values_;
+  bool help_ = false;
+};
+
+/// A subcommand of `iloc`.
+struct Command {
+  std::string name;
+  std::string summary;  ///< one line for `iloc help`
+  std::string usage;    ///< longer text for `iloc <name> --help`
+  std::vector<FlagSpec> flags;
+  /// Runs with parsed flags; returns the exit code.
+  std::function<int(const Args&)> run;
+};
+
+/// Flags every command has.
+std::vector<FlagSpec> CommonFlags();
+
+}  // namespace iloc::tools

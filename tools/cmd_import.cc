@@ -1,0 +1,104 @@
+// iloc import: converts recordings of other formats into session files.
+
+#include <filesystem>
+#include <iostream>
+
+#include "commands.h"
+#include "iloc/io/ilc_reader.h"
+#include "iloc/io/session_io.h"
+
+namespace iloc::tools {
+namespace {
+
+namespace fs = std::filesystem;
+
+int RunImport(const Args& args) {
+  args.GetChoice("format", {"ilc"});
+  const std::string out_dir = args.Get("out");
+  IlcImportOptions options;
+  options.skip_malformed = args.Flag("skip-malformed");
+
+  std::vector<std::string> traces;
+  for (const std::string& input : args.GetAll("input")) {
+    const std::vector<std::string> found = FindIlcTraces(input);
+    traces.insert(traces.end(), found.begin(), found.end());
+  }
+  EnsureDirectory(out_dir);
+  IlcImportStats stats;
+  nlohmann::json files = nlohmann::json::array();
+  Progress progress(args, "import", traces.size());
+  for (const std::string& trace : traces) {
+    progress.Step(fs::path(trace).filename().string());
+    // Each trace is read whole, then written atomically: an error leaves the
+    // traces before it complete and nothing half-written.
+    Session session = ReadIlcTrace(trace, options, &stats);
+    const std::string out =
+        (fs::path(out_dir) / (session.id + kSessionSuffix)).string();
+    WriteSession(out, session);
+    files.push_back(out);
+  }
+  progress.Done();
+
+  nlohmann::json skipped = nlohmann::json::object();
+  for (const auto& [type, n] : stats.skipped_by_type) skipped[type] = n;
+  if (args.Flag("json")) {
+    PrintJson({{"sessions", stats.traces},
+               {"imu_samples", stats.imu_samples},
+               {"scans", stats.scans},
+               {"readings", stats.readings},
+               {"marks", stats.marks},
+               {"lines", stats.lines},
+               {"skipped_lines", stats.skipped_lines},
+               {"skipped_by_type", skipped},
+               {"malformed_lines", stats.malformed_lines},
+               {"duplicate_readings", stats.duplicate_readings},
+               {"stale_readings", stats.stale_readings},
+               {"out_of_order_lines", stats.out_of_order_lines},
+               {"out", out_dir},
+               {"files", files}});
+    return 0;
+  }
+  std::cout << "imported " << stats.traces << " trace(s) into " << out_dir
+            << "\n"
+            << "  imu samples         " << stats.imu_samples << "\n"
+            << "  wifi scans          " << stats.scans << "\n"
+            << "  wifi readings       " << stats.readings << "  ("
+            << stats.stale_readings << " stale > 2 s, "
+            << stats.duplicate_readings << " duplicate rows merged)\n"
+            << "  marked locations    " << stats.marks << "\n"
+            << "  lines               " << stats.lines << "  ("
+            << stats.out_of_order_lines << " out of time order, sorted)\n"
+            << "  skipped lines       " << stats.skipped_lines << "\n";
+  for (const auto& [type, n] : stats.skipped_by_type) {
+    std::cout << "    " << type << " " << n << "\n";
+  }
+  if (options.skip_malformed) {
+    std::cout << "  malformed (skipped) " << stats.malformed_lines << "\n";
+  }
+  return 0;
+}
+
+}  // namespace
+
+Command MakeImportCommand() {
+  Command c;
+  c.name = "import";
+  c.summary = "convert recordings (ILC path files) into iloc session files";
+  c.usage =
+      "Reads ILC path files (one trace per .txt; a directory is searched\n"
+      "recursively) and writes one iloc.session/1 file per trace,\n"
+      "OUT/<trace id>.session.jsonl. Lines are sorted by time; line types\n"
+      "that are not imported are counted and skipped; a malformed line is an\n"
+      "error naming the file and line (or skipped with --skip-malformed).";
+  c.flags = {
+      {"format", "FORMAT", "input format: ilc", "ilc"},
+      {"input", "PATH", "ILC path file(s) or directories", "", true, true},
+      {"out", "DIR", "output directory (created if missing)", "", true},
+      {"skip-malformed", "", "skip malformed lines with a warning instead of "
+                             "failing"},
+  };
+  c.run = RunImport;
+  return c;
+}
+
+}  // namespace iloc::tools
