@@ -1,1 +1,44 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
 
+# iloc_add_test(name SOURCES a.cc ... LIBS iloc::core ...)
+function(iloc_add_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE
+    ILOC_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
+    ILOC_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
+    ILOC_BINARY="$<TARGET_FILE:iloc>")
+  iloc_warnings(${name})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120
+    WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+endfunction()
+
+iloc_add_test(core_test
+  SOURCES core/angles_test.cc core/time_test.cc
+  LIBS iloc::core)
+iloc_add_test(io_test
+  SOURCES io/session_io_test.cc io/ilc_reader_test.cc io/ground_truth_io_test.cc
+          io/atomic_file_test.cc
+  LIBS iloc::core nlohmann_json::nlohmann_json)
+iloc_add_test(sim_test
+  SOURCES sim/simulator_test.cc
+  LIBS iloc::core)
+iloc_add_test(factors_test
+  SOURCES factors/position_prior_factor_test.cc solvers/solver_options_test.cc
+  LIBS iloc::solvers)
+iloc_add_test(tools_test
+  SOURCES tools/cli_test.cc
+  LIBS iloc::core nlohmann_json::nlohmann_json)
+add_dependencies(tools_test iloc)
+
+# A separate project links the installed package (find_package(iloc)).
+add_test(NAME consumer_build_against_install
+  COMMAND ${CMAKE_COMMAND}
+    -DILOC_BUILD_DIR=${PROJECT_BINARY_DIR}
+    -DCONSUMER_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+    -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_work
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
+set_tests_properties(consumer_build_against_install PROPERTIES TIMEOUT 600)

@@ -6,6 +6,7 @@
 #include <charconv>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <string_view>
 
 #include "iloc/core/errors.h"
@@ -290,9 +291,25 @@ std::vector<std::string> FindIlcTraces(const std::string& path) {
     files.push_back(path);
     return files;
   }
+  // In a directory, a .txt is a path file when its first line is a '#'
+  // header or a "<digits>\t" data line (SOURCE.txt, README.txt are not).
   for (const auto& entry : fs::recursive_directory_iterator(path, ec)) {
-    if (entry.is_regular_file() && entry.path().extension() == ".txt") {
+    if (!entry.is_regular_file() || entry.path().extension() != ".txt") {
+      continue;
+    }
+    std::ifstream in(entry.path());
+    std::string first;
+    std::getline(in, first);
+    std::size_t digits = 0;
+    while (digits < first.size() && std::isdigit(static_cast<unsigned char>(first[digits]))) {
+      ++digits;
+    }
+    const bool header = first.rfind("#", 0) == 0;
+    const bool data = digits > 0 && digits < first.size() && first[digits] == '\t';
+    if (header || data) {
       files.push_back(entry.path().string());
+    } else {
+      VLOG(1) << entry.path().string() << ": not an ILC path file, skipped";
     }
   }
   std::sort(files.begin(), files.end());

@@ -116,7 +116,7 @@ Scenario Attic(std::uint64_t seed) {
   sc.radio.scan_interval_min_s = 2.0;
   sc.radio.scan_interval_max_s = 4.0;
   // 1 m^2 cells; not on the two walls, not under the central obstruction
-  // (beams and a stair well), not the four corners: 212 reference points,
+  // (a stair well), not the two chimneys, not the four corners: 212 reference points,
   // surveyed in a boustrophedon.
   SurveyPlan survey;
   survey.session_id = "attic-survey";
@@ -129,7 +129,8 @@ Scenario Attic(std::uint64_t seed) {
       const bool obstruction = i >= 15 && i <= 19 && j >= 3 && j <= 5;
       const bool corner = (i == 0 || i == 34) && (j == 0 || j == 6);
       const bool door_blocked = (i == 4 || i == 30) && j == 6;
-      if (wall || obstruction || corner || door_blocked) continue;
+      const bool chimney = (i == 10 || i == 25) && j == 3;
+      if (wall || obstruction || corner || door_blocked || chimney) continue;
       survey.points_xy_m.push_back(i + 0.5);
       survey.points_xy_m.push_back(j + 0.5);
     }
@@ -178,9 +179,10 @@ Scenario Corridor(std::uint64_t seed) {
                          {-20.0, 19.0, 2.0, -30, 15, -10},
                          {-38.0, 19.0, 1.5, 10, -40, 5},
                          {-55.0, 21.0, 1.5, 30, 20, 0}};
-  const std::vector<double> forward = {0,   0,  0,   9.5, 0,   19,  -8,  19,
-                                       -17, 19, -26, 19,  -34, 19,  -41, 19,
-                                       -48, 19, -55, 19,  -55, 23};
+  // 12 marked points out, 11 back: the thesis's 23 marked locations.
+  const std::vector<double> forward = {0,   0,   0,   5,   0,   14,  0,   19,
+                                       -8,  19,  -17, 19,  -26, 19,  -34, 19,
+                                       -41, 19,  -48, 19,  -55, 19,  -55, 23};
   std::vector<double> route = forward;
   for (int i = static_cast<int>(forward.size()) / 2 - 2; i >= 0; --i) {
     route.push_back(forward[2 * i]);

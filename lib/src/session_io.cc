@@ -378,6 +378,13 @@ Session ParseSession(const std::string& text, const std::string& name) {
           column == std::string::npos ? column : what.find(": ", column);
       where.Fail("malformed JSON at column " + std::to_string(e.byte) + ": " +
                  (colon == std::string::npos ? what : what.substr(colon + 2)));
+    } catch (const json::exception& e) {
+      // e.g. out_of_range 406: a number too large for a double.
+      const std::string what = e.what();
+      const std::size_t bracket = what.find("] ");
+      where.Fail("malformed JSON: " + (bracket == std::string::npos
+                                           ? what
+                                           : what.substr(bracket + 2)));
     }
     if (!obj.is_object()) where.Fail("expected a JSON object on each line");
     if (!have_header) {

@@ -8,7 +8,7 @@
 ///   end rooms, 212 reference points of 1 m^2 with 4 scans each.
 /// - `corridor`: the thesis's real experiment, a long L-shaped corridor from
 ///   (0, 0) via (-41, 19) to (-55, 23) and back, 3 walkers with different
-///   phones, 21 marked locations each, magnetic disturbances.
+///   phones, 23 marked locations each, magnetic disturbances.
 /// - `venue`: a large floor of corridors in a grid; size it with the options.
 
 #include <cstdint>

@@ -1,0 +1,6 @@
+# A separate project that uses an installed iloc, as another C++ tool would.
+cmake_minimum_required(VERSION 3.16)
+project(iloc_consumer LANGUAGES CXX)
+find_package(iloc 0.1 REQUIRED)
+add_executable(consumer main.cc)
+target_link_libraries(consumer PRIVATE iloc::solvers)

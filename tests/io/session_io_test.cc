@@ -1,0 +1,301 @@
+#include "iloc/io/session_io.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+#include "iloc/core/errors.h"
+#include "test_util.h"
+
+namespace iloc {
+namespace {
+
+Session SmallSession() {
+  Session s;
+  s.id = "walk-1";
+  s.device = {"phone-7", "Test Phone 7"};
+  s.building = "HQ";
+  s.floor = "F2";
+  s.source = "unit test";
+  for (int i = 0; i < 5; ++i) {
+    ImuSample m;
+    m.t_ns = 1574142012137LL * kNsPerMillisecond + i * 20 * kNsPerMillisecond;
+    m.accel_mps2 = {0.1 * i, 1.0 / 3.0, 9.44};
+    m.gyro_radps = {-0.31166077, 0.14326477, 1e-7 * i};
+    m.mag_ut = {14.11438, 0.1739502, -18.885803};
+    m.fields = kImuAccel | kImuGyro | kImuMag;
+    if (i % 2 == 0) {
+      m.rotation = Eigen::Quaterniond(Eigen::AngleAxisd(0.1 * i, Eigen::Vector3d(0.2, 0.3, 1).normalized()));
+      m.linear_accel_mps2 = {0.5, -0.25, 0.125};
+      m.gyro_raw_radps = {1, 2, 3};
+      m.fields |= kImuRotation | kImuLinearAccel | kImuGyroRaw;
+    }
+    s.imu.push_back(m);
+  }
+  WifiScan scan;
+  scan.t_ns = s.imu[2].t_ns;
+  scan.readings.push_back({"04:40:a9:a1:89:00", "JOY CITY", -49, 5300,
+                           scan.t_ns - 476 * kNsPerMillisecond});
+  scan.readings.push_back({"82:05:88:68:6a:c9", "", -90.5, 0, scan.t_ns});
+  scan.readings.push_back({"aa:bb:cc:dd:ee:ff", "caf\xc3\xa9 \"quoted\"\t", -70, 2412,
+                           scan.t_ns - 10});
+  s.scans.push_back(scan);
+  WifiScan empty_scan;  // nothing heard is a valid scan
+  empty_scan.t_ns = s.imu[3].t_ns;
+  s.scans.push_back(empty_scan);
+  s.marks.push_back({s.imu[0].t_ns, 165.0072, 100.43866});
+  s.marks.push_back({s.imu[4].t_ns, -1.5, 2.25});
+  return s;
+}
+
+std::string Serialise(const Session& s) {
+  std::ostringstream out;
+  WriteSession(out, s);
+  return out.str();
+}
+
+void ExpectSame(const Session& a, const Session& b) {
+  EXPECT_EQ(a.id, b.id);
+  EXPECT_EQ(a.device.id, b.device.id);
+  EXPECT_EQ(a.device.model, b.device.model);
+  EXPECT_EQ(a.building, b.building);
+  EXPECT_EQ(a.floor, b.floor);
+  EXPECT_EQ(a.source, b.source);
+  ASSERT_EQ(a.imu.size(), b.imu.size());
+  for (std::size_t i = 0; i < a.imu.size(); ++i) {
+    const ImuSample &x = a.imu[i], &y = b.imu[i];
+    EXPECT_EQ(x.t_ns, y.t_ns);
+    EXPECT_EQ(x.fields, y.fields);
+    // Shortest round-trip printing: exactly the same doubles.
+    EXPECT_EQ(x.accel_mps2, y.accel_mps2);
+    EXPECT_EQ(x.gyro_radps, y.gyro_radps);
+    EXPECT_EQ(x.mag_ut, y.mag_ut);
+    if (x.Has(kImuLinearAccel)) {
+      EXPECT_EQ(x.linear_accel_mps2, y.linear_accel_mps2);
+    }
+    if (x.Has(kImuGyroRaw)) {
+      EXPECT_EQ(x.gyro_raw_radps, y.gyro_raw_radps);
+    }
+    if (x.Has(kImuRotation)) {
+      EXPECT_NEAR(x.rotation.angularDistance(y.rotation), 0.0, 1e-12);
+    }
+  }
+  ASSERT_EQ(a.scans.size(), b.scans.size());
+  for (std::size_t i = 0; i < a.scans.size(); ++i) {
+    EXPECT_EQ(a.scans[i].t_ns, b.scans[i].t_ns);
+    ASSERT_EQ(a.scans[i].readings.size(), b.scans[i].readings.size());
+    for (std::size_t j = 0; j < a.scans[i].readings.size(); ++j) {
+      const WifiReading &x = a.scans[i].readings[j], &y = b.scans[i].readings[j];
+      EXPECT_EQ(x.bssid, y.bssid);
+      EXPECT_EQ(x.ssid, y.ssid);
+      EXPECT_EQ(x.rssi_dbm, y.rssi_dbm);
+      EXPECT_EQ(x.freq_mhz, y.freq_mhz);
+      EXPECT_EQ(x.last_seen_t_ns, y.last_seen_t_ns);
+    }
+  }
+  ASSERT_EQ(a.marks.size(), b.marks.size());
+  for (std::size_t i = 0; i < a.marks.size(); ++i) {
+    EXPECT_EQ(a.marks[i].t_ns, b.marks[i].t_ns);
+    EXPECT_EQ(a.marks[i].x_m, b.marks[i].x_m);
+    EXPECT_EQ(a.marks[i].y_m, b.marks[i].y_m);
+  }
+}
+
+TEST(SessionIo, RoundTripsThroughAFileExactly) {
+  testing::TempDir dir("rt");
+  const Session s = SmallSession();
+  const std::string path = dir.File("walk.session.jsonl");
+  WriteSession(path, s);
+  ExpectSame(s, ReadSession(path));
+  // Writing what was read gives the same bytes.
+  EXPECT_EQ(testing::ReadText(path), Serialise(ReadSession(path)));
+}
+
+TEST(SessionIo, WriterMergesStreamsInTimeOrder) {
+  const std::string text = Serialise(SmallSession());
+  // Line 2 is the mark at the first IMU time; the last line is the end record.
+  std::istringstream in(text);
+  std::string line;
+  std::getline(in, line);
+  EXPECT_NE(line.find("\"format\":\"iloc.session/1\""), std::string::npos);
+  std::getline(in, line);
+  EXPECT_EQ(line.rfind("{\"k\":\"mark\"", 0), 0u) << line;
+  EXPECT_NE(text.find("{\"k\":\"end\",\"imu\":5,\"scans\":2,\"marks\":2,\"readings\":3}"),
+            std::string::npos);
+}
+
+// The text of SmallSession with line `line_no` (1-based) replaced.
+std::string WithLine(std::size_t line_no, const std::string& replacement) {
+  std::istringstream in(Serialise(SmallSession()));
+  std::string out, line;
+  for (std::size_t n = 1; std::getline(in, line); ++n) {
+    out += (n == line_no ? replacement : line) + "\n";
+  }
+  return out;
+}
+
+// Expects ParseSession to reject `text` at `line` with a message containing
+// `needle`.
+void ExpectRejected(const std::string& text, std::size_t line,
+                    const std::string& needle) {
+  try {
+    ParseSession(text, "case.session.jsonl");
+    ADD_FAILURE() << "accepted; expected an error containing '" << needle << "'";
+  } catch (const ParseError& e) {
+    EXPECT_EQ(e.path(), "case.session.jsonl");
+    EXPECT_EQ(e.line(), line) << e.what();
+    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    const std::string prefix =
+        line == 0 ? "case.session.jsonl: " : "case.session.jsonl:" + std::to_string(line) + ": ";
+    EXPECT_EQ(std::string(e.what()).rfind(prefix, 0), 0u) << e.what();
+  }
+}
+
+TEST(SessionIoRejects, WrongType) {
+  ExpectRejected(WithLine(3, R"({"k":"imu","t_ns":"soon","acc":[1,2,3]})"), 3,
+                 "field 't_ns': expected an integer");
+  ExpectRejected(WithLine(3, R"({"k":"imu","t_ns":1,"acc":[1,"x",3]})"), 3,
+                 "field 'acc': expected a number");
+  ExpectRejected(WithLine(3, R"({"k":"imu","t_ns":1.5,"acc":[1,2,3]})"), 3,
+                 "field 't_ns': expected an integer");
+}
+
+TEST(SessionIoRejects, NanAndInfinity) {
+  // JSON has no NaN: the literal is malformed JSON.
+  ExpectRejected(WithLine(3, R"({"k":"imu","t_ns":1,"acc":[NaN,2,3]})"), 3,
+                 "malformed JSON");
+  // A number too large for a double is not finite.
+  ExpectRejected(WithLine(3, R"({"k":"imu","t_ns":1,"acc":[1e999,2,3]})"), 3,
+                 "number overflow parsing '1e999'");
+  ExpectRejected(WithLine(2, R"({"k":"mark","t_ns":1574142012137000000,"x_m":null,"y_m":1})"),
+                 2, "field 'x_m': expected a number");
+}
+
+TEST(SessionIoRejects, MissingRequiredField) {
+  ExpectRejected(WithLine(2, R"({"k":"mark","t_ns":1574142012137000000,"x_m":1})"), 2,
+                 "missing required field 'y_m'");
+  ExpectRejected(WithLine(3, R"({"t_ns":1,"acc":[1,2,3]})"), 3,
+                 "missing required field 'k'");
+  ExpectRejected(WithLine(1, R"({"format":"iloc.session/1"})"), 1,
+                 "missing required field 'id'");
+}
+
+TEST(SessionIoRejects, UnknownFieldAndKind) {
+  ExpectRejected(WithLine(3, R"({"k":"imu","t_ns":1,"acc":[1,2,3],"baro":[1]})"), 3,
+                 "unknown field 'baro' in imu record");
+  ExpectRejected(WithLine(3, R"({"k":"ble","t_ns":1})"), 3,
+                 "unknown record kind 'ble'");
+  ExpectRejected(WithLine(1, R"({"format":"iloc.session/1","id":"a","colour":"red"})"), 1,
+                 "unknown field 'colour' in header");
+}
+
+TEST(SessionIoRejects, TimesOutOfOrder) {
+  // Line 3 is the first IMU sample; move it after the second one.
+  const Session s = SmallSession();
+  ExpectRejected(WithLine(4, "{\"k\":\"imu\",\"t_ns\":" +
+                                 std::to_string(s.imu[0].t_ns - 1) +
+                                 ",\"acc\":[1,2,3]}"),
+                 4, "records must be in time order");
+  // A repeated IMU time is rejected too.
+  ExpectRejected(WithLine(4, "{\"k\":\"imu\",\"t_ns\":" +
+                                 std::to_string(s.imu[0].t_ns) + ",\"acc\":[1,2,3]}"),
+                 4, "not after the previous imu sample");
+}
+
+TEST(SessionIoRejects, BssidTwiceInOneScan) {
+  std::string text = Serialise(SmallSession());
+  const std::string b = "82:05:88:68:6a:c9";
+  text.replace(text.find(b), b.size(), "04:40:a9:a1:89:00");
+  const std::size_t line = 1 + std::count(text.begin(), text.begin() + text.find("\"scan\""), '\n');
+  ExpectRejected(text, line, "BSSID 04:40:a9:a1:89:00 occurs twice in one scan");
+}
+
+TEST(SessionIoRejects, RssiOutOfRange) {
+  std::string text = Serialise(SmallSession());
+  text.replace(text.find("-90.5"), 5, "100");
+  const std::size_t line = 1 + std::count(text.begin(), text.begin() + text.find("\"scan\""), '\n');
+  ExpectRejected(text, line, "readings[1]: field 'rssi_dbm'");
+}
+
+TEST(SessionIoRejects, EmptySessionAndEmptyFile) {
+  ExpectRejected("", 0, "empty file");
+  ExpectRejected("{\"format\":\"iloc.session/1\",\"id\":\"a\"}\n"
+                 "{\"k\":\"end\",\"imu\":0,\"scans\":0,\"marks\":0,\"readings\":0}\n",
+                 0, "empty session");
+}
+
+TEST(SessionIoRejects, TrailingGarbageAndTruncation) {
+  const std::string text = Serialise(SmallSession());
+  const std::size_t lines = std::count(text.begin(), text.end(), '\n');
+  ExpectRejected(text + "garbage\n", lines + 1, "trailing data after the end record");
+  ExpectRejected(text + "{\"k\":\"mark\"}", lines + 1, "trailing data");
+  // Cut in the middle of the last record: the last complete line is JSON
+  // but there is no end record.
+  const std::string cut = text.substr(0, text.rfind("{\"k\":\"end\""));
+  ExpectRejected(cut, lines - 1, "truncated: no end record");
+  // Cut inside a line: malformed JSON on that line.
+  const std::string half = text.substr(0, text.size() / 2);
+  ExpectRejected(half, 1 + std::count(half.begin(), half.end(), '\n'),
+                 "malformed JSON");
+}
+
+TEST(SessionIoRejects, EndCountsMustMatch) {
+  const std::string text = Serialise(SmallSession());
+  const std::size_t lines = std::count(text.begin(), text.end(), '\n');
+  ExpectRejected(WithLine(lines, R"({"k":"end","imu":4,"scans":2,"marks":2,"readings":3})"),
+                 lines, "end record says imu = 4 but the file has 5");
+}
+
+TEST(SessionIoRejects, WrongFormatOrNotJson) {
+  ExpectRejected(WithLine(1, R"({"format":"iloc.session/2","id":"a"})"), 1,
+                 "unsupported format 'iloc.session/2'");
+  ExpectRejected(WithLine(1, R"({"id":"a"})"), 1, "not an iloc session file");
+  ExpectRejected(WithLine(3, R"({"k":"imu",)"), 3, "malformed JSON at column");
+  ExpectRejected(WithLine(3, R"([1,2,3])"), 3, "expected a JSON object");
+}
+
+TEST(SessionIoRejects, QuaternionNotUnit) {
+  ExpectRejected(WithLine(3, R"({"k":"imu","t_ns":1574142012137000000,"rot":[2,0,0,0]})"),
+                 3, "field 'rot': quaternion norm");
+}
+
+TEST(SessionIo, ReadErrorNamesTheFile) {
+  testing::TempDir dir("err");
+  const std::string path = dir.File("bad.session.jsonl");
+  testing::WriteText(path, WithLine(2, R"({"k":"mark","t_ns":5})"));
+  try {
+    ReadSession(path);
+    FAIL() << "accepted";
+  } catch (const ParseError& e) {
+    EXPECT_EQ(std::string(e.what()).rfind(path + ":2: ", 0), 0u) << e.what();
+  }
+  EXPECT_THROW(ReadSession(dir.File("missing.session.jsonl")), ParseError);
+}
+
+TEST(SessionIo, WriterRefusesWhatTheReaderWouldReject) {
+  testing::TempDir dir("refuse");
+  const std::string path = dir.File("s.session.jsonl");
+  Session s = SmallSession();
+  s.imu[1].t_ns = s.imu[0].t_ns;
+  EXPECT_THROW(WriteSession(path, s), std::invalid_argument);
+  s = SmallSession();
+  s.scans[0].readings[1].rssi_dbm = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THROW(WriteSession(path, s), std::invalid_argument);
+  s = SmallSession();
+  s.scans[0].readings[1].bssid = s.scans[0].readings[0].bssid;
+  EXPECT_THROW(WriteSession(path, s), std::invalid_argument);
+  EXPECT_THROW(WriteSession(path, Session{}), std::invalid_argument);
+  // Nothing was left behind: no target and no temporary.
+  EXPECT_TRUE(std::filesystem::is_empty(dir.path()));
+}
+
+TEST(SessionIo, BlankLinesBeforeTheEndAreIgnored) {
+  std::string text = Serialise(SmallSession());
+  text.insert(text.find('\n') + 1, "\n  \r\n");
+  EXPECT_EQ(ParseSession(text, "x").imu.size(), 5u);
+}
+
+}  // namespace
+}  // namespace iloc

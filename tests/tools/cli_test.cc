@@ -1,0 +1,152 @@
+// The iloc command as a user runs it: exit codes, outputs, messages.
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <nlohmann/json.hpp>
+
+#include "test_util.h"
+
+namespace iloc {
+namespace {
+
+struct Result {
+  int code;
+  std::string out;
+  std::string err;
+};
+
+Result Iloc(const std::string& args, const testing::TempDir& dir) {
+  const std::string err_file = dir.File("stderr.txt");
+  int code = 0;
+  const std::string out =
+      testing::Run(std::string(ILOC_BINARY) + " " + args + " 2>" + err_file, &code);
+  return {code, out, testing::ReadText(err_file)};
+}
+
+TEST(Cli, HelpListsCommandsAndUnknownCommandFails) {
+  testing::TempDir dir("help");
+  Result r = Iloc("help", dir);
+  EXPECT_EQ(r.code, 0);
+  for (const char* c : {"import", "validate", "simulate", "info"}) {
+    EXPECT_NE(r.out.find(c), std::string::npos) << c;
+  }
+  r = Iloc("simulate --help", dir);
+  EXPECT_EQ(r.code, 0);
+  EXPECT_NE(r.out.find("--scenario NAME"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("[default: 50]"), std::string::npos) << r.out;
+  r = Iloc("frobnicate", dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("unknown command 'frobnicate'"), std::string::npos);
+  EXPECT_EQ(Iloc("", dir).code, 1);
+}
+
+TEST(Cli, BadFlagsExitOneWithAReason) {
+  testing::TempDir dir("flags");
+  Result r = Iloc("import --format ilc --out x --bogus 1", dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("unknown flag --bogus"), std::string::npos) << r.err;
+  r = Iloc("import --format csv --input a --out b", dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--format: 'csv' is not one of ilc"), std::string::npos) << r.err;
+  r = Iloc("simulate --scenario corridor --out " + dir.File("o") + " --seed -3", dir);
+  EXPECT_EQ(r.code, 1);
+  r = Iloc("simulate --scenario corridor --aps 5 --out " + dir.File("o"), dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--scenario venue only"), std::string::npos) << r.err;
+  r = Iloc("validate", dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("missing required flag --input"), std::string::npos) << r.err;
+}
+
+TEST(Cli, SimulateThenValidateThenInfo) {
+  testing::TempDir dir("sim");
+  const std::string out = dir.File("corridor");
+  Result r = Iloc("simulate --scenario corridor --seed 3 --out " + out + " --json", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["sessions"], 3);
+  EXPECT_EQ(j["aps"], 12);
+  EXPECT_EQ(j["marks"], 69);
+  EXPECT_TRUE(std::filesystem::exists(out + "/truth.json"));
+
+  r = Iloc("validate --input " + out, dir);
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("corridor-walker-2.session.jsonl: ok"), std::string::npos);
+
+  r = Iloc("info --input " + out + " --json", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json info = nlohmann::json::parse(r.out);
+  EXPECT_EQ(info["sessions"], 3);
+  EXPECT_EQ(info["aps"], 12);
+  EXPECT_EQ(info["marks"], 69);
+
+  // A corrupted file: validate exits 1 naming file and line, never crashes.
+  const std::string file = out + "/corridor-walker-1.session.jsonl";
+  std::string text = testing::ReadText(file);
+  const std::size_t third_line = text.find('\n', text.find('\n') + 1) + 1;
+  text.insert(third_line, "{\"k\":\"imu\",\"t_ns\":\"later\"}\n");
+  testing::WriteText(file, text);
+  r = Iloc("validate --input " + file, dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find(file + ":3: field 't_ns'"), std::string::npos) << r.err;
+}
+
+TEST(Cli, SimulateIsDeterministic) {
+  testing::TempDir dir("det");
+  ASSERT_EQ(Iloc("simulate --scenario attic --seed 11 --out " + dir.File("a") + " --quiet", dir).code, 0);
+  ASSERT_EQ(Iloc("simulate --scenario attic --seed 11 --out " + dir.File("b") + " --quiet", dir).code, 0);
+  EXPECT_EQ(testing::ReadText(dir.File("a/attic-survey.session.jsonl")),
+            testing::ReadText(dir.File("b/attic-survey.session.jsonl")));
+  EXPECT_EQ(testing::ReadText(dir.File("a/truth.json")), testing::ReadText(dir.File("b/truth.json")));
+}
+
+const char* kTrace =
+    "#\tstartTime:1574142011992\n"
+    "#\tSiteID:site\tSiteName:Mall\tFloorId:x\tFloorName:F4\n"
+    "1574142012005\tTYPE_WAYPOINT\t1.5\t2.5\n"
+    "1574142012137\tTYPE_ACCELEROMETER\t0.1\t1.3\t8.3\t2\n"
+    "1574142012157\tTYPE_ACCELEROMETER\t0.1\t1.3\t8.3\t2\n"
+    "1574142014177\tTYPE_WIFI\tA\t04:40:a9:a1:89:00\t-49\t5300\t1574142013701\n"
+    "1574142014177\tTYPE_WIFI\tB\t04:40:a9:a1:89:01\t-60\t5300\t1574142013701\n"
+    "1574142015000\tTYPE_MYSTERY\t1\n";
+
+TEST(Cli, ImportIlcWritesSessionsAndSummary) {
+  testing::TempDir dir("import");
+  std::filesystem::create_directories(dir.path() / "in");
+  testing::WriteText(dir.File("in/t1.txt"), kTrace);
+  testing::WriteText(dir.File("in/t2.txt"), kTrace);
+  Result r = Iloc("import --format ilc --input " + dir.File("in") + " --out " +
+                      dir.File("out") + " --json",
+                  dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["sessions"], 2);
+  EXPECT_EQ(j["scans"], 2);
+  EXPECT_EQ(j["readings"], 4);
+  EXPECT_EQ(j["marks"], 2);
+  EXPECT_EQ(j["imu_samples"], 4);
+  EXPECT_EQ(j["skipped_by_type"]["TYPE_MYSTERY"], 2);
+  EXPECT_EQ(Iloc("validate --input " + dir.File("out/t1.session.jsonl"), dir).code, 0);
+
+  // A malformed line: exit 1, file and line named, nothing written for it.
+  testing::WriteText(dir.File("bad.txt"),
+                     std::string(kTrace) + "1574142016000\tTYPE_WAYPOINT\t1.5\n");
+  r = Iloc("import --format ilc --input " + dir.File("bad.txt") + " --out " + dir.File("out2"), dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find(dir.File("bad.txt") + ":9: TYPE_WAYPOINT"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir.File("out2/bad.session.jsonl")));
+  // ... unless asked to skip it.
+  r = Iloc("import --format ilc --skip-malformed --quiet --input " + dir.File("bad.txt") +
+               " --out " + dir.File("out2"),
+           dir);
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(std::filesystem::exists(dir.File("out2/bad.session.jsonl")));
+
+  r = Iloc("import --format ilc --input " + dir.File("nope") + " --out " + dir.File("o3"), dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("no such file"), std::string::npos) << r.err;
+}
+
+}  // namespace
+}  // namespace iloc
