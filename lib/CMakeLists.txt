@@ -4,6 +4,7 @@ add_library(iloc_core
   src/ilc_reader.cc
   src/scenarios.cc
   src/session.cc
+  src/session_fast_parse.cc
   src/session_io.cc
   src/session_rules.cc
   src/simulator.cc

@@ -149,9 +149,9 @@ Scenario Corridor(std::uint64_t seed) {
   sc.building.min_y_m = -3;
   sc.building.max_x_m = 8;
   sc.building.max_y_m = 27;
-  // Office walls along both corridors (5 dB), an office wall every 4 m.
+  // Office walls along both corridors (3 dB), an office wall every 4 m.
   auto wall = [&](double x0, double y0, double x1, double y1) {
-    AddWall(&sc.building, x0, y0, x1, y1, 5.0);
+    AddWall(&sc.building, x0, y0, x1, y1, 3.0);
   };
   wall(-1.5, -2, -1.5, 17.5);
   wall(1.5, -2, 1.5, 20.5);

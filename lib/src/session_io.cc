@@ -21,6 +21,7 @@
 #include "iloc/core/errors.h"
 #include "iloc/io/atomic_file.h"
 #include "iloc/io/session_io.h"
+#include "session_fast_parse.h"
 #include "session_rules.h"
 
 namespace iloc {
@@ -128,6 +129,40 @@ Eigen::Matrix<double, N, 1> ToVector(const json& value,
   return v;
 }
 
+// The rules both parsing paths apply to a record once it is read.
+void FinishImu(ImuSample* s, const Where& where) {
+  const std::string error = internal::CheckImuSample(*s);
+  if (!error.empty()) where.Fail(error);
+  if (s->Has(kImuRotation)) s->rotation.normalize();
+}
+
+void FinishScan(const WifiScan& scan, const Where& where) {
+  const std::string error = internal::CheckScan(scan);
+  if (!error.empty()) where.Fail(error);
+}
+
+void CheckImuOrder(const Session& session, const ImuSample& sample,
+                   const Where& where) {
+  if (!session.imu.empty() && sample.t_ns <= session.imu.back().t_ns) {
+    where.Fail("imu t_ns " + std::to_string(sample.t_ns) +
+               " is not after the previous imu sample's " +
+               std::to_string(session.imu.back().t_ns) +
+               " (records must be in time order)");
+  }
+}
+
+// Records of all kinds are in non-decreasing time order.
+void CheckTimeOrder(std::string_view kind, TimeNs t, const Where& where,
+                    TimeNs* last_t, std::string* last_kind) {
+  if (t < *last_t) {
+    where.Fail(std::string(kind) + " t_ns " + std::to_string(t) +
+               " is before the previous " + *last_kind + " record's " +
+               std::to_string(*last_t) + " (records must be in time order)");
+  }
+  *last_t = t;
+  last_kind->assign(kind);
+}
+
 void ParseHeader(const json& obj, const Where& where, Session* session) {
   CheckKeys(obj,
             {"format", "id", "device_id", "device_model", "building", "floor",
@@ -184,9 +219,7 @@ void ParseImu(const json& obj, const Where& where, ImuSample* s) {
     s->rotation = Eigen::Quaterniond(q[0], q[1], q[2], q[3]);
     s->fields |= kImuRotation;
   }
-  const std::string error = internal::CheckImuSample(*s);
-  if (!error.empty()) where.Fail(error);
-  if (s->Has(kImuRotation)) s->rotation.normalize();
+  FinishImu(s, where);
 }
 
 void ParseScan(const json& obj, const Where& where, WifiScan* scan) {
@@ -224,8 +257,7 @@ void ParseScan(const json& obj, const Where& where, WifiScan* scan) {
       where.Fail(ctx + ": " + e.reason());
     }
   }
-  const std::string error = internal::CheckScan(*scan);
-  if (!error.empty()) where.Fail(error);
+  FinishScan(*scan, where);
 }
 
 void ParseMark(const json& obj, const Where& where, MarkedLocation* mark) {
@@ -357,7 +389,7 @@ Session ParseSession(const std::string& text, const std::string& name) {
   bool have_header = false;
   bool have_end = false;
   TimeNs last_t = std::numeric_limits<TimeNs>::min();
-  std::string_view last_kind;
+  std::string last_kind;
   while (pos < text.size()) {
     std::size_t eol = text.find('\n', pos);
     if (eol == std::string::npos) eol = text.size();
@@ -367,6 +399,39 @@ Session ParseSession(const std::string& text, const std::string& name) {
     const Where where{name, line_no};
     if (IsBlank(line)) continue;
     if (have_end) where.Fail("trailing data after the end record");
+    // Fast path for the common record shapes; anything else (or anything
+    // wrong) goes through nlohmann::json below.
+    if (have_header) {
+      const std::string_view kind = internal::FastRecordKind(line);
+      TimeNs t = 0;
+      bool parsed = false;
+      if (kind == "imu") {
+        ImuSample sample;
+        if ((parsed = internal::FastParseImu(line, &sample))) {
+          FinishImu(&sample, where);
+          CheckImuOrder(session, sample, where);
+          t = sample.t_ns;
+          session.imu.push_back(sample);
+        }
+      } else if (kind == "scan") {
+        WifiScan scan;
+        if ((parsed = internal::FastParseScan(line, &scan))) {
+          FinishScan(scan, where);
+          t = scan.t_ns;
+          session.scans.push_back(std::move(scan));
+        }
+      } else if (kind == "mark") {
+        MarkedLocation mark;
+        if ((parsed = internal::FastParseMark(line, &mark))) {
+          t = mark.t_ns;
+          session.marks.push_back(mark);
+        }
+      }
+      if (parsed) {
+        CheckTimeOrder(kind, t, where, &last_t, &last_kind);
+        continue;
+      }
+    }
     json obj;
     try {
       obj = json::parse(line.begin(), line.end());
@@ -401,12 +466,7 @@ Session ParseSession(const std::string& text, const std::string& name) {
     if (k == "imu") {
       ImuSample sample;
       ParseImu(obj, where, &sample);
-      if (!session.imu.empty() && sample.t_ns <= session.imu.back().t_ns) {
-        where.Fail("imu t_ns " + std::to_string(sample.t_ns) +
-                   " is not after the previous imu sample's " +
-                   std::to_string(session.imu.back().t_ns) +
-                   " (records must be in time order)");
-      }
+      CheckImuOrder(session, sample, where);
       t = sample.t_ns;
       session.imu.push_back(std::move(sample));
     } else if (k == "scan") {
@@ -426,13 +486,7 @@ Session ParseSession(const std::string& text, const std::string& name) {
     } else {
       where.Fail("unknown record kind '" + k + "'");
     }
-    if (t < last_t) {
-      where.Fail(k + " t_ns " + std::to_string(t) + " is before the previous " +
-                 std::string(last_kind) + " record's " +
-                 std::to_string(last_t) + " (records must be in time order)");
-    }
-    last_t = t;
-    last_kind = k == "imu" ? "imu" : k == "scan" ? "scan" : "mark";
+    CheckTimeOrder(k, t, where, &last_t, &last_kind);
   }
   if (!have_header) throw ParseError(name, 0, "empty file (no header line)");
   if (!have_end) {

@@ -299,3 +299,34 @@ TEST(SessionIo, BlankLinesBeforeTheEndAreIgnored) {
 
 }  // namespace
 }  // namespace iloc
+
+namespace iloc {
+namespace {
+
+// Every record with a space after '{' misses the fast path and goes through
+// nlohmann::json: both paths must give the same session.
+TEST(SessionIo, FastAndGeneralParsersAgree) {
+  const std::string text = Serialise(SmallSession());
+  std::string spaced = text;
+  for (std::size_t p = 0; (p = spaced.find("{\"k\":", p)) != std::string::npos; p += 2) {
+    spaced.insert(p + 1, " ");
+  }
+  ASSERT_NE(text, spaced);
+  ExpectSame(ParseSession(text, "fast"), ParseSession(spaced, "general"));
+  // Keys in another order, also valid.
+  const Session reordered = ParseSession(
+      WithLine(2, R"({"k":"mark","y_m":100.43866,"x_m":165.0072,"t_ns":1574142012137000000})"), "x");
+  EXPECT_EQ(reordered.marks[0].x_m, 165.0072);
+}
+
+TEST(SessionIoRejects, NumbersJsonDoesNotAllow) {
+  for (const char* bad : {"[1.,2,3]", "[01,2,3]", "[inf,2,3]", "[0x10,2,3]", "[+1,2,3]",
+                          "[1e,2,3]", "[.5,2,3]"}) {
+    ExpectRejected(WithLine(3, std::string(R"({"k":"imu","t_ns":1574142012137000000,"acc":)") +
+                                   bad + "}"),
+                   3, "malformed JSON");
+  }
+}
+
+}  // namespace
+}  // namespace iloc
