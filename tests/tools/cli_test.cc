@@ -150,3 +150,31 @@ TEST(Cli, ImportIlcWritesSessionsAndSummary) {
 
 }  // namespace
 }  // namespace iloc
+
+namespace iloc {
+namespace {
+
+// data/README.md says how the sample was made; that must stay true.
+TEST(Cli, BundledSampleIsRemadeBitForBitByTheSimulator) {
+  testing::TempDir dir("data");
+  int code = 0;
+  testing::Run("sh " + std::string(ILOC_TEST_DATA_DIR) + "/make_data.sh " + ILOC_BINARY +
+                   " " + dir.File("remade"),
+               &code);
+  ASSERT_EQ(code, 0);
+  std::size_t compared = 0;
+  for (const char* sub : {"corridor", "attic"}) {
+    for (const auto& e :
+         std::filesystem::directory_iterator(std::string(ILOC_TEST_DATA_DIR) + "/" + sub)) {
+      const std::string remade = dir.File(std::string("remade/") + sub + "/" +
+                                          e.path().filename().string());
+      EXPECT_EQ(testing::ReadText(e.path().string()), testing::ReadText(remade))
+          << e.path() << " differs: regenerate data/ with data/make_data.sh";
+      ++compared;
+    }
+  }
+  EXPECT_EQ(compared, 6u);
+}
+
+}  // namespace
+}  // namespace iloc
