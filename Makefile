@@ -4,6 +4,7 @@
 # Both first install missing Debian packages when run as root; otherwise
 # they print the apt-get line to run and stop.
 
+MAKEFLAGS += --no-print-directory
 BUILD ?= build
 JOBS ?= 2
 ILOC := $(BUILD)/bin/iloc
