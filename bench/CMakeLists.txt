@@ -4,3 +4,9 @@ target_link_libraries(session_io_bench PRIVATE iloc::core benchmark::benchmark)
 target_compile_definitions(session_io_bench PRIVATE
   ILOC_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 iloc_warnings(session_io_bench)
+
+add_executable(step_counter_tune step_counter_tune.cc)
+target_link_libraries(step_counter_tune PRIVATE iloc::core)
+target_compile_definitions(step_counter_tune PRIVATE
+  ILOC_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+iloc_warnings(step_counter_tune)

@@ -2,6 +2,10 @@ add_library(iloc_core
   src/atomic_file.cc
   src/ground_truth_io.cc
   src/ilc_reader.cc
+  src/orientation.cc
+  src/oxford_reader.cc
+  src/pdr.cc
+  src/step_detector.cc
   src/scenarios.cc
   src/session.cc
   src/session_fast_parse.cc

@@ -4,7 +4,9 @@ add_executable(iloc
   common.cc
   cmd_import.cc
   cmd_info.cc
+  cmd_pdr.cc
   cmd_simulate.cc
+  cmd_steps.cc
   cmd_validate.cc)
 target_link_libraries(iloc PRIVATE iloc::solvers iloc::core glog::glog
   nlohmann_json::nlohmann_json)

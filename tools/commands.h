@@ -2,10 +2,12 @@
 // The iloc subcommands, one file each, and helpers they share.
 
 #include <nlohmann/json.hpp>
+#include <functional>
 #include <string>
 #include <vector>
 
 #include "args.h"
+#include "iloc/core/session.h"
 
 namespace iloc::tools {
 
@@ -13,11 +15,25 @@ Command MakeImportCommand();
 Command MakeValidateCommand();
 Command MakeSimulateCommand();
 Command MakeInfoCommand();
+Command MakeStepsCommand();
+Command MakePdrCommand();
 
 /// Session files named by `paths`: files as given, directories searched
 /// (recursively) for *.session.jsonl, sorted. @throws UsageError if none.
 std::vector<std::string> CollectSessionFiles(
     const std::vector<std::string>& paths);
+
+/// Calls `fn` for each session of `format` ("ilc" or "session") under the
+/// input paths, one at a time. @throws ParseError / UsageError.
+void ForEachSession(const std::string& format, const std::vector<std::string>& inputs,
+                    const std::function<void(const Session&)>& fn);
+
+/// Median, mean and maximum of a list (0s for an empty list).
+struct Stats {
+  double median = 0, mean = 0, max = 0, p90 = 0;
+  std::size_t n = 0;
+};
+Stats Summarise(std::vector<double> values);
 
 /// Creates `dir` (and parents). @throws UsageError if it is not possible.
 void EnsureDirectory(const std::string& dir);

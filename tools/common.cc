@@ -1,11 +1,13 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
 
 #include "commands.h"
+#include "iloc/io/ilc_reader.h"
 #include "iloc/io/session_io.h"
 
 namespace iloc::tools {
@@ -40,6 +42,35 @@ std::vector<std::string> CollectSessionFiles(
     }
   }
   return files;
+}
+
+void ForEachSession(const std::string& format, const std::vector<std::string>& inputs,
+                    const std::function<void(const Session&)>& fn) {
+  if (format == "ilc") {
+    std::vector<std::string> traces;
+    for (const std::string& input : inputs) {
+      const std::vector<std::string> found = FindIlcTraces(input);
+      traces.insert(traces.end(), found.begin(), found.end());
+    }
+    for (const std::string& t : traces) fn(ReadIlcTrace(t));
+  } else if (format == "session") {
+    for (const std::string& f : CollectSessionFiles(inputs)) fn(ReadSession(f));
+  } else {
+    throw UsageError("--format: '" + format + "' is not one of ilc|session");
+  }
+}
+
+Stats Summarise(std::vector<double> v) {
+  Stats s;
+  s.n = v.size();
+  if (v.empty()) return s;
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  s.median = n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+  for (double x : v) s.mean += x / static_cast<double>(n);
+  s.max = v.back();
+  s.p90 = v[std::min(n - 1, static_cast<std::size_t>(std::ceil(0.9 * n)) - 1)];
+  return s;
 }
 
 void EnsureDirectory(const std::string& dir) {

@@ -1,0 +1,71 @@
+#pragma once
+/// Pedestrian dead reckoning (SPEC §2): steps x step length along the
+/// walking heading, with a covariance that grows with every step.
+///
+/// Step k (at t_k) moves the walker by L_k along the heading of the step's
+/// interval. `StepTiming::kPreviousStep` is the thesis's rule (the bearing
+/// delayed by one step: the heading at t_{k-1}); `kMeanOverStep` uses the
+/// circular mean of the heading over [t_{k-1}, t_k], the direction actually
+/// walked during the step. The first step of a walk uses the heading at its
+/// own time.
+///
+/// Uncertainty: each step adds J diag(sigma_L^2, sigma_theta^2) J^T with
+/// J = d(displacement)/d(L, theta) = [[cos, -L sin], [sin, L cos]]; steps are
+/// treated as independent, which understates a heading bias (the offline
+/// solver estimates one per session).
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "iloc/core/session.h"
+#include "iloc/motion/orientation.h"
+#include "iloc/motion/step_detector.h"
+#include "iloc/motion/step_length.h"
+
+namespace iloc {
+
+enum class StepTiming { kPreviousStep, kMeanOverStep };
+
+struct PdrOptions {
+  StepDetectorOptions steps;
+  HeadingOptions heading;
+  StepLengthOptions step_length;
+  StepTiming timing = StepTiming::kMeanOverStep;
+  double step_length_sigma_m = 0.1;       ///< thesis: 0.8 +- 0.1 m
+  double heading_sigma_radians = 0.05;    ///< per step
+};
+
+struct PdrStep {
+  TimeNs t_ns = 0;
+  double x_m = 0, y_m = 0;     ///< position after the step (map frame)
+  double yaw_radians = 0;      ///< heading used for the step
+  double length_m = 0;
+  Eigen::Matrix2d covariance_m2 = Eigen::Matrix2d::Zero();
+};
+
+/// A PDR trajectory: the start pose and one entry per step.
+struct PdrTrajectory {
+  TimeNs start_t_ns = 0;
+  double start_x_m = 0, start_y_m = 0;
+  std::vector<PdrStep> steps;
+
+  /// Position at time t: piecewise linear between steps, held before the
+  /// first and after the last.
+  Eigen::Vector2d PositionAt(TimeNs t_ns) const;
+};
+
+/// Runs PDR over a session's IMU from (x0, y0) at t0 (steps before t0 are
+/// not used). @throws std::invalid_argument if the session has no
+/// accelerometer samples or the heading source has no data (e.g. no
+/// rotation vector recorded).
+PdrTrajectory RunPdr(const Session& session, const PdrOptions& options, TimeNs t0_ns,
+                     double x0_m, double y0_m);
+
+/// Displacement error between consecutive marks (ILC's segment metric):
+/// |(pdr(t_{i+1}) - pdr(t_i)) - (mark_{i+1} - mark_i)| for each pair.
+std::vector<double> SegmentErrors(const PdrTrajectory& pdr,
+                                  const std::vector<MarkedLocation>& marks);
+
+}  // namespace iloc
