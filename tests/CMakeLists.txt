@@ -42,3 +42,8 @@ add_test(NAME consumer_build_against_install
     -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_work
     -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
 set_tests_properties(consumer_build_against_install PROPERTIES TIMEOUT 600)
+
+iloc_add_test(motion_test
+  SOURCES motion/step_detector_test.cc motion/orientation_test.cc motion/pdr_test.cc
+          motion/oxford_reader_test.cc motion/motion_real_data_test.cc
+  LIBS iloc::core)

@@ -115,8 +115,8 @@ WalkResult SimulateWalk(const WalkPlan& plan, double rate_hz, Rng* rng) {
   };
 
   const double dt = 1.0 / rate_hz;
-  constexpr double kTurnGain = 4.0;                          // 1/s
-  const double kMaxTurnRate = DegreesToRadians(150.0);       // rad/s
+  constexpr double kTurnGain = 3.0;                          // 1/s
+  const double kMaxTurnRate = DegreesToRadians(100.0);       // rad/s
   constexpr double kReachedM = 0.35;
   constexpr double kRampS = 0.8;
 

@@ -79,7 +79,11 @@ int StepDetector::AddAccel(TimeNs t_ns, const Eigen::Vector3d& accel) {
     const double alpha = 1.0 - std::exp(-dt / options_.gravity_time_constant_s);
     gravity_ += alpha * (accel - gravity_);
   }
-  return AddActivity(t_ns, (accel - gravity_).norm(), dt);
+  const Eigen::Vector3d linear = accel - gravity_;
+  const double activity = options_.vertical_activity
+                              ? std::abs(linear.dot(gravity_.normalized()))
+                              : linear.norm();
+  return AddActivity(t_ns, activity, dt);
 }
 
 int StepDetector::AddLinearAccel(TimeNs t_ns, const Eigen::Vector3d& linear) {
@@ -126,8 +130,13 @@ void StepDetector::UpdateCadence(TimeNs t_ns, double a) {
   for (int lag = lo - 1; lag <= hi + 1; ++lag) r[lag] = Autocorrelation(x, lag);
   double top = 0;
   for (int lag = lo; lag <= hi; ++lag) top = std::max(top, r[lag]);
+  // Without a clear rhythm now (a turn, a bump) keep the last period for a
+  // while: people keep their cadence through a corner.
+  auto lose_rhythm = [&]() {
+    if (NsToSeconds(t_ns - period_t_ns_) > options_.period_hold_s) period_s_ = 0;
+  };
   if (top < options_.min_periodicity) {
-    period_s_ = 0;  // not walking rhythmically
+    lose_rhythm();
     return;
   }
   int best = -1;
@@ -135,9 +144,10 @@ void StepDetector::UpdateCadence(TimeNs t_ns, double a) {
     if (r[lag] >= r[lag - 1] && r[lag] >= r[lag + 1] && r[lag] >= 0.85 * top) best = lag;
   }
   if (best < 0) {
-    period_s_ = 0;
+    lose_rhythm();
     return;
   }
+  period_t_ns_ = t_ns;
   // Sub-bin refinement of the stride lag by a parabola through the peak.
   double stride = best;
   if (best > lo && best < hi) {

@@ -58,6 +58,12 @@ struct StepDetectorOptions {
   /// in a row (each within 2 s of the last); a shorter run is dropped
   /// (picking the phone up is not walking). 1 = count every step.
   int min_steps_to_start = 8;
+  /// Keep the last measured step period this long when the rhythm is not
+  /// clear in the current window (s).
+  double period_hold_s = 0.0;
+  /// Activity from the vertical component |(a - g) . g/|g|| instead of the
+  /// magnitude |a - g| (insensitive to centripetal acceleration in turns).
+  bool vertical_activity = false;
   /// A gap in the samples longer than this resets the detector (s).
   double max_gap_s = 1.0;
 
@@ -113,6 +119,7 @@ class StepDetector {
   int bin_count_ = 0;
   int bins_since_update_ = 0;
   double period_s_ = 0;
+  TimeNs period_t_ns_ = 0;  // when period_s_ was last measured
   std::vector<TimeNs> tentative_;  // steps held until walking is clear
   std::vector<TimeNs> new_steps_;
   std::size_t steps_ = 0;

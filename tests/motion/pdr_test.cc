@@ -1,0 +1,105 @@
+#include "iloc/motion/pdr.h"
+
+#include <gtest/gtest.h>
+
+#include "iloc/sim/simulator.h"
+
+namespace iloc {
+namespace {
+
+Simulation Walk(const std::vector<double>& route, std::uint64_t seed) {
+  Scenario sc;
+  sc.name = "pdr-test";
+  WalkPlan plan;
+  plan.session_id = "walk";
+  plan.walker_id = "w";
+  plan.device_id = "phone";
+  plan.route_xy_m = route;
+  plan.step_length_m = 0.75;
+  plan.cadence_hz = 1.8;
+  sc.walks.push_back(plan);
+  return Simulate(sc, seed);
+}
+
+PdrOptions ConstantSteps(HeadingSource source) {
+  PdrOptions o;
+  o.heading.source = source;
+  o.step_length.model = StepLengthModel::kConstant;
+  o.step_length.constant_m = 0.75;
+  return o;
+}
+
+TEST(Pdr, StraightWalkEndsWhereTheWalkerDid) {
+  const Simulation sim = Walk({0, 0, 30, 0}, 1);
+  const Session& s = sim.sessions[0];
+  for (HeadingSource h : {HeadingSource::kRotationVector, HeadingSource::kTwoStageEkf}) {
+    const PdrTrajectory pdr = RunPdr(s, ConstantSteps(h), s.marks.front().t_ns, 0, 0);
+    const Eigen::Vector2d end = pdr.PositionAt(s.marks.back().t_ns);
+    EXPECT_NEAR(end.x(), s.marks.back().x_m, 1.5) << HeadingSourceName(h);
+    EXPECT_NEAR(end.y(), s.marks.back().y_m, 1.0) << HeadingSourceName(h);
+    // Uncertainty grows with every step.
+    for (std::size_t i = 1; i < pdr.steps.size(); ++i) {
+      EXPECT_GT(pdr.steps[i].covariance_m2.trace(), pdr.steps[i - 1].covariance_m2.trace());
+    }
+  }
+}
+
+TEST(Pdr, SquareWalkCloses) {
+  const Simulation sim = Walk({0, 0, 10, 0, 10, 10, 0, 10, 0, 0}, 2);
+  const Session& s = sim.sessions[0];
+  ASSERT_EQ(s.marks.size(), 5u);
+  const PdrTrajectory pdr =
+      RunPdr(s, ConstantSteps(HeadingSource::kTwoStageEkf), s.marks.front().t_ns, 0, 0);
+  for (const MarkedLocation& m : s.marks) {
+    const Eigen::Vector2d p = pdr.PositionAt(m.t_ns);
+    EXPECT_LT(std::hypot(p.x() - m.x_m, p.y() - m.y_m), 1.5) << "mark at " << m.x_m << ", " << m.y_m;
+  }
+  const std::vector<double> errors = SegmentErrors(pdr, s.marks);
+  ASSERT_EQ(errors.size(), 4u);
+  for (double e : errors) EXPECT_LT(e, 1.5);
+}
+
+TEST(Pdr, MissingHeadingSourceIsAnError) {
+  Session s;
+  s.id = "no-rotation";
+  for (int i = 0; i < 100; ++i) {
+    ImuSample m;
+    m.t_ns = i * 20 * kNsPerMillisecond;
+    m.accel_mps2 = {0, 0, 9.8};
+    m.fields = kImuAccel;
+    s.imu.push_back(m);
+  }
+  EXPECT_THROW(RunPdr(s, ConstantSteps(HeadingSource::kRotationVector), 0, 0, 0),
+               std::invalid_argument);
+}
+
+TEST(SegmentErrors, DisplacementDifferenceBetweenMarks) {
+  PdrTrajectory pdr;
+  pdr.start_t_ns = 0;
+  pdr.steps.push_back({kNsPerSecond, 1, 0, 0, 1, {}});
+  pdr.steps.push_back({2 * kNsPerSecond, 2, 0, 0, 1, {}});
+  // Halfway through the second step the walker is at (1.5, 0).
+  EXPECT_NEAR(pdr.PositionAt(1500 * kNsPerMillisecond).x(), 1.5, 1e-12);
+  const std::vector<MarkedLocation> marks = {{0, 10, 10}, {2 * kNsPerSecond, 12, 11}};
+  const std::vector<double> e = SegmentErrors(pdr, marks);
+  ASSERT_EQ(e.size(), 1u);
+  EXPECT_NEAR(e[0], 1.0, 1e-12);  // (2, 0) walked against (2, 1) true
+}
+
+TEST(StepLength, ConstantWeinbergAndClamp) {
+  StepLengthOptions o;
+  o.model = StepLengthModel::kConstant;
+  o.constant_m = 0.8;
+  EXPECT_DOUBLE_EQ(StepLength(o, 5, 1), 0.8);
+  o.scale = 1.1;
+  EXPECT_DOUBLE_EQ(StepLength(o, 5, 1), 0.88);
+  o = StepLengthOptions();
+  o.model = StepLengthModel::kWeinberg;
+  o.weinberg_k = 0.5;
+  EXPECT_NEAR(StepLength(o, 17, 1), 0.5 * 2.0, 1e-12);  // 16^(1/4) = 2
+  EXPECT_DOUBLE_EQ(StepLength(o, 1e6, 0), o.max_m);
+  EXPECT_THROW(ParseStepLengthModel("stride"), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace iloc

@@ -1,0 +1,125 @@
+#include "iloc/motion/step_detector.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "iloc/core/angles.h"
+
+namespace iloc {
+namespace {
+
+struct Signal {
+  std::vector<TimeNs> t;
+  std::vector<Eigen::Vector3d> a;
+  std::vector<TimeNs> steps;  // true step times (the bounce peaks)
+};
+
+// A phone tilted arbitrarily (gravity 9.5 m/s^2 along `up`), still for
+// `still_s`, then walking at `cadence_hz` for `walk_s`, then still again.
+// Each step is a bounce of `amp`; `weak` scales every other step (a phone
+// on one side of the body); `double_peak` adds a toe-off peak 0.15 s later.
+Signal Walk(double rate_hz, double cadence_hz, double walk_s, double still_s, double amp,
+            double weak = 1.0, bool double_peak = false, unsigned seed = 1) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> noise(0.0, 0.05);
+  const Eigen::Vector3d up = Eigen::Vector3d(0.3, 0.8, 0.5).normalized();
+  Signal s;
+  const double total = walk_s + 2 * still_s;
+  const double period = 1.0 / cadence_hz;
+  // Step peaks at still_s + (k + 0.5) period.
+  for (double tk = still_s + 0.5 * period; tk < still_s + walk_s; tk += period) {
+    s.steps.push_back(SecondsToNs(tk));
+  }
+  for (double t = 0; t < total; t += 1.0 / rate_hz) {
+    double bounce = 0;
+    for (std::size_t k = 0; k < s.steps.size(); ++k) {
+      const double dt = t - NsToSeconds(s.steps[k]);
+      const double a = (k % 2 == 1 ? weak : 1.0) * amp;
+      bounce += a * std::exp(-dt * dt / (2 * 0.06 * 0.06));
+      if (double_peak) bounce += 0.6 * a * std::exp(-(dt - 0.15) * (dt - 0.15) / (2 * 0.04 * 0.04));
+    }
+    s.t.push_back(SecondsToNs(t));
+    s.a.push_back(up * (9.5 + bounce) + Eigen::Vector3d(noise(rng), noise(rng), noise(rng)));
+  }
+  return s;
+}
+
+TEST(StepDetector, CountsKnownStepsAtTheirTimes) {
+  for (double rate : {50.0, 100.0, 220.0}) {
+    const Signal s = Walk(rate, 1.8, 30, 3, 3.0);
+    const std::vector<TimeNs> steps = DetectSteps(s.t, s.a);
+    ASSERT_NEAR(static_cast<double>(steps.size()), static_cast<double>(s.steps.size()), 1.0)
+        << rate << " Hz";
+    // Each detection is within 0.1 s of a true step.
+    for (TimeNs d : steps) {
+      double nearest = 1e9;
+      for (TimeNs t : s.steps) nearest = std::min(nearest, std::abs(NsToSeconds(d - t)));
+      EXPECT_LT(nearest, 0.1) << rate << " Hz";
+    }
+  }
+}
+
+TEST(StepDetector, NoStepsStandingStill) {
+  const Signal s = Walk(50, 1.8, 0, 20, 3.0);
+  EXPECT_TRUE(DetectSteps(s.t, s.a).empty());
+}
+
+TEST(StepDetector, AShortBurstIsNotAWalk) {
+  // Three bumps (picking the phone up) then stillness: dropped.
+  const Signal s = Walk(50, 1.8, 1.6, 5, 4.0);
+  ASSERT_EQ(s.steps.size(), 3u);
+  EXPECT_TRUE(DetectSteps(s.t, s.a).empty());
+  StepDetectorOptions every;
+  every.min_steps_to_start = 1;
+  EXPECT_EQ(DetectSteps(s.t, s.a, every).size(), 3u);
+}
+
+TEST(StepDetector, CadenceRestoresTheWeakFootAndMergesDoublePeaks) {
+  // Every other step at 25 % strength: under the running mean.
+  const Signal weak = Walk(100, 1.9, 40, 3, 3.0, 0.25);
+  StepDetectorOptions no_cadence;
+  no_cadence.use_cadence = false;
+  const double truth = static_cast<double>(weak.steps.size());
+  EXPECT_LT(static_cast<double>(DetectSteps(weak.t, weak.a, no_cadence).size()), 0.8 * truth);
+  EXPECT_NEAR(static_cast<double>(DetectSteps(weak.t, weak.a).size()), truth, 0.03 * truth);
+  // Heel strike and toe off: one step, not two.
+  const Signal twin = Walk(100, 1.6, 40, 3, 3.0, 1.0, true);
+  EXPECT_NEAR(static_cast<double>(DetectSteps(twin.t, twin.a).size()),
+              static_cast<double>(twin.steps.size()), 0.03 * twin.steps.size());
+}
+
+TEST(StepDetector, TracksTheCadence) {
+  const Signal s = Walk(50, 2.0, 20, 1, 3.0);
+  StepDetector d;
+  for (std::size_t i = 0; i < s.t.size() && NsToSeconds(s.t[i]) < 15; ++i) d.AddAccel(s.t[i], s.a[i]);
+  EXPECT_NEAR(d.step_period_s(), 0.5, 0.02);
+}
+
+TEST(StepDetector, GravityIsEstimatedNotAssumed) {
+  // The same walk with gravity read as 9.44 and as 10.2: the same count.
+  Signal a = Walk(50, 1.8, 30, 3, 3.0);
+  Signal b = a;
+  for (auto& v : b.a) v *= 10.2 / 9.5;
+  EXPECT_NEAR(static_cast<double>(DetectSteps(a.t, a.a).size()),
+              static_cast<double>(DetectSteps(b.t, b.a).size()), 1.0);
+}
+
+TEST(StepDetectorOptions, RejectsBadValues) {
+  std::string error;
+  StepDetectorOptions o;
+  EXPECT_TRUE(o.IsValid(&error)) << error;
+  o.min_step_interval_s = 0.01;
+  EXPECT_FALSE(o.IsValid(&error));
+  o = StepDetectorOptions();
+  o.mean_window_s = 0;
+  EXPECT_FALSE(o.IsValid(&error));
+  o = StepDetectorOptions();
+  o.min_periodicity = 1.5;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_THROW(StepDetector{o}, std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace iloc
