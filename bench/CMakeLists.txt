@@ -10,3 +10,7 @@ target_link_libraries(step_counter_tune PRIVATE iloc::core)
 target_compile_definitions(step_counter_tune PRIVATE
   ILOC_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 iloc_warnings(step_counter_tune)
+
+add_executable(motion_bench motion_bench.cc)
+target_link_libraries(motion_bench PRIVATE iloc::core benchmark::benchmark)
+iloc_warnings(motion_bench)

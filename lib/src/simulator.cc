@@ -263,7 +263,12 @@ class SessionSimulator {
     const double dt = 1.0 / o.rate_hz;
     const std::size_t n = walk.states.size();
     const double pitch0 = DegreesToRadians(plan.pitch_degrees);
-    const double gait_accel = 2.2 + 0.6 * rng->Uniform();  // m/s^2 per walker
+    // Longer steps bounce harder: the walker's bounce follows Weinberg's
+    // relation L = k (a_max - a_min)^(1/4) with a k of its own (published
+    // values are 0.41-0.5), clamped to what phones record (2-12 m/s^2).
+    const double weinberg_k = rng->Uniform(0.42, 0.50);
+    const double gait_accel =
+        std::clamp(std::pow(plan.step_length_m / weinberg_k, 4.0), 2.0, 12.0);
 
     // Attitude per tick (gait sway on pitch and roll).
     std::vector<Eigen::Matrix3d> attitude(n);

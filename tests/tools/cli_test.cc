@@ -178,3 +178,63 @@ TEST(Cli, BundledSampleIsRemadeBitForBitByTheSimulator) {
 
 }  // namespace
 }  // namespace iloc
+
+namespace iloc {
+namespace {
+
+TEST(Cli, StepsOnSimulatedSessionsWithTruth) {
+  testing::TempDir dir("steps");
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  Result r = Iloc("steps --format session --input " + data + " --truth " + data +
+                      "/truth.json --json",
+                  dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["recordings"], 3);
+  EXPECT_GT(j["steps"].get<int>(), 500);
+  EXPECT_LT(j["worst_error_pct"].get<double>(), 6.0);
+  for (const auto& row : j["per_recording"]) EXPECT_TRUE(row.contains("truth_steps"));
+}
+
+TEST(Cli, StepsOnTheOxfordValidationWalk) {
+  const std::string shared = testing::SharedData("steps/oxford/validation");
+  if (shared.empty()) GTEST_SKIP() << "../shared/data/steps/oxford is missing";
+  testing::TempDir dir("oxford");
+  Result r = Iloc("steps --format oxford --input " + shared + "/user2_hand_1506421987098.csv --json", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["truth_steps"], 340);
+  const double steps = j["steps"].get<double>();
+  EXPECT_NEAR(j["error_pct"].get<double>(), 100.0 * std::abs(steps - 340) / 340, 1e-9);
+  EXPECT_LT(j["error_pct"].get<double>(), 3.0);
+}
+
+TEST(Cli, PdrScoresSegmentsAndWritesTrajectories) {
+  testing::TempDir dir("pdr");
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  Result r = Iloc("pdr --format session --input " + data + " --heading two-stage-ekf --truth " +
+                      data + "/truth.json --per-trace --json --out " + dir.File("pdr.json"),
+                  dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["traces"], 3);
+  EXPECT_EQ(j["segments"], 66);  // 22 per walker
+  EXPECT_LT(j["segment_error_mean_m"].get<double>(), 3.0);
+  EXPECT_LT(j["heading_rms_deg_mean"].get<double>(), 20.0);
+  ASSERT_EQ(j["per_trace"].size(), 3u);
+  const nlohmann::json out = nlohmann::json::parse(testing::ReadText(dir.File("pdr.json")));
+  EXPECT_EQ(out["format"], "iloc.pdr/1");
+  ASSERT_EQ(out["trajectories"].size(), 3u);
+  EXPECT_GT(out["trajectories"][0]["steps"].size(), 100u);
+  // A heading source the recording lacks is a clear error, exit 1.
+  r = Iloc("pdr --format session --input " + std::string(ILOC_TEST_DATA_DIR) +
+               "/attic --heading gyro",
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("attic-survey"), std::string::npos) << r.err;
+  r = Iloc("pdr --format session --input " + data + " --heading compass", dir);
+  EXPECT_EQ(r.code, 1);
+}
+
+}  // namespace
+}  // namespace iloc
