@@ -52,7 +52,7 @@ double IlcSegmentErrorMean(HeadingSource source) {
 TEST(MotionRealData, IlcPdrBeatsTheOrganisersBaseline) {
   if (testing::SharedData("ilc").empty()) GTEST_SKIP() << "../shared/data/ilc is missing";
   // The organisers' PDR: 2.7-2.8 m per segment. Measured here: rotation
-  // vector 1.90 m, two-stage EKF 1.97 m, accel+mag 2.05 m (Weinberg steps).
+  // vector 1.90 m, two-stage EKF 1.96 m, accel+mag 2.05 m (Weinberg steps).
   EXPECT_LT(IlcSegmentErrorMean(HeadingSource::kRotationVector), 2.0);
   EXPECT_LT(IlcSegmentErrorMean(HeadingSource::kTwoStageEkf), 2.1);
   EXPECT_LT(IlcSegmentErrorMean(HeadingSource::kAccelMag), 2.2);
