@@ -4,7 +4,13 @@ add_library(iloc_core
   src/ilc_reader.cc
   src/orientation.cc
   src/oxford_reader.cc
+  src/path_loss_fit.cc
   src/pdr.cc
+  src/radio_dataset.cc
+  src/radio_evaluation.cc
+  src/radio_map.cc
+  src/locators.cc
+  src/wifi_datasets.cc
   src/step_detector.cc
   src/scenarios.cc
   src/session.cc

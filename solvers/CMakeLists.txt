@@ -1,4 +1,7 @@
 add_library(iloc_solvers
+  src/path_loss_fit_ls.cc
+  src/radio_locators.cc
+  src/robust_lateration.cc
   src/solver_options.cc)
 add_library(iloc::solvers ALIAS iloc_solvers)
 set_target_properties(iloc_solvers PROPERTIES EXPORT_NAME solvers)

@@ -47,3 +47,11 @@ iloc_add_test(motion_test
   SOURCES motion/step_detector_test.cc motion/orientation_test.cc motion/pdr_test.cc
           motion/oxford_reader_test.cc motion/motion_real_data_test.cc
   LIBS iloc::core)
+
+iloc_add_test(radio_test
+  SOURCES radio/radio_test.cc radio/wifi_datasets_test.cc radio/radio_real_data_test.cc
+  LIBS iloc::solvers)
+target_compile_definitions(radio_test PRIVATE ILOC_EXTRACTED_DIR="${ILOC_EXTRACTED_DIR}")
+iloc_add_test(radio_solvers_test
+  SOURCES radio/radio_solvers_test.cc
+  LIBS iloc::solvers)

@@ -2,8 +2,11 @@ add_executable(iloc
   main.cc
   args.cc
   common.cc
+  radio_common.cc
   cmd_import.cc
+  cmd_fit_pathloss.cc
   cmd_info.cc
+  cmd_locate.cc
   cmd_pdr.cc
   cmd_simulate.cc
   cmd_steps.cc

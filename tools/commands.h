@@ -17,6 +17,8 @@ Command MakeSimulateCommand();
 Command MakeInfoCommand();
 Command MakeStepsCommand();
 Command MakePdrCommand();
+Command MakeFitPathLossCommand();
+Command MakeLocateCommand();
 
 /// Session files named by `paths`: files as given, directories searched
 /// (recursively) for *.session.jsonl, sorted. @throws UsageError if none.

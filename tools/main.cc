@@ -20,7 +20,8 @@ using iloc::tools::Command;
 std::vector<Command> AllCommands() {
   return {iloc::tools::MakeImportCommand(), iloc::tools::MakeValidateCommand(),
           iloc::tools::MakeInfoCommand(),   iloc::tools::MakeSimulateCommand(),
-          iloc::tools::MakeStepsCommand(),  iloc::tools::MakePdrCommand()};
+          iloc::tools::MakeStepsCommand(),  iloc::tools::MakePdrCommand(),
+          iloc::tools::MakeFitPathLossCommand(), iloc::tools::MakeLocateCommand()};
 }
 
 void PrintHelp(const std::vector<Command>& commands) {

@@ -1,0 +1,58 @@
+#pragma once
+/// RSSI factor (SPEC §3 eq. 2.3.1, §5): one per (scan, AP) reading.
+///
+///   r = (rssi_dbm - offset_db - (A - 10 gamma log10(max(d, d_min)))) / sigma_db
+///   d = |device_xy - ap_xy|                                   [m, map frame]
+///
+/// Dimensionless (whitened). Blocks, in order:
+///   device_xy[2] (m), ap_xy[2] (m), path_loss[2] = {A (dBm at 1 m), gamma}.
+/// `offset_db` is a known device offset (the variant with the offset as a
+/// parameter block is RssiFactorWithOffset). d is floored at
+/// kMinDistanceM: sqrt(0) is never differentiated (the squared distance is
+/// floored before the root) and log10(0) never evaluated.
+
+#include <ceres/autodiff_cost_function.h>
+
+#include <cmath>
+
+#include "iloc/radio/path_loss.h"
+
+namespace iloc {
+
+/// The distance |a - b| floored at kMinDistanceM, safe for Jets at a == b.
+template <typename T>
+T FlooredDistance(const T* a, const T* b) {
+  using std::sqrt;
+  const T dx = a[0] - b[0], dy = a[1] - b[1];
+  const T d2 = dx * dx + dy * dy;
+  const T floor2 = T(kMinDistanceM * kMinDistanceM);
+  return d2 < floor2 ? T(kMinDistanceM) : sqrt(d2);
+}
+
+class RssiFactor {
+ public:
+  static constexpr int kNumResiduals = 1, kXySize = 2, kPathLossSize = 2;
+
+  RssiFactor(double rssi_dbm, double sigma_db, double offset_db = 0.0)
+      : rssi_dbm_(rssi_dbm), inv_sigma_(1.0 / sigma_db), offset_db_(offset_db) {}
+
+  template <typename T>
+  bool operator()(const T* const device_xy, const T* const ap_xy, const T* const path_loss,
+                  T* residual) const {
+    const T d = FlooredDistance(device_xy, ap_xy);
+    residual[0] = (T(rssi_dbm_ - offset_db_) - PredictRssiDbm(d, path_loss[0], path_loss[1])) *
+                  T(inv_sigma_);
+    return true;
+  }
+
+  static ceres::CostFunction* Create(double rssi_dbm, double sigma_db, double offset_db = 0.0) {
+    return new ceres::AutoDiffCostFunction<RssiFactor, kNumResiduals, kXySize, kXySize,
+                                           kPathLossSize>(
+        new RssiFactor(rssi_dbm, sigma_db, offset_db));
+  }
+
+ private:
+  double rssi_dbm_, inv_sigma_, offset_db_;
+};
+
+}  // namespace iloc

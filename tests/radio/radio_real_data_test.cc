@@ -1,0 +1,82 @@
+// The radio figures on the shared WiFi sets (docs/radio.md) with the
+// defaults, as bounds measured plus a margin. Each skips without the data.
+
+#include <gtest/gtest.h>
+
+#include "iloc/io/wifi_datasets.h"
+#include "iloc/radio/evaluation.h"
+#include "iloc/solvers/path_loss_fit_ls.h"
+#include "iloc/solvers/radio_locators.h"
+#include "test_util.h"
+
+namespace iloc {
+namespace {
+
+ErrorSummary Score(const std::string& method, const RadioDataset& train, const RadioDataset& test,
+                   bool average = false) {
+  LocatorSpec spec;
+  spec.method = method;
+  const auto locator = MakeLocator(spec, train);
+  return Summarise(EvaluateLocator(*locator, AlignAps(test, train), average), train.has_buildings,
+                   train.has_floors);
+}
+
+TEST(RadioRealData, UjiIndoorLocValidation) {
+  const std::string dir = std::string(ILOC_EXTRACTED_DIR) + "/wifi/ujiindoorloc";
+  if (!std::filesystem::exists(dir + "/trainingData.csv")) {
+    GTEST_SKIP() << "UJIIndoorLoc not extracted (../shared/data/wifi/ujiindoorloc missing)";
+  }
+  const RadioDataset train = ReadUjiIndoorLoc(dir + "/trainingData.csv");
+  const RadioDataset test = ReadUjiIndoorLoc(dir + "/validationData.csv");
+  const ErrorSummary s = Score("wknn", train, test);
+  EXPECT_EQ(s.n, 1111u);
+  EXPECT_LT(s.mean_m, 6.8);  // measured 6.48 m; EvAAL 2015 kNN baseline 8.46 m
+  EXPECT_GE(s.building_hit_pct, 99.5);
+  EXPECT_GT(s.floor_hit_pct, 94.0);  // measured 95.3 %
+}
+
+TEST(RadioRealData, SodIndoorLocBeatsPlain3Nn) {
+  const std::string root = testing::SharedData("wifi/sodindoorloc");
+  if (root.empty()) GTEST_SKIP() << "../shared/data/wifi/sodindoorloc is missing";
+  const std::string aps = root + "/ap_positions_derived.csv";
+  const RadioDataset ctr = ReadSodIndoorLoc(root + "/CETC331/Training_CETC331.csv", aps);
+  const RadioDataset cte = ReadSodIndoorLoc(root + "/CETC331/Testing_CETC331.csv", aps);
+  EXPECT_LT(Score("wknn", ctr, cte).mean_m, 2.6);  // measured 2.44; plain 3-NN 3.00
+  const RadioDataset htr = ReadSodIndoorLoc(root + "/HCXY/Training_HCXY_All_Avg.csv", aps);
+  const RadioDataset hte = ReadSodIndoorLoc(root + "/HCXY/Testing_HCXY_All.csv", aps);
+  EXPECT_LT(Score("wknn", htr, hte).mean_m, 1.85);  // measured 1.70; plain 3-NN 2.29
+  // The robust lateration beats the linear one.
+  EXPECT_LT(Score("lateration-robust", ctr, cte).mean_m, Score("lateration", ctr, cte).mean_m);
+}
+
+TEST(RadioRealData, MannheimSingleAndAveraged) {
+  const std::string offline =
+      std::string(ILOC_EXTRACTED_DIR) + "/wifi/mannheim/offline.final.trace.txt";
+  const std::string root = testing::SharedData("wifi/mannheim");
+  if (root.empty() || !std::filesystem::exists(offline)) GTEST_SKIP() << "Mannheim data missing";
+  const RadioDataset train = ReadMannheim(offline, root + "/accessPointLocations.txt");
+  const RadioDataset test = ReadMannheim(root + "/online.final.trace.txt", root + "/accessPointLocations.txt");
+  EXPECT_LT(Score("wknn", train, test).mean_m, 2.7);        // measured 2.49
+  EXPECT_LT(Score("wknn", train, test, true).mean_m, 2.4);  // averaged per spot
+  const double robust = Score("lateration-robust", train, test).mean_m;
+  EXPECT_LT(robust, Score("lateration", train, test).mean_m);
+  EXPECT_LT(robust, 6.6);  // measured 6.20
+}
+
+TEST(RadioRealData, FengPathLossExponentGrowsWithoutLineOfSight) {
+  const std::string root = testing::SharedData("wifi/feng");
+  if (root.empty()) GTEST_SKIP() << "../shared/data/wifi/feng is missing";
+  double gamma[3];
+  int i = 0;
+  for (const char* scene : {"lecture_theatre", "office", "corridor"}) {
+    const RadioDataset d =
+        ReadFeng(root + "/database_" + scene + "_train.csv", root + "/AP_position.txt");
+    gamma[i++] = FitPathLossLeastSquares(RangeSamples(d), d.NumAps()).global.gamma;
+  }
+  // LOS < mixed < NLOS: measured 1.62, 2.18, 3.41.
+  EXPECT_LT(gamma[0], gamma[1]);
+  EXPECT_LT(gamma[1], gamma[2]);
+}
+
+}  // namespace
+}  // namespace iloc

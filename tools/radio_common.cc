@@ -1,0 +1,25 @@
+#include "radio_common.h"
+
+#include "commands.h"
+#include "iloc/io/ground_truth_io.h"
+#include "iloc/io/wifi_datasets.h"
+
+namespace iloc::tools {
+
+RadioDataset LoadRadioDataset(const std::string& format, const std::string& path,
+                              const std::string& aps) {
+  if (format == "uji") return ReadUjiIndoorLoc(path);
+  if (format == "sod") return ReadSodIndoorLoc(path, aps);
+  if (format == "mannheim") return ReadMannheim(path, aps);
+  if (format == "feng") return ReadFeng(path, aps);
+  if (format == "session") {
+    std::vector<Session> sessions;
+    ForEachSession("session", {path}, [&](const Session& s) { sessions.push_back(s); });
+    if (aps.empty()) return RadioDatasetFromSessions(sessions);
+    const GroundTruth truth = ReadGroundTruth(aps);
+    return RadioDatasetFromSessions(sessions, &truth);
+  }
+  throw UsageError("--format: '" + format + "' is not one of uji|sod|mannheim|feng|session");
+}
+
+}  // namespace iloc::tools
