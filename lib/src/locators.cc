@@ -50,7 +50,7 @@ float KnnLocator::Represent(double rssi) const {
     // Sorensen needs non-negative values: shift by the missing value.
     return static_cast<float>(options_.metric == SignalMetric::kSorensen ? v - missing_ : v);
   }
-  return static_cast<float>(std::pow((v - missing_) / -missing_, 2.718281828459045));
+  return static_cast<float>(std::pow((v - missing_) / -missing_, options_.powed_exponent));
 }
 
 LocationEstimate KnnLocator::Locate(const std::vector<double>& rssi) const {
@@ -103,7 +103,9 @@ LocationEstimate KnnLocator::Locate(const std::vector<double>& rssi) const {
     k = kept;
   }
   auto weight = [&](std::size_t j) {
-    return options_.weighted ? 1.0 / (static_cast<double>(d[j].first) + 1e-6) : 1.0;
+    return options_.weighted
+               ? 1.0 / std::pow(static_cast<double>(d[j].first) + 1e-6, options_.weight_power)
+               : 1.0;
   };
   // Building, then floor, by weighted vote of the k neighbours.
   std::map<int, double> building_votes;
