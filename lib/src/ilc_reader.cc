@@ -11,6 +11,7 @@
 
 #include "iloc/core/errors.h"
 #include "iloc/io/atomic_file.h"
+#include "text_lines.h"
 
 namespace iloc {
 namespace {
@@ -18,22 +19,6 @@ namespace {
 namespace fs = std::filesystem;
 
 constexpr TimeNs kStaleAfterNs = 2 * kNsPerSecond;
-
-// One line split on tabs, with a trailing '\r' removed.
-void SplitTabs(std::string_view line, std::vector<std::string_view>* fields) {
-  fields->clear();
-  if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
-  std::size_t start = 0;
-  while (true) {
-    const std::size_t tab = line.find('\t', start);
-    if (tab == std::string_view::npos) {
-      fields->push_back(line.substr(start));
-      return;
-    }
-    fields->push_back(line.substr(start, tab - start));
-    start = tab + 1;
-  }
-}
 
 bool ParseInt64(std::string_view s, std::int64_t* out) {
   const auto r = std::from_chars(s.data(), s.data() + s.size(), *out);
@@ -120,16 +105,10 @@ Session ReadIlcTrace(const std::string& path,
   std::vector<std::string_view> f;
   TimeNs last_t = std::numeric_limits<TimeNs>::min();
 
-  std::size_t pos = 0, line_no = 0;
-  while (pos < text.size()) {
-    std::size_t eol = text.find('\n', pos);
-    if (eol == std::string::npos) eol = text.size();
-    const std::string_view line(text.data() + pos, eol - pos);
-    pos = eol + 1;
-    ++line_no;
+  internal::ForEachLine(text, [&](std::size_t line_no, std::string_view line) {
     ++stats.lines;
-    if (line.empty() || line == "\r") continue;
-    SplitTabs(line, &f);
+    if (line.empty()) return;
+    internal::SplitFields(line, '\t', "", &f);
     if (line[0] == '#') {
       for (std::string_view token : f) {
         std::string v;
@@ -138,7 +117,7 @@ Session ReadIlcTrace(const std::string& path,
         if (!(v = HeaderValue(token, "Brand")).empty()) brand = v;
         if (!(v = HeaderValue(token, "Model")).empty()) model = v;
       }
-      continue;
+      return;
     }
     // A malformed line either throws or is skipped, as the options say.
     auto malformed = [&](const std::string& what) {
@@ -150,7 +129,7 @@ Session ReadIlcTrace(const std::string& path,
     if (f.size() < 2 || !ParseInt64(f[0], &t_ms)) {
       malformed("expected '<unix_ms>\\t<TYPE>\\t...', got '" +
                 std::string(line.substr(0, 60)) + "'");
-      continue;
+      return;
     }
     const TimeNs t = t_ms * kNsPerMillisecond;
     const std::string_view type = f[1];
@@ -177,7 +156,7 @@ Session ReadIlcTrace(const std::string& path,
       double v[3];
       if (!need_fields(imu_type->min_fields) || !number(2, &v[0]) ||
           !number(3, &v[1]) || !number(4, &v[2])) {
-        continue;
+        return;
       }
       ImuSample& s = imu[t];
       s.t_ns = t;
@@ -197,20 +176,20 @@ Session ReadIlcTrace(const std::string& path,
       // ssid bssid rssi freq last_seen
       std::int64_t freq = 0, last_seen_ms = 0;
       double rssi = 0;
-      if (!need_fields(7) || !number(4, &rssi)) continue;
+      if (!need_fields(7) || !number(4, &rssi)) return;
       if (!ParseInt64(f[5], &freq) || freq < 0) {
         malformed("TYPE_WIFI: frequency '" + std::string(f[5]) +
                   "' is not a non-negative integer (MHz)");
-        continue;
+        return;
       }
       if (!ParseInt64(f[6], &last_seen_ms)) {
         malformed("TYPE_WIFI: last-seen time '" + std::string(f[6]) +
                   "' is not an integer (ms)");
-        continue;
+        return;
       }
       if (f[3].empty()) {
         malformed("TYPE_WIFI: empty BSSID");
-        continue;
+        return;
       }
       WifiReading r;
       r.ssid = std::string(f[2]);
@@ -240,7 +219,7 @@ Session ReadIlcTrace(const std::string& path,
       MarkedLocation m;
       m.t_ns = t;
       if (!need_fields(4) || !number(2, &m.x_m) || !number(3, &m.y_m)) {
-        continue;
+        return;
       }
       marks.emplace_back(m, line_no);
       imported = true;
@@ -248,11 +227,11 @@ Session ReadIlcTrace(const std::string& path,
     if (!imported) {
       ++stats.skipped_lines;
       ++stats.skipped_by_type[std::string(type)];
-      continue;
+      return;
     }
     if (t < last_t) ++stats.out_of_order_lines;
     last_t = std::max(last_t, t);
-  }
+  });
 
   session.device.model = brand.empty() ? model : brand + " " + model;
   session.device.id = session.device.model;

@@ -9,6 +9,7 @@
 
 #include "iloc/core/errors.h"
 #include "iloc/io/atomic_file.h"
+#include "text_lines.h"
 
 namespace iloc {
 namespace {
@@ -20,30 +21,11 @@ template <typename Row>
 void ForEachRow(const std::string& path, Row row) {
   const std::string text = ReadFileToString(path);
   std::vector<std::string_view> fields;
-  std::size_t pos = 0, line_no = 0;
-  while (pos < text.size()) {
-    std::size_t eol = text.find('\n', pos);
-    if (eol == std::string::npos) eol = text.size();
-    std::string_view line(text.data() + pos, eol - pos);
-    pos = eol + 1;
-    ++line_no;
-    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
-    if (line.empty()) continue;
-    fields.clear();
-    std::size_t start = 0;
-    while (true) {
-      const std::size_t comma = line.find(',', start);
-      std::string_view f = line.substr(start, comma == std::string_view::npos
-                                                  ? std::string_view::npos
-                                                  : comma - start);
-      while (!f.empty() && f.front() == ' ') f.remove_prefix(1);
-      while (!f.empty() && f.back() == ' ') f.remove_suffix(1);
-      fields.push_back(f);
-      if (comma == std::string_view::npos) break;
-      start = comma + 1;
-    }
+  internal::ForEachLine(text, [&](std::size_t line_no, std::string_view line) {
+    if (line.empty()) return;
+    internal::SplitFields(line, ',', " ", &fields);
     row(line_no, fields);
-  }
+  });
 }
 
 template <typename T>

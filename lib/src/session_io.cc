@@ -23,6 +23,7 @@
 #include "iloc/io/session_io.h"
 #include "session_fast_parse.h"
 #include "session_rules.h"
+#include "text_lines.h"
 
 namespace iloc {
 namespace {
@@ -385,19 +386,14 @@ void AppendMark(std::string* out, const MarkedLocation& m) {
 Session ParseSession(const std::string& text, const std::string& name) {
   Session session;
   std::size_t line_no = 0;
-  std::size_t pos = 0;
   bool have_header = false;
   bool have_end = false;
   TimeNs last_t = std::numeric_limits<TimeNs>::min();
   std::string last_kind;
-  while (pos < text.size()) {
-    std::size_t eol = text.find('\n', pos);
-    if (eol == std::string::npos) eol = text.size();
-    const std::string_view line(text.data() + pos, eol - pos);
-    pos = eol + 1;
-    ++line_no;
+  internal::ForEachLine(text, [&](std::size_t number, std::string_view line) {
+    line_no = number;
     const Where where{name, line_no};
-    if (IsBlank(line)) continue;
+    if (IsBlank(line)) return;
     if (have_end) where.Fail("trailing data after the end record");
     // Fast path for the common record shapes; anything else (or anything
     // wrong) goes through nlohmann::json below.
@@ -429,7 +425,7 @@ Session ParseSession(const std::string& text, const std::string& name) {
       }
       if (parsed) {
         CheckTimeOrder(kind, t, where, &last_t, &last_kind);
-        continue;
+        return;
       }
     }
     json obj;
@@ -455,7 +451,7 @@ Session ParseSession(const std::string& text, const std::string& name) {
     if (!have_header) {
       ParseHeader(obj, where, &session);
       have_header = true;
-      continue;
+      return;
     }
     const json* kind = Find(obj, "k");
     if (kind == nullptr || !kind->is_string()) {
@@ -482,12 +478,12 @@ Session ParseSession(const std::string& text, const std::string& name) {
     } else if (k == "end") {
       ParseEnd(obj, where, session);
       have_end = true;
-      continue;
+      return;
     } else {
       where.Fail("unknown record kind '" + k + "'");
     }
     CheckTimeOrder(k, t, where, &last_t, &last_kind);
-  }
+  });
   if (!have_header) throw ParseError(name, 0, "empty file (no header line)");
   if (!have_end) {
     throw ParseError(name, line_no,

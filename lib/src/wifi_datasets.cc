@@ -10,39 +10,25 @@
 
 #include "iloc/core/errors.h"
 #include "iloc/io/atomic_file.h"
+#include "text_lines.h"
 
 namespace iloc {
 namespace {
 
 namespace fs = std::filesystem;
 
-// Calls fn(line_no, line) for each non-empty line (CR stripped).
+// Calls fn(line_no, line) for each non-empty line.
 template <typename Fn>
 void ForEachLine(const std::string& text, Fn fn) {
-  std::size_t pos = 0, line_no = 0;
-  while (pos < text.size()) {
-    std::size_t eol = text.find('\n', pos);
-    if (eol == std::string::npos) eol = text.size();
-    std::string_view line(text.data() + pos, eol - pos);
-    pos = eol + 1;
-    ++line_no;
-    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+  internal::ForEachLine(text, [&](std::size_t line_no, std::string_view line) {
     if (!line.empty()) fn(line_no, line);
-  }
+  });
 }
 
 std::vector<std::string_view> Split(std::string_view s, char sep) {
   std::vector<std::string_view> out;
-  std::size_t start = 0;
-  while (true) {
-    const std::size_t p = s.find(sep, start);
-    std::string_view f = s.substr(start, p == std::string_view::npos ? std::string_view::npos : p - start);
-    while (!f.empty() && (f.front() == ' ' || f.front() == '"')) f.remove_prefix(1);
-    while (!f.empty() && (f.back() == ' ' || f.back() == '"')) f.remove_suffix(1);
-    out.push_back(f);
-    if (p == std::string_view::npos) return out;
-    start = p + 1;
-  }
+  internal::SplitFields(s, sep, " \"", &out);
+  return out;
 }
 
 double Number(std::string_view s, const std::string& path, std::size_t line, const std::string& what) {
