@@ -1,11 +1,16 @@
 add_library(iloc_core
   src/atomic_file.cc
+  src/ekf.cc
   src/ground_truth_io.cc
+  src/landmark_init.cc
+  src/range_slam.cc
   src/ilc_reader.cc
   src/orientation.cc
+  src/map_io.cc
   src/oxford_reader.cc
   src/path_loss_fit.cc
   src/pdr.cc
+  src/plaza_reader.cc
   src/radio_dataset.cc
   src/radio_evaluation.cc
   src/radio_map.cc

@@ -55,3 +55,7 @@ target_compile_definitions(radio_test PRIVATE ILOC_EXTRACTED_DIR="${ILOC_EXTRACT
 iloc_add_test(radio_solvers_test
   SOURCES radio/radio_solvers_test.cc
   LIBS iloc::solvers)
+
+iloc_add_test(filters_test
+  SOURCES filters/filters_test.cc
+  LIBS iloc::core)

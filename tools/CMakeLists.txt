@@ -10,6 +10,7 @@ add_executable(iloc
   cmd_pdr.cc
   cmd_simulate.cc
   cmd_steps.cc
+  cmd_track.cc
   cmd_validate.cc)
 target_link_libraries(iloc PRIVATE iloc::solvers iloc::core glog::glog
   nlohmann_json::nlohmann_json)

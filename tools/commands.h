@@ -19,6 +19,7 @@ Command MakeStepsCommand();
 Command MakePdrCommand();
 Command MakeFitPathLossCommand();
 Command MakeLocateCommand();
+Command MakeTrackCommand();
 
 /// Session files named by `paths`: files as given, directories searched
 /// (recursively) for *.session.jsonl, sorted. @throws UsageError if none.

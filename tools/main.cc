@@ -21,7 +21,8 @@ std::vector<Command> AllCommands() {
   return {iloc::tools::MakeImportCommand(), iloc::tools::MakeValidateCommand(),
           iloc::tools::MakeInfoCommand(),   iloc::tools::MakeSimulateCommand(),
           iloc::tools::MakeStepsCommand(),  iloc::tools::MakePdrCommand(),
-          iloc::tools::MakeFitPathLossCommand(), iloc::tools::MakeLocateCommand()};
+          iloc::tools::MakeFitPathLossCommand(), iloc::tools::MakeLocateCommand(),
+          iloc::tools::MakeTrackCommand()};
 }
 
 void PrintHelp(const std::vector<Command>& commands) {

@@ -1,0 +1,99 @@
+#pragma once
+/// Range-only EKF SLAM (SPEC §4, thesis §3.3-3.4): state q = [x, y, theta,
+/// m1x, m1y, ...] and covariance P. Landmarks are known by id (a BSSID or a
+/// beacon id); unseen ones are initialised late, from buffered (pose,
+/// range) pairs (landmark_init.h). With estimate_range_calibration the state
+/// also holds [scale, offset] after the pose. A saved map (landmark means, their joint
+/// covariance, ids) starts the next session: multi-user EKF SLAM.
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "iloc/filters/landmark_init.h"
+
+namespace iloc {
+
+struct RangeSlamOptions {
+  /// Odometry noise per prediction: sigma_d = distance_sigma_m + fraction * d,
+  /// sigma_theta = heading_sigma_rad + heading_per_m * d.
+  double distance_sigma_m = 0.01;
+  double distance_sigma_fraction = 0.05;
+  double heading_sigma_rad = 0.002;
+  double heading_sigma_per_m = 0.01;
+  /// Innovation gate (squared Mahalanobis, 1 dof): 9 = 3 sigma.
+  double gate = 9.0;
+  LandmarkInitOptions init;
+  /// At most this many buffered observations per unseen landmark.
+  std::size_t max_buffer = 200;
+  /// Buffer a new observation only this far (m) from the last one kept.
+  double buffer_spacing_m = 0.5;
+  /// Estimate a range calibration r = scale * |p - m| + offset in the state
+  /// (the range-only counterpart of path-loss parameters; Plaza's ranges
+  /// have one). Prior: scale 1 +- scale_sigma, offset 0 +- offset_sigma_m.
+  bool estimate_range_calibration = false;
+  double scale_sigma = 0.05;
+  double offset_sigma_m = 0.5;
+};
+
+/// A landmark of a saved map.
+struct MapLandmark {
+  std::string id;
+  Eigen::Vector2d xy_m = Eigen::Vector2d::Zero();
+};
+
+/// The map part of an EKF state: landmarks and their joint covariance.
+struct SlamMap {
+  std::vector<MapLandmark> landmarks;
+  Eigen::MatrixXd covariance;  ///< 2N x 2N, landmark order
+};
+
+class RangeSlamEkf {
+ public:
+  explicit RangeSlamEkf(const RangeSlamOptions& options = {});
+
+  /// Sets the pose and its covariance (3x3). Keeps the landmarks.
+  void SetPose(const Eigen::Vector3d& pose, const Eigen::Matrix3d& covariance);
+  /// Adds the landmarks of a saved map (multi-user SLAM); their covariance
+  /// with the pose starts at zero.
+  void LoadMap(const SlamMap& map);
+
+  /// Odometry: move `distance_m` along theta, then turn by `dtheta_rad`
+  /// (the Plaza convention, eqs. 3.3.17-3.3.18).
+  void Predict(double distance_m, double dtheta_rad);
+  /// PDR step: turn by `dtheta_rad`, then move `distance_m`.
+  void PredictTurnThenMove(double distance_m, double dtheta_rad);
+
+  /// A range to landmark `id` with noise sigma. Returns true if it was
+  /// used to correct the state (false: buffered, gated, or not yet known).
+  bool CorrectRange(const std::string& id, double range_m, double sigma_m);
+
+  Eigen::Vector3d pose() const { return x_.head<3>(); }
+  /// The range calibration (scale, offset m); (1, 0) when not estimated.
+  Eigen::Vector2d range_calibration() const;
+  Eigen::Matrix3d pose_covariance() const { return P_.topLeftCorner<3, 3>(); }
+  std::size_t num_landmarks() const { return ids_.size(); }
+  /// Landmark `id`'s estimate; false if not (yet) in the state.
+  bool Landmark(const std::string& id, Eigen::Vector2d* xy, Eigen::Matrix2d* cov = nullptr) const;
+  const std::vector<std::string>& landmark_ids() const { return ids_; }
+  SlamMap Map() const;
+  std::size_t gated() const { return gated_; }
+  std::size_t corrections() const { return corrections_; }
+
+ private:
+  void Augment(const std::string& id, const Eigen::Vector2d& xy, const Eigen::Matrix2d& cov);
+  void PredictMotion(double distance_m, double dtheta_rad, bool turn_first);
+
+  RangeSlamOptions options_;
+  int base_ = 3;  // index of the first landmark (after pose and calibration)
+  Eigen::VectorXd x_;
+  Eigen::MatrixXd P_;
+  std::vector<std::string> ids_;
+  std::map<std::string, int> index_;  // id -> landmark number
+  std::map<std::string, std::vector<RangeObservation>> pending_;
+  std::size_t gated_ = 0, corrections_ = 0;
+};
+
+}  // namespace iloc

@@ -1,0 +1,81 @@
+#include "iloc/io/plaza_reader.h"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <filesystem>
+
+#include "iloc/core/errors.h"
+#include "iloc/io/atomic_file.h"
+#include "text_lines.h"
+
+namespace iloc {
+namespace {
+
+// Whitespace-separated numbers of each non-empty line; exactly `columns`.
+template <typename Row>
+void ReadTable(const std::string& path, std::size_t columns, Row row) {
+  const std::string text = ReadFileToString(path);
+  std::vector<double> v;
+  internal::ForEachLine(text, [&](std::size_t line, std::string_view s) {
+    v.clear();
+    std::size_t i = 0;
+    while (i < s.size()) {
+      while (i < s.size() && (s[i] == ' ' || s[i] == '\t')) ++i;
+      if (i >= s.size()) break;
+      std::size_t j = i;
+      while (j < s.size() && s[j] != ' ' && s[j] != '\t') ++j;
+      double x = 0;
+      const auto r = std::from_chars(s.data() + i, s.data() + j, x);
+      if (r.ec != std::errc() || r.ptr != s.data() + j || !std::isfinite(x)) {
+        throw ParseError(path, line, "'" + std::string(s.substr(i, j - i)) + "' is not a finite number");
+      }
+      v.push_back(x);
+      i = j;
+    }
+    if (v.empty()) return;
+    if (v.size() != columns) {
+      throw ParseError(path, line, "expected " + std::to_string(columns) + " numbers, got " +
+                                       std::to_string(v.size()));
+    }
+    row(line, v);
+  });
+}
+
+}  // namespace
+
+PlazaData ReadPlaza(const std::string& prefix) {
+  PlazaData d;
+  ReadTable(prefix + "_DR.txt", 3, [&](std::size_t, const std::vector<double>& v) {
+    d.odo_t_s.push_back(v[0]);
+    d.odo_distance_m.push_back(v[1]);
+    d.odo_dtheta_rad.push_back(v[2]);
+  });
+  if (d.odo_t_s.empty()) throw ParseError(prefix + "_DR.txt", 0, "no odometry rows");
+  for (std::size_t i = 1; i < d.odo_t_s.size(); ++i) {
+    if (d.odo_t_s[i] < d.odo_t_s[i - 1]) {
+      throw ParseError(prefix + "_DR.txt", i + 1, "odometry time goes backwards");
+    }
+  }
+  const std::string td = prefix + "_TD.txt";
+  ReadTable(td, 4, [&](std::size_t line, const std::vector<double>& v) {
+    if (v[3] < 0) throw ParseError(td, line, "negative range");
+    if (!d.ranges.empty() && v[0] < d.ranges.back().t_s) ++d.unsorted_ranges;
+    d.ranges.push_back({v[0], static_cast<int>(std::lround(v[2])), v[3]});
+  });
+  std::stable_sort(d.ranges.begin(), d.ranges.end(),
+                   [](const PlazaRange& a, const PlazaRange& b) { return a.t_s < b.t_s; });
+  if (std::filesystem::exists(prefix + "_GT.txt")) {
+    ReadTable(prefix + "_GT.txt", 4, [&](std::size_t, const std::vector<double>& v) {
+      d.truth.push_back({SecondsToNs(v[0]), v[1], v[2], v[3]});
+    });
+  }
+  if (std::filesystem::exists(prefix + "_TL.txt")) {
+    ReadTable(prefix + "_TL.txt", 3, [&](std::size_t, const std::vector<double>& v) {
+      d.beacons[static_cast<int>(std::lround(v[0]))] = Eigen::Vector2d(v[1], v[2]);
+    });
+  }
+  return d;
+}
+
+}  // namespace iloc

@@ -1,0 +1,237 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include <Eigen/Geometry>
+
+#include "iloc/core/alignment.h"
+#include "iloc/core/angles.h"
+#include "iloc/core/errors.h"
+#include "iloc/filters/ekf.h"
+#include "iloc/filters/landmark_init.h"
+#include "iloc/filters/range_slam.h"
+#include "iloc/io/map_io.h"
+#include "iloc/io/plaza_reader.h"
+#include "test_util.h"
+
+namespace iloc {
+namespace {
+
+TEST(EkfCorrect, MatchesTheClosedFormKalmanFilter) {
+  // x ~ N(0, 4), z = x + v, v ~ N(0, 1), z = 2: x = 2 * 4/5, P = 4/5.
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(1);
+  Eigen::MatrixXd P = Eigen::MatrixXd::Constant(1, 1, 4.0);
+  const Eigen::MatrixXd H = Eigen::MatrixXd::Identity(1, 1), R = Eigen::MatrixXd::Identity(1, 1);
+  Eigen::VectorXd y(1);
+  y << 2.0;
+  EXPECT_NEAR(EkfCorrect(y, H, R, 0, &x, &P), 4.0 / 5.0, 1e-12);
+  EXPECT_NEAR(x(0), 1.6, 1e-12);
+  EXPECT_NEAR(P(0, 0), 0.8, 1e-12);
+  // Two states, observe the first: the correlated second moves by P21/P11.
+  Eigen::VectorXd x2 = Eigen::VectorXd::Zero(2);
+  Eigen::MatrixXd P2(2, 2);
+  P2 << 2, 1, 1, 3;
+  Eigen::MatrixXd H2(1, 2);
+  H2 << 1, 0;
+  y << 1.0;
+  EkfCorrect(y, H2, R, 0, &x2, &P2);
+  EXPECT_NEAR(x2(0), 2.0 / 3.0, 1e-12);
+  EXPECT_NEAR(x2(1), 1.0 / 3.0, 1e-12);
+  EXPECT_NEAR(P2(1, 1), 3 - 1.0 / 3.0, 1e-12);
+  EXPECT_NEAR(P2(0, 1), P2(1, 0), 1e-15);
+  // A gated outlier changes nothing.
+  y << 100.0;
+  const Eigen::VectorXd before = x2;
+  EXPECT_GT(EkfCorrect(y, H2, R, 9.0, &x2, &P2), 9.0);
+  EXPECT_EQ(x2, before);
+}
+
+TEST(InitializeLandmark, RecoversAKnownApAndRefusesALine) {
+  std::mt19937 rng(5);
+  std::normal_distribution<double> noise(0.0, 0.3);
+  const Eigen::Vector2d ap(12, -7);
+  std::vector<RangeObservation> square, line;
+  for (int i = 0; i < 20; ++i) {
+    const double s = i * 1.0;
+    const Eigen::Vector2d p = i < 10 ? Eigen::Vector2d(s, 0) : Eigen::Vector2d(9, s - 9);
+    square.push_back({p, (ap - p).norm() + noise(rng), 0.3});
+    const Eigen::Vector2d q(s, 0);
+    line.push_back({q, (ap - q).norm() + noise(rng), 0.3});
+  }
+  const LandmarkInitResult ok = InitializeLandmark(square);
+  ASSERT_TRUE(ok.ok) << ok.reason;
+  EXPECT_LT((ok.xy_m - ap).norm(), 1.0);
+  EXPECT_GT(ok.covariance_m2.trace(), 0);
+  const LandmarkInitResult no = InitializeLandmark(line);
+  EXPECT_FALSE(no.ok);
+  EXPECT_NE(no.reason.find("line"), std::string::npos) << no.reason;
+  EXPECT_FALSE(InitializeLandmark({square[0], square[1]}).ok);
+}
+
+// A robot on a 20 m circle with two beacons; odometry with a heading bias.
+struct CircleRun {
+  double dr_error = 0, slam_error = 0, landmark_error = 0;
+};
+CircleRun Circle(unsigned seed, RangeSlamEkf* ekf, RangeSlamEkf* dr) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> n(0, 1);
+  const Eigen::Vector2d beacons[2] = {{5, 25}, {30, 5}};
+  Eigen::Vector3d truth(20, 0, kPi / 2);
+  ekf->SetPose(truth, Eigen::Matrix3d::Identity() * 1e-6);
+  dr->SetPose(truth, Eigen::Matrix3d::Identity() * 1e-6);
+  const double step = 0.2, turn = step / 20.0;
+  for (int k = 0; k < 2000; ++k) {
+    truth(0) += step * std::cos(truth(2));
+    truth(1) += step * std::sin(truth(2));
+    truth(2) += turn;
+    const double d = step * (1 + 0.02 * n(rng)), dt = turn + 0.002 + 0.002 * n(rng);
+    ekf->Predict(d, dt);
+    dr->Predict(d, dt);
+    if (k % 5 == 0) {
+      for (int b = 0; b < 2; ++b) {
+        ekf->CorrectRange("b" + std::to_string(b), (beacons[b] - truth.head<2>()).norm() + 0.1 * n(rng), 0.1);
+      }
+    }
+  }
+  CircleRun r;
+  r.slam_error = (ekf->pose().head<2>() - truth.head<2>()).norm();
+  r.dr_error = (dr->pose().head<2>() - truth.head<2>()).norm();
+  for (int b = 0; b < 2; ++b) {
+    Eigen::Vector2d xy;
+    if (ekf->Landmark("b" + std::to_string(b), &xy)) r.landmark_error += (xy - beacons[b]).norm() / 2;
+    else r.landmark_error += 1e9;
+  }
+  return r;
+}
+
+TEST(RangeSlamEkf, BeatsDeadReckoningAndInitialisesBothBeacons) {
+  RangeSlamEkf ekf, dr;
+  const CircleRun r = Circle(3, &ekf, &dr);
+  EXPECT_EQ(ekf.num_landmarks(), 2u);
+  EXPECT_GT(r.dr_error, 3.0);
+  EXPECT_LT(r.slam_error, 0.5 * r.dr_error);
+  EXPECT_LT(r.landmark_error, 3.0) << "slam " << r.slam_error << " dr " << r.dr_error;
+  // The covariance stays symmetric positive semi-definite.
+  const Eigen::Matrix3d P = ekf.pose_covariance();
+  EXPECT_NEAR((P - P.transpose()).norm(), 0, 1e-9);
+  EXPECT_GT(P.determinant(), 0);
+}
+
+TEST(RangeSlamEkf, MultiUserContinuesFromASavedMap) {
+  RangeSlamEkf first, dr;
+  Circle(3, &first, &dr);
+  testing::TempDir dir("map");
+  WriteSlamMap(dir.File("map.json"), first.Map(), "test");
+  const SlamMap map = ReadSlamMap(dir.File("map.json"));
+  ASSERT_EQ(map.landmarks.size(), 2u);
+  EXPECT_NEAR((map.covariance - first.Map().covariance).norm(), 0, 1e-9);
+  RangeSlamEkf second;
+  second.LoadMap(map);
+  second.SetPose(Eigen::Vector3d(20, 0, kPi / 2), Eigen::Matrix3d::Identity() * 1e-6);
+  // The first range is used at once: no delayed initialisation needed.
+  EXPECT_TRUE(second.CorrectRange("b0", (Eigen::Vector2d(5, 25) - Eigen::Vector2d(20, 0)).norm(), 0.1));
+  EXPECT_THROW(second.LoadMap(map), std::invalid_argument);  // ids twice
+  testing::WriteText(dir.File("bad.json"), "{\"format\":\"iloc.map/1\",\"landmarks\":[{\"id\":\"a\",\"x_m\":\"1\",\"y_m\":2}]}");
+  EXPECT_THROW(ReadSlamMap(dir.File("bad.json")), ParseError);
+}
+
+TEST(RangeSlamEkf, EstimatesARangeCalibration) {
+  RangeSlamOptions o;
+  o.estimate_range_calibration = true;
+  o.scale_sigma = 0.1;
+  o.offset_sigma_m = 1.0;
+  RangeSlamEkf ekf(o);
+  const Eigen::Vector2d beacons[3] = {{5, 25}, {30, 5}, {-10, -5}};
+  Eigen::Vector3d truth(20, 0, kPi / 2);
+  ekf.SetPose(truth, Eigen::Matrix3d::Identity() * 1e-6);
+  for (int k = 0; k < 4000; ++k) {
+    truth(0) += 0.2 * std::cos(truth(2));
+    truth(1) += 0.2 * std::sin(truth(2));
+    truth(2) += 0.01;
+    ekf.Predict(0.2, 0.01);
+    if (k % 4 == 0) {
+      for (int b = 0; b < 3; ++b) {
+        ekf.CorrectRange("b" + std::to_string(b), 1.05 * (beacons[b] - truth.head<2>()).norm() - 0.8, 0.05);
+      }
+    }
+  }
+  EXPECT_NEAR(ekf.range_calibration()(0), 1.05, 0.02);
+  EXPECT_NEAR(ekf.range_calibration()(1), -0.8, 0.4);
+}
+
+TEST(AlignRigid2d, RecoversARotationAndTranslation) {
+  const Eigen::Rotation2Dd rot(0.7);
+  const Eigen::Vector2d t(3, -2);
+  std::vector<Eigen::Vector2d> src = {{0, 0}, {1, 0}, {0, 2}, {5, 5}}, dst;
+  for (const auto& p : src) dst.push_back(rot * p + t);
+  const Rigid2d T = AlignRigid2d(src, dst);
+  for (std::size_t i = 0; i < src.size(); ++i) EXPECT_LT((T.Apply(src[i]) - dst[i]).norm(), 1e-9);
+  EXPECT_GT(T.R.determinant(), 0);
+}
+
+TEST(PlazaReader, SortsRangesAndRejectsBadRows) {
+  testing::TempDir dir("plaza");
+  const std::string p = dir.File("P");
+  testing::WriteText(p + "_DR.txt", "  1.0e+000\t 0.5\t 0.01\r\n  2.0e+000\t 0.5\t 0.0\r\n");
+  testing::WriteText(p + "_TD.txt", "3.0 2 5 10.5\n1.5 2 6 7.25\n");
+  testing::WriteText(p + "_TL.txt", "5 1.0 2.0\n6 3.0 4.0\n");
+  const PlazaData d = ReadPlaza(p);
+  ASSERT_EQ(d.odo_t_s.size(), 2u);
+  ASSERT_EQ(d.ranges.size(), 2u);
+  EXPECT_EQ(d.unsorted_ranges, 1u);
+  EXPECT_EQ(d.ranges[0].beacon, 6);
+  EXPECT_DOUBLE_EQ(d.beacons.at(5).y(), 2.0);
+  EXPECT_TRUE(d.truth.empty());
+  testing::WriteText(p + "_TD.txt", "3.0 2 5\n");
+  try {
+    ReadPlaza(p);
+    FAIL();
+  } catch (const ParseError& e) {
+    EXPECT_EQ(e.line(), 1u);
+    EXPECT_NE(std::string(e.what()).find("expected 4 numbers"), std::string::npos);
+  }
+  testing::WriteText(p + "_TD.txt", "3.0 2 5 abc\n");
+  EXPECT_THROW(ReadPlaza(p), ParseError);
+}
+
+}  // namespace
+}  // namespace iloc
+
+namespace iloc {
+namespace {
+
+// Plaza1 (docs/filters.md): measured EKF SLAM with range calibration 0.77 m
+// trajectory and 1.57 m landmark RMSE aligned; dead reckoning 1.51 m.
+TEST(FiltersRealData, Plaza1EkfSlamBeatsDeadReckoning) {
+  const std::string dir = testing::SharedData("plaza");
+  if (dir.empty()) GTEST_SKIP() << "../shared/data/plaza is missing";
+  const PlazaData d = ReadPlaza(dir + "/Plaza1");
+  EXPECT_EQ(d.unsorted_ranges, 2u);
+  auto run = [&](bool slam) {
+    RangeSlamOptions o;
+    o.estimate_range_calibration = true;
+    RangeSlamEkf ekf(o);
+    ekf.SetPose({d.truth[0].x_m, d.truth[0].y_m, d.truth[0].yaw_radians}, Eigen::Matrix3d::Identity() * 1e-4);
+    std::vector<Eigen::Vector2d> est, truth;
+    std::size_t j = 0;
+    for (std::size_t k = 0; k < d.odo_t_s.size(); ++k) {
+      for (; j < d.ranges.size() && d.ranges[j].t_s <= d.odo_t_s[k]; ++j) {
+        if (slam) ekf.CorrectRange(std::to_string(d.ranges[j].beacon), d.ranges[j].range_m, 2.0);
+      }
+      ekf.Predict(d.odo_distance_m[k], d.odo_dtheta_rad[k]);
+      est.push_back(ekf.pose().head<2>());
+      truth.push_back({d.truth[k + 1].x_m, d.truth[k + 1].y_m});
+    }
+    const Rigid2d T = AlignRigid2d(est, truth);
+    double s = 0;
+    for (std::size_t i = 0; i < est.size(); ++i) s += (T.Apply(est[i]) - truth[i]).squaredNorm();
+    return std::sqrt(s / est.size());
+  };
+  const double dr = run(false), slam = run(true);
+  EXPECT_NEAR(dr, 1.51, 0.05);
+  EXPECT_LT(slam, 0.85);
+}
+
+}  // namespace
+}  // namespace iloc
