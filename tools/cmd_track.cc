@@ -11,6 +11,7 @@
 #include "iloc/io/map_io.h"
 #include "iloc/io/plaza_reader.h"
 #include "iloc/motion/pdr.h"
+#include "iloc/core/angles.h"
 #include "iloc/radio/path_loss.h"
 
 namespace iloc::tools {
@@ -105,6 +106,154 @@ int TrackPlaza(const Args& args, const std::string& method) {
   return 0;
 }
 
+// One session: PDR predicts, RSSI-derived ranges correct. Returns the JSON
+// row and leaves the filter's map in *ekf.
+nlohmann::json TrackSession(const Args& args, const std::string& method, const Session& s,
+                            const GroundTruth* truth, RangeSlamEkf* ekf) {
+  PdrOptions pdr_options;
+  pdr_options.heading.source = DefaultHeadingSource(s.imu);
+  if (s.marks.empty()) throw UsageError("session '" + s.id + "' has no marks: the start is unknown");
+  const PdrTrajectory pdr = RunPdr(s, pdr_options, s.marks.front().t_ns, s.marks.front().x_m,
+                                   s.marks.front().y_m);
+  const PathLossParams pl{args.GetDouble("a-dbm", -120, 20), args.GetDouble("gamma", 1, 8)};
+  const double sigma_db = args.GetDouble("rssi-sigma-db", 0.1, 30);
+  const double min_rssi = args.GetDouble("min-rssi-dbm", -150, 0);
+  const double start_yaw = pdr.steps.empty() ? 0.0 : pdr.steps.front().yaw_radians;
+  ekf->SetPose({s.marks.front().x_m, s.marks.front().y_m, start_yaw},
+               Eigen::Vector3d(0.01, 0.01, 0.05).asDiagonal());
+  const auto t0 = std::chrono::steady_clock::now();
+  const SessionTruth* st = nullptr;
+  if (truth != nullptr) {
+    for (const SessionTruth& t : truth->sessions) {
+      if (t.session_id == s.id) st = &t;
+    }
+  }
+  // Walk steps and scans in time order; record the pose at every step.
+  std::vector<std::pair<TimeNs, Eigen::Vector3d>> poses;
+  std::vector<Eigen::Matrix2d> covs;
+  std::size_t scan = 0, used = 0;
+  double last_yaw = start_yaw;
+  auto correct_until = [&](TimeNs t) {
+    for (; scan < s.scans.size() && s.scans[scan].t_ns <= t; ++scan) {
+      if (method == "dr") continue;
+      const WifiScan& w = s.scans[scan];
+      for (const WifiReading& r : w.readings) {
+        // Fresh, strong enough readings only: stale ones repeat an old spot.
+        if (w.t_ns - r.last_seen_t_ns > kNsPerSecond || r.rssi_dbm < min_rssi) continue;
+        const double d = DistanceFromRssiM(r.rssi_dbm, pl);
+        const double sd = std::max(0.5, DistanceSigmaM(r.rssi_dbm, pl, sigma_db));
+        used += ekf->CorrectRange(r.bssid, d, sd);
+      }
+    }
+  };
+  for (const PdrStep& step : pdr.steps) {
+    correct_until(step.t_ns);
+    ekf->PredictTurnThenMove(step.length_m, NormalizeAngle(step.yaw_radians - last_yaw));
+    last_yaw = step.yaw_radians;
+    poses.push_back({step.t_ns, ekf->pose()});
+    covs.push_back(ekf->pose_covariance().topLeftCorner<2, 2>());
+  }
+  correct_until(s.EndTime());
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  auto pose_at = [&](TimeNs t, Eigen::Matrix2d* cov) -> Eigen::Vector2d {
+    if (poses.empty()) return {s.marks.front().x_m, s.marks.front().y_m};
+    auto it = std::lower_bound(poses.begin(), poses.end(), t,
+                               [](const auto& p, TimeNs v) { return p.first < v; });
+    const std::size_t i = std::min<std::size_t>(it - poses.begin(), poses.size() - 1);
+    if (cov) *cov = covs[i];
+    return poses[i].second.head<2>();
+  };
+  nlohmann::json row = {{"session", s.id},
+                        {"method", method},
+                        {"steps", pdr.steps.size()},
+                        {"readings_used", used},
+                        {"landmarks_initialised", ekf->num_landmarks()},
+                        {"seconds", seconds}};
+  // Marks after the first: not used by the filter.
+  std::vector<double> mark_errors;
+  for (std::size_t i = 1; i < s.marks.size(); ++i) {
+    mark_errors.push_back((pose_at(s.marks[i].t_ns, nullptr) -
+                           Eigen::Vector2d(s.marks[i].x_m, s.marks[i].y_m)).norm());
+  }
+  if (!mark_errors.empty()) {
+    row["mark_error_mean_m"] = Summarise(mark_errors).mean;
+    row["mark_errors_m"] = mark_errors;
+  }
+  if (st != nullptr) {
+    Scores sc;
+    double nees = 0;
+    std::size_t inside = 0, n = 0;
+    for (const TruePose& p : st->trajectory) {
+      if (p.t_ns < s.marks.front().t_ns) continue;
+      Eigen::Matrix2d cov = Eigen::Matrix2d::Identity();
+      const Eigen::Vector2d e = pose_at(p.t_ns, &cov);
+      sc.est.push_back(e);
+      sc.truth.push_back({p.x_m, p.y_m});
+      const Eigen::Vector2d err = e - Eigen::Vector2d(p.x_m, p.y_m);
+      const double q = err.dot(cov.inverse() * err);
+      nees += q;
+      inside += q <= 4.0;
+      ++n;
+    }
+    for (const TrueAp& ap : truth->aps) {
+      Eigen::Vector2d xy;
+      if (ekf->Landmark(ap.bssid, &xy)) sc.landmarks.push_back({xy, {ap.x_m, ap.y_m}});
+    }
+    if (!sc.est.empty()) AddScores(sc, &row);
+    if (n > 0) {
+      row["nees_mean"] = nees / n;                       // 2 for a consistent filter
+      row["inside_2sigma_pct"] = 100.0 * inside / n;     // 86.5 % expected
+      const Eigen::Matrix2d c = ekf->pose_covariance().topLeftCorner<2, 2>();
+      row["final_sigma_x_m"] = std::sqrt(c(0, 0));
+      row["final_sigma_y_m"] = std::sqrt(c(1, 1));
+    }
+    if (!sc.landmarks.empty()) {
+      std::vector<double> le;
+      for (const auto& [a, b] : sc.landmarks) le.push_back((a - b).norm());
+      const Stats ls = Summarise(le);
+      row["landmark_error_mean_m"] = ls.mean;
+      double var = 0;
+      for (double v : le) var += (v - ls.mean) * (v - ls.mean) / le.size();
+      row["landmark_error_sd_m"] = std::sqrt(var);
+    }
+  }
+  return row;
+}
+
+int TrackSessions(const Args& args, const std::string& method) {
+  GroundTruth truth;
+  const bool have_truth = args.Has("truth");
+  if (have_truth) truth = ReadGroundTruth(args.Get("truth"));
+  const RangeSlamOptions options = OptionsFromFlags(args);
+  SlamMap map;
+  bool have_map = false;
+  if (args.Has("map")) {
+    map = ReadSlamMap(args.Get("map"));
+    have_map = true;
+  }
+  nlohmann::json rows = nlohmann::json::array();
+  ForEachSession("session", args.GetAll("input"), [&](const Session& s) {
+    RangeSlamEkf ekf(options);
+    // Multi-user: each session continues from the map the last one left.
+    if (method == "multi-user-ekf" && have_map) ekf.LoadMap(map);
+    rows.push_back(TrackSession(args, method, s, have_truth ? &truth : nullptr, &ekf));
+    if (method != "dr") {
+      map = ekf.Map();
+      have_map = true;
+    }
+  });
+  if (args.Has("save-map") && have_map) WriteSlamMap(args.Get("save-map"), map, "session");
+  nlohmann::json out = {{"method", method}, {"sessions", rows.size()}, {"per_session", rows}};
+  if (rows.size() == 1) out = rows[0];
+  if (args.Flag("json")) {
+    PrintJson(out);
+  } else {
+    std::cout << out.dump(2) << "\n";
+  }
+  return 0;
+}
+
 }  // namespace
 
 Command MakeTrackCommand() {
@@ -115,10 +264,13 @@ Command MakeTrackCommand() {
       "--format plaza: PATH is a prefix (PATH_DR.txt odometry, PATH_TD.txt ranges, and for\n"
       "scoring PATH_GT.txt and PATH_TL.txt). The start pose is the first GT row. Scores\n"
       "raw and after a rigid 2-D alignment of the trajectory to the truth (docs/filters.md).\n"
-      "--map starts from a saved map (multi-user); --save-map writes the map part.";
+      "--map starts from a saved map (multi-user); --save-map writes the map part.\n"
+      "--format session: PATH... are session files or folders; each starts at its first\n"
+      "mark; PDR predicts, fresh RSSI readings become ranges through the path-loss model;\n"
+      "with multi-user-ekf each session continues from the map the previous one left.";
   c.flags = {
       {"method", "METHOD", "dr|ekf-slam|multi-user-ekf", "", true},
-      {"format", "FORMAT", "plaza", "plaza"},
+      {"format", "FORMAT", "plaza|session", "plaza"},
       {"input", "PATH", "recording (plaza: the file prefix)", "", true},
       {"map", "FILE", "iloc.map/1 map to start from (multi-user-ekf)"},
       {"save-map", "FILE", "write the landmarks and their covariance (iloc.map/1)"},
@@ -128,10 +280,16 @@ Command MakeTrackCommand() {
       {"heading-sigma-per-m", "R", "heading noise per metre travelled (rad/m)", "0.01"},
       {"gate", "D2", "innovation gate, squared Mahalanobis (0 = off)", "9"},
       {"range-calibration", "", "estimate a range scale and offset in the state"},
+      {"truth", "FILE", "session: iloc.truth/1 for scoring"},
+      {"a-dbm", "DBM", "session: path-loss A (dBm at 1 m) for RSSI -> range", "-40"},
+      {"gamma", "G", "session: path-loss exponent for RSSI -> range", "3"},
+      {"rssi-sigma-db", "DB", "session: RSSI noise (dB)", "4"},
+      {"min-rssi-dbm", "DBM", "session: weaker readings are not used", "-85"},
   };
   c.run = [](const Args& args) {
     const std::string method = args.GetChoice("method", {"dr", "ekf-slam", "multi-user-ekf"});
-    args.GetChoice("format", {"plaza"});
+    const std::string format = args.GetChoice("format", {"plaza", "session"});
+    if (format == "session") return TrackSessions(args, method);
     if (method == "multi-user-ekf" && !args.Has("map")) {
       throw UsageError("--method multi-user-ekf needs --map FILE (a map saved by an earlier run)");
     }

@@ -238,3 +238,58 @@ TEST(Cli, PdrScoresSegmentsAndWritesTrajectories) {
 
 }  // namespace
 }  // namespace iloc
+
+namespace iloc {
+namespace {
+
+TEST(Cli, TrackSessionsMultiUserContinuesTheMap) {
+  testing::TempDir dir("track");
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  Result r = Iloc("track --method multi-user-ekf --format session --input " + data + " --truth " +
+                      data + "/truth.json --save-map " + dir.File("map.json") + " --json",
+                  dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  ASSERT_EQ(j["sessions"], 3);
+  const auto& rows = j["per_session"];
+  // Each walker starts from the map the previous one left: never fewer
+  // landmarks than before.
+  EXPECT_GT(rows[0]["landmarks_initialised"].get<int>(), 0);
+  EXPECT_GE(rows[1]["landmarks_initialised"], rows[0]["landmarks_initialised"]);
+  EXPECT_GE(rows[2]["landmarks_initialised"], rows[1]["landmarks_initialised"]);
+  for (const char* key : {"trajectory_rmse_m", "trajectory_rmse_aligned_m", "landmark_rmse_m",
+                          "landmark_rmse_aligned_m", "final_error_m", "mark_error_mean_m",
+                          "nees_mean", "seconds"}) {
+    EXPECT_TRUE(rows[2].contains(key)) << key;
+  }
+  EXPECT_EQ(rows[2]["mark_errors_m"].size(), 22u);
+  // The saved map starts a later run.
+  r = Iloc("track --method multi-user-ekf --format session --input " + data +
+               "/corridor-walker-1.session.jsonl --map " + dir.File("map.json") + " --json",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_GE(nlohmann::json::parse(r.out)["landmarks_initialised"].get<int>(),
+            rows[2]["landmarks_initialised"].get<int>());
+  // Plaza needs --map for multi-user.
+  r = Iloc("track --method multi-user-ekf --format plaza --input nowhere", dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("needs --map"), std::string::npos) << r.err;
+}
+
+TEST(Cli, TrackPlazaReportsTheScores) {
+  const std::string plaza = testing::SharedData("plaza");
+  if (plaza.empty()) GTEST_SKIP() << "../shared/data/plaza is missing";
+  testing::TempDir dir("plaza");
+  Result r = Iloc("track --method ekf-slam --format plaza --input " + plaza +
+                      "/Plaza1 --range-calibration --range-sigma-m 2 --json",
+                  dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["landmarks_initialised"], 4);
+  EXPECT_LT(j["trajectory_rmse_aligned_m"].get<double>(), 0.85);  // measured 0.77
+  EXPECT_LT(j["landmark_rmse_aligned_m"].get<double>(), 1.8);     // measured 1.57
+  EXPECT_NEAR(j["range_scale"].get<double>(), 1.057, 0.02);
+}
+
+}  // namespace
+}  // namespace iloc
