@@ -14,3 +14,7 @@ iloc_warnings(step_counter_tune)
 add_executable(motion_bench motion_bench.cc)
 target_link_libraries(motion_bench PRIVATE iloc::core benchmark::benchmark)
 iloc_warnings(motion_bench)
+
+add_executable(filters_bench filters_bench.cc)
+target_link_libraries(filters_bench PRIVATE iloc::core benchmark::benchmark)
+iloc_warnings(filters_bench)

@@ -13,9 +13,22 @@ double EkfCorrect(const Eigen::VectorXd& y, const Eigen::MatrixXd& H, const Eige
   if (gate > 0 && d2 > gate) return d2;
   const Eigen::MatrixXd K = ldlt.solve(PHt.transpose()).transpose();
   *x += K * y;
-  const Eigen::MatrixXd I_KH = Eigen::MatrixXd::Identity(P->rows(), P->cols()) - K * H;
-  *P = I_KH * (*P) * I_KH.transpose() + K * R * K.transpose();
-  *P = 0.5 * (*P + P->transpose());
+  // Joseph form expanded: (I - KH) P (I - KH)^T + K R K^T
+  //   = P - K (HP) - (HP)^T K^T + K S K^T   (exact for any K),
+  // which costs O(N^2 m) instead of the O(N^3) of the products as written.
+  // In place, without N x N temporaries (P symmetric: HP = PHt^T).
+  P->noalias() -= K * PHt.transpose();
+  P->noalias() -= PHt * K.transpose();
+  const Eigen::MatrixXd SKt = S * K.transpose();
+  P->noalias() += K * SKt;
+  // Symmetrise: average the two triangles.
+  const Eigen::Index n = P->rows();
+  for (Eigen::Index c = 0; c < n; ++c) {
+    for (Eigen::Index r = c + 1; r < n; ++r) {
+      const double v = 0.5 * ((*P)(r, c) + (*P)(c, r));
+      (*P)(r, c) = (*P)(c, r) = v;
+    }
+  }
   return d2;
 }
 
