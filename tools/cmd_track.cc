@@ -53,6 +53,7 @@ RangeSlamOptions OptionsFromFlags(const Args& args) {
   o.heading_sigma_per_m = args.GetDouble("heading-sigma-per-m", 0, 1);
   o.gate = args.GetDouble("gate", 0, 1e6);
   o.estimate_range_calibration = args.Flag("range-calibration");
+  o.estimate_odometry_scale = args.Flag("odometry-scale");
   return o;
 }
 
@@ -169,6 +170,7 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
                         {"steps", pdr.steps.size()},
                         {"readings_used", used},
                         {"landmarks_initialised", ekf->num_landmarks()},
+                        {"odometry_scale", ekf->odometry_scale()},
                         {"seconds", seconds}};
   // Marks after the first: not used by the filter.
   std::vector<double> mark_errors;
@@ -280,6 +282,7 @@ Command MakeTrackCommand() {
       {"heading-sigma-per-m", "R", "heading noise per metre travelled (rad/m)", "0.01"},
       {"gate", "D2", "innovation gate, squared Mahalanobis (0 = off)", "9"},
       {"range-calibration", "", "estimate a range scale and offset in the state"},
+      {"odometry-scale", "", "estimate a scale on the odometry / step lengths in the state"},
       {"truth", "FILE", "session: iloc.truth/1 for scoring"},
       {"a-dbm", "DBM", "session: path-loss A (dBm at 1 m) for RSSI -> range", "-40"},
       {"gamma", "G", "session: path-loss exponent for RSSI -> range", "3"},

@@ -9,18 +9,31 @@
 namespace iloc {
 
 RangeSlamEkf::RangeSlamEkf(const RangeSlamOptions& options) : options_(options) {
-  base_ = options.estimate_range_calibration ? 5 : 3;
+  // Layout: pose, [odometry scale], [range scale, range offset], landmarks.
+  int next = 3;
+  if (options.estimate_odometry_scale) odo_ = next++;
+  if (options.estimate_range_calibration) {
+    cal_ = next;
+    next += 2;
+  }
+  base_ = next;
   x_ = Eigen::VectorXd::Zero(base_);
   P_ = Eigen::MatrixXd::Zero(base_, base_);
-  if (options.estimate_range_calibration) {
-    x_(3) = 1.0;
-    P_(3, 3) = options.scale_sigma * options.scale_sigma;
-    P_(4, 4) = options.offset_sigma_m * options.offset_sigma_m;
+  if (odo_ >= 0) {
+    x_(odo_) = 1.0;
+    P_(odo_, odo_) = options.odometry_scale_sigma * options.odometry_scale_sigma;
+  }
+  if (cal_ >= 0) {
+    x_(cal_) = 1.0;
+    P_(cal_, cal_) = options.scale_sigma * options.scale_sigma;
+    P_(cal_ + 1, cal_ + 1) = options.offset_sigma_m * options.offset_sigma_m;
   }
 }
 
+double RangeSlamEkf::odometry_scale() const { return odo_ >= 0 ? x_(odo_) : 1.0; }
+
 Eigen::Vector2d RangeSlamEkf::range_calibration() const {
-  return base_ == 5 ? Eigen::Vector2d(x_(3), x_(4)) : Eigen::Vector2d(1.0, 0.0);
+  return cal_ >= 0 ? Eigen::Vector2d(x_(cal_), x_(cal_ + 1)) : Eigen::Vector2d(1.0, 0.0);
 }
 
 void RangeSlamEkf::SetPose(const Eigen::Vector3d& pose, const Eigen::Matrix3d& covariance) {
@@ -53,30 +66,36 @@ void RangeSlamEkf::LoadMap(const SlamMap& map) {
   }
 }
 
-void RangeSlamEkf::PredictMotion(double d, double dtheta, bool turn_first) {
+void RangeSlamEkf::PredictMotion(double d_measured, double dtheta, bool turn_first) {
+  const double k = odometry_scale();
+  const double d = k * d_measured;
   const double theta0 = x_(2);
   const double heading = turn_first ? theta0 + dtheta : theta0;
   const double c = std::cos(heading), s = std::sin(heading);
   x_(0) += d * c;
   x_(1) += d * s;
   x_(2) = NormalizeAngle(theta0 + dtheta);
-  // Jacobians w.r.t. the pose (A, eq. 3.3.18) and the controls (d, dtheta).
-  Eigen::Matrix3d A = Eigen::Matrix3d::Identity();
+  // Jacobians w.r.t. the state (A, eq. 3.3.18, plus the odometry scale) and
+  // the controls (d, dtheta). Only the pose rows change.
+  const int n = static_cast<int>(x_.size());
+  Eigen::MatrixXd A = Eigen::MatrixXd::Identity(3, n);
   A(0, 2) = -d * s;
   A(1, 2) = d * c;
+  if (odo_ >= 0) {
+    A(0, odo_) = d_measured * c;
+    A(1, odo_) = d_measured * s;
+  }
   Eigen::Matrix<double, 3, 2> W;
-  W << c, turn_first ? -d * s : 0.0, s, turn_first ? d * c : 0.0, 0, 1;
-  const double sd = options_.distance_sigma_m + options_.distance_sigma_fraction * std::abs(d);
+  W << k * c, turn_first ? -d * s : 0.0, k * s, turn_first ? d * c : 0.0, 0, 1;
+  const double sd = options_.distance_sigma_m + options_.distance_sigma_fraction * std::abs(d_measured);
   const double st = options_.heading_sigma_rad + options_.heading_sigma_per_m * std::abs(d);
   const Eigen::Matrix2d Q = Eigen::Vector2d(sd * sd, st * st).asDiagonal();
-  const int n = static_cast<int>(x_.size());
-  // P = F P F^T + W Q W^T with F = blockdiag(A, I): only the pose rows change.
-  P_.topLeftCorner<3, 3>() = A * P_.topLeftCorner<3, 3>() * A.transpose() + W * Q * W.transpose();
-  if (n > 3) {
-    const Eigen::MatrixXd cross = A * P_.topRightCorner(3, n - 3);
-    P_.topRightCorner(3, n - 3) = cross;
-    P_.bottomLeftCorner(n - 3, 3) = cross.transpose();
-  }
+  // P = F P F^T + W Q W^T, F = I except its pose rows A.
+  const Eigen::MatrixXd AP = A * P_;                 // 3 x n
+  const Eigen::Matrix3d APAt = AP * A.transpose();   // 3 x 3
+  P_.topRows(3) = AP;
+  P_.leftCols(3) = AP.transpose();
+  P_.topLeftCorner<3, 3>() = APAt + W * Q * W.transpose();
 }
 
 void RangeSlamEkf::Predict(double d, double dtheta) { PredictMotion(d, dtheta, false); }
@@ -129,9 +148,9 @@ bool RangeSlamEkf::CorrectRange(const std::string& id, double range_m, double si
   H(0, 1) = -cal(0) * delta.y() / h;
   H(0, j) = cal(0) * delta.x() / h;
   H(0, j + 1) = cal(0) * delta.y() / h;
-  if (base_ == 5) {
-    H(0, 3) = h;
-    H(0, 4) = 1.0;
+  if (cal_ >= 0) {
+    H(0, cal_) = h;
+    H(0, cal_ + 1) = 1.0;
   }
   Eigen::VectorXd y(1);
   y(0) = range_m - (cal(0) * h + cal(1));

@@ -34,6 +34,10 @@ struct RangeSlamOptions {
   /// (the range-only counterpart of path-loss parameters; Plaza's ranges
   /// have one). Prior: scale 1 +- scale_sigma, offset 0 +- offset_sigma_m.
   bool estimate_range_calibration = false;
+  /// Estimate a scale on the odometry distances (a PDR step-length scale,
+  /// a wheel-radius error): prior 1 +- odometry_scale_sigma.
+  bool estimate_odometry_scale = false;
+  double odometry_scale_sigma = 0.15;
   double scale_sigma = 0.05;
   double offset_sigma_m = 0.5;
 };
@@ -73,6 +77,8 @@ class RangeSlamEkf {
   Eigen::Vector3d pose() const { return x_.head<3>(); }
   /// The range calibration (scale, offset m); (1, 0) when not estimated.
   Eigen::Vector2d range_calibration() const;
+  /// The odometry distance scale; 1 when not estimated.
+  double odometry_scale() const;
   Eigen::Matrix3d pose_covariance() const { return P_.topLeftCorner<3, 3>(); }
   std::size_t num_landmarks() const { return ids_.size(); }
   /// Landmark `id`'s estimate; false if not (yet) in the state.
@@ -87,7 +93,9 @@ class RangeSlamEkf {
   void PredictMotion(double distance_m, double dtheta_rad, bool turn_first);
 
   RangeSlamOptions options_;
-  int base_ = 3;  // index of the first landmark (after pose and calibration)
+  int odo_ = -1;  // index of the odometry scale, -1 if none
+  int cal_ = -1;  // index of the range scale (offset follows), -1 if none
+  int base_ = 3;  // index of the first landmark
   Eigen::VectorXd x_;
   Eigen::MatrixXd P_;
   std::vector<std::string> ids_;
