@@ -53,7 +53,11 @@ RangeSlamOptions OptionsFromFlags(const Args& args) {
   o.heading_sigma_per_m = args.GetDouble("heading-sigma-per-m", 0, 1);
   o.gate = args.GetDouble("gate", 0, 1e6);
   o.estimate_range_calibration = args.Flag("range-calibration");
-  o.estimate_odometry_scale = args.Flag("odometry-scale");
+  // auto: a step-length scale for PDR sessions (Weinberg's k is not the
+  // walker's), none for wheel odometry.
+  const std::string scale = args.GetChoice("odometry-scale", {"auto", "on", "off"});
+  o.estimate_odometry_scale =
+      scale == "on" || (scale == "auto" && args.Get("format") == "session");
   return o;
 }
 
@@ -282,12 +286,13 @@ Command MakeTrackCommand() {
       {"heading-sigma-per-m", "R", "heading noise per metre travelled (rad/m)", "0.01"},
       {"gate", "D2", "innovation gate, squared Mahalanobis (0 = off)", "9"},
       {"range-calibration", "", "estimate a range scale and offset in the state"},
-      {"odometry-scale", "", "estimate a scale on the odometry / step lengths in the state"},
+      {"odometry-scale", "WHEN", "estimate a scale on the odometry distances in the state: "
+                                 "auto (sessions: on, plaza: off) | on | off", "auto"},
       {"truth", "FILE", "session: iloc.truth/1 for scoring"},
       {"a-dbm", "DBM", "session: path-loss A (dBm at 1 m) for RSSI -> range", "-40"},
       {"gamma", "G", "session: path-loss exponent for RSSI -> range", "3"},
       {"rssi-sigma-db", "DB", "session: RSSI noise (dB)", "4"},
-      {"min-rssi-dbm", "DBM", "session: weaker readings are not used", "-85"},
+      {"min-rssi-dbm", "DBM", "session: weaker readings are not used", "-70"},
   };
   c.run = [](const Args& args) {
     const std::string method = args.GetChoice("method", {"dr", "ekf-slam", "multi-user-ekf"});
