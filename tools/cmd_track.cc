@@ -58,6 +58,7 @@ RangeSlamOptions OptionsFromFlags(const Args& args) {
   const std::string scale = args.GetChoice("odometry-scale", {"auto", "on", "off"});
   o.estimate_odometry_scale =
       scale == "on" || (scale == "auto" && args.Get("format") == "session");
+  o.estimate_rssi_offset = args.Get("format") == "session" && args.Flag("rssi-offset");
   return o;
 }
 
@@ -123,6 +124,8 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
   const PathLossParams pl{args.GetDouble("a-dbm", -120, 20), args.GetDouble("gamma", 1, 8)};
   const double sigma_db = args.GetDouble("rssi-sigma-db", 0.1, 30);
   const double min_rssi = args.GetDouble("min-rssi-dbm", -150, 0);
+  const bool rssi_form = args.GetChoice("measurement", {"range", "rssi"}) == "rssi";
+  const double init_min_rssi = args.GetDouble("init-min-rssi-dbm", -150, 0);
   const double start_yaw = pdr.steps.empty() ? 0.0 : pdr.steps.front().yaw_radians;
   ekf->SetPose({s.marks.front().x_m, s.marks.front().y_m, start_yaw},
                Eigen::Vector3d(0.01, 0.01, 0.05).asDiagonal());
@@ -145,6 +148,13 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
       for (const WifiReading& r : w.readings) {
         // Fresh, strong enough readings only: stale ones repeat an old spot.
         if (w.t_ns - r.last_seen_t_ns > kNsPerSecond || r.rssi_dbm < min_rssi) continue;
+        // New landmarks start only from strong readings (short, sharp ranges).
+        Eigen::Vector2d known;
+        if (r.rssi_dbm < init_min_rssi && !ekf->Landmark(r.bssid, &known)) continue;
+        if (rssi_form) {
+          used += ekf->CorrectRssi(r.bssid, r.rssi_dbm, sigma_db, pl.a_dbm, pl.gamma);
+          continue;
+        }
         const double d = DistanceFromRssiM(r.rssi_dbm, pl);
         const double sd = std::max(0.5, DistanceSigmaM(r.rssi_dbm, pl, sigma_db));
         used += ekf->CorrectRange(r.bssid, d, sd);
@@ -175,6 +185,7 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
                         {"readings_used", used},
                         {"landmarks_initialised", ekf->num_landmarks()},
                         {"odometry_scale", ekf->odometry_scale()},
+                        {"rssi_offset_db", ekf->rssi_offset_db()},
                         {"seconds", seconds}};
   // Marks after the first: not used by the filter.
   std::vector<double> mark_errors;
@@ -292,7 +303,12 @@ Command MakeTrackCommand() {
       {"a-dbm", "DBM", "session: path-loss A (dBm at 1 m) for RSSI -> range", "-40"},
       {"gamma", "G", "session: path-loss exponent for RSSI -> range", "3"},
       {"rssi-sigma-db", "DB", "session: RSSI noise (dB)", "4"},
-      {"min-rssi-dbm", "DBM", "session: weaker readings are not used", "-70"},
+      {"min-rssi-dbm", "DBM", "session: weaker readings are not used", "-80"},
+      {"rssi-offset", "", "session: estimate the device's RSSI offset in the state"},
+      {"init-min-rssi-dbm", "DBM", "session: new landmarks start only from readings this strong",
+       "-78"},
+      {"measurement", "FORM", "session: rssi (h = path loss of |p - m|, in dB) | range (RSSI -> "
+                              "metres, the thesis's)", "rssi"},
   };
   c.run = [](const Args& args) {
     const std::string method = args.GetChoice("method", {"dr", "ekf-slam", "multi-user-ekf"});

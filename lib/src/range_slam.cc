@@ -16,6 +16,7 @@ RangeSlamEkf::RangeSlamEkf(const RangeSlamOptions& options) : options_(options) 
     cal_ = next;
     next += 2;
   }
+  if (options.estimate_rssi_offset) rssi_ = next++;
   base_ = next;
   x_ = Eigen::VectorXd::Zero(base_);
   P_ = Eigen::MatrixXd::Zero(base_, base_);
@@ -23,6 +24,7 @@ RangeSlamEkf::RangeSlamEkf(const RangeSlamOptions& options) : options_(options) 
     x_(odo_) = 1.0;
     P_(odo_, odo_) = options.odometry_scale_sigma * options.odometry_scale_sigma;
   }
+  if (rssi_ >= 0) P_(rssi_, rssi_) = options.rssi_offset_sigma_db * options.rssi_offset_sigma_db;
   if (cal_ >= 0) {
     x_(cal_) = 1.0;
     P_(cal_, cal_) = options.scale_sigma * options.scale_sigma;
@@ -119,24 +121,59 @@ void RangeSlamEkf::Augment(const std::string& id, const Eigen::Vector2d& xy,
   ids_.push_back(id);
 }
 
+void RangeSlamEkf::BufferForInit(const std::string& id, double range_m, double sigma_m) {
+  auto& buffer = pending_[id];
+  const Eigen::Vector2d p = x_.head<2>();
+  const double pose_sigma = std::sqrt(std::max(0.0, P_.topLeftCorner<2, 2>().trace() / 2));
+  if (!buffer.empty() && (buffer.back().from_xy_m - p).norm() < options_.buffer_spacing_m) return;
+  buffer.push_back({p, range_m, std::hypot(sigma_m, pose_sigma)});
+  if (buffer.size() > options_.max_buffer) buffer.erase(buffer.begin());
+  const LandmarkInitResult init = InitializeLandmark(buffer, options_.init);
+  if (init.ok) {
+    Augment(id, init.xy_m, init.covariance_m2);
+    pending_.erase(id);
+  }
+}
+
+bool RangeSlamEkf::CorrectRssi(const std::string& id, double rssi_dbm, double sigma_db,
+                               double a_dbm, double gamma) {
+  auto it = index_.find(id);
+  const double offset = rssi_offset_db();
+  if (it == index_.end()) {
+    const double d = std::pow(10.0, (a_dbm + offset - rssi_dbm) / (10.0 * gamma));
+    BufferForInit(id, d, std::max(0.5, d * std::log(10.0) * sigma_db / (10.0 * gamma)));
+    return false;
+  }
+  const int j = base_ + 2 * it->second;
+  const Eigen::Vector2d delta = x_.segment<2>(j) - x_.head<2>();
+  const double d = std::max(delta.norm(), 0.5);
+  // d h / d m = -10 gamma / (ln 10 d^2) (m - p); the pose takes the opposite.
+  const double g = -10.0 * gamma / (std::log(10.0) * d * d);
+  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(1, x_.size());
+  H(0, 0) = -g * delta.x();
+  H(0, 1) = -g * delta.y();
+  H(0, j) = g * delta.x();
+  H(0, j + 1) = g * delta.y();
+  if (rssi_ >= 0) H(0, rssi_) = 1.0;
+  Eigen::VectorXd y(1);
+  y(0) = rssi_dbm - (a_dbm + offset - 10.0 * gamma * std::log10(d));
+  Eigen::MatrixXd R(1, 1);
+  R(0, 0) = sigma_db * sigma_db;
+  const double d2 = EkfCorrect(y, H, R, options_.gate, &x_, &P_);
+  x_(2) = NormalizeAngle(x_(2));
+  if (options_.gate > 0 && d2 > options_.gate) {
+    ++gated_;
+    return false;
+  }
+  ++corrections_;
+  return true;
+}
+
 bool RangeSlamEkf::CorrectRange(const std::string& id, double range_m, double sigma_m) {
   auto it = index_.find(id);
   if (it == index_.end()) {
-    // Unseen: buffer (pose, range) and try to initialise.
-    auto& buffer = pending_[id];
-    const Eigen::Vector2d p = x_.head<2>();
-    const double pose_sigma = std::sqrt(std::max(0.0, P_.topLeftCorner<2, 2>().trace() / 2));
-    if (!buffer.empty() && (buffer.back().from_xy_m - p).norm() < options_.buffer_spacing_m) {
-      return false;
-    }
     const Eigen::Vector2d cal = range_calibration();
-    buffer.push_back({p, (range_m - cal(1)) / cal(0), std::hypot(sigma_m, pose_sigma)});
-    if (buffer.size() > options_.max_buffer) buffer.erase(buffer.begin());
-    const LandmarkInitResult init = InitializeLandmark(buffer, options_.init);
-    if (init.ok) {
-      Augment(id, init.xy_m, init.covariance_m2);
-      pending_.erase(id);
-    }
+    BufferForInit(id, (range_m - cal(1)) / cal(0), sigma_m);
     return false;
   }
   const int j = base_ + 2 * it->second;

@@ -38,6 +38,10 @@ struct RangeSlamOptions {
   /// a wheel-radius error): prior 1 +- odometry_scale_sigma.
   bool estimate_odometry_scale = false;
   double odometry_scale_sigma = 0.15;
+  /// Estimate the device's RSSI offset (dB) for CorrectRssi: prior 0 +-
+  /// rssi_offset_sigma_db.
+  bool estimate_rssi_offset = false;
+  double rssi_offset_sigma_db = 4.0;
   double scale_sigma = 0.05;
   double offset_sigma_m = 0.5;
 };
@@ -73,12 +77,19 @@ class RangeSlamEkf {
   /// A range to landmark `id` with noise sigma. Returns true if it was
   /// used to correct the state (false: buffered, gated, or not yet known).
   bool CorrectRange(const std::string& id, double range_m, double sigma_m);
+  /// An RSSI reading of landmark `id` used directly: h = A - 10 gamma
+  /// log10(|p - m|) (the noise is Gaussian in dB, not in metres). An unseen
+  /// landmark is buffered with the model's range for initialisation.
+  bool CorrectRssi(const std::string& id, double rssi_dbm, double sigma_db, double a_dbm,
+                   double gamma);
 
   Eigen::Vector3d pose() const { return x_.head<3>(); }
   /// The range calibration (scale, offset m); (1, 0) when not estimated.
   Eigen::Vector2d range_calibration() const;
   /// The odometry distance scale; 1 when not estimated.
   double odometry_scale() const;
+  /// The device RSSI offset (dB); 0 when not estimated.
+  double rssi_offset_db() const { return rssi_ >= 0 ? x_(rssi_) : 0.0; }
   Eigen::Matrix3d pose_covariance() const { return P_.topLeftCorner<3, 3>(); }
   std::size_t num_landmarks() const { return ids_.size(); }
   /// Landmark `id`'s estimate; false if not (yet) in the state.
@@ -90,11 +101,14 @@ class RangeSlamEkf {
 
  private:
   void Augment(const std::string& id, const Eigen::Vector2d& xy, const Eigen::Matrix2d& cov);
+  /// Buffers (pose, range) for an unseen landmark and tries to initialise it.
+  void BufferForInit(const std::string& id, double range_m, double sigma_m);
   void PredictMotion(double distance_m, double dtheta_rad, bool turn_first);
 
   RangeSlamOptions options_;
   int odo_ = -1;  // index of the odometry scale, -1 if none
   int cal_ = -1;  // index of the range scale (offset follows), -1 if none
+  int rssi_ = -1; // index of the device RSSI offset, -1 if none
   int base_ = 3;  // index of the first landmark
   Eigen::VectorXd x_;
   Eigen::MatrixXd P_;
