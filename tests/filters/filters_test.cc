@@ -235,3 +235,45 @@ TEST(FiltersRealData, Plaza1EkfSlamBeatsDeadReckoning) {
 
 }  // namespace
 }  // namespace iloc
+
+namespace iloc {
+namespace {
+
+TEST(RangeSlamEkf, RssiMeasurementFormInitialisesAndCorrects) {
+  // The circle of the range tests, with RSSI readings of a known model.
+  RangeSlamOptions o;
+  o.estimate_rssi_offset = true;
+  RangeSlamEkf ekf(o), dr;
+  std::mt19937 rng(9);
+  std::normal_distribution<double> n(0, 1);
+  const Eigen::Vector2d beacons[3] = {{5, 25}, {30, 5}, {12, 12}};
+  Eigen::Vector3d truth(20, 0, kPi / 2);
+  ekf.SetPose(truth, Eigen::Matrix3d::Identity() * 1e-6);
+  dr.SetPose(truth, Eigen::Matrix3d::Identity() * 1e-6);
+  for (int k = 0; k < 2000; ++k) {
+    truth(0) += 0.2 * std::cos(truth(2));
+    truth(1) += 0.2 * std::sin(truth(2));
+    truth(2) += 0.01;
+    const double d = 0.2 * (1 + 0.02 * n(rng)), dt = 0.012 + 0.002 * n(rng);
+    ekf.Predict(d, dt);
+    dr.Predict(d, dt);
+    if (k % 5 != 0) continue;
+    for (int b = 0; b < 3; ++b) {
+      const double dist = (beacons[b] - truth.head<2>()).norm();
+      // The phone reads 3 dB weak: the offset state should find it.
+      const double rssi = -40 - 30 * std::log10(dist) - 3 + 2 * n(rng);
+      ekf.CorrectRssi("b" + std::to_string(b), rssi, 2.0, -40, 3.0);
+    }
+  }
+  EXPECT_EQ(ekf.num_landmarks(), 3u);
+  const double slam = (ekf.pose().head<2>() - truth.head<2>()).norm();
+  const double dead = (dr.pose().head<2>() - truth.head<2>()).norm();
+  EXPECT_LT(slam, 0.5 * dead) << "slam " << slam << " dr " << dead;
+  // The offset trades off against landmarks initialised before it was
+  // known (measured -1.3 dB here): only its direction is well observed.
+  EXPECT_LT(ekf.rssi_offset_db(), -0.5);
+  EXPECT_GT(ekf.rssi_offset_db(), -6.0);
+}
+
+}  // namespace
+}  // namespace iloc
