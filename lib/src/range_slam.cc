@@ -135,6 +135,21 @@ void RangeSlamEkf::BufferForInit(const std::string& id, double range_m, double s
   }
 }
 
+bool RangeSlamEkf::CorrectScalar(const Eigen::MatrixXd& H, double innovation, double sigma) {
+  Eigen::VectorXd y(1);
+  y(0) = innovation;
+  Eigen::MatrixXd R(1, 1);
+  R(0, 0) = sigma * sigma;
+  const double d2 = EkfCorrect(y, H, R, options_.gate, &x_, &P_);
+  x_(2) = NormalizeAngle(x_(2));
+  if (options_.gate > 0 && d2 > options_.gate) {
+    ++gated_;
+    return false;
+  }
+  ++corrections_;
+  return true;
+}
+
 bool RangeSlamEkf::CorrectRssi(const std::string& id, double rssi_dbm, double sigma_db,
                                double a_dbm, double gamma) {
   auto it = index_.find(id);
@@ -155,18 +170,7 @@ bool RangeSlamEkf::CorrectRssi(const std::string& id, double rssi_dbm, double si
   H(0, j) = g * delta.x();
   H(0, j + 1) = g * delta.y();
   if (rssi_ >= 0) H(0, rssi_) = 1.0;
-  Eigen::VectorXd y(1);
-  y(0) = rssi_dbm - (a_dbm + offset - 10.0 * gamma * std::log10(d));
-  Eigen::MatrixXd R(1, 1);
-  R(0, 0) = sigma_db * sigma_db;
-  const double d2 = EkfCorrect(y, H, R, options_.gate, &x_, &P_);
-  x_(2) = NormalizeAngle(x_(2));
-  if (options_.gate > 0 && d2 > options_.gate) {
-    ++gated_;
-    return false;
-  }
-  ++corrections_;
-  return true;
+  return CorrectScalar(H, rssi_dbm - (a_dbm + offset - 10.0 * gamma * std::log10(d)), sigma_db);
 }
 
 bool RangeSlamEkf::CorrectRange(const std::string& id, double range_m, double sigma_m) {
@@ -189,18 +193,7 @@ bool RangeSlamEkf::CorrectRange(const std::string& id, double range_m, double si
     H(0, cal_) = h;
     H(0, cal_ + 1) = 1.0;
   }
-  Eigen::VectorXd y(1);
-  y(0) = range_m - (cal(0) * h + cal(1));
-  Eigen::MatrixXd R(1, 1);
-  R(0, 0) = sigma_m * sigma_m;
-  const double d2 = EkfCorrect(y, H, R, options_.gate, &x_, &P_);
-  x_(2) = NormalizeAngle(x_(2));
-  if (options_.gate > 0 && d2 > options_.gate) {
-    ++gated_;
-    return false;
-  }
-  ++corrections_;
-  return true;
+  return CorrectScalar(H, range_m - (cal(0) * h + cal(1)), sigma_m);
 }
 
 bool RangeSlamEkf::Landmark(const std::string& id, Eigen::Vector2d* xy, Eigen::Matrix2d* cov) const {

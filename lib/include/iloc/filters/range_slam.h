@@ -101,6 +101,8 @@ class RangeSlamEkf {
 
  private:
   void Augment(const std::string& id, const Eigen::Vector2d& xy, const Eigen::Matrix2d& cov);
+  /// One scalar measurement with Jacobian H (1 x n): gated EKF correction.
+  bool CorrectScalar(const Eigen::MatrixXd& H, double innovation, double sigma);
   /// Buffers (pose, range) for an unseen landmark and tries to initialise it.
   void BufferForInit(const std::string& id, double range_m, double sigma_m);
   void PredictMotion(double distance_m, double dtheta_rad, bool turn_first);
