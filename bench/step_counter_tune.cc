@@ -24,13 +24,13 @@ int main(int argc, char** argv) {
     double median, mean, worst;
   };
   std::vector<Row> rows;
-  for (double eps : {0.6, 1.0}) {
-    for (double tau : {0.3}) {
+  for (double eps : {0.6, 1.0, 1.4}) {
+    for (double tau : {0.25, 0.3, 0.35}) {
       for (double smooth : {0.03, 0.045, 0.06}) {
-        for (double periodicity : {0.45}) {
-          for (int start : {8}) {
-          for (double hold : {0.0, 1.0, 2.0}) {
-          for (bool vertical : {false, true}) {
+        for (double periodicity : {0.3, 0.45, 0.6}) {
+          for (int start : {1, 8, 12}) {
+          for (double hold : {0.0}) {  // 1 and 2 s overcounted
+          for (bool vertical : {false}) {  // the vertical component was worse
             iloc::StepDetectorOptions o;
             o.activity_threshold_mps2 = eps;
             o.min_step_interval_s = tau;
@@ -63,13 +63,13 @@ int main(int argc, char** argv) {
   std::sort(rows.begin(), rows.end(), [](const Row& a, const Row& b) {
     return a.worst + a.median < b.worst + b.median;
   });
-  std::printf("%6s %6s %6s %6s %4s | %7s %7s %7s\n", "eps", "tau", "smooth", "hold",
-              "vert", "median%", "mean%", "worst%");
+  std::printf("%6s %6s %6s %6s %4s | %7s %7s %7s\n", "eps", "tau", "smooth", "period",
+              "start", "median%", "mean%", "worst%");
   for (std::size_t i = 0; i < std::min<std::size_t>(15, rows.size()); ++i) {
     const Row& r = rows[i];
     std::printf("%6.2f %6.2f %6.2f %6.2f %4d | %7.2f %7.2f %7.2f\n",
                 r.o.activity_threshold_mps2, r.o.min_step_interval_s,
-                r.o.smoothing_time_constant_s, r.o.period_hold_s, r.o.vertical_activity ? 1 : 0,
+                r.o.smoothing_time_constant_s, r.o.min_periodicity, r.o.min_steps_to_start,
                 r.median, r.mean, r.worst);
   }
   // Per recording, for the best set.
