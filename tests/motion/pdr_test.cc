@@ -76,8 +76,8 @@ TEST(Pdr, MissingHeadingSourceIsAnError) {
 TEST(SegmentErrors, DisplacementDifferenceBetweenMarks) {
   PdrTrajectory pdr;
   pdr.start_t_ns = 0;
-  pdr.steps.push_back({kNsPerSecond, 1, 0, 0, 1, {}});
-  pdr.steps.push_back({2 * kNsPerSecond, 2, 0, 0, 1, {}});
+  pdr.steps.push_back({kNsPerSecond, 1, 0, 0, 1, Eigen::Matrix2d::Zero()});
+  pdr.steps.push_back({2 * kNsPerSecond, 2, 0, 0, 1, Eigen::Matrix2d::Zero()});
   // Halfway through the second step the walker is at (1.5, 0).
   EXPECT_NEAR(pdr.PositionAt(1500 * kNsPerMillisecond).x(), 1.5, 1e-12);
   const std::vector<MarkedLocation> marks = {{0, 10, 10}, {2 * kNsPerSecond, 12, 11}};
