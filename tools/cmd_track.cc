@@ -53,6 +53,15 @@ RangeSlamOptions OptionsFromFlags(const Args& args) {
   o.heading_sigma_per_m = args.GetDouble("heading-sigma-per-m", 0, 1);
   o.gate = args.GetDouble("gate", 0, 1e6);
   o.estimate_range_calibration = args.Flag("range-calibration");
+  // Sessions (noisy RSSI ranges) wait for more and wider-spread readings
+  // before placing a landmark than Plaza's radio ranges need.
+  const bool session = args.Get("format") == "session";
+  o.init.min_observations =
+      args.Has("init-min-observations")
+          ? static_cast<int>(args.GetInt("init-min-observations", 3, 1000))
+          : (session ? 6 : o.init.min_observations);
+  o.init.min_spread_m = args.Has("init-min-spread-m") ? args.GetDouble("init-min-spread-m", 0, 1000)
+                                                      : (session ? 2.0 : o.init.min_spread_m);
   // auto: a step-length scale for PDR sessions (Weinberg's k is not the
   // walker's), none for wheel odometry.
   const std::string scale = args.GetChoice("odometry-scale", {"auto", "on", "off"});
@@ -297,6 +306,10 @@ Command MakeTrackCommand() {
       {"heading-sigma-per-m", "R", "heading noise per metre travelled (rad/m)", "0.01"},
       {"gate", "D2", "innovation gate, squared Mahalanobis (0 = off)", "9"},
       {"range-calibration", "", "estimate a range scale and offset in the state"},
+      {"init-min-observations", "N", "delayed initialisation: buffered ranges needed "
+                                     "(default: session 6, plaza 3)"},
+      {"init-min-spread-m", "M", "delayed initialisation: smaller principal spread of their "
+                                 "positions, m (default: session 2, plaza 1.5)"},
       {"odometry-scale", "WHEN", "estimate a scale on the odometry distances in the state: "
                                  "auto (sessions: on, plaza: off) | on | off", "auto"},
       {"truth", "FILE", "session: iloc.truth/1 for scoring"},
