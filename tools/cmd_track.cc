@@ -3,7 +3,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <iostream>
 
 #include "commands.h"
 #include "iloc/core/alignment.h"
@@ -113,11 +112,7 @@ int TrackPlaza(const Args& args, const std::string& method) {
                         {"seconds", seconds}};
   if (!sc.est.empty()) AddScores(sc, &out);
   if (args.Has("save-map")) WriteSlamMap(args.Get("save-map"), ekf.Map(), "plaza");
-  if (args.Flag("json")) {
-    PrintJson(out);
-  } else {
-    std::cout << out.dump(2) << "\n";
-  }
+  PrintJson(out);  // the report is JSON with or without --json
   return 0;
 }
 
@@ -272,11 +267,7 @@ int TrackSessions(const Args& args, const std::string& method) {
   if (args.Has("save-map") && have_map) WriteSlamMap(args.Get("save-map"), map, "session");
   nlohmann::json out = {{"method", method}, {"sessions", rows.size()}, {"per_session", rows}};
   if (rows.size() == 1) out = rows[0];
-  if (args.Flag("json")) {
-    PrintJson(out);
-  } else {
-    std::cout << out.dump(2) << "\n";
-  }
+  PrintJson(out);  // the report is JSON with or without --json
   return 0;
 }
 

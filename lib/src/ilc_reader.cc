@@ -100,7 +100,7 @@ Session ReadIlcTrace(const std::string& path,
 
   std::map<TimeNs, ImuSample> imu;
   std::map<TimeNs, WifiScan> scans;
-  std::vector<std::pair<MarkedLocation, std::size_t>> marks;  // + line order
+  std::vector<MarkedLocation> marks;  // in line order; stable-sorted by time below
   std::string brand, model;
   std::vector<std::string_view> f;
   TimeNs last_t = std::numeric_limits<TimeNs>::min();
@@ -221,7 +221,7 @@ Session ReadIlcTrace(const std::string& path,
       if (!need_fields(4) || !number(2, &m.x_m) || !number(3, &m.y_m)) {
         return;
       }
-      marks.emplace_back(m, line_no);
+      marks.push_back(m);
       imported = true;
     }
     if (!imported) {
@@ -244,10 +244,10 @@ Session ReadIlcTrace(const std::string& path,
     }
     session.scans.push_back(std::move(scan));
   }
-  std::stable_sort(marks.begin(), marks.end(), [](const auto& a, const auto& b) {
-    return a.first.t_ns < b.first.t_ns;
+  std::stable_sort(marks.begin(), marks.end(), [](const MarkedLocation& a, const MarkedLocation& b) {
+    return a.t_ns < b.t_ns;
   });
-  for (const auto& [m, line] : marks) session.marks.push_back(m);
+  session.marks = std::move(marks);
 
   if (session.empty()) {
     throw ParseError(path, 0,

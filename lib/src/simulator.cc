@@ -204,13 +204,17 @@ class SessionSimulator {
                    const std::map<std::string, DeviceModel>& devices)
       : sc_(sc), shadowing_(shadowing), devices_(devices) {}
 
-  // The magnetic field (earth frame, uT) at (x, y).
-  Eigen::Vector3d Field(double x, double y) const {
+  // The undisturbed earth field (earth frame, uT).
+  Eigen::Vector3d EarthField() const {
     const double dip = DegreesToRadians(sc_.imu.dip_degrees);
     const double dec = DegreesToRadians(sc_.imu.declination_degrees);
     const double h = sc_.imu.earth_field_ut * std::cos(dip);
-    Eigen::Vector3d b(h * std::sin(dec), h * std::cos(dec),
-                      -sc_.imu.earth_field_ut * std::sin(dip));
+    return {h * std::sin(dec), h * std::cos(dec), -sc_.imu.earth_field_ut * std::sin(dip)};
+  }
+
+  // The magnetic field (earth frame, uT) at (x, y), disturbances included.
+  Eigen::Vector3d Field(double x, double y) const {
+    Eigen::Vector3d b = EarthField();
     for (const MagneticDisturbance& d : sc_.imu.disturbances) {
       const double r2 = (x - d.x_m) * (x - d.x_m) + (y - d.y_m) * (y - d.y_m);
       const double w = std::exp(-r2 / (2 * d.radius_m * d.radius_m));
@@ -283,7 +287,7 @@ class SessionSimulator {
                                     o.gyro_bias_sigma_radps * rng->Normal(),
                                     o.gyro_bias_sigma_radps * rng->Normal());
     double rv_yaw_error = 0.0;  // the phone's fused yaw lags the compass
-    const Eigen::Vector3d earth = Field(-1e9, -1e9);  // undisturbed
+    const Eigen::Vector3d earth = EarthField();
 
     if (plan.record_imu) {
       session->imu.reserve(n);

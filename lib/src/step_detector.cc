@@ -14,13 +14,13 @@ constexpr double kMinStepPeriodS = 0.35;
 constexpr double kMaxStepPeriodS = 0.85;
 constexpr double kPauseS = 2.0;         // longer intervals break the rhythm
 
-// Normalised autocorrelation of x at `lag` bins.
-double Autocorrelation(const std::vector<double>& x, int lag) {
-  double num = 0, den = 0;
+// Normalised (unbiased) autocorrelation of x at `lag` bins; `energy` is
+// sum x_i^2.
+double Autocorrelation(const std::vector<double>& x, double energy, int lag) {
+  double num = 0;
   const int n = static_cast<int>(x.size());
-  for (int i = 0; i < n; ++i) den += x[i] * x[i];
   for (int i = 0; i + lag < n; ++i) num += x[i] * x[i + lag];
-  return den > 0 ? num / den * n / (n - lag) : 0.0;
+  return energy > 0 ? num / energy * n / (n - lag) : 0.0;
 }
 
 }  // namespace
@@ -127,7 +127,9 @@ void StepDetector::UpdateCadence(TimeNs t_ns, double a) {
   const int lo = static_cast<int>(std::ceil(2 * kMinStepPeriodS / kBinS));
   const int hi = static_cast<int>(std::floor(2 * kMaxStepPeriodS / kBinS));
   std::vector<double> r(hi + 2, 0.0);
-  for (int lag = lo - 1; lag <= hi + 1; ++lag) r[lag] = Autocorrelation(x, lag);
+  double energy = 0;
+  for (double v : x) energy += v * v;
+  for (int lag = lo - 1; lag <= hi + 1; ++lag) r[lag] = Autocorrelation(x, energy, lag);
   double top = 0;
   for (int lag = lo; lag <= hi; ++lag) top = std::max(top, r[lag]);
   // Without a clear rhythm now (a turn, a bump) keep the last period for a
