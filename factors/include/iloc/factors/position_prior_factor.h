@@ -10,9 +10,9 @@
 
 #include <ceres/autodiff_cost_function.h>
 
-#include <Eigen/Cholesky>
 #include <Eigen/Core>
-#include <stdexcept>
+
+#include "iloc/factors/whitening.h"
 
 namespace iloc {
 
@@ -27,24 +27,14 @@ class PositionPriorFactor {
   /// @throws std::invalid_argument if the covariance is not SPD.
   PositionPriorFactor(const Eigen::Vector2d& prior_xy_m,
                       const Eigen::Matrix2d& covariance_m2)
-      : prior_xy_m_(prior_xy_m) {
-    const Eigen::LLT<Eigen::Matrix2d> llt(covariance_m2.inverse());
-    if (!covariance_m2.allFinite() || llt.info() != Eigen::Success ||
-        covariance_m2.determinant() <= 0.0) {
-      throw std::invalid_argument(
-          "PositionPriorFactor: covariance is not symmetric positive definite");
-    }
-    sqrt_information_t_ = llt.matrixL().transpose();
-  }
+      : prior_xy_m_(prior_xy_m),
+        sqrt_information_t_(SqrtInformationT(covariance_m2, "PositionPriorFactor")) {}
 
   template <typename T>
   bool operator()(const T* const xy, T* residual) const {
     const T dx = xy[0] - T(prior_xy_m_.x());
     const T dy = xy[1] - T(prior_xy_m_.y());
-    residual[0] = T(sqrt_information_t_(0, 0)) * dx +
-                  T(sqrt_information_t_(0, 1)) * dy;
-    residual[1] = T(sqrt_information_t_(1, 0)) * dx +
-                  T(sqrt_information_t_(1, 1)) * dy;
+    WhitenXy(sqrt_information_t_, dx, dy, residual);
     return true;
   }
 

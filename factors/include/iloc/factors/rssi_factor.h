@@ -55,4 +55,40 @@ class RssiFactor {
   double rssi_dbm_, inv_sigma_, offset_db_;
 };
 
+/// RSSI factor with the device's RSSI offset as an unknown (SPEC §5: the
+/// optional per-device RSSI offset), one per (scan, AP) reading.
+///
+///   r = (rssi_dbm - offset_db - (A - 10 gamma log10(max(d, d_min)))) / sigma_db
+///   d = |device_xy - ap_xy|                                   [m, map frame]
+///
+/// Dimensionless (whitened). Blocks, in order:
+///   device_xy[2] (m), ap_xy[2] (m), path_loss[2] = {A (dBm at 1 m), gamma},
+///   offset_db[1] (dB: how far that device's readings lie above the model).
+/// The distance floor is the same as RssiFactor's (FlooredDistance).
+class RssiFactorWithOffset {
+ public:
+  static constexpr int kNumResiduals = 1, kXySize = 2, kPathLossSize = 2, kOffsetSize = 1;
+
+  RssiFactorWithOffset(double rssi_dbm, double sigma_db)
+      : rssi_dbm_(rssi_dbm), inv_sigma_(1.0 / sigma_db) {}
+
+  template <typename T>
+  bool operator()(const T* const device_xy, const T* const ap_xy, const T* const path_loss,
+                  const T* const offset_db, T* residual) const {
+    const T d = FlooredDistance(device_xy, ap_xy);
+    residual[0] = (T(rssi_dbm_) - offset_db[0] - PredictRssiDbm(d, path_loss[0], path_loss[1])) *
+                  T(inv_sigma_);
+    return true;
+  }
+
+  static ceres::CostFunction* Create(double rssi_dbm, double sigma_db) {
+    return new ceres::AutoDiffCostFunction<RssiFactorWithOffset, kNumResiduals, kXySize, kXySize,
+                                           kPathLossSize, kOffsetSize>(
+        new RssiFactorWithOffset(rssi_dbm, sigma_db));
+  }
+
+ private:
+  double rssi_dbm_, inv_sigma_;
+};
+
 }  // namespace iloc

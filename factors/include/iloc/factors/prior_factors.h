@@ -1,0 +1,115 @@
+#pragma once
+/// Priors on parameter blocks (SPEC §5: a previous map as a prior, and keeping
+/// the path-loss parameters physical).
+///
+/// GaussianPriorFactor<N>: an independent Gaussian prior on each coordinate.
+///   r_k = (x_k - mean_k) / sigma_k,  k = 0..N-1                [dimensionless]
+/// Blocks, in order: x[N] (units of mean and sigma).
+///
+/// PathLossPriorFactor: a Gaussian prior on A and a one-sided (continuous,
+/// zero inside the bounds) quadratic penalty keeping gamma in
+/// [gamma_min, gamma_max] (SPEC §3: gamma is 2-6 indoors).
+///   r0 = (A - a_mean_dbm) / a_sigma_db                       [dimensionless]
+///   r1 = (gamma - gamma_max) / gamma_sigma   if gamma > gamma_max
+///        (gamma - gamma_min) / gamma_sigma   if gamma < gamma_min
+///        0                                   otherwise       [dimensionless]
+/// Blocks, in order: path_loss[2] = {A (dBm at 1 m), gamma}.
+
+#include <ceres/autodiff_cost_function.h>
+
+#include <Eigen/Core>
+#include <cmath>
+#include <stdexcept>
+
+namespace iloc {
+
+template <int N>
+class GaussianPriorFactor {
+ public:
+  static_assert(N > 0, "GaussianPriorFactor needs at least one parameter");
+  static constexpr int kNumResiduals = N, kSize = N;
+  using Vector = Eigen::Matrix<double, N, 1>;
+
+  /// @param mean the prior mean, finite.
+  /// @param sigma the per-coordinate standard deviations, finite and > 0.
+  /// @throws std::invalid_argument otherwise.
+  GaussianPriorFactor(const Vector& mean, const Vector& sigma) : mean_(mean) {
+    if (!mean.allFinite()) {
+      throw std::invalid_argument("GaussianPriorFactor: mean is not finite");
+    }
+    for (int k = 0; k < N; ++k) {
+      if (!std::isfinite(sigma[k]) || !(sigma[k] > 0.0)) {
+        throw std::invalid_argument("GaussianPriorFactor: every sigma must be finite and > 0");
+      }
+      inv_sigma_[k] = 1.0 / sigma[k];
+    }
+  }
+
+  template <typename T>
+  bool operator()(const T* const x, T* residual) const {
+    for (int k = 0; k < N; ++k) residual[k] = (x[k] - T(mean_[k])) * T(inv_sigma_[k]);
+    return true;
+  }
+
+  static ceres::CostFunction* Create(const Vector& mean, const Vector& sigma) {
+    return new ceres::AutoDiffCostFunction<GaussianPriorFactor, kNumResiduals, kSize>(
+        new GaussianPriorFactor(mean, sigma));
+  }
+
+ private:
+  Vector mean_, inv_sigma_;
+};
+
+class PathLossPriorFactor {
+ public:
+  static constexpr int kNumResiduals = 2, kPathLossSize = 2;
+
+  /// @param a_mean_dbm the prior mean of A (dBm at 1 m).
+  /// @param a_sigma_db its standard deviation (dB), > 0.
+  /// @param gamma_min, gamma_max the bounds on gamma, gamma_min <= gamma_max.
+  /// @param gamma_sigma the penalty's scale outside the bounds, > 0.
+  /// @throws std::invalid_argument if an argument is not finite or out of
+  ///         range as above.
+  PathLossPriorFactor(double a_mean_dbm, double a_sigma_db, double gamma_min = 1.5,
+                      double gamma_max = 6.0, double gamma_sigma = 0.1)
+      : a_mean_dbm_(a_mean_dbm),
+        inv_a_sigma_(1.0 / a_sigma_db),
+        gamma_min_(gamma_min),
+        gamma_max_(gamma_max),
+        inv_gamma_sigma_(1.0 / gamma_sigma) {
+    if (!std::isfinite(a_mean_dbm) || !std::isfinite(a_sigma_db) || !(a_sigma_db > 0.0) ||
+        !std::isfinite(gamma_sigma) || !(gamma_sigma > 0.0)) {
+      throw std::invalid_argument(
+          "PathLossPriorFactor: a_mean must be finite and the sigmas finite and > 0");
+    }
+    if (!std::isfinite(gamma_min) || !std::isfinite(gamma_max) || gamma_min > gamma_max) {
+      throw std::invalid_argument(
+          "PathLossPriorFactor: the gamma bounds must be finite with gamma_min <= gamma_max");
+    }
+  }
+
+  template <typename T>
+  bool operator()(const T* const path_loss, T* residual) const {
+    const T& gamma = path_loss[1];
+    residual[0] = (path_loss[0] - T(a_mean_dbm_)) * T(inv_a_sigma_);
+    if (gamma > T(gamma_max_)) {
+      residual[1] = (gamma - T(gamma_max_)) * T(inv_gamma_sigma_);
+    } else if (gamma < T(gamma_min_)) {
+      residual[1] = (gamma - T(gamma_min_)) * T(inv_gamma_sigma_);
+    } else {
+      residual[1] = T(0.0);
+    }
+    return true;
+  }
+
+  static ceres::CostFunction* Create(double a_mean_dbm, double a_sigma_db, double gamma_min = 1.5,
+                                     double gamma_max = 6.0, double gamma_sigma = 0.1) {
+    return new ceres::AutoDiffCostFunction<PathLossPriorFactor, kNumResiduals, kPathLossSize>(
+        new PathLossPriorFactor(a_mean_dbm, a_sigma_db, gamma_min, gamma_max, gamma_sigma));
+  }
+
+ private:
+  double a_mean_dbm_, inv_a_sigma_, gamma_min_, gamma_max_, inv_gamma_sigma_;
+};
+
+}  // namespace iloc

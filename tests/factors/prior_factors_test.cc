@@ -1,0 +1,190 @@
+#include "iloc/factors/prior_factors.h"
+
+#include <gtest/gtest.h>
+
+#include <limits>
+#include <memory>
+#include <random>
+#include <vector>
+
+#include "factors/evaluate_cost.h"
+#include "jacobian_check.h"
+
+namespace iloc {
+namespace {
+
+constexpr double kNan = std::numeric_limits<double>::quiet_NaN();
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+TEST(GaussianPriorFactor, ResidualIsPerCoordinateWhitenedOffset) {
+  const GaussianPriorFactor<3> f(Eigen::Vector3d(1.0, 2.0, 3.0), Eigen::Vector3d(0.5, 2.0, 4.0));
+  const double x[3] = {2.0, 0.0, 3.0};
+  double r[3];
+  ASSERT_TRUE(f(x, r));
+  EXPECT_NEAR(r[0], (2.0 - 1.0) / 0.5, 1e-12);
+  EXPECT_NEAR(r[1], (0.0 - 2.0) / 2.0, 1e-12);
+  EXPECT_EQ(r[2], 0.0);
+  // N = 1.
+  const GaussianPriorFactor<1> g(Eigen::Matrix<double, 1, 1>(-40.0),
+                                 Eigen::Matrix<double, 1, 1>(5.0));
+  const double a[1] = {-52.5};
+  ASSERT_TRUE(g(a, r));
+  EXPECT_NEAR(r[0], -2.5, 1e-12);
+}
+
+TEST(GaussianPriorFactor, SquaredNormIsTheDiagonalMahalanobisDistance) {
+  const Eigen::Vector4d mean(1.0, -2.0, 0.5, 10.0), sigma(0.3, 1.5, 2.0, 0.1);
+  const GaussianPriorFactor<4> f(mean, sigma);
+  const Eigen::Vector4d x(1.4, -0.5, -1.0, 10.2);
+  double r[4];
+  ASSERT_TRUE(f(x.data(), r));
+  const Eigen::Vector4d e = x - mean;
+  const Eigen::Matrix4d information = sigma.array().square().inverse().matrix().asDiagonal();
+  EXPECT_NEAR(r[0] * r[0] + r[1] * r[1] + r[2] * r[2] + r[3] * r[3], e.dot(information * e), 1e-9);
+  EXPECT_GT(e.dot(information * e), 1.0);
+}
+
+TEST(GaussianPriorFactor, JacobianIsTheInverseSigmaDiagonal) {
+  const Eigen::Vector3d sigma(0.5, 2.0, 4.0);
+  std::unique_ptr<ceres::CostFunction> cost(
+      GaussianPriorFactor<3>::Create(Eigen::Vector3d(1.0, 2.0, 3.0), sigma));
+  ASSERT_EQ(cost->num_residuals(), 3);
+  ASSERT_EQ(cost->parameter_block_sizes(), std::vector<int32_t>{3});
+  const double x[3] = {-7.0, 0.1, 9.0};
+  const testing::CostEvaluation e = testing::EvaluateCost(*cost, {x});
+  ASSERT_TRUE(e.ok);
+  for (int row = 0; row < 3; ++row) {
+    for (int col = 0; col < 3; ++col) {
+      EXPECT_EQ(e.J(0, row, col), row == col ? 1.0 / sigma[row] : 0.0) << row << "," << col;
+    }
+  }
+}
+
+TEST(GaussianPriorFactor, JacobiansMatchNumericDiff) {
+  std::mt19937 rng(51);
+  std::normal_distribution<double> normal(0.0, 10.0);
+  std::unique_ptr<ceres::CostFunction> cost2(
+      GaussianPriorFactor<2>::Create(Eigen::Vector2d(3.0, -1.0), Eigen::Vector2d(0.2, 7.0)));
+  std::unique_ptr<ceres::CostFunction> cost5(
+      GaussianPriorFactor<5>::Create(Eigen::Matrix<double, 5, 1>::Constant(2.0),
+                                     Eigen::Matrix<double, 5, 1>::LinSpaced(0.5, 3.0)));
+  for (int i = 0; i < 5; ++i) {
+    const std::vector<double> x2 = {normal(rng), normal(rng)};
+    std::vector<double> x5(5);
+    for (double& v : x5) v = normal(rng);
+    testing::ExpectJacobiansMatchNumericDiff(cost2.get(), {x2.data()});
+    testing::ExpectJacobiansMatchNumericDiff(cost5.get(), {x5.data()});
+  }
+  const double at_mean[2] = {3.0, -1.0};
+  testing::ExpectJacobiansMatchNumericDiff(cost2.get(), {at_mean});
+}
+
+TEST(GaussianPriorFactor, RejectsSigmaThatIsNotPositiveAndFiniteAndAMeanThatIsNotFinite) {
+  const Eigen::Vector2d mean(0.0, 0.0);
+  for (const double bad : {0.0, -1.0, kNan, kInf, -kInf}) {
+    EXPECT_THROW(GaussianPriorFactor<2>(mean, Eigen::Vector2d(1.0, bad)), std::invalid_argument)
+        << bad;
+    EXPECT_THROW(GaussianPriorFactor<2>(mean, Eigen::Vector2d(bad, 1.0)), std::invalid_argument)
+        << bad;
+  }
+  EXPECT_THROW(GaussianPriorFactor<2>(Eigen::Vector2d(kNan, 0.0), Eigen::Vector2d(1.0, 1.0)),
+               std::invalid_argument);
+  EXPECT_THROW(GaussianPriorFactor<2>(Eigen::Vector2d(0.0, kInf), Eigen::Vector2d(1.0, 1.0)),
+               std::invalid_argument);
+  EXPECT_NO_THROW(GaussianPriorFactor<2>(mean, Eigen::Vector2d(1e-6, 1e6)));
+}
+
+TEST(PathLossPriorFactor, ResidualOnAIsAGaussianPrior) {
+  const PathLossPriorFactor f(-40.0, 2.5);
+  const double pl[2] = {-45.0, 3.0};
+  double r[2];
+  ASSERT_TRUE(f(pl, r));
+  EXPECT_NEAR(r[0], -5.0 / 2.5, 1e-12);
+  EXPECT_EQ(r[1], 0.0);
+  const PathLossPriorFactor wide(-40.0, 5.0);
+  ASSERT_TRUE(wide(pl, r));
+  EXPECT_NEAR(r[0], -1.0, 1e-12);
+}
+
+TEST(PathLossPriorFactor, GammaPenaltyIsZeroInsideAndOneSidedOutside) {
+  const PathLossPriorFactor f(-40.0, 2.5);  // defaults: [1.5, 6.0], sigma 0.1
+  double r[2];
+  for (const double inside : {1.5001, 2.0, 3.7, 5.9999}) {
+    const double pl[2] = {-40.0, inside};
+    ASSERT_TRUE(f(pl, r));
+    EXPECT_EQ(r[1], 0.0) << inside;
+  }
+  const double above[2] = {-40.0, 6.5};
+  ASSERT_TRUE(f(above, r));
+  EXPECT_NEAR(r[1], (6.5 - 6.0) / 0.1, 1e-12);
+  const double below[2] = {-40.0, 1.2};
+  ASSERT_TRUE(f(below, r));
+  EXPECT_NEAR(r[1], (1.2 - 1.5) / 0.1, 1e-12);
+  // Non-default bounds and scale.
+  const PathLossPriorFactor g(-40.0, 2.5, 2.0, 4.0, 0.5);
+  const double g_above[2] = {-40.0, 5.0}, g_below[2] = {-40.0, 1.75}, g_inside[2] = {-40.0, 1.6};
+  ASSERT_TRUE(g(g_above, r));
+  EXPECT_NEAR(r[1], (5.0 - 4.0) / 0.5, 1e-12);
+  ASSERT_TRUE(g(g_below, r));
+  EXPECT_NEAR(r[1], (1.75 - 2.0) / 0.5, 1e-12);
+  ASSERT_TRUE(f(g_inside, r));  // 1.6 is inside the default bounds
+  EXPECT_EQ(r[1], 0.0);
+  ASSERT_TRUE(g(g_inside, r));  // but below g's
+  EXPECT_NEAR(r[1], (1.6 - 2.0) / 0.5, 1e-12);
+}
+
+TEST(PathLossPriorFactor, GammaPenaltyIsContinuousAtTheBounds) {
+  const PathLossPriorFactor f(-40.0, 2.5, 2.0, 4.0, 0.01);
+  double r[2];
+  for (const double bound : {2.0, 4.0}) {
+    for (const double eps : {-1e-9, 0.0, 1e-9}) {
+      const double pl[2] = {-40.0, bound + eps};
+      ASSERT_TRUE(f(pl, r));
+      EXPECT_NEAR(r[1], 0.0, 2e-7) << bound << " " << eps;
+    }
+  }
+}
+
+TEST(PathLossPriorFactor, JacobiansMatchNumericDiffInsideAboveAndBelowTheBounds) {
+  std::unique_ptr<ceres::CostFunction> cost(PathLossPriorFactor::Create(-40.0, 2.5, 2.0, 4.0, 0.2));
+  std::mt19937 rng(52);
+  std::uniform_real_distribution<double> a(-60.0, -20.0), inside(2.05, 3.95), above(4.05, 9.0),
+      below(-1.0, 1.95);
+  for (int i = 0; i < 4; ++i) {
+    for (const double gamma : {inside(rng), above(rng), below(rng)}) {
+      const double pl[2] = {a(rng), gamma};
+      testing::ExpectJacobiansMatchNumericDiff(cost.get(), {pl});
+    }
+  }
+  // The exact Jacobian in each region.
+  const double inside_pl[2] = {-38.0, 3.0}, above_pl[2] = {-38.0, 4.5}, below_pl[2] = {-38.0, 1.5};
+  const testing::CostEvaluation in = testing::EvaluateCost(*cost, {inside_pl});
+  const testing::CostEvaluation up = testing::EvaluateCost(*cost, {above_pl});
+  const testing::CostEvaluation down = testing::EvaluateCost(*cost, {below_pl});
+  ASSERT_TRUE(in.ok && up.ok && down.ok);
+  for (const testing::CostEvaluation* e : {&in, &up, &down}) {
+    EXPECT_NEAR(e->J(0, 0, 0), 1.0 / 2.5, 1e-12);
+    EXPECT_EQ(e->J(0, 0, 1), 0.0);
+    EXPECT_EQ(e->J(0, 1, 0), 0.0);
+  }
+  EXPECT_EQ(in.J(0, 1, 1), 0.0);
+  EXPECT_NEAR(up.J(0, 1, 1), 1.0 / 0.2, 1e-12);
+  EXPECT_NEAR(down.J(0, 1, 1), 1.0 / 0.2, 1e-12);
+}
+
+TEST(PathLossPriorFactor, RejectsUnphysicalArguments) {
+  EXPECT_THROW(PathLossPriorFactor(-40.0, 0.0), std::invalid_argument);
+  EXPECT_THROW(PathLossPriorFactor(-40.0, -2.0), std::invalid_argument);
+  EXPECT_THROW(PathLossPriorFactor(-40.0, kNan), std::invalid_argument);
+  EXPECT_THROW(PathLossPriorFactor(kNan, 2.0), std::invalid_argument);
+  EXPECT_THROW(PathLossPriorFactor(-40.0, 2.0, 4.0, 3.0), std::invalid_argument);  // min > max
+  EXPECT_THROW(PathLossPriorFactor(-40.0, 2.0, kNan, 3.0), std::invalid_argument);
+  EXPECT_THROW(PathLossPriorFactor(-40.0, 2.0, 1.5, kInf), std::invalid_argument);
+  EXPECT_THROW(PathLossPriorFactor(-40.0, 2.0, 1.5, 6.0, 0.0), std::invalid_argument);
+  EXPECT_THROW(PathLossPriorFactor(-40.0, 2.0, 1.5, 6.0, -0.1), std::invalid_argument);
+  EXPECT_THROW(PathLossPriorFactor(-40.0, 2.0, 1.5, 6.0, kInf), std::invalid_argument);
+  EXPECT_NO_THROW(PathLossPriorFactor(-40.0, 2.0, 3.0, 3.0));  // a single allowed gamma
+}
+
+}  // namespace
+}  // namespace iloc
