@@ -2,7 +2,10 @@ add_library(iloc_solvers
   src/path_loss_fit_ls.cc
   src/radio_locators.cc
   src/robust_lateration.cc
-  src/solver_options.cc)
+  src/solver_options.cc
+  src/map_builder.cc
+  src/track_builder.cc
+  src/fingerprint_table.cc)
 add_library(iloc::solvers ALIAS iloc_solvers)
 set_target_properties(iloc_solvers PROPERTIES EXPORT_NAME solvers)
 target_compile_features(iloc_solvers PUBLIC cxx_std_17)

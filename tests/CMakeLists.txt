@@ -27,7 +27,10 @@ iloc_add_test(sim_test
   SOURCES sim/simulator_test.cc
   LIBS iloc::core)
 iloc_add_test(factors_test
-  SOURCES factors/position_prior_factor_test.cc solvers/solver_options_test.cc
+  SOURCES factors/position_prior_factor_test.cc factors/rssi_factor_test.cc
+          factors/range_factor_test.cc factors/odometry_factor_test.cc
+          factors/interpolated_position_factor_test.cc factors/prior_factors_test.cc
+          factors/whitening_test.cc solvers/solver_options_test.cc
   LIBS iloc::solvers)
 iloc_add_test(tools_test
   SOURCES tools/cli_test.cc
@@ -59,3 +62,7 @@ iloc_add_test(radio_solvers_test
 iloc_add_test(filters_test
   SOURCES filters/filters_test.cc
   LIBS iloc::core)
+
+iloc_add_test(map_builder_test
+  SOURCES solvers/map_builder_test.cc
+  LIBS iloc::solvers)

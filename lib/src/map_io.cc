@@ -1,7 +1,9 @@
 #include "iloc/io/map_io.h"
 
 #include <cmath>
+#include <set>
 
+#include <Eigen/LU>
 #include <nlohmann/json.hpp>
 
 #include "iloc/core/errors.h"
@@ -11,31 +13,45 @@ namespace iloc {
 
 using nlohmann::json;
 
-void WriteSlamMap(const std::string& path, const SlamMap& map, const std::string& frame) {
+void WriteLandmarkMap(const std::string& path, const LandmarkMap& map) {
   json j;
   j["format"] = kMapFormat;
-  j["frame"] = frame;
+  j["frame"] = map.frame;
+  j["kind"] = map.kind == MeasurementKind::kRssi ? "rssi" : "range";
   json lms = json::array();
-  const int n = static_cast<int>(map.landmarks.size());
-  for (int i = 0; i < n; ++i) {
-    const Eigen::Matrix2d c = map.covariance.block<2, 2>(2 * i, 2 * i);
-    lms.push_back({{"id", map.landmarks[i].id},
-                   {"x_m", map.landmarks[i].xy_m.x()},
-                   {"y_m", map.landmarks[i].xy_m.y()},
-                   {"cov_m2", {c(0, 0), c(0, 1), c(1, 1)}}});
+  for (const MapAp& ap : map.aps) {
+    const Eigen::Matrix2d& c = ap.covariance_m2;
+    json l = {{"id", ap.id},
+              {"x_m", ap.xy_m.x()},
+              {"y_m", ap.xy_m.y()},
+              {"cov_m2", {c(0, 0), c(0, 1), c(1, 1)}},
+              {"readings", ap.readings},
+              {"sessions", ap.sessions}};
+    if (map.kind == MeasurementKind::kRssi) {
+      l["a_dbm"] = ap.path_loss.a_dbm;
+      l["gamma"] = ap.path_loss.gamma;
+    }
+    lms.push_back(l);
   }
   j["landmarks"] = lms;
-  json cov = json::array();
-  for (int r = 0; r < 2 * n; ++r) {
-    json row = json::array();
-    for (int c = 0; c < 2 * n; ++c) row.push_back(map.covariance(r, c));
-    cov.push_back(row);
+  if (map.kind == MeasurementKind::kRssi) j["device_offsets_db"] = map.device_offsets_db;
+  if (map.kind == MeasurementKind::kRange) {
+    j["range_calibration"] = {{"scale", map.range_scale}, {"offset_m", map.range_offset_m}};
   }
-  j["joint_covariance_m2"] = cov;
+  const Eigen::Index n = 2 * static_cast<Eigen::Index>(map.aps.size());
+  if (map.joint_covariance_m2.rows() == n && map.joint_covariance_m2.cols() == n && n > 0) {
+    json cov = json::array();
+    for (Eigen::Index r = 0; r < n; ++r) {
+      json row = json::array();
+      for (Eigen::Index c = 0; c < n; ++c) row.push_back(map.joint_covariance_m2(r, c));
+      cov.push_back(row);
+    }
+    j["joint_covariance_m2"] = cov;
+  }
   WriteStringAtomically(path, j.dump(1) + "\n");
 }
 
-SlamMap ReadSlamMap(const std::string& path) {
+LandmarkMap ReadLandmarkMap(const std::string& path) {
   json j;
   try {
     j = json::parse(ReadFileToString(path));
@@ -45,38 +61,131 @@ SlamMap ReadSlamMap(const std::string& path) {
   auto fail = [&](const std::string& field, const std::string& what) {
     throw ParseError(path, 0, "field '" + field + "': " + what);
   };
+  auto number = [&](const json& obj, const char* key, const std::string& ctx) {
+    if (!obj.contains(key) || !obj[key].is_number() || !std::isfinite(obj[key].get<double>())) {
+      fail(ctx + key, "expected a finite number");
+    }
+    return obj[key].get<double>();
+  };
   if (!j.is_object() || !j.contains("format") || j["format"] != kMapFormat) {
     fail("format", std::string("expected '") + kMapFormat + "'");
   }
+  static const std::set<std::string> known = {"format", "frame", "kind", "landmarks",
+                                              "device_offsets_db", "range_calibration",
+                                              "joint_covariance_m2"};
+  for (const auto& [key, value] : j.items()) {
+    if (!known.count(key)) fail(key, "unknown field");
+  }
+  LandmarkMap map;
+  map.frame = j.value("frame", "");
+  const std::string kind = j.value("kind", "rssi");
+  if (kind != "rssi" && kind != "range") fail("kind", "expected 'rssi' or 'range'");
+  map.kind = kind == "rssi" ? MeasurementKind::kRssi : MeasurementKind::kRange;
   if (!j.contains("landmarks") || !j["landmarks"].is_array()) fail("landmarks", "expected an array");
-  SlamMap map;
+  std::set<std::string> ids;
   for (std::size_t i = 0; i < j["landmarks"].size(); ++i) {
     const json& l = j["landmarks"][i];
-    const std::string ctx = "landmarks[" + std::to_string(i) + "]";
-    if (!l.is_object() || !l.contains("id") || !l["id"].is_string()) fail(ctx + ".id", "expected a string");
-    for (const char* k : {"x_m", "y_m"}) {
-      if (!l.contains(k) || !l[k].is_number() || !std::isfinite(l[k].get<double>())) {
-        fail(ctx + "." + k, "expected a finite number");
+    const std::string ctx = "landmarks[" + std::to_string(i) + "].";
+    if (!l.is_object() || !l.contains("id") || !l["id"].is_string()) fail(ctx + "id", "expected a string");
+    MapAp ap;
+    ap.id = l["id"].get<std::string>();
+    if (!ids.insert(ap.id).second) fail(ctx + "id", "'" + ap.id + "' appears twice");
+    ap.xy_m = Eigen::Vector2d(number(l, "x_m", ctx), number(l, "y_m", ctx));
+    if (l.contains("cov_m2")) {
+      const json& c = l["cov_m2"];
+      if (!c.is_array() || c.size() != 3 || !c[0].is_number() || !c[1].is_number() ||
+          !c[2].is_number()) {
+        fail(ctx + "cov_m2", "expected [xx, xy, yy]");
+      }
+      ap.covariance_m2 << c[0].get<double>(), c[1].get<double>(), c[1].get<double>(),
+          c[2].get<double>();
+      if (!ap.covariance_m2.allFinite() || ap.covariance_m2(0, 0) <= 0 ||
+          ap.covariance_m2.determinant() <= 0) {
+        fail(ctx + "cov_m2", "not a positive definite covariance");
       }
     }
-    map.landmarks.push_back({l["id"].get<std::string>(), Eigen::Vector2d(l["x_m"], l["y_m"])});
-  }
-  const int n = static_cast<int>(map.landmarks.size());
-  map.covariance = Eigen::MatrixXd::Zero(2 * n, 2 * n);
-  const json& cov = j.value("joint_covariance_m2", json::array());
-  if (cov.size() != static_cast<std::size_t>(2 * n)) fail("joint_covariance_m2", "expected 2N rows");
-  for (int r = 0; r < 2 * n; ++r) {
-    if (!cov[r].is_array() || cov[r].size() != static_cast<std::size_t>(2 * n)) {
-      fail("joint_covariance_m2[" + std::to_string(r) + "]", "expected 2N numbers");
+    if (l.contains("a_dbm")) ap.path_loss.a_dbm = number(l, "a_dbm", ctx);
+    if (l.contains("gamma")) {
+      ap.path_loss.gamma = number(l, "gamma", ctx);
+      if (ap.path_loss.gamma <= 0) fail(ctx + "gamma", "must be > 0");
     }
-    for (int c = 0; c < 2 * n; ++c) {
-      if (!cov[r][c].is_number()) fail("joint_covariance_m2", "expected numbers");
-      map.covariance(r, c) = cov[r][c].get<double>();
+    if (l.contains("readings")) {
+      if (!l["readings"].is_number_unsigned()) fail(ctx + "readings", "expected a count");
+      ap.readings = l["readings"].get<std::size_t>();
+    }
+    if (l.contains("sessions")) {
+      if (!l["sessions"].is_array()) fail(ctx + "sessions", "expected an array of strings");
+      for (const json& s : l["sessions"]) {
+        if (!s.is_string()) fail(ctx + "sessions", "expected an array of strings");
+        ap.sessions.push_back(s.get<std::string>());
+      }
+    }
+    map.aps.push_back(ap);
+  }
+  if (j.contains("device_offsets_db")) {
+    if (!j["device_offsets_db"].is_object()) fail("device_offsets_db", "expected an object");
+    for (const auto& [dev, v] : j["device_offsets_db"].items()) {
+      if (!v.is_number() || !std::isfinite(v.get<double>())) {
+        fail("device_offsets_db." + dev, "expected a finite number");
+      }
+      map.device_offsets_db[dev] = v.get<double>();
     }
   }
-  if (!map.covariance.allFinite() || (map.covariance - map.covariance.transpose()).norm() > 1e-6 * (1 + map.covariance.norm())) {
-    fail("joint_covariance_m2", "not a finite symmetric matrix");
+  if (j.contains("range_calibration")) {
+    const json& rc = j["range_calibration"];
+    if (!rc.is_object()) fail("range_calibration", "expected an object");
+    map.range_scale = number(rc, "scale", "range_calibration.");
+    map.range_offset_m = number(rc, "offset_m", "range_calibration.");
   }
+  if (j.contains("joint_covariance_m2")) {
+    const std::size_t n = 2 * map.aps.size();
+    const json& cov = j["joint_covariance_m2"];
+    if (!cov.is_array() || cov.size() != n) fail("joint_covariance_m2", "expected 2N rows");
+    map.joint_covariance_m2 = Eigen::MatrixXd::Zero(n, n);
+    for (std::size_t r = 0; r < n; ++r) {
+      if (!cov[r].is_array() || cov[r].size() != n) {
+        fail("joint_covariance_m2[" + std::to_string(r) + "]", "expected 2N numbers");
+      }
+      for (std::size_t c = 0; c < n; ++c) {
+        if (!cov[r][c].is_number()) fail("joint_covariance_m2", "expected numbers");
+        map.joint_covariance_m2(r, c) = cov[r][c].get<double>();
+      }
+    }
+    const Eigen::MatrixXd& C = map.joint_covariance_m2;
+    if (!C.allFinite() || (C - C.transpose()).norm() > 1e-6 * (1 + C.norm())) {
+      fail("joint_covariance_m2", "not a finite symmetric matrix");
+    }
+  }
+  return map;
+}
+
+SlamMap ToSlamMap(const LandmarkMap& map) {
+  SlamMap slam;
+  const Eigen::Index n = static_cast<Eigen::Index>(map.aps.size());
+  for (const MapAp& ap : map.aps) slam.landmarks.push_back({ap.id, ap.xy_m});
+  if (map.joint_covariance_m2.rows() == 2 * n) {
+    slam.covariance = map.joint_covariance_m2;
+  } else {
+    slam.covariance = Eigen::MatrixXd::Zero(2 * n, 2 * n);
+    for (Eigen::Index i = 0; i < n; ++i) {
+      slam.covariance.block<2, 2>(2 * i, 2 * i) = map.aps[i].covariance_m2;
+    }
+  }
+  return slam;
+}
+
+LandmarkMap FromSlamMap(const SlamMap& slam, const std::string& frame, MeasurementKind kind) {
+  LandmarkMap map;
+  map.frame = frame;
+  map.kind = kind;
+  for (std::size_t i = 0; i < slam.landmarks.size(); ++i) {
+    MapAp ap;
+    ap.id = slam.landmarks[i].id;
+    ap.xy_m = slam.landmarks[i].xy_m;
+    ap.covariance_m2 = slam.covariance.block<2, 2>(2 * i, 2 * i);
+    map.aps.push_back(ap);
+  }
+  map.joint_covariance_m2 = slam.covariance;
   return map;
 }
 

@@ -122,8 +122,8 @@ TEST(RangeSlamEkf, MultiUserContinuesFromASavedMap) {
   RangeSlamEkf first, dr;
   Circle(3, &first, &dr);
   testing::TempDir dir("map");
-  WriteSlamMap(dir.File("map.json"), first.Map(), "test");
-  const SlamMap map = ReadSlamMap(dir.File("map.json"));
+  WriteLandmarkMap(dir.File("map.json"), FromSlamMap(first.Map(), "test", MeasurementKind::kRange));
+  const SlamMap map = ToSlamMap(ReadLandmarkMap(dir.File("map.json")));
   ASSERT_EQ(map.landmarks.size(), 2u);
   EXPECT_NEAR((map.covariance - first.Map().covariance).norm(), 0, 1e-9);
   RangeSlamEkf second;
@@ -133,7 +133,7 @@ TEST(RangeSlamEkf, MultiUserContinuesFromASavedMap) {
   EXPECT_TRUE(second.CorrectRange("b0", (Eigen::Vector2d(5, 25) - Eigen::Vector2d(20, 0)).norm(), 0.1));
   EXPECT_THROW(second.LoadMap(map), std::invalid_argument);  // ids twice
   testing::WriteText(dir.File("bad.json"), "{\"format\":\"iloc.map/1\",\"landmarks\":[{\"id\":\"a\",\"x_m\":\"1\",\"y_m\":2}]}");
-  EXPECT_THROW(ReadSlamMap(dir.File("bad.json")), ParseError);
+  EXPECT_THROW(ReadLandmarkMap(dir.File("bad.json")), ParseError);
 }
 
 TEST(RangeSlamEkf, EstimatesARangeCalibration) {

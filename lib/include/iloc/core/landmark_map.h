@@ -1,0 +1,54 @@
+#pragma once
+/// A map of landmarks (WiFi APs by BSSID, or range beacons by id): what the
+/// offline solver writes, the multi-user EKF starts from, and the radio
+/// locators query. Stored as `iloc.map/1` (docs/map-format.md).
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "iloc/radio/path_loss.h"
+
+namespace iloc {
+
+/// What a map's landmarks are measured by.
+enum class MeasurementKind {
+  kRssi,   ///< WiFi RSSI in dBm through the path-loss model
+  kRange,  ///< ranges in metres (radio beacons)
+};
+
+/// One landmark: position (map frame, m), its marginal covariance,
+/// path-loss parameters (RSSI maps), and where it was seen.
+struct MapAp {
+  std::string id;
+  Eigen::Vector2d xy_m = Eigen::Vector2d::Zero();
+  Eigen::Matrix2d covariance_m2 = Eigen::Matrix2d::Identity();
+  PathLossParams path_loss;
+  std::size_t readings = 0;
+  std::vector<std::string> sessions;
+};
+
+struct LandmarkMap {
+  std::string frame;
+  MeasurementKind kind = MeasurementKind::kRssi;
+  std::vector<MapAp> aps;
+  /// Device id -> RSSI offset (dB) relative to the map's reference device.
+  std::map<std::string, double> device_offsets_db;
+  /// Range calibration (kRange): measured = scale * distance + offset.
+  double range_scale = 1.0, range_offset_m = 0.0;
+  /// Joint covariance of all landmark coordinates (x1, y1, x2, ...) in `aps`
+  /// order; empty when not computed (then the marginals stand alone).
+  Eigen::MatrixXd joint_covariance_m2;
+
+  /// The landmark with this id, or nullptr.
+  const MapAp* Find(const std::string& id) const {
+    for (const MapAp& ap : aps) {
+      if (ap.id == id) return &ap;
+    }
+    return nullptr;
+  }
+};
+
+}  // namespace iloc

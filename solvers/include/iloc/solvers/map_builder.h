@@ -1,0 +1,252 @@
+#pragma once
+/// The offline solver (SPEC §5): recorded sessions become RSSI (or range) and
+/// odometry factors, solved jointly by Ceres for the AP positions, their
+/// path-loss parameters, per-device RSSI offsets, per-session heading bias
+/// and step-length scale, and the trajectories (docs/offline-solver.md).
+///
+/// Use:
+///   std::vector<Track> tracks = {TrackFromSession(s1, {}), ...};
+///   MapBuilderOptions options;             // documented defaults
+///   MapBuildResult r = BuildMap(tracks, options);
+///   if (r.summary.IsSolutionUsable()) WriteLandmarkMap(path, r.map);
+///
+/// The problem does not grow with the IMU rate: pose nodes sit at scan (or
+/// range) times and at marks, and the dead reckoning between two nodes is one
+/// odometry factor.
+
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <ceres/solver.h>
+
+#include "iloc/core/landmark_map.h"
+#include "iloc/core/session.h"
+#include "iloc/core/time.h"
+#include "iloc/io/plaza_reader.h"
+#include "iloc/motion/pdr.h"
+#include "iloc/radio/path_loss.h"
+
+namespace iloc {
+
+/// One reading of landmark `landmark` from pose node `node`.
+struct TrackReading {
+  int node = 0;
+  std::string landmark;  ///< BSSID or beacon id
+  double value = 0;      ///< dBm (kRssi) or m (kRange)
+};
+
+/// A marked location (anchor candidate) at pose node `node`.
+struct TrackMark {
+  int node = 0;
+  Eigen::Vector2d xy_m = Eigen::Vector2d::Zero();
+};
+
+/// A position fix at pose node `node` (e.g. fingerprint KNN on a radio map):
+/// a robust position prior.
+struct TrackFix {
+  int node = 0;
+  Eigen::Vector2d xy_m = Eigen::Vector2d::Zero();
+  double sigma_m = 4.0;
+};
+
+/// One session prepared for the offline problem.
+struct Track {
+  std::string id;
+  std::string device;      ///< RSSI offsets are estimated per device
+  MeasurementKind kind = MeasurementKind::kRssi;
+  std::vector<TimeNs> node_t_ns;            ///< increasing
+  std::vector<Eigen::Vector2d> dr_xy_m;     ///< dead reckoning at the nodes
+  /// Odometry node k -> k+1 (size nodes - 1): its covariance (m^2).
+  std::vector<Eigen::Matrix2d> delta_covariance_m2;
+  std::vector<TrackReading> readings;
+  std::vector<TrackMark> marks;
+  std::vector<TrackFix> fixes;
+  /// A known start position (Plaza: the first GT row), used as the gauge
+  /// when there are no anchors.
+  std::optional<Eigen::Vector2d> known_start_xy_m;
+  /// The dead reckoning starts with a known heading (Plaza: the first GT
+  /// row): the heading bias is then held by start_heading_sigma_radians.
+  bool known_start_heading = false;
+  /// The dead reckoning at full rate (steps or odometry rows), for refined
+  /// trajectories between nodes.
+  std::vector<TimeNs> dr_t_ns;
+  std::vector<Eigen::Vector2d> dr_path_xy_m;
+
+  std::size_t num_nodes() const { return node_t_ns.size(); }
+};
+
+struct TrackFromSessionOptions {
+  PdrOptions pdr;  ///< heading source auto-chosen when left at its default
+  /// Readings older than this at scan time (last-seen) repeat an old spot.
+  double max_reading_age_s = 1.0;
+  double min_rssi_dbm = -95.0;
+  /// Per-step odometry noise added on top of PDR's own (independent steps
+  /// understate drift): step length (m) and heading (rad).
+  double step_length_sigma_m = 0.1;
+  double heading_sigma_radians = 0.08;
+  /// Floor on a node-to-node odometry sigma (m), e.g. standing still.
+  double min_sigma_m = 0.05;
+};
+
+/// Session -> track: PDR from the session start, placed so that it passes
+/// through the first mark (at (0, 0) without marks); nodes at scans with
+/// usable readings and at marks. @throws std::invalid_argument if the
+/// session has no IMU (PDR is impossible).
+Track TrackFromSession(const Session& session, const TrackFromSessionOptions& options = {});
+
+struct TrackFromPlazaOptions {
+  double distance_sigma_m = 0.01;        ///< per odometry row
+  double distance_sigma_fraction = 0.05;
+  double heading_sigma_per_m = 0.01;     ///< rad per m travelled
+  double min_sigma_m = 0.02;
+};
+
+/// Plaza odometry + ranges -> track (kRange). The start pose is the first GT
+/// row when present (else the origin, heading 0).
+Track TrackFromPlaza(const PlazaData& data, const std::string& id,
+                     const TrackFromPlazaOptions& options = {});
+
+/// Which marks become anchors (position priors); the others are kept for
+/// scoring.
+struct AnchorPolicy {
+  enum Kind { kNone, kAll, kFirst, kFirstLast, kEvery } kind = kAll;
+  int every = 1;  ///< kEvery: marks 0, K, 2K, ...
+  /// Parses "none|all|first|first-last|every:K". @throws std::invalid_argument.
+  static AnchorPolicy Parse(const std::string& text);
+  bool IsAnchor(std::size_t mark_index, std::size_t num_marks) const;
+};
+
+
+struct MapBuilderOptions {
+  // --- Measurements ---
+  double rssi_sigma_db = 4.0;
+  double range_sigma_m = 0.5;
+  enum class Loss { kNone, kHuber, kCauchy } loss = Loss::kHuber;
+  /// Robust loss scale, in sigmas of the whitened residual.
+  double loss_scale = 2.0;
+  // --- Which unknowns ---
+  bool per_ap_path_loss = true;       ///< else one (A, gamma) for all APs
+  PathLossParams initial_path_loss;   ///< start (and shared) values
+  double path_loss_a_sigma_db = 15.0; ///< prior on A around the initial value
+  double gamma_min = 1.5, gamma_max = 6.0;
+  /// RSSI offset per device, with a prior around 0 dB (a prior map's value
+  /// for devices it knows). With the A priors this fixes their common level.
+  bool estimate_device_offsets = true;
+  double device_offset_sigma_db = 6.0;
+  bool estimate_heading_bias = true;
+  double heading_bias_sigma_radians = 0.2;
+  bool estimate_step_scale = true;
+  double step_scale_sigma = 0.2;  ///< prior around 1
+  /// Estimate it even when nothing but its prior fixes the map's scale.
+  bool force_step_scale = false;
+  /// kRange: estimate one range scale and offset for all readings.
+  bool estimate_range_calibration = false;
+  double range_scale_sigma = 0.2, range_offset_sigma_m = 2.0;
+  // --- Gauge ---
+  AnchorPolicy anchors;
+  double anchor_sigma_m = 0.5;       ///< marked locations
+  double start_sigma_m = 0.05;       ///< known start position
+  double start_heading_sigma_radians = 0.01;  ///< known start heading
+  /// Position fixes (Track::fixes) get a Cauchy loss at this many sigmas:
+  /// a fingerprint fix is either near or far off.
+  double fix_loss_scale = 1.0;
+  // --- Landmarks left out ---
+  std::size_t min_readings = 5;
+  double min_spread_m = 1.0;  ///< smaller principal spread of reading positions
+  // --- Solving ---
+  /// Coarse-to-fine: first a solve with the path-loss parameters held (and
+  /// sigmas times coarse_sigma_factor), then everything.
+  bool coarse_to_fine = true;
+  double coarse_sigma_factor = 3.0;
+  int max_iterations = 100;
+  int threads = 1;
+  ceres::LinearSolverType linear_solver = ceres::SPARSE_NORMAL_CHOLESKY;
+  /// AP marginal covariances (ceres::Covariance); the joint AP covariance
+  /// (for the EKF seed) when there are at most max_joint_covariance_aps.
+  bool compute_covariance = true;
+  std::size_t max_joint_covariance_aps = 300;
+  /// Called once per solver iteration (progress), may be empty.
+  ceres::IterationCallback* callback = nullptr;
+
+  /// False (with *error saying which field) for invalid settings.
+  bool IsValid(std::string* error) const;
+};
+
+/// A map to start from: its APs become priors with their covariance
+/// (`hold_map`: held constant instead), path-loss parameters and device
+/// offsets are taken from it.
+struct PriorMap {
+  const LandmarkMap* map = nullptr;
+  bool hold = false;
+  /// Inflate its covariances by this factor (nightly runs: old maps age).
+  double covariance_scale = 1.0;
+  /// Its APs whose position sigma (sqrt of the covariance's trace) exceeds
+  /// this are left out, with their readings: a held AP that is really
+  /// unknown would pull the walk anywhere.
+  double max_ap_sigma_m = 1e9;
+};
+
+struct DroppedLandmark {
+  std::string id;
+  std::size_t readings = 0;
+  std::string reason;
+};
+
+/// A refined trajectory: positions at the nodes, and at full rate (the dead
+/// reckoning between nodes bent to meet them).
+struct RefinedTrack {
+  std::string id;
+  std::vector<TimeNs> node_t_ns;
+  std::vector<Eigen::Vector2d> node_xy_m;
+  std::vector<Eigen::Vector2d> dr_node_xy_m;  ///< the initial guess
+  double heading_bias_radians = 0, step_scale = 1;
+  std::vector<std::size_t> anchor_marks;  ///< indices of marks used as anchors
+  /// Position at t (full rate between nodes, held outside).
+  Eigen::Vector2d PositionAt(TimeNs t_ns) const;
+
+  // Full-rate dead reckoning (from the track), for PositionAt.
+  std::vector<TimeNs> dr_t_ns;
+  std::vector<Eigen::Vector2d> dr_path_xy_m;
+};
+
+struct MapBuildSummary {
+  ceres::Solver::Summary coarse, fine;  ///< coarse is empty without coarse-to-fine
+  std::size_t sessions = 0, aps = 0, poses = 0, residuals = 0;
+  std::size_t rssi_residuals = 0, odometry_residuals = 0, anchor_residuals = 0;
+  std::size_t fix_residuals = 0;
+  std::size_t readings_dropped = 0;
+  /// AP initialisation: multi-start trilateration accepted, or the centroid
+  /// of the strongest readings where it was refused (ambiguous, poor fit).
+  std::size_t aps_trilaterated = 0, aps_centroid = 0;
+  std::string gauge;              ///< how the gauge was fixed
+  double initial_cost = 0, final_cost = 0;
+  double solve_seconds = 0, covariance_seconds = 0;
+  bool covariance_ok = false;
+  std::string message;            ///< why not usable, when not
+
+  bool IsSolutionUsable() const;
+  std::string BriefReport() const;
+  std::string FullReport() const;
+};
+
+struct MapBuildResult {
+  LandmarkMap map;
+  std::vector<RefinedTrack> tracks;
+  std::vector<DroppedLandmark> dropped;
+  /// Sessions left out: no anchor, no known start and no reading of a
+  /// mapped landmark, so nothing places them.
+  std::vector<std::string> unplaced_sessions;
+  MapBuildSummary summary;
+};
+
+/// Builds and solves the joint problem. Landmarks read too few times or from
+/// too little spread are left out (result.dropped). @throws
+/// std::invalid_argument for invalid options, no tracks, or a gauge that
+/// cannot be fixed (no anchors, no known start and no prior map).
+MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOptions& options,
+                        const PriorMap& prior = {});
+
+}  // namespace iloc

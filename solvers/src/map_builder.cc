@@ -1,0 +1,768 @@
+// The offline solver: problem assembly, initialisation, solve, covariance.
+
+#include "iloc/solvers/map_builder.h"
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <memory>
+#include <numeric>
+#include <set>
+#include <sstream>
+#include <stdexcept>
+
+#include <Eigen/Eigenvalues>
+#include <ceres/ceres.h>
+
+#include "iloc/factors/odometry_factor.h"
+#include "iloc/factors/position_prior_factor.h"
+#include "iloc/factors/prior_factors.h"
+#include "iloc/factors/range_factor.h"
+#include "iloc/factors/rssi_factor.h"
+#include "iloc/filters/landmark_init.h"
+#include "iloc/solvers/solver_options.h"
+#include "piecewise_path.h"
+
+namespace iloc {
+
+// ---------------------------------------------------------------- small API
+
+AnchorPolicy AnchorPolicy::Parse(const std::string& text) {
+  AnchorPolicy p;
+  if (text == "none") {
+    p.kind = kNone;
+  } else if (text == "all") {
+    p.kind = kAll;
+  } else if (text == "first") {
+    p.kind = kFirst;
+  } else if (text == "first-last") {
+    p.kind = kFirstLast;
+  } else if (text.rfind("every:", 0) == 0) {
+    p.kind = kEvery;
+    try {
+      std::size_t used = 0;
+      p.every = std::stoi(text.substr(6), &used);
+      if (used != text.size() - 6 || p.every < 1) throw std::invalid_argument("");
+    } catch (const std::exception&) {
+      throw std::invalid_argument("anchors: '" + text + "': K in every:K must be an integer >= 1");
+    }
+  } else {
+    throw std::invalid_argument("anchors: '" + text +
+                                "' is not one of none|all|first|first-last|every:K");
+  }
+  return p;
+}
+
+bool AnchorPolicy::IsAnchor(std::size_t i, std::size_t n) const {
+  switch (kind) {
+    case kNone: return false;
+    case kAll: return true;
+    case kFirst: return i == 0;
+    case kFirstLast: return i == 0 || i + 1 == n;
+    case kEvery: return i % static_cast<std::size_t>(every) == 0;
+  }
+  return false;
+}
+
+bool MapBuilderOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& what) {
+    if (error) *error = "MapBuilderOptions: " + what;
+    return false;
+  };
+  auto positive = [](double v) { return std::isfinite(v) && v > 0; };
+  if (!positive(rssi_sigma_db)) return fail("rssi_sigma_db must be > 0");
+  if (!positive(range_sigma_m)) return fail("range_sigma_m must be > 0");
+  if (loss != Loss::kNone && !positive(loss_scale)) return fail("loss_scale must be > 0");
+  if (!positive(path_loss_a_sigma_db)) return fail("path_loss_a_sigma_db must be > 0");
+  if (!(gamma_min > 0 && gamma_min < gamma_max)) return fail("need 0 < gamma_min < gamma_max");
+  if (!std::isfinite(initial_path_loss.a_dbm) || !std::isfinite(initial_path_loss.gamma)) {
+    return fail("initial_path_loss must be finite");
+  }
+  if (!positive(device_offset_sigma_db)) return fail("device_offset_sigma_db must be > 0");
+  if (!positive(heading_bias_sigma_radians)) return fail("heading_bias_sigma_radians must be > 0");
+  if (!positive(step_scale_sigma)) return fail("step_scale_sigma must be > 0");
+  if (!positive(range_scale_sigma) || !positive(range_offset_sigma_m)) {
+    return fail("range_scale_sigma and range_offset_sigma_m must be > 0");
+  }
+  if (!positive(anchor_sigma_m)) return fail("anchor_sigma_m must be > 0");
+  if (!positive(fix_loss_scale)) return fail("fix_loss_scale must be > 0");
+  if (!positive(start_sigma_m)) return fail("start_sigma_m must be > 0");
+  if (!positive(start_heading_sigma_radians)) return fail("start_heading_sigma_radians must be > 0");
+  if (!(min_spread_m >= 0)) return fail("min_spread_m must be >= 0");
+  if (min_readings < 1) return fail("min_readings must be >= 1");
+  if (coarse_to_fine && !(coarse_sigma_factor >= 1)) return fail("coarse_sigma_factor must be >= 1");
+  if (max_iterations < 1) return fail("max_iterations must be >= 1");
+  if (threads < 1) return fail("threads must be >= 1");
+  return true;
+}
+
+Eigen::Vector2d RefinedTrack::PositionAt(TimeNs t) const {
+  if (node_t_ns.empty()) return Eigen::Vector2d::Zero();
+  double w;
+  const std::size_t j = internal::Bracket(node_t_ns, t, &w);
+  if (j == 0) return node_xy_m.front();
+  if (j >= node_t_ns.size()) return node_xy_m.back();
+  // Between nodes i = j - 1 and j: the dead reckoning's shape, bent by the
+  // correction that closes it onto both nodes.
+  const std::size_t i = j - 1;
+  const Eigen::Vector2d d0 = internal::PathAt(dr_t_ns, dr_path_xy_m, node_t_ns[i]);
+  const Eigen::Vector2d d1 = internal::PathAt(dr_t_ns, dr_path_xy_m, node_t_ns[j]);
+  const Eigen::Vector2d dt = internal::PathAt(dr_t_ns, dr_path_xy_m, t);
+  const Eigen::Rotation2Dd R(heading_bias_radians);
+  const Eigen::Vector2d shape = step_scale * (R * (dt - d0));
+  const Eigen::Vector2d closure =
+      node_xy_m[j] - node_xy_m[i] - step_scale * (R * (d1 - d0));
+  return node_xy_m[i] + shape + w * closure;
+}
+
+bool MapBuildSummary::IsSolutionUsable() const {
+  return message.empty() && fine.IsSolutionUsable() && std::isfinite(final_cost);
+}
+
+std::string MapBuildSummary::BriefReport() const {
+  std::ostringstream s;
+  s << "iloc map build: " << sessions << " sessions, " << aps << " APs, " << poses << " poses, "
+    << residuals << " residuals; cost " << initial_cost << " -> " << final_cost << " in "
+    << (coarse.iterations.size() + fine.iterations.size()) << " iterations, " << solve_seconds
+    << " s; gauge: " << gauge << "; " << (IsSolutionUsable() ? "usable" : "NOT usable: " + message);
+  return s.str();
+}
+
+std::string MapBuildSummary::FullReport() const {
+  std::ostringstream s;
+  s << BriefReport() << "\n"
+    << "residuals: " << rssi_residuals << " radio, " << odometry_residuals << " odometry, "
+    << anchor_residuals << " anchors/priors; " << readings_dropped
+    << " readings of dropped landmarks\n"
+    << "covariance: " << (covariance_ok ? "ok" : "not computed") << " (" << covariance_seconds
+    << " s)\n";
+  if (!coarse.iterations.empty()) s << "--- coarse stage ---\n" << coarse.FullReport() << "\n";
+  s << "--- fine stage ---\n" << fine.FullReport();
+  return s.str();
+}
+
+// ---------------------------------------------------------------- solver
+
+namespace {
+
+using Vec2 = std::array<double, 2>;
+
+struct ApState {
+  std::string id;
+  Vec2 xy{};
+  Vec2 pl{};  // A, gamma (per AP; unused when shared)
+  std::vector<std::pair<int, int>> obs;  // (track, reading index)
+  std::set<std::string> sessions;
+  const MapAp* prior = nullptr;
+};
+
+double SmallerSpread(const std::vector<Eigen::Vector2d>& p) {
+  if (p.size() < 2) return 0;
+  Eigen::Vector2d m = Eigen::Vector2d::Zero();
+  for (const auto& q : p) m += q / p.size();
+  Eigen::Matrix2d S = Eigen::Matrix2d::Zero();
+  for (const auto& q : p) S += (q - m) * (q - m).transpose() / p.size();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(S);
+  return std::sqrt(std::max(0.0, eig.eigenvalues()(0)));
+}
+
+// Dead reckoning bent through the anchors: the correction at each anchor,
+// linearly interpolated (in node index) between anchors, held outside.
+std::vector<Eigen::Vector2d> InitialNodes(const Track& t, const std::vector<std::size_t>& anchors) {
+  std::vector<Eigen::Vector2d> x = t.dr_xy_m;
+  if (anchors.empty()) {
+    if (t.known_start_xy_m && !x.empty()) {
+      const Eigen::Vector2d c = *t.known_start_xy_m - x.front();
+      for (auto& p : x) p += c;
+    }
+    return x;
+  }
+  std::vector<std::pair<int, Eigen::Vector2d>> corr;
+  for (std::size_t a : anchors) {
+    const TrackMark& m = t.marks[a];
+    corr.push_back({m.node, m.xy_m - t.dr_xy_m[m.node]});
+  }
+  std::sort(corr.begin(), corr.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  for (std::size_t k = 0; k < x.size(); ++k) {
+    const int n = static_cast<int>(k);
+    Eigen::Vector2d c;
+    if (n <= corr.front().first) {
+      c = corr.front().second;
+    } else if (n >= corr.back().first) {
+      c = corr.back().second;
+    } else {
+      std::size_t j = 1;
+      while (corr[j].first < n) ++j;
+      const double w = static_cast<double>(n - corr[j - 1].first) /
+                       std::max(1, corr[j].first - corr[j - 1].first);
+      c = (1 - w) * corr[j - 1].second + w * corr[j].second;
+    }
+    x[k] += c;
+  }
+  return x;
+}
+
+class Builder {
+ public:
+  Builder(const std::vector<Track>& tracks, const MapBuilderOptions& o, const PriorMap& prior)
+      : tracks_(tracks), o_(o), prior_(prior) {}
+
+  MapBuildResult Run();
+
+ private:
+  void SelectAnchorsAndGauge();
+  void CollectLandmarks();
+  void InitialiseLandmarks();
+  void SetUpDevices();
+  // Adds every residual; `sigma_factor` loosens the radio sigmas, and
+  // `hold_path_loss` keeps the path-loss parameters constant.
+  void Assemble(ceres::Problem* problem, double sigma_factor, bool hold_path_loss);
+  ceres::LossFunction* Loss(double sigma_factor) const;
+  ceres::Solver::Options SolverOptions() const;
+  void ComputeCovariance();
+  void Collect();
+
+  const std::vector<Track>& tracks_;
+  const MapBuilderOptions& o_;
+  const PriorMap& prior_;
+  MeasurementKind kind_ = MeasurementKind::kRssi;
+  MapBuildResult res_;
+  std::vector<std::vector<std::size_t>> anchors_;  // per track, mark indices
+  std::vector<std::vector<Vec2>> nodes_;
+  std::vector<Vec2> session_;  // heading bias, step scale
+  std::vector<ApState> aps_;
+  std::map<std::string, int> ap_index_;
+  Vec2 shared_pl_{};
+  Vec2 range_cal_{1.0, 0.0};
+  std::map<std::string, double> offsets_;
+  std::set<std::string> free_devices_;
+  std::vector<bool> placed_;
+  std::vector<bool> scale_free_;  // per track: step-length scale estimated
+  std::vector<std::vector<Eigen::Vector2d>> initial_nodes_;
+  std::vector<std::unique_ptr<ceres::LossFunction>> losses_;
+  ceres::LossFunction* fix_loss_ = nullptr;  // owned by losses_
+  std::unique_ptr<ceres::Problem> problem_;  // the fine stage's, for covariance
+  std::vector<int> cov_aps_;                 // APs with a computed covariance
+  Eigen::MatrixXd joint_cov_;
+  bool joint_ = false;
+};
+
+void Builder::SelectAnchorsAndGauge() {
+  anchors_.resize(tracks_.size());
+  std::size_t n_anchors = 0, n_start = 0;
+  for (std::size_t i = 0; i < tracks_.size(); ++i) {
+    const Track& t = tracks_[i];
+    for (std::size_t m = 0; m < t.marks.size(); ++m) {
+      if (o_.anchors.IsAnchor(m, t.marks.size())) anchors_[i].push_back(m);
+    }
+    n_anchors += anchors_[i].size();
+    n_start += t.known_start_xy_m.has_value();
+  }
+  std::vector<std::string> how;
+  if (n_anchors > 0) how.push_back(std::to_string(n_anchors) + " anchors");
+  if (n_start > 0 && n_anchors == 0) how.push_back(std::to_string(n_start) + " known starts");
+  if (prior_.map != nullptr) how.push_back(std::string("prior map (") +
+                                           (prior_.hold ? "held" : "soft") + ")");
+  if (how.empty()) {
+    throw std::invalid_argument(
+        "cannot fix the gauge (translation, rotation): no anchors (marks used as anchors: "
+        "none), no known start pose and no prior map; use --anchors first or give --prior-map");
+  }
+  for (std::size_t i = 0; i < how.size(); ++i) res_.summary.gauge += (i ? " + " : "") + how[i];
+}
+
+void Builder::CollectLandmarks() {
+  std::map<std::string, ApState> by_id;
+  for (std::size_t ti = 0; ti < tracks_.size(); ++ti) {
+    const Track& t = tracks_[ti];
+    for (std::size_t r = 0; r < t.readings.size(); ++r) {
+      ApState& ap = by_id[t.readings[r].landmark];
+      ap.id = t.readings[r].landmark;
+      ap.obs.push_back({static_cast<int>(ti), static_cast<int>(r)});
+      ap.sessions.insert(t.id);
+    }
+  }
+  for (auto& [id, ap] : by_id) {
+    if (prior_.map != nullptr) ap.prior = prior_.map->Find(id);
+    if (ap.prior != nullptr &&
+        std::sqrt(ap.prior->covariance_m2.trace()) > prior_.max_ap_sigma_m) {
+      std::ostringstream s;
+      s << "map position too uncertain (sigma " << std::sqrt(ap.prior->covariance_m2.trace())
+        << " m > " << prior_.max_ap_sigma_m << " m)";
+      res_.dropped.push_back({id, ap.obs.size(), s.str()});
+      res_.summary.readings_dropped += ap.obs.size();
+      continue;
+    }
+    if (ap.prior == nullptr) {
+      std::vector<Eigen::Vector2d> where;
+      for (const auto& [ti, r] : ap.obs) {
+        const Vec2& n = nodes_[ti][tracks_[ti].readings[r].node];
+        where.push_back({n[0], n[1]});
+      }
+      std::string reason;
+      if (ap.obs.size() < o_.min_readings) {
+        reason = "read " + std::to_string(ap.obs.size()) + " times (fewer than " +
+                 std::to_string(o_.min_readings) + ")";
+      } else if (SmallerSpread(where) < o_.min_spread_m) {
+        std::ostringstream s;
+        s << "read from positions too close to a line (spread " << SmallerSpread(where)
+          << " m < " << o_.min_spread_m << " m)";
+        reason = s.str();
+      }
+      if (!reason.empty()) {
+        res_.dropped.push_back({id, ap.obs.size(), reason});
+        res_.summary.readings_dropped += ap.obs.size();
+        continue;
+      }
+    }
+    ap_index_[id] = static_cast<int>(aps_.size());
+    aps_.push_back(std::move(ap));
+  }
+}
+
+void Builder::InitialiseLandmarks() {
+  const PathLossParams pl0 = o_.initial_path_loss;
+  shared_pl_ = {pl0.a_dbm, pl0.gamma};
+  for (ApState& ap : aps_) {
+    ap.pl = {pl0.a_dbm, pl0.gamma};
+    if (ap.prior != nullptr) {
+      ap.xy = {ap.prior->xy_m.x(), ap.prior->xy_m.y()};
+      if (kind_ == MeasurementKind::kRssi) ap.pl = {ap.prior->path_loss.a_dbm, ap.prior->path_loss.gamma};
+      continue;
+    }
+    // Multi-start trilateration from the initial poses; the strongest
+    // readings' centroid where it is refused.
+    std::vector<RangeObservation> obs;
+    std::vector<std::pair<double, Eigen::Vector2d>> strength;
+    for (const auto& [ti, r] : ap.obs) {
+      const TrackReading& rd = tracks_[ti].readings[r];
+      const Eigen::Vector2d p(nodes_[ti][rd.node][0], nodes_[ti][rd.node][1]);
+      RangeObservation ob;
+      ob.from_xy_m = p;
+      if (kind_ == MeasurementKind::kRssi) {
+        ob.range_m = DistanceFromRssiM(rd.value, pl0);
+        ob.sigma_m = std::max(0.5, DistanceSigmaM(rd.value, pl0, o_.rssi_sigma_db));
+        strength.push_back({rd.value, p});
+      } else {
+        ob.range_m = rd.value;
+        ob.sigma_m = o_.range_sigma_m;
+        strength.push_back({-rd.value, p});
+      }
+      obs.push_back(ob);
+    }
+    LandmarkInitOptions io;
+    io.min_observations = 3;
+    io.min_spread_m = 0;
+    io.max_rms_sigma = 1e9;  // biased ranges fit poorly; the solver refines
+    const LandmarkInitResult init = InitializeLandmark(obs, io);
+    if (init.ok) {
+      ap.xy = {init.xy_m.x(), init.xy_m.y()};
+      ++res_.summary.aps_trilaterated;
+      continue;
+    }
+    std::sort(strength.begin(), strength.end(),
+              [](const auto& a, const auto& b) { return a.first > b.first; });
+    const std::size_t k = std::max<std::size_t>(1, std::min<std::size_t>(10, strength.size() / 5));
+    Eigen::Vector2d c = Eigen::Vector2d::Zero();
+    for (std::size_t i = 0; i < k; ++i) c += strength[i].second / static_cast<double>(k);
+    ap.xy = {c.x(), c.y()};
+    ++res_.summary.aps_centroid;
+  }
+}
+
+void Builder::SetUpDevices() {
+  if (kind_ != MeasurementKind::kRssi) return;
+  const std::map<std::string, double> none;
+  const std::map<std::string, double>& known =
+      prior_.map != nullptr ? prior_.map->device_offsets_db : none;
+  // Every device's offset is free with a prior (the map's value, else 0 dB);
+  // the A priors and the offset priors together fix their common level. A
+  // held map holds the devices it knows.
+  for (const Track& t : tracks_) {
+    offsets_[t.device] = known.count(t.device) ? known.at(t.device) : 0.0;
+    const bool held = known.count(t.device) > 0 && prior_.hold;
+    if (o_.estimate_device_offsets && !held) free_devices_.insert(t.device);
+  }
+}
+
+ceres::LossFunction* Builder::Loss(double f) const {
+  // The loss of the residual whitened by f sigma, written for the residual
+  // whitened by sigma: rho_a(s / f^2) = rho_{a f}(s) / f^2.
+  ceres::LossFunction* base = nullptr;
+  switch (o_.loss) {
+    case MapBuilderOptions::Loss::kNone: base = nullptr; break;
+    case MapBuilderOptions::Loss::kHuber: base = new ceres::HuberLoss(o_.loss_scale * f); break;
+    case MapBuilderOptions::Loss::kCauchy: base = new ceres::CauchyLoss(o_.loss_scale * f); break;
+  }
+  if (f == 1.0) return base;
+  if (base == nullptr) return new ceres::ScaledLoss(nullptr, 1.0 / (f * f), ceres::TAKE_OWNERSHIP);
+  return new ceres::ScaledLoss(base, 1.0 / (f * f), ceres::TAKE_OWNERSHIP);
+}
+
+void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
+  MapBuildSummary& sm = res_.summary;
+  const bool count = f == 1.0 && !hold_path_loss;
+  // One loss object for all radio residuals (the problem does not own it).
+  ceres::LossFunction* loss = Loss(f);
+  if (loss != nullptr) losses_.emplace_back(loss);
+  auto prior2 = [&](double* block, const Eigen::Vector2d& xy, const Eigen::Matrix2d& cov) {
+    P->AddResidualBlock(PositionPriorFactor::Create(xy, cov), nullptr, block);
+    if (count) ++sm.anchor_residuals;
+  };
+  const bool bias = o_.estimate_heading_bias;
+  for (std::size_t ti = 0; ti < tracks_.size(); ++ti) {
+    if (!placed_[ti]) continue;
+    const Track& t = tracks_[ti];
+    const bool scale = scale_free_[ti];
+    std::vector<Vec2>& x = nodes_[ti];
+    for (std::size_t k = 0; k + 1 < x.size(); ++k) {
+      const Eigen::Vector2d delta = t.dr_xy_m[k + 1] - t.dr_xy_m[k];
+      if (bias || scale) {
+        P->AddResidualBlock(PdrOdometryFactorWithBias::Create(delta, t.delta_covariance_m2[k]),
+                            nullptr, x[k].data(), x[k + 1].data(), session_[ti].data());
+      } else {
+        P->AddResidualBlock(PdrOdometryFactor::Create(delta, t.delta_covariance_m2[k]), nullptr,
+                            x[k].data(), x[k + 1].data());
+      }
+      if (count) ++sm.odometry_residuals;
+    }
+    if ((bias || scale) && x.size() >= 2) {
+      P->AddResidualBlock(GaussianPriorFactor<2>::Create(
+                              Eigen::Vector2d(0.0, 1.0),
+                              Eigen::Vector2d(t.known_start_heading
+                                                  ? o_.start_heading_sigma_radians
+                                                  : o_.heading_bias_sigma_radians,
+                                              o_.step_scale_sigma)),
+                          nullptr, session_[ti].data());
+      if (count) ++sm.anchor_residuals;
+      if (!(bias && scale)) {
+        P->SetManifold(session_[ti].data(), new ceres::SubsetManifold(2, {bias ? 1 : 0}));
+      }
+    }
+    for (std::size_t a : anchors_[ti]) {
+      const TrackMark& m = t.marks[a];
+      prior2(x[m.node].data(), m.xy_m,
+             o_.anchor_sigma_m * o_.anchor_sigma_m * Eigen::Matrix2d::Identity());
+    }
+    for (const TrackFix& fx : t.fixes) {
+      P->AddResidualBlock(
+          PositionPriorFactor::Create(fx.xy_m, fx.sigma_m * fx.sigma_m * Eigen::Matrix2d::Identity()),
+          fix_loss_, x[fx.node].data());
+      if (count) ++sm.fix_residuals;
+    }
+    if (anchors_[ti].empty() && t.known_start_xy_m) {
+      prior2(x[0].data(), *t.known_start_xy_m,
+             o_.start_sigma_m * o_.start_sigma_m * Eigen::Matrix2d::Identity());
+    }
+    for (const TrackReading& r : t.readings) {
+      const auto it = ap_index_.find(r.landmark);
+      if (it == ap_index_.end()) continue;
+      ApState& ap = aps_[it->second];
+      double* pl = o_.per_ap_path_loss ? ap.pl.data() : shared_pl_.data();
+      double* node = x[r.node].data();
+      if (kind_ == MeasurementKind::kRssi) {
+        const double sigma = o_.rssi_sigma_db * f;
+        if (free_devices_.count(t.device)) {
+          P->AddResidualBlock(RssiFactorWithOffset::Create(r.value, sigma), loss, node,
+                              ap.xy.data(), pl, &offsets_[t.device]);
+        } else {
+          P->AddResidualBlock(RssiFactor::Create(r.value, sigma, offsets_[t.device]), loss, node,
+                              ap.xy.data(), pl);
+        }
+      } else if (o_.estimate_range_calibration) {
+        P->AddResidualBlock(CalibratedRangeFactor::Create(r.value, o_.range_sigma_m * f), loss,
+                            node, ap.xy.data(), range_cal_.data());
+      } else {
+        P->AddResidualBlock(RangeFactor::Create(r.value, o_.range_sigma_m * f), loss, node,
+                            ap.xy.data());
+      }
+      if (count) ++sm.rssi_residuals;
+    }
+  }
+  // Landmark priors (a previous map) and path-loss priors.
+  const bool hold_map = prior_.map != nullptr && prior_.hold;
+  for (ApState& ap : aps_) {
+    if (!P->HasParameterBlock(ap.xy.data())) continue;
+    if (ap.prior != nullptr) {
+      if (hold_map) {
+        P->SetParameterBlockConstant(ap.xy.data());
+      } else {
+        prior2(ap.xy.data(), ap.prior->xy_m, ap.prior->covariance_m2 * prior_.covariance_scale);
+      }
+    }
+    if (kind_ != MeasurementKind::kRssi || !o_.per_ap_path_loss) continue;
+    if (hold_path_loss || (hold_map && ap.prior != nullptr)) {
+      P->SetParameterBlockConstant(ap.pl.data());
+      continue;
+    }
+    const double a_mean = ap.prior != nullptr ? ap.prior->path_loss.a_dbm : o_.initial_path_loss.a_dbm;
+    P->AddResidualBlock(PathLossPriorFactor::Create(a_mean, o_.path_loss_a_sigma_db, o_.gamma_min,
+                                                    o_.gamma_max),
+                        nullptr, ap.pl.data());
+    if (count) ++sm.anchor_residuals;
+  }
+  if (kind_ == MeasurementKind::kRssi && !o_.per_ap_path_loss &&
+      P->HasParameterBlock(shared_pl_.data())) {
+    if (hold_path_loss) {
+      P->SetParameterBlockConstant(shared_pl_.data());
+    } else {
+      P->AddResidualBlock(PathLossPriorFactor::Create(o_.initial_path_loss.a_dbm,
+                                                      o_.path_loss_a_sigma_db, o_.gamma_min,
+                                                      o_.gamma_max),
+                          nullptr, shared_pl_.data());
+    }
+  }
+  for (const std::string& dev : free_devices_) {
+    if (!P->HasParameterBlock(&offsets_[dev])) continue;
+    const double mean = prior_.map != nullptr && prior_.map->device_offsets_db.count(dev)
+                            ? prior_.map->device_offsets_db.at(dev)
+                            : 0.0;
+    P->AddResidualBlock(GaussianPriorFactor<1>::Create(Eigen::Matrix<double, 1, 1>(mean),
+                                                       Eigen::Matrix<double, 1, 1>(
+                                                           o_.device_offset_sigma_db)),
+                        nullptr, &offsets_[dev]);
+  }
+  if (kind_ == MeasurementKind::kRange && o_.estimate_range_calibration &&
+      P->HasParameterBlock(range_cal_.data())) {
+    if (hold_path_loss) P->SetParameterBlockConstant(range_cal_.data());
+    P->AddResidualBlock(GaussianPriorFactor<2>::Create(
+                            Eigen::Vector2d(1.0, 0.0),
+                            Eigen::Vector2d(o_.range_scale_sigma, o_.range_offset_sigma_m)),
+                        nullptr, range_cal_.data());
+  }
+}
+
+ceres::Solver::Options Builder::SolverOptions() const {
+  ceres::Solver::Options so = DefaultSolverOptions();
+  so.linear_solver_type = o_.linear_solver;
+  so.max_num_iterations = o_.max_iterations;
+  so.num_threads = o_.threads;
+  if (o_.callback != nullptr) so.callbacks.push_back(o_.callback);
+  std::string error;
+  if (!CheckSolverOptions(so, &error)) throw std::invalid_argument(error);
+  return so;
+}
+
+void Builder::ComputeCovariance() {
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<int> free;
+  for (std::size_t i = 0; i < aps_.size(); ++i) {
+    if (problem_->HasParameterBlock(aps_[i].xy.data()) &&
+        !problem_->IsParameterBlockConstant(aps_[i].xy.data())) {
+      free.push_back(static_cast<int>(i));
+    }
+  }
+  const bool joint = free.size() <= o_.max_joint_covariance_aps;
+  std::vector<std::pair<const double*, const double*>> blocks;
+  for (std::size_t a = 0; a < free.size(); ++a) {
+    for (std::size_t b = joint ? a : a; b < (joint ? free.size() : a + 1); ++b) {
+      blocks.push_back({aps_[free[a]].xy.data(), aps_[free[b]].xy.data()});
+    }
+  }
+  ceres::Covariance::Options co;
+  co.algorithm_type = ceres::SPARSE_QR;
+  co.sparse_linear_algebra_library_type = ceres::SUITE_SPARSE;
+  co.num_threads = o_.threads;
+  ceres::Covariance cov(co);
+  // Nothing free (a held map): nothing to compute.
+  res_.summary.covariance_ok = blocks.empty() || cov.Compute(blocks, problem_.get());
+  if (res_.summary.covariance_ok) {
+    cov_aps_ = free;
+    joint_cov_ = Eigen::MatrixXd::Zero(2 * free.size(), 2 * free.size());
+    for (std::size_t a = 0; a < free.size(); ++a) {
+      for (std::size_t b = a; b < (joint ? free.size() : a + 1); ++b) {
+        Eigen::Matrix<double, 2, 2, Eigen::RowMajor> C;
+        cov.GetCovarianceBlock(aps_[free[a]].xy.data(), aps_[free[b]].xy.data(), C.data());
+        joint_cov_.block<2, 2>(2 * a, 2 * b) = C;
+        joint_cov_.block<2, 2>(2 * b, 2 * a) = C.transpose();
+      }
+    }
+    joint_ = joint;
+  }
+  res_.summary.covariance_seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+void Builder::Collect() {
+  LandmarkMap& map = res_.map;
+  map.kind = kind_;
+  map.range_scale = range_cal_[0];
+  map.range_offset_m = range_cal_[1];
+  if (kind_ == MeasurementKind::kRssi) map.device_offsets_db = offsets_;
+  std::map<int, int> cov_slot;
+  for (std::size_t k = 0; k < cov_aps_.size(); ++k) cov_slot[cov_aps_[k]] = static_cast<int>(k);
+  std::vector<int> joint_rows;
+  for (std::size_t i = 0; i < aps_.size(); ++i) {
+    const ApState& ap = aps_[i];
+    if (!problem_->HasParameterBlock(ap.xy.data())) continue;  // only in unplaced sessions
+    MapAp m;
+    m.id = ap.id;
+    m.xy_m = Eigen::Vector2d(ap.xy[0], ap.xy[1]);
+    const Vec2& pl = o_.per_ap_path_loss ? ap.pl : shared_pl_;
+    m.path_loss = {pl[0], pl[1]};
+    m.readings = ap.obs.size();
+    m.sessions.assign(ap.sessions.begin(), ap.sessions.end());
+    const auto slot = cov_slot.find(static_cast<int>(i));
+    if (slot != cov_slot.end()) {
+      m.covariance_m2 = joint_cov_.block<2, 2>(2 * slot->second, 2 * slot->second);
+      joint_rows.push_back(slot->second);
+    } else if (ap.prior != nullptr) {
+      m.covariance_m2 = ap.prior->covariance_m2 * prior_.covariance_scale;
+    } else {
+      m.covariance_m2 = Eigen::Matrix2d::Identity() * 1e4;  // unknown: very loose
+    }
+    map.aps.push_back(m);
+  }
+  if (joint_ && joint_rows.size() == map.aps.size()) {
+    const std::size_t n = joint_rows.size();
+    map.joint_covariance_m2.resize(2 * n, 2 * n);
+    for (std::size_t a = 0; a < n; ++a) {
+      for (std::size_t b = 0; b < n; ++b) {
+        map.joint_covariance_m2.block<2, 2>(2 * a, 2 * b) =
+            joint_cov_.block<2, 2>(2 * joint_rows[a], 2 * joint_rows[b]);
+      }
+    }
+  }
+  for (std::size_t ti = 0; ti < tracks_.size(); ++ti) {
+    if (!placed_[ti]) continue;
+    const Track& t = tracks_[ti];
+    RefinedTrack r;
+    r.id = t.id;
+    r.node_t_ns = t.node_t_ns;
+    for (const Vec2& p : nodes_[ti]) r.node_xy_m.push_back({p[0], p[1]});
+    r.dr_node_xy_m = initial_nodes_[ti];
+    r.heading_bias_radians = session_[ti][0];
+    r.step_scale = session_[ti][1];
+    r.anchor_marks = anchors_[ti];
+    r.dr_t_ns = t.dr_t_ns;
+    r.dr_path_xy_m = t.dr_path_xy_m;
+    res_.tracks.push_back(std::move(r));
+  }
+}
+
+void CheckTrack(const Track& t) {
+  auto bad = [&](const std::string& what) {
+    throw std::invalid_argument("track '" + t.id + "': " + what);
+  };
+  const std::size_t n = t.num_nodes();
+  if (t.dr_xy_m.size() != n) bad("dr_xy_m has " + std::to_string(t.dr_xy_m.size()) +
+                                 " entries for " + std::to_string(n) + " nodes");
+  if (n > 0 && t.delta_covariance_m2.size() != n - 1) bad("delta_covariance_m2 needs nodes - 1 entries");
+  for (std::size_t k = 1; k < n; ++k) {
+    if (t.node_t_ns[k] <= t.node_t_ns[k - 1]) bad("node times not increasing at node " + std::to_string(k));
+  }
+  for (std::size_t k = 0; k < n; ++k) {
+    if (!t.dr_xy_m[k].allFinite()) bad("dead reckoning not finite at node " + std::to_string(k));
+  }
+  for (const TrackReading& r : t.readings) {
+    if (r.node < 0 || static_cast<std::size_t>(r.node) >= n) bad("a reading names node " + std::to_string(r.node));
+    if (!std::isfinite(r.value)) bad("reading of '" + r.landmark + "' is not finite");
+  }
+  for (const TrackFix& f : t.fixes) {
+    if (f.node < 0 || static_cast<std::size_t>(f.node) >= n) bad("a fix names node " + std::to_string(f.node));
+    if (!f.xy_m.allFinite() || !(f.sigma_m > 0)) bad("a fix is not finite or its sigma not > 0");
+  }
+  for (const TrackMark& m : t.marks) {
+    if (m.node < 0 || static_cast<std::size_t>(m.node) >= n) bad("a mark names node " + std::to_string(m.node));
+    if (!m.xy_m.allFinite()) bad("a mark is not finite");
+  }
+}
+
+MapBuildResult Builder::Run() {
+  std::string error;
+  if (!o_.IsValid(&error)) throw std::invalid_argument(error);
+  if (tracks_.empty()) throw std::invalid_argument("BuildMap: no tracks");
+  kind_ = tracks_.front().kind;
+  for (const Track& t : tracks_) {
+    CheckTrack(t);
+    if (t.kind != kind_) throw std::invalid_argument("BuildMap: tracks mix RSSI and range readings");
+  }
+  SelectAnchorsAndGauge();
+  for (std::size_t ti = 0; ti < tracks_.size(); ++ti) {
+    initial_nodes_.push_back(InitialNodes(tracks_[ti], anchors_[ti]));
+    std::vector<Vec2> x;
+    for (const auto& p : initial_nodes_.back()) x.push_back({p.x(), p.y()});
+    nodes_.push_back(std::move(x));
+    session_.push_back({0.0, 1.0});
+  }
+  CollectLandmarks();
+  // A session nothing places (no anchor, no known start, no mapped
+  // landmark) would leave the problem singular: leave it out, report it.
+  placed_.assign(tracks_.size(), true);
+  for (std::size_t ti = 0; ti < tracks_.size(); ++ti) {
+    const Track& t = tracks_[ti];
+    const bool held = !anchors_[ti].empty() || t.known_start_xy_m.has_value();
+    const bool linked = std::any_of(t.readings.begin(), t.readings.end(), [&](const TrackReading& r) {
+      return ap_index_.count(r.landmark) > 0;
+    });
+    if (!held && !linked) {
+      placed_[ti] = false;
+      res_.unplaced_sessions.push_back(t.id);
+    }
+    if (t.num_nodes() == 0) placed_[ti] = false;
+  }
+  // A step-length scale is only observable when something fixes the scale
+  // of the map: two anchors (here or in another session), a prior map, or
+  // ranges in metres without a calibration. Otherwise a smaller walk and
+  // a larger range scale (or A) fit the same: the scale stays 1.
+  bool scale_fixed = prior_.map != nullptr ||
+                     (kind_ == MeasurementKind::kRange && !o_.estimate_range_calibration);
+  for (const auto& a : anchors_) scale_fixed = scale_fixed || a.size() >= 2;
+  scale_free_.assign(tracks_.size(),
+                     o_.estimate_step_scale && (scale_fixed || o_.force_step_scale));
+  InitialiseLandmarks();
+  SetUpDevices();
+  res_.map.frame = "map";
+  res_.summary.sessions = static_cast<std::size_t>(std::count(placed_.begin(), placed_.end(), true));
+  losses_.emplace_back(new ceres::CauchyLoss(o_.fix_loss_scale));
+  fix_loss_ = losses_.back().get();
+  const ceres::Solver::Options so = SolverOptions();
+  ceres::Problem::Options po;
+  po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  problem_ = std::make_unique<ceres::Problem>(po);
+  Assemble(problem_.get(), 1.0, false);
+  if (problem_->NumResidualBlocks() == 0) {
+    throw std::invalid_argument("BuildMap: nothing to solve (no usable readings or odometry)");
+  }
+  res_.summary.residuals = static_cast<std::size_t>(problem_->NumResiduals());
+  res_.summary.aps = 0;
+  for (const ApState& ap : aps_) res_.summary.aps += problem_->HasParameterBlock(ap.xy.data());
+  for (std::size_t ti = 0; ti < tracks_.size(); ++ti) {
+    if (placed_[ti]) res_.summary.poses += nodes_[ti].size();
+  }
+  problem_->Evaluate(ceres::Problem::EvaluateOptions(), &res_.summary.initial_cost, nullptr,
+                     nullptr, nullptr);
+  if (o_.coarse_to_fine) {
+    ceres::Problem coarse(po);
+    Assemble(&coarse, o_.coarse_sigma_factor, true);
+    ceres::Solve(so, &coarse, &res_.summary.coarse);
+  }
+  ceres::Solve(so, problem_.get(), &res_.summary.fine);
+  res_.summary.final_cost = res_.summary.fine.final_cost;
+  res_.summary.solve_seconds =
+      std::max(0.0, res_.summary.coarse.total_time_in_seconds) +
+      res_.summary.fine.total_time_in_seconds;
+  if (!res_.summary.fine.IsSolutionUsable()) {
+    res_.summary.message = "Ceres: " + res_.summary.fine.message;
+  }
+  if (o_.compute_covariance && res_.summary.message.empty()) {
+    ComputeCovariance();
+    if (!res_.summary.covariance_ok) {
+      res_.summary.message =
+          "the AP covariance could not be computed (the problem is rank deficient: some AP or "
+          "pose is not constrained)";
+    }
+  }
+  Collect();
+  return std::move(res_);
+}
+
+}  // namespace
+
+MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOptions& options,
+                        const PriorMap& prior) {
+  return Builder(tracks, options, prior).Run();
+}
+
+}  // namespace iloc

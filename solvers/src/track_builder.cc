@@ -1,0 +1,149 @@
+// Sessions and Plaza recordings -> tracks for the offline solver.
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include "iloc/solvers/map_builder.h"
+#include "piecewise_path.h"
+
+namespace iloc {
+namespace {
+
+using internal::PathAt;
+
+// Adds one step's noise, J diag(sL^2, sT^2) J^T with J = d(displacement) /
+// d(length, heading), to `cov`.
+void AddStepNoise(double length_m, double yaw, double sigma_length_m, double sigma_yaw,
+                  Eigen::Matrix2d* cov) {
+  Eigen::Matrix2d J;
+  J << std::cos(yaw), -length_m * std::sin(yaw), std::sin(yaw), length_m * std::cos(yaw);
+  const Eigen::Vector2d var(sigma_length_m * sigma_length_m, sigma_yaw * sigma_yaw);
+  *cov += J * var.asDiagonal() * J.transpose();
+}
+
+}  // namespace
+
+Track TrackFromSession(const Session& s, const TrackFromSessionOptions& o) {
+  if (s.imu.empty()) {
+    throw std::invalid_argument("session '" + s.id + "': no IMU samples, no dead reckoning");
+  }
+  PdrOptions pdr_options = o.pdr;
+  pdr_options.heading.source = DefaultHeadingSource(s.imu);
+  const TimeNs t0 = s.StartTime();
+  PdrTrajectory pdr = RunPdr(s, pdr_options, t0, 0.0, 0.0);
+  // Place the walk so that it passes through the first mark.
+  Eigen::Vector2d shift = Eigen::Vector2d::Zero();
+  if (!s.marks.empty()) {
+    shift = Eigen::Vector2d(s.marks.front().x_m, s.marks.front().y_m) -
+            pdr.PositionAt(s.marks.front().t_ns);
+  }
+  Track tr;
+  tr.id = s.id;
+  tr.device = s.device.id.empty() ? "unknown" : s.device.id;
+  tr.kind = MeasurementKind::kRssi;
+  tr.dr_t_ns.push_back(t0);
+  tr.dr_path_xy_m.push_back(shift);
+  for (const PdrStep& st : pdr.steps) {
+    tr.dr_t_ns.push_back(st.t_ns);
+    tr.dr_path_xy_m.push_back(Eigen::Vector2d(st.x_m, st.y_m) + shift);
+  }
+  // Node times: scans with a usable reading, and marks.
+  const TimeNs max_age = static_cast<TimeNs>(o.max_reading_age_s * kNsPerSecond);
+  auto usable = [&](const WifiScan& w, const WifiReading& r) {
+    return w.t_ns - r.last_seen_t_ns <= max_age && r.rssi_dbm >= o.min_rssi_dbm &&
+           std::isfinite(r.rssi_dbm);
+  };
+  std::vector<TimeNs> times;
+  for (const WifiScan& w : s.scans) {
+    if (std::any_of(w.readings.begin(), w.readings.end(),
+                    [&](const WifiReading& r) { return usable(w, r); })) {
+      times.push_back(w.t_ns);
+    }
+  }
+  for (const MarkedLocation& m : s.marks) times.push_back(m.t_ns);
+  std::sort(times.begin(), times.end());
+  times.erase(std::unique(times.begin(), times.end()), times.end());
+  tr.node_t_ns = times;
+  for (TimeNs t : times) tr.dr_xy_m.push_back(PathAt(tr.dr_t_ns, tr.dr_path_xy_m, t));
+  // Odometry covariance: the steps between consecutive nodes.
+  std::size_t step = 0;
+  while (step < pdr.steps.size() && !times.empty() && pdr.steps[step].t_ns <= times.front()) ++step;
+  for (std::size_t k = 0; k + 1 < times.size(); ++k) {
+    Eigen::Matrix2d cov = o.min_sigma_m * o.min_sigma_m * Eigen::Matrix2d::Identity();
+    for (; step < pdr.steps.size() && pdr.steps[step].t_ns <= times[k + 1]; ++step) {
+      AddStepNoise(pdr.steps[step].length_m, pdr.steps[step].yaw_radians, o.step_length_sigma_m,
+                   o.heading_sigma_radians, &cov);
+    }
+    tr.delta_covariance_m2.push_back(cov);
+  }
+  auto node_of = [&](TimeNs t) {
+    return static_cast<int>(std::lower_bound(times.begin(), times.end(), t) - times.begin());
+  };
+  for (const WifiScan& w : s.scans) {
+    for (const WifiReading& r : w.readings) {
+      if (usable(w, r)) tr.readings.push_back({node_of(w.t_ns), r.bssid, r.rssi_dbm});
+    }
+  }
+  for (const MarkedLocation& m : s.marks) {
+    tr.marks.push_back({node_of(m.t_ns), Eigen::Vector2d(m.x_m, m.y_m)});
+  }
+  return tr;
+}
+
+Track TrackFromPlaza(const PlazaData& d, const std::string& id, const TrackFromPlazaOptions& o) {
+  if (d.odo_t_s.empty()) throw std::invalid_argument("plaza '" + id + "': no odometry rows");
+  Track tr;
+  tr.id = id;
+  tr.device = "plaza";
+  tr.kind = MeasurementKind::kRange;
+  double x = 0, y = 0, th = 0;
+  TimeNs t_start = SecondsToNs(d.odo_t_s.front()) - 1;
+  if (!d.truth.empty()) {
+    x = d.truth.front().x_m;
+    y = d.truth.front().y_m;
+    th = d.truth.front().yaw_radians;
+    t_start = std::min(t_start, d.truth.front().t_ns);
+    tr.known_start_xy_m = Eigen::Vector2d(x, y);
+    tr.known_start_heading = true;
+  }
+  // Full-rate dead reckoning: row k moves along the heading, then turns, and
+  // ends at odo_t[k]; each row's noise is kept for the node covariances.
+  tr.dr_t_ns.push_back(t_start);
+  tr.dr_path_xy_m.push_back({x, y});
+  std::vector<Eigen::Matrix2d> row_cov;
+  for (std::size_t k = 0; k < d.odo_t_s.size(); ++k) {
+    const double dist = d.odo_distance_m[k];
+    Eigen::Matrix2d c = Eigen::Matrix2d::Zero();
+    AddStepNoise(dist, th, o.distance_sigma_m + o.distance_sigma_fraction * std::abs(dist),
+                 o.heading_sigma_per_m * std::abs(dist) + 1e-4, &c);
+    x += dist * std::cos(th);
+    y += dist * std::sin(th);
+    th += d.odo_dtheta_rad[k];
+    const TimeNs t = SecondsToNs(d.odo_t_s[k]);
+    if (t <= tr.dr_t_ns.back()) continue;  // repeated time: merged
+    tr.dr_t_ns.push_back(t);
+    tr.dr_path_xy_m.push_back({x, y});
+    row_cov.push_back(c);
+  }
+  std::vector<TimeNs> times = {t_start};
+  for (const PlazaRange& r : d.ranges) times.push_back(SecondsToNs(r.t_s));
+  std::sort(times.begin(), times.end());
+  times.erase(std::unique(times.begin(), times.end()), times.end());
+  tr.node_t_ns = times;
+  for (TimeNs t : times) tr.dr_xy_m.push_back(PathAt(tr.dr_t_ns, tr.dr_path_xy_m, t));
+  std::size_t row = 0;
+  for (std::size_t k = 0; k + 1 < times.size(); ++k) {
+    Eigen::Matrix2d cov = o.min_sigma_m * o.min_sigma_m * Eigen::Matrix2d::Identity();
+    for (; row < row_cov.size() && tr.dr_t_ns[row + 1] <= times[k + 1]; ++row) cov += row_cov[row];
+    tr.delta_covariance_m2.push_back(cov);
+  }
+  for (const PlazaRange& r : d.ranges) {
+    const int node = static_cast<int>(
+        std::lower_bound(times.begin(), times.end(), SecondsToNs(r.t_s)) - times.begin());
+    tr.readings.push_back({node, std::to_string(r.beacon), r.range_m});
+  }
+  return tr;
+}
+
+}  // namespace iloc

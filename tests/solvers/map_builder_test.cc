@@ -1,0 +1,283 @@
+// The offline solver on small synthetic scenes whose truth is known.
+
+#include "iloc/solvers/map_builder.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "iloc/core/errors.h"
+#include "iloc/io/map_io.h"
+#include "test_util.h"
+
+namespace iloc {
+namespace {
+
+struct SceneAp {
+  std::string id;
+  Eigen::Vector2d xy;
+  double a_dbm, gamma;
+};
+
+struct Scene {
+  std::vector<SceneAp> aps;
+  std::vector<Eigen::Vector2d> truth;  // per node
+  Track track;
+};
+
+// A walker on a lawnmower path over a 30 m x 20 m room (a node every 1 m),
+// odometry = truth x `scale` + N(0, 0.05 m) per node, RSSI = model + N(0,
+// sigma_db). Marks every `mark_every` nodes. `line` walks one straight line.
+Scene MakeScene(std::uint64_t seed, double sigma_db, double scale = 1.0, int mark_every = 10,
+                bool line = false, MeasurementKind kind = MeasurementKind::kRssi) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  Scene sc;
+  sc.aps = {{"ap0", {2, 3}, -38, 2.6},   {"ap1", {27, 4}, -42, 3.1}, {"ap2", {15, 17}, -40, 2.8},
+            {"ap3", {4, 18}, -36, 3.4},  {"ap4", {26, 16}, -41, 2.9}};
+  for (int row = 0; row < (line ? 1 : 5); ++row) {
+    const double y = line ? 10.0 : 2.0 + 4.0 * row;
+    for (int i = 0; i <= 30; ++i) {
+      const double x = row % 2 == 0 ? i : 30 - i;
+      sc.truth.push_back({x, y});
+    }
+  }
+  Track& t = sc.track;
+  t.id = "walk";
+  t.device = "phone";
+  t.kind = kind;
+  Eigen::Vector2d dr = sc.truth.front();
+  for (std::size_t k = 0; k < sc.truth.size(); ++k) {
+    if (k > 0) {
+      dr += scale * (sc.truth[k] - sc.truth[k - 1]) + 0.05 * Eigen::Vector2d(n01(rng), n01(rng));
+      t.delta_covariance_m2.push_back(0.05 * 0.05 * Eigen::Matrix2d::Identity() * 2.0);
+    }
+    t.node_t_ns.push_back(static_cast<TimeNs>(k) * kNsPerSecond);
+    t.dr_xy_m.push_back(dr);
+    t.dr_t_ns.push_back(t.node_t_ns.back());
+    t.dr_path_xy_m.push_back(dr);
+    for (const SceneAp& ap : sc.aps) {
+      const double d = (sc.truth[k] - ap.xy).norm();
+      const double v = kind == MeasurementKind::kRssi
+                           ? ap.a_dbm - 10 * ap.gamma * std::log10(std::max(d, 0.1)) +
+                                 sigma_db * n01(rng)
+                           : d + sigma_db * n01(rng);
+      t.readings.push_back({static_cast<int>(k), ap.id, v});
+    }
+    if (static_cast<int>(k) % mark_every == 0) t.marks.push_back({static_cast<int>(k), sc.truth[k]});
+  }
+  return sc;
+}
+
+MapBuilderOptions QuietOptions() {
+  MapBuilderOptions o;
+  o.rssi_sigma_db = 2.0;
+  o.threads = 1;
+  return o;
+}
+
+TEST(MapBuilder, RecoversApsAndPathLossWithinTheirCovariance) {
+  const Scene sc = MakeScene(11, 2.0);
+  const MapBuildResult r = BuildMap({sc.track}, QuietOptions());
+  ASSERT_TRUE(r.summary.IsSolutionUsable()) << r.summary.FullReport();
+  ASSERT_EQ(r.map.aps.size(), sc.aps.size());
+  EXPECT_TRUE(r.summary.covariance_ok);
+  for (const SceneAp& ap : sc.aps) {
+    const MapAp* m = r.map.Find(ap.id);
+    ASSERT_NE(m, nullptr);
+    const Eigen::Vector2d e = m->xy_m - ap.xy;
+    // 2 dB over ~155 readings: well under a metre, and inside the
+    // solver's own 99.9 % ellipse (chi-square 2 dof: 13.8).
+    EXPECT_LT(e.norm(), 1.0) << ap.id;
+    EXPECT_LT(e.dot(m->covariance_m2.inverse() * e), 13.8) << ap.id;
+    EXPECT_NEAR(m->path_loss.gamma, ap.gamma, 0.35) << ap.id;
+    EXPECT_NEAR(m->path_loss.a_dbm, ap.a_dbm, 2.5) << ap.id;
+    EXPECT_EQ(m->readings, sc.truth.size());
+  }
+  // The refined walk is closer to the truth than the dead reckoning.
+  double dr = 0, refined = 0;
+  for (std::size_t k = 0; k < sc.truth.size(); ++k) {
+    dr += (sc.track.dr_xy_m[k] - sc.truth[k]).squaredNorm();
+    refined += (r.tracks[0].node_xy_m[k] - sc.truth[k]).squaredNorm();
+  }
+  EXPECT_LT(refined, dr);
+  EXPECT_GT(r.summary.rssi_residuals, 0u);
+  EXPECT_LT(r.summary.final_cost, r.summary.initial_cost);
+}
+
+TEST(MapBuilder, DenseAndSparseLinearSolversAgree) {
+  const Scene sc = MakeScene(12, 2.0);
+  MapBuilderOptions o = QuietOptions();
+  o.compute_covariance = false;
+  const MapBuildResult sparse = BuildMap({sc.track}, o);
+  o.linear_solver = ceres::DENSE_QR;
+  const MapBuildResult dense = BuildMap({sc.track}, o);
+  ASSERT_TRUE(sparse.summary.IsSolutionUsable());
+  ASSERT_TRUE(dense.summary.IsSolutionUsable());
+  for (std::size_t i = 0; i < sparse.map.aps.size(); ++i) {
+    EXPECT_LT((sparse.map.aps[i].xy_m - dense.map.aps[i].xy_m).norm(), 1e-4);
+    EXPECT_NEAR(sparse.map.aps[i].path_loss.gamma, dense.map.aps[i].path_loss.gamma, 1e-4);
+  }
+  EXPECT_NEAR(sparse.summary.final_cost, dense.summary.final_cost, 1e-6 * sparse.summary.final_cost);
+}
+
+TEST(MapBuilder, GaugeNeedsAnchorsAStartOrAMap) {
+  Scene sc = MakeScene(13, 2.0);
+  MapBuilderOptions o = QuietOptions();
+  o.anchors = AnchorPolicy::Parse("none");
+  try {
+    BuildMap({sc.track}, o);
+    FAIL() << "no gauge should throw";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("gauge"), std::string::npos) << e.what();
+  }
+  // A known start fixes it.
+  sc.track.known_start_xy_m = sc.truth.front();
+  const MapBuildResult with_start = BuildMap({sc.track}, o);
+  EXPECT_TRUE(with_start.summary.IsSolutionUsable());
+  EXPECT_NE(with_start.summary.gauge.find("known start"), std::string::npos);
+  EXPECT_LT((with_start.tracks[0].node_xy_m[0] - sc.truth.front()).norm(), 0.2);
+  // Anchors fix it, and the marks not used as anchors are left for scoring.
+  o.anchors = AnchorPolicy::Parse("first-last");
+  const MapBuildResult anchored = BuildMap({MakeScene(13, 2.0).track}, o);
+  EXPECT_EQ(anchored.tracks[0].anchor_marks.size(), 2u);
+  EXPECT_NE(anchored.summary.gauge.find("2 anchors"), std::string::npos);
+}
+
+TEST(MapBuilder, EstimatesAStepScaleWhenAnchorsFixTheScale) {
+  // The odometry says every metre is 0.8 m: the scale is 1.25.
+  const Scene sc = MakeScene(14, 2.0, 0.8, 30);
+  const MapBuildResult r = BuildMap({sc.track}, QuietOptions());
+  ASSERT_TRUE(r.summary.IsSolutionUsable());
+  EXPECT_NEAR(r.tracks[0].step_scale, 1.25, 0.03);
+  // With one anchor nothing fixes the scale (A would absorb it): held at 1.
+  MapBuilderOptions o = QuietOptions();
+  o.anchors = AnchorPolicy::Parse("first");
+  const MapBuildResult one = BuildMap({sc.track}, o);
+  EXPECT_EQ(one.tracks[0].step_scale, 1.0);
+}
+
+TEST(MapBuilder, PreviousMapAsPriorHeldOrSoft) {
+  const Scene a = MakeScene(15, 2.0);
+  const MapBuildResult first = BuildMap({a.track}, QuietOptions());
+  ASSERT_TRUE(first.summary.IsSolutionUsable());
+  // A second walk whose dead reckoning drifts (scale 0.9), anchored only at
+  // its start, refined against the first map.
+  Scene b = MakeScene(16, 2.0, 0.9);
+  MapBuilderOptions o = QuietOptions();
+  o.anchors = AnchorPolicy::Parse("first");
+  PriorMap held{&first.map, true};
+  const MapBuildResult refined = BuildMap({b.track}, o, held);
+  ASSERT_TRUE(refined.summary.IsSolutionUsable()) << refined.summary.FullReport();
+  EXPECT_NE(refined.summary.gauge.find("prior map (held)"), std::string::npos);
+  for (const MapAp& ap : refined.map.aps) {
+    EXPECT_EQ(ap.xy_m, first.map.Find(ap.id)->xy_m) << "a held AP moved";
+  }
+  double dr = 0, err = 0;
+  for (std::size_t k = 0; k < b.truth.size(); ++k) {
+    dr += (b.track.dr_xy_m[k] - b.truth[k]).norm() / b.truth.size();
+    err += (refined.tracks[0].node_xy_m[k] - b.truth[k]).norm() / b.truth.size();
+  }
+  EXPECT_LT(err, 0.5 * dr) << "refined " << err << " m, dead reckoning " << dr << " m";
+  EXPECT_NEAR(refined.tracks[0].step_scale, 1 / 0.9, 0.05);
+  // Soft: the APs may move, but stay within their prior.
+  PriorMap soft{&first.map, false};
+  const MapBuildResult s = BuildMap({b.track}, o, soft);
+  ASSERT_TRUE(s.summary.IsSolutionUsable());
+  for (const MapAp& ap : s.map.aps) {
+    const MapAp* p = first.map.Find(ap.id);
+    const Eigen::Vector2d d = ap.xy_m - p->xy_m;
+    EXPECT_LT(d.dot(p->covariance_m2.inverse() * d), 13.8) << ap.id;
+  }
+}
+
+TEST(MapBuilder, ReportsApsSeenOnceOrFromALine) {
+  Scene sc = MakeScene(17, 2.0);
+  sc.track.readings.push_back({3, "seen-once", -60});
+  MapBuildResult r = BuildMap({sc.track}, QuietOptions());
+  ASSERT_EQ(r.dropped.size(), 1u);
+  EXPECT_EQ(r.dropped[0].id, "seen-once");
+  EXPECT_NE(r.dropped[0].reason.find("read 1 times"), std::string::npos) << r.dropped[0].reason;
+  EXPECT_EQ(r.map.Find("seen-once"), nullptr);
+  // A straight walk cannot tell an AP from its mirror image: all left out,
+  // and with nothing left to solve for but the walk, it says so.
+  const Scene line = MakeScene(18, 2.0, 1.0, 10, true);
+  r = BuildMap({line.track}, QuietOptions());
+  EXPECT_EQ(r.dropped.size(), line.aps.size());
+  for (const DroppedLandmark& d : r.dropped) {
+    EXPECT_NE(d.reason.find("too close to a line"), std::string::npos) << d.reason;
+  }
+  EXPECT_TRUE(r.map.aps.empty());
+}
+
+TEST(MapBuilder, RangesWithACalibration) {
+  // Ranges read 5 % long plus 0.3 m: scale and offset are recovered.
+  Scene sc = MakeScene(19, 0.1, 1.0, 1000, false, MeasurementKind::kRange);
+  for (TrackReading& r : sc.track.readings) r.value = 1.05 * r.value + 0.3;
+  sc.track.known_start_xy_m = sc.truth.front();
+  sc.track.known_start_heading = true;
+  MapBuilderOptions o = QuietOptions();
+  o.range_sigma_m = 0.1;
+  o.estimate_range_calibration = true;
+  const MapBuildResult r = BuildMap({sc.track}, o);
+  ASSERT_TRUE(r.summary.IsSolutionUsable()) << r.summary.FullReport();
+  EXPECT_NEAR(r.map.range_scale, 1.05, 0.01);
+  EXPECT_NEAR(r.map.range_offset_m, 0.3, 0.1);
+  for (const SceneAp& ap : sc.aps) EXPECT_LT((r.map.Find(ap.id)->xy_m - ap.xy).norm(), 0.3);
+}
+
+TEST(MapBuilder, RejectsInvalidOptionsAndTracks) {
+  MapBuilderOptions o;
+  std::string error;
+  EXPECT_TRUE(o.IsValid(&error));
+  o.rssi_sigma_db = 0;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("rssi_sigma_db"), std::string::npos);
+  EXPECT_THROW(BuildMap({}, MapBuilderOptions()), std::invalid_argument);
+  Scene sc = MakeScene(20, 2.0);
+  sc.track.readings[5].value = std::nan("");
+  try {
+    BuildMap({sc.track}, QuietOptions());
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("not finite"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(AnchorPolicy::Parse("every:0"), std::invalid_argument);
+  EXPECT_THROW(AnchorPolicy::Parse("some"), std::invalid_argument);
+  EXPECT_TRUE(AnchorPolicy::Parse("every:3").IsAnchor(6, 10));
+  EXPECT_FALSE(AnchorPolicy::Parse("every:3").IsAnchor(7, 10));
+}
+
+TEST(MapBuilder, MapFileRoundTripKeepsEverything) {
+  const Scene sc = MakeScene(21, 2.0);
+  const MapBuildResult r = BuildMap({sc.track}, QuietOptions());
+  testing::TempDir dir("map");
+  WriteLandmarkMap(dir.File("map.json"), r.map);
+  const LandmarkMap back = ReadLandmarkMap(dir.File("map.json"));
+  ASSERT_EQ(back.aps.size(), r.map.aps.size());
+  for (std::size_t i = 0; i < back.aps.size(); ++i) {
+    EXPECT_EQ(back.aps[i].id, r.map.aps[i].id);
+    EXPECT_NEAR((back.aps[i].xy_m - r.map.aps[i].xy_m).norm(), 0, 1e-9);
+    EXPECT_NEAR((back.aps[i].covariance_m2 - r.map.aps[i].covariance_m2).norm(), 0, 1e-9);
+    EXPECT_NEAR(back.aps[i].path_loss.gamma, r.map.aps[i].path_loss.gamma, 1e-12);
+    EXPECT_EQ(back.aps[i].sessions, r.map.aps[i].sessions);
+  }
+  EXPECT_EQ(back.device_offsets_db, r.map.device_offsets_db);
+  ASSERT_EQ(back.joint_covariance_m2.rows(), 2 * static_cast<Eigen::Index>(r.map.aps.size()));
+  EXPECT_NEAR((back.joint_covariance_m2 - r.map.joint_covariance_m2).norm(), 0, 1e-9);
+  // The EKF's view keeps the joint covariance.
+  EXPECT_NEAR((ToSlamMap(back).covariance - r.map.joint_covariance_m2).norm(), 0, 1e-9);
+  testing::WriteText(dir.File("bad.json"),
+                     "{\"format\":\"iloc.map/1\",\"landmarks\":[{\"id\":\"a\",\"x_m\":1,\"y_m\":2,"
+                     "\"cov_m2\":[1,2,1]}]}");
+  try {
+    ReadLandmarkMap(dir.File("bad.json"));
+    FAIL();
+  } catch (const ParseError& e) {
+    EXPECT_NE(std::string(e.what()).find("landmarks[0].cov_m2"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace iloc
