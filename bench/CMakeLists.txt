@@ -18,3 +18,7 @@ iloc_warnings(motion_bench)
 add_executable(filters_bench filters_bench.cc)
 target_link_libraries(filters_bench PRIVATE iloc::core benchmark::benchmark)
 iloc_warnings(filters_bench)
+
+add_executable(map_builder_scale map_builder_scale.cc)
+target_link_libraries(map_builder_scale PRIVATE iloc::solvers)
+iloc_warnings(map_builder_scale)

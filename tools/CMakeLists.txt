@@ -11,7 +11,10 @@ add_executable(iloc
   cmd_simulate.cc
   cmd_steps.cc
   cmd_track.cc
-  cmd_validate.cc)
+  cmd_validate.cc
+  cmd_build_map.cc
+  map_outputs.cc
+  scoring.cc)
 target_link_libraries(iloc PRIVATE iloc::solvers iloc::core glog::glog
   nlohmann_json::nlohmann_json)
 iloc_warnings(iloc)

@@ -14,7 +14,15 @@ namespace iloc::tools {
 namespace {
 
 int RunLocate(const Args& args) {
-  const std::string format = args.GetChoice("format", {"uji", "sod", "mannheim", "feng", "session"});
+  const std::string format =
+      args.GetChoice("format", {"uji", "sod", "mannheim", "feng", "session", "radiomap"});
+  const std::string test_format =
+      args.Has("test-format")
+          ? args.GetChoice("test-format", {"uji", "sod", "mannheim", "feng", "session"})
+          : format;
+  if (test_format == "radiomap" && args.Has("test")) {
+    throw UsageError("--format radiomap: give the test set's format with --test-format");
+  }
   LocatorSpec setup;
   setup.method = args.GetChoice("method", LocatorMethods());
   // --k: 10 neighbours for knn/wknn, the 3 loudest APs for ap-knn
@@ -49,7 +57,7 @@ int RunLocate(const Args& args) {
     if (test.samples.empty()) throw UsageError("--holdout-scan: no spot has that many scans");
   } else {
     if (!args.Has("test")) throw UsageError("missing required flag --test FILE (or --holdout-scan I)");
-    test = AlignAps(LoadRadioDataset(format, args.Get("test"), aps), train);
+    test = AlignAps(LoadRadioDataset(test_format, args.Get("test"), aps), train);
   }
   const auto locator = MakeLocator(setup, train);
   const std::vector<LocateRecord> records = EvaluateLocator(*locator, test, average);
@@ -116,7 +124,9 @@ Command MakeLocateCommand() {
   c.flags = {
       {"method", "METHOD",
        "fingerprint|knn|wknn|ap-knn|lateration|lateration-avg|lateration-robust", "", true},
-      {"format", "FORMAT", "uji|sod|mannheim|feng|session", "", true},
+      {"format", "FORMAT", "uji|sod|mannheim|feng|session|radiomap (build-map's radio_map.json)",
+       "", true},
+      {"test-format", "FORMAT", "format of --test when it differs (default: --format)"},
       {"train", "FILE", "training (reference) data", "", true},
       {"test", "FILE", "test data"},
       {"holdout-scan", "I", "instead of --test: scan I (0-based) of every spot of --train is "

@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include "commands.h"
+#include "scoring.h"
 #include "iloc/core/alignment.h"
 #include "iloc/io/ground_truth_io.h"
 #include "iloc/io/map_io.h"
@@ -15,36 +16,6 @@
 
 namespace iloc::tools {
 namespace {
-
-struct Scores {
-  std::vector<Eigen::Vector2d> est, truth;  // paired trajectory points
-  std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> landmarks;  // est, truth
-};
-
-double Rms(const std::vector<Eigen::Vector2d>& a, const std::vector<Eigen::Vector2d>& b,
-           const Rigid2d& T) {
-  double s = 0;
-  for (std::size_t i = 0; i < a.size(); ++i) s += (T.Apply(a[i]) - b[i]).squaredNorm();
-  return a.empty() ? std::nan("") : std::sqrt(s / a.size());
-}
-
-void AddScores(const Scores& sc, nlohmann::json* out) {
-  const Rigid2d identity;
-  const Rigid2d T = AlignRigid2d(sc.est, sc.truth);
-  (*out)["trajectory_rmse_m"] = Rms(sc.est, sc.truth, identity);
-  (*out)["trajectory_rmse_aligned_m"] = Rms(sc.est, sc.truth, T);
-  (*out)["final_error_m"] = sc.est.empty() ? std::nan("") : (sc.est.back() - sc.truth.back()).norm();
-  if (!sc.landmarks.empty()) {
-    std::vector<Eigen::Vector2d> e, t;
-    for (const auto& [a, b] : sc.landmarks) {
-      e.push_back(a);
-      t.push_back(b);
-    }
-    (*out)["landmark_rmse_m"] = Rms(e, t, identity);
-    // Landmarks in the frame that aligns the trajectory (one gauge for both).
-    (*out)["landmark_rmse_aligned_m"] = Rms(e, t, T);
-  }
-}
 
 RangeSlamOptions OptionsFromFlags(const Args& args) {
   RangeSlamOptions o;
@@ -73,7 +44,7 @@ RangeSlamOptions OptionsFromFlags(const Args& args) {
 int TrackPlaza(const Args& args, const std::string& method) {
   const PlazaData d = ReadPlaza(args.Get("input"));
   RangeSlamEkf ekf(OptionsFromFlags(args));
-  if (args.Has("map")) ekf.LoadMap(ReadSlamMap(args.Get("map")));
+  if (args.Has("map")) ekf.LoadMap(ToSlamMap(ReadLandmarkMap(args.Get("map"))));
   Eigen::Vector3d start = Eigen::Vector3d::Zero();
   if (!d.truth.empty()) start << d.truth[0].x_m, d.truth[0].y_m, d.truth[0].yaw_radians;
   ekf.SetPose(start, Eigen::Vector3d(1e-4, 1e-4, 1e-4).asDiagonal());
@@ -110,8 +81,8 @@ int TrackPlaza(const Args& args, const std::string& method) {
                         {"range_scale", ekf.range_calibration()(0)},
                         {"range_offset_m", ekf.range_calibration()(1)},
                         {"seconds", seconds}};
-  if (!sc.est.empty()) AddScores(sc, &out);
-  if (args.Has("save-map")) WriteSlamMap(args.Get("save-map"), ekf.Map(), "plaza");
+  AddScores(sc, &out);
+  if (args.Has("save-map")) WriteLandmarkMap(args.Get("save-map"), FromSlamMap(ekf.Map(), "plaza", MeasurementKind::kRange));
   PrintJson(out);  // the report is JSON with or without --json
   return 0;
 }
@@ -119,7 +90,8 @@ int TrackPlaza(const Args& args, const std::string& method) {
 // One session: PDR predicts, RSSI-derived ranges correct. Returns the JSON
 // row and leaves the filter's map in *ekf.
 nlohmann::json TrackSession(const Args& args, const std::string& method, const Session& s,
-                            const GroundTruth* truth, RangeSlamEkf* ekf) {
+                            const GroundTruth* truth, const LandmarkMap* model,
+                            RangeSlamEkf* ekf) {
   PdrOptions pdr_options;
   pdr_options.heading.source = DefaultHeadingSource(s.imu);
   if (s.marks.empty()) throw UsageError("session '" + s.id + "' has no marks: the start is unknown");
@@ -131,6 +103,10 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
   const bool rssi_form = args.GetChoice("measurement", {"range", "rssi"}) == "rssi";
   const double init_min_rssi = args.GetDouble("init-min-rssi-dbm", -150, 0);
   const double start_yaw = pdr.steps.empty() ? 0.0 : pdr.steps.front().yaw_radians;
+  double device_offset = 0;
+  if (model != nullptr && model->device_offsets_db.count(s.device.id)) {
+    device_offset = model->device_offsets_db.at(s.device.id);
+  }
   ekf->SetPose({s.marks.front().x_m, s.marks.front().y_m, start_yaw},
                Eigen::Vector3d(0.01, 0.01, 0.05).asDiagonal());
   const auto t0 = std::chrono::steady_clock::now();
@@ -156,7 +132,10 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
         Eigen::Vector2d known;
         if (r.rssi_dbm < init_min_rssi && !ekf->Landmark(r.bssid, &known)) continue;
         if (rssi_form) {
-          used += ekf->CorrectRssi(r.bssid, r.rssi_dbm, sigma_db, pl.a_dbm, pl.gamma);
+          // A map from build-map carries per-AP path loss and device offsets.
+          const MapAp* ap = model != nullptr ? model->Find(r.bssid) : nullptr;
+          const PathLossParams p = ap != nullptr ? ap->path_loss : pl;
+          used += ekf->CorrectRssi(r.bssid, r.rssi_dbm - device_offset, sigma_db, p.a_dbm, p.gamma);
           continue;
         }
         const double d = DistanceFromRssiM(r.rssi_dbm, pl);
@@ -221,7 +200,7 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
       Eigen::Vector2d xy;
       if (ekf->Landmark(ap.bssid, &xy)) sc.landmarks.push_back({xy, {ap.x_m, ap.y_m}});
     }
-    if (!sc.est.empty()) AddScores(sc, &row);
+    AddScores(sc, &row);
     if (n > 0) {
       row["nees_mean"] = nees / n;                       // 2 for a consistent filter
       row["inside_2sigma_pct"] = 100.0 * inside / n;     // 86.5 % expected
@@ -248,9 +227,11 @@ int TrackSessions(const Args& args, const std::string& method) {
   if (have_truth) truth = ReadGroundTruth(args.Get("truth"));
   const RangeSlamOptions options = OptionsFromFlags(args);
   SlamMap map;
+  LandmarkMap model;
   bool have_map = false;
   if (args.Has("map")) {
-    map = ReadSlamMap(args.Get("map"));
+    model = ReadLandmarkMap(args.Get("map"));
+    map = ToSlamMap(model);
     have_map = true;
   }
   nlohmann::json rows = nlohmann::json::array();
@@ -258,13 +239,25 @@ int TrackSessions(const Args& args, const std::string& method) {
     RangeSlamEkf ekf(options);
     // Multi-user: each session continues from the map the last one left.
     if (method == "multi-user-ekf" && have_map) ekf.LoadMap(map);
-    rows.push_back(TrackSession(args, method, s, have_truth ? &truth : nullptr, &ekf));
+    rows.push_back(TrackSession(args, method, s, have_truth ? &truth : nullptr,
+                                args.Has("map") ? &model : nullptr, &ekf));
     if (method != "dr") {
       map = ekf.Map();
       have_map = true;
     }
   });
-  if (args.Has("save-map") && have_map) WriteSlamMap(args.Get("save-map"), map, "session");
+  if (args.Has("save-map") && have_map) {
+    LandmarkMap out = FromSlamMap(map, "session", MeasurementKind::kRssi);
+    // The model the filter used: the loaded map's where it had one.
+    for (MapAp& ap : out.aps) {
+      const MapAp* known = args.Has("map") ? model.Find(ap.id) : nullptr;
+      ap.path_loss = known != nullptr ? known->path_loss
+                                      : PathLossParams{args.GetDouble("a-dbm", -120, 20),
+                                                       args.GetDouble("gamma", 1, 8)};
+    }
+    out.device_offsets_db = model.device_offsets_db;
+    WriteLandmarkMap(args.Get("save-map"), out);
+  }
   nlohmann::json out = {{"method", method}, {"sessions", rows.size()}, {"per_session", rows}};
   if (rows.size() == 1) out = rows[0];
   PrintJson(out);  // the report is JSON with or without --json

@@ -20,6 +20,8 @@ Command MakePdrCommand();
 Command MakeFitPathLossCommand();
 Command MakeLocateCommand();
 Command MakeTrackCommand();
+Command MakeBuildMapCommand();
+Command MakeRefineCommand();
 
 /// Session files named by `paths`: files as given, directories searched
 /// (recursively) for *.session.jsonl, sorted. @throws UsageError if none.

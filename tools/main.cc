@@ -22,7 +22,8 @@ std::vector<Command> AllCommands() {
           iloc::tools::MakeInfoCommand(),   iloc::tools::MakeSimulateCommand(),
           iloc::tools::MakeStepsCommand(),  iloc::tools::MakePdrCommand(),
           iloc::tools::MakeFitPathLossCommand(), iloc::tools::MakeLocateCommand(),
-          iloc::tools::MakeTrackCommand()};
+          iloc::tools::MakeTrackCommand(), iloc::tools::MakeBuildMapCommand(),
+          iloc::tools::MakeRefineCommand()};
 }
 
 void PrintHelp(const std::vector<Command>& commands) {

@@ -2,6 +2,7 @@
 
 #include "commands.h"
 #include "iloc/io/ground_truth_io.h"
+#include "iloc/io/radio_map_io.h"
 #include "iloc/io/wifi_datasets.h"
 
 namespace iloc::tools {
@@ -9,6 +10,7 @@ namespace iloc::tools {
 RadioDataset LoadRadioDataset(const std::string& format, const std::string& path,
                               const std::string& aps) {
   if (format == "uji") return ReadUjiIndoorLoc(path);
+  if (format == "radiomap") return ReadRadioMapFile(path);
   if (format == "sod") return ReadSodIndoorLoc(path, aps);
   if (format == "mannheim") return ReadMannheim(path, aps);
   if (format == "feng") return ReadFeng(path, aps);

@@ -1,0 +1,92 @@
+// Scale of the offline solver: the `venue` scenario sized to a target number
+// of RSSI residuals, solved by BuildMap; prints one JSON line with the
+// residuals, the solve time, the iterations and the process's peak memory.
+// Run one size per process (peak memory is per process):
+//   map_builder_scale --sessions 20 --duration-s 1800 --aps 200 [--linear-solver NAME]
+// bench/map_scale.sh runs the 0.1M / 0.3M / 1M sizes.
+
+#include <sys/resource.h>
+
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+
+#include "iloc/sim/scenarios.h"
+#include "iloc/sim/simulator.h"
+#include "iloc/solvers/map_builder.h"
+
+namespace {
+
+double PeakRssMb() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return u.ru_maxrss / 1024.0;  // Linux: kilobytes
+}
+
+ceres::LinearSolverType ParseSolver(const std::string& s) {
+  if (s == "sparse_normal_cholesky") return ceres::SPARSE_NORMAL_CHOLESKY;
+  if (s == "sparse_schur") return ceres::SPARSE_SCHUR;
+  if (s == "iterative_schur") return ceres::ITERATIVE_SCHUR;
+  if (s == "cgnr") return ceres::CGNR;
+  std::fprintf(stderr, "unknown --linear-solver %s\n", s.c_str());
+  std::exit(1);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  iloc::VenueOptions v;
+  v.imu_rate_hz = 25;
+  v.scan_interval_s = 2;
+  std::string solver = "sparse_normal_cholesky";
+  int threads = 2;
+  bool covariance = false;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    const std::string k = argv[i], val = argv[i + 1];
+    if (k == "--sessions") v.sessions = std::atoi(val.c_str());
+    else if (k == "--duration-s") v.duration_s = std::atof(val.c_str());
+    else if (k == "--aps") v.aps = std::atoi(val.c_str());
+    else if (k == "--width-m") v.width_m = std::atof(val.c_str());
+    else if (k == "--height-m") v.height_m = std::atof(val.c_str());
+    else if (k == "--scan-interval-s") v.scan_interval_s = std::atof(val.c_str());
+    else if (k == "--linear-solver") solver = val;
+    else if (k == "--threads") threads = std::atoi(val.c_str());
+    else if (k == "--covariance") covariance = val == "on";
+    else {
+      std::fprintf(stderr, "unknown flag %s\n", k.c_str());
+      return 1;
+    }
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  const iloc::Simulation sim = iloc::Simulate(iloc::MakeScenario("venue", 7, v), 7);
+  std::vector<iloc::Track> tracks;
+  for (const iloc::Session& s : sim.sessions) tracks.push_back(iloc::TrackFromSession(s));
+  const double prep_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  iloc::MapBuilderOptions o;
+  o.linear_solver = ParseSolver(solver);
+  o.threads = threads;
+  o.compute_covariance = covariance;
+  o.anchors = iloc::AnchorPolicy::Parse("every:4");
+  const iloc::MapBuildResult r = iloc::BuildMap(tracks, o);
+  double ap_err = 0;
+  int n = 0;
+  for (const iloc::TrueAp& ap : sim.truth.aps) {
+    if (const iloc::MapAp* m = r.map.Find(ap.bssid)) {
+      ap_err += (m->xy_m - Eigen::Vector2d(ap.x_m, ap.y_m)).norm();
+      ++n;
+    }
+  }
+  std::printf(
+      "{\"sessions\": %d, \"aps\": %zu, \"poses\": %zu, \"rssi_residuals\": %zu, "
+      "\"residuals\": %zu, \"linear_solver\": \"%s\", \"threads\": %d, \"iterations\": %zu, "
+      "\"solve_seconds\": %.3f, \"covariance_seconds\": %.3f, \"prepare_seconds\": %.3f, "
+      "\"peak_rss_mb\": %.1f, \"ap_error_mean_m\": %.3f, \"usable\": %s}\n",
+      v.sessions, r.summary.aps, r.summary.poses, r.summary.rssi_residuals, r.summary.residuals,
+      solver.c_str(), threads, r.summary.coarse.iterations.size() + r.summary.fine.iterations.size(),
+      r.summary.solve_seconds, r.summary.covariance_seconds, prep_s, PeakRssMb(),
+      n ? ap_err / n : -1.0, r.summary.IsSolutionUsable() ? "true" : "false");
+  return r.summary.IsSolutionUsable() ? 0 : 2;
+}

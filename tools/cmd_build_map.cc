@@ -1,0 +1,382 @@
+// iloc build-map and iloc refine: the offline solver from the command line.
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <sstream>
+
+#include <unistd.h>
+
+#include "commands.h"
+#include "iloc/core/angles.h"
+#include "iloc/io/atomic_file.h"
+#include "iloc/io/ground_truth_io.h"
+#include "iloc/io/map_io.h"
+#include "iloc/io/plaza_reader.h"
+#include "iloc/io/radio_map_io.h"
+#include "iloc/solvers/fingerprint_table.h"
+#include "iloc/solvers/radio_locators.h"
+#include "iloc/solvers/map_builder.h"
+#include "map_outputs.h"
+#include "scoring.h"
+
+namespace iloc::tools {
+namespace {
+
+struct Inputs {
+  std::vector<Track> tracks;
+  GroundTruth truth;           // simulator truth (--truth), or Plaza's
+  bool have_truth = false;
+  std::map<std::string, Session> sessions;  // kept for the radio map
+};
+
+Inputs LoadInputs(const Args& args) {
+  Inputs in;
+  const std::string format = args.GetChoice("format", {"session", "ilc", "plaza"});
+  if (format == "plaza") {
+    for (const std::string& prefix : args.GetAll("input")) {
+      const PlazaData d = ReadPlaza(prefix);
+      const std::string id = std::filesystem::path(prefix).filename().string();
+      in.tracks.push_back(TrackFromPlaza(d, id));
+      if (!d.truth.empty()) {
+        SessionTruth st;
+        st.session_id = id;
+        st.trajectory = d.truth;
+        in.truth.sessions.push_back(st);
+        in.have_truth = true;
+      }
+      for (const auto& [beacon, xy] : d.beacons) {
+        TrueAp ap;
+        ap.bssid = std::to_string(beacon);
+        ap.x_m = xy.x();
+        ap.y_m = xy.y();
+        in.truth.aps.push_back(ap);
+      }
+    }
+    return in;
+  }
+  if (args.Has("truth")) {
+    in.truth = ReadGroundTruth(args.Get("truth"));
+    in.have_truth = true;
+  }
+  TrackFromSessionOptions track_options;
+  track_options.step_length_sigma_m = args.GetDouble("step-sigma-m", 0.001, 10);
+  track_options.heading_sigma_radians = args.GetDouble("heading-sigma-deg", 0.01, 90) * kPi / 180;
+  Progress progress(args, "reading", 0);
+  ForEachSession(format, args.GetAll("input"), [&](const Session& s) {
+    progress.Step(s.id);
+    try {
+      in.tracks.push_back(TrackFromSession(s, track_options));
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(std::string(e.what()));
+    }
+    in.sessions[s.id] = s;
+  });
+  progress.Done();
+  return in;
+}
+
+MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza) {
+  MapBuilderOptions o;
+  o.rssi_sigma_db = args.GetDouble("rssi-sigma-db", 0.1, 30);
+  o.range_sigma_m = args.GetDouble("range-sigma-m", 0.01, 100);
+  const std::string loss = args.GetChoice("loss", {"huber", "cauchy", "none"});
+  o.loss = loss == "huber"    ? MapBuilderOptions::Loss::kHuber
+           : loss == "cauchy" ? MapBuilderOptions::Loss::kCauchy
+                              : MapBuilderOptions::Loss::kNone;
+  o.loss_scale = args.GetDouble("loss-scale", 0.01, 100);
+  o.per_ap_path_loss = !args.Flag("shared-path-loss");
+  o.initial_path_loss.a_dbm = args.GetDouble("a-dbm", -120, 20);
+  o.initial_path_loss.gamma = args.GetDouble("gamma", 1, 8);
+  o.path_loss_a_sigma_db = args.GetDouble("a-sigma-db", 0.01, 100);
+  o.device_offset_sigma_db = args.GetDouble("device-offset-sigma-db", 0.01, 100);
+  o.anchor_sigma_m = args.GetDouble("anchor-sigma-m", 0.001, 100);
+  try {
+    o.anchors = AnchorPolicy::Parse(args.Get("anchors"));
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--") + e.what());
+  }
+  const std::string cal = args.GetChoice("range-calibration", {"auto", "on", "off"});
+  o.estimate_range_calibration = cal == "on" || (cal == "auto" && plaza);
+  o.coarse_to_fine = args.GetChoice("coarse-to-fine", {"on", "off"}) == "on";
+  o.max_iterations = static_cast<int>(args.GetInt("max-iterations", 1, 10000));
+  o.threads = static_cast<int>(args.GetInt("threads", 1, 256));
+  o.compute_covariance = args.GetChoice("covariance", {"on", "off"}) == "on";
+  o.min_readings = static_cast<std::size_t>(args.GetInt("min-readings", 1, 1000000));
+  o.min_spread_m = args.GetDouble("min-spread-m", 0, 1000);
+  o.estimate_heading_bias = args.GetChoice("heading-bias", {"on", "off"}) == "on";
+  o.heading_bias_sigma_radians = args.GetDouble("heading-bias-sigma-deg", 0.01, 180) * kPi / 180;
+  const std::string scale = args.GetChoice("step-scale", {"auto", "on", "off"});
+  o.estimate_step_scale = scale != "off";
+  o.force_step_scale = scale == "on";
+  return o;
+}
+
+// Scores the result against the truth and the marks not used as anchors.
+void Score(const Inputs& in, const MapBuildResult& r, nlohmann::json* out) {
+  std::map<std::string, const Track*> tracks;
+  for (const Track& t : in.tracks) tracks[t.id] = &t;
+  std::vector<double> mark_err, dr_mark_err;
+  Scores sc;
+  for (std::size_t k = 0; k < r.tracks.size(); ++k) {
+    const RefinedTrack& rt = r.tracks[k];
+    const Track& t = *tracks.at(rt.id);
+    nlohmann::json& row = (*out)["per_session"][k];
+    std::vector<double> errs, dr_errs;
+    for (std::size_t m = 0; m < t.marks.size(); ++m) {
+      if (std::find(rt.anchor_marks.begin(), rt.anchor_marks.end(), m) != rt.anchor_marks.end()) {
+        continue;
+      }
+      const TimeNs tm = t.node_t_ns[t.marks[m].node];
+      errs.push_back((rt.PositionAt(tm) - t.marks[m].xy_m).norm());
+      dr_errs.push_back((t.dr_xy_m[t.marks[m].node] - t.marks[m].xy_m).norm());
+    }
+    if (!errs.empty()) {
+      row["mark_error_mean_m"] = Summarise(errs).mean;
+      row["dr_mark_error_mean_m"] = Summarise(dr_errs).mean;
+      mark_err.insert(mark_err.end(), errs.begin(), errs.end());
+      dr_mark_err.insert(dr_mark_err.end(), dr_errs.begin(), dr_errs.end());
+    }
+    if (!in.have_truth) continue;
+    for (const SessionTruth& st : in.truth.sessions) {
+      if (st.session_id != rt.id) continue;
+      for (const TruePose& p : st.trajectory) {
+        if (p.t_ns < rt.node_t_ns.front() || p.t_ns > rt.node_t_ns.back()) continue;
+        sc.est.push_back(rt.PositionAt(p.t_ns));
+        sc.truth.push_back({p.x_m, p.y_m});
+      }
+    }
+  }
+  if (!mark_err.empty()) {
+    (*out)["mark_error_mean_m"] = Summarise(mark_err).mean;
+    (*out)["dr_mark_error_mean_m"] = Summarise(dr_mark_err).mean;
+    (*out)["marks_scored"] = mark_err.size();
+  }
+  if (!in.have_truth) return;
+  for (const TrueAp& ap : in.truth.aps) {
+    if (const MapAp* m = r.map.Find(ap.bssid)) sc.landmarks.push_back({m->xy_m, {ap.x_m, ap.y_m}});
+  }
+  AddScores(sc, out);
+}
+
+nlohmann::json SummaryJson(const MapBuildResult& r) {
+  const MapBuildSummary& s = r.summary;
+  nlohmann::json j = {{"sessions", s.sessions},
+                      {"aps", s.aps},
+                      {"poses", s.poses},
+                      {"residuals", s.residuals},
+                      {"radio_residuals", s.rssi_residuals},
+                      {"odometry_residuals", s.odometry_residuals},
+                      {"initial_cost", s.initial_cost},
+                      {"final_cost", s.final_cost},
+                      {"iterations", s.coarse.iterations.size() + s.fine.iterations.size()},
+                      {"solve_seconds", s.solve_seconds},
+                      {"covariance_seconds", s.covariance_seconds},
+                      {"gauge", s.gauge},
+                      {"aps_trilaterated", s.aps_trilaterated},
+                      {"aps_centroid", s.aps_centroid},
+                      {"usable", s.IsSolutionUsable()}};
+  if (!s.message.empty()) j["message"] = s.message;
+  nlohmann::json dropped = nlohmann::json::array();
+  for (const DroppedLandmark& d : r.dropped) {
+    dropped.push_back({{"id", d.id}, {"readings", d.readings}, {"reason", d.reason}});
+  }
+  j["aps_dropped"] = r.dropped.size();
+  j["readings_dropped"] = s.readings_dropped;
+  j["dropped"] = dropped;
+  if (!r.unplaced_sessions.empty()) j["unplaced_sessions"] = r.unplaced_sessions;
+  if (r.map.kind == MeasurementKind::kRange) {
+    j["range_scale"] = r.map.range_scale;
+    j["range_offset_m"] = r.map.range_offset_m;
+  } else {
+    j["device_offsets_db"] = r.map.device_offsets_db;
+  }
+  nlohmann::json rows = nlohmann::json::array();
+  for (const RefinedTrack& t : r.tracks) {
+    rows.push_back({{"session", t.id},
+                    {"poses", t.node_t_ns.size()},
+                    {"heading_bias_deg", t.heading_bias_radians * 180.0 / 3.14159265358979323846},
+                    {"step_scale", t.step_scale},
+                    {"anchors", t.anchor_marks.size()}});
+  }
+  j["per_session"] = rows;
+  return j;
+}
+
+// Prints "iteration cost elapsed" on stderr while Ceres works.
+class SolveProgress : public ceres::IterationCallback {
+ public:
+  explicit SolveProgress(bool enabled) : enabled_(enabled) {}
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
+    if (enabled_) {
+      std::fprintf(stderr, "\r\033[Ksolve: iteration %d, cost %.6g, %.1f s", s.iteration, s.cost,
+                   s.cumulative_time_in_seconds);
+      std::fflush(stderr);
+    }
+    return ceres::SOLVER_CONTINUE;
+  }
+  void Done() {
+    if (enabled_) std::fprintf(stderr, "\r\033[K");
+  }
+
+ private:
+  bool enabled_;
+};
+
+int RunBuild(const Args& args, bool refine) {
+  const bool plaza = args.Get("format") == "plaza";
+  Inputs in = LoadInputs(args);
+  if (refine && in.tracks.size() != 1) {
+    throw UsageError("iloc refine takes one session (" + std::to_string(in.tracks.size()) +
+                     " given)");
+  }
+  MapBuilderOptions options = OptionsFromFlags(args, plaza);
+  SolveProgress progress(!args.Flag("quiet") && ::isatty(STDERR_FILENO) == 1);
+  options.callback = &progress;
+  LandmarkMap prior_map;
+  PriorMap prior;
+  const std::string prior_flag = refine ? "map" : "prior-map";
+  if (args.Has(prior_flag)) {
+    prior_map = ReadLandmarkMap(args.Get(prior_flag));
+    prior.map = &prior_map;
+    prior.hold = refine ? args.GetChoice("hold", {"fixed", "soft"}) == "fixed" : false;
+    prior.max_ap_sigma_m = args.GetDouble("max-ap-sigma-m", 0.01, 1e9);
+  }
+  const std::string fixes = args.GetChoice("fixes", {"none", "wknn"});
+  std::size_t n_fixes = 0;
+  if (fixes != "none") {
+    if (prior.map == nullptr) throw UsageError("--fixes needs a map (--map / --prior-map)");
+    const std::string table_path =
+        args.Has("radio-map")
+            ? args.Get("radio-map")
+            : (std::filesystem::path(args.Get(prior_flag)).parent_path() / "radio_map.json").string();
+    RadioDataset table = ReadRadioMapFile(table_path);
+    // The cells along the walks: measured, not predicted by the model.
+    if (args.GetChoice("fix-cells", {"walk", "all"}) == "walk") {
+      std::vector<RadioSample> walk;
+      for (RadioSample& p : table.samples) {
+        if (p.location.rfind("walk:", 0) == 0) walk.push_back(std::move(p));
+      }
+      table.samples = std::move(walk);
+    }
+    if (table.samples.empty()) throw UsageError(table_path + ": no reference points to locate with");
+    LocatorSpec spec;
+    spec.method = "wknn";
+    const auto locator = MakeLocator(spec, table);
+    const double sigma = args.GetDouble("fix-sigma-m", 0.1, 100);
+    for (Track& t : in.tracks) {
+      n_fixes += AddFingerprintFixes(in.sessions.at(t.id), table, *locator, prior_map, sigma, &t);
+    }
+  }
+  MapBuildResult r;
+  try {
+    r = BuildMap(in.tracks, options, prior);
+  } catch (const std::invalid_argument& e) {
+    progress.Done();
+    throw UsageError(e.what());
+  }
+  progress.Done();
+  r.map.frame = plaza ? "plaza" : (in.tracks.empty() ? "map" : "session");
+  nlohmann::json out = SummaryJson(r);
+  out["fixes"] = n_fixes;
+  Score(in, r, &out);
+  if (refine) {
+    WriteTrajectory(args.Get("out"), r.tracks.front());
+  } else {
+    const std::string dir = args.Get("out");
+    EnsureDirectory(dir);
+    WriteMapOutputs(dir, r, in.sessions, args.GetDouble("grid-m", 0.25, 100));
+    out["out"] = dir;
+  }
+  PrintJson(out);
+  return r.summary.IsSolutionUsable() ? 0 : 2;
+}
+
+std::vector<FlagSpec> SharedFlags() {
+  return {
+      {"format", "FORMAT", "session|ilc|plaza (plaza: PATH is a file prefix)", "session"},
+      {"anchors", "WHICH", "marks used as anchors: none|all|first|first-last|every:K", "all"},
+      {"anchor-sigma-m", "M", "anchor (marked location) sigma (m)", "0.5"},
+      {"truth", "FILE", "iloc.truth/1 (simulator) for scoring"},
+      {"rssi-sigma-db", "DB", "RSSI noise (dB)", "4"},
+      {"range-sigma-m", "M", "range noise (m, plaza)", "0.5"},
+      {"loss", "LOSS", "robust loss on the radio residuals: huber|cauchy|none", "huber"},
+      {"loss-scale", "SIGMAS", "robust loss scale, in sigmas", "2"},
+      {"a-dbm", "DBM", "path-loss A (RSSI at 1 m, dBm): start value and prior mean", "-40"},
+      {"a-sigma-db", "DB", "prior sigma of A (dB)", "15"},
+      {"gamma", "G", "path-loss exponent: start value", "3"},
+      {"device-offset-sigma-db", "DB", "prior sigma of each device's RSSI offset (dB)", "6"},
+      {"shared-path-loss", "", "one (A, gamma) for all APs instead of one per AP"},
+      {"range-calibration", "WHEN", "estimate a range scale and offset: auto (plaza) | on | off",
+       "auto"},
+      {"coarse-to-fine", "ON", "first solve with loose sigmas and held path loss: on|off", "on"},
+      {"max-iterations", "N", "Levenberg-Marquardt iterations per stage", "100"},
+      {"threads", "N", "threads for Ceres", "2"},
+      {"covariance", "ON", "AP covariances (ceres::Covariance): on|off", "on"},
+      {"step-sigma-m", "M", "sessions: odometry noise per step, length (m)", "0.1"},
+      {"heading-sigma-deg", "DEG", "sessions: odometry noise per step, heading (degrees)", "4.6"},
+      {"heading-bias", "ON", "estimate a heading bias per session: on|off", "on"},
+      {"heading-bias-sigma-deg", "DEG", "prior sigma of the heading bias (degrees)", "11.5"},
+      {"step-scale", "WHEN", "estimate a step-length scale per session: auto (when two anchors "
+                             "or a prior map fix the scale) | on | off", "auto"},
+      {"fixes", "KIND", "position fixes from the map's radio map: none | wknn (fingerprint "
+                        "weighted KNN per scan, a robust prior)", "none"},
+      {"radio-map", "FILE", "radio map for --fixes (default: radio_map.json beside the map)"},
+      {"fix-cells", "WHICH", "radio map cells for --fixes: walk (measured) | all", "walk"},
+      {"fix-sigma-m", "M", "fix sigma (m), Cauchy loss at 1 sigma", "4"},
+      {"min-readings", "N", "APs read fewer times are left out", "5"},
+      {"min-spread-m", "M", "APs read from a smaller spread are left out (m)", "1"},
+  };
+}
+
+}  // namespace
+
+Command MakeBuildMapCommand() {
+  Command c;
+  c.name = "build-map";
+  c.summary = "offline solver: sessions -> refined AP map, trajectories, radio map, EKF seed";
+  c.usage =
+      "Solves all inputs jointly (Ceres, sparse Cholesky): AP positions and path-loss\n"
+      "parameters, device RSSI offsets, per-session heading bias and step-length scale,\n"
+      "and the trajectories (docs/offline-solver.md). Writes DIR/map.json (iloc.map/1),\n"
+      "DIR/ekf_seed.json (with the joint AP covariance), DIR/trajectories/SESSION.csv,\n"
+      "DIR/radio_map.json (fingerprints usable by iloc locate). Prints a JSON summary.\n"
+      "Exit 2 when the solution is not usable.";
+  c.flags = SharedFlags();
+  c.flags.insert(c.flags.begin(),
+                 {{"input", "PATH", "sessions, ILC traces, folders, or Plaza prefixes", "", true,
+                   true},
+                  {"out", "DIR", "output folder", "", true},
+                  {"prior-map", "FILE", "a previous map (iloc.map/1) as a prior"},
+                  {"max-ap-sigma-m", "M", "prior-map APs with a larger position sigma are not "
+                                          "used (m)", "1e9"},
+                  {"grid-m", "M", "radio map grid spacing (m)", "2"}});
+  c.run = [](const Args& args) { return RunBuild(args, false); };
+  return c;
+}
+
+Command MakeRefineCommand() {
+  Command c;
+  c.name = "refine";
+  c.summary = "one session smoothed against a map (held fixed or softly)";
+  c.usage =
+      "Smooths one session against --map (from build-map): the map's APs, path-loss\n"
+      "parameters and known device offsets held (--hold fixed) or as priors (--hold soft).\n"
+      "Writes the refined trajectory (CSV: t_s,x_m,y_m) to --out; prints a JSON summary with\n"
+      "mark_error_mean_m over the marks not used as anchors.";
+  c.flags = SharedFlags();
+  for (FlagSpec& f : c.flags) {
+    if (f.name == "anchors") f.default_value = "first";
+  }
+  c.flags.insert(c.flags.begin(), {{"input", "FILE", "the session (or ILC trace)", "", true},
+                                   {"map", "FILE", "the map (iloc.map/1)", "", true},
+                                   {"out", "FILE", "refined trajectory (CSV)", "", true},
+                                   {"hold", "HOW", "fixed|soft", "fixed"},
+                                   {"max-ap-sigma-m", "M", "map APs with a larger position sigma "
+                                                           "are not used (m)", "5"}});
+  c.run = [](const Args& args) { return RunBuild(args, true); };
+  return c;
+}
+
+}  // namespace iloc::tools
