@@ -318,8 +318,8 @@ std::vector<FlagSpec> SharedFlags() {
       {"heading-sigma-deg", "DEG", "sessions: odometry noise per step, heading (degrees)", "4.6"},
       {"heading-bias", "ON", "estimate a heading bias per session: on|off", "on"},
       {"heading-bias-sigma-deg", "DEG", "prior sigma of the heading bias (degrees)", "11.5"},
-      {"step-scale", "WHEN", "estimate a step-length scale per session: auto (when two anchors "
-                             "or a prior map fix the scale) | on | off", "auto"},
+      {"step-scale", "WHEN", "estimate a step-length scale per session: auto (unless it trades "
+                             "exactly with an estimated range scale) | on | off", "auto"},
       {"fixes", "KIND", "position fixes from the map's radio map: none | wknn (fingerprint "
                         "weighted KNN per scan, a robust prior)", "none"},
       {"radio-map", "FILE", "radio map for --fixes (default: radio_map.json beside the map)"},

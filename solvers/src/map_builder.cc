@@ -702,12 +702,14 @@ MapBuildResult Builder::Run() {
     }
     if (t.num_nodes() == 0) placed_[ti] = false;
   }
-  // A step-length scale is only observable when something fixes the scale
-  // of the map: two anchors (here or in another session), a prior map, or
-  // ranges in metres without a calibration. Otherwise a smaller walk and
-  // a larger range scale (or A) fit the same: the scale stays 1.
+  // The step-length scale: the map's global scale is fixed by two anchors,
+  // a prior map, or ranges in metres; with RSSI alone only by the priors on
+  // A and the device offsets (the scale and A trade through the log), which
+  // the scale's own prior helps hold, while sessions sharing APs fix their
+  // relative scales. Only an estimated range scale trades exactly with it:
+  // then, without anchors or a map, the step scale stays 1.
   bool scale_fixed = prior_.map != nullptr ||
-                     (kind_ == MeasurementKind::kRange && !o_.estimate_range_calibration);
+                     !(kind_ == MeasurementKind::kRange && o_.estimate_range_calibration);
   for (const auto& a : anchors_) scale_fixed = scale_fixed || a.size() >= 2;
   scale_free_.assign(tracks_.size(),
                      o_.estimate_step_scale && (scale_fixed || o_.force_step_scale));

@@ -151,11 +151,25 @@ TEST(MapBuilder, EstimatesAStepScaleWhenAnchorsFixTheScale) {
   const MapBuildResult r = BuildMap({sc.track}, QuietOptions());
   ASSERT_TRUE(r.summary.IsSolutionUsable());
   EXPECT_NEAR(r.tracks[0].step_scale, 1.25, 0.03);
-  // With one anchor nothing fixes the scale (A would absorb it): held at 1.
+}
+
+TEST(MapBuilder, HoldsTheStepScaleWhereARangeScaleWouldAbsorbIt) {
+  // Ranges with an estimated scale and only a known start: a smaller walk
+  // with longer ranges fits the same, so the step scale is held at 1.
+  Scene sc = MakeScene(22, 0.1, 0.8, 1000, false, MeasurementKind::kRange);
+  sc.track.known_start_xy_m = sc.truth.front();
   MapBuilderOptions o = QuietOptions();
-  o.anchors = AnchorPolicy::Parse("first");
-  const MapBuildResult one = BuildMap({sc.track}, o);
-  EXPECT_EQ(one.tracks[0].step_scale, 1.0);
+  o.range_sigma_m = 0.1;
+  o.estimate_range_calibration = true;
+  const MapBuildResult r = BuildMap({sc.track}, o);
+  ASSERT_TRUE(r.summary.IsSolutionUsable());
+  EXPECT_EQ(r.tracks[0].step_scale, 1.0);
+  // The range scale takes the odometry's: ranges look 1.25 x too long.
+  EXPECT_NEAR(r.map.range_scale, 1.25, 0.03);
+  // Without the range calibration the ranges fix the scale of the walk.
+  o.estimate_range_calibration = false;
+  const MapBuildResult fixed = BuildMap({sc.track}, o);
+  EXPECT_NEAR(fixed.tracks[0].step_scale, 1.25, 0.03);
 }
 
 TEST(MapBuilder, PreviousMapAsPriorHeldOrSoft) {
