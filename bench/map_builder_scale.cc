@@ -83,10 +83,12 @@ int main(int argc, char** argv) {
       "{\"sessions\": %d, \"aps\": %zu, \"poses\": %zu, \"rssi_residuals\": %zu, "
       "\"residuals\": %zu, \"linear_solver\": \"%s\", \"threads\": %d, \"iterations\": %zu, "
       "\"solve_seconds\": %.3f, \"covariance_seconds\": %.3f, \"prepare_seconds\": %.3f, "
-      "\"peak_rss_mb\": %.1f, \"ap_error_mean_m\": %.3f, \"usable\": %s}\n",
+      "\"peak_rss_mb\": %.1f, \"ap_error_mean_m\": %.3f, \"initial_cost\": %.1f, "
+      "\"final_cost\": %.1f, \"usable\": %s}\n",
       v.sessions, r.summary.aps, r.summary.poses, r.summary.rssi_residuals, r.summary.residuals,
       solver.c_str(), threads, r.summary.coarse.iterations.size() + r.summary.fine.iterations.size(),
       r.summary.solve_seconds, r.summary.covariance_seconds, prep_s, PeakRssMb(),
-      n ? ap_err / n : -1.0, r.summary.IsSolutionUsable() ? "true" : "false");
+      n ? ap_err / n : -1.0, r.summary.initial_cost, r.summary.final_cost,
+      r.summary.IsSolutionUsable() ? "true" : "false");
   return r.summary.IsSolutionUsable() ? 0 : 2;
 }

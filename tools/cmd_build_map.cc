@@ -102,6 +102,11 @@ MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza) {
   o.coarse_to_fine = args.GetChoice("coarse-to-fine", {"on", "off"}) == "on";
   o.max_iterations = static_cast<int>(args.GetInt("max-iterations", 1, 10000));
   o.threads = static_cast<int>(args.GetInt("threads", 1, 256));
+  const std::string solver =
+      args.GetChoice("linear-solver", {"sparse-normal-cholesky", "cgnr", "dense-qr"});
+  o.linear_solver = solver == "cgnr"       ? ceres::CGNR
+                    : solver == "dense-qr" ? ceres::DENSE_QR
+                                           : ceres::SPARSE_NORMAL_CHOLESKY;
   o.compute_covariance = args.GetChoice("covariance", {"on", "off"}) == "on";
   o.min_readings = static_cast<std::size_t>(args.GetInt("min-readings", 1, 1000000));
   o.min_spread_m = args.GetDouble("min-spread-m", 0, 1000);
@@ -178,6 +183,7 @@ nlohmann::json SummaryJson(const MapBuildResult& r) {
                       {"aps_centroid", s.aps_centroid},
                       {"usable", s.IsSolutionUsable()}};
   if (!s.message.empty()) j["message"] = s.message;
+  if (!s.warnings.empty()) j["warnings"] = s.warnings;
   nlohmann::json dropped = nlohmann::json::array();
   for (const DroppedLandmark& d : r.dropped) {
     dropped.push_back({{"id", d.id}, {"readings", d.readings}, {"reason", d.reason}});
@@ -281,7 +287,10 @@ int RunBuild(const Args& args, bool refine) {
   nlohmann::json out = SummaryJson(r);
   out["fixes"] = n_fixes;
   Score(in, r, &out);
-  if (refine) {
+  if (!r.summary.IsSolutionUsable()) {
+    // Nothing written: a previous map or trajectory in the way stays as it was.
+    out["written"] = false;
+  } else if (refine) {
     WriteTrajectory(args.Get("out"), r.tracks.front());
   } else {
     const std::string dir = args.Get("out");
@@ -313,6 +322,9 @@ std::vector<FlagSpec> SharedFlags() {
       {"coarse-to-fine", "ON", "first solve with loose sigmas and held path loss: on|off", "on"},
       {"max-iterations", "N", "Levenberg-Marquardt iterations per stage", "100"},
       {"threads", "N", "threads for Ceres", "2"},
+      {"linear-solver", "NAME", "sparse-normal-cholesky (exact, SuiteSparse) | cgnr (conjugate "
+                                "gradients, less memory on large jobs) | dense-qr (tiny problems)",
+       "sparse-normal-cholesky"},
       {"covariance", "ON", "AP covariances (ceres::Covariance): on|off", "on"},
       {"step-sigma-m", "M", "sessions: odometry noise per step, length (m)", "0.1"},
       {"heading-sigma-deg", "DEG", "sessions: odometry noise per step, heading (degrees)", "4.6"},

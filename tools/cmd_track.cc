@@ -281,7 +281,8 @@ Command MakeTrackCommand() {
   c.flags = {
       {"method", "METHOD", "dr|ekf-slam|multi-user-ekf", "", true},
       {"format", "FORMAT", "plaza|session", "plaza"},
-      {"input", "PATH", "recording (plaza: the file prefix)", "", true},
+      {"input", "PATH", "recording (plaza: the file prefix); session: files or folders", "", true,
+       true},
       {"map", "FILE", "iloc.map/1 map to start from (multi-user-ekf)"},
       {"save-map", "FILE", "write the landmarks and their covariance (iloc.map/1)"},
       {"range-sigma-m", "M", "range noise (m)", "0.5"},

@@ -94,6 +94,7 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
   if (coarse_to_fine && !(coarse_sigma_factor >= 1)) return fail("coarse_sigma_factor must be >= 1");
   if (max_iterations < 1) return fail("max_iterations must be >= 1");
   if (threads < 1) return fail("threads must be >= 1");
+  if (!positive(max_prior_sigmas)) return fail("max_prior_sigmas must be > 0");
   return true;
 }
 
@@ -221,6 +222,7 @@ class Builder {
   ceres::LossFunction* Loss(double sigma_factor) const;
   ceres::Solver::Options SolverOptions() const;
   void ComputeCovariance();
+  void CheckPriors();
   void Collect();
 
   const std::vector<Track>& tracks_;
@@ -544,6 +546,38 @@ ceres::Solver::Options Builder::SolverOptions() const {
   return so;
 }
 
+void Builder::CheckPriors() {
+  std::vector<std::string>& w = res_.summary.warnings;
+  auto check = [&](const std::string& what, double value, double mean, double sigma) {
+    const double z = std::abs(value - mean) / sigma;
+    if (z <= o_.max_prior_sigmas) return;
+    std::ostringstream s;
+    s << what << " " << value << " is " << z << " sigma from its prior " << mean;
+    w.push_back(s.str());
+  };
+  for (std::size_t ti = 0; ti < tracks_.size(); ++ti) {
+    if (!placed_[ti] || nodes_[ti].size() < 2) continue;
+    const std::string who = "session '" + tracks_[ti].id + "': ";
+    if (scale_free_[ti]) check(who + "step scale", session_[ti][1], 1.0, o_.step_scale_sigma);
+    if (o_.estimate_heading_bias) {
+      check(who + "heading bias (rad)", session_[ti][0], 0.0,
+            tracks_[ti].known_start_heading ? o_.start_heading_sigma_radians
+                                            : o_.heading_bias_sigma_radians);
+    }
+  }
+  for (const std::string& dev : free_devices_) {
+    const double mean = prior_.map != nullptr && prior_.map->device_offsets_db.count(dev)
+                            ? prior_.map->device_offsets_db.at(dev)
+                            : 0.0;
+    check("device '" + dev + "': RSSI offset (dB)", offsets_[dev], mean, o_.device_offset_sigma_db);
+  }
+  if (!w.empty() && res_.summary.message.empty()) {
+    res_.summary.message = std::to_string(w.size()) +
+                           " estimate(s) far outside their priors (the assumed RSSI level, "
+                           "path loss or odometry does not fit the data): " + w.front();
+  }
+}
+
 void Builder::ComputeCovariance() {
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<int> free;
@@ -748,6 +782,7 @@ MapBuildResult Builder::Run() {
   if (!res_.summary.fine.IsSolutionUsable()) {
     res_.summary.message = "Ceres: " + res_.summary.fine.message;
   }
+  CheckPriors();
   if (o_.compute_covariance && res_.summary.message.empty()) {
     ComputeCovariance();
     if (!res_.summary.covariance_ok) {

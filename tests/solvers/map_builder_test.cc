@@ -153,6 +153,28 @@ TEST(MapBuilder, EstimatesAStepScaleWhenAnchorsFixTheScale) {
   EXPECT_NEAR(r.tracks[0].step_scale, 1.25, 0.03);
 }
 
+TEST(MapBuilder, AnRssiLevelThatDoesNotFitIsReportedNotUsed) {
+  // The phone reads 10 dB low, but A and the offset are asserted to within
+  // 1 dB: the only way to fit is a walk twice as long. Flagged, not usable.
+  Scene sc = MakeScene(23, 2.0, 1.0, 1000);
+  for (TrackReading& r : sc.track.readings) r.value -= 10.0;
+  MapBuilderOptions o = QuietOptions();
+  o.anchors = AnchorPolicy::Parse("first");
+  o.path_loss_a_sigma_db = 1.0;
+  o.device_offset_sigma_db = 1.0;
+  o.initial_path_loss = {-39.5, 3.0};
+  const MapBuildResult r = BuildMap({sc.track}, o);
+  EXPECT_FALSE(r.summary.IsSolutionUsable());
+  ASSERT_FALSE(r.summary.warnings.empty());
+  EXPECT_NE(r.summary.message.find("far outside their priors"), std::string::npos)
+      << r.summary.message;
+  // Told the truth (a loose offset prior), the same data is fine.
+  o.device_offset_sigma_db = 15.0;
+  const MapBuildResult ok = BuildMap({sc.track}, o);
+  EXPECT_TRUE(ok.summary.IsSolutionUsable()) << ok.summary.message;
+  EXPECT_NEAR(ok.map.device_offsets_db.at("phone"), -10.0, 3.0);
+}
+
 TEST(MapBuilder, HoldsTheStepScaleWhereARangeScaleWouldAbsorbIt) {
   // Ranges with an estimated scale and only a known start: a smaller walk
   // with longer ranges fits the same, so the step scale is held at 1.

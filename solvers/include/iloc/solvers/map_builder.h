@@ -167,6 +167,9 @@ struct MapBuilderOptions {
   /// AP marginal covariances (ceres::Covariance); the joint AP covariance
   /// (for the EKF seed) when there are at most max_joint_covariance_aps.
   bool compute_covariance = true;
+  /// A step scale, heading bias or device offset this many prior sigmas
+  /// from its prior mean makes the solution not usable (see warnings).
+  double max_prior_sigmas = 4.0;
   std::size_t max_joint_covariance_aps = 300;
   /// Called once per solver iteration (progress), may be empty.
   ceres::IterationCallback* callback = nullptr;
@@ -226,6 +229,10 @@ struct MapBuildSummary {
   double solve_seconds = 0, covariance_seconds = 0;
   bool covariance_ok = false;
   std::string message;            ///< why not usable, when not
+  /// Estimates far out in their prior's tail (more than
+  /// MapBuilderOptions::max_prior_sigmas): a sign that the assumed RSSI
+  /// level or the odometry is wrong. Any makes the solution not usable.
+  std::vector<std::string> warnings;
 
   bool IsSolutionUsable() const;
   std::string BriefReport() const;
