@@ -62,6 +62,9 @@ Inputs LoadInputs(const Args& args) {
   }
   TrackFromSessionOptions track_options;
   track_options.step_length_sigma_m = args.GetDouble("step-sigma-m", 0.001, 10);
+  track_options.max_readings_per_scan =
+      static_cast<std::size_t>(args.GetInt("max-readings-per-scan", 0, 100000));
+  track_options.min_rssi_dbm = args.GetDouble("min-rssi-dbm", -150, 0);
   track_options.heading_sigma_radians = args.GetDouble("heading-sigma-deg", 0.01, 90) * kPi / 180;
   Progress progress(args, "reading", 0);
   ForEachSession(format, args.GetAll("input"), [&](const Session& s) {
@@ -79,7 +82,7 @@ Inputs LoadInputs(const Args& args) {
 
 MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza) {
   MapBuilderOptions o;
-  o.rssi_sigma_db = args.GetDouble("rssi-sigma-db", 0.1, 30);
+  o.rssi_sigma_db = args.GetDouble("rssi-sigma-db", 0.1, 1000);
   o.range_sigma_m = args.GetDouble("range-sigma-m", 0.01, 100);
   const std::string loss = args.GetChoice("loss", {"huber", "cauchy", "none"});
   o.loss = loss == "huber"    ? MapBuilderOptions::Loss::kHuber
@@ -326,6 +329,9 @@ std::vector<FlagSpec> SharedFlags() {
                                 "gradients, less memory on large jobs) | dense-qr (tiny problems)",
        "sparse-normal-cholesky"},
       {"covariance", "ON", "AP covariances (ceres::Covariance): on|off", "on"},
+      {"max-readings-per-scan", "N", "sessions: only the N strongest readings of a scan (0 = all)",
+       "0"},
+      {"min-rssi-dbm", "DBM", "sessions: weaker readings are not used", "-95"},
       {"step-sigma-m", "M", "sessions: odometry noise per step, length (m)", "0.1"},
       {"heading-sigma-deg", "DEG", "sessions: odometry noise per step, heading (degrees)", "4.6"},
       {"heading-bias", "ON", "estimate a heading bias per session: on|off", "on"},

@@ -38,6 +38,7 @@ RangeSlamOptions OptionsFromFlags(const Args& args) {
   o.estimate_odometry_scale =
       scale == "on" || (scale == "auto" && args.Get("format") == "session");
   o.estimate_rssi_offset = args.Get("format") == "session" && args.Flag("rssi-offset");
+  o.odometry_scale_sigma = args.GetDouble("odometry-scale-sigma", 0.001, 10);
   return o;
 }
 
@@ -297,6 +298,7 @@ Command MakeTrackCommand() {
                                  "positions, m (default: session 2, plaza 1.5)"},
       {"odometry-scale", "WHEN", "estimate a scale on the odometry distances in the state: "
                                  "auto (sessions: on, plaza: off) | on | off", "auto"},
+      {"odometry-scale-sigma", "S", "prior sigma of the odometry scale (around 1)", "0.15"},
       {"truth", "FILE", "session: iloc.truth/1 for scoring"},
       {"a-dbm", "DBM", "session: path-loss A (dBm at 1 m) for RSSI -> range", "-40"},
       {"gamma", "G", "session: path-loss exponent for RSSI -> range", "3"},

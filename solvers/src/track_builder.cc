@@ -81,9 +81,17 @@ Track TrackFromSession(const Session& s, const TrackFromSessionOptions& o) {
     return static_cast<int>(std::lower_bound(times.begin(), times.end(), t) - times.begin());
   };
   for (const WifiScan& w : s.scans) {
+    std::vector<const WifiReading*> kept;
     for (const WifiReading& r : w.readings) {
-      if (usable(w, r)) tr.readings.push_back({node_of(w.t_ns), r.bssid, r.rssi_dbm});
+      if (usable(w, r)) kept.push_back(&r);
     }
+    if (o.max_readings_per_scan > 0 && kept.size() > o.max_readings_per_scan) {
+      std::stable_sort(kept.begin(), kept.end(), [](const WifiReading* a, const WifiReading* b) {
+        return a->rssi_dbm > b->rssi_dbm;
+      });
+      kept.resize(o.max_readings_per_scan);
+    }
+    for (const WifiReading* r : kept) tr.readings.push_back({node_of(w.t_ns), r->bssid, r->rssi_dbm});
   }
   for (const MarkedLocation& m : s.marks) {
     tr.marks.push_back({node_of(m.t_ns), Eigen::Vector2d(m.x_m, m.y_m)});

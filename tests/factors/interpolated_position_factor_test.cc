@@ -129,5 +129,19 @@ TEST(InterpolatedPositionFactor, RejectsCovarianceThatIsNotPositiveDefinite) {
   }
 }
 
+TEST(InterpolatedPositionFactor, CreatePassesMarkCovarianceAndAlpha) {
+  Eigen::Matrix2d cov;
+  cov << 0.25, 0.0, 0.0, 1.0;
+  std::unique_ptr<ceres::CostFunction> cost(
+      InterpolatedPositionFactor::Create(Eigen::Vector2d(2.0, 2.0), cov, 0.25));
+  const double p_i[2] = {0.0, 0.0}, p_j[2] = {10.0, 4.0};
+  const testing::CostEvaluation e = testing::EvaluateCost(*cost, {p_i, p_j});
+  ASSERT_TRUE(e.ok);
+  EXPECT_NEAR(e.residuals[0], 1.0, 1e-12);
+  EXPECT_NEAR(e.residuals[1], -1.0, 1e-12);
+  EXPECT_THROW(delete InterpolatedPositionFactor::Create(Eigen::Vector2d::Zero(), cov, 1.5),
+               std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace iloc

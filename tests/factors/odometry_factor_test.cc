@@ -256,5 +256,16 @@ TEST(PdrOdometryFactorWithBias, RejectsCovarianceThatIsNotPositiveDefinite) {
   EXPECT_NO_THROW(PdrOdometryFactorWithBias(Eigen::Vector2d(1, 0), CorrelatedCovariance()));
 }
 
+TEST(PdrOdometryFactor, CreatePassesDeltaAndCovariance) {
+  Eigen::Matrix2d cov;
+  cov << 4.0, 0.0, 0.0, 0.25;
+  std::unique_ptr<ceres::CostFunction> cost(PdrOdometryFactor::Create(Eigen::Vector2d(2, 0), cov));
+  const double p_i[2] = {1.0, 1.0}, p_j[2] = {4.0, 2.0};
+  const testing::CostEvaluation e = testing::EvaluateCost(*cost, {p_i, p_j});
+  ASSERT_TRUE(e.ok);
+  EXPECT_NEAR(e.residuals[0], 0.5, 1e-12);
+  EXPECT_NEAR(e.residuals[1], 2.0, 1e-12);
+}
+
 }  // namespace
 }  // namespace iloc

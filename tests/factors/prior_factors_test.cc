@@ -186,5 +186,33 @@ TEST(PathLossPriorFactor, RejectsUnphysicalArguments) {
   EXPECT_NO_THROW(PathLossPriorFactor(-40.0, 2.0, 3.0, 3.0));  // a single allowed gamma
 }
 
+TEST(PathLossPriorFactor, CreatePassesEveryArgument) {
+  const double pl[2] = {-45.0, 6.5}, low[2] = {-45.0, 1.75};
+  std::unique_ptr<ceres::CostFunction> defaults(PathLossPriorFactor::Create(-40.0, 2.5));
+  testing::CostEvaluation e = testing::EvaluateCost(*defaults, {pl});
+  ASSERT_TRUE(e.ok);
+  EXPECT_NEAR(e.residuals[0], -2.0, 1e-12);
+  EXPECT_NEAR(e.residuals[1], (6.5 - 6.0) / 0.1, 1e-12);
+  std::unique_ptr<ceres::CostFunction> custom(
+      PathLossPriorFactor::Create(-44.0, 0.5, 2.0, 4.0, 0.5));
+  e = testing::EvaluateCost(*custom, {low});
+  ASSERT_TRUE(e.ok);
+  EXPECT_NEAR(e.residuals[0], -2.0, 1e-12);
+  EXPECT_NEAR(e.residuals[1], (1.75 - 2.0) / 0.5, 1e-12);
+  e = testing::EvaluateCost(*custom, {pl});
+  ASSERT_TRUE(e.ok);
+  EXPECT_NEAR(e.residuals[1], (6.5 - 4.0) / 0.5, 1e-12);
+}
+
+TEST(GaussianPriorFactor, CreatePassesMeanAndSigma) {
+  std::unique_ptr<ceres::CostFunction> cost(
+      GaussianPriorFactor<2>::Create(Eigen::Vector2d(1.0, -2.0), Eigen::Vector2d(0.5, 4.0)));
+  const double x[2] = {2.0, 2.0};
+  const testing::CostEvaluation e = testing::EvaluateCost(*cost, {x});
+  ASSERT_TRUE(e.ok);
+  EXPECT_NEAR(e.residuals[0], 2.0, 1e-12);
+  EXPECT_NEAR(e.residuals[1], 1.0, 1e-12);
+}
+
 }  // namespace
 }  // namespace iloc

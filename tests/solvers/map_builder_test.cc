@@ -9,6 +9,7 @@
 
 #include "iloc/core/errors.h"
 #include "iloc/io/map_io.h"
+#include "iloc/solvers/fingerprint_table.h"
 #include "test_util.h"
 
 namespace iloc {
@@ -313,6 +314,52 @@ TEST(MapBuilder, MapFileRoundTripKeepsEverything) {
   } catch (const ParseError& e) {
     EXPECT_NE(std::string(e.what()).find("landmarks[0].cov_m2"), std::string::npos) << e.what();
   }
+}
+
+TEST(FingerprintTable, PredictedCellsFollowTheMapAndWalkCellsAverageTheReadings) {
+  MapBuildResult r;
+  MapAp ap;
+  ap.id = "a";
+  ap.xy_m = {0, 0};
+  ap.path_loss = {-40, 2};
+  r.map.aps = {ap};
+  r.map.device_offsets_db["phone"] = 3.0;
+  RefinedTrack t;
+  t.id = "s";
+  t.node_t_ns = {0, 10 * kNsPerSecond};
+  t.node_xy_m = {{9.1, 0.1}, {9.9, 0.9}};  // one 2 m cell: [8, 10) x [0, 2) after the margin
+  t.dr_t_ns = t.node_t_ns;
+  t.dr_path_xy_m = t.node_xy_m;
+  r.tracks = {t};
+  Session s;
+  s.id = "s";
+  s.device.id = "phone";
+  for (int k = 0; k < 3; ++k) {
+    WifiScan w;
+    w.t_ns = k * 4 * kNsPerSecond;
+    w.readings.push_back({"a", "", -60.0 - k, 2437, w.t_ns});
+    s.scans.push_back(w);
+  }
+  FingerprintTableOptions o;
+  o.grid_m = 2.0;
+  o.margin_m = 4.0;
+  const RadioDataset table = MakeFingerprintTable(r, {{"s", s}}, o);
+  ASSERT_EQ(table.ap_ids, std::vector<std::string>{"a"});
+  int grid = 0, walk = 0;
+  for (const RadioSample& p : table.samples) {
+    if (p.location.rfind("grid:", 0) == 0) {
+      ++grid;
+      const double d = std::hypot(p.x_m, p.y_m);
+      EXPECT_NEAR(p.rssi_dbm[0], -40 - 20 * std::log10(d), 1e-9) << p.location;
+    } else {
+      ++walk;
+      // Three readings (-60, -61, -62) less the device's +3 dB.
+      EXPECT_NEAR(p.rssi_dbm[0], -64.0, 1e-9);
+      EXPECT_NEAR(p.x_m, 10.1, 1e-9);
+    }
+  }
+  EXPECT_EQ(walk, 1);
+  EXPECT_GT(grid, 0);
 }
 
 }  // namespace

@@ -291,5 +291,107 @@ TEST(Cli, TrackPlazaReportsTheScores) {
   EXPECT_NEAR(j["range_scale"].get<double>(), 1.057, 0.02);
 }
 
+TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
+  testing::TempDir dir("build_map");
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  const std::string out = dir.File("map");
+  Result r = Iloc("build-map --input " + data + " --truth " + data + "/truth.json --out " + out +
+                      " --json --quiet",
+                  dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  for (const char* key : {"sessions", "aps", "poses", "residuals", "initial_cost", "final_cost",
+                          "solve_seconds", "usable", "trajectory_rmse_m",
+                          "trajectory_rmse_aligned_m", "ap_error_mean_m", "gauge"}) {
+    EXPECT_TRUE(j.contains(key)) << key;
+  }
+  EXPECT_EQ(j["sessions"], 3);
+  EXPECT_TRUE(j["usable"].get<bool>());
+  EXPECT_LT(j["final_cost"].get<double>(), j["initial_cost"].get<double>());
+  // All marks anchored: the walks follow the truth within a few metres.
+  EXPECT_LT(j["trajectory_rmse_aligned_m"].get<double>(), 3.0);
+  for (const char* f : {"map.json", "ekf_seed.json", "radio_map.json",
+                        "trajectories/corridor-walker-1.csv"}) {
+    EXPECT_TRUE(std::filesystem::exists(out + "/" + f)) << f;
+  }
+  const std::string csv = testing::ReadText(out + "/trajectories/corridor-walker-2.csv");
+  EXPECT_EQ(csv.rfind("t_s,x_m,y_m\n", 0), 0u);
+  // The multi-user EKF starts from the seed: landmarks known from the start.
+  r = Iloc("track --method multi-user-ekf --format session --input " + data +
+               "/corridor-walker-3.session.jsonl --map " + out + "/ekf_seed.json --json",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["landmarks_initialised"].get<int>(), j["aps"].get<int>());
+  // iloc locate takes the radio map as training data.
+  r = Iloc("locate --method wknn --format radiomap --train " + out +
+               "/radio_map.json --test-format session --test " + data +
+               "/corridor-walker-1.session.jsonl --json",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_GT(nlohmann::json::parse(r.out)["n"].get<int>(), 0);
+  // refine: one session against the map, scored on the marks after the first.
+  r = Iloc("refine --input " + data + "/corridor-walker-3.session.jsonl --map " + out +
+               "/map.json --out " + dir.File("w3.csv") + " --json --quiet",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json rj = nlohmann::json::parse(r.out);
+  EXPECT_EQ(rj["marks_scored"], 22);
+  EXPECT_LT(rj["mark_error_mean_m"].get<double>(), rj["dr_mark_error_mean_m"].get<double>());
+  EXPECT_TRUE(std::filesystem::exists(dir.File("w3.csv")));
+}
+
+TEST(Cli, BuildMapRefusesWhatItCannotSolve) {
+  testing::TempDir dir("build_map_bad");
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  // No anchors, no start, no map: the gauge is free.
+  Result r = Iloc("build-map --input " + data + " --anchors none --out " + dir.File("m"), dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("cannot fix the gauge"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir.File("m/map.json")));
+  r = Iloc("build-map --input " + data + " --anchors every:x --out " + dir.File("m"), dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("every:K"), std::string::npos) << r.err;
+  // A survey without IMU cannot be dead-reckoned.
+  r = Iloc("build-map --input " + std::string(ILOC_TEST_DATA_DIR) + "/attic --out " +
+               dir.File("m"),
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("no IMU"), std::string::npos) << r.err;
+  // A map that is not a map.
+  testing::WriteText(dir.File("bad.json"), "{\"format\":\"iloc.map/1\",\"landmarks\":3}");
+  r = Iloc("refine --input " + data + "/corridor-walker-1.session.jsonl --map " +
+               dir.File("bad.json") + " --out " + dir.File("x.csv"),
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("landmarks"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir.File("x.csv")));
+  // An RSSI level asserted wrongly: not usable, exit 2, nothing written.
+  r = Iloc("build-map --input " + data + "/corridor-walker-1.session.jsonl --anchors first "
+               "--a-dbm -10 --a-sigma-db 0.5 --device-offset-sigma-db 0.5 --json --quiet --out " +
+               dir.File("m2"),
+           dir);
+  EXPECT_EQ(r.code, 2) << r.out;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_FALSE(j["usable"].get<bool>());
+  EXPECT_FALSE(j["warnings"].empty());
+  EXPECT_FALSE(std::filesystem::exists(dir.File("m2/map.json")));
+}
+
+TEST(Cli, BuildMapOnPlaza1EstimatesTheRangeCalibration) {
+  const std::string plaza = testing::SharedData("plaza");
+  if (plaza.empty()) GTEST_SKIP() << "../shared/data/plaza is missing";
+  testing::TempDir dir("plaza_map");
+  Result r = Iloc("build-map --format plaza --input " + plaza + "/Plaza1 --out " +
+                      dir.File("m") + " --json --quiet",
+                  dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["aps"], 4);
+  EXPECT_LT(j["trajectory_rmse_aligned_m"].get<double>(), 0.25);  // measured 0.213
+  EXPECT_LT(j["landmark_rmse_aligned_m"].get<double>(), 0.25);    // measured 0.206
+  EXPECT_NEAR(j["range_scale"].get<double>(), 1.065, 0.01);
+  EXPECT_EQ(j["gauge"], "1 known starts");
+}
+
 }  // namespace
 }  // namespace iloc

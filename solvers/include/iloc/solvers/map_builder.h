@@ -83,6 +83,10 @@ struct TrackFromSessionOptions {
   /// Readings older than this at scan time (last-seen) repeat an old spot.
   double max_reading_age_s = 1.0;
   double min_rssi_dbm = -95.0;
+  /// Only the strongest readings of each scan (0 = all): the errors of one
+  /// scan's readings are not independent (walls, other floors, the body),
+  /// and hundreds of weak ones would outweigh the odometry.
+  std::size_t max_readings_per_scan = 0;
   /// Per-step odometry noise added on top of PDR's own (independent steps
   /// understate drift): step length (m) and heading (rad).
   double step_length_sigma_m = 0.1;
