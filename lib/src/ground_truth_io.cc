@@ -6,6 +6,7 @@
 
 #include "iloc/core/errors.h"
 #include "iloc/io/atomic_file.h"
+#include "json_file.h"
 
 namespace iloc {
 namespace {
@@ -107,13 +108,7 @@ void WriteGroundTruth(const std::string& path, const GroundTruth& truth) {
 }
 
 GroundTruth ReadGroundTruth(const std::string& path) {
-  const std::string text = ReadFileToString(path);
-  json j;
-  try {
-    j = json::parse(text);
-  } catch (const json::parse_error& e) {
-    throw ParseError(path, 0, std::string("malformed JSON: ") + e.what());
-  }
+  const json j = internal::ReadJsonFile(path);
   const Fields top(j, path, "");
   if (top.String("format") != kTruthFormat) {
     top.Fail("format", "expected '" + std::string(kTruthFormat) + "'");

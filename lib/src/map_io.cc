@@ -8,6 +8,7 @@
 
 #include "iloc/core/errors.h"
 #include "iloc/io/atomic_file.h"
+#include "json_file.h"
 
 namespace iloc {
 
@@ -52,14 +53,9 @@ void WriteLandmarkMap(const std::string& path, const LandmarkMap& map) {
 }
 
 LandmarkMap ReadLandmarkMap(const std::string& path) {
-  json j;
-  try {
-    j = json::parse(ReadFileToString(path));
-  } catch (const json::exception& e) {
-    throw ParseError(path, 0, std::string("malformed JSON: ") + e.what());
-  }
+  const json j = internal::ReadJsonFile(path);
   auto fail = [&](const std::string& field, const std::string& what) {
-    throw ParseError(path, 0, "field '" + field + "': " + what);
+    internal::FieldError(path, field, what);
   };
   auto number = [&](const json& obj, const char* key, const std::string& ctx) {
     if (!obj.contains(key) || !obj[key].is_number() || !std::isfinite(obj[key].get<double>())) {

@@ -6,6 +6,7 @@
 
 #include "iloc/core/errors.h"
 #include "iloc/io/atomic_file.h"
+#include "json_file.h"
 
 namespace iloc {
 
@@ -30,14 +31,9 @@ void WriteRadioMapFile(const std::string& path, const RadioDataset& t) {
 }
 
 RadioDataset ReadRadioMapFile(const std::string& path) {
-  json j;
-  try {
-    j = json::parse(ReadFileToString(path));
-  } catch (const json::exception& e) {
-    throw ParseError(path, 0, std::string("malformed JSON: ") + e.what());
-  }
+  const json j = internal::ReadJsonFile(path);
   auto fail = [&](const std::string& field, const std::string& what) {
-    throw ParseError(path, 0, "field '" + field + "': " + what);
+    internal::FieldError(path, field, what);
   };
   if (!j.is_object() || j.value("format", "") != kRadioMapFormat) {
     fail("format", std::string("expected '") + kRadioMapFormat + "'");
