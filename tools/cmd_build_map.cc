@@ -113,6 +113,7 @@ MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza) {
   o.compute_covariance = args.GetChoice("covariance", {"on", "off"}) == "on";
   o.min_readings = static_cast<std::size_t>(args.GetInt("min-readings", 1, 1000000));
   o.min_spread_m = args.GetDouble("min-spread-m", 0, 1000);
+  o.max_ap_sigma_m = args.GetDouble("max-ap-sigma-out-m", 0.01, 1e12);
   o.estimate_heading_bias = args.GetChoice("heading-bias", {"on", "off"}) == "on";
   o.heading_bias_sigma_radians = args.GetDouble("heading-bias-sigma-deg", 0.01, 180) * kPi / 180;
   const std::string scale = args.GetChoice("step-scale", {"auto", "on", "off"});
@@ -184,6 +185,7 @@ nlohmann::json SummaryJson(const MapBuildResult& r) {
                       {"gauge", s.gauge},
                       {"aps_trilaterated", s.aps_trilaterated},
                       {"aps_centroid", s.aps_centroid},
+                      {"aps_unplaced", s.aps_unplaced},
                       {"usable", s.IsSolutionUsable()}};
   if (!s.message.empty()) j["message"] = s.message;
   if (!s.warnings.empty()) j["warnings"] = s.warnings;
@@ -344,6 +346,8 @@ std::vector<FlagSpec> SharedFlags() {
       {"fix-cells", "WHICH", "radio map cells for --fixes: walk (measured) | all", "walk"},
       {"fix-sigma-m", "M", "fix sigma (m), Cauchy loss at 1 sigma", "4"},
       {"min-readings", "N", "APs read fewer times are left out", "5"},
+      {"max-ap-sigma-out-m", "M", "solved APs with a larger position sigma are left out of the "
+                                  "map (m)", "10"},
       {"min-spread-m", "M", "APs read from a smaller spread are left out (m)", "1"},
   };
 }

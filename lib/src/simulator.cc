@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <map>
 #include <stdexcept>
 
@@ -223,10 +224,12 @@ class SessionSimulator {
     return b;
   }
 
-  // One scan at (x, y), time t; `last` holds each AP's previous reading for
-  // stale repeats.
-  WifiScan Scan(double t_s, double x, double y, const DeviceModel& device,
-                std::map<std::size_t, WifiReading>* last, Rng* rng) const {
+  // One scan delivered at time t; each AP was heard shortly before, where
+  // `where(time)` puts the walker then. `last` holds each AP's previous
+  // reading for stale repeats.
+  WifiScan Scan(double t_s, const std::function<Eigen::Vector2d(double)>& where,
+                const DeviceModel& device, std::map<std::size_t, WifiReading>* last,
+                Rng* rng) const {
     WifiScan scan;
     scan.t_ns = SecondsToNs(t_s);
     const RadioOptions& r = sc_.radio;
@@ -237,6 +240,11 @@ class SessionSimulator {
         scan.readings.push_back(it->second);  // cached: old value, old time
         continue;
       }
+      // The phone heard it shortly before it delivered the scan (ms), there.
+      const TimeNs heard_ns =
+          SecondsToNs(t_s - rng->Uniform(0.05, 0.6)) / kNsPerMillisecond * kNsPerMillisecond;
+      const Eigen::Vector2d at = where(NsToSeconds(heard_ns));
+      const double x = at.x(), y = at.y();
       const double rssi = PredictRssiDbm(sc_.building, ap, x, y) +
                           shadowing_[i].At(x, y, rng) + device.offset_db +
                           r.temporal_sigma_db * rng->Normal();
@@ -249,10 +257,7 @@ class SessionSimulator {
       reading.ssid = ap.ssid;
       reading.rssi_dbm = std::max(measured, -120.0);
       reading.freq_mhz = ap.freq_mhz;
-      // The phone heard it shortly before it delivered the scan (ms).
-      reading.last_seen_t_ns =
-          SecondsToNs(t_s - rng->Uniform(0.05, 0.6)) / kNsPerMillisecond *
-          kNsPerMillisecond;
+      reading.last_seen_t_ns = heard_ns;
       (*last)[i] = reading;
       scan.readings.push_back(std::move(reading));
     }
@@ -357,10 +362,18 @@ class SessionSimulator {
     const double t0 = walk.states.front().t_s, t1 = walk.states.back().t_s;
     for (double t = t0 + rng->Uniform(0.0, r.scan_interval_max_s); t <= t1;
          t += rng->Uniform(r.scan_interval_min_s, r.scan_interval_max_s)) {
-      const std::size_t k = std::min(
-          n - 1, static_cast<std::size_t>(std::round((t - t0) * o.rate_hz)));
-      const KinematicState& s = walk.states[k];
-      session->scans.push_back(Scan(s.t_s, s.x, s.y, device, &last, rng));
+      auto state_at = [&](double when) -> const KinematicState& {
+        const double i = std::round((when - t0) * o.rate_hz);
+        return walk.states[std::min(n - 1, static_cast<std::size_t>(std::max(0.0, i)))];
+      };
+      const KinematicState& s = state_at(t);
+      session->scans.push_back(Scan(
+          s.t_s,
+          [&](double when) {
+            const KinematicState& h = state_at(when);
+            return Eigen::Vector2d(h.x, h.y);
+          },
+          device, &last, rng));
     }
     session->marks = walk.marks;
 
@@ -394,7 +407,8 @@ class SessionSimulator {
       for (int k = 0; k < plan.scans_per_point; ++k) {
         t += rng->Uniform(sc_.radio.scan_interval_min_s,
                           sc_.radio.scan_interval_max_s);
-        session->scans.push_back(Scan(t, x, y, device, &last, rng));
+        session->scans.push_back(
+            Scan(t, [&](double) { return Eigen::Vector2d(x, y); }, device, &last, rng));
         truth->trajectory.push_back({SecondsToNs(t), x, y, 0.0});
       }
       t += 1.0;

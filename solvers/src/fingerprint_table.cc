@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <limits>
+#include <set>
 
 namespace iloc {
 
@@ -68,19 +70,22 @@ RadioDataset MakeFingerprintTable(const MapBuildResult& r,
     const Session& s = it->second;
     const auto off = r.map.device_offsets_db.find(s.device.id.empty() ? "unknown" : s.device.id);
     const double offset = off == r.map.device_offsets_db.end() ? 0.0 : off->second;
+    std::set<std::pair<std::string, TimeNs>> seen;  // cached repeats count once
     for (const WifiScan& w : s.scans) {
-      if (w.t_ns < tr.node_t_ns.front() || w.t_ns > tr.node_t_ns.back()) continue;
-      const Eigen::Vector2d p = tr.PositionAt(w.t_ns);
-      const std::pair<int, int> key{static_cast<int>(std::floor((p.x() - x0) / o.grid_m)),
-                                    static_cast<int>(std::floor((p.y() - y0) / o.grid_m))};
-      Cell& cell = cells[key];
-      if (cell.sum.empty()) {
-        cell.sum.assign(n, 0.0);
-        cell.count.assign(n, 0);
-      }
       for (const WifiReading& rd : w.readings) {
         const auto c = col.find(rd.bssid);
-        if (c == col.end() || w.t_ns - rd.last_seen_t_ns > max_age) continue;
+        const TimeNs heard = std::min(w.t_ns, rd.last_seen_t_ns);
+        if (c == col.end() || w.t_ns - heard > max_age) continue;
+        if (!seen.insert({rd.bssid, rd.last_seen_t_ns}).second) continue;
+        if (heard < tr.node_t_ns.front() || heard > tr.node_t_ns.back()) continue;
+        const Eigen::Vector2d p = tr.PositionAt(heard);  // where it was heard
+        const std::pair<int, int> key{static_cast<int>(std::floor((p.x() - x0) / o.grid_m)),
+                                      static_cast<int>(std::floor((p.y() - y0) / o.grid_m))};
+        Cell& cell = cells[key];
+        if (cell.sum.empty()) {
+          cell.sum.assign(n, 0.0);
+          cell.count.assign(n, 0);
+        }
         cell.sum[c->second] += rd.rssi_dbm - offset;
         ++cell.count[c->second];
       }
@@ -114,22 +119,38 @@ std::size_t AddFingerprintFixes(const Session& s, const RadioDataset& table,
   const double offset = off == map.device_offsets_db.end() ? 0.0 : off->second;
   const TimeNs max_age = static_cast<TimeNs>(max_reading_age_s * kNsPerSecond);
   std::size_t added = 0;
+  const std::vector<TimeNs>& nodes = track->node_t_ns;
   for (const WifiScan& w : s.scans) {
-    const auto it = std::lower_bound(track->node_t_ns.begin(), track->node_t_ns.end(), w.t_ns);
-    if (it == track->node_t_ns.end() || *it != w.t_ns) continue;  // no node: no usable reading
     std::vector<double> rssi(table.ap_ids.size(), kNotHeard);
     bool any = false;
+    double heard = 0;  // mean last-seen time, relative to the scan
+    int n = 0;
     for (const WifiReading& r : w.readings) {
       const auto c = col.find(r.bssid);
       if (c == col.end() || w.t_ns - r.last_seen_t_ns > max_age) continue;
       rssi[c->second] = r.rssi_dbm - offset;
+      heard += static_cast<double>(std::min(w.t_ns, r.last_seen_t_ns) - w.t_ns);
+      ++n;
       any = true;
     }
     if (!any) continue;
+    // The node nearest to when the readings were taken, within 1 s.
+    const TimeNs at = w.t_ns + static_cast<TimeNs>(heard / n);
+    const auto it = std::lower_bound(nodes.begin(), nodes.end(), at);
+    std::size_t best = nodes.size();
+    TimeNs gap = kNsPerSecond + 1;
+    for (auto c : {it, it == nodes.begin() ? it : it - 1}) {
+      if (c == nodes.end()) continue;
+      const TimeNs g = std::abs(*c - at);
+      if (g < gap) {
+        gap = g;
+        best = static_cast<std::size_t>(c - nodes.begin());
+      }
+    }
+    if (best == nodes.size()) continue;
     const LocationEstimate e = locator.Locate(rssi);
     if (!e.valid) continue;
-    track->fixes.push_back({static_cast<int>(it - track->node_t_ns.begin()),
-                            Eigen::Vector2d(e.x_m, e.y_m), sigma_m});
+    track->fixes.push_back({static_cast<int>(best), Eigen::Vector2d(e.x_m, e.y_m), sigma_m});
     ++added;
   }
   return added;

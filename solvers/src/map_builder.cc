@@ -95,6 +95,7 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
   if (max_iterations < 1) return fail("max_iterations must be >= 1");
   if (threads < 1) return fail("threads must be >= 1");
   if (!positive(max_prior_sigmas)) return fail("max_prior_sigmas must be > 0");
+  if (!positive(max_ap_sigma_m)) return fail("max_ap_sigma_m must be > 0");
   return true;
 }
 
@@ -640,6 +641,15 @@ void Builder::Collect() {
     const auto slot = cov_slot.find(static_cast<int>(i));
     if (slot != cov_slot.end()) {
       m.covariance_m2 = joint_cov_.block<2, 2>(2 * slot->second, 2 * slot->second);
+      const double sigma = std::sqrt(m.covariance_m2.trace());
+      if (!(sigma <= o_.max_ap_sigma_m)) {
+        std::ostringstream why;
+        why << "not placed by the data: position sigma " << sigma << " m > " << o_.max_ap_sigma_m
+            << " m";
+        res_.dropped.push_back({ap.id, ap.obs.size(), why.str()});
+        ++res_.summary.aps_unplaced;
+        continue;
+      }
       joint_rows.push_back(slot->second);
     } else if (ap.prior != nullptr) {
       m.covariance_m2 = ap.prior->covariance_m2 * prior_.covariance_scale;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <set>
 #include <stdexcept>
 
 #include "iloc/solvers/map_builder.h"
@@ -48,24 +49,68 @@ Track TrackFromSession(const Session& s, const TrackFromSessionOptions& o) {
     tr.dr_t_ns.push_back(st.t_ns);
     tr.dr_path_xy_m.push_back(Eigen::Vector2d(st.x_m, st.y_m) + shift);
   }
-  // Node times: scans with a usable reading, and marks.
+  // Readings: each (BSSID, last-seen) once, at its own last-seen time (a
+  // scan repeats cached readings; a reading was taken when the AP was last
+  // heard, up to seconds before the scan completed).
   const TimeNs max_age = static_cast<TimeNs>(o.max_reading_age_s * kNsPerSecond);
-  auto usable = [&](const WifiScan& w, const WifiReading& r) {
-    return w.t_ns - r.last_seen_t_ns <= max_age && r.rssi_dbm >= o.min_rssi_dbm &&
-           std::isfinite(r.rssi_dbm);
+  struct Timed {
+    TimeNs t;
+    const WifiReading* r;
   };
-  std::vector<TimeNs> times;
+  std::vector<Timed> readings;
+  std::set<std::pair<std::string, TimeNs>> seen;
   for (const WifiScan& w : s.scans) {
-    if (std::any_of(w.readings.begin(), w.readings.end(),
-                    [&](const WifiReading& r) { return usable(w, r); })) {
-      times.push_back(w.t_ns);
+    std::vector<const WifiReading*> kept;
+    for (const WifiReading& r : w.readings) {
+      const TimeNs heard = std::min(w.t_ns, r.last_seen_t_ns);
+      if (!seen.insert({r.bssid, r.last_seen_t_ns}).second) continue;  // cached repeat
+      if (w.t_ns - heard > max_age || !std::isfinite(r.rssi_dbm) || r.rssi_dbm < o.min_rssi_dbm ||
+          heard < t0) {
+        continue;
+      }
+      kept.push_back(&r);
     }
+    if (o.max_readings_per_scan > 0 && kept.size() > o.max_readings_per_scan) {
+      std::stable_sort(kept.begin(), kept.end(), [](const WifiReading* a, const WifiReading* b) {
+        return a->rssi_dbm > b->rssi_dbm;
+      });
+      kept.resize(o.max_readings_per_scan);
+    }
+    for (const WifiReading* r : kept) readings.push_back({std::min(w.t_ns, r->last_seen_t_ns), r});
   }
-  for (const MarkedLocation& m : s.marks) times.push_back(m.t_ns);
-  std::sort(times.begin(), times.end());
-  times.erase(std::unique(times.begin(), times.end()), times.end());
+  // Nodes: reading times merged within node_merge_s, and every mark (a
+  // cluster holding a mark sits at the mark's time).
+  std::vector<std::pair<TimeNs, bool>> events;  // time, is a mark
+  for (const Timed& r : readings) events.push_back({r.t, false});
+  for (const MarkedLocation& m : s.marks) events.push_back({m.t_ns, true});
+  std::sort(events.begin(), events.end());
+  const TimeNs merge = static_cast<TimeNs>(o.node_merge_s * kNsPerSecond);
+  std::vector<TimeNs> times, cluster_start;
+  for (std::size_t i = 0; i < events.size();) {
+    std::size_t j = i;
+    TimeNs at = events[i].first;
+    bool mark = false;
+    while (j < events.size() && events[j].first - events[i].first <= merge) {
+      if (events[j].second && !mark) {
+        at = events[j].first;
+        mark = true;
+      } else if (events[j].second) {
+        break;  // two marks never share a node
+      }
+      ++j;
+    }
+    times.push_back(at);
+    cluster_start.push_back(events[i].first);
+    i = j;
+  }
+  // Cluster times can collide only if a mark moved a cluster onto the next.
   tr.node_t_ns = times;
   for (TimeNs t : times) tr.dr_xy_m.push_back(PathAt(tr.dr_t_ns, tr.dr_path_xy_m, t));
+  auto node_of = [&](TimeNs t) {
+    // The cluster t fell into: the last cluster starting at or before t.
+    return static_cast<int>(std::upper_bound(cluster_start.begin(), cluster_start.end(), t) -
+                            cluster_start.begin()) - 1;
+  };
   // Odometry covariance: the steps between consecutive nodes.
   std::size_t step = 0;
   while (step < pdr.steps.size() && !times.empty() && pdr.steps[step].t_ns <= times.front()) ++step;
@@ -77,24 +122,11 @@ Track TrackFromSession(const Session& s, const TrackFromSessionOptions& o) {
     }
     tr.delta_covariance_m2.push_back(cov);
   }
-  auto node_of = [&](TimeNs t) {
-    return static_cast<int>(std::lower_bound(times.begin(), times.end(), t) - times.begin());
-  };
-  for (const WifiScan& w : s.scans) {
-    std::vector<const WifiReading*> kept;
-    for (const WifiReading& r : w.readings) {
-      if (usable(w, r)) kept.push_back(&r);
-    }
-    if (o.max_readings_per_scan > 0 && kept.size() > o.max_readings_per_scan) {
-      std::stable_sort(kept.begin(), kept.end(), [](const WifiReading* a, const WifiReading* b) {
-        return a->rssi_dbm > b->rssi_dbm;
-      });
-      kept.resize(o.max_readings_per_scan);
-    }
-    for (const WifiReading* r : kept) tr.readings.push_back({node_of(w.t_ns), r->bssid, r->rssi_dbm});
-  }
+  for (const Timed& r : readings) tr.readings.push_back({node_of(r.t), r.r->bssid, r.r->rssi_dbm});
   for (const MarkedLocation& m : s.marks) {
-    tr.marks.push_back({node_of(m.t_ns), Eigen::Vector2d(m.x_m, m.y_m)});
+    const int node = static_cast<int>(std::lower_bound(times.begin(), times.end(), m.t_ns) -
+                                      times.begin());
+    tr.marks.push_back({node, Eigen::Vector2d(m.x_m, m.y_m)});
   }
   return tr;
 }

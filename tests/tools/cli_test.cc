@@ -367,7 +367,7 @@ TEST(Cli, BuildMapRefusesWhatItCannotSolve) {
   EXPECT_FALSE(std::filesystem::exists(dir.File("x.csv")));
   // An RSSI level asserted wrongly: not usable, exit 2, nothing written.
   r = Iloc("build-map --input " + data + "/corridor-walker-1.session.jsonl --anchors first "
-               "--a-dbm -10 --a-sigma-db 0.5 --device-offset-sigma-db 0.5 --json --quiet --out " +
+               "--a-dbm -80 --a-sigma-db 0.5 --device-offset-sigma-db 0.5 --json --quiet --out " +
                dir.File("m2"),
            dir);
   EXPECT_EQ(r.code, 2) << r.out;

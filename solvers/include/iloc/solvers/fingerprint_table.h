@@ -18,7 +18,8 @@ struct FingerprintTableOptions {
   double grid_m = 2.0;          ///< cell size (m)
   double margin_m = 5.0;        ///< grid extends this far beyond the walks
   double min_rssi_dbm = -95.0;  ///< weaker predictions count as not heard
-  double max_reading_age_s = 1.0;
+  /// Readings count once per (BSSID, last-seen), where they were heard.
+  double max_reading_age_s = 5.0;
 };
 
 /// Predicted cells ("grid:i,j") and empirical cells ("walk:i,j"), RSSI in the
@@ -35,6 +36,6 @@ RadioDataset MakeFingerprintTable(const MapBuildResult& result,
 /// number of fixes added.
 std::size_t AddFingerprintFixes(const Session& session, const RadioDataset& table,
                                 const Locator& locator, const LandmarkMap& map, double sigma_m,
-                                Track* track, double max_reading_age_s = 1.0);
+                                Track* track, double max_reading_age_s = 5.0);
 
 }  // namespace iloc

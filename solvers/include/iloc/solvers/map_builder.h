@@ -80,8 +80,11 @@ struct Track {
 
 struct TrackFromSessionOptions {
   PdrOptions pdr;  ///< heading source auto-chosen when left at its default
-  /// Readings older than this at scan time (last-seen) repeat an old spot.
-  double max_reading_age_s = 1.0;
+  /// A reading counts once per (BSSID, last-seen), at its last-seen time;
+  /// first seen more than this before its scan, it is left out.
+  double max_reading_age_s = 5.0;
+  /// Reading times closer than this share a pose node (s).
+  double node_merge_s = 0.5;
   double min_rssi_dbm = -95.0;
   /// Only the strongest readings of each scan (0 = all): the errors of one
   /// scan's readings are not independent (walls, other floors, the body),
@@ -175,6 +178,10 @@ struct MapBuilderOptions {
   /// from its prior mean makes the solution not usable (see warnings).
   double max_prior_sigmas = 4.0;
   std::size_t max_joint_covariance_aps = 300;
+  /// After the solve, APs whose position sigma (sqrt of the covariance's
+  /// trace) exceeds this are left out of the map and listed as dropped:
+  /// the data did not place them (needs compute_covariance).
+  double max_ap_sigma_m = 10.0;
   /// Called once per solver iteration (progress), may be empty.
   ceres::IterationCallback* callback = nullptr;
 
@@ -228,6 +235,8 @@ struct MapBuildSummary {
   /// AP initialisation: multi-start trilateration accepted, or the centroid
   /// of the strongest readings where it was refused (ambiguous, poor fit).
   std::size_t aps_trilaterated = 0, aps_centroid = 0;
+  /// APs solved for but left out of the map (sigma above max_ap_sigma_m).
+  std::size_t aps_unplaced = 0;
   std::string gauge;              ///< how the gauge was fixed
   double initial_cost = 0, final_cost = 0;
   double solve_seconds = 0, covariance_seconds = 0;
