@@ -65,6 +65,8 @@ Inputs LoadInputs(const Args& args) {
   track_options.max_readings_per_scan =
       static_cast<std::size_t>(args.GetInt("max-readings-per-scan", 0, 100000));
   track_options.min_rssi_dbm = args.GetDouble("min-rssi-dbm", -150, 0);
+  track_options.node_merge_s = args.GetDouble("node-merge-s", 0, 60);
+  track_options.max_reading_age_s = args.GetDouble("max-reading-age-s", 0, 3600);
   track_options.heading_sigma_radians = args.GetDouble("heading-sigma-deg", 0.01, 90) * kPi / 180;
   Progress progress(args, "reading", 0);
   ForEachSession(format, args.GetAll("input"), [&](const Session& s) {
@@ -334,6 +336,9 @@ std::vector<FlagSpec> SharedFlags() {
       {"max-readings-per-scan", "N", "sessions: only the N strongest readings of a scan (0 = all)",
        "0"},
       {"min-rssi-dbm", "DBM", "sessions: weaker readings are not used", "-95"},
+      {"node-merge-s", "S", "sessions: readings heard closer in time share a pose node (s)", "0.25"},
+      {"max-reading-age-s", "S", "sessions: readings first reported longer after they were "
+                                 "heard are not used (s)", "5"},
       {"step-sigma-m", "M", "sessions: odometry noise per step, length (m)", "0.1"},
       {"heading-sigma-deg", "DEG", "sessions: odometry noise per step, heading (degrees)", "4.6"},
       {"heading-bias", "ON", "estimate a heading bias per session: on|off", "on"},

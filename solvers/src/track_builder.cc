@@ -90,6 +90,7 @@ Track TrackFromSession(const Session& s, const TrackFromSessionOptions& o) {
     std::size_t j = i;
     TimeNs at = events[i].first;
     bool mark = false;
+    double sum = 0;  // of offsets from the cluster's start
     while (j < events.size() && events[j].first - events[i].first <= merge) {
       if (events[j].second && !mark) {
         at = events[j].first;
@@ -97,8 +98,11 @@ Track TrackFromSession(const Session& s, const TrackFromSessionOptions& o) {
       } else if (events[j].second) {
         break;  // two marks never share a node
       }
+      sum += static_cast<double>(events[j].first - events[i].first);
       ++j;
     }
+    // The node sits at its mark, else at the mean time of its readings.
+    if (!mark) at = events[i].first + static_cast<TimeNs>(sum / static_cast<double>(j - i));
     times.push_back(at);
     cluster_start.push_back(events[i].first);
     i = j;

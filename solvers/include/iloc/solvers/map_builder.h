@@ -84,7 +84,7 @@ struct TrackFromSessionOptions {
   /// first seen more than this before its scan, it is left out.
   double max_reading_age_s = 5.0;
   /// Reading times closer than this share a pose node (s).
-  double node_merge_s = 0.5;
+  double node_merge_s = 0.25;
   double min_rssi_dbm = -95.0;
   /// Only the strongest readings of each scan (0 = all): the errors of one
   /// scan's readings are not independent (walls, other floors, the body),
