@@ -336,7 +336,7 @@ std::vector<FlagSpec> SharedFlags() {
       {"max-readings-per-scan", "N", "sessions: only the N strongest readings of a scan (0 = all)",
        "0"},
       {"min-rssi-dbm", "DBM", "sessions: weaker readings are not used", "-95"},
-      {"node-merge-s", "S", "sessions: readings heard closer in time share a pose node (s)", "0.25"},
+      {"node-merge-s", "S", "sessions: readings heard closer in time share a pose node (s)", "1"},
       {"max-reading-age-s", "S", "sessions: readings first reported longer after they were "
                                  "heard are not used (s)", "5"},
       {"step-sigma-m", "M", "sessions: odometry noise per step, length (m)", "0.1"},

@@ -467,11 +467,11 @@ void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
       if (kind_ == MeasurementKind::kRssi) {
         const double sigma = o_.rssi_sigma_db * f;
         if (free_devices_.count(t.device)) {
-          P->AddResidualBlock(RssiFactorWithOffset::Create(r.value, sigma), loss, node,
+          P->AddResidualBlock(RssiFactorWithOffset::Create(r.value, sigma, r.lever_m), loss, node,
                               ap.xy.data(), pl, &offsets_[t.device]);
         } else {
-          P->AddResidualBlock(RssiFactor::Create(r.value, sigma, offsets_[t.device]), loss, node,
-                              ap.xy.data(), pl);
+          P->AddResidualBlock(RssiFactor::Create(r.value, sigma, offsets_[t.device], r.lever_m),
+                              loss, node, ap.xy.data(), pl);
         }
       } else if (o_.estimate_range_calibration) {
         P->AddResidualBlock(CalibratedRangeFactor::Create(r.value, o_.range_sigma_m * f), loss,

@@ -126,7 +126,12 @@ Track TrackFromSession(const Session& s, const TrackFromSessionOptions& o) {
     }
     tr.delta_covariance_m2.push_back(cov);
   }
-  for (const Timed& r : readings) tr.readings.push_back({node_of(r.t), r.r->bssid, r.r->rssi_dbm});
+  for (const Timed& r : readings) {
+    const int node = node_of(r.t);
+    const Eigen::Vector2d lever =
+        PathAt(tr.dr_t_ns, tr.dr_path_xy_m, r.t) - tr.dr_xy_m[static_cast<std::size_t>(node)];
+    tr.readings.push_back({node, r.r->bssid, r.r->rssi_dbm, lever});
+  }
   for (const MarkedLocation& m : s.marks) {
     const int node = static_cast<int>(std::lower_bound(times.begin(), times.end(), m.t_ns) -
                                       times.begin());

@@ -202,5 +202,22 @@ TEST(RssiFactorWithOffset, FiniteWithTheDeviceOnTheAp) {
   EXPECT_NEAR(e.J(3, 0, 0), -1.0 / sigma, 1e-12);
 }
 
+TEST(RssiFactorLever, PlacesTheDeviceAtTheNodePlusTheLever) {
+  // A reading heard 0.7 m along x from its node is the same reading at the
+  // node moved by 0.7 m, for both variants.
+  const Eigen::Vector2d lever(0.7, -0.2);
+  const double node[2] = {3.0, 4.0}, moved[2] = {3.7, 3.8}, ap[2] = {10.0, 1.0};
+  const double pl[2] = {-38.0, 2.7}, offset[1] = {1.5};
+  double with_lever, at_moved;
+  ASSERT_TRUE(RssiFactor(-61.0, 3.0, 1.5, lever)(node, ap, pl, &with_lever));
+  ASSERT_TRUE(RssiFactor(-61.0, 3.0, 1.5)(moved, ap, pl, &at_moved));
+  EXPECT_NEAR(with_lever, at_moved, 1e-12);
+  ASSERT_TRUE(RssiFactorWithOffset(-61.0, 3.0, lever)(node, ap, pl, offset, &with_lever));
+  ASSERT_TRUE(RssiFactorWithOffset(-61.0, 3.0)(moved, ap, pl, offset, &at_moved));
+  EXPECT_NEAR(with_lever, at_moved, 1e-12);
+  std::unique_ptr<ceres::CostFunction> cost(RssiFactor::Create(-61.0, 3.0, 1.5, lever));
+  testing::ExpectJacobiansMatchNumericDiff(cost.get(), {node, ap, pl});
+}
+
 }  // namespace
 }  // namespace iloc

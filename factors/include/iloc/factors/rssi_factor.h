@@ -2,10 +2,13 @@
 /// RSSI factor (SPEC §3 eq. 2.3.1, §5): one per (scan, AP) reading.
 ///
 ///   r = (rssi_dbm - offset_db - (A - 10 gamma log10(max(d, d_min)))) / sigma_db
-///   d = |device_xy - ap_xy|                                   [m, map frame]
+///   d = |device_xy + lever - ap_xy|                           [m, map frame]
 ///
 /// Dimensionless (whitened). Blocks, in order:
 ///   device_xy[2] (m), ap_xy[2] (m), path_loss[2] = {A (dBm at 1 m), gamma}.
+/// `lever` (m, default 0) is where the reading was heard relative to the
+/// pose node, from the dead reckoning: readings heard between nodes are
+/// placed without a node each.
 /// `offset_db` is a known device offset (the variant with the offset as a
 /// parameter block is RssiFactorWithOffset). d is floored at
 /// kMinDistanceM: sqrt(0) is never differentiated (the squared distance is
@@ -14,6 +17,8 @@
 #include <ceres/autodiff_cost_function.h>
 
 #include <cmath>
+
+#include <Eigen/Core>
 
 #include "iloc/radio/path_loss.h"
 
@@ -33,33 +38,39 @@ class RssiFactor {
  public:
   static constexpr int kNumResiduals = 1, kXySize = 2, kPathLossSize = 2;
 
-  RssiFactor(double rssi_dbm, double sigma_db, double offset_db = 0.0)
-      : rssi_dbm_(rssi_dbm), inv_sigma_(1.0 / sigma_db), offset_db_(offset_db) {}
+  /// @param lever_m where the reading was heard relative to the pose node
+  ///        (m, map frame): the device is at device_xy + lever_m.
+  RssiFactor(double rssi_dbm, double sigma_db, double offset_db = 0.0,
+             const Eigen::Vector2d& lever_m = Eigen::Vector2d::Zero())
+      : rssi_dbm_(rssi_dbm), inv_sigma_(1.0 / sigma_db), offset_db_(offset_db), lever_m_(lever_m) {}
 
   template <typename T>
   bool operator()(const T* const device_xy, const T* const ap_xy, const T* const path_loss,
                   T* residual) const {
-    const T d = FlooredDistance(device_xy, ap_xy);
+    const T at[2] = {device_xy[0] + T(lever_m_.x()), device_xy[1] + T(lever_m_.y())};
+    const T d = FlooredDistance(at, ap_xy);
     residual[0] = (T(rssi_dbm_ - offset_db_) - PredictRssiDbm(d, path_loss[0], path_loss[1])) *
                   T(inv_sigma_);
     return true;
   }
 
-  static ceres::CostFunction* Create(double rssi_dbm, double sigma_db, double offset_db = 0.0) {
+  static ceres::CostFunction* Create(double rssi_dbm, double sigma_db, double offset_db = 0.0,
+                                     const Eigen::Vector2d& lever_m = Eigen::Vector2d::Zero()) {
     return new ceres::AutoDiffCostFunction<RssiFactor, kNumResiduals, kXySize, kXySize,
                                            kPathLossSize>(
-        new RssiFactor(rssi_dbm, sigma_db, offset_db));
+        new RssiFactor(rssi_dbm, sigma_db, offset_db, lever_m));
   }
 
  private:
   double rssi_dbm_, inv_sigma_, offset_db_;
+  Eigen::Vector2d lever_m_;
 };
 
 /// RSSI factor with the device's RSSI offset as an unknown (SPEC §5: the
 /// optional per-device RSSI offset), one per (scan, AP) reading.
 ///
 ///   r = (rssi_dbm - offset_db - (A - 10 gamma log10(max(d, d_min)))) / sigma_db
-///   d = |device_xy - ap_xy|                                   [m, map frame]
+///   d = |device_xy + lever - ap_xy|                           [m, map frame]
 ///
 /// Dimensionless (whitened). Blocks, in order:
 ///   device_xy[2] (m), ap_xy[2] (m), path_loss[2] = {A (dBm at 1 m), gamma},
@@ -69,26 +80,31 @@ class RssiFactorWithOffset {
  public:
   static constexpr int kNumResiduals = 1, kXySize = 2, kPathLossSize = 2, kOffsetSize = 1;
 
-  RssiFactorWithOffset(double rssi_dbm, double sigma_db)
-      : rssi_dbm_(rssi_dbm), inv_sigma_(1.0 / sigma_db) {}
+  /// @param lever_m as RssiFactor's: the device is at device_xy + lever_m.
+  RssiFactorWithOffset(double rssi_dbm, double sigma_db,
+                       const Eigen::Vector2d& lever_m = Eigen::Vector2d::Zero())
+      : rssi_dbm_(rssi_dbm), inv_sigma_(1.0 / sigma_db), lever_m_(lever_m) {}
 
   template <typename T>
   bool operator()(const T* const device_xy, const T* const ap_xy, const T* const path_loss,
                   const T* const offset_db, T* residual) const {
-    const T d = FlooredDistance(device_xy, ap_xy);
+    const T at[2] = {device_xy[0] + T(lever_m_.x()), device_xy[1] + T(lever_m_.y())};
+    const T d = FlooredDistance(at, ap_xy);
     residual[0] = (T(rssi_dbm_) - offset_db[0] - PredictRssiDbm(d, path_loss[0], path_loss[1])) *
                   T(inv_sigma_);
     return true;
   }
 
-  static ceres::CostFunction* Create(double rssi_dbm, double sigma_db) {
+  static ceres::CostFunction* Create(double rssi_dbm, double sigma_db,
+                                     const Eigen::Vector2d& lever_m = Eigen::Vector2d::Zero()) {
     return new ceres::AutoDiffCostFunction<RssiFactorWithOffset, kNumResiduals, kXySize, kXySize,
                                            kPathLossSize, kOffsetSize>(
-        new RssiFactorWithOffset(rssi_dbm, sigma_db));
+        new RssiFactorWithOffset(rssi_dbm, sigma_db, lever_m));
   }
 
  private:
   double rssi_dbm_, inv_sigma_;
+  Eigen::Vector2d lever_m_;
 };
 
 }  // namespace iloc

@@ -36,6 +36,8 @@ struct TrackReading {
   int node = 0;
   std::string landmark;  ///< BSSID or beacon id
   double value = 0;      ///< dBm (kRssi) or m (kRange)
+  /// Where it was heard relative to the node, by the dead reckoning (m).
+  Eigen::Vector2d lever_m = Eigen::Vector2d::Zero();
 };
 
 /// A marked location (anchor candidate) at pose node `node`.
@@ -83,8 +85,9 @@ struct TrackFromSessionOptions {
   /// A reading counts once per (BSSID, last-seen), at its last-seen time;
   /// first seen more than this before its scan, it is left out.
   double max_reading_age_s = 5.0;
-  /// Reading times closer than this share a pose node (s).
-  double node_merge_s = 0.25;
+  /// Reading times closer than this share a pose node (s); each reading
+  /// keeps its own place through a lever from the node (dead reckoning).
+  double node_merge_s = 1.0;
   double min_rssi_dbm = -95.0;
   /// Only the strongest readings of each scan (0 = all): the errors of one
   /// scan's readings are not independent (walls, other floors, the body),
