@@ -43,6 +43,7 @@ int main(int argc, char** argv) {
   std::string solver = "sparse_normal_cholesky";
   int threads = 2;
   bool covariance = false;
+  bool coarse = false;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string k = argv[i], val = argv[i + 1];
     if (k == "--sessions") v.sessions = std::atoi(val.c_str());
@@ -54,6 +55,7 @@ int main(int argc, char** argv) {
     else if (k == "--linear-solver") solver = val;
     else if (k == "--threads") threads = std::atoi(val.c_str());
     else if (k == "--covariance") covariance = val == "on";
+    else if (k == "--coarse-to-fine") coarse = val == "on";
     else {
       std::fprintf(stderr, "unknown flag %s\n", k.c_str());
       return 1;
@@ -69,6 +71,7 @@ int main(int argc, char** argv) {
   o.linear_solver = ParseSolver(solver);
   o.threads = threads;
   o.compute_covariance = covariance;
+  o.coarse_to_fine = coarse;
   o.anchors = iloc::AnchorPolicy::Parse("every:4");
   const iloc::MapBuildResult r = iloc::BuildMap(tracks, o);
   double ap_err = 0;
@@ -82,11 +85,13 @@ int main(int argc, char** argv) {
   std::printf(
       "{\"sessions\": %d, \"aps\": %zu, \"poses\": %zu, \"rssi_residuals\": %zu, "
       "\"residuals\": %zu, \"linear_solver\": \"%s\", \"threads\": %d, \"iterations\": %zu, "
+      "\"coarse_iterations\": %zu, "
       "\"solve_seconds\": %.3f, \"covariance_seconds\": %.3f, \"prepare_seconds\": %.3f, "
       "\"peak_rss_mb\": %.1f, \"ap_error_mean_m\": %.3f, \"initial_cost\": %.1f, "
       "\"final_cost\": %.1f, \"usable\": %s}\n",
       v.sessions, r.summary.aps, r.summary.poses, r.summary.rssi_residuals, r.summary.residuals,
       solver.c_str(), threads, r.summary.coarse.iterations.size() + r.summary.fine.iterations.size(),
+      r.summary.coarse.iterations.size(),
       r.summary.solve_seconds, r.summary.covariance_seconds, prep_s, PeakRssMb(),
       n ? ap_err / n : -1.0, r.summary.initial_cost, r.summary.final_cost,
       r.summary.IsSolutionUsable() ? "true" : "false");

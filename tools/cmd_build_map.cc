@@ -326,7 +326,7 @@ std::vector<FlagSpec> SharedFlags() {
       {"shared-path-loss", "", "one (A, gamma) for all APs instead of one per AP"},
       {"range-calibration", "WHEN", "estimate a range scale and offset: auto (plaza) | on | off",
        "auto"},
-      {"coarse-to-fine", "ON", "first solve with loose sigmas and held path loss: on|off", "on"},
+      {"coarse-to-fine", "ON", "first solve with loose sigmas and held path loss: on|off", "off"},
       {"max-iterations", "N", "Levenberg-Marquardt iterations per stage", "100"},
       {"threads", "N", "threads for Ceres", "2"},
       {"linear-solver", "NAME", "sparse-normal-cholesky (exact, SuiteSparse) | cgnr (conjugate "

@@ -155,25 +155,31 @@ TEST(MapBuilder, EstimatesAStepScaleWhenAnchorsFixTheScale) {
 }
 
 TEST(MapBuilder, AnRssiLevelThatDoesNotFitIsReportedNotUsed) {
-  // The phone reads 10 dB low, but A and the offset are asserted to within
-  // 1 dB: the only way to fit is a walk twice as long. Flagged, not usable.
+  // The phone reads 20 dB low, but A and the offset are asserted to within
+  // 1 dB and gamma to [2.5, 3.5]: nothing can take the 20 dB without going
+  // far outside its prior. Flagged, not usable.
   Scene sc = MakeScene(23, 2.0, 1.0, 1000);
-  for (TrackReading& r : sc.track.readings) r.value -= 10.0;
+  for (TrackReading& r : sc.track.readings) r.value -= 20.0;
   MapBuilderOptions o = QuietOptions();
   o.anchors = AnchorPolicy::Parse("first");
   o.path_loss_a_sigma_db = 1.0;
   o.device_offset_sigma_db = 1.0;
+  o.gamma_min = 2.5;  // and gamma cannot take the 10 dB either
+  o.gamma_max = 3.5;
   o.initial_path_loss = {-39.5, 3.0};
   const MapBuildResult r = BuildMap({sc.track}, o);
   EXPECT_FALSE(r.summary.IsSolutionUsable());
   ASSERT_FALSE(r.summary.warnings.empty());
   EXPECT_NE(r.summary.message.find("far outside their priors"), std::string::npos)
       << r.summary.message;
-  // Told the truth (a loose offset prior), the same data is fine.
-  o.device_offset_sigma_db = 15.0;
+  // Told that the phone's level is unknown, the same data is fine.
+  o.device_offset_sigma_db = 30.0;
+  o.gamma_min = 1.5;
+  o.gamma_max = 6.0;
+  o.compute_covariance = false;  // only the estimates matter here
   const MapBuildResult ok = BuildMap({sc.track}, o);
   EXPECT_TRUE(ok.summary.IsSolutionUsable()) << ok.summary.message;
-  EXPECT_NEAR(ok.map.device_offsets_db.at("phone"), -10.0, 3.0);
+  EXPECT_NEAR(ok.map.device_offsets_db.at("phone"), -20.0, 3.0);
 }
 
 TEST(MapBuilder, HoldsTheStepScaleWhereARangeScaleWouldAbsorbIt) {

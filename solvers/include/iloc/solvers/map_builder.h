@@ -168,8 +168,10 @@ struct MapBuilderOptions {
   double min_spread_m = 1.0;  ///< smaller principal spread of reading positions
   // --- Solving ---
   /// Coarse-to-fine: first a solve with the path-loss parameters held (and
-  /// sigmas times coarse_sigma_factor), then everything.
-  bool coarse_to_fine = true;
+  /// sigmas times coarse_sigma_factor), then everything. Off by default:
+  /// measured no better on the simulated suite and Plaza, and 4x slower at
+  /// 0.3M residuals (docs/offline-solver.md).
+  bool coarse_to_fine = false;
   double coarse_sigma_factor = 3.0;
   int max_iterations = 100;
   int threads = 1;
