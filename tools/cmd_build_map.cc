@@ -91,7 +91,12 @@ MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza) {
            : loss == "cauchy" ? MapBuilderOptions::Loss::kCauchy
                               : MapBuilderOptions::Loss::kNone;
   o.loss_scale = args.GetDouble("loss-scale", 0.01, 100);
-  o.per_ap_path_loss = !args.Flag("shared-path-loss");
+  const std::string model = args.GetChoice("path-loss", {"per-ap", "shared", "fixed"});
+  if (args.Flag("shared-path-loss") && model != "per-ap") {
+    throw UsageError("--shared-path-loss and --path-loss exclude each other");
+  }
+  o.per_ap_path_loss = model == "per-ap" && !args.Flag("shared-path-loss");
+  o.fixed_path_loss = model == "fixed";
   o.initial_path_loss.a_dbm = args.GetDouble("a-dbm", -120, 20);
   o.initial_path_loss.gamma = args.GetDouble("gamma", 1, 8);
   o.path_loss_a_sigma_db = args.GetDouble("a-sigma-db", 0.01, 100);
@@ -323,7 +328,9 @@ std::vector<FlagSpec> SharedFlags() {
       {"a-sigma-db", "DB", "prior sigma of A (dB)", "15"},
       {"gamma", "G", "path-loss exponent: start value", "3"},
       {"device-offset-sigma-db", "DB", "prior sigma of each device's RSSI offset (dB)", "6"},
-      {"shared-path-loss", "", "one (A, gamma) for all APs instead of one per AP"},
+      {"path-loss", "MODEL", "per-ap (A, gamma per AP) | shared (one pair) | fixed (held at "
+                             "--a-dbm, --gamma: a known model)", "per-ap"},
+      {"shared-path-loss", "", "the same as --path-loss shared"},
       {"range-calibration", "WHEN", "estimate a range scale and offset: auto (plaza) | on | off",
        "auto"},
       {"coarse-to-fine", "ON", "first solve with loose sigmas and held path loss: on|off", "off"},

@@ -405,7 +405,7 @@ ceres::LossFunction* Builder::Loss(double f) const {
 
 void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
   MapBuildSummary& sm = res_.summary;
-  const bool count = f == 1.0 && !hold_path_loss;
+  const bool count = f == 1.0;
   // One loss object for all radio residuals (the problem does not own it).
   ceres::LossFunction* loss = Loss(f);
   if (loss != nullptr) losses_.emplace_back(loss);
@@ -767,7 +767,7 @@ MapBuildResult Builder::Run() {
   ceres::Problem::Options po;
   po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   problem_ = std::make_unique<ceres::Problem>(po);
-  Assemble(problem_.get(), 1.0, false);
+  Assemble(problem_.get(), 1.0, o_.fixed_path_loss);
   if (problem_->NumResidualBlocks() == 0) {
     throw std::invalid_argument("BuildMap: nothing to solve (no usable readings or odometry)");
   }

@@ -139,6 +139,9 @@ struct MapBuilderOptions {
   double loss_scale = 2.0;
   // --- Which unknowns ---
   bool per_ap_path_loss = true;       ///< else one (A, gamma) for all APs
+  /// Hold the path-loss parameters at initial_path_loss (a known model, as
+  /// the EKF assumes one).
+  bool fixed_path_loss = false;
   PathLossParams initial_path_loss;   ///< start (and shared) values
   double path_loss_a_sigma_db = 15.0; ///< prior on A around the initial value
   double gamma_min = 1.5, gamma_max = 6.0;
