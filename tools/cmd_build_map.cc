@@ -86,7 +86,7 @@ MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza) {
   MapBuilderOptions o;
   o.rssi_sigma_db = args.GetDouble("rssi-sigma-db", 0.1, 1000);
   o.range_sigma_m = args.GetDouble("range-sigma-m", 0.01, 100);
-  const std::string loss = args.GetChoice("loss", {"huber", "cauchy", "none"});
+  const std::string loss = args.GetChoice("loss", {"cauchy", "huber", "none"});
   o.loss = loss == "huber"    ? MapBuilderOptions::Loss::kHuber
            : loss == "cauchy" ? MapBuilderOptions::Loss::kCauchy
                               : MapBuilderOptions::Loss::kNone;
@@ -193,6 +193,7 @@ nlohmann::json SummaryJson(const MapBuildResult& r) {
                       {"aps_trilaterated", s.aps_trilaterated},
                       {"aps_centroid", s.aps_centroid},
                       {"aps_unplaced", s.aps_unplaced},
+                      {"median_radio_residual_sigmas", s.median_radio_residual_sigmas},
                       {"usable", s.IsSolutionUsable()}};
   if (!s.message.empty()) j["message"] = s.message;
   if (!s.warnings.empty()) j["warnings"] = s.warnings;
@@ -322,7 +323,7 @@ std::vector<FlagSpec> SharedFlags() {
       {"truth", "FILE", "iloc.truth/1 (simulator) for scoring"},
       {"rssi-sigma-db", "DB", "RSSI noise (dB)", "4"},
       {"range-sigma-m", "M", "range noise (m, plaza)", "0.5"},
-      {"loss", "LOSS", "robust loss on the radio residuals: huber|cauchy|none", "huber"},
+      {"loss", "LOSS", "robust loss on the radio residuals: cauchy|huber|none", "cauchy"},
       {"loss-scale", "SIGMAS", "robust loss scale, in sigmas", "2"},
       {"a-dbm", "DBM", "path-loss A (RSSI at 1 m, dBm): start value and prior mean", "-40"},
       {"a-sigma-db", "DB", "prior sigma of A (dB)", "15"},
@@ -341,7 +342,7 @@ std::vector<FlagSpec> SharedFlags() {
        "sparse-normal-cholesky"},
       {"covariance", "ON", "AP covariances (ceres::Covariance): on|off", "on"},
       {"max-readings-per-scan", "N", "sessions: only the N strongest readings of a scan (0 = all)",
-       "0"},
+       "20"},
       {"min-rssi-dbm", "DBM", "sessions: weaker readings are not used", "-95"},
       {"node-merge-s", "S", "sessions: readings heard closer in time share a pose node (s)", "1"},
       {"max-reading-age-s", "S", "sessions: readings first reported longer after they were "

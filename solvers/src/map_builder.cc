@@ -11,6 +11,7 @@
 #include <set>
 #include <sstream>
 #include <stdexcept>
+#include <tuple>
 
 #include <Eigen/Eigenvalues>
 #include <ceres/ceres.h>
@@ -96,6 +97,7 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
   if (threads < 1) return fail("threads must be >= 1");
   if (!positive(max_prior_sigmas)) return fail("max_prior_sigmas must be > 0");
   if (!positive(max_ap_sigma_m)) return fail("max_ap_sigma_m must be > 0");
+  if (!positive(max_median_residual_sigmas)) return fail("max_median_residual_sigmas must be > 0");
   return true;
 }
 
@@ -149,6 +151,9 @@ std::string MapBuildSummary::FullReport() const {
 namespace {
 
 using Vec2 = std::array<double, 2>;
+
+// Sigma of the one-sided penalty keeping gamma inside its bounds.
+constexpr double kGammaPenaltySigma = 0.1;
 
 struct ApState {
   std::string id;
@@ -247,6 +252,7 @@ class Builder {
   ceres::LossFunction* fix_loss_ = nullptr;  // owned by losses_
   std::unique_ptr<ceres::Problem> problem_;  // the fine stage's, for covariance
   std::vector<int> cov_aps_;                 // APs with a computed covariance
+  std::vector<ceres::ResidualBlockId> radio_blocks_;  // the fine problem's radio residuals
   Eigen::MatrixXd joint_cov_;
   bool joint_ = false;
 };
@@ -464,23 +470,27 @@ void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
       ApState& ap = aps_[it->second];
       double* pl = o_.per_ap_path_loss ? ap.pl.data() : shared_pl_.data();
       double* node = x[r.node].data();
+      ceres::ResidualBlockId id = nullptr;
       if (kind_ == MeasurementKind::kRssi) {
         const double sigma = o_.rssi_sigma_db * f;
         if (free_devices_.count(t.device)) {
-          P->AddResidualBlock(RssiFactorWithOffset::Create(r.value, sigma, r.lever_m), loss, node,
-                              ap.xy.data(), pl, &offsets_[t.device]);
+          id = P->AddResidualBlock(RssiFactorWithOffset::Create(r.value, sigma, r.lever_m), loss,
+                                   node, ap.xy.data(), pl, &offsets_[t.device]);
         } else {
-          P->AddResidualBlock(RssiFactor::Create(r.value, sigma, offsets_[t.device], r.lever_m),
-                              loss, node, ap.xy.data(), pl);
+          id = P->AddResidualBlock(RssiFactor::Create(r.value, sigma, offsets_[t.device], r.lever_m),
+                                   loss, node, ap.xy.data(), pl);
         }
       } else if (o_.estimate_range_calibration) {
-        P->AddResidualBlock(CalibratedRangeFactor::Create(r.value, o_.range_sigma_m * f), loss,
-                            node, ap.xy.data(), range_cal_.data());
+        id = P->AddResidualBlock(CalibratedRangeFactor::Create(r.value, o_.range_sigma_m * f), loss,
+                                 node, ap.xy.data(), range_cal_.data());
       } else {
-        P->AddResidualBlock(RangeFactor::Create(r.value, o_.range_sigma_m * f), loss, node,
-                            ap.xy.data());
+        id = P->AddResidualBlock(RangeFactor::Create(r.value, o_.range_sigma_m * f), loss, node,
+                                 ap.xy.data());
       }
-      if (count) ++sm.rssi_residuals;
+      if (count) {
+        ++sm.rssi_residuals;
+        radio_blocks_.push_back(id);
+      }
     }
   }
   // Landmark priors (a previous map) and path-loss priors.
@@ -501,7 +511,7 @@ void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
     }
     const double a_mean = ap.prior != nullptr ? ap.prior->path_loss.a_dbm : o_.initial_path_loss.a_dbm;
     P->AddResidualBlock(PathLossPriorFactor::Create(a_mean, o_.path_loss_a_sigma_db, o_.gamma_min,
-                                                    o_.gamma_max),
+                                                    o_.gamma_max, kGammaPenaltySigma),
                         nullptr, ap.pl.data());
     if (count) ++sm.anchor_residuals;
   }
@@ -512,7 +522,7 @@ void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
     } else {
       P->AddResidualBlock(PathLossPriorFactor::Create(o_.initial_path_loss.a_dbm,
                                                       o_.path_loss_a_sigma_db, o_.gamma_min,
-                                                      o_.gamma_max),
+                                                      o_.gamma_max, kGammaPenaltySigma),
                           nullptr, shared_pl_.data());
     }
   }
@@ -566,11 +576,62 @@ void Builder::CheckPriors() {
                                             : o_.heading_bias_sigma_radians);
     }
   }
+  // Path loss: A against its prior, gamma against its bounds (the penalty's
+  // sigma is 0.1); one warning per kind, naming the worst AP.
+  if (kind_ == MeasurementKind::kRssi && !o_.fixed_path_loss) {
+    double worst_a = 0, worst_g = 0;
+    std::string a_id, g_id;
+    std::size_t n_a = 0, n_g = 0;
+    for (const ApState& ap : aps_) {
+      if (!problem_->HasParameterBlock(ap.xy.data())) continue;
+      const Vec2& pl = o_.per_ap_path_loss ? ap.pl : shared_pl_;
+      const double a_mean =
+          ap.prior != nullptr ? ap.prior->path_loss.a_dbm : o_.initial_path_loss.a_dbm;
+      const double za = std::abs(pl[0] - a_mean) / o_.path_loss_a_sigma_db;
+      const double zg =
+          std::max({0.0, pl[1] - o_.gamma_max, o_.gamma_min - pl[1]}) / kGammaPenaltySigma;
+      if (za > o_.max_prior_sigmas) ++n_a;
+      if (zg > o_.max_prior_sigmas) ++n_g;
+      if (za > worst_a) std::tie(worst_a, a_id) = std::make_pair(za, ap.id);
+      if (zg > worst_g) std::tie(worst_g, g_id) = std::make_pair(zg, ap.id);
+    }
+    if (n_a > 0) {
+      std::ostringstream s;
+      s << n_a << " AP(s) with A beyond " << o_.max_prior_sigmas << " sigma of its prior (worst '"
+        << a_id << "', " << worst_a << " sigma)";
+      w.push_back(s.str());
+    }
+    if (n_g > 0) {
+      std::ostringstream s;
+      s << n_g << " AP(s) with gamma outside [" << o_.gamma_min << ", " << o_.gamma_max
+        << "] (worst '" << g_id << "', " << worst_g * kGammaPenaltySigma << " beyond)";
+      w.push_back(s.str());
+    }
+  }
   for (const std::string& dev : free_devices_) {
     const double mean = prior_.map != nullptr && prior_.map->device_offsets_db.count(dev)
                             ? prior_.map->device_offsets_db.at(dev)
                             : 0.0;
     check("device '" + dev + "': RSSI offset (dB)", offsets_[dev], mean, o_.device_offset_sigma_db);
+  }
+  // The fit: with a model that holds, the median |whitened radio residual|
+  // is about 0.67; far above, the assumed sigma or level is wrong, and a
+  // robust loss would quietly ignore the readings.
+  if (!radio_blocks_.empty()) {
+    ceres::Problem::EvaluateOptions eo;
+    eo.residual_blocks = radio_blocks_;
+    eo.apply_loss_function = false;
+    std::vector<double> r;
+    problem_->Evaluate(eo, nullptr, &r, nullptr, nullptr);
+    for (double& v : r) v = std::abs(v);
+    std::nth_element(r.begin(), r.begin() + r.size() / 2, r.end());
+    res_.summary.median_radio_residual_sigmas = r[r.size() / 2];
+    if (r[r.size() / 2] > o_.max_median_residual_sigmas) {
+      std::ostringstream s;
+      s << "the radio readings do not fit: median |residual| " << r[r.size() / 2]
+        << " sigma (a model that holds gives 0.67)";
+      w.push_back(s.str());
+    }
   }
   if (!w.empty() && res_.summary.message.empty()) {
     res_.summary.message = std::to_string(w.size()) +
@@ -587,6 +648,17 @@ void Builder::ComputeCovariance() {
         !problem_->IsParameterBlockConstant(aps_[i].xy.data())) {
       free.push_back(static_cast<int>(i));
     }
+  }
+  // A very weak prior (1 km) on each AP at its estimate: it leaves the
+  // covariance of an AP the data places as it is, and turns an AP the
+  // robust loss has all but switched off into a huge sigma (then left out
+  // of the map) instead of a rank-deficient problem for all.
+  for (int i : free) {
+    const ApState& ap = aps_[i];
+    problem_->AddResidualBlock(
+        PositionPriorFactor::Create(Eigen::Vector2d(ap.xy[0], ap.xy[1]),
+                                    1e6 * Eigen::Matrix2d::Identity()),
+        nullptr, const_cast<double*>(ap.xy.data()));
   }
   const bool joint = free.size() <= o_.max_joint_covariance_aps;
   std::vector<std::pair<const double*, const double*>> blocks;

@@ -172,14 +172,25 @@ TEST(MapBuilder, AnRssiLevelThatDoesNotFitIsReportedNotUsed) {
   ASSERT_FALSE(r.summary.warnings.empty());
   EXPECT_NE(r.summary.message.find("far outside their priors"), std::string::npos)
       << r.summary.message;
-  // Told that the phone's level is unknown, the same data is fine.
-  o.device_offset_sigma_db = 30.0;
-  o.gamma_min = 1.5;
-  o.gamma_max = 6.0;
-  o.compute_covariance = false;  // only the estimates matter here
+  // Told the right level, the same readings are fine.
+  o.initial_path_loss = {-59.5, 3.0};
   const MapBuildResult ok = BuildMap({sc.track}, o);
   EXPECT_TRUE(ok.summary.IsSolutionUsable()) << ok.summary.message;
-  EXPECT_NEAR(ok.map.device_offsets_db.at("phone"), -20.0, 3.0);
+  EXPECT_NEAR(ok.map.device_offsets_db.at("phone"), 0.0, 2.0);
+  EXPECT_LT(ok.summary.median_radio_residual_sigmas, 1.0);
+}
+
+TEST(MapBuilder, ReadingsFarNoisierThanAssumedAreReported) {
+  // 12 dB of noise where 2 dB is assumed: the robust loss would quietly
+  // ignore most readings; the median residual says so instead.
+  const Scene sc = MakeScene(24, 12.0);
+  const MapBuildResult r = BuildMap({sc.track}, QuietOptions());
+  EXPECT_GT(r.summary.median_radio_residual_sigmas, 2.0);
+  EXPECT_FALSE(r.summary.IsSolutionUsable());
+  EXPECT_NE(r.summary.message.find("do not fit"), std::string::npos) << r.summary.message;
+  MapBuilderOptions o = QuietOptions();
+  o.rssi_sigma_db = 12.0;
+  EXPECT_TRUE(BuildMap({sc.track}, o).summary.IsSolutionUsable());
 }
 
 TEST(MapBuilder, HoldsTheStepScaleWhereARangeScaleWouldAbsorbIt) {

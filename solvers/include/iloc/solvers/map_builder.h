@@ -92,7 +92,7 @@ struct TrackFromSessionOptions {
   /// Only the strongest readings of each scan (0 = all): the errors of one
   /// scan's readings are not independent (walls, other floors, the body),
   /// and hundreds of weak ones would outweigh the odometry.
-  std::size_t max_readings_per_scan = 0;
+  std::size_t max_readings_per_scan = 20;
   /// Per-step odometry noise added on top of PDR's own (independent steps
   /// understate drift): step length (m) and heading (rad).
   double step_length_sigma_m = 0.1;
@@ -134,7 +134,10 @@ struct MapBuilderOptions {
   // --- Measurements ---
   double rssi_sigma_db = 4.0;
   double range_sigma_m = 0.5;
-  enum class Loss { kNone, kHuber, kCauchy } loss = Loss::kHuber;
+  /// Robust loss on the radio residuals. Cauchy: on ILC it halved the
+  /// refined error of Huber's (docs/offline-solver.md); the same on Plaza
+  /// and the simulations.
+  enum class Loss { kNone, kHuber, kCauchy } loss = Loss::kCauchy;
   /// Robust loss scale, in sigmas of the whitened residual.
   double loss_scale = 2.0;
   // --- Which unknowns ---
@@ -185,6 +188,8 @@ struct MapBuilderOptions {
   /// A step scale, heading bias or device offset this many prior sigmas
   /// from its prior mean makes the solution not usable (see warnings).
   double max_prior_sigmas = 4.0;
+  /// A median |whitened radio residual| above this makes it not usable too.
+  double max_median_residual_sigmas = 2.0;
   std::size_t max_joint_covariance_aps = 300;
   /// After the solve, APs whose position sigma (sqrt of the covariance's
   /// trace) exceeds this are left out of the map and listed as dropped:
@@ -254,6 +259,8 @@ struct MapBuildSummary {
   /// MapBuilderOptions::max_prior_sigmas): a sign that the assumed RSSI
   /// level or the odometry is wrong. Any makes the solution not usable.
   std::vector<std::string> warnings;
+  /// Median |whitened radio residual| at the solution (0.67 when it fits).
+  double median_radio_residual_sigmas = 0;
 
   bool IsSolutionUsable() const;
   std::string BriefReport() const;
