@@ -64,7 +64,11 @@ int main(int argc, char** argv) {
   const auto t0 = std::chrono::steady_clock::now();
   const iloc::Simulation sim = iloc::Simulate(iloc::MakeScenario("venue", 7, v), 7);
   std::vector<iloc::Track> tracks;
-  for (const iloc::Session& s : sim.sessions) tracks.push_back(iloc::TrackFromSession(s));
+  // Every reading kept (no strongest-N cap), so the sizes are the residual
+  // counts asked for.
+  iloc::TrackFromSessionOptions to;
+  to.max_readings_per_scan = 0;
+  for (const iloc::Session& s : sim.sessions) tracks.push_back(iloc::TrackFromSession(s, to));
   const double prep_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   iloc::MapBuilderOptions o;
