@@ -5,14 +5,16 @@ add_library(iloc_solvers
   src/solver_options.cc
   src/map_builder.cc
   src/track_builder.cc
-  src/fingerprint_table.cc)
+  src/fingerprint_table.cc
+  src/map_changes.cc)
 add_library(iloc::solvers ALIAS iloc_solvers)
 set_target_properties(iloc_solvers PROPERTIES EXPORT_NAME solvers)
 target_compile_features(iloc_solvers PUBLIC cxx_std_17)
 target_include_directories(iloc_solvers PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(iloc_solvers PUBLIC iloc::core iloc::factors Ceres::ceres)
+target_link_libraries(iloc_solvers PUBLIC iloc::core iloc::factors Ceres::ceres
+  PRIVATE nlohmann_json::nlohmann_json)
 iloc_warnings(iloc_solvers)
 
 install(TARGETS iloc_solvers EXPORT ilocTargets

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <memory>
 #include <sstream>
 
 #include <unistd.h>
@@ -18,6 +19,7 @@
 #include "iloc/solvers/fingerprint_table.h"
 #include "iloc/solvers/radio_locators.h"
 #include "iloc/solvers/map_builder.h"
+#include "iloc/solvers/map_changes.h"
 #include "map_outputs.h"
 #include "scoring.h"
 
@@ -245,6 +247,12 @@ class SolveProgress : public ceres::IterationCallback {
 
 int RunBuild(const Args& args, bool refine) {
   const bool plaza = args.Get("format") == "plaza";
+  // One run at a time writes an output folder.
+  std::unique_ptr<OutputLock> lock;
+  if (!refine) {
+    EnsureDirectory(args.Get("out"));
+    lock = std::make_unique<OutputLock>(args.Get("out"));
+  }
   Inputs in = LoadInputs(args);
   if (refine && in.tracks.size() != 1) {
     throw UsageError("iloc refine takes one session (" + std::to_string(in.tracks.size()) +
@@ -307,8 +315,18 @@ int RunBuild(const Args& args, bool refine) {
     WriteTrajectory(args.Get("out"), r.tracks.front());
   } else {
     const std::string dir = args.Get("out");
-    EnsureDirectory(dir);
     WriteMapOutputs(dir, r, in.sessions, args.GetDouble("grid-m", 0.25, 100));
+    if (prior.map != nullptr) {
+      // Nightly runs: what changed since the previous map.
+      MapChangeOptions co;
+      co.min_move_m = args.GetDouble("moved-threshold-m", 0, 1e6);
+      const MapChanges changes = CompareMaps(prior_map, r.map, co);
+      WriteMapChanges(dir + "/changes.json", changes, args.Get(prior_flag), co);
+      out["changes"] = {{"added", changes.added.size()},
+                        {"removed", changes.removed.size()},
+                        {"moved", changes.moved.size()},
+                        {"unchanged", changes.kept.size()}};
+    }
     out["out"] = dir;
   }
   PrintJson(out);
@@ -386,7 +404,10 @@ Command MakeBuildMapCommand() {
                   {"prior-map", "FILE", "a previous map (iloc.map/1) as a prior"},
                   {"max-ap-sigma-m", "M", "prior-map APs with a larger position sigma are not "
                                           "used (m)", "1e9"},
-                  {"grid-m", "M", "radio map grid spacing (m)", "2"}});
+                  {"grid-m", "M", "radio map grid spacing (m)", "2"},
+                  {"moved-threshold-m", "M", "with --prior-map: an AP moved when its displacement is "
+                                             "this large and significant under both covariances "
+                                             "(DIR/changes.json)", "3"}});
   c.run = [](const Args& args) { return RunBuild(args, false); };
   return c;
 }

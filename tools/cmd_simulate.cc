@@ -25,10 +25,13 @@ int RunSimulate(const Args& args) {
   venue.height_m = args.GetDouble("height-m", 10, 1e4);
   venue.imu_rate_hz = args.GetDouble("imu-rate-hz", 1, 1000);
   venue.scan_interval_s = args.GetDouble("scan-interval-s", 0.1, 600);
+  venue.moved_aps = static_cast<int>(args.GetInt("moved-aps", 0, 65535));
+  venue.move_m = args.GetDouble("move-m", 0, 1e4);
+  venue.removed_aps = static_cast<int>(args.GetInt("removed-aps", 0, 65535));
   const bool venue_flags_given =
       args.Has("sessions") || args.Has("aps") || args.Has("duration-s") ||
       args.Has("width-m") || args.Has("height-m") ||
-      args.Has("scan-interval-s");
+      args.Has("scan-interval-s") || args.Has("moved-aps") || args.Has("removed-aps");
   if (name != "venue" && venue_flags_given) {
     throw UsageError("--sessions, --aps, --duration-s, --width-m, --height-m "
                      "and --scan-interval-s apply to --scenario venue only");
@@ -104,6 +107,9 @@ Command MakeSimulateCommand() {
       {"width-m", "M", "venue: floor width (m)", "120"},
       {"height-m", "M", "venue: floor height (m)", "80"},
       {"scan-interval-s", "S", "venue: mean WiFi scan interval (s)", "3"},
+      {"moved-aps", "N", "venue: the first N APs moved (a later night of the same seed)", "0"},
+      {"move-m", "M", "venue: how far the moved APs moved (m)", "8"},
+      {"removed-aps", "N", "venue: the last N APs removed", "0"},
   };
   c.run = RunSimulate;
   return c;

@@ -56,6 +56,20 @@ class Progress {
   std::size_t total_, done_ = 0;
 };
 
+/// Holds DIR/.iloc.lock while a run writes DIR: a second run on the same
+/// folder fails at once (UsageError naming the holder's pid); a lock left by
+/// a process that no longer exists is taken over.
+class OutputLock {
+ public:
+  explicit OutputLock(const std::string& dir);
+  ~OutputLock();
+  OutputLock(const OutputLock&) = delete;
+  OutputLock& operator=(const OutputLock&) = delete;
+
+ private:
+  std::string path_;
+};
+
 /// Prints `j` on stdout (pretty, one object).
 void PrintJson(const nlohmann::json& j);
 

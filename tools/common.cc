@@ -1,4 +1,9 @@
+#include <fcntl.h>
+#include <signal.h>
 #include <unistd.h>
+
+#include <cerrno>
+#include <fstream>
 
 #include <algorithm>
 #include <cmath>
@@ -97,6 +102,32 @@ void Progress::Step(const std::string& item) {
 void Progress::Done() {
   if (enabled_ && done_ > 0) std::fprintf(stderr, "\r\033[K");
 }
+
+OutputLock::OutputLock(const std::string& dir) : path_(dir + "/.iloc.lock") {
+  for (int attempt = 0; attempt < 2; ++attempt) {
+    const int fd = ::open(path_.c_str(), O_WRONLY | O_CREAT | O_EXCL, 0644);
+    if (fd >= 0) {
+      const std::string pid = std::to_string(::getpid()) + "\n";
+      const ssize_t written = ::write(fd, pid.data(), pid.size());
+      ::close(fd);
+      if (written == static_cast<ssize_t>(pid.size())) return;
+      break;
+    }
+    if (errno != EEXIST) break;
+    // Held: by a live process, or left behind by one that died.
+    std::ifstream in(path_);
+    long holder = 0;
+    in >> holder;
+    if (holder > 0 && (::kill(static_cast<pid_t>(holder), 0) == 0 || errno == EPERM)) {
+      throw UsageError(dir + ": another iloc run (pid " + std::to_string(holder) +
+                       ") is writing this folder (" + path_ + ")");
+    }
+    std::remove(path_.c_str());  // stale: take it over
+  }
+  throw UsageError(path_ + ": cannot create the lock file");
+}
+
+OutputLock::~OutputLock() { std::remove(path_.c_str()); }
 
 void PrintJson(const nlohmann::json& j) { std::cout << j.dump(2) << "\n"; }
 

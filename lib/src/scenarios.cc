@@ -215,6 +215,11 @@ Scenario Venue(std::uint64_t seed, const VenueOptions& v) {
         "venue: sessions and aps must be >= 1; duration, size, IMU rate and "
         "scan interval positive; corridor spacing >= 4 m");
   }
+  if (v.moved_aps < 0 || v.removed_aps < 0 || v.moved_aps + v.removed_aps > v.aps ||
+      !(v.move_m >= 0)) {
+    throw std::invalid_argument(
+        "venue: moved and removed APs must be >= 0 and together at most the APs; move >= 0 m");
+  }
   Rng rng = Rng::Derive(seed, 1003);
   Scenario sc;
   sc.name = "venue";
@@ -249,6 +254,17 @@ Scenario Venue(std::uint64_t seed, const VenueOptions& v) {
                             rng.Uniform(-45.0, -35.0), rng.Uniform(2.0, 3.5),
                             &rng));
   }
+  // Changes since an earlier night (nightly runs): the first moved_aps APs
+  // moved by move_m in a direction of their own, the last removed_aps gone.
+  // A stream of their own, so everything else stays as it was.
+  Rng change = Rng::Derive(seed, 1004);
+  for (int i = 0; i < v.moved_aps; ++i) {
+    const double dir = change.Uniform(0.0, 2 * kPi);
+    TrueAp& ap = sc.aps[static_cast<std::size_t>(i)];
+    ap.x_m = std::clamp(ap.x_m + v.move_m * std::cos(dir), 0.5, v.width_m - 0.5);
+    ap.y_m = std::clamp(ap.y_m + v.move_m * std::sin(dir), 0.5, v.height_m - 0.5);
+  }
+  sc.aps.resize(sc.aps.size() - static_cast<std::size_t>(v.removed_aps));
   const int spots = std::max(1, static_cast<int>(v.width_m * v.height_m / 400));
   for (int i = 0; i < spots; ++i) {
     const double strength = rng.Uniform(15.0, 40.0);

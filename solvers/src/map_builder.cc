@@ -250,6 +250,7 @@ class Builder {
   std::vector<std::vector<Eigen::Vector2d>> initial_nodes_;
   std::vector<std::unique_ptr<ceres::LossFunction>> losses_;
   ceres::LossFunction* fix_loss_ = nullptr;  // owned by losses_
+  ceres::LossFunction* prior_loss_ = nullptr;  // owned by losses_
   std::unique_ptr<ceres::Problem> problem_;  // the fine stage's, for covariance
   std::vector<int> cov_aps_;                 // APs with a computed covariance
   std::vector<ceres::ResidualBlockId> radio_blocks_;  // the fine problem's radio residuals
@@ -501,7 +502,11 @@ void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
       if (hold_map) {
         P->SetParameterBlockConstant(ap.xy.data());
       } else {
-        prior2(ap.xy.data(), ap.prior->xy_m, ap.prior->covariance_m2 * prior_.covariance_scale);
+        // Robust: an AP that really moved breaks free of where it was.
+        P->AddResidualBlock(PositionPriorFactor::Create(
+                                ap.prior->xy_m, ap.prior->covariance_m2 * prior_.covariance_scale),
+                            prior_loss_, ap.xy.data());
+        if (count) ++sm.anchor_residuals;
       }
     }
     if (kind_ != MeasurementKind::kRssi || !o_.per_ap_path_loss) continue;
@@ -835,6 +840,8 @@ MapBuildResult Builder::Run() {
   res_.summary.sessions = static_cast<std::size_t>(std::count(placed_.begin(), placed_.end(), true));
   losses_.emplace_back(new ceres::CauchyLoss(o_.fix_loss_scale));
   fix_loss_ = losses_.back().get();
+  losses_.emplace_back(new ceres::CauchyLoss(prior_.loss_scale));
+  prior_loss_ = losses_.back().get();
   const ceres::Solver::Options so = SolverOptions();
   ceres::Problem::Options po;
   po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;

@@ -10,6 +10,7 @@
 #include "iloc/core/errors.h"
 #include "iloc/io/map_io.h"
 #include "iloc/solvers/fingerprint_table.h"
+#include "iloc/solvers/map_changes.h"
 #include "test_util.h"
 
 namespace iloc {
@@ -377,6 +378,31 @@ TEST(FingerprintTable, PredictedCellsFollowTheMapAndWalkCellsAverageTheReadings)
   }
   EXPECT_EQ(walk, 1);
   EXPECT_GT(grid, 0);
+}
+
+TEST(MapChanges, MovedMeansFarAndSignificantUnderBothCovariances) {
+  auto ap = [](const std::string& id, double x, double sigma) {
+    MapAp a;
+    a.id = id;
+    a.xy_m = {x, 0};
+    a.covariance_m2 = sigma * sigma * Eigen::Matrix2d::Identity();
+    return a;
+  };
+  LandmarkMap before, after;
+  before.aps = {ap("far-sure", 0, 0.5), ap("far-unsure", 0, 5), ap("near-sure", 0, 0.1),
+                ap("gone", 0, 1)};
+  after.aps = {ap("far-sure", 4, 0.5), ap("far-unsure", 4, 5), ap("near-sure", 1, 0.1),
+               ap("new", 3, 1)};
+  const MapChanges c = CompareMaps(before, after);  // 3 m and chi-square 13.8
+  ASSERT_EQ(c.moved.size(), 1u);
+  EXPECT_EQ(c.moved[0].id, "far-sure");
+  EXPECT_NEAR(c.moved[0].distance_m, 4.0, 1e-12);
+  EXPECT_NEAR(c.moved[0].mahalanobis2, 16.0 / 0.5, 1e-9);
+  ASSERT_EQ(c.kept.size(), 2u);  // 4 m inside sigma 5 m; 1 m under the 3 m flag
+  ASSERT_EQ(c.added.size(), 1u);
+  EXPECT_EQ(c.added[0].id, "new");
+  ASSERT_EQ(c.removed.size(), 1u);
+  EXPECT_EQ(c.removed[0].id, "gone");
 }
 
 }  // namespace

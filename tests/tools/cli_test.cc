@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <set>
 #include <nlohmann/json.hpp>
 
 #include "test_util.h"
@@ -391,6 +392,60 @@ TEST(Cli, BuildMapOnPlaza1EstimatesTheRangeCalibration) {
   EXPECT_LT(j["landmark_rmse_aligned_m"].get<double>(), 0.25);    // measured 0.206
   EXPECT_NEAR(j["range_scale"].get<double>(), 1.065, 0.01);
   EXPECT_EQ(j["gauge"], "1 known starts");
+}
+
+TEST(Cli, NightlyRunsReportMovedAndRemovedApsAndLockTheirFolder) {
+  testing::TempDir dir("nightly");
+  const std::string sim = std::string(ILOC_BINARY) + " simulate --scenario venue --seed 5 "
+                          "--sessions 6 --aps 20 --duration-s 400 --width-m 60 --height-m 40 "
+                          "--quiet ";
+  int code = 0;
+  testing::Run(sim + "--out " + dir.File("night1"), &code);
+  ASSERT_EQ(code, 0);
+  // The next night: the first 4 APs moved by 8 m, the last 2 removed.
+  testing::Run(sim + "--moved-aps 4 --move-m 8 --removed-aps 2 --out " + dir.File("night2"), &code);
+  ASSERT_EQ(code, 0);
+  Result r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map1") +
+                      " --json --quiet",
+                  dir);
+  ASSERT_EQ(r.code, 0) << r.err << r.out;
+  r = Iloc("build-map --input " + dir.File("night2") + " --prior-map " + dir.File("map1/map.json") +
+               " --out " + dir.File("map2") + " --json --quiet",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err << r.out;
+  const nlohmann::json changes =
+      nlohmann::json::parse(testing::ReadText(dir.File("map2/changes.json")));
+  EXPECT_EQ(changes["format"], "iloc.changes/1");
+  std::set<std::string> moved, removed;
+  for (const auto& m : changes["moved"]) moved.insert(m["id"].get<std::string>());
+  for (const auto& m : changes["removed"]) removed.insert(m["id"].get<std::string>());
+  const nlohmann::json truth =
+      nlohmann::json::parse(testing::ReadText(dir.File("night1/truth.json")));
+  const auto& aps = truth["aps"];
+  const std::size_t n = aps.size();
+  std::set<std::string> truly_moved, truly_removed;
+  for (std::size_t i = 0; i < 4; ++i) truly_moved.insert(aps[i]["bssid"].get<std::string>());
+  for (std::size_t i = n - 2; i < n; ++i) truly_removed.insert(aps[i]["bssid"].get<std::string>());
+  EXPECT_EQ(moved, truly_moved);      // all four, and nothing that stayed
+  EXPECT_EQ(removed, truly_removed);
+  EXPECT_TRUE(changes["added"].empty());
+  EXPECT_EQ(changes["unchanged"].get<std::size_t>(), n - 6);
+  // Rerun on the same inputs: the same map, byte for byte.
+  r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map1b") +
+               " --json --quiet",
+           dir);
+  ASSERT_EQ(r.code, 0);
+  EXPECT_EQ(testing::ReadText(dir.File("map1/map.json")), testing::ReadText(dir.File("map1b/map.json")));
+  // A folder another live run holds is refused; the lock names it.
+  testing::WriteText(dir.File("map1/.iloc.lock"), "1\n");  // pid 1 is always alive
+  r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map1"), dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("another iloc run (pid 1)"), std::string::npos) << r.err;
+  // A lock left by a dead process is taken over, and released at the end.
+  testing::WriteText(dir.File("map1/.iloc.lock"), "999999999\n");
+  r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map1") + " --quiet", dir);
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir.File("map1/.iloc.lock")));
 }
 
 }  // namespace

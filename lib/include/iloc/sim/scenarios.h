@@ -29,6 +29,11 @@ struct VenueOptions {
   double corridor_spacing_m = 20;
   double imu_rate_hz = 50;
   double scan_interval_s = 3;  ///< mean; scans every U(0.67, 1.33) x this
+  /// Changes since an earlier night with the same seed: the first
+  /// `moved_aps` APs moved by `move_m`, the last `removed_aps` removed.
+  int moved_aps = 0;
+  double move_m = 8;
+  int removed_aps = 0;
 };
 
 /// The scenario names `MakeScenario` accepts.

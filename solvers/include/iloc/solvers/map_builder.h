@@ -210,6 +210,9 @@ struct PriorMap {
   bool hold = false;
   /// Inflate its covariances by this factor (nightly runs: old maps age).
   double covariance_scale = 1.0;
+  /// Its AP priors have a Cauchy loss at this many sigmas: an AP that moved
+  /// since is pulled back no more than an outlier.
+  double loss_scale = 2.0;
   /// Its APs whose position sigma (sqrt of the covariance's trace) exceeds
   /// this are left out, with their readings: a held AP that is really
   /// unknown would pull the walk anywhere.
