@@ -43,6 +43,7 @@ add_test(NAME consumer_build_against_install
     -DILOC_BUILD_DIR=${PROJECT_BINARY_DIR}
     -DCONSUMER_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
     -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_work
+    -DDATA_DIR=${PROJECT_SOURCE_DIR}/data/corridor
     -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
 set_tests_properties(consumer_build_against_install PROPERTIES TIMEOUT 600)
 

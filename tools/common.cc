@@ -94,8 +94,11 @@ Progress::Progress(const Args& args, std::string what, std::size_t total)
 void Progress::Step(const std::string& item) {
   ++done_;
   if (!enabled_) return;
-  std::fprintf(stderr, "\r\033[K%s %zu/%zu %s", what_.c_str(), done_, total_,
-               item.c_str());
+  if (total_ > 0) {
+    std::fprintf(stderr, "\r\033[K%s %zu/%zu %s", what_.c_str(), done_, total_, item.c_str());
+  } else {  // total unknown
+    std::fprintf(stderr, "\r\033[K%s %zu %s", what_.c_str(), done_, item.c_str());
+  }
   std::fflush(stderr);
 }
 

@@ -675,7 +675,7 @@ void Builder::ComputeCovariance() {
   ceres::Covariance::Options co;
   co.algorithm_type = ceres::SPARSE_QR;
   co.sparse_linear_algebra_library_type = ceres::SUITE_SPARSE;
-  co.num_threads = o_.threads;
+  co.num_threads = 1;  // threaded SuiteSparseQR differs in the last digits run to run
   ceres::Covariance cov(co);
   // Nothing free (a held map): nothing to compute.
   res_.summary.covariance_ok = blocks.empty() || cov.Compute(blocks, problem_.get());
