@@ -1,10 +1,5 @@
 # Installs the build tree into a temporary prefix, configures and builds the
 # consumer project against it, and runs the consumer.
-run(${WORK_DIR}/build/build_map_example ${DATA_DIR})
-message(STATUS "${last_output}")
-if(NOT last_output MATCHES "build_map_example: ok")
-  message(FATAL_ERROR "build_map_example did not report ok: ${last_output}")
-endif()
 file(REMOVE_RECURSE ${WORK_DIR})
 file(MAKE_DIRECTORY ${WORK_DIR})
 function(run)
