@@ -1,6 +1,8 @@
 #include "iloc/io/map_io.h"
 
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <set>
 
 #include <Eigen/LU>
@@ -14,6 +16,19 @@ namespace iloc {
 
 using nlohmann::json;
 
+namespace {
+
+// Covariances to 10 significant digits: the sparse QR behind them can differ
+// in the last bits from run to run (BLAS), and a nightly rerun on the same
+// inputs should write the same file.
+double Significant(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%.10g", v);
+  return std::strtod(buf, nullptr);
+}
+
+}  // namespace
+
 void WriteLandmarkMap(const std::string& path, const LandmarkMap& map) {
   json j;
   j["format"] = kMapFormat;
@@ -25,7 +40,7 @@ void WriteLandmarkMap(const std::string& path, const LandmarkMap& map) {
     json l = {{"id", ap.id},
               {"x_m", ap.xy_m.x()},
               {"y_m", ap.xy_m.y()},
-              {"cov_m2", {c(0, 0), c(0, 1), c(1, 1)}},
+              {"cov_m2", {Significant(c(0, 0)), Significant(c(0, 1)), Significant(c(1, 1))}},
               {"readings", ap.readings},
               {"sessions", ap.sessions}};
     if (map.kind == MeasurementKind::kRssi) {
@@ -44,7 +59,7 @@ void WriteLandmarkMap(const std::string& path, const LandmarkMap& map) {
     json cov = json::array();
     for (Eigen::Index r = 0; r < n; ++r) {
       json row = json::array();
-      for (Eigen::Index c = 0; c < n; ++c) row.push_back(map.joint_covariance_m2(r, c));
+      for (Eigen::Index c = 0; c < n; ++c) row.push_back(Significant(map.joint_covariance_m2(r, c)));
       cov.push_back(row);
     }
     j["joint_covariance_m2"] = cov;
