@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <unordered_map>
 
 #include "commands.h"
 #include "scoring.h"
@@ -105,8 +106,12 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
   const double init_min_rssi = args.GetDouble("init-min-rssi-dbm", -150, 0);
   const double start_yaw = pdr.steps.empty() ? 0.0 : pdr.steps.front().yaw_radians;
   double device_offset = 0;
-  if (model != nullptr && model->device_offsets_db.count(s.device.id)) {
-    device_offset = model->device_offsets_db.at(s.device.id);
+  std::unordered_map<std::string, const MapAp*> model_aps;  // per reading: no linear Find
+  if (model != nullptr) {
+    for (const MapAp& ap : model->aps) model_aps[ap.id] = &ap;
+    if (model->device_offsets_db.count(s.device.id)) {
+      device_offset = model->device_offsets_db.at(s.device.id);
+    }
   }
   ekf->SetPose({s.marks.front().x_m, s.marks.front().y_m, start_yaw},
                Eigen::Vector3d(0.01, 0.01, 0.05).asDiagonal());
@@ -134,8 +139,8 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
         if (r.rssi_dbm < init_min_rssi && !ekf->Landmark(r.bssid, &known)) continue;
         if (rssi_form) {
           // A map from build-map carries per-AP path loss and device offsets.
-          const MapAp* ap = model != nullptr ? model->Find(r.bssid) : nullptr;
-          const PathLossParams p = ap != nullptr ? ap->path_loss : pl;
+          const auto ap = model_aps.find(r.bssid);
+          const PathLossParams p = ap != model_aps.end() ? ap->second->path_loss : pl;
           used += ekf->CorrectRssi(r.bssid, r.rssi_dbm - device_offset, sigma_db, p.a_dbm, p.gamma);
           continue;
         }
