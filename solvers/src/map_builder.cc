@@ -412,7 +412,7 @@ ceres::LossFunction* Builder::Loss(double f) const {
 
 void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
   MapBuildSummary& sm = res_.summary;
-  const bool count = f == 1.0;
+  const bool count = P == problem_.get();  // the fine problem: counted, its radio blocks kept
   // One loss object for all radio residuals (the problem does not own it).
   ceres::LossFunction* loss = Loss(f);
   if (loss != nullptr) losses_.emplace_back(loss);
