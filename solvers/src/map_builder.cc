@@ -659,11 +659,11 @@ void Builder::ComputeCovariance() {
   // robust loss has all but switched off into a huge sigma (then left out
   // of the map) instead of a rank-deficient problem for all.
   for (int i : free) {
-    const ApState& ap = aps_[i];
+    ApState& ap = aps_[i];
     problem_->AddResidualBlock(
         PositionPriorFactor::Create(Eigen::Vector2d(ap.xy[0], ap.xy[1]),
                                     1e6 * Eigen::Matrix2d::Identity()),
-        nullptr, const_cast<double*>(ap.xy.data()));
+        nullptr, ap.xy.data());
   }
   const bool joint = free.size() <= o_.max_joint_covariance_aps;
   std::vector<std::pair<const double*, const double*>> blocks;
