@@ -10,10 +10,11 @@ JOBS ?= 2
 ILOC := $(BUILD)/bin/iloc
 DEMO_OUT ?= $(BUILD)/demo
 
-# Everything the build, the tests and the benchmarks need (Debian 12).
+# Everything the build, the tests and the benchmarks need (Debian 12);
+# chromium (and a font) only for the test that opens the HTML report.
 DEB_PACKAGES := cmake make g++ pkg-config libceres-dev libeigen3-dev \
   libsuitesparse-dev libgoogle-glog-dev libgflags-dev nlohmann-json3-dev \
-  libgtest-dev libgmock-dev libbenchmark-dev
+  libgtest-dev libgmock-dev libbenchmark-dev chromium fonts-dejavu-core
 
 .PHONY: all deps configure build test demo bench install format clean
 

@@ -33,9 +33,15 @@ iloc_add_test(factors_test
           factors/whitening_test.cc solvers/solver_options_test.cc
   LIBS iloc::solvers)
 iloc_add_test(tools_test
-  SOURCES tools/cli_test.cc
-  LIBS iloc::core nlohmann_json::nlohmann_json)
+  SOURCES tools/cli_test.cc tools/report_test.cc
+  LIBS iloc_report iloc::core nlohmann_json::nlohmann_json)
 add_dependencies(tools_test iloc)
+
+# The build-map report in a real browser (headless Chromium).
+add_test(NAME report_renders_in_chromium
+  COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/tools/report_render_test.sh $<TARGET_FILE:iloc>
+    ${PROJECT_SOURCE_DIR}/data/corridor ${CMAKE_CURRENT_BINARY_DIR}/report_render_work)
+set_tests_properties(report_renders_in_chromium PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
 
 # A separate project links the installed package (find_package(iloc)).
 add_test(NAME consumer_build_against_install

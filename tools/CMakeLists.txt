@@ -1,3 +1,9 @@
+# The report (SVG figures and the HTML page), also used by the tests.
+add_library(iloc_report STATIC svg.cc report.cc)
+target_include_directories(iloc_report PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(iloc_report PUBLIC iloc::solvers iloc::core nlohmann_json::nlohmann_json)
+iloc_warnings(iloc_report)
+
 add_executable(iloc
   main.cc
   args.cc
@@ -13,9 +19,11 @@ add_executable(iloc
   cmd_track.cc
   cmd_validate.cc
   cmd_build_map.cc
+  cmd_plan.cc
+  cmd_report.cc
   map_outputs.cc
   scoring.cc)
-target_link_libraries(iloc PRIVATE iloc::solvers iloc::core glog::glog
+target_link_libraries(iloc PRIVATE iloc_report iloc::solvers iloc::core glog::glog
   nlohmann_json::nlohmann_json)
 iloc_warnings(iloc)
 install(TARGETS iloc RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

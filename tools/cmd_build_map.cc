@@ -315,7 +315,7 @@ int RunBuild(const Args& args, bool refine) {
     WriteTrajectory(args.Get("out"), r.tracks.front());
   } else {
     const std::string dir = args.Get("out");
-    WriteMapOutputs(dir, r, in.sessions, args.GetDouble("grid-m", 0.25, 100));
+    out["out"] = dir;
     if (prior.map != nullptr) {
       // Nightly runs: what changed since the previous map.
       MapChangeOptions co;
@@ -327,7 +327,13 @@ int RunBuild(const Args& args, bool refine) {
                         {"moved", changes.moved.size()},
                         {"unchanged", changes.kept.size()}};
     }
-    out["out"] = dir;
+    // summary.json without the timings: every file in DIR is a function of
+    // the inputs, so a rerun writes the same folder.
+    nlohmann::json kept = out;
+    kept.erase("solve_seconds");
+    kept.erase("covariance_seconds");
+    WriteMapOutputs(dir, r, in.tracks, in.sessions, in.have_truth ? &in.truth : nullptr, kept,
+                    args.GetDouble("grid-m", 0.25, 100));
   }
   PrintJson(out);
   return r.summary.IsSolutionUsable() ? 0 : 2;
@@ -394,8 +400,10 @@ Command MakeBuildMapCommand() {
       "parameters, device RSSI offsets, per-session heading bias and step-length scale,\n"
       "and the trajectories (docs/offline-solver.md). Writes DIR/map.json (iloc.map/1),\n"
       "DIR/ekf_seed.json (with the joint AP covariance), DIR/trajectories/SESSION.csv,\n"
-      "DIR/radio_map.json (fingerprints usable by iloc locate). Prints a JSON summary.\n"
-      "Exit 2 when the solution is not usable.";
+      "DIR/radio_map.json (fingerprints usable by iloc locate), DIR/marks.csv,\n"
+      "DIR/readings.csv, DIR/convergence.csv, DIR/summary.json and DIR/report.html\n"
+      "(docs/map-format.md); with --prior-map also DIR/changes.json. Prints the JSON\n"
+      "summary. Exit 2 (nothing written) when the solution is not usable.";
   c.flags = SharedFlags();
   c.flags.insert(c.flags.begin(),
                  {{"input", "PATH", "sessions, ILC traces, folders, or Plaza prefixes", "", true,

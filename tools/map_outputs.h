@@ -3,19 +3,30 @@
 
 #include <map>
 #include <string>
+#include <vector>
 
+#include <nlohmann/json.hpp>
+
+#include "iloc/core/ground_truth.h"
 #include "iloc/core/session.h"
 #include "iloc/solvers/map_builder.h"
 
 namespace iloc::tools {
 
-/// A refined trajectory as CSV (t_s,x_m,y_m at the dead reckoning's rate),
-/// written atomically.
-void WriteTrajectory(const std::string& path, const RefinedTrack& track);
+/// A refined trajectory as CSV at the dead reckoning's rate: t_s, x_m, y_m
+/// (refined), dr_x_m, dr_y_m (dead reckoning alone from the same start) and,
+/// when `truth` is given, true_x_m, true_y_m. Written atomically.
+void WriteTrajectory(const std::string& path, const RefinedTrack& track,
+                     const SessionTruth* truth = nullptr);
 
-/// DIR/map.json (marginal covariances), DIR/ekf_seed.json (the same with the
-/// joint AP covariance), DIR/trajectories/SESSION.csv, DIR/radio_map.json.
+/// Everything build-map writes (docs/map-format.md, "Output folder"):
+/// map.json, ekf_seed.json, trajectories/SESSION.csv, marks.csv,
+/// readings.csv, convergence.csv, radio_map.json (RSSI maps), summary.json
+/// (`summary`) and report.html. `truth` (may be null) adds true positions
+/// to the trajectories and the report.
 void WriteMapOutputs(const std::string& dir, const MapBuildResult& result,
-                     const std::map<std::string, Session>& sessions, double grid_m);
+                     const std::vector<Track>& tracks,
+                     const std::map<std::string, Session>& sessions, const GroundTruth* truth,
+                     const nlohmann::json& summary, double grid_m);
 
 }  // namespace iloc::tools

@@ -120,6 +120,12 @@ Eigen::Vector2d RefinedTrack::PositionAt(TimeNs t) const {
   return node_xy_m[i] + shape + w * closure;
 }
 
+Eigen::Vector2d RefinedTrack::DeadReckoningAt(TimeNs t) const {
+  if (node_t_ns.empty() || dr_t_ns.empty()) return Eigen::Vector2d::Zero();
+  const Eigen::Vector2d start = internal::PathAt(dr_t_ns, dr_path_xy_m, node_t_ns.front());
+  return internal::PathAt(dr_t_ns, dr_path_xy_m, t) - start + dr_node_xy_m.front();
+}
+
 bool MapBuildSummary::IsSolutionUsable() const {
   return message.empty() && fine.IsSolutionUsable() && std::isfinite(final_cost);
 }
@@ -209,6 +215,26 @@ std::vector<Eigen::Vector2d> InitialNodes(const Track& t, const std::vector<std:
   }
   return x;
 }
+
+// Copies the APs' positions after every iteration (the state is updated
+// every iteration when this is installed).
+class ConvergenceRecorder : public ceres::IterationCallback {
+ public:
+  ConvergenceRecorder(std::vector<const double*> blocks, ConvergenceTrace* trace)
+      : blocks_(std::move(blocks)), trace_(trace) {}
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
+    trace_->cost.push_back(s.cost);
+    std::vector<Eigen::Vector2d> xy;
+    xy.reserve(blocks_.size());
+    for (const double* b : blocks_) xy.emplace_back(b[0], b[1]);
+    trace_->ap_xy_m.push_back(std::move(xy));
+    return ceres::SOLVER_CONTINUE;
+  }
+
+ private:
+  std::vector<const double*> blocks_;
+  ConvergenceTrace* trace_;
+};
 
 class Builder {
  public:
@@ -863,7 +889,20 @@ MapBuildResult Builder::Run() {
     Assemble(&coarse, o_.coarse_sigma_factor, true);
     ceres::Solve(so, &coarse, &res_.summary.coarse);
   }
-  ceres::Solve(so, problem_.get(), &res_.summary.fine);
+  ceres::Solver::Options fine_options = so;
+  std::unique_ptr<ConvergenceRecorder> recorder;
+  if (o_.record_convergence) {
+    std::vector<const double*> blocks;
+    for (const ApState& ap : aps_) {
+      if (!problem_->HasParameterBlock(ap.xy.data())) continue;
+      res_.convergence.ids.push_back(ap.id);
+      blocks.push_back(ap.xy.data());
+    }
+    recorder = std::make_unique<ConvergenceRecorder>(std::move(blocks), &res_.convergence);
+    fine_options.update_state_every_iteration = true;
+    fine_options.callbacks.push_back(recorder.get());
+  }
+  ceres::Solve(fine_options, problem_.get(), &res_.summary.fine);
   res_.summary.final_cost = res_.summary.fine.final_cost;
   res_.summary.solve_seconds =
       std::max(0.0, res_.summary.coarse.total_time_in_seconds) +

@@ -108,6 +108,36 @@ TEST(MapBuilder, RecoversApsAndPathLossWithinTheirCovariance) {
   EXPECT_LT(r.summary.final_cost, r.summary.initial_cost);
 }
 
+TEST(MapBuilder, RecordsEachApsPathToItsSolution) {
+  const Scene sc = MakeScene(11, 2.0);
+  MapBuilderOptions o = QuietOptions();
+  const MapBuildResult r = BuildMap({sc.track}, o);
+  ASSERT_TRUE(r.summary.IsSolutionUsable());
+  const ConvergenceTrace& c = r.convergence;
+  ASSERT_EQ(c.ids.size(), r.summary.aps);
+  // Iteration 0 (the start) and one entry per iteration after it.
+  ASSERT_EQ(c.ap_xy_m.size(), r.summary.fine.iterations.size());
+  ASSERT_EQ(c.cost.size(), c.ap_xy_m.size());
+  EXPECT_NEAR(c.cost.front(), r.summary.initial_cost, 1e-9 * r.summary.initial_cost);
+  EXPECT_NEAR(c.cost.back(), r.summary.final_cost, 1e-9 * r.summary.initial_cost);
+  double start = 0, end = 0;
+  for (std::size_t a = 0; a < c.ids.size(); ++a) {
+    const MapAp* m = r.map.Find(c.ids[a]);
+    ASSERT_NE(m, nullptr);
+    EXPECT_EQ(c.ap_xy_m.back()[a], m->xy_m) << c.ids[a];  // the last entry is the answer
+    const SceneAp& truth = *std::find_if(sc.aps.begin(), sc.aps.end(),
+                                         [&](const SceneAp& ap) { return ap.id == c.ids[a]; });
+    start += (c.ap_xy_m.front()[a] - truth.xy).norm();
+    end += (c.ap_xy_m.back()[a] - truth.xy).norm();
+  }
+  EXPECT_LT(end, start);  // the solve moved them towards the truth
+  // Off: nothing recorded, the same answer.
+  o.record_convergence = false;
+  const MapBuildResult quiet = BuildMap({sc.track}, o);
+  EXPECT_TRUE(quiet.convergence.ap_xy_m.empty());
+  EXPECT_EQ(quiet.map.aps.front().xy_m, r.map.aps.front().xy_m);
+}
+
 TEST(MapBuilder, DenseAndSparseLinearSolversAgree) {
   const Scene sc = MakeScene(12, 2.0);
   MapBuilderOptions o = QuietOptions();

@@ -316,7 +316,7 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
     EXPECT_TRUE(std::filesystem::exists(out + "/" + f)) << f;
   }
   const std::string csv = testing::ReadText(out + "/trajectories/corridor-walker-2.csv");
-  EXPECT_EQ(csv.rfind("t_s,x_m,y_m\n", 0), 0u);
+  EXPECT_EQ(csv.rfind("t_s,x_m,y_m,dr_x_m,dr_y_m,true_x_m,true_y_m\n", 0), 0u);
   // The multi-user EKF starts from the seed: landmarks known from the start.
   r = Iloc("track --method multi-user-ekf --format session --input " + data +
                "/corridor-walker-3.session.jsonl --map " + out + "/ekf_seed.json --json",
@@ -339,6 +339,73 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
   EXPECT_EQ(rj["marks_scored"], 22);
   EXPECT_LT(rj["mark_error_mean_m"].get<double>(), rj["dr_mark_error_mean_m"].get<double>());
   EXPECT_TRUE(std::filesystem::exists(dir.File("w3.csv")));
+}
+
+// build-map's report: every figure, the same page from `iloc report`, and
+// a clear error for a damaged output folder.
+TEST(Cli, BuildMapWritesAReportAndIlocReportRemakesIt) {
+  testing::TempDir dir("report");
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  const std::string out = dir.File("map");
+  Result r = Iloc("build-map --input " + data + " --truth " + data + "/truth.json --out " + out +
+                      " --quiet",
+                  dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::string html = testing::ReadText(out + "/report.html");
+  auto figures = [](const std::string& page) {
+    std::vector<std::string> ids;
+    const std::string tag = "<figure data-figure=\"";
+    for (std::size_t at = page.find(tag); at != std::string::npos; at = page.find(tag, at + 1)) {
+      const std::size_t b = at + tag.size();
+      ids.push_back(page.substr(b, page.find('"', b) - b));
+    }
+    return ids;
+  };
+  const std::vector<std::string> all = {"floor",     "trajectories", "error-along",
+                                        "error-cdf", "path-loss",    "radio-map",
+                                        "similarity", "knn-error",   "convergence"};
+  EXPECT_EQ(figures(html), all);
+  // One 95 % ellipse per mapped AP in the floor figure.
+  const nlohmann::json map = nlohmann::json::parse(testing::ReadText(out + "/map.json"));
+  const std::size_t floor_begin = html.find("data-figure=\"floor\"");
+  const std::size_t floor_end = html.find("</figure>", floor_begin);
+  std::size_t ellipses = 0;
+  for (std::size_t at = html.find("<ellipse", floor_begin); at < floor_end;
+       at = html.find("<ellipse", at + 1)) {
+    ++ellipses;
+  }
+  EXPECT_EQ(ellipses, map["landmarks"].size());
+  // Self-contained: nothing fetched from elsewhere.
+  EXPECT_EQ(html.find("src=\"http"), std::string::npos);
+  EXPECT_EQ(html.find("href=\"http"), std::string::npos);
+  // iloc report on the same folder and truth writes the same page.
+  r = Iloc("report --map " + out + " --truth " + data + "/truth.json --out " +
+               dir.File("again.html") + " --json",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["figures"].size(), all.size());
+  EXPECT_EQ(testing::ReadText(dir.File("again.html")), html);
+  // Without the truth, and every mark an anchor, there is no error to show.
+  r = Iloc("build-map --input " + data + " --out " + dir.File("map2") + " --quiet", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::vector<std::string> rest = {"floor",      "trajectories", "path-loss", "radio-map",
+                                         "similarity", "knn-error",    "convergence"};
+  const std::string no_truth = testing::ReadText(dir.File("map2/report.html"));
+  EXPECT_EQ(figures(no_truth), rest);
+  EXPECT_EQ(no_truth.find("true position"), std::string::npos);
+  EXPECT_NE(html.find("to the true position"), std::string::npos);
+  // A damaged file is named with its line; nothing is written.
+  std::string readings = testing::ReadText(out + "/readings.csv");
+  const std::size_t second = readings.find('\n', readings.find('\n') + 1);
+  readings.insert(second + 1, "corridor-walker-1,1.0,ap,nan,0,0,1,-50\n");
+  testing::WriteText(out + "/readings.csv", readings);
+  r = Iloc("report --map " + out + " --out " + dir.File("bad.html"), dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("readings.csv:3: column 'value'"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir.File("bad.html")));
+  r = Iloc("report --map " + dir.File("nowhere") + " --out " + dir.File("bad.html"), dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("is not a folder"), std::string::npos) << r.err;
 }
 
 TEST(Cli, BuildMapRefusesWhatItCannotSolve) {
@@ -435,7 +502,17 @@ TEST(Cli, NightlyRunsReportMovedAndRemovedApsAndLockTheirFolder) {
                " --json --quiet",
            dir);
   ASSERT_EQ(r.code, 0);
-  EXPECT_EQ(testing::ReadText(dir.File("map1/map.json")), testing::ReadText(dir.File("map1b/map.json")));
+  for (const char* f : {"map.json", "ekf_seed.json", "radio_map.json", "marks.csv", "readings.csv",
+                        "convergence.csv", "trajectories/venue-1.csv"}) {
+    EXPECT_EQ(testing::ReadText(dir.File("map1/") + f), testing::ReadText(dir.File("map1b/") + f))
+        << f;
+  }
+  nlohmann::json s1 = nlohmann::json::parse(testing::ReadText(dir.File("map1/summary.json")));
+  nlohmann::json s2 = nlohmann::json::parse(testing::ReadText(dir.File("map1b/summary.json")));
+  EXPECT_FALSE(s1.contains("solve_seconds"));  // timings only on stdout
+  s1.erase("out");
+  s2.erase("out");
+  EXPECT_EQ(s1, s2);
   // A folder another live run holds is refused; the lock names it.
   testing::WriteText(dir.File("map1/.iloc.lock"), "1\n");  // pid 1 is always alive
   r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map1"), dir);

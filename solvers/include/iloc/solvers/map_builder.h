@@ -197,6 +197,9 @@ struct MapBuilderOptions {
   double max_ap_sigma_m = 10.0;
   /// Called once per solver iteration (progress), may be empty.
   ceres::IterationCallback* callback = nullptr;
+  /// Record each AP's position per iteration (MapBuildResult::convergence;
+  /// Ceres then copies the state back every iteration).
+  bool record_convergence = true;
 
   /// False (with *error saying which field) for invalid settings.
   bool IsValid(std::string* error) const;
@@ -236,6 +239,10 @@ struct RefinedTrack {
   std::vector<std::size_t> anchor_marks;  ///< indices of marks used as anchors
   /// Position at t (full rate between nodes, held outside).
   Eigen::Vector2d PositionAt(TimeNs t_ns) const;
+  /// Dead reckoning alone at t, started where the solver's initial guess
+  /// starts (the first anchor, the known start, or the session's origin):
+  /// the baseline the refinement is compared with.
+  Eigen::Vector2d DeadReckoningAt(TimeNs t_ns) const;
 
   // Full-rate dead reckoning (from the track), for PositionAt.
   std::vector<TimeNs> dr_t_ns;
@@ -270,6 +277,14 @@ struct MapBuildSummary {
   std::string FullReport() const;
 };
 
+/// Landmark convergence (thesis Fig. 4.15, for the smoother): every solved
+/// AP's position at the start and after each iteration of the final stage.
+struct ConvergenceTrace {
+  std::vector<std::string> ids;  ///< APs in the problem, in `ap_xy_m` order
+  std::vector<double> cost;      ///< per entry: Ceres cost
+  std::vector<std::vector<Eigen::Vector2d>> ap_xy_m;  ///< [entry][ap]
+};
+
 struct MapBuildResult {
   LandmarkMap map;
   std::vector<RefinedTrack> tracks;
@@ -278,6 +293,8 @@ struct MapBuildResult {
   /// mapped landmark, so nothing places them.
   std::vector<std::string> unplaced_sessions;
   MapBuildSummary summary;
+  /// Filled when MapBuilderOptions::record_convergence.
+  ConvergenceTrace convergence;
 };
 
 /// Builds and solves the joint problem. Landmarks read too few times or from
