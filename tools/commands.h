@@ -22,6 +22,8 @@ Command MakeLocateCommand();
 Command MakeTrackCommand();
 Command MakeBuildMapCommand();
 Command MakeRefineCommand();
+Command MakeReportCommand();
+Command MakePlanCommand();
 
 /// Session files named by `paths`: files as given, directories searched
 /// (recursively) for *.session.jsonl, sorted. @throws UsageError if none.

@@ -23,7 +23,8 @@ std::vector<Command> AllCommands() {
           iloc::tools::MakeStepsCommand(),  iloc::tools::MakePdrCommand(),
           iloc::tools::MakeFitPathLossCommand(), iloc::tools::MakeLocateCommand(),
           iloc::tools::MakeTrackCommand(), iloc::tools::MakeBuildMapCommand(),
-          iloc::tools::MakeRefineCommand()};
+          iloc::tools::MakeRefineCommand(), iloc::tools::MakeReportCommand(),
+          iloc::tools::MakePlanCommand()};
 }
 
 void PrintHelp(const std::vector<Command>& commands) {

@@ -1,0 +1,138 @@
+// iloc plan: one build-map command per floor (or building), for a job array.
+
+#include <filesystem>
+#include <iostream>
+#include <cctype>
+#include <map>
+#include <sstream>
+
+#include "commands.h"
+#include "iloc/io/atomic_file.h"
+#include "iloc/io/ilc_reader.h"
+#include "iloc/io/session_io.h"
+
+namespace iloc::tools {
+namespace {
+
+// Single-quoted for sh unless it is plainly safe.
+std::string ShellQuote(const std::string& s) {
+  const bool safe = !s.empty() && s.find_first_not_of(
+                                      "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ"
+                                      "0123456789_-./=:,+@%") == std::string::npos;
+  if (safe) return s;
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+// A folder name from a building and floor: letters, digits, '-', '_', '.'.
+std::string Slug(const std::string& s) {
+  std::string out;
+  for (char c : s) {
+    out += (std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' || c == '.')
+               ? c
+               : '_';
+  }
+  return out.empty() ? "unknown" : out;
+}
+
+int RunPlan(const Args& args) {
+  const std::string format = args.GetChoice("format", {"session", "ilc"});
+  const std::string by = args.GetChoice("by", {"floor", "building"});
+  const std::string root = args.Get("out-root");
+  std::vector<std::string> files = format == "ilc" ? std::vector<std::string>{}
+                                                   : CollectSessionFiles(args.GetAll("input"));
+  if (format == "ilc") {
+    for (const std::string& in : args.GetAll("input")) {
+      for (const std::string& t : FindIlcTraces(in)) files.push_back(t);
+    }
+    if (files.empty()) throw UsageError("--input: no ILC traces found");
+  }
+  // Group by (building, floor): every file is read in full, so a bad one
+  // fails the plan, not a job on the cluster hours later.
+  std::map<std::string, std::vector<std::string>> groups;
+  std::map<std::string, std::pair<std::string, std::string>> names;
+  Progress progress(args, "reading", files.size());
+  for (const std::string& f : files) {
+    progress.Step(f);
+    const Session s = format == "ilc" ? ReadIlcTrace(f) : ReadSession(f);
+    const std::string key = by == "floor" ? Slug(s.building) + "_" + Slug(s.floor) : Slug(s.building);
+    groups[key].push_back(f);
+    names[key] = {s.building, by == "floor" ? s.floor : ""};
+  }
+  progress.Done();
+  const std::vector<std::string> extra = args.Has("build-flags")
+                                             ? args.GetAll("build-flags")
+                                             : std::vector<std::string>{};
+  std::string text;
+  nlohmann::json jobs = nlohmann::json::array();
+  std::size_t index = 0;
+  for (const auto& [key, inputs] : groups) {
+    const std::string out = (std::filesystem::path(root) / key).string();
+    std::vector<std::string> argv = {args.Get("iloc"), "build-map", "--format", format, "--out",
+                                     out, "--input"};
+    argv.insert(argv.end(), inputs.begin(), inputs.end());
+    if (args.Has("prior-root")) {
+      // Nightly runs: warm-start from last night's map of the same floor.
+      const std::string prior = (std::filesystem::path(args.Get("prior-root")) / key / "map.json").string();
+      if (std::filesystem::exists(prior)) {
+        argv.push_back("--prior-map");
+        argv.push_back(prior);
+      }
+    }
+    for (const std::string& e : extra) {
+      std::istringstream words(e);
+      std::string w;
+      while (words >> w) argv.push_back(w);
+    }
+    argv.push_back("--quiet");
+    std::string line;
+    for (const std::string& a : argv) line += (line.empty() ? "" : " ") + ShellQuote(a);
+    text += line + "\n";
+    jobs.push_back({{"index", index++},
+                    {"building", names[key].first},
+                    {"floor", names[key].second},
+                    {"sessions", inputs.size()},
+                    {"out", out},
+                    {"argv", argv}});
+  }
+  if (args.Has("out")) WriteStringAtomically(args.Get("out"), text);
+  if (args.Flag("json")) {
+    PrintJson({{"jobs", jobs}, {"count", jobs.size()}});
+  } else if (!args.Has("out")) {
+    std::cout << text;
+  } else {
+    std::cout << args.Get("out") << ": " << jobs.size() << " build-map commands, one per "
+              << by << "\n";
+  }
+  return 0;
+}
+
+}  // namespace
+
+Command MakePlanCommand() {
+  Command c;
+  c.name = "plan";
+  c.summary = "one build-map command per floor (or building), for a job array";
+  c.usage =
+      "A venue's floors are independent problems. Reads every input (a bad file fails\n"
+      "here, not on the cluster), groups the sessions by building and floor, and\n"
+      "writes one `iloc build-map` command per group, one per line (line K+1 = job\n"
+      "index K), to --out or stdout. Run them as a Slurm job array or a Kubernetes\n"
+      "Indexed Job (docs/scaling-out.md); iloc does no scheduling of its own.";
+  c.flags = {{"input", "PATH", "sessions, ILC traces or folders", "", true, true},
+             {"format", "FORMAT", "session|ilc", "session"},
+             {"by", "WHAT", "floor (building and floor) | building", "floor"},
+             {"out-root", "DIR", "each job writes OUT-ROOT/BUILDING_FLOOR", "", true},
+             {"prior-root", "DIR", "last night's OUT-ROOT: a job warm-starts from its floor's "
+                                   "map.json there when it exists (--prior-map)"},
+             {"build-flags", "FLAGS", "more build-map flags for every job, in the = form: "
+                                      "--build-flags='--anchors every:2' (repeatable)", "", false,
+              true},
+             {"iloc", "PATH", "the iloc executable the jobs run", "iloc"},
+             {"out", "FILE", "write the commands here (atomically) instead of stdout"}};
+  c.run = RunPlan;
+  return c;
+}
+
+}  // namespace iloc::tools
