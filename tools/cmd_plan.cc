@@ -39,7 +39,8 @@ std::string Slug(const std::string& s) {
 int RunPlan(const Args& args) {
   const std::string format = args.GetChoice("format", {"session", "ilc"});
   const std::string by = args.GetChoice("by", {"floor", "building"});
-  const std::string root = args.Get("out-root");
+  const std::string root =
+      std::filesystem::absolute(args.Get("out-root")).lexically_normal().string();
   std::vector<std::string> files = format == "ilc" ? std::vector<std::string>{}
                                                    : CollectSessionFiles(args.GetAll("input"));
   if (format == "ilc") {
@@ -57,7 +58,8 @@ int RunPlan(const Args& args) {
     progress.Step(f);
     const Session s = format == "ilc" ? ReadIlcTrace(f) : ReadSession(f);
     const std::string key = by == "floor" ? Slug(s.building) + "_" + Slug(s.floor) : Slug(s.building);
-    groups[key].push_back(f);
+    // Absolute: a job runs from wherever the scheduler starts it.
+    groups[key].push_back(std::filesystem::absolute(f).lexically_normal().string());
     names[key] = {s.building, by == "floor" ? s.floor : ""};
   }
   progress.Done();
@@ -74,7 +76,10 @@ int RunPlan(const Args& args) {
     argv.insert(argv.end(), inputs.begin(), inputs.end());
     if (args.Has("prior-root")) {
       // Nightly runs: warm-start from last night's map of the same floor.
-      const std::string prior = (std::filesystem::path(args.Get("prior-root")) / key / "map.json").string();
+      const std::string prior =
+          (std::filesystem::absolute(args.Get("prior-root")) / key / "map.json")
+              .lexically_normal()
+              .string();
       if (std::filesystem::exists(prior)) {
         argv.push_back("--prior-map");
         argv.push_back(prior);

@@ -325,14 +325,38 @@ Figure FloorFigure(const Data& d) {
   return f;
 }
 
+// A panel's extent: the walk itself (refined, dead reckoning, truth,
+// marks), at least `min_m` across.
+void WalkSpan(const Data& d, const Walk& w, double min_m, Span* x, Span* y) {
+  *x = Span::Empty();
+  *y = Span::Empty();
+  for (const auto* path : {&w.refined, &w.dr, &w.truth}) {
+    for (const Vector2d& p : *path) {
+      x->Include(p.x());
+      y->Include(p.y());
+    }
+  }
+  for (const Mark& m : d.marks) {
+    if (m.session != w.id) continue;
+    x->Include(m.mark.x());
+    y->Include(m.mark.y());
+  }
+  for (Span* s : {x, y}) {
+    *s = s->Padded(0.06);
+    const double grow = std::max(0.0, min_m - (s->hi - s->lo)) / 2;
+    s->lo -= grow;
+    s->hi += grow;
+  }
+}
+
 Figure TrajectoriesFigure(const Data& d, const ReportOptions& o) {
-  Span x, y;
-  FloorSpan(d, &x, &y);
   std::string svgs = "<div class=\"grid\">";
   const std::size_t n = std::min(o.max_sessions, d.walks.size());
   bool any_truth = false;
   for (std::size_t k = 0; k < n; ++k) {
     const Walk& w = d.walks[k];
+    Span x, y;
+    WalkSpan(d, w, 20.0, &x, &y);
     SvgPlot p(x, y, Opts(430, 330, w.id, "x (m)", "y (m)", true));
     DrawWalls(d, &p);
     if (!w.truth.empty()) {
@@ -355,7 +379,7 @@ Figure TrajectoriesFigure(const Data& d, const ReportOptions& o) {
   }
   svgs += "</div>";
   Figure f{"trajectories", "Trajectories: dead reckoning beside refined", "", svgs};
-  f.caption = "Per session: the dead reckoning alone (dashed, from the same start) and the "
+  f.caption = "Per session, zoomed to its walk: the dead reckoning alone (dashed, from the same start) and the "
               "refined walk" + std::string(any_truth ? ", with the true path in grey" : "") +
               "; marks: filled = used as anchor, ring = scored only.";
   if (d.walks.size() > n) {
@@ -397,21 +421,25 @@ std::optional<Figure> ErrorAlongFigure(const Data& d, const ReportOptions& o) {
   Span t = Span::Empty(), e = Span::Empty();
   e.Include(0);
   const std::size_t n = std::min(o.max_sessions, d.walks.size());
+  // Time since each session's start: sessions recorded hours apart share
+  // one axis.
   for (std::size_t k = 0; k < n; ++k) {
-    for (double v : d.walks[k].t_s) t.Include(v);
+    if (!d.walks[k].t_s.empty()) t.Include(d.walks[k].t_s.back() - d.walks[k].t_s.front());
   }
+  t.Include(0);
   for (double v : all.refined) e.Include(v);
   for (double v : all.dr) e.Include(v);
   SvgPlot p(t.Padded(0.01), Span{0, e.hi * 1.05},
-            Opts(900, 380, "", "time (s)", "position error (m)"));
+            Opts(900, 380, "", "time since the session's start (s)", "position error (m)"));
   for (std::size_t k = 0; k < n; ++k) {
     const Walk& w = d.walks[k];
     const std::string colour = kSessionColours[k % 12];
+    const double t0 = w.t_s.empty() ? 0.0 : w.t_s.front();
     if (all.from_truth && !w.truth.empty()) {
       std::vector<Vector2d> er, ed;
       for (std::size_t i = 0; i < w.truth.size(); ++i) {
-        er.emplace_back(w.t_s[i], (w.refined[i] - w.truth[i]).norm());
-        if (!w.dr.empty()) ed.emplace_back(w.t_s[i], (w.dr[i] - w.truth[i]).norm());
+        er.emplace_back(w.t_s[i] - t0, (w.refined[i] - w.truth[i]).norm());
+        if (!w.dr.empty()) ed.emplace_back(w.t_s[i] - t0, (w.dr[i] - w.truth[i]).norm());
       }
       p.Polyline(Thin(ed, 1000), colour, 1.0, "4,3", 0.7);
       p.Polyline(Thin(er, 1000), colour, 1.6);
@@ -419,15 +447,16 @@ std::optional<Figure> ErrorAlongFigure(const Data& d, const ReportOptions& o) {
       std::vector<Vector2d> er, ed;
       for (const Mark& m : d.marks) {
         if (m.session != w.id || m.anchor) continue;
-        er.emplace_back(m.t_s, (m.refined - m.mark).norm());
-        ed.emplace_back(m.t_s, (m.dr - m.mark).norm());
+        er.emplace_back(m.t_s - t0, (m.refined - m.mark).norm());
+        ed.emplace_back(m.t_s - t0, (m.dr - m.mark).norm());
       }
       p.Polyline(ed, colour, 1.0, "4,3", 0.7);
       p.Polyline(er, colour, 1.6);
       for (const Vector2d& v : er) p.Dot(v, 2.5, colour);
       for (const Vector2d& v : ed) p.Dot(v, 2.5, "white", colour);
     }
-    p.Legend(d.walks[k].id, colour, "line");
+    const std::string& id = d.walks[k].id;
+    p.Legend(id.size() > 22 ? id.substr(0, 21) + "~" : id, colour, "line");
   }
   Figure f{"error-along", "Error along each walk", "", p.Svg()};
   f.caption = std::string(all.from_truth ? "Distance to the true position"
@@ -592,7 +621,7 @@ std::optional<Figure> RadioMapFigure(const Data& d, const ReportOptions& o) {
   Figure f{"radio-map", "Radio map per AP", "", svgs};
   f.caption = "RSSI predicted by the map (the AP's position and path-loss model) for the most-read "
               "APs, with the cells measured along the walks as dots in the same colour scale "
-              "(corrected to the reference device); red cross: the AP.";
+              "(corrected to the reference device); red cross: the AP's estimated position.";
   return f;
 }
 
@@ -640,14 +669,20 @@ std::optional<Figure> SimilarityFigure(const Data& d, const ReportOptions& o) {
   double max_d = 0;
   for (std::size_t i = 0; i < n; ++i) {
     for (std::size_t j = i + 1; j < n; ++j) {
+      // RMS over the APs heard in either cell: on a floor with hundreds of
+      // APs a plain sum would only count how many each cell hears.
       double s = 0;
+      std::size_t c = 0;
       for (std::size_t a = 0; a < cells[i]->rssi_dbm.size(); ++a) {
+        if (!Heard(cells[i]->rssi_dbm[a]) && !Heard(cells[j]->rssi_dbm[a])) continue;
         const double u = Heard(cells[i]->rssi_dbm[a]) ? cells[i]->rssi_dbm[a] : -100;
         const double v = Heard(cells[j]->rssi_dbm[a]) ? cells[j]->rssi_dbm[a] : -100;
         s += (u - v) * (u - v);
+        ++c;
       }
-      dist[i * n + j] = dist[j * n + i] = std::sqrt(s);
-      max_d = std::max(max_d, std::sqrt(s));
+      const double rms = c == 0 ? 0.0 : std::sqrt(s / c);
+      dist[i * n + j] = dist[j * n + i] = rms;
+      max_d = std::max(max_d, rms);
     }
   }
   SvgPlot::Options opts = Opts(560, 520, "", "fingerprint (walk order)", "fingerprint (walk order)",
@@ -661,9 +696,10 @@ std::optional<Figure> SimilarityFigure(const Data& d, const ReportOptions& o) {
              Viridis(1.0 - dist[i * n + j] / std::max(max_d, 1e-9)));
     }
   }
-  p.ColourBar(max_d, 0, "dB apart");
+  p.ColourBar(max_d, 0, "dB");
   Figure f{"similarity", "Fingerprint similarity matrix (thesis Fig. 4.8)", "", p.Svg()};
-  f.caption = "Signal-space distance (Euclidean over all APs, not heard = -100 dBm) between " +
+  f.caption = "Signal-space distance (RMS difference over the APs heard in either, not heard = "
+              "-100 dBm) between " +
               std::to_string(n) +
               " fingerprint cells measured along the walks, ordered as a nearest-neighbour walk "
               "through the floor: a bright band along the diagonal means nearby places sound "
@@ -714,14 +750,14 @@ std::optional<Figure> KnnErrorFigure(const Data& d) {
     p.Dot(where[i], 3.2, Viridis(err[i] / std::max(p95, 1e-9)), "none",
           Fmt("%.2f m", err[i]));
   }
-  for (const MapAp& ap : d.map.aps) p.Cross(ap.xy_m, 3, "#d62728");
+  for (const MapAp& ap : d.map.aps) p.Dot(ap.xy_m, 2.5, "white", kRefined, ap.id);
   p.ColourBar(0, p95, "m");
   Figure f{"knn-error", "Per-location KNN error (thesis Fig. 4.11)", "", p.Svg()};
   f.caption = "Weighted KNN (k = 10, the library's default) on the fingerprint cells measured "
               "along the walks, two folds (alternate cells of the walk order locate with the "
               "others): the error at each cell, colour capped at its 95th percentile. Mean " +
               Fmt("%.2f", mean) + " m, median " + Fmt("%.2f", sorted[sorted.size() / 2]) +
-              " m over " + std::to_string(err.size()) + " cells; red crosses: APs.";
+              " m over " + std::to_string(err.size()) + " cells; rings: the map's APs.";
   return f;
 }
 

@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <set>
+#include <sstream>
 #include <nlohmann/json.hpp>
 
 #include "test_util.h"
@@ -406,6 +407,47 @@ TEST(Cli, BuildMapWritesAReportAndIlocReportRemakesIt) {
   r = Iloc("report --map " + dir.File("nowhere") + " --out " + dir.File("bad.html"), dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("is not a folder"), std::string::npos) << r.err;
+}
+
+// iloc plan: one build-map command per floor; line K+1 is job K, runnable
+// as it stands from any folder.
+TEST(Cli, PlanWritesOneBuildMapPerFloorThatRuns) {
+  testing::TempDir dir("plan");
+  const std::string data = ILOC_TEST_DATA_DIR;
+  Result r = Iloc("plan --input " + data + " --out-root " + dir.File("maps") +
+                      " --build-flags='--anchors every:2' --iloc " + ILOC_BINARY + " --out " +
+                      dir.File("plan.txt") + " --json",
+                  dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  ASSERT_EQ(j["count"], 2);  // data/attic (F1) and data/corridor (F1)
+  EXPECT_EQ(j["jobs"][0]["building"], "attic");
+  EXPECT_EQ(j["jobs"][1]["building"], "corridor");
+  EXPECT_EQ(j["jobs"][1]["sessions"], 3);
+  const std::string plan = testing::ReadText(dir.File("plan.txt"));
+  std::vector<std::string> lines;
+  std::istringstream in(plan);
+  for (std::string l; std::getline(in, l);) lines.push_back(l);
+  ASSERT_EQ(lines.size(), 2u);
+  EXPECT_NE(lines[1].find("--anchors every:2"), std::string::npos) << lines[1];
+  int code = 0;
+  testing::Run("cd / && " + lines[1], &code);  // job index 1, run from elsewhere
+  ASSERT_EQ(code, 0) << lines[1];
+  EXPECT_TRUE(std::filesystem::exists(j["jobs"][1]["out"].get<std::string>() + "/map.json"));
+  // The next night: each job warm-starts from its floor's map when there is one.
+  r = Iloc("plan --input " + data + "/corridor --out-root " + dir.File("maps2") +
+               " --prior-root " + dir.File("maps"),
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("--prior-map " + dir.File("maps") + "/corridor_F1/map.json"),
+            std::string::npos)
+      << r.out;
+  // A bad file fails the plan, not a job later.
+  std::filesystem::create_directories(dir.File("bad"));
+  testing::WriteText(dir.File("bad/x.session.jsonl"), "{\"format\":\"iloc.session/1\"\n");
+  r = Iloc("plan --input " + dir.File("bad") + " --out-root " + dir.File("m"), dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("x.session.jsonl:"), std::string::npos) << r.err;
 }
 
 TEST(Cli, BuildMapRefusesWhatItCannotSolve) {
