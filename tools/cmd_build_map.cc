@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <set>
 #include <sstream>
 
 #include <unistd.h>
@@ -37,9 +38,11 @@ Inputs LoadInputs(const Args& args) {
   Inputs in;
   const std::string format = args.GetChoice("format", {"session", "ilc", "plaza"});
   if (format == "plaza") {
+    std::set<std::string> ids;
     for (const std::string& prefix : args.GetAll("input")) {
       const PlazaData d = ReadPlaza(prefix);
       const std::string id = std::filesystem::path(prefix).filename().string();
+      if (!ids.insert(id).second) throw UsageError("--input: '" + id + "' is given twice");
       in.tracks.push_back(TrackFromPlaza(d, id));
       if (!d.truth.empty()) {
         SessionTruth st;
@@ -73,6 +76,10 @@ Inputs LoadInputs(const Args& args) {
   Progress progress(args, "reading", 0);
   ForEachSession(format, args.GetAll("input"), [&](const Session& s) {
     progress.Step(s.id);
+    if (in.sessions.count(s.id) > 0) {
+      throw UsageError("session '" + s.id + "' is given twice (the same file twice, or two "
+                       "files with one id): it would be counted twice");
+    }
     try {
       in.tracks.push_back(TrackFromSession(s, track_options));
     } catch (const std::invalid_argument& e) {
@@ -253,6 +260,14 @@ int RunBuild(const Args& args, bool refine) {
     EnsureDirectory(args.Get("out"));
     lock = std::make_unique<OutputLock>(args.Get("out"));
   }
+  // Every flag is checked before the work starts: a bad one must not cost a
+  // solve, nor leave some files written.
+  const double grid_m = refine ? 0.0 : args.GetDouble("grid-m", 0.25, 100);
+  const double moved_threshold_m = refine ? 0.0 : args.GetDouble("moved-threshold-m", 0, 1e6);
+  if (refine) CheckOutputFile(args.Get("out"));
+  if (args.Get("fixes") != "none" && plaza) {
+    throw UsageError("--fixes needs WiFi sessions (--format session or ilc), not ranges");
+  }
   Inputs in = LoadInputs(args);
   if (refine && in.tracks.size() != 1) {
     throw UsageError("iloc refine takes one session (" + std::to_string(in.tracks.size()) +
@@ -266,6 +281,12 @@ int RunBuild(const Args& args, bool refine) {
   const std::string prior_flag = refine ? "map" : "prior-map";
   if (args.Has(prior_flag)) {
     prior_map = ReadLandmarkMap(args.Get(prior_flag));
+    const MeasurementKind kind = plaza ? MeasurementKind::kRange : MeasurementKind::kRssi;
+    if (prior_map.kind != kind) {
+      throw UsageError("--" + prior_flag + " " + args.Get(prior_flag) + ": a " +
+                       (prior_map.kind == MeasurementKind::kRange ? "range-beacon" : "WiFi RSSI") +
+                       " map, but the input is " + (plaza ? "ranges (plaza)" : "WiFi sessions"));
+    }
     prior.map = &prior_map;
     prior.hold = refine ? args.GetChoice("hold", {"fixed", "soft"}) == "fixed" : false;
     prior.max_ap_sigma_m = args.GetDouble("max-ap-sigma-m", 0.01, 1e9);
@@ -311,6 +332,10 @@ int RunBuild(const Args& args, bool refine) {
   if (!r.summary.IsSolutionUsable()) {
     // Nothing written: a previous map or trajectory in the way stays as it was.
     out["written"] = false;
+    std::string why = r.summary.message;
+    for (const std::string& w : r.summary.warnings) why += (why.empty() ? "" : "; ") + w;
+    std::cerr << "iloc " << (refine ? "refine" : "build-map")
+              << ": solution not usable, nothing written: " << why << "\n";
   } else if (refine) {
     WriteTrajectory(args.Get("out"), r.tracks.front());
   } else {
@@ -319,7 +344,7 @@ int RunBuild(const Args& args, bool refine) {
     if (prior.map != nullptr) {
       // Nightly runs: what changed since the previous map.
       MapChangeOptions co;
-      co.min_move_m = args.GetDouble("moved-threshold-m", 0, 1e6);
+      co.min_move_m = moved_threshold_m;
       const MapChanges changes = CompareMaps(prior_map, r.map, co);
       WriteMapChanges(dir + "/changes.json", changes, args.Get(prior_flag), co);
       out["changes"] = {{"added", changes.added.size()},
@@ -333,7 +358,7 @@ int RunBuild(const Args& args, bool refine) {
     kept.erase("solve_seconds");
     kept.erase("covariance_seconds");
     WriteMapOutputs(dir, r, in.tracks, in.sessions, in.have_truth ? &in.truth : nullptr, kept,
-                    args.GetDouble("grid-m", 0.25, 100));
+                    grid_m);
   }
   PrintJson(out);
   return r.summary.IsSolutionUsable() ? 0 : 2;
@@ -360,14 +385,14 @@ std::vector<FlagSpec> SharedFlags() {
        "auto"},
       {"coarse-to-fine", "ON", "first solve with loose sigmas and held path loss: on|off", "off"},
       {"max-iterations", "N", "Levenberg-Marquardt iterations per stage", "100"},
-      {"threads", "N", "threads for Ceres", "2"},
+      {"threads", "N", "threads for Ceres (more than the machine's cores are not used)", "2"},
       {"linear-solver", "NAME", "sparse-normal-cholesky (exact, SuiteSparse) | cgnr (conjugate "
                                 "gradients, less memory on large jobs) | dense-qr (tiny problems)",
        "sparse-normal-cholesky"},
       {"covariance", "ON", "AP covariances (ceres::Covariance): on|off", "on"},
       {"max-readings-per-scan", "N", "sessions: only the N strongest readings of a scan (0 = all)",
        "20"},
-      {"min-rssi-dbm", "DBM", "sessions: weaker readings are not used", "-95"},
+      {"min-rssi-dbm", "DBM", "sessions: weaker readings are not used (dBm)", "-95"},
       {"node-merge-s", "S", "sessions: readings heard closer in time share a pose node (s)", "1"},
       {"max-reading-age-s", "S", "sessions: readings first reported longer after they were "
                                  "heard are not used (s)", "5"},
@@ -382,10 +407,11 @@ std::vector<FlagSpec> SharedFlags() {
       {"radio-map", "FILE", "radio map for --fixes (default: radio_map.json beside the map)"},
       {"fix-cells", "WHICH", "radio map cells for --fixes: walk (measured) | all", "walk"},
       {"fix-sigma-m", "M", "fix sigma (m), Cauchy loss at 1 sigma", "4"},
-      {"min-readings", "N", "APs read fewer times are left out", "5"},
+      {"min-readings", "N", "APs read fewer times are not used", "5"},
       {"max-ap-sigma-out-m", "M", "solved APs with a larger position sigma are left out of the "
                                   "map (m)", "10"},
-      {"min-spread-m", "M", "APs read from a smaller spread are left out (m)", "1"},
+      {"min-spread-m", "M", "APs read from a smaller spread (the smaller principal "
+                                   "spread of the reading positions) are not used (m)", "1"},
   };
 }
 
@@ -411,7 +437,7 @@ Command MakeBuildMapCommand() {
                   {"out", "DIR", "output folder", "", true},
                   {"prior-map", "FILE", "a previous map (iloc.map/1) as a prior"},
                   {"max-ap-sigma-m", "M", "prior-map APs with a larger position sigma are not "
-                                          "used (m)", "1e9"},
+                                          "used (m; the default keeps all)", "1e9"},
                   {"grid-m", "M", "radio map grid spacing (m)", "2"},
                   {"moved-threshold-m", "M", "with --prior-map: an AP moved when its displacement is "
                                              "this large and significant under both covariances "

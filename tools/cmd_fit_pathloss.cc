@@ -1,5 +1,6 @@
 // iloc fit-pathloss: fits the log-distance model to labelled readings.
 
+#include <cmath>
 #include <cstdio>
 #include <iostream>
 
@@ -41,6 +42,17 @@ int RunFit(const Args& args) {
   }
   nlohmann::json out = FitJson(fit);
   out["method"] = method;
+  // A fit whose exponent is outside what radio does indoors (or that did not
+  // converge to numbers) is not a model: the readings do not determine it.
+  const bool usable = std::isfinite(fit.global.gamma) && std::isfinite(fit.global.a_dbm) &&
+                      fit.global.gamma >= 1.0 && fit.global.gamma <= 8.0 &&
+                      std::isfinite(fit.distance.mean_m);
+  out["usable"] = usable;
+  if (!usable) {
+    std::cerr << "iloc fit-pathloss: not usable: gamma " << fit.global.gamma
+              << " is outside [1, 8] or not finite (too few readings, or all at about one "
+                 "distance)\n";
+  }
   out["aps_with_positions"] = d.NumApsWithPositions();
   // Thesis form at d0 = 1 m for reference.
   const ThesisPathLoss thesis = ToThesis(fit.global, 1.0, 2437);
@@ -81,7 +93,7 @@ int RunFit(const Args& args) {
       }
     }
   }
-  return 0;
+  return usable ? 0 : 2;
 }
 
 }  // namespace

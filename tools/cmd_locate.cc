@@ -1,5 +1,6 @@
 // iloc locate: WiFi positioning with one of the locators, scored on a test set.
 
+#include <cmath>
 #include <cstdio>
 #include <map>
 #include <iostream>
@@ -14,6 +15,7 @@ namespace iloc::tools {
 namespace {
 
 int RunLocate(const Args& args) {
+  if (args.Has("out")) CheckOutputFile(args.Get("out"));
   const std::string format =
       args.GetChoice("format", {"uji", "sod", "mannheim", "feng", "session", "radiomap"});
   const std::string test_format =
@@ -93,9 +95,21 @@ int RunLocate(const Args& args) {
     }
     WriteStringAtomically(args.Get("out"), csv);
   }
+  // A point that hears no AP of the training set has no estimate: the
+  // figures would be inf/NaN, so say so and exit 2 (not usable).
+  std::size_t unlocated = 0;
+  for (const LocateRecord& r : records) unlocated += !std::isfinite(r.error_m);
+  const bool usable = s.n > 0 && unlocated == 0;
+  out["unlocated"] = unlocated;
+  out["usable"] = usable;
+  if (!usable) {
+    std::cerr << "iloc locate: not usable: " << unlocated << " of " << records.size()
+              << " test points could not be located (they hear no AP of the training set, or "
+                 "the method has no AP positions or model for them)\n";
+  }
   if (args.Flag("json")) {
     PrintJson(out);
-    return 0;
+    return usable ? 0 : 2;
   }
   std::printf("%s on %zu test %s: mean %.2f m, median %.2f m, p90 %.2f m", setup.method.c_str(), s.n,
               average ? "locations" : "scans", s.mean_m, s.median_m, s.p90_m);
@@ -104,7 +118,7 @@ int RunLocate(const Args& args) {
   std::printf("\nwithin 0..10 m (%%):");
   for (int r = 0; r <= 10; ++r) std::printf(" %.1f", s.within_pct[r]);
   std::printf("\n");
-  return 0;
+  return usable ? 0 : 2;
 }
 
 }  // namespace

@@ -45,6 +45,7 @@ double HeadingRmsDeg(const Session& s, const SessionTruth& truth, const PdrOptio
 
 int RunPdrCommand(const Args& args) {
   const std::string format = args.GetChoice("format", {"ilc", "session"});
+  if (args.Has("out")) CheckOutputFile(args.Get("out"));
   const PdrOptions base_options = OptionsFromFlags(args);
   const bool auto_heading = args.Get("heading") == "auto";
   std::map<std::string, std::size_t> sources_used;

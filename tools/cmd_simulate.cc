@@ -20,7 +20,7 @@ int RunSimulate(const Args& args) {
   VenueOptions venue;
   venue.sessions = static_cast<int>(args.GetInt("sessions", 1, 10000));
   venue.aps = static_cast<int>(args.GetInt("aps", 1, 65535));
-  venue.duration_s = args.GetDouble("duration-s", 10, 1e6);
+  venue.duration_s = args.GetDouble("duration-s", 10, 7200);
   venue.width_m = args.GetDouble("width-m", 10, 1e4);
   venue.height_m = args.GetDouble("height-m", 10, 1e4);
   venue.imu_rate_hz = args.GetDouble("imu-rate-hz", 1, 1000);
@@ -31,10 +31,19 @@ int RunSimulate(const Args& args) {
   const bool venue_flags_given =
       args.Has("sessions") || args.Has("aps") || args.Has("duration-s") ||
       args.Has("width-m") || args.Has("height-m") ||
-      args.Has("scan-interval-s") || args.Has("moved-aps") || args.Has("removed-aps");
+      args.Has("scan-interval-s") || args.Has("moved-aps") || args.Has("removed-aps") ||
+      args.Has("move-m");
   if (name != "venue" && venue_flags_given) {
-    throw UsageError("--sessions, --aps, --duration-s, --width-m, --height-m "
-                     "and --scan-interval-s apply to --scenario venue only");
+    throw UsageError("--sessions, --aps, --duration-s, --width-m, --height-m, "
+                     "--scan-interval-s, --moved-aps, --move-m and --removed-aps apply to "
+                     "--scenario venue only");
+  }
+  // The whole simulation is held in memory before it is written.
+  const double samples = venue.sessions * venue.duration_s * args.GetDouble("imu-rate-hz", 1, 1000);
+  if (name == "venue" && samples > 5e7) {
+    throw UsageError("--sessions x --duration-s x --imu-rate-hz = " + std::to_string(samples) +
+                     " IMU samples; more than 5e7 do not fit in memory (write fewer, longer "
+                     "runs in several calls)");
   }
   Scenario scenario = MakeScenario(name, seed, venue);
   if (args.Has("imu-rate-hz")) scenario.imu.rate_hz = venue.imu_rate_hz;
@@ -103,7 +112,7 @@ Command MakeSimulateCommand() {
       {"sessions", "N", "venue: number of walkers/sessions",
        std::to_string(v.sessions)},
       {"aps", "N", "venue: number of access points", std::to_string(v.aps)},
-      {"duration-s", "S", "venue: length of each session (s)", "180"},
+      {"duration-s", "S", "venue: length of each session (s, at most 7200)", "180"},
       {"width-m", "M", "venue: floor width (m)", "120"},
       {"height-m", "M", "venue: floor height (m)", "80"},
       {"scan-interval-s", "S", "venue: mean WiFi scan interval (s)", "3"},

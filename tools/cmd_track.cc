@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <set>
 #include <cstdio>
 #include <unordered_map>
 
@@ -241,7 +242,11 @@ int TrackSessions(const Args& args, const std::string& method) {
     have_map = true;
   }
   nlohmann::json rows = nlohmann::json::array();
+  std::set<std::string> seen;
   ForEachSession("session", args.GetAll("input"), [&](const Session& s) {
+    if (!seen.insert(s.id).second) {
+      throw UsageError("session '" + s.id + "' is given twice: the map would learn from it twice");
+    }
     RangeSlamEkf ekf(options);
     // Multi-user: each session continues from the map the last one left.
     if (method == "multi-user-ekf" && have_map) ekf.LoadMap(map);
@@ -283,7 +288,8 @@ Command MakeTrackCommand() {
       "--map starts from a saved map (multi-user); --save-map writes the map part.\n"
       "--format session: PATH... are session files or folders; each starts at its first\n"
       "mark; PDR predicts, fresh RSSI readings become ranges through the path-loss model;\n"
-      "with multi-user-ekf each session continues from the map the previous one left.";
+      "with multi-user-ekf each session continues from the map the previous one left.\n"
+      "The report on stdout is always one JSON object (with or without --json).";
   c.flags = {
       {"method", "METHOD", "dr|ekf-slam|multi-user-ekf", "", true},
       {"format", "FORMAT", "plaza|session", "plaza"},
@@ -291,7 +297,7 @@ Command MakeTrackCommand() {
        true},
       {"map", "FILE", "iloc.map/1 map to start from (multi-user-ekf)"},
       {"save-map", "FILE", "write the landmarks and their covariance (iloc.map/1)"},
-      {"range-sigma-m", "M", "range noise (m)", "0.5"},
+      {"range-sigma-m", "M", "plaza: range noise (m)", "0.5"},
       {"odometry-sigma-fraction", "F", "odometry distance noise, fraction of the distance",
        "0.05"},
       {"heading-sigma-per-m", "R", "heading noise per metre travelled (rad/m)", "0.01"},
@@ -308,9 +314,9 @@ Command MakeTrackCommand() {
       {"a-dbm", "DBM", "session: path-loss A (dBm at 1 m) for RSSI -> range", "-40"},
       {"gamma", "G", "session: path-loss exponent for RSSI -> range", "3"},
       {"rssi-sigma-db", "DB", "session: RSSI noise (dB)", "4"},
-      {"min-rssi-dbm", "DBM", "session: weaker readings are not used", "-80"},
+      {"min-rssi-dbm", "DBM", "session: weaker readings are not used (dBm)", "-80"},
       {"rssi-offset", "", "session: estimate the device's RSSI offset in the state"},
-      {"init-min-rssi-dbm", "DBM", "session: new landmarks start only from readings this strong",
+      {"init-min-rssi-dbm", "DBM", "session: new landmarks start only from readings this strong (dBm)",
        "-78"},
       {"measurement", "FORM", "session: rssi (h = path loss of |p - m|, in dB) | range (RSSI -> "
                               "metres, the thesis's)", "rssi"},
@@ -318,6 +324,23 @@ Command MakeTrackCommand() {
   c.run = [](const Args& args) {
     const std::string method = args.GetChoice("method", {"dr", "ekf-slam", "multi-user-ekf"});
     const std::string format = args.GetChoice("format", {"plaza", "session"});
+    if (args.Has("save-map")) {
+      if (method == "dr") throw UsageError("--save-map: dead reckoning (--method dr) makes no map");
+      CheckOutputFile(args.Get("save-map"));
+    }
+    if (args.Has("out")) CheckOutputFile(args.Get("out"));
+    if (args.Has("map")) {
+      // A map of the other kind would be used silently otherwise.
+      const LandmarkMap m = ReadLandmarkMap(args.Get("map"));
+      const MeasurementKind want =
+          format == "plaza" ? MeasurementKind::kRange : MeasurementKind::kRssi;
+      if (m.kind != want) {
+        throw UsageError("--map " + args.Get("map") + ": a " +
+                         (m.kind == MeasurementKind::kRange ? "range-beacon" : "WiFi RSSI") +
+                         " map, but --format " + format + " needs a " +
+                         (want == MeasurementKind::kRange ? "range-beacon" : "WiFi RSSI") + " map");
+      }
+    }
     if (format == "session") return TrackSessions(args, method);
     if (method == "multi-user-ekf" && !args.Has("map")) {
       throw UsageError("--method multi-user-ekf needs --map FILE (a map saved by an earlier run)");

@@ -42,6 +42,10 @@ struct Stats {
 };
 Stats Summarise(std::vector<double> values);
 
+/// Checks, before any work, that `path` can be written: its folder exists
+/// and it is not itself a folder. @throws UsageError naming it.
+void CheckOutputFile(const std::string& path);
+
 /// Creates `dir` (and parents). @throws UsageError if it is not possible.
 void EnsureDirectory(const std::string& dir);
 

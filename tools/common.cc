@@ -78,6 +78,16 @@ Stats Summarise(std::vector<double> v) {
   return s;
 }
 
+void CheckOutputFile(const std::string& path) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (fs::is_directory(path, ec)) throw UsageError(path + ": is a folder, not a file to write");
+  const fs::path parent = fs::path(path).parent_path();
+  if (!parent.empty() && !fs::is_directory(parent, ec)) {
+    throw UsageError(path + ": folder " + parent.string() + " does not exist");
+  }
+}
+
 void EnsureDirectory(const std::string& dir) {
   std::error_code ec;
   fs::create_directories(dir, ec);

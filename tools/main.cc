@@ -6,6 +6,9 @@
 #include <cstdio>
 #include <exception>
 #include <iostream>
+#include <new>
+
+#include <unistd.h>
 #include <string>
 
 #include "args.h"
@@ -27,18 +30,56 @@ std::vector<Command> AllCommands() {
           iloc::tools::MakePlanCommand()};
 }
 
-void PrintHelp(const std::vector<Command>& commands) {
-  std::cout << "iloc " << iloc::Version()
-            << " - indoor localisation and mapping from phone sensors\n\n"
-            << "Usage: iloc <command> [flags]    (iloc <command> --help for "
-               "its flags)\n\nCommands:\n";
+void PrintHelp(const std::vector<Command>& commands, std::ostream& out) {
+  out << "iloc " << iloc::Version()
+      << " - indoor localisation and mapping from phone sensors\n\n"
+      << "Usage: iloc <command> [flags]    (iloc <command> --help for its flags)\n\nCommands:\n";
+  char line[256];
   for (const Command& c : commands) {
-    std::printf("  %-12s %s\n", c.name.c_str(), c.summary.c_str());
+    std::snprintf(line, sizeof(line), "  %-12s %s\n", c.name.c_str(), c.summary.c_str());
+    out << line;
   }
-  std::printf("  %-12s %s\n  %-12s %s\n", "help", "this text", "version",
-              "print the version");
-  std::cout << "\nExit codes: 0 ok, 1 bad input or flags, 2 solution not "
-               "usable.\n";
+  std::snprintf(line, sizeof(line), "  %-12s %s\n  %-12s %s\n", "help", "this text", "version",
+                "print the version");
+  out << line << "\nExit codes: 0 ok, 1 bad input or flags, 2 solution not usable.\n";
+}
+
+// An error message made safe for a terminal: control bytes and invalid
+// UTF-8 (a binary file quoted in a parse error) become \xNN.
+std::string Printable(const std::string& text) {
+  std::string out;
+  const auto* b = reinterpret_cast<const unsigned char*>(text.data());
+  const std::size_t n = text.size();
+  char hex[8];
+  for (std::size_t i = 0; i < n;) {
+    const unsigned char c = b[i];
+    std::size_t len = c < 0x80 ? 1 : (c >> 5) == 0x6 ? 2 : (c >> 4) == 0xe ? 3 : (c >> 3) == 0x1e ? 4 : 0;
+    bool ok = len > 0 && i + len <= n;
+    for (std::size_t k = 1; ok && k < len; ++k) ok = (b[i + k] >> 6) == 0x2;
+    if (ok && len == 1 && (c < 0x20 || c == 0x7f) && c != '\n') ok = false;
+    if (!ok) {
+      std::snprintf(hex, sizeof(hex), "\\x%02x", c);
+      out += hex;
+      ++i;
+      continue;
+    }
+    out.append(text, i, len);
+    i += len;
+  }
+  return out;
+}
+
+// Prints "iloc CMD: what" on stderr, first clearing a progress line.
+void PrintError(const std::string& command, const std::string& what) {
+  if (::isatty(STDERR_FILENO) == 1) std::cerr << "\r\033[K";
+  std::cerr << "iloc " << command << ": " << Printable(what) << "\n";
+}
+
+void PrintCommandHelp(const Command& c) {
+  std::vector<iloc::tools::FlagSpec> flags = c.flags;
+  for (const auto& f : iloc::tools::CommonFlags()) flags.push_back(f);
+  iloc::tools::Args args(c.name, flags);
+  std::cout << "iloc " << c.name << ": " << c.summary << "\n\n" << c.usage << "\n\n" << args.Help();
 }
 
 }  // namespace
@@ -48,23 +89,32 @@ int main(int argc, char** argv) {
   FLAGS_minloglevel = google::GLOG_WARNING;
   google::InitGoogleLogging(argv[0]);
   const std::vector<Command> commands = AllCommands();
-  if (argc < 2 || std::string(argv[1]) == "help" ||
-      std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h") {
+  if (argc < 2) {  // a usage error: the help goes to stderr
+    std::cerr << "iloc: no command given\n\n";
+    PrintHelp(commands, std::cerr);
+    return 1;
+  }
+  if (std::string(argv[1]) == "help" || std::string(argv[1]) == "--help" ||
+      std::string(argv[1]) == "-h") {
     if (argc >= 3) {  // iloc help <command>
       for (const Command& c : commands) {
         if (c.name == argv[2]) {
-          iloc::tools::Args args(c.name, c.flags);
-          std::cout << "iloc " << c.name << ": " << c.summary << "\n\n"
-                    << c.usage << "\n\n" << args.Help();
+          PrintCommandHelp(c);
           return 0;
         }
       }
+      std::cerr << "iloc: unknown command '" << Printable(argv[2]) << "' (see iloc help)\n";
+      return 1;
     }
-    PrintHelp(commands);
-    return argc < 2 ? 1 : 0;
+    PrintHelp(commands, std::cout);
+    return 0;
   }
   const std::string name = argv[1];
   if (name == "version" || name == "--version") {
+    if (argc > 2) {
+      std::cerr << "iloc version: takes no arguments ('" << Printable(argv[2]) << "' given)\n";
+      return 1;
+    }
     std::cout << "iloc " << iloc::Version() << "\n";
     return 0;
   }
@@ -76,26 +126,29 @@ int main(int argc, char** argv) {
     try {
       args.Parse(argc, argv, 2);
       if (args.help_requested()) {
-        std::cout << "iloc " << c.name << ": " << c.summary << "\n\n"
-                  << c.usage << "\n\n" << args.Help();
+        PrintCommandHelp(c);
         return 0;
       }
       if (args.Flag("quiet")) FLAGS_minloglevel = google::GLOG_ERROR;
       return c.run(args);
     } catch (const iloc::tools::UsageError& e) {
-      std::cerr << "iloc " << c.name << ": " << e.what() << "\n";
+      PrintError(c.name, e.what());
       return 1;
     } catch (const iloc::ParseError& e) {
-      std::cerr << "iloc " << c.name << ": " << e.what() << "\n";
+      PrintError(c.name, e.what());
       return 1;
     } catch (const std::invalid_argument& e) {
-      std::cerr << "iloc " << c.name << ": " << e.what() << "\n";
+      PrintError(c.name, e.what());
+      return 1;
+    } catch (const std::bad_alloc&) {
+      PrintError(c.name, "out of memory: the input or the flags (e.g. a long --duration-s) ask "
+                         "for more than this machine has");
       return 1;
     } catch (const std::exception& e) {
-      std::cerr << "iloc " << c.name << ": error: " << e.what() << "\n";
+      PrintError(c.name, std::string("error: ") + e.what());
       return 1;
     }
   }
-  std::cerr << "iloc: unknown command '" << name << "' (see iloc help)\n";
+  std::cerr << "iloc: unknown command '" << Printable(name) << "' (see iloc help)\n";
   return 1;
 }

@@ -26,4 +26,14 @@ inline nlohmann::json ReadJsonFile(const std::string& path) {
   throw ParseError(path, 0, "field '" + field + "': " + what);
 }
 
+/// obj[key] as a string, `fallback` when absent. @throws ParseError naming
+/// `field` when it is there but not a string.
+inline std::string OptionalString(const nlohmann::json& obj, const char* key,
+                                  const std::string& fallback, const std::string& path,
+                                  const std::string& field) {
+  if (!obj.is_object() || !obj.contains(key)) return fallback;
+  if (!obj[key].is_string()) FieldError(path, field, "expected a string");
+  return obj[key].get<std::string>();
+}
+
 }  // namespace iloc::internal

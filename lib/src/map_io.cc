@@ -88,8 +88,8 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
     if (!known.count(key)) fail(key, "unknown field");
   }
   LandmarkMap map;
-  map.frame = j.value("frame", "");
-  const std::string kind = j.value("kind", "rssi");
+  map.frame = internal::OptionalString(j, "frame", "", path, "frame");
+  const std::string kind = internal::OptionalString(j, "kind", "rssi", path, "kind");
   if (kind != "rssi" && kind != "range") fail("kind", "expected 'rssi' or 'range'");
   map.kind = kind == "rssi" ? MeasurementKind::kRssi : MeasurementKind::kRange;
   if (!j.contains("landmarks") || !j["landmarks"].is_array()) fail("landmarks", "expected an array");
@@ -165,6 +165,13 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
     const Eigen::MatrixXd& C = map.joint_covariance_m2;
     if (!C.allFinite() || (C - C.transpose()).norm() > 1e-6 * (1 + C.norm())) {
       fail("joint_covariance_m2", "not a finite symmetric matrix");
+    }
+    for (std::size_t a = 0; a + 1 < n; a += 2) {
+      const Eigen::Matrix2d b = C.block<2, 2>(a, a);
+      if (b(0, 0) <= 0 || b.determinant() <= 0) {
+        fail("joint_covariance_m2", "the block of landmark " + std::to_string(a / 2) +
+                                        " is not a positive definite covariance");
+      }
     }
   }
   return map;

@@ -35,11 +35,11 @@ RadioDataset ReadRadioMapFile(const std::string& path) {
   auto fail = [&](const std::string& field, const std::string& what) {
     internal::FieldError(path, field, what);
   };
-  if (!j.is_object() || j.value("format", "") != kRadioMapFormat) {
+  if (!j.is_object() || internal::OptionalString(j, "format", "", path, "format") != kRadioMapFormat) {
     fail("format", std::string("expected '") + kRadioMapFormat + "'");
   }
   RadioDataset t;
-  t.name = j.value("name", path);
+  t.name = internal::OptionalString(j, "name", path, path, "name");
   if (!j.contains("ap_ids") || !j["ap_ids"].is_array()) fail("ap_ids", "expected an array");
   for (const json& id : j["ap_ids"]) {
     if (!id.is_string()) fail("ap_ids", "expected strings");
@@ -71,7 +71,7 @@ RadioDataset ReadRadioMapFile(const std::string& path) {
     }
     s.x_m = p["x_m"].get<double>();
     s.y_m = p["y_m"].get<double>();
-    s.location = p.value("name", ctx);
+    s.location = internal::OptionalString(p, "name", ctx, path, ctx + ".name");
     if (!p.contains("rssi_dbm") || !p["rssi_dbm"].is_array() || p["rssi_dbm"].size() != n) {
       fail(ctx + ".rssi_dbm", "expected one value (or null) per AP");
     }

@@ -179,7 +179,7 @@ void ParseHeader(const json& obj, const Where& where, Session* session) {
                "' (this build reads " + kSessionFormat + ")");
   }
   session->id = ToString(Require(obj, "id", where), "id", where);
-  if (session->id.empty()) where.Fail("field 'id': must not be empty");
+  if (const std::string e = internal::CheckSessionId(session->id); !e.empty()) where.Fail(e);
   auto optional_string = [&](const char* key, std::string* out) {
     if (const json* v = Find(obj, key)) *out = ToString(*v, key, where);
   };
@@ -266,6 +266,7 @@ void ParseMark(const json& obj, const Where& where, MarkedLocation* mark) {
   mark->t_ns = ToTime(Require(obj, "t_ns", where), "t_ns", where);
   mark->x_m = ToFinite(Require(obj, "x_m", where), "x_m", where);
   mark->y_m = ToFinite(Require(obj, "y_m", where), "y_m", where);
+  if (const std::string e = internal::CheckMark(*mark); !e.empty()) where.Fail(e);
 }
 
 void ParseEnd(const json& obj, const Where& where, const Session& session) {
@@ -419,6 +420,7 @@ Session ParseSession(const std::string& text, const std::string& name) {
       } else if (kind == "mark") {
         MarkedLocation mark;
         if ((parsed = internal::FastParseMark(line, &mark))) {
+          if (const std::string e = internal::CheckMark(mark); !e.empty()) where.Fail(e);
           t = mark.t_ns;
           session.marks.push_back(mark);
         }
@@ -501,7 +503,9 @@ Session ReadSession(const std::string& path) {
 }
 
 void ValidateSession(const Session& session) {
-  if (session.id.empty()) throw std::invalid_argument("session id is empty");
+  if (const std::string e = internal::CheckSessionId(session.id); !e.empty()) {
+    throw std::invalid_argument("session '" + session.id + "': " + e);
+  }
   if (session.empty()) {
     throw std::invalid_argument("session '" + session.id +
                                 "' is empty: no imu, scans or marks");
@@ -530,11 +534,10 @@ void ValidateSession(const Session& session) {
   }
   for (std::size_t i = 0; i < session.marks.size(); ++i) {
     const MarkedLocation& m = session.marks[i];
-    if (!std::isfinite(m.x_m) || !std::isfinite(m.y_m) ||
-        (i > 0 && m.t_ns < session.marks[i - 1].t_ns)) {
+    if (!internal::CheckMark(m).empty() || (i > 0 && m.t_ns < session.marks[i - 1].t_ns)) {
       throw std::invalid_argument("session '" + session.id + "' marks[" +
                                   std::to_string(i) +
-                                  "]: not finite or out of time order");
+                                  "]: not finite, more than 1000 km out, or out of time order");
     }
   }
 }

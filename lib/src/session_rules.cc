@@ -58,4 +58,24 @@ std::string CheckScan(const WifiScan& scan) {
   return "";
 }
 
+std::string CheckSessionId(const std::string& id) {
+  if (id.empty()) return "field 'id': must not be empty";
+  if (id.size() > 200) return "field 'id': longer than 200 bytes";
+  if (id == "." || id == "..") return "field 'id': '" + id + "' is not a usable name";
+  for (unsigned char c : id) {
+    if (c < 0x20 || c == 0x7f || c == '/' || c == '\\') {
+      return "field 'id': must not contain '/', '\\' or control characters (it names files)";
+    }
+  }
+  return "";
+}
+
+std::string CheckMark(const MarkedLocation& m) {
+  if (!std::isfinite(m.x_m) || !std::isfinite(m.y_m)) return "mark: x_m or y_m is not finite";
+  if (std::abs(m.x_m) > kMaxCoordinateM || std::abs(m.y_m) > kMaxCoordinateM) {
+    return "mark: x_m or y_m is more than 1000 km from the origin (m)";
+  }
+  return "";
+}
+
 }  // namespace iloc::internal

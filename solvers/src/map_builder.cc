@@ -920,6 +920,10 @@ MapBuildResult Builder::Run() {
     }
   }
   Collect();
+  if (res_.map.aps.empty() && prior_.map == nullptr && res_.summary.message.empty()) {
+    res_.summary.message = "no landmark was mapped (" + std::to_string(res_.dropped.size()) +
+                           " left out: too few readings, too little spread or not placed)";
+  }
   return std::move(res_);
 }
 

@@ -450,6 +450,131 @@ TEST(Cli, PlanWritesOneBuildMapPerFloorThatRuns) {
   EXPECT_NE(r.err.find("x.session.jsonl:"), std::string::npos) << r.err;
 }
 
+// What the CLI audit found: each case exits with the right code and says
+// what is wrong, and nothing is written where it must not be.
+TEST(Cli, BadInputIsRefusedBeforeAnythingIsWritten) {
+  testing::TempDir dir("audit");
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  const std::string w1 = data + "/corridor-walker-1.session.jsonl";
+  std::string session = testing::ReadText(w1);
+  // A session id that would name a file outside the output folder.
+  std::filesystem::create_directories(dir.File("evil"));
+  std::string evil = session;
+  const std::string id = "\"id\":\"corridor-walker-1\"";
+  evil.replace(evil.find(id), id.size(), "\"id\":\"../../evil\"");
+  testing::WriteText(dir.File("evil/e.session.jsonl"), evil);
+  Result r = Iloc("validate --input " + dir.File("evil"), dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("e.session.jsonl:1: field 'id'"), std::string::npos) << r.err;
+  // A mark 1e308 m away.
+  std::string far = session;
+  const std::string first_mark = "{\"k\":\"mark\",\"t_ns\":0,\"x_m\":0,";
+  far.replace(far.find(first_mark), first_mark.size(),
+              "{\"k\":\"mark\",\"t_ns\":0,\"x_m\":1e308,");
+  testing::WriteText(dir.File("far.session.jsonl"), far);
+  r = Iloc("validate --input " + dir.File("far.session.jsonl"), dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("far.session.jsonl:2: mark"), std::string::npos) << r.err;
+  // The same session twice would be counted twice.
+  r = Iloc("build-map --input " + w1 + " " + w1 + " --out " + dir.File("twice") + " --quiet", dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("'corridor-walker-1' is given twice"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir.File("twice/map.json")));
+  // No landmark survives: not usable (exit 2), the reason on stderr.
+  r = Iloc("build-map --input " + data + " --min-readings 1000000 --out " + dir.File("none") +
+               " --quiet --json",
+           dir);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("solution not usable, nothing written: no landmark was mapped"),
+            std::string::npos)
+      << r.err;
+  EXPECT_FALSE(nlohmann::json::parse(r.out)["usable"].get<bool>());
+  EXPECT_FALSE(std::filesystem::exists(dir.File("none/map.json")));
+  // A bad flag value is found before the solve, not after the map is written.
+  ASSERT_EQ(Iloc("build-map --input " + data + " --out " + dir.File("m1") + " --quiet", dir).code,
+            0);
+  r = Iloc("build-map --input " + data + " --prior-map " + dir.File("m1/map.json") +
+               " --moved-threshold-m nan --out " + dir.File("m2") + " --quiet",
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--moved-threshold-m"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir.File("m2/map.json")));
+  r = Iloc("refine --input " + w1 + " --map " + dir.File("m1/map.json") + " --out " +
+               dir.File("no/such/dir/r.csv"),
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("does not exist"), std::string::npos) << r.err;
+  // Maps of the wrong kind, or with a field of the wrong type.
+  testing::WriteText(dir.File("range.json"),
+                     "{\"format\":\"iloc.map/1\",\"kind\":\"range\",\"landmarks\":[]}");
+  r = Iloc("track --method multi-user-ekf --format session --input " + w1 + " --map " +
+               dir.File("range.json"),
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("a range-beacon map, but --format session needs a WiFi RSSI map"),
+            std::string::npos)
+      << r.err;
+  testing::WriteText(dir.File("kind.json"),
+                     "{\"format\":\"iloc.map/1\",\"kind\":null,\"landmarks\":[]}");
+  r = Iloc("refine --input " + w1 + " --map " + dir.File("kind.json") + " --out " +
+               dir.File("r.csv"),
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("kind.json: field 'kind': expected a string"), std::string::npos) << r.err;
+  r = Iloc("track --method dr --format session --input " + w1 + " --save-map " +
+               dir.File("dr.json"),
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("makes no map"), std::string::npos) << r.err;
+  // Nothing to locate with: the APs of the test set are unknown to the training set.
+  r = Iloc("locate --method knn --format session --train " + data + " --test " +
+               std::string(ILOC_TEST_DATA_DIR) + "/attic --json",
+           dir);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.err.find("could not be located"), std::string::npos) << r.err;
+  EXPECT_FALSE(nlohmann::json::parse(r.out)["usable"].get<bool>());
+  // Binary bytes quoted in an error are escaped, not sent to the terminal.
+  testing::WriteText(dir.File("bin.session.jsonl"), std::string("\x7f" "ELF\x02\x01\x1b[31m\n", 11));
+  r = Iloc("validate --input " + dir.File("bin.session.jsonl"), dir);
+  EXPECT_EQ(r.code, 1);
+  for (char c : r.err) {
+    EXPECT_TRUE(c == '\n' || (static_cast<unsigned char>(c) >= 0x20 && c != 0x7f))
+        << "control byte " << static_cast<int>(c) << " in: " << r.err;
+  }
+  EXPECT_NE(r.err.find("\\x7f"), std::string::npos) << r.err;
+}
+
+TEST(Cli, HelpAndVersionFollowTheExitCodes) {
+  testing::TempDir dir("help2");
+  Result r = Iloc("help validate", dir);
+  EXPECT_EQ(r.code, 0);
+  EXPECT_NE(r.out.find("--json"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("--quiet"), std::string::npos) << r.out;
+  r = Iloc("help nosuch", dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("unknown command 'nosuch'"), std::string::npos) << r.err;
+  r = Iloc("", dir);  // a usage error: help on stderr, nothing on stdout
+  EXPECT_EQ(r.code, 1);
+  EXPECT_TRUE(r.out.empty()) << r.out;
+  EXPECT_NE(r.err.find("Commands:"), std::string::npos) << r.err;
+  EXPECT_EQ(Iloc("version --bogus", dir).code, 1);
+  // Every command's help lists each of its flags with a description.
+  r = Iloc("help", dir);
+  for (const char* c : {"import", "validate", "info", "simulate", "steps", "pdr", "fit-pathloss",
+                        "locate", "track", "build-map", "refine", "report", "plan"}) {
+    EXPECT_NE(r.out.find(std::string("  ") + c + " "), std::string::npos) << c;
+    const Result h = Iloc(std::string(c) + " --help", dir);
+    EXPECT_EQ(h.code, 0) << c;
+    std::istringstream lines(h.out);
+    for (std::string line; std::getline(lines, line);) {
+      if (line.rfind("  --", 0) != 0) continue;
+      // "  --name VALUE   description [default: x]": something after the name.
+      EXPECT_GT(line.find_first_not_of(' ', line.find(' ', 4)), 0u) << c << ": " << line;
+      EXPECT_GT(line.size(), 24u) << c << ": a flag without a description: " << line;
+    }
+  }
+}
+
 TEST(Cli, BuildMapRefusesWhatItCannotSolve) {
   testing::TempDir dir("build_map_bad");
   const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
