@@ -57,7 +57,9 @@ int RunPdrCommand(const Args& args) {
   nlohmann::json rows = nlohmann::json::array();
   nlohmann::json trajectories = nlohmann::json::array();
   std::size_t traces = 0;
+  Progress progress(args, "pdr", 0);
   ForEachSession(format, args.GetAll("input"), [&](const Session& s) {
+    progress.Step(s.id);
     ++traces;
     PdrOptions options = base_options;
     if (auto_heading) options.heading.source = DefaultHeadingSource(s.imu);
@@ -102,6 +104,7 @@ int RunPdrCommand(const Args& args) {
                               {"steps", steps}});
     }
   });
+  progress.Done();
 
   if (args.Has("out")) {
     const nlohmann::json doc = {

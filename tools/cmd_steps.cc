@@ -78,7 +78,9 @@ int RunSteps(const Args& args) {
     GroundTruth truth;
     const bool have_truth = args.Has("truth");
     if (have_truth) truth = ReadGroundTruth(args.Get("truth"));
+    Progress progress(args, "steps", 0);
     ForEachSession(format, args.GetAll("input"), [&](const Session& s) {
+      progress.Step(s.id);
       const std::size_t steps = CountSessionSteps(s, options);
       total += steps;
       nlohmann::json row = {{"session", s.id}, {"steps", steps}};
@@ -93,6 +95,7 @@ int RunSteps(const Args& args) {
       }
       rows.push_back(row);
     });
+    progress.Done();
   }
   nlohmann::json out = {{"steps", total}, {"recordings", rows.size()}};
   if (!errors.empty()) {

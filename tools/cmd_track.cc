@@ -243,7 +243,9 @@ int TrackSessions(const Args& args, const std::string& method) {
   }
   nlohmann::json rows = nlohmann::json::array();
   std::set<std::string> seen;
+  Progress progress(args, "tracking", 0);
   ForEachSession("session", args.GetAll("input"), [&](const Session& s) {
+    progress.Step(s.id);
     if (!seen.insert(s.id).second) {
       throw UsageError("session '" + s.id + "' is given twice: the map would learn from it twice");
     }
@@ -257,6 +259,7 @@ int TrackSessions(const Args& args, const std::string& method) {
       have_map = true;
     }
   });
+  progress.Done();
   if (args.Has("save-map") && have_map) {
     LandmarkMap out = FromSlamMap(map, "session", MeasurementKind::kRssi);
     // The model the filter used: the loaded map's where it had one.
