@@ -48,7 +48,7 @@ fi
 echo
 echo "outputs:"
 echo "  $OUT/sim/   sessions and truth remade by iloc simulate"
-echo "  $OUT/map/   map.json, ekf_seed.json, radio_map.json, trajectories/ (iloc build-map)"
+echo "  $OUT/map/   map.json, ekf_seed.json, radio_map.json, trajectories/, report.html (iloc build-map; open it in a browser)"
 echo "  $OUT/walker-3.csv   walker 3 refined against the map of walkers 1 and 2"
 [ -d "$OUT/ilc" ] && echo "  $OUT/ilc/   one iloc.session/1 file per ILC trace"
 exit 0
