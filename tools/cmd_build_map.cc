@@ -332,8 +332,11 @@ int RunBuild(const Args& args, bool refine) {
   if (!r.summary.IsSolutionUsable()) {
     // Nothing written: a previous map or trajectory in the way stays as it was.
     out["written"] = false;
+    // The message names the warnings that made it not usable.
     std::string why = r.summary.message;
-    for (const std::string& w : r.summary.warnings) why += (why.empty() ? "" : "; ") + w;
+    if (why.empty()) {
+      for (const std::string& w : r.summary.warnings) why += (why.empty() ? "" : "; ") + w;
+    }
     std::cerr << "iloc " << (refine ? "refine" : "build-map")
               << ": solution not usable, nothing written: " << why << "\n";
   } else if (refine) {

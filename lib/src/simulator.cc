@@ -88,6 +88,35 @@ struct KinematicState {
   double gait;        // 0..1 gait amplitude (ramps at start and stop)
 };
 
+// The walker's own acceleration over a stride (m/s^2): vertical bounce
+// (amplitude `vertical`), fore-aft surge and sideways sway (scaled by the
+// gait's 0..1 intensity), at gait phase `phase` (a step every 2 pi).
+Eigen::Vector3d GaitAcceleration(double vertical, double gait, double phase) {
+  return {vertical * (0.75 * std::cos(phase) + 0.25 * std::cos(2 * phase)),
+          0.35 * vertical * std::sin(phase), gait * 0.4 * std::sin(phase / 2)};
+}
+
+// The vertical amplitude whose steady walking gives an activity |a - g|
+// (the norm of GaitAcceleration) with range `range_mps2` over a stride.
+// The range grows monotonically with the amplitude: bisection.
+double GaitAmplitudeForActivityRange(double range_mps2) {
+  auto range_of = [](double vertical) {
+    double lo = 1e300, hi = 0;
+    for (int i = 0; i < 720; ++i) {  // two steps: the sway has half the rate
+      const double n = GaitAcceleration(vertical, 1.0, 4 * 3.14159265358979323846 * i / 720).norm();
+      lo = std::min(lo, n);
+      hi = std::max(hi, n);
+    }
+    return hi - lo;
+  };
+  double a = 0.0, b = 4.0 * range_mps2 + 1.0;
+  for (int it = 0; it < 60; ++it) {
+    const double m = 0.5 * (a + b);
+    (range_of(m) < range_mps2 ? a : b) = m;
+  }
+  return 0.5 * (a + b);
+}
+
 struct WalkResult {
   std::vector<KinematicState> states;
   std::vector<double> step_times_s;
@@ -274,10 +303,14 @@ class SessionSimulator {
     const double pitch0 = DegreesToRadians(plan.pitch_degrees);
     // Longer steps bounce harder: the walker's bounce follows Weinberg's
     // relation L = k (a_max - a_min)^(1/4) with a k of its own (published
-    // values are 0.41-0.5), clamped to what phones record (2-12 m/s^2).
+    // values are 0.41-0.5), the range clamped to what phones record
+    // (2-12 m/s^2). a_max - a_min is the range of the orientation-free
+    // activity |a - g| over a stride (motion/step_length.h), which the
+    // waveform below makes smaller than its vertical amplitude: the
+    // amplitude is solved for so that the activity has that range.
     const double weinberg_k = rng->Uniform(0.42, 0.50);
-    const double gait_accel =
-        std::clamp(std::pow(plan.step_length_m / weinberg_k, 4.0), 2.0, 12.0);
+    const double gait_accel = GaitAmplitudeForActivityRange(
+        std::clamp(std::pow(plan.step_length_m / weinberg_k, 4.0), 2.0, 12.0));
 
     // Attitude per tick (gait sway on pitch and roll).
     std::vector<Eigen::Matrix3d> attitude(n);
@@ -312,11 +345,9 @@ class SessionSimulator {
         // centripetal.
         const Eigen::Vector3d fwd(std::cos(s.yaw), std::sin(s.yaw), 0);
         const Eigen::Vector3d left(-std::sin(s.yaw), std::cos(s.yaw), 0);
-        const double a_v = s.gait * gait_accel *
-                           (0.75 * std::cos(s.phase) + 0.25 * std::cos(2 * s.phase));
-        const double a_f = s.gait * 0.35 * gait_accel * std::sin(s.phase);
-        const double a_l = s.gait * 0.4 * std::sin(s.phase / 2) +
-                           s.speed * s.yaw_rate;
+        const Eigen::Vector3d gait_a = GaitAcceleration(s.gait * gait_accel, s.gait, s.phase);
+        const double a_v = gait_a(0), a_f = gait_a(1);
+        const double a_l = gait_a(2) + s.speed * s.yaw_rate;
         const Eigen::Vector3d a_world =
             a_v * Eigen::Vector3d::UnitZ() + a_f * fwd + a_l * left;
         const Eigen::Vector3d gravity(0, 0, o.gravity_mps2);
