@@ -28,7 +28,7 @@ using Eigen::Vector2d;
 constexpr double kChi2Two95 = 5.991;  // 95 % of a 2-D Gaussian
 const char* const kRefined = "#1f77b4";
 const char* const kDr = "#ff7f0e";
-const char* const kTruth = "#555555";
+const char* const kTruth = "#111111";
 const char* const kSessionColours[] = {"#1f77b4", "#2ca02c", "#d62728", "#9467bd",
                                        "#8c564b", "#e377c2", "#17becf", "#bcbd22",
                                        "#7f7f7f", "#ff7f0e", "#393b79", "#637939"};
@@ -258,7 +258,7 @@ void FloorSpan(const Data& d, Span* x, Span* y) {
 void DrawWalls(const Data& d, SvgPlot* p) {
   if (d.truth == nullptr) return;
   for (const Wall& w : d.truth->building.walls) {
-    p->Segment({w.x0_m, w.y0_m}, {w.x1_m, w.y1_m}, "#999", 1.5);
+    p->Segment({w.x0_m, w.y0_m}, {w.x1_m, w.y1_m}, "#cccccc", 1.5);
   }
 }
 
@@ -290,7 +290,7 @@ Figure FloorFigure(const Data& d) {
   FloorSpan(d, &x, &y);
   SvgPlot p(x, y, Opts(900, 620, "", "x (m)", "y (m)", true));
   DrawWalls(d, &p);
-  for (const Walk& w : d.walks) p.Polyline(Thin(w.refined, 1500), "#bbbbbb", 1.0);
+  for (const Walk& w : d.walks) p.Polyline(Thin(w.refined, 1500), "#f4a582", 1.0);
   std::size_t with_truth = 0;
   double err = 0;
   for (const MapAp& ap : d.map.aps) {
@@ -309,7 +309,7 @@ Figure FloorFigure(const Data& d) {
   }
   for (const auto& [id, xy] : d.true_aps) p.Cross(xy, 3.5, "#d62728");
   p.Legend("estimated AP, 95 % ellipse", kRefined, "dot");
-  p.Legend("refined walks", "#bbbbbb", "line");
+  p.Legend("refined walks", "#f4a582", "line");
   if (!d.true_aps.empty()) p.Legend("true AP (x), error (line)", "#d62728", "line");
   Figure f{"floor", "The floor: access points and their 95 % ellipses", "", p.Svg()};
   f.caption = std::to_string(d.map.aps.size()) + " " +
@@ -320,7 +320,7 @@ Figure FloorFigure(const Data& d) {
     f.caption += "; mean distance to the true position " + Fmt("%.2f", err / with_truth) +
                  " m over " + std::to_string(with_truth);
   }
-  if (d.truth != nullptr && !d.truth->building.walls.empty()) f.caption += "; walls in grey";
+  if (d.truth != nullptr && !d.truth->building.walls.empty()) f.caption += "; walls in light grey";
   f.caption += ". Hover a dot for its id, sigma and readings.";
   return f;
 }
@@ -380,7 +380,7 @@ Figure TrajectoriesFigure(const Data& d, const ReportOptions& o) {
   svgs += "</div>";
   Figure f{"trajectories", "Trajectories: dead reckoning beside refined", "", svgs};
   f.caption = "Per session, zoomed to its walk: the dead reckoning alone (dashed, from the same start) and the "
-              "refined walk" + std::string(any_truth ? ", with the true path in grey" : "") +
+              "refined walk" + std::string(any_truth ? ", with the true path in black (walls light grey)" : "") +
               "; marks: filled = used as anchor, ring = scored only.";
   if (d.walks.size() > n) {
     f.caption += " The first " + std::to_string(n) + " of " + std::to_string(d.walks.size()) +
