@@ -214,6 +214,7 @@ nlohmann::json SummaryJson(const MapBuildResult& r) {
   j["readings_dropped"] = s.readings_dropped;
   j["dropped"] = dropped;
   if (!r.unplaced_sessions.empty()) j["unplaced_sessions"] = r.unplaced_sessions;
+  if (!r.released.empty()) j["released"] = r.released;  // moved since the prior map
   if (r.map.kind == MeasurementKind::kRange) {
     j["range_scale"] = r.map.range_scale;
     j["range_offset_m"] = r.map.range_offset_m;

@@ -6,6 +6,7 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <numeric>
 #include <set>
@@ -255,6 +256,10 @@ class Builder {
   ceres::Solver::Options SolverOptions() const;
   void ComputeCovariance();
   void CheckPriors();
+  // Nightly runs: each prior-map AP re-estimated from tonight's readings
+  // alone (poses held as solved); those that moved significantly lose their
+  // prior, and the problem is solved again. Returns how many.
+  std::size_t ReleaseMovedLandmarks();
   void Collect();
 
   const std::vector<Track>& tracks_;
@@ -280,6 +285,7 @@ class Builder {
   std::unique_ptr<ceres::Problem> problem_;  // the fine stage's, for covariance
   std::vector<int> cov_aps_;                 // APs with a computed covariance
   std::vector<ceres::ResidualBlockId> radio_blocks_;  // the fine problem's radio residuals
+  std::map<std::ptrdiff_t, ceres::ResidualBlockId> prior_blocks_;  // AP index -> its map prior
   Eigen::MatrixXd joint_cov_;
   bool joint_ = false;
 };
@@ -529,10 +535,14 @@ void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
         P->SetParameterBlockConstant(ap.xy.data());
       } else {
         // Robust: an AP that really moved breaks free of where it was.
-        P->AddResidualBlock(PositionPriorFactor::Create(
-                                ap.prior->xy_m, ap.prior->covariance_m2 * prior_.covariance_scale),
-                            prior_loss_, ap.xy.data());
-        if (count) ++sm.anchor_residuals;
+        const ceres::ResidualBlockId id = P->AddResidualBlock(
+            PositionPriorFactor::Create(ap.prior->xy_m,
+                                        ap.prior->covariance_m2 * prior_.covariance_scale),
+            prior_loss_, ap.xy.data());
+        if (count) {
+          ++sm.anchor_residuals;
+          prior_blocks_[&ap - aps_.data()] = id;
+        }
       }
     }
     if (kind_ != MeasurementKind::kRssi || !o_.per_ap_path_loss) continue;
@@ -788,6 +798,85 @@ void Builder::Collect() {
   }
 }
 
+std::size_t Builder::ReleaseMovedLandmarks() {
+  std::vector<int> moved;
+  for (const auto& [index, block] : prior_blocks_) {
+    ApState& ap = aps_[static_cast<std::size_t>(index)];
+    if (ap.obs.size() < o_.min_readings) continue;
+    // Tonight's readings of this AP alone, everything else held as solved.
+    ceres::Problem::Options po;
+    po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    ceres::Problem local(po);
+    std::vector<Vec2> nodes;  // copies: the local problem holds them constant
+    nodes.reserve(ap.obs.size());
+    Vec2 xy = ap.xy;
+    Vec2 pl = o_.per_ap_path_loss ? ap.pl : shared_pl_;
+    Vec2 cal = range_cal_;
+    const std::unique_ptr<ceres::LossFunction> owned_loss(Loss(1.0));
+    ceres::LossFunction* loss = owned_loss.get();
+    for (const auto& [ti, k] : ap.obs) {
+      if (!placed_[static_cast<std::size_t>(ti)]) continue;
+      const Track& t = tracks_[static_cast<std::size_t>(ti)];
+      const TrackReading& r = t.readings[static_cast<std::size_t>(k)];
+      nodes.push_back(nodes_[static_cast<std::size_t>(ti)][static_cast<std::size_t>(r.node)]);
+      double* node = nodes.back().data();
+      if (kind_ == MeasurementKind::kRssi) {
+        local.AddResidualBlock(
+            RssiFactor::Create(r.value, o_.rssi_sigma_db, offsets_[t.device], r.lever_m), loss,
+            node, xy.data(), pl.data());
+        local.SetParameterBlockConstant(pl.data());
+      } else {
+        local.AddResidualBlock(CalibratedRangeFactor::Create(r.value, o_.range_sigma_m), loss,
+                               node, xy.data(), cal.data());
+        local.SetParameterBlockConstant(cal.data());
+      }
+      local.SetParameterBlockConstant(node);
+    }
+    if (nodes.size() < o_.min_readings) continue;
+    ceres::Solver::Options so = DefaultSolverOptions();
+    so.linear_solver_type = ceres::DENSE_QR;
+    so.max_num_iterations = 50;
+    so.num_threads = 1;
+    // From tonight's joint estimate and from where the map had it.
+    Vec2 best = xy;
+    double best_cost = std::numeric_limits<double>::infinity();
+    for (const Vec2& start : {ap.xy, Vec2{ap.prior->xy_m.x(), ap.prior->xy_m.y()}}) {
+      xy = start;
+      ceres::Solver::Summary sum;
+      ceres::Solve(so, &local, &sum);
+      if (sum.IsSolutionUsable() && sum.final_cost < best_cost) {
+        best_cost = sum.final_cost;
+        best = xy;
+      }
+    }
+    xy = best;
+    ceres::Covariance::Options co;
+    co.algorithm_type = ceres::DENSE_SVD;
+    co.null_space_rank = -1;
+    ceres::Covariance cov(co);
+    std::vector<std::pair<const double*, const double*>> blocks = {{xy.data(), xy.data()}};
+    Eigen::Matrix2d C;
+    if (!cov.Compute(blocks, &local) || !cov.GetCovarianceBlock(xy.data(), xy.data(), C.data())) {
+      continue;
+    }
+    const Eigen::Vector2d d(xy[0] - ap.prior->xy_m.x(), xy[1] - ap.prior->xy_m.y());
+    const Eigen::Matrix2d S = ap.prior->covariance_m2 * prior_.covariance_scale + C;
+    const double q = d.dot(S.ldlt().solve(d));
+    if (d.norm() >= prior_.release_min_move_m && q >= prior_.release_mahalanobis2) {
+      moved.push_back(static_cast<int>(index));
+      ap.xy = xy;  // restart it from tonight's own estimate
+    }
+  }
+  for (int index : moved) {
+    problem_->RemoveResidualBlock(prior_blocks_.at(index));
+    prior_blocks_.erase(index);
+    --res_.summary.anchor_residuals;
+    --res_.summary.residuals;
+    res_.released.push_back(aps_[static_cast<std::size_t>(index)].id);
+  }
+  return moved.size();
+}
+
 void CheckTrack(const Track& t) {
   auto bad = [&](const std::string& what) {
     throw std::invalid_argument("track '" + t.id + "': " + what);
@@ -909,6 +998,18 @@ MapBuildResult Builder::Run() {
       res_.summary.fine.total_time_in_seconds;
   if (!res_.summary.fine.IsSolutionUsable()) {
     res_.summary.message = "Ceres: " + res_.summary.fine.message;
+  }
+  if (prior_.map != nullptr && !prior_.hold && prior_.release_moved &&
+      res_.summary.message.empty()) {
+    if (ReleaseMovedLandmarks() > 0) {
+      ceres::Solver::Summary again;
+      ceres::Solve(fine_options, problem_.get(), &again);
+      res_.summary.final_cost = again.final_cost;
+      res_.summary.solve_seconds += again.total_time_in_seconds;
+      if (!again.IsSolutionUsable()) res_.summary.message = "Ceres: " + again.message;
+      res_.summary.fine.iterations.insert(res_.summary.fine.iterations.end(),
+                                          again.iterations.begin(), again.iterations.end());
+    }
   }
   CheckPriors();
   if (o_.compute_covariance && res_.summary.message.empty()) {

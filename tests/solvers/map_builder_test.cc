@@ -277,6 +277,42 @@ TEST(MapBuilder, PreviousMapAsPriorHeldOrSoft) {
   }
 }
 
+TEST(MapBuilder, AnApThatMovedSinceThePriorMapIsReleasedTheOthersHeld) {
+  const Scene a = MakeScene(15, 2.0);
+  MapBuilderOptions o = QuietOptions();
+  o.anchors = AnchorPolicy::Parse("every:10");
+  const MapBuildResult first = BuildMap({a.track}, o);
+  ASSERT_TRUE(first.summary.IsSolutionUsable());
+  // The next night: ap2 moved 8 m (from (15, 17) to (15, 9)); the walk reads
+  // it there. The others stayed.
+  Scene b = MakeScene(16, 2.0);
+  std::mt19937 rng(3);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  const Eigen::Vector2d moved_to(15, 9);
+  for (TrackReading& r : b.track.readings) {
+    if (r.landmark != "ap2") continue;
+    const double d = (b.truth[static_cast<std::size_t>(r.node)] - moved_to).norm();
+    r.value = -40 - 10 * 2.8 * std::log10(std::max(d, 0.1)) + 2.0 * n01(rng);
+  }
+  PriorMap prior{&first.map, false};
+  const MapBuildResult night = BuildMap({b.track}, o, prior);
+  ASSERT_TRUE(night.summary.IsSolutionUsable()) << night.summary.FullReport();
+  EXPECT_EQ(night.released, std::vector<std::string>{"ap2"});
+  EXPECT_LT((night.map.Find("ap2")->xy_m - moved_to).norm(), 1.5);
+  for (const MapAp& ap : night.map.aps) {
+    if (ap.id == "ap2") continue;
+    const MapAp* p = first.map.Find(ap.id);
+    const Eigen::Vector2d d = ap.xy_m - p->xy_m;
+    EXPECT_LT(d.dot(p->covariance_m2.inverse() * d), 13.8) << ap.id;
+  }
+  // Without the release the prior holds it back, short of where it went.
+  prior.release_moved = false;
+  const MapBuildResult held = BuildMap({b.track}, o, prior);
+  EXPECT_TRUE(held.released.empty());
+  EXPECT_GT((held.map.Find("ap2")->xy_m - moved_to).norm(),
+            (night.map.Find("ap2")->xy_m - moved_to).norm());
+}
+
 TEST(MapBuilder, ReportsApsSeenOnceOrFromALine) {
   Scene sc = MakeScene(17, 2.0);
   sc.track.readings.push_back({3, "seen-once", -60});

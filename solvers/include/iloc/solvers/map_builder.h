@@ -220,6 +220,15 @@ struct PriorMap {
   /// this are left out, with their readings: a held AP that is really
   /// unknown would pull the walk anywhere.
   double max_ap_sigma_m = 1e9;
+  /// Nightly runs: after the solve, each of its APs is re-estimated from the
+  /// new readings alone (the poses held as solved); one whose displacement
+  /// is at least release_min_move_m and significant under both covariances
+  /// (Mahalanobis^2 >= release_mahalanobis2, 13.8 = 99.9 % for 2 dof) loses
+  /// its prior and the problem is solved again: the prior would otherwise
+  /// hold a moved AP near where it was (MapBuildResult::released).
+  bool release_moved = true;
+  double release_min_move_m = 3.0;
+  double release_mahalanobis2 = 13.8;
 };
 
 struct DroppedLandmark {
@@ -292,6 +301,9 @@ struct MapBuildResult {
   /// Sessions left out: no anchor, no known start and no reading of a
   /// mapped landmark, so nothing places them.
   std::vector<std::string> unplaced_sessions;
+  /// Prior-map APs that moved (PriorMap::release_moved): solved without
+  /// their prior.
+  std::vector<std::string> released;
   MapBuildSummary summary;
   /// Filled when MapBuilderOptions::record_convergence.
   ConvergenceTrace convergence;
