@@ -291,6 +291,8 @@ int RunBuild(const Args& args, bool refine) {
     prior.map = &prior_map;
     prior.hold = refine ? args.GetChoice("hold", {"fixed", "soft"}) == "fixed" : false;
     prior.max_ap_sigma_m = args.GetDouble("max-ap-sigma-m", 0.01, 1e9);
+    // One notion of "moved": the release and changes.json use the same threshold.
+    if (!refine) prior.release_min_move_m = moved_threshold_m;
   }
   const std::string fixes = args.GetChoice("fixes", {"none", "wknn"});
   std::size_t n_fixes = 0;

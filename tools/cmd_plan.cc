@@ -3,7 +3,9 @@
 #include <filesystem>
 #include <iostream>
 #include <cctype>
+#include <cstdio>
 #include <map>
+#include <set>
 #include <sstream>
 
 #include "commands.h"
@@ -14,26 +16,34 @@
 namespace iloc::tools {
 namespace {
 
-// Single-quoted for sh unless it is plainly safe.
+// Single-quoted for sh unless it is plainly safe ('=' is not: a first
+// word with one is an environment assignment).
 std::string ShellQuote(const std::string& s) {
   const bool safe = !s.empty() && s.find_first_not_of(
                                       "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ"
-                                      "0123456789_-./=:,+@%") == std::string::npos;
+                                      "0123456789_-./:,+@%") == std::string::npos;
   if (safe) return s;
   std::string q = "'";
   for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
   return q + "'";
 }
 
-// A folder name from a building and floor: letters, digits, '-', '_', '.'.
+// A folder name for a building or floor name, one-to-one: letters, digits
+// and '-' stay, every other byte becomes %XX ('_', which joins building and
+// floor, and '.', so that no name is "." or ".."). Empty: "unknown".
 std::string Slug(const std::string& s) {
+  if (s.empty()) return "unknown";
   std::string out;
-  for (char c : s) {
-    out += (std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' || c == '.')
-               ? c
-               : '_';
+  char hex[4];
+  for (unsigned char c : s) {
+    if (std::isalnum(c) || c == '-') {
+      out += static_cast<char>(c);
+    } else {
+      std::snprintf(hex, sizeof(hex), "%%%02X", c);
+      out += hex;
+    }
   }
-  return out.empty() ? "unknown" : out;
+  return out;
 }
 
 int RunPlan(const Args& args) {
@@ -41,6 +51,7 @@ int RunPlan(const Args& args) {
   const std::string by = args.GetChoice("by", {"floor", "building"});
   const std::string root =
       std::filesystem::absolute(args.Get("out-root")).lexically_normal().string();
+  if (args.Has("out")) CheckOutputFile(args.Get("out"));
   std::vector<std::string> files = format == "ilc" ? std::vector<std::string>{}
                                                    : CollectSessionFiles(args.GetAll("input"));
   if (format == "ilc") {
@@ -53,10 +64,19 @@ int RunPlan(const Args& args) {
   // fails the plan, not a job on the cluster hours later.
   std::map<std::string, std::vector<std::string>> groups;
   std::map<std::string, std::pair<std::string, std::string>> names;
+  std::map<std::string, std::string> ids;  // session id -> file
+  std::set<std::string> seen_files;
   Progress progress(args, "reading", files.size());
   for (const std::string& f : files) {
     progress.Step(f);
+    // The same file named twice (a folder and a file in it) is one input.
+    if (!seen_files.insert(std::filesystem::weakly_canonical(f).string()).second) continue;
     const Session s = format == "ilc" ? ReadIlcTrace(f) : ReadSession(f);
+    const auto [it, fresh] = ids.emplace(s.id, f);
+    if (!fresh) {
+      throw UsageError("session '" + s.id + "' is in both " + it->second + " and " + f +
+                       ": build-map would refuse the job");
+    }
     const std::string key = by == "floor" ? Slug(s.building) + "_" + Slug(s.floor) : Slug(s.building);
     // Absolute: a job runs from wherever the scheduler starts it.
     groups[key].push_back(std::filesystem::absolute(f).lexically_normal().string());
@@ -132,8 +152,8 @@ Command MakePlanCommand() {
              {"prior-root", "DIR", "last night's OUT-ROOT: a job warm-starts from its floor's "
                                    "map.json there when it exists (--prior-map)"},
              {"build-flags", "FLAGS", "more build-map flags for every job, in the = form: "
-                                      "--build-flags='--anchors every:2' (repeatable)", "", false,
-              true},
+                                      "--build-flags='--anchors every:2' (repeatable; split at "
+                                      "spaces, no quoting inside)", "", false, true},
              {"iloc", "PATH", "the iloc executable the jobs run", "iloc"},
              {"out", "FILE", "write the commands here (atomically) instead of stdout"}};
   c.run = RunPlan;

@@ -16,6 +16,7 @@ int RunReport(const Args& args) {
   if (!std::filesystem::is_directory(dir)) {
     throw UsageError("--map: '" + dir + "' is not a folder (give build-map's --out folder)");
   }
+  CheckOutputFile(args.Get("out"));
   GroundTruth truth;
   const bool have_truth = args.Has("truth");
   if (have_truth) truth = ReadGroundTruth(args.Get("truth"));

@@ -142,6 +142,9 @@ OutputLock::OutputLock(const std::string& dir) : path_(dir + "/.iloc.lock") {
 
 OutputLock::~OutputLock() { std::remove(path_.c_str()); }
 
-void PrintJson(const nlohmann::json& j) { std::cout << j.dump(2) << "\n"; }
+void PrintJson(const nlohmann::json& j) {
+  // Invalid UTF-8 (a file name, say) is replaced, not thrown on.
+  std::cout << j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
+}
 
 }  // namespace iloc::tools

@@ -57,6 +57,9 @@ std::string Printable(const std::string& text) {
     bool ok = len > 0 && i + len <= n;
     for (std::size_t k = 1; ok && k < len; ++k) ok = (b[i + k] >> 6) == 0x2;
     if (ok && len == 1 && (c < 0x20 || c == 0x7f) && c != '\n') ok = false;
+    if (ok && len == 2 && c == 0xc2 && b[i + 1] < 0xa0) ok = false;  // C1 controls
+    if (ok && len == 2 && c < 0xc2) ok = false;                     // overlong
+    if (ok && len == 3 && c == 0xed && b[i + 1] >= 0xa0) ok = false;  // surrogates
     if (!ok) {
       std::snprintf(hex, sizeof(hex), "\\x%02x", c);
       out += hex;
@@ -97,6 +100,11 @@ int main(int argc, char** argv) {
   if (std::string(argv[1]) == "help" || std::string(argv[1]) == "--help" ||
       std::string(argv[1]) == "-h") {
     if (argc >= 3) {  // iloc help <command>
+      const std::string what = argv[2];
+      if (what == "help" || what == "version") {
+        PrintHelp(commands, std::cout);
+        return 0;
+      }
       for (const Command& c : commands) {
         if (c.name == argv[2]) {
           PrintCommandHelp(c);
@@ -111,6 +119,10 @@ int main(int argc, char** argv) {
   }
   const std::string name = argv[1];
   if (name == "version" || name == "--version") {
+    if (argc == 3 && (std::string(argv[2]) == "--help" || std::string(argv[2]) == "-h")) {
+      std::cout << "iloc version: prints the version\n";
+      return 0;
+    }
     if (argc > 2) {
       std::cerr << "iloc version: takes no arguments ('" << Printable(argv[2]) << "' given)\n";
       return 1;

@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <set>
 
 #include "commands.h"
 #include "iloc/io/atomic_file.h"
@@ -25,6 +28,14 @@ Eigen::Vector2d TrueAt(const SessionTruth& truth, TimeNs t) {
   const TruePose& a = *(it - 1);
   const double w = b.t_ns == a.t_ns ? 0.0 : static_cast<double>(t - a.t_ns) / (b.t_ns - a.t_ns);
   return {a.x_m + w * (b.x_m - a.x_m), a.y_m + w * (b.y_m - a.y_m)};
+}
+
+// A text field of a CSV row, quoted (RFC 4180) when it has to be.
+std::string CsvField(const std::string& s) {
+  if (s.find_first_of(",\"\r\n") == std::string::npos) return s;
+  std::string q = "\"";
+  for (char c : s) q += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return q + "\"";
 }
 
 const SessionTruth* FindTruth(const GroundTruth* truth, const std::string& id) {
@@ -51,7 +62,7 @@ void WriteMarks(const std::string& path, const MapBuildResult& r,
       std::snprintf(buf, sizeof(buf), ",%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%d\n", NsToSeconds(tm),
                     t.marks[m].xy_m.x(), t.marks[m].xy_m.y(), p.x(), p.y(), d.x(), d.y(),
                     anchor ? 1 : 0);
-      csv += rt.id + buf;
+      csv += CsvField(rt.id) + buf;
     }
   }
   WriteStringAtomically(path, csv);
@@ -79,9 +90,12 @@ void WriteReadings(const std::string& path, const MapBuildResult& r,
           r.map.kind == MeasurementKind::kRange
               ? r.map.range_scale * d + r.map.range_offset_m
               : PredictRssiDbm(d, ap->second->path_loss.a_dbm, ap->second->path_loss.gamma) + offset;
-      std::snprintf(buf, sizeof(buf), "%s,%.3f,%s,%.2f,%.3f,%.3f,%.3f,%.2f\n", rt.id.c_str(),
-                    NsToSeconds(rt.node_t_ns[rd.node]), rd.landmark.c_str(), rd.value, p.x(),
-                    p.y(), d, predicted);
+      csv += CsvField(rt.id);
+      std::snprintf(buf, sizeof(buf), ",%.3f,", NsToSeconds(rt.node_t_ns[rd.node]));
+      csv += buf;
+      csv += CsvField(rd.landmark);
+      std::snprintf(buf, sizeof(buf), ",%.2f,%.3f,%.3f,%.3f,%.2f\n", rd.value, p.x(), p.y(), d,
+                    predicted);
       csv += buf;
     }
   }
@@ -94,8 +108,9 @@ void WriteConvergence(const std::string& path, const ConvergenceTrace& c) {
   char buf[256];
   for (std::size_t k = 0; k < c.ap_xy_m.size(); ++k) {
     for (std::size_t a = 0; a < c.ids.size(); ++a) {
-      std::snprintf(buf, sizeof(buf), "%zu,%.10g,%s,%.4f,%.4f\n", k, c.cost[k], c.ids[a].c_str(),
-                    c.ap_xy_m[k][a].x(), c.ap_xy_m[k][a].y());
+      std::snprintf(buf, sizeof(buf), "%zu,%.10g,", k, c.cost[k]);
+      csv += buf + CsvField(c.ids[a]);
+      std::snprintf(buf, sizeof(buf), ",%.4f,%.4f\n", c.ap_xy_m[k][a].x(), c.ap_xy_m[k][a].y());
       csv += buf;
     }
   }
@@ -135,6 +150,15 @@ void WriteMapOutputs(const std::string& dir, const MapBuildResult& r,
   WriteLandmarkMap(dir + "/map.json", marginal);
   WriteLandmarkMap(dir + "/ekf_seed.json", r.map);
   EnsureDirectory(dir + "/trajectories");
+  // A folder written before may hold sessions this run does not have: they
+  // would stand beside tonight's as if they belonged to this map.
+  std::set<std::string> mine;
+  for (const RefinedTrack& t : r.tracks) mine.insert(t.id + ".csv");
+  for (const auto& e : std::filesystem::directory_iterator(dir + "/trajectories")) {
+    if (e.path().extension() == ".csv" && !mine.count(e.path().filename().string())) {
+      std::filesystem::remove(e.path());
+    }
+  }
   for (const RefinedTrack& t : r.tracks) {
     WriteTrajectory(dir + "/trajectories/" + t.id + ".csv", t, FindTruth(truth, t.id));
   }
@@ -146,8 +170,15 @@ void WriteMapOutputs(const std::string& dir, const MapBuildResult& r,
     fo.grid_m = grid_m;
     WriteRadioMapFile(dir + "/radio_map.json", MakeFingerprintTable(r, sessions, fo));
   }
-  WriteStringAtomically(dir + "/summary.json", summary.dump(2) + "\n");
-  WriteReport(dir, truth, dir + "/report.html");
+  WriteStringAtomically(dir + "/summary.json",
+                        summary.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
+  // The report is for people: if it cannot be made, the map still stands.
+  try {
+    WriteReport(dir, truth, dir + "/report.html");
+  } catch (const std::exception& e) {
+    std::cerr << "iloc build-map: warning: " << dir << "/report.html not written: " << e.what()
+              << "\n";
+  }
 }
 
 }  // namespace iloc::tools

@@ -44,6 +44,7 @@ struct Table {
   std::string path;
   std::vector<std::string> header;
   std::vector<std::vector<std::string>> rows;
+  std::vector<std::size_t> lines;  // each row's line number in the file
 
   int Column(const std::string& name, bool required = true) const {
     for (std::size_t i = 0; i < header.size(); ++i) {
@@ -56,21 +57,44 @@ struct Table {
     const std::string& s = rows[row][static_cast<std::size_t>(col)];
     char* end = nullptr;
     const double v = std::strtod(s.c_str(), &end);
-    if (s.empty() || end != s.c_str() + s.size() || !std::isfinite(v)) {
-      throw ParseError(path, row + 2, "column '" + header[static_cast<std::size_t>(col)] +
-                                          "': not a finite number: '" + s + "'");
+    // Positions, times and costs of a real run stay far inside 1e12: beyond,
+    // distances between them would overflow.
+    if (s.empty() || end != s.c_str() + s.size() || !std::isfinite(v) || std::abs(v) > 1e12) {
+      throw ParseError(path, lines[row], "column '" + header[static_cast<std::size_t>(col)] +
+                                             "': not a finite number within 1e12: '" + s + "'");
     }
     return v;
   }
 };
 
-std::vector<std::string> SplitComma(const std::string& line) {
-  std::vector<std::string> out;
+// One CSV line (RFC 4180 quoting: "a,b" and "" inside quotes), or false
+// when a quote is not closed.
+bool SplitCsv(const std::string& line, std::vector<std::string>* out) {
+  out->clear();
   std::string field;
-  std::istringstream in(line);
-  while (std::getline(in, field, ',')) out.push_back(field);
-  if (!line.empty() && line.back() == ',') out.emplace_back();
-  return out;
+  bool quoted = false;
+  for (std::size_t i = 0; i < line.size(); ++i) {
+    const char c = line[i];
+    if (quoted) {
+      if (c == '"' && i + 1 < line.size() && line[i + 1] == '"') {
+        field += '"';
+        ++i;
+      } else if (c == '"') {
+        quoted = false;
+      } else {
+        field += c;
+      }
+    } else if (c == '"') {
+      quoted = true;
+    } else if (c == ',') {
+      out->push_back(field);
+      field.clear();
+    } else {
+      field += c;
+    }
+  }
+  out->push_back(field);
+  return !quoted;
 }
 
 Table ReadTable(const std::string& path) {
@@ -80,17 +104,19 @@ Table ReadTable(const std::string& path) {
   t.path = path;
   std::string line;
   if (!std::getline(in, line)) throw ParseError(path, 1, "empty file (no header row)");
-  t.header = SplitComma(line);
+  if (!SplitCsv(line, &t.header)) throw ParseError(path, 1, "a quote is not closed");
   std::size_t n = 1;
+  std::vector<std::string> f;
   while (std::getline(in, line)) {
     ++n;
     if (line.empty()) continue;
-    std::vector<std::string> f = SplitComma(line);
+    if (!SplitCsv(line, &f)) throw ParseError(path, n, "a quote is not closed");
     if (f.size() != t.header.size()) {
       throw ParseError(path, n, std::to_string(f.size()) + " fields, the header has " +
                                     std::to_string(t.header.size()));
     }
-    t.rows.push_back(std::move(f));
+    t.rows.push_back(f);
+    t.lines.push_back(n);
   }
   return t;
 }
@@ -203,7 +229,7 @@ Data Load(const std::string& dir, const GroundTruth* truth) {
     for (std::size_t r = 0; r < t.rows.size(); ++r) {
       const double it = t.Number(r, ci);
       if (!(it >= 0) || it > 1e6 || it != std::floor(it)) {
-        throw ParseError(t.path, r + 2, "column 'iteration': not a count");
+        throw ParseError(t.path, t.lines[r], "column 'iteration': not a count");
       }
       const std::size_t k = static_cast<std::size_t>(it);
       if (k >= d.cost.size()) {
@@ -271,9 +297,14 @@ std::string FigureHtml(const Figure& f) {
          "<figcaption>" + XmlEscape(f.caption) + "</figcaption></figure>\n";
 }
 
+// Numbers the plots of one page (their clip paths), from 1 for each
+// MakeReport: the same folder gives the same page.
+thread_local int plot_counter = 0;
+
 SvgPlot::Options Opts(double w, double h, const std::string& title, const std::string& xl,
                       const std::string& yl, bool equal = false) {
   SvgPlot::Options o;
+  o.id = "plot" + std::to_string(++plot_counter);
   o.width_px = w;
   o.height_px = h;
   o.title = title;
@@ -585,13 +616,16 @@ std::optional<Figure> RadioMapFigure(const Data& d, const ReportOptions& o) {
   const double lo = -100, hi = -30;
   // About 45 cells across, square.
   const double cell = std::max(x.hi - x.lo, y.hi - y.lo) / 45.0;
+  const int nx = static_cast<int>(std::min(60.0, std::ceil((x.hi - x.lo) / cell)));
+  const int ny = static_cast<int>(std::min(60.0, std::ceil((y.hi - y.lo) / cell)));
   std::string svgs = "<div class=\"grid\">";
   for (const MapAp* ap : MostRead(d, o.max_ap_panels)) {
     SvgPlot::Options opts = Opts(430, 320, ap->id, "x (m)", "y (m)", true);
     opts.colour_bar = true;
     SvgPlot p(x, y, opts);
-    for (double cx = x.lo; cx < x.hi; cx += cell) {
-      for (double cy = y.lo; cy < y.hi; cy += cell) {
+    for (int i = 0; i < nx; ++i) {
+      for (int j = 0; j < ny; ++j) {
+        const double cx = x.lo + i * cell, cy = y.lo + j * cell;
         const Vector2d c(cx + cell / 2, cy + cell / 2);
         const double rssi =
             PredictRssiDbm((c - ap->xy_m).norm(), ap->path_loss.a_dbm, ap->path_loss.gamma);
@@ -805,7 +839,9 @@ std::optional<Figure> ConvergenceFigure(const Data& d) {
   f.caption = std::string("Each landmark's distance ") +
               (truth ? "to its true position" : "to its final position") +
               " after every Levenberg-Marquardt iteration of the final solve (iteration 0: the "
-              "multi-start trilateration guess); dark: the mean over " +
+              "multi-start trilateration guess, or the previous map's positions; in a nightly run "
+              "that released moved APs, the solve that follows continues the count); dark: the "
+              "mean over " +
               std::to_string(ids.size()) + "." + costs;
   return f;
 }
@@ -901,6 +937,7 @@ window.addEventListener('load', function () {
 std::string MakeReport(const std::string& dir, const GroundTruth* truth,
                        const ReportOptions& options, std::vector<std::string>* figures) {
   const Data d = Load(dir, truth);
+  plot_counter = 0;
   std::vector<Figure> figs;
   figs.push_back(FloorFigure(d));
   if (!d.walks.empty()) figs.push_back(TrajectoriesFigure(d, options));

@@ -45,7 +45,11 @@ Span Span::Padded(double fraction) const {
 
 std::vector<double> NiceTicks(Span s, int count) {
   std::vector<double> ticks;
-  if (s.empty() || !(s.hi > s.lo) || count < 1) return ticks;
+  if (s.empty() || !(s.hi > s.lo) || count < 1 || !std::isfinite(s.lo) || !std::isfinite(s.hi)) {
+    return ticks;
+  }
+  // A span too narrow for its magnitude has no representable steps.
+  if (s.hi - s.lo < 1e-9 * std::max(std::abs(s.lo), std::abs(s.hi))) return ticks;
   const double raw = (s.hi - s.lo) / count;
   const double mag = std::pow(10.0, std::floor(std::log10(raw)));
   double step = mag;
@@ -53,7 +57,10 @@ std::vector<double> NiceTicks(Span s, int count) {
     step = m * mag;
     if (step >= raw) break;
   }
-  for (double v = std::ceil(s.lo / step - 1e-9) * step; v <= s.hi + 1e-9 * step; v += step) {
+  const double first = std::ceil(s.lo / step - 1e-9);
+  for (int k = 0; k <= 4 * count + 4; ++k) {  // bounded: at most a few per count
+    const double v = (first + k) * step;
+    if (v > s.hi + 1e-9 * step) break;
     ticks.push_back(std::abs(v) < 1e-12 * step ? 0.0 : v);
   }
   return ticks;
@@ -106,6 +113,9 @@ std::string XmlEscape(const std::string& text) {
 }
 
 SvgPlot::SvgPlot(Span x, Span y, const Options& o) : x_(x), y_(y), o_(o) {
+  for (Span* s : {&x_, &y_}) {  // nothing drawable from a span that is not finite
+    if (!std::isfinite(s->lo) || !std::isfinite(s->hi) || s->empty()) *s = {0, 1};
+  }
   if (o_.log_x) {
     x_.lo = std::log10(std::max(x_.lo, 1e-6));
     x_.hi = std::log10(std::max(x_.hi, 1e-6));
@@ -143,8 +153,9 @@ void SvgPlot::Polyline(const std::vector<Eigen::Vector2d>& points, const std::st
   std::string pts;
   pts.reserve(points.size() * 12);
   for (const Eigen::Vector2d& p : points) {
-    if (!p.allFinite()) continue;
-    pts += Num(Px(p.x())) + "," + Num(Py(p.y())) + " ";
+    const double px = Px(p.x()), py = Py(p.y());
+    if (!std::isfinite(px) || !std::isfinite(py)) continue;
+    pts += Num(px) + "," + Num(py) + " ";
   }
   char op[16];
   std::snprintf(op, sizeof(op), "%.2f", opacity);
@@ -156,14 +167,14 @@ void SvgPlot::Polyline(const std::vector<Eigen::Vector2d>& points, const std::st
 
 void SvgPlot::Dot(const Eigen::Vector2d& p, double r_px, const std::string& fill,
                   const std::string& stroke, const std::string& tooltip) {
-  if (!p.allFinite()) return;
+  if (!std::isfinite(Px(p.x())) || !std::isfinite(Py(p.y()))) return;
   body_ += "<circle cx=\"" + Num(Px(p.x())) + "\" cy=\"" + Num(Py(p.y())) + "\" r=\"" +
            Num(r_px) + "\" fill=\"" + fill + "\" stroke=\"" + stroke + "\" stroke-width=\"0.7\"";
   body_ += tooltip.empty() ? "/>\n" : "><title>" + XmlEscape(tooltip) + "</title></circle>\n";
 }
 
 void SvgPlot::Cross(const Eigen::Vector2d& p, double h, const std::string& colour) {
-  if (!p.allFinite()) return;
+  if (!std::isfinite(Px(p.x())) || !std::isfinite(Py(p.y()))) return;
   const double x = Px(p.x()), y = Py(p.y());
   body_ += "<path d=\"M" + Num(x - h) + " " + Num(y - h) + "L" + Num(x + h) + " " + Num(y + h) +
            "M" + Num(x - h) + " " + Num(y + h) + "L" + Num(x + h) + " " + Num(y - h) +
@@ -172,7 +183,10 @@ void SvgPlot::Cross(const Eigen::Vector2d& p, double h, const std::string& colou
 
 void SvgPlot::Ellipse(const Eigen::Vector2d& centre, const Eigen::Matrix2d& covariance,
                       double k2, const std::string& colour) {
-  if (!centre.allFinite() || !covariance.allFinite()) return;
+  if (!std::isfinite(Px(centre.x())) || !std::isfinite(Py(centre.y())) ||
+      !covariance.allFinite()) {
+    return;
+  }
   const EllipseAxes e = CovarianceEllipse(covariance, k2);
   // Pixels per metre along each axis (equal when equal_aspect).
   const double sx = plot_w_ / (x_.hi - x_.lo), sy = plot_h_ / (y_.hi - y_.lo);
@@ -185,6 +199,10 @@ void SvgPlot::Ellipse(const Eigen::Vector2d& centre, const Eigen::Matrix2d& cova
 
 void SvgPlot::Cell(double x0, double y0, double x1, double y1, const std::string& fill,
                    const std::string& tooltip) {
+  if (!std::isfinite(Px(x0)) || !std::isfinite(Px(x1)) || !std::isfinite(Py(y0)) ||
+      !std::isfinite(Py(y1))) {
+    return;
+  }
   const double px0 = Px(std::min(x0, x1)), px1 = Px(std::max(x0, x1));
   const double py0 = Py(std::max(y0, y1)), py1 = Py(std::min(y0, y1));
   body_ += "<rect x=\"" + Num(px0) + "\" y=\"" + Num(py0) + "\" width=\"" +
@@ -195,6 +213,7 @@ void SvgPlot::Cell(double x0, double y0, double x1, double y1, const std::string
 
 void SvgPlot::Segment(const Eigen::Vector2d& a, const Eigen::Vector2d& b,
                       const std::string& colour, double width_px) {
+  if (!std::isfinite(Px(a.x()) + Py(a.y()) + Px(b.x()) + Py(b.y()))) return;
   body_ += "<line x1=\"" + Num(Px(a.x())) + "\" y1=\"" + Num(Py(a.y())) + "\" x2=\"" +
            Num(Px(b.x())) + "\" y2=\"" + Num(Py(b.y())) + "\" stroke=\"" + colour +
            "\" stroke-width=\"" + Num(width_px) + "\"/>\n";
@@ -202,6 +221,7 @@ void SvgPlot::Segment(const Eigen::Vector2d& a, const Eigen::Vector2d& b,
 
 void SvgPlot::Label(const Eigen::Vector2d& p, const std::string& text, double size_px,
                     const std::string& colour) {
+  if (!std::isfinite(Px(p.x()) + Py(p.y()))) return;
   body_ += "<text x=\"" + Num(Px(p.x()) + 4) + "\" y=\"" + Num(Py(p.y()) - 4) +
            "\" font-size=\"" + Num(size_px) + "\" fill=\"" + colour + "\">" + XmlEscape(text) +
            "</text>\n";
@@ -255,8 +275,7 @@ std::string SvgPlot::Svg() const {
   s += "<rect x=\"" + Num(left_) + "\" y=\"" + Num(top_) + "\" width=\"" + Num(plot_w_) +
        "\" height=\"" + Num(plot_h_) + "\" fill=\"none\" stroke=\"#888\"/>\n";
   // The data, clipped to the plot area.
-  static int clip_id = 0;
-  const std::string clip = "c" + std::to_string(++clip_id);
+  const std::string clip = o_.id.empty() ? "clip" : o_.id;
   s += "<clipPath id=\"" + clip + "\"><rect x=\"" + Num(left_) + "\" y=\"" + Num(top_) +
        "\" width=\"" + Num(plot_w_) + "\" height=\"" + Num(plot_h_) + "\"/></clipPath>\n";
   s += "<g clip-path=\"url(#" + clip + ")\">\n" + body_ + "</g>\n";

@@ -50,6 +50,8 @@ class SvgPlot {
     bool log_x = false;  ///< x axis in log10 (x must be > 0)
     bool colour_bar = false;  ///< leave room for ColourBar() on the right
     std::string title, x_label, y_label;
+    /// Unique within the page (names the plot's clip path).
+    std::string id;
   };
   SvgPlot(Span x, Span y, const Options& options);
 

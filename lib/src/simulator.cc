@@ -98,7 +98,9 @@ Eigen::Vector3d GaitAcceleration(double vertical, double gait, double phase) {
 
 // The vertical amplitude whose steady walking gives an activity |a - g|
 // (the norm of GaitAcceleration) with range `range_mps2` over a stride.
-// The range grows monotonically with the amplitude: bisection.
+// Above about 0.5 m/s^2 the range grows monotonically with the amplitude
+// (below, the fixed sway dominates); the targets are at least 2 m/s^2, so
+// bisection over [0, 4 range + 1] finds it.
 double GaitAmplitudeForActivityRange(double range_mps2) {
   auto range_of = [](double vertical) {
     double lo = 1e300, hi = 0;

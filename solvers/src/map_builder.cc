@@ -223,7 +223,13 @@ class ConvergenceRecorder : public ceres::IterationCallback {
  public:
   ConvergenceRecorder(std::vector<const double*> blocks, ConvergenceTrace* trace)
       : blocks_(std::move(blocks)), trace_(trace) {}
+  /// A solve that continues the trace: its iteration 0 is not a new entry.
+  void Continue() { skip_next_start_ = true; }
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
+    if (s.iteration == 0 && skip_next_start_) {
+      skip_next_start_ = false;
+      return ceres::SOLVER_CONTINUE;
+    }
     trace_->cost.push_back(s.cost);
     std::vector<Eigen::Vector2d> xy;
     xy.reserve(blocks_.size());
@@ -235,6 +241,7 @@ class ConvergenceRecorder : public ceres::IterationCallback {
  private:
   std::vector<const double*> blocks_;
   ConvergenceTrace* trace_;
+  bool skip_next_start_ = false;
 };
 
 class Builder {
@@ -849,10 +856,11 @@ std::size_t Builder::ReleaseMovedLandmarks() {
         best = xy;
       }
     }
+    if (!std::isfinite(best_cost)) continue;  // neither start converged: no verdict
     xy = best;
     ceres::Covariance::Options co;
     co.algorithm_type = ceres::DENSE_SVD;
-    co.null_space_rank = -1;
+    co.null_space_rank = 0;  // a direction tonight's readings do not fix: no verdict
     ceres::Covariance cov(co);
     std::vector<std::pair<const double*, const double*>> blocks = {{xy.data(), xy.data()}};
     Eigen::Matrix2d C;
@@ -871,7 +879,6 @@ std::size_t Builder::ReleaseMovedLandmarks() {
     problem_->RemoveResidualBlock(prior_blocks_.at(index));
     prior_blocks_.erase(index);
     --res_.summary.anchor_residuals;
-    --res_.summary.residuals;
     res_.released.push_back(aps_[static_cast<std::size_t>(index)].id);
   }
   return moved.size();
@@ -1003,12 +1010,17 @@ MapBuildResult Builder::Run() {
       res_.summary.message.empty()) {
     if (ReleaseMovedLandmarks() > 0) {
       ceres::Solver::Summary again;
+      if (recorder) recorder->Continue();
       ceres::Solve(fine_options, problem_.get(), &again);
       res_.summary.final_cost = again.final_cost;
       res_.summary.solve_seconds += again.total_time_in_seconds;
       if (!again.IsSolutionUsable()) res_.summary.message = "Ceres: " + again.message;
-      res_.summary.fine.iterations.insert(res_.summary.fine.iterations.end(),
-                                          again.iterations.begin(), again.iterations.end());
+      // One trace: the second solve's iteration 0 is the first's end.
+      if (again.iterations.size() > 1) {
+        res_.summary.fine.iterations.insert(res_.summary.fine.iterations.end(),
+                                            again.iterations.begin() + 1, again.iterations.end());
+      }
+      res_.summary.residuals = static_cast<std::size_t>(problem_->NumResiduals());
     }
   }
   CheckPriors();

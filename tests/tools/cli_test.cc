@@ -442,6 +442,33 @@ TEST(Cli, PlanWritesOneBuildMapPerFloorThatRuns) {
   EXPECT_NE(r.out.find("--prior-map " + dir.File("maps") + "/corridor_F1/map.json"),
             std::string::npos)
       << r.out;
+  // Distinct names stay distinct jobs ("A B" and "A_B"), and no name
+  // leaves the root.
+  std::filesystem::create_directories(dir.File("names"));
+  const std::string w1 = testing::ReadText(data + "/corridor/corridor-walker-1.session.jsonl");
+  int k = 0;
+  for (const char* building : {"A B", "A_B", ".."}) {
+    std::string text = w1;
+    const std::string from = "\"building\":\"corridor\"";
+    text.replace(text.find(from), from.size(), std::string("\"building\":\"") + building + "\"");
+    const std::string id = "\"id\":\"corridor-walker-1\"";
+    text.replace(text.find(id), id.size(), "\"id\":\"w" + std::to_string(k) + "\"");
+    testing::WriteText(dir.File("names/w" + std::to_string(k++) + ".session.jsonl"), text);
+  }
+  r = Iloc("plan --input " + dir.File("names") + " --by building --out-root " + dir.File("root") +
+               " --json",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json named = nlohmann::json::parse(r.out);
+  ASSERT_EQ(named["count"], 3) << r.out;
+  std::set<std::string> outs;
+  for (const auto& job : named["jobs"]) {
+    const std::string o = job["out"].get<std::string>();
+    outs.insert(o);
+    EXPECT_EQ(o.rfind(dir.File("root") + "/", 0), 0u) << o;
+    EXPECT_EQ(o.find("/.."), std::string::npos) << o;
+  }
+  EXPECT_EQ(outs.size(), 3u);
   // A bad file fails the plan, not a job later.
   std::filesystem::create_directories(dir.File("bad"));
   testing::WriteText(dir.File("bad/x.session.jsonl"), "{\"format\":\"iloc.session/1\"\n");

@@ -21,6 +21,21 @@ TEST(Svg, NiceTicksAreRoundAndCoverTheSpan) {
   EXPECT_TRUE(NiceTicks(Span::Empty(), 4).empty());
 }
 
+TEST(Svg, DegenerateSpansGiveNoTicksAndNoNanInTheFigure) {
+  // Too narrow for its magnitude (the loop would never advance), not finite.
+  EXPECT_TRUE(NiceTicks({1e17, 1e17 + 32}, 5).empty());
+  EXPECT_TRUE(NiceTicks({0, INFINITY}, 5).empty());
+  EXPECT_LE(NiceTicks({0, 1}, 1000).size(), 1001u);
+  SvgPlot p({0, INFINITY}, {NAN, 1}, {});
+  p.Polyline({{0, 0}, {1e300, -1e300}, {NAN, 1}}, "#000");
+  p.Dot({INFINITY, 0}, 2, "#000");
+  p.Segment({0, 0}, {NAN, 0}, "#000");
+  p.Cell(0, 0, INFINITY, 1, "#000");
+  const std::string svg = p.Svg();
+  EXPECT_EQ(svg.find("nan"), std::string::npos) << svg;
+  EXPECT_EQ(svg.find("inf"), std::string::npos) << svg;
+}
+
 TEST(Svg, CovarianceEllipseHasTheChiSquareAxesAndTheMajorDirection) {
   const double k2 = 5.991;  // 95 %, 2 dof
   EllipseAxes e = CovarianceEllipse((Eigen::Matrix2d() << 4, 0, 0, 1).finished(), k2);
