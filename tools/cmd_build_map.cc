@@ -292,7 +292,10 @@ int RunBuild(const Args& args, bool refine) {
     prior.hold = refine ? args.GetChoice("hold", {"fixed", "soft"}) == "fixed" : false;
     prior.max_ap_sigma_m = args.GetDouble("max-ap-sigma-m", 0.01, 1e9);
     // One notion of "moved": the release and changes.json use the same threshold.
-    if (!refine) prior.release_min_move_m = moved_threshold_m;
+    if (!refine) {
+      prior.release_min_move_m = moved_threshold_m;
+      prior.release_moved = args.GetChoice("release-moved", {"on", "off"}) == "on";
+    }
   }
   const std::string fixes = args.GetChoice("fixes", {"none", "wknn"});
   std::size_t n_fixes = 0;
@@ -447,7 +450,9 @@ Command MakeBuildMapCommand() {
                   {"grid-m", "M", "radio map grid spacing (m)", "2"},
                   {"moved-threshold-m", "M", "with --prior-map: an AP moved when its displacement is "
                                              "this large and significant under both covariances "
-                                             "(DIR/changes.json)", "3"}});
+                                             "(DIR/changes.json)", "3"},
+                  {"release-moved", "ON", "with --prior-map: prior APs that tonight's readings alone "
+                                          "place elsewhere lose their prior (on|off)", "on"}});
   c.run = [](const Args& args) { return RunBuild(args, false); };
   return c;
 }
