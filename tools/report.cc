@@ -801,9 +801,13 @@ std::optional<Figure> ConvergenceFigure(const Data& d) {
   const bool truth = !d.true_aps.empty();
   // Per iteration: each landmark's distance to the truth (or to where it
   // ended), and the mean.
+  // The landmarks of the map: those the data did not place (left out for
+  // their sigma) wander far and would set the scale.
+  std::set<std::string> mapped;
+  for (const MapAp& ap : d.map.aps) mapped.insert(ap.id);
   std::vector<std::string> ids;
   for (const auto& [id, xy] : last) {
-    if (!truth || d.true_aps.count(id)) ids.push_back(id);
+    if (mapped.count(id) && (!truth || d.true_aps.count(id))) ids.push_back(id);
   }
   if (ids.empty()) return std::nullopt;
   std::vector<std::vector<Vector2d>> lines(ids.size());
@@ -824,6 +828,20 @@ std::optional<Figure> ConvergenceFigure(const Data& d) {
     }
     if (c > 0) mean.emplace_back(static_cast<double>(k), s / c);
   }
+  // A landmark that wanders far for a few iterations (a weakly fixed
+  // direction) would flatten the rest: the axis stops at the 95th
+  // percentile of all the distances (or 3x the mean's largest), say so.
+  std::vector<double> all;
+  double mean_hi = 0;
+  for (const auto& l : lines) {
+    for (const Vector2d& v : l) all.push_back(v.y());
+  }
+  for (const Vector2d& v : mean) mean_hi = std::max(mean_hi, v.y());
+  std::sort(all.begin(), all.end());
+  const double cap = all.empty() ? hi
+                                 : std::max(3 * mean_hi, all[static_cast<std::size_t>(0.95 * (all.size() - 1))]);
+  const bool clipped = hi > 1.05 * cap;
+  if (clipped) hi = cap;
   SvgPlot p(Span{0, static_cast<double>(d.conv_xy.size() - 1)}, Span{0, hi * 1.05},
             Opts(560, 380, "", "solver iteration",
                  truth ? "distance to the true position (m)" : "distance to the final position (m)"));
@@ -841,8 +859,10 @@ std::optional<Figure> ConvergenceFigure(const Data& d) {
               " after every Levenberg-Marquardt iteration of the final solve (iteration 0: the "
               "multi-start trilateration guess, or the previous map's positions; in a nightly run "
               "that released moved APs, the solve that follows continues the count); dark: the "
-              "mean over " +
-              std::to_string(ids.size()) + "." + costs;
+              "mean over the " + std::to_string(ids.size()) + " landmarks of the map." + costs +
+              (clipped ? " The axis stops at " + Fmt("%.0f", hi) +
+                             " m: some landmarks wander farther during the solve (clipped)."
+                       : "");
   return f;
 }
 
