@@ -743,7 +743,8 @@ std::optional<Figure> SimilarityFigure(const Data& d, const ReportOptions& o) {
 
 std::optional<Figure> KnnErrorFigure(const Data& d) {
   if (!d.radio) return std::nullopt;
-  std::vector<const RadioSample*> cells = WalkCells(d, 1u << 30);
+  // At most 3000 cells (evenly thinned): the walk ordering is quadratic.
+  std::vector<const RadioSample*> cells = WalkCells(d, 3000);
   if (cells.size() < 20) return std::nullopt;
   // Two folds: alternate cells of the walk order locate with the others.
   std::vector<Vector2d> where;
@@ -788,7 +789,7 @@ std::optional<Figure> KnnErrorFigure(const Data& d) {
   p.ColourBar(0, p95, "m");
   Figure f{"knn-error", "Per-location KNN error (thesis Fig. 4.11)", "", p.Svg()};
   f.caption = "Weighted KNN (k = 10, the library's default) on the fingerprint cells measured "
-              "along the walks, two folds (alternate cells of the walk order locate with the "
+              "along the walks (at most 3000), two folds (alternate cells of the walk order locate with the "
               "others): the error at each cell, colour capped at its 95th percentile. Mean " +
               Fmt("%.2f", mean) + " m, median " + Fmt("%.2f", sorted[sorted.size() / 2]) +
               " m over " + std::to_string(err.size()) + " cells; rings: the map's APs.";
