@@ -69,6 +69,10 @@ int RunPlan(const Args& args) {
   Progress progress(args, "reading", files.size());
   for (const std::string& f : files) {
     progress.Step(f);
+    // One job per line: a path with a line break would split its job.
+    if (f.find_first_of("\r\n") != std::string::npos) {
+      throw UsageError("--input: a path with a line break cannot go into a plan: '" + f + "'");
+    }
     // The same file named twice (a folder and a file in it) is one input.
     if (!seen_files.insert(std::filesystem::weakly_canonical(f).string()).second) continue;
     const Session s = format == "ilc" ? ReadIlcTrace(f) : ReadSession(f);
