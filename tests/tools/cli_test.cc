@@ -493,6 +493,18 @@ TEST(Cli, BadInputIsRefusedBeforeAnythingIsWritten) {
   Result r = Iloc("validate --input " + dir.File("evil"), dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("e.session.jsonl:1: field 'id'"), std::string::npos) << r.err;
+  // An id with a comma and quotes is quoted in the CSVs and read back by the report.
+  std::filesystem::create_directories(dir.File("comma"));
+  std::string comma = session;
+  comma.replace(comma.find(id), id.size(), "\"id\":\"a,b \\\"c\\\"\"");
+  testing::WriteText(dir.File("comma/c.session.jsonl"), comma);
+  r = Iloc("build-map --input " + dir.File("comma") + " --out " + dir.File("comma_map") + " --quiet",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(testing::ReadText(dir.File("comma_map/marks.csv")).find("\n\"a,b \"\"c\"\"\",0.000,"),
+            std::string::npos);
+  EXPECT_NE(testing::ReadText(dir.File("comma_map/report.html")).find("data-figure=\"trajectories\""),
+            std::string::npos);
   // A mark 1e308 m away.
   std::string far = session;
   const std::string first_mark = "{\"k\":\"mark\",\"t_ns\":0,\"x_m\":0,";
