@@ -78,11 +78,21 @@ void Args::Parse(int argc, char** argv, int first) {
 }
 
 bool Args::Has(const std::string& name) const {
+  asked_.insert(name);
   return std::any_of(values_.begin(), values_.end(),
                      [&](const auto& v) { return v.first == name; });
 }
 
+std::vector<std::string> Args::Unused() const {
+  std::vector<std::string> unused;
+  for (const auto& v : values_) {
+    if (!asked_.count(v.first)) unused.push_back(v.first);
+  }
+  return unused;
+}
+
 std::vector<std::string> Args::GetAll(const std::string& name) const {
+  asked_.insert(name);
   for (const auto& v : values_) {
     if (v.first == name) return v.second;
   }
@@ -106,7 +116,9 @@ double Args::GetDouble(const std::string& name, double lo, double hi) const {
   char* end = nullptr;
   errno = 0;
   const double v = std::strtod(s.c_str(), &end);
-  if (s.empty() || *end != '\0' || errno != 0 || !std::isfinite(v) || v < lo ||
+  // strtod also reads hexadecimal ("0x10" = 16): not what a user means.
+  const bool hex = s.find_first_of("xX") != std::string::npos;
+  if (s.empty() || *end != '\0' || errno != 0 || hex || !std::isfinite(v) || v < lo ||
       v > hi) {
     std::ostringstream msg;
     msg << "--" << name << ": '" << s << "' is not a number in [" << lo << ", "

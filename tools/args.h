@@ -9,6 +9,7 @@
 // does not start with "--".
 
 #include <functional>
+#include <set>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -51,6 +52,9 @@ class Args {
 
   /// The flags section of `iloc <command> --help`.
   std::string Help() const;
+  /// Flags given on the command line that the command never looked at (in
+  /// the mode it ran, they do not apply).
+  std::vector<std::string> Unused() const;
   bool help_requested() const { return help_; }
 
  private:
@@ -58,6 +62,7 @@ class Args {
   std::string command_;
   std::vector<FlagSpec> specs_;
   std::vector<std::pair<std::string, std::vector<std::string>>> values_;
+  mutable std::set<std::string> asked_;  // flags the command looked at
   bool help_ = false;
 };
 

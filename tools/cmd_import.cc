@@ -38,6 +38,11 @@ int RunImport(const Args& args) {
     files.push_back(out);
   }
   progress.Done();
+  for (const std::string& f : stats.unterminated_files) {
+    std::cerr << "iloc import: warning: " << f
+              << ": the last line has no line break; the file may be cut off (its last value "
+                 "may be short)\n";
+  }
 
   nlohmann::json skipped = nlohmann::json::object();
   for (const auto& [type, n] : stats.skipped_by_type) skipped[type] = n;
@@ -54,6 +59,7 @@ int RunImport(const Args& args) {
                {"duplicate_readings", stats.duplicate_readings},
                {"stale_readings", stats.stale_readings},
                {"out_of_order_lines", stats.out_of_order_lines},
+               {"unterminated_files", stats.unterminated_files},
                {"out", out_dir},
                {"files", files}});
     return 0;

@@ -142,7 +142,14 @@ int main(int argc, char** argv) {
         return 0;
       }
       if (args.Flag("quiet")) FLAGS_minloglevel = google::GLOG_ERROR;
-      return c.run(args);
+      (void)args.Flag("json");  // meaningful everywhere (some commands always print JSON)
+      const int code = c.run(args);
+      // A flag the run never read does not apply to what it did: say so
+      // rather than let the user think it took effect.
+      for (const std::string& f : args.Unused()) {
+        PrintError(c.name, "warning: --" + f + " does not apply here and was ignored");
+      }
+      return code;
     } catch (const iloc::tools::UsageError& e) {
       PrintError(c.name, e.what());
       return 1;

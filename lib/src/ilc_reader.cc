@@ -85,6 +85,8 @@ IlcImportStats& IlcImportStats::operator+=(const IlcImportStats& o) {
   duplicate_readings += o.duplicate_readings;
   stale_readings += o.stale_readings;
   out_of_order_lines += o.out_of_order_lines;
+  unterminated_files.insert(unterminated_files.end(), o.unterminated_files.begin(),
+                            o.unterminated_files.end());
   return *this;
 }
 
@@ -94,6 +96,7 @@ Session ReadIlcTrace(const std::string& path,
   const std::string text = ReadFileToString(path);
   IlcImportStats stats;
   stats.traces = 1;
+  if (!text.empty() && text.back() != '\n') stats.unterminated_files.push_back(path);
   Session session;
   session.id = fs::path(path).stem().string();
   session.source = "ilc:" + fs::path(path).filename().string();

@@ -117,6 +117,21 @@ void ExpectMalformed(const std::string& bad_line, const std::string& needle) {
   EXPECT_EQ(stats.malformed_lines, 1u);
 }
 
+TEST(IlcReader, AFileWithoutItsLastLineBreakIsReportedAsPossiblyCutOff) {
+  testing::TempDir dir("ilc_cut");
+  const std::string whole = dir.File("whole.txt"), cut = dir.File("cut.txt");
+  testing::WriteText(whole, kTrace);
+  std::string text = kTrace;
+  ASSERT_EQ(text.back(), '\n');
+  text.pop_back();  // cut off after the last value
+  testing::WriteText(cut, text);
+  IlcImportStats stats;
+  ReadIlcTrace(whole, {}, &stats);
+  EXPECT_TRUE(stats.unterminated_files.empty());
+  ReadIlcTrace(cut, {}, &stats);
+  EXPECT_EQ(stats.unterminated_files, std::vector<std::string>{cut});
+}
+
 TEST(IlcReader, MalformedLinesNameFileAndLine) {
   ExpectMalformed("1574142017000\tTYPE_ACCELEROMETER\t0.1\tabc\t9.8\t2",
                   "field 4 'abc' is not a finite number");

@@ -505,6 +505,13 @@ TEST(Cli, BadInputIsRefusedBeforeAnythingIsWritten) {
             std::string::npos);
   EXPECT_NE(testing::ReadText(dir.File("comma_map/report.html")).find("data-figure=\"trajectories\""),
             std::string::npos);
+  // A flag the run does not use is reported, not silently ignored; hex is not a number.
+  r = Iloc("track --method dr --format session --input " + w1 + " --range-sigma-m 3", dir);
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("--range-sigma-m does not apply here"), std::string::npos) << r.err;
+  r = Iloc("simulate --scenario venue --duration-s 0x10 --out " + dir.File("hex"), dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--duration-s: '0x10' is not a number"), std::string::npos) << r.err;
   // A mark 1e308 m away.
   std::string far = session;
   const std::string first_mark = "{\"k\":\"mark\",\"t_ns\":0,\"x_m\":0,";

@@ -48,6 +48,9 @@ struct IlcImportStats {
   std::size_t duplicate_readings = 0;   ///< same BSSID twice in one scan
   std::size_t stale_readings = 0;       ///< last seen > 2 s before the scan
   std::size_t out_of_order_lines = 0;   ///< earlier than a previous line
+  /// Files whose last line has no line break: probably cut off (the last
+  /// value may be a prefix of what was written). Their names.
+  std::vector<std::string> unterminated_files;
 
   IlcImportStats& operator+=(const IlcImportStats& other);
 };
