@@ -39,8 +39,25 @@ RangeSlamOptions OptionsFromFlags(const Args& args) {
   const std::string scale = args.GetChoice("odometry-scale", {"auto", "on", "off"});
   o.estimate_odometry_scale =
       scale == "on" || (scale == "auto" && args.Get("format") == "session");
-  o.estimate_rssi_offset = args.Get("format") == "session" && args.Flag("rssi-offset");
   o.odometry_scale_sigma = args.GetDouble("odometry-scale-sigma", 0.001, 10);
+  // auto: per-landmark RSSI at 1 m for sessions corrected in the RSSI form.
+  const std::string power = args.GetChoice("landmark-power", {"auto", "on", "off"});
+  const bool rssi_form = session && args.GetChoice("measurement", {"range", "rssi"}) == "rssi";
+  if (power == "on" && !rssi_form) {
+    throw UsageError("--landmark-power on needs --format session --measurement rssi");
+  }
+  o.estimate_landmark_power = power == "on" || (power == "auto" && rssi_form);
+  // auto: the device offset in the state whenever the landmarks carry their
+  // power (a map placed by another phone is then read by this one).
+  if (session) {
+    const std::string offset = args.GetChoice("rssi-offset", {"auto", "on", "off"});
+    o.estimate_rssi_offset = offset == "on" || (offset == "auto" && o.estimate_landmark_power);
+  }
+  if (o.estimate_landmark_power) {
+    o.landmark_power_sigma_db = args.GetDouble("landmark-power-sigma-db", 0.1, 30);
+  }
+  if (args.Has("init-max-sigma-m")) o.init.max_sigma_m = args.GetDouble("init-max-sigma-m", 0.01, 1e6);
+  if (o.estimate_landmark_power) o.init.ambiguity_chi2 = args.GetDouble("init-ambiguity-chi2", 0, 1e6);
   return o;
 }
 
@@ -263,11 +280,14 @@ int TrackSessions(const Args& args, const std::string& method) {
   if (args.Has("save-map") && have_map) {
     LandmarkMap out = FromSlamMap(map, "session", MeasurementKind::kRssi);
     // The model the filter used: the loaded map's where it had one.
-    for (MapAp& ap : out.aps) {
+    for (std::size_t i = 0; i < out.aps.size(); ++i) {
+      MapAp& ap = out.aps[i];
       const MapAp* known = args.Has("map") ? model.Find(ap.id) : nullptr;
+      const double a_estimated = map.landmarks[i].a_dbm;  // per-landmark power, when estimated
       ap.path_loss = known != nullptr ? known->path_loss
                                       : PathLossParams{args.GetDouble("a-dbm", -120, 20),
                                                        args.GetDouble("gamma", 1, 8)};
+      if (options.estimate_landmark_power && std::isfinite(a_estimated)) ap.path_loss.a_dbm = a_estimated;
     }
     out.device_offsets_db = model.device_offsets_db;
     WriteLandmarkMap(args.Get("save-map"), out);
@@ -316,9 +336,21 @@ Command MakeTrackCommand() {
       {"truth", "FILE", "session: iloc.truth/1 for scoring"},
       {"a-dbm", "DBM", "session: path-loss A (dBm at 1 m) for RSSI -> range", "-40"},
       {"gamma", "G", "session: path-loss exponent for RSSI -> range", "3"},
-      {"rssi-sigma-db", "DB", "session: RSSI noise (dB)", "4"},
+      {"rssi-sigma-db", "DB",
+       "session: RSSI noise about the model (dB): shadowing plus walls and model error", "5"},
       {"min-rssi-dbm", "DBM", "session: weaker readings are not used (dBm)", "-80"},
-      {"rssi-offset", "", "session: estimate the device's RSSI offset in the state"},
+      {"rssi-offset", "auto|on|off",
+       "session: the device's RSSI offset in the state (auto: on with --landmark-power)", "auto"},
+      {"landmark-power", "auto|on|off",
+       "session, rssi form: each landmark's RSSI at 1 m in the state, placed from the readings' "
+       "shape (auto: on)", "auto"},
+      {"landmark-power-sigma-db", "DB", "prior sigma of a new landmark's RSSI at 1 m around --a-dbm",
+       "8"},
+      {"init-ambiguity-chi2", "X",
+       "with --landmark-power: refuse a landmark while another place fits within X (chi-square)",
+       "2"},
+      {"init-max-sigma-m", "M", "place a landmark only if its position sigma is below this (m)",
+       "none"},
       {"init-min-rssi-dbm", "DBM", "session: new landmarks start only from readings this strong (dBm)",
        "-78"},
       {"measurement", "FORM", "session: rssi (h = path loss of |p - m|, in dB) | range (RSSI -> "

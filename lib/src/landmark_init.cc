@@ -41,7 +41,175 @@ Eigen::Vector2d GaussNewton(const std::vector<RangeObservation>& obs, Eigen::Vec
   return p;
 }
 
+// Spread test shared by both initialisers: sqrt of the smaller eigenvalue
+// of the positions' scatter, and their centroid.
+template <typename Obs>
+double SmallerSpread(const std::vector<Obs>& obs, Eigen::Vector2d* mean) {
+  *mean = Eigen::Vector2d::Zero();
+  for (const Obs& ob : obs) *mean += ob.from_xy_m / static_cast<double>(obs.size());
+  Eigen::Matrix2d scatter = Eigen::Matrix2d::Zero();
+  for (const Obs& ob : obs) {
+    const Eigen::Vector2d d = ob.from_xy_m - *mean;
+    scatter += d * d.transpose() / static_cast<double>(obs.size());
+  }
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(scatter);
+  return std::sqrt(std::max(0.0, eig.eigenvalues()(0)));
+}
+
+constexpr double kPi = 3.14159265358979323846;
+
+// RSSI model pieces: h = A - 10 gamma log10(max(d, kMinD)).
+constexpr double kMinD = 0.5;
+
+struct RssiProblem {
+  const std::vector<RssiObservation>& obs;
+  double gamma, a0, sa;
+
+  double Cost(const Eigen::Vector3d& q) const {
+    double c = (q(2) - a0) * (q(2) - a0) / (sa * sa);
+    for (const RssiObservation& o : obs) {
+      const double d = std::max((q.head<2>() - o.from_xy_m).norm(), kMinD);
+      const double r = (o.rssi_dbm - (q(2) - 10.0 * gamma * std::log10(d))) / o.sigma_db;
+      c += r * r;
+    }
+    return c;
+  }
+  // Gauss-Newton with step halving; returns the point, *info = J^T W J.
+  Eigen::Vector3d Solve(Eigen::Vector3d q, int iterations, Eigen::Matrix3d* info) const {
+    double cost = Cost(q);
+    for (int it = 0; it < iterations; ++it) {
+      Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
+      Eigen::Vector3d b = Eigen::Vector3d::Zero();
+      A(2, 2) = 1.0 / (sa * sa);
+      b(2) = (q(2) - a0) / (sa * sa);
+      for (const RssiObservation& o : obs) {
+        const Eigen::Vector2d delta = q.head<2>() - o.from_xy_m;
+        const double n = delta.norm();
+        const double d = std::max(n, kMinD);
+        // residual e = (h - rssi) / sigma; de/dm = -10 gamma / (ln10 d^2) delta.
+        Eigen::Vector3d J;
+        J.head<2>() = n > kMinD ? Eigen::Vector2d(-10.0 * gamma / (std::log(10.0) * d * d) * delta)
+                                : Eigen::Vector2d::Zero();
+        J(2) = 1.0;
+        J /= o.sigma_db;
+        const double e = ((q(2) - 10.0 * gamma * std::log10(d)) - o.rssi_dbm) / o.sigma_db;
+        A += J * J.transpose();
+        b += J * e;
+      }
+      *info = A;
+      if (std::abs(A.determinant()) < 1e-18) break;
+      Eigen::Vector3d step = A.inverse() * b;
+      // A step that raises the cost is halved (the log makes full steps overshoot near the AP).
+      double next = Cost(q - step);
+      for (int h = 0; h < 8 && !(next <= cost); ++h) {
+        step *= 0.5;
+        next = Cost(q - step);
+      }
+      if (!(next <= cost)) break;
+      q -= step;
+      const double gain = cost - next;
+      cost = next;
+      if (step.head<2>().norm() < 1e-4 && gain < 1e-9) break;
+    }
+    return q;
+  }
+};
+
 }  // namespace
+
+RssiInitResult InitializeLandmarkRssi(const std::vector<RssiObservation>& obs, double gamma,
+                                      double a_prior_dbm, double a_prior_sigma_db,
+                                      const LandmarkInitOptions& o) {
+  RssiInitResult res;
+  if (static_cast<int>(obs.size()) < o.min_observations) {
+    res.reason = "too few observations";
+    return res;
+  }
+  Eigen::Vector2d mean;
+  if (SmallerSpread(obs, &mean) < o.min_spread_m) {
+    res.reason = "positions too close to a line";
+    return res;
+  }
+  const RssiProblem problem{obs, gamma, a_prior_dbm, a_prior_sigma_db};
+  // Starts: the centroid and the strongest reading's spot, each with a ring
+  // at the distance the prior power gives for the mean / strongest RSSI.
+  const RssiObservation* strongest = &obs.front();
+  double mean_rssi = 0;
+  for (const RssiObservation& ob : obs) {
+    if (ob.rssi_dbm > strongest->rssi_dbm) strongest = &ob;
+    mean_rssi += ob.rssi_dbm / static_cast<double>(obs.size());
+  }
+  auto range_for = [&](double rssi) {
+    return std::clamp(std::pow(10.0, (a_prior_dbm - rssi) / (10.0 * gamma)), 1.0, 50.0);
+  };
+  struct Minimum {
+    Eigen::Vector3d q;
+    double cost;
+    Eigen::Matrix3d info;
+  };
+  std::vector<Minimum> minima;
+  auto from = [&](const Eigen::Vector2d& centre, double radius) {
+    for (int s = 0; s <= o.starts; ++s) {
+      Eigen::Vector2d p = centre;
+      if (s > 0) {
+        const double a = 2 * kPi * (s - 1) / o.starts;
+        p += radius * Eigen::Vector2d(std::cos(a), std::sin(a));
+      }
+      // The power that fits best from there (closed form, no prior).
+      double a_fit = 0;
+      for (const RssiObservation& ob : obs) {
+        a_fit += (ob.rssi_dbm + 10.0 * gamma * std::log10(std::max((p - ob.from_xy_m).norm(), kMinD))) /
+                 static_cast<double>(obs.size());
+      }
+      Eigen::Matrix3d info = Eigen::Matrix3d::Identity();
+      const Eigen::Vector3d q = problem.Solve(Eigen::Vector3d(p.x(), p.y(), a_fit), o.iterations, &info);
+      if (q.allFinite()) minima.push_back({q, problem.Cost(q), info});
+    }
+  };
+  from(mean, range_for(mean_rssi));
+  from(strongest->from_xy_m, range_for(strongest->rssi_dbm));
+  if (minima.empty()) {
+    res.reason = "Gauss-Newton diverged from every start";
+    return res;
+  }
+  std::sort(minima.begin(), minima.end(),
+            [](const Minimum& a, const Minimum& b) { return a.cost < b.cost; });
+  const Minimum& best = minima.front();
+  res.xy_m = best.q.head<2>();
+  res.a_dbm = best.q(2);
+  res.rms_sigma = std::sqrt(best.cost / static_cast<double>(obs.size()));
+  if (res.rms_sigma > o.max_rms_sigma) {
+    res.reason = "residual too large";
+    return res;
+  }
+  // With the power free the cost scales with the readings, so a ratio test
+  // would call two clearly different fits ambiguous: compare the cost
+  // difference, in units of the best fit's reduced chi-square, instead.
+  const double unit = std::max(1.0, best.cost / static_cast<double>(obs.size()));
+  for (std::size_t i = 1; i < minima.size(); ++i) {
+    if ((minima[i].q.head<2>() - best.q.head<2>()).norm() > o.distinct_m &&
+        (minima[i].cost - best.cost) / unit < o.ambiguity_chi2) {
+      res.reason = "ambiguous: another minimum fits almost as well (mirror)";
+      return res;
+    }
+  }
+  if (std::abs(best.info.determinant()) < 1e-18) {
+    res.reason = "degenerate geometry";
+    return res;
+  }
+  res.covariance = best.info.inverse();
+  if (!res.covariance.allFinite() || res.covariance(0, 0) <= 0 || res.covariance(1, 1) <= 0) {
+    res.reason = "degenerate geometry";
+    return res;
+  }
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> pos(res.covariance.topLeftCorner<2, 2>());
+  if (std::sqrt(std::max(0.0, pos.eigenvalues()(1))) > o.max_sigma_m) {
+    res.reason = "position too uncertain";
+    return res;
+  }
+  res.ok = true;
+  return res;
+}
 
 LandmarkInitResult InitializeLandmark(const std::vector<RangeObservation>& obs,
                                       const LandmarkInitOptions& o) {

@@ -46,6 +46,7 @@ void WriteLandmarkMap(const std::string& path, const LandmarkMap& map) {
     if (map.kind == MeasurementKind::kRssi) {
       l["a_dbm"] = ap.path_loss.a_dbm;
       l["gamma"] = ap.path_loss.gamma;
+      if (std::isfinite(ap.a_sigma_db)) l["a_sigma_db"] = ap.a_sigma_db;
     }
     lms.push_back(l);
   }
@@ -116,6 +117,10 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
       }
     }
     if (l.contains("a_dbm")) ap.path_loss.a_dbm = number(l, "a_dbm", ctx);
+    if (l.contains("a_sigma_db")) {
+      ap.a_sigma_db = number(l, "a_sigma_db", ctx);
+      if (!(ap.a_sigma_db > 0)) fail(ctx + "a_sigma_db", "must be > 0");
+    }
     if (l.contains("gamma")) {
       ap.path_loss.gamma = number(l, "gamma", ctx);
       if (ap.path_loss.gamma <= 0) fail(ctx + "gamma", "must be > 0");
@@ -180,7 +185,14 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
 SlamMap ToSlamMap(const LandmarkMap& map) {
   SlamMap slam;
   const Eigen::Index n = static_cast<Eigen::Index>(map.aps.size());
-  for (const MapAp& ap : map.aps) slam.landmarks.push_back({ap.id, ap.xy_m});
+  for (const MapAp& ap : map.aps) {
+    MapLandmark l{ap.id, ap.xy_m};
+    if (map.kind == MeasurementKind::kRssi) {
+      l.a_dbm = ap.path_loss.a_dbm;
+      if (std::isfinite(ap.a_sigma_db)) l.a_variance_db2 = ap.a_sigma_db * ap.a_sigma_db;
+    }
+    slam.landmarks.push_back(l);
+  }
   if (map.joint_covariance_m2.rows() == 2 * n) {
     slam.covariance = map.joint_covariance_m2;
   } else {
@@ -201,6 +213,10 @@ LandmarkMap FromSlamMap(const SlamMap& slam, const std::string& frame, Measureme
     ap.id = slam.landmarks[i].id;
     ap.xy_m = slam.landmarks[i].xy_m;
     ap.covariance_m2 = slam.covariance.block<2, 2>(2 * i, 2 * i);
+    if (std::isfinite(slam.landmarks[i].a_dbm)) ap.path_loss.a_dbm = slam.landmarks[i].a_dbm;
+    if (std::isfinite(slam.landmarks[i].a_variance_db2) && slam.landmarks[i].a_variance_db2 > 0) {
+      ap.a_sigma_db = std::sqrt(slam.landmarks[i].a_variance_db2);
+    }
     map.aps.push_back(ap);
   }
   map.joint_covariance_m2 = slam.covariance;

@@ -53,18 +53,34 @@ void RangeSlamEkf::LoadMap(const SlamMap& map) {
   for (int i = 0; i < n; ++i) {
     const MapLandmark& l = map.landmarks[i];
     if (index_.count(l.id)) throw std::invalid_argument("SlamMap: landmark '" + l.id + "' twice");
+    if (options_.estimate_landmark_power && !std::isfinite(l.a_dbm)) {
+      throw std::invalid_argument("SlamMap: landmark '" + l.id +
+                                  "' has no RSSI at 1 m (a_dbm), which the filter estimates");
+    }
   }
+  const int L = Stride();
   const int old = static_cast<int>(x_.size());
-  x_.conservativeResize(old + 2 * n);
-  Eigen::MatrixXd P = Eigen::MatrixXd::Zero(old + 2 * n, old + 2 * n);
+  x_.conservativeResize(old + L * n);
+  Eigen::MatrixXd P = Eigen::MatrixXd::Zero(old + L * n, old + L * n);
   P.topLeftCorner(old, old) = P_;
-  P.bottomRightCorner(2 * n, 2 * n) = map.covariance;
+  for (int i = 0; i < n; ++i) {
+    const MapLandmark& l = map.landmarks[i];
+    const int j = old + L * i;
+    x_.segment<2>(j) = l.xy_m;
+    for (int k = 0; k < n; ++k) P.block<2, 2>(j, old + L * k) = map.covariance.block<2, 2>(2 * i, 2 * k);
+    if (L == 3) {
+      x_(j + 2) = l.a_dbm;
+      P(j + 2, j + 2) = std::isfinite(l.a_variance_db2) && l.a_variance_db2 > 0
+                            ? l.a_variance_db2
+                            : options_.map_power_sigma_db * options_.map_power_sigma_db;
+    }
+  }
   P_ = P;
   for (int i = 0; i < n; ++i) {
-    x_.segment<2>(old + 2 * i) = map.landmarks[i].xy_m;
     index_[map.landmarks[i].id] = static_cast<int>(ids_.size());
     ids_.push_back(map.landmarks[i].id);
     pending_.erase(map.landmarks[i].id);
+    pending_rssi_.erase(map.landmarks[i].id);
   }
 }
 
@@ -105,17 +121,29 @@ void RangeSlamEkf::PredictTurnThenMove(double d, double dtheta) { PredictMotion(
 
 void RangeSlamEkf::Augment(const std::string& id, const Eigen::Vector2d& xy,
                            const Eigen::Matrix2d& cov) {
+  Eigen::Vector3d mean(xy.x(), xy.y(), 0.0);
+  Eigen::Matrix3d c = Eigen::Matrix3d::Zero();
+  c.topLeftCorner<2, 2>() = cov;
+  c(2, 2) = 1.0;  // a power nobody reads (range corrections)
+  AppendLandmark(id, mean.head(Stride()), c.topLeftCorner(Stride(), Stride()));
+}
+
+void RangeSlamEkf::AppendLandmark(const std::string& id, const Eigen::VectorXd& mean,
+                                  const Eigen::MatrixXd& cov) {
   // The landmark was placed relative to poses the filter has correlated
   // with the current one: approximate m = p_now + delta, delta ~ N(., cov)
   // independent, so P_mm = P_pp + cov and P_m* = P_p* (the pose's rows).
+  // A power (third element) is a property of the AP: no pose correlation.
   const int n = static_cast<int>(x_.size());
-  x_.conservativeResize(n + 2);
-  x_.segment<2>(n) = xy;
-  Eigen::MatrixXd P = Eigen::MatrixXd::Zero(n + 2, n + 2);
+  const int L = Stride();
+  x_.conservativeResize(n + L);
+  x_.segment(n, L) = mean;
+  Eigen::MatrixXd P = Eigen::MatrixXd::Zero(n + L, n + L);
   P.topLeftCorner(n, n) = P_;
   P.block(n, 0, 2, n) = P_.topRows(2);
   P.block(0, n, n, 2) = P_.leftCols(2);
-  P.block<2, 2>(n, n) = P_.topLeftCorner<2, 2>() + cov;
+  P.block(n, n, L, L) = cov;
+  P.block<2, 2>(n, n) += P_.topLeftCorner<2, 2>();
   P_ = P;
   index_[id] = static_cast<int>(ids_.size());
   ids_.push_back(id);
@@ -132,6 +160,25 @@ void RangeSlamEkf::BufferForInit(const std::string& id, double range_m, double s
   if (init.ok) {
     Augment(id, init.xy_m, init.covariance_m2);
     pending_.erase(id);
+  }
+}
+
+void RangeSlamEkf::BufferRssiForInit(const std::string& id, double rssi_dbm, double sigma_db,
+                                     double a_dbm, double gamma) {
+  auto& buffer = pending_rssi_[id];
+  const Eigen::Vector2d p = x_.head<2>();
+  if (!buffer.empty() && (buffer.back().from_xy_m - p).norm() < options_.buffer_spacing_m) return;
+  // The pose's uncertainty in dB at the distance the prior power suggests.
+  const double pose_sigma = std::sqrt(std::max(0.0, P_.topLeftCorner<2, 2>().trace() / 2));
+  const double d = std::max(1.0, std::pow(10.0, (a_dbm - rssi_dbm) / (10.0 * gamma)));
+  const double pose_db = 10.0 * gamma / std::log(10.0) * pose_sigma / d;
+  buffer.push_back({p, rssi_dbm, std::hypot(sigma_db, pose_db)});
+  if (buffer.size() > options_.max_buffer) buffer.erase(buffer.begin());
+  const RssiInitResult init =
+      InitializeLandmarkRssi(buffer, gamma, a_dbm, options_.landmark_power_sigma_db, options_.init);
+  if (init.ok) {
+    AppendLandmark(id, Eigen::Vector3d(init.xy_m.x(), init.xy_m.y(), init.a_dbm), init.covariance);
+    pending_rssi_.erase(id);
   }
 }
 
@@ -154,12 +201,18 @@ bool RangeSlamEkf::CorrectRssi(const std::string& id, double rssi_dbm, double si
                                double a_dbm, double gamma) {
   auto it = index_.find(id);
   const double offset = rssi_offset_db();
+  const bool power = options_.estimate_landmark_power;
   if (it == index_.end()) {
+    if (power) {
+      BufferRssiForInit(id, rssi_dbm - offset, sigma_db, a_dbm, gamma);
+      return false;
+    }
     const double d = std::pow(10.0, (a_dbm + offset - rssi_dbm) / (10.0 * gamma));
     BufferForInit(id, d, std::max(0.5, d * std::log(10.0) * sigma_db / (10.0 * gamma)));
     return false;
   }
-  const int j = base_ + 2 * it->second;
+  const int j = Index(it->second);
+  const double a = power ? x_(j + 2) : a_dbm;
   const Eigen::Vector2d delta = x_.segment<2>(j) - x_.head<2>();
   const double d = std::max(delta.norm(), 0.5);
   // d h / d m = -10 gamma / (ln 10 d^2) (m - p); the pose takes the opposite.
@@ -169,8 +222,9 @@ bool RangeSlamEkf::CorrectRssi(const std::string& id, double rssi_dbm, double si
   H(0, 1) = -g * delta.y();
   H(0, j) = g * delta.x();
   H(0, j + 1) = g * delta.y();
+  if (power) H(0, j + 2) = 1.0;
   if (rssi_ >= 0) H(0, rssi_) = 1.0;
-  return CorrectScalar(H, rssi_dbm - (a_dbm + offset - 10.0 * gamma * std::log10(d)), sigma_db);
+  return CorrectScalar(H, rssi_dbm - (a + offset - 10.0 * gamma * std::log10(d)), sigma_db);
 }
 
 bool RangeSlamEkf::CorrectRange(const std::string& id, double range_m, double sigma_m) {
@@ -180,7 +234,7 @@ bool RangeSlamEkf::CorrectRange(const std::string& id, double range_m, double si
     BufferForInit(id, (range_m - cal(1)) / cal(0), sigma_m);
     return false;
   }
-  const int j = base_ + 2 * it->second;
+  const int j = Index(it->second);
   const Eigen::Vector2d delta = x_.segment<2>(j) - x_.head<2>();
   const double h = std::max(delta.norm(), 1e-3);
   const Eigen::Vector2d cal = range_calibration();
@@ -199,7 +253,7 @@ bool RangeSlamEkf::CorrectRange(const std::string& id, double range_m, double si
 bool RangeSlamEkf::Landmark(const std::string& id, Eigen::Vector2d* xy, Eigen::Matrix2d* cov) const {
   auto it = index_.find(id);
   if (it == index_.end()) return false;
-  const int j = base_ + 2 * it->second;
+  const int j = Index(it->second);
   *xy = x_.segment<2>(j);
   if (cov != nullptr) *cov = P_.block<2, 2>(j, j);
   return true;
@@ -208,8 +262,18 @@ bool RangeSlamEkf::Landmark(const std::string& id, Eigen::Vector2d* xy, Eigen::M
 SlamMap RangeSlamEkf::Map() const {
   SlamMap map;
   const int n = static_cast<int>(ids_.size());
-  for (int i = 0; i < n; ++i) map.landmarks.push_back({ids_[i], x_.segment<2>(base_ + 2 * i)});
-  map.covariance = P_.bottomRightCorner(2 * n, 2 * n);
+  map.covariance = Eigen::MatrixXd::Zero(2 * n, 2 * n);
+  for (int i = 0; i < n; ++i) {
+    MapLandmark l{ids_[i], x_.segment<2>(Index(i))};
+    if (options_.estimate_landmark_power) {
+      l.a_dbm = x_(Index(i) + 2);
+      l.a_variance_db2 = P_(Index(i) + 2, Index(i) + 2);
+    }
+    map.landmarks.push_back(l);
+    for (int k = 0; k < n; ++k) {
+      map.covariance.block<2, 2>(2 * i, 2 * k) = P_.block<2, 2>(Index(i), Index(k));
+    }
+  }
   return map;
 }
 

@@ -275,5 +275,143 @@ TEST(RangeSlamEkf, RssiMeasurementFormInitialisesAndCorrects) {
   EXPECT_GT(ekf.rssi_offset_db(), -6.0);
 }
 
+TEST(InitializeLandmarkRssi, RecoversPositionAndPowerAndRefusesALine) {
+  // An AP whose RSSI at 1 m (-31 dBm: a strong phone) is far from the prior
+  // (-40 +- 8): the shape of the readings must place it anyway.
+  std::mt19937 rng(11);
+  std::normal_distribution<double> noise(0.0, 2.0);
+  const Eigen::Vector2d ap(8, 6);
+  const double a_true = -31, gamma = 3;
+  std::vector<RssiObservation> corner, line;
+  for (int i = 0; i < 30; ++i) {
+    const double s = i * 0.7;
+    const Eigen::Vector2d p = i < 15 ? Eigen::Vector2d(s, 0) : Eigen::Vector2d(10, s - 10);
+    corner.push_back({p, a_true - 10 * gamma * std::log10((ap - p).norm()) + noise(rng), 2.0});
+    const Eigen::Vector2d q(s, 0);
+    line.push_back({q, a_true - 10 * gamma * std::log10((ap - q).norm()) + noise(rng), 2.0});
+  }
+  const RssiInitResult ok = InitializeLandmarkRssi(corner, gamma, -40, 8);
+  ASSERT_TRUE(ok.ok) << ok.reason;
+  // Bounds from the noise: 30 readings of 2 dB give A to about 1 dB and the
+  // position to about a metre at these distances.
+  EXPECT_LT((ok.xy_m - ap).norm(), 1.5) << ok.xy_m.transpose();
+  EXPECT_NEAR(ok.a_dbm, a_true, 2.5);
+  EXPECT_GT(ok.covariance(2, 2), 0);
+  EXPECT_LT(std::sqrt(ok.covariance(2, 2)), 3.0);
+  // A range initialiser told the prior's power would put it much closer.
+  std::vector<RangeObservation> ranges;
+  for (const RssiObservation& o : corner) {
+    ranges.push_back({o.from_xy_m, std::pow(10.0, (-40 - o.rssi_dbm) / 30.0), 1.0});
+  }
+  const LandmarkInitResult biased = InitializeLandmark(ranges);
+  if (biased.ok) EXPECT_GT((biased.xy_m - ap).norm(), (ok.xy_m - ap).norm());
+  const RssiInitResult no = InitializeLandmarkRssi(line, gamma, -40, 8);
+  EXPECT_FALSE(no.ok);
+  EXPECT_NE(no.reason.find("line"), std::string::npos) << no.reason;
+  EXPECT_FALSE(InitializeLandmarkRssi({corner[0], corner[1]}, gamma, -40, 8).ok);
+  // A bound on the position sigma refuses what the geometry cannot give.
+  LandmarkInitOptions tight;
+  tight.max_sigma_m = 0.01;
+  const RssiInitResult uncertain = InitializeLandmarkRssi(corner, gamma, -40, 8, tight);
+  EXPECT_FALSE(uncertain.ok);
+  EXPECT_NE(uncertain.reason.find("uncertain"), std::string::npos) << uncertain.reason;
+}
+
+// A square walk (25 m sides, four laps) with a heading bias in the
+// odometry and RSSI readings of three APs of their own power, read by a
+// phone `offset_db` strong. (Not the circle of the tests above: on a circle
+// the distances to an AP and to its inverse point keep a constant ratio, so
+// with the power free the two fit the same, an exact ambiguity that only
+// the power's prior can break.)
+double RssiSquare(unsigned seed, double offset_db, RangeSlamEkf* ekf, RangeSlamEkf* dr,
+                  double* pose_error, double* dr_error) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> n(0, 1);
+  const Eigen::Vector2d beacons[3] = {{8, 30}, {32, 6}, {12, 12}};
+  const double power[3] = {-36, -43, -39};
+  Eigen::Vector3d truth(0, 0, 0);
+  ekf->SetPose(truth, Eigen::Matrix3d::Identity() * 1e-6);
+  dr->SetPose(truth, Eigen::Matrix3d::Identity() * 1e-6);
+  for (int k = 0; k < 2000; ++k) {
+    // 125 steps of 0.2 m per side, then a quarter turn.
+    const double turn = (k + 1) % 125 == 0 ? kPi / 2 : 0.0;
+    truth(0) += 0.2 * std::cos(truth(2));
+    truth(1) += 0.2 * std::sin(truth(2));
+    truth(2) += turn;
+    const double d = 0.2 * (1 + 0.02 * n(rng)), dt = turn + 0.001 + 0.002 * n(rng);
+    ekf->Predict(d, dt);
+    dr->Predict(d, dt);
+    if (k % 5 != 0) continue;
+    for (int b = 0; b < 3; ++b) {
+      const double dist = (beacons[b] - truth.head<2>()).norm();
+      const double rssi = power[b] + offset_db - 30 * std::log10(dist) + 2 * n(rng);
+      ekf->CorrectRssi("b" + std::to_string(b), rssi, 2.0, -40, 3.0);
+    }
+  }
+  *pose_error = (ekf->pose().head<2>() - truth.head<2>()).norm();
+  *dr_error = (dr->pose().head<2>() - truth.head<2>()).norm();
+  double e = 0;
+  for (int b = 0; b < 3; ++b) {
+    Eigen::Vector2d xy;
+    e += ekf->Landmark("b" + std::to_string(b), &xy) ? (xy - beacons[b]).norm() / 3 : 1e9;
+  }
+  return e;
+}
+
+TEST(RangeSlamEkf, LandmarkPowerAbsorbsAStrongPhoneAndTravelsWithTheMap) {
+  RangeSlamOptions with;
+  with.estimate_landmark_power = true;
+  RangeSlamOptions without;  // one model power for every AP, as the thesis
+  RangeSlamEkf a(with), b(without), dr1, dr2;
+  double pose_a, pose_b, dead_a, dead_b;
+  const double land_a = RssiSquare(4, 7.0, &a, &dr1, &pose_a, &dead_a);
+  const double land_b = RssiSquare(4, 7.0, &b, &dr2, &pose_b, &dead_b);
+  EXPECT_EQ(a.num_landmarks(), 3u);
+  // Without the power every range is 0.58 of the truth; with it the
+  // landmarks land within the drift of the walk that placed them.
+  EXPECT_LT(land_a, 0.5 * land_b) << "with " << land_a << " without " << land_b;
+  EXPECT_LT(land_a, 5.0);
+  EXPECT_LT(pose_a, 0.5 * dead_a) << "pose " << pose_a << " dr " << dead_a;
+  // The map carries each landmark's power (true power + the phone's 7 dB).
+  const SlamMap map = a.Map();
+  ASSERT_EQ(map.landmarks.size(), 3u);
+  const double expect[3] = {-29, -36, -32};
+  for (int i = 0; i < 3; ++i) {
+    const MapLandmark& l = map.landmarks[i];
+    const int k = l.id.back() - '0';
+    EXPECT_NEAR(l.a_dbm, expect[k], 4.0) << l.id;
+    EXPECT_GT(l.a_variance_db2, 0);
+  }
+  // Through the map file and into a second run with a weaker phone, whose
+  // offset (-7 dB against the first) the offset state takes up.
+  testing::TempDir dir("power");
+  WriteLandmarkMap(dir.File("map.json"), FromSlamMap(map, "test", MeasurementKind::kRssi));
+  const SlamMap back = ToSlamMap(ReadLandmarkMap(dir.File("map.json")));
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(back.landmarks[i].a_dbm, map.landmarks[i].a_dbm, 1e-9);
+    EXPECT_NEAR(back.landmarks[i].a_variance_db2, map.landmarks[i].a_variance_db2,
+                1e-6 * map.landmarks[i].a_variance_db2);
+  }
+  RangeSlamOptions second_options = with;
+  second_options.estimate_rssi_offset = true;
+  second_options.rssi_offset_sigma_db = 10;
+  RangeSlamEkf second(second_options), dr3;
+  second.LoadMap(back);
+  double pose2, dead2;
+  RssiSquare(6, 0.0, &second, &dr3, &pose2, &dead2);
+  EXPECT_EQ(second.num_landmarks(), 3u);  // no landmark placed twice
+  EXPECT_NEAR(second.rssi_offset_db(), -7.0, 2.5);
+  EXPECT_LT(pose2, 0.5 * dead2) << "pose " << pose2 << " dr " << dead2;
+  // A map without powers cannot start a filter that estimates them.
+  SlamMap no_power = back;
+  no_power.landmarks[0].a_dbm = std::numeric_limits<double>::quiet_NaN();
+  RangeSlamEkf third(with);
+  EXPECT_THROW(third.LoadMap(no_power), std::invalid_argument);
+  testing::WriteText(dir.File("bad.json"),
+                     "{\"format\":\"iloc.map/1\",\"landmarks\":[{\"id\":\"a\",\"x_m\":1,\"y_m\":2,"
+                     "\"a_sigma_db\":-1}]}");
+  EXPECT_THROW(ReadLandmarkMap(dir.File("bad.json")), ParseError);
+}
+
 }  // namespace
 }  // namespace iloc

@@ -278,6 +278,37 @@ TEST(Cli, TrackSessionsMultiUserContinuesTheMap) {
   EXPECT_NE(r.err.find("needs --map"), std::string::npos) << r.err;
 }
 
+// Issue #5's must-show on the bundled corridor (thesis Figs. 4.16-4.18):
+// dead reckoning, EKF SLAM and multi-user EKF SLAM over the three walkers,
+// scored at the marks the filters do not use.
+TEST(Cli, TrackCorridorMultiUserBeatsSingleUserBeatsDeadReckoning) {
+  testing::TempDir dir("corridor");
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  auto per_walker = [&](const std::string& method) {
+    Result r = Iloc("track --method " + method + " --format session --input " + data +
+                        " --truth " + data + "/truth.json --json",
+                    dir);
+    EXPECT_EQ(r.code, 0) << r.err;
+    std::vector<double> e;
+    const nlohmann::json j = nlohmann::json::parse(r.out);
+    for (const auto& row : j["per_session"]) {
+      e.push_back(row["mark_error_mean_m"].get<double>());
+    }
+    EXPECT_EQ(e.size(), 3u);
+    e.resize(3);
+    return e;
+  };
+  const std::vector<double> dr = per_walker("dr"), ekf = per_walker("ekf-slam"),
+                            mu = per_walker("multi-user-ekf");
+  auto mean = [](const std::vector<double>& v) { return (v[0] + v[1] + v[2]) / 3; };
+  EXPECT_LT(mean(ekf), mean(dr)) << "ekf " << mean(ekf) << " dr " << mean(dr);
+  // Walker 1 has no map before it: multi-user is single-user there.
+  EXPECT_NEAR(mu[0], ekf[0], 1e-9);
+  EXPECT_LT(mu[1] + mu[2], ekf[1] + ekf[2]);
+  EXPECT_LT(mean(mu), mean(ekf));
+  for (int k = 1; k < 3; ++k) EXPECT_LT(mu[k], dr[k]) << "walker " << k + 1;
+}
+
 TEST(Cli, TrackPlazaReportsTheScores) {
   const std::string plaza = testing::SharedData("plaza");
   if (plaza.empty()) GTEST_SKIP() << "../shared/data/plaza is missing";

@@ -3,6 +3,7 @@
 /// offline solver writes, the multi-user EKF starts from, and the radio
 /// locators query. Stored as `iloc.map/1` (docs/map-format.md).
 
+#include <limits>
 #include <map>
 #include <string>
 #include <vector>
@@ -26,6 +27,9 @@ struct MapAp {
   Eigen::Vector2d xy_m = Eigen::Vector2d::Zero();
   Eigen::Matrix2d covariance_m2 = Eigen::Matrix2d::Identity();
   PathLossParams path_loss;
+  /// Standard deviation of path_loss.a_dbm (dB) when estimated (the EKF
+  /// with per-landmark power); NaN when not known.
+  double a_sigma_db = std::numeric_limits<double>::quiet_NaN();
   std::size_t readings = 0;
   std::vector<std::string> sessions;
 };

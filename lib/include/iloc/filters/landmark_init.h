@@ -28,6 +28,14 @@ struct LandmarkInitOptions {
   /// cost within this factor of the best: a mirror or local minimum.
   double ambiguity_ratio = 1.5;
   double distinct_m = 2.0;
+  /// InitializeLandmarkRssi: reject when another distinct minimum costs less
+  /// than this much more than the best (chi-square units, scaled by the
+  /// best fit's reduced chi-square when it is above 1).
+  double ambiguity_chi2 = 2.0;
+  /// Accept only if the larger principal position sigma of the estimate is
+  /// below this (m): a landmark placed from weak geometry pulls the pose
+  /// more than it helps (InitializeLandmarkRssi only).
+  double max_sigma_m = 1e9;
   int starts = 12;       ///< starting points on a ring around the centroid
   int iterations = 15;   ///< Gauss-Newton iterations per start
 };
@@ -41,6 +49,33 @@ struct LandmarkInitResult {
 };
 
 LandmarkInitResult InitializeLandmark(const std::vector<RangeObservation>& obs,
+                                      const LandmarkInitOptions& options = {});
+
+/// An RSSI reading of an unseen landmark, taken at `from_xy_m`.
+struct RssiObservation {
+  Eigen::Vector2d from_xy_m;
+  double rssi_dbm = 0;
+  double sigma_db = 4;  ///< RSSI noise plus the position's uncertainty in dB
+};
+
+struct RssiInitResult {
+  bool ok = false;
+  std::string reason;
+  Eigen::Vector2d xy_m = Eigen::Vector2d::Zero();
+  double a_dbm = 0;                                         ///< RSSI at 1 m
+  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();     ///< of (x, y, A)
+  double rms_sigma = 0;
+};
+
+/// The landmark's position and its RSSI at 1 m from RSSI readings, h = A -
+/// 10 gamma log10 |p - m| with gamma known and A unknown (prior a_prior_dbm
+/// +- a_prior_sigma_db, one more residual): the device offset and the AP's
+/// power (and the first wall) are absorbed into A, so only the shape of the
+/// RSSI over the walk places the landmark. Multi-start Gauss-Newton on (x,
+/// y, A); the same spread and residual tests as InitializeLandmark, the
+/// ambiguity test on the cost difference (ambiguity_chi2).
+RssiInitResult InitializeLandmarkRssi(const std::vector<RssiObservation>& obs, double gamma,
+                                      double a_prior_dbm, double a_prior_sigma_db,
                                       const LandmarkInitOptions& options = {});
 
 }  // namespace iloc

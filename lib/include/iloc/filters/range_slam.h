@@ -6,6 +6,7 @@
 /// also holds [scale, offset] after the pose. A saved map (landmark means, their joint
 /// covariance, ids) starts the next session: multi-user EKF SLAM.
 
+#include <limits>
 #include <map>
 #include <string>
 #include <vector>
@@ -44,12 +45,25 @@ struct RangeSlamOptions {
   double rssi_offset_sigma_db = 4.0;
   double scale_sigma = 0.05;
   double offset_sigma_m = 0.5;
+  /// CorrectRssi only: each landmark carries its own RSSI at 1 m, A, in the
+  /// state ([x, y, A] per landmark), initialised with its position from the
+  /// readings' shape (InitializeLandmarkRssi) with the prior a_dbm argument
+  /// +- landmark_power_sigma_db. A then absorbs the device offset of the
+  /// phone that placed it, the AP's transmit power and its first wall.
+  bool estimate_landmark_power = false;
+  double landmark_power_sigma_db = 8.0;
+  /// A loaded map landmark without a power variance gets this sigma (dB).
+  double map_power_sigma_db = 2.0;
 };
 
 /// A landmark of a saved map.
 struct MapLandmark {
   std::string id;
   Eigen::Vector2d xy_m = Eigen::Vector2d::Zero();
+  /// RSSI at 1 m (dBm) and its variance (dB^2) when the filter estimated it
+  /// (estimate_landmark_power) or the map has it; NaN when unknown.
+  double a_dbm = std::numeric_limits<double>::quiet_NaN();
+  double a_variance_db2 = std::numeric_limits<double>::quiet_NaN();
 };
 
 /// The map part of an EKF state: landmarks and their joint covariance.
@@ -65,7 +79,10 @@ class RangeSlamEkf {
   /// Sets the pose and its covariance (3x3). Keeps the landmarks.
   void SetPose(const Eigen::Vector3d& pose, const Eigen::Matrix3d& covariance);
   /// Adds the landmarks of a saved map (multi-user SLAM); their covariance
-  /// with the pose starts at zero.
+  /// with the pose starts at zero. With estimate_landmark_power every
+  /// landmark needs a finite a_dbm (its variance defaults to
+  /// map_power_sigma_db squared); the saved covariance between powers and
+  /// positions is not kept (zero).
   void LoadMap(const SlamMap& map);
 
   /// Odometry: move `distance_m` along theta, then turn by `dtheta_rad`
@@ -79,7 +96,9 @@ class RangeSlamEkf {
   bool CorrectRange(const std::string& id, double range_m, double sigma_m);
   /// An RSSI reading of landmark `id` used directly: h = A - 10 gamma
   /// log10(|p - m|) (the noise is Gaussian in dB, not in metres). An unseen
-  /// landmark is buffered with the model's range for initialisation.
+  /// landmark is buffered with the model's range for initialisation. With
+  /// estimate_landmark_power, A is the landmark's state and `a_dbm` only
+  /// its prior when it is initialised.
   bool CorrectRssi(const std::string& id, double rssi_dbm, double sigma_db, double a_dbm,
                    double gamma);
 
@@ -105,6 +124,14 @@ class RangeSlamEkf {
   bool CorrectScalar(const Eigen::MatrixXd& H, double innovation, double sigma);
   /// Buffers (pose, range) for an unseen landmark and tries to initialise it.
   void BufferForInit(const std::string& id, double range_m, double sigma_m);
+  /// The same for an RSSI reading when the landmark power is estimated.
+  void BufferRssiForInit(const std::string& id, double rssi_dbm, double sigma_db, double a_dbm,
+                         double gamma);
+  /// Appends a landmark block (mean, covariance; cross-covariances zero).
+  void AppendLandmark(const std::string& id, const Eigen::VectorXd& mean,
+                      const Eigen::MatrixXd& covariance);
+  int Stride() const { return options_.estimate_landmark_power ? 3 : 2; }
+  int Index(int landmark) const { return base_ + Stride() * landmark; }
   void PredictMotion(double distance_m, double dtheta_rad, bool turn_first);
 
   RangeSlamOptions options_;
@@ -117,6 +144,7 @@ class RangeSlamEkf {
   std::vector<std::string> ids_;
   std::map<std::string, int> index_;  // id -> landmark number
   std::map<std::string, std::vector<RangeObservation>> pending_;
+  std::map<std::string, std::vector<RssiObservation>> pending_rssi_;
   std::size_t gated_ = 0, corrections_ = 0;
 };
 
