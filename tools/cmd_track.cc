@@ -266,7 +266,14 @@ int TrackSessions(const Args& args, const std::string& method) {
     if (!seen.insert(s.id).second) {
       throw UsageError("session '" + s.id + "' is given twice: the map would learn from it twice");
     }
-    RangeSlamEkf ekf(options);
+    // auto: a phone whose offset the loaded map already knows (build-map
+    // estimated it) is read through that offset, not a state.
+    RangeSlamOptions o = options;
+    if (args.Get("rssi-offset") == "auto" && args.Has("map") &&
+        model.device_offsets_db.count(s.device.id)) {
+      o.estimate_rssi_offset = false;
+    }
+    RangeSlamEkf ekf(o);
     // Multi-user: each session continues from the map the last one left.
     if (method == "multi-user-ekf" && have_map) ekf.LoadMap(map);
     rows.push_back(TrackSession(args, method, s, have_truth ? &truth : nullptr,
@@ -340,7 +347,8 @@ Command MakeTrackCommand() {
        "session: RSSI noise about the model (dB): shadowing plus walls and model error", "5"},
       {"min-rssi-dbm", "DBM", "session: weaker readings are not used (dBm)", "-80"},
       {"rssi-offset", "auto|on|off",
-       "session: the device's RSSI offset in the state (auto: on with --landmark-power)", "auto"},
+       "session: the device's RSSI offset in the state (auto: on with --landmark-power unless "
+       "--map knows this device's offset)", "auto"},
       {"landmark-power", "auto|on|off",
        "session, rssi form: each landmark's RSSI at 1 m in the state, placed from the readings' "
        "shape (auto: on)", "auto"},
