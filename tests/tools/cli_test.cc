@@ -309,6 +309,30 @@ TEST(Cli, TrackCorridorMultiUserBeatsSingleUserBeatsDeadReckoning) {
   for (int k = 1; k < 3; ++k) EXPECT_LT(mu[k], dr[k]) << "walker " << k + 1;
 }
 
+// A map from build-map knows the offsets of the phones it saw: those are
+// read through them; a phone it does not know gets the offset state.
+TEST(Cli, TrackSeededByBuildMapEstimatesOnlyUnknownPhoneOffsets) {
+  testing::TempDir dir("seeded");
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  Result r = Iloc("build-map --input " + data + "/corridor-walker-1.session.jsonl " + data +
+                      "/corridor-walker-2.session.jsonl --anchors all --out " + dir.File("m") +
+                      " --quiet --json",
+                  dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  auto offset = [&](const std::string& walker, const std::string& extra) {
+    Result t = Iloc("track --method multi-user-ekf --format session --input " + data +
+                        "/corridor-walker-" + walker + ".session.jsonl --map " +
+                        dir.File("m/ekf_seed.json") + " --json" + extra,
+                    dir);
+    EXPECT_EQ(t.code, 0) << t.err;
+    return t.code == 0 ? nlohmann::json::parse(t.out)["rssi_offset_db"].get<double>() : -999.0;
+  };
+  EXPECT_EQ(offset("2", ""), 0.0);             // phone b: in the map
+  EXPECT_NE(offset("3", ""), 0.0);             // phone c: not in the map
+  EXPECT_NE(offset("2", " --rssi-offset on"), 0.0);
+  EXPECT_EQ(offset("3", " --rssi-offset off"), 0.0);
+}
+
 TEST(Cli, TrackPlazaReportsTheScores) {
   const std::string plaza = testing::SharedData("plaza");
   if (plaza.empty()) GTEST_SKIP() << "../shared/data/plaza is missing";
