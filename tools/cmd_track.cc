@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <map>
 #include <set>
 #include <cstdio>
 #include <unordered_map>
@@ -41,7 +42,8 @@ RangeSlamOptions OptionsFromFlags(const Args& args) {
       scale == "on" || (scale == "auto" && args.Get("format") == "session");
   o.odometry_scale_sigma = args.GetDouble("odometry-scale-sigma", 0.001, 10);
   // auto: per-landmark RSSI at 1 m for sessions corrected in the RSSI form.
-  const std::string power = args.GetChoice("landmark-power", {"auto", "on", "off"});
+  const std::string power =
+      session ? args.GetChoice("landmark-power", {"auto", "on", "off"}) : std::string("off");
   const bool rssi_form = session && args.GetChoice("measurement", {"range", "rssi"}) == "rssi";
   if (power == "on" && !rssi_form) {
     throw UsageError("--landmark-power on needs --format session --measurement rssi");
@@ -49,15 +51,17 @@ RangeSlamOptions OptionsFromFlags(const Args& args) {
   o.estimate_landmark_power = power == "on" || (power == "auto" && rssi_form);
   // auto: the device offset in the state whenever the landmarks carry their
   // power (a map placed by another phone is then read by this one).
-  if (session) {
+  if (rssi_form) {
     const std::string offset = args.GetChoice("rssi-offset", {"auto", "on", "off"});
     o.estimate_rssi_offset = offset == "on" || (offset == "auto" && o.estimate_landmark_power);
   }
   if (o.estimate_landmark_power) {
     o.landmark_power_sigma_db = args.GetDouble("landmark-power-sigma-db", 0.1, 30);
   }
-  if (args.Has("init-max-sigma-m")) o.init.max_sigma_m = args.GetDouble("init-max-sigma-m", 0.01, 1e6);
-  if (o.estimate_landmark_power) o.init.ambiguity_chi2 = args.GetDouble("init-ambiguity-chi2", 0, 1e6);
+  if (o.estimate_landmark_power) {
+    o.init.ambiguity_chi2 = args.GetDouble("init-ambiguity-chi2", 0, 1e6);
+    if (args.Has("init-max-sigma-m")) o.init.max_sigma_m = args.GetDouble("init-max-sigma-m", 0.01, 1e6);
+  }
   return o;
 }
 
@@ -260,6 +264,7 @@ int TrackSessions(const Args& args, const std::string& method) {
   }
   nlohmann::json rows = nlohmann::json::array();
   std::set<std::string> seen;
+  std::map<std::string, double> estimated_offsets;  // device -> the filter's offset
   Progress progress(args, "tracking", 0);
   ForEachSession("session", args.GetAll("input"), [&](const Session& s) {
     progress.Step(s.id);
@@ -269,8 +274,8 @@ int TrackSessions(const Args& args, const std::string& method) {
     // auto: a phone whose offset the loaded map already knows (build-map
     // estimated it) is read through that offset, not a state.
     RangeSlamOptions o = options;
-    if (args.Get("rssi-offset") == "auto" && args.Has("map") &&
-        model.device_offsets_db.count(s.device.id)) {
+    if (o.estimate_rssi_offset && args.Has("map") && model.device_offsets_db.count(s.device.id) &&
+        args.Get("rssi-offset") == "auto") {
       o.estimate_rssi_offset = false;
     }
     RangeSlamEkf ekf(o);
@@ -281,6 +286,8 @@ int TrackSessions(const Args& args, const std::string& method) {
     if (method != "dr") {
       map = ekf.Map();
       have_map = true;
+      // The map's powers are read by this phone through its estimated offset.
+      if (o.estimate_rssi_offset) estimated_offsets[s.device.id] = ekf.rssi_offset_db();
     }
   });
   progress.Done();
@@ -297,6 +304,9 @@ int TrackSessions(const Args& args, const std::string& method) {
       if (options.estimate_landmark_power && std::isfinite(a_estimated)) ap.path_loss.a_dbm = a_estimated;
     }
     out.device_offsets_db = model.device_offsets_db;
+    for (const auto& [device, offset] : estimated_offsets) {
+      if (!out.device_offsets_db.count(device)) out.device_offsets_db[device] = offset;
+    }
     WriteLandmarkMap(args.Get("save-map"), out);
   }
   nlohmann::json out = {{"method", method}, {"sessions", rows.size()}, {"per_session", rows}};

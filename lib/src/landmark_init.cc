@@ -4,6 +4,7 @@
 #include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 namespace iloc {
 namespace {
@@ -41,7 +42,7 @@ Eigen::Vector2d GaussNewton(const std::vector<RangeObservation>& obs, Eigen::Vec
   return p;
 }
 
-// Spread test shared by both initialisers: sqrt of the smaller eigenvalue
+// Spread test of the RSSI initialiser: sqrt of the smaller eigenvalue
 // of the positions' scatter, and their centroid.
 template <typename Obs>
 double SmallerSpread(const std::vector<Obs>& obs, Eigen::Vector2d* mean) {
@@ -74,29 +75,34 @@ struct RssiProblem {
     }
     return c;
   }
-  // Gauss-Newton with step halving; returns the point, *info = J^T W J.
+  // J^T W J (and J^T W e in *b) at q, the prior on A included.
+  Eigen::Matrix3d Normal(const Eigen::Vector3d& q, Eigen::Vector3d* b) const {
+    Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
+    b->setZero();
+    A(2, 2) = 1.0 / (sa * sa);
+    (*b)(2) = (q(2) - a0) / (sa * sa);
+    for (const RssiObservation& o : obs) {
+      const Eigen::Vector2d delta = q.head<2>() - o.from_xy_m;
+      const double n = delta.norm();
+      const double d = std::max(n, kMinD);
+      // residual e = (h - rssi) / sigma; de/dm = -10 gamma / (ln10 d^2) delta.
+      Eigen::Vector3d J;
+      J.head<2>() = n > kMinD ? Eigen::Vector2d(-10.0 * gamma / (std::log(10.0) * d * d) * delta)
+                              : Eigen::Vector2d::Zero();
+      J(2) = 1.0;
+      J /= o.sigma_db;
+      const double e = ((q(2) - 10.0 * gamma * std::log10(d)) - o.rssi_dbm) / o.sigma_db;
+      A += J * J.transpose();
+      *b += J * e;
+    }
+    return A;
+  }
+  // Gauss-Newton with step halving; returns the point, *info = J^T W J there.
   Eigen::Vector3d Solve(Eigen::Vector3d q, int iterations, Eigen::Matrix3d* info) const {
     double cost = Cost(q);
+    Eigen::Vector3d b;
     for (int it = 0; it < iterations; ++it) {
-      Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
-      Eigen::Vector3d b = Eigen::Vector3d::Zero();
-      A(2, 2) = 1.0 / (sa * sa);
-      b(2) = (q(2) - a0) / (sa * sa);
-      for (const RssiObservation& o : obs) {
-        const Eigen::Vector2d delta = q.head<2>() - o.from_xy_m;
-        const double n = delta.norm();
-        const double d = std::max(n, kMinD);
-        // residual e = (h - rssi) / sigma; de/dm = -10 gamma / (ln10 d^2) delta.
-        Eigen::Vector3d J;
-        J.head<2>() = n > kMinD ? Eigen::Vector2d(-10.0 * gamma / (std::log(10.0) * d * d) * delta)
-                                : Eigen::Vector2d::Zero();
-        J(2) = 1.0;
-        J /= o.sigma_db;
-        const double e = ((q(2) - 10.0 * gamma * std::log10(d)) - o.rssi_dbm) / o.sigma_db;
-        A += J * J.transpose();
-        b += J * e;
-      }
-      *info = A;
+      const Eigen::Matrix3d A = Normal(q, &b);
       if (std::abs(A.determinant()) < 1e-18) break;
       Eigen::Vector3d step = A.inverse() * b;
       // A step that raises the cost is halved (the log makes full steps overshoot near the AP).
@@ -111,6 +117,7 @@ struct RssiProblem {
       cost = next;
       if (step.head<2>().norm() < 1e-4 && gain < 1e-9) break;
     }
+    *info = Normal(q, &b);
     return q;
   }
 };
@@ -120,8 +127,17 @@ struct RssiProblem {
 RssiInitResult InitializeLandmarkRssi(const std::vector<RssiObservation>& obs, double gamma,
                                       double a_prior_dbm, double a_prior_sigma_db,
                                       const LandmarkInitOptions& o) {
+  if (!(gamma > 0) || !std::isfinite(gamma) || !(a_prior_sigma_db > 0) ||
+      !std::isfinite(a_prior_sigma_db) || !std::isfinite(a_prior_dbm)) {
+    throw std::invalid_argument("InitializeLandmarkRssi: gamma and the prior sigma must be > 0");
+  }
+  for (const RssiObservation& ob : obs) {
+    if (!(ob.sigma_db > 0) || !std::isfinite(ob.rssi_dbm) || !ob.from_xy_m.allFinite()) {
+      throw std::invalid_argument("InitializeLandmarkRssi: a reading with sigma <= 0 or not finite");
+    }
+  }
   RssiInitResult res;
-  if (static_cast<int>(obs.size()) < o.min_observations) {
+  if (obs.size() < 3 || static_cast<int>(obs.size()) < o.min_observations) {
     res.reason = "too few observations";
     return res;
   }

@@ -119,7 +119,7 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
     if (l.contains("a_dbm")) ap.path_loss.a_dbm = number(l, "a_dbm", ctx);
     if (l.contains("a_sigma_db")) {
       ap.a_sigma_db = number(l, "a_sigma_db", ctx);
-      if (!(ap.a_sigma_db > 0)) fail(ctx + "a_sigma_db", "must be > 0");
+      if (!(ap.a_sigma_db > 0) || ap.a_sigma_db > 1000) fail(ctx + "a_sigma_db", "must be in (0, 1000] dB");
     }
     if (l.contains("gamma")) {
       ap.path_loss.gamma = number(l, "gamma", ctx);

@@ -79,6 +79,7 @@ void RangeSlamEkf::LoadMap(const SlamMap& map) {
   for (int i = 0; i < n; ++i) {
     index_[map.landmarks[i].id] = static_cast<int>(ids_.size());
     ids_.push_back(map.landmarks[i].id);
+    has_power_.push_back(L == 3);
     pending_.erase(map.landmarks[i].id);
     pending_rssi_.erase(map.landmarks[i].id);
   }
@@ -147,6 +148,7 @@ void RangeSlamEkf::AppendLandmark(const std::string& id, const Eigen::VectorXd& 
   P_ = P;
   index_[id] = static_cast<int>(ids_.size());
   ids_.push_back(id);
+  has_power_.push_back(false);
 }
 
 void RangeSlamEkf::BufferForInit(const std::string& id, double range_m, double sigma_m) {
@@ -178,6 +180,14 @@ void RangeSlamEkf::BufferRssiForInit(const std::string& id, double rssi_dbm, dou
       InitializeLandmarkRssi(buffer, gamma, a_dbm, options_.landmark_power_sigma_db, options_.init);
   if (init.ok) {
     AppendLandmark(id, Eigen::Vector3d(init.xy_m.x(), init.xy_m.y(), init.a_dbm), init.covariance);
+    has_power_.back() = true;
+    // A was fitted to rssi - offset (the estimate now), yet it gets no
+    // covariance with the offset: the offset stays a power shared by every
+    // landmark, around which each has its own (A_i = a_i + offset). Giving A
+    // the offset's row with the sign flipped (its error is the fit's minus
+    // the offset's) is exact for free, unrelated powers, and was tried: it
+    // made the corridor's multi-user mark error 5.92 m against 3.32 m and
+    // the venue's 8.95 m against 7.91 m (docs/filters.md).
     pending_rssi_.erase(id);
   }
 }
@@ -212,6 +222,10 @@ bool RangeSlamEkf::CorrectRssi(const std::string& id, double rssi_dbm, double si
     return false;
   }
   const int j = Index(it->second);
+  if (power && !has_power_[it->second]) {
+    throw std::logic_error("RangeSlamEkf: landmark '" + id +
+                           "' was placed from ranges and has no power for an RSSI correction");
+  }
   const double a = power ? x_(j + 2) : a_dbm;
   const Eigen::Vector2d delta = x_.segment<2>(j) - x_.head<2>();
   const double d = std::max(delta.norm(), 0.5);
@@ -265,7 +279,7 @@ SlamMap RangeSlamEkf::Map() const {
   map.covariance = Eigen::MatrixXd::Zero(2 * n, 2 * n);
   for (int i = 0; i < n; ++i) {
     MapLandmark l{ids_[i], x_.segment<2>(Index(i))};
-    if (options_.estimate_landmark_power) {
+    if (options_.estimate_landmark_power && has_power_[i]) {
       l.a_dbm = x_(Index(i) + 2);
       l.a_variance_db2 = P_(Index(i) + 2, Index(i) + 2);
     }

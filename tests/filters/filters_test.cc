@@ -304,11 +304,18 @@ TEST(InitializeLandmarkRssi, RecoversPositionAndPowerAndRefusesALine) {
     ranges.push_back({o.from_xy_m, std::pow(10.0, (-40 - o.rssi_dbm) / 30.0), 1.0});
   }
   const LandmarkInitResult biased = InitializeLandmark(ranges);
-  if (biased.ok) EXPECT_GT((biased.xy_m - ap).norm(), (ok.xy_m - ap).norm());
+  ASSERT_TRUE(biased.ok) << biased.reason;
+  EXPECT_GT((biased.xy_m - ap).norm(), (ok.xy_m - ap).norm());
   const RssiInitResult no = InitializeLandmarkRssi(line, gamma, -40, 8);
   EXPECT_FALSE(no.ok);
   EXPECT_NE(no.reason.find("line"), std::string::npos) << no.reason;
   EXPECT_FALSE(InitializeLandmarkRssi({corner[0], corner[1]}, gamma, -40, 8).ok);
+  EXPECT_THROW(InitializeLandmarkRssi(corner, 0.0, -40, 8), std::invalid_argument);
+  EXPECT_THROW(InitializeLandmarkRssi(corner, gamma, -40, 0.0), std::invalid_argument);
+  std::vector<RssiObservation> bad = corner;
+  bad[3].sigma_db = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THROW(InitializeLandmarkRssi(bad, gamma, -40, 8), std::invalid_argument);
+  EXPECT_FALSE(InitializeLandmarkRssi({}, gamma, -40, 8).ok);
   // A bound on the position sigma refuses what the geometry cannot give.
   LandmarkInitOptions tight;
   tight.max_sigma_m = 0.01;

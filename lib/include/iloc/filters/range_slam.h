@@ -127,7 +127,8 @@ class RangeSlamEkf {
   /// The same for an RSSI reading when the landmark power is estimated.
   void BufferRssiForInit(const std::string& id, double rssi_dbm, double sigma_db, double a_dbm,
                          double gamma);
-  /// Appends a landmark block (mean, covariance; cross-covariances zero).
+  /// Appends a landmark block: mean, covariance (its own), the pose's rows
+  /// as the position's cross-covariances.
   void AppendLandmark(const std::string& id, const Eigen::VectorXd& mean,
                       const Eigen::MatrixXd& covariance);
   int Stride() const { return options_.estimate_landmark_power ? 3 : 2; }
@@ -142,6 +143,7 @@ class RangeSlamEkf {
   Eigen::VectorXd x_;
   Eigen::MatrixXd P_;
   std::vector<std::string> ids_;
+  std::vector<bool> has_power_;  // per landmark: its A is estimated (RSSI-placed or loaded)
   std::map<std::string, int> index_;  // id -> landmark number
   std::map<std::string, std::vector<RangeObservation>> pending_;
   std::map<std::string, std::vector<RssiObservation>> pending_rssi_;
