@@ -4,6 +4,8 @@
 # each 5th trace refined against it with only its first waypoint anchored,
 # scored at its other waypoints beside PDR alone.
 # Usage: ilc_eval.sh BUILD_DIR [refine flags...]   (needs ../shared/data/ilc)
+# FLOOR_PLAN=1 ilc_eval.sh ...: both build-map and refine get the floor's plan
+# (--floor-plan ../shared/data/ilc/site2/FLOOR).
 set -eu
 ILOC="$1/bin/iloc"
 shift
@@ -24,10 +26,14 @@ field() { sed -n "s/^  \"$1\": \([-0-9.e]*\),*$/\1/p" "$2" | head -1; }
 for floor_dir in "$WORK"/*/; do
   floor=$(basename "$floor_dir")
   [ -d "$floor_dir/map" ] || continue
-  "$ILOC" build-map --input "$floor_dir/map" --out "$floor_dir/m" --quiet --json > "$floor_dir/map.json.out"
+  PLAN=""
+  [ "${FLOOR_PLAN:-0}" = 1 ] && PLAN="--floor-plan ../shared/data/ilc/site2/$floor"
+  # shellcheck disable=SC2086
+  "$ILOC" build-map --input "$floor_dir/map" --out "$floor_dir/m" --quiet --json $PLAN > "$floor_dir/map.json.out"
   echo "$floor map: $(field aps "$floor_dir/map.json.out") APs, $(field residuals "$floor_dir/map.json.out") residuals, $(field solve_seconds "$floor_dir/map.json.out") s"
   for t in "$floor_dir"/test/*.session.jsonl; do
-    "$ILOC" refine --input "$t" --map "$floor_dir/m/map.json" --out "$floor_dir/r.csv" --quiet --json "$@" \
+    # shellcheck disable=SC2086
+    "$ILOC" refine --input "$t" --map "$floor_dir/m/map.json" --out "$floor_dir/r.csv" --quiet --json $PLAN "$@" \
       > "$floor_dir/r.json" || true
     echo "$floor $(basename "$t" .session.jsonl) marks $(field marks_scored "$floor_dir/r.json") refined $(field mark_error_mean_m "$floor_dir/r.json") pdr $(field dr_mark_error_mean_m "$floor_dir/r.json") usable $(grep -c '"usable": true' "$floor_dir/r.json")"
   done

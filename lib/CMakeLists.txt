@@ -7,6 +7,7 @@ add_library(iloc_core
   src/ilc_reader.cc
   src/orientation.cc
   src/map_io.cc
+  src/floor_plan.cc
   src/radio_map_io.cc
   src/oxford_reader.cc
   src/path_loss_fit.cc

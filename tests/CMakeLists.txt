@@ -21,7 +21,7 @@ iloc_add_test(core_test
   LIBS iloc::core)
 iloc_add_test(io_test
   SOURCES io/session_io_test.cc io/ilc_reader_test.cc io/ground_truth_io_test.cc
-          io/atomic_file_test.cc
+          io/atomic_file_test.cc io/floor_plan_test.cc
   LIBS iloc::core nlohmann_json::nlohmann_json)
 iloc_add_test(sim_test
   SOURCES sim/simulator_test.cc
@@ -30,7 +30,7 @@ iloc_add_test(factors_test
   SOURCES factors/position_prior_factor_test.cc factors/rssi_factor_test.cc
           factors/range_factor_test.cc factors/odometry_factor_test.cc
           factors/interpolated_position_factor_test.cc factors/prior_factors_test.cc
-          factors/whitening_test.cc solvers/solver_options_test.cc
+          factors/whitening_test.cc factors/walkable_factor_test.cc solvers/solver_options_test.cc
   LIBS iloc::solvers)
 iloc_add_test(tools_test
   SOURCES tools/cli_test.cc tools/report_test.cc

@@ -12,8 +12,12 @@ namespace iloc::testing {
 /// `parameters` (the GTSAM EXPECT_CORRECT_FACTOR_JACOBIANS idea).
 inline void ExpectJacobiansMatchNumericDiff(
     const ceres::CostFunction* cost, const std::vector<const double*>& parameters,
-    double relative_precision = 1e-7) {
+    double relative_precision = 1e-7, double ridders_initial_step = 1e-2) {
+  // GradientChecker differentiates by Ridders' method from a first step of
+  // ridders_initial_step times each parameter: a factor that is only
+  // piecewise smooth (a rasterised field) needs a first step inside one piece.
   ceres::NumericDiffOptions numeric;
+  numeric.ridders_relative_initial_step_size = ridders_initial_step;
   const ceres::GradientChecker checker(
       cost, static_cast<const std::vector<const ceres::Manifold*>*>(nullptr), numeric);
   ceres::GradientChecker::ProbeResults results;

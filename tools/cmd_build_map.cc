@@ -14,6 +14,7 @@
 #include "iloc/core/angles.h"
 #include "iloc/io/atomic_file.h"
 #include "iloc/io/ground_truth_io.h"
+#include "iloc/io/floor_plan.h"
 #include "iloc/io/map_io.h"
 #include "iloc/io/plaza_reader.h"
 #include "iloc/io/radio_map_io.h"
@@ -73,6 +74,8 @@ Inputs LoadInputs(const Args& args) {
   track_options.node_merge_s = args.GetDouble("node-merge-s", 0, 60);
   track_options.max_reading_age_s = args.GetDouble("max-reading-age-s", 0, 3600);
   track_options.heading_sigma_radians = args.GetDouble("heading-sigma-deg", 0.01, 90) * kPi / 180;
+  // A floor plan constrains the path between scans too: a node every second.
+  if (args.Has("floor-plan")) track_options.node_every_s = args.GetDouble("floor-plan-node-s", 0.1, 60);
   Progress progress(args, "reading", 0);
   ForEachSession(format, args.GetAll("input"), [&](const Session& s) {
     progress.Step(s.id);
@@ -193,6 +196,9 @@ nlohmann::json SummaryJson(const MapBuildResult& r) {
                       {"residuals", s.residuals},
                       {"radio_residuals", s.rssi_residuals},
                       {"odometry_residuals", s.odometry_residuals},
+                      {"walkable_residuals", s.walkable_residuals},
+                      {"starts_tried", s.starts_tried},
+                      {"start_kept", s.start_kept},
                       {"initial_cost", s.initial_cost},
                       {"final_cost", s.final_cost},
                       {"iterations", s.coarse.iterations.size() + s.fine.iterations.size()},
@@ -275,6 +281,19 @@ int RunBuild(const Args& args, bool refine) {
                      " given)");
   }
   MapBuilderOptions options = OptionsFromFlags(args, plaza);
+  // A floor plan: every pose is kept where people can walk (map matching).
+  std::unique_ptr<WalkableGrid> walkable;
+  if (args.Has("floor-plan")) {
+    if (plaza) throw UsageError("--floor-plan needs sessions or ILC traces, not Plaza");
+    try {
+      walkable = std::make_unique<WalkableGrid>(ReadIlcFloorPlan(args.Get("floor-plan")),
+                                                args.GetDouble("floor-plan-cell-m", 0.05, 10));
+    } catch (const std::invalid_argument& e) {
+      throw UsageError("--floor-plan " + args.Get("floor-plan") + ": " + e.what());
+    }
+    options.walkable = walkable.get();
+    options.walkable_sigma_m = args.GetDouble("walkable-sigma-m", 0.01, 100);
+  }
   SolveProgress progress(!args.Flag("quiet") && ::isatty(STDERR_FILENO) == 1);
   options.callback = &progress;
   LandmarkMap prior_map;
@@ -421,6 +440,12 @@ std::vector<FlagSpec> SharedFlags() {
                                   "map (m)", "10"},
       {"min-spread-m", "M", "APs read from a smaller spread (the smaller principal "
                                    "spread of the reading positions) are not used (m)", "1"},
+      {"floor-plan", "DIR", "sessions: a floor plan (an ILC floor folder: geojson_map.json, "
+                            "floor_info.json); every pose is kept where people walk"},
+      {"walkable-sigma-m", "M", "with --floor-plan: how far outside the walkable area a pose "
+                                "may be (m)", "0.5"},
+      {"floor-plan-cell-m", "M", "with --floor-plan: the plan's raster cell (m)", "0.25"},
+      {"floor-plan-node-s", "S", "with --floor-plan: a pose node at least every S seconds", "1"},
   };
 }
 

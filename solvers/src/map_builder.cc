@@ -22,6 +22,8 @@
 #include "iloc/factors/prior_factors.h"
 #include "iloc/factors/range_factor.h"
 #include "iloc/factors/rssi_factor.h"
+#include "iloc/factors/walkable_factor.h"
+#include "iloc/core/angles.h"
 #include "iloc/filters/landmark_init.h"
 #include "iloc/solvers/solver_options.h"
 #include "piecewise_path.h"
@@ -88,6 +90,7 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
     return fail("range_scale_sigma and range_offset_sigma_m must be > 0");
   }
   if (!positive(anchor_sigma_m)) return fail("anchor_sigma_m must be > 0");
+  if (walkable != nullptr && !positive(walkable_sigma_m)) return fail("walkable_sigma_m must be > 0");
   if (!positive(fix_loss_scale)) return fail("fix_loss_scale must be > 0");
   if (!positive(start_sigma_m)) return fail("start_sigma_m must be > 0");
   if (!positive(start_heading_sigma_radians)) return fail("start_heading_sigma_radians must be > 0");
@@ -263,6 +266,7 @@ class Builder {
   ceres::Solver::Options SolverOptions() const;
   void ComputeCovariance();
   void CheckPriors();
+  double MultiStartRefinement(const ceres::Solver::Options& so);
   // Nightly runs: each prior-map AP re-estimated from tonight's readings
   // alone (poses held as solved); those that moved significantly lose their
   // prior, and the problem is solved again. Returns how many.
@@ -494,6 +498,13 @@ void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
       prior2(x[m.node].data(), m.xy_m,
              o_.anchor_sigma_m * o_.anchor_sigma_m * Eigen::Matrix2d::Identity());
     }
+    if (o_.walkable != nullptr) {
+      for (Vec2& node : x) {
+        P->AddResidualBlock(WalkableFactor::Create(*o_.walkable, o_.walkable_sigma_m), nullptr,
+                            node.data());
+        if (count) ++sm.walkable_residuals;
+      }
+    }
     for (const TrackFix& fx : t.fixes) {
       P->AddResidualBlock(
           PositionPriorFactor::Create(fx.xy_m, fx.sigma_m * fx.sigma_m * Eigen::Matrix2d::Identity()),
@@ -603,6 +614,56 @@ ceres::Solver::Options Builder::SolverOptions() const {
   std::string error;
   if (!CheckSolverOptions(so, &error)) throw std::invalid_argument(error);
   return so;
+}
+
+// One session against a held map with a floor plan: solve again from
+// other heading biases and step scales (the walk turned and stretched about
+// its first anchor) and keep the lowest cost. Returns the extra solve time.
+double Builder::MultiStartRefinement(const ceres::Solver::Options& so) {
+  if (o_.walkable == nullptr || prior_.map == nullptr || !prior_.hold || tracks_.size() != 1 ||
+      !placed_[0] || !o_.estimate_heading_bias || nodes_[0].size() < 2 ||
+      !res_.summary.fine.IsSolutionUsable()) {
+    return 0.0;
+  }
+  const Track& t = tracks_[0];
+  const std::vector<Eigen::Vector2d>& init = initial_nodes_[0];
+  const std::size_t pivot = anchors_[0].empty() ? 0 : t.marks[anchors_[0].front()].node;
+  std::vector<Vec2> best_nodes = nodes_[0];
+  Vec2 best_session = session_[0];
+  ceres::Solver::Summary best = res_.summary.fine;
+  std::size_t tried = 1, kept = 0;
+  double seconds = 0;
+  std::vector<double> biases = {0.0};
+  biases.insert(biases.end(), o_.refine_start_biases_deg.begin(), o_.refine_start_biases_deg.end());
+  const std::vector<double> scales = scale_free_[0] ? o_.refine_start_scales : std::vector<double>{1.0};
+  for (double bias_deg : biases) {
+    for (double scale : scales) {
+      if (bias_deg == 0.0 && scale == 1.0) continue;  // the first solve
+      const Eigen::Rotation2Dd R(bias_deg * kPi / 180.0);
+      for (std::size_t k = 0; k < init.size(); ++k) {
+        const Eigen::Vector2d p = init[pivot] + scale * (R * (init[k] - init[pivot]));
+        nodes_[0][k] = {p.x(), p.y()};
+      }
+      session_[0] = {bias_deg * kPi / 180.0, scale};
+      ceres::Solver::Summary sum;
+      ceres::Solve(so, problem_.get(), &sum);
+      seconds += sum.total_time_in_seconds;
+      ++tried;
+      if (sum.IsSolutionUsable() && sum.final_cost < best.final_cost) {
+        best = sum;
+        best_nodes = nodes_[0];
+        best_session = session_[0];
+        kept = tried - 1;
+      }
+    }
+  }
+  nodes_[0] = best_nodes;
+  session_[0] = best_session;
+  res_.summary.fine = best;
+  res_.summary.final_cost = best.final_cost;
+  res_.summary.starts_tried = tried;
+  res_.summary.start_kept = kept;
+  return seconds;
 }
 
 void Builder::CheckPriors() {
@@ -1003,6 +1064,7 @@ MapBuildResult Builder::Run() {
   res_.summary.solve_seconds =
       std::max(0.0, res_.summary.coarse.total_time_in_seconds) +
       res_.summary.fine.total_time_in_seconds;
+  res_.summary.solve_seconds += MultiStartRefinement(so);
   if (!res_.summary.fine.IsSolutionUsable()) {
     res_.summary.message = "Ceres: " + res_.summary.fine.message;
   }

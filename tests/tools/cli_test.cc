@@ -2,11 +2,13 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <set>
 #include <sstream>
 #include <nlohmann/json.hpp>
 
+#include "iloc/io/floor_plan.h"
 #include "test_util.h"
 
 namespace iloc {
@@ -331,6 +333,52 @@ TEST(Cli, TrackSeededByBuildMapEstimatesOnlyUnknownPhoneOffsets) {
   EXPECT_NE(offset("3", ""), 0.0);             // phone c: not in the map
   EXPECT_NE(offset("2", " --rssi-offset on"), 0.0);
   EXPECT_EQ(offset("3", " --rssi-offset off"), 0.0);
+}
+
+// A floor plan (ILC site2 F3): build-map and refine keep the poses where
+// people walk, and refine tries several starts (map matching has minima).
+TEST(Cli, RefineWithAFloorPlanKeepsTheWalkInTheCorridors) {
+  const std::string floor = testing::SharedData("ilc/site2/F3");
+  if (floor.empty()) GTEST_SKIP() << "../shared/data/ilc is missing";
+  testing::TempDir dir("floor_plan");
+  const std::string p = floor + "/path_data_files/";
+  Result r = Iloc("build-map --format ilc --input " + p + "5dd38ffd27889b0006b76aca.txt " + p +
+                      "5dd38fff44333f00067aa387.txt " + p + "5dd3901227889b0006b76ad4.txt --out " +
+                      dir.File("m") + " --floor-plan " + floor + " --quiet --json",
+                  dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_GT(nlohmann::json::parse(r.out)["walkable_residuals"].get<int>(), 0);
+  r = Iloc("refine --format ilc --input " + p + "5dd398d327889b0006b76b87.txt --map " +
+               dir.File("m/map.json") + " --floor-plan " + floor + " --out " + dir.File("r.csv") +
+               " --json",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["starts_tried"], 21);  // 7 heading biases x 3 step scales
+  EXPECT_GT(j["walkable_residuals"].get<int>(), 0);
+  // The refined walk is nearer the corridors than its dead reckoning.
+  const WalkableGrid grid(ReadIlcFloorPlan(floor), 0.25);
+  std::istringstream csv(testing::ReadText(dir.File("r.csv")));
+  std::string line;
+  std::getline(csv, line);
+  EXPECT_EQ(line, "t_s,x_m,y_m,dr_x_m,dr_y_m");
+  double refined = 0, dead = 0;
+  std::size_t n = 0;
+  while (std::getline(csv, line)) {
+    double t, x, y, dx, dy;
+    ASSERT_EQ(std::sscanf(line.c_str(), "%lf,%lf,%lf,%lf,%lf", &t, &x, &y, &dx, &dy), 5) << line;
+    refined += grid.DistanceAt({x, y});
+    dead += grid.DistanceAt({dx, dy});
+    ++n;
+  }
+  ASSERT_GT(n, 50u);
+  EXPECT_LT(refined, 0.5 * dead) << "mean distance from walkable: refined " << refined / n
+                                 << " m, dead reckoning " << dead / n << " m";
+  // Plaza has no floor plan.
+  r = Iloc("build-map --format plaza --input nowhere --out " + dir.File("p") + " --floor-plan " +
+               floor,
+           dir);
+  EXPECT_EQ(r.code, 1);
 }
 
 TEST(Cli, TrackPlazaReportsTheScores) {

@@ -23,6 +23,7 @@
 #include <ceres/solver.h>
 
 #include "iloc/core/landmark_map.h"
+#include "iloc/io/floor_plan.h"
 #include "iloc/core/session.h"
 #include "iloc/core/time.h"
 #include "iloc/io/plaza_reader.h"
@@ -88,6 +89,9 @@ struct TrackFromSessionOptions {
   /// Reading times closer than this share a pose node (s); each reading
   /// keeps its own place through a lever from the node (dead reckoning).
   double node_merge_s = 1.0;
+  /// Also a node every this many seconds of the walk (0: none), so that a
+  /// floor plan constrains the path between scans too.
+  double node_every_s = 0.0;
   double min_rssi_dbm = -95.0;
   /// Only the strongest readings of each scan (0 = all): the errors of one
   /// scan's readings are not independent (walls, other floors, the body),
@@ -169,6 +173,18 @@ struct MapBuilderOptions {
   /// Position fixes (Track::fixes) get a Cauchy loss at this many sigmas:
   /// a fingerprint fix is either near or far off.
   double fix_loss_scale = 1.0;
+  /// A floor plan (ReadIlcFloorPlan): every pose node gets a WalkableFactor
+  /// with walkable_sigma_m, pulling it out of shops and back inside the
+  /// outline. Not owned; must outlive BuildMap. nullptr: none.
+  const WalkableGrid* walkable = nullptr;
+  double walkable_sigma_m = 0.5;
+  /// Refinement of one session against a held map (PriorMap::hold) with a
+  /// floor plan: map matching has many minima (the walk fits another
+  /// corridor), so the solve is repeated from these heading biases
+  /// (degrees) times these step scales, the walk turned and stretched about
+  /// its first anchor, and the lowest cost kept (0 and 1 are the first).
+  std::vector<double> refine_start_biases_deg = {-30, -20, -10, 10, 20, 30};
+  std::vector<double> refine_start_scales = {0.85, 1.0, 1.15};
   // --- Landmarks left out ---
   std::size_t min_readings = 5;
   double min_spread_m = 1.0;  ///< smaller principal spread of reading positions
@@ -263,6 +279,9 @@ struct MapBuildSummary {
   std::size_t sessions = 0, aps = 0, poses = 0, residuals = 0;
   std::size_t rssi_residuals = 0, odometry_residuals = 0, anchor_residuals = 0;
   std::size_t fix_residuals = 0;
+  std::size_t walkable_residuals = 0;
+  /// Refinement starts tried (multi-start with a floor plan) and the one kept.
+  std::size_t starts_tried = 0, start_kept = 0;
   std::size_t readings_dropped = 0;
   /// AP initialisation: multi-start trilateration accepted, or the centroid
   /// of the strongest readings where it was refused (ambiguous, poor fit).
