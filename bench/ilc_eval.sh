@@ -35,6 +35,9 @@ for floor_dir in "$WORK"/*/; do
     # shellcheck disable=SC2086
     "$ILOC" refine --input "$t" --map "$floor_dir/m/map.json" --out "$floor_dir/r.csv" --quiet --json $PLAN "$@" \
       > "$floor_dir/r.json" || true
-    echo "$floor $(basename "$t" .session.jsonl) marks $(field marks_scored "$floor_dir/r.json") refined $(field mark_error_mean_m "$floor_dir/r.json") pdr $(field dr_mark_error_mean_m "$floor_dir/r.json") usable $(grep -c '"usable": true' "$floor_dir/r.json")"
+    # The multi-user EKF seeded by the map (issue 5's filter), same marks.
+    "$ILOC" track --method multi-user-ekf --format session --input "$t" \
+      --map "$floor_dir/m/ekf_seed.json" > "$floor_dir/t.json" 2> /dev/null || true
+    echo "$floor $(basename "$t" .session.jsonl) marks $(field marks_scored "$floor_dir/r.json") refined $(field mark_error_mean_m "$floor_dir/r.json") pdr $(field dr_mark_error_mean_m "$floor_dir/r.json") usable $(grep -c '"usable": true' "$floor_dir/r.json") ekf $(field mark_error_mean_m "$floor_dir/t.json")"
   done
-done | awk '{print} $3=="marks" {n+=$4; r+=$4*$6; p+=$4*$8} END {printf "all: %d waypoints, refined %.2f m, PDR %.2f m (mean per waypoint)\n", n, r/n, p/n}'
+done | awk '{print} $3=="marks" {n+=$4; r+=$4*$6; p+=$4*$8; e+=$4*$12} END {printf "all: %d waypoints, refined %.2f m, PDR %.2f m, multi-user EKF seeded by the map %.2f m (mean per waypoint)\n", n, r/n, p/n, e/n}'
