@@ -4,8 +4,9 @@
 # map built from the other four (their waypoints anchored), with only their
 # first waypoint anchored and, with FLOOR_PLAN=1 (the default), the floor's
 # plan (--floor-plan); scored at their other waypoints beside PDR alone.
-# Pass --rssi-sigma-db 1000 to weigh the WiFi out.
-# Usage: [FLOOR_PLAN=0] ilc_map_matching.sh BUILD_DIR [refine flags...]
+# Pass --rssi-sigma-db 1000 to weigh the WiFi out; MAP_FLAGS='...' go to
+# build-map.
+# Usage: [FLOOR_PLAN=0] [MAP_FLAGS=...] ilc_map_matching.sh BUILD_DIR [refine flags...]
 #        (needs ../shared/data/ilc)
 set -eu
 ILOC="$1/bin/iloc"
@@ -26,7 +27,7 @@ for floor in F3 F4; do
     done
     # shellcheck disable=SC2086
     "$ILOC" build-map --format ilc --input "$WORK/$floor-$k/in" --out "$WORK/$floor-$k/m" --quiet \
-      --json $PLAN > /dev/null
+      --json $PLAN ${MAP_FLAGS:-} > /dev/null
     i=0
     for t in "$SRC"/path_data_files/*.txt; do
       if [ $((i % 5)) -eq $k ]; then

@@ -487,13 +487,18 @@ Command MakeRefineCommand() {
   c.name = "refine";
   c.summary = "one session smoothed against a map (held fixed or softly)";
   c.usage =
-      "Smooths one session against --map (from build-map): the map's APs, path-loss\n"
-      "parameters and known device offsets held (--hold fixed) or as priors (--hold soft).\n"
+      "Smooths one session against --map (from build-map): the map's APs and known device\n"
+      "offsets held (--hold fixed) or as priors (--hold soft), and one path-loss pair (A,\n"
+      "gamma) fitted for the session, started from the map's medians (--path-loss per-ap\n"
+      "holds the map's own pairs instead).\n"
       "Writes the refined trajectory (CSV: t_s,x_m,y_m) to --out; prints a JSON summary with\n"
       "mark_error_mean_m over the marks not used as anchors.";
   c.flags = SharedFlags();
   for (FlagSpec& f : c.flags) {
     if (f.name == "anchors") f.default_value = "first";
+    // One (A, gamma) for the session against the held map: measured better
+    // than the map's per-AP pairs held (ILC five-fold, venue; docs).
+    if (f.name == "path-loss") f.default_value = "shared";
   }
   c.flags.insert(c.flags.begin(), {{"input", "FILE", "the session (or ILC trace)", "", true},
                                    {"map", "FILE", "the map (iloc.map/1)", "", true},

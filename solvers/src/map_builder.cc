@@ -284,6 +284,7 @@ class Builder {
   std::vector<ApState> aps_;
   std::map<std::string, int> ap_index_;
   Vec2 shared_pl_{};
+  double shared_a_prior_ = 0;  // prior mean of the shared A
   Vec2 range_cal_{1.0, 0.0};
   std::map<std::string, double> offsets_;
   std::set<std::string> free_devices_;
@@ -377,6 +378,21 @@ void Builder::CollectLandmarks() {
 void Builder::InitialiseLandmarks() {
   const PathLossParams pl0 = o_.initial_path_loss;
   shared_pl_ = {pl0.a_dbm, pl0.gamma};
+  // One pair against a prior map (refine's default): start from, and hold
+  // A's prior around, the median of the map's own pairs.
+  shared_a_prior_ = pl0.a_dbm;
+  if (kind_ == MeasurementKind::kRssi && !o_.per_ap_path_loss && !o_.fixed_path_loss &&
+      prior_.map != nullptr && !prior_.map->aps.empty()) {
+    std::vector<double> a, g;
+    for (const MapAp& m : prior_.map->aps) {
+      a.push_back(m.path_loss.a_dbm);
+      g.push_back(m.path_loss.gamma);
+    }
+    std::nth_element(a.begin(), a.begin() + a.size() / 2, a.end());
+    std::nth_element(g.begin(), g.begin() + g.size() / 2, g.end());
+    shared_pl_ = {a[a.size() / 2], std::clamp(g[g.size() / 2], o_.gamma_min, o_.gamma_max)};
+    shared_a_prior_ = shared_pl_[0];
+  }
   for (ApState& ap : aps_) {
     ap.pl = {pl0.a_dbm, pl0.gamma};
     if (ap.prior != nullptr) {
@@ -579,7 +595,7 @@ void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
     if (hold_path_loss) {
       P->SetParameterBlockConstant(shared_pl_.data());
     } else {
-      P->AddResidualBlock(PathLossPriorFactor::Create(o_.initial_path_loss.a_dbm,
+      P->AddResidualBlock(PathLossPriorFactor::Create(shared_a_prior_,
                                                       o_.path_loss_a_sigma_db, o_.gamma_min,
                                                       o_.gamma_max, kGammaPenaltySigma),
                           nullptr, shared_pl_.data());
@@ -694,8 +710,9 @@ void Builder::CheckPriors() {
     for (const ApState& ap : aps_) {
       if (!problem_->HasParameterBlock(ap.xy.data())) continue;
       const Vec2& pl = o_.per_ap_path_loss ? ap.pl : shared_pl_;
-      const double a_mean =
-          ap.prior != nullptr ? ap.prior->path_loss.a_dbm : o_.initial_path_loss.a_dbm;
+      const double a_mean = !o_.per_ap_path_loss ? shared_a_prior_
+                            : ap.prior != nullptr ? ap.prior->path_loss.a_dbm
+                                                  : o_.initial_path_loss.a_dbm;
       const double za = std::abs(pl[0] - a_mean) / o_.path_loss_a_sigma_db;
       const double zg =
           std::max({0.0, pl[1] - o_.gamma_max, o_.gamma_min - pl[1]}) / kGammaPenaltySigma;

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -275,6 +276,45 @@ TEST(MapBuilder, PreviousMapAsPriorHeldOrSoft) {
     const Eigen::Vector2d d = ap.xy_m - p->xy_m;
     EXPECT_LT(d.dot(p->covariance_m2.inverse() * d), 13.8) << ap.id;
   }
+}
+
+// iloc refine's default: one (A, gamma) for the session against the held
+// map, started from the map's medians. A second walk whose phone reads 5 dB
+// weak (not a device the map knows an offset for: the same id, held at 0)
+// gets its level from the shared A; the map's own pairs held would read the
+// walk 5 dB too far away.
+TEST(MapBuilder, RefineFitsOnePathLossPairForTheSessionAgainstAHeldMap) {
+  const Scene a = MakeScene(21, 2.0);
+  const MapBuildResult first = BuildMap({a.track}, QuietOptions());
+  ASSERT_TRUE(first.summary.IsSolutionUsable());
+  Scene b = MakeScene(22, 2.0, 0.95);
+  for (TrackReading& r : b.track.readings) r.value -= 5.0;
+  MapBuilderOptions o = QuietOptions();
+  o.anchors = AnchorPolicy::Parse("first");
+  const PriorMap held{&first.map, true};
+  auto error = [&](const MapBuildResult& r) {
+    double e = 0;
+    for (std::size_t k = 0; k < b.truth.size(); ++k) {
+      e += (r.tracks[0].node_xy_m[k] - b.truth[k]).norm() / b.truth.size();
+    }
+    return e;
+  };
+  MapBuilderOptions shared = o;
+  shared.per_ap_path_loss = false;
+  const MapBuildResult one = BuildMap({b.track}, shared, held);
+  ASSERT_TRUE(one.summary.IsSolutionUsable()) << one.summary.FullReport();
+  // The pair predicts the map's median level less the 5 dB (at 7 m, a
+  // typical distance here; A and gamma trade along the walk's distances).
+  ASSERT_FALSE(one.map.aps.empty());
+  auto at7 = [](const PathLossParams& p) { return p.a_dbm - 10 * p.gamma * std::log10(7.0); };
+  std::vector<double> levels;
+  for (const MapAp& ap : first.map.aps) levels.push_back(at7(ap.path_loss));
+  std::sort(levels.begin(), levels.end());
+  EXPECT_NEAR(at7(one.map.aps[0].path_loss), levels[levels.size() / 2] - 5.0, 1.5);
+  for (const MapAp& ap : one.map.aps) EXPECT_EQ(ap.path_loss.a_dbm, one.map.aps[0].path_loss.a_dbm);
+  const MapBuildResult own = BuildMap({b.track}, o, held);
+  EXPECT_LT(error(one), error(own)) << "shared " << error(one) << " m, the map's pairs "
+                                    << error(own) << " m";
 }
 
 TEST(MapBuilder, AnApThatMovedSinceThePriorMapIsReleasedTheOthersHeld) {
