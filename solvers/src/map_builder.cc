@@ -266,7 +266,11 @@ class Builder {
   ceres::Solver::Options SolverOptions() const;
   void ComputeCovariance();
   void CheckPriors();
-  double MultiStartRefinement(const ceres::Solver::Options& so);
+  double MultiStartRefinement(const ceres::Solver::Options& so,
+                              const std::vector<std::vector<double>>& start_state);
+  /// Every parameter block's values, in the problem's block order.
+  std::vector<std::vector<double>> State() const;
+  void SetState(const std::vector<std::vector<double>>& state);
   // Nightly runs: each prior-map AP re-estimated from tonight's readings
   // alone (poses held as solved); those that moved significantly lose their
   // prior, and the problem is solved again. Returns how many.
@@ -635,7 +639,8 @@ ceres::Solver::Options Builder::SolverOptions() const {
 // One session against a held map with a floor plan: solve again from
 // other heading biases and step scales (the walk turned and stretched about
 // its first anchor) and keep the lowest cost. Returns the extra solve time.
-double Builder::MultiStartRefinement(const ceres::Solver::Options& so) {
+double Builder::MultiStartRefinement(const ceres::Solver::Options& so,
+                                     const std::vector<std::vector<double>>& start_state) {
   if (o_.walkable == nullptr || prior_.map == nullptr || !prior_.hold || tracks_.size() != 1 ||
       !placed_[0] || !o_.estimate_heading_bias || nodes_[0].size() < 2 ||
       !res_.summary.fine.IsSolutionUsable()) {
@@ -644,8 +649,10 @@ double Builder::MultiStartRefinement(const ceres::Solver::Options& so) {
   const Track& t = tracks_[0];
   const std::vector<Eigen::Vector2d>& init = initial_nodes_[0];
   const std::size_t pivot = anchors_[0].empty() ? 0 : t.marks[anchors_[0].front()].node;
-  std::vector<Vec2> best_nodes = nodes_[0];
-  Vec2 best_session = session_[0];
+  // Every start begins from the state before the first solve (the shared
+  // path-loss pair, device offsets, ...), its walk turned and stretched; the
+  // kept solution is restored in full.
+  std::vector<std::vector<double>> best_state = State();
   ceres::Solver::Summary best = res_.summary.fine;
   std::size_t tried = 1, kept = 0;
   double seconds = 0;
@@ -655,6 +662,7 @@ double Builder::MultiStartRefinement(const ceres::Solver::Options& so) {
   for (double bias_deg : biases) {
     for (double scale : scales) {
       if (bias_deg == 0.0 && scale == 1.0) continue;  // the first solve
+      SetState(start_state);
       const Eigen::Rotation2Dd R(bias_deg * kPi / 180.0);
       for (std::size_t k = 0; k < init.size(); ++k) {
         const Eigen::Vector2d p = init[pivot] + scale * (R * (init[k] - init[pivot]));
@@ -667,19 +675,35 @@ double Builder::MultiStartRefinement(const ceres::Solver::Options& so) {
       ++tried;
       if (sum.IsSolutionUsable() && sum.final_cost < best.final_cost) {
         best = sum;
-        best_nodes = nodes_[0];
-        best_session = session_[0];
+        best_state = State();
         kept = tried - 1;
       }
     }
   }
-  nodes_[0] = best_nodes;
-  session_[0] = best_session;
+  SetState(best_state);
   res_.summary.fine = best;
   res_.summary.final_cost = best.final_cost;
   res_.summary.starts_tried = tried;
   res_.summary.start_kept = kept;
   return seconds;
+}
+
+std::vector<std::vector<double>> Builder::State() const {
+  std::vector<double*> blocks;
+  problem_->GetParameterBlocks(&blocks);
+  std::vector<std::vector<double>> state;
+  for (double* b : blocks) {
+    state.emplace_back(b, b + problem_->ParameterBlockSize(b));
+  }
+  return state;
+}
+
+void Builder::SetState(const std::vector<std::vector<double>>& state) {
+  std::vector<double*> blocks;
+  problem_->GetParameterBlocks(&blocks);
+  for (std::size_t i = 0; i < blocks.size() && i < state.size(); ++i) {
+    std::copy(state[i].begin(), state[i].end(), blocks[i]);
+  }
 }
 
 void Builder::CheckPriors() {
@@ -1076,12 +1100,14 @@ MapBuildResult Builder::Run() {
     fine_options.update_state_every_iteration = true;
     fine_options.callbacks.push_back(recorder.get());
   }
+  const std::vector<std::vector<double>> start_state =
+      o_.walkable != nullptr ? State() : std::vector<std::vector<double>>{};
   ceres::Solve(fine_options, problem_.get(), &res_.summary.fine);
   res_.summary.final_cost = res_.summary.fine.final_cost;
   res_.summary.solve_seconds =
       std::max(0.0, res_.summary.coarse.total_time_in_seconds) +
       res_.summary.fine.total_time_in_seconds;
-  res_.summary.solve_seconds += MultiStartRefinement(so);
+  res_.summary.solve_seconds += MultiStartRefinement(so, start_state);
   if (!res_.summary.fine.IsSolutionUsable()) {
     res_.summary.message = "Ceres: " + res_.summary.fine.message;
   }
