@@ -109,6 +109,9 @@ MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza) {
   }
   o.per_ap_path_loss = model == "per-ap" && !args.Flag("shared-path-loss");
   o.fixed_path_loss = model == "fixed";
+  // Given explicitly, --a-dbm and --gamma start a shared pair even against
+  // a prior map (else the map's medians do).
+  o.shared_path_loss_from_prior = !args.Has("a-dbm") && !args.Has("gamma");
   o.initial_path_loss.a_dbm = args.GetDouble("a-dbm", -120, 20);
   o.initial_path_loss.gamma = args.GetDouble("gamma", 1, 8);
   o.path_loss_a_sigma_db = args.GetDouble("a-sigma-db", 0.01, 100);
@@ -275,12 +278,6 @@ int RunBuild(const Args& args, bool refine) {
   if (args.Get("fixes") != "none" && plaza) {
     throw UsageError("--fixes needs WiFi sessions (--format session or ilc), not ranges");
   }
-  Inputs in = LoadInputs(args);
-  if (refine && in.tracks.size() != 1) {
-    throw UsageError("iloc refine takes one session (" + std::to_string(in.tracks.size()) +
-                     " given)");
-  }
-  MapBuilderOptions options = OptionsFromFlags(args, plaza);
   // A floor plan: every pose is kept where people can walk (map matching).
   std::unique_ptr<WalkableGrid> walkable;
   if (args.Has("floor-plan")) {
@@ -291,6 +288,14 @@ int RunBuild(const Args& args, bool refine) {
     } catch (const std::invalid_argument& e) {
       throw UsageError("--floor-plan " + args.Get("floor-plan") + ": " + e.what());
     }
+  }
+  Inputs in = LoadInputs(args);
+  if (refine && in.tracks.size() != 1) {
+    throw UsageError("iloc refine takes one session (" + std::to_string(in.tracks.size()) +
+                     " given)");
+  }
+  MapBuilderOptions options = OptionsFromFlags(args, plaza);
+  if (walkable) {
     options.walkable = walkable.get();
     options.walkable_sigma_m = args.GetDouble("walkable-sigma-m", 0.01, 100);
   }
@@ -402,7 +407,9 @@ std::vector<FlagSpec> SharedFlags() {
       {"range-sigma-m", "M", "range noise (m, plaza)", "0.5"},
       {"loss", "LOSS", "robust loss on the radio residuals: cauchy|huber|none", "cauchy"},
       {"loss-scale", "SIGMAS", "robust loss scale, in sigmas", "2"},
-      {"a-dbm", "DBM", "path-loss A (RSSI at 1 m, dBm): start value and prior mean", "-40"},
+      {"a-dbm", "DBM", "path-loss A (RSSI at 1 m, dBm): start value and prior mean (a shared pair "
+                       "against a map starts from the map's median unless this or --gamma is given)",
+       "-40"},
       {"a-sigma-db", "DB", "prior sigma of A (dB)", "15"},
       {"gamma", "G", "path-loss exponent: start value", "3"},
       {"device-offset-sigma-db", "DB", "prior sigma of each device's RSSI offset (dB)", "6"},

@@ -264,8 +264,10 @@ double WalkableGrid::CellDistance(int row, int col) const {
 }
 
 double WalkableGrid::DistanceAt(const Eigen::Vector2d& xy) const {
-  const double fc = (xy.x() - origin_.x()) / cell_ - 0.5;
-  const double fr = (xy.y() - origin_.y()) / cell_ - 0.5;
+  // Clamped before the cast (a far or non-finite point must not overflow).
+  const double fc = std::clamp((xy.x() - origin_.x()) / cell_ - 0.5, -1.0, double(cols_));
+  const double fr = std::clamp((xy.y() - origin_.y()) / cell_ - 0.5, -1.0, double(rows_));
+  if (!std::isfinite(fc) || !std::isfinite(fr)) return std::numeric_limits<double>::infinity();
   const int c = static_cast<int>(std::floor(fc)), r = static_cast<int>(std::floor(fr));
   const double a = fc - c, b = fr - r;
   return (1 - a) * (1 - b) * CellDistance(r, c) + a * (1 - b) * CellDistance(r, c + 1) +

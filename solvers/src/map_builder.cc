@@ -386,7 +386,7 @@ void Builder::InitialiseLandmarks() {
   // A's prior around, the median of the map's own pairs.
   shared_a_prior_ = pl0.a_dbm;
   if (kind_ == MeasurementKind::kRssi && !o_.per_ap_path_loss && !o_.fixed_path_loss &&
-      prior_.map != nullptr && !prior_.map->aps.empty()) {
+      o_.shared_path_loss_from_prior && prior_.map != nullptr && !prior_.map->aps.empty()) {
     std::vector<double> a, g;
     for (const MapAp& m : prior_.map->aps) {
       a.push_back(m.path_loss.a_dbm);

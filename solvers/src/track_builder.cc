@@ -83,6 +83,9 @@ Track TrackFromSession(const Session& s, const TrackFromSessionOptions& o) {
   std::vector<std::pair<TimeNs, bool>> events;  // time, is a mark
   for (const Timed& r : readings) events.push_back({r.t, false});
   for (const MarkedLocation& m : s.marks) events.push_back({m.t_ns, true});
+  if (!(o.node_every_s >= 0 && o.node_every_s <= 3600)) {
+    throw std::invalid_argument("node_every_s must be in [0, 3600] s");
+  }
   if (o.node_every_s > 0) {
     const TimeNs every = std::max<TimeNs>(1, static_cast<TimeNs>(o.node_every_s * kNsPerSecond));
     for (TimeNs t = t0; t <= s.EndTime(); t += every) events.push_back({t, false});

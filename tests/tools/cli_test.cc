@@ -374,11 +374,18 @@ TEST(Cli, RefineWithAFloorPlanKeepsTheWalkInTheCorridors) {
   ASSERT_GT(n, 50u);
   EXPECT_LT(refined, 0.5 * dead) << "mean distance from walkable: refined " << refined / n
                                  << " m, dead reckoning " << dead / n << " m";
-  // Plaza has no floor plan.
+  // Plaza has no floor plan: refused before any input is read.
   r = Iloc("build-map --format plaza --input nowhere --out " + dir.File("p") + " --floor-plan " +
                floor,
            dir);
   EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--floor-plan needs sessions"), std::string::npos) << r.err;
+  // A bad plan is named, before the inputs are read.
+  r = Iloc("refine --format ilc --input nowhere --map nowhere --out " + dir.File("x.csv") +
+               " --floor-plan " + dir.File("no_plan"),
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("floor_info.json"), std::string::npos) << r.err;
 }
 
 TEST(Cli, TrackPlazaReportsTheScores) {

@@ -37,6 +37,10 @@ class WalkableFactor {
     if (!(sigma_m > 0)) throw std::invalid_argument("WalkableFactor: sigma must be > 0");
   }
 
+  // The interpolator points into data_: a copy would point into another's.
+  WalkableFactor(const WalkableFactor&) = delete;
+  WalkableFactor& operator=(const WalkableFactor&) = delete;
+
   template <typename T>
   bool operator()(const T* const xy, T* residual) const {
     // Cell (row, col) has its centre at origin + (col + 0.5, row + 0.5) * cell.

@@ -90,7 +90,9 @@ struct TrackFromSessionOptions {
   /// keeps its own place through a lever from the node (dead reckoning).
   double node_merge_s = 1.0;
   /// Also a node every this many seconds of the walk (0: none), so that a
-  /// floor plan constrains the path between scans too.
+  /// floor plan constrains the path between scans too. These times join the
+  /// readings' clusters (node_merge_s): with both at 1 s, a node about every
+  /// 2 s between scans.
   double node_every_s = 0.0;
   double min_rssi_dbm = -95.0;
   /// Only the strongest readings of each scan (0 = all): the errors of one
@@ -178,12 +180,17 @@ struct MapBuilderOptions {
   /// outline. Not owned; must outlive BuildMap. nullptr: none.
   const WalkableGrid* walkable = nullptr;
   double walkable_sigma_m = 0.5;
+  /// With one shared (A, gamma) and a prior map: start from, and hold A's
+  /// prior around, the median of the map's pairs (else initial_path_loss).
+  bool shared_path_loss_from_prior = true;
   /// Refinement of one session against a held map (PriorMap::hold) with a
   /// floor plan: map matching has many minima (the walk fits another
   /// corridor), so the solve is repeated from these heading biases
   /// (degrees) times these step scales, the walk turned and stretched about
   /// its first anchor, and the lowest cost kept (0 and 1 are the first).
   std::vector<double> refine_start_biases_deg = {-30, -20, -10, 10, 20, 30};
+  /// (Only with the heading bias estimated and the map held; the scales only
+  /// when the step scale is free.)
   std::vector<double> refine_start_scales = {0.85, 1.0, 1.15};
   // --- Landmarks left out ---
   std::size_t min_readings = 5;
