@@ -109,6 +109,24 @@ int RunPlan(const Args& args) {
         argv.push_back(prior);
       }
     }
+    if (args.Has("floor-plans") && by == "floor") {
+      // A floor's plan (an ILC floor folder): ROOT/BUILDING/FLOOR, else ROOT/FLOOR.
+      const std::filesystem::path plans = std::filesystem::absolute(args.Get("floor-plans"));
+      for (const std::filesystem::path& dir :
+           {plans / names[key].first / names[key].second, plans / names[key].second}) {
+        auto plain = [](const std::string& n) {
+          return n.find('/') == std::string::npos && n.find('\\') == std::string::npos &&
+                 n != "." && n != "..";
+        };
+        if (!names[key].second.empty() && plain(names[key].second) && plain(names[key].first) &&
+            std::filesystem::exists(dir / "geojson_map.json") &&
+            std::filesystem::exists(dir / "floor_info.json")) {
+          argv.push_back("--floor-plan");
+          argv.push_back(dir.lexically_normal().string());
+          break;
+        }
+      }
+    }
     for (const std::string& e : extra) {
       std::istringstream words(e);
       std::string w;
@@ -155,6 +173,8 @@ Command MakePlanCommand() {
              {"out-root", "DIR", "each job writes OUT-ROOT/BUILDING_FLOOR", "", true},
              {"prior-root", "DIR", "last night's OUT-ROOT: a job warm-starts from its floor's "
                                    "map.json there when it exists (--prior-map)"},
+             {"floor-plans", "DIR", "floor plans (ILC floor folders): a floor's job gets "
+                                    "--floor-plan DIR/BUILDING/FLOOR or DIR/FLOOR when it exists"},
              {"build-flags", "FLAGS", "more build-map flags for every job, in the = form: "
                                       "--build-flags='--anchors every:2' (repeatable; split at "
                                       "spaces, no quoting inside)", "", false, true},

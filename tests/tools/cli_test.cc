@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <set>
@@ -386,6 +387,31 @@ TEST(Cli, RefineWithAFloorPlanKeepsTheWalkInTheCorridors) {
            dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("floor_info.json"), std::string::npos) << r.err;
+}
+
+TEST(Cli, PlanGivesEachFloorItsFloorPlan) {
+  const std::string site = testing::SharedData("ilc/site2");
+  if (site.empty()) GTEST_SKIP() << "../shared/data/ilc is missing";
+  testing::TempDir dir("plan_plans");
+  Result r = Iloc("plan --format ilc --input " + site + "/F3/path_data_files " + site +
+                      "/F4/path_data_files --out-root " + dir.File("maps") + " --floor-plans " +
+                      site + " --json",
+                  dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  ASSERT_EQ(j["count"], 2);
+  for (const auto& job : j["jobs"]) {
+    const std::vector<std::string> argv = job["argv"].get<std::vector<std::string>>();
+    const auto it = std::find(argv.begin(), argv.end(), "--floor-plan");
+    ASSERT_NE(it, argv.end());
+    EXPECT_EQ(std::filesystem::path(*(it + 1)).filename().string(), job["floor"].get<std::string>());
+  }
+  // No plan for a floor that has none.
+  r = Iloc("plan --format ilc --input " + site + "/F3/path_data_files --out-root " +
+               dir.File("maps") + " --floor-plans " + dir.File("empty") + " --json",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.out.find("--floor-plan"), std::string::npos);
 }
 
 TEST(Cli, TrackPlazaReportsTheScores) {
