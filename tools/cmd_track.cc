@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <map>
+#include <memory>
 #include <set>
 #include <cstdio>
 #include <unordered_map>
@@ -11,6 +12,7 @@
 #include "scoring.h"
 #include "iloc/core/alignment.h"
 #include "iloc/io/ground_truth_io.h"
+#include "iloc/io/floor_plan.h"
 #include "iloc/io/map_io.h"
 #include "iloc/io/plaza_reader.h"
 #include "iloc/motion/pdr.h"
@@ -115,7 +117,7 @@ int TrackPlaza(const Args& args, const std::string& method) {
 // row and leaves the filter's map in *ekf.
 nlohmann::json TrackSession(const Args& args, const std::string& method, const Session& s,
                             const GroundTruth* truth, const LandmarkMap* model,
-                            RangeSlamEkf* ekf) {
+                            const WalkableGrid* walkable, RangeSlamEkf* ekf) {
   PdrOptions pdr_options;
   pdr_options.heading.source = DefaultHeadingSource(s.imu);
   if (s.marks.empty()) throw UsageError("session '" + s.id + "' has no marks: the start is unknown");
@@ -145,6 +147,9 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
     }
   }
   // Walk steps and scans in time order; record the pose at every step.
+  std::size_t walkable_corrections = 0;
+  const double walkable_sigma =
+      walkable != nullptr ? args.GetDouble("walkable-sigma-m", 0.01, 100) : 0.0;
   std::vector<std::pair<TimeNs, Eigen::Vector3d>> poses;
   std::vector<Eigen::Matrix2d> covs;
   std::size_t scan = 0, used = 0;
@@ -176,6 +181,9 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
     correct_until(step.t_ns);
     ekf->PredictTurnThenMove(step.length_m, NormalizeAngle(step.yaw_radians - last_yaw));
     last_yaw = step.yaw_radians;
+    if (walkable != nullptr && method != "dr") {
+      walkable_corrections += ekf->CorrectWalkable(*walkable, walkable_sigma);
+    }
     poses.push_back({step.t_ns, ekf->pose()});
     covs.push_back(ekf->pose_covariance().topLeftCorner<2, 2>());
   }
@@ -197,6 +205,7 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
                         {"landmarks_initialised", ekf->num_landmarks()},
                         {"odometry_scale", ekf->odometry_scale()},
                         {"rssi_offset_db", ekf->rssi_offset_db()},
+                        {"walkable_corrections", walkable_corrections},
                         {"seconds", seconds}};
   // Marks after the first: not used by the filter.
   std::vector<double> mark_errors;
@@ -262,6 +271,15 @@ int TrackSessions(const Args& args, const std::string& method) {
     map = ToSlamMap(model);
     have_map = true;
   }
+  // A floor plan: each step is kept where people walk (map matching).
+  std::unique_ptr<WalkableGrid> walkable;
+  if (args.Has("floor-plan")) {
+    try {
+      walkable = std::make_unique<WalkableGrid>(ReadIlcFloorPlan(args.Get("floor-plan")), 0.25);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError("--floor-plan " + args.Get("floor-plan") + ": " + e.what());
+    }
+  }
   nlohmann::json rows = nlohmann::json::array();
   std::set<std::string> seen;
   std::map<std::string, double> estimated_offsets;  // device -> the filter's offset
@@ -282,7 +300,7 @@ int TrackSessions(const Args& args, const std::string& method) {
     // Multi-user: each session continues from the map the last one left.
     if (method == "multi-user-ekf" && have_map) ekf.LoadMap(map);
     rows.push_back(TrackSession(args, method, s, have_truth ? &truth : nullptr,
-                                args.Has("map") ? &model : nullptr, &ekf));
+                                args.Has("map") ? &model : nullptr, walkable.get(), &ekf));
     if (method != "dr") {
       map = ekf.Map();
       have_map = true;
@@ -364,6 +382,10 @@ Command MakeTrackCommand() {
        "shape (auto: on)", "auto"},
       {"landmark-power-sigma-db", "DB", "prior sigma of a new landmark's RSSI at 1 m around --a-dbm",
        "8"},
+      {"floor-plan", "DIR", "session: a floor plan (an ILC floor folder); every step of the "
+                            "filters is kept where people walk"},
+      {"walkable-sigma-m", "M", "with --floor-plan: how far outside the walkable area a pose may "
+                                "be (m)", "0.5"},
       {"init-ambiguity-chi2", "X",
        "with --landmark-power: refuse a landmark while another place fits within X (chi-square)",
        "2"},

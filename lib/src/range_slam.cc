@@ -264,6 +264,26 @@ bool RangeSlamEkf::CorrectRange(const std::string& id, double range_m, double si
   return CorrectScalar(H, range_m - (cal(0) * h + cal(1)), sigma_m);
 }
 
+bool RangeSlamEkf::CorrectWalkable(const WalkableGrid& grid, double sigma_m) {
+  const Eigen::Vector2d p = x_.head<2>();
+  const double d = grid.DistanceAt(p);
+  if (!(d > 0.5 * grid.cell_m()) || !std::isfinite(d)) return false;
+  const double h = 0.5 * grid.cell_m();
+  const double gx = (grid.DistanceAt(p + Eigen::Vector2d(h, 0)) - grid.DistanceAt(p - Eigen::Vector2d(h, 0))) / (2 * h);
+  const double gy = (grid.DistanceAt(p + Eigen::Vector2d(0, h)) - grid.DistanceAt(p - Eigen::Vector2d(0, h))) / (2 * h);
+  if (!(gx * gx + gy * gy > 1e-6)) return false;  // clamped beyond the grid: no direction
+  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(1, x_.size());
+  H(0, 0) = gx;
+  H(0, 1) = gy;
+  Eigen::VectorXd y(1);
+  y(0) = -d;
+  Eigen::MatrixXd R(1, 1);
+  R(0, 0) = sigma_m * sigma_m;
+  EkfCorrect(y, H, R, 0.0, &x_, &P_);
+  x_(2) = NormalizeAngle(x_(2));
+  return true;
+}
+
 bool RangeSlamEkf::Landmark(const std::string& id, Eigen::Vector2d* xy, Eigen::Matrix2d* cov) const {
   auto it = index_.find(id);
   if (it == index_.end()) return false;

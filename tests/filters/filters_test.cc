@@ -420,5 +420,26 @@ TEST(RangeSlamEkf, LandmarkPowerAbsorbsAStrongPhoneAndTravelsWithTheMap) {
   EXPECT_THROW(ReadLandmarkMap(dir.File("bad.json")), ParseError);
 }
 
+TEST(RangeSlamEkf, CorrectWalkablePullsAPoseOutOfAShop) {
+  FloorPlan plan;
+  plan.width_m = 20;
+  plan.height_m = 10;
+  plan.outline = {{{{0, 0}, {20, 0}, {20, 10}, {0, 10}}}};
+  plan.obstacles = {{{{8, 3}, {12, 3}, {12, 7}, {8, 7}}}};
+  const WalkableGrid grid(plan, 0.1, 5.0);
+  RangeSlamEkf ekf;
+  // 1 m into the shop from its west wall, 2 m of position uncertainty.
+  ekf.SetPose({9.0, 5.0, 0.0}, Eigen::Vector3d(4.0, 4.0, 0.01).asDiagonal());
+  ASSERT_TRUE(ekf.CorrectWalkable(grid, 0.3));
+  EXPECT_LT(ekf.pose().x(), 8.3);               // most of the way out, westwards
+  EXPECT_NEAR(ekf.pose().y(), 5.0, 0.05);       // not along the wall
+  EXPECT_LT(ekf.pose_covariance()(0, 0), 4.0);  // and surer of x
+  // Where people walk nothing changes.
+  RangeSlamEkf free;
+  free.SetPose({4.0, 5.0, 0.0}, Eigen::Vector3d(4.0, 4.0, 0.01).asDiagonal());
+  EXPECT_FALSE(free.CorrectWalkable(grid, 0.3));
+  EXPECT_EQ(free.pose(), Eigen::Vector3d(4.0, 5.0, 0.0));
+}
+
 }  // namespace
 }  // namespace iloc

@@ -14,6 +14,7 @@
 #include <Eigen/Core>
 
 #include "iloc/filters/landmark_init.h"
+#include "iloc/io/floor_plan.h"
 
 namespace iloc {
 
@@ -94,6 +95,11 @@ class RangeSlamEkf {
   /// A range to landmark `id` with noise sigma. Returns true if it was
   /// used to correct the state (false: buffered, gated, or not yet known).
   bool CorrectRange(const std::string& id, double range_m, double sigma_m);
+  /// Map matching: the pose's distance to the nearest walkable place of a
+  /// floor plan, measured as 0 with noise sigma_m (h = d(p), its gradient by
+  /// central differences over half a cell). Nothing happens where the pose
+  /// is walkable (d = 0, no gradient). Not gated. Returns true if it corrected.
+  bool CorrectWalkable(const WalkableGrid& grid, double sigma_m);
   /// An RSSI reading of landmark `id` used directly: h = A - 10 gamma
   /// log10(|p - m|) (the noise is Gaussian in dB, not in metres). An unseen
   /// landmark is buffered with the model's range for initialisation. With
