@@ -4,6 +4,7 @@ add_library(iloc_core
   src/ground_truth_io.cc
   src/landmark_init.cc
   src/range_slam.cc
+  src/particle_map_matcher.cc
   src/ilc_reader.cc
   src/orientation.cc
   src/map_io.cc

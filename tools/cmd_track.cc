@@ -6,12 +6,14 @@
 #include <memory>
 #include <set>
 #include <cstdio>
+#include <cstdlib>
 #include <unordered_map>
 
 #include "commands.h"
 #include "scoring.h"
 #include "iloc/core/alignment.h"
 #include "iloc/io/ground_truth_io.h"
+#include "iloc/filters/particle_map_matcher.h"
 #include "iloc/io/floor_plan.h"
 #include "iloc/io/map_io.h"
 #include "iloc/io/plaza_reader.h"
@@ -147,9 +149,10 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
     }
   }
   // Walk steps and scans in time order; record the pose at every step.
-  std::size_t walkable_corrections = 0;
-  const double walkable_sigma =
-      walkable != nullptr ? args.GetDouble("walkable-sigma-m", 0.01, 100) : 0.0;
+  std::size_t walkable_corrections = 0, particle_resamples = 0;
+  const double walkable_sigma = walkable != nullptr && (method != "particle" || args.Has("walkable-sigma-m"))
+                                   ? args.GetDouble("walkable-sigma-m", 0.01, 100)
+                                   : 0.0;
   std::vector<std::pair<TimeNs, Eigen::Vector3d>> poses;
   std::vector<Eigen::Matrix2d> covs;
   std::size_t scan = 0, used = 0;
@@ -177,7 +180,27 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
       }
     }
   };
+  if (method == "particle") {
+    // Map matching over the floor plan alone (no WiFi): a smoother.
+    if (walkable == nullptr) throw UsageError("--method particle needs --floor-plan DIR");
+    std::vector<MatcherStep> steps;
+    for (const PdrStep& st : pdr.steps) steps.push_back({st.t_ns, st.length_m, st.yaw_radians});
+    ParticleMapMatcherOptions po;
+    po.particles = static_cast<int>(args.GetInt("particles", 10, 1000000));
+    // The particles' own default (3 m) unless given: the EKF's 0.5 m is for one Gaussian.
+    if (args.Has("walkable-sigma-m")) po.walkable_sigma_m = walkable_sigma;
+    po.seed = static_cast<std::uint64_t>(args.GetInt("seed", 0, 1000000000));
+    const MapMatchedPath path =
+        MatchToFloorPlan(steps, s.marks.front().t_ns,
+                         {s.marks.front().x_m, s.marks.front().y_m}, *walkable, po);
+    for (std::size_t k = 1; k < path.t_ns.size(); ++k) {
+      poses.push_back({path.t_ns[k], {path.xy_m[k].x(), path.xy_m[k].y(), 0.0}});
+      covs.push_back(Eigen::Matrix2d::Identity());  // not a filter covariance: no NEES
+    }
+    particle_resamples = path.resamples;
+  }
   for (const PdrStep& step : pdr.steps) {
+    if (method == "particle") break;
     correct_until(step.t_ns);
     ekf->PredictTurnThenMove(step.length_m, NormalizeAngle(step.yaw_radians - last_yaw));
     last_yaw = step.yaw_radians;
@@ -187,7 +210,7 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
     poses.push_back({step.t_ns, ekf->pose()});
     covs.push_back(ekf->pose_covariance().topLeftCorner<2, 2>());
   }
-  correct_until(s.EndTime());
+  if (method != "particle") correct_until(s.EndTime());
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   auto pose_at = [&](TimeNs t, Eigen::Matrix2d* cov) -> Eigen::Vector2d {
@@ -206,6 +229,7 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
                         {"odometry_scale", ekf->odometry_scale()},
                         {"rssi_offset_db", ekf->rssi_offset_db()},
                         {"walkable_corrections", walkable_corrections},
+                        {"particle_resamples", particle_resamples},
                         {"seconds", seconds}};
   // Marks after the first: not used by the filter.
   std::vector<double> mark_errors;
@@ -238,7 +262,7 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
       if (ekf->Landmark(ap.bssid, &xy)) sc.landmarks.push_back({xy, {ap.x_m, ap.y_m}});
     }
     AddScores(sc, &row);
-    if (n > 0) {
+    if (n > 0 && method != "particle") {
       row["nees_mean"] = nees / n;                       // 2 for a consistent filter
       row["inside_2sigma_pct"] = 100.0 * inside / n;     // 86.5 % expected
       const Eigen::Matrix2d c = ekf->pose_covariance().topLeftCorner<2, 2>();
@@ -301,7 +325,7 @@ int TrackSessions(const Args& args, const std::string& method) {
     if (method == "multi-user-ekf" && have_map) ekf.LoadMap(map);
     rows.push_back(TrackSession(args, method, s, have_truth ? &truth : nullptr,
                                 args.Has("map") ? &model : nullptr, walkable.get(), &ekf));
-    if (method != "dr") {
+    if (method != "dr" && method != "particle") {
       map = ekf.Map();
       have_map = true;
       // The map's powers are read by this phone through its estimated offset.
@@ -349,7 +373,11 @@ Command MakeTrackCommand() {
       "with multi-user-ekf each session continues from the map the previous one left.\n"
       "The report on stdout is always one JSON object (with or without --json).";
   c.flags = {
-      {"method", "METHOD", "dr|ekf-slam|multi-user-ekf", "", true},
+      {"method", "METHOD",
+       "dr|ekf-slam|multi-user-ekf|particle (session: map matching over --floor-plan, no WiFi)",
+       "", true},
+      {"particles", "N", "--method particle: particles", "2000"},
+      {"seed", "N", "--method particle: random seed", "1"},
       {"format", "FORMAT", "plaza|session", "plaza"},
       {"input", "PATH", "recording (plaza: the file prefix); session: files or folders", "", true,
        true},
@@ -385,7 +413,7 @@ Command MakeTrackCommand() {
       {"floor-plan", "DIR", "session: a floor plan (an ILC floor folder); every step of the "
                             "filters is kept where people walk"},
       {"walkable-sigma-m", "M", "with --floor-plan: how far outside the walkable area a pose may "
-                                "be (m)", "0.5"},
+                                "be (m; --method particle: 3)", "0.5"},
       {"init-ambiguity-chi2", "X",
        "with --landmark-power: refuse a landmark while another place fits within X (chi-square)",
        "2"},
@@ -397,8 +425,15 @@ Command MakeTrackCommand() {
                               "metres, the thesis's)", "rssi"},
   };
   c.run = [](const Args& args) {
-    const std::string method = args.GetChoice("method", {"dr", "ekf-slam", "multi-user-ekf"});
+    const std::string method =
+        args.GetChoice("method", {"dr", "ekf-slam", "multi-user-ekf", "particle"});
     const std::string format = args.GetChoice("format", {"plaza", "session"});
+    if (method == "particle" && format != "session") {
+      throw UsageError("--method particle needs --format session and --floor-plan");
+    }
+    if (method == "particle" && args.Has("save-map")) {
+      throw UsageError("--save-map: map matching (--method particle) makes no map");
+    }
     if (args.Has("save-map")) {
       if (method == "dr") throw UsageError("--save-map: dead reckoning (--method dr) makes no map");
       CheckOutputFile(args.Get("save-map"));

@@ -10,6 +10,7 @@
 #include "iloc/core/errors.h"
 #include "iloc/filters/ekf.h"
 #include "iloc/filters/landmark_init.h"
+#include "iloc/filters/particle_map_matcher.h"
 #include "iloc/filters/range_slam.h"
 #include "iloc/io/map_io.h"
 #include "iloc/io/plaza_reader.h"
@@ -439,6 +440,47 @@ TEST(RangeSlamEkf, CorrectWalkablePullsAPoseOutOfAShop) {
   free.SetPose({4.0, 5.0, 0.0}, Eigen::Vector3d(4.0, 4.0, 0.01).asDiagonal());
   EXPECT_FALSE(free.CorrectWalkable(grid, 0.3));
   EXPECT_EQ(free.pose(), Eigen::Vector3d(4.0, 5.0, 0.0));
+}
+
+// An L of 2 m wide corridors (east along y 0..2, then north along x 38..40)
+// around a block nobody walks into; the walk's dead reckoning turns 10 degrees
+// off and strides 8 % long.
+TEST(ParticleMapMatcher, KeepsADriftingWalkInItsCorridors) {
+  FloorPlan plan;
+  plan.width_m = 40;
+  plan.height_m = 40;
+  plan.outline = {{{{0, 0}, {40, 0}, {40, 40}, {0, 40}}}};
+  plan.obstacles = {{{{0, 2}, {38, 2}, {38, 40}, {0, 40}}}};
+  const WalkableGrid grid(plan, 0.25, 5.0);
+  std::vector<MatcherStep> steps;
+  std::vector<Eigen::Vector2d> truth = {{1, 1}}, dr = {{1, 1}};
+  const double bias = 10 * kPi / 180, scale = 1.08, len = 0.7;
+  for (int k = 0; k < 110; ++k) {
+    const bool north = truth.back().x() >= 39.0;
+    const double yaw = north ? kPi / 2 : 0.0;
+    truth.push_back(truth.back() + len * Eigen::Vector2d(std::cos(yaw), std::sin(yaw)));
+    steps.push_back({static_cast<TimeNs>(k + 1) * 500000000, len * scale, yaw + bias});
+    dr.push_back(dr.back() + len * scale * Eigen::Vector2d(std::cos(yaw + bias), std::sin(yaw + bias)));
+  }
+  const MapMatchedPath path = MatchToFloorPlan(steps, 0, truth.front(), grid);
+  ASSERT_EQ(path.xy_m.size(), truth.size());
+  double e_pf = 0, e_dr = 0, off_pf = 0, off_dr = 0;
+  for (std::size_t k = 0; k < truth.size(); ++k) {
+    e_pf += (path.xy_m[k] - truth[k]).norm() / truth.size();
+    e_dr += (dr[k] - truth[k]).norm() / truth.size();
+    off_pf += grid.DistanceAt(path.xy_m[k]) / truth.size();
+    off_dr += grid.DistanceAt(dr[k]) / truth.size();
+  }
+  EXPECT_LT(e_pf, 0.4 * e_dr) << "matched " << e_pf << " m, dead reckoning " << e_dr << " m";
+  EXPECT_LT(off_pf, 0.2 * off_dr) << off_pf << " vs " << off_dr;
+  // It learns that the walk turned left of the truth.
+  EXPECT_LT(path.heading_bias_radians, -0.5 * bias);
+  // The same seed, the same path.
+  const MapMatchedPath again = MatchToFloorPlan(steps, 0, truth.front(), grid);
+  EXPECT_EQ(again.xy_m.back(), path.xy_m.back());
+  ParticleMapMatcherOptions bad;
+  bad.particles = 1;
+  EXPECT_THROW(MatchToFloorPlan(steps, 0, truth.front(), grid, bad), std::invalid_argument);
 }
 
 }  // namespace

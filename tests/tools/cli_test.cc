@@ -375,6 +375,24 @@ TEST(Cli, RefineWithAFloorPlanKeepsTheWalkInTheCorridors) {
   ASSERT_GT(n, 50u);
   EXPECT_LT(refined, 0.5 * dead) << "mean distance from walkable: refined " << refined / n
                                  << " m, dead reckoning " << dead / n << " m";
+  // Particles over the plan, from the trace's first waypoint (track reads
+  // sessions: the trace imported first).
+  ASSERT_EQ(Iloc("import --format ilc --input " + p + "5dd398d327889b0006b76b87.txt --out " +
+                     dir.File("s") + " --quiet",
+                 dir)
+                .code,
+            0);
+  r = Iloc("track --method particle --format session --input " + dir.File("s") +
+               " --floor-plan " + floor + " --json",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json pj = nlohmann::json::parse(r.out);
+  EXPECT_EQ(pj["mark_errors_m"].size(), 14u);  // 15 waypoints, the first is the start
+  EXPECT_GT(pj["particle_resamples"].get<int>(), 0);
+  EXPECT_FALSE(pj.contains("nees_mean"));  // particles have no filter covariance
+  r = Iloc("track --method particle --format session --input " + dir.File("s"), dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("needs --floor-plan"), std::string::npos) << r.err;
   // Plaza has no floor plan: refused before any input is read.
   r = Iloc("build-map --format plaza --input nowhere --out " + dir.File("p") + " --floor-plan " +
                floor,
