@@ -282,12 +282,7 @@ int RunBuild(const Args& args, bool refine) {
   std::unique_ptr<WalkableGrid> walkable;
   if (args.Has("floor-plan")) {
     if (plaza) throw UsageError("--floor-plan needs sessions or ILC traces, not Plaza");
-    try {
-      walkable = std::make_unique<WalkableGrid>(ReadIlcFloorPlan(args.Get("floor-plan")),
-                                                args.GetDouble("floor-plan-cell-m", 0.05, 10));
-    } catch (const std::invalid_argument& e) {
-      throw UsageError("--floor-plan " + args.Get("floor-plan") + ": " + e.what());
-    }
+    walkable = LoadFloorPlan(args.Get("floor-plan"), args.GetDouble("floor-plan-cell-m", 0.05, 10));
   }
   Inputs in = LoadInputs(args);
   if (refine && in.tracks.size() != 1) {

@@ -297,13 +297,7 @@ int TrackSessions(const Args& args, const std::string& method) {
   }
   // A floor plan: each step is kept where people walk (map matching).
   std::unique_ptr<WalkableGrid> walkable;
-  if (args.Has("floor-plan")) {
-    try {
-      walkable = std::make_unique<WalkableGrid>(ReadIlcFloorPlan(args.Get("floor-plan")), 0.25);
-    } catch (const std::invalid_argument& e) {
-      throw UsageError("--floor-plan " + args.Get("floor-plan") + ": " + e.what());
-    }
-  }
+  if (args.Has("floor-plan")) walkable = LoadFloorPlan(args.Get("floor-plan"), 0.25);
   nlohmann::json rows = nlohmann::json::array();
   std::set<std::string> seen;
   std::map<std::string, double> estimated_offsets;  // device -> the filter's offset

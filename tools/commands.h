@@ -3,11 +3,13 @@
 
 #include <nlohmann/json.hpp>
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "args.h"
 #include "iloc/core/session.h"
+#include "iloc/io/floor_plan.h"
 
 namespace iloc::tools {
 
@@ -45,6 +47,11 @@ Stats Summarise(std::vector<double> values);
 /// Checks, before any work, that `path` can be written: its folder exists
 /// and it is not itself a folder. @throws UsageError naming it.
 void CheckOutputFile(const std::string& path);
+
+/// --floor-plan DIR (an ILC floor folder) rasterised at cell_m.
+/// @throws UsageError naming the flag for a plan with nothing walkable;
+/// ParseError (file, field) for a bad file.
+std::unique_ptr<WalkableGrid> LoadFloorPlan(const std::string& dir, double cell_m);
 
 /// Creates `dir` (and parents). @throws UsageError if it is not possible.
 void EnsureDirectory(const std::string& dir);

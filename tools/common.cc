@@ -78,6 +78,14 @@ Stats Summarise(std::vector<double> v) {
   return s;
 }
 
+std::unique_ptr<WalkableGrid> LoadFloorPlan(const std::string& dir, double cell_m) {
+  try {
+    return std::make_unique<WalkableGrid>(ReadIlcFloorPlan(dir), cell_m);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError("--floor-plan " + dir + ": " + e.what());
+  }
+}
+
 void CheckOutputFile(const std::string& path) {
   namespace fs = std::filesystem;
   std::error_code ec;

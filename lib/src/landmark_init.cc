@@ -42,7 +42,7 @@ Eigen::Vector2d GaussNewton(const std::vector<RangeObservation>& obs, Eigen::Vec
   return p;
 }
 
-// Spread test of the RSSI initialiser: sqrt of the smaller eigenvalue
+// Spread test of both initialisers: sqrt of the smaller eigenvalue
 // of the positions' scatter, and their centroid.
 template <typename Obs>
 double SmallerSpread(const std::vector<Obs>& obs, Eigen::Vector2d* mean) {
@@ -234,20 +234,13 @@ LandmarkInitResult InitializeLandmark(const std::vector<RangeObservation>& obs,
     res.reason = "too few observations";
     return res;
   }
-  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
-  for (const RangeObservation& ob : obs) mean += ob.from_xy_m / obs.size();
-  Eigen::Matrix2d scatter = Eigen::Matrix2d::Zero();
-  double mean_range = 0;
-  for (const RangeObservation& ob : obs) {
-    const Eigen::Vector2d d = ob.from_xy_m - mean;
-    scatter += d * d.transpose() / obs.size();
-    mean_range += ob.range_m / obs.size();
-  }
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(scatter);
-  if (std::sqrt(std::max(0.0, eig.eigenvalues()(0))) < o.min_spread_m) {
+  Eigen::Vector2d mean;
+  if (SmallerSpread(obs, &mean) < o.min_spread_m) {
     res.reason = "positions too close to a line";
     return res;
   }
+  double mean_range = 0;
+  for (const RangeObservation& ob : obs) mean_range += ob.range_m / obs.size();
   struct Minimum {
     Eigen::Vector2d p;
     double cost;
