@@ -116,6 +116,12 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
         fail(ctx + "cov_m2", "not a positive definite covariance");
       }
     }
+    // An RSSI map's landmarks carry their model: a default A or gamma read
+    // in its place would be silently wrong ranges.
+    if (map.kind == MeasurementKind::kRssi) {
+      if (!l.contains("a_dbm")) fail(ctx + "a_dbm", "required in an RSSI map (dBm at 1 m)");
+      if (!l.contains("gamma")) fail(ctx + "gamma", "required in an RSSI map (the path-loss exponent)");
+    }
     if (l.contains("a_dbm")) ap.path_loss.a_dbm = number(l, "a_dbm", ctx);
     if (l.contains("a_sigma_db")) {
       ap.a_sigma_db = number(l, "a_sigma_db", ctx);
