@@ -138,6 +138,7 @@ MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza) {
   o.max_ap_sigma_m = args.GetDouble("max-ap-sigma-out-m", 0.01, 1e12);
   o.estimate_heading_bias = args.GetChoice("heading-bias", {"on", "off"}) == "on";
   o.heading_bias_sigma_radians = args.GetDouble("heading-bias-sigma-deg", 0.01, 180) * kPi / 180;
+  o.heading_drift_sigma_rad_per_sqrt_m = args.GetDouble("heading-drift-deg", 0, 180) * kPi / 180;
   const std::string scale = args.GetChoice("step-scale", {"auto", "on", "off"});
   o.estimate_step_scale = scale != "off";
   o.force_step_scale = scale == "on";
@@ -430,6 +431,8 @@ std::vector<FlagSpec> SharedFlags() {
       {"heading-sigma-deg", "DEG", "sessions: odometry noise per step, heading (degrees)", "4.6"},
       {"heading-bias", "ON", "estimate a heading bias per session: on|off", "on"},
       {"heading-bias-sigma-deg", "DEG", "prior sigma of the heading bias (degrees)", "11.5"},
+      {"heading-drift-deg", "DEG", "with --heading-bias on: the heading also drifts, a random walk "
+                                   "of DEG per square-root metre walked (0 = a constant bias)", "0"},
       {"step-scale", "WHEN", "estimate a step-length scale per session: auto (unless it trades "
                              "exactly with an estimated range scale) | on | off", "auto"},
       {"fixes", "KIND", "position fixes from the map's radio map: none | wknn (fingerprint "

@@ -85,6 +85,9 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
   }
   if (!positive(device_offset_sigma_db)) return fail("device_offset_sigma_db must be > 0");
   if (!positive(heading_bias_sigma_radians)) return fail("heading_bias_sigma_radians must be > 0");
+  if (!(heading_drift_sigma_rad_per_sqrt_m >= 0) || !std::isfinite(heading_drift_sigma_rad_per_sqrt_m)) {
+    return fail("heading_drift_sigma_rad_per_sqrt_m must be finite and >= 0");
+  }
   if (!positive(step_scale_sigma)) return fail("step_scale_sigma must be > 0");
   if (!positive(range_scale_sigma) || !positive(range_offset_sigma_m)) {
     return fail("range_scale_sigma and range_offset_sigma_m must be > 0");
@@ -285,6 +288,7 @@ class Builder {
   std::vector<std::vector<std::size_t>> anchors_;  // per track, mark indices
   std::vector<std::vector<Vec2>> nodes_;
   std::vector<Vec2> session_;  // heading bias, step scale
+  std::vector<std::vector<double>> drift_;  // per track, per displacement: heading drift (rad)
   std::vector<ApState> aps_;
   std::map<std::string, int> ap_index_;
   Vec2 shared_pl_{};
@@ -491,7 +495,23 @@ void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
     std::vector<Vec2>& x = nodes_[ti];
     for (std::size_t k = 0; k + 1 < x.size(); ++k) {
       const Eigen::Vector2d delta = t.dr_xy_m[k + 1] - t.dr_xy_m[k];
-      if (bias || scale) {
+      if (bias && !drift_[ti].empty()) {
+        P->AddResidualBlock(PdrOdometryFactorWithDrift::Create(delta, t.delta_covariance_m2[k]),
+                            nullptr, x[k].data(), x[k + 1].data(), session_[ti].data(),
+                            &drift_[ti][k]);
+        if (k == 0) {
+          P->SetParameterBlockConstant(&drift_[ti][0]);  // the bias is the session's
+        } else {
+          // Between the two displacements' midpoints.
+          const double walked = std::max(
+              0.1, 0.5 * ((t.dr_xy_m[k] - t.dr_xy_m[k - 1]).norm() + delta.norm()));
+          P->AddResidualBlock(
+              RandomWalkFactor<1>::Create(Eigen::Matrix<double, 1, 1>(
+                  o_.heading_drift_sigma_rad_per_sqrt_m * std::sqrt(walked))),
+              nullptr, &drift_[ti][k - 1], &drift_[ti][k]);
+          if (count) ++sm.anchor_residuals;
+        }
+      } else if (bias || scale) {
         P->AddResidualBlock(PdrOdometryFactorWithBias::Create(delta, t.delta_covariance_m2[k]),
                             nullptr, x[k].data(), x[k + 1].data(), session_[ti].data());
       } else {
@@ -669,6 +689,7 @@ double Builder::MultiStartRefinement(const ceres::Solver::Options& so,
         nodes_[0][k] = {p.x(), p.y()};
       }
       session_[0] = {bias_deg * kPi / 180.0, scale};
+      std::fill(drift_[0].begin(), drift_[0].end(), 0.0);
       ceres::Solver::Summary sum;
       ceres::Solve(so, problem_.get(), &sum);
       seconds += sum.total_time_in_seconds;
@@ -1030,6 +1051,8 @@ MapBuildResult Builder::Run() {
     for (const auto& p : initial_nodes_.back()) x.push_back({p.x(), p.y()});
     nodes_.push_back(std::move(x));
     session_.push_back({0.0, 1.0});
+    const std::size_t n = nodes_.back().size();
+    drift_.emplace_back(o_.heading_drift_sigma_rad_per_sqrt_m > 0 && n >= 2 ? n - 1 : 0, 0.0);
   }
   CollectLandmarks();
   // A session nothing places (no anchor, no known start, no mapped

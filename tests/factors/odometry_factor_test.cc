@@ -267,5 +267,57 @@ TEST(PdrOdometryFactor, CreatePassesDeltaAndCovariance) {
   EXPECT_NEAR(e.residuals[1], 2.0, 1e-12);
 }
 
+// PdrOdometryFactorWithDrift: the bias b + d_k, otherwise PdrOdometryFactorWithBias.
+
+TEST(PdrOdometryFactorWithDrift, DriftAddsToTheSessionBias) {
+  const Eigen::Matrix2d cov = CorrelatedCovariance();
+  const Eigen::Vector2d delta(0.7, -0.2);
+  const double p_i[2] = {-3.0, 5.0}, p_j[2] = {-1.9, 4.4};
+  const PdrOdometryFactorWithDrift f(delta, cov);
+  const PdrOdometryFactorWithBias g(delta, cov);
+  for (const double d : {0.0, 0.3, -1.2}) {
+    const double session[2] = {0.4, 1.3}, drift[1] = {d}, turned[2] = {0.4 + d, 1.3};
+    double r[2], expected[2];
+    ASSERT_TRUE(f(p_i, p_j, session, drift, r));
+    ASSERT_TRUE(g(p_i, p_j, turned, expected));
+    EXPECT_NEAR(r[0], expected[0], 1e-12) << d;
+    EXPECT_NEAR(r[1], expected[1], 1e-12) << d;
+  }
+  // Hand-computed: a PDR step (1, 0) turned by b + d = pi/4 + pi/4 = pi/2 at
+  // scale 1 is (0, 1) in the map; moving (0, 1) fits, (1, 0) is off by
+  // R(-pi/2) (1, 0) - (1, 0) = (-1, -1), whitened by sigma 2 and 0.5.
+  Eigen::Matrix2d diag;
+  diag << 4.0, 0.0, 0.0, 0.25;
+  const PdrOdometryFactorWithDrift h(Eigen::Vector2d(1.0, 0.0), diag);
+  const double session[2] = {kPi / 4, 1.0}, drift[1] = {kPi / 4};
+  const double a[2] = {0.0, 0.0}, up[2] = {0.0, 1.0}, east[2] = {1.0, 0.0};
+  double r[2];
+  ASSERT_TRUE(h(a, up, session, drift, r));
+  EXPECT_NEAR(r[0], 0.0, 1e-12);
+  EXPECT_NEAR(r[1], 0.0, 1e-12);
+  ASSERT_TRUE(h(a, east, session, drift, r));
+  EXPECT_NEAR(r[0], -1.0 / 2.0, 1e-12);
+  EXPECT_NEAR(r[1], -1.0 / 0.5, 1e-12);
+}
+
+TEST(PdrOdometryFactorWithDrift, JacobiansMatchNumericDiffAtOrdinaryAndEdgePoints) {
+  std::unique_ptr<ceres::CostFunction> cost(
+      PdrOdometryFactorWithDrift::Create(Eigen::Vector2d(0.6, 0.3), CorrelatedCovariance()));
+  std::mt19937 rng(14);
+  std::normal_distribution<double> normal(0.0, 10.0);
+  std::uniform_real_distribution<double> angle(-kPi / 2, kPi / 2), scale(0.7, 1.3);
+  for (int i = 0; i < 8; ++i) {
+    const std::vector<double> p_i = {normal(rng), normal(rng)}, p_j = {normal(rng), normal(rng)};
+    const std::vector<double> session = {angle(rng), scale(rng)}, drift = {angle(rng)};
+    testing::ExpectJacobiansMatchNumericDiff(cost.get(),
+                                             {p_i.data(), p_j.data(), session.data(), drift.data()});
+  }
+  // No motion, and a drift of 0 (the checker's first step is then absolute).
+  const double p[2] = {2.0, -3.0}, session[2] = {0.2, 1.0}, zero[1] = {0.0};
+  testing::ExpectJacobiansMatchNumericDiff(cost.get(), {p, p, session, zero});
+  const double q[2] = {2.5, -2.0};
+  testing::ExpectJacobiansMatchNumericDiff(cost.get(), {p, q, session, zero});
+}
+
 }  // namespace
 }  // namespace iloc

@@ -214,5 +214,31 @@ TEST(GaussianPriorFactor, CreatePassesMeanAndSigma) {
   EXPECT_NEAR(e.residuals[1], 1.0, 1e-12);
 }
 
+TEST(RandomWalkFactor, ResidualIsTheWhitenedStep) {
+  const RandomWalkFactor<2> f(Eigen::Vector2d(0.5, 2.0));
+  const double a[2] = {1.0, -1.0}, b[2] = {2.0, 3.0};
+  double r[2];
+  ASSERT_TRUE(f(a, b, r));
+  EXPECT_NEAR(r[0], (2.0 - 1.0) / 0.5, 1e-12);
+  EXPECT_NEAR(r[1], (3.0 + 1.0) / 2.0, 1e-12);
+  ASSERT_TRUE(f(b, a, r));  // the step backwards: the sign flips
+  EXPECT_NEAR(r[0], -2.0, 1e-12);
+  ASSERT_TRUE(f(a, a, r));  // no step, no cost
+  EXPECT_EQ(r[0], 0.0);
+  EXPECT_EQ(r[1], 0.0);
+}
+
+TEST(RandomWalkFactor, JacobiansMatchNumericDiffAndBadSigmasThrow) {
+  std::unique_ptr<ceres::CostFunction> cost(
+      RandomWalkFactor<1>::Create(Eigen::Matrix<double, 1, 1>(0.05)));
+  for (const double x : {0.0, 0.3, -2.0}) {
+    const double a[1] = {x}, b[1] = {0.5 * x + 0.1};
+    testing::ExpectJacobiansMatchNumericDiff(cost.get(), {a, b});
+  }
+  for (const double bad : {0.0, -1.0, kNan, kInf}) {
+    EXPECT_THROW(RandomWalkFactor<1>(Eigen::Matrix<double, 1, 1>(bad)), std::invalid_argument) << bad;
+  }
+}
+
 }  // namespace
 }  // namespace iloc

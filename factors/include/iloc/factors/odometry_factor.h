@@ -18,7 +18,14 @@
 /// Blocks, in order: p_i[2] (m), p_j[2] (m),
 ///   session[2] = {heading bias b (rad), step-length scale s (dimensionless)}.
 ///
-/// In both, delta_xy (m) is the PDR displacement in the map frame and
+/// PdrOdometryFactorWithDrift: the same with the heading bias b + d_k, where
+/// d_k is this displacement's heading drift (a random walk over the walk,
+/// RandomWalkFactor in prior_factors.h; gyro and wheel headings wander):
+///   r = L^T (R(-(b + d_k)) (p_j - p_i) / s - delta_xy)       [dimensionless]
+/// Blocks, in order: p_i[2] (m), p_j[2] (m), session[2] as above,
+///   drift[1] = {d_k (rad)}.
+///
+/// In all three, delta_xy (m) is the PDR displacement in the map frame and
 /// L L^T = information = covariance^-1 (2x2, m^-2), so that |r|^2 is the
 /// squared Mahalanobis distance (see whitening.h).
 
@@ -97,6 +104,33 @@ class PdrOdometryFactorWithBias {
  private:
   Eigen::Vector2d delta_xy_m_;
   Eigen::Matrix2d sqrt_information_t_;  // L^T, upper triangular
+};
+
+class PdrOdometryFactorWithDrift {
+ public:
+  static constexpr int kNumResiduals = 2, kXySize = 2, kSessionSize = 2, kDriftSize = 1;
+
+  /// As PdrOdometryFactorWithBias. @throws std::invalid_argument if the
+  /// covariance is not SPD.
+  PdrOdometryFactorWithDrift(const Eigen::Vector2d& delta_xy_m, const Eigen::Matrix2d& covariance_m2)
+      : biased_(delta_xy_m, covariance_m2) {}
+
+  template <typename T>
+  bool operator()(const T* const p_i, const T* const p_j, const T* const session,
+                  const T* const drift, T* residual) const {
+    const T turned[2] = {session[0] + drift[0], session[1]};
+    return biased_(p_i, p_j, turned, residual);
+  }
+
+  static ceres::CostFunction* Create(const Eigen::Vector2d& delta_xy_m,
+                                     const Eigen::Matrix2d& covariance_m2) {
+    return new ceres::AutoDiffCostFunction<PdrOdometryFactorWithDrift, kNumResiduals, kXySize,
+                                           kXySize, kSessionSize, kDriftSize>(
+        new PdrOdometryFactorWithDrift(delta_xy_m, covariance_m2));
+  }
+
+ private:
+  PdrOdometryFactorWithBias biased_;
 };
 
 }  // namespace iloc

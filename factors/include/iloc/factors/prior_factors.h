@@ -6,6 +6,11 @@
 ///   r_k = (x_k - mean_k) / sigma_k,  k = 0..N-1                [dimensionless]
 /// Blocks, in order: x[N] (units of mean and sigma).
 ///
+/// RandomWalkFactor<N>: consecutive values of a quantity that wanders (the
+/// heading drift of a walk), each step independent:
+///   r_k = (x_j[k] - x_i[k]) / sigma_k,  k = 0..N-1           [dimensionless]
+/// Blocks, in order: x_i[N], x_j[N] (units of sigma).
+///
 /// PathLossPriorFactor: a Gaussian prior on A and a one-sided (continuous,
 /// zero inside the bounds) quadratic penalty keeping gamma in
 /// [gamma_min, gamma_max] (SPEC §3: gamma is 2-6 indoors).
@@ -58,6 +63,39 @@ class GaussianPriorFactor {
 
  private:
   Vector mean_, inv_sigma_;
+};
+
+template <int N>
+class RandomWalkFactor {
+ public:
+  static_assert(N > 0, "RandomWalkFactor needs at least one parameter");
+  static constexpr int kNumResiduals = N, kSize = N;
+  using Vector = Eigen::Matrix<double, N, 1>;
+
+  /// @param sigma the per-coordinate standard deviations of one step,
+  ///        finite and > 0. @throws std::invalid_argument otherwise.
+  explicit RandomWalkFactor(const Vector& sigma) {
+    for (int k = 0; k < N; ++k) {
+      if (!std::isfinite(sigma[k]) || !(sigma[k] > 0.0)) {
+        throw std::invalid_argument("RandomWalkFactor: every sigma must be finite and > 0");
+      }
+      inv_sigma_[k] = 1.0 / sigma[k];
+    }
+  }
+
+  template <typename T>
+  bool operator()(const T* const x_i, const T* const x_j, T* residual) const {
+    for (int k = 0; k < N; ++k) residual[k] = (x_j[k] - x_i[k]) * T(inv_sigma_[k]);
+    return true;
+  }
+
+  static ceres::CostFunction* Create(const Vector& sigma) {
+    return new ceres::AutoDiffCostFunction<RandomWalkFactor, kNumResiduals, kSize, kSize>(
+        new RandomWalkFactor(sigma));
+  }
+
+ private:
+  Vector inv_sigma_;
 };
 
 class PathLossPriorFactor {

@@ -160,6 +160,11 @@ struct MapBuilderOptions {
   double device_offset_sigma_db = 6.0;
   bool estimate_heading_bias = true;
   double heading_bias_sigma_radians = 0.2;
+  /// Heading drift: when > 0, each odometry displacement k turns by the
+  /// session's bias plus its own drift d_k, a random walk with this sigma
+  /// per square-root metre walked (d_0 = 0). Wheel and gyro headings wander;
+  /// one constant bias cannot follow them. 0 = off.
+  double heading_drift_sigma_rad_per_sqrt_m = 0.0;
   bool estimate_step_scale = true;
   double step_scale_sigma = 0.2;  ///< prior around 1
   /// Estimate it even when nothing but its prior fixes the map's scale.
