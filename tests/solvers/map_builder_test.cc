@@ -225,6 +225,42 @@ TEST(MapBuilder, ReadingsFarNoisierThanAssumedAreReported) {
   EXPECT_TRUE(BuildMap({sc.track}, o).summary.IsSolutionUsable());
 }
 
+TEST(MapBuilder, HeadingDriftFollowsAWanderingHeadingThatOneBiasCannot) {
+  // The dead reckoning's heading turns steadily, 0 to 0.5 rad over the
+  // 155 m walk (a drifting gyro); marks every 30 nodes are anchors.
+  Scene sc = MakeScene(21, 2.0, 1.0, 30);
+  Track& t = sc.track;
+  const std::size_t n = sc.truth.size();
+  Eigen::Vector2d dr = sc.truth.front();
+  for (std::size_t k = 1; k < n; ++k) {
+    const Eigen::Rotation2Dd turn(0.5 * static_cast<double>(k) / static_cast<double>(n));
+    dr += turn * (sc.truth[k] - sc.truth[k - 1]);
+    t.dr_xy_m[k] = dr;
+    t.dr_path_xy_m[k] = dr;
+  }
+  MapBuilderOptions o = QuietOptions();
+  auto error = [&](const MapBuildResult& r) {
+    double e = 0;
+    for (std::size_t k = 0; k < n; ++k) e += (r.tracks[0].node_xy_m[k] - sc.truth[k]).norm() / n;
+    return e;
+  };
+  const MapBuildResult constant = BuildMap({t}, o);
+  // 0.5 rad over 155 m is 0.04 rad per square-root metre.
+  o.heading_drift_sigma_rad_per_sqrt_m = 0.04;
+  const MapBuildResult drifting = BuildMap({t}, o);
+  ASSERT_TRUE(constant.summary.IsSolutionUsable());
+  ASSERT_TRUE(drifting.summary.IsSolutionUsable()) << drifting.summary.FullReport();
+  EXPECT_LT(error(drifting), 0.6 * error(constant))
+      << error(drifting) << " m with drift, " << error(constant) << " m with one bias";
+  // Off, the problem is the one-bias problem exactly (no drift blocks).
+  o.heading_drift_sigma_rad_per_sqrt_m = 0;
+  EXPECT_EQ(BuildMap({t}, o).summary.fine.num_parameter_blocks, constant.summary.fine.num_parameter_blocks);
+  o.heading_drift_sigma_rad_per_sqrt_m = -0.1;
+  std::string why;
+  EXPECT_FALSE(o.IsValid(&why));
+  EXPECT_NE(why.find("heading_drift"), std::string::npos) << why;
+}
+
 TEST(MapBuilder, HoldsTheStepScaleWhereARangeScaleWouldAbsorbIt) {
   // Ranges with an estimated scale and only a known start: a smaller walk
   // with longer ranges fits the same, so the step scale is held at 1.
@@ -436,6 +472,17 @@ TEST(MapBuilder, MapFileRoundTripKeepsEverything) {
     FAIL();
   } catch (const ParseError& e) {
     EXPECT_NE(std::string(e.what()).find("landmarks[0].cov_m2"), std::string::npos) << e.what();
+  }
+  // An RSSI map's landmark without its path-loss model is refused by name,
+  // not read with a default A (silently wrong ranges).
+  testing::WriteText(dir.File("bad.json"),
+                     "{\"format\":\"iloc.map/1\",\"kind\":\"rssi\",\"landmarks\":[{\"id\":\"a\","
+                     "\"x_m\":1,\"y_m\":2,\"gamma\":3}]}");
+  try {
+    ReadLandmarkMap(dir.File("bad.json"));
+    FAIL();
+  } catch (const ParseError& e) {
+    EXPECT_NE(std::string(e.what()).find("landmarks[0].a_dbm"), std::string::npos) << e.what();
   }
 }
 
