@@ -149,7 +149,7 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
     }
   }
   // Walk steps and scans in time order; record the pose at every step.
-  std::size_t walkable_corrections = 0, particle_resamples = 0;
+  std::size_t walkable_corrections = 0, particle_resamples = 0, scans_used = 0;
   const double walkable_sigma = walkable != nullptr && (method != "particle" || args.Has("walkable-sigma-m"))
                                    ? args.GetDouble("walkable-sigma-m", 0.01, 100)
                                    : 0.0;
@@ -182,7 +182,9 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
   };
   if (method == "particle") {
     // Map matching over the floor plan alone (no WiFi): a smoother.
-    if (walkable == nullptr) throw UsageError("--method particle needs --floor-plan DIR");
+    if (walkable == nullptr && model == nullptr) {
+      throw UsageError("--method particle needs --floor-plan DIR, --map FILE or both");
+    }
     std::vector<MatcherStep> steps;
     for (const PdrStep& st : pdr.steps) steps.push_back({st.t_ns, st.length_m, st.yaw_radians});
     ParticleMapMatcherOptions po;
@@ -190,9 +192,36 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
     // The particles' own default (3 m) unless given: the EKF's 0.5 m is for one Gaussian.
     if (args.Has("walkable-sigma-m")) po.walkable_sigma_m = walkable_sigma;
     po.seed = static_cast<std::uint64_t>(args.GetInt("seed", 0, 1000000000));
-    const MapMatchedPath path =
-        MatchToFloorPlan(steps, s.marks.front().t_ns,
-                         {s.marks.front().x_m, s.marks.front().y_m}, *walkable, po);
+    if (args.Has("step-scale")) po.step_scale = args.GetDouble("step-scale", 0.2, 5);
+    if (args.Has("heading-bias-sigma-deg")) {
+      po.heading_bias_sigma_rad = args.GetDouble("heading-bias-sigma-deg", 0, 180) * M_PI / 180.0;
+    }
+    // With --map, fresh readings of the map's APs weigh the particles too.
+    WifiEvidence wifi;
+    if (model != nullptr) {
+      po.rssi_sigma_db = args.Has("rssi-sigma-db") ? sigma_db : po.rssi_sigma_db;
+      po.wifi_weight = args.GetDouble("wifi-weight", 0, 100);
+      wifi.device_offset_db = device_offset;
+      std::unordered_map<std::string, std::uint32_t> index;
+      for (const MapAp& ap : model->aps) {
+        index[ap.id] = static_cast<std::uint32_t>(wifi.aps.size());
+        wifi.aps.push_back({ap.xy_m, std::sqrt(std::max(0.0, 0.5 * ap.covariance_m2.trace())),
+                            ap.path_loss.a_dbm, ap.path_loss.gamma});
+      }
+      for (const WifiScan& w : s.scans) {
+        MatcherScan ms{w.t_ns, {}};
+        for (const WifiReading& r : w.readings) {
+          if (w.t_ns - r.last_seen_t_ns > kNsPerSecond || r.rssi_dbm < min_rssi) continue;
+          const auto it = index.find(r.bssid);
+          if (it != index.end()) ms.readings.push_back({it->second, r.rssi_dbm});
+        }
+        if (!ms.readings.empty()) wifi.scans.push_back(std::move(ms));
+      }
+    }
+    const MapMatchedPath path = MatchParticles(
+        steps, s.marks.front().t_ns, {s.marks.front().x_m, s.marks.front().y_m},
+        {walkable, model != nullptr ? &wifi : nullptr}, po);
+    scans_used = path.scans_used;
     for (std::size_t k = 1; k < path.t_ns.size(); ++k) {
       poses.push_back({path.t_ns[k], {path.xy_m[k].x(), path.xy_m[k].y(), 0.0}});
       covs.push_back(Eigen::Matrix2d::Identity());  // not a filter covariance: no NEES
@@ -230,6 +259,7 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
                         {"rssi_offset_db", ekf->rssi_offset_db()},
                         {"walkable_corrections", walkable_corrections},
                         {"particle_resamples", particle_resamples},
+                        {"particle_scans_used", scans_used},
                         {"seconds", seconds}};
   // Marks after the first: not used by the filter.
   std::vector<double> mark_errors;
@@ -368,14 +398,21 @@ Command MakeTrackCommand() {
       "The report on stdout is always one JSON object (with or without --json).";
   c.flags = {
       {"method", "METHOD",
-       "dr|ekf-slam|multi-user-ekf|particle (session: map matching over --floor-plan, no WiFi)",
+       "dr|ekf-slam|multi-user-ekf|particle (session: map matching over --floor-plan, and "
+       "with --map WiFi against the map)",
        "", true},
       {"particles", "N", "--method particle: particles", "2000"},
+      {"wifi-weight", "W", "--method particle with --map: exponent on each scan's WiFi "
+                           "likelihood (0 = the floor plan alone)", "1"},
       {"seed", "N", "--method particle: random seed", "1"},
+      {"step-scale", "S", "--method particle: prior mean of the step-length scale", "1"},
+      {"heading-bias-sigma-deg", "DEG", "--method particle: prior sigma of the heading bias (deg)",
+       "11.5"},
       {"format", "FORMAT", "plaza|session", "plaza"},
       {"input", "PATH", "recording (plaza: the file prefix); session: files or folders", "", true,
        true},
-      {"map", "FILE", "iloc.map/1 map to start from (multi-user-ekf)"},
+      {"map", "FILE", "iloc.map/1 map to start from (multi-user-ekf); particle: the APs its "
+                       "readings are weighed against"},
       {"save-map", "FILE", "write the landmarks and their covariance (iloc.map/1)"},
       {"range-sigma-m", "M", "plaza: range noise (m)", "0.5"},
       {"odometry-sigma-fraction", "F", "odometry distance noise, fraction of the distance",
@@ -423,7 +460,7 @@ Command MakeTrackCommand() {
         args.GetChoice("method", {"dr", "ekf-slam", "multi-user-ekf", "particle"});
     const std::string format = args.GetChoice("format", {"plaza", "session"});
     if (method == "particle" && format != "session") {
-      throw UsageError("--method particle needs --format session and --floor-plan");
+      throw UsageError("--method particle needs --format session");
     }
     if (method == "particle" && args.Has("save-map")) {
       throw UsageError("--save-map: map matching (--method particle) makes no map");

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -22,14 +23,73 @@ bool ParticleMapMatcherOptions::IsValid(std::string* error) const {
   if (!(walkable_sigma_m > 0) || !std::isfinite(walkable_sigma_m)) {
     return fail("walkable_sigma_m must be > 0");
   }
+  if (!(step_scale > 0) || !std::isfinite(step_scale)) return fail("step_scale must be > 0");
+  for (double v : {rssi_sigma_db, rssi_offset_sigma_db, rssi_dof}) {
+    if (!(v > 0) || !std::isfinite(v)) return fail("rssi_sigma_db, rssi_offset_sigma_db and rssi_dof must be > 0");
+  }
+  if (!(wifi_weight >= 0) || !std::isfinite(wifi_weight)) return fail("wifi_weight must be >= 0");
+  if (min_scan_readings < 1) return fail("min_scan_readings must be >= 1");
   return true;
 }
 
-MapMatchedPath MatchToFloorPlan(const std::vector<MatcherStep>& steps, TimeNs start_t_ns,
-                                const Eigen::Vector2d& start_xy_m, const WalkableGrid& grid,
-                                const ParticleMapMatcherOptions& o) {
+double ScanLogLikelihood(const MatcherScan& scan, const WifiEvidence& wifi,
+                         const Eigen::Vector2d& p, const ParticleMapMatcherOptions& o) {
+  const std::size_t n = scan.readings.size();
+  if (n < static_cast<std::size_t>(o.min_scan_readings)) return 0.0;
+  constexpr std::size_t kMax = 256;
+  double r[kMax], inv_var[kMax];
+  const std::size_t used = std::min(n, kMax);
+  const double s2 = o.rssi_sigma_db * o.rssi_sigma_db;
+  double num = 0, den = 1.0 / (o.rssi_offset_sigma_db * o.rssi_offset_sigma_db);
+  for (std::size_t i = 0; i < used; ++i) {
+    const MatcherAp& ap = wifi.aps[scan.readings[i].first];
+    // Floored at 1 m: the model's reference distance, and log10(0) never happens.
+    const double d = std::max(1.0, (p - ap.xy_m).norm());
+    const double predicted = ap.a_dbm - 10.0 * ap.gamma * std::log10(d);
+    // The AP's own position spread, through dh/dd = -10 gamma / (d ln 10).
+    const double slope = 10.0 * ap.gamma / (d * std::log(10.0)) * ap.position_sigma_m;
+    r[i] = scan.readings[i].second - wifi.device_offset_db - predicted;
+    inv_var[i] = 1.0 / (s2 + slope * slope);
+    num += r[i] * inv_var[i];
+    den += inv_var[i];
+  }
+  const double offset = num / den;  // the MAP common offset (Gaussian prior about 0)
+  double ll = -0.5 * offset * offset / (o.rssi_offset_sigma_db * o.rssi_offset_sigma_db);
+  for (std::size_t i = 0; i < used; ++i) {
+    const double z2 = (r[i] - offset) * (r[i] - offset) * inv_var[i];
+    // Student-t: walls and bodies give heavy tails. The normaliser's sigma
+    // term differs by position (the AP spread term), so it is kept.
+    ll += -0.5 * (o.rssi_dof + 1.0) * std::log1p(z2 / o.rssi_dof) + 0.5 * std::log(inv_var[i]);
+  }
+  return ll;
+}
+
+MapMatchedPath MatchParticles(const std::vector<MatcherStep>& steps, TimeNs start_t_ns,
+                              const Eigen::Vector2d& start_xy_m, const MatcherEvidence& evidence,
+                              const ParticleMapMatcherOptions& o) {
   std::string error;
   if (!o.IsValid(&error)) throw std::invalid_argument("ParticleMapMatcher: " + error);
+  const WalkableGrid* plan = evidence.plan;
+  const WifiEvidence* wifi = evidence.wifi;
+  if (plan == nullptr && wifi == nullptr) {
+    throw std::invalid_argument("ParticleMapMatcher: needs a floor plan, WiFi or both");
+  }
+  if (wifi != nullptr) {
+    for (std::size_t j = 0; j < wifi->scans.size(); ++j) {
+      if (j > 0 && wifi->scans[j].t_ns < wifi->scans[j - 1].t_ns) {
+        throw std::invalid_argument("ParticleMapMatcher: scan " + std::to_string(j) +
+                                    " is earlier than the one before it");
+      }
+      for (const auto& [ap, rssi] : wifi->scans[j].readings) {
+        if (ap >= wifi->aps.size() || !std::isfinite(rssi)) {
+          throw std::invalid_argument("ParticleMapMatcher: scan " + std::to_string(j) +
+                                      " reads an unknown landmark or a non-finite RSSI");
+        }
+      }
+    }
+  }
+  std::size_t scan = 0;  // the next WiFi scan
+  std::vector<double> loglik(static_cast<std::size_t>(o.particles));
   const std::size_t n = static_cast<std::size_t>(o.particles);
   const std::size_t m = steps.size();
   internal::Rng rng(o.seed);
@@ -44,7 +104,7 @@ MapMatchedPath MatchToFloorPlan(const std::vector<MatcherStep>& steps, TimeNs st
   std::vector<std::uint32_t> parent(m * n);
   for (std::size_t i = 0; i < n; ++i) {
     cur[i] = {start_xy_m + o.start_sigma_m * Eigen::Vector2d(rng.Normal(), rng.Normal()),
-              o.heading_bias_sigma_rad * rng.Normal(), 1.0 + o.step_scale_sigma * rng.Normal(),
+              o.heading_bias_sigma_rad * rng.Normal(), o.step_scale + o.step_scale_sigma * rng.Normal(),
               0.0};
     pos[i] = cur[i].p;
   }
@@ -61,9 +121,29 @@ MapMatchedPath MatchToFloorPlan(const std::vector<MatcherStep>& steps, TimeNs st
       const double len = std::max(0.0, q.scale * st.length_m * (1.0 + o.step_noise_fraction * rng.Normal()));
       const Eigen::Vector2d from = q.p;
       q.p += len * Eigen::Vector2d(std::cos(yaw), std::sin(yaw));
-      const double d = std::max(grid.DistanceAt(q.p), grid.DistanceAt(0.5 * (from + q.p)));
-      w[i] *= std::exp(-d * d * inv2s2);
+      if (plan != nullptr) {
+        const double d = std::max(plan->DistanceAt(q.p), plan->DistanceAt(0.5 * (from + q.p)));
+        w[i] *= std::exp(-d * d * inv2s2);
+      }
       total += w[i];
+    }
+    // WiFi scans up to this step, at the particles' new positions.
+    for (; wifi != nullptr && o.wifi_weight > 0 && scan < wifi->scans.size() &&
+           (wifi->scans[scan].t_ns <= st.t_ns || k + 1 == m);
+         ++scan) {
+      const MatcherScan& sc = wifi->scans[scan];
+      if (sc.readings.size() < static_cast<std::size_t>(o.min_scan_readings)) continue;
+      double best = -std::numeric_limits<double>::infinity();
+      for (std::size_t i = 0; i < n; ++i) {
+        loglik[i] = o.wifi_weight * ScanLogLikelihood(sc, *wifi, cur[i].p, o);
+        best = std::max(best, loglik[i]);
+      }
+      total = 0;
+      for (std::size_t i = 0; i < n; ++i) {
+        w[i] *= std::exp(loglik[i] - best);  // shifted: no underflow of the best
+        total += w[i];
+      }
+      ++out.scans_used;
     }
     if (!(total > 0)) {
       // Every particle left the plan at once: keep them, reset the weights.
@@ -110,7 +190,7 @@ MapMatchedPath MatchToFloorPlan(const std::vector<MatcherStep>& steps, TimeNs st
   }
   for (std::size_t i = 0; i < n; ++i) {
     out.heading_bias_radians += w[i] * cur[i].bias;
-    out.step_scale += w[i] * (cur[i].scale - 1.0);
+    out.step_scale += w[i] * (cur[i].scale - 1.0);  // starts at 1
   }
   return out;
 }

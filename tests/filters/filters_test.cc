@@ -417,8 +417,13 @@ TEST(RangeSlamEkf, LandmarkPowerAbsorbsAStrongPhoneAndTravelsWithTheMap) {
   EXPECT_THROW(third.LoadMap(no_power), std::invalid_argument);
   testing::WriteText(dir.File("bad.json"),
                      "{\"format\":\"iloc.map/1\",\"landmarks\":[{\"id\":\"a\",\"x_m\":1,\"y_m\":2,"
-                     "\"a_sigma_db\":-1}]}");
-  EXPECT_THROW(ReadLandmarkMap(dir.File("bad.json")), ParseError);
+                     "\"a_dbm\":-40,\"gamma\":3,\"a_sigma_db\":-1}]}");
+  try {
+    ReadLandmarkMap(dir.File("bad.json"));
+    FAIL();
+  } catch (const ParseError& e) {
+    EXPECT_NE(std::string(e.what()).find("landmarks[0].a_sigma_db"), std::string::npos) << e.what();
+  }
 }
 
 TEST(RangeSlamEkf, CorrectWalkablePullsAPoseOutOfAShop) {
@@ -481,6 +486,102 @@ TEST(ParticleMapMatcher, KeepsADriftingWalkInItsCorridors) {
   ParticleMapMatcherOptions bad;
   bad.particles = 1;
   EXPECT_THROW(MatchToFloorPlan(steps, 0, truth.front(), grid, bad), std::invalid_argument);
+}
+
+// Six APs around an open 40 m x 30 m hall (no plan), a walk around it whose
+// dead reckoning turns 12 degrees off and strides 10 % short, a phone 5 dB
+// strong, RSSI = model + N(0, 3 dB) every 4 steps.
+struct WifiWalk {
+  WifiEvidence wifi;
+  std::vector<MatcherStep> steps;
+  std::vector<Eigen::Vector2d> truth, dr;
+};
+
+WifiWalk MakeWifiWalk() {
+  WifiWalk w;
+  w.wifi.aps = {{{0, 0}, 0.5, -38, 2.8},  {{40, 0}, 0.5, -42, 3.0}, {{40, 30}, 0.5, -40, 2.9},
+                {{0, 30}, 0.5, -36, 3.2}, {{20, 15}, 0.5, -41, 3.0}, {{20, -5}, 0.5, -39, 2.7}};
+  std::mt19937 rng(33);
+  std::normal_distribution<double> noise(0.0, 3.0);
+  const double bias = 12 * kPi / 180, scale = 0.9, len = 0.7;
+  const Eigen::Vector2d corners[] = {{5, 5}, {35, 5}, {35, 25}, {5, 25}, {5, 6}};
+  w.truth = {corners[0]};
+  w.dr = {corners[0]};
+  for (int leg = 0; leg < 4; ++leg) {
+    const Eigen::Vector2d dir = (corners[leg + 1] - corners[leg]).normalized();
+    const double yaw = std::atan2(dir.y(), dir.x());
+    const int n = static_cast<int>((corners[leg + 1] - corners[leg]).norm() / len);
+    for (int i = 0; i < n; ++i) {
+      w.truth.push_back(w.truth.back() + len * dir);
+      const TimeNs t = static_cast<TimeNs>(w.steps.size() + 1) * 500000000;
+      w.steps.push_back({t, len * scale, yaw + bias});
+      w.dr.push_back(w.dr.back() + len * scale * Eigen::Vector2d(std::cos(yaw + bias), std::sin(yaw + bias)));
+      if (w.steps.size() % 4 == 0) {
+        MatcherScan scan{t, {}};
+        for (std::uint32_t a = 0; a < w.wifi.aps.size(); ++a) {
+          const MatcherAp& ap = w.wifi.aps[a];
+          const double d = std::max(1.0, (w.truth.back() - ap.xy_m).norm());
+          scan.readings.push_back({a, ap.a_dbm - 10 * ap.gamma * std::log10(d) + 5.0 + noise(rng)});
+        }
+        w.wifi.scans.push_back(scan);
+      }
+    }
+  }
+  return w;
+}
+
+TEST(ParticleMapMatcher, WifiAgainstAMapPullsABiasedWalkBack) {
+  const WifiWalk w = MakeWifiWalk();
+  const MapMatchedPath path = MatchParticles(w.steps, 0, w.truth.front(), {nullptr, &w.wifi});
+  ASSERT_EQ(path.xy_m.size(), w.truth.size());
+  EXPECT_EQ(path.scans_used, w.wifi.scans.size());
+  double e_pf = 0, e_dr = 0;
+  for (std::size_t k = 0; k < w.truth.size(); ++k) {
+    e_pf += (path.xy_m[k] - w.truth[k]).norm() / w.truth.size();
+    e_dr += (w.dr[k] - w.truth[k]).norm() / w.truth.size();
+  }
+  EXPECT_LT(e_pf, 0.4 * e_dr) << "with WiFi " << e_pf << " m, dead reckoning " << e_dr << " m";
+  // With the WiFi weighed out, the same particles stay with the dead reckoning.
+  ParticleMapMatcherOptions off;
+  off.wifi_weight = 0;
+  const MapMatchedPath blind = MatchParticles(w.steps, 0, w.truth.front(), {nullptr, &w.wifi}, off);
+  EXPECT_EQ(blind.scans_used, 0u);
+  double e_blind = 0;
+  for (std::size_t k = 0; k < w.truth.size(); ++k) e_blind += (blind.xy_m[k] - w.truth[k]).norm() / w.truth.size();
+  EXPECT_GT(e_blind, 2.0 * e_pf);
+}
+
+TEST(ParticleMapMatcher, ScanLikelihoodPeaksAtTheReadingsPlaceWhateverThePhonesOffset) {
+  WifiWalk w = MakeWifiWalk();
+  const MatcherScan& scan = w.wifi.scans[10];
+  const Eigen::Vector2d at = w.truth[4 * 11];  // where scan 10 was taken (after step 44)
+  ParticleMapMatcherOptions o;
+  const double here = ScanLogLikelihood(scan, w.wifi, at, o);
+  for (const Eigen::Vector2d& away : {Eigen::Vector2d(at.x() + 8, at.y()), Eigen::Vector2d(at.x(), at.y() - 8),
+                                      Eigen::Vector2d(20, 15)}) {
+    EXPECT_GT(here, ScanLogLikelihood(scan, w.wifi, away, o)) << away.transpose();
+  }
+  // A common offset moves the likelihood only through its prior: with a
+  // loose prior, the same fit.
+  o.rssi_offset_sigma_db = 1e6;
+  MatcherScan shifted = scan;
+  for (auto& r : shifted.readings) r.second -= 9.0;
+  EXPECT_NEAR(ScanLogLikelihood(shifted, w.wifi, at, o), ScanLogLikelihood(scan, w.wifi, at, o), 1e-6);
+  // Fewer readings than min_scan_readings: no evidence.
+  MatcherScan two = scan;
+  two.readings.resize(2);
+  EXPECT_EQ(ScanLogLikelihood(two, w.wifi, at, o), 0.0);
+  // Bad evidence is refused, not read.
+  WifiEvidence late = w.wifi;
+  std::swap(late.scans[0], late.scans[1]);
+  EXPECT_THROW(MatchParticles(w.steps, 0, w.truth.front(), {nullptr, &late}), std::invalid_argument);
+  WifiEvidence unknown = w.wifi;
+  unknown.scans[3].readings[0].first = 99;
+  EXPECT_THROW(MatchParticles(w.steps, 0, w.truth.front(), {nullptr, &unknown}), std::invalid_argument);
+  unknown = w.wifi;
+  unknown.scans[3].readings[0].second = std::nan("");
+  EXPECT_THROW(MatchParticles(w.steps, 0, w.truth.front(), {nullptr, &unknown}), std::invalid_argument);
+  EXPECT_THROW(MatchParticles(w.steps, 0, w.truth.front(), {nullptr, nullptr}), std::invalid_argument);
 }
 
 }  // namespace

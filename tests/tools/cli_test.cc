@@ -336,6 +336,36 @@ TEST(Cli, TrackSeededByBuildMapEstimatesOnlyUnknownPhoneOffsets) {
   EXPECT_EQ(offset("3", " --rssi-offset off"), 0.0);
 }
 
+// Particles weighed by the WiFi against a build-map map (no floor plan):
+// corridor walker 3 against a map of walkers 1-2 ends nearer its marks than
+// its dead reckoning.
+TEST(Cli, TrackParticlesAgainstAMapBeatDeadReckoning) {
+  testing::TempDir dir("particle_wifi");
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  Result r = Iloc("build-map --input " + data + "/corridor-walker-1.session.jsonl " + data +
+                      "/corridor-walker-2.session.jsonl --anchors all --out " + dir.File("m") +
+                      " --quiet --json",
+                  dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  auto track = [&](const std::string& method, const std::string& extra) {
+    Result t = Iloc("track --method " + method + " --format session --input " + data +
+                        "/corridor-walker-3.session.jsonl --json" + extra,
+                    dir);
+    EXPECT_EQ(t.code, 0) << t.err;
+    return t.code == 0 ? nlohmann::json::parse(t.out) : nlohmann::json::object();
+  };
+  const nlohmann::json dr = track("dr", "");
+  const nlohmann::json pf = track("particle", " --map " + dir.File("m/map.json"));
+  ASSERT_TRUE(pf.contains("mark_error_mean_m"));
+  EXPECT_GT(pf["particle_scans_used"].get<int>(), 10);
+  EXPECT_LT(pf["mark_error_mean_m"].get<double>(), 0.8 * dr["mark_error_mean_m"].get<double>())
+      << pf["mark_error_mean_m"] << " vs dead reckoning " << dr["mark_error_mean_m"];
+  // With the WiFi weighed out the particles have nothing to go on but the steps.
+  const nlohmann::json blind = track("particle", " --map " + dir.File("m/map.json") + " --wifi-weight 0");
+  EXPECT_EQ(blind["particle_scans_used"].get<int>(), 0);
+  EXPECT_GT(blind["mark_error_mean_m"].get<double>(), pf["mark_error_mean_m"].get<double>());
+}
+
 // A floor plan (ILC site2 F3): build-map and refine keep the poses where
 // people walk, and refine tries several starts (map matching has minima).
 TEST(Cli, RefineWithAFloorPlanKeepsTheWalkInTheCorridors) {

@@ -9,6 +9,7 @@
 /// corridors a drifted walk may be in; the particles can.
 
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -26,10 +27,18 @@ struct ParticleMapMatcherOptions {
   int particles = 2000;
   double start_sigma_m = 0.5;            ///< around the known start
   double heading_bias_sigma_rad = 0.2;   ///< initial spread of the bias (11.5 deg)
-  double step_scale_sigma = 0.08;        ///< initial spread of the scale around 1
+  double step_scale = 1.0;               ///< the scale's prior mean (a device's calibration)
+  double step_scale_sigma = 0.08;        ///< initial spread of the scale around step_scale
   double heading_walk_rad = 0.05;        ///< per-step random walk of the heading
   double step_noise_fraction = 0.05;     ///< per-step length noise
   double walkable_sigma_m = 3.0;         ///< likelihood exp(-d^2 / 2 sigma^2)
+  // WiFi (only with a WifiEvidence): each scan weighs a particle by the
+  // readings' fit to the map's path-loss prediction at its position.
+  double rssi_sigma_db = 6.0;            ///< per reading, plus the AP's position spread
+  double rssi_offset_sigma_db = 6.0;     ///< prior of the per-scan common offset (phone, body)
+  double rssi_dof = 4.0;                 ///< Student-t degrees of freedom (robust to walls)
+  double wifi_weight = 1.0;              ///< exponent on each scan's likelihood (0 = off)
+  int min_scan_readings = 3;             ///< scans with fewer usable readings are skipped
   std::uint64_t seed = 1;
 
   /// False (with *error naming the field) for invalid settings.
@@ -43,6 +52,30 @@ struct MatcherStep {
   double yaw_radians = 0;
 };
 
+/// A map landmark as the WiFi likelihood reads it.
+struct MatcherAp {
+  Eigen::Vector2d xy_m = Eigen::Vector2d::Zero();
+  double position_sigma_m = 0;  ///< its position's spread (m), added to the prediction's
+  double a_dbm = -40, gamma = 3;
+};
+
+/// One scan: readings of landmarks by index into WifiEvidence::aps.
+struct MatcherScan {
+  TimeNs t_ns = 0;
+  std::vector<std::pair<std::uint32_t, double>> readings;  ///< (landmark, RSSI dBm)
+};
+
+/// WiFi against a map: the landmarks and the session's scans (time order).
+/// A scan is read at the particles' positions after the last step at or
+/// before it. The phone's offset, a power common to one scan's readings, is
+/// profiled out per particle and scan with a prior of rssi_offset_sigma_db
+/// about device_offset_db.
+struct WifiEvidence {
+  std::vector<MatcherAp> aps;
+  std::vector<MatcherScan> scans;
+  double device_offset_db = 0;
+};
+
 struct MapMatchedPath {
   std::vector<TimeNs> t_ns;                ///< the start, then each step
   std::vector<Eigen::Vector2d> xy_m;
@@ -50,11 +83,33 @@ struct MapMatchedPath {
   double step_scale = 1;
   std::size_t resamples = 0;
   double final_ess = 0;                    ///< effective sample size at the end
+  std::size_t scans_used = 0;              ///< scans that weighed the particles
 };
 
-/// @throws std::invalid_argument for invalid options.
-MapMatchedPath MatchToFloorPlan(const std::vector<MatcherStep>& steps, TimeNs start_t_ns,
-                                const Eigen::Vector2d& start_xy_m, const WalkableGrid& grid,
-                                const ParticleMapMatcherOptions& options = {});
+/// @throws std::invalid_argument for invalid options, scans out of time
+/// order, or a reading of a landmark not in evidence->aps.
+/// What weighs the particles; null members are left out, at least one is needed.
+struct MatcherEvidence {
+  const WalkableGrid* plan = nullptr;    ///< the floor plan (io/floor_plan.h)
+  const WifiEvidence* wifi = nullptr;
+};
+
+MapMatchedPath MatchParticles(const std::vector<MatcherStep>& steps, TimeNs start_t_ns,
+                              const Eigen::Vector2d& start_xy_m, const MatcherEvidence& evidence,
+                              const ParticleMapMatcherOptions& options = {});
+
+/// The floor plan alone.
+inline MapMatchedPath MatchToFloorPlan(const std::vector<MatcherStep>& steps, TimeNs start_t_ns,
+                                       const Eigen::Vector2d& start_xy_m, const WalkableGrid& grid,
+                                       const ParticleMapMatcherOptions& options = {}) {
+  return MatchParticles(steps, start_t_ns, start_xy_m, {&grid, nullptr}, options);
+}
+
+/// The log-likelihood of one scan at `p` (up to a constant), as the matcher
+/// weighs it before wifi_weight: Student-t residuals about the path-loss
+/// prediction after the best common offset. 0 for fewer than
+/// min_scan_readings readings. Exposed for tests.
+double ScanLogLikelihood(const MatcherScan& scan, const WifiEvidence& wifi,
+                         const Eigen::Vector2d& p, const ParticleMapMatcherOptions& options);
 
 }  // namespace iloc
