@@ -181,9 +181,12 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
     }
   };
   if (method == "particle") {
-    // Map matching over the floor plan alone (no WiFi): a smoother.
+    // Particles over the floor plan and/or the WiFi against --map: a smoother.
     if (walkable == nullptr && model == nullptr) {
       throw UsageError("--method particle needs --floor-plan DIR, --map FILE or both");
+    }
+    if (walkable == nullptr && args.Has("walkable-sigma-m")) {
+      throw UsageError("--walkable-sigma-m needs --floor-plan DIR");
     }
     std::vector<MatcherStep> steps;
     for (const PdrStep& st : pdr.steps) steps.push_back({st.t_ns, st.length_m, st.yaw_radians});
@@ -192,9 +195,9 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
     // The particles' own default (3 m) unless given: the EKF's 0.5 m is for one Gaussian.
     if (args.Has("walkable-sigma-m")) po.walkable_sigma_m = walkable_sigma;
     po.seed = static_cast<std::uint64_t>(args.GetInt("seed", 0, 1000000000));
-    if (args.Has("step-scale")) po.step_scale = args.GetDouble("step-scale", 0.2, 5);
+    if (args.Has("step-scale-prior")) po.step_scale = args.GetDouble("step-scale-prior", 0.2, 5);
     if (args.Has("heading-bias-sigma-deg")) {
-      po.heading_bias_sigma_rad = args.GetDouble("heading-bias-sigma-deg", 0, 180) * M_PI / 180.0;
+      po.heading_bias_sigma_rad = args.GetDouble("heading-bias-sigma-deg", 0, 180) * kPi / 180.0;
     }
     // With --map, fresh readings of the map's APs weigh the particles too.
     WifiEvidence wifi;
@@ -386,7 +389,7 @@ int TrackSessions(const Args& args, const std::string& method) {
 Command MakeTrackCommand() {
   Command c;
   c.name = "track";
-  c.summary = "dead reckoning and (multi-user) range-only EKF SLAM, scored against truth";
+  c.summary = "dead reckoning, (multi-user) EKF SLAM and particle map matching, scored against truth";
   c.usage =
       "--format plaza: PATH is a prefix (PATH_DR.txt odometry, PATH_TD.txt ranges, and for\n"
       "scoring PATH_GT.txt and PATH_TL.txt). The start pose is the first GT row. Scores\n"
@@ -405,7 +408,7 @@ Command MakeTrackCommand() {
       {"wifi-weight", "W", "--method particle with --map: exponent on each scan's WiFi "
                            "likelihood (0 = the floor plan alone)", "1"},
       {"seed", "N", "--method particle: random seed", "1"},
-      {"step-scale", "S", "--method particle: prior mean of the step-length scale", "1"},
+      {"step-scale-prior", "S", "--method particle: prior mean of the step-length scale", "1"},
       {"heading-bias-sigma-deg", "DEG", "--method particle: prior sigma of the heading bias (deg)",
        "11.5"},
       {"format", "FORMAT", "plaza|session", "plaza"},
@@ -431,7 +434,8 @@ Command MakeTrackCommand() {
       {"a-dbm", "DBM", "session: path-loss A (dBm at 1 m) for RSSI -> range", "-40"},
       {"gamma", "G", "session: path-loss exponent for RSSI -> range", "3"},
       {"rssi-sigma-db", "DB",
-       "session: RSSI noise about the model (dB): shadowing plus walls and model error", "5"},
+       "session: RSSI noise about the model (dB): shadowing plus walls and model error "
+       "(--method particle: 6)", "5"},
       {"min-rssi-dbm", "DBM", "session: weaker readings are not used (dBm)", "-80"},
       {"rssi-offset", "auto|on|off",
        "session: the device's RSSI offset in the state (auto: on with --landmark-power unless "

@@ -29,6 +29,7 @@ bool ParticleMapMatcherOptions::IsValid(std::string* error) const {
   }
   if (!(wifi_weight >= 0) || !std::isfinite(wifi_weight)) return fail("wifi_weight must be >= 0");
   if (min_scan_readings < 1) return fail("min_scan_readings must be >= 1");
+  if (max_scan_readings < min_scan_readings) return fail("max_scan_readings must be >= min_scan_readings");
   return true;
 }
 
@@ -36,30 +37,35 @@ double ScanLogLikelihood(const MatcherScan& scan, const WifiEvidence& wifi,
                          const Eigen::Vector2d& p, const ParticleMapMatcherOptions& o) {
   const std::size_t n = scan.readings.size();
   if (n < static_cast<std::size_t>(o.min_scan_readings)) return 0.0;
-  constexpr std::size_t kMax = 256;
-  double r[kMax], inv_var[kMax];
-  const std::size_t used = std::min(n, kMax);
   const double s2 = o.rssi_sigma_db * o.rssi_sigma_db;
-  double num = 0, den = 1.0 / (o.rssi_offset_sigma_db * o.rssi_offset_sigma_db);
-  for (std::size_t i = 0; i < used; ++i) {
-    const MatcherAp& ap = wifi.aps[scan.readings[i].first];
+  const double inv_offset_var = 1.0 / (o.rssi_offset_sigma_db * o.rssi_offset_sigma_db);
+  // Reading i's residual about the prediction and its inverse variance.
+  auto residual = [&](std::size_t i, double* inv_var) {
+    const MatcherAp& ap = wifi.aps.at(scan.readings[i].first);
     // Floored at 1 m: the model's reference distance, and log10(0) never happens.
     const double d = std::max(1.0, (p - ap.xy_m).norm());
     const double predicted = ap.a_dbm - 10.0 * ap.gamma * std::log10(d);
     // The AP's own position spread, through dh/dd = -10 gamma / (d ln 10).
     const double slope = 10.0 * ap.gamma / (d * std::log(10.0)) * ap.position_sigma_m;
-    r[i] = scan.readings[i].second - wifi.device_offset_db - predicted;
-    inv_var[i] = 1.0 / (s2 + slope * slope);
-    num += r[i] * inv_var[i];
-    den += inv_var[i];
+    *inv_var = 1.0 / (s2 + slope * slope);
+    return scan.readings[i].second - wifi.device_offset_db - predicted;
+  };
+  // The common offset (phone, body) at its most probable value given the
+  // readings and its Gaussian prior about 0: a weighted mean, so a wall
+  // behind one AP pulls it a little; the Student-t below limits the rest.
+  double num = 0, den = inv_offset_var, inv_var = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double r = residual(i, &inv_var);
+    num += r * inv_var;
+    den += inv_var;
   }
-  const double offset = num / den;  // the MAP common offset (Gaussian prior about 0)
-  double ll = -0.5 * offset * offset / (o.rssi_offset_sigma_db * o.rssi_offset_sigma_db);
-  for (std::size_t i = 0; i < used; ++i) {
-    const double z2 = (r[i] - offset) * (r[i] - offset) * inv_var[i];
+  const double offset = num / den;
+  double ll = -0.5 * offset * offset * inv_offset_var;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double e = residual(i, &inv_var) - offset;
     // Student-t: walls and bodies give heavy tails. The normaliser's sigma
     // term differs by position (the AP spread term), so it is kept.
-    ll += -0.5 * (o.rssi_dof + 1.0) * std::log1p(z2 / o.rssi_dof) + 0.5 * std::log(inv_var[i]);
+    ll += -0.5 * (o.rssi_dof + 1.0) * std::log1p(e * e * inv_var / o.rssi_dof) + 0.5 * std::log(inv_var);
   }
   return ll;
 }
@@ -74,7 +80,16 @@ MapMatchedPath MatchParticles(const std::vector<MatcherStep>& steps, TimeNs star
   if (plan == nullptr && wifi == nullptr) {
     throw std::invalid_argument("ParticleMapMatcher: needs a floor plan, WiFi or both");
   }
+  WifiEvidence strongest;  // each scan's max_scan_readings strongest readings
   if (wifi != nullptr) {
+    for (std::size_t a = 0; a < wifi->aps.size(); ++a) {
+      const MatcherAp& ap = wifi->aps[a];
+      if (!ap.xy_m.allFinite() || !std::isfinite(ap.a_dbm) || !(ap.gamma > 0) ||
+          !std::isfinite(ap.gamma) || !(ap.position_sigma_m >= 0) || !std::isfinite(ap.position_sigma_m)) {
+        throw std::invalid_argument("ParticleMapMatcher: landmark " + std::to_string(a) +
+                                    " needs a finite position, A, gamma > 0 and spread >= 0");
+      }
+    }
     for (std::size_t j = 0; j < wifi->scans.size(); ++j) {
       if (j > 0 && wifi->scans[j].t_ns < wifi->scans[j - 1].t_ns) {
         throw std::invalid_argument("ParticleMapMatcher: scan " + std::to_string(j) +
@@ -88,8 +103,24 @@ MapMatchedPath MatchParticles(const std::vector<MatcherStep>& steps, TimeNs star
       }
     }
   }
+  if (wifi != nullptr) {
+    // Readings of one scan share walls, bodies and the phone: hundreds of
+    // them are not hundreds of independent looks. The strongest few carry
+    // the position (the offline solver keeps 20 per scan too).
+    strongest.aps = wifi->aps;
+    strongest.device_offset_db = wifi->device_offset_db;
+    for (const MatcherScan& sc : wifi->scans) {
+      MatcherScan kept = sc;
+      std::stable_sort(kept.readings.begin(), kept.readings.end(),
+                       [](const auto& a, const auto& b) { return a.second > b.second; });
+      if (kept.readings.size() > static_cast<std::size_t>(o.max_scan_readings)) {
+        kept.readings.resize(static_cast<std::size_t>(o.max_scan_readings));
+      }
+      strongest.scans.push_back(std::move(kept));
+    }
+    wifi = &strongest;
+  }
   std::size_t scan = 0;  // the next WiFi scan
-  std::vector<double> loglik(static_cast<std::size_t>(o.particles));
   const std::size_t n = static_cast<std::size_t>(o.particles);
   const std::size_t m = steps.size();
   internal::Rng rng(o.seed);
@@ -98,7 +129,8 @@ MapMatchedPath MatchParticles(const std::vector<MatcherStep>& steps, TimeNs star
     double bias, scale, walk;
   };
   std::vector<Particle> cur(n), next(n);
-  std::vector<double> w(n, 1.0 / static_cast<double>(n));
+  // Log-weights: the plan's and the WiFi's evidence add without underflow.
+  std::vector<double> lw(n, 0.0), w(n, 1.0 / static_cast<double>(n));
   // History for the ancestral paths: position after each step, and parent.
   std::vector<Eigen::Vector2d> pos((m + 1) * n);
   std::vector<std::uint32_t> parent(m * n);
@@ -111,9 +143,22 @@ MapMatchedPath MatchParticles(const std::vector<MatcherStep>& steps, TimeNs star
   const double inv2s2 = 1.0 / (2.0 * o.walkable_sigma_m * o.walkable_sigma_m);
   MapMatchedPath out;
   std::vector<std::uint32_t> index(n);
+  // Scans before `until` (all that remain when `until` is null), each at
+  // the particles' present positions.
+  auto weigh_scans = [&](const TimeNs* until) {
+    for (; wifi != nullptr && o.wifi_weight > 0 && scan < wifi->scans.size() &&
+           (until == nullptr || wifi->scans[scan].t_ns < *until);
+         ++scan) {
+      const MatcherScan& sc = wifi->scans[scan];
+      if (sc.readings.size() < static_cast<std::size_t>(o.min_scan_readings)) continue;
+      for (std::size_t i = 0; i < n; ++i) lw[i] += o.wifi_weight * ScanLogLikelihood(sc, *wifi, cur[i].p, o);
+      ++out.scans_used;
+    }
+  };
   for (std::size_t k = 0; k < m; ++k) {
     const MatcherStep& st = steps[k];
-    double total = 0;
+    // A scan between steps k-1 and k was heard where step k-1 ended.
+    weigh_scans(&st.t_ns);
     for (std::size_t i = 0; i < n; ++i) {
       Particle& q = cur[i];
       q.walk += o.heading_walk_rad * rng.Normal();
@@ -123,34 +168,23 @@ MapMatchedPath MatchParticles(const std::vector<MatcherStep>& steps, TimeNs star
       q.p += len * Eigen::Vector2d(std::cos(yaw), std::sin(yaw));
       if (plan != nullptr) {
         const double d = std::max(plan->DistanceAt(q.p), plan->DistanceAt(0.5 * (from + q.p)));
-        w[i] *= std::exp(-d * d * inv2s2);
+        lw[i] -= d * d * inv2s2;
       }
-      total += w[i];
     }
-    // WiFi scans up to this step, at the particles' new positions.
-    for (; wifi != nullptr && o.wifi_weight > 0 && scan < wifi->scans.size() &&
-           (wifi->scans[scan].t_ns <= st.t_ns || k + 1 == m);
-         ++scan) {
-      const MatcherScan& sc = wifi->scans[scan];
-      if (sc.readings.size() < static_cast<std::size_t>(o.min_scan_readings)) continue;
-      double best = -std::numeric_limits<double>::infinity();
-      for (std::size_t i = 0; i < n; ++i) {
-        loglik[i] = o.wifi_weight * ScanLogLikelihood(sc, *wifi, cur[i].p, o);
-        best = std::max(best, loglik[i]);
-      }
-      total = 0;
-      for (std::size_t i = 0; i < n; ++i) {
-        w[i] *= std::exp(loglik[i] - best);  // shifted: no underflow of the best
-        total += w[i];
-      }
-      ++out.scans_used;
+    if (k + 1 == m) weigh_scans(nullptr);  // the scans after the last step
+    const double best = *std::max_element(lw.begin(), lw.end());
+    double total = 0;
+    if (std::isfinite(best)) {
+      for (std::size_t i = 0; i < n; ++i) total += (w[i] = std::exp(lw[i] - best));
     }
-    if (!(total > 0)) {
-      // Every particle left the plan at once: keep them, reset the weights.
+    if (!(total > 0) || !std::isfinite(total)) {
+      // No particle has a finite weight (every one off the grid): keep
+      // them, reset the weights.
       std::fill(w.begin(), w.end(), 1.0 / static_cast<double>(n));
     } else {
       for (double& v : w) v /= total;
     }
+    for (std::size_t i = 0; i < n; ++i) lw[i] = std::log(w[i]);
     double sum2 = 0;
     for (double v : w) sum2 += v * v;
     const double ess = 1.0 / sum2;
@@ -168,6 +202,7 @@ MapMatchedPath MatchParticles(const std::vector<MatcherStep>& steps, TimeNs star
       }
       cur.swap(next);
       std::fill(w.begin(), w.end(), 1.0 / static_cast<double>(n));
+      std::fill(lw.begin(), lw.end(), 0.0);
       ++out.resamples;
     }
     for (std::size_t i = 0; i < n; ++i) {

@@ -88,6 +88,9 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
   if (!(heading_drift_sigma_rad_per_sqrt_m >= 0) || !std::isfinite(heading_drift_sigma_rad_per_sqrt_m)) {
     return fail("heading_drift_sigma_rad_per_sqrt_m must be finite and >= 0");
   }
+  if (heading_drift_sigma_rad_per_sqrt_m > 0 && !estimate_heading_bias) {
+    return fail("heading_drift_sigma_rad_per_sqrt_m needs estimate_heading_bias (the drift turns the bias)");
+  }
   if (!positive(step_scale_sigma)) return fail("step_scale_sigma must be > 0");
   if (!positive(range_scale_sigma) || !positive(range_offset_sigma_m)) {
     return fail("range_scale_sigma and range_offset_sigma_m must be > 0");

@@ -584,5 +584,36 @@ TEST(ParticleMapMatcher, ScanLikelihoodPeaksAtTheReadingsPlaceWhateverThePhonesO
   EXPECT_THROW(MatchParticles(w.steps, 0, w.truth.front(), {nullptr, nullptr}), std::invalid_argument);
 }
 
+TEST(ParticleMapMatcher, AScanIsReadWhereTheLastStepBeforeItEnded) {
+  // One 10 m step east at t = 1 s; a scan heard at the start, (0, 0).
+  WifiEvidence wifi;
+  for (int a = 0; a < 8; ++a) {
+    const double angle = a * kPi / 4;
+    wifi.aps.push_back({{5 + 12 * std::cos(angle), 12 * std::sin(angle)}, 0.0, -40, 3.0});
+  }
+  MatcherScan at_start{500000000, {}};
+  for (std::uint32_t a = 0; a < wifi.aps.size(); ++a) {
+    at_start.readings.push_back({a, -40 - 30 * std::log10(std::max(1.0, wifi.aps[a].xy_m.norm()))});
+  }
+  const std::vector<MatcherStep> steps = {{1000000000, 10.0, 0.0}};
+  auto end_x = [&](TimeNs scan_t) {
+    WifiEvidence e = wifi;
+    e.scans = {at_start};
+    e.scans[0].t_ns = scan_t;
+    return MatchParticles(steps, 0, {0, 0}, {nullptr, &e}).xy_m.back().x();
+  };
+  ParticleMapMatcherOptions off;
+  off.wifi_weight = 0;
+  WifiEvidence none = wifi;
+  none.scans = {at_start};
+  const double blind = MatchParticles(steps, 0, {0, 0}, {nullptr, &none}, off).xy_m.back().x();
+  // Heard before the step: read at the start, where it fits every particle
+  // alike (within the start spread): the step's end stays where it was.
+  EXPECT_NEAR(end_x(500000000), blind, 0.3);
+  // Heard after the last step: read at its end, it pulls the particles
+  // that stepped short.
+  EXPECT_LT(end_x(1500000000), blind - 0.5);
+}
+
 }  // namespace
 }  // namespace iloc

@@ -252,11 +252,17 @@ TEST(MapBuilder, HeadingDriftFollowsAWanderingHeadingThatOneBiasCannot) {
   ASSERT_TRUE(drifting.summary.IsSolutionUsable()) << drifting.summary.FullReport();
   EXPECT_LT(error(drifting), 0.6 * error(constant))
       << error(drifting) << " m with drift, " << error(constant) << " m with one bias";
-  // Off, the problem is the one-bias problem exactly (no drift blocks).
-  o.heading_drift_sigma_rad_per_sqrt_m = 0;
-  EXPECT_EQ(BuildMap({t}, o).summary.fine.num_parameter_blocks, constant.summary.fine.num_parameter_blocks);
-  o.heading_drift_sigma_rad_per_sqrt_m = -0.1;
+  // One drift per displacement, the first held: n - 1 more blocks; off, none.
+  EXPECT_EQ(drifting.summary.fine.num_parameter_blocks,
+            constant.summary.fine.num_parameter_blocks + static_cast<int>(n) - 1);
+  EXPECT_EQ(drifting.summary.fine.num_parameter_blocks_reduced,
+            constant.summary.fine.num_parameter_blocks_reduced + static_cast<int>(n) - 2);
   std::string why;
+  o.estimate_heading_bias = false;  // the drift turns the bias: not without it
+  EXPECT_FALSE(o.IsValid(&why));
+  EXPECT_NE(why.find("estimate_heading_bias"), std::string::npos) << why;
+  o.estimate_heading_bias = true;
+  o.heading_drift_sigma_rad_per_sqrt_m = -0.1;
   EXPECT_FALSE(o.IsValid(&why));
   EXPECT_NE(why.find("heading_drift"), std::string::npos) << why;
 }
@@ -483,6 +489,15 @@ TEST(MapBuilder, MapFileRoundTripKeepsEverything) {
     FAIL();
   } catch (const ParseError& e) {
     EXPECT_NE(std::string(e.what()).find("landmarks[0].a_dbm"), std::string::npos) << e.what();
+  }
+  testing::WriteText(dir.File("bad.json"),
+                     "{\"format\":\"iloc.map/1\",\"kind\":\"rssi\",\"landmarks\":[{\"id\":\"a\","
+                     "\"x_m\":1,\"y_m\":2,\"a_dbm\":-40}]}");
+  try {
+    ReadLandmarkMap(dir.File("bad.json"));
+    FAIL();
+  } catch (const ParseError& e) {
+    EXPECT_NE(std::string(e.what()).find("landmarks[0].gamma"), std::string::npos) << e.what();
   }
 }
 

@@ -1,12 +1,13 @@
 #pragma once
-/// Map matching by a particle filter over a floor plan: dead-reckoning
-/// steps, each particle with its own heading bias, step-length scale and a
-/// random walk on the heading, weighed by how far its step ends (and its
-/// midpoint) lie from where people walk (io/floor_plan.h). The output is
-/// the weighted mean of the surviving particles' ancestral paths: a
-/// smoother (every step's estimate uses the whole walk), not the filter's
-/// running mean. One Gaussian (the EKF) cannot follow the several
-/// corridors a drifted walk may be in; the particles can.
+/// Map matching by a particle filter: dead-reckoning steps, each particle
+/// with its own heading bias, step-length scale and a random walk on the
+/// heading, weighed by how far its step ends (and its midpoint) lie from
+/// where people walk (a floor plan, io/floor_plan.h) and, with a map, by
+/// how well each WiFi scan fits the map's path-loss prediction at the
+/// particle. The output is the weighted mean of the surviving particles'
+/// ancestral paths: a smoother (every step's estimate uses the whole walk),
+/// not the filter's running mean. One Gaussian (the EKF) cannot follow the
+/// several corridors a drifted walk may be in; the particles can.
 
 #include <cstdint>
 #include <utility>
@@ -39,6 +40,7 @@ struct ParticleMapMatcherOptions {
   double rssi_dof = 4.0;                 ///< Student-t degrees of freedom (robust to walls)
   double wifi_weight = 1.0;              ///< exponent on each scan's likelihood (0 = off)
   int min_scan_readings = 3;             ///< scans with fewer usable readings are skipped
+  int max_scan_readings = 20;            ///< only a scan's strongest readings are weighed
   std::uint64_t seed = 1;
 
   /// False (with *error naming the field) for invalid settings.
@@ -67,7 +69,7 @@ struct MatcherScan {
 
 /// WiFi against a map: the landmarks and the session's scans (time order).
 /// A scan is read at the particles' positions after the last step at or
-/// before it. The phone's offset, a power common to one scan's readings, is
+/// before it, only its max_scan_readings strongest readings. The phone's offset, a power common to one scan's readings, is
 /// profiled out per particle and scan with a prior of rssi_offset_sigma_db
 /// about device_offset_db.
 struct WifiEvidence {
@@ -86,14 +88,15 @@ struct MapMatchedPath {
   std::size_t scans_used = 0;              ///< scans that weighed the particles
 };
 
-/// @throws std::invalid_argument for invalid options, scans out of time
-/// order, or a reading of a landmark not in evidence->aps.
 /// What weighs the particles; null members are left out, at least one is needed.
 struct MatcherEvidence {
   const WalkableGrid* plan = nullptr;    ///< the floor plan (io/floor_plan.h)
   const WifiEvidence* wifi = nullptr;
 };
 
+/// @throws std::invalid_argument for invalid options, no evidence, scans out
+/// of time order, a reading of a landmark not in wifi->aps or a non-finite
+/// one, or a landmark without a finite position and model.
 MapMatchedPath MatchParticles(const std::vector<MatcherStep>& steps, TimeNs start_t_ns,
                               const Eigen::Vector2d& start_xy_m, const MatcherEvidence& evidence,
                               const ParticleMapMatcherOptions& options = {});
