@@ -77,7 +77,12 @@ int main(int argc, char** argv) {
   o.compute_covariance = covariance;
   o.coarse_to_fine = coarse;
   o.anchors = iloc::AnchorPolicy::Parse("every:4");
+  const auto t1 = std::chrono::steady_clock::now();
   const iloc::MapBuildResult r = iloc::BuildMap(tracks, o);
+  // The whole BuildMap (initialisation, assembly, Ceres, the report), not
+  // only Ceres's own time (solve_seconds).
+  const double build_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
   double ap_err = 0;
   int n = 0;
   for (const iloc::TrueAp& ap : sim.truth.aps) {
@@ -90,13 +95,14 @@ int main(int argc, char** argv) {
       "{\"sessions\": %d, \"aps\": %zu, \"poses\": %zu, \"rssi_residuals\": %zu, "
       "\"residuals\": %zu, \"linear_solver\": \"%s\", \"threads\": %d, \"iterations\": %zu, "
       "\"coarse_iterations\": %zu, "
-      "\"solve_seconds\": %.3f, \"covariance_seconds\": %.3f, \"prepare_seconds\": %.3f, "
+      "\"solve_seconds\": %.3f, \"build_seconds\": %.3f, \"covariance_seconds\": %.3f, "
+      "\"prepare_seconds\": %.3f, "
       "\"peak_rss_mb\": %.1f, \"ap_error_mean_m\": %.3f, \"initial_cost\": %.1f, "
       "\"final_cost\": %.1f, \"usable\": %s}\n",
       v.sessions, r.summary.aps, r.summary.poses, r.summary.rssi_residuals, r.summary.residuals,
       solver.c_str(), threads, r.summary.coarse.iterations.size() + r.summary.fine.iterations.size(),
       r.summary.coarse.iterations.size(),
-      r.summary.solve_seconds, r.summary.covariance_seconds, prep_s, PeakRssMb(),
+      r.summary.solve_seconds, build_s, r.summary.covariance_seconds, prep_s, PeakRssMb(),
       n ? ap_err / n : -1.0, r.summary.initial_cost, r.summary.final_cost,
       r.summary.IsSolutionUsable() ? "true" : "false");
   return r.summary.IsSolutionUsable() ? 0 : 2;
