@@ -14,6 +14,7 @@
 #include "iloc/core/alignment.h"
 #include "iloc/io/ground_truth_io.h"
 #include "iloc/filters/particle_map_matcher.h"
+#include "iloc/io/atomic_file.h"
 #include "iloc/io/floor_plan.h"
 #include "iloc/io/map_io.h"
 #include "iloc/io/plaza_reader.h"
@@ -119,7 +120,7 @@ int TrackPlaza(const Args& args, const std::string& method) {
 // row and leaves the filter's map in *ekf.
 nlohmann::json TrackSession(const Args& args, const std::string& method, const Session& s,
                             const GroundTruth* truth, const LandmarkMap* model,
-                            const WalkableGrid* walkable, RangeSlamEkf* ekf) {
+                            const WalkableGrid* walkable, RangeSlamEkf* ekf, std::string* csv) {
   PdrOptions pdr_options;
   pdr_options.heading.source = DefaultHeadingSource(s.imu);
   if (s.marks.empty()) throw UsageError("session '" + s.id + "' has no marks: the start is unknown");
@@ -243,6 +244,20 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
     covs.push_back(ekf->pose_covariance().topLeftCorner<2, 2>());
   }
   if (method != "particle") correct_until(s.EndTime());
+  // --out: the pose after every step (and its 1-sigma from the filter; none
+  // for the particles, which are not one Gaussian).
+  char buf[256];
+  for (std::size_t k = 0; k < poses.size() && csv != nullptr; ++k) {
+    if (method == "particle") {
+      std::snprintf(buf, sizeof(buf), ",%.3f,%.3f,%.3f,,\n", NsToSeconds(poses[k].first),
+                    poses[k].second.x(), poses[k].second.y());
+    } else {
+      std::snprintf(buf, sizeof(buf), ",%.3f,%.3f,%.3f,%.3f,%.3f\n", NsToSeconds(poses[k].first),
+                    poses[k].second.x(), poses[k].second.y(), std::sqrt(covs[k](0, 0)),
+                    std::sqrt(covs[k](1, 1)));
+    }
+    *csv += s.id + buf;
+  }
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   auto pose_at = [&](TimeNs t, Eigen::Matrix2d* cov) -> Eigen::Vector2d {
@@ -334,6 +349,7 @@ int TrackSessions(const Args& args, const std::string& method) {
   nlohmann::json rows = nlohmann::json::array();
   std::set<std::string> seen;
   std::map<std::string, double> estimated_offsets;  // device -> the filter's offset
+  std::string csv = "session,t_s,x_m,y_m,sigma_x_m,sigma_y_m\n";  // --out
   Progress progress(args, "tracking", 0);
   ForEachSession("session", args.GetAll("input"), [&](const Session& s) {
     progress.Step(s.id);
@@ -351,7 +367,8 @@ int TrackSessions(const Args& args, const std::string& method) {
     // Multi-user: each session continues from the map the last one left.
     if (method == "multi-user-ekf" && have_map) ekf.LoadMap(map);
     rows.push_back(TrackSession(args, method, s, have_truth ? &truth : nullptr,
-                                args.Has("map") ? &model : nullptr, walkable.get(), &ekf));
+                                args.Has("map") ? &model : nullptr, walkable.get(), &ekf,
+                                args.Has("out") ? &csv : nullptr));
     if (method != "dr" && method != "particle") {
       map = ekf.Map();
       have_map = true;
@@ -378,6 +395,9 @@ int TrackSessions(const Args& args, const std::string& method) {
     }
     WriteLandmarkMap(args.Get("save-map"), out);
   }
+  // Written only once every session has been tracked: a failed run leaves
+  // no partial trajectory file.
+  if (args.Has("out")) WriteStringAtomically(args.Get("out"), csv);
   nlohmann::json out = {{"method", method}, {"sessions", rows.size()}, {"per_session", rows}};
   if (rows.size() == 1) out = rows[0];
   PrintJson(out);  // the report is JSON with or without --json
@@ -417,6 +437,8 @@ Command MakeTrackCommand() {
       {"map", "FILE", "iloc.map/1 map to start from (multi-user-ekf); particle: the APs its "
                        "readings are weighed against"},
       {"save-map", "FILE", "write the landmarks and their covariance (iloc.map/1)"},
+      {"out", "FILE", "session: write the tracked poses, one row per step (CSV: session,t_s,x_m,"
+                      "y_m,sigma_x_m,sigma_y_m; no sigmas for particles)"},
       {"range-sigma-m", "M", "plaza: range noise (m)", "0.5"},
       {"odometry-sigma-fraction", "F", "odometry distance noise, fraction of the distance",
        "0.05"},
@@ -473,7 +495,10 @@ Command MakeTrackCommand() {
       if (method == "dr") throw UsageError("--save-map: dead reckoning (--method dr) makes no map");
       CheckOutputFile(args.Get("save-map"));
     }
-    if (args.Has("out")) CheckOutputFile(args.Get("out"));
+    if (args.Has("out")) {
+      if (format != "session") throw UsageError("--out: the tracked poses are written for --format session");
+      CheckOutputFile(args.Get("out"));
+    }
     if (args.Has("map")) {
       // A map of the other kind would be used silently otherwise.
       const LandmarkMap m = ReadLandmarkMap(args.Get("map"));

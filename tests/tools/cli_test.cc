@@ -360,6 +360,42 @@ TEST(Cli, TrackParticlesAgainstAMapBeatDeadReckoning) {
   EXPECT_GT(pf["particle_scans_used"].get<int>(), 10);
   EXPECT_LT(pf["mark_error_mean_m"].get<double>(), 0.8 * dr["mark_error_mean_m"].get<double>())
       << pf["mark_error_mean_m"] << " vs dead reckoning " << dr["mark_error_mean_m"];
+  // --out: the tracked poses, one row per step, atomically.
+  r = Iloc("track --method particle --format session --input " + data +
+               "/corridor-walker-3.session.jsonl --map " + dir.File("m/map.json") + " --out " +
+               dir.File("pf.csv"),
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  std::istringstream csv(testing::ReadText(dir.File("pf.csv")));
+  std::string line;
+  std::getline(csv, line);
+  EXPECT_EQ(line, "session,t_s,x_m,y_m,sigma_x_m,sigma_y_m");
+  int rows = 0;
+  double last_t = -1;
+  while (std::getline(csv, line)) {
+    ++rows;
+    EXPECT_EQ(line.rfind("corridor-walker-3,", 0), 0u) << line;
+    EXPECT_EQ(line.substr(line.size() - 2), ",,") << line;  // particles: no sigma
+    const double t = std::stod(line.substr(line.find(',') + 1));
+    EXPECT_GT(t, last_t) << line;
+    last_t = t;
+  }
+  EXPECT_EQ(rows, nlohmann::json::parse(r.out)["steps"].get<int>());
+  r = Iloc("track --method ekf-slam --format session --input " + data +
+               "/corridor-walker-3.session.jsonl --out " + dir.File("ekf.csv"),
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  std::istringstream ekf(testing::ReadText(dir.File("ekf.csv")));
+  std::getline(ekf, line);
+  std::getline(ekf, line);
+  double t, x, y, sx, sy;
+  ASSERT_EQ(std::sscanf(line.c_str(), "corridor-walker-3,%lf,%lf,%lf,%lf,%lf", &t, &x, &y, &sx, &sy), 5)
+      << line;
+  EXPECT_GT(sx, 0.0);
+  EXPECT_GT(sy, 0.0);
+  r = Iloc("track --method dr --format plaza --input nowhere --out " + dir.File("p.csv"), dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--out"), std::string::npos) << r.err;
   // With the WiFi weighed out the particles have nothing to go on but the steps.
   const nlohmann::json blind = track("particle", " --map " + dir.File("m/map.json") + " --wifi-weight 0");
   EXPECT_EQ(blind["particle_scans_used"].get<int>(), 0);
