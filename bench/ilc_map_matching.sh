@@ -9,6 +9,7 @@
 # Usage: [FLOOR_PLAN=0] [MAP_FLAGS=...] ilc_map_matching.sh BUILD_DIR [refine flags...]
 #        (needs ../shared/data/ilc)
 set -eu
+. "$(dirname "$0")/ilc_folds.sh"
 ILOC="$1/bin/iloc"
 shift
 WORK=${TMPDIR:-/tmp}/iloc_ilc_map_matching
@@ -19,12 +20,7 @@ for floor in F3 F4; do
   PLAN=""
   [ "${FLOOR_PLAN:-1}" = 1 ] && PLAN="--floor-plan $SRC"
   for k in 0 1 2 3 4; do
-    mkdir -p "$WORK/$floor-$k/in"
-    i=0
-    for t in "$SRC"/path_data_files/*.txt; do
-      [ $((i % 5)) -ne $k ] && ln -s "$(cd "$(dirname "$t")" && pwd)/$(basename "$t")" "$WORK/$floor-$k/in/"
-      i=$((i + 1))
-    done
+    ilc_fold_inputs "$SRC" $k "$WORK/$floor-$k/in"
     # shellcheck disable=SC2086
     "$ILOC" build-map --format ilc --input "$WORK/$floor-$k/in" --out "$WORK/$floor-$k/m" --quiet \
       --json $PLAN ${MAP_FLAGS:-} > /dev/null

@@ -470,35 +470,23 @@ TEST(MapBuilder, MapFileRoundTripKeepsEverything) {
   EXPECT_NEAR((back.joint_covariance_m2 - r.map.joint_covariance_m2).norm(), 0, 1e-9);
   // The EKF's view keeps the joint covariance.
   EXPECT_NEAR((ToSlamMap(back).covariance - r.map.joint_covariance_m2).norm(), 0, 1e-9);
-  testing::WriteText(dir.File("bad.json"),
-                     "{\"format\":\"iloc.map/1\",\"landmarks\":[{\"id\":\"a\",\"x_m\":1,\"y_m\":2,"
-                     "\"cov_m2\":[1,2,1]}]}");
-  try {
-    ReadLandmarkMap(dir.File("bad.json"));
-    FAIL();
-  } catch (const ParseError& e) {
-    EXPECT_NE(std::string(e.what()).find("landmarks[0].cov_m2"), std::string::npos) << e.what();
-  }
-  // An RSSI map's landmark without its path-loss model is refused by name,
-  // not read with a default A (silently wrong ranges).
-  testing::WriteText(dir.File("bad.json"),
-                     "{\"format\":\"iloc.map/1\",\"kind\":\"rssi\",\"landmarks\":[{\"id\":\"a\","
-                     "\"x_m\":1,\"y_m\":2,\"gamma\":3}]}");
-  try {
-    ReadLandmarkMap(dir.File("bad.json"));
-    FAIL();
-  } catch (const ParseError& e) {
-    EXPECT_NE(std::string(e.what()).find("landmarks[0].a_dbm"), std::string::npos) << e.what();
-  }
-  testing::WriteText(dir.File("bad.json"),
-                     "{\"format\":\"iloc.map/1\",\"kind\":\"rssi\",\"landmarks\":[{\"id\":\"a\","
-                     "\"x_m\":1,\"y_m\":2,\"a_dbm\":-40}]}");
-  try {
-    ReadLandmarkMap(dir.File("bad.json"));
-    FAIL();
-  } catch (const ParseError& e) {
-    EXPECT_NE(std::string(e.what()).find("landmarks[0].gamma"), std::string::npos) << e.what();
-  }
+  // A bad landmark is refused by the field's name. Each map has one landmark.
+  auto refused = [&](const std::string& kind, const std::string& landmark, const std::string& field) {
+    testing::WriteText(dir.File("bad.json"), "{\"format\":\"iloc.map/1\"" + kind +
+                                                 ",\"landmarks\":[{\"id\":\"a\",\"x_m\":1,\"y_m\":2" +
+                                                 landmark + "}]}");
+    try {
+      ReadLandmarkMap(dir.File("bad.json"));
+      ADD_FAILURE() << "read: " << landmark;
+    } catch (const ParseError& e) {
+      EXPECT_NE(std::string(e.what()).find(field), std::string::npos) << e.what();
+    }
+  };
+  refused("", ",\"cov_m2\":[1,2,1]", "landmarks[0].cov_m2");
+  // An RSSI map's landmark without its path-loss model, not read with a
+  // default A or gamma (silently wrong ranges).
+  refused(",\"kind\":\"rssi\"", ",\"gamma\":3", "landmarks[0].a_dbm");
+  refused(",\"kind\":\"rssi\"", ",\"a_dbm\":-40", "landmarks[0].gamma");
 }
 
 TEST(FingerprintTable, PredictedCellsFollowTheMapAndWalkCellsAverageTheReadings) {

@@ -312,15 +312,20 @@ TEST(Cli, TrackCorridorMultiUserBeatsSingleUserBeatsDeadReckoning) {
   for (int k = 1; k < 3; ++k) EXPECT_LT(mu[k], dr[k]) << "walker " << k + 1;
 }
 
+// build-map over the corridor's walkers 1 and 2, every mark anchored, into dir/m.
+Result BuildCorridorMapOfWalkers12(const std::string& data, const testing::TempDir& dir) {
+  return Iloc("build-map --input " + data + "/corridor-walker-1.session.jsonl " + data +
+                  "/corridor-walker-2.session.jsonl --anchors all --out " + dir.File("m") +
+                  " --quiet --json",
+              dir);
+}
+
 // A map from build-map knows the offsets of the phones it saw: those are
 // read through them; a phone it does not know gets the offset state.
 TEST(Cli, TrackSeededByBuildMapEstimatesOnlyUnknownPhoneOffsets) {
   testing::TempDir dir("seeded");
   const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
-  Result r = Iloc("build-map --input " + data + "/corridor-walker-1.session.jsonl " + data +
-                      "/corridor-walker-2.session.jsonl --anchors all --out " + dir.File("m") +
-                      " --quiet --json",
-                  dir);
+  Result r = BuildCorridorMapOfWalkers12(data, dir);
   ASSERT_EQ(r.code, 0) << r.err;
   auto offset = [&](const std::string& walker, const std::string& extra) {
     Result t = Iloc("track --method multi-user-ekf --format session --input " + data +
@@ -342,10 +347,7 @@ TEST(Cli, TrackSeededByBuildMapEstimatesOnlyUnknownPhoneOffsets) {
 TEST(Cli, TrackParticlesAgainstAMapBeatDeadReckoning) {
   testing::TempDir dir("particle_wifi");
   const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
-  Result r = Iloc("build-map --input " + data + "/corridor-walker-1.session.jsonl " + data +
-                      "/corridor-walker-2.session.jsonl --anchors all --out " + dir.File("m") +
-                      " --quiet --json",
-                  dir);
+  Result r = BuildCorridorMapOfWalkers12(data, dir);
   ASSERT_EQ(r.code, 0) << r.err;
   auto track = [&](const std::string& method, const std::string& extra) {
     Result t = Iloc("track --method " + method + " --format session --input " + data +

@@ -25,8 +25,26 @@
 #include <Eigen/Core>
 #include <cmath>
 #include <stdexcept>
+#include <string>
 
 namespace iloc {
+namespace internal {
+
+/// 1 / sigma per coordinate. @throws std::invalid_argument (naming `who`)
+/// unless every sigma is finite and > 0.
+template <int N>
+Eigen::Matrix<double, N, 1> InverseSigmas(const Eigen::Matrix<double, N, 1>& sigma, const char* who) {
+  Eigen::Matrix<double, N, 1> inv;
+  for (int k = 0; k < N; ++k) {
+    if (!std::isfinite(sigma[k]) || !(sigma[k] > 0.0)) {
+      throw std::invalid_argument(std::string(who) + ": every sigma must be finite and > 0");
+    }
+    inv[k] = 1.0 / sigma[k];
+  }
+  return inv;
+}
+
+}  // namespace internal
 
 template <int N>
 class GaussianPriorFactor {
@@ -38,15 +56,10 @@ class GaussianPriorFactor {
   /// @param mean the prior mean, finite.
   /// @param sigma the per-coordinate standard deviations, finite and > 0.
   /// @throws std::invalid_argument otherwise.
-  GaussianPriorFactor(const Vector& mean, const Vector& sigma) : mean_(mean) {
+  GaussianPriorFactor(const Vector& mean, const Vector& sigma)
+      : mean_(mean), inv_sigma_(internal::InverseSigmas<N>(sigma, "GaussianPriorFactor")) {
     if (!mean.allFinite()) {
       throw std::invalid_argument("GaussianPriorFactor: mean is not finite");
-    }
-    for (int k = 0; k < N; ++k) {
-      if (!std::isfinite(sigma[k]) || !(sigma[k] > 0.0)) {
-        throw std::invalid_argument("GaussianPriorFactor: every sigma must be finite and > 0");
-      }
-      inv_sigma_[k] = 1.0 / sigma[k];
     }
   }
 
@@ -74,14 +87,8 @@ class RandomWalkFactor {
 
   /// @param sigma the per-coordinate standard deviations of one step,
   ///        finite and > 0. @throws std::invalid_argument otherwise.
-  explicit RandomWalkFactor(const Vector& sigma) {
-    for (int k = 0; k < N; ++k) {
-      if (!std::isfinite(sigma[k]) || !(sigma[k] > 0.0)) {
-        throw std::invalid_argument("RandomWalkFactor: every sigma must be finite and > 0");
-      }
-      inv_sigma_[k] = 1.0 / sigma[k];
-    }
-  }
+  explicit RandomWalkFactor(const Vector& sigma)
+      : inv_sigma_(internal::InverseSigmas<N>(sigma, "RandomWalkFactor")) {}
 
   template <typename T>
   bool operator()(const T* const x_i, const T* const x_j, T* residual) const {
