@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -80,7 +79,10 @@ MapMatchedPath MatchParticles(const std::vector<MatcherStep>& steps, TimeNs star
   if (plan == nullptr && wifi == nullptr) {
     throw std::invalid_argument("ParticleMapMatcher: needs a floor plan, WiFi or both");
   }
-  WifiEvidence strongest;  // each scan's max_scan_readings strongest readings
+  // Readings of one scan share walls, bodies and the phone: hundreds of
+  // them are not hundreds of independent looks. The strongest few carry the
+  // position (the offline solver keeps 20 per scan too).
+  WifiEvidence strongest;
   if (wifi != nullptr) {
     for (std::size_t a = 0; a < wifi->aps.size(); ++a) {
       const MatcherAp& ap = wifi->aps[a];
@@ -90,29 +92,22 @@ MapMatchedPath MatchParticles(const std::vector<MatcherStep>& steps, TimeNs star
                                     " needs a finite position, A, gamma > 0 and spread >= 0");
       }
     }
+    strongest.aps = wifi->aps;
+    strongest.device_offset_db = wifi->device_offset_db;
     for (std::size_t j = 0; j < wifi->scans.size(); ++j) {
       if (j > 0 && wifi->scans[j].t_ns < wifi->scans[j - 1].t_ns) {
         throw std::invalid_argument("ParticleMapMatcher: scan " + std::to_string(j) +
                                     " is earlier than the one before it");
       }
-      for (const auto& [ap, rssi] : wifi->scans[j].readings) {
+      MatcherScan kept = wifi->scans[j];
+      for (const auto& [ap, rssi] : kept.readings) {
         if (ap >= wifi->aps.size() || !std::isfinite(rssi)) {
           throw std::invalid_argument("ParticleMapMatcher: scan " + std::to_string(j) +
                                       " reads an unknown landmark or a non-finite RSSI");
         }
       }
-    }
-  }
-  if (wifi != nullptr) {
-    // Readings of one scan share walls, bodies and the phone: hundreds of
-    // them are not hundreds of independent looks. The strongest few carry
-    // the position (the offline solver keeps 20 per scan too).
-    strongest.aps = wifi->aps;
-    strongest.device_offset_db = wifi->device_offset_db;
-    for (const MatcherScan& sc : wifi->scans) {
-      MatcherScan kept = sc;
       std::stable_sort(kept.readings.begin(), kept.readings.end(),
-                       [](const auto& a, const auto& b) { return a.second > b.second; });
+                       [](const auto& x, const auto& y) { return x.second > y.second; });
       if (kept.readings.size() > static_cast<std::size_t>(o.max_scan_readings)) {
         kept.readings.resize(static_cast<std::size_t>(o.max_scan_readings));
       }
@@ -223,9 +218,10 @@ MapMatchedPath MatchParticles(const std::vector<MatcherStep>& steps, TimeNs star
       for (std::size_t i = 0; i < n; ++i) line[i] = parent[(k - 1) * n + line[i]];
     }
   }
+  out.step_scale = 0;
   for (std::size_t i = 0; i < n; ++i) {
     out.heading_bias_radians += w[i] * cur[i].bias;
-    out.step_scale += w[i] * (cur[i].scale - 1.0);  // starts at 1
+    out.step_scale += w[i] * cur[i].scale;
   }
   return out;
 }
