@@ -54,6 +54,7 @@ RangeSlamOptions OptionsFromFlags(const Args& args) {
     throw UsageError("--landmark-power on needs --format session --measurement rssi");
   }
   o.estimate_landmark_power = power == "on" || (power == "auto" && rssi_form);
+  o.map_power_sigma_db = args.GetDouble("map-power-sigma-db", 0.01, 100);
   // auto: the device offset in the state whenever the landmarks carry their
   // power (a map placed by another phone is then read by this one).
   if (rssi_form) {
@@ -467,6 +468,8 @@ Command MakeTrackCommand() {
        "shape (auto: on)", "auto"},
       {"landmark-power-sigma-db", "DB", "prior sigma of a new landmark's RSSI at 1 m around --a-dbm",
        "8"},
+      {"map-power-sigma-db", "DB", "with --map and --landmark-power: sigma of a map landmark's RSSI "
+                                   "at 1 m where the map gives none (build-map's maps)", "4"},
       {"floor-plan", "DIR", "session: a floor plan (an ILC floor folder); every step of the "
                             "filters is kept where people walk"},
       {"walkable-sigma-m", "M", "with --floor-plan: how far outside the walkable area a pose may "

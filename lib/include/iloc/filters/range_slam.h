@@ -53,8 +53,12 @@ struct RangeSlamOptions {
   /// phone that placed it, the AP's transmit power and its first wall.
   bool estimate_landmark_power = false;
   double landmark_power_sigma_db = 8.0;
-  /// A loaded map landmark without a power variance gets this sigma (dB).
-  double map_power_sigma_db = 2.0;
+  /// A loaded map landmark without a power variance gets this sigma (dB):
+  /// build-map's maps give none. 4 dB measured better than 2 dB on the
+  /// seeded runs of venue seeds 1-3 (7.08 / 5.51 / 4.30 -> 6.99 / 4.71 /
+  /// 3.86 m) and ILC (5.34 -> 4.75 m), the corridor 2.35 -> 2.42 m
+  /// (docs/filters.md).
+  double map_power_sigma_db = 4.0;
 };
 
 /// A landmark of a saved map.
