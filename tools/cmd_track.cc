@@ -152,9 +152,8 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
   }
   // Walk steps and scans in time order; record the pose at every step.
   std::size_t walkable_corrections = 0, particle_resamples = 0, scans_used = 0;
-  const double walkable_sigma = walkable != nullptr && (method != "particle" || args.Has("walkable-sigma-m"))
-                                   ? args.GetDouble("walkable-sigma-m", 0.01, 100)
-                                   : 0.0;
+  const double walkable_sigma =
+      walkable != nullptr ? args.GetDouble("walkable-sigma-m", 0.01, 100) : 0.0;
   std::vector<std::pair<TimeNs, Eigen::Vector3d>> poses;
   std::vector<Eigen::Matrix2d> covs;
   std::size_t scan = 0, used = 0;
@@ -194,8 +193,8 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
     for (const PdrStep& st : pdr.steps) steps.push_back({st.t_ns, st.length_m, st.yaw_radians});
     ParticleMapMatcherOptions po;
     po.particles = static_cast<int>(args.GetInt("particles", 10, 1000000));
-    // The particles' own default (3 m) unless given: the EKF's 0.5 m is for one Gaussian.
-    if (args.Has("walkable-sigma-m")) po.walkable_sigma_m = walkable_sigma;
+    if (walkable != nullptr) po.walkable_sigma_m = walkable_sigma;
+    po.resample_jitter_m = args.GetDouble("resample-jitter-m", 0, 100);
     po.seed = static_cast<std::uint64_t>(args.GetInt("seed", 0, 1000000000));
     if (args.Has("step-scale-prior")) po.step_scale = args.GetDouble("step-scale-prior", 0.2, 5);
     if (args.Has("heading-bias-sigma-deg")) {
@@ -430,6 +429,8 @@ Command MakeTrackCommand() {
                            "likelihood (0 = the floor plan alone)", "1"},
       {"seed", "N", "--method particle: random seed", "1"},
       {"step-scale-prior", "S", "--method particle: prior mean of the step-length scale", "1"},
+      {"resample-jitter-m", "M", "--method particle: position noise added to the particles "
+                                 "after each resampling (m)", "0.5"},
       {"heading-bias-sigma-deg", "DEG", "--method particle: prior sigma of the heading bias (deg)",
        "11.5"},
       {"format", "FORMAT", "plaza|session", "plaza"},
@@ -473,7 +474,7 @@ Command MakeTrackCommand() {
       {"floor-plan", "DIR", "session: a floor plan (an ILC floor folder); every step of the "
                             "filters is kept where people walk"},
       {"walkable-sigma-m", "M", "with --floor-plan: how far outside the walkable area a pose may "
-                                "be (m; --method particle: 3)", "0.5"},
+                                "be (m)", "0.5"},
       {"init-ambiguity-chi2", "X",
        "with --landmark-power: refuse a landmark while another place fits within X (chi-square)",
        "2"},

@@ -16,7 +16,7 @@ bool ParticleMapMatcherOptions::IsValid(std::string* error) const {
   };
   if (particles < 10 || particles > 1000000) return fail("particles must be in [10, 1e6]");
   for (double v : {start_sigma_m, heading_bias_sigma_rad, step_scale_sigma, heading_walk_rad,
-                   step_noise_fraction}) {
+                   step_noise_fraction, resample_jitter_m}) {
     if (!(v >= 0) || !std::isfinite(v)) return fail("the sigmas must be finite and >= 0");
   }
   if (!(walkable_sigma_m > 0) || !std::isfinite(walkable_sigma_m)) {
@@ -196,6 +196,9 @@ MapMatchedPath MatchParticles(const std::vector<MatcherStep>& steps, TimeNs star
         next[i] = cur[j];
       }
       cur.swap(next);
+      // Regularised: the copies of one particle spread out again, so a
+      // tight plan likelihood does not leave a few identical survivors.
+      for (Particle& q : cur) q.p += o.resample_jitter_m * Eigen::Vector2d(rng.Normal(), rng.Normal());
       std::fill(w.begin(), w.end(), 1.0 / static_cast<double>(n));
       std::fill(lw.begin(), lw.end(), 0.0);
       ++out.resamples;

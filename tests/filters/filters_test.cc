@@ -450,23 +450,43 @@ TEST(RangeSlamEkf, CorrectWalkablePullsAPoseOutOfAShop) {
 // An L of 2 m wide corridors (east along y 0..2, then north along x 38..40)
 // around a block nobody walks into; the walk's dead reckoning turns 10 degrees
 // off and strides 8 % long.
-TEST(ParticleMapMatcher, KeepsADriftingWalkInItsCorridors) {
+struct LCorridorWalk {
+  WalkableGrid grid;
+  std::vector<MatcherStep> steps;
+  std::vector<Eigen::Vector2d> truth = {{1, 1}}, dr = {{1, 1}};
+};
+
+LCorridorWalk MakeLCorridorWalk() {
   FloorPlan plan;
   plan.width_m = 40;
   plan.height_m = 40;
   plan.outline = {{{{0, 0}, {40, 0}, {40, 40}, {0, 40}}}};
   plan.obstacles = {{{{0, 2}, {38, 2}, {38, 40}, {0, 40}}}};
-  const WalkableGrid grid(plan, 0.25, 5.0);
-  std::vector<MatcherStep> steps;
-  std::vector<Eigen::Vector2d> truth = {{1, 1}}, dr = {{1, 1}};
+  LCorridorWalk w{WalkableGrid(plan, 0.25, 5.0), {}, {{1, 1}}, {{1, 1}}};
   const double bias = 10 * kPi / 180, scale = 1.08, len = 0.7;
   for (int k = 0; k < 110; ++k) {
-    const bool north = truth.back().x() >= 39.0;
+    const bool north = w.truth.back().x() >= 39.0;
     const double yaw = north ? kPi / 2 : 0.0;
-    truth.push_back(truth.back() + len * Eigen::Vector2d(std::cos(yaw), std::sin(yaw)));
-    steps.push_back({static_cast<TimeNs>(k + 1) * 500000000, len * scale, yaw + bias});
-    dr.push_back(dr.back() + len * scale * Eigen::Vector2d(std::cos(yaw + bias), std::sin(yaw + bias)));
+    w.truth.push_back(w.truth.back() + len * Eigen::Vector2d(std::cos(yaw), std::sin(yaw)));
+    w.steps.push_back({static_cast<TimeNs>(k + 1) * 500000000, len * scale, yaw + bias});
+    w.dr.push_back(w.dr.back() + len * scale * Eigen::Vector2d(std::cos(yaw + bias), std::sin(yaw + bias)));
   }
+  return w;
+}
+
+double MeanError(const MapMatchedPath& p, const std::vector<Eigen::Vector2d>& truth) {
+  double e = 0;
+  for (std::size_t k = 0; k < truth.size(); ++k) e += (p.xy_m[k] - truth[k]).norm() / truth.size();
+  return e;
+}
+
+TEST(ParticleMapMatcher, KeepsADriftingWalkInItsCorridors) {
+  const LCorridorWalk w = MakeLCorridorWalk();
+  const WalkableGrid& grid = w.grid;
+  const std::vector<MatcherStep>& steps = w.steps;
+  const std::vector<Eigen::Vector2d>& truth = w.truth;
+  const std::vector<Eigen::Vector2d>& dr = w.dr;
+  const double bias = 10 * kPi / 180;
   const MapMatchedPath path = MatchToFloorPlan(steps, 0, truth.front(), grid);
   ASSERT_EQ(path.xy_m.size(), truth.size());
   double e_pf = 0, e_dr = 0, off_pf = 0, off_dr = 0;
@@ -486,6 +506,25 @@ TEST(ParticleMapMatcher, KeepsADriftingWalkInItsCorridors) {
   ParticleMapMatcherOptions bad;
   bad.particles = 1;
   EXPECT_THROW(MatchToFloorPlan(steps, 0, truth.front(), grid, bad), std::invalid_argument);
+  bad = ParticleMapMatcherOptions();
+  bad.resample_jitter_m = -1;
+  EXPECT_THROW(MatchToFloorPlan(steps, 0, truth.front(), grid, bad), std::invalid_argument);
+}
+
+TEST(ParticleMapMatcher, JitterAfterResamplingFollowsAWanderingHeading) {
+  // The same L with the heading wandering too (a random walk of 4.6 degrees
+  // per step): without the jitter the tight plan likelihood leaves a few
+  // identical survivors that cannot follow it.
+  LCorridorWalk w = MakeLCorridorWalk();
+  std::mt19937 rng(5);
+  std::normal_distribution<double> turn(0.0, 0.08);
+  double wander = 0;
+  for (MatcherStep& st : w.steps) st.yaw_radians += (wander += turn(rng));
+  ParticleMapMatcherOptions none;
+  none.resample_jitter_m = 0;
+  const double with = MeanError(MatchToFloorPlan(w.steps, 0, w.truth.front(), w.grid), w.truth);
+  const double without = MeanError(MatchToFloorPlan(w.steps, 0, w.truth.front(), w.grid, none), w.truth);
+  EXPECT_LT(with, 0.9 * without) << with << " m with the jitter, " << without << " m without";
 }
 
 // Six APs around an open 40 m x 30 m hall (no plan), a walk around it whose

@@ -21,9 +21,9 @@
 namespace iloc {
 
 /// Defaults measured on the 63 ILC traces of site2 (docs/filters.md): a
-/// loose plan likelihood (3 m: the walks hug shop fronts, the plan is not
-/// exact, and a tight one starves the particles) and a fast heading random
-/// walk (2.9 degrees per step) did best on both floors.
+/// plan likelihood of 0.5 m with the particles jittered by 0.5 m after each
+/// resampling (without the jitter a tight likelihood starves them and 3 m
+/// did best), and a fast heading random walk (2.9 degrees per step).
 struct ParticleMapMatcherOptions {
   int particles = 2000;
   double start_sigma_m = 0.5;            ///< around the known start
@@ -32,7 +32,8 @@ struct ParticleMapMatcherOptions {
   double step_scale_sigma = 0.08;        ///< initial spread of the scale around step_scale
   double heading_walk_rad = 0.05;        ///< per-step random walk of the heading
   double step_noise_fraction = 0.05;     ///< per-step length noise
-  double walkable_sigma_m = 3.0;         ///< likelihood exp(-d^2 / 2 sigma^2)
+  double walkable_sigma_m = 0.5;         ///< likelihood exp(-d^2 / 2 sigma^2)
+  double resample_jitter_m = 0.5;        ///< position noise added after each resampling
   // WiFi (only with a WifiEvidence): each scan weighs a particle by the
   // readings' fit to the map's path-loss prediction at its position.
   double rssi_sigma_db = 6.0;            ///< per reading, plus the AP's position spread
