@@ -247,6 +247,13 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
   // --out: the pose after every step (and its 1-sigma from the filter; none
   // for the particles, which are not one Gaussian).
   char buf[256];
+  // An id with a comma, quote or line break is quoted (RFC 4180).
+  std::string csv_id = s.id;
+  if (csv_id.find_first_of(",\"\r\n") != std::string::npos) {
+    std::string q = "\"";
+    for (char c : csv_id) q += c == '"' ? std::string("\"\"") : std::string(1, c);
+    csv_id = q + "\"";
+  }
   for (std::size_t k = 0; k < poses.size() && csv != nullptr; ++k) {
     if (method == "particle") {
       std::snprintf(buf, sizeof(buf), ",%.3f,%.3f,%.3f,,\n", NsToSeconds(poses[k].first),
@@ -256,7 +263,7 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
                     poses[k].second.x(), poses[k].second.y(), std::sqrt(covs[k](0, 0)),
                     std::sqrt(covs[k](1, 1)));
     }
-    *csv += s.id + buf;
+    *csv += csv_id + buf;
   }
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -430,7 +437,8 @@ Command MakeTrackCommand() {
       {"seed", "N", "--method particle: random seed", "1"},
       {"step-scale-prior", "S", "--method particle: prior mean of the step-length scale", "1"},
       {"resample-jitter-m", "M", "--method particle: position noise added to the particles "
-                                 "after each resampling (m)", "0.5"},
+                                 "after each resampling (m; 0 with a tight --walkable-sigma-m "
+                                 "starves them)", "0.5"},
       {"heading-bias-sigma-deg", "DEG", "--method particle: prior sigma of the heading bias (deg)",
        "11.5"},
       {"format", "FORMAT", "plaza|session", "plaza"},
@@ -469,8 +477,9 @@ Command MakeTrackCommand() {
        "shape (auto: on)", "auto"},
       {"landmark-power-sigma-db", "DB", "prior sigma of a new landmark's RSSI at 1 m around --a-dbm",
        "8"},
-      {"map-power-sigma-db", "DB", "with --map and --landmark-power: sigma of a map landmark's RSSI "
-                                   "at 1 m where the map gives none (build-map's maps)", "4"},
+      {"map-power-sigma-db", "DB", "multi-user-ekf with --map and --landmark-power: sigma of a map "
+                                   "landmark's RSSI at 1 m where the map gives none (build-map's "
+                                   "maps)", "4"},
       {"floor-plan", "DIR", "session: a floor plan (an ILC floor folder); every step of the "
                             "filters is kept where people walk"},
       {"walkable-sigma-m", "M", "with --floor-plan: how far outside the walkable area a pose may "

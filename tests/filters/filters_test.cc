@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <random>
 
 #include <Eigen/Geometry>
@@ -366,6 +367,25 @@ double RssiSquare(unsigned seed, double offset_db, RangeSlamEkf* ekf, RangeSlamE
   return e;
 }
 
+TEST(RangeSlamEkf, AMapLandmarkWithoutAPowerSigmaGetsTheOptionsOne) {
+  SlamMap map;
+  map.landmarks = {{"ap", {3, 4}, -42.0, std::numeric_limits<double>::quiet_NaN()},
+                   {"known", {8, 1}, -38.0, 1.0}};
+  map.covariance = Eigen::MatrixXd::Identity(4, 4);
+  RangeSlamOptions o;
+  o.estimate_landmark_power = true;
+  EXPECT_EQ(o.map_power_sigma_db, 4.0);  // build-map's maps: measured better than 2 dB
+  for (const double sigma : {4.0, 1.5}) {
+    o.map_power_sigma_db = sigma;
+    RangeSlamEkf ekf(o);
+    ekf.LoadMap(map);
+    const SlamMap back = ekf.Map();
+    ASSERT_EQ(back.landmarks.size(), 2u);
+    EXPECT_NEAR(back.landmarks[0].a_variance_db2, sigma * sigma, 1e-9) << sigma;
+    EXPECT_NEAR(back.landmarks[1].a_variance_db2, 1.0, 1e-9);  // the map's own is kept
+  }
+}
+
 TEST(RangeSlamEkf, LandmarkPowerAbsorbsAStrongPhoneAndTravelsWithTheMap) {
   RangeSlamOptions with;
   with.estimate_landmark_power = true;
@@ -525,6 +545,9 @@ TEST(ParticleMapMatcher, JitterAfterResamplingFollowsAWanderingHeading) {
   const double with = MeanError(MatchToFloorPlan(w.steps, 0, w.truth.front(), w.grid), w.truth);
   const double without = MeanError(MatchToFloorPlan(w.steps, 0, w.truth.front(), w.grid, none), w.truth);
   EXPECT_LT(with, 0.9 * without) << with << " m with the jitter, " << without << " m without";
+  // And it follows: the mean error stays within the corridor's width (2 m)
+  // over the 75 m walk.
+  EXPECT_LT(with, 1.5);
 }
 
 // Six APs around an open 40 m x 30 m hall (no plan), a walk around it whose

@@ -5,8 +5,11 @@
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <set>
 #include <sstream>
+#include <string>
+#include <vector>
 #include <nlohmann/json.hpp>
 
 #include "iloc/io/floor_plan.h"
@@ -362,7 +365,19 @@ TEST(Cli, TrackParticlesAgainstAMapBeatDeadReckoning) {
   EXPECT_GT(pf["particle_scans_used"].get<int>(), 10);
   EXPECT_LT(pf["mark_error_mean_m"].get<double>(), 0.8 * dr["mark_error_mean_m"].get<double>())
       << pf["mark_error_mean_m"] << " vs dead reckoning " << dr["mark_error_mean_m"];
-  // --out: the tracked poses, one row per step, atomically.
+  // With the WiFi weighed out the particles have nothing to go on but the steps.
+  const nlohmann::json blind = track("particle", " --map " + dir.File("m/map.json") + " --wifi-weight 0");
+  EXPECT_EQ(blind["particle_scans_used"].get<int>(), 0);
+  EXPECT_GT(blind["mark_error_mean_m"].get<double>(), pf["mark_error_mean_m"].get<double>());
+}
+
+// --out: the tracked poses, one row per step, for every session in order,
+// written only when every session was tracked.
+TEST(Cli, TrackOutWritesEveryStepOfEverySessionOrNothing) {
+  testing::TempDir dir("track_out");
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  Result r = BuildCorridorMapOfWalkers12(data, dir);
+  ASSERT_EQ(r.code, 0) << r.err;
   r = Iloc("track --method particle --format session --input " + data +
                "/corridor-walker-3.session.jsonl --map " + dir.File("m/map.json") + " --out " +
                dir.File("pf.csv"),
@@ -383,25 +398,40 @@ TEST(Cli, TrackParticlesAgainstAMapBeatDeadReckoning) {
     last_t = t;
   }
   EXPECT_EQ(rows, nlohmann::json::parse(r.out)["steps"].get<int>());
+  // Two sessions through the EKF: both, in order, each row with its sigma.
   r = Iloc("track --method ekf-slam --format session --input " + data +
-               "/corridor-walker-3.session.jsonl --out " + dir.File("ekf.csv"),
+               "/corridor-walker-2.session.jsonl " + data + "/corridor-walker-3.session.jsonl --out " +
+               dir.File("ekf.csv") + " --json",
            dir);
   ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
   std::istringstream ekf(testing::ReadText(dir.File("ekf.csv")));
   std::getline(ekf, line);
-  std::getline(ekf, line);
-  double t, x, y, sx, sy;
-  ASSERT_EQ(std::sscanf(line.c_str(), "corridor-walker-3,%lf,%lf,%lf,%lf,%lf", &t, &x, &y, &sx, &sy), 5)
-      << line;
-  EXPECT_GT(sx, 0.0);
-  EXPECT_GT(sy, 0.0);
+  std::vector<std::string> order;
+  std::map<std::string, int> per_session;
+  while (std::getline(ekf, line)) {
+    char id[64];
+    double t, x, y, sx, sy;
+    ASSERT_EQ(std::sscanf(line.c_str(), "%63[^,],%lf,%lf,%lf,%lf,%lf", id, &t, &x, &y, &sx, &sy), 6) << line;
+    EXPECT_GT(sx, 0.0) << line;
+    EXPECT_GT(sy, 0.0) << line;
+    if (order.empty() || order.back() != id) order.push_back(id);
+    ++per_session[id];
+  }
+  EXPECT_EQ(order, (std::vector<std::string>{"corridor-walker-2", "corridor-walker-3"}));
+  for (const nlohmann::json& s : j["per_session"]) {
+    EXPECT_EQ(per_session[s["session"].get<std::string>()], s["steps"].get<int>()) << s["session"];
+  }
+  // A run that fails on its second session leaves no file behind.
+  testing::WriteText(dir.File("bad.session.jsonl"), "{\"format\":\"iloc.session/1\"}\nnot json\n");
+  r = Iloc("track --method dr --format session --input " + data + "/corridor-walker-3.session.jsonl " +
+               dir.File("bad.session.jsonl") + " --out " + dir.File("failed.csv"),
+           dir);
+  EXPECT_EQ(r.code, 1) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir.File("failed.csv")));
   r = Iloc("track --method dr --format plaza --input nowhere --out " + dir.File("p.csv"), dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("--out"), std::string::npos) << r.err;
-  // With the WiFi weighed out the particles have nothing to go on but the steps.
-  const nlohmann::json blind = track("particle", " --map " + dir.File("m/map.json") + " --wifi-weight 0");
-  EXPECT_EQ(blind["particle_scans_used"].get<int>(), 0);
-  EXPECT_GT(blind["mark_error_mean_m"].get<double>(), pf["mark_error_mean_m"].get<double>());
 }
 
 // A floor plan (ILC site2 F3): build-map and refine keep the poses where
