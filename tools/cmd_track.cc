@@ -197,6 +197,7 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
     po.resample_jitter_m = args.GetDouble("resample-jitter-m", 0, 100);
     po.seed = static_cast<std::uint64_t>(args.GetInt("seed", 0, 1000000000));
     if (args.Has("step-scale-prior")) po.step_scale = args.GetDouble("step-scale-prior", 0.2, 5);
+    po.step_scale_sigma = args.GetDouble("step-scale-sigma", 0, 1);
     if (args.Has("heading-bias-sigma-deg")) {
       po.heading_bias_sigma_rad = args.GetDouble("heading-bias-sigma-deg", 0, 180) * kPi / 180.0;
     }
@@ -436,6 +437,7 @@ Command MakeTrackCommand() {
                            "likelihood (0 = the floor plan alone)", "1"},
       {"seed", "N", "--method particle: random seed", "1"},
       {"step-scale-prior", "S", "--method particle: prior mean of the step-length scale", "1"},
+      {"step-scale-sigma", "S", "--method particle: prior sigma of the step-length scale", "0.08"},
       {"resample-jitter-m", "M", "--method particle: position noise added to the particles "
                                  "after each resampling (m; 0 with a tight --walkable-sigma-m "
                                  "starves them)", "0.5"},

@@ -365,6 +365,14 @@ TEST(Cli, TrackParticlesAgainstAMapBeatDeadReckoning) {
   EXPECT_GT(pf["particle_scans_used"].get<int>(), 10);
   EXPECT_LT(pf["mark_error_mean_m"].get<double>(), 0.8 * dr["mark_error_mean_m"].get<double>())
       << pf["mark_error_mean_m"] << " vs dead reckoning " << dr["mark_error_mean_m"];
+  // The step scale's prior is a flag; out of range is refused by name.
+  const nlohmann::json tight = track("particle", " --map " + dir.File("m/map.json") + " --step-scale-sigma 0.01");
+  EXPECT_NE(tight["mark_error_mean_m"].get<double>(), pf["mark_error_mean_m"].get<double>());
+  r = Iloc("track --method particle --format session --input " + data +
+               "/corridor-walker-3.session.jsonl --map " + dir.File("m/map.json") + " --step-scale-sigma 2",
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--step-scale-sigma"), std::string::npos) << r.err;
   // With the WiFi weighed out the particles have nothing to go on but the steps.
   const nlohmann::json blind = track("particle", " --map " + dir.File("m/map.json") + " --wifi-weight 0");
   EXPECT_EQ(blind["particle_scans_used"].get<int>(), 0);

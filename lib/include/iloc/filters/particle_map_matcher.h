@@ -23,7 +23,9 @@ namespace iloc {
 /// Defaults measured on the 63 ILC traces of site2 (docs/filters.md): a
 /// plan likelihood of 0.5 m with the particles jittered by 0.5 m after each
 /// resampling (without the jitter a tight likelihood starves them and 3 m
-/// did best), and a fast heading random walk (2.9 degrees per step).
+/// did best), and a fast heading random walk (2.9 degrees per step). A
+/// tighter step scale (0.05) did better on ILC (one phone model) and worse
+/// on the simulated phones: 0.08 stays.
 struct ParticleMapMatcherOptions {
   int particles = 2000;
   double start_sigma_m = 0.5;            ///< around the known start
