@@ -891,6 +891,8 @@ std::string SummaryHtml(const Data& d, const std::string& dir) {
   num("trajectory_rmse_aligned_m", "%.2f", "trajectory RMSE, aligned (m)");
   num("ap_error_mean_m", "%.2f", "AP error, mean (m)");
   num("landmark_rmse_aligned_m", "%.2f", "landmark RMSE, aligned (m)");
+  num("landmark_rmse_similarity_m", "%.3f", "landmark RMSE, aligned with a scale (m)");
+  num("similarity_scale", "%.4f", "scale of that alignment (truth / estimate)");
   num("mark_error_mean_m", "%.2f", "error at scored marks, mean (m)");
   num("dr_mark_error_mean_m", "%.2f", "dead reckoning at scored marks, mean (m)");
   num("aps_dropped", "%.0f", "landmarks left out");

@@ -18,6 +18,10 @@ struct Scores {
 /// Adds "trajectory_rmse_m", "trajectory_rmse_aligned_m", "final_error_m"
 /// and, with landmarks, "landmark_rmse_m", "landmark_rmse_aligned_m" (in the
 /// frame that aligns the trajectory: one gauge for both), "ap_error_mean_m".
+/// Also after a similarity alignment of the trajectory (a scale too):
+/// "trajectory_rmse_similarity_m", "similarity_scale" (truth / estimate) and
+/// "landmark_rmse_similarity_m": how much of the error is a scale, which a
+/// range scale estimated beside the odometry cannot observe.
 void AddScores(const Scores& scores, nlohmann::json* out);
 
 }  // namespace iloc::tools

@@ -172,6 +172,27 @@ TEST(AlignRigid2d, RecoversARotationAndTranslation) {
   EXPECT_GT(T.R.determinant(), 0);
 }
 
+TEST(AlignSimilarity2d, RecoversAScaleRotationAndTranslation) {
+  const Eigen::Rotation2Dd rot(-1.2);
+  const Eigen::Vector2d t(-4, 7);
+  std::vector<Eigen::Vector2d> src = {{0, 0}, {1, 0}, {0, 2}, {5, 5}, {-3, 1}}, dst;
+  for (const auto& p : src) dst.push_back(0.96 * (rot * p) + t);
+  const Similarity2d T = AlignSimilarity2d(src, dst);
+  EXPECT_NEAR(T.s, 0.96, 1e-12);
+  for (std::size_t i = 0; i < src.size(); ++i) EXPECT_LT((T.Apply(src[i]) - dst[i]).norm(), 1e-9);
+  // A reflected copy is not a similarity: the best proper one leaves a
+  // residual and a scale below 1 (Umeyama's sign), never a mirror.
+  std::vector<Eigen::Vector2d> mirrored;
+  for (const auto& p : src) mirrored.emplace_back(p.x(), -p.y());
+  const Similarity2d M = AlignSimilarity2d(src, mirrored);
+  EXPECT_GT(M.R.determinant(), 0);
+  EXPECT_LT(M.s, 1.0);
+  // One point: scale 1 and the shift.
+  const Similarity2d one = AlignSimilarity2d({{1, 2}}, {{4, 4}});
+  EXPECT_EQ(one.s, 1.0);
+  EXPECT_LT((one.Apply({1, 2}) - Eigen::Vector2d(4, 4)).norm(), 1e-12);
+}
+
 TEST(PlazaReader, SortsRangesAndRejectsBadRows) {
   testing::TempDir dir("plaza");
   const std::string p = dir.File("P");

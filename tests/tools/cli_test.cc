@@ -929,8 +929,13 @@ TEST(Cli, BuildMapOnPlaza1EstimatesTheRangeCalibration) {
   const nlohmann::json j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["aps"], 4);
   EXPECT_LT(j["trajectory_rmse_aligned_m"].get<double>(), 0.25);  // measured 0.213
-  EXPECT_LT(j["landmark_rmse_aligned_m"].get<double>(), 0.25);    // measured 0.206
+  EXPECT_LT(j["landmark_rmse_aligned_m"].get<double>(), 0.25);    // measured 0.194
   EXPECT_NEAR(j["range_scale"].get<double>(), 1.065, 0.01);
+  // Most of the landmark error is a scale: the odometry's (about 0.4 %
+  // long), which the estimated range scale cannot tell apart.
+  EXPECT_GT(j["similarity_scale"].get<double>(), 0.99);           // measured 0.9959
+  EXPECT_LT(j["similarity_scale"].get<double>(), 0.999);
+  EXPECT_LT(j["landmark_rmse_similarity_m"].get<double>(), 0.1);  // measured 0.057
   EXPECT_EQ(j["gauge"], "1 known starts");
 }
 
