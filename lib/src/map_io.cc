@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "iloc/core/errors.h"
+#include "iloc/core/wifi.h"
 #include "iloc/io/atomic_file.h"
 #include "json_file.h"
 
@@ -99,11 +100,21 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
     const json& l = j["landmarks"][i];
     const std::string ctx = "landmarks[" + std::to_string(i) + "].";
     if (!l.is_object() || !l.contains("id") || !l["id"].is_string()) fail(ctx + "id", "expected a string");
+    static const std::set<std::string> landmark_keys = {"id", "x_m", "y_m", "cov_m2", "a_dbm",
+                                                        "gamma", "a_sigma_db", "readings", "sessions"};
+    for (const auto& [key, value] : l.items()) {
+      if (!landmark_keys.count(key)) fail(ctx + key, "unknown field");
+    }
     MapAp ap;
-    ap.id = l["id"].get<std::string>();
+    // An RSSI map keys its landmarks by BSSID, as the sessions do.
+    ap.id = map.kind == MeasurementKind::kRssi ? NormalizedBssid(l["id"].get<std::string>())
+                                                : l["id"].get<std::string>();
     if (!ids.insert(ap.id).second) fail(ctx + "id", "'" + ap.id + "' appears twice");
     ap.xy_m = Eigen::Vector2d(number(l, "x_m", ctx), number(l, "y_m", ctx));
-    if (l.contains("cov_m2")) {
+    // Required: a missing one read as some default would be a prior of a
+    // confidence nobody stated.
+    if (!l.contains("cov_m2")) fail(ctx + "cov_m2", "required ([xx, xy, yy], m^2)");
+    {
       const json& c = l["cov_m2"];
       if (!c.is_array() || c.size() != 3 || !c[0].is_number() || !c[1].is_number() ||
           !c[2].is_number()) {

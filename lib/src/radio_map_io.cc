@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "iloc/core/errors.h"
+#include "iloc/core/wifi.h"
 #include "iloc/io/atomic_file.h"
 #include "json_file.h"
 
@@ -43,7 +44,7 @@ RadioDataset ReadRadioMapFile(const std::string& path) {
   if (!j.contains("ap_ids") || !j["ap_ids"].is_array()) fail("ap_ids", "expected an array");
   for (const json& id : j["ap_ids"]) {
     if (!id.is_string()) fail("ap_ids", "expected strings");
-    t.ap_ids.push_back(id.get<std::string>());
+    t.ap_ids.push_back(NormalizedBssid(id.get<std::string>()));  // as sessions key them
   }
   const std::size_t n = t.ap_ids.size();
   t.ap_xy.assign(n, std::nullopt);

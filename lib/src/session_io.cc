@@ -137,8 +137,9 @@ void FinishImu(ImuSample* s, const Where& where) {
   if (s->Has(kImuRotation)) s->rotation.normalize();
 }
 
-void FinishScan(const WifiScan& scan, const Where& where) {
-  const std::string error = internal::CheckScan(scan);
+void FinishScan(WifiScan* scan, const Where& where) {
+  for (WifiReading& r : scan->readings) r.bssid = NormalizedBssid(std::move(r.bssid));
+  const std::string error = internal::CheckScan(*scan);
   if (!error.empty()) where.Fail(error);
 }
 
@@ -258,7 +259,7 @@ void ParseScan(const json& obj, const Where& where, WifiScan* scan) {
       where.Fail(ctx + ": " + e.reason());
     }
   }
-  FinishScan(*scan, where);
+  FinishScan(scan, where);
 }
 
 void ParseMark(const json& obj, const Where& where, MarkedLocation* mark) {
@@ -413,7 +414,7 @@ Session ParseSession(const std::string& text, const std::string& name) {
       } else if (kind == "scan") {
         WifiScan scan;
         if ((parsed = internal::FastParseScan(line, &scan))) {
-          FinishScan(scan, where);
+          FinishScan(&scan, where);
           t = scan.t_ns;
           session.scans.push_back(std::move(scan));
         }

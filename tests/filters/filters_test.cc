@@ -458,7 +458,7 @@ TEST(RangeSlamEkf, LandmarkPowerAbsorbsAStrongPhoneAndTravelsWithTheMap) {
   EXPECT_THROW(third.LoadMap(no_power), std::invalid_argument);
   testing::WriteText(dir.File("bad.json"),
                      "{\"format\":\"iloc.map/1\",\"landmarks\":[{\"id\":\"a\",\"x_m\":1,\"y_m\":2,"
-                     "\"a_dbm\":-40,\"gamma\":3,\"a_sigma_db\":-1}]}");
+                     "\"cov_m2\":[1,0,1],\"a_dbm\":-40,\"gamma\":3,\"a_sigma_db\":-1}]}");
   try {
     ReadLandmarkMap(dir.File("bad.json"));
     FAIL();

@@ -212,6 +212,33 @@ TEST(SessionIoRejects, BssidTwiceInOneScan) {
   ExpectRejected(text, line, "BSSID 04:40:a9:a1:89:00 occurs twice in one scan");
 }
 
+// A MAC written upper case or with '-' is the same AP as its lower-case,
+// ':'-joined form (build-map merges APs by BSSID), on both parsing paths;
+// other identities are kept as written.
+TEST(SessionIo, BssidsAreKeyedLowerCaseWithColons) {
+  std::string text = Serialise(SmallSession());
+  const std::string b = "82:05:88:68:6a:c9";
+  text.replace(text.find(b), b.size(), "82-05-88-68-6A-C9");
+  std::string spaced = text;
+  spaced.insert(spaced.find("{\"k\":\"scan\"") + 1, " ");
+  for (const std::string& t : {text, spaced}) {
+    const Session s = ParseSession(t, "x");
+    bool found = false;
+    for (const WifiScan& scan : s.scans) {
+      for (const WifiReading& r : scan.readings) found |= r.bssid == b;
+    }
+    EXPECT_TRUE(found);
+  }
+  EXPECT_EQ(NormalizedBssid("AP-Lobby-0000001"), "AP-Lobby-0000001");
+  EXPECT_EQ(NormalizedBssid("AA:BB:CC:DD:EE:FG"), "AA:BB:CC:DD:EE:FG");  // not hex: kept
+  EXPECT_EQ(NormalizedBssid("AA:BB:CC:DD:EE:0F"), "aa:bb:cc:dd:ee:0f");
+  // In one scan, two spellings of one MAC are one BSSID twice.
+  std::string twice = Serialise(SmallSession());
+  twice.replace(twice.find(b), b.size(), "04:40:A9:A1:89:00");
+  const std::size_t line = 1 + std::count(twice.begin(), twice.begin() + twice.find("\"scan\""), '\n');
+  ExpectRejected(twice, line, "BSSID 04:40:a9:a1:89:00 occurs twice in one scan");
+}
+
 TEST(SessionIoRejects, RssiOutOfRange) {
   std::string text = Serialise(SmallSession());
   text.replace(text.find("-90.5"), 5, "100");

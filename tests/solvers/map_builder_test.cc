@@ -483,10 +483,20 @@ TEST(MapBuilder, MapFileRoundTripKeepsEverything) {
     }
   };
   refused("", ",\"cov_m2\":[1,2,1]", "landmarks[0].cov_m2");
+  // Unknown fields and a missing covariance are refused by name, not read as
+  // a default (a misspelt key would be a 1 m^2 prior nobody stated).
+  refused(",\"kind\":\"range\"", ",\"cov_m2\":[1,0,1],\"colour\":\"red\"", "landmarks[0].colour");
+  refused(",\"kind\":\"range\"", ",\"cov\":[1,0,1]", "landmarks[0].cov");
+  refused(",\"kind\":\"range\"", "", "landmarks[0].cov_m2");
+  // An RSSI map's MAC ids are keyed as sessions key them.
+  testing::WriteText(dir.File("upper.json"),
+                     "{\"format\":\"iloc.map/1\",\"landmarks\":[{\"id\":\"AA-BB-CC-00-11-2F\",\"x_m\":1,"
+                     "\"y_m\":2,\"cov_m2\":[1,0,1],\"a_dbm\":-40,\"gamma\":3}]}");
+  EXPECT_EQ(ReadLandmarkMap(dir.File("upper.json")).aps.at(0).id, "aa:bb:cc:00:11:2f");
   // An RSSI map's landmark without its path-loss model, not read with a
   // default A or gamma (silently wrong ranges).
-  refused(",\"kind\":\"rssi\"", ",\"gamma\":3", "landmarks[0].a_dbm");
-  refused(",\"kind\":\"rssi\"", ",\"a_dbm\":-40", "landmarks[0].gamma");
+  refused(",\"kind\":\"rssi\"", ",\"cov_m2\":[1,0,1],\"gamma\":3", "landmarks[0].a_dbm");
+  refused(",\"kind\":\"rssi\"", ",\"cov_m2\":[1,0,1],\"a_dbm\":-40", "landmarks[0].gamma");
 }
 
 TEST(FingerprintTable, PredictedCellsFollowTheMapAndWalkCellsAverageTheReadings) {

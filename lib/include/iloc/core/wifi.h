@@ -1,6 +1,7 @@
 #pragma once
 /// WiFi scans (SPEC §3).
 
+#include <cctype>
 #include <string>
 #include <vector>
 
@@ -24,6 +25,21 @@ struct WifiReading {
   /// is stale. Equal to the scan time when the recording does not say.
   TimeNs last_seen_t_ns = 0;
 };
+
+/// A BSSID as iloc keys it: a MAC address (six hex pairs joined by ':' or
+/// '-') comes out lower case and ':'-joined, so "AA-BB-CC-00-11-22" and
+/// "aa:bb:cc:00:11:22" are one AP; any other identity is kept as it is.
+inline std::string NormalizedBssid(std::string id) {
+  if (id.size() != 17) return id;
+  for (std::size_t i = 0; i < 17; ++i) {
+    const unsigned char c = static_cast<unsigned char>(id[i]);
+    if (i % 3 == 2 ? (c != ':' && c != '-') : !std::isxdigit(c)) return id;
+  }
+  for (std::size_t i = 0; i < 17; ++i) {
+    id[i] = i % 3 == 2 ? ':' : static_cast<char>(std::tolower(static_cast<unsigned char>(id[i])));
+  }
+  return id;
+}
 
 /// The readings the phone returned at one time. A BSSID occurs at most once.
 struct WifiScan {
