@@ -870,7 +870,18 @@ void Builder::Collect() {
   map.kind = kind_;
   map.range_scale = range_cal_[0];
   map.range_offset_m = range_cal_[1];
-  if (kind_ == MeasurementKind::kRssi) map.device_offsets_db = offsets_;
+  if (kind_ == MeasurementKind::kRssi) {
+    // A nightly map keeps the devices its prior knew that nobody walked
+    // with tonight; a device whose offset no reading used is not written
+    // (0 dB would read as estimated).
+    if (prior_.map != nullptr) map.device_offsets_db = prior_.map->device_offsets_db;
+    for (const auto& [dev, offset] : offsets_) {
+      const bool used = problem_->HasParameterBlock(&offsets_.at(dev));
+      if (used || map.device_offsets_db.count(dev) > 0) {
+        map.device_offsets_db[dev] = used ? offset : map.device_offsets_db[dev];
+      }
+    }
+  }
   std::map<int, int> cov_slot;
   for (std::size_t k = 0; k < cov_aps_.size(); ++k) cov_slot[cov_aps_[k]] = static_cast<int>(k);
   std::vector<int> joint_rows;

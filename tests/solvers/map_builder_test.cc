@@ -320,6 +320,29 @@ TEST(MapBuilder, PreviousMapAsPriorHeldOrSoft) {
   }
 }
 
+// Device offsets: only what was estimated is written, and a nightly map
+// keeps the devices of its prior that nobody walked with tonight.
+TEST(MapBuilder, DeviceOffsetsAreWrittenOnlyWhenEstimatedOrKnown) {
+  const Scene a = MakeScene(15, 2.0);
+  Track silent = MakeScene(17, 2.0).track;  // a second phone that heard nothing
+  silent.id = "silent";
+  silent.device = "phone-b";
+  silent.readings.clear();
+  const MapBuildResult first = BuildMap({a.track, silent}, QuietOptions());
+  ASSERT_TRUE(first.summary.IsSolutionUsable()) << first.summary.FullReport();
+  EXPECT_EQ(first.map.device_offsets_db.count("phone"), 1u);
+  EXPECT_EQ(first.map.device_offsets_db.count("phone-b"), 0u) << "0 dB would read as estimated";
+  LandmarkMap prior = first.map;
+  prior.device_offsets_db["phone-c"] = 7.5;  // walked on an earlier night
+  Scene b = MakeScene(16, 2.0);
+  MapBuilderOptions o = QuietOptions();
+  o.anchors = AnchorPolicy::Parse("first");
+  const MapBuildResult next = BuildMap({b.track}, o, PriorMap{&prior, false});
+  ASSERT_TRUE(next.summary.IsSolutionUsable());
+  EXPECT_EQ(next.map.device_offsets_db.at("phone-c"), 7.5);
+  EXPECT_EQ(next.map.device_offsets_db.count("phone"), 1u);
+}
+
 // iloc refine's default: one (A, gamma) for the session against the held
 // map, started from the map's medians. A second walk with the same phone
 // (its offset held at the map's value) reads 5 dB weak, as a phone held
