@@ -199,6 +199,7 @@ nlohmann::json SummaryJson(const MapBuildResult& r) {
                       {"poses", s.poses},
                       {"residuals", s.residuals},
                       {"radio_residuals", s.rssi_residuals},
+                      {"map_readings", s.map_readings},
                       {"odometry_residuals", s.odometry_residuals},
                       {"walkable_residuals", s.walkable_residuals},
                       {"starts_tried", s.starts_tried},
@@ -310,6 +311,7 @@ int RunBuild(const Args& args, bool refine) {
     }
     prior.map = &prior_map;
     prior.hold = refine ? args.GetChoice("hold", {"fixed", "soft"}) == "fixed" : false;
+    prior.require_readings = refine;
     prior.max_ap_sigma_m = args.GetDouble("max-ap-sigma-m", 0.01, 1e9);
     // One notion of "moved": the release and changes.json use the same threshold.
     if (!refine) {

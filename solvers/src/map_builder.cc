@@ -583,6 +583,7 @@ void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
       }
       if (count) {
         ++sm.rssi_residuals;
+        if (ap.prior != nullptr) ++sm.map_readings;
         radio_blocks_.push_back(id);
       }
     }
@@ -1178,6 +1179,20 @@ MapBuildResult Builder::Run() {
   if (res_.map.aps.empty() && prior_.map == nullptr && res_.summary.message.empty()) {
     res_.summary.message = "no landmark was mapped (" + std::to_string(res_.dropped.size()) +
                            " left out: too few readings, too little spread or not placed)";
+  }
+  // Against a map, not one reading of its landmarks used: the answer is not
+  // tied to the map (dead reckoning, or the session's own new APs).
+  if (prior_.map != nullptr && res_.summary.map_readings == 0 && res_.summary.message.empty()) {
+    const std::string what =
+        "no reading of the map's landmarks was used (" + std::to_string(prior_.map->aps.size()) +
+        " in the map, " + std::to_string(res_.dropped.size()) + " landmark(s) left out; an empty "
+        "map, a session without scans or away from the map, or every landmark too uncertain)";
+    // A floor plan still refines the walk: then it is only a warning.
+    if (prior_.require_readings && res_.summary.walkable_residuals == 0) {
+      res_.summary.message = what + ": the trajectory is not refined against the map";
+    } else {
+      res_.summary.warnings.push_back(what + ": the result is not tied to the map");
+    }
   }
   return std::move(res_);
 }

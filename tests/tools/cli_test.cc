@@ -462,6 +462,10 @@ TEST(Cli, RefineWithAFloorPlanKeepsTheWalkInTheCorridors) {
   ASSERT_EQ(r.code, 0) << r.err;
   const nlohmann::json j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["starts_tried"], 21);  // 7 heading biases x 3 step scales
+  // This walk hears none of the map's APs (among its 20 strongest per
+  // scan): the plan refines it, and the summary says the map did not.
+  EXPECT_EQ(j["map_readings"], 0);
+  EXPECT_NE(j["warnings"].dump().find("not tied to the map"), std::string::npos) << j["warnings"];
   EXPECT_GT(j["walkable_residuals"].get<int>(), 0);
   // The refined walk is nearer the corridors than its dead reckoning.
   const WalkableGrid grid(ReadIlcFloorPlan(floor), 0.25);
@@ -820,6 +824,24 @@ TEST(Cli, BadInputIsRefusedBeforeAnythingIsWritten) {
   EXPECT_NE(r.err.find("a range-beacon map, but --format session needs a WiFi RSSI map"),
             std::string::npos)
       << r.err;
+  // A map that gives the session nothing (no landmark, or every one too
+  // uncertain): dead reckoning is not reported as a usable refinement.
+  testing::WriteText(dir.File("empty.json"),
+                     "{\"format\":\"iloc.map/1\",\"kind\":\"rssi\",\"landmarks\":[]}");
+  ASSERT_EQ(Iloc("build-map --input " + data + " --covariance off --out " + dir.File("nocov") +
+                     " --quiet",
+                 dir)
+                .code,
+            0);
+  for (const std::string& map : {dir.File("empty.json"), dir.File("nocov/map.json")}) {
+    r = Iloc("refine --input " + w1 + " --map " + map + " --anchors first --json --quiet --out " +
+                 dir.File("dr.csv"),
+             dir);
+    EXPECT_EQ(r.code, 2) << map << r.out;
+    EXPECT_FALSE(nlohmann::json::parse(r.out)["usable"].get<bool>()) << map;
+    EXPECT_NE(r.out.find("no reading of the map's landmarks was used"), std::string::npos) << r.out;
+    EXPECT_FALSE(std::filesystem::exists(dir.File("dr.csv")));
+  }
   testing::WriteText(dir.File("kind.json"),
                      "{\"format\":\"iloc.map/1\",\"kind\":null,\"landmarks\":[]}");
   r = Iloc("refine --input " + w1 + " --map " + dir.File("kind.json") + " --out " +

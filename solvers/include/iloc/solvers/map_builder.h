@@ -257,6 +257,10 @@ struct PriorMap {
   bool release_moved = true;
   double release_min_move_m = 3.0;
   double release_mahalanobis2 = 13.8;
+  /// Session refinement: when no reading of the map's landmarks is used and
+  /// no floor plan holds the walk either, the solution is not usable (else
+  /// only a warning: a nightly run may walk somewhere new).
+  bool require_readings = false;
 };
 
 struct DroppedLandmark {
@@ -291,6 +295,7 @@ struct MapBuildSummary {
   std::size_t sessions = 0, aps = 0, poses = 0, residuals = 0;
   std::size_t rssi_residuals = 0, odometry_residuals = 0, anchor_residuals = 0;
   std::size_t fix_residuals = 0;
+  std::size_t map_readings = 0;  ///< radio residuals on a prior map's landmarks
   std::size_t walkable_residuals = 0;
   /// Refinement starts tried (multi-start with a floor plan) and the one kept.
   std::size_t starts_tried = 0, start_kept = 0;
