@@ -372,12 +372,16 @@ int RunBuild(const Args& args, bool refine) {
   } else {
     const std::string dir = args.Get("out");
     out["out"] = dir;
+    std::function<void(const std::string&)> write_changes;
+    MapChangeOptions co;
+    MapChanges changes;
     if (prior.map != nullptr) {
       // Nightly runs: what changed since the previous map.
-      MapChangeOptions co;
       co.min_move_m = moved_threshold_m;
-      const MapChanges changes = CompareMaps(prior_map, r.map, co);
-      WriteMapChanges(dir + "/changes.json", changes, args.Get(prior_flag), co);
+      changes = CompareMaps(prior_map, r.map, co);
+      write_changes = [&](const std::string& stage) {
+        WriteMapChanges(stage + "/changes.json", changes, args.Get(prior_flag), co);
+      };
       out["changes"] = {{"added", changes.added.size()},
                         {"removed", changes.removed.size()},
                         {"moved", changes.moved.size()},
@@ -389,7 +393,7 @@ int RunBuild(const Args& args, bool refine) {
     kept.erase("solve_seconds");
     kept.erase("covariance_seconds");
     WriteMapOutputs(dir, r, in.tracks, in.sessions, in.have_truth ? &in.truth : nullptr, kept,
-                    grid_m);
+                    grid_m, write_changes);
   }
   PrintJson(out);
   return r.summary.IsSolutionUsable() ? 0 : 2;

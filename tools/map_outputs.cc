@@ -3,8 +3,11 @@
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <iostream>
 #include <set>
+
+#include <unistd.h>
 
 #include "commands.h"
 #include "iloc/io/atomic_file.h"
@@ -139,10 +142,13 @@ void WriteTrajectory(const std::string& path, const RefinedTrack& t, const Sessi
   WriteStringAtomically(path, csv);
 }
 
-void WriteMapOutputs(const std::string& dir, const MapBuildResult& r,
-                     const std::vector<Track>& tracks,
-                     const std::map<std::string, Session>& sessions, const GroundTruth* truth,
-                     const nlohmann::json& summary, double grid_m) {
+namespace {
+
+// Every file of one build, written into `dir` (an empty staging folder).
+void WriteAll(const std::string& dir, const std::string& shown, const MapBuildResult& r, const std::vector<Track>& tracks,
+              const std::map<std::string, Session>& sessions, const GroundTruth* truth,
+              const nlohmann::json& summary, double grid_m,
+              const std::function<void(const std::string&)>& extra) {
   std::map<std::string, const Track*> by_id;
   for (const Track& t : tracks) by_id[t.id] = &t;
   LandmarkMap marginal = r.map;
@@ -150,15 +156,6 @@ void WriteMapOutputs(const std::string& dir, const MapBuildResult& r,
   WriteLandmarkMap(dir + "/map.json", marginal);
   WriteLandmarkMap(dir + "/ekf_seed.json", r.map);
   EnsureDirectory(dir + "/trajectories");
-  // A folder written before may hold sessions this run does not have: they
-  // would stand beside tonight's as if they belonged to this map.
-  std::set<std::string> mine;
-  for (const RefinedTrack& t : r.tracks) mine.insert(t.id + ".csv");
-  for (const auto& e : std::filesystem::directory_iterator(dir + "/trajectories")) {
-    if (e.path().extension() == ".csv" && !mine.count(e.path().filename().string())) {
-      std::filesystem::remove(e.path());
-    }
-  }
   for (const RefinedTrack& t : r.tracks) {
     WriteTrajectory(dir + "/trajectories/" + t.id + ".csv", t, FindTruth(truth, t.id));
   }
@@ -170,15 +167,73 @@ void WriteMapOutputs(const std::string& dir, const MapBuildResult& r,
     fo.grid_m = grid_m;
     WriteRadioMapFile(dir + "/radio_map.json", MakeFingerprintTable(r, sessions, fo));
   }
+  if (extra) extra(dir);
   WriteStringAtomically(dir + "/summary.json",
                         summary.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
   // The report is for people: if it cannot be made, the map still stands.
   try {
-    WriteReport(dir, truth, dir + "/report.html");
+    ReportOptions ro;
+    ro.folder_name = shown;
+    WriteReport(dir, truth, dir + "/report.html", ro);
   } catch (const std::exception& e) {
-    std::cerr << "iloc build-map: warning: " << dir << "/report.html not written: " << e.what()
-              << "\n";
+    std::cerr << "iloc build-map: warning: report.html not written: " << e.what() << "\n";
   }
+}
+
+// The files one build owns in its folder; anything else there is the user's.
+const char* const kOwnedFiles[] = {"ekf_seed.json", "marks.csv",    "readings.csv",
+                                   "convergence.csv", "radio_map.json", "changes.json",
+                                   "summary.json",  "report.html"};
+
+}  // namespace
+
+void WriteMapOutputs(const std::string& dir, const MapBuildResult& r,
+                     const std::vector<Track>& tracks,
+                     const std::map<std::string, Session>& sessions, const GroundTruth* truth,
+                     const nlohmann::json& summary, double grid_m,
+                     const std::function<void(const std::string&)>& extra) {
+  namespace fs = std::filesystem;
+  EnsureDirectory(dir);
+  std::error_code ec;
+  if (fs::exists(dir + "/trajectories", ec) && !fs::is_directory(dir + "/trajectories", ec)) {
+    throw UsageError(dir + "/trajectories: exists and is not a folder");
+  }
+  // Everything is written into a staging folder first: a run that fails
+  // part way (a full disk, a file in the way) leaves the previous build's
+  // folder as it was, not half tonight's.
+  const std::string stage = dir + "/.staging-" + std::to_string(::getpid());
+  fs::remove_all(stage, ec);
+  EnsureDirectory(stage);
+  try {
+    WriteAll(stage, dir, r, tracks, sessions, truth, summary, grid_m, extra);
+  } catch (...) {
+    fs::remove_all(stage, ec);
+    throw;
+  }
+  // Then moved in, map.json last: a reader that sees the new map sees the
+  // rest of the build with it. Files of the previous build this one did not
+  // write (changes.json without --prior-map, trajectories of sessions not
+  // in this run) are removed: they would read as part of this map.
+  try {
+    for (const char* name : kOwnedFiles) {
+      const std::string from = stage + "/" + name, to = dir + "/" + name;
+      if (fs::exists(from)) {
+        fs::rename(from, to);
+      } else {
+        fs::remove(to, ec);
+      }
+    }
+    const std::string old = dir + "/.old-trajectories-" + std::to_string(::getpid());
+    fs::remove_all(old, ec);
+    if (fs::exists(dir + "/trajectories")) fs::rename(dir + "/trajectories", old);
+    fs::rename(stage + "/trajectories", dir + "/trajectories");
+    fs::remove_all(old, ec);
+    fs::rename(stage + "/map.json", dir + "/map.json");
+  } catch (const fs::filesystem_error& e) {
+    fs::remove_all(stage, ec);
+    throw UsageError(dir + ": could not move the new build into place: " + e.what());
+  }
+  fs::remove_all(stage, ec);
 }
 
 }  // namespace iloc::tools

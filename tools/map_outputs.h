@@ -1,6 +1,7 @@
 #pragma once
 // The files `iloc build-map` writes into its output folder.
 
+#include <functional>
 #include <map>
 #include <string>
 #include <vector>
@@ -23,10 +24,16 @@ void WriteTrajectory(const std::string& path, const RefinedTrack& track,
 /// map.json, ekf_seed.json, trajectories/SESSION.csv, marks.csv,
 /// readings.csv, convergence.csv, radio_map.json (RSSI maps), summary.json
 /// (`summary`) and report.html. `truth` (may be null) adds true positions
-/// to the trajectories and the report.
+/// to the trajectories and the report; `extra` (may be empty) writes more
+/// files (changes.json) into the folder it is given. Everything is written
+/// into a staging folder inside `dir` first and moved in only when all of
+/// it was written (map.json last), so a failed run leaves the previous
+/// build as it was; the previous build's changes.json and trajectories that
+/// this one does not write are removed. @throws UsageError.
 void WriteMapOutputs(const std::string& dir, const MapBuildResult& result,
                      const std::vector<Track>& tracks,
                      const std::map<std::string, Session>& sessions, const GroundTruth* truth,
-                     const nlohmann::json& summary, double grid_m);
+                     const nlohmann::json& summary, double grid_m,
+                     const std::function<void(const std::string&)>& extra = {});
 
 }  // namespace iloc::tools

@@ -960,6 +960,7 @@ window.addEventListener('load', function () {
 std::string MakeReport(const std::string& dir, const GroundTruth* truth,
                        const ReportOptions& options, std::vector<std::string>* figures) {
   const Data d = Load(dir, truth);
+  const std::string& shown = options.folder_name.empty() ? dir : options.folder_name;
   plot_counter = 0;
   std::vector<Figure> figs;
   figs.push_back(FloorFigure(d));
@@ -970,8 +971,8 @@ std::string MakeReport(const std::string& dir, const GroundTruth* truth,
     if (f) figs.push_back(std::move(*f));
   }
   std::string html = "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n<title>iloc map report: " +
-                     XmlEscape(fs::path(dir).filename().string()) + "</title>\n" + kStyle +
-                     "</head>\n<body>\n<h1>iloc map report</h1>\n" + SummaryHtml(d, dir) + "<nav>";
+                     XmlEscape(fs::path(shown).filename().string()) + "</title>\n" + kStyle +
+                     "</head>\n<body>\n<h1>iloc map report</h1>\n" + SummaryHtml(d, shown) + "<nav>";
   for (const Figure& f : figs) html += "<a href=\"#" + f.id + "\">" + XmlEscape(f.title) + "</a>";
   html += "</nav>\n";
   for (const Figure& f : figs) {

@@ -14,6 +14,7 @@ struct ReportOptions {
   std::size_t max_sessions = 12;   ///< trajectory panels and error lines
   std::size_t max_ap_panels = 12;  ///< radio-map heat maps and path-loss fits
   std::size_t max_cells = 150;     ///< fingerprint similarity matrix size
+  std::string folder_name;         ///< the folder it names (default: `dir`)
 };
 
 /// The report's HTML for build-map output folder `dir` (map.json,

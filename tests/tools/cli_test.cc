@@ -1023,6 +1023,27 @@ TEST(Cli, NightlyRunsReportMovedAndRemovedApsAndLockTheirFolder) {
   r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map1") + " --quiet", dir);
   EXPECT_EQ(r.code, 0) << r.err;
   EXPECT_FALSE(std::filesystem::exists(dir.File("map1/.iloc.lock")));
+  // The folder is replaced as a whole. A night's run into map2 (which holds
+  // changes.json) that cannot write its trajectories leaves map2 as it was;
+  // a later run without --prior-map leaves no stale changes.json behind.
+  const std::string map2 = testing::ReadText(dir.File("map2/map.json"));
+  const std::string summary2 = testing::ReadText(dir.File("map2/summary.json"));
+  std::filesystem::remove_all(dir.File("map2/trajectories"));
+  testing::WriteText(dir.File("map2/trajectories"), "in the way\n");
+  r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map2") + " --quiet", dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("trajectories"), std::string::npos) << r.err;
+  EXPECT_EQ(testing::ReadText(dir.File("map2/map.json")), map2);
+  EXPECT_EQ(testing::ReadText(dir.File("map2/summary.json")), summary2);
+  EXPECT_TRUE(std::filesystem::exists(dir.File("map2/changes.json")));
+  std::filesystem::remove(dir.File("map2/trajectories"));
+  r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map2") + " --quiet", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(testing::ReadText(dir.File("map2/map.json")), testing::ReadText(dir.File("map1/map.json")));
+  EXPECT_FALSE(std::filesystem::exists(dir.File("map2/changes.json")));
+  for (const auto& e : std::filesystem::directory_iterator(dir.File("map2"))) {
+    EXPECT_EQ(e.path().filename().string().rfind(".staging", 0), std::string::npos) << e.path();
+  }
 }
 
 }  // namespace
