@@ -102,8 +102,8 @@ Track TrackFromSession(const Session& s, const TrackFromSessionOptions& o) {
       if (events[j].second && !mark) {
         at = events[j].first;
         mark = true;
-      } else if (events[j].second) {
-        break;  // two marks never share a node
+      } else if (events[j].second && events[j].first != at) {
+        break;  // two marks never share a node, unless marked at one time
       }
       sum += static_cast<double>(events[j].first - events[i].first);
       ++j;
@@ -114,7 +114,8 @@ Track TrackFromSession(const Session& s, const TrackFromSessionOptions& o) {
     cluster_start.push_back(events[i].first);
     i = j;
   }
-  // Cluster times can collide only if a mark moved a cluster onto the next.
+  // Cluster times cannot collide: a cluster ends before the next mark, and
+  // marks at one time share their node.
   tr.node_t_ns = times;
   for (TimeNs t : times) tr.dr_xy_m.push_back(PathAt(tr.dr_t_ns, tr.dr_path_xy_m, t));
   auto node_of = [&](TimeNs t) {

@@ -10,6 +10,8 @@
 
 #include "iloc/core/errors.h"
 #include "iloc/io/map_io.h"
+#include "iloc/io/plaza_reader.h"
+#include "iloc/io/session_io.h"
 #include "iloc/solvers/fingerprint_table.h"
 #include "iloc/solvers/map_changes.h"
 #include "test_util.h"
@@ -472,6 +474,69 @@ TEST(MapBuilder, RejectsInvalidOptionsAndTracks) {
   EXPECT_THROW(AnchorPolicy::Parse("some"), std::invalid_argument);
   EXPECT_TRUE(AnchorPolicy::Parse("every:3").IsAnchor(6, 10));
   EXPECT_FALSE(AnchorPolicy::Parse("every:3").IsAnchor(7, 10));
+}
+
+// Session -> track: nodes strictly in time, every mark on the node at its
+// time (two marks at one time share it), and each odometry covariance at
+// least the floor, growing with the steps between its nodes.
+TEST(TrackFromSession, NodesAtMarksAndCovariancesFromTheSteps) {
+  Session s = ReadSession(std::string(ILOC_TEST_DATA_DIR) + "/corridor/corridor-walker-1.session.jsonl");
+  ASSERT_GE(s.marks.size(), 3u);
+  MarkedLocation twin = s.marks[1];
+  twin.x_m += 0.5;  // marked twice at one time
+  s.marks.insert(s.marks.begin() + 2, twin);
+  TrackFromSessionOptions o;
+  const Track t = TrackFromSession(s, o);
+  for (std::size_t k = 1; k < t.node_t_ns.size(); ++k) ASSERT_LT(t.node_t_ns[k - 1], t.node_t_ns[k]);
+  ASSERT_EQ(t.marks.size(), s.marks.size());
+  for (std::size_t i = 0; i < s.marks.size(); ++i) {
+    EXPECT_EQ(t.node_t_ns[static_cast<std::size_t>(t.marks[i].node)], s.marks[i].t_ns) << i;
+  }
+  EXPECT_EQ(t.marks[1].node, t.marks[2].node);
+  ASSERT_EQ(t.delta_covariance_m2.size(), t.node_t_ns.size() - 1);
+  const double floor = o.min_sigma_m * o.min_sigma_m;
+  double longest = 0, longest_trace = 0, shortest = 1e9, shortest_trace = 0;
+  for (std::size_t k = 0; k + 1 < t.node_t_ns.size(); ++k) {
+    const Eigen::Matrix2d& c = t.delta_covariance_m2[k];
+    EXPECT_GE(c.trace(), 2 * floor - 1e-12);
+    EXPECT_GT(c.determinant(), 0);
+    const double walked = (t.dr_xy_m[k + 1] - t.dr_xy_m[k]).norm();
+    if (walked > longest) std::tie(longest, longest_trace) = std::make_pair(walked, c.trace());
+    if (walked < shortest) std::tie(shortest, shortest_trace) = std::make_pair(walked, c.trace());
+  }
+  EXPECT_GT(longest, shortest);
+  EXPECT_GT(longest_trace, shortest_trace);
+}
+
+// Plaza: each odometry row adds its along-track (distance sigma) and
+// cross-track (heading sigma x length) variance; hand-computed on a straight
+// drive along x.
+TEST(TrackFromPlaza, OdometryCovarianceIsTheRowsNoise) {
+  PlazaData d;
+  for (int k = 1; k <= 10; ++k) {
+    d.odo_t_s.push_back(k);
+    d.odo_distance_m.push_back(0.5);
+    d.odo_dtheta_rad.push_back(0.0);
+  }
+  d.ranges = {{0.5, 1, 3.0}, {4.0, 1, 4.0}, {10.0, 1, 5.0}};
+  TrackFromPlazaOptions o;
+  const Track t = TrackFromPlaza(d, "p", o);
+  ASSERT_EQ(t.node_t_ns.size(), 4u);  // the start, then the three range times
+  ASSERT_EQ(t.delta_covariance_m2.size(), 3u);
+  const double along = o.distance_sigma_m + o.distance_sigma_fraction * 0.5;
+  const double cross = 0.5 * (o.heading_sigma_per_m * 0.5 + 1e-4);
+  const double floor = o.min_sigma_m * o.min_sigma_m;
+  // Each row counts in the interval it ends in: rows end at 1, 2, ..., 10 s,
+  // the nodes are at 0 (the start), 0.5, 4 and 10 s.
+  const int rows[] = {0, 4, 6};
+  for (int k = 0; k < 3; ++k) {
+    const Eigen::Matrix2d& c = t.delta_covariance_m2[static_cast<std::size_t>(k)];
+    EXPECT_NEAR(c(0, 0), floor + rows[k] * along * along, 1e-12) << k;
+    EXPECT_NEAR(c(1, 1), floor + rows[k] * cross * cross, 1e-12) << k;
+    EXPECT_NEAR(c(0, 1), 0, 1e-12) << k;
+  }
+  EXPECT_NEAR(t.dr_xy_m.back().x(), 5.0, 1e-9);
+  EXPECT_EQ(t.readings.size(), 3u);
 }
 
 TEST(MapBuilder, MapFileRoundTripKeepsEverything) {
