@@ -91,6 +91,11 @@ Inputs LoadInputs(const Args& args) {
     in.sessions[s.id] = s;
   });
   progress.Done();
+  if (args.Has("truth")) {
+    std::vector<std::string> ids;
+    for (const Track& t : in.tracks) ids.push_back(t.id);
+    CheckTruthCovers(in.truth, args.Get("truth"), ids);
+  }
   return in;
 }
 

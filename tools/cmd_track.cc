@@ -385,6 +385,7 @@ int TrackSessions(const Args& args, const std::string& method) {
     }
   });
   progress.Done();
+  if (have_truth) CheckTruthCovers(truth, args.Get("truth"), {seen.begin(), seen.end()});
   if (args.Has("save-map") && have_map) {
     LandmarkMap out = FromSlamMap(map, "session", MeasurementKind::kRssi);
     // The model the filter used: the loaded map's where it had one.

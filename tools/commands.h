@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "iloc/core/ground_truth.h"
 #include "args.h"
 #include "iloc/core/session.h"
 #include "iloc/io/floor_plan.h"
@@ -55,6 +56,11 @@ std::unique_ptr<WalkableGrid> LoadFloorPlan(const std::string& dir, double cell_
 
 /// Creates `dir` (and parents). @throws UsageError if it is not possible.
 void EnsureDirectory(const std::string& dir);
+
+/// --truth FILE must describe at least one of the input's sessions: a truth
+/// file of another recording would silently score nothing. @throws UsageError.
+void CheckTruthCovers(const GroundTruth& truth, const std::string& path,
+                      const std::vector<std::string>& session_ids);
 
 /// Progress on stderr: only when stderr is a terminal and not --quiet.
 class Progress {

@@ -96,6 +96,23 @@ void CheckOutputFile(const std::string& path) {
   }
 }
 
+void CheckTruthCovers(const GroundTruth& truth, const std::string& path,
+                      const std::vector<std::string>& session_ids) {
+  std::string theirs, ours;
+  for (const SessionTruth& st : truth.sessions) {
+    for (const std::string& id : session_ids) {
+      if (st.session_id == id) return;
+    }
+    if (theirs.size() < 120) theirs += (theirs.empty() ? "" : ", ") + st.session_id;
+  }
+  for (const std::string& id : session_ids) {
+    if (ours.size() < 120) ours += (ours.empty() ? "" : ", ") + id;
+  }
+  throw UsageError("--truth " + path + ": none of its sessions (" +
+                   (theirs.empty() ? std::string("none") : theirs) +
+                   ") is among the input's (" + ours + "): nothing could be scored");
+}
+
 void EnsureDirectory(const std::string& dir) {
   std::error_code ec;
   fs::create_directories(dir, ec);

@@ -330,6 +330,14 @@ void Builder::SelectAnchorsAndGauge() {
   if (prior_.map != nullptr) how.push_back(std::string("prior map (") +
                                            (prior_.hold ? "held" : "soft") + ")");
   if (how.empty()) {
+    std::size_t n_marks = 0;
+    for (const Track& t : tracks_) n_marks += t.marks.size();
+    if (n_marks == 0) {
+      throw std::invalid_argument(
+          "cannot fix the gauge (translation, rotation): no session has a marked location, none "
+          "a known start pose, and there is no prior map; record marks (at least one) or give "
+          "--prior-map");
+    }
     throw std::invalid_argument(
         "cannot fix the gauge (translation, rotation): no anchors (marks used as anchors: "
         "none), no known start pose and no prior map; use --anchors first or give --prior-map");

@@ -165,7 +165,18 @@ TEST(MapBuilder, GaugeNeedsAnchorsAStartOrAMap) {
     BuildMap({sc.track}, o);
     FAIL() << "no gauge should throw";
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("gauge"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("use --anchors first"), std::string::npos) << e.what();
+  }
+  // Without any mark, --anchors cannot help: the message does not say it can.
+  Track unmarked = sc.track;
+  unmarked.marks.clear();
+  try {
+    BuildMap({unmarked}, QuietOptions());
+    FAIL() << "no gauge should throw";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("no session has a marked location"), std::string::npos)
+        << e.what();
+    EXPECT_EQ(std::string(e.what()).find("--anchors"), std::string::npos) << e.what();
   }
   // A known start fixes it.
   sc.track.known_start_xy_m = sc.truth.front();

@@ -824,6 +824,16 @@ TEST(Cli, BadInputIsRefusedBeforeAnythingIsWritten) {
   EXPECT_NE(r.err.find("a range-beacon map, but --format session needs a WiFi RSSI map"),
             std::string::npos)
       << r.err;
+  // A truth file of another recording would score nothing, silently.
+  for (const std::string& cmd : {"build-map --out " + dir.File("wrong_truth"), std::string("track --method dr --format session")}) {
+    r = Iloc(cmd + " --input " + w1 + " --truth " + std::string(ILOC_TEST_DATA_DIR) +
+                 "/attic/truth.json --quiet",
+             dir);
+    EXPECT_EQ(r.code, 1) << cmd;
+    EXPECT_NE(r.err.find("none of its sessions (attic-survey) is among the input's"), std::string::npos)
+        << r.err;
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir.File("wrong_truth/map.json")));
   // A map that gives the session nothing (no landmark, or every one too
   // uncertain): dead reckoning is not reported as a usable refinement.
   testing::WriteText(dir.File("empty.json"),
