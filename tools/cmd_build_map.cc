@@ -99,6 +99,12 @@ Inputs LoadInputs(const Args& args) {
   return in;
 }
 
+std::string FormatG(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%g", v);
+  return buf;
+}
+
 MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza) {
   MapBuilderOptions o;
   o.rssi_sigma_db = args.GetDouble("rssi-sigma-db", 0.1, 1000);
@@ -119,6 +125,12 @@ MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza) {
   o.shared_path_loss_from_prior = !args.Has("a-dbm") && !args.Has("gamma");
   o.initial_path_loss.a_dbm = args.GetDouble("a-dbm", -120, 20);
   o.initial_path_loss.gamma = args.GetDouble("gamma", 1, 8);
+  if (!o.fixed_path_loss &&
+      (o.initial_path_loss.gamma < o.gamma_min || o.initial_path_loss.gamma > o.gamma_max)) {
+    throw UsageError("--gamma " + args.Get("gamma") + ": an estimated exponent starts within [" +
+                     FormatG(o.gamma_min) + ", " + FormatG(o.gamma_max) +
+                     "], where its prior keeps it (--path-loss fixed holds any value)");
+  }
   o.path_loss_a_sigma_db = args.GetDouble("a-sigma-db", 0.01, 100);
   o.device_offset_sigma_db = args.GetDouble("device-offset-sigma-db", 0.01, 100);
   o.anchor_sigma_m = args.GetDouble("anchor-sigma-m", 0.001, 100);

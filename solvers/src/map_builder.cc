@@ -79,9 +79,14 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
   if (!positive(range_sigma_m)) return fail("range_sigma_m must be > 0");
   if (loss != Loss::kNone && !positive(loss_scale)) return fail("loss_scale must be > 0");
   if (!positive(path_loss_a_sigma_db)) return fail("path_loss_a_sigma_db must be > 0");
-  if (!(gamma_min > 0 && gamma_min < gamma_max)) return fail("need 0 < gamma_min < gamma_max");
+  if (!(gamma_min > 0 && gamma_min < gamma_max) || !std::isfinite(gamma_max)) {
+    return fail("need 0 < gamma_min < gamma_max, finite");
+  }
   if (!std::isfinite(initial_path_loss.a_dbm) || !std::isfinite(initial_path_loss.gamma)) {
     return fail("initial_path_loss must be finite");
+  }
+  if (!fixed_path_loss && (initial_path_loss.gamma < gamma_min || initial_path_loss.gamma > gamma_max)) {
+    return fail("initial_path_loss.gamma must be within [gamma_min, gamma_max] (or fixed_path_loss)");
   }
   if (!positive(device_offset_sigma_db)) return fail("device_offset_sigma_db must be > 0");
   if (!positive(heading_bias_sigma_radians)) return fail("heading_bias_sigma_radians must be > 0");

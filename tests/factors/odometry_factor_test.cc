@@ -155,6 +155,21 @@ TEST(PdrOdometryFactorWithBias, ShrinkingTheWalkWithItsScaleLeavesTheResidual) {
   }
 }
 
+TEST(PdrOdometryFactorWithBias, AScaleAtOrBelowTheFloorFailsTheEvaluation) {
+  // Not a walk: Ceres is told the point is invalid instead of getting a
+  // residual divided by ~0 (or a sign flipped by a negative scale).
+  const PdrOdometryFactorWithBias f(Eigen::Vector2d(0.7, -0.2), CorrelatedCovariance());
+  const double p_i[2] = {-3.0, 5.0}, p_j[2] = {-1.9, 4.4};
+  double r[2];
+  for (const double scale : {0.0, -1.0, PdrOdometryFactorWithBias::kMinStepScale}) {
+    const double session[2] = {0.4, scale};
+    EXPECT_FALSE(f(p_i, p_j, session, r)) << scale;
+  }
+  const double ok[2] = {0.4, 2 * PdrOdometryFactorWithBias::kMinStepScale};
+  EXPECT_TRUE(f(p_i, p_j, ok, r));
+  EXPECT_TRUE(std::isfinite(r[0]) && std::isfinite(r[1]));
+}
+
 TEST(PdrOdometryFactorWithBias, SquaredNormIsMahalanobisForCorrelatedCovariance) {
   const Eigen::Matrix2d cov = CorrelatedCovariance();
   const Eigen::Vector2d delta(0.7, -0.2), p_i(-3.0, 5.0), p_j(-1.9, 4.4);

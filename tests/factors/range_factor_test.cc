@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <random>
 #include <vector>
@@ -12,6 +13,8 @@
 
 namespace iloc {
 namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // d = |(4, 6) - (1, 2)| = |(3, 4)| = 5 m.
 constexpr double kPose[2] = {4.0, 6.0}, kLandmark[2] = {1.0, 2.0};
@@ -30,6 +33,16 @@ Geometry RandomGeometry(std::mt19937& rng) {
   g.pose[0] = g.landmark[0] + dist * std::cos(theta);
   g.pose[1] = g.landmark[1] + dist * std::sin(theta);
   return g;
+}
+
+TEST(RangeFactor, RefusesASigmaOrRangeThatIsNotAMeasurement) {
+  for (const double sigma : {0.0, -0.5, std::nan(""), kInf}) {
+    EXPECT_THROW(RangeFactor(5.0, sigma), std::invalid_argument) << sigma;
+    EXPECT_THROW(CalibratedRangeFactor(5.0, sigma), std::invalid_argument) << sigma;
+  }
+  EXPECT_THROW(RangeFactor(std::nan(""), 0.5), std::invalid_argument);
+  EXPECT_THROW(CalibratedRangeFactor(kInf, 0.5), std::invalid_argument);
+  EXPECT_NO_THROW(RangeFactor(5.0, 0.5));
 }
 
 TEST(RangeFactor, ResidualAtAHandComputedPoint) {

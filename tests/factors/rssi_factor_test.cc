@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <random>
 #include <vector>
@@ -12,6 +13,8 @@
 
 namespace iloc {
 namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // d = |(7, 9) - (1, 1)| = |(6, 8)| = 10 m; A = -40 dBm, gamma = 2 predicts
 // -40 - 20 log10(10) = -60 dBm.
@@ -49,6 +52,17 @@ double ExactDeviceJacobian(const double* device, const double* ap, double gamma,
   const double dx = device[0] - ap[0], dy = device[1] - ap[1];
   return 10.0 * gamma / std::log(10.0) * (device[coordinate] - ap[coordinate]) /
          (dx * dx + dy * dy) / sigma;
+}
+
+TEST(RssiFactor, RefusesASigmaOrReadingThatIsNotAMeasurement) {
+  for (const double sigma : {0.0, -4.0, std::nan(""), kInf}) {
+    EXPECT_THROW(RssiFactor(-60.0, sigma), std::invalid_argument) << sigma;
+    EXPECT_THROW(RssiFactorWithOffset(-60.0, sigma), std::invalid_argument) << sigma;
+  }
+  EXPECT_THROW(RssiFactor(std::nan(""), 4.0), std::invalid_argument);
+  EXPECT_THROW(RssiFactor(-60.0, 4.0, kInf), std::invalid_argument);
+  EXPECT_THROW(RssiFactorWithOffset(-kInf, 4.0), std::invalid_argument);
+  EXPECT_NO_THROW(RssiFactor(-60.0, 4.0, 3.0));
 }
 
 TEST(RssiFactor, ResidualAtTenMetres) {

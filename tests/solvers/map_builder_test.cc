@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <random>
 
 #include "iloc/core/errors.h"
@@ -472,6 +473,13 @@ TEST(MapBuilder, RejectsInvalidOptionsAndTracks) {
   o.rssi_sigma_db = 0;
   EXPECT_FALSE(o.IsValid(&error));
   EXPECT_NE(error.find("rssi_sigma_db"), std::string::npos);
+  o = MapBuilderOptions();
+  o.initial_path_loss.gamma = 0.5 * o.gamma_min;  // would start outside its own prior's range
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("initial_path_loss.gamma"), std::string::npos) << error;
+  o = MapBuilderOptions();
+  o.gamma_max = std::numeric_limits<double>::infinity();
+  EXPECT_FALSE(o.IsValid(&error));
   EXPECT_THROW(BuildMap({}, MapBuilderOptions()), std::invalid_argument);
   Scene sc = MakeScene(20, 2.0);
   sc.track.readings[5].value = std::nan("");

@@ -71,6 +71,7 @@ class PdrOdometryFactor {
 class PdrOdometryFactorWithBias {
  public:
   static constexpr int kNumResiduals = 2, kXySize = 2, kSessionSize = 2;
+  static constexpr double kMinStepScale = 0.05;
 
   /// @param delta_xy_m the PDR displacement p_j - p_i (m, map frame), before
   ///        the session's heading bias and step-length scale.
@@ -85,6 +86,9 @@ class PdrOdometryFactorWithBias {
                   T* residual) const {
     using std::cos;
     using std::sin;
+    // A step scale at or below kMinStepScale is not a walk: the evaluation
+    // fails (Ceres then rejects the step) rather than divide by ~0.
+    if (!(session[1] > T(kMinStepScale))) return false;
     const T c = cos(session[0]), s = sin(session[0]);
     const T mx = p_j[0] - p_i[0], my = p_j[1] - p_i[1];
     // R(-b) m / scale - delta

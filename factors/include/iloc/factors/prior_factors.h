@@ -27,24 +27,9 @@
 #include <stdexcept>
 #include <string>
 
+#include "iloc/factors/whitening.h"
+
 namespace iloc {
-namespace internal {
-
-/// 1 / sigma per coordinate. @throws std::invalid_argument (naming `who`)
-/// unless every sigma is finite and > 0.
-template <int N>
-Eigen::Matrix<double, N, 1> InverseSigmas(const Eigen::Matrix<double, N, 1>& sigma, const char* who) {
-  Eigen::Matrix<double, N, 1> inv;
-  for (int k = 0; k < N; ++k) {
-    if (!std::isfinite(sigma[k]) || !(sigma[k] > 0.0)) {
-      throw std::invalid_argument(std::string(who) + ": every sigma must be finite and > 0");
-    }
-    inv[k] = 1.0 / sigma[k];
-  }
-  return inv;
-}
-
-}  // namespace internal
 
 template <int N>
 class GaussianPriorFactor {

@@ -29,7 +29,10 @@ class RangeFactor {
 
   /// @param range_m the measured range (m).
   /// @param sigma_m its standard deviation (m), > 0.
-  RangeFactor(double range_m, double sigma_m) : range_m_(range_m), inv_sigma_(1.0 / sigma_m) {}
+  /// @throws std::invalid_argument unless both are finite and sigma_m > 0.
+  RangeFactor(double range_m, double sigma_m)
+      : range_m_(internal::Finite(range_m, "RangeFactor", "range_m")),
+        inv_sigma_(internal::InverseSigma(sigma_m, "RangeFactor")) {}
 
   template <typename T>
   bool operator()(const T* const pose_xy, const T* const landmark_xy, T* residual) const {
@@ -52,8 +55,10 @@ class CalibratedRangeFactor {
 
   /// @param range_m the measured range (m).
   /// @param sigma_m its standard deviation (m), > 0.
+  /// @throws std::invalid_argument unless both are finite and sigma_m > 0.
   CalibratedRangeFactor(double range_m, double sigma_m)
-      : range_m_(range_m), inv_sigma_(1.0 / sigma_m) {}
+      : range_m_(internal::Finite(range_m, "CalibratedRangeFactor", "range_m")),
+        inv_sigma_(internal::InverseSigma(sigma_m, "CalibratedRangeFactor")) {}
 
   template <typename T>
   bool operator()(const T* const pose_xy, const T* const landmark_xy, const T* const calibration,

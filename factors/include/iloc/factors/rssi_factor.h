@@ -20,6 +20,7 @@
 
 #include <Eigen/Core>
 
+#include "iloc/factors/whitening.h"
 #include "iloc/radio/path_loss.h"
 
 namespace iloc {
@@ -42,7 +43,10 @@ class RssiFactor {
   ///        (m, map frame): the device is at device_xy + lever_m.
   RssiFactor(double rssi_dbm, double sigma_db, double offset_db = 0.0,
              const Eigen::Vector2d& lever_m = Eigen::Vector2d::Zero())
-      : rssi_dbm_(rssi_dbm), inv_sigma_(1.0 / sigma_db), offset_db_(offset_db), lever_m_(lever_m) {}
+      : rssi_dbm_(internal::Finite(rssi_dbm, "RssiFactor", "rssi_dbm")),
+        inv_sigma_(internal::InverseSigma(sigma_db, "RssiFactor")),
+        offset_db_(internal::Finite(offset_db, "RssiFactor", "offset_db")),
+        lever_m_(lever_m) {}
 
   template <typename T>
   bool operator()(const T* const device_xy, const T* const ap_xy, const T* const path_loss,
@@ -83,7 +87,9 @@ class RssiFactorWithOffset {
   /// @param lever_m as RssiFactor's: the device is at device_xy + lever_m.
   RssiFactorWithOffset(double rssi_dbm, double sigma_db,
                        const Eigen::Vector2d& lever_m = Eigen::Vector2d::Zero())
-      : rssi_dbm_(rssi_dbm), inv_sigma_(1.0 / sigma_db), lever_m_(lever_m) {}
+      : rssi_dbm_(internal::Finite(rssi_dbm, "RssiFactorWithOffset", "rssi_dbm")),
+        inv_sigma_(internal::InverseSigma(sigma_db, "RssiFactorWithOffset")),
+        lever_m_(lever_m) {}
 
   template <typename T>
   bool operator()(const T* const device_xy, const T* const ap_xy, const T* const path_loss,

@@ -11,10 +11,47 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <Eigen/LU>  // inverse()
+#include <cmath>
 #include <stdexcept>
 #include <string>
 
 namespace iloc {
+
+namespace internal {
+
+/// 1 / sigma. @throws std::invalid_argument (naming `who`) unless sigma is
+/// finite and > 0: a zero sigma would make an infinite residual, a negative
+/// one would flip its sign silently.
+inline double InverseSigma(double sigma, const char* who) {
+  if (!std::isfinite(sigma) || !(sigma > 0.0)) {
+    throw std::invalid_argument(std::string(who) + ": sigma must be finite and > 0");
+  }
+  return 1.0 / sigma;
+}
+
+/// 1 / sigma per coordinate. @throws std::invalid_argument (naming `who`)
+/// unless every sigma is finite and > 0.
+template <int N>
+Eigen::Matrix<double, N, 1> InverseSigmas(const Eigen::Matrix<double, N, 1>& sigma, const char* who) {
+  Eigen::Matrix<double, N, 1> inv;
+  for (int k = 0; k < N; ++k) {
+    if (!std::isfinite(sigma[k]) || !(sigma[k] > 0.0)) {
+      throw std::invalid_argument(std::string(who) + ": every sigma must be finite and > 0");
+    }
+    inv[k] = 1.0 / sigma[k];
+  }
+  return inv;
+}
+
+/// `value`, or std::invalid_argument (naming `who` and `what`) if it is not finite.
+inline double Finite(double value, const char* who, const char* what) {
+  if (!std::isfinite(value)) {
+    throw std::invalid_argument(std::string(who) + ": " + what + " is not finite");
+  }
+  return value;
+}
+
+}  // namespace internal
 
 /// L^T (upper triangular), with L L^T = covariance_m2^-1.
 /// @param covariance_m2 a 2x2 covariance (m^2), symmetric positive definite.
