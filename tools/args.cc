@@ -173,8 +173,9 @@ std::string Args::Help() const {
   return out.str();
 }
 
-std::vector<FlagSpec> CommonFlags() {
-  return {{"json", "", "print one JSON object on stdout instead of text"},
+std::vector<FlagSpec> CommonFlags(bool always_json) {
+  return {{"json", "", always_json ? "accepted for scripts: this command's report is always one JSON object"
+                                   : "print one JSON object on stdout instead of text"},
           {"quiet", "", "no progress or warnings on stderr"}};
 }
 

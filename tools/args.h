@@ -74,9 +74,11 @@ struct Command {
   std::vector<FlagSpec> flags;
   /// Runs with parsed flags; returns the exit code.
   std::function<int(const Args&)> run;
+  /// Its report is JSON with or without --json (build-map, refine, track).
+  bool always_json = false;
 };
 
-/// Flags every command has.
-std::vector<FlagSpec> CommonFlags();
+/// Flags every command has; --json's help says whether it changes anything.
+std::vector<FlagSpec> CommonFlags(bool always_json = false);
 
 }  // namespace iloc::tools

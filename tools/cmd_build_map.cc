@@ -197,10 +197,12 @@ void Score(const Inputs& in, const MapBuildResult& r, nlohmann::json* out) {
       }
     }
   }
+  // Every mark an anchor (--anchors all): nothing left to score, and the
+  // count says so rather than the error keys going missing unexplained.
+  (*out)["marks_scored"] = mark_err.size();
   if (!mark_err.empty()) {
     (*out)["mark_error_mean_m"] = Summarise(mark_err).mean;
     (*out)["dr_mark_error_mean_m"] = Summarise(dr_mark_err).mean;
-    (*out)["marks_scored"] = mark_err.size();
   }
   if (!in.have_truth) return;
   for (const TrueAp& ap : in.truth.aps) {
@@ -227,6 +229,7 @@ nlohmann::json SummaryJson(const MapBuildResult& r) {
                       {"solve_seconds", s.solve_seconds},
                       {"covariance_seconds", s.covariance_seconds},
                       {"gauge", s.gauge},
+                      {"covariance", s.covariance},
                       {"aps_trilaterated", s.aps_trilaterated},
                       {"aps_centroid", s.aps_centroid},
                       {"aps_unplaced", s.aps_unplaced},
@@ -481,6 +484,7 @@ std::vector<FlagSpec> SharedFlags() {
 
 Command MakeBuildMapCommand() {
   Command c;
+  c.always_json = true;
   c.name = "build-map";
   c.summary = "offline solver: sessions -> refined AP map, trajectories, radio map, EKF seed";
   c.usage =
@@ -512,6 +516,7 @@ Command MakeBuildMapCommand() {
 
 Command MakeRefineCommand() {
   Command c;
+  c.always_json = true;
   c.name = "refine";
   c.summary = "one session smoothed against a map (held fixed or softly)";
   c.usage =

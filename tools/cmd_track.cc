@@ -417,6 +417,7 @@ int TrackSessions(const Args& args, const std::string& method) {
 
 Command MakeTrackCommand() {
   Command c;
+  c.always_json = true;
   c.name = "track";
   c.summary = "dead reckoning, (multi-user) EKF SLAM and particle map matching, scored against truth";
   c.usage =

@@ -80,7 +80,7 @@ void PrintError(const std::string& command, const std::string& what) {
 
 void PrintCommandHelp(const Command& c) {
   std::vector<iloc::tools::FlagSpec> flags = c.flags;
-  for (const auto& f : iloc::tools::CommonFlags()) flags.push_back(f);
+  for (const auto& f : iloc::tools::CommonFlags(c.always_json)) flags.push_back(f);
   iloc::tools::Args args(c.name, flags);
   std::cout << "iloc " << c.name << ": " << c.summary << "\n\n" << c.usage << "\n\n" << args.Help();
 }
@@ -133,7 +133,7 @@ int main(int argc, char** argv) {
   for (const Command& c : commands) {
     if (c.name != name) continue;
     std::vector<iloc::tools::FlagSpec> flags = c.flags;
-    for (const auto& f : iloc::tools::CommonFlags()) flags.push_back(f);
+    for (const auto& f : iloc::tools::CommonFlags(c.always_json)) flags.push_back(f);
     iloc::tools::Args args(c.name, flags);
     try {
       args.Parse(argc, argv, 2);

@@ -874,6 +874,7 @@ void Builder::ComputeCovariance() {
       }
     }
     joint_ = joint;
+    res_.summary.covariance = free.empty() ? "none" : joint ? "joint" : "marginal";
   }
   res_.summary.covariance_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -1183,12 +1184,18 @@ MapBuildResult Builder::Run() {
   if (o_.compute_covariance && res_.summary.message.empty()) {
     ComputeCovariance();
     if (!res_.summary.covariance_ok) {
+      res_.summary.covariance = "failed";
       res_.summary.message =
           "the AP covariance could not be computed (the problem is rank deficient: some AP or "
           "pose is not constrained)";
     }
   }
   Collect();
+  if (!o_.compute_covariance && !res_.map.aps.empty()) {
+    res_.summary.warnings.push_back(
+        "AP covariances not computed: every landmark's cov_m2 is a 1e4 m^2 placeholder (refine "
+        "and the EKF will not trust these positions) and the EKF seed has no joint covariance");
+  }
   if (res_.map.aps.empty() && prior_.map == nullptr && res_.summary.message.empty()) {
     res_.summary.message = "no landmark was mapped (" + std::to_string(res_.dropped.size()) +
                            " left out: too few readings, too little spread or not placed)";

@@ -838,11 +838,16 @@ TEST(Cli, BadInputIsRefusedBeforeAnythingIsWritten) {
   // uncertain): dead reckoning is not reported as a usable refinement.
   testing::WriteText(dir.File("empty.json"),
                      "{\"format\":\"iloc.map/1\",\"kind\":\"rssi\",\"landmarks\":[]}");
-  ASSERT_EQ(Iloc("build-map --input " + data + " --covariance off --out " + dir.File("nocov") +
-                     " --quiet",
-                 dir)
-                .code,
-            0);
+  r = Iloc("build-map --input " + data + " --covariance off --out " + dir.File("nocov") + " --quiet",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  {
+    const nlohmann::json nocov = nlohmann::json::parse(r.out);
+    EXPECT_EQ(nocov["covariance"], "off");  // and the placeholders are named
+    EXPECT_NE(nocov["warnings"].dump().find("covariances not computed"), std::string::npos);
+    EXPECT_EQ(nocov["marks_scored"], 0);  // --anchors all: every mark anchors
+    EXPECT_FALSE(nocov.contains("mark_error_mean_m"));
+  }
   for (const std::string& map : {dir.File("empty.json"), dir.File("nocov/map.json")}) {
     r = Iloc("refine --input " + w1 + " --map " + map + " --anchors first --json --quiet --out " +
                  dir.File("dr.csv"),
@@ -969,6 +974,7 @@ TEST(Cli, BuildMapOnPlaza1EstimatesTheRangeCalibration) {
   EXPECT_LT(j["similarity_scale"].get<double>(), 0.999);
   EXPECT_LT(j["landmark_rmse_similarity_m"].get<double>(), 0.1);  // measured 0.057
   EXPECT_EQ(j["gauge"], "1 known starts");
+  EXPECT_EQ(j["covariance"], "joint");  // 4 beacons: the EKF seed has their joint covariance
 }
 
 TEST(Cli, NightlyRunsReportMovedAndRemovedApsAndLockTheirFolder) {

@@ -309,10 +309,17 @@ struct MapBuildSummary {
   double initial_cost = 0, final_cost = 0;
   double solve_seconds = 0, covariance_seconds = 0;
   bool covariance_ok = false;
+  /// What the map's covariances are: "joint" (marginals and the joint one
+  /// in the EKF seed), "marginal" (more APs than max_joint_covariance_aps:
+  /// the seed is block-diagonal), "off" (not computed: every cov_m2 is a
+  /// 1e4 m^2 placeholder), "failed" (rank deficient).
+  std::string covariance = "off";
   std::string message;            ///< why not usable, when not
   /// Estimates far out in their prior's tail (more than
   /// MapBuilderOptions::max_prior_sigmas): a sign that the assumed RSSI
-  /// level or the odometry is wrong. Any makes the solution not usable.
+  /// level or the odometry is wrong; any of these makes the solution not
+  /// usable (`message` names them). Then notes that leave it usable: a prior
+  /// map none of whose landmarks was read, covariances not computed.
   std::vector<std::string> warnings;
   /// Median |whitened radio residual| at the solution (0.67 when it fits).
   double median_radio_residual_sigmas = 0;
