@@ -160,8 +160,9 @@ std::string MapBuildSummary::FullReport() const {
     << "residuals: " << rssi_residuals << " radio, " << odometry_residuals << " odometry, "
     << anchor_residuals << " anchors/priors; " << readings_dropped
     << " readings of dropped landmarks\n"
-    << "covariance: " << (covariance_ok ? "ok" : "not computed") << " (" << covariance_seconds
-    << " s)\n";
+    << "covariance: " << covariance << " (" << covariance_seconds << " s)\n";
+  if (map_readings > 0) s << "readings of the prior map's landmarks: " << map_readings << "\n";
+  for (const std::string& w : warnings) s << "warning: " << w << "\n";
   if (!coarse.iterations.empty()) s << "--- coarse stage ---\n" << coarse.FullReport() << "\n";
   s << "--- fine stage ---\n" << fine.FullReport();
   return s.str();

@@ -448,6 +448,56 @@ TEST(MapBuilder, ReportsApsSeenOnceOrFromALine) {
     EXPECT_NE(d.reason.find("too close to a line"), std::string::npos) << d.reason;
   }
   EXPECT_TRUE(r.map.aps.empty());
+  EXPECT_FALSE(r.summary.IsSolutionUsable());
+  EXPECT_NE(r.summary.message.find("no landmark was mapped"), std::string::npos) << r.summary.message;
+  // Both reports carry it, for people reading a log.
+  EXPECT_NE(r.summary.BriefReport().find("no landmark was mapped"), std::string::npos)
+      << r.summary.BriefReport();
+  EXPECT_NE(r.summary.FullReport().find("no landmark was mapped"), std::string::npos);
+}
+
+// Several sessions form one problem: APs merged by BSSID across them, one
+// offset per device, the reports counting what went in.
+TEST(MapBuilder, SessionsShareTheirApsAndEachDeviceHasItsOffset) {
+  const Scene a = MakeScene(31, 2.0);
+  Scene b = MakeScene(32, 2.0);
+  b.track.id = "walk-b";
+  b.track.device = "phone-b";
+  for (TrackReading& r : b.track.readings) r.value += 4.0;  // phone b reads 4 dB strong
+  const MapBuildResult r = BuildMap({a.track, b.track}, QuietOptions());
+  ASSERT_TRUE(r.summary.IsSolutionUsable()) << r.summary.FullReport();
+  EXPECT_EQ(r.map.aps.size(), a.aps.size());  // each AP once, not once per session
+  for (const MapAp& ap : r.map.aps) {
+    EXPECT_EQ(ap.sessions.size(), 2u) << ap.id;
+    EXPECT_EQ(ap.readings, 2 * a.track.readings.size() / a.aps.size()) << ap.id;
+  }
+  EXPECT_EQ(r.summary.sessions, 2u);
+  EXPECT_EQ(r.summary.rssi_residuals, a.track.readings.size() + b.track.readings.size());
+  // The offsets' difference is the phones' (their common level trades with
+  // the APs' A; 2 dB noise, about 150 readings each).
+  EXPECT_NEAR(r.map.device_offsets_db.at("phone-b") - r.map.device_offsets_db.at("phone"), 4.0, 0.6);
+  const std::string brief = r.summary.BriefReport();
+  EXPECT_NE(brief.find("2 sessions"), std::string::npos) << brief;
+  EXPECT_NE(brief.find(std::to_string(a.aps.size()) + " APs"), std::string::npos) << brief;
+  EXPECT_NE(r.summary.FullReport().find("gauge"), std::string::npos) << r.summary.FullReport();
+}
+
+// Loose sigmas and held path loss first, then the model: the same answer
+// as one stage on a problem that does not need it, reported as two stages.
+TEST(MapBuilder, CoarseToFineReachesTheSameSolution) {
+  const Scene sc = MakeScene(33, 2.0);
+  MapBuilderOptions o = QuietOptions();
+  const MapBuildResult one = BuildMap({sc.track}, o);
+  o.coarse_to_fine = true;
+  const MapBuildResult two = BuildMap({sc.track}, o);
+  ASSERT_TRUE(two.summary.IsSolutionUsable()) << two.summary.FullReport();
+  EXPECT_FALSE(two.summary.coarse.iterations.empty());
+  EXPECT_TRUE(one.summary.coarse.iterations.empty());
+  ASSERT_EQ(one.map.aps.size(), two.map.aps.size());
+  for (std::size_t i = 0; i < one.map.aps.size(); ++i) {
+    EXPECT_LT((one.map.aps[i].xy_m - two.map.aps[i].xy_m).norm(), 0.05) << one.map.aps[i].id;
+  }
+  EXPECT_NEAR(one.summary.final_cost, two.summary.final_cost, 1e-3 * one.summary.final_cost);
 }
 
 TEST(MapBuilder, RangesWithACalibration) {
