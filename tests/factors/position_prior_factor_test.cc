@@ -49,6 +49,16 @@ TEST(PositionPriorFactor, JacobiansMatchNumericDiff) {
     std::vector<double> xy = {normal(rng), normal(rng)};
     testing::ExpectJacobiansMatchNumericDiff(cost.get(), {xy.data()});
   }
+  // Edge points: on the prior itself (zero residual), and a nearly singular
+  // covariance (a prior known to millimetres across, metres along), far off.
+  std::vector<double> at_prior = {-1.0, 4.0};
+  testing::ExpectJacobiansMatchNumericDiff(cost.get(), {at_prior.data()});
+  Eigen::Matrix2d thin;
+  thin << 4.0, 1.999, 1.999, 1.0;  // determinant 0.004: condition number ~1e4
+  std::unique_ptr<ceres::CostFunction> narrow(
+      PositionPriorFactor::Create(Eigen::Vector2d(-1, 4), thin));
+  std::vector<double> far = {1e3, -2e3};
+  testing::ExpectJacobiansMatchNumericDiff(narrow.get(), {far.data()});
 }
 
 TEST(PositionPriorFactor, RejectsCovarianceThatIsNotPositiveDefinite) {

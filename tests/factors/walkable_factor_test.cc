@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <limits>
 #include <memory>
 
 #include "jacobian_check.h"
@@ -32,6 +34,26 @@ TEST(WalkableFactor, ResidualIsTheDistanceToWalkableOverSigma) {
   EXPECT_NEAR(r, 3.0, 0.2);
   EXPECT_NEAR(r, grid.DistanceAt({9.5, 5.0}) / 0.5, 0.05);
   EXPECT_THROW(WalkableFactor(grid, 0.0), std::invalid_argument);
+  EXPECT_THROW(WalkableFactor(grid, std::numeric_limits<double>::infinity()), std::invalid_argument);
+}
+
+// Beyond the grid's margin the distance is held at its edge value: finite,
+// and no gradient (a pose that far out is not pulled back by this factor).
+TEST(WalkableFactor, BeyondTheMarginTheResidualIsHeldAndGivesNoPull) {
+  const WalkableGrid grid(Plan(), 0.1, 5.0);
+  std::unique_ptr<ceres::CostFunction> cost(WalkableFactor::Create(grid, 0.5));
+  double r_far = 0, r_farther = 0, J[2] = {1, 1};
+  double* jac[1] = {J};
+  const double far[2] = {-40.0, 5.0}, farther[2] = {-400.0, 5.0};
+  const double* p_far[1] = {far};
+  const double* p_farther[1] = {farther};
+  ASSERT_TRUE(cost->Evaluate(p_far, &r_far, jac));
+  ASSERT_TRUE(cost->Evaluate(p_farther, &r_farther, nullptr));
+  EXPECT_TRUE(std::isfinite(r_far));
+  EXPECT_NEAR(r_far, r_farther, 1e-9);
+  EXPECT_NEAR(r_far, 5.0 / 0.5, 0.5);  // the margin's 5 m, in sigmas
+  EXPECT_EQ(J[0], 0.0);
+  EXPECT_EQ(J[1], 0.0);
 }
 
 TEST(WalkableFactor, JacobianMatchesNumericDiffAndPointsOut) {

@@ -9,7 +9,8 @@
 /// the cells (ceres::BiCubicInterpolator, so it is differentiable), and
 /// sigma (m) how far from the walkable area a pose may plausibly be (the
 /// plan's accuracy and the walker's width). Clamped outside the grid: the
-/// grid has a margin around the plan.
+/// grid has a margin around the plan (20 m by default), beyond which the
+/// residual stays at its value on the grid's edge and gives no pull.
 /// Blocks, in order: xy[2] (m, map frame = the plan's frame).
 
 #include <stdexcept>
@@ -17,6 +18,7 @@
 #include <ceres/autodiff_cost_function.h>
 #include <ceres/cubic_interpolation.h>
 
+#include "iloc/factors/whitening.h"
 #include "iloc/io/floor_plan.h"
 
 namespace iloc {
@@ -26,16 +28,14 @@ class WalkableFactor {
   static constexpr int kNumResiduals = 1;
   static constexpr int kXySize = 2;
 
-  /// `grid` must outlive the factor. @throws std::invalid_argument if
-  /// sigma is not > 0.
+  /// `grid` must outlive the factor. @throws std::invalid_argument unless
+  /// sigma is finite and > 0.
   WalkableFactor(const WalkableGrid& grid, double sigma_m)
       : data_(grid.distances().data(), 0, grid.rows(), 0, grid.cols()),
         interpolator_(data_),
         origin_(grid.origin()),
         cell_m_(grid.cell_m()),
-        inv_sigma_(1.0 / sigma_m) {
-    if (!(sigma_m > 0)) throw std::invalid_argument("WalkableFactor: sigma must be > 0");
-  }
+        inv_sigma_(internal::InverseSigma(sigma_m, "WalkableFactor")) {}
 
   // The interpolator points into data_: a copy would point into another's.
   WalkableFactor(const WalkableFactor&) = delete;
