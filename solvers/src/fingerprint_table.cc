@@ -8,9 +8,27 @@
 
 namespace iloc {
 
+namespace {
+constexpr double kMaxFingerprintCells = 4e6;
+}  // namespace
+
+bool FingerprintTableOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& what) {
+    if (error) *error = "FingerprintTableOptions: " + what;
+    return false;
+  };
+  if (!(std::isfinite(grid_m) && grid_m > 0)) return fail("grid_m must be finite and > 0");
+  if (!(std::isfinite(margin_m) && margin_m >= 0)) return fail("margin_m must be finite and >= 0");
+  if (!std::isfinite(min_rssi_dbm)) return fail("min_rssi_dbm must be finite");
+  if (!(max_reading_age_s >= 0)) return fail("max_reading_age_s must be >= 0");
+  return true;
+}
+
 RadioDataset MakeFingerprintTable(const MapBuildResult& r,
                                   const std::map<std::string, Session>& sessions,
                                   const FingerprintTableOptions& o) {
+  std::string error;
+  if (!o.IsValid(&error)) throw std::invalid_argument(error);
   RadioDataset t;
   t.name = "iloc build-map radio map";
   std::map<std::string, std::size_t> col;
@@ -32,8 +50,14 @@ RadioDataset MakeFingerprintTable(const MapBuildResult& r,
   if (n == 0 || !(x0 <= x1)) return t;
   x0 -= o.margin_m;
   y0 -= o.margin_m;
-  const int nx = static_cast<int>(std::ceil((x1 + o.margin_m - x0) / o.grid_m));
-  const int ny = static_cast<int>(std::ceil((y1 + o.margin_m - y0) / o.grid_m));
+  const double cols = std::ceil((x1 + o.margin_m - x0) / o.grid_m);
+  const double rows = std::ceil((y1 + o.margin_m - y0) / o.grid_m);
+  if (!(cols * rows <= kMaxFingerprintCells)) {
+    throw std::invalid_argument("radio map: " + std::to_string(cols) + " x " + std::to_string(rows) +
+                                " cells of " + std::to_string(o.grid_m) +
+                                " m is more than 4 million: use a coarser grid");
+  }
+  const int nx = static_cast<int>(cols), ny = static_cast<int>(rows);
   auto centre = [&](int i, int j) {
     return Eigen::Vector2d(x0 + (i + 0.5) * o.grid_m, y0 + (j + 0.5) * o.grid_m);
   };

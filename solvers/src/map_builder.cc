@@ -69,6 +69,22 @@ bool AnchorPolicy::IsAnchor(std::size_t i, std::size_t n) const {
   return false;
 }
 
+bool PriorMap::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& what) {
+    if (error) *error = "PriorMap: " + what;
+    return false;
+  };
+  auto positive = [](double v) { return std::isfinite(v) && v > 0; };
+  if (!positive(covariance_scale)) return fail("covariance_scale must be finite and > 0");
+  if (!positive(loss_scale)) return fail("loss_scale must be finite and > 0");
+  if (!(max_ap_sigma_m > 0)) return fail("max_ap_sigma_m must be > 0");
+  if (!(std::isfinite(release_min_move_m) && release_min_move_m >= 0)) {
+    return fail("release_min_move_m must be finite and >= 0");
+  }
+  if (!positive(release_mahalanobis2)) return fail("release_mahalanobis2 must be finite and > 0");
+  return true;
+}
+
 bool MapBuilderOptions::IsValid(std::string* error) const {
   auto fail = [&](const std::string& what) {
     if (error) *error = "MapBuilderOptions: " + what;
@@ -1068,6 +1084,7 @@ void CheckTrack(const Track& t) {
 MapBuildResult Builder::Run() {
   std::string error;
   if (!o_.IsValid(&error)) throw std::invalid_argument(error);
+  if (!prior_.IsValid(&error)) throw std::invalid_argument(error);
   if (tracks_.empty()) throw std::invalid_argument("BuildMap: no tracks");
   kind_ = tracks_.front().kind;
   for (const Track& t : tracks_) {

@@ -25,7 +25,40 @@ void AddStepNoise(double length_m, double yaw, double sigma_length_m, double sig
 
 }  // namespace
 
+bool TrackFromSessionOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& what) {
+    if (error) *error = "TrackFromSessionOptions: " + what;
+    return false;
+  };
+  auto positive = [](double v) { return std::isfinite(v) && v > 0; };
+  if (!(max_reading_age_s >= 0) || !std::isfinite(max_reading_age_s)) {
+    return fail("max_reading_age_s must be finite and >= 0");
+  }
+  if (!(node_merge_s >= 0) || !std::isfinite(node_merge_s)) return fail("node_merge_s must be finite and >= 0");
+  if (!(node_every_s >= 0 && node_every_s <= 3600)) return fail("node_every_s must be in [0, 3600] s");
+  if (!std::isfinite(min_rssi_dbm)) return fail("min_rssi_dbm must be finite");
+  if (!positive(step_length_sigma_m)) return fail("step_length_sigma_m must be > 0");
+  if (!positive(heading_sigma_radians)) return fail("heading_sigma_radians must be > 0");
+  if (!positive(min_sigma_m)) return fail("min_sigma_m must be > 0");
+  return true;
+}
+
+bool TrackFromPlazaOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& what) {
+    if (error) *error = "TrackFromPlazaOptions: " + what;
+    return false;
+  };
+  auto nonneg = [](double v) { return std::isfinite(v) && v >= 0; };
+  if (!nonneg(distance_sigma_m) || !nonneg(distance_sigma_fraction) || !nonneg(heading_sigma_per_m)) {
+    return fail("distance_sigma_m, distance_sigma_fraction and heading_sigma_per_m must be finite and >= 0");
+  }
+  if (!(std::isfinite(min_sigma_m) && min_sigma_m > 0)) return fail("min_sigma_m must be > 0");
+  return true;
+}
+
 Track TrackFromSession(const Session& s, const TrackFromSessionOptions& o) {
+  std::string error;
+  if (!o.IsValid(&error)) throw std::invalid_argument(error);
   if (s.imu.empty()) {
     throw std::invalid_argument("session '" + s.id + "': no IMU samples, no dead reckoning");
   }
@@ -83,9 +116,6 @@ Track TrackFromSession(const Session& s, const TrackFromSessionOptions& o) {
   std::vector<std::pair<TimeNs, bool>> events;  // time, is a mark
   for (const Timed& r : readings) events.push_back({r.t, false});
   for (const MarkedLocation& m : s.marks) events.push_back({m.t_ns, true});
-  if (!(o.node_every_s >= 0 && o.node_every_s <= 3600)) {
-    throw std::invalid_argument("node_every_s must be in [0, 3600] s");
-  }
   if (o.node_every_s > 0) {
     const TimeNs every = std::max<TimeNs>(1, static_cast<TimeNs>(o.node_every_s * kNsPerSecond));
     for (TimeNs t = t0; t <= s.EndTime(); t += every) events.push_back({t, false});
@@ -149,6 +179,8 @@ Track TrackFromSession(const Session& s, const TrackFromSessionOptions& o) {
 }
 
 Track TrackFromPlaza(const PlazaData& d, const std::string& id, const TrackFromPlazaOptions& o) {
+  std::string error;
+  if (!o.IsValid(&error)) throw std::invalid_argument(error);
   if (d.odo_t_s.empty()) throw std::invalid_argument("plaza '" + id + "': no odometry rows");
   Track tr;
   tr.id = id;

@@ -531,6 +531,53 @@ TEST(MapBuilder, RejectsInvalidOptionsAndTracks) {
   o.gamma_max = std::numeric_limits<double>::infinity();
   EXPECT_FALSE(o.IsValid(&error));
   EXPECT_THROW(BuildMap({}, MapBuilderOptions()), std::invalid_argument);
+  // The other option structs a library caller can set say what is wrong too.
+  PriorMap prior;
+  EXPECT_TRUE(prior.IsValid(&error));
+  prior.covariance_scale = 0;
+  EXPECT_FALSE(prior.IsValid(&error));
+  EXPECT_NE(error.find("covariance_scale"), std::string::npos);
+  {
+    const Scene first = MakeScene(20, 2.0);
+    const MapBuildResult m = BuildMap({first.track}, QuietOptions());
+    prior.map = &m.map;
+    prior.loss_scale = 1;
+    try {
+      BuildMap({first.track}, QuietOptions(), prior);
+      ADD_FAILURE() << "a zero covariance scale was accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("covariance_scale"), std::string::npos) << e.what();
+    }
+  }
+  TrackFromSessionOptions ts;
+  EXPECT_TRUE(ts.IsValid(&error));
+  ts.step_length_sigma_m = std::nan("");
+  EXPECT_FALSE(ts.IsValid(&error));
+  EXPECT_NE(error.find("step_length_sigma_m"), std::string::npos);
+  TrackFromPlazaOptions tp;
+  EXPECT_TRUE(tp.IsValid(&error));
+  tp.min_sigma_m = 0;
+  EXPECT_FALSE(tp.IsValid(&error));
+  EXPECT_THROW(TrackFromPlaza(PlazaData{{1.0}, {0.5}, {0.0}, {}, 0, {}, {}}, "p", tp),
+               std::invalid_argument);
+  FingerprintTableOptions fo;
+  EXPECT_TRUE(fo.IsValid(&error));
+  fo.grid_m = 0;
+  EXPECT_FALSE(fo.IsValid(&error));
+  EXPECT_THROW(MakeFingerprintTable(MapBuildResult(), {}, fo), std::invalid_argument);
+  // A walk over 10 km at 1 m cells would be 1e8 cells times every AP.
+  MapBuildResult wide;
+  wide.map.aps.resize(1);
+  wide.map.aps[0].id = "a";
+  wide.tracks.resize(1);
+  wide.tracks[0].node_xy_m = {{0, 0}, {1e4, 1e4}};
+  fo.grid_m = 1;
+  try {
+    MakeFingerprintTable(wide, {}, fo);
+    ADD_FAILURE() << "a 1e8-cell radio map was attempted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("coarser grid"), std::string::npos) << e.what();
+  }
   Scene sc = MakeScene(20, 2.0);
   sc.track.readings[5].value = std::nan("");
   try {

@@ -20,12 +20,17 @@ struct FingerprintTableOptions {
   double min_rssi_dbm = -95.0;  ///< weaker predictions count as not heard
   /// Readings count once per (BSSID, last-seen), where they were heard.
   double max_reading_age_s = 5.0;
+
+  /// False (with *error naming the field) for invalid settings.
+  bool IsValid(std::string* error) const;
 };
 
 /// Predicted cells ("grid:i,j") and empirical cells ("walk:i,j"), RSSI in the
 /// reference device's scale (device offsets removed). AP positions are the
 /// map's. `sessions` by id: the recordings behind `result.tracks` (cells
 /// along the walks only for those given).
+/// @throws std::invalid_argument for invalid options or a grid of more than
+/// 4 million cells.
 RadioDataset MakeFingerprintTable(const MapBuildResult& result,
                                   const std::map<std::string, Session>& sessions,
                                   const FingerprintTableOptions& options = {});

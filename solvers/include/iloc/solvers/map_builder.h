@@ -105,12 +105,15 @@ struct TrackFromSessionOptions {
   double heading_sigma_radians = 0.08;
   /// Floor on a node-to-node odometry sigma (m), e.g. standing still.
   double min_sigma_m = 0.05;
+
+  /// False (with *error naming the field) for invalid settings.
+  bool IsValid(std::string* error) const;
 };
 
 /// Session -> track: PDR from the session start, placed so that it passes
 /// through the first mark (at (0, 0) without marks); nodes at scans with
 /// usable readings and at marks. @throws std::invalid_argument if the
-/// session has no IMU (PDR is impossible).
+/// session has no IMU (PDR is impossible) or the options are invalid.
 Track TrackFromSession(const Session& session, const TrackFromSessionOptions& options = {});
 
 struct TrackFromPlazaOptions {
@@ -118,6 +121,9 @@ struct TrackFromPlazaOptions {
   double distance_sigma_fraction = 0.05;
   double heading_sigma_per_m = 0.01;     ///< rad per m travelled
   double min_sigma_m = 0.02;
+
+  /// False (with *error naming the field) for invalid settings.
+  bool IsValid(std::string* error) const;
 };
 
 /// Plaza odometry + ranges -> track (kRange). The start pose is the first GT
@@ -261,6 +267,10 @@ struct PriorMap {
   /// no floor plan holds the walk either, the solution is not usable (else
   /// only a warning: a nightly run may walk somewhere new).
   bool require_readings = false;
+
+  /// False (with *error naming the field) for invalid settings (the map
+  /// itself is checked by its reader).
+  bool IsValid(std::string* error) const;
 };
 
 struct DroppedLandmark {
