@@ -46,7 +46,16 @@ void ReadTable(const std::string& path, std::size_t columns, Row row) {
 
 PlazaData ReadPlaza(const std::string& prefix) {
   PlazaData d;
-  ReadTable(prefix + "_DR.txt", 3, [&](std::size_t, const std::vector<double>& v) {
+  // Bounds far beyond any robot: a value outside them is a corrupt row,
+  // not a measurement (1e300 m would overflow what is computed from it).
+  constexpr double kMaxTimeS = 1e9, kMaxRowM = 1e3, kMaxRangeM = 1e4, kMaxBeaconId = 1e6;
+  const std::string dr = prefix + "_DR.txt";
+  ReadTable(dr, 3, [&](std::size_t line, const std::vector<double>& v) {
+    if (std::abs(v[0]) > kMaxTimeS) throw ParseError(dr, line, "time beyond 1e9 s");
+    if (std::abs(v[1]) > kMaxRowM) throw ParseError(dr, line, "distance beyond 1 km in one row");
+    if (std::abs(v[2]) > 2 * 3.14159265358979323846) {
+      throw ParseError(dr, line, "heading change beyond 2 pi in one row");
+    }
     d.odo_t_s.push_back(v[0]);
     d.odo_distance_m.push_back(v[1]);
     d.odo_dtheta_rad.push_back(v[2]);
@@ -60,18 +69,29 @@ PlazaData ReadPlaza(const std::string& prefix) {
   const std::string td = prefix + "_TD.txt";
   ReadTable(td, 4, [&](std::size_t line, const std::vector<double>& v) {
     if (v[3] < 0) throw ParseError(td, line, "negative range");
+    if (v[3] > kMaxRangeM) throw ParseError(td, line, "range beyond 10 km");
+    if (std::abs(v[0]) > kMaxTimeS) throw ParseError(td, line, "time beyond 1e9 s");
+    if (v[2] < 0 || v[2] > kMaxBeaconId || v[2] != std::floor(v[2])) {
+      throw ParseError(td, line, "beacon id is not a whole number in [0, 1e6]");
+    }
     if (!d.ranges.empty() && v[0] < d.ranges.back().t_s) ++d.unsorted_ranges;
     d.ranges.push_back({v[0], static_cast<int>(std::lround(v[2])), v[3]});
   });
   std::stable_sort(d.ranges.begin(), d.ranges.end(),
                    [](const PlazaRange& a, const PlazaRange& b) { return a.t_s < b.t_s; });
   if (std::filesystem::exists(prefix + "_GT.txt")) {
-    ReadTable(prefix + "_GT.txt", 4, [&](std::size_t, const std::vector<double>& v) {
+    const std::string gt = prefix + "_GT.txt";
+    ReadTable(gt, 4, [&](std::size_t line, const std::vector<double>& v) {
+      if (std::abs(v[0]) > kMaxTimeS) throw ParseError(gt, line, "time beyond 1e9 s");
       d.truth.push_back({SecondsToNs(v[0]), v[1], v[2], v[3]});
     });
   }
   if (std::filesystem::exists(prefix + "_TL.txt")) {
-    ReadTable(prefix + "_TL.txt", 3, [&](std::size_t, const std::vector<double>& v) {
+    const std::string tl = prefix + "_TL.txt";
+    ReadTable(tl, 3, [&](std::size_t line, const std::vector<double>& v) {
+      if (v[0] < 0 || v[0] > kMaxBeaconId || v[0] != std::floor(v[0])) {
+        throw ParseError(tl, line, "beacon id is not a whole number in [0, 1e6]");
+      }
       d.beacons[static_cast<int>(std::lround(v[0]))] = Eigen::Vector2d(v[1], v[2]);
     });
   }

@@ -216,6 +216,27 @@ TEST(PlazaReader, SortsRangesAndRejectsBadRows) {
   }
   testing::WriteText(p + "_TD.txt", "3.0 2 5 abc\n");
   EXPECT_THROW(ReadPlaza(p), ParseError);
+  // Finite but not a measurement: refused by file and line, not solved.
+  auto refused = [&](const std::string& file, const std::string& text, const std::string& what) {
+    testing::WriteText(p + "_TD.txt", "3.0 2 5 10.5\n");
+    testing::WriteText(p + "_TL.txt", "5 1.0 2.0\n");
+    testing::WriteText(p + file, text);
+    try {
+      ReadPlaza(p);
+      ADD_FAILURE() << text;
+    } catch (const ParseError& e) {
+      EXPECT_EQ(e.line(), 2u) << e.what();
+      EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(file), std::string::npos) << e.what();
+    }
+  };
+  refused("_TD.txt", "3.0 2 5 10.5\n4.0 2 5 1e300\n", "range beyond 10 km");
+  refused("_TD.txt", "3.0 2 5 10.5\n4.0 2 5.5 3\n", "beacon id");
+  refused("_TD.txt", "3.0 2 5 10.5\n4.0 2 1e300 3\n", "beacon id");
+  refused("_TL.txt", "5 1.0 2.0\n-6 3.0 4.0\n", "beacon id");
+  refused("_DR.txt", "  1.0\t 0.5\t 0.01\n  2.0\t 1e5\t 0.0\n", "distance beyond 1 km");
+  testing::WriteText(p + "_DR.txt", "  1.0\t 0.5\t 0.01\n");
+  refused("_TD.txt", "3.0 2 5 10.5\n1e12 2 5 3\n", "time beyond");
 }
 
 }  // namespace
