@@ -365,6 +365,28 @@ int RunBuild(const Args& args, bool refine) {
       n_fixes += AddFingerprintFixes(in.sessions.at(t.id), table, *locator, prior_map, sigma, &t);
     }
   }
+  // The radio map's grid over the walks (their dead reckoning; the solve
+  // moves them little) must fit: found now, not after an hour's solve.
+  if (!refine && !plaza) {
+    Eigen::Vector2d lo(1e300, 1e300), hi(-1e300, -1e300);
+    std::set<std::string> heard;
+    for (const Track& t : in.tracks) {
+      for (const Eigen::Vector2d& p : t.dr_xy_m) {
+        lo = lo.cwiseMin(p);
+        hi = hi.cwiseMax(p);
+      }
+      for (const TrackReading& rd : t.readings) heard.insert(rd.landmark);
+    }
+    FingerprintTableOptions fo;
+    fo.grid_m = grid_m;
+    if (lo.x() <= hi.x() &&
+        !(FingerprintGridValues(lo, hi, heard.size(), fo) <= kMaxFingerprintValues)) {
+      throw UsageError("--grid-m " + FormatG(grid_m) + ": the radio map over the walks (" +
+                       FormatG(hi.x() - lo.x()) + " x " + FormatG(hi.y() - lo.y()) + " m, " +
+                       std::to_string(heard.size()) + " APs) would hold more than 5e7 values: "
+                       "use a coarser --grid-m");
+    }
+  }
   MapBuildResult r;
   try {
     r = BuildMap(in.tracks, options, prior);

@@ -181,9 +181,9 @@ void WriteAll(const std::string& dir, const std::string& shown, const MapBuildRe
 }
 
 // The files one build owns in its folder; anything else there is the user's.
-const char* const kOwnedFiles[] = {"ekf_seed.json", "marks.csv",    "readings.csv",
+const char* const kOwnedFiles[] = {"ekf_seed.json", "marks.csv",      "readings.csv",
                                    "convergence.csv", "radio_map.json", "changes.json",
-                                   "summary.json",  "report.html"};
+                                   "summary.json",  "report.html",    "map.json"};
 
 }  // namespace
 
@@ -195,14 +195,26 @@ void WriteMapOutputs(const std::string& dir, const MapBuildResult& r,
   namespace fs = std::filesystem;
   EnsureDirectory(dir);
   std::error_code ec;
+  // What would make a move fail is refused before anything is written.
   if (fs::exists(dir + "/trajectories", ec) && !fs::is_directory(dir + "/trajectories", ec)) {
     throw UsageError(dir + "/trajectories: exists and is not a folder");
+  }
+  for (const char* name : kOwnedFiles) {
+    const fs::path p = fs::path(dir) / name;
+    if (fs::exists(fs::symlink_status(p, ec)) && fs::is_directory(fs::symlink_status(p, ec))) {
+      throw UsageError(p.string() + ": is a folder, where build-map writes a file");
+    }
+  }
+  // Folders left by a run that died (the lock is ours: no live run owns them).
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    const std::string n = e.path().filename().string();
+    if (n.rfind(".staging-", 0) == 0 || n.rfind(".previous-", 0) == 0) fs::remove_all(e.path(), ec);
   }
   // Everything is written into a staging folder first: a run that fails
   // part way (a full disk, a file in the way) leaves the previous build's
   // folder as it was, not half tonight's.
-  const std::string stage = dir + "/.staging-" + std::to_string(::getpid());
-  fs::remove_all(stage, ec);
+  const std::string pid = std::to_string(::getpid());
+  const std::string stage = dir + "/.staging-" + pid, previous = dir + "/.previous-" + pid;
   EnsureDirectory(stage);
   try {
     WriteAll(stage, dir, r, tracks, sessions, truth, summary, grid_m, extra);
@@ -210,29 +222,51 @@ void WriteMapOutputs(const std::string& dir, const MapBuildResult& r,
     fs::remove_all(stage, ec);
     throw;
   }
-  // Then moved in, map.json last: a reader that sees the new map sees the
-  // rest of the build with it. Files of the previous build this one did not
-  // write (changes.json without --prior-map, trajectories of sessions not
-  // in this run) are removed: they would read as part of this map.
-  try {
-    for (const char* name : kOwnedFiles) {
-      const std::string from = stage + "/" + name, to = dir + "/" + name;
-      if (fs::exists(from)) {
-        fs::rename(from, to);
-      } else {
-        fs::remove(to, ec);
+  // The user's own files inside trajectories/ (not a session's CSV) stay.
+  if (fs::is_directory(dir + "/trajectories", ec)) {
+    for (const auto& e : fs::directory_iterator(dir + "/trajectories", ec)) {
+      if (e.path().extension() != ".csv") {
+        fs::copy(e.path(), stage + "/trajectories/" + e.path().filename().string(),
+                 fs::copy_options::recursive | fs::copy_options::copy_symlinks, ec);
       }
     }
-    const std::string old = dir + "/.old-trajectories-" + std::to_string(::getpid());
-    fs::remove_all(old, ec);
-    if (fs::exists(dir + "/trajectories")) fs::rename(dir + "/trajectories", old);
-    fs::rename(stage + "/trajectories", dir + "/trajectories");
-    fs::remove_all(old, ec);
+  }
+  // Then moved in: the previous build's files go aside first, so that a
+  // failed move can put them back; map.json comes in last, so a reader that
+  // sees the new map sees the rest of the build with it. Files of the
+  // previous build this one did not write (changes.json without
+  // --prior-map, trajectories of sessions not in this run) are removed with
+  // the backup: they would read as part of this map.
+  // map.json is not set aside: the last rename replaces it atomically, and
+  // if that rename fails the previous map.json is still in place.
+  std::vector<std::string> names(std::begin(kOwnedFiles), std::end(kOwnedFiles) - 1);
+  names.push_back("trajectories");
+  std::vector<std::string> set_aside, moved_in;
+  try {
+    EnsureDirectory(previous);
+    for (const std::string& n : names) {
+      if (fs::exists(fs::symlink_status(dir + "/" + n))) {
+        fs::rename(dir + "/" + n, previous + "/" + n);
+        set_aside.push_back(n);
+      }
+    }
+    for (const std::string& n : names) {
+      if (fs::exists(fs::symlink_status(stage + "/" + n))) {
+        fs::rename(stage + "/" + n, dir + "/" + n);
+        moved_in.push_back(n);
+      }
+    }
     fs::rename(stage + "/map.json", dir + "/map.json");
   } catch (const fs::filesystem_error& e) {
+    // Undo: tonight's files out, the previous build's back.
+    for (const std::string& n : moved_in) fs::remove_all(dir + "/" + n, ec);
+    for (const std::string& n : set_aside) fs::rename(previous + "/" + n, dir + "/" + n, ec);
     fs::remove_all(stage, ec);
-    throw UsageError(dir + ": could not move the new build into place: " + e.what());
+    fs::remove_all(previous, ec);
+    throw UsageError(dir + ": could not move the new build into place (the previous one is "
+                     "kept): " + e.what());
   }
+  fs::remove_all(previous, ec);
   fs::remove_all(stage, ec);
 }
 

@@ -27,9 +27,11 @@ void WriteTrajectory(const std::string& path, const RefinedTrack& track,
 /// to the trajectories and the report; `extra` (may be empty) writes more
 /// files (changes.json) into the folder it is given. Everything is written
 /// into a staging folder inside `dir` first and moved in only when all of
-/// it was written (map.json last), so a failed run leaves the previous
-/// build as it was; the previous build's changes.json and trajectories that
-/// this one does not write are removed. @throws UsageError.
+/// it was written (the previous files set aside and put back if a move
+/// fails; map.json replaced last), so a failed run leaves the previous
+/// build as it was; the previous build's changes.json and session CSVs that
+/// this one does not write are removed (docs/map-format.md). @throws
+/// UsageError.
 void WriteMapOutputs(const std::string& dir, const MapBuildResult& result,
                      const std::vector<Track>& tracks,
                      const std::map<std::string, Session>& sessions, const GroundTruth* truth,

@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "iloc/core/errors.h"
+#include "iloc/core/wifi.h"
 #include "iloc/io/atomic_file.h"
 #include "json_file.h"
 
@@ -138,7 +139,7 @@ GroundTruth ReadGroundTruth(const std::string& path) {
   for (std::size_t i = 0; i < aps.size(); ++i) {
     const Fields a(aps[i], path, "aps[" + std::to_string(i) + "]");
     TrueAp ap;
-    ap.bssid = a.String("bssid");
+    ap.bssid = NormalizedBssid(a.String("bssid"));  // as sessions and maps key it
     ap.ssid = a.String("ssid");
     ap.x_m = a.Number("x_m");
     ap.y_m = a.Number("y_m");

@@ -10,6 +10,7 @@
 #include <string_view>
 
 #include "iloc/core/errors.h"
+#include "iloc/core/wifi.h"
 #include "iloc/io/atomic_file.h"
 #include "text_lines.h"
 
@@ -199,6 +200,7 @@ Session ReadIlcTrace(const std::string& path,
       r.bssid = std::string(f[3]);
       std::transform(r.bssid.begin(), r.bssid.end(), r.bssid.begin(),
                      [](unsigned char c) { return std::tolower(c); });
+      r.bssid = NormalizedBssid(std::move(r.bssid));
       r.rssi_dbm = rssi;
       r.freq_mhz = static_cast<int>(freq);
       r.last_seen_t_ns = last_seen_ms * kNsPerMillisecond;

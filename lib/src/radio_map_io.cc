@@ -1,6 +1,7 @@
 #include "iloc/io/radio_map_io.h"
 
 #include <cmath>
+#include <set>
 
 #include <nlohmann/json.hpp>
 
@@ -42,9 +43,11 @@ RadioDataset ReadRadioMapFile(const std::string& path) {
   RadioDataset t;
   t.name = internal::OptionalString(j, "name", path, path, "name");
   if (!j.contains("ap_ids") || !j["ap_ids"].is_array()) fail("ap_ids", "expected an array");
+  std::set<std::string> seen;
   for (const json& id : j["ap_ids"]) {
     if (!id.is_string()) fail("ap_ids", "expected strings");
     t.ap_ids.push_back(NormalizedBssid(id.get<std::string>()));  // as sessions key them
+    if (!seen.insert(t.ap_ids.back()).second) fail("ap_ids", "'" + t.ap_ids.back() + "' appears twice");
   }
   const std::size_t n = t.ap_ids.size();
   t.ap_xy.assign(n, std::nullopt);

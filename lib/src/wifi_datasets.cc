@@ -9,6 +9,7 @@
 #include <unordered_map>
 
 #include "iloc/core/errors.h"
+#include "iloc/core/wifi.h"
 #include "iloc/io/atomic_file.h"
 #include "text_lines.h"
 
@@ -177,6 +178,7 @@ RadioDataset ReadMannheim(const std::string& path, const std::string& ap_locatio
       if (parts[2] != "3") continue;  // ad-hoc devices are not APs
       std::string mac(key);
       for (char& c : mac) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+      mac = NormalizedBssid(std::move(mac));  // as sessions and maps key it
       auto [it, inserted] = index.emplace(mac, static_cast<int>(d.ap_ids.size()));
       if (inserted) d.ap_ids.push_back(mac);
       auto& acc = readings[it->second];
@@ -202,6 +204,7 @@ RadioDataset ReadMannheim(const std::string& path, const std::string& ap_locatio
       if (ys.empty()) throw ParseError(ap_locations, line, "expected 'MAC x y'");
       const double x = Number(xs, ap_locations, line, "x"), y = Number(ys, ap_locations, line, "y");
       for (char& c : mac) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+      mac = NormalizedBssid(std::move(mac));  // as sessions and maps key it
       auto it = index.find(mac);
       if (it == index.end()) {  // an AP never heard here: add it, unheard
         index[mac] = static_cast<int>(d.ap_ids.size());

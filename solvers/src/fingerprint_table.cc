@@ -8,9 +8,6 @@
 
 namespace iloc {
 
-namespace {
-constexpr double kMaxFingerprintCells = 4e6;
-}  // namespace
 
 bool FingerprintTableOptions::IsValid(std::string* error) const {
   auto fail = [&](const std::string& what) {
@@ -22,6 +19,13 @@ bool FingerprintTableOptions::IsValid(std::string* error) const {
   if (!std::isfinite(min_rssi_dbm)) return fail("min_rssi_dbm must be finite");
   if (!(max_reading_age_s >= 0)) return fail("max_reading_age_s must be >= 0");
   return true;
+}
+
+double FingerprintGridValues(const Eigen::Vector2d& lo, const Eigen::Vector2d& hi, std::size_t aps,
+                             const FingerprintTableOptions& o) {
+  const double cols = std::ceil((hi.x() - lo.x() + 2 * o.margin_m) / o.grid_m);
+  const double rows = std::ceil((hi.y() - lo.y() + 2 * o.margin_m) / o.grid_m);
+  return cols * rows * static_cast<double>(aps);
 }
 
 RadioDataset MakeFingerprintTable(const MapBuildResult& r,
@@ -52,10 +56,10 @@ RadioDataset MakeFingerprintTable(const MapBuildResult& r,
   y0 -= o.margin_m;
   const double cols = std::ceil((x1 + o.margin_m - x0) / o.grid_m);
   const double rows = std::ceil((y1 + o.margin_m - y0) / o.grid_m);
-  if (!(cols * rows <= kMaxFingerprintCells)) {
-    throw std::invalid_argument("radio map: " + std::to_string(cols) + " x " + std::to_string(rows) +
-                                " cells of " + std::to_string(o.grid_m) +
-                                " m is more than 4 million: use a coarser grid");
+  const double values = FingerprintGridValues({x0 + o.margin_m, y0 + o.margin_m}, {x1, y1}, n, o);
+  if (!(values <= kMaxFingerprintValues)) {
+    throw std::invalid_argument("radio map: " + std::to_string(cols * rows) + " cells x " +
+                                std::to_string(n) + " APs is more than 5e7 values: use a coarser grid");
   }
   const int nx = static_cast<int>(cols), ny = static_cast<int>(rows);
   auto centre = [&](int i, int j) {

@@ -1225,8 +1225,10 @@ MapBuildResult Builder::Run() {
         "no reading of the map's landmarks was used (" + std::to_string(prior_.map->aps.size()) +
         " in the map, " + std::to_string(res_.dropped.size()) + " landmark(s) left out; an empty "
         "map, a session without scans or away from the map, or every landmark too uncertain)";
-    // A floor plan still refines the walk: then it is only a warning.
-    if (prior_.require_readings && res_.summary.walkable_residuals == 0) {
+    // A floor plan or fingerprint fixes still tie the walk down: then it is
+    // only a warning.
+    if (prior_.require_readings && res_.summary.walkable_residuals == 0 &&
+        res_.summary.fix_residuals == 0) {
       res_.summary.message = what + ": the trajectory is not refined against the map";
     } else {
       res_.summary.warnings.push_back(what + ": the result is not tied to the map");

@@ -9,6 +9,11 @@
 #include "piecewise_path.h"
 
 namespace iloc {
+
+namespace {
+// Two marks at one time this close are one place marked twice.
+constexpr double kMaxSameTimeMarksApartM = 1.0;
+}  // namespace
 namespace {
 
 using internal::PathAt;
@@ -110,6 +115,17 @@ Track TrackFromSession(const Session& s, const TrackFromSessionOptions& o) {
       kept.resize(o.max_readings_per_scan);
     }
     for (const WifiReading* r : kept) readings.push_back({std::min(w.t_ns, r->last_seen_t_ns), r});
+  }
+  // Two marks at one time share a node; far apart, one of them is wrong.
+  for (std::size_t i = 1; i < s.marks.size(); ++i) {
+    const MarkedLocation &a = s.marks[i - 1], &b = s.marks[i];
+    const double apart = std::hypot(a.x_m - b.x_m, a.y_m - b.y_m);
+    if (a.t_ns == b.t_ns && apart > kMaxSameTimeMarksApartM) {
+      throw std::invalid_argument("session '" + s.id + "': marks " + std::to_string(i - 1) + " and " +
+                                  std::to_string(i) + " are at one time (t_ns " +
+                                  std::to_string(a.t_ns) + ") but " + std::to_string(apart) +
+                                  " m apart: one of them is wrong");
+    }
   }
   // Nodes: reading times merged within node_merge_s, and every mark (a
   // cluster holding a mark sits at the mark's time).

@@ -49,6 +49,16 @@ TEST(GroundTruthIo, RoundTrips) {
   EXPECT_EQ(t.sessions[0].trajectory[1].yaw_radians, -3.0);
 }
 
+// A truth file's AP ids are keyed as sessions and maps key them, so an
+// upper-case MAC still scores against the map's lower-case one.
+TEST(GroundTruthIo, ApBssidsAreKeyedAsSessionsKeyThem) {
+  testing::TempDir dir("gt_case");
+  GroundTruth t = SmallTruth();
+  t.aps[0].bssid = "02-1C-00-00-00-01";
+  WriteGroundTruth(dir.File("truth.json"), t);
+  EXPECT_EQ(ReadGroundTruth(dir.File("truth.json")).aps.at(0).bssid, "02:1c:00:00:00:01");
+}
+
 TEST(GroundTruthIo, RejectsBadFieldsNamingThem) {
   testing::TempDir dir("gtbad");
   const std::string path = dir.File("truth.json");

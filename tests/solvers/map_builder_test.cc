@@ -565,6 +565,10 @@ TEST(MapBuilder, RejectsInvalidOptionsAndTracks) {
   fo.grid_m = 0;
   EXPECT_FALSE(fo.IsValid(&error));
   EXPECT_THROW(MakeFingerprintTable(MapBuildResult(), {}, fo), std::invalid_argument);
+  // The size build-map checks before it solves: (10 + 2 x 5) / 1 cells a side, 3 APs.
+  FingerprintTableOptions one_m;
+  one_m.grid_m = 1;
+  EXPECT_DOUBLE_EQ(FingerprintGridValues({0, 0}, {10, 10}, 3, one_m), 20.0 * 20.0 * 3.0);
   // A walk over 10 km at 1 m cells would be 1e8 cells times every AP.
   MapBuildResult wide;
   wide.map.aps.resize(1);
@@ -622,6 +626,14 @@ TEST(TrackFromSession, NodesAtMarksAndCovariancesFromTheSteps) {
   }
   EXPECT_GT(longest, shortest);
   EXPECT_GT(longest_trace, shortest_trace);
+  // Marked at one time but 2 m apart: one mark is wrong, and it is said.
+  s.marks[2].x_m += 1.5;
+  try {
+    TrackFromSession(s, o);
+    ADD_FAILURE() << "contradictory marks accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("marks 1 and 2 are at one time"), std::string::npos) << e.what();
+  }
 }
 
 // Plaza: each odometry row adds its along-track (distance sigma) and

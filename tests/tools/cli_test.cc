@@ -965,7 +965,7 @@ TEST(Cli, BuildMapOnPlaza1EstimatesTheRangeCalibration) {
   ASSERT_EQ(r.code, 0) << r.err;
   const nlohmann::json j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["aps"], 4);
-  EXPECT_LT(j["trajectory_rmse_aligned_m"].get<double>(), 0.25);  // measured 0.213
+  EXPECT_LT(j["trajectory_rmse_aligned_m"].get<double>(), 0.25);  // measured 0.222
   EXPECT_LT(j["landmark_rmse_aligned_m"].get<double>(), 0.25);    // measured 0.194
   EXPECT_NEAR(j["range_scale"].get<double>(), 1.065, 0.01);
   // Most of the landmark error is a scale: the odometry's (about 0.4 %
@@ -1053,12 +1053,25 @@ TEST(Cli, NightlyRunsReportMovedAndRemovedApsAndLockTheirFolder) {
   EXPECT_EQ(testing::ReadText(dir.File("map2/summary.json")), summary2);
   EXPECT_TRUE(std::filesystem::exists(dir.File("map2/changes.json")));
   std::filesystem::remove(dir.File("map2/trajectories"));
+  // A folder where a file goes: refused before anything moves.
+  std::filesystem::remove(dir.File("map2/radio_map.json"));
+  std::filesystem::create_directories(dir.File("map2/radio_map.json/x"));
+  r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map2") + " --quiet", dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("radio_map.json: is a folder"), std::string::npos) << r.err;
+  EXPECT_EQ(testing::ReadText(dir.File("map2/map.json")), map2);
+  EXPECT_EQ(testing::ReadText(dir.File("map2/summary.json")), summary2);
+  std::filesystem::remove_all(dir.File("map2/radio_map.json"));
+  // A user's own file inside trajectories/ survives the folder's replacement.
+  std::filesystem::create_directories(dir.File("map2/trajectories"));
+  testing::WriteText(dir.File("map2/trajectories/notes.txt"), "mine\n");
   r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map2") + " --quiet", dir);
   ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(testing::ReadText(dir.File("map2/trajectories/notes.txt")), "mine\n");
   EXPECT_EQ(testing::ReadText(dir.File("map2/map.json")), testing::ReadText(dir.File("map1/map.json")));
   EXPECT_FALSE(std::filesystem::exists(dir.File("map2/changes.json")));
   for (const auto& e : std::filesystem::directory_iterator(dir.File("map2"))) {
-    EXPECT_EQ(e.path().filename().string().rfind(".staging", 0), std::string::npos) << e.path();
+    EXPECT_NE(e.path().filename().string()[0], '.') << e.path();  // no staging or backup left
   }
 }
 

@@ -29,8 +29,15 @@ struct FingerprintTableOptions {
 /// reference device's scale (device offsets removed). AP positions are the
 /// map's. `sessions` by id: the recordings behind `result.tracks` (cells
 /// along the walks only for those given).
+/// The predicted grid's size for walks within the box [lo, hi] (m): cells x
+/// APs values, each a double. Above kMaxFingerprintValues (400 MB) the table
+/// is refused: build-map checks it on the dead reckoning before solving.
+constexpr double kMaxFingerprintValues = 5e7;
+double FingerprintGridValues(const Eigen::Vector2d& lo, const Eigen::Vector2d& hi, std::size_t aps,
+                             const FingerprintTableOptions& options);
+
 /// @throws std::invalid_argument for invalid options or a grid of more than
-/// 4 million cells.
+/// kMaxFingerprintValues values.
 RadioDataset MakeFingerprintTable(const MapBuildResult& result,
                                   const std::map<std::string, Session>& sessions,
                                   const FingerprintTableOptions& options = {});

@@ -264,7 +264,8 @@ struct PriorMap {
   double release_min_move_m = 3.0;
   double release_mahalanobis2 = 13.8;
   /// Session refinement: when no reading of the map's landmarks is used and
-  /// no floor plan holds the walk either, the solution is not usable (else
+  /// neither a floor plan nor fingerprint fixes hold the walk, the solution
+  /// is not usable (else
   /// only a warning: a nightly run may walk somewhere new).
   bool require_readings = false;
 
