@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <map>
 #include <memory>
 #include <set>
 #include <sstream>
@@ -369,21 +370,27 @@ int RunBuild(const Args& args, bool refine) {
   // moves them little) must fit: found now, not after an hour's solve.
   if (!refine && !plaza) {
     Eigen::Vector2d lo(1e300, 1e300), hi(-1e300, -1e300);
-    std::set<std::string> heard;
+    std::map<std::string, std::size_t> readings;
     for (const Track& t : in.tracks) {
       for (const Eigen::Vector2d& p : t.dr_xy_m) {
         lo = lo.cwiseMin(p);
         hi = hi.cwiseMax(p);
       }
-      for (const TrackReading& rd : t.readings) heard.insert(rd.landmark);
+      for (const TrackReading& rd : t.readings) ++readings[rd.landmark];
+    }
+    // The APs the map can hold: those read often enough to be solved for.
+    std::set<std::string> heard;
+    for (const auto& [id, n] : readings) {
+      if (n >= options.min_readings) heard.insert(id);
     }
     FingerprintTableOptions fo;
     fo.grid_m = grid_m;
     if (lo.x() <= hi.x() &&
-        !(FingerprintGridValues(lo, hi, heard.size(), fo) <= kMaxFingerprintValues)) {
+        (!(FingerprintGridValues(lo, hi, heard.size(), fo) <= kMaxFingerprintValues) ||
+         !(FingerprintGridValues(lo, hi, 1, fo) <= kMaxFingerprintCells))) {
       throw UsageError("--grid-m " + FormatG(grid_m) + ": the radio map over the walks (" +
                        FormatG(hi.x() - lo.x()) + " x " + FormatG(hi.y() - lo.y()) + " m, " +
-                       std::to_string(heard.size()) + " APs) would hold more than 5e7 values: "
+                       std::to_string(heard.size()) + " APs) would hold more than 4e6 cells or 5e7 values: "
                        "use a coarser --grid-m");
     }
   }

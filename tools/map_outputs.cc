@@ -1,6 +1,10 @@
 #include "map_outputs.h"
 
 #include <algorithm>
+#include <cerrno>
+#include <csignal>
+#include <cstdlib>
+#include <memory>
 #include <cstdio>
 #include <filesystem>
 #include <functional>
@@ -180,10 +184,92 @@ void WriteAll(const std::string& dir, const std::string& shown, const MapBuildRe
   }
 }
 
-// The files one build owns in its folder; anything else there is the user's.
+// The files one build owns in its folder, map.json last; anything else there
+// is the user's (inside trajectories/, the .csv files are the build's).
 const char* const kOwnedFiles[] = {"ekf_seed.json", "marks.csv",      "readings.csv",
                                    "convergence.csv", "radio_map.json", "changes.json",
                                    "summary.json",  "report.html",    "map.json"};
+
+namespace fs = std::filesystem;
+
+bool Exists(const fs::path& p) {
+  std::error_code ec;
+  return fs::exists(fs::symlink_status(p, ec));
+}
+
+// A journal of one move-in: each replaced or removed file's previous version
+// is hard-linked (else copied) into `backup` first, so a failure part way can
+// put the previous build back, file by file. Every path in DIR exists
+// throughout (each replacement is one rename).
+class MoveIn {
+ public:
+  MoveIn(fs::path dir, fs::path backup) : dir_(std::move(dir)), backup_(std::move(backup)) {
+    fs::create_directories(backup_ / "trajectories");
+  }
+  // rel (relative to DIR) gets `from`'s contents; from == "" removes it.
+  void Put(const fs::path& rel, const fs::path& from) {
+    const fs::path to = dir_ / rel;
+    const bool had = Exists(to);
+    if (had) {
+      std::error_code ec;
+      fs::create_hard_link(to, backup_ / rel, ec);
+      if (ec) fs::copy_file(to, backup_ / rel, fs::copy_options::overwrite_existing);
+    }
+    done_.push_back({rel, had});
+    if (from.empty()) {
+      fs::remove(to);
+    } else {
+      fs::rename(from, to);
+    }
+  }
+  // Puts the previous build back; false if some file could not be.
+  bool Undo() {
+    bool all = true;
+    for (auto it = done_.rbegin(); it != done_.rend(); ++it) {
+      std::error_code ec;
+      if (it->second) {
+        fs::rename(backup_ / it->first, dir_ / it->first, ec);
+      } else {
+        fs::remove(dir_ / it->first, ec);
+      }
+      all = all && !ec;
+    }
+    return all;
+  }
+
+ private:
+  fs::path dir_, backup_;
+  std::vector<std::pair<fs::path, bool>> done_;  // (file, had a previous version)
+};
+
+// Staging and backup folders left in `dir` by runs that died (pid not alive).
+// One that died while moving in (its staged map.json not yet moved) had
+// replaced part of the previous build: its backups are put back first.
+void RecoverDeadRuns(const fs::path& dir) {
+  std::error_code ec;
+  std::vector<fs::path> found;
+  for (const auto& e : fs::directory_iterator(dir, ec)) found.push_back(e.path());
+  for (const fs::path& p : found) {
+    const std::string n = p.filename().string();
+    const bool staging = n.rfind(".staging-", 0) == 0, backup = n.rfind(".previous-", 0) == 0;
+    if (!staging && !backup) continue;
+    const long pid = std::atol(n.substr(n.find('-') + 1).c_str());
+    if (pid > 0 && (::kill(static_cast<pid_t>(pid), 0) == 0 || errno == EPERM)) continue;  // live
+    if (backup && Exists(dir / (".staging-" + std::to_string(pid)) / "map.json")) {
+      for (const auto& e : fs::recursive_directory_iterator(p, ec)) {
+        if (!e.is_regular_file(ec)) continue;
+        fs::rename(e.path(), dir / fs::relative(e.path(), p, ec), ec);
+      }
+    }
+  }
+  for (const fs::path& p : found) {
+    const std::string n = p.filename().string();
+    if (n.rfind(".staging-", 0) != 0 && n.rfind(".previous-", 0) != 0) continue;
+    const long pid = std::atol(n.substr(n.find('-') + 1).c_str());
+    if (pid > 0 && (::kill(static_cast<pid_t>(pid), 0) == 0 || errno == EPERM)) continue;
+    fs::remove_all(p, ec);
+  }
+}
 
 }  // namespace
 
@@ -192,81 +278,64 @@ void WriteMapOutputs(const std::string& dir, const MapBuildResult& r,
                      const std::map<std::string, Session>& sessions, const GroundTruth* truth,
                      const nlohmann::json& summary, double grid_m,
                      const std::function<void(const std::string&)>& extra) {
-  namespace fs = std::filesystem;
   EnsureDirectory(dir);
   std::error_code ec;
   // What would make a move fail is refused before anything is written.
-  if (fs::exists(dir + "/trajectories", ec) && !fs::is_directory(dir + "/trajectories", ec)) {
+  if (Exists(dir + "/trajectories") && !fs::is_directory(dir + "/trajectories", ec)) {
     throw UsageError(dir + "/trajectories: exists and is not a folder");
   }
-  for (const char* name : kOwnedFiles) {
-    const fs::path p = fs::path(dir) / name;
-    if (fs::exists(fs::symlink_status(p, ec)) && fs::is_directory(fs::symlink_status(p, ec))) {
-      throw UsageError(p.string() + ": is a folder, where build-map writes a file");
+  EnsureDirectory(dir + "/trajectories");
+  std::vector<fs::path> names;  // map.json last
+  for (const RefinedTrack& t : r.tracks) names.push_back(fs::path("trajectories") / (t.id + ".csv"));
+  for (const char* name : kOwnedFiles) names.push_back(name);
+  std::vector<fs::path> stale;  // session CSVs of an earlier build
+  for (const auto& e : fs::directory_iterator(dir + "/trajectories", ec)) {
+    const fs::path rel = fs::path("trajectories") / e.path().filename();
+    if (e.path().extension() == ".csv" && std::find(names.begin(), names.end(), rel) == names.end()) {
+      stale.push_back(rel);
     }
   }
-  // Folders left by a run that died (the lock is ours: no live run owns them).
-  for (const auto& e : fs::directory_iterator(dir, ec)) {
-    const std::string n = e.path().filename().string();
-    if (n.rfind(".staging-", 0) == 0 || n.rfind(".previous-", 0) == 0) fs::remove_all(e.path(), ec);
+  for (const fs::path& rel : names) {
+    const fs::path p = fs::path(dir) / rel;
+    if (Exists(p) && !fs::is_regular_file(fs::symlink_status(p, ec)) && !fs::is_symlink(fs::symlink_status(p, ec))) {
+      throw UsageError(p.string() + ": is not a file, where build-map writes one");
+    }
   }
+  RecoverDeadRuns(dir);
   // Everything is written into a staging folder first: a run that fails
   // part way (a full disk, a file in the way) leaves the previous build's
   // folder as it was, not half tonight's.
   const std::string pid = std::to_string(::getpid());
-  const std::string stage = dir + "/.staging-" + pid, previous = dir + "/.previous-" + pid;
-  EnsureDirectory(stage);
+  const fs::path stage = dir + "/.staging-" + pid, backup = dir + "/.previous-" + pid;
+  EnsureDirectory(stage.string());
   try {
-    WriteAll(stage, dir, r, tracks, sessions, truth, summary, grid_m, extra);
+    WriteAll(stage.string(), dir, r, tracks, sessions, truth, summary, grid_m, extra);
   } catch (...) {
     fs::remove_all(stage, ec);
     throw;
   }
-  // The user's own files inside trajectories/ (not a session's CSV) stay.
-  if (fs::is_directory(dir + "/trajectories", ec)) {
-    for (const auto& e : fs::directory_iterator(dir + "/trajectories", ec)) {
-      if (e.path().extension() != ".csv") {
-        fs::copy(e.path(), stage + "/trajectories/" + e.path().filename().string(),
-                 fs::copy_options::recursive | fs::copy_options::copy_symlinks, ec);
-      }
-    }
-  }
-  // Then moved in: the previous build's files go aside first, so that a
-  // failed move can put them back; map.json comes in last, so a reader that
-  // sees the new map sees the rest of the build with it. Files of the
-  // previous build this one did not write (changes.json without
-  // --prior-map, trajectories of sessions not in this run) are removed with
-  // the backup: they would read as part of this map.
-  // map.json is not set aside: the last rename replaces it atomically, and
-  // if that rename fails the previous map.json is still in place.
-  std::vector<std::string> names(std::begin(kOwnedFiles), std::end(kOwnedFiles) - 1);
-  names.push_back("trajectories");
-  std::vector<std::string> set_aside, moved_in;
+  // Then moved in, one rename per file, map.json last: a reader always finds
+  // every file, and one that sees the new map sees the rest of the build
+  // with it. Files of the previous build this one did not write
+  // (changes.json without --prior-map, CSVs of sessions not in this run) are
+  // removed: they would read as part of this map.
+  std::unique_ptr<MoveIn> move;
   try {
-    EnsureDirectory(previous);
-    for (const std::string& n : names) {
-      if (fs::exists(fs::symlink_status(dir + "/" + n))) {
-        fs::rename(dir + "/" + n, previous + "/" + n);
-        set_aside.push_back(n);
-      }
+    move = std::make_unique<MoveIn>(dir, backup);
+    for (const fs::path& rel : stale) move->Put(rel, "");
+    for (const fs::path& rel : names) {
+      const bool made = Exists(stage / rel);
+      if (made || Exists(fs::path(dir) / rel)) move->Put(rel, made ? stage / rel : fs::path());
     }
-    for (const std::string& n : names) {
-      if (fs::exists(fs::symlink_status(stage + "/" + n))) {
-        fs::rename(stage + "/" + n, dir + "/" + n);
-        moved_in.push_back(n);
-      }
-    }
-    fs::rename(stage + "/map.json", dir + "/map.json");
-  } catch (const fs::filesystem_error& e) {
-    // Undo: tonight's files out, the previous build's back.
-    for (const std::string& n : moved_in) fs::remove_all(dir + "/" + n, ec);
-    for (const std::string& n : set_aside) fs::rename(previous + "/" + n, dir + "/" + n, ec);
+  } catch (const std::exception& e) {
+    const bool restored = move == nullptr || move->Undo();
     fs::remove_all(stage, ec);
-    fs::remove_all(previous, ec);
-    throw UsageError(dir + ": could not move the new build into place (the previous one is "
-                     "kept): " + e.what());
+    if (restored) fs::remove_all(backup, ec);
+    throw UsageError(dir + ": could not move the new build into place (" + e.what() + "); " +
+                     (restored ? std::string("the previous build is kept")
+                               : "the previous build's files are in " + backup.string()));
   }
-  fs::remove_all(previous, ec);
+  fs::remove_all(backup, ec);
   fs::remove_all(stage, ec);
 }
 

@@ -57,9 +57,9 @@ RadioDataset MakeFingerprintTable(const MapBuildResult& r,
   const double cols = std::ceil((x1 + o.margin_m - x0) / o.grid_m);
   const double rows = std::ceil((y1 + o.margin_m - y0) / o.grid_m);
   const double values = FingerprintGridValues({x0 + o.margin_m, y0 + o.margin_m}, {x1, y1}, n, o);
-  if (!(values <= kMaxFingerprintValues)) {
+  if (!(values <= kMaxFingerprintValues) || !(cols * rows <= kMaxFingerprintCells)) {
     throw std::invalid_argument("radio map: " + std::to_string(cols * rows) + " cells x " +
-                                std::to_string(n) + " APs is more than 5e7 values: use a coarser grid");
+                                std::to_string(n) + " APs is more than 4e6 cells or 5e7 values: use a coarser grid");
   }
   const int nx = static_cast<int>(cols), ny = static_cast<int>(rows);
   auto centre = [&](int i, int j) {

@@ -9,12 +9,10 @@
 #include "piecewise_path.h"
 
 namespace iloc {
-
 namespace {
 // Two marks at one time this close are one place marked twice.
 constexpr double kMaxSameTimeMarksApartM = 1.0;
-}  // namespace
-namespace {
+
 
 using internal::PathAt;
 
@@ -117,11 +115,15 @@ Track TrackFromSession(const Session& s, const TrackFromSessionOptions& o) {
     for (const WifiReading* r : kept) readings.push_back({std::min(w.t_ns, r->last_seen_t_ns), r});
   }
   // Two marks at one time share a node; far apart, one of them is wrong.
-  for (std::size_t i = 1; i < s.marks.size(); ++i) {
-    const MarkedLocation &a = s.marks[i - 1], &b = s.marks[i];
+  for (std::size_t first = 0, i = 1; i < s.marks.size(); ++i) {
+    if (s.marks[i].t_ns != s.marks[first].t_ns) {
+      first = i;
+      continue;
+    }
+    const MarkedLocation &a = s.marks[first], &b = s.marks[i];
     const double apart = std::hypot(a.x_m - b.x_m, a.y_m - b.y_m);
-    if (a.t_ns == b.t_ns && apart > kMaxSameTimeMarksApartM) {
-      throw std::invalid_argument("session '" + s.id + "': marks " + std::to_string(i - 1) + " and " +
+    if (apart > kMaxSameTimeMarksApartM) {
+      throw std::invalid_argument("session '" + s.id + "': marks " + std::to_string(first) + " and " +
                                   std::to_string(i) + " are at one time (t_ns " +
                                   std::to_string(a.t_ns) + ") but " + std::to_string(apart) +
                                   " m apart: one of them is wrong");

@@ -236,7 +236,8 @@ TEST(PlazaReader, SortsRangesAndRejectsBadRows) {
   refused("_TL.txt", "5 1.0 2.0\n-6 3.0 4.0\n", "beacon id");
   refused("_DR.txt", "  1.0\t 0.5\t 0.01\n  2.0\t 1e5\t 0.0\n", "distance beyond 1 km");
   testing::WriteText(p + "_DR.txt", "  1.0\t 0.5\t 0.01\n");
-  refused("_TD.txt", "3.0 2 5 10.5\n1e12 2 5 3\n", "time beyond");
+  refused("_TD.txt", "3.0 2 5 10.5\n1e12 2 5 3\n", "time outside");
+  refused("_TD.txt", "3.0 2 5 10.5\n-9e9 2 5 3\n", "time outside");
   // Unix seconds are times, not corrupt rows.
   testing::WriteText(p + "_DR.txt", "  1.7e9\t 0.5\t 0.01\n  1.7e9\t 0.5\t 0.0\n");
   testing::WriteText(p + "_TD.txt", "1.7e9 2 5 10.5\n");

@@ -1058,16 +1058,28 @@ TEST(Cli, NightlyRunsReportMovedAndRemovedApsAndLockTheirFolder) {
   std::filesystem::create_directories(dir.File("map2/radio_map.json/x"));
   r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map2") + " --quiet", dir);
   EXPECT_EQ(r.code, 1);
-  EXPECT_NE(r.err.find("radio_map.json: is a folder"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("radio_map.json: is not a file"), std::string::npos) << r.err;
   EXPECT_EQ(testing::ReadText(dir.File("map2/map.json")), map2);
   EXPECT_EQ(testing::ReadText(dir.File("map2/summary.json")), summary2);
   std::filesystem::remove_all(dir.File("map2/radio_map.json"));
   // A user's own file inside trajectories/ survives the folder's replacement.
   std::filesystem::create_directories(dir.File("map2/trajectories"));
   testing::WriteText(dir.File("map2/trajectories/notes.txt"), "mine\n");
+  // Leftovers of a run that died are removed; a live run's (pid 1) are not.
+  for (const char* d : {"map2/.staging-999999999", "map2/.previous-999999999", "map2/.staging-1"}) {
+    std::filesystem::create_directories(dir.File(d));
+  }
+  testing::WriteText(dir.File("map2/.staging-999999999/map.json"), "{}\n");
+  testing::WriteText(dir.File("map2/.previous-999999999/report.html"), "old\n");
+  testing::WriteText(dir.File("map2/.staging-1/map.json"), "{}\n");
+  ASSERT_TRUE(std::filesystem::exists(dir.File("map2/.staging-999999999/map.json")));
   r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map2") + " --quiet", dir);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_EQ(testing::ReadText(dir.File("map2/trajectories/notes.txt")), "mine\n");
+  EXPECT_FALSE(std::filesystem::exists(dir.File("map2/.staging-999999999")));
+  EXPECT_FALSE(std::filesystem::exists(dir.File("map2/.previous-999999999")));
+  EXPECT_TRUE(std::filesystem::exists(dir.File("map2/.staging-1/map.json")));
+  std::filesystem::remove_all(dir.File("map2/.staging-1"));
   EXPECT_EQ(testing::ReadText(dir.File("map2/map.json")), testing::ReadText(dir.File("map1/map.json")));
   EXPECT_FALSE(std::filesystem::exists(dir.File("map2/changes.json")));
   for (const auto& e : std::filesystem::directory_iterator(dir.File("map2"))) {

@@ -33,11 +33,12 @@ struct FingerprintTableOptions {
 /// APs values, each a double. Above kMaxFingerprintValues (400 MB) the table
 /// is refused: build-map checks it on the dead reckoning before solving.
 constexpr double kMaxFingerprintValues = 5e7;
+constexpr double kMaxFingerprintCells = 4e6;  ///< each a sample with a name, whatever the APs
 double FingerprintGridValues(const Eigen::Vector2d& lo, const Eigen::Vector2d& hi, std::size_t aps,
                              const FingerprintTableOptions& options);
 
 /// @throws std::invalid_argument for invalid options or a grid of more than
-/// kMaxFingerprintValues values.
+/// kMaxFingerprintCells cells or kMaxFingerprintValues values.
 RadioDataset MakeFingerprintTable(const MapBuildResult& result,
                                   const std::map<std::string, Session>& sessions,
                                   const FingerprintTableOptions& options = {});
