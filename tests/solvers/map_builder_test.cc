@@ -12,6 +12,7 @@
 #include "iloc/core/errors.h"
 #include "iloc/io/map_io.h"
 #include "iloc/io/plaza_reader.h"
+#include "iloc/io/radio_map_io.h"
 #include "iloc/io/session_io.h"
 #include "iloc/solvers/fingerprint_table.h"
 #include "iloc/solvers/map_changes.h"
@@ -665,6 +666,29 @@ TEST(TrackFromPlaza, OdometryCovarianceIsTheRowsNoise) {
   }
   EXPECT_NEAR(t.dr_xy_m.back().x(), 5.0, 1e-9);
   EXPECT_EQ(t.readings.size(), 3u);
+}
+
+// A radio map's AP ids are keyed as sessions key them; two spellings of one
+// MAC are one id twice, refused by name.
+TEST(RadioMapFile, KeysMacsAsSessionsDoAndRefusesOneTwice) {
+  testing::TempDir dir("radiomap_ids");
+  RadioDataset t;
+  t.name = "t";
+  t.ap_ids = {"AA-BB-CC-00-11-22", "ap-lobby"};
+  t.ap_xy = {std::nullopt, std::nullopt};
+  WriteRadioMapFile(dir.File("r.json"), t);
+  const RadioDataset back = ReadRadioMapFile(dir.File("r.json"));
+  ASSERT_EQ(back.ap_ids.size(), 2u);
+  EXPECT_EQ(back.ap_ids[0], "aa:bb:cc:00:11:22");
+  EXPECT_EQ(back.ap_ids[1], "ap-lobby");
+  t.ap_ids = {"AA:BB:CC:00:11:22", "aa:bb:cc:00:11:22"};
+  WriteRadioMapFile(dir.File("twice.json"), t);
+  try {
+    ReadRadioMapFile(dir.File("twice.json"));
+    ADD_FAILURE() << "one MAC twice was read";
+  } catch (const ParseError& e) {
+    EXPECT_NE(std::string(e.what()).find("appears twice"), std::string::npos) << e.what();
+  }
 }
 
 TEST(MapBuilder, MapFileRoundTripKeepsEverything) {
