@@ -379,9 +379,12 @@ int RunBuild(const Args& args, bool refine) {
       for (const TrackReading& rd : t.readings) ++readings[rd.landmark];
     }
     // The APs the map can hold: those read often enough to be solved for.
+    // (A prior map's APs stay whatever their count.)
     std::set<std::string> heard;
     for (const auto& [id, n] : readings) {
-      if (n >= options.min_readings) heard.insert(id);
+      if (n >= options.min_readings || (prior.map != nullptr && prior.map->Find(id) != nullptr)) {
+        heard.insert(id);
+      }
     }
     FingerprintTableOptions fo;
     fo.grid_m = grid_m;

@@ -1,16 +1,13 @@
 #include "map_outputs.h"
 
 #include <algorithm>
-#include <cerrno>
-#include <csignal>
-#include <cstdlib>
-#include <memory>
 #include <cstdio>
 #include <filesystem>
 #include <functional>
 #include <iostream>
 #include <set>
 
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include "commands.h"
@@ -192,83 +189,14 @@ const char* const kOwnedFiles[] = {"ekf_seed.json", "marks.csv",      "readings.
 
 namespace fs = std::filesystem;
 
-bool Exists(const fs::path& p) {
+fs::file_status Status(const fs::path& p) {
   std::error_code ec;
-  return fs::exists(fs::symlink_status(p, ec));
+  return fs::symlink_status(p, ec);
 }
 
-// A journal of one move-in: each replaced or removed file's previous version
-// is hard-linked (else copied) into `backup` first, so a failure part way can
-// put the previous build back, file by file. Every path in DIR exists
-// throughout (each replacement is one rename).
-class MoveIn {
- public:
-  MoveIn(fs::path dir, fs::path backup) : dir_(std::move(dir)), backup_(std::move(backup)) {
-    fs::create_directories(backup_ / "trajectories");
-  }
-  // rel (relative to DIR) gets `from`'s contents; from == "" removes it.
-  void Put(const fs::path& rel, const fs::path& from) {
-    const fs::path to = dir_ / rel;
-    const bool had = Exists(to);
-    if (had) {
-      std::error_code ec;
-      fs::create_hard_link(to, backup_ / rel, ec);
-      if (ec) fs::copy_file(to, backup_ / rel, fs::copy_options::overwrite_existing);
-    }
-    done_.push_back({rel, had});
-    if (from.empty()) {
-      fs::remove(to);
-    } else {
-      fs::rename(from, to);
-    }
-  }
-  // Puts the previous build back; false if some file could not be.
-  bool Undo() {
-    bool all = true;
-    for (auto it = done_.rbegin(); it != done_.rend(); ++it) {
-      std::error_code ec;
-      if (it->second) {
-        fs::rename(backup_ / it->first, dir_ / it->first, ec);
-      } else {
-        fs::remove(dir_ / it->first, ec);
-      }
-      all = all && !ec;
-    }
-    return all;
-  }
-
- private:
-  fs::path dir_, backup_;
-  std::vector<std::pair<fs::path, bool>> done_;  // (file, had a previous version)
-};
-
-// Staging and backup folders left in `dir` by runs that died (pid not alive).
-// One that died while moving in (its staged map.json not yet moved) had
-// replaced part of the previous build: its backups are put back first.
-void RecoverDeadRuns(const fs::path& dir) {
-  std::error_code ec;
-  std::vector<fs::path> found;
-  for (const auto& e : fs::directory_iterator(dir, ec)) found.push_back(e.path());
-  for (const fs::path& p : found) {
-    const std::string n = p.filename().string();
-    const bool staging = n.rfind(".staging-", 0) == 0, backup = n.rfind(".previous-", 0) == 0;
-    if (!staging && !backup) continue;
-    const long pid = std::atol(n.substr(n.find('-') + 1).c_str());
-    if (pid > 0 && (::kill(static_cast<pid_t>(pid), 0) == 0 || errno == EPERM)) continue;  // live
-    if (backup && Exists(dir / (".staging-" + std::to_string(pid)) / "map.json")) {
-      for (const auto& e : fs::recursive_directory_iterator(p, ec)) {
-        if (!e.is_regular_file(ec)) continue;
-        fs::rename(e.path(), dir / fs::relative(e.path(), p, ec), ec);
-      }
-    }
-  }
-  for (const fs::path& p : found) {
-    const std::string n = p.filename().string();
-    if (n.rfind(".staging-", 0) != 0 && n.rfind(".previous-", 0) != 0) continue;
-    const long pid = std::atol(n.substr(n.find('-') + 1).c_str());
-    if (pid > 0 && (::kill(static_cast<pid_t>(pid), 0) == 0 || errno == EPERM)) continue;
-    fs::remove_all(p, ec);
-  }
+bool IsFileOrLink(const fs::path& p) {
+  const fs::file_status st = Status(p);
+  return fs::is_regular_file(st) || fs::is_symlink(st);
 }
 
 }  // namespace
@@ -280,33 +208,40 @@ void WriteMapOutputs(const std::string& dir, const MapBuildResult& r,
                      const std::function<void(const std::string&)>& extra) {
   EnsureDirectory(dir);
   std::error_code ec;
-  // What would make a move fail is refused before anything is written.
-  if (Exists(dir + "/trajectories") && !fs::is_directory(dir + "/trajectories", ec)) {
-    throw UsageError(dir + "/trajectories: exists and is not a folder");
+  const fs::path trajectories = fs::path(dir) / "trajectories";
+  // What would make a move fail is refused before anything is written: a
+  // folder where a file goes, trajectories/ not a folder or on another
+  // filesystem than DIR (a rename cannot cross one).
+  if (fs::exists(Status(trajectories)) && !fs::is_directory(trajectories, ec)) {
+    throw UsageError(trajectories.string() + ": exists and is not a folder");
   }
-  EnsureDirectory(dir + "/trajectories");
+  EnsureDirectory(trajectories.string());
+  struct stat a {}, b {};
+  if (::stat(dir.c_str(), &a) == 0 && ::stat(trajectories.c_str(), &b) == 0 && a.st_dev != b.st_dev) {
+    throw UsageError(trajectories.string() + ": is on another filesystem than " + dir +
+                     " (build-map moves its files in by renaming them)");
+  }
   std::vector<fs::path> names;  // map.json last
   for (const RefinedTrack& t : r.tracks) names.push_back(fs::path("trajectories") / (t.id + ".csv"));
   for (const char* name : kOwnedFiles) names.push_back(name);
-  std::vector<fs::path> stale;  // session CSVs of an earlier build
-  for (const auto& e : fs::directory_iterator(dir + "/trajectories", ec)) {
-    const fs::path rel = fs::path("trajectories") / e.path().filename();
-    if (e.path().extension() == ".csv" && std::find(names.begin(), names.end(), rel) == names.end()) {
-      stale.push_back(rel);
-    }
-  }
   for (const fs::path& rel : names) {
     const fs::path p = fs::path(dir) / rel;
-    if (Exists(p) && !fs::is_regular_file(fs::symlink_status(p, ec)) && !fs::is_symlink(fs::symlink_status(p, ec))) {
+    if (fs::exists(Status(p)) && !IsFileOrLink(p)) {
       throw UsageError(p.string() + ": is not a file, where build-map writes one");
     }
   }
-  RecoverDeadRuns(dir);
+  // Staging folders of runs that died: the folder's lock is ours, so no
+  // live run owns any of them (a legacy .previous-* too).
+  std::vector<fs::path> leftovers;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    const std::string n = e.path().filename().string();
+    if (n.rfind(".staging-", 0) == 0 || n.rfind(".previous-", 0) == 0) leftovers.push_back(e.path());
+  }
+  for (const fs::path& p : leftovers) fs::remove_all(p, ec);
   // Everything is written into a staging folder first: a run that fails
-  // part way (a full disk, a file in the way) leaves the previous build's
-  // folder as it was, not half tonight's.
-  const std::string pid = std::to_string(::getpid());
-  const fs::path stage = dir + "/.staging-" + pid, backup = dir + "/.previous-" + pid;
+  // while writing (a full disk, an unwritable file) leaves the previous
+  // build's folder as it was, not half tonight's.
+  const fs::path stage = dir + "/.staging-" + std::to_string(::getpid());
   EnsureDirectory(stage.string());
   try {
     WriteAll(stage.string(), dir, r, tracks, sessions, truth, summary, grid_m, extra);
@@ -314,28 +249,37 @@ void WriteMapOutputs(const std::string& dir, const MapBuildResult& r,
     fs::remove_all(stage, ec);
     throw;
   }
-  // Then moved in, one rename per file, map.json last: a reader always finds
-  // every file, and one that sees the new map sees the rest of the build
-  // with it. Files of the previous build this one did not write
-  // (changes.json without --prior-map, CSVs of sessions not in this run) are
-  // removed: they would read as part of this map.
-  std::unique_ptr<MoveIn> move;
+  // Then moved in, one rename per file (so every file is always there),
+  // map.json last: a reader that sees the new map sees the rest of the build
+  // with it. Then the previous build's files this one did not write
+  // (changes.json without --prior-map, CSVs of sessions not in this run)
+  // are removed: they would read as part of this map.
+  std::vector<std::string> moved;
   try {
-    move = std::make_unique<MoveIn>(dir, backup);
-    for (const fs::path& rel : stale) move->Put(rel, "");
     for (const fs::path& rel : names) {
-      const bool made = Exists(stage / rel);
-      if (made || Exists(fs::path(dir) / rel)) move->Put(rel, made ? stage / rel : fs::path());
+      if (fs::exists(Status(stage / rel))) {
+        fs::rename(stage / rel, fs::path(dir) / rel);
+        moved.push_back(rel.string());
+      }
     }
-  } catch (const std::exception& e) {
-    const bool restored = move == nullptr || move->Undo();
+  } catch (const fs::filesystem_error& e) {
     fs::remove_all(stage, ec);
-    if (restored) fs::remove_all(backup, ec);
-    throw UsageError(dir + ": could not move the new build into place (" + e.what() + "); " +
-                     (restored ? std::string("the previous build is kept")
-                               : "the previous build's files are in " + backup.string()));
+    std::string which;
+    for (const std::string& m : moved) which += (which.empty() ? "" : ", ") + m;
+    throw UsageError(dir + ": could not move the new build in (" + e.what() +
+                     "); the folder is partly updated: new " + (which.empty() ? "none" : which));
   }
-  fs::remove_all(backup, ec);
+  for (const char* name : kOwnedFiles) {
+    const fs::path p = fs::path(dir) / name;
+    if (std::find(moved.begin(), moved.end(), name) == moved.end() && IsFileOrLink(p)) fs::remove(p, ec);
+  }
+  for (const auto& e : fs::directory_iterator(trajectories, ec)) {
+    const fs::path rel = fs::path("trajectories") / e.path().filename();
+    if (e.path().extension() == ".csv" && IsFileOrLink(e.path()) &&
+        std::find(moved.begin(), moved.end(), rel.string()) == moved.end()) {
+      fs::remove(e.path(), ec);
+    }
+  }
   fs::remove_all(stage, ec);
 }
 

@@ -26,12 +26,12 @@ void WriteTrajectory(const std::string& path, const RefinedTrack& track,
 /// (`summary`) and report.html. `truth` (may be null) adds true positions
 /// to the trajectories and the report; `extra` (may be empty) writes more
 /// files (changes.json) into the folder it is given. Everything is written
-/// into a staging folder inside `dir` first and moved in only when all of
-/// it was written (the previous files set aside and put back if a move
-/// fails; map.json replaced last), so a failed run leaves the previous
-/// build as it was; the previous build's changes.json and session CSVs that
-/// this one does not write are removed (docs/map-format.md). @throws
-/// UsageError.
+/// into a staging folder inside `dir` first and moved in, one rename per
+/// file (map.json last), only when all of it was written, so a failed run
+/// leaves the previous build as it was; what would make a rename fail is
+/// refused first; the previous build's changes.json and session CSVs that
+/// this one does not write are removed after (docs/map-format.md).
+/// @throws UsageError.
 void WriteMapOutputs(const std::string& dir, const MapBuildResult& result,
                      const std::vector<Track>& tracks,
                      const std::map<std::string, Session>& sessions, const GroundTruth* truth,

@@ -1065,21 +1065,21 @@ TEST(Cli, NightlyRunsReportMovedAndRemovedApsAndLockTheirFolder) {
   // A user's own file inside trajectories/ survives the folder's replacement.
   std::filesystem::create_directories(dir.File("map2/trajectories"));
   testing::WriteText(dir.File("map2/trajectories/notes.txt"), "mine\n");
-  // Leftovers of a run that died are removed; a live run's (pid 1) are not.
-  for (const char* d : {"map2/.staging-999999999", "map2/.previous-999999999", "map2/.staging-1"}) {
+  // Leftovers of runs that died are removed (the lock is held: no live run
+  // owns them); nothing in them is moved in. A user's folder named like a
+  // session CSV inside trajectories/ is left alone.
+  for (const char* d : {"map2/.staging-999999999", "map2/.previous-999999999", "map2/trajectories/mine.csv"}) {
     std::filesystem::create_directories(dir.File(d));
   }
-  testing::WriteText(dir.File("map2/.staging-999999999/map.json"), "{}\n");
+  testing::WriteText(dir.File("map2/.staging-999999999/changes.json"), "{}\n");
   testing::WriteText(dir.File("map2/.previous-999999999/report.html"), "old\n");
-  testing::WriteText(dir.File("map2/.staging-1/map.json"), "{}\n");
-  ASSERT_TRUE(std::filesystem::exists(dir.File("map2/.staging-999999999/map.json")));
+  ASSERT_TRUE(std::filesystem::exists(dir.File("map2/.staging-999999999/changes.json")));
   r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map2") + " --quiet", dir);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_EQ(testing::ReadText(dir.File("map2/trajectories/notes.txt")), "mine\n");
   EXPECT_FALSE(std::filesystem::exists(dir.File("map2/.staging-999999999")));
   EXPECT_FALSE(std::filesystem::exists(dir.File("map2/.previous-999999999")));
-  EXPECT_TRUE(std::filesystem::exists(dir.File("map2/.staging-1/map.json")));
-  std::filesystem::remove_all(dir.File("map2/.staging-1"));
+  EXPECT_TRUE(std::filesystem::is_directory(dir.File("map2/trajectories/mine.csv")));
   EXPECT_EQ(testing::ReadText(dir.File("map2/map.json")), testing::ReadText(dir.File("map1/map.json")));
   EXPECT_FALSE(std::filesystem::exists(dir.File("map2/changes.json")));
   for (const auto& e : std::filesystem::directory_iterator(dir.File("map2"))) {
