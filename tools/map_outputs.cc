@@ -5,7 +5,6 @@
 #include <filesystem>
 #include <functional>
 #include <iostream>
-#include <set>
 
 #include <sys/stat.h>
 #include <unistd.h>
