@@ -908,10 +908,7 @@ void Builder::Collect() {
     // (0 dB would read as estimated).
     if (prior_.map != nullptr) map.device_offsets_db = prior_.map->device_offsets_db;
     for (const auto& [dev, offset] : offsets_) {
-      const bool used = problem_->HasParameterBlock(&offsets_.at(dev));
-      if (used || map.device_offsets_db.count(dev) > 0) {
-        map.device_offsets_db[dev] = used ? offset : map.device_offsets_db[dev];
-      }
+      if (problem_->HasParameterBlock(&offsets_.at(dev))) map.device_offsets_db[dev] = offset;
     }
   }
   std::map<int, int> cov_slot;
