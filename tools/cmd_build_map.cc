@@ -100,12 +100,6 @@ Inputs LoadInputs(const Args& args) {
   return in;
 }
 
-std::string FormatG(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof(buf), "%g", v);
-  return buf;
-}
-
 MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza) {
   MapBuilderOptions o;
   o.rssi_sigma_db = args.GetDouble("rssi-sigma-db", 0.1, 1000);
@@ -129,7 +123,7 @@ MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza) {
   if (!o.fixed_path_loss &&
       (o.initial_path_loss.gamma < o.gamma_min || o.initial_path_loss.gamma > o.gamma_max)) {
     throw UsageError("--gamma " + args.Get("gamma") + ": an estimated exponent starts within [" +
-                     FormatG(o.gamma_min) + ", " + FormatG(o.gamma_max) +
+                     Fmt("%g", o.gamma_min) + ", " + Fmt("%g", o.gamma_max) +
                      "], where its prior keeps it (--path-loss fixed holds any value)");
   }
   o.path_loss_a_sigma_db = args.GetDouble("a-sigma-db", 0.01, 100);
@@ -391,8 +385,8 @@ int RunBuild(const Args& args, bool refine) {
     if (lo.x() <= hi.x() &&
         (!(FingerprintGridValues(lo, hi, heard.size(), fo) <= kMaxFingerprintValues) ||
          !(FingerprintGridValues(lo, hi, 1, fo) <= kMaxFingerprintCells))) {
-      throw UsageError("--grid-m " + FormatG(grid_m) + ": the radio map over the walks (" +
-                       FormatG(hi.x() - lo.x()) + " x " + FormatG(hi.y() - lo.y()) + " m, " +
+      throw UsageError("--grid-m " + Fmt("%g", grid_m) + ": the radio map over the walks (" +
+                       Fmt("%g", hi.x() - lo.x()) + " x " + Fmt("%g", hi.y() - lo.y()) + " m, " +
                        std::to_string(heard.size()) + " APs) would hold more than 4e6 cells or 5e7 values: "
                        "use a coarser --grid-m");
     }

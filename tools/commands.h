@@ -54,6 +54,9 @@ void CheckOutputFile(const std::string& path);
 /// ParseError (file, field) for a bad file.
 std::unique_ptr<WalkableGrid> LoadFloorPlan(const std::string& dir, double cell_m);
 
+/// One number printf-formatted (`format` takes one double, e.g. "%.2f").
+std::string Fmt(const char* format, double v);
+
 /// Creates `dir` (and parents). @throws UsageError if it is not possible.
 void EnsureDirectory(const std::string& dir);
 

@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "commands.h"
 #include "iloc/core/errors.h"
 #include "iloc/io/atomic_file.h"
 #include "iloc/io/map_io.h"
@@ -32,12 +33,6 @@ const char* const kTruth = "#111111";
 const char* const kSessionColours[] = {"#1f77b4", "#2ca02c", "#d62728", "#9467bd",
                                        "#8c564b", "#e377c2", "#17becf", "#bcbd22",
                                        "#7f7f7f", "#ff7f0e", "#393b79", "#637939"};
-
-std::string Fmt(const char* format, double v) {
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), format, v);
-  return buf;
-}
 
 // A CSV file with a header row, as build-map writes them.
 struct Table {
