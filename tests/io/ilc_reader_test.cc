@@ -208,7 +208,8 @@ TEST(IlcReaderRealData, AllSharedTracesImportAndValidate) {
   if (root.empty()) GTEST_SKIP() << "../shared/data/ilc is missing";
   testing::TempDir dir("all");
   const std::vector<std::string> traces = FindIlcTraces(root);
-  EXPECT_EQ(traces.size(), 63u);
+  // The four floors of site 2 (F3, F4, F7, F8): ls path_data_files | wc -l gives 37 + 26 + 32 + 24.
+  EXPECT_EQ(traces.size(), 119u);
   IlcImportStats stats;
   for (const std::string& t : traces) {
     const Session s = ReadIlcTrace(t, {}, &stats);
@@ -217,10 +218,12 @@ TEST(IlcReaderRealData, AllSharedTracesImportAndValidate) {
     const Session back = ReadSession(out);
     ASSERT_EQ(back.NumReadings(), s.NumReadings()) << t;
     ASSERT_FALSE(s.marks.empty()) << t;
-    ASSERT_TRUE(s.floor == "F3" || s.floor == "F4") << t;
+    ASSERT_TRUE(s.floor == "F3" || s.floor == "F4" || s.floor == "F7" || s.floor == "F8") << t;
+    // The floor read from the trace's header is the folder it lies in.
+    ASSERT_NE(t.find("/" + s.floor + "/"), std::string::npos) << t;
   }
-  EXPECT_EQ(stats.traces, 63u);
-  EXPECT_EQ(stats.marks, 417u);  // grep -c TYPE_WAYPOINT over both floors
+  EXPECT_EQ(stats.traces, 119u);
+  EXPECT_EQ(stats.marks, 866u);  // grep -c TYPE_WAYPOINT over the four floors (224 + 193 + 256 + 193)
   EXPECT_EQ(stats.malformed_lines, 0u);
 }
 
