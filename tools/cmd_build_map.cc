@@ -229,6 +229,8 @@ nlohmann::json SummaryJson(const MapBuildResult& r) {
                       {"aps_centroid", s.aps_centroid},
                       {"aps_unplaced", s.aps_unplaced},
                       {"median_radio_residual_sigmas", s.median_radio_residual_sigmas},
+                      {"converged", s.converged},
+                      {"rounds", s.rounds},
                       {"usable", s.IsSolutionUsable()}};
   if (!s.message.empty()) j["message"] = s.message;
   if (!s.warnings.empty()) j["warnings"] = s.warnings;
@@ -240,6 +242,27 @@ nlohmann::json SummaryJson(const MapBuildResult& r) {
   j["readings_dropped"] = s.readings_dropped;
   j["dropped"] = dropped;
   if (!r.unplaced_sessions.empty()) j["unplaced_sessions"] = r.unplaced_sessions;
+  // Set aside because they did not fit: the map is built from the rest.
+  nlohmann::json excluded_sessions = nlohmann::json::array();
+  for (const ExcludedSession& e : r.excluded_sessions) {
+    excluded_sessions.push_back({{"session", e.id}, {"reason", e.reason}});
+  }
+  j["excluded_sessions"] = excluded_sessions;
+  nlohmann::json excluded_aps = nlohmann::json::array();
+  for (const DroppedLandmark& d : r.excluded_aps) {
+    excluded_aps.push_back({{"id", d.id}, {"readings", d.readings}, {"reason", d.reason}});
+  }
+  j["excluded_aps"] = excluded_aps;
+  nlohmann::json loosened = nlohmann::json::array();
+  for (const LoosenedPrior& l : r.loosened) {
+    loosened.push_back({{"session", l.session},
+                        {"prior", l.what},
+                        {"estimate", l.value},
+                        {"sigmas", l.sigmas},
+                        {"sigma_from", l.sigma_from},
+                        {"sigma_to", l.sigma_to}});
+  }
+  j["loosened_priors"] = loosened;
   if (!r.released.empty()) j["released"] = r.released;  // moved since the prior map
   if (r.map.kind == MeasurementKind::kRange) {
     j["range_scale"] = r.map.range_scale;
@@ -253,6 +276,8 @@ nlohmann::json SummaryJson(const MapBuildResult& r) {
                     {"poses", t.node_t_ns.size()},
                     {"heading_bias_deg", t.heading_bias_radians * 180.0 / 3.14159265358979323846},
                     {"step_scale", t.step_scale},
+                    {"radio_readings", t.radio_readings},
+                    {"median_radio_residual_sigmas", t.median_radio_residual_sigmas},
                     {"anchors", t.anchor_marks.size()}});
   }
   j["per_session"] = rows;

@@ -129,6 +129,13 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
   if (!positive(max_prior_sigmas)) return fail("max_prior_sigmas must be > 0");
   if (!positive(max_ap_sigma_m)) return fail("max_ap_sigma_m must be > 0");
   if (!positive(max_median_residual_sigmas)) return fail("max_median_residual_sigmas must be > 0");
+  if (max_set_aside_rounds < 0) return fail("max_set_aside_rounds must be >= 0");
+  if (!(max_set_aside_fraction >= 0 && max_set_aside_fraction < 1)) {
+    return fail("max_set_aside_fraction must be in [0, 1)");
+  }
+  if (!(std::isfinite(loosen_prior_factor) && loosen_prior_factor >= 1)) {
+    return fail("loosen_prior_factor must be finite and >= 1");
+  }
   return true;
 }
 
@@ -275,12 +282,33 @@ class ConvergenceRecorder : public ceres::IterationCallback {
   bool skip_next_start_ = false;
 };
 
+// What the rounds before set aside or loosened (BuildMap's outer loop).
+struct SetAside {
+  std::set<std::string> sessions, aps;
+  /// Session id -> factor on its heading bias / step scale prior sigma.
+  std::map<std::string, Vec2> loosen;
+};
+
+// Something that does not fit, found by CheckPriors.
+struct Outlier {
+  enum Kind { kSessionPrior, kSessionFit, kAp, kDevice } kind;
+  std::string id;     // session, AP or device
+  double score = 0;   // how far out (sigmas), to pick the worst
+  std::string reason;
+  std::string what;   // kSessionPrior: "heading_bias" or "step_scale"
+  double value = 0;   // kSessionPrior: the estimate
+};
+
 class Builder {
  public:
-  Builder(const std::vector<Track>& tracks, const MapBuilderOptions& o, const PriorMap& prior)
-      : tracks_(tracks), o_(o), prior_(prior) {}
+  Builder(const std::vector<Track>& tracks, const MapBuilderOptions& o, const PriorMap& prior,
+          const SetAside& aside)
+      : tracks_(tracks), o_(o), prior_(prior), aside_(aside) {}
 
   MapBuildResult Run();
+  const std::vector<Outlier>& outliers() const { return outliers_; }
+  /// The sigma of session ti's heading bias (0) or step scale (1) prior.
+  double SessionPriorSigma(std::size_t ti, int which) const;
 
  private:
   void SelectAnchorsAndGauge();
@@ -308,6 +336,11 @@ class Builder {
   const std::vector<Track>& tracks_;
   const MapBuilderOptions& o_;
   const PriorMap& prior_;
+  const SetAside& aside_;
+  std::vector<Outlier> outliers_;
+  bool last_solve_capped_ = false;  // the release's second solve stopped at the cap
+  std::vector<std::pair<std::size_t, double>> session_fit_;  // per track: readings, median |r|
+  std::vector<int> radio_block_track_;  // per radio_blocks_ entry: its track
   MeasurementKind kind_ = MeasurementKind::kRssi;
   MapBuildResult res_;
   std::vector<std::vector<std::size_t>> anchors_;  // per track, mark indices
@@ -340,6 +373,7 @@ void Builder::SelectAnchorsAndGauge() {
   std::size_t n_anchors = 0, n_start = 0;
   for (std::size_t i = 0; i < tracks_.size(); ++i) {
     const Track& t = tracks_[i];
+    if (aside_.sessions.count(t.id) > 0) continue;  // set aside: anchors nothing
     for (std::size_t m = 0; m < t.marks.size(); ++m) {
       if (o_.anchors.IsAnchor(m, t.marks.size())) anchors_[i].push_back(m);
     }
@@ -371,7 +405,9 @@ void Builder::CollectLandmarks() {
   std::map<std::string, ApState> by_id;
   for (std::size_t ti = 0; ti < tracks_.size(); ++ti) {
     const Track& t = tracks_[ti];
+    if (aside_.sessions.count(t.id) > 0) continue;
     for (std::size_t r = 0; r < t.readings.size(); ++r) {
+      if (aside_.aps.count(t.readings[r].landmark) > 0) continue;
       ApState& ap = by_id[t.readings[r].landmark];
       ap.id = t.readings[r].landmark;
       ap.obs.push_back({static_cast<int>(ti), static_cast<int>(r)});
@@ -556,10 +592,7 @@ void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
     if ((bias || scale) && x.size() >= 2) {
       P->AddResidualBlock(GaussianPriorFactor<2>::Create(
                               Eigen::Vector2d(0.0, 1.0),
-                              Eigen::Vector2d(t.known_start_heading
-                                                  ? o_.start_heading_sigma_radians
-                                                  : o_.heading_bias_sigma_radians,
-                                              o_.step_scale_sigma)),
+                              Eigen::Vector2d(SessionPriorSigma(ti, 0), SessionPriorSigma(ti, 1))),
                           nullptr, session_[ti].data());
       if (count) ++sm.anchor_residuals;
       if (!(bias && scale)) {
@@ -615,6 +648,7 @@ void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
         ++sm.rssi_residuals;
         if (ap.prior != nullptr) ++sm.map_readings;
         radio_blocks_.push_back(id);
+        radio_block_track_.push_back(static_cast<int>(ti));
       }
     }
   }
@@ -761,27 +795,44 @@ void Builder::SetState(const std::vector<std::vector<double>>& state) {
   }
 }
 
+double Builder::SessionPriorSigma(std::size_t ti, int which) const {
+  const Track& t = tracks_[ti];
+  double sigma = which == 0 ? (t.known_start_heading ? o_.start_heading_sigma_radians
+                                                     : o_.heading_bias_sigma_radians)
+                            : o_.step_scale_sigma;
+  const auto it = aside_.loosen.find(t.id);
+  if (it != aside_.loosen.end()) sigma *= it->second[which];
+  return sigma;
+}
+
 void Builder::CheckPriors() {
   std::vector<std::string>& w = res_.summary.warnings;
-  auto check = [&](const std::string& what, double value, double mean, double sigma) {
-    const double z = std::abs(value - mean) / sigma;
-    if (z <= o_.max_prior_sigmas) return;
+  auto describe = [](const std::string& what, double value, double z, double mean) {
     std::ostringstream s;
     s << what << " " << value << " is " << z << " sigma from its prior " << mean;
-    w.push_back(s.str());
+    return s.str();
   };
   for (std::size_t ti = 0; ti < tracks_.size(); ++ti) {
     if (!placed_[ti] || nodes_[ti].size() < 2) continue;
     const std::string who = "session '" + tracks_[ti].id + "': ";
-    if (scale_free_[ti]) check(who + "step scale", session_[ti][1], 1.0, o_.step_scale_sigma);
+    const bool loosened = aside_.loosen.count(tracks_[ti].id) > 0;
+    auto check = [&](const char* key, const std::string& what, double value, double mean,
+                     int which) {
+      const double z = std::abs(value - mean) / SessionPriorSigma(ti, which);
+      if (z <= o_.max_prior_sigmas) return;
+      const std::string text =
+          describe(who + what, value, z, mean) + (loosened ? " (its prior loosened)" : "");
+      w.push_back(text);
+      outliers_.push_back({Outlier::kSessionPrior, tracks_[ti].id, z, text, key, value});
+    };
+    if (scale_free_[ti]) check("step_scale", "step scale", session_[ti][1], 1.0, 1);
     if (o_.estimate_heading_bias) {
-      check(who + "heading bias (rad)", session_[ti][0], 0.0,
-            tracks_[ti].known_start_heading ? o_.start_heading_sigma_radians
-                                            : o_.heading_bias_sigma_radians);
+      check("heading_bias", "heading bias (rad)", session_[ti][0], 0.0, 0);
     }
   }
   // Path loss: A against its prior, gamma against its bounds (the penalty's
-  // sigma is 0.1); one warning per kind, naming the worst AP.
+  // sigma is 0.1); one warning per kind, naming the worst AP; each AP out
+  // is an outlier.
   if (kind_ == MeasurementKind::kRssi && !o_.fixed_path_loss) {
     double worst_a = 0, worst_g = 0;
     std::string a_id, g_id;
@@ -799,6 +850,14 @@ void Builder::CheckPriors() {
       if (zg > o_.max_prior_sigmas) ++n_g;
       if (za > worst_a) std::tie(worst_a, a_id) = std::make_pair(za, ap.id);
       if (zg > worst_g) std::tie(worst_g, g_id) = std::make_pair(zg, ap.id);
+      // Only per-AP pairs single an AP out (a shared pair is everyone's).
+      if (o_.per_ap_path_loss && std::max(za, zg) > o_.max_prior_sigmas) {
+        std::ostringstream s;
+        s << "path loss does not fit: A " << pl[0] << " dBm (" << za << " sigma from its prior "
+          << a_mean << "), gamma " << pl[1] << " (bounds [" << o_.gamma_min << ", "
+          << o_.gamma_max << "])";
+        outliers_.push_back({Outlier::kAp, ap.id, std::max(za, zg), s.str(), "", 0});
+      }
     }
     if (n_a > 0) {
       std::ostringstream s;
@@ -817,11 +876,17 @@ void Builder::CheckPriors() {
     const double mean = prior_.map != nullptr && prior_.map->device_offsets_db.count(dev)
                             ? prior_.map->device_offsets_db.at(dev)
                             : 0.0;
-    check("device '" + dev + "': RSSI offset (dB)", offsets_[dev], mean, o_.device_offset_sigma_db);
+    const double z = std::abs(offsets_[dev] - mean) / o_.device_offset_sigma_db;
+    if (z <= o_.max_prior_sigmas) continue;
+    const std::string text = describe("device '" + dev + "': RSSI offset (dB)", offsets_[dev], z, mean);
+    w.push_back(text);
+    outliers_.push_back({Outlier::kDevice, dev, z, text, "", 0});
   }
   // The fit: with a model that holds, the median |whitened radio residual|
   // is about 0.67; far above, the assumed sigma or level is wrong, and a
-  // robust loss would quietly ignore the readings.
+  // robust loss would quietly ignore the readings. Over all readings it
+  // makes the solution not usable; over one session's, that session does
+  // not fit.
   if (!radio_blocks_.empty()) {
     ceres::Problem::EvaluateOptions eo;
     eo.residual_blocks = radio_blocks_;
@@ -829,6 +894,24 @@ void Builder::CheckPriors() {
     std::vector<double> r;
     problem_->Evaluate(eo, nullptr, &r, nullptr, nullptr);
     for (double& v : r) v = std::abs(v);
+    std::vector<std::vector<double>> per_track(tracks_.size());
+    for (std::size_t k = 0; k < r.size() && k < radio_block_track_.size(); ++k) {
+      per_track[static_cast<std::size_t>(radio_block_track_[k])].push_back(r[k]);
+    }
+    session_fit_.assign(tracks_.size(), {0, 0.0});
+    for (std::size_t ti = 0; ti < tracks_.size(); ++ti) {
+      std::vector<double>& v = per_track[ti];
+      if (v.empty()) continue;
+      std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+      session_fit_[ti] = {v.size(), v[v.size() / 2]};
+      if (v.size() >= o_.min_session_fit_readings && v[v.size() / 2] > o_.max_median_residual_sigmas) {
+        std::ostringstream s;
+        s << "session '" << tracks_[ti].id << "': its radio readings do not fit: median |residual| "
+          << v[v.size() / 2] << " sigma over " << v.size() << " readings (a model that holds gives 0.67)";
+        w.push_back(s.str());
+        outliers_.push_back({Outlier::kSessionFit, tracks_[ti].id, v[v.size() / 2], s.str(), "", 0});
+      }
+    }
     std::nth_element(r.begin(), r.begin() + r.size() / 2, r.end());
     res_.summary.median_radio_residual_sigmas = r[r.size() / 2];
     if (r[r.size() / 2] > o_.max_median_residual_sigmas) {
@@ -965,6 +1048,10 @@ void Builder::Collect() {
     r.heading_bias_radians = session_[ti][0];
     r.step_scale = session_[ti][1];
     r.anchor_marks = anchors_[ti];
+    if (ti < session_fit_.size()) {
+      r.radio_readings = session_fit_[ti].first;
+      r.median_radio_residual_sigmas = session_fit_[ti].second;
+    }
     r.dr_t_ns = t.dr_t_ns;
     r.dr_path_xy_m = t.dr_path_xy_m;
     res_.tracks.push_back(std::move(r));
@@ -1108,6 +1195,10 @@ MapBuildResult Builder::Run() {
     const bool linked = std::any_of(t.readings.begin(), t.readings.end(), [&](const TrackReading& r) {
       return ap_index_.count(r.landmark) > 0;
     });
+    if (aside_.sessions.count(t.id) > 0) {
+      placed_[ti] = false;  // set aside by an earlier round (excluded_sessions)
+      continue;
+    }
     if (!held && !linked) {
       placed_[ti] = false;
       res_.unplaced_sessions.push_back(t.id);
@@ -1187,6 +1278,7 @@ MapBuildResult Builder::Run() {
       res_.summary.final_cost = again.final_cost;
       res_.summary.solve_seconds += again.total_time_in_seconds;
       if (!again.IsSolutionUsable()) res_.summary.message = "Ceres: " + again.message;
+      last_solve_capped_ = again.termination_type == ceres::NO_CONVERGENCE;
       // One trace: the second solve's iteration 0 is the first's end.
       if (again.iterations.size() > 1) {
         res_.summary.fine.iterations.insert(res_.summary.fine.iterations.end(),
@@ -1196,6 +1288,18 @@ MapBuildResult Builder::Run() {
     }
   }
   CheckPriors();
+  // The solve that ended the work stopped at the cap (a multi-start keeps
+  // its best start's summary; a release's second solve is appended).
+  {
+    const bool capped =
+        res_.summary.fine.termination_type == ceres::NO_CONVERGENCE || last_solve_capped_;
+    res_.summary.converged = !capped;
+    if (capped) {
+      res_.summary.warnings.push_back(
+          "the solve stopped at the iteration cap (" + std::to_string(o_.max_iterations) +
+          ") before converging: a longer solve (--max-iterations) reaches a lower cost");
+    }
+  }
   if (o_.compute_covariance && res_.summary.message.empty()) {
     ComputeCovariance();
     if (!res_.summary.covariance_ok) {
@@ -1238,7 +1342,113 @@ MapBuildResult Builder::Run() {
 
 MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOptions& options,
                         const PriorMap& prior) {
-  return Builder(tracks, options, prior).Run();
+  SetAside aside;
+  std::vector<ExcludedSession> excluded_sessions;
+  std::vector<DroppedLandmark> excluded_aps;
+  std::vector<LoosenedPrior> loosened;
+  std::set<std::string> session_ids;
+  for (const Track& t : tracks) session_ids.insert(t.id);
+  std::size_t aps_in_first_solve = 0;
+  for (int round = 0;; ++round) {
+    Builder builder(tracks, options, prior, aside);
+    MapBuildResult r = builder.Run();
+    if (round == 0) aps_in_first_solve = r.summary.aps;
+    // What to do with what does not fit: loosen priors the data contradicts
+    // (once per session), set aside every AP out, the worst session out.
+    std::vector<std::size_t> loosen_now;
+    const Outlier* worst_session = nullptr;
+    std::vector<const Outlier*> aps_out;
+    const Outlier* worst_device = nullptr;
+    const std::vector<Outlier>& out = builder.outliers();
+    for (const Outlier& o : out) {
+      switch (o.kind) {
+        case Outlier::kSessionPrior:
+          if (aside.loosen.count(o.id) == 0) {
+            loosen_now.push_back(static_cast<std::size_t>(&o - out.data()));
+            break;
+          }
+          [[fallthrough]];
+        case Outlier::kSessionFit:
+          if (worst_session == nullptr || o.score > worst_session->score) worst_session = &o;
+          break;
+        case Outlier::kAp: aps_out.push_back(&o); break;
+        case Outlier::kDevice:
+          if (worst_device == nullptr || o.score > worst_device->score) worst_device = &o;
+          break;
+      }
+    }
+    // Sessions to set aside this round: the worst one, or a bad device's.
+    std::vector<std::pair<std::string, std::string>> sessions_out;
+    if (loosen_now.empty() && worst_session != nullptr) {
+      sessions_out.push_back({worst_session->id, worst_session->reason});
+    } else if (loosen_now.empty() && aps_out.empty() && worst_device != nullptr) {
+      for (const Track& t : tracks) {
+        if (t.device == worst_device->id && aside.sessions.count(t.id) == 0) {
+          sessions_out.push_back({t.id, "its device does not fit: " + worst_device->reason});
+        }
+      }
+    }
+    const bool act = !loosen_now.empty() || !sessions_out.empty() || !aps_out.empty();
+    std::string too_little;
+    const double keep = 1.0 - options.max_set_aside_fraction;
+    if (act && !sessions_out.empty() &&
+        static_cast<double>(session_ids.size() - aside.sessions.size() - sessions_out.size()) <
+            keep * static_cast<double>(session_ids.size())) {
+      too_little = "setting aside " + std::to_string(aside.sessions.size() + sessions_out.size()) +
+                   " of " + std::to_string(session_ids.size()) + " session(s) would leave too few";
+    }
+    if (act && too_little.empty() && !aps_out.empty() &&
+        static_cast<double>(excluded_aps.size() + aps_out.size()) >
+            options.max_set_aside_fraction * static_cast<double>(aps_in_first_solve)) {
+      too_little = "setting aside " + std::to_string(excluded_aps.size() + aps_out.size()) +
+                   " of " + std::to_string(aps_in_first_solve) + " AP(s) would leave too few";
+    }
+    const bool stop = !options.set_aside_outliers || !act || round >= options.max_set_aside_rounds ||
+                      !r.summary.fine.IsSolutionUsable() || !too_little.empty();
+    if (stop) {
+      if (!too_little.empty() && !r.summary.message.empty()) {
+        r.summary.message += " (" + too_little + ": the model, not these inputs, is wrong)";
+      } else if (act && round >= options.max_set_aside_rounds && !r.summary.message.empty()) {
+        r.summary.message += " (still, after " + std::to_string(round) + " round(s) of setting aside)";
+      }
+      r.excluded_sessions = std::move(excluded_sessions);
+      r.excluded_aps = std::move(excluded_aps);
+      r.loosened = std::move(loosened);
+      r.summary.rounds = static_cast<std::size_t>(round) + 1;
+      return r;
+    }
+    for (std::size_t k : loosen_now) {
+      const Outlier& o = out[k];
+      const int which = o.what == "heading_bias" ? 0 : 1;
+      Vec2& f = aside.loosen.emplace(o.id, Vec2{1.0, 1.0}).first->second;
+      LoosenedPrior lp;
+      lp.session = o.id;
+      lp.what = o.what;
+      lp.value = o.value;
+      lp.sigmas = o.score;
+      const auto t = std::find_if(tracks.begin(), tracks.end(),
+                                  [&](const Track& x) { return x.id == o.id; });
+      lp.sigma_from = which == 0 ? (t->known_start_heading ? options.start_heading_sigma_radians
+                                                           : options.heading_bias_sigma_radians)
+                                 : options.step_scale_sigma;
+      f[which] = options.loosen_prior_factor;
+      lp.sigma_to = lp.sigma_from * f[which];
+      loosened.push_back(lp);
+    }
+    for (const auto& [id, why] : sessions_out) {
+      aside.sessions.insert(id);
+      excluded_sessions.push_back({id, why});
+    }
+    for (const Outlier* o : aps_out) {
+      aside.aps.insert(o->id);
+      std::size_t n = 0;
+      for (const Track& t : tracks) {
+        if (aside.sessions.count(t.id) > 0) continue;
+        for (const TrackReading& rd : t.readings) n += rd.landmark == o->id;
+      }
+      excluded_aps.push_back({o->id, n, o->reason});
+    }
+  }
 }
 
 }  // namespace iloc

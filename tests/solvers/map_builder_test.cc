@@ -483,6 +483,116 @@ TEST(MapBuilder, SessionsShareTheirApsAndEachDeviceHasItsOffset) {
   EXPECT_NE(r.summary.FullReport().find("gauge"), std::string::npos) << r.summary.FullReport();
 }
 
+// No veto: one trace whose readings fit no model (a phone on another floor:
+// every value random) and one AP whose level is absurd (+40 dBm at 1 m, 80
+// dB above the others: 5.3 sigma of the 15 dB prior on A) are set aside with
+// their reasons, and the map is built from the rest. Without setting aside,
+// either makes the whole build not usable.
+TEST(MapBuilder, AnAbsurdTraceAndAnAbsurdApAreSetAsideNotFatal) {
+  std::vector<Track> tracks;
+  for (std::uint64_t seed : {41, 42, 43}) {
+    Scene sc = MakeScene(seed, 2.0);
+    sc.track.id = "walk-" + std::to_string(seed);
+    // apX at (15, 10) reads as if it sent +40 dBm at 1 m.
+    for (std::size_t k = 0; k < sc.truth.size(); ++k) {
+      const double d = std::max(0.1, (sc.truth[k] - Eigen::Vector2d(15, 10)).norm());
+      sc.track.readings.push_back({static_cast<int>(k), "apX", 40.0 - 30.0 * std::log10(d)});
+    }
+    tracks.push_back(sc.track);
+  }
+  Scene bad = MakeScene(44, 2.0);
+  bad.track.id = "elsewhere";
+  std::mt19937 rng(45);
+  std::uniform_real_distribution<double> u(-95.0, -30.0);
+  for (TrackReading& r : bad.track.readings) r.value = u(rng);
+  tracks.push_back(bad.track);
+
+  const MapBuildResult r = BuildMap(tracks, QuietOptions());
+  ASSERT_TRUE(r.summary.IsSolutionUsable()) << r.summary.FullReport();
+  ASSERT_EQ(r.excluded_sessions.size(), 1u);
+  EXPECT_EQ(r.excluded_sessions[0].id, "elsewhere");
+  EXPECT_NE(r.excluded_sessions[0].reason.find("do not fit"), std::string::npos)
+      << r.excluded_sessions[0].reason;
+  ASSERT_EQ(r.excluded_aps.size(), 1u);
+  EXPECT_EQ(r.excluded_aps[0].id, "apX");
+  EXPECT_NE(r.excluded_aps[0].reason.find("path loss"), std::string::npos) << r.excluded_aps[0].reason;
+  EXPECT_EQ(r.excluded_aps[0].readings, 3 * 155u);  // the three sessions' readings of it
+  EXPECT_EQ(r.map.Find("apX"), nullptr);
+  EXPECT_EQ(r.map.aps.size(), 5u);
+  EXPECT_EQ(r.summary.sessions, 3u);
+  EXPECT_EQ(r.tracks.size(), 3u);
+  EXPECT_GE(r.summary.rounds, 2u);
+  for (const RefinedTrack& t : r.tracks) {
+    EXPECT_NE(t.id, "elsewhere");
+    EXPECT_LT(t.median_radio_residual_sigmas, 1.0) << t.id;
+    EXPECT_EQ(t.radio_readings, 5 * 155u) << t.id;  // apX's readings are not in the solve
+  }
+  const Scene truth = MakeScene(41, 2.0);
+  for (const SceneAp& ap : truth.aps) {
+    ASSERT_NE(r.map.Find(ap.id), nullptr) << ap.id;
+    EXPECT_LT((r.map.Find(ap.id)->xy_m - ap.xy).norm(), 1.0) << ap.id;
+  }
+  MapBuilderOptions veto = QuietOptions();
+  veto.set_aside_outliers = false;
+  const MapBuildResult v = BuildMap(tracks, veto);
+  EXPECT_FALSE(v.summary.IsSolutionUsable());
+  EXPECT_TRUE(v.excluded_sessions.empty());
+  EXPECT_EQ(v.summary.rounds, 1u);
+}
+
+// When what does not fit is most of the input, the model is wrong: nothing
+// is set aside, the solution is not usable, and the message says why.
+TEST(MapBuilder, SettingAsideStopsWhenTooLittleWouldBeLeft) {
+  Scene bad = MakeScene(46, 2.0);
+  std::mt19937 rng(47);
+  std::uniform_real_distribution<double> u(-95.0, -30.0);
+  for (TrackReading& r : bad.track.readings) r.value = u(rng);
+  const MapBuildResult r = BuildMap({bad.track}, QuietOptions());
+  EXPECT_FALSE(r.summary.IsSolutionUsable());
+  EXPECT_TRUE(r.excluded_sessions.empty());
+  EXPECT_NE(r.summary.message.find("would leave too few"), std::string::npos) << r.summary.message;
+}
+
+// A prior the data contradicts is loosened, not held: a phone whose compass
+// is 1 rad off (5 sigma of the 0.2 rad heading-bias prior), its marks all
+// anchored, keeps its session; the bias is recovered and the loosening
+// reported with its evidence. Without setting aside, it is not usable.
+TEST(MapBuilder, AHeadingBiasTheDataContradictsLoosensItsPrior) {
+  Scene sc = MakeScene(48, 2.0);
+  const Eigen::Rotation2Dd R(1.0);
+  const Eigen::Vector2d o = sc.track.dr_xy_m.front();
+  for (Eigen::Vector2d& p : sc.track.dr_xy_m) p = o + R * (p - o);
+  for (Eigen::Vector2d& p : sc.track.dr_path_xy_m) p = o + R * (p - o);
+  const MapBuildResult r = BuildMap({sc.track}, QuietOptions());
+  ASSERT_TRUE(r.summary.IsSolutionUsable()) << r.summary.FullReport();
+  ASSERT_EQ(r.loosened.size(), 1u);
+  EXPECT_EQ(r.loosened[0].what, "heading_bias");
+  EXPECT_GT(r.loosened[0].sigmas, 4.0);
+  EXPECT_DOUBLE_EQ(r.loosened[0].sigma_to, 2.5 * r.loosened[0].sigma_from);
+  EXPECT_TRUE(r.excluded_sessions.empty());
+  EXPECT_NEAR(r.tracks[0].heading_bias_radians, -1.0, 0.05);
+  MapBuilderOptions veto = QuietOptions();
+  veto.set_aside_outliers = false;
+  EXPECT_FALSE(BuildMap({sc.track}, veto).summary.IsSolutionUsable());
+}
+
+// A solve that stops at the iteration cap says so (converged false, a
+// warning); one that converges does not.
+TEST(MapBuilder, TheIterationCapIsAWarning) {
+  const Scene sc = MakeScene(49, 2.0);
+  MapBuilderOptions o = QuietOptions();
+  const MapBuildResult full = BuildMap({sc.track}, o);
+  ASSERT_TRUE(full.summary.IsSolutionUsable()) << full.summary.FullReport();
+  EXPECT_TRUE(full.summary.converged);
+  for (const std::string& w : full.summary.warnings) EXPECT_EQ(w.find("iteration cap"), std::string::npos) << w;
+  o.max_iterations = 2;
+  const MapBuildResult capped = BuildMap({sc.track}, o);
+  EXPECT_FALSE(capped.summary.converged);
+  EXPECT_TRUE(std::any_of(capped.summary.warnings.begin(), capped.summary.warnings.end(),
+                          [](const std::string& w) { return w.find("iteration cap (2)") != std::string::npos; }))
+      << capped.summary.FullReport();
+}
+
 // Loose sigmas and held path loss first, then the model: the same answer
 // as one stage on a problem that does not need it, reported as two stages.
 TEST(MapBuilder, CoarseToFineReachesTheSameSolution) {

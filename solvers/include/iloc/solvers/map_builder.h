@@ -219,11 +219,35 @@ struct MapBuilderOptions {
   /// AP marginal covariances (ceres::Covariance); the joint AP covariance
   /// (for the EKF seed) when there are at most max_joint_covariance_aps.
   bool compute_covariance = true;
-  /// A step scale, heading bias or device offset this many prior sigmas
-  /// from its prior mean makes the solution not usable (see warnings).
+  /// A step scale, heading bias, device offset or AP path loss this many
+  /// prior sigmas from its prior mean does not fit (see set_aside_outliers;
+  /// without it the solution is not usable, see warnings).
   double max_prior_sigmas = 4.0;
-  /// A median |whitened radio residual| above this makes it not usable too.
+  /// A median |whitened radio residual| above this does not fit: over all
+  /// readings the solution is not usable; over one session's readings (at
+  /// least min_session_fit_readings of them) that session is set aside.
   double max_median_residual_sigmas = 2.0;
+  std::size_t min_session_fit_readings = 20;
+  /// No veto: what does not fit is set aside and the rest solved again,
+  /// instead of one session or AP failing the whole build. After each solve:
+  /// - a session whose heading bias or step scale lies beyond
+  ///   max_prior_sigmas has that prior loosened by loosen_prior_factor (the
+  ///   prior, not the session, may be wrong: a phone's compass 50 degrees
+  ///   off, a step counter that counts every other step) and is solved again;
+  ///   still beyond the loosened prior, or its readings not fitting (above),
+  ///   it is set aside, the worst one per round;
+  /// - every AP whose path loss lies beyond max_prior_sigmas is set aside;
+  /// - a device whose offset does not fit has its sessions set aside when
+  ///   other devices remain.
+  /// At most max_set_aside_rounds rounds. When setting aside would leave
+  /// less than 1 - max_set_aside_fraction of the sessions (or of the APs),
+  /// the model, not the inputs, is wrong: the solution is not usable.
+  /// MapBuildResult::excluded_sessions / excluded_aps / loosened say what
+  /// and why. Off: any of these makes the solution not usable.
+  bool set_aside_outliers = true;
+  int max_set_aside_rounds = 6;
+  double max_set_aside_fraction = 0.5;
+  double loosen_prior_factor = 2.5;
   std::size_t max_joint_covariance_aps = 300;
   /// After the solve, APs whose position sigma (sqrt of the covariance's
   /// trace) exceeds this are left out of the map and listed as dropped:
@@ -280,6 +304,22 @@ struct DroppedLandmark {
   std::string reason;
 };
 
+/// A session left out of the solve because it did not fit
+/// (MapBuilderOptions::set_aside_outliers), and why.
+struct ExcludedSession {
+  std::string id;
+  std::string reason;
+};
+
+/// A prior loosened because the data contradicted it, with the evidence.
+struct LoosenedPrior {
+  std::string session;
+  std::string what;          ///< "heading_bias" or "step_scale"
+  double value = 0;          ///< the estimate that contradicted the prior
+  double sigmas = 0;         ///< how far out, in the original prior's sigmas
+  double sigma_from = 0, sigma_to = 0;
+};
+
 /// A refined trajectory: positions at the nodes, and at full rate (the dead
 /// reckoning between nodes bent to meet them).
 struct RefinedTrack {
@@ -289,6 +329,10 @@ struct RefinedTrack {
   std::vector<Eigen::Vector2d> dr_node_xy_m;  ///< the initial guess
   double heading_bias_radians = 0, step_scale = 1;
   std::vector<std::size_t> anchor_marks;  ///< indices of marks used as anchors
+  /// The session's radio readings in the solve and their median |whitened
+  /// residual| at the solution (0.67 when they fit; 0 without readings).
+  std::size_t radio_readings = 0;
+  double median_radio_residual_sigmas = 0;
   /// Position at t (full rate between nodes, held outside).
   Eigen::Vector2d PositionAt(TimeNs t_ns) const;
   /// Dead reckoning alone at t, started where the solver's initial guess
@@ -316,6 +360,12 @@ struct MapBuildSummary {
   std::size_t aps_trilaterated = 0, aps_centroid = 0;
   /// APs solved for but left out of the map (sigma above max_ap_sigma_m).
   std::size_t aps_unplaced = 0;
+  /// Ceres stopped at MapBuilderOptions::max_iterations before any of its
+  /// convergence tests held (a warning says so; the solution may still be
+  /// usable, but a longer solve reaches a lower cost).
+  bool converged = true;
+  /// Solves run: 1 + rounds of setting aside what did not fit.
+  std::size_t rounds = 1;
   std::string gauge;              ///< how the gauge was fixed
   double initial_cost = 0, final_cost = 0;
   double solve_seconds = 0, covariance_seconds = 0;
@@ -358,13 +408,21 @@ struct MapBuildResult {
   /// Prior-map APs that moved (PriorMap::release_moved): solved without
   /// their prior.
   std::vector<std::string> released;
+  /// Set aside because they did not fit (MapBuilderOptions::
+  /// set_aside_outliers): sessions and APs, with the reason; the map and
+  /// the trajectories are built from the rest.
+  std::vector<ExcludedSession> excluded_sessions;
+  std::vector<DroppedLandmark> excluded_aps;
+  std::vector<LoosenedPrior> loosened;
   MapBuildSummary summary;
   /// Filled when MapBuilderOptions::record_convergence.
   ConvergenceTrace convergence;
 };
 
 /// Builds and solves the joint problem. Landmarks read too few times or from
-/// too little spread are left out (result.dropped). @throws
+/// too little spread are left out (result.dropped); sessions and APs that do
+/// not fit are set aside (result.excluded_*, MapBuilderOptions::
+/// set_aside_outliers). @throws
 /// std::invalid_argument for invalid options, no tracks, or a gauge that
 /// cannot be fixed (no anchors, no known start and no prior map).
 MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOptions& options,
