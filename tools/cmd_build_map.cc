@@ -20,6 +20,7 @@
 #include "iloc/io/plaza_reader.h"
 #include "iloc/io/radio_map_io.h"
 #include "iloc/solvers/fingerprint_table.h"
+#include "iloc/solvers/global_start.h"
 #include "iloc/solvers/radio_locators.h"
 #include "iloc/solvers/map_builder.h"
 #include "iloc/solvers/map_changes.h"
@@ -218,6 +219,7 @@ nlohmann::json SummaryJson(const MapBuildResult& r) {
                       {"walkable_residuals", s.walkable_residuals},
                       {"starts_tried", s.starts_tried},
                       {"start_kept", s.start_kept},
+                      {"start_kept_how", s.start_kept_how},
                       {"initial_cost", s.initial_cost},
                       {"final_cost", s.final_cost},
                       {"iterations", s.coarse.iterations.size() + s.fine.iterations.size()},
@@ -358,6 +360,14 @@ int RunBuild(const Args& args, bool refine) {
       prior.release_min_move_m = moved_threshold_m;
       prior.release_moved = args.GetChoice("release-moved", {"on", "off"}) == "on";
     }
+  }
+  // Global, then local: the particles' paths as further starts.
+  const bool global_start =
+      refine && args.GetChoice("global-start", {"particles", "off"}) == "particles";
+  if (global_start && walkable && prior.map != nullptr && prior.hold) {
+    ParticleStartOptions ps;
+    ps.matcher.walkable_sigma_m = options.walkable_sigma_m;
+    for (Track& t : in.tracks) AddParticleStarts(*walkable, &prior_map, ps, &t);
   }
   const std::string fixes = args.GetChoice("fixes", {"none", "wknn"});
   std::size_t n_fixes = 0;
@@ -589,7 +599,13 @@ Command MakeRefineCommand() {
                                    {"out", "FILE", "refined trajectory (CSV)", "", true},
                                    {"hold", "HOW", "fixed|soft", "fixed"},
                                    {"max-ap-sigma-m", "M", "map APs with a larger position sigma "
-                                                           "are not used (m)", "5"}});
+                                                           "are not used (m)", "5"},
+                                   {"global-start", "HOW", "with --floor-plan, also solve from "
+                                                           "the particle map matcher's paths "
+                                                           "(over the plan, and over the plan "
+                                                           "with the map's WiFi) and keep the "
+                                                           "lowest cost: particles | off",
+                                    "particles"}});
   c.run = [](const Args& args) { return RunBuild(args, true); };
   return c;
 }

@@ -133,6 +133,10 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
   if (!(max_set_aside_fraction >= 0 && max_set_aside_fraction < 1)) {
     return fail("max_set_aside_fraction must be in [0, 1)");
   }
+  if (!(min_plausible_step_scale > 0 && min_plausible_step_scale < 1 &&
+        max_plausible_step_scale > 1 && std::isfinite(max_plausible_step_scale))) {
+    return fail("need 0 < min_plausible_step_scale < 1 < max_plausible_step_scale, finite");
+  }
   if (!(std::isfinite(loosen_prior_factor) && loosen_prior_factor >= 1)) {
     return fail("loosen_prior_factor must be finite and >= 1");
   }
@@ -743,7 +747,20 @@ double Builder::MultiStartRefinement(const ceres::Solver::Options& so,
   std::vector<std::vector<double>> best_state = State();
   ceres::Solver::Summary best = res_.summary.fine;
   std::size_t tried = 1, kept = 0;
+  std::string kept_how = "dead reckoning";
   double seconds = 0;
+  auto solve_from_here = [&](const std::string& how) {
+    ceres::Solver::Summary sum;
+    ceres::Solve(so, problem_.get(), &sum);
+    seconds += sum.total_time_in_seconds;
+    ++tried;
+    if (sum.IsSolutionUsable() && sum.final_cost < best.final_cost) {
+      best = sum;
+      best_state = State();
+      kept = tried - 1;
+      kept_how = how;
+    }
+  };
   std::vector<double> biases = {0.0};
   biases.insert(biases.end(), o_.refine_start_biases_deg.begin(), o_.refine_start_biases_deg.end());
   const std::vector<double> scales = scale_free_[0] ? o_.refine_start_scales : std::vector<double>{1.0};
@@ -758,22 +775,26 @@ double Builder::MultiStartRefinement(const ceres::Solver::Options& so,
       }
       session_[0] = {bias_deg * kPi / 180.0, scale};
       std::fill(drift_[0].begin(), drift_[0].end(), 0.0);
-      ceres::Solver::Summary sum;
-      ceres::Solve(so, problem_.get(), &sum);
-      seconds += sum.total_time_in_seconds;
-      ++tried;
-      if (sum.IsSolutionUsable() && sum.final_cost < best.final_cost) {
-        best = sum;
-        best_state = State();
-        kept = tried - 1;
-      }
+      std::ostringstream how;
+      how << "dead reckoning turned by " << bias_deg << " deg, scaled by " << scale;
+      solve_from_here(how.str());
     }
+  }
+  // Global starts (particles over the plan): each solved the same way.
+  for (const Track::Start& st : t.starts) {
+    if (st.node_xy_m.size() != init.size()) continue;
+    SetState(start_state);
+    for (std::size_t k = 0; k < init.size(); ++k) nodes_[0][k] = {st.node_xy_m[k].x(), st.node_xy_m[k].y()};
+    session_[0] = {st.heading_bias_radians, scale_free_[0] ? st.step_scale : 1.0};
+    std::fill(drift_[0].begin(), drift_[0].end(), 0.0);
+    solve_from_here(st.how);
   }
   SetState(best_state);
   res_.summary.fine = best;
   res_.summary.final_cost = best.final_cost;
   res_.summary.starts_tried = tried;
   res_.summary.start_kept = kept;
+  res_.summary.start_kept_how = kept_how;
   return seconds;
 }
 
@@ -826,6 +847,20 @@ void Builder::CheckPriors() {
       outliers_.push_back({Outlier::kSessionPrior, tracks_[ti].id, z, text, key, value});
     };
     if (scale_free_[ti]) check("step_scale", "step scale", session_[ti][1], 1.0, 1);
+    const double scale = session_[ti][1];
+    if (scale_free_[ti] &&
+        !(scale >= o_.min_plausible_step_scale && scale <= o_.max_plausible_step_scale)) {
+      std::ostringstream s;
+      s << who << "step scale " << scale << " is implausible (outside ["
+        << o_.min_plausible_step_scale << ", " << o_.max_plausible_step_scale
+        << "]: more than a step counter that misses or doubles every step)";
+      w.push_back(s.str());
+      outliers_.push_back({Outlier::kSessionFit, tracks_[ti].id,
+                           std::max(scale / o_.max_plausible_step_scale,
+                                    o_.min_plausible_step_scale / std::max(scale, 1e-9)) *
+                               o_.max_prior_sigmas,
+                           s.str(), "", 0});
+    }
     if (o_.estimate_heading_bias) {
       check("heading_bias", "heading bias (rad)", session_[ti][0], 0.0, 0);
     }

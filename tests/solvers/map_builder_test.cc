@@ -14,7 +14,9 @@
 #include "iloc/io/plaza_reader.h"
 #include "iloc/io/radio_map_io.h"
 #include "iloc/io/session_io.h"
+#include "iloc/io/floor_plan.h"
 #include "iloc/solvers/fingerprint_table.h"
+#include "iloc/solvers/global_start.h"
 #include "iloc/solvers/map_changes.h"
 #include "test_util.h"
 
@@ -574,6 +576,85 @@ TEST(MapBuilder, AHeadingBiasTheDataContradictsLoosensItsPrior) {
   MapBuilderOptions veto = QuietOptions();
   veto.set_aside_outliers = false;
   EXPECT_FALSE(BuildMap({sc.track}, veto).summary.IsSolutionUsable());
+}
+
+// A refine whose step scale is beyond what a step counter can be wrong by
+// (the odometry says 0.35 m per metre walked: a scale of 2.9) is not usable,
+// loosened prior or not, and says it is implausible.
+TEST(MapBuilder, ARefineWithAnImplausibleStepScaleIsNotUsable) {
+  const Scene a = MakeScene(50, 2.0);
+  const MapBuildResult map = BuildMap({a.track}, QuietOptions());
+  ASSERT_TRUE(map.summary.IsSolutionUsable());
+  const Scene b = MakeScene(51, 2.0, 0.35);
+  MapBuilderOptions o = QuietOptions();
+  o.anchors = AnchorPolicy::Parse("first-last");
+  o.per_ap_path_loss = false;
+  const MapBuildResult r = BuildMap({b.track}, o, PriorMap{&map.map, true});
+  EXPECT_FALSE(r.summary.IsSolutionUsable());
+  EXPECT_NE(r.summary.message.find("implausible"), std::string::npos) << r.summary.FullReport();
+  // A plausible one (0.8 m per metre: 1.25) on the same map is usable.
+  const Scene c = MakeScene(52, 2.0, 0.8);
+  const MapBuildResult ok = BuildMap({c.track}, o, PriorMap{&map.map, true});
+  EXPECT_TRUE(ok.summary.IsSolutionUsable()) << ok.summary.FullReport();
+  EXPECT_NEAR(ok.tracks[0].step_scale, 1.25, 0.1);  // measured 1.18 (the prior pulls towards 1)
+}
+
+// Global, then local: a walk whose compass is 60 degrees off (beyond the
+// dead-reckoning starts' +-30) along the serpentine corridors of the scene
+// (walls between the rows), with the floor plan only (its scans read none
+// of the map's APs). From the dead reckoning the smoother stays in a wrong
+// basin; the particles over the plan find the corridors, their path is a
+// further start, and the lowest cost keeps it.
+TEST(MapBuilder, ParticleStartsLetTheRefinementLeaveTheWrongBasin) {
+  const Scene a = MakeScene(53, 2.0);
+  const MapBuildResult map = BuildMap({a.track}, QuietOptions());
+  ASSERT_TRUE(map.summary.IsSolutionUsable());
+  FloorPlan plan;
+  plan.width_m = 30;
+  plan.height_m = 20;
+  auto box = [](double x0, double y0, double x1, double y1) {
+    return Polygon{Ring{{x0, y0}, {x1, y0}, {x1, y1}, {x0, y1}}};
+  };
+  plan.outline = {box(-1, 1, 31, 19)};
+  // Walls between the rows (y = 2, 6, 10, 14, 18), open at alternate ends.
+  for (int row = 0; row < 4; ++row) {
+    const double y = 4.0 + 4.0 * row;
+    plan.obstacles.push_back(row % 2 == 0 ? box(-1, y - 1, 29, y + 1) : box(1, y - 1, 31, y + 1));
+  }
+  const WalkableGrid grid(plan, 0.25, 5.0);
+  Scene b = MakeScene(54, 2.0);
+  b.track.readings.clear();
+  const Eigen::Rotation2Dd R(60.0 * 3.14159265358979323846 / 180.0);
+  const Eigen::Vector2d o0 = b.track.dr_xy_m.front();
+  for (Eigen::Vector2d& p : b.track.dr_xy_m) p = o0 + R * (p - o0);
+  for (Eigen::Vector2d& p : b.track.dr_path_xy_m) p = o0 + R * (p - o0);
+  Track t = b.track;
+  ParticleStartOptions ps;
+  ps.matcher.heading_bias_sigma_rad = 1.5;  // the compass is known to be unreliable
+  ASSERT_EQ(AddParticleStarts(grid, &map.map, ps, &t), 1u);  // no scan: the plan only
+  ASSERT_EQ(t.starts.size(), 1u);
+  ASSERT_EQ(t.starts[0].node_xy_m.size(), t.num_nodes());
+  EXPECT_LT((t.starts[0].node_xy_m.front() - b.truth.front()).norm(), 1e-9);  // the first mark
+  MapBuilderOptions o = QuietOptions();
+  o.anchors = AnchorPolicy::Parse("first");
+  o.per_ap_path_loss = false;
+  o.walkable = &grid;
+  auto error = [&](const MapBuildResult& r) {
+    double e = 0;
+    for (std::size_t k = 0; k < b.truth.size(); ++k) {
+      e += (r.tracks[0].node_xy_m[k] - b.truth[k]).norm() / b.truth.size();
+    }
+    return e;
+  };
+  const MapBuildResult without = BuildMap({b.track}, o, PriorMap{&map.map, true});
+  const MapBuildResult with = BuildMap({t}, o, PriorMap{&map.map, true});
+  ASSERT_TRUE(with.summary.IsSolutionUsable()) << with.summary.FullReport();
+  EXPECT_EQ(with.summary.starts_tried, without.summary.starts_tried + 1);
+  EXPECT_LT(with.summary.final_cost, without.summary.final_cost);
+  EXPECT_EQ(with.summary.start_kept_how, "particles+plan");
+  EXPECT_LT(error(with), 1.0) << "with the particle start " << error(with) << " m, without "
+                              << error(without) << " m";
+  EXPECT_GT(error(without), 3.0) << "without " << error(without) << " m";
 }
 
 // A solve that stops at the iteration cap says so (converged false, a

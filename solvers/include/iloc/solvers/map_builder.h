@@ -77,6 +77,15 @@ struct Track {
   /// trajectories between nodes.
   std::vector<TimeNs> dr_t_ns;
   std::vector<Eigen::Vector2d> dr_path_xy_m;
+  /// Starts from a global search (AddParticleStarts, solvers/global_start.h):
+  /// refinement against a held map with a floor plan also solves from each
+  /// and keeps the lowest cost.
+  struct Start {
+    std::string how;                         ///< e.g. "particles+plan"
+    std::vector<Eigen::Vector2d> node_xy_m;  ///< one per node
+    double heading_bias_radians = 0, step_scale = 1;
+  };
+  std::vector<Start> starts;
 
   std::size_t num_nodes() const { return node_t_ns.size(); }
 };
@@ -244,6 +253,10 @@ struct MapBuilderOptions {
   /// the model, not the inputs, is wrong: the solution is not usable.
   /// MapBuildResult::excluded_sessions / excluded_aps / loosened say what
   /// and why. Off: any of these makes the solution not usable.
+  /// A step scale outside [min, max] is not a walk the odometry describes
+  /// (a counter that misses or doubles every step is the limit): whatever
+  /// its prior, that session does not fit and is set aside.
+  double min_plausible_step_scale = 0.5, max_plausible_step_scale = 2.0;
   bool set_aside_outliers = true;
   int max_set_aside_rounds = 6;
   double max_set_aside_fraction = 0.5;
@@ -352,8 +365,11 @@ struct MapBuildSummary {
   std::size_t fix_residuals = 0;
   std::size_t map_readings = 0;  ///< radio residuals on a prior map's landmarks
   std::size_t walkable_residuals = 0;
-  /// Refinement starts tried (multi-start with a floor plan) and the one kept.
+  /// Refinement starts tried (multi-start with a floor plan) and the one kept;
+  /// how the kept one began ("dead reckoning", "dead reckoning turned by B
+  /// deg, scaled by S", or a Track::Start's `how`).
   std::size_t starts_tried = 0, start_kept = 0;
+  std::string start_kept_how;
   std::size_t readings_dropped = 0;
   /// AP initialisation: multi-start trilateration accepted, or the centroid
   /// of the strongest readings where it was refused (ambiguous, poor fit).
