@@ -139,6 +139,7 @@ MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza) {
   o.estimate_range_calibration = cal == "on" || (cal == "auto" && plaza);
   o.coarse_to_fine = args.GetChoice("coarse-to-fine", {"on", "off"}) == "on";
   o.max_iterations = static_cast<int>(args.GetInt("max-iterations", 1, 10000));
+  o.set_aside_outliers = args.GetChoice("set-aside", {"on", "off"}) == "on";
   o.threads = static_cast<int>(args.GetInt("threads", 1, 256));
   const std::string solver =
       args.GetChoice("linear-solver", {"sparse-normal-cholesky", "cgnr", "dense-qr"});
@@ -503,6 +504,9 @@ std::vector<FlagSpec> SharedFlags() {
        "auto"},
       {"coarse-to-fine", "ON", "first solve with loose sigmas and held path loss: on|off", "off"},
       {"max-iterations", "N", "Levenberg-Marquardt iterations per stage", "100"},
+      {"set-aside", "HOW", "on: a session, AP or device that does not fit is set aside (with its "
+                           "reason in summary.json) and the rest solved again; off: it makes the "
+                           "solution not usable", "on"},
       {"threads", "N", "threads for Ceres (more than the machine's cores are not used)", "2"},
       {"linear-solver", "NAME", "sparse-normal-cholesky (exact, SuiteSparse) | cgnr (conjugate "
                                 "gradients, less memory on large jobs) | dense-qr (tiny problems)",

@@ -2,9 +2,13 @@
 
 #include <gtest/gtest.h>
 
+#include <random>
+#include <regex>
+
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <set>
 #include <sstream>
@@ -555,6 +559,57 @@ TEST(Cli, TrackPlazaReportsTheScores) {
   EXPECT_LT(j["trajectory_rmse_aligned_m"].get<double>(), 0.85);  // measured 0.77
   EXPECT_LT(j["landmark_rmse_aligned_m"].get<double>(), 1.8);     // measured 1.57
   EXPECT_NEAR(j["range_scale"].get<double>(), 1.057, 0.02);
+}
+
+// No veto from the command line: a fourth walk whose readings are noise (a
+// phone on another floor) is set aside with its reason and the map built
+// from the three others; with --set-aside off it fails the build (exit 2).
+TEST(Cli, BuildMapSetsAsideAWalkThatDoesNotFit) {
+  testing::TempDir dir("set_aside");
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  std::filesystem::create_directories(dir.File("in"));
+  for (int w = 1; w <= 3; ++w) {
+    const std::string name = "corridor-walker-" + std::to_string(w) + ".session.jsonl";
+    std::filesystem::copy_file(data + "/" + name, dir.File("in/" + name));
+  }
+  std::string text = testing::ReadText(data + "/corridor-walker-1.session.jsonl");
+  text = std::regex_replace(text, std::regex("\"id\":\"corridor-walker-1\""),
+                            "\"id\":\"elsewhere\"");
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<int> u(-95, -30);
+  std::string noisy;
+  const std::regex rssi("\"rssi_dbm\":-?[0-9]+");
+  auto last = text.cbegin();
+  for (std::sregex_iterator it(text.begin(), text.end(), rssi), end; it != end; ++it) {
+    noisy.append(last, text.cbegin() + it->position());
+    noisy += "\"rssi_dbm\":" + std::to_string(u(rng));
+    last = text.cbegin() + it->position() + it->length();
+  }
+  noisy.append(last, text.cend());
+  {
+    std::ofstream f(dir.File("in/elsewhere.session.jsonl"));
+    f << noisy;
+  }
+  Result r = Iloc("build-map --input " + dir.File("in") + " --out " + dir.File("map") + " --json --quiet", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["sessions"], 3);
+  ASSERT_EQ(j["excluded_sessions"].size(), 1u) << r.out;
+  EXPECT_EQ(j["excluded_sessions"][0]["session"], "elsewhere");
+  EXPECT_NE(j["excluded_sessions"][0]["reason"].get<std::string>().find("do not fit"), std::string::npos);
+  EXPECT_GE(j["rounds"].get<int>(), 2);
+  EXPECT_TRUE(j["converged"].is_boolean());
+  EXPECT_FALSE(std::filesystem::exists(dir.File("map/trajectories/elsewhere.csv")));
+  EXPECT_TRUE(std::filesystem::exists(dir.File("map/trajectories/corridor-walker-1.csv")));
+  // summary.json says the same.
+  const nlohmann::json summary = nlohmann::json::parse(testing::ReadText(dir.File("map/summary.json")));
+  EXPECT_EQ(summary["excluded_sessions"], j["excluded_sessions"]);
+  r = Iloc("build-map --input " + dir.File("in") + " --out " + dir.File("veto") +
+               " --json --quiet --set-aside off", dir);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.err.find("elsewhere"), std::string::npos) << r.err;
+  r = Iloc("build-map --input " + dir.File("in") + " --out " + dir.File("veto") + " --set-aside maybe", dir);
+  EXPECT_EQ(r.code, 1);
 }
 
 TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
