@@ -368,7 +368,11 @@ int RunBuild(const Args& args, bool refine) {
   if (global_start && walkable && prior.map != nullptr && prior.hold) {
     ParticleStartOptions ps;
     ps.matcher.walkable_sigma_m = options.walkable_sigma_m;
-    for (Track& t : in.tracks) AddParticleStarts(*walkable, &prior_map, ps, &t);
+    try {
+      for (Track& t : in.tracks) AddParticleStarts(*walkable, &prior_map, ps, &t);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(std::string("--global-start particles: ") + e.what());
+    }
   }
   const std::string fixes = args.GetChoice("fixes", {"none", "wknn"});
   std::size_t n_fixes = 0;

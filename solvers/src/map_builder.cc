@@ -342,7 +342,8 @@ class Builder {
   const PriorMap& prior_;
   const SetAside& aside_;
   std::vector<Outlier> outliers_;
-  bool last_solve_capped_ = false;  // the release's second solve stopped at the cap
+  bool released_resolve_ = false;  // a release's second solve ran
+  ceres::TerminationType last_termination_ = ceres::CONVERGENCE;  // of that solve
   std::vector<std::pair<std::size_t, double>> session_fit_;  // per track: readings, median |r|
   std::vector<int> radio_block_track_;  // per radio_blocks_ entry: its track
   MeasurementKind kind_ = MeasurementKind::kRssi;
@@ -1313,7 +1314,8 @@ MapBuildResult Builder::Run() {
       res_.summary.final_cost = again.final_cost;
       res_.summary.solve_seconds += again.total_time_in_seconds;
       if (!again.IsSolutionUsable()) res_.summary.message = "Ceres: " + again.message;
-      last_solve_capped_ = again.termination_type == ceres::NO_CONVERGENCE;
+      released_resolve_ = true;
+      last_termination_ = again.termination_type;
       // One trace: the second solve's iteration 0 is the first's end.
       if (again.iterations.size() > 1) {
         res_.summary.fine.iterations.insert(res_.summary.fine.iterations.end(),
@@ -1326,9 +1328,10 @@ MapBuildResult Builder::Run() {
   // The solve that ended the work stopped at the cap (a multi-start keeps
   // its best start's summary; a release's second solve is appended).
   {
-    const bool capped =
-        res_.summary.fine.termination_type == ceres::NO_CONVERGENCE || last_solve_capped_;
-    res_.summary.converged = !capped;
+    const ceres::TerminationType last =
+        released_resolve_ ? last_termination_ : res_.summary.fine.termination_type;
+    const bool capped = last == ceres::NO_CONVERGENCE;
+    res_.summary.converged = last == ceres::CONVERGENCE;
     if (capped) {
       res_.summary.warnings.push_back(
           "the solve stopped at the iteration cap (" + std::to_string(o_.max_iterations) +
@@ -1384,10 +1387,27 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
   std::set<std::string> session_ids;
   for (const Track& t : tracks) session_ids.insert(t.id);
   std::size_t aps_in_first_solve = 0;
+  MapBuildResult previous;  // the last round's result, with what it set aside
   for (int round = 0;; ++round) {
     Builder builder(tracks, options, prior, aside);
-    MapBuildResult r = builder.Run();
-    if (round == 0) aps_in_first_solve = r.summary.aps;
+    MapBuildResult r;
+    if (round == 0) {
+      r = builder.Run();
+      aps_in_first_solve = r.summary.aps;
+    } else {
+      try {
+        r = builder.Run();
+      } catch (const std::invalid_argument& e) {
+        // What is left cannot be solved (no gauge, nothing to solve): the
+        // previous round's result, not usable, and why.
+        MapBuildResult p = std::move(previous);
+        p.summary.message += std::string(p.summary.message.empty() ? "" : " ") +
+                             "(setting aside what did not fit would leave a problem that cannot "
+                             "be solved: " + e.what() + ")";
+        p.summary.rounds = static_cast<std::size_t>(round);
+        return p;
+      }
+    }
     // What to do with what does not fit: loosen priors the data contradicts
     // (once per session), set aside every AP out, the worst session out.
     std::vector<std::size_t> loosen_now;
@@ -1398,7 +1418,8 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
     for (const Outlier& o : out) {
       switch (o.kind) {
         case Outlier::kSessionPrior:
-          if (aside.loosen.count(o.id) == 0) {
+          if (aside.loosen.count(o.id) == 0 ||
+              aside.loosen.at(o.id)[o.what == "heading_bias" ? 0 : 1] == 1.0) {
             loosen_now.push_back(static_cast<std::size_t>(&o - out.data()));
             break;
           }
@@ -1414,7 +1435,9 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
     }
     // Sessions to set aside this round: the worst one, or a bad device's.
     std::vector<std::pair<std::string, std::string>> sessions_out;
-    if (loosen_now.empty() && worst_session != nullptr) {
+    // An absurd AP raises every session's residuals: sessions wait for the
+    // APs to go.
+    if (loosen_now.empty() && aps_out.empty() && worst_session != nullptr) {
       sessions_out.push_back({worst_session->id, worst_session->reason});
     } else if (loosen_now.empty() && aps_out.empty() && worst_device != nullptr) {
       for (const Track& t : tracks) {
@@ -1442,9 +1465,27 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
                       !r.summary.fine.IsSolutionUsable() || !too_little.empty();
     if (stop) {
       if (!too_little.empty() && !r.summary.message.empty()) {
-        r.summary.message += " (" + too_little + ": the model, not these inputs, is wrong)";
+        r.summary.message += " (" + too_little + ": nothing more is set aside)";
       } else if (act && round >= options.max_set_aside_rounds && !r.summary.message.empty()) {
         r.summary.message += " (still, after " + std::to_string(round) + " round(s) of setting aside)";
+      }
+      // What was set aside or loosened is said where a reader looks.
+      for (const LoosenedPrior& lp : loosened) {
+        std::ostringstream w;
+        w << "session '" << lp.session << "': its " << lp.what << " prior was loosened (estimate "
+          << lp.value << ", " << lp.sigmas << " sigma of the prior; sigma " << lp.sigma_from
+          << " -> " << lp.sigma_to << ")";
+        r.summary.warnings.push_back(w.str());
+      }
+      if (!excluded_sessions.empty()) {
+        r.summary.warnings.push_back(std::to_string(excluded_sessions.size()) +
+                                     " session(s) set aside, not fitting (excluded_sessions); first: " +
+                                     excluded_sessions.front().reason);
+      }
+      if (!excluded_aps.empty()) {
+        r.summary.warnings.push_back(std::to_string(excluded_aps.size()) +
+                                     " AP(s) set aside, not fitting (excluded_aps); first '" +
+                                     excluded_aps.front().id + "': " + excluded_aps.front().reason);
       }
       r.excluded_sessions = std::move(excluded_sessions);
       r.excluded_aps = std::move(excluded_aps);
@@ -1452,6 +1493,10 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
       r.summary.rounds = static_cast<std::size_t>(round) + 1;
       return r;
     }
+    previous = r;
+    previous.excluded_sessions = excluded_sessions;
+    previous.excluded_aps = excluded_aps;
+    previous.loosened = loosened;
     for (std::size_t k : loosen_now) {
       const Outlier& o = out[k];
       const int which = o.what == "heading_bias" ? 0 : 1;

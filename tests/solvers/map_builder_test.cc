@@ -552,7 +552,9 @@ TEST(MapBuilder, SettingAsideStopsWhenTooLittleWouldBeLeft) {
   const MapBuildResult r = BuildMap({bad.track}, QuietOptions());
   EXPECT_FALSE(r.summary.IsSolutionUsable());
   EXPECT_TRUE(r.excluded_sessions.empty());
-  EXPECT_NE(r.summary.message.find("would leave too few"), std::string::npos) << r.summary.message;
+  EXPECT_TRUE(r.excluded_aps.empty());
+  EXPECT_NE(r.summary.message.find("session(s) would leave too few"), std::string::npos)
+      << r.summary.message;
 }
 
 // A prior the data contradicts is loosened, not held: a phone whose compass
@@ -573,6 +575,10 @@ TEST(MapBuilder, AHeadingBiasTheDataContradictsLoosensItsPrior) {
   EXPECT_DOUBLE_EQ(r.loosened[0].sigma_to, 2.5 * r.loosened[0].sigma_from);
   EXPECT_TRUE(r.excluded_sessions.empty());
   EXPECT_NEAR(r.tracks[0].heading_bias_radians, -1.0, 0.05);
+  // Usable, and said: a warning names the loosened prior.
+  EXPECT_TRUE(std::any_of(r.summary.warnings.begin(), r.summary.warnings.end(), [](const std::string& w) {
+    return w.find("heading_bias prior was loosened") != std::string::npos;
+  })) << r.summary.FullReport();
   MapBuilderOptions veto = QuietOptions();
   veto.set_aside_outliers = false;
   EXPECT_FALSE(BuildMap({sc.track}, veto).summary.IsSolutionUsable());
@@ -646,7 +652,10 @@ TEST(MapBuilder, ParticleStartsLetTheRefinementLeaveTheWrongBasin) {
     }
     return e;
   };
+  // The particles found the compass's 60 degrees (their bias, about -60).
+  EXPECT_LT(t.starts[0].heading_bias_radians, -0.5);
   const MapBuildResult without = BuildMap({b.track}, o, PriorMap{&map.map, true});
+  ASSERT_TRUE(without.summary.fine.IsSolutionUsable());
   const MapBuildResult with = BuildMap({t}, o, PriorMap{&map.map, true});
   ASSERT_TRUE(with.summary.IsSolutionUsable()) << with.summary.FullReport();
   EXPECT_EQ(with.summary.starts_tried, without.summary.starts_tried + 1);

@@ -465,7 +465,10 @@ TEST(Cli, RefineWithAFloorPlanKeepsTheWalkInTheCorridors) {
            dir);
   ASSERT_EQ(r.code, 0) << r.err;
   const nlohmann::json j = nlohmann::json::parse(r.out);
-  EXPECT_EQ(j["starts_tried"], 21);  // 7 heading biases x 3 step scales
+  // 7 heading biases x 3 step scales, and the particles' two paths (over
+  // the plan; over the plan with the map's WiFi).
+  EXPECT_EQ(j["starts_tried"], 23);
+  EXPECT_TRUE(j.contains("start_kept_how"));
   // This walk hears none of the map's APs (among its 20 strongest per
   // scan): the plan refines it, and the summary says the map did not.
   EXPECT_EQ(j["map_readings"], 0);
