@@ -237,10 +237,14 @@ nlohmann::json SummaryJson(const MapBuildResult& r) {
                       {"usable", s.IsSolutionUsable()}};
   if (!s.message.empty()) j["message"] = s.message;
   if (!s.warnings.empty()) j["warnings"] = s.warnings;
-  nlohmann::json dropped = nlohmann::json::array();
-  for (const DroppedLandmark& d : r.dropped) {
-    dropped.push_back({{"id", d.id}, {"readings", d.readings}, {"reason", d.reason}});
-  }
+  auto landmark_rows = [](const std::vector<DroppedLandmark>& list) {
+    nlohmann::json rows = nlohmann::json::array();
+    for (const DroppedLandmark& d : list) {
+      rows.push_back({{"id", d.id}, {"readings", d.readings}, {"reason", d.reason}});
+    }
+    return rows;
+  };
+  const nlohmann::json dropped = landmark_rows(r.dropped);
   j["aps_dropped"] = r.dropped.size();
   j["readings_dropped"] = s.readings_dropped;
   j["dropped"] = dropped;
@@ -251,11 +255,7 @@ nlohmann::json SummaryJson(const MapBuildResult& r) {
     excluded_sessions.push_back({{"session", e.id}, {"reason", e.reason}});
   }
   j["excluded_sessions"] = excluded_sessions;
-  nlohmann::json excluded_aps = nlohmann::json::array();
-  for (const DroppedLandmark& d : r.excluded_aps) {
-    excluded_aps.push_back({{"id", d.id}, {"readings", d.readings}, {"reason", d.reason}});
-  }
-  j["excluded_aps"] = excluded_aps;
+  j["excluded_aps"] = landmark_rows(r.excluded_aps);
   nlohmann::json loosened = nlohmann::json::array();
   for (const LoosenedPrior& l : r.loosened) {
     loosened.push_back({{"session", l.session},

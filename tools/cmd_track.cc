@@ -208,11 +208,7 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
       po.wifi_weight = args.GetDouble("wifi-weight", 0, 100);
       wifi.device_offset_db = device_offset;
       std::unordered_map<std::string, std::uint32_t> index;
-      for (const MapAp& ap : model->aps) {
-        index[ap.id] = static_cast<std::uint32_t>(wifi.aps.size());
-        wifi.aps.push_back({ap.xy_m, std::sqrt(std::max(0.0, 0.5 * ap.covariance_m2.trace())),
-                            ap.path_loss.a_dbm, ap.path_loss.gamma});
-      }
+      wifi.aps = MatcherApsFromMap(*model, &index);
       for (const WifiScan& w : s.scans) {
         MatcherScan ms{w.t_ns, {}};
         for (const WifiReading& r : w.readings) {

@@ -9,6 +9,18 @@
 
 namespace iloc {
 
+std::vector<MatcherAp> MatcherApsFromMap(const LandmarkMap& map,
+                                         std::unordered_map<std::string, std::uint32_t>* index) {
+  std::vector<MatcherAp> aps;
+  aps.reserve(map.aps.size());
+  for (const MapAp& ap : map.aps) {
+    (*index)[ap.id] = static_cast<std::uint32_t>(aps.size());
+    aps.push_back({ap.xy_m, std::sqrt(std::max(0.0, 0.5 * ap.covariance_m2.trace())),
+                   ap.path_loss.a_dbm, ap.path_loss.gamma});
+  }
+  return aps;
+}
+
 bool ParticleMapMatcherOptions::IsValid(std::string* error) const {
   auto fail = [&](const char* what) {
     if (error != nullptr) *error = what;

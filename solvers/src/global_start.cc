@@ -14,29 +14,22 @@ std::size_t AddParticleStarts(const WalkableGrid& plan, const LandmarkMap* map,
                               const ParticleStartOptions& options, Track* track) {
   Track& t = *track;
   if (t.marks.empty() || t.dr_t_ns.size() < 3 || t.num_nodes() < 2) return 0;
-  // The steps the particles follow: the full-rate dead reckoning.
-  std::vector<MatcherStep> steps;
-  for (std::size_t k = 1; k < t.dr_t_ns.size(); ++k) {
-    const Eigen::Vector2d d = t.dr_path_xy_m[k] - t.dr_path_xy_m[k - 1];
-    steps.push_back({t.dr_t_ns[k], d.norm(), std::atan2(d.y(), d.x())});
-  }
-  // From the first mark, at its time.
+  // From the first mark, at its time, the steps the particles follow: the
+  // full-rate dead reckoning.
   const TrackMark& first = t.marks.front();
   const TimeNs t0 = t.node_t_ns[static_cast<std::size_t>(first.node)];
   std::vector<MatcherStep> after;
-  for (const MatcherStep& s : steps) {
-    if (s.t_ns > t0) after.push_back(s);
+  for (std::size_t k = 1; k < t.dr_t_ns.size(); ++k) {
+    if (t.dr_t_ns[k] <= t0) continue;
+    const Eigen::Vector2d d = t.dr_path_xy_m[k] - t.dr_path_xy_m[k - 1];
+    after.push_back({t.dr_t_ns[k], d.norm(), std::atan2(d.y(), d.x())});
   }
   if (after.empty()) return 0;
   // The map's WiFi: the track's readings grouped by node, one scan each.
   WifiEvidence wifi;
   if (map != nullptr && options.with_wifi) {
     std::unordered_map<std::string, std::uint32_t> index;
-    for (const MapAp& ap : map->aps) {
-      index[ap.id] = static_cast<std::uint32_t>(wifi.aps.size());
-      wifi.aps.push_back({ap.xy_m, std::sqrt(std::max(0.0, 0.5 * ap.covariance_m2.trace())),
-                          ap.path_loss.a_dbm, ap.path_loss.gamma});
-    }
+    wifi.aps = MatcherApsFromMap(*map, &index);
     const auto dev = map->device_offsets_db.find(t.device);
     if (dev != map->device_offsets_db.end()) wifi.device_offset_db = dev->second;
     std::vector<MatcherScan> by_node(t.num_nodes());
@@ -51,6 +44,13 @@ std::size_t AddParticleStarts(const WalkableGrid& plan, const LandmarkMap* map,
       wifi.scans.push_back(std::move(by_node[n]));
     }
   }
+  // Nodes up to the first mark: its position, shifted by the dead reckoning
+  // (the particles start there); the same in every start.
+  const Eigen::Vector2d dr0 = internal::PathAt(t.dr_t_ns, t.dr_path_xy_m, t0);
+  std::vector<Eigen::Vector2d> before;
+  for (std::size_t n = 0; n < t.num_nodes() && t.node_t_ns[n] <= t0; ++n) {
+    before.push_back(first.xy_m + internal::PathAt(t.dr_t_ns, t.dr_path_xy_m, t.node_t_ns[n]) - dr0);
+  }
   std::size_t added = 0;
   for (int pass = 0; pass < 2; ++pass) {
     const bool use_wifi = pass == 1;
@@ -62,16 +62,9 @@ std::size_t AddParticleStarts(const WalkableGrid& plan, const LandmarkMap* map,
     s.how = use_wifi ? "particles+plan+wifi" : "particles+plan";
     s.heading_bias_radians = path.heading_bias_radians;
     s.step_scale = path.step_scale;
-    // Nodes before the first mark: its position, shifted by the dead
-    // reckoning (the particles start there).
-    const Eigen::Vector2d dr0 = internal::PathAt(t.dr_t_ns, t.dr_path_xy_m, t0);
-    for (std::size_t n = 0; n < t.num_nodes(); ++n) {
-      const TimeNs tn = t.node_t_ns[n];
-      if (tn <= t0) {
-        s.node_xy_m.push_back(first.xy_m + internal::PathAt(t.dr_t_ns, t.dr_path_xy_m, tn) - dr0);
-      } else {
-        s.node_xy_m.push_back(internal::PathAt(path.t_ns, path.xy_m, tn));
-      }
+    s.node_xy_m = before;
+    for (std::size_t n = before.size(); n < t.num_nodes(); ++n) {
+      s.node_xy_m.push_back(internal::PathAt(path.t_ns, path.xy_m, t.node_t_ns[n]));
     }
     t.starts.push_back(std::move(s));
     ++added;

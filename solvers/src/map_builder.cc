@@ -299,9 +299,14 @@ struct Outlier {
   std::string id;     // session, AP or device
   double score = 0;   // how far out (sigmas), to pick the worst
   std::string reason;
-  std::string what;   // kSessionPrior: "heading_bias" or "step_scale"
-  double value = 0;   // kSessionPrior: the estimate
+  // kSessionPrior: which prior (0 heading bias, 1 step scale), the
+  // estimate, and the prior's sigma it was measured against.
+  int prior = -1;
+  double value = 0, prior_sigma = 0;
+  std::size_t readings = 0;  // kAp: its readings in the solve
 };
+
+constexpr const char* kSessionPriorName[2] = {"heading_bias", "step_scale"};
 
 class Builder {
  public:
@@ -837,17 +842,22 @@ void Builder::CheckPriors() {
   for (std::size_t ti = 0; ti < tracks_.size(); ++ti) {
     if (!placed_[ti] || nodes_[ti].size() < 2) continue;
     const std::string who = "session '" + tracks_[ti].id + "': ";
-    const bool loosened = aside_.loosen.count(tracks_[ti].id) > 0;
-    auto check = [&](const char* key, const std::string& what, double value, double mean,
-                     int which) {
-      const double z = std::abs(value - mean) / SessionPriorSigma(ti, which);
+    const auto loosen = aside_.loosen.find(tracks_[ti].id);
+    auto check = [&](const std::string& what, double value, double mean, int which) {
+      const double sigma = SessionPriorSigma(ti, which);
+      const double z = std::abs(value - mean) / sigma;
       if (z <= o_.max_prior_sigmas) return;
+      const bool loosened = loosen != aside_.loosen.end() && loosen->second[which] != 1.0;
       const std::string text =
           describe(who + what, value, z, mean) + (loosened ? " (its prior loosened)" : "");
       w.push_back(text);
-      outliers_.push_back({Outlier::kSessionPrior, tracks_[ti].id, z, text, key, value});
+      Outlier o{Outlier::kSessionPrior, tracks_[ti].id, z, text};
+      o.prior = which;
+      o.value = value;
+      o.prior_sigma = sigma;
+      outliers_.push_back(o);
     };
-    if (scale_free_[ti]) check("step_scale", "step scale", session_[ti][1], 1.0, 1);
+    if (scale_free_[ti]) check("step scale", session_[ti][1], 1.0, 1);
     const double scale = session_[ti][1];
     if (scale_free_[ti] &&
         !(scale >= o_.min_plausible_step_scale && scale <= o_.max_plausible_step_scale)) {
@@ -860,10 +870,10 @@ void Builder::CheckPriors() {
                            std::max(scale / o_.max_plausible_step_scale,
                                     o_.min_plausible_step_scale / std::max(scale, 1e-9)) *
                                o_.max_prior_sigmas,
-                           s.str(), "", 0});
+                           s.str()});
     }
     if (o_.estimate_heading_bias) {
-      check("heading_bias", "heading bias (rad)", session_[ti][0], 0.0, 0);
+      check("heading bias (rad)", session_[ti][0], 0.0, 0);
     }
   }
   // Path loss: A against its prior, gamma against its bounds (the penalty's
@@ -892,7 +902,9 @@ void Builder::CheckPriors() {
         s << "path loss does not fit: A " << pl[0] << " dBm (" << za << " sigma from its prior "
           << a_mean << "), gamma " << pl[1] << " (bounds [" << o_.gamma_min << ", "
           << o_.gamma_max << "])";
-        outliers_.push_back({Outlier::kAp, ap.id, std::max(za, zg), s.str(), "", 0});
+        Outlier o{Outlier::kAp, ap.id, std::max(za, zg), s.str()};
+        o.readings = ap.obs.size();
+        outliers_.push_back(o);
       }
     }
     if (n_a > 0) {
@@ -916,7 +928,7 @@ void Builder::CheckPriors() {
     if (z <= o_.max_prior_sigmas) continue;
     const std::string text = describe("device '" + dev + "': RSSI offset (dB)", offsets_[dev], z, mean);
     w.push_back(text);
-    outliers_.push_back({Outlier::kDevice, dev, z, text, "", 0});
+    outliers_.push_back({Outlier::kDevice, dev, z, text});
   }
   // The fit: with a model that holds, the median |whitened radio residual|
   // is about 0.67; far above, the assumed sigma or level is wrong, and a
@@ -945,7 +957,7 @@ void Builder::CheckPriors() {
         s << "session '" << tracks_[ti].id << "': its radio readings do not fit: median |residual| "
           << v[v.size() / 2] << " sigma over " << v.size() << " readings (a model that holds gives 0.67)";
         w.push_back(s.str());
-        outliers_.push_back({Outlier::kSessionFit, tracks_[ti].id, v[v.size() / 2], s.str(), "", 0});
+        outliers_.push_back({Outlier::kSessionFit, tracks_[ti].id, v[v.size() / 2], s.str()});
       }
     }
     std::nth_element(r.begin(), r.begin() + r.size() / 2, r.end());
@@ -1409,7 +1421,7 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
       }
     }
     // What to do with what does not fit: loosen priors the data contradicts
-    // (once per session), set aside every AP out, the worst session out.
+    // (once per prior), set aside every AP out, then the worst session out.
     std::vector<std::size_t> loosen_now;
     const Outlier* worst_session = nullptr;
     std::vector<const Outlier*> aps_out;
@@ -1418,8 +1430,7 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
     for (const Outlier& o : out) {
       switch (o.kind) {
         case Outlier::kSessionPrior:
-          if (aside.loosen.count(o.id) == 0 ||
-              aside.loosen.at(o.id)[o.what == "heading_bias" ? 0 : 1] == 1.0) {
+          if (aside.loosen.count(o.id) == 0 || aside.loosen.at(o.id)[o.prior] == 1.0) {
             loosen_now.push_back(static_cast<std::size_t>(&o - out.data()));
             break;
           }
@@ -1449,13 +1460,13 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
     const bool act = !loosen_now.empty() || !sessions_out.empty() || !aps_out.empty();
     std::string too_little;
     const double keep = 1.0 - options.max_set_aside_fraction;
-    if (act && !sessions_out.empty() &&
+    if (!sessions_out.empty() &&
         static_cast<double>(session_ids.size() - aside.sessions.size() - sessions_out.size()) <
             keep * static_cast<double>(session_ids.size())) {
       too_little = "setting aside " + std::to_string(aside.sessions.size() + sessions_out.size()) +
                    " of " + std::to_string(session_ids.size()) + " session(s) would leave too few";
     }
-    if (act && too_little.empty() && !aps_out.empty() &&
+    if (too_little.empty() && !aps_out.empty() &&
         static_cast<double>(excluded_aps.size() + aps_out.size()) >
             options.max_set_aside_fraction * static_cast<double>(aps_in_first_solve)) {
       too_little = "setting aside " + std::to_string(excluded_aps.size() + aps_out.size()) +
@@ -1493,26 +1504,20 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
       r.summary.rounds = static_cast<std::size_t>(round) + 1;
       return r;
     }
-    previous = r;
+    previous = std::move(r);
     previous.excluded_sessions = excluded_sessions;
     previous.excluded_aps = excluded_aps;
     previous.loosened = loosened;
     for (std::size_t k : loosen_now) {
       const Outlier& o = out[k];
-      const int which = o.what == "heading_bias" ? 0 : 1;
-      Vec2& f = aside.loosen.emplace(o.id, Vec2{1.0, 1.0}).first->second;
+      aside.loosen.emplace(o.id, Vec2{1.0, 1.0}).first->second[o.prior] = options.loosen_prior_factor;
       LoosenedPrior lp;
       lp.session = o.id;
-      lp.what = o.what;
+      lp.what = kSessionPriorName[o.prior];
       lp.value = o.value;
       lp.sigmas = o.score;
-      const auto t = std::find_if(tracks.begin(), tracks.end(),
-                                  [&](const Track& x) { return x.id == o.id; });
-      lp.sigma_from = which == 0 ? (t->known_start_heading ? options.start_heading_sigma_radians
-                                                           : options.heading_bias_sigma_radians)
-                                 : options.step_scale_sigma;
-      f[which] = options.loosen_prior_factor;
-      lp.sigma_to = lp.sigma_from * f[which];
+      lp.sigma_from = o.prior_sigma;  // not loosened before: the prior's own sigma
+      lp.sigma_to = o.prior_sigma * options.loosen_prior_factor;
       loosened.push_back(lp);
     }
     for (const auto& [id, why] : sessions_out) {
@@ -1521,12 +1526,7 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
     }
     for (const Outlier* o : aps_out) {
       aside.aps.insert(o->id);
-      std::size_t n = 0;
-      for (const Track& t : tracks) {
-        if (aside.sessions.count(t.id) > 0) continue;
-        for (const TrackReading& rd : t.readings) n += rd.landmark == o->id;
-      }
-      excluded_aps.push_back({o->id, n, o->reason});
+      excluded_aps.push_back({o->id, o->readings, o->reason});
     }
   }
 }

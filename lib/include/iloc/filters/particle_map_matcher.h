@@ -10,11 +10,14 @@
 /// several corridors a drifted walk may be in; the particles can.
 
 #include <cstdint>
+#include <string>
+#include <unordered_map>
 #include <utility>
 #include <vector>
 
 #include <Eigen/Core>
 
+#include "iloc/core/landmark_map.h"
 #include "iloc/core/time.h"
 #include "iloc/io/floor_plan.h"
 
@@ -63,6 +66,12 @@ struct MatcherAp {
   double position_sigma_m = 0;  ///< its position's spread (m), added to the prediction's
   double a_dbm = -40, gamma = 3;
 };
+
+/// A map's landmarks as the WiFi likelihood reads them (position spread: the
+/// RMS of the covariance's two axes), in map order; `index` gets each id's
+/// position among them.
+std::vector<MatcherAp> MatcherApsFromMap(const LandmarkMap& map,
+                                         std::unordered_map<std::string, std::uint32_t>* index);
 
 /// One scan: readings of landmarks by index into WifiEvidence::aps.
 struct MatcherScan {
