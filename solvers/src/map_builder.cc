@@ -295,7 +295,9 @@ struct SetAside {
 
 // Something that does not fit, found by CheckPriors.
 struct Outlier {
-  enum Kind { kSessionPrior, kSessionFit, kAp, kDevice } kind;
+  // kSessionImplausible: a step scale no prior excuses (all such sessions
+  // go in one round); kSessionFit: the worst one goes per round.
+  enum Kind { kSessionPrior, kSessionFit, kSessionImplausible, kAp, kDevice } kind;
   std::string id;     // session, AP or device
   double score = 0;   // how far out (sigmas), to pick the worst
   std::string reason;
@@ -866,7 +868,7 @@ void Builder::CheckPriors() {
         << o_.min_plausible_step_scale << ", " << o_.max_plausible_step_scale
         << "]: more than a step counter that misses or doubles every step)";
       w.push_back(s.str());
-      outliers_.push_back({Outlier::kSessionFit, tracks_[ti].id,
+      outliers_.push_back({Outlier::kSessionImplausible, tracks_[ti].id,
                            std::max(scale / o_.max_plausible_step_scale,
                                     o_.min_plausible_step_scale / std::max(scale, 1e-9)) *
                                o_.max_prior_sigmas,
@@ -1426,10 +1428,18 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
     const Outlier* worst_session = nullptr;
     std::vector<const Outlier*> aps_out;
     const Outlier* worst_device = nullptr;
+    std::vector<const Outlier*> implausible;
     const std::vector<Outlier>& out = builder.outliers();
+    // A session whose step scale is implausible goes whatever its priors:
+    // loosening them would only cost a round.
+    std::set<std::string> implausible_ids;
+    for (const Outlier& o : out) {
+      if (o.kind == Outlier::kSessionImplausible) implausible_ids.insert(o.id);
+    }
     for (const Outlier& o : out) {
       switch (o.kind) {
         case Outlier::kSessionPrior:
+          if (implausible_ids.count(o.id) > 0) break;
           if (aside.loosen.count(o.id) == 0 || aside.loosen.at(o.id)[o.prior] == 1.0) {
             loosen_now.push_back(static_cast<std::size_t>(&o - out.data()));
             break;
@@ -1438,6 +1448,7 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
         case Outlier::kSessionFit:
           if (worst_session == nullptr || o.score > worst_session->score) worst_session = &o;
           break;
+        case Outlier::kSessionImplausible: implausible.push_back(&o); break;
         case Outlier::kAp: aps_out.push_back(&o); break;
         case Outlier::kDevice:
           if (worst_device == nullptr || o.score > worst_device->score) worst_device = &o;
@@ -1448,7 +1459,9 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
     std::vector<std::pair<std::string, std::string>> sessions_out;
     // An absurd AP raises every session's residuals: sessions wait for the
     // APs to go.
-    if (loosen_now.empty() && aps_out.empty() && worst_session != nullptr) {
+    if (loosen_now.empty() && aps_out.empty() && !implausible.empty()) {
+      for (const Outlier* o : implausible) sessions_out.push_back({o->id, o->reason});
+    } else if (loosen_now.empty() && aps_out.empty() && worst_session != nullptr) {
       sessions_out.push_back({worst_session->id, worst_session->reason});
     } else if (loosen_now.empty() && aps_out.empty() && worst_device != nullptr) {
       for (const Track& t : tracks) {
@@ -1464,7 +1477,8 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
         static_cast<double>(session_ids.size() - aside.sessions.size() - sessions_out.size()) <
             keep * static_cast<double>(session_ids.size())) {
       too_little = "setting aside " + std::to_string(aside.sessions.size() + sessions_out.size()) +
-                   " of " + std::to_string(session_ids.size()) + " session(s) would leave too few";
+                   " of " + std::to_string(session_ids.size()) +
+                   " session(s) would leave too few; the first: " + sessions_out.front().second;
     }
     if (too_little.empty() && !aps_out.empty() &&
         static_cast<double>(excluded_aps.size() + aps_out.size()) >

@@ -542,6 +542,26 @@ TEST(MapBuilder, AnAbsurdTraceAndAnAbsurdApAreSetAsideNotFatal) {
   EXPECT_EQ(v.summary.rounds, 1u);
 }
 
+// Step scales no prior excuses (odometry of 0.35 m per metre walked: 2.9)
+// are set aside together, in one round, and the rest is mapped.
+TEST(MapBuilder, ImplausibleStepScalesAreSetAsideInOneRound) {
+  std::vector<Track> tracks;
+  for (std::uint64_t seed : {61, 62, 63, 64, 65}) {
+    Scene sc = MakeScene(seed, 2.0, seed >= 64 ? 0.35 : 1.0);
+    sc.track.id = "walk-" + std::to_string(seed);
+    tracks.push_back(sc.track);
+  }
+  const MapBuildResult r = BuildMap(tracks, QuietOptions());
+  ASSERT_TRUE(r.summary.IsSolutionUsable()) << r.summary.FullReport();
+  ASSERT_EQ(r.excluded_sessions.size(), 2u);
+  for (const ExcludedSession& e : r.excluded_sessions) {
+    EXPECT_TRUE(e.id == "walk-64" || e.id == "walk-65") << e.id;
+    EXPECT_NE(e.reason.find("implausible"), std::string::npos) << e.reason;
+  }
+  EXPECT_EQ(r.summary.rounds, 2u);  // one solve, one round of setting aside
+  EXPECT_EQ(r.summary.sessions, 3u);
+}
+
 // When what does not fit is most of the input, the model is wrong: nothing
 // is set aside, the solution is not usable, and the message says why.
 TEST(MapBuilder, SettingAsideStopsWhenTooLittleWouldBeLeft) {
