@@ -3,7 +3,8 @@
 # per case, mark error mean / aligned trajectory RMSE / AP error mean (m).
 # Each session is anchored only at its first mark; the others are scored.
 # Filters: the mean over sessions of each session's figures.
-# Usage: bench/sims_table.sh BUILD_DIR          (writes under $TMPDIR or /tmp)
+# Usage: [SEEDS="4 5 6"] bench/sims_table.sh BUILD_DIR   (seeds 1 2 3 by default;
+#        writes under $TMPDIR or /tmp)
 set -eu
 ILOC="$1/bin/iloc"
 W=${TMPDIR:-/tmp}/iloc_sims_table
@@ -39,7 +40,7 @@ PY
 echo "| case | DR | EKF SLAM | multi-user EKF | offline, defaults | offline, the EKF's model |"
 echo "| --- | --- | --- | --- | --- | --- |"
 for sc in thesis-sim venue; do
-  for seed in 1 2 3; do
+  for seed in ${SEEDS:-1 2 3}; do
     "$ILOC" simulate --scenario $sc --seed $seed --out "$W/$sc-$seed" --quiet > /dev/null
     row "$sc $seed" "$W/$sc-$seed"
   done

@@ -152,7 +152,20 @@ MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza) {
   o.max_ap_sigma_m = args.GetDouble("max-ap-sigma-out-m", 0.01, 1e12);
   o.estimate_heading_bias = args.GetChoice("heading-bias", {"on", "off"}) == "on";
   o.heading_bias_sigma_radians = args.GetDouble("heading-bias-sigma-deg", 0.01, 180) * kPi / 180;
-  o.heading_drift_sigma_rad_per_sqrt_m = args.GetDouble("heading-drift-deg", 0, 180) * kPi / 180;
+  // Heading drift: off, on at --heading-drift-deg, or chosen by held-out
+  // readings between the two (auto). A --heading-drift-deg given alone
+  // means on, as it did before there was a choice.
+  const double drift = args.GetDouble("heading-drift-deg", 0, 180) * kPi / 180;
+  const std::string drift_mode =
+      args.Has("heading-drift") || !args.Has("heading-drift-deg")
+          ? args.GetChoice("heading-drift", {"auto", "on", "off"})
+          : std::string(drift > 0 ? "on" : "off");
+  if (drift_mode != "off" && !(drift > 0)) {
+    throw UsageError("--heading-drift " + drift_mode + " needs --heading-drift-deg > 0");
+  }
+  o.heading_drift_sigma_rad_per_sqrt_m = drift_mode == "on" ? drift : 0.0;
+  o.choose_heading_drift = drift_mode == "auto" && o.estimate_heading_bias;
+  o.auto_heading_drift_sigma_rad_per_sqrt_m = drift > 0 ? drift : o.auto_heading_drift_sigma_rad_per_sqrt_m;
   const std::string scale = args.GetChoice("step-scale", {"auto", "on", "off"});
   o.estimate_step_scale = scale != "off";
   o.force_step_scale = scale == "on";
@@ -266,6 +279,16 @@ nlohmann::json SummaryJson(const MapBuildResult& r) {
                         {"sigma_to", l.sigma_to}});
   }
   j["loosened_priors"] = loosened;
+  nlohmann::json models = nlohmann::json::array();
+  for (const ModelChoice& m : s.models) {
+    nlohmann::json evidence = nlohmann::json::object();
+    for (const auto& [candidate, score] : m.evidence) {
+      evidence[candidate] = std::isfinite(score) ? nlohmann::json(score) : nlohmann::json("not usable");
+    }
+    models.push_back({{"model", m.model}, {"chosen", m.chosen}, {"criterion", m.criterion},
+                      {"evidence", evidence}});
+  }
+  j["models"] = models;
   if (!r.released.empty()) j["released"] = r.released;  // moved since the prior map
   if (r.map.kind == MeasurementKind::kRange) {
     j["range_scale"] = r.map.range_scale;
@@ -526,8 +549,13 @@ std::vector<FlagSpec> SharedFlags() {
       {"heading-sigma-deg", "DEG", "sessions: odometry noise per step, heading (degrees)", "4.6"},
       {"heading-bias", "ON", "estimate a heading bias per session: on|off", "on"},
       {"heading-bias-sigma-deg", "DEG", "prior sigma of the heading bias (degrees)", "11.5"},
-      {"heading-drift-deg", "DEG", "with --heading-bias on: the heading also drifts, a random walk "
-                                   "of DEG per square-root metre walked (0 = a constant bias)", "0"},
+      {"heading-drift", "HOW", "with --heading-bias on, whether the heading also drifts (a random "
+                               "walk of --heading-drift-deg per square-root metre walked): off | on "
+                               "| auto (solved both ways with blocks of readings held out; the "
+                               "model that predicts them better is kept, summary.json models)",
+       "auto"},
+      {"heading-drift-deg", "DEG", "the heading drift's random walk per square-root metre walked "
+                                   "(given alone: --heading-drift on)", "1"},
       {"step-scale", "WHEN", "estimate a step-length scale per session: auto (unless it trades "
                              "exactly with an estimated range scale) | on | off", "auto"},
       {"fixes", "KIND", "position fixes from the map's radio map: none | wknn (fingerprint "
@@ -601,6 +629,9 @@ Command MakeRefineCommand() {
     // One (A, gamma) for the session against the held map: measured better
     // than the map's per-AP pairs held (ILC five-fold, venue; docs).
     if (f.name == "path-loss") f.default_value = "shared";
+    // One session against a held map: a constant bias (a choice would cost
+    // five multi-start solves).
+    if (f.name == "heading-drift") f.default_value = "off";
   }
   c.flags.insert(c.flags.begin(), {{"input", "FILE", "the session (or ILC trace)", "", true},
                                    {"map", "FILE", "the map (iloc.map/1)", "", true},

@@ -137,6 +137,14 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
         max_plausible_step_scale > 1 && std::isfinite(max_plausible_step_scale))) {
     return fail("need 0 < min_plausible_step_scale < 1 < max_plausible_step_scale, finite");
   }
+  if (choose_heading_drift && !(std::isfinite(auto_heading_drift_sigma_rad_per_sqrt_m) &&
+                                auto_heading_drift_sigma_rad_per_sqrt_m > 0)) {
+    return fail("auto_heading_drift_sigma_rad_per_sqrt_m must be finite and > 0");
+  }
+  if (choose_heading_drift && !(holdout_folds >= 2 && std::isfinite(holdout_block_s) &&
+                                holdout_block_s > 0)) {
+    return fail("need holdout_folds >= 2 and a finite holdout_block_s > 0");
+  }
   if (!(std::isfinite(loosen_prior_factor) && loosen_prior_factor >= 1)) {
     return fail("loosen_prior_factor must be finite and >= 1");
   }
@@ -293,6 +301,14 @@ struct SetAside {
   std::map<std::string, Vec2> loosen;
 };
 
+// Model choice by held-out readings: each walk cut into blocks of block_ns
+// from its first node; the readings in blocks with index % folds == fold are
+// left out of the solve and scored at its solution.
+struct Holdout {
+  TimeNs block_ns = 0;
+  int folds = 2, fold = 0;
+};
+
 // Something that does not fit, found by CheckPriors.
 struct Outlier {
   // kSessionImplausible: a step scale no prior excuses (all such sessions
@@ -313,8 +329,8 @@ constexpr const char* kSessionPriorName[2] = {"heading_bias", "step_scale"};
 class Builder {
  public:
   Builder(const std::vector<Track>& tracks, const MapBuilderOptions& o, const PriorMap& prior,
-          const SetAside& aside)
-      : tracks_(tracks), o_(o), prior_(prior), aside_(aside) {}
+          const SetAside& aside, const Holdout* holdout)
+      : tracks_(tracks), o_(o), prior_(prior), aside_(aside), holdout_(holdout) {}
 
   MapBuildResult Run();
   const std::vector<Outlier>& outliers() const { return outliers_; }
@@ -330,6 +346,13 @@ class Builder {
   // `hold_path_loss` keeps the path-loss parameters constant.
   void Assemble(ceres::Problem* problem, double sigma_factor, bool hold_path_loss);
   ceres::LossFunction* Loss(double sigma_factor) const;
+  // The factor of one radio reading of `ap` by track ti, radio sigmas times
+  // f, and its parameter blocks (the order the factor takes them).
+  ceres::CostFunction* RadioFactor(std::size_t ti, const TrackReading& r, ApState* ap, double f,
+                                   std::vector<double*>* blocks);
+  bool HeldOut(const Track& t, const TrackReading& r) const;
+  // The held-out readings' mean robust cost at the solution (Holdout).
+  void ScoreHeldOut();
   ceres::Solver::Options SolverOptions() const;
   void ComputeCovariance();
   void CheckPriors();
@@ -348,6 +371,8 @@ class Builder {
   const MapBuilderOptions& o_;
   const PriorMap& prior_;
   const SetAside& aside_;
+  const Holdout* holdout_;  // null: every reading in the solve
+  std::vector<std::pair<int, const TrackReading*>> held_out_;  // (track, reading)
   std::vector<Outlier> outliers_;
   bool released_resolve_ = false;  // a release's second solve ran
   ceres::TerminationType last_termination_ = ceres::CONVERGENCE;  // of that solve
@@ -558,6 +583,60 @@ ceres::LossFunction* Builder::Loss(double f) const {
   return new ceres::ScaledLoss(base, 1.0 / (f * f), ceres::TAKE_OWNERSHIP);
 }
 
+ceres::CostFunction* Builder::RadioFactor(std::size_t ti, const TrackReading& r, ApState* ap,
+                                          double f, std::vector<double*>* blocks) {
+  const Track& t = tracks_[ti];
+  double* node = nodes_[ti][static_cast<std::size_t>(r.node)].data();
+  double* pl = o_.per_ap_path_loss ? ap->pl.data() : shared_pl_.data();
+  if (kind_ == MeasurementKind::kRssi) {
+    const double sigma = o_.rssi_sigma_db * f;
+    if (free_devices_.count(t.device)) {
+      *blocks = {node, ap->xy.data(), pl, &offsets_[t.device]};
+      return RssiFactorWithOffset::Create(r.value, sigma, r.lever_m);
+    }
+    *blocks = {node, ap->xy.data(), pl};
+    return RssiFactor::Create(r.value, sigma, offsets_[t.device], r.lever_m);
+  }
+  if (o_.estimate_range_calibration) {
+    *blocks = {node, ap->xy.data(), range_cal_.data()};
+    return CalibratedRangeFactor::Create(r.value, o_.range_sigma_m * f);
+  }
+  *blocks = {node, ap->xy.data()};
+  return RangeFactor::Create(r.value, o_.range_sigma_m * f);
+}
+
+bool Builder::HeldOut(const Track& t, const TrackReading& r) const {
+  if (holdout_ == nullptr || holdout_->block_ns <= 0) return false;
+  const TimeNs since = t.node_t_ns[static_cast<std::size_t>(r.node)] - t.node_t_ns.front();
+  return (since / holdout_->block_ns) % holdout_->folds == holdout_->fold;
+}
+
+void Builder::ScoreHeldOut() {
+  const std::unique_ptr<ceres::LossFunction> loss(Loss(1.0));
+  double cost = 0;
+  std::size_t n = 0;
+  for (const auto& [ti, r] : held_out_) {
+    ApState& ap = aps_[static_cast<std::size_t>(ap_index_.at(r->landmark))];
+    std::vector<double*> blocks;
+    const std::unique_ptr<ceres::CostFunction> factor(
+        RadioFactor(static_cast<std::size_t>(ti), *r, &ap, 1.0, &blocks));
+    // Only what the solve estimated can predict (an AP, a device, a pose
+    // that only held-out readings touch cannot).
+    if (!std::all_of(blocks.begin(), blocks.end(),
+                     [&](double* b) { return problem_->HasParameterBlock(b); })) {
+      continue;
+    }
+    double e = 0;
+    if (!factor->Evaluate(blocks.data(), &e, nullptr) || !std::isfinite(e)) continue;
+    double rho[3] = {e * e, 1, 0};
+    if (loss) loss->Evaluate(e * e, rho);
+    cost += 0.5 * rho[0];
+    ++n;
+  }
+  res_.summary.held_out_readings = n;
+  res_.summary.held_out_cost = n > 0 ? cost / static_cast<double>(n) : 0.0;
+}
+
 void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
   MapBuildSummary& sm = res_.summary;
   const bool count = P == problem_.get();  // the fine problem: counted, its radio blocks kept
@@ -637,25 +716,13 @@ void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
       const auto it = ap_index_.find(r.landmark);
       if (it == ap_index_.end()) continue;
       ApState& ap = aps_[it->second];
-      double* pl = o_.per_ap_path_loss ? ap.pl.data() : shared_pl_.data();
-      double* node = x[r.node].data();
-      ceres::ResidualBlockId id = nullptr;
-      if (kind_ == MeasurementKind::kRssi) {
-        const double sigma = o_.rssi_sigma_db * f;
-        if (free_devices_.count(t.device)) {
-          id = P->AddResidualBlock(RssiFactorWithOffset::Create(r.value, sigma, r.lever_m), loss,
-                                   node, ap.xy.data(), pl, &offsets_[t.device]);
-        } else {
-          id = P->AddResidualBlock(RssiFactor::Create(r.value, sigma, offsets_[t.device], r.lever_m),
-                                   loss, node, ap.xy.data(), pl);
-        }
-      } else if (o_.estimate_range_calibration) {
-        id = P->AddResidualBlock(CalibratedRangeFactor::Create(r.value, o_.range_sigma_m * f), loss,
-                                 node, ap.xy.data(), range_cal_.data());
-      } else {
-        id = P->AddResidualBlock(RangeFactor::Create(r.value, o_.range_sigma_m * f), loss, node,
-                                 ap.xy.data());
+      if (HeldOut(t, r)) {
+        if (count) held_out_.push_back({static_cast<int>(ti), &r});
+        continue;
       }
+      std::vector<double*> blocks;
+      ceres::CostFunction* factor = RadioFactor(ti, r, &ap, f, &blocks);
+      const ceres::ResidualBlockId id = P->AddResidualBlock(factor, loss, blocks);
       if (count) {
         ++sm.rssi_residuals;
         if (ap.prior != nullptr) ++sm.map_readings;
@@ -1339,6 +1406,7 @@ MapBuildResult Builder::Run() {
     }
   }
   CheckPriors();
+  if (holdout_ != nullptr) ScoreHeldOut();
   // The solve that ended the work stopped at the cap (a multi-start keeps
   // its best start's summary; a release's second solve is appended).
   {
@@ -1392,8 +1460,12 @@ MapBuildResult Builder::Run() {
 
 }  // namespace
 
-MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOptions& options,
-                        const PriorMap& prior) {
+namespace {
+
+// Solves, setting aside what does not fit (MapBuilderOptions::
+// set_aside_outliers), with `holdout`'s readings left out when given.
+MapBuildResult SolveSettingAside(const std::vector<Track>& tracks, const MapBuilderOptions& options,
+                                 const PriorMap& prior, const Holdout* holdout) {
   SetAside aside;
   std::vector<ExcludedSession> excluded_sessions;
   std::vector<DroppedLandmark> excluded_aps;
@@ -1403,7 +1475,7 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
   std::size_t aps_in_first_solve = 0;
   MapBuildResult previous;  // the last round's result, with what it set aside
   for (int round = 0;; ++round) {
-    Builder builder(tracks, options, prior, aside);
+    Builder builder(tracks, options, prior, aside, holdout);
     MapBuildResult r;
     if (round == 0) {
       r = builder.Run();
@@ -1543,6 +1615,59 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
       excluded_aps.push_back({o->id, o->readings, o->reason});
     }
   }
+}
+
+}  // namespace
+
+MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOptions& options,
+                        const PriorMap& prior) {
+  std::string error;
+  if (!options.IsValid(&error)) throw std::invalid_argument(error);
+  if (!options.choose_heading_drift || !options.estimate_heading_bias) {
+    return SolveSettingAside(tracks, options, prior, nullptr);
+  }
+  // Heading drift off or on, chosen by held-out readings: each model solved
+  // with every other block of each walk's readings left out, and scored by
+  // the robust cost of those readings at its solution (per reading, summed
+  // over the folds). More freedom that only fits the noise predicts the
+  // left-out blocks no better; a drift the odometry really has does.
+  const std::vector<double> candidates = {0.0, options.auto_heading_drift_sigma_rad_per_sqrt_m};
+  std::vector<double> score(candidates.size(), 0.0);
+  for (std::size_t c = 0; c < candidates.size(); ++c) {
+    MapBuilderOptions o = options;
+    o.choose_heading_drift = false;
+    o.heading_drift_sigma_rad_per_sqrt_m = candidates[c];
+    o.compute_covariance = false;
+    o.record_convergence = false;
+    for (int fold = 0; fold < options.holdout_folds && std::isfinite(score[c]); ++fold) {
+      const Holdout h{static_cast<TimeNs>(options.holdout_block_s * 1e9), options.holdout_folds, fold};
+      try {
+        const MapBuildResult r = SolveSettingAside(tracks, o, prior, &h);
+        score[c] = r.summary.IsSolutionUsable() && r.summary.held_out_readings > 0
+                       ? score[c] + r.summary.held_out_cost
+                       : std::numeric_limits<double>::infinity();
+      } catch (const std::invalid_argument&) {
+        score[c] = std::numeric_limits<double>::infinity();
+      }
+    }
+  }
+  // Off unless on predicts the held-out readings better.
+  const std::size_t chosen = score[1] < score[0] ? 1 : 0;
+  MapBuilderOptions o = options;
+  o.heading_drift_sigma_rad_per_sqrt_m = candidates[chosen];
+  MapBuildResult r = SolveSettingAside(tracks, o, prior, nullptr);
+  ModelChoice m;
+  m.model = "heading_drift";
+  m.chosen = chosen == 1 ? "on" : "off";
+  std::ostringstream criterion;
+  criterion << "held-out readings: blocks of " << options.holdout_block_s << " s of each walk, "
+            << options.holdout_folds << " folds; mean robust cost per held-out reading, summed over "
+            << "the folds (lower is better); on = " << candidates[1] * 180.0 / kPi
+            << " deg per sqrt(m)";
+  m.criterion = criterion.str();
+  m.evidence = {{"off", score[0]}, {"on", score[1]}};
+  r.summary.models.push_back(m);
+  return r;
 }
 
 }  // namespace iloc

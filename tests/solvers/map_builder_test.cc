@@ -9,6 +9,7 @@
 #include <limits>
 #include <random>
 
+#include "iloc/core/alignment.h"
 #include "iloc/core/errors.h"
 #include "iloc/io/map_io.h"
 #include "iloc/io/plaza_reader.h"
@@ -560,6 +561,77 @@ TEST(MapBuilder, ImplausibleStepScalesAreSetAsideInOneRound) {
   }
   EXPECT_EQ(r.summary.rounds, 2u);  // one solve, one round of setting aside
   EXPECT_EQ(r.summary.sessions, 3u);
+}
+
+// Plaza1 (a robot's real odometry and UWB ranges to 4 beacons): heading
+// drift on or off is chosen by held-out ranges. Its wheel heading is nearly
+// exact, and off is chosen; with a heading random walk of 0.3 degrees per
+// square-root metre added to its odometry (13 degrees over its 1.86 km), on
+// is chosen, and the map and walk stay within the bounds where a
+// constant bias alone does not. Measured: clean 0.222 / 0.192 m; drifted,
+// chosen on 0.331 / 0.158 m, bias only 0.803 / 0.317 m. (A larger walk is
+// still chosen on but leaves the bounds: 0.5 deg 0.63 m, 1 deg 1.46 m, the
+// drift in the gaps between ranges being unobservable.)
+struct PlazaScores {
+  double trajectory_m = 0, landmarks_m = 0;
+  std::string drift;
+};
+PlazaScores ScorePlaza(const PlazaData& d, const MapBuilderOptions& o) {
+  const MapBuildResult r = BuildMap({TrackFromPlaza(d, "Plaza1")}, o);
+  EXPECT_TRUE(r.summary.IsSolutionUsable()) << r.summary.FullReport();
+  PlazaScores s;
+  if (!r.summary.models.empty()) s.drift = r.summary.models[0].chosen;
+  std::vector<Eigen::Vector2d> est, truth;
+  for (const TruePose& p : d.truth) {
+    est.push_back(r.tracks[0].PositionAt(p.t_ns));
+    truth.push_back({p.x_m, p.y_m});
+  }
+  auto rmse = [](const std::vector<Eigen::Vector2d>& a, const std::vector<Eigen::Vector2d>& b) {
+    const Rigid2d T = AlignRigid2d(a, b);
+    double e = 0;
+    for (std::size_t i = 0; i < a.size(); ++i) e += (T.R * a[i] + T.t - b[i]).squaredNorm() / a.size();
+    return std::sqrt(e);
+  };
+  s.trajectory_m = rmse(est, truth);
+  std::vector<Eigen::Vector2d> ap, ap_truth;
+  for (const auto& [id, xy] : d.beacons) {
+    const MapAp* m = r.map.Find(std::to_string(id));
+    if (m == nullptr) continue;
+    ap.push_back(m->xy_m);
+    ap_truth.push_back(xy);
+  }
+  EXPECT_EQ(ap.size(), d.beacons.size());
+  s.landmarks_m = rmse(ap, ap_truth);
+  return s;
+}
+
+TEST(MapBuilderRealData, PlazaHeadingDriftIsChosenByHeldOutRanges) {
+  const std::string dir = testing::SharedData("plaza");
+  if (dir.empty()) GTEST_SKIP() << "../shared/data/plaza is missing";
+  const PlazaData d = ReadPlaza(dir + "/Plaza1");
+  MapBuilderOptions o;
+  o.estimate_range_calibration = true;  // as build-map does for Plaza
+  o.choose_heading_drift = true;
+  const PlazaScores clean = ScorePlaza(d, o);
+  EXPECT_EQ(clean.drift, "off");
+  EXPECT_LE(clean.trajectory_m, 0.25);  // the bounds
+  EXPECT_LE(clean.landmarks_m, 0.20);
+  PlazaData drifted = d;
+  std::mt19937 rng(5);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  const double sigma = 0.3 * 3.14159265358979323846 / 180.0;
+  for (std::size_t k = 0; k < drifted.odo_dtheta_rad.size(); ++k) {
+    drifted.odo_dtheta_rad[k] += sigma * std::sqrt(std::abs(drifted.odo_distance_m[k])) * n01(rng);
+  }
+  const PlazaScores chosen = ScorePlaza(drifted, o);
+  EXPECT_EQ(chosen.drift, "on");
+  EXPECT_LE(chosen.trajectory_m, 0.40);
+  EXPECT_LE(chosen.landmarks_m, 0.25);
+  MapBuilderOptions bias_only = o;
+  bias_only.choose_heading_drift = false;
+  const PlazaScores constant = ScorePlaza(drifted, bias_only);
+  EXPECT_GT(constant.trajectory_m, 0.40);  // a constant bias cannot follow the walk
+  EXPECT_GT(constant.landmarks_m, chosen.landmarks_m);
 }
 
 // When what does not fit is most of the input, the model is wrong: nothing

@@ -615,12 +615,41 @@ TEST(Cli, BuildMapSetsAsideAWalkThatDoesNotFit) {
   EXPECT_EQ(r.code, 1);
 }
 
+// The heading drift is chosen per run (auto, the default) and summary.json
+// says which, by what criterion and with both scores; off and on force it.
+TEST(Cli, BuildMapChoosesTheHeadingDriftAndSaysWhy) {
+  testing::TempDir dir("drift");
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  Result r = Iloc("build-map --input " + data + " --out " + dir.File("auto") + " --json --quiet", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  nlohmann::json j = nlohmann::json::parse(r.out);
+  ASSERT_EQ(j["models"].size(), 1u) << r.out;
+  const nlohmann::json& m = j["models"][0];
+  EXPECT_EQ(m["model"], "heading_drift");
+  EXPECT_TRUE(m["chosen"] == "on" || m["chosen"] == "off") << m;
+  ASSERT_TRUE(m["evidence"]["off"].is_number()) << m;
+  ASSERT_TRUE(m["evidence"]["on"].is_number()) << m;
+  // The lower held-out cost wins, off on a tie.
+  EXPECT_EQ(m["chosen"], m["evidence"]["on"].get<double>() < m["evidence"]["off"].get<double>() ? "on" : "off");
+  EXPECT_NE(m["criterion"].get<std::string>().find("held-out"), std::string::npos);
+  r = Iloc("build-map --input " + data + " --out " + dir.File("off") + " --json --quiet --heading-drift off", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(nlohmann::json::parse(r.out)["models"].empty());
+  r = Iloc("build-map --input " + data + " --out " + dir.File("bad") + " --heading-drift on --heading-drift-deg 0", dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--heading-drift-deg"), std::string::npos) << r.err;
+}
+
 TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
   testing::TempDir dir("build_map");
   const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
   const std::string out = dir.File("map");
+  // Drift off: with it on (what auto chooses here, held-out cost 1.023 vs
+  // 1.053) the walks fit better (1.11 vs 1.64 m aligned) but walker 3's
+  // refine below lands 5.94 m off against 2.21 m (DR 3.68 m): a known case
+  // where the held-out criterion and the refine disagree (docs).
   Result r = Iloc("build-map --input " + data + " --truth " + data + "/truth.json --out " + out +
-                      " --json --quiet",
+                      " --json --quiet --heading-drift off",
                   dir);
   ASSERT_EQ(r.code, 0) << r.err;
   const nlohmann::json j = nlohmann::json::parse(r.out);

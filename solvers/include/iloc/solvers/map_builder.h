@@ -180,6 +180,17 @@ struct MapBuilderOptions {
   /// per square-root metre walked (d_0 = 0). Wheel and gyro headings wander;
   /// one constant bias cannot follow them. 0 = off.
   double heading_drift_sigma_rad_per_sqrt_m = 0.0;
+  /// Heading drift chosen by the data instead (summary.models says what and
+  /// why): off, and on at auto_heading_drift_sigma_rad_per_sqrt_m, each
+  /// solved holdout_folds times with every holdout_folds-th block of
+  /// holdout_block_s seconds of each walk's radio readings left out; the
+  /// model whose held-out readings cost less at its solution (the robust
+  /// loss of their whitened residuals, per reading, summed over the folds)
+  /// is solved again with every reading. Off wins ties. 1 + 2 x folds solves.
+  bool choose_heading_drift = false;
+  double auto_heading_drift_sigma_rad_per_sqrt_m = 1.0 * 3.14159265358979323846 / 180.0;
+  double holdout_block_s = 10.0;
+  int holdout_folds = 2;
   bool estimate_step_scale = true;
   double step_scale_sigma = 0.2;  ///< prior around 1
   /// Estimate it even when nothing but its prior fixes the map's scale.
@@ -358,6 +369,15 @@ struct RefinedTrack {
   std::vector<Eigen::Vector2d> dr_path_xy_m;
 };
 
+/// A model chosen by the data (MapBuilderOptions::choose_heading_drift), with
+/// the criterion and each candidate's score under it.
+struct ModelChoice {
+  std::string model;   ///< e.g. "heading_drift"
+  std::string chosen;  ///< e.g. "off", "on"
+  std::string criterion;
+  std::vector<std::pair<std::string, double>> evidence;  ///< candidate -> score
+};
+
 struct MapBuildSummary {
   ceres::Solver::Summary coarse, fine;  ///< coarse is empty without coarse-to-fine
   std::size_t sessions = 0, aps = 0, poses = 0, residuals = 0;
@@ -382,6 +402,12 @@ struct MapBuildSummary {
   bool converged = true;
   /// Solves run: 1 + rounds of setting aside what did not fit.
   std::size_t rounds = 1;
+  /// Models chosen by the data, with their evidence.
+  std::vector<ModelChoice> models;
+  /// With readings held out for a model choice: how many were scored and
+  /// their mean robust cost at the solution.
+  std::size_t held_out_readings = 0;
+  double held_out_cost = 0;
   std::string gauge;              ///< how the gauge was fixed
   double initial_cost = 0, final_cost = 0;
   double solve_seconds = 0, covariance_seconds = 0;
