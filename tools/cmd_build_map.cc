@@ -160,6 +160,10 @@ MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza) {
       args.Has("heading-drift") || !args.Has("heading-drift-deg")
           ? args.GetChoice("heading-drift", {"auto", "on", "off"})
           : std::string(drift > 0 ? "on" : "off");
+  if (drift_mode != "off" && !o.estimate_heading_bias && args.Has("heading-drift")) {
+    throw UsageError("--heading-drift " + drift_mode + " needs --heading-bias on (the drift turns "
+                     "the bias)");
+  }
   if (drift_mode != "off" && !(drift > 0)) {
     throw UsageError("--heading-drift " + drift_mode + " needs --heading-drift-deg > 0");
   }

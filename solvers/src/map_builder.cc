@@ -141,9 +141,9 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
                                 auto_heading_drift_sigma_rad_per_sqrt_m > 0)) {
     return fail("auto_heading_drift_sigma_rad_per_sqrt_m must be finite and > 0");
   }
-  if (choose_heading_drift && !(holdout_folds >= 2 && std::isfinite(holdout_block_s) &&
-                                holdout_block_s > 0)) {
-    return fail("need holdout_folds >= 2 and a finite holdout_block_s > 0");
+  if (choose_heading_drift && !(holdout_folds >= 2 && holdout_folds <= 100 &&
+                                holdout_block_s >= 0.1 && holdout_block_s <= 1e6)) {
+    return fail("need holdout_folds in [2, 100] and holdout_block_s in [0.1, 1e6] s");
   }
   if (!(std::isfinite(loosen_prior_factor) && loosen_prior_factor >= 1)) {
     return fail("loosen_prior_factor must be finite and >= 1");
@@ -351,8 +351,15 @@ class Builder {
   ceres::CostFunction* RadioFactor(std::size_t ti, const TrackReading& r, ApState* ap, double f,
                                    std::vector<double*>* blocks);
   bool HeldOut(const Track& t, const TrackReading& r) const;
-  // The held-out readings' mean robust cost at the solution (Holdout).
+  // The held-out readings' robust cost at the solution, per block (Holdout).
   void ScoreHeldOut();
+
+ public:
+  /// (track, block) -> (held-out readings scored, their robust cost).
+  using BlockCosts = std::map<std::pair<int, TimeNs>, std::pair<std::size_t, double>>;
+  const BlockCosts& held_out_blocks() const { return held_out_blocks_; }
+
+ private:
   ceres::Solver::Options SolverOptions() const;
   void ComputeCovariance();
   void CheckPriors();
@@ -373,6 +380,7 @@ class Builder {
   const SetAside& aside_;
   const Holdout* holdout_;  // null: every reading in the solve
   std::vector<std::pair<int, const TrackReading*>> held_out_;  // (track, reading)
+  BlockCosts held_out_blocks_;
   std::vector<Outlier> outliers_;
   bool released_resolve_ = false;  // a release's second solve ran
   ceres::TerminationType last_termination_ = ceres::CONVERGENCE;  // of that solve
@@ -445,6 +453,8 @@ void Builder::CollectLandmarks() {
     if (aside_.sessions.count(t.id) > 0) continue;
     for (std::size_t r = 0; r < t.readings.size(); ++r) {
       if (aside_.aps.count(t.readings[r].landmark) > 0) continue;
+      // A held-out reading neither initialises nor admits an AP.
+      if (HeldOut(t, t.readings[r])) continue;
       ApState& ap = by_id[t.readings[r].landmark];
       ap.id = t.readings[r].landmark;
       ap.obs.push_back({static_cast<int>(ti), static_cast<int>(r)});
@@ -613,28 +623,29 @@ bool Builder::HeldOut(const Track& t, const TrackReading& r) const {
 
 void Builder::ScoreHeldOut() {
   const std::unique_ptr<ceres::LossFunction> loss(Loss(1.0));
-  double cost = 0;
-  std::size_t n = 0;
   for (const auto& [ti, r] : held_out_) {
     ApState& ap = aps_[static_cast<std::size_t>(ap_index_.at(r->landmark))];
     std::vector<double*> blocks;
     const std::unique_ptr<ceres::CostFunction> factor(
         RadioFactor(static_cast<std::size_t>(ti), *r, &ap, 1.0, &blocks));
-    // Only what the solve estimated can predict (an AP, a device, a pose
-    // that only held-out readings touch cannot).
+    // Only what the solve estimated can predict (a device only held-out
+    // readings use cannot).
     if (!std::all_of(blocks.begin(), blocks.end(),
                      [&](double* b) { return problem_->HasParameterBlock(b); })) {
       continue;
     }
     double e = 0;
     if (!factor->Evaluate(blocks.data(), &e, nullptr) || !std::isfinite(e)) continue;
-    double rho[3] = {e * e, 1, 0};
-    if (loss) loss->Evaluate(e * e, rho);
-    cost += 0.5 * rho[0];
+    const double e2 = std::min(e * e, 1e300);
+    double rho[3] = {e2, 1, 0};
+    if (loss) loss->Evaluate(e2, rho);
+    const Track& t = tracks_[static_cast<std::size_t>(ti)];
+    const TimeNs block =
+        (t.node_t_ns[static_cast<std::size_t>(r->node)] - t.node_t_ns.front()) / holdout_->block_ns;
+    auto& [n, cost] = held_out_blocks_[{ti, block}];
     ++n;
+    cost += 0.5 * rho[0];
   }
-  res_.summary.held_out_readings = n;
-  res_.summary.held_out_cost = n > 0 ? cost / static_cast<double>(n) : 0.0;
 }
 
 void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
@@ -1310,7 +1321,7 @@ MapBuildResult Builder::Run() {
     const Track& t = tracks_[ti];
     const bool held = !anchors_[ti].empty() || t.known_start_xy_m.has_value();
     const bool linked = std::any_of(t.readings.begin(), t.readings.end(), [&](const TrackReading& r) {
-      return ap_index_.count(r.landmark) > 0;
+      return ap_index_.count(r.landmark) > 0 && !HeldOut(t, r);
     });
     if (aside_.sessions.count(t.id) > 0) {
       placed_[ti] = false;  // set aside by an earlier round (excluded_sessions)
@@ -1463,10 +1474,11 @@ MapBuildResult Builder::Run() {
 namespace {
 
 // Solves, setting aside what does not fit (MapBuilderOptions::
-// set_aside_outliers), with `holdout`'s readings left out when given.
+// set_aside_outliers); *final_aside (when given) gets what the returned
+// result left out.
 MapBuildResult SolveSettingAside(const std::vector<Track>& tracks, const MapBuilderOptions& options,
-                                 const PriorMap& prior, const Holdout* holdout) {
-  SetAside aside;
+                                 const PriorMap& prior, SetAside* final_aside = nullptr) {
+  SetAside aside, previous_aside;
   std::vector<ExcludedSession> excluded_sessions;
   std::vector<DroppedLandmark> excluded_aps;
   std::vector<LoosenedPrior> loosened;
@@ -1475,7 +1487,7 @@ MapBuildResult SolveSettingAside(const std::vector<Track>& tracks, const MapBuil
   std::size_t aps_in_first_solve = 0;
   MapBuildResult previous;  // the last round's result, with what it set aside
   for (int round = 0;; ++round) {
-    Builder builder(tracks, options, prior, aside, holdout);
+    Builder builder(tracks, options, prior, aside, nullptr);
     MapBuildResult r;
     if (round == 0) {
       r = builder.Run();
@@ -1487,6 +1499,7 @@ MapBuildResult SolveSettingAside(const std::vector<Track>& tracks, const MapBuil
         // What is left cannot be solved (no gauge, nothing to solve): the
         // previous round's result, not usable, and why.
         MapBuildResult p = std::move(previous);
+        if (final_aside != nullptr) *final_aside = previous_aside;
         p.summary.message += std::string(p.summary.message.empty() ? "" : " ") +
                              "(setting aside what did not fit would leave a problem that cannot "
                              "be solved: " + e.what() + ")";
@@ -1588,9 +1601,11 @@ MapBuildResult SolveSettingAside(const std::vector<Track>& tracks, const MapBuil
       r.excluded_aps = std::move(excluded_aps);
       r.loosened = std::move(loosened);
       r.summary.rounds = static_cast<std::size_t>(round) + 1;
+      if (final_aside != nullptr) *final_aside = aside;
       return r;
     }
     previous = std::move(r);
+    previous_aside = aside;
     previous.excluded_sessions = excluded_sessions;
     previous.excluded_aps = excluded_aps;
     previous.loosened = loosened;
@@ -1624,48 +1639,96 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
   std::string error;
   if (!options.IsValid(&error)) throw std::invalid_argument(error);
   if (!options.choose_heading_drift || !options.estimate_heading_bias) {
-    return SolveSettingAside(tracks, options, prior, nullptr);
+    return SolveSettingAside(tracks, options, prior);
   }
-  // Heading drift off or on, chosen by held-out readings: each model solved
-  // with every other block of each walk's readings left out, and scored by
-  // the robust cost of those readings at its solution (per reading, summed
-  // over the folds). More freedom that only fits the noise predicts the
-  // left-out blocks no better; a drift the odometry really has does.
+  // Heading drift off or on, chosen by held-out readings. First the data
+  // with drift off, setting aside what does not fit: that also fixes what
+  // both candidates leave out, so they are scored on the same readings.
+  MapBuilderOptions off = options;
+  off.heading_drift_sigma_rad_per_sqrt_m = 0.0;
+  SetAside aside;
+  MapBuildResult r = SolveSettingAside(tracks, off, prior, &aside);
+  // Each candidate solved with alternate blocks of every walk's readings
+  // left out (a fold each), the held-out readings scored at its solution.
   const std::vector<double> candidates = {0.0, options.auto_heading_drift_sigma_rad_per_sqrt_m};
-  std::vector<double> score(candidates.size(), 0.0);
+  std::vector<Builder::BlockCosts> blocks(candidates.size());
+  std::vector<bool> usable(candidates.size(), true);
   for (std::size_t c = 0; c < candidates.size(); ++c) {
     MapBuilderOptions o = options;
-    o.choose_heading_drift = false;
     o.heading_drift_sigma_rad_per_sqrt_m = candidates[c];
     o.compute_covariance = false;
     o.record_convergence = false;
-    for (int fold = 0; fold < options.holdout_folds && std::isfinite(score[c]); ++fold) {
+    for (int fold = 0; fold < options.holdout_folds && usable[c]; ++fold) {
       const Holdout h{static_cast<TimeNs>(options.holdout_block_s * 1e9), options.holdout_folds, fold};
       try {
-        const MapBuildResult r = SolveSettingAside(tracks, o, prior, &h);
-        score[c] = r.summary.IsSolutionUsable() && r.summary.held_out_readings > 0
-                       ? score[c] + r.summary.held_out_cost
-                       : std::numeric_limits<double>::infinity();
+        Builder b(tracks, o, prior, aside, &h);
+        const MapBuildResult fit = b.Run();
+        usable[c] = fit.summary.fine.IsSolutionUsable();
+        blocks[c].insert(b.held_out_blocks().begin(), b.held_out_blocks().end());
       } catch (const std::invalid_argument&) {
-        score[c] = std::numeric_limits<double>::infinity();
+        usable[c] = false;
       }
     }
   }
-  // Off unless on predicts the held-out readings better.
-  const std::size_t chosen = score[1] < score[0] ? 1 : 0;
-  MapBuilderOptions o = options;
-  o.heading_drift_sigma_rad_per_sqrt_m = candidates[chosen];
-  MapBuildResult r = SolveSettingAside(tracks, o, prior, nullptr);
+  // Paired over the blocks both scored: on only when its held-out cost is
+  // lower by more than two standard errors of the mean difference (off
+  // otherwise: the simpler model unless the data ask for more).
+  std::vector<double> d;
+  double sum_off = 0, sum_on = 0;
+  std::size_t readings = 0;
+  for (const auto& [key, v] : blocks[0]) {
+    const auto it = blocks[1].find(key);
+    if (it == blocks[1].end()) continue;
+    d.push_back(v.second - it->second.second);
+    sum_off += v.second;
+    sum_on += it->second.second;
+    readings += v.first;
+  }
+  double mean = 0, se = 0;
+  for (double x : d) mean += x / static_cast<double>(d.size());
+  if (d.size() >= 2) {
+    double var = 0;
+    for (double x : d) var += (x - mean) * (x - mean) / static_cast<double>(d.size() - 1);
+    se = std::sqrt(var / static_cast<double>(d.size()));
+  }
+  const bool scored = usable[0] && usable[1] && d.size() >= 2;
+  const double z = scored && se > 0 ? mean / se : 0.0;
+  bool on = scored && z > 2.0;
   ModelChoice m;
   m.model = "heading_drift";
-  m.chosen = chosen == 1 ? "on" : "off";
   std::ostringstream criterion;
-  criterion << "held-out readings: blocks of " << options.holdout_block_s << " s of each walk, "
-            << options.holdout_folds << " folds; mean robust cost per held-out reading, summed over "
-            << "the folds (lower is better); on = " << candidates[1] * 180.0 / kPi
-            << " deg per sqrt(m)";
+  criterion << "held-out readings: alternate blocks of " << options.holdout_block_s
+            << " s of each walk left out (" << options.holdout_folds << " folds), each model "
+            << "scored by their robust cost at its solution; on (" << candidates[1] * 180.0 / kPi
+            << " deg per sqrt(m)) only when lower than off by more than 2 standard errors of "
+            << "the paired per-block difference";
   m.criterion = criterion.str();
-  m.evidence = {{"off", score[0]}, {"on", score[1]}};
+  const double per = readings > 0 ? 1.0 / static_cast<double>(readings) : 0.0;
+  m.evidence = {{"off", usable[0] ? sum_off * per : std::numeric_limits<double>::infinity()},
+                {"on", usable[1] ? sum_on * per : std::numeric_limits<double>::infinity()},
+                {"blocks", static_cast<double>(d.size())},
+                {"readings", static_cast<double>(readings)},
+                {"z", z}};
+  if (on) {
+    MapBuilderOptions with = options;
+    with.heading_drift_sigma_rad_per_sqrt_m = candidates[1];
+    MapBuildResult r_on = SolveSettingAside(tracks, with, prior);
+    if (r_on.summary.IsSolutionUsable() || !r.summary.IsSolutionUsable()) {
+      r = std::move(r_on);
+    } else {
+      on = false;
+      r.summary.warnings.push_back(
+          "heading drift: on predicted the held-out readings better, but its solve with every "
+          "reading was not usable (" + r_on.summary.message + "); off kept");
+    }
+  }
+  if (!scored) {
+    r.summary.warnings.push_back(
+        "heading drift: no choice could be made (a candidate's held-out solve was not usable, or "
+        "fewer than two blocks were scored by both: walks shorter than " +
+        std::to_string(2 * options.holdout_block_s) + " s?); off kept");
+  }
+  m.chosen = on ? "on" : "off";
   r.summary.models.push_back(m);
   return r;
 }

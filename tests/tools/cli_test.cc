@@ -629,25 +629,37 @@ TEST(Cli, BuildMapChoosesTheHeadingDriftAndSaysWhy) {
   EXPECT_TRUE(m["chosen"] == "on" || m["chosen"] == "off") << m;
   ASSERT_TRUE(m["evidence"]["off"].is_number()) << m;
   ASSERT_TRUE(m["evidence"]["on"].is_number()) << m;
-  // The lower held-out cost wins, off on a tie.
-  EXPECT_EQ(m["chosen"], m["evidence"]["on"].get<double>() < m["evidence"]["off"].get<double>() ? "on" : "off");
+  // On only by more than two standard errors of the paired difference.
+  EXPECT_EQ(m["chosen"], m["evidence"]["z"].get<double>() > 2.0 ? "on" : "off");
+  EXPECT_GE(m["evidence"]["blocks"].get<double>(), 2.0);
   EXPECT_NE(m["criterion"].get<std::string>().find("held-out"), std::string::npos);
   r = Iloc("build-map --input " + data + " --out " + dir.File("off") + " --json --quiet --heading-drift off", dir);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_TRUE(nlohmann::json::parse(r.out)["models"].empty());
+  // Forced on: no choice, and the walks differ from off's.
+  r = Iloc("build-map --input " + data + " --out " + dir.File("on") + " --json --quiet --heading-drift on", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json on = nlohmann::json::parse(r.out);
+  EXPECT_TRUE(on["models"].empty());
+  const nlohmann::json off = nlohmann::json::parse(testing::ReadText(dir.File("off/summary.json")));
+  EXPECT_NE(on["final_cost"].get<double>(), off["final_cost"].get<double>());
   r = Iloc("build-map --input " + data + " --out " + dir.File("bad") + " --heading-drift on --heading-drift-deg 0", dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("--heading-drift-deg"), std::string::npos) << r.err;
+  r = Iloc("build-map --input " + data + " --out " + dir.File("bad") + " --heading-drift auto --heading-bias off", dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--heading-bias on"), std::string::npos) << r.err;
 }
 
 TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
   testing::TempDir dir("build_map");
   const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
   const std::string out = dir.File("map");
-  // Drift off: with it on (what auto chooses here, held-out cost 1.023 vs
-  // 1.053) the walks fit better (1.11 vs 1.64 m aligned) but walker 3's
-  // refine below lands 5.94 m off against 2.21 m (DR 3.68 m): a known case
-  // where the held-out criterion and the refine disagree (docs).
+  // Drift off: with it on (what auto chooses here: held-out cost 0.494 vs
+  // 0.507 per reading, z 3.9 over 37 blocks) the walks fit better (1.11 vs
+  // 1.64 m aligned) but walker 3's refine below lands 5.94 m off against
+  // 2.21 m (DR 3.68 m): a known case where the held-out criterion and the
+  // refine disagree (docs).
   Result r = Iloc("build-map --input " + data + " --truth " + data + "/truth.json --out " + out +
                       " --json --quiet --heading-drift off",
                   dir);

@@ -181,12 +181,15 @@ struct MapBuilderOptions {
   /// one constant bias cannot follow them. 0 = off.
   double heading_drift_sigma_rad_per_sqrt_m = 0.0;
   /// Heading drift chosen by the data instead (summary.models says what and
-  /// why): off, and on at auto_heading_drift_sigma_rad_per_sqrt_m, each
+  /// why; heading_drift_sigma_rad_per_sqrt_m is then not used). First the
+  /// solve with drift off, setting aside what does not fit; then, with that
+  /// left out, off and on (auto_heading_drift_sigma_rad_per_sqrt_m) are each
   /// solved holdout_folds times with every holdout_folds-th block of
-  /// holdout_block_s seconds of each walk's radio readings left out; the
-  /// model whose held-out readings cost less at its solution (the robust
-  /// loss of their whitened residuals, per reading, summed over the folds)
-  /// is solved again with every reading. Off wins ties. 1 + 2 x folds solves.
+  /// holdout_block_s seconds of each walk's radio readings left out, and
+  /// the held-out readings scored by their robust cost at the solution. On
+  /// is kept, and solved again with every reading, only when its cost is
+  /// lower by more than 2 standard errors of the paired per-block
+  /// difference. 2 x folds solves more, and one more when on is chosen.
   bool choose_heading_drift = false;
   double auto_heading_drift_sigma_rad_per_sqrt_m = 1.0 * 3.14159265358979323846 / 180.0;
   double holdout_block_s = 10.0;
@@ -404,10 +407,6 @@ struct MapBuildSummary {
   std::size_t rounds = 1;
   /// Models chosen by the data, with their evidence.
   std::vector<ModelChoice> models;
-  /// With readings held out for a model choice: how many were scored and
-  /// their mean robust cost at the solution.
-  std::size_t held_out_readings = 0;
-  double held_out_cost = 0;
   std::string gauge;              ///< how the gauge was fixed
   double initial_cost = 0, final_cost = 0;
   double solve_seconds = 0, covariance_seconds = 0;
