@@ -28,20 +28,12 @@ function(iloc_warnings target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic)
 endfunction()
 
-# The shared recordings live beside the project (never in it). Their zip
-# archives are extracted into the build tree here, once.
+# The shared recordings live beside the project (never in it). The tests
+# extract their zip archives into the build tree on first use
+# (tests/test_util.h SharedZip), so a ../shared that appears after
+# configuring is picked up.
 get_filename_component(ILOC_SHARED_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" ABSOLUTE)
 set(ILOC_EXTRACTED_DIR "${CMAKE_BINARY_DIR}/shared_extracted")
-foreach(zip wifi/ujiindoorloc/UJIIndoorLoc.zip wifi/mannheim/offline.final.trace.zip)
-  get_filename_component(zip_dir "${zip}" DIRECTORY)
-  set(stamp "${ILOC_EXTRACTED_DIR}/${zip_dir}/.extracted")
-  if(EXISTS "${ILOC_SHARED_DATA_DIR}/${zip}" AND NOT EXISTS "${stamp}")
-    message(STATUS "Extracting ${zip} into ${ILOC_EXTRACTED_DIR}/${zip_dir}")
-    file(ARCHIVE_EXTRACT INPUT "${ILOC_SHARED_DATA_DIR}/${zip}"
-         DESTINATION "${ILOC_EXTRACTED_DIR}/${zip_dir}")
-    file(TOUCH "${stamp}")
-  endif()
-endforeach()
 
 add_subdirectory(lib)
 add_subdirectory(factors)

@@ -10,6 +10,8 @@ function(iloc_add_test name)
   target_compile_definitions(${name} PRIVATE
     ILOC_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
     ILOC_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
+    ILOC_EXTRACTED_DIR="${ILOC_EXTRACTED_DIR}"
+    ILOC_CMAKE_COMMAND="${CMAKE_COMMAND}"
     ILOC_BINARY="$<TARGET_FILE:iloc>")
   iloc_warnings(${name})
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120
@@ -61,7 +63,6 @@ iloc_add_test(motion_test
 iloc_add_test(radio_test
   SOURCES radio/radio_test.cc radio/wifi_datasets_test.cc radio/radio_real_data_test.cc
   LIBS iloc::solvers)
-target_compile_definitions(radio_test PRIVATE ILOC_EXTRACTED_DIR="${ILOC_EXTRACTED_DIR}")
 iloc_add_test(radio_solvers_test
   SOURCES radio/radio_solvers_test.cc
   LIBS iloc::solvers)

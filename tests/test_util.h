@@ -11,6 +11,9 @@
 #include <string>
 #include <vector>
 
+#include <sys/wait.h>
+#include <unistd.h>
+
 namespace iloc::testing {
 
 /// A fresh empty directory under the test's working directory, removed
@@ -68,5 +71,57 @@ inline std::string Run(const std::string& command, int* exit_code) {
   *exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   return out;
 }
+
+/// Single-quotes `s` for the shell.
+inline std::string ShellQuote(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+/// Extracts `zip` into folder `dest` unless `dest` already holds a complete
+/// extraction (its `.extracted` stamp). The archive is unpacked into a
+/// temporary sibling that is renamed into place, so a test running beside
+/// this one never sees half a folder. Returns "" on success, or why not.
+inline std::string ExtractZipOnce(const std::string& zip, const std::filesystem::path& dest) {
+  namespace fs = std::filesystem;
+  if (fs::exists(dest / ".extracted")) return "";
+  std::error_code ec;
+  fs::create_directories(dest.parent_path(), ec);
+  const fs::path tmp = dest.string() + ".tmp-" + std::to_string(::getpid());
+  fs::remove_all(tmp, ec);
+  fs::create_directories(tmp, ec);
+  if (ec) return "cannot create " + tmp.string() + ": " + ec.message();
+  int code = 0;
+  const std::string out = Run("cd " + ShellQuote(tmp.string()) + " && " +
+                                  ShellQuote(ILOC_CMAKE_COMMAND) + " -E tar xf " +
+                                  ShellQuote(zip) + " 2>&1",
+                              &code);
+  if (code != 0) {
+    fs::remove_all(tmp, ec);
+    return "extracting " + zip + " failed: " + out;
+  }
+  std::ofstream(tmp / ".extracted") << zip << "\n";
+  if (fs::exists(dest) && !fs::exists(dest / ".extracted")) fs::remove_all(dest, ec);
+  fs::rename(tmp, dest, ec);
+  if (ec) fs::remove_all(tmp, ec);  // another test got there first
+  return fs::exists(dest / ".extracted") ? "" : "could not place " + dest.string();
+}
+
+/// The folder into which the shared zip `relative` (e.g.
+/// "wifi/mannheim/offline.final.trace.zip") is extracted, under the build
+/// tree, extracting it on first use, so that a ../shared that appears after
+/// configuring is picked up; "" when the zip is missing. A zip that is there
+/// but cannot be extracted fails the test (never a silent skip).
+inline std::string SharedZip(const std::string& relative) {
+  const std::string zip = SharedData(relative);
+  if (zip.empty()) return "";
+  const std::filesystem::path dest =
+      std::filesystem::path(ILOC_EXTRACTED_DIR) / std::filesystem::path(relative).parent_path();
+  const std::string error = ExtractZipOnce(zip, dest);
+  EXPECT_TRUE(error.empty()) << error;
+  return error.empty() ? dest.string() : "";
+}
+
 
 }  // namespace iloc::testing

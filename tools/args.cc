@@ -159,7 +159,8 @@ std::string Args::Help() const {
       left += " " + s.value_name + (s.multi ? "..." : "");
     }
     out << left;
-    if (left.size() < 26) {
+    // At least two spaces between the flag and its description.
+    if (left.size() + 2 <= 26) {
       out << std::string(26 - left.size(), ' ');
     } else {
       out << "\n" << std::string(26, ' ');

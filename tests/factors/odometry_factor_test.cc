@@ -89,6 +89,34 @@ TEST(PdrOdometryFactor, RejectsCovarianceThatIsNotPositiveDefinite) {
   EXPECT_NO_THROW(PdrOdometryFactor(Eigen::Vector2d(1, 0), CorrelatedCovariance()));
 }
 
+TEST(PdrOdometryFactor, JacobiansAreTheSqrtInformationByHand) {
+  // r = L^T ((p_j - p_i) - delta): dr/dp_j = L^T and dr/dp_i = -L^T at every
+  // point. cov = diag(4, 0.25): L^T = diag(1/2, 2). Correlated
+  // cov = [2 0.8; 0.8 1]: L^T = [1/sqrt(1.36) -0.8/sqrt(1.36); 0 1] (the
+  // Cholesky factor of the information [1 -0.8; -0.8 2] / 1.36).
+  Eigen::Matrix2d diag, corr;
+  diag << 4.0, 0.0, 0.0, 0.25;
+  corr << 2.0, 0.8, 0.8, 1.0;
+  const double k = 1.0 / std::sqrt(1.36);
+  const Eigen::Matrix2d diag_lt = (Eigen::Matrix2d() << 0.5, 0.0, 0.0, 2.0).finished();
+  const Eigen::Matrix2d corr_lt = (Eigen::Matrix2d() << k, -0.8 * k, 0.0, 1.0).finished();
+  const double p_i[2] = {1.0, 1.0}, p_j[2] = {4.0, 2.0};  // moved (3, 1)
+  for (const auto& [cov, lt] : {std::make_pair(diag, diag_lt), std::make_pair(corr, corr_lt)}) {
+    std::unique_ptr<ceres::CostFunction> cost(PdrOdometryFactor::Create(Eigen::Vector2d(2, 0), cov));
+    const testing::CostEvaluation e = testing::EvaluateCost(*cost, {p_i, p_j});
+    ASSERT_TRUE(e.ok);
+    for (int row = 0; row < 2; ++row) {
+      for (int col = 0; col < 2; ++col) {
+        EXPECT_NEAR(e.J(1, row, col), lt(row, col), 1e-12) << cov;
+        EXPECT_NEAR(e.J(0, row, col), -lt(row, col), 1e-12) << cov;
+      }
+    }
+    // The error (3, 1) - (2, 0) = (1, 1), whitened by the same matrix.
+    EXPECT_NEAR(e.residuals[0], lt(0, 0) + lt(0, 1), 1e-12);
+    EXPECT_NEAR(e.residuals[1], lt(1, 0) + lt(1, 1), 1e-12);
+  }
+}
+
 // PdrOdometryFactorWithBias: r = L^T (R(-b) (p_j - p_i) / s - delta).
 
 TEST(PdrOdometryFactorWithBias, ResidualAtAHandComputedPoint) {
@@ -313,6 +341,52 @@ TEST(PdrOdometryFactorWithDrift, DriftAddsToTheSessionBias) {
   ASSERT_TRUE(h(a, east, session, drift, r));
   EXPECT_NEAR(r[0], -1.0 / 2.0, 1e-12);
   EXPECT_NEAR(r[1], -1.0 / 0.5, 1e-12);
+}
+
+TEST(PdrOdometryFactorWithDrift, JacobiansAtAHandComputedPoint) {
+  // Identity covariance, b + d = pi/4 + pi/4 = pi/2, s = 2, m = p_j - p_i =
+  // (0, 2): r = R(-pi/2) m / 2 - (1, 0) = (1, 0) - (1, 0) = 0.
+  // dr/dp_j = R(-pi/2) / 2 = [0 0.5; -0.5 0] = -dr/dp_i;
+  // With theta = b + d, r_x = (cos mx + sin my) / s - 1 and
+  // r_y = (-sin mx + cos my) / s, so dr_x/db = dr_x/dd = (-sin mx + cos my) / s
+  // = 0 and dr_y/db = dr_y/dd = (-cos mx - sin my) / s = -1;
+  // dr/ds = -R(-pi/2) m / s^2 = -(2, 0) / 4 = (-0.5, 0).
+  std::unique_ptr<ceres::CostFunction> cost(
+      PdrOdometryFactorWithDrift::Create(Eigen::Vector2d(1.0, 0.0), Eigen::Matrix2d::Identity()));
+  const double p_i[2] = {0.0, 0.0}, p_j[2] = {0.0, 2.0};
+  const double session[2] = {kPi / 4.0, 2.0}, drift[1] = {kPi / 4.0};
+  const testing::CostEvaluation e = testing::EvaluateCost(*cost, {p_i, p_j, session, drift});
+  ASSERT_TRUE(e.ok);
+  EXPECT_NEAR(e.residuals[0], 0.0, 1e-12);
+  EXPECT_NEAR(e.residuals[1], 0.0, 1e-12);
+  const double dp_j[2][2] = {{0.0, 0.5}, {-0.5, 0.0}};
+  for (int row = 0; row < 2; ++row) {
+    for (int col = 0; col < 2; ++col) {
+      EXPECT_NEAR(e.J(1, row, col), dp_j[row][col], 1e-12);
+      EXPECT_NEAR(e.J(0, row, col), -dp_j[row][col], 1e-12);
+    }
+  }
+  EXPECT_NEAR(e.J(2, 0, 0), 0.0, 1e-12);   // dr_x/db
+  EXPECT_NEAR(e.J(2, 1, 0), -1.0, 1e-12);  // dr_y/db
+  EXPECT_NEAR(e.J(2, 0, 1), -0.5, 1e-12);  // dr_x/ds
+  EXPECT_NEAR(e.J(2, 1, 1), 0.0, 1e-12);   // dr_y/ds
+  // The drift turns the walk exactly as the bias does: the same column.
+  EXPECT_NEAR(e.J(3, 0, 0), 0.0, 1e-12);
+  EXPECT_NEAR(e.J(3, 1, 0), -1.0, 1e-12);
+  // Off the fit: m = (2, 0) at b + d = pi/2, s = 1 with sigma (2, 0.5):
+  // R(-pi/2) (2, 0) = (0, -2); r = L^T ((0, -2) - (1, 0)) = (-1/2, -4);
+  // dr/dd = L^T (-sin mx + cos my, -cos mx - sin my) = L^T (-2, 0) = (-1, 0).
+  Eigen::Matrix2d cov;
+  cov << 4.0, 0.0, 0.0, 0.25;
+  std::unique_ptr<ceres::CostFunction> off(
+      PdrOdometryFactorWithDrift::Create(Eigen::Vector2d(1.0, 0.0), cov));
+  const double east[2] = {2.0, 0.0}, unit[2] = {kPi / 4.0, 1.0};
+  const testing::CostEvaluation f = testing::EvaluateCost(*off, {p_i, east, unit, drift});
+  ASSERT_TRUE(f.ok);
+  EXPECT_NEAR(f.residuals[0], -0.5, 1e-12);
+  EXPECT_NEAR(f.residuals[1], -4.0, 1e-12);
+  EXPECT_NEAR(f.J(3, 0, 0), -1.0, 1e-12);
+  EXPECT_NEAR(f.J(3, 1, 0), 0.0, 1e-12);
 }
 
 TEST(PdrOdometryFactorWithDrift, JacobiansMatchNumericDiffAtOrdinaryAndEdgePoints) {

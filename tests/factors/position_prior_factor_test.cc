@@ -3,9 +3,11 @@
 #include <ceres/gradient_checker.h>
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <memory>
 #include <random>
 
+#include "factors/evaluate_cost.h"
 #include "jacobian_check.h"
 
 namespace iloc {
@@ -59,6 +61,31 @@ TEST(PositionPriorFactor, JacobiansMatchNumericDiff) {
       PositionPriorFactor::Create(Eigen::Vector2d(-1, 4), thin));
   std::vector<double> far = {1e3, -2e3};
   testing::ExpectJacobiansMatchNumericDiff(narrow.get(), {far.data()});
+}
+
+TEST(PositionPriorFactor, JacobianIsTheSqrtInformationByHand) {
+  // cov = [2 0.8; 0.8 1]: information = [1 -0.8; -0.8 2] / 1.36, whose
+  // Cholesky factor L has L11 = 1/sqrt(1.36), L21 = -0.8/sqrt(1.36) and
+  // L22 = sqrt(2/1.36 - 0.64/1.36) = 1. The residual is L^T (x - prior), so
+  // dr/dx = L^T = [1/sqrt(1.36) -0.8/sqrt(1.36); 0 1], wherever x is.
+  Eigen::Matrix2d cov;
+  cov << 2.0, 0.8, 0.8, 1.0;
+  std::unique_ptr<ceres::CostFunction> cost(
+      PositionPriorFactor::Create(Eigen::Vector2d(-1, 4), cov));
+  const double k = 1.0 / std::sqrt(1.36);
+  for (const Eigen::Vector2d& x : {Eigen::Vector2d(-1, 4), Eigen::Vector2d(0.5, 3.0),
+                                   Eigen::Vector2d(-30, 70)}) {
+    const testing::CostEvaluation e = testing::EvaluateCost(*cost, {x.data()});
+    ASSERT_TRUE(e.ok);
+    EXPECT_NEAR(e.J(0, 0, 0), k, 1e-12) << x.transpose();
+    EXPECT_NEAR(e.J(0, 0, 1), -0.8 * k, 1e-12) << x.transpose();
+    EXPECT_NEAR(e.J(0, 1, 0), 0.0, 1e-12) << x.transpose();
+    EXPECT_NEAR(e.J(0, 1, 1), 1.0, 1e-12) << x.transpose();
+    // And the residual is that matrix times the offset: (1.5, -1) at (0.5, 3).
+    const Eigen::Vector2d d = x - Eigen::Vector2d(-1, 4);
+    EXPECT_NEAR(e.residuals[0], k * d.x() - 0.8 * k * d.y(), 1e-12);
+    EXPECT_NEAR(e.residuals[1], d.y(), 1e-12);
+  }
 }
 
 TEST(PositionPriorFactor, RejectsCovarianceThatIsNotPositiveDefinite) {

@@ -228,6 +228,25 @@ TEST(RandomWalkFactor, ResidualIsTheWhitenedStep) {
   EXPECT_EQ(r[1], 0.0);
 }
 
+TEST(RandomWalkFactor, JacobiansAreTheInverseSigmasByHand) {
+  // r_k = (x_j[k] - x_i[k]) / sigma_k: dr/dx_j = diag(1/sigma) = -dr/dx_i,
+  // at every point. sigma (0.5, 2): diag(2, 0.5).
+  std::unique_ptr<ceres::CostFunction> cost(RandomWalkFactor<2>::Create(Eigen::Vector2d(0.5, 2.0)));
+  const double a[2] = {1.0, -1.0}, b[2] = {2.0, 3.0};
+  const testing::CostEvaluation e = testing::EvaluateCost(*cost, {a, b});
+  ASSERT_TRUE(e.ok);
+  EXPECT_NEAR(e.residuals[0], 2.0, 1e-12);
+  EXPECT_NEAR(e.residuals[1], 2.0, 1e-12);
+  const double inv[2] = {2.0, 0.5};
+  for (int row = 0; row < 2; ++row) {
+    for (int col = 0; col < 2; ++col) {
+      const double expected = row == col ? inv[row] : 0.0;
+      EXPECT_NEAR(e.J(1, row, col), expected, 1e-12) << row << col;
+      EXPECT_NEAR(e.J(0, row, col), -expected, 1e-12) << row << col;
+    }
+  }
+}
+
 TEST(RandomWalkFactor, JacobiansMatchNumericDiffAndBadSigmasThrow) {
   std::unique_ptr<ceres::CostFunction> cost(
       RandomWalkFactor<1>::Create(Eigen::Matrix<double, 1, 1>(0.05)));

@@ -160,10 +160,18 @@ TEST(IlcReader, FindsTracesRecursivelySorted) {
   std::filesystem::create_directories(dir.path() / "F3" / "path_data_files");
   testing::WriteText((dir.path() / "F4/path_data_files/b.txt").string(), kTrace);
   testing::WriteText((dir.path() / "F3/path_data_files/z.txt").string(), kTrace);
+  testing::WriteText((dir.path() / "F3/path_data_files/a.txt").string(), kTrace);
+  testing::WriteText((dir.path() / "F4/path_data_files/a.txt").string(), kTrace);
   testing::WriteText((dir.path() / "F3/floor_info.json").string(), "{}");
   const auto files = FindIlcTraces(dir.path().string());
-  ASSERT_EQ(files.size(), 2u);
-  EXPECT_NE(files[0].find("F3/path_data_files/z.txt"), std::string::npos);
+  // Created in the order F4/b, F3/z, F3/a, F4/a; found sorted by path,
+  // every one in its place (mutation run: without the sort this fails).
+  const std::vector<std::string> expected = {"F3/path_data_files/a.txt", "F3/path_data_files/z.txt",
+                                             "F4/path_data_files/a.txt", "F4/path_data_files/b.txt"};
+  ASSERT_EQ(files.size(), expected.size());
+  for (std::size_t i = 0; i < expected.size(); ++i) {
+    EXPECT_EQ(files[i], (dir.path() / expected[i]).string()) << i;
+  }
 }
 
 // --- the shared ILC recordings ----------------------------------------------

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -16,12 +17,13 @@ struct Signal {
   std::vector<TimeNs> steps;  // true step times (the bounce peaks)
 };
 
-// A phone tilted arbitrarily (gravity 9.5 m/s^2 along `up`), still for
+// A phone tilted arbitrarily (gravity `gravity_mps2` along `up`), still for
 // `still_s`, then walking at `cadence_hz` for `walk_s`, then still again.
 // Each step is a bounce of `amp`; `weak` scales every other step (a phone
 // on one side of the body); `double_peak` adds a toe-off peak 0.15 s later.
 Signal Walk(double rate_hz, double cadence_hz, double walk_s, double still_s, double amp,
-            double weak = 1.0, bool double_peak = false, unsigned seed = 1) {
+            double weak = 1.0, bool double_peak = false, unsigned seed = 1,
+            double gravity_mps2 = 9.5) {
   std::mt19937 rng(seed);
   std::normal_distribution<double> noise(0.0, 0.05);
   const Eigen::Vector3d up = Eigen::Vector3d(0.3, 0.8, 0.5).normalized();
@@ -41,7 +43,7 @@ Signal Walk(double rate_hz, double cadence_hz, double walk_s, double still_s, do
       if (double_peak) bounce += 0.6 * a * std::exp(-(dt - 0.15) * (dt - 0.15) / (2 * 0.04 * 0.04));
     }
     s.t.push_back(SecondsToNs(t));
-    s.a.push_back(up * (9.5 + bounce) + Eigen::Vector3d(noise(rng), noise(rng), noise(rng)));
+    s.a.push_back(up * (gravity_mps2 + bounce) + Eigen::Vector3d(noise(rng), noise(rng), noise(rng)));
   }
   return s;
 }
@@ -98,12 +100,25 @@ TEST(StepDetector, TracksTheCadence) {
 }
 
 TEST(StepDetector, GravityIsEstimatedNotAssumed) {
-  // The same walk with gravity read as 9.44 and as 10.2: the same count.
-  Signal a = Walk(50, 1.8, 30, 3, 3.0);
-  Signal b = a;
-  for (auto& v : b.a) v *= 10.2 / 9.5;
-  EXPECT_NEAR(static_cast<double>(DetectSteps(a.t, a.a).size()),
-              static_cast<double>(DetectSteps(b.t, b.a).size()), 1.0);
+  // Phones read gravity as 9.44 (ILC) to 10.2 m/s^2. A detector that took
+  // it as 9.81 would see 0.37-0.39 m/s^2 of activity in a phone lying still
+  // (mutation run: `accel - 9.81 * gravity_.normalized()` fails the
+  // stillness bound at both values); the walk, with bounces of 1.8 m/s^2
+  // near the 1.0 m/s^2 threshold, is counted at either.
+  for (const double g : {9.44, 10.2}) {
+    const Signal still = Walk(50, 1.8, 0, 10, 0.0, 1.0, false, 1, g);
+    StepDetector d;
+    double worst = 0;
+    for (std::size_t i = 0; i < still.t.size(); ++i) {
+      d.AddAccel(still.t[i], still.a[i]);
+      if (NsToSeconds(still.t[i]) > 2.0) worst = std::max(worst, d.activity());
+    }
+    // Only the 0.05 m/s^2 per-axis noise is left, smoothed.
+    EXPECT_LT(worst, 0.2) << g;
+    const Signal walk = Walk(50, 1.8, 30, 3, 1.8, 1.0, false, 1, g);
+    const double truth = static_cast<double>(walk.steps.size());
+    EXPECT_NEAR(static_cast<double>(DetectSteps(walk.t, walk.a).size()), truth, 0.03 * truth) << g;
+  }
 }
 
 TEST(StepDetectorOptions, RejectsBadValues) {

@@ -21,11 +21,34 @@ ErrorSummary Score(const std::string& method, const RadioDataset& train, const R
                    train.has_floors);
 }
 
+TEST(SharedZip, ExtractedOnFirstUseAndOnlyOnce) {
+  // What lets a ../shared that appears after configuring be picked up: the
+  // test extracts the zip when its folder is not there yet.
+  testing::TempDir dir("zip");
+  testing::WriteText(dir.File("a.csv"), "x,y\n1,2\n");
+  int code = 0;
+  testing::Run("cd " + testing::ShellQuote(dir.path().string()) + " && " +
+                   testing::ShellQuote(ILOC_CMAKE_COMMAND) + " -E tar cf a.zip --format=zip a.csv",
+               &code);
+  ASSERT_EQ(code, 0);
+  const std::filesystem::path dest = dir.path() / "out" / "a";
+  EXPECT_EQ(testing::ExtractZipOnce(dir.File("a.zip"), dest), "");
+  EXPECT_EQ(testing::ReadText((dest / "a.csv").string()), "x,y\n1,2\n");
+  // Done once: a second call leaves an edited file alone.
+  testing::WriteText((dest / "a.csv").string(), "edited");
+  EXPECT_EQ(testing::ExtractZipOnce(dir.File("a.zip"), dest), "");
+  EXPECT_EQ(testing::ReadText((dest / "a.csv").string()), "edited");
+  // A damaged archive is an error that names it, and leaves no folder.
+  testing::WriteText(dir.File("bad.zip"), "not a zip");
+  const std::string error = testing::ExtractZipOnce(dir.File("bad.zip"), dir.path() / "out" / "b");
+  EXPECT_NE(error.find("bad.zip"), std::string::npos) << error;
+  EXPECT_FALSE(std::filesystem::exists(dir.path() / "out" / "b"));
+}
+
 TEST(RadioRealData, UjiIndoorLocValidation) {
-  const std::string dir = std::string(ILOC_EXTRACTED_DIR) + "/wifi/ujiindoorloc";
-  if (!std::filesystem::exists(dir + "/trainingData.csv")) {
-    GTEST_SKIP() << "UJIIndoorLoc not extracted (../shared/data/wifi/ujiindoorloc missing)";
-  }
+  const std::string dir = testing::SharedZip("wifi/ujiindoorloc/UJIIndoorLoc.zip");
+  if (dir.empty()) GTEST_SKIP() << "../shared/data/wifi/ujiindoorloc/UJIIndoorLoc.zip is missing";
+  ASSERT_TRUE(std::filesystem::exists(dir + "/trainingData.csv")) << dir;
   const RadioDataset train = ReadUjiIndoorLoc(dir + "/trainingData.csv");
   const RadioDataset test = ReadUjiIndoorLoc(dir + "/validationData.csv");
   const ErrorSummary s = Score("wknn", train, test);
@@ -45,15 +68,19 @@ TEST(RadioRealData, SodIndoorLocBeatsPlain3Nn) {
   const RadioDataset htr = ReadSodIndoorLoc(root + "/HCXY/Training_HCXY_All_Avg.csv", aps);
   const RadioDataset hte = ReadSodIndoorLoc(root + "/HCXY/Testing_HCXY_All.csv", aps);
   EXPECT_LT(Score("wknn", htr, hte).mean_m, 1.85);  // measured 1.70; plain 3-NN 2.29
-  // The robust lateration beats the linear one.
-  EXPECT_LT(Score("lateration-robust", ctr, cte).mean_m, Score("lateration", ctr, cte).mean_m);
+  // The robust lateration beats the linear one (measured 6.01 against
+  // 14.03 m), and holds its own figure.
+  const double robust = Score("lateration-robust", ctr, cte).mean_m;
+  EXPECT_LT(robust, Score("lateration", ctr, cte).mean_m);
+  EXPECT_LT(robust, 6.4);
 }
 
 TEST(RadioRealData, MannheimSingleAndAveraged) {
-  const std::string offline =
-      std::string(ILOC_EXTRACTED_DIR) + "/wifi/mannheim/offline.final.trace.txt";
+  const std::string extracted = testing::SharedZip("wifi/mannheim/offline.final.trace.zip");
   const std::string root = testing::SharedData("wifi/mannheim");
-  if (root.empty() || !std::filesystem::exists(offline)) GTEST_SKIP() << "Mannheim data missing";
+  if (root.empty() || extracted.empty()) GTEST_SKIP() << "../shared/data/wifi/mannheim is missing";
+  const std::string offline = extracted + "/offline.final.trace.txt";
+  ASSERT_TRUE(std::filesystem::exists(offline)) << offline;
   const RadioDataset train = ReadMannheim(offline, root + "/accessPointLocations.txt");
   const RadioDataset test = ReadMannheim(root + "/online.final.trace.txt", root + "/accessPointLocations.txt");
   EXPECT_LT(Score("wknn", train, test).mean_m, 2.7);        // measured 2.49
@@ -73,9 +100,13 @@ TEST(RadioRealData, FengPathLossExponentGrowsWithoutLineOfSight) {
         ReadFeng(root + "/database_" + scene + "_train.csv", root + "/AP_position.txt");
     gamma[i++] = FitPathLossLeastSquares(RangeSamples(d), d.NumAps()).global.gamma;
   }
-  // LOS < mixed < NLOS: measured 1.62, 2.18, 3.41.
+  // LOS < mixed < NLOS, and each near its measured value (1.62, 2.18,
+  // 3.41): a shift of all three fails.
   EXPECT_LT(gamma[0], gamma[1]);
   EXPECT_LT(gamma[1], gamma[2]);
+  EXPECT_NEAR(gamma[0], 1.62, 0.1);
+  EXPECT_NEAR(gamma[1], 2.18, 0.1);
+  EXPECT_NEAR(gamma[2], 3.41, 0.1);
 }
 
 }  // namespace

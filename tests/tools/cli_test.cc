@@ -1007,13 +1007,23 @@ TEST(Cli, HelpAndVersionFollowTheExitCodes) {
     EXPECT_NE(r.out.find(std::string("  ") + c + " "), std::string::npos) << c;
     const Result h = Iloc(std::string(c) + " --help", dir);
     EXPECT_EQ(h.code, 0) << c;
+    // "  --name VALUE   description [default: x]", two spaces at least
+    // between the flag and its words, or a long flag alone on its line
+    // and its description on the next, indented to column 26.
+    const std::regex same_line("  --[a-z][a-z0-9-]*( [^ ]+)?  +[A-Za-z(-].*");
+    const std::regex alone("  --[a-z][a-z0-9-]*( [^ ]+)?");
+    const std::regex continued(" {26}[A-Za-z(-].*");
     std::istringstream lines(h.out);
-    for (std::string line; std::getline(lines, line);) {
+    int flags = 0;
+    for (std::string line, next; std::getline(lines, line);) {
       if (line.rfind("  --", 0) != 0) continue;
-      // "  --name VALUE   description [default: x]": something after the name.
-      EXPECT_GT(line.find_first_not_of(' ', line.find(' ', 4)), 0u) << c << ": " << line;
-      EXPECT_GT(line.size(), 24u) << c << ": a flag without a description: " << line;
+      ++flags;
+      if (std::regex_match(line, same_line)) continue;
+      EXPECT_TRUE(std::regex_match(line, alone)) << c << ": not a flag and its description: " << line;
+      EXPECT_TRUE(std::getline(lines, next) && std::regex_match(next, continued))
+          << c << ": a flag without a description: " << line;
     }
+    EXPECT_GT(flags, 1) << c;
   }
 }
 
