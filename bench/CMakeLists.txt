@@ -5,11 +5,11 @@ target_compile_definitions(session_io_bench PRIVATE
   ILOC_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 iloc_warnings(session_io_bench)
 
-add_executable(step_counter_tune step_counter_tune.cc)
-target_link_libraries(step_counter_tune PRIVATE iloc::core)
-target_compile_definitions(step_counter_tune PRIVATE
+add_executable(step_counter_cv step_counter_cv.cc)
+target_link_libraries(step_counter_cv PRIVATE iloc::core)
+target_compile_definitions(step_counter_cv PRIVATE
   ILOC_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
-iloc_warnings(step_counter_tune)
+iloc_warnings(step_counter_cv)
 
 add_executable(motion_bench motion_bench.cc)
 target_link_libraries(motion_bench PRIVATE iloc::core benchmark::benchmark)

@@ -28,9 +28,11 @@ TEST(MotionRealData, OxfordStepCountsWithOneParameterSet) {
   }
   ASSERT_EQ(errors.size(), 25u);  // 24 optimisation walks + the validation walk
   std::sort(errors.begin(), errors.end());
-  // Measured: median 1.44 %, worst 5.23 %.
-  EXPECT_LT(errors[12], 2.0);
-  EXPECT_LT(errors.back(), 6.0);
+  // The defaults on all 25 (chosen with ILC PDR, not on these walks alone;
+  // bench/step_counter_cv gives the cross-validated figures). Measured:
+  // median 0.72 %, worst 4.01 % (5f3ceb6's counter: 1.44 %, 5.23 %).
+  EXPECT_LT(errors[12], 1.0);
+  EXPECT_LT(errors.back(), 4.5);
 }
 
 double IlcSegmentErrorMean(HeadingSource source) {
@@ -51,11 +53,12 @@ double IlcSegmentErrorMean(HeadingSource source) {
 
 TEST(MotionRealData, IlcPdrBeatsTheOrganisersBaseline) {
   if (testing::SharedData("ilc").empty()) GTEST_SKIP() << "../shared/data/ilc is missing";
-  // The organisers' PDR: 2.7-2.8 m per segment. Measured here: rotation
-  // vector 1.90 m, two-stage EKF 1.96 m, accel+mag 2.05 m (Weinberg steps).
-  EXPECT_LT(IlcSegmentErrorMean(HeadingSource::kRotationVector), 2.0);
-  EXPECT_LT(IlcSegmentErrorMean(HeadingSource::kTwoStageEkf), 2.1);
-  EXPECT_LT(IlcSegmentErrorMean(HeadingSource::kAccelMag), 2.2);
+  // The organisers' PDR: 2.7-2.8 m per segment. Measured here over the
+  // four floors (747 segments): rotation vector 1.92 m, two-stage EKF
+  // 2.01 m, accel+mag 2.07 m (Weinberg steps).
+  EXPECT_LT(IlcSegmentErrorMean(HeadingSource::kRotationVector), 1.97);
+  EXPECT_LT(IlcSegmentErrorMean(HeadingSource::kTwoStageEkf), 2.05);
+  EXPECT_LT(IlcSegmentErrorMean(HeadingSource::kAccelMag), 2.12);
 }
 
 }  // namespace

@@ -4,7 +4,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <random>
+
+#include <Eigen/Geometry>
 
 #include "iloc/core/angles.h"
 
@@ -119,6 +122,100 @@ TEST(StepDetector, GravityIsEstimatedNotAssumed) {
     const double truth = static_cast<double>(walk.steps.size());
     EXPECT_NEAR(static_cast<double>(DetectSteps(walk.t, walk.a).size()), truth, 0.03 * truth) << g;
   }
+}
+
+// --- what pockets, bags and hands do (issue #16) ---------------------------
+// The counter of 5f3ceb6 (peaks, with the cadence only to round each
+// interval) is named where it miscounts a signal.
+
+// A walk of `n` steps at `period_s` from `start_s`, sampled at 100 Hz for
+// `total_s`: the phone's linear acceleration is `shape(t, k)` during step k
+// (t from the step's start), plus per-axis noise, plus gravity 9.6 along a
+// tilted axis. `extra(t)` adds what is not a step (handling, a pause).
+Signal Synthesize(double total_s, double start_s, double period_s, int n,
+                  const std::function<Eigen::Vector3d(double, int)>& shape,
+                  const std::function<Eigen::Vector3d(double)>& extra = nullptr,
+                  const std::vector<std::pair<double, double>>& pauses = {}) {
+  std::mt19937 rng(7);
+  std::normal_distribution<double> noise(0.0, 0.05);
+  const Eigen::Vector3d up = Eigen::Vector3d(0.2, 0.9, 0.4).normalized();
+  Signal s;
+  std::vector<double> starts;
+  double t = start_s;
+  for (int k = 0; k < n; ++k) {
+    for (const auto& [at, length] : pauses) {
+      if (t >= at && t < at + length) t = at + length;
+    }
+    starts.push_back(t);
+    s.steps.push_back(SecondsToNs(t));
+    t += period_s;
+  }
+  for (double x = 0; x < total_s; x += 0.01) {
+    Eigen::Vector3d a = up * 9.6;
+    for (std::size_t k = 0; k < starts.size(); ++k) {
+      const double dt = x - starts[k];
+      if (dt > -0.3 && dt < 1.0) a += shape(dt, static_cast<int>(k));
+    }
+    if (extra) a += extra(x);
+    s.t.push_back(SecondsToNs(x));
+    s.a.push_back(a + Eigen::Vector3d(noise(rng), noise(rng), noise(rng)));
+  }
+  return s;
+}
+
+double Gauss(double t, double mu, double sigma) {
+  return std::exp(-(t - mu) * (t - mu) / (2 * sigma * sigma));
+}
+
+TEST(StepDetectorPlacements, TwoPeaksPerStepOfDifferentHeights) {
+  // Heel strike, then toe off half a step later (0.31 s, beyond the 0.3 s
+  // refractory time) at 95 % of its height: the second peak is not a step.
+  // The counter of 5f3ceb6 took the peaks' half-step rhythm for the cadence
+  // and counted 177 of these 100 steps.
+  const Eigen::Vector3d up = Eigen::Vector3d(0.2, 0.9, 0.4).normalized();
+  const Signal s = Synthesize(64, 2, 0.62, 100, [&](double t, int) {
+    return up * (3.0 * Gauss(t, 0.0, 0.05) + 2.85 * Gauss(t, 0.31, 0.05));
+  });
+  EXPECT_NEAR(static_cast<double>(DetectSteps(s.t, s.a).size()), 100.0, 2.0);
+}
+
+TEST(StepDetectorPlacements, ThighSwingAtStrideFrequency) {
+  // A trouser pocket: the thigh swings forward and back once per stride
+  // (1.1 s), 4 m/s^2 across the body's axis, much more than the 1.5 m/s^2
+  // bounce of each step. The step repeats only in anti-phase across the
+  // body, the stride in phase: a cadence comb that weighs every multiple
+  // alike lost the rhythm here and counted 96. (5f3ceb6's counter counts
+  // this one right too: what it got wrong in real pockets is not in this
+  // model.)
+  const Eigen::Vector3d up = Eigen::Vector3d(0.2, 0.9, 0.4).normalized();
+  const Eigen::Vector3d across = up.cross(Eigen::Vector3d::UnitX()).normalized();
+  const double kPi = 3.14159265358979323846;
+  const Signal s = Synthesize(
+      64, 2, 0.55, 100, [&](double t, int) { return up * (1.5 * Gauss(t, 0.0, 0.06)); },
+      [&](double t) {
+        return t > 2 && t < 57 ? Eigen::Vector3d(across * 4.0 * std::sin(2 * kPi * t / 1.1))
+                               : Eigen::Vector3d::Zero();
+      });
+  EXPECT_NEAR(static_cast<double>(DetectSteps(s.t, s.a).size()), 100.0, 3.0);
+}
+
+TEST(StepDetectorPlacements, DampedBag) {
+  // A bag on the shoulder: each step a broad, low bump (sigma 0.12 s,
+  // 1.6 m/s^2) with the bag's own sway at half the step rate, and every
+  // step's height varying by +-30 %. The counter of 5f3ceb6 counted 71.
+  const Eigen::Vector3d up = Eigen::Vector3d(0.2, 0.9, 0.4).normalized();
+  const Eigen::Vector3d side = up.cross(Eigen::Vector3d::UnitZ()).normalized();
+  const double kPi = 3.14159265358979323846;
+  const Signal s = Synthesize(
+      64, 2, 0.55, 100,
+      [&](double t, int k) {
+        return up * (1.6 * (1.0 + 0.3 * std::sin(1.7 * k)) * Gauss(t, 0.0, 0.12));
+      },
+      [&](double t) {
+        return t > 2 && t < 57 ? Eigen::Vector3d(side * 0.8 * std::sin(2 * kPi * t / 1.1))
+                               : Eigen::Vector3d::Zero();
+      });
+  EXPECT_NEAR(static_cast<double>(DetectSteps(s.t, s.a).size()), 100.0, 3.0);
 }
 
 TEST(StepDetectorOptions, RejectsBadValues) {
