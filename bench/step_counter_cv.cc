@@ -118,6 +118,10 @@ std::vector<double> CrossValidate(const std::vector<Walk>& walks,
   for (const Walk& w : walks) {
     if (std::find(folds.begin(), folds.end(), key(w)) == folds.end()) folds.push_back(key(w));
   }
+  if (folds.size() < 2) {
+    std::fprintf(stderr, "step_counter_cv: one fold only: nothing to choose on\n");
+    std::exit(1);
+  }
   for (const std::string& fold : folds) {
     std::size_t best = 0;
     double best_score = 1e300;

@@ -8,7 +8,7 @@ namespace iloc {
 namespace {
 
 constexpr double kBinS = 0.04;          // cadence bins: 25 Hz
-constexpr double kUpdateS = 0.5;        // cadence re-estimated twice a second
+constexpr double kUpdateS = 0.5;        // cadence re-estimated about twice a second
 // Step periods the cadence tracker considers (s): 1.2-2.9 steps/s.
 constexpr double kMinStepPeriodS = 0.35;
 constexpr double kMaxStepPeriodS = 0.85;
@@ -20,6 +20,7 @@ constexpr int kMaxLag = static_cast<int>(kCombS / kBinS + 0.5) + 1;  // bins
 // the shortest step period. Shorter lags are not kept.
 constexpr int kMinLag = static_cast<int>(kMinStepPeriodS / kBinS) - 1;
 constexpr int kRecomputeBins = 1500;  // exact lagged sums again every minute
+constexpr std::size_t kMaxHeldPeaks = 64;  // peaks held without a rhythm, at most
 
 // Whether the peaks of a run come at regular intervals, as steps do and
 // handling the phone does not: the intervals' median absolute deviation is
@@ -106,7 +107,9 @@ void StepDetector::Reset() {
   have_peak_ = false;
   last_period_s_ = 0;
   walked_since_peak_s_ = 0;
+  walked_since_step_s_ = 0;
   rhythm_window_start_ns_ = 0;
+  new_steps_.clear();
   activity_level_ = 0;
   walking_level_ = 0;
 }
@@ -116,6 +119,7 @@ int StepDetector::AddAccel(TimeNs t_ns, const Eigen::Vector3d& accel) {
   if (!have_sample_ || dt > options_.max_gap_s || dt < 0) {
     Reset();
     gravity_ = accel;
+    return AddActivity(t_ns, 0.0, 0.0, Eigen::Vector3d::Zero());  // nothing walked across a gap
   } else {
     const double alpha = LowPassGain(dt, options_.gravity_time_constant_s, &gravity_gain_);
     gravity_ += alpha * (accel - gravity_);
@@ -128,8 +132,11 @@ int StepDetector::AddAccel(TimeNs t_ns, const Eigen::Vector3d& accel) {
 }
 
 int StepDetector::AddLinearAccel(TimeNs t_ns, const Eigen::Vector3d& linear) {
-  const double dt = have_sample_ ? NsToSeconds(t_ns - last_t_ns_) : 0.0;
-  if (!have_sample_ || dt > options_.max_gap_s || dt < 0) Reset();
+  double dt = have_sample_ ? NsToSeconds(t_ns - last_t_ns_) : 0.0;
+  if (!have_sample_ || dt > options_.max_gap_s || dt < 0) {
+    Reset();
+    dt = 0.0;  // nothing walked across a gap
+  }
   return AddActivity(t_ns, linear.norm(), dt, linear);
 }
 
@@ -332,7 +339,10 @@ int StepDetector::AddActivity(TimeNs t_ns, double raw, double dt, const Eigen::V
   // (dt / (T + dt): the first-order low-pass without an exp per sample.)
   activity_level_ += (samples_ > 1 ? dt / (options_.cadence_window_s + dt) : 1.0) *
                      (a - activity_level_);
-  if (mean >= options_.walking_activity_ratio * walking_level_) walked_since_peak_s_ += dt;
+  if (mean >= options_.walking_activity_ratio * walking_level_) {
+    walked_since_peak_s_ += dt;
+    walked_since_step_s_ += dt;
+  }
   if (samples_ < 4) return 0;
 
   const double tau = options_.min_step_interval_s;
@@ -362,6 +372,7 @@ void StepDetector::Confirm(TimeNs t_ns) {
   have_peak_ = true;
   last_peak_t_ns_ = t_ns;
   const double walked = walked_since_peak_s_;
+  const double walked_since_step = walked_since_step_s_;
   walked_since_peak_s_ = 0;
   // The cadence to count by: the current one, or while the peaks keep
   // following a counted walk closely (no gap above run_max_gap_periods) the
@@ -393,15 +404,18 @@ void StepDetector::Confirm(TimeNs t_ns) {
         }
       }
       if (first == 0 && have_step_ &&
-          NsToSeconds(tentative_.front() - last_step_t_ns_) <= max_gap_s) {
+          NsToSeconds(tentative_.front() - last_step_t_ns_) <= std::min(max_gap_s, kPauseS)) {
         // They continue a counted walk (its rhythm faded for a while, in a
-        // turn): the steps since its last one.
+        // turn): the steps walked since its last one.
         run = false;
-        phase_ = NsToSeconds(t_ns - last_step_t_ns_) / period;
+        phase_ = walked_since_step / period;
       } else {
         // A new walk, its first peak a step, starting no earlier than
-        // run_lookback_s before the cadence window that showed the rhythm.
-        const TimeNs earliest = rhythm_window_start_ns_ - SecondsToNs(options_.run_lookback_s);
+        // run_lookback_s before the cadence window that showed the rhythm
+        // (or, when it has not faded since, the current window).
+        const TimeNs window_start = std::max(rhythm_window_start_ns_,
+                                             t_ns - SecondsToNs(options_.cadence_window_s));
+        const TimeNs earliest = window_start - SecondsToNs(options_.run_lookback_s);
         while (first < tentative_.size() && tentative_[first] < earliest) ++first;
         from = first < tentative_.size() ? tentative_[first] : t_ns;
         phase_ = 1.0 + NsToSeconds(t_ns - from) / period;
@@ -439,18 +453,26 @@ void StepDetector::Confirm(TimeNs t_ns) {
     Emit(t_ns);
     return;
   }
+  if (!options_.use_cadence && have_step_ && tentative_.empty() && interval <= kPauseS) {
+    Emit(t_ns);  // without the cadence: every peak of a walk that has started
+    return;
+  }
   // Not (yet) rhythmic: hold the step until a run of them shows walking; a
   // pause before that drops the run (handling the phone is not walking).
   if (interval > kPauseS) tentative_.clear();
   tentative_.push_back(t_ns);
-  if (static_cast<int>(tentative_.size()) >= RunToCountWithoutRhythm() && RegularRun(tentative_)) {
+  if (static_cast<int>(tentative_.size()) >= RunToCountWithoutRhythm() &&
+      (!options_.use_cadence || RegularRun(tentative_))) {
     for (TimeNs t : tentative_) Emit(t);
     tentative_.clear();
+  } else if (tentative_.size() > kMaxHeldPeaks) {
+    tentative_.erase(tentative_.begin());  // a long run without rhythm: the oldest goes
   }
 }
 
 void StepDetector::Emit(TimeNs t_ns) {
   last_step_t_ns_ = t_ns;
+  walked_since_step_s_ = 0;
   have_step_ = true;
   ++steps_;
   new_steps_.push_back(t_ns);

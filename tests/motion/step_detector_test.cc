@@ -95,6 +95,32 @@ TEST(StepDetector, CadenceRestoresTheWeakFootAndMergesDoublePeaks) {
               static_cast<double>(twin.steps.size()), 0.03 * twin.steps.size());
 }
 
+TEST(StepDetector, WithoutTheCadenceEveryPeakOfAWalkCounts) {
+  // use_cadence = false: Algorithm 1's peaks, a walk held until 8 of them.
+  const Signal s = Walk(100, 1.8, 40, 3, 3.0);
+  StepDetectorOptions plain;
+  plain.use_cadence = false;
+  const double truth = static_cast<double>(s.steps.size());
+  EXPECT_NEAR(static_cast<double>(DetectSteps(s.t, s.a, plain).size()), truth, 0.03 * truth);
+}
+
+TEST(StepDetector, ALongWalkKeepsItsCount) {
+  // 200 s: the cadence's lagged sums are recomputed exactly every 60 s of
+  // bins; a drift or a wrong recompute would change the count after that.
+  // Every other step weak, so that the count rests on the cadence.
+  const Signal s = Walk(50, 1.9, 200, 3, 3.0, 0.25);
+  const double truth = static_cast<double>(s.steps.size());
+  const std::vector<TimeNs> steps = DetectSteps(s.t, s.a);
+  EXPECT_NEAR(static_cast<double>(steps.size()), truth, 0.01 * truth);
+  // ... and the last minute alone as well as the first.
+  auto in = [](const std::vector<TimeNs>& v, double a, double b) {
+    return std::count_if(v.begin(), v.end(), [&](TimeNs t) {
+      return NsToSeconds(t) >= a && NsToSeconds(t) < b;
+    });
+  };
+  EXPECT_NEAR(static_cast<double>(in(steps, 140, 200)), static_cast<double>(in(s.steps, 140, 200)), 1.0);
+}
+
 TEST(StepDetector, TracksTheCadence) {
   const Signal s = Walk(50, 2.0, 20, 1, 3.0);
   StepDetector d;

@@ -204,8 +204,15 @@ TEST(Cli, StepsOnSimulatedSessionsWithTruth) {
   const nlohmann::json j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["recordings"], 3);
   EXPECT_GT(j["steps"].get<int>(), 500);
-  EXPECT_LT(j["worst_error_pct"].get<double>(), 6.0);
-  for (const auto& row : j["per_recording"]) EXPECT_TRUE(row.contains("truth_steps"));
+  EXPECT_LT(j["worst_error_pct"].get<double>(), 1.5);  // measured 1.06 % (2 of 189 steps)
+  double worst = 0;
+  for (const auto& row : j["per_recording"]) {
+    ASSERT_TRUE(row.contains("truth_steps"));
+    const double steps = row["steps"].get<double>(), truth = row["truth_steps"].get<double>();
+    EXPECT_NEAR(row["error_pct"].get<double>(), 100.0 * std::abs(steps - truth) / truth, 1e-9);
+    worst = std::max(worst, row["error_pct"].get<double>());
+  }
+  EXPECT_DOUBLE_EQ(j["worst_error_pct"].get<double>(), worst);
 }
 
 TEST(Cli, StepsOnTheOxfordValidationWalk) {
@@ -218,7 +225,7 @@ TEST(Cli, StepsOnTheOxfordValidationWalk) {
   EXPECT_EQ(j["truth_steps"], 340);
   const double steps = j["steps"].get<double>();
   EXPECT_NEAR(j["error_pct"].get<double>(), 100.0 * std::abs(steps - 340) / 340, 1e-9);
-  EXPECT_LT(j["error_pct"].get<double>(), 3.0);
+  EXPECT_LT(j["error_pct"].get<double>(), 1.2);  // measured 0.59 % (342 of 340)
 }
 
 TEST(Cli, PdrScoresSegmentsAndWritesTrajectories) {
@@ -231,8 +238,8 @@ TEST(Cli, PdrScoresSegmentsAndWritesTrajectories) {
   const nlohmann::json j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["traces"], 3);
   EXPECT_EQ(j["segments"], 66);  // 22 per walker
-  EXPECT_LT(j["segment_error_mean_m"].get<double>(), 3.0);
-  EXPECT_LT(j["heading_rms_deg_mean"].get<double>(), 20.0);
+  EXPECT_LT(j["segment_error_mean_m"].get<double>(), 1.8);  // measured 1.51 m
+  EXPECT_LT(j["heading_rms_deg_mean"].get<double>(), 12.0);  // measured 10.9 deg
   ASSERT_EQ(j["per_trace"].size(), 3u);
   const nlohmann::json out = nlohmann::json::parse(testing::ReadText(dir.File("pdr.json")));
   EXPECT_EQ(out["format"], "iloc.pdr/1");
@@ -674,7 +681,8 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
   EXPECT_TRUE(j["usable"].get<bool>());
   EXPECT_LT(j["final_cost"].get<double>(), j["initial_cost"].get<double>());
   // All marks anchored: the walks follow the truth within a few metres.
-  EXPECT_LT(j["trajectory_rmse_aligned_m"].get<double>(), 3.0);
+  EXPECT_LT(j["trajectory_rmse_aligned_m"].get<double>(), 2.0);  // measured 1.64 m
+  EXPECT_LT(j["ap_error_mean_m"].get<double>(), 7.0);             // measured 5.88 m
   for (const char* f : {"map.json", "ekf_seed.json", "radio_map.json",
                         "trajectories/corridor-walker-1.csv"}) {
     EXPECT_TRUE(std::filesystem::exists(out + "/" + f)) << f;

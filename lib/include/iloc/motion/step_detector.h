@@ -50,7 +50,7 @@ struct StepDetectorOptions {
   double activity_threshold_mps2 = 1.0;
   /// psi: window of the running mean activity (s).
   double mean_window_s = 1.0;
-  /// tau: no two steps closer than this (s); 0.2 s = 5 steps/s.
+  /// tau: no two peaks closer than this (s); 0.2 s = 5 steps/s (>= 0.05).
   double min_step_interval_s = 0.3;
   /// Time constant of the gravity low-pass (s).
   double gravity_time_constant_s = 1.0;
@@ -93,7 +93,9 @@ struct StepDetectorOptions {
 };
 
 /// Feed samples in time order. A call returns the number of steps it
-/// confirms (usually 0 or 1); their times are in `new_steps()`.
+/// confirms (usually 0 or 1; a held run counted at once gives more); their
+/// times are in `new_steps()`. steps() is the total since construction
+/// (Reset() and gaps over max_gap_s restart the detection, not the total).
 class StepDetector {
  public:
   /// @throws std::invalid_argument if the options are not valid.
@@ -101,7 +103,8 @@ class StepDetector {
 
   /// One raw accelerometer sample (m/s^2, with gravity, device frame).
   int AddAccel(TimeNs t_ns, const Eigen::Vector3d& accel_mps2);
-  /// One linear-acceleration sample (gravity already removed).
+  /// One linear-acceleration sample (gravity already removed; the activity
+  /// is its magnitude, vertical_activity does not apply).
   int AddLinearAccel(TimeNs t_ns, const Eigen::Vector3d& linear_mps2);
   /// At the end of a recording: confirms a pending candidate.
   int Flush();
@@ -188,6 +191,7 @@ class StepDetector {
   TimeNs rhythm_window_start_ns_ = 0;  // the window in which the rhythm last appeared
   double last_period_s_ = 0;           // the last step period measured (s)
   double walked_since_peak_s_ = 0;  // time walked since the last peak (s)
+  double walked_since_step_s_ = 0;  // ... and since the last counted step (s)
   double activity_level_ = 0;       // activity low-passed over the cadence window
   double walking_level_ = 0;        // activity_level_ when the rhythm last showed
   std::vector<TimeNs> tentative_;  // steps held until walking is clear
