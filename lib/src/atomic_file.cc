@@ -7,6 +7,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <sstream>
 #include <stdexcept>
 
@@ -16,9 +17,99 @@ namespace iloc {
 
 namespace fs = std::filesystem;
 
+namespace {
+
+// Writes to a stream that is not a file to replace: standard output, a
+// FIFO, a character device. What was written cannot be taken back, so
+// there is nothing atomic to do; a failure is still an error naming it.
+void WriteThrough(const std::string& path, std::ostream& out,
+                  const std::function<void(std::ostream&)>& write) {
+  write(out);
+  out.flush();
+  if (!out) throw std::runtime_error(path + ": write failed");
+}
+
+void ReplaceAtomically(const fs::path& target, const std::string& path,
+                       const std::function<void(std::ostream&)>& write);
+
+}  // namespace
+
+// Standard output or error under one of its names: written through the
+// process's own stream, so that it keeps its place among what else the
+// command prints (opening the name again would start at offset 0).
+static std::ostream* StandardStream(const std::string& path) {
+  if (path == "-" || path == "/dev/stdout" || path == "/dev/fd/1" || path == "/proc/self/fd/1") {
+    return &std::cout;
+  }
+  if (path == "/dev/stderr" || path == "/dev/fd/2" || path == "/proc/self/fd/2") return &std::cerr;
+  return nullptr;
+}
+
 void WriteFileAtomically(const std::string& path,
                          const std::function<void(std::ostream&)>& write) {
-  const fs::path target(path);
+  if (std::ostream* standard = StandardStream(path)) {
+    WriteThrough(path == "-" ? std::string("standard output") : path, *standard, write);
+    return;
+  }
+  // Write through what the user named (never replace it with a file):
+  // - a FIFO or a character device (/dev/stdout into a pipe, /dev/null) is
+  //   written as a stream, as is anything under /dev or /proc (/dev/stdout
+  //   redirected to a file: replacing that file would lose the output);
+  // - a symbolic link keeps being one: its target is replaced;
+  // - a directory, a block device or a socket is refused.
+  std::error_code ec;
+  const fs::file_status link_status = fs::symlink_status(path, ec);
+  const fs::file_status status = fs::status(path, ec);
+  const bool exists = fs::exists(status);
+  const std::string lexical = fs::absolute(path, ec).lexically_normal().string();
+  const bool special_tree = lexical.rfind("/dev/", 0) == 0 || lexical.rfind("/proc/", 0) == 0;
+  if (exists && fs::is_directory(status)) {
+    throw std::runtime_error(path + ": is a directory, not a file to write");
+  }
+  if (fs::is_fifo(status) || fs::is_character_file(status) ||
+      (special_tree && exists && !fs::is_block_file(status))) {
+    std::ofstream out(path, std::ios::binary);
+    if (!out) throw std::runtime_error(path + ": cannot open for writing");
+    WriteThrough(path, out, write);
+    return;
+  }
+  if (exists && !fs::is_regular_file(status)) {
+    throw std::runtime_error(path + ": is not a regular file (a block device or a socket): not written");
+  }
+  if (special_tree) {
+    throw std::runtime_error(path + ": will not create a file under /dev or /proc");
+  }
+  if (fs::is_symlink(link_status)) {
+    // Follow the chain (a dangling link: to where it points).
+    fs::path target = fs::path(path);
+    for (int hops = 0; hops < 40 && fs::is_symlink(fs::symlink_status(target, ec)); ++hops) {
+      const fs::path next = fs::read_symlink(target, ec);
+      if (ec) throw std::runtime_error(path + ": cannot read the link: " + ec.message());
+      target = next.is_absolute() ? next : target.parent_path() / next;
+      const std::string hop = target.lexically_normal().string();
+      if (std::ostream* standard = StandardStream(hop)) {
+        WriteThrough(path, *standard, write);
+        return;
+      }
+      if (hop.rfind("/dev/", 0) == 0 || hop.rfind("/proc/", 0) == 0) {
+        // A link to /dev/stdout, /proc/self/fd/N...: whatever that is now
+        // (a file the shell opened), write to it, do not replace it.
+        std::ofstream out(path, std::ios::binary);
+        if (!out) throw std::runtime_error(path + ": cannot open for writing");
+        WriteThrough(path, out, write);
+        return;
+      }
+    }
+    ReplaceAtomically(target, path, write);
+    return;
+  }
+  ReplaceAtomically(fs::path(path), path, write);
+}
+
+namespace {
+
+void ReplaceAtomically(const fs::path& target, const std::string& path,
+                       const std::function<void(std::ostream&)>& write) {
   const fs::path dir =
       target.has_parent_path() ? target.parent_path() : fs::path(".");
   std::error_code ec;
@@ -55,6 +146,8 @@ void WriteFileAtomically(const std::string& path,
     throw;
   }
 }
+
+}  // namespace
 
 void WriteStringAtomically(const std::string& path,
                            const std::string& contents) {

@@ -1,5 +1,8 @@
 // The iloc command as a user runs it: exit codes, outputs, messages.
 
+#include <sys/stat.h>
+#include <sys/sysmacros.h>
+
 #include <gtest/gtest.h>
 
 #include <random>
@@ -992,6 +995,41 @@ TEST(Cli, BadInputIsRefusedBeforeAnythingIsWritten) {
         << "control byte " << static_cast<int>(c) << " in: " << r.err;
   }
   EXPECT_NE(r.err.find("\\x7f"), std::string::npos) << r.err;
+}
+
+TEST(Cli, OutWritesThroughLinksPipesAndDevices) {
+  // --out replaced a symlink, a FIFO or a device node with a regular file;
+  // now it writes through them (#18).
+  testing::TempDir dir("out_through");
+  const std::string session =
+      std::string(ILOC_TEST_DATA_DIR) + "/corridor/corridor-walker-1.session.jsonl";
+  const std::string pdr = "pdr --format session --input " + session + " --quiet --out ";
+  // stdout of the command is a pipe here (popen): - and a link into
+  // /proc/self/fd, which is what /dev/stdout is, feed it. (Our own link, so
+  // that a regression replaces a file in the temporary folder, not the
+  // machine's /dev/stdout: the old code did that.)
+  std::filesystem::create_symlink("/proc/self/fd/1", dir.path() / "stdout");
+  for (const std::string& out : {dir.File("stdout"), std::string("-")}) {
+    const Result r = Iloc(pdr + out, dir);
+    EXPECT_EQ(r.code, 0) << out << ": " << r.err;
+    EXPECT_NE(r.out.find("\"format\": \"iloc.pdr/1\""), std::string::npos) << out;
+  }
+  EXPECT_TRUE(std::filesystem::is_symlink(std::filesystem::symlink_status(dir.path() / "stdout")));
+  EXPECT_FALSE(std::filesystem::exists(dir.File("-")));
+  std::filesystem::create_symlink("real.json", dir.path() / "link.json");
+  ASSERT_EQ(Iloc(pdr + dir.File("link.json"), dir).code, 0);
+  EXPECT_TRUE(std::filesystem::is_symlink(std::filesystem::symlink_status(dir.path() / "link.json")));
+  EXPECT_NE(testing::ReadText(dir.File("real.json")).find("iloc.pdr/1"), std::string::npos);
+  // A full device (our own node, 1:7, so that a regression replaces only a
+  // file in the temporary folder): exit 1 naming it, the node kept.
+  const std::string full = dir.File("full");
+  if (::mknod(full.c_str(), S_IFCHR | 0666, makedev(1, 7)) != 0) {
+    GTEST_SKIP() << "cannot make a device node here (not root)";
+  }
+  const Result r = Iloc(pdr + full, dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find(full + ": write failed"), std::string::npos) << r.err;
+  EXPECT_TRUE(std::filesystem::is_character_file(full));
 }
 
 TEST(Cli, HelpAndVersionFollowTheExitCodes) {

@@ -12,6 +12,12 @@ namespace iloc {
 /// Calls `write(stream)` on a temporary file in the target's directory,
 /// flushes it, and renames it to `path`. If `write` throws or the stream
 /// fails, the temporary file is removed and the target is left untouched.
+/// It writes through what `path` names rather than replace it: `-` and
+/// /dev/stdout (/dev/stderr) are the process's own stream; a FIFO, a
+/// character device or anything under /dev or /proc is written as a stream
+/// (not atomic: there is nothing to replace); a symbolic link stays one and
+/// its target is replaced atomically. A directory, a block device or a
+/// socket is refused.
 /// @throws std::runtime_error naming the path on any I/O failure.
 void WriteFileAtomically(const std::string& path,
                          const std::function<void(std::ostream&)>& write);
