@@ -3,11 +3,12 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
-#include <thread>
 
+#include <fcntl.h>
 #include <sys/stat.h>
 #include <sys/sysmacros.h>
 #include <sys/types.h>
+#include <unistd.h>
 #include <stdexcept>
 
 #include "test_util.h"
@@ -77,11 +78,21 @@ TEST(WriteFileAtomically, AFifoIsWrittenAsAStream) {
   testing::TempDir dir("atomicfifo");
   const std::string fifo = dir.File("pipe");
   ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
-  std::string got;
-  std::thread reader([&] { got = testing::ReadText(fifo); });
+  // No reader: an error naming the FIFO, at once (not a hang).
+  try {
+    WriteStringAtomically(fifo, "nobody listens");
+    ADD_FAILURE() << "wrote to a FIFO with no reader";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("no reader"), std::string::npos) << e.what();
+  }
+  // A reader (opened first, without blocking): it gets the bytes.
+  const int rfd = ::open(fifo.c_str(), O_RDONLY | O_NONBLOCK);
+  ASSERT_GE(rfd, 0);
   WriteStringAtomically(fifo, "streamed\n");
-  reader.join();
-  EXPECT_EQ(got, "streamed\n");
+  char buf[64] = {0};
+  const ssize_t n = ::read(rfd, buf, sizeof(buf) - 1);
+  ::close(rfd);
+  EXPECT_EQ(std::string(buf, n > 0 ? static_cast<std::size_t>(n) : 0), "streamed\n");
   EXPECT_TRUE(std::filesystem::is_fifo(fifo));
 }
 
@@ -93,6 +104,9 @@ TEST(WriteFileAtomically, ADeviceIsWrittenNotReplaced) {
   if (::mknod(null_dev.c_str(), S_IFCHR | 0666, makedev(1, 3)) != 0) {
     GTEST_SKIP() << "cannot make a device node here (not root)";
   }
+  const int probe = ::open(null_dev.c_str(), O_WRONLY);
+  if (probe < 0) GTEST_SKIP() << "device nodes cannot be opened here (a nodev mount)";
+  ::close(probe);
   WriteStringAtomically(null_dev, "into the void");
   EXPECT_TRUE(std::filesystem::is_character_file(null_dev));
   // The full device (1:7): the write fails, with the path named.
@@ -105,6 +119,59 @@ TEST(WriteFileAtomically, ADeviceIsWrittenNotReplaced) {
     EXPECT_NE(std::string(e.what()).find(full_dev), std::string::npos) << e.what();
   }
   EXPECT_TRUE(std::filesystem::is_character_file(full_dev));
+}
+
+TEST(WriteFileAtomically, ALinkLoopOrALinkToADirectoryIsRefused) {
+  testing::TempDir dir("atomicloop");
+  std::filesystem::create_symlink("b", dir.path() / "a");
+  std::filesystem::create_symlink("a", dir.path() / "b");
+  EXPECT_THROW(WriteStringAtomically(dir.File("a"), "x"), std::runtime_error);
+  EXPECT_TRUE(std::filesystem::is_symlink(std::filesystem::symlink_status(dir.path() / "a")));
+  std::filesystem::create_directories(dir.path() / "sub");
+  std::filesystem::create_symlink("sub", dir.path() / "to_dir");
+  EXPECT_THROW(WriteStringAtomically(dir.File("to_dir"), "x"), std::runtime_error);
+  EXPECT_TRUE(std::filesystem::is_directory(dir.path() / "sub"));
+}
+
+TEST(WriteFileAtomically, ALinkPlantedByAnotherUserInASharedFolderIsNotFollowed) {
+  // /tmp/x -> /etc/shadow, planted by someone else, must not make a root job
+  // replace /etc/shadow (the kernel's protected_symlinks rule, which
+  // following links ourselves would bypass).
+  testing::TempDir dir("atomicplanted");
+  const std::filesystem::path shared = dir.path() / "shared";
+  std::filesystem::create_directories(shared);
+  ASSERT_EQ(::chmod(shared.c_str(), 01777), 0);
+  WriteStringAtomically(dir.File("precious"), "keep me");
+  const std::filesystem::path link = shared / "out.csv";
+  std::filesystem::create_symlink(dir.path() / "precious", link);
+  if (::geteuid() != 0 || ::lchown(link.c_str(), 65534, 65534) != 0) {
+    GTEST_SKIP() << "needs root to give the link to another user";
+  }
+  try {
+    WriteStringAtomically(link.string(), "overwritten");
+    ADD_FAILURE() << "followed a link planted by another user";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("not followed"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(testing::ReadText(dir.File("precious")), "keep me");
+}
+
+TEST(WriteFileAtomically, AReplacedFileKeepsItsMode) {
+  testing::TempDir dir("atomicmode");
+  const std::string path = dir.File("map.json");
+  WriteStringAtomically(path, "old");
+  EXPECT_EQ(std::filesystem::status(path).permissions() & std::filesystem::perms::all,
+            std::filesystem::perms::owner_read | std::filesystem::perms::owner_write |
+                std::filesystem::perms::group_read | std::filesystem::perms::others_read);
+  std::filesystem::permissions(path, std::filesystem::perms::owner_read |
+                                         std::filesystem::perms::owner_write |
+                                         std::filesystem::perms::group_read |
+                                         std::filesystem::perms::group_write);
+  WriteStringAtomically(path, "new");
+  EXPECT_EQ(testing::ReadText(path), "new");
+  EXPECT_EQ(std::filesystem::status(path).permissions() & std::filesystem::perms::all,
+            std::filesystem::perms::owner_read | std::filesystem::perms::owner_write |
+                std::filesystem::perms::group_read | std::filesystem::perms::group_write);
 }
 
 TEST(WriteFileAtomically, ADirectoryIsRefusedAndDashIsStandardOutput) {

@@ -1015,7 +1015,17 @@ TEST(Cli, OutWritesThroughLinksPipesAndDevices) {
     EXPECT_NE(r.out.find("\"format\": \"iloc.pdr/1\""), std::string::npos) << out;
   }
   EXPECT_TRUE(std::filesystem::is_symlink(std::filesystem::symlink_status(dir.path() / "stdout")));
-  EXPECT_FALSE(std::filesystem::exists(dir.File("-")));
+  EXPECT_FALSE(std::filesystem::exists("-"));  // Iloc runs in the test's folder
+  // Standard output redirected to a file: the JSON, then the summary line,
+  // in that order (opening the link again would have truncated the file).
+  int code = 0;
+  testing::Run(std::string(ILOC_BINARY) + " pdr --format session --input " + session +
+                   " --out " + dir.File("stdout") + " > " + dir.File("redirected.txt"),
+               &code);
+  EXPECT_EQ(code, 0);
+  const std::string redirected = testing::ReadText(dir.File("redirected.txt"));
+  EXPECT_EQ(redirected.rfind("{", 0), 0u) << redirected.substr(0, 80);
+  EXPECT_NE(redirected.find("segment error mean"), std::string::npos);
   std::filesystem::create_symlink("real.json", dir.path() / "link.json");
   ASSERT_EQ(Iloc(pdr + dir.File("link.json"), dir).code, 0);
   EXPECT_TRUE(std::filesystem::is_symlink(std::filesystem::symlink_status(dir.path() / "link.json")));
