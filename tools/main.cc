@@ -2,6 +2,7 @@
 // or flags, 2 solution not usable.
 
 #include <glog/logging.h>
+#include <nlohmann/json.hpp>
 
 #include <cstdio>
 #include <exception>
@@ -78,6 +79,27 @@ void PrintError(const std::string& command, const std::string& what) {
   std::cerr << "iloc " << command << ": " << Printable(what) << "\n";
 }
 
+// With --json (or a command that always prints JSON), an error is also one
+// JSON object on stdout, so that a script reading stdout gets JSON either
+// way: {"command": ..., "error": ..., "exit": 1}.
+void PrintJsonError(const std::string& command, const std::string& what, int exit_code) {
+  nlohmann::json j;
+  j["command"] = command;
+  j["error"] = what;
+  j["exit"] = exit_code;
+  std::cout << j.dump(1, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
+  std::cout.flush();
+}
+
+// Whether --json was asked for, read from argv itself: a usage error can
+// come before the flags are parsed.
+bool JsonAsked(int argc, char** argv) {
+  for (int i = 2; i < argc; ++i) {
+    if (std::string(argv[i]) == "--json") return true;
+  }
+  return false;
+}
+
 void PrintCommandHelp(const Command& c) {
   std::vector<iloc::tools::FlagSpec> flags = c.flags;
   for (const auto& f : iloc::tools::CommonFlags(c.always_json)) flags.push_back(f);
@@ -135,6 +157,12 @@ int main(int argc, char** argv) {
     std::vector<iloc::tools::FlagSpec> flags = c.flags;
     for (const auto& f : iloc::tools::CommonFlags(c.always_json)) flags.push_back(f);
     iloc::tools::Args args(c.name, flags);
+    const bool json = c.always_json || JsonAsked(argc, argv);
+    auto fail = [&](const std::string& what) {
+      PrintError(c.name, what);
+      if (json) PrintJsonError(c.name, what, 1);
+      return 1;
+    };
     try {
       args.Parse(argc, argv, 2);
       if (args.help_requested()) {
@@ -151,21 +179,16 @@ int main(int argc, char** argv) {
       }
       return code;
     } catch (const iloc::tools::UsageError& e) {
-      PrintError(c.name, e.what());
-      return 1;
+      return fail(e.what());
     } catch (const iloc::ParseError& e) {
-      PrintError(c.name, e.what());
-      return 1;
+      return fail(e.what());
     } catch (const std::invalid_argument& e) {
-      PrintError(c.name, e.what());
-      return 1;
+      return fail(e.what());
     } catch (const std::bad_alloc&) {
-      PrintError(c.name, "out of memory: the input or the flags (e.g. a long --duration-s) ask "
-                         "for more than this machine has");
-      return 1;
+      return fail("out of memory: the input or the flags (e.g. a long --duration-s) ask "
+                  "for more than this machine has");
     } catch (const std::exception& e) {
-      PrintError(c.name, std::string("error: ") + e.what());
-      return 1;
+      return fail(std::string("error: ") + e.what());
     }
   }
   std::cerr << "iloc: unknown command '" << Printable(name) << "' (see iloc help)\n";

@@ -1042,6 +1042,27 @@ TEST(Cli, OutWritesThroughLinksPipesAndDevices) {
   EXPECT_TRUE(std::filesystem::is_character_file(full));
 }
 
+TEST(Cli, WithJsonAnErrorIsAlsoJsonOnStdout) {
+  // A script reading stdout got nothing at all on an error (#18).
+  testing::TempDir dir("json_error");
+  for (const std::string& args :
+       {std::string("validate --input ") + dir.File("missing.jsonl") + " --json",
+        std::string("pdr --bogus --json")}) {
+    const Result r = Iloc(args, dir);
+    EXPECT_EQ(r.code, 1) << args;
+    const nlohmann::json j = nlohmann::json::parse(r.out);  // throws if not JSON
+    EXPECT_EQ(j["exit"], 1) << args;
+    EXPECT_FALSE(j["error"].get<std::string>().empty()) << args;
+    // The same message on stderr, after "iloc COMMAND: ".
+    EXPECT_NE(r.err.find(j["error"].get<std::string>()), std::string::npos) << r.err;
+    EXPECT_EQ(j["command"], args.substr(0, args.find(' ')));
+  }
+  // Without --json stdout stays empty on an error.
+  const Result plain = Iloc("validate --input " + dir.File("missing.jsonl"), dir);
+  EXPECT_EQ(plain.code, 1);
+  EXPECT_TRUE(plain.out.empty()) << plain.out;
+}
+
 TEST(Cli, HelpAndVersionFollowTheExitCodes) {
   testing::TempDir dir("help2");
   Result r = Iloc("help validate", dir);
