@@ -78,9 +78,10 @@ class Progress {
   std::size_t total_, done_ = 0;
 };
 
-/// Holds DIR/.iloc.lock while a run writes DIR: a second run on the same
-/// folder fails at once (UsageError naming the holder's pid); a lock left by
-/// a process that no longer exists is taken over.
+/// Holds DIR/.iloc.lock (flock) while a run writes DIR: a second run on the
+/// same folder fails at once (UsageError naming the holder's pid); the
+/// kernel drops the lock of a process that dies, so a file left behind is
+/// simply taken.
 class OutputLock {
  public:
   explicit OutputLock(const std::string& dir);
@@ -90,6 +91,7 @@ class OutputLock {
 
  private:
   std::string path_;
+  int fd_ = -1;
 };
 
 /// Prints `j` on stdout (pretty, one object).

@@ -1,5 +1,6 @@
 #include <fcntl.h>
 #include <signal.h>
+#include <sys/file.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -8,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <iostream>
 
@@ -148,30 +150,39 @@ void Progress::Done() {
 }
 
 OutputLock::OutputLock(const std::string& dir) : path_(dir + "/.iloc.lock") {
-  for (int attempt = 0; attempt < 2; ++attempt) {
-    const int fd = ::open(path_.c_str(), O_WRONLY | O_CREAT | O_EXCL, 0644);
-    if (fd >= 0) {
-      const std::string pid = std::to_string(::getpid()) + "\n";
-      const ssize_t written = ::write(fd, pid.data(), pid.size());
-      ::close(fd);
-      if (written == static_cast<ssize_t>(pid.size())) return;
-      break;
-    }
-    if (errno != EEXIST) break;
-    // Held: by a live process, or left behind by one that died.
+  // flock(2): the kernel holds the lock for as long as the descriptor is
+  // open and drops it when the process dies, so two runs can never both
+  // hold it (a pid file could be taken by two runs that found it stale at
+  // once). The pid inside is only for the message.
+  fd_ = ::open(path_.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (fd_ < 0) throw UsageError(path_ + ": cannot create the lock file: " + std::strerror(errno));
+  if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+    const int why = errno;
     std::ifstream in(path_);
     long holder = 0;
     in >> holder;
-    if (holder > 0 && (::kill(static_cast<pid_t>(holder), 0) == 0 || errno == EPERM)) {
-      throw UsageError(dir + ": another iloc run (pid " + std::to_string(holder) +
-                       ") is writing this folder (" + path_ + ")");
+    ::close(fd_);
+    fd_ = -1;
+    if (why == EWOULDBLOCK) {
+      throw UsageError(dir + ": another iloc run" +
+                       (holder > 0 ? " (pid " + std::to_string(holder) + ")" : std::string()) +
+                       " is writing this folder (" + path_ + ")");
     }
-    std::remove(path_.c_str());  // stale: take it over
+    throw UsageError(path_ + ": cannot lock: " + std::strerror(why));
   }
-  throw UsageError(path_ + ": cannot create the lock file");
+  const std::string pid = std::to_string(::getpid()) + "\n";
+  if (::ftruncate(fd_, 0) != 0 || ::write(fd_, pid.data(), pid.size()) != static_cast<ssize_t>(pid.size())) {
+    ::close(fd_);
+    fd_ = -1;
+    throw UsageError(path_ + ": cannot write the lock file: " + std::strerror(errno));
+  }
 }
 
-OutputLock::~OutputLock() { std::remove(path_.c_str()); }
+OutputLock::~OutputLock() {
+  if (fd_ < 0) return;
+  std::remove(path_.c_str());  // while still holding it: the next run makes its own
+  ::close(fd_);
+}
 
 void PrintJson(const nlohmann::json& j) {
   // Invalid UTF-8 (a file name, say) is replaced, not thrown on.

@@ -1,7 +1,10 @@
 // The iloc command as a user runs it: exit codes, outputs, messages.
 
 #include <sys/stat.h>
+#include <sys/file.h>
 #include <sys/sysmacros.h>
+#include <fcntl.h>
+#include <unistd.h>
 
 #include <gtest/gtest.h>
 
@@ -1215,13 +1218,21 @@ TEST(Cli, NightlyRunsReportMovedAndRemovedApsAndLockTheirFolder) {
   s1.erase("out");
   s2.erase("out");
   EXPECT_EQ(s1, s2);
-  // A folder another live run holds is refused; the lock names it.
-  testing::WriteText(dir.File("map1/.iloc.lock"), "1\n");  // pid 1 is always alive
-  r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map1"), dir);
-  EXPECT_EQ(r.code, 1);
-  EXPECT_NE(r.err.find("another iloc run (pid 1)"), std::string::npos) << r.err;
-  // A lock left by a dead process is taken over, and released at the end.
-  testing::WriteText(dir.File("map1/.iloc.lock"), "999999999\n");
+  // A folder another run holds (here this test, with flock) is refused;
+  // the message names the holder's pid from the file.
+  {
+    const int held = ::open(dir.File("map1/.iloc.lock").c_str(), O_RDWR | O_CREAT, 0644);
+    ASSERT_GE(held, 0);
+    ASSERT_EQ(::flock(held, LOCK_EX | LOCK_NB), 0);
+    ASSERT_EQ(::write(held, "4242\n", 5), 5);
+    r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map1"), dir);
+    EXPECT_EQ(r.code, 1);
+    EXPECT_NE(r.err.find("another iloc run (pid 4242)"), std::string::npos) << r.err;
+    ::close(held);
+  }
+  // A lock file left behind (its pid alive or not, nobody holds it: a pid
+  // file would have been refused for pid 1) is taken, and removed at the end.
+  testing::WriteText(dir.File("map1/.iloc.lock"), "1\n");
   r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map1") + " --quiet", dir);
   EXPECT_EQ(r.code, 0) << r.err;
   EXPECT_FALSE(std::filesystem::exists(dir.File("map1/.iloc.lock")));
