@@ -2,7 +2,6 @@
 // or flags, 2 solution not usable.
 
 #include <glog/logging.h>
-#include <nlohmann/json.hpp>
 
 #include <cstdio>
 #include <exception>
@@ -82,12 +81,8 @@ void PrintError(const std::string& command, const std::string& what) {
 // With --json (or a command that always prints JSON), an error is also one
 // JSON object on stdout, so that a script reading stdout gets JSON either
 // way: {"command": ..., "error": ..., "exit": 1}.
-void PrintJsonError(const std::string& command, const std::string& what, int exit_code) {
-  nlohmann::json j;
-  j["command"] = command;
-  j["error"] = what;
-  j["exit"] = exit_code;
-  std::cout << j.dump(1, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
+void PrintJsonError(const std::string& command, const std::string& what) {
+  iloc::tools::PrintJson({{"command", command}, {"error", what}, {"exit", 1}});
   std::cout.flush();
 }
 
@@ -160,7 +155,7 @@ int main(int argc, char** argv) {
     const bool json = c.always_json || JsonAsked(argc, argv);
     auto fail = [&](const std::string& what) {
       PrintError(c.name, what);
-      if (json) PrintJsonError(c.name, what, 1);
+      if (json) PrintJsonError(c.name, what);
       return 1;
     };
     try {

@@ -98,7 +98,51 @@ bool MayFollow(const fs::path& link, std::string* why) {
 }
 
 void ReplaceAtomically(const fs::path& target, const std::string& path,
-                       const std::function<void(std::ostream&)>& write);
+                       const std::function<void(std::ostream&)>& write) {
+  const fs::path dir =
+      target.has_parent_path() ? target.parent_path() : fs::path(".");
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) {
+    throw std::runtime_error(path + ": directory " + dir.string() +
+                             " does not exist");
+  }
+  // A replaced file keeps its mode and owner (a new one: rw-r--r--).
+  struct stat old_st;
+  const bool had = ::stat(target.c_str(), &old_st) == 0 && S_ISREG(old_st.st_mode);
+  // A unique temporary name in the same directory, so rename() is atomic.
+  std::string tmp_template =
+      (dir / ("." + target.filename().string() + ".tmp.XXXXXX")).string();
+  const int fd = ::mkstemp(tmp_template.data());
+  if (fd < 0) {
+    throw std::runtime_error(path + ": cannot create a temporary file: " +
+                             std::strerror(errno));
+  }
+  ::close(fd);
+  const std::string tmp = tmp_template;
+  try {
+    {
+      std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+      if (!out) throw std::runtime_error(path + ": cannot open for writing");
+      write(out);
+      out.flush();
+      if (!out) throw std::runtime_error(path + ": write failed");
+    }
+    const mode_t mode = had ? (old_st.st_mode & 07777) : 0644;
+    if (::chmod(tmp.c_str(), mode) != 0) {
+      throw std::runtime_error(path + ": cannot set the mode: " + std::strerror(errno));
+    }
+    if (had && (old_st.st_uid != ::geteuid() || old_st.st_gid != ::getegid())) {
+      // Best effort: only root can give a file away; a user keeps their own.
+      if (::chown(tmp.c_str(), old_st.st_uid, old_st.st_gid) != 0 && errno != EPERM) {
+        throw std::runtime_error(path + ": cannot keep the owner: " + std::strerror(errno));
+      }
+    }
+    fs::rename(tmp, target);
+  } catch (...) {
+    std::remove(tmp.c_str());
+    throw;
+  }
+}
 
 }  // namespace
 
@@ -164,56 +208,6 @@ void WriteFileAtomically(const std::string& path,
   ReplaceAtomically(target, path, write);
 }
 
-namespace {
-
-void ReplaceAtomically(const fs::path& target, const std::string& path,
-                       const std::function<void(std::ostream&)>& write) {
-  const fs::path dir =
-      target.has_parent_path() ? target.parent_path() : fs::path(".");
-  std::error_code ec;
-  if (!fs::is_directory(dir, ec)) {
-    throw std::runtime_error(path + ": directory " + dir.string() +
-                             " does not exist");
-  }
-  // A replaced file keeps its mode and owner (a new one: rw-r--r--).
-  struct stat old_st;
-  const bool had = ::stat(target.c_str(), &old_st) == 0 && S_ISREG(old_st.st_mode);
-  // A unique temporary name in the same directory, so rename() is atomic.
-  std::string tmp_template =
-      (dir / ("." + target.filename().string() + ".tmp.XXXXXX")).string();
-  const int fd = ::mkstemp(tmp_template.data());
-  if (fd < 0) {
-    throw std::runtime_error(path + ": cannot create a temporary file: " +
-                             std::strerror(errno));
-  }
-  ::close(fd);
-  const std::string tmp = tmp_template;
-  try {
-    {
-      std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-      if (!out) throw std::runtime_error(path + ": cannot open for writing");
-      write(out);
-      out.flush();
-      if (!out) throw std::runtime_error(path + ": write failed");
-    }
-    const mode_t mode = had ? (old_st.st_mode & 07777) : 0644;
-    if (::chmod(tmp.c_str(), mode) != 0) {
-      throw std::runtime_error(path + ": cannot set the mode: " + std::strerror(errno));
-    }
-    if (had && (old_st.st_uid != ::geteuid() || old_st.st_gid != ::getegid())) {
-      // Best effort: only root can give a file away; a user keeps their own.
-      if (::chown(tmp.c_str(), old_st.st_uid, old_st.st_gid) != 0 && errno != EPERM) {
-        throw std::runtime_error(path + ": cannot keep the owner: " + std::strerror(errno));
-      }
-    }
-    fs::rename(tmp, target);
-  } catch (...) {
-    std::remove(tmp.c_str());
-    throw;
-  }
-}
-
-}  // namespace
 
 void WriteStringAtomically(const std::string& path,
                            const std::string& contents) {
