@@ -5,6 +5,7 @@ add_library(iloc_solvers
   src/solver_options.cc
   src/map_builder.cc
   src/global_start.cc
+  src/refine.cc
   src/track_builder.cc
   src/fingerprint_table.cc
   src/map_changes.cc)

@@ -24,6 +24,7 @@
 #include "iloc/solvers/radio_locators.h"
 #include "iloc/solvers/map_builder.h"
 #include "iloc/solvers/map_changes.h"
+#include "iloc/solvers/refine.h"
 #include "map_outputs.h"
 #include "scoring.h"
 
@@ -389,17 +390,16 @@ int RunBuild(const Args& args, bool refine) {
       prior.release_moved = args.GetChoice("release-moved", {"on", "off"}) == "on";
     }
   }
-  // Global, then local: the particles' paths as further starts.
-  const bool global_start =
-      refine && args.GetChoice("global-start", {"particles", "off"}) == "particles";
-  if (global_start && walkable && prior.map != nullptr && prior.hold) {
-    ParticleStartOptions ps;
-    ps.matcher.walkable_sigma_m = options.walkable_sigma_m;
-    try {
-      for (Track& t : in.tracks) AddParticleStarts(*walkable, &prior_map, ps, &t);
-    } catch (const std::invalid_argument& e) {
-      throw UsageError(std::string("--global-start particles: ") + e.what());
-    }
+  // Refine: global, then local (the particles' paths as further starts,
+  // RefineTrack), with the map's RSSI sigma unless one is given.
+  RefineOptions refine_options;
+  if (refine) {
+    refine_options.hold_map = prior.hold;
+    refine_options.max_ap_sigma_m = prior.max_ap_sigma_m;
+    refine_options.global_start = args.GetChoice("global-start", {"particles", "off"}) == "particles";
+    refine_options.use_map_rssi_sigma = !args.Has("rssi-sigma-db");
+  } else if (!plaza) {
+    options.choose_refine_rssi_sigma = args.GetChoice("refine-weight", {"auto", "off"}) == "auto";
   }
   const std::string fixes = args.GetChoice("fixes", {"none", "wknn"});
   std::size_t n_fixes = 0;
@@ -460,7 +460,12 @@ int RunBuild(const Args& args, bool refine) {
   }
   MapBuildResult r;
   try {
-    r = BuildMap(in.tracks, options, prior);
+    if (refine) {
+      refine_options.solver = options;
+      r = RefineTrack(in.tracks.front(), prior_map, refine_options);
+    } else {
+      r = BuildMap(in.tracks, options, prior);
+    }
   } catch (const std::invalid_argument& e) {
     progress.Done();
     throw UsageError(e.what());
@@ -469,6 +474,13 @@ int RunBuild(const Args& args, bool refine) {
   r.map.frame = plaza ? "plaza" : (in.tracks.empty() ? "map" : "session");
   nlohmann::json out = SummaryJson(r);
   out["fixes"] = n_fixes;
+  if (refine && prior_map.kind == MeasurementKind::kRssi) {
+    // Which sigma weighed the map's WiFi, and where it came from.
+    out["rssi_sigma_db"] = RefineRssiSigmaDb(prior_map, refine_options);
+    out["rssi_sigma_from"] = args.Has("rssi-sigma-db")             ? "--rssi-sigma-db"
+                             : prior_map.refine_rssi_sigma_db > 0 ? "map (refine_rssi_sigma_db)"
+                                                                  : "default";
+  }
   Score(in, r, &out);
   if (!r.summary.IsSolutionUsable()) {
     // Nothing written: a previous map or trajectory in the way stays as it was.
@@ -610,7 +622,12 @@ Command MakeBuildMapCommand() {
                                              "this large and significant under both covariances "
                                              "(DIR/changes.json)", "3"},
                   {"release-moved", "ON", "with --prior-map: prior APs that tonight's readings alone "
-                                          "place elsewhere lose their prior (on|off)", "on"}});
+                                          "place elsewhere lose their prior (on|off)", "on"},
+                  {"refine-weight", "HOW", "sessions: the RSSI sigma that iloc refine uses against "
+                                           "this map, chosen by held-out marks (half the sessions "
+                                           "refined against a map of the others, 4-32 dB; "
+                                           "map.json refine_rssi_sigma_db, summary.json models): "
+                                           "auto | off", "auto"}});
   c.run = [](const Args& args) { return RunBuild(args, false); };
   return c;
 }
@@ -636,6 +653,11 @@ Command MakeRefineCommand() {
     // One session against a held map: a constant bias (a choice would cost
     // five multi-start solves).
     if (f.name == "heading-drift") f.default_value = "off";
+    // The map's WiFi weighs what build-map measured it is worth.
+    if (f.name == "rssi-sigma-db") {
+      f.help = "RSSI noise (dB); not given: the map's refine_rssi_sigma_db (chosen by held-out "
+               "marks when it was built), else the default";
+    }
   }
   c.flags.insert(c.flags.begin(), {{"input", "FILE", "the session (or ILC trace)", "", true},
                                    {"map", "FILE", "the map (iloc.map/1)", "", true},

@@ -53,6 +53,9 @@ void WriteLandmarkMap(const std::string& path, const LandmarkMap& map) {
   }
   j["landmarks"] = lms;
   if (map.kind == MeasurementKind::kRssi) j["device_offsets_db"] = map.device_offsets_db;
+  if (map.kind == MeasurementKind::kRssi && map.refine_rssi_sigma_db > 0) {
+    j["refine_rssi_sigma_db"] = map.refine_rssi_sigma_db;
+  }
   if (map.kind == MeasurementKind::kRange) {
     j["range_calibration"] = {{"scale", map.range_scale}, {"offset_m", map.range_offset_m}};
   }
@@ -85,7 +88,7 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
   }
   static const std::set<std::string> known = {"format", "frame", "kind", "landmarks",
                                               "device_offsets_db", "range_calibration",
-                                              "joint_covariance_m2"};
+                                              "joint_covariance_m2", "refine_rssi_sigma_db"};
   for (const auto& [key, value] : j.items()) {
     if (!known.count(key)) fail(key, "unknown field");
   }
@@ -163,6 +166,10 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
       }
       map.device_offsets_db[dev] = v.get<double>();
     }
+  }
+  if (j.contains("refine_rssi_sigma_db")) {
+    map.refine_rssi_sigma_db = number(j, "refine_rssi_sigma_db", "");
+    if (!(map.refine_rssi_sigma_db > 0)) fail("refine_rssi_sigma_db", "must be > 0");
   }
   if (j.contains("range_calibration")) {
     const json& rc = j["range_calibration"];

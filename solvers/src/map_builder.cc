@@ -25,6 +25,7 @@
 #include "iloc/factors/walkable_factor.h"
 #include "iloc/core/angles.h"
 #include "iloc/filters/landmark_init.h"
+#include "iloc/solvers/refine.h"
 #include "iloc/solvers/solver_options.h"
 #include "piecewise_path.h"
 
@@ -1634,10 +1635,11 @@ MapBuildResult SolveSettingAside(const std::vector<Track>& tracks, const MapBuil
 
 }  // namespace
 
-MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOptions& options,
-                        const PriorMap& prior) {
-  std::string error;
-  if (!options.IsValid(&error)) throw std::invalid_argument(error);
+namespace {
+
+// BuildMap without the refine weight's choice.
+MapBuildResult BuildMapChoosingDrift(const std::vector<Track>& tracks,
+                                     const MapBuilderOptions& options, const PriorMap& prior) {
   if (!options.choose_heading_drift || !options.estimate_heading_bias) {
     return SolveSettingAside(tracks, options, prior);
   }
@@ -1730,6 +1732,40 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
   }
   m.chosen = on ? "on" : "off";
   r.summary.models.push_back(m);
+  return r;
+}
+
+}  // namespace
+
+MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOptions& options,
+                        const PriorMap& prior) {
+  std::string error;
+  if (!options.IsValid(&error)) throw std::invalid_argument(error);
+  MapBuildResult r = BuildMapChoosingDrift(tracks, options, prior);
+  // How much the map's WiFi weighs in a refinement against it: chosen by
+  // held-out marks on these sessions (solvers/refine.h), recorded in the map.
+  const bool rssi = !tracks.empty() && tracks.front().kind == MeasurementKind::kRssi;
+  if (options.choose_refine_rssi_sigma && rssi && !prior.hold && r.summary.IsSolutionUsable()) {
+    MapBuilderOptions build = options;
+    for (const ModelChoice& m : r.summary.models) {
+      if (m.model == "heading_drift") {
+        build.heading_drift_sigma_rad_per_sqrt_m =
+            m.chosen == "on" ? options.auto_heading_drift_sigma_rad_per_sqrt_m : 0.0;
+      }
+    }
+    std::vector<std::string> aside;
+    for (const ExcludedSession& e : r.excluded_sessions) aside.push_back(e.id);
+    for (const std::string& id : r.unplaced_sessions) aside.push_back(id);
+    ModelChoice choice;
+    const double sigma = ChooseRefineRssiSigma(tracks, build, aside, {}, &choice);
+    if (sigma > 0) {
+      r.map.refine_rssi_sigma_db = sigma;
+    } else {
+      r.summary.warnings.push_back("refine RSSI sigma: no choice could be made (" + choice.chosen +
+                                   "); the map records none");
+    }
+    r.summary.models.push_back(choice);
+  }
   return r;
 }
 

@@ -985,10 +985,12 @@ TEST(RadioMapFile, KeysMacsAsSessionsDoAndRefusesOneTwice) {
 
 TEST(MapBuilder, MapFileRoundTripKeepsEverything) {
   const Scene sc = MakeScene(21, 2.0);
-  const MapBuildResult r = BuildMap({sc.track}, QuietOptions());
+  MapBuildResult r = BuildMap({sc.track}, QuietOptions());
+  r.map.refine_rssi_sigma_db = 16;
   testing::TempDir dir("map");
   WriteLandmarkMap(dir.File("map.json"), r.map);
   const LandmarkMap back = ReadLandmarkMap(dir.File("map.json"));
+  EXPECT_EQ(back.refine_rssi_sigma_db, 16.0);
   ASSERT_EQ(back.aps.size(), r.map.aps.size());
   for (std::size_t i = 0; i < back.aps.size(); ++i) {
     EXPECT_EQ(back.aps[i].id, r.map.aps[i].id);
@@ -1015,6 +1017,11 @@ TEST(MapBuilder, MapFileRoundTripKeepsEverything) {
     }
   };
   refused("", ",\"cov_m2\":[1,2,1]", "landmarks[0].cov_m2");
+  // The refinement's sigma: a positive number, or the field is named.
+  refused(",\"refine_rssi_sigma_db\":0", ",\"cov_m2\":[1,0,1],\"a_dbm\":-40,\"gamma\":3",
+          "refine_rssi_sigma_db");
+  refused(",\"refine_rssi_sigma_db\":\"16\"", ",\"cov_m2\":[1,0,1],\"a_dbm\":-40,\"gamma\":3",
+          "refine_rssi_sigma_db");
   // Unknown fields and a missing covariance are refused by name, not read as
   // a default (a misspelt key would be a 1 m^2 prior nobody stated).
   refused(",\"kind\":\"range\"", ",\"cov_m2\":[1,0,1],\"colour\":\"red\"", "landmarks[0].colour");

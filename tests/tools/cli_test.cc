@@ -717,6 +717,37 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
   EXPECT_EQ(rj["marks_scored"], 22);
   EXPECT_LT(rj["mark_error_mean_m"].get<double>(), rj["dr_mark_error_mean_m"].get<double>());
   EXPECT_TRUE(std::filesystem::exists(dir.File("w3.csv")));
+  // Three walks are too few to choose the refinement's RSSI sigma by
+  // held-out marks: the summary says so, the map records none, and refine
+  // uses its own default.
+  bool said = false;
+  for (const nlohmann::json& m : j["models"]) {
+    if (m["model"] != "refine_rssi_sigma_db") continue;
+    said = m["chosen"].get<std::string>().rfind("none: 3 session(s)", 0) == 0;
+  }
+  EXPECT_TRUE(said) << j["models"].dump();
+  EXPECT_EQ(rj["rssi_sigma_from"], "default");
+  EXPECT_EQ(rj["rssi_sigma_db"], 4.0);
+  // A map that records one: refine uses it, unless --rssi-sigma-db is given.
+  nlohmann::json map = nlohmann::json::parse(testing::ReadText(out + "/map.json"));
+  map["refine_rssi_sigma_db"] = 16;
+  testing::WriteText(dir.File("m16.json"), map.dump());
+  for (const std::string& flag : {std::string(""), std::string(" --rssi-sigma-db 4")}) {
+    r = Iloc("refine --input " + data + "/corridor-walker-3.session.jsonl --map " +
+                 dir.File("m16.json") + " --out " + dir.File("w3b.csv") + " --json --quiet" + flag,
+             dir);
+    ASSERT_EQ(r.code, 0) << r.err;
+    const nlohmann::json j16 = nlohmann::json::parse(r.out);
+    EXPECT_EQ(j16["rssi_sigma_db"], flag.empty() ? 16.0 : 4.0) << flag;
+    EXPECT_EQ(j16["rssi_sigma_from"],
+              flag.empty() ? "map (refine_rssi_sigma_db)" : "--rssi-sigma-db") << flag;
+    // The sigma changes the solve: with 4 dB it is the refine above.
+    if (flag.empty()) {
+      EXPECT_NE(j16["mark_error_mean_m"], rj["mark_error_mean_m"]);
+    } else {
+      EXPECT_EQ(j16["mark_error_mean_m"], rj["mark_error_mean_m"]);
+    }
+  }
 }
 
 // build-map's report: every figure, the same page from `iloc report`, and

@@ -42,6 +42,11 @@ struct LandmarkMap {
   std::map<std::string, double> device_offsets_db;
   /// Range calibration (kRange): measured = scale * distance + offset.
   double range_scale = 1.0, range_offset_m = 0.0;
+  /// kRssi: the RSSI sigma (dB) a refinement against this map uses, chosen
+  /// by held-out marks when it was built (0: none recorded; refine then uses
+  /// its own). One walk's readings of an AP share the map's error, so they
+  /// weigh less than independent readings would.
+  double refine_rssi_sigma_db = 0.0;
   /// Joint covariance of all landmark coordinates (x1, y1, x2, ...) in `aps`
   /// order; empty when not computed (then the marginals stand alone).
   Eigen::MatrixXd joint_covariance_m2;

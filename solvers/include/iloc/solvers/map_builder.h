@@ -194,6 +194,12 @@ struct MapBuilderOptions {
   double auto_heading_drift_sigma_rad_per_sqrt_m = 1.0 * 3.14159265358979323846 / 180.0;
   double holdout_block_s = 10.0;
   int holdout_folds = 2;
+  /// The RSSI sigma a refinement against this map uses, chosen by
+  /// held-out marks (ChooseRefineRssiSigma, solvers/refine.h: two more map
+  /// solves on halves of the sessions and four refinements of each session
+  /// with two marks or more) and recorded in the map
+  /// (LandmarkMap::refine_rssi_sigma_db, summary.models). RSSI maps only.
+  bool choose_refine_rssi_sigma = false;
   bool estimate_step_scale = true;
   double step_scale_sigma = 0.2;  ///< prior around 1
   /// Estimate it even when nothing but its prior fixes the map's scale.

@@ -1,0 +1,98 @@
+#pragma once
+/// Refinement: one session smoothed against a held map (what `iloc refine`
+/// runs), and the choice, by held-out marks, of how much a map's WiFi is
+/// worth to it (docs/offline-solver.md, "How much the WiFi weighs").
+///
+/// Use:
+///   LandmarkMap map = ReadLandmarkMap("map.json");
+///   Track t = TrackFromSession(session, {});
+///   MapBuildResult r = RefineTrack(t, map, RefineOptions());
+///   if (r.summary.IsSolutionUsable()) { ... r.tracks.front() ... }
+///
+/// RSSI readings of one walk are not independent: a map AP placed a few
+/// metres off, or a wall the path-loss model does not know, biases every
+/// reading of that AP along the walk alike. Weighted as independent 4 dB
+/// readings, hundreds of them outweigh the dead reckoning and pull the walk
+/// (its step scale and heading bias first) to where the map's errors agree.
+/// The sigma that predicts marked positions best is a property of the map
+/// and the venue, so build-map chooses it (ChooseRefineRssiSigma) on its own
+/// sessions, by refining half of them against a map of the other half, and
+/// records it in the map (LandmarkMap::refine_rssi_sigma_db).
+
+#include <string>
+#include <vector>
+
+#include "iloc/core/landmark_map.h"
+#include "iloc/solvers/global_start.h"
+#include "iloc/solvers/map_builder.h"
+
+namespace iloc {
+
+/// Refine's solver defaults (RefineOptions::solver): MapBuilderOptions'
+/// with the first mark as the only anchor and one shared path-loss pair.
+MapBuilderOptions RefineSolverDefaults();
+
+struct RefineOptions {
+  /// The solver's settings. Refine's own defaults differ from a map
+  /// build's in two: the first mark alone anchors the walk, and one shared
+  /// (A, gamma) pair is fitted for the session, started from the map's
+  /// medians (measured better than the map's per-AP pairs held: ILC
+  /// five-fold, docs/offline-solver.md).
+  MapBuilderOptions solver = RefineSolverDefaults();
+  /// The map's APs (and the device offsets it knows) held constant; else
+  /// priors with their covariance.
+  bool hold_map = true;
+  /// Map APs whose position sigma exceeds this are not used: a held AP that
+  /// is really unknown would pull the walk anywhere.
+  double max_ap_sigma_m = 5.0;
+  /// With solver.walkable (a floor plan): also solve from the particle map
+  /// matcher's paths (AddParticleStarts) and keep the lowest cost. Not
+  /// added again when the track already has starts.
+  bool global_start = true;
+  ParticleStartOptions particles;
+  /// Use the map's RSSI sigma (LandmarkMap::refine_rssi_sigma_db, chosen by
+  /// held-out marks when the map was built) instead of solver.rssi_sigma_db
+  /// when the map has one.
+  bool use_map_rssi_sigma = true;
+
+  /// False (with *error naming the field) for invalid settings.
+  bool IsValid(std::string* error) const;
+};
+
+/// The RSSI sigma RefineTrack uses with these options against `map`.
+double RefineRssiSigmaDb(const LandmarkMap& map, const RefineOptions& options);
+
+/// One track smoothed against `map` (BuildMap with the map held and the
+/// readings required; the result holds one refined track). With a floor
+/// plan and global_start, the particle starts are added first.
+/// @throws std::invalid_argument for invalid options, or a map of the
+/// other kind.
+MapBuildResult RefineTrack(Track track, const LandmarkMap& map, const RefineOptions& options = {});
+
+struct RefineWeightOptions {
+  /// RSSI sigmas tried (dB), from the per-reading noise up to almost no
+  /// weight; fixed before any measurement, not tuned on any file.
+  std::vector<double> candidates_db = {4, 8, 16, 32};
+  /// Sessions with at least two marks are split in this many folds (by id,
+  /// alternately); each fold is refined against a map of the others.
+  int folds = 2;
+  /// Fewer sessions with two marks or more than this: no choice is made.
+  std::size_t min_sessions = 4;
+};
+
+/// Chooses the RSSI sigma for refinement against a map built from `tracks`
+/// with `build` (its heading drift as chosen; `set_aside` sessions left
+/// out): each fold's sessions are refined from their first mark against a
+/// map of the other sessions, with every candidate sigma (and, with
+/// build.walkable, the floor plan and particle starts, as `iloc refine
+/// --floor-plan` runs), and scored by their mean error at their other marks
+/// (a candidate that fails a walk by the walk's dead reckoning: what its
+/// user is left with). The smallest sigma within one standard error, paired
+/// over sessions, of the lowest mean is chosen. `choice` gets the criterion
+/// and each candidate's mean error (and the dead reckoning's at the same
+/// marks); returns 0 when no choice could be made (choice->chosen says why).
+double ChooseRefineRssiSigma(const std::vector<Track>& tracks, const MapBuilderOptions& build,
+                             const std::vector<std::string>& set_aside,
+                             const RefineWeightOptions& options, ModelChoice* choice);
+
+}  // namespace iloc

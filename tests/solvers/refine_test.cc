@@ -1,0 +1,159 @@
+// Refinement against a held map, and the RSSI sigma chosen for it by
+// held-out marks (solvers/refine.h).
+
+#include "iloc/solvers/refine.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+#include <string>
+
+namespace iloc {
+namespace {
+
+// Walks over one 30 m x 20 m room with five APs (a lawnmower path, a node
+// every metre, every AP read at every node, marks every 10 nodes). Each
+// walk's odometry has its own step scale (0.85-1.15) and 5 cm per node of
+// noise. RSSI = model + white noise of white_db + an offset per walk and AP
+// of walk_ap_db, held along the walk: the body, the phone's pocket, a door
+// shut that day, which every reading of that AP on that walk shares.
+std::vector<Track> MakeWalks(std::uint64_t seed, int walks, double white_db, double walk_ap_db) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  struct Ap {
+    std::string id;
+    Eigen::Vector2d xy;
+    double a_dbm, gamma;
+  };
+  // One path-loss pair for all, as refine's shared pair assumes: the only
+  // error a walk's readings share is walk_ap_db.
+  const std::vector<Ap> aps = {{"ap0", {2, 3}, -40, 3.0},  {"ap1", {27, 4}, -40, 3.0},
+                               {"ap2", {15, 17}, -40, 3.0}, {"ap3", {4, 18}, -40, 3.0},
+                               {"ap4", {26, 16}, -40, 3.0}};
+  std::vector<Track> tracks;
+  for (int w = 0; w < walks; ++w) {
+    std::vector<Eigen::Vector2d> truth;
+    for (int row = 0; row < 5; ++row) {
+      for (int i = 0; i <= 30; ++i) truth.push_back({row % 2 == 0 ? i : 30 - i, 2.0 + 4.0 * row});
+    }
+    if (w % 2 == 1) std::reverse(truth.begin(), truth.end());
+    const double scale = 0.85 + 0.3 * (w % 4) / 3.0;
+    std::vector<double> offset;
+    for (std::size_t a = 0; a < aps.size(); ++a) offset.push_back(walk_ap_db * n01(rng));
+    Track t;
+    t.id = "walk" + std::to_string(w);
+    t.device = "phone";
+    Eigen::Vector2d dr = truth.front();
+    for (std::size_t k = 0; k < truth.size(); ++k) {
+      if (k > 0) {
+        dr += scale * (truth[k] - truth[k - 1]) + 0.05 * Eigen::Vector2d(n01(rng), n01(rng));
+        t.delta_covariance_m2.push_back(0.05 * 0.05 * Eigen::Matrix2d::Identity() * 2.0);
+      }
+      t.node_t_ns.push_back(static_cast<TimeNs>(k) * kNsPerSecond);
+      t.dr_xy_m.push_back(dr);
+      t.dr_t_ns.push_back(t.node_t_ns.back());
+      t.dr_path_xy_m.push_back(dr);
+      for (std::size_t a = 0; a < aps.size(); ++a) {
+        const double d = std::max((truth[k] - aps[a].xy).norm(), 0.1);
+        t.readings.push_back({static_cast<int>(k), aps[a].id,
+                              aps[a].a_dbm - 10 * aps[a].gamma * std::log10(d) + offset[a] +
+                                  white_db * n01(rng)});
+      }
+      if (k % 10 == 0) t.marks.push_back({static_cast<int>(k), truth[k]});
+    }
+    // Placed through its first mark, as TrackFromSession places a walk.
+    const Eigen::Vector2d shift = t.marks.front().xy_m - t.dr_xy_m.front();
+    for (auto& p : t.dr_xy_m) p += shift;
+    for (auto& p : t.dr_path_xy_m) p += shift;
+    tracks.push_back(std::move(t));
+  }
+  return tracks;
+}
+
+MapBuilderOptions Build() {
+  MapBuilderOptions o;
+  o.threads = 1;
+  o.record_convergence = false;
+  return o;
+}
+
+double Chosen(const std::vector<Track>& tracks, ModelChoice* m) {
+  return ChooseRefineRssiSigma(tracks, Build(), {}, {}, m);
+}
+
+double Evidence(const ModelChoice& m, const std::string& key) {
+  for (const auto& [k, v] : m.evidence) {
+    if (k == key) return v;
+  }
+  ADD_FAILURE() << "no evidence '" << key << "'";
+  return 0;
+}
+
+std::string Text(const ModelChoice& m) {
+  std::string s = m.chosen + ":";
+  for (const auto& [k, v] : m.evidence) s += " " + k + "=" + std::to_string(v);
+  return s;
+}
+
+// Independent 4 dB readings: each weighs what its noise says, and a walk
+// refined at that sigma is placed best; the smallest candidate wins.
+TEST(RefineWeight, IndependentReadingsKeepTheirOwnSigma) {
+  ModelChoice m;
+  const double sigma = Chosen(MakeWalks(7, 8, 4.0, 0.0), &m);
+  EXPECT_EQ(sigma, 4.0) << Text(m);
+  EXPECT_EQ(m.model, "refine_rssi_sigma_db");
+  EXPECT_EQ(Evidence(m, "sessions"), 8.0);
+  // The WiFi fixes each walk's step scale: better than dead reckoning.
+  EXPECT_LT(Evidence(m, "4"), Evidence(m, "dead_reckoning"));
+}
+
+// The same walks with a 6 dB offset per walk and AP shared by all its
+// readings: at 4 dB, hundreds of readings that agree on the wrong level
+// pull the walk; held-out marks ask for a larger sigma, and it places the
+// walks better than the per-reading noise would.
+TEST(RefineWeight, ReadingsThatShareAnErrorWeighLess) {
+  ModelChoice m;
+  const double sigma = Chosen(MakeWalks(7, 8, 4.0, 6.0), &m);
+  EXPECT_GT(sigma, 4.0) << Text(m);
+  EXPECT_GT(Evidence(m, "z_smallest_vs_lowest"), 2.0);
+  EXPECT_LT(Evidence(m, m.chosen), Evidence(m, "4"));
+}
+
+TEST(RefineWeight, TooFewMarkedSessionsMakeNoChoice) {
+  ModelChoice m;
+  EXPECT_EQ(Chosen(MakeWalks(7, 3, 4.0, 0.0), &m), 0.0);
+  EXPECT_NE(m.chosen.find("3 session(s) with two marks or more (4 needed)"), std::string::npos)
+      << m.chosen;
+}
+
+// BuildMap records the choice in the map; RefineTrack uses the map's sigma
+// unless told not to.
+TEST(RefineWeight, TheMapCarriesItsSigmaToTheRefinement) {
+  std::vector<Track> walks = MakeWalks(7, 9, 4.0, 6.0);
+  const Track held = walks.back();
+  walks.pop_back();
+  MapBuilderOptions o = Build();
+  o.choose_refine_rssi_sigma = true;
+  const MapBuildResult r = BuildMap(walks, o);
+  ASSERT_TRUE(r.summary.IsSolutionUsable()) << r.summary.message;
+  ASSERT_FALSE(r.summary.models.empty());
+  EXPECT_EQ(r.summary.models.back().model, "refine_rssi_sigma_db");
+  EXPECT_GT(r.map.refine_rssi_sigma_db, 4.0);
+  RefineOptions ro;
+  ro.solver.threads = 1;
+  EXPECT_EQ(RefineRssiSigmaDb(r.map, ro), r.map.refine_rssi_sigma_db);
+  ro.use_map_rssi_sigma = false;
+  EXPECT_EQ(RefineRssiSigmaDb(r.map, ro), ro.solver.rssi_sigma_db);
+  ro.use_map_rssi_sigma = true;
+  const MapBuildResult refined = RefineTrack(held, r.map, ro);
+  ASSERT_TRUE(refined.summary.IsSolutionUsable()) << refined.summary.message;
+  ASSERT_EQ(refined.tracks.size(), 1u);
+  // Refine's own defaults: the first mark is the only anchor.
+  EXPECT_EQ(refined.tracks.front().anchor_marks, std::vector<std::size_t>{0});
+  // A refinement never changes the map it was given.
+  EXPECT_EQ(refined.map.refine_rssi_sigma_db, 0.0);
+}
+
+}  // namespace
+}  // namespace iloc
