@@ -398,6 +398,13 @@ int RunBuild(const Args& args, bool refine) {
     refine_options.max_ap_sigma_m = prior.max_ap_sigma_m;
     refine_options.global_start = args.GetChoice("global-start", {"particles", "off"}) == "particles";
     refine_options.use_map_rssi_sigma = !args.Has("rssi-sigma-db");
+    const std::string keep = args.GetChoice("keep-start", {"map", "lowest-cost", "particles+plan"});
+    if (args.Has("keep-start") && !walkable) {
+      throw UsageError("--keep-start chooses between the starts a floor plan gives: it needs "
+                       "--floor-plan");
+    }
+    refine_options.use_map_start = keep == "map";
+    options.refine_start_from = keep == "particles+plan" ? keep : "";
   } else if (!plaza) {
     options.choose_refine_rssi_sigma = args.GetChoice("refine-weight", {"auto", "off"}) == "auto";
   }
@@ -480,6 +487,13 @@ int RunBuild(const Args& args, bool refine) {
     out["rssi_sigma_from"] = args.Has("rssi-sigma-db")             ? "--rssi-sigma-db"
                              : prior_map.refine_rssi_sigma_db > 0 ? "map (refine_rssi_sigma_db)"
                                                                   : "default";
+    if (walkable) {
+      const std::string from = RefineStartFrom(prior_map, refine_options);
+      out["keep_start"] = from.empty() ? "lowest-cost" : from;
+      out["keep_start_from"] = refine_options.use_map_start && !prior_map.refine_start.empty()
+                                   ? "map (refine_start)"
+                                   : (args.Has("keep-start") ? "--keep-start" : "default");
+    }
   }
   Score(in, r, &out);
   if (!r.summary.IsSolutionUsable()) {
@@ -623,11 +637,13 @@ Command MakeBuildMapCommand() {
                                              "(DIR/changes.json)", "3"},
                   {"release-moved", "ON", "with --prior-map: prior APs that tonight's readings alone "
                                           "place elsewhere lose their prior (on|off)", "on"},
-                  {"refine-weight", "HOW", "sessions: the RSSI sigma that iloc refine uses against "
-                                           "this map, chosen by held-out marks (half the sessions "
-                                           "refined against a map of the others, 4-32 dB; "
-                                           "map.json refine_rssi_sigma_db, summary.json models): "
-                                           "auto | off", "auto"}});
+                  {"refine-weight", "HOW", "sessions: the RSSI sigma (4, 8, 16, 32 dB, or 1000: "
+                                           "the WiFi ignored) that iloc refine "
+                                           "uses against this map and, with --floor-plan, the "
+                                           "start it keeps, chosen by held-out marks (half the "
+                                           "sessions refined against a map of the others; "
+                                           "map.json refine_rssi_sigma_db and refine_start, "
+                                           "summary.json models): auto | off", "auto"}});
   c.run = [](const Args& args) { return RunBuild(args, false); };
   return c;
 }
@@ -670,7 +686,14 @@ Command MakeRefineCommand() {
                                                            "(over the plan, and over the plan "
                                                            "with the map's WiFi) and keep the "
                                                            "lowest cost: particles | off",
-                                    "particles"}});
+                                    "particles"},
+                                   {"keep-start", "HOW", "with --floor-plan, which start's "
+                                                         "solution is kept: map (the map's "
+                                                         "refine_start, chosen by held-out marks; "
+                                                         "else lowest-cost) | lowest-cost (of all "
+                                                         "starts) | particles+plan (the particles' "
+                                                         "path over the plan, refined alone)",
+                                    "map"}});
   c.run = [](const Args& args) { return RunBuild(args, true); };
   return c;
 }

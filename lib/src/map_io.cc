@@ -56,6 +56,9 @@ void WriteLandmarkMap(const std::string& path, const LandmarkMap& map) {
   if (map.kind == MeasurementKind::kRssi && map.refine_rssi_sigma_db > 0) {
     j["refine_rssi_sigma_db"] = map.refine_rssi_sigma_db;
   }
+  if (map.kind == MeasurementKind::kRssi && !map.refine_start.empty()) {
+    j["refine_start"] = map.refine_start;
+  }
   if (map.kind == MeasurementKind::kRange) {
     j["range_calibration"] = {{"scale", map.range_scale}, {"offset_m", map.range_offset_m}};
   }
@@ -88,7 +91,8 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
   }
   static const std::set<std::string> known = {"format", "frame", "kind", "landmarks",
                                               "device_offsets_db", "range_calibration",
-                                              "joint_covariance_m2", "refine_rssi_sigma_db"};
+                                              "joint_covariance_m2", "refine_rssi_sigma_db",
+                                              "refine_start"};
   for (const auto& [key, value] : j.items()) {
     if (!known.count(key)) fail(key, "unknown field");
   }
@@ -168,8 +172,18 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
     }
   }
   if (j.contains("refine_rssi_sigma_db")) {
+    if (map.kind != MeasurementKind::kRssi) fail("refine_rssi_sigma_db", "only in an rssi map");
     map.refine_rssi_sigma_db = number(j, "refine_rssi_sigma_db", "");
-    if (!(map.refine_rssi_sigma_db > 0)) fail("refine_rssi_sigma_db", "must be > 0");
+    if (!(map.refine_rssi_sigma_db >= 0.1 && map.refine_rssi_sigma_db <= 1000)) {
+      fail("refine_rssi_sigma_db", "expected a sigma in [0.1, 1000] dB");
+    }
+  }
+  if (j.contains("refine_start")) {
+    if (map.kind != MeasurementKind::kRssi) fail("refine_start", "only in an rssi map");
+    map.refine_start = internal::OptionalString(j, "refine_start", "", path, "refine_start");
+    if (map.refine_start != "lowest-cost" && map.refine_start != "particles+plan") {
+      fail("refine_start", "expected 'lowest-cost' or 'particles+plan'");
+    }
   }
   if (j.contains("range_calibration")) {
     const json& rc = j["range_calibration"];

@@ -848,6 +848,30 @@ double Builder::MultiStartRefinement(const ceres::Solver::Options& so,
       kept_how = how;
     }
   };
+  // One global start named by the options: solved from it alone and kept
+  // (the cost does not arbitrate between basins; see refine_start_from).
+  if (!o_.refine_start_from.empty()) {
+    for (const Track::Start& st : t.starts) {
+      if (st.how != o_.refine_start_from || st.node_xy_m.size() != init.size()) continue;
+      SetState(start_state);
+      for (std::size_t k = 0; k < init.size(); ++k) nodes_[0][k] = {st.node_xy_m[k].x(), st.node_xy_m[k].y()};
+      session_[0] = {st.heading_bias_radians, scale_free_[0] ? st.step_scale : 1.0};
+      std::fill(drift_[0].begin(), drift_[0].end(), 0.0);
+      ceres::Solver::Summary sum;
+      ceres::Solve(so, problem_.get(), &sum);
+      seconds += sum.total_time_in_seconds;
+      if (!sum.IsSolutionUsable()) {  // the dead reckoning's solve stays
+        SetState(best_state);
+        return seconds;
+      }
+      res_.summary.fine = sum;
+      res_.summary.final_cost = sum.final_cost;
+      res_.summary.starts_tried = 2;
+      res_.summary.start_kept = 1;
+      res_.summary.start_kept_how = st.how;
+      return seconds;
+    }
+  }
   std::vector<double> biases = {0.0};
   biases.insert(biases.end(), o_.refine_start_biases_deg.begin(), o_.refine_start_biases_deg.end());
   const std::vector<double> scales = scale_free_[0] ? o_.refine_start_scales : std::vector<double>{1.0};
@@ -1756,15 +1780,30 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
     std::vector<std::string> aside;
     for (const ExcludedSession& e : r.excluded_sessions) aside.push_back(e.id);
     for (const std::string& id : r.unplaced_sessions) aside.push_back(id);
-    ModelChoice choice;
-    const double sigma = ChooseRefineRssiSigma(tracks, build, aside, {}, &choice);
-    if (sigma > 0) {
-      r.map.refine_rssi_sigma_db = sigma;
-    } else {
-      r.summary.warnings.push_back("refine RSSI sigma: no choice could be made (" + choice.chosen +
-                                   "); the map records none");
+    std::vector<ModelChoice> choices;
+    RefineChoice chosen;
+    try {
+      chosen = ChooseRefineSettings(tracks, build, prior, aside, {}, &choices);
+    } catch (const std::exception& e) {
+      // An optional step: the map stands without it.
+      choices = {{"refine_rssi_sigma_db", std::string("none: ") + e.what(), "", {}}};
     }
-    r.summary.models.push_back(choice);
+    if (chosen.rssi_sigma_db > 0) {
+      r.map.refine_rssi_sigma_db = chosen.rssi_sigma_db;
+      r.map.refine_start = chosen.start;
+    } else if (prior.map != nullptr && prior.map->refine_rssi_sigma_db > 0) {
+      // A night too small to choose keeps what the previous map measured.
+      r.map.refine_rssi_sigma_db = prior.map->refine_rssi_sigma_db;
+      r.map.refine_start = options.walkable != nullptr ? prior.map->refine_start : "";
+      for (ModelChoice& m : choices) m.chosen += "; the prior map's kept";
+    } else if (choices.front().chosen.find("session(s) with two marks or more") ==
+               std::string::npos) {
+      // Too few marked sessions is not a fault (a note in models); a choice
+      // that failed on enough of them is.
+      r.summary.warnings.push_back("refine settings: no choice could be made (" +
+                                   choices.front().chosen + "); the map records none");
+    }
+    r.summary.models.insert(r.summary.models.end(), choices.begin(), choices.end());
   }
   return r;
 }

@@ -34,6 +34,13 @@ double RefineRssiSigmaDb(const LandmarkMap& map, const RefineOptions& options) {
                                                                     : options.solver.rssi_sigma_db;
 }
 
+std::string RefineStartFrom(const LandmarkMap& map, const RefineOptions& options) {
+  if (options.use_map_start && !map.refine_start.empty()) {
+    return map.refine_start == "lowest-cost" ? std::string() : map.refine_start;
+  }
+  return options.solver.refine_start_from;
+}
+
 MapBuildResult RefineTrack(Track track, const LandmarkMap& map, const RefineOptions& options) {
   std::string error;
   if (!options.IsValid(&error)) throw std::invalid_argument(error);
@@ -43,6 +50,7 @@ MapBuildResult RefineTrack(Track track, const LandmarkMap& map, const RefineOpti
   }
   MapBuilderOptions o = options.solver;
   o.rssi_sigma_db = RefineRssiSigmaDb(map, options);
+  o.refine_start_from = RefineStartFrom(map, options);
   o.choose_refine_rssi_sigma = false;
   PriorMap prior;
   prior.map = &map;
@@ -58,22 +66,48 @@ MapBuildResult RefineTrack(Track track, const LandmarkMap& map, const RefineOpti
   return BuildMap({track}, o, prior);
 }
 
-double ChooseRefineRssiSigma(const std::vector<Track>& tracks, const MapBuilderOptions& build,
-                             const std::vector<std::string>& set_aside,
-                             const RefineWeightOptions& options, ModelChoice* choice) {
-  ModelChoice& m = *choice;
-  m = {};
-  m.model = "refine_rssi_sigma_db";
+RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBuilderOptions& build,
+                                  const PriorMap& prior, const std::vector<std::string>& set_aside,
+                                  const RefineWeightOptions& options,
+                                  std::vector<ModelChoice>* choices) {
+  const bool plan = build.walkable != nullptr;
+  // The candidates, simplest first: the smallest sigma, the lowest cost of
+  // all starts before the particles' start alone.
+  struct Candidate {
+    double sigma_db;
+    std::string start;  // "" = lowest cost
+    std::string key;
+  };
+  std::vector<double> sigmas = options.candidates_db;
+  std::sort(sigmas.begin(), sigmas.end());
+  std::vector<Candidate> cand;
+  for (double sigma : sigmas) {
+    std::ostringstream key;
+    key << sigma;
+    cand.push_back({sigma, "", key.str()});
+    if (plan && options.try_particle_start) {
+      cand.push_back({sigma, "particles+plan", key.str() + " particles+plan"});
+    }
+  }
+  const std::size_t nc = cand.size();
   std::ostringstream criterion;
   criterion << "held-out marks: the sessions with two marks or more in " << options.folds
             << " folds, each refined from its first mark against a map of the other sessions "
             << "with each candidate sigma"
-            << (build.walkable != nullptr ? " (with the floor plan and particle starts)" : "")
-            << ", scored by the mean error at its other marks over the sessions refined "
-               "refined (a candidate that fails a walk scored by its dead reckoning); the smallest "
-               "sigma within one standard error (paired over sessions) of the lowest mean is "
-               "chosen";
-  m.criterion = criterion.str();
+            << (plan ? " and start (the lowest cost of all starts, or the particles' path "
+                       "over the plan refined alone; with the floor plan)"
+                     : "")
+            << ", scored per session by the mean error at its other marks (a candidate that "
+               "fails a walk scored by its dead reckoning) and averaged over the sessions; "
+               "the lowest average is chosen (a tie: the smaller sigma, the lowest cost before the "
+               "particles' start)";
+  choices->clear();
+  choices->push_back({"refine_rssi_sigma_db", "", criterion.str(), {}});
+  if (plan) choices->push_back({"refine_start", "", criterion.str(), {}});
+  auto none = [&](const std::string& why) {
+    for (ModelChoice& m : *choices) m.chosen = "none: " + why;
+    return RefineChoice{};
+  };
   const std::set<std::string> aside(set_aside.begin(), set_aside.end());
   std::vector<std::size_t> held;  // indices of the tracks that can be scored
   for (std::size_t i = 0; i < tracks.size(); ++i) {
@@ -84,34 +118,45 @@ double ChooseRefineRssiSigma(const std::vector<Track>& tracks, const MapBuilderO
   }
   std::sort(held.begin(), held.end(),
             [&](std::size_t a, std::size_t b) { return tracks[a].id < tracks[b].id; });
-  if (held.size() < options.min_sessions || options.folds < 2 || options.candidates_db.empty()) {
-    m.chosen = "none: " + std::to_string(held.size()) + " session(s) with two marks or more (" +
-               std::to_string(options.min_sessions) + " needed)";
-    return 0.0;
+  if (options.folds < 2 || nc == 0) return none("no candidates, or fewer than 2 folds");
+  if (!build.compute_covariance) {
+    return none("AP covariances off: a refinement leaves out the map's APs whose sigma it "
+                "cannot know");
   }
-  // The maps: as the build was run (its heading drift as chosen), without
-  // the refine weight's own choice, progress or convergence record.
+  if (held.size() < options.min_sessions) {
+    return none(std::to_string(held.size()) + " session(s) with two marks or more (" +
+                std::to_string(options.min_sessions) + " needed)");
+  }
+  // The maps: as the build was run (its heading drift as chosen, its prior
+  // map), without this choice, progress, convergence record or the joint
+  // covariance (marginals are what a refinement reads).
   MapBuilderOptions fold_build = build;
   fold_build.choose_refine_rssi_sigma = false;
   fold_build.choose_heading_drift = false;
   fold_build.callback = nullptr;
   fold_build.record_convergence = false;
+  fold_build.max_joint_covariance_aps = 0;
+  // The refinements: the build's settings with refine's own (the first
+  // mark the only anchor, one shared path-loss pair, a constant heading
+  // bias), as `iloc refine` runs with the same flags.
   RefineOptions refine;
-  refine.solver.walkable = build.walkable;
-  refine.solver.walkable_sigma_m = build.walkable_sigma_m;
-  refine.solver.threads = build.threads;
+  refine.solver = build;
+  refine.solver.anchors.kind = AnchorPolicy::kFirst;
+  refine.solver.per_ap_path_loss = false;
+  refine.solver.heading_drift_sigma_rad_per_sqrt_m = 0.0;
+  refine.solver.choose_heading_drift = false;
+  refine.solver.choose_refine_rssi_sigma = false;
   refine.solver.callback = nullptr;
   refine.solver.record_convergence = false;
   refine.solver.compute_covariance = false;
   refine.use_map_rssi_sigma = false;
-  const std::size_t nc = options.candidates_db.size();
+  refine.use_map_start = false;
   // Per session refined by a candidate at least: its mean error per
   // candidate (the dead reckoning's for a candidate that failed it).
   std::vector<std::vector<double>> per_session;
-  std::vector<double> sum(nc, 0.0);
-  double dr_sum = 0;
-  std::size_t marks = 0, failed = 0, maps = 0;
   std::vector<std::size_t> candidate_failed(nc, 0);
+  double dr_average_sum = 0;
+  std::size_t marks = 0, failed = 0, maps = 0;
   for (int fold = 0; fold < options.folds; ++fold) {
     std::set<std::size_t> test;
     for (std::size_t j = static_cast<std::size_t>(fold); j < held.size();
@@ -124,7 +169,7 @@ double ChooseRefineRssiSigma(const std::vector<Track>& tracks, const MapBuilderO
     }
     MapBuildResult fit;
     try {
-      fit = BuildMap(train, fold_build);
+      fit = BuildMap(train, fold_build, prior);
     } catch (const std::invalid_argument&) {
       continue;
     }
@@ -132,19 +177,22 @@ double ChooseRefineRssiSigma(const std::vector<Track>& tracks, const MapBuilderO
     ++maps;
     for (std::size_t i : test) {
       Track t = tracks[i];
-      if (refine.global_start && refine.solver.walkable != nullptr) {
+      t.fixes.clear();  // iloc refine has fixes only when asked (--fixes)
+      if (plan) {
         ParticleStartOptions ps = refine.particles;
         ps.matcher.walkable_sigma_m = refine.solver.walkable_sigma_m;
-        AddParticleStarts(*refine.solver.walkable, &fit.map, ps, &t);
+        try {
+          AddParticleStarts(*refine.solver.walkable, &fit.map, ps, &t);
+        } catch (const std::invalid_argument&) {
+          // No particle starts: each candidate solves from the dead reckoning.
+        }
       }
-      // Its marks after the first anchor; the dead reckoning there.
-      std::vector<std::size_t> scored;
-      double dr_err = 0;
-      const RefinedTrack* any = nullptr;
       std::vector<MapBuildResult> results(nc);
       std::vector<bool> ok(nc, false);
+      const RefinedTrack* any = nullptr;
       for (std::size_t c = 0; c < nc; ++c) {
-        refine.solver.rssi_sigma_db = options.candidates_db[c];
+        refine.solver.rssi_sigma_db = cand[c].sigma_db;
+        refine.solver.refine_start_from = cand[c].start;
         try {
           results[c] = RefineTrack(t, fit.map, refine);
           ok[c] = results[c].summary.IsSolutionUsable() && results[c].tracks.size() == 1;
@@ -154,9 +202,11 @@ double ChooseRefineRssiSigma(const std::vector<Track>& tracks, const MapBuilderO
         if (ok[c] && any == nullptr) any = &results[c].tracks.front();
       }
       if (any == nullptr) {
-        ++failed;  // no candidate refined it: it says nothing about the weight
+        ++failed;  // no candidate refined it: it says nothing about the choice
         continue;
       }
+      // Its marks after the first (the anchor).
+      std::vector<std::size_t> scored;
       for (std::size_t k = 0; k < t.marks.size(); ++k) {
         if (std::find(any->anchor_marks.begin(), any->anchor_marks.end(), k) ==
             any->anchor_marks.end()) {
@@ -165,9 +215,10 @@ double ChooseRefineRssiSigma(const std::vector<Track>& tracks, const MapBuilderO
       }
       if (scored.empty()) continue;
       // A candidate that did not refine the walk leaves its user the dead
-      // reckoning: scored by it, so a weight that fails walks is not
+      // reckoning: scored by it, so a candidate that fails walks is not
       // flattered by leaving them out.
       std::vector<double> err(nc, 0.0);
+      double dr_err = 0;
       for (std::size_t k : scored) {
         const TimeNs tm = t.node_t_ns[static_cast<std::size_t>(t.marks[k].node)];
         const double dr = (any->DeadReckoningAt(tm) - t.marks[k].xy_m).norm();
@@ -177,65 +228,72 @@ double ChooseRefineRssiSigma(const std::vector<Track>& tracks, const MapBuilderO
         }
       }
       for (std::size_t c = 0; c < nc; ++c) {
-        sum[c] += err[c];
         if (!ok[c]) ++candidate_failed[c];
+        err[c] /= static_cast<double>(scored.size());
       }
-      for (double& e : err) e /= static_cast<double>(scored.size());
       per_session.push_back(err);
-      dr_sum += dr_err;
+      dr_average_sum += dr_err / static_cast<double>(scored.size());
       marks += scored.size();
     }
   }
   const std::size_t sessions = per_session.size();
-  if (sessions < 2) {
-    m.chosen = "none: " + std::to_string(sessions) +
-               " held-out session(s) refined (2 needed; " +
-               std::to_string(maps) + " fold map(s) usable, " + std::to_string(failed) +
-               " session(s) refined by no candidate)";
-    return 0.0;
+  if (sessions < options.min_sessions) {
+    return none(std::to_string(sessions) + " held-out session(s) refined (" +
+                std::to_string(options.min_sessions) + " needed; " + std::to_string(maps) + " of " +
+                std::to_string(options.folds) + " fold maps usable, " + std::to_string(failed) +
+                " session(s) refined by no candidate)");
   }
-  // The lowest mean error over the marks; then the smallest sigma that is
-  // not worse than it by more than one standard error of the paired
-  // per-session difference (the one-standard-error rule: the readings' own
-  // noise unless the marks show that their errors are shared).
-  std::size_t best = 0;
-  for (std::size_t c = 0; c < nc; ++c) {
-    if (sum[c] < sum[best]) best = c;
+  // Each candidate's average over the sessions of their mean mark error;
+  // the lowest is chosen (a tie: the simpler). The paired z of the simplest
+  // against it is evidence, not a rule: one walk that a candidate sends 30 m
+  // off makes the per-session differences heavy-tailed, and a standard-error
+  // rule then keeps the simplest against most walks' evidence.
+  const double ns = static_cast<double>(sessions);
+  std::vector<double> average(nc, 0.0);
+  for (const auto& e : per_session) {
+    for (std::size_t c = 0; c < nc; ++c) average[c] += e[c] / ns;
   }
-  auto z_against_best = [&](std::size_t c) {
-    const double ns = static_cast<double>(sessions);
-    double mean = 0, var = 0;
-    for (const auto& e : per_session) mean += (e[c] - e[best]) / ns;
-    for (const auto& e : per_session) var += (e[c] - e[best] - mean) * (e[c] - e[best] - mean);
-    const double se = std::sqrt(var / (ns - 1) / ns);
-    return se > 0 ? mean / se : (mean > 0 ? std::numeric_limits<double>::infinity() : 0.0);
-  };
-  std::size_t chosen = best;
+  std::size_t chosen = 0;
   for (std::size_t c = 0; c < nc; ++c) {
-    if (options.candidates_db[c] < options.candidates_db[chosen] && z_against_best(c) <= 1.0) {
-      chosen = c;
+    if (average[c] < average[chosen]) chosen = c;
+  }
+  auto z_against_chosen = [&](std::size_t c) {
+    const double mean = average[c] - average[chosen];
+    double var = 0;
+    for (const auto& e : per_session) {
+      var += (e[c] - e[chosen] - mean) * (e[c] - e[chosen] - mean);
     }
-  }
+    const double se = std::sqrt(var / (ns - 1) / ns);
+    return se > 0 ? mean / se : 0.0;
+  };
+  // How many sessions the chosen candidate placed better than the simplest.
+  std::size_t better = 0;
+  for (const auto& e : per_session) better += e[chosen] < e[0] ? 1 : 0;
+  const double dr_average = dr_average_sum / ns;
+  std::vector<std::pair<std::string, double>> evidence;
   for (std::size_t c = 0; c < nc; ++c) {
-    std::ostringstream key;
-    key << options.candidates_db[c];
-    m.evidence.push_back({key.str(), sum[c] / static_cast<double>(marks)});
+    evidence.push_back({cand[c].key, average[c]});
   }
-  m.evidence.push_back({"dead_reckoning", dr_sum / static_cast<double>(marks)});
+  evidence.push_back({"dead_reckoning", dr_average});
+  evidence.push_back({"fold_maps", static_cast<double>(maps)});
   for (std::size_t c = 0; c < nc; ++c) {
-    std::ostringstream key;
-    key << "failed_" << options.candidates_db[c];
-    m.evidence.push_back({key.str(), static_cast<double>(candidate_failed[c])});
+    evidence.push_back({"failed " + cand[c].key, static_cast<double>(candidate_failed[c])});
   }
-  // Why not the smallest: how much worse it was than the lowest mean.
-  m.evidence.push_back({"z_smallest_vs_lowest", z_against_best(0)});
-  m.evidence.push_back({"sessions", static_cast<double>(sessions)});
-  m.evidence.push_back({"marks", static_cast<double>(marks)});
-  m.evidence.push_back({"sessions_not_refined", static_cast<double>(failed)});
+  // Against the simplest: the paired z, and the sessions the choice placed better.
+  evidence.push_back({"z_simplest_vs_chosen", z_against_chosen(0)});
+  evidence.push_back({"sessions_better_than_simplest", static_cast<double>(better)});
+  evidence.push_back({"sessions", static_cast<double>(sessions)});
+  evidence.push_back({"marks", static_cast<double>(marks)});
+  evidence.push_back({"sessions_not_refined", static_cast<double>(failed)});
+  RefineChoice r;
+  r.rssi_sigma_db = cand[chosen].sigma_db;
+  if (plan) r.start = cand[chosen].start.empty() ? "lowest-cost" : cand[chosen].start;
+  for (ModelChoice& m : *choices) m.evidence = evidence;
   std::ostringstream text;
-  text << options.candidates_db[chosen];
-  m.chosen = text.str();
-  return options.candidates_db[chosen];
+  text << r.rssi_sigma_db;
+  (*choices)[0].chosen = text.str();
+  if (plan) (*choices)[1].chosen = r.start;
+  return r;
 }
 
 }  // namespace iloc

@@ -756,6 +756,18 @@ TEST(MapBuilder, ParticleStartsLetTheRefinementLeaveTheWrongBasin) {
   EXPECT_LT(error(with), 1.0) << "with the particle start " << error(with) << " m, without "
                               << error(without) << " m";
   EXPECT_GT(error(without), 3.0) << "without " << error(without) << " m";
+  // Kept from the particles' path alone: one solve after the dead
+  // reckoning's, and that solution kept.
+  o.refine_start_from = "particles+plan";
+  const MapBuildResult alone = BuildMap({t}, o, PriorMap{&map.map, true});
+  ASSERT_TRUE(alone.summary.IsSolutionUsable()) << alone.summary.FullReport();
+  EXPECT_EQ(alone.summary.starts_tried, 2u);
+  EXPECT_EQ(alone.summary.start_kept_how, "particles+plan");
+  EXPECT_LT(error(alone), 1.0);
+  // Without that start (no particles run), the lowest cost of the others.
+  const MapBuildResult none = BuildMap({b.track}, o, PriorMap{&map.map, true});
+  EXPECT_EQ(none.summary.starts_tried, without.summary.starts_tried);
+  EXPECT_EQ(none.summary.final_cost, without.summary.final_cost);
 }
 
 // A solve that stops at the iteration cap says so (converged false, a
@@ -987,10 +999,12 @@ TEST(MapBuilder, MapFileRoundTripKeepsEverything) {
   const Scene sc = MakeScene(21, 2.0);
   MapBuildResult r = BuildMap({sc.track}, QuietOptions());
   r.map.refine_rssi_sigma_db = 16;
+  r.map.refine_start = "particles+plan";
   testing::TempDir dir("map");
   WriteLandmarkMap(dir.File("map.json"), r.map);
   const LandmarkMap back = ReadLandmarkMap(dir.File("map.json"));
   EXPECT_EQ(back.refine_rssi_sigma_db, 16.0);
+  EXPECT_EQ(back.refine_start, "particles+plan");
   ASSERT_EQ(back.aps.size(), r.map.aps.size());
   for (std::size_t i = 0; i < back.aps.size(); ++i) {
     EXPECT_EQ(back.aps[i].id, r.map.aps[i].id);
@@ -1022,6 +1036,12 @@ TEST(MapBuilder, MapFileRoundTripKeepsEverything) {
           "refine_rssi_sigma_db");
   refused(",\"refine_rssi_sigma_db\":\"16\"", ",\"cov_m2\":[1,0,1],\"a_dbm\":-40,\"gamma\":3",
           "refine_rssi_sigma_db");
+  refused(",\"refine_rssi_sigma_db\":1e6", ",\"cov_m2\":[1,0,1],\"a_dbm\":-40,\"gamma\":3",
+          "refine_rssi_sigma_db");
+  refused(",\"kind\":\"range\",\"refine_rssi_sigma_db\":16", ",\"cov_m2\":[1,0,1]",
+          "refine_rssi_sigma_db");
+  refused(",\"refine_start\":\"best\"", ",\"cov_m2\":[1,0,1],\"a_dbm\":-40,\"gamma\":3",
+          "refine_start");
   // Unknown fields and a missing covariance are refused by name, not read as
   // a default (a misspelt key would be a 1 m^2 prior nobody stated).
   refused(",\"kind\":\"range\"", ",\"cov_m2\":[1,0,1],\"colour\":\"red\"", "landmarks[0].colour");

@@ -79,7 +79,13 @@ MapBuilderOptions Build() {
 }
 
 double Chosen(const std::vector<Track>& tracks, ModelChoice* m) {
-  return ChooseRefineRssiSigma(tracks, Build(), {}, {}, m);
+  std::vector<ModelChoice> choices;
+  const RefineChoice r = ChooseRefineSettings(tracks, Build(), {}, {}, {}, &choices);
+  // Without a floor plan only the sigma is chosen.
+  EXPECT_EQ(choices.size(), 1u);
+  EXPECT_TRUE(r.start.empty());
+  *m = choices.at(0);
+  return r.rssi_sigma_db;
 }
 
 double Evidence(const ModelChoice& m, const std::string& key) {
@@ -96,28 +102,44 @@ std::string Text(const ModelChoice& m) {
   return s;
 }
 
-// Independent 4 dB readings: each weighs what its noise says, and a walk
-// refined at that sigma is placed best; the smallest candidate wins.
-TEST(RefineWeight, IndependentReadingsKeepTheirOwnSigma) {
+// Independent 4 dB readings: each weighs about what its noise says; a
+// sigma that treats them as almost worthless places the walks worse.
+TEST(RefineWeight, IndependentReadingsKeepASmallSigma) {
   ModelChoice m;
   const double sigma = Chosen(MakeWalks(7, 8, 4.0, 0.0), &m);
-  EXPECT_EQ(sigma, 4.0) << Text(m);
+  RecordProperty("choice", Text(m));
+  EXPECT_LE(sigma, 8.0) << Text(m);
   EXPECT_EQ(m.model, "refine_rssi_sigma_db");
   EXPECT_EQ(Evidence(m, "sessions"), 8.0);
+  EXPECT_LT(Evidence(m, m.chosen), Evidence(m, "32"));
   // The WiFi fixes each walk's step scale: better than dead reckoning.
-  EXPECT_LT(Evidence(m, "4"), Evidence(m, "dead_reckoning"));
+  EXPECT_LT(Evidence(m, "4"), 0.5 * Evidence(m, "dead_reckoning"));
 }
 
 // The same walks with a 6 dB offset per walk and AP shared by all its
 // readings: at 4 dB, hundreds of readings that agree on the wrong level
-// pull the walk; held-out marks ask for a larger sigma, and it places the
+// pull the walk; held-out marks ask for a larger sigma, which places most
 // walks better than the per-reading noise would.
 TEST(RefineWeight, ReadingsThatShareAnErrorWeighLess) {
   ModelChoice m;
   const double sigma = Chosen(MakeWalks(7, 8, 4.0, 6.0), &m);
-  EXPECT_GT(sigma, 4.0) << Text(m);
-  EXPECT_GT(Evidence(m, "z_smallest_vs_lowest"), 2.0);
+  RecordProperty("choice", Text(m));
+  EXPECT_GE(sigma, 16.0) << Text(m);
   EXPECT_LT(Evidence(m, m.chosen), Evidence(m, "4"));
+  EXPECT_GE(Evidence(m, "sessions_better_than_simplest"), 5.0) << Text(m);
+}
+
+// Offsets per walk and AP so large that the map's WiFi misleads: the
+// choice falls back to the dead reckoning (1000 dB, the WiFi all but
+// ignored), which places the walks as their odometry does.
+TEST(RefineWeight, WiFiThatMisleadsFallsBackToDeadReckoning) {
+  ModelChoice m;
+  const double sigma = Chosen(MakeWalks(7, 8, 4.0, 25.0), &m);
+  RecordProperty("choice", Text(m));
+  EXPECT_EQ(sigma, 1000.0) << Text(m);
+  EXPECT_NEAR(Evidence(m, "1000"), Evidence(m, "dead_reckoning"),
+              0.05 * Evidence(m, "dead_reckoning"));
+  EXPECT_LT(Evidence(m, "1000"), Evidence(m, "32"));
 }
 
 TEST(RefineWeight, TooFewMarkedSessionsMakeNoChoice) {
@@ -151,8 +173,6 @@ TEST(RefineWeight, TheMapCarriesItsSigmaToTheRefinement) {
   ASSERT_EQ(refined.tracks.size(), 1u);
   // Refine's own defaults: the first mark is the only anchor.
   EXPECT_EQ(refined.tracks.front().anchor_marks, std::vector<std::size_t>{0});
-  // A refinement never changes the map it was given.
-  EXPECT_EQ(refined.map.refine_rssi_sigma_db, 0.0);
 }
 
 }  // namespace

@@ -505,6 +505,27 @@ TEST(Cli, RefineWithAFloorPlanKeepsTheWalkInTheCorridors) {
   ASSERT_GT(n, 50u);
   EXPECT_LT(refined, 0.5 * dead) << "mean distance from walkable: refined " << refined / n
                                  << " m, dead reckoning " << dead / n << " m";
+  // Three traces are too few to choose the start by held-out marks: the
+  // lowest cost of all starts, by default; the particles' path alone when
+  // asked, which is then what is kept.
+  EXPECT_EQ(j["keep_start"], "lowest-cost");
+  EXPECT_EQ(j["keep_start_from"], "default");
+  r = Iloc("refine --format ilc --input " + p + "5dd398d327889b0006b76b87.txt --map " +
+               dir.File("m/map.json") + " --floor-plan " + floor + " --out " + dir.File("r2.csv") +
+               " --json --quiet --keep-start particles+plan",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json k = nlohmann::json::parse(r.out);
+  EXPECT_EQ(k["keep_start"], "particles+plan");
+  EXPECT_EQ(k["keep_start_from"], "--keep-start");
+  EXPECT_EQ(k["starts_tried"], 2);
+  EXPECT_EQ(k["start_kept_how"], "particles+plan");
+  r = Iloc("refine --format ilc --input " + p + "5dd398d327889b0006b76b87.txt --map " +
+               dir.File("m/map.json") + " --out " + dir.File("r3.csv") +
+               " --keep-start particles+plan",
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--keep-start"), std::string::npos) << r.err;
   // Particles over the plan, from the trace's first waypoint (track reads
   // sessions: the trace imported first).
   ASSERT_EQ(Iloc("import --format ilc --input " + p + "5dd398d327889b0006b76b87.txt --out " +
@@ -633,7 +654,10 @@ TEST(Cli, BuildMapSetsAsideAWalkThatDoesNotFit) {
 TEST(Cli, BuildMapChoosesTheHeadingDriftAndSaysWhy) {
   testing::TempDir dir("drift");
   const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
-  Result r = Iloc("build-map --input " + data + " --out " + dir.File("auto") + " --json --quiet", dir);
+  // (--refine-weight off: this test is about the drift's choice alone.)
+  Result r = Iloc("build-map --input " + data + " --out " + dir.File("auto") +
+                      " --json --quiet --refine-weight off",
+                  dir);
   ASSERT_EQ(r.code, 0) << r.err;
   nlohmann::json j = nlohmann::json::parse(r.out);
   ASSERT_EQ(j["models"].size(), 1u) << r.out;
@@ -646,11 +670,15 @@ TEST(Cli, BuildMapChoosesTheHeadingDriftAndSaysWhy) {
   EXPECT_EQ(m["chosen"], m["evidence"]["z"].get<double>() > 2.0 ? "on" : "off");
   EXPECT_GE(m["evidence"]["blocks"].get<double>(), 2.0);
   EXPECT_NE(m["criterion"].get<std::string>().find("held-out"), std::string::npos);
-  r = Iloc("build-map --input " + data + " --out " + dir.File("off") + " --json --quiet --heading-drift off", dir);
+  r = Iloc("build-map --input " + data + " --out " + dir.File("off") +
+               " --json --quiet --heading-drift off --refine-weight off",
+           dir);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_TRUE(nlohmann::json::parse(r.out)["models"].empty());
   // Forced on: no choice, and the walks differ from off's.
-  r = Iloc("build-map --input " + data + " --out " + dir.File("on") + " --json --quiet --heading-drift on", dir);
+  r = Iloc("build-map --input " + data + " --out " + dir.File("on") +
+               " --json --quiet --heading-drift on --refine-weight off",
+           dir);
   ASSERT_EQ(r.code, 0) << r.err;
   const nlohmann::json on = nlohmann::json::parse(r.out);
   EXPECT_TRUE(on["models"].empty());

@@ -47,6 +47,11 @@ struct LandmarkMap {
   /// its own). One walk's readings of an AP share the map's error, so they
   /// weigh less than independent readings would.
   double refine_rssi_sigma_db = 0.0;
+  /// kRssi, with a floor plan: which start a refinement with the plan keeps,
+  /// chosen by held-out marks with the sigma: "lowest-cost" (of all starts)
+  /// or "particles+plan" (the particle map matcher's path, refined locally).
+  /// Empty: none recorded.
+  std::string refine_start;
   /// Joint covariance of all landmark coordinates (x1, y1, x2, ...) in `aps`
   /// order; empty when not computed (then the marginals stand alone).
   Eigen::MatrixXd joint_covariance_m2;

@@ -194,11 +194,13 @@ struct MapBuilderOptions {
   double auto_heading_drift_sigma_rad_per_sqrt_m = 1.0 * 3.14159265358979323846 / 180.0;
   double holdout_block_s = 10.0;
   int holdout_folds = 2;
-  /// The RSSI sigma a refinement against this map uses, chosen by
-  /// held-out marks (ChooseRefineRssiSigma, solvers/refine.h: two more map
-  /// solves on halves of the sessions and four refinements of each session
-  /// with two marks or more) and recorded in the map
-  /// (LandmarkMap::refine_rssi_sigma_db, summary.models). RSSI maps only.
+  /// How a refinement against this map weighs its WiFi (the RSSI sigma)
+  /// and, with a floor plan, which start it keeps: chosen by held-out marks
+  /// (ChooseRefineSettings, solvers/refine.h: two more map solves on halves
+  /// of the sessions and a refinement of each session with two marks or
+  /// more per candidate) and recorded in the map
+  /// (LandmarkMap::refine_rssi_sigma_db, refine_start; summary.models).
+  /// RSSI maps only.
   bool choose_refine_rssi_sigma = false;
   bool estimate_step_scale = true;
   double step_scale_sigma = 0.2;  ///< prior around 1
@@ -232,6 +234,16 @@ struct MapBuilderOptions {
   /// (Only with the heading bias estimated and the map held; the scales only
   /// when the step scale is free.)
   std::vector<double> refine_start_scales = {0.85, 1.0, 1.15};
+  /// Instead: the refinement solved from the one global start so named
+  /// (Track::Start::how, e.g. "particles+plan") and that solution kept,
+  /// whatever its cost against the dead reckoning's (empty: the lowest cost
+  /// of all starts). The plan enters the cost only at the nodes, so a path
+  /// that cuts through a wall between two nodes costs no more than one that
+  /// keeps to the corridors: the cost cannot arbitrate between basins that
+  /// the particles, which never cross a wall, can. Without that start (no
+  /// mark, too few steps), or when its solve is not usable, the dead
+  /// reckoning's solve is kept.
+  std::string refine_start_from;
   // --- Landmarks left out ---
   std::size_t min_readings = 5;
   double min_spread_m = 1.0;  ///< smaller principal spread of reading positions

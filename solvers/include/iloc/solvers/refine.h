@@ -15,7 +15,7 @@
 /// readings, hundreds of them outweigh the dead reckoning and pull the walk
 /// (its step scale and heading bias first) to where the map's errors agree.
 /// The sigma that predicts marked positions best is a property of the map
-/// and the venue, so build-map chooses it (ChooseRefineRssiSigma) on its own
+/// and the venue, so build-map chooses it (ChooseRefineSettings) on its own
 /// sessions, by refining half of them against a map of the other half, and
 /// records it in the map (LandmarkMap::refine_rssi_sigma_db).
 
@@ -52,8 +52,10 @@ struct RefineOptions {
   ParticleStartOptions particles;
   /// Use the map's RSSI sigma (LandmarkMap::refine_rssi_sigma_db, chosen by
   /// held-out marks when the map was built) instead of solver.rssi_sigma_db
-  /// when the map has one.
+  /// when the map has one; and, with a floor plan, the map's start
+  /// (LandmarkMap::refine_start) instead of solver.refine_start_from.
   bool use_map_rssi_sigma = true;
+  bool use_map_start = true;
 
   /// False (with *error naming the field) for invalid settings.
   bool IsValid(std::string* error) const;
@@ -61,6 +63,9 @@ struct RefineOptions {
 
 /// The RSSI sigma RefineTrack uses with these options against `map`.
 double RefineRssiSigmaDb(const LandmarkMap& map, const RefineOptions& options);
+/// The start a refinement with a floor plan keeps ("" = the lowest cost of
+/// all starts; MapBuilderOptions::refine_start_from).
+std::string RefineStartFrom(const LandmarkMap& map, const RefineOptions& options);
 
 /// One track smoothed against `map` (BuildMap with the map held and the
 /// readings required; the result holds one refined track). With a floor
@@ -70,9 +75,15 @@ double RefineRssiSigmaDb(const LandmarkMap& map, const RefineOptions& options);
 MapBuildResult RefineTrack(Track track, const LandmarkMap& map, const RefineOptions& options = {});
 
 struct RefineWeightOptions {
-  /// RSSI sigmas tried (dB), from the per-reading noise up to almost no
-  /// weight; fixed before any measurement, not tuned on any file.
-  std::vector<double> candidates_db = {4, 8, 16, 32};
+  /// RSSI sigmas tried (dB): the per-reading noise, doubled three times,
+  /// and 1000 dB, where the WiFi all but drops out and the refinement is
+  /// the dead reckoning through its first mark (the fallback when the map's
+  /// WiFi does not help on this venue).
+  std::vector<double> candidates_db = {4, 8, 16, 32, 1000};
+  /// With a floor plan, each sigma is also tried with the refinement kept
+  /// from the particles' path alone (refine_start "particles+plan") besides
+  /// the lowest cost of all starts.
+  bool try_particle_start = true;
   /// Sessions with at least two marks are split in this many folds (by id,
   /// alternately); each fold is refined against a map of the others.
   int folds = 2;
@@ -80,19 +91,29 @@ struct RefineWeightOptions {
   std::size_t min_sessions = 4;
 };
 
-/// Chooses the RSSI sigma for refinement against a map built from `tracks`
-/// with `build` (its heading drift as chosen; `set_aside` sessions left
-/// out): each fold's sessions are refined from their first mark against a
-/// map of the other sessions, with every candidate sigma (and, with
-/// build.walkable, the floor plan and particle starts, as `iloc refine
-/// --floor-plan` runs), and scored by their mean error at their other marks
-/// (a candidate that fails a walk by the walk's dead reckoning: what its
-/// user is left with). The smallest sigma within one standard error, paired
-/// over sessions, of the lowest mean is chosen. `choice` gets the criterion
-/// and each candidate's mean error (and the dead reckoning's at the same
-/// marks); returns 0 when no choice could be made (choice->chosen says why).
-double ChooseRefineRssiSigma(const std::vector<Track>& tracks, const MapBuilderOptions& build,
-                             const std::vector<std::string>& set_aside,
-                             const RefineWeightOptions& options, ModelChoice* choice);
+/// What ChooseRefineSettings chose (0 / empty: no choice could be made).
+struct RefineChoice {
+  double rssi_sigma_db = 0;
+  std::string start;  ///< with a floor plan: "lowest-cost" or "particles+plan"
+};
+
+/// Chooses how a refinement against a map built from `tracks` with `build`
+/// (its heading drift as chosen; `set_aside` sessions left out) weighs the
+/// map's WiFi and, with build.walkable, which start it keeps: each fold's
+/// sessions are refined from their first mark against a map of the other
+/// sessions, with every candidate (sigma, and with the plan the start
+/// policy; the floor plan and particle starts as `iloc refine --floor-plan`
+/// runs), and scored by their mean error at their other marks (a candidate
+/// that fails a walk by the walk's dead reckoning: what its user is left
+/// with), averaged over the sessions. The lowest average is chosen (a tie:
+/// the smaller sigma, the lowest cost before the particles' start). `choices` gets one
+/// ModelChoice per setting ("refine_rssi_sigma_db", and "refine_start" with
+/// a plan) with the criterion and every candidate's mean error (and the dead
+/// reckoning's at the same marks); when no choice could be made, the result
+/// is empty and their `chosen` says why.
+RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBuilderOptions& build,
+                                  const PriorMap& prior, const std::vector<std::string>& set_aside,
+                                  const RefineWeightOptions& options,
+                                  std::vector<ModelChoice>* choices);
 
 }  // namespace iloc
