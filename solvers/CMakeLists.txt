@@ -16,7 +16,7 @@ target_include_directories(iloc_solvers PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(iloc_solvers PUBLIC iloc::core iloc::factors Ceres::ceres
-  PRIVATE nlohmann_json::nlohmann_json)
+  PRIVATE nlohmann_json::nlohmann_json Threads::Threads)
 iloc_warnings(iloc_solvers)
 
 install(TARGETS iloc_solvers EXPORT ilocTargets

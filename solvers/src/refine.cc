@@ -4,12 +4,16 @@
 #include "iloc/solvers/refine.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <exception>
 #include <limits>
 #include <map>
 #include <set>
 #include <sstream>
 #include <stdexcept>
+#include <mutex>
+#include <thread>
 
 namespace iloc {
 
@@ -66,6 +70,80 @@ MapBuildResult RefineTrack(Track track, const LandmarkMap& map, const RefineOpti
   return BuildMap({track}, o, prior);
 }
 
+namespace {
+
+struct Candidate {
+  double sigma_db;
+  std::string start;  // "" = lowest cost
+  std::string key;
+};
+
+// One held-out session refined with every candidate.
+struct Scored {
+  bool refined = false;       // by one candidate at least
+  std::size_t marks = 0;      // scored (after the anchor)
+  std::vector<double> err;    // mean mark error per candidate
+  std::vector<bool> ok;       // the candidate's refinement was usable
+  double dr_err = 0;          // the dead reckoning's mean mark error
+};
+
+Scored ScoreSession(Track t, const LandmarkMap& map, const std::vector<Candidate>& cand, bool plan,
+                    RefineOptions refine) {
+  const std::size_t nc = cand.size();
+  Scored out;
+  t.fixes.clear();  // iloc refine has fixes only when asked (--fixes)
+  if (plan) {
+    ParticleStartOptions ps = refine.particles;
+    ps.matcher.walkable_sigma_m = refine.solver.walkable_sigma_m;
+    try {
+      AddParticleStarts(*refine.solver.walkable, &map, ps, &t);
+    } catch (const std::invalid_argument&) {
+      // No particle starts: each candidate solves from the dead reckoning.
+    }
+  }
+  std::vector<MapBuildResult> results(nc);
+  out.ok.assign(nc, false);
+  const RefinedTrack* any = nullptr;
+  for (std::size_t c = 0; c < nc; ++c) {
+    refine.solver.rssi_sigma_db = cand[c].sigma_db;
+    refine.solver.refine_start_from = cand[c].start;
+    try {
+      results[c] = RefineTrack(t, map, refine);
+      out.ok[c] = results[c].summary.IsSolutionUsable() && results[c].tracks.size() == 1;
+    } catch (const std::invalid_argument&) {
+      out.ok[c] = false;
+    }
+    if (out.ok[c] && any == nullptr) any = &results[c].tracks.front();
+  }
+  if (any == nullptr) return out;
+  out.refined = true;
+  // Its marks after the first (the anchor). A candidate that did not refine
+  // the walk leaves its user the dead reckoning: scored by it, so a
+  // candidate that fails walks is not flattered by leaving them out.
+  out.err.assign(nc, 0.0);
+  for (std::size_t k = 0; k < t.marks.size(); ++k) {
+    if (std::find(any->anchor_marks.begin(), any->anchor_marks.end(), k) !=
+        any->anchor_marks.end()) {
+      continue;
+    }
+    const TimeNs tm = t.node_t_ns[static_cast<std::size_t>(t.marks[k].node)];
+    const double dr = (any->DeadReckoningAt(tm) - t.marks[k].xy_m).norm();
+    out.dr_err += dr;
+    for (std::size_t c = 0; c < nc; ++c) {
+      out.err[c] +=
+          out.ok[c] ? (results[c].tracks.front().PositionAt(tm) - t.marks[k].xy_m).norm() : dr;
+    }
+    ++out.marks;
+  }
+  if (out.marks > 0) {
+    for (double& e : out.err) e /= static_cast<double>(out.marks);
+    out.dr_err /= static_cast<double>(out.marks);
+  }
+  return out;
+}
+
+}  // namespace
+
 RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBuilderOptions& build,
                                   const PriorMap& prior, const std::vector<std::string>& set_aside,
                                   const RefineWeightOptions& options,
@@ -73,11 +151,6 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
   const bool plan = build.walkable != nullptr;
   // The candidates, simplest first: the smallest sigma, the lowest cost of
   // all starts before the particles' start alone.
-  struct Candidate {
-    double sigma_db;
-    std::string start;  // "" = lowest cost
-    std::string key;
-  };
   std::vector<double> sigmas = options.candidates_db;
   std::sort(sigmas.begin(), sigmas.end());
   std::vector<Candidate> cand;
@@ -175,65 +248,42 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
     }
     if (!fit.summary.IsSolutionUsable()) continue;
     ++maps;
-    for (std::size_t i : test) {
-      Track t = tracks[i];
-      t.fixes.clear();  // iloc refine has fixes only when asked (--fixes)
-      if (plan) {
-        ParticleStartOptions ps = refine.particles;
-        ps.matcher.walkable_sigma_m = refine.solver.walkable_sigma_m;
+    // The fold's sessions, refined by `threads` workers (each solve on one
+    // thread); gathered in order, so the result does not depend on them.
+    const std::vector<std::size_t> order(test.begin(), test.end());
+    std::vector<Scored> scored_sessions(order.size());
+    const std::size_t workers = std::max<std::size_t>(
+        1, std::min<std::size_t>(static_cast<std::size_t>(std::max(1, build.threads)), order.size()));
+    std::atomic<std::size_t> next{0};
+    std::mutex error_mutex;
+    std::exception_ptr error;  // the first a worker met, thrown after all joined
+    auto work = [&] {
+      RefineOptions mine = refine;
+      mine.solver.threads = 1;
+      for (std::size_t j = next++; j < order.size(); j = next++) {
         try {
-          AddParticleStarts(*refine.solver.walkable, &fit.map, ps, &t);
-        } catch (const std::invalid_argument&) {
-          // No particle starts: each candidate solves from the dead reckoning.
+          scored_sessions[j] = ScoreSession(tracks[order[j]], fit.map, cand, plan, mine);
+        } catch (...) {
+          const std::lock_guard<std::mutex> lock(error_mutex);
+          if (!error) error = std::current_exception();
         }
       }
-      std::vector<MapBuildResult> results(nc);
-      std::vector<bool> ok(nc, false);
-      const RefinedTrack* any = nullptr;
-      for (std::size_t c = 0; c < nc; ++c) {
-        refine.solver.rssi_sigma_db = cand[c].sigma_db;
-        refine.solver.refine_start_from = cand[c].start;
-        try {
-          results[c] = RefineTrack(t, fit.map, refine);
-          ok[c] = results[c].summary.IsSolutionUsable() && results[c].tracks.size() == 1;
-        } catch (const std::invalid_argument&) {
-          ok[c] = false;
-        }
-        if (ok[c] && any == nullptr) any = &results[c].tracks.front();
-      }
-      if (any == nullptr) {
+    };
+    std::vector<std::thread> pool;
+    for (std::size_t w = 1; w < workers; ++w) pool.emplace_back(work);
+    work();
+    for (std::thread& th : pool) th.join();
+    if (error) std::rethrow_exception(error);
+    for (const Scored& sc : scored_sessions) {
+      if (!sc.refined) {
         ++failed;  // no candidate refined it: it says nothing about the choice
         continue;
       }
-      // Its marks after the first (the anchor).
-      std::vector<std::size_t> scored;
-      for (std::size_t k = 0; k < t.marks.size(); ++k) {
-        if (std::find(any->anchor_marks.begin(), any->anchor_marks.end(), k) ==
-            any->anchor_marks.end()) {
-          scored.push_back(k);
-        }
-      }
-      if (scored.empty()) continue;
-      // A candidate that did not refine the walk leaves its user the dead
-      // reckoning: scored by it, so a candidate that fails walks is not
-      // flattered by leaving them out.
-      std::vector<double> err(nc, 0.0);
-      double dr_err = 0;
-      for (std::size_t k : scored) {
-        const TimeNs tm = t.node_t_ns[static_cast<std::size_t>(t.marks[k].node)];
-        const double dr = (any->DeadReckoningAt(tm) - t.marks[k].xy_m).norm();
-        dr_err += dr;
-        for (std::size_t c = 0; c < nc; ++c) {
-          err[c] += ok[c] ? (results[c].tracks.front().PositionAt(tm) - t.marks[k].xy_m).norm() : dr;
-        }
-      }
-      for (std::size_t c = 0; c < nc; ++c) {
-        if (!ok[c]) ++candidate_failed[c];
-        err[c] /= static_cast<double>(scored.size());
-      }
-      per_session.push_back(err);
-      dr_average_sum += dr_err / static_cast<double>(scored.size());
-      marks += scored.size();
+      if (sc.marks == 0) continue;
+      for (std::size_t c = 0; c < nc; ++c) candidate_failed[c] += sc.ok[c] ? 0 : 1;
+      per_session.push_back(sc.err);
+      dr_average_sum += sc.dr_err;
+      marks += sc.marks;
     }
   }
   const std::size_t sessions = per_session.size();

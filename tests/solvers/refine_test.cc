@@ -142,6 +142,29 @@ TEST(RefineWeight, WiFiThatMisleadsFallsBackToDeadReckoning) {
   EXPECT_LT(Evidence(m, "1000"), Evidence(m, "32"));
 }
 
+// The held-out sessions are refined by several workers; the choice and
+// its evidence do not depend on how many.
+TEST(RefineWeight, TheSameChoiceOnOneThreadOrTwo) {
+  const std::vector<Track> walks = MakeWalks(7, 8, 4.0, 6.0);
+  std::vector<ModelChoice> one, two;
+  MapBuilderOptions o = Build();
+  const RefineChoice a = ChooseRefineSettings(walks, o, {}, {}, {}, &one);
+  o.threads = 2;
+  const RefineChoice b = ChooseRefineSettings(walks, o, {}, {}, {}, &two);
+  EXPECT_EQ(a.rssi_sigma_db, b.rssi_sigma_db);
+  ASSERT_EQ(one.size(), 1u);
+  ASSERT_EQ(two.size(), 1u);
+  // (Ceres on two threads sums the map's Jacobians in another order: the
+  // errors agree to rounding.)
+  ASSERT_EQ(one[0].evidence.size(), two[0].evidence.size());
+  for (std::size_t i = 0; i < one[0].evidence.size(); ++i) {
+    EXPECT_EQ(one[0].evidence[i].first, two[0].evidence[i].first);
+    EXPECT_NEAR(one[0].evidence[i].second, two[0].evidence[i].second,
+                1e-6 * (1 + std::abs(one[0].evidence[i].second)))
+        << one[0].evidence[i].first;
+  }
+}
+
 TEST(RefineWeight, TooFewMarkedSessionsMakeNoChoice) {
   ModelChoice m;
   EXPECT_EQ(Chosen(MakeWalks(7, 3, 4.0, 0.0), &m), 0.0);
