@@ -1,5 +1,6 @@
 // The library as another C++ program uses it: load the sessions of a folder,
-// build a map with the offline solver, and query it.
+// build a map with the offline solver, query it, and refine one session
+// against it (what `iloc refine` runs).
 //
 //   build_map_example DIR   (DIR holds *.session.jsonl files)
 
@@ -11,6 +12,7 @@
 
 #include <iloc/io/session_io.h>
 #include <iloc/solvers/map_builder.h>
+#include <iloc/solvers/refine.h>
 
 int main(int argc, char** argv) {
   if (argc != 2) {
@@ -35,6 +37,14 @@ int main(int argc, char** argv) {
   std::printf("AP %s at (%.1f, %.1f) m, sigma %.2f m, A %.1f dBm, gamma %.2f\n", ap.id.c_str(),
               found->xy_m.x(), found->xy_m.y(), std::sqrt(found->covariance_m2.trace()),
               found->path_loss.a_dbm, found->path_loss.gamma);
+  // Refine: one session against the map held, from its first mark, with
+  // refine's defaults (and the map's RSSI sigma when it records one).
+  const iloc::MapBuildResult refined = iloc::RefineTrack(tracks.front(), result.map);
+  if (!refined.summary.IsSolutionUsable() || refined.tracks.size() != 1) return 1;
+  const iloc::RefinedTrack& walk = refined.tracks.front();
+  std::printf("refined %s: %zu nodes, step scale %.2f, RSSI sigma %.0f dB\n", walk.id.c_str(),
+              walk.node_xy_m.size(), walk.step_scale,
+              iloc::RefineRssiSigmaDb(result.map, iloc::RefineOptions()));
   std::printf("build_map_example: ok (%zu APs from %zu sessions)\n", result.map.aps.size(),
               tracks.size());
   return 0;
