@@ -399,9 +399,13 @@ int RunBuild(const Args& args, bool refine) {
     refine_options.global_start = args.GetChoice("global-start", {"particles", "off"}) == "particles";
     refine_options.use_map_rssi_sigma = !args.Has("rssi-sigma-db");
     const std::string keep = args.GetChoice("keep-start", {"map", "lowest-cost", "particles+plan"});
-    if (args.Has("keep-start") && !walkable) {
-      throw UsageError("--keep-start chooses between the starts a floor plan gives: it needs "
-                       "--floor-plan");
+    if (keep != "map" && !walkable) {
+      throw UsageError("--keep-start " + keep + " chooses between the starts a floor plan gives: "
+                       "it needs --floor-plan");
+    }
+    if (keep == "particles+plan" && !refine_options.global_start) {
+      throw UsageError("--keep-start particles+plan needs the particles' path: not with "
+                       "--global-start off");
     }
     refine_options.use_map_start = keep == "map";
     options.refine_start_from = keep == "particles+plan" ? keep : "";
@@ -484,15 +488,22 @@ int RunBuild(const Args& args, bool refine) {
   if (refine && prior_map.kind == MeasurementKind::kRssi) {
     // Which sigma weighed the map's WiFi, and where it came from.
     out["rssi_sigma_db"] = RefineRssiSigmaDb(prior_map, refine_options);
-    out["rssi_sigma_from"] = args.Has("rssi-sigma-db")             ? "--rssi-sigma-db"
-                             : prior_map.refine_rssi_sigma_db > 0 ? "map (refine_rssi_sigma_db)"
-                                                                  : "default";
+    const bool applies = MapSettingsApply(prior_map, refine_options);
+    out["rssi_sigma_from"] =
+        args.Has("rssi-sigma-db") ? "--rssi-sigma-db"
+        : applies                 ? "map (refine_rssi_sigma_db)"
+        : prior_map.refine_rssi_sigma_db > 0
+            ? std::string("default (the map's ") + Fmt("%g", prior_map.refine_rssi_sigma_db) +
+                  " dB was chosen for refinements " +
+                  (prior_map.refine_start.empty() ? "without" : "with") + " a floor plan)"
+            : "default";
     if (walkable) {
+      // The policy asked for; start_kept_how says which start was kept.
       const std::string from = RefineStartFrom(prior_map, refine_options);
       out["keep_start"] = from.empty() ? "lowest-cost" : from;
-      out["keep_start_from"] = refine_options.use_map_start && !prior_map.refine_start.empty()
-                                   ? "map (refine_start)"
-                                   : (args.Has("keep-start") ? "--keep-start" : "default");
+      out["keep_start_from"] = refine_options.use_map_start && applies ? "map (refine_start)"
+                               : args.Has("keep-start")                ? "--keep-start"
+                                                                       : "default";
     }
   }
   Score(in, r, &out);

@@ -93,6 +93,10 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
   };
   auto positive = [](double v) { return std::isfinite(v) && v > 0; };
   if (!positive(rssi_sigma_db)) return fail("rssi_sigma_db must be > 0");
+  if (!refine_start_from.empty() && refine_start_from != "particles+plan" &&
+      refine_start_from != "particles+plan+wifi") {
+    return fail("refine_start_from must be empty, 'particles+plan' or 'particles+plan+wifi'");
+  }
   if (!positive(range_sigma_m)) return fail("range_sigma_m must be > 0");
   if (loss != Loss::kNone && !positive(loss_scale)) return fail("loss_scale must be > 0");
   if (!positive(path_loss_a_sigma_db)) return fail("path_loss_a_sigma_db must be > 0");
@@ -860,13 +864,17 @@ double Builder::MultiStartRefinement(const ceres::Solver::Options& so,
       ceres::Solver::Summary sum;
       ceres::Solve(so, problem_.get(), &sum);
       seconds += sum.total_time_in_seconds;
+      res_.summary.starts_tried = 2;
       if (!sum.IsSolutionUsable()) {  // the dead reckoning's solve stays
         SetState(best_state);
+        res_.summary.start_kept = 0;
+        res_.summary.start_kept_how = "dead reckoning";
+        res_.summary.warnings.push_back("the refinement from the start '" + st.how +
+                                        "' was not usable; the dead reckoning's solve is kept");
         return seconds;
       }
       res_.summary.fine = sum;
       res_.summary.final_cost = sum.final_cost;
-      res_.summary.starts_tried = 2;
       res_.summary.start_kept = 1;
       res_.summary.start_kept_how = st.how;
       return seconds;
@@ -1787,21 +1795,28 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
     } catch (const std::exception& e) {
       // An optional step: the map stands without it.
       choices = {{"refine_rssi_sigma_db", std::string("none: ") + e.what(), "", {}}};
+      if (options.walkable != nullptr) {
+        choices.push_back({"refine_start", choices.front().chosen, "", {}});
+      }
+    }
+    // Too few marked sessions is not a fault (a note in models); a choice
+    // that failed on enough of them is.
+    const bool failed = chosen.rssi_sigma_db <= 0 &&
+                        choices.front().chosen.find("session(s) with two marks or more") ==
+                            std::string::npos;
+    if (failed) {
+      r.summary.warnings.push_back("refine settings: no choice could be made (" +
+                                   choices.front().chosen + ")");
     }
     if (chosen.rssi_sigma_db > 0) {
       r.map.refine_rssi_sigma_db = chosen.rssi_sigma_db;
       r.map.refine_start = chosen.start;
     } else if (prior.map != nullptr && prior.map->refine_rssi_sigma_db > 0) {
-      // A night too small to choose keeps what the previous map measured.
+      // A night that could not choose keeps what the previous map measured
+      // (and whether it was measured with a floor plan: refine_start).
       r.map.refine_rssi_sigma_db = prior.map->refine_rssi_sigma_db;
-      r.map.refine_start = options.walkable != nullptr ? prior.map->refine_start : "";
-      for (ModelChoice& m : choices) m.chosen += "; the prior map's kept";
-    } else if (choices.front().chosen.find("session(s) with two marks or more") ==
-               std::string::npos) {
-      // Too few marked sessions is not a fault (a note in models); a choice
-      // that failed on enough of them is.
-      r.summary.warnings.push_back("refine settings: no choice could be made (" +
-                                   choices.front().chosen + "); the map records none");
+      r.map.refine_start = prior.map->refine_start;
+      for (ModelChoice& m : choices) m.chosen += "; the prior map's settings are kept";
     }
     r.summary.models.insert(r.summary.models.end(), choices.begin(), choices.end());
   }

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdio>
 #include <exception>
 #include <limits>
 #include <map>
@@ -33,13 +34,19 @@ bool RefineOptions::IsValid(std::string* error) const {
   return true;
 }
 
+bool MapSettingsApply(const LandmarkMap& map, const RefineOptions& options) {
+  // refine_start is recorded exactly when the choice was made with a plan.
+  return map.refine_rssi_sigma_db > 0 &&
+         map.refine_start.empty() == (options.solver.walkable == nullptr);
+}
+
 double RefineRssiSigmaDb(const LandmarkMap& map, const RefineOptions& options) {
-  return options.use_map_rssi_sigma && map.refine_rssi_sigma_db > 0 ? map.refine_rssi_sigma_db
-                                                                    : options.solver.rssi_sigma_db;
+  return options.use_map_rssi_sigma && MapSettingsApply(map, options) ? map.refine_rssi_sigma_db
+                                                                      : options.solver.rssi_sigma_db;
 }
 
 std::string RefineStartFrom(const LandmarkMap& map, const RefineOptions& options) {
-  if (options.use_map_start && !map.refine_start.empty()) {
+  if (options.use_map_start && MapSettingsApply(map, options)) {
     return map.refine_start == "lowest-cost" ? std::string() : map.refine_start;
   }
   return options.solver.refine_start_from;
@@ -72,6 +79,12 @@ MapBuildResult RefineTrack(Track track, const LandmarkMap& map, const RefineOpti
 
 namespace {
 
+std::string Fmt6(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%.6g", v);
+  return buf;
+}
+
 struct Candidate {
   double sigma_db;
   std::string start;  // "" = lowest cost
@@ -98,7 +111,9 @@ Scored ScoreSession(Track t, const LandmarkMap& map, const std::vector<Candidate
     try {
       AddParticleStarts(*refine.solver.walkable, &map, ps, &t);
     } catch (const std::invalid_argument&) {
-      // No particle starts: each candidate solves from the dead reckoning.
+      // No particle starts (invalid matcher options): each candidate solves
+      // from the dead reckoning's starts, without trying again.
+      refine.global_start = false;
     }
   }
   std::vector<MapBuildResult> results(nc);
@@ -157,7 +172,7 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
   for (double sigma : sigmas) {
     std::ostringstream key;
     key << sigma;
-    cand.push_back({sigma, "", key.str()});
+    cand.push_back({sigma, "", plan ? key.str() + " lowest-cost" : key.str()});
     if (plan && options.try_particle_start) {
       cand.push_back({sigma, "particles+plan", key.str() + " particles+plan"});
     }
@@ -172,8 +187,8 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
                      : "")
             << ", scored per session by the mean error at its other marks (a candidate that "
                "fails a walk scored by its dead reckoning) and averaged over the sessions; "
-               "the lowest average is chosen (a tie: the smaller sigma, the lowest cost before the "
-               "particles' start)";
+               "the lowest average is chosen (a tie: the smaller sigma"
+            << (plan ? ", the lowest cost before the particles' start)" : ")");
   choices->clear();
   choices->push_back({"refine_rssi_sigma_db", "", criterion.str(), {}});
   if (plan) choices->push_back({"refine_start", "", criterion.str(), {}});
@@ -270,7 +285,10 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
       }
     };
     std::vector<std::thread> pool;
-    for (std::size_t w = 1; w < workers; ++w) pool.emplace_back(work);
+    try {
+      for (std::size_t w = 1; w < workers; ++w) pool.emplace_back(work);
+    } catch (...) {  // no thread for it: the others (and this one) do the work
+    }
     work();
     for (std::thread& th : pool) th.join();
     if (error) std::rethrow_exception(error);
@@ -329,15 +347,19 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
   for (std::size_t c = 0; c < nc; ++c) {
     evidence.push_back({"failed " + cand[c].key, static_cast<double>(candidate_failed[c])});
   }
-  // Against the simplest: the paired z, and the sessions the choice placed better.
-  evidence.push_back({"z_simplest_vs_chosen", z_against_chosen(0)});
-  evidence.push_back({"sessions_better_than_simplest", static_cast<double>(better)});
+  // Against the smallest sigma (the per-reading noise): the paired z of its
+  // excess error over the choice's, and the sessions the choice placed better.
+  evidence.push_back({"z_smallest_sigma_vs_chosen", z_against_chosen(0)});
+  evidence.push_back({"sessions_better_than_smallest_sigma", static_cast<double>(better)});
   evidence.push_back({"sessions", static_cast<double>(sessions)});
   evidence.push_back({"marks", static_cast<double>(marks)});
   evidence.push_back({"sessions_not_refined", static_cast<double>(failed)});
   RefineChoice r;
   r.rssi_sigma_db = cand[chosen].sigma_db;
   if (plan) r.start = cand[chosen].start.empty() ? "lowest-cost" : cand[chosen].start;
+  // Six significant digits: the fold maps' Ceres sums differ in the last
+  // bits between runs on several threads, and a rerun writes the same file.
+  for (auto& [key, v] : evidence) v = std::stod(Fmt6(v));
   for (ModelChoice& m : *choices) m.evidence = evidence;
   std::ostringstream text;
   text << r.rssi_sigma_db;

@@ -3,6 +3,8 @@
 
 #include "iloc/solvers/refine.h"
 
+#include "iloc/io/floor_plan.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -126,7 +128,7 @@ TEST(RefineWeight, ReadingsThatShareAnErrorWeighLess) {
   RecordProperty("choice", Text(m));
   EXPECT_GE(sigma, 16.0) << Text(m);
   EXPECT_LT(Evidence(m, m.chosen), Evidence(m, "4"));
-  EXPECT_GE(Evidence(m, "sessions_better_than_simplest"), 5.0) << Text(m);
+  EXPECT_GE(Evidence(m, "sessions_better_than_smallest_sigma"), 5.0) << Text(m);
 }
 
 // Offsets per walk and AP so large that the map's WiFi misleads: the
@@ -163,6 +165,57 @@ TEST(RefineWeight, TheSameChoiceOnOneThreadOrTwo) {
                 1e-6 * (1 + std::abs(one[0].evidence[i].second)))
         << one[0].evidence[i].first;
   }
+}
+
+// With a floor plan the start policy is chosen with the sigma, over ten
+// candidates, on two threads; what the map records applies only to
+// refinements with a plan, as it was measured.
+TEST(RefineWeight, WithAFloorPlanTheStartIsChosenTooAndAppliesWithAPlanOnly) {
+  FloorPlan room;
+  room.width_m = 32;
+  room.height_m = 22;
+  room.outline = {Polygon{Ring{{-1, -1}, {31, -1}, {31, 21}, {-1, 21}}}};
+  const WalkableGrid grid(room, 0.25, 5.0);
+  MapBuilderOptions o = Build();
+  o.walkable = &grid;
+  o.threads = 2;
+  std::vector<ModelChoice> choices;
+  const RefineChoice r = ChooseRefineSettings(MakeWalks(7, 8, 4.0, 6.0), o, {}, {}, {}, &choices);
+  ASSERT_EQ(choices.size(), 2u);
+  EXPECT_EQ(choices[0].model, "refine_rssi_sigma_db");
+  EXPECT_EQ(choices[1].model, "refine_start");
+  ASSERT_GT(r.rssi_sigma_db, 0) << choices[0].chosen;
+  EXPECT_TRUE(r.start == "lowest-cost" || r.start == "particles+plan") << r.start;
+  EXPECT_EQ(choices[1].chosen, r.start);
+  for (const char* key : {"4 lowest-cost", "4 particles+plan", "1000 lowest-cost",
+                          "1000 particles+plan"}) {
+    Evidence(choices[0], key);  // present
+  }
+  // The candidate chosen has the lowest average.
+  const std::string chosen_key = choices[0].chosen + " " + r.start;
+  for (const auto& [k, v] : choices[0].evidence) {
+    if (k.find("lowest-cost") != std::string::npos || k.find("particles+plan") != std::string::npos) {
+      if (k.rfind("failed", 0) == 0) continue;
+      EXPECT_LE(Evidence(choices[0], chosen_key), v) << k;
+    }
+  }
+  LandmarkMap map;
+  map.refine_rssi_sigma_db = 16;
+  map.refine_start = "particles+plan";
+  RefineOptions with_plan, without;
+  with_plan.solver.walkable = &grid;
+  EXPECT_TRUE(MapSettingsApply(map, with_plan));
+  EXPECT_EQ(RefineRssiSigmaDb(map, with_plan), 16.0);
+  EXPECT_EQ(RefineStartFrom(map, with_plan), "particles+plan");
+  EXPECT_FALSE(MapSettingsApply(map, without));
+  EXPECT_EQ(RefineRssiSigmaDb(map, without), without.solver.rssi_sigma_db);
+  // Chosen without a plan: the reverse; "lowest-cost" is the empty policy.
+  map.refine_start.clear();
+  EXPECT_TRUE(MapSettingsApply(map, without));
+  EXPECT_FALSE(MapSettingsApply(map, with_plan));
+  EXPECT_EQ(RefineStartFrom(map, with_plan), "");
+  map.refine_start = "lowest-cost";
+  EXPECT_EQ(RefineStartFrom(map, with_plan), "");
 }
 
 TEST(RefineWeight, TooFewMarkedSessionsMakeNoChoice) {

@@ -241,8 +241,9 @@ struct MapBuilderOptions {
   /// that cuts through a wall between two nodes costs no more than one that
   /// keeps to the corridors: the cost cannot arbitrate between basins that
   /// the particles, which never cross a wall, can. Without that start (no
-  /// mark, too few steps), or when its solve is not usable, the dead
-  /// reckoning's solve is kept.
+  /// mark, too few steps, no global start run), the lowest cost of the
+  /// other starts, as when empty; when its solve is not usable, the dead
+  /// reckoning's solve (a warning). summary.start_kept_how says which.
   std::string refine_start_from;
   // --- Landmarks left out ---
   std::size_t min_readings = 5;

@@ -52,7 +52,8 @@ struct RefineOptions {
   ParticleStartOptions particles;
   /// Use the map's RSSI sigma (LandmarkMap::refine_rssi_sigma_db, chosen by
   /// held-out marks when the map was built) instead of solver.rssi_sigma_db
-  /// when the map has one; and, with a floor plan, the map's start
+  /// when the map has one chosen as this refinement runs (with a floor plan
+  /// or without: MapSettingsApply); and, with a floor plan, the map's start
   /// (LandmarkMap::refine_start) instead of solver.refine_start_from.
   bool use_map_rssi_sigma = true;
   bool use_map_start = true;
@@ -61,6 +62,10 @@ struct RefineOptions {
   bool IsValid(std::string* error) const;
 };
 
+/// Whether the map's recorded refine settings apply to a refinement with
+/// these options: they were chosen with a floor plan (refine_start is then
+/// recorded) or without, and apply only to refinements alike.
+bool MapSettingsApply(const LandmarkMap& map, const RefineOptions& options);
 /// The RSSI sigma RefineTrack uses with these options against `map`.
 double RefineRssiSigmaDb(const LandmarkMap& map, const RefineOptions& options);
 /// The start a refinement with a floor plan keeps ("" = the lowest cost of
