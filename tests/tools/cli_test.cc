@@ -472,10 +472,14 @@ TEST(Cli, RefineWithAFloorPlanKeepsTheWalkInTheCorridors) {
                   dir);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_GT(nlohmann::json::parse(r.out)["walkable_residuals"].get<int>(), 0);
-  r = Iloc("refine --format ilc --input " + p + "5dd398d327889b0006b76b87.txt --map " +
-               dir.File("m/map.json") + " --floor-plan " + floor + " --out " + dir.File("r.csv") +
-               " --json",
-           dir);
+  // The fourth trace refined against the map with the plan (extra flags).
+  auto refine = [&](const std::string& csv, const std::string& extra) {
+    return Iloc("refine --format ilc --input " + p + "5dd398d327889b0006b76b87.txt --map " +
+                    dir.File("m/map.json") + " --floor-plan " + floor + " --out " + dir.File(csv) +
+                    " --json" + extra,
+                dir);
+  };
+  r = refine("r.csv", "");
   ASSERT_EQ(r.code, 0) << r.err;
   const nlohmann::json j = nlohmann::json::parse(r.out);
   // 7 heading biases x 3 step scales, and the particles' two paths (over
@@ -510,10 +514,7 @@ TEST(Cli, RefineWithAFloorPlanKeepsTheWalkInTheCorridors) {
   // asked, which is then what is kept.
   EXPECT_EQ(j["keep_start"], "lowest-cost");
   EXPECT_EQ(j["keep_start_from"], "default");
-  r = Iloc("refine --format ilc --input " + p + "5dd398d327889b0006b76b87.txt --map " +
-               dir.File("m/map.json") + " --floor-plan " + floor + " --out " + dir.File("r2.csv") +
-               " --json --quiet --keep-start particles+plan",
-           dir);
+  r = refine("r2.csv", " --quiet --keep-start particles+plan");
   ASSERT_EQ(r.code, 0) << r.err;
   const nlohmann::json k = nlohmann::json::parse(r.out);
   EXPECT_EQ(k["keep_start"], "particles+plan");
