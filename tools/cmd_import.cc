@@ -2,6 +2,7 @@
 
 #include <filesystem>
 #include <iostream>
+#include <map>
 
 #include "commands.h"
 #include "iloc/io/ilc_reader.h"
@@ -23,15 +24,33 @@ int RunImport(const Args& args) {
     const std::vector<std::string> found = FindIlcTraces(input);
     traces.insert(traces.end(), found.begin(), found.end());
   }
-  EnsureDirectory(out_dir);
+  // All or nothing: every trace is read and checked before any is written,
+  // so a bad one (or a duplicate id) leaves the output folder as it was
+  // (not even created). Then each is read again and written atomically
+  // (one trace in memory at a time); only a write error (a full disk) can
+  // then stop the import, after complete files.
   IlcImportStats stats;
+  std::map<std::string, std::string> ids;  // session id -> the trace that gave it
+  {
+    Progress check(args, "check", traces.size());
+    for (const std::string& trace : traces) {
+      check.Step(fs::path(trace).filename().string());
+      const Session session = ReadIlcTrace(trace, options, &stats);
+      const auto [it, fresh] = ids.emplace(session.id, trace);
+      if (!fresh) {
+        throw UsageError(trace + ": its session id '" + session.id + "' is also that of " +
+                         it->second + ": both would be written to " + session.id + kSessionSuffix);
+      }
+    }
+    check.Done();
+  }
+  EnsureDirectory(out_dir);
   nlohmann::json files = nlohmann::json::array();
   Progress progress(args, "import", traces.size());
   for (const std::string& trace : traces) {
     progress.Step(fs::path(trace).filename().string());
-    // Each trace is read whole, then written atomically: an error leaves the
-    // traces before it complete and nothing half-written.
-    Session session = ReadIlcTrace(trace, options, &stats);
+    IlcImportStats again;  // counted in the check
+    Session session = ReadIlcTrace(trace, options, &again);
     const std::string out =
         (fs::path(out_dir) / (session.id + kSessionSuffix)).string();
     WriteSession(out, session);
@@ -95,7 +114,9 @@ Command MakeImportCommand() {
       "recursively) and writes one iloc.session/1 file per trace,\n"
       "OUT/<trace id>.session.jsonl. Lines are sorted by time; line types\n"
       "that are not imported are counted and skipped; a malformed line is an\n"
-      "error naming the file and line (or skipped with --skip-malformed).";
+      "error naming the file and line (or skipped with --skip-malformed).\n"
+      "All or nothing: every trace is checked before any is written, so one bad\n"
+      "trace (or two with one id) writes nothing.";
   c.flags = {
       {"format", "FORMAT", "input format: ilc", "ilc"},
       {"input", "PATH", "ILC path file(s) or directories", "", true, true},

@@ -164,6 +164,37 @@ TEST(Cli, ImportIlcWritesSessionsAndSummary) {
   r = Iloc("import --format ilc --input " + dir.File("nope") + " --out " + dir.File("o3"), dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("no such file"), std::string::npos) << r.err;
+
+  // All or nothing: a good trace and a bad one write nothing, not even the
+  // folder; with --skip-malformed an empty trace still fails the lot.
+  r = Iloc("import --format ilc --input " + dir.File("in/t1.txt") + " " + dir.File("bad.txt") +
+               " --out " + dir.File("o4"),
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("bad.txt:9"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir.File("o4")));
+  testing::WriteText(dir.File("empty.txt"), "");
+  r = Iloc("import --format ilc --skip-malformed --quiet --input " + dir.File("bad.txt") + " " +
+               dir.File("empty.txt") + " --out " + dir.File("o5"),
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("empty.txt"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir.File("o5/bad.session.jsonl")));
+  // Two traces with one id would overwrite each other: refused, nothing written.
+  std::filesystem::create_directories(dir.path() / "again");
+  testing::WriteText(dir.File("again/t1.txt"), kTrace);
+  r = Iloc("import --format ilc --input " + dir.File("in/t1.txt") + " " + dir.File("again/t1.txt") +
+               " --out " + dir.File("o6"),
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("session id 't1'"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir.File("o6")));
+  // An existing folder keeps what it had.
+  r = Iloc("import --format ilc --input " + dir.File("in/t2.txt") + " " + dir.File("bad.txt") +
+               " --out " + dir.File("out"),
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_TRUE(std::filesystem::exists(dir.File("out/t1.session.jsonl")));
 }
 
 }  // namespace
