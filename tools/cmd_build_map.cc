@@ -337,9 +337,23 @@ class SolveProgress : public ceres::IterationCallback {
 
 int RunBuild(const Args& args, bool refine) {
   const bool plaza = args.Get("format") == "plaza";
+  // A folder this run creates goes again if the run writes nothing into it
+  // (destroyed after the lock, whose file goes first): a failed build leaves
+  // no empty folder behind.
+  struct RemoveIfLeftEmpty {
+    std::string dir;
+    ~RemoveIfLeftEmpty() {
+      std::error_code ec;
+      if (!dir.empty() && std::filesystem::is_empty(dir, ec) && !ec) {
+        std::filesystem::remove(dir, ec);
+      }
+    }
+  } created;
   // One run at a time writes an output folder.
   std::unique_ptr<OutputLock> lock;
   if (!refine) {
+    std::error_code ec;
+    if (!std::filesystem::exists(args.Get("out"), ec)) created.dir = args.Get("out");
     EnsureDirectory(args.Get("out"));
     lock = std::make_unique<OutputLock>(args.Get("out"));
   }

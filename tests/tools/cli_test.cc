@@ -1233,6 +1233,20 @@ TEST(Cli, BuildMapRefusesWhatItCannotSolve) {
   EXPECT_FALSE(j["usable"].get<bool>());
   EXPECT_FALSE(j["warnings"].empty());
   EXPECT_FALSE(std::filesystem::exists(dir.File("m2/map.json")));
+  // The folder it created is gone again (no empty folder left behind); one
+  // that was there before stays, empty as it was.
+  EXPECT_FALSE(std::filesystem::exists(dir.File("m2")));
+  std::filesystem::create_directories(dir.path() / "m3");
+  r = Iloc("build-map --input " + data + "/corridor-walker-1.session.jsonl --anchors first "
+               "--a-dbm -80 --a-sigma-db 0.5 --device-offset-sigma-db 0.5 --json --quiet --out " +
+               dir.File("m3"),
+           dir);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_TRUE(std::filesystem::is_directory(dir.File("m3")));
+  // An input error too.
+  r = Iloc("build-map --input " + dir.File("nowhere") + " --out " + dir.File("m4"), dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_FALSE(std::filesystem::exists(dir.File("m4")));
 }
 
 TEST(Cli, BuildMapOnPlaza1EstimatesTheRangeCalibration) {
