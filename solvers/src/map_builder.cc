@@ -852,15 +852,19 @@ double Builder::MultiStartRefinement(const ceres::Solver::Options& so,
       kept_how = how;
     }
   };
+  // The state before the first solve, the walk placed on a global start.
+  auto place_on = [&](const Track::Start& st) {
+    SetState(start_state);
+    for (std::size_t k = 0; k < init.size(); ++k) nodes_[0][k] = {st.node_xy_m[k].x(), st.node_xy_m[k].y()};
+    session_[0] = {st.heading_bias_radians, scale_free_[0] ? st.step_scale : 1.0};
+    std::fill(drift_[0].begin(), drift_[0].end(), 0.0);
+  };
   // One global start named by the options: solved from it alone and kept
   // (the cost does not arbitrate between basins; see refine_start_from).
   if (!o_.refine_start_from.empty()) {
     for (const Track::Start& st : t.starts) {
       if (st.how != o_.refine_start_from || st.node_xy_m.size() != init.size()) continue;
-      SetState(start_state);
-      for (std::size_t k = 0; k < init.size(); ++k) nodes_[0][k] = {st.node_xy_m[k].x(), st.node_xy_m[k].y()};
-      session_[0] = {st.heading_bias_radians, scale_free_[0] ? st.step_scale : 1.0};
-      std::fill(drift_[0].begin(), drift_[0].end(), 0.0);
+      place_on(st);
       ceres::Solver::Summary sum;
       ceres::Solve(so, problem_.get(), &sum);
       seconds += sum.total_time_in_seconds;
@@ -902,10 +906,7 @@ double Builder::MultiStartRefinement(const ceres::Solver::Options& so,
   // Global starts (particles over the plan): each solved the same way.
   for (const Track::Start& st : t.starts) {
     if (st.node_xy_m.size() != init.size()) continue;
-    SetState(start_state);
-    for (std::size_t k = 0; k < init.size(); ++k) nodes_[0][k] = {st.node_xy_m[k].x(), st.node_xy_m[k].y()};
-    session_[0] = {st.heading_bias_radians, scale_free_[0] ? st.step_scale : 1.0};
-    std::fill(drift_[0].begin(), drift_[0].end(), 0.0);
+    place_on(st);
     solve_from_here(st.how);
   }
   SetState(best_state);

@@ -8,12 +8,10 @@
 #include <cmath>
 #include <cstdio>
 #include <exception>
-#include <limits>
-#include <map>
 #include <set>
 #include <sstream>
-#include <stdexcept>
 #include <mutex>
+#include <stdexcept>
 #include <thread>
 
 namespace iloc {
@@ -52,6 +50,18 @@ std::string RefineStartFrom(const LandmarkMap& map, const RefineOptions& options
   return options.solver.refine_start_from;
 }
 
+namespace {
+
+// The particle map matcher's paths as starts (RefineOptions::global_start),
+// its walkable sigma the solver's.
+void AddGlobalStarts(const RefineOptions& options, const LandmarkMap& map, Track* track) {
+  ParticleStartOptions ps = options.particles;
+  ps.matcher.walkable_sigma_m = options.solver.walkable_sigma_m;
+  AddParticleStarts(*options.solver.walkable, &map, ps, track);
+}
+
+}  // namespace
+
 MapBuildResult RefineTrack(Track track, const LandmarkMap& map, const RefineOptions& options) {
   std::string error;
   if (!options.IsValid(&error)) throw std::invalid_argument(error);
@@ -70,9 +80,7 @@ MapBuildResult RefineTrack(Track track, const LandmarkMap& map, const RefineOpti
   prior.max_ap_sigma_m = options.max_ap_sigma_m;
   // Global, then local: the particles' paths as further starts.
   if (options.global_start && o.walkable != nullptr && options.hold_map && track.starts.empty()) {
-    ParticleStartOptions ps = options.particles;
-    ps.matcher.walkable_sigma_m = o.walkable_sigma_m;
-    AddParticleStarts(*o.walkable, &map, ps, &track);
+    AddGlobalStarts(options, map, &track);
   }
   return BuildMap({track}, o, prior);
 }
@@ -106,10 +114,9 @@ Scored ScoreSession(Track t, const LandmarkMap& map, const std::vector<Candidate
   Scored out;
   t.fixes.clear();  // iloc refine has fixes only when asked (--fixes)
   if (plan) {
-    ParticleStartOptions ps = refine.particles;
-    ps.matcher.walkable_sigma_m = refine.solver.walkable_sigma_m;
+    // Once for all candidates (RefineTrack adds none to a track that has them).
     try {
-      AddParticleStarts(*refine.solver.walkable, &map, ps, &t);
+      AddGlobalStarts(refine, map, &t);
     } catch (const std::invalid_argument&) {
       // No particle starts (invalid matcher options): each candidate solves
       // from the dead reckoning's starts, without trying again.
