@@ -11,10 +11,13 @@ ILOC := $(BUILD)/bin/iloc
 DEMO_OUT ?= $(BUILD)/demo
 
 # Everything the build, the tests and the benchmarks need (Debian 12);
-# chromium (and a font) only for the test that opens the HTML report.
+# chromium (and a font) only for the test that opens the HTML report;
+# munge and Slurm only for the test that runs a plan as a job array
+# (tests/cluster/; it starts and stops its own daemons).
 DEB_PACKAGES := cmake make g++ pkg-config libceres-dev libeigen3-dev \
   libsuitesparse-dev libgoogle-glog-dev libgflags-dev nlohmann-json3-dev \
-  libgtest-dev libgmock-dev libbenchmark-dev chromium fonts-dejavu-core
+  libgtest-dev libgmock-dev libbenchmark-dev chromium fonts-dejavu-core \
+  munge slurmctld slurmd slurm-client
 
 .PHONY: all deps configure build test demo bench install format clean
 

@@ -45,6 +45,15 @@ add_test(NAME report_renders_in_chromium
     ${PROJECT_SOURCE_DIR}/data/corridor ${CMAKE_CURRENT_BINARY_DIR}/report_render_work)
 set_tests_properties(report_renders_in_chromium PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
 
+# `iloc plan` as Slurm job arrays on a one-node cluster started on localhost
+# (munged, slurmctld, slurmd; docs/scaling-out.md): the same bytes as a
+# serial run. Skipped when Slurm or MUNGE is not installed.
+add_test(NAME plan_runs_as_slurm_job_array
+  COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/cluster/slurm_array_test.sh $<TARGET_FILE:iloc>
+    ${PROJECT_SOURCE_DIR})
+set_tests_properties(plan_runs_as_slurm_job_array PROPERTIES
+  SKIP_RETURN_CODE 77 TIMEOUT 600 LABELS cluster)
+
 # A separate project links the installed package (find_package(iloc)).
 add_test(NAME consumer_build_against_install
   COMMAND ${CMAKE_COMMAND}
