@@ -229,7 +229,10 @@ void Score(const Inputs& in, const MapBuildResult& r, nlohmann::json* out) {
 nlohmann::json SummaryJson(const MapBuildResult& r) {
   const MapBuildSummary& s = r.summary;
   nlohmann::json j = {{"sessions", s.sessions},
-                      {"aps", s.aps},
+                      // One count of the map's APs, the same as map.json's
+                      // and the report's; the solve's (placed or not) apart.
+                      {"aps", r.map.aps.size()},
+                      {"aps_solved", s.aps},
                       {"poses", s.poses},
                       {"residuals", s.residuals},
                       {"radio_residuals", s.rssi_residuals},

@@ -890,7 +890,8 @@ std::string SummaryHtml(const Data& d, const std::string& dir) {
   num("similarity_scale", "%.4f", "scale of that alignment (truth / estimate)");
   num("mark_error_mean_m", "%.2f", "error at scored marks, mean (m)");
   num("dr_mark_error_mean_m", "%.2f", "dead reckoning at scored marks, mean (m)");
-  num("aps_dropped", "%.0f", "landmarks left out");
+  num("aps_solved", "%.0f", "landmarks in the solve (those the data did not place are left out)");
+  num("aps_dropped", "%.0f", "landmarks left out (too few readings, too little spread, or not placed)");
   if (s.contains("gauge") && s["gauge"].is_string()) row("gauge", s["gauge"].get<std::string>());
   if (s.contains("usable") && s["usable"].is_boolean()) {
     row("usable", s["usable"].get<bool>() ? "yes" : "NO");

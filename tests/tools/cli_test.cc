@@ -502,7 +502,19 @@ TEST(Cli, RefineWithAFloorPlanKeepsTheWalkInTheCorridors) {
                       dir.File("m") + " --floor-plan " + floor + " --quiet --json",
                   dir);
   ASSERT_EQ(r.code, 0) << r.err;
-  EXPECT_GT(nlohmann::json::parse(r.out)["walkable_residuals"].get<int>(), 0);
+  const nlohmann::json built = nlohmann::json::parse(r.out);
+  EXPECT_GT(built["walkable_residuals"].get<int>(), 0);
+  // One count of the map's APs (issue 18): the summary's, map.json's and
+  // the report's agree; the solve's holds those the data did not place too.
+  const std::size_t in_map =
+      nlohmann::json::parse(testing::ReadText(dir.File("m/map.json")))["landmarks"].size();
+  EXPECT_EQ(built["aps"].get<std::size_t>(), in_map);
+  EXPECT_GT(built["aps_unplaced"].get<std::size_t>(), 0u);  // so the counts differ here
+  EXPECT_EQ(built["aps_solved"].get<std::size_t>(),
+            in_map + built["aps_unplaced"].get<std::size_t>());
+  EXPECT_NE(testing::ReadText(dir.File("m/report.html"))
+                .find("<th>landmarks</th><td>" + std::to_string(in_map) + " WiFi APs</td>"),
+            std::string::npos);
   // The fourth trace refined against the map with the plan (extra flags).
   auto refine = [&](const std::string& csv, const std::string& extra) {
     return Iloc("refine --format ilc --input " + p + "5dd398d327889b0006b76b87.txt --map " +
