@@ -46,6 +46,7 @@ int RunImport(const Args& args) {
   }
   EnsureDirectory(out_dir);
   nlohmann::json files = nlohmann::json::array();
+  nlohmann::json warnings = nlohmann::json::array();  // valid, but odd (SessionWarnings)
   Progress progress(args, "import", traces.size());
   for (const std::string& trace : traces) {
     progress.Step(fs::path(trace).filename().string());
@@ -55,6 +56,10 @@ int RunImport(const Args& args) {
         (fs::path(out_dir) / (session.id + kSessionSuffix)).string();
     WriteSession(out, session);
     files.push_back(out);
+    for (const std::string& w : SessionWarnings(session)) {
+      std::cerr << "iloc import: warning: " << trace << ": " << w << "\n";
+      warnings.push_back(trace + ": " + w);
+    }
   }
   progress.Done();
   for (const std::string& f : stats.unterminated_files) {
@@ -80,7 +85,8 @@ int RunImport(const Args& args) {
                {"out_of_order_lines", stats.out_of_order_lines},
                {"unterminated_files", stats.unterminated_files},
                {"out", out_dir},
-               {"files", files}});
+               {"files", files},
+               {"warnings", warnings}});
     return 0;
   }
   std::cout << "imported " << stats.traces << " trace(s) into " << out_dir

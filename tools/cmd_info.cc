@@ -30,10 +30,8 @@ int RunInfo(const Args& args) {
     }
     all_bssids.insert(bssids.begin(), bssids.end());
     const double dur = NsToSeconds(s.EndTime() - s.StartTime());
-    const double imu_hz =
-        s.imu.size() > 1
-            ? (s.imu.size() - 1) / NsToSeconds(s.imu.back().t_ns - s.imu.front().t_ns)
-            : 0.0;
+    // From the median interval: a gap or a clock jump does not hide it.
+    const double imu_hz = ImuRateHz(s);
     imu += s.imu.size();
     scans += s.scans.size();
     readings += s.NumReadings();

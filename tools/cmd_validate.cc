@@ -15,16 +15,22 @@ int RunValidate(const Args& args) {
     // ReadSession throws ParseError "file:line: what"; main prints it and
     // exits 1, so the first bad file ends the run.
     const Session s = ReadSession(file);
+    // Valid, but odd: said, not refused (exit 0).
+    const std::vector<std::string> warnings = SessionWarnings(s);
     report.push_back({{"file", file},
                       {"id", s.id},
                       {"imu_samples", s.imu.size()},
                       {"scans", s.scans.size()},
                       {"readings", s.NumReadings()},
-                      {"marks", s.marks.size()}});
+                      {"marks", s.marks.size()},
+                      {"warnings", warnings}});
+    for (const std::string& w : warnings) std::cerr << file << ": warning: " << w << "\n";
     if (!args.Flag("json")) {
       std::cout << file << ": ok (" << kSessionFormat << ", " << s.imu.size()
                 << " imu, " << s.scans.size() << " scans, " << s.NumReadings()
-                << " readings, " << s.marks.size() << " marks)\n";
+                << " readings, " << s.marks.size() << " marks"
+                << (warnings.empty() ? "" : ", " + std::to_string(warnings.size()) + " warning(s)")
+                << ")\n";
     }
   }
   if (args.Flag("json")) PrintJson({{"valid", true}, {"files", report}});
@@ -40,7 +46,9 @@ Command MakeValidateCommand() {
   c.usage =
       "Reads each session file with every rule of iloc.session/1\n"
       "(docs/session-format.md). Exit 0 when all are valid; otherwise exit 1\n"
-      "with 'file:line: what' on stderr.";
+      "with 'file:line: what' on stderr. A valid session that looks wrong (a\n"
+      "gap of minutes or days in its IMU or scans, a mark outside the IMU's\n"
+      "time span) gets 'file: warning: what' on stderr, and exit 0.";
   c.flags = {{"input", "PATH", "session file(s) or directories", "", true, true}};
   c.run = RunValidate;
   return c;

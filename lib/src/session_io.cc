@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <limits>
 #include <ostream>
@@ -597,6 +598,73 @@ void WriteSession(const std::string& path, const Session& session) {
   ValidateSession(session);
   WriteFileAtomically(path,
                       [&](std::ostream& out) { WriteSession(out, session); });
+}
+
+namespace {
+
+// The median of the positive intervals between consecutive times (ns).
+double MedianIntervalNs(const std::vector<TimeNs>& t) {
+  std::vector<TimeNs> d;
+  d.reserve(t.size());
+  for (std::size_t i = 1; i < t.size(); ++i) {
+    if (t[i] > t[i - 1]) d.push_back(t[i] - t[i - 1]);
+  }
+  if (d.empty()) return 0;
+  std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+  return static_cast<double>(d[d.size() / 2]);
+}
+
+std::string Seconds(double s, const char* format = "%.1f s") {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, format, s);
+  return buf;
+}
+
+}  // namespace
+
+double ImuRateHz(const Session& session) {
+  std::vector<TimeNs> t;
+  t.reserve(session.imu.size());
+  for (const ImuSample& s : session.imu) t.push_back(s.t_ns);
+  const double median = MedianIntervalNs(t);
+  return median > 0 ? 1e9 / median : 0.0;
+}
+
+std::vector<std::string> SessionWarnings(const Session& session) {
+  std::vector<std::string> w;
+  const TimeNs t0 = session.StartTime();
+  auto at = [&](TimeNs t) { return Seconds(NsToSeconds(t - t0)); };
+  // The largest gap of a stream, when it is out of all proportion.
+  auto gap = [&](const std::vector<TimeNs>& t, const char* what, double min_s, double ratio) {
+    if (t.size() < 2) return;
+    const double median = MedianIntervalNs(t);
+    std::size_t worst = 1;
+    for (std::size_t i = 2; i < t.size(); ++i) {
+      if (t[i] - t[i - 1] > t[worst] - t[worst - 1]) worst = i;
+    }
+    const double g = NsToSeconds(t[worst] - t[worst - 1]);
+    if (g > min_s && g * 1e9 > ratio * median) {
+      w.push_back(std::string(what) + ": a gap of " + Seconds(g) + " after " + at(t[worst - 1]) +
+                  " (the median interval is " + Seconds(median * 1e-9, "%.3g s") +
+                  "): two recordings joined, or a clock that jumped?");
+    }
+  };
+  std::vector<TimeNs> imu, scans;
+  for (const ImuSample& s : session.imu) imu.push_back(s.t_ns);
+  for (const WifiScan& s : session.scans) scans.push_back(s.t_ns);
+  gap(imu, "imu", 60.0, 1000.0);
+  gap(scans, "scans", 600.0, 0.0);
+  if (!imu.empty()) {
+    for (std::size_t i = 0; i < session.marks.size(); ++i) {
+      const TimeNs t = session.marks[i].t_ns;
+      if (t < imu.front() - 1000000000LL || t > imu.back() + 1000000000LL) {
+        w.push_back("marks[" + std::to_string(i) + "] at " + at(t) +
+                    " lies outside the IMU's time span (" + at(imu.front()) + " to " +
+                    at(imu.back()) + "): no dead reckoning reaches it");
+      }
+    }
+  }
+  return w;
 }
 
 }  // namespace iloc

@@ -110,6 +110,43 @@ TEST(Cli, SimulateThenValidateThenInfo) {
   EXPECT_NE(r.err.find(file + ":3: field 't_ns'"), std::string::npos) << r.err;
 }
 
+// A session that passes every format rule but whose clock jumps ten days
+// halfway (issue 18): validate and import say so (exit 0), and info's IMU
+// rate is not 0 Hz. The untouched session gets no warning.
+TEST(Cli, ValidateWarnsOfATimeJumpAndInfoKeepsTheImuRate) {
+  testing::TempDir dir("jump");
+  const std::string src = std::string(ILOC_TEST_DATA_DIR) + "/corridor/corridor-walker-1.session.jsonl";
+  Result r = Iloc("validate --input " + src + " --json", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(nlohmann::json::parse(r.out)["files"][0]["warnings"].empty());
+  // Every record after the middle line ten days later (the order is kept).
+  std::istringstream in(testing::ReadText(src));
+  std::string line, text;
+  std::vector<std::string> lines;
+  while (std::getline(in, line)) lines.push_back(line);
+  for (std::size_t i = 0; i < lines.size(); ++i) {
+    if (i > lines.size() / 2 && lines[i].find("\"t_ns\":") != std::string::npos) {
+      nlohmann::json j = nlohmann::json::parse(lines[i]);
+      j["t_ns"] = j["t_ns"].get<std::int64_t>() + 864000LL * 1000000000LL;
+      lines[i] = j.dump();
+    }
+    text += lines[i] + "\n";
+  }
+  const std::string file = dir.File("jump.session.jsonl");
+  testing::WriteText(file, text);
+  r = Iloc("validate --input " + file + " --json", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json w = nlohmann::json::parse(r.out)["files"][0]["warnings"];
+  ASSERT_EQ(w.size(), 2u) << w;
+  EXPECT_NE(w[0].get<std::string>().find("imu: a gap of 864000.0 s"), std::string::npos) << w;
+  EXPECT_NE(w[1].get<std::string>().find("scans: a gap of"), std::string::npos) << w;
+  EXPECT_NE(r.err.find(file + ": warning: imu: a gap"), std::string::npos) << r.err;
+  r = Iloc("info --input " + file + " --json", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const double hz = nlohmann::json::parse(r.out)["per_session"][0]["imu_rate_hz"].get<double>();
+  EXPECT_NEAR(hz, 25.0, 0.5);  // the corridor's IMU rate; 0.0035 Hz over the span
+}
+
 TEST(Cli, SimulateIsDeterministic) {
   testing::TempDir dir("det");
   ASSERT_EQ(Iloc("simulate --scenario attic --seed 11 --out " + dir.File("a") + " --quiet", dir).code, 0);

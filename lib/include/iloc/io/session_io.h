@@ -41,4 +41,15 @@ void WriteSession(std::ostream& out, const Session& session);
 /// @throws std::invalid_argument naming the record and field.
 void ValidateSession(const Session& session);
 
+/// What a valid session may still get wrong, as sentences naming the stream
+/// and the time (empty when nothing is odd): a gap in the IMU stream of more
+/// than 60 s and more than 1000 of its median intervals, a gap between scans
+/// of more than 600 s (two recordings joined, or a clock that jumped: a ten-
+/// day jump passes every format rule), a mark outside the IMU's time span.
+/// The IMU rate from the median interval (ImuRateHz) is not fooled by them.
+std::vector<std::string> SessionWarnings(const Session& session);
+
+/// The IMU's sampling rate from its median interval (0 below two samples).
+double ImuRateHz(const Session& session);
+
 }  // namespace iloc
