@@ -51,6 +51,19 @@ std::vector<std::string> CollectSessionFiles(
   return files;
 }
 
+namespace {
+
+// A valid session that looks wrong (SessionWarnings) is said on stderr by
+// every command that reads it, not only by validate.
+const Session& Warned(const Session& s, const std::string& path) {
+  for (const std::string& w : SessionWarnings(s)) {
+    std::cerr << "iloc: warning: " << path << ": " << w << "\n";
+  }
+  return s;
+}
+
+}  // namespace
+
 void ForEachSession(const std::string& format, const std::vector<std::string>& inputs,
                     const std::function<void(const Session&)>& fn) {
   if (format == "ilc") {
@@ -59,9 +72,9 @@ void ForEachSession(const std::string& format, const std::vector<std::string>& i
       const std::vector<std::string> found = FindIlcTraces(input);
       traces.insert(traces.end(), found.begin(), found.end());
     }
-    for (const std::string& t : traces) fn(ReadIlcTrace(t));
+    for (const std::string& t : traces) fn(Warned(ReadIlcTrace(t), t));
   } else if (format == "session") {
-    for (const std::string& f : CollectSessionFiles(inputs)) fn(ReadSession(f));
+    for (const std::string& f : CollectSessionFiles(inputs)) fn(Warned(ReadSession(f), f));
   } else {
     throw UsageError("--format: '" + format + "' is not one of ilc|session");
   }

@@ -145,6 +145,10 @@ TEST(Cli, ValidateWarnsOfATimeJumpAndInfoKeepsTheImuRate) {
   ASSERT_EQ(r.code, 0) << r.err;
   const double hz = nlohmann::json::parse(r.out)["per_session"][0]["imu_rate_hz"].get<double>();
   EXPECT_NEAR(hz, 25.0, 0.5);  // the corridor's IMU rate; 0.0035 Hz over the span
+  // Every command that reads it says so too (build-map did not).
+  r = Iloc("build-map --input " + file + " --out " + dir.File("m") + " --quiet", dir);
+  EXPECT_NE(r.err.find("iloc: warning: " + file + ": imu: a gap of 864000.0 s"), std::string::npos)
+      << r.err;
 }
 
 TEST(Cli, SimulateIsDeterministic) {
