@@ -44,6 +44,7 @@ int main(int argc, char** argv) {
   int threads = 2;
   bool covariance = false;
   bool coarse = false;
+  bool ceres_report = false;  // Ceres's FullReport of the fine solve, on stderr
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string k = argv[i], val = argv[i + 1];
     if (k == "--sessions") v.sessions = std::atoi(val.c_str());
@@ -56,6 +57,7 @@ int main(int argc, char** argv) {
     else if (k == "--threads") threads = std::atoi(val.c_str());
     else if (k == "--covariance") covariance = val == "on";
     else if (k == "--coarse-to-fine") coarse = val == "on";
+    else if (k == "--ceres-report") ceres_report = val == "on";
     else {
       std::fprintf(stderr, "unknown flag %s\n", k.c_str());
       return 1;
@@ -83,6 +85,7 @@ int main(int argc, char** argv) {
   // only Ceres's own time (solve_seconds).
   const double build_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+  if (ceres_report) std::fprintf(stderr, "%s\n", r.summary.fine.FullReport().c_str());
   double ap_err = 0;
   int n = 0;
   for (const iloc::TrueAp& ap : sim.truth.aps) {
