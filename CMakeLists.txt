@@ -14,6 +14,13 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
 option(ILOC_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(ILOC_BUILD_BENCHMARKS "Build the Google Benchmark targets" ON)
+option(ILOC_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(ILOC_FUZZ "Build only the core library and the libFuzzer targets (clang; make fuzz)" OFF)
+if(ILOC_SANITIZE OR ILOC_FUZZ)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
@@ -35,6 +42,13 @@ endfunction()
 # configuring is picked up.
 get_filename_component(ILOC_SHARED_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" ABSOLUTE)
 set(ILOC_EXTRACTED_DIR "${CMAKE_BINARY_DIR}/shared_extracted")
+
+if(ILOC_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link)
+  add_subdirectory(lib)
+  add_subdirectory(tests/fuzz)
+  return()
+endif()
 
 add_subdirectory(lib)
 add_subdirectory(factors)

@@ -19,13 +19,19 @@ DEB_PACKAGES := cmake make g++ pkg-config libceres-dev libeigen3-dev \
   libgtest-dev libgmock-dev libbenchmark-dev chromium fonts-dejavu-core \
   munge slurmctld slurmd slurm-client
 
-.PHONY: all deps configure build test demo bench install format clean
+# make fuzz / make sanitize only: clang with libFuzzer and the sanitizers.
+CHECK_PACKAGES := clang libclang-rt-14-dev
+FUZZ_BUILD ?= build-fuzz
+FUZZ_SECONDS ?= 60
+SANITIZE_BUILD ?= build-sanitize
+
+.PHONY: all deps check-deps configure build test demo bench install format clean fuzz sanitize
 
 all: build
 
-deps:
+deps check-deps:
 	@missing=""; \
-	for p in $(DEB_PACKAGES); do \
+	for p in $(if $(filter check-deps,$@),$(CHECK_PACKAGES),$(DEB_PACKAGES)); do \
 	  dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null | grep -q '^install ok installed' || missing="$$missing $$p"; \
 	done; \
 	if [ -n "$$missing" ]; then \
@@ -62,5 +68,32 @@ install: build
 format:
 	clang-format -i $$(git ls-files '*.h' '*.cc')
 
+# The readers under libFuzzer with AddressSanitizer and UBSan: the
+# differential session reader (fast path = nlohmann::json alone) and the
+# file readers (ILC trace, map.json, floor plan), each FUZZ_SECONDS from the
+# seeds in tests/fuzz/seeds and data/. A finding stops make, its input in
+# $(FUZZ_BUILD)/artifacts/.
+fuzz: deps check-deps
+	CC=clang CXX=clang++ cmake -S . -B $(FUZZ_BUILD) -DILOC_FUZZ=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo > /dev/null
+	cmake --build $(FUZZ_BUILD) -j $(JOBS)
+	@mkdir -p $(FUZZ_BUILD)/artifacts $(FUZZ_BUILD)/corpus/session $(FUZZ_BUILD)/corpus/files
+	@cp tests/fuzz/seeds/*.jsonl data/*/*.session.jsonl $(FUZZ_BUILD)/corpus/session/
+	@cp tests/fuzz/seeds/* $(FUZZ_BUILD)/corpus/files/
+	GLOG_minloglevel=3 $(FUZZ_BUILD)/bin/session_fuzz -max_total_time=$(FUZZ_SECONDS) -max_len=65536 -rss_limit_mb=2048 \
+	  -print_final_stats=1 -artifact_prefix=$(FUZZ_BUILD)/artifacts/ $(FUZZ_BUILD)/corpus/session
+	GLOG_minloglevel=3 $(FUZZ_BUILD)/bin/file_readers_fuzz -max_total_time=$(FUZZ_SECONDS) -max_len=16384 -rss_limit_mb=2048 \
+	  -print_final_stats=1 -artifact_prefix=$(FUZZ_BUILD)/artifacts/ $(FUZZ_BUILD)/corpus/files
+
+# Every test built with AddressSanitizer and UBSan (gcc) and run; a report
+# fails the test. The report-in-Chromium, cluster and install tests are
+# left to make test (they run the same binaries as processes).
+sanitize: deps
+	cmake -S . -B $(SANITIZE_BUILD) -DILOC_SANITIZE=ON -DILOC_BUILD_BENCHMARKS=OFF \
+	  -DCMAKE_BUILD_TYPE=RelWithDebInfo > /dev/null
+	cmake --build $(SANITIZE_BUILD) -j $(JOBS)
+	cd $(SANITIZE_BUILD) && ASAN_OPTIONS=detect_leaks=1:abort_on_error=0 \
+	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+	  ctest --output-on-failure -j $(JOBS) -E 'report_renders_in_chromium|plan_runs_as_slurm_job_array|consumer_build_against_install'
+
 clean:
-	rm -rf $(BUILD)
+	rm -rf $(BUILD) $(FUZZ_BUILD) $(SANITIZE_BUILD)

@@ -17,6 +17,11 @@
 namespace iloc {
 namespace {
 
+// Unix times in ms (to the year 2096) whose nanoseconds, and the difference
+// of two of them, fit an int64.
+constexpr std::int64_t kMaxUnixMs = 4000000000000;
+
+
 namespace fs = std::filesystem;
 
 constexpr TimeNs kStaleAfterNs = 2 * kNsPerSecond;
@@ -135,6 +140,12 @@ Session ReadIlcTrace(const std::string& path,
                 std::string(line.substr(0, 60)) + "'");
       return;
     }
+    // In nanoseconds it must fit an int64 (found by the fuzzer: a time of
+    // 5e13 ms overflowed).
+    if (t_ms > kMaxUnixMs || t_ms < -kMaxUnixMs) {
+      malformed("time " + std::string(f[0]) + " ms is out of range (|t| <= 4e12 ms)");
+      return;
+    }
     const TimeNs t = t_ms * kNsPerMillisecond;
     const std::string_view type = f[1];
     auto number = [&](std::size_t i, double* out) {
@@ -181,14 +192,15 @@ Session ReadIlcTrace(const std::string& path,
       std::int64_t freq = 0, last_seen_ms = 0;
       double rssi = 0;
       if (!need_fields(7) || !number(4, &rssi)) return;
-      if (!ParseInt64(f[5], &freq) || freq < 0) {
+      if (!ParseInt64(f[5], &freq) || freq < 0 || freq > 1000000) {
         malformed("TYPE_WIFI: frequency '" + std::string(f[5]) +
-                  "' is not a non-negative integer (MHz)");
+                  "' is not an integer in [0, 1000000] (MHz)");
         return;
       }
-      if (!ParseInt64(f[6], &last_seen_ms)) {
+      if (!ParseInt64(f[6], &last_seen_ms) || last_seen_ms > kMaxUnixMs ||
+          last_seen_ms < -kMaxUnixMs) {
         malformed("TYPE_WIFI: last-seen time '" + std::string(f[6]) +
-                  "' is not an integer (ms)");
+                  "' is not an integer (ms) within |t| <= 4e12");
         return;
       }
       if (f[3].empty()) {

@@ -14,6 +14,7 @@
 // message. The record rules (finite values, unit quaternion, time order,
 // unique BSSIDs) are checked by the caller for both paths.
 
+#include <string>
 #include <string_view>
 
 #include "iloc/core/imu.h"
@@ -29,5 +30,10 @@ std::string_view FastRecordKind(std::string_view line);
 bool FastParseImu(std::string_view line, ImuSample* sample);
 bool FastParseScan(std::string_view line, WifiScan* scan);
 bool FastParseMark(std::string_view line, MarkedLocation* mark);
+
+/// ParseSession with every line through nlohmann::json (the fast path off):
+/// what the fast path must equal, session and message alike (the
+/// differential fuzz target, tests/fuzz/session_fuzz.cc).
+Session ParseSessionWithoutFastPath(const std::string& text, const std::string& name);
 
 }  // namespace iloc::internal

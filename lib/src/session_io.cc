@@ -386,7 +386,9 @@ void AppendMark(std::string* out, const MarkedLocation& m) {
 
 }  // namespace
 
-Session ParseSession(const std::string& text, const std::string& name) {
+namespace {
+
+Session ParseSessionImpl(const std::string& text, const std::string& name, bool fast) {
   Session session;
   std::size_t line_no = 0;
   bool have_header = false;
@@ -400,7 +402,7 @@ Session ParseSession(const std::string& text, const std::string& name) {
     if (have_end) where.Fail("trailing data after the end record");
     // Fast path for the common record shapes; anything else (or anything
     // wrong) goes through nlohmann::json below.
-    if (have_header) {
+    if (have_header && fast) {
       const std::string_view kind = internal::FastRecordKind(line);
       TimeNs t = 0;
       bool parsed = false;
@@ -499,6 +501,18 @@ Session ParseSession(const std::string& text, const std::string& name) {
   }
   return session;
 }
+
+}  // namespace
+
+Session ParseSession(const std::string& text, const std::string& name) {
+  return ParseSessionImpl(text, name, true);
+}
+
+namespace internal {
+Session ParseSessionWithoutFastPath(const std::string& text, const std::string& name) {
+  return ParseSessionImpl(text, name, false);
+}
+}  // namespace internal
 
 Session ReadSession(const std::string& path) {
   return ParseSession(ReadFileToString(path), path);

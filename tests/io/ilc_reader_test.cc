@@ -143,6 +143,14 @@ TEST(IlcReader, MalformedLinesNameFileAndLine) {
   ExpectMalformed("1574142017000\tTYPE_WIFI\tssid\t\t-40\t2412\t1574142017000",
                   "empty BSSID");
   ExpectMalformed("1574142017000\tTYPE_WAYPOINT\t1", "expected at least 4");
+  // Times whose nanoseconds overflow an int64 (the fuzzer's first find,
+  // undefined behaviour before): refused, not wrapped around.
+  ExpectMalformed("51074142013701\tTYPE_WAYPOINT\t1\t2", "ms is out of range");
+  ExpectMalformed("-9223372036854775808\tTYPE_WAYPOINT\t1\t2", "ms is out of range");
+  ExpectMalformed("1574142017000\tTYPE_WIFI\tssid\taa:bb\t-40\t2412\t51074142013701",
+                  "last-seen time");
+  ExpectMalformed("1574142017000\tTYPE_WIFI\tssid\taa:bb\t-40\t99999999999\t1574142017000",
+                  "frequency");
 }
 
 TEST(IlcReader, EmptyOrHeaderOnlyTraceIsAnError) {

@@ -1,0 +1,69 @@
+// Fuzz target of the file readers that take a path (issue 18): an ILC trace,
+// a map (map.json) and an ILC floor plan's GeoJSON, each read from the same
+// bytes. Each must either read them or throw the documented error
+// (iloc::ParseError, std::invalid_argument); a crash, a sanitizer report or
+// any other exception is a bug. `make fuzz` runs it.
+
+#include <unistd.h>
+
+#include <cstddef>
+#include <cstdint>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <stdexcept>
+#include <string>
+
+#include "iloc/core/errors.h"
+#include "iloc/io/floor_plan.h"
+#include "iloc/io/ilc_reader.h"
+#include "iloc/io/map_io.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+// A folder of this process's own, made once.
+const fs::path& Work() {
+  static const fs::path dir = [] {
+    fs::path d = fs::temp_directory_path() / ("iloc-fuzz-" + std::to_string(getpid()));
+    fs::create_directories(d);
+    return d;
+  }();
+  return dir;
+}
+
+void Write(const fs::path& p, const std::uint8_t* data, std::size_t size) {
+  std::ofstream out(p, std::ios::binary | std::ios::trunc);
+  out.write(reinterpret_cast<const char*>(data), static_cast<std::streamsize>(size));
+}
+
+template <typename F>
+void Expect(F&& read) {
+  try {
+    read();
+  } catch (const iloc::ParseError&) {
+  } catch (const std::invalid_argument&) {
+  }
+}
+
+}  // namespace
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  const fs::path trace = Work() / "trace.txt";
+  Write(trace, data, size);
+  Expect([&] { iloc::ReadIlcTrace(trace.string()); });
+  iloc::IlcImportOptions skip;
+  skip.skip_malformed = true;
+  Expect([&] { iloc::ReadIlcTrace(trace.string(), skip); });
+  const fs::path map = Work() / "map.json";
+  Write(map, data, size);
+  Expect([&] { iloc::ReadLandmarkMap(map.string()); });
+  const fs::path plan = Work() / "plan";
+  fs::create_directories(plan);
+  Write(plan / "geojson_map.json", data, size);
+  static const char kInfo[] = "{\"map_info\": {\"width\": 100, \"height\": 60}}";
+  Write(plan / "floor_info.json", reinterpret_cast<const std::uint8_t*>(kInfo), sizeof kInfo - 1);
+  Expect([&] { iloc::ReadIlcFloorPlan(plan.string()); });
+  return 0;
+}
