@@ -49,8 +49,38 @@ Eigen::Vector2d PdrTrajectory::PositionAt(TimeNs t) const {
   return {ax + w * (bx - ax), ay + w * (by - ay)};
 }
 
+bool PdrOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& what) {
+    if (error != nullptr) *error = "PdrOptions: " + what;
+    return false;
+  };
+  std::string inner;
+  if (!steps.IsValid(&inner)) return fail("steps: " + inner);
+  if (!heading.ekf.IsValid(&inner)) return fail("heading.ekf: " + inner);
+  if (!std::isfinite(heading.declination_radians)) return fail("heading.declination_radians: not finite");
+  if (!(heading.accel_mag_time_constant_s > 0) || !std::isfinite(heading.accel_mag_time_constant_s)) {
+    return fail("heading.accel_mag_time_constant_s: must be positive");
+  }
+  const StepLengthOptions& l = step_length;
+  if (!(l.min_m > 0 && l.min_m <= l.max_m) || !std::isfinite(l.max_m)) {
+    return fail("step_length: need 0 < min_m <= max_m");
+  }
+  if (!(l.constant_m > 0) || !std::isfinite(l.constant_m)) return fail("step_length.constant_m: must be positive");
+  if (!(l.weinberg_k > 0) || !std::isfinite(l.weinberg_k)) return fail("step_length.weinberg_k: must be positive");
+  if (!(l.scale > 0) || !std::isfinite(l.scale)) return fail("step_length.scale: must be positive");
+  if (!(step_length_sigma_m >= 0) || !std::isfinite(step_length_sigma_m)) {
+    return fail("step_length_sigma_m: must be finite and >= 0");
+  }
+  if (!(heading_sigma_radians >= 0) || !std::isfinite(heading_sigma_radians)) {
+    return fail("heading_sigma_radians: must be finite and >= 0");
+  }
+  return true;
+}
+
 PdrTrajectory RunPdr(const Session& session, const PdrOptions& options, TimeNs t0,
                      double x0, double y0) {
+  std::string error;
+  if (!options.IsValid(&error)) throw std::invalid_argument(error);
   const std::vector<ImuSample>& imu = session.imu;
   const std::vector<double> yaw = ComputeWalkingYaw(imu, options.heading);
   if (std::all_of(yaw.begin(), yaw.end(), [](double v) { return std::isnan(v); })) {

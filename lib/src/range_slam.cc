@@ -8,7 +8,37 @@
 
 namespace iloc {
 
+bool RangeSlamOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& what) {
+    if (error != nullptr) *error = "RangeSlamOptions: " + what;
+    return false;
+  };
+  auto nonneg = [](double v) { return v >= 0 && std::isfinite(v); };
+  auto positive = [](double v) { return v > 0 && std::isfinite(v); };
+  if (!nonneg(distance_sigma_m) || !nonneg(distance_sigma_fraction) || !nonneg(heading_sigma_rad) ||
+      !nonneg(heading_sigma_per_m)) {
+    return fail("the odometry sigmas must be finite and >= 0");
+  }
+  if (!nonneg(gate)) return fail("gate: must be finite and >= 0 (0: no gate)");
+  if (max_buffer < 1) return fail("max_buffer: must be at least 1");
+  if (!nonneg(buffer_spacing_m)) return fail("buffer_spacing_m: must be finite and >= 0");
+  if (!positive(odometry_scale_sigma) || !positive(rssi_offset_sigma_db) || !positive(scale_sigma) ||
+      !positive(offset_sigma_m) || !positive(landmark_power_sigma_db) ||
+      !positive(map_power_sigma_db)) {
+    return fail("the prior sigmas must be positive");
+  }
+  if (init.min_observations < 1 || init.starts < 1 || init.iterations < 1) {
+    return fail("init: min_observations, starts and iterations must be at least 1");
+  }
+  if (!nonneg(init.min_spread_m) || !positive(init.max_rms_sigma) || !(init.max_sigma_m > 0)) {
+    return fail("init: min_spread_m >= 0, max_rms_sigma and max_sigma_m > 0");
+  }
+  return true;
+}
+
 RangeSlamEkf::RangeSlamEkf(const RangeSlamOptions& options) : options_(options) {
+  std::string error;
+  if (!options.IsValid(&error)) throw std::invalid_argument(error);
   // Layout: pose, [odometry scale], [range scale, range offset], landmarks.
   int next = 3;
   if (options.estimate_odometry_scale) odo_ = next++;

@@ -107,6 +107,31 @@ CircleRun Circle(unsigned seed, RangeSlamEkf* ekf, RangeSlamEkf* dr) {
   return r;
 }
 
+// Invalid settings are refused at construction, naming the field (issue
+// 17: RangeSlamOptions had no IsValid).
+TEST(RangeSlamEkf, InvalidOptionsAreRefusedNamingTheField) {
+  RangeSlamOptions o;
+  std::string error;
+  EXPECT_TRUE(o.IsValid(&error)) << error;
+  o.gate = 0;  // no gate: valid
+  EXPECT_TRUE(o.IsValid(&error)) << error;
+  o.gate = -1;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("gate"), std::string::npos) << error;
+  EXPECT_THROW(RangeSlamEkf{o}, std::invalid_argument);
+  o = RangeSlamOptions{};
+  o.max_buffer = 0;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("max_buffer"), std::string::npos) << error;
+  o = RangeSlamOptions{};
+  o.distance_sigma_fraction = std::numeric_limits<double>::infinity();
+  EXPECT_FALSE(o.IsValid(&error));
+  o = RangeSlamOptions{};
+  o.init.starts = 0;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("init"), std::string::npos) << error;
+}
+
 TEST(RangeSlamEkf, BeatsDeadReckoningAndInitialisesBothBeacons) {
   RangeSlamEkf ekf, dr;
   const CircleRun r = Circle(3, &ekf, &dr);

@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
+#include <string>
+
 #include "iloc/sim/simulator.h"
 
 namespace iloc {
@@ -71,6 +74,38 @@ TEST(Pdr, MissingHeadingSourceIsAnError) {
   }
   EXPECT_THROW(RunPdr(s, ConstantSteps(HeadingSource::kRotationVector), 0, 0, 0),
                std::invalid_argument);
+}
+
+// Invalid settings are refused, naming the field (issue 17: PdrOptions had
+// no IsValid, so a negative Weinberg constant walked backwards silently).
+TEST(Pdr, InvalidOptionsAreRefusedNamingTheField) {
+  PdrOptions o;
+  std::string error;
+  EXPECT_TRUE(o.IsValid(&error)) << error;
+  o.step_length.weinberg_k = -0.45;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("weinberg_k"), std::string::npos) << error;
+  o = PdrOptions{};
+  o.step_length.min_m = 2.0;  // above max_m
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("min_m"), std::string::npos) << error;
+  o = PdrOptions{};
+  o.heading_sigma_radians = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_FALSE(o.IsValid(&error));
+  o = PdrOptions{};
+  o.steps.min_step_interval_s = -1;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("steps: "), std::string::npos) << error;
+  // RunPdr refuses them too.
+  Session s;
+  s.id = "walk";
+  ImuSample m;
+  m.accel_mps2 = {0, 0, 9.8};
+  m.fields = kImuAccel;
+  s.imu.push_back(m);
+  o = ConstantSteps(HeadingSource::kAccelMag);
+  o.step_length.scale = 0;
+  EXPECT_THROW(RunPdr(s, o, 0, 0, 0), std::invalid_argument);
 }
 
 TEST(SegmentErrors, DisplacementDifferenceBetweenMarks) {

@@ -25,7 +25,7 @@ struct RangeSlamOptions {
   double distance_sigma_fraction = 0.05;
   double heading_sigma_rad = 0.002;
   double heading_sigma_per_m = 0.01;
-  /// Innovation gate (squared Mahalanobis, 1 dof): 9 = 3 sigma.
+  /// Innovation gate (squared Mahalanobis, 1 dof): 9 = 3 sigma; 0: none.
   double gate = 9.0;
   LandmarkInitOptions init;
   /// At most this many buffered observations per unseen landmark.
@@ -59,6 +59,9 @@ struct RangeSlamOptions {
   /// 3.86 m) and ILC (5.34 -> 4.75 m), the corridor 2.35 -> 2.42 m
   /// (docs/filters.md).
   double map_power_sigma_db = 4.0;
+
+  /// False (with *error naming the field) for invalid settings.
+  bool IsValid(std::string* error) const;
 };
 
 /// A landmark of a saved map.

@@ -35,6 +35,10 @@ struct PdrOptions {
   StepTiming timing = StepTiming::kMeanOverStep;
   double step_length_sigma_m = 0.1;       ///< thesis: 0.8 +- 0.1 m
   double heading_sigma_radians = 0.05;    ///< per step
+
+  /// False (with *error naming the field) for invalid settings, including
+  /// those of the step detector and the orientation EKF.
+  bool IsValid(std::string* error) const;
 };
 
 struct PdrStep {
