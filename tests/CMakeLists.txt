@@ -36,14 +36,15 @@ iloc_add_test(factors_test
   LIBS iloc::solvers)
 iloc_add_test(tools_test
   SOURCES tools/cli_test.cc tools/report_test.cc
-  LIBS iloc_report iloc::core nlohmann_json::nlohmann_json)
+  LIBS iloc_report iloc::solvers iloc::core nlohmann_json::nlohmann_json)
 add_dependencies(tools_test iloc)
 
 # The build-map report in a real browser (headless Chromium).
 add_test(NAME report_renders_in_chromium
   COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/tools/report_render_test.sh $<TARGET_FILE:iloc>
-    ${PROJECT_SOURCE_DIR}/data/corridor ${CMAKE_CURRENT_BINARY_DIR}/report_render_work)
-set_tests_properties(report_renders_in_chromium PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
+    ${PROJECT_SOURCE_DIR}/data/corridor ${CMAKE_CURRENT_BINARY_DIR}/report_render_work
+    ${ILOC_SHARED_DATA_DIR})
+set_tests_properties(report_renders_in_chromium PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
 
 # `iloc plan` as Slurm job arrays on a one-node cluster started on localhost
 # (munged, slurmctld, slurmd; docs/scaling-out.md): the same bytes as a

@@ -539,6 +539,11 @@ int RunBuild(const Args& args, bool refine) {
   } else {
     const std::string dir = args.Get("out");
     out["out"] = dir;
+    // The report draws the plan under its figures (iloc report finds it here).
+    if (args.Has("floor-plan")) {
+      // Read above, so it exists: canonical resolves links and "..".
+      out["floor_plan"] = std::filesystem::canonical(args.Get("floor-plan")).string();
+    }
     std::function<void(const std::string&)> write_changes;
     MapChangeOptions co;
     MapChanges changes;

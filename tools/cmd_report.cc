@@ -24,6 +24,9 @@ int RunReport(const Args& args) {
   o.max_sessions = static_cast<std::size_t>(args.GetInt("max-sessions", 1, 1000));
   o.max_ap_panels = static_cast<std::size_t>(args.GetInt("max-aps", 1, 1000));
   o.max_cells = static_cast<std::size_t>(args.GetInt("max-cells", 3, 2000));
+  // The plan drawn under the figures; without it, the one summary.json names
+  // (a plan that cannot be read is said on the page, not an error).
+  if (args.Has("floor-plan")) o.floor_plan = args.Get("floor-plan");
   std::vector<std::string> figures;
   const std::string html = MakeReport(dir, have_truth ? &truth : nullptr, o, &figures);
   const std::string out = args.Get("out");
@@ -49,14 +52,20 @@ Command MakeReportCommand() {
       "build-map wrote into --map DIR: the floor with the APs and their 95 % ellipses,\n"
       "trajectories (dead reckoning beside refined), error along each walk and its CDF,\n"
       "the path-loss fit, a radio-map heat map per AP, the fingerprint similarity matrix,\n"
-      "the per-location KNN error and landmark convergence (docs/report.md).\n"
+      "the per-location KNN error and landmark convergence; what changed since the previous\n"
+      "map (changes.json), and what was set aside and the models chosen (summary.json).\n"
+      "With a floor plan (--floor-plan, else summary.json's floor_plan) it is drawn under\n"
+      "every figure in map coordinates (docs/report.md).\n"
       "build-map writes the same report to DIR/report.html.";
   c.flags = {{"map", "DIR", "build-map output folder", "", true},
              {"out", "FILE", "the HTML file to write", "", true},
              {"truth", "FILE", "iloc.truth/1 (simulator): walls, true APs and errors"},
              {"max-sessions", "N", "trajectory panels and error lines shown", "12"},
              {"max-aps", "N", "radio-map heat maps shown (the most-read APs)", "12"},
-             {"max-cells", "N", "fingerprint cells in the similarity matrix", "150"}};
+             {"max-cells", "N", "fingerprint cells in the similarity matrix", "150"},
+             {"floor-plan", "DIR", "an ILC floor folder (geojson_map.json, floor_info.json) drawn "
+                                   "under the figures (default: summary.json's floor_plan, which "
+                                   "build-map --floor-plan records)"}};
   c.run = RunReport;
   return c;
 }

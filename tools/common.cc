@@ -111,12 +111,6 @@ void CheckOutputFile(const std::string& path) {
   }
 }
 
-std::string Fmt(const char* format, double v) {
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), format, v);
-  return buf;
-}
-
 void CheckTruthCovers(const GroundTruth& truth, const std::string& path,
                       const std::vector<std::string>& session_ids) {
   std::string theirs, ours;

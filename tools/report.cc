@@ -6,14 +6,16 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <set>
 #include <sstream>
+#include <unordered_map>
 
 #include <nlohmann/json.hpp>
 
-#include "commands.h"
 #include "iloc/core/errors.h"
 #include "iloc/io/atomic_file.h"
+#include "iloc/io/floor_plan.h"
 #include "iloc/io/map_io.h"
 #include "iloc/io/radio_map_io.h"
 #include "iloc/radio/path_loss.h"
@@ -120,6 +122,7 @@ struct Walk {
   std::string id;
   std::vector<double> t_s;
   std::vector<Vector2d> refined, dr, truth;  // truth empty when not known
+  bool excluded = false;  // a session summary.json says was set aside
 };
 
 struct Mark {
@@ -135,9 +138,38 @@ struct Reading {
   Vector2d xy;
 };
 
+// One AP of changes.json: new (`to` only), gone (`from` only) or moved.
+struct ChangedAp {
+  std::string kind;  // "new", "gone", "moved"
+  std::string id;
+  Vector2d from = Vector2d::Zero(), to = Vector2d::Zero();
+  double distance_m = NAN, mahalanobis2 = NAN;  // moved only
+};
+
+struct Changes {
+  std::string previous_map;
+  double min_move_m = NAN, min_mahalanobis2 = NAN;
+  std::vector<ChangedAp> aps;  // new, then gone, then moved (the file's order in each)
+  std::size_t added = 0, removed = 0, moved = 0, unchanged = 0;
+};
+
+// A polygon of the floor plan with its bounding box (to skip the ones a
+// zoomed panel does not show).
+struct PlanShape {
+  bool walkable = false;  // in the outline (else a shop or other place not entered)
+  std::size_t index = 0;  // in FloorPlan::outline or ::obstacles
+  Span x, y;
+};
+
 struct Data {
   LandmarkMap map;
   nlohmann::json summary;
+  std::vector<std::string> notes;  // optional inputs missing parts: one line each
+  std::optional<FloorPlan> plan;
+  std::string plan_dir;
+  std::vector<PlanShape> plan_shapes;
+  std::optional<Changes> changes;  // DIR/changes.json, when there and readable
+  std::string changes_note;        // why changes.json was not read (it is there)
   std::vector<Walk> walks;
   std::vector<Mark> marks;
   std::vector<Reading> readings;
@@ -149,7 +181,125 @@ struct Data {
   std::map<std::string, Vector2d> true_aps;
 };
 
-Data Load(const std::string& dir, const GroundTruth* truth) {
+// changes.json (iloc.changes/1, docs/map-format.md), or a std::runtime_error
+// naming what is wrong.
+Changes ReadChanges(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error("cannot open");
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(in);
+  } catch (const nlohmann::json::exception& e) {
+    throw std::runtime_error(std::string("not JSON: ") + e.what());
+  }
+  auto fail = [](const std::string& field, const std::string& what) {
+    throw std::runtime_error("field '" + field + "': " + what);
+  };
+  if (!j.is_object()) fail("(top)", "not an object");
+  if (!j.contains("format") || j["format"] != "iloc.changes/1") fail("format", "not \"iloc.changes/1\"");
+  auto number = [&](const nlohmann::json& v, const std::string& field) {
+    // Finite and within 1e12, as Table::Number: a span of +-1e308 is finite
+    // at both ends but not its width.
+    if (!v.is_number() || !std::isfinite(v.get<double>()) || std::abs(v.get<double>()) > 1e12) {
+      fail(field, "not a finite number within 1e12");
+    }
+    return v.get<double>();
+  };
+  auto xy = [&](const nlohmann::json& v, const std::string& field) {
+    if (!v.is_array() || v.size() != 2) fail(field, "not [x, y]");
+    return Vector2d(number(v[0], field + "[0]"), number(v[1], field + "[1]"));
+  };
+  Changes c;
+  if (j.contains("previous_map") && j["previous_map"].is_string()) {
+    c.previous_map = j["previous_map"].get<std::string>();
+  }
+  if (j.contains("thresholds") && j["thresholds"].is_object()) {
+    const nlohmann::json& t = j["thresholds"];
+    if (t.contains("min_move_m")) c.min_move_m = number(t["min_move_m"], "thresholds.min_move_m");
+    if (t.contains("min_mahalanobis2")) {
+      c.min_mahalanobis2 = number(t["min_mahalanobis2"], "thresholds.min_mahalanobis2");
+    }
+  }
+  for (const char* key : {"added", "removed", "moved"}) {
+    if (!j.contains(key) || !j[key].is_array()) fail(key, "missing or not an array");
+    const nlohmann::json& list = j[key];
+    for (std::size_t i = 0; i < list.size(); ++i) {
+      const std::string f = std::string(key) + "[" + std::to_string(i) + "]";
+      const nlohmann::json& e = list[i];
+      if (!e.is_object() || !e.contains("id") || !e["id"].is_string()) fail(f + ".id", "missing or not a string");
+      ChangedAp a;
+      a.id = e["id"].get<std::string>();
+      if (std::string(key) == "moved") {
+        a.kind = "moved";
+        for (const char* k : {"from_m", "to_m", "distance_m", "mahalanobis2"}) {
+          if (!e.contains(k)) fail(f + "." + k, "missing");
+        }
+        a.from = xy(e["from_m"], f + ".from_m");
+        a.to = xy(e["to_m"], f + ".to_m");
+        a.distance_m = number(e["distance_m"], f + ".distance_m");
+        a.mahalanobis2 = number(e["mahalanobis2"], f + ".mahalanobis2");
+      } else {
+        a.kind = std::string(key) == "added" ? "new" : "gone";
+        if (!e.contains("x_m") || !e.contains("y_m")) fail(f, "no x_m, y_m");
+        const Vector2d p(number(e["x_m"], f + ".x_m"), number(e["y_m"], f + ".y_m"));
+        (a.kind == "new" ? a.to : a.from) = p;
+      }
+      c.aps.push_back(a);
+    }
+  }
+  c.added = j["added"].size();
+  c.removed = j["removed"].size();
+  c.moved = j["moved"].size();
+  if (!j.contains("unchanged") || !j["unchanged"].is_number_unsigned()) fail("unchanged", "not a count");
+  c.unchanged = j["unchanged"].get<std::size_t>();
+  return c;
+}
+
+// The floor plan named by --floor-plan or summary.json's floor_plan, if
+// any; one line in d->notes when it cannot be read.
+void LoadPlan(const ReportOptions& o, Data* d) {
+  std::string dir = o.floor_plan, from = "--floor-plan";
+  if (dir.empty() && d->summary.contains("floor_plan")) {
+    from = "summary.json floor_plan";
+    if (d->summary["floor_plan"].is_string() && !d->summary["floor_plan"].get<std::string>().empty()) {
+      dir = d->summary["floor_plan"].get<std::string>();
+    } else {
+      d->notes.push_back("summary.json: floor_plan is not a folder name; the figures are drawn "
+                         "without a floor plan.");
+      return;
+    }
+  }
+  if (dir.empty()) return;
+  d->plan_dir = dir;
+  try {
+    d->plan = ReadIlcFloorPlan(dir);
+  } catch (const std::exception& e) {
+    d->notes.push_back("The floor plan " + dir + " (" + from + ") could not be read (" + e.what() +
+                       "); the figures are drawn without it.");
+    return;
+  }
+  auto add = [&](const std::vector<iloc::Polygon>& list, bool walkable) {
+    for (std::size_t i = 0; i < list.size(); ++i) {
+      const iloc::Polygon& poly = list[i];
+      PlanShape s;
+      s.index = i;
+      s.walkable = walkable;
+      s.x = Span::Empty();
+      s.y = Span::Empty();
+      for (const Ring& r : poly) {
+        for (const Vector2d& p : r) {
+          s.x.Include(p.x());
+          s.y.Include(p.y());
+        }
+      }
+      if (!s.x.empty()) d->plan_shapes.push_back(s);
+    }
+  };
+  add(d->plan->outline, true);
+  add(d->plan->obstacles, false);
+}
+
+Data Load(const std::string& dir, const GroundTruth* truth, const ReportOptions& options) {
   Data d;
   d.truth = truth;
   d.map = ReadLandmarkMap(dir + "/map.json");
@@ -158,8 +308,16 @@ Data Load(const std::string& dir, const GroundTruth* truth) {
     std::ifstream in(summary_path);
     try {
       d.summary = nlohmann::json::parse(in);
+      if (!d.summary.is_object()) {
+        d.summary = nlohmann::json();
+        d.notes.push_back("summary.json is not a JSON object: the run's summary, what was set "
+                          "aside and summary.json's floor_plan are not shown.");
+      }
     } catch (const nlohmann::json::exception& e) {
-      throw ParseError(summary_path, 0, std::string("not JSON: ") + e.what());
+      d.summary = nlohmann::json();
+      d.notes.push_back(std::string("summary.json could not be read (") + e.what() +
+                        "): the run's summary, what was set aside and summary.json's floor_plan are not "
+                        "shown.");
     }
   }
   if (fs::is_directory(dir + "/trajectories")) {
@@ -241,6 +399,31 @@ Data Load(const std::string& dir, const GroundTruth* truth) {
   if (truth != nullptr) {
     for (const TrueAp& ap : truth->aps) d.true_aps[ap.bssid] = {ap.x_m, ap.y_m};
   }
+  // Sessions set aside or unplaced: a trajectory of one (if there) is drawn
+  // in grey, not as the map's.
+  std::set<std::string> aside;
+  if (d.summary.contains("excluded_sessions") && d.summary["excluded_sessions"].is_array()) {
+    for (const auto& e : d.summary["excluded_sessions"]) {
+      if (e.is_object() && e.contains("session") && e["session"].is_string()) {
+        aside.insert(e["session"].get<std::string>());
+      }
+    }
+  }
+  if (d.summary.contains("unplaced_sessions") && d.summary["unplaced_sessions"].is_array()) {
+    for (const auto& e : d.summary["unplaced_sessions"]) {
+      if (e.is_string()) aside.insert(e.get<std::string>());
+    }
+  }
+  for (Walk& w : d.walks) w.excluded = aside.count(w.id) > 0;
+  LoadPlan(options, &d);
+  if (fs::exists(dir + "/changes.json")) {
+    try {
+      d.changes = ReadChanges(dir + "/changes.json");
+    } catch (const std::exception& e) {
+      d.changes_note = std::string("changes.json could not be read (") + e.what() +
+                       "): what changed since the previous map is not shown.";
+    }
+  }
   return d;
 }
 
@@ -262,6 +445,11 @@ void FloorSpan(const Data& d, Span* x, Span* y) {
     y->Include(d.truth->building.min_y_m);
     y->Include(d.truth->building.max_y_m);
   }
+  for (const PlanShape& s : d.plan_shapes) {
+    if (!s.walkable) continue;
+    for (double v : {s.x.lo, s.x.hi}) x->Include(v);
+    for (double v : {s.y.lo, s.y.hi}) y->Include(v);
+  }
   for (const Walk& w : d.walks) {
     for (const Vector2d& p : w.refined) {
       x->Include(p.x());
@@ -281,6 +469,50 @@ void DrawWalls(const Data& d, SvgPlot* p) {
   for (const Wall& w : d.truth->building.walls) {
     p->Segment({w.x0_m, w.y0_m}, {w.x1_m, w.y1_m}, "#cccccc", 1.5);
   }
+}
+
+// Floor plan colours: the walkable area, and the shops (places a walker
+// does not enter) a little darker.
+const char* const kPlanArea = "#f2f0ea";
+const char* const kPlanShop = "#dcd7cb";
+const char* const kSetAside = "#9a9a9a";
+
+// The floor plan under a figure in map coordinates (call first): the
+// walkable area and the shops as light filled polygons with thin strokes,
+// each a <path class="plan-area"> or <path class="plan-shop">. Over a heat
+// map (`outline_only`), only their outlines, in white. Polygons outside the
+// plot's extent are left out.
+void DrawPlan(const Data& d, SvgPlot* p, bool outline_only = false) {
+  if (!d.plan) return;
+  const Span& xs = p->x_span();
+  const Span& ys = p->y_span();
+  for (const bool walkable : {true, false}) {
+    std::vector<const SvgPlot::Rings*> shown;
+    for (const PlanShape& s : d.plan_shapes) {
+      if (s.walkable != walkable) continue;
+      if (s.x.hi < xs.lo || s.x.lo > xs.hi || s.y.hi < ys.lo || s.y.lo > ys.hi) continue;
+      shown.push_back(walkable ? &d.plan->outline[s.index] : &d.plan->obstacles[s.index]);
+    }
+    SvgPlot::PolygonStyle st;
+    st.css_class = walkable ? "plan-area" : "plan-shop";
+    if (outline_only) {
+      st.fill = "none";
+      st.stroke = "#ffffff";
+      st.stroke_opacity = 0.55;
+      st.stroke_width_px = 0.6;
+    } else {
+      st.fill = walkable ? kPlanArea : kPlanShop;
+      st.stroke = walkable ? "#aaa496" : "#b3ad9f";
+      st.stroke_width_px = walkable ? 0.8 : 0.5;
+    }
+    p->Polygons(shown, st);
+  }
+}
+
+// The caption's words for the plan, or "".
+std::string PlanCaption(const Data& d) {
+  if (!d.plan) return "";
+  return " Under it the floor plan (" + d.plan_dir + "): walkable area light, shops darker.";
 }
 
 struct Figure {
@@ -315,8 +547,19 @@ Figure FloorFigure(const Data& d) {
   Span x, y;
   FloorSpan(d, &x, &y);
   SvgPlot p(x, y, Opts(900, 620, "", "x (m)", "y (m)", true));
+  DrawPlan(d, &p);
   DrawWalls(d, &p);
-  for (const Walk& w : d.walks) p.Polyline(Thin(w.refined, 1500), "#f4a582", 1.0);
+  bool any_aside = false;
+  // Over a plan's fills the walks need more contrast.
+  const std::string walk_colour = d.plan ? "#e6550d" : "#f4a582";
+  for (const Walk& w : d.walks) {
+    if (w.excluded) {
+      p.Polyline(Thin(w.refined, 1500), kSetAside, 1.0, "4,3");
+      any_aside = true;
+    } else {
+      p.Polyline(Thin(w.refined, 1500), walk_colour, 1.0, "", d.plan ? 0.8 : 1.0);
+    }
+  }
   std::size_t with_truth = 0;
   double err = 0;
   for (const MapAp& ap : d.map.aps) {
@@ -335,8 +578,13 @@ Figure FloorFigure(const Data& d) {
   }
   for (const auto& [id, xy] : d.true_aps) p.Cross(xy, 3.5, "#d62728");
   p.Legend("estimated AP, 95 % ellipse", kRefined, "dot");
-  p.Legend("refined walks", "#f4a582", "line");
+  p.Legend("refined walks", walk_colour, "line");
+  if (any_aside) p.Legend("set-aside sessions", kSetAside, "dash");
   if (!d.true_aps.empty()) p.Legend("true AP (x), error (line)", "#d62728", "line");
+  if (d.plan) {
+    p.Legend("walkable area (plan)", kPlanArea, "box");
+    p.Legend("shops (plan)", kPlanShop, "box");
+  }
   Figure f{"floor", "The floor: access points and their 95 % ellipses", "", p.Svg()};
   f.caption = std::to_string(d.map.aps.size()) + " " +
               (d.map.kind == MeasurementKind::kRange ? "beacons" : "APs") +
@@ -347,7 +595,8 @@ Figure FloorFigure(const Data& d) {
                  " m over " + std::to_string(with_truth);
   }
   if (d.truth != nullptr && !d.truth->building.walls.empty()) f.caption += "; walls in light grey";
-  f.caption += ". Hover a dot for its id, sigma and readings.";
+  if (any_aside) f.caption += "; sessions set aside dashed grey";
+  f.caption += "." + PlanCaption(d) + " Hover a dot for its id, sigma and readings.";
   return f;
 }
 
@@ -378,19 +627,22 @@ void WalkSpan(const Data& d, const Walk& w, double min_m, Span* x, Span* y) {
 Figure TrajectoriesFigure(const Data& d, const ReportOptions& o) {
   std::string svgs = "<div class=\"grid\">";
   const std::size_t n = std::min(o.max_sessions, d.walks.size());
-  bool any_truth = false;
+  bool any_truth = false, any_aside = false;
   for (std::size_t k = 0; k < n; ++k) {
     const Walk& w = d.walks[k];
     Span x, y;
     WalkSpan(d, w, 20.0, &x, &y);
-    SvgPlot p(x, y, Opts(430, 330, w.id, "x (m)", "y (m)", true));
+    SvgPlot p(x, y, Opts(430, 330, w.excluded ? w.id + " (set aside)" : w.id, "x (m)", "y (m)", true));
+    DrawPlan(d, &p);
     DrawWalls(d, &p);
     if (!w.truth.empty()) {
       p.Polyline(Thin(w.truth, 1200), kTruth, 1.0);
       any_truth = true;
     }
-    if (!w.dr.empty()) p.Polyline(Thin(w.dr, 1200), kDr, 1.2, "5,3");
-    p.Polyline(Thin(w.refined, 1200), kRefined, 1.4);
+    // A session set aside (its CSV left from elsewhere): grey, not the map's.
+    if (!w.dr.empty()) p.Polyline(Thin(w.dr, 1200), w.excluded ? "#c8c8c8" : kDr, 1.2, "5,3");
+    p.Polyline(Thin(w.refined, 1200), w.excluded ? kSetAside : kRefined, 1.4);
+    any_aside = any_aside || w.excluded;
     for (const Mark& m : d.marks) {
       if (m.session != w.id) continue;
       p.Dot(m.mark, m.anchor ? 2.5 : 3.0, m.anchor ? "#000" : "none", "#000",
@@ -407,7 +659,9 @@ Figure TrajectoriesFigure(const Data& d, const ReportOptions& o) {
   Figure f{"trajectories", "Trajectories: dead reckoning beside refined", "", svgs};
   f.caption = "Per session, zoomed to its walk: the dead reckoning alone (dashed, from the same start) and the "
               "refined walk" + std::string(any_truth ? ", with the true path in black (walls light grey)" : "") +
-              "; marks: filled = used as anchor, ring = scored only.";
+              "; marks: filled = used as anchor, ring = scored only." +
+              (any_aside ? " Sessions set aside or unplaced (summary.json excluded_sessions, unplaced_sessions) in grey." : "") +
+              PlanCaption(d);
   if (d.walks.size() > n) {
     f.caption += " The first " + std::to_string(n) + " of " + std::to_string(d.walks.size()) +
                  " sessions.";
@@ -425,7 +679,7 @@ struct Errors {
 Errors CollectErrors(const Data& d) {
   Errors e;
   for (const Walk& w : d.walks) {
-    if (w.truth.empty()) continue;
+    if (w.truth.empty() || w.excluded) continue;
     e.from_truth = true;
     for (std::size_t i = 0; i < w.truth.size(); ++i) {
       e.refined.push_back((w.refined[i] - w.truth[i]).norm());
@@ -433,8 +687,12 @@ Errors CollectErrors(const Data& d) {
     }
   }
   if (e.from_truth) return e;
+  std::set<std::string> aside;
+  for (const Walk& w : d.walks) {
+    if (w.excluded) aside.insert(w.id);
+  }
   for (const Mark& m : d.marks) {
-    if (m.anchor) continue;
+    if (m.anchor || aside.count(m.session)) continue;
     e.refined.push_back((m.refined - m.mark).norm());
     e.dr.push_back((m.dr - m.mark).norm());
   }
@@ -459,6 +717,7 @@ std::optional<Figure> ErrorAlongFigure(const Data& d, const ReportOptions& o) {
             Opts(900, 380, "", "time since the session's start (s)", "position error (m)"));
   for (std::size_t k = 0; k < n; ++k) {
     const Walk& w = d.walks[k];
+    if (w.excluded) continue;
     const std::string colour = kSessionColours[k % 12];
     const double t0 = w.t_s.empty() ? 0.0 : w.t_s.front();
     if (all.from_truth && !w.truth.empty()) {
@@ -627,6 +886,7 @@ std::optional<Figure> RadioMapFigure(const Data& d, const ReportOptions& o) {
         p.Cell(cx, cy, cx + cell, cy + cell, Viridis((rssi - lo) / (hi - lo)));
       }
     }
+    DrawPlan(d, &p, true);
     DrawWalls(d, &p);
     // The measured cells along the walks, in the same colours.
     if (d.radio) {
@@ -650,7 +910,8 @@ std::optional<Figure> RadioMapFigure(const Data& d, const ReportOptions& o) {
   Figure f{"radio-map", "Radio map per AP", "", svgs};
   f.caption = "RSSI predicted by the map (the AP's position and path-loss model) for the most-read "
               "APs, with the cells measured along the walks as dots in the same colour scale "
-              "(corrected to the reference device); red cross: the AP's estimated position.";
+              "(corrected to the reference device); red cross: the AP's estimated position." +
+              std::string(d.plan ? " The floor plan's walkable area and shops outlined in white." : "");
   return f;
 }
 
@@ -775,6 +1036,7 @@ std::optional<Figure> KnnErrorFigure(const Data& d) {
   SvgPlot::Options opts = Opts(900, 620, "", "x (m)", "y (m)", true);
   opts.colour_bar = true;
   SvgPlot p(x, y, opts);
+  DrawPlan(d, &p);
   DrawWalls(d, &p);
   for (std::size_t i = 0; i < where.size(); ++i) {
     p.Dot(where[i], 3.2, Viridis(err[i] / std::max(p95, 1e-9)), "none",
@@ -787,7 +1049,8 @@ std::optional<Figure> KnnErrorFigure(const Data& d) {
               "along the walks (at most 3000), two folds (alternate cells of the walk order locate with the "
               "others): the error at each cell, colour capped at its 95th percentile. Mean " +
               Fmt("%.2f", mean) + " m, median " + Fmt("%.2f", sorted[sorted.size() / 2]) +
-              " m over " + std::to_string(err.size()) + " cells; rings: the map's APs.";
+              " m over " + std::to_string(err.size()) + " cells; rings: the map's APs." +
+              PlanCaption(d);
   return f;
 }
 
@@ -862,6 +1125,415 @@ std::optional<Figure> ConvergenceFigure(const Data& d) {
   return f;
 }
 
+// --- The sections: what changed since the previous map, what was set aside
+
+struct Section {
+  std::string id, title, html;
+};
+
+std::string Td(const std::string& text, const std::string& cls = "") {
+  return "<td" + (cls.empty() ? std::string() : " class=\"" + cls + "\"") + ">" + XmlEscape(text) +
+         "</td>";
+}
+
+std::string TableHead(const std::vector<std::string>& columns) {
+  std::string h = "<table class=\"rows\"><tr>";
+  for (const std::string& c : columns) h += "<th>" + XmlEscape(c) + "</th>";
+  return h + "</tr>\n";
+}
+
+std::string Xy(const Vector2d& p) { return "(" + Fmt("%.1f", p.x()) + ", " + Fmt("%.1f", p.y()) + ")"; }
+
+std::string Count(std::size_t n, const std::string& one, const std::string& many) {
+  return std::to_string(n) + " " + (n == 1 ? one : many);
+}
+
+// summary.json's list `key` of {id, readings, reason} (dropped, excluded_aps)
+// by id; entries that are not such objects are counted in *bad.
+struct LandmarkRow {
+  std::string id, reason;
+  double readings = NAN;
+};
+std::vector<LandmarkRow> LandmarkRows(const nlohmann::json& s, const char* key, std::size_t* bad) {
+  std::vector<LandmarkRow> rows;
+  if (!s.contains(key) || !s[key].is_array()) return rows;
+  for (const auto& e : s[key]) {
+    if (!e.is_object() || !e.contains("id") || !e["id"].is_string()) {
+      ++*bad;
+      continue;
+    }
+    LandmarkRow r;
+    r.id = e["id"].get<std::string>();
+    if (e.contains("reason") && e["reason"].is_string()) r.reason = e["reason"].get<std::string>();
+    if (e.contains("readings") && e["readings"].is_number()) r.readings = e["readings"].get<double>();
+    rows.push_back(r);
+  }
+  return rows;
+}
+
+std::string Readings(double n) { return std::isfinite(n) ? Fmt("%.0f", n) : "-"; }
+
+std::optional<Section> ChangesSection(const Data& d, std::vector<Figure>* figure) {
+  if (!d.changes && d.changes_note.empty()) return std::nullopt;
+  Section sec{"changes", "Changes since the previous map", ""};
+  std::string& h = sec.html;
+  if (!d.changes) {
+    h = "<p class=\"lead\">" + XmlEscape(d.changes_note) + "</p>\n";
+    return sec;
+  }
+  const Changes& c = *d.changes;
+  h += "<p class=\"lead\">Since the previous map" +
+       (c.previous_map.empty() ? std::string() : " (" + XmlEscape(c.previous_map) + ")") + ": " +
+       std::to_string(c.added) + " new, " + std::to_string(c.removed) + " gone, " +
+       std::to_string(c.moved) + " moved, " + std::to_string(c.unchanged) +
+       " unchanged (changes.json).</p>\n";
+  std::string rule = "An AP moved when its displacement is at least ";
+  rule += std::isfinite(c.min_move_m) ? Fmt("%g", c.min_move_m) + " m" : "the threshold";
+  rule += " and significant under both maps' covariances (squared Mahalanobis distance at least ";
+  rule += std::isfinite(c.min_mahalanobis2) ? Fmt("%g", c.min_mahalanobis2) : "the threshold";
+  rule += "); new = in tonight's map only, gone = in the previous map only.";
+  h += "<p>" + XmlEscape(rule) + "</p>\n";
+  // Evidence beyond changes.json: tonight's map, and what summary.json says
+  // about an AP that is not in it.
+  std::set<std::string> released;
+  if (d.summary.contains("released") && d.summary["released"].is_array()) {
+    for (const auto& r : d.summary["released"]) {
+      if (r.is_string()) released.insert(r.get<std::string>());
+    }
+  }
+  std::size_t bad = 0;
+  std::map<std::string, LandmarkRow> dropped, excluded;
+  for (const LandmarkRow& r : LandmarkRows(d.summary, "dropped", &bad)) dropped[r.id] = r;
+  for (const LandmarkRow& r : LandmarkRows(d.summary, "excluded_aps", &bad)) excluded[r.id] = r;
+  // The figure.
+  Span x, y;
+  FloorSpan(d, &x, &y);
+  for (const ChangedAp& a : c.aps) {
+    for (const Vector2d* p : {&a.from, &a.to}) {
+      if ((p == &a.from && a.kind == "new") || (p == &a.to && a.kind == "gone")) continue;
+      x.Include(p->x());
+      y.Include(p->y());
+    }
+  }
+  SvgPlot p(x, y, Opts(900, 620, "", "x (m)", "y (m)", true));
+  DrawPlan(d, &p);
+  std::set<std::string> changed;
+  for (const ChangedAp& a : c.aps) changed.insert(a.id);
+  for (const MapAp& ap : d.map.aps) {
+    if (!changed.count(ap.id)) p.Dot(ap.xy_m, 2.2, "#bdbdbd", "none", ap.id + ": unchanged");
+  }
+  const char* const kNew = "#2ca02c";
+  const char* const kGone = "#d62728";
+  const char* const kMoved = "#ff7f0e";
+  const bool number = c.aps.size() <= 80;
+  for (std::size_t i = 0; i < c.aps.size(); ++i) {
+    const ChangedAp& a = c.aps[i];
+    const std::string n = std::to_string(i + 1);
+    if (a.kind == "new") {
+      p.Dot(a.to, 4, kNew, "white", n + ". " + a.id + ": new at " + Xy(a.to) + " m");
+      if (number) p.Label(a.to, n, 10, kNew);
+    } else if (a.kind == "gone") {
+      p.Cross(a.from, 4, kGone);
+      // Transparent, not "none": an unpainted shape gets no hover.
+      p.Dot(a.from, 5, "transparent", "none", n + ". " + a.id + ": gone from " + Xy(a.from) + " m");
+      if (number) p.Label(a.from, n, 10, kGone);
+    } else {
+      p.Dot(a.from, 3.5, "white", kMoved);
+      p.Arrow(a.from, a.to, kMoved, 1.4, 8, 3.5);
+      p.Dot(a.to, 3, kMoved, "none",
+            n + ". " + a.id + ": moved " + Fmt("%.1f", a.distance_m) + " m, " + Xy(a.from) + " -> " +
+                Xy(a.to) + " m, Mahalanobis^2 " + Fmt("%.1f", a.mahalanobis2));
+      if (number) p.Label(a.to, n, 10, "#b35806");
+    }
+  }
+  p.Legend("new", kNew, "dot");
+  p.Legend("gone", kGone, "cross");
+  p.Legend("moved (old -> new)", kMoved, "line");
+  p.Legend("unchanged (tonight's map)", "#bdbdbd", "dot");
+  Figure f{"changes", "What changed", "", p.Svg()};
+  f.caption = "The APs new tonight (green), gone since the previous map (red x, at their old "
+              "place) and moved (orange arrow from the previous position to tonight's), over "
+              "tonight's unchanged APs (grey)" +
+              std::string(number && !c.aps.empty() ? "; numbers are the rows of the table below" : "") +
+              "." + PlanCaption(d) + " Hover a marker for its id.";
+  h += FigureHtml(f);
+  figure->push_back(f);
+  // The table.
+  if (c.aps.empty()) {
+    h += "<p>No AP is new, gone or moved.</p>\n";
+    return sec;
+  }
+  h += TableHead({"#", "change", "AP", "previous (x, y) m", "tonight (x, y) m", "moved (m)",
+                  "Mahalanobis\u00b2", "readings tonight", "sigma tonight (m)", "evidence"});
+  std::unordered_map<std::string, const MapAp*> by_id;  // Find is a linear scan
+  for (const MapAp& ap : d.map.aps) by_id.emplace(ap.id, &ap);
+  for (std::size_t i = 0; i < c.aps.size(); ++i) {
+    const ChangedAp& a = c.aps[i];
+    const auto found = a.kind == "gone" ? by_id.end() : by_id.find(a.id);
+    const MapAp* now = found == by_id.end() ? nullptr : found->second;
+    std::string evidence;
+    if (a.kind == "moved") {
+      evidence = "displacement " + Fmt("%.1f", std::sqrt(std::max(0.0, a.mahalanobis2))) +
+                 " sigma of both covariances";
+      if (released.count(a.id)) evidence += "; its prior released and solved again (released)";
+    } else if (a.kind == "new") {
+      evidence = "not in the previous map";
+    } else if (excluded.count(a.id)) {
+      evidence = "set aside tonight: " + excluded[a.id].reason;
+    } else if (dropped.count(a.id)) {
+      evidence = "left out tonight: " + dropped[a.id].reason;
+    } else {
+      evidence = "no reading of it tonight";
+    }
+    double readings = now ? static_cast<double>(now->readings) : NAN;
+    if (!now && excluded.count(a.id)) readings = excluded[a.id].readings;
+    if (!now && dropped.count(a.id)) readings = dropped[a.id].readings;
+    if (a.kind == "gone" && !excluded.count(a.id) && !dropped.count(a.id)) readings = 0;
+    h += "<tr class=\"" + a.kind + "\">" + Td(std::to_string(i + 1)) + Td(a.kind) + Td(a.id) +
+         Td(a.kind == "new" ? "-" : Xy(a.from)) + Td(a.kind == "gone" ? "-" : Xy(a.to)) +
+         Td(a.kind == "moved" ? Fmt("%.2f", a.distance_m) : "-") +
+         Td(a.kind == "moved" ? Fmt("%.1f", a.mahalanobis2) : "-") + Td(Readings(readings)) +
+         Td(now ? Fmt("%.2f", std::sqrt(now->covariance_m2.trace())) : "-") + Td(evidence) +
+         "</tr>\n";
+  }
+  h += "</table>\n";
+  return sec;
+}
+
+// A reason with its numbers replaced by N: the reasons of one kind together.
+std::string ReasonKind(const std::string& reason) {
+  std::string out;
+  for (std::size_t i = 0; i < reason.size();) {
+    const char ch = reason[i];
+    const bool starts = std::isdigit(static_cast<unsigned char>(ch)) ||
+                        (ch == '-' && i + 1 < reason.size() &&
+                         std::isdigit(static_cast<unsigned char>(reason[i + 1])) &&
+                         (i == 0 || reason[i - 1] == ' ' || reason[i - 1] == '('));
+    if (!starts) {
+      out += ch;
+      ++i;
+      continue;
+    }
+    ++i;
+    while (i < reason.size() &&
+           (std::isdigit(static_cast<unsigned char>(reason[i])) || reason[i] == '.' ||
+            ((reason[i] == 'e' || reason[i] == 'E') && i + 1 < reason.size() &&
+             (std::isdigit(static_cast<unsigned char>(reason[i + 1])) || reason[i + 1] == '-' ||
+              reason[i + 1] == '+')) ||
+            ((reason[i] == '-' || reason[i] == '+') && (reason[i - 1] == 'e' || reason[i - 1] == 'E')))) {
+      ++i;
+    }
+    if (!out.empty() && out.back() == '.') out.pop_back();  // ".5" is one number
+    out += "N";
+    if (i > 0 && reason[i - 1] == '.') out += '.';  // a sentence's last period
+  }
+  return out;
+}
+
+std::string Plural(std::size_t n, const std::string& word) {
+  return std::to_string(n) + " " + word + (n == 1 ? "" : "s");
+}
+
+Section SetAsideSection(const Data& d, const ReportOptions& o) {
+  Section sec{"set-aside", "Set aside, and the models chosen", ""};
+  std::string& h = sec.html;
+  const nlohmann::json& s = d.summary;
+  if (!s.is_object()) {
+    h = "<p class=\"lead\">No readable summary.json: what was set aside and which models were "
+        "chosen is not known.</p>\n";
+    return sec;
+  }
+  std::size_t bad = 0;
+  auto array = [&](const char* key) -> const nlohmann::json* {
+    if (!s.contains(key)) return nullptr;
+    if (!s[key].is_array()) {
+      ++bad;
+      return nullptr;
+    }
+    return &s[key];
+  };
+  auto str = [](const nlohmann::json& e, const char* key) {
+    return e.is_object() && e.contains(key) && e[key].is_string() ? e[key].get<std::string>() : std::string();
+  };
+  auto num = [](const nlohmann::json& e, const char* key) {
+    return e.is_object() && e.contains(key) && e[key].is_number() ? e[key].get<double>() : NAN;
+  };
+  // Sessions: set aside (with the reason) and unplaced.
+  struct SessionRow {
+    std::string id, why;
+  };
+  std::vector<SessionRow> excluded, unplaced;
+  if (const nlohmann::json* a = array("excluded_sessions")) {
+    for (const auto& e : *a) {
+      if (str(e, "session").empty()) {
+        ++bad;
+        continue;
+      }
+      excluded.push_back({str(e, "session"), str(e, "reason")});
+    }
+  }
+  if (const nlohmann::json* a = array("unplaced_sessions")) {
+    for (const auto& e : *a) {
+      if (!e.is_string()) {
+        ++bad;
+        continue;
+      }
+      unplaced.push_back({e.get<std::string>(), "nothing places it: no anchor, no known start and "
+                                               "no reading of a mapped landmark"});
+    }
+  }
+  const std::vector<LandmarkRow> aps = LandmarkRows(s, "excluded_aps", &bad);
+  const std::vector<LandmarkRow> dropped = LandmarkRows(s, "dropped", &bad);
+  const nlohmann::json* loosened = array("loosened_priors");
+  const nlohmann::json* models = array("models");
+  // Only well-formed entries are rows and counts; the others are counted
+  // in `bad` (the note at the end).
+  std::vector<const nlohmann::json*> loosened_rows, model_rows;
+  if (loosened) {
+    for (const auto& e : *loosened) {
+      if (e.is_object() && e.contains("session") && e["session"].is_string() &&
+          e.contains("prior") && e["prior"].is_string()) {
+        loosened_rows.push_back(&e);
+      } else {
+        ++bad;
+      }
+    }
+  }
+  if (models) {
+    for (const auto& m : *models) {
+      if (m.is_object() && m.contains("model") && m["model"].is_string() && m.contains("chosen") &&
+          m["chosen"].is_string()) {
+        model_rows.push_back(&m);
+      } else {
+        ++bad;
+      }
+    }
+  }
+  const std::size_t n_loosened = loosened_rows.size();
+  const std::size_t n_models = model_rows.size();
+  // By kind of reason, in order of first appearance.
+  std::vector<std::string> kinds;
+  std::map<std::string, std::vector<const LandmarkRow*>> by_kind;
+  for (const LandmarkRow& r : dropped) {
+    const std::string k = ReasonKind(r.reason.empty() ? "(no reason given)" : r.reason);
+    if (by_kind[k].empty()) kinds.push_back(k);
+    by_kind[k].push_back(&r);
+  }
+  h += "<p class=\"lead\">Set aside: " + Plural(excluded.size(), "session") + " and " +
+       Plural(aps.size(), "AP") + " that did not fit; " + Plural(n_loosened, "prior") +
+       " loosened; " + Plural(unplaced.size(), "session") + " unplaced; " +
+       Plural(dropped.size(), "landmark") + " dropped (" + Plural(kinds.size(), "reason") + "); " +
+       Plural(n_models, "model") + " chosen.</p>\n";
+  std::string t;                  // the tables of the lists that have entries
+  std::vector<std::string> none;  // the lists that are empty
+  std::map<std::string, std::size_t> panel;  // walk id -> its index
+  for (std::size_t i = 0; i < d.walks.size(); ++i) panel[d.walks[i].id] = i;
+  auto trajectory = [&](const std::string& id) -> std::string {
+    const auto it = panel.find(id);
+    if (it == panel.end()) return "none (build-map writes no trajectory for it)";
+    if (it->second >= o.max_sessions) {
+      return "trajectories/" + id + ".csv, beyond the first " + std::to_string(o.max_sessions) +
+             " panels (drawn grey in the floor figure)";
+    }
+    return "trajectories/" + id + ".csv, drawn grey in the trajectory figure";
+  };
+  // A list's heading, or (empty) its name in the line of those that are.
+  auto heading = [&](const std::string& title, const std::string& name, bool empty) {
+    if (empty) {
+      none.push_back(name);
+    } else {
+      t += "<h3>" + XmlEscape(title) + "</h3>\n";
+    }
+    return !empty;
+  };
+  auto sessions = [&](const std::string& title, const std::string& name,
+                      const std::vector<SessionRow>& rows) {
+    if (!heading(title, name, rows.empty())) return;
+    t += TableHead({"session", "reason", "trajectory"});
+    for (const SessionRow& r : rows) t += "<tr>" + Td(r.id) + Td(r.why) + Td(trajectory(r.id)) + "</tr>\n";
+    t += "</table>\n";
+  };
+  sessions("Sessions set aside (excluded_sessions)", "sessions set aside", excluded);
+  if (heading("APs set aside (excluded_aps)", "APs set aside", aps.empty())) {
+    t += TableHead({"AP", "readings", "reason"});
+    for (const LandmarkRow& r : aps) t += "<tr>" + Td(r.id) + Td(Readings(r.readings)) + Td(r.reason) + "</tr>\n";
+    t += "</table>\n";
+  }
+  if (heading("Priors loosened (loosened_priors)", "priors loosened", n_loosened == 0)) {
+    t += TableHead({"session", "prior", "estimate", "out by (prior sigmas)", "prior sigma"});
+    for (const nlohmann::json* row : loosened_rows) {
+      const nlohmann::json& e = *row;
+      const std::string what = str(e, "prior");
+      const double v = num(e, "estimate"), from = num(e, "sigma_from"), to = num(e, "sigma_to");
+      const bool rad = what == "heading_bias";
+      auto val = [&](double x) {
+        const double shown = rad ? x * 180.0 / 3.14159265358979323846 : x;
+        return !std::isfinite(shown) ? std::string("-")
+               : rad                ? Fmt("%.1f deg", shown)
+                                    : Fmt("%.4g", shown);
+      };
+      t += "<tr>" + Td(str(e, "session")) + Td(what) + Td(val(v)) +
+           Td(std::isfinite(num(e, "sigmas")) ? Fmt("%.1f", num(e, "sigmas")) : "-") +
+           Td(val(from) + " -> " + val(to)) + "</tr>\n";
+    }
+    t += "</table>\n";
+  }
+  sessions("Sessions unplaced (unplaced_sessions)", "sessions unplaced", unplaced);
+  if (heading("Landmarks dropped, by reason (dropped)", "landmarks dropped", dropped.empty())) {
+    t += TableHead({"reason (numbers as N)", "landmarks", "their readings", "for example"});
+    double total_readings = 0;
+    for (const std::string& k : kinds) {
+      const std::vector<const LandmarkRow*>& rows = by_kind[k];
+      double readings = 0;
+      for (const LandmarkRow* r : rows) readings += std::isfinite(r->readings) ? r->readings : 0;
+      total_readings += readings;
+      std::string example;
+      for (std::size_t i = 0; i < rows.size() && i < 3; ++i) {
+        example += (i ? "; " : "") + rows[i]->id + ": " + rows[i]->reason;
+      }
+      if (rows.size() > 3) example += "; ...";
+      t += "<tr>" + Td(k) + Td(std::to_string(rows.size())) + Td(Fmt("%.0f", readings)) + Td(example) +
+           "</tr>\n";
+    }
+    t += "<tr class=\"total\">" + Td("all") + Td(std::to_string(dropped.size())) +
+         Td(Fmt("%.0f", total_readings)) + Td("") + "</tr>\n</table>\n";
+  }
+  if (heading("Models chosen (models)", "models chosen", n_models == 0)) {
+    t += TableHead({"model", "chosen", "criterion", "evidence"});
+    for (const nlohmann::json* row : model_rows) {
+      const nlohmann::json& m = *row;
+      const std::string chosen = str(m, "chosen");
+      std::string ev;
+      if (m.is_object() && m.contains("evidence") && m["evidence"].is_object()) {
+        for (const auto& [candidate, score] : m["evidence"].items()) {
+          const std::string v = score.is_number() ? Fmt("%.6g", score.get<double>())
+                                : score.is_string() ? score.get<std::string>()
+                                                    : score.dump();
+          const std::string one = XmlEscape(candidate + ": " + v);
+          ev += (ev.empty() ? "" : "<br>") + (candidate == chosen ? "<b>" + one + "</b>" : one);
+        }
+      }
+      t += "<tr>" + Td(str(m, "model")) + Td(chosen) + Td(str(m, "criterion")) + "<td>" + ev +
+           "</td></tr>\n";
+    }
+    t += "</table>\n";
+  }
+  if (!none.empty()) {
+    std::string list;
+    for (std::size_t i = 0; i < none.size(); ++i) {
+      list += (i == 0 ? "" : i + 1 == none.size() ? " or " : ", ") + none[i];
+    }
+    h += "<p>No " + XmlEscape(list) + ".</p>\n";
+  }
+  h += t;
+  if (bad > 0) {
+    h += "<p class=\"note\">" + Count(bad, "entry", "entries") +
+         " of summary.json could not be read (not of the expected form) and " +
+         (bad == 1 ? "is" : "are") + " left out above.</p>\n";
+  }
+  return sec;
+}
+
 std::string SummaryHtml(const Data& d, const std::string& dir) {
   std::string h = "<table class=\"summary\">";
   auto row = [&](const std::string& k, const std::string& v) {
@@ -893,6 +1565,11 @@ std::string SummaryHtml(const Data& d, const std::string& dir) {
   num("aps_solved", "%.0f", "landmarks in the solve (those the data did not place are left out)");
   num("aps_dropped", "%.0f", "landmarks left out (too few readings, too little spread, or not placed)");
   if (s.contains("gauge") && s["gauge"].is_string()) row("gauge", s["gauge"].get<std::string>());
+  if (d.plan) {
+    row("floor plan", d.plan_dir + " (" + std::to_string(d.plan->obstacles.size()) +
+                          " shops; " + Fmt("%.0f", d.plan->width_m) + " x " +
+                          Fmt("%.0f", d.plan->height_m) + " m)");
+  }
   if (s.contains("usable") && s["usable"].is_boolean()) {
     row("usable", s["usable"].get<bool>() ? "yes" : "NO");
   }
@@ -925,6 +1602,15 @@ figcaption { font-size: 13px; color: #444; max-width: 900px; margin-top: 4px; }
 table.summary { border-collapse: collapse; font-size: 13px; }
 table.summary th { text-align: left; padding: 2px 12px 2px 0; font-weight: normal; color: #555; }
 nav a { margin-right: 12px; font-size: 13px; }
+section { margin: 24px 0; border-top: 1px solid #ddd; padding-top: 8px; font-size: 13px; }
+section h3 { font-size: 14px; margin: 14px 0 4px; }
+section figure { border-top: none; margin: 8px 0; }
+p.lead { font-size: 14px; font-weight: bold; }
+p.note { font-size: 13px; color: #8a4b00; }
+table.rows { border-collapse: collapse; font-size: 12px; }
+table.rows th, table.rows td { border: 1px solid #ddd; padding: 2px 6px; text-align: left; vertical-align: top; }
+table.rows th { background: #f4f4f4; font-weight: normal; color: #444; }
+table.rows tr.total td { font-weight: bold; }
 </style>
 )";
 
@@ -947,6 +1633,20 @@ window.addEventListener('load', function () {
     if (drawn) ok.push(f.getAttribute('data-figure'));
   });
   document.body.setAttribute('data-rendered', ok.join(' '));
+  var sections = [];
+  document.querySelectorAll('section[data-section]').forEach(function (s) {
+    var lead = s.querySelector('p.lead');
+    if (lead && lead.textContent.length > 0 && lead.getBoundingClientRect().height > 0) {
+      sections.push(s.getAttribute('data-section'));
+    }
+  });
+  document.body.setAttribute('data-sections', sections.join(' '));
+  var plan = 0;
+  document.querySelectorAll('path.plan-area, path.plan-shop').forEach(function (p) {
+    var b = p.getBBox();
+    if (b.width > 0 && b.height > 0) ++plan;
+  });
+  if (plan > 0) document.body.setAttribute('data-plan-shapes', String(plan));
 });
 </script>
 )";
@@ -955,25 +1655,51 @@ window.addEventListener('load', function () {
 
 std::string MakeReport(const std::string& dir, const GroundTruth* truth,
                        const ReportOptions& options, std::vector<std::string>* figures) {
-  const Data d = Load(dir, truth);
+  const Data d = Load(dir, truth, options);
   const std::string& shown = options.folder_name.empty() ? dir : options.folder_name;
   plot_counter = 0;
-  std::vector<Figure> figs;
-  figs.push_back(FloorFigure(d));
-  if (!d.walks.empty()) figs.push_back(TrajectoriesFigure(d, options));
+  // The page's parts in order: the floor, what changed and what was set
+  // aside, then the other figures. Each names itself in the navigation.
+  struct Part {
+    std::string id, title, html;
+    std::vector<std::string> figures;  // the figures it holds
+  };
+  std::vector<Part> parts;
+  auto add_figure = [&](const Figure& f) {
+    parts.push_back({f.id, f.title, "<a id=\"" + f.id + "\"></a>" + FigureHtml(f), {f.id}});
+  };
+  add_figure(FloorFigure(d));
+  std::vector<Figure> change_figures;
+  if (const std::optional<Section> c = ChangesSection(d, &change_figures)) {
+    Part part{c->id, c->title, "", {}};
+    for (const Figure& f : change_figures) part.figures.push_back(f.id);
+    part.html = "<section id=\"" + c->id + "\" data-section=\"" + c->id + "\"><h2>" +
+                XmlEscape(c->title) + "</h2>\n" + c->html + "</section>\n";
+    parts.push_back(part);
+  }
+  {
+    const Section a = SetAsideSection(d, options);
+    parts.push_back({a.id, a.title,
+                     "<section id=\"" + a.id + "\" data-section=\"" + a.id + "\"><h2>" +
+                         XmlEscape(a.title) + "</h2>\n" + a.html + "</section>\n",
+                     {}});
+  }
+  if (!d.walks.empty()) add_figure(TrajectoriesFigure(d, options));
   for (auto f : {ErrorAlongFigure(d, options), ErrorCdfFigure(d), PathLossFigure(d, options),
                  RadioMapFigure(d, options), SimilarityFigure(d, options), KnnErrorFigure(d),
                  ConvergenceFigure(d)}) {
-    if (f) figs.push_back(std::move(*f));
+    if (f) add_figure(*f);
   }
   std::string html = "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n<title>iloc map report: " +
                      XmlEscape(fs::path(shown).filename().string()) + "</title>\n" + kStyle +
-                     "</head>\n<body>\n<h1>iloc map report</h1>\n" + SummaryHtml(d, shown) + "<nav>";
-  for (const Figure& f : figs) html += "<a href=\"#" + f.id + "\">" + XmlEscape(f.title) + "</a>";
+                     "</head>\n<body>\n<h1>iloc map report</h1>\n" + SummaryHtml(d, shown);
+  for (const std::string& note : d.notes) html += "<p class=\"note\">" + XmlEscape(note) + "</p>\n";
+  html += "<nav>";
+  for (const Part& p : parts) html += "<a href=\"#" + p.id + "\">" + XmlEscape(p.title) + "</a>";
   html += "</nav>\n";
-  for (const Figure& f : figs) {
-    html += "<a id=\"" + f.id + "\"></a>" + FigureHtml(f);
-    if (figures) figures->push_back(f.id);
+  for (const Part& p : parts) {
+    html += p.html;
+    if (figures) figures->insert(figures->end(), p.figures.begin(), p.figures.end());
   }
   html += std::string(kCheck) + "</body></html>\n";
   return html;

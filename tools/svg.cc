@@ -8,6 +8,13 @@
 #include <Eigen/Eigenvalues>
 
 namespace iloc::tools {
+
+std::string Fmt(const char* format, double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof(buf), format, v);
+  return buf;
+}
+
 namespace {
 
 std::string Num(double v) {
@@ -45,7 +52,8 @@ Span Span::Padded(double fraction) const {
 
 std::vector<double> NiceTicks(Span s, int count) {
   std::vector<double> ticks;
-  if (s.empty() || !(s.hi > s.lo) || count < 1 || !std::isfinite(s.lo) || !std::isfinite(s.hi)) {
+  if (s.empty() || !(s.hi > s.lo) || count < 1 || !std::isfinite(s.lo) || !std::isfinite(s.hi) ||
+      !std::isfinite(s.hi - s.lo)) {
     return ticks;
   }
   // A span too narrow for its magnitude has no representable steps.
@@ -114,7 +122,10 @@ std::string XmlEscape(const std::string& text) {
 
 SvgPlot::SvgPlot(Span x, Span y, const Options& o) : x_(x), y_(y), o_(o) {
   for (Span* s : {&x_, &y_}) {  // nothing drawable from a span that is not finite
-    if (!std::isfinite(s->lo) || !std::isfinite(s->hi) || s->empty()) *s = {0, 1};
+    if (!std::isfinite(s->lo) || !std::isfinite(s->hi) || !std::isfinite(s->hi - s->lo) ||
+        s->empty()) {
+      *s = {0, 1};
+    }
   }
   if (o_.log_x) {
     x_.lo = std::log10(std::max(x_.lo, 1e-6));
@@ -219,6 +230,74 @@ void SvgPlot::Segment(const Eigen::Vector2d& a, const Eigen::Vector2d& b,
            "\" stroke-width=\"" + Num(width_px) + "\"/>\n";
 }
 
+void SvgPlot::Arrow(const Eigen::Vector2d& from, const Eigen::Vector2d& to,
+                    const std::string& colour, double width_px, double head_px, double gap_px) {
+  const double x0 = Px(from.x()), y0 = Py(from.y());
+  double x1 = Px(to.x()), y1 = Py(to.y());
+  if (!std::isfinite(x0 + y0 + x1 + y1)) return;
+  const double full = std::hypot(x1 - x0, y1 - y0);
+  if (gap_px > 0 && full > 2 * gap_px) {
+    x1 -= gap_px * (x1 - x0) / full;
+    y1 -= gap_px * (y1 - y0) / full;
+  }
+  const double len = std::hypot(x1 - x0, y1 - y0);
+  // The head no longer than the shaft; a zero-length arrow is a dot.
+  const double h = std::min(head_px, 0.8 * len);
+  if (!(h > 0.5)) {
+    Dot(to, width_px, colour);
+    return;
+  }
+  const double ux = (x1 - x0) / len, uy = (y1 - y0) / len;
+  const double bx = x1 - h * ux, by = y1 - h * uy;  // the head's base
+  const double w = 0.45 * h;
+  body_ += "<line x1=\"" + Num(x0) + "\" y1=\"" + Num(y0) + "\" x2=\"" + Num(bx) + "\" y2=\"" +
+           Num(by) + "\" stroke=\"" + colour + "\" stroke-width=\"" + Num(width_px) + "\"/>\n";
+  body_ += "<path d=\"M" + Num(x1) + " " + Num(y1) + "L" + Num(bx - w * uy) + " " +
+           Num(by + w * ux) + "L" + Num(bx + w * uy) + " " + Num(by - w * ux) + "Z\" fill=\"" +
+           colour + "\"/>\n";
+}
+
+void SvgPlot::Polygons(const std::vector<const Rings*>& polygons, const PolygonStyle& st) {
+  std::string paths;
+  const std::string tag =
+      st.css_class.empty() ? "<path d=\"" : "<path class=\"" + XmlEscape(st.css_class) + "\" d=\"";
+  for (const Rings* rings : polygons) {
+    std::string d;
+    for (const auto& ring : *rings) {
+      std::string r;
+      std::size_t n = 0;
+      double lx = 0, ly = 0;
+      for (const Eigen::Vector2d& p : ring) {
+        const double px = Px(p.x()), py = Py(p.y());
+        if (!std::isfinite(px) || !std::isfinite(py)) continue;
+        if (n > 0 && std::abs(px - lx) < 0.5 && std::abs(py - ly) < 0.5) continue;
+        // After M, further pairs are lines (implicit lineto).
+        r += (n++ == 0 ? "M" : " ") + Num(px) + " " + Num(py);
+        lx = px;
+        ly = py;
+      }
+      if (n >= 3) d += r + "Z";
+    }
+    if (!d.empty()) paths += tag + d + "\"/>\n";
+  }
+  if (paths.empty()) return;
+  char op[48];
+  body_ += "<g fill-rule=\"evenodd\" fill=\"" + st.fill + "\"";
+  if (st.fill != "none" && st.fill_opacity < 1) {
+    std::snprintf(op, sizeof(op), " fill-opacity=\"%.2f\"", std::max(0.0, st.fill_opacity));
+    body_ += op;
+  }
+  body_ += " stroke=\"" + st.stroke + "\"";
+  if (st.stroke != "none") {
+    body_ += " stroke-width=\"" + Num(st.stroke_width_px) + "\"";
+    if (st.stroke_opacity < 1) {
+      std::snprintf(op, sizeof(op), " stroke-opacity=\"%.2f\"", std::max(0.0, st.stroke_opacity));
+      body_ += op;
+    }
+  }
+  body_ += ">\n" + paths + "</g>\n";
+}
+
 void SvgPlot::Label(const Eigen::Vector2d& p, const std::string& text, double size_px,
                     const std::string& colour) {
   if (!std::isfinite(Px(p.x()) + Py(p.y()))) return;
@@ -293,6 +372,13 @@ std::string SvgPlot::Svg() const {
     if (cs.second == "dot") {
       s += "<circle cx=\"" + Num(lx + 9) + "\" cy=\"" + Num(ly - 3) + "\" r=\"4\" fill=\"" +
            cs.first + "\"/>\n";
+    } else if (cs.second == "box") {
+      s += "<rect x=\"" + Num(lx + 2) + "\" y=\"" + Num(ly - 8) +
+           "\" width=\"14\" height=\"10\" fill=\"" + cs.first + "\" stroke=\"#888\" stroke-width=\"0.6\"/>\n";
+    } else if (cs.second == "cross") {
+      s += "<path d=\"M" + Num(lx + 5) + " " + Num(ly - 7) + "L" + Num(lx + 13) + " " + Num(ly + 1) +
+           "M" + Num(lx + 5) + " " + Num(ly + 1) + "L" + Num(lx + 13) + " " + Num(ly - 7) +
+           "\" stroke=\"" + cs.first + "\" stroke-width=\"1.5\"/>\n";
     } else {
       s += "<line x1=\"" + Num(lx) + "\" y1=\"" + Num(ly - 3) + "\" x2=\"" + Num(lx + 18) +
            "\" y2=\"" + Num(ly - 3) + "\" stroke=\"" + cs.first + "\" stroke-width=\"2\"" +

@@ -11,6 +11,10 @@
 
 namespace iloc::tools {
 
+/// printf of one number (here, in the report library, so that the tests
+/// link it without the command line; commands.h declares it too).
+std::string Fmt(const char* format, double v);
+
 /// Closed interval of data values.
 struct Span {
   double lo = 0, hi = 1;
@@ -69,9 +73,30 @@ class SvgPlot {
             const std::string& tooltip = "");
   void Segment(const Eigen::Vector2d& a, const Eigen::Vector2d& b, const std::string& colour,
                double width_px = 1.0);
+  /// A line from `from` to `to` with an arrowhead (head_px long) whose tip
+  /// stops `gap_px` short of `to` (room for a marker there).
+  void Arrow(const Eigen::Vector2d& from, const Eigen::Vector2d& to, const std::string& colour,
+             double width_px = 1.2, double head_px = 7, double gap_px = 0);
+  /// A polygon: its rings (data units; even-odd, so the rings after the
+  /// first cut holes).
+  using Rings = std::vector<std::vector<Eigen::Vector2d>>;
+  struct PolygonStyle {
+    std::string fill = "none";
+    double fill_opacity = 1.0;
+    std::string stroke = "#888";
+    double stroke_width_px = 0.6;
+    double stroke_opacity = 1.0;
+    std::string css_class;
+  };
+  /// Polygons in one group of `style`, each one <path> (of class
+  /// `css_class` when given). Vertices closer than half a pixel to the last
+  /// one drawn are left out; rings left with fewer than 3 are skipped.
+  void Polygons(const std::vector<const Rings*>& polygons, const PolygonStyle& style);
+  void Polygon(const Rings& rings, const PolygonStyle& style) { Polygons({&rings}, style); }
   void Label(const Eigen::Vector2d& p, const std::string& text, double size_px = 10,
              const std::string& colour = "#333");
-  /// A legend entry (drawn top right): a line, dashed line or dot.
+  /// A legend entry (drawn top right); `style`: "line", "dash", "dot", "box"
+  /// (a filled swatch) or "cross".
   void Legend(const std::string& label, const std::string& colour, const std::string& style);
   /// A colour bar for Viridis from lo to hi, with a unit label.
   void ColourBar(double lo, double hi, const std::string& label);
@@ -82,6 +107,9 @@ class SvgPlot {
   /// Data -> pixel.
   double Px(double x) const;
   double Py(double y) const;
+  /// The data extent shown (as given; log10 for a log x axis).
+  const Span& x_span() const { return x_; }
+  const Span& y_span() const { return y_; }
 
  private:
   Span x_, y_;

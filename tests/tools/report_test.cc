@@ -3,9 +3,16 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <filesystem>
 
+#include <nlohmann/json.hpp>
+
+#include "iloc/io/floor_plan.h"
+#include "report.h"
 #include "svg.h"
+#include "test_util.h"
 
 namespace iloc::tools {
 namespace {
@@ -80,6 +87,340 @@ TEST(Svg, ViridisEndsAndEscaping) {
   SvgPlot p({0, 1}, {0, 1}, {});
   p.Label({0.5, 0.5}, "<script>");
   EXPECT_EQ(p.Svg().find("<script>"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace iloc::tools
+
+// --- The report's sections: changes, set aside, the floor plan -----------
+
+namespace iloc::tools {
+namespace {
+
+// How often `needle` occurs in `hay` between `from` and `to`.
+std::size_t Occurrences(const std::string& hay, const std::string& needle, std::size_t from = 0,
+                        std::size_t to = std::string::npos) {
+  std::size_t n = 0;
+  for (std::size_t at = hay.find(needle, from); at != std::string::npos && at < to;
+       at = hay.find(needle, at + 1)) {
+    ++n;
+  }
+  return n;
+}
+
+// The HTML of one figure (from its <figure data-figure="id"> to </figure>).
+std::string FigureOf(const std::string& html, const std::string& id) {
+  const std::size_t b = html.find("<figure data-figure=\"" + id + "\"");
+  if (b == std::string::npos) return "";
+  return html.substr(b, html.find("</figure>", b) - b);
+}
+
+std::string SectionOf(const std::string& html, const std::string& id) {
+  const std::size_t b = html.find("<section id=\"" + id + "\"");
+  if (b == std::string::npos) return "";
+  return html.substr(b, html.find("</section>", b) - b);
+}
+
+// A build folder as build-map writes it, small: four APs in map.json, one
+// trajectory, and `summary` as summary.json.
+void WriteBuildFolder(const std::string& dir, const nlohmann::json& summary) {
+  std::filesystem::create_directories(dir + "/trajectories");
+  nlohmann::json map = {{"format", "iloc.map/1"}, {"frame", "session"}, {"kind", "rssi"}};
+  map["landmarks"] = nlohmann::json::array();
+  const std::vector<std::pair<std::string, Eigen::Vector2d>> aps = {
+      {"ap:kept", {10, 10}}, {"ap:new", {30, 12}}, {"ap:moved", {42, 30}}, {"ap:kept2", {60, 40}}};
+  for (const auto& [id, xy] : aps) {
+    map["landmarks"].push_back({{"id", id}, {"x_m", xy.x()}, {"y_m", xy.y()},
+                                {"cov_m2", {0.25, 0.0, 0.36}}, {"a_dbm", -40.0}, {"gamma", 2.5},
+                                {"readings", 120}});
+  }
+  testing::WriteText(dir + "/map.json", map.dump(1));
+  testing::WriteText(dir + "/summary.json", summary.dump(1));
+  std::string csv = "t_s,x_m,y_m,dr_x_m,dr_y_m\n";
+  for (int i = 0; i <= 40; ++i) {
+    csv += std::to_string(i) + "," + std::to_string(5 + 1.5 * i) + ",20," +
+           std::to_string(5 + 1.6 * i) + ",21\n";
+  }
+  testing::WriteText(dir + "/trajectories/walker-1.csv", csv);
+}
+
+nlohmann::json Changes() {
+  return {{"format", "iloc.changes/1"},
+          {"previous_map", "/maps/night1/map.json"},
+          {"thresholds", {{"min_move_m", 3.0}, {"min_mahalanobis2", 13.8}}},
+          {"added", {{{"id", "ap:new"}, {"x_m", 30.0}, {"y_m", 12.0}}}},
+          {"removed",
+           {{{"id", "ap:gone"}, {"x_m", 50.0}, {"y_m", 8.0}},
+            {{"id", "ap:quiet"}, {"x_m", 20.0}, {"y_m", 45.0}}}},
+          {"moved",
+           {{{"id", "ap:moved"},
+             {"from_m", {34.0, 30.0}},
+             {"to_m", {42.0, 30.0}},
+             {"distance_m", 8.0},
+             {"mahalanobis2", 96.5}}}},
+          {"unchanged", 2}};
+}
+
+// A nightly run's folder: the section says changes.json's counts in its
+// first line, draws each change (moved: an arrow) and has a row per AP with
+// its evidence. Before: no such section.
+TEST(Report, ChangesSectionHasTheCountsOfChangesJson) {
+  testing::TempDir dir("changes");
+  const std::string out = dir.File("map");
+  nlohmann::json summary = {{"sessions", 1},
+                            {"released", {"ap:moved"}},
+                            {"dropped", {{{"id", "ap:gone"}, {"readings", 3}, {"reason", "read 3 times (fewer than 5)"}}}}};
+  WriteBuildFolder(out, summary);
+  testing::WriteText(out + "/changes.json", Changes().dump(1));
+  std::vector<std::string> figures;
+  const std::string html = MakeReport(out, nullptr, {}, &figures);
+  const std::string sec = SectionOf(html, "changes");
+  ASSERT_FALSE(sec.empty()) << "no changes section";
+  EXPECT_NE(sec.find("<p class=\"lead\">Since the previous map (/maps/night1/map.json): 1 new, 2 gone, "
+                     "1 moved, 2 unchanged (changes.json).</p>"),
+            std::string::npos)
+      << sec.substr(0, 600);
+  // A row per AP of changes.json, of its kind.
+  EXPECT_EQ(Occurrences(sec, "<tr class=\"new\">"), 1u);
+  EXPECT_EQ(Occurrences(sec, "<tr class=\"gone\">"), 2u);
+  EXPECT_EQ(Occurrences(sec, "<tr class=\"moved\">"), 1u);
+  // The evidence: the distance and Mahalanobis of the move, its release,
+  // tonight's readings from map.json; why a gone AP is not in the map.
+  EXPECT_NE(sec.find("<td>8.00</td><td>96.5</td><td>120</td>"), std::string::npos);
+  EXPECT_NE(sec.find("its prior released"), std::string::npos);
+  EXPECT_NE(sec.find("left out tonight: read 3 times (fewer than 5)"), std::string::npos);
+  EXPECT_NE(sec.find("no reading of it tonight"), std::string::npos);  // ap:quiet
+  // The figure: one arrow (its head a filled orange path) for the one move.
+  const std::string fig = FigureOf(html, "changes");
+  ASSERT_FALSE(fig.empty());
+  EXPECT_EQ(Occurrences(fig, "Z\" fill=\"#ff7f0e\"/>"), 1u);
+  EXPECT_NE(fig.find("ap:moved: moved 8.0 m"), std::string::npos);
+  EXPECT_NE(std::find(figures.begin(), figures.end(), "changes"), figures.end());
+  // Without changes.json there is no section; a damaged one is said in one
+  // line, and the rest of the page is made.
+  std::filesystem::remove(out + "/changes.json");
+  EXPECT_TRUE(SectionOf(MakeReport(out, nullptr), "changes").empty());
+  for (const std::string& bad : {std::string("{not json"), std::string("{\"format\":\"iloc.changes/1\"}"),
+                                 Changes().dump().replace(Changes().dump().find("96.5"), 4, "\"x\"")}) {
+    testing::WriteText(out + "/changes.json", bad);
+    std::vector<std::string> f;
+    std::string page;
+    ASSERT_NO_THROW(page = MakeReport(out, nullptr, {}, &f)) << bad;
+    const std::string s = SectionOf(page, "changes");
+    EXPECT_NE(s.find("<p class=\"lead\">changes.json could not be read ("), std::string::npos) << s;
+    EXPECT_EQ(std::find(f.begin(), f.end(), "changes"), f.end());
+    EXPECT_NE(page.find("data-figure=\"floor\""), std::string::npos);
+  }
+}
+
+// Everything build-map set aside, with its reason: sessions (a trajectory
+// of one drawn grey, or said to be missing), APs, loosened priors, unplaced
+// sessions, dropped landmarks counted by reason, and the models chosen.
+TEST(Report, SetAsideSectionListsEachExcludedSessionWithItsReason) {
+  testing::TempDir dir("set_aside");
+  const std::string out = dir.File("map");
+  nlohmann::json summary = {
+      {"sessions", 1},
+      {"excluded_sessions",
+       {{{"session", "elsewhere"}, {"reason", "its readings do not fit <the map> (median 3.1 sigma)"}},
+        {{"session", "ghost"}, {"reason", "heading bias 2.9 rad"}}}},
+      {"excluded_aps", {{{"id", "ap:odd"}, {"readings", 465}, {"reason", "path loss gamma 7.9"}}}},
+      {"loosened_priors",
+       {{{"session", "walker-1"}, {"prior", "heading_bias"}, {"estimate", 0.8727},
+         {"sigmas", 4.3}, {"sigma_from", 0.2}, {"sigma_to", 0.5}}}},
+      {"unplaced_sessions", {"lost"}},
+      {"dropped",
+       {{{"id", "a1"}, {"readings", 3}, {"reason", "read 3 times (fewer than 5)"}},
+        {{"id", "a2"}, {"readings", 4}, {"reason", "read 4 times (fewer than 5)"}},
+        {{"id", "a3"}, {"readings", 40}, {"reason", "not placed by the data: position sigma 12.5 m > 10 m"}}}},
+      {"models",
+       {{{"model", "heading_drift"}, {"chosen", "off"}, {"criterion", "held-out readings"},
+         {"evidence", {{"off", 1.25}, {"on", "not usable"}}}}}}};
+  WriteBuildFolder(out, summary);
+  // A trajectory of one set-aside session is there (left from elsewhere).
+  testing::WriteText(out + "/trajectories/ghost.csv",
+                     "t_s,x_m,y_m,dr_x_m,dr_y_m\n0,1,1,1,1\n1,5,1,5,2\n2,9,3,9,4\n");
+  std::vector<std::string> figures;
+  const std::string html = MakeReport(out, nullptr, {}, &figures);
+  const std::string sec = SectionOf(html, "set-aside");
+  ASSERT_FALSE(sec.empty());
+  EXPECT_NE(sec.find("<p class=\"lead\">Set aside: 2 sessions and 1 AP that did not fit; 1 prior "
+                     "loosened; 1 session unplaced; 3 landmarks dropped (2 reasons); 1 model chosen.</p>"),
+            std::string::npos)
+      << sec.substr(0, 800);
+  // Each session with its reason (escaped) and where its trajectory is.
+  EXPECT_NE(sec.find("<tr><td>elsewhere</td><td>its readings do not fit &lt;the map&gt; (median 3.1 "
+                     "sigma)</td><td>none (build-map writes no trajectory for it)</td></tr>"),
+            std::string::npos);
+  EXPECT_NE(sec.find("<tr><td>ghost</td><td>heading bias 2.9 rad</td><td>trajectories/ghost.csv, "
+                     "drawn grey in the trajectory figure</td></tr>"),
+            std::string::npos);
+  EXPECT_EQ(html.find("<the map>"), std::string::npos);
+  EXPECT_NE(sec.find("<td>ap:odd</td><td>465</td><td>path loss gamma 7.9</td>"), std::string::npos);
+  EXPECT_NE(sec.find("<td>walker-1</td><td>heading_bias</td><td>50.0 deg</td><td>4.3</td>"),
+            std::string::npos);
+  EXPECT_NE(sec.find("<td>lost</td>"), std::string::npos);
+  EXPECT_NE(sec.find("<td>read N times (fewer than N)</td><td>2</td><td>7</td>"), std::string::npos);
+  EXPECT_NE(sec.find("<td>not placed by the data: position sigma N m &gt; N m</td><td>1</td><td>40</td>"),
+            std::string::npos);
+  EXPECT_NE(sec.find("<tr class=\"total\"><td>all</td><td>3</td><td>47</td>"), std::string::npos);
+  EXPECT_NE(sec.find("<b>off: 1.25</b><br>on: not usable"), std::string::npos);
+  // The set-aside walk: its own panel, grey, and grey in the floor figure;
+  // the map's walk is not.
+  const std::string traj = FigureOf(html, "trajectories");
+  EXPECT_NE(traj.find("ghost (set aside)"), std::string::npos);
+  EXPECT_EQ(Occurrences(traj, "stroke=\"#9a9a9a\""), 1u);
+  EXPECT_EQ(Occurrences(FigureOf(html, "floor"), "<polyline fill=\"none\" stroke=\"#9a9a9a\""), 1u);
+  // Nothing set aside: the section says so; no summary: one line.
+  WriteBuildFolder(out, {{"sessions", 1}, {"excluded_sessions", nlohmann::json::array()}});
+  const std::string nothing = SectionOf(MakeReport(out, nullptr), "set-aside");
+  EXPECT_NE(nothing.find("Set aside: 0 sessions and 0 APs that did not fit; 0 priors loosened"),
+            std::string::npos);
+  EXPECT_NE(nothing.find("<p>No sessions set aside, APs set aside, priors loosened, sessions "
+                         "unplaced, landmarks dropped or models chosen.</p>"),
+            std::string::npos)
+      << nothing;
+  EXPECT_EQ(nothing.find("<table"), std::string::npos);
+  testing::WriteText(out + "/summary.json", "{\"sessions\": ");
+  std::string page;
+  ASSERT_NO_THROW(page = MakeReport(out, nullptr));
+  EXPECT_NE(page.find("<p class=\"note\">summary.json could not be read ("), std::string::npos);
+  EXPECT_NE(SectionOf(page, "set-aside").find("No readable summary.json"), std::string::npos);
+  // Entries of the wrong form are counted, not fatal.
+  WriteBuildFolder(out, {{"excluded_sessions", {42, {{"session", "x"}}}}, {"models", "none"}});
+  ASSERT_NO_THROW(page = MakeReport(out, nullptr));
+  EXPECT_NE(SectionOf(page, "set-aside").find("2 entries of summary.json could not be read"),
+            std::string::npos);
+}
+
+// An ILC floor folder of a square floor (100 x 80 m) with two shops.
+void WritePlan(const std::string& dir) {
+  std::filesystem::create_directories(dir);
+  // lon/lat spanning [0, 100] x [0, 80] m of the waypoints' frame.
+  auto ll = [](double x, double y) { return nlohmann::json{120.0 + x * 1e-5, 30.0 + y * 1e-5}; };
+  auto square = [&](double x0, double y0, double x1, double y1) {
+    return nlohmann::json{{ll(x0, y0), ll(x1, y0), ll(x1, y1), ll(x0, y1), ll(x0, y0)}};
+  };
+  nlohmann::json g = {{"type", "FeatureCollection"}};
+  g["features"] = {
+      {{"type", "Feature"}, {"geometry", {{"type", "Polygon"}, {"coordinates", square(0, 0, 100, 80)}}}},
+      {{"type", "Feature"}, {"geometry", {{"type", "Polygon"}, {"coordinates", square(5, 25, 25, 40)}}}},
+      {{"type", "Feature"}, {"geometry", {{"type", "Polygon"}, {"coordinates", square(50, 10, 90, 18)}}}}};
+  testing::WriteText(dir + "/geojson_map.json", g.dump());
+  testing::WriteText(dir + "/floor_info.json", "{\"map_info\": {\"width\": 100, \"height\": 80}}");
+}
+
+// A summary naming a floor plan: its walkable area and shops are drawn in
+// every figure in map coordinates, before (under) the APs and walks; a
+// plan that cannot be read is one line, and the figures are drawn without.
+TEST(Report, FloorPlanNamedInTheSummaryIsDrawnUnderTheMapFigures) {
+  testing::TempDir dir("plan");
+  const std::string out = dir.File("map");
+  WritePlan(dir.File("F1"));
+  WriteBuildFolder(out, {{"sessions", 1}, {"floor_plan", dir.File("F1")}});
+  testing::WriteText(out + "/changes.json", Changes().dump());
+  const std::string html = MakeReport(out, nullptr);
+  for (const std::string id : {"floor", "trajectories", "changes", "radio-map"}) {
+    const std::string fig = FigureOf(html, id);
+    ASSERT_FALSE(fig.empty()) << id;
+    const std::size_t panels = id == "radio-map" ? 4 : 1;  // a heat map per AP
+    EXPECT_EQ(Occurrences(fig, "<path class=\"plan-area\""), panels) << id;
+    EXPECT_EQ(Occurrences(fig, "<path class=\"plan-shop\""), 2 * panels) << id;
+    // Under the data: the plan comes before the first marker and walk
+    // (the radio map has neither here: its outlines go over the heat cells).
+    const std::size_t plan = fig.find("class=\"plan-");
+    if (id == "floor" || id == "changes") {  // APs as circles
+      const std::size_t marker = fig.find("<circle", fig.find("clip-path"));
+      ASSERT_NE(marker, std::string::npos) << id;
+      EXPECT_LT(plan, marker) << id;
+    }
+    if (id == "floor" || id == "trajectories") {
+      const std::size_t walk = fig.find("<polyline");
+      ASSERT_NE(walk, std::string::npos) << id;
+      EXPECT_LT(plan, walk) << id;
+    }
+  }
+  EXPECT_NE(html.find("<th>floor plan</th><td>" + dir.File("F1") + " (2 shops; 100 x 80 m)</td>"),
+            std::string::npos);
+  // --floor-plan overrides; one that cannot be read is one line, no plan.
+  ReportOptions o;
+  o.floor_plan = dir.File("nowhere");
+  std::string page;
+  ASSERT_NO_THROW(page = MakeReport(out, nullptr, o));
+  EXPECT_EQ(page.find("class=\"plan-"), std::string::npos);
+  EXPECT_EQ(Occurrences(page, "<p class=\"note\">The floor plan " + dir.File("nowhere") +
+                                  " (--floor-plan) could not be read ("),
+            1u);
+  EXPECT_NE(page.find("data-figure=\"floor\""), std::string::npos);
+  testing::WriteText(dir.File("F1/geojson_map.json"), "{\"type\": \"FeatureCollection\"");
+  ASSERT_NO_THROW(page = MakeReport(out, nullptr));
+  EXPECT_EQ(page.find("class=\"plan-"), std::string::npos);
+  EXPECT_NE(page.find("(summary.json floor_plan) could not be read ("), std::string::npos);
+  WriteBuildFolder(out, {{"floor_plan", 7}});
+  ASSERT_NO_THROW(page = MakeReport(out, nullptr));
+  EXPECT_NE(page.find("floor_plan is not a folder name"), std::string::npos);
+}
+
+// The ILC F3 floor (real data): every shop of the plan drawn in the floor
+// figure.
+TEST(Report, TheIlcF3PlanIsDrawnWithEveryShop) {
+  const std::string floor = testing::SharedData("ilc/site2/F3");
+  if (floor.empty()) GTEST_SKIP() << "../shared/data/ilc is missing";
+  const FloorPlan plan = ReadIlcFloorPlan(floor);
+  testing::TempDir dir("f3");
+  const std::string out = dir.File("map");
+  WriteBuildFolder(out, {{"sessions", 1}, {"floor_plan", floor}});
+  const std::string html = MakeReport(out, nullptr);
+  const std::string fig = FigureOf(html, "floor");
+  EXPECT_EQ(Occurrences(fig, "<path class=\"plan-shop\""), plan.obstacles.size());
+  EXPECT_EQ(Occurrences(fig, "<path class=\"plan-area\""), plan.outline.size());
+  EXPECT_GT(plan.obstacles.size(), 200u);
+}
+
+// build-map --floor-plan records the plan's folder (absolute) in
+// summary.json, so that its report and `iloc report` draw it; --floor-plan
+// given to iloc report overrides it, and one that cannot be read is a line
+// of the page, not a failure.
+TEST(Report, BuildMapRecordsItsFloorPlanForIlocReport) {
+  const std::string floor = testing::SharedData("ilc/site2/F3");
+  if (floor.empty()) GTEST_SKIP() << "../shared/data/ilc is missing";
+  testing::TempDir dir("plan_cli");
+  const std::string p = floor + "/path_data_files/";
+  // Given relative to the working folder, with a trailing slash.
+  const std::string relative =
+      std::filesystem::relative(floor, dir.path()).string() + "/";
+  const std::string iloc = testing::ShellQuote(ILOC_BINARY);
+  int code = 0;
+  testing::Run("cd " + testing::ShellQuote(dir.path().string()) + " && " + iloc +
+                   " build-map --format ilc --input " + p + "5dd38ffd27889b0006b76aca.txt " + p +
+                   "5dd38fff44333f00067aa387.txt " + p + "5dd3901227889b0006b76ad4.txt --out " +
+                   dir.File("m") + " --floor-plan " + testing::ShellQuote(relative) +
+                   " --quiet > /dev/null",
+               &code);
+  ASSERT_EQ(code, 0);
+  const nlohmann::json summary = nlohmann::json::parse(testing::ReadText(dir.File("m/summary.json")));
+  ASSERT_TRUE(summary.contains("floor_plan")) << "summary.json does not name the floor plan";
+  const std::string recorded = summary["floor_plan"].get<std::string>();
+  EXPECT_TRUE(std::filesystem::path(recorded).is_absolute()) << recorded;
+  EXPECT_EQ(std::filesystem::path(recorded).filename(), "F3") << recorded;
+  EXPECT_TRUE(std::filesystem::equivalent(recorded, floor)) << recorded;
+  const std::string page = testing::ReadText(dir.File("m/report.html"));
+  const std::size_t shops = ReadIlcFloorPlan(floor).obstacles.size();
+  EXPECT_EQ(Occurrences(FigureOf(page, "floor"), "<path class=\"plan-shop\""), shops);
+  // iloc report finds it the same way: the same page.
+  testing::Run(iloc + " report --map " + dir.File("m") + " --out " + dir.File("again.html"), &code);
+  ASSERT_EQ(code, 0);
+  EXPECT_TRUE(testing::ReadText(dir.File("again.html")) == page);  // (no diff of 1 MB pages)
+  // Overridden by a plan that is not there: said, and drawn without it.
+  testing::Run(iloc + " report --map " + dir.File("m") + " --out " + dir.File("none.html") +
+                   " --floor-plan " + dir.File("nowhere") + " 2>&1",
+               &code);
+  EXPECT_EQ(code, 0);
+  const std::string without = testing::ReadText(dir.File("none.html"));
+  EXPECT_EQ(without.find("class=\"plan-"), std::string::npos);
+  EXPECT_NE(without.find("<p class=\"note\">The floor plan " + dir.File("nowhere") +
+                         " (--floor-plan) could not be read ("),
+            std::string::npos);
 }
 
 }  // namespace
