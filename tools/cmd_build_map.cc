@@ -572,53 +572,65 @@ int RunBuild(const Args& args, bool refine) {
 }
 
 std::vector<FlagSpec> SharedFlags() {
+  // One home for the defaults: the library's option structs. A default
+  // changed there is the command's too (a library caller and the command
+  // build the same map from the same sessions and flags left out).
+  const MapBuilderOptions mb;
+  const TrackFromSessionOptions ts;
   return {
       {"format", "FORMAT", "session|ilc|plaza (plaza: PATH is a file prefix)", "session"},
       {"anchors", "WHICH", "marks used as anchors: none|all|first|first-last|every:K", "all"},
-      {"anchor-sigma-m", "M", "anchor (marked location) sigma (m)", "0.5"},
+      {"anchor-sigma-m", "M", "anchor (marked location) sigma (m)", DefaultText(mb.anchor_sigma_m)},
       {"truth", "FILE", "iloc.truth/1 (simulator) for scoring"},
-      {"rssi-sigma-db", "DB", "RSSI noise (dB)", "4"},
-      {"range-sigma-m", "M", "range noise (m, plaza)", "0.5"},
+      {"rssi-sigma-db", "DB", "RSSI noise (dB)", DefaultText(mb.rssi_sigma_db)},
+      {"range-sigma-m", "M", "range noise (m, plaza)", DefaultText(mb.range_sigma_m)},
       {"loss", "LOSS", "robust loss on the radio residuals: cauchy|huber|none", "cauchy"},
-      {"loss-scale", "SIGMAS", "robust loss scale, in sigmas", "2"},
+      {"loss-scale", "SIGMAS", "robust loss scale, in sigmas", DefaultText(mb.loss_scale)},
       {"a-dbm", "DBM", "path-loss A (RSSI at 1 m, dBm): start value and prior mean (a shared pair "
                        "against a map starts from the map's median unless this or --gamma is given)",
-       "-40"},
-      {"a-sigma-db", "DB", "prior sigma of A (dB)", "15"},
-      {"gamma", "G", "path-loss exponent: start value", "3"},
-      {"device-offset-sigma-db", "DB", "prior sigma of each device's RSSI offset (dB)", "6"},
+       DefaultText(mb.initial_path_loss.a_dbm)},
+      {"a-sigma-db", "DB", "prior sigma of A (dB)", DefaultText(mb.path_loss_a_sigma_db)},
+      {"gamma", "G", "path-loss exponent: start value", DefaultText(mb.initial_path_loss.gamma)},
+      {"device-offset-sigma-db", "DB", "prior sigma of each device's RSSI offset (dB)",
+       DefaultText(mb.device_offset_sigma_db)},
       {"path-loss", "MODEL", "per-ap (A, gamma per AP) | shared (one pair) | fixed (held at "
                              "--a-dbm, --gamma: a known model)", "per-ap"},
       {"shared-path-loss", "", "the same as --path-loss shared"},
       {"range-calibration", "WHEN", "estimate a range scale and offset: auto (plaza) | on | off",
        "auto"},
       {"coarse-to-fine", "ON", "first solve with loose sigmas and held path loss: on|off", "off"},
-      {"max-iterations", "N", "Levenberg-Marquardt iterations per stage", "100"},
+      {"max-iterations", "N", "Levenberg-Marquardt iterations per stage", DefaultText(mb.max_iterations)},
       {"set-aside", "HOW", "on: a session, AP or device that does not fit is set aside (with its "
                            "reason in summary.json) and the rest solved again; off: it makes the "
                            "solution not usable", "on"},
-      {"threads", "N", "threads for Ceres (more than the machine's cores are not used)", "2"},
+      {"threads", "N", "threads for Ceres (more than the machine's cores are not used)",
+       DefaultText(mb.threads)},
       {"linear-solver", "NAME", "sparse-normal-cholesky (exact, SuiteSparse) | cgnr (conjugate "
                                 "gradients, less memory on large jobs) | dense-qr (tiny problems)",
        "sparse-normal-cholesky"},
       {"covariance", "ON", "AP covariances (ceres::Covariance): on|off", "on"},
       {"max-readings-per-scan", "N", "sessions: only the N strongest readings of a scan (0 = all)",
-       "20"},
-      {"min-rssi-dbm", "DBM", "sessions: weaker readings are not used (dBm)", "-95"},
-      {"node-merge-s", "S", "sessions: readings heard closer in time share a pose node (s)", "1"},
+       DefaultText(static_cast<double>(ts.max_readings_per_scan))},
+      {"min-rssi-dbm", "DBM", "sessions: weaker readings are not used (dBm)", DefaultText(ts.min_rssi_dbm)},
+      {"node-merge-s", "S", "sessions: readings heard closer in time share a pose node (s)",
+       DefaultText(ts.node_merge_s)},
       {"max-reading-age-s", "S", "sessions: readings first reported longer after they were "
-                                 "heard are not used (s)", "5"},
-      {"step-sigma-m", "M", "sessions: odometry noise per step, length (m)", "0.1"},
-      {"heading-sigma-deg", "DEG", "sessions: odometry noise per step, heading (degrees)", "4.6"},
+                                 "heard are not used (s)", DefaultText(ts.max_reading_age_s)},
+      {"step-sigma-m", "M", "sessions: odometry noise per step, length (m)",
+       DefaultText(ts.step_length_sigma_m)},
+      {"heading-sigma-deg", "DEG", "sessions: odometry noise per step, heading (degrees)",
+       DefaultText(ts.heading_sigma_radians * 180 / kPi)},
       {"heading-bias", "ON", "estimate a heading bias per session: on|off", "on"},
-      {"heading-bias-sigma-deg", "DEG", "prior sigma of the heading bias (degrees)", "11.5"},
+      {"heading-bias-sigma-deg", "DEG", "prior sigma of the heading bias (degrees)",
+       DefaultText(mb.heading_bias_sigma_radians * 180 / kPi)},
       {"heading-drift", "HOW", "with --heading-bias on, whether the heading also drifts (a random "
                                "walk of --heading-drift-deg per square-root metre walked): off | on "
                                "| auto (solved both ways with blocks of readings held out; the "
                                "model that predicts them better is kept, summary.json models)",
        "auto"},
       {"heading-drift-deg", "DEG", "the heading drift's random walk per square-root metre walked "
-                                   "(given alone: --heading-drift on)", "1"},
+                                   "(given alone: --heading-drift on)",
+       DefaultText(mb.auto_heading_drift_sigma_rad_per_sqrt_m * 180 / kPi)},
       {"step-scale", "WHEN", "estimate a step-length scale per session: auto (unless it trades "
                              "exactly with an estimated range scale) | on | off", "auto"},
       {"fixes", "KIND", "position fixes from the map's radio map: none | wknn (fingerprint "
@@ -626,15 +638,17 @@ std::vector<FlagSpec> SharedFlags() {
       {"radio-map", "FILE", "radio map for --fixes (default: radio_map.json beside the map)"},
       {"fix-cells", "WHICH", "radio map cells for --fixes: walk (measured) | all", "walk"},
       {"fix-sigma-m", "M", "fix sigma (m), Cauchy loss at 1 sigma", "4"},
-      {"min-readings", "N", "APs read fewer times are not used", "5"},
+      {"min-readings", "N", "APs read fewer times are not used",
+       DefaultText(static_cast<double>(mb.min_readings))},
       {"max-ap-sigma-out-m", "M", "solved APs with a larger position sigma are left out of the "
-                                  "map (m)", "10"},
+                                  "map (m)", DefaultText(mb.max_ap_sigma_m)},
       {"min-spread-m", "M", "APs read from a smaller spread (the smaller principal "
-                                   "spread of the reading positions) are not used (m)", "1"},
+                                   "spread of the reading positions) are not used (m)",
+       DefaultText(mb.min_spread_m)},
       {"floor-plan", "DIR", "sessions: a floor plan (an ILC floor folder: geojson_map.json, "
                             "floor_info.json); every pose is kept where people walk"},
       {"walkable-sigma-m", "M", "with --floor-plan: how far outside the walkable area a pose "
-                                "may be (m)", "0.5"},
+                                "may be (m)", DefaultText(mb.walkable_sigma_m)},
       {"floor-plan-cell-m", "M", "with --floor-plan: the plan's raster cell (m)", "0.25"},
       {"floor-plan-node-s", "S", "with --floor-plan: a pose node at least every S seconds", "1"},
   };

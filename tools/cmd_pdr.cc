@@ -167,8 +167,9 @@ Command MakePdrCommand() {
        "auto|two-stage-ekf|accel-mag|gyro|rotation-vector; auto = the phone's rotation vector "
        "where recorded, else the two-stage EKF", "auto"},
       {"step-model", "MODEL", "constant|weinberg", "weinberg"},
-      {"step-length-m", "M", "constant step length (m)", "0.8"},
-      {"weinberg-k", "K", "Weinberg constant (m per (m/s^2)^0.25)", "0.45"},
+      {"step-length-m", "M", "constant step length (m)", DefaultText(StepLengthOptions{}.constant_m)},
+      {"weinberg-k", "K", "Weinberg constant (m per (m/s^2)^0.25)",
+       DefaultText(StepLengthOptions{}.weinberg_k)},
       {"timing", "RULE", "heading of a step: mean (over the step) | previous (thesis: "
                          "the previous step's)", "mean"},
       {"declination-deg", "DEG", "bearing of magnetic north from map +y, east positive (deg)",

@@ -146,9 +146,9 @@ Command MakeStepsCommand() {
       {"input", "PATH", "recordings (files or folders)", "", true, true},
       {"truth", "FILE", "iloc.truth/1 file of simulated sessions"},
       {"threshold-mps2", "A", "activity threshold epsilon (m/s^2)",
-       std::to_string(d.activity_threshold_mps2).substr(0, 4)},
+       DefaultText(d.activity_threshold_mps2)},
       {"min-interval-s", "S", "refractory time tau (s)",
-       std::to_string(d.min_step_interval_s).substr(0, 4)},
+       DefaultText(d.min_step_interval_s)},
       {"no-cadence", "", "count every detection (no cadence tracking)"},
   };
   c.run = RunSteps;

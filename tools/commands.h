@@ -55,7 +55,11 @@ void CheckOutputFile(const std::string& path);
 std::unique_ptr<WalkableGrid> LoadFloorPlan(const std::string& dir, double cell_m);
 
 /// One number printf-formatted (`format` takes one double, e.g. "%.2f").
-std::string Fmt(const char* format, double v);
+std::string Fmt(const char* format, double v);  ///< defined in svg.cc (the report library)
+/// A flag's default as the help shows it and the parser reads it back, from
+/// the library's option struct (one home for defaults): %.6g, so 4.6 degrees
+/// in radians and back is "4.6".
+inline std::string DefaultText(double v) { return Fmt("%.6g", v); }
 
 /// Creates `dir` (and parents). @throws UsageError if it is not possible.
 void EnsureDirectory(const std::string& dir);

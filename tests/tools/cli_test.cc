@@ -23,6 +23,9 @@
 #include <nlohmann/json.hpp>
 
 #include "iloc/io/floor_plan.h"
+#include "iloc/io/map_io.h"
+#include "iloc/io/session_io.h"
+#include "iloc/solvers/map_builder.h"
 #include "test_util.h"
 
 namespace iloc {
@@ -149,6 +152,56 @@ TEST(Cli, ValidateWarnsOfATimeJumpAndInfoKeepsTheImuRate) {
   r = Iloc("build-map --input " + file + " --out " + dir.File("m") + " --quiet", dir);
   EXPECT_NE(r.err.find("iloc: warning: " + file + ": imu: a gap of 864000.0 s"), std::string::npos)
       << r.err;
+}
+
+// One home for the defaults (issue 17): build-map with every flag left out
+// builds the map a library caller gets from TrackFromSession and BuildMap
+// with default options (the command's model choices, which the library
+// leaves to its caller, off). The help shows those defaults. Before, the
+// command's heading sigma (4.6 deg) and heading-bias prior (11.5 deg) were
+// not the library's (0.08 rad, 0.2 rad), nor its threads (2 against 1).
+TEST(Cli, BuildMapWithItsDefaultsIsTheLibrarysBuildMap) {
+  testing::TempDir dir("defaults");
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  Result r = Iloc("build-map --input " + data + " --heading-drift off --refine-weight off --out " +
+                      dir.File("m") + " --quiet",
+                  dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const LandmarkMap cli = ReadLandmarkMap(dir.File("m/map.json"));
+  std::vector<Track> tracks;
+  for (const char* w : {"1", "2", "3"}) {
+    tracks.push_back(TrackFromSession(
+        ReadSession(data + "/corridor-walker-" + std::string(w) + ".session.jsonl")));
+  }
+  const MapBuildResult lib = BuildMap(tracks, MapBuilderOptions{});
+  ASSERT_TRUE(lib.summary.IsSolutionUsable()) << lib.summary.message;
+  ASSERT_EQ(cli.aps.size(), lib.map.aps.size());
+  for (const MapAp& ap : lib.map.aps) {
+    const MapAp* c = cli.Find(ap.id);
+    ASSERT_NE(c, nullptr) << ap.id;
+    EXPECT_LT((c->xy_m - ap.xy_m).norm(), 1e-6) << ap.id;
+    EXPECT_NEAR(c->path_loss.a_dbm, ap.path_loss.a_dbm, 1e-6) << ap.id;
+  }
+  // The help's defaults are the structs'.
+  r = Iloc("build-map --help", dir);
+  ASSERT_EQ(r.code, 0);
+  const std::string help = r.out + r.err;
+  for (const char* shown : {"--threads N", "--heading-sigma-deg DEG", "--heading-bias-sigma-deg DEG"}) {
+    EXPECT_NE(help.find(shown), std::string::npos) << shown;
+  }
+  auto default_of = [&](const std::string& flag) {
+    const std::size_t at = help.find("--" + flag + " ");
+    if (at == std::string::npos) return std::string();
+    const std::size_t d = help.find("[default: ", at);
+    const std::size_t e = help.find(']', d);
+    return d == std::string::npos ? std::string() : help.substr(d + 10, e - d - 10);
+  };
+  EXPECT_EQ(default_of("threads"), std::to_string(MapBuilderOptions{}.threads));
+  EXPECT_EQ(default_of("heading-sigma-deg"), "4.6");
+  EXPECT_NEAR(TrackFromSessionOptions{}.heading_sigma_radians * 180 / 3.14159265358979323846,
+              4.6, 1e-12);
+  EXPECT_NEAR(MapBuilderOptions{}.heading_bias_sigma_radians * 180 / 3.14159265358979323846,
+              std::stod(default_of("heading-bias-sigma-deg")), 1e-9);
 }
 
 TEST(Cli, SimulateIsDeterministic) {

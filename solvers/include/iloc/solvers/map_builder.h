@@ -111,7 +111,7 @@ struct TrackFromSessionOptions {
   /// Per-step odometry noise added on top of PDR's own (independent steps
   /// understate drift): step length (m) and heading (rad).
   double step_length_sigma_m = 0.1;
-  double heading_sigma_radians = 0.08;
+  double heading_sigma_radians = 4.6 * 3.14159265358979323846 / 180.0;
   /// Floor on a node-to-node odometry sigma (m), e.g. standing still.
   double min_sigma_m = 0.05;
 
@@ -174,7 +174,7 @@ struct MapBuilderOptions {
   bool estimate_device_offsets = true;
   double device_offset_sigma_db = 6.0;
   bool estimate_heading_bias = true;
-  double heading_bias_sigma_radians = 0.2;
+  double heading_bias_sigma_radians = 11.5 * 3.14159265358979323846 / 180.0;
   /// Heading drift: when > 0, each odometry displacement k turns by the
   /// session's bias plus its own drift d_k, a random walk with this sigma
   /// per square-root metre walked (d_0 = 0). Wheel and gyro headings wander;
@@ -256,7 +256,7 @@ struct MapBuilderOptions {
   bool coarse_to_fine = false;
   double coarse_sigma_factor = 3.0;
   int max_iterations = 100;
-  int threads = 1;
+  int threads = 2;  ///< two cores are what Ceres uses well here (docs/scaling-out.md)
   ceres::LinearSolverType linear_solver = ceres::SPARSE_NORMAL_CHOLESKY;
   /// AP marginal covariances (ceres::Covariance); the joint AP covariance
   /// (for the EKF seed) when there are at most max_joint_covariance_aps.
