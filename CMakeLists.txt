@@ -20,6 +20,10 @@ if(ILOC_SANITIZE OR ILOC_FUZZ)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
                       -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
+  # Eigen allocates by hand under ASan (it then stores the offset before each
+  # block), the uninstrumented system Ceres with malloc: an Eigen matrix made
+  # by Ceres and freed here would be a false heap overflow. Keep the ABI.
+  add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
 endif()
 
 include(GNUInstallDirs)

@@ -84,16 +84,21 @@ fuzz: deps check-deps
 	GLOG_minloglevel=3 $(FUZZ_BUILD)/bin/file_readers_fuzz -max_total_time=$(FUZZ_SECONDS) -max_len=16384 -rss_limit_mb=2048 \
 	  -print_final_stats=1 -artifact_prefix=$(FUZZ_BUILD)/artifacts/ $(FUZZ_BUILD)/corpus/files
 
-# Every test built with AddressSanitizer and UBSan (gcc) and run; a report
-# fails the test. The report-in-Chromium, cluster and install tests are
-# left to make test (they run the same binaries as processes).
+# The library's tests built with AddressSanitizer and UBSan (gcc, -O1) and
+# run: a report fails the test. SANITIZE_TESTS are those that exercise the
+# readers, models, factors and filters quickly; the solver and command
+# tests are left to make test (their Ceres solves run for minutes under
+# ASan on two cores).
+SANITIZE_TESTS ?= core_test io_test sim_test factors_test motion_test filters_test radio_test
 sanitize: deps
 	cmake -S . -B $(SANITIZE_BUILD) -DILOC_SANITIZE=ON -DILOC_BUILD_BENCHMARKS=OFF \
-	  -DCMAKE_BUILD_TYPE=RelWithDebInfo > /dev/null
-	cmake --build $(SANITIZE_BUILD) -j $(JOBS)
-	cd $(SANITIZE_BUILD) && ASAN_OPTIONS=detect_leaks=1:abort_on_error=0 \
-	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-	  ctest --output-on-failure -j $(JOBS) -E 'report_renders_in_chromium|plan_runs_as_slurm_job_array|consumer_build_against_install'
+	  -DCMAKE_BUILD_TYPE=None -DCMAKE_CXX_FLAGS=-O1 > /dev/null
+	cmake --build $(SANITIZE_BUILD) -j $(JOBS) --target $(SANITIZE_TESTS)
+	@for t in $(SANITIZE_TESTS); do \
+	  echo "== $$t (ASan, UBSan)"; \
+	  ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+	    $(SANITIZE_BUILD)/bin/$$t --gtest_brief=1 || exit 1; \
+	done
 
 clean:
 	rm -rf $(BUILD) $(FUZZ_BUILD) $(SANITIZE_BUILD)
