@@ -23,6 +23,9 @@ DEB_PACKAGES := cmake make g++ pkg-config libceres-dev libeigen3-dev \
 CHECK_PACKAGES := clang libclang-rt-14-dev
 FUZZ_BUILD ?= build-fuzz
 FUZZ_SECONDS ?= 60
+# FUZZ_RUNS=N: N inputs per target from a fixed seed instead (reproducible: CI).
+FUZZ_RUNS ?=
+FUZZ_LIMIT = $(if $(FUZZ_RUNS),-runs=$(FUZZ_RUNS) -seed=1,-max_total_time=$(FUZZ_SECONDS))
 SANITIZE_BUILD ?= build-sanitize
 
 .PHONY: all deps check-deps configure build test demo bench install format clean fuzz sanitize
@@ -79,9 +82,9 @@ fuzz: deps check-deps
 	@mkdir -p $(FUZZ_BUILD)/artifacts $(FUZZ_BUILD)/corpus/session $(FUZZ_BUILD)/corpus/files
 	@cp tests/fuzz/seeds/*.jsonl data/*/*.session.jsonl $(FUZZ_BUILD)/corpus/session/
 	@cp tests/fuzz/seeds/* $(FUZZ_BUILD)/corpus/files/
-	GLOG_minloglevel=3 $(FUZZ_BUILD)/bin/session_fuzz -max_total_time=$(FUZZ_SECONDS) -max_len=65536 -rss_limit_mb=2048 \
+	GLOG_minloglevel=3 $(FUZZ_BUILD)/bin/session_fuzz $(FUZZ_LIMIT) -max_len=65536 -rss_limit_mb=2048 \
 	  -print_final_stats=1 -artifact_prefix=$(FUZZ_BUILD)/artifacts/ $(FUZZ_BUILD)/corpus/session
-	GLOG_minloglevel=3 $(FUZZ_BUILD)/bin/file_readers_fuzz -max_total_time=$(FUZZ_SECONDS) -max_len=16384 -rss_limit_mb=2048 \
+	GLOG_minloglevel=3 $(FUZZ_BUILD)/bin/file_readers_fuzz $(FUZZ_LIMIT) -max_len=16384 -rss_limit_mb=2048 \
 	  -print_final_stats=1 -artifact_prefix=$(FUZZ_BUILD)/artifacts/ $(FUZZ_BUILD)/corpus/files
 
 # The library's tests built with AddressSanitizer and UBSan (gcc, -O1) and
