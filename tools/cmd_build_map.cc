@@ -415,6 +415,8 @@ int RunBuild(const Args& args, bool refine) {
     refine_options.max_ap_sigma_m = prior.max_ap_sigma_m;
     refine_options.global_start = args.GetChoice("global-start", {"particles", "off"}) == "particles";
     refine_options.use_map_rssi_sigma = !args.Has("rssi-sigma-db");
+    refine_options.use_map_heading_drift =
+        !args.Has("heading-drift") && !args.Has("heading-drift-deg");
     const std::string keep = args.GetChoice("keep-start", {"map", "lowest-cost", "particles+plan"});
     if (keep != "map" && !walkable) {
       throw UsageError("--keep-start " + keep + " chooses between the starts a floor plan gives: "
@@ -513,6 +515,15 @@ int RunBuild(const Args& args, bool refine) {
             ? std::string("default (the map's ") + Fmt("%g", prior_map.refine_rssi_sigma_db) +
                   " dB was chosen for refinements " +
                   (prior_map.refine_start.empty() ? "without" : "with") + " a floor plan)"
+            : "default";
+    // The heading drift modelled, and where it came from.
+    out["heading_drift_deg_per_sqrt_m"] =
+        RefineHeadingDrift(prior_map, refine_options) * 180.0 / kPi;
+    out["heading_drift_from"] =
+        args.Has("heading-drift")        ? "--heading-drift"
+        : args.Has("heading-drift-deg") ? "--heading-drift-deg"
+        : applies && prior_map.refine_heading_drift_rad_per_sqrt_m >= 0
+            ? "map (refine_heading_drift_deg_per_sqrt_m)"
             : "default";
     if (walkable) {
       // The policy asked for; start_kept_how says which start was kept.
@@ -715,7 +726,12 @@ Command MakeRefineCommand() {
     if (f.name == "path-loss") f.default_value = "shared";
     // One session against a held map: a constant bias (a choice would cost
     // five multi-start solves).
-    if (f.name == "heading-drift") f.default_value = "off";
+    if (f.name == "heading-drift") {
+      f.default_value = "off";
+      f.help += "; neither this nor --heading-drift-deg given: the map's "
+                "refine_heading_drift_deg_per_sqrt_m (chosen by held-out marks when it was "
+                "built), else off";
+    }
     // The map's WiFi weighs what build-map measured it is worth.
     if (f.name == "rssi-sigma-db") {
       f.help = "RSSI noise (dB); not given: the map's refine_rssi_sigma_db (chosen by held-out "

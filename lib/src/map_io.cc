@@ -8,6 +8,7 @@
 #include <Eigen/LU>
 #include <nlohmann/json.hpp>
 
+#include "iloc/core/angles.h"
 #include "iloc/core/errors.h"
 #include "iloc/core/wifi.h"
 #include "iloc/io/atomic_file.h"
@@ -59,6 +60,9 @@ void WriteLandmarkMap(const std::string& path, const LandmarkMap& map) {
   if (map.kind == MeasurementKind::kRssi && !map.refine_start.empty()) {
     j["refine_start"] = map.refine_start;
   }
+  if (map.kind == MeasurementKind::kRssi && map.refine_heading_drift_rad_per_sqrt_m >= 0) {
+    j["refine_heading_drift_deg_per_sqrt_m"] = map.refine_heading_drift_rad_per_sqrt_m * 180.0 / kPi;
+  }
   if (map.kind == MeasurementKind::kRange) {
     j["range_calibration"] = {{"scale", map.range_scale}, {"offset_m", map.range_offset_m}};
   }
@@ -92,7 +96,8 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
   static const std::set<std::string> known = {"format", "frame", "kind", "landmarks",
                                               "device_offsets_db", "range_calibration",
                                               "joint_covariance_m2", "refine_rssi_sigma_db",
-                                              "refine_start"};
+                                              "refine_start",
+                                              "refine_heading_drift_deg_per_sqrt_m"};
   for (const auto& [key, value] : j.items()) {
     if (!known.count(key)) fail(key, "unknown field");
   }
@@ -184,6 +189,13 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
     if (map.refine_start != "lowest-cost" && map.refine_start != "particles+plan") {
       fail("refine_start", "expected 'lowest-cost' or 'particles+plan'");
     }
+  }
+  if (j.contains("refine_heading_drift_deg_per_sqrt_m")) {
+    const char* key = "refine_heading_drift_deg_per_sqrt_m";
+    if (map.kind != MeasurementKind::kRssi) fail(key, "only in an rssi map");
+    const double deg = number(j, key, "");
+    if (!(deg >= 0 && deg <= 180)) fail(key, "expected a drift in [0, 180] degrees per sqrt(m)");
+    map.refine_heading_drift_rad_per_sqrt_m = deg * kPi / 180.0;
   }
   if (j.contains("range_calibration")) {
     const json& rc = j["range_calibration"];

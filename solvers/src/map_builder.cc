@@ -1799,6 +1799,7 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
       if (options.walkable != nullptr) {
         choices.push_back({"refine_start", choices.front().chosen, "", {}});
       }
+      choices.push_back({"refine_heading_drift", choices.front().chosen, "", {}});
     }
     // Too few marked sessions is not a fault (a note in models); a choice
     // that failed on enough of them is.
@@ -1812,11 +1813,13 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
     if (chosen.rssi_sigma_db > 0) {
       r.map.refine_rssi_sigma_db = chosen.rssi_sigma_db;
       r.map.refine_start = chosen.start;
+      r.map.refine_heading_drift_rad_per_sqrt_m = chosen.heading_drift_rad_per_sqrt_m;
     } else if (prior.map != nullptr && prior.map->refine_rssi_sigma_db > 0) {
       // A night that could not choose keeps what the previous map measured
       // (and whether it was measured with a floor plan: refine_start).
       r.map.refine_rssi_sigma_db = prior.map->refine_rssi_sigma_db;
       r.map.refine_start = prior.map->refine_start;
+      r.map.refine_heading_drift_rad_per_sqrt_m = prior.map->refine_heading_drift_rad_per_sqrt_m;
       for (ModelChoice& m : choices) m.chosen += "; the prior map's settings are kept";
     }
     r.summary.models.insert(r.summary.models.end(), choices.begin(), choices.end());

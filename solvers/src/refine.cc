@@ -14,6 +14,8 @@
 #include <stdexcept>
 #include <thread>
 
+#include "iloc/core/angles.h"
+
 namespace iloc {
 
 MapBuilderOptions RefineSolverDefaults() {
@@ -41,6 +43,15 @@ bool MapSettingsApply(const LandmarkMap& map, const RefineOptions& options) {
 double RefineRssiSigmaDb(const LandmarkMap& map, const RefineOptions& options) {
   return options.use_map_rssi_sigma && MapSettingsApply(map, options) ? map.refine_rssi_sigma_db
                                                                       : options.solver.rssi_sigma_db;
+}
+
+double RefineHeadingDrift(const LandmarkMap& map, const RefineOptions& options) {
+  // The drift turns the heading bias: not without one.
+  return options.use_map_heading_drift && MapSettingsApply(map, options) &&
+                 map.refine_heading_drift_rad_per_sqrt_m >= 0 &&
+                 options.solver.estimate_heading_bias
+             ? map.refine_heading_drift_rad_per_sqrt_m
+             : options.solver.heading_drift_sigma_rad_per_sqrt_m;
 }
 
 std::string RefineStartFrom(const LandmarkMap& map, const RefineOptions& options) {
@@ -72,6 +83,7 @@ MapBuildResult RefineTrack(Track track, const LandmarkMap& map, const RefineOpti
   MapBuilderOptions o = options.solver;
   o.rssi_sigma_db = RefineRssiSigmaDb(map, options);
   o.refine_start_from = RefineStartFrom(map, options);
+  o.heading_drift_sigma_rad_per_sqrt_m = RefineHeadingDrift(map, options);
   o.choose_refine_rssi_sigma = false;
   PriorMap prior;
   prior.map = &map;
@@ -97,6 +109,7 @@ struct Candidate {
   double sigma_db;
   std::string start;  // "" = lowest cost
   std::string key;
+  double drift_rad_per_sqrt_m = 0.0;
 };
 
 // One held-out session refined with every candidate.
@@ -129,6 +142,7 @@ Scored ScoreSession(Track t, const LandmarkMap& map, const std::vector<Candidate
   for (std::size_t c = 0; c < nc; ++c) {
     refine.solver.rssi_sigma_db = cand[c].sigma_db;
     refine.solver.refine_start_from = cand[c].start;
+    refine.solver.heading_drift_sigma_rad_per_sqrt_m = cand[c].drift_rad_per_sqrt_m;
     try {
       results[c] = RefineTrack(t, map, refine);
       out.ok[c] = results[c].summary.IsSolutionUsable() && results[c].tracks.size() == 1;
@@ -199,6 +213,23 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
   choices->clear();
   choices->push_back({"refine_rssi_sigma_db", "", criterion.str(), {}});
   if (plan) choices->push_back({"refine_start", "", criterion.str(), {}});
+  // The heading drift: only where the refinement estimates a heading bias
+  // (the drift turns it).
+  std::vector<double> drifts = build.estimate_heading_bias ? options.heading_drift_candidates_deg
+                                                           : std::vector<double>{};
+  std::sort(drifts.begin(), drifts.end());
+  drifts.erase(std::remove_if(drifts.begin(), drifts.end(), [](double d) { return !(d > 0); }),
+               drifts.end());
+  drifts.erase(std::unique(drifts.begin(), drifts.end()), drifts.end());
+  if (!drifts.empty()) {
+    std::ostringstream dc;
+    dc << "held-out marks: with the chosen sigma" << (plan ? " and start" : "")
+       << ", each heading drift (degrees per sqrt(m) walked) refines the same held-out sessions "
+          "against the same fold maps; scored as the sigma (a drift that fails a walk by its "
+          "dead reckoning); the lowest average of off and the drifts is chosen (a tie: off, then "
+          "the smaller drift)";
+    choices->push_back({"refine_heading_drift", "", dc.str(), {}});
+  }
   auto none = [&](const std::string& why) {
     for (ModelChoice& m : *choices) m.chosen = "none: " + why;
     return RefineChoice{};
@@ -246,9 +277,47 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
   refine.solver.compute_covariance = false;
   refine.use_map_rssi_sigma = false;
   refine.use_map_start = false;
+  refine.use_map_heading_drift = false;
+  // The fold's sessions, refined with every candidate by `threads` workers
+  // (each solve on one thread); gathered in order, so the result does not
+  // depend on them.
+  auto score_fold = [&](const LandmarkMap& map, const std::vector<std::size_t>& order,
+                        const std::vector<Candidate>& cands) {
+    std::vector<Scored> scored(order.size());
+    const std::size_t workers = std::max<std::size_t>(
+        1, std::min<std::size_t>(static_cast<std::size_t>(std::max(1, build.threads)), order.size()));
+    std::atomic<std::size_t> next{0};
+    std::mutex error_mutex;
+    std::exception_ptr error;  // the first a worker met, thrown after all joined
+    auto work = [&] {
+      RefineOptions mine = refine;
+      mine.solver.threads = 1;
+      for (std::size_t j = next++; j < order.size(); j = next++) {
+        try {
+          scored[j] = ScoreSession(tracks[order[j]], map, cands, plan, mine);
+        } catch (...) {
+          const std::lock_guard<std::mutex> lock(error_mutex);
+          if (!error) error = std::current_exception();
+        }
+      }
+    };
+    std::vector<std::thread> pool;
+    try {
+      for (std::size_t w = 1; w < workers; ++w) pool.emplace_back(work);
+    } catch (...) {  // no thread for it: the others (and this one) do the work
+    }
+    work();
+    for (std::thread& th : pool) th.join();
+    if (error) std::rethrow_exception(error);
+    return scored;
+  };
   // Per session refined by a candidate at least: its mean error per
-  // candidate (the dead reckoning's for a candidate that failed it).
+  // candidate (the dead reckoning's for a candidate that failed it), its
+  // dead reckoning's, and its fold.
   std::vector<std::vector<double>> per_session;
+  std::vector<double> per_session_dr;
+  std::vector<LandmarkMap> fold_maps;
+  std::vector<std::vector<std::size_t>> fold_scored;  // per fold map: the sessions scored
   std::vector<std::size_t> candidate_failed(nc, 0);
   double dr_average_sum = 0;
   std::size_t marks = 0, failed = 0, maps = 0;
@@ -270,36 +339,11 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
     }
     if (!fit.summary.IsSolutionUsable()) continue;
     ++maps;
-    // The fold's sessions, refined by `threads` workers (each solve on one
-    // thread); gathered in order, so the result does not depend on them.
     const std::vector<std::size_t> order(test.begin(), test.end());
-    std::vector<Scored> scored_sessions(order.size());
-    const std::size_t workers = std::max<std::size_t>(
-        1, std::min<std::size_t>(static_cast<std::size_t>(std::max(1, build.threads)), order.size()));
-    std::atomic<std::size_t> next{0};
-    std::mutex error_mutex;
-    std::exception_ptr error;  // the first a worker met, thrown after all joined
-    auto work = [&] {
-      RefineOptions mine = refine;
-      mine.solver.threads = 1;
-      for (std::size_t j = next++; j < order.size(); j = next++) {
-        try {
-          scored_sessions[j] = ScoreSession(tracks[order[j]], fit.map, cand, plan, mine);
-        } catch (...) {
-          const std::lock_guard<std::mutex> lock(error_mutex);
-          if (!error) error = std::current_exception();
-        }
-      }
-    };
-    std::vector<std::thread> pool;
-    try {
-      for (std::size_t w = 1; w < workers; ++w) pool.emplace_back(work);
-    } catch (...) {  // no thread for it: the others (and this one) do the work
-    }
-    work();
-    for (std::thread& th : pool) th.join();
-    if (error) std::rethrow_exception(error);
-    for (const Scored& sc : scored_sessions) {
+    const std::vector<Scored> scored_sessions = score_fold(fit.map, order, cand);
+    std::vector<std::size_t> kept;
+    for (std::size_t j = 0; j < order.size(); ++j) {
+      const Scored& sc = scored_sessions[j];
       if (!sc.refined) {
         ++failed;  // no candidate refined it: it says nothing about the choice
         continue;
@@ -307,9 +351,13 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
       if (sc.marks == 0) continue;
       for (std::size_t c = 0; c < nc; ++c) candidate_failed[c] += sc.ok[c] ? 0 : 1;
       per_session.push_back(sc.err);
+      per_session_dr.push_back(sc.dr_err);
+      kept.push_back(order[j]);
       dr_average_sum += sc.dr_err;
       marks += sc.marks;
     }
+    fold_maps.push_back(std::move(fit.map));
+    fold_scored.push_back(std::move(kept));
   }
   const std::size_t sessions = per_session.size();
   if (sessions < options.min_sessions) {
@@ -324,23 +372,31 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
   // off makes the per-session differences heavy-tailed, and a standard-error
   // rule then keeps the simplest against most walks' evidence.
   const double ns = static_cast<double>(sessions);
-  std::vector<double> average(nc, 0.0);
-  for (const auto& e : per_session) {
-    for (std::size_t c = 0; c < nc; ++c) average[c] += e[c] / ns;
-  }
-  std::size_t chosen = 0;
-  for (std::size_t c = 0; c < nc; ++c) {
-    if (average[c] < average[chosen]) chosen = c;
-  }
-  auto z_against_chosen = [&](std::size_t c) {
-    const double mean = average[c] - average[chosen];
-    double var = 0;
-    for (const auto& e : per_session) {
-      var += (e[c] - e[chosen] - mean) * (e[c] - e[chosen] - mean);
+  auto averages = [&](const std::vector<std::vector<double>>& errs) {
+    std::vector<double> average(errs.front().size(), 0.0);
+    for (const auto& e : errs) {
+      for (std::size_t c = 0; c < e.size(); ++c) average[c] += e[c] / ns;
     }
+    return average;
+  };
+  auto lowest = [](const std::vector<double>& average) {
+    std::size_t best = 0;
+    for (std::size_t c = 0; c < average.size(); ++c) {
+      if (average[c] < average[best]) best = c;
+    }
+    return best;
+  };
+  // The paired z of candidate c's excess error over candidate b's.
+  auto paired_z = [&](const std::vector<std::vector<double>>& errs,
+                      const std::vector<double>& average, std::size_t c, std::size_t b) {
+    const double mean = average[c] - average[b];
+    double var = 0;
+    for (const auto& e : errs) var += (e[c] - e[b] - mean) * (e[c] - e[b] - mean);
     const double se = std::sqrt(var / (ns - 1) / ns);
     return se > 0 ? mean / se : 0.0;
   };
+  const std::vector<double> average = averages(per_session);
+  const std::size_t chosen = lowest(average);
   // How many sessions the chosen candidate placed better than the simplest.
   std::size_t better = 0;
   for (const auto& e : per_session) better += e[chosen] < e[0] ? 1 : 0;
@@ -356,7 +412,7 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
   }
   // Against the smallest sigma (the per-reading noise): the paired z of its
   // excess error over the choice's, and the sessions the choice placed better.
-  evidence.push_back({"z_smallest_sigma_vs_chosen", z_against_chosen(0)});
+  evidence.push_back({"z_smallest_sigma_vs_chosen", paired_z(per_session, average, 0, chosen)});
   evidence.push_back({"sessions_better_than_smallest_sigma", static_cast<double>(better)});
   evidence.push_back({"sessions", static_cast<double>(sessions)});
   evidence.push_back({"marks", static_cast<double>(marks)});
@@ -372,6 +428,52 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
   text << r.rssi_sigma_db;
   (*choices)[0].chosen = text.str();
   if (plan) (*choices)[1].chosen = r.start;
+  if (!drifts.empty()) {
+    // The heading drift, with the chosen sigma and start, on the same fold
+    // maps and sessions; off is the chosen candidate's error above.
+    std::vector<Candidate> with_drift;
+    for (double deg : drifts) {
+      with_drift.push_back({cand[chosen].sigma_db, cand[chosen].start, Fmt6(deg),
+                            deg * kPi / 180.0});
+    }
+    const std::size_t nd = with_drift.size() + 1;
+    std::vector<std::vector<double>> drift_errs;
+    std::vector<std::size_t> drift_failed(nd, 0);  // [0], off: in the sigma's evidence
+    std::size_t s = 0;
+    for (std::size_t f = 0; f < fold_maps.size(); ++f) {
+      const std::vector<Scored> scored = score_fold(fold_maps[f], fold_scored[f], with_drift);
+      for (const Scored& sc : scored) {
+        std::vector<double> e = {per_session[s][chosen]};
+        for (std::size_t d = 0; d + 1 < nd; ++d) {
+          const bool ok = sc.refined && sc.marks > 0 && sc.ok[d];
+          // A drift that fails the walk leaves its user the dead reckoning.
+          e.push_back(ok ? sc.err[d] : per_session_dr[s]);
+          drift_failed[d + 1] += ok ? 0 : 1;
+        }
+        drift_errs.push_back(std::move(e));
+        ++s;
+      }
+    }
+    const std::vector<double> drift_average = averages(drift_errs);
+    const std::size_t best = lowest(drift_average);
+    std::vector<std::pair<std::string, double>> drift_evidence = {{"off", drift_average[0]}};
+    for (std::size_t d = 1; d < nd; ++d) {
+      drift_evidence.push_back({with_drift[d - 1].key, drift_average[d]});
+    }
+    for (std::size_t d = 1; d < nd; ++d) {
+      drift_evidence.push_back({"failed " + with_drift[d - 1].key,
+                                static_cast<double>(drift_failed[d])});
+    }
+    drift_evidence.push_back({"z_off_vs_chosen", paired_z(drift_errs, drift_average, 0, best)});
+    std::size_t drift_better = 0;
+    for (const auto& e : drift_errs) drift_better += e[best] < e[0] ? 1 : 0;
+    drift_evidence.push_back({"sessions_better_than_off", static_cast<double>(drift_better)});
+    drift_evidence.push_back({"sessions", static_cast<double>(sessions)});
+    for (auto& [key, v] : drift_evidence) v = std::stod(Fmt6(v));
+    r.heading_drift_rad_per_sqrt_m = best == 0 ? 0.0 : with_drift[best - 1].drift_rad_per_sqrt_m;
+    choices->back().chosen = best == 0 ? "off" : with_drift[best - 1].key;
+    choices->back().evidence = drift_evidence;
+  }
   return r;
 }
 

@@ -10,6 +10,7 @@
 #include <random>
 
 #include "iloc/core/alignment.h"
+#include "iloc/core/angles.h"
 #include "iloc/core/errors.h"
 #include "iloc/io/map_io.h"
 #include "iloc/io/plaza_reader.h"
@@ -1000,11 +1001,13 @@ TEST(MapBuilder, MapFileRoundTripKeepsEverything) {
   MapBuildResult r = BuildMap({sc.track}, QuietOptions());
   r.map.refine_rssi_sigma_db = 16;
   r.map.refine_start = "particles+plan";
+  r.map.refine_heading_drift_rad_per_sqrt_m = 6.0 * kPi / 180;
   testing::TempDir dir("map");
   WriteLandmarkMap(dir.File("map.json"), r.map);
   const LandmarkMap back = ReadLandmarkMap(dir.File("map.json"));
   EXPECT_EQ(back.refine_rssi_sigma_db, 16.0);
   EXPECT_EQ(back.refine_start, "particles+plan");
+  EXPECT_NEAR(back.refine_heading_drift_rad_per_sqrt_m, 6.0 * kPi / 180, 1e-15);
   ASSERT_EQ(back.aps.size(), r.map.aps.size());
   for (std::size_t i = 0; i < back.aps.size(); ++i) {
     EXPECT_EQ(back.aps[i].id, r.map.aps[i].id);
@@ -1042,6 +1045,14 @@ TEST(MapBuilder, MapFileRoundTripKeepsEverything) {
           "refine_rssi_sigma_db");
   refused(",\"refine_start\":\"best\"", ",\"cov_m2\":[1,0,1],\"a_dbm\":-40,\"gamma\":3",
           "refine_start");
+  // The refinement's heading drift: degrees in [0, 180], in an rssi map.
+  for (const char* bad : {"-1", "181", "\"6\"", "null"}) {
+    refused(std::string(",\"refine_heading_drift_deg_per_sqrt_m\":") + bad,
+            ",\"cov_m2\":[1,0,1],\"a_dbm\":-40,\"gamma\":3",
+            "refine_heading_drift_deg_per_sqrt_m");
+  }
+  refused(",\"kind\":\"range\",\"refine_heading_drift_deg_per_sqrt_m\":6", ",\"cov_m2\":[1,0,1]",
+          "refine_heading_drift_deg_per_sqrt_m");
   // Unknown fields and a missing covariance are refused by name, not read as
   // a default (a misspelt key would be a 1 m^2 prior nobody stated).
   refused(",\"kind\":\"range\"", ",\"cov_m2\":[1,0,1],\"colour\":\"red\"", "landmarks[0].colour");

@@ -3,6 +3,7 @@
 
 #include "iloc/solvers/refine.h"
 
+#include "iloc/core/angles.h"
 #include "iloc/io/floor_plan.h"
 
 #include <gtest/gtest.h>
@@ -20,7 +21,10 @@ namespace {
 // noise. RSSI = model + white noise of white_db + an offset per walk and AP
 // of walk_ap_db, held along the walk: the body, the phone's pocket, a door
 // shut that day, which every reading of that AP on that walk shares.
-std::vector<Track> MakeWalks(std::uint64_t seed, int walks, double white_db, double walk_ap_db) {
+// heading_walk_rad: the odometry's heading drifts, a random walk of this
+// much per node (a gyro's bias, a magnetic disturbance).
+std::vector<Track> MakeWalks(std::uint64_t seed, int walks, double white_db, double walk_ap_db,
+                             double heading_walk_rad = 0.0) {
   std::mt19937 rng(seed);
   std::normal_distribution<double> n01(0.0, 1.0);
   struct Ap {
@@ -47,9 +51,12 @@ std::vector<Track> MakeWalks(std::uint64_t seed, int walks, double white_db, dou
     t.id = "walk" + std::to_string(w);
     t.device = "phone";
     Eigen::Vector2d dr = truth.front();
+    double heading = 0.0;
     for (std::size_t k = 0; k < truth.size(); ++k) {
       if (k > 0) {
-        dr += scale * (truth[k] - truth[k - 1]) + 0.05 * Eigen::Vector2d(n01(rng), n01(rng));
+        heading += heading_walk_rad * n01(rng);
+        dr += scale * (Eigen::Rotation2Dd(heading) * (truth[k] - truth[k - 1])) +
+              0.05 * Eigen::Vector2d(n01(rng), n01(rng));
         t.delta_covariance_m2.push_back(0.05 * 0.05 * Eigen::Matrix2d::Identity() * 2.0);
       }
       t.node_t_ns.push_back(static_cast<TimeNs>(k) * kNsPerSecond);
@@ -80,11 +87,19 @@ MapBuilderOptions Build() {
   return o;
 }
 
+// The sigma alone (no heading drift candidates).
+RefineWeightOptions SigmaOnly() {
+  RefineWeightOptions w;
+  w.heading_drift_candidates_deg.clear();
+  return w;
+}
+
 double Chosen(const std::vector<Track>& tracks, ModelChoice* m) {
   std::vector<ModelChoice> choices;
-  const RefineChoice r = ChooseRefineSettings(tracks, Build(), {}, {}, {}, &choices);
-  // Without a floor plan only the sigma is chosen.
+  const RefineChoice r = ChooseRefineSettings(tracks, Build(), {}, {}, SigmaOnly(), &choices);
+  // Without a floor plan and drift candidates only the sigma is chosen.
   EXPECT_EQ(choices.size(), 1u);
+  EXPECT_LT(r.heading_drift_rad_per_sqrt_m, 0.0);
   EXPECT_TRUE(r.start.empty());
   *m = choices.at(0);
   return r.rssi_sigma_db;
@@ -154,17 +169,56 @@ TEST(RefineWeight, TheSameChoiceOnOneThreadOrTwo) {
   o.threads = 2;
   const RefineChoice b = ChooseRefineSettings(walks, o, {}, {}, {}, &two);
   EXPECT_EQ(a.rssi_sigma_db, b.rssi_sigma_db);
-  ASSERT_EQ(one.size(), 1u);
-  ASSERT_EQ(two.size(), 1u);
+  EXPECT_EQ(a.heading_drift_rad_per_sqrt_m, b.heading_drift_rad_per_sqrt_m);
+  // The sigma and the heading drift.
+  ASSERT_EQ(one.size(), 2u);
+  ASSERT_EQ(two.size(), 2u);
   // (Ceres on two threads sums the map's Jacobians in another order: the
   // errors agree to rounding.)
-  ASSERT_EQ(one[0].evidence.size(), two[0].evidence.size());
-  for (std::size_t i = 0; i < one[0].evidence.size(); ++i) {
-    EXPECT_EQ(one[0].evidence[i].first, two[0].evidence[i].first);
-    EXPECT_NEAR(one[0].evidence[i].second, two[0].evidence[i].second,
-                1e-6 * (1 + std::abs(one[0].evidence[i].second)))
-        << one[0].evidence[i].first;
+  for (std::size_t m = 0; m < one.size(); ++m) {
+    EXPECT_EQ(one[m].chosen, two[m].chosen);
+    ASSERT_EQ(one[m].evidence.size(), two[m].evidence.size());
+    for (std::size_t i = 0; i < one[m].evidence.size(); ++i) {
+      EXPECT_EQ(one[m].evidence[i].first, two[m].evidence[i].first);
+      EXPECT_NEAR(one[m].evidence[i].second, two[m].evidence[i].second,
+                  1e-6 * (1 + std::abs(one[m].evidence[i].second)))
+          << one[m].evidence[i].first;
+    }
   }
+}
+
+// Walks whose odometry heading drifts (2 degrees per node, a random walk):
+// a refinement that models only a constant bias bends each walk's long
+// legs off the marks; held-out marks choose a drift, which places them
+// better. "Never a drift" fails this test.
+TEST(RefineWeight, AHeadingThatDriftsIsModelled) {
+  std::vector<ModelChoice> choices;
+  const RefineChoice r = ChooseRefineSettings(MakeWalks(7, 8, 4.0, 0.0, 2.0 * kPi / 180), Build(),
+                                              {}, {}, {}, &choices);
+  ASSERT_EQ(choices.size(), 2u);
+  const ModelChoice& m = choices[1];
+  RecordProperty("choice", Text(m));
+  EXPECT_EQ(m.model, "refine_heading_drift");
+  EXPECT_NE(m.chosen, "off") << Text(m);
+  EXPECT_GT(r.heading_drift_rad_per_sqrt_m, 0.0);
+  EXPECT_LT(Evidence(m, m.chosen), 0.9 * Evidence(m, "off")) << Text(m);
+  // "off" is the chosen sigma's own error.
+  EXPECT_EQ(Evidence(m, "off"), Evidence(choices[0], choices[0].chosen));
+  EXPECT_EQ(Evidence(m, "sessions"), 8.0);
+}
+
+// The same walks without drift: a large drift only loosens the walk's
+// shape, and is not chosen. "Always the largest drift" fails this test.
+TEST(RefineWeight, AHeadingThatDoesNotDriftIsNotGivenALargeDrift) {
+  std::vector<ModelChoice> choices;
+  const RefineChoice r =
+      ChooseRefineSettings(MakeWalks(7, 8, 4.0, 0.0), Build(), {}, {}, {}, &choices);
+  ASSERT_EQ(choices.size(), 2u);
+  const ModelChoice& m = choices[1];
+  RecordProperty("choice", Text(m));
+  EXPECT_LT(r.heading_drift_rad_per_sqrt_m, 12.0 * kPi / 180) << Text(m);
+  EXPECT_NE(m.chosen, "12") << Text(m);
+  EXPECT_GT(Evidence(m, "12"), Evidence(m, "off")) << Text(m);
 }
 
 // With a floor plan the start policy is chosen with the sigma, over ten
@@ -180,7 +234,8 @@ TEST(RefineWeight, WithAFloorPlanTheStartIsChosenTooAndAppliesWithAPlanOnly) {
   o.walkable = &grid;
   o.threads = 2;
   std::vector<ModelChoice> choices;
-  const RefineChoice r = ChooseRefineSettings(MakeWalks(7, 8, 4.0, 6.0), o, {}, {}, {}, &choices);
+  const RefineChoice r =
+      ChooseRefineSettings(MakeWalks(7, 8, 4.0, 6.0), o, {}, {}, SigmaOnly(), &choices);
   ASSERT_EQ(choices.size(), 2u);
   EXPECT_EQ(choices[0].model, "refine_rssi_sigma_db");
   EXPECT_EQ(choices[1].model, "refine_start");
@@ -216,6 +271,19 @@ TEST(RefineWeight, WithAFloorPlanTheStartIsChosenTooAndAppliesWithAPlanOnly) {
   EXPECT_EQ(RefineStartFrom(map, with_plan), "");
   map.refine_start = "lowest-cost";
   EXPECT_EQ(RefineStartFrom(map, with_plan), "");
+  // The drift as the sigma: where the settings apply, unless told not to,
+  // and not without a heading bias (the drift turns it).
+  map.refine_heading_drift_rad_per_sqrt_m = 0.1;
+  EXPECT_EQ(RefineHeadingDrift(map, with_plan), 0.1);
+  EXPECT_EQ(RefineHeadingDrift(map, without), without.solver.heading_drift_sigma_rad_per_sqrt_m);
+  with_plan.use_map_heading_drift = false;
+  EXPECT_EQ(RefineHeadingDrift(map, with_plan), with_plan.solver.heading_drift_sigma_rad_per_sqrt_m);
+  with_plan.use_map_heading_drift = true;
+  with_plan.solver.estimate_heading_bias = false;
+  EXPECT_EQ(RefineHeadingDrift(map, with_plan), with_plan.solver.heading_drift_sigma_rad_per_sqrt_m);
+  with_plan.solver.estimate_heading_bias = true;
+  map.refine_heading_drift_rad_per_sqrt_m = -1;  // none recorded
+  EXPECT_EQ(RefineHeadingDrift(map, with_plan), with_plan.solver.heading_drift_sigma_rad_per_sqrt_m);
 }
 
 TEST(RefineWeight, TooFewMarkedSessionsMakeNoChoice) {
@@ -235,9 +303,11 @@ TEST(RefineWeight, TheMapCarriesItsSigmaToTheRefinement) {
   o.choose_refine_rssi_sigma = true;
   const MapBuildResult r = BuildMap(walks, o);
   ASSERT_TRUE(r.summary.IsSolutionUsable()) << r.summary.message;
-  ASSERT_FALSE(r.summary.models.empty());
-  EXPECT_EQ(r.summary.models.back().model, "refine_rssi_sigma_db");
+  ASSERT_GE(r.summary.models.size(), 2u);
+  EXPECT_EQ(r.summary.models[r.summary.models.size() - 2].model, "refine_rssi_sigma_db");
+  EXPECT_EQ(r.summary.models.back().model, "refine_heading_drift");
   EXPECT_GT(r.map.refine_rssi_sigma_db, 4.0);
+  EXPECT_GE(r.map.refine_heading_drift_rad_per_sqrt_m, 0.0);
   RefineOptions ro;
   ro.solver.threads = 1;
   EXPECT_EQ(RefineRssiSigmaDb(r.map, ro), r.map.refine_rssi_sigma_db);

@@ -914,6 +914,33 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
       EXPECT_EQ(j16["mark_error_mean_m"], rj["mark_error_mean_m"]);
     }
   }
+  // The heading drift likewise: none recorded, refine's own (off); the
+  // map's unless --heading-drift or --heading-drift-deg is given.
+  EXPECT_EQ(rj["heading_drift_from"], "default");
+  EXPECT_EQ(rj["heading_drift_deg_per_sqrt_m"], 0.0);
+  map["refine_rssi_sigma_db"] = 4;
+  map["refine_heading_drift_deg_per_sqrt_m"] = 12;
+  testing::WriteText(dir.File("md.json"), map.dump());
+  for (const std::string& flag : {std::string(""), std::string(" --heading-drift off"),
+                                  std::string(" --heading-drift-deg 12")}) {
+    r = Iloc("refine --input " + data + "/corridor-walker-3.session.jsonl --map " +
+                 dir.File("md.json") + " --out " + dir.File("w3d.csv") + " --json --quiet" + flag,
+             dir);
+    ASSERT_EQ(r.code, 0) << r.err;
+    const nlohmann::json jd = nlohmann::json::parse(r.out);
+    EXPECT_NEAR(jd["heading_drift_deg_per_sqrt_m"].get<double>(),
+                flag == " --heading-drift off" ? 0.0 : 12.0, 1e-9)
+        << flag;
+    EXPECT_EQ(jd["heading_drift_from"], flag.empty() ? std::string("map (refine_heading_drift_deg_per_sqrt_m)")
+                                                     : flag.substr(1, flag.rfind(' ') - 1))
+        << flag;
+    // The drift changes the solve; off is the refine above.
+    if (flag == " --heading-drift off") {
+      EXPECT_EQ(jd["mark_error_mean_m"], rj["mark_error_mean_m"]);
+    } else {
+      EXPECT_NE(jd["mark_error_mean_m"], rj["mark_error_mean_m"]) << flag;
+    }
+  }
 }
 
 // build-map's report: every figure, the same page from `iloc report`, and

@@ -52,6 +52,12 @@ struct LandmarkMap {
   /// or "particles+plan" (the particle map matcher's path, refined locally).
   /// Empty: none recorded.
   std::string refine_start;
+  /// kRssi: the heading drift (a random walk of the heading, rad per
+  /// square-root metre walked; 0 = off) a refinement against this map
+  /// models, chosen by held-out marks with the sigma and start. Negative:
+  /// none recorded (refine then uses its own). The JSON keeps it in degrees
+  /// (refine_heading_drift_deg_per_sqrt_m).
+  double refine_heading_drift_rad_per_sqrt_m = -1.0;
   /// Joint covariance of all landmark coordinates (x1, y1, x2, ...) in `aps`
   /// order; empty when not computed (then the marginals stand alone).
   Eigen::MatrixXd joint_covariance_m2;

@@ -57,6 +57,10 @@ struct RefineOptions {
   /// (LandmarkMap::refine_start) instead of solver.refine_start_from.
   bool use_map_rssi_sigma = true;
   bool use_map_start = true;
+  /// Likewise the map's heading drift (LandmarkMap::
+  /// refine_heading_drift_rad_per_sqrt_m) instead of solver.
+  /// heading_drift_sigma_rad_per_sqrt_m.
+  bool use_map_heading_drift = true;
 
   /// False (with *error naming the field) for invalid settings.
   bool IsValid(std::string* error) const;
@@ -68,6 +72,9 @@ struct RefineOptions {
 bool MapSettingsApply(const LandmarkMap& map, const RefineOptions& options);
 /// The RSSI sigma RefineTrack uses with these options against `map`.
 double RefineRssiSigmaDb(const LandmarkMap& map, const RefineOptions& options);
+/// The heading drift (rad per sqrt(m); 0 = off) RefineTrack models with
+/// these options against `map`.
+double RefineHeadingDrift(const LandmarkMap& map, const RefineOptions& options);
 /// The start a refinement with a floor plan keeps ("" = the lowest cost of
 /// all starts; MapBuilderOptions::refine_start_from).
 std::string RefineStartFrom(const LandmarkMap& map, const RefineOptions& options);
@@ -89,6 +96,13 @@ struct RefineWeightOptions {
   /// from the particles' path alone (refine_start "particles+plan") besides
   /// the lowest cost of all starts.
   bool try_particle_start = true;
+  /// Heading drifts tried (degrees per square-root metre walked) besides
+  /// off, once the sigma and start are chosen, with them: a phone's yaw
+  /// drifts (gyro bias, magnetic disturbance) by an amount that depends on
+  /// the phone and the building. The particle map matcher's heading walk
+  /// (0.05 rad per 0.7 m step) is about 3.4; the grid doubles from 3. Empty:
+  /// no drift choice.
+  std::vector<double> heading_drift_candidates_deg = {3, 6, 12};
   /// Sessions with at least two marks are split in this many folds (by id,
   /// alternately); each fold is refined against a map of the others.
   int folds = 2;
@@ -100,6 +114,8 @@ struct RefineWeightOptions {
 struct RefineChoice {
   double rssi_sigma_db = 0;
   std::string start;  ///< with a floor plan: "lowest-cost" or "particles+plan"
+  /// The heading drift chosen (rad per sqrt(m); 0 = off; negative: none).
+  double heading_drift_rad_per_sqrt_m = -1.0;
 };
 
 /// Chooses how a refinement against a map built from `tracks` with `build`
@@ -111,9 +127,12 @@ struct RefineChoice {
 /// runs), and scored by their mean error at their other marks (a candidate
 /// that fails a walk by the walk's dead reckoning: what its user is left
 /// with), averaged over the sessions. The lowest average is chosen (a tie:
-/// the smaller sigma, the lowest cost before the particles' start). `choices` gets one
-/// ModelChoice per setting ("refine_rssi_sigma_db", and "refine_start" with
-/// a plan) with the criterion and every candidate's mean error (and the dead
+/// the smaller sigma, the lowest cost before the particles' start). Then, with
+/// the chosen sigma and start, each heading drift candidate is scored on the
+/// same fold maps and sessions, and the lowest average of them and off is
+/// chosen (a tie: off, then the smaller drift). `choices` gets one
+/// ModelChoice per setting ("refine_rssi_sigma_db", "refine_start" with
+/// a plan, and "refine_heading_drift" when there are drift candidates) with the criterion and every candidate's mean error (and the dead
 /// reckoning's at the same marks); when no choice could be made, the result
 /// is empty and their `chosen` says why.
 RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBuilderOptions& build,
