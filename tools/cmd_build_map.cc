@@ -516,13 +516,21 @@ int RunBuild(const Args& args, bool refine) {
                   " dB was chosen for refinements " +
                   (prior_map.refine_start.empty() ? "without" : "with") + " a floor plan)"
             : "default";
-    // The heading drift modelled, and where it came from.
-    out["heading_drift_deg_per_sqrt_m"] =
-        RefineHeadingDrift(prior_map, refine_options) * 180.0 / kPi;
+    // The heading drift modelled, and where it came from (with
+    // --heading-drift auto, the one the held-out readings chose).
+    double drift = RefineHeadingDrift(prior_map, refine_options);
+    if (refine_options.solver.choose_heading_drift) {
+      for (const ModelChoice& m : r.summary.models) {
+        if (m.model != "heading_drift") continue;
+        drift = m.chosen == "on" ? refine_options.solver.auto_heading_drift_sigma_rad_per_sqrt_m : 0.0;
+      }
+    }
+    out["heading_drift_deg_per_sqrt_m"] = drift * 180.0 / kPi;
     out["heading_drift_from"] =
         args.Has("heading-drift")        ? "--heading-drift"
         : args.Has("heading-drift-deg") ? "--heading-drift-deg"
-        : applies && prior_map.refine_heading_drift_rad_per_sqrt_m >= 0
+        : applies && prior_map.refine_heading_drift_rad_per_sqrt_m >= 0 &&
+                refine_options.solver.estimate_heading_bias
             ? "map (refine_heading_drift_deg_per_sqrt_m)"
             : "default";
     if (walkable) {
@@ -697,10 +705,12 @@ Command MakeBuildMapCommand() {
                                           "place elsewhere lose their prior (on|off)", "on"},
                   {"refine-weight", "HOW", "sessions: the RSSI sigma (4, 8, 16, 32 dB, or 1000: "
                                            "the WiFi ignored) that iloc refine "
-                                           "uses against this map and, with --floor-plan, the "
-                                           "start it keeps, chosen by held-out marks (half the "
-                                           "sessions refined against a map of the others; "
-                                           "map.json refine_rssi_sigma_db and refine_start, "
+                                           "uses against this map, with --floor-plan the "
+                                           "start it keeps, and the heading drift it models "
+                                           "(off, 3, 6, 12 deg per sqrt(m)), chosen by held-out "
+                                           "marks (half the sessions refined against a map of "
+                                           "the others; map.json refine_rssi_sigma_db, "
+                                           "refine_start and refine_heading_drift_deg_per_sqrt_m, "
                                            "summary.json models): auto | off", "auto"}});
   c.run = [](const Args& args) { return RunBuild(args, false); };
   return c;

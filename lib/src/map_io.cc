@@ -61,7 +61,10 @@ void WriteLandmarkMap(const std::string& path, const LandmarkMap& map) {
     j["refine_start"] = map.refine_start;
   }
   if (map.kind == MeasurementKind::kRssi && map.refine_heading_drift_rad_per_sqrt_m >= 0) {
-    j["refine_heading_drift_deg_per_sqrt_m"] = map.refine_heading_drift_rad_per_sqrt_m * 180.0 / kPi;
+    // Ten significant digits: a value written in degrees reads back as written.
+    char deg[32];
+    std::snprintf(deg, sizeof(deg), "%.10g", map.refine_heading_drift_rad_per_sqrt_m * 180.0 / kPi);
+    j["refine_heading_drift_deg_per_sqrt_m"] = std::strtod(deg, nullptr);
   }
   if (map.kind == MeasurementKind::kRange) {
     j["range_calibration"] = {{"scale", map.range_scale}, {"offset_m", map.range_offset_m}};
@@ -195,6 +198,8 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
     if (map.kind != MeasurementKind::kRssi) fail(key, "only in an rssi map");
     const double deg = number(j, key, "");
     if (!(deg >= 0 && deg <= 180)) fail(key, "expected a drift in [0, 180] degrees per sqrt(m)");
+    // Chosen with the sigma, and applied only with it (MapSettingsApply).
+    if (!j.contains("refine_rssi_sigma_db")) fail(key, "needs refine_rssi_sigma_db (chosen with it)");
     map.refine_heading_drift_rad_per_sqrt_m = deg * kPi / 180.0;
   }
   if (j.contains("range_calibration")) {

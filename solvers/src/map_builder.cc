@@ -1799,7 +1799,9 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
       if (options.walkable != nullptr) {
         choices.push_back({"refine_start", choices.front().chosen, "", {}});
       }
-      choices.push_back({"refine_heading_drift", choices.front().chosen, "", {}});
+      if (options.estimate_heading_bias && !RefineWeightOptions().heading_drift_candidates_deg.empty()) {
+        choices.push_back({"refine_heading_drift", choices.front().chosen, "", {}});
+      }
     }
     // Too few marked sessions is not a fault (a note in models); a choice
     // that failed on enough of them is.

@@ -440,8 +440,17 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
     std::vector<std::vector<double>> drift_errs;
     std::vector<std::size_t> drift_failed(nd, 0);  // [0], off: in the sigma's evidence
     std::size_t s = 0;
-    for (std::size_t f = 0; f < fold_maps.size(); ++f) {
-      const std::vector<Scored> scored = score_fold(fold_maps[f], fold_scored[f], with_drift);
+    // A failure here leaves the sigma and start as chosen.
+    std::vector<std::vector<Scored>> scored_folds;
+    try {
+      for (std::size_t f = 0; f < fold_maps.size(); ++f) {
+        scored_folds.push_back(score_fold(fold_maps[f], fold_scored[f], with_drift));
+      }
+    } catch (const std::exception& e) {
+      choices->back().chosen = std::string("none: ") + e.what();
+      return r;
+    }
+    for (const std::vector<Scored>& scored : scored_folds) {
       for (const Scored& sc : scored) {
         std::vector<double> e = {per_session[s][chosen]};
         for (std::size_t d = 0; d + 1 < nd; ++d) {

@@ -1053,6 +1053,15 @@ TEST(MapBuilder, MapFileRoundTripKeepsEverything) {
   }
   refused(",\"kind\":\"range\",\"refine_heading_drift_deg_per_sqrt_m\":6", ",\"cov_m2\":[1,0,1]",
           "refine_heading_drift_deg_per_sqrt_m");
+  // Chosen with the sigma: not without it.
+  refused(",\"refine_heading_drift_deg_per_sqrt_m\":6", ",\"cov_m2\":[1,0,1],\"a_dbm\":-40,\"gamma\":3",
+          "needs refine_rssi_sigma_db");
+  // Degrees written as read (a hand-edited 0.9 is not 0.9000000000000001).
+  LandmarkMap edited = back;
+  edited.refine_heading_drift_rad_per_sqrt_m = 0.9 * kPi / 180;
+  WriteLandmarkMap(dir.File("edited.json"), edited);
+  EXPECT_NE(testing::ReadText(dir.File("edited.json")).find("\"refine_heading_drift_deg_per_sqrt_m\": 0.9,"),
+            std::string::npos);
   // Unknown fields and a missing covariance are refused by name, not read as
   // a default (a misspelt key would be a 1 m^2 prior nobody stated).
   refused(",\"kind\":\"range\"", ",\"cov_m2\":[1,0,1],\"colour\":\"red\"", "landmarks[0].colour");

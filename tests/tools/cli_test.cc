@@ -922,18 +922,24 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
   map["refine_heading_drift_deg_per_sqrt_m"] = 12;
   testing::WriteText(dir.File("md.json"), map.dump());
   for (const std::string& flag : {std::string(""), std::string(" --heading-drift off"),
-                                  std::string(" --heading-drift-deg 12")}) {
+                                  std::string(" --heading-drift-deg 12"),
+                                  std::string(" --heading-bias off")}) {
+    // Without a heading bias there is no drift (it turns the bias).
+    const bool no_bias = flag == " --heading-bias off";
     r = Iloc("refine --input " + data + "/corridor-walker-3.session.jsonl --map " +
                  dir.File("md.json") + " --out " + dir.File("w3d.csv") + " --json --quiet" + flag,
              dir);
     ASSERT_EQ(r.code, 0) << r.err;
     const nlohmann::json jd = nlohmann::json::parse(r.out);
     EXPECT_NEAR(jd["heading_drift_deg_per_sqrt_m"].get<double>(),
-                flag == " --heading-drift off" ? 0.0 : 12.0, 1e-9)
+                flag == " --heading-drift off" || no_bias ? 0.0 : 12.0, 1e-9)
         << flag;
-    EXPECT_EQ(jd["heading_drift_from"], flag.empty() ? std::string("map (refine_heading_drift_deg_per_sqrt_m)")
-                                                     : flag.substr(1, flag.rfind(' ') - 1))
+    EXPECT_EQ(jd["heading_drift_from"],
+              flag.empty() ? std::string("map (refine_heading_drift_deg_per_sqrt_m)")
+              : no_bias    ? std::string("default")
+                           : flag.substr(1, flag.rfind(' ') - 1))
         << flag;
+    if (no_bias) continue;
     // The drift changes the solve; off is the refine above.
     if (flag == " --heading-drift off") {
       EXPECT_EQ(jd["mark_error_mean_m"], rj["mark_error_mean_m"]);
