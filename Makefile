@@ -73,7 +73,8 @@ format:
 
 # The readers under libFuzzer with AddressSanitizer and UBSan: the
 # differential session reader (fast path = nlohmann::json alone) and the
-# file readers (ILC trace, map.json, floor plan), each FUZZ_SECONDS from the
+# file readers (ILC trace, map.json, floor plan, radio map, truth, Plaza,
+# Oxford, the WiFi sets), each FUZZ_SECONDS from the
 # seeds in tests/fuzz/seeds and data/. A finding stops make, its input in
 # $(FUZZ_BUILD)/artifacts/.
 fuzz: deps check-deps

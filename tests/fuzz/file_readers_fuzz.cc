@@ -1,6 +1,9 @@
 // Fuzz target of the file readers that take a path (issue 18): an ILC trace,
-// a map (map.json) and an ILC floor plan's GeoJSON, each read from the same
-// bytes. Each must either read them or throw the documented error
+// a map (map.json), an ILC floor plan's GeoJSON, a radio map, a ground-truth
+// file, the Plaza range files, an Oxford step recording (a validation CSV and
+// a recording folder) and the public WiFi sets (UJIIndoorLoc, SODIndoorLoc
+// with its AP positions, Mannheim with its AP locations, Feng et al.), each
+// read from the same bytes. Each must either read them or throw the documented error
 // (iloc::ParseError, std::invalid_argument); a crash, a sanitizer report or
 // any other exception is a bug. `make fuzz` runs it.
 
@@ -16,8 +19,13 @@
 
 #include "iloc/core/errors.h"
 #include "iloc/io/floor_plan.h"
+#include "iloc/io/ground_truth_io.h"
 #include "iloc/io/ilc_reader.h"
 #include "iloc/io/map_io.h"
+#include "iloc/io/oxford_reader.h"
+#include "iloc/io/plaza_reader.h"
+#include "iloc/io/radio_map_io.h"
+#include "iloc/io/wifi_datasets.h"
 
 namespace {
 
@@ -65,5 +73,36 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   static const char kInfo[] = "{\"map_info\": {\"width\": 100, \"height\": 60}}";
   Write(plan / "floor_info.json", reinterpret_cast<const std::uint8_t*>(kInfo), sizeof kInfo - 1);
   Expect([&] { iloc::ReadIlcFloorPlan(plan.string()); });
+  const fs::path radio = Work() / "radio_map.json";
+  Write(radio, data, size);
+  Expect([&] { iloc::ReadRadioMapFile(radio.string()); });
+  const fs::path truth = Work() / "truth.json";
+  Write(truth, data, size);
+  Expect([&] { iloc::ReadGroundTruth(truth.string()); });
+  // Plaza: PREFIX_DR/_TD/_GT/_TL.txt, each these bytes.
+  const fs::path plaza = Work() / "plaza";
+  for (const char* suffix : {"_DR.txt", "_TD.txt", "_GT.txt", "_TL.txt"}) {
+    Write(plaza.string() + suffix, data, size);
+  }
+  Expect([&] { iloc::ReadPlaza(plaza.string()); });
+  const fs::path oxford = Work() / "oxford.csv";
+  Write(oxford, data, size);
+  Expect([&] { iloc::ReadOxfordRecording(oxford.string()); });
+  const fs::path recording = Work() / "recording";
+  fs::create_directories(recording);
+  Write(recording / "accelerometer.csv", data, size);
+  Write(recording / "stepcounter.csv", data, size);
+  Expect([&] { iloc::ReadOxfordRecording(recording.string()); });
+  const fs::path csv = Work() / "wifi.csv";
+  Write(csv, data, size);
+  Expect([&] { iloc::ReadUjiIndoorLoc(csv.string()); });
+  Expect([&] { iloc::ReadSodIndoorLoc(csv.string()); });
+  Expect([&] { iloc::ReadSodIndoorLoc(csv.string(), csv.string(), "CETC331"); });
+  Expect([&] { iloc::ReadMannheim(csv.string()); });
+  Expect([&] { iloc::ReadMannheim(csv.string(), csv.string()); });
+  const fs::path feng = Work() / "office_feng.csv";
+  Write(feng, data, size);
+  Expect([&] { iloc::ReadFeng(feng.string()); });
+  Expect([&] { iloc::ReadFeng(feng.string(), csv.string()); });
   return 0;
 }
