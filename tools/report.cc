@@ -541,6 +541,22 @@ SvgPlot::Options Opts(double w, double h, const std::string& title, const std::s
   return o;
 }
 
+// Table cells and heads of the page.
+std::string Td(const std::string& text, const std::string& cls = "") {
+  return "<td" + (cls.empty() ? std::string() : " class=\"" + cls + "\"") + ">" + XmlEscape(text) +
+         "</td>";
+}
+
+std::string TableHead(const std::vector<std::string>& columns) {
+  std::string h = "<table class=\"rows\"><tr>";
+  for (const std::string& c : columns) h += "<th>" + XmlEscape(c) + "</th>";
+  return h + "</tr>\n";
+}
+
+std::string Count(std::size_t n, const std::string& one, const std::string& many) {
+  return std::to_string(n) + " " + (n == 1 ? one : many);
+}
+
 // --- The figures --------------------------------------------------------
 
 Figure FloorFigure(const Data& d) {
@@ -628,6 +644,7 @@ Figure TrajectoriesFigure(const Data& d, const ReportOptions& o) {
   std::string svgs = "<div class=\"grid\">";
   const std::size_t n = std::min(o.max_sessions, d.walks.size());
   bool any_truth = false, any_aside = false;
+  std::size_t too_little = 0;
   for (std::size_t k = 0; k < n; ++k) {
     const Walk& w = d.walks[k];
     Span x, y;
@@ -643,6 +660,17 @@ Figure TrajectoriesFigure(const Data& d, const ReportOptions& o) {
     if (!w.dr.empty()) p.Polyline(Thin(w.dr, 1200), w.excluded ? "#c8c8c8" : kDr, 1.2, "5,3");
     p.Polyline(Thin(w.refined, 1200), w.excluded ? kSetAside : kRefined, 1.4);
     any_aside = any_aside || w.excluded;
+    // A walk with too little data (a few seconds standing still: one pose,
+    // no step) would be an empty panel: it says so, at the position it has.
+    double walked_m = 0;
+    for (std::size_t i = 1; i < w.refined.size(); ++i) walked_m += (w.refined[i] - w.refined[i - 1]).norm();
+    if (w.refined.size() < 2 || walked_m < 1.0) {
+      if (!w.refined.empty()) p.Dot(w.refined.front(), 3.5, w.excluded ? kSetAside : kRefined);
+      const double seconds = w.t_s.size() < 2 ? 0.0 : w.t_s.back() - w.t_s.front();
+      p.Message("Too little data to draw a walk: " + Count(w.refined.size(), "pose", "poses") +
+                " over " + Fmt("%.1f s", seconds) + ", " + Fmt("%.1f m", walked_m) + " walked");
+      ++too_little;
+    }
     for (const Mark& m : d.marks) {
       if (m.session != w.id) continue;
       p.Dot(m.mark, m.anchor ? 2.5 : 3.0, m.anchor ? "#000" : "none", "#000",
@@ -662,6 +690,11 @@ Figure TrajectoriesFigure(const Data& d, const ReportOptions& o) {
               "; marks: filled = used as anchor, ring = scored only." +
               (any_aside ? " Sessions set aside or unplaced (summary.json excluded_sessions, unplaced_sessions) in grey." : "") +
               PlanCaption(d);
+  if (too_little > 0) {
+    f.caption += " " + Count(too_little, "session has", "sessions have") +
+                 " too little data for a walk (fewer than 2 poses or under 1 m walked): "
+                 "its panel says so.";
+  }
   if (d.walks.size() > n) {
     f.caption += " The first " + std::to_string(n) + " of " + std::to_string(d.walks.size()) +
                  " sessions.";
@@ -715,35 +748,48 @@ std::optional<Figure> ErrorAlongFigure(const Data& d, const ReportOptions& o) {
   for (double v : all.dr) e.Include(v);
   SvgPlot p(t.Padded(0.01), Span{0, e.hi * 1.05},
             Opts(900, 380, "", "time since the session's start (s)", "position error (m)"));
+  // The sessions by colour in a table under the figure, with their full
+  // ids (an ILC id is 24 characters: the legend has room for fewer).
+  std::string key = TableHead({"", "session", "refined, mean (m)", "dead reckoning, mean (m)"});
+  auto mean_of = [](const std::vector<Vector2d>& v) {
+    double s = 0;
+    for (const Vector2d& x : v) s += x.y() / v.size();
+    return v.empty() ? std::string("-") : Fmt("%.2f", s);
+  };
   for (std::size_t k = 0; k < n; ++k) {
     const Walk& w = d.walks[k];
     if (w.excluded) continue;
     const std::string colour = kSessionColours[k % 12];
     const double t0 = w.t_s.empty() ? 0.0 : w.t_s.front();
+    std::vector<Vector2d> er, ed;
     if (all.from_truth && !w.truth.empty()) {
-      std::vector<Vector2d> er, ed;
       for (std::size_t i = 0; i < w.truth.size(); ++i) {
         er.emplace_back(w.t_s[i] - t0, (w.refined[i] - w.truth[i]).norm());
         if (!w.dr.empty()) ed.emplace_back(w.t_s[i] - t0, (w.dr[i] - w.truth[i]).norm());
       }
-      p.Polyline(Thin(ed, 1000), colour, 1.0, "4,3", 0.7);
-      p.Polyline(Thin(er, 1000), colour, 1.6);
+      p.Polyline(Thin(ed, 1000), colour, 1.0, "4,3", 0.7, w.id + ": dead reckoning");
+      p.Polyline(Thin(er, 1000), colour, 1.6, "", 1.0, w.id + ": refined");
     } else {
-      std::vector<Vector2d> er, ed;
       for (const Mark& m : d.marks) {
         if (m.session != w.id || m.anchor) continue;
         er.emplace_back(m.t_s - t0, (m.refined - m.mark).norm());
         ed.emplace_back(m.t_s - t0, (m.dr - m.mark).norm());
       }
-      p.Polyline(ed, colour, 1.0, "4,3", 0.7);
-      p.Polyline(er, colour, 1.6);
-      for (const Vector2d& v : er) p.Dot(v, 2.5, colour);
-      for (const Vector2d& v : ed) p.Dot(v, 2.5, "white", colour);
+      if (er.empty()) continue;  // no scored mark: not in the figure
+      p.Polyline(ed, colour, 1.0, "4,3", 0.7, w.id + ": dead reckoning");
+      p.Polyline(er, colour, 1.6, "", 1.0, w.id + ": refined");
+      for (const Vector2d& v : er) p.Dot(v, 2.5, colour, "none", w.id + Fmt(": refined %.2f m", v.y()));
+      for (const Vector2d& v : ed) {
+        p.Dot(v, 2.5, "white", colour, w.id + Fmt(": dead reckoning %.2f m", v.y()));
+      }
     }
-    const std::string& id = d.walks[k].id;
-    p.Legend(id.size() > 22 ? id.substr(0, 21) + "~" : id, colour, "line");
+    key += "<tr><td><span class=\"swatch\" style=\"background:" + colour + "\"></span></td>" +
+           Td(w.id) + Td(mean_of(er)) + Td(mean_of(ed)) + "</tr>\n";
   }
-  Figure f{"error-along", "Error along each walk", "", p.Svg()};
+  key += "</table>\n";
+  p.Legend("refined", "#555555", "line");
+  p.Legend("dead reckoning", "#555555", "dash");
+  Figure f{"error-along", "Error along each walk", "", p.Svg() + key};
   f.caption = std::string(all.from_truth ? "Distance to the true position"
                                          : "Distance to the marked position at each mark not "
                                            "used as an anchor") +
@@ -1069,9 +1115,23 @@ std::optional<Figure> ConvergenceFigure(const Data& d) {
     if (mapped.count(id) && (!truth || d.true_aps.count(id))) ids.push_back(id);
   }
   if (ids.empty()) return std::nullopt;
+  // The final solution's extent (the floor figure's: the refined walks, the
+  // map's APs, the plan): a landmark outside it at some iteration has
+  // wandered off the floor, and its distance there does not set the axis; a
+  // point beyond the axis is marked at the top edge instead.
+  Span ex, ey;
+  FloorSpan(d, &ex, &ey);
+  auto inside = [&](const Vector2d& p) {
+    return p.x() >= ex.lo && p.x() <= ex.hi && p.y() >= ey.lo && p.y() <= ey.hi;
+  };
+  struct Point {
+    std::size_t landmark, iteration;
+    double distance_m;
+  };
+  std::vector<Point> wanderers;  // outside the final extent
   std::vector<std::vector<Vector2d>> lines(ids.size());
   std::vector<Vector2d> mean;
-  double hi = 0;
+  double hi = 0, hi_all = 0;
   for (std::size_t k = 0; k < d.conv_xy.size(); ++k) {
     double s = 0;
     std::size_t c = 0;
@@ -1083,31 +1143,42 @@ std::optional<Figure> ConvergenceFigure(const Data& d) {
       lines[a].emplace_back(static_cast<double>(k), e);
       s += e;
       ++c;
-      hi = std::max(hi, e);
+      hi_all = std::max(hi_all, e);
+      if (inside(it->second)) {
+        hi = std::max(hi, e);
+      } else {
+        wanderers.push_back({a, k, e});
+      }
     }
     if (c > 0) mean.emplace_back(static_cast<double>(k), s / c);
   }
-  // A landmark that wanders far for a few iterations (a weakly fixed
-  // direction) would flatten the rest: the axis stops at the 95th
-  // percentile of all the distances (or 3x the mean's largest), say so.
-  std::vector<double> all;
-  double mean_hi = 0;
-  for (const auto& l : lines) {
-    for (const Vector2d& v : l) all.push_back(v.y());
-  }
-  for (const Vector2d& v : mean) mean_hi = std::max(mean_hi, v.y());
-  std::sort(all.begin(), all.end());
-  const double cap = all.empty() ? hi
-                                 : std::max(3 * mean_hi, all[static_cast<std::size_t>(0.95 * (all.size() - 1))]);
-  const bool clipped = hi > 1.05 * cap;
-  if (clipped) hi = cap;
-  SvgPlot p(Span{0, static_cast<double>(d.conv_xy.size() - 1)}, Span{0, hi * 1.05},
+  if (!(hi > 0)) hi = std::max(hi_all, 1.0);
+  const double top = hi * 1.05;
+  std::size_t mean_beyond = 0;  // iterations where the wanderers pull the mean past the axis
+  for (const Vector2d& v : mean) mean_beyond += v.y() > top;
+  SvgPlot p(Span{0, static_cast<double>(d.conv_xy.size() - 1)}, Span{0, top},
             Opts(560, 380, "", "solver iteration",
                  truth ? "distance to the true position (m)" : "distance to the final position (m)"));
-  for (std::size_t a = 0; a < lines.size() && a < 60; ++a) p.Polyline(lines[a], "#9ecae1", 0.8);
+  for (std::size_t a = 0; a < lines.size() && a < 60; ++a) {
+    p.Polyline(lines[a], "#9ecae1", 0.8, "", 1.0, ids[a]);
+  }
   p.Polyline(mean, "#08519c", 2.2);
+  // Beyond the axis: a red marker at the edge, the full distance on hover.
+  std::set<std::size_t> beyond_ids;
+  std::size_t beyond = 0;
+  const double edge = top - 0.018 * top;  // just inside the clip
+  for (const Point& w : wanderers) {
+    if (w.distance_m <= top) continue;
+    ++beyond;
+    beyond_ids.insert(w.landmark);
+    if (beyond > 400) continue;  // the count is in the caption
+    p.Dot({static_cast<double>(w.iteration), edge}, 3, "#d62728", "white",
+          ids[w.landmark] + ": " + Fmt("%.0f m", w.distance_m) + " at iteration " +
+              std::to_string(w.iteration) + " (off the floor; beyond the axis)");
+  }
   p.Legend("mean", "#08519c", "line");
   p.Legend("each landmark", "#9ecae1", "line");
+  if (beyond > 0) p.Legend("off the floor, beyond the axis", "#d62728", "dot");
   std::string costs;
   if (!d.cost.empty()) {
     costs = " Cost " + Fmt("%.6g", d.cost.front()) + " -> " + Fmt("%.6g", d.cost.back()) + ".";
@@ -1119,9 +1190,19 @@ std::optional<Figure> ConvergenceFigure(const Data& d) {
               "multi-start trilateration guess, or the previous map's positions; in a nightly run "
               "that released moved APs, the solve that follows continues the count); dark: the "
               "mean over the " + std::to_string(ids.size()) + " landmarks of the map." + costs +
-              (clipped ? " The axis stops at " + Fmt("%.0f", hi) +
-                             " m: some landmarks wander farther during the solve (clipped)."
-                       : "");
+              " The axis is set by the landmarks while within the final solution's extent (" +
+              Fmt("%.0f", ex.hi - ex.lo) + " x " + Fmt("%.0f", ey.hi - ey.lo) + " m).";
+  if (beyond > 0) {
+    f.caption += " " + Count(beyond_ids.size(), "landmark wanders", "landmarks wander") +
+                 " off the floor during the solve, farther than the axis (up to " +
+                 Fmt("%.0f", hi_all) + " m): " + Count(beyond, "point", "points") +
+                 " marked red at the top edge" + (beyond > 400 ? " (the first 400)" : "") +
+                 "; hover one for its id and distance.";
+    if (mean_beyond > 0) {
+      f.caption += " They pull the mean past the axis too at " +
+                   Count(mean_beyond, "iteration", "iterations") + ".";
+    }
+  }
   return f;
 }
 
@@ -1131,22 +1212,7 @@ struct Section {
   std::string id, title, html;
 };
 
-std::string Td(const std::string& text, const std::string& cls = "") {
-  return "<td" + (cls.empty() ? std::string() : " class=\"" + cls + "\"") + ">" + XmlEscape(text) +
-         "</td>";
-}
-
-std::string TableHead(const std::vector<std::string>& columns) {
-  std::string h = "<table class=\"rows\"><tr>";
-  for (const std::string& c : columns) h += "<th>" + XmlEscape(c) + "</th>";
-  return h + "</tr>\n";
-}
-
 std::string Xy(const Vector2d& p) { return "(" + Fmt("%.1f", p.x()) + ", " + Fmt("%.1f", p.y()) + ")"; }
-
-std::string Count(std::size_t n, const std::string& one, const std::string& many) {
-  return std::to_string(n) + " " + (n == 1 ? one : many);
-}
 
 // summary.json's list `key` of {id, readings, reason} (dropped, excluded_aps)
 // by id; entries that are not such objects are counted in *bad.
@@ -1611,6 +1677,8 @@ table.rows { border-collapse: collapse; font-size: 12px; }
 table.rows th, table.rows td { border: 1px solid #ddd; padding: 2px 6px; text-align: left; vertical-align: top; }
 table.rows th { background: #f4f4f4; font-weight: normal; color: #444; }
 table.rows tr.total td { font-weight: bold; }
+span.swatch { display: inline-block; width: 18px; height: 4px; vertical-align: middle; }
+figure table.rows { margin-top: 6px; }
 </style>
 )";
 

@@ -159,7 +159,8 @@ double SvgPlot::Px(double x) const {
 double SvgPlot::Py(double y) const { return top_ + (y_.hi - y) / (y_.hi - y_.lo) * plot_h_; }
 
 void SvgPlot::Polyline(const std::vector<Eigen::Vector2d>& points, const std::string& colour,
-                       double width_px, const std::string& dash, double opacity) {
+                       double width_px, const std::string& dash, double opacity,
+                       const std::string& tooltip) {
   if (points.empty()) return;
   std::string pts;
   pts.reserve(points.size() * 12);
@@ -173,7 +174,8 @@ void SvgPlot::Polyline(const std::vector<Eigen::Vector2d>& points, const std::st
   body_ += "<polyline fill=\"none\" stroke=\"" + colour + "\" stroke-width=\"" + Num(width_px) +
            "\"" + (dash.empty() ? "" : " stroke-dasharray=\"" + dash + "\"") +
            (opacity < 1 ? " stroke-opacity=\"" + std::string(op) + "\"" : "") + " points=\"" +
-           pts + "\"/>\n";
+           pts + "\"" +
+           (tooltip.empty() ? "/>\n" : "><title>" + XmlEscape(tooltip) + "</title></polyline>\n");
 }
 
 void SvgPlot::Dot(const Eigen::Vector2d& p, double r_px, const std::string& fill,
@@ -304,6 +306,12 @@ void SvgPlot::Label(const Eigen::Vector2d& p, const std::string& text, double si
   body_ += "<text x=\"" + Num(Px(p.x()) + 4) + "\" y=\"" + Num(Py(p.y()) - 4) +
            "\" font-size=\"" + Num(size_px) + "\" fill=\"" + colour + "\">" + XmlEscape(text) +
            "</text>\n";
+}
+
+void SvgPlot::Message(const std::string& text) {
+  body_ += "<text class=\"message\" x=\"" + Num(left_ + plot_w_ / 2) + "\" y=\"" +
+           Num(top_ + plot_h_ / 2) + "\" font-size=\"12\" fill=\"#8a4b00\" text-anchor=\"middle\">" +
+           XmlEscape(text) + "</text>\n";
 }
 
 void SvgPlot::Legend(const std::string& label, const std::string& colour,

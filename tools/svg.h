@@ -59,8 +59,10 @@ class SvgPlot {
   };
   SvgPlot(Span x, Span y, const Options& options);
 
+  /// A line through `points`; `tooltip` (hover text, a <title>) when given.
   void Polyline(const std::vector<Eigen::Vector2d>& points, const std::string& colour,
-                double width_px = 1.5, const std::string& dash = "", double opacity = 1.0);
+                double width_px = 1.5, const std::string& dash = "", double opacity = 1.0,
+                const std::string& tooltip = "");
   /// A marker of radius r_px; `fill` "none" draws a ring.
   void Dot(const Eigen::Vector2d& p, double r_px, const std::string& fill,
            const std::string& stroke = "none", const std::string& tooltip = "");
@@ -95,6 +97,9 @@ class SvgPlot {
   void Polygon(const Rings& rings, const PolygonStyle& style) { Polygons({&rings}, style); }
   void Label(const Eigen::Vector2d& p, const std::string& text, double size_px = 10,
              const std::string& colour = "#333");
+  /// A line of text centred in the plot area (`<text class="message">`): a
+  /// panel that has too little to draw says so.
+  void Message(const std::string& text);
   /// A legend entry (drawn top right); `style`: "line", "dash", "dot", "box"
   /// (a filled swatch) or "cross".
   void Legend(const std::string& label, const std::string& colour, const std::string& style);

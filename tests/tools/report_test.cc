@@ -425,3 +425,98 @@ TEST(Report, BuildMapRecordsItsFloorPlanForIlocReport) {
 
 }  // namespace
 }  // namespace iloc::tools
+
+// --- Figures that degrade gracefully ------------------------------------
+
+namespace iloc::tools {
+namespace {
+
+// The error-along figure names every session in full (a table under the
+// plot and each line's hover text), not cut with "~" to fit the legend.
+TEST(Report, ErrorAlongNamesEachSessionInFull) {
+  testing::TempDir dir("full_ids");
+  const std::string out = dir.File("map");
+  WriteBuildFolder(out, {{"sessions", 1}});
+  const std::string id = "5dd38ffd27889b0006b76aca-long-session";  // 37 characters
+  std::filesystem::rename(out + "/trajectories/walker-1.csv", out + "/trajectories/" + id + ".csv");
+  testing::WriteText(out + "/marks.csv",
+                     "session,t_s,mark_x_m,mark_y_m,x_m,y_m,dr_x_m,dr_y_m,anchor\n" + id +
+                         ",0,5,20,5,20,5,21,1\n" + id + ",20,35,20,35,21,37,22,0\n" + id +
+                         ",40,65,20,64,20,69,21,0\n");
+  const std::string fig = FigureOf(MakeReport(out, nullptr), "error-along");
+  ASSERT_FALSE(fig.empty());
+  EXPECT_EQ(fig.find('~'), std::string::npos) << "an id cut with ~";
+  EXPECT_NE(fig.find("<td>" + id + "</td><td>1.00</td>"), std::string::npos) << fig;
+  EXPECT_NE(fig.find("<title>" + id + ": refined</title>"), std::string::npos);
+  EXPECT_NE(fig.find("<title>" + id + ": dead reckoning</title>"), std::string::npos);
+}
+
+// A walk with too little data (three seconds standing still: one pose)
+// says so in its panel instead of drawing an empty one.
+TEST(Report, AWalkWithTooLittleDataSaysSoInItsPanel) {
+  testing::TempDir dir("short");
+  const std::string out = dir.File("map");
+  WriteBuildFolder(out, {{"sessions", 2}});
+  testing::WriteText(out + "/trajectories/standing-3s.csv", "t_s,x_m,y_m,dr_x_m,dr_y_m\n2000,12,30,12,30\n");
+  const std::string fig = FigureOf(MakeReport(out, nullptr), "trajectories");
+  ASSERT_FALSE(fig.empty());
+  EXPECT_EQ(Occurrences(fig, "<text class=\"message\""), 1u);  // walker-1 walks 60 m: no message
+  EXPECT_NE(fig.find(">Too little data to draw a walk: 1 pose over 0.0 s, 0.0 m walked</text>"),
+            std::string::npos);
+  EXPECT_NE(fig.find("1 session has too little data for a walk"), std::string::npos);
+}
+
+// Ticks of a figure's y axis (the labels right-aligned at the axis).
+std::vector<double> YTicks(const std::string& fig) {
+  std::vector<double> ticks;
+  const std::string key = "text-anchor=\"end\">";
+  for (std::size_t at = fig.find(key); at != std::string::npos; at = fig.find(key, at + 1)) {
+    ticks.push_back(std::stod(fig.substr(at + key.size())));
+  }
+  return ticks;
+}
+
+// A landmark that wanders 600 m off a 60 m floor for two iterations does
+// not set the convergence axis: the axis comes from the positions within
+// the final solution's extent, and the two points beyond it are marked at
+// the top edge with their id and distance.
+TEST(Report, ConvergenceMarksLandmarksOffTheFloorAtTheEdge) {
+  testing::TempDir dir("convergence");
+  const std::string out = dir.File("map");
+  WriteBuildFolder(out, {{"sessions", 1}});
+  const std::vector<std::pair<std::string, Eigen::Vector2d>> final_xy = {
+      {"ap:kept", {10, 10}}, {"ap:new", {30, 12}}, {"ap:moved", {42, 30}}, {"ap:kept2", {60, 40}}};
+  std::string csv = "iteration,cost,landmark,x_m,y_m\n";
+  for (int k = 0; k <= 5; ++k) {
+    for (const auto& [id, xy] : final_xy) {
+      Eigen::Vector2d p = xy + Eigen::Vector2d(8.0 * (5 - k) / 5, 0);  // 8 m out, converging
+      if (id == "ap:moved" && (k == 1 || k == 2)) p = xy + Eigen::Vector2d(600, 0);
+      csv += std::to_string(k) + "," + std::to_string(100 - k) + "," + id + "," + std::to_string(p.x()) +
+             "," + std::to_string(p.y()) + "\n";
+    }
+  }
+  testing::WriteText(out + "/convergence.csv", csv);
+  const std::string fig = FigureOf(MakeReport(out, nullptr), "convergence");
+  ASSERT_FALSE(fig.empty());
+  const std::vector<double> ticks = YTicks(fig);
+  ASSERT_FALSE(ticks.empty());
+  EXPECT_LE(*std::max_element(ticks.begin(), ticks.end()), 10.0) << "the axis follows the wanderer";
+  EXPECT_GE(*std::max_element(ticks.begin(), ticks.end()), 6.0);
+  EXPECT_NE(fig.find("<title>ap:moved: 600 m at iteration 1 (off the floor; beyond the axis)</title>"),
+            std::string::npos)
+      << fig;
+  EXPECT_NE(fig.find("<title>ap:moved: 600 m at iteration 2 (off the floor; beyond the axis)</title>"),
+            std::string::npos);
+  EXPECT_EQ(Occurrences(fig, "beyond the axis)</title>"), 2u);
+  EXPECT_NE(fig.find("1 landmark wanders off the floor during the solve, farther than the axis (up to "
+                     "600 m): 2 points marked red at the top edge"),
+            std::string::npos);
+  // The marks sit at the top edge of the plot: the y of the axis' top.
+  const std::size_t mark = fig.find("fill=\"#d62728\" stroke=\"white\"");
+  ASSERT_NE(mark, std::string::npos);
+  const std::size_t cy = fig.rfind("cy=\"", mark);
+  EXPECT_LT(std::stod(fig.substr(cy + 4)), 20.0);  // the plot's top is at 12 px
+}
+
+}  // namespace
+}  // namespace iloc::tools
