@@ -1,5 +1,5 @@
 # The report (SVG figures and the HTML page), also used by the tests.
-add_library(iloc_report STATIC svg.cc report.cc)
+add_library(iloc_report STATIC svg.cc report.cc report_index.cc)
 target_include_directories(iloc_report PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(iloc_report PUBLIC iloc::solvers iloc::core nlohmann_json::nlohmann_json)
 iloc_warnings(iloc_report)

@@ -299,7 +299,10 @@ void LoadPlan(const ReportOptions& o, Data* d) {
   add(d->plan->obstacles, false);
 }
 
-Data Load(const std::string& dir, const GroundTruth* truth, const ReportOptions& options) {
+// What build-map wrote into `dir`; `floor_only`: only what the floor figure
+// draws (map.json, summary.json, trajectories/, the floor plan).
+Data Load(const std::string& dir, const GroundTruth* truth, const ReportOptions& options,
+          bool floor_only = false) {
   Data d;
   d.truth = truth;
   d.map = ReadLandmarkMap(dir + "/map.json");
@@ -342,7 +345,7 @@ Data Load(const std::string& dir, const GroundTruth* truth, const ReportOptions&
       d.walks.push_back(std::move(w));
     }
   }
-  if (fs::exists(dir + "/marks.csv")) {
+  if (!floor_only && fs::exists(dir + "/marks.csv")) {
     const Table t = ReadTable(dir + "/marks.csv");
     const int cs = t.Column("session"), ct = t.Column("t_s"), mx = t.Column("mark_x_m"),
               my = t.Column("mark_y_m"), cx = t.Column("x_m"), cy = t.Column("y_m"),
@@ -358,7 +361,7 @@ Data Load(const std::string& dir, const GroundTruth* truth, const ReportOptions&
       d.marks.push_back(m);
     }
   }
-  if (fs::exists(dir + "/readings.csv")) {
+  if (!floor_only && fs::exists(dir + "/readings.csv")) {
     const Table t = ReadTable(dir + "/readings.csv");
     const int cs = t.Column("session"), cl = t.Column("landmark"), cv = t.Column("value"),
               cx = t.Column("x_m"), cy = t.Column("y_m"), cd = t.Column("distance_m"),
@@ -375,7 +378,7 @@ Data Load(const std::string& dir, const GroundTruth* truth, const ReportOptions&
       d.readings.push_back(rd);
     }
   }
-  if (fs::exists(dir + "/convergence.csv")) {
+  if (!floor_only && fs::exists(dir + "/convergence.csv")) {
     const Table t = ReadTable(dir + "/convergence.csv");
     const int ci = t.Column("iteration"), cc = t.Column("cost"), cl = t.Column("landmark"),
               cx = t.Column("x_m"), cy = t.Column("y_m");
@@ -393,7 +396,7 @@ Data Load(const std::string& dir, const GroundTruth* truth, const ReportOptions&
       d.conv_xy[k][t.rows[r][cl]] = {t.Number(r, cx), t.Number(r, cy)};
     }
   }
-  if (d.map.kind == MeasurementKind::kRssi && fs::exists(dir + "/radio_map.json")) {
+  if (!floor_only && d.map.kind == MeasurementKind::kRssi && fs::exists(dir + "/radio_map.json")) {
     d.radio = ReadRadioMapFile(dir + "/radio_map.json");
   }
   if (truth != nullptr) {
@@ -416,7 +419,7 @@ Data Load(const std::string& dir, const GroundTruth* truth, const ReportOptions&
   }
   for (Walk& w : d.walks) w.excluded = aside.count(w.id) > 0;
   LoadPlan(options, &d);
-  if (fs::exists(dir + "/changes.json")) {
+  if (!floor_only && fs::exists(dir + "/changes.json")) {
     try {
       d.changes = ReadChanges(dir + "/changes.json");
     } catch (const std::exception& e) {
@@ -525,13 +528,15 @@ std::string FigureHtml(const Figure& f) {
 }
 
 // Numbers the plots of one page (their clip paths), from 1 for each
-// MakeReport: the same folder gives the same page.
+// MakeReport: the same folder gives the same page. A page of several
+// folders' figures (the index) gives each its own prefix.
 thread_local int plot_counter = 0;
+thread_local std::string plot_prefix;
 
 SvgPlot::Options Opts(double w, double h, const std::string& title, const std::string& xl,
                       const std::string& yl, bool equal = false) {
   SvgPlot::Options o;
-  o.id = "plot" + std::to_string(++plot_counter);
+  o.id = plot_prefix + "plot" + std::to_string(++plot_counter);
   o.width_px = w;
   o.height_px = h;
   o.title = title;
@@ -1776,6 +1781,30 @@ std::string MakeReport(const std::string& dir, const GroundTruth* truth,
 void WriteReport(const std::string& dir, const GroundTruth* truth, const std::string& out_path,
                  const ReportOptions& options) {
   WriteStringAtomically(out_path, MakeReport(dir, truth, options));
+}
+
+FloorSvg MakeFloorSvg(const std::string& dir, const ReportOptions& options,
+                      const std::string& id_prefix) {
+  const Data d = Load(dir, nullptr, options, true);
+  plot_prefix = id_prefix;
+  plot_counter = 0;
+  FloorSvg out;
+  out.svg = FloorFigure(d).svg;
+  plot_prefix.clear();
+  out.landmarks = d.map.aps.size();
+  out.notes = d.notes;
+  return out;
+}
+
+ChangeCounts ReadChangeCounts(const std::string& path) {
+  const Changes c = ReadChanges(path);
+  ChangeCounts n;
+  n.added = c.added;
+  n.removed = c.removed;
+  n.moved = c.moved;
+  n.unchanged = c.unchanged;
+  n.previous_map = c.previous_map;
+  return n;
 }
 
 }  // namespace iloc::tools

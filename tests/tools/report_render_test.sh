@@ -8,6 +8,10 @@
 #             (--prior-map): the changes section with its figure
 #   plan      three ILC site2 F3 traces with --floor-plan: the plan drawn under
 #             the figures (body[data-plan-shapes], as many as the page has)
+# and the index of a night across floors (iloc report --plan-root): iloc plan
+# over data/ (corridor builds; attic, without IMU, fails), each line run as a
+# job array task would (its log in logs/1_K.out), then the index: every
+# thumbnail drawn (body[data-rendered]), no script error or console message.
 # Usage: report_render_test.sh ILOC DATA_DIR WORK_DIR [SHARED_DATA_DIR]
 # SHARED_DATA_DIR defaults to DATA_DIR/../../shared/data (the project's
 # ../shared/data); without its ilc/site2/F3 the plan folder is skipped with a
@@ -90,3 +94,42 @@ if [ -d "$F3" ]; then
 else
   echo "SKIP (plan): $F3 is missing (the shared ILC data): the floor plan is not checked"
 fi
+
+# The index of a night: the plan of data/, its lines run one after the other.
+night="$WORK/night"
+mkdir -p "$night/logs"
+"$ILOC" plan --input "$(dirname "$DATA")" --out-root "$night/maps" --iloc "$ILOC" --out "$night/plan.txt" > /dev/null
+k=0
+while IFS= read -r line; do
+  sh -c "$line" > "$night/logs/1_$k.out" 2>&1 || true
+  k=$((k + 1))
+done < "$night/plan.txt"
+"$ILOC" report --plan-root "$night/maps" --plan "$night/plan.txt" --logs "$night/logs" \
+  --out "$night/index.html" > /dev/null
+page="$night/index.html"
+browse --dump-dom "file://$page" > "$WORK/index.dom.html" 2> "$WORK/index.console.txt"
+rendered=$(sed -n 's/.*data-rendered="\([^"]*\)".*/\1/p' "$WORK/index.dom.html" | head -1)
+thumbs=$(sed -n 's/.*data-thumbnails="\([0-9]*\)".*/\1/p' "$WORK/index.dom.html" | head -1)
+if [ "$rendered" != "corridor_F1" ] || [ "$thumbs" != "1" ]; then
+  echo "FAIL (index): thumbnails drawn: '$rendered' of $thumbs; expected: 'corridor_F1' of 1"
+  exit 1
+fi
+if ! grep -q '2 floors: 1 built, 0 not usable, 1 failed.' "$page" ||
+   ! grep -q 'no IMU samples, no dead reckoning' "$page"; then
+  echo "FAIL (index): the page does not list attic_F1 as failed with its reason"
+  exit 1
+fi
+if grep -q 'data-errors=' "$WORK/index.dom.html"; then
+  echo "FAIL (index): script errors: $(grep -o 'data-errors="[^"]*"' "$WORK/index.dom.html")"
+  exit 1
+fi
+if grep ':CONSOLE' "$WORK/index.console.txt"; then
+  echo "FAIL (index): the page wrote to the console (above)"
+  exit 1
+fi
+browse --hide-scrollbars --window-size=1300,1000 --screenshot="$WORK/index.png" "file://$page" > /dev/null 2>&1
+if [ ! -s "$WORK/index.png" ]; then
+  echo "FAIL (index): no screenshot"
+  exit 1
+fi
+echo "ok (index): thumbnails drawn: $rendered; 1 built, 1 failed; screenshot $WORK/index.png"

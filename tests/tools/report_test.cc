@@ -520,3 +520,230 @@ TEST(Report, ConvergenceMarksLandmarksOffTheFloorAtTheEdge) {
 
 }  // namespace
 }  // namespace iloc::tools
+
+// --- The index of a night across floors ----------------------------------
+
+namespace iloc::tools {
+namespace {
+
+// A night: ROOT/plan.txt of four jobs (the form iloc plan writes, one --out
+// with a space, quoted), two floors built, two that wrote nothing, and the
+// Slurm logs of the tasks that failed.
+struct Night {
+  std::string root, plan, logs;
+};
+
+Night WriteNight(const testing::TempDir& dir) {
+  Night n{dir.File("maps"), dir.File("plan.txt"), dir.File("logs")};
+  std::filesystem::create_directories(n.logs);
+  WriteBuildFolder(n.root + "/mall_F1", {{"sessions", 3}, {"aps", 4}, {"mark_error_mean_m", 2.41},
+                                         {"dr_mark_error_mean_m", 4.05}, {"marks_scored", 18},
+                                         {"usable", true}});
+  testing::WriteText(n.root + "/mall_F1/report.html", "<html></html>");
+  testing::WriteText(n.root + "/mall_F1/changes.json", Changes().dump());
+  WriteBuildFolder(n.root + "/mall F2", {{"sessions", 2}, {"aps", 4}, {"usable", true}});
+  testing::WriteText(n.root + "/mall F2/report.html", "<html></html>");
+  const std::string iloc = "/usr/bin/iloc build-map --format session --out ";
+  testing::WriteText(n.plan, iloc + n.root + "/attic_F1 --input /d/attic.session.jsonl --quiet\n" +
+                                 iloc + n.root + "/mall_F1 --input /d/a /d/b /d/c /d/d --prior-map " +
+                                 "/prior/mall_F1/map.json --quiet\n" + iloc + "'" + n.root +
+                                 "/mall F2' --input /d/e /d/f --quiet\n" + iloc + n.root +
+                                 "/mall_F3 --input /d/g --quiet\n");
+  // Task 0 failed (exit 1): its error line, then its JSON.
+  testing::WriteText(n.logs + "/4242_0.out",
+                     "iloc build-map: session 'attic-survey': no IMU samples, no dead reckoning\n{\n"
+                     "  \"command\": \"build-map\",\n  \"error\": \"session 'attic-survey': no IMU "
+                     "samples, no dead reckoning\",\n  \"exit\": 1\n}\n");
+  // Task 1 built: its JSON with the solve time.
+  testing::WriteText(n.logs + "/4242_1.out",
+                     "{\n  \"solve_seconds\": 31.5,\n  \"covariance_seconds\": 2.5,\n  \"usable\": true\n}\n");
+  // Task 3 was not usable (exit 2).
+  testing::WriteText(n.logs + "/4242_3.out",
+                     "iloc build-map: solution not usable, nothing written: did not converge\n{\n"
+                     "  \"usable\": false,\n  \"message\": \"did not converge\",\n  \"written\": false\n}\n");
+  return n;
+}
+
+// The row of floor `name` (from its <tr> to the next row that is not its notes).
+std::string RowOf(const std::string& html, const std::string& name) {
+  const std::size_t b = html.find("data-floor=\"" + name + "\"");
+  if (b == std::string::npos) return "";
+  std::size_t e = html.find("<tr class=\"", html.find("</tr>", b));
+  if (e != std::string::npos && html.compare(e, 22, "<tr class=\"notes\"><td>") == 0) {
+    e = html.find("</tr>", e);
+  }
+  return html.substr(b, e == std::string::npos ? std::string::npos : e - b);
+}
+
+// Each job of the plan is a row: the floors that built with their counts,
+// thumbnail and link; a floor that wrote nothing as failed, with its log's
+// reason (or not usable, with its message), or that it wrote nothing.
+TEST(Index, EveryJobIsARowAndAFailedFloorHasItsReason) {
+  testing::TempDir dir("index");
+  const Night n = WriteNight(dir);
+  IndexOptions o;
+  o.plan_file = n.plan;
+  o.logs_dir = n.logs;
+  const Index index = MakeIndex(n.root, o);
+  ASSERT_EQ(index.floors.size(), 4u);
+  const std::string& h = index.html;
+  EXPECT_NE(h.find("4 floors: 2 built, 1 not usable, 1 failed.</p>"), std::string::npos) << h.substr(0, 2000);
+  // attic_F1: failed, the error from its log.
+  const std::string attic = RowOf(h, "attic_F1");
+  ASSERT_FALSE(attic.empty());
+  EXPECT_NE(attic.find("<td class=\"status\">failed<div class=\"why\">session &#39;attic-survey&#39;: "
+                       "no IMU samples, no dead reckoning</div></td>"),
+            std::string::npos)
+      << attic;
+  EXPECT_NE(attic.find("1 planned"), std::string::npos);
+  EXPECT_EQ(attic.find("data-thumb"), std::string::npos);
+  // mall_F3: not usable, the message.
+  EXPECT_NE(RowOf(h, "mall_F3").find("not usable<div class=\"why\">did not converge</div>"),
+            std::string::npos);
+  EXPECT_EQ(index.floors[3].status, "not usable");
+  // mall_F1: built, its counts, the solve time from its log, a thumbnail
+  // linked to its report (relative to the page, here the root).
+  const std::string f1 = RowOf(h, "mall_F1");
+  EXPECT_NE(f1.find("<td class=\"status\">built</td>"), std::string::npos) << f1;
+  EXPECT_NE(f1.find("<td class=\"aps\">4</td><td class=\"sessions\">3 of 4 planned</td>"
+                    "<td class=\"mark-error\">2.41 m (dead reckoning 4.05 m), 18 marks</td>"),
+            std::string::npos)
+      << f1;
+  EXPECT_NE(f1.find("<td class=\"run-time\">34.0 s</td>"), std::string::npos);
+  EXPECT_NE(f1.find("<a href=\"mall_F1/report.html\"><figure class=\"thumb\" data-thumb=\"mall_F1\">"
+                    "<svg"),
+            std::string::npos);
+  // The same figure as the floor report's, with ids of its own.
+  EXPECT_NE(f1.find("clipPath id=\"f1-plot1\""), std::string::npos);
+  EXPECT_NE(RowOf(h, "mall F2").find("clipPath id=\"f2-plot1\""), std::string::npos);
+  EXPECT_NE(RowOf(h, "mall F2").find("href=\"mall F2/report.html\""), std::string::npos);
+  EXPECT_EQ(Occurrences(h, "<figure class=\"thumb\""), 2u);
+  // Without the logs the failed floors are still rows: nothing written.
+  o.logs_dir.clear();
+  const Index bare = MakeIndex(n.root, o);
+  EXPECT_NE(bare.html.find("4 floors: 2 built, 0 not usable, 2 failed."), std::string::npos);
+  EXPECT_NE(RowOf(bare.html, "attic_F1").find("nothing written: build-map removes its folder"),
+            std::string::npos);
+  // Without the plan: the floors that wrote a folder.
+  o.plan_file.clear();
+  const Index listed = MakeIndex(n.root, o);
+  ASSERT_EQ(listed.floors.size(), 2u);
+  EXPECT_EQ(listed.floors[0].name, "mall F2");
+  EXPECT_EQ(listed.floors[1].name, "mall_F1");
+}
+
+// A floor with changes.json shows its counts; the previous night's row
+// comes from --prior-root.
+TEST(Index, AFloorWithChangesShowsTheCountsOfItsChangesJson) {
+  testing::TempDir dir("index_changes");
+  const Night n = WriteNight(dir);
+  WriteBuildFolder(dir.File("prior/mall_F1"), {{"aps", 3}, {"mark_error_mean_m", 2.9}});
+  IndexOptions o;
+  o.plan_file = n.plan;
+  o.prior_root = dir.File("prior");
+  const Index index = MakeIndex(n.root, o);
+  EXPECT_NE(RowOf(index.html, "mall_F1")
+                .find("<td class=\"changes\">1 new, 2 gone, 1 moved, 2 unchanged; last night: 3 APs, "
+                      "mark error 2.90 m</td>"),
+            std::string::npos)
+      << RowOf(index.html, "mall_F1");
+  EXPECT_TRUE(index.floors[1].has_changes);
+  EXPECT_EQ(index.floors[1].changes.removed, 2u);
+  EXPECT_NE(RowOf(index.html, "mall F2").find("no previous map; no map last night"), std::string::npos);
+  // A damaged changes.json is a note on its row.
+  testing::WriteText(n.root + "/mall_F1/changes.json", "{\"format\": \"iloc.changes/1\"}");
+  const std::string row = RowOf(MakeIndex(n.root, o).html, "mall_F1");
+  EXPECT_NE(row.find("<li>changes.json could not be read (field &#39;added&#39;"), std::string::npos) << row;
+  EXPECT_NE(row.find("<td class=\"changes\">not known (changes.json, see below)"), std::string::npos);
+}
+
+// A floor's missing or malformed files are notes on its row: the index is
+// made, and the other floors are as before.
+TEST(Index, AMissingOrDamagedFileOfOneFloorIsANoteOnItsRow) {
+  testing::TempDir dir("index_damaged");
+  const Night n = WriteNight(dir);
+  std::filesystem::remove(n.root + "/mall_F1/summary.json");
+  testing::WriteText(n.root + "/mall F2/map.json", "{\"format\": \"iloc.map/1\", \"landmarks\": [");
+  IndexOptions o;
+  o.plan_file = n.plan;
+  Index index;
+  ASSERT_NO_THROW(index = MakeIndex(n.root, o));
+  const std::string f1 = RowOf(index.html, "mall_F1");
+  EXPECT_NE(f1.find("<li>no summary.json: sessions, mark error and usability not known</li>"),
+            std::string::npos)
+      << f1;
+  EXPECT_NE(f1.find("<td class=\"aps\">4</td>"), std::string::npos);  // from map.json
+  EXPECT_NE(f1.find("data-thumb=\"mall_F1\""), std::string::npos);
+  const std::string f2 = RowOf(index.html, "mall F2");
+  EXPECT_NE(f2.find("<td class=\"status\">failed<div class=\"why\">map.json could not be read: "),
+            std::string::npos)
+      << f2;
+  EXPECT_EQ(f2.find("data-thumb"), std::string::npos);
+  // A trajectory that cannot be read: built, no thumbnail, a note.
+  testing::WriteText(n.root + "/mall_F1/trajectories/walker-2.csv", "t_s,x_m\n1\n");
+  const std::string f1_bad = RowOf(MakeIndex(n.root, o).html, "mall_F1");
+  EXPECT_NE(f1_bad.find("<td class=\"status\">built</td>"), std::string::npos);
+  EXPECT_NE(f1_bad.find("<li>the floor figure could not be drawn: "), std::string::npos) << f1_bad;
+  EXPECT_EQ(f1_bad.find("data-thumb"), std::string::npos);
+  testing::WriteText(n.root + "/mall F2/summary.json", "[1, 2");
+  const std::string again = RowOf(MakeIndex(n.root, o).html, "mall F2");
+  EXPECT_NE(again.find("<li>summary.json could not be read (not JSON: "), std::string::npos) << again;
+  // A plan line without --out is a row that says so.
+  testing::WriteText(n.plan, "iloc build-map --input /d/a\n");
+  const Index odd = MakeIndex(n.root, o);
+  ASSERT_EQ(odd.floors.size(), 1u);
+  EXPECT_NE(odd.html.find("line 1 of the plan has no --out"), std::string::npos);
+  // Nothing to list: no floors (the command then fails).
+  testing::TempDir empty("index_empty");
+  EXPECT_TRUE(MakeIndex(empty.path().string(), {}).floors.empty());
+}
+
+// iloc report --plan-root: the page written where --out says (links
+// relative to it), a JSON summary; --map and --plan-root exclude each
+// other; a root that is not a folder or lists nothing fails with a message.
+TEST(Index, TheCommandWritesThePageAndRefusesWhatItCannotList) {
+  testing::TempDir dir("index_cli");
+  const Night n = WriteNight(dir);
+  const std::string iloc = testing::ShellQuote(ILOC_BINARY);
+  int code = 0;
+  const std::string json = testing::Run(iloc + " report --plan-root " + n.root + " --plan " + n.plan +
+                                            " --logs " + n.logs + " --out " + dir.File("index.html") +
+                                            " --json",
+                                        &code);
+  ASSERT_EQ(code, 0) << json;
+  const nlohmann::json j = nlohmann::json::parse(json);
+  EXPECT_EQ(j["built"], 2);
+  EXPECT_EQ(j["failed"], 1);
+  EXPECT_EQ(j["not_usable"], 1);
+  EXPECT_EQ(j["floors"][0]["reason"], "session 'attic-survey': no IMU samples, no dead reckoning");
+  EXPECT_EQ(j["floors"][1]["report"], "maps/mall_F1/report.html");
+  EXPECT_EQ(j["floors"][1]["changes"]["moved"], 1);
+  EXPECT_NE(testing::ReadText(dir.File("index.html")).find("href=\"maps/mall_F1/report.html\""),
+            std::string::npos);
+  std::string err = testing::Run(iloc + " report --plan-root " + n.root + " --map " + n.root +
+                                     "/mall_F1 --out " + dir.File("x.html") + " 2>&1",
+                                 &code);
+  EXPECT_EQ(code, 1);
+  EXPECT_NE(err.find("--map and --plan-root exclude each other"), std::string::npos) << err;
+  err = testing::Run(iloc + " report --out " + dir.File("x.html") + " 2>&1", &code);
+  EXPECT_EQ(code, 1);
+  EXPECT_NE(err.find("give --map DIR"), std::string::npos) << err;
+  err = testing::Run(iloc + " report --plan-root " + dir.File("nowhere") + " --out " +
+                         dir.File("x.html") + " 2>&1",
+                     &code);
+  EXPECT_EQ(code, 1);
+  EXPECT_NE(err.find("--plan-root: '" + dir.File("nowhere") + "' is not a folder"), std::string::npos);
+  err = testing::Run(iloc + " report --plan-root " + n.logs + " --out " + dir.File("x.html") + " 2>&1",
+                     &code);
+  EXPECT_EQ(code, 1);
+  EXPECT_NE(err.find("no floor under"), std::string::npos) << err;
+  EXPECT_FALSE(std::filesystem::exists(dir.File("x.html")));
+  err = testing::Run(iloc + " report --plan-root " + n.root + " --truth /t.json --out " +
+                         dir.File("x.html") + " 2>&1",
+                     &code);
+  EXPECT_EQ(code, 1);
+  EXPECT_NE(err.find("--truth applies to --map"), std::string::npos) << err;
+}
+
+}  // namespace
+}  // namespace iloc::tools
