@@ -1183,7 +1183,7 @@ std::optional<Figure> ConvergenceFigure(const Data& d) {
   }
   p.Legend("mean", "#08519c", "line");
   p.Legend("each landmark", "#9ecae1", "line");
-  if (beyond > 0) p.Legend("off the floor, beyond the axis", "#d62728", "dot");
+  if (beyond > 0) p.Legend("past the axis (edge)", "#d62728", "dot");  // fits the legend box
   std::string costs;
   if (!d.cost.empty()) {
     costs = " Cost " + Fmt("%.6g", d.cost.front()) + " -> " + Fmt("%.6g", d.cost.back()) + ".";

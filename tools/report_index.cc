@@ -232,16 +232,18 @@ IndexFloor ReadFloor(const std::string& dir, const Job* job, const IndexOptions&
       why = NotUsableWhy(log.report);
     } else if (!log.error_line.empty()) {
       why = log.error_line;
-    } else if (!log.path.empty()) {
-      why = "no error in its log" + (log.last_line.empty() ? std::string(" (empty)") : ", which ends: " + log.last_line);
     }
     if (summary.is_object() && summary.contains("usable") && summary["usable"] == false) {
       f.status = "not usable";
       why = NotUsableWhy(summary);
     }
-    if (fs::exists(dir + "/.iloc.lock") && why.empty()) {
+    if (why.empty() && fs::exists(dir + "/.iloc.lock")) {
       f.status = "unknown";
       why = "no map.json yet; " + dir + "/.iloc.lock is there: still running, or killed";
+    }
+    if (why.empty() && !log.path.empty()) {
+      why = "no error in its log" +
+            (log.last_line.empty() ? std::string(" (empty)") : ", which ends: " + log.last_line);
     }
     if (why.empty()) {
       why = fs::is_directory(dir) ? "no map.json in " + dir

@@ -688,6 +688,14 @@ TEST(Index, AMissingOrDamagedFileOfOneFloorIsANoteOnItsRow) {
   testing::WriteText(n.root + "/mall F2/summary.json", "[1, 2");
   const std::string again = RowOf(MakeIndex(n.root, o).html, "mall F2");
   EXPECT_NE(again.find("<li>summary.json could not be read (not JSON: "), std::string::npos) << again;
+  // A folder with build-map's lock and no map yet: still running, or killed.
+  std::filesystem::create_directories(n.root + "/attic_F1");
+  testing::WriteText(n.root + "/attic_F1/.iloc.lock", "");
+  const Index running = MakeIndex(n.root, o);
+  EXPECT_EQ(running.floors[0].status, "unknown");
+  EXPECT_NE(running.floors[0].reason.find(".iloc.lock is there: still running, or killed"),
+            std::string::npos)
+      << running.floors[0].reason;
   // A plan line without --out is a row that says so.
   testing::WriteText(n.plan, "iloc build-map --input /d/a\n");
   const Index odd = MakeIndex(n.root, o);
