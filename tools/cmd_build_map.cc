@@ -543,6 +543,9 @@ int RunBuild(const Args& args, bool refine) {
     }
   }
   Score(in, r, &out);
+  // The folder, also when nothing is written: iloc report --plan-root
+  // matches a task's log to its plan line by it.
+  if (!refine) out["out"] = args.Get("out");
   if (!r.summary.IsSolutionUsable()) {
     // Nothing written: a previous map or trajectory in the way stays as it was.
     out["written"] = false;
@@ -557,7 +560,6 @@ int RunBuild(const Args& args, bool refine) {
     WriteTrajectory(args.Get("out"), r.tracks.front());
   } else {
     const std::string dir = args.Get("out");
-    out["out"] = dir;
     // The report draws the plan under its figures (iloc report finds it here).
     if (args.Has("floor-plan")) {
       // Read above, so it exists: canonical resolves links and "..".

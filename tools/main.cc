@@ -80,9 +80,17 @@ void PrintError(const std::string& command, const std::string& what) {
 
 // With --json (or a command that always prints JSON), an error is also one
 // JSON object on stdout, so that a script reading stdout gets JSON either
-// way: {"command": ..., "error": ..., "exit": 1}.
-void PrintJsonError(const std::string& command, const std::string& what) {
-  iloc::tools::PrintJson({{"command", command}, {"error", what}, {"exit", 1}});
+// way: {"command": ..., "error": ..., "exit": 1}, and "out" when the
+// command line gave --out (iloc report --plan-root matches a task's log to
+// its plan line by it).
+void PrintJsonError(const std::string& command, const std::string& what, int argc, char** argv) {
+  nlohmann::json j = {{"command", command}, {"error", what}, {"exit", 1}};
+  for (int i = 2; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--out" && i + 1 < argc) j["out"] = std::string(argv[i + 1]);
+    if (a.rfind("--out=", 0) == 0) j["out"] = a.substr(6);
+  }
+  iloc::tools::PrintJson(j);
   std::cout.flush();
 }
 
@@ -155,7 +163,7 @@ int main(int argc, char** argv) {
     const bool json = c.always_json || JsonAsked(argc, argv);
     auto fail = [&](const std::string& what) {
       PrintError(c.name, what);
-      if (json) PrintJsonError(c.name, what);
+      if (json) PrintJsonError(c.name, what, argc, argv);
       return 1;
     };
     try {

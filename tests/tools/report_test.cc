@@ -755,3 +755,26 @@ TEST(Index, TheCommandWritesThePageAndRefusesWhatItCannotList) {
 
 }  // namespace
 }  // namespace iloc::tools
+
+// --- Which plan line a task's log is of ------------------------------------
+
+namespace iloc::tools {
+namespace {
+
+// build-map's JSON names its --out also when it fails (exit 1) and when its
+// solution is not usable: the index matches a log to its plan line by it.
+TEST(Index, BuildMapNamesItsOutInItsJsonAlsoWhenItFails) {
+  testing::TempDir dir("log_out");
+  int code = 0;
+  const std::string json = testing::Run(testing::ShellQuote(ILOC_BINARY) + " build-map --format session --input " +
+                                            dir.File("missing.jsonl") + " --out " + dir.File("maps/x") +
+                                            " 2>/dev/null",
+                                        &code);
+  EXPECT_EQ(code, 1);
+  const nlohmann::json j = nlohmann::json::parse(json);
+  EXPECT_FALSE(j["error"].get<std::string>().empty());
+  EXPECT_EQ(j.value("out", ""), dir.File("maps/x")) << json;
+}
+
+}  // namespace
+}  // namespace iloc::tools
