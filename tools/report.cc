@@ -20,6 +20,7 @@
 #include "iloc/io/radio_map_io.h"
 #include "iloc/radio/path_loss.h"
 #include "iloc/solvers/radio_locators.h"
+#include "report_html.h"
 #include "svg.h"
 
 namespace iloc::tools {
@@ -165,6 +166,7 @@ struct Data {
   LandmarkMap map;
   nlohmann::json summary;
   std::vector<std::string> notes;  // optional inputs missing parts: one line each
+  std::string summary_note;        // the one of them about summary.json, if any
   std::optional<FloorPlan> plan;
   std::string plan_dir;
   std::vector<PlanShape> plan_shapes;
@@ -308,19 +310,13 @@ Data Load(const std::string& dir, const GroundTruth* truth, const ReportOptions&
   d.map = ReadLandmarkMap(dir + "/map.json");
   const std::string summary_path = dir + "/summary.json";
   if (fs::exists(summary_path)) {
-    std::ifstream in(summary_path);
-    try {
-      d.summary = nlohmann::json::parse(in);
-      if (!d.summary.is_object()) {
-        d.summary = nlohmann::json();
-        d.notes.push_back("summary.json is not a JSON object: the run's summary, what was set "
-                          "aside and summary.json's floor_plan are not shown.");
-      }
-    } catch (const nlohmann::json::exception& e) {
-      d.summary = nlohmann::json();
-      d.notes.push_back(std::string("summary.json could not be read (") + e.what() +
-                        "): the run's summary, what was set aside and summary.json's floor_plan are not "
-                        "shown.");
+    std::string why;
+    d.summary = ReadJsonObjectFile(summary_path, &why);
+    if (d.summary.is_null()) {
+      d.summary_note = "summary.json could not be read (" + why +
+                       "): the run's summary, what was set aside and summary.json's floor_plan are "
+                       "not shown.";
+      d.notes.push_back(d.summary_note);
     }
   }
   if (fs::is_directory(dir + "/trajectories")) {
@@ -544,18 +540,6 @@ SvgPlot::Options Opts(double w, double h, const std::string& title, const std::s
   o.y_label = yl;
   o.equal_aspect = equal;
   return o;
-}
-
-// Table cells and heads of the page.
-std::string Td(const std::string& text, const std::string& cls = "") {
-  return "<td" + (cls.empty() ? std::string() : " class=\"" + cls + "\"") + ">" + XmlEscape(text) +
-         "</td>";
-}
-
-std::string TableHead(const std::vector<std::string>& columns) {
-  std::string h = "<table class=\"rows\"><tr>";
-  for (const std::string& c : columns) h += "<th>" + XmlEscape(c) + "</th>";
-  return h + "</tr>\n";
 }
 
 std::string Count(std::size_t n, const std::string& one, const std::string& many) {
@@ -1426,9 +1410,7 @@ Section SetAsideSection(const Data& d, const ReportOptions& o) {
   auto str = [](const nlohmann::json& e, const char* key) {
     return e.is_object() && e.contains(key) && e[key].is_string() ? e[key].get<std::string>() : std::string();
   };
-  auto num = [](const nlohmann::json& e, const char* key) {
-    return e.is_object() && e.contains(key) && e[key].is_number() ? e[key].get<double>() : NAN;
-  };
+  const auto num = JsonNumber;
   // Sessions: set aside (with the reason) and unplaced.
   struct SessionRow {
     std::string id, why;
@@ -1664,9 +1646,9 @@ std::string SummaryHtml(const Data& d, const std::string& dir) {
   return h;
 }
 
-const char* const kStyle = R"(<style>
-body { font-family: sans-serif; margin: 24px; color: #222; max-width: 1400px; }
-h1 { font-size: 22px; } h2 { font-size: 16px; margin: 4px 0; }
+// The page's own style (after kPageCss).
+const char* const kStyle = R"(
+h2 { font-size: 16px; margin: 4px 0; }
 figure { margin: 24px 0; border-top: 1px solid #ddd; padding-top: 8px; }
 figcaption { font-size: 13px; color: #444; max-width: 900px; margin-top: 4px; }
 .grid { display: flex; flex-wrap: wrap; gap: 8px; }
@@ -1676,21 +1658,15 @@ nav a { margin-right: 12px; font-size: 13px; }
 section { margin: 24px 0; border-top: 1px solid #ddd; padding-top: 8px; font-size: 13px; }
 section h3 { font-size: 14px; margin: 14px 0 4px; }
 section figure { border-top: none; margin: 8px 0; }
-p.lead { font-size: 14px; font-weight: bold; }
-p.note { font-size: 13px; color: #8a4b00; }
-table.rows { border-collapse: collapse; font-size: 12px; }
-table.rows th, table.rows td { border: 1px solid #ddd; padding: 2px 6px; text-align: left; vertical-align: top; }
-table.rows th { background: #f4f4f4; font-weight: normal; color: #444; }
 table.rows tr.total td { font-weight: bold; }
 span.swatch { display: inline-block; width: 18px; height: 4px; vertical-align: middle; }
 figure table.rows { margin-top: 6px; }
-</style>
 )";
 
 // Checks, once loaded, that every figure drew something (for people and for
 // the headless-browser test): body[data-rendered] lists the figures that did,
 // body[data-errors] any script error.
-const char* const kCheck = R"(<script>
+const char* const kCheck = R"(
 window.addEventListener('error', function (e) {
   document.body.setAttribute('data-errors', (document.body.getAttribute('data-errors') || '') + e.message + ';');
 });
@@ -1699,10 +1675,7 @@ window.addEventListener('load', function () {
   document.querySelectorAll('figure[data-figure]').forEach(function (f) {
     var svgs = f.querySelectorAll('svg');
     var drawn = svgs.length > 0;
-    svgs.forEach(function (s) {
-      var b = s.getBBox();
-      drawn = drawn && b.width > 0 && b.height > 0 && s.querySelectorAll('circle,polyline,rect,ellipse,path,line').length > 5;
-    });
+    svgs.forEach(function (s) { drawn = drawn && ilocDrawn(s); });
     if (drawn) ok.push(f.getAttribute('data-figure'));
   });
   document.body.setAttribute('data-rendered', ok.join(' '));
@@ -1721,7 +1694,6 @@ window.addEventListener('load', function () {
   });
   if (plan > 0) document.body.setAttribute('data-plan-shapes', String(plan));
 });
-</script>
 )";
 
 }  // namespace
@@ -1764,8 +1736,8 @@ std::string MakeReport(const std::string& dir, const GroundTruth* truth,
     if (f) add_figure(*f);
   }
   std::string html = "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n<title>iloc map report: " +
-                     XmlEscape(fs::path(shown).filename().string()) + "</title>\n" + kStyle +
-                     "</head>\n<body>\n<h1>iloc map report</h1>\n" + SummaryHtml(d, shown);
+                     XmlEscape(fs::path(shown).filename().string()) + "</title>\n<style>\n" + kPageCss +
+                     kStyle + "</style>\n</head>\n<body>\n<h1>iloc map report</h1>\n" + SummaryHtml(d, shown);
   for (const std::string& note : d.notes) html += "<p class=\"note\">" + XmlEscape(note) + "</p>\n";
   html += "<nav>";
   for (const Part& p : parts) html += "<a href=\"#" + p.id + "\">" + XmlEscape(p.title) + "</a>";
@@ -1774,7 +1746,7 @@ std::string MakeReport(const std::string& dir, const GroundTruth* truth,
     html += p.html;
     if (figures) figures->insert(figures->end(), p.figures.begin(), p.figures.end());
   }
-  html += std::string(kCheck) + "</body></html>\n";
+  html += std::string("<script>\n") + kDrawnJs + kCheck + "</script>\n</body></html>\n";
   return html;
 }
 
@@ -1786,15 +1758,75 @@ void WriteReport(const std::string& dir, const GroundTruth* truth, const std::st
 FloorSvg MakeFloorSvg(const std::string& dir, const ReportOptions& options,
                       const std::string& id_prefix) {
   const Data d = Load(dir, nullptr, options, true);
-  plot_prefix = id_prefix;
-  plot_counter = 0;
+  // The plots' ids start with the prefix while the figure is drawn, and
+  // only then, also when drawing it throws.
+  struct PrefixedIds {
+    explicit PrefixedIds(const std::string& prefix) {
+      plot_prefix = prefix;
+      plot_counter = 0;
+    }
+    ~PrefixedIds() {
+      plot_prefix.clear();
+      plot_counter = 0;
+    }
+  } ids(id_prefix);
   FloorSvg out;
   out.svg = FloorFigure(d).svg;
-  plot_prefix.clear();
   out.landmarks = d.map.aps.size();
-  out.notes = d.notes;
+  // Not the one about summary.json: the index reads that file itself.
+  for (const std::string& n : d.notes) {
+    if (n != d.summary_note) out.notes.push_back(n);
+  }
   return out;
 }
+
+std::string Td(const std::string& text, const std::string& cls) {
+  return "<td" + (cls.empty() ? std::string() : " class=\"" + cls + "\"") + ">" + XmlEscape(text) +
+         "</td>";
+}
+
+std::string TableHead(const std::vector<std::string>& columns) {
+  std::string h = "<table class=\"rows\"><tr>";
+  for (const std::string& c : columns) h += "<th>" + XmlEscape(c) + "</th>";
+  return h + "</tr>\n";
+}
+
+double JsonNumber(const nlohmann::json& j, const char* key) {
+  return j.is_object() && j.contains(key) && j[key].is_number() ? j[key].get<double>() : NAN;
+}
+
+nlohmann::json ReadJsonObjectFile(const std::string& path, std::string* why) {
+  std::ifstream in(path);
+  if (!in) {
+    *why = "cannot be opened";
+    return nlohmann::json();
+  }
+  try {
+    nlohmann::json j = nlohmann::json::parse(in);
+    if (j.is_object()) return j;
+    *why = "not a JSON object";
+  } catch (const nlohmann::json::exception& e) {
+    *why = std::string("not JSON: ") + e.what();
+  }
+  return nlohmann::json();
+}
+
+const char* const kPageCss = R"(body { font-family: sans-serif; margin: 24px; color: #222; max-width: 1400px; }
+h1 { font-size: 22px; }
+p.lead { font-size: 14px; font-weight: bold; }
+p.note { font-size: 13px; color: #8a4b00; }
+table.rows { border-collapse: collapse; font-size: 12px; }
+table.rows th, table.rows td { border: 1px solid #ddd; padding: 2px 6px; text-align: left; vertical-align: top; }
+table.rows th { background: #f4f4f4; font-weight: normal; color: #444; }
+)";
+
+const char* const kDrawnJs = R"(function ilocDrawn(s) {
+  var b = s.getBBox(), r = s.getBoundingClientRect();
+  var data = s.querySelectorAll('g[clip-path] circle, g[clip-path] ellipse, g[clip-path] polyline, ' +
+                                'g[clip-path] polygon, g[clip-path] path, g[clip-path] rect, g[clip-path] line');
+  return b.width > 0 && b.height > 0 && r.width > 0 && r.height > 0 && data.length > 0;
+}
+)";
 
 ChangeCounts ReadChangeCounts(const std::string& path) {
   const Changes c = ReadChanges(path);
