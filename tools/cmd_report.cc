@@ -163,10 +163,12 @@ Command MakeReportCommand() {
       "usable or failed and why, APs (map.json), sessions, the scored-mark error, the\n"
       "changes since the previous night (changes.json), the run time (from --logs), a\n"
       "thumbnail of its floor figure and a link to its report.html. With --plan (iloc\n"
-      "plan's --out) every job is a row, also the floors that wrote nothing (build-map\n"
-      "removes its folder on exit 1 or 2); without it, the sub-folders of DIR that hold\n"
-      "summary.json or map.json. A floor's missing or malformed files are notes on its\n"
-      "row. Exit 1 only when DIR is not a folder or no floor can be listed.";
+      "plan's --out) every job is a row, also the floors that wrote nothing, and a\n"
+      "run that failed over an earlier run's folder (build-map only removes a folder\n"
+      "it created) is failed, from its log; without it, the sub-folders of DIR that\n"
+      "hold summary.json or map.json. A floor's missing or malformed files are notes on\n"
+      "its row. Exit 1 only for the arguments: DIR not a folder, --plan not a file,\n"
+      "--logs or --prior-root not a folder, or no floor to list.";
   c.flags = {{"map", "DIR", "build-map output folder (or --plan-root)"},
              {"plan-root", "DIR", "the index of a night: iloc plan's --out-root (or --map)"},
              {"out", "FILE", "the HTML file to write", "", true},

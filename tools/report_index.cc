@@ -7,12 +7,14 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
 
 #include "iloc/io/map_io.h"
 #include "report.h"
+#include "report_html.h"
 #include "svg.h"
 
 namespace iloc::tools {
@@ -55,6 +57,43 @@ std::vector<std::string> ShellWords(const std::string& line) {
   return words;
 }
 
+// A folder's path as the index compares them: absolute, normal, without a
+// trailing separator ("maps/x/", "maps/./x" and "maps/x" are one folder).
+std::string Norm(const std::string& p) {
+  std::error_code ec;
+  fs::path a = fs::absolute(p, ec);
+  if (ec) a = fs::path(p);
+  a = a.lexically_normal();
+  if (a.filename().empty() && a.has_parent_path() && a != a.root_path()) a = a.parent_path();
+  return a.string();
+}
+
+std::string NameOf(const std::string& dir) { return fs::path(Norm(dir)).filename().string(); }
+
+// At most n characters of s (a value quoted in a note).
+std::string Clip(const std::string& s, std::size_t n = 160) {
+  return s.size() <= n ? s : s.substr(0, n) + "...";
+}
+
+// A relative path as a URL path: each byte but the unreserved ASCII ones and
+// '/' percent-encoded (%, space, #, ?, non-ASCII bytes), so that a folder
+// `iloc plan` named "mall_F%202" is linked as itself, not as "mall_F 2".
+std::string UrlPath(const std::string& path) {
+  std::string out;
+  char hex[4];
+  for (unsigned char c : path) {
+    const bool plain = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
+                       c == '-' || c == '.' || c == '_' || c == '~' || c == '/';
+    if (plain) {
+      out += static_cast<char>(c);
+    } else {
+      std::snprintf(hex, sizeof(hex), "%%%02X", c);
+      out += hex;
+    }
+  }
+  return out;
+}
+
 // A job of the plan: its line's --out folder and --input count.
 struct Job {
   std::size_t index = 0;
@@ -88,35 +127,19 @@ Job ParseJob(std::size_t index, const std::string& line) {
 }
 
 // What a task's log says: its JSON report (build-map prints one, also on
-// an error) and its last error line.
+// an error, naming its --out) and its last error line.
 struct Log {
   std::string path;
-  std::size_t candidates = 0;  // logs of this task (several jobs): the newest is read
-  nlohmann::json report;       // null when none could be read
-  std::string error_line;      // the last "iloc ...: ..." or error line outside the JSON
+  fs::file_time_type time{};
+  nlohmann::json report;   // null when none could be read
+  std::string error_line;  // the last "iloc ...: ..." or error line outside the JSON
   std::string last_line;
 };
 
-// The newest log of task `index` in `dir`: files named PREFIX_K.out.
-Log ReadLog(const std::string& dir, std::size_t index) {
+Log ReadLogFile(const std::string& path) {
   Log log;
-  const std::string suffix = "_" + std::to_string(index) + ".out";
-  fs::file_time_type newest{};
-  std::error_code ec;
-  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
-    const std::string name = it->path().filename().string();
-    if (name.size() <= suffix.size() || name.compare(name.size() - suffix.size(), suffix.size(), suffix) != 0) {
-      continue;
-    }
-    ++log.candidates;
-    const fs::file_time_type t = fs::last_write_time(it->path(), ec);
-    if (log.path.empty() || t > newest) {
-      newest = t;
-      log.path = it->path().string();
-    }
-  }
-  if (log.path.empty()) return log;
-  std::ifstream in(log.path);
+  log.path = path;
+  std::ifstream in(path);
   std::string line, json;
   bool in_json = false;
   while (std::getline(in, line)) {
@@ -147,25 +170,57 @@ Log ReadLog(const std::string& dir, std::size_t index) {
   return log;
 }
 
-// summary.json (or a note): null when missing or unreadable.
-nlohmann::json ReadJsonObject(const std::string& path, std::string* note) {
-  std::ifstream in(path);
-  if (!in) {
-    *note = "cannot open";
-    return nlohmann::json();
+// The log of job `job` in `dir`: of the regular files named PREFIX_K.out
+// (K its index), those whose JSON names the job's --out, or, naming none
+// (a run killed before it printed, an older build-map), not older than the
+// plan; the newest of them. What was passed over is a note.
+Log FindLog(const std::string& dir, const Job& job, const std::optional<fs::file_time_type>& plan_time,
+            std::vector<std::string>* notes) {
+  const std::string suffix = "_" + std::to_string(job.index) + ".out";
+  const std::string out = Norm(job.out);
+  std::vector<Log> logs;
+  std::vector<std::string> ignored;
+  std::error_code ec;
+  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    if (name.size() <= suffix.size() || name.compare(name.size() - suffix.size(), suffix.size(), suffix) != 0) {
+      continue;
+    }
+    std::error_code fe;
+    if (!it->is_regular_file(fe) || fe) continue;  // a folder named 2_1.out is no log
+    Log log = ReadLogFile(it->path().string());
+    log.time = fs::last_write_time(it->path(), fe);
+    if (log.report.contains("out") && log.report["out"].is_string()) {
+      const std::string of = log.report["out"].get<std::string>();
+      if (Norm(of) != out) {
+        ignored.push_back(name + " (of --out " + of + ")");
+        continue;
+      }
+    } else if (plan_time && !fe && log.time < *plan_time) {
+      ignored.push_back(name + " (older than the plan, and names no --out)");
+      continue;
+    }
+    logs.push_back(std::move(log));
   }
-  try {
-    nlohmann::json j = nlohmann::json::parse(in);
-    if (j.is_object()) return j;
-    *note = "not a JSON object";
-  } catch (const nlohmann::json::exception& e) {
-    *note = std::string("not JSON: ") + e.what();
+  std::sort(ignored.begin(), ignored.end());
+  if (!ignored.empty()) {
+    std::string list;
+    for (const std::string& i : ignored) list += (list.empty() ? "" : ", ") + i;
+    notes->push_back("not this floor's, ignored: " + list);
   }
-  return nlohmann::json();
-}
-
-double Number(const nlohmann::json& j, const char* key) {
-  return j.is_object() && j.contains(key) && j[key].is_number() ? j[key].get<double>() : NAN;
+  if (logs.empty()) {
+    notes->push_back("no log of task " + std::to_string(job.index) + " in " + dir);
+    return Log{};
+  }
+  std::size_t newest = 0;
+  for (std::size_t k = 1; k < logs.size(); ++k) {
+    if (logs[k].time > logs[newest].time) newest = k;
+  }
+  if (logs.size() > 1) {
+    notes->push_back(std::to_string(logs.size()) + " logs of task " + std::to_string(job.index) +
+                     ": the newest read, " + logs[newest].path);
+  }
+  return logs[newest];
 }
 
 // Why a run was not usable, from its JSON (the message, else the warnings).
@@ -182,91 +237,128 @@ std::string NotUsableWhy(const nlohmann::json& j) {
   return why.empty() ? "the solution is not usable (no reason recorded)" : why;
 }
 
-std::string Path(const fs::path& p) { return fs::absolute(p).lexically_normal().string(); }
+// summary.json's count `key`: a whole number from 0 to 1e15, else -1, and a
+// note when it is there but not such a number.
+long long CountOf(const nlohmann::json& j, const char* key, std::vector<std::string>* notes) {
+  if (!j.is_object() || !j.contains(key)) return -1;
+  const nlohmann::json& v = j[key];
+  if (v.is_number()) {
+    const double x = v.get<double>();
+    if (std::isfinite(x) && x >= 0 && x <= 1e15 && x == std::floor(x)) return static_cast<long long>(x);
+  }
+  notes->push_back(std::string("summary.json ") + key + " is " + Clip(v.dump()) +
+                   ": not a count (a whole number from 0 to 1e15), left out");
+  return -1;
+}
 
-IndexFloor ReadFloor(const std::string& dir, const Job* job, const IndexOptions& o, std::size_t row) {
+IndexFloor ReadFloor(const std::string& dir, const Job* job, const IndexOptions& o, std::size_t row,
+                     const std::optional<fs::file_time_type>& plan_time, const std::string& page_dir) {
   IndexFloor f;
   f.dir = dir;
-  f.name = fs::path(dir).lexically_normal().filename().string();
-  if (f.name.empty()) f.name = fs::path(dir).lexically_normal().parent_path().filename().string();
+  f.name = NameOf(dir);
   if (job != nullptr) {
     f.job = static_cast<long long>(job->index);
     f.sessions_planned = job->inputs;
   }
   Log log;
-  if (!o.logs_dir.empty() && job != nullptr) {
-    log = ReadLog(o.logs_dir, job->index);
-    if (log.path.empty()) {
-      f.notes.push_back("no log of task " + std::to_string(job->index) + " in " + o.logs_dir);
-    } else if (log.candidates > 1) {
-      f.notes.push_back(std::to_string(log.candidates) + " logs of task " + std::to_string(job->index) +
-                        ": the newest read, " + log.path);
-    }
+  if (!o.logs_dir.empty() && job != nullptr) log = FindLog(o.logs_dir, *job, plan_time, &f.notes);
+  const bool log_json = log.report.is_object();
+  std::string log_error;  // the error its JSON reports
+  if (log_json && log.report.contains("error")) {
+    log_error = log.report["error"].is_string()
+                    ? log.report["error"].get<std::string>()
+                    : "its log's JSON has an error that is not text: " + Clip(log.report["error"].dump());
+    if (log_error.empty()) log_error = "its log's JSON has an empty error";
   }
-  if (log.report.is_object()) {
-    const double solve = Number(log.report, "solve_seconds"), cov = Number(log.report, "covariance_seconds");
-    if (std::isfinite(solve)) f.run_seconds = solve + (std::isfinite(cov) ? cov : 0.0);
+  const bool log_not_usable = log_json && log.report.contains("usable") && log.report["usable"] == false;
+  if (log_json && log_error.empty()) {
+    const double solve = JsonNumber(log.report, "solve_seconds"), cov = JsonNumber(log.report, "covariance_seconds");
+    if (std::isfinite(solve) && solve >= 0) f.run_seconds = solve + (std::isfinite(cov) && cov >= 0 ? cov : 0.0);
   }
-  const bool have_map = fs::is_regular_file(dir + "/map.json");
-  const bool have_summary = fs::exists(dir + "/summary.json");
+  std::error_code ec;
+  const bool have_map = fs::is_regular_file(dir + "/map.json", ec);
+  const bool have_summary = fs::exists(dir + "/summary.json", ec);
+  const bool locked = fs::exists(dir + "/.iloc.lock", ec);
   nlohmann::json summary;
+  std::string summary_note;
   if (have_summary) {
-    std::string note;
-    summary = ReadJsonObject(dir + "/summary.json", &note);
+    std::string why;
+    summary = ReadJsonObjectFile(dir + "/summary.json", &why);
     if (summary.is_null()) {
-      f.notes.push_back("summary.json could not be read (" + note +
-                        "): sessions, mark error and usability not known");
+      summary_note = "summary.json could not be read (" + why + "): sessions, mark error and usability not known";
     }
   } else if (have_map) {
-    f.notes.push_back("no summary.json: sessions, mark error and usability not known");
+    summary_note = "no summary.json: sessions, mark error and usability not known";
   }
-  // The status.
-  if (!have_map) {
-    std::string why;
+  const bool summary_not_usable = summary.is_object() && summary.contains("usable") && summary["usable"] == false;
+  // The status, and whether the map in the folder is tonight's: build-map
+  // only removes a folder it created, so a run that failed, was not usable
+  // or is still running leaves an earlier run's files where they were.
+  bool earlier_map = false;
+  if (locked) {
+    f.status = "unknown";
+    f.reason = dir + "/.iloc.lock is there: still running, or killed" +
+               std::string(have_map ? "" : "; no map.json yet");
+    earlier_map = have_map;
+  } else if (!log_error.empty()) {
     f.status = "failed";
-    if (log.report.is_object() && log.report.contains("error") && log.report["error"].is_string()) {
-      why = log.report["error"].get<std::string>();
-    } else if (log.report.is_object() && log.report.contains("usable") &&
-               log.report["usable"] == false) {
+    f.reason = log_error;
+    earlier_map = have_map;
+  } else if (log_not_usable) {
+    f.status = "not usable";
+    f.reason = NotUsableWhy(log.report);
+    earlier_map = have_map;
+  } else if (have_map) {
+    fs::file_time_type map_time = fs::last_write_time(dir + "/map.json", ec);
+    if (!log.path.empty() && !log_json && !ec && log.time > map_time) {
+      // A finished run prints its JSON after it wrote the map: a log newer
+      // than map.json without one is of a run that did not finish.
+      f.status = "unknown";
+      f.reason = "its log has no JSON report and is newer than map.json: the run did not finish "
+                 "(killed, or still running)" +
+                 (log.last_line.empty() ? std::string() : "; the log ends: " + log.last_line);
+      earlier_map = true;
+    } else if (summary_not_usable) {
       f.status = "not usable";
-      why = NotUsableWhy(log.report);
-    } else if (!log.error_line.empty()) {
-      why = log.error_line;
+      f.reason = NotUsableWhy(summary);
+    } else {
+      f.status = "built";
     }
-    if (summary.is_object() && summary.contains("usable") && summary["usable"] == false) {
+  } else {
+    f.status = "failed";
+    std::string why = log.error_line;
+    if (summary_not_usable) {
       f.status = "not usable";
       why = NotUsableWhy(summary);
     }
-    if (why.empty() && fs::exists(dir + "/.iloc.lock")) {
-      f.status = "unknown";
-      why = "no map.json yet; " + dir + "/.iloc.lock is there: still running, or killed";
-    }
-    if (why.empty() && !log.path.empty()) {
+    if (why.empty() && log_json) {
+      why = "no error in its log's JSON report: " + Clip(log.report.dump());
+    } else if (why.empty() && !log.path.empty()) {
       why = "no error in its log" +
-            (log.last_line.empty() ? std::string(" (empty)") : ", which ends: " + log.last_line);
+            (log.last_line.empty() ? std::string(" (an empty file)") : ", which ends: " + log.last_line);
     }
     if (why.empty()) {
-      why = fs::is_directory(dir) ? "no map.json in " + dir
-                                  : "nothing written: build-map removes its folder when it fails "
-                                    "(exit 1) or its solution is not usable (exit 2)";
+      why = fs::is_directory(dir, ec) ? "no map.json in " + dir
+                                      : "nothing written: build-map removes its --out folder when it fails "
+                                        "(exit 1) or its solution is not usable (exit 2), if that run created it";
       if (o.logs_dir.empty()) why += "; the task's log says why (--logs)";
     }
     f.reason = why;
-  } else if (summary.is_object() && summary.contains("usable") && summary["usable"] == false) {
-    f.status = "not usable";
-    f.reason = NotUsableWhy(summary);
-  } else {
-    f.status = "built";
   }
+  if (earlier_map) {
+    f.notes.push_back("map.json in " + dir + " is an earlier run's (build-map only removes a folder it "
+                      "created, and writes nothing when it fails or is not usable): its counts, figure and "
+                      "report are not shown");
+    return f;
+  }
+  if (!summary_note.empty()) f.notes.push_back(summary_note);
   // The counts.
   if (summary.is_object()) {
-    const double aps = Number(summary, "aps"), sessions = Number(summary, "sessions");
-    if (std::isfinite(aps)) f.aps = static_cast<long long>(aps);
-    if (std::isfinite(sessions)) f.sessions = static_cast<long long>(sessions);
-    f.mark_error_m = Number(summary, "mark_error_mean_m");
-    f.dr_mark_error_m = Number(summary, "dr_mark_error_mean_m");
-    const double scored = Number(summary, "marks_scored");
-    if (std::isfinite(scored)) f.marks_scored = static_cast<long long>(scored);
+    f.aps = CountOf(summary, "aps", &f.notes);
+    f.sessions = CountOf(summary, "sessions", &f.notes);
+    f.marks_scored = CountOf(summary, "marks_scored", &f.notes);
+    f.mark_error_m = JsonNumber(summary, "mark_error_mean_m");
+    f.dr_mark_error_m = JsonNumber(summary, "dr_mark_error_mean_m");
     if (summary.contains("warnings") && summary["warnings"].is_array()) {
       for (const auto& w : summary["warnings"]) {
         if (w.is_string()) f.notes.push_back("warning: " + w.get<std::string>());
@@ -274,7 +366,7 @@ IndexFloor ReadFloor(const std::string& dir, const Job* job, const IndexOptions&
     }
   }
   // Changes since the previous night.
-  if (fs::exists(dir + "/changes.json")) {
+  if (fs::exists(dir + "/changes.json", ec)) {
     try {
       f.changes = ReadChangeCounts(dir + "/changes.json");
       f.has_changes = true;
@@ -311,19 +403,25 @@ IndexFloor ReadFloor(const std::string& dir, const Job* job, const IndexOptions&
       f.notes.push_back(std::string("the floor figure could not be drawn: ") + e.what());
     }
   }
+  // The link to its report.
+  if (fs::exists(dir + "/report.html", ec)) {
+    f.report_link = fs::path(Norm(dir + "/report.html")).lexically_relative(page_dir).string();
+  } else if (have_map) {
+    f.notes.push_back("no report.html in " + dir);
+  }
   return f;
 }
 
 // ReadFloor, and what it could not do (a folder that cannot be listed, say)
 // as the floor's status: one floor never fails the index.
-IndexFloor SafeReadFloor(const std::string& dir, const Job* job, const IndexOptions& o,
-                         std::size_t row) {
+IndexFloor SafeReadFloor(const std::string& dir, const Job* job, const IndexOptions& o, std::size_t row,
+                         const std::optional<fs::file_time_type>& plan_time, const std::string& page_dir) {
   try {
-    return ReadFloor(dir, job, o, row);
+    return ReadFloor(dir, job, o, row, plan_time, page_dir);
   } catch (const std::exception& e) {
     IndexFloor f;
     f.dir = dir;
-    f.name = fs::path(dir).lexically_normal().filename().string();
+    f.name = NameOf(dir);
     if (job != nullptr) f.job = static_cast<long long>(job->index);
     f.status = "unknown";
     f.reason = std::string("could not be read: ") + e.what();
@@ -331,20 +429,12 @@ IndexFloor SafeReadFloor(const std::string& dir, const Job* job, const IndexOpti
   }
 }
 
-std::string Td(const std::string& text, const std::string& cls = "") {
-  return "<td" + (cls.empty() ? std::string() : " class=\"" + cls + "\"") + ">" + XmlEscape(text) + "</td>";
-}
-
 std::string Known(long long n) { return n < 0 ? "-" : std::to_string(n); }
 
-const char* const kIndexStyle = R"(<style>
-body { font-family: sans-serif; margin: 24px; color: #222; max-width: 1400px; }
-h1 { font-size: 22px; }
-p.lead { font-size: 15px; font-weight: bold; }
-p.note { font-size: 13px; color: #8a4b00; }
-table.floors { border-collapse: collapse; font-size: 13px; }
-table.floors th, table.floors td { border: 1px solid #ddd; padding: 4px 8px; text-align: left; vertical-align: top; }
-table.floors th { background: #f4f4f4; font-weight: normal; color: #444; }
+// The index's own style (after kPageCss; its table is a table.rows).
+const char* const kIndexStyle = R"(
+table.floors { font-size: 13px; }
+table.floors th, table.floors td { padding: 4px 8px; }
 td.status { font-weight: bold; white-space: nowrap; }
 tr.built td.status { color: #2b7a2b; }
 tr.not-usable td.status { color: #b35806; }
@@ -353,13 +443,12 @@ div.why { font-weight: normal; color: #444; white-space: normal; max-width: 320p
 figure.thumb { margin: 0; }
 figure.thumb svg { width: 320px; height: auto; display: block; }
 ul.notes { margin: 0 0 0 16px; padding: 0; color: #8a4b00; font-size: 12px; }
-</style>
 )";
 
 // Checks, once loaded, that every thumbnail drew (body[data-rendered]: the
-// floors whose figure did; body[data-thumbnails]: how many there are) and
-// collects script errors (body[data-errors]).
-const char* const kIndexCheck = R"(<script>
+// floors whose figure did, as ilocDrawn says; body[data-thumbnails]: how
+// many there are) and collects script errors (body[data-errors]).
+const char* const kIndexCheck = R"(
 window.addEventListener('error', function (e) {
   document.body.setAttribute('data-errors', (document.body.getAttribute('data-errors') || '') + e.message + ';');
 });
@@ -367,48 +456,50 @@ window.addEventListener('load', function () {
   var ok = [], all = document.querySelectorAll('figure[data-thumb]');
   all.forEach(function (f) {
     var s = f.querySelector('svg');
-    if (!s) return;
-    var b = s.getBBox(), r = s.getBoundingClientRect();
-    if (b.width > 0 && b.height > 0 && r.width > 0 && r.height > 0 &&
-        s.querySelectorAll('circle,polyline,rect,ellipse,path,line').length > 5) {
-      ok.push(f.getAttribute('data-thumb'));
-    }
+    if (s && ilocDrawn(s)) ok.push(f.getAttribute('data-thumb'));
   });
   document.body.setAttribute('data-rendered', ok.join(' '));
   document.body.setAttribute('data-thumbnails', String(all.length));
 });
-</script>
 )";
 
 }  // namespace
 
 Index MakeIndex(const std::string& root, const IndexOptions& o) {
   Index index;
-  const std::string page_dir = Path(o.page_dir.empty() ? root : o.page_dir);
+  const std::string page_dir = Norm(o.page_dir.empty() ? root : o.page_dir);
+  std::error_code ec;
   // The floors: the plan's jobs, or the build folders under the root.
   std::vector<Job> jobs;
   std::vector<std::string> dirs;
+  std::optional<fs::file_time_type> plan_time;
   if (!o.plan_file.empty()) {
     std::ifstream in(o.plan_file);
     if (!in) throw std::runtime_error("--plan: cannot open '" + o.plan_file + "'");
+    const fs::file_time_type t = fs::last_write_time(o.plan_file, ec);
+    if (!ec) plan_time = t;
     std::string line;
     for (std::size_t k = 0; std::getline(in, line); ++k) {
       if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
       jobs.push_back(ParseJob(k, line));
     }
   } else {
-    std::error_code ec;
     for (fs::directory_iterator it(root, ec), end; !ec && it != end; it.increment(ec)) {
       const fs::path p = it->path();
-      if (it->is_directory() && (fs::exists(p / "summary.json") || fs::exists(p / "map.json"))) {
+      std::error_code fe;  // a link loop or a folder that cannot be read: not a floor
+      if (it->is_directory(fe) && !fe &&
+          (fs::exists(p / "summary.json", fe) || fs::exists(p / "map.json", fe))) {
         dirs.push_back(p.string());
       }
     }
     std::sort(dirs.begin(), dirs.end());
     index.notes.push_back("Without --plan only the floors that wrote a folder are listed: a floor "
-                          "whose build failed leaves none (build-map removes it).");
+                          "whose build failed leaves none when its run created the folder, else "
+                          "the earlier run's files (build-map only removes a folder it created); "
+                          "--plan and --logs tell them apart.");
   }
   std::size_t row = 0;
+  std::map<std::string, std::size_t> rows_by_out;  // normalised --out -> its row
   for (const Job& j : jobs) {
     if (j.out.empty()) {
       IndexFloor f;
@@ -420,28 +511,37 @@ Index MakeIndex(const std::string& root, const IndexOptions& o) {
       index.floors.push_back(f);
       continue;
     }
-    index.floors.push_back(SafeReadFloor(j.out, &j, o, row++));
+    const auto [seen, fresh] = rows_by_out.emplace(Norm(j.out), index.floors.size());
+    if (!fresh) {
+      index.floors[seen->second].notes.push_back(
+          "line " + std::to_string(j.index + 1) + " of the plan (job " + std::to_string(j.index) +
+          ") has the same --out (" + j.out + "): one row, of the first");
+      continue;
+    }
+    index.floors.push_back(SafeReadFloor(j.out, &j, o, row++, plan_time, page_dir));
   }
-  for (const std::string& d : dirs) index.floors.push_back(SafeReadFloor(d, nullptr, o, row++));
+  for (const std::string& d : dirs) {
+    index.floors.push_back(SafeReadFloor(d, nullptr, o, row++, plan_time, page_dir));
+  }
   // Last night's row of each floor.
   std::map<std::string, std::string> previous;  // name -> the words for it
   if (!o.prior_root.empty()) {
     for (const IndexFloor& f : index.floors) {
       const std::string prior = o.prior_root + "/" + f.name;
-      if (!fs::exists(prior + "/map.json")) {
+      std::error_code pe;
+      if (!fs::is_regular_file(prior + "/map.json", pe)) {
         previous[f.name] = "no map last night";
         continue;
       }
-      std::string note;
-      const nlohmann::json s = ReadJsonObject(prior + "/summary.json", &note);
+      std::string why;
+      const nlohmann::json s = ReadJsonObjectFile(prior + "/summary.json", &why);
       std::string words = "last night";
       if (s.is_object()) {
-        if (std::isfinite(Number(s, "aps"))) words += ": " + Fmt("%.0f", Number(s, "aps")) + " APs";
-        if (std::isfinite(Number(s, "mark_error_mean_m"))) {
-          words += ", mark error " + Fmt("%.2f m", Number(s, "mark_error_mean_m"));
-        }
+        const double aps = JsonNumber(s, "aps"), err = JsonNumber(s, "mark_error_mean_m");
+        if (std::isfinite(aps) && aps >= 0 && aps <= 1e15) words += ": " + Fmt("%.0f", aps) + " APs";
+        if (std::isfinite(err)) words += std::string(words == "last night" ? ": " : ", ") + "mark error " + Fmt("%.2f m", err);
       } else {
-        words += ": a map (its summary.json " + note + ")";
+        words += ": a map (its summary.json " + why + ")";
       }
       previous[f.name] = words;
     }
@@ -453,12 +553,12 @@ Index MakeIndex(const std::string& root, const IndexOptions& o) {
     else if (f.status == "failed") ++failed;
     else ++unknown;
   }
-  const std::string shown = Path(root);
+  const std::string shown = Norm(root);
   std::string h = "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n<title>iloc night: " +
-                  XmlEscape(fs::path(shown).filename().string()) + "</title>\n" + kIndexStyle +
-                  "</head>\n<body>\n<h1>iloc night: " + XmlEscape(shown) + "</h1>\n";
+                  XmlEscape(fs::path(shown).filename().string()) + "</title>\n<style>\n" + kPageCss +
+                  kIndexStyle + "</style>\n</head>\n<body>\n<h1>iloc night: " + XmlEscape(shown) + "</h1>\n";
   h += "<p class=\"lead\" data-counts=\"" + std::to_string(built) + " " + std::to_string(not_usable) + " " +
-       std::to_string(failed) + "\">" + std::to_string(index.floors.size()) +
+       std::to_string(failed) + " " + std::to_string(unknown) + "\">" + std::to_string(index.floors.size()) +
        (index.floors.size() == 1 ? " floor: " : " floors: ") + std::to_string(built) + " built, " +
        std::to_string(not_usable) + " not usable, " + std::to_string(failed) + " failed" +
        (unknown ? ", " + std::to_string(unknown) + " unknown" : "") + ".</p>\n";
@@ -468,15 +568,11 @@ Index MakeIndex(const std::string& root, const IndexOptions& o) {
                           "timings, so that a rerun writes the same file.");
   }
   for (const std::string& n : index.notes) h += "<p class=\"note\">" + XmlEscape(n) + "</p>\n";
-  h += "<table class=\"floors\"><tr><th>floor figure</th><th>floor</th><th>status</th><th>APs</th>"
+  h += "<table class=\"rows floors\"><tr><th>floor figure</th><th>floor</th><th>status</th><th>APs</th>"
        "<th>sessions</th><th>scored-mark error</th><th>changes since the previous night</th>"
        "<th>run time</th></tr>\n";
-  for (IndexFloor& f : index.floors) {
-    if (!f.dir.empty() && fs::exists(f.dir + "/report.html")) {
-      f.report_link = fs::path(Path(f.dir + "/report.html")).lexically_relative(page_dir).string();
-    } else if (!f.dir.empty() && fs::exists(f.dir + "/map.json")) {
-      f.notes.push_back("no report.html in " + f.dir);
-    }
+  for (const IndexFloor& f : index.floors) {
+    const std::string href = XmlEscape(UrlPath(f.report_link));
     std::string cls = f.status;
     std::replace(cls.begin(), cls.end(), ' ', '-');
     h += "<tr class=\"" + cls + "\" data-floor=\"" + XmlEscape(f.name) + "\">";
@@ -484,13 +580,12 @@ Index MakeIndex(const std::string& root, const IndexOptions& o) {
     if (!f.thumbnail.empty()) {
       const std::string fig = "<figure class=\"thumb\" data-thumb=\"" + XmlEscape(f.name) + "\">" + f.thumbnail +
                               "</figure>";
-      h += f.report_link.empty() ? fig : "<a href=\"" + XmlEscape(f.report_link) + "\">" + fig + "</a>";
+      h += f.report_link.empty() ? fig : "<a href=\"" + href + "\">" + fig + "</a>";
     } else {
       h += "-";
     }
     h += "</td><td class=\"floor\">";
-    h += f.report_link.empty() ? XmlEscape(f.name)
-                               : "<a href=\"" + XmlEscape(f.report_link) + "\">" + XmlEscape(f.name) + "</a>";
+    h += f.report_link.empty() ? XmlEscape(f.name) : "<a href=\"" + href + "\">" + XmlEscape(f.name) + "</a>";
     if (f.job >= 0) h += "<br><small>job " + std::to_string(f.job) + "</small>";
     h += "</td><td class=\"status\">" + XmlEscape(f.status);
     if (!f.reason.empty()) h += "<div class=\"why\">" + XmlEscape(f.reason) + "</div>";
@@ -526,7 +621,7 @@ Index MakeIndex(const std::string& root, const IndexOptions& o) {
     }
   }
   h += "</table>\n";
-  h += std::string(kIndexCheck) + "</body></html>\n";
+  h += std::string("<script>\n") + kDrawnJs + kIndexCheck + "</script>\n</body></html>\n";
   index.html = std::move(h);
   return index;
 }

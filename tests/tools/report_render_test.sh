@@ -11,7 +11,9 @@
 # and the index of a night across floors (iloc report --plan-root): iloc plan
 # over data/ (corridor builds; attic, without IMU, fails), each line run as a
 # job array task would (its log in logs/1_K.out), then the index: every
-# thumbnail drawn (body[data-rendered]), no script error or console message.
+# thumbnail drawn (body[data-rendered]), every job a row (the count from the
+# plan's lines), no script error or console message; and the same page with
+# the thumbnail's data removed: not drawn.
 # Usage: report_render_test.sh ILOC DATA_DIR WORK_DIR [SHARED_DATA_DIR]
 # SHARED_DATA_DIR defaults to DATA_DIR/../../shared/data (the project's
 # ../shared/data); without its ilc/site2/F3 the plan folder is skipped with a
@@ -114,7 +116,13 @@ if [ "$rendered" != "corridor_F1" ] || [ "$thumbs" != "1" ]; then
   echo "FAIL (index): thumbnails drawn: '$rendered' of $thumbs; expected: 'corridor_F1' of 1"
   exit 1
 fi
-if ! grep -q '2 floors: 1 built, 0 not usable, 1 failed.' "$page" ||
+jobs=$(grep -c . "$night/plan.txt")
+if [ "$jobs" -lt 2 ]; then
+  echo "FAIL (index): iloc plan wrote $jobs lines for data/; expected corridor and attic"
+  exit 1
+fi
+# Every job a row: corridor built, the others failed.
+if ! grep -q "$jobs floors: 1 built, 0 not usable, $((jobs - 1)) failed." "$page" ||
    ! grep -q 'no IMU samples, no dead reckoning' "$page"; then
   echo "FAIL (index): the page does not list attic_F1 as failed with its reason"
   exit 1
@@ -125,6 +133,14 @@ if grep -q 'data-errors=' "$WORK/index.dom.html"; then
 fi
 if grep ':CONSOLE' "$WORK/index.console.txt"; then
   echo "FAIL (index): the page wrote to the console (above)"
+  exit 1
+fi
+# An empty plot (the thumbnail's grid, frame and legend, its data group
+# emptied) is not "drawn": the check counts data inside the plot's clip group.
+perl -0pe 's/(<g clip-path="url\(#[^"]*\)">\n).*?(<\/g>\n<text x=)/$1$2/s' "$page" > "$night/empty.html"
+browse --dump-dom "file://$night/empty.html" > "$WORK/empty.dom.html" 2> /dev/null
+if ! grep -q 'data-rendered=""' "$WORK/empty.dom.html"; then
+  echo "FAIL (index): an empty thumbnail counts as drawn: $(grep -o 'data-rendered="[^"]*"' "$WORK/empty.dom.html")"
   exit 1
 fi
 browse --hide-scrollbars --window-size=1300,1000 --screenshot="$WORK/index.png" "file://$page" > /dev/null 2>&1

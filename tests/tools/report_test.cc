@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <filesystem>
 
@@ -616,13 +617,14 @@ TEST(Index, EveryJobIsARowAndAFailedFloorHasItsReason) {
   // The same figure as the floor report's, with ids of its own.
   EXPECT_NE(f1.find("clipPath id=\"f1-plot1\""), std::string::npos);
   EXPECT_NE(RowOf(h, "mall F2").find("clipPath id=\"f2-plot1\""), std::string::npos);
-  EXPECT_NE(RowOf(h, "mall F2").find("href=\"mall F2/report.html\""), std::string::npos);
+  EXPECT_NE(RowOf(h, "mall F2").find("href=\"mall%20F2/report.html\""), std::string::npos);
   EXPECT_EQ(Occurrences(h, "<figure class=\"thumb\""), 2u);
   // Without the logs the failed floors are still rows: nothing written.
   o.logs_dir.clear();
   const Index bare = MakeIndex(n.root, o);
   EXPECT_NE(bare.html.find("4 floors: 2 built, 0 not usable, 2 failed."), std::string::npos);
-  EXPECT_NE(RowOf(bare.html, "attic_F1").find("nothing written: build-map removes its folder"),
+  EXPECT_NE(RowOf(bare.html, "attic_F1").find("nothing written: build-map removes its --out folder when it fails (exit 1) or its "
+                                                "solution is not usable (exit 2), if that run created it"),
             std::string::npos);
   // Without the plan: the floors that wrote a folder.
   o.plan_file.clear();
@@ -774,6 +776,178 @@ TEST(Index, BuildMapNamesItsOutInItsJsonAlsoWhenItFails) {
   const nlohmann::json j = nlohmann::json::parse(json);
   EXPECT_FALSE(j["error"].get<std::string>().empty());
   EXPECT_EQ(j.value("out", ""), dir.File("maps/x")) << json;
+}
+
+}  // namespace
+}  // namespace iloc::tools
+
+// --- The index: old maps, logs of other floors, odd names -----------------
+
+namespace iloc::tools {
+namespace {
+
+// A failed, not usable or still running job over a reused out root: the
+// folder still holds the previous run's map.json (build-map only removes a
+// folder it created). Its row says what the log says, not "built" with the
+// old counts. Before: "built" with last night's data.
+TEST(Index, AFailedRunOverAnEarlierMapIsNotBuilt) {
+  testing::TempDir dir("index_stale");
+  const Night n = WriteNight(dir);
+  // Last night's maps where tonight's jobs 0 and 3 failed / were not usable.
+  WriteBuildFolder(n.root + "/attic_F1", {{"sessions", 1}, {"aps", 4}, {"usable", true}});
+  WriteBuildFolder(n.root + "/mall_F3", {{"sessions", 1}, {"aps", 4}, {"usable", true}});
+  IndexOptions o;
+  o.plan_file = n.plan;
+  o.logs_dir = n.logs;
+  Index index = MakeIndex(n.root, o);
+  EXPECT_EQ(index.floors[0].status, "failed");
+  EXPECT_EQ(index.floors[0].reason, "session 'attic-survey': no IMU samples, no dead reckoning");
+  EXPECT_EQ(index.floors[0].aps, -1) << "the earlier map's count";
+  EXPECT_TRUE(index.floors[0].thumbnail.empty());
+  const std::string attic = RowOf(index.html, "attic_F1");
+  EXPECT_NE(attic.find("is an earlier run&#39;s (build-map only removes a folder it created"), std::string::npos)
+      << attic;
+  EXPECT_EQ(attic.find("data-thumb"), std::string::npos);
+  EXPECT_EQ(index.floors[3].status, "not usable");
+  EXPECT_EQ(index.floors[3].reason, "did not converge");
+  // A job still running (its lock) over an earlier map: unknown.
+  testing::WriteText(n.root + "/mall_F1/.iloc.lock", "");
+  index = MakeIndex(n.root, o);
+  EXPECT_EQ(index.floors[1].status, "unknown");
+  EXPECT_NE(index.floors[1].reason.find(".iloc.lock is there: still running, or killed"), std::string::npos);
+  EXPECT_TRUE(index.floors[1].thumbnail.empty());
+  std::filesystem::remove(n.root + "/mall_F1/.iloc.lock");
+  // A log newer than the map without its JSON report: the run did not finish.
+  const auto map_time = std::filesystem::last_write_time(n.root + "/mall_F1/map.json");
+  testing::WriteText(n.logs + "/4242_1.out", "I0101 reading sessions\n");
+  std::filesystem::last_write_time(n.logs + "/4242_1.out", map_time + std::chrono::seconds(60));
+  index = MakeIndex(n.root, o);
+  EXPECT_EQ(index.floors[1].status, "unknown");
+  EXPECT_NE(index.floors[1].reason.find("its log has no JSON report and is newer than map.json"),
+            std::string::npos)
+      << index.floors[1].reason;
+  // built, not usable, failed, unknown
+  EXPECT_NE(index.html.find("data-counts=\"1 1 1 1\""), std::string::npos);
+  // --prior-root beside a failed floor: last night's map is named.
+  WriteBuildFolder(dir.File("prior/attic_F1"), {{"aps", 5}, {"mark_error_mean_m", 3.1}});
+  o.prior_root = dir.File("prior");
+  EXPECT_NE(RowOf(MakeIndex(n.root, o).html, "attic_F1")
+                .find("<td class=\"changes\">-; last night: 5 APs, mark error 3.10 m</td>"),
+            std::string::npos);
+}
+
+// A task's log is this floor's only when its JSON names this --out (or,
+// naming none, when it is not older than the plan); _1.out is not _11.out;
+// a folder named like a log is none. Before: the newest *_K.out, whatever
+// floor it was of.
+TEST(Index, ALogOfAnotherFloorIsNotThisFloors) {
+  testing::TempDir dir("index_logs");
+  const Night n = WriteNight(dir);
+  IndexOptions o;
+  o.plan_file = n.plan;
+  o.logs_dir = n.logs;
+  // Task 2 (mall F2, built): a newer log of another job id and plan whose task 2 was attic.
+  testing::WriteText(n.logs + "/5000_2.out", "{\n  \"error\": \"attic: no IMU\",\n  \"out\": \"" + n.root +
+                                                 "/attic_F1\"\n}\n");
+  // Task 11 failed: not task 1's.
+  testing::WriteText(n.logs + "/4242_11.out", "{\n  \"error\": \"task eleven\"\n}\n");
+  // A folder named as a log of task 1.
+  std::filesystem::create_directories(n.logs + "/9_1.out");
+  // This plan's log of task 2, its --out with a trailing slash.
+  testing::WriteText(n.logs + "/4242_2.out", "{\n  \"solve_seconds\": 10,\n  \"usable\": true,\n  \"out\": \"" +
+                                                 n.root + "/mall F2/\"\n}\n");
+  const Index index = MakeIndex(n.root, o);
+  ASSERT_EQ(index.floors.size(), 4u);
+  EXPECT_EQ(index.floors[2].status, "built");
+  EXPECT_DOUBLE_EQ(index.floors[2].run_seconds, 10.0);
+  const std::string f2 = RowOf(index.html, "mall F2");
+  EXPECT_NE(f2.find("not this floor&#39;s, ignored: 5000_2.out (of --out " + n.root + "/attic_F1)"),
+            std::string::npos)
+      << f2;
+  EXPECT_EQ(index.floors[1].status, "built");
+  EXPECT_DOUBLE_EQ(index.floors[1].run_seconds, 34.0);
+  EXPECT_EQ(RowOf(index.html, "mall_F1").find("logs of task 1"), std::string::npos) << "11.out or a folder counted";
+  // A log that names no --out and is older than the plan is another plan's.
+  const auto plan_time = std::filesystem::last_write_time(n.plan);
+  std::filesystem::last_write_time(n.logs + "/4242_0.out", plan_time - std::chrono::hours(24));
+  const Index again = MakeIndex(n.root, o);
+  EXPECT_EQ(again.floors[0].reason.find("no IMU samples"), std::string::npos) << again.floors[0].reason;
+  EXPECT_NE(RowOf(again.html, "attic_F1").find("4242_0.out (older than the plan, and names no --out)"),
+            std::string::npos);
+}
+
+// Links to `iloc plan`'s own folder names (its %XX escapes) and to names
+// with a space, '#' or '?': each byte percent-encoded. Before: the href
+// "mall_F%202/report.html", which a browser opens as "mall_F 2".
+TEST(Index, LinksArePercentEncoded) {
+  testing::TempDir dir("index_links");
+  const std::string root = dir.File("maps");
+  for (const std::string name : {"mall_F%202", "a#b?c", "caf\xc3\xa9"}) {
+    WriteBuildFolder(root + "/" + name, {{"sessions", 1}, {"usable", true}});
+    testing::WriteText(root + "/" + name + "/report.html", "<html></html>");
+  }
+  const Index index = MakeIndex(root + "/", {});
+  ASSERT_EQ(index.floors.size(), 3u);
+  EXPECT_NE(index.html.find("href=\"mall_F%25202/report.html\""), std::string::npos);
+  EXPECT_NE(index.html.find("href=\"a%23b%3Fc/report.html\""), std::string::npos);
+  EXPECT_NE(index.html.find("href=\"caf%C3%A9/report.html\""), std::string::npos);
+  EXPECT_NE(index.html.find("<title>iloc night: maps</title>"), std::string::npos) << "trailing slash";
+}
+
+// A link loop under the root, or a plan line whose --out is one, is one
+// row (or none), not a failed index. Before: filesystem_error, exit 1.
+TEST(Index, ALinkLoopIsNotAFailedIndex) {
+  testing::TempDir dir("index_loop");
+  const Night n = WriteNight(dir);
+  std::filesystem::create_symlink(n.root + "/loop", n.root + "/loop");
+  Index listed;
+  ASSERT_NO_THROW(listed = MakeIndex(n.root, {}));
+  EXPECT_EQ(listed.floors.size(), 2u);
+  testing::WriteText(n.plan, testing::ReadText(n.plan) + "iloc build-map --out " + n.root + "/loop/x --input /d/h\n");
+  IndexOptions o;
+  o.plan_file = n.plan;
+  Index planned;
+  ASSERT_NO_THROW(planned = MakeIndex(n.root, o));
+  ASSERT_EQ(planned.floors.size(), 5u);
+  EXPECT_EQ(planned.floors[4].status, "failed");
+  EXPECT_EQ(planned.floors[1].status, "built");
+}
+
+// Two plan lines with one --out (also spelt ".../x/" and ".../x"): one row,
+// with a note. Before: two rows of the same floor.
+TEST(Index, PlanLinesWithTheSameOutAreOneRow) {
+  testing::TempDir dir("index_dup");
+  const Night n = WriteNight(dir);
+  testing::WriteText(n.plan, testing::ReadText(n.plan) + "iloc build-map --out=" + n.root +
+                                 "/mall_F1/ --input /d/a\n");
+  IndexOptions o;
+  o.plan_file = n.plan;
+  const Index index = MakeIndex(n.root, o);
+  ASSERT_EQ(index.floors.size(), 4u);
+  EXPECT_NE(RowOf(index.html, "mall_F1").find("line 5 of the plan (job 4) has the same --out"), std::string::npos);
+}
+
+// A log whose only content is JSON with an error that is not text says so
+// (before: "(empty)"); counts that are not whole numbers from 0 to 1e15 are
+// left out with a note (before: a cast of 1e300, a negative count unnoted).
+TEST(Index, OddLogsAndCountsAreSaid) {
+  testing::TempDir dir("index_odd");
+  const Night n = WriteNight(dir);
+  testing::WriteText(n.logs + "/4242_0.out", "{\n  \"error\": 42\n}\n");
+  testing::WriteText(n.root + "/mall F2/summary.json", nlohmann::json({{"sessions", 1e300}, {"aps", -3}}).dump());
+  IndexOptions o;
+  o.plan_file = n.plan;
+  o.logs_dir = n.logs;
+  const Index index = MakeIndex(n.root, o);
+  EXPECT_EQ(index.floors[0].reason, "its log's JSON has an error that is not text: 42");
+  EXPECT_EQ(index.floors[2].sessions, -1);
+  EXPECT_EQ(index.floors[2].aps, 4);  // map.json's
+  const std::string f2 = RowOf(index.html, "mall F2");
+  EXPECT_NE(f2.find("summary.json sessions is 1e+300: not a count"), std::string::npos) << f2;
+  EXPECT_NE(f2.find("summary.json aps is -3: not a count"), std::string::npos) << f2;
+  // A malformed summary.json is one note, not two.
+  testing::WriteText(n.root + "/mall F2/summary.json", "[1, 2");
+  EXPECT_EQ(Occurrences(RowOf(MakeIndex(n.root, o).html, "mall F2"), "summary.json could not be read"), 1u);
 }
 
 }  // namespace
