@@ -35,6 +35,17 @@ browse() {
   "$CHROMIUM" --headless --no-sandbox --disable-gpu --no-first-run --user-data-dir="$WORK/profile" \
     --enable-logging=stderr --v=0 --virtual-time-budget=10000 "$@"
 }
+# quiet NAME: no script error in $WORK/NAME.dom.html, nothing on the console.
+quiet() {
+  if grep -q 'data-errors=' "$WORK/$1.dom.html"; then
+    echo "FAIL ($1): script errors: $(grep -o 'data-errors="[^"]*"' "$WORK/$1.dom.html")"
+    exit 1
+  fi
+  if grep ':CONSOLE' "$WORK/$1.console.txt"; then
+    echo "FAIL ($1): the page wrote to the console (above)"
+    exit 1
+  fi
+}
 # check NAME EXPECTED_FIGURES EXPECTED_SECTIONS: the report of $WORK/NAME.
 check() {
   name=$1
@@ -52,14 +63,7 @@ check() {
     echo "      expected:              '$3'"
     exit 1
   fi
-  if grep -q 'data-errors=' "$WORK/$name.dom.html"; then
-    echo "FAIL ($name): script errors: $(grep -o 'data-errors="[^"]*"' "$WORK/$name.dom.html")"
-    exit 1
-  fi
-  if grep ':CONSOLE' "$WORK/$name.console.txt"; then
-    echo "FAIL ($name): the page wrote to the console (above)"
-    exit 1
-  fi
+  quiet "$name"
   browse --hide-scrollbars --window-size=1300,3000 --screenshot="$WORK/$name.png" \
     "file://$page" > /dev/null 2>&1
   if [ ! -s "$WORK/$name.png" ]; then
@@ -127,14 +131,7 @@ if ! grep -q "$jobs floors: 1 built, 0 not usable, $((jobs - 1)) failed." "$page
   echo "FAIL (index): the page does not list attic_F1 as failed with its reason"
   exit 1
 fi
-if grep -q 'data-errors=' "$WORK/index.dom.html"; then
-  echo "FAIL (index): script errors: $(grep -o 'data-errors="[^"]*"' "$WORK/index.dom.html")"
-  exit 1
-fi
-if grep ':CONSOLE' "$WORK/index.console.txt"; then
-  echo "FAIL (index): the page wrote to the console (above)"
-  exit 1
-fi
+quiet index
 # An empty plot (the thumbnail's grid, frame and legend, its data group
 # emptied) is not "drawn": the check counts data inside the plot's clip group.
 perl -0pe 's/(<g clip-path="url\(#[^"]*\)">\n).*?(<\/g>\n<text x=)/$1$2/s' "$page" > "$night/empty.html"

@@ -778,13 +778,7 @@ TEST(Index, BuildMapNamesItsOutInItsJsonAlsoWhenItFails) {
   EXPECT_EQ(j.value("out", ""), dir.File("maps/x")) << json;
 }
 
-}  // namespace
-}  // namespace iloc::tools
-
 // --- The index: old maps, logs of other floors, odd names -----------------
-
-namespace iloc::tools {
-namespace {
 
 // A failed, not usable or still running job over a reused out root: the
 // folder still holds the previous run's map.json (build-map only removes a
