@@ -83,7 +83,7 @@ iloc_add_test(filters_test
 
 iloc_add_test(map_builder_test
   SOURCES solvers/map_builder_test.cc
-  LIBS iloc::solvers)
+  LIBS iloc::solvers nlohmann_json::nlohmann_json)
 iloc_add_test(refine_test
   SOURCES solvers/refine_test.cc
   LIBS iloc::solvers)

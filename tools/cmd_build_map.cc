@@ -364,6 +364,7 @@ int RunBuild(const Args& args, bool refine) {
   // solve, nor leave some files written.
   const double grid_m = refine ? 0.0 : args.GetDouble("grid-m", 0.25, 100);
   const double moved_threshold_m = refine ? 0.0 : args.GetDouble("moved-threshold-m", 0, 1e6);
+  const double changes_near_m = refine ? 0.0 : args.GetDouble("changes-near-m", 0.1, 1e4);
   if (refine) CheckOutputFile(args.Get("out"));
   if (args.Get("fixes") != "none" && plaza) {
     throw UsageError("--fixes needs WiFi sessions (--format session or ilc), not ranges");
@@ -571,7 +572,10 @@ int RunBuild(const Args& args, bool refine) {
     if (prior.map != nullptr) {
       // Nightly runs: what changed since the previous map.
       co.min_move_m = moved_threshold_m;
+      co.near_radius_m = changes_near_m;
       changes = CompareMaps(prior_map, r.map, co);
+      // Per changed AP what tonight saw of it: an operator judges by it.
+      AddChangeEvidence(in.tracks, r.tracks, r.map, co, &changes);
       write_changes = [&](const std::string& stage) {
         WriteMapChanges(stage + "/changes.json", changes, args.Get(prior_flag), co);
       };
@@ -703,6 +707,10 @@ Command MakeBuildMapCommand() {
                   {"moved-threshold-m", "M", "with --prior-map: an AP moved when its displacement is "
                                              "this large and significant under both covariances "
                                              "(DIR/changes.json)", "3"},
+                  {"changes-near-m", "M", "with --prior-map: changes.json's evidence counts the "
+                                          "metres of tonight's walks within this distance of "
+                                          "each changed AP (walked_near_m)",
+                   DefaultText(MapChangeOptions{}.near_radius_m)},
                   {"release-moved", "ON", "with --prior-map: prior APs that tonight's readings alone "
                                           "place elsewhere lose their prior (on|off)", "on"},
                   {"refine-weight", "HOW", "sessions: the RSSI sigma (4, 8, 16, 32 dB, or 1000: "

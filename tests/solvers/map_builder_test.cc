@@ -7,7 +7,10 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <map>
 #include <random>
+
+#include <nlohmann/json.hpp>
 
 #include "iloc/core/alignment.h"
 #include "iloc/core/angles.h"
@@ -1147,6 +1150,82 @@ TEST(MapChanges, MovedMeansFarAndSignificantUnderBothCovariances) {
   EXPECT_EQ(c.added[0].id, "new");
   ASSERT_EQ(c.removed.size(), 1u);
   EXPECT_EQ(c.removed[0].id, "gone");
+}
+
+// The evidence of each change (issue 20): tonight's walk along y = 0 from
+// x = 0 to 40 passes one gone AP (20, 3) and not the other (20, 50); one AP
+// heard 3 times is gone all the same (left out of the map), an AP moved from
+// (0, 0) to (40, 30) is walked near where it was and not where it went.
+TEST(MapChanges, EvidenceSaysHowFarTonightWalkedNearEachChangeAndItsReadings) {
+  auto ap = [](const std::string& id, double x, double y, std::size_t readings) {
+    MapAp a;
+    a.id = id;
+    a.xy_m = {x, y};
+    a.covariance_m2 = Eigen::Vector2d(0.25, 0.36).asDiagonal();
+    a.readings = readings;
+    return a;
+  };
+  LandmarkMap before, after;
+  before.aps = {ap("passed", 20, 3, 90), ap("far", 20, 50, 90), ap("quiet", 30, 0, 90),
+                ap("moved", 0, 0, 90)};
+  after.aps = {ap("moved", 40, 30, 70), ap("new", 10, 0, 25)};
+  RefinedTrack walk;
+  for (int i = 0; i <= 40; ++i) walk.node_xy_m.push_back({i, 0});
+  Track t;
+  t.id = "s";
+  for (int i = 0; i < 3; ++i) t.readings.push_back({i, "quiet", -90});
+  for (int i = 0; i < 72; ++i) t.readings.push_back({i, "moved", -60});
+  for (int i = 0; i < 25; ++i) t.readings.push_back({i, "new", -50});
+  MapChangeOptions o;
+  o.near_radius_m = 10;
+  MapChanges c = CompareMaps(before, after, o);
+  EXPECT_FALSE(c.has_evidence);
+  AddChangeEvidence({t}, {walk}, after, o, &c);
+  EXPECT_TRUE(c.has_evidence);
+  std::map<std::string, ChangeEvidence> removed;
+  for (const ChangedMapAp& a : c.removed) removed[a.id] = a.evidence;
+  ASSERT_EQ(removed.size(), 3u);
+  // The chord of the 10 m circle 3 m off the walk: 2 sqrt(100 - 9) m.
+  EXPECT_NEAR(removed["passed"].walked_near_m, 2 * std::sqrt(91.0), 1e-9);
+  EXPECT_EQ(removed["passed"].readings_heard, 0u);
+  EXPECT_EQ(removed["far"].walked_near_m, 0.0);
+  EXPECT_EQ(removed["far"].readings_heard, 0u);
+  // 10 m each side, clipped at the walk's end at x = 40.
+  EXPECT_NEAR(removed["quiet"].walked_near_m, 20.0, 1e-9);
+  EXPECT_EQ(removed["quiet"].readings_heard, 3u);
+  EXPECT_EQ(removed["quiet"].readings_used, 0u);
+  ASSERT_EQ(c.moved.size(), 1u);
+  const MovedAp& m = c.moved[0];
+  EXPECT_NEAR(m.evidence.walked_near_m, 10.0, 1e-9);  // from x = 0 (the walk's start) to 10
+  EXPECT_EQ(m.evidence.walked_near_to_m, 0.0);        // (40, 30) is 30 m off the walk
+  EXPECT_EQ(m.evidence.readings_heard, 72u);
+  EXPECT_EQ(m.evidence.readings_used, 70u);  // tonight's map's count
+  EXPECT_EQ(m.from_cov_m2(1, 1), 0.36);
+  EXPECT_EQ(m.to_cov_m2(0, 0), 0.25);
+  ASSERT_EQ(c.added.size(), 1u);
+  EXPECT_NEAR(c.added[0].evidence.walked_near_m, 20.0, 1e-9);
+  EXPECT_EQ(c.added[0].evidence.readings_heard, 25u);
+  EXPECT_EQ(c.added[0].evidence.readings_used, 25u);
+  // A smaller radius: less of the walk is near.
+  o.near_radius_m = 5;
+  AddChangeEvidence({t}, {walk}, after, o, &c);
+  EXPECT_NEAR(c.removed[0].evidence.walked_near_m, 2 * std::sqrt(16.0), 1e-9);
+  // Written only with the evidence, with the radius.
+  testing::TempDir dir("changes_evidence");
+  WriteMapChanges(dir.File("changes.json"), c, "prev/map.json", o);
+  const nlohmann::json j = nlohmann::json::parse(testing::ReadText(dir.File("changes.json")));
+  EXPECT_EQ(j["format"], "iloc.changes/1");
+  EXPECT_EQ(j["thresholds"]["near_radius_m"], 5.0);
+  EXPECT_EQ(j["removed"][2]["readings_tonight"], 3);
+  EXPECT_EQ(j["removed"][2]["readings_used"], 0);
+  EXPECT_NEAR(j["removed"][2]["walked_near_m"].get<double>(), 10.0, 1e-9);
+  EXPECT_EQ(j["moved"][0]["from_cov_m2"], nlohmann::json({0.25, 0.0, 0.36}));
+  EXPECT_EQ(j["moved"][0]["walked_near_to_m"], 0.0);
+  c.has_evidence = false;
+  WriteMapChanges(dir.File("changes.json"), c, "prev/map.json", o);
+  const nlohmann::json bare = nlohmann::json::parse(testing::ReadText(dir.File("changes.json")));
+  EXPECT_FALSE(bare["removed"][0].contains("walked_near_m"));
+  EXPECT_FALSE(bare["thresholds"].contains("near_radius_m"));
 }
 
 }  // namespace

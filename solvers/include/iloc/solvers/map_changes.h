@@ -3,7 +3,9 @@
 /// APs new, gone, and moved. Moved = the displacement is significant under
 /// both maps' covariances (Mahalanobis, chi-square 2 dof) and at least
 /// `min_move_m`: an AP re-estimated within its uncertainty, or by a few
-/// centimetres, has not moved.
+/// centimetres, has not moved. AddChangeEvidence then says per changed AP
+/// what tonight's build saw of it (issue 20: an operator judges a change by
+/// it): its readings, and how far tonight's refined walks went near it.
 
 #include <string>
 #include <vector>
@@ -11,6 +13,7 @@
 #include <Eigen/Core>
 
 #include "iloc/core/landmark_map.h"
+#include "iloc/solvers/map_builder.h"
 
 namespace iloc {
 
@@ -19,25 +22,70 @@ struct MapChangeOptions {
   /// Squared Mahalanobis distance of the displacement under the sum of the
   /// two covariances; 13.8 = 99.9 % for 2 dof.
   double min_mahalanobis2 = 13.8;
+  /// Evidence (AddChangeEvidence): tonight's refined walks count as "near"
+  /// an AP within this distance of it (m). 10 m: well inside the range a
+  /// phone hears an AP in a mall, so a walk that near and no reading is a
+  /// sign the AP is gone.
+  double near_radius_m = 10.0;
+};
+
+/// What tonight's build saw of one changed AP.
+struct ChangeEvidence {
+  /// All of tonight's readings of its BSSID in the input (every session,
+  /// also those the solve set aside or left out).
+  std::size_t readings_heard = 0;
+  /// Those in tonight's solve: tonight's map's MapAp::readings, 0 when the
+  /// AP is not in tonight's map.
+  std::size_t readings_used = 0;
+  /// Metres of tonight's refined walks within near_radius_m of its
+  /// position: the previous one for removed and moved APs, tonight's for
+  /// added ones.
+  double walked_near_m = 0;
+  /// Moved APs: the same near tonight's position.
+  double walked_near_to_m = 0;
+};
+
+/// An AP in one map only, with tonight's evidence.
+struct ChangedMapAp : MapAp {
+  ChangeEvidence evidence;
 };
 
 struct MovedAp {
   std::string id;
   Eigen::Vector2d from_m = Eigen::Vector2d::Zero(), to_m = Eigen::Vector2d::Zero();
+  /// The previous map's and tonight's position covariances (m^2).
+  Eigen::Matrix2d from_cov_m2 = Eigen::Matrix2d::Zero(), to_cov_m2 = Eigen::Matrix2d::Zero();
   double distance_m = 0, mahalanobis2 = 0;
+  ChangeEvidence evidence;  ///< moved only (kept APs have none)
 };
 
 struct MapChanges {
-  std::vector<MapAp> added;    ///< in the new map only
-  std::vector<MapAp> removed;  ///< in the previous map only
+  std::vector<ChangedMapAp> added;    ///< in the new map only
+  std::vector<ChangedMapAp> removed;  ///< in the previous map only
   std::vector<MovedAp> moved;
   /// In both and not moved: displacement and its Mahalanobis distance, for
   /// the record (sorted by id).
   std::vector<MovedAp> kept;
+  /// AddChangeEvidence filled the evidence of added, removed and moved
+  /// (WriteMapChanges writes it only then).
+  bool has_evidence = false;
 };
 
 MapChanges CompareMaps(const LandmarkMap& previous, const LandmarkMap& current,
                        const MapChangeOptions& options = {});
+
+/// Fills the evidence of every added, removed and moved AP from tonight's
+/// build: `tonight` the tracks given to BuildMap (the readings heard),
+/// `refined` its refined walks (MapBuildResult::tracks, the sessions it
+/// placed) and `current` tonight's map (the readings used).
+void AddChangeEvidence(const std::vector<Track>& tonight, const std::vector<RefinedTrack>& refined,
+                       const LandmarkMap& current, const MapChangeOptions& options,
+                       MapChanges* changes);
+
+/// The length (m) of the polyline `path` within `radius_m` of `centre`
+/// (each segment clipped to the disc).
+double LengthWithin(const std::vector<Eigen::Vector2d>& path, const Eigen::Vector2d& centre,
+                    double radius_m);
 
 /// `iloc.changes/1` (docs/map-format.md), written atomically.
 void WriteMapChanges(const std::string& path, const MapChanges& changes,
