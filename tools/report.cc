@@ -145,11 +145,19 @@ struct ChangedAp {
   std::string id;
   Vector2d from = Vector2d::Zero(), to = Vector2d::Zero();
   double distance_m = NAN, mahalanobis2 = NAN;  // moved only
+  // The covariances at `from` (the previous map's) and `to` (tonight's),
+  // when the file has them.
+  std::optional<Eigen::Matrix2d> from_cov, to_cov;
+  // Tonight's evidence, NaN when the file has none (written before it had):
+  // readings heard and used, metres walked near `from` (gone, moved) or
+  // `to` (new), and near `to` (moved).
+  double readings_tonight = NAN, readings_used = NAN, walked_near_m = NAN, walked_near_to_m = NAN;
 };
 
 struct Changes {
   std::string previous_map;
   double min_move_m = NAN, min_mahalanobis2 = NAN;
+  double near_radius_m = NAN;  // of walked_near_m, when the file has it
   std::vector<ChangedAp> aps;  // new, then gone, then moved (the file's order in each)
   std::size_t added = 0, removed = 0, moved = 0, unchanged = 0;
 };
@@ -221,7 +229,28 @@ Changes ReadChanges(const std::string& path) {
     if (t.contains("min_mahalanobis2")) {
       c.min_mahalanobis2 = number(t["min_mahalanobis2"], "thresholds.min_mahalanobis2");
     }
+    if (t.contains("near_radius_m")) c.near_radius_m = number(t["near_radius_m"], "thresholds.near_radius_m");
   }
+  // [xx, xy, yy] (m^2), as map.json's cov_m2.
+  auto cov = [&](const nlohmann::json& v, const std::string& field) {
+    if (!v.is_array() || v.size() != 3) fail(field, "not [xx, xy, yy]");
+    Eigen::Matrix2d m;
+    m << number(v[0], field + "[0]"), number(v[1], field + "[1]"), number(v[1], field + "[1]"),
+        number(v[2], field + "[2]");
+    if (m(0, 0) < 0 || m(1, 1) < 0) fail(field, "a negative variance");
+    return m;
+  };
+  // The evidence fields are optional (files written before them).
+  auto evidence = [&](const nlohmann::json& e, const std::string& f, ChangedAp* a) {
+    for (const auto& [k, to] : {std::pair<const char*, double*>{"readings_tonight", &a->readings_tonight},
+                                {"readings_used", &a->readings_used},
+                                {"walked_near_m", &a->walked_near_m},
+                                {"walked_near_to_m", &a->walked_near_to_m}}) {
+      if (!e.contains(k)) continue;
+      *to = number(e[k], f + "." + k);
+      if (*to < 0) fail(f + "." + k, "negative");
+    }
+  };
   for (const char* key : {"added", "removed", "moved"}) {
     if (!j.contains(key) || !j[key].is_array()) fail(key, "missing or not an array");
     const nlohmann::json& list = j[key];
@@ -240,12 +269,16 @@ Changes ReadChanges(const std::string& path) {
         a.to = xy(e["to_m"], f + ".to_m");
         a.distance_m = number(e["distance_m"], f + ".distance_m");
         a.mahalanobis2 = number(e["mahalanobis2"], f + ".mahalanobis2");
+        if (e.contains("from_cov_m2")) a.from_cov = cov(e["from_cov_m2"], f + ".from_cov_m2");
+        if (e.contains("to_cov_m2")) a.to_cov = cov(e["to_cov_m2"], f + ".to_cov_m2");
       } else {
         a.kind = std::string(key) == "added" ? "new" : "gone";
         if (!e.contains("x_m") || !e.contains("y_m")) fail(f, "no x_m, y_m");
         const Vector2d p(number(e["x_m"], f + ".x_m"), number(e["y_m"], f + ".y_m"));
         (a.kind == "new" ? a.to : a.from) = p;
+        if (e.contains("cov_m2")) (a.kind == "new" ? a.to_cov : a.from_cov) = cov(e["cov_m2"], f + ".cov_m2");
       }
+      evidence(e, f, &a);
       c.aps.push_back(a);
     }
   }
@@ -1281,6 +1314,29 @@ std::optional<Section> ChangesSection(const Data& d, std::vector<Figure>* figure
   const char* const kGone = "#d62728";
   const char* const kMoved = "#ff7f0e";
   const bool number = c.aps.size() <= 80;
+  std::unordered_map<std::string, const MapAp*> by_id;  // Find is a linear scan
+  for (const MapAp& ap : d.map.aps) by_id.emplace(ap.id, &ap);
+  // The 95 % ellipses under the markers: the previous map's dashed, tonight's
+  // solid (from changes.json, else tonight's from map.json). A covariance
+  // not computed (build-map's 1e4 m^2 placeholder) is not drawn.
+  auto known = [](const std::optional<Eigen::Matrix2d>& m) {
+    return m && m->allFinite() && m->diagonal().maxCoeff() < 1e4 * 0.999;
+  };
+  bool any_previous = false, any_tonight = false;
+  for (const ChangedAp& a : c.aps) {
+    const char* colour = a.kind == "new" ? kNew : a.kind == "gone" ? kGone : kMoved;
+    std::optional<Eigen::Matrix2d> tonight = a.to_cov;
+    const auto now = by_id.find(a.id);
+    if (!tonight && a.kind != "gone" && now != by_id.end()) tonight = now->second->covariance_m2;
+    if (a.kind != "new" && known(a.from_cov)) {
+      p.Ellipse(a.from, *a.from_cov, kChi2Two95, colour, "4,3");
+      any_previous = true;
+    }
+    if (a.kind != "gone" && known(tonight)) {
+      p.Ellipse(a.to, *tonight, kChi2Two95, colour);
+      any_tonight = true;
+    }
+  }
   for (std::size_t i = 0; i < c.aps.size(); ++i) {
     const ChangedAp& a = c.aps[i];
     const std::string n = std::to_string(i + 1);
@@ -1306,11 +1362,17 @@ std::optional<Section> ChangesSection(const Data& d, std::vector<Figure>* figure
   p.Legend("moved (old -> new)", kMoved, "line");
   p.Legend("unchanged (tonight's map)", "#bdbdbd", "dot");
   Figure f{"changes", "What changed", "", p.Svg()};
+  std::string ellipses;
+  if (any_previous || any_tonight) {
+    ellipses = std::string(" The 95 % ellipses: ") +
+               (any_previous ? "the previous map's dashed" : "") +
+               (any_previous && any_tonight ? ", " : "") + (any_tonight ? "tonight's solid" : "") + ".";
+  }
   f.caption = "The APs new tonight (green), gone since the previous map (red x, at their old "
               "place) and moved (orange arrow from the previous position to tonight's), over "
               "tonight's unchanged APs (grey)" +
               std::string(number && !c.aps.empty() ? "; numbers are the rows of the table below" : "") +
-              "." + PlanCaption(d) + " Hover a marker for its id.";
+              "." + ellipses + PlanCaption(d) + " Hover a marker for its id.";
   h += FigureHtml(f);
   figure->push_back(f);
   // The table.
@@ -1318,38 +1380,79 @@ std::optional<Section> ChangesSection(const Data& d, std::vector<Figure>* figure
     h += "<p>No AP is new, gone or moved.</p>\n";
     return sec;
   }
+  const bool walked = std::isfinite(c.near_radius_m);
+  const std::string within = walked ? "within " + Fmt("%g", c.near_radius_m) + " m" : "";
+  if (walked) {
+    h += "<p>" +
+         XmlEscape("Walked near: metres of tonight's refined walks " + within +
+                   " of the AP (for a moved AP near its previous / tonight's position). A gone AP "
+                   "with no reading tonight over at least " + Fmt("%g", c.near_radius_m) +
+                   " m walked that near is a strong case; with less, tonight says nothing about "
+                   "it.") +
+         "</p>\n";
+  }
   h += TableHead({"#", "change", "AP", "previous (x, y) m", "tonight (x, y) m", "moved (m)",
-                  "Mahalanobis\u00b2", "readings tonight", "sigma tonight (m)", "evidence"});
-  std::unordered_map<std::string, const MapAp*> by_id;  // Find is a linear scan
-  for (const MapAp& ap : d.map.aps) by_id.emplace(ap.id, &ap);
+                  "Mahalanobis\u00b2", "readings tonight", "walked near (m)", "sigma tonight (m)",
+                  "evidence"});
   for (std::size_t i = 0; i < c.aps.size(); ++i) {
     const ChangedAp& a = c.aps[i];
     const auto found = a.kind == "gone" ? by_id.end() : by_id.find(a.id);
     const MapAp* now = found == by_id.end() ? nullptr : found->second;
+    // Tonight's walking near it (changes.json's evidence, when it has it).
+    const bool near_known = walked && std::isfinite(a.walked_near_m);
+    const std::string near_m = near_known ? Fmt("%.0f", a.walked_near_m) : "";
     std::string evidence;
     if (a.kind == "moved") {
       evidence = "displacement " + Fmt("%.1f", std::sqrt(std::max(0.0, a.mahalanobis2))) +
                  " sigma of both covariances";
       if (released.count(a.id)) evidence += "; its prior released and solved again (released)";
+      if (near_known && std::isfinite(a.walked_near_to_m) && a.walked_near_to_m < c.near_radius_m) {
+        evidence += "; weak: only " + Fmt("%.0f", a.walked_near_to_m) + " m walked " + within +
+                    " of tonight's position";
+      }
     } else if (a.kind == "new") {
       evidence = "not in the previous map";
-    } else if (excluded.count(a.id)) {
-      evidence = "set aside tonight: " + excluded[a.id].reason;
-    } else if (dropped.count(a.id)) {
-      evidence = "left out tonight: " + dropped[a.id].reason;
     } else {
-      evidence = "no reading of it tonight";
+      std::string why;
+      if (excluded.count(a.id)) {
+        why = "set aside tonight: " + excluded[a.id].reason;
+      } else if (dropped.count(a.id)) {
+        why = "left out tonight: " + dropped[a.id].reason;
+      }
+      if (!near_known || !std::isfinite(a.readings_tonight)) {
+        evidence = why.empty() ? "no reading of it tonight" : why;
+      } else if (a.readings_tonight > 0) {
+        // Heard, and not in tonight's map: not gone.
+        evidence = "not evidence: heard " + Readings(a.readings_tonight) + " times tonight, " +
+                   near_m + " m walked " + within + (why.empty() ? "" : "; " + why);
+      } else if (a.walked_near_m >= c.near_radius_m) {
+        evidence = "gone: 0 readings over " + near_m + " m walked " + within;
+      } else {
+        evidence = "not evidence: only " + near_m + " m walked " + within + " (0 readings)";
+      }
     }
     double readings = now ? static_cast<double>(now->readings) : NAN;
     if (!now && excluded.count(a.id)) readings = excluded[a.id].readings;
     if (!now && dropped.count(a.id)) readings = dropped[a.id].readings;
     if (a.kind == "gone" && !excluded.count(a.id) && !dropped.count(a.id)) readings = 0;
+    std::string readings_cell = Readings(readings);
+    if (std::isfinite(a.readings_tonight)) {
+      // changes.json: heard in tonight's input, and how many the solve used.
+      readings_cell = Readings(a.readings_tonight);
+      if (std::isfinite(a.readings_used) && a.readings_used != a.readings_tonight) {
+        readings_cell += " (" + Readings(a.readings_used) + " used)";
+      }
+    }
+    std::string near_cell = near_known ? near_m : "-";
+    if (near_known && a.kind == "moved") {
+      near_cell += " / " + (std::isfinite(a.walked_near_to_m) ? Fmt("%.0f", a.walked_near_to_m) : "-");
+    }
     h += "<tr class=\"" + a.kind + "\">" + Td(std::to_string(i + 1)) + Td(a.kind) + Td(a.id) +
          Td(a.kind == "new" ? "-" : Xy(a.from)) + Td(a.kind == "gone" ? "-" : Xy(a.to)) +
          Td(a.kind == "moved" ? Fmt("%.2f", a.distance_m) : "-") +
-         Td(a.kind == "moved" ? Fmt("%.1f", a.mahalanobis2) : "-") + Td(Readings(readings)) +
-         Td(now ? Fmt("%.2f", std::sqrt(now->covariance_m2.trace())) : "-") + Td(evidence) +
-         "</tr>\n";
+         Td(a.kind == "moved" ? Fmt("%.1f", a.mahalanobis2) : "-") + Td(readings_cell) +
+         Td(near_cell) + Td(now ? Fmt("%.2f", std::sqrt(now->covariance_m2.trace())) : "-") +
+         Td(evidence) + "</tr>\n";
   }
   h += "</table>\n";
   return sec;

@@ -195,7 +195,7 @@ void SvgPlot::Cross(const Eigen::Vector2d& p, double h, const std::string& colou
 }
 
 void SvgPlot::Ellipse(const Eigen::Vector2d& centre, const Eigen::Matrix2d& covariance,
-                      double k2, const std::string& colour) {
+                      double k2, const std::string& colour, const std::string& dash) {
   if (!std::isfinite(Px(centre.x())) || !std::isfinite(Py(centre.y())) ||
       !covariance.allFinite()) {
     return;
@@ -206,8 +206,10 @@ void SvgPlot::Ellipse(const Eigen::Vector2d& centre, const Eigen::Matrix2d& cova
   const double deg = -e.angle_radians * 180.0 / 3.14159265358979323846;  // y points down
   body_ += "<ellipse cx=\"0\" cy=\"0\" rx=\"" + Num(std::max(0.5, e.a * sx)) + "\" ry=\"" +
            Num(std::max(0.5, e.b * sy)) + "\" transform=\"translate(" + Num(Px(centre.x())) +
-           " " + Num(Py(centre.y())) + ") rotate(" + Num(deg) + ")\" fill=\"" + colour +
-           "\" fill-opacity=\"0.12\" stroke=\"" + colour + "\" stroke-width=\"1\"/>\n";
+           " " + Num(Py(centre.y())) + ") rotate(" + Num(deg) + ")\" " +
+           (dash.empty() ? "fill=\"" + colour + "\" fill-opacity=\"0.12\""
+                         : "fill=\"none\" stroke-dasharray=\"" + dash + "\"") +
+           " stroke=\"" + colour + "\" stroke-width=\"1\"/>\n";
 }
 
 void SvgPlot::Cell(double x0, double y0, double x1, double y1, const std::string& fill,

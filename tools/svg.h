@@ -67,9 +67,10 @@ class SvgPlot {
   void Dot(const Eigen::Vector2d& p, double r_px, const std::string& fill,
            const std::string& stroke = "none", const std::string& tooltip = "");
   void Cross(const Eigen::Vector2d& p, double half_px, const std::string& colour);
-  /// The ellipse x^T C^-1 x = k2 around `centre` (data units).
+  /// The ellipse x^T C^-1 x = k2 around `centre` (data units), lightly
+  /// filled; with `dash` (an SVG dash array) a dashed outline, unfilled.
   void Ellipse(const Eigen::Vector2d& centre, const Eigen::Matrix2d& covariance, double k2,
-               const std::string& colour);
+               const std::string& colour, const std::string& dash = "");
   /// A filled rectangle between two data corners.
   void Cell(double x0, double y0, double x1, double y1, const std::string& fill,
             const std::string& tooltip = "");

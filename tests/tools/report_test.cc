@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "iloc/io/floor_plan.h"
+#include "iloc/solvers/map_changes.h"
 #include "report.h"
 #include "svg.h"
 #include "test_util.h"
@@ -212,6 +213,91 @@ TEST(Report, ChangesSectionHasTheCountsOfChangesJson) {
     EXPECT_EQ(std::find(f.begin(), f.end(), "changes"), f.end());
     EXPECT_NE(page.find("data-figure=\"floor\""), std::string::npos);
   }
+}
+
+// changes.json with tonight's evidence, written by the library and read by
+// the report (the round trip): the ellipses of a moved AP (the previous
+// map's dashed, tonight's solid), the walking near each AP in the table, and
+// the wording that tells a strong case of a gone AP (no reading over much
+// walking near it) from no evidence (little walking, or heard tonight).
+TEST(Report, ChangesWithEvidenceDrawEllipsesAndTellStrongFromWeak) {
+  testing::TempDir dir("changes_evidence");
+  const std::string out = dir.File("map");
+  WriteBuildFolder(out, {{"sessions", 1}});
+  auto ap = [](const std::string& id, double x, double y) {
+    MapAp a;
+    a.id = id;
+    a.xy_m = {x, y};
+    a.covariance_m2 = Eigen::Vector2d(0.25, 0.36).asDiagonal();
+    a.readings = 120;
+    return a;
+  };
+  LandmarkMap before, after;
+  before.aps = {ap("ap:kept", 10, 10), ap("ap:moved", 34, 30), ap("ap:kept2", 60, 40),
+                ap("ap:walked-past", 30, 22), ap("ap:far", 20, 45), ap("ap:heard", 50, 20)};
+  before.aps[1].covariance_m2 = Eigen::Vector2d(1.0, 4.0).asDiagonal();
+  after.aps = {ap("ap:kept", 10, 10), ap("ap:new", 30, 12), ap("ap:moved", 42, 30),
+               ap("ap:kept2", 60, 40)};
+  // Tonight's walk (as WriteBuildFolder's trajectory) along y = 20 from x = 5 to 65.
+  RefinedTrack walk;
+  for (int i = 0; i <= 40; ++i) walk.node_xy_m.push_back({5 + 1.5 * i, 20});
+  Track t;
+  for (int i = 0; i < 14; ++i) t.readings.push_back({i, "ap:heard", -88});
+  for (int i = 0; i < 120; ++i) t.readings.push_back({i, "ap:moved", -60});
+  MapChangeOptions o;
+  MapChanges c = CompareMaps(before, after, o);
+  AddChangeEvidence({t}, {walk}, after, o, &c);
+  WriteMapChanges(out + "/changes.json", c, "/maps/night1/map.json", o);
+  const std::string html = MakeReport(out, nullptr);
+  const std::string sec = SectionOf(html, "changes");
+  ASSERT_FALSE(sec.empty());
+  // The counts are changes.json's.
+  EXPECT_NE(sec.find(": 1 new, 3 gone, 1 moved, 2 unchanged (changes.json).</p>"), std::string::npos)
+      << sec.substr(0, 600);
+  // Walked past (2 m off the walk): 2 sqrt(100 - 4) = 19.6 m within 10 m,
+  // no reading: the strong case. 25 m off: nothing walked near, no evidence.
+  EXPECT_NE(sec.find("<td>0</td><td>20</td><td>-</td><td>gone: 0 readings over 20 m walked within 10 m</td>"),
+            std::string::npos)
+      << sec;
+  EXPECT_NE(sec.find("<td>0</td><td>0</td><td>-</td><td>not evidence: only 0 m walked within 10 m (0 readings)</td>"),
+            std::string::npos);
+  // Heard 14 times tonight, none used: not evidence that it is gone.
+  EXPECT_NE(sec.find("<td>14 (0 used)</td><td>20</td><td>-</td><td>not evidence: heard 14 times tonight, 20 m walked within 10 m</td>"),
+            std::string::npos);
+  // The moved AP: its readings tonight (120 heard, all used) and the walking
+  // near both places (10 m and more off the walk: 0 m); Mahalanobis^2 of 8 m
+  // under 1 + 0.25 m^2 along x.
+  EXPECT_NE(sec.find("<th>walked near (m)</th>"), std::string::npos);
+  EXPECT_NE(sec.find("<td>8.00</td><td>51.2</td><td>120</td><td>0 / 0</td>"), std::string::npos) << sec;
+  EXPECT_NE(sec.find("weak: only 0 m walked within 10 m of tonight&#39;s position"), std::string::npos);
+  // The ellipses: the moved AP's previous (dashed, major axis along y:
+  // sigma 2 m) and tonight's (solid), the gone APs' previous, the new AP's
+  // tonight's; unchanged APs have none in this figure.
+  const std::string fig = FigureOf(html, "changes");
+  EXPECT_EQ(Occurrences(fig, "<ellipse"), 6u);  // moved x2, 3 gone, 1 new
+  EXPECT_EQ(Occurrences(fig, "stroke-dasharray=\"4,3\" stroke=\"#ff7f0e\""), 1u);
+  EXPECT_EQ(Occurrences(fig, "fill=\"#ff7f0e\" fill-opacity=\"0.12\""), 1u);
+  EXPECT_EQ(Occurrences(fig, "stroke-dasharray=\"4,3\" stroke=\"#d62728\""), 3u);
+  EXPECT_EQ(Occurrences(fig, "fill=\"#2ca02c\" fill-opacity=\"0.12\""), 1u);
+  EXPECT_NE(fig.find("the previous map&#39;s dashed, tonight&#39;s solid"), std::string::npos);
+  // An older changes.json (Changes(): no covariances, no evidence): the same
+  // table without the walking ("-"), tonight's ellipses from map.json only.
+  testing::WriteText(out + "/changes.json", Changes().dump(1));
+  const std::string old_html = MakeReport(out, nullptr);
+  const std::string old_sec = SectionOf(old_html, "changes");
+  EXPECT_NE(old_sec.find("<td>8.00</td><td>96.5</td><td>120</td><td>-</td>"), std::string::npos) << old_sec;
+  EXPECT_NE(old_sec.find("no reading of it tonight"), std::string::npos);
+  EXPECT_EQ(old_sec.find("walked within"), std::string::npos);
+  const std::string old_fig = FigureOf(old_html, "changes");
+  EXPECT_EQ(Occurrences(old_fig, "stroke-dasharray=\"4,3\""), 0u);
+  EXPECT_EQ(Occurrences(old_fig, "<ellipse"), 2u);  // the new and moved APs in map.json
+  // A damaged evidence field is said, as any other.
+  nlohmann::json bad = nlohmann::json::parse(testing::ReadText(dir.File("map/changes.json")));
+  bad["moved"][0]["walked_near_m"] = "far";
+  bad["moved"][0]["to_cov_m2"] = {1, 2};
+  testing::WriteText(out + "/changes.json", bad.dump());
+  EXPECT_NE(SectionOf(MakeReport(out, nullptr), "changes").find("changes.json could not be read (field"),
+            std::string::npos);
 }
 
 // Everything build-map set aside, with its reason: sessions (a trajectory
