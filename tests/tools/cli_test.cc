@@ -1446,6 +1446,20 @@ TEST(Cli, NightlyRunsReportMovedAndRemovedApsAndLockTheirFolder) {
   EXPECT_EQ(removed, truly_removed);
   EXPECT_TRUE(changes["added"].empty());
   EXPECT_EQ(changes["unchanged"].get<std::size_t>(), n - 6);
+  // The evidence build-map writes: a removed AP not heard tonight where
+  // tonight walked near it; a moved one heard, all its readings used.
+  EXPECT_EQ(changes["thresholds"]["near_radius_m"], 10.0);
+  for (const auto& m : changes["removed"]) {
+    EXPECT_EQ(m["readings_tonight"], 0) << m;
+    EXPECT_GT(m["walked_near_m"].get<double>(), 10.0) << m;
+    EXPECT_EQ(m["cov_m2"].size(), 3u);
+  }
+  for (const auto& m : changes["moved"]) {
+    EXPECT_GT(m["readings_tonight"].get<int>(), 20) << m;
+    EXPECT_EQ(m["readings_used"], m["readings_tonight"]) << m;
+    EXPECT_GT(m["walked_near_to_m"].get<double>(), 0.0) << m;
+    EXPECT_EQ(m["from_cov_m2"].size(), 3u);
+  }
   // Rerun on the same inputs: the same map, byte for byte.
   r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map1b") +
                " --json --quiet",
