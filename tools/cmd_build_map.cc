@@ -177,6 +177,28 @@ MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza) {
   return o;
 }
 
+// The one ILC floor plan (geojson_map.json and floor_info.json) in an input
+// folder or the folder above an input (a floor folder holds its plan beside
+// path_data_files/); empty when there is none or more than one.
+std::string FloorPlanBesideInputs(const std::vector<std::string>& inputs) {
+  namespace fs = std::filesystem;
+  std::set<std::string> found;
+  for (const std::string& in : inputs) {
+    std::error_code ec;
+    const fs::path p = fs::absolute(in, ec).lexically_normal();
+    if (ec) continue;
+    const fs::path dir = fs::is_directory(p, ec) ? p : p.parent_path();
+    for (const fs::path& d : {dir, dir.parent_path()}) {
+      if (fs::is_regular_file(d / "geojson_map.json", ec) &&
+          fs::is_regular_file(d / "floor_info.json", ec)) {
+        const fs::path c = fs::canonical(d, ec);
+        if (!ec) found.insert(c.string());
+      }
+    }
+  }
+  return found.size() == 1 ? *found.begin() : std::string();
+}
+
 // Scores the result against the truth and the marks not used as anchors.
 void Score(const Inputs& in, const MapBuildResult& r, nlohmann::json* out) {
   std::map<std::string, const Track*> tracks;
@@ -565,6 +587,12 @@ int RunBuild(const Args& args, bool refine) {
     if (args.Has("floor-plan")) {
       // Read above, so it exists: canonical resolves links and "..".
       out["floor_plan"] = std::filesystem::canonical(args.Get("floor-plan")).string();
+    } else if (!plaza) {
+      // Not given, but one lies beside the inputs (an ILC floor folder
+      // holds its plan beside path_data_files/): the report draws it; the
+      // solve did not use it.
+      const std::string beside = FloorPlanBesideInputs(args.GetAll("input"));
+      if (!beside.empty()) out["floor_plan_beside_inputs"] = beside;
     }
     std::function<void(const std::string&)> write_changes;
     MapChangeOptions co;

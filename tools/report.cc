@@ -304,6 +304,15 @@ void LoadPlan(const ReportOptions& o, Data* d) {
       return;
     }
   }
+  if (dir.empty() && d->summary.contains("floor_plan_beside_inputs") &&
+      d->summary["floor_plan_beside_inputs"].is_string()) {
+    dir = d->summary["floor_plan_beside_inputs"].get<std::string>();
+    from = "summary.json floor_plan_beside_inputs";
+    if (!dir.empty()) {
+      d->notes.push_back("The floor plan drawn under the figures was found beside the inputs (" +
+                         dir + "); the solve did not use it (build-map --floor-plan would).");
+    }
+  }
   if (dir.empty()) return;
   d->plan_dir = dir;
   try {

@@ -949,6 +949,46 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
   }
 }
 
+// A floor plan beside the inputs (an ILC floor folder holds geojson_map.json
+// and floor_info.json beside path_data_files/) is recorded for the report,
+// which draws it and says the solve did not use it; none beside them, or
+// one given with --floor-plan, records no floor_plan_beside_inputs.
+TEST(Cli, BuildMapFindsAFloorPlanBesideItsInputsForTheReport) {
+  testing::TempDir dir("plan_beside");
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  std::filesystem::create_directories(dir.File("floor/sessions"));
+  for (const char* name : {"corridor-walker-1.session.jsonl", "corridor-walker-2.session.jsonl"}) {
+    std::filesystem::copy_file(data + "/" + name, dir.File(std::string("floor/sessions/") + name));
+  }
+  auto build = [&](const std::string& out) {
+    const Result r = Iloc("build-map --input " + dir.File("floor/sessions") + " --out " +
+                              dir.File(out) + " --quiet --refine-weight off",
+                          dir);
+    EXPECT_EQ(r.code, 0) << r.err;
+    return nlohmann::json::parse(testing::ReadText(dir.File(out + "/summary.json")));
+  };
+  const nlohmann::json none = build("m0");
+  EXPECT_FALSE(none.contains("floor_plan_beside_inputs"));
+  EXPECT_EQ(testing::ReadText(dir.File("m0/report.html")).find("class=\"plan-"), std::string::npos);
+  testing::WriteText(dir.File("floor/geojson_map.json"),
+                     "{\"type\":\"FeatureCollection\",\"features\":[{\"type\":\"Feature\","
+                     "\"geometry\":{\"type\":\"Polygon\",\"coordinates\":[[[-70,-10],[20,-10],"
+                     "[20,40],[-70,40],[-70,-10]]]},\"properties\":{}},{\"type\":\"Feature\","
+                     "\"geometry\":{\"type\":\"Polygon\",\"coordinates\":[[[-40,0],[-30,0],"
+                     "[-30,10],[-40,10],[-40,0]]]},\"properties\":{\"name\":\"shop\"}}]}");
+  testing::WriteText(dir.File("floor/floor_info.json"), "{\"map_info\": {\"width\": 90, \"height\": 50}}");
+  const nlohmann::json found = build("m1");
+  ASSERT_TRUE(found.contains("floor_plan_beside_inputs")) << found.dump();
+  EXPECT_EQ(found["floor_plan_beside_inputs"],
+            std::filesystem::canonical(dir.File("floor")).string());
+  EXPECT_FALSE(found.contains("floor_plan"));  // not used in the solve
+  const std::string html = testing::ReadText(dir.File("m1/report.html"));
+  EXPECT_NE(html.find("class=\"plan-"), std::string::npos);
+  EXPECT_NE(html.find("was found beside the inputs"), std::string::npos);
+  // The same map with or without the plan beside: the solve did not use it.
+  EXPECT_EQ(testing::ReadText(dir.File("m0/map.json")), testing::ReadText(dir.File("m1/map.json")));
+}
+
 // build-map's report: every figure, the same page from `iloc report`, and
 // a clear error for a damaged output folder.
 TEST(Cli, BuildMapWritesAReportAndIlocReportRemakesIt) {
