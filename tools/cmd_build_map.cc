@@ -189,8 +189,7 @@ std::string FloorPlanBesideInputs(const std::vector<std::string>& inputs) {
     if (ec) continue;
     const fs::path dir = fs::is_directory(p, ec) ? p : p.parent_path();
     for (const fs::path& d : {dir, dir.parent_path()}) {
-      if (fs::is_regular_file(d / "geojson_map.json", ec) &&
-          fs::is_regular_file(d / "floor_info.json", ec)) {
+      if (IsIlcFloorPlanDir(d)) {
         const fs::path c = fs::canonical(d, ec);
         if (!ec) found.insert(c.string());
       }

@@ -119,8 +119,7 @@ int RunPlan(const Args& args) {
                  n != "." && n != "..";
         };
         if (!names[key].second.empty() && plain(names[key].second) && plain(names[key].first) &&
-            std::filesystem::exists(dir / "geojson_map.json") &&
-            std::filesystem::exists(dir / "floor_info.json")) {
+            IsIlcFloorPlanDir(dir)) {
           argv.push_back("--floor-plan");
           argv.push_back(dir.lexically_normal().string());
           break;

@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 #include <functional>
 #include <memory>
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -48,6 +49,9 @@ Stats Summarise(std::vector<double> values);
 /// Checks, before any work, that `path` can be written: its folder exists
 /// and it is not itself a folder. @throws UsageError naming it.
 void CheckOutputFile(const std::string& path);
+/// Whether DIR holds an ILC floor plan (geojson_map.json and
+/// floor_info.json, regular files); false when it cannot be looked at.
+bool IsIlcFloorPlanDir(const std::filesystem::path& dir);
 
 /// --floor-plan DIR (an ILC floor folder) rasterised at cell_m.
 /// @throws UsageError naming the flag for a plan with nothing walkable;

@@ -101,6 +101,12 @@ std::unique_ptr<WalkableGrid> LoadFloorPlan(const std::string& dir, double cell_
   }
 }
 
+bool IsIlcFloorPlanDir(const std::filesystem::path& dir) {
+  std::error_code ec;
+  return std::filesystem::is_regular_file(dir / "geojson_map.json", ec) &&
+         std::filesystem::is_regular_file(dir / "floor_info.json", ec);
+}
+
 void CheckOutputFile(const std::string& path) {
   namespace fs = std::filesystem;
   std::error_code ec;
