@@ -198,6 +198,30 @@ std::string FloorPlanBesideInputs(const std::vector<std::string>& inputs) {
   return found.size() == 1 ? *found.begin() : std::string();
 }
 
+// The one simulator truth (truth.json, iloc.truth/1, as iloc simulate writes
+// it beside its sessions) in an input folder; empty when there is none, more
+// than one, or it does not read as a truth file.
+std::string TruthBesideInputs(const std::vector<std::string>& inputs) {
+  namespace fs = std::filesystem;
+  std::set<std::string> found;
+  for (const std::string& in : inputs) {
+    std::error_code ec;
+    const fs::path p = fs::absolute(in, ec).lexically_normal();
+    if (ec) continue;
+    const fs::path file = (fs::is_directory(p, ec) ? p : p.parent_path()) / "truth.json";
+    if (!fs::is_regular_file(file, ec)) continue;
+    const fs::path c = fs::canonical(file, ec);
+    if (!ec) found.insert(c.string());
+  }
+  if (found.size() != 1) return std::string();
+  try {
+    ReadGroundTruth(*found.begin());
+  } catch (const std::exception&) {
+    return std::string();
+  }
+  return *found.begin();
+}
+
 // Scores the result against the truth and the marks not used as anchors.
 void Score(const Inputs& in, const MapBuildResult& r, nlohmann::json* out) {
   std::map<std::string, const Track*> tracks;
@@ -592,6 +616,13 @@ int RunBuild(const Args& args, bool refine) {
       // solve did not use it.
       const std::string beside = FloorPlanBesideInputs(args.GetAll("input"));
       if (!beside.empty()) out["floor_plan_beside_inputs"] = beside;
+    }
+    // The report draws the simulator's walls and true APs from it.
+    if (args.Has("truth")) {
+      out["truth"] = std::filesystem::canonical(args.Get("truth")).string();
+    } else if (!plaza) {
+      const std::string beside = TruthBesideInputs(args.GetAll("input"));
+      if (!beside.empty()) out["truth_beside_inputs"] = beside;
     }
     std::function<void(const std::string&)> write_changes;
     MapChangeOptions co;

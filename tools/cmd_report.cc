@@ -172,7 +172,7 @@ Command MakeReportCommand() {
   c.flags = {{"map", "DIR", "build-map output folder (or --plan-root)"},
              {"plan-root", "DIR", "the index of a night: iloc plan's --out-root (or --map)"},
              {"out", "FILE", "the HTML file to write", "", true},
-             {"truth", "FILE", "iloc.truth/1 (simulator): walls, true APs and errors"},
+             {"truth", "FILE", "iloc.truth/1 (simulator): walls, true APs and errors (default: the one summary.json names)"},
              {"max-sessions", "N", "trajectory panels and error lines shown", "12"},
              {"max-aps", "N", "radio-map heat maps shown (the most-read APs)", "12"},
              {"max-cells", "N", "fingerprint cells in the similarity matrix", "150"},

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <optional>
 #include <set>
 #include <sstream>
@@ -16,6 +17,7 @@
 #include "iloc/core/errors.h"
 #include "iloc/io/atomic_file.h"
 #include "iloc/io/floor_plan.h"
+#include "iloc/io/ground_truth_io.h"
 #include "iloc/io/map_io.h"
 #include "iloc/io/radio_map_io.h"
 #include "iloc/radio/path_loss.h"
@@ -188,6 +190,9 @@ struct Data {
   std::vector<std::map<std::string, Vector2d>> conv_xy;
   std::optional<RadioDataset> radio;
   const GroundTruth* truth = nullptr;
+  // The truth summary.json names (build-map --truth, or a truth.json found
+  // beside the inputs) when the caller gave none; `truth` points into it.
+  std::shared_ptr<const GroundTruth> named_truth;
   std::map<std::string, Vector2d> true_aps;
 };
 
@@ -343,6 +348,33 @@ void LoadPlan(const ReportOptions& o, Data* d) {
   add(d->plan->obstacles, false);
 }
 
+// Without a truth from the caller, the simulator truth summary.json names:
+// `truth` (build-map --truth) or `truth_beside_inputs` (a truth.json in an
+// input folder, not used by the solve: said in d->notes). One that cannot
+// be read is a note, not an error.
+void LoadNamedTruth(Data* d) {
+  if (d->truth != nullptr) return;
+  for (const char* key : {"truth", "truth_beside_inputs"}) {
+    if (!d->summary.contains(key) || !d->summary[key].is_string()) continue;
+    const std::string path = d->summary[key].get<std::string>();
+    if (path.empty()) continue;
+    try {
+      d->named_truth = std::make_shared<const GroundTruth>(ReadGroundTruth(path));
+    } catch (const std::exception& e) {
+      d->notes.push_back("The simulator truth " + path + " (summary.json " + key +
+                         ") could not be read (" + e.what() + "); the figures are drawn without it.");
+      return;
+    }
+    d->truth = d->named_truth.get();
+    if (std::string(key) == "truth_beside_inputs") {
+      d->notes.push_back("The walls and true AP positions drawn come from the simulator truth found "
+                         "beside the inputs (" + path + "); the solve did not use it (build-map "
+                         "--truth would score against it).");
+    }
+    return;
+  }
+}
+
 // What build-map wrote into `dir`; `floor_only`: only what the floor figure
 // draws (map.json, summary.json, trajectories/, the floor plan).
 Data Load(const std::string& dir, const GroundTruth* truth, const ReportOptions& options,
@@ -361,6 +393,7 @@ Data Load(const std::string& dir, const GroundTruth* truth, const ReportOptions&
       d.notes.push_back(d.summary_note);
     }
   }
+  LoadNamedTruth(&d);
   if (fs::is_directory(dir + "/trajectories")) {
     std::vector<fs::path> files;
     for (const auto& e : fs::directory_iterator(dir + "/trajectories")) {
@@ -437,8 +470,8 @@ Data Load(const std::string& dir, const GroundTruth* truth, const ReportOptions&
   if (!floor_only && d.map.kind == MeasurementKind::kRssi && fs::exists(dir + "/radio_map.json")) {
     d.radio = ReadRadioMapFile(dir + "/radio_map.json");
   }
-  if (truth != nullptr) {
-    for (const TrueAp& ap : truth->aps) d.true_aps[ap.bssid] = {ap.x_m, ap.y_m};
+  if (d.truth != nullptr) {
+    for (const TrueAp& ap : d.truth->aps) d.true_aps[ap.bssid] = {ap.x_m, ap.y_m};
   }
   // Sessions set aside or unplaced: a trajectory of one (if there) is drawn
   // in grey, not as the map's.

@@ -989,6 +989,64 @@ TEST(Cli, BuildMapFindsAFloorPlanBesideItsInputsForTheReport) {
   EXPECT_EQ(testing::ReadText(dir.File("m0/map.json")), testing::ReadText(dir.File("m1/map.json")));
 }
 
+// The simulator's truth.json beside the sessions (iloc simulate writes it
+// there) is recorded for the report, which draws the walls and true APs from
+// it and says the solve did not use it; --truth is recorded as `truth`; a
+// truth.json that is not a truth file is not recorded.
+TEST(Cli, BuildMapFindsTheSimulatorTruthBesideItsInputsForTheReport) {
+  testing::TempDir dir("truth_beside");
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  std::filesystem::create_directories(dir.File("sim"));
+  for (const char* name : {"corridor-walker-1.session.jsonl", "corridor-walker-2.session.jsonl"}) {
+    std::filesystem::copy_file(data + "/" + name, dir.File(std::string("sim/") + name));
+  }
+  auto build = [&](const std::string& out, const std::string& extra = "") {
+    const Result r = Iloc("build-map --input " + dir.File("sim") + " --out " + dir.File(out) +
+                              " --quiet --refine-weight off" + extra,
+                          dir);
+    EXPECT_EQ(r.code, 0) << r.err;
+    return nlohmann::json::parse(testing::ReadText(dir.File(out + "/summary.json")));
+  };
+  const std::string walls = "walls in light grey";
+  const nlohmann::json none = build("m0");
+  EXPECT_FALSE(none.contains("truth_beside_inputs"));
+  EXPECT_FALSE(none.contains("truth"));
+  EXPECT_EQ(testing::ReadText(dir.File("m0/report.html")).find(walls), std::string::npos);
+  // Not a truth file: not recorded, the report as without it.
+  testing::WriteText(dir.File("sim/truth.json"), "{\"format\": \"something else\"}");
+  EXPECT_FALSE(build("m1").contains("truth_beside_inputs"));
+  std::filesystem::copy_file(data + "/truth.json", dir.File("sim/truth.json"),
+                             std::filesystem::copy_options::overwrite_existing);
+  const nlohmann::json found = build("m2");
+  ASSERT_TRUE(found.contains("truth_beside_inputs")) << found.dump();
+  EXPECT_EQ(found["truth_beside_inputs"],
+            std::filesystem::canonical(dir.File("sim/truth.json")).string());
+  EXPECT_FALSE(found.contains("truth"));
+  const std::string html = testing::ReadText(dir.File("m2/report.html"));
+  EXPECT_NE(html.find(walls), std::string::npos);
+  EXPECT_NE(html.find("simulator truth found beside the inputs"), std::string::npos);
+  // The solve did not use it: the same map.
+  EXPECT_EQ(testing::ReadText(dir.File("m0/map.json")), testing::ReadText(dir.File("m2/map.json")));
+  // iloc report remakes the page from summary.json alone.
+  Result r = Iloc("report --map " + dir.File("m2") + " --out " + dir.File("again.html"), dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(testing::ReadText(dir.File("again.html")), html);
+  // Given with --truth: recorded as truth, no note.
+  const nlohmann::json given = build("m3", " --truth " + dir.File("sim/truth.json"));
+  EXPECT_EQ(given["truth"], std::filesystem::canonical(dir.File("sim/truth.json")).string());
+  EXPECT_FALSE(given.contains("truth_beside_inputs"));
+  const std::string html3 = testing::ReadText(dir.File("m3/report.html"));
+  EXPECT_NE(html3.find(walls), std::string::npos);
+  EXPECT_EQ(html3.find("found beside the inputs"), std::string::npos);
+  // Moved away: a note, the page still written, no walls.
+  std::filesystem::remove(dir.File("sim/truth.json"));
+  r = Iloc("report --map " + dir.File("m2") + " --out " + dir.File("gone.html"), dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::string gone = testing::ReadText(dir.File("gone.html"));
+  EXPECT_NE(gone.find("could not be read"), std::string::npos);
+  EXPECT_EQ(gone.find(walls), std::string::npos);
+}
+
 // build-map's report: every figure, the same page from `iloc report`, and
 // a clear error for a damaged output folder.
 TEST(Cli, BuildMapWritesAReportAndIlocReportRemakesIt) {
@@ -1033,8 +1091,16 @@ TEST(Cli, BuildMapWritesAReportAndIlocReportRemakesIt) {
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_EQ(nlohmann::json::parse(r.out)["figures"].size(), all.size());
   EXPECT_EQ(testing::ReadText(dir.File("again.html")), html);
-  // Without the truth, and every mark an anchor, there is no error to show.
-  r = Iloc("build-map --input " + data + " --out " + dir.File("map2") + " --quiet", dir);
+  // Without the truth, and every mark an anchor, there is no error to show
+  // (the sessions copied away from the truth.json beside them).
+  std::filesystem::create_directories(dir.File("no_truth"));
+  for (const auto& e : std::filesystem::directory_iterator(data)) {
+    if (e.path().filename() != "truth.json") {
+      std::filesystem::copy_file(e.path(), dir.File("no_truth/" + e.path().filename().string()));
+    }
+  }
+  r = Iloc("build-map --input " + dir.File("no_truth") + " --out " + dir.File("map2") + " --quiet",
+           dir);
   ASSERT_EQ(r.code, 0) << r.err;
   const std::vector<std::string> rest = {"floor",      "trajectories", "path-loss", "radio-map",
                                          "similarity", "knn-error",    "convergence"};
