@@ -556,7 +556,7 @@ const char* const kSetAside = "#9a9a9a";
 // each a <path class="plan-area"> or <path class="plan-shop">. Over a heat
 // map (`outline_only`), only their outlines, in white. Polygons outside the
 // plot's extent are left out.
-void DrawPlan(const Data& d, SvgPlot* p, bool outline_only = false) {
+void DrawIlcPlan(const Data& d, SvgPlot* p, bool outline_only) {
   if (!d.plan) return;
   const Span& xs = p->x_span();
   const Span& ys = p->y_span();
@@ -581,6 +581,13 @@ void DrawPlan(const Data& d, SvgPlot* p, bool outline_only = false) {
     }
     p->Polygons(shown, st);
   }
+}
+
+// What a figure in map coordinates draws under its data: the ILC plan
+// (DrawIlcPlan) and a simulated venue's walls (from the truth).
+void DrawPlan(const Data& d, SvgPlot* p, bool outline_only = false) {
+  DrawIlcPlan(d, p, outline_only);
+  DrawWalls(d, p);
 }
 
 // The caption's words for the plan, or "".
@@ -628,7 +635,6 @@ Figure FloorFigure(const Data& d) {
   FloorSpan(d, &x, &y);
   SvgPlot p(x, y, Opts(900, 620, "", "x (m)", "y (m)", true));
   DrawPlan(d, &p);
-  DrawWalls(d, &p);
   bool any_aside = false;
   // Over a plan's fills the walks need more contrast.
   const std::string walk_colour = d.plan ? "#e6550d" : "#f4a582";
@@ -715,7 +721,6 @@ Figure TrajectoriesFigure(const Data& d, const ReportOptions& o) {
     WalkSpan(d, w, 20.0, &x, &y);
     SvgPlot p(x, y, Opts(430, 330, w.excluded ? w.id + " (set aside)" : w.id, "x (m)", "y (m)", true));
     DrawPlan(d, &p);
-    DrawWalls(d, &p);
     if (!w.truth.empty()) {
       p.Polyline(Thin(w.truth, 1200), kTruth, 1.0);
       any_truth = true;
@@ -997,7 +1002,6 @@ std::optional<Figure> RadioMapFigure(const Data& d, const ReportOptions& o) {
       }
     }
     DrawPlan(d, &p, true);
-    DrawWalls(d, &p);
     // The measured cells along the walks, in the same colours.
     if (d.radio) {
       std::size_t col = d.radio->ap_ids.size();
@@ -1147,7 +1151,6 @@ std::optional<Figure> KnnErrorFigure(const Data& d) {
   opts.colour_bar = true;
   SvgPlot p(x, y, opts);
   DrawPlan(d, &p);
-  DrawWalls(d, &p);
   for (std::size_t i = 0; i < where.size(); ++i) {
     p.Dot(where[i], 3.2, Viridis(err[i] / std::max(p95, 1e-9)), "none",
           Fmt("%.2f m", err[i]));

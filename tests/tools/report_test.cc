@@ -215,6 +215,27 @@ TEST(Report, ChangesSectionHasTheCountsOfChangesJson) {
   }
 }
 
+// A simulated venue's walls (from its truth) lie under every figure in map
+// coordinates, the changes figure among them; without the truth, none.
+// Before: the changes figure drew no walls.
+TEST(Report, SimulatedWallsAreDrawnUnderTheChangesFigureToo) {
+  testing::TempDir dir("walls");
+  const std::string out = dir.File("map");
+  WriteBuildFolder(out, {{"sessions", 1}});
+  testing::WriteText(out + "/changes.json", Changes().dump(1));
+  GroundTruth truth;
+  truth.building.max_x_m = 70;
+  truth.building.max_y_m = 50;
+  truth.building.walls = {{0, 0, 70, 0, 3}, {0, 25, 50, 25, 3}, {70, 0, 70, 50, 3}};
+  const std::string wall = "stroke=\"#cccccc\" stroke-width=\"1.5\"";
+  const std::string with = MakeReport(out, &truth, {});
+  const std::string without = MakeReport(out, nullptr, {});
+  for (const std::string id : {"floor", "changes", "trajectories"}) {
+    EXPECT_EQ(Occurrences(FigureOf(with, id), wall), 3u) << id;
+    EXPECT_EQ(Occurrences(FigureOf(without, id), wall), 0u) << id;
+  }
+}
+
 // changes.json with tonight's evidence, written by the library and read by
 // the report (the round trip): the ellipses of a moved AP (the previous
 // map's dashed, tonight's solid), the walking near each AP in the table, and
