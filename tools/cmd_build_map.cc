@@ -640,7 +640,9 @@ int RunBuild(const Args& args, bool refine) {
       out["changes"] = {{"added", changes.added.size()},
                         {"removed", changes.removed.size()},
                         {"moved", changes.moved.size()},
-                        {"unchanged", changes.kept.size()}};
+                        {"unchanged", changes.kept.size()},
+                        {"removed_confirmed", CountConfirmed(changes.removed)},
+                        {"moved_confirmed", CountConfirmed(changes.moved)}};
     }
     // summary.json without the timings: every file in DIR is a function of
     // the inputs, so a rerun writes the same folder.

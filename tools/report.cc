@@ -154,6 +154,9 @@ struct ChangedAp {
   // readings heard and used, metres walked near `from` (gone, moved) or
   // `to` (new), and near `to` (moved).
   double readings_tonight = NAN, readings_used = NAN, walked_near_m = NAN, walked_near_to_m = NAN;
+  // Gone and moved: changes.json's verdict ("confirmed" / "unconfirmed")
+  // and its reason; empty in files written before them.
+  std::string verdict, reason;
 };
 
 struct Changes {
@@ -162,6 +165,8 @@ struct Changes {
   double near_radius_m = NAN;  // of walked_near_m, when the file has it
   std::vector<ChangedAp> aps;  // new, then gone, then moved (the file's order in each)
   std::size_t added = 0, removed = 0, moved = 0, unchanged = 0;
+  // changes.json's "confirmed" counts, when it has them.
+  std::optional<std::size_t> removed_confirmed, moved_confirmed;
 };
 
 // A polygon of the floor plan with its bounding box (to skip the ones a
@@ -255,6 +260,15 @@ Changes ReadChanges(const std::string& path) {
       *to = number(e[k], f + "." + k);
       if (*to < 0) fail(f + "." + k, "negative");
     }
+    for (const auto& [k, to] : {std::pair<const char*, std::string*>{"verdict", &a->verdict},
+                                {"reason", &a->reason}}) {
+      if (!e.contains(k)) continue;
+      if (!e[k].is_string()) fail(f + "." + k, "not a string");
+      *to = e[k].get<std::string>();
+    }
+    if (!a->verdict.empty() && a->verdict != "confirmed" && a->verdict != "unconfirmed") {
+      fail(f + ".verdict", "not confirmed or unconfirmed");
+    }
   };
   for (const char* key : {"added", "removed", "moved"}) {
     if (!j.contains(key) || !j[key].is_array()) fail(key, "missing or not an array");
@@ -292,6 +306,16 @@ Changes ReadChanges(const std::string& path) {
   c.moved = j["moved"].size();
   if (!j.contains("unchanged") || !j["unchanged"].is_number_unsigned()) fail("unchanged", "not a count");
   c.unchanged = j["unchanged"].get<std::size_t>();
+  if (j.contains("confirmed")) {
+    const nlohmann::json& k = j["confirmed"];
+    for (const auto& [key, to] : {std::pair<const char*, std::optional<std::size_t>*>{"removed", &c.removed_confirmed},
+                                  {"moved", &c.moved_confirmed}}) {
+      if (!k.is_object() || !k.contains(key) || !k[key].is_number_unsigned()) {
+        fail(std::string("confirmed.") + key, "not a count");
+      }
+      *to = k[key].get<std::size_t>();
+    }
+  }
   return c;
 }
 
@@ -1317,9 +1341,19 @@ std::optional<Section> ChangesSection(const Data& d, std::vector<Figure>* figure
   const Changes& c = *d.changes;
   h += "<p class=\"lead\">Since the previous map" +
        (c.previous_map.empty() ? std::string() : " (" + XmlEscape(c.previous_map) + ")") + ": " +
-       std::to_string(c.added) + " new, " + std::to_string(c.removed) + " gone, " +
-       std::to_string(c.moved) + " moved, " + std::to_string(c.unchanged) +
-       " unchanged (changes.json).</p>\n";
+       std::to_string(c.added) + " new, " + std::to_string(c.removed) + " gone" +
+       (c.removed_confirmed ? " (" + std::to_string(*c.removed_confirmed) + " confirmed)" : "") +
+       ", " + std::to_string(c.moved) + " moved" +
+       (c.moved_confirmed ? " (" + std::to_string(*c.moved_confirmed) + " confirmed)" : "") + ", " +
+       std::to_string(c.unchanged) + " unchanged (changes.json).</p>\n";
+  if (c.removed_confirmed || c.moved_confirmed) {
+    h += "<p>" +
+         XmlEscape("Confirmed by tonight's evidence: a gone AP not heard over enough walking near "
+                   "it; a moved AP whose readings tonight alone place it at tonight's position "
+                   "rather than the previous one. The others are listed as unconfirmed, with why: "
+                   "check those only when convenient.") +
+         "</p>\n";
+  }
   std::string rule = "An AP moved when its displacement is at least ";
   rule += std::isfinite(c.min_move_m) ? Fmt("%g", c.min_move_m) + " m" : "the threshold";
   rule += " and significant under both maps' covariances (squared Mahalanobis distance at least ";
@@ -1438,7 +1472,7 @@ std::optional<Section> ChangesSection(const Data& d, std::vector<Figure>* figure
   }
   h += TableHead({"#", "change", "AP", "previous (x, y) m", "tonight (x, y) m", "moved (m)",
                   "Mahalanobis\u00b2", "readings tonight", "walked near (m)", "sigma tonight (m)",
-                  "evidence"});
+                  "verdict", "evidence"});
   for (std::size_t i = 0; i < c.aps.size(); ++i) {
     const ChangedAp& a = c.aps[i];
     const auto found = a.kind == "gone" ? by_id.end() : by_id.find(a.id);
@@ -1455,6 +1489,7 @@ std::optional<Section> ChangesSection(const Data& d, std::vector<Figure>* figure
         evidence += "; weak: only " + Fmt("%.0f", a.walked_near_to_m) + " m walked " + within +
                     " of tonight's position";
       }
+      if (!a.reason.empty()) evidence += "; " + a.reason;
     } else if (a.kind == "new") {
       evidence = "not in the previous map";
     } else {
@@ -1464,7 +1499,9 @@ std::optional<Section> ChangesSection(const Data& d, std::vector<Figure>* figure
       } else if (dropped.count(a.id)) {
         why = "left out tonight: " + dropped[a.id].reason;
       }
-      if (!near_known || !std::isfinite(a.readings_tonight)) {
+      if (!a.reason.empty()) {
+        evidence = a.reason + (why.empty() ? "" : "; " + why);
+      } else if (!near_known || !std::isfinite(a.readings_tonight)) {
         evidence = why.empty() ? "no reading of it tonight" : why;
       } else if (a.readings_tonight > 0) {
         // Heard, and not in tonight's map: not gone.
@@ -1497,7 +1534,7 @@ std::optional<Section> ChangesSection(const Data& d, std::vector<Figure>* figure
          Td(a.kind == "moved" ? Fmt("%.2f", a.distance_m) : "-") +
          Td(a.kind == "moved" ? Fmt("%.1f", a.mahalanobis2) : "-") + Td(readings_cell) +
          Td(near_cell) + Td(now ? Fmt("%.2f", std::sqrt(now->covariance_m2.trace())) : "-") +
-         Td(evidence) + "</tr>\n";
+         Td(a.verdict.empty() ? "-" : a.verdict) + Td(evidence) + "</tr>\n";
   }
   h += "</table>\n";
   return sec;

@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <map>
 
+#include <Eigen/Geometry>
 #include <Eigen/LU>
 #include <nlohmann/json.hpp>
 
@@ -57,6 +59,114 @@ double LengthWithin(const std::vector<Eigen::Vector2d>& path, const Eigen::Vecto
   return length;
 }
 
+namespace {
+
+// One of tonight's readings of an AP where tonight's refined walk puts it.
+struct PlacedReading {
+  Eigen::Vector2d xy_m;
+  double rssi_dbm = 0;
+  std::size_t block = 0;  // (session, confirm_block_s window) as one index
+};
+
+// The readings-alone test of a moved AP (MapChangeOptions::confirm_*).
+void TestMove(const std::vector<PlacedReading>& readings, double gamma, const MapChangeOptions& o,
+              MovedAp* m) {
+  ChangeEvidence& e = m->evidence;
+  // A profiled at a position: the mean of rssi + 10 gamma log10 d.
+  auto residuals = [&](const Eigen::Vector2d& at, std::vector<double>* r) {
+    r->clear();
+    double a = 0;
+    for (const PlacedReading& x : readings) {
+      const double d = std::max((x.xy_m - at).norm(), 1.0);
+      r->push_back(x.rssi_dbm + 10.0 * gamma * std::log10(d));
+      a += r->back();
+    }
+    a /= static_cast<double>(readings.size());
+    for (double& v : *r) v = (v - a) * (v - a);
+  };
+  std::vector<double> from, to;
+  if (!readings.empty()) {
+    residuals(m->from_m, &from);
+    residuals(m->to_m, &to);
+  }
+  std::map<std::size_t, double> gain;  // per block: SS(previous) - SS(tonight)
+  for (std::size_t i = 0; i < readings.size(); ++i) gain[readings[i].block] += from[i] - to[i];
+  e.test_blocks = gain.size();
+  // Wilcoxon's signed-rank test on the per-block gains (normal
+  // approximation): one block near the AP gains far more than the others,
+  // so a mean's standard error would hide a real move; ranks do not.
+  std::vector<double> g;
+  double total = 0;
+  for (const auto& [b, v] : gain) {
+    total += v;
+    if (v != 0) g.push_back(v);
+  }
+  e.test_gain_db2 = gain.empty() ? 0.0 : total / static_cast<double>(gain.size());
+  std::vector<std::size_t> order(g.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::sort(order.begin(), order.end(),
+            [&](std::size_t a, std::size_t b) { return std::abs(g[a]) < std::abs(g[b]); });
+  double w_plus = 0;
+  for (std::size_t i = 0; i < order.size();) {
+    std::size_t j = i;
+    while (j + 1 < order.size() && std::abs(g[order[j + 1]]) == std::abs(g[order[i]])) ++j;
+    const double rank = 0.5 * static_cast<double>(i + j) + 1.0;  // ties: their mean rank
+    for (std::size_t k = i; k <= j; ++k) {
+      if (g[order[k]] > 0) w_plus += rank;
+    }
+    i = j + 1;
+  }
+  const double n = static_cast<double>(g.size());
+  const double sd = std::sqrt(n * (n + 1) * (2 * n + 1) / 24.0);
+  e.test_z = sd > 0 ? (w_plus - n * (n + 1) / 4.0) / sd : 0.0;
+  char buf[200];
+  if (static_cast<int>(gain.size()) < o.confirm_min_blocks) {
+    e.verdict = "unconfirmed";
+    std::snprintf(buf, sizeof buf, "tonight's readings alone cannot tell: %zu readings in %zu blocks of %.0f s (%d needed)",
+                  readings.size(), gain.size(), o.confirm_block_s, o.confirm_min_blocks);
+  } else if (e.test_z >= o.confirm_z) {
+    e.verdict = "confirmed";
+    std::snprintf(buf, sizeof buf, "tonight's readings alone place it at tonight's position: %.1f dB^2 better per block than at the previous one, z %.1f over %zu blocks",
+                  e.test_gain_db2, e.test_z, gain.size());
+  } else {
+    e.verdict = "unconfirmed";
+    std::snprintf(buf, sizeof buf, "tonight's readings alone do not tell tonight's position from the previous one: z %.1f (%.1f needed) over %zu blocks",
+                  e.test_z, o.confirm_z, gain.size());
+  }
+  e.reason = buf;
+}
+
+void JudgeRemoved(const MapChangeOptions& o, ChangedMapAp* ap) {
+  ChangeEvidence& e = ap->evidence;
+  char buf[200];
+  if (e.readings_heard > 0) {
+    e.verdict = "unconfirmed";
+    std::snprintf(buf, sizeof buf, "heard %zu times tonight but not mapped", e.readings_heard);
+  } else if (e.walked_near_m < o.gone_walked_near_m) {
+    e.verdict = "unconfirmed";
+    std::snprintf(buf, sizeof buf, "not heard, but only %.1f m walked within %.0f m (%.0f m needed)",
+                  e.walked_near_m, o.near_radius_m, o.gone_walked_near_m);
+  } else {
+    e.verdict = "confirmed";
+    std::snprintf(buf, sizeof buf, "no reading tonight over %.1f m walked within %.0f m",
+                  e.walked_near_m, o.near_radius_m);
+  }
+  e.reason = buf;
+}
+
+}  // namespace
+
+std::size_t CountConfirmed(const std::vector<ChangedMapAp>& aps) {
+  return static_cast<std::size_t>(std::count_if(aps.begin(), aps.end(), [](const ChangedMapAp& a) {
+    return a.evidence.verdict == "confirmed";
+  }));
+}
+
+std::size_t CountConfirmed(const std::vector<MovedAp>& aps) {
+  return static_cast<std::size_t>(std::count_if(
+      aps.begin(), aps.end(), [](const MovedAp& a) { return a.evidence.verdict == "confirmed"; }));
+}
+
 void AddChangeEvidence(const std::vector<Track>& tonight, const std::vector<RefinedTrack>& refined,
                        const LandmarkMap& current, const MapChangeOptions& o, MapChanges* c) {
   std::map<std::string, std::size_t> heard;
@@ -73,10 +183,41 @@ void AddChangeEvidence(const std::vector<Track>& tonight, const std::vector<Refi
     return e;
   };
   for (ChangedMapAp& a : c->added) a.evidence = evidence(a.id, a.xy_m);
-  for (ChangedMapAp& a : c->removed) a.evidence = evidence(a.id, a.xy_m);
+  for (ChangedMapAp& a : c->removed) {
+    a.evidence = evidence(a.id, a.xy_m);
+    JudgeRemoved(o, &a);
+  }
+  // Tonight's readings of each moved AP where the refined walks put them.
+  std::map<std::string, std::vector<PlacedReading>> placed;
+  for (const MovedAp& m : c->moved) placed[m.id];
+  std::map<std::string, const RefinedTrack*> by_id;
+  for (const RefinedTrack& t : refined) by_id[t.id] = &t;
+  std::size_t session = 0;
+  const double block_ns = std::max(o.confirm_block_s, 1e-3) * 1e9;
+  for (const Track& t : tonight) {
+    ++session;
+    const auto rt = by_id.find(t.id);
+    if (rt == by_id.end()) continue;  // not placed tonight
+    const RefinedTrack& r = *rt->second;
+    if (r.node_xy_m.empty() || t.node_t_ns.empty()) continue;
+    const Eigen::Rotation2Dd turn(r.heading_bias_radians);
+    for (const TrackReading& x : t.readings) {
+      const auto p = placed.find(x.landmark);
+      if (p == placed.end() || x.node < 0 || static_cast<std::size_t>(x.node) >= r.node_xy_m.size() ||
+          static_cast<std::size_t>(x.node) >= t.node_t_ns.size() || !std::isfinite(x.value)) {
+        continue;
+      }
+      const std::size_t node = static_cast<std::size_t>(x.node);
+      const double since = static_cast<double>(t.node_t_ns[node] - t.node_t_ns.front());
+      const std::size_t block = session * 1000003u + static_cast<std::size_t>(since / block_ns);
+      p->second.push_back({r.node_xy_m[node] + r.step_scale * (turn * x.lever_m), x.value, block});
+    }
+  }
   for (MovedAp& m : c->moved) {
     m.evidence = evidence(m.id, m.from_m);
     m.evidence.walked_near_to_m = evidence(m.id, m.to_m).walked_near_m;
+    const MapAp* now = current.Find(m.id);
+    TestMove(placed[m.id], now != nullptr ? now->path_loss.gamma : 3.0, o, &m);
   }
   c->has_evidence = true;
 }
@@ -91,6 +232,10 @@ void WriteMapChanges(const std::string& path, const MapChanges& c,
     (*j)["readings_tonight"] = e.readings_heard;
     (*j)["readings_used"] = e.readings_used;
     (*j)["walked_near_m"] = e.walked_near_m;
+    if (!e.verdict.empty()) {
+      (*j)["verdict"] = e.verdict;
+      (*j)["reason"] = e.reason;
+    }
   };
   auto ap_json = [&](const ChangedMapAp& ap) {
     json j{{"id", ap.id}, {"x_m", ap.xy_m.x()}, {"y_m", ap.xy_m.y()}, {"cov_m2", cov_json(ap.covariance_m2)}};
@@ -106,14 +251,25 @@ void WriteMapChanges(const std::string& path, const MapChanges& c,
            {"distance_m", m.distance_m},
            {"mahalanobis2", m.mahalanobis2}};
     add_evidence(m.evidence, &j);
-    if (c.has_evidence) j["walked_near_to_m"] = m.evidence.walked_near_to_m;
+    if (c.has_evidence) {
+      j["walked_near_to_m"] = m.evidence.walked_near_to_m;
+      j["test_blocks"] = m.evidence.test_blocks;
+      j["test_gain_db2"] = m.evidence.test_gain_db2;
+      j["test_z"] = m.evidence.test_z;
+    }
     return j;
   };
   json j;
   j["format"] = "iloc.changes/1";
   j["previous_map"] = previous_path;
   j["thresholds"] = {{"min_move_m", o.min_move_m}, {"min_mahalanobis2", o.min_mahalanobis2}};
-  if (c.has_evidence) j["thresholds"]["near_radius_m"] = o.near_radius_m;
+  if (c.has_evidence) {
+    j["thresholds"]["near_radius_m"] = o.near_radius_m;
+    j["thresholds"]["gone_walked_near_m"] = o.gone_walked_near_m;
+    j["thresholds"]["confirm_block_s"] = o.confirm_block_s;
+    j["thresholds"]["confirm_min_blocks"] = o.confirm_min_blocks;
+    j["thresholds"]["confirm_z"] = o.confirm_z;
+  }
   j["added"] = json::array();
   j["removed"] = json::array();
   j["moved"] = json::array();
@@ -121,6 +277,10 @@ void WriteMapChanges(const std::string& path, const MapChanges& c,
   for (const ChangedMapAp& ap : c.removed) j["removed"].push_back(ap_json(ap));
   for (const MovedAp& m : c.moved) j["moved"].push_back(move_json(m));
   j["unchanged"] = c.kept.size();
+  // What an operator should check: the changes tonight's evidence confirms.
+  if (c.has_evidence) {
+    j["confirmed"] = {{"removed", CountConfirmed(c.removed)}, {"moved", CountConfirmed(c.moved)}};
+  }
   WriteStringAtomically(path, j.dump(1) + "\n");
 }
 

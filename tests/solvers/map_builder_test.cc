@@ -1228,5 +1228,81 @@ TEST(MapChanges, EvidenceSaysHowFarTonightWalkedNearEachChangeAndItsReadings) {
   EXPECT_FALSE(bare["thresholds"].contains("near_radius_m"));
 }
 
+// The verdicts: a gone AP is confirmed only when tonight walked near it and
+// did not hear it; a moved AP only when tonight's readings alone place it at
+// tonight's position rather than the previous one. A walk of 181 s at 1 m/s
+// along y = 0 that turns at x = 30 after 30 s to pace up and down between
+// y = 0 and 30 (or goes straight on), a
+// reading every second of an AP whose true position is `truth`, 4 dB of
+// noise; tonight's map says the AP is at (30, 8), last night's at (30, -8).
+TEST(MapChanges, VerdictsConfirmOnlyWhatTonightsEvidenceShows) {
+  auto ap = [](const std::string& id, double x, double y) {
+    MapAp a;
+    a.id = id;
+    a.xy_m = {x, y};
+    a.covariance_m2 = Eigen::Vector2d(0.25, 0.25).asDiagonal();
+    a.readings = 60;
+    return a;
+  };
+  auto night = [&](const Eigen::Vector2d& truth, std::uint32_t seed, bool turn = true) {
+    LandmarkMap before, after;
+    before.aps = {ap("mover", 30, -8), ap("passed", 20, 3), ap("far", 20, 50), ap("heard", 40, 2)};
+    after.aps = {ap("mover", 30, 8)};
+    RefinedTrack walk;
+    walk.id = "s";
+    Track t;
+    t.id = "s";
+    std::mt19937 rng(seed);
+    std::normal_distribution<double> noise(0.0, 4.0);
+    for (int i = 0; i <= 180; ++i) {
+      const int u = (i - 30) % 60;
+      walk.node_xy_m.push_back(turn && i > 30 ? Eigen::Vector2d(30, u <= 30 ? u : 60 - u)
+                                              : Eigen::Vector2d(i, 0));
+      t.node_t_ns.push_back(static_cast<TimeNs>(i) * 1000000000);
+      const double d = std::max((walk.node_xy_m.back() - truth).norm(), 1.0);
+      t.readings.push_back({i, "mover", -40 - 30 * std::log10(d) + noise(rng)});
+      if (i % 20 == 0) t.readings.push_back({i, "heard", -85});
+    }
+    MapChangeOptions o;
+    MapChanges c = CompareMaps(before, after, o);
+    AddChangeEvidence({t}, {walk}, after, o, &c);
+    return c;
+  };
+  // Really moved to (30, 8): tonight's readings alone say so.
+  MapChanges c = night({30, 8}, 1);
+  ASSERT_EQ(c.moved.size(), 1u);
+  EXPECT_EQ(c.moved[0].evidence.verdict, "confirmed") << c.moved[0].evidence.reason;
+  EXPECT_EQ(c.moved[0].evidence.test_blocks, 19u);  // 181 s in blocks of 10 s
+  EXPECT_GT(c.moved[0].evidence.test_z, 3.0);
+  EXPECT_GT(c.moved[0].evidence.test_gain_db2, 0.0);
+  // Still where it was (the readings follow (30, -8)), whatever the map says.
+  MapChanges still = night({30, -8}, 1);
+  EXPECT_EQ(still.moved[0].evidence.verdict, "unconfirmed");
+  EXPECT_LT(still.moved[0].evidence.test_z, 0.0);
+  // A position the readings cannot tell from the previous one: a straight
+  // walk along y = 0 hears (30, 8) and (30, -8) alike (the mirror image).
+  MapChanges mirror = night({30, 8}, 1, false);
+  EXPECT_EQ(mirror.moved[0].evidence.verdict, "unconfirmed") << mirror.moved[0].evidence.reason;
+  std::map<std::string, ChangeEvidence> removed;
+  for (const ChangedMapAp& a : c.removed) removed[a.id] = a.evidence;
+  EXPECT_EQ(removed["passed"].verdict, "confirmed");  // 19.5 m walked within 10 m, not heard
+  EXPECT_EQ(removed["far"].verdict, "unconfirmed");   // nothing walked near
+  EXPECT_NE(removed["far"].reason.find("only 0.0 m walked"), std::string::npos);
+  EXPECT_EQ(removed["heard"].verdict, "unconfirmed");  // heard 4 times
+  EXPECT_EQ(removed["heard"].reason, "heard 10 times tonight but not mapped");
+  EXPECT_EQ(CountConfirmed(c.removed), 1u);
+  EXPECT_EQ(CountConfirmed(c.moved), 1u);
+  // Written: each verdict and reason, the counts, the test's figures.
+  testing::TempDir dir("changes_verdicts");
+  WriteMapChanges(dir.File("changes.json"), c, "prev/map.json", MapChangeOptions());
+  const nlohmann::json j = nlohmann::json::parse(testing::ReadText(dir.File("changes.json")));
+  EXPECT_EQ(j["confirmed"]["removed"], 1);
+  EXPECT_EQ(j["confirmed"]["moved"], 1);
+  EXPECT_EQ(j["moved"][0]["verdict"], "confirmed");
+  EXPECT_EQ(j["moved"][0]["test_blocks"], 19);
+  EXPECT_EQ(j["thresholds"]["confirm_z"], 3.0);
+  EXPECT_EQ(j["removed"][0]["verdict"], "confirmed");
+}
+
 }  // namespace
 }  // namespace iloc

@@ -273,17 +273,22 @@ TEST(Report, ChangesWithEvidenceDrawEllipsesAndTellStrongFromWeak) {
   const std::string sec = SectionOf(html, "changes");
   ASSERT_FALSE(sec.empty());
   // The counts are changes.json's.
-  EXPECT_NE(sec.find(": 1 new, 3 gone, 1 moved, 2 unchanged (changes.json).</p>"), std::string::npos)
+  EXPECT_NE(sec.find(": 1 new, 3 gone (1 confirmed), 1 moved (0 confirmed), 2 unchanged "
+                     "(changes.json).</p>"),
+            std::string::npos)
       << sec.substr(0, 600);
   // Walked past (2 m off the walk): 2 sqrt(100 - 4) = 19.6 m within 10 m,
   // no reading: the strong case. 25 m off: nothing walked near, no evidence.
-  EXPECT_NE(sec.find("<td>0</td><td>20</td><td>-</td><td>gone: 0 readings over 20 m walked within 10 m</td>"),
+  EXPECT_NE(sec.find("<td>0</td><td>20</td><td>-</td><td>confirmed</td><td>no reading tonight over "
+                     "19.6 m walked within 10 m</td>"),
             std::string::npos)
       << sec;
-  EXPECT_NE(sec.find("<td>0</td><td>0</td><td>-</td><td>not evidence: only 0 m walked within 10 m (0 readings)</td>"),
+  EXPECT_NE(sec.find("<td>0</td><td>0</td><td>-</td><td>unconfirmed</td><td>not heard, but only 0.0 m "
+                     "walked within 10 m (10 m needed)</td>"),
             std::string::npos);
   // Heard 14 times tonight, none used: not evidence that it is gone.
-  EXPECT_NE(sec.find("<td>14 (0 used)</td><td>20</td><td>-</td><td>not evidence: heard 14 times tonight, 20 m walked within 10 m</td>"),
+  EXPECT_NE(sec.find("<td>14 (0 used)</td><td>20</td><td>-</td><td>unconfirmed</td><td>heard 14 times "
+                     "tonight but not mapped</td>"),
             std::string::npos);
   // The moved AP: its readings tonight (120 heard, all used) and the walking
   // near both places (10 m and more off the walk: 0 m); Mahalanobis^2 of 8 m

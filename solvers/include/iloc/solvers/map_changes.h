@@ -27,6 +27,23 @@ struct MapChangeOptions {
   /// phone hears an AP in a mall, so a walk that near and no reading is a
   /// sign the AP is gone.
   double near_radius_m = 10.0;
+  /// Verdicts (AddChangeEvidence). A gone AP is confirmed when tonight had
+  /// no reading of it over at least this many metres walked within
+  /// near_radius_m of its previous position (10 m: a walk through the disc,
+  /// not past its rim).
+  double gone_walked_near_m = 10.0;
+  /// A moved AP is confirmed when tonight's readings of it alone place it at
+  /// tonight's position rather than at the previous one: its readings in
+  /// blocks of confirm_block_s seconds of each walk, each block's squared
+  /// residual (A profiled, tonight's gamma) at the previous position minus
+  /// at tonight's, at least confirm_min_blocks blocks, and Wilcoxon's
+  /// signed-rank z of the differences at least confirm_z (blocks, not
+  /// readings: the readings of one stretch of walk share their errors;
+  /// ranks: the blocks near the AP gain far more than the rest). z 3 needs
+  /// 12 blocks or more, 2 minutes of walking that hear it.
+  double confirm_block_s = 10.0;
+  int confirm_min_blocks = 3;
+  double confirm_z = 3.0;
 };
 
 /// What tonight's build saw of one changed AP.
@@ -43,6 +60,13 @@ struct ChangeEvidence {
   double walked_near_m = 0;
   /// Moved APs: the same near tonight's position.
   double walked_near_to_m = 0;
+  /// Removed and moved APs: "confirmed" or "unconfirmed", and why in words.
+  std::string verdict, reason;
+  /// Moved APs, the readings-alone test: blocks, the mean per-block gain in
+  /// squared residual (dB^2) of tonight's position over the previous one,
+  /// and the signed-rank z of the gains (0 when not computed).
+  std::size_t test_blocks = 0;
+  double test_gain_db2 = 0, test_z = 0;
 };
 
 /// An AP in one map only, with tonight's evidence.
@@ -77,10 +101,16 @@ MapChanges CompareMaps(const LandmarkMap& previous, const LandmarkMap& current,
 /// Fills the evidence of every added, removed and moved AP from tonight's
 /// build: `tonight` the tracks given to BuildMap (the readings heard),
 /// `refined` its refined walks (MapBuildResult::tracks, the sessions it
-/// placed) and `current` tonight's map (the readings used).
+/// placed) and `current` tonight's map (the readings used); and the verdict
+/// of each removed and moved AP (MapChangeOptions: gone_walked_near_m, the
+/// readings-alone test).
 void AddChangeEvidence(const std::vector<Track>& tonight, const std::vector<RefinedTrack>& refined,
                        const LandmarkMap& current, const MapChangeOptions& options,
                        MapChanges* changes);
+
+/// How many of `aps` have the verdict "confirmed".
+std::size_t CountConfirmed(const std::vector<ChangedMapAp>& aps);
+std::size_t CountConfirmed(const std::vector<MovedAp>& aps);
 
 /// The length (m) of the polyline `path` within `radius_m` of `centre`
 /// (each segment clipped to the disc).
