@@ -8,6 +8,8 @@
 #include <cmath>
 #include <limits>
 #include <memory>
+#include <unordered_map>
+#include <unordered_set>
 #include <numeric>
 #include <set>
 #include <sstream>
@@ -1090,6 +1092,75 @@ void Builder::CheckPriors() {
   }
 }
 
+// `problem` again, its parameter blocks in one array in the order its
+// residual blocks first use them (residual blocks, manifolds, bounds and
+// constant blocks alike; the cost and loss functions shared, not owned). ceres::Covariance
+// orders the parameter blocks by their addresses, so on separately
+// allocated blocks its sparse QR's column order, and the last digits of
+// the covariance, followed the heap's layout: the same build gave another
+// joint covariance after a mkdir (one digit of ekf_seed.json in the Slurm
+// test). In one array the order is the problem's own.
+class ContiguousCopy {
+ public:
+  explicit ContiguousCopy(ceres::Problem& problem) {
+    ceres::Problem::Options po;
+    po.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    po.manifold_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    copy_ = std::make_unique<ceres::Problem>(po);
+    // GetParameterBlocks lists them by address too: ordered instead as the
+    // residual blocks (kept in the order they were added) first use them.
+    std::vector<ceres::ResidualBlockId> residuals;
+    problem.GetResidualBlocks(&residuals);
+    std::vector<double*> blocks, in;
+    std::unordered_set<double*> seen;
+    for (ceres::ResidualBlockId id : residuals) {
+      problem.GetParameterBlocksForResidualBlock(id, &in);
+      for (double* b : in) {
+        if (seen.insert(b).second) blocks.push_back(b);
+      }
+    }
+    std::size_t total = 0;
+    for (double* b : blocks) total += static_cast<std::size_t>(problem.ParameterBlockSize(b));
+    values_.resize(total);
+    std::size_t at = 0;
+    for (double* b : blocks) {
+      const int n = problem.ParameterBlockSize(b);
+      double* mine = values_.data() + at;
+      std::copy(b, b + n, mine);
+      at += static_cast<std::size_t>(n);
+      to_copy_[b] = mine;
+      copy_->AddParameterBlock(mine, n);
+    }
+    for (ceres::ResidualBlockId id : residuals) {
+      problem.GetParameterBlocksForResidualBlock(id, &in);
+      for (double*& b : in) b = to_copy_.at(b);
+      copy_->AddResidualBlock(const_cast<ceres::CostFunction*>(problem.GetCostFunctionForResidualBlock(id)),
+                              const_cast<ceres::LossFunction*>(problem.GetLossFunctionForResidualBlock(id)),
+                              in);
+    }
+    for (double* b : blocks) {
+      double* mine = to_copy_.at(b);
+      if (const ceres::Manifold* m = problem.GetManifold(b)) {
+        copy_->SetManifold(mine, const_cast<ceres::Manifold*>(m));
+      }
+      if (problem.IsParameterBlockConstant(b)) copy_->SetParameterBlockConstant(mine);
+      for (int k = 0; k < problem.ParameterBlockSize(b); ++k) {
+        const double lo = problem.GetParameterLowerBound(b, k), hi = problem.GetParameterUpperBound(b, k);
+        if (lo > -std::numeric_limits<double>::max()) copy_->SetParameterLowerBound(mine, k, lo);
+        if (hi < std::numeric_limits<double>::max()) copy_->SetParameterUpperBound(mine, k, hi);
+      }
+    }
+  }
+  ceres::Problem* problem() { return copy_.get(); }
+  const double* operator()(const double* original) const { return to_copy_.at(original); }
+
+ private:
+  std::vector<double> values_;
+  std::unordered_map<const double*, double*> to_copy_;
+  std::unique_ptr<ceres::Problem> copy_;
+};
+
 void Builder::ComputeCovariance() {
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<int> free;
@@ -1122,15 +1193,20 @@ void Builder::ComputeCovariance() {
   co.sparse_linear_algebra_library_type = ceres::SUITE_SPARSE;
   co.num_threads = 1;  // threaded SuiteSparseQR differs in the last digits run to run
   ceres::Covariance cov(co);
+  ContiguousCopy copy(*problem_);
+  for (auto& [a, b] : blocks) {
+    a = copy(a);
+    b = copy(b);
+  }
   // Nothing free (a held map): nothing to compute.
-  res_.summary.covariance_ok = blocks.empty() || cov.Compute(blocks, problem_.get());
+  res_.summary.covariance_ok = blocks.empty() || cov.Compute(blocks, copy.problem());
   if (res_.summary.covariance_ok) {
     cov_aps_ = free;
     joint_cov_ = Eigen::MatrixXd::Zero(2 * free.size(), 2 * free.size());
     for (std::size_t a = 0; a < free.size(); ++a) {
       for (std::size_t b = a; b < (joint ? free.size() : a + 1); ++b) {
         Eigen::Matrix<double, 2, 2, Eigen::RowMajor> C;
-        cov.GetCovarianceBlock(aps_[free[a]].xy.data(), aps_[free[b]].xy.data(), C.data());
+        cov.GetCovarianceBlock(copy(aps_[free[a]].xy.data()), copy(aps_[free[b]].xy.data()), C.data());
         joint_cov_.block<2, 2>(2 * a, 2 * b) = C;
         joint_cov_.block<2, 2>(2 * b, 2 * a) = C.transpose();
       }

@@ -120,6 +120,31 @@ TEST(MapBuilder, RecoversApsAndPathLossWithinTheirCovariance) {
   EXPECT_LT(r.summary.final_cost, r.summary.initial_cost);
 }
 
+// The covariance does not follow the heap's layout: ceres::Covariance
+// orders parameter blocks by address, so before ContiguousCopy the same
+// build, its blocks allocated elsewhere (here after other allocations),
+// could give a joint covariance that differed in its last digits (the Slurm
+// test's serial and array runs did, one byte of ekf_seed.json).
+TEST(MapBuilder, TheSameBuildGivesTheSameCovarianceWhereverItsBlocksLie) {
+  Scene a = MakeScene(11, 2.0), b = MakeScene(12, 2.0);
+  b.track.id = "walk-b";
+  const MapBuildResult first = BuildMap({a.track, b.track}, QuietOptions());
+  ASSERT_TRUE(first.summary.covariance_ok);
+  ASSERT_GT(first.map.joint_covariance_m2.size(), 0);
+  std::vector<std::vector<double>> in_the_way;
+  std::mt19937 rng(3);
+  for (int round = 0; round < 6; ++round) {
+    // Blocks of many sizes left allocated and some freed: the next build's
+    // vectors land elsewhere, in another order.
+    for (int k = 0; k < 200; ++k) in_the_way.emplace_back(1 + rng() % 700, 1.0);
+    for (std::size_t k = 0; k < in_the_way.size(); k += 3) std::vector<double>().swap(in_the_way[k]);
+    const MapBuildResult again = BuildMap({a.track, b.track}, QuietOptions());
+    ASSERT_EQ(again.map.joint_covariance_m2.rows(), first.map.joint_covariance_m2.rows());
+    // Bit for bit (the maps are written to 10 digits).
+    EXPECT_TRUE(again.map.joint_covariance_m2 == first.map.joint_covariance_m2) << "round " << round;
+  }
+}
+
 TEST(MapBuilder, RecordsEachApsPathToItsSolution) {
   const Scene sc = MakeScene(11, 2.0);
   MapBuilderOptions o = QuietOptions();
