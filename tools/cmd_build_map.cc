@@ -200,8 +200,10 @@ std::string FloorPlanBesideInputs(const std::vector<std::string>& inputs) {
 
 // The one simulator truth (truth.json, iloc.truth/1, as iloc simulate writes
 // it beside its sessions) in an input folder; empty when there is none, more
-// than one, or it does not read as a truth file.
-std::string TruthBesideInputs(const std::vector<std::string>& inputs) {
+// than one, it does not read as a truth file, or it lacks one of `sessions`
+// (the ids of tonight's tracks: a truth of another simulation is not theirs).
+std::string TruthBesideInputs(const std::vector<std::string>& inputs,
+                              const std::set<std::string>& sessions) {
   namespace fs = std::filesystem;
   std::set<std::string> found;
   for (const std::string& in : inputs) {
@@ -214,10 +216,16 @@ std::string TruthBesideInputs(const std::vector<std::string>& inputs) {
     if (!ec) found.insert(c.string());
   }
   if (found.size() != 1) return std::string();
+  GroundTruth truth;
   try {
-    ReadGroundTruth(*found.begin());
+    truth = ReadGroundTruth(*found.begin());
   } catch (const std::exception&) {
     return std::string();
+  }
+  std::set<std::string> known;
+  for (const SessionTruth& st : truth.sessions) known.insert(st.session_id);
+  for (const std::string& id : sessions) {
+    if (!known.count(id)) return std::string();
   }
   return *found.begin();
 }
@@ -618,10 +626,13 @@ int RunBuild(const Args& args, bool refine) {
       if (!beside.empty()) out["floor_plan_beside_inputs"] = beside;
     }
     // The report draws the simulator's walls and true APs from it.
-    if (args.Has("truth")) {
+    // (Plaza's truth comes with its files; --truth is not read for it.)
+    if (args.Has("truth") && !plaza) {
       out["truth"] = std::filesystem::canonical(args.Get("truth")).string();
     } else if (!plaza) {
-      const std::string beside = TruthBesideInputs(args.GetAll("input"));
+      std::set<std::string> ids;
+      for (const Track& t : in.tracks) ids.insert(t.id);
+      const std::string beside = TruthBesideInputs(args.GetAll("input"), ids);
       if (!beside.empty()) out["truth_beside_inputs"] = beside;
     }
     std::function<void(const std::string&)> write_changes;
@@ -633,7 +644,16 @@ int RunBuild(const Args& args, bool refine) {
       co.near_radius_m = changes_near_m;
       changes = CompareMaps(prior_map, r.map, co);
       // Per changed AP what tonight saw of it: an operator judges by it.
-      AddChangeEvidence(in.tracks, r.tracks, r.map, co, &changes);
+      // Readings heard: every reading of tonight's raw scans (the tracks
+      // keep a scan's strongest only); ranges: the tracks'.
+      std::map<std::string, std::size_t> heard;
+      for (const auto& [id, session] : in.sessions) {
+        for (const WifiScan& scan : session.scans) {
+          for (const WifiReading& w : scan.readings) ++heard[w.bssid];
+        }
+      }
+      AddChangeEvidence(in.tracks, r.tracks, r.map, co, &changes,
+                        in.sessions.empty() ? nullptr : &heard);
       write_changes = [&](const std::string& stage) {
         WriteMapChanges(stage + "/changes.json", changes, args.Get(prior_flag), co);
       };

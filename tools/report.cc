@@ -163,6 +163,9 @@ struct Changes {
   std::string previous_map;
   double min_move_m = NAN, min_mahalanobis2 = NAN;
   double near_radius_m = NAN;  // of walked_near_m, when the file has it
+  // Metres walked near a gone AP that make its silence evidence:
+  // thresholds.gone_walked_near_m, else (older files) near_radius_m.
+  double gone_walked_near_m = NAN;
   std::vector<ChangedAp> aps;  // new, then gone, then moved (the file's order in each)
   std::size_t added = 0, removed = 0, moved = 0, unchanged = 0;
   // changes.json's "confirmed" counts, when it has them.
@@ -240,6 +243,9 @@ Changes ReadChanges(const std::string& path) {
       c.min_mahalanobis2 = number(t["min_mahalanobis2"], "thresholds.min_mahalanobis2");
     }
     if (t.contains("near_radius_m")) c.near_radius_m = number(t["near_radius_m"], "thresholds.near_radius_m");
+    c.gone_walked_near_m = t.contains("gone_walked_near_m")
+                               ? number(t["gone_walked_near_m"], "thresholds.gone_walked_near_m")
+                               : c.near_radius_m;
   }
   // [xx, xy, yy] (m^2), as map.json's cov_m2.
   auto cov = [&](const nlohmann::json& v, const std::string& field) {
@@ -1350,8 +1356,11 @@ std::optional<Section> ChangesSection(const Data& d, std::vector<Figure>* figure
     h += "<p>" +
          XmlEscape("Confirmed by tonight's evidence: a gone AP not heard over enough walking near "
                    "it; a moved AP whose readings tonight alone place it at tonight's position "
-                   "rather than the previous one. The others are listed as unconfirmed, with why: "
-                   "check those only when convenient.") +
+                   "rather than the previous one. Unconfirmed: tonight's data do not show it, "
+                   "either way (too little walking near it, heard but not mapped, or readings that "
+                   "fit both places); the reason says which. A confirmed move can still be an AP "
+                   "the previous map placed badly: tonight's readings tell where it is, not where "
+                   "it was.") +
          "</p>\n";
   }
   std::string rule = "An AP moved when its displacement is at least ";
@@ -1465,7 +1474,7 @@ std::optional<Section> ChangesSection(const Data& d, std::vector<Figure>* figure
     h += "<p>" +
          XmlEscape("Walked near: metres of tonight's refined walks " + within +
                    " of the AP (for a moved AP near its previous / tonight's position). A gone AP "
-                   "with no reading tonight over at least " + Fmt("%g", c.near_radius_m) +
+                   "with no reading tonight over at least " + Fmt("%g", c.gone_walked_near_m) +
                    " m walked that near is a strong case; with less, tonight says nothing about "
                    "it.") +
          "</p>\n";
@@ -1507,7 +1516,7 @@ std::optional<Section> ChangesSection(const Data& d, std::vector<Figure>* figure
         // Heard, and not in tonight's map: not gone.
         evidence = "not evidence: heard " + Readings(a.readings_tonight) + " times tonight, " +
                    near_m + " m walked " + within + (why.empty() ? "" : "; " + why);
-      } else if (a.walked_near_m >= c.near_radius_m) {
+      } else if (a.walked_near_m >= c.gone_walked_near_m) {
         evidence = "gone: 0 readings over " + near_m + " m walked " + within;
       } else {
         evidence = "not evidence: only " + near_m + " m walked " + within + " (0 readings)";

@@ -4,8 +4,9 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <stdexcept>
+#include <utility>
 
-#include <Eigen/Geometry>
 #include <Eigen/LU>
 #include <nlohmann/json.hpp>
 
@@ -61,27 +62,32 @@ double LengthWithin(const std::vector<Eigen::Vector2d>& path, const Eigen::Vecto
 
 namespace {
 
-// One of tonight's readings of an AP where tonight's refined walk puts it.
+// One of tonight's readings of an AP where tonight's refined walk puts it
+// (as the solve placed it: the node plus the reading's lever), the device's
+// offset taken off an RSSI.
 struct PlacedReading {
   Eigen::Vector2d xy_m;
-  double rssi_dbm = 0;
-  std::size_t block = 0;  // (session, confirm_block_s window) as one index
+  double value = 0;
+  std::pair<std::size_t, long long> block;  // (session, confirm_block_s window)
 };
 
 // The readings-alone test of a moved AP (MapChangeOptions::confirm_*).
-void TestMove(const std::vector<PlacedReading>& readings, double gamma, const MapChangeOptions& o,
-              MovedAp* m) {
+void TestMove(const std::vector<PlacedReading>& readings, const LandmarkMap& current, double gamma,
+              const MapChangeOptions& o, MovedAp* m) {
   ChangeEvidence& e = m->evidence;
-  // A profiled at a position: the mean of rssi + 10 gamma log10 d.
+  const bool range = current.kind == MeasurementKind::kRange;
+  // Squared residuals at a position. RSSI: A profiled (the mean of rssi +
+  // 10 gamma log10 d); ranges: the map's calibration, nothing profiled.
   auto residuals = [&](const Eigen::Vector2d& at, std::vector<double>* r) {
     r->clear();
     double a = 0;
     for (const PlacedReading& x : readings) {
-      const double d = std::max((x.xy_m - at).norm(), 1.0);
-      r->push_back(x.rssi_dbm + 10.0 * gamma * std::log10(d));
+      const double d = (x.xy_m - at).norm();
+      r->push_back(range ? x.value - (current.range_scale * d + current.range_offset_m)
+                         : x.value + 10.0 * gamma * std::log10(std::max(d, 1.0)));
       a += r->back();
     }
-    a /= static_cast<double>(readings.size());
+    a = range ? 0.0 : a / static_cast<double>(readings.size());
     for (double& v : *r) v = (v - a) * (v - a);
   };
   std::vector<double> from, to;
@@ -89,7 +95,7 @@ void TestMove(const std::vector<PlacedReading>& readings, double gamma, const Ma
     residuals(m->from_m, &from);
     residuals(m->to_m, &to);
   }
-  std::map<std::size_t, double> gain;  // per block: SS(previous) - SS(tonight)
+  std::map<std::pair<std::size_t, long long>, double> gain;  // per block: SS(previous) - SS(tonight)
   for (std::size_t i = 0; i < readings.size(); ++i) gain[readings[i].block] += from[i] - to[i];
   e.test_blocks = gain.size();
   // Wilcoxon's signed-rank test on the per-block gains (normal
@@ -126,8 +132,8 @@ void TestMove(const std::vector<PlacedReading>& readings, double gamma, const Ma
                   readings.size(), gain.size(), o.confirm_block_s, o.confirm_min_blocks);
   } else if (e.test_z >= o.confirm_z) {
     e.verdict = "confirmed";
-    std::snprintf(buf, sizeof buf, "tonight's readings alone place it at tonight's position: %.1f dB^2 better per block than at the previous one, z %.1f over %zu blocks",
-                  e.test_gain_db2, e.test_z, gain.size());
+    std::snprintf(buf, sizeof buf, "tonight's readings alone place it at tonight's position: %.1f %s better per block than at the previous one, z %.1f over %zu blocks",
+                  e.test_gain_db2, range ? "m^2" : "dB^2", e.test_z, gain.size());
   } else {
     e.verdict = "unconfirmed";
     std::snprintf(buf, sizeof buf, "tonight's readings alone do not tell tonight's position from the previous one: z %.1f (%.1f needed) over %zu blocks",
@@ -168,10 +174,24 @@ std::size_t CountConfirmed(const std::vector<MovedAp>& aps) {
 }
 
 void AddChangeEvidence(const std::vector<Track>& tonight, const std::vector<RefinedTrack>& refined,
-                       const LandmarkMap& current, const MapChangeOptions& o, MapChanges* c) {
+                       const LandmarkMap& current, const MapChangeOptions& o, MapChanges* c,
+                       const std::map<std::string, std::size_t>* heard_raw) {
+  for (const auto& [name, v] : {std::pair<const char*, double>{"near_radius_m", o.near_radius_m},
+                                {"gone_walked_near_m", o.gone_walked_near_m},
+                                {"confirm_block_s", o.confirm_block_s},
+                                {"confirm_z", o.confirm_z}}) {
+    if (!(std::isfinite(v) && v > 0)) {
+      throw std::invalid_argument(std::string("AddChangeEvidence: ") + name + " must be finite and > 0");
+    }
+  }
+  if (o.confirm_min_blocks < 1) throw std::invalid_argument("AddChangeEvidence: confirm_min_blocks must be >= 1");
   std::map<std::string, std::size_t> heard;
-  for (const Track& t : tonight) {
-    for (const TrackReading& r : t.readings) ++heard[r.landmark];
+  if (heard_raw != nullptr) {
+    heard = *heard_raw;
+  } else {
+    for (const Track& t : tonight) {
+      for (const TrackReading& r : t.readings) ++heard[r.landmark];
+    }
   }
   auto evidence = [&](const std::string& id, const Eigen::Vector2d& at) {
     ChangeEvidence e;
@@ -193,14 +213,18 @@ void AddChangeEvidence(const std::vector<Track>& tonight, const std::vector<Refi
   std::map<std::string, const RefinedTrack*> by_id;
   for (const RefinedTrack& t : refined) by_id[t.id] = &t;
   std::size_t session = 0;
-  const double block_ns = std::max(o.confirm_block_s, 1e-3) * 1e9;
+  const double block_ns = o.confirm_block_s * 1e9;
   for (const Track& t : tonight) {
     ++session;
     const auto rt = by_id.find(t.id);
     if (rt == by_id.end()) continue;  // not placed tonight
     const RefinedTrack& r = *rt->second;
     if (r.node_xy_m.empty() || t.node_t_ns.empty()) continue;
-    const Eigen::Rotation2Dd turn(r.heading_bias_radians);
+    double offset = 0;  // the device's RSSI offset, as the solve took it off
+    if (current.kind == MeasurementKind::kRssi) {
+      const auto off = current.device_offsets_db.find(t.device);
+      if (off != current.device_offsets_db.end()) offset = off->second;
+    }
     for (const TrackReading& x : t.readings) {
       const auto p = placed.find(x.landmark);
       if (p == placed.end() || x.node < 0 || static_cast<std::size_t>(x.node) >= r.node_xy_m.size() ||
@@ -208,16 +232,19 @@ void AddChangeEvidence(const std::vector<Track>& tonight, const std::vector<Refi
         continue;
       }
       const std::size_t node = static_cast<std::size_t>(x.node);
+      // Where the solve put the reading (its radio factors: node + lever).
+      const Eigen::Vector2d at = r.node_xy_m[node] + x.lever_m;
       const double since = static_cast<double>(t.node_t_ns[node] - t.node_t_ns.front());
-      const std::size_t block = session * 1000003u + static_cast<std::size_t>(since / block_ns);
-      p->second.push_back({r.node_xy_m[node] + r.step_scale * (turn * x.lever_m), x.value, block});
+      if (!at.allFinite() || !(since >= 0)) continue;
+      p->second.push_back({at, x.value - offset,
+                           {session, static_cast<long long>(std::floor(since / block_ns))}});
     }
   }
   for (MovedAp& m : c->moved) {
     m.evidence = evidence(m.id, m.from_m);
     m.evidence.walked_near_to_m = evidence(m.id, m.to_m).walked_near_m;
     const MapAp* now = current.Find(m.id);
-    TestMove(placed[m.id], now != nullptr ? now->path_loss.gamma : 3.0, o, &m);
+    TestMove(placed[m.id], current, now != nullptr ? now->path_loss.gamma : 3.0, o, &m);
   }
   c->has_evidence = true;
 }

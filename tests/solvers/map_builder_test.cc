@@ -1269,8 +1269,10 @@ TEST(MapChanges, VerdictsConfirmOnlyWhatTonightsEvidenceShows) {
     a.readings = 60;
     return a;
   };
-  auto night = [&](const Eigen::Vector2d& truth, std::uint32_t seed, bool turn = true) {
+  auto night = [&](const Eigen::Vector2d& truth, std::uint32_t seed, bool turn = true,
+                   bool range = false) {
     LandmarkMap before, after;
+    before.kind = after.kind = range ? MeasurementKind::kRange : MeasurementKind::kRssi;
     before.aps = {ap("mover", 30, -8), ap("passed", 20, 3), ap("far", 20, 50), ap("heard", 40, 2)};
     after.aps = {ap("mover", 30, 8)};
     RefinedTrack walk;
@@ -1285,7 +1287,8 @@ TEST(MapChanges, VerdictsConfirmOnlyWhatTonightsEvidenceShows) {
                                               : Eigen::Vector2d(i, 0));
       t.node_t_ns.push_back(static_cast<TimeNs>(i) * 1000000000);
       const double d = std::max((walk.node_xy_m.back() - truth).norm(), 1.0);
-      t.readings.push_back({i, "mover", -40 - 30 * std::log10(d) + noise(rng)});
+      t.readings.push_back({i, "mover", range ? d + 0.25 * noise(rng)  // 1 m of noise
+                                              : -40 - 30 * std::log10(d) + noise(rng)});
       if (i % 20 == 0) t.readings.push_back({i, "heard", -85});
     }
     MapChangeOptions o;
@@ -1304,6 +1307,11 @@ TEST(MapChanges, VerdictsConfirmOnlyWhatTonightsEvidenceShows) {
   MapChanges still = night({30, -8}, 1);
   EXPECT_EQ(still.moved[0].evidence.verdict, "unconfirmed");
   EXPECT_LT(still.moved[0].evidence.test_z, 0.0);
+  // Ranges (a beacon map): the distances themselves, nothing profiled.
+  MapChanges ranged = night({30, 8}, 1, true, true);
+  EXPECT_EQ(ranged.moved[0].evidence.verdict, "confirmed") << ranged.moved[0].evidence.reason;
+  EXPECT_NE(ranged.moved[0].evidence.reason.find("m^2 better per block"), std::string::npos);
+  EXPECT_EQ(night({30, -8}, 1, true, true).moved[0].evidence.verdict, "unconfirmed");
   // A position the readings cannot tell from the previous one: a straight
   // walk along y = 0 hears (30, 8) and (30, -8) alike (the mirror image).
   MapChanges mirror = night({30, 8}, 1, false);
@@ -1313,8 +1321,29 @@ TEST(MapChanges, VerdictsConfirmOnlyWhatTonightsEvidenceShows) {
   EXPECT_EQ(removed["passed"].verdict, "confirmed");  // 19.5 m walked within 10 m, not heard
   EXPECT_EQ(removed["far"].verdict, "unconfirmed");   // nothing walked near
   EXPECT_NE(removed["far"].reason.find("only 0.0 m walked"), std::string::npos);
-  EXPECT_EQ(removed["heard"].verdict, "unconfirmed");  // heard 4 times
+  EXPECT_EQ(removed["heard"].verdict, "unconfirmed");  // heard 10 times
   EXPECT_EQ(removed["heard"].reason, "heard 10 times tonight but not mapped");
+  // Heard in tonight's raw scans (beyond the strongest a track keeps): not
+  // gone, though the tracks never read it.
+  {
+    LandmarkMap before, after;
+    before.aps = {ap("cut", 20, 3)};
+    RefinedTrack walk;
+    walk.id = "s";
+    for (int i = 0; i <= 40; ++i) walk.node_xy_m.push_back({i, 0});
+    Track t;
+    t.id = "s";
+    MapChanges cut = CompareMaps(before, after, MapChangeOptions());
+    AddChangeEvidence({t}, {walk}, after, MapChangeOptions(), &cut);
+    EXPECT_EQ(cut.removed[0].evidence.verdict, "confirmed");
+    const std::map<std::string, std::size_t> raw = {{"cut", 7}};
+    AddChangeEvidence({t}, {walk}, after, MapChangeOptions(), &cut, &raw);
+    EXPECT_EQ(cut.removed[0].evidence.verdict, "unconfirmed");
+    EXPECT_EQ(cut.removed[0].evidence.readings_heard, 7u);
+    MapChangeOptions bad;
+    bad.confirm_block_s = std::nan("");
+    EXPECT_THROW(AddChangeEvidence({t}, {walk}, after, bad, &cut), std::invalid_argument);
+  }
   EXPECT_EQ(CountConfirmed(c.removed), 1u);
   EXPECT_EQ(CountConfirmed(c.moved), 1u);
   // Written: each verdict and reason, the counts, the test's figures.

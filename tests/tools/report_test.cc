@@ -306,6 +306,26 @@ TEST(Report, ChangesWithEvidenceDrawEllipsesAndTellStrongFromWeak) {
   EXPECT_EQ(Occurrences(fig, "stroke-dasharray=\"4,3\" stroke=\"#d62728\""), 3u);
   EXPECT_EQ(Occurrences(fig, "fill=\"#2ca02c\" fill-opacity=\"0.12\""), 1u);
   EXPECT_NE(fig.find("the previous map&#39;s dashed, tonight&#39;s solid"), std::string::npos);
+  // A changes.json with the evidence but written before the verdicts: the
+  // report's own wording, the threshold near_radius_m, no confirmed counts.
+  {
+    nlohmann::json before_verdicts = nlohmann::json::parse(testing::ReadText(out + "/changes.json"));
+    before_verdicts.erase("confirmed");
+    for (const char* key : {"added", "removed", "moved"}) {
+      for (auto& e : before_verdicts[key]) {
+        e.erase("verdict");
+        e.erase("reason");
+      }
+    }
+    before_verdicts["thresholds"].erase("gone_walked_near_m");
+    testing::WriteText(out + "/changes.json", before_verdicts.dump(1));
+    const std::string s2 = SectionOf(MakeReport(out, nullptr), "changes");
+    EXPECT_NE(s2.find(": 1 new, 3 gone, 1 moved, 2 unchanged (changes.json).</p>"), std::string::npos);
+    EXPECT_NE(s2.find("<td>-</td><td>gone: 0 readings over 20 m walked within 10 m</td>"), std::string::npos)
+        << s2;
+    EXPECT_NE(s2.find("not evidence: heard 14 times tonight, 20 m walked within 10 m"), std::string::npos);
+    EXPECT_NE(s2.find("not evidence: only 0 m walked within 10 m (0 readings)"), std::string::npos);
+  }
   // An older changes.json (Changes(): no covariances, no evidence): the same
   // table without the walking ("-"), tonight's ellipses from map.json only.
   testing::WriteText(out + "/changes.json", Changes().dump(1));

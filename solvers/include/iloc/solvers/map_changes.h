@@ -7,6 +7,7 @@
 /// what tonight's build saw of it (issue 20: an operator judges a change by
 /// it): its readings, and how far tonight's refined walks went near it.
 
+#include <map>
 #include <string>
 #include <vector>
 
@@ -104,9 +105,14 @@ MapChanges CompareMaps(const LandmarkMap& previous, const LandmarkMap& current,
 /// placed) and `current` tonight's map (the readings used); and the verdict
 /// of each removed and moved AP (MapChangeOptions: gone_walked_near_m, the
 /// readings-alone test).
+/// `heard`, when given, counts each BSSID's readings in tonight's raw scans
+/// (the tracks keep only the strongest readings of a scan: an AP heard in
+/// every scan can be cut from them). @throws std::invalid_argument for
+/// options that are not finite and positive.
 void AddChangeEvidence(const std::vector<Track>& tonight, const std::vector<RefinedTrack>& refined,
                        const LandmarkMap& current, const MapChangeOptions& options,
-                       MapChanges* changes);
+                       MapChanges* changes,
+                       const std::map<std::string, std::size_t>* heard = nullptr);
 
 /// How many of `aps` have the verdict "confirmed".
 std::size_t CountConfirmed(const std::vector<ChangedMapAp>& aps);
