@@ -1555,17 +1555,28 @@ TEST(Cli, NightlyRunsReportMovedAndRemovedApsAndLockTheirFolder) {
   // The evidence build-map writes: a removed AP not heard tonight where
   // tonight walked near it; a moved one heard, all its readings used.
   EXPECT_EQ(changes["thresholds"]["near_radius_m"], 10.0);
+  // Both removals confirmed (not heard, walked near); the counts in
+  // "confirmed" are the verdicts'.
+  std::size_t confirmed_moves = 0;
   for (const auto& m : changes["removed"]) {
     EXPECT_EQ(m["readings_tonight"], 0) << m;
     EXPECT_GT(m["walked_near_m"].get<double>(), 10.0) << m;
     EXPECT_EQ(m["cov_m2"].size(), 3u);
+    EXPECT_EQ(m["verdict"], "confirmed") << m;
   }
   for (const auto& m : changes["moved"]) {
-    EXPECT_GT(m["readings_tonight"].get<int>(), 20) << m;
-    EXPECT_EQ(m["readings_used"], m["readings_tonight"]) << m;
+    // Heard in the raw scans at least as often as the solve used it (a
+    // track keeps a scan's strongest readings only).
+    EXPECT_GT(m["readings_used"].get<int>(), 20) << m;
+    EXPECT_GE(m["readings_tonight"].get<int>(), m["readings_used"].get<int>()) << m;
     EXPECT_GT(m["walked_near_to_m"].get<double>(), 0.0) << m;
     EXPECT_EQ(m["from_cov_m2"].size(), 3u);
+    EXPECT_GT(m["test_blocks"].get<int>(), 3) << m;
+    confirmed_moves += m["verdict"] == "confirmed";
   }
+  EXPECT_EQ(changes["confirmed"]["removed"], changes["removed"].size());
+  EXPECT_EQ(changes["confirmed"]["moved"], confirmed_moves);
+  EXPECT_GE(confirmed_moves, 1u);
   // Rerun on the same inputs: the same map, byte for byte.
   r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map1b") +
                " --json --quiet",
