@@ -177,17 +177,28 @@ MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza) {
   return o;
 }
 
+// The folder of each input: the input itself when it is a folder, else the
+// folder it lies in (absolute; an input that cannot be made absolute left out).
+std::vector<std::filesystem::path> InputFolders(const std::vector<std::string>& inputs) {
+  namespace fs = std::filesystem;
+  std::vector<fs::path> folders;
+  for (const std::string& in : inputs) {
+    std::error_code ec;
+    const fs::path p = fs::absolute(in, ec).lexically_normal();
+    if (ec) continue;
+    folders.push_back(fs::is_directory(p, ec) ? p : p.parent_path());
+  }
+  return folders;
+}
+
 // The one ILC floor plan (geojson_map.json and floor_info.json) in an input
 // folder or the folder above an input (a floor folder holds its plan beside
 // path_data_files/); empty when there is none or more than one.
 std::string FloorPlanBesideInputs(const std::vector<std::string>& inputs) {
   namespace fs = std::filesystem;
   std::set<std::string> found;
-  for (const std::string& in : inputs) {
+  for (const fs::path& dir : InputFolders(inputs)) {
     std::error_code ec;
-    const fs::path p = fs::absolute(in, ec).lexically_normal();
-    if (ec) continue;
-    const fs::path dir = fs::is_directory(p, ec) ? p : p.parent_path();
     for (const fs::path& d : {dir, dir.parent_path()}) {
       if (IsIlcFloorPlanDir(d)) {
         const fs::path c = fs::canonical(d, ec);
@@ -206,11 +217,9 @@ std::string TruthBesideInputs(const std::vector<std::string>& inputs,
                               const std::set<std::string>& sessions) {
   namespace fs = std::filesystem;
   std::set<std::string> found;
-  for (const std::string& in : inputs) {
+  for (const fs::path& dir : InputFolders(inputs)) {
     std::error_code ec;
-    const fs::path p = fs::absolute(in, ec).lexically_normal();
-    if (ec) continue;
-    const fs::path file = (fs::is_directory(p, ec) ? p : p.parent_path()) / "truth.json";
+    const fs::path file = dir / "truth.json";
     if (!fs::is_regular_file(file, ec)) continue;
     const fs::path c = fs::canonical(file, ec);
     if (!ec) found.insert(c.string());
