@@ -730,11 +730,15 @@ TEST(ParticleMapMatcher, AScanIsReadWhereTheLastStepBeforeItEnded) {
     at_start.readings.push_back({a, -40 - 30 * std::log10(std::max(1.0, wifi.aps[a].xy_m.norm()))});
   }
   const std::vector<MatcherStep> steps = {{1000000000, 10.0, 0.0}};
+  // The scan weighed as its 8 readings independently (a scan weighs as one
+  // reading by default): strong enough to show where it is read.
+  ParticleMapMatcherOptions strong;
+  strong.wifi_weight = static_cast<double>(at_start.readings.size());
   auto end_x = [&](TimeNs scan_t) {
     WifiEvidence e = wifi;
     e.scans = {at_start};
     e.scans[0].t_ns = scan_t;
-    return MatchParticles(steps, 0, {0, 0}, {nullptr, &e}).xy_m.back().x();
+    return MatchParticles(steps, 0, {0, 0}, {nullptr, &e}, strong).xy_m.back().x();
   };
   ParticleMapMatcherOptions off;
   off.wifi_weight = 0;

@@ -44,7 +44,9 @@ struct ParticleMapMatcherOptions {
   double rssi_sigma_db = 6.0;            ///< per reading, plus the AP's position spread
   double rssi_offset_sigma_db = 6.0;     ///< prior of the per-scan common offset (phone, body)
   double rssi_dof = 4.0;                 ///< Student-t degrees of freedom (robust to walls)
-  double wifi_weight = 1.0;              ///< exponent on each scan's likelihood (0 = off)
+  /// Exponent on each scan's likelihood over its number of readings (0 =
+  /// off): a scan weighs as one reading, its readings sharing their errors.
+  double wifi_weight = 1.0;
   int min_scan_readings = 3;             ///< scans with fewer usable readings are skipped
   int max_scan_readings = 20;            ///< only a scan's strongest readings are weighed
   std::uint64_t seed = 1;
