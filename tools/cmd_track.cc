@@ -432,7 +432,8 @@ Command MakeTrackCommand() {
        "", true},
       {"particles", "N", "--method particle: particles", "2000"},
       {"wifi-weight", "W", "--method particle with --map: exponent on each scan's WiFi "
-                           "likelihood (0 = the floor plan alone)", "1"},
+                           "likelihood over its number of readings (a scan weighs as one "
+                           "reading; 0 = the floor plan alone)", "1"},
       {"seed", "N", "--method particle: random seed", "1"},
       {"step-scale-prior", "S", "--method particle: prior mean of the step-length scale", "1"},
       {"step-scale-sigma", "S", "--method particle: prior sigma of the step-length scale", "0.08"},
