@@ -161,7 +161,7 @@ MapMatchedPath MatchParticles(const std::vector<MatcherStep>& steps, TimeNs star
       // One scan weighs as one look, however many readings it has: they
       // share walls, bodies and the phone, so their likelihoods are not
       // independent (at full weight the map's WiFi cost the particles over
-      // the plan 2.15 -> 2.66 m on ILC F3 and 3.38 -> 5.70 m on F4).
+      // the plan 2.15 -> 2.66 m on ILC F3 and 3.35 -> 5.70 m on F4).
       const double weight = o.wifi_weight / static_cast<double>(sc.readings.size());
       for (std::size_t i = 0; i < n; ++i) lw[i] += weight * ScanLogLikelihood(sc, *wifi, cur[i].p, o);
       ++out.scans_used;

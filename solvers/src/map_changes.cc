@@ -162,17 +162,6 @@ void JudgeRemoved(const MapChangeOptions& o, ChangedMapAp* ap) {
 
 }  // namespace
 
-std::size_t CountConfirmed(const std::vector<ChangedMapAp>& aps) {
-  return static_cast<std::size_t>(std::count_if(aps.begin(), aps.end(), [](const ChangedMapAp& a) {
-    return a.evidence.verdict == "confirmed";
-  }));
-}
-
-std::size_t CountConfirmed(const std::vector<MovedAp>& aps) {
-  return static_cast<std::size_t>(std::count_if(
-      aps.begin(), aps.end(), [](const MovedAp& a) { return a.evidence.verdict == "confirmed"; }));
-}
-
 void AddChangeEvidence(const std::vector<Track>& tonight, const std::vector<RefinedTrack>& refined,
                        const LandmarkMap& current, const MapChangeOptions& o, MapChanges* c,
                        const std::map<std::string, std::size_t>* heard_raw) {

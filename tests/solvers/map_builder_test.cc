@@ -1177,18 +1177,25 @@ TEST(MapChanges, MovedMeansFarAndSignificantUnderBothCovariances) {
   EXPECT_EQ(c.removed[0].id, "gone");
 }
 
+// A map's AP for the change tests: at (x, y), read `readings` times, with
+// the variances `var` (m^2) along x and y.
+MapAp ChangeTestAp(const std::string& id, double x, double y, std::size_t readings,
+                   const Eigen::Vector2d& var) {
+  MapAp a;
+  a.id = id;
+  a.xy_m = {x, y};
+  a.covariance_m2 = var.asDiagonal();
+  a.readings = readings;
+  return a;
+}
+
 // The evidence of each change (issue 20): tonight's walk along y = 0 from
 // x = 0 to 40 passes one gone AP (20, 3) and not the other (20, 50); one AP
 // heard 3 times is gone all the same (left out of the map), an AP moved from
 // (0, 0) to (40, 30) is walked near where it was and not where it went.
 TEST(MapChanges, EvidenceSaysHowFarTonightWalkedNearEachChangeAndItsReadings) {
   auto ap = [](const std::string& id, double x, double y, std::size_t readings) {
-    MapAp a;
-    a.id = id;
-    a.xy_m = {x, y};
-    a.covariance_m2 = Eigen::Vector2d(0.25, 0.36).asDiagonal();
-    a.readings = readings;
-    return a;
+    return ChangeTestAp(id, x, y, readings, {0.25, 0.36});
   };
   LandmarkMap before, after;
   before.aps = {ap("passed", 20, 3, 90), ap("far", 20, 50, 90), ap("quiet", 30, 0, 90),
@@ -1262,12 +1269,7 @@ TEST(MapChanges, EvidenceSaysHowFarTonightWalkedNearEachChangeAndItsReadings) {
 // noise; tonight's map says the AP is at (30, 8), last night's at (30, -8).
 TEST(MapChanges, VerdictsConfirmOnlyWhatTonightsEvidenceShows) {
   auto ap = [](const std::string& id, double x, double y) {
-    MapAp a;
-    a.id = id;
-    a.xy_m = {x, y};
-    a.covariance_m2 = Eigen::Vector2d(0.25, 0.25).asDiagonal();
-    a.readings = 60;
-    return a;
+    return ChangeTestAp(id, x, y, 60, {0.25, 0.25});
   };
   auto night = [&](const Eigen::Vector2d& truth, std::uint32_t seed, bool turn = true,
                    bool range = false) {

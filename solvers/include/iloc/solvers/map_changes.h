@@ -114,9 +114,13 @@ void AddChangeEvidence(const std::vector<Track>& tonight, const std::vector<Refi
                        MapChanges* changes,
                        const std::map<std::string, std::size_t>* heard = nullptr);
 
-/// How many of `aps` have the verdict "confirmed".
-std::size_t CountConfirmed(const std::vector<ChangedMapAp>& aps);
-std::size_t CountConfirmed(const std::vector<MovedAp>& aps);
+/// How many of `aps` (ChangedMapAp or MovedAp) have the verdict "confirmed".
+template <typename Change>
+std::size_t CountConfirmed(const std::vector<Change>& aps) {
+  std::size_t n = 0;
+  for (const Change& a : aps) n += a.evidence.verdict == "confirmed";
+  return n;
+}
 
 /// The length (m) of the polyline `path` within `radius_m` of `centre`
 /// (each segment clipped to the disc).
