@@ -177,7 +177,14 @@ std::string Args::Help() const {
 std::vector<FlagSpec> CommonFlags(bool always_json) {
   return {{"json", "", always_json ? "accepted for scripts: this command's report is always one JSON object"
                                    : "print one JSON object on stdout instead of text"},
-          {"quiet", "", "no progress or warnings on stderr"}};
+          {"quiet", "", "no progress or warnings on stderr"},
+          {"progress", "MODE",
+           "progress on stderr: tty (one line rewritten in place), log (whole lines with the elapsed "
+           "time: each stage's start and end, and every --progress-every-s while it runs), off; "
+           "auto is tty on a terminal, log otherwise (--quiet: off)",
+           "auto"},
+          {"progress-every-s", "S", "with log progress, a line at least this often while a stage runs",
+           "10"}};
 }
 
 }  // namespace iloc::tools

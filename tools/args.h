@@ -56,6 +56,8 @@ class Args {
   /// the mode it ran, they do not apply).
   std::vector<std::string> Unused() const;
   bool help_requested() const { return help_; }
+  /// The subcommand these flags are for ("build-map").
+  const std::string& command() const { return command_; }
 
  private:
   const FlagSpec* Find(const std::string& name) const;

@@ -380,24 +380,41 @@ nlohmann::json SummaryJson(const MapBuildResult& r) {
   return j;
 }
 
-// Prints "iteration cost elapsed" on stderr while Ceres works.
+// The solver's progress while Ceres works (ProgressOutput): "iteration,
+// cost, elapsed" of the current solve; in a log, the first iteration of the
+// run, then every --progress-every-s, and a line when all solves are done
+// (a build runs several: the model choices, the refine starts).
 class SolveProgress : public ceres::IterationCallback {
  public:
-  explicit SolveProgress(bool enabled) : enabled_(enabled) {}
+  explicit SolveProgress(const Args& args) : out_(args), start_s_(ElapsedSeconds()) {}
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
-    if (enabled_) {
-      std::fprintf(stderr, "\r\033[Ksolve: iteration %d, cost %.6g, %.1f s", s.iteration, s.cost,
-                   s.cumulative_time_in_seconds);
-      std::fflush(stderr);
+    ++iterations_;
+    if (s.iteration == 0) ++solves_;
+    if (out_.on()) {
+      out_.Show("solve " + std::to_string(solves_) + ": iteration " + std::to_string(s.iteration) +
+                    ", cost " + Fmt("%.6g", s.cost) + ", " +
+                    Fmt("%.1f", s.cumulative_time_in_seconds) + " s",
+                iterations_ == 1);
     }
     return ceres::SOLVER_CONTINUE;
   }
   void Done() {
-    if (enabled_) std::fprintf(stderr, "\r\033[K");
+    if (done_) return;
+    done_ = true;
+    out_.Clear();
+    if (out_.log() && iterations_ > 0) {
+      out_.Show("solve: " + std::to_string(iterations_) + " iterations in " +
+                    std::to_string(solves_) + (solves_ == 1 ? " solve, " : " solves, ") +
+                    Fmt("%.1f", ElapsedSeconds() - start_s_) + " s",
+                true);
+    }
   }
 
  private:
-  bool enabled_;
+  ProgressOutput out_;
+  double start_s_;
+  long iterations_ = 0, solves_ = 0;
+  bool done_ = false;
 };
 
 int RunBuild(const Args& args, bool refine) {
@@ -447,7 +464,7 @@ int RunBuild(const Args& args, bool refine) {
     options.walkable = walkable.get();
     options.walkable_sigma_m = args.GetDouble("walkable-sigma-m", 0.01, 100);
   }
-  SolveProgress progress(!args.Flag("quiet") && ::isatty(STDERR_FILENO) == 1);
+  SolveProgress progress(args);
   options.callback = &progress;
   LandmarkMap prior_map;
   PriorMap prior;
@@ -678,6 +695,7 @@ int RunBuild(const Args& args, bool refine) {
     nlohmann::json kept = out;
     kept.erase("solve_seconds");
     kept.erase("covariance_seconds");
+    ProgressOutput(args).Show("writing " + dir, true);
     WriteMapOutputs(dir, r, in.tracks, in.sessions, in.have_truth ? &in.truth : nullptr, kept,
                     grid_m, write_changes);
   }

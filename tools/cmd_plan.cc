@@ -131,7 +131,10 @@ int RunPlan(const Args& args) {
       std::string w;
       while (words >> w) argv.push_back(w);
     }
-    argv.push_back("--quiet");
+    // A job's log gets its warnings and a progress line per stage (and
+    // every 10 s while one runs), each with its elapsed time.
+    argv.push_back("--progress");
+    argv.push_back("log");
     std::string line;
     for (const std::string& a : argv) line += (line.empty() ? "" : " ") + ShellQuote(a);
     text += line + "\n";

@@ -73,17 +73,48 @@ void EnsureDirectory(const std::string& dir);
 void CheckTruthCovers(const GroundTruth& truth, const std::string& path,
                       const std::vector<std::string>& session_ids);
 
-/// Progress on stderr: only when stderr is a terminal and not --quiet.
+/// Where progress goes (--progress, --quiet). tty: one line on stderr
+/// rewritten in place; log: whole lines "iloc CMD: 12.3 s: what" (elapsed
+/// since the process started) at a stage's start and end and at most every
+/// --progress-every-s in between, which a nightly job's log can keep; off.
+/// auto = tty when stderr is a terminal, log otherwise; --quiet = off.
+class ProgressOutput {
+ public:
+  explicit ProgressOutput(const Args& args);
+  /// Shows `text`: on a tty always (rewriting the line); in a log when
+  /// `force` or when --progress-every-s has passed since the last line.
+  void Show(const std::string& text, bool force);
+  /// Ends a tty line (nothing in a log or when nothing was shown).
+  void Clear();
+  bool on() const { return mode_ != Mode::kOff; }
+  bool log() const { return mode_ == Mode::kLog; }
+
+ private:
+  enum class Mode { kOff, kTty, kLog };
+  Mode mode_;
+  std::string command_;
+  double every_s_;
+  double last_s_ = -1e300;
+  bool shown_ = false;
+};
+
+/// Seconds since the process started (steady clock).
+double ElapsedSeconds();
+
+/// Progress of one stage over items (ProgressOutput: "reading 3/63 ID").
 class Progress {
  public:
   Progress(const Args& args, std::string what, std::size_t total);
   void Step(const std::string& item);
+  /// Ends the stage: a tty line is cleared; a log gets "what: N done in T s".
   void Done();
 
  private:
-  bool enabled_;
+  ProgressOutput out_;
   std::string what_;
   std::size_t total_, done_ = 0;
+  double start_s_;
+  bool finished_ = false;
 };
 
 /// Holds DIR/.iloc.lock (flock) while a run writes DIR: a second run on the

@@ -7,6 +7,7 @@
 #include <fstream>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -142,24 +143,65 @@ void EnsureDirectory(const std::string& dir) {
   }
 }
 
+namespace {
+const auto kProcessStart = std::chrono::steady_clock::now();
+}  // namespace
+
+double ElapsedSeconds() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - kProcessStart).count();
+}
+
+ProgressOutput::ProgressOutput(const Args& args)
+    : command_(args.command()), every_s_(args.GetDouble("progress-every-s", 0, 1e6)) {
+  const std::string m = args.GetChoice("progress", {"auto", "tty", "log", "off"});
+  if (args.Flag("quiet") || m == "off") {
+    mode_ = Mode::kOff;
+  } else if (m == "tty" || (m == "auto" && ::isatty(STDERR_FILENO) == 1)) {
+    mode_ = Mode::kTty;
+  } else {
+    mode_ = Mode::kLog;
+  }
+}
+
+void ProgressOutput::Show(const std::string& text, bool force) {
+  if (mode_ == Mode::kTty) {
+    std::fprintf(stderr, "\r\033[K%s", text.c_str());
+    std::fflush(stderr);
+    shown_ = true;
+  } else if (mode_ == Mode::kLog) {
+    const double now = ElapsedSeconds();
+    if (!force && now - last_s_ < every_s_) return;
+    last_s_ = now;
+    std::fprintf(stderr, "iloc %s: %.1f s: %s\n", command_.c_str(), now, text.c_str());
+    std::fflush(stderr);
+  }
+}
+
+void ProgressOutput::Clear() {
+  if (mode_ == Mode::kTty && shown_) std::fprintf(stderr, "\r\033[K");
+  shown_ = false;
+}
+
 Progress::Progress(const Args& args, std::string what, std::size_t total)
-    : enabled_(!args.Flag("quiet") && ::isatty(STDERR_FILENO) == 1),
-      what_(std::move(what)),
-      total_(total) {}
+    : out_(args), what_(std::move(what)), total_(total), start_s_(ElapsedSeconds()) {}
 
 void Progress::Step(const std::string& item) {
   ++done_;
-  if (!enabled_) return;
-  if (total_ > 0) {
-    std::fprintf(stderr, "\r\033[K%s %zu/%zu %s", what_.c_str(), done_, total_, item.c_str());
-  } else {  // total unknown
-    std::fprintf(stderr, "\r\033[K%s %zu %s", what_.c_str(), done_, item.c_str());
-  }
-  std::fflush(stderr);
+  if (!out_.on()) return;
+  std::string text = what_ + " " + std::to_string(done_);
+  if (total_ > 0) text += "/" + std::to_string(total_);  // else the total is unknown
+  out_.Show(text + " " + item, done_ == 1);
 }
 
 void Progress::Done() {
-  if (enabled_ && done_ > 0) std::fprintf(stderr, "\r\033[K");
+  if (finished_) return;
+  finished_ = true;
+  out_.Clear();
+  if (out_.log() && done_ > 0) {
+    out_.Show(what_ + ": " + std::to_string(done_) + " done in " +
+                  Fmt("%.1f", ElapsedSeconds() - start_s_) + " s",
+              true);
+  }
 }
 
 OutputLock::OutputLock(const std::string& dir) : path_(dir + "/.iloc.lock") {

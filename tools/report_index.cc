@@ -3,6 +3,7 @@
 // changes since the previous night and a thumbnail of its floor figure.
 
 #include <algorithm>
+#include <regex>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -164,6 +165,11 @@ Log ReadLogFile(const std::string& path) {
     log.last_line = line;
     std::string lower = line;
     std::transform(lower.begin(), lower.end(), lower.begin(), [](unsigned char c) { return std::tolower(c); });
+    // A progress line ("iloc build-map: 12.3 s: solve 1: ...", --progress
+    // log) says where the run was, not what went wrong: it may end the log
+    // of a killed run, but it is no error.
+    static const std::regex kProgress(R"(^iloc [a-z-]+: [0-9]+\.[0-9] s: .*)");
+    if (std::regex_match(line, kProgress)) continue;
     if (line.rfind("iloc ", 0) == 0 || lower.find("error") != std::string::npos) log.error_line = line;
   }
   if (!log.report.is_object()) log.report = nlohmann::json();

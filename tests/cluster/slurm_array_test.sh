@@ -218,12 +218,16 @@ for name in data venue; do
     cat "$T/$name.scontrol"
     fail "$name: the array tasks' exits are not the serial run's"
   fi
-  # What each task printed (its JSON report, or its error), but timings.
+  # What each task printed (its JSON report, or its error), but timings
+  # and the progress lines (--progress log: each with its elapsed time).
+  notime='/_seconds"/d; /^iloc [a-z-]*: [0-9]*\.[0-9] s: /d'
   while read -r k code; do
     log="$T/logs/${job}_$k.out"
     [ -f "$log" ] || fail "no $log"
-    sed '/_seconds"/d' "$T/serial-logs/$name.$k.out" > "$T/serial-logs/$name.$k.notime"
-    sed '/_seconds"/d' "$log" | cmp -s - "$T/serial-logs/$name.$k.notime" ||
+    [ "$code" != 0 ] || grep -q '^iloc build-map: [0-9]*\.[0-9] s: reading 1' "$log" ||
+      fail "$name task $k: no progress lines in its log $log"
+    sed "$notime" "$T/serial-logs/$name.$k.out" > "$T/serial-logs/$name.$k.notime"
+    sed "$notime" "$log" | cmp -s - "$T/serial-logs/$name.$k.notime" ||
       fail "$name task $k printed other than serially: diff $log $T/serial-logs/$name.$k.out"
     echo "  $name task $k: exit $code, as serially"
   done < "$T/$name.array"

@@ -223,6 +223,59 @@ const char* kTrace =
     "1574142014177\tTYPE_WIFI\tB\t04:40:a9:a1:89:01\t-60\t5300\t1574142013701\n"
     "1574142015000\tTYPE_MYSTERY\t1\n";
 
+// Progress a nightly job's log can keep (#20): with stderr not a terminal
+// (auto = log) whole lines with the elapsed time, one per stage's start and
+// end; --progress tty rewrites one line; off and --quiet print none.
+TEST(Cli, ProgressIsWholeLinesInALogAndOneLineOnATerminal) {
+  testing::TempDir dir("progress");
+  const std::string in = dir.File("corridor");
+  ASSERT_EQ(Iloc("simulate --scenario corridor --seed 3 --out " + in, dir).code, 0);
+  Result r = Iloc("build-map --input " + in + " --out " + dir.File("m") + " --covariance off", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::regex line(R"(iloc build-map: [0-9]+\.[0-9] s: ([^\n]*)\n)");
+  std::vector<std::string> stages;
+  for (std::sregex_iterator it(r.err.begin(), r.err.end(), line), end; it != end; ++it) {
+    stages.push_back((*it)[1]);
+  }
+  ASSERT_GE(stages.size(), 5u) << r.err;
+  EXPECT_EQ(stages[0].rfind("reading 1 ", 0), 0u) << stages[0];
+  EXPECT_EQ(stages[1], "reading: 3 done in " + stages[1].substr(19)) << stages[1];
+  EXPECT_EQ(stages[2].rfind("solve 1: iteration 0, cost ", 0), 0u) << stages[2];
+  EXPECT_NE(std::find_if(stages.begin(), stages.end(),
+                         [](const std::string& s) { return s.rfind("solve: ", 0) == 0; }),
+            stages.end())
+      << r.err;
+  EXPECT_EQ(stages.back(), "writing " + dir.File("m")) << r.err;
+  EXPECT_EQ(r.err.find('\r'), std::string::npos);
+  // With a line every 0 s, every solver iteration is a line.
+  r = Iloc("build-map --input " + in + " --out " + dir.File("m") + " --covariance off "
+           "--progress log --progress-every-s 0 --json", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  std::size_t iteration_lines = 0;
+  for (std::size_t at = 0; (at = r.err.find(": iteration ", at)) != std::string::npos; ++at) {
+    ++iteration_lines;
+  }
+  EXPECT_GE(iteration_lines, j["iterations"].get<std::size_t>()) << r.err;
+  r = Iloc("build-map --input " + in + " --out " + dir.File("m") + " --covariance off "
+           "--progress tty", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("\r\033[Ksolve 1: iteration 0"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find("iloc build-map: "), std::string::npos) << r.err;
+  for (const char* quiet : {"--progress off", "--quiet"}) {
+    r = Iloc("pdr --format session --input " + in + " --out " + dir.File("p.csv") + " " + quiet,
+             dir);
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_EQ(r.err, "") << quiet;
+  }
+  r = Iloc("pdr --format session --input " + in + " --out " + dir.File("p.csv"), dir);
+  EXPECT_NE(r.err.find("iloc pdr: "), std::string::npos) << r.err;
+  r = Iloc("pdr --format session --input " + in + " --out " + dir.File("p.csv") +
+           " --progress sometimes", dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--progress: 'sometimes' is not one of"), std::string::npos) << r.err;
+}
+
 TEST(Cli, ImportIlcWritesSessionsAndSummary) {
   testing::TempDir dir("import");
   std::filesystem::create_directories(dir.path() / "in");

@@ -962,6 +962,30 @@ TEST(Index, AFailedRunOverAnEarlierMapIsNotBuilt) {
             std::string::npos);
 }
 
+// A run killed during its solve (--progress log): its log ends with progress
+// lines, which say where it was, not an error (#20). Before, the last line
+// starting "iloc " was taken for the error.
+TEST(Index, ProgressLinesInALogAreWhereTheRunWasNotItsError) {
+  testing::TempDir dir("index_progress");
+  const Night n = WriteNight(dir);
+  IndexOptions o;
+  o.plan_file = n.plan;
+  o.logs_dir = n.logs;
+  testing::WriteText(n.logs + "/4242_3.out",
+                     "iloc build-map: 0.1 s: reading 1 g\niloc build-map: 0.2 s: reading: 1 done in 0.1 s\n"
+                     "iloc build-map: 312.0 s: solve 1: iteration 40, cost 12.5, 311.8 s\n");
+  const Index index = MakeIndex(n.root, o);
+  ASSERT_EQ(index.floors.size(), 4u);
+  EXPECT_EQ(index.floors[3].status, "failed");
+  EXPECT_EQ(index.floors[3].reason,
+            "no error in its log, which ends: iloc build-map: 312.0 s: solve 1: iteration 40, cost "
+            "12.5, 311.8 s");
+  // An error after the progress is still the error.
+  testing::WriteText(n.logs + "/4242_3.out",
+                     "iloc build-map: 0.1 s: reading 1 g\niloc build-map: session 'g': no IMU samples\n");
+  EXPECT_EQ(MakeIndex(n.root, o).floors[3].reason, "iloc build-map: session 'g': no IMU samples");
+}
+
 // A task's log is this floor's only when its JSON names this --out (or,
 // naming none, when it is not older than the plan); _1.out is not _11.out;
 // a folder named like a log is none. Before: the newest *_K.out, whatever
