@@ -61,6 +61,12 @@ int RunLocate(const Args& args) {
     if (!args.Has("test")) throw UsageError("missing required flag --test FILE (or --holdout-scan I)");
     test = AlignAps(LoadRadioDataset(test_format, args.Get("test"), aps), train);
   }
+  // Labels that cannot be trusted (numbered row by row, or never matching
+  // the test set's) must not steer the neighbours: set aside, said.
+  const LabelCheck labels = TrustLabels(&train, &test);
+  if (!args.Flag("quiet")) {
+    for (const std::string& w : labels.warnings) std::cerr << "iloc locate: warning: " << w << "\n";
+  }
   const auto locator = MakeLocator(setup, train);
   const std::vector<LocateRecord> records = EvaluateLocator(*locator, test, average);
   const ErrorSummary s = Summarise(records, train.has_buildings, train.has_floors);
@@ -74,6 +80,9 @@ int RunLocate(const Args& args) {
   if (setup.method.rfind("lateration", 0) == 0) out["n_aps"] = setup.n_aps;
   if (s.building_hit_pct >= 0) out["building_hit"] = s.building_hit_pct;
   if (s.floor_hit_pct >= 0) out["floor_hit"] = s.floor_hit_pct;
+  out["labels"] = {{"buildings", labels.buildings_trusted ? "trusted" : "set aside"},
+                   {"floors", labels.floors_trusted ? "trusted" : "set aside"}};
+  out["warnings"] = labels.warnings;
   if (args.Has("by-ap-count")) {
     const int repeats = static_cast<int>(args.GetInt("by-ap-count", 1, 1000));
     if (train.NumAps() > 64) throw UsageError("--by-ap-count: more than 64 APs; too many subsets");

@@ -58,6 +58,43 @@ TEST(RadioRealData, UjiIndoorLocValidation) {
   EXPECT_GT(s.floor_hit_pct, 94.0);  // measured 95.3 %
 }
 
+// Labels that cannot be trusted (#18): UJIIndoorLoc's training set with its
+// BuildingID numbered row by row, as one public set's averaged file has it.
+// Voted on as buildings, each neighbour is its own and the estimate is one
+// neighbour's position; set aside (TrustLabels), the neighbours are chosen
+// by position, and the error is close to that with the true labels.
+TEST(RadioRealData, UjiWithRowNumberedBuildingsSetsThemAside) {
+  const std::string dir = testing::SharedZip("wifi/ujiindoorloc/UJIIndoorLoc.zip");
+  if (dir.empty()) GTEST_SKIP() << "../shared/data/wifi/ujiindoorloc/UJIIndoorLoc.zip is missing";
+  const RadioDataset good = ReadUjiIndoorLoc(dir + "/trainingData.csv");
+  RadioDataset test = ReadUjiIndoorLoc(dir + "/validationData.csv");
+  std::vector<RadioSample> every_4th;  // 278 of the 1111, to keep the three runs short
+  for (std::size_t i = 0; i < test.samples.size(); i += 4) every_4th.push_back(test.samples[i]);
+  test.samples = std::move(every_4th);
+  RadioDataset train = good;
+  for (std::size_t i = 0; i < train.samples.size(); ++i) {
+    train.samples[i].building = static_cast<int>(i);
+  }
+  const ErrorSummary trusting = Score("wknn", train, test);
+  RadioDataset good_copy = good, test_copy = test;
+  EXPECT_TRUE(TrustLabels(&good_copy, &test_copy).warnings.empty());  // the true labels pass
+  const LabelCheck check = TrustLabels(&train, &test);
+  EXPECT_FALSE(check.buildings_trusted);
+  EXPECT_TRUE(check.floors_trusted);
+  ASSERT_EQ(check.warnings.size(), 1u);
+  EXPECT_NE(check.warnings[0].find("look like row numbers"), std::string::npos) << check.warnings[0];
+  EXPECT_FALSE(train.has_buildings);
+  const ErrorSummary aside = Score("wknn", train, test);
+  const ErrorSummary truth = Score("wknn", good, test);
+  EXPECT_LT(aside.building_hit_pct, 0);  // not scored
+  // All 1111 measured: 7.34 m voted on the row numbers, 6.48 m set aside
+  // and with the true labels.
+  EXPECT_LT(aside.mean_m, 0.93 * trusting.mean_m)
+      << "set aside " << aside.mean_m << " m, trusted " << trusting.mean_m << " m";
+  EXPECT_LT(aside.mean_m, 1.02 * truth.mean_m)
+      << "set aside " << aside.mean_m << " m, true labels " << truth.mean_m << " m";
+}
+
 TEST(RadioRealData, SodIndoorLocBeatsPlain3Nn) {
   const std::string root = testing::SharedData("wifi/sodindoorloc");
   if (root.empty()) GTEST_SKIP() << "../shared/data/wifi/sodindoorloc is missing";

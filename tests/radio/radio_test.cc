@@ -108,6 +108,66 @@ TEST(KnnLocator, NearestPrototypeAndFloorVote) {
   EXPECT_FALSE(knn.Locate({kNotHeard, kNotHeard, kNotHeard}).valid);
 }
 
+// Building and floor labels that cannot steer a locator (#18): numbered
+// row by row, or never matching the test set's, are set aside (0 in both
+// sets, has_* false); plausible ones are kept.
+TEST(TrustLabels, RowNumbersAndLabelsTheTestNeverHasAreSetAside) {
+  auto make = [](int buildings, int per_building, bool row_numbers) {
+    RadioDataset d;
+    d.name = "train";
+    d.ap_ids = {"a"};
+    d.ap_xy.assign(1, std::nullopt);
+    d.has_floors = d.has_buildings = true;
+    int row = 0;
+    for (int b = 0; b < buildings; ++b) {
+      for (int i = 0; i < per_building; ++i, ++row) {
+        RadioSample s;
+        s.x_m = 100.0 * b + i;
+        s.y_m = 0;
+        s.building = row_numbers ? row : b;
+        s.floor = i % 2;
+        s.location = std::to_string(s.building) + "/" + std::to_string(s.floor) + "/" +
+                     std::to_string(i);
+        s.rssi_dbm = {-50.0 - i};
+        d.samples.push_back(s);
+      }
+    }
+    return d;
+  };
+  RadioDataset train = make(3, 20, false), test = make(3, 4, false);
+  test.name = "test";
+  LabelCheck c = TrustLabels(&train, &test);
+  EXPECT_TRUE(c.buildings_trusted && c.floors_trusted && c.warnings.empty());
+  EXPECT_TRUE(train.has_buildings);
+  EXPECT_EQ(train.samples.back().building, 2);
+  // Row numbers: 60 labels for 60 positions.
+  train = make(3, 20, true);
+  c = TrustLabels(&train, &test);
+  EXPECT_FALSE(c.buildings_trusted);
+  EXPECT_TRUE(c.floors_trusted);
+  ASSERT_EQ(c.warnings.size(), 1u);
+  EXPECT_NE(c.warnings[0].find("60 distinct building labels for 60 reference positions in train"),
+            std::string::npos)
+      << c.warnings[0];
+  EXPECT_FALSE(train.has_buildings || test.has_buildings);
+  EXPECT_TRUE(train.has_floors);
+  for (const RadioSample& s : train.samples) EXPECT_EQ(s.building, 0);
+  for (const RadioSample& s : test.samples) EXPECT_EQ(s.building, 0);
+  EXPECT_EQ(train.samples.back().location, "0/1/19");
+  // A test set whose buildings (7, 8) the training set never has.
+  train = make(3, 20, false);
+  test = make(2, 4, false);
+  test.name = "test";
+  for (RadioSample& s : test.samples) s.building += 7;
+  c = TrustLabels(&train, &test);
+  EXPECT_FALSE(c.buildings_trusted);
+  ASSERT_EQ(c.warnings.size(), 1u);
+  EXPECT_NE(c.warnings[0].find("8 of 8 test samples (test) carry a building label the training"),
+            std::string::npos)
+      << c.warnings[0];
+  EXPECT_TRUE(c.floors_trusted);
+}
+
 std::vector<std::optional<Eigen::Vector2d>> Square() {
   return {Eigen::Vector2d(0, 0), Eigen::Vector2d(20, 0), Eigen::Vector2d(20, 20),
           Eigen::Vector2d(0, 20), std::nullopt};

@@ -276,6 +276,50 @@ TEST(Cli, ProgressIsWholeLinesInALogAndOneLineOnATerminal) {
   EXPECT_NE(r.err.find("--progress: 'sometimes' is not one of"), std::string::npos) << r.err;
 }
 
+// Labels a locator cannot trust (#18): a training file whose BUILDINGID is
+// its row number. locate sets them aside, says so on stderr and in its JSON,
+// scores no building hit, and places every test point by position alone.
+TEST(Cli, LocateSetsAsideBuildingLabelsThatAreRowNumbers) {
+  testing::TempDir dir("labels");
+  const std::string header = "WAP001,WAP002,WAP003,LONGITUDE,LATITUDE,FLOOR,BUILDINGID,SPACEID\n";
+  std::string train = header, test = header;
+  for (int i = 0; i < 12; ++i) {
+    const double x = 3.0 * i;
+    char row[160];
+    std::snprintf(row, sizeof(row), "%d,%d,%d,%.1f,0,0,%d,1\n", -40 - 3 * i, -76 + 3 * i,
+                  -60 - (i % 3), x, i);
+    train += row;
+    if (i % 4 == 1) {
+      std::snprintf(row, sizeof(row), "%d,%d,%d,%.1f,0,0,0,1\n", -41 - 3 * i, -75 + 3 * i,
+                    -60 - (i % 3), x + 0.5);
+      test += row;
+    }
+  }
+  testing::WriteText(dir.File("train.csv"), train);
+  testing::WriteText(dir.File("test.csv"), test);
+  Result r = Iloc("locate --format uji --train " + dir.File("train.csv") + " --test " +
+                      dir.File("test.csv") + " --method wknn --k 3 --json",
+                  dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("iloc locate: warning: 12 distinct building labels for 12 reference "
+                       "positions in"),
+            std::string::npos)
+      << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["labels"]["buildings"], "set aside");
+  EXPECT_EQ(j["labels"]["floors"], "trusted");
+  ASSERT_EQ(j["warnings"].size(), 1u);
+  EXPECT_FALSE(j.contains("building_hit"));
+  EXPECT_EQ(j["n"], 3);
+  // Every test point placed by its neighbours (the accuracy gain is
+  // measured on UJIIndoorLoc: RadioRealData.UjiWithRowNumberedBuildings...).
+  EXPECT_LT(j["mean_m"].get<double>(), 2.0) << r.out;
+  r = Iloc("locate --format uji --train " + dir.File("train.csv") + " --test " +
+               dir.File("test.csv") + " --method wknn --k 3 --json --quiet",
+           dir);
+  EXPECT_EQ(r.err, "");
+}
+
 TEST(Cli, ImportIlcWritesSessionsAndSummary) {
   testing::TempDir dir("import");
   std::filesystem::create_directories(dir.path() / "in");

@@ -37,6 +37,26 @@ struct RadioDataset {
   std::size_t NumApsWithPositions() const;
 };
 
+/// Whether a data set's building and floor labels can be trusted, and why
+/// not (TrustLabels).
+struct LabelCheck {
+  bool buildings_trusted = true, floors_trusted = true;
+  std::vector<std::string> warnings;  ///< one per label set aside, with the counts
+};
+
+/// Checks the building and floor labels of `train` (and of `test` against
+/// it) before they steer a locator, and sets aside those that cannot be
+/// trusted: every sample's label of that kind becomes 0 in both sets (one
+/// building, or one floor), has_buildings / has_floors false, so the
+/// neighbours are chosen by position alone and no hit rate is scored.
+/// - Labels that look like row numbers: more than half as many distinct
+///   labels as distinct reference positions, and more than 5 of them (a
+///   building or floor holds many reference points; an averaged file that
+///   numbers its BuildingID row by row gives each its own).
+/// - Labels the test set never matches: under half of the test samples
+///   carry a label the training set has.
+LabelCheck TrustLabels(RadioDataset* train, RadioDataset* test);
+
 /// Re-expresses `test` over the APs of `train` (by id): readings of APs the
 /// training set never saw are dropped, APs missing from `test` are not heard.
 RadioDataset AlignAps(const RadioDataset& test, const RadioDataset& train);
