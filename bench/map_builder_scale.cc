@@ -45,6 +45,10 @@ int main(int argc, char** argv) {
   bool covariance = false;
   bool coarse = false;
   bool ceres_report = false;  // Ceres's FullReport of the fine solve, on stderr
+  bool iteration_log = false;
+  double function_tolerance = 1e-6;
+  std::string dump_aps;
+  std::string loss = "cauchy";  // FILE: "bssid x y" of every AP solved  // each iteration of the fine solve, on stderr
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string k = argv[i], val = argv[i + 1];
     if (k == "--sessions") v.sessions = std::atoi(val.c_str());
@@ -58,6 +62,10 @@ int main(int argc, char** argv) {
     else if (k == "--covariance") covariance = val == "on";
     else if (k == "--coarse-to-fine") coarse = val == "on";
     else if (k == "--ceres-report") ceres_report = val == "on";
+    else if (k == "--iteration-log") iteration_log = val == "on";
+    else if (k == "--function-tolerance") function_tolerance = std::atof(val.c_str());
+    else if (k == "--dump-aps") dump_aps = val;
+    else if (k == "--loss") loss = val;
     else {
       std::fprintf(stderr, "unknown flag %s\n", k.c_str());
       return 1;
@@ -78,6 +86,10 @@ int main(int argc, char** argv) {
   o.threads = threads;
   o.compute_covariance = covariance;
   o.coarse_to_fine = coarse;
+  o.function_tolerance = function_tolerance;
+  o.loss = loss == "none" ? iloc::MapBuilderOptions::Loss::kNone
+           : loss == "huber" ? iloc::MapBuilderOptions::Loss::kHuber
+                             : iloc::MapBuilderOptions::Loss::kCauchy;
   o.anchors = iloc::AnchorPolicy::Parse("every:4");
   const auto t1 = std::chrono::steady_clock::now();
   const iloc::MapBuildResult r = iloc::BuildMap(tracks, o);
@@ -86,6 +98,21 @@ int main(int argc, char** argv) {
   const double build_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
   if (ceres_report) std::fprintf(stderr, "%s\n", r.summary.fine.FullReport().c_str());
+  if (iteration_log) {
+    for (const ceres::IterationSummary& it : r.summary.fine.iterations) {
+      std::fprintf(stderr, "%3d cost %.6e change %.3e step %s radius %.2e rho %.3f lin_s %.3f total_s %.3f\n",
+                   it.iteration, it.cost, it.cost_change, it.step_is_successful ? "ok" : "no",
+                   it.trust_region_radius, it.relative_decrease, it.step_solver_time_in_seconds,
+                   it.cumulative_time_in_seconds);
+    }
+  }
+  if (!dump_aps.empty()) {
+    FILE* f = std::fopen(dump_aps.c_str(), "w");
+    for (const iloc::MapAp& ap : r.map.aps) {
+      std::fprintf(f, "%s %.9f %.9f %.6f %.6f\n", ap.id.c_str(), ap.xy_m.x(), ap.xy_m.y(), ap.path_loss.a_dbm, ap.path_loss.gamma);
+    }
+    std::fclose(f);
+  }
   double ap_err = 0;
   int n = 0;
   for (const iloc::TrueAp& ap : sim.truth.aps) {

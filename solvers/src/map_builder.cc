@@ -132,6 +132,9 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
   if (min_readings < 1) return fail("min_readings must be >= 1");
   if (coarse_to_fine && !(coarse_sigma_factor >= 1)) return fail("coarse_sigma_factor must be >= 1");
   if (max_iterations < 1) return fail("max_iterations must be >= 1");
+  if (!(function_tolerance > 0 && function_tolerance < 1)) {
+    return fail("function_tolerance must be in (0, 1)");
+  }
   if (threads < 1) return fail("threads must be >= 1");
   if (!positive(max_prior_sigmas)) return fail("max_prior_sigmas must be > 0");
   if (!positive(max_ap_sigma_m)) return fail("max_ap_sigma_m must be > 0");
@@ -814,6 +817,7 @@ ceres::Solver::Options Builder::SolverOptions() const {
   ceres::Solver::Options so = DefaultSolverOptions();
   so.linear_solver_type = o_.linear_solver;
   so.max_num_iterations = o_.max_iterations;
+  so.function_tolerance = o_.function_tolerance;
   so.num_threads = o_.threads;
   if (o_.callback != nullptr) so.callbacks.push_back(o_.callback);
   std::string error;

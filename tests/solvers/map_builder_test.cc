@@ -864,6 +864,12 @@ TEST(MapBuilder, RejectsInvalidOptionsAndTracks) {
   o = MapBuilderOptions();
   o.gamma_max = std::numeric_limits<double>::infinity();
   EXPECT_FALSE(o.IsValid(&error));
+  for (double tolerance : {0.0, 1.0, std::nan("")}) {
+    o = MapBuilderOptions();
+    o.function_tolerance = tolerance;
+    EXPECT_FALSE(o.IsValid(&error)) << tolerance;
+    EXPECT_NE(error.find("function_tolerance"), std::string::npos) << error;
+  }
   EXPECT_THROW(BuildMap({}, MapBuilderOptions()), std::invalid_argument);
   // The other option structs a library caller can set say what is wrong too.
   PriorMap prior;

@@ -256,6 +256,9 @@ struct MapBuilderOptions {
   bool coarse_to_fine = false;
   double coarse_sigma_factor = 3.0;
   int max_iterations = 100;
+  /// Ceres's function tolerance: the solve stops when an iteration lowers
+  /// the cost by less than this fraction of it.
+  double function_tolerance = 1e-6;
   int threads = 2;  ///< two cores are what Ceres uses well here (docs/scaling-out.md)
   ceres::LinearSolverType linear_solver = ceres::SPARSE_NORMAL_CHOLESKY;
   /// AP marginal covariances (ceres::Covariance); the joint AP covariance
