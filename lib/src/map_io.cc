@@ -189,8 +189,13 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
   if (j.contains("refine_start")) {
     if (map.kind != MeasurementKind::kRssi) fail("refine_start", "only in an rssi map");
     map.refine_start = internal::OptionalString(j, "refine_start", "", path, "refine_start");
-    if (map.refine_start != "lowest-cost" && map.refine_start != "particles+plan") {
-      fail("refine_start", "expected 'lowest-cost' or 'particles+plan'");
+    // The starts ChooseRefineSettings chooses among (solvers/map_builder.h
+    // IsRefineStartName, which this library module cannot include).
+    const std::string& st = map.refine_start;
+    if (st != "lowest-cost" && st != "particles+plan" && st != "particles+plan+wifi" &&
+        st != "particles+plan as is" && st != "particles+plan+wifi as is") {
+      fail("refine_start", "expected 'lowest-cost', 'particles+plan' or 'particles+plan+wifi' "
+                           "(the last two optionally followed by ' as is')");
     }
   }
   if (j.contains("refine_heading_drift_deg_per_sqrt_m")) {

@@ -95,9 +95,9 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
   };
   auto positive = [](double v) { return std::isfinite(v) && v > 0; };
   if (!positive(rssi_sigma_db)) return fail("rssi_sigma_db must be > 0");
-  if (!refine_start_from.empty() && refine_start_from != "particles+plan" &&
-      refine_start_from != "particles+plan+wifi") {
-    return fail("refine_start_from must be empty, 'particles+plan' or 'particles+plan+wifi'");
+  if (!IsRefineStartName(refine_start_from)) {
+    return fail("refine_start_from must be empty, 'particles+plan' or 'particles+plan+wifi', "
+                "either optionally followed by '" + std::string(kStartAsIs) + "'");
   }
   if (!positive(range_sigma_m)) return fail("range_sigma_m must be > 0");
   if (loss != Loss::kNone && !positive(loss_scale)) return fail("loss_scale must be > 0");
@@ -868,9 +868,26 @@ double Builder::MultiStartRefinement(const ceres::Solver::Options& so,
   // One global start named by the options: solved from it alone and kept
   // (the cost does not arbitrate between basins; see refine_start_from).
   if (!o_.refine_start_from.empty()) {
+    const std::string& from = o_.refine_start_from;
+    const bool as_is = from.size() > kStartAsIs.size() &&
+                       from.compare(from.size() - kStartAsIs.size(), kStartAsIs.size(), kStartAsIs) == 0;
+    const std::string name = as_is ? from.substr(0, from.size() - kStartAsIs.size()) : from;
     for (const Track::Start& st : t.starts) {
-      if (st.how != o_.refine_start_from || st.node_xy_m.size() != init.size()) continue;
+      if (st.how != name || st.node_xy_m.size() != init.size()) continue;
       place_on(st);
+      if (as_is) {
+        // The start kept as the particles left it (no local solve): the
+        // held-out marks found it better than any refinement of it. Its
+        // cost under this model is recorded; the solve summary stays the
+        // dead reckoning's (usable, as checked above).
+        double cost = 0;
+        problem_->Evaluate(ceres::Problem::EvaluateOptions(), &cost, nullptr, nullptr, nullptr);
+        res_.summary.final_cost = cost;
+        res_.summary.starts_tried = 2;
+        res_.summary.start_kept = 1;
+        res_.summary.start_kept_how = from;
+        return seconds;
+      }
       ceres::Solver::Summary sum;
       ceres::Solve(so, problem_.get(), &sum);
       seconds += sum.total_time_in_seconds;

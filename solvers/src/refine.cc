@@ -196,6 +196,18 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
     cand.push_back({sigma, "", plan ? key.str() + " lowest-cost" : key.str()});
     if (plan && options.try_particle_start) {
       cand.push_back({sigma, "particles+plan", key.str() + " particles+plan"});
+      cand.push_back({sigma, "particles+plan+wifi", key.str() + " particles+plan+wifi"});
+    }
+  }
+  // The particles' paths kept as they are: a smoother that the held-out
+  // marks find worse than the path it started from does not get to keep
+  // its result. No local solve, so no sigma in their key; they run with the
+  // largest (the dead reckoning's first solve and the fit test read it: at
+  // a small sigma the test would veto a path whose readings no solve fitted).
+  if (plan && options.try_particle_start && !sigmas.empty()) {
+    for (const char* start : {"particles+plan", "particles+plan+wifi"}) {
+      const std::string as_is = start + kStartAsIs;
+      cand.push_back({sigmas.back(), as_is, as_is});
     }
   }
   const std::size_t nc = cand.size();
@@ -204,12 +216,17 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
             << " folds, each refined from its first mark against a map of the other sessions "
             << "with each candidate sigma"
             << (plan ? " and start (the lowest cost of all starts, or the particles' path "
-                       "over the plan refined alone; with the floor plan)"
+                       "over the plan, or over the plan and the map's WiFi, refined alone; or "
+                       "either path as it is, not refined; with the floor plan)"
                      : "")
             << ", scored per session by the mean error at its other marks (a candidate that "
                "fails a walk scored by its dead reckoning) and averaged over the sessions; "
                "the lowest average is chosen (a tie: the smaller sigma"
-            << (plan ? ", the lowest cost before the particles' start)" : ")");
+            << (plan ? ", the lowest cost before the particles' start); with the plan, the "
+                       "particles' path over the plan kept as it is unless another candidate's "
+                       "average is lower by two standard errors of the paired differences "
+                       "(z_particles_plan_as_is_vs_chosen >= 2): then the lowest of those"
+                     : ")");
   choices->clear();
   choices->push_back({"refine_rssi_sigma_db", "", criterion.str(), {}});
   if (plan) choices->push_back({"refine_start", "", criterion.str(), {}});
@@ -396,7 +413,25 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
     return se > 0 ? mean / se : 0.0;
   };
   const std::vector<double> average = averages(per_session);
-  const std::size_t chosen = lowest(average);
+  std::size_t chosen = lowest(average);
+  // No harm, with a plan: the particles' path over the plan, kept as it is,
+  // is what the refinements start from or compete with; another candidate
+  // is chosen only when the held-out marks find it better by two standard
+  // errors (the paired z of the kept path's excess error over it), and
+  // then the lowest of those. A margin within the noise of ~20 walks is no
+  // reason to move a path that keeps to the corridors.
+  std::size_t keep_as_is = nc;
+  for (std::size_t c = 0; c < nc; ++c) {
+    if (cand[c].start == std::string("particles+plan") + kStartAsIs) keep_as_is = c;
+  }
+  if (keep_as_is < nc && sessions >= 2) {
+    chosen = keep_as_is;
+    for (std::size_t c = 0; c < nc; ++c) {
+      if (paired_z(per_session, average, keep_as_is, c) >= 2.0 && average[c] < average[chosen]) {
+        chosen = c;
+      }
+    }
+  }
   // How many sessions the chosen candidate placed better than the simplest.
   std::size_t better = 0;
   for (const auto& e : per_session) better += e[chosen] < e[0] ? 1 : 0;
@@ -413,6 +448,10 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
   // Against the smallest sigma (the per-reading noise): the paired z of its
   // excess error over the choice's, and the sessions the choice placed better.
   evidence.push_back({"z_smallest_sigma_vs_chosen", paired_z(per_session, average, 0, chosen)});
+  if (keep_as_is < nc) {
+    evidence.push_back(
+        {"z_particles_plan_as_is_vs_chosen", paired_z(per_session, average, keep_as_is, chosen)});
+  }
   evidence.push_back({"sessions_better_than_smallest_sigma", static_cast<double>(better)});
   evidence.push_back({"sessions", static_cast<double>(sessions)});
   evidence.push_back({"marks", static_cast<double>(marks)});
@@ -428,7 +467,12 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
   text << r.rssi_sigma_db;
   (*choices)[0].chosen = text.str();
   if (plan) (*choices)[1].chosen = r.start;
-  if (!drifts.empty()) {
+  const bool as_is = cand[chosen].start.size() > kStartAsIs.size() &&
+                     cand[chosen].start.compare(cand[chosen].start.size() - kStartAsIs.size(),
+                                                kStartAsIs.size(), kStartAsIs) == 0;
+  if (!drifts.empty() && as_is) {
+    choices->back().chosen = "off: the start is kept as it is (no local solve to drift)";
+  } else if (!drifts.empty()) {
     // The heading drift, with the chosen sigma and start, on the same fold
     // maps and sessions; off is the chosen candidate's error above.
     std::vector<Candidate> with_drift;

@@ -793,6 +793,22 @@ TEST(MapBuilder, ParticleStartsLetTheRefinementLeaveTheWrongBasin) {
   EXPECT_EQ(alone.summary.starts_tried, 2u);
   EXPECT_EQ(alone.summary.start_kept_how, "particles+plan");
   EXPECT_LT(error(alone), 1.0);
+  // Kept as it is: the particles' path itself, no local solve; its cost
+  // (under this model) is above what the solve from it reaches.
+  o.refine_start_from = "particles+plan as is";
+  const MapBuildResult as_is = BuildMap({t}, o, PriorMap{&map.map, true});
+  ASSERT_TRUE(as_is.summary.IsSolutionUsable()) << as_is.summary.FullReport();
+  EXPECT_EQ(as_is.summary.starts_tried, 2u);
+  EXPECT_EQ(as_is.summary.start_kept_how, "particles+plan as is");
+  ASSERT_EQ(as_is.tracks[0].node_xy_m.size(), t.starts[0].node_xy_m.size());
+  for (std::size_t k = 0; k < t.starts[0].node_xy_m.size(); ++k) {
+    EXPECT_EQ(as_is.tracks[0].node_xy_m[k], t.starts[0].node_xy_m[k]) << k;
+  }
+  EXPECT_GT(as_is.summary.final_cost, alone.summary.final_cost);
+  EXPECT_NEAR(as_is.tracks[0].heading_bias_radians, t.starts[0].heading_bias_radians, 1e-12);
+  o.refine_start_from = "particles+plan as it was";
+  EXPECT_THROW(BuildMap({t}, o, PriorMap{&map.map, true}), std::invalid_argument);
+  o.refine_start_from = "particles+plan";
   // Without that start (no particles run), the lowest cost of the others.
   const MapBuildResult none = BuildMap({b.track}, o, PriorMap{&map.map, true});
   EXPECT_EQ(none.summary.starts_tried, without.summary.starts_tried);

@@ -8,6 +8,8 @@
 
 #include <gtest/gtest.h>
 
+#include <set>
+
 #include <cmath>
 #include <random>
 #include <string>
@@ -240,19 +242,27 @@ TEST(RefineWeight, WithAFloorPlanTheStartIsChosenTooAndAppliesWithAPlanOnly) {
   EXPECT_EQ(choices[0].model, "refine_rssi_sigma_db");
   EXPECT_EQ(choices[1].model, "refine_start");
   ASSERT_GT(r.rssi_sigma_db, 0) << choices[0].chosen;
-  EXPECT_TRUE(r.start == "lowest-cost" || r.start == "particles+plan") << r.start;
+  const std::set<std::string> starts = {"lowest-cost", "particles+plan", "particles+plan+wifi",
+                                        "particles+plan as is", "particles+plan+wifi as is"};
+  EXPECT_TRUE(starts.count(r.start)) << r.start;
   EXPECT_EQ(choices[1].chosen, r.start);
-  for (const char* key : {"4 lowest-cost", "4 particles+plan", "1000 lowest-cost",
-                          "1000 particles+plan"}) {
+  for (const char* key : {"4 lowest-cost", "4 particles+plan", "4 particles+plan+wifi",
+                          "1000 lowest-cost", "1000 particles+plan", "1000 particles+plan+wifi",
+                          "particles+plan as is", "particles+plan+wifi as is"}) {
     Evidence(choices[0], key);  // present
   }
-  // The candidate chosen has the lowest average.
-  const std::string chosen_key = choices[0].chosen + " " + r.start;
-  for (const auto& [k, v] : choices[0].evidence) {
-    if (k.find("lowest-cost") != std::string::npos || k.find("particles+plan") != std::string::npos) {
-      if (k.rfind("failed", 0) == 0) continue;
-      EXPECT_LE(Evidence(choices[0], chosen_key), v) << k;
-    }
+  // No harm: the particles' path over the plan kept as it is, unless the
+  // candidate chosen beats it by two standard errors; then that candidate
+  // has the lowest average of those that do (a start kept as it is has no
+  // sigma in its key).
+  const bool as_is = r.start.size() > 6 && r.start.substr(r.start.size() - 6) == " as is";
+  const std::string chosen_key = as_is ? r.start : choices[0].chosen + " " + r.start;
+  const double z = Evidence(choices[0], "z_particles_plan_as_is_vs_chosen");
+  if (r.start == "particles+plan as is") {
+    EXPECT_EQ(z, 0.0);
+  } else {
+    EXPECT_GE(z, 2.0) << r.start;
+    EXPECT_LT(Evidence(choices[0], chosen_key), Evidence(choices[0], "particles+plan as is"));
   }
   LandmarkMap map;
   map.refine_rssi_sigma_db = 16;

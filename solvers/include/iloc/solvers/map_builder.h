@@ -150,6 +150,18 @@ struct AnchorPolicy {
   bool IsAnchor(std::size_t mark_index, std::size_t num_marks) const;
 };
 
+/// The suffix of a refinement start kept as it is (MapBuilderOptions::
+/// refine_start_from, LandmarkMap::refine_start): "particles+plan+wifi as is".
+inline const std::string kStartAsIs = " as is";
+/// Whether `name` is a refinement start MapBuilderOptions::refine_start_from
+/// may name: empty (the lowest cost of all starts), "particles+plan" or
+/// "particles+plan+wifi", the last two optionally followed by kStartAsIs.
+inline bool IsRefineStartName(const std::string& name) {
+  for (const char* base : {"particles+plan", "particles+plan+wifi"}) {
+    if (name == base || name == base + kStartAsIs) return true;
+  }
+  return name.empty();
+}
 
 struct MapBuilderOptions {
   // --- Measurements ---
@@ -244,6 +256,9 @@ struct MapBuilderOptions {
   /// mark, too few steps, no global start run), the lowest cost of the
   /// other starts, as when empty; when its solve is not usable, the dead
   /// reckoning's solve (a warning). summary.start_kept_how says which.
+  /// A name followed by kStartAsIs (" as is"): that start kept as it is,
+  /// without the local solve (the held-out marks may find the particles'
+  /// path better than any refinement of it: ChooseRefineSettings).
   std::string refine_start_from;
   // --- Landmarks left out ---
   std::size_t min_readings = 5;

@@ -93,8 +93,11 @@ struct RefineWeightOptions {
   /// WiFi does not help on this venue).
   std::vector<double> candidates_db = {4, 8, 16, 32, 1000};
   /// With a floor plan, each sigma is also tried with the refinement kept
-  /// from the particles' path alone (refine_start "particles+plan") besides
-  /// the lowest cost of all starts.
+  /// from the particles' path alone, over the plan and over the plan and
+  /// the map's WiFi (refine_start "particles+plan", "particles+plan+wifi"),
+  /// besides the lowest cost of all starts; and both paths are tried as
+  /// they are, not refined ("... as is", with the largest sigma): a
+  /// smoother that held-out marks find worse than its start keeps the start.
   bool try_particle_start = true;
   /// Heading drifts tried (degrees per square-root metre walked) besides
   /// off, once the sigma and start are chosen, with them: a phone's yaw
