@@ -19,8 +19,9 @@ DEB_PACKAGES := cmake make g++ pkg-config libceres-dev libeigen3-dev \
   libgtest-dev libgmock-dev libbenchmark-dev chromium fonts-dejavu-core \
   munge slurmctld slurmd slurm-client
 
-# make fuzz / make sanitize only: clang with libFuzzer and the sanitizers.
-CHECK_PACKAGES := clang libclang-rt-14-dev
+# make fuzz / make sanitize only: clang with libFuzzer and the sanitizers;
+# make format / format-check: clang-format.
+CHECK_PACKAGES := clang libclang-rt-14-dev clang-format
 FUZZ_BUILD ?= build-fuzz
 FUZZ_SECONDS ?= 60
 # FUZZ_RUNS=N: N inputs per target from a fixed seed instead (reproducible: CI).
@@ -28,7 +29,7 @@ FUZZ_RUNS ?=
 FUZZ_LIMIT = $(if $(FUZZ_RUNS),-runs=$(FUZZ_RUNS) -seed=1,-max_total_time=$(FUZZ_SECONDS))
 SANITIZE_BUILD ?= build-sanitize
 
-.PHONY: all deps check-deps configure build test demo bench install format clean fuzz sanitize
+.PHONY: all deps check-deps configure build test demo bench install format format-check clean fuzz sanitize
 
 all: build
 
@@ -68,8 +69,14 @@ bench: build
 install: build
 	cmake --install $(BUILD) --prefix $(or $(PREFIX),/usr/local)
 
-format:
+# .clang-format is the style the code follows (Google's, 100 columns, the
+# includes in the order written). format rewrites the tree; format-check
+# (run by .ci/run) fails, naming the lines, where a file is not so formatted.
+format: check-deps
 	clang-format -i $$(git ls-files '*.h' '*.cc')
+
+format-check: check-deps
+	clang-format --dry-run --Werror $$(git ls-files '*.h' '*.cc')
 
 # The readers under libFuzzer with AddressSanitizer and UBSan: the
 # differential session reader (fast path = nlohmann::json alone) and the

@@ -48,24 +48,40 @@ int main(int argc, char** argv) {
   bool iteration_log = false;
   double function_tolerance = 1e-6;
   std::string dump_aps;
-  std::string loss = "cauchy";  // FILE: "bssid x y" of every AP solved  // each iteration of the fine solve, on stderr
+  std::string loss = "cauchy";  // FILE: "bssid x y" of every AP solved  // each iteration of the
+                                // fine solve, on stderr
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string k = argv[i], val = argv[i + 1];
-    if (k == "--sessions") v.sessions = std::atoi(val.c_str());
-    else if (k == "--duration-s") v.duration_s = std::atof(val.c_str());
-    else if (k == "--aps") v.aps = std::atoi(val.c_str());
-    else if (k == "--width-m") v.width_m = std::atof(val.c_str());
-    else if (k == "--height-m") v.height_m = std::atof(val.c_str());
-    else if (k == "--scan-interval-s") v.scan_interval_s = std::atof(val.c_str());
-    else if (k == "--linear-solver") solver = val;
-    else if (k == "--threads") threads = std::atoi(val.c_str());
-    else if (k == "--covariance") covariance = val == "on";
-    else if (k == "--coarse-to-fine") coarse = val == "on";
-    else if (k == "--ceres-report") ceres_report = val == "on";
-    else if (k == "--iteration-log") iteration_log = val == "on";
-    else if (k == "--function-tolerance") function_tolerance = std::atof(val.c_str());
-    else if (k == "--dump-aps") dump_aps = val;
-    else if (k == "--loss") loss = val;
+    if (k == "--sessions")
+      v.sessions = std::atoi(val.c_str());
+    else if (k == "--duration-s")
+      v.duration_s = std::atof(val.c_str());
+    else if (k == "--aps")
+      v.aps = std::atoi(val.c_str());
+    else if (k == "--width-m")
+      v.width_m = std::atof(val.c_str());
+    else if (k == "--height-m")
+      v.height_m = std::atof(val.c_str());
+    else if (k == "--scan-interval-s")
+      v.scan_interval_s = std::atof(val.c_str());
+    else if (k == "--linear-solver")
+      solver = val;
+    else if (k == "--threads")
+      threads = std::atoi(val.c_str());
+    else if (k == "--covariance")
+      covariance = val == "on";
+    else if (k == "--coarse-to-fine")
+      coarse = val == "on";
+    else if (k == "--ceres-report")
+      ceres_report = val == "on";
+    else if (k == "--iteration-log")
+      iteration_log = val == "on";
+    else if (k == "--function-tolerance")
+      function_tolerance = std::atof(val.c_str());
+    else if (k == "--dump-aps")
+      dump_aps = val;
+    else if (k == "--loss")
+      loss = val;
     else {
       std::fprintf(stderr, "unknown flag %s\n", k.c_str());
       return 1;
@@ -87,7 +103,7 @@ int main(int argc, char** argv) {
   o.compute_covariance = covariance;
   o.coarse_to_fine = coarse;
   o.function_tolerance = function_tolerance;
-  o.loss = loss == "none" ? iloc::MapBuilderOptions::Loss::kNone
+  o.loss = loss == "none"    ? iloc::MapBuilderOptions::Loss::kNone
            : loss == "huber" ? iloc::MapBuilderOptions::Loss::kHuber
                              : iloc::MapBuilderOptions::Loss::kCauchy;
   o.anchors = iloc::AnchorPolicy::Parse("every:4");
@@ -100,16 +116,19 @@ int main(int argc, char** argv) {
   if (ceres_report) std::fprintf(stderr, "%s\n", r.summary.fine.FullReport().c_str());
   if (iteration_log) {
     for (const ceres::IterationSummary& it : r.summary.fine.iterations) {
-      std::fprintf(stderr, "%3d cost %.6e change %.3e step %s radius %.2e rho %.3f lin_s %.3f total_s %.3f\n",
-                   it.iteration, it.cost, it.cost_change, it.step_is_successful ? "ok" : "no",
-                   it.trust_region_radius, it.relative_decrease, it.step_solver_time_in_seconds,
-                   it.cumulative_time_in_seconds);
+      std::fprintf(
+          stderr,
+          "%3d cost %.6e change %.3e step %s radius %.2e rho %.3f lin_s %.3f total_s %.3f\n",
+          it.iteration, it.cost, it.cost_change, it.step_is_successful ? "ok" : "no",
+          it.trust_region_radius, it.relative_decrease, it.step_solver_time_in_seconds,
+          it.cumulative_time_in_seconds);
     }
   }
   if (!dump_aps.empty()) {
     FILE* f = std::fopen(dump_aps.c_str(), "w");
     for (const iloc::MapAp& ap : r.map.aps) {
-      std::fprintf(f, "%s %.9f %.9f %.6f %.6f\n", ap.id.c_str(), ap.xy_m.x(), ap.xy_m.y(), ap.path_loss.a_dbm, ap.path_loss.gamma);
+      std::fprintf(f, "%s %.9f %.9f %.6f %.6f\n", ap.id.c_str(), ap.xy_m.x(), ap.xy_m.y(),
+                   ap.path_loss.a_dbm, ap.path_loss.gamma);
     }
     std::fclose(f);
   }
@@ -130,10 +149,11 @@ int main(int argc, char** argv) {
       "\"peak_rss_mb\": %.1f, \"ap_error_mean_m\": %.3f, \"initial_cost\": %.1f, "
       "\"final_cost\": %.1f, \"usable\": %s}\n",
       v.sessions, r.summary.aps, r.summary.poses, r.summary.rssi_residuals, r.summary.residuals,
-      solver.c_str(), threads, r.summary.coarse.iterations.size() + r.summary.fine.iterations.size(),
-      r.summary.coarse.iterations.size(),
-      r.summary.solve_seconds, build_s, r.summary.covariance_seconds, prep_s, PeakRssMb(),
-      n ? ap_err / n : -1.0, r.summary.initial_cost, r.summary.final_cost,
+      solver.c_str(), threads,
+      r.summary.coarse.iterations.size() + r.summary.fine.iterations.size(),
+      r.summary.coarse.iterations.size(), r.summary.solve_seconds, build_s,
+      r.summary.covariance_seconds, prep_s, PeakRssMb(), n ? ap_err / n : -1.0,
+      r.summary.initial_cost, r.summary.final_cost,
       r.summary.IsSolutionUsable() ? "true" : "false");
   return r.summary.IsSolutionUsable() ? 0 : 2;
 }

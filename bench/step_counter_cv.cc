@@ -60,10 +60,14 @@ Walk Describe(iloc::AccelRecording rec) {
   }
   std::string lower;
   for (char c : where) lower += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  const std::map<std::string, std::string> names = {
-      {"armband", "Armband"},     {"backpocket", "BackPocket"}, {"frontpocket", "FrontPocket"},
-      {"inhand", "InHand"},       {"hand", "InHand"},           {"neckpouch", "NeckPouch"},
-      {"purse", "Bag"},           {"bag", "Bag"}};
+  const std::map<std::string, std::string> names = {{"armband", "Armband"},
+                                                    {"backpocket", "BackPocket"},
+                                                    {"frontpocket", "FrontPocket"},
+                                                    {"inhand", "InHand"},
+                                                    {"hand", "InHand"},
+                                                    {"neckpouch", "NeckPouch"},
+                                                    {"purse", "Bag"},
+                                                    {"bag", "Bag"}};
   const auto it = names.find(lower);
   w.placement = it != names.end() ? it->second : where;
   w.rec = std::move(rec);
@@ -147,13 +151,14 @@ std::vector<double> CrossValidate(const std::vector<Walk>& walks,
 void PrintRow(const std::string& method, const std::string& scheme, const std::vector<Walk>& walks,
               const std::vector<double>& e, const std::vector<std::string>& placements,
               const std::vector<std::string>& users) {
-  std::printf("%-22s %-12s %6.2f %6.2f %6.2f |", method.c_str(), scheme.c_str(), Median(e),
-              [&] {
-                double m = 0;
-                for (double x : e) m += x / e.size();
-                return m;
-              }(),
-              *std::max_element(e.begin(), e.end()));
+  std::printf(
+      "%-22s %-12s %6.2f %6.2f %6.2f |", method.c_str(), scheme.c_str(), Median(e),
+      [&] {
+        double m = 0;
+        for (double x : e) m += x / e.size();
+        return m;
+      }(),
+      *std::max_element(e.begin(), e.end()));
   auto group_mean = [&](const std::function<bool(const Walk&)>& in) {
     double sum = 0;
     int n = 0;
@@ -243,7 +248,8 @@ int main(int argc, char** argv) {
     } else if (std::strcmp(argv[i], "--criterion") == 0 && i + 1 < argc) {
       const std::string c = argv[++i];
       if (c != "mean" && c != "median+worst") {
-        std::fprintf(stderr, "step_counter_cv: --criterion mean|median+worst, not '%s'\n", c.c_str());
+        std::fprintf(stderr, "step_counter_cv: --criterion mean|median+worst, not '%s'\n",
+                     c.c_str());
         return 1;
       }
       g_median_worst = c == "median+worst";
@@ -268,10 +274,10 @@ int main(int argc, char** argv) {
     }
     if (std::find(users.begin(), users.end(), w.user) == users.end()) users.push_back(w.user);
   }
-  std::printf("%zu walks, %zu users, %zu placements; error = |counted - truth| / truth (%%); "
-              "chosen by the %s\n\n",
-              walks.size(), users.size(), placements.size(),
-              g_median_worst ? "median + worst" : "mean");
+  std::printf(
+      "%zu walks, %zu users, %zu placements; error = |counted - truth| / truth (%%); "
+      "chosen by the %s\n\n",
+      walks.size(), users.size(), placements.size(), g_median_worst ? "median + worst" : "mean");
   std::printf("%-22s %-12s %6s %6s %6s |", "counter", "scheme", "median", "mean", "worst");
   for (const std::string& p : placements) std::printf(" %6.6s", p.c_str());
   std::printf(" |");
@@ -288,9 +294,10 @@ int main(int argc, char** argv) {
       }
     }
     std::map<std::string, std::size_t> by_user, by_placement;
-    const auto louo = CrossValidate(walks, errors, [](const Walk& w) { return w.user; }, &by_user);
-    const auto lopo =
-        CrossValidate(walks, errors, [](const Walk& w) { return w.placement; }, &by_placement);
+    const auto louo = CrossValidate(
+        walks, errors, [](const Walk& w) { return w.user; }, &by_user);
+    const auto lopo = CrossValidate(
+        walks, errors, [](const Walk& w) { return w.placement; }, &by_placement);
     PrintRow(m.name, "defaults*", walks, errors[m.defaults], placements, users);
     PrintRow(m.name, "leave-user", walks, louo, placements, users);
     PrintRow(m.name, "leave-place", walks, lopo, placements, users);
@@ -304,13 +311,15 @@ int main(int argc, char** argv) {
     }
     if (per_walk) {
       for (std::size_t i = 0; i < walks.size(); ++i) {
-        std::printf("    %-36s truth %4ld defaults %4zu (%+6.2f%%) leave-user %5.2f%% "
-                    "leave-place %5.2f%%\n",
-                    walks[i].rec.name.c_str(), walks[i].rec.truth_steps, counts[m.defaults][i],
-                    100.0 * (static_cast<double>(counts[m.defaults][i]) -
-                             static_cast<double>(walks[i].rec.truth_steps)) /
-                        static_cast<double>(walks[i].rec.truth_steps),
-                    louo[i], lopo[i]);
+        std::printf(
+            "    %-36s truth %4ld defaults %4zu (%+6.2f%%) leave-user %5.2f%% "
+            "leave-place %5.2f%%\n",
+            walks[i].rec.name.c_str(), walks[i].rec.truth_steps, counts[m.defaults][i],
+            100.0 *
+                (static_cast<double>(counts[m.defaults][i]) -
+                 static_cast<double>(walks[i].rec.truth_steps)) /
+                static_cast<double>(walks[i].rec.truth_steps),
+            louo[i], lopo[i]);
       }
     }
     std::printf("\n");

@@ -29,9 +29,7 @@ class TempDir {
     std::filesystem::create_directories(path_);
   }
   ~TempDir() { std::filesystem::remove_all(path_); }
-  std::string File(const std::string& name) const {
-    return (path_ / name).string();
-  }
+  std::string File(const std::string& name) const { return (path_ / name).string(); }
   const std::filesystem::path& path() const { return path_; }
 
  private:
@@ -93,10 +91,10 @@ inline std::string ExtractZipOnce(const std::string& zip, const std::filesystem:
   fs::create_directories(tmp, ec);
   if (ec) return "cannot create " + tmp.string() + ": " + ec.message();
   int code = 0;
-  const std::string out = Run("cd " + ShellQuote(tmp.string()) + " && " +
-                                  ShellQuote(ILOC_CMAKE_COMMAND) + " -E tar xf " +
-                                  ShellQuote(zip) + " 2>&1",
-                              &code);
+  const std::string out =
+      Run("cd " + ShellQuote(tmp.string()) + " && " + ShellQuote(ILOC_CMAKE_COMMAND) +
+              " -E tar xf " + ShellQuote(zip) + " 2>&1",
+          &code);
   if (code != 0) {
     fs::remove_all(tmp, ec);
     return "extracting " + zip + " failed: " + out;
@@ -122,6 +120,5 @@ inline std::string SharedZip(const std::string& relative) {
   EXPECT_TRUE(error.empty()) << error;
   return error.empty() ? dest.string() : "";
 }
-
 
 }  // namespace iloc::testing

@@ -26,9 +26,8 @@ void Args::Parse(int argc, char** argv, int first) {
       continue;
     }
     if (word.rfind("--", 0) != 0 || word.size() == 2) {
-      throw UsageError("unexpected argument '" + word +
-                       "' (flags start with --; see iloc " + command_ +
-                       " --help)");
+      throw UsageError("unexpected argument '" + word + "' (flags start with --; see iloc " +
+                       command_ + " --help)");
     }
     std::string name = word.substr(2);
     std::vector<std::string> vals;
@@ -41,8 +40,8 @@ void Args::Parse(int argc, char** argv, int first) {
     }
     const FlagSpec* spec = Find(name);
     if (spec == nullptr) {
-      throw UsageError("unknown flag --" + name + " for 'iloc " + command_ +
-                       "' (see iloc " + command_ + " --help)");
+      throw UsageError("unknown flag --" + name + " for 'iloc " + command_ + "' (see iloc " +
+                       command_ + " --help)");
     }
     if (spec->value_name.empty()) {
       if (inline_value) {
@@ -55,8 +54,7 @@ void Args::Parse(int argc, char** argv, int first) {
         if (!spec->multi) break;
       }
       if (vals.empty()) {
-        throw UsageError("--" + name + " needs a value (" + spec->value_name +
-                         ")");
+        throw UsageError("--" + name + " needs a value (" + spec->value_name + ")");
       }
     }
     auto existing = std::find_if(values_.begin(), values_.end(),
@@ -71,8 +69,8 @@ void Args::Parse(int argc, char** argv, int first) {
   if (help_) return;
   for (const FlagSpec& s : specs_) {
     if (s.required && !Has(s.name)) {
-      throw UsageError("missing required flag --" + s.name + " " +
-                       s.value_name + " (see iloc " + command_ + " --help)");
+      throw UsageError("missing required flag --" + s.name + " " + s.value_name + " (see iloc " +
+                       command_ + " --help)");
     }
   }
 }
@@ -118,25 +116,22 @@ double Args::GetDouble(const std::string& name, double lo, double hi) const {
   const double v = std::strtod(s.c_str(), &end);
   // strtod also reads hexadecimal ("0x10" = 16): not what a user means.
   const bool hex = s.find_first_of("xX") != std::string::npos;
-  if (s.empty() || *end != '\0' || errno != 0 || hex || !std::isfinite(v) || v < lo ||
-      v > hi) {
+  if (s.empty() || *end != '\0' || errno != 0 || hex || !std::isfinite(v) || v < lo || v > hi) {
     std::ostringstream msg;
-    msg << "--" << name << ": '" << s << "' is not a number in [" << lo << ", "
-        << hi << "]";
+    msg << "--" << name << ": '" << s << "' is not a number in [" << lo << ", " << hi << "]";
     throw UsageError(msg.str());
   }
   return v;
 }
 
-long long Args::GetInt(const std::string& name, long long lo,
-                       long long hi) const {
+long long Args::GetInt(const std::string& name, long long lo, long long hi) const {
   const std::string s = Get(name);
   char* end = nullptr;
   errno = 0;
   const long long v = std::strtoll(s.c_str(), &end, 10);
   if (s.empty() || *end != '\0' || errno != 0 || v < lo || v > hi) {
-    throw UsageError("--" + name + ": '" + s + "' is not an integer in [" +
-                     std::to_string(lo) + ", " + std::to_string(hi) + "]");
+    throw UsageError("--" + name + ": '" + s + "' is not an integer in [" + std::to_string(lo) +
+                     ", " + std::to_string(hi) + "]");
   }
   return v;
 }
@@ -175,16 +170,18 @@ std::string Args::Help() const {
 }
 
 std::vector<FlagSpec> CommonFlags(bool always_json) {
-  return {{"json", "", always_json ? "accepted for scripts: this command's report is always one JSON object"
-                                   : "print one JSON object on stdout instead of text"},
-          {"quiet", "", "no progress or warnings on stderr"},
-          {"progress", "MODE",
-           "progress on stderr: tty (one line rewritten in place), log (whole lines with the elapsed "
-           "time: each stage's start and end, and every --progress-every-s while it runs), off; "
-           "auto is tty on a terminal, log otherwise (--quiet: off)",
-           "auto"},
-          {"progress-every-s", "S", "with log progress, a line at least this often while a stage runs",
-           "10"}};
+  return {
+      {"json", "",
+       always_json ? "accepted for scripts: this command's report is always one JSON object"
+                   : "print one JSON object on stdout instead of text"},
+      {"quiet", "", "no progress or warnings on stderr"},
+      {"progress", "MODE",
+       "progress on stderr: tty (one line rewritten in place), log (whole lines with the elapsed "
+       "time: each stage's start and end, and every --progress-every-s while it runs), off; "
+       "auto is tty on a terminal, log otherwise (--quiet: off)",
+       "auto"},
+      {"progress-every-s", "S", "with log progress, a line at least this often while a stage runs",
+       "10"}};
 }
 
 }  // namespace iloc::tools

@@ -23,12 +23,12 @@ class UsageError : public std::runtime_error {
 };
 
 struct FlagSpec {
-  std::string name;        ///< without the leading "--"
-  std::string value_name;  ///< e.g. "DIR"; empty for a boolean flag
-  std::string help;        ///< with units
+  std::string name;                ///< without the leading "--"
+  std::string value_name;          ///< e.g. "DIR"; empty for a boolean flag
+  std::string help;                ///< with units
   std::string default_value = "";  ///< shown in --help; "" = none
   bool required = false;
-  bool multi = false;      ///< takes one or more values
+  bool multi = false;  ///< takes one or more values
 };
 
 class Args {
@@ -47,8 +47,7 @@ class Args {
   double GetDouble(const std::string& name, double lo, double hi) const;
   long long GetInt(const std::string& name, long long lo, long long hi) const;
   /// The value, which must be one of `choices`. @throws UsageError.
-  std::string GetChoice(const std::string& name,
-                        const std::vector<std::string>& choices) const;
+  std::string GetChoice(const std::string& name, const std::vector<std::string>& choices) const;
 
   /// The flags section of `iloc <command> --help`.
   std::string Help() const;

@@ -33,7 +33,7 @@ namespace {
 
 struct Inputs {
   std::vector<Track> tracks;
-  GroundTruth truth;           // simulator truth (--truth), or Plaza's
+  GroundTruth truth;  // simulator truth (--truth), or Plaza's
   bool have_truth = false;
   std::map<std::string, Session> sessions;  // kept for the radio map
 };
@@ -78,12 +78,14 @@ Inputs LoadInputs(const Args& args) {
   track_options.max_reading_age_s = args.GetDouble("max-reading-age-s", 0, 3600);
   track_options.heading_sigma_radians = args.GetDouble("heading-sigma-deg", 0.01, 90) * kPi / 180;
   // A floor plan constrains the path between scans too: a node every second.
-  if (args.Has("floor-plan")) track_options.node_every_s = args.GetDouble("floor-plan-node-s", 0.1, 60);
+  if (args.Has("floor-plan"))
+    track_options.node_every_s = args.GetDouble("floor-plan-node-s", 0.1, 60);
   Progress progress(args, "reading", 0);
   ForEachSession(format, args.GetAll("input"), [&](const Session& s) {
     progress.Step(s.id);
     if (in.sessions.count(s.id) > 0) {
-      throw UsageError("session '" + s.id + "' is given twice (the same file twice, or two "
+      throw UsageError("session '" + s.id +
+                       "' is given twice (the same file twice, or two "
                        "files with one id): it would be counted twice");
     }
     try {
@@ -157,12 +159,12 @@ MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza) {
   // readings between the two (auto). A --heading-drift-deg given alone
   // means on, as it did before there was a choice.
   const double drift = args.GetDouble("heading-drift-deg", 0, 180) * kPi / 180;
-  const std::string drift_mode =
-      args.Has("heading-drift") || !args.Has("heading-drift-deg")
-          ? args.GetChoice("heading-drift", {"auto", "on", "off"})
-          : std::string(drift > 0 ? "on" : "off");
+  const std::string drift_mode = args.Has("heading-drift") || !args.Has("heading-drift-deg")
+                                     ? args.GetChoice("heading-drift", {"auto", "on", "off"})
+                                     : std::string(drift > 0 ? "on" : "off");
   if (drift_mode != "off" && !o.estimate_heading_bias && args.Has("heading-drift")) {
-    throw UsageError("--heading-drift " + drift_mode + " needs --heading-bias on (the drift turns "
+    throw UsageError("--heading-drift " + drift_mode +
+                     " needs --heading-bias on (the drift turns "
                      "the bias)");
   }
   if (drift_mode != "off" && !(drift > 0)) {
@@ -170,7 +172,8 @@ MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza) {
   }
   o.heading_drift_sigma_rad_per_sqrt_m = drift_mode == "on" ? drift : 0.0;
   o.choose_heading_drift = drift_mode == "auto" && o.estimate_heading_bias;
-  o.auto_heading_drift_sigma_rad_per_sqrt_m = drift > 0 ? drift : o.auto_heading_drift_sigma_rad_per_sqrt_m;
+  o.auto_heading_drift_sigma_rad_per_sqrt_m =
+      drift > 0 ? drift : o.auto_heading_drift_sigma_rad_per_sqrt_m;
   const std::string scale = args.GetChoice("step-scale", {"auto", "on", "off"});
   o.estimate_step_scale = scale != "off";
   o.force_step_scale = scale == "on";
@@ -353,9 +356,12 @@ nlohmann::json SummaryJson(const MapBuildResult& r) {
   for (const ModelChoice& m : s.models) {
     nlohmann::json evidence = nlohmann::json::object();
     for (const auto& [candidate, score] : m.evidence) {
-      evidence[candidate] = std::isfinite(score) ? nlohmann::json(score) : nlohmann::json("not usable");
+      evidence[candidate] =
+          std::isfinite(score) ? nlohmann::json(score) : nlohmann::json("not usable");
     }
-    models.push_back({{"model", m.model}, {"chosen", m.chosen}, {"criterion", m.criterion},
+    models.push_back({{"model", m.model},
+                      {"chosen", m.chosen},
+                      {"criterion", m.criterion},
                       {"evidence", evidence}});
   }
   j["models"] = models;
@@ -493,18 +499,21 @@ int RunBuild(const Args& args, bool refine) {
   if (refine) {
     refine_options.hold_map = prior.hold;
     refine_options.max_ap_sigma_m = prior.max_ap_sigma_m;
-    refine_options.global_start = args.GetChoice("global-start", {"particles", "off"}) == "particles";
+    refine_options.global_start =
+        args.GetChoice("global-start", {"particles", "off"}) == "particles";
     refine_options.use_map_rssi_sigma = !args.Has("rssi-sigma-db");
     refine_options.use_map_heading_drift =
         !args.Has("heading-drift") && !args.Has("heading-drift-deg");
     const std::string keep = args.GetChoice("keep-start", {"map", "lowest-cost", "particles+plan"});
     if (keep != "map" && !walkable) {
-      throw UsageError("--keep-start " + keep + " chooses between the starts a floor plan gives: "
+      throw UsageError("--keep-start " + keep +
+                       " chooses between the starts a floor plan gives: "
                        "it needs --floor-plan");
     }
     if (keep == "particles+plan" && !refine_options.global_start) {
-      throw UsageError("--keep-start particles+plan needs the particles' path: not with "
-                       "--global-start off");
+      throw UsageError(
+          "--keep-start particles+plan needs the particles' path: not with "
+          "--global-start off");
     }
     refine_options.use_map_start = keep == "map";
     options.refine_start_from = keep == "particles+plan" ? keep : "";
@@ -518,7 +527,8 @@ int RunBuild(const Args& args, bool refine) {
     const std::string table_path =
         args.Has("radio-map")
             ? args.Get("radio-map")
-            : (std::filesystem::path(args.Get(prior_flag)).parent_path() / "radio_map.json").string();
+            : (std::filesystem::path(args.Get(prior_flag)).parent_path() / "radio_map.json")
+                  .string();
     RadioDataset table = ReadRadioMapFile(table_path);
     // The cells along the walks: measured, not predicted by the model.
     if (args.GetChoice("fix-cells", {"walk", "all"}) == "walk") {
@@ -528,7 +538,8 @@ int RunBuild(const Args& args, bool refine) {
       }
       table.samples = std::move(walk);
     }
-    if (table.samples.empty()) throw UsageError(table_path + ": no reference points to locate with");
+    if (table.samples.empty())
+      throw UsageError(table_path + ": no reference points to locate with");
     LocatorSpec spec;
     spec.method = "wknn";
     const auto locator = MakeLocator(spec, table);
@@ -564,7 +575,8 @@ int RunBuild(const Args& args, bool refine) {
          !(FingerprintGridValues(lo, hi, 1, fo) <= kMaxFingerprintCells))) {
       throw UsageError("--grid-m " + Fmt("%g", grid_m) + ": the radio map over the walks (" +
                        Fmt("%g", hi.x() - lo.x()) + " x " + Fmt("%g", hi.y() - lo.y()) + " m, " +
-                       std::to_string(heard.size()) + " APs) would hold more than 4e6 cells or 5e7 values: "
+                       std::to_string(heard.size()) +
+                       " APs) would hold more than 4e6 cells or 5e7 values: "
                        "use a coarser --grid-m");
     }
   }
@@ -602,17 +614,17 @@ int RunBuild(const Args& args, bool refine) {
     if (refine_options.solver.choose_heading_drift) {
       for (const ModelChoice& m : r.summary.models) {
         if (m.model != "heading_drift") continue;
-        drift = m.chosen == "on" ? refine_options.solver.auto_heading_drift_sigma_rad_per_sqrt_m : 0.0;
+        drift =
+            m.chosen == "on" ? refine_options.solver.auto_heading_drift_sigma_rad_per_sqrt_m : 0.0;
       }
     }
     out["heading_drift_deg_per_sqrt_m"] = drift * 180.0 / kPi;
-    out["heading_drift_from"] =
-        args.Has("heading-drift")        ? "--heading-drift"
-        : args.Has("heading-drift-deg") ? "--heading-drift-deg"
-        : applies && prior_map.refine_heading_drift_rad_per_sqrt_m >= 0 &&
-                refine_options.solver.estimate_heading_bias
-            ? "map (refine_heading_drift_deg_per_sqrt_m)"
-            : "default";
+    out["heading_drift_from"] = args.Has("heading-drift")       ? "--heading-drift"
+                                : args.Has("heading-drift-deg") ? "--heading-drift-deg"
+                                : applies && prior_map.refine_heading_drift_rad_per_sqrt_m >= 0 &&
+                                        refine_options.solver.estimate_heading_bias
+                                    ? "map (refine_heading_drift_deg_per_sqrt_m)"
+                                    : "default";
     if (walkable) {
       // The policy asked for; start_kept_how says which start was kept.
       const std::string from = RefineStartFrom(prior_map, refine_options);
@@ -718,36 +730,46 @@ std::vector<FlagSpec> SharedFlags() {
       {"range-sigma-m", "M", "range noise (m, plaza)", DefaultText(mb.range_sigma_m)},
       {"loss", "LOSS", "robust loss on the radio residuals: cauchy|huber|none", "cauchy"},
       {"loss-scale", "SIGMAS", "robust loss scale, in sigmas", DefaultText(mb.loss_scale)},
-      {"a-dbm", "DBM", "path-loss A (RSSI at 1 m, dBm): start value and prior mean (a shared pair "
-                       "against a map starts from the map's median unless this or --gamma is given)",
+      {"a-dbm", "DBM",
+       "path-loss A (RSSI at 1 m, dBm): start value and prior mean (a shared pair "
+       "against a map starts from the map's median unless this or --gamma is given)",
        DefaultText(mb.initial_path_loss.a_dbm)},
       {"a-sigma-db", "DB", "prior sigma of A (dB)", DefaultText(mb.path_loss_a_sigma_db)},
       {"gamma", "G", "path-loss exponent: start value", DefaultText(mb.initial_path_loss.gamma)},
       {"device-offset-sigma-db", "DB", "prior sigma of each device's RSSI offset (dB)",
        DefaultText(mb.device_offset_sigma_db)},
-      {"path-loss", "MODEL", "per-ap (A, gamma per AP) | shared (one pair) | fixed (held at "
-                             "--a-dbm, --gamma: a known model)", "per-ap"},
+      {"path-loss", "MODEL",
+       "per-ap (A, gamma per AP) | shared (one pair) | fixed (held at "
+       "--a-dbm, --gamma: a known model)",
+       "per-ap"},
       {"shared-path-loss", "", "the same as --path-loss shared"},
       {"range-calibration", "WHEN", "estimate a range scale and offset: auto (plaza) | on | off",
        "auto"},
       {"coarse-to-fine", "ON", "first solve with loose sigmas and held path loss: on|off", "off"},
-      {"max-iterations", "N", "Levenberg-Marquardt iterations per stage", DefaultText(mb.max_iterations)},
-      {"set-aside", "HOW", "on: a session, AP or device that does not fit is set aside (with its "
-                           "reason in summary.json) and the rest solved again; off: it makes the "
-                           "solution not usable", "on"},
+      {"max-iterations", "N", "Levenberg-Marquardt iterations per stage",
+       DefaultText(mb.max_iterations)},
+      {"set-aside", "HOW",
+       "on: a session, AP or device that does not fit is set aside (with its "
+       "reason in summary.json) and the rest solved again; off: it makes the "
+       "solution not usable",
+       "on"},
       {"threads", "N", "threads for Ceres (more than the machine's cores are not used)",
        DefaultText(mb.threads)},
-      {"linear-solver", "NAME", "sparse-normal-cholesky (exact, SuiteSparse) | cgnr (conjugate "
-                                "gradients, less memory on large jobs) | dense-qr (tiny problems)",
+      {"linear-solver", "NAME",
+       "sparse-normal-cholesky (exact, SuiteSparse) | cgnr (conjugate "
+       "gradients, less memory on large jobs) | dense-qr (tiny problems)",
        "sparse-normal-cholesky"},
       {"covariance", "ON", "AP covariances (ceres::Covariance): on|off", "on"},
       {"max-readings-per-scan", "N", "sessions: only the N strongest readings of a scan (0 = all)",
        DefaultText(static_cast<double>(ts.max_readings_per_scan))},
-      {"min-rssi-dbm", "DBM", "sessions: weaker readings are not used (dBm)", DefaultText(ts.min_rssi_dbm)},
+      {"min-rssi-dbm", "DBM", "sessions: weaker readings are not used (dBm)",
+       DefaultText(ts.min_rssi_dbm)},
       {"node-merge-s", "S", "sessions: readings heard closer in time share a pose node (s)",
        DefaultText(ts.node_merge_s)},
-      {"max-reading-age-s", "S", "sessions: readings first reported longer after they were "
-                                 "heard are not used (s)", DefaultText(ts.max_reading_age_s)},
+      {"max-reading-age-s", "S",
+       "sessions: readings first reported longer after they were "
+       "heard are not used (s)",
+       DefaultText(ts.max_reading_age_s)},
       {"step-sigma-m", "M", "sessions: odometry noise per step, length (m)",
        DefaultText(ts.step_length_sigma_m)},
       {"heading-sigma-deg", "DEG", "sessions: odometry noise per step, heading (degrees)",
@@ -755,32 +777,44 @@ std::vector<FlagSpec> SharedFlags() {
       {"heading-bias", "ON", "estimate a heading bias per session: on|off", "on"},
       {"heading-bias-sigma-deg", "DEG", "prior sigma of the heading bias (degrees)",
        DefaultText(mb.heading_bias_sigma_radians * 180 / kPi)},
-      {"heading-drift", "HOW", "with --heading-bias on, whether the heading also drifts (a random "
-                               "walk of --heading-drift-deg per square-root metre walked): off | on "
-                               "| auto (solved both ways with blocks of readings held out; the "
-                               "model that predicts them better is kept, summary.json models)",
+      {"heading-drift", "HOW",
+       "with --heading-bias on, whether the heading also drifts (a random "
+       "walk of --heading-drift-deg per square-root metre walked): off | on "
+       "| auto (solved both ways with blocks of readings held out; the "
+       "model that predicts them better is kept, summary.json models)",
        "auto"},
-      {"heading-drift-deg", "DEG", "the heading drift's random walk per square-root metre walked "
-                                   "(given alone: --heading-drift on)",
+      {"heading-drift-deg", "DEG",
+       "the heading drift's random walk per square-root metre walked "
+       "(given alone: --heading-drift on)",
        DefaultText(mb.auto_heading_drift_sigma_rad_per_sqrt_m * 180 / kPi)},
-      {"step-scale", "WHEN", "estimate a step-length scale per session: auto (unless it trades "
-                             "exactly with an estimated range scale) | on | off", "auto"},
-      {"fixes", "KIND", "position fixes from the map's radio map: none | wknn (fingerprint "
-                        "weighted KNN per scan, a robust prior)", "none"},
+      {"step-scale", "WHEN",
+       "estimate a step-length scale per session: auto (unless it trades "
+       "exactly with an estimated range scale) | on | off",
+       "auto"},
+      {"fixes", "KIND",
+       "position fixes from the map's radio map: none | wknn (fingerprint "
+       "weighted KNN per scan, a robust prior)",
+       "none"},
       {"radio-map", "FILE", "radio map for --fixes (default: radio_map.json beside the map)"},
       {"fix-cells", "WHICH", "radio map cells for --fixes: walk (measured) | all", "walk"},
       {"fix-sigma-m", "M", "fix sigma (m), Cauchy loss at 1 sigma", "4"},
       {"min-readings", "N", "APs read fewer times are not used",
        DefaultText(static_cast<double>(mb.min_readings))},
-      {"max-ap-sigma-out-m", "M", "solved APs with a larger position sigma are left out of the "
-                                  "map (m)", DefaultText(mb.max_ap_sigma_m)},
-      {"min-spread-m", "M", "APs read from a smaller spread (the smaller principal "
-                                   "spread of the reading positions) are not used (m)",
+      {"max-ap-sigma-out-m", "M",
+       "solved APs with a larger position sigma are left out of the "
+       "map (m)",
+       DefaultText(mb.max_ap_sigma_m)},
+      {"min-spread-m", "M",
+       "APs read from a smaller spread (the smaller principal "
+       "spread of the reading positions) are not used (m)",
        DefaultText(mb.min_spread_m)},
-      {"floor-plan", "DIR", "sessions: a floor plan (an ILC floor folder: geojson_map.json, "
-                            "floor_info.json); every pose is kept where people walk"},
-      {"walkable-sigma-m", "M", "with --floor-plan: how far outside the walkable area a pose "
-                                "may be (m)", DefaultText(mb.walkable_sigma_m)},
+      {"floor-plan", "DIR",
+       "sessions: a floor plan (an ILC floor folder: geojson_map.json, "
+       "floor_info.json); every pose is kept where people walk"},
+      {"walkable-sigma-m", "M",
+       "with --floor-plan: how far outside the walkable area a pose "
+       "may be (m)",
+       DefaultText(mb.walkable_sigma_m)},
       {"floor-plan-cell-m", "M", "with --floor-plan: the plan's raster cell (m)", "0.25"},
       {"floor-plan-node-s", "S", "with --floor-plan: a pose node at least every S seconds", "1"},
   };
@@ -803,32 +837,41 @@ Command MakeBuildMapCommand() {
       "(docs/map-format.md); with --prior-map also DIR/changes.json. Prints the JSON\n"
       "summary. Exit 2 (nothing written) when the solution is not usable.";
   c.flags = SharedFlags();
-  c.flags.insert(c.flags.begin(),
-                 {{"input", "PATH", "sessions, ILC traces, folders, or Plaza prefixes", "", true,
-                   true},
-                  {"out", "DIR", "output folder", "", true},
-                  {"prior-map", "FILE", "a previous map (iloc.map/1) as a prior"},
-                  {"max-ap-sigma-m", "M", "prior-map APs with a larger position sigma are not "
-                                          "used (m; the default keeps all)", "1e9"},
-                  {"grid-m", "M", "radio map grid spacing (m)", "2"},
-                  {"moved-threshold-m", "M", "with --prior-map: an AP moved when its displacement is "
-                                             "this large and significant under both covariances "
-                                             "(DIR/changes.json)", "3"},
-                  {"changes-near-m", "M", "with --prior-map: changes.json's evidence counts the "
-                                          "metres of tonight's walks within this distance of "
-                                          "each changed AP (walked_near_m)",
-                   DefaultText(MapChangeOptions{}.near_radius_m)},
-                  {"release-moved", "ON", "with --prior-map: prior APs that tonight's readings alone "
-                                          "place elsewhere lose their prior (on|off)", "on"},
-                  {"refine-weight", "HOW", "sessions: the RSSI sigma (4, 8, 16, 32 dB, or 1000: "
-                                           "the WiFi ignored) that iloc refine "
-                                           "uses against this map, with --floor-plan the "
-                                           "start it keeps, and the heading drift it models "
-                                           "(off, 3, 6, 12 deg per sqrt(m)), chosen by held-out "
-                                           "marks (half the sessions refined against a map of "
-                                           "the others; map.json refine_rssi_sigma_db, "
-                                           "refine_start and refine_heading_drift_deg_per_sqrt_m, "
-                                           "summary.json models): auto | off", "auto"}});
+  c.flags.insert(
+      c.flags.begin(),
+      {{"input", "PATH", "sessions, ILC traces, folders, or Plaza prefixes", "", true, true},
+       {"out", "DIR", "output folder", "", true},
+       {"prior-map", "FILE", "a previous map (iloc.map/1) as a prior"},
+       {"max-ap-sigma-m", "M",
+        "prior-map APs with a larger position sigma are not "
+        "used (m; the default keeps all)",
+        "1e9"},
+       {"grid-m", "M", "radio map grid spacing (m)", "2"},
+       {"moved-threshold-m", "M",
+        "with --prior-map: an AP moved when its displacement is "
+        "this large and significant under both covariances "
+        "(DIR/changes.json)",
+        "3"},
+       {"changes-near-m", "M",
+        "with --prior-map: changes.json's evidence counts the "
+        "metres of tonight's walks within this distance of "
+        "each changed AP (walked_near_m)",
+        DefaultText(MapChangeOptions{}.near_radius_m)},
+       {"release-moved", "ON",
+        "with --prior-map: prior APs that tonight's readings alone "
+        "place elsewhere lose their prior (on|off)",
+        "on"},
+       {"refine-weight", "HOW",
+        "sessions: the RSSI sigma (4, 8, 16, 32 dB, or 1000: "
+        "the WiFi ignored) that iloc refine "
+        "uses against this map, with --floor-plan the "
+        "start it keeps, and the heading drift it models "
+        "(off, 3, 6, 12 deg per sqrt(m)), chosen by held-out "
+        "marks (half the sessions refined against a map of "
+        "the others; map.json refine_rssi_sigma_db, "
+        "refine_start and refine_heading_drift_deg_per_sqrt_m, "
+        "summary.json models): auto | off",
+        "auto"}});
   c.run = [](const Args& args) { return RunBuild(args, false); };
   return c;
 }
@@ -855,34 +898,40 @@ Command MakeRefineCommand() {
     // five multi-start solves).
     if (f.name == "heading-drift") {
       f.default_value = "off";
-      f.help += "; neither this nor --heading-drift-deg given: the map's "
-                "refine_heading_drift_deg_per_sqrt_m (chosen by held-out marks when it was "
-                "built), else off";
+      f.help +=
+          "; neither this nor --heading-drift-deg given: the map's "
+          "refine_heading_drift_deg_per_sqrt_m (chosen by held-out marks when it was "
+          "built), else off";
     }
     // The map's WiFi weighs what build-map measured it is worth.
     if (f.name == "rssi-sigma-db") {
-      f.help = "RSSI noise (dB); not given: the map's refine_rssi_sigma_db (chosen by held-out "
-               "marks when it was built), else the default";
+      f.help =
+          "RSSI noise (dB); not given: the map's refine_rssi_sigma_db (chosen by held-out "
+          "marks when it was built), else the default";
     }
   }
   c.flags.insert(c.flags.begin(), {{"input", "FILE", "the session (or ILC trace)", "", true},
                                    {"map", "FILE", "the map (iloc.map/1)", "", true},
                                    {"out", "FILE", "refined trajectory (CSV)", "", true},
                                    {"hold", "HOW", "fixed|soft", "fixed"},
-                                   {"max-ap-sigma-m", "M", "map APs with a larger position sigma "
-                                                           "are not used (m)", "5"},
-                                   {"global-start", "HOW", "with --floor-plan, also solve from "
-                                                           "the particle map matcher's paths "
-                                                           "(over the plan, and over the plan "
-                                                           "with the map's WiFi) and keep the "
-                                                           "lowest cost: particles | off",
+                                   {"max-ap-sigma-m", "M",
+                                    "map APs with a larger position sigma "
+                                    "are not used (m)",
+                                    "5"},
+                                   {"global-start", "HOW",
+                                    "with --floor-plan, also solve from "
+                                    "the particle map matcher's paths "
+                                    "(over the plan, and over the plan "
+                                    "with the map's WiFi) and keep the "
+                                    "lowest cost: particles | off",
                                     "particles"},
-                                   {"keep-start", "HOW", "with --floor-plan, which start's "
-                                                         "solution is kept: map (the map's "
-                                                         "refine_start, chosen by held-out marks; "
-                                                         "else lowest-cost) | lowest-cost (of all "
-                                                         "starts) | particles+plan (the particles' "
-                                                         "path over the plan, refined alone)",
+                                   {"keep-start", "HOW",
+                                    "with --floor-plan, which start's "
+                                    "solution is kept: map (the map's "
+                                    "refine_start, chosen by held-out marks; "
+                                    "else lowest-cost) | lowest-cost (of all "
+                                    "starts) | particles+plan (the particles' "
+                                    "path over the plan, refined alone)",
                                     "map"}});
   c.run = [](const Args& args) { return RunBuild(args, true); };
   return c;

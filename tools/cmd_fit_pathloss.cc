@@ -23,7 +23,8 @@ nlohmann::json FitJson(const PathLossFit& f) {
 
 int RunFit(const Args& args) {
   const std::string format = args.GetChoice("format", {"sod", "mannheim", "feng", "session"});
-  const RadioDataset d = LoadRadioDataset(format, args.Get("train"), args.Has("aps") ? args.Get("aps") : "");
+  const RadioDataset d =
+      LoadRadioDataset(format, args.Get("train"), args.Has("aps") ? args.Get("aps") : "");
   const std::vector<RangeSample> samples = RangeSamples(d);
   if (samples.empty()) {
     throw UsageError("no readings of APs with known positions (give --aps for " + format + ")");
@@ -80,10 +81,11 @@ int RunFit(const Args& args) {
   if (args.Flag("json")) {
     PrintJson(out);
   } else {
-    std::printf("%s fit on %zu readings: gamma %.3f, A %.2f dBm at 1 m, sigma %.2f dB; "
-                "distance error mean %.2f m, sd %.2f m\n",
-                method.c_str(), fit.samples, fit.global.gamma, fit.global.a_dbm, fit.sigma_db,
-                fit.distance.mean_m, fit.distance.sd_m);
+    std::printf(
+        "%s fit on %zu readings: gamma %.3f, A %.2f dBm at 1 m, sigma %.2f dB; "
+        "distance error mean %.2f m, sd %.2f m\n",
+        method.c_str(), fit.samples, fit.global.gamma, fit.global.a_dbm, fit.sigma_db,
+        fit.distance.mean_m, fit.distance.sd_m);
     if (out.contains("per_ap")) {
       for (const auto& p : out["per_ap"]) {
         std::printf("  %-20s gamma %.2f  A %7.2f dBm  sigma %.2f dB  n %zu\n",

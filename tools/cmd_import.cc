@@ -52,8 +52,7 @@ int RunImport(const Args& args) {
     progress.Step(fs::path(trace).filename().string());
     IlcImportStats again;  // counted in the check
     Session session = ReadIlcTrace(trace, options, &again);
-    const std::string out =
-        (fs::path(out_dir) / (session.id + kSessionSuffix)).string();
+    const std::string out = (fs::path(out_dir) / (session.id + kSessionSuffix)).string();
     WriteSession(out, session);
     files.push_back(out);
     for (const std::string& w : SessionWarnings(session)) {
@@ -89,16 +88,14 @@ int RunImport(const Args& args) {
                {"warnings", warnings}});
     return 0;
   }
-  std::cout << "imported " << stats.traces << " trace(s) into " << out_dir
-            << "\n"
+  std::cout << "imported " << stats.traces << " trace(s) into " << out_dir << "\n"
             << "  imu samples         " << stats.imu_samples << "\n"
             << "  wifi scans          " << stats.scans << "\n"
-            << "  wifi readings       " << stats.readings << "  ("
-            << stats.stale_readings << " stale > 2 s, "
-            << stats.duplicate_readings << " duplicate rows merged)\n"
+            << "  wifi readings       " << stats.readings << "  (" << stats.stale_readings
+            << " stale > 2 s, " << stats.duplicate_readings << " duplicate rows merged)\n"
             << "  marked locations    " << stats.marks << "\n"
-            << "  lines               " << stats.lines << "  ("
-            << stats.out_of_order_lines << " out of time order, sorted)\n"
+            << "  lines               " << stats.lines << "  (" << stats.out_of_order_lines
+            << " out of time order, sorted)\n"
             << "  skipped lines       " << stats.skipped_lines << "\n";
   for (const auto& [type, n] : stats.skipped_by_type) {
     std::cout << "    " << type << " " << n << "\n";
@@ -127,8 +124,9 @@ Command MakeImportCommand() {
       {"format", "FORMAT", "input format: ilc", "ilc"},
       {"input", "PATH", "ILC path file(s) or directories", "", true, true},
       {"out", "DIR", "output directory (created if missing)", "", true},
-      {"skip-malformed", "", "skip malformed lines with a warning instead of "
-                             "failing"},
+      {"skip-malformed", "",
+       "skip malformed lines with a warning instead of "
+       "failing"},
   };
   c.run = RunImport;
   return c;

@@ -18,9 +18,8 @@ int RunInfo(const Args& args) {
   double seconds = 0;
   const bool json = args.Flag("json");
   if (!json) {
-    std::printf("%-28s %-14s %-6s %8s %8s %7s %6s %9s %5s %6s\n", "session",
-                "device", "floor", "dur_s", "imu", "imu_hz", "scans",
-                "readings", "aps", "marks");
+    std::printf("%-28s %-14s %-6s %8s %8s %7s %6s %9s %5s %6s\n", "session", "device", "floor",
+                "dur_s", "imu", "imu_hz", "scans", "readings", "aps", "marks");
   }
   for (const std::string& file : files) {
     const Session s = ReadSession(file);
@@ -49,10 +48,9 @@ int RunInfo(const Args& args) {
                     {"aps", bssids.size()},
                     {"marks", s.marks.size()}});
     if (!json) {
-      std::printf("%-28.28s %-14.14s %-6.6s %8.1f %8zu %7.1f %6zu %9zu %5zu %6zu\n",
-                  s.id.c_str(), s.device.id.c_str(), s.floor.c_str(), dur,
-                  s.imu.size(), imu_hz, s.scans.size(), s.NumReadings(),
-                  bssids.size(), s.marks.size());
+      std::printf("%-28.28s %-14.14s %-6.6s %8.1f %8zu %7.1f %6zu %9zu %5zu %6zu\n", s.id.c_str(),
+                  s.device.id.c_str(), s.floor.c_str(), dur, s.imu.size(), imu_hz, s.scans.size(),
+                  s.NumReadings(), bssids.size(), s.marks.size());
     }
   }
   if (json) {
@@ -65,10 +63,10 @@ int RunInfo(const Args& args) {
                {"marks", marks},
                {"per_session", rows}});
   } else {
-    std::printf("%zu session(s), %.1f s, %zu imu samples, %zu scans, %zu "
-                "readings of %zu distinct APs, %zu marks\n",
-                files.size(), seconds, imu, scans, readings, all_bssids.size(),
-                marks);
+    std::printf(
+        "%zu session(s), %.1f s, %zu imu samples, %zu scans, %zu "
+        "readings of %zu distinct APs, %zu marks\n",
+        files.size(), seconds, imu, scans, readings, all_bssids.size(), marks);
   }
   return 0;
 }

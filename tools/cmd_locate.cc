@@ -37,7 +37,7 @@ int RunLocate(const Args& args) {
                                  ? RssiRepresentation::kPowed
                                  : RssiRepresentation::kDbm;
   const std::string metric = args.GetChoice("metric", {"euclidean", "manhattan", "sorensen"});
-  setup.knn.metric = metric == "manhattan" ? SignalMetric::kManhattan
+  setup.knn.metric = metric == "manhattan"  ? SignalMetric::kManhattan
                      : metric == "sorensen" ? SignalMetric::kSorensen
                                             : SignalMetric::kEuclidean;
   const bool average = args.Flag("average") || setup.method == "lateration-avg";
@@ -58,7 +58,8 @@ int RunLocate(const Args& args) {
     train.samples = std::move(kept);
     if (test.samples.empty()) throw UsageError("--holdout-scan: no spot has that many scans");
   } else {
-    if (!args.Has("test")) throw UsageError("missing required flag --test FILE (or --holdout-scan I)");
+    if (!args.Has("test"))
+      throw UsageError("missing required flag --test FILE (or --holdout-scan I)");
     test = AlignAps(LoadRadioDataset(test_format, args.Get("test"), aps), train);
   }
   // Labels that cannot be trusted (numbered row by row, or never matching
@@ -76,7 +77,8 @@ int RunLocate(const Args& args) {
   nlohmann::json out = {{"method", setup.method}, {"n", s.n},           {"mean_m", s.mean_m},
                         {"median_m", s.median_m}, {"p90_m", s.p90_m},   {"sd_m", s.sd_m},
                         {"within_m", within},     {"averaged", average}};
-  if (setup.method == "knn" || setup.method == "wknn" || setup.method == "ap-knn") out["k"] = setup.k;
+  if (setup.method == "knn" || setup.method == "wknn" || setup.method == "ap-knn")
+    out["k"] = setup.k;
   if (setup.method.rfind("lateration", 0) == 0) out["n_aps"] = setup.n_aps;
   if (s.building_hit_pct >= 0) out["building_hit"] = s.building_hit_pct;
   if (s.floor_hit_pct >= 0) out["floor_hit"] = s.floor_hit_pct;
@@ -94,12 +96,14 @@ int RunLocate(const Args& args) {
     out["mean_m_by_ap_count"] = c;
   }
   if (args.Has("out")) {
-    std::string csv = "location,true_x_m,true_y_m,true_floor,true_building,x_m,y_m,floor,building,error_m\n";
+    std::string csv =
+        "location,true_x_m,true_y_m,true_floor,true_building,x_m,y_m,floor,building,error_m\n";
     char buf[512];
     for (const LocateRecord& r : records) {
       std::snprintf(buf, sizeof(buf), "\"%s\",%.3f,%.3f,%d,%d,%.3f,%.3f,%d,%d,%.3f\n",
                     r.location.c_str(), r.true_x_m, r.true_y_m, r.true_floor, r.true_building,
-                    r.estimate.x_m, r.estimate.y_m, r.estimate.floor, r.estimate.building, r.error_m);
+                    r.estimate.x_m, r.estimate.y_m, r.estimate.floor, r.estimate.building,
+                    r.error_m);
       csv += buf;
     }
     WriteStringAtomically(args.Get("out"), csv);
@@ -120,8 +124,8 @@ int RunLocate(const Args& args) {
     PrintJson(out);
     return usable ? 0 : 2;
   }
-  std::printf("%s on %zu test %s: mean %.2f m, median %.2f m, p90 %.2f m", setup.method.c_str(), s.n,
-              average ? "locations" : "scans", s.mean_m, s.median_m, s.p90_m);
+  std::printf("%s on %zu test %s: mean %.2f m, median %.2f m, p90 %.2f m", setup.method.c_str(),
+              s.n, average ? "locations" : "scans", s.mean_m, s.median_m, s.p90_m);
   if (s.building_hit_pct >= 0) std::printf(", building hit %.1f %%", s.building_hit_pct);
   if (s.floor_hit_pct >= 0) std::printf(", floor hit %.1f %%", s.floor_hit_pct);
   std::printf("\nwithin 0..10 m (%%):");
@@ -152,14 +156,17 @@ Command MakeLocateCommand() {
       {"test-format", "FORMAT", "format of --test when it differs (default: --format)"},
       {"train", "FILE", "training (reference) data", "", true},
       {"test", "FILE", "test data"},
-      {"holdout-scan", "I", "instead of --test: scan I (0-based) of every spot of --train is "
-                            "the test set"},
+      {"holdout-scan", "I",
+       "instead of --test: scan I (0-based) of every spot of --train is "
+       "the test set"},
       {"aps", "FILE", "AP positions (session: iloc.truth/1)"},
       {"k", "N", "neighbours (knn, wknn; default 10) or loudest APs (ap-knn; default 3)"},
       {"n-aps", "N", "lateration: the n loudest APs", "4"},
       {"knn-on", "WHAT", "knn/wknn compare with: scans | prototypes (per-spot means)", "scans"},
-      {"representation", "R", "knn/wknn signal values: powed ((rssi - missing) / -missing)^e "
-                              "| dbm", "powed"},
+      {"representation", "R",
+       "knn/wknn signal values: powed ((rssi - missing) / -missing)^e "
+       "| dbm",
+       "powed"},
       {"metric", "M", "knn/wknn signal-space distance: sorensen|euclidean|manhattan", "sorensen"},
       {"average", "", "average each test spot's scans per AP first (one estimate per spot)"},
       {"by-ap-count", "R", "also the mean error with random AP subsets of every size, R repeats"},

@@ -20,11 +20,12 @@ PdrOptions OptionsFromFlags(const Args& args) {
       args.GetChoice("heading", {"auto", "two-stage-ekf", "accel-mag", "gyro", "rotation-vector"});
   if (heading != "auto") o.heading.source = ParseHeadingSource(heading);
   o.heading.declination_radians = DegreesToRadians(args.GetDouble("declination-deg", -180, 180));
-  o.step_length.model = ParseStepLengthModel(args.GetChoice("step-model", {"constant", "weinberg"}));
+  o.step_length.model =
+      ParseStepLengthModel(args.GetChoice("step-model", {"constant", "weinberg"}));
   o.step_length.constant_m = args.GetDouble("step-length-m", 0.2, 1.5);
   o.step_length.weinberg_k = args.GetDouble("weinberg-k", 0.05, 2);
   o.timing = args.GetChoice("timing", {"mean", "previous"}) == "mean" ? StepTiming::kMeanOverStep
-                                                                    : StepTiming::kPreviousStep;
+                                                                      : StepTiming::kPreviousStep;
   return o;
 }
 
@@ -109,8 +110,8 @@ int RunPdrCommand(const Args& args) {
   if (args.Has("out")) {
     const nlohmann::json doc = {
         {"format", "iloc.pdr/1"},
-        {"columns", {"t_ns", "x_m", "y_m", "yaw_radians", "length_m", "cov_xx_m2",
-                     "cov_xy_m2", "cov_yy_m2"}},
+        {"columns",
+         {"t_ns", "x_m", "y_m", "yaw_radians", "length_m", "cov_xx_m2", "cov_xy_m2", "cov_yy_m2"}},
         {"trajectories", trajectories}};
     WriteStringAtomically(args.Get("out"), doc.dump(1) + "\n");
   }
@@ -137,10 +138,10 @@ int RunPdrCommand(const Args& args) {
                   r["segment_error_median_m"].get<double>());
     }
   }
-  std::printf("%zu trace(s), %zu segments, heading %s: segment error mean %.2f m, median %.2f m, "
-              "p90 %.2f m\n",
-              traces, st.n, used.c_str(), st.mean, st.median,
-              st.p90);
+  std::printf(
+      "%zu trace(s), %zu segments, heading %s: segment error mean %.2f m, median %.2f m, "
+      "p90 %.2f m\n",
+      traces, st.n, used.c_str(), st.mean, st.median, st.p90);
   if (!heading_rms.empty()) {
     std::printf("heading rms against the simulator's truth: %.2f deg\n",
                 out["heading_rms_deg_mean"].get<double>());
@@ -165,15 +166,18 @@ Command MakePdrCommand() {
       {"input", "PATH", "traces or session files (files or folders)", "", true, true},
       {"heading", "SOURCE",
        "auto|two-stage-ekf|accel-mag|gyro|rotation-vector; auto = the phone's rotation vector "
-       "where recorded, else the two-stage EKF", "auto"},
+       "where recorded, else the two-stage EKF",
+       "auto"},
       {"step-model", "MODEL", "constant|weinberg", "weinberg"},
-      {"step-length-m", "M", "constant step length (m)", DefaultText(StepLengthOptions{}.constant_m)},
+      {"step-length-m", "M", "constant step length (m)",
+       DefaultText(StepLengthOptions{}.constant_m)},
       {"weinberg-k", "K", "Weinberg constant (m per (m/s^2)^0.25)",
        DefaultText(StepLengthOptions{}.weinberg_k)},
-      {"timing", "RULE", "heading of a step: mean (over the step) | previous (thesis: "
-                         "the previous step's)", "mean"},
-      {"declination-deg", "DEG", "bearing of magnetic north from map +y, east positive (deg)",
-       "0"},
+      {"timing", "RULE",
+       "heading of a step: mean (over the step) | previous (thesis: "
+       "the previous step's)",
+       "mean"},
+      {"declination-deg", "DEG", "bearing of magnetic north from map +y, east positive (deg)", "0"},
       {"truth", "FILE", "iloc.truth/1 file: score the heading of simulated sessions"},
       {"per-trace", "", "one row per trace"},
       {"out", "FILE", "write the trajectories (iloc.pdr/1 JSON)"},

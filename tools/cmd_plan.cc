@@ -52,8 +52,8 @@ int RunPlan(const Args& args) {
   const std::string root =
       std::filesystem::absolute(args.Get("out-root")).lexically_normal().string();
   if (args.Has("out")) CheckOutputFile(args.Get("out"));
-  std::vector<std::string> files = format == "ilc" ? std::vector<std::string>{}
-                                                   : CollectSessionFiles(args.GetAll("input"));
+  std::vector<std::string> files =
+      format == "ilc" ? std::vector<std::string>{} : CollectSessionFiles(args.GetAll("input"));
   if (format == "ilc") {
     for (const std::string& in : args.GetAll("input")) {
       for (const std::string& t : FindIlcTraces(in)) files.push_back(t);
@@ -81,22 +81,22 @@ int RunPlan(const Args& args) {
       throw UsageError("session '" + s.id + "' is in both " + it->second + " and " + f +
                        ": build-map would refuse the job");
     }
-    const std::string key = by == "floor" ? Slug(s.building) + "_" + Slug(s.floor) : Slug(s.building);
+    const std::string key =
+        by == "floor" ? Slug(s.building) + "_" + Slug(s.floor) : Slug(s.building);
     // Absolute: a job runs from wherever the scheduler starts it.
     groups[key].push_back(std::filesystem::absolute(f).lexically_normal().string());
     names[key] = {s.building, by == "floor" ? s.floor : ""};
   }
   progress.Done();
-  const std::vector<std::string> extra = args.Has("build-flags")
-                                             ? args.GetAll("build-flags")
-                                             : std::vector<std::string>{};
+  const std::vector<std::string> extra =
+      args.Has("build-flags") ? args.GetAll("build-flags") : std::vector<std::string>{};
   std::string text;
   nlohmann::json jobs = nlohmann::json::array();
   std::size_t index = 0;
   for (const auto& [key, inputs] : groups) {
     const std::string out = (std::filesystem::path(root) / key).string();
-    std::vector<std::string> argv = {args.Get("iloc"), "build-map", "--format", format, "--out",
-                                     out, "--input"};
+    std::vector<std::string> argv = {args.Get("iloc"), "build-map", "--format", format,
+                                     "--out",          out,         "--input"};
     argv.insert(argv.end(), inputs.begin(), inputs.end());
     if (args.Has("prior-root")) {
       // Nightly runs: warm-start from last night's map of the same floor.
@@ -151,8 +151,8 @@ int RunPlan(const Args& args) {
   } else if (!args.Has("out")) {
     std::cout << text;
   } else {
-    std::cout << args.Get("out") << ": " << jobs.size() << " build-map commands, one per "
-              << by << "\n";
+    std::cout << args.Get("out") << ": " << jobs.size() << " build-map commands, one per " << by
+              << "\n";
   }
   return 0;
 }
@@ -173,13 +173,17 @@ Command MakePlanCommand() {
              {"format", "FORMAT", "session|ilc", "session"},
              {"by", "WHAT", "floor (building and floor) | building", "floor"},
              {"out-root", "DIR", "each job writes OUT-ROOT/BUILDING_FLOOR", "", true},
-             {"prior-root", "DIR", "last night's OUT-ROOT: a job warm-starts from its floor's "
-                                   "map.json there when it exists (--prior-map)"},
-             {"floor-plans", "DIR", "floor plans (ILC floor folders): a floor's job gets "
-                                    "--floor-plan DIR/BUILDING/FLOOR or DIR/FLOOR when it exists"},
-             {"build-flags", "FLAGS", "more build-map flags for every job, in the = form: "
-                                      "--build-flags='--anchors every:2' (repeatable; split at "
-                                      "spaces, no quoting inside)", "", false, true},
+             {"prior-root", "DIR",
+              "last night's OUT-ROOT: a job warm-starts from its floor's "
+              "map.json there when it exists (--prior-map)"},
+             {"floor-plans", "DIR",
+              "floor plans (ILC floor folders): a floor's job gets "
+              "--floor-plan DIR/BUILDING/FLOOR or DIR/FLOOR when it exists"},
+             {"build-flags", "FLAGS",
+              "more build-map flags for every job, in the = form: "
+              "--build-flags='--anchors every:2' (repeatable; split at "
+              "spaces, no quoting inside)",
+              "", false, true},
              {"iloc", "PATH", "the iloc executable the jobs run", "iloc"},
              {"out", "FILE", "write the commands here (atomically) instead of stdout"}};
   c.run = RunPlan;

@@ -96,21 +96,25 @@ int RunIndex(const Args& args) {
 
 int RunReport(const Args& args) {
   if (args.Has("map") && args.Has("plan-root")) {
-    throw UsageError("--map and --plan-root exclude each other: --map DIR reports one build-map "
-                     "folder, --plan-root DIR indexes a night's floors");
+    throw UsageError(
+        "--map and --plan-root exclude each other: --map DIR reports one build-map "
+        "folder, --plan-root DIR indexes a night's floors");
   }
   if (!args.Has("map") && !args.Has("plan-root")) {
-    throw UsageError("give --map DIR (one build-map folder) or --plan-root DIR (the index of a "
-                     "night across floors)");
+    throw UsageError(
+        "give --map DIR (one build-map folder) or --plan-root DIR (the index of a "
+        "night across floors)");
   }
   if (args.Has("plan-root")) {
     for (const char* f : {"truth", "floor-plan", "max-sessions", "max-aps", "max-cells"}) {
-      if (args.Has(f)) throw UsageError(std::string("--") + f + " applies to --map, not to --plan-root");
+      if (args.Has(f))
+        throw UsageError(std::string("--") + f + " applies to --map, not to --plan-root");
     }
     return RunIndex(args);
   }
   for (const char* f : {"plan", "logs", "prior-root"}) {
-    if (args.Has(f)) throw UsageError(std::string("--") + f + " applies to --plan-root, not to --map");
+    if (args.Has(f))
+      throw UsageError(std::string("--") + f + " applies to --plan-root, not to --map");
   }
   const std::string dir = args.Get("map");
   if (!std::filesystem::is_directory(dir)) {
@@ -172,19 +176,25 @@ Command MakeReportCommand() {
   c.flags = {{"map", "DIR", "build-map output folder (or --plan-root)"},
              {"plan-root", "DIR", "the index of a night: iloc plan's --out-root (or --map)"},
              {"out", "FILE", "the HTML file to write", "", true},
-             {"truth", "FILE", "iloc.truth/1 (simulator): walls, true APs and errors (default: the one summary.json names)"},
+             {"truth", "FILE",
+              "iloc.truth/1 (simulator): walls, true APs and errors (default: the one summary.json "
+              "names)"},
              {"max-sessions", "N", "trajectory panels and error lines shown", "12"},
              {"max-aps", "N", "radio-map heat maps shown (the most-read APs)", "12"},
              {"max-cells", "N", "fingerprint cells in the similarity matrix", "150"},
-             {"floor-plan", "DIR", "an ILC floor folder (geojson_map.json, floor_info.json) drawn "
-                                   "under the figures (default: summary.json's floor_plan, which "
-                                   "build-map --floor-plan records)"},
-             {"plan", "FILE", "with --plan-root: iloc plan's --out (line K+1 = job K; floors that "
-                              "built nothing are listed as failed)"},
-             {"logs", "DIR", "with --plan-root: Slurm logs named JOBID_K.out (a failed job's "
-                             "error, each job's solve time)"},
-             {"prior-root", "DIR", "with --plan-root: last night's --out-root (each floor's APs "
-                                   "and mark error then)"}};
+             {"floor-plan", "DIR",
+              "an ILC floor folder (geojson_map.json, floor_info.json) drawn "
+              "under the figures (default: summary.json's floor_plan, which "
+              "build-map --floor-plan records)"},
+             {"plan", "FILE",
+              "with --plan-root: iloc plan's --out (line K+1 = job K; floors that "
+              "built nothing are listed as failed)"},
+             {"logs", "DIR",
+              "with --plan-root: Slurm logs named JOBID_K.out (a failed job's "
+              "error, each job's solve time)"},
+             {"prior-root", "DIR",
+              "with --plan-root: last night's --out-root (each floor's APs "
+              "and mark error then)"}};
   c.run = RunReport;
   return c;
 }

@@ -15,8 +15,8 @@ namespace fs = std::filesystem;
 
 int RunSimulate(const Args& args) {
   const std::string name = args.GetChoice("scenario", ScenarioNames());
-  const auto seed = static_cast<std::uint64_t>(
-      args.GetInt("seed", 0, std::numeric_limits<long long>::max()));
+  const auto seed =
+      static_cast<std::uint64_t>(args.GetInt("seed", 0, std::numeric_limits<long long>::max()));
   VenueOptions venue;
   venue.sessions = static_cast<int>(args.GetInt("sessions", 1, 10000));
   venue.aps = static_cast<int>(args.GetInt("aps", 1, 65535));
@@ -29,14 +29,14 @@ int RunSimulate(const Args& args) {
   venue.move_m = args.GetDouble("move-m", 0, 1e4);
   venue.removed_aps = static_cast<int>(args.GetInt("removed-aps", 0, 65535));
   const bool venue_flags_given =
-      args.Has("sessions") || args.Has("aps") || args.Has("duration-s") ||
-      args.Has("width-m") || args.Has("height-m") ||
-      args.Has("scan-interval-s") || args.Has("moved-aps") || args.Has("removed-aps") ||
-      args.Has("move-m");
+      args.Has("sessions") || args.Has("aps") || args.Has("duration-s") || args.Has("width-m") ||
+      args.Has("height-m") || args.Has("scan-interval-s") || args.Has("moved-aps") ||
+      args.Has("removed-aps") || args.Has("move-m");
   if (name != "venue" && venue_flags_given) {
-    throw UsageError("--sessions, --aps, --duration-s, --width-m, --height-m, "
-                     "--scan-interval-s, --moved-aps, --move-m and --removed-aps apply to "
-                     "--scenario venue only");
+    throw UsageError(
+        "--sessions, --aps, --duration-s, --width-m, --height-m, "
+        "--scan-interval-s, --moved-aps, --move-m and --removed-aps apply to "
+        "--scenario venue only");
   }
   // The whole simulation is held in memory before it is written.
   const double samples = venue.sessions * venue.duration_s * args.GetDouble("imu-rate-hz", 1, 1000);
@@ -54,8 +54,7 @@ int RunSimulate(const Args& args) {
   nlohmann::json files = nlohmann::json::array();
   std::size_t imu = 0, scans = 0, readings = 0, marks = 0;
   for (const Session& s : sim.sessions) {
-    const std::string path =
-        (fs::path(out_dir) / (s.id + kSessionSuffix)).string();
+    const std::string path = (fs::path(out_dir) / (s.id + kSessionSuffix)).string();
     WriteSession(path, s);
     files.push_back(path);
     imu += s.imu.size();
@@ -81,12 +80,10 @@ int RunSimulate(const Args& args) {
                {"truth", truth_path},
                {"files", files}});
   } else {
-    std::cout << "simulated '" << name << "' (seed " << seed << ") into "
-              << out_dir << ": " << sim.sessions.size() << " session(s), "
-              << sim.truth.aps.size() << " APs, " << imu << " imu samples, "
-              << scans << " scans, " << readings << " readings, " << marks
-              << " marks, " << steps << " true steps; truth in " << truth_path
-              << "\n";
+    std::cout << "simulated '" << name << "' (seed " << seed << ") into " << out_dir << ": "
+              << sim.sessions.size() << " session(s), " << sim.truth.aps.size() << " APs, " << imu
+              << " imu samples, " << scans << " scans, " << readings << " readings, " << marks
+              << " marks, " << steps << " true steps; truth in " << truth_path << "\n";
   }
   return 0;
 }
@@ -109,8 +106,7 @@ Command MakeSimulateCommand() {
       {"seed", "N", "random seed", "1"},
       {"out", "DIR", "output directory (created if missing)", "", true},
       {"imu-rate-hz", "HZ", "IMU sample rate (Hz)", "50"},
-      {"sessions", "N", "venue: number of walkers/sessions",
-       std::to_string(v.sessions)},
+      {"sessions", "N", "venue: number of walkers/sessions", std::to_string(v.sessions)},
       {"aps", "N", "venue: number of access points", std::to_string(v.aps)},
       {"duration-s", "S", "venue: length of each session (s, at most 7200)", "180"},
       {"width-m", "M", "venue: floor width (m)", "120"},

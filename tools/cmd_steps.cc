@@ -109,8 +109,8 @@ int RunSteps(const Args& args) {
     PrintJson(out);
   } else {
     for (const auto& r : rows) {
-      std::cout << r.value("recording", r.value("session", std::string())) << ": "
-                << r["steps"] << " steps";
+      std::cout << r.value("recording", r.value("session", std::string())) << ": " << r["steps"]
+                << " steps";
       if (r.contains("truth_steps")) {
         std::printf(" (truth %d, error %.2f %%)", r["truth_steps"].get<int>(),
                     r["error_pct"].get<double>());
@@ -147,8 +147,7 @@ Command MakeStepsCommand() {
       {"truth", "FILE", "iloc.truth/1 file of simulated sessions"},
       {"threshold-mps2", "A", "activity threshold epsilon (m/s^2)",
        DefaultText(d.activity_threshold_mps2)},
-      {"min-interval-s", "S", "refractory time tau (s)",
-       DefaultText(d.min_step_interval_s)},
+      {"min-interval-s", "S", "refractory time tau (s)", DefaultText(d.min_step_interval_s)},
       {"no-cadence", "", "count every detection (no cadence tracking)"},
   };
   c.run = RunSteps;

@@ -34,17 +34,15 @@ RangeSlamOptions OptionsFromFlags(const Args& args) {
   // Sessions (noisy RSSI ranges) wait for more and wider-spread readings
   // before placing a landmark than Plaza's radio ranges need.
   const bool session = args.Get("format") == "session";
-  o.init.min_observations =
-      args.Has("init-min-observations")
-          ? static_cast<int>(args.GetInt("init-min-observations", 3, 1000))
-          : (session ? 6 : o.init.min_observations);
+  o.init.min_observations = args.Has("init-min-observations")
+                                ? static_cast<int>(args.GetInt("init-min-observations", 3, 1000))
+                                : (session ? 6 : o.init.min_observations);
   o.init.min_spread_m = args.Has("init-min-spread-m") ? args.GetDouble("init-min-spread-m", 0, 1000)
                                                       : (session ? 2.0 : o.init.min_spread_m);
   // auto: a step-length scale for PDR sessions (Weinberg's k is not the
   // walker's), none for wheel odometry.
   const std::string scale = args.GetChoice("odometry-scale", {"auto", "on", "off"});
-  o.estimate_odometry_scale =
-      scale == "on" || (scale == "auto" && args.Get("format") == "session");
+  o.estimate_odometry_scale = scale == "on" || (scale == "auto" && args.Get("format") == "session");
   o.odometry_scale_sigma = args.GetDouble("odometry-scale-sigma", 0.001, 10);
   // auto: per-landmark RSSI at 1 m for sessions corrected in the RSSI form.
   const std::string power =
@@ -66,7 +64,8 @@ RangeSlamOptions OptionsFromFlags(const Args& args) {
   }
   if (o.estimate_landmark_power) {
     o.init.ambiguity_chi2 = args.GetDouble("init-ambiguity-chi2", 0, 1e6);
-    if (args.Has("init-max-sigma-m")) o.init.max_sigma_m = args.GetDouble("init-max-sigma-m", 0.01, 1e6);
+    if (args.Has("init-max-sigma-m"))
+      o.init.max_sigma_m = args.GetDouble("init-max-sigma-m", 0.01, 1e6);
   }
   return o;
 }
@@ -112,7 +111,9 @@ int TrackPlaza(const Args& args, const std::string& method) {
                         {"range_offset_m", ekf.range_calibration()(1)},
                         {"seconds", seconds}};
   AddScores(sc, &out);
-  if (args.Has("save-map")) WriteLandmarkMap(args.Get("save-map"), FromSlamMap(ekf.Map(), "plaza", MeasurementKind::kRange));
+  if (args.Has("save-map"))
+    WriteLandmarkMap(args.Get("save-map"),
+                     FromSlamMap(ekf.Map(), "plaza", MeasurementKind::kRange));
   PrintJson(out);  // the report is JSON with or without --json
   return 0;
 }
@@ -124,9 +125,10 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
                             const WalkableGrid* walkable, RangeSlamEkf* ekf, std::string* csv) {
   PdrOptions pdr_options;
   pdr_options.heading.source = DefaultHeadingSource(s.imu);
-  if (s.marks.empty()) throw UsageError("session '" + s.id + "' has no marks: the start is unknown");
-  const PdrTrajectory pdr = RunPdr(s, pdr_options, s.marks.front().t_ns, s.marks.front().x_m,
-                                   s.marks.front().y_m);
+  if (s.marks.empty())
+    throw UsageError("session '" + s.id + "' has no marks: the start is unknown");
+  const PdrTrajectory pdr =
+      RunPdr(s, pdr_options, s.marks.front().t_ns, s.marks.front().x_m, s.marks.front().y_m);
   const PathLossParams pl{args.GetDouble("a-dbm", -120, 20), args.GetDouble("gamma", 1, 8)};
   const double sigma_db = args.GetDouble("rssi-sigma-db", 0.1, 30);
   const double min_rssi = args.GetDouble("min-rssi-dbm", -150, 0);
@@ -219,9 +221,9 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
         if (!ms.readings.empty()) wifi.scans.push_back(std::move(ms));
       }
     }
-    const MapMatchedPath path = MatchParticles(
-        steps, s.marks.front().t_ns, {s.marks.front().x_m, s.marks.front().y_m},
-        {walkable, model != nullptr ? &wifi : nullptr}, po);
+    const MapMatchedPath path =
+        MatchParticles(steps, s.marks.front().t_ns, {s.marks.front().x_m, s.marks.front().y_m},
+                       {walkable, model != nullptr ? &wifi : nullptr}, po);
     scans_used = path.scans_used;
     for (std::size_t k = 1; k < path.t_ns.size(); ++k) {
       poses.push_back({path.t_ns[k], {path.xy_m[k].x(), path.xy_m[k].y(), 0.0}});
@@ -286,8 +288,9 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
   // Marks after the first: not used by the filter.
   std::vector<double> mark_errors;
   for (std::size_t i = 1; i < s.marks.size(); ++i) {
-    mark_errors.push_back((pose_at(s.marks[i].t_ns, nullptr) -
-                           Eigen::Vector2d(s.marks[i].x_m, s.marks[i].y_m)).norm());
+    mark_errors.push_back(
+        (pose_at(s.marks[i].t_ns, nullptr) - Eigen::Vector2d(s.marks[i].x_m, s.marks[i].y_m))
+            .norm());
   }
   if (!mark_errors.empty()) {
     row["mark_error_mean_m"] = Summarise(mark_errors).mean;
@@ -315,8 +318,8 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
     }
     AddScores(sc, &row);
     if (n > 0 && method != "particle") {
-      row["nees_mean"] = nees / n;                       // 2 for a consistent filter
-      row["inside_2sigma_pct"] = 100.0 * inside / n;     // 86.5 % expected
+      row["nees_mean"] = nees / n;                    // 2 for a consistent filter
+      row["inside_2sigma_pct"] = 100.0 * inside / n;  // 86.5 % expected
       const Eigen::Matrix2d c = ekf->pose_covariance().topLeftCorner<2, 2>();
       row["final_sigma_x_m"] = std::sqrt(c(0, 0));
       row["final_sigma_y_m"] = std::sqrt(c(1, 1));
@@ -352,7 +355,7 @@ int TrackSessions(const Args& args, const std::string& method) {
   if (args.Has("floor-plan")) walkable = LoadFloorPlan(args.Get("floor-plan"), 0.25);
   nlohmann::json rows = nlohmann::json::array();
   std::set<std::string> seen;
-  std::map<std::string, double> estimated_offsets;  // device -> the filter's offset
+  std::map<std::string, double> estimated_offsets;                // device -> the filter's offset
   std::string csv = "session,t_s,x_m,y_m,sigma_x_m,sigma_y_m\n";  // --out
   Progress progress(args, "tracking", 0);
   ForEachSession("session", args.GetAll("input"), [&](const Session& s) {
@@ -392,7 +395,8 @@ int TrackSessions(const Args& args, const std::string& method) {
       ap.path_loss = known != nullptr ? known->path_loss
                                       : PathLossParams{args.GetDouble("a-dbm", -120, 20),
                                                        args.GetDouble("gamma", 1, 8)};
-      if (options.estimate_landmark_power && std::isfinite(a_estimated)) ap.path_loss.a_dbm = a_estimated;
+      if (options.estimate_landmark_power && std::isfinite(a_estimated))
+        ap.path_loss.a_dbm = a_estimated;
     }
     out.device_offsets_db = model.device_offsets_db;
     for (const auto& [device, offset] : estimated_offsets) {
@@ -415,7 +419,8 @@ Command MakeTrackCommand() {
   Command c;
   c.always_json = true;
   c.name = "track";
-  c.summary = "dead reckoning, (multi-user) EKF SLAM and particle map matching, scored against truth";
+  c.summary =
+      "dead reckoning, (multi-user) EKF SLAM and particle map matching, scored against truth";
   c.usage =
       "--format plaza: PATH is a prefix (PATH_DR.txt odometry, PATH_TD.txt ranges, and for\n"
       "scoring PATH_GT.txt and PATH_TL.txt). The start pose is the first GT row. Scores\n"
@@ -431,69 +436,88 @@ Command MakeTrackCommand() {
        "with --map WiFi against the map)",
        "", true},
       {"particles", "N", "--method particle: particles", "2000"},
-      {"wifi-weight", "W", "--method particle with --map: exponent on each scan's WiFi "
-                           "likelihood over its number of readings (a scan weighs as one "
-                           "reading; 0 = the floor plan alone)", "1"},
+      {"wifi-weight", "W",
+       "--method particle with --map: exponent on each scan's WiFi "
+       "likelihood over its number of readings (a scan weighs as one "
+       "reading; 0 = the floor plan alone)",
+       "1"},
       {"seed", "N", "--method particle: random seed", "1"},
       {"step-scale-prior", "S", "--method particle: prior mean of the step-length scale", "1"},
       {"step-scale-sigma", "S", "--method particle: prior sigma of the step-length scale", "0.08"},
-      {"resample-jitter-m", "M", "--method particle: position noise added to the particles "
-                                 "after each resampling (m; 0 with a tight --walkable-sigma-m "
-                                 "starves them)", "0.5"},
+      {"resample-jitter-m", "M",
+       "--method particle: position noise added to the particles "
+       "after each resampling (m; 0 with a tight --walkable-sigma-m "
+       "starves them)",
+       "0.5"},
       {"heading-bias-sigma-deg", "DEG", "--method particle: prior sigma of the heading bias (deg)",
        "11.5"},
       {"format", "FORMAT", "plaza|session", "plaza"},
       {"input", "PATH", "recording (plaza: the file prefix); session: files or folders", "", true,
        true},
-      {"map", "FILE", "iloc.map/1 map to start from (multi-user-ekf); particle: the APs its "
-                       "readings are weighed against"},
+      {"map", "FILE",
+       "iloc.map/1 map to start from (multi-user-ekf); particle: the APs its "
+       "readings are weighed against"},
       {"save-map", "FILE", "write the landmarks and their covariance (iloc.map/1)"},
-      {"out", "FILE", "session: write the tracked poses, one row per step (CSV: session,t_s,x_m,"
-                      "y_m,sigma_x_m,sigma_y_m; no sigmas for particles)"},
+      {"out", "FILE",
+       "session: write the tracked poses, one row per step (CSV: session,t_s,x_m,"
+       "y_m,sigma_x_m,sigma_y_m; no sigmas for particles)"},
       {"range-sigma-m", "M", "plaza: range noise (m)", "0.5"},
-      {"odometry-sigma-fraction", "F", "odometry distance noise, fraction of the distance",
-       "0.05"},
+      {"odometry-sigma-fraction", "F", "odometry distance noise, fraction of the distance", "0.05"},
       {"heading-sigma-per-m", "R", "heading noise per metre travelled (rad/m)", "0.01"},
       {"gate", "D2", "innovation gate, squared Mahalanobis (0 = off)", "9"},
       {"range-calibration", "", "estimate a range scale and offset in the state"},
-      {"init-min-observations", "N", "delayed initialisation: buffered ranges needed "
-                                     "(default: session 6, plaza 3)"},
-      {"init-min-spread-m", "M", "delayed initialisation: smaller principal spread of their "
-                                 "positions, m (default: session 2, plaza 1.5)"},
-      {"odometry-scale", "WHEN", "estimate a scale on the odometry distances in the state: "
-                                 "auto (sessions: on, plaza: off) | on | off", "auto"},
+      {"init-min-observations", "N",
+       "delayed initialisation: buffered ranges needed "
+       "(default: session 6, plaza 3)"},
+      {"init-min-spread-m", "M",
+       "delayed initialisation: smaller principal spread of their "
+       "positions, m (default: session 2, plaza 1.5)"},
+      {"odometry-scale", "WHEN",
+       "estimate a scale on the odometry distances in the state: "
+       "auto (sessions: on, plaza: off) | on | off",
+       "auto"},
       {"odometry-scale-sigma", "S", "prior sigma of the odometry scale (around 1)", "0.15"},
       {"truth", "FILE", "session: iloc.truth/1 for scoring"},
       {"a-dbm", "DBM", "session: path-loss A (dBm at 1 m) for RSSI -> range", "-40"},
       {"gamma", "G", "session: path-loss exponent for RSSI -> range", "3"},
       {"rssi-sigma-db", "DB",
        "session: RSSI noise about the model (dB): shadowing plus walls and model error "
-       "(--method particle: 6)", "5"},
+       "(--method particle: 6)",
+       "5"},
       {"min-rssi-dbm", "DBM", "session: weaker readings are not used (dBm)", "-80"},
       {"rssi-offset", "auto|on|off",
        "session: the device's RSSI offset in the state (auto: on with --landmark-power unless "
-       "--map knows this device's offset)", "auto"},
+       "--map knows this device's offset)",
+       "auto"},
       {"landmark-power", "auto|on|off",
        "session, rssi form: each landmark's RSSI at 1 m in the state, placed from the readings' "
-       "shape (auto: on)", "auto"},
-      {"landmark-power-sigma-db", "DB", "prior sigma of a new landmark's RSSI at 1 m around --a-dbm",
-       "8"},
-      {"map-power-sigma-db", "DB", "multi-user-ekf with --map and --landmark-power: sigma of a map "
-                                   "landmark's RSSI at 1 m where the map gives none (build-map's "
-                                   "maps)", "4"},
-      {"floor-plan", "DIR", "session: a floor plan (an ILC floor folder); every step of the "
-                            "filters is kept where people walk"},
-      {"walkable-sigma-m", "M", "with --floor-plan: how far outside the walkable area a pose may "
-                                "be (m)", "0.5"},
+       "shape (auto: on)",
+       "auto"},
+      {"landmark-power-sigma-db", "DB",
+       "prior sigma of a new landmark's RSSI at 1 m around --a-dbm", "8"},
+      {"map-power-sigma-db", "DB",
+       "multi-user-ekf with --map and --landmark-power: sigma of a map "
+       "landmark's RSSI at 1 m where the map gives none (build-map's "
+       "maps)",
+       "4"},
+      {"floor-plan", "DIR",
+       "session: a floor plan (an ILC floor folder); every step of the "
+       "filters is kept where people walk"},
+      {"walkable-sigma-m", "M",
+       "with --floor-plan: how far outside the walkable area a pose may "
+       "be (m)",
+       "0.5"},
       {"init-ambiguity-chi2", "X",
        "with --landmark-power: refuse a landmark while another place fits within X (chi-square)",
        "2"},
       {"init-max-sigma-m", "M", "place a landmark only if its position sigma is below this (m)",
        "none"},
-      {"init-min-rssi-dbm", "DBM", "session: new landmarks start only from readings this strong (dBm)",
-       "-78"},
-      {"measurement", "FORM", "session: rssi (h = path loss of |p - m|, in dB) | range (RSSI -> "
-                              "metres, the thesis's)", "rssi"},
+      {"init-min-rssi-dbm", "DBM",
+       "session: new landmarks start only from readings this strong (dBm)", "-78"},
+      {"measurement", "FORM",
+       "session: rssi (h = path loss of |p - m|, in dB) | range (RSSI -> "
+       "metres, the thesis's)",
+       "rssi"},
   };
   c.run = [](const Args& args) {
     const std::string method =
@@ -510,7 +534,8 @@ Command MakeTrackCommand() {
       CheckOutputFile(args.Get("save-map"));
     }
     if (args.Has("out")) {
-      if (format != "session") throw UsageError("--out: the tracked poses are written for --format session");
+      if (format != "session")
+        throw UsageError("--out: the tracked poses are written for --format session");
       CheckOutputFile(args.Get("out"));
     }
     if (args.Has("map")) {

@@ -26,9 +26,9 @@ int RunValidate(const Args& args) {
                       {"warnings", warnings}});
     for (const std::string& w : warnings) std::cerr << file << ": warning: " << w << "\n";
     if (!args.Flag("json")) {
-      std::cout << file << ": ok (" << kSessionFormat << ", " << s.imu.size()
-                << " imu, " << s.scans.size() << " scans, " << s.NumReadings()
-                << " readings, " << s.marks.size() << " marks"
+      std::cout << file << ": ok (" << kSessionFormat << ", " << s.imu.size() << " imu, "
+                << s.scans.size() << " scans, " << s.NumReadings() << " readings, "
+                << s.marks.size() << " marks"
                 << (warnings.empty() ? "" : ", " + std::to_string(warnings.size()) + " warning(s)")
                 << ")\n";
     }

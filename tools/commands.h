@@ -31,8 +31,7 @@ Command MakePlanCommand();
 
 /// Session files named by `paths`: files as given, directories searched
 /// (recursively) for *.session.jsonl, sorted. @throws UsageError if none.
-std::vector<std::string> CollectSessionFiles(
-    const std::vector<std::string>& paths);
+std::vector<std::string> CollectSessionFiles(const std::vector<std::string>& paths);
 
 /// Calls `fn` for each session of `format` ("ilc" or "session") under the
 /// input paths, one at a time. @throws ParseError / UsageError.

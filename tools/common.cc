@@ -22,8 +22,7 @@ namespace iloc::tools {
 
 namespace fs = std::filesystem;
 
-std::vector<std::string> CollectSessionFiles(
-    const std::vector<std::string>& paths) {
+std::vector<std::string> CollectSessionFiles(const std::vector<std::string>& paths) {
   std::vector<std::string> files;
   const std::string suffix = kSessionSuffix;
   for (const std::string& p : paths) {
@@ -33,8 +32,7 @@ std::vector<std::string> CollectSessionFiles(
       for (const auto& e : fs::recursive_directory_iterator(p, ec)) {
         const std::string name = e.path().filename().string();
         if (e.is_regular_file() && name.size() > suffix.size() &&
-            name.compare(name.size() - suffix.size(), suffix.size(), suffix) ==
-                0) {
+            name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0) {
           found.push_back(e.path().string());
         }
       }
@@ -131,8 +129,8 @@ void CheckTruthCovers(const GroundTruth& truth, const std::string& path,
     if (ours.size() < 120) ours += (ours.empty() ? "" : ", ") + id;
   }
   throw UsageError("--truth " + path + ": none of its sessions (" +
-                   (theirs.empty() ? std::string("none") : theirs) +
-                   ") is among the input's (" + ours + "): nothing could be scored");
+                   (theirs.empty() ? std::string("none") : theirs) + ") is among the input's (" +
+                   ours + "): nothing could be scored");
 }
 
 void EnsureDirectory(const std::string& dir) {
@@ -226,7 +224,8 @@ OutputLock::OutputLock(const std::string& dir) : path_(dir + "/.iloc.lock") {
     throw UsageError(path_ + ": cannot lock: " + std::strerror(why));
   }
   const std::string pid = std::to_string(::getpid()) + "\n";
-  if (::ftruncate(fd_, 0) != 0 || ::write(fd_, pid.data(), pid.size()) != static_cast<ssize_t>(pid.size())) {
+  if (::ftruncate(fd_, 0) != 0 ||
+      ::write(fd_, pid.data(), pid.size()) != static_cast<ssize_t>(pid.size())) {
     ::close(fd_);
     fd_ = -1;
     throw UsageError(path_ + ": cannot write the lock file: " + std::strerror(errno));

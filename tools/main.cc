@@ -21,18 +21,17 @@ namespace {
 using iloc::tools::Command;
 
 std::vector<Command> AllCommands() {
-  return {iloc::tools::MakeImportCommand(), iloc::tools::MakeValidateCommand(),
-          iloc::tools::MakeInfoCommand(),   iloc::tools::MakeSimulateCommand(),
-          iloc::tools::MakeStepsCommand(),  iloc::tools::MakePdrCommand(),
+  return {iloc::tools::MakeImportCommand(),      iloc::tools::MakeValidateCommand(),
+          iloc::tools::MakeInfoCommand(),        iloc::tools::MakeSimulateCommand(),
+          iloc::tools::MakeStepsCommand(),       iloc::tools::MakePdrCommand(),
           iloc::tools::MakeFitPathLossCommand(), iloc::tools::MakeLocateCommand(),
-          iloc::tools::MakeTrackCommand(), iloc::tools::MakeBuildMapCommand(),
-          iloc::tools::MakeRefineCommand(), iloc::tools::MakeReportCommand(),
+          iloc::tools::MakeTrackCommand(),       iloc::tools::MakeBuildMapCommand(),
+          iloc::tools::MakeRefineCommand(),      iloc::tools::MakeReportCommand(),
           iloc::tools::MakePlanCommand()};
 }
 
 void PrintHelp(const std::vector<Command>& commands, std::ostream& out) {
-  out << "iloc " << iloc::Version()
-      << " - indoor localisation and mapping from phone sensors\n\n"
+  out << "iloc " << iloc::Version() << " - indoor localisation and mapping from phone sensors\n\n"
       << "Usage: iloc <command> [flags]    (iloc <command> --help for its flags)\n\nCommands:\n";
   char line[256];
   for (const Command& c : commands) {
@@ -53,12 +52,16 @@ std::string Printable(const std::string& text) {
   char hex[8];
   for (std::size_t i = 0; i < n;) {
     const unsigned char c = b[i];
-    std::size_t len = c < 0x80 ? 1 : (c >> 5) == 0x6 ? 2 : (c >> 4) == 0xe ? 3 : (c >> 3) == 0x1e ? 4 : 0;
+    std::size_t len = c < 0x80           ? 1
+                      : (c >> 5) == 0x6  ? 2
+                      : (c >> 4) == 0xe  ? 3
+                      : (c >> 3) == 0x1e ? 4
+                                         : 0;
     bool ok = len > 0 && i + len <= n;
     for (std::size_t k = 1; ok && k < len; ++k) ok = (b[i + k] >> 6) == 0x2;
     if (ok && len == 1 && (c < 0x20 || c == 0x7f) && c != '\n') ok = false;
-    if (ok && len == 2 && c == 0xc2 && b[i + 1] < 0xa0) ok = false;  // C1 controls
-    if (ok && len == 2 && c < 0xc2) ok = false;                     // overlong
+    if (ok && len == 2 && c == 0xc2 && b[i + 1] < 0xa0) ok = false;   // C1 controls
+    if (ok && len == 2 && c < 0xc2) ok = false;                       // overlong
     if (ok && len == 3 && c == 0xed && b[i + 1] >= 0xa0) ok = false;  // surrogates
     if (!ok) {
       std::snprintf(hex, sizeof(hex), "\\x%02x", c);
@@ -188,8 +191,9 @@ int main(int argc, char** argv) {
     } catch (const std::invalid_argument& e) {
       return fail(e.what());
     } catch (const std::bad_alloc&) {
-      return fail("out of memory: the input or the flags (e.g. a long --duration-s) ask "
-                  "for more than this machine has");
+      return fail(
+          "out of memory: the input or the flags (e.g. a long --duration-s) ask "
+          "for more than this machine has");
     } catch (const std::exception& e) {
       return fail(std::string("error: ") + e.what());
     }

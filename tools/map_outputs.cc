@@ -92,7 +92,8 @@ void WriteReadings(const std::string& path, const MapBuildResult& r,
       const double predicted =
           r.map.kind == MeasurementKind::kRange
               ? r.map.range_scale * d + r.map.range_offset_m
-              : PredictRssiDbm(d, ap->second->path_loss.a_dbm, ap->second->path_loss.gamma) + offset;
+              : PredictRssiDbm(d, ap->second->path_loss.a_dbm, ap->second->path_loss.gamma) +
+                    offset;
       csv += CsvField(rt.id);
       std::snprintf(buf, sizeof(buf), ",%.3f,", NsToSeconds(rt.node_t_ns[rd.node]));
       csv += buf;
@@ -123,8 +124,8 @@ void WriteConvergence(const std::string& path, const ConvergenceTrace& c) {
 }  // namespace
 
 void WriteTrajectory(const std::string& path, const RefinedTrack& t, const SessionTruth* truth) {
-  std::string csv = truth ? "t_s,x_m,y_m,dr_x_m,dr_y_m,true_x_m,true_y_m\n"
-                          : "t_s,x_m,y_m,dr_x_m,dr_y_m\n";
+  std::string csv =
+      truth ? "t_s,x_m,y_m,dr_x_m,dr_y_m,true_x_m,true_y_m\n" : "t_s,x_m,y_m,dr_x_m,dr_y_m\n";
   char buf[192];
   for (TimeNs tt : t.dr_t_ns) {
     if (tt < t.node_t_ns.front() || tt > t.node_t_ns.back()) continue;
@@ -145,9 +146,9 @@ void WriteTrajectory(const std::string& path, const RefinedTrack& t, const Sessi
 namespace {
 
 // Every file of one build, written into `dir` (an empty staging folder).
-void WriteAll(const std::string& dir, const std::string& shown, const MapBuildResult& r, const std::vector<Track>& tracks,
-              const std::map<std::string, Session>& sessions, const GroundTruth* truth,
-              const nlohmann::json& summary, double grid_m,
+void WriteAll(const std::string& dir, const std::string& shown, const MapBuildResult& r,
+              const std::vector<Track>& tracks, const std::map<std::string, Session>& sessions,
+              const GroundTruth* truth, const nlohmann::json& summary, double grid_m,
               const std::function<void(const std::string&)>& extra) {
   std::map<std::string, const Track*> by_id;
   for (const Track& t : tracks) by_id[t.id] = &t;
@@ -168,8 +169,9 @@ void WriteAll(const std::string& dir, const std::string& shown, const MapBuildRe
     WriteRadioMapFile(dir + "/radio_map.json", MakeFingerprintTable(r, sessions, fo));
   }
   if (extra) extra(dir);
-  WriteStringAtomically(dir + "/summary.json",
-                        summary.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
+  WriteStringAtomically(
+      dir + "/summary.json",
+      summary.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
   // The report is for people: if it cannot be made, the map still stands.
   try {
     ReportOptions ro;
@@ -182,9 +184,9 @@ void WriteAll(const std::string& dir, const std::string& shown, const MapBuildRe
 
 // The files one build owns in its folder, map.json last; anything else there
 // is the user's (inside trajectories/, the .csv files are the build's).
-const char* const kOwnedFiles[] = {"ekf_seed.json", "marks.csv",      "readings.csv",
+const char* const kOwnedFiles[] = {"ekf_seed.json",   "marks.csv",      "readings.csv",
                                    "convergence.csv", "radio_map.json", "changes.json",
-                                   "summary.json",  "report.html",    "map.json"};
+                                   "summary.json",    "report.html",    "map.json"};
 
 namespace fs = std::filesystem;
 
@@ -215,13 +217,16 @@ void WriteMapOutputs(const std::string& dir, const MapBuildResult& r,
     throw UsageError(trajectories.string() + ": exists and is not a folder");
   }
   EnsureDirectory(trajectories.string());
-  struct stat a {}, b {};
-  if (::stat(dir.c_str(), &a) == 0 && ::stat(trajectories.c_str(), &b) == 0 && a.st_dev != b.st_dev) {
+  struct stat a {
+  }, b{};
+  if (::stat(dir.c_str(), &a) == 0 && ::stat(trajectories.c_str(), &b) == 0 &&
+      a.st_dev != b.st_dev) {
     throw UsageError(trajectories.string() + ": is on another filesystem than " + dir +
                      " (build-map moves its files in by renaming them)");
   }
   std::vector<fs::path> names;  // map.json last
-  for (const RefinedTrack& t : r.tracks) names.push_back(fs::path("trajectories") / (t.id + ".csv"));
+  for (const RefinedTrack& t : r.tracks)
+    names.push_back(fs::path("trajectories") / (t.id + ".csv"));
   for (const char* name : kOwnedFiles) names.push_back(name);
   for (const fs::path& rel : names) {
     const fs::path p = fs::path(dir) / rel;
@@ -234,7 +239,8 @@ void WriteMapOutputs(const std::string& dir, const MapBuildResult& r,
   std::vector<fs::path> leftovers;
   for (const auto& e : fs::directory_iterator(dir, ec)) {
     const std::string n = e.path().filename().string();
-    if (n.rfind(".staging-", 0) == 0 || n.rfind(".previous-", 0) == 0) leftovers.push_back(e.path());
+    if (n.rfind(".staging-", 0) == 0 || n.rfind(".previous-", 0) == 0)
+      leftovers.push_back(e.path());
   }
   for (const fs::path& p : leftovers) fs::remove_all(p, ec);
   // Everything is written into a staging folder first: a run that fails
@@ -270,7 +276,8 @@ void WriteMapOutputs(const std::string& dir, const MapBuildResult& r,
   }
   for (const char* name : kOwnedFiles) {
     const fs::path p = fs::path(dir) / name;
-    if (std::find(moved.begin(), moved.end(), name) == moved.end() && IsFileOrLink(p)) fs::remove(p, ec);
+    if (std::find(moved.begin(), moved.end(), name) == moved.end() && IsFileOrLink(p))
+      fs::remove(p, ec);
   }
   for (const auto& e : fs::directory_iterator(trajectories, ec)) {
     const fs::path rel = fs::path("trajectories") / e.path().filename();

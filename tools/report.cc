@@ -60,8 +60,9 @@ struct Table {
     // Positions, times and costs of a real run stay far inside 1e12: beyond,
     // distances between them would overflow.
     if (s.empty() || end != s.c_str() + s.size() || !std::isfinite(v) || std::abs(v) > 1e12) {
-      throw ParseError(path, lines[row], "column '" + header[static_cast<std::size_t>(col)] +
-                                             "': not a finite number within 1e12: '" + s + "'");
+      throw ParseError(path, lines[row],
+                       "column '" + header[static_cast<std::size_t>(col)] +
+                           "': not a finite number within 1e12: '" + s + "'");
     }
     return v;
   }
@@ -112,8 +113,9 @@ Table ReadTable(const std::string& path) {
     if (line.empty()) continue;
     if (!SplitCsv(line, &f)) throw ParseError(path, n, "a quote is not closed");
     if (f.size() != t.header.size()) {
-      throw ParseError(path, n, std::to_string(f.size()) + " fields, the header has " +
-                                    std::to_string(t.header.size()));
+      throw ParseError(
+          path, n,
+          std::to_string(f.size()) + " fields, the header has " + std::to_string(t.header.size()));
     }
     t.rows.push_back(f);
     t.lines.push_back(n);
@@ -125,7 +127,7 @@ struct Walk {
   std::string id;
   std::vector<double> t_s;
   std::vector<Vector2d> refined, dr, truth;  // truth empty when not known
-  bool excluded = false;  // a session summary.json says was set aside
+  bool excluded = false;                     // a session summary.json says was set aside
 };
 
 struct Mark {
@@ -219,7 +221,8 @@ Changes ReadChanges(const std::string& path) {
     throw std::runtime_error("field '" + field + "': " + what);
   };
   if (!j.is_object()) fail("(top)", "not an object");
-  if (!j.contains("format") || j["format"] != "iloc.changes/1") fail("format", "not \"iloc.changes/1\"");
+  if (!j.contains("format") || j["format"] != "iloc.changes/1")
+    fail("format", "not \"iloc.changes/1\"");
   auto number = [&](const nlohmann::json& v, const std::string& field) {
     // Finite and within 1e12, as Table::Number: a span of +-1e308 is finite
     // at both ends but not its width.
@@ -242,7 +245,8 @@ Changes ReadChanges(const std::string& path) {
     if (t.contains("min_mahalanobis2")) {
       c.min_mahalanobis2 = number(t["min_mahalanobis2"], "thresholds.min_mahalanobis2");
     }
-    if (t.contains("near_radius_m")) c.near_radius_m = number(t["near_radius_m"], "thresholds.near_radius_m");
+    if (t.contains("near_radius_m"))
+      c.near_radius_m = number(t["near_radius_m"], "thresholds.near_radius_m");
     c.gone_walked_near_m = t.contains("gone_walked_near_m")
                                ? number(t["gone_walked_near_m"], "thresholds.gone_walked_near_m")
                                : c.near_radius_m;
@@ -258,16 +262,17 @@ Changes ReadChanges(const std::string& path) {
   };
   // The evidence fields are optional (files written before them).
   auto evidence = [&](const nlohmann::json& e, const std::string& f, ChangedAp* a) {
-    for (const auto& [k, to] : {std::pair<const char*, double*>{"readings_tonight", &a->readings_tonight},
-                                {"readings_used", &a->readings_used},
-                                {"walked_near_m", &a->walked_near_m},
-                                {"walked_near_to_m", &a->walked_near_to_m}}) {
+    for (const auto& [k, to] :
+         {std::pair<const char*, double*>{"readings_tonight", &a->readings_tonight},
+          {"readings_used", &a->readings_used},
+          {"walked_near_m", &a->walked_near_m},
+          {"walked_near_to_m", &a->walked_near_to_m}}) {
       if (!e.contains(k)) continue;
       *to = number(e[k], f + "." + k);
       if (*to < 0) fail(f + "." + k, "negative");
     }
-    for (const auto& [k, to] : {std::pair<const char*, std::string*>{"verdict", &a->verdict},
-                                {"reason", &a->reason}}) {
+    for (const auto& [k, to] :
+         {std::pair<const char*, std::string*>{"verdict", &a->verdict}, {"reason", &a->reason}}) {
       if (!e.contains(k)) continue;
       if (!e[k].is_string()) fail(f + "." + k, "not a string");
       *to = e[k].get<std::string>();
@@ -282,7 +287,8 @@ Changes ReadChanges(const std::string& path) {
     for (std::size_t i = 0; i < list.size(); ++i) {
       const std::string f = std::string(key) + "[" + std::to_string(i) + "]";
       const nlohmann::json& e = list[i];
-      if (!e.is_object() || !e.contains("id") || !e["id"].is_string()) fail(f + ".id", "missing or not a string");
+      if (!e.is_object() || !e.contains("id") || !e["id"].is_string())
+        fail(f + ".id", "missing or not a string");
       ChangedAp a;
       a.id = e["id"].get<std::string>();
       if (std::string(key) == "moved") {
@@ -301,7 +307,8 @@ Changes ReadChanges(const std::string& path) {
         if (!e.contains("x_m") || !e.contains("y_m")) fail(f, "no x_m, y_m");
         const Vector2d p(number(e["x_m"], f + ".x_m"), number(e["y_m"], f + ".y_m"));
         (a.kind == "new" ? a.to : a.from) = p;
-        if (e.contains("cov_m2")) (a.kind == "new" ? a.to_cov : a.from_cov) = cov(e["cov_m2"], f + ".cov_m2");
+        if (e.contains("cov_m2"))
+          (a.kind == "new" ? a.to_cov : a.from_cov) = cov(e["cov_m2"], f + ".cov_m2");
       }
       evidence(e, f, &a);
       c.aps.push_back(a);
@@ -310,12 +317,14 @@ Changes ReadChanges(const std::string& path) {
   c.added = j["added"].size();
   c.removed = j["removed"].size();
   c.moved = j["moved"].size();
-  if (!j.contains("unchanged") || !j["unchanged"].is_number_unsigned()) fail("unchanged", "not a count");
+  if (!j.contains("unchanged") || !j["unchanged"].is_number_unsigned())
+    fail("unchanged", "not a count");
   c.unchanged = j["unchanged"].get<std::size_t>();
   if (j.contains("confirmed")) {
     const nlohmann::json& k = j["confirmed"];
-    for (const auto& [key, to] : {std::pair<const char*, std::optional<std::size_t>*>{"removed", &c.removed_confirmed},
-                                  {"moved", &c.moved_confirmed}}) {
+    for (const auto& [key, to] :
+         {std::pair<const char*, std::optional<std::size_t>*>{"removed", &c.removed_confirmed},
+          {"moved", &c.moved_confirmed}}) {
       if (!k.is_object() || !k.contains(key) || !k[key].is_number_unsigned()) {
         fail(std::string("confirmed.") + key, "not a count");
       }
@@ -331,11 +340,13 @@ void LoadPlan(const ReportOptions& o, Data* d) {
   std::string dir = o.floor_plan, from = "--floor-plan";
   if (dir.empty() && d->summary.contains("floor_plan")) {
     from = "summary.json floor_plan";
-    if (d->summary["floor_plan"].is_string() && !d->summary["floor_plan"].get<std::string>().empty()) {
+    if (d->summary["floor_plan"].is_string() &&
+        !d->summary["floor_plan"].get<std::string>().empty()) {
       dir = d->summary["floor_plan"].get<std::string>();
     } else {
-      d->notes.push_back("summary.json: floor_plan is not a folder name; the figures are drawn "
-                         "without a floor plan.");
+      d->notes.push_back(
+          "summary.json: floor_plan is not a folder name; the figures are drawn "
+          "without a floor plan.");
       return;
     }
   }
@@ -392,14 +403,18 @@ void LoadNamedTruth(Data* d) {
       d->named_truth = std::make_shared<const GroundTruth>(ReadGroundTruth(path));
     } catch (const std::exception& e) {
       d->notes.push_back("The simulator truth " + path + " (summary.json " + key +
-                         ") could not be read (" + e.what() + "); the figures are drawn without it.");
+                         ") could not be read (" + e.what() +
+                         "); the figures are drawn without it.");
       return;
     }
     d->truth = d->named_truth.get();
     if (std::string(key) == "truth_beside_inputs") {
-      d->notes.push_back("The walls and true AP positions drawn come from the simulator truth found "
-                         "beside the inputs (" + path + "); the solve did not use it (build-map "
-                         "--truth would score against it).");
+      d->notes.push_back(
+          "The walls and true AP positions drawn come from the simulator truth found "
+          "beside the inputs (" +
+          path +
+          "); the solve did not use it (build-map "
+          "--truth would score against it).");
     }
     return;
   }
@@ -749,7 +764,8 @@ Figure TrajectoriesFigure(const Data& d, const ReportOptions& o) {
     const Walk& w = d.walks[k];
     Span x, y;
     WalkSpan(d, w, 20.0, &x, &y);
-    SvgPlot p(x, y, Opts(430, 330, w.excluded ? w.id + " (set aside)" : w.id, "x (m)", "y (m)", true));
+    SvgPlot p(x, y,
+              Opts(430, 330, w.excluded ? w.id + " (set aside)" : w.id, "x (m)", "y (m)", true));
     DrawPlan(d, &p);
     if (!w.truth.empty()) {
       p.Polyline(Thin(w.truth, 1200), kTruth, 1.0);
@@ -762,7 +778,8 @@ Figure TrajectoriesFigure(const Data& d, const ReportOptions& o) {
     // A walk with too little data (a few seconds standing still: one pose,
     // no step) would be an empty panel: it says so, at the position it has.
     double walked_m = 0;
-    for (std::size_t i = 1; i < w.refined.size(); ++i) walked_m += (w.refined[i] - w.refined[i - 1]).norm();
+    for (std::size_t i = 1; i < w.refined.size(); ++i)
+      walked_m += (w.refined[i] - w.refined[i - 1]).norm();
     if (w.refined.size() < 2 || walked_m < 1.0) {
       if (!w.refined.empty()) p.Dot(w.refined.front(), 3.5, w.excluded ? kSetAside : kRefined);
       const double seconds = w.t_s.size() < 2 ? 0.0 : w.t_s.back() - w.t_s.front();
@@ -784,19 +801,24 @@ Figure TrajectoriesFigure(const Data& d, const ReportOptions& o) {
   }
   svgs += "</div>";
   Figure f{"trajectories", "Trajectories: dead reckoning beside refined", "", svgs};
-  f.caption = "Per session, zoomed to its walk: the dead reckoning alone (dashed, from the same start) and the "
-              "refined walk" + std::string(any_truth ? ", with the true path in black (walls light grey)" : "") +
-              "; marks: filled = used as anchor, ring = scored only." +
-              (any_aside ? " Sessions set aside or unplaced (summary.json excluded_sessions, unplaced_sessions) in grey." : "") +
-              PlanCaption(d);
+  f.caption =
+      "Per session, zoomed to its walk: the dead reckoning alone (dashed, from the same start) and "
+      "the "
+      "refined walk" +
+      std::string(any_truth ? ", with the true path in black (walls light grey)" : "") +
+      "; marks: filled = used as anchor, ring = scored only." +
+      (any_aside ? " Sessions set aside or unplaced (summary.json excluded_sessions, "
+                   "unplaced_sessions) in grey."
+                 : "") +
+      PlanCaption(d);
   if (too_little > 0) {
     f.caption += " " + Count(too_little, "session has", "sessions have") +
                  " too little data for a walk (fewer than 2 poses or under 1 m walked): "
                  "its panel says so.";
   }
   if (d.walks.size() > n) {
-    f.caption += " The first " + std::to_string(n) + " of " + std::to_string(d.walks.size()) +
-                 " sessions.";
+    f.caption +=
+        " The first " + std::to_string(n) + " of " + std::to_string(d.walks.size()) + " sessions.";
   }
   return f;
 }
@@ -877,7 +899,8 @@ std::optional<Figure> ErrorAlongFigure(const Data& d, const ReportOptions& o) {
       if (er.empty()) continue;  // no scored mark: not in the figure
       p.Polyline(ed, colour, 1.0, "4,3", 0.7, w.id + ": dead reckoning");
       p.Polyline(er, colour, 1.6, "", 1.0, w.id + ": refined");
-      for (const Vector2d& v : er) p.Dot(v, 2.5, colour, "none", w.id + Fmt(": refined %.2f m", v.y()));
+      for (const Vector2d& v : er)
+        p.Dot(v, 2.5, colour, "none", w.id + Fmt(": refined %.2f m", v.y()));
       for (const Vector2d& v : ed) {
         p.Dot(v, 2.5, "white", colour, w.id + Fmt(": dead reckoning %.2f m", v.y()));
       }
@@ -924,8 +947,8 @@ std::optional<Figure> ErrorCdfFigure(const Data& d) {
     return v.empty() ? 0.0 : s / v.size();
   };
   Figure f{"error-cdf", "Error CDF", "", p.Svg()};
-  f.caption = std::string(e.from_truth ? "Against the true path" : "At the scored marks") +
-              " (" + std::to_string(e.refined.size()) + " points): refined mean " +
+  f.caption = std::string(e.from_truth ? "Against the true path" : "At the scored marks") + " (" +
+              std::to_string(e.refined.size()) + " points): refined mean " +
               Fmt("%.2f", mean(e.refined)) + " m, median " + Fmt("%.2f", q(e.refined, 0.5)) +
               " m, 90 % " + Fmt("%.2f", q(e.refined, 0.9)) + " m; dead reckoning mean " +
               Fmt("%.2f", mean(e.dr)) + " m, median " + Fmt("%.2f", q(e.dr, 0.5)) + " m, 90 % " +
@@ -960,8 +983,8 @@ std::optional<Figure> PathLossFigure(const Data& d, const ReportOptions& o) {
     }
     x = {std::max(kMinDistanceM, x.lo * 0.8), x.hi * 1.2};
     y = y.Padded(0.08);
-    SvgPlot::Options opts = Opts(430, 320, ap->id, "distance (m)",
-                                 range ? "measured range (m)" : "RSSI (dBm)");
+    SvgPlot::Options opts =
+        Opts(430, 320, ap->id, "distance (m)", range ? "measured range (m)" : "RSSI (dBm)");
     opts.log_x = !range;
     if (range) x = {0, x.hi};
     SvgPlot p(x, y, opts);
@@ -970,22 +993,20 @@ std::optional<Figure> PathLossFigure(const Data& d, const ReportOptions& o) {
     const std::vector<const Reading*>& rs = it->second;
     const std::size_t step = std::max<std::size_t>(1, rs.size() / 600);
     for (std::size_t i = 0; i < rs.size(); i += step) {
-      const double model = range ? d.map.range_scale * rs[i]->distance_m + d.map.range_offset_m
-                                 : PredictRssiDbm(rs[i]->distance_m, ap->path_loss.a_dbm,
-                                                  ap->path_loss.gamma);
+      const double model =
+          range ? d.map.range_scale * rs[i]->distance_m + d.map.range_offset_m
+                : PredictRssiDbm(rs[i]->distance_m, ap->path_loss.a_dbm, ap->path_loss.gamma);
       const double offset = rs[i]->predicted - model;  // device offset (RSSI)
-      p.Dot({std::max(rs[i]->distance_m, kMinDistanceM), rs[i]->value - offset}, 1.6,
-            "#1f77b4");
+      p.Dot({std::max(rs[i]->distance_m, kMinDistanceM), rs[i]->value - offset}, 1.6, "#1f77b4");
     }
     std::vector<Vector2d> curve;
     for (int k = 0; k <= 60; ++k) {
-      const double dd = range ? x.lo + (x.hi - x.lo) * k / 60.0
-                              : std::pow(10.0, std::log10(x.lo) +
-                                                   (std::log10(x.hi) - std::log10(x.lo)) * k /
-                                                       60.0);
+      const double dd =
+          range
+              ? x.lo + (x.hi - x.lo) * k / 60.0
+              : std::pow(10.0, std::log10(x.lo) + (std::log10(x.hi) - std::log10(x.lo)) * k / 60.0);
       curve.emplace_back(dd, range ? d.map.range_scale * dd + d.map.range_offset_m
-                                   : PredictRssiDbm(dd, ap->path_loss.a_dbm,
-                                                    ap->path_loss.gamma));
+                                   : PredictRssiDbm(dd, ap->path_loss.a_dbm, ap->path_loss.gamma));
     }
     p.Polyline(curve, "#d62728", 2.0);
     p.Legend(range ? "scale " + Fmt("%.3f", d.map.range_scale) + ", offset " +
@@ -1052,10 +1073,11 @@ std::optional<Figure> RadioMapFigure(const Data& d, const ReportOptions& o) {
   }
   svgs += "</div>";
   Figure f{"radio-map", "Radio map per AP", "", svgs};
-  f.caption = "RSSI predicted by the map (the AP's position and path-loss model) for the most-read "
-              "APs, with the cells measured along the walks as dots in the same colour scale "
-              "(corrected to the reference device); red cross: the AP's estimated position." +
-              std::string(d.plan ? " The floor plan's walkable area and shops outlined in white." : "");
+  f.caption =
+      "RSSI predicted by the map (the AP's position and path-loss model) for the most-read "
+      "APs, with the cells measured along the walks as dots in the same colour scale "
+      "(corrected to the reference device); red cross: the AP's estimated position." +
+      std::string(d.plan ? " The floor plan's walkable area and shops outlined in white." : "");
   return f;
 }
 
@@ -1073,8 +1095,9 @@ std::vector<const RadioSample*> WalkCells(const Data& d, std::size_t max_cells) 
     cells = thin;
   }
   if (cells.empty()) return cells;
-  Vector2d at = d.walks.empty() || d.walks.front().refined.empty() ? Vector2d(cells[0]->x_m, cells[0]->y_m)
-                                                                   : d.walks.front().refined.front();
+  Vector2d at = d.walks.empty() || d.walks.front().refined.empty()
+                    ? Vector2d(cells[0]->x_m, cells[0]->y_m)
+                    : d.walks.front().refined.front();
   std::vector<const RadioSample*> order;
   std::vector<bool> used(cells.size(), false);
   for (std::size_t n = 0; n < cells.size(); ++n) {
@@ -1119,25 +1142,25 @@ std::optional<Figure> SimilarityFigure(const Data& d, const ReportOptions& o) {
       max_d = std::max(max_d, rms);
     }
   }
-  SvgPlot::Options opts = Opts(560, 520, "", "fingerprint (walk order)", "fingerprint (walk order)",
-                               true);
+  SvgPlot::Options opts =
+      Opts(560, 520, "", "fingerprint (walk order)", "fingerprint (walk order)", true);
   opts.colour_bar = true;
   SvgPlot p(Span{0, static_cast<double>(n)}, Span{0, static_cast<double>(n)}, opts);
   for (std::size_t i = 0; i < n; ++i) {
     for (std::size_t j = 0; j < n; ++j) {
       // Bright = similar (small signal distance).
-      p.Cell(i, j, i + 1.0, j + 1.0,
-             Viridis(1.0 - dist[i * n + j] / std::max(max_d, 1e-9)));
+      p.Cell(i, j, i + 1.0, j + 1.0, Viridis(1.0 - dist[i * n + j] / std::max(max_d, 1e-9)));
     }
   }
   p.ColourBar(max_d, 0, "dB");
   Figure f{"similarity", "Fingerprint similarity matrix (thesis Fig. 4.8)", "", p.Svg()};
-  f.caption = "Signal-space distance (RMS difference over the APs heard in either, not heard = "
-              "-100 dBm) between " +
-              std::to_string(n) +
-              " fingerprint cells measured along the walks, ordered as a nearest-neighbour walk "
-              "through the floor: a bright band along the diagonal means nearby places sound "
-              "alike; bright spots far from it are places that could be confused.";
+  f.caption =
+      "Signal-space distance (RMS difference over the APs heard in either, not heard = "
+      "-100 dBm) between " +
+      std::to_string(n) +
+      " fingerprint cells measured along the walks, ordered as a nearest-neighbour walk "
+      "through the floor: a bright band along the diagonal means nearby places sound "
+      "alike; bright spots far from it are places that could be confused.";
   return f;
 }
 
@@ -1182,18 +1205,18 @@ std::optional<Figure> KnnErrorFigure(const Data& d) {
   SvgPlot p(x, y, opts);
   DrawPlan(d, &p);
   for (std::size_t i = 0; i < where.size(); ++i) {
-    p.Dot(where[i], 3.2, Viridis(err[i] / std::max(p95, 1e-9)), "none",
-          Fmt("%.2f m", err[i]));
+    p.Dot(where[i], 3.2, Viridis(err[i] / std::max(p95, 1e-9)), "none", Fmt("%.2f m", err[i]));
   }
   for (const MapAp& ap : d.map.aps) p.Dot(ap.xy_m, 2.5, "white", kRefined, ap.id);
   p.ColourBar(0, p95, "m");
   Figure f{"knn-error", "Per-location KNN error (thesis Fig. 4.11)", "", p.Svg()};
-  f.caption = "Weighted KNN (k = 10, the library's default) on the fingerprint cells measured "
-              "along the walks (at most 3000), two folds (alternate cells of the walk order locate with the "
-              "others): the error at each cell, colour capped at its 95th percentile. Mean " +
-              Fmt("%.2f", mean) + " m, median " + Fmt("%.2f", sorted[sorted.size() / 2]) +
-              " m over " + std::to_string(err.size()) + " cells; rings: the map's APs." +
-              PlanCaption(d);
+  f.caption =
+      "Weighted KNN (k = 10, the library's default) on the fingerprint cells measured "
+      "along the walks (at most 3000), two folds (alternate cells of the walk order locate with "
+      "the "
+      "others): the error at each cell, colour capped at its 95th percentile. Mean " +
+      Fmt("%.2f", mean) + " m, median " + Fmt("%.2f", sorted[sorted.size() / 2]) + " m over " +
+      std::to_string(err.size()) + " cells; rings: the map's APs." + PlanCaption(d);
   return f;
 }
 
@@ -1253,9 +1276,10 @@ std::optional<Figure> ConvergenceFigure(const Data& d) {
   const double top = hi * 1.05;
   std::size_t mean_beyond = 0;  // iterations where the wanderers pull the mean past the axis
   for (const Vector2d& v : mean) mean_beyond += v.y() > top;
-  SvgPlot p(Span{0, static_cast<double>(d.conv_xy.size() - 1)}, Span{0, top},
-            Opts(560, 380, "", "solver iteration",
-                 truth ? "distance to the true position (m)" : "distance to the final position (m)"));
+  SvgPlot p(
+      Span{0, static_cast<double>(d.conv_xy.size() - 1)}, Span{0, top},
+      Opts(560, 380, "", "solver iteration",
+           truth ? "distance to the true position (m)" : "distance to the final position (m)"));
   for (std::size_t a = 0; a < lines.size() && a < 60; ++a) {
     p.Polyline(lines[a], "#9ecae1", 0.8, "", 1.0, ids[a]);
   }
@@ -1286,7 +1310,8 @@ std::optional<Figure> ConvergenceFigure(const Data& d) {
               " after every Levenberg-Marquardt iteration of the final solve (iteration 0: the "
               "multi-start trilateration guess, or the previous map's positions; in a nightly run "
               "that released moved APs, the solve that follows continues the count); dark: the "
-              "mean over the " + std::to_string(ids.size()) + " landmarks of the map." + costs +
+              "mean over the " +
+              std::to_string(ids.size()) + " landmarks of the map." + costs +
               " The axis is set by the landmarks while within the final solution's extent (" +
               Fmt("%.0f", ex.hi - ex.lo) + " x " + Fmt("%.0f", ey.hi - ey.lo) + " m).";
   if (beyond > 0) {
@@ -1309,7 +1334,9 @@ struct Section {
   std::string id, title, html;
 };
 
-std::string Xy(const Vector2d& p) { return "(" + Fmt("%.1f", p.x()) + ", " + Fmt("%.1f", p.y()) + ")"; }
+std::string Xy(const Vector2d& p) {
+  return "(" + Fmt("%.1f", p.x()) + ", " + Fmt("%.1f", p.y()) + ")";
+}
 
 // summary.json's list `key` of {id, readings, reason} (dropped, excluded_aps)
 // by id; entries that are not such objects are counted in *bad.
@@ -1328,7 +1355,8 @@ std::vector<LandmarkRow> LandmarkRows(const nlohmann::json& s, const char* key, 
     LandmarkRow r;
     r.id = e["id"].get<std::string>();
     if (e.contains("reason") && e["reason"].is_string()) r.reason = e["reason"].get<std::string>();
-    if (e.contains("readings") && e["readings"].is_number()) r.readings = e["readings"].get<double>();
+    if (e.contains("readings") && e["readings"].is_number())
+      r.readings = e["readings"].get<double>();
     rows.push_back(r);
   }
   return rows;
@@ -1354,13 +1382,14 @@ std::optional<Section> ChangesSection(const Data& d, std::vector<Figure>* figure
        std::to_string(c.unchanged) + " unchanged (changes.json).</p>\n";
   if (c.removed_confirmed || c.moved_confirmed) {
     h += "<p>" +
-         XmlEscape("Confirmed by tonight's evidence: a gone AP not heard over enough walking near "
-                   "it; a moved AP whose readings tonight alone place it at tonight's position "
-                   "rather than the previous one. Unconfirmed: tonight's data do not show it, "
-                   "either way (too little walking near it, heard but not mapped, or readings that "
-                   "fit both places); the reason says which. A confirmed move can still be an AP "
-                   "the previous map placed badly: tonight's readings tell where it is, not where "
-                   "it was.") +
+         XmlEscape(
+             "Confirmed by tonight's evidence: a gone AP not heard over enough walking near "
+             "it; a moved AP whose readings tonight alone place it at tonight's position "
+             "rather than the previous one. Unconfirmed: tonight's data do not show it, "
+             "either way (too little walking near it, heard but not mapped, or readings that "
+             "fit both places); the reason says which. A confirmed move can still be an AP "
+             "the previous map placed badly: tonight's readings tell where it is, not where "
+             "it was.") +
          "</p>\n";
   }
   std::string rule = "An AP moved when its displacement is at least ";
@@ -1440,8 +1469,8 @@ std::optional<Section> ChangesSection(const Data& d, std::vector<Figure>* figure
       p.Dot(a.from, 3.5, "white", kMoved);
       p.Arrow(a.from, a.to, kMoved, 1.4, 8, 3.5);
       p.Dot(a.to, 3, kMoved, "none",
-            n + ". " + a.id + ": moved " + Fmt("%.1f", a.distance_m) + " m, " + Xy(a.from) + " -> " +
-                Xy(a.to) + " m, Mahalanobis^2 " + Fmt("%.1f", a.mahalanobis2));
+            n + ". " + a.id + ": moved " + Fmt("%.1f", a.distance_m) + " m, " + Xy(a.from) +
+                " -> " + Xy(a.to) + " m, Mahalanobis^2 " + Fmt("%.1f", a.mahalanobis2));
       if (number) p.Label(a.to, n, 10, "#b35806");
     }
   }
@@ -1452,15 +1481,16 @@ std::optional<Section> ChangesSection(const Data& d, std::vector<Figure>* figure
   Figure f{"changes", "What changed", "", p.Svg()};
   std::string ellipses;
   if (any_previous || any_tonight) {
-    ellipses = std::string(" The 95 % ellipses: ") +
-               (any_previous ? "the previous map's dashed" : "") +
-               (any_previous && any_tonight ? ", " : "") + (any_tonight ? "tonight's solid" : "") + ".";
+    ellipses =
+        std::string(" The 95 % ellipses: ") + (any_previous ? "the previous map's dashed" : "") +
+        (any_previous && any_tonight ? ", " : "") + (any_tonight ? "tonight's solid" : "") + ".";
   }
-  f.caption = "The APs new tonight (green), gone since the previous map (red x, at their old "
-              "place) and moved (orange arrow from the previous position to tonight's), over "
-              "tonight's unchanged APs (grey)" +
-              std::string(number && !c.aps.empty() ? "; numbers are the rows of the table below" : "") +
-              "." + ellipses + PlanCaption(d) + " Hover a marker for its id.";
+  f.caption =
+      "The APs new tonight (green), gone since the previous map (red x, at their old "
+      "place) and moved (orange arrow from the previous position to tonight's), over "
+      "tonight's unchanged APs (grey)" +
+      std::string(number && !c.aps.empty() ? "; numbers are the rows of the table below" : "") +
+      "." + ellipses + PlanCaption(d) + " Hover a marker for its id.";
   h += FigureHtml(f);
   figure->push_back(f);
   // The table.
@@ -1474,7 +1504,8 @@ std::optional<Section> ChangesSection(const Data& d, std::vector<Figure>* figure
     h += "<p>" +
          XmlEscape("Walked near: metres of tonight's refined walks " + within +
                    " of the AP (for a moved AP near its previous / tonight's position). A gone AP "
-                   "with no reading tonight over at least " + Fmt("%g", c.gone_walked_near_m) +
+                   "with no reading tonight over at least " +
+                   Fmt("%g", c.gone_walked_near_m) +
                    " m walked that near is a strong case; with less, tonight says nothing about "
                    "it.") +
          "</p>\n";
@@ -1536,7 +1567,8 @@ std::optional<Section> ChangesSection(const Data& d, std::vector<Figure>* figure
     }
     std::string near_cell = near_known ? near_m : "-";
     if (near_known && a.kind == "moved") {
-      near_cell += " / " + (std::isfinite(a.walked_near_to_m) ? Fmt("%.0f", a.walked_near_to_m) : "-");
+      near_cell +=
+          " / " + (std::isfinite(a.walked_near_to_m) ? Fmt("%.0f", a.walked_near_to_m) : "-");
     }
     h += "<tr class=\"" + a.kind + "\">" + Td(std::to_string(i + 1)) + Td(a.kind) + Td(a.id) +
          Td(a.kind == "new" ? "-" : Xy(a.from)) + Td(a.kind == "gone" ? "-" : Xy(a.to)) +
@@ -1569,7 +1601,8 @@ std::string ReasonKind(const std::string& reason) {
             ((reason[i] == 'e' || reason[i] == 'E') && i + 1 < reason.size() &&
              (std::isdigit(static_cast<unsigned char>(reason[i + 1])) || reason[i + 1] == '-' ||
               reason[i + 1] == '+')) ||
-            ((reason[i] == '-' || reason[i] == '+') && (reason[i - 1] == 'e' || reason[i - 1] == 'E')))) {
+            ((reason[i] == '-' || reason[i] == '+') &&
+             (reason[i - 1] == 'e' || reason[i - 1] == 'E')))) {
       ++i;
     }
     if (!out.empty() && out.back() == '.') out.pop_back();  // ".5" is one number
@@ -1602,7 +1635,8 @@ Section SetAsideSection(const Data& d, const ReportOptions& o) {
     return &s[key];
   };
   auto str = [](const nlohmann::json& e, const char* key) {
-    return e.is_object() && e.contains(key) && e[key].is_string() ? e[key].get<std::string>() : std::string();
+    return e.is_object() && e.contains(key) && e[key].is_string() ? e[key].get<std::string>()
+                                                                  : std::string();
   };
   const auto num = JsonNumber;
   // Sessions: set aside (with the reason) and unplaced.
@@ -1625,8 +1659,9 @@ Section SetAsideSection(const Data& d, const ReportOptions& o) {
         ++bad;
         continue;
       }
-      unplaced.push_back({e.get<std::string>(), "nothing places it: no anchor, no known start and "
-                                               "no reading of a mapped landmark"});
+      unplaced.push_back({e.get<std::string>(),
+                          "nothing places it: no anchor, no known start and "
+                          "no reading of a mapped landmark"});
     }
   }
   const std::vector<LandmarkRow> aps = LandmarkRows(s, "excluded_aps", &bad);
@@ -1671,8 +1706,8 @@ Section SetAsideSection(const Data& d, const ReportOptions& o) {
        " loosened; " + Plural(unplaced.size(), "session") + " unplaced; " +
        Plural(dropped.size(), "landmark") + " dropped (" + Plural(kinds.size(), "reason") + "); " +
        Plural(n_models, "model") + " chosen.</p>\n";
-  std::string t;                  // the tables of the lists that have entries
-  std::vector<std::string> none;  // the lists that are empty
+  std::string t;                             // the tables of the lists that have entries
+  std::vector<std::string> none;             // the lists that are empty
   std::map<std::string, std::size_t> panel;  // walk id -> its index
   for (std::size_t i = 0; i < d.walks.size(); ++i) panel[d.walks[i].id] = i;
   auto trajectory = [&](const std::string& id) -> std::string {
@@ -1697,13 +1732,15 @@ Section SetAsideSection(const Data& d, const ReportOptions& o) {
                       const std::vector<SessionRow>& rows) {
     if (!heading(title, name, rows.empty())) return;
     t += TableHead({"session", "reason", "trajectory"});
-    for (const SessionRow& r : rows) t += "<tr>" + Td(r.id) + Td(r.why) + Td(trajectory(r.id)) + "</tr>\n";
+    for (const SessionRow& r : rows)
+      t += "<tr>" + Td(r.id) + Td(r.why) + Td(trajectory(r.id)) + "</tr>\n";
     t += "</table>\n";
   };
   sessions("Sessions set aside (excluded_sessions)", "sessions set aside", excluded);
   if (heading("APs set aside (excluded_aps)", "APs set aside", aps.empty())) {
     t += TableHead({"AP", "readings", "reason"});
-    for (const LandmarkRow& r : aps) t += "<tr>" + Td(r.id) + Td(Readings(r.readings)) + Td(r.reason) + "</tr>\n";
+    for (const LandmarkRow& r : aps)
+      t += "<tr>" + Td(r.id) + Td(Readings(r.readings)) + Td(r.reason) + "</tr>\n";
     t += "</table>\n";
   }
   if (heading("Priors loosened (loosened_priors)", "priors loosened", n_loosened == 0)) {
@@ -1716,8 +1753,8 @@ Section SetAsideSection(const Data& d, const ReportOptions& o) {
       auto val = [&](double x) {
         const double shown = rad ? x * 180.0 / 3.14159265358979323846 : x;
         return !std::isfinite(shown) ? std::string("-")
-               : rad                ? Fmt("%.1f deg", shown)
-                                    : Fmt("%.4g", shown);
+               : rad                 ? Fmt("%.1f deg", shown)
+                                     : Fmt("%.4g", shown);
       };
       t += "<tr>" + Td(str(e, "session")) + Td(what) + Td(val(v)) +
            Td(std::isfinite(num(e, "sigmas")) ? Fmt("%.1f", num(e, "sigmas")) : "-") +
@@ -1739,8 +1776,8 @@ Section SetAsideSection(const Data& d, const ReportOptions& o) {
         example += (i ? "; " : "") + rows[i]->id + ": " + rows[i]->reason;
       }
       if (rows.size() > 3) example += "; ...";
-      t += "<tr>" + Td(k) + Td(std::to_string(rows.size())) + Td(Fmt("%.0f", readings)) + Td(example) +
-           "</tr>\n";
+      t += "<tr>" + Td(k) + Td(std::to_string(rows.size())) + Td(Fmt("%.0f", readings)) +
+           Td(example) + "</tr>\n";
     }
     t += "<tr class=\"total\">" + Td("all") + Td(std::to_string(dropped.size())) +
          Td(Fmt("%.0f", total_readings)) + Td("") + "</tr>\n</table>\n";
@@ -1753,7 +1790,7 @@ Section SetAsideSection(const Data& d, const ReportOptions& o) {
       std::string ev;
       if (m.is_object() && m.contains("evidence") && m["evidence"].is_object()) {
         for (const auto& [candidate, score] : m["evidence"].items()) {
-          const std::string v = score.is_number() ? Fmt("%.6g", score.get<double>())
+          const std::string v = score.is_number()   ? Fmt("%.6g", score.get<double>())
                                 : score.is_string() ? score.get<std::string>()
                                                     : score.dump();
           const std::string one = XmlEscape(candidate + ": " + v);
@@ -1801,7 +1838,8 @@ std::string SummaryHtml(const Data& d, const std::string& dir) {
   num("initial_cost", "%.6g", "initial cost");
   num("final_cost", "%.6g", "final cost");
   num("solve_seconds", "%.2f", "solve time (s)");
-  num("median_radio_residual_sigmas", "%.2f", "median |radio residual| (sigmas; 0.67 if the model holds)");
+  num("median_radio_residual_sigmas", "%.2f",
+      "median |radio residual| (sigmas; 0.67 if the model holds)");
   num("trajectory_rmse_aligned_m", "%.2f", "trajectory RMSE, aligned (m)");
   num("ap_error_mean_m", "%.2f", "AP error, mean (m)");
   num("landmark_rmse_aligned_m", "%.2f", "landmark RMSE, aligned (m)");
@@ -1810,12 +1848,13 @@ std::string SummaryHtml(const Data& d, const std::string& dir) {
   num("mark_error_mean_m", "%.2f", "error at scored marks, mean (m)");
   num("dr_mark_error_mean_m", "%.2f", "dead reckoning at scored marks, mean (m)");
   num("aps_solved", "%.0f", "landmarks in the solve (those the data did not place are left out)");
-  num("aps_dropped", "%.0f", "landmarks left out (too few readings, too little spread, or not placed)");
+  num("aps_dropped", "%.0f",
+      "landmarks left out (too few readings, too little spread, or not placed)");
   if (s.contains("gauge") && s["gauge"].is_string()) row("gauge", s["gauge"].get<std::string>());
   if (d.plan) {
-    row("floor plan", d.plan_dir + " (" + std::to_string(d.plan->obstacles.size()) +
-                          " shops; " + Fmt("%.0f", d.plan->width_m) + " x " +
-                          Fmt("%.0f", d.plan->height_m) + " m)");
+    row("floor plan", d.plan_dir + " (" + std::to_string(d.plan->obstacles.size()) + " shops; " +
+                          Fmt("%.0f", d.plan->width_m) + " x " + Fmt("%.0f", d.plan->height_m) +
+                          " m)");
   }
   if (s.contains("usable") && s["usable"].is_boolean()) {
     row("usable", s["usable"].get<bool>() ? "yes" : "NO");
@@ -1918,7 +1957,8 @@ std::string MakeReport(const std::string& dir, const GroundTruth* truth,
   }
   {
     const Section a = SetAsideSection(d, options);
-    parts.push_back({a.id, a.title,
+    parts.push_back({a.id,
+                     a.title,
                      "<section id=\"" + a.id + "\" data-section=\"" + a.id + "\"><h2>" +
                          XmlEscape(a.title) + "</h2>\n" + a.html + "</section>\n",
                      {}});
@@ -1929,9 +1969,11 @@ std::string MakeReport(const std::string& dir, const GroundTruth* truth,
                  ConvergenceFigure(d)}) {
     if (f) add_figure(*f);
   }
-  std::string html = "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n<title>iloc map report: " +
-                     XmlEscape(fs::path(shown).filename().string()) + "</title>\n<style>\n" + kPageCss +
-                     kStyle + "</style>\n</head>\n<body>\n<h1>iloc map report</h1>\n" + SummaryHtml(d, shown);
+  std::string html =
+      "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n<title>iloc map "
+      "report: " +
+      XmlEscape(fs::path(shown).filename().string()) + "</title>\n<style>\n" + kPageCss + kStyle +
+      "</style>\n</head>\n<body>\n<h1>iloc map report</h1>\n" + SummaryHtml(d, shown);
   for (const std::string& note : d.notes) html += "<p class=\"note\">" + XmlEscape(note) + "</p>\n";
   html += "<nav>";
   for (const Part& p : parts) html += "<a href=\"#" + p.id + "\">" + XmlEscape(p.title) + "</a>";
@@ -2005,7 +2047,8 @@ nlohmann::json ReadJsonObjectFile(const std::string& path, std::string* why) {
   return nlohmann::json();
 }
 
-const char* const kPageCss = R"(body { font-family: sans-serif; margin: 24px; color: #222; max-width: 1400px; }
+const char* const kPageCss =
+    R"(body { font-family: sans-serif; margin: 24px; color: #222; max-width: 1400px; }
 h1 { font-size: 22px; }
 p.lead { font-size: 14px; font-weight: bold; }
 p.note { font-size: 13px; color: #8a4b00; }

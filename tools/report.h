@@ -81,10 +81,10 @@ struct IndexOptions {
 
 /// One floor's row of the index.
 struct IndexFloor {
-  std::string name;    ///< the folder's name (BUILDING_FLOOR)
-  std::string dir;     ///< the floor's build-map --out
-  std::string status;  ///< "built", "not usable", "failed" or "unknown"
-  std::string reason;  ///< why not built ("" when built)
+  std::string name;                ///< the folder's name (BUILDING_FLOOR)
+  std::string dir;                 ///< the floor's build-map --out
+  std::string status;              ///< "built", "not usable", "failed" or "unknown"
+  std::string reason;              ///< why not built ("" when built)
   std::vector<std::string> notes;  ///< inputs of this floor missing or malformed
   long long job = -1;              ///< the plan's job index, -1 without a plan
   long long aps = -1, sessions = -1, sessions_planned = -1;  ///< -1: not known

@@ -164,13 +164,15 @@ Log ReadLogFile(const std::string& path) {
     if (line.find_first_not_of(" \t") == std::string::npos) continue;
     log.last_line = line;
     std::string lower = line;
-    std::transform(lower.begin(), lower.end(), lower.begin(), [](unsigned char c) { return std::tolower(c); });
+    std::transform(lower.begin(), lower.end(), lower.begin(),
+                   [](unsigned char c) { return std::tolower(c); });
     // A progress line ("iloc build-map: 12.3 s: solve 1: ...", --progress
     // log) says where the run was, not what went wrong: it may end the log
     // of a killed run, but it is no error.
     static const std::regex kProgress(R"(^iloc [a-z-]+: [0-9]+\.[0-9] s: .*)");
     if (std::regex_match(line, kProgress)) continue;
-    if (line.rfind("iloc ", 0) == 0 || lower.find("error") != std::string::npos) log.error_line = line;
+    if (line.rfind("iloc ", 0) == 0 || lower.find("error") != std::string::npos)
+      log.error_line = line;
   }
   if (!log.report.is_object()) log.report = nlohmann::json();
   return log;
@@ -180,8 +182,8 @@ Log ReadLogFile(const std::string& path) {
 // (K its index), those whose JSON names the job's --out, or, naming none
 // (a run killed before it printed, an older build-map), not older than the
 // plan; the newest of them. What was passed over is a note.
-Log FindLog(const std::string& dir, const Job& job, const std::optional<fs::file_time_type>& plan_time,
-            std::vector<std::string>* notes) {
+Log FindLog(const std::string& dir, const Job& job,
+            const std::optional<fs::file_time_type>& plan_time, std::vector<std::string>* notes) {
   const std::string suffix = "_" + std::to_string(job.index) + ".out";
   const std::string out = Norm(job.out);
   std::vector<Log> logs;
@@ -189,7 +191,8 @@ Log FindLog(const std::string& dir, const Job& job, const std::optional<fs::file
   std::error_code ec;
   for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
     const std::string name = it->path().filename().string();
-    if (name.size() <= suffix.size() || name.compare(name.size() - suffix.size(), suffix.size(), suffix) != 0) {
+    if (name.size() <= suffix.size() ||
+        name.compare(name.size() - suffix.size(), suffix.size(), suffix) != 0) {
       continue;
     }
     std::error_code fe;
@@ -231,7 +234,8 @@ Log FindLog(const std::string& dir, const Job& job, const std::optional<fs::file
 
 // Why a run was not usable, from its JSON (the message, else the warnings).
 std::string NotUsableWhy(const nlohmann::json& j) {
-  if (j.contains("message") && j["message"].is_string() && !j["message"].get<std::string>().empty()) {
+  if (j.contains("message") && j["message"].is_string() &&
+      !j["message"].get<std::string>().empty()) {
     return j["message"].get<std::string>();
   }
   std::string why;
@@ -250,7 +254,8 @@ long long CountOf(const nlohmann::json& j, const char* key, std::vector<std::str
   const nlohmann::json& v = j[key];
   if (v.is_number()) {
     const double x = v.get<double>();
-    if (std::isfinite(x) && x >= 0 && x <= 1e15 && x == std::floor(x)) return static_cast<long long>(x);
+    if (std::isfinite(x) && x >= 0 && x <= 1e15 && x == std::floor(x))
+      return static_cast<long long>(x);
   }
   notes->push_back(std::string("summary.json ") + key + " is " + Clip(v.dump()) +
                    ": not a count (a whole number from 0 to 1e15), left out");
@@ -258,7 +263,8 @@ long long CountOf(const nlohmann::json& j, const char* key, std::vector<std::str
 }
 
 IndexFloor ReadFloor(const std::string& dir, const Job* job, const IndexOptions& o, std::size_t row,
-                     const std::optional<fs::file_time_type>& plan_time, const std::string& page_dir) {
+                     const std::optional<fs::file_time_type>& plan_time,
+                     const std::string& page_dir) {
   IndexFloor f;
   f.dir = dir;
   f.name = NameOf(dir);
@@ -271,15 +277,18 @@ IndexFloor ReadFloor(const std::string& dir, const Job* job, const IndexOptions&
   const bool log_json = log.report.is_object();
   std::string log_error;  // the error its JSON reports
   if (log_json && log.report.contains("error")) {
-    log_error = log.report["error"].is_string()
-                    ? log.report["error"].get<std::string>()
-                    : "its log's JSON has an error that is not text: " + Clip(log.report["error"].dump());
+    log_error = log.report["error"].is_string() ? log.report["error"].get<std::string>()
+                                                : "its log's JSON has an error that is not text: " +
+                                                      Clip(log.report["error"].dump());
     if (log_error.empty()) log_error = "its log's JSON has an empty error";
   }
-  const bool log_not_usable = log_json && log.report.contains("usable") && log.report["usable"] == false;
+  const bool log_not_usable =
+      log_json && log.report.contains("usable") && log.report["usable"] == false;
   if (log_json && log_error.empty()) {
-    const double solve = JsonNumber(log.report, "solve_seconds"), cov = JsonNumber(log.report, "covariance_seconds");
-    if (std::isfinite(solve) && solve >= 0) f.run_seconds = solve + (std::isfinite(cov) && cov >= 0 ? cov : 0.0);
+    const double solve = JsonNumber(log.report, "solve_seconds"),
+                 cov = JsonNumber(log.report, "covariance_seconds");
+    if (std::isfinite(solve) && solve >= 0)
+      f.run_seconds = solve + (std::isfinite(cov) && cov >= 0 ? cov : 0.0);
   }
   std::error_code ec;
   const bool have_map = fs::is_regular_file(dir + "/map.json", ec);
@@ -291,12 +300,14 @@ IndexFloor ReadFloor(const std::string& dir, const Job* job, const IndexOptions&
     std::string why;
     summary = ReadJsonObjectFile(dir + "/summary.json", &why);
     if (summary.is_null()) {
-      summary_note = "summary.json could not be read (" + why + "): sessions, mark error and usability not known";
+      summary_note = "summary.json could not be read (" + why +
+                     "): sessions, mark error and usability not known";
     }
   } else if (have_map) {
     summary_note = "no summary.json: sessions, mark error and usability not known";
   }
-  const bool summary_not_usable = summary.is_object() && summary.contains("usable") && summary["usable"] == false;
+  const bool summary_not_usable =
+      summary.is_object() && summary.contains("usable") && summary["usable"] == false;
   // The status, and whether the map in the folder is tonight's: build-map
   // only removes a folder it created, so a run that failed, was not usable
   // or is still running leaves an earlier run's files where they were.
@@ -320,9 +331,10 @@ IndexFloor ReadFloor(const std::string& dir, const Job* job, const IndexOptions&
       // A finished run prints its JSON after it wrote the map: a log newer
       // than map.json without one is of a run that did not finish.
       f.status = "unknown";
-      f.reason = "its log has no JSON report and is newer than map.json: the run did not finish "
-                 "(killed, or still running)" +
-                 (log.last_line.empty() ? std::string() : "; the log ends: " + log.last_line);
+      f.reason =
+          "its log has no JSON report and is newer than map.json: the run did not finish "
+          "(killed, or still running)" +
+          (log.last_line.empty() ? std::string() : "; the log ends: " + log.last_line);
       earlier_map = true;
     } else if (summary_not_usable) {
       f.status = "not usable";
@@ -340,21 +352,24 @@ IndexFloor ReadFloor(const std::string& dir, const Job* job, const IndexOptions&
     if (why.empty() && log_json) {
       why = "no error in its log's JSON report: " + Clip(log.report.dump());
     } else if (why.empty() && !log.path.empty()) {
-      why = "no error in its log" +
-            (log.last_line.empty() ? std::string(" (an empty file)") : ", which ends: " + log.last_line);
+      why = "no error in its log" + (log.last_line.empty() ? std::string(" (an empty file)")
+                                                           : ", which ends: " + log.last_line);
     }
     if (why.empty()) {
-      why = fs::is_directory(dir, ec) ? "no map.json in " + dir
-                                      : "nothing written: build-map removes its --out folder when it fails "
-                                        "(exit 1) or its solution is not usable (exit 2), if that run created it";
+      why = fs::is_directory(dir, ec)
+                ? "no map.json in " + dir
+                : "nothing written: build-map removes its --out folder when it fails "
+                  "(exit 1) or its solution is not usable (exit 2), if that run created it";
       if (o.logs_dir.empty()) why += "; the task's log says why (--logs)";
     }
     f.reason = why;
   }
   if (earlier_map) {
-    f.notes.push_back("map.json in " + dir + " is an earlier run's (build-map only removes a folder it "
-                      "created, and writes nothing when it fails or is not usable): its counts, figure and "
-                      "report are not shown");
+    f.notes.push_back(
+        "map.json in " + dir +
+        " is an earlier run's (build-map only removes a folder it "
+        "created, and writes nothing when it fails or is not usable): its counts, figure and "
+        "report are not shown");
     return f;
   }
   if (!summary_note.empty()) f.notes.push_back(summary_note);
@@ -420,8 +435,9 @@ IndexFloor ReadFloor(const std::string& dir, const Job* job, const IndexOptions&
 
 // ReadFloor, and what it could not do (a folder that cannot be listed, say)
 // as the floor's status: one floor never fails the index.
-IndexFloor SafeReadFloor(const std::string& dir, const Job* job, const IndexOptions& o, std::size_t row,
-                         const std::optional<fs::file_time_type>& plan_time, const std::string& page_dir) {
+IndexFloor SafeReadFloor(const std::string& dir, const Job* job, const IndexOptions& o,
+                         std::size_t row, const std::optional<fs::file_time_type>& plan_time,
+                         const std::string& page_dir) {
   try {
     return ReadFloor(dir, job, o, row, plan_time, page_dir);
   } catch (const std::exception& e) {
@@ -499,10 +515,11 @@ Index MakeIndex(const std::string& root, const IndexOptions& o) {
       }
     }
     std::sort(dirs.begin(), dirs.end());
-    index.notes.push_back("Without --plan only the floors that wrote a folder are listed: a floor "
-                          "whose build failed leaves none when its run created the folder, else "
-                          "the earlier run's files (build-map only removes a folder it created); "
-                          "--plan and --logs tell them apart.");
+    index.notes.push_back(
+        "Without --plan only the floors that wrote a folder are listed: a floor "
+        "whose build failed leaves none when its run created the folder, else "
+        "the earlier run's files (build-map only removes a folder it created); "
+        "--plan and --logs tell them apart.");
   }
   std::size_t row = 0;
   std::map<std::string, std::size_t> rows_by_out;  // normalised --out -> its row
@@ -512,7 +529,8 @@ Index MakeIndex(const std::string& root, const IndexOptions& o) {
       f.name = "job " + std::to_string(j.index);
       f.job = static_cast<long long>(j.index);
       f.status = "unknown";
-      f.reason = "line " + std::to_string(j.index + 1) + " of the plan has no --out: which floor it is "
+      f.reason = "line " + std::to_string(j.index + 1) +
+                 " of the plan has no --out: which floor it is "
                  "is not known";
       index.floors.push_back(f);
       continue;
@@ -544,8 +562,11 @@ Index MakeIndex(const std::string& root, const IndexOptions& o) {
       std::string words = "last night";
       if (s.is_object()) {
         const double aps = JsonNumber(s, "aps"), err = JsonNumber(s, "mark_error_mean_m");
-        if (std::isfinite(aps) && aps >= 0 && aps <= 1e15) words += ": " + Fmt("%.0f", aps) + " APs";
-        if (std::isfinite(err)) words += std::string(words == "last night" ? ": " : ", ") + "mark error " + Fmt("%.2f m", err);
+        if (std::isfinite(aps) && aps >= 0 && aps <= 1e15)
+          words += ": " + Fmt("%.0f", aps) + " APs";
+        if (std::isfinite(err))
+          words +=
+              std::string(words == "last night" ? ": " : ", ") + "mark error " + Fmt("%.2f m", err);
       } else {
         words += ": a map (its summary.json " + why + ")";
       }
@@ -554,27 +575,36 @@ Index MakeIndex(const std::string& root, const IndexOptions& o) {
   }
   std::size_t built = 0, not_usable = 0, failed = 0, unknown = 0;
   for (const IndexFloor& f : index.floors) {
-    if (f.status == "built") ++built;
-    else if (f.status == "not usable") ++not_usable;
-    else if (f.status == "failed") ++failed;
-    else ++unknown;
+    if (f.status == "built")
+      ++built;
+    else if (f.status == "not usable")
+      ++not_usable;
+    else if (f.status == "failed")
+      ++failed;
+    else
+      ++unknown;
   }
   const std::string shown = Norm(root);
-  std::string h = "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n<title>iloc night: " +
-                  XmlEscape(fs::path(shown).filename().string()) + "</title>\n<style>\n" + kPageCss +
-                  kIndexStyle + "</style>\n</head>\n<body>\n<h1>iloc night: " + XmlEscape(shown) + "</h1>\n";
-  h += "<p class=\"lead\" data-counts=\"" + std::to_string(built) + " " + std::to_string(not_usable) + " " +
-       std::to_string(failed) + " " + std::to_string(unknown) + "\">" + std::to_string(index.floors.size()) +
+  std::string h =
+      "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n<title>iloc night: " +
+      XmlEscape(fs::path(shown).filename().string()) + "</title>\n<style>\n" + kPageCss +
+      kIndexStyle + "</style>\n</head>\n<body>\n<h1>iloc night: " + XmlEscape(shown) + "</h1>\n";
+  h += "<p class=\"lead\" data-counts=\"" + std::to_string(built) + " " +
+       std::to_string(not_usable) + " " + std::to_string(failed) + " " + std::to_string(unknown) +
+       "\">" + std::to_string(index.floors.size()) +
        (index.floors.size() == 1 ? " floor: " : " floors: ") + std::to_string(built) + " built, " +
        std::to_string(not_usable) + " not usable, " + std::to_string(failed) + " failed" +
        (unknown ? ", " + std::to_string(unknown) + " unknown" : "") + ".</p>\n";
-  if (!o.plan_file.empty()) h += "<p>Plan: " + XmlEscape(o.plan_file) + " (line K+1 = job K).</p>\n";
+  if (!o.plan_file.empty())
+    h += "<p>Plan: " + XmlEscape(o.plan_file) + " (line K+1 = job K).</p>\n";
   if (o.logs_dir.empty()) {
-    index.notes.push_back("Run times come from the task logs (--logs): summary.json keeps no "
-                          "timings, so that a rerun writes the same file.");
+    index.notes.push_back(
+        "Run times come from the task logs (--logs): summary.json keeps no "
+        "timings, so that a rerun writes the same file.");
   }
   for (const std::string& n : index.notes) h += "<p class=\"note\">" + XmlEscape(n) + "</p>\n";
-  h += "<table class=\"rows floors\"><tr><th>floor figure</th><th>floor</th><th>status</th><th>APs</th>"
+  h += "<table class=\"rows floors\"><tr><th>floor "
+       "figure</th><th>floor</th><th>status</th><th>APs</th>"
        "<th>sessions</th><th>scored-mark error</th><th>changes since the previous night</th>"
        "<th>run time</th></tr>\n";
   for (const IndexFloor& f : index.floors) {
@@ -584,26 +614,29 @@ Index MakeIndex(const std::string& root, const IndexOptions& o) {
     h += "<tr class=\"" + cls + "\" data-floor=\"" + XmlEscape(f.name) + "\">";
     h += "<td>";
     if (!f.thumbnail.empty()) {
-      const std::string fig = "<figure class=\"thumb\" data-thumb=\"" + XmlEscape(f.name) + "\">" + f.thumbnail +
-                              "</figure>";
+      const std::string fig = "<figure class=\"thumb\" data-thumb=\"" + XmlEscape(f.name) + "\">" +
+                              f.thumbnail + "</figure>";
       h += f.report_link.empty() ? fig : "<a href=\"" + href + "\">" + fig + "</a>";
     } else {
       h += "-";
     }
     h += "</td><td class=\"floor\">";
-    h += f.report_link.empty() ? XmlEscape(f.name) : "<a href=\"" + href + "\">" + XmlEscape(f.name) + "</a>";
+    h += f.report_link.empty() ? XmlEscape(f.name)
+                               : "<a href=\"" + href + "\">" + XmlEscape(f.name) + "</a>";
     if (f.job >= 0) h += "<br><small>job " + std::to_string(f.job) + "</small>";
     h += "</td><td class=\"status\">" + XmlEscape(f.status);
     if (!f.reason.empty()) h += "<div class=\"why\">" + XmlEscape(f.reason) + "</div>";
     h += "</td>";
     std::string sessions = Known(f.sessions);
     if (f.sessions_planned >= 0 && f.sessions_planned != f.sessions) {
-      sessions = (f.sessions < 0 ? "" : sessions + " of ") + std::to_string(f.sessions_planned) + " planned";
+      sessions = (f.sessions < 0 ? "" : sessions + " of ") + std::to_string(f.sessions_planned) +
+                 " planned";
     }
     std::string err = "-";
     if (std::isfinite(f.mark_error_m)) {
       err = Fmt("%.2f m", f.mark_error_m);
-      if (std::isfinite(f.dr_mark_error_m)) err += " (dead reckoning " + Fmt("%.2f m", f.dr_mark_error_m) + ")";
+      if (std::isfinite(f.dr_mark_error_m))
+        err += " (dead reckoning " + Fmt("%.2f m", f.dr_mark_error_m) + ")";
       if (f.marks_scored >= 0) err += ", " + std::to_string(f.marks_scored) + " marks";
     } else if (f.marks_scored == 0) {
       err = "no scored mark";

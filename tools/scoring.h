@@ -11,7 +11,7 @@
 namespace iloc::tools {
 
 struct Scores {
-  std::vector<Eigen::Vector2d> est, truth;  // paired trajectory points
+  std::vector<Eigen::Vector2d> est, truth;                             // paired trajectory points
   std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> landmarks;  // est, truth
 };
 

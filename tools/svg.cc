@@ -88,10 +88,9 @@ EllipseAxes CovarianceEllipse(const Eigen::Matrix2d& c, double k2) {
 
 std::string Viridis(double t) {
   // Eleven samples of matplotlib's viridis, linearly interpolated.
-  static const double k[11][3] = {{68, 1, 84},    {72, 36, 117},  {65, 68, 135},
-                                  {53, 95, 141},  {42, 120, 142}, {33, 145, 140},
-                                  {34, 168, 132}, {68, 191, 112}, {122, 209, 81},
-                                  {189, 223, 38}, {253, 231, 37}};
+  static const double k[11][3] = {{68, 1, 84},    {72, 36, 117},  {65, 68, 135},  {53, 95, 141},
+                                  {42, 120, 142}, {33, 145, 140}, {34, 168, 132}, {68, 191, 112},
+                                  {122, 209, 81}, {189, 223, 38}, {253, 231, 37}};
   if (!std::isfinite(t)) t = 0;
   t = std::clamp(t, 0.0, 1.0) * 10.0;
   const int i = std::min(9, static_cast<int>(t));
@@ -109,12 +108,23 @@ std::string XmlEscape(const std::string& text) {
   out.reserve(text.size());
   for (char c : text) {
     switch (c) {
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '&': out += "&amp;"; break;
-      case '"': out += "&quot;"; break;
-      case '\'': out += "&#39;"; break;
-      default: out += c;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '&':
+        out += "&amp;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      case '\'':
+        out += "&#39;";
+        break;
+      default:
+        out += c;
     }
   }
   return out;
@@ -173,16 +183,16 @@ void SvgPlot::Polyline(const std::vector<Eigen::Vector2d>& points, const std::st
   std::snprintf(op, sizeof(op), "%.2f", opacity);
   body_ += "<polyline fill=\"none\" stroke=\"" + colour + "\" stroke-width=\"" + Num(width_px) +
            "\"" + (dash.empty() ? "" : " stroke-dasharray=\"" + dash + "\"") +
-           (opacity < 1 ? " stroke-opacity=\"" + std::string(op) + "\"" : "") + " points=\"" +
-           pts + "\"" +
+           (opacity < 1 ? " stroke-opacity=\"" + std::string(op) + "\"" : "") + " points=\"" + pts +
+           "\"" +
            (tooltip.empty() ? "/>\n" : "><title>" + XmlEscape(tooltip) + "</title></polyline>\n");
 }
 
 void SvgPlot::Dot(const Eigen::Vector2d& p, double r_px, const std::string& fill,
                   const std::string& stroke, const std::string& tooltip) {
   if (!std::isfinite(Px(p.x())) || !std::isfinite(Py(p.y()))) return;
-  body_ += "<circle cx=\"" + Num(Px(p.x())) + "\" cy=\"" + Num(Py(p.y())) + "\" r=\"" +
-           Num(r_px) + "\" fill=\"" + fill + "\" stroke=\"" + stroke + "\" stroke-width=\"0.7\"";
+  body_ += "<circle cx=\"" + Num(Px(p.x())) + "\" cy=\"" + Num(Py(p.y())) + "\" r=\"" + Num(r_px) +
+           "\" fill=\"" + fill + "\" stroke=\"" + stroke + "\" stroke-width=\"0.7\"";
   body_ += tooltip.empty() ? "/>\n" : "><title>" + XmlEscape(tooltip) + "</title></circle>\n";
 }
 
@@ -194,10 +204,9 @@ void SvgPlot::Cross(const Eigen::Vector2d& p, double h, const std::string& colou
            "\" stroke=\"" + colour + "\" stroke-width=\"1.5\"/>\n";
 }
 
-void SvgPlot::Ellipse(const Eigen::Vector2d& centre, const Eigen::Matrix2d& covariance,
-                      double k2, const std::string& colour, const std::string& dash) {
-  if (!std::isfinite(Px(centre.x())) || !std::isfinite(Py(centre.y())) ||
-      !covariance.allFinite()) {
+void SvgPlot::Ellipse(const Eigen::Vector2d& centre, const Eigen::Matrix2d& covariance, double k2,
+                      const std::string& colour, const std::string& dash) {
+  if (!std::isfinite(Px(centre.x())) || !std::isfinite(Py(centre.y())) || !covariance.allFinite()) {
     return;
   }
   const EllipseAxes e = CovarianceEllipse(covariance, k2);
@@ -205,8 +214,8 @@ void SvgPlot::Ellipse(const Eigen::Vector2d& centre, const Eigen::Matrix2d& cova
   const double sx = plot_w_ / (x_.hi - x_.lo), sy = plot_h_ / (y_.hi - y_.lo);
   const double deg = -e.angle_radians * 180.0 / 3.14159265358979323846;  // y points down
   body_ += "<ellipse cx=\"0\" cy=\"0\" rx=\"" + Num(std::max(0.5, e.a * sx)) + "\" ry=\"" +
-           Num(std::max(0.5, e.b * sy)) + "\" transform=\"translate(" + Num(Px(centre.x())) +
-           " " + Num(Py(centre.y())) + ") rotate(" + Num(deg) + ")\" " +
+           Num(std::max(0.5, e.b * sy)) + "\" transform=\"translate(" + Num(Px(centre.x())) + " " +
+           Num(Py(centre.y())) + ") rotate(" + Num(deg) + ")\" " +
            (dash.empty() ? "fill=\"" + colour + "\" fill-opacity=\"0.12\""
                          : "fill=\"none\" stroke-dasharray=\"" + dash + "\"") +
            " stroke=\"" + colour + "\" stroke-width=\"1\"/>\n";
@@ -226,8 +235,8 @@ void SvgPlot::Cell(double x0, double y0, double x1, double y1, const std::string
   body_ += tooltip.empty() ? "/>\n" : "><title>" + XmlEscape(tooltip) + "</title></rect>\n";
 }
 
-void SvgPlot::Segment(const Eigen::Vector2d& a, const Eigen::Vector2d& b,
-                      const std::string& colour, double width_px) {
+void SvgPlot::Segment(const Eigen::Vector2d& a, const Eigen::Vector2d& b, const std::string& colour,
+                      double width_px) {
   if (!std::isfinite(Px(a.x()) + Py(a.y()) + Px(b.x()) + Py(b.y()))) return;
   body_ += "<line x1=\"" + Num(Px(a.x())) + "\" y1=\"" + Num(Py(a.y())) + "\" x2=\"" +
            Num(Px(b.x())) + "\" y2=\"" + Num(Py(b.y())) + "\" stroke=\"" + colour +
@@ -305,15 +314,15 @@ void SvgPlot::Polygons(const std::vector<const Rings*>& polygons, const PolygonS
 void SvgPlot::Label(const Eigen::Vector2d& p, const std::string& text, double size_px,
                     const std::string& colour) {
   if (!std::isfinite(Px(p.x()) + Py(p.y()))) return;
-  body_ += "<text x=\"" + Num(Px(p.x()) + 4) + "\" y=\"" + Num(Py(p.y()) - 4) +
-           "\" font-size=\"" + Num(size_px) + "\" fill=\"" + colour + "\">" + XmlEscape(text) +
-           "</text>\n";
+  body_ += "<text x=\"" + Num(Px(p.x()) + 4) + "\" y=\"" + Num(Py(p.y()) - 4) + "\" font-size=\"" +
+           Num(size_px) + "\" fill=\"" + colour + "\">" + XmlEscape(text) + "</text>\n";
 }
 
 void SvgPlot::Message(const std::string& text) {
   body_ += "<text class=\"message\" x=\"" + Num(left_ + plot_w_ / 2) + "\" y=\"" +
-           Num(top_ + plot_h_ / 2) + "\" font-size=\"12\" fill=\"#8a4b00\" text-anchor=\"middle\">" +
-           XmlEscape(text) + "</text>\n";
+           Num(top_ + plot_h_ / 2) +
+           "\" font-size=\"12\" fill=\"#8a4b00\" text-anchor=\"middle\">" + XmlEscape(text) +
+           "</text>\n";
 }
 
 void SvgPlot::Legend(const std::string& label, const std::string& colour,
@@ -330,8 +339,8 @@ void SvgPlot::ColourBar(double lo, double hi, const std::string& label) {
 
 std::string SvgPlot::Svg() const {
   const double w = o_.width_px, h = o_.height_px;
-  std::string s = "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" + Num(w) +
-                  "\" height=\"" + Num(h) + "\" viewBox=\"0 0 " + Num(w) + " " + Num(h) +
+  std::string s = "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" + Num(w) + "\" height=\"" +
+                  Num(h) + "\" viewBox=\"0 0 " + Num(w) + " " + Num(h) +
                   "\" font-family=\"sans-serif\">\n";
   if (!o_.title.empty()) {
     s += "<text x=\"" + Num(left_) + "\" y=\"18\" font-size=\"13\" font-weight=\"bold\">" +
@@ -343,9 +352,10 @@ std::string SvgPlot::Svg() const {
   std::string axes;
   for (double t : NiceTicks(x_, nx)) {
     const double px = left_ + (t - x_.lo) / (x_.hi - x_.lo) * plot_w_;
-    const double step = NiceTicks(x_, nx).size() > 1 ? NiceTicks(x_, nx)[1] - NiceTicks(x_, nx)[0] : 1;
-    const std::string text = o_.log_x ? TickText(std::pow(10.0, t), std::pow(10.0, t) / 10)
-                                      : TickText(t, step);
+    const double step =
+        NiceTicks(x_, nx).size() > 1 ? NiceTicks(x_, nx)[1] - NiceTicks(x_, nx)[0] : 1;
+    const std::string text =
+        o_.log_x ? TickText(std::pow(10.0, t), std::pow(10.0, t) / 10) : TickText(t, step);
     axes += "<line x1=\"" + Num(px) + "\" y1=\"" + Num(top_) + "\" x2=\"" + Num(px) + "\" y2=\"" +
             Num(top_ + plot_h_) + "\" stroke=\"#e4e4e4\"/>\n";
     axes += "<text x=\"" + Num(px) + "\" y=\"" + Num(top_ + plot_h_ + 14) +
@@ -384,11 +394,12 @@ std::string SvgPlot::Svg() const {
            cs.first + "\"/>\n";
     } else if (cs.second == "box") {
       s += "<rect x=\"" + Num(lx + 2) + "\" y=\"" + Num(ly - 8) +
-           "\" width=\"14\" height=\"10\" fill=\"" + cs.first + "\" stroke=\"#888\" stroke-width=\"0.6\"/>\n";
+           "\" width=\"14\" height=\"10\" fill=\"" + cs.first +
+           "\" stroke=\"#888\" stroke-width=\"0.6\"/>\n";
     } else if (cs.second == "cross") {
-      s += "<path d=\"M" + Num(lx + 5) + " " + Num(ly - 7) + "L" + Num(lx + 13) + " " + Num(ly + 1) +
-           "M" + Num(lx + 5) + " " + Num(ly + 1) + "L" + Num(lx + 13) + " " + Num(ly - 7) +
-           "\" stroke=\"" + cs.first + "\" stroke-width=\"1.5\"/>\n";
+      s += "<path d=\"M" + Num(lx + 5) + " " + Num(ly - 7) + "L" + Num(lx + 13) + " " +
+           Num(ly + 1) + "M" + Num(lx + 5) + " " + Num(ly + 1) + "L" + Num(lx + 13) + " " +
+           Num(ly - 7) + "\" stroke=\"" + cs.first + "\" stroke-width=\"1.5\"/>\n";
     } else {
       s += "<line x1=\"" + Num(lx) + "\" y1=\"" + Num(ly - 3) + "\" x2=\"" + Num(lx + 18) +
            "\" y2=\"" + Num(ly - 3) + "\" stroke=\"" + cs.first + "\" stroke-width=\"2\"" +
@@ -403,9 +414,8 @@ std::string SvgPlot::Svg() const {
     const int n = 20;
     for (int i = 0; i < n; ++i) {
       const double y0 = top_ + plot_h_ * (1.0 - static_cast<double>(i + 1) / n);
-      s += "<rect x=\"" + Num(bx) + "\" y=\"" + Num(y0) + "\" width=\"" + Num(bw) +
-           "\" height=\"" + Num(plot_h_ / n + 0.5) + "\" fill=\"" + Viridis((i + 0.5) / n) +
-           "\"/>\n";
+      s += "<rect x=\"" + Num(bx) + "\" y=\"" + Num(y0) + "\" width=\"" + Num(bw) + "\" height=\"" +
+           Num(plot_h_ / n + 0.5) + "\" fill=\"" + Viridis((i + 0.5) / n) + "\"/>\n";
     }
     char lo[32], hi[32];
     std::snprintf(lo, sizeof(lo), "%.3g", bar_lo_);

@@ -51,7 +51,7 @@ class SvgPlot {
   struct Options {
     double width_px = 560, height_px = 400;
     bool equal_aspect = false;
-    bool log_x = false;  ///< x axis in log10 (x must be > 0)
+    bool log_x = false;       ///< x axis in log10 (x must be > 0)
     bool colour_bar = false;  ///< leave room for ColourBar() on the right
     std::string title, x_label, y_label;
     /// Unique within the page (names the plot's clip path).

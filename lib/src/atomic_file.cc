@@ -38,11 +38,13 @@ void WriteThroughStream(const std::string& name, std::ostream& out,
 // Renders the output, then writes it to an open descriptor (a FIFO or a
 // device: opened without blocking, so a FIFO with no reader is an error,
 // not a hang).
-void WriteThroughDescriptor(const std::string& path, const std::function<void(std::ostream&)>& write) {
+void WriteThroughDescriptor(const std::string& path,
+                            const std::function<void(std::ostream&)>& write) {
   const int fd = ::open(path.c_str(), O_WRONLY | O_NONBLOCK | O_CLOEXEC);
   if (fd < 0) {
-    throw std::runtime_error(path + ": cannot open for writing: " +
-                             (errno == ENXIO ? std::string("a FIFO with no reader") : std::strerror(errno)));
+    throw std::runtime_error(
+        path + ": cannot open for writing: " +
+        (errno == ENXIO ? std::string("a FIFO with no reader") : std::strerror(errno)));
   }
   const int flags = ::fcntl(fd, F_GETFL);
   if (flags >= 0) ::fcntl(fd, F_SETFL, flags & ~O_NONBLOCK);
@@ -92,30 +94,27 @@ bool MayFollow(const fs::path& link, std::string* why) {
   const fs::path dir = link.has_parent_path() ? link.parent_path() : fs::path(".");
   if (::lstat(link.c_str(), &link_st) != 0 || ::stat(dir.c_str(), &dir_st) != 0) return true;
   const bool sticky_world = (dir_st.st_mode & S_ISVTX) && (dir_st.st_mode & S_IWOTH);
-  if (!sticky_world || link_st.st_uid == ::geteuid() || link_st.st_uid == dir_st.st_uid) return true;
+  if (!sticky_world || link_st.st_uid == ::geteuid() || link_st.st_uid == dir_st.st_uid)
+    return true;
   *why = link.string() + " is a link owned by another user in a shared directory: not followed";
   return false;
 }
 
 void ReplaceAtomically(const fs::path& target, const std::string& path,
                        const std::function<void(std::ostream&)>& write) {
-  const fs::path dir =
-      target.has_parent_path() ? target.parent_path() : fs::path(".");
+  const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) {
-    throw std::runtime_error(path + ": directory " + dir.string() +
-                             " does not exist");
+    throw std::runtime_error(path + ": directory " + dir.string() + " does not exist");
   }
   // A replaced file keeps its mode and owner (a new one: rw-r--r--).
   struct stat old_st;
   const bool had = ::stat(target.c_str(), &old_st) == 0 && S_ISREG(old_st.st_mode);
   // A unique temporary name in the same directory, so rename() is atomic.
-  std::string tmp_template =
-      (dir / ("." + target.filename().string() + ".tmp.XXXXXX")).string();
+  std::string tmp_template = (dir / ("." + target.filename().string() + ".tmp.XXXXXX")).string();
   const int fd = ::mkstemp(tmp_template.data());
   if (fd < 0) {
-    throw std::runtime_error(path + ": cannot create a temporary file: " +
-                             std::strerror(errno));
+    throw std::runtime_error(path + ": cannot create a temporary file: " + std::strerror(errno));
   }
   ::close(fd);
   const std::string tmp = tmp_template;
@@ -146,8 +145,7 @@ void ReplaceAtomically(const fs::path& target, const std::string& path,
 
 }  // namespace
 
-void WriteFileAtomically(const std::string& path,
-                         const std::function<void(std::ostream&)>& write) {
+void WriteFileAtomically(const std::string& path, const std::function<void(std::ostream&)>& write) {
   if (path == "-") {
     WriteThroughStream("standard output", std::cout, write);
     return;
@@ -183,13 +181,15 @@ void WriteFileAtomically(const std::string& path,
       WriteThroughStream(path, *standard, write);
       return;
     }
-    if (S_ISDIR(st.st_mode)) throw std::runtime_error(path + ": is a directory, not a file to write");
+    if (S_ISDIR(st.st_mode))
+      throw std::runtime_error(path + ": is a directory, not a file to write");
     if (S_ISFIFO(st.st_mode) || S_ISCHR(st.st_mode)) {
       WriteThroughDescriptor(target.string(), write);
       return;
     }
     if (!S_ISREG(st.st_mode)) {
-      throw std::runtime_error(path + ": is not a regular file (a block device or a socket): not written");
+      throw std::runtime_error(path +
+                               ": is not a regular file (a block device or a socket): not written");
     }
   }
   // Where the file would be: the directory resolved (a link to /dev in the
@@ -208,9 +208,7 @@ void WriteFileAtomically(const std::string& path,
   ReplaceAtomically(target, path, write);
 }
 
-
-void WriteStringAtomically(const std::string& path,
-                           const std::string& contents) {
+void WriteStringAtomically(const std::string& path, const std::string& contents) {
   WriteFileAtomically(path, [&](std::ostream& out) { out << contents; });
 }
 

@@ -10,12 +10,13 @@
 namespace iloc {
 namespace {
 
-using nlohmann::json;
 using internal::FieldError;
+using nlohmann::json;
 
 // A geojson position list -> a ring in lon/lat.
 Ring ReadRing(const json& coords, const std::string& path, const std::string& field) {
-  if (!coords.is_array() || coords.size() < 3) FieldError(path, field, "expected a ring of >= 3 positions");
+  if (!coords.is_array() || coords.size() < 3)
+    FieldError(path, field, "expected a ring of >= 3 positions");
   Ring r;
   for (const json& c : coords) {
     if (!c.is_array() || c.size() < 2 || !c[0].is_number() || !c[1].is_number()) {
@@ -29,8 +30,10 @@ Ring ReadRing(const json& coords, const std::string& path, const std::string& fi
 }
 
 // Polygon or MultiPolygon geometry -> polygons (rings in lon/lat).
-std::vector<Polygon> ReadGeometry(const json& g, const std::string& path, const std::string& field) {
-  if (!g.is_object() || !g.contains("type") || !g["type"].is_string() || !g.contains("coordinates")) {
+std::vector<Polygon> ReadGeometry(const json& g, const std::string& path,
+                                  const std::string& field) {
+  if (!g.is_object() || !g.contains("type") || !g["type"].is_string() ||
+      !g.contains("coordinates")) {
     FieldError(path, field, "expected a geometry with 'type' and 'coordinates'");
   }
   const std::string type = g["type"].get<std::string>();
@@ -86,13 +89,15 @@ void Fill(const Polygon& poly, const Eigen::Vector2d& origin, double cell, int r
       for (std::size_t i = 0; i < r.size(); ++i) {
         const Eigen::Vector2d& a = r[i];
         const Eigen::Vector2d& b = r[(i + 1) % r.size()];
-        if ((a.y() > y) != (b.y() > y)) xs.push_back(a.x() + (y - a.y()) * (b.x() - a.x()) / (b.y() - a.y()));
+        if ((a.y() > y) != (b.y() > y))
+          xs.push_back(a.x() + (y - a.y()) * (b.x() - a.x()) / (b.y() - a.y()));
       }
     }
     std::sort(xs.begin(), xs.end());
     for (std::size_t i = 0; i + 1 < xs.size(); i += 2) {
       const int c0 = std::max(0, static_cast<int>(std::ceil((xs[i] - origin.x()) / cell - 0.5)));
-      const int c1 = std::min(cols - 1, static_cast<int>(std::floor((xs[i + 1] - origin.x()) / cell - 0.5)));
+      const int c1 =
+          std::min(cols - 1, static_cast<int>(std::floor((xs[i + 1] - origin.x()) / cell - 0.5)));
       for (int col = c0; col <= c1; ++col) (*mask)[static_cast<std::size_t>(row) * cols + col] = 1;
     }
   }
@@ -168,7 +173,8 @@ FloorPlan ReadIlcFloorPlan(const std::string& dir) {
   plan.height_m = mi["height"].get<double>();
   const std::string geo_path = dir + "/geojson_map.json";
   const json g = internal::ReadJsonFile(geo_path);
-  if (!g.is_object() || !g.contains("features") || !g["features"].is_array() || g["features"].empty()) {
+  if (!g.is_object() || !g.contains("features") || !g["features"].is_array() ||
+      g["features"].empty()) {
     FieldError(geo_path, "features", "expected a non-empty array");
   }
   std::vector<std::vector<Polygon>> features;

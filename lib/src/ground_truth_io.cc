@@ -48,9 +48,7 @@ class Fields {
     if (!v.is_array()) Fail(Name(key), "expected an array");
     return v;
   }
-  std::string Name(const std::string& key) const {
-    return ctx_.empty() ? key : ctx_ + "." + key;
-  }
+  std::string Name(const std::string& key) const { return ctx_.empty() ? key : ctx_ + "." + key; }
   [[noreturn]] void Fail(const std::string& field, const std::string& what) const {
     throw ParseError(path_, 0, "field '" + field + "': " + what);
   }
@@ -74,12 +72,8 @@ void WriteGroundTruth(const std::string& path, const GroundTruth& truth) {
   for (const Wall& w : b.walls) {
     walls.push_back({w.x0_m, w.y0_m, w.x1_m, w.y1_m, w.attenuation_db});
   }
-  j["building"] = {{"name", b.name},
-                   {"min_x_m", b.min_x_m},
-                   {"min_y_m", b.min_y_m},
-                   {"max_x_m", b.max_x_m},
-                   {"max_y_m", b.max_y_m},
-                   {"walls", walls}};
+  j["building"] = {{"name", b.name},       {"min_x_m", b.min_x_m}, {"min_y_m", b.min_y_m},
+                   {"max_x_m", b.max_x_m}, {"max_y_m", b.max_y_m}, {"walls", walls}};
   json aps = json::array();
   for (const TrueAp& ap : truth.aps) {
     aps.push_back({{"bssid", ap.bssid},
@@ -128,12 +122,10 @@ GroundTruth ReadGroundTruth(const std::string& path) {
   for (std::size_t i = 0; i < walls.size(); ++i) {
     const json& w = walls[i];
     if (!w.is_array() || w.size() != 5) {
-      b.Fail("walls[" + std::to_string(i) + "]",
-             "expected [x0, y0, x1, y1, attenuation_db]");
+      b.Fail("walls[" + std::to_string(i) + "]", "expected [x0, y0, x1, y1, attenuation_db]");
     }
-    t.building.walls.push_back({w[0].get<double>(), w[1].get<double>(),
-                                w[2].get<double>(), w[3].get<double>(),
-                                w[4].get<double>()});
+    t.building.walls.push_back({w[0].get<double>(), w[1].get<double>(), w[2].get<double>(),
+                                w[3].get<double>(), w[4].get<double>()});
   }
   const json& aps = top.Array("aps");
   for (std::size_t i = 0; i < aps.size(); ++i) {
@@ -169,8 +161,8 @@ GroundTruth ReadGroundTruth(const std::string& path) {
       if (!p.is_array() || p.size() != 4 || !p[0].is_number_integer()) {
         s.Fail("trajectory", "expected [t_ns, x_m, y_m, yaw_radians] rows");
       }
-      st.trajectory.push_back({p[0].get<TimeNs>(), p[1].get<double>(),
-                               p[2].get<double>(), p[3].get<double>()});
+      st.trajectory.push_back(
+          {p[0].get<TimeNs>(), p[1].get<double>(), p[2].get<double>(), p[3].get<double>()});
     }
     t.sessions.push_back(std::move(st));
   }

@@ -21,7 +21,6 @@ namespace {
 // of two of them, fit an int64.
 constexpr std::int64_t kMaxUnixMs = 4000000000000;
 
-
 namespace fs = std::filesystem;
 
 constexpr TimeNs kStaleAfterNs = 2 * kNsPerSecond;
@@ -33,8 +32,7 @@ bool ParseInt64(std::string_view s, std::int64_t* out) {
 
 bool ParseDouble(std::string_view s, double* out) {
   const auto r = std::from_chars(s.data(), s.data() + s.size(), *out);
-  return r.ec == std::errc() && r.ptr == s.data() + s.size() &&
-         std::isfinite(*out);
+  return r.ec == std::errc() && r.ptr == s.data() + s.size() && std::isfinite(*out);
 }
 
 // The IMU line types and where they go. `min_fields` counts the timestamp
@@ -57,20 +55,27 @@ constexpr ImuType kImuTypes[] = {
 
 Eigen::Vector3d* Slot(ImuSample* s, ImuField flag) {
   switch (flag) {
-    case kImuAccel: return &s->accel_mps2;
-    case kImuGyro: return &s->gyro_radps;
-    case kImuMag: return &s->mag_ut;
-    case kImuLinearAccel: return &s->linear_accel_mps2;
-    case kImuAccelRaw: return &s->accel_raw_mps2;
-    case kImuGyroRaw: return &s->gyro_raw_radps;
-    case kImuMagRaw: return &s->mag_raw_ut;
-    default: return nullptr;
+    case kImuAccel:
+      return &s->accel_mps2;
+    case kImuGyro:
+      return &s->gyro_radps;
+    case kImuMag:
+      return &s->mag_ut;
+    case kImuLinearAccel:
+      return &s->linear_accel_mps2;
+    case kImuAccelRaw:
+      return &s->accel_raw_mps2;
+    case kImuGyroRaw:
+      return &s->gyro_raw_radps;
+    case kImuMagRaw:
+      return &s->mag_raw_ut;
+    default:
+      return nullptr;
   }
 }
 
 std::string HeaderValue(std::string_view token, std::string_view key) {
-  if (token.size() > key.size() && token.substr(0, key.size()) == key &&
-      token[key.size()] == ':') {
+  if (token.size() > key.size() && token.substr(0, key.size()) == key && token[key.size()] == ':') {
     return std::string(token.substr(key.size() + 1));
   }
   return "";
@@ -96,8 +101,7 @@ IlcImportStats& IlcImportStats::operator+=(const IlcImportStats& o) {
   return *this;
 }
 
-Session ReadIlcTrace(const std::string& path,
-                     const IlcImportOptions& options,
+Session ReadIlcTrace(const std::string& path, const IlcImportOptions& options,
                      IlcImportStats* stats_out) {
   const std::string text = ReadFileToString(path);
   IlcImportStats stats;
@@ -136,8 +140,8 @@ Session ReadIlcTrace(const std::string& path,
     };
     std::int64_t t_ms = 0;
     if (f.size() < 2 || !ParseInt64(f[0], &t_ms)) {
-      malformed("expected '<unix_ms>\\t<TYPE>\\t...', got '" +
-                std::string(line.substr(0, 60)) + "'");
+      malformed("expected '<unix_ms>\\t<TYPE>\\t...', got '" + std::string(line.substr(0, 60)) +
+                "'");
       return;
     }
     // In nanoseconds it must fit an int64 (found by the fuzzer: a time of
@@ -150,15 +154,14 @@ Session ReadIlcTrace(const std::string& path,
     const std::string_view type = f[1];
     auto number = [&](std::size_t i, double* out) {
       if (ParseDouble(f[i], out)) return true;
-      malformed(std::string(type) + ": field " + std::to_string(i + 1) +
-                " '" + std::string(f[i]) + "' is not a finite number");
+      malformed(std::string(type) + ": field " + std::to_string(i + 1) + " '" + std::string(f[i]) +
+                "' is not a finite number");
       return false;
     };
     auto need_fields = [&](std::size_t n) {
       if (f.size() >= n) return true;
-      malformed(std::string(type) + ": expected at least " +
-                std::to_string(n) + " tab-separated fields, got " +
-                std::to_string(f.size()));
+      malformed(std::string(type) + ": expected at least " + std::to_string(n) +
+                " tab-separated fields, got " + std::to_string(f.size()));
       return false;
     };
 
@@ -169,8 +172,8 @@ Session ReadIlcTrace(const std::string& path,
     bool imported = false;
     if (imu_type != nullptr) {
       double v[3];
-      if (!need_fields(imu_type->min_fields) || !number(2, &v[0]) ||
-          !number(3, &v[1]) || !number(4, &v[2])) {
+      if (!need_fields(imu_type->min_fields) || !number(2, &v[0]) || !number(3, &v[1]) ||
+          !number(4, &v[2])) {
         return;
       }
       ImuSample& s = imu[t];
@@ -179,8 +182,7 @@ Session ReadIlcTrace(const std::string& path,
         // Android's rotation vector is (x, y, z) of a unit quaternion with
         // w >= 0 implied; it rotates device vectors into the earth frame.
         const double w2 = 1.0 - v[0] * v[0] - v[1] * v[1] - v[2] * v[2];
-        s.rotation = Eigen::Quaterniond(std::sqrt(std::max(0.0, w2)), v[0],
-                                        v[1], v[2]);
+        s.rotation = Eigen::Quaterniond(std::sqrt(std::max(0.0, w2)), v[0], v[1], v[2]);
         s.rotation.normalize();
       } else {
         *Slot(&s, imu_type->flag) = Eigen::Vector3d(v[0], v[1], v[2]);
@@ -218,16 +220,14 @@ Session ReadIlcTrace(const std::string& path,
       r.last_seen_t_ns = last_seen_ms * kNsPerMillisecond;
       WifiScan& scan = scans[t];
       scan.t_ns = t;
-      auto dup = std::find_if(
-          scan.readings.begin(), scan.readings.end(),
-          [&](const WifiReading& o) { return o.bssid == r.bssid; });
+      auto dup = std::find_if(scan.readings.begin(), scan.readings.end(),
+                              [&](const WifiReading& o) { return o.bssid == r.bssid; });
       if (dup == scan.readings.end()) {
         scan.readings.push_back(std::move(r));
       } else {
         ++stats.duplicate_readings;
         if (r.last_seen_t_ns > dup->last_seen_t_ns ||
-            (r.last_seen_t_ns == dup->last_seen_t_ns &&
-             r.rssi_dbm > dup->rssi_dbm)) {
+            (r.last_seen_t_ns == dup->last_seen_t_ns && r.rssi_dbm > dup->rssi_dbm)) {
           *dup = std::move(r);
         }
       }
@@ -261,9 +261,9 @@ Session ReadIlcTrace(const std::string& path,
     }
     session.scans.push_back(std::move(scan));
   }
-  std::stable_sort(marks.begin(), marks.end(), [](const MarkedLocation& a, const MarkedLocation& b) {
-    return a.t_ns < b.t_ns;
-  });
+  std::stable_sort(
+      marks.begin(), marks.end(),
+      [](const MarkedLocation& a, const MarkedLocation& b) { return a.t_ns < b.t_ns; });
   session.marks = std::move(marks);
 
   if (session.empty()) {

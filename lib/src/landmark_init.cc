@@ -133,7 +133,8 @@ RssiInitResult InitializeLandmarkRssi(const std::vector<RssiObservation>& obs, d
   }
   for (const RssiObservation& ob : obs) {
     if (!(ob.sigma_db > 0) || !std::isfinite(ob.rssi_dbm) || !ob.from_xy_m.allFinite()) {
-      throw std::invalid_argument("InitializeLandmarkRssi: a reading with sigma <= 0 or not finite");
+      throw std::invalid_argument(
+          "InitializeLandmarkRssi: a reading with sigma <= 0 or not finite");
     }
   }
   RssiInitResult res;
@@ -174,11 +175,13 @@ RssiInitResult InitializeLandmarkRssi(const std::vector<RssiObservation>& obs, d
       // The power that fits best from there (closed form, no prior).
       double a_fit = 0;
       for (const RssiObservation& ob : obs) {
-        a_fit += (ob.rssi_dbm + 10.0 * gamma * std::log10(std::max((p - ob.from_xy_m).norm(), kMinD))) /
-                 static_cast<double>(obs.size());
+        a_fit +=
+            (ob.rssi_dbm + 10.0 * gamma * std::log10(std::max((p - ob.from_xy_m).norm(), kMinD))) /
+            static_cast<double>(obs.size());
       }
       Eigen::Matrix3d info = Eigen::Matrix3d::Identity();
-      const Eigen::Vector3d q = problem.Solve(Eigen::Vector3d(p.x(), p.y(), a_fit), o.iterations, &info);
+      const Eigen::Vector3d q =
+          problem.Solve(Eigen::Vector3d(p.x(), p.y(), a_fit), o.iterations, &info);
       if (q.allFinite()) minima.push_back({q, problem.Cost(q), info});
     }
   };
@@ -262,7 +265,8 @@ LandmarkInitResult InitializeLandmark(const std::vector<RangeObservation>& obs,
     res.reason = "Gauss-Newton diverged from every start";
     return res;
   }
-  std::sort(minima.begin(), minima.end(), [](const Minimum& a, const Minimum& b) { return a.cost < b.cost; });
+  std::sort(minima.begin(), minima.end(),
+            [](const Minimum& a, const Minimum& b) { return a.cost < b.cost; });
   const Minimum& best = minima.front();
   res.xy_m = best.p;
   res.rms_sigma = std::sqrt(best.cost / obs.size());

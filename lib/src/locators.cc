@@ -110,17 +110,18 @@ LocationEstimate KnnLocator::Locate(const std::vector<double>& rssi) const {
   // Building, then floor, by weighted vote of the k neighbours.
   std::map<int, double> building_votes;
   for (std::size_t j = 0; j < k; ++j) building_votes[entries_[d[j].second].building] += weight(j);
-  est.building = std::max_element(building_votes.begin(), building_votes.end(),
-                                  [](auto& a, auto& b) { return a.second < b.second; })
-                     ->first;
+  est.building =
+      std::max_element(building_votes.begin(), building_votes.end(), [](auto& a, auto& b) {
+        return a.second < b.second;
+      })->first;
   std::map<int, double> floor_votes;
   for (std::size_t j = 0; j < k; ++j) {
     const Entry& e = entries_[d[j].second];
     if (e.building == est.building) floor_votes[e.floor] += weight(j);
   }
-  est.floor = std::max_element(floor_votes.begin(), floor_votes.end(),
-                               [](auto& a, auto& b) { return a.second < b.second; })
-                  ->first;
+  est.floor = std::max_element(floor_votes.begin(), floor_votes.end(), [](auto& a, auto& b) {
+                return a.second < b.second;
+              })->first;
   // The position from the k nearest on the voted building and floor.
   double wsum = 0;
   std::size_t used = 0;
@@ -159,9 +160,9 @@ LocationEstimate ApKnnLocator::Locate(const std::vector<double>& rssi) const {
   return est;
 }
 
-LinearLaterationLocator::LinearLaterationLocator(
-    std::vector<std::optional<Eigen::Vector2d>> ap_xy, std::vector<PathLossParams> params, int n,
-    double max_distance_m)
+LinearLaterationLocator::LinearLaterationLocator(std::vector<std::optional<Eigen::Vector2d>> ap_xy,
+                                                 std::vector<PathLossParams> params, int n,
+                                                 double max_distance_m)
     : ap_xy_(std::move(ap_xy)), params_(std::move(params)), n_(n), max_distance_m_(max_distance_m) {
   if (n < 3) throw std::invalid_argument("LinearLaterationLocator: n must be >= 3");
   if (params_.size() == 1) params_.resize(ap_xy_.size(), params_[0]);
@@ -198,7 +199,9 @@ LocationEstimate LinearLaterationLocator::Locate(const std::vector<double>& rssi
   const Eigen::Vector2d x = svd.solve(b);
   // An ill-conditioned system can put the answer far outside every circle:
   // then the centroid of the loudest APs is the better guess.
-  if (!x.allFinite() || (x - p0).norm() > std::max(d0, 1.0) + (std::isfinite(max_distance_m_) ? max_distance_m_ : 1e9)) {
+  if (!x.allFinite() ||
+      (x - p0).norm() >
+          std::max(d0, 1.0) + (std::isfinite(max_distance_m_) ? max_distance_m_ : 1e9)) {
     return ApKnnLocator(ap_xy_, 3).Locate(rssi);
   }
   LocationEstimate est;

@@ -74,7 +74,8 @@ void WriteLandmarkMap(const std::string& path, const LandmarkMap& map) {
     json cov = json::array();
     for (Eigen::Index r = 0; r < n; ++r) {
       json row = json::array();
-      for (Eigen::Index c = 0; c < n; ++c) row.push_back(Significant(map.joint_covariance_m2(r, c)));
+      for (Eigen::Index c = 0; c < n; ++c)
+        row.push_back(Significant(map.joint_covariance_m2(r, c)));
       cov.push_back(row);
     }
     j["joint_covariance_m2"] = cov;
@@ -96,9 +97,14 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
   if (!j.is_object() || !j.contains("format") || j["format"] != kMapFormat) {
     fail("format", std::string("expected '") + kMapFormat + "'");
   }
-  static const std::set<std::string> known = {"format", "frame", "kind", "landmarks",
-                                              "device_offsets_db", "range_calibration",
-                                              "joint_covariance_m2", "refine_rssi_sigma_db",
+  static const std::set<std::string> known = {"format",
+                                              "frame",
+                                              "kind",
+                                              "landmarks",
+                                              "device_offsets_db",
+                                              "range_calibration",
+                                              "joint_covariance_m2",
+                                              "refine_rssi_sigma_db",
                                               "refine_start",
                                               "refine_heading_drift_deg_per_sqrt_m"};
   for (const auto& [key, value] : j.items()) {
@@ -109,21 +115,23 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
   const std::string kind = internal::OptionalString(j, "kind", "rssi", path, "kind");
   if (kind != "rssi" && kind != "range") fail("kind", "expected 'rssi' or 'range'");
   map.kind = kind == "rssi" ? MeasurementKind::kRssi : MeasurementKind::kRange;
-  if (!j.contains("landmarks") || !j["landmarks"].is_array()) fail("landmarks", "expected an array");
+  if (!j.contains("landmarks") || !j["landmarks"].is_array())
+    fail("landmarks", "expected an array");
   std::set<std::string> ids;
   for (std::size_t i = 0; i < j["landmarks"].size(); ++i) {
     const json& l = j["landmarks"][i];
     const std::string ctx = "landmarks[" + std::to_string(i) + "].";
-    if (!l.is_object() || !l.contains("id") || !l["id"].is_string()) fail(ctx + "id", "expected a string");
-    static const std::set<std::string> landmark_keys = {"id", "x_m", "y_m", "cov_m2", "a_dbm",
-                                                        "gamma", "a_sigma_db", "readings", "sessions"};
+    if (!l.is_object() || !l.contains("id") || !l["id"].is_string())
+      fail(ctx + "id", "expected a string");
+    static const std::set<std::string> landmark_keys = {
+        "id", "x_m", "y_m", "cov_m2", "a_dbm", "gamma", "a_sigma_db", "readings", "sessions"};
     for (const auto& [key, value] : l.items()) {
       if (!landmark_keys.count(key)) fail(ctx + key, "unknown field");
     }
     MapAp ap;
     // An RSSI map keys its landmarks by BSSID, as the sessions do.
     ap.id = map.kind == MeasurementKind::kRssi ? NormalizedBssid(l["id"].get<std::string>())
-                                                : l["id"].get<std::string>();
+                                               : l["id"].get<std::string>();
     if (!ids.insert(ap.id).second) fail(ctx + "id", "'" + ap.id + "' appears twice");
     ap.xy_m = Eigen::Vector2d(number(l, "x_m", ctx), number(l, "y_m", ctx));
     // Required: a missing one read as some default would be a prior of a
@@ -146,12 +154,14 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
     // in its place would be silently wrong ranges.
     if (map.kind == MeasurementKind::kRssi) {
       if (!l.contains("a_dbm")) fail(ctx + "a_dbm", "required in an RSSI map (dBm at 1 m)");
-      if (!l.contains("gamma")) fail(ctx + "gamma", "required in an RSSI map (the path-loss exponent)");
+      if (!l.contains("gamma"))
+        fail(ctx + "gamma", "required in an RSSI map (the path-loss exponent)");
     }
     if (l.contains("a_dbm")) ap.path_loss.a_dbm = number(l, "a_dbm", ctx);
     if (l.contains("a_sigma_db")) {
       ap.a_sigma_db = number(l, "a_sigma_db", ctx);
-      if (!(ap.a_sigma_db > 0) || ap.a_sigma_db > 1000) fail(ctx + "a_sigma_db", "must be in (0, 1000] dB");
+      if (!(ap.a_sigma_db > 0) || ap.a_sigma_db > 1000)
+        fail(ctx + "a_sigma_db", "must be in (0, 1000] dB");
     }
     if (l.contains("gamma")) {
       ap.path_loss.gamma = number(l, "gamma", ctx);
@@ -194,8 +204,9 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
     const std::string& st = map.refine_start;
     if (st != "lowest-cost" && st != "particles+plan" && st != "particles+plan+wifi" &&
         st != "particles+plan as is" && st != "particles+plan+wifi as is") {
-      fail("refine_start", "expected 'lowest-cost', 'particles+plan' or 'particles+plan+wifi' "
-                           "(the last two optionally followed by ' as is')");
+      fail("refine_start",
+           "expected 'lowest-cost', 'particles+plan' or 'particles+plan+wifi' "
+           "(the last two optionally followed by ' as is')");
     }
   }
   if (j.contains("refine_heading_drift_deg_per_sqrt_m")) {
@@ -204,7 +215,8 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
     const double deg = number(j, key, "");
     if (!(deg >= 0 && deg <= 180)) fail(key, "expected a drift in [0, 180] degrees per sqrt(m)");
     // Chosen with the sigma, and applied only with it (MapSettingsApply).
-    if (!j.contains("refine_rssi_sigma_db")) fail(key, "needs refine_rssi_sigma_db (chosen with it)");
+    if (!j.contains("refine_rssi_sigma_db"))
+      fail(key, "needs refine_rssi_sigma_db (chosen with it)");
     map.refine_heading_drift_rad_per_sqrt_m = deg * kPi / 180.0;
   }
   if (j.contains("range_calibration")) {

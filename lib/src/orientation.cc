@@ -37,10 +37,14 @@ double Median(std::vector<double> v) {
 
 std::string HeadingSourceName(HeadingSource source) {
   switch (source) {
-    case HeadingSource::kTwoStageEkf: return "two-stage-ekf";
-    case HeadingSource::kAccelMag: return "accel-mag";
-    case HeadingSource::kGyro: return "gyro";
-    case HeadingSource::kRotationVector: return "rotation-vector";
+    case HeadingSource::kTwoStageEkf:
+      return "two-stage-ekf";
+    case HeadingSource::kAccelMag:
+      return "accel-mag";
+    case HeadingSource::kGyro:
+      return "gyro";
+    case HeadingSource::kRotationVector:
+      return "rotation-vector";
   }
   return "?";
 }
@@ -55,9 +59,8 @@ HeadingSource ParseHeadingSource(const std::string& name) {
 }
 
 HeadingSource DefaultHeadingSource(const std::vector<ImuSample>& imu) {
-  const bool has_rotation = std::any_of(imu.begin(), imu.end(), [](const ImuSample& s) {
-    return s.Has(kImuRotation);
-  });
+  const bool has_rotation =
+      std::any_of(imu.begin(), imu.end(), [](const ImuSample& s) { return s.Has(kImuRotation); });
   return has_rotation ? HeadingSource::kRotationVector : HeadingSource::kTwoStageEkf;
 }
 
@@ -89,8 +92,7 @@ MagneticReference EstimateMagneticReference(const std::vector<ImuSample>& imu) {
   bool have_gravity = false;
   for (const ImuSample& s : imu) {
     if (s.Has(kImuAccel)) {
-      gravity = have_gravity ? Eigen::Vector3d(0.95 * gravity + 0.05 * s.accel_mps2)
-                             : s.accel_mps2;
+      gravity = have_gravity ? Eigen::Vector3d(0.95 * gravity + 0.05 * s.accel_mps2) : s.accel_mps2;
       have_gravity = true;
     }
     if (!s.Has(kImuMag) || !have_gravity || s.mag_ut.norm() < 1e-6) continue;
@@ -107,9 +109,8 @@ MagneticReference EstimateMagneticReference(const std::vector<ImuSample>& imu) {
 }
 
 bool OrientationEkfOptions::IsValid(std::string* error) const {
-  const double positive[] = {gyro_noise_density, accel_sigma, mag_sigma_radians,
-                             mag_gate_sigma_radians,
-                             mag_magnitude_gate, mag_dip_gate_radians,
+  const double positive[] = {gyro_noise_density,         accel_sigma,        mag_sigma_radians,
+                             mag_gate_sigma_radians,     mag_magnitude_gate, mag_dip_gate_radians,
                              mag_innovation_gate_sigmas, mag_recover_after_s};
   for (double v : positive) {
     if (!(v > 0)) {
@@ -146,8 +147,7 @@ void OrientationEkf::Initialise(const ImuSample& s) {
 }
 
 void OrientationEkf::Correct(const Eigen::Matrix<double, Eigen::Dynamic, 6>& H,
-                             const Eigen::VectorXd& y, const Eigen::MatrixXd& R,
-                             bool zero_yaw) {
+                             const Eigen::VectorXd& y, const Eigen::MatrixXd& R, bool zero_yaw) {
   const Eigen::MatrixXd S = H * P_ * H.transpose() + R;
   Eigen::Matrix<double, 6, Eigen::Dynamic> K = P_ * H.transpose() * S.inverse();
   if (zero_yaw) K.row(2).setZero();  // stage 1: the accelerometer says nothing of yaw
@@ -195,8 +195,8 @@ void OrientationEkf::Update(const ImuSample& s) {
       Eigen::Matrix<double, Eigen::Dynamic, 6> H(3, 6);
       H.setZero();
       H.leftCols<3>() = Rn.transpose() * Skew(Eigen::Vector3d::UnitZ());
-      const double sigma = options_.accel_sigma +
-                           options_.accel_sigma_per_mps2 * std::abs(norm - gravity_mps2_);
+      const double sigma =
+          options_.accel_sigma + options_.accel_sigma_per_mps2 * std::abs(norm - gravity_mps2_);
       const Eigen::MatrixXd Rm = Eigen::Matrix3d::Identity() * sigma * sigma;
       Correct(H, z - h, Rm, /*zero_yaw=*/true);
     }
@@ -226,10 +226,9 @@ void OrientationEkf::Update(const ImuSample& s) {
   // The gate uses the error of a clean reading, not the (inflated) update
   // noise, so that a loose update does not also loosen the gate.
   const double S = P_(2, 2) + options_.mag_gate_sigma_radians * options_.mag_gate_sigma_radians;
-  const bool recover =
-      NsToSeconds(s.t_ns - last_mag_accept_ns_) > options_.mag_recover_after_s;
-  if (alpha * alpha > options_.mag_innovation_gate_sigmas *
-                          options_.mag_innovation_gate_sigmas * S &&
+  const bool recover = NsToSeconds(s.t_ns - last_mag_accept_ns_) > options_.mag_recover_after_s;
+  if (alpha * alpha >
+          options_.mag_innovation_gate_sigmas * options_.mag_innovation_gate_sigmas * S &&
       !recover) {
     ++mag_rejections_;
     return;

@@ -35,18 +35,18 @@ T Field(const std::string& path, std::size_t line, std::string_view s, int colum
   bool ok = r.ec == std::errc() && r.ptr == s.data() + s.size();
   if constexpr (std::is_floating_point_v<T>) ok = ok && std::isfinite(v);
   if (!ok) {
-    throw ParseError(path, line, "column " + std::to_string(column) + " '" +
-                                     std::string(s) + "' is not a " +
-                                     (std::is_floating_point_v<T> ? "finite number" : "integer"));
+    throw ParseError(path, line,
+                     "column " + std::to_string(column) + " '" + std::string(s) + "' is not a " +
+                         (std::is_floating_point_v<T> ? "finite number" : "integer"));
   }
   return v;
 }
 
-void ExpectColumns(const std::string& path, std::size_t line, std::size_t got,
-                   std::size_t want) {
+void ExpectColumns(const std::string& path, std::size_t line, std::size_t got, std::size_t want) {
   if (got != want) {
-    throw ParseError(path, line, "expected " + std::to_string(want) +
-                                     " comma-separated columns, got " + std::to_string(got));
+    throw ParseError(path, line,
+                     "expected " + std::to_string(want) + " comma-separated columns, got " +
+                         std::to_string(got));
   }
 }
 
@@ -111,8 +111,7 @@ AccelRecording ReadValidationCsv(const std::string& path) {
   ForEachRow(path, [&](std::size_t line, const std::vector<std::string_view>& f) {
     ExpectColumns(path, line, f.size(), 7);
     const auto t = Field<std::int64_t>(path, line, f[0], 1);
-    const Eigen::Vector3d a(Field<double>(path, line, f[1], 2),
-                            Field<double>(path, line, f[2], 3),
+    const Eigen::Vector3d a(Field<double>(path, line, f[1], 2), Field<double>(path, line, f[2], 3),
                             Field<double>(path, line, f[3], 4));
     rec.oxford_steps = Field<long>(path, line, f[4], 5);
     rec.truth_steps = Field<long>(path, line, f[5], 6);

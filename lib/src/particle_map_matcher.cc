@@ -36,11 +36,13 @@ bool ParticleMapMatcherOptions::IsValid(std::string* error) const {
   }
   if (!(step_scale > 0) || !std::isfinite(step_scale)) return fail("step_scale must be > 0");
   for (double v : {rssi_sigma_db, rssi_offset_sigma_db, rssi_dof}) {
-    if (!(v > 0) || !std::isfinite(v)) return fail("rssi_sigma_db, rssi_offset_sigma_db and rssi_dof must be > 0");
+    if (!(v > 0) || !std::isfinite(v))
+      return fail("rssi_sigma_db, rssi_offset_sigma_db and rssi_dof must be > 0");
   }
   if (!(wifi_weight >= 0) || !std::isfinite(wifi_weight)) return fail("wifi_weight must be >= 0");
   if (min_scan_readings < 1) return fail("min_scan_readings must be >= 1");
-  if (max_scan_readings < min_scan_readings) return fail("max_scan_readings must be >= min_scan_readings");
+  if (max_scan_readings < min_scan_readings)
+    return fail("max_scan_readings must be >= min_scan_readings");
   return true;
 }
 
@@ -76,7 +78,8 @@ double ScanLogLikelihood(const MatcherScan& scan, const WifiEvidence& wifi,
     const double e = residual(i, &inv_var) - offset;
     // Student-t: walls and bodies give heavy tails. The normaliser's sigma
     // term differs by position (the AP spread term), so it is kept.
-    ll += -0.5 * (o.rssi_dof + 1.0) * std::log1p(e * e * inv_var / o.rssi_dof) + 0.5 * std::log(inv_var);
+    ll += -0.5 * (o.rssi_dof + 1.0) * std::log1p(e * e * inv_var / o.rssi_dof) +
+          0.5 * std::log(inv_var);
   }
   return ll;
 }
@@ -99,7 +102,8 @@ MapMatchedPath MatchParticles(const std::vector<MatcherStep>& steps, TimeNs star
     for (std::size_t a = 0; a < wifi->aps.size(); ++a) {
       const MatcherAp& ap = wifi->aps[a];
       if (!ap.xy_m.allFinite() || !std::isfinite(ap.a_dbm) || !(ap.gamma > 0) ||
-          !std::isfinite(ap.gamma) || !(ap.position_sigma_m >= 0) || !std::isfinite(ap.position_sigma_m)) {
+          !std::isfinite(ap.gamma) || !(ap.position_sigma_m >= 0) ||
+          !std::isfinite(ap.position_sigma_m)) {
         throw std::invalid_argument("ParticleMapMatcher: landmark " + std::to_string(a) +
                                     " needs a finite position, A, gamma > 0 and spread >= 0");
       }
@@ -143,8 +147,8 @@ MapMatchedPath MatchParticles(const std::vector<MatcherStep>& steps, TimeNs star
   std::vector<std::uint32_t> parent(m * n);
   for (std::size_t i = 0; i < n; ++i) {
     cur[i] = {start_xy_m + o.start_sigma_m * Eigen::Vector2d(rng.Normal(), rng.Normal()),
-              o.heading_bias_sigma_rad * rng.Normal(), o.step_scale + o.step_scale_sigma * rng.Normal(),
-              0.0};
+              o.heading_bias_sigma_rad * rng.Normal(),
+              o.step_scale + o.step_scale_sigma * rng.Normal(), 0.0};
     pos[i] = cur[i].p;
   }
   const double inv2s2 = 1.0 / (2.0 * o.walkable_sigma_m * o.walkable_sigma_m);
@@ -163,7 +167,8 @@ MapMatchedPath MatchParticles(const std::vector<MatcherStep>& steps, TimeNs star
       // independent (at full weight the map's WiFi cost the particles over
       // the plan 2.15 -> 2.66 m on ILC F3 and 3.35 -> 5.70 m on F4).
       const double weight = o.wifi_weight / static_cast<double>(sc.readings.size());
-      for (std::size_t i = 0; i < n; ++i) lw[i] += weight * ScanLogLikelihood(sc, *wifi, cur[i].p, o);
+      for (std::size_t i = 0; i < n; ++i)
+        lw[i] += weight * ScanLogLikelihood(sc, *wifi, cur[i].p, o);
       ++out.scans_used;
     }
   };
@@ -175,7 +180,8 @@ MapMatchedPath MatchParticles(const std::vector<MatcherStep>& steps, TimeNs star
       Particle& q = cur[i];
       q.walk += o.heading_walk_rad * rng.Normal();
       const double yaw = st.yaw_radians + q.bias + q.walk;
-      const double len = std::max(0.0, q.scale * st.length_m * (1.0 + o.step_noise_fraction * rng.Normal()));
+      const double len =
+          std::max(0.0, q.scale * st.length_m * (1.0 + o.step_noise_fraction * rng.Normal()));
       const Eigen::Vector2d from = q.p;
       q.p += len * Eigen::Vector2d(std::cos(yaw), std::sin(yaw));
       if (plan != nullptr) {
@@ -215,7 +221,8 @@ MapMatchedPath MatchParticles(const std::vector<MatcherStep>& steps, TimeNs star
       cur.swap(next);
       // Regularised: the copies of one particle spread out again, so a
       // tight plan likelihood does not leave a few identical survivors.
-      for (Particle& q : cur) q.p += o.resample_jitter_m * Eigen::Vector2d(rng.Normal(), rng.Normal());
+      for (Particle& q : cur)
+        q.p += o.resample_jitter_m * Eigen::Vector2d(rng.Normal(), rng.Normal());
       std::fill(w.begin(), w.end(), 1.0 / static_cast<double>(n));
       std::fill(lw.begin(), lw.end(), 0.0);
       ++out.resamples;

@@ -11,8 +11,7 @@ std::vector<RangeSample> RangeSamples(const RadioDataset& d) {
     for (std::size_t a = 0; a < d.ap_ids.size() && a < s.rssi_dbm.size(); ++a) {
       if (!Heard(s.rssi_dbm[a]) || !d.ap_xy[a]) continue;
       out.push_back({static_cast<int>(a),
-                     std::hypot(s.x_m - d.ap_xy[a]->x(), s.y_m - d.ap_xy[a]->y()),
-                     s.rssi_dbm[a]});
+                     std::hypot(s.x_m - d.ap_xy[a]->x(), s.y_m - d.ap_xy[a]->y()), s.rssi_dbm[a]});
     }
   }
   return out;

@@ -57,16 +57,20 @@ bool PdrOptions::IsValid(std::string* error) const {
   std::string inner;
   if (!steps.IsValid(&inner)) return fail("steps: " + inner);
   if (!heading.ekf.IsValid(&inner)) return fail("heading.ekf: " + inner);
-  if (!std::isfinite(heading.declination_radians)) return fail("heading.declination_radians: not finite");
-  if (!(heading.accel_mag_time_constant_s > 0) || !std::isfinite(heading.accel_mag_time_constant_s)) {
+  if (!std::isfinite(heading.declination_radians))
+    return fail("heading.declination_radians: not finite");
+  if (!(heading.accel_mag_time_constant_s > 0) ||
+      !std::isfinite(heading.accel_mag_time_constant_s)) {
     return fail("heading.accel_mag_time_constant_s: must be positive");
   }
   const StepLengthOptions& l = step_length;
   if (!(l.min_m > 0 && l.min_m <= l.max_m) || !std::isfinite(l.max_m)) {
     return fail("step_length: need 0 < min_m <= max_m");
   }
-  if (!(l.constant_m > 0) || !std::isfinite(l.constant_m)) return fail("step_length.constant_m: must be positive");
-  if (!(l.weinberg_k > 0) || !std::isfinite(l.weinberg_k)) return fail("step_length.weinberg_k: must be positive");
+  if (!(l.constant_m > 0) || !std::isfinite(l.constant_m))
+    return fail("step_length.constant_m: must be positive");
+  if (!(l.weinberg_k > 0) || !std::isfinite(l.weinberg_k))
+    return fail("step_length.weinberg_k: must be positive");
   if (!(l.scale > 0) || !std::isfinite(l.scale)) return fail("step_length.scale: must be positive");
   if (!(step_length_sigma_m >= 0) || !std::isfinite(step_length_sigma_m)) {
     return fail("step_length_sigma_m: must be finite and >= 0");
@@ -77,8 +81,8 @@ bool PdrOptions::IsValid(std::string* error) const {
   return true;
 }
 
-PdrTrajectory RunPdr(const Session& session, const PdrOptions& options, TimeNs t0,
-                     double x0, double y0) {
+PdrTrajectory RunPdr(const Session& session, const PdrOptions& options, TimeNs t0, double x0,
+                     double y0) {
   std::string error;
   if (!options.IsValid(&error)) throw std::invalid_argument(error);
   const std::vector<ImuSample>& imu = session.imu;
@@ -97,8 +101,7 @@ PdrTrajectory RunPdr(const Session& session, const PdrOptions& options, TimeNs t
     if (!imu[i].Has(kImuAccel)) continue;
     any_accel = true;
     if (detector.AddAccel(imu[i].t_ns, imu[i].accel_mps2) > 0) {
-      step_times.insert(step_times.end(), detector.new_steps().begin(),
-                        detector.new_steps().end());
+      step_times.insert(step_times.end(), detector.new_steps().begin(), detector.new_steps().end());
     }
     activity[i] = detector.activity();
   }

@@ -28,15 +28,17 @@ void ReadTable(const std::string& path, std::size_t columns, Row row) {
       double x = 0;
       const auto r = std::from_chars(s.data() + i, s.data() + j, x);
       if (r.ec != std::errc() || r.ptr != s.data() + j || !std::isfinite(x)) {
-        throw ParseError(path, line, "'" + std::string(s.substr(i, j - i)) + "' is not a finite number");
+        throw ParseError(path, line,
+                         "'" + std::string(s.substr(i, j - i)) + "' is not a finite number");
       }
       v.push_back(x);
       i = j;
     }
     if (v.empty()) return;
     if (v.size() != columns) {
-      throw ParseError(path, line, "expected " + std::to_string(columns) + " numbers, got " +
-                                       std::to_string(v.size()));
+      throw ParseError(
+          path, line,
+          "expected " + std::to_string(columns) + " numbers, got " + std::to_string(v.size()));
     }
     row(line, v);
   });
@@ -52,7 +54,8 @@ PlazaData ReadPlaza(const std::string& prefix) {
   constexpr double kMaxTimeS = 9e9, kMaxRowM = 1e3, kMaxRangeM = 1e4, kMaxBeaconId = 1e6;
   const std::string dr = prefix + "_DR.txt";
   ReadTable(dr, 3, [&](std::size_t line, const std::vector<double>& v) {
-    if (!(v[0] >= 0 && v[0] <= kMaxTimeS)) throw ParseError(dr, line, "time outside [0, 9e9] s (nanoseconds would overflow)");
+    if (!(v[0] >= 0 && v[0] <= kMaxTimeS))
+      throw ParseError(dr, line, "time outside [0, 9e9] s (nanoseconds would overflow)");
     if (std::abs(v[1]) > kMaxRowM) throw ParseError(dr, line, "distance beyond 1 km in one row");
     if (std::abs(v[2]) > 2 * 3.14159265358979323846) {
       throw ParseError(dr, line, "heading change beyond 2 pi in one row");
@@ -71,7 +74,8 @@ PlazaData ReadPlaza(const std::string& prefix) {
   ReadTable(td, 4, [&](std::size_t line, const std::vector<double>& v) {
     if (v[3] < 0) throw ParseError(td, line, "negative range");
     if (v[3] > kMaxRangeM) throw ParseError(td, line, "range beyond 10 km");
-    if (!(v[0] >= 0 && v[0] <= kMaxTimeS)) throw ParseError(td, line, "time outside [0, 9e9] s (nanoseconds would overflow)");
+    if (!(v[0] >= 0 && v[0] <= kMaxTimeS))
+      throw ParseError(td, line, "time outside [0, 9e9] s (nanoseconds would overflow)");
     if (v[2] < 0 || v[2] > kMaxBeaconId || v[2] != std::floor(v[2])) {
       throw ParseError(td, line, "beacon id is not a whole number in [0, 1e6]");
     }
@@ -83,7 +87,8 @@ PlazaData ReadPlaza(const std::string& prefix) {
   if (std::filesystem::exists(prefix + "_GT.txt")) {
     const std::string gt = prefix + "_GT.txt";
     ReadTable(gt, 4, [&](std::size_t line, const std::vector<double>& v) {
-      if (!(v[0] >= 0 && v[0] <= kMaxTimeS)) throw ParseError(gt, line, "time outside [0, 9e9] s (nanoseconds would overflow)");
+      if (!(v[0] >= 0 && v[0] <= kMaxTimeS))
+        throw ParseError(gt, line, "time outside [0, 9e9] s (nanoseconds would overflow)");
       d.truth.push_back({SecondsToNs(v[0]), v[1], v[2], v[3]});
     });
   }

@@ -15,7 +15,8 @@ std::size_t RadioDataset::NumApsWithPositions() const {
 
 RadioDataset AlignAps(const RadioDataset& test, const RadioDataset& train) {
   std::unordered_map<std::string, int> index;
-  for (std::size_t i = 0; i < train.ap_ids.size(); ++i) index[train.ap_ids[i]] = static_cast<int>(i);
+  for (std::size_t i = 0; i < train.ap_ids.size(); ++i)
+    index[train.ap_ids[i]] = static_cast<int>(i);
   std::vector<int> to_train(test.ap_ids.size(), -1);
   for (std::size_t i = 0; i < test.ap_ids.size(); ++i) {
     auto it = index.find(test.ap_ids[i]);

@@ -25,7 +25,8 @@ void WriteRadioMapFile(const std::string& path, const RadioDataset& t) {
   json points = json::array();
   for (const RadioSample& s : t.samples) {
     json rssi = json::array();
-    for (double v : s.rssi_dbm) rssi.push_back(Heard(v) ? json(std::round(v * 10) / 10) : json(nullptr));
+    for (double v : s.rssi_dbm)
+      rssi.push_back(Heard(v) ? json(std::round(v * 10) / 10) : json(nullptr));
     points.push_back({{"name", s.location}, {"x_m", s.x_m}, {"y_m", s.y_m}, {"rssi_dbm", rssi}});
   }
   j["points"] = points;
@@ -37,7 +38,8 @@ RadioDataset ReadRadioMapFile(const std::string& path) {
   auto fail = [&](const std::string& field, const std::string& what) {
     internal::FieldError(path, field, what);
   };
-  if (!j.is_object() || internal::OptionalString(j, "format", "", path, "format") != kRadioMapFormat) {
+  if (!j.is_object() ||
+      internal::OptionalString(j, "format", "", path, "format") != kRadioMapFormat) {
     fail("format", std::string("expected '") + kRadioMapFormat + "'");
   }
   RadioDataset t;
@@ -47,7 +49,8 @@ RadioDataset ReadRadioMapFile(const std::string& path) {
   for (const json& id : j["ap_ids"]) {
     if (!id.is_string()) fail("ap_ids", "expected strings");
     t.ap_ids.push_back(NormalizedBssid(id.get<std::string>()));  // as sessions key them
-    if (!seen.insert(t.ap_ids.back()).second) fail("ap_ids", "'" + t.ap_ids.back() + "' appears twice");
+    if (!seen.insert(t.ap_ids.back()).second)
+      fail("ap_ids", "'" + t.ap_ids.back() + "' appears twice");
   }
   const std::size_t n = t.ap_ids.size();
   t.ap_xy.assign(n, std::nullopt);
@@ -56,7 +59,8 @@ RadioDataset ReadRadioMapFile(const std::string& path) {
     if (!xy.is_array() || xy.size() != n) fail("ap_xy_m", "expected one entry per AP");
     for (std::size_t i = 0; i < n; ++i) {
       if (xy[i].is_null()) continue;
-      if (!xy[i].is_array() || xy[i].size() != 2 || !xy[i][0].is_number() || !xy[i][1].is_number()) {
+      if (!xy[i].is_array() || xy[i].size() != 2 || !xy[i][0].is_number() ||
+          !xy[i][1].is_number()) {
         fail("ap_xy_m[" + std::to_string(i) + "]", "expected [x, y] or null");
       }
       t.ap_xy[i] = Eigen::Vector2d(xy[i][0].get<double>(), xy[i][1].get<double>());

@@ -22,8 +22,8 @@ bool RangeSlamOptions::IsValid(std::string* error) const {
   if (!nonneg(gate)) return fail("gate: must be finite and >= 0 (0: no gate)");
   if (max_buffer < 1) return fail("max_buffer: must be at least 1");
   if (!nonneg(buffer_spacing_m)) return fail("buffer_spacing_m: must be finite and >= 0");
-  if (!positive(odometry_scale_sigma) || !positive(rssi_offset_sigma_db) || !positive(scale_sigma) ||
-      !positive(offset_sigma_m) || !positive(landmark_power_sigma_db) ||
+  if (!positive(odometry_scale_sigma) || !positive(rssi_offset_sigma_db) ||
+      !positive(scale_sigma) || !positive(offset_sigma_m) || !positive(landmark_power_sigma_db) ||
       !positive(map_power_sigma_db)) {
     return fail("the prior sigmas must be positive");
   }
@@ -97,7 +97,8 @@ void RangeSlamEkf::LoadMap(const SlamMap& map) {
     const MapLandmark& l = map.landmarks[i];
     const int j = old + L * i;
     x_.segment<2>(j) = l.xy_m;
-    for (int k = 0; k < n; ++k) P.block<2, 2>(j, old + L * k) = map.covariance.block<2, 2>(2 * i, 2 * k);
+    for (int k = 0; k < n; ++k)
+      P.block<2, 2>(j, old + L * k) = map.covariance.block<2, 2>(2 * i, 2 * k);
     if (L == 3) {
       x_(j + 2) = l.a_dbm;
       P(j + 2, j + 2) = std::isfinite(l.a_variance_db2) && l.a_variance_db2 > 0
@@ -136,12 +137,13 @@ void RangeSlamEkf::PredictMotion(double d_measured, double dtheta, bool turn_fir
   }
   Eigen::Matrix<double, 3, 2> W;
   W << k * c, turn_first ? -d * s : 0.0, k * s, turn_first ? d * c : 0.0, 0, 1;
-  const double sd = options_.distance_sigma_m + options_.distance_sigma_fraction * std::abs(d_measured);
+  const double sd =
+      options_.distance_sigma_m + options_.distance_sigma_fraction * std::abs(d_measured);
   const double st = options_.heading_sigma_rad + options_.heading_sigma_per_m * std::abs(d);
   const Eigen::Matrix2d Q = Eigen::Vector2d(sd * sd, st * st).asDiagonal();
   // P = F P F^T + W Q W^T, F = I except its pose rows A.
-  const Eigen::MatrixXd AP = A * P_;                 // 3 x n
-  const Eigen::Matrix3d APAt = AP * A.transpose();   // 3 x 3
+  const Eigen::MatrixXd AP = A * P_;                // 3 x n
+  const Eigen::Matrix3d APAt = AP * A.transpose();  // 3 x 3
   P_.topRows(3) = AP;
   P_.leftCols(3) = AP.transpose();
   P_.topLeftCorner<3, 3>() = APAt + W * Q * W.transpose();
@@ -299,8 +301,12 @@ bool RangeSlamEkf::CorrectWalkable(const WalkableGrid& grid, double sigma_m) {
   const double d = grid.DistanceAt(p);
   if (!(d > 0.5 * grid.cell_m()) || !std::isfinite(d)) return false;
   const double h = 0.5 * grid.cell_m();
-  const double gx = (grid.DistanceAt(p + Eigen::Vector2d(h, 0)) - grid.DistanceAt(p - Eigen::Vector2d(h, 0))) / (2 * h);
-  const double gy = (grid.DistanceAt(p + Eigen::Vector2d(0, h)) - grid.DistanceAt(p - Eigen::Vector2d(0, h))) / (2 * h);
+  const double gx =
+      (grid.DistanceAt(p + Eigen::Vector2d(h, 0)) - grid.DistanceAt(p - Eigen::Vector2d(h, 0))) /
+      (2 * h);
+  const double gy =
+      (grid.DistanceAt(p + Eigen::Vector2d(0, h)) - grid.DistanceAt(p - Eigen::Vector2d(0, h))) /
+      (2 * h);
   if (!(gx * gx + gy * gy > 1e-6)) return false;  // clamped beyond the grid: no direction
   Eigen::MatrixXd H = Eigen::MatrixXd::Zero(1, x_.size());
   H(0, 0) = gx;
@@ -314,7 +320,8 @@ bool RangeSlamEkf::CorrectWalkable(const WalkableGrid& grid, double sigma_m) {
   return true;
 }
 
-bool RangeSlamEkf::Landmark(const std::string& id, Eigen::Vector2d* xy, Eigen::Matrix2d* cov) const {
+bool RangeSlamEkf::Landmark(const std::string& id, Eigen::Vector2d* xy,
+                            Eigen::Matrix2d* cov) const {
   auto it = index_.find(id);
   if (it == index_.end()) return false;
   const int j = Index(it->second);

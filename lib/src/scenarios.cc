@@ -19,13 +19,12 @@ using internal::Rng;
 // nightly runs of one scenario with different seeds share AP identities).
 std::string Bssid(int scenario_code, int index) {
   char buf[32];
-  std::snprintf(buf, sizeof(buf), "02:1c:%02x:00:%02x:%02x", scenario_code,
-                (index >> 8) & 0xff, index & 0xff);
+  std::snprintf(buf, sizeof(buf), "02:1c:%02x:00:%02x:%02x", scenario_code, (index >> 8) & 0xff,
+                index & 0xff);
   return buf;
 }
 
-void AddWall(Building* b, double x0, double y0, double x1, double y1,
-             double db) {
+void AddWall(Building* b, double x0, double y0, double x1, double y1, double db) {
   b->walls.push_back({x0, y0, x1, y1, db});
 }
 
@@ -36,8 +35,7 @@ void AddOutline(Building* b, double db) {
   AddWall(b, b->min_x_m, b->max_y_m, b->min_x_m, b->min_y_m, db);
 }
 
-TrueAp MakeAp(int code, int index, double x, double y, double a_dbm,
-              double gamma, Rng* rng) {
+TrueAp MakeAp(int code, int index, double x, double y, double a_dbm, double gamma, Rng* rng) {
   static const int kFreqs[] = {2412, 2437, 2462, 5180, 5220, 5745};
   TrueAp ap;
   ap.bssid = Bssid(code, index);
@@ -102,13 +100,11 @@ Scenario Attic(std::uint64_t seed) {
   // Gypsum block walls close off a small room at each end (door at y 5-6.5).
   AddWall(&sc.building, 4, 0, 4, 5, 4.0);
   AddWall(&sc.building, 31, 0, 31, 5, 4.0);
-  const double ap_xy[9][2] = {{0.5, 0.5},  {0.5, 6.5},  {9.0, 0.3},
-                              {17.5, 6.7}, {26.0, 0.3}, {34.5, 0.5},
-                              {34.5, 6.5}, {17.5, 3.5}, {9.0, 6.7}};
+  const double ap_xy[9][2] = {{0.5, 0.5},  {0.5, 6.5},  {9.0, 0.3},  {17.5, 6.7}, {26.0, 0.3},
+                              {34.5, 0.5}, {34.5, 6.5}, {17.5, 3.5}, {9.0, 6.7}};
   for (int i = 0; i < 9; ++i) {
-    sc.aps.push_back(MakeAp(2, i, ap_xy[i][0], ap_xy[i][1],
-                            rng.Uniform(-38.0, -32.0), rng.Uniform(3.2, 4.0),
-                            &rng));
+    sc.aps.push_back(MakeAp(2, i, ap_xy[i][0], ap_xy[i][1], rng.Uniform(-38.0, -32.0),
+                            rng.Uniform(3.2, 4.0), &rng));
   }
   sc.radio.shadowing_sigma_db = 3.0;
   sc.radio.shadowing_correlation_m = 1.5;
@@ -166,13 +162,11 @@ Scenario Corridor(std::uint64_t seed) {
     wall(x, 17.5, x, 13);
   }
   int index = 0;
-  const double ap_xy[12][2] = {{3.5, 1},    {-3.5, 9},   {3.5, 15},
-                               {-6, 23},    {-14, 15},   {-22, 23},
-                               {-30, 15},   {-38, 23},   {-44, 15},
-                               {-50, 23},   {-56, 15},   {-20, 15.5}};
+  const double ap_xy[12][2] = {{3.5, 1},  {-3.5, 9}, {3.5, 15}, {-6, 23},  {-14, 15}, {-22, 23},
+                               {-30, 15}, {-38, 23}, {-44, 15}, {-50, 23}, {-56, 15}, {-20, 15.5}};
   for (const auto& xy : ap_xy) {
-    sc.aps.push_back(MakeAp(3, index++, xy[0], xy[1], rng.Uniform(-42.0, -34.0),
-                            rng.Uniform(2.4, 3.4), &rng));
+    sc.aps.push_back(
+        MakeAp(3, index++, xy[0], xy[1], rng.Uniform(-42.0, -34.0), rng.Uniform(2.4, 3.4), &rng));
   }
   // Reinforced concrete: strong local fields (up to ~40 uT).
   sc.imu.disturbances = {{0.0, 12.0, 1.5, 25, -20, 10},
@@ -180,9 +174,8 @@ Scenario Corridor(std::uint64_t seed) {
                          {-38.0, 19.0, 1.5, 10, -40, 5},
                          {-55.0, 21.0, 1.5, 30, 20, 0}};
   // 12 marked points out, 11 back: the thesis's 23 marked locations.
-  const std::vector<double> forward = {0,   0,   0,   5,   0,   14,  0,   19,
-                                       -8,  19,  -17, 19,  -26, 19,  -34, 19,
-                                       -41, 19,  -48, 19,  -55, 19,  -55, 23};
+  const std::vector<double> forward = {0,   0,  0,   5,  0,   14, 0,   19, -8,  19, -17, 19,
+                                       -26, 19, -34, 19, -41, 19, -48, 19, -55, 19, -55, 23};
   std::vector<double> route = forward;
   for (int i = static_cast<int>(forward.size()) / 2 - 2; i >= 0; --i) {
     route.push_back(forward[2 * i]);
@@ -208,9 +201,8 @@ Scenario Corridor(std::uint64_t seed) {
 }
 
 Scenario Venue(std::uint64_t seed, const VenueOptions& v) {
-  if (v.sessions < 1 || v.aps < 1 || v.duration_s <= 0 || v.width_m <= 0 ||
-      v.height_m <= 0 || v.corridor_spacing_m < 4 || v.imu_rate_hz <= 0 ||
-      v.scan_interval_s <= 0) {
+  if (v.sessions < 1 || v.aps < 1 || v.duration_s <= 0 || v.width_m <= 0 || v.height_m <= 0 ||
+      v.corridor_spacing_m < 4 || v.imu_rate_hz <= 0 || v.scan_interval_s <= 0) {
     throw std::invalid_argument(
         "venue: sessions and aps must be >= 1; duration, size, IMU rate and "
         "scan interval positive; corridor spacing >= 4 m");
@@ -250,9 +242,8 @@ Scenario Venue(std::uint64_t seed, const VenueOptions& v) {
   }
   for (int i = 0; i < v.aps; ++i) {
     sc.aps.push_back(MakeAp(4, i, rng.Uniform(0.5, v.width_m - 0.5),
-                            rng.Uniform(0.5, v.height_m - 0.5),
-                            rng.Uniform(-45.0, -35.0), rng.Uniform(2.0, 3.5),
-                            &rng));
+                            rng.Uniform(0.5, v.height_m - 0.5), rng.Uniform(-45.0, -35.0),
+                            rng.Uniform(2.0, 3.5), &rng));
   }
   // Changes since an earlier night (nightly runs): the first moved_aps APs
   // moved by move_m in a direction of their own, the last removed_aps gone.
@@ -269,10 +260,10 @@ Scenario Venue(std::uint64_t seed, const VenueOptions& v) {
   for (int i = 0; i < spots; ++i) {
     const double strength = rng.Uniform(15.0, 40.0);
     const double dir = rng.Uniform(0.0, 2 * kPi);
-    sc.imu.disturbances.push_back(
-        {std::round(rng.Uniform(0, nx)) * s, std::round(rng.Uniform(0, ny)) * s,
-         rng.Uniform(1.0, 2.5), strength * std::cos(dir),
-         strength * std::sin(dir), rng.Uniform(-10.0, 10.0)});
+    sc.imu.disturbances.push_back({std::round(rng.Uniform(0, nx)) * s,
+                                   std::round(rng.Uniform(0, ny)) * s, rng.Uniform(1.0, 2.5),
+                                   strength * std::cos(dir), strength * std::sin(dir),
+                                   rng.Uniform(-10.0, 10.0)});
   }
   // Random walks on the corridor grid (no immediate backtracking), long
   // enough for the duration; a mark at every intersection.
@@ -286,8 +277,7 @@ Scenario Venue(std::uint64_t seed, const VenueOptions& v) {
     plan.pitch_degrees = rng.Uniform(10.0, 35.0);
     plan.start_time_s = 3600.0 * w;
     const double target_m =
-        std::max(0.0, v.duration_s - 2 * plan.stand_s) * plan.step_length_m *
-        plan.cadence_hz;
+        std::max(0.0, v.duration_s - 2 * plan.stand_s) * plan.step_length_m * plan.cadence_hz;
     int ci = static_cast<int>(rng.Index(nx + 1));
     int cj = static_cast<int>(rng.Index(ny + 1));
     int pi = -1, pj = -1;
@@ -325,20 +315,16 @@ Scenario Venue(std::uint64_t seed, const VenueOptions& v) {
 
 }  // namespace
 
-std::vector<std::string> ScenarioNames() {
-  return {"thesis-sim", "attic", "corridor", "venue"};
-}
+std::vector<std::string> ScenarioNames() { return {"thesis-sim", "attic", "corridor", "venue"}; }
 
-Scenario MakeScenario(const std::string& name, std::uint64_t seed,
-                      const VenueOptions& venue) {
+Scenario MakeScenario(const std::string& name, std::uint64_t seed, const VenueOptions& venue) {
   if (name == "thesis-sim") return ThesisSim(seed);
   if (name == "attic") return Attic(seed);
   if (name == "corridor") return Corridor(seed);
   if (name == "venue") return Venue(seed, venue);
   std::string known;
   for (const std::string& n : ScenarioNames()) known += " " + n;
-  throw std::invalid_argument("unknown scenario '" + name + "' (known:" +
-                              known + ")");
+  throw std::invalid_argument("unknown scenario '" + name + "' (known:" + known + ")");
 }
 
 }  // namespace iloc

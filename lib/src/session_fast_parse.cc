@@ -229,10 +229,9 @@ bool FastParseMark(std::string_view line, MarkedLocation* mark) {
   Cursor c(line);
   if (!SkipKind(&c)) return false;
   std::string_view key;
-  return c.Eat(',') && c.Key(&key) && key == "t_ns" && c.Integer(&mark->t_ns) &&
-         c.Eat(',') && c.Key(&key) && key == "x_m" && c.Number(&mark->x_m) &&
-         c.Eat(',') && c.Key(&key) && key == "y_m" && c.Number(&mark->y_m) &&
-         c.Eat('}') && c.AtEnd();
+  return c.Eat(',') && c.Key(&key) && key == "t_ns" && c.Integer(&mark->t_ns) && c.Eat(',') &&
+         c.Key(&key) && key == "x_m" && c.Number(&mark->x_m) && c.Eat(',') && c.Key(&key) &&
+         key == "y_m" && c.Number(&mark->y_m) && c.Eat('}') && c.AtEnd();
 }
 
 }  // namespace iloc::internal

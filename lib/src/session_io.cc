@@ -35,14 +35,10 @@ using nlohmann::json;
 struct Where {
   const std::string& path;
   std::size_t line;
-  [[noreturn]] void Fail(const std::string& what) const {
-    throw ParseError(path, line, what);
-  }
+  [[noreturn]] void Fail(const std::string& what) const { throw ParseError(path, line, what); }
 };
 
-void CheckKeys(const json& obj,
-               std::initializer_list<const char*> allowed,
-               const char* record,
+void CheckKeys(const json& obj, std::initializer_list<const char*> allowed, const char* record,
                const Where& where) {
   for (auto it = obj.begin(); it != obj.end(); ++it) {
     bool known = false;
@@ -53,8 +49,7 @@ void CheckKeys(const json& obj,
       }
     }
     if (!known) {
-      where.Fail(std::string("unknown field '") + it.key() + "' in " + record +
-                 " record");
+      where.Fail(std::string("unknown field '") + it.key() + "' in " + record + " record");
     }
   }
 }
@@ -81,14 +76,13 @@ TimeNs ToTime(const json& value, const char* key, const Where& where) {
     return static_cast<TimeNs>(u);
   }
   if (value.is_number_integer()) return value.get<std::int64_t>();
-  where.Fail(std::string("field '") + key +
-             "': expected an integer (nanoseconds), got " + value.type_name());
+  where.Fail(std::string("field '") + key + "': expected an integer (nanoseconds), got " +
+             value.type_name());
 }
 
 double ToFinite(const json& value, const char* key, const Where& where) {
   if (!value.is_number()) {
-    where.Fail(std::string("field '") + key + "': expected a number, got " +
-               value.type_name());
+    where.Fail(std::string("field '") + key + "': expected a number, got " + value.type_name());
   }
   const double v = value.get<double>();
   if (!std::isfinite(v)) {
@@ -99,12 +93,10 @@ double ToFinite(const json& value, const char* key, const Where& where) {
 
 int ToInt(const json& value, const char* key, const Where& where) {
   if (!value.is_number_integer()) {
-    where.Fail(std::string("field '") + key + "': expected an integer, got " +
-               value.type_name());
+    where.Fail(std::string("field '") + key + "': expected an integer, got " + value.type_name());
   }
   const auto v = value.get<std::int64_t>();
-  if (v < std::numeric_limits<int>::min() ||
-      v > std::numeric_limits<int>::max()) {
+  if (v < std::numeric_limits<int>::min() || v > std::numeric_limits<int>::max()) {
     where.Fail(std::string("field '") + key + "': integer out of range");
   }
   return static_cast<int>(v);
@@ -112,19 +104,16 @@ int ToInt(const json& value, const char* key, const Where& where) {
 
 std::string ToString(const json& value, const char* key, const Where& where) {
   if (!value.is_string()) {
-    where.Fail(std::string("field '") + key + "': expected a string, got " +
-               value.type_name());
+    where.Fail(std::string("field '") + key + "': expected a string, got " + value.type_name());
   }
   return value.get<std::string>();
 }
 
 template <int N>
-Eigen::Matrix<double, N, 1> ToVector(const json& value,
-                                     const char* key,
-                                     const Where& where) {
+Eigen::Matrix<double, N, 1> ToVector(const json& value, const char* key, const Where& where) {
   if (!value.is_array() || value.size() != N) {
-    where.Fail(std::string("field '") + key + "': expected an array of " +
-               std::to_string(N) + " numbers");
+    where.Fail(std::string("field '") + key + "': expected an array of " + std::to_string(N) +
+               " numbers");
   }
   Eigen::Matrix<double, N, 1> v;
   for (int i = 0; i < N; ++i) v[i] = ToFinite(value[i], key, where);
@@ -144,41 +133,36 @@ void FinishScan(WifiScan* scan, const Where& where) {
   if (!error.empty()) where.Fail(error);
 }
 
-void CheckImuOrder(const Session& session, const ImuSample& sample,
-                   const Where& where) {
+void CheckImuOrder(const Session& session, const ImuSample& sample, const Where& where) {
   if (!session.imu.empty() && sample.t_ns <= session.imu.back().t_ns) {
     where.Fail("imu t_ns " + std::to_string(sample.t_ns) +
                " is not after the previous imu sample's " +
-               std::to_string(session.imu.back().t_ns) +
-               " (records must be in time order)");
+               std::to_string(session.imu.back().t_ns) + " (records must be in time order)");
   }
 }
 
 // Records of all kinds are in non-decreasing time order.
-void CheckTimeOrder(std::string_view kind, TimeNs t, const Where& where,
-                    TimeNs* last_t, std::string* last_kind) {
+void CheckTimeOrder(std::string_view kind, TimeNs t, const Where& where, TimeNs* last_t,
+                    std::string* last_kind) {
   if (t < *last_t) {
-    where.Fail(std::string(kind) + " t_ns " + std::to_string(t) +
-               " is before the previous " + *last_kind + " record's " +
-               std::to_string(*last_t) + " (records must be in time order)");
+    where.Fail(std::string(kind) + " t_ns " + std::to_string(t) + " is before the previous " +
+               *last_kind + " record's " + std::to_string(*last_t) +
+               " (records must be in time order)");
   }
   *last_t = t;
   last_kind->assign(kind);
 }
 
 void ParseHeader(const json& obj, const Where& where, Session* session) {
-  CheckKeys(obj,
-            {"format", "id", "device_id", "device_model", "building", "floor",
-             "source"},
-            "header",
-            where);
+  CheckKeys(obj, {"format", "id", "device_id", "device_model", "building", "floor", "source"},
+            "header", where);
   const json* format = Find(obj, "format");
   if (format == nullptr || !format->is_string()) {
     where.Fail("not an iloc session file: line 1 has no \"format\" string");
   }
   if (format->get<std::string>() != kSessionFormat) {
-    where.Fail("unsupported format '" + format->get<std::string>() +
-               "' (this build reads " + kSessionFormat + ")");
+    where.Fail("unsupported format '" + format->get<std::string>() + "' (this build reads " +
+               kSessionFormat + ")");
   }
   session->id = ToString(Require(obj, "id", where), "id", where);
   if (const std::string e = internal::CheckSessionId(session->id); !e.empty()) where.Fail(e);
@@ -193,11 +177,8 @@ void ParseHeader(const json& obj, const Where& where, Session* session) {
 }
 
 void ParseImu(const json& obj, const Where& where, ImuSample* s) {
-  CheckKeys(obj,
-            {"k", "t_ns", "acc", "gyr", "mag", "lin", "rot", "acc_raw",
-             "gyr_raw", "mag_raw"},
-            "imu",
-            where);
+  CheckKeys(obj, {"k", "t_ns", "acc", "gyr", "mag", "lin", "rot", "acc_raw", "gyr_raw", "mag_raw"},
+            "imu", where);
   s->t_ns = ToTime(Require(obj, "t_ns", where), "t_ns", where);
   struct Field {
     const char* key;
@@ -237,17 +218,13 @@ void ParseScan(const json& obj, const Where& where, WifiScan* scan) {
     if (!r.is_object()) where.Fail("field '" + ctx + "': expected an object");
     const Where inner{where.path, where.line};
     try {
-      CheckKeys(r,
-                {"bssid", "ssid", "rssi_dbm", "freq_mhz", "last_seen_t_ns"},
-                "reading",
-                inner);
+      CheckKeys(r, {"bssid", "ssid", "rssi_dbm", "freq_mhz", "last_seen_t_ns"}, "reading", inner);
       WifiReading reading;
       reading.bssid = ToString(Require(r, "bssid", inner), "bssid", inner);
       if (const json* v = Find(r, "ssid")) {
         reading.ssid = ToString(*v, "ssid", inner);
       }
-      reading.rssi_dbm =
-          ToFinite(Require(r, "rssi_dbm", inner), "rssi_dbm", inner);
+      reading.rssi_dbm = ToFinite(Require(r, "rssi_dbm", inner), "rssi_dbm", inner);
       if (const json* v = Find(r, "freq_mhz")) {
         reading.freq_mhz = ToInt(*v, "freq_mhz", inner);
       }
@@ -279,8 +256,8 @@ void ParseEnd(const json& obj, const Where& where, const Session& session) {
       where.Fail(std::string("field '") + key + "': expected a count");
     }
     if (v.get<std::int64_t>() != static_cast<std::int64_t>(actual)) {
-      where.Fail(std::string("end record says ") + key + " = " + v.dump() +
-                 " but the file has " + std::to_string(actual));
+      where.Fail(std::string("end record says ") + key + " = " + v.dump() + " but the file has " +
+                 std::to_string(actual));
     }
   };
   check("imu", session.imu.size());
@@ -290,9 +267,8 @@ void ParseEnd(const json& obj, const Where& where, const Session& session) {
 }
 
 bool IsBlank(std::string_view line) {
-  return std::all_of(line.begin(), line.end(), [](char c) {
-    return c == ' ' || c == '\t' || c == '\r';
-  });
+  return std::all_of(line.begin(), line.end(),
+                     [](char c) { return c == ' ' || c == '\t' || c == '\r'; });
 }
 
 // --- writer helpers: compact, shortest round-trip numbers -----------------
@@ -332,8 +308,7 @@ void AppendImu(std::string* out, const ImuSample& s) {
     AppendVector(out, "lin", s.linear_accel_mps2.data(), 3);
   }
   if (s.Has(kImuRotation)) {
-    const double q[4] = {s.rotation.w(), s.rotation.x(), s.rotation.y(),
-                         s.rotation.z()};
+    const double q[4] = {s.rotation.w(), s.rotation.x(), s.rotation.y(), s.rotation.z()};
     AppendVector(out, "rot", q, 4);
   }
   if (s.Has(kImuAccelRaw)) {
@@ -441,17 +416,15 @@ Session ParseSessionImpl(const std::string& text, const std::string& name, bool 
       // e.byte is 1-based within the line; keep nlohmann's reason only.
       const std::string what = e.what();
       const std::size_t column = what.find("column ");
-      const std::size_t colon =
-          column == std::string::npos ? column : what.find(": ", column);
+      const std::size_t colon = column == std::string::npos ? column : what.find(": ", column);
       where.Fail("malformed JSON at column " + std::to_string(e.byte) + ": " +
                  (colon == std::string::npos ? what : what.substr(colon + 2)));
     } catch (const json::exception& e) {
       // e.g. out_of_range 406: a number too large for a double.
       const std::string what = e.what();
       const std::size_t bracket = what.find("] ");
-      where.Fail("malformed JSON: " + (bracket == std::string::npos
-                                           ? what
-                                           : what.substr(bracket + 2)));
+      where.Fail("malformed JSON: " +
+                 (bracket == std::string::npos ? what : what.substr(bracket + 2)));
     }
     if (!obj.is_object()) where.Fail("expected a JSON object on each line");
     if (!have_header) {
@@ -492,9 +465,9 @@ Session ParseSessionImpl(const std::string& text, const std::string& name, bool 
   });
   if (!have_header) throw ParseError(name, 0, "empty file (no header line)");
   if (!have_end) {
-    throw ParseError(name, line_no,
-                     "truncated: no end record (the file ends after line " +
-                         std::to_string(line_no) + ")");
+    throw ParseError(
+        name, line_no,
+        "truncated: no end record (the file ends after line " + std::to_string(line_no) + ")");
   }
   if (session.empty()) {
     throw ParseError(name, 0, "empty session: no imu, scan or mark records");
@@ -514,45 +487,39 @@ Session ParseSessionWithoutFastPath(const std::string& text, const std::string& 
 }
 }  // namespace internal
 
-Session ReadSession(const std::string& path) {
-  return ParseSession(ReadFileToString(path), path);
-}
+Session ReadSession(const std::string& path) { return ParseSession(ReadFileToString(path), path); }
 
 void ValidateSession(const Session& session) {
   if (const std::string e = internal::CheckSessionId(session.id); !e.empty()) {
     throw std::invalid_argument("session '" + session.id + "': " + e);
   }
   if (session.empty()) {
-    throw std::invalid_argument("session '" + session.id +
-                                "' is empty: no imu, scans or marks");
+    throw std::invalid_argument("session '" + session.id + "' is empty: no imu, scans or marks");
   }
   for (std::size_t i = 0; i < session.imu.size(); ++i) {
     std::string error = internal::CheckImuSample(session.imu[i]);
-    if (error.empty() && i > 0 &&
-        session.imu[i].t_ns <= session.imu[i - 1].t_ns) {
+    if (error.empty() && i > 0 && session.imu[i].t_ns <= session.imu[i - 1].t_ns) {
       error = "t_ns is not after the previous sample's";
     }
     if (!error.empty()) {
-      throw std::invalid_argument("session '" + session.id + "' imu[" +
-                                  std::to_string(i) + "]: " + error);
+      throw std::invalid_argument("session '" + session.id + "' imu[" + std::to_string(i) +
+                                  "]: " + error);
     }
   }
   for (std::size_t i = 0; i < session.scans.size(); ++i) {
     std::string error = internal::CheckScan(session.scans[i]);
-    if (error.empty() && i > 0 &&
-        session.scans[i].t_ns < session.scans[i - 1].t_ns) {
+    if (error.empty() && i > 0 && session.scans[i].t_ns < session.scans[i - 1].t_ns) {
       error = "t_ns is before the previous scan's";
     }
     if (!error.empty()) {
-      throw std::invalid_argument("session '" + session.id + "' scans[" +
-                                  std::to_string(i) + "]: " + error);
+      throw std::invalid_argument("session '" + session.id + "' scans[" + std::to_string(i) +
+                                  "]: " + error);
     }
   }
   for (std::size_t i = 0; i < session.marks.size(); ++i) {
     const MarkedLocation& m = session.marks[i];
     if (!internal::CheckMark(m).empty() || (i > 0 && m.t_ns < session.marks[i - 1].t_ns)) {
-      throw std::invalid_argument("session '" + session.id + "' marks[" +
-                                  std::to_string(i) +
+      throw std::invalid_argument("session '" + session.id + "' marks[" + std::to_string(i) +
                                   "]: not finite, more than 1000 km out, or out of time order");
     }
   }
@@ -610,8 +577,7 @@ void WriteSession(std::ostream& out, const Session& session) {
 
 void WriteSession(const std::string& path, const Session& session) {
   ValidateSession(session);
-  WriteFileAtomically(path,
-                      [&](std::ostream& out) { WriteSession(out, session); });
+  WriteFileAtomically(path, [&](std::ostream& out) { WriteSession(out, session); });
 }
 
 namespace {

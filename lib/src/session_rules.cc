@@ -29,8 +29,7 @@ std::string CheckImuSample(const ImuSample& s) {
   if (s.Has(kImuRotation)) {
     const double norm = s.rotation.coeffs().norm();
     if (!std::isfinite(norm) || std::abs(norm - 1.0) > 0.01) {
-      return "field 'rot': quaternion norm " + std::to_string(norm) +
-             " is not 1";
+      return "field 'rot': quaternion norm " + std::to_string(norm) + " is not 1";
     }
   }
   return "";

@@ -27,8 +27,7 @@ using internal::Rng;
 class ShadowingField {
  public:
   static constexpr int kFeatures = 64;
-  ShadowingField(double sigma_db, double correlation_m, Rng* rng)
-      : sigma_db_(sigma_db) {
+  ShadowingField(double sigma_db, double correlation_m, Rng* rng) : sigma_db_(sigma_db) {
     if (correlation_m <= 0.0) return;
     for (int i = 0; i < kFeatures; ++i) {
       kx_[i] = rng->Normal() / correlation_m;
@@ -54,8 +53,7 @@ class ShadowingField {
 };
 
 bool SegmentsCross(double ax, double ay, double bx, double by, const Wall& w) {
-  auto orient = [](double px, double py, double qx, double qy, double rx,
-                   double ry) {
+  auto orient = [](double px, double py, double qx, double qy, double rx, double ry) {
     return (qx - px) * (ry - py) - (qy - py) * (rx - px);
   };
   const double d1 = orient(w.x0_m, w.y0_m, w.x1_m, w.y1_m, ax, ay);
@@ -73,19 +71,18 @@ double Quantize(double v, double step) {
 }
 
 Eigen::Vector3d Quantize(const Eigen::Vector3d& v, double step) {
-  return Eigen::Vector3d(Quantize(v.x(), step), Quantize(v.y(), step),
-                         Quantize(v.z(), step));
+  return Eigen::Vector3d(Quantize(v.x(), step), Quantize(v.y(), step), Quantize(v.z(), step));
 }
 
 // One IMU tick of the walker's motion.
 struct KinematicState {
   double t_s;
   double x, y;
-  double yaw;         // walking direction, map angle
-  double yaw_rate;    // rad/s
-  double speed;       // m/s
-  double phase;       // gait phase (rad); a step at every multiple of 2 pi
-  double gait;        // 0..1 gait amplitude (ramps at start and stop)
+  double yaw;       // walking direction, map angle
+  double yaw_rate;  // rad/s
+  double speed;     // m/s
+  double phase;     // gait phase (rad); a step at every multiple of 2 pi
+  double gait;      // 0..1 gait amplitude (ramps at start and stop)
 };
 
 // The walker's own acceleration over a stride (m/s^2): vertical bounce
@@ -142,13 +139,11 @@ WalkResult SimulateWalk(const WalkPlan& plan, double rate_hz, Rng* rng) {
   }
   auto px = [&](std::size_t i) { return plan.route_xy_m[2 * i]; };
   auto py = [&](std::size_t i) { return plan.route_xy_m[2 * i + 1]; };
-  auto marked = [&](std::size_t i) {
-    return plan.mark_at.empty() || plan.mark_at[i];
-  };
+  auto marked = [&](std::size_t i) { return plan.mark_at.empty() || plan.mark_at[i]; };
 
   const double dt = 1.0 / rate_hz;
-  constexpr double kTurnGain = 3.0;                          // 1/s
-  const double kMaxTurnRate = DegreesToRadians(100.0);       // rad/s
+  constexpr double kTurnGain = 3.0;                     // 1/s
+  const double kMaxTurnRate = DegreesToRadians(100.0);  // rad/s
   constexpr double kReachedM = 0.35;
   constexpr double kRampS = 0.8;
 
@@ -231,8 +226,7 @@ struct DeviceModel {
 
 class SessionSimulator {
  public:
-  SessionSimulator(const Scenario& sc,
-                   const std::vector<ShadowingField>& shadowing,
+  SessionSimulator(const Scenario& sc, const std::vector<ShadowingField>& shadowing,
                    const std::map<std::string, DeviceModel>& devices)
       : sc_(sc), shadowing_(shadowing), devices_(devices) {}
 
@@ -276,9 +270,8 @@ class SessionSimulator {
           SecondsToNs(t_s - rng->Uniform(0.05, 0.6)) / kNsPerMillisecond * kNsPerMillisecond;
       const Eigen::Vector2d at = where(NsToSeconds(heard_ns));
       const double x = at.x(), y = at.y();
-      const double rssi = PredictRssiDbm(sc_.building, ap, x, y) +
-                          shadowing_[i].At(x, y, rng) + device.offset_db +
-                          r.temporal_sigma_db * rng->Normal();
+      const double rssi = PredictRssiDbm(sc_.building, ap, x, y) + shadowing_[i].At(x, y, rng) +
+                          device.offset_db + r.temporal_sigma_db * rng->Normal();
       const double measured = std::round(rssi);
       if (measured < r.sensitivity_dbm || rng->Bernoulli(r.drop_probability)) {
         continue;
@@ -295,8 +288,7 @@ class SessionSimulator {
     return scan;
   }
 
-  void Walk(const WalkPlan& plan, Rng* rng, Session* session,
-            SessionTruth* truth) const {
+  void Walk(const WalkPlan& plan, Rng* rng, Session* session, SessionTruth* truth) const {
     const WalkResult walk = SimulateWalk(plan, sc_.imu.rate_hz, rng);
     const DeviceModel& device = devices_.at(plan.device_id);
     const ImuOptions& o = sc_.imu;
@@ -318,8 +310,7 @@ class SessionSimulator {
     std::vector<Eigen::Matrix3d> attitude(n);
     for (std::size_t k = 0; k < n; ++k) {
       const KinematicState& s = walk.states[k];
-      const double pitch =
-          pitch0 + s.gait * DegreesToRadians(2.0) * std::sin(s.phase);
+      const double pitch = pitch0 + s.gait * DegreesToRadians(2.0) * std::sin(s.phase);
       const double roll = s.gait * DegreesToRadians(3.0) * std::sin(s.phase / 2);
       attitude[k] = DeviceToEarth(s.yaw, pitch, roll);
     }
@@ -337,12 +328,12 @@ class SessionSimulator {
         // Body rate from the attitude's central difference.
         const Eigen::Matrix3d& Ra = attitude[k == 0 ? 0 : k - 1];
         const Eigen::Matrix3d& Rb = attitude[k + 1 == n ? k : k + 1];
-        const double span = dt * static_cast<double>((k + 1 == n ? k : k + 1) -
-                                                     (k == 0 ? 0 : k - 1));
+        const double span =
+            dt * static_cast<double>((k + 1 == n ? k : k + 1) - (k == 0 ? 0 : k - 1));
         const Eigen::AngleAxisd delta(Ra.transpose() * Rb);
-        const Eigen::Vector3d omega =
-            span > 0 ? Eigen::Vector3d(delta.axis() * delta.angle() / span)
-                     : Eigen::Vector3d::Zero();
+        const Eigen::Vector3d omega = span > 0
+                                          ? Eigen::Vector3d(delta.axis() * delta.angle() / span)
+                                          : Eigen::Vector3d::Zero();
         // World acceleration: vertical bounce, fore-aft surge, sway,
         // centripetal.
         const Eigen::Vector3d fwd(std::cos(s.yaw), std::sin(s.yaw), 0);
@@ -350,8 +341,7 @@ class SessionSimulator {
         const Eigen::Vector3d gait_a = GaitAcceleration(s.gait * gait_accel, s.gait, s.phase);
         const double a_v = gait_a(0), a_f = gait_a(1);
         const double a_l = gait_a(2) + s.speed * s.yaw_rate;
-        const Eigen::Vector3d a_world =
-            a_v * Eigen::Vector3d::UnitZ() + a_f * fwd + a_l * left;
+        const Eigen::Vector3d a_world = a_v * Eigen::Vector3d::UnitZ() + a_f * fwd + a_l * left;
         const Eigen::Vector3d gravity(0, 0, o.gravity_mps2);
         auto noise3 = [&](double sigma) {
           return Eigen::Vector3d(sigma * rng->Normal(), sigma * rng->Normal(),
@@ -359,32 +349,27 @@ class SessionSimulator {
         };
         ImuSample sample;
         sample.t_ns = SecondsToNs(s.t_s);
-        sample.accel_mps2 = Quantize(
-            device.accel_scale * (R.transpose() * (a_world + gravity)) +
-                device.accel_bias + noise3(o.accel_noise_mps2),
-            1e-4);
+        sample.accel_mps2 = Quantize(device.accel_scale * (R.transpose() * (a_world + gravity)) +
+                                         device.accel_bias + noise3(o.accel_noise_mps2),
+                                     1e-4);
         sample.linear_accel_mps2 =
             Quantize(R.transpose() * a_world + noise3(o.accel_noise_mps2), 1e-4);
-        sample.gyro_radps =
-            Quantize(omega + gyro_bias + noise3(o.gyro_noise_radps), 1e-5);
+        sample.gyro_radps = Quantize(omega + gyro_bias + noise3(o.gyro_noise_radps), 1e-5);
         const Eigen::Vector3d field = Field(s.x, s.y);
-        sample.mag_ut =
-            Quantize(R.transpose() * field + noise3(o.mag_noise_ut), 1e-3);
+        sample.mag_ut = Quantize(R.transpose() * field + noise3(o.mag_noise_ut), 1e-3);
         // Compass error of the disturbed field, low-passed (tau = 3 s).
-        const double compass_error = NormalizeAngle(
-            std::atan2(field.y(), field.x()) - std::atan2(earth.y(), earth.x()));
+        const double compass_error =
+            NormalizeAngle(std::atan2(field.y(), field.x()) - std::atan2(earth.y(), earth.x()));
         rv_yaw_error += (dt / 3.0) * NormalizeAngle(compass_error - rv_yaw_error);
         // The fused yaw is computed against the disturbed north: it reads
         // the heading as if rotated by -error.
-        const Eigen::Quaterniond q(
-            Eigen::AngleAxisd(-rv_yaw_error, Eigen::Vector3d::UnitZ()) *
-            Eigen::Quaterniond(R));
-        Eigen::Vector4d qc(Quantize(q.w(), 1e-6), Quantize(q.x(), 1e-6),
-                           Quantize(q.y(), 1e-6), Quantize(q.z(), 1e-6));
+        const Eigen::Quaterniond q(Eigen::AngleAxisd(-rv_yaw_error, Eigen::Vector3d::UnitZ()) *
+                                   Eigen::Quaterniond(R));
+        Eigen::Vector4d qc(Quantize(q.w(), 1e-6), Quantize(q.x(), 1e-6), Quantize(q.y(), 1e-6),
+                           Quantize(q.z(), 1e-6));
         qc.normalize();
         sample.rotation = Eigen::Quaterniond(qc[0], qc[1], qc[2], qc[3]);
-        sample.fields = kImuAccel | kImuGyro | kImuMag | kImuLinearAccel |
-                        kImuRotation;
+        sample.fields = kImuAccel | kImuGyro | kImuMag | kImuLinearAccel | kImuRotation;
         session->imu.push_back(sample);
       }
     }
@@ -420,10 +405,8 @@ class SessionSimulator {
     truth->step_length_m = plan.step_length_m;
   }
 
-  void Survey(const SurveyPlan& plan, Rng* rng, Session* session,
-              SessionTruth* truth) const {
-    if (plan.points_xy_m.size() % 2 != 0 || plan.points_xy_m.empty() ||
-        plan.scans_per_point < 1) {
+  void Survey(const SurveyPlan& plan, Rng* rng, Session* session, SessionTruth* truth) const {
+    if (plan.points_xy_m.size() % 2 != 0 || plan.points_xy_m.empty() || plan.scans_per_point < 1) {
       throw std::invalid_argument("survey " + plan.session_id +
                                   ": needs (x, y) points and >= 1 scan each");
     }
@@ -438,10 +421,9 @@ class SessionSimulator {
       session->marks.push_back({SecondsToNs(t), x, y});
       truth->trajectory.push_back({SecondsToNs(t), x, y, 0.0});
       for (int k = 0; k < plan.scans_per_point; ++k) {
-        t += rng->Uniform(sc_.radio.scan_interval_min_s,
-                          sc_.radio.scan_interval_max_s);
-        session->scans.push_back(
-            Scan(t, [&](double) { return Eigen::Vector2d(x, y); }, device, &last, rng));
+        t += rng->Uniform(sc_.radio.scan_interval_min_s, sc_.radio.scan_interval_max_s);
+        session->scans.push_back(Scan(
+            t, [&](double) { return Eigen::Vector2d(x, y); }, device, &last, rng));
         truth->trajectory.push_back({SecondsToNs(t), x, y, 0.0});
       }
       t += 1.0;
@@ -456,8 +438,7 @@ class SessionSimulator {
 
 }  // namespace
 
-double PredictRssiDbm(const Building& building, const TrueAp& ap, double x_m,
-                      double y_m) {
+double PredictRssiDbm(const Building& building, const TrueAp& ap, double x_m, double y_m) {
   const double d = std::max(0.5, std::hypot(x_m - ap.x_m, y_m - ap.y_m));
   double rssi = ap.a_dbm - 10.0 * ap.gamma * std::log10(d);
   for (const Wall& w : building.walls) {
@@ -468,8 +449,7 @@ double PredictRssiDbm(const Building& building, const TrueAp& ap, double x_m,
 
 Simulation Simulate(const Scenario& scenario, std::uint64_t seed) {
   if (scenario.imu.rate_hz <= 0 || scenario.truth_rate_hz <= 0) {
-    throw std::invalid_argument("scenario " + scenario.name +
-                                ": rates must be positive");
+    throw std::invalid_argument("scenario " + scenario.name + ": rates must be positive");
   }
   const RadioOptions& r = scenario.radio;
   if (r.scan_interval_min_s <= 0 || r.scan_interval_max_s < r.scan_interval_min_s) {
@@ -489,8 +469,7 @@ Simulation Simulate(const Scenario& scenario, std::uint64_t seed) {
   std::vector<ShadowingField> shadowing;
   shadowing.reserve(scenario.aps.size());
   for (std::size_t i = 0; i < scenario.aps.size(); ++i) {
-    shadowing.emplace_back(r.shadowing_sigma_db, r.shadowing_correlation_m,
-                           &world);
+    shadowing.emplace_back(r.shadowing_sigma_db, r.shadowing_correlation_m, &world);
   }
   std::map<std::string, DeviceModel> devices;
   auto add_device = [&](const std::string& id) {
@@ -498,8 +477,8 @@ Simulation Simulate(const Scenario& scenario, std::uint64_t seed) {
     DeviceModel d;
     d.offset_db = r.device_offset_sigma_db * world.Normal();
     d.accel_scale = 1.0 + 0.015 * world.Normal();
-    d.accel_bias = Eigen::Vector3d(0.03 * world.Normal(), 0.03 * world.Normal(),
-                                   0.03 * world.Normal());
+    d.accel_bias =
+        Eigen::Vector3d(0.03 * world.Normal(), 0.03 * world.Normal(), 0.03 * world.Normal());
     devices[id] = d;
     truth.device_offsets_db[id] = d.offset_db;
   };
@@ -515,8 +494,8 @@ Simulation Simulate(const Scenario& scenario, std::uint64_t seed) {
     session.device.model = "simulated phone " + device;
     session.building = scenario.building.name;
     session.floor = scenario.floor;
-    session.source = "iloc simulate --scenario " + scenario.name +
-                     " --seed " + std::to_string(seed);
+    session.source =
+        "iloc simulate --scenario " + scenario.name + " --seed " + std::to_string(seed);
     return session;
   };
   for (const WalkPlan& plan : scenario.walks) {

@@ -7,19 +7,19 @@
 namespace iloc {
 namespace {
 
-constexpr double kBinS = 0.04;          // cadence bins: 25 Hz
-constexpr double kUpdateS = 0.5;        // cadence re-estimated about twice a second
+constexpr double kBinS = 0.04;    // cadence bins: 25 Hz
+constexpr double kUpdateS = 0.5;  // cadence re-estimated about twice a second
 // Step periods the cadence tracker considers (s): 1.2-2.9 steps/s.
 constexpr double kMinStepPeriodS = 0.35;
 constexpr double kMaxStepPeriodS = 0.85;
-constexpr double kPauseS = 2.0;         // longer intervals break the rhythm
-constexpr double kCombS = 2.0;          // the period comb reaches this lag (s)
-constexpr double kPeriodStepS = 0.01;   // step periods tried (s), refined below
+constexpr double kPauseS = 2.0;        // longer intervals break the rhythm
+constexpr double kCombS = 2.0;         // the period comb reaches this lag (s)
+constexpr double kPeriodStepS = 0.01;  // step periods tried (s), refined below
 constexpr int kMaxLag = static_cast<int>(kCombS / kBinS + 0.5) + 1;  // bins
 // The shortest lag the comb and its refinement look at (bins): one below
 // the shortest step period. Shorter lags are not kept.
 constexpr int kMinLag = static_cast<int>(kMinStepPeriodS / kBinS) - 1;
-constexpr int kRecomputeBins = 1500;  // exact lagged sums again every minute
+constexpr int kRecomputeBins = 1500;       // exact lagged sums again every minute
 constexpr std::size_t kMaxHeldPeaks = 64;  // peaks held without a rhythm, at most
 
 // Whether the peaks of a run come at regular intervals, as steps do and
@@ -125,9 +125,8 @@ int StepDetector::AddAccel(TimeNs t_ns, const Eigen::Vector3d& accel) {
     gravity_ += alpha * (accel - gravity_);
   }
   const Eigen::Vector3d linear = accel - gravity_;
-  const double activity = options_.vertical_activity
-                              ? std::abs(linear.dot(gravity_.normalized()))
-                              : linear.norm();
+  const double activity =
+      options_.vertical_activity ? std::abs(linear.dot(gravity_.normalized())) : linear.norm();
   return AddActivity(t_ns, activity, dt, linear);
 }
 
@@ -192,9 +191,8 @@ void StepDetector::UpdateCadence(TimeNs t_ns, const Eigen::Vector3d& a) {
   if (bin_count_ == 0 && bins_.size == 0) bin_start_ns_ = t_ns;
   while (t_ns >= bin_start_ns_ + bin_ns) {
     // Close the current bin; an empty one (a sampling gap) repeats the last.
-    const Eigen::Vector3d value =
-        bin_count_ > 0 ? Eigen::Vector3d(bin_sum_ / bin_count_)
-                       : (bins_.size == 0 ? a : bins_[bins_.size - 1]);
+    const Eigen::Vector3d value = bin_count_ > 0 ? Eigen::Vector3d(bin_sum_ / bin_count_)
+                                                 : (bins_.size == 0 ? a : bins_[bins_.size - 1]);
     PushBin(value);
     bin_sum_.setZero();
     bin_count_ = 0;
@@ -287,8 +285,10 @@ void StepDetector::UpdateCadence(TimeNs t_ns, const Eigen::Vector3d& a) {
   for (int k = 1; k <= multiples; ++k) {
     int b = static_cast<int>(std::lround(k * best_period / kBinS));
     if (b < 2 || b + 1 > max_lag) continue;
-    if (r[b - 1] > r[b] && r[b - 1] >= r[b + 1]) --b;
-    else if (r[b + 1] > r[b]) ++b;
+    if (r[b - 1] > r[b] && r[b - 1] >= r[b + 1])
+      --b;
+    else if (r[b + 1] > r[b])
+      ++b;
     if (b < 2 || b + 1 > max_lag) continue;
     const double d = r[b - 1] - 2 * r[b] + r[b + 1];
     if (!(d < 0) || r[b] < r[b - 1] || r[b] < r[b + 1]) continue;  // not a peak
@@ -337,8 +337,8 @@ int StepDetector::AddActivity(TimeNs t_ns, double raw, double dt, const Eigen::V
   // level over the window that last showed the rhythm), not someone's
   // standing at a waypoint: the cadence counts walked time only.
   // (dt / (T + dt): the first-order low-pass without an exp per sample.)
-  activity_level_ += (samples_ > 1 ? dt / (options_.cadence_window_s + dt) : 1.0) *
-                     (a - activity_level_);
+  activity_level_ +=
+      (samples_ > 1 ? dt / (options_.cadence_window_s + dt) : 1.0) * (a - activity_level_);
   if (mean >= options_.walking_activity_ratio * walking_level_) {
     walked_since_peak_s_ += dt;
     walked_since_step_s_ += dt;
@@ -413,8 +413,8 @@ void StepDetector::Confirm(TimeNs t_ns) {
         // A new walk, its first peak a step, starting no earlier than
         // run_lookback_s before the cadence window that showed the rhythm
         // (or, when it has not faded since, the current window).
-        const TimeNs window_start = std::max(rhythm_window_start_ns_,
-                                             t_ns - SecondsToNs(options_.cadence_window_s));
+        const TimeNs window_start =
+            std::max(rhythm_window_start_ns_, t_ns - SecondsToNs(options_.cadence_window_s));
         const TimeNs earliest = window_start - SecondsToNs(options_.run_lookback_s);
         while (first < tentative_.size() && tentative_[first] < earliest) ++first;
         from = first < tentative_.size() ? tentative_[first] : t_ns;
@@ -438,7 +438,8 @@ void StepDetector::Confirm(TimeNs t_ns) {
     const double span = static_cast<double>(t_ns - from);
     if (run) {
       for (long k = 0; k + 1 < n; ++k) {
-        Emit(from + static_cast<TimeNs>(span * static_cast<double>(k) / static_cast<double>(n - 1)));
+        Emit(from +
+             static_cast<TimeNs>(span * static_cast<double>(k) / static_cast<double>(n - 1)));
       }
     } else {
       for (long k = 1; k < n; ++k) {
@@ -541,10 +542,10 @@ std::vector<TimeNs> DetectStepsAlgorithm1(const std::vector<TimeNs>& t_ns,
       gravity += (1.0 - std::exp(-dt / o.gravity_time_constant_s)) * (accel[i] - gravity);
     }
     const double raw = (accel[i] - gravity).norm();
-    const double a = i > 0 && o.smoothing_time_constant_s > 0
-                         ? history[0] + (1.0 - std::exp(-dt / o.smoothing_time_constant_s)) *
-                                            (raw - history[0])
-                         : raw;
+    const double a =
+        i > 0 && o.smoothing_time_constant_s > 0
+            ? history[0] + (1.0 - std::exp(-dt / o.smoothing_time_constant_s)) * (raw - history[0])
+            : raw;
     for (int k = 3; k > 0; --k) history[k] = history[k - 1];
     history[0] = a;
     window.emplace_back(t_ns[i], a);

@@ -30,7 +30,8 @@ inline void SplitFields(std::string_view s, char sep, std::string_view trim,
   std::size_t start = 0;
   while (true) {
     const std::size_t p = s.find(sep, start);
-    std::string_view f = s.substr(start, p == std::string_view::npos ? std::string_view::npos : p - start);
+    std::string_view f =
+        s.substr(start, p == std::string_view::npos ? std::string_view::npos : p - start);
     while (!f.empty() && trim.find(f.front()) != std::string_view::npos) f.remove_prefix(1);
     while (!f.empty() && trim.find(f.back()) != std::string_view::npos) f.remove_suffix(1);
     out->push_back(f);

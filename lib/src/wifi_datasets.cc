@@ -32,7 +32,8 @@ std::vector<std::string_view> Split(std::string_view s, char sep) {
   return out;
 }
 
-double Number(std::string_view s, const std::string& path, std::size_t line, const std::string& what) {
+double Number(std::string_view s, const std::string& path, std::size_t line,
+              const std::string& what) {
   double v = 0;
   const auto r = std::from_chars(s.data(), s.data() + s.size(), v);
   if (s.empty() || r.ec != std::errc() || r.ptr != s.data() + s.size() || !std::isfinite(v)) {
@@ -70,7 +71,8 @@ RadioDataset ReadApColumnsCsv(const std::string& path, const std::string& ap_pre
     const std::vector<std::string_view> f = Split(s, ',');
     if (header.empty()) {
       header = f;
-      while (n_aps < header.size() && header[n_aps].substr(0, ap_prefix.size()) == ap_prefix) ++n_aps;
+      while (n_aps < header.size() && header[n_aps].substr(0, ap_prefix.size()) == ap_prefix)
+        ++n_aps;
       if (n_aps == 0) throw ParseError(path, 1, "no " + ap_prefix + "* columns: not this format");
       for (std::size_t i = 0; i < n_aps; ++i) d.ap_ids.emplace_back(header[i]);
       d.ap_xy.assign(n_aps, std::nullopt);
@@ -81,8 +83,9 @@ RadioDataset ReadApColumnsCsv(const std::string& path, const std::string& ap_pre
       return;
     }
     if (f.size() != header.size()) {
-      throw ParseError(path, line, "expected " + std::to_string(header.size()) + " columns, got " +
-                                       std::to_string(f.size()));
+      throw ParseError(path, line,
+                       "expected " + std::to_string(header.size()) + " columns, got " +
+                           std::to_string(f.size()));
     }
     RadioSample r;
     r.rssi_dbm.resize(n_aps);
@@ -90,15 +93,17 @@ RadioDataset ReadApColumnsCsv(const std::string& path, const std::string& ap_pre
       const double v = Number(f[a], path, line, std::string(header[a]));
       r.rssi_dbm[a] = missing(v) ? kNotHeard : v;
       if (Heard(r.rssi_dbm[a]) && (v > 20 || v < -150)) {
-        throw ParseError(path, line, std::string(header[a]) + ": RSSI " + std::string(f[a]) +
-                                         " dBm is not a reading or a not-heard marker");
+        throw ParseError(path, line,
+                         std::string(header[a]) + ": RSSI " + std::string(f[a]) +
+                             " dBm is not a reading or a not-heard marker");
       }
     }
     r.x_m = Number(f[ix], path, line, x_col);
     r.y_m = Number(f[iy], path, line, y_col);
     r.floor = static_cast<int>(Number(f[ifloor], path, line, floor_col));
     r.building = static_cast<int>(Number(f[ibuilding], path, line, building_col));
-    r.location = std::to_string(r.building) + "/" + std::to_string(r.floor) + "/" + Key(r.x_m, r.y_m);
+    r.location =
+        std::to_string(r.building) + "/" + std::to_string(r.floor) + "/" + Key(r.x_m, r.y_m);
     d.samples.push_back(std::move(r));
   });
   if (d.samples.empty()) throw ParseError(path, 0, "no data rows");
@@ -133,8 +138,10 @@ RadioDataset ReadSodIndoorLoc(const std::string& path, const std::string& ap_pos
     }
     if (f.size() != header.size()) throw ParseError(ap_positions, line, "wrong number of columns");
     if (f[Column(header, "Building", ap_positions)] != building) return;
-    const double e = Number(f[Column(header, "ECoord", ap_positions)], ap_positions, line, "ECoord");
-    const double n = Number(f[Column(header, "NCoord", ap_positions)], ap_positions, line, "NCoord");
+    const double e =
+        Number(f[Column(header, "ECoord", ap_positions)], ap_positions, line, "ECoord");
+    const double n =
+        Number(f[Column(header, "NCoord", ap_positions)], ap_positions, line, "NCoord");
     for (const char* col : {"MAC_2.4", "MAC_5"}) {
       auto it = index.find(std::string(f[Column(header, col, ap_positions)]));
       if (it != index.end()) {
@@ -144,7 +151,8 @@ RadioDataset ReadSodIndoorLoc(const std::string& path, const std::string& ap_pos
     }
   });
   if (matched == 0) {
-    throw ParseError(ap_positions, 0, "no AP of building '" + building + "' matches a column of " + path);
+    throw ParseError(ap_positions, 0,
+                     "no AP of building '" + building + "' matches a column of " + path);
   }
   return d;
 }
@@ -161,7 +169,8 @@ RadioDataset ReadMannheim(const std::string& path, const std::string& ap_locatio
     std::map<int, std::pair<double, int>> readings;  // AP -> sum, count
     for (std::string_view field : Split(s, ';')) {
       const std::size_t eq = field.find('=');
-      if (eq == std::string_view::npos) throw ParseError(path, line, "field without '=': '" + std::string(field) + "'");
+      if (eq == std::string_view::npos)
+        throw ParseError(path, line, "field without '=': '" + std::string(field) + "'");
       const std::string_view key = field.substr(0, eq), value = field.substr(eq + 1);
       if (key == "t" || key == "id" || key == "degree") continue;
       if (key == "pos") {
@@ -173,7 +182,8 @@ RadioDataset ReadMannheim(const std::string& path, const std::string& ap_locatio
         continue;
       }
       const auto parts = Split(value, ',');
-      if (parts.size() != 3) throw ParseError(path, line, std::string(key) + ": expected rssi,freq,mode");
+      if (parts.size() != 3)
+        throw ParseError(path, line, std::string(key) + ": expected rssi,freq,mode");
       const double rssi = Number(parts[0], path, line, std::string(key) + " rssi");
       if (parts[2] != "3") continue;  // ad-hoc devices are not APs
       std::string mac(key);

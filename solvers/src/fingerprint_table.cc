@@ -8,7 +8,6 @@
 
 namespace iloc {
 
-
 bool FingerprintTableOptions::IsValid(std::string* error) const {
   auto fail = [&](const std::string& what) {
     if (error) *error = "FingerprintTableOptions: " + what;
@@ -59,7 +58,8 @@ RadioDataset MakeFingerprintTable(const MapBuildResult& r,
   const double values = FingerprintGridValues({x0 + o.margin_m, y0 + o.margin_m}, {x1, y1}, n, o);
   if (!(values <= kMaxFingerprintValues) || !(cols * rows <= kMaxFingerprintCells)) {
     throw std::invalid_argument("radio map: " + std::to_string(cols * rows) + " cells x " +
-                                std::to_string(n) + " APs is more than 4e6 cells or 5e7 values: use a coarser grid");
+                                std::to_string(n) +
+                                " APs is more than 4e6 cells or 5e7 values: use a coarser grid");
   }
   const int nx = static_cast<int>(cols), ny = static_cast<int>(rows);
   auto centre = [&](int i, int j) {
@@ -76,7 +76,8 @@ RadioDataset MakeFingerprintTable(const MapBuildResult& r,
       bool any = false;
       for (std::size_t a = 0; a < n; ++a) {
         const MapAp& ap = r.map.aps[a];
-        const double v = PredictRssiDbm((c - ap.xy_m).norm(), ap.path_loss.a_dbm, ap.path_loss.gamma);
+        const double v =
+            PredictRssiDbm((c - ap.xy_m).norm(), ap.path_loss.a_dbm, ap.path_loss.gamma);
         if (v >= o.min_rssi_dbm) {
           s.rssi_dbm[a] = v;
           any = true;
@@ -138,9 +139,9 @@ RadioDataset MakeFingerprintTable(const MapBuildResult& r,
   return t;
 }
 
-std::size_t AddFingerprintFixes(const Session& s, const RadioDataset& table,
-                                const Locator& locator, const LandmarkMap& map, double sigma_m,
-                                Track* track, double max_reading_age_s) {
+std::size_t AddFingerprintFixes(const Session& s, const RadioDataset& table, const Locator& locator,
+                                const LandmarkMap& map, double sigma_m, Track* track,
+                                double max_reading_age_s) {
   std::map<std::string, std::size_t> col;
   for (std::size_t i = 0; i < table.ap_ids.size(); ++i) col[table.ap_ids[i]] = i;
   const auto off = map.device_offsets_db.find(track->device);

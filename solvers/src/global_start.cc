@@ -49,15 +49,15 @@ std::size_t AddParticleStarts(const WalkableGrid& plan, const LandmarkMap* map,
   const Eigen::Vector2d dr0 = internal::PathAt(t.dr_t_ns, t.dr_path_xy_m, t0);
   std::vector<Eigen::Vector2d> before;
   for (std::size_t n = 0; n < t.num_nodes() && t.node_t_ns[n] <= t0; ++n) {
-    before.push_back(first.xy_m + internal::PathAt(t.dr_t_ns, t.dr_path_xy_m, t.node_t_ns[n]) - dr0);
+    before.push_back(first.xy_m + internal::PathAt(t.dr_t_ns, t.dr_path_xy_m, t.node_t_ns[n]) -
+                     dr0);
   }
   std::size_t added = 0;
   for (int pass = 0; pass < 2; ++pass) {
     const bool use_wifi = pass == 1;
     if (use_wifi && wifi.scans.empty()) continue;
-    const MapMatchedPath path = MatchParticles(after, t0, first.xy_m,
-                                               {&plan, use_wifi ? &wifi : nullptr},
-                                               options.matcher);
+    const MapMatchedPath path =
+        MatchParticles(after, t0, first.xy_m, {&plan, use_wifi ? &wifi : nullptr}, options.matcher);
     Track::Start s;
     s.how = use_wifi ? "particles+plan+wifi" : "particles+plan";
     s.heading_bias_radians = path.heading_bias_radians;

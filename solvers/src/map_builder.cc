@@ -63,11 +63,16 @@ AnchorPolicy AnchorPolicy::Parse(const std::string& text) {
 
 bool AnchorPolicy::IsAnchor(std::size_t i, std::size_t n) const {
   switch (kind) {
-    case kNone: return false;
-    case kAll: return true;
-    case kFirst: return i == 0;
-    case kFirstLast: return i == 0 || i + 1 == n;
-    case kEvery: return i % static_cast<std::size_t>(every) == 0;
+    case kNone:
+      return false;
+    case kAll:
+      return true;
+    case kFirst:
+      return i == 0;
+    case kFirstLast:
+      return i == 0 || i + 1 == n;
+    case kEvery:
+      return i % static_cast<std::size_t>(every) == 0;
   }
   return false;
 }
@@ -96,8 +101,10 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
   auto positive = [](double v) { return std::isfinite(v) && v > 0; };
   if (!positive(rssi_sigma_db)) return fail("rssi_sigma_db must be > 0");
   if (!IsRefineStartName(refine_start_from)) {
-    return fail("refine_start_from must be empty, 'particles+plan' or 'particles+plan+wifi', "
-                "either optionally followed by '" + std::string(kStartAsIs) + "'");
+    return fail(
+        "refine_start_from must be empty, 'particles+plan' or 'particles+plan+wifi', "
+        "either optionally followed by '" +
+        std::string(kStartAsIs) + "'");
   }
   if (!positive(range_sigma_m)) return fail("range_sigma_m must be > 0");
   if (loss != Loss::kNone && !positive(loss_scale)) return fail("loss_scale must be > 0");
@@ -108,29 +115,37 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
   if (!std::isfinite(initial_path_loss.a_dbm) || !std::isfinite(initial_path_loss.gamma)) {
     return fail("initial_path_loss must be finite");
   }
-  if (!fixed_path_loss && (initial_path_loss.gamma < gamma_min || initial_path_loss.gamma > gamma_max)) {
-    return fail("initial_path_loss.gamma must be within [gamma_min, gamma_max] (or fixed_path_loss)");
+  if (!fixed_path_loss &&
+      (initial_path_loss.gamma < gamma_min || initial_path_loss.gamma > gamma_max)) {
+    return fail(
+        "initial_path_loss.gamma must be within [gamma_min, gamma_max] (or fixed_path_loss)");
   }
   if (!positive(device_offset_sigma_db)) return fail("device_offset_sigma_db must be > 0");
   if (!positive(heading_bias_sigma_radians)) return fail("heading_bias_sigma_radians must be > 0");
-  if (!(heading_drift_sigma_rad_per_sqrt_m >= 0) || !std::isfinite(heading_drift_sigma_rad_per_sqrt_m)) {
+  if (!(heading_drift_sigma_rad_per_sqrt_m >= 0) ||
+      !std::isfinite(heading_drift_sigma_rad_per_sqrt_m)) {
     return fail("heading_drift_sigma_rad_per_sqrt_m must be finite and >= 0");
   }
   if (heading_drift_sigma_rad_per_sqrt_m > 0 && !estimate_heading_bias) {
-    return fail("heading_drift_sigma_rad_per_sqrt_m needs estimate_heading_bias (the drift turns the bias)");
+    return fail(
+        "heading_drift_sigma_rad_per_sqrt_m needs estimate_heading_bias (the drift turns the "
+        "bias)");
   }
   if (!positive(step_scale_sigma)) return fail("step_scale_sigma must be > 0");
   if (!positive(range_scale_sigma) || !positive(range_offset_sigma_m)) {
     return fail("range_scale_sigma and range_offset_sigma_m must be > 0");
   }
   if (!positive(anchor_sigma_m)) return fail("anchor_sigma_m must be > 0");
-  if (walkable != nullptr && !positive(walkable_sigma_m)) return fail("walkable_sigma_m must be > 0");
+  if (walkable != nullptr && !positive(walkable_sigma_m))
+    return fail("walkable_sigma_m must be > 0");
   if (!positive(fix_loss_scale)) return fail("fix_loss_scale must be > 0");
   if (!positive(start_sigma_m)) return fail("start_sigma_m must be > 0");
-  if (!positive(start_heading_sigma_radians)) return fail("start_heading_sigma_radians must be > 0");
+  if (!positive(start_heading_sigma_radians))
+    return fail("start_heading_sigma_radians must be > 0");
   if (!(min_spread_m >= 0)) return fail("min_spread_m must be >= 0");
   if (min_readings < 1) return fail("min_readings must be >= 1");
-  if (coarse_to_fine && !(coarse_sigma_factor >= 1)) return fail("coarse_sigma_factor must be >= 1");
+  if (coarse_to_fine && !(coarse_sigma_factor >= 1))
+    return fail("coarse_sigma_factor must be >= 1");
   if (max_iterations < 1) return fail("max_iterations must be >= 1");
   if (!(function_tolerance > 0 && function_tolerance < 1)) {
     return fail("function_tolerance must be in (0, 1)");
@@ -175,8 +190,7 @@ Eigen::Vector2d RefinedTrack::PositionAt(TimeNs t) const {
   const Eigen::Vector2d dt = internal::PathAt(dr_t_ns, dr_path_xy_m, t);
   const Eigen::Rotation2Dd R(heading_bias_radians);
   const Eigen::Vector2d shape = step_scale * (R * (dt - d0));
-  const Eigen::Vector2d closure =
-      node_xy_m[j] - node_xy_m[i] - step_scale * (R * (d1 - d0));
+  const Eigen::Vector2d closure = node_xy_m[j] - node_xy_m[i] - step_scale * (R * (d1 - d0));
   return node_xy_m[i] + shape + w * closure;
 }
 
@@ -225,7 +239,7 @@ constexpr double kGammaPenaltySigma = 0.1;
 struct ApState {
   std::string id;
   Vec2 xy{};
-  Vec2 pl{};  // A, gamma (per AP; unused when shared)
+  Vec2 pl{};                             // A, gamma (per AP; unused when shared)
   std::vector<std::pair<int, int>> obs;  // (track, reading index)
   std::set<std::string> sessions;
   const MapAp* prior = nullptr;
@@ -257,7 +271,8 @@ std::vector<Eigen::Vector2d> InitialNodes(const Track& t, const std::vector<std:
     const TrackMark& m = t.marks[a];
     corr.push_back({m.node, m.xy_m - t.dr_xy_m[m.node]});
   }
-  std::sort(corr.begin(), corr.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  std::sort(corr.begin(), corr.end(),
+            [](const auto& a, const auto& b) { return a.first < b.first; });
   for (std::size_t k = 0; k < x.size(); ++k) {
     const int n = static_cast<int>(k);
     Eigen::Vector2d c;
@@ -324,8 +339,8 @@ struct Outlier {
   // kSessionImplausible: a step scale no prior excuses (all such sessions
   // go in one round); kSessionFit: the worst one goes per round.
   enum Kind { kSessionPrior, kSessionFit, kSessionImplausible, kAp, kDevice } kind;
-  std::string id;     // session, AP or device
-  double score = 0;   // how far out (sigmas), to pick the worst
+  std::string id;    // session, AP or device
+  double score = 0;  // how far out (sigmas), to pick the worst
   std::string reason;
   // kSessionPrior: which prior (0 heading bias, 1 step scale), the
   // estimate, and the prior's sigma it was measured against.
@@ -388,19 +403,19 @@ class Builder {
   const MapBuilderOptions& o_;
   const PriorMap& prior_;
   const SetAside& aside_;
-  const Holdout* holdout_;  // null: every reading in the solve
+  const Holdout* holdout_;                                     // null: every reading in the solve
   std::vector<std::pair<int, const TrackReading*>> held_out_;  // (track, reading)
   BlockCosts held_out_blocks_;
   std::vector<Outlier> outliers_;
-  bool released_resolve_ = false;  // a release's second solve ran
+  bool released_resolve_ = false;                                 // a release's second solve ran
   ceres::TerminationType last_termination_ = ceres::CONVERGENCE;  // of that solve
-  std::vector<std::pair<std::size_t, double>> session_fit_;  // per track: readings, median |r|
+  std::vector<std::pair<std::size_t, double>> session_fit_;       // per track: readings, median |r|
   std::vector<int> radio_block_track_;  // per radio_blocks_ entry: its track
   MeasurementKind kind_ = MeasurementKind::kRssi;
   MapBuildResult res_;
   std::vector<std::vector<std::size_t>> anchors_;  // per track, mark indices
   std::vector<std::vector<Vec2>> nodes_;
-  std::vector<Vec2> session_;  // heading bias, step scale
+  std::vector<Vec2> session_;               // heading bias, step scale
   std::vector<std::vector<double>> drift_;  // per track, per displacement: heading drift (rad)
   std::vector<ApState> aps_;
   std::map<std::string, int> ap_index_;
@@ -413,10 +428,10 @@ class Builder {
   std::vector<bool> scale_free_;  // per track: step-length scale estimated
   std::vector<std::vector<Eigen::Vector2d>> initial_nodes_;
   std::vector<std::unique_ptr<ceres::LossFunction>> losses_;
-  ceres::LossFunction* fix_loss_ = nullptr;  // owned by losses_
-  ceres::LossFunction* prior_loss_ = nullptr;  // owned by losses_
-  std::unique_ptr<ceres::Problem> problem_;  // the fine stage's, for covariance
-  std::vector<int> cov_aps_;                 // APs with a computed covariance
+  ceres::LossFunction* fix_loss_ = nullptr;           // owned by losses_
+  ceres::LossFunction* prior_loss_ = nullptr;         // owned by losses_
+  std::unique_ptr<ceres::Problem> problem_;           // the fine stage's, for covariance
+  std::vector<int> cov_aps_;                          // APs with a computed covariance
   std::vector<ceres::ResidualBlockId> radio_blocks_;  // the fine problem's radio residuals
   std::map<std::ptrdiff_t, ceres::ResidualBlockId> prior_blocks_;  // AP index -> its map prior
   Eigen::MatrixXd joint_cov_;
@@ -438,8 +453,8 @@ void Builder::SelectAnchorsAndGauge() {
   std::vector<std::string> how;
   if (n_anchors > 0) how.push_back(std::to_string(n_anchors) + " anchors");
   if (n_start > 0 && n_anchors == 0) how.push_back(std::to_string(n_start) + " known starts");
-  if (prior_.map != nullptr) how.push_back(std::string("prior map (") +
-                                           (prior_.hold ? "held" : "soft") + ")");
+  if (prior_.map != nullptr)
+    how.push_back(std::string("prior map (") + (prior_.hold ? "held" : "soft") + ")");
   if (how.empty()) {
     std::size_t n_marks = 0;
     for (const Track& t : tracks_) n_marks += t.marks.size();
@@ -473,8 +488,7 @@ void Builder::CollectLandmarks() {
   }
   for (auto& [id, ap] : by_id) {
     if (prior_.map != nullptr) ap.prior = prior_.map->Find(id);
-    if (ap.prior != nullptr &&
-        std::sqrt(ap.prior->covariance_m2.trace()) > prior_.max_ap_sigma_m) {
+    if (ap.prior != nullptr && std::sqrt(ap.prior->covariance_m2.trace()) > prior_.max_ap_sigma_m) {
       std::ostringstream s;
       s << "map position too uncertain (sigma " << std::sqrt(ap.prior->covariance_m2.trace())
         << " m > " << prior_.max_ap_sigma_m << " m)";
@@ -494,8 +508,8 @@ void Builder::CollectLandmarks() {
                  std::to_string(o_.min_readings) + ")";
       } else if (SmallerSpread(where) < o_.min_spread_m) {
         std::ostringstream s;
-        s << "read from positions too close to a line (spread " << SmallerSpread(where)
-          << " m < " << o_.min_spread_m << " m)";
+        s << "read from positions too close to a line (spread " << SmallerSpread(where) << " m < "
+          << o_.min_spread_m << " m)";
         reason = s.str();
       }
       if (!reason.empty()) {
@@ -531,7 +545,8 @@ void Builder::InitialiseLandmarks() {
     ap.pl = {pl0.a_dbm, pl0.gamma};
     if (ap.prior != nullptr) {
       ap.xy = {ap.prior->xy_m.x(), ap.prior->xy_m.y()};
-      if (kind_ == MeasurementKind::kRssi) ap.pl = {ap.prior->path_loss.a_dbm, ap.prior->path_loss.gamma};
+      if (kind_ == MeasurementKind::kRssi)
+        ap.pl = {ap.prior->path_loss.a_dbm, ap.prior->path_loss.gamma};
       continue;
     }
     // Multi-start trilateration from the initial poses; the strongest
@@ -594,9 +609,15 @@ ceres::LossFunction* Builder::Loss(double f) const {
   // whitened by sigma: rho_a(s / f^2) = rho_{a f}(s) / f^2.
   ceres::LossFunction* base = nullptr;
   switch (o_.loss) {
-    case MapBuilderOptions::Loss::kNone: base = nullptr; break;
-    case MapBuilderOptions::Loss::kHuber: base = new ceres::HuberLoss(o_.loss_scale * f); break;
-    case MapBuilderOptions::Loss::kCauchy: base = new ceres::CauchyLoss(o_.loss_scale * f); break;
+    case MapBuilderOptions::Loss::kNone:
+      base = nullptr;
+      break;
+    case MapBuilderOptions::Loss::kHuber:
+      base = new ceres::HuberLoss(o_.loss_scale * f);
+      break;
+    case MapBuilderOptions::Loss::kCauchy:
+      base = new ceres::CauchyLoss(o_.loss_scale * f);
+      break;
   }
   if (f == 1.0) return base;
   if (base == nullptr) return new ceres::ScaledLoss(nullptr, 1.0 / (f * f), ceres::TAKE_OWNERSHIP);
@@ -684,12 +705,11 @@ void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
           P->SetParameterBlockConstant(&drift_[ti][0]);  // the bias is the session's
         } else {
           // Between the two displacements' midpoints.
-          const double walked = std::max(
-              0.1, 0.5 * ((t.dr_xy_m[k] - t.dr_xy_m[k - 1]).norm() + delta.norm()));
-          P->AddResidualBlock(
-              RandomWalkFactor<1>::Create(Eigen::Matrix<double, 1, 1>(
-                  o_.heading_drift_sigma_rad_per_sqrt_m * std::sqrt(walked))),
-              nullptr, &drift_[ti][k - 1], &drift_[ti][k]);
+          const double walked =
+              std::max(0.1, 0.5 * ((t.dr_xy_m[k] - t.dr_xy_m[k - 1]).norm() + delta.norm()));
+          P->AddResidualBlock(RandomWalkFactor<1>::Create(Eigen::Matrix<double, 1, 1>(
+                                  o_.heading_drift_sigma_rad_per_sqrt_m * std::sqrt(walked))),
+                              nullptr, &drift_[ti][k - 1], &drift_[ti][k]);
           if (count) ++sm.anchor_residuals;
         }
       } else if (bias || scale) {
@@ -724,9 +744,9 @@ void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
       }
     }
     for (const TrackFix& fx : t.fixes) {
-      P->AddResidualBlock(
-          PositionPriorFactor::Create(fx.xy_m, fx.sigma_m * fx.sigma_m * Eigen::Matrix2d::Identity()),
-          fix_loss_, x[fx.node].data());
+      P->AddResidualBlock(PositionPriorFactor::Create(
+                              fx.xy_m, fx.sigma_m * fx.sigma_m * Eigen::Matrix2d::Identity()),
+                          fix_loss_, x[fx.node].data());
       if (count) ++sm.fix_residuals;
     }
     if (anchors_[ti].empty() && t.known_start_xy_m) {
@@ -776,7 +796,8 @@ void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
       P->SetParameterBlockConstant(ap.pl.data());
       continue;
     }
-    const double a_mean = ap.prior != nullptr ? ap.prior->path_loss.a_dbm : o_.initial_path_loss.a_dbm;
+    const double a_mean =
+        ap.prior != nullptr ? ap.prior->path_loss.a_dbm : o_.initial_path_loss.a_dbm;
     P->AddResidualBlock(PathLossPriorFactor::Create(a_mean, o_.path_loss_a_sigma_db, o_.gamma_min,
                                                     o_.gamma_max, kGammaPenaltySigma),
                         nullptr, ap.pl.data());
@@ -787,10 +808,10 @@ void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
     if (hold_path_loss) {
       P->SetParameterBlockConstant(shared_pl_.data());
     } else {
-      P->AddResidualBlock(PathLossPriorFactor::Create(shared_a_prior_,
-                                                      o_.path_loss_a_sigma_db, o_.gamma_min,
-                                                      o_.gamma_max, kGammaPenaltySigma),
-                          nullptr, shared_pl_.data());
+      P->AddResidualBlock(
+          PathLossPriorFactor::Create(shared_a_prior_, o_.path_loss_a_sigma_db, o_.gamma_min,
+                                      o_.gamma_max, kGammaPenaltySigma),
+          nullptr, shared_pl_.data());
     }
   }
   for (const std::string& dev : free_devices_) {
@@ -798,10 +819,10 @@ void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
     const double mean = prior_.map != nullptr && prior_.map->device_offsets_db.count(dev)
                             ? prior_.map->device_offsets_db.at(dev)
                             : 0.0;
-    P->AddResidualBlock(GaussianPriorFactor<1>::Create(Eigen::Matrix<double, 1, 1>(mean),
-                                                       Eigen::Matrix<double, 1, 1>(
-                                                           o_.device_offset_sigma_db)),
-                        nullptr, &offsets_[dev]);
+    P->AddResidualBlock(
+        GaussianPriorFactor<1>::Create(Eigen::Matrix<double, 1, 1>(mean),
+                                       Eigen::Matrix<double, 1, 1>(o_.device_offset_sigma_db)),
+        nullptr, &offsets_[dev]);
   }
   if (kind_ == MeasurementKind::kRange && o_.estimate_range_calibration &&
       P->HasParameterBlock(range_cal_.data())) {
@@ -861,7 +882,8 @@ double Builder::MultiStartRefinement(const ceres::Solver::Options& so,
   // The state before the first solve, the walk placed on a global start.
   auto place_on = [&](const Track::Start& st) {
     SetState(start_state);
-    for (std::size_t k = 0; k < init.size(); ++k) nodes_[0][k] = {st.node_xy_m[k].x(), st.node_xy_m[k].y()};
+    for (std::size_t k = 0; k < init.size(); ++k)
+      nodes_[0][k] = {st.node_xy_m[k].x(), st.node_xy_m[k].y()};
     session_[0] = {st.heading_bias_radians, scale_free_[0] ? st.step_scale : 1.0};
     std::fill(drift_[0].begin(), drift_[0].end(), 0.0);
   };
@@ -869,8 +891,9 @@ double Builder::MultiStartRefinement(const ceres::Solver::Options& so,
   // (the cost does not arbitrate between basins; see refine_start_from).
   if (!o_.refine_start_from.empty()) {
     const std::string& from = o_.refine_start_from;
-    const bool as_is = from.size() > kStartAsIs.size() &&
-                       from.compare(from.size() - kStartAsIs.size(), kStartAsIs.size(), kStartAsIs) == 0;
+    const bool as_is =
+        from.size() > kStartAsIs.size() &&
+        from.compare(from.size() - kStartAsIs.size(), kStartAsIs.size(), kStartAsIs) == 0;
     const std::string name = as_is ? from.substr(0, from.size() - kStartAsIs.size()) : from;
     for (const Track::Start& st : t.starts) {
       if (st.how != name || st.node_xy_m.size() != init.size()) continue;
@@ -909,7 +932,8 @@ double Builder::MultiStartRefinement(const ceres::Solver::Options& so,
   }
   std::vector<double> biases = {0.0};
   biases.insert(biases.end(), o_.refine_start_biases_deg.begin(), o_.refine_start_biases_deg.end());
-  const std::vector<double> scales = scale_free_[0] ? o_.refine_start_scales : std::vector<double>{1.0};
+  const std::vector<double> scales =
+      scale_free_[0] ? o_.refine_start_scales : std::vector<double>{1.0};
   for (double bias_deg : biases) {
     for (double scale : scales) {
       if (bias_deg == 0.0 && scale == 1.0) continue;  // the first solve
@@ -1023,7 +1047,7 @@ void Builder::CheckPriors() {
     for (const ApState& ap : aps_) {
       if (!problem_->HasParameterBlock(ap.xy.data())) continue;
       const Vec2& pl = o_.per_ap_path_loss ? ap.pl : shared_pl_;
-      const double a_mean = !o_.per_ap_path_loss ? shared_a_prior_
+      const double a_mean = !o_.per_ap_path_loss  ? shared_a_prior_
                             : ap.prior != nullptr ? ap.prior->path_loss.a_dbm
                                                   : o_.initial_path_loss.a_dbm;
       const double za = std::abs(pl[0] - a_mean) / o_.path_loss_a_sigma_db;
@@ -1037,8 +1061,8 @@ void Builder::CheckPriors() {
       if (o_.per_ap_path_loss && std::max(za, zg) > o_.max_prior_sigmas) {
         std::ostringstream s;
         s << "path loss does not fit: A " << pl[0] << " dBm (" << za << " sigma from its prior "
-          << a_mean << "), gamma " << pl[1] << " (bounds [" << o_.gamma_min << ", "
-          << o_.gamma_max << "])";
+          << a_mean << "), gamma " << pl[1] << " (bounds [" << o_.gamma_min << ", " << o_.gamma_max
+          << "])";
         Outlier o{Outlier::kAp, ap.id, std::max(za, zg), s.str()};
         o.readings = ap.obs.size();
         outliers_.push_back(o);
@@ -1063,7 +1087,8 @@ void Builder::CheckPriors() {
                             : 0.0;
     const double z = std::abs(offsets_[dev] - mean) / o_.device_offset_sigma_db;
     if (z <= o_.max_prior_sigmas) continue;
-    const std::string text = describe("device '" + dev + "': RSSI offset (dB)", offsets_[dev], z, mean);
+    const std::string text =
+        describe("device '" + dev + "': RSSI offset (dB)", offsets_[dev], z, mean);
     w.push_back(text);
     outliers_.push_back({Outlier::kDevice, dev, z, text});
   }
@@ -1089,10 +1114,12 @@ void Builder::CheckPriors() {
       if (v.empty()) continue;
       std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
       session_fit_[ti] = {v.size(), v[v.size() / 2]};
-      if (v.size() >= o_.min_session_fit_readings && v[v.size() / 2] > o_.max_median_residual_sigmas) {
+      if (v.size() >= o_.min_session_fit_readings &&
+          v[v.size() / 2] > o_.max_median_residual_sigmas) {
         std::ostringstream s;
         s << "session '" << tracks_[ti].id << "': its radio readings do not fit: median |residual| "
-          << v[v.size() / 2] << " sigma over " << v.size() << " readings (a model that holds gives 0.67)";
+          << v[v.size() / 2] << " sigma over " << v.size()
+          << " readings (a model that holds gives 0.67)";
         w.push_back(s.str());
         outliers_.push_back({Outlier::kSessionFit, tracks_[ti].id, v[v.size() / 2], s.str()});
       }
@@ -1109,7 +1136,8 @@ void Builder::CheckPriors() {
   if (!w.empty() && res_.summary.message.empty()) {
     res_.summary.message = std::to_string(w.size()) +
                            " estimate(s) far outside their priors (the assumed RSSI level, "
-                           "path loss or odometry does not fit the data): " + w.front();
+                           "path loss or odometry does not fit the data): " +
+                           w.front();
   }
 }
 
@@ -1156,9 +1184,9 @@ class ContiguousCopy {
     for (ceres::ResidualBlockId id : residuals) {
       problem.GetParameterBlocksForResidualBlock(id, &in);
       for (double*& b : in) b = to_copy_.at(b);
-      copy_->AddResidualBlock(const_cast<ceres::CostFunction*>(problem.GetCostFunctionForResidualBlock(id)),
-                              const_cast<ceres::LossFunction*>(problem.GetLossFunctionForResidualBlock(id)),
-                              in);
+      copy_->AddResidualBlock(
+          const_cast<ceres::CostFunction*>(problem.GetCostFunctionForResidualBlock(id)),
+          const_cast<ceres::LossFunction*>(problem.GetLossFunctionForResidualBlock(id)), in);
     }
     for (double* b : blocks) {
       double* mine = to_copy_.at(b);
@@ -1167,7 +1195,8 @@ class ContiguousCopy {
       }
       if (problem.IsParameterBlockConstant(b)) copy_->SetParameterBlockConstant(mine);
       for (int k = 0; k < problem.ParameterBlockSize(b); ++k) {
-        const double lo = problem.GetParameterLowerBound(b, k), hi = problem.GetParameterUpperBound(b, k);
+        const double lo = problem.GetParameterLowerBound(b, k),
+                     hi = problem.GetParameterUpperBound(b, k);
         if (lo > -std::numeric_limits<double>::max()) copy_->SetParameterLowerBound(mine, k, lo);
         if (hi < std::numeric_limits<double>::max()) copy_->SetParameterUpperBound(mine, k, hi);
       }
@@ -1197,10 +1226,9 @@ void Builder::ComputeCovariance() {
   // of the map) instead of a rank-deficient problem for all.
   for (int i : free) {
     ApState& ap = aps_[i];
-    problem_->AddResidualBlock(
-        PositionPriorFactor::Create(Eigen::Vector2d(ap.xy[0], ap.xy[1]),
-                                    1e6 * Eigen::Matrix2d::Identity()),
-        nullptr, ap.xy.data());
+    problem_->AddResidualBlock(PositionPriorFactor::Create(Eigen::Vector2d(ap.xy[0], ap.xy[1]),
+                                                           1e6 * Eigen::Matrix2d::Identity()),
+                               nullptr, ap.xy.data());
   }
   const bool joint = free.size() <= o_.max_joint_covariance_aps;
   std::vector<std::pair<const double*, const double*>> blocks;
@@ -1227,7 +1255,8 @@ void Builder::ComputeCovariance() {
     for (std::size_t a = 0; a < free.size(); ++a) {
       for (std::size_t b = a; b < (joint ? free.size() : a + 1); ++b) {
         Eigen::Matrix<double, 2, 2, Eigen::RowMajor> C;
-        cov.GetCovarianceBlock(copy(aps_[free[a]].xy.data()), copy(aps_[free[b]].xy.data()), C.data());
+        cov.GetCovarianceBlock(copy(aps_[free[a]].xy.data()), copy(aps_[free[b]].xy.data()),
+                               C.data());
         joint_cov_.block<2, 2>(2 * a, 2 * b) = C;
         joint_cov_.block<2, 2>(2 * b, 2 * a) = C.transpose();
       }
@@ -1345,8 +1374,8 @@ std::size_t Builder::ReleaseMovedLandmarks() {
             node, xy.data(), pl.data());
         local.SetParameterBlockConstant(pl.data());
       } else {
-        local.AddResidualBlock(CalibratedRangeFactor::Create(r.value, o_.range_sigma_m), loss,
-                               node, xy.data(), cal.data());
+        local.AddResidualBlock(CalibratedRangeFactor::Create(r.value, o_.range_sigma_m), loss, node,
+                               xy.data(), cal.data());
         local.SetParameterBlockConstant(cal.data());
       }
       local.SetParameterBlockConstant(node);
@@ -1401,25 +1430,31 @@ void CheckTrack(const Track& t) {
     throw std::invalid_argument("track '" + t.id + "': " + what);
   };
   const std::size_t n = t.num_nodes();
-  if (t.dr_xy_m.size() != n) bad("dr_xy_m has " + std::to_string(t.dr_xy_m.size()) +
-                                 " entries for " + std::to_string(n) + " nodes");
-  if (n > 0 && t.delta_covariance_m2.size() != n - 1) bad("delta_covariance_m2 needs nodes - 1 entries");
+  if (t.dr_xy_m.size() != n)
+    bad("dr_xy_m has " + std::to_string(t.dr_xy_m.size()) + " entries for " + std::to_string(n) +
+        " nodes");
+  if (n > 0 && t.delta_covariance_m2.size() != n - 1)
+    bad("delta_covariance_m2 needs nodes - 1 entries");
   for (std::size_t k = 1; k < n; ++k) {
-    if (t.node_t_ns[k] <= t.node_t_ns[k - 1]) bad("node times not increasing at node " + std::to_string(k));
+    if (t.node_t_ns[k] <= t.node_t_ns[k - 1])
+      bad("node times not increasing at node " + std::to_string(k));
   }
   for (std::size_t k = 0; k < n; ++k) {
     if (!t.dr_xy_m[k].allFinite()) bad("dead reckoning not finite at node " + std::to_string(k));
   }
   for (const TrackReading& r : t.readings) {
-    if (r.node < 0 || static_cast<std::size_t>(r.node) >= n) bad("a reading names node " + std::to_string(r.node));
+    if (r.node < 0 || static_cast<std::size_t>(r.node) >= n)
+      bad("a reading names node " + std::to_string(r.node));
     if (!std::isfinite(r.value)) bad("reading of '" + r.landmark + "' is not finite");
   }
   for (const TrackFix& f : t.fixes) {
-    if (f.node < 0 || static_cast<std::size_t>(f.node) >= n) bad("a fix names node " + std::to_string(f.node));
+    if (f.node < 0 || static_cast<std::size_t>(f.node) >= n)
+      bad("a fix names node " + std::to_string(f.node));
     if (!f.xy_m.allFinite() || !(f.sigma_m > 0)) bad("a fix is not finite or its sigma not > 0");
   }
   for (const TrackMark& m : t.marks) {
-    if (m.node < 0 || static_cast<std::size_t>(m.node) >= n) bad("a mark names node " + std::to_string(m.node));
+    if (m.node < 0 || static_cast<std::size_t>(m.node) >= n)
+      bad("a mark names node " + std::to_string(m.node));
     if (!m.xy_m.allFinite()) bad("a mark is not finite");
   }
 }
@@ -1432,7 +1467,8 @@ MapBuildResult Builder::Run() {
   kind_ = tracks_.front().kind;
   for (const Track& t : tracks_) {
     CheckTrack(t);
-    if (t.kind != kind_) throw std::invalid_argument("BuildMap: tracks mix RSSI and range readings");
+    if (t.kind != kind_)
+      throw std::invalid_argument("BuildMap: tracks mix RSSI and range readings");
   }
   SelectAnchorsAndGauge();
   for (std::size_t ti = 0; ti < tracks_.size(); ++ti) {
@@ -1451,9 +1487,9 @@ MapBuildResult Builder::Run() {
   for (std::size_t ti = 0; ti < tracks_.size(); ++ti) {
     const Track& t = tracks_[ti];
     const bool held = !anchors_[ti].empty() || t.known_start_xy_m.has_value();
-    const bool linked = std::any_of(t.readings.begin(), t.readings.end(), [&](const TrackReading& r) {
-      return ap_index_.count(r.landmark) > 0 && !HeldOut(t, r);
-    });
+    const bool linked = std::any_of(
+        t.readings.begin(), t.readings.end(),
+        [&](const TrackReading& r) { return ap_index_.count(r.landmark) > 0 && !HeldOut(t, r); });
     if (aside_.sessions.count(t.id) > 0) {
       placed_[ti] = false;  // set aside by an earlier round (excluded_sessions)
       continue;
@@ -1470,15 +1506,16 @@ MapBuildResult Builder::Run() {
   // the scale's own prior helps hold, while sessions sharing APs fix their
   // relative scales. Only an estimated range scale trades exactly with it:
   // then, without anchors or a map, the step scale stays 1.
-  bool scale_fixed = prior_.map != nullptr ||
-                     !(kind_ == MeasurementKind::kRange && o_.estimate_range_calibration);
+  bool scale_fixed =
+      prior_.map != nullptr || !(kind_ == MeasurementKind::kRange && o_.estimate_range_calibration);
   for (const auto& a : anchors_) scale_fixed = scale_fixed || a.size() >= 2;
   scale_free_.assign(tracks_.size(),
                      o_.estimate_step_scale && (scale_fixed || o_.force_step_scale));
   InitialiseLandmarks();
   SetUpDevices();
   res_.map.frame = "map";
-  res_.summary.sessions = static_cast<std::size_t>(std::count(placed_.begin(), placed_.end(), true));
+  res_.summary.sessions =
+      static_cast<std::size_t>(std::count(placed_.begin(), placed_.end(), true));
   losses_.emplace_back(new ceres::CauchyLoss(o_.fix_loss_scale));
   fix_loss_ = losses_.back().get();
   losses_.emplace_back(new ceres::CauchyLoss(prior_.loss_scale));
@@ -1521,9 +1558,8 @@ MapBuildResult Builder::Run() {
       o_.walkable != nullptr ? State() : std::vector<std::vector<double>>{};
   ceres::Solve(fine_options, problem_.get(), &res_.summary.fine);
   res_.summary.final_cost = res_.summary.fine.final_cost;
-  res_.summary.solve_seconds =
-      std::max(0.0, res_.summary.coarse.total_time_in_seconds) +
-      res_.summary.fine.total_time_in_seconds;
+  res_.summary.solve_seconds = std::max(0.0, res_.summary.coarse.total_time_in_seconds) +
+                               res_.summary.fine.total_time_in_seconds;
   res_.summary.solve_seconds += MultiStartRefinement(so, start_state);
   if (!res_.summary.fine.IsSolutionUsable()) {
     res_.summary.message = "Ceres: " + res_.summary.fine.message;
@@ -1586,7 +1622,8 @@ MapBuildResult Builder::Run() {
   if (prior_.map != nullptr && res_.summary.map_readings == 0 && res_.summary.message.empty()) {
     const std::string what =
         "no reading of the map's landmarks was used (" + std::to_string(prior_.map->aps.size()) +
-        " in the map, " + std::to_string(res_.dropped.size()) + " landmark(s) left out; an empty "
+        " in the map, " + std::to_string(res_.dropped.size()) +
+        " landmark(s) left out; an empty "
         "map, a session without scans or away from the map, or every landmark too uncertain)";
     // A floor plan or fingerprint fixes still tie the walk down: then it is
     // only a warning.
@@ -1633,7 +1670,8 @@ MapBuildResult SolveSettingAside(const std::vector<Track>& tracks, const MapBuil
         if (final_aside != nullptr) *final_aside = previous_aside;
         p.summary.message += std::string(p.summary.message.empty() ? "" : " ") +
                              "(setting aside what did not fit would leave a problem that cannot "
-                             "be solved: " + e.what() + ")";
+                             "be solved: " +
+                             e.what() + ")";
         p.summary.rounds = static_cast<std::size_t>(round);
         return p;
       }
@@ -1664,8 +1702,12 @@ MapBuildResult SolveSettingAside(const std::vector<Track>& tracks, const MapBuil
         case Outlier::kSessionFit:
           if (worst_session == nullptr || o.score > worst_session->score) worst_session = &o;
           break;
-        case Outlier::kSessionImplausible: implausible.push_back(&o); break;
-        case Outlier::kAp: aps_out.push_back(&o); break;
+        case Outlier::kSessionImplausible:
+          implausible.push_back(&o);
+          break;
+        case Outlier::kAp:
+          aps_out.push_back(&o);
+          break;
         case Outlier::kDevice:
           if (worst_device == nullptr || o.score > worst_device->score) worst_device = &o;
           break;
@@ -1702,13 +1744,15 @@ MapBuildResult SolveSettingAside(const std::vector<Track>& tracks, const MapBuil
       too_little = "setting aside " + std::to_string(excluded_aps.size() + aps_out.size()) +
                    " of " + std::to_string(aps_in_first_solve) + " AP(s) would leave too few";
     }
-    const bool stop = !options.set_aside_outliers || !act || round >= options.max_set_aside_rounds ||
-                      !r.summary.fine.IsSolutionUsable() || !too_little.empty();
+    const bool stop = !options.set_aside_outliers || !act ||
+                      round >= options.max_set_aside_rounds || !r.summary.fine.IsSolutionUsable() ||
+                      !too_little.empty();
     if (stop) {
       if (!too_little.empty() && !r.summary.message.empty()) {
         r.summary.message += " (" + too_little + ": nothing more is set aside)";
       } else if (act && round >= options.max_set_aside_rounds && !r.summary.message.empty()) {
-        r.summary.message += " (still, after " + std::to_string(round) + " round(s) of setting aside)";
+        r.summary.message +=
+            " (still, after " + std::to_string(round) + " round(s) of setting aside)";
       }
       // What was set aside or loosened is said where a reader looks.
       for (const LoosenedPrior& lp : loosened) {
@@ -1719,9 +1763,10 @@ MapBuildResult SolveSettingAside(const std::vector<Track>& tracks, const MapBuil
         r.summary.warnings.push_back(w.str());
       }
       if (!excluded_sessions.empty()) {
-        r.summary.warnings.push_back(std::to_string(excluded_sessions.size()) +
-                                     " session(s) set aside, not fitting (excluded_sessions); first: " +
-                                     excluded_sessions.front().reason);
+        r.summary.warnings.push_back(
+            std::to_string(excluded_sessions.size()) +
+            " session(s) set aside, not fitting (excluded_sessions); first: " +
+            excluded_sessions.front().reason);
       }
       if (!excluded_aps.empty()) {
         r.summary.warnings.push_back(std::to_string(excluded_aps.size()) +
@@ -1742,7 +1787,8 @@ MapBuildResult SolveSettingAside(const std::vector<Track>& tracks, const MapBuil
     previous.loosened = loosened;
     for (std::size_t k : loosen_now) {
       const Outlier& o = out[k];
-      aside.loosen.emplace(o.id, Vec2{1.0, 1.0}).first->second[o.prior] = options.loosen_prior_factor;
+      aside.loosen.emplace(o.id, Vec2{1.0, 1.0}).first->second[o.prior] =
+          options.loosen_prior_factor;
       LoosenedPrior lp;
       lp.session = o.id;
       lp.what = kSessionPriorName[o.prior];
@@ -1791,7 +1837,8 @@ MapBuildResult BuildMapChoosingDrift(const std::vector<Track>& tracks,
     o.compute_covariance = false;
     o.record_convergence = false;
     for (int fold = 0; fold < options.holdout_folds && usable[c]; ++fold) {
-      const Holdout h{static_cast<TimeNs>(options.holdout_block_s * 1e9), options.holdout_folds, fold};
+      const Holdout h{static_cast<TimeNs>(options.holdout_block_s * 1e9), options.holdout_folds,
+                      fold};
       try {
         Builder b(tracks, o, prior, aside, &h);
         const MapBuildResult fit = b.Run();
@@ -1851,7 +1898,8 @@ MapBuildResult BuildMapChoosingDrift(const std::vector<Track>& tracks,
       on = false;
       r.summary.warnings.push_back(
           "heading drift: on predicted the held-out readings better, but its solve with every "
-          "reading was not usable (" + r_on.summary.message + "); off kept");
+          "reading was not usable (" +
+          r_on.summary.message + "); off kept");
     }
   }
   if (!scored) {
@@ -1896,15 +1944,16 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
       if (options.walkable != nullptr) {
         choices.push_back({"refine_start", choices.front().chosen, "", {}});
       }
-      if (options.estimate_heading_bias && !RefineWeightOptions().heading_drift_candidates_deg.empty()) {
+      if (options.estimate_heading_bias &&
+          !RefineWeightOptions().heading_drift_candidates_deg.empty()) {
         choices.push_back({"refine_heading_drift", choices.front().chosen, "", {}});
       }
     }
     // Too few marked sessions is not a fault (a note in models); a choice
     // that failed on enough of them is.
-    const bool failed = chosen.rssi_sigma_db <= 0 &&
-                        choices.front().chosen.find("session(s) with two marks or more") ==
-                            std::string::npos;
+    const bool failed =
+        chosen.rssi_sigma_db <= 0 &&
+        choices.front().chosen.find("session(s) with two marks or more") == std::string::npos;
     if (failed) {
       r.summary.warnings.push_back("refine settings: no choice could be made (" +
                                    choices.front().chosen + ")");

@@ -95,7 +95,8 @@ void TestMove(const std::vector<PlacedReading>& readings, const LandmarkMap& cur
     residuals(m->from_m, &from);
     residuals(m->to_m, &to);
   }
-  std::map<std::pair<std::size_t, long long>, double> gain;  // per block: SS(previous) - SS(tonight)
+  std::map<std::pair<std::size_t, long long>, double>
+      gain;  // per block: SS(previous) - SS(tonight)
   for (std::size_t i = 0; i < readings.size(); ++i) gain[readings[i].block] += from[i] - to[i];
   e.test_blocks = gain.size();
   // Wilcoxon's signed-rank test on the per-block gains (normal
@@ -128,15 +129,21 @@ void TestMove(const std::vector<PlacedReading>& readings, const LandmarkMap& cur
   char buf[200];
   if (static_cast<int>(gain.size()) < o.confirm_min_blocks) {
     e.verdict = "unconfirmed";
-    std::snprintf(buf, sizeof buf, "tonight's readings alone cannot tell: %zu readings in %zu blocks of %.0f s (%d needed)",
-                  readings.size(), gain.size(), o.confirm_block_s, o.confirm_min_blocks);
+    std::snprintf(
+        buf, sizeof buf,
+        "tonight's readings alone cannot tell: %zu readings in %zu blocks of %.0f s (%d needed)",
+        readings.size(), gain.size(), o.confirm_block_s, o.confirm_min_blocks);
   } else if (e.test_z >= o.confirm_z) {
     e.verdict = "confirmed";
-    std::snprintf(buf, sizeof buf, "tonight's readings alone place it at tonight's position: %.1f %s better per block than at the previous one, z %.1f over %zu blocks",
+    std::snprintf(buf, sizeof buf,
+                  "tonight's readings alone place it at tonight's position: %.1f %s better per "
+                  "block than at the previous one, z %.1f over %zu blocks",
                   e.test_gain_db2, range ? "m^2" : "dB^2", e.test_z, gain.size());
   } else {
     e.verdict = "unconfirmed";
-    std::snprintf(buf, sizeof buf, "tonight's readings alone do not tell tonight's position from the previous one: z %.1f (%.1f needed) over %zu blocks",
+    std::snprintf(buf, sizeof buf,
+                  "tonight's readings alone do not tell tonight's position from the previous one: "
+                  "z %.1f (%.1f needed) over %zu blocks",
                   e.test_z, o.confirm_z, gain.size());
   }
   e.reason = buf;
@@ -150,7 +157,8 @@ void JudgeRemoved(const MapChangeOptions& o, ChangedMapAp* ap) {
     std::snprintf(buf, sizeof buf, "heard %zu times tonight but not mapped", e.readings_heard);
   } else if (e.walked_near_m < o.gone_walked_near_m) {
     e.verdict = "unconfirmed";
-    std::snprintf(buf, sizeof buf, "not heard, but only %.1f m walked within %.0f m (%.0f m needed)",
+    std::snprintf(buf, sizeof buf,
+                  "not heard, but only %.1f m walked within %.0f m (%.0f m needed)",
                   e.walked_near_m, o.near_radius_m, o.gone_walked_near_m);
   } else {
     e.verdict = "confirmed";
@@ -170,10 +178,12 @@ void AddChangeEvidence(const std::vector<Track>& tonight, const std::vector<Refi
                                 {"confirm_block_s", o.confirm_block_s},
                                 {"confirm_z", o.confirm_z}}) {
     if (!(std::isfinite(v) && v > 0)) {
-      throw std::invalid_argument(std::string("AddChangeEvidence: ") + name + " must be finite and > 0");
+      throw std::invalid_argument(std::string("AddChangeEvidence: ") + name +
+                                  " must be finite and > 0");
     }
   }
-  if (o.confirm_min_blocks < 1) throw std::invalid_argument("AddChangeEvidence: confirm_min_blocks must be >= 1");
+  if (o.confirm_min_blocks < 1)
+    throw std::invalid_argument("AddChangeEvidence: confirm_min_blocks must be >= 1");
   std::map<std::string, std::size_t> heard;
   if (heard_raw != nullptr) {
     heard = *heard_raw;
@@ -188,7 +198,8 @@ void AddChangeEvidence(const std::vector<Track>& tonight, const std::vector<Refi
     e.readings_heard = h == heard.end() ? 0 : h->second;
     const MapAp* now = current.Find(id);
     e.readings_used = now == nullptr ? 0 : now->readings;
-    for (const RefinedTrack& t : refined) e.walked_near_m += LengthWithin(t.node_xy_m, at, o.near_radius_m);
+    for (const RefinedTrack& t : refined)
+      e.walked_near_m += LengthWithin(t.node_xy_m, at, o.near_radius_m);
     return e;
   };
   for (ChangedMapAp& a : c->added) a.evidence = evidence(a.id, a.xy_m);
@@ -216,7 +227,8 @@ void AddChangeEvidence(const std::vector<Track>& tonight, const std::vector<Refi
     }
     for (const TrackReading& x : t.readings) {
       const auto p = placed.find(x.landmark);
-      if (p == placed.end() || x.node < 0 || static_cast<std::size_t>(x.node) >= r.node_xy_m.size() ||
+      if (p == placed.end() || x.node < 0 ||
+          static_cast<std::size_t>(x.node) >= r.node_xy_m.size() ||
           static_cast<std::size_t>(x.node) >= t.node_t_ns.size() || !std::isfinite(x.value)) {
         continue;
       }
@@ -225,8 +237,8 @@ void AddChangeEvidence(const std::vector<Track>& tonight, const std::vector<Refi
       const Eigen::Vector2d at = r.node_xy_m[node] + x.lever_m;
       const double since = static_cast<double>(t.node_t_ns[node] - t.node_t_ns.front());
       if (!at.allFinite() || !(since >= 0)) continue;
-      p->second.push_back({at, x.value - offset,
-                           {session, static_cast<long long>(std::floor(since / block_ns))}});
+      p->second.push_back(
+          {at, x.value - offset, {session, static_cast<long long>(std::floor(since / block_ns))}});
     }
   }
   for (MovedAp& m : c->moved) {
@@ -238,8 +250,8 @@ void AddChangeEvidence(const std::vector<Track>& tonight, const std::vector<Refi
   c->has_evidence = true;
 }
 
-void WriteMapChanges(const std::string& path, const MapChanges& c,
-                     const std::string& previous_path, const MapChangeOptions& o) {
+void WriteMapChanges(const std::string& path, const MapChanges& c, const std::string& previous_path,
+                     const MapChangeOptions& o) {
   using nlohmann::json;
   // As map.json's cov_m2: [xx, xy, yy].
   auto cov_json = [](const Eigen::Matrix2d& s) { return json{s(0, 0), s(0, 1), s(1, 1)}; };
@@ -254,7 +266,10 @@ void WriteMapChanges(const std::string& path, const MapChanges& c,
     }
   };
   auto ap_json = [&](const ChangedMapAp& ap) {
-    json j{{"id", ap.id}, {"x_m", ap.xy_m.x()}, {"y_m", ap.xy_m.y()}, {"cov_m2", cov_json(ap.covariance_m2)}};
+    json j{{"id", ap.id},
+           {"x_m", ap.xy_m.x()},
+           {"y_m", ap.xy_m.y()},
+           {"cov_m2", cov_json(ap.covariance_m2)}};
     add_evidence(ap.evidence, &j);
     return j;
   };

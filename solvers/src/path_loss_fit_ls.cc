@@ -35,10 +35,9 @@ struct GammaRangePrior {
 void Solve(const std::vector<const RangeSample*>& samples, const LsFitOptions& o, double* params) {
   ceres::Problem problem;
   for (const RangeSample* s : samples) {
-    problem.AddResidualBlock(
-        new ceres::AutoDiffCostFunction<RangeRssiResidual, 1, 2>(
-            new RangeRssiResidual(s->distance_m, s->rssi_dbm)),
-        o.huber_db > 0 ? new ceres::HuberLoss(o.huber_db) : nullptr, params);
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<RangeRssiResidual, 1, 2>(
+                                 new RangeRssiResidual(s->distance_m, s->rssi_dbm)),
+                             o.huber_db > 0 ? new ceres::HuberLoss(o.huber_db) : nullptr, params);
   }
   problem.AddResidualBlock(new ceres::AutoDiffCostFunction<GammaRangePrior, 1, 2>(
                                new GammaRangePrior(o.gamma_min, o.gamma_max)),

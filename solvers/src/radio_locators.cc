@@ -10,7 +10,7 @@
 namespace iloc {
 
 std::vector<std::string> LocatorMethods() {
-  return {"fingerprint", "knn", "wknn", "ap-knn", "lateration", "lateration-avg",
+  return {"fingerprint",      "knn", "wknn", "ap-knn", "lateration", "lateration-avg",
           "lateration-robust"};
 }
 
@@ -41,7 +41,8 @@ std::unique_ptr<Locator> MakeLocator(const LocatorSpec& spec, const RadioDataset
   }
   if (m == "ap-knn") return std::make_unique<ApKnnLocator>(train.ap_xy, spec.k > 0 ? spec.k : 3);
   const std::vector<RangeSample> samples = RangeSamples(train);
-  if (samples.empty()) throw std::invalid_argument(m + ": no training readings of APs with positions");
+  if (samples.empty())
+    throw std::invalid_argument(m + ": no training readings of APs with positions");
   LsFitOptions fit_options;
   fit_options.per_ap = true;
   const PathLossFit fit = FitPathLossLeastSquares(samples, train.NumAps(), fit_options);

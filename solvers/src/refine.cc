@@ -41,8 +41,9 @@ bool MapSettingsApply(const LandmarkMap& map, const RefineOptions& options) {
 }
 
 double RefineRssiSigmaDb(const LandmarkMap& map, const RefineOptions& options) {
-  return options.use_map_rssi_sigma && MapSettingsApply(map, options) ? map.refine_rssi_sigma_db
-                                                                      : options.solver.rssi_sigma_db;
+  return options.use_map_rssi_sigma && MapSettingsApply(map, options)
+             ? map.refine_rssi_sigma_db
+             : options.solver.rssi_sigma_db;
 }
 
 double RefineHeadingDrift(const LandmarkMap& map, const RefineOptions& options) {
@@ -77,8 +78,9 @@ MapBuildResult RefineTrack(Track track, const LandmarkMap& map, const RefineOpti
   std::string error;
   if (!options.IsValid(&error)) throw std::invalid_argument(error);
   if (map.kind != track.kind) {
-    throw std::invalid_argument("refine: the map's landmarks and the track's readings are of "
-                                "different kinds (RSSI and ranges)");
+    throw std::invalid_argument(
+        "refine: the map's landmarks and the track's readings are of "
+        "different kinds (RSSI and ranges)");
   }
   MapBuilderOptions o = options.solver;
   o.rssi_sigma_db = RefineRssiSigmaDb(map, options);
@@ -114,11 +116,11 @@ struct Candidate {
 
 // One held-out session refined with every candidate.
 struct Scored {
-  bool refined = false;       // by one candidate at least
-  std::size_t marks = 0;      // scored (after the anchor)
-  std::vector<double> err;    // mean mark error per candidate
-  std::vector<bool> ok;       // the candidate's refinement was usable
-  double dr_err = 0;          // the dead reckoning's mean mark error
+  bool refined = false;     // by one candidate at least
+  std::size_t marks = 0;    // scored (after the anchor)
+  std::vector<double> err;  // mean mark error per candidate
+  std::vector<bool> ok;     // the candidate's refinement was usable
+  double dr_err = 0;        // the dead reckoning's mean mark error
 };
 
 Scored ScoreSession(Track t, const LandmarkMap& map, const std::vector<Candidate>& cand, bool plan,
@@ -232,8 +234,8 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
   if (plan) choices->push_back({"refine_start", "", criterion.str(), {}});
   // The heading drift: only where the refinement estimates a heading bias
   // (the drift turns it).
-  std::vector<double> drifts = build.estimate_heading_bias ? options.heading_drift_candidates_deg
-                                                           : std::vector<double>{};
+  std::vector<double> drifts =
+      build.estimate_heading_bias ? options.heading_drift_candidates_deg : std::vector<double>{};
   std::sort(drifts.begin(), drifts.end());
   drifts.erase(std::remove_if(drifts.begin(), drifts.end(), [](double d) { return !(d > 0); }),
                drifts.end());
@@ -263,8 +265,9 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
             [&](std::size_t a, std::size_t b) { return tracks[a].id < tracks[b].id; });
   if (options.folds < 2 || nc == 0) return none("no candidates, or fewer than 2 folds");
   if (!build.compute_covariance) {
-    return none("AP covariances off: a refinement leaves out the map's APs whose sigma it "
-                "cannot know");
+    return none(
+        "AP covariances off: a refinement leaves out the map's APs whose sigma it "
+        "cannot know");
   }
   if (held.size() < options.min_sessions) {
     return none(std::to_string(held.size()) + " session(s) with two marks or more (" +
@@ -302,7 +305,8 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
                         const std::vector<Candidate>& cands) {
     std::vector<Scored> scored(order.size());
     const std::size_t workers = std::max<std::size_t>(
-        1, std::min<std::size_t>(static_cast<std::size_t>(std::max(1, build.threads)), order.size()));
+        1,
+        std::min<std::size_t>(static_cast<std::size_t>(std::max(1, build.threads)), order.size()));
     std::atomic<std::size_t> next{0};
     std::mutex error_mutex;
     std::exception_ptr error;  // the first a worker met, thrown after all joined
@@ -477,8 +481,8 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
     // maps and sessions; off is the chosen candidate's error above.
     std::vector<Candidate> with_drift;
     for (double deg : drifts) {
-      with_drift.push_back({cand[chosen].sigma_db, cand[chosen].start, Fmt6(deg),
-                            deg * kPi / 180.0});
+      with_drift.push_back(
+          {cand[chosen].sigma_db, cand[chosen].start, Fmt6(deg), deg * kPi / 180.0});
     }
     const std::size_t nd = with_drift.size() + 1;
     std::vector<std::vector<double>> drift_errs;
@@ -514,8 +518,8 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
       drift_evidence.push_back({with_drift[d - 1].key, drift_average[d]});
     }
     for (std::size_t d = 1; d < nd; ++d) {
-      drift_evidence.push_back({"failed " + with_drift[d - 1].key,
-                                static_cast<double>(drift_failed[d])});
+      drift_evidence.push_back(
+          {"failed " + with_drift[d - 1].key, static_cast<double>(drift_failed[d])});
     }
     drift_evidence.push_back({"z_off_vs_chosen", paired_z(drift_errs, drift_average, 0, best)});
     std::size_t drift_better = 0;

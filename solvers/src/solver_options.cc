@@ -15,16 +15,15 @@ ceres::Solver::Options DefaultSolverOptions() {
   return options;
 }
 
-bool CheckSolverOptions(const ceres::Solver::Options& options,
-                        std::string* error) {
+bool CheckSolverOptions(const ceres::Solver::Options& options, std::string* error) {
   const bool sparse = options.linear_solver_type == ceres::SPARSE_NORMAL_CHOLESKY ||
                       options.linear_solver_type == ceres::SPARSE_SCHUR;
   if (sparse && !ceres::IsSparseLinearAlgebraLibraryTypeAvailable(
                     options.sparse_linear_algebra_library_type)) {
-    *error = std::string("sparse linear algebra library ") +
-             ceres::SparseLinearAlgebraLibraryTypeToString(
-                 options.sparse_linear_algebra_library_type) +
-             " is not available in this Ceres build";
+    *error =
+        std::string("sparse linear algebra library ") +
+        ceres::SparseLinearAlgebraLibraryTypeToString(options.sparse_linear_algebra_library_type) +
+        " is not available in this Ceres build";
     return false;
   }
   return options.IsValid(error);

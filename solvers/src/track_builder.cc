@@ -13,7 +13,6 @@ namespace {
 // Two marks at one time this close are one place marked twice.
 constexpr double kMaxSameTimeMarksApartM = 1.0;
 
-
 using internal::PathAt;
 
 // Adds one step's noise, J diag(sL^2, sT^2) J^T with J = d(displacement) /
@@ -37,8 +36,10 @@ bool TrackFromSessionOptions::IsValid(std::string* error) const {
   if (!(max_reading_age_s >= 0) || !std::isfinite(max_reading_age_s)) {
     return fail("max_reading_age_s must be finite and >= 0");
   }
-  if (!(node_merge_s >= 0) || !std::isfinite(node_merge_s)) return fail("node_merge_s must be finite and >= 0");
-  if (!(node_every_s >= 0 && node_every_s <= 3600)) return fail("node_every_s must be in [0, 3600] s");
+  if (!(node_merge_s >= 0) || !std::isfinite(node_merge_s))
+    return fail("node_merge_s must be finite and >= 0");
+  if (!(node_every_s >= 0 && node_every_s <= 3600))
+    return fail("node_every_s must be in [0, 3600] s");
   if (!std::isfinite(min_rssi_dbm)) return fail("min_rssi_dbm must be finite");
   if (!positive(step_length_sigma_m)) return fail("step_length_sigma_m must be > 0");
   if (!positive(heading_sigma_radians)) return fail("heading_sigma_radians must be > 0");
@@ -52,8 +53,11 @@ bool TrackFromPlazaOptions::IsValid(std::string* error) const {
     return false;
   };
   auto nonneg = [](double v) { return std::isfinite(v) && v >= 0; };
-  if (!nonneg(distance_sigma_m) || !nonneg(distance_sigma_fraction) || !nonneg(heading_sigma_per_m)) {
-    return fail("distance_sigma_m, distance_sigma_fraction and heading_sigma_per_m must be finite and >= 0");
+  if (!nonneg(distance_sigma_m) || !nonneg(distance_sigma_fraction) ||
+      !nonneg(heading_sigma_per_m)) {
+    return fail(
+        "distance_sigma_m, distance_sigma_fraction and heading_sigma_per_m must be finite and >= "
+        "0");
   }
   if (!(std::isfinite(min_sigma_m) && min_sigma_m > 0)) return fail("min_sigma_m must be > 0");
   return true;
@@ -123,8 +127,8 @@ Track TrackFromSession(const Session& s, const TrackFromSessionOptions& o) {
     const MarkedLocation &a = s.marks[first], &b = s.marks[i];
     const double apart = std::hypot(a.x_m - b.x_m, a.y_m - b.y_m);
     if (apart > kMaxSameTimeMarksApartM) {
-      throw std::invalid_argument("session '" + s.id + "': marks " + std::to_string(first) + " and " +
-                                  std::to_string(i) + " are at one time (t_ns " +
+      throw std::invalid_argument("session '" + s.id + "': marks " + std::to_string(first) +
+                                  " and " + std::to_string(i) + " are at one time (t_ns " +
                                   std::to_string(a.t_ns) + ") but " + std::to_string(apart) +
                                   " m apart: one of them is wrong");
     }
@@ -169,7 +173,8 @@ Track TrackFromSession(const Session& s, const TrackFromSessionOptions& o) {
   auto node_of = [&](TimeNs t) {
     // The cluster t fell into: the last cluster starting at or before t.
     return static_cast<int>(std::upper_bound(cluster_start.begin(), cluster_start.end(), t) -
-                            cluster_start.begin()) - 1;
+                            cluster_start.begin()) -
+           1;
   };
   // Odometry covariance: the steps between consecutive nodes.
   std::size_t step = 0;
@@ -189,8 +194,8 @@ Track TrackFromSession(const Session& s, const TrackFromSessionOptions& o) {
     tr.readings.push_back({node, r.r->bssid, r.r->rssi_dbm, lever});
   }
   for (const MarkedLocation& m : s.marks) {
-    const int node = static_cast<int>(std::lower_bound(times.begin(), times.end(), m.t_ns) -
-                                      times.begin());
+    const int node =
+        static_cast<int>(std::lower_bound(times.begin(), times.end(), m.t_ns) - times.begin());
     tr.marks.push_back({node, Eigen::Vector2d(m.x_m, m.y_m)});
   }
   return tr;

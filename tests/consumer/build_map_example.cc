@@ -26,7 +26,7 @@ int main(int argc, char** argv) {
     const iloc::Session session = iloc::ReadSession(name);
     tracks.push_back(iloc::TrackFromSession(session));  // PDR, nodes, readings
   }
-  iloc::MapBuilderOptions options;            // documented defaults
+  iloc::MapBuilderOptions options;                     // documented defaults
   options.anchors = iloc::AnchorPolicy::Parse("all");  // every mark fixes the walk
   const iloc::MapBuildResult result = iloc::BuildMap(tracks, options);
   std::printf("%s\n", result.summary.BriefReport().c_str());

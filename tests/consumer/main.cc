@@ -26,14 +26,13 @@ int main(int argc, char** argv) {
   double xy[2] = {10.0, -10.0};
   ceres::Problem problem;
   problem.AddResidualBlock(
-      iloc::PositionPriorFactor::Create(
-          Eigen::Vector2d(back.marks[0].x_m, back.marks[0].y_m),
-          Eigen::Matrix2d::Identity()),
+      iloc::PositionPriorFactor::Create(Eigen::Vector2d(back.marks[0].x_m, back.marks[0].y_m),
+                                        Eigen::Matrix2d::Identity()),
       nullptr, xy);
   ceres::Solver::Summary summary;
   ceres::Solve(options, &problem, &summary);
-  const bool ok = summary.IsSolutionUsable() && std::abs(xy[0] - 1.0) < 1e-6 &&
-                  std::abs(xy[1] - 2.0) < 1e-6;
+  const bool ok =
+      summary.IsSolutionUsable() && std::abs(xy[0] - 1.0) < 1e-6 && std::abs(xy[1] - 2.0) < 1e-6;
   std::printf("iloc %s consumer: %s\n", iloc::Version().c_str(), ok ? "ok" : "FAILED");
   return ok ? 0 : 1;
 }

@@ -24,9 +24,7 @@ TEST(BearingToMapAngle, CardinalDirections) {
 
 TEST(BearingToMapAngle, InverseOfMapAngleToBearing) {
   for (double b = -7.0; b < 7.0; b += 0.37) {
-    EXPECT_NEAR(NormalizeAngle(MapAngleToBearing(BearingToMapAngle(b)) - b),
-                0.0, 1e-12)
-        << b;
+    EXPECT_NEAR(NormalizeAngle(MapAngleToBearing(BearingToMapAngle(b)) - b), 0.0, 1e-12) << b;
   }
 }
 

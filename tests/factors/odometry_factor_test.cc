@@ -102,7 +102,8 @@ TEST(PdrOdometryFactor, JacobiansAreTheSqrtInformationByHand) {
   const Eigen::Matrix2d corr_lt = (Eigen::Matrix2d() << k, -0.8 * k, 0.0, 1.0).finished();
   const double p_i[2] = {1.0, 1.0}, p_j[2] = {4.0, 2.0};  // moved (3, 1)
   for (const auto& [cov, lt] : {std::make_pair(diag, diag_lt), std::make_pair(corr, corr_lt)}) {
-    std::unique_ptr<ceres::CostFunction> cost(PdrOdometryFactor::Create(Eigen::Vector2d(2, 0), cov));
+    std::unique_ptr<ceres::CostFunction> cost(
+        PdrOdometryFactor::Create(Eigen::Vector2d(2, 0), cov));
     const testing::CostEvaluation e = testing::EvaluateCost(*cost, {p_i, p_j});
     ASSERT_TRUE(e.ok);
     for (int row = 0; row < 2; ++row) {
@@ -398,8 +399,8 @@ TEST(PdrOdometryFactorWithDrift, JacobiansMatchNumericDiffAtOrdinaryAndEdgePoint
   for (int i = 0; i < 8; ++i) {
     const std::vector<double> p_i = {normal(rng), normal(rng)}, p_j = {normal(rng), normal(rng)};
     const std::vector<double> session = {angle(rng), scale(rng)}, drift = {angle(rng)};
-    testing::ExpectJacobiansMatchNumericDiff(cost.get(),
-                                             {p_i.data(), p_j.data(), session.data(), drift.data()});
+    testing::ExpectJacobiansMatchNumericDiff(
+        cost.get(), {p_i.data(), p_j.data(), session.data(), drift.data()});
   }
   // No motion, and a drift of 0 (the checker's first step is then absolute).
   const double p[2] = {2.0, -3.0}, session[2] = {0.2, 1.0}, zero[1] = {0.0};

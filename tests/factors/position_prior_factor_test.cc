@@ -73,8 +73,8 @@ TEST(PositionPriorFactor, JacobianIsTheSqrtInformationByHand) {
   std::unique_ptr<ceres::CostFunction> cost(
       PositionPriorFactor::Create(Eigen::Vector2d(-1, 4), cov));
   const double k = 1.0 / std::sqrt(1.36);
-  for (const Eigen::Vector2d& x : {Eigen::Vector2d(-1, 4), Eigen::Vector2d(0.5, 3.0),
-                                   Eigen::Vector2d(-30, 70)}) {
+  for (const Eigen::Vector2d& x :
+       {Eigen::Vector2d(-1, 4), Eigen::Vector2d(0.5, 3.0), Eigen::Vector2d(-30, 70)}) {
     const testing::CostEvaluation e = testing::EvaluateCost(*cost, {x.data()});
     ASSERT_TRUE(e.ok);
     EXPECT_NEAR(e.J(0, 0, 0), k, 1e-12) << x.transpose();

@@ -255,7 +255,8 @@ TEST(RandomWalkFactor, JacobiansMatchNumericDiffAndBadSigmasThrow) {
     testing::ExpectJacobiansMatchNumericDiff(cost.get(), {a, b});
   }
   for (const double bad : {0.0, -1.0, kNan, kInf}) {
-    EXPECT_THROW(RandomWalkFactor<1>(Eigen::Matrix<double, 1, 1>(bad)), std::invalid_argument) << bad;
+    EXPECT_THROW(RandomWalkFactor<1>(Eigen::Matrix<double, 1, 1>(bad)), std::invalid_argument)
+        << bad;
   }
 }
 

@@ -34,7 +34,8 @@ TEST(WalkableFactor, ResidualIsTheDistanceToWalkableOverSigma) {
   EXPECT_NEAR(r, 3.0, 0.2);
   EXPECT_NEAR(r, grid.DistanceAt({9.5, 5.0}) / 0.5, 0.05);
   EXPECT_THROW(WalkableFactor(grid, 0.0), std::invalid_argument);
-  EXPECT_THROW(WalkableFactor(grid, std::numeric_limits<double>::infinity()), std::invalid_argument);
+  EXPECT_THROW(WalkableFactor(grid, std::numeric_limits<double>::infinity()),
+               std::invalid_argument);
 }
 
 // Beyond the grid's margin the distance is held at its edge value: finite,

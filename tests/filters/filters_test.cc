@@ -92,7 +92,8 @@ CircleRun Circle(unsigned seed, RangeSlamEkf* ekf, RangeSlamEkf* dr) {
     dr->Predict(d, dt);
     if (k % 5 == 0) {
       for (int b = 0; b < 2; ++b) {
-        ekf->CorrectRange("b" + std::to_string(b), (beacons[b] - truth.head<2>()).norm() + 0.1 * n(rng), 0.1);
+        ekf->CorrectRange("b" + std::to_string(b),
+                          (beacons[b] - truth.head<2>()).norm() + 0.1 * n(rng), 0.1);
       }
     }
   }
@@ -101,8 +102,10 @@ CircleRun Circle(unsigned seed, RangeSlamEkf* ekf, RangeSlamEkf* dr) {
   r.dr_error = (dr->pose().head<2>() - truth.head<2>()).norm();
   for (int b = 0; b < 2; ++b) {
     Eigen::Vector2d xy;
-    if (ekf->Landmark("b" + std::to_string(b), &xy)) r.landmark_error += (xy - beacons[b]).norm() / 2;
-    else r.landmark_error += 1e9;
+    if (ekf->Landmark("b" + std::to_string(b), &xy))
+      r.landmark_error += (xy - beacons[b]).norm() / 2;
+    else
+      r.landmark_error += 1e9;
   }
   return r;
 }
@@ -157,9 +160,12 @@ TEST(RangeSlamEkf, MultiUserContinuesFromASavedMap) {
   second.LoadMap(map);
   second.SetPose(Eigen::Vector3d(20, 0, kPi / 2), Eigen::Matrix3d::Identity() * 1e-6);
   // The first range is used at once: no delayed initialisation needed.
-  EXPECT_TRUE(second.CorrectRange("b0", (Eigen::Vector2d(5, 25) - Eigen::Vector2d(20, 0)).norm(), 0.1));
+  EXPECT_TRUE(
+      second.CorrectRange("b0", (Eigen::Vector2d(5, 25) - Eigen::Vector2d(20, 0)).norm(), 0.1));
   EXPECT_THROW(second.LoadMap(map), std::invalid_argument);  // ids twice
-  testing::WriteText(dir.File("bad.json"), "{\"format\":\"iloc.map/1\",\"landmarks\":[{\"id\":\"a\",\"x_m\":\"1\",\"y_m\":2}]}");
+  testing::WriteText(
+      dir.File("bad.json"),
+      "{\"format\":\"iloc.map/1\",\"landmarks\":[{\"id\":\"a\",\"x_m\":\"1\",\"y_m\":2}]}");
   EXPECT_THROW(ReadLandmarkMap(dir.File("bad.json")), ParseError);
 }
 
@@ -179,7 +185,8 @@ TEST(RangeSlamEkf, EstimatesARangeCalibration) {
     ekf.Predict(0.2, 0.01);
     if (k % 4 == 0) {
       for (int b = 0; b < 3; ++b) {
-        ekf.CorrectRange("b" + std::to_string(b), 1.05 * (beacons[b] - truth.head<2>()).norm() - 0.8, 0.05);
+        ekf.CorrectRange("b" + std::to_string(b),
+                         1.05 * (beacons[b] - truth.head<2>()).norm() - 0.8, 0.05);
       }
     }
   }
@@ -286,7 +293,8 @@ TEST(FiltersRealData, Plaza1EkfSlamBeatsDeadReckoning) {
     RangeSlamOptions o;
     o.estimate_range_calibration = true;
     RangeSlamEkf ekf(o);
-    ekf.SetPose({d.truth[0].x_m, d.truth[0].y_m, d.truth[0].yaw_radians}, Eigen::Matrix3d::Identity() * 1e-4);
+    ekf.SetPose({d.truth[0].x_m, d.truth[0].y_m, d.truth[0].yaw_radians},
+                Eigen::Matrix3d::Identity() * 1e-4);
     std::vector<Eigen::Vector2d> est, truth;
     std::size_t j = 0;
     for (std::size_t k = 0; k < d.odo_t_s.size(); ++k) {
@@ -561,7 +569,8 @@ LCorridorWalk MakeLCorridorWalk() {
     const double yaw = north ? kPi / 2 : 0.0;
     w.truth.push_back(w.truth.back() + len * Eigen::Vector2d(std::cos(yaw), std::sin(yaw)));
     w.steps.push_back({static_cast<TimeNs>(k + 1) * 500000000, len * scale, yaw + bias});
-    w.dr.push_back(w.dr.back() + len * scale * Eigen::Vector2d(std::cos(yaw + bias), std::sin(yaw + bias)));
+    w.dr.push_back(w.dr.back() +
+                   len * scale * Eigen::Vector2d(std::cos(yaw + bias), std::sin(yaw + bias)));
   }
   return w;
 }
@@ -615,7 +624,8 @@ TEST(ParticleMapMatcher, JitterAfterResamplingFollowsAWanderingHeading) {
   ParticleMapMatcherOptions none;
   none.resample_jitter_m = 0;
   const double with = MeanError(MatchToFloorPlan(w.steps, 0, w.truth.front(), w.grid), w.truth);
-  const double without = MeanError(MatchToFloorPlan(w.steps, 0, w.truth.front(), w.grid, none), w.truth);
+  const double without =
+      MeanError(MatchToFloorPlan(w.steps, 0, w.truth.front(), w.grid, none), w.truth);
   EXPECT_LT(with, 0.9 * without) << with << " m with the jitter, " << without << " m without";
   // And it follows: the mean error stays within the corridor's width (2 m)
   // over the 75 m walk.
@@ -633,7 +643,7 @@ struct WifiWalk {
 
 WifiWalk MakeWifiWalk() {
   WifiWalk w;
-  w.wifi.aps = {{{0, 0}, 0.5, -38, 2.8},  {{40, 0}, 0.5, -42, 3.0}, {{40, 30}, 0.5, -40, 2.9},
+  w.wifi.aps = {{{0, 0}, 0.5, -38, 2.8},  {{40, 0}, 0.5, -42, 3.0},  {{40, 30}, 0.5, -40, 2.9},
                 {{0, 30}, 0.5, -36, 3.2}, {{20, 15}, 0.5, -41, 3.0}, {{20, -5}, 0.5, -39, 2.7}};
   std::mt19937 rng(33);
   std::normal_distribution<double> noise(0.0, 3.0);
@@ -649,7 +659,8 @@ WifiWalk MakeWifiWalk() {
       w.truth.push_back(w.truth.back() + len * dir);
       const TimeNs t = static_cast<TimeNs>(w.steps.size() + 1) * 500000000;
       w.steps.push_back({t, len * scale, yaw + bias});
-      w.dr.push_back(w.dr.back() + len * scale * Eigen::Vector2d(std::cos(yaw + bias), std::sin(yaw + bias)));
+      w.dr.push_back(w.dr.back() +
+                     len * scale * Eigen::Vector2d(std::cos(yaw + bias), std::sin(yaw + bias)));
       if (w.steps.size() % 4 == 0) {
         MatcherScan scan{t, {}};
         for (std::uint32_t a = 0; a < w.wifi.aps.size(); ++a) {
@@ -681,7 +692,8 @@ TEST(ParticleMapMatcher, WifiAgainstAMapPullsABiasedWalkBack) {
   const MapMatchedPath blind = MatchParticles(w.steps, 0, w.truth.front(), {nullptr, &w.wifi}, off);
   EXPECT_EQ(blind.scans_used, 0u);
   double e_blind = 0;
-  for (std::size_t k = 0; k < w.truth.size(); ++k) e_blind += (blind.xy_m[k] - w.truth[k]).norm() / w.truth.size();
+  for (std::size_t k = 0; k < w.truth.size(); ++k)
+    e_blind += (blind.xy_m[k] - w.truth[k]).norm() / w.truth.size();
   EXPECT_GT(e_blind, 2.0 * e_pf);
 }
 
@@ -691,8 +703,9 @@ TEST(ParticleMapMatcher, ScanLikelihoodPeaksAtTheReadingsPlaceWhateverThePhonesO
   const Eigen::Vector2d at = w.truth[4 * 11];  // where scan 10 was taken (after step 44)
   ParticleMapMatcherOptions o;
   const double here = ScanLogLikelihood(scan, w.wifi, at, o);
-  for (const Eigen::Vector2d& away : {Eigen::Vector2d(at.x() + 8, at.y()), Eigen::Vector2d(at.x(), at.y() - 8),
-                                      Eigen::Vector2d(20, 15)}) {
+  for (const Eigen::Vector2d& away :
+       {Eigen::Vector2d(at.x() + 8, at.y()), Eigen::Vector2d(at.x(), at.y() - 8),
+        Eigen::Vector2d(20, 15)}) {
     EXPECT_GT(here, ScanLogLikelihood(scan, w.wifi, away, o)) << away.transpose();
   }
   // A common offset moves the likelihood only through its prior: with a
@@ -700,7 +713,8 @@ TEST(ParticleMapMatcher, ScanLikelihoodPeaksAtTheReadingsPlaceWhateverThePhonesO
   o.rssi_offset_sigma_db = 1e6;
   MatcherScan shifted = scan;
   for (auto& r : shifted.readings) r.second -= 9.0;
-  EXPECT_NEAR(ScanLogLikelihood(shifted, w.wifi, at, o), ScanLogLikelihood(scan, w.wifi, at, o), 1e-6);
+  EXPECT_NEAR(ScanLogLikelihood(shifted, w.wifi, at, o), ScanLogLikelihood(scan, w.wifi, at, o),
+              1e-6);
   // Fewer readings than min_scan_readings: no evidence.
   MatcherScan two = scan;
   two.readings.resize(2);
@@ -708,14 +722,18 @@ TEST(ParticleMapMatcher, ScanLikelihoodPeaksAtTheReadingsPlaceWhateverThePhonesO
   // Bad evidence is refused, not read.
   WifiEvidence late = w.wifi;
   std::swap(late.scans[0], late.scans[1]);
-  EXPECT_THROW(MatchParticles(w.steps, 0, w.truth.front(), {nullptr, &late}), std::invalid_argument);
+  EXPECT_THROW(MatchParticles(w.steps, 0, w.truth.front(), {nullptr, &late}),
+               std::invalid_argument);
   WifiEvidence unknown = w.wifi;
   unknown.scans[3].readings[0].first = 99;
-  EXPECT_THROW(MatchParticles(w.steps, 0, w.truth.front(), {nullptr, &unknown}), std::invalid_argument);
+  EXPECT_THROW(MatchParticles(w.steps, 0, w.truth.front(), {nullptr, &unknown}),
+               std::invalid_argument);
   unknown = w.wifi;
   unknown.scans[3].readings[0].second = std::nan("");
-  EXPECT_THROW(MatchParticles(w.steps, 0, w.truth.front(), {nullptr, &unknown}), std::invalid_argument);
-  EXPECT_THROW(MatchParticles(w.steps, 0, w.truth.front(), {nullptr, nullptr}), std::invalid_argument);
+  EXPECT_THROW(MatchParticles(w.steps, 0, w.truth.front(), {nullptr, &unknown}),
+               std::invalid_argument);
+  EXPECT_THROW(MatchParticles(w.steps, 0, w.truth.front(), {nullptr, nullptr}),
+               std::invalid_argument);
 }
 
 TEST(ParticleMapMatcher, AScanIsReadWhereTheLastStepBeforeItEnded) {

@@ -52,8 +52,7 @@ TEST(WriteFileAtomically, FailedWriteLeavesOldFileAndNoTemporary) {
 
 TEST(WriteFileAtomically, MissingDirectoryIsAnError) {
   testing::TempDir dir("atomicdir");
-  EXPECT_THROW(WriteStringAtomically(dir.File("no/such/dir/x"), "x"),
-               std::runtime_error);
+  EXPECT_THROW(WriteStringAtomically(dir.File("no/such/dir/x"), "x"), std::runtime_error);
 }
 
 // --- writing through what the user named (#18) ------------------------------
@@ -65,12 +64,14 @@ TEST(WriteFileAtomically, ASymlinkStaysALinkAndItsTargetIsReplaced) {
   WriteStringAtomically(dir.File("real.csv"), "old");
   std::filesystem::create_symlink("real.csv", dir.path() / "link.csv");
   WriteStringAtomically(dir.File("link.csv"), "new");
-  EXPECT_TRUE(std::filesystem::is_symlink(std::filesystem::symlink_status(dir.path() / "link.csv")));
+  EXPECT_TRUE(
+      std::filesystem::is_symlink(std::filesystem::symlink_status(dir.path() / "link.csv")));
   EXPECT_EQ(testing::ReadText(dir.File("real.csv")), "new");
   // A dangling link: its target is created, the link kept.
   std::filesystem::create_symlink("later.csv", dir.path() / "dangling.csv");
   WriteStringAtomically(dir.File("dangling.csv"), "made");
-  EXPECT_TRUE(std::filesystem::is_symlink(std::filesystem::symlink_status(dir.path() / "dangling.csv")));
+  EXPECT_TRUE(
+      std::filesystem::is_symlink(std::filesystem::symlink_status(dir.path() / "dangling.csv")));
   EXPECT_EQ(testing::ReadText(dir.File("later.csv")), "made");
 }
 
@@ -163,10 +164,9 @@ TEST(WriteFileAtomically, AReplacedFileKeepsItsMode) {
   EXPECT_EQ(std::filesystem::status(path).permissions() & std::filesystem::perms::all,
             std::filesystem::perms::owner_read | std::filesystem::perms::owner_write |
                 std::filesystem::perms::group_read | std::filesystem::perms::others_read);
-  std::filesystem::permissions(path, std::filesystem::perms::owner_read |
-                                         std::filesystem::perms::owner_write |
-                                         std::filesystem::perms::group_read |
-                                         std::filesystem::perms::group_write);
+  std::filesystem::permissions(
+      path, std::filesystem::perms::owner_read | std::filesystem::perms::owner_write |
+                std::filesystem::perms::group_read | std::filesystem::perms::group_write);
   WriteStringAtomically(path, "new");
   EXPECT_EQ(testing::ReadText(path), "new");
   EXPECT_EQ(std::filesystem::status(path).permissions() & std::filesystem::perms::all,

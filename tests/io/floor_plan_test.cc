@@ -44,9 +44,9 @@ TEST(FloorPlan, ReadsTheIlcLayoutOntoTheFloorsMetres) {
   EXPECT_TRUE(grid.Walkable({10, 1.5}));
   EXPECT_FALSE(grid.Walkable({10, 5}));
   // Distances to the nearest walkable place, to within a cell.
-  EXPECT_NEAR(grid.DistanceAt({10, 5}), 2.0, 0.1);    // the shop's centre
+  EXPECT_NEAR(grid.DistanceAt({10, 5}), 2.0, 0.1);  // the shop's centre
   EXPECT_NEAR(grid.DistanceAt({9, 5}), 1.0, 0.1);
-  EXPECT_NEAR(grid.DistanceAt({-3, 5}), 3.0, 0.1);    // outside the outline
+  EXPECT_NEAR(grid.DistanceAt({-3, 5}), 3.0, 0.1);  // outside the outline
   EXPECT_NEAR(grid.DistanceAt({23, 13}), std::hypot(3.0, 3.0), 0.1);
   EXPECT_EQ(grid.DistanceAt({5, 5}), 0.0);
   // 200 m^2 less the shop's 16.
@@ -67,7 +67,8 @@ TEST(FloorPlan, BadFilesAreRefusedNamingTheField) {
   EXPECT_NE(error_of("point").find("features[1].geometry.type"), std::string::npos)
       << error_of("point");
   WritePlan(dir.File("size"));
-  testing::WriteText(dir.File("size/floor_info.json"), R"({"map_info": {"width": -1, "height": 10}})");
+  testing::WriteText(dir.File("size/floor_info.json"),
+                     R"({"map_info": {"width": -1, "height": 10}})");
   EXPECT_NE(error_of("size").find("map_info.width"), std::string::npos) << error_of("size");
   WritePlan(dir.File("json"));
   testing::WriteText(dir.File("json/geojson_map.json"), "{\"features\": [");
@@ -91,7 +92,8 @@ TEST(FloorPlan, IlcWaypointsAreWalkable) {
     EXPECT_GT(grid.walkable_fraction(), 0.05);
     EXPECT_LT(grid.walkable_fraction(), 0.5);
     std::size_t n = 0, off = 0;
-    for (const auto& e : std::filesystem::directory_iterator(site + "/" + floor + "/path_data_files")) {
+    for (const auto& e :
+         std::filesystem::directory_iterator(site + "/" + floor + "/path_data_files")) {
       std::ifstream in(e.path());
       std::string line;
       while (std::getline(in, line)) {

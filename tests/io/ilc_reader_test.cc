@@ -22,7 +22,8 @@ const char* kTrace =
     "1574142012137\tTYPE_MAGNETIC_FIELD\t14.11438\t0.1739502\t-18.885803\t3\n"
     "1574142012137\tTYPE_GYROSCOPE\t-0.31166077\t0.14326477\t-0.03286743\t3\n"
     "1574142012137\tTYPE_ROTATION_VECTOR\t0.096376486\t0.037702933\t0.6967289\t3\n"
-    "1574142012137\tTYPE_GYROSCOPE_UNCALIBRATED\t-0.49\t-0.03\t-0.08\t-0.001\t-0.001\t5.0354004E-4\t3\n"
+    "1574142012137\tTYPE_GYROSCOPE_UNCALIBRATED\t-0.49\t-0.03\t-0.08\t-0.001\t-0.001\t5.0354004E-"
+    "4\t3\n"
     "1574142012157\tTYPE_ACCELEROMETER\t0.0377\t1.1181\t8.6434\t2\n"
     "1574142012157\tTYPE_GYROSCOPE\t-0.05\t0.30\t0.008\t3\n"
     "1574142014177\tTYPE_WIFI\tJOY CITY\t04:40:A9:A1:89:00\t-49\t5300\t1574142013701\n"
@@ -50,8 +51,8 @@ TEST(IlcReader, ImportsEveryStream) {
   ASSERT_EQ(s.imu.size(), 2u);
   const ImuSample& m = s.imu[0];
   EXPECT_EQ(m.t_ns, 1574142012137LL * kNsPerMillisecond);
-  EXPECT_TRUE(m.Has(kImuAccel) && m.Has(kImuGyro) && m.Has(kImuMag) &&
-              m.Has(kImuRotation) && m.Has(kImuGyroRaw));
+  EXPECT_TRUE(m.Has(kImuAccel) && m.Has(kImuGyro) && m.Has(kImuMag) && m.Has(kImuRotation) &&
+              m.Has(kImuGyroRaw));
   EXPECT_FALSE(m.Has(kImuLinearAccel));
   EXPECT_DOUBLE_EQ(m.accel_mps2.z(), 8.399231);
   EXPECT_DOUBLE_EQ(m.mag_ut.x(), 14.11438);
@@ -59,10 +60,10 @@ TEST(IlcReader, ImportsEveryStream) {
   // Rotation vector: w implied by unit norm.
   EXPECT_NEAR(m.rotation.norm(), 1.0, 1e-12);
   EXPECT_NEAR(m.rotation.x(), 0.096376486, 1e-9);
-  EXPECT_NEAR(m.rotation.w(),
-              std::sqrt(1 - 0.096376486 * 0.096376486 - 0.037702933 * 0.037702933 -
-                        0.6967289 * 0.6967289),
-              1e-9);
+  EXPECT_NEAR(
+      m.rotation.w(),
+      std::sqrt(1 - 0.096376486 * 0.096376486 - 0.037702933 * 0.037702933 - 0.6967289 * 0.6967289),
+      1e-9);
   EXPECT_FALSE(s.imu[1].Has(kImuMag));
 
   // Scans grouped by timestamp; the duplicate BSSID keeps the fresher row;
@@ -140,8 +141,7 @@ TEST(IlcReader, MalformedLinesNameFileAndLine) {
   ExpectMalformed("15741x2017000\tTYPE_WAYPOINT\t1\t2", "expected '<unix_ms>");
   ExpectMalformed("1574142017000\tTYPE_WIFI\tssid\taa:bb\t-40\tfast\t1574142017000",
                   "frequency 'fast'");
-  ExpectMalformed("1574142017000\tTYPE_WIFI\tssid\t\t-40\t2412\t1574142017000",
-                  "empty BSSID");
+  ExpectMalformed("1574142017000\tTYPE_WIFI\tssid\t\t-40\t2412\t1574142017000", "empty BSSID");
   ExpectMalformed("1574142017000\tTYPE_WAYPOINT\t1", "expected at least 4");
   // Times whose nanoseconds overflow an int64 (the fuzzer's first find,
   // undefined behaviour before): refused, not wrapped around.
@@ -175,7 +175,8 @@ TEST(IlcReader, FindsTracesRecursivelySorted) {
   // Created in the order F4/b, F3/z, F3/a, F4/a; found sorted by path,
   // every one in its place (mutation run: without the sort this fails).
   const std::vector<std::string> expected = {"F3/path_data_files/a.txt", "F3/path_data_files/z.txt",
-                                             "F4/path_data_files/a.txt", "F4/path_data_files/b.txt"};
+                                             "F4/path_data_files/a.txt",
+                                             "F4/path_data_files/b.txt"};
   ASSERT_EQ(files.size(), expected.size());
   for (std::size_t i = 0; i < expected.size(); ++i) {
     EXPECT_EQ(files[i], (dir.path() / expected[i]).string()) << i;
@@ -197,15 +198,18 @@ TEST(IlcReaderRealData, OneTraceMatchesIndependentCounts) {
       testing::SharedData("ilc/site2/F3/path_data_files/5dd38ffd27889b0006b76aca.txt");
   if (trace.empty()) GTEST_SKIP() << "../shared/data/ilc/site2/F3 is missing";
   const std::string awk = "awk -F'\\t' ";
-  const std::size_t imu_ticks = ShellCount(
-      awk + "'$2==\"TYPE_ACCELEROMETER\"||$2==\"TYPE_GYROSCOPE\"||$2==\"TYPE_MAGNETIC_FIELD\"{print $1}' " +
-      trace + " | sort -u | wc -l");
-  const std::size_t scans = ShellCount(awk + "'$2==\"TYPE_WIFI\"{print $1}' " + trace +
-                                       " | sort -u | wc -l");
-  const std::size_t readings = ShellCount(
-      awk + "'$2==\"TYPE_WIFI\"{print $1, tolower($4)}' " + trace + " | sort -u | wc -l");
-  const std::size_t waypoints = ShellCount("grep -c \"$(printf '\\t')TYPE_WAYPOINT$(printf '\\t')\" " + trace);
-  const std::size_t beacons = ShellCount("grep -c \"$(printf '\\t')TYPE_BEACON$(printf '\\t')\" " + trace);
+  const std::size_t imu_ticks = ShellCount(awk +
+                                           "'$2==\"TYPE_ACCELEROMETER\"||$2==\"TYPE_GYROSCOPE\"||$"
+                                           "2==\"TYPE_MAGNETIC_FIELD\"{print $1}' " +
+                                           trace + " | sort -u | wc -l");
+  const std::size_t scans =
+      ShellCount(awk + "'$2==\"TYPE_WIFI\"{print $1}' " + trace + " | sort -u | wc -l");
+  const std::size_t readings = ShellCount(awk + "'$2==\"TYPE_WIFI\"{print $1, tolower($4)}' " +
+                                          trace + " | sort -u | wc -l");
+  const std::size_t waypoints =
+      ShellCount("grep -c \"$(printf '\\t')TYPE_WAYPOINT$(printf '\\t')\" " + trace);
+  const std::size_t beacons =
+      ShellCount("grep -c \"$(printf '\\t')TYPE_BEACON$(printf '\\t')\" " + trace);
   ASSERT_GT(imu_ticks, 1000u);
 
   IlcImportStats stats;
@@ -239,7 +243,8 @@ TEST(IlcReaderRealData, AllSharedTracesImportAndValidate) {
     ASSERT_NE(t.find("/" + s.floor + "/"), std::string::npos) << t;
   }
   EXPECT_EQ(stats.traces, 119u);
-  EXPECT_EQ(stats.marks, 866u);  // grep -c TYPE_WAYPOINT over the four floors (224 + 193 + 256 + 193)
+  EXPECT_EQ(stats.marks,
+            866u);  // grep -c TYPE_WAYPOINT over the four floors (224 + 193 + 256 + 193)
   EXPECT_EQ(stats.malformed_lines, 0u);
 }
 

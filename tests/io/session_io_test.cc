@@ -27,7 +27,8 @@ Session SmallSession() {
     m.mag_ut = {14.11438, 0.1739502, -18.885803};
     m.fields = kImuAccel | kImuGyro | kImuMag;
     if (i % 2 == 0) {
-      m.rotation = Eigen::Quaterniond(Eigen::AngleAxisd(0.1 * i, Eigen::Vector3d(0.2, 0.3, 1).normalized()));
+      m.rotation =
+          Eigen::Quaterniond(Eigen::AngleAxisd(0.1 * i, Eigen::Vector3d(0.2, 0.3, 1).normalized()));
       m.linear_accel_mps2 = {0.5, -0.25, 0.125};
       m.gyro_raw_radps = {1, 2, 3};
       m.fields |= kImuRotation | kImuLinearAccel | kImuGyroRaw;
@@ -36,11 +37,11 @@ Session SmallSession() {
   }
   WifiScan scan;
   scan.t_ns = s.imu[2].t_ns;
-  scan.readings.push_back({"04:40:a9:a1:89:00", "JOY CITY", -49, 5300,
-                           scan.t_ns - 476 * kNsPerMillisecond});
+  scan.readings.push_back(
+      {"04:40:a9:a1:89:00", "JOY CITY", -49, 5300, scan.t_ns - 476 * kNsPerMillisecond});
   scan.readings.push_back({"82:05:88:68:6a:c9", "", -90.5, 0, scan.t_ns});
-  scan.readings.push_back({"aa:bb:cc:dd:ee:ff", "caf\xc3\xa9 \"quoted\"\t", -70, 2412,
-                           scan.t_ns - 10});
+  scan.readings.push_back(
+      {"aa:bb:cc:dd:ee:ff", "caf\xc3\xa9 \"quoted\"\t", -70, 2412, scan.t_ns - 10});
   s.scans.push_back(scan);
   WifiScan empty_scan;  // nothing heard is a valid scan
   empty_scan.t_ns = s.imu[3].t_ns;
@@ -138,8 +139,7 @@ std::string WithLine(std::size_t line_no, const std::string& replacement) {
 
 // Expects ParseSession to reject `text` at `line` with a message containing
 // `needle`.
-void ExpectRejected(const std::string& text, std::size_t line,
-                    const std::string& needle) {
+void ExpectRejected(const std::string& text, std::size_t line, const std::string& needle) {
   try {
     ParseSession(text, "case.session.jsonl");
     ADD_FAILURE() << "accepted; expected an error containing '" << needle << "'";
@@ -164,29 +164,25 @@ TEST(SessionIoRejects, WrongType) {
 
 TEST(SessionIoRejects, NanAndInfinity) {
   // JSON has no NaN: the literal is malformed JSON.
-  ExpectRejected(WithLine(3, R"({"k":"imu","t_ns":1,"acc":[NaN,2,3]})"), 3,
-                 "malformed JSON");
+  ExpectRejected(WithLine(3, R"({"k":"imu","t_ns":1,"acc":[NaN,2,3]})"), 3, "malformed JSON");
   // A number too large for a double is not finite.
   ExpectRejected(WithLine(3, R"({"k":"imu","t_ns":1,"acc":[1e999,2,3]})"), 3,
                  "number overflow parsing '1e999'");
-  ExpectRejected(WithLine(2, R"({"k":"mark","t_ns":1574142012137000000,"x_m":null,"y_m":1})"),
-                 2, "field 'x_m': expected a number");
+  ExpectRejected(WithLine(2, R"({"k":"mark","t_ns":1574142012137000000,"x_m":null,"y_m":1})"), 2,
+                 "field 'x_m': expected a number");
 }
 
 TEST(SessionIoRejects, MissingRequiredField) {
   ExpectRejected(WithLine(2, R"({"k":"mark","t_ns":1574142012137000000,"x_m":1})"), 2,
                  "missing required field 'y_m'");
-  ExpectRejected(WithLine(3, R"({"t_ns":1,"acc":[1,2,3]})"), 3,
-                 "missing required field 'k'");
-  ExpectRejected(WithLine(1, R"({"format":"iloc.session/1"})"), 1,
-                 "missing required field 'id'");
+  ExpectRejected(WithLine(3, R"({"t_ns":1,"acc":[1,2,3]})"), 3, "missing required field 'k'");
+  ExpectRejected(WithLine(1, R"({"format":"iloc.session/1"})"), 1, "missing required field 'id'");
 }
 
 TEST(SessionIoRejects, UnknownFieldAndKind) {
   ExpectRejected(WithLine(3, R"({"k":"imu","t_ns":1,"acc":[1,2,3],"baro":[1]})"), 3,
                  "unknown field 'baro' in imu record");
-  ExpectRejected(WithLine(3, R"({"k":"ble","t_ns":1})"), 3,
-                 "unknown record kind 'ble'");
+  ExpectRejected(WithLine(3, R"({"k":"ble","t_ns":1})"), 3, "unknown record kind 'ble'");
   ExpectRejected(WithLine(1, R"({"format":"iloc.session/1","id":"a","colour":"red"})"), 1,
                  "unknown field 'colour' in header");
 }
@@ -194,14 +190,13 @@ TEST(SessionIoRejects, UnknownFieldAndKind) {
 TEST(SessionIoRejects, TimesOutOfOrder) {
   // Line 3 is the first IMU sample; move it after the second one.
   const Session s = SmallSession();
-  ExpectRejected(WithLine(4, "{\"k\":\"imu\",\"t_ns\":" +
-                                 std::to_string(s.imu[0].t_ns - 1) +
+  ExpectRejected(WithLine(4, "{\"k\":\"imu\",\"t_ns\":" + std::to_string(s.imu[0].t_ns - 1) +
                                  ",\"acc\":[1,2,3]}"),
                  4, "records must be in time order");
   // A repeated IMU time is rejected too.
-  ExpectRejected(WithLine(4, "{\"k\":\"imu\",\"t_ns\":" +
-                                 std::to_string(s.imu[0].t_ns) + ",\"acc\":[1,2,3]}"),
-                 4, "not after the previous imu sample");
+  ExpectRejected(
+      WithLine(4, "{\"k\":\"imu\",\"t_ns\":" + std::to_string(s.imu[0].t_ns) + ",\"acc\":[1,2,3]}"),
+      4, "not after the previous imu sample");
 }
 
 TEST(SessionIoRejects, BssidTwiceInOneScan) {
@@ -235,7 +230,8 @@ TEST(SessionIo, BssidsAreKeyedLowerCaseWithColons) {
   // In one scan, two spellings of one MAC are one BSSID twice.
   std::string twice = Serialise(SmallSession());
   twice.replace(twice.find(b), b.size(), "04:40:A9:A1:89:00");
-  const std::size_t line = 1 + std::count(twice.begin(), twice.begin() + twice.find("\"scan\""), '\n');
+  const std::size_t line =
+      1 + std::count(twice.begin(), twice.begin() + twice.find("\"scan\""), '\n');
   ExpectRejected(twice, line, "BSSID 04:40:a9:a1:89:00 occurs twice in one scan");
 }
 
@@ -248,9 +244,10 @@ TEST(SessionIoRejects, RssiOutOfRange) {
 
 TEST(SessionIoRejects, EmptySessionAndEmptyFile) {
   ExpectRejected("", 0, "empty file");
-  ExpectRejected("{\"format\":\"iloc.session/1\",\"id\":\"a\"}\n"
-                 "{\"k\":\"end\",\"imu\":0,\"scans\":0,\"marks\":0,\"readings\":0}\n",
-                 0, "empty session");
+  ExpectRejected(
+      "{\"format\":\"iloc.session/1\",\"id\":\"a\"}\n"
+      "{\"k\":\"end\",\"imu\":0,\"scans\":0,\"marks\":0,\"readings\":0}\n",
+      0, "empty session");
 }
 
 TEST(SessionIoRejects, TrailingGarbageAndTruncation) {
@@ -264,15 +261,14 @@ TEST(SessionIoRejects, TrailingGarbageAndTruncation) {
   ExpectRejected(cut, lines - 1, "truncated: no end record");
   // Cut inside a line: malformed JSON on that line.
   const std::string half = text.substr(0, text.size() / 2);
-  ExpectRejected(half, 1 + std::count(half.begin(), half.end(), '\n'),
-                 "malformed JSON");
+  ExpectRejected(half, 1 + std::count(half.begin(), half.end(), '\n'), "malformed JSON");
 }
 
 TEST(SessionIoRejects, EndCountsMustMatch) {
   const std::string text = Serialise(SmallSession());
   const std::size_t lines = std::count(text.begin(), text.end(), '\n');
-  ExpectRejected(WithLine(lines, R"({"k":"end","imu":4,"scans":2,"marks":2,"readings":3})"),
-                 lines, "end record says imu = 4 but the file has 5");
+  ExpectRejected(WithLine(lines, R"({"k":"end","imu":4,"scans":2,"marks":2,"readings":3})"), lines,
+                 "end record says imu = 4 but the file has 5");
 }
 
 TEST(SessionIoRejects, WrongFormatOrNotJson) {
@@ -284,8 +280,8 @@ TEST(SessionIoRejects, WrongFormatOrNotJson) {
 }
 
 TEST(SessionIoRejects, QuaternionNotUnit) {
-  ExpectRejected(WithLine(3, R"({"k":"imu","t_ns":1574142012137000000,"rot":[2,0,0,0]})"),
-                 3, "field 'rot': quaternion norm");
+  ExpectRejected(WithLine(3, R"({"k":"imu","t_ns":1574142012137000000,"rot":[2,0,0,0]})"), 3,
+                 "field 'rot': quaternion norm");
 }
 
 TEST(SessionIo, ReadErrorNamesTheFile) {
@@ -342,16 +338,17 @@ TEST(SessionIo, FastAndGeneralParsersAgree) {
   ExpectSame(ParseSession(text, "fast"), ParseSession(spaced, "general"));
   // Keys in another order, also valid.
   const Session reordered = ParseSession(
-      WithLine(2, R"({"k":"mark","y_m":100.43866,"x_m":165.0072,"t_ns":1574142012137000000})"), "x");
+      WithLine(2, R"({"k":"mark","y_m":100.43866,"x_m":165.0072,"t_ns":1574142012137000000})"),
+      "x");
   EXPECT_EQ(reordered.marks[0].x_m, 165.0072);
 }
 
 TEST(SessionIoRejects, NumbersJsonDoesNotAllow) {
-  for (const char* bad : {"[1.,2,3]", "[01,2,3]", "[inf,2,3]", "[0x10,2,3]", "[+1,2,3]",
-                          "[1e,2,3]", "[.5,2,3]"}) {
-    ExpectRejected(WithLine(3, std::string(R"({"k":"imu","t_ns":1574142012137000000,"acc":)") +
-                                   bad + "}"),
-                   3, "malformed JSON");
+  for (const char* bad :
+       {"[1.,2,3]", "[01,2,3]", "[inf,2,3]", "[0x10,2,3]", "[+1,2,3]", "[1e,2,3]", "[.5,2,3]"}) {
+    ExpectRejected(
+        WithLine(3, std::string(R"({"k":"imu","t_ns":1574142012137000000,"acc":)") + bad + "}"), 3,
+        "malformed JSON");
   }
 }
 

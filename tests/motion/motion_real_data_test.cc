@@ -41,8 +41,8 @@ double IlcSegmentErrorMean(HeadingSource source) {
   o.heading.source = source;
   for (const std::string& t : FindIlcTraces(testing::SharedData("ilc"))) {
     const Session s = ReadIlcTrace(t);
-    const PdrTrajectory pdr = RunPdr(s, o, s.marks.front().t_ns, s.marks.front().x_m,
-                                     s.marks.front().y_m);
+    const PdrTrajectory pdr =
+        RunPdr(s, o, s.marks.front().t_ns, s.marks.front().x_m, s.marks.front().y_m);
     const std::vector<double> e = SegmentErrors(pdr, s.marks);
     errors.insert(errors.end(), e.begin(), e.end());
   }

@@ -32,8 +32,8 @@ TEST(AttitudeFromGravityAndField, RecoversAKnownAttitude) {
                                  Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitX()) *
                                  Eigen::AngleAxisd(-0.2, Eigen::Vector3d::UnitY()));
   const Eigen::Vector3d g_earth(0, 0, 9.8), b_earth(0, 25, -43);
-  const Eigen::Quaterniond q = AttitudeFromGravityAndField(truth.inverse() * g_earth,
-                                                           truth.inverse() * b_earth);
+  const Eigen::Quaterniond q =
+      AttitudeFromGravityAndField(truth.inverse() * g_earth, truth.inverse() * b_earth);
   EXPECT_LT(q.angularDistance(truth), 1e-9);
 }
 
@@ -56,7 +56,8 @@ std::vector<ImuSample> Rotation(double yaw_rate, const Eigen::Vector3d& bias, bo
     if (disturb && t > 20 && t < 30) field += Eigen::Vector3d(30, -10, 0);
     ImuSample s;
     s.t_ns = SecondsToNs(t);
-    s.accel_mps2 = q.inverse() * Eigen::Vector3d(0, 0, 9.8) + 0.05 * Eigen::Vector3d(n(rng), n(rng), n(rng));
+    s.accel_mps2 =
+        q.inverse() * Eigen::Vector3d(0, 0, 9.8) + 0.05 * Eigen::Vector3d(n(rng), n(rng), n(rng));
     s.gyro_radps = omega + bias + 0.003 * Eigen::Vector3d(n(rng), n(rng), n(rng));
     s.mag_ut = q.inverse() * field + 0.5 * Eigen::Vector3d(n(rng), n(rng), n(rng));
     s.fields = kImuAccel | kImuGyro | kImuMag;

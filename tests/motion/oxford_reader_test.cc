@@ -15,8 +15,7 @@ TEST(OxfordReader, FolderWithFootSwitchTruth) {
   testing::WriteText(dir.File("accelerometer.csv"),
                      "100,3,0.1,5.2,8.2\n300,3,0.2,5.1,8.3\n200,3,0.3,5.0,8.4\n");
   // foot1 0->1 twice, foot2 0->1 once: 3 steps.
-  testing::WriteText(dir.File("stepcounter.csv"),
-                     "1,0,0\n2,1,0\n3,1,1\n4,0,1\n5,1,0\n");
+  testing::WriteText(dir.File("stepcounter.csv"), "1,0,0\n2,1,0\n3,1,1\n4,0,1\n5,1,0\n");
   const AccelRecording r = ReadOxfordRecording(dir.path().string());
   EXPECT_EQ(r.truth_steps, 3);
   ASSERT_EQ(r.t_ns.size(), 3u);

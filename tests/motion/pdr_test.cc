@@ -55,7 +55,8 @@ TEST(Pdr, SquareWalkCloses) {
       RunPdr(s, ConstantSteps(HeadingSource::kTwoStageEkf), s.marks.front().t_ns, 0, 0);
   for (const MarkedLocation& m : s.marks) {
     const Eigen::Vector2d p = pdr.PositionAt(m.t_ns);
-    EXPECT_LT(std::hypot(p.x() - m.x_m, p.y() - m.y_m), 1.5) << "mark at " << m.x_m << ", " << m.y_m;
+    EXPECT_LT(std::hypot(p.x() - m.x_m, p.y() - m.y_m), 1.5)
+        << "mark at " << m.x_m << ", " << m.y_m;
   }
   const std::vector<double> errors = SegmentErrors(pdr, s.marks);
   ASSERT_EQ(errors.size(), 4u);

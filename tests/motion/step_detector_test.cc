@@ -46,7 +46,8 @@ Signal Walk(double rate_hz, double cadence_hz, double walk_s, double still_s, do
       if (double_peak) bounce += 0.6 * a * std::exp(-(dt - 0.15) * (dt - 0.15) / (2 * 0.04 * 0.04));
     }
     s.t.push_back(SecondsToNs(t));
-    s.a.push_back(up * (gravity_mps2 + bounce) + Eigen::Vector3d(noise(rng), noise(rng), noise(rng)));
+    s.a.push_back(up * (gravity_mps2 + bounce) +
+                  Eigen::Vector3d(noise(rng), noise(rng), noise(rng)));
   }
   return s;
 }
@@ -114,17 +115,18 @@ TEST(StepDetector, ALongWalkKeepsItsCount) {
   EXPECT_NEAR(static_cast<double>(steps.size()), truth, 0.01 * truth);
   // ... and the last minute alone as well as the first.
   auto in = [](const std::vector<TimeNs>& v, double a, double b) {
-    return std::count_if(v.begin(), v.end(), [&](TimeNs t) {
-      return NsToSeconds(t) >= a && NsToSeconds(t) < b;
-    });
+    return std::count_if(v.begin(), v.end(),
+                         [&](TimeNs t) { return NsToSeconds(t) >= a && NsToSeconds(t) < b; });
   };
-  EXPECT_NEAR(static_cast<double>(in(steps, 140, 200)), static_cast<double>(in(s.steps, 140, 200)), 1.0);
+  EXPECT_NEAR(static_cast<double>(in(steps, 140, 200)), static_cast<double>(in(s.steps, 140, 200)),
+              1.0);
 }
 
 TEST(StepDetector, TracksTheCadence) {
   const Signal s = Walk(50, 2.0, 20, 1, 3.0);
   StepDetector d;
-  for (std::size_t i = 0; i < s.t.size() && NsToSeconds(s.t[i]) < 15; ++i) d.AddAccel(s.t[i], s.a[i]);
+  for (std::size_t i = 0; i < s.t.size() && NsToSeconds(s.t[i]) < 15; ++i)
+    d.AddAccel(s.t[i], s.a[i]);
   EXPECT_NEAR(d.step_period_s(), 0.5, 0.02);
 }
 

@@ -82,7 +82,8 @@ TEST(RadioRealData, UjiWithRowNumberedBuildingsSetsThemAside) {
   EXPECT_FALSE(check.buildings_trusted);
   EXPECT_TRUE(check.floors_trusted);
   ASSERT_EQ(check.warnings.size(), 1u);
-  EXPECT_NE(check.warnings[0].find("look like row numbers"), std::string::npos) << check.warnings[0];
+  EXPECT_NE(check.warnings[0].find("look like row numbers"), std::string::npos)
+      << check.warnings[0];
   EXPECT_FALSE(train.has_buildings);
   const ErrorSummary aside = Score("wknn", train, test);
   const ErrorSummary truth = Score("wknn", good, test);
@@ -119,7 +120,8 @@ TEST(RadioRealData, MannheimSingleAndAveraged) {
   const std::string offline = extracted + "/offline.final.trace.txt";
   ASSERT_TRUE(std::filesystem::exists(offline)) << offline;
   const RadioDataset train = ReadMannheim(offline, root + "/accessPointLocations.txt");
-  const RadioDataset test = ReadMannheim(root + "/online.final.trace.txt", root + "/accessPointLocations.txt");
+  const RadioDataset test =
+      ReadMannheim(root + "/online.final.trace.txt", root + "/accessPointLocations.txt");
   EXPECT_LT(Score("wknn", train, test).mean_m, 2.7);        // measured 2.49
   EXPECT_LT(Score("wknn", train, test, true).mean_m, 2.4);  // averaged per spot
   const double robust = Score("lateration-robust", train, test).mean_m;

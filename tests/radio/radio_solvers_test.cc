@@ -49,7 +49,8 @@ TEST(RssiFactor, JacobiansMatchNumericDiffIncludingNearTheFloor) {
   jac[2] = j2;
   const double* params[3] = {same, same, p2};
   ASSERT_TRUE(cost->Evaluate(params, &r, jac));
-  EXPECT_TRUE(std::isfinite(r) && std::isfinite(j0[0]) && std::isfinite(j1[1]) && std::isfinite(j2[1]));
+  EXPECT_TRUE(std::isfinite(r) && std::isfinite(j0[0]) && std::isfinite(j1[1]) &&
+              std::isfinite(j2[1]));
 }
 
 TEST(FitPathLossLeastSquares, RecoversGlobalAndPerApParameters) {
@@ -78,12 +79,13 @@ TEST(FitPathLossLeastSquares, RecoversGlobalAndPerApParameters) {
 
 TEST(RobustLateration, AnOutlierApHurtsLinearMoreThanRobust) {
   const std::vector<std::optional<Eigen::Vector2d>> aps = {
-      Eigen::Vector2d(0, 0),  Eigen::Vector2d(20, 0), Eigen::Vector2d(20, 20),
+      Eigen::Vector2d(0, 0),  Eigen::Vector2d(20, 0),  Eigen::Vector2d(20, 20),
       Eigen::Vector2d(0, 20), Eigen::Vector2d(10, -5), Eigen::Vector2d(-5, 10)};
   const PathLossParams pl{-40, 2.5};
   const Eigen::Vector2d truth(7, 9);
   std::vector<double> rssi;
-  for (const auto& ap : aps) rssi.push_back(PredictRssiDbm((truth - *ap).norm(), pl.a_dbm, pl.gamma));
+  for (const auto& ap : aps)
+    rssi.push_back(PredictRssiDbm((truth - *ap).norm(), pl.a_dbm, pl.gamma));
   rssi[0] += 15;  // a reflection makes AP 0 look much closer
   const LinearLaterationLocator linear(aps, {pl}, 6);
   RobustLaterationOptions o;

@@ -25,7 +25,8 @@ TEST(PathLoss, ForwardInverseAndThesisForm) {
   const ThesisPathLoss t{-46.0, 30.0, 5.2, 2437};
   const PathLossParams r = ToReference(t);
   for (double d : {2.0, 30.0, 45.0}) {
-    const double thesis = t.pt_dbm + ThesisK(t.d0_m, t.freq_mhz) - 10 * t.gamma * std::log10(d / t.d0_m);
+    const double thesis =
+        t.pt_dbm + ThesisK(t.d0_m, t.freq_mhz) - 10 * t.gamma * std::log10(d / t.d0_m);
     EXPECT_NEAR(PredictRssiDbm(d, r.a_dbm, r.gamma), thesis, 1e-9);
   }
   EXPECT_NEAR(ToThesis(r, 30.0, 2437).pt_dbm, -46.0, 1e-9);
@@ -83,7 +84,8 @@ TEST(KnnLocator, NearestPrototypeAndFloorVote) {
   add(0, 10, 1, {kNotHeard, -80, -40});
   add(1, 10, 1, {kNotHeard, -82, -42});
   for (RssiRepresentation rep : {RssiRepresentation::kDbm, RssiRepresentation::kPowed}) {
-    for (SignalMetric m : {SignalMetric::kEuclidean, SignalMetric::kManhattan, SignalMetric::kSorensen}) {
+    for (SignalMetric m :
+         {SignalMetric::kEuclidean, SignalMetric::kManhattan, SignalMetric::kSorensen}) {
       KnnOptions o;
       o.k = 1;
       o.representation = rep;
@@ -126,8 +128,8 @@ TEST(TrustLabels, RowNumbersAndLabelsTheTestNeverHasAreSetAside) {
         s.y_m = 0;
         s.building = row_numbers ? row : b;
         s.floor = i % 2;
-        s.location = std::to_string(s.building) + "/" + std::to_string(s.floor) + "/" +
-                     std::to_string(i);
+        s.location =
+            std::to_string(s.building) + "/" + std::to_string(s.floor) + "/" + std::to_string(i);
         s.rssi_dbm = {-50.0 - i};
         d.samples.push_back(s);
       }

@@ -10,7 +10,8 @@
 namespace iloc {
 namespace {
 
-void ExpectParseError(const std::function<void()>& read, std::size_t line, const std::string& needle) {
+void ExpectParseError(const std::function<void()>& read, std::size_t line,
+                      const std::string& needle) {
   try {
     read();
     ADD_FAILURE() << "accepted";
@@ -23,7 +24,9 @@ void ExpectParseError(const std::function<void()>& read, std::size_t line, const
 TEST(UjiReader, ReadsAndRejectsBadRows) {
   testing::TempDir dir("uji");
   const std::string header = "WAP001,WAP002,LONGITUDE,LATITUDE,FLOOR,BUILDINGID,SPACEID\n";
-  testing::WriteText(dir.File("t.csv"), header + "-60,100,-7600.5,4864900.25,2,1,106\n100,-80,-7601,4864901,2,1,106\n");
+  testing::WriteText(
+      dir.File("t.csv"),
+      header + "-60,100,-7600.5,4864900.25,2,1,106\n100,-80,-7601,4864901,2,1,106\n");
   const RadioDataset d = ReadUjiIndoorLoc(dir.File("t.csv"));
   ASSERT_EQ(d.ap_ids.size(), 2u);
   ASSERT_EQ(d.samples.size(), 2u);
@@ -46,9 +49,10 @@ TEST(SodReader, NotHeardMarkersAndApPositions) {
   testing::TempDir dir("sod");
   std::filesystem::create_directories(dir.path() / "CETC331");
   const std::string csv = (dir.path() / "CETC331" / "Training.csv").string();
-  testing::WriteText(csv,
-                     "MAC1,MAC2,MAC3,ECoord,NCoord,FloorID,BuildingID,SceneID,UserID,PhoneID,SampleTimes\n"
-                     "-44,100,-105,45,17.5,1,1,1,4,3,1\n");
+  testing::WriteText(
+      csv,
+      "MAC1,MAC2,MAC3,ECoord,NCoord,FloorID,BuildingID,SceneID,UserID,PhoneID,SampleTimes\n"
+      "-44,100,-105,45,17.5,1,1,1,4,3,1\n");
   const std::string aps = dir.File("aps.csv");
   testing::WriteText(aps,
                      "Building,ID,ECoord,NCoord,FloorID,MAC_2.4,Freq_2.4_MHz,MAC_5,Freq_5_MHz\n"
@@ -66,12 +70,14 @@ TEST(SodReader, NotHeardMarkersAndApPositions) {
 
 TEST(MannheimReader, ScansAveragedDuplicatesAndApLocations) {
   testing::TempDir dir("mh");
-  testing::WriteText(dir.File("trace.txt"),
-                     "# timestamp=2006-02-11\n"
-                     "t=1;id=00:02;pos=0.0,0.05,0.0;degree=0.0;00:14:BF:b1:97:8a=-43,2437000000,3;"
-                     "00:14:bf:b1:97:8a=-45,2437000000,3;02:64:fb:68:52:e6=-88,2447000000,1\n"
-                     "t=2;id=00:02;pos=1.0,2.0,0.0;degree=90.0;00:0f:a3:39:e1:c0=-52,2462000000,3\n");
-  testing::WriteText(dir.File("aps.txt"), "Macs x y\n00:14:bf:b1:97:8a 2.5 -0.8\n00:14:bf:b1:97:90 1.0 14.0\n");
+  testing::WriteText(
+      dir.File("trace.txt"),
+      "# timestamp=2006-02-11\n"
+      "t=1;id=00:02;pos=0.0,0.05,0.0;degree=0.0;00:14:BF:b1:97:8a=-43,2437000000,3;"
+      "00:14:bf:b1:97:8a=-45,2437000000,3;02:64:fb:68:52:e6=-88,2447000000,1\n"
+      "t=2;id=00:02;pos=1.0,2.0,0.0;degree=90.0;00:0f:a3:39:e1:c0=-52,2462000000,3\n");
+  testing::WriteText(dir.File("aps.txt"),
+                     "Macs x y\n00:14:bf:b1:97:8a 2.5 -0.8\n00:14:bf:b1:97:90 1.0 14.0\n");
   const RadioDataset d = ReadMannheim(dir.File("trace.txt"), dir.File("aps.txt"));
   ASSERT_EQ(d.samples.size(), 2u);
   // Two APs heard (the ad-hoc device is dropped) + one only in the AP file.
@@ -96,15 +102,16 @@ TEST(FengReader, GridUnitsToMetresAndCorridorAps) {
   testing::WriteText(dir.File("database_corridor_train.csv"),
                      header + "10.0,5.0,,100,200,300,400,,-61.0,-200,-66.0,-68.0,2 3\n");
   testing::WriteText(dir.File("aps.txt"),
-                     "office\nAP X: 1,11,15,20,25\nAP Y: 5,-1,6,-1,5\n\ncorridor\nAP X:2,17,38,48\nAP Y:7.5,6.8,9,5");
+                     "office\nAP X: 1,11,15,20,25\nAP Y: 5,-1,6,-1,5\n\ncorridor\nAP "
+                     "X:2,17,38,48\nAP Y:7.5,6.8,9,5");
   const RadioDataset d = ReadFeng(dir.File("database_corridor_train.csv"), dir.File("aps.txt"));
   ASSERT_EQ(d.samples.size(), 1u);
   EXPECT_DOUBLE_EQ(d.samples[0].x_m, 6.0);  // 10 grid units of 0.6 m
   EXPECT_FALSE(Heard(d.samples[0].rssi_dbm[0]));
   EXPECT_FALSE(Heard(d.samples[0].rssi_dbm[2]));  // -200 = not heard
   EXPECT_EQ(d.samples[0].rssi_dbm[1], -61);
-  EXPECT_FALSE(d.ap_xy[0]);                  // corridor: AP1 absent
-  EXPECT_DOUBLE_EQ(d.ap_xy[1]->x(), 1.2);    // AP2 at grid (2, 7.5)
+  EXPECT_FALSE(d.ap_xy[0]);                // corridor: AP1 absent
+  EXPECT_DOUBLE_EQ(d.ap_xy[1]->x(), 1.2);  // AP2 at grid (2, 7.5)
   EXPECT_DOUBLE_EQ(d.ap_xy[4]->y(), 3.0);
   testing::WriteText(dir.File("database_office_x.csv"), "X,Y\n1,2\n");
   ExpectParseError([&] { ReadFeng(dir.File("database_office_x.csv")); }, 1, "not a Feng");

@@ -76,8 +76,7 @@ TEST(Simulator, StepsMatchPathLengthAndStepLength) {
   const Simulation sim = Simulate(MakeScenario("corridor", kSeed), kSeed);
   for (const SessionTruth& truth : sim.truth.sessions) {
     const double expected = PathLength(truth) / truth.step_length_m;
-    EXPECT_NEAR(static_cast<double>(truth.step_t_ns.size()), expected,
-                0.08 * expected)
+    EXPECT_NEAR(static_cast<double>(truth.step_t_ns.size()), expected, 0.08 * expected)
         << truth.session_id;
   }
 }
@@ -138,8 +137,8 @@ TEST(Simulator, GyroscopeIntegratesToTheTrueHeadingChange) {
   double true_change = 0;
   for (std::size_t i = 1; i < truth.trajectory.size(); ++i) {
     if (truth.trajectory[i].t_ns <= t0 || truth.trajectory[i].t_ns > t1) continue;
-    true_change += NormalizeAngle(truth.trajectory[i].yaw_radians -
-                                  truth.trajectory[i - 1].yaw_radians);
+    true_change +=
+        NormalizeAngle(truth.trajectory[i].yaw_radians - truth.trajectory[i - 1].yaw_radians);
   }
   EXPECT_GT(std::abs(true_change), kPi / 2);  // the interval has turns
   EXPECT_NEAR(yaw_change, true_change, 0.06);
@@ -157,8 +156,8 @@ TEST(Simulator, MagnetometerPointsNorthWithoutDisturbances) {
     const double error = std::abs(std::atan2(b.x(), b.y()));
     worst = std::max(worst, error);
     sum += error;
-    EXPECT_NEAR(std::atan2(-b.z(), std::hypot(b.x(), b.y())),
-                DegreesToRadians(sc.imu.dip_degrees), DegreesToRadians(3));
+    EXPECT_NEAR(std::atan2(-b.z(), std::hypot(b.x(), b.y())), DegreesToRadians(sc.imu.dip_degrees),
+                DegreesToRadians(3));
   }
   // 0.5 uT noise on a 25 uT horizontal field is about 1.1 degrees rms.
   EXPECT_LT(sum / sim.sessions[0].imu.size(), DegreesToRadians(1.5));

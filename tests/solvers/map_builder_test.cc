@@ -48,8 +48,11 @@ Scene MakeScene(std::uint64_t seed, double sigma_db, double scale = 1.0, int mar
   std::mt19937 rng(seed);
   std::normal_distribution<double> n01(0.0, 1.0);
   Scene sc;
-  sc.aps = {{"ap0", {2, 3}, -38, 2.6},   {"ap1", {27, 4}, -42, 3.1}, {"ap2", {15, 17}, -40, 2.8},
-            {"ap3", {4, 18}, -36, 3.4},  {"ap4", {26, 16}, -41, 2.9}};
+  sc.aps = {{"ap0", {2, 3}, -38, 2.6},
+            {"ap1", {27, 4}, -42, 3.1},
+            {"ap2", {15, 17}, -40, 2.8},
+            {"ap3", {4, 18}, -36, 3.4},
+            {"ap4", {26, 16}, -41, 2.9}};
   for (int row = 0; row < (line ? 1 : 5); ++row) {
     const double y = line ? 10.0 : 2.0 + 4.0 * row;
     for (int i = 0; i <= 30; ++i) {
@@ -73,13 +76,14 @@ Scene MakeScene(std::uint64_t seed, double sigma_db, double scale = 1.0, int mar
     t.dr_path_xy_m.push_back(dr);
     for (const SceneAp& ap : sc.aps) {
       const double d = (sc.truth[k] - ap.xy).norm();
-      const double v = kind == MeasurementKind::kRssi
-                           ? ap.a_dbm - 10 * ap.gamma * std::log10(std::max(d, 0.1)) +
-                                 sigma_db * n01(rng)
-                           : d + sigma_db * n01(rng);
+      const double v =
+          kind == MeasurementKind::kRssi
+              ? ap.a_dbm - 10 * ap.gamma * std::log10(std::max(d, 0.1)) + sigma_db * n01(rng)
+              : d + sigma_db * n01(rng);
       t.readings.push_back({static_cast<int>(k), ap.id, v});
     }
-    if (static_cast<int>(k) % mark_every == 0) t.marks.push_back({static_cast<int>(k), sc.truth[k]});
+    if (static_cast<int>(k) % mark_every == 0)
+      t.marks.push_back({static_cast<int>(k), sc.truth[k]});
   }
   return sc;
 }
@@ -137,11 +141,13 @@ TEST(MapBuilder, TheSameBuildGivesTheSameCovarianceWhereverItsBlocksLie) {
     // Blocks of many sizes left allocated and some freed: the next build's
     // vectors land elsewhere, in another order.
     for (int k = 0; k < 200; ++k) in_the_way.emplace_back(1 + rng() % 700, 1.0);
-    for (std::size_t k = 0; k < in_the_way.size(); k += 3) std::vector<double>().swap(in_the_way[k]);
+    for (std::size_t k = 0; k < in_the_way.size(); k += 3)
+      std::vector<double>().swap(in_the_way[k]);
     const MapBuildResult again = BuildMap({a.track, b.track}, QuietOptions());
     ASSERT_EQ(again.map.joint_covariance_m2.rows(), first.map.joint_covariance_m2.rows());
     // Bit for bit (the maps are written to 10 digits).
-    EXPECT_TRUE(again.map.joint_covariance_m2 == first.map.joint_covariance_m2) << "round " << round;
+    EXPECT_TRUE(again.map.joint_covariance_m2 == first.map.joint_covariance_m2)
+        << "round " << round;
   }
 }
 
@@ -188,7 +194,8 @@ TEST(MapBuilder, DenseAndSparseLinearSolversAgree) {
     EXPECT_LT((sparse.map.aps[i].xy_m - dense.map.aps[i].xy_m).norm(), 1e-4);
     EXPECT_NEAR(sparse.map.aps[i].path_loss.gamma, dense.map.aps[i].path_loss.gamma, 1e-4);
   }
-  EXPECT_NEAR(sparse.summary.final_cost, dense.summary.final_cost, 1e-6 * sparse.summary.final_cost);
+  EXPECT_NEAR(sparse.summary.final_cost, dense.summary.final_cost,
+              1e-6 * sparse.summary.final_cost);
 }
 
 TEST(MapBuilder, GaugeNeedsAnchorsAStartOrAMap) {
@@ -424,8 +431,8 @@ TEST(MapBuilder, RefineFitsOnePathLossPairForTheSessionAgainstAHeldMap) {
   std::sort(levels.begin(), levels.end());
   EXPECT_NEAR(at7(one.map.aps[0].path_loss), levels[levels.size() / 2] - 5.0, 1.5);
   const MapBuildResult own = BuildMap({b.track}, o, held);
-  EXPECT_LT(error(one), error(own)) << "shared " << error(one) << " m, the map's pairs "
-                                    << error(own) << " m";
+  EXPECT_LT(error(one), error(own))
+      << "shared " << error(one) << " m, the map's pairs " << error(own) << " m";
 }
 
 TEST(MapBuilder, AnApThatMovedSinceThePriorMapIsReleasedTheOthersHeld) {
@@ -482,7 +489,8 @@ TEST(MapBuilder, ReportsApsSeenOnceOrFromALine) {
   }
   EXPECT_TRUE(r.map.aps.empty());
   EXPECT_FALSE(r.summary.IsSolutionUsable());
-  EXPECT_NE(r.summary.message.find("no landmark was mapped"), std::string::npos) << r.summary.message;
+  EXPECT_NE(r.summary.message.find("no landmark was mapped"), std::string::npos)
+      << r.summary.message;
   // Both reports carry it, for people reading a log.
   EXPECT_NE(r.summary.BriefReport().find("no landmark was mapped"), std::string::npos)
       << r.summary.BriefReport();
@@ -508,7 +516,8 @@ TEST(MapBuilder, SessionsShareTheirApsAndEachDeviceHasItsOffset) {
   EXPECT_EQ(r.summary.rssi_residuals, a.track.readings.size() + b.track.readings.size());
   // The offsets' difference is the phones' (their common level trades with
   // the APs' A; 2 dB noise, about 150 readings each).
-  EXPECT_NEAR(r.map.device_offsets_db.at("phone-b") - r.map.device_offsets_db.at("phone"), 4.0, 0.6);
+  EXPECT_NEAR(r.map.device_offsets_db.at("phone-b") - r.map.device_offsets_db.at("phone"), 4.0,
+              0.6);
   const std::string brief = r.summary.BriefReport();
   EXPECT_NE(brief.find("2 sessions"), std::string::npos) << brief;
   EXPECT_NE(brief.find(std::to_string(a.aps.size()) + " APs"), std::string::npos) << brief;
@@ -547,7 +556,8 @@ TEST(MapBuilder, AnAbsurdTraceAndAnAbsurdApAreSetAsideNotFatal) {
       << r.excluded_sessions[0].reason;
   ASSERT_EQ(r.excluded_aps.size(), 1u);
   EXPECT_EQ(r.excluded_aps[0].id, "apX");
-  EXPECT_NE(r.excluded_aps[0].reason.find("path loss"), std::string::npos) << r.excluded_aps[0].reason;
+  EXPECT_NE(r.excluded_aps[0].reason.find("path loss"), std::string::npos)
+      << r.excluded_aps[0].reason;
   EXPECT_EQ(r.excluded_aps[0].readings, 3 * 155u);  // the three sessions' readings of it
   EXPECT_EQ(r.map.Find("apX"), nullptr);
   EXPECT_EQ(r.map.aps.size(), 5u);
@@ -618,7 +628,8 @@ PlazaScores ScorePlaza(const PlazaData& d, const MapBuilderOptions& o) {
   auto rmse = [](const std::vector<Eigen::Vector2d>& a, const std::vector<Eigen::Vector2d>& b) {
     const Rigid2d T = AlignRigid2d(a, b);
     double e = 0;
-    for (std::size_t i = 0; i < a.size(); ++i) e += (T.R * a[i] + T.t - b[i]).squaredNorm() / a.size();
+    for (std::size_t i = 0; i < a.size(); ++i)
+      e += (T.R * a[i] + T.t - b[i]).squaredNorm() / a.size();
     return std::sqrt(e);
   };
   s.trajectory_m = rmse(est, truth);
@@ -697,9 +708,11 @@ TEST(MapBuilder, AHeadingBiasTheDataContradictsLoosensItsPrior) {
   EXPECT_TRUE(r.excluded_sessions.empty());
   EXPECT_NEAR(r.tracks[0].heading_bias_radians, -1.0, 0.05);
   // Usable, and said: a warning names the loosened prior.
-  EXPECT_TRUE(std::any_of(r.summary.warnings.begin(), r.summary.warnings.end(), [](const std::string& w) {
-    return w.find("heading_bias prior was loosened") != std::string::npos;
-  })) << r.summary.FullReport();
+  EXPECT_TRUE(std::any_of(r.summary.warnings.begin(), r.summary.warnings.end(),
+                          [](const std::string& w) {
+                            return w.find("heading_bias prior was loosened") != std::string::npos;
+                          }))
+      << r.summary.FullReport();
   MapBuilderOptions veto = QuietOptions();
   veto.set_aside_outliers = false;
   EXPECT_FALSE(BuildMap({sc.track}, veto).summary.IsSolutionUsable());
@@ -823,12 +836,14 @@ TEST(MapBuilder, TheIterationCapIsAWarning) {
   const MapBuildResult full = BuildMap({sc.track}, o);
   ASSERT_TRUE(full.summary.IsSolutionUsable()) << full.summary.FullReport();
   EXPECT_TRUE(full.summary.converged);
-  for (const std::string& w : full.summary.warnings) EXPECT_EQ(w.find("iteration cap"), std::string::npos) << w;
+  for (const std::string& w : full.summary.warnings)
+    EXPECT_EQ(w.find("iteration cap"), std::string::npos) << w;
   o.max_iterations = 2;
   const MapBuildResult capped = BuildMap({sc.track}, o);
   EXPECT_FALSE(capped.summary.converged);
-  EXPECT_TRUE(std::any_of(capped.summary.warnings.begin(), capped.summary.warnings.end(),
-                          [](const std::string& w) { return w.find("iteration cap (2)") != std::string::npos; }))
+  EXPECT_TRUE(std::any_of(
+      capped.summary.warnings.begin(), capped.summary.warnings.end(),
+      [](const std::string& w) { return w.find("iteration cap (2)") != std::string::npos; }))
       << capped.summary.FullReport();
 }
 
@@ -956,14 +971,16 @@ TEST(MapBuilder, RejectsInvalidOptionsAndTracks) {
 // time (two marks at one time share it), and each odometry covariance at
 // least the floor, growing with the steps between its nodes.
 TEST(TrackFromSession, NodesAtMarksAndCovariancesFromTheSteps) {
-  Session s = ReadSession(std::string(ILOC_TEST_DATA_DIR) + "/corridor/corridor-walker-1.session.jsonl");
+  Session s =
+      ReadSession(std::string(ILOC_TEST_DATA_DIR) + "/corridor/corridor-walker-1.session.jsonl");
   ASSERT_GE(s.marks.size(), 3u);
   MarkedLocation twin = s.marks[1];
   twin.x_m += 0.5;  // marked twice at one time
   s.marks.insert(s.marks.begin() + 2, twin);
   TrackFromSessionOptions o;
   const Track t = TrackFromSession(s, o);
-  for (std::size_t k = 1; k < t.node_t_ns.size(); ++k) ASSERT_LT(t.node_t_ns[k - 1], t.node_t_ns[k]);
+  for (std::size_t k = 1; k < t.node_t_ns.size(); ++k)
+    ASSERT_LT(t.node_t_ns[k - 1], t.node_t_ns[k]);
   ASSERT_EQ(t.marks.size(), s.marks.size());
   for (std::size_t i = 0; i < s.marks.size(); ++i) {
     EXPECT_EQ(t.node_t_ns[static_cast<std::size_t>(t.marks[i].node)], s.marks[i].t_ns) << i;
@@ -988,7 +1005,8 @@ TEST(TrackFromSession, NodesAtMarksAndCovariancesFromTheSteps) {
     TrackFromSession(s, o);
     ADD_FAILURE() << "contradictory marks accepted";
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("marks 1 and 2 are at one time"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("marks 1 and 2 are at one time"), std::string::npos)
+        << e.what();
   }
 }
 
@@ -1072,10 +1090,11 @@ TEST(MapBuilder, MapFileRoundTripKeepsEverything) {
   // The EKF's view keeps the joint covariance.
   EXPECT_NEAR((ToSlamMap(back).covariance - r.map.joint_covariance_m2).norm(), 0, 1e-9);
   // A bad landmark is refused by the field's name. Each map has one landmark.
-  auto refused = [&](const std::string& kind, const std::string& landmark, const std::string& field) {
-    testing::WriteText(dir.File("bad.json"), "{\"format\":\"iloc.map/1\"" + kind +
-                                                 ",\"landmarks\":[{\"id\":\"a\",\"x_m\":1,\"y_m\":2" +
-                                                 landmark + "}]}");
+  auto refused = [&](const std::string& kind, const std::string& landmark,
+                     const std::string& field) {
+    testing::WriteText(dir.File("bad.json"),
+                       "{\"format\":\"iloc.map/1\"" + kind +
+                           ",\"landmarks\":[{\"id\":\"a\",\"x_m\":1,\"y_m\":2" + landmark + "}]}");
     try {
       ReadLandmarkMap(dir.File("bad.json"));
       ADD_FAILURE() << "read: " << landmark;
@@ -1098,19 +1117,19 @@ TEST(MapBuilder, MapFileRoundTripKeepsEverything) {
   // The refinement's heading drift: degrees in [0, 180], in an rssi map.
   for (const char* bad : {"-1", "181", "\"6\"", "null"}) {
     refused(std::string(",\"refine_heading_drift_deg_per_sqrt_m\":") + bad,
-            ",\"cov_m2\":[1,0,1],\"a_dbm\":-40,\"gamma\":3",
-            "refine_heading_drift_deg_per_sqrt_m");
+            ",\"cov_m2\":[1,0,1],\"a_dbm\":-40,\"gamma\":3", "refine_heading_drift_deg_per_sqrt_m");
   }
   refused(",\"kind\":\"range\",\"refine_heading_drift_deg_per_sqrt_m\":6", ",\"cov_m2\":[1,0,1]",
           "refine_heading_drift_deg_per_sqrt_m");
   // Chosen with the sigma: not without it.
-  refused(",\"refine_heading_drift_deg_per_sqrt_m\":6", ",\"cov_m2\":[1,0,1],\"a_dbm\":-40,\"gamma\":3",
-          "needs refine_rssi_sigma_db");
+  refused(",\"refine_heading_drift_deg_per_sqrt_m\":6",
+          ",\"cov_m2\":[1,0,1],\"a_dbm\":-40,\"gamma\":3", "needs refine_rssi_sigma_db");
   // Degrees written as read (a hand-edited 0.9 is not 0.9000000000000001).
   LandmarkMap edited = back;
   edited.refine_heading_drift_rad_per_sqrt_m = 0.9 * kPi / 180;
   WriteLandmarkMap(dir.File("edited.json"), edited);
-  EXPECT_NE(testing::ReadText(dir.File("edited.json")).find("\"refine_heading_drift_deg_per_sqrt_m\": 0.9,"),
+  EXPECT_NE(testing::ReadText(dir.File("edited.json"))
+                .find("\"refine_heading_drift_deg_per_sqrt_m\": 0.9,"),
             std::string::npos);
   // Unknown fields and a missing covariance are refused by name, not read as
   // a default (a misspelt key would be a 1 m^2 prior nobody stated).
@@ -1118,9 +1137,10 @@ TEST(MapBuilder, MapFileRoundTripKeepsEverything) {
   refused(",\"kind\":\"range\"", ",\"cov\":[1,0,1]", "landmarks[0].cov");
   refused(",\"kind\":\"range\"", "", "landmarks[0].cov_m2");
   // An RSSI map's MAC ids are keyed as sessions key them.
-  testing::WriteText(dir.File("upper.json"),
-                     "{\"format\":\"iloc.map/1\",\"landmarks\":[{\"id\":\"AA-BB-CC-00-11-2F\",\"x_m\":1,"
-                     "\"y_m\":2,\"cov_m2\":[1,0,1],\"a_dbm\":-40,\"gamma\":3}]}");
+  testing::WriteText(
+      dir.File("upper.json"),
+      "{\"format\":\"iloc.map/1\",\"landmarks\":[{\"id\":\"AA-BB-CC-00-11-2F\",\"x_m\":1,"
+      "\"y_m\":2,\"cov_m2\":[1,0,1],\"a_dbm\":-40,\"gamma\":3}]}");
   EXPECT_EQ(ReadLandmarkMap(dir.File("upper.json")).aps.at(0).id, "aa:bb:cc:00:11:2f");
   // An RSSI map's landmark without its path-loss model, not read with a
   // default A or gamma (silently wrong ranges).
@@ -1311,8 +1331,9 @@ TEST(MapChanges, VerdictsConfirmOnlyWhatTonightsEvidenceShows) {
                                               : Eigen::Vector2d(i, 0));
       t.node_t_ns.push_back(static_cast<TimeNs>(i) * 1000000000);
       const double d = std::max((walk.node_xy_m.back() - truth).norm(), 1.0);
-      t.readings.push_back({i, "mover", range ? d + 0.25 * noise(rng)  // 1 m of noise
-                                              : -40 - 30 * std::log10(d) + noise(rng)});
+      t.readings.push_back({i, "mover",
+                            range ? d + 0.25 * noise(rng)  // 1 m of noise
+                                  : -40 - 30 * std::log10(d) + noise(rng)});
       if (i % 20 == 0) t.readings.push_back({i, "heard", -85});
     }
     MapChangeOptions o;

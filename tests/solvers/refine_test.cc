@@ -36,8 +36,10 @@ std::vector<Track> MakeWalks(std::uint64_t seed, int walks, double white_db, dou
   };
   // One path-loss pair for all, as refine's shared pair assumes: the only
   // error a walk's readings share is walk_ap_db.
-  const std::vector<Ap> aps = {{"ap0", {2, 3}, -40, 3.0},  {"ap1", {27, 4}, -40, 3.0},
-                               {"ap2", {15, 17}, -40, 3.0}, {"ap3", {4, 18}, -40, 3.0},
+  const std::vector<Ap> aps = {{"ap0", {2, 3}, -40, 3.0},
+                               {"ap1", {27, 4}, -40, 3.0},
+                               {"ap2", {15, 17}, -40, 3.0},
+                               {"ap3", {4, 18}, -40, 3.0},
                                {"ap4", {26, 16}, -40, 3.0}};
   std::vector<Track> tracks;
   for (int w = 0; w < walks; ++w) {
@@ -67,9 +69,9 @@ std::vector<Track> MakeWalks(std::uint64_t seed, int walks, double white_db, dou
       t.dr_path_xy_m.push_back(dr);
       for (std::size_t a = 0; a < aps.size(); ++a) {
         const double d = std::max((truth[k] - aps[a].xy).norm(), 0.1);
-        t.readings.push_back({static_cast<int>(k), aps[a].id,
-                              aps[a].a_dbm - 10 * aps[a].gamma * std::log10(d) + offset[a] +
-                                  white_db * n01(rng)});
+        t.readings.push_back(
+            {static_cast<int>(k), aps[a].id,
+             aps[a].a_dbm - 10 * aps[a].gamma * std::log10(d) + offset[a] + white_db * n01(rng)});
       }
       if (k % 10 == 0) t.marks.push_back({static_cast<int>(k), truth[k]});
     }
@@ -287,13 +289,16 @@ TEST(RefineWeight, WithAFloorPlanTheStartIsChosenTooAndAppliesWithAPlanOnly) {
   EXPECT_EQ(RefineHeadingDrift(map, with_plan), 0.1);
   EXPECT_EQ(RefineHeadingDrift(map, without), without.solver.heading_drift_sigma_rad_per_sqrt_m);
   with_plan.use_map_heading_drift = false;
-  EXPECT_EQ(RefineHeadingDrift(map, with_plan), with_plan.solver.heading_drift_sigma_rad_per_sqrt_m);
+  EXPECT_EQ(RefineHeadingDrift(map, with_plan),
+            with_plan.solver.heading_drift_sigma_rad_per_sqrt_m);
   with_plan.use_map_heading_drift = true;
   with_plan.solver.estimate_heading_bias = false;
-  EXPECT_EQ(RefineHeadingDrift(map, with_plan), with_plan.solver.heading_drift_sigma_rad_per_sqrt_m);
+  EXPECT_EQ(RefineHeadingDrift(map, with_plan),
+            with_plan.solver.heading_drift_sigma_rad_per_sqrt_m);
   with_plan.solver.estimate_heading_bias = true;
   map.refine_heading_drift_rad_per_sqrt_m = -1;  // none recorded
-  EXPECT_EQ(RefineHeadingDrift(map, with_plan), with_plan.solver.heading_drift_sigma_rad_per_sqrt_m);
+  EXPECT_EQ(RefineHeadingDrift(map, with_plan),
+            with_plan.solver.heading_drift_sigma_rad_per_sqrt_m);
 }
 
 TEST(RefineWeight, TooFewMarkedSessionsMakeNoChoice) {

@@ -118,7 +118,8 @@ TEST(Cli, SimulateThenValidateThenInfo) {
 // rate is not 0 Hz. The untouched session gets no warning.
 TEST(Cli, ValidateWarnsOfATimeJumpAndInfoKeepsTheImuRate) {
   testing::TempDir dir("jump");
-  const std::string src = std::string(ILOC_TEST_DATA_DIR) + "/corridor/corridor-walker-1.session.jsonl";
+  const std::string src =
+      std::string(ILOC_TEST_DATA_DIR) + "/corridor/corridor-walker-1.session.jsonl";
   Result r = Iloc("validate --input " + src + " --json", dir);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_TRUE(nlohmann::json::parse(r.out)["files"][0]["warnings"].empty());
@@ -186,7 +187,8 @@ TEST(Cli, BuildMapWithItsDefaultsIsTheLibrarysBuildMap) {
   r = Iloc("build-map --help", dir);
   ASSERT_EQ(r.code, 0);
   const std::string help = r.out + r.err;
-  for (const char* shown : {"--threads N", "--heading-sigma-deg DEG", "--heading-bias-sigma-deg DEG"}) {
+  for (const char* shown :
+       {"--threads N", "--heading-sigma-deg DEG", "--heading-bias-sigma-deg DEG"}) {
     EXPECT_NE(help.find(shown), std::string::npos) << shown;
   }
   auto default_of = [&](const std::string& flag) {
@@ -198,19 +200,22 @@ TEST(Cli, BuildMapWithItsDefaultsIsTheLibrarysBuildMap) {
   };
   EXPECT_EQ(default_of("threads"), std::to_string(MapBuilderOptions{}.threads));
   EXPECT_EQ(default_of("heading-sigma-deg"), "4.6");
-  EXPECT_NEAR(TrackFromSessionOptions{}.heading_sigma_radians * 180 / 3.14159265358979323846,
-              4.6, 1e-12);
+  EXPECT_NEAR(TrackFromSessionOptions{}.heading_sigma_radians * 180 / 3.14159265358979323846, 4.6,
+              1e-12);
   EXPECT_NEAR(MapBuilderOptions{}.heading_bias_sigma_radians * 180 / 3.14159265358979323846,
               std::stod(default_of("heading-bias-sigma-deg")), 1e-9);
 }
 
 TEST(Cli, SimulateIsDeterministic) {
   testing::TempDir dir("det");
-  ASSERT_EQ(Iloc("simulate --scenario attic --seed 11 --out " + dir.File("a") + " --quiet", dir).code, 0);
-  ASSERT_EQ(Iloc("simulate --scenario attic --seed 11 --out " + dir.File("b") + " --quiet", dir).code, 0);
+  ASSERT_EQ(
+      Iloc("simulate --scenario attic --seed 11 --out " + dir.File("a") + " --quiet", dir).code, 0);
+  ASSERT_EQ(
+      Iloc("simulate --scenario attic --seed 11 --out " + dir.File("b") + " --quiet", dir).code, 0);
   EXPECT_EQ(testing::ReadText(dir.File("a/attic-survey.session.jsonl")),
             testing::ReadText(dir.File("b/attic-survey.session.jsonl")));
-  EXPECT_EQ(testing::ReadText(dir.File("a/truth.json")), testing::ReadText(dir.File("b/truth.json")));
+  EXPECT_EQ(testing::ReadText(dir.File("a/truth.json")),
+            testing::ReadText(dir.File("b/truth.json")));
 }
 
 const char* kTrace =
@@ -248,8 +253,10 @@ TEST(Cli, ProgressIsWholeLinesInALogAndOneLineOnATerminal) {
   EXPECT_EQ(stages.back(), "writing " + dir.File("m")) << r.err;
   EXPECT_EQ(r.err.find('\r'), std::string::npos);
   // With a line every 0 s, every solver iteration is a line.
-  r = Iloc("build-map --input " + in + " --out " + dir.File("m") + " --covariance off "
-           "--progress log --progress-every-s 0 --json", dir);
+  r = Iloc("build-map --input " + in + " --out " + dir.File("m") +
+               " --covariance off "
+               "--progress log --progress-every-s 0 --json",
+           dir);
   ASSERT_EQ(r.code, 0) << r.err;
   const nlohmann::json j = nlohmann::json::parse(r.out);
   std::size_t iteration_lines = 0;
@@ -257,8 +264,10 @@ TEST(Cli, ProgressIsWholeLinesInALogAndOneLineOnATerminal) {
     ++iteration_lines;
   }
   EXPECT_GE(iteration_lines, j["iterations"].get<std::size_t>()) << r.err;
-  r = Iloc("build-map --input " + in + " --out " + dir.File("m") + " --covariance off "
-           "--progress tty", dir);
+  r = Iloc("build-map --input " + in + " --out " + dir.File("m") +
+               " --covariance off "
+               "--progress tty",
+           dir);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.err.find("\r\033[Ksolve 1: iteration 0"), std::string::npos) << r.err;
   EXPECT_EQ(r.err.find("iloc build-map: "), std::string::npos) << r.err;
@@ -271,7 +280,8 @@ TEST(Cli, ProgressIsWholeLinesInALogAndOneLineOnATerminal) {
   r = Iloc("pdr --format session --input " + in + " --out " + dir.File("p.csv"), dir);
   EXPECT_NE(r.err.find("iloc pdr: "), std::string::npos) << r.err;
   r = Iloc("pdr --format session --input " + in + " --out " + dir.File("p.csv") +
-           " --progress sometimes", dir);
+               " --progress sometimes",
+           dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("--progress: 'sometimes' is not one of"), std::string::npos) << r.err;
 }
@@ -325,9 +335,9 @@ TEST(Cli, ImportIlcWritesSessionsAndSummary) {
   std::filesystem::create_directories(dir.path() / "in");
   testing::WriteText(dir.File("in/t1.txt"), kTrace);
   testing::WriteText(dir.File("in/t2.txt"), kTrace);
-  Result r = Iloc("import --format ilc --input " + dir.File("in") + " --out " +
-                      dir.File("out") + " --json",
-                  dir);
+  Result r = Iloc(
+      "import --format ilc --input " + dir.File("in") + " --out " + dir.File("out") + " --json",
+      dir);
   ASSERT_EQ(r.code, 0) << r.err;
   const nlohmann::json j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["sessions"], 2);
@@ -341,7 +351,8 @@ TEST(Cli, ImportIlcWritesSessionsAndSummary) {
   // A malformed line: exit 1, file and line named, nothing written for it.
   testing::WriteText(dir.File("bad.txt"),
                      std::string(kTrace) + "1574142016000\tTYPE_WAYPOINT\t1.5\n");
-  r = Iloc("import --format ilc --input " + dir.File("bad.txt") + " --out " + dir.File("out2"), dir);
+  r = Iloc("import --format ilc --input " + dir.File("bad.txt") + " --out " + dir.File("out2"),
+           dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find(dir.File("bad.txt") + ":9: TYPE_WAYPOINT"), std::string::npos) << r.err;
   EXPECT_FALSE(std::filesystem::exists(dir.File("out2/bad.session.jsonl")));
@@ -398,16 +409,16 @@ namespace {
 TEST(Cli, BundledSampleIsRemadeBitForBitByTheSimulator) {
   testing::TempDir dir("data");
   int code = 0;
-  testing::Run("sh " + std::string(ILOC_TEST_DATA_DIR) + "/make_data.sh " + ILOC_BINARY +
-                   " " + dir.File("remade"),
+  testing::Run("sh " + std::string(ILOC_TEST_DATA_DIR) + "/make_data.sh " + ILOC_BINARY + " " +
+                   dir.File("remade"),
                &code);
   ASSERT_EQ(code, 0);
   std::size_t compared = 0;
   for (const char* sub : {"corridor", "attic"}) {
     for (const auto& e :
          std::filesystem::directory_iterator(std::string(ILOC_TEST_DATA_DIR) + "/" + sub)) {
-      const std::string remade = dir.File(std::string("remade/") + sub + "/" +
-                                          e.path().filename().string());
+      const std::string remade =
+          dir.File(std::string("remade/") + sub + "/" + e.path().filename().string());
       EXPECT_EQ(testing::ReadText(e.path().string()), testing::ReadText(remade))
           << e.path() << " differs: regenerate data/ with data/make_data.sh";
       ++compared;
@@ -425,9 +436,8 @@ namespace {
 TEST(Cli, StepsOnSimulatedSessionsWithTruth) {
   testing::TempDir dir("steps");
   const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
-  Result r = Iloc("steps --format session --input " + data + " --truth " + data +
-                      "/truth.json --json",
-                  dir);
+  Result r = Iloc(
+      "steps --format session --input " + data + " --truth " + data + "/truth.json --json", dir);
   ASSERT_EQ(r.code, 0) << r.err;
   const nlohmann::json j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["recordings"], 3);
@@ -447,7 +457,8 @@ TEST(Cli, StepsOnTheOxfordValidationWalk) {
   const std::string shared = testing::SharedData("steps/oxford/validation");
   if (shared.empty()) GTEST_SKIP() << "../shared/data/steps/oxford is missing";
   testing::TempDir dir("oxford");
-  Result r = Iloc("steps --format oxford --input " + shared + "/user2_hand_1506421987098.csv --json", dir);
+  Result r =
+      Iloc("steps --format oxford --input " + shared + "/user2_hand_1506421987098.csv --json", dir);
   ASSERT_EQ(r.code, 0) << r.err;
   const nlohmann::json j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["truth_steps"], 340);
@@ -465,8 +476,8 @@ TEST(Cli, PdrScoresSegmentsAndWritesTrajectories) {
   ASSERT_EQ(r.code, 0) << r.err;
   const nlohmann::json j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["traces"], 3);
-  EXPECT_EQ(j["segments"], 66);  // 22 per walker
-  EXPECT_LT(j["segment_error_mean_m"].get<double>(), 1.8);  // measured 1.51 m
+  EXPECT_EQ(j["segments"], 66);                              // 22 per walker
+  EXPECT_LT(j["segment_error_mean_m"].get<double>(), 1.8);   // measured 1.51 m
   EXPECT_LT(j["heading_rms_deg_mean"].get<double>(), 12.0);  // measured 10.9 deg
   ASSERT_EQ(j["per_trace"].size(), 3u);
   const nlohmann::json out = nlohmann::json::parse(testing::ReadText(dir.File("pdr.json")));
@@ -474,9 +485,9 @@ TEST(Cli, PdrScoresSegmentsAndWritesTrajectories) {
   ASSERT_EQ(out["trajectories"].size(), 3u);
   EXPECT_GT(out["trajectories"][0]["steps"].size(), 100u);
   // A heading source the recording lacks is a clear error, exit 1.
-  r = Iloc("pdr --format session --input " + std::string(ILOC_TEST_DATA_DIR) +
-               "/attic --heading gyro",
-           dir);
+  r = Iloc(
+      "pdr --format session --input " + std::string(ILOC_TEST_DATA_DIR) + "/attic --heading gyro",
+      dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("attic-survey"), std::string::npos) << r.err;
   r = Iloc("pdr --format session --input " + data + " --heading compass", dir);
@@ -504,9 +515,9 @@ TEST(Cli, TrackSessionsMultiUserContinuesTheMap) {
   EXPECT_GT(rows[0]["landmarks_initialised"].get<int>(), 0);
   EXPECT_GE(rows[1]["landmarks_initialised"], rows[0]["landmarks_initialised"]);
   EXPECT_GE(rows[2]["landmarks_initialised"], rows[1]["landmarks_initialised"]);
-  for (const char* key : {"trajectory_rmse_m", "trajectory_rmse_aligned_m", "landmark_rmse_m",
-                          "landmark_rmse_aligned_m", "final_error_m", "mark_error_mean_m",
-                          "nees_mean", "seconds"}) {
+  for (const char* key :
+       {"trajectory_rmse_m", "trajectory_rmse_aligned_m", "landmark_rmse_m",
+        "landmark_rmse_aligned_m", "final_error_m", "mark_error_mean_m", "nees_mean", "seconds"}) {
     EXPECT_TRUE(rows[2].contains(key)) << key;
   }
   EXPECT_EQ(rows[2]["mark_errors_m"].size(), 22u);
@@ -530,8 +541,8 @@ TEST(Cli, TrackCorridorMultiUserBeatsSingleUserBeatsDeadReckoning) {
   testing::TempDir dir("corridor");
   const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
   auto per_walker = [&](const std::string& method) {
-    Result r = Iloc("track --method " + method + " --format session --input " + data +
-                        " --truth " + data + "/truth.json --json",
+    Result r = Iloc("track --method " + method + " --format session --input " + data + " --truth " +
+                        data + "/truth.json --json",
                     dir);
     EXPECT_EQ(r.code, 0) << r.err;
     std::vector<double> e;
@@ -577,8 +588,8 @@ TEST(Cli, TrackSeededByBuildMapEstimatesOnlyUnknownPhoneOffsets) {
     EXPECT_EQ(t.code, 0) << t.err;
     return t.code == 0 ? nlohmann::json::parse(t.out)["rssi_offset_db"].get<double>() : -999.0;
   };
-  EXPECT_EQ(offset("2", ""), 0.0);             // phone b: in the map
-  EXPECT_NE(offset("3", ""), 0.0);             // phone c: not in the map
+  EXPECT_EQ(offset("2", ""), 0.0);  // phone b: in the map
+  EXPECT_NE(offset("3", ""), 0.0);  // phone c: not in the map
   EXPECT_NE(offset("2", " --rssi-offset on"), 0.0);
   EXPECT_EQ(offset("3", " --rssi-offset off"), 0.0);
 }
@@ -605,15 +616,18 @@ TEST(Cli, TrackParticlesAgainstAMapBeatDeadReckoning) {
   EXPECT_LT(pf["mark_error_mean_m"].get<double>(), 0.8 * dr["mark_error_mean_m"].get<double>())
       << pf["mark_error_mean_m"] << " vs dead reckoning " << dr["mark_error_mean_m"];
   // The step scale's prior is a flag; out of range is refused by name.
-  const nlohmann::json tight = track("particle", " --map " + dir.File("m/map.json") + " --step-scale-sigma 0.01");
+  const nlohmann::json tight =
+      track("particle", " --map " + dir.File("m/map.json") + " --step-scale-sigma 0.01");
   EXPECT_NE(tight["mark_error_mean_m"].get<double>(), pf["mark_error_mean_m"].get<double>());
   r = Iloc("track --method particle --format session --input " + data +
-               "/corridor-walker-3.session.jsonl --map " + dir.File("m/map.json") + " --step-scale-sigma 2",
+               "/corridor-walker-3.session.jsonl --map " + dir.File("m/map.json") +
+               " --step-scale-sigma 2",
            dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("--step-scale-sigma"), std::string::npos) << r.err;
   // With the WiFi weighed out the particles have nothing to go on but the steps.
-  const nlohmann::json blind = track("particle", " --map " + dir.File("m/map.json") + " --wifi-weight 0");
+  const nlohmann::json blind =
+      track("particle", " --map " + dir.File("m/map.json") + " --wifi-weight 0");
   EXPECT_EQ(blind["particle_scans_used"].get<int>(), 0);
   EXPECT_GT(blind["mark_error_mean_m"].get<double>(), pf["mark_error_mean_m"].get<double>());
 }
@@ -647,8 +661,8 @@ TEST(Cli, TrackOutWritesEveryStepOfEverySessionOrNothing) {
   EXPECT_EQ(rows, nlohmann::json::parse(r.out)["steps"].get<int>());
   // Two sessions through the EKF: both, in order, each row with its sigma.
   r = Iloc("track --method ekf-slam --format session --input " + data +
-               "/corridor-walker-2.session.jsonl " + data + "/corridor-walker-3.session.jsonl --out " +
-               dir.File("ekf.csv") + " --json",
+               "/corridor-walker-2.session.jsonl " + data +
+               "/corridor-walker-3.session.jsonl --out " + dir.File("ekf.csv") + " --json",
            dir);
   ASSERT_EQ(r.code, 0) << r.err;
   const nlohmann::json j = nlohmann::json::parse(r.out);
@@ -659,7 +673,8 @@ TEST(Cli, TrackOutWritesEveryStepOfEverySessionOrNothing) {
   while (std::getline(ekf, line)) {
     char id[64];
     double t, x, y, sx, sy;
-    ASSERT_EQ(std::sscanf(line.c_str(), "%63[^,],%lf,%lf,%lf,%lf,%lf", id, &t, &x, &y, &sx, &sy), 6) << line;
+    ASSERT_EQ(std::sscanf(line.c_str(), "%63[^,],%lf,%lf,%lf,%lf,%lf", id, &t, &x, &y, &sx, &sy), 6)
+        << line;
     EXPECT_GT(sx, 0.0) << line;
     EXPECT_GT(sy, 0.0) << line;
     if (order.empty() || order.back() != id) order.push_back(id);
@@ -671,8 +686,9 @@ TEST(Cli, TrackOutWritesEveryStepOfEverySessionOrNothing) {
   }
   // A run that fails on its second session leaves no file behind.
   testing::WriteText(dir.File("bad.session.jsonl"), "{\"format\":\"iloc.session/1\"}\nnot json\n");
-  r = Iloc("track --method dr --format session --input " + data + "/corridor-walker-3.session.jsonl " +
-               dir.File("bad.session.jsonl") + " --out " + dir.File("failed.csv"),
+  r = Iloc("track --method dr --format session --input " + data +
+               "/corridor-walker-3.session.jsonl " + dir.File("bad.session.jsonl") + " --out " +
+               dir.File("failed.csv"),
            dir);
   EXPECT_EQ(r.code, 1) << r.err;
   EXPECT_FALSE(std::filesystem::exists(dir.File("failed.csv")));
@@ -768,8 +784,8 @@ TEST(Cli, RefineWithAFloorPlanKeepsTheWalkInTheCorridors) {
                  dir)
                 .code,
             0);
-  r = Iloc("track --method particle --format session --input " + dir.File("s") +
-               " --floor-plan " + floor + " --json",
+  r = Iloc("track --method particle --format session --input " + dir.File("s") + " --floor-plan " +
+               floor + " --json",
            dir);
   ASSERT_EQ(r.code, 0) << r.err;
   const nlohmann::json pj = nlohmann::json::parse(r.out);
@@ -780,9 +796,9 @@ TEST(Cli, RefineWithAFloorPlanKeepsTheWalkInTheCorridors) {
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("needs --floor-plan"), std::string::npos) << r.err;
   // Plaza has no floor plan: refused before any input is read.
-  r = Iloc("build-map --format plaza --input nowhere --out " + dir.File("p") + " --floor-plan " +
-               floor,
-           dir);
+  r = Iloc(
+      "build-map --format plaza --input nowhere --out " + dir.File("p") + " --floor-plan " + floor,
+      dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("--floor-plan needs sessions"), std::string::npos) << r.err;
   // A bad plan is named, before the inputs are read.
@@ -808,7 +824,8 @@ TEST(Cli, PlanGivesEachFloorItsFloorPlan) {
     const std::vector<std::string> argv = job["argv"].get<std::vector<std::string>>();
     const auto it = std::find(argv.begin(), argv.end(), "--floor-plan");
     ASSERT_NE(it, argv.end());
-    EXPECT_EQ(std::filesystem::path(*(it + 1)).filename().string(), job["floor"].get<std::string>());
+    EXPECT_EQ(std::filesystem::path(*(it + 1)).filename().string(),
+              job["floor"].get<std::string>());
   }
   // No plan for a floor that has none.
   r = Iloc("plan --format ilc --input " + site + "/F3/path_data_files --out-root " +
@@ -845,8 +862,8 @@ TEST(Cli, BuildMapSetsAsideAWalkThatDoesNotFit) {
     std::filesystem::copy_file(data + "/" + name, dir.File("in/" + name));
   }
   std::string text = testing::ReadText(data + "/corridor-walker-1.session.jsonl");
-  text = std::regex_replace(text, std::regex("\"id\":\"corridor-walker-1\""),
-                            "\"id\":\"elsewhere\"");
+  text =
+      std::regex_replace(text, std::regex("\"id\":\"corridor-walker-1\""), "\"id\":\"elsewhere\"");
   std::mt19937 rng(7);
   std::uniform_int_distribution<int> u(-95, -30);
   std::string noisy;
@@ -862,25 +879,31 @@ TEST(Cli, BuildMapSetsAsideAWalkThatDoesNotFit) {
     std::ofstream f(dir.File("in/elsewhere.session.jsonl"));
     f << noisy;
   }
-  Result r = Iloc("build-map --input " + dir.File("in") + " --out " + dir.File("map") + " --json --quiet", dir);
+  Result r = Iloc(
+      "build-map --input " + dir.File("in") + " --out " + dir.File("map") + " --json --quiet", dir);
   ASSERT_EQ(r.code, 0) << r.err;
   const nlohmann::json j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["sessions"], 3);
   ASSERT_EQ(j["excluded_sessions"].size(), 1u) << r.out;
   EXPECT_EQ(j["excluded_sessions"][0]["session"], "elsewhere");
-  EXPECT_NE(j["excluded_sessions"][0]["reason"].get<std::string>().find("do not fit"), std::string::npos);
+  EXPECT_NE(j["excluded_sessions"][0]["reason"].get<std::string>().find("do not fit"),
+            std::string::npos);
   EXPECT_GE(j["rounds"].get<int>(), 2);
   EXPECT_TRUE(j["converged"].is_boolean());
   EXPECT_FALSE(std::filesystem::exists(dir.File("map/trajectories/elsewhere.csv")));
   EXPECT_TRUE(std::filesystem::exists(dir.File("map/trajectories/corridor-walker-1.csv")));
   // summary.json says the same.
-  const nlohmann::json summary = nlohmann::json::parse(testing::ReadText(dir.File("map/summary.json")));
+  const nlohmann::json summary =
+      nlohmann::json::parse(testing::ReadText(dir.File("map/summary.json")));
   EXPECT_EQ(summary["excluded_sessions"], j["excluded_sessions"]);
   r = Iloc("build-map --input " + dir.File("in") + " --out " + dir.File("veto") +
-               " --json --quiet --set-aside off", dir);
+               " --json --quiet --set-aside off",
+           dir);
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.err.find("elsewhere"), std::string::npos) << r.err;
-  r = Iloc("build-map --input " + dir.File("in") + " --out " + dir.File("veto") + " --set-aside maybe", dir);
+  r = Iloc(
+      "build-map --input " + dir.File("in") + " --out " + dir.File("veto") + " --set-aside maybe",
+      dir);
   EXPECT_EQ(r.code, 1);
 }
 
@@ -919,10 +942,14 @@ TEST(Cli, BuildMapChoosesTheHeadingDriftAndSaysWhy) {
   EXPECT_TRUE(on["models"].empty());
   const nlohmann::json off = nlohmann::json::parse(testing::ReadText(dir.File("off/summary.json")));
   EXPECT_NE(on["final_cost"].get<double>(), off["final_cost"].get<double>());
-  r = Iloc("build-map --input " + data + " --out " + dir.File("bad") + " --heading-drift on --heading-drift-deg 0", dir);
+  r = Iloc("build-map --input " + data + " --out " + dir.File("bad") +
+               " --heading-drift on --heading-drift-deg 0",
+           dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("--heading-drift-deg"), std::string::npos) << r.err;
-  r = Iloc("build-map --input " + data + " --out " + dir.File("bad") + " --heading-drift auto --heading-bias off", dir);
+  r = Iloc("build-map --input " + data + " --out " + dir.File("bad") +
+               " --heading-drift auto --heading-bias off",
+           dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("--heading-bias on"), std::string::npos) << r.err;
 }
@@ -941,9 +968,9 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
                   dir);
   ASSERT_EQ(r.code, 0) << r.err;
   const nlohmann::json j = nlohmann::json::parse(r.out);
-  for (const char* key : {"sessions", "aps", "poses", "residuals", "initial_cost", "final_cost",
-                          "solve_seconds", "usable", "trajectory_rmse_m",
-                          "trajectory_rmse_aligned_m", "ap_error_mean_m", "gauge"}) {
+  for (const char* key :
+       {"sessions", "aps", "poses", "residuals", "initial_cost", "final_cost", "solve_seconds",
+        "usable", "trajectory_rmse_m", "trajectory_rmse_aligned_m", "ap_error_mean_m", "gauge"}) {
     EXPECT_TRUE(j.contains(key)) << key;
   }
   EXPECT_EQ(j["sessions"], 3);
@@ -951,9 +978,9 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
   EXPECT_LT(j["final_cost"].get<double>(), j["initial_cost"].get<double>());
   // All marks anchored: the walks follow the truth within a few metres.
   EXPECT_LT(j["trajectory_rmse_aligned_m"].get<double>(), 2.0);  // measured 1.64 m
-  EXPECT_LT(j["ap_error_mean_m"].get<double>(), 7.0);             // measured 5.88 m
-  for (const char* f : {"map.json", "ekf_seed.json", "radio_map.json",
-                        "trajectories/corridor-walker-1.csv"}) {
+  EXPECT_LT(j["ap_error_mean_m"].get<double>(), 7.0);            // measured 5.88 m
+  for (const char* f :
+       {"map.json", "ekf_seed.json", "radio_map.json", "trajectories/corridor-walker-1.csv"}) {
     EXPECT_TRUE(std::filesystem::exists(out + "/" + f)) << f;
   }
   const std::string csv = testing::ReadText(out + "/trajectories/corridor-walker-2.csv");
@@ -1003,7 +1030,8 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
     const nlohmann::json j16 = nlohmann::json::parse(r.out);
     EXPECT_EQ(j16["rssi_sigma_db"], flag.empty() ? 16.0 : 4.0) << flag;
     EXPECT_EQ(j16["rssi_sigma_from"],
-              flag.empty() ? "map (refine_rssi_sigma_db)" : "--rssi-sigma-db") << flag;
+              flag.empty() ? "map (refine_rssi_sigma_db)" : "--rssi-sigma-db")
+        << flag;
     // The sigma changes the solve: with 4 dB it is the refine above.
     if (flag.empty()) {
       EXPECT_NE(j16["mark_error_mean_m"], rj["mark_error_mean_m"]);
@@ -1018,9 +1046,9 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
   map["refine_rssi_sigma_db"] = 4;
   map["refine_heading_drift_deg_per_sqrt_m"] = 12;
   testing::WriteText(dir.File("md.json"), map.dump());
-  for (const std::string& flag : {std::string(""), std::string(" --heading-drift off"),
-                                  std::string(" --heading-drift-deg 12"),
-                                  std::string(" --heading-bias off")}) {
+  for (const std::string& flag :
+       {std::string(""), std::string(" --heading-drift off"),
+        std::string(" --heading-drift-deg 12"), std::string(" --heading-bias off")}) {
     // Without a heading bias there is no drift (it turns the bias).
     const bool no_bias = flag == " --heading-bias off";
     r = Iloc("refine --input " + data + "/corridor-walker-3.session.jsonl --map " +
@@ -1073,7 +1101,8 @@ TEST(Cli, BuildMapFindsAFloorPlanBesideItsInputsForTheReport) {
                      "[20,40],[-70,40],[-70,-10]]]},\"properties\":{}},{\"type\":\"Feature\","
                      "\"geometry\":{\"type\":\"Polygon\",\"coordinates\":[[[-40,0],[-30,0],"
                      "[-30,10],[-40,10],[-40,0]]]},\"properties\":{\"name\":\"shop\"}}]}");
-  testing::WriteText(dir.File("floor/floor_info.json"), "{\"map_info\": {\"width\": 90, \"height\": 50}}");
+  testing::WriteText(dir.File("floor/floor_info.json"),
+                     "{\"map_info\": {\"width\": 90, \"height\": 50}}");
   const nlohmann::json found = build("m1");
   ASSERT_TRUE(found.contains("floor_plan_beside_inputs")) << found.dump();
   EXPECT_EQ(found["floor_plan_beside_inputs"],
@@ -1150,9 +1179,9 @@ TEST(Cli, BuildMapWritesAReportAndIlocReportRemakesIt) {
   testing::TempDir dir("report");
   const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
   const std::string out = dir.File("map");
-  Result r = Iloc("build-map --input " + data + " --truth " + data + "/truth.json --out " + out +
-                      " --quiet",
-                  dir);
+  Result r = Iloc(
+      "build-map --input " + data + " --truth " + data + "/truth.json --out " + out + " --quiet",
+      dir);
   ASSERT_EQ(r.code, 0) << r.err;
   const std::string html = testing::ReadText(out + "/report.html");
   auto figures = [](const std::string& page) {
@@ -1164,9 +1193,9 @@ TEST(Cli, BuildMapWritesAReportAndIlocReportRemakesIt) {
     }
     return ids;
   };
-  const std::vector<std::string> all = {"floor",     "trajectories", "error-along",
-                                        "error-cdf", "path-loss",    "radio-map",
-                                        "similarity", "knn-error",   "convergence"};
+  const std::vector<std::string> all = {"floor",      "trajectories", "error-along",
+                                        "error-cdf",  "path-loss",    "radio-map",
+                                        "similarity", "knn-error",    "convergence"};
   EXPECT_EQ(figures(html), all);
   // One 95 % ellipse per mapped AP in the floor figure.
   const nlohmann::json map = nlohmann::json::parse(testing::ReadText(out + "/map.json"));
@@ -1199,7 +1228,7 @@ TEST(Cli, BuildMapWritesAReportAndIlocReportRemakesIt) {
   r = Iloc("build-map --input " + dir.File("no_truth") + " --out " + dir.File("map2") + " --quiet",
            dir);
   ASSERT_EQ(r.code, 0) << r.err;
-  const std::vector<std::string> rest = {"floor",      "trajectories", "path-loss", "radio-map",
+  const std::vector<std::string> rest = {"floor",      "trajectories", "path-loss",  "radio-map",
                                          "similarity", "knn-error",    "convergence"};
   const std::string no_truth = testing::ReadText(dir.File("map2/report.html"));
   EXPECT_EQ(figures(no_truth), rest);
@@ -1245,8 +1274,8 @@ TEST(Cli, PlanWritesOneBuildMapPerFloorThatRuns) {
   ASSERT_EQ(code, 0) << lines[1];
   EXPECT_TRUE(std::filesystem::exists(j["jobs"][1]["out"].get<std::string>() + "/map.json"));
   // The next night: each job warm-starts from its floor's map when there is one.
-  r = Iloc("plan --input " + data + "/corridor --out-root " + dir.File("maps2") +
-               " --prior-root " + dir.File("maps"),
+  r = Iloc("plan --input " + data + "/corridor --out-root " + dir.File("maps2") + " --prior-root " +
+               dir.File("maps"),
            dir);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.out.find("--prior-map " + dir.File("maps") + "/corridor_F1/map.json"),
@@ -1308,13 +1337,15 @@ TEST(Cli, BadInputIsRefusedBeforeAnythingIsWritten) {
   std::string comma = session;
   comma.replace(comma.find(id), id.size(), "\"id\":\"a,b \\\"c\\\"\"");
   testing::WriteText(dir.File("comma/c.session.jsonl"), comma);
-  r = Iloc("build-map --input " + dir.File("comma") + " --out " + dir.File("comma_map") + " --quiet",
-           dir);
+  r = Iloc(
+      "build-map --input " + dir.File("comma") + " --out " + dir.File("comma_map") + " --quiet",
+      dir);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(testing::ReadText(dir.File("comma_map/marks.csv")).find("\n\"a,b \"\"c\"\"\",0.000,"),
             std::string::npos);
-  EXPECT_NE(testing::ReadText(dir.File("comma_map/report.html")).find("data-figure=\"trajectories\""),
-            std::string::npos);
+  EXPECT_NE(
+      testing::ReadText(dir.File("comma_map/report.html")).find("data-figure=\"trajectories\""),
+      std::string::npos);
   // A flag the run does not use is reported, not silently ignored; hex is not a number.
   r = Iloc("track --method dr --format session --input " + w1 + " --range-sigma-m 3", dir);
   EXPECT_EQ(r.code, 0) << r.err;
@@ -1325,8 +1356,7 @@ TEST(Cli, BadInputIsRefusedBeforeAnythingIsWritten) {
   // A mark 1e308 m away.
   std::string far = session;
   const std::string first_mark = "{\"k\":\"mark\",\"t_ns\":0,\"x_m\":0,";
-  far.replace(far.find(first_mark), first_mark.size(),
-              "{\"k\":\"mark\",\"t_ns\":0,\"x_m\":1e308,");
+  far.replace(far.find(first_mark), first_mark.size(), "{\"k\":\"mark\",\"t_ns\":0,\"x_m\":1e308,");
   testing::WriteText(dir.File("far.session.jsonl"), far);
   r = Iloc("validate --input " + dir.File("far.session.jsonl"), dir);
   EXPECT_EQ(r.code, 1);
@@ -1371,12 +1401,14 @@ TEST(Cli, BadInputIsRefusedBeforeAnythingIsWritten) {
             std::string::npos)
       << r.err;
   // A truth file of another recording would score nothing, silently.
-  for (const std::string& cmd : {"build-map --out " + dir.File("wrong_truth"), std::string("track --method dr --format session")}) {
+  for (const std::string& cmd : {"build-map --out " + dir.File("wrong_truth"),
+                                 std::string("track --method dr --format session")}) {
     r = Iloc(cmd + " --input " + w1 + " --truth " + std::string(ILOC_TEST_DATA_DIR) +
                  "/attic/truth.json --quiet",
              dir);
     EXPECT_EQ(r.code, 1) << cmd;
-    EXPECT_NE(r.err.find("none of its sessions (attic-survey) is among the input's"), std::string::npos)
+    EXPECT_NE(r.err.find("none of its sessions (attic-survey) is among the input's"),
+              std::string::npos)
         << r.err;
   }
   EXPECT_FALSE(std::filesystem::exists(dir.File("wrong_truth/map.json")));
@@ -1384,8 +1416,9 @@ TEST(Cli, BadInputIsRefusedBeforeAnythingIsWritten) {
   // uncertain): dead reckoning is not reported as a usable refinement.
   testing::WriteText(dir.File("empty.json"),
                      "{\"format\":\"iloc.map/1\",\"kind\":\"rssi\",\"landmarks\":[]}");
-  r = Iloc("build-map --input " + data + " --covariance off --out " + dir.File("nocov") + " --quiet",
-           dir);
+  r = Iloc(
+      "build-map --input " + data + " --covariance off --out " + dir.File("nocov") + " --quiet",
+      dir);
   ASSERT_EQ(r.code, 0) << r.err;
   {
     const nlohmann::json nocov = nlohmann::json::parse(r.out);
@@ -1405,14 +1438,14 @@ TEST(Cli, BadInputIsRefusedBeforeAnythingIsWritten) {
   }
   testing::WriteText(dir.File("kind.json"),
                      "{\"format\":\"iloc.map/1\",\"kind\":null,\"landmarks\":[]}");
-  r = Iloc("refine --input " + w1 + " --map " + dir.File("kind.json") + " --out " +
-               dir.File("r.csv"),
-           dir);
+  r = Iloc(
+      "refine --input " + w1 + " --map " + dir.File("kind.json") + " --out " + dir.File("r.csv"),
+      dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("kind.json: field 'kind': expected a string"), std::string::npos) << r.err;
-  r = Iloc("track --method dr --format session --input " + w1 + " --save-map " +
-               dir.File("dr.json"),
-           dir);
+  r = Iloc(
+      "track --method dr --format session --input " + w1 + " --save-map " + dir.File("dr.json"),
+      dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("makes no map"), std::string::npos) << r.err;
   // Nothing to locate with: the APs of the test set are unknown to the training set.
@@ -1423,7 +1456,9 @@ TEST(Cli, BadInputIsRefusedBeforeAnythingIsWritten) {
   EXPECT_NE(r.err.find("could not be located"), std::string::npos) << r.err;
   EXPECT_FALSE(nlohmann::json::parse(r.out)["usable"].get<bool>());
   // Binary bytes quoted in an error are escaped, not sent to the terminal.
-  testing::WriteText(dir.File("bin.session.jsonl"), std::string("\x7f" "ELF\x02\x01\x1b[31m\n", 11));
+  testing::WriteText(dir.File("bin.session.jsonl"), std::string("\x7f"
+                                                                "ELF\x02\x01\x1b[31m\n",
+                                                                11));
   r = Iloc("validate --input " + dir.File("bin.session.jsonl"), dir);
   EXPECT_EQ(r.code, 1);
   for (char c : r.err) {
@@ -1455,8 +1490,8 @@ TEST(Cli, OutWritesThroughLinksPipesAndDevices) {
   // Standard output redirected to a file: the JSON, then the summary line,
   // in that order (opening the link again would have truncated the file).
   int code = 0;
-  testing::Run(std::string(ILOC_BINARY) + " pdr --format session --input " + session +
-                   " --out " + dir.File("stdout") + " > " + dir.File("redirected.txt"),
+  testing::Run(std::string(ILOC_BINARY) + " pdr --format session --input " + session + " --out " +
+                   dir.File("stdout") + " > " + dir.File("redirected.txt"),
                &code);
   EXPECT_EQ(code, 0);
   const std::string redirected = testing::ReadText(dir.File("redirected.txt"));
@@ -1464,7 +1499,8 @@ TEST(Cli, OutWritesThroughLinksPipesAndDevices) {
   EXPECT_NE(redirected.find("segment error mean"), std::string::npos);
   std::filesystem::create_symlink("real.json", dir.path() / "link.json");
   ASSERT_EQ(Iloc(pdr + dir.File("link.json"), dir).code, 0);
-  EXPECT_TRUE(std::filesystem::is_symlink(std::filesystem::symlink_status(dir.path() / "link.json")));
+  EXPECT_TRUE(
+      std::filesystem::is_symlink(std::filesystem::symlink_status(dir.path() / "link.json")));
   EXPECT_NE(testing::ReadText(dir.File("real.json")).find("iloc.pdr/1"), std::string::npos);
   // A full device (our own node, 1:7, so that a regression replaces only a
   // file in the temporary folder): exit 1 naming it, the node kept.
@@ -1532,7 +1568,8 @@ TEST(Cli, HelpAndVersionFollowTheExitCodes) {
       if (line.rfind("  --", 0) != 0) continue;
       ++flags;
       if (std::regex_match(line, same_line)) continue;
-      EXPECT_TRUE(std::regex_match(line, alone)) << c << ": not a flag and its description: " << line;
+      EXPECT_TRUE(std::regex_match(line, alone))
+          << c << ": not a flag and its description: " << line;
       EXPECT_TRUE(std::getline(lines, next) && std::regex_match(next, continued))
           << c << ": a flag without a description: " << line;
     }
@@ -1552,8 +1589,7 @@ TEST(Cli, BuildMapRefusesWhatItCannotSolve) {
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("every:K"), std::string::npos) << r.err;
   // A survey without IMU cannot be dead-reckoned.
-  r = Iloc("build-map --input " + std::string(ILOC_TEST_DATA_DIR) + "/attic --out " +
-               dir.File("m"),
+  r = Iloc("build-map --input " + std::string(ILOC_TEST_DATA_DIR) + "/attic --out " + dir.File("m"),
            dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("no IMU"), std::string::npos) << r.err;
@@ -1566,7 +1602,8 @@ TEST(Cli, BuildMapRefusesWhatItCannotSolve) {
   EXPECT_NE(r.err.find("landmarks"), std::string::npos) << r.err;
   EXPECT_FALSE(std::filesystem::exists(dir.File("x.csv")));
   // An RSSI level asserted wrongly: not usable, exit 2, nothing written.
-  r = Iloc("build-map --input " + data + "/corridor-walker-1.session.jsonl --anchors first "
+  r = Iloc("build-map --input " + data +
+               "/corridor-walker-1.session.jsonl --anchors first "
                "--a-dbm -80 --a-sigma-db 0.5 --device-offset-sigma-db 0.5 --json --quiet --out " +
                dir.File("m2"),
            dir);
@@ -1579,7 +1616,8 @@ TEST(Cli, BuildMapRefusesWhatItCannotSolve) {
   // that was there before stays, empty as it was.
   EXPECT_FALSE(std::filesystem::exists(dir.File("m2")));
   std::filesystem::create_directories(dir.path() / "m3");
-  r = Iloc("build-map --input " + data + "/corridor-walker-1.session.jsonl --anchors first "
+  r = Iloc("build-map --input " + data +
+               "/corridor-walker-1.session.jsonl --anchors first "
                "--a-dbm -80 --a-sigma-db 0.5 --device-offset-sigma-db 0.5 --json --quiet --out " +
                dir.File("m3"),
            dir);
@@ -1595,8 +1633,8 @@ TEST(Cli, BuildMapOnPlaza1EstimatesTheRangeCalibration) {
   const std::string plaza = testing::SharedData("plaza");
   if (plaza.empty()) GTEST_SKIP() << "../shared/data/plaza is missing";
   testing::TempDir dir("plaza_map");
-  Result r = Iloc("build-map --format plaza --input " + plaza + "/Plaza1 --out " +
-                      dir.File("m") + " --json --quiet",
+  Result r = Iloc("build-map --format plaza --input " + plaza + "/Plaza1 --out " + dir.File("m") +
+                      " --json --quiet",
                   dir);
   ASSERT_EQ(r.code, 0) << r.err;
   const nlohmann::json j = nlohmann::json::parse(r.out);
@@ -1606,7 +1644,7 @@ TEST(Cli, BuildMapOnPlaza1EstimatesTheRangeCalibration) {
   EXPECT_NEAR(j["range_scale"].get<double>(), 1.065, 0.01);
   // Most of the landmark error is a scale: the odometry's (about 0.4 %
   // long), which the estimated range scale cannot tell apart.
-  EXPECT_GT(j["similarity_scale"].get<double>(), 0.99);           // measured 0.9959
+  EXPECT_GT(j["similarity_scale"].get<double>(), 0.99);  // measured 0.9959
   EXPECT_LT(j["similarity_scale"].get<double>(), 0.999);
   EXPECT_LT(j["landmark_rmse_similarity_m"].get<double>(), 0.1);  // measured 0.057
   EXPECT_EQ(j["gauge"], "1 known starts");
@@ -1615,7 +1653,8 @@ TEST(Cli, BuildMapOnPlaza1EstimatesTheRangeCalibration) {
 
 TEST(Cli, NightlyRunsReportMovedAndRemovedApsAndLockTheirFolder) {
   testing::TempDir dir("nightly");
-  const std::string sim = std::string(ILOC_BINARY) + " simulate --scenario venue --seed 5 "
+  const std::string sim = std::string(ILOC_BINARY) +
+                          " simulate --scenario venue --seed 5 "
                           "--sessions 6 --aps 20 --duration-s 400 --width-m 60 --height-m 40 "
                           "--quiet ";
   int code = 0;
@@ -1624,9 +1663,9 @@ TEST(Cli, NightlyRunsReportMovedAndRemovedApsAndLockTheirFolder) {
   // The next night: the first 4 APs moved by 8 m, the last 2 removed.
   testing::Run(sim + "--moved-aps 4 --move-m 8 --removed-aps 2 --out " + dir.File("night2"), &code);
   ASSERT_EQ(code, 0);
-  Result r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map1") +
-                      " --json --quiet",
-                  dir);
+  Result r = Iloc(
+      "build-map --input " + dir.File("night1") + " --out " + dir.File("map1") + " --json --quiet",
+      dir);
   ASSERT_EQ(r.code, 0) << r.err << r.out;
   r = Iloc("build-map --input " + dir.File("night2") + " --prior-map " + dir.File("map1/map.json") +
                " --out " + dir.File("map2") + " --json --quiet",
@@ -1645,7 +1684,7 @@ TEST(Cli, NightlyRunsReportMovedAndRemovedApsAndLockTheirFolder) {
   std::set<std::string> truly_moved, truly_removed;
   for (std::size_t i = 0; i < 4; ++i) truly_moved.insert(aps[i]["bssid"].get<std::string>());
   for (std::size_t i = n - 2; i < n; ++i) truly_removed.insert(aps[i]["bssid"].get<std::string>());
-  EXPECT_EQ(moved, truly_moved);      // all four, and nothing that stayed
+  EXPECT_EQ(moved, truly_moved);  // all four, and nothing that stayed
   EXPECT_EQ(removed, truly_removed);
   EXPECT_TRUE(changes["added"].empty());
   EXPECT_EQ(changes["unchanged"].get<std::size_t>(), n - 6);
@@ -1675,9 +1714,9 @@ TEST(Cli, NightlyRunsReportMovedAndRemovedApsAndLockTheirFolder) {
   EXPECT_EQ(changes["confirmed"]["moved"], confirmed_moves);
   EXPECT_GE(confirmed_moves, 1u);
   // Rerun on the same inputs: the same map, byte for byte.
-  r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map1b") +
-               " --json --quiet",
-           dir);
+  r = Iloc(
+      "build-map --input " + dir.File("night1") + " --out " + dir.File("map1b") + " --json --quiet",
+      dir);
   ASSERT_EQ(r.code, 0);
   for (const char* f : {"map.json", "ekf_seed.json", "radio_map.json", "marks.csv", "readings.csv",
                         "convergence.csv", "trajectories/venue-1.csv"}) {
@@ -1705,7 +1744,8 @@ TEST(Cli, NightlyRunsReportMovedAndRemovedApsAndLockTheirFolder) {
   // A lock file left behind (its pid alive or not, nobody holds it: a pid
   // file would have been refused for pid 1) is taken, and removed at the end.
   testing::WriteText(dir.File("map1/.iloc.lock"), "1\n");
-  r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map1") + " --quiet", dir);
+  r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map1") + " --quiet",
+           dir);
   EXPECT_EQ(r.code, 0) << r.err;
   EXPECT_FALSE(std::filesystem::exists(dir.File("map1/.iloc.lock")));
   // The folder is replaced as a whole. A night's run into map2 (which holds
@@ -1715,7 +1755,8 @@ TEST(Cli, NightlyRunsReportMovedAndRemovedApsAndLockTheirFolder) {
   const std::string summary2 = testing::ReadText(dir.File("map2/summary.json"));
   std::filesystem::remove_all(dir.File("map2/trajectories"));
   testing::WriteText(dir.File("map2/trajectories"), "in the way\n");
-  r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map2") + " --quiet", dir);
+  r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map2") + " --quiet",
+           dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("trajectories"), std::string::npos) << r.err;
   EXPECT_EQ(testing::ReadText(dir.File("map2/map.json")), map2);
@@ -1725,7 +1766,8 @@ TEST(Cli, NightlyRunsReportMovedAndRemovedApsAndLockTheirFolder) {
   // A folder where a file goes: refused before anything moves.
   std::filesystem::remove(dir.File("map2/radio_map.json"));
   std::filesystem::create_directories(dir.File("map2/radio_map.json/x"));
-  r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map2") + " --quiet", dir);
+  r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map2") + " --quiet",
+           dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("radio_map.json: is not a file"), std::string::npos) << r.err;
   EXPECT_EQ(testing::ReadText(dir.File("map2/map.json")), map2);
@@ -1737,19 +1779,22 @@ TEST(Cli, NightlyRunsReportMovedAndRemovedApsAndLockTheirFolder) {
   // Leftovers of runs that died are removed (the lock is held: no live run
   // owns them); nothing in them is moved in. A user's folder named like a
   // session CSV inside trajectories/ is left alone.
-  for (const char* d : {"map2/.staging-999999999", "map2/.previous-999999999", "map2/trajectories/mine.csv"}) {
+  for (const char* d :
+       {"map2/.staging-999999999", "map2/.previous-999999999", "map2/trajectories/mine.csv"}) {
     std::filesystem::create_directories(dir.File(d));
   }
   testing::WriteText(dir.File("map2/.staging-999999999/changes.json"), "{}\n");
   testing::WriteText(dir.File("map2/.previous-999999999/report.html"), "old\n");
   ASSERT_TRUE(std::filesystem::exists(dir.File("map2/.staging-999999999/changes.json")));
-  r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map2") + " --quiet", dir);
+  r = Iloc("build-map --input " + dir.File("night1") + " --out " + dir.File("map2") + " --quiet",
+           dir);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_EQ(testing::ReadText(dir.File("map2/trajectories/notes.txt")), "mine\n");
   EXPECT_FALSE(std::filesystem::exists(dir.File("map2/.staging-999999999")));
   EXPECT_FALSE(std::filesystem::exists(dir.File("map2/.previous-999999999")));
   EXPECT_TRUE(std::filesystem::is_directory(dir.File("map2/trajectories/mine.csv")));
-  EXPECT_EQ(testing::ReadText(dir.File("map2/map.json")), testing::ReadText(dir.File("map1/map.json")));
+  EXPECT_EQ(testing::ReadText(dir.File("map2/map.json")),
+            testing::ReadText(dir.File("map1/map.json")));
   EXPECT_FALSE(std::filesystem::exists(dir.File("map2/changes.json")));
   for (const auto& e : std::filesystem::directory_iterator(dir.File("map2"))) {
     EXPECT_NE(e.path().filename().string()[0], '.') << e.path();  // no staging or backup left

@@ -132,8 +132,12 @@ void WriteBuildFolder(const std::string& dir, const nlohmann::json& summary) {
   const std::vector<std::pair<std::string, Eigen::Vector2d>> aps = {
       {"ap:kept", {10, 10}}, {"ap:new", {30, 12}}, {"ap:moved", {42, 30}}, {"ap:kept2", {60, 40}}};
   for (const auto& [id, xy] : aps) {
-    map["landmarks"].push_back({{"id", id}, {"x_m", xy.x()}, {"y_m", xy.y()},
-                                {"cov_m2", {0.25, 0.0, 0.36}}, {"a_dbm", -40.0}, {"gamma", 2.5},
+    map["landmarks"].push_back({{"id", id},
+                                {"x_m", xy.x()},
+                                {"y_m", xy.y()},
+                                {"cov_m2", {0.25, 0.0, 0.36}},
+                                {"a_dbm", -40.0},
+                                {"gamma", 2.5},
                                 {"readings", 120}});
   }
   testing::WriteText(dir + "/map.json", map.dump(1));
@@ -169,18 +173,21 @@ nlohmann::json Changes() {
 TEST(Report, ChangesSectionHasTheCountsOfChangesJson) {
   testing::TempDir dir("changes");
   const std::string out = dir.File("map");
-  nlohmann::json summary = {{"sessions", 1},
-                            {"released", {"ap:moved"}},
-                            {"dropped", {{{"id", "ap:gone"}, {"readings", 3}, {"reason", "read 3 times (fewer than 5)"}}}}};
+  nlohmann::json summary = {
+      {"sessions", 1},
+      {"released", {"ap:moved"}},
+      {"dropped",
+       {{{"id", "ap:gone"}, {"readings", 3}, {"reason", "read 3 times (fewer than 5)"}}}}};
   WriteBuildFolder(out, summary);
   testing::WriteText(out + "/changes.json", Changes().dump(1));
   std::vector<std::string> figures;
   const std::string html = MakeReport(out, nullptr, {}, &figures);
   const std::string sec = SectionOf(html, "changes");
   ASSERT_FALSE(sec.empty()) << "no changes section";
-  EXPECT_NE(sec.find("<p class=\"lead\">Since the previous map (/maps/night1/map.json): 1 new, 2 gone, "
-                     "1 moved, 2 unchanged (changes.json).</p>"),
-            std::string::npos)
+  EXPECT_NE(
+      sec.find("<p class=\"lead\">Since the previous map (/maps/night1/map.json): 1 new, 2 gone, "
+               "1 moved, 2 unchanged (changes.json).</p>"),
+      std::string::npos)
       << sec.substr(0, 600);
   // A row per AP of changes.json, of its kind.
   EXPECT_EQ(Occurrences(sec, "<tr class=\"new\">"), 1u);
@@ -202,8 +209,9 @@ TEST(Report, ChangesSectionHasTheCountsOfChangesJson) {
   // line, and the rest of the page is made.
   std::filesystem::remove(out + "/changes.json");
   EXPECT_TRUE(SectionOf(MakeReport(out, nullptr), "changes").empty());
-  for (const std::string& bad : {std::string("{not json"), std::string("{\"format\":\"iloc.changes/1\"}"),
-                                 Changes().dump().replace(Changes().dump().find("96.5"), 4, "\"x\"")}) {
+  for (const std::string& bad :
+       {std::string("{not json"), std::string("{\"format\":\"iloc.changes/1\"}"),
+        Changes().dump().replace(Changes().dump().find("96.5"), 4, "\"x\"")}) {
     testing::WriteText(out + "/changes.json", bad);
     std::vector<std::string> f;
     std::string page;
@@ -254,8 +262,8 @@ TEST(Report, ChangesWithEvidenceDrawEllipsesAndTellStrongFromWeak) {
     return a;
   };
   LandmarkMap before, after;
-  before.aps = {ap("ap:kept", 10, 10), ap("ap:moved", 34, 30), ap("ap:kept2", 60, 40),
-                ap("ap:walked-past", 30, 22), ap("ap:far", 20, 45), ap("ap:heard", 50, 20)};
+  before.aps = {ap("ap:kept", 10, 10),        ap("ap:moved", 34, 30), ap("ap:kept2", 60, 40),
+                ap("ap:walked-past", 30, 22), ap("ap:far", 20, 45),   ap("ap:heard", 50, 20)};
   before.aps[1].covariance_m2 = Eigen::Vector2d(1.0, 4.0).asDiagonal();
   after.aps = {ap("ap:kept", 10, 10), ap("ap:new", 30, 12), ap("ap:moved", 42, 30),
                ap("ap:kept2", 60, 40)};
@@ -283,19 +291,23 @@ TEST(Report, ChangesWithEvidenceDrawEllipsesAndTellStrongFromWeak) {
                      "19.6 m walked within 10 m</td>"),
             std::string::npos)
       << sec;
-  EXPECT_NE(sec.find("<td>0</td><td>0</td><td>-</td><td>unconfirmed</td><td>not heard, but only 0.0 m "
-                     "walked within 10 m (10 m needed)</td>"),
-            std::string::npos);
+  EXPECT_NE(
+      sec.find("<td>0</td><td>0</td><td>-</td><td>unconfirmed</td><td>not heard, but only 0.0 m "
+               "walked within 10 m (10 m needed)</td>"),
+      std::string::npos);
   // Heard 14 times tonight, none used: not evidence that it is gone.
-  EXPECT_NE(sec.find("<td>14 (0 used)</td><td>20</td><td>-</td><td>unconfirmed</td><td>heard 14 times "
-                     "tonight but not mapped</td>"),
-            std::string::npos);
+  EXPECT_NE(
+      sec.find("<td>14 (0 used)</td><td>20</td><td>-</td><td>unconfirmed</td><td>heard 14 times "
+               "tonight but not mapped</td>"),
+      std::string::npos);
   // The moved AP: its readings tonight (120 heard, all used) and the walking
   // near both places (10 m and more off the walk: 0 m); Mahalanobis^2 of 8 m
   // under 1 + 0.25 m^2 along x.
   EXPECT_NE(sec.find("<th>walked near (m)</th>"), std::string::npos);
-  EXPECT_NE(sec.find("<td>8.00</td><td>51.2</td><td>120</td><td>0 / 0</td>"), std::string::npos) << sec;
-  EXPECT_NE(sec.find("weak: only 0 m walked within 10 m of tonight&#39;s position"), std::string::npos);
+  EXPECT_NE(sec.find("<td>8.00</td><td>51.2</td><td>120</td><td>0 / 0</td>"), std::string::npos)
+      << sec;
+  EXPECT_NE(sec.find("weak: only 0 m walked within 10 m of tonight&#39;s position"),
+            std::string::npos);
   // The ellipses: the moved AP's previous (dashed, major axis along y:
   // sigma 2 m) and tonight's (solid), the gone APs' previous, the new AP's
   // tonight's; unchanged APs have none in this figure.
@@ -309,7 +321,8 @@ TEST(Report, ChangesWithEvidenceDrawEllipsesAndTellStrongFromWeak) {
   // A changes.json with the evidence but written before the verdicts: the
   // report's own wording, the threshold near_radius_m, no confirmed counts.
   {
-    nlohmann::json before_verdicts = nlohmann::json::parse(testing::ReadText(out + "/changes.json"));
+    nlohmann::json before_verdicts =
+        nlohmann::json::parse(testing::ReadText(out + "/changes.json"));
     before_verdicts.erase("confirmed");
     for (const char* key : {"added", "removed", "moved"}) {
       for (auto& e : before_verdicts[key]) {
@@ -320,10 +333,13 @@ TEST(Report, ChangesWithEvidenceDrawEllipsesAndTellStrongFromWeak) {
     before_verdicts["thresholds"].erase("gone_walked_near_m");
     testing::WriteText(out + "/changes.json", before_verdicts.dump(1));
     const std::string s2 = SectionOf(MakeReport(out, nullptr), "changes");
-    EXPECT_NE(s2.find(": 1 new, 3 gone, 1 moved, 2 unchanged (changes.json).</p>"), std::string::npos);
-    EXPECT_NE(s2.find("<td>-</td><td>gone: 0 readings over 20 m walked within 10 m</td>"), std::string::npos)
+    EXPECT_NE(s2.find(": 1 new, 3 gone, 1 moved, 2 unchanged (changes.json).</p>"),
+              std::string::npos);
+    EXPECT_NE(s2.find("<td>-</td><td>gone: 0 readings over 20 m walked within 10 m</td>"),
+              std::string::npos)
         << s2;
-    EXPECT_NE(s2.find("not evidence: heard 14 times tonight, 20 m walked within 10 m"), std::string::npos);
+    EXPECT_NE(s2.find("not evidence: heard 14 times tonight, 20 m walked within 10 m"),
+              std::string::npos);
     EXPECT_NE(s2.find("not evidence: only 0 m walked within 10 m (0 readings)"), std::string::npos);
   }
   // An older changes.json (Changes(): no covariances, no evidence): the same
@@ -331,7 +347,8 @@ TEST(Report, ChangesWithEvidenceDrawEllipsesAndTellStrongFromWeak) {
   testing::WriteText(out + "/changes.json", Changes().dump(1));
   const std::string old_html = MakeReport(out, nullptr);
   const std::string old_sec = SectionOf(old_html, "changes");
-  EXPECT_NE(old_sec.find("<td>8.00</td><td>96.5</td><td>120</td><td>-</td>"), std::string::npos) << old_sec;
+  EXPECT_NE(old_sec.find("<td>8.00</td><td>96.5</td><td>120</td><td>-</td>"), std::string::npos)
+      << old_sec;
   EXPECT_NE(old_sec.find("no reading of it tonight"), std::string::npos);
   EXPECT_EQ(old_sec.find("walked within"), std::string::npos);
   const std::string old_fig = FigureOf(old_html, "changes");
@@ -342,8 +359,9 @@ TEST(Report, ChangesWithEvidenceDrawEllipsesAndTellStrongFromWeak) {
   bad["moved"][0]["walked_near_m"] = "far";
   bad["moved"][0]["to_cov_m2"] = {1, 2};
   testing::WriteText(out + "/changes.json", bad.dump());
-  EXPECT_NE(SectionOf(MakeReport(out, nullptr), "changes").find("changes.json could not be read (field"),
-            std::string::npos);
+  EXPECT_NE(
+      SectionOf(MakeReport(out, nullptr), "changes").find("changes.json could not be read (field"),
+      std::string::npos);
 }
 
 // Everything build-map set aside, with its reason: sessions (a trajectory
@@ -355,19 +373,28 @@ TEST(Report, SetAsideSectionListsEachExcludedSessionWithItsReason) {
   nlohmann::json summary = {
       {"sessions", 1},
       {"excluded_sessions",
-       {{{"session", "elsewhere"}, {"reason", "its readings do not fit <the map> (median 3.1 sigma)"}},
+       {{{"session", "elsewhere"},
+         {"reason", "its readings do not fit <the map> (median 3.1 sigma)"}},
         {{"session", "ghost"}, {"reason", "heading bias 2.9 rad"}}}},
       {"excluded_aps", {{{"id", "ap:odd"}, {"readings", 465}, {"reason", "path loss gamma 7.9"}}}},
       {"loosened_priors",
-       {{{"session", "walker-1"}, {"prior", "heading_bias"}, {"estimate", 0.8727},
-         {"sigmas", 4.3}, {"sigma_from", 0.2}, {"sigma_to", 0.5}}}},
+       {{{"session", "walker-1"},
+         {"prior", "heading_bias"},
+         {"estimate", 0.8727},
+         {"sigmas", 4.3},
+         {"sigma_from", 0.2},
+         {"sigma_to", 0.5}}}},
       {"unplaced_sessions", {"lost"}},
       {"dropped",
        {{{"id", "a1"}, {"readings", 3}, {"reason", "read 3 times (fewer than 5)"}},
         {{"id", "a2"}, {"readings", 4}, {"reason", "read 4 times (fewer than 5)"}},
-        {{"id", "a3"}, {"readings", 40}, {"reason", "not placed by the data: position sigma 12.5 m > 10 m"}}}},
+        {{"id", "a3"},
+         {"readings", 40},
+         {"reason", "not placed by the data: position sigma 12.5 m > 10 m"}}}},
       {"models",
-       {{{"model", "heading_drift"}, {"chosen", "off"}, {"criterion", "held-out readings"},
+       {{{"model", "heading_drift"},
+         {"chosen", "off"},
+         {"criterion", "held-out readings"},
          {"evidence", {{"off", 1.25}, {"on", "not usable"}}}}}}};
   WriteBuildFolder(out, summary);
   // A trajectory of one set-aside session is there (left from elsewhere).
@@ -377,14 +404,17 @@ TEST(Report, SetAsideSectionListsEachExcludedSessionWithItsReason) {
   const std::string html = MakeReport(out, nullptr, {}, &figures);
   const std::string sec = SectionOf(html, "set-aside");
   ASSERT_FALSE(sec.empty());
-  EXPECT_NE(sec.find("<p class=\"lead\">Set aside: 2 sessions and 1 AP that did not fit; 1 prior "
-                     "loosened; 1 session unplaced; 3 landmarks dropped (2 reasons); 1 model chosen.</p>"),
-            std::string::npos)
+  EXPECT_NE(
+      sec.find(
+          "<p class=\"lead\">Set aside: 2 sessions and 1 AP that did not fit; 1 prior "
+          "loosened; 1 session unplaced; 3 landmarks dropped (2 reasons); 1 model chosen.</p>"),
+      std::string::npos)
       << sec.substr(0, 800);
   // Each session with its reason (escaped) and where its trajectory is.
-  EXPECT_NE(sec.find("<tr><td>elsewhere</td><td>its readings do not fit &lt;the map&gt; (median 3.1 "
-                     "sigma)</td><td>none (build-map writes no trajectory for it)</td></tr>"),
-            std::string::npos);
+  EXPECT_NE(
+      sec.find("<tr><td>elsewhere</td><td>its readings do not fit &lt;the map&gt; (median 3.1 "
+               "sigma)</td><td>none (build-map writes no trajectory for it)</td></tr>"),
+      std::string::npos);
   EXPECT_NE(sec.find("<tr><td>ghost</td><td>heading bias 2.9 rad</td><td>trajectories/ghost.csv, "
                      "drawn grey in the trajectory figure</td></tr>"),
             std::string::npos);
@@ -393,9 +423,11 @@ TEST(Report, SetAsideSectionListsEachExcludedSessionWithItsReason) {
   EXPECT_NE(sec.find("<td>walker-1</td><td>heading_bias</td><td>50.0 deg</td><td>4.3</td>"),
             std::string::npos);
   EXPECT_NE(sec.find("<td>lost</td>"), std::string::npos);
-  EXPECT_NE(sec.find("<td>read N times (fewer than N)</td><td>2</td><td>7</td>"), std::string::npos);
-  EXPECT_NE(sec.find("<td>not placed by the data: position sigma N m &gt; N m</td><td>1</td><td>40</td>"),
+  EXPECT_NE(sec.find("<td>read N times (fewer than N)</td><td>2</td><td>7</td>"),
             std::string::npos);
+  EXPECT_NE(
+      sec.find("<td>not placed by the data: position sigma N m &gt; N m</td><td>1</td><td>40</td>"),
+      std::string::npos);
   EXPECT_NE(sec.find("<tr class=\"total\"><td>all</td><td>3</td><td>47</td>"), std::string::npos);
   EXPECT_NE(sec.find("<b>off: 1.25</b><br>on: not usable"), std::string::npos);
   // The set-aside walk: its own panel, grey, and grey in the floor figure;
@@ -435,10 +467,12 @@ void WritePlan(const std::string& dir) {
     return nlohmann::json{{ll(x0, y0), ll(x1, y0), ll(x1, y1), ll(x0, y1), ll(x0, y0)}};
   };
   nlohmann::json g = {{"type", "FeatureCollection"}};
-  g["features"] = {
-      {{"type", "Feature"}, {"geometry", {{"type", "Polygon"}, {"coordinates", square(0, 0, 100, 80)}}}},
-      {{"type", "Feature"}, {"geometry", {{"type", "Polygon"}, {"coordinates", square(5, 25, 25, 40)}}}},
-      {{"type", "Feature"}, {"geometry", {{"type", "Polygon"}, {"coordinates", square(50, 10, 90, 18)}}}}};
+  g["features"] = {{{"type", "Feature"},
+                    {"geometry", {{"type", "Polygon"}, {"coordinates", square(0, 0, 100, 80)}}}},
+                   {{"type", "Feature"},
+                    {"geometry", {{"type", "Polygon"}, {"coordinates", square(5, 25, 25, 40)}}}},
+                   {{"type", "Feature"},
+                    {"geometry", {{"type", "Polygon"}, {"coordinates", square(50, 10, 90, 18)}}}}};
   testing::WriteText(dir + "/geojson_map.json", g.dump());
   testing::WriteText(dir + "/floor_info.json", "{\"map_info\": {\"width\": 100, \"height\": 80}}");
 }
@@ -520,8 +554,7 @@ TEST(Report, BuildMapRecordsItsFloorPlanForIlocReport) {
   testing::TempDir dir("plan_cli");
   const std::string p = floor + "/path_data_files/";
   // Given relative to the working folder, with a trailing slash.
-  const std::string relative =
-      std::filesystem::relative(floor, dir.path()).string() + "/";
+  const std::string relative = std::filesystem::relative(floor, dir.path()).string() + "/";
   const std::string iloc = testing::ShellQuote(ILOC_BINARY);
   int code = 0;
   testing::Run("cd " + testing::ShellQuote(dir.path().string()) + " && " + iloc +
@@ -531,7 +564,8 @@ TEST(Report, BuildMapRecordsItsFloorPlanForIlocReport) {
                    " --quiet > /dev/null",
                &code);
   ASSERT_EQ(code, 0);
-  const nlohmann::json summary = nlohmann::json::parse(testing::ReadText(dir.File("m/summary.json")));
+  const nlohmann::json summary =
+      nlohmann::json::parse(testing::ReadText(dir.File("m/summary.json")));
   ASSERT_TRUE(summary.contains("floor_plan")) << "summary.json does not name the floor plan";
   const std::string recorded = summary["floor_plan"].get<std::string>();
   EXPECT_TRUE(std::filesystem::path(recorded).is_absolute()) << recorded;
@@ -590,7 +624,8 @@ TEST(Report, AWalkWithTooLittleDataSaysSoInItsPanel) {
   testing::TempDir dir("short");
   const std::string out = dir.File("map");
   WriteBuildFolder(out, {{"sessions", 2}});
-  testing::WriteText(out + "/trajectories/standing-3s.csv", "t_s,x_m,y_m,dr_x_m,dr_y_m\n2000,12,30,12,30\n");
+  testing::WriteText(out + "/trajectories/standing-3s.csv",
+                     "t_s,x_m,y_m,dr_x_m,dr_y_m\n2000,12,30,12,30\n");
   const std::string fig = FigureOf(MakeReport(out, nullptr), "trajectories");
   ASSERT_FALSE(fig.empty());
   EXPECT_EQ(Occurrences(fig, "<text class=\"message\""), 1u);  // walker-1 walks 60 m: no message
@@ -624,8 +659,8 @@ TEST(Report, ConvergenceMarksLandmarksOffTheFloorAtTheEdge) {
     for (const auto& [id, xy] : final_xy) {
       Eigen::Vector2d p = xy + Eigen::Vector2d(8.0 * (5 - k) / 5, 0);  // 8 m out, converging
       if (id == "ap:moved" && (k == 1 || k == 2)) p = xy + Eigen::Vector2d(600, 0);
-      csv += std::to_string(k) + "," + std::to_string(100 - k) + "," + id + "," + std::to_string(p.x()) +
-             "," + std::to_string(p.y()) + "\n";
+      csv += std::to_string(k) + "," + std::to_string(100 - k) + "," + id + "," +
+             std::to_string(p.x()) + "," + std::to_string(p.y()) + "\n";
     }
   }
   testing::WriteText(out + "/convergence.csv", csv);
@@ -635,15 +670,18 @@ TEST(Report, ConvergenceMarksLandmarksOffTheFloorAtTheEdge) {
   ASSERT_FALSE(ticks.empty());
   EXPECT_LE(*std::max_element(ticks.begin(), ticks.end()), 10.0) << "the axis follows the wanderer";
   EXPECT_GE(*std::max_element(ticks.begin(), ticks.end()), 6.0);
-  EXPECT_NE(fig.find("<title>ap:moved: 600 m at iteration 1 (off the floor; beyond the axis)</title>"),
-            std::string::npos)
+  EXPECT_NE(
+      fig.find("<title>ap:moved: 600 m at iteration 1 (off the floor; beyond the axis)</title>"),
+      std::string::npos)
       << fig;
-  EXPECT_NE(fig.find("<title>ap:moved: 600 m at iteration 2 (off the floor; beyond the axis)</title>"),
-            std::string::npos);
+  EXPECT_NE(
+      fig.find("<title>ap:moved: 600 m at iteration 2 (off the floor; beyond the axis)</title>"),
+      std::string::npos);
   EXPECT_EQ(Occurrences(fig, "beyond the axis)</title>"), 2u);
-  EXPECT_NE(fig.find("1 landmark wanders off the floor during the solve, farther than the axis (up to "
-                     "600 m): 2 points marked red at the top edge"),
-            std::string::npos);
+  EXPECT_NE(
+      fig.find("1 landmark wanders off the floor during the solve, farther than the axis (up to "
+               "600 m): 2 points marked red at the top edge"),
+      std::string::npos);
   // The marks sit at the top edge of the plot: the y of the axis' top.
   const std::size_t mark = fig.find("fill=\"#d62728\" stroke=\"white\"");
   ASSERT_NE(mark, std::string::npos);
@@ -669,8 +707,11 @@ struct Night {
 Night WriteNight(const testing::TempDir& dir) {
   Night n{dir.File("maps"), dir.File("plan.txt"), dir.File("logs")};
   std::filesystem::create_directories(n.logs);
-  WriteBuildFolder(n.root + "/mall_F1", {{"sessions", 3}, {"aps", 4}, {"mark_error_mean_m", 2.41},
-                                         {"dr_mark_error_mean_m", 4.05}, {"marks_scored", 18},
+  WriteBuildFolder(n.root + "/mall_F1", {{"sessions", 3},
+                                         {"aps", 4},
+                                         {"mark_error_mean_m", 2.41},
+                                         {"dr_mark_error_mean_m", 4.05},
+                                         {"marks_scored", 18},
                                          {"usable", true}});
   testing::WriteText(n.root + "/mall_F1/report.html", "<html></html>");
   testing::WriteText(n.root + "/mall_F1/changes.json", Changes().dump());
@@ -678,22 +719,26 @@ Night WriteNight(const testing::TempDir& dir) {
   testing::WriteText(n.root + "/mall F2/report.html", "<html></html>");
   const std::string iloc = "/usr/bin/iloc build-map --format session --out ";
   testing::WriteText(n.plan, iloc + n.root + "/attic_F1 --input /d/attic.session.jsonl --quiet\n" +
-                                 iloc + n.root + "/mall_F1 --input /d/a /d/b /d/c /d/d --prior-map " +
+                                 iloc + n.root +
+                                 "/mall_F1 --input /d/a /d/b /d/c /d/d --prior-map " +
                                  "/prior/mall_F1/map.json --quiet\n" + iloc + "'" + n.root +
                                  "/mall F2' --input /d/e /d/f --quiet\n" + iloc + n.root +
                                  "/mall_F3 --input /d/g --quiet\n");
   // Task 0 failed (exit 1): its error line, then its JSON.
-  testing::WriteText(n.logs + "/4242_0.out",
-                     "iloc build-map: session 'attic-survey': no IMU samples, no dead reckoning\n{\n"
-                     "  \"command\": \"build-map\",\n  \"error\": \"session 'attic-survey': no IMU "
-                     "samples, no dead reckoning\",\n  \"exit\": 1\n}\n");
+  testing::WriteText(
+      n.logs + "/4242_0.out",
+      "iloc build-map: session 'attic-survey': no IMU samples, no dead reckoning\n{\n"
+      "  \"command\": \"build-map\",\n  \"error\": \"session 'attic-survey': no IMU "
+      "samples, no dead reckoning\",\n  \"exit\": 1\n}\n");
   // Task 1 built: its JSON with the solve time.
-  testing::WriteText(n.logs + "/4242_1.out",
-                     "{\n  \"solve_seconds\": 31.5,\n  \"covariance_seconds\": 2.5,\n  \"usable\": true\n}\n");
+  testing::WriteText(
+      n.logs + "/4242_1.out",
+      "{\n  \"solve_seconds\": 31.5,\n  \"covariance_seconds\": 2.5,\n  \"usable\": true\n}\n");
   // Task 3 was not usable (exit 2).
-  testing::WriteText(n.logs + "/4242_3.out",
-                     "iloc build-map: solution not usable, nothing written: did not converge\n{\n"
-                     "  \"usable\": false,\n  \"message\": \"did not converge\",\n  \"written\": false\n}\n");
+  testing::WriteText(
+      n.logs + "/4242_3.out",
+      "iloc build-map: solution not usable, nothing written: did not converge\n{\n"
+      "  \"usable\": false,\n  \"message\": \"did not converge\",\n  \"written\": false\n}\n");
   return n;
 }
 
@@ -720,13 +765,15 @@ TEST(Index, EveryJobIsARowAndAFailedFloorHasItsReason) {
   const Index index = MakeIndex(n.root, o);
   ASSERT_EQ(index.floors.size(), 4u);
   const std::string& h = index.html;
-  EXPECT_NE(h.find("4 floors: 2 built, 1 not usable, 1 failed.</p>"), std::string::npos) << h.substr(0, 2000);
+  EXPECT_NE(h.find("4 floors: 2 built, 1 not usable, 1 failed.</p>"), std::string::npos)
+      << h.substr(0, 2000);
   // attic_F1: failed, the error from its log.
   const std::string attic = RowOf(h, "attic_F1");
   ASSERT_FALSE(attic.empty());
-  EXPECT_NE(attic.find("<td class=\"status\">failed<div class=\"why\">session &#39;attic-survey&#39;: "
-                       "no IMU samples, no dead reckoning</div></td>"),
-            std::string::npos)
+  EXPECT_NE(
+      attic.find("<td class=\"status\">failed<div class=\"why\">session &#39;attic-survey&#39;: "
+                 "no IMU samples, no dead reckoning</div></td>"),
+      std::string::npos)
       << attic;
   EXPECT_NE(attic.find("1 planned"), std::string::npos);
   EXPECT_EQ(attic.find("data-thumb"), std::string::npos);
@@ -743,9 +790,10 @@ TEST(Index, EveryJobIsARowAndAFailedFloorHasItsReason) {
             std::string::npos)
       << f1;
   EXPECT_NE(f1.find("<td class=\"run-time\">34.0 s</td>"), std::string::npos);
-  EXPECT_NE(f1.find("<a href=\"mall_F1/report.html\"><figure class=\"thumb\" data-thumb=\"mall_F1\">"
-                    "<svg"),
-            std::string::npos);
+  EXPECT_NE(
+      f1.find("<a href=\"mall_F1/report.html\"><figure class=\"thumb\" data-thumb=\"mall_F1\">"
+              "<svg"),
+      std::string::npos);
   // The same figure as the floor report's, with ids of its own.
   EXPECT_NE(f1.find("clipPath id=\"f1-plot1\""), std::string::npos);
   EXPECT_NE(RowOf(h, "mall F2").find("clipPath id=\"f2-plot1\""), std::string::npos);
@@ -755,9 +803,11 @@ TEST(Index, EveryJobIsARowAndAFailedFloorHasItsReason) {
   o.logs_dir.clear();
   const Index bare = MakeIndex(n.root, o);
   EXPECT_NE(bare.html.find("4 floors: 2 built, 0 not usable, 2 failed."), std::string::npos);
-  EXPECT_NE(RowOf(bare.html, "attic_F1").find("nothing written: build-map removes its --out folder when it fails (exit 1) or its "
-                                                "solution is not usable (exit 2), if that run created it"),
-            std::string::npos);
+  EXPECT_NE(
+      RowOf(bare.html, "attic_F1")
+          .find("nothing written: build-map removes its --out folder when it fails (exit 1) or its "
+                "solution is not usable (exit 2), if that run created it"),
+      std::string::npos);
   // Without the plan: the floors that wrote a folder.
   o.plan_file.clear();
   const Index listed = MakeIndex(n.root, o);
@@ -776,19 +826,24 @@ TEST(Index, AFloorWithChangesShowsTheCountsOfItsChangesJson) {
   o.plan_file = n.plan;
   o.prior_root = dir.File("prior");
   const Index index = MakeIndex(n.root, o);
-  EXPECT_NE(RowOf(index.html, "mall_F1")
-                .find("<td class=\"changes\">1 new, 2 gone, 1 moved, 2 unchanged; last night: 3 APs, "
-                      "mark error 2.90 m</td>"),
-            std::string::npos)
+  EXPECT_NE(
+      RowOf(index.html, "mall_F1")
+          .find("<td class=\"changes\">1 new, 2 gone, 1 moved, 2 unchanged; last night: 3 APs, "
+                "mark error 2.90 m</td>"),
+      std::string::npos)
       << RowOf(index.html, "mall_F1");
   EXPECT_TRUE(index.floors[1].has_changes);
   EXPECT_EQ(index.floors[1].changes.removed, 2u);
-  EXPECT_NE(RowOf(index.html, "mall F2").find("no previous map; no map last night"), std::string::npos);
+  EXPECT_NE(RowOf(index.html, "mall F2").find("no previous map; no map last night"),
+            std::string::npos);
   // A damaged changes.json is a note on its row.
   testing::WriteText(n.root + "/mall_F1/changes.json", "{\"format\": \"iloc.changes/1\"}");
   const std::string row = RowOf(MakeIndex(n.root, o).html, "mall_F1");
-  EXPECT_NE(row.find("<li>changes.json could not be read (field &#39;added&#39;"), std::string::npos) << row;
-  EXPECT_NE(row.find("<td class=\"changes\">not known (changes.json, see below)"), std::string::npos);
+  EXPECT_NE(row.find("<li>changes.json could not be read (field &#39;added&#39;"),
+            std::string::npos)
+      << row;
+  EXPECT_NE(row.find("<td class=\"changes\">not known (changes.json, see below)"),
+            std::string::npos);
 }
 
 // A floor's missing or malformed files are notes on its row: the index is
@@ -821,7 +876,8 @@ TEST(Index, AMissingOrDamagedFileOfOneFloorIsANoteOnItsRow) {
   EXPECT_EQ(f1_bad.find("data-thumb"), std::string::npos);
   testing::WriteText(n.root + "/mall F2/summary.json", "[1, 2");
   const std::string again = RowOf(MakeIndex(n.root, o).html, "mall F2");
-  EXPECT_NE(again.find("<li>summary.json could not be read (not JSON: "), std::string::npos) << again;
+  EXPECT_NE(again.find("<li>summary.json could not be read (not JSON: "), std::string::npos)
+      << again;
   // A folder with build-map's lock and no map yet: still running, or killed.
   std::filesystem::create_directories(n.root + "/attic_F1");
   testing::WriteText(n.root + "/attic_F1/.iloc.lock", "");
@@ -848,10 +904,10 @@ TEST(Index, TheCommandWritesThePageAndRefusesWhatItCannotList) {
   const Night n = WriteNight(dir);
   const std::string iloc = testing::ShellQuote(ILOC_BINARY);
   int code = 0;
-  const std::string json = testing::Run(iloc + " report --plan-root " + n.root + " --plan " + n.plan +
-                                            " --logs " + n.logs + " --out " + dir.File("index.html") +
-                                            " --json",
-                                        &code);
+  const std::string json =
+      testing::Run(iloc + " report --plan-root " + n.root + " --plan " + n.plan + " --logs " +
+                       n.logs + " --out " + dir.File("index.html") + " --json",
+                   &code);
   ASSERT_EQ(code, 0) << json;
   const nlohmann::json j = nlohmann::json::parse(json);
   EXPECT_EQ(j["built"], 2);
@@ -874,9 +930,10 @@ TEST(Index, TheCommandWritesThePageAndRefusesWhatItCannotList) {
                          dir.File("x.html") + " 2>&1",
                      &code);
   EXPECT_EQ(code, 1);
-  EXPECT_NE(err.find("--plan-root: '" + dir.File("nowhere") + "' is not a folder"), std::string::npos);
-  err = testing::Run(iloc + " report --plan-root " + n.logs + " --out " + dir.File("x.html") + " 2>&1",
-                     &code);
+  EXPECT_NE(err.find("--plan-root: '" + dir.File("nowhere") + "' is not a folder"),
+            std::string::npos);
+  err = testing::Run(
+      iloc + " report --plan-root " + n.logs + " --out " + dir.File("x.html") + " 2>&1", &code);
   EXPECT_EQ(code, 1);
   EXPECT_NE(err.find("no floor under"), std::string::npos) << err;
   EXPECT_FALSE(std::filesystem::exists(dir.File("x.html")));
@@ -900,10 +957,10 @@ namespace {
 TEST(Index, BuildMapNamesItsOutInItsJsonAlsoWhenItFails) {
   testing::TempDir dir("log_out");
   int code = 0;
-  const std::string json = testing::Run(testing::ShellQuote(ILOC_BINARY) + " build-map --format session --input " +
-                                            dir.File("missing.jsonl") + " --out " + dir.File("maps/x") +
-                                            " 2>/dev/null",
-                                        &code);
+  const std::string json =
+      testing::Run(testing::ShellQuote(ILOC_BINARY) + " build-map --format session --input " +
+                       dir.File("missing.jsonl") + " --out " + dir.File("maps/x") + " 2>/dev/null",
+                   &code);
   EXPECT_EQ(code, 1);
   const nlohmann::json j = nlohmann::json::parse(json);
   EXPECT_FALSE(j["error"].get<std::string>().empty());
@@ -931,7 +988,8 @@ TEST(Index, AFailedRunOverAnEarlierMapIsNotBuilt) {
   EXPECT_EQ(index.floors[0].aps, -1) << "the earlier map's count";
   EXPECT_TRUE(index.floors[0].thumbnail.empty());
   const std::string attic = RowOf(index.html, "attic_F1");
-  EXPECT_NE(attic.find("is an earlier run&#39;s (build-map only removes a folder it created"), std::string::npos)
+  EXPECT_NE(attic.find("is an earlier run&#39;s (build-map only removes a folder it created"),
+            std::string::npos)
       << attic;
   EXPECT_EQ(attic.find("data-thumb"), std::string::npos);
   EXPECT_EQ(index.floors[3].status, "not usable");
@@ -940,7 +998,8 @@ TEST(Index, AFailedRunOverAnEarlierMapIsNotBuilt) {
   testing::WriteText(n.root + "/mall_F1/.iloc.lock", "");
   index = MakeIndex(n.root, o);
   EXPECT_EQ(index.floors[1].status, "unknown");
-  EXPECT_NE(index.floors[1].reason.find(".iloc.lock is there: still running, or killed"), std::string::npos);
+  EXPECT_NE(index.floors[1].reason.find(".iloc.lock is there: still running, or killed"),
+            std::string::npos);
   EXPECT_TRUE(index.floors[1].thumbnail.empty());
   std::filesystem::remove(n.root + "/mall_F1/.iloc.lock");
   // A log newer than the map without its JSON report: the run did not finish.
@@ -971,9 +1030,10 @@ TEST(Index, ProgressLinesInALogAreWhereTheRunWasNotItsError) {
   IndexOptions o;
   o.plan_file = n.plan;
   o.logs_dir = n.logs;
-  testing::WriteText(n.logs + "/4242_3.out",
-                     "iloc build-map: 0.1 s: reading 1 g\niloc build-map: 0.2 s: reading: 1 done in 0.1 s\n"
-                     "iloc build-map: 312.0 s: solve 1: iteration 40, cost 12.5, 311.8 s\n");
+  testing::WriteText(
+      n.logs + "/4242_3.out",
+      "iloc build-map: 0.1 s: reading 1 g\niloc build-map: 0.2 s: reading: 1 done in 0.1 s\n"
+      "iloc build-map: 312.0 s: solve 1: iteration 40, cost 12.5, 311.8 s\n");
   const Index index = MakeIndex(n.root, o);
   ASSERT_EQ(index.floors.size(), 4u);
   EXPECT_EQ(index.floors[3].status, "failed");
@@ -981,8 +1041,9 @@ TEST(Index, ProgressLinesInALogAreWhereTheRunWasNotItsError) {
             "no error in its log, which ends: iloc build-map: 312.0 s: solve 1: iteration 40, cost "
             "12.5, 311.8 s");
   // An error after the progress is still the error.
-  testing::WriteText(n.logs + "/4242_3.out",
-                     "iloc build-map: 0.1 s: reading 1 g\niloc build-map: session 'g': no IMU samples\n");
+  testing::WriteText(
+      n.logs + "/4242_3.out",
+      "iloc build-map: 0.1 s: reading 1 g\niloc build-map: session 'g': no IMU samples\n");
   EXPECT_EQ(MakeIndex(n.root, o).floors[3].reason, "iloc build-map: session 'g': no IMU samples");
 }
 
@@ -997,15 +1058,16 @@ TEST(Index, ALogOfAnotherFloorIsNotThisFloors) {
   o.plan_file = n.plan;
   o.logs_dir = n.logs;
   // Task 2 (mall F2, built): a newer log of another job id and plan whose task 2 was attic.
-  testing::WriteText(n.logs + "/5000_2.out", "{\n  \"error\": \"attic: no IMU\",\n  \"out\": \"" + n.root +
-                                                 "/attic_F1\"\n}\n");
+  testing::WriteText(n.logs + "/5000_2.out", "{\n  \"error\": \"attic: no IMU\",\n  \"out\": \"" +
+                                                 n.root + "/attic_F1\"\n}\n");
   // Task 11 failed: not task 1's.
   testing::WriteText(n.logs + "/4242_11.out", "{\n  \"error\": \"task eleven\"\n}\n");
   // A folder named as a log of task 1.
   std::filesystem::create_directories(n.logs + "/9_1.out");
   // This plan's log of task 2, its --out with a trailing slash.
-  testing::WriteText(n.logs + "/4242_2.out", "{\n  \"solve_seconds\": 10,\n  \"usable\": true,\n  \"out\": \"" +
-                                                 n.root + "/mall F2/\"\n}\n");
+  testing::WriteText(n.logs + "/4242_2.out",
+                     "{\n  \"solve_seconds\": 10,\n  \"usable\": true,\n  \"out\": \"" + n.root +
+                         "/mall F2/\"\n}\n");
   const Index index = MakeIndex(n.root, o);
   ASSERT_EQ(index.floors.size(), 4u);
   EXPECT_EQ(index.floors[2].status, "built");
@@ -1016,14 +1078,17 @@ TEST(Index, ALogOfAnotherFloorIsNotThisFloors) {
       << f2;
   EXPECT_EQ(index.floors[1].status, "built");
   EXPECT_DOUBLE_EQ(index.floors[1].run_seconds, 34.0);
-  EXPECT_EQ(RowOf(index.html, "mall_F1").find("logs of task 1"), std::string::npos) << "11.out or a folder counted";
+  EXPECT_EQ(RowOf(index.html, "mall_F1").find("logs of task 1"), std::string::npos)
+      << "11.out or a folder counted";
   // A log that names no --out and is older than the plan is another plan's.
   const auto plan_time = std::filesystem::last_write_time(n.plan);
   std::filesystem::last_write_time(n.logs + "/4242_0.out", plan_time - std::chrono::hours(24));
   const Index again = MakeIndex(n.root, o);
-  EXPECT_EQ(again.floors[0].reason.find("no IMU samples"), std::string::npos) << again.floors[0].reason;
-  EXPECT_NE(RowOf(again.html, "attic_F1").find("4242_0.out (older than the plan, and names no --out)"),
-            std::string::npos);
+  EXPECT_EQ(again.floors[0].reason.find("no IMU samples"), std::string::npos)
+      << again.floors[0].reason;
+  EXPECT_NE(
+      RowOf(again.html, "attic_F1").find("4242_0.out (older than the plan, and names no --out)"),
+      std::string::npos);
 }
 
 // Links to `iloc plan`'s own folder names (its %XX escapes) and to names
@@ -1041,7 +1106,8 @@ TEST(Index, LinksArePercentEncoded) {
   EXPECT_NE(index.html.find("href=\"mall_F%25202/report.html\""), std::string::npos);
   EXPECT_NE(index.html.find("href=\"a%23b%3Fc/report.html\""), std::string::npos);
   EXPECT_NE(index.html.find("href=\"caf%C3%A9/report.html\""), std::string::npos);
-  EXPECT_NE(index.html.find("<title>iloc night: maps</title>"), std::string::npos) << "trailing slash";
+  EXPECT_NE(index.html.find("<title>iloc night: maps</title>"), std::string::npos)
+      << "trailing slash";
 }
 
 // A link loop under the root, or a plan line whose --out is one, is one
@@ -1053,7 +1119,8 @@ TEST(Index, ALinkLoopIsNotAFailedIndex) {
   Index listed;
   ASSERT_NO_THROW(listed = MakeIndex(n.root, {}));
   EXPECT_EQ(listed.floors.size(), 2u);
-  testing::WriteText(n.plan, testing::ReadText(n.plan) + "iloc build-map --out " + n.root + "/loop/x --input /d/h\n");
+  testing::WriteText(n.plan, testing::ReadText(n.plan) + "iloc build-map --out " + n.root +
+                                 "/loop/x --input /d/h\n");
   IndexOptions o;
   o.plan_file = n.plan;
   Index planned;
@@ -1074,7 +1141,8 @@ TEST(Index, PlanLinesWithTheSameOutAreOneRow) {
   o.plan_file = n.plan;
   const Index index = MakeIndex(n.root, o);
   ASSERT_EQ(index.floors.size(), 4u);
-  EXPECT_NE(RowOf(index.html, "mall_F1").find("line 5 of the plan (job 4) has the same --out"), std::string::npos);
+  EXPECT_NE(RowOf(index.html, "mall_F1").find("line 5 of the plan (job 4) has the same --out"),
+            std::string::npos);
 }
 
 // A log whose only content is JSON with an error that is not text says so
@@ -1084,7 +1152,8 @@ TEST(Index, OddLogsAndCountsAreSaid) {
   testing::TempDir dir("index_odd");
   const Night n = WriteNight(dir);
   testing::WriteText(n.logs + "/4242_0.out", "{\n  \"error\": 42\n}\n");
-  testing::WriteText(n.root + "/mall F2/summary.json", nlohmann::json({{"sessions", 1e300}, {"aps", -3}}).dump());
+  testing::WriteText(n.root + "/mall F2/summary.json",
+                     nlohmann::json({{"sessions", 1e300}, {"aps", -3}}).dump());
   IndexOptions o;
   o.plan_file = n.plan;
   o.logs_dir = n.logs;
@@ -1097,7 +1166,9 @@ TEST(Index, OddLogsAndCountsAreSaid) {
   EXPECT_NE(f2.find("summary.json aps is -3: not a count"), std::string::npos) << f2;
   // A malformed summary.json is one note, not two.
   testing::WriteText(n.root + "/mall F2/summary.json", "[1, 2");
-  EXPECT_EQ(Occurrences(RowOf(MakeIndex(n.root, o).html, "mall F2"), "summary.json could not be read"), 1u);
+  EXPECT_EQ(
+      Occurrences(RowOf(MakeIndex(n.root, o).html, "mall F2"), "summary.json could not be read"),
+      1u);
 }
 
 }  // namespace

@@ -116,7 +116,8 @@ class PdrOdometryFactorWithDrift {
 
   /// As PdrOdometryFactorWithBias. @throws std::invalid_argument if the
   /// covariance is not SPD.
-  PdrOdometryFactorWithDrift(const Eigen::Vector2d& delta_xy_m, const Eigen::Matrix2d& covariance_m2)
+  PdrOdometryFactorWithDrift(const Eigen::Vector2d& delta_xy_m,
+                             const Eigen::Matrix2d& covariance_m2)
       : biased_(delta_xy_m, covariance_m2) {}
 
   template <typename T>

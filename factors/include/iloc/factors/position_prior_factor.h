@@ -25,8 +25,7 @@ class PositionPriorFactor {
   /// @param covariance_m2 its 2x2 covariance (m^2), symmetric positive
   ///        definite.
   /// @throws std::invalid_argument if the covariance is not SPD.
-  PositionPriorFactor(const Eigen::Vector2d& prior_xy_m,
-                      const Eigen::Matrix2d& covariance_m2)
+  PositionPriorFactor(const Eigen::Vector2d& prior_xy_m, const Eigen::Matrix2d& covariance_m2)
       : prior_xy_m_(prior_xy_m),
         sqrt_information_t_(SqrtInformationT(covariance_m2, "PositionPriorFactor")) {}
 
@@ -40,8 +39,7 @@ class PositionPriorFactor {
 
   static ceres::CostFunction* Create(const Eigen::Vector2d& prior_xy_m,
                                      const Eigen::Matrix2d& covariance_m2) {
-    return new ceres::AutoDiffCostFunction<PositionPriorFactor, kNumResiduals,
-                                           kXySize>(
+    return new ceres::AutoDiffCostFunction<PositionPriorFactor, kNumResiduals, kXySize>(
         new PositionPriorFactor(prior_xy_m, covariance_m2));
   }
 

@@ -53,8 +53,8 @@ class RssiFactor {
                   T* residual) const {
     const T at[2] = {device_xy[0] + T(lever_m_.x()), device_xy[1] + T(lever_m_.y())};
     const T d = FlooredDistance(at, ap_xy);
-    residual[0] = (T(rssi_dbm_ - offset_db_) - PredictRssiDbm(d, path_loss[0], path_loss[1])) *
-                  T(inv_sigma_);
+    residual[0] =
+        (T(rssi_dbm_ - offset_db_) - PredictRssiDbm(d, path_loss[0], path_loss[1])) * T(inv_sigma_);
     return true;
   }
 

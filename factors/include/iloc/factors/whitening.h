@@ -32,7 +32,8 @@ inline double InverseSigma(double sigma, const char* who) {
 /// 1 / sigma per coordinate. @throws std::invalid_argument (naming `who`)
 /// unless every sigma is finite and > 0.
 template <int N>
-Eigen::Matrix<double, N, 1> InverseSigmas(const Eigen::Matrix<double, N, 1>& sigma, const char* who) {
+Eigen::Matrix<double, N, 1> InverseSigmas(const Eigen::Matrix<double, N, 1>& sigma,
+                                          const char* who) {
   Eigen::Matrix<double, N, 1> inv;
   for (int k = 0; k < N; ++k) {
     if (!std::isfinite(sigma[k]) || !(sigma[k] > 0.0)) {

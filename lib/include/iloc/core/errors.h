@@ -17,10 +17,7 @@ class ParseError : public std::runtime_error {
   /// @param line 1-based line number; 0 when the error concerns the whole file.
   /// @param what what is wrong, naming the field where one applies.
   ParseError(const std::string& path, std::size_t line, const std::string& what)
-      : std::runtime_error(Format(path, line, what)),
-        path_(path),
-        line_(line),
-        reason_(what) {}
+      : std::runtime_error(Format(path, line, what)), path_(path), line_(line), reason_(what) {}
 
   const std::string& path() const { return path_; }
   std::size_t line() const { return line_; }
@@ -28,11 +25,8 @@ class ParseError : public std::runtime_error {
   const std::string& reason() const { return reason_; }
 
  private:
-  static std::string Format(const std::string& path,
-                            std::size_t line,
-                            const std::string& what) {
-    return line == 0 ? path + ": " + what
-                     : path + ":" + std::to_string(line) + ": " + what;
+  static std::string Format(const std::string& path, std::size_t line, const std::string& what) {
+    return line == 0 ? path + ": " + what : path + ":" + std::to_string(line) + ": " + what;
   }
   std::string path_;
   std::size_t line_;

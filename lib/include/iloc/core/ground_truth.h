@@ -30,8 +30,8 @@ struct TrueAp {
   std::string bssid;
   std::string ssid;
   double x_m = 0, y_m = 0;
-  double a_dbm = -40;   ///< RSSI at 1 m
-  double gamma = 2.5;   ///< path-loss exponent
+  double a_dbm = -40;  ///< RSSI at 1 m
+  double gamma = 2.5;  ///< path-loss exponent
   int freq_mhz = 2437;
 };
 
@@ -46,9 +46,9 @@ struct TruePose {
 struct SessionTruth {
   std::string session_id;
   std::string walker_id;
-  double step_length_m = 0;         ///< the walker's mean step length
-  std::vector<TimeNs> step_t_ns;    ///< time of every true step
-  std::vector<TruePose> trajectory; ///< sampled at a fixed rate
+  double step_length_m = 0;          ///< the walker's mean step length
+  std::vector<TimeNs> step_t_ns;     ///< time of every true step
+  std::vector<TruePose> trajectory;  ///< sampled at a fixed rate
 };
 
 struct GroundTruth {

@@ -29,7 +29,7 @@ struct DeviceInfo {
 /// One recording. The streams are sorted by time; `imu` is strictly
 /// increasing in t_ns.
 struct Session {
-  std::string id;        ///< unique within a data set (ILC: the trace id)
+  std::string id;  ///< unique within a data set (ILC: the trace id)
   DeviceInfo device;
   std::string building;  ///< site / building name; may be empty
   std::string floor;     ///< floor name, e.g. "F3"; may be empty

@@ -20,9 +20,7 @@ constexpr TimeNs kNsPerSecond = 1'000'000'000;
 constexpr TimeNs kNsPerMillisecond = 1'000'000;
 
 /// Converts a timestamp or a duration to seconds.
-constexpr double NsToSeconds(TimeNs t_ns) {
-  return static_cast<double>(t_ns) * 1e-9;
-}
+constexpr double NsToSeconds(TimeNs t_ns) { return static_cast<double>(t_ns) * 1e-9; }
 
 /// Converts seconds to the nearest nanosecond.
 constexpr TimeNs SecondsToNs(double t_s) {

@@ -13,7 +13,7 @@ namespace iloc {
 struct RangeObservation {
   Eigen::Vector2d from_xy_m;  ///< where the range was taken
   double range_m = 0;
-  double sigma_m = 1;         ///< range noise plus the position's uncertainty
+  double sigma_m = 1;  ///< range noise plus the position's uncertainty
 };
 
 struct LandmarkInitOptions {
@@ -36,16 +36,16 @@ struct LandmarkInitOptions {
   /// below this (m): a landmark placed from weak geometry pulls the pose
   /// more than it helps (InitializeLandmarkRssi only).
   double max_sigma_m = 1e9;
-  int starts = 12;       ///< starting points on a ring around the centroid
-  int iterations = 15;   ///< Gauss-Newton iterations per start
+  int starts = 12;      ///< starting points on a ring around the centroid
+  int iterations = 15;  ///< Gauss-Newton iterations per start
 };
 
 struct LandmarkInitResult {
   bool ok = false;
-  std::string reason;               ///< why not, when !ok
+  std::string reason;  ///< why not, when !ok
   Eigen::Vector2d xy_m = Eigen::Vector2d::Zero();
   Eigen::Matrix2d covariance_m2 = Eigen::Matrix2d::Zero();  ///< (J^T W J)^-1
-  double rms_sigma = 0;             ///< RMS whitened residual of the best
+  double rms_sigma = 0;                                     ///< RMS whitened residual of the best
 };
 
 LandmarkInitResult InitializeLandmark(const std::vector<RangeObservation>& obs,
@@ -62,8 +62,8 @@ struct RssiInitResult {
   bool ok = false;
   std::string reason;
   Eigen::Vector2d xy_m = Eigen::Vector2d::Zero();
-  double a_dbm = 0;                                         ///< RSSI at 1 m
-  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();     ///< of (x, y, A)
+  double a_dbm = 0;                                      ///< RSSI at 1 m
+  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();  ///< of (x, y, A)
   double rms_sigma = 0;
 };
 

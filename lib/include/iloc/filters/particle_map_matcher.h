@@ -31,24 +31,24 @@ namespace iloc {
 /// on the simulated phones: 0.08 stays.
 struct ParticleMapMatcherOptions {
   int particles = 2000;
-  double start_sigma_m = 0.5;            ///< around the known start
-  double heading_bias_sigma_rad = 0.2;   ///< initial spread of the bias (11.5 deg)
-  double step_scale = 1.0;               ///< the scale's prior mean (a device's calibration)
-  double step_scale_sigma = 0.08;        ///< initial spread of the scale around step_scale
-  double heading_walk_rad = 0.05;        ///< per-step random walk of the heading
-  double step_noise_fraction = 0.05;     ///< per-step length noise
-  double walkable_sigma_m = 0.5;         ///< likelihood exp(-d^2 / 2 sigma^2)
-  double resample_jitter_m = 0.5;        ///< position noise added after each resampling
+  double start_sigma_m = 0.5;           ///< around the known start
+  double heading_bias_sigma_rad = 0.2;  ///< initial spread of the bias (11.5 deg)
+  double step_scale = 1.0;              ///< the scale's prior mean (a device's calibration)
+  double step_scale_sigma = 0.08;       ///< initial spread of the scale around step_scale
+  double heading_walk_rad = 0.05;       ///< per-step random walk of the heading
+  double step_noise_fraction = 0.05;    ///< per-step length noise
+  double walkable_sigma_m = 0.5;        ///< likelihood exp(-d^2 / 2 sigma^2)
+  double resample_jitter_m = 0.5;       ///< position noise added after each resampling
   // WiFi (only with a WifiEvidence): each scan weighs a particle by the
   // readings' fit to the map's path-loss prediction at its position.
-  double rssi_sigma_db = 6.0;            ///< per reading, plus the AP's position spread
-  double rssi_offset_sigma_db = 6.0;     ///< prior of the per-scan common offset (phone, body)
-  double rssi_dof = 4.0;                 ///< Student-t degrees of freedom (robust to walls)
+  double rssi_sigma_db = 6.0;         ///< per reading, plus the AP's position spread
+  double rssi_offset_sigma_db = 6.0;  ///< prior of the per-scan common offset (phone, body)
+  double rssi_dof = 4.0;              ///< Student-t degrees of freedom (robust to walls)
   /// Exponent on each scan's likelihood over its number of readings (0 =
   /// off): a scan weighs as one reading, its readings sharing their errors.
   double wifi_weight = 1.0;
-  int min_scan_readings = 3;             ///< scans with fewer usable readings are skipped
-  int max_scan_readings = 20;            ///< only a scan's strongest readings are weighed
+  int min_scan_readings = 3;   ///< scans with fewer usable readings are skipped
+  int max_scan_readings = 20;  ///< only a scan's strongest readings are weighed
   std::uint64_t seed = 1;
 
   /// False (with *error naming the field) for invalid settings.
@@ -83,8 +83,8 @@ struct MatcherScan {
 
 /// WiFi against a map: the landmarks and the session's scans (time order).
 /// A scan is read at the particles' positions after the last step at or
-/// before it, only its max_scan_readings strongest readings. The phone's offset, a power common to one scan's readings, is
-/// profiled out per particle and scan with a prior of rssi_offset_sigma_db
+/// before it, only its max_scan_readings strongest readings. The phone's offset, a power common to
+/// one scan's readings, is profiled out per particle and scan with a prior of rssi_offset_sigma_db
 /// about device_offset_db.
 struct WifiEvidence {
   std::vector<MatcherAp> aps;
@@ -93,18 +93,18 @@ struct WifiEvidence {
 };
 
 struct MapMatchedPath {
-  std::vector<TimeNs> t_ns;                ///< the start, then each step
+  std::vector<TimeNs> t_ns;  ///< the start, then each step
   std::vector<Eigen::Vector2d> xy_m;
-  double heading_bias_radians = 0;         ///< the weighted mean of the kept particles
+  double heading_bias_radians = 0;  ///< the weighted mean of the kept particles
   double step_scale = 1;
   std::size_t resamples = 0;
-  double final_ess = 0;                    ///< effective sample size at the end
-  std::size_t scans_used = 0;              ///< scans that weighed the particles
+  double final_ess = 0;        ///< effective sample size at the end
+  std::size_t scans_used = 0;  ///< scans that weighed the particles
 };
 
 /// What weighs the particles; null members are left out, at least one is needed.
 struct MatcherEvidence {
-  const WalkableGrid* plan = nullptr;    ///< the floor plan (io/floor_plan.h)
+  const WalkableGrid* plan = nullptr;  ///< the floor plan (io/floor_plan.h)
   const WifiEvidence* wifi = nullptr;
 };
 

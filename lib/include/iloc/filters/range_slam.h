@@ -149,14 +149,14 @@ class RangeSlamEkf {
   void PredictMotion(double distance_m, double dtheta_rad, bool turn_first);
 
   RangeSlamOptions options_;
-  int odo_ = -1;  // index of the odometry scale, -1 if none
-  int cal_ = -1;  // index of the range scale (offset follows), -1 if none
-  int rssi_ = -1; // index of the device RSSI offset, -1 if none
-  int base_ = 3;  // index of the first landmark
+  int odo_ = -1;   // index of the odometry scale, -1 if none
+  int cal_ = -1;   // index of the range scale (offset follows), -1 if none
+  int rssi_ = -1;  // index of the device RSSI offset, -1 if none
+  int base_ = 3;   // index of the first landmark
   Eigen::VectorXd x_;
   Eigen::MatrixXd P_;
   std::vector<std::string> ids_;
-  std::vector<bool> has_power_;  // per landmark: its A is estimated (RSSI-placed or loaded)
+  std::vector<bool> has_power_;       // per landmark: its A is estimated (RSSI-placed or loaded)
   std::map<std::string, int> index_;  // id -> landmark number
   std::map<std::string, std::vector<RangeObservation>> pending_;
   std::map<std::string, std::vector<RssiObservation>> pending_rssi_;

@@ -19,8 +19,7 @@ namespace iloc {
 /// its target is replaced atomically. A directory, a block device or a
 /// socket is refused.
 /// @throws std::runtime_error naming the path on any I/O failure.
-void WriteFileAtomically(const std::string& path,
-                         const std::function<void(std::ostream&)>& write);
+void WriteFileAtomically(const std::string& path, const std::function<void(std::ostream&)>& write);
 
 /// Convenience: writes `contents` atomically.
 void WriteStringAtomically(const std::string& path, const std::string& contents);

@@ -37,17 +37,17 @@ struct IlcImportOptions {
 /// What an import saw; the counts add up over several traces with `+=`.
 struct IlcImportStats {
   std::size_t traces = 0;
-  std::size_t lines = 0;          ///< all lines, header included
-  std::size_t imu_samples = 0;    ///< merged ticks
+  std::size_t lines = 0;        ///< all lines, header included
+  std::size_t imu_samples = 0;  ///< merged ticks
   std::size_t scans = 0;
   std::size_t readings = 0;
   std::size_t marks = 0;
   std::size_t skipped_lines = 0;  ///< lines of types not imported
   std::map<std::string, std::size_t> skipped_by_type;
-  std::size_t malformed_lines = 0;      ///< only with skip_malformed
-  std::size_t duplicate_readings = 0;   ///< same BSSID twice in one scan
-  std::size_t stale_readings = 0;       ///< last seen > 2 s before the scan
-  std::size_t out_of_order_lines = 0;   ///< earlier than a previous line
+  std::size_t malformed_lines = 0;     ///< only with skip_malformed
+  std::size_t duplicate_readings = 0;  ///< same BSSID twice in one scan
+  std::size_t stale_readings = 0;      ///< last seen > 2 s before the scan
+  std::size_t out_of_order_lines = 0;  ///< earlier than a previous line
   /// Files whose last line has no line break: probably cut off (the last
   /// value may be a prefix of what was written). Their names.
   std::vector<std::string> unterminated_files;
@@ -56,8 +56,7 @@ struct IlcImportStats {
 };
 
 /// Reads one ILC path file. @throws ParseError naming the file and line.
-Session ReadIlcTrace(const std::string& path,
-                     const IlcImportOptions& options = {},
+Session ReadIlcTrace(const std::string& path, const IlcImportOptions& options = {},
                      IlcImportStats* stats = nullptr);
 
 /// The traces under `path`: the file itself, or every *.txt below a

@@ -24,9 +24,9 @@ struct AccelRecording {
   std::string name;
   std::vector<TimeNs> t_ns;
   std::vector<Eigen::Vector3d> accel_mps2;
-  long truth_steps = -1;     ///< ground truth; -1 when unknown
-  long oxford_steps = -1;    ///< validation CSV only: the Oxford algorithm
-  long android_steps = -1;   ///< validation CSV only: Android's counter
+  long truth_steps = -1;    ///< ground truth; -1 when unknown
+  long oxford_steps = -1;   ///< validation CSV only: the Oxford algorithm
+  long android_steps = -1;  ///< validation CSV only: Android's counter
   std::size_t unsorted_rows = 0;
 };
 

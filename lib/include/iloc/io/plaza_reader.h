@@ -24,9 +24,9 @@ struct PlazaRange {
 
 struct PlazaData {
   std::vector<double> odo_t_s, odo_distance_m, odo_dtheta_rad;
-  std::vector<PlazaRange> ranges;     ///< sorted by time
-  std::size_t unsorted_ranges = 0;    ///< rows that were out of time order
-  std::vector<TruePose> truth;        ///< empty without GT (t_ns from seconds)
+  std::vector<PlazaRange> ranges;          ///< sorted by time
+  std::size_t unsorted_ranges = 0;         ///< rows that were out of time order
+  std::vector<TruePose> truth;             ///< empty without GT (t_ns from seconds)
   std::map<int, Eigen::Vector2d> beacons;  ///< empty without TL
 };
 

@@ -71,8 +71,8 @@ Eigen::Quaterniond AttitudeFromGravityAndField(const Eigen::Vector3d& accel_devi
                                                const Eigen::Vector3d& field_device);
 
 struct OrientationEkfOptions {
-  double gyro_noise_density = 0.003;      ///< rad/s/sqrt(Hz)
-  double gyro_bias_walk = 2e-4;           ///< rad/s/sqrt(s)
+  double gyro_noise_density = 0.003;  ///< rad/s/sqrt(Hz)
+  double gyro_bias_walk = 2e-4;       ///< rad/s/sqrt(s)
   double initial_bias_sigma_radps = 0.003;
   bool estimate_bias = true;
   /// Gravity-direction noise (unit vector, ~rad) at rest, and its growth per
@@ -120,9 +120,8 @@ class OrientationEkf {
 
  private:
   void Initialise(const ImuSample& sample);
-  void Correct(const Eigen::Matrix<double, Eigen::Dynamic, 6>& H,
-               const Eigen::VectorXd& innovation, const Eigen::MatrixXd& R,
-               bool zero_yaw);
+  void Correct(const Eigen::Matrix<double, Eigen::Dynamic, 6>& H, const Eigen::VectorXd& innovation,
+               const Eigen::MatrixXd& R, bool zero_yaw);
 
   OrientationEkfOptions options_;
   MagneticReference reference_;

@@ -33,8 +33,8 @@ struct PdrOptions {
   HeadingOptions heading;
   StepLengthOptions step_length;
   StepTiming timing = StepTiming::kMeanOverStep;
-  double step_length_sigma_m = 0.1;       ///< thesis: 0.8 +- 0.1 m
-  double heading_sigma_radians = 0.05;    ///< per step
+  double step_length_sigma_m = 0.1;     ///< thesis: 0.8 +- 0.1 m
+  double heading_sigma_radians = 0.05;  ///< per step
 
   /// False (with *error naming the field) for invalid settings, including
   /// those of the step detector and the orientation EKF.
@@ -43,8 +43,8 @@ struct PdrOptions {
 
 struct PdrStep {
   TimeNs t_ns = 0;
-  double x_m = 0, y_m = 0;     ///< position after the step (map frame)
-  double yaw_radians = 0;      ///< heading used for the step
+  double x_m = 0, y_m = 0;  ///< position after the step (map frame)
+  double yaw_radians = 0;   ///< heading used for the step
   double length_m = 0;
   Eigen::Matrix2d covariance_m2 = Eigen::Matrix2d::Zero();
 };
@@ -64,8 +64,8 @@ struct PdrTrajectory {
 /// not used). @throws std::invalid_argument if the session has no
 /// accelerometer samples or the heading source has no data (e.g. no
 /// rotation vector recorded).
-PdrTrajectory RunPdr(const Session& session, const PdrOptions& options, TimeNs t0_ns,
-                     double x0_m, double y0_m);
+PdrTrajectory RunPdr(const Session& session, const PdrOptions& options, TimeNs t0_ns, double x0_m,
+                     double y0_m);
 
 /// Displacement error between consecutive marks (ILC's segment metric):
 /// |(pdr(t_{i+1}) - pdr(t_i)) - (mark_{i+1} - mark_i)| for each pair.

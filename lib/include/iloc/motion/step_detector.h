@@ -187,14 +187,14 @@ class StepDetector {
   TimeNs period_t_ns_ = 0;  // when period_s_ was last measured
   double phase_ = 0;        // steps elapsed minus steps counted, in periods
   bool have_peak_ = false;
-  TimeNs last_peak_t_ns_ = 0;  // the last confirmed peak, counted or not
+  TimeNs last_peak_t_ns_ = 0;          // the last confirmed peak, counted or not
   TimeNs rhythm_window_start_ns_ = 0;  // the window in which the rhythm last appeared
   double last_period_s_ = 0;           // the last step period measured (s)
-  double walked_since_peak_s_ = 0;  // time walked since the last peak (s)
-  double walked_since_step_s_ = 0;  // ... and since the last counted step (s)
-  double activity_level_ = 0;       // activity low-passed over the cadence window
-  double walking_level_ = 0;        // activity_level_ when the rhythm last showed
-  std::vector<TimeNs> tentative_;  // steps held until walking is clear
+  double walked_since_peak_s_ = 0;     // time walked since the last peak (s)
+  double walked_since_step_s_ = 0;     // ... and since the last counted step (s)
+  double activity_level_ = 0;          // activity low-passed over the cadence window
+  double walking_level_ = 0;           // activity_level_ when the rhythm last showed
+  std::vector<TimeNs> tentative_;      // steps held until walking is clear
   std::vector<TimeNs> new_steps_;
   std::size_t steps_ = 0;
 };

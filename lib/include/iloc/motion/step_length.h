@@ -43,8 +43,7 @@ inline double StepLength(const StepLengthOptions& o, double activity_max_mps2,
 inline StepLengthModel ParseStepLengthModel(const std::string& name) {
   if (name == "constant") return StepLengthModel::kConstant;
   if (name == "weinberg") return StepLengthModel::kWeinberg;
-  throw std::invalid_argument("unknown step length model '" + name +
-                              "' (constant, weinberg)");
+  throw std::invalid_argument("unknown step length model '" + name + "' (constant, weinberg)");
 }
 
 }  // namespace iloc

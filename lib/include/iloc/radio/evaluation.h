@@ -24,7 +24,7 @@ struct LocateRecord {
 struct ErrorSummary {
   std::size_t n = 0;
   double mean_m = 0, median_m = 0, p90_m = 0, sd_m = 0;
-  std::array<double, 11> within_pct{};  ///< % with error <= 0, 1, ..., 10 m
+  std::array<double, 11> within_pct{};               ///< % with error <= 0, 1, ..., 10 m
   double building_hit_pct = -1, floor_hit_pct = -1;  ///< -1: not applicable
 };
 

@@ -45,10 +45,10 @@ struct KnnOptions {
   int k = 10;
   RssiRepresentation representation = RssiRepresentation::kPowed;
   SignalMetric metric = SignalMetric::kSorensen;
-  bool weighted = true;            ///< weights 1 / (signal distance + 1e-6)^weight_power
+  bool weighted = true;  ///< weights 1 / (signal distance + 1e-6)^weight_power
   double weight_power = 1.0;
   double powed_exponent = 2.718281828459045;  ///< beta of the powed representation
-  bool on_prototypes = false;      ///< compare with reference-point means, or every scan
+  bool on_prototypes = false;                 ///< compare with reference-point means, or every scan
   /// With scans: the k nearest distinct locations (a spot's best scan), so
   /// that the scans of one spot do not fill all k places.
   bool distinct_locations = false;

@@ -26,10 +26,10 @@ struct PathLossParams {
 
 /// Thesis-form parameters.
 struct ThesisPathLoss {
-  double pt_dbm = -46.0;    ///< P_t
-  double d0_m = 30.0;       ///< reference distance
+  double pt_dbm = -46.0;  ///< P_t
+  double d0_m = 30.0;     ///< reference distance
   double gamma = 5.2;
-  double freq_mhz = 2437;   ///< for lambda in K
+  double freq_mhz = 2437;  ///< for lambda in K
 };
 
 /// K (dB) of the thesis form.

@@ -12,7 +12,7 @@ namespace iloc {
 
 /// One reading at a known distance from its AP.
 struct RangeSample {
-  int ap = 0;           ///< AP index in the dataset
+  int ap = 0;  ///< AP index in the dataset
   double distance_m = 0;
   double rssi_dbm = 0;
 };

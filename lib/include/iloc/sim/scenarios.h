@@ -21,10 +21,10 @@ namespace iloc {
 
 /// Sizes for the `venue` scenario.
 struct VenueOptions {
-  int sessions = 6;          ///< walkers (one session each)
-  int aps = 40;              ///< access points
-  double duration_s = 180;   ///< length of each session (s)
-  double width_m = 120;      ///< floor size
+  int sessions = 6;         ///< walkers (one session each)
+  int aps = 40;             ///< access points
+  double duration_s = 180;  ///< length of each session (s)
+  double width_m = 120;     ///< floor size
   double height_m = 80;
   double corridor_spacing_m = 20;
   double imu_rate_hz = 50;
@@ -42,7 +42,6 @@ std::vector<std::string> ScenarioNames();
 /// Builds a scenario. The seed draws the random parts of the layout (venue
 /// AP placement and routes, per-AP parameters, walker parameters).
 /// @throws std::invalid_argument for an unknown name or bad venue options.
-Scenario MakeScenario(const std::string& name, std::uint64_t seed,
-                      const VenueOptions& venue = {});
+Scenario MakeScenario(const std::string& name, std::uint64_t seed, const VenueOptions& venue = {});
 
 }  // namespace iloc

@@ -39,13 +39,13 @@ struct RadioOptions {
   double stale_probability = 0.05;       ///< cached repeats of the last value
   double scan_interval_min_s = 2.0;      ///< scans every U(min, max) s
   double scan_interval_max_s = 4.0;
-  double device_offset_sigma_db = 3.0;   ///< per-device RSSI offset spread
+  double device_offset_sigma_db = 3.0;  ///< per-device RSSI offset spread
 };
 
 /// A spot where steel or concrete bends the magnetic field (earth frame).
 struct MagneticDisturbance {
   double x_m = 0, y_m = 0;
-  double radius_m = 2.0;                 ///< Gaussian fall-off
+  double radius_m = 2.0;                        ///< Gaussian fall-off
   double east_ut = 0, north_ut = 0, up_ut = 0;  ///< field added at the centre
 };
 
@@ -53,11 +53,11 @@ struct ImuOptions {
   double rate_hz = 50.0;
   double accel_noise_mps2 = 0.05;
   double gyro_noise_radps = 0.005;
-  double gyro_bias_sigma_radps = 0.01;   ///< per session constant bias
+  double gyro_bias_sigma_radps = 0.01;  ///< per session constant bias
   double mag_noise_ut = 0.5;
   double earth_field_ut = 50.0;
-  double dip_degrees = 60.0;             ///< inclination, field points down
-  double declination_degrees = 0.0;      ///< magnetic north vs map +y
+  double dip_degrees = 60.0;         ///< inclination, field points down
+  double declination_degrees = 0.0;  ///< magnetic north vs map +y
   double gravity_mps2 = 9.81;
   std::vector<MagneticDisturbance> disturbances;
 };
@@ -67,13 +67,13 @@ struct WalkPlan {
   std::string session_id;
   std::string walker_id;
   std::string device_id;
-  std::vector<double> route_xy_m;   ///< x0, y0, x1, y1, ...: waypoints
-  std::vector<bool> mark_at;        ///< per waypoint: mark it (empty = all)
+  std::vector<double> route_xy_m;  ///< x0, y0, x1, y1, ...: waypoints
+  std::vector<bool> mark_at;       ///< per waypoint: mark it (empty = all)
   double step_length_m = 0.75;
   double cadence_hz = 1.8;
-  double pitch_degrees = 20.0;      ///< how far the phone's top is raised
+  double pitch_degrees = 20.0;  ///< how far the phone's top is raised
   double start_time_s = 0.0;
-  double stand_s = 2.0;             ///< still at start and end
+  double stand_s = 2.0;  ///< still at start and end
   bool record_imu = true;
 };
 
@@ -96,7 +96,7 @@ struct Scenario {
   ImuOptions imu;
   std::vector<WalkPlan> walks;
   std::vector<SurveyPlan> surveys;
-  double truth_rate_hz = 10.0;      ///< ground-truth trajectory sampling
+  double truth_rate_hz = 10.0;  ///< ground-truth trajectory sampling
 };
 
 struct Simulation {
@@ -111,7 +111,6 @@ Simulation Simulate(const Scenario& scenario, std::uint64_t seed);
 
 /// The RSSI the radio model predicts without any noise (no shadowing, no
 /// device offset), for tests and for checking solvers against truth.
-double PredictRssiDbm(const Building& building, const TrueAp& ap, double x_m,
-                      double y_m);
+double PredictRssiDbm(const Building& building, const TrueAp& ap, double x_m, double y_m);
 
 }  // namespace iloc

@@ -58,10 +58,10 @@ struct TrackFix {
 /// One session prepared for the offline problem.
 struct Track {
   std::string id;
-  std::string device;      ///< RSSI offsets are estimated per device
+  std::string device;  ///< RSSI offsets are estimated per device
   MeasurementKind kind = MeasurementKind::kRssi;
-  std::vector<TimeNs> node_t_ns;            ///< increasing
-  std::vector<Eigen::Vector2d> dr_xy_m;     ///< dead reckoning at the nodes
+  std::vector<TimeNs> node_t_ns;         ///< increasing
+  std::vector<Eigen::Vector2d> dr_xy_m;  ///< dead reckoning at the nodes
   /// Odometry node k -> k+1 (size nodes - 1): its covariance (m^2).
   std::vector<Eigen::Matrix2d> delta_covariance_m2;
   std::vector<TrackReading> readings;
@@ -126,9 +126,9 @@ struct TrackFromSessionOptions {
 Track TrackFromSession(const Session& session, const TrackFromSessionOptions& options = {});
 
 struct TrackFromPlazaOptions {
-  double distance_sigma_m = 0.01;        ///< per odometry row
+  double distance_sigma_m = 0.01;  ///< per odometry row
   double distance_sigma_fraction = 0.05;
-  double heading_sigma_per_m = 0.01;     ///< rad per m travelled
+  double heading_sigma_per_m = 0.01;  ///< rad per m travelled
   double min_sigma_m = 0.02;
 
   /// False (with *error naming the field) for invalid settings.
@@ -174,12 +174,12 @@ struct MapBuilderOptions {
   /// Robust loss scale, in sigmas of the whitened residual.
   double loss_scale = 2.0;
   // --- Which unknowns ---
-  bool per_ap_path_loss = true;       ///< else one (A, gamma) for all APs
+  bool per_ap_path_loss = true;  ///< else one (A, gamma) for all APs
   /// Hold the path-loss parameters at initial_path_loss (a known model, as
   /// the EKF assumes one).
   bool fixed_path_loss = false;
-  PathLossParams initial_path_loss;   ///< start (and shared) values
-  double path_loss_a_sigma_db = 15.0; ///< prior on A around the initial value
+  PathLossParams initial_path_loss;    ///< start (and shared) values
+  double path_loss_a_sigma_db = 15.0;  ///< prior on A around the initial value
   double gamma_min = 1.5, gamma_max = 6.0;
   /// RSSI offset per device, with a prior around 0 dB (a prior map's value
   /// for devices it knows). With the A priors this fixes their common level.
@@ -223,8 +223,8 @@ struct MapBuilderOptions {
   double range_scale_sigma = 0.2, range_offset_sigma_m = 2.0;
   // --- Gauge ---
   AnchorPolicy anchors;
-  double anchor_sigma_m = 0.5;       ///< marked locations
-  double start_sigma_m = 0.05;       ///< known start position
+  double anchor_sigma_m = 0.5;                ///< marked locations
+  double start_sigma_m = 0.05;                ///< known start position
   double start_heading_sigma_radians = 0.01;  ///< known start heading
   /// Position fixes (Track::fixes) get a Cauchy loss at this many sigmas:
   /// a fingerprint fix is either near or far off.
@@ -378,9 +378,9 @@ struct ExcludedSession {
 /// A prior loosened because the data contradicted it, with the evidence.
 struct LoosenedPrior {
   std::string session;
-  std::string what;          ///< "heading_bias" or "step_scale"
-  double value = 0;          ///< the estimate that contradicted the prior
-  double sigmas = 0;         ///< how far out, in the original prior's sigmas
+  std::string what;   ///< "heading_bias" or "step_scale"
+  double value = 0;   ///< the estimate that contradicted the prior
+  double sigmas = 0;  ///< how far out, in the original prior's sigmas
   double sigma_from = 0, sigma_to = 0;
 };
 
@@ -444,7 +444,7 @@ struct MapBuildSummary {
   std::size_t rounds = 1;
   /// Models chosen by the data, with their evidence.
   std::vector<ModelChoice> models;
-  std::string gauge;              ///< how the gauge was fixed
+  std::string gauge;  ///< how the gauge was fixed
   double initial_cost = 0, final_cost = 0;
   double solve_seconds = 0, covariance_seconds = 0;
   bool covariance_ok = false;
@@ -453,7 +453,7 @@ struct MapBuildSummary {
   /// the seed is block-diagonal), "off" (not computed: every cov_m2 is a
   /// 1e4 m^2 placeholder), "failed" (rank deficient).
   std::string covariance = "off";
-  std::string message;            ///< why not usable, when not
+  std::string message;  ///< why not usable, when not
   /// Estimates far out in their prior's tail (more than
   /// MapBuilderOptions::max_prior_sigmas): a sign that the assumed RSSI
   /// level or the odometry is wrong; any of these makes the solution not
@@ -471,8 +471,8 @@ struct MapBuildSummary {
 /// Landmark convergence (thesis Fig. 4.15, for the smoother): every solved
 /// AP's position at the start and after each iteration of the final stage.
 struct ConvergenceTrace {
-  std::vector<std::string> ids;  ///< APs in the problem, in `ap_xy_m` order
-  std::vector<double> cost;      ///< per entry: Ceres cost
+  std::vector<std::string> ids;                       ///< APs in the problem, in `ap_xy_m` order
+  std::vector<double> cost;                           ///< per entry: Ceres cost
   std::vector<std::vector<Eigen::Vector2d>> ap_xy_m;  ///< [entry][ap]
 };
 

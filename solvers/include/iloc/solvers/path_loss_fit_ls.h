@@ -8,7 +8,7 @@ namespace iloc {
 
 struct LsFitOptions {
   bool per_ap = false;
-  double huber_db = 3.0;        ///< Huber loss scale (dB); 0 = plain least squares
+  double huber_db = 3.0;           ///< Huber loss scale (dB); 0 = plain least squares
   double min_samples_per_ap = 10;  ///< fewer: the AP keeps the global model
   /// Soft prior keeping gamma physical (1.5-6): a quadratic penalty outside.
   double gamma_min = 1.5, gamma_max = 6.0;

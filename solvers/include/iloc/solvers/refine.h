@@ -135,9 +135,9 @@ struct RefineChoice {
 /// same fold maps and sessions, and the lowest average of them and off is
 /// chosen (a tie: off, then the smaller drift). `choices` gets one
 /// ModelChoice per setting ("refine_rssi_sigma_db", "refine_start" with
-/// a plan, and "refine_heading_drift" when there are drift candidates) with the criterion and every candidate's mean error (and the dead
-/// reckoning's at the same marks); when no choice could be made, the result
-/// is empty and their `chosen` says why.
+/// a plan, and "refine_heading_drift" when there are drift candidates) with the criterion and every
+/// candidate's mean error (and the dead reckoning's at the same marks); when no choice could be
+/// made, the result is empty and their `chosen` says why.
 RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBuilderOptions& build,
                                   const PriorMap& prior, const std::vector<std::string>& set_aside,
                                   const RefineWeightOptions& options,

@@ -13,10 +13,10 @@ namespace iloc {
 enum class RobustLoss { kNone, kHuber, kCauchy };
 
 struct RobustLaterationOptions {
-  int n = 0;                 ///< use the n loudest (0 = all heard with positions)
-  int linear_n = 4;          ///< APs of the linear starting point
+  int n = 0;         ///< use the n loudest (0 = all heard with positions)
+  int linear_n = 4;  ///< APs of the linear starting point
   RobustLoss loss = RobustLoss::kCauchy;
-  double loss_scale = 1.0;   ///< in sigmas
+  double loss_scale = 1.0;  ///< in sigmas
   double sigma_db = 4.0;
   /// Cap of the linear starting point's distances (m).
   double max_distance_m = std::numeric_limits<double>::infinity();
@@ -25,7 +25,8 @@ struct RobustLaterationOptions {
 class RobustLaterationLocator : public Locator {
  public:
   RobustLaterationLocator(std::vector<std::optional<Eigen::Vector2d>> ap_xy,
-                          std::vector<PathLossParams> params, const RobustLaterationOptions& options);
+                          std::vector<PathLossParams> params,
+                          const RobustLaterationOptions& options);
   LocationEstimate Locate(const std::vector<double>& rssi_dbm) const override;
 
  private:

@@ -14,7 +14,6 @@ ceres::Solver::Options DefaultSolverOptions();
 
 /// Whether this Ceres build can run `options` (linear solver and sparse
 /// library present). On false, `*error` says what is missing.
-bool CheckSolverOptions(const ceres::Solver::Options& options,
-                        std::string* error);
+bool CheckSolverOptions(const ceres::Solver::Options& options, std::string* error);
 
 }  // namespace iloc
