@@ -307,9 +307,12 @@ TEST(Cli, LocateSetsAsideBuildingLabelsThatAreRowNumbers) {
   }
   testing::WriteText(dir.File("train.csv"), train);
   testing::WriteText(dir.File("test.csv"), test);
-  Result r = Iloc("locate --format uji --train " + dir.File("train.csv") + " --test " +
-                      dir.File("test.csv") + " --method wknn --k 3 --json",
-                  dir);
+  auto locate = [&](const std::string& extra) {
+    return Iloc("locate --format uji --train " + dir.File("train.csv") + " --test " +
+                    dir.File("test.csv") + " --method wknn --k 3 --json" + extra,
+                dir);
+  };
+  Result r = locate("");
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.err.find("iloc locate: warning: 12 distinct building labels for 12 reference "
                        "positions in"),
@@ -324,10 +327,7 @@ TEST(Cli, LocateSetsAsideBuildingLabelsThatAreRowNumbers) {
   // Every test point placed by its neighbours (the accuracy gain is
   // measured on UJIIndoorLoc: RadioRealData.UjiWithRowNumberedBuildings...).
   EXPECT_LT(j["mean_m"].get<double>(), 2.0) << r.out;
-  r = Iloc("locate --format uji --train " + dir.File("train.csv") + " --test " +
-               dir.File("test.csv") + " --method wknn --k 3 --json --quiet",
-           dir);
-  EXPECT_EQ(r.err, "");
+  EXPECT_EQ(locate(" --quiet").err, "");
 }
 
 TEST(Cli, ImportIlcWritesSessionsAndSummary) {
