@@ -227,6 +227,27 @@ TEST(StepDetectorPlacements, ThighSwingAtStrideFrequency) {
   EXPECT_NEAR(static_cast<double>(DetectSteps(s.t, s.a).size()), 100.0, 3.0);
 }
 
+TEST(StepDetectorPlacements, ThighSwingBurstOncePerStride) {
+  // A back pocket in a slow walk (0.7 s steps): the pocket leg strikes
+  // hard (2 m/s^2), the other softly (1.2), and once per stride the pocket
+  // thigh's forward swing is a burst across the body (2 m/s^2) half a step
+  // after the soft strike. 5f3ceb6's counter took the burst for a step and
+  // counted 109, 109 and 106 of these 100 at the three burst heights
+  // (measured with that commit's detector; with the burst 0.05 s earlier or
+  // later it counted 100-101: its failure needs the burst near half a
+  // step). The stride's rhythm is the count here.
+  const Eigen::Vector3d up = Eigen::Vector3d(0.2, 0.9, 0.4).normalized();
+  const Eigen::Vector3d across = up.cross(Eigen::Vector3d::UnitX()).normalized();
+  for (const double amp : {2.0, 2.5, 3.0}) {
+    const Signal s = Synthesize(78, 2, 0.7, 100, [&](double t, int k) {
+      return k % 2 == 0 ? Eigen::Vector3d(up * 2.0 * Gauss(t, 0.0, 0.05))
+                        : Eigen::Vector3d(up * 1.2 * Gauss(t, 0.0, 0.05) +
+                                          across * amp * Gauss(t, 0.35, 0.06));
+    });
+    EXPECT_NEAR(static_cast<double>(DetectSteps(s.t, s.a).size()), 100.0, 3.0) << amp;
+  }
+}
+
 TEST(StepDetectorPlacements, DampedBag) {
   // A bag on the shoulder: each step a broad, low bump (sigma 0.12 s,
   // 1.6 m/s^2) with the bag's own sway at half the step rate, and every
