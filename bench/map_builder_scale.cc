@@ -44,12 +44,11 @@ int main(int argc, char** argv) {
   int threads = 2;
   bool covariance = false;
   bool coarse = false;
-  bool ceres_report = false;  // Ceres's FullReport of the fine solve, on stderr
-  bool iteration_log = false;
+  bool ceres_report = false;   // Ceres's FullReport of the fine solve, on stderr
+  bool iteration_log = false;  // each iteration of the fine solve, on stderr
   double function_tolerance = 1e-6;
-  std::string dump_aps;
-  std::string loss = "cauchy";  // FILE: "bssid x y" of every AP solved  // each iteration of the
-                                // fine solve, on stderr
+  std::string dump_aps;  // FILE: "id x y A gamma" of every AP solved
+  std::string loss = "cauchy";
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string k = argv[i], val = argv[i + 1];
     if (k == "--sessions")
@@ -126,6 +125,10 @@ int main(int argc, char** argv) {
   }
   if (!dump_aps.empty()) {
     FILE* f = std::fopen(dump_aps.c_str(), "w");
+    if (f == nullptr) {
+      std::fprintf(stderr, "--dump-aps %s: cannot write\n", dump_aps.c_str());
+      return 1;
+    }
     for (const iloc::MapAp& ap : r.map.aps) {
       std::fprintf(f, "%s %.9f %.9f %.6f %.6f\n", ap.id.c_str(), ap.xy_m.x(), ap.xy_m.y(),
                    ap.path_loss.a_dbm, ap.path_loss.gamma);

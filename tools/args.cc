@@ -178,7 +178,7 @@ std::vector<FlagSpec> CommonFlags(bool always_json) {
       {"progress", "MODE",
        "progress on stderr: tty (one line rewritten in place), log (whole lines with the elapsed "
        "time: each stage's start and end, and every --progress-every-s while it runs), off; "
-       "auto is tty on a terminal, log otherwise (--quiet: off)",
+       "auto is tty on a terminal, log otherwise (with --quiet: off, unless given as tty or log)",
        "auto"},
       {"progress-every-s", "S", "with log progress, a line at least this often while a stage runs",
        "10"}};

@@ -707,9 +707,11 @@ int RunBuild(const Args& args, bool refine) {
     nlohmann::json kept = out;
     kept.erase("solve_seconds");
     kept.erase("covariance_seconds");
-    ProgressOutput(args).Show("writing " + dir, true);
+    ProgressOutput writing(args);
+    writing.Show("writing " + dir, true);
     WriteMapOutputs(dir, r, in.tracks, in.sessions, in.have_truth ? &in.truth : nullptr, kept,
                     grid_m, write_changes);
+    writing.Clear();
   }
   PrintJson(out);
   return r.summary.IsSolutionUsable() ? 0 : 2;

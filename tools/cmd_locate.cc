@@ -44,7 +44,11 @@ int RunLocate(const Args& args) {
   const std::string aps = args.Has("aps") ? args.Get("aps") : "";
   RadioDataset train = LoadRadioDataset(format, args.Get("train"), aps);
   RadioDataset test;
+  LabelCheck labels;
   if (args.Has("holdout-scan")) {
+    // The spots are found by their location ids, which carry the labels:
+    // labels that cannot be trusted are set aside before the split.
+    labels = TrustLabels(&train, nullptr);
     // Scan I of every spot is the test set; the others train.
     const long held = args.GetInt("holdout-scan", 0, 1000);
     if (args.Has("test")) throw UsageError("--holdout-scan and --test exclude each other");
@@ -64,7 +68,7 @@ int RunLocate(const Args& args) {
   }
   // Labels that cannot be trusted (numbered row by row, or never matching
   // the test set's) must not steer the neighbours: set aside, said.
-  const LabelCheck labels = TrustLabels(&train, &test);
+  if (!args.Has("holdout-scan")) labels = TrustLabels(&train, &test);
   if (!args.Flag("quiet")) {
     for (const std::string& w : labels.warnings) std::cerr << "iloc locate: warning: " << w << "\n";
   }
@@ -82,8 +86,11 @@ int RunLocate(const Args& args) {
   if (setup.method.rfind("lateration", 0) == 0) out["n_aps"] = setup.n_aps;
   if (s.building_hit_pct >= 0) out["building_hit"] = s.building_hit_pct;
   if (s.floor_hit_pct >= 0) out["floor_hit"] = s.floor_hit_pct;
-  out["labels"] = {{"buildings", labels.buildings_trusted ? "trusted" : "set aside"},
-                   {"floors", labels.floors_trusted ? "trusted" : "set aside"}};
+  auto verdict = [](bool trusted, bool has) {
+    return !trusted ? "set aside" : has ? "trusted" : "none";
+  };
+  out["labels"] = {{"buildings", verdict(labels.buildings_trusted, train.has_buildings)},
+                   {"floors", verdict(labels.floors_trusted, train.has_floors)}};
   out["warnings"] = labels.warnings;
   if (args.Has("by-ap-count")) {
     const int repeats = static_cast<int>(args.GetInt("by-ap-count", 1, 1000));

@@ -131,8 +131,9 @@ int RunPlan(const Args& args) {
       std::string w;
       while (words >> w) argv.push_back(w);
     }
-    // A job's log gets its warnings and a progress line per stage (and
-    // every 10 s while one runs), each with its elapsed time.
+    // A job's log gets a progress line per stage (and every 10 s while one
+    // runs), each with its elapsed time; no warnings (--quiet).
+    argv.push_back("--quiet");
     argv.push_back("--progress");
     argv.push_back("log");
     std::string line;

@@ -152,7 +152,9 @@ double ElapsedSeconds() {
 ProgressOutput::ProgressOutput(const Args& args)
     : command_(args.command()), every_s_(args.GetDouble("progress-every-s", 0, 1e6)) {
   const std::string m = args.GetChoice("progress", {"auto", "tty", "log", "off"});
-  if (args.Flag("quiet") || m == "off") {
+  // --quiet silences progress too, unless --progress names a mode itself
+  // (a plan's jobs: --quiet --progress log).
+  if (m == "off" || (args.Flag("quiet") && !(args.Has("progress") && m != "auto"))) {
     mode_ = Mode::kOff;
   } else if (m == "tty" || (m == "auto" && ::isatty(STDERR_FILENO) == 1)) {
     mode_ = Mode::kTty;

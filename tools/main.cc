@@ -177,6 +177,9 @@ int main(int argc, char** argv) {
       }
       if (args.Flag("quiet")) FLAGS_minloglevel = google::GLOG_ERROR;
       (void)args.Flag("json");  // meaningful everywhere (some commands always print JSON)
+      // Checked for every command; those without progress have none to show.
+      (void)args.GetChoice("progress", {"auto", "tty", "log", "off"});
+      (void)args.GetDouble("progress-every-s", 0, 1e6);
       const int code = c.run(args);
       // A flag the run never read does not apply to what it did: say so
       // rather than let the user think it took effect.

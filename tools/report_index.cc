@@ -171,6 +171,7 @@ Log ReadLogFile(const std::string& path) {
     // of a killed run, but it is no error.
     static const std::regex kProgress(R"(^iloc [a-z-]+: [0-9]+\.[0-9] s: .*)");
     if (std::regex_match(line, kProgress)) continue;
+    if (line.find(": warning: ") != std::string::npos) continue;  // a warning is no error
     if (line.rfind("iloc ", 0) == 0 || lower.find("error") != std::string::npos)
       log.error_line = line;
   }

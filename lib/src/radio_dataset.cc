@@ -80,9 +80,15 @@ void SetAside(RadioDataset* d, bool building) {
   if (d == nullptr) return;
   for (RadioSample& s : d->samples) {
     int& label = Label(s, building);
-    if (building) {
-      const std::string prefix = std::to_string(label) + "/";
-      if (s.location.rfind(prefix, 0) == 0) s.location = "0/" + s.location.substr(prefix.size());
+    // "B/F/xy": the label's field becomes 0 (the first field for a
+    // building, the second for a floor).
+    const std::size_t first = s.location.find('/');
+    const std::size_t begin = building ? 0 : first + 1;
+    const std::size_t end =
+        building ? first : (first == std::string::npos ? first : s.location.find('/', first + 1));
+    if (first != std::string::npos && end != std::string::npos &&
+        s.location.compare(begin, end - begin, std::to_string(label)) == 0) {
+      s.location.replace(begin, end - begin, "0");
     }
     label = 0;
   }

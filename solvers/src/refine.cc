@@ -41,6 +41,13 @@ bool MapSettingsApply(const LandmarkMap& map, const RefineOptions& options) {
 }
 
 double RefineRssiSigmaDb(const LandmarkMap& map, const RefineOptions& options) {
+  // A start kept as it is was scored at the largest sigma (no solve read
+  // it): that sigma goes with that start only, not with a solve from
+  // another start the caller asked for.
+  const bool as_is = map.refine_start.size() > kStartAsIs.size() &&
+                     map.refine_start.compare(map.refine_start.size() - kStartAsIs.size(),
+                                              kStartAsIs.size(), kStartAsIs) == 0;
+  if (as_is && !options.use_map_start) return options.solver.rssi_sigma_db;
   return options.use_map_rssi_sigma && MapSettingsApply(map, options)
              ? map.refine_rssi_sigma_db
              : options.solver.rssi_sigma_db;
@@ -475,6 +482,7 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
                      cand[chosen].start.compare(cand[chosen].start.size() - kStartAsIs.size(),
                                                 kStartAsIs.size(), kStartAsIs) == 0;
   if (!drifts.empty() && as_is) {
+    r.heading_drift_rad_per_sqrt_m = 0.0;
     choices->back().chosen = "off: the start is kept as it is (no local solve to drift)";
   } else if (!drifts.empty()) {
     // The heading drift, with the chosen sigma and start, on the same fold

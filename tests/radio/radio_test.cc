@@ -168,6 +168,19 @@ TEST(TrustLabels, RowNumbersAndLabelsTheTestNeverHasAreSetAside) {
             std::string::npos)
       << c.warnings[0];
   EXPECT_TRUE(c.floors_trusted);
+  // Floors numbered row by row: the floor field of each location id goes.
+  train = make(1, 20, false);
+  for (std::size_t i = 0; i < train.samples.size(); ++i) {
+    RadioSample& s = train.samples[i];
+    s.floor = static_cast<int>(i);
+    s.location = "0/" + std::to_string(i) + "/" + std::to_string(i);
+  }
+  c = TrustLabels(&train, nullptr);
+  EXPECT_TRUE(c.buildings_trusted);
+  EXPECT_FALSE(c.floors_trusted);
+  EXPECT_FALSE(train.has_floors);
+  EXPECT_EQ(train.samples[7].location, "0/0/7");
+  EXPECT_EQ(train.samples[7].floor, 0);
 }
 
 std::vector<std::optional<Eigen::Vector2d>> Square() {

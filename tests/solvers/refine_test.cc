@@ -274,6 +274,16 @@ TEST(RefineWeight, WithAFloorPlanTheStartIsChosenTooAndAppliesWithAPlanOnly) {
   EXPECT_TRUE(MapSettingsApply(map, with_plan));
   EXPECT_EQ(RefineRssiSigmaDb(map, with_plan), 16.0);
   EXPECT_EQ(RefineStartFrom(map, with_plan), "particles+plan");
+  // A start kept as it is was scored at the largest sigma: that sigma goes
+  // with that start only, not with another start the caller asks for.
+  map.refine_start = "particles+plan as is";
+  map.refine_rssi_sigma_db = 1000;
+  EXPECT_EQ(RefineRssiSigmaDb(map, with_plan), 1000.0);
+  RefineOptions other_start = with_plan;
+  other_start.use_map_start = false;
+  EXPECT_EQ(RefineRssiSigmaDb(map, other_start), other_start.solver.rssi_sigma_db);
+  map.refine_start = "particles+plan";
+  map.refine_rssi_sigma_db = 16;
   EXPECT_FALSE(MapSettingsApply(map, without));
   EXPECT_EQ(RefineRssiSigmaDb(map, without), without.solver.rssi_sigma_db);
   // Chosen without a plan: the reverse; "lowest-cost" is the empty policy.

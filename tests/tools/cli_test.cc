@@ -271,6 +271,21 @@ TEST(Cli, ProgressIsWholeLinesInALogAndOneLineOnATerminal) {
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.err.find("\r\033[Ksolve 1: iteration 0"), std::string::npos) << r.err;
   EXPECT_EQ(r.err.find("iloc build-map: "), std::string::npos) << r.err;
+  // The last line shown ("writing DIR") is cleared before the JSON.
+  EXPECT_EQ(r.err.substr(r.err.rfind('\r')), "\r\033[K") << r.err;
+  // --quiet with a mode named (a plan's jobs): the progress lines, no warnings.
+  r = Iloc("build-map --input " + in + " --out " + dir.File("m") +
+               " --covariance off --quiet "
+               "--progress log",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("iloc build-map: "), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find("warning"), std::string::npos) << r.err;
+  // A command without progress takes the flags without a word, and checks them.
+  r = Iloc("validate --input " + in + " --progress log", dir);
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err.find("does not apply"), std::string::npos) << r.err;
+  EXPECT_EQ(Iloc("validate --input " + in + " --progress-every-s -1", dir).code, 1);
   for (const char* quiet : {"--progress off", "--quiet"}) {
     r = Iloc("pdr --format session --input " + in + " --out " + dir.File("p.csv") + " " + quiet,
              dir);

@@ -48,8 +48,9 @@ struct LandmarkMap {
   /// weigh less than independent readings would.
   double refine_rssi_sigma_db = 0.0;
   /// kRssi, with a floor plan: which start a refinement with the plan keeps,
-  /// chosen by held-out marks with the sigma: "lowest-cost" (of all starts)
-  /// or "particles+plan" (the particle map matcher's path, refined locally).
+  /// chosen by held-out marks with the sigma: "lowest-cost" (of all starts),
+  /// "particles+plan" or "particles+plan+wifi" (the particle map matcher's
+  /// path, refined locally), either followed by " as is" (kept, not refined).
   /// Empty: none recorded.
   std::string refine_start;
   /// kRssi: the heading drift (a random walk of the heading, rad per

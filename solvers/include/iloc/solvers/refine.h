@@ -70,7 +70,8 @@ struct RefineOptions {
 /// these options: they were chosen with a floor plan (refine_start is then
 /// recorded) or without, and apply only to refinements alike.
 bool MapSettingsApply(const LandmarkMap& map, const RefineOptions& options);
-/// The RSSI sigma RefineTrack uses with these options against `map`.
+/// The RSSI sigma RefineTrack uses with these options against `map` (a
+/// map's sigma that came with a start kept as it is only with that start).
 double RefineRssiSigmaDb(const LandmarkMap& map, const RefineOptions& options);
 /// The heading drift (rad per sqrt(m); 0 = off) RefineTrack models with
 /// these options against `map`.
@@ -116,7 +117,7 @@ struct RefineWeightOptions {
 /// What ChooseRefineSettings chose (0 / empty: no choice could be made).
 struct RefineChoice {
   double rssi_sigma_db = 0;
-  std::string start;  ///< with a floor plan: "lowest-cost" or "particles+plan"
+  std::string start;  ///< with a floor plan: "lowest-cost" or a particle start (IsRefineStartName)
   /// The heading drift chosen (rad per sqrt(m); 0 = off; negative: none).
   double heading_drift_rad_per_sqrt_m = -1.0;
 };
