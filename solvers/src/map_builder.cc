@@ -891,9 +891,7 @@ double Builder::MultiStartRefinement(const ceres::Solver::Options& so,
   // (the cost does not arbitrate between basins; see refine_start_from).
   if (!o_.refine_start_from.empty()) {
     const std::string& from = o_.refine_start_from;
-    const bool as_is =
-        from.size() > kStartAsIs.size() &&
-        from.compare(from.size() - kStartAsIs.size(), kStartAsIs.size(), kStartAsIs) == 0;
+    const bool as_is = IsKeptAsIs(from);
     const std::string name = as_is ? from.substr(0, from.size() - kStartAsIs.size()) : from;
     for (const Track::Start& st : t.starts) {
       if (st.how != name || st.node_xy_m.size() != init.size()) continue;

@@ -44,10 +44,7 @@ double RefineRssiSigmaDb(const LandmarkMap& map, const RefineOptions& options) {
   // A start kept as it is was scored at the largest sigma (no solve read
   // it): that sigma goes with that start only, not with a solve from
   // another start the caller asked for.
-  const bool as_is = map.refine_start.size() > kStartAsIs.size() &&
-                     map.refine_start.compare(map.refine_start.size() - kStartAsIs.size(),
-                                              kStartAsIs.size(), kStartAsIs) == 0;
-  if (as_is && !options.use_map_start) return options.solver.rssi_sigma_db;
+  if (IsKeptAsIs(map.refine_start) && !options.use_map_start) return options.solver.rssi_sigma_db;
   return options.use_map_rssi_sigma && MapSettingsApply(map, options)
              ? map.refine_rssi_sigma_db
              : options.solver.rssi_sigma_db;
@@ -478,9 +475,7 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
   text << r.rssi_sigma_db;
   (*choices)[0].chosen = text.str();
   if (plan) (*choices)[1].chosen = r.start;
-  const bool as_is = cand[chosen].start.size() > kStartAsIs.size() &&
-                     cand[chosen].start.compare(cand[chosen].start.size() - kStartAsIs.size(),
-                                                kStartAsIs.size(), kStartAsIs) == 0;
+  const bool as_is = IsKeptAsIs(cand[chosen].start);
   if (!drifts.empty() && as_is) {
     r.heading_drift_rad_per_sqrt_m = 0.0;
     choices->back().chosen = "off: the start is kept as it is (no local solve to drift)";

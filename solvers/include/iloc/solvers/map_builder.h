@@ -153,6 +153,11 @@ struct AnchorPolicy {
 /// The suffix of a refinement start kept as it is (MapBuilderOptions::
 /// refine_start_from, LandmarkMap::refine_start): "particles+plan+wifi as is".
 inline const std::string kStartAsIs = " as is";
+/// Whether a start name ends with kStartAsIs (a start kept, not refined).
+inline bool IsKeptAsIs(const std::string& name) {
+  return name.size() > kStartAsIs.size() &&
+         name.compare(name.size() - kStartAsIs.size(), kStartAsIs.size(), kStartAsIs) == 0;
+}
 /// Whether `name` is a refinement start MapBuilderOptions::refine_start_from
 /// may name: empty (the lowest cost of all starts), "particles+plan" or
 /// "particles+plan+wifi", the last two optionally followed by kStartAsIs.
