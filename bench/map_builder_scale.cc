@@ -93,6 +93,7 @@ int main(int argc, char** argv) {
   // counts asked for.
   iloc::TrackFromSessionOptions to;
   to.max_readings_per_scan = 0;
+  to.keep_particle_input = false;  // no floor plan: no particle starts
   for (const iloc::Session& s : sim.sessions) tracks.push_back(iloc::TrackFromSession(s, to));
   const double prep_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

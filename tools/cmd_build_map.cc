@@ -77,6 +77,9 @@ Inputs LoadInputs(const Args& args) {
   track_options.node_merge_s = args.GetDouble("node-merge-s", 0, 60);
   track_options.max_reading_age_s = args.GetDouble("max-reading-age-s", 0, 3600);
   track_options.heading_sigma_radians = args.GetDouble("heading-sigma-deg", 0.01, 90) * kPi / 180;
+  // The particles read the session as `iloc track --method particle` does:
+  // only with a floor plan (refine's particle starts and their choice).
+  track_options.keep_particle_input = args.Has("floor-plan");
   // A floor plan constrains the path between scans too: a node every second.
   if (args.Has("floor-plan"))
     track_options.node_every_s = args.GetDouble("floor-plan-node-s", 0.1, 60);

@@ -21,6 +21,7 @@
 #include "iloc/motion/pdr.h"
 #include "iloc/core/angles.h"
 #include "iloc/radio/path_loss.h"
+#include "iloc/solvers/map_builder.h"
 
 namespace iloc::tools {
 namespace {
@@ -191,8 +192,8 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
     if (walkable == nullptr && args.Has("walkable-sigma-m")) {
       throw UsageError("--walkable-sigma-m needs --floor-plan DIR");
     }
-    std::vector<MatcherStep> steps;
-    for (const PdrStep& st : pdr.steps) steps.push_back({st.t_ns, st.length_m, st.yaw_radians});
+    // The session as the refinement's particle starts read it too.
+    const ParticleInput in = ParticleInputFromSession(s, pdr, min_rssi);
     ParticleMapMatcherOptions po;
     po.particles = static_cast<int>(args.GetInt("particles", 10, 1000000));
     if (walkable != nullptr) po.walkable_sigma_m = walkable_sigma;
@@ -208,22 +209,10 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
     if (model != nullptr) {
       po.rssi_sigma_db = args.Has("rssi-sigma-db") ? sigma_db : po.rssi_sigma_db;
       po.wifi_weight = args.GetDouble("wifi-weight", 0, 100);
-      wifi.device_offset_db = device_offset;
-      std::unordered_map<std::string, std::uint32_t> index;
-      wifi.aps = MatcherApsFromMap(*model, &index);
-      for (const WifiScan& w : s.scans) {
-        MatcherScan ms{w.t_ns, {}};
-        for (const WifiReading& r : w.readings) {
-          if (w.t_ns - r.last_seen_t_ns > kNsPerSecond || r.rssi_dbm < min_rssi) continue;
-          const auto it = index.find(r.bssid);
-          if (it != index.end()) ms.readings.push_back({it->second, r.rssi_dbm});
-        }
-        if (!ms.readings.empty()) wifi.scans.push_back(std::move(ms));
-      }
+      wifi = WifiEvidenceFromMap(in.scans, *model, s.device.id.empty() ? "unknown" : s.device.id);
     }
-    const MapMatchedPath path =
-        MatchParticles(steps, s.marks.front().t_ns, {s.marks.front().x_m, s.marks.front().y_m},
-                       {walkable, model != nullptr ? &wifi : nullptr}, po);
+    const MapMatchedPath path = MatchParticles(in.steps, in.start_t_ns, in.start_xy_m,
+                                               {walkable, model != nullptr ? &wifi : nullptr}, po);
     scans_used = path.scans_used;
     for (std::size_t k = 1; k < path.t_ns.size(); ++k) {
       poses.push_back({path.t_ns[k], {path.xy_m[k].x(), path.xy_m[k].y(), 0.0}});

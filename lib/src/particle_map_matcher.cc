@@ -21,6 +21,24 @@ std::vector<MatcherAp> MatcherApsFromMap(const LandmarkMap& map,
   return aps;
 }
 
+WifiEvidence WifiEvidenceFromMap(const std::vector<ParticleInput::Scan>& scans,
+                                 const LandmarkMap& map, const std::string& device) {
+  WifiEvidence wifi;
+  std::unordered_map<std::string, std::uint32_t> index;
+  wifi.aps = MatcherApsFromMap(map, &index);
+  const auto dev = map.device_offsets_db.find(device);
+  if (dev != map.device_offsets_db.end()) wifi.device_offset_db = dev->second;
+  for (const ParticleInput::Scan& scan : scans) {
+    MatcherScan ms{scan.t_ns, {}};
+    for (const auto& [id, rssi_dbm] : scan.readings) {
+      const auto it = index.find(id);
+      if (it != index.end()) ms.readings.push_back({it->second, rssi_dbm});
+    }
+    if (!ms.readings.empty()) wifi.scans.push_back(std::move(ms));
+  }
+  return wifi;
+}
+
 bool ParticleMapMatcherOptions::IsValid(std::string* error) const {
   auto fail = [&](const char* what) {
     if (error != nullptr) *error = what;

@@ -14,20 +14,46 @@ std::size_t AddParticleStarts(const WalkableGrid& plan, const LandmarkMap* map,
                               const ParticleStartOptions& options, Track* track) {
   Track& t = *track;
   if (t.marks.empty() || t.dr_t_ns.size() < 3 || t.num_nodes() < 2) return 0;
-  // From the first mark, at its time, the steps the particles follow: the
-  // full-rate dead reckoning.
+  // From the first mark, at its time, the steps the particles follow and
+  // the scans that weigh them: the session as `iloc track --method particle`
+  // reads it when the track kept it, else the full-rate dead reckoning and
+  // the track's readings grouped by node, one scan each.
   const TrackMark& first = t.marks.front();
   const TimeNs t0 = t.node_t_ns[static_cast<std::size_t>(first.node)];
+  const bool same = t.particle_input.has_value() && t.particle_input->start_t_ns == t0;
   std::vector<MatcherStep> after;
-  for (std::size_t k = 1; k < t.dr_t_ns.size(); ++k) {
-    if (t.dr_t_ns[k] <= t0) continue;
-    const Eigen::Vector2d d = t.dr_path_xy_m[k] - t.dr_path_xy_m[k - 1];
-    after.push_back({t.dr_t_ns[k], d.norm(), std::atan2(d.y(), d.x())});
+  if (same) {
+    after = t.particle_input->steps;
+  } else {
+    for (std::size_t k = 1; k < t.dr_t_ns.size(); ++k) {
+      if (t.dr_t_ns[k] <= t0) continue;
+      const Eigen::Vector2d d = t.dr_path_xy_m[k] - t.dr_path_xy_m[k - 1];
+      after.push_back({t.dr_t_ns[k], d.norm(), std::atan2(d.y(), d.x())});
+    }
   }
   if (after.empty()) return 0;
-  // The map's WiFi: the track's readings grouped by node, one scan each.
+  // The particles' heading bias is about their steps' headings; the solver's
+  // is about the track's dead reckoning (its heading started at the session's
+  // start): the mean turn between the two along the walk.
+  double yaw_offset = 0;
+  if (same) {
+    double c = 0, sn = 0;
+    TimeNs prev = t0;
+    for (const MatcherStep& st : after) {
+      const Eigen::Vector2d d = internal::PathAt(t.dr_t_ns, t.dr_path_xy_m, st.t_ns) -
+                                internal::PathAt(t.dr_t_ns, t.dr_path_xy_m, prev);
+      prev = st.t_ns;
+      if (d.norm() < 0.05) continue;
+      const double turn = st.yaw_radians - std::atan2(d.y(), d.x());
+      c += std::cos(turn);
+      sn += std::sin(turn);
+    }
+    if (c != 0 || sn != 0) yaw_offset = std::atan2(sn, c);
+  }
   WifiEvidence wifi;
-  if (map != nullptr && options.with_wifi) {
+  if (map != nullptr && options.with_wifi && same) {
+    wifi = WifiEvidenceFromMap(t.particle_input->scans, *map, t.device);
+  } else if (map != nullptr && options.with_wifi) {
     std::unordered_map<std::string, std::uint32_t> index;
     wifi.aps = MatcherApsFromMap(*map, &index);
     const auto dev = map->device_offsets_db.find(t.device);
@@ -60,7 +86,7 @@ std::size_t AddParticleStarts(const WalkableGrid& plan, const LandmarkMap* map,
         MatchParticles(after, t0, first.xy_m, {&plan, use_wifi ? &wifi : nullptr}, options.matcher);
     Track::Start s;
     s.how = use_wifi ? "particles+plan+wifi" : "particles+plan";
-    s.heading_bias_radians = path.heading_bias_radians;
+    s.heading_bias_radians = path.heading_bias_radians + yaw_offset;
     s.step_scale = path.step_scale;
     s.node_xy_m = before;
     for (std::size_t n = before.size(); n < t.num_nodes(); ++n) {

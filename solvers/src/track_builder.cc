@@ -41,6 +41,7 @@ bool TrackFromSessionOptions::IsValid(std::string* error) const {
   if (!(node_every_s >= 0 && node_every_s <= 3600))
     return fail("node_every_s must be in [0, 3600] s");
   if (!std::isfinite(min_rssi_dbm)) return fail("min_rssi_dbm must be finite");
+  if (!std::isfinite(particle_min_rssi_dbm)) return fail("particle_min_rssi_dbm must be finite");
   if (!positive(step_length_sigma_m)) return fail("step_length_sigma_m must be > 0");
   if (!positive(heading_sigma_radians)) return fail("heading_sigma_radians must be > 0");
   if (!positive(min_sigma_m)) return fail("min_sigma_m must be > 0");
@@ -61,6 +62,31 @@ bool TrackFromPlazaOptions::IsValid(std::string* error) const {
   }
   if (!(std::isfinite(min_sigma_m) && min_sigma_m > 0)) return fail("min_sigma_m must be > 0");
   return true;
+}
+
+ParticleInput ParticleInputFromSession(const Session& s, const PdrTrajectory& pdr,
+                                       double min_rssi_dbm) {
+  if (s.marks.empty()) {
+    throw std::invalid_argument("session '" + s.id +
+                                "' has no marks: the particles' start is unknown");
+  }
+  ParticleInput in;
+  in.start_t_ns = s.marks.front().t_ns;
+  in.start_xy_m = {s.marks.front().x_m, s.marks.front().y_m};
+  in.steps.reserve(pdr.steps.size());
+  for (const PdrStep& st : pdr.steps) in.steps.push_back({st.t_ns, st.length_m, st.yaw_radians});
+  for (const WifiScan& w : s.scans) {
+    ParticleInput::Scan scan{w.t_ns, {}};
+    for (const WifiReading& r : w.readings) {
+      if (w.t_ns - r.last_seen_t_ns > kNsPerSecond || !std::isfinite(r.rssi_dbm) ||
+          r.rssi_dbm < min_rssi_dbm) {
+        continue;
+      }
+      scan.readings.push_back({r.bssid, r.rssi_dbm});
+    }
+    if (!scan.readings.empty()) in.scans.push_back(std::move(scan));
+  }
+  return in;
 }
 
 Track TrackFromSession(const Session& s, const TrackFromSessionOptions& o) {
@@ -197,6 +223,13 @@ Track TrackFromSession(const Session& s, const TrackFromSessionOptions& o) {
     const int node =
         static_cast<int>(std::lower_bound(times.begin(), times.end(), m.t_ns) - times.begin());
     tr.marks.push_back({node, Eigen::Vector2d(m.x_m, m.y_m)});
+  }
+  if (o.keep_particle_input && !s.marks.empty()) {
+    // PDR from the first mark, as `iloc track --method particle` runs it
+    // (its heading starts there, not at the session's start).
+    const MarkedLocation& m = s.marks.front();
+    tr.particle_input = ParticleInputFromSession(s, RunPdr(s, pdr_options, m.t_ns, m.x_m, m.y_m),
+                                                 o.particle_min_rssi_dbm);
   }
   return tr;
 }

@@ -23,6 +23,8 @@
 #include "iloc/solvers/fingerprint_table.h"
 #include "iloc/solvers/global_start.h"
 #include "iloc/solvers/map_changes.h"
+#include "iloc/sim/scenarios.h"
+#include "iloc/sim/simulator.h"
 #include "test_util.h"
 
 namespace iloc {
@@ -737,6 +739,66 @@ TEST(MapBuilder, ARefineWithAnImplausibleStepScaleIsNotUsable) {
   const MapBuildResult ok = BuildMap({c.track}, o, PriorMap{&map.map, true});
   EXPECT_TRUE(ok.summary.IsSolutionUsable()) << ok.summary.FullReport();
   EXPECT_NEAR(ok.tracks[0].step_scale, 1.25, 0.1);  // measured 1.18 (the prior pulls towards 1)
+}
+
+// The refinement's particle starts read the session as `iloc track --method
+// particle` does (ParticleInputFromSession: PDR from the first mark, each
+// scan's fresh readings), not the track's dead reckoning from the session's
+// start and its readings grouped by node: with the same seed, the starts'
+// nodes lie on the matcher's own path over that input, with the plan alone
+// and with the map's WiFi.
+TEST(MapBuilder, ParticleStartsReadTheSessionAsTrackDoes) {
+  const Simulation sim = Simulate(MakeScenario("corridor", 7), 7);
+  const Session& s = sim.sessions.front();
+  ASSERT_FALSE(s.marks.empty());
+  LandmarkMap map;
+  for (const TrueAp& ap : sim.truth.aps) {
+    MapAp m;
+    m.id = ap.bssid;
+    m.xy_m = {ap.x_m, ap.y_m};
+    m.path_loss = {ap.a_dbm, ap.gamma};
+    map.aps.push_back(m);
+  }
+  FloorPlan plan;
+  plan.width_m = 80;
+  plan.height_m = 40;
+  plan.outline = {Polygon{Ring{{-62, -5}, {10, -5}, {10, 29}, {-62, 29}}}};
+  const WalkableGrid grid(plan, 0.25, 5.0);
+  TrackFromSessionOptions to;
+  to.node_every_s = 1.0;
+  Track t = TrackFromSession(s, to);
+  ASSERT_TRUE(t.particle_input.has_value());
+  ASSERT_EQ(AddParticleStarts(grid, &map, {}, &t), 2u);
+  // What the track command runs.
+  PdrOptions po;
+  po.heading.source = DefaultHeadingSource(s.imu);
+  const MarkedLocation& m0 = s.marks.front();
+  const ParticleInput in =
+      ParticleInputFromSession(s, RunPdr(s, po, m0.t_ns, m0.x_m, m0.y_m), -80.0);
+  ASSERT_FALSE(in.scans.empty());
+  const WifiEvidence wifi = WifiEvidenceFromMap(in.scans, map, t.device);
+  for (const Track::Start& st : t.starts) {
+    const bool with_wifi = st.how == "particles+plan+wifi";
+    const MapMatchedPath path = MatchParticles(in.steps, in.start_t_ns, in.start_xy_m,
+                                               {&grid, with_wifi ? &wifi : nullptr});
+    ASSERT_EQ(st.node_xy_m.size(), t.num_nodes());
+    std::size_t compared = 0;
+    for (std::size_t n = 0; n < t.num_nodes(); ++n) {
+      if (t.node_t_ns[n] <= in.start_t_ns) continue;
+      const TimeNs tn = t.node_t_ns[n];
+      const std::size_t k =
+          std::upper_bound(path.t_ns.begin(), path.t_ns.end(), tn) - path.t_ns.begin();
+      Eigen::Vector2d want = path.xy_m.back();  // held after the last step
+      if (k < path.t_ns.size()) {
+        const double f = static_cast<double>(tn - path.t_ns[k - 1]) /
+                         static_cast<double>(path.t_ns[k] - path.t_ns[k - 1]);
+        want = path.xy_m[k - 1] + f * (path.xy_m[k] - path.xy_m[k - 1]);
+      }
+      EXPECT_LT((st.node_xy_m[n] - want).norm(), 1e-6) << st.how << " node " << n;
+      ++compared;
+    }
+    EXPECT_GT(compared, 10u) << st.how;
+  }
 }
 
 // Global, then local: a walk whose compass is 60 degrees off (beyond the

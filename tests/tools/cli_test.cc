@@ -747,9 +747,11 @@ TEST(Cli, RefineWithAFloorPlanKeepsTheWalkInTheCorridors) {
   r = refine("r.csv", "");
   ASSERT_EQ(r.code, 0) << r.err;
   const nlohmann::json j = nlohmann::json::parse(r.out);
-  // 7 heading biases x 3 step scales, and the particles' two paths (over
-  // the plan; over the plan with the map's WiFi).
-  EXPECT_EQ(j["starts_tried"], 23);
+  // 7 heading biases x 3 step scales, and the particles' path over the
+  // plan; none over the plan with the map's WiFi: read as `iloc track
+  // --method particle` reads it (fresh readings of -80 dBm or more), this
+  // walk hears none of the map's APs.
+  EXPECT_EQ(j["starts_tried"], 22);
   EXPECT_TRUE(j.contains("start_kept_how"));
   // This walk hears none of the map's APs (among its 20 strongest per
   // scan): the plan refines it, and the summary says the map did not.

@@ -92,6 +92,27 @@ struct WifiEvidence {
   double device_offset_db = 0;
 };
 
+/// A walk as the matcher reads it, from its first mark: the dead-reckoning
+/// steps after it and each scan's fresh readings by landmark id. `iloc track
+/// --method particle` and the refinement's particle starts read the same
+/// (ParticleInputFromSession, solvers/map_builder.h).
+struct ParticleInput {
+  TimeNs start_t_ns = 0;  ///< the first mark's time
+  Eigen::Vector2d start_xy_m = Eigen::Vector2d::Zero();
+  std::vector<MatcherStep> steps;
+  struct Scan {
+    TimeNs t_ns = 0;
+    std::vector<std::pair<std::string, double>> readings;  ///< (landmark id, RSSI dBm)
+  };
+  std::vector<Scan> scans;  ///< time order
+};
+
+/// The WiFi evidence of `scans` against `map`: readings of landmarks the map
+/// does not hold are left out, and scans left without readings; the phone's
+/// offset is the map's for `device` (0 if it has none).
+WifiEvidence WifiEvidenceFromMap(const std::vector<ParticleInput::Scan>& scans,
+                                 const LandmarkMap& map, const std::string& device);
+
 struct MapMatchedPath {
   std::vector<TimeNs> t_ns;  ///< the start, then each step
   std::vector<Eigen::Vector2d> xy_m;

@@ -31,7 +31,9 @@ struct ParticleStartOptions {
 /// Adds to `track` (Track::starts) one start from the particles over `plan`
 /// and, with a map and options.with_wifi, one from the particles over the
 /// plan and the map's WiFi. The particles start at the track's first mark;
-/// the dead reckoning they follow is the track's full-rate path. Returns the
+/// they follow the steps and scans of Track::particle_input when the track
+/// kept it (what `iloc track --method particle` reads), else the track's
+/// full-rate dead reckoning and its readings grouped by node. Returns the
 /// number of starts added (0 without a mark or with fewer than two steps).
 /// @throws std::invalid_argument for invalid matcher options.
 std::size_t AddParticleStarts(const WalkableGrid& plan, const LandmarkMap* map,

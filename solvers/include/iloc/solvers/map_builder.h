@@ -26,6 +26,7 @@
 #include "iloc/io/floor_plan.h"
 #include "iloc/core/session.h"
 #include "iloc/core/time.h"
+#include "iloc/filters/particle_map_matcher.h"
 #include "iloc/io/plaza_reader.h"
 #include "iloc/motion/pdr.h"
 #include "iloc/radio/path_loss.h"
@@ -86,6 +87,11 @@ struct Track {
     double heading_bias_radians = 0, step_scale = 1;
   };
   std::vector<Start> starts;
+  /// The session as the particle matcher reads it (TrackFromSessionOptions::
+  /// keep_particle_input): the particle starts then follow the same steps
+  /// and scans as `iloc track --method particle`; without it, the full-rate
+  /// dead reckoning and the readings grouped by node.
+  std::optional<ParticleInput> particle_input;
 
   std::size_t num_nodes() const { return node_t_ns.size(); }
 };
@@ -114,6 +120,12 @@ struct TrackFromSessionOptions {
   double heading_sigma_radians = 4.6 * 3.14159265358979323846 / 180.0;
   /// Floor on a node-to-node odometry sigma (m), e.g. standing still.
   double min_sigma_m = 0.05;
+  /// Also keep the session as the particle matcher reads it
+  /// (Track::particle_input, ParticleInputFromSession), with readings at
+  /// least particle_min_rssi_dbm strong: what `iloc track --method particle`
+  /// reads (its --min-rssi-dbm default). Only a session with marks.
+  bool keep_particle_input = true;
+  double particle_min_rssi_dbm = -80.0;
 
   /// False (with *error naming the field) for invalid settings.
   bool IsValid(std::string* error) const;
@@ -124,6 +136,14 @@ struct TrackFromSessionOptions {
 /// usable readings and at marks. @throws std::invalid_argument if the
 /// session has no IMU (PDR is impossible) or the options are invalid.
 Track TrackFromSession(const Session& session, const TrackFromSessionOptions& options = {});
+
+/// Session -> the particle matcher's input: `pdr_from_first_mark`'s steps
+/// (PDR started at the first mark) and each scan's readings heard at most
+/// 1 s before the scan completed and at least min_rssi_dbm strong (weaker and
+/// stale ones repeat an old spot). @throws std::invalid_argument without marks.
+ParticleInput ParticleInputFromSession(const Session& session,
+                                       const PdrTrajectory& pdr_from_first_mark,
+                                       double min_rssi_dbm);
 
 struct TrackFromPlazaOptions {
   double distance_sigma_m = 0.01;  ///< per odometry row
