@@ -255,18 +255,30 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
   }
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  // The position at time t: linear between the poses around it (the walker
+  // is between two steps' ends; refine scores its path the same way), the
+  // first mark before the first step, the last pose after the last. The
+  // covariance is the next pose's.
+  const Eigen::Vector2d start_xy(s.marks.front().x_m, s.marks.front().y_m);
   auto pose_at = [&](TimeNs t, Eigen::Matrix2d* cov) -> Eigen::Vector2d {
-    if (poses.empty()) return {s.marks.front().x_m, s.marks.front().y_m};
+    if (poses.empty()) return start_xy;
     auto it = std::lower_bound(poses.begin(), poses.end(), t,
                                [](const auto& p, TimeNs v) { return p.first < v; });
     const std::size_t i = std::min<std::size_t>(it - poses.begin(), poses.size() - 1);
     if (cov) *cov = covs[i];
-    return poses[i].second.head<2>();
+    if (it == poses.end() || it->first == t) return poses[i].second.head<2>();
+    const bool first = it == poses.begin();
+    const TimeNs ta = first ? s.marks.front().t_ns : std::prev(it)->first;
+    const Eigen::Vector2d a = first ? start_xy : Eigen::Vector2d(std::prev(it)->second.head<2>());
+    if (t <= ta) return a;
+    const double f = static_cast<double>(t - ta) / static_cast<double>(it->first - ta);
+    return a + f * (it->second.head<2>() - a);
   };
   nlohmann::json row = {{"session", s.id},
                         {"method", method},
                         {"steps", pdr.steps.size()},
                         {"readings_used", used},
+                        {"readings_gated", ekf->gated()},
                         {"landmarks_initialised", ekf->num_landmarks()},
                         {"odometry_scale", ekf->odometry_scale()},
                         {"rssi_offset_db", ekf->rssi_offset_db()},

@@ -712,6 +712,48 @@ TEST(Cli, TrackOutWritesEveryStepOfEverySessionOrNothing) {
   EXPECT_NE(r.err.find("--out"), std::string::npos) << r.err;
 }
 
+// A mark is scored at the position at its time: between the two steps
+// around it (as refine scores its path), not at the next step's end.
+TEST(Cli, TrackScoresEachMarkBetweenTheStepsAroundIt) {
+  const std::string session =
+      std::string(ILOC_TEST_DATA_DIR) + "/corridor/corridor-walker-1.session.jsonl";
+  testing::TempDir dir("track_marks");
+  const Result r = Iloc("track --method dr --format session --input " + session + " --out " +
+                            dir.File("dr.csv") + " --json",
+                        dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  std::vector<std::pair<double, Eigen::Vector2d>> poses;
+  std::istringstream csv(testing::ReadText(dir.File("dr.csv")));
+  std::string line;
+  std::getline(csv, line);
+  while (std::getline(csv, line)) {
+    char id[64];
+    double t, x, y, sx, sy;
+    ASSERT_EQ(std::sscanf(line.c_str(), "%63[^,],%lf,%lf,%lf,%lf,%lf", id, &t, &x, &y, &sx, &sy),
+              6);
+    poses.push_back({t, {x, y}});
+  }
+  const Session s = ReadSession(session);
+  ASSERT_GT(s.marks.size(), 3u);
+  const std::vector<double> errors = j["mark_errors_m"].get<std::vector<double>>();
+  ASSERT_EQ(errors.size(), s.marks.size() - 1);
+  std::size_t between = 0;  // marks away from any step's time
+  for (std::size_t i = 1; i < s.marks.size(); ++i) {
+    const double t = NsToSeconds(s.marks[i].t_ns);
+    const auto next = std::lower_bound(poses.begin(), poses.end(), t,
+                                       [](const auto& p, double v) { return p.first < v; });
+    if (next == poses.begin() || next == poses.end()) continue;  // not between two steps
+    const auto& a = *std::prev(next);
+    const double f = (t - a.first) / (next->first - a.first);
+    const Eigen::Vector2d at = a.second + f * (next->second - a.second);
+    const Eigen::Vector2d mark(s.marks[i].x_m, s.marks[i].y_m);
+    EXPECT_NEAR(errors[i - 1], (at - mark).norm(), 0.01) << "mark " << i;
+    between += (next->second - at).norm() > 0.05;
+  }
+  EXPECT_GT(between, 5u);  // so the next step's end would score otherwise
+}
+
 // A floor plan (ILC site2 F3): build-map and refine keep the poses where
 // people walk, and refine tries several starts (map matching has minima).
 TEST(Cli, RefineWithAFloorPlanKeepsTheWalkInTheCorridors) {
