@@ -4,8 +4,10 @@
 // walks of two users in six placements, and the validation walk of a third
 // user in the hand), each counter's settings grid is scored by
 //   - leave-one-user-out: for each user, the setting that does best on the
-//     other users' walks (least mean error; --criterion median+worst: least
-//     median + worst) counts that user's;
+//     other users' walks counts that user's (chosen by the least mean error
+//     or the least median + worst, whichever an inner cross-validation over
+//     those other users' walks prefers; --criterion mean|median+worst: that
+//     one alone);
 //   - leave-one-placement-out: the same with placements;
 // and, for reference, its defaults on every walk (chosen on all of them:
 // not evidence). Printed per placement and per user, and per walk.
@@ -13,7 +15,7 @@
 // Counters: the thesis's Algorithm 1 as SPEC writes it (iloc::Algorithm1Options),
 // and iloc's StepDetector (stride-locked, docs/motion.md).
 //
-// Usage: step_counter_cv [OXFORD_ROOT] [--walks] [--criterion mean|median+worst]
+// Usage: step_counter_cv [OXFORD_ROOT] [--walks] [--criterion nested|mean|median+worst]
 
 #include <algorithm>
 #include <cctype>
@@ -99,24 +101,79 @@ double Median(std::vector<double> v) {
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
-// What a setting is chosen by on the training walks: their mean error
-// (default), or median + worst (--criterion median+worst).
-bool g_median_worst = false;
+// What a setting is chosen by on the training walks: their mean error,
+// median + worst, or (nested, the default) whichever of the two does better
+// in an inner cross-validation over the training walks alone (the same
+// folds, one of them left out in turn; the inner held-out mean error
+// decides, a tie the mean). So the criterion too is chosen without the
+// fold it is scored on.
+enum class Criterion { kMean, kMedianWorst, kNested };
+Criterion g_criterion = Criterion::kNested;
 
-double Score(const std::vector<double>& errors) {
-  if (g_median_worst) return Median(errors) + *std::max_element(errors.begin(), errors.end());
+const char* CriterionName(Criterion c) {
+  return c == Criterion::kMean ? "mean" : c == Criterion::kMedianWorst ? "median+worst" : "nested";
+}
+
+double Score(const std::vector<double>& errors, Criterion c) {
+  if (c == Criterion::kMedianWorst) {
+    return Median(errors) + *std::max_element(errors.begin(), errors.end());
+  }
   double mean = 0;
   for (double e : errors) mean += e / static_cast<double>(errors.size());
   return mean;
 }
 
+// The setting with the least score over the walks in `train` (indices).
+std::size_t Choose(const std::vector<std::vector<double>>& errors,
+                   const std::vector<std::size_t>& train, Criterion c) {
+  std::size_t best = 0;
+  double best_score = 1e300;
+  for (std::size_t s = 0; s < errors.size(); ++s) {
+    std::vector<double> e;
+    for (std::size_t i : train) e.push_back(errors[s][i]);
+    const double score = Score(e, c);
+    if (score < best_score) {
+      best_score = score;
+      best = s;
+    }
+  }
+  return best;
+}
+
+// The mean held-out error over the walks in `train` when each of their
+// folds is chosen for on the others by criterion c (inf with one fold).
+double InnerHeldOut(const std::vector<Walk>& walks, const std::vector<std::vector<double>>& errors,
+                    const std::vector<std::size_t>& train,
+                    const std::function<std::string(const Walk&)>& key, Criterion c) {
+  std::vector<std::string> folds;
+  for (std::size_t i : train) {
+    if (std::find(folds.begin(), folds.end(), key(walks[i])) == folds.end()) {
+      folds.push_back(key(walks[i]));
+    }
+  }
+  if (folds.size() < 2) return 1e300;
+  double sum = 0;
+  for (const std::string& fold : folds) {
+    std::vector<std::size_t> inner;
+    for (std::size_t i : train) {
+      if (key(walks[i]) != fold) inner.push_back(i);
+    }
+    const std::size_t s = Choose(errors, inner, c);
+    for (std::size_t i : train) {
+      if (key(walks[i]) == fold) sum += errors[s][i];
+    }
+  }
+  return sum / static_cast<double>(train.size());
+}
+
 // errors[s][w]: setting s on walk w. Returns the held-out error of each walk
 // when the folds are the distinct values of key(walk), and which setting
-// each fold chose.
+// (and, nested, which criterion) each fold chose.
 std::vector<double> CrossValidate(const std::vector<Walk>& walks,
                                   const std::vector<std::vector<double>>& errors,
                                   const std::function<std::string(const Walk&)>& key,
-                                  std::map<std::string, std::size_t>* chosen) {
+                                  std::map<std::string, std::size_t>* chosen,
+                                  std::map<std::string, Criterion>* criteria) {
   std::vector<double> held(walks.size(), 0.0);
   std::vector<std::string> folds;
   for (const Walk& w : walks) {
@@ -127,20 +184,20 @@ std::vector<double> CrossValidate(const std::vector<Walk>& walks,
     std::exit(1);
   }
   for (const std::string& fold : folds) {
-    std::size_t best = 0;
-    double best_score = 1e300;
-    for (std::size_t s = 0; s < errors.size(); ++s) {
-      std::vector<double> train;
-      for (std::size_t i = 0; i < walks.size(); ++i) {
-        if (key(walks[i]) != fold) train.push_back(errors[s][i]);
-      }
-      const double score = Score(train);
-      if (score < best_score) {
-        best_score = score;
-        best = s;
-      }
+    std::vector<std::size_t> train;
+    for (std::size_t i = 0; i < walks.size(); ++i) {
+      if (key(walks[i]) != fold) train.push_back(i);
     }
+    Criterion c = g_criterion;
+    if (c == Criterion::kNested) {
+      c = InnerHeldOut(walks, errors, train, key, Criterion::kMedianWorst) <
+                  InnerHeldOut(walks, errors, train, key, Criterion::kMean)
+              ? Criterion::kMedianWorst
+              : Criterion::kMean;
+    }
+    const std::size_t best = Choose(errors, train, c);
     (*chosen)[fold] = best;
+    (*criteria)[fold] = c;
     for (std::size_t i = 0; i < walks.size(); ++i) {
       if (key(walks[i]) == fold) held[i] = errors[best][i];
     }
@@ -247,12 +304,14 @@ int main(int argc, char** argv) {
       per_walk = true;
     } else if (std::strcmp(argv[i], "--criterion") == 0 && i + 1 < argc) {
       const std::string c = argv[++i];
-      if (c != "mean" && c != "median+worst") {
-        std::fprintf(stderr, "step_counter_cv: --criterion mean|median+worst, not '%s'\n",
+      if (c != "mean" && c != "median+worst" && c != "nested") {
+        std::fprintf(stderr, "step_counter_cv: --criterion nested|mean|median+worst, not '%s'\n",
                      c.c_str());
         return 1;
       }
-      g_median_worst = c == "median+worst";
+      g_criterion = c == "mean"           ? Criterion::kMean
+                    : c == "median+worst" ? Criterion::kMedianWorst
+                                          : Criterion::kNested;
     } else {
       root = argv[i];
     }
@@ -277,7 +336,7 @@ int main(int argc, char** argv) {
   std::printf(
       "%zu walks, %zu users, %zu placements; error = |counted - truth| / truth (%%); "
       "chosen by the %s\n\n",
-      walks.size(), users.size(), placements.size(), g_median_worst ? "median + worst" : "mean");
+      walks.size(), users.size(), placements.size(), CriterionName(g_criterion));
   std::printf("%-22s %-12s %6s %6s %6s |", "counter", "scheme", "median", "mean", "worst");
   for (const std::string& p : placements) std::printf(" %6.6s", p.c_str());
   std::printf(" |");
@@ -294,20 +353,24 @@ int main(int argc, char** argv) {
       }
     }
     std::map<std::string, std::size_t> by_user, by_placement;
+    std::map<std::string, Criterion> user_criterion, placement_criterion;
     const auto louo = CrossValidate(
-        walks, errors, [](const Walk& w) { return w.user; }, &by_user);
+        walks, errors, [](const Walk& w) { return w.user; }, &by_user, &user_criterion);
     const auto lopo = CrossValidate(
-        walks, errors, [](const Walk& w) { return w.placement; }, &by_placement);
+        walks, errors, [](const Walk& w) { return w.placement; }, &by_placement,
+        &placement_criterion);
     PrintRow(m.name, "defaults*", walks, errors[m.defaults], placements, users);
     PrintRow(m.name, "leave-user", walks, louo, placements, users);
     PrintRow(m.name, "leave-place", walks, lopo, placements, users);
     std::printf("  defaults: %s (* chosen on all walks: not evidence)\n",
                 m.grid[m.defaults].label.c_str());
     for (const auto& [fold, s] : by_user) {
-      std::printf("  without user %-10s chose %s\n", fold.c_str(), m.grid[s].label.c_str());
+      std::printf("  without user %-10s chose %s (by the %s)\n", fold.c_str(),
+                  m.grid[s].label.c_str(), CriterionName(user_criterion[fold]));
     }
     for (const auto& [fold, s] : by_placement) {
-      std::printf("  without %-15s chose %s\n", fold.c_str(), m.grid[s].label.c_str());
+      std::printf("  without %-15s chose %s (by the %s)\n", fold.c_str(), m.grid[s].label.c_str(),
+                  CriterionName(placement_criterion[fold]));
     }
     if (per_walk) {
       for (std::size_t i = 0; i < walks.size(); ++i) {
