@@ -121,4 +121,18 @@ inline std::string SharedZip(const std::string& relative) {
   return error.empty() ? dest.string() : "";
 }
 
+/// For EXPECT_TRUE: `options` are refused by their IsValid, with an error
+/// that names the struct and the field (issue 17).
+template <typename Options>
+::testing::AssertionResult Refuses(const Options& options, const std::string& struct_name,
+                                   const std::string& field) {
+  std::string error;
+  if (options.IsValid(&error)) return ::testing::AssertionFailure() << "accepted; " << field;
+  if (error.find(struct_name) == std::string::npos || error.find(field) == std::string::npos) {
+    return ::testing::AssertionFailure()
+           << "refused, but '" << error << "' does not name " << struct_name << " and " << field;
+  }
+  return ::testing::AssertionSuccess() << error;
+}
+
 }  // namespace iloc::testing

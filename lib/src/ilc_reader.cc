@@ -7,6 +7,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <stdexcept>
 #include <string_view>
 
 #include "iloc/core/errors.h"
@@ -101,8 +102,16 @@ IlcImportStats& IlcImportStats::operator+=(const IlcImportStats& o) {
   return *this;
 }
 
+bool IlcImportOptions::IsValid(std::string* /*error*/) const {
+  // skip_malformed is a bool: either setting is valid. Here for settings to
+  // come, and so that ReadIlcTrace checks its options as every entry point does.
+  return true;
+}
+
 Session ReadIlcTrace(const std::string& path, const IlcImportOptions& options,
                      IlcImportStats* stats_out) {
+  std::string error;
+  if (!options.IsValid(&error)) throw std::invalid_argument(error);
   const std::string text = ReadFileToString(path);
   IlcImportStats stats;
   stats.traces = 1;

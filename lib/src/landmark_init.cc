@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <string>
 
 namespace iloc {
 namespace {
@@ -124,9 +125,31 @@ struct RssiProblem {
 
 }  // namespace
 
+bool LandmarkInitOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& what) {
+    if (error != nullptr) *error = "LandmarkInitOptions: " + what;
+    return false;
+  };
+  auto nonneg = [](double v) { return std::isfinite(v) && v >= 0; };
+  if (min_observations < 1) return fail("min_observations must be at least 1");
+  if (starts < 1) return fail("starts must be at least 1");
+  if (iterations < 1) return fail("iterations must be at least 1");
+  if (!nonneg(min_spread_m)) return fail("min_spread_m must be finite and >= 0");
+  if (!(std::isfinite(max_rms_sigma) && max_rms_sigma > 0)) {
+    return fail("max_rms_sigma must be finite and > 0");
+  }
+  if (!nonneg(ambiguity_ratio)) return fail("ambiguity_ratio must be finite and >= 0");
+  if (!nonneg(distinct_m)) return fail("distinct_m must be finite and >= 0");
+  if (!nonneg(ambiguity_chi2)) return fail("ambiguity_chi2 must be finite and >= 0");
+  if (!(max_sigma_m > 0)) return fail("max_sigma_m must be > 0 (infinity: no limit)");
+  return true;
+}
+
 RssiInitResult InitializeLandmarkRssi(const std::vector<RssiObservation>& obs, double gamma,
                                       double a_prior_dbm, double a_prior_sigma_db,
                                       const LandmarkInitOptions& o) {
+  std::string error;
+  if (!o.IsValid(&error)) throw std::invalid_argument(error);
   if (!(gamma > 0) || !std::isfinite(gamma) || !(a_prior_sigma_db > 0) ||
       !std::isfinite(a_prior_sigma_db) || !std::isfinite(a_prior_dbm)) {
     throw std::invalid_argument("InitializeLandmarkRssi: gamma and the prior sigma must be > 0");
@@ -232,6 +255,8 @@ RssiInitResult InitializeLandmarkRssi(const std::vector<RssiObservation>& obs, d
 
 LandmarkInitResult InitializeLandmark(const std::vector<RangeObservation>& obs,
                                       const LandmarkInitOptions& o) {
+  std::string error;
+  if (!o.IsValid(&error)) throw std::invalid_argument(error);
   LandmarkInitResult res;
   if (static_cast<int>(obs.size()) < o.min_observations) {
     res.reason = "too few observations";

@@ -20,9 +20,28 @@ std::vector<int> LoudestWithPositions(const std::vector<double>& rssi,
   return idx;
 }
 
+bool KnnOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& what) {
+    if (error != nullptr) *error = "KnnOptions: " + what;
+    return false;
+  };
+  if (k < 1) return fail("k must be at least 1");
+  if (!(std::isfinite(weight_power) && weight_power >= 0)) {
+    return fail("weight_power must be finite and >= 0");
+  }
+  if (!(std::isfinite(powed_exponent) && powed_exponent > 0)) {
+    return fail("powed_exponent must be finite and > 0");
+  }
+  if (missing == MissingPolicy::kFixed && !(std::isfinite(missing_dbm) && missing_dbm < 0)) {
+    return fail("missing_dbm must be finite and < 0 (with MissingPolicy::kFixed)");
+  }
+  return true;
+}
+
 KnnLocator::KnnLocator(const RadioDataset& train, const KnnOptions& options)
     : options_(options), num_aps_(static_cast<int>(train.ap_ids.size())) {
-  if (options.k < 1) throw std::invalid_argument("KnnLocator: k must be >= 1");
+  std::string error;
+  if (!options.IsValid(&error)) throw std::invalid_argument(error);
   const RadioMap map = BuildRadioMap(train);
   missing_ = MissingValue(map, options.missing, options.missing_dbm);
   std::map<std::string, int> locations;

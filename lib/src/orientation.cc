@@ -242,8 +242,24 @@ void OrientationEkf::Update(const ImuSample& s) {
   ++mag_updates_;
 }
 
+bool HeadingOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& what) {
+    if (error != nullptr) *error = "HeadingOptions: " + what;
+    return false;
+  };
+  std::string inner;
+  if (!ekf.IsValid(&inner)) return fail("ekf: " + inner);
+  if (!std::isfinite(declination_radians)) return fail("declination_radians must be finite");
+  if (!(std::isfinite(accel_mag_time_constant_s) && accel_mag_time_constant_s > 0)) {
+    return fail("accel_mag_time_constant_s must be finite and > 0");
+  }
+  return true;
+}
+
 std::vector<double> ComputeWalkingYaw(const std::vector<ImuSample>& imu,
                                       const HeadingOptions& options) {
+  std::string error;
+  if (!options.IsValid(&error)) throw std::invalid_argument(error);
   const double nan = std::numeric_limits<double>::quiet_NaN();
   std::vector<double> yaw(imu.size(), nan);
   const double dec = options.declination_radians;

@@ -1,7 +1,9 @@
 #include "iloc/radio/path_loss_fit.h"
 
 #include <cmath>
+#include <limits>
 #include <stdexcept>
+#include <string>
 
 namespace iloc {
 
@@ -18,6 +20,8 @@ std::vector<RangeSample> RangeSamples(const RadioDataset& d) {
 }
 
 namespace {
+constexpr double kMaxGridPoints = 1e7;
+
 const PathLossParams& ParamsFor(const std::vector<PathLossParams>& per_ap, int ap) {
   return per_ap.size() == 1 ? per_ap[0] : per_ap[ap];
 }
@@ -52,7 +56,38 @@ double RssiResidualRms(const std::vector<RangeSample>& samples,
   return samples.empty() ? 0.0 : std::sqrt(sum2 / samples.size());
 }
 
+bool GridFitOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& what) {
+    if (error != nullptr) *error = "GridFitOptions: " + what;
+    return false;
+  };
+  auto positive = [](double v) { return std::isfinite(v) && v > 0; };
+  if (!positive(gamma_min)) return fail("gamma_min must be finite and > 0");
+  if (!(std::isfinite(gamma_max) && gamma_max >= gamma_min)) {
+    return fail("gamma_max must be finite and >= gamma_min");
+  }
+  if (!positive(gamma_step)) return fail("gamma_step must be finite and > 0");
+  if (!std::isfinite(a_min_dbm)) return fail("a_min_dbm must be finite");
+  if (!(std::isfinite(a_max_dbm) && a_max_dbm >= a_min_dbm)) {
+    return fail("a_max_dbm must be finite and >= a_min_dbm");
+  }
+  if (!positive(a_step_db)) return fail("a_step_db must be finite and > 0");
+  // A step too small for its range would search (nearly) for ever.
+  const double points = (std::floor((gamma_max - gamma_min) / gamma_step) + 1) *
+                        (std::floor((a_max_dbm - a_min_dbm) / a_step_db) + 1);
+  if (!(points <= kMaxGridPoints)) {
+    return fail("gamma_step and a_step_db: the grid must have at most 1e7 points");
+  }
+  if (!(std::isfinite(max_range_m) && max_range_m >= 0)) {
+    return fail("max_range_m must be finite and >= 0 (0: none)");
+  }
+  if (!(max_abs_mean_m > 0)) return fail("max_abs_mean_m must be > 0");
+  return true;
+}
+
 PathLossFit FitPathLossGrid(const std::vector<RangeSample>& samples, const GridFitOptions& o) {
+  std::string error;
+  if (!o.IsValid(&error)) throw std::invalid_argument(error);
   if (samples.empty()) throw std::invalid_argument("FitPathLossGrid: no samples");
   PathLossFit best;
   double best_sd = std::numeric_limits<double>::infinity();

@@ -56,22 +56,8 @@ bool PdrOptions::IsValid(std::string* error) const {
   };
   std::string inner;
   if (!steps.IsValid(&inner)) return fail("steps: " + inner);
-  if (!heading.ekf.IsValid(&inner)) return fail("heading.ekf: " + inner);
-  if (!std::isfinite(heading.declination_radians))
-    return fail("heading.declination_radians: not finite");
-  if (!(heading.accel_mag_time_constant_s > 0) ||
-      !std::isfinite(heading.accel_mag_time_constant_s)) {
-    return fail("heading.accel_mag_time_constant_s: must be positive");
-  }
-  const StepLengthOptions& l = step_length;
-  if (!(l.min_m > 0 && l.min_m <= l.max_m) || !std::isfinite(l.max_m)) {
-    return fail("step_length: need 0 < min_m <= max_m");
-  }
-  if (!(l.constant_m > 0) || !std::isfinite(l.constant_m))
-    return fail("step_length.constant_m: must be positive");
-  if (!(l.weinberg_k > 0) || !std::isfinite(l.weinberg_k))
-    return fail("step_length.weinberg_k: must be positive");
-  if (!(l.scale > 0) || !std::isfinite(l.scale)) return fail("step_length.scale: must be positive");
+  if (!heading.IsValid(&inner)) return fail("heading: " + inner);
+  if (!step_length.IsValid(&inner)) return fail("step_length: " + inner);
   if (!(step_length_sigma_m >= 0) || !std::isfinite(step_length_sigma_m)) {
     return fail("step_length_sigma_m: must be finite and >= 0");
   }

@@ -27,12 +27,8 @@ bool RangeSlamOptions::IsValid(std::string* error) const {
       !positive(map_power_sigma_db)) {
     return fail("the prior sigmas must be positive");
   }
-  if (init.min_observations < 1 || init.starts < 1 || init.iterations < 1) {
-    return fail("init: min_observations, starts and iterations must be at least 1");
-  }
-  if (!nonneg(init.min_spread_m) || !positive(init.max_rms_sigma) || !(init.max_sigma_m > 0)) {
-    return fail("init: min_spread_m >= 0, max_rms_sigma and max_sigma_m > 0");
-  }
+  std::string inner;
+  if (!init.IsValid(&inner)) return fail("init: " + inner);
   return true;
 }
 

@@ -201,17 +201,8 @@ Scenario Corridor(std::uint64_t seed) {
 }
 
 Scenario Venue(std::uint64_t seed, const VenueOptions& v) {
-  if (v.sessions < 1 || v.aps < 1 || v.duration_s <= 0 || v.width_m <= 0 || v.height_m <= 0 ||
-      v.corridor_spacing_m < 4 || v.imu_rate_hz <= 0 || v.scan_interval_s <= 0) {
-    throw std::invalid_argument(
-        "venue: sessions and aps must be >= 1; duration, size, IMU rate and "
-        "scan interval positive; corridor spacing >= 4 m");
-  }
-  if (v.moved_aps < 0 || v.removed_aps < 0 || v.moved_aps + v.removed_aps > v.aps ||
-      !(v.move_m >= 0)) {
-    throw std::invalid_argument(
-        "venue: moved and removed APs must be >= 0 and together at most the APs; move >= 0 m");
-  }
+  std::string error;
+  if (!v.IsValid(&error)) throw std::invalid_argument("venue: " + error);
   Rng rng = Rng::Derive(seed, 1003);
   Scenario sc;
   sc.name = "venue";
@@ -225,9 +216,6 @@ Scenario Venue(std::uint64_t seed, const VenueOptions& v) {
   const double s = v.corridor_spacing_m;
   const int nx = static_cast<int>(std::floor(v.width_m / s));
   const int ny = static_cast<int>(std::floor(v.height_m / s));
-  if (nx < 1 || ny < 1) {
-    throw std::invalid_argument("venue: floor smaller than one corridor block");
-  }
   // Corridors along x = i s and y = j s; rooms between them with 4 dB walls
   // 1.5 m off the corridor centre lines.
   for (int i = 0; i < nx; ++i) {
@@ -314,6 +302,34 @@ Scenario Venue(std::uint64_t seed, const VenueOptions& v) {
 }
 
 }  // namespace
+
+bool VenueOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& what) {
+    if (error != nullptr) *error = "VenueOptions: " + what;
+    return false;
+  };
+  auto positive = [](double v) { return std::isfinite(v) && v > 0; };
+  if (sessions < 1) return fail("sessions must be at least 1");
+  if (aps < 1) return fail("aps must be at least 1");
+  if (!positive(duration_s)) return fail("duration_s must be finite and > 0");
+  if (!positive(width_m)) return fail("width_m must be finite and > 0");
+  if (!positive(height_m)) return fail("height_m must be finite and > 0");
+  if (!(corridor_spacing_m >= 4 && std::isfinite(corridor_spacing_m))) {
+    return fail("corridor_spacing_m must be finite and >= 4 m");
+  }
+  if (corridor_spacing_m > width_m || corridor_spacing_m > height_m) {
+    return fail(
+        "corridor_spacing_m must be at most width_m and height_m (the floor holds one "
+        "corridor block)");
+  }
+  if (!positive(imu_rate_hz)) return fail("imu_rate_hz must be finite and > 0");
+  if (!positive(scan_interval_s)) return fail("scan_interval_s must be finite and > 0");
+  if (moved_aps < 0) return fail("moved_aps must be >= 0");
+  if (removed_aps < 0) return fail("removed_aps must be >= 0");
+  if (moved_aps > aps - removed_aps) return fail("moved_aps + removed_aps must be at most aps");
+  if (!(std::isfinite(move_m) && move_m >= 0)) return fail("move_m must be finite and >= 0");
+  return true;
+}
 
 std::vector<std::string> ScenarioNames() { return {"thesis-sim", "attic", "corridor", "venue"}; }
 

@@ -10,6 +10,7 @@
 #include <functional>
 #include <map>
 #include <stdexcept>
+#include <string>
 
 #include <Eigen/Geometry>
 
@@ -438,6 +439,62 @@ class SessionSimulator {
 
 }  // namespace
 
+bool RadioOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& what) {
+    if (error != nullptr) *error = "RadioOptions: " + what;
+    return false;
+  };
+  auto nonneg = [](double v) { return std::isfinite(v) && v >= 0; };
+  auto probability = [](double p) { return p >= 0 && p <= 1; };
+  if (!nonneg(shadowing_sigma_db)) return fail("shadowing_sigma_db must be finite and >= 0");
+  if (!nonneg(shadowing_correlation_m)) {
+    return fail("shadowing_correlation_m must be finite and >= 0 (0: independent)");
+  }
+  if (!nonneg(temporal_sigma_db)) return fail("temporal_sigma_db must be finite and >= 0");
+  if (!std::isfinite(sensitivity_dbm)) return fail("sensitivity_dbm must be finite");
+  if (!probability(drop_probability)) return fail("drop_probability must be in [0, 1]");
+  if (!probability(stale_probability)) return fail("stale_probability must be in [0, 1]");
+  if (!(std::isfinite(scan_interval_min_s) && scan_interval_min_s > 0)) {
+    return fail("scan_interval_min_s must be finite and > 0");
+  }
+  if (!(std::isfinite(scan_interval_max_s) && scan_interval_max_s >= scan_interval_min_s)) {
+    return fail("scan_interval_max_s must be finite and >= scan_interval_min_s");
+  }
+  if (!nonneg(device_offset_sigma_db))
+    return fail("device_offset_sigma_db must be finite and >= 0");
+  return true;
+}
+
+bool ImuOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& what) {
+    if (error != nullptr) *error = "ImuOptions: " + what;
+    return false;
+  };
+  auto nonneg = [](double v) { return std::isfinite(v) && v >= 0; };
+  auto positive = [](double v) { return std::isfinite(v) && v > 0; };
+  if (!positive(rate_hz)) return fail("rate_hz must be finite and > 0");
+  if (!nonneg(accel_noise_mps2) || !nonneg(gyro_noise_radps) || !nonneg(gyro_bias_sigma_radps) ||
+      !nonneg(mag_noise_ut)) {
+    return fail(
+        "accel_noise_mps2, gyro_noise_radps, gyro_bias_sigma_radps and mag_noise_ut must be "
+        "finite and >= 0");
+  }
+  if (!positive(earth_field_ut)) return fail("earth_field_ut must be finite and > 0");
+  if (!(dip_degrees >= -90 && dip_degrees <= 90)) return fail("dip_degrees must be in [-90, 90]");
+  if (!std::isfinite(declination_degrees)) return fail("declination_degrees must be finite");
+  if (!positive(gravity_mps2)) return fail("gravity_mps2 must be finite and > 0");
+  for (std::size_t i = 0; i < disturbances.size(); ++i) {
+    const MagneticDisturbance& d = disturbances[i];
+    const std::string name = "disturbances[" + std::to_string(i) + "]";
+    if (!positive(d.radius_m)) return fail(name + ".radius_m must be finite and > 0");
+    if (!std::isfinite(d.x_m) || !std::isfinite(d.y_m) || !std::isfinite(d.east_ut) ||
+        !std::isfinite(d.north_ut) || !std::isfinite(d.up_ut)) {
+      return fail(name + ": x_m, y_m, east_ut, north_ut and up_ut must be finite");
+    }
+  }
+  return true;
+}
+
 double PredictRssiDbm(const Building& building, const TrueAp& ap, double x_m, double y_m) {
   const double d = std::max(0.5, std::hypot(x_m - ap.x_m, y_m - ap.y_m));
   double rssi = ap.a_dbm - 10.0 * ap.gamma * std::log10(d);
@@ -448,14 +505,14 @@ double PredictRssiDbm(const Building& building, const TrueAp& ap, double x_m, do
 }
 
 Simulation Simulate(const Scenario& scenario, std::uint64_t seed) {
-  if (scenario.imu.rate_hz <= 0 || scenario.truth_rate_hz <= 0) {
-    throw std::invalid_argument("scenario " + scenario.name + ": rates must be positive");
+  std::string error;
+  if (!scenario.radio.IsValid(&error) || !scenario.imu.IsValid(&error)) {
+    throw std::invalid_argument("scenario " + scenario.name + ": " + error);
+  }
+  if (!(std::isfinite(scenario.truth_rate_hz) && scenario.truth_rate_hz > 0)) {
+    throw std::invalid_argument("scenario " + scenario.name + ": truth_rate_hz must be positive");
   }
   const RadioOptions& r = scenario.radio;
-  if (r.scan_interval_min_s <= 0 || r.scan_interval_max_s < r.scan_interval_min_s) {
-    throw std::invalid_argument("scenario " + scenario.name +
-                                ": scan interval must be 0 < min <= max");
-  }
   Simulation sim;
   GroundTruth& truth = sim.truth;
   truth.scenario = scenario.name;

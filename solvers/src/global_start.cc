@@ -4,14 +4,27 @@
 
 #include <cmath>
 #include <cstdint>
+#include <stdexcept>
+#include <string>
 #include <unordered_map>
 
 #include "piecewise_path.h"
 
 namespace iloc {
 
+bool ParticleStartOptions::IsValid(std::string* error) const {
+  std::string inner;
+  if (!matcher.IsValid(&inner)) {
+    if (error != nullptr) *error = "ParticleStartOptions: matcher: " + inner;
+    return false;
+  }
+  return true;
+}
+
 std::size_t AddParticleStarts(const WalkableGrid& plan, const LandmarkMap* map,
                               const ParticleStartOptions& options, Track* track) {
+  std::string error;
+  if (!options.IsValid(&error)) throw std::invalid_argument(error);
   Track& t = *track;
   if (t.marks.empty() || t.dr_t_ns.size() < 3 || t.num_nodes() < 2) return 0;
   // From the first mark, at its time, the steps the particles follow and

@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <map>
 #include <stdexcept>
+#include <string>
 #include <utility>
 
 #include <Eigen/LU>
@@ -14,8 +15,28 @@
 
 namespace iloc {
 
+bool MapChangeOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& what) {
+    if (error != nullptr) *error = "MapChangeOptions: " + what;
+    return false;
+  };
+  auto nonneg = [](double v) { return std::isfinite(v) && v >= 0; };
+  if (!nonneg(min_move_m)) return fail("min_move_m must be finite and >= 0");
+  if (!nonneg(min_mahalanobis2)) return fail("min_mahalanobis2 must be finite and >= 0");
+  for (const auto& [name, v] : {std::pair<const char*, double>{"near_radius_m", near_radius_m},
+                                {"gone_walked_near_m", gone_walked_near_m},
+                                {"confirm_block_s", confirm_block_s},
+                                {"confirm_z", confirm_z}}) {
+    if (!(std::isfinite(v) && v > 0)) return fail(std::string(name) + " must be finite and > 0");
+  }
+  if (confirm_min_blocks < 1) return fail("confirm_min_blocks must be at least 1");
+  return true;
+}
+
 MapChanges CompareMaps(const LandmarkMap& previous, const LandmarkMap& current,
                        const MapChangeOptions& o) {
+  std::string error;
+  if (!o.IsValid(&error)) throw std::invalid_argument(error);
   MapChanges c;
   for (const MapAp& ap : current.aps) {
     const MapAp* before = previous.Find(ap.id);
@@ -173,17 +194,8 @@ void JudgeRemoved(const MapChangeOptions& o, ChangedMapAp* ap) {
 void AddChangeEvidence(const std::vector<Track>& tonight, const std::vector<RefinedTrack>& refined,
                        const LandmarkMap& current, const MapChangeOptions& o, MapChanges* c,
                        const std::map<std::string, std::size_t>* heard_raw) {
-  for (const auto& [name, v] : {std::pair<const char*, double>{"near_radius_m", o.near_radius_m},
-                                {"gone_walked_near_m", o.gone_walked_near_m},
-                                {"confirm_block_s", o.confirm_block_s},
-                                {"confirm_z", o.confirm_z}}) {
-    if (!(std::isfinite(v) && v > 0)) {
-      throw std::invalid_argument(std::string("AddChangeEvidence: ") + name +
-                                  " must be finite and > 0");
-    }
-  }
-  if (o.confirm_min_blocks < 1)
-    throw std::invalid_argument("AddChangeEvidence: confirm_min_blocks must be >= 1");
+  std::string error;
+  if (!o.IsValid(&error)) throw std::invalid_argument(error);
   std::map<std::string, std::size_t> heard;
   if (heard_raw != nullptr) {
     heard = *heard_raw;
@@ -252,6 +264,8 @@ void AddChangeEvidence(const std::vector<Track>& tonight, const std::vector<Refi
 
 void WriteMapChanges(const std::string& path, const MapChanges& c, const std::string& previous_path,
                      const MapChangeOptions& o) {
+  std::string error;
+  if (!o.IsValid(&error)) throw std::invalid_argument(error);
   using nlohmann::json;
   // As map.json's cov_m2: [xx, xy, yy].
   auto cov_json = [](const Eigen::Matrix2d& s) { return json{s(0, 0), s(0, 1), s(1, 1)}; };

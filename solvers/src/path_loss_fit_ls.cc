@@ -2,7 +2,9 @@
 
 #include <ceres/ceres.h>
 
+#include <cmath>
 #include <stdexcept>
+#include <string>
 
 #include "iloc/solvers/solver_options.h"
 
@@ -50,8 +52,28 @@ void Solve(const std::vector<const RangeSample*>& samples, const LsFitOptions& o
 
 }  // namespace
 
+bool LsFitOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& what) {
+    if (error != nullptr) *error = "LsFitOptions: " + what;
+    return false;
+  };
+  if (!(std::isfinite(huber_db) && huber_db >= 0)) {
+    return fail("huber_db must be finite and >= 0 (0: plain least squares)");
+  }
+  if (!(std::isfinite(min_samples_per_ap) && min_samples_per_ap >= 1)) {
+    return fail("min_samples_per_ap must be finite and at least 1");
+  }
+  if (!(std::isfinite(gamma_min) && gamma_min > 0)) return fail("gamma_min must be finite and > 0");
+  if (!(std::isfinite(gamma_max) && gamma_max >= gamma_min)) {
+    return fail("gamma_max must be finite and >= gamma_min");
+  }
+  return true;
+}
+
 PathLossFit FitPathLossLeastSquares(const std::vector<RangeSample>& samples, std::size_t num_aps,
                                     const LsFitOptions& o) {
+  std::string error;
+  if (!o.IsValid(&error)) throw std::invalid_argument(error);
   if (samples.empty()) throw std::invalid_argument("FitPathLossLeastSquares: no samples");
   std::vector<const RangeSample*> all;
   for (const RangeSample& s : samples) all.push_back(&s);

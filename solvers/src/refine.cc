@@ -27,9 +27,35 @@ MapBuilderOptions RefineSolverDefaults() {
 
 bool RefineOptions::IsValid(std::string* error) const {
   if (!solver.IsValid(error)) return false;
+  if (!particles.IsValid(error)) return false;
   if (!(max_ap_sigma_m > 0)) {
     if (error != nullptr) *error = "max_ap_sigma_m must be > 0";
     return false;
+  }
+  return true;
+}
+
+bool RefineWeightOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& what) {
+    if (error != nullptr) *error = "RefineWeightOptions: " + what;
+    return false;
+  };
+  if (candidates_db.empty()) return fail("candidates_db must not be empty");
+  for (double sigma : candidates_db) {
+    if (!(std::isfinite(sigma) && sigma > 0)) {
+      return fail("candidates_db: every sigma must be finite and > 0");
+    }
+  }
+  for (double drift : heading_drift_candidates_deg) {
+    if (!(std::isfinite(drift) && drift > 0)) {
+      return fail(
+          "heading_drift_candidates_deg: every drift must be finite and > 0 (off is always "
+          "tried)");
+    }
+  }
+  if (folds < 2) return fail("folds must be at least 2");
+  if (min_sessions < static_cast<std::size_t>(folds)) {
+    return fail("min_sessions must be at least folds (a session per fold)");
   }
   return true;
 }
@@ -190,6 +216,8 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
                                   const PriorMap& prior, const std::vector<std::string>& set_aside,
                                   const RefineWeightOptions& options,
                                   std::vector<ModelChoice>* choices) {
+  std::string error;
+  if (!options.IsValid(&error)) throw std::invalid_argument(error);
   const bool plan = build.walkable != nullptr;
   // The candidates, simplest first: the smallest sigma, the lowest cost of
   // all starts before the particles' start alone.
@@ -267,7 +295,7 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
   }
   std::sort(held.begin(), held.end(),
             [&](std::size_t a, std::size_t b) { return tracks[a].id < tracks[b].id; });
-  if (options.folds < 2 || nc == 0) return none("no candidates, or fewer than 2 folds");
+  if (nc == 0) return none("no candidates");
   if (!build.compute_covariance) {
     return none(
         "AP covariances off: a refinement leaves out the map's APs whose sigma it "

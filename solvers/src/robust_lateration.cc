@@ -2,18 +2,48 @@
 
 #include <ceres/ceres.h>
 
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
 #include "iloc/factors/rssi_factor.h"
 #include "iloc/solvers/solver_options.h"
 
 namespace iloc {
+namespace {
+
+// The options, checked before the members built from them.
+const RobustLaterationOptions& Checked(const RobustLaterationOptions& options) {
+  std::string error;
+  if (!options.IsValid(&error)) throw std::invalid_argument(error);
+  return options;
+}
+
+}  // namespace
+
+bool RobustLaterationOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& what) {
+    if (error != nullptr) *error = "RobustLaterationOptions: " + what;
+    return false;
+  };
+  auto positive = [](double v) { return std::isfinite(v) && v > 0; };
+  if (n != 0 && n < 3) return fail("n must be 0 (all heard) or at least 3");
+  if (linear_n < 3) return fail("linear_n must be at least 3");
+  if (loss != RobustLoss::kNone && !positive(loss_scale)) {
+    return fail("loss_scale must be finite and > 0");
+  }
+  if (!positive(sigma_db)) return fail("sigma_db must be finite and > 0");
+  if (!(max_distance_m > 0)) return fail("max_distance_m must be > 0 (infinity: no cap)");
+  return true;
+}
 
 RobustLaterationLocator::RobustLaterationLocator(std::vector<std::optional<Eigen::Vector2d>> ap_xy,
                                                  std::vector<PathLossParams> params,
                                                  const RobustLaterationOptions& options)
     : ap_xy_(ap_xy),
       params_(params.size() == 1 ? std::vector<PathLossParams>(ap_xy.size(), params[0]) : params),
-      options_(options),
-      linear_(ap_xy, params, std::max(3, options.linear_n), options.max_distance_m) {}
+      options_(Checked(options)),
+      linear_(ap_xy, params, options.linear_n, options.max_distance_m) {}
 
 LocationEstimate RobustLaterationLocator::Locate(const std::vector<double>& rssi) const {
   LocationEstimate start = linear_.Locate(rssi);

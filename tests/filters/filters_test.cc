@@ -71,6 +71,54 @@ TEST(InitializeLandmark, RecoversAKnownApAndRefusesALine) {
   EXPECT_FALSE(InitializeLandmark({square[0], square[1]}).ok);
 }
 
+// Invalid settings are refused, naming the field (issue 17:
+// LandmarkInitOptions had no IsValid; RangeSlamOptions checked part of it).
+TEST(InitializeLandmark, InvalidOptionsAreRefusedNamingTheField) {
+  using testing::Refuses;
+  std::string error;
+  EXPECT_TRUE(LandmarkInitOptions().IsValid(&error)) << error;
+  const char* name = "LandmarkInitOptions";
+  LandmarkInitOptions o;
+  o.min_observations = 0;
+  EXPECT_TRUE(Refuses(o, name, "min_observations"));
+  o = {};
+  o.starts = 0;
+  EXPECT_TRUE(Refuses(o, name, "starts"));
+  o = {};
+  o.iterations = -1;
+  EXPECT_TRUE(Refuses(o, name, "iterations"));
+  o = {};
+  o.min_spread_m = -1;
+  EXPECT_TRUE(Refuses(o, name, "min_spread_m"));
+  o = {};
+  o.max_rms_sigma = 0;
+  EXPECT_TRUE(Refuses(o, name, "max_rms_sigma"));
+  o = {};
+  o.ambiguity_ratio = std::nan("");
+  EXPECT_TRUE(Refuses(o, name, "ambiguity_ratio"));
+  o = {};
+  o.distinct_m = -2;
+  EXPECT_TRUE(Refuses(o, name, "distinct_m"));
+  o = {};
+  o.ambiguity_chi2 = std::numeric_limits<double>::infinity();
+  EXPECT_TRUE(Refuses(o, name, "ambiguity_chi2"));
+  o = {};
+  o.max_sigma_m = 0;
+  EXPECT_TRUE(Refuses(o, name, "max_sigma_m"));
+  o.max_sigma_m = std::numeric_limits<double>::infinity();  // no limit
+  EXPECT_TRUE(o.IsValid(&error)) << error;
+  // Both initialisations refuse them.
+  const std::vector<RangeObservation> ranges = {
+      {{0, 0}, 5, 0.3}, {{10, 0}, 5, 0.3}, {{5, 8}, 5, 0.3}};
+  const std::vector<RssiObservation> rssi = {{{0, 0}, -60, 2}, {{10, 0}, -60, 2}, {{5, 8}, -60, 2}};
+  EXPECT_NO_THROW(InitializeLandmark(ranges));
+  EXPECT_NO_THROW(InitializeLandmarkRssi(rssi, 3, -40, 8));
+  o = {};
+  o.iterations = 0;
+  EXPECT_THROW(InitializeLandmark(ranges, o), std::invalid_argument);
+  EXPECT_THROW(InitializeLandmarkRssi(rssi, 3, -40, 8, o), std::invalid_argument);
+}
+
 // A robot on a 20 m circle with two beacons; odometry with a heading bias.
 struct CircleRun {
   double dr_error = 0, slam_error = 0, landmark_error = 0;
@@ -133,6 +181,15 @@ TEST(RangeSlamEkf, InvalidOptionsAreRefusedNamingTheField) {
   o.init.starts = 0;
   EXPECT_FALSE(o.IsValid(&error));
   EXPECT_NE(error.find("init"), std::string::npos) << error;
+  // Every rule of the initialisation's options, not only those the EKF once
+  // checked itself: refused when the filter is made, not at its first
+  // landmark.
+  o = RangeSlamOptions{};
+  o.init.ambiguity_ratio = -1;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("init: LandmarkInitOptions"), std::string::npos) << error;
+  EXPECT_NE(error.find("ambiguity_ratio"), std::string::npos) << error;
+  EXPECT_THROW(RangeSlamEkf{o}, std::invalid_argument);
 }
 
 TEST(RangeSlamEkf, BeatsDeadReckoningAndInitialisesBothBeacons) {

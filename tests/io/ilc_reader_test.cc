@@ -162,6 +162,21 @@ TEST(IlcReader, EmptyOrHeaderOnlyTraceIsAnError) {
   EXPECT_THROW(FindIlcTraces(dir.File("nothing-here")), ParseError);
 }
 
+// IlcImportOptions has IsValid like every *Options (issue 17); its one
+// setting is a bool, so every value of it is valid and imports.
+TEST(IlcReader, EveryImportOptionIsValid) {
+  testing::TempDir dir("options");
+  testing::WriteText(dir.File("a.txt"), kTrace);
+  for (bool skip : {false, true}) {
+    IlcImportOptions o;
+    o.skip_malformed = skip;
+    std::string error = "untouched";
+    EXPECT_TRUE(o.IsValid(&error)) << error;
+    EXPECT_TRUE(o.IsValid(nullptr));
+    EXPECT_EQ(ReadIlcTrace(dir.File("a.txt"), o).marks.size(), 2u);
+  }
+}
+
 TEST(IlcReader, FindsTracesRecursivelySorted) {
   testing::TempDir dir("find");
   std::filesystem::create_directories(dir.path() / "F4" / "path_data_files");

@@ -3,10 +3,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <random>
 
 #include "iloc/core/angles.h"
 #include "iloc/sim/scenarios.h"
+#include "test_util.h"
 
 namespace iloc {
 namespace {
@@ -150,6 +152,32 @@ TEST(HeadingSource, NamesRoundTripAndUnknownIsAnError) {
   std::string error;
   EXPECT_FALSE(bad.IsValid(&error));
   EXPECT_THROW(OrientationEkf{bad}, std::invalid_argument);
+}
+
+// Invalid settings are refused, naming the field (issue 17: HeadingOptions
+// had no IsValid; only PdrOptions checked it).
+TEST(HeadingOptions, InvalidOptionsAreRefusedNamingTheField) {
+  using testing::Refuses;
+  std::string error;
+  EXPECT_TRUE(HeadingOptions().IsValid(&error)) << error;
+  const char* name = "HeadingOptions";
+  HeadingOptions o;
+  o.ekf.accel_sigma = 0;
+  EXPECT_TRUE(Refuses(o, name, "ekf: "));
+  o = {};
+  o.declination_radians = std::numeric_limits<double>::infinity();
+  EXPECT_TRUE(Refuses(o, name, "declination_radians"));
+  o = {};
+  o.accel_mag_time_constant_s = 0;
+  EXPECT_TRUE(Refuses(o, name, "accel_mag_time_constant_s"));
+  // ComputeWalkingYaw refuses them, whatever the source.
+  std::vector<double> truth;
+  const std::vector<ImuSample> imu = Rotation(0.2, Eigen::Vector3d::Zero(), true, &truth);
+  o = {};
+  o.source = HeadingSource::kRotationVector;
+  EXPECT_NO_THROW(ComputeWalkingYaw(imu, o));
+  o.declination_radians = std::nan("");
+  EXPECT_THROW(ComputeWalkingYaw(imu, o), std::invalid_argument);
 }
 
 }  // namespace

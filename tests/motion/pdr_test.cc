@@ -2,10 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <limits>
 #include <string>
 
 #include "iloc/sim/simulator.h"
+#include "test_util.h"
 
 namespace iloc {
 namespace {
@@ -135,6 +137,38 @@ TEST(StepLength, ConstantWeinbergAndClamp) {
   EXPECT_NEAR(StepLength(o, 17, 1), 0.5 * 2.0, 1e-12);  // 16^(1/4) = 2
   EXPECT_DOUBLE_EQ(StepLength(o, 1e6, 0), o.max_m);
   EXPECT_THROW(ParseStepLengthModel("stride"), std::invalid_argument);
+}
+
+// Invalid settings are refused, naming the field (issue 17:
+// StepLengthOptions had no IsValid; only PdrOptions checked it).
+TEST(StepLength, InvalidOptionsAreRefusedNamingTheField) {
+  using testing::Refuses;
+  std::string error;
+  EXPECT_TRUE(StepLengthOptions().IsValid(&error)) << error;
+  const char* name = "StepLengthOptions";
+  StepLengthOptions o;
+  o.constant_m = 0;
+  EXPECT_TRUE(Refuses(o, name, "constant_m"));
+  o = {};
+  o.weinberg_k = -0.45;
+  EXPECT_TRUE(Refuses(o, name, "weinberg_k"));
+  o = {};
+  o.scale = std::nan("");
+  EXPECT_TRUE(Refuses(o, name, "scale"));
+  o = {};
+  o.min_m = 0;
+  EXPECT_TRUE(Refuses(o, name, "min_m"));
+  o = {};
+  o.max_m = 0.1;  // below min_m
+  EXPECT_TRUE(Refuses(o, name, "max_m"));
+  // StepLength refuses them; PdrOptions names the nested struct.
+  EXPECT_NO_THROW(StepLength(StepLengthOptions(), 5, 1));
+  o = {};
+  o.weinberg_k = 0;
+  EXPECT_THROW(StepLength(o, 5, 1), std::invalid_argument);
+  PdrOptions pdr;
+  pdr.step_length = o;
+  EXPECT_TRUE(Refuses(pdr, "PdrOptions: step_length: StepLengthOptions", "weinberg_k"));
 }
 
 }  // namespace

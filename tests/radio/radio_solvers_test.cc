@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <memory>
 #include <random>
 
@@ -7,6 +8,7 @@
 #include "iloc/solvers/path_loss_fit_ls.h"
 #include "iloc/solvers/robust_lateration.h"
 #include "jacobian_check.h"
+#include "test_util.h"
 
 namespace iloc {
 namespace {
@@ -75,6 +77,70 @@ TEST(FitPathLossLeastSquares, RecoversGlobalAndPerApParameters) {
   }
   EXPECT_NEAR(fit.sigma_db, 4.0, 0.2);
   EXPECT_THROW(FitPathLossLeastSquares({}, 1), std::invalid_argument);
+}
+
+// Invalid settings are refused, naming the field (issue 17: LsFitOptions had
+// no IsValid).
+TEST(FitPathLossLeastSquares, InvalidOptionsAreRefusedNamingTheField) {
+  using testing::Refuses;
+  std::string error;
+  EXPECT_TRUE(LsFitOptions().IsValid(&error)) << error;
+  const char* name = "LsFitOptions";
+  LsFitOptions o;
+  o.huber_db = -1;
+  EXPECT_TRUE(Refuses(o, name, "huber_db"));
+  o = {};
+  o.min_samples_per_ap = 0;
+  EXPECT_TRUE(Refuses(o, name, "min_samples_per_ap"));
+  o = {};
+  o.gamma_min = 0;
+  EXPECT_TRUE(Refuses(o, name, "gamma_min"));
+  o = {};
+  o.gamma_max = 1.0;  // below gamma_min
+  EXPECT_TRUE(Refuses(o, name, "gamma_max"));
+  // FitPathLossLeastSquares refuses them.
+  const std::vector<RangeSample> samples = {{0, 1.0, -40.0}, {0, 10.0, -70.0}};
+  EXPECT_NO_THROW(FitPathLossLeastSquares(samples, 1));
+  o = {};
+  o.huber_db = std::nan("");
+  EXPECT_THROW(FitPathLossLeastSquares(samples, 1, o), std::invalid_argument);
+}
+
+// Invalid settings are refused, naming the field (issue 17:
+// RobustLaterationOptions had no IsValid; a linear_n below 3 was raised to 3
+// silently).
+TEST(RobustLateration, InvalidOptionsAreRefusedNamingTheField) {
+  using testing::Refuses;
+  std::string error;
+  EXPECT_TRUE(RobustLaterationOptions().IsValid(&error)) << error;
+  const char* name = "RobustLaterationOptions";
+  RobustLaterationOptions o;
+  o.n = 2;
+  EXPECT_TRUE(Refuses(o, name, "n must be 0"));
+  o.n = 3;
+  EXPECT_TRUE(o.IsValid(&error)) << error;
+  o = {};
+  o.linear_n = 2;
+  EXPECT_TRUE(Refuses(o, name, "linear_n"));
+  o = {};
+  o.loss_scale = 0;
+  EXPECT_TRUE(Refuses(o, name, "loss_scale"));
+  o.loss = RobustLoss::kNone;  // no loss: no scale
+  EXPECT_TRUE(o.IsValid(&error)) << error;
+  o = {};
+  o.sigma_db = std::numeric_limits<double>::infinity();
+  EXPECT_TRUE(Refuses(o, name, "sigma_db"));
+  o = {};
+  o.max_distance_m = 0;
+  EXPECT_TRUE(Refuses(o, name, "max_distance_m"));
+  // The locator refuses them.
+  const std::vector<std::optional<Eigen::Vector2d>> aps = {
+      Eigen::Vector2d(0, 0), Eigen::Vector2d(20, 0), Eigen::Vector2d(0, 20)};
+  const PathLossParams pl{-40, 2.5};
+  EXPECT_NO_THROW(RobustLaterationLocator(aps, {pl}, RobustLaterationOptions()));
+  o = {};
+  o.sigma_db = -4;
+  EXPECT_THROW(RobustLaterationLocator(aps, {pl}, o), std::invalid_argument);
 }
 
 TEST(RobustLateration, AnOutlierApHurtsLinearMoreThanRobust) {

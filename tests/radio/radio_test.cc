@@ -7,6 +7,7 @@
 #include "iloc/radio/locators.h"
 #include "iloc/radio/path_loss.h"
 #include "iloc/radio/path_loss_fit.h"
+#include "test_util.h"
 
 namespace iloc {
 namespace {
@@ -59,6 +60,47 @@ TEST(FitPathLossGrid, RecoversNoiselessParameters) {
   EXPECT_THROW(FitPathLossGrid({}), std::invalid_argument);
 }
 
+// Invalid settings are refused, naming the field (issue 17: GridFitOptions
+// had no IsValid, so a step of 0 searched for ever).
+TEST(FitPathLossGrid, InvalidOptionsAreRefusedNamingTheField) {
+  using testing::Refuses;
+  std::string error;
+  EXPECT_TRUE(GridFitOptions().IsValid(&error)) << error;
+  const char* name = "GridFitOptions";
+  GridFitOptions o;
+  o.gamma_min = 0;
+  EXPECT_TRUE(Refuses(o, name, "gamma_min"));
+  o = {};
+  o.gamma_max = 1.0;  // below gamma_min
+  EXPECT_TRUE(Refuses(o, name, "gamma_max"));
+  o = {};
+  o.gamma_step = 0;
+  EXPECT_TRUE(Refuses(o, name, "gamma_step"));
+  o = {};
+  o.a_min_dbm = std::nan("");
+  EXPECT_TRUE(Refuses(o, name, "a_min_dbm"));
+  o = {};
+  o.a_max_dbm = -90;  // below a_min_dbm
+  EXPECT_TRUE(Refuses(o, name, "a_max_dbm"));
+  o = {};
+  o.a_step_db = -0.5;
+  EXPECT_TRUE(Refuses(o, name, "a_step_db"));
+  o = {};
+  o.gamma_step = 1e-9;  // 4.5e9 gammas
+  EXPECT_TRUE(Refuses(o, name, "at most 1e7 points"));
+  o = {};
+  o.max_range_m = -1;
+  EXPECT_TRUE(Refuses(o, name, "max_range_m"));
+  o = {};
+  o.max_abs_mean_m = 0;
+  EXPECT_TRUE(Refuses(o, name, "max_abs_mean_m"));
+  // FitPathLossGrid refuses them.
+  const std::vector<RangeSample> s = Synthetic({{-42.0, 3.5}}, 0.0, 1, 50);
+  o = {};
+  o.a_step_db = 0;
+  EXPECT_THROW(FitPathLossGrid(s, o), std::invalid_argument);
+}
+
 TEST(DistanceErrors, MaxRangeDelimiterDropsFarEstimates) {
   const std::vector<RangeSample> s = {{0, 1.0, -40.0}, {0, 100.0, -100.0}};
   EXPECT_EQ(DistanceErrors(s, {{-40.0, 3.0}}).n, 2u);
@@ -108,6 +150,40 @@ TEST(KnnLocator, NearestPrototypeAndFloorVote) {
   EXPECT_NEAR(e.x_m, 0.5, 1e-9);
   EXPECT_NEAR(e.y_m, 10, 1e-9);
   EXPECT_FALSE(knn.Locate({kNotHeard, kNotHeard, kNotHeard}).valid);
+}
+
+// Invalid settings are refused, naming the field (issue 17: KnnOptions had
+// no IsValid; only k was checked).
+TEST(KnnLocator, InvalidOptionsAreRefusedNamingTheField) {
+  using testing::Refuses;
+  std::string error;
+  EXPECT_TRUE(KnnOptions().IsValid(&error)) << error;
+  const char* name = "KnnOptions";
+  KnnOptions o;
+  o.k = 0;
+  EXPECT_TRUE(Refuses(o, name, "k must be at least 1"));
+  o = {};
+  o.weight_power = -1;
+  EXPECT_TRUE(Refuses(o, name, "weight_power"));
+  o = {};
+  o.powed_exponent = 0;
+  EXPECT_TRUE(Refuses(o, name, "powed_exponent"));
+  o = {};
+  o.missing_dbm = 0;  // not heard must be weaker than any reading
+  EXPECT_TRUE(Refuses(o, name, "missing_dbm"));
+  o.missing = MissingPolicy::kWeakestSeen;  // missing_dbm unused
+  EXPECT_TRUE(o.IsValid(&error)) << error;
+  // KnnLocator refuses them.
+  RadioDataset train;
+  train.ap_ids = {"a"};
+  train.ap_xy.assign(1, std::nullopt);
+  RadioSample sample;
+  sample.rssi_dbm = {-50};
+  train.samples.push_back(sample);
+  EXPECT_NO_THROW(KnnLocator(train, KnnOptions()));
+  o = {};
+  o.powed_exponent = std::nan("");
+  EXPECT_THROW(KnnLocator(train, o), std::invalid_argument);
 }
 
 // Building and floor labels that cannot steer a locator (#18): numbered

@@ -3,12 +3,14 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <set>
 #include <sstream>
 
 #include "iloc/core/angles.h"
 #include "iloc/io/session_io.h"
 #include "iloc/sim/scenarios.h"
+#include "test_util.h"
 
 namespace iloc {
 namespace {
@@ -327,6 +329,137 @@ TEST(Simulator, RejectsInconsistentScenarios) {
   v.aps = 0;
   EXPECT_THROW(MakeScenario("venue", kSeed, v), std::invalid_argument);
   EXPECT_THROW(MakeScenario("moon-base", kSeed), std::invalid_argument);
+}
+
+// Invalid settings are refused, naming the field (issue 17: RadioOptions and
+// ImuOptions had no IsValid; Simulate checked the rate and scan interval).
+TEST(Simulator, InvalidRadioAndImuOptionsAreRefusedNamingTheField) {
+  using testing::Refuses;
+  std::string error;
+  EXPECT_TRUE(RadioOptions().IsValid(&error)) << error;
+  EXPECT_TRUE(ImuOptions().IsValid(&error)) << error;
+  const char* radio = "RadioOptions";
+  RadioOptions r;
+  r.shadowing_sigma_db = -1;
+  EXPECT_TRUE(Refuses(r, radio, "shadowing_sigma_db"));
+  r = {};
+  r.shadowing_correlation_m = std::nan("");
+  EXPECT_TRUE(Refuses(r, radio, "shadowing_correlation_m"));
+  r = {};
+  r.temporal_sigma_db = -2;
+  EXPECT_TRUE(Refuses(r, radio, "temporal_sigma_db"));
+  r = {};
+  r.sensitivity_dbm = -std::numeric_limits<double>::infinity();
+  EXPECT_TRUE(Refuses(r, radio, "sensitivity_dbm"));
+  r = {};
+  r.drop_probability = 1.5;
+  EXPECT_TRUE(Refuses(r, radio, "drop_probability"));
+  r = {};
+  r.stale_probability = -0.1;
+  EXPECT_TRUE(Refuses(r, radio, "stale_probability"));
+  r = {};
+  r.scan_interval_min_s = 0;
+  EXPECT_TRUE(Refuses(r, radio, "scan_interval_min_s"));
+  r = {};
+  r.scan_interval_max_s = 1.0;  // below min
+  EXPECT_TRUE(Refuses(r, radio, "scan_interval_max_s"));
+  r = {};
+  r.device_offset_sigma_db = -3;
+  EXPECT_TRUE(Refuses(r, radio, "device_offset_sigma_db"));
+  const char* imu = "ImuOptions";
+  ImuOptions i;
+  i.rate_hz = 0;
+  EXPECT_TRUE(Refuses(i, imu, "rate_hz"));
+  i = {};
+  i.gyro_noise_radps = -0.005;
+  EXPECT_TRUE(Refuses(i, imu, "gyro_noise_radps"));
+  i = {};
+  i.earth_field_ut = 0;
+  EXPECT_TRUE(Refuses(i, imu, "earth_field_ut"));
+  i = {};
+  i.dip_degrees = 100;
+  EXPECT_TRUE(Refuses(i, imu, "dip_degrees"));
+  i = {};
+  i.declination_degrees = std::nan("");
+  EXPECT_TRUE(Refuses(i, imu, "declination_degrees"));
+  i = {};
+  i.gravity_mps2 = -9.81;
+  EXPECT_TRUE(Refuses(i, imu, "gravity_mps2"));
+  i = {};
+  i.disturbances = {{0, 0, 2.0, 10, 0, 0}, {0, 0, 0.0, 10, 0, 0}};
+  EXPECT_TRUE(Refuses(i, imu, "disturbances[1].radius_m"));
+  i.disturbances = {{0, 0, 2.0, std::nan(""), 0, 0}};
+  EXPECT_TRUE(Refuses(i, imu, "disturbances[0]"));
+  // Simulate refuses them, naming the scenario.
+  Scenario sc;
+  sc.name = "empty";
+  EXPECT_NO_THROW(Simulate(sc, kSeed));
+  sc.radio.drop_probability = 2;
+  try {
+    Simulate(sc, kSeed);
+    ADD_FAILURE() << "accepted drop_probability 2";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("scenario empty: RadioOptions: drop_probability"),
+              std::string::npos)
+        << e.what();
+  }
+  sc = Scenario{};
+  sc.imu.dip_degrees = std::nan("");
+  EXPECT_THROW(Simulate(sc, kSeed), std::invalid_argument);
+}
+
+// Invalid settings are refused, naming the field (issue 17: VenueOptions had
+// no IsValid).
+TEST(Simulator, InvalidVenueOptionsAreRefusedNamingTheField) {
+  using testing::Refuses;
+  std::string error;
+  EXPECT_TRUE(VenueOptions().IsValid(&error)) << error;
+  const char* name = "VenueOptions";
+  VenueOptions v;
+  v.sessions = 0;
+  EXPECT_TRUE(Refuses(v, name, "sessions"));
+  v = {};
+  v.aps = 0;
+  EXPECT_TRUE(Refuses(v, name, "aps"));
+  v = {};
+  v.duration_s = std::numeric_limits<double>::infinity();
+  EXPECT_TRUE(Refuses(v, name, "duration_s"));
+  v = {};
+  v.width_m = std::nan("");
+  EXPECT_TRUE(Refuses(v, name, "width_m"));
+  v = {};
+  v.height_m = -80;
+  EXPECT_TRUE(Refuses(v, name, "height_m"));
+  v = {};
+  v.corridor_spacing_m = 3;
+  EXPECT_TRUE(Refuses(v, name, "corridor_spacing_m"));
+  v = {};
+  v.corridor_spacing_m = 100;  // wider than the 80 m floor
+  EXPECT_TRUE(Refuses(v, name, "corridor_spacing_m must be at most width_m and height_m"));
+  v = {};
+  v.imu_rate_hz = 0;
+  EXPECT_TRUE(Refuses(v, name, "imu_rate_hz"));
+  v = {};
+  v.scan_interval_s = -3;
+  EXPECT_TRUE(Refuses(v, name, "scan_interval_s"));
+  v = {};
+  v.moved_aps = -1;
+  EXPECT_TRUE(Refuses(v, name, "moved_aps"));
+  v = {};
+  v.removed_aps = -1;
+  EXPECT_TRUE(Refuses(v, name, "removed_aps"));
+  v = {};
+  v.moved_aps = 30;
+  v.removed_aps = 11;  // 41 of 40
+  EXPECT_TRUE(Refuses(v, name, "moved_aps + removed_aps"));
+  v = {};
+  v.move_m = std::nan("");
+  EXPECT_TRUE(Refuses(v, name, "move_m"));
+  // MakeScenario refuses them for the venue (the other scenarios do not read them).
+  v = {};
+  v.scan_interval_s = std::numeric_limits<double>::infinity();
+  EXPECT_THROW(MakeScenario("venue", kSeed, v), std::invalid_argument);
+  EXPECT_NO_THROW(MakeScenario("attic", kSeed, v));
 }
 
 TEST(PredictRssi, LogDistanceMinusWalls) {

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <limits>
 #include <map>
 #include <random>
@@ -941,6 +942,82 @@ TEST(MapBuilder, RangesWithACalibration) {
   EXPECT_NEAR(r.map.range_scale, 1.05, 0.01);
   EXPECT_NEAR(r.map.range_offset_m, 0.3, 0.1);
   for (const SceneAp& ap : sc.aps) EXPECT_LT((r.map.Find(ap.id)->xy_m - ap.xy).norm(), 0.3);
+}
+
+// Invalid settings are refused, naming the field (issue 17:
+// ParticleStartOptions had no IsValid).
+TEST(MapBuilder, InvalidParticleStartOptionsAreRefusedNamingTheField) {
+  std::string error;
+  EXPECT_TRUE(ParticleStartOptions().IsValid(&error)) << error;
+  ParticleStartOptions o;
+  o.matcher.particles = 1;
+  EXPECT_TRUE(testing::Refuses(o, "ParticleStartOptions: matcher: ", "particles"));
+  o = {};
+  o.with_wifi = false;
+  EXPECT_TRUE(o.IsValid(&error)) << error;
+  // AddParticleStarts refuses them.
+  FloorPlan plan;
+  plan.width_m = 32;
+  plan.height_m = 22;
+  plan.outline = {Polygon{Ring{{-1, -1}, {31, -1}, {31, 21}, {-1, 21}}}};
+  const WalkableGrid grid(plan, 0.5, 5.0);
+  const Track walk = MakeScene(55, 2.0).track;
+  Track t = walk;
+  ASSERT_EQ(AddParticleStarts(grid, nullptr, o, &t), 1u);  // the plan only
+  t = walk;
+  o.matcher.walkable_sigma_m = 0;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_THROW(AddParticleStarts(grid, nullptr, o, &t), std::invalid_argument);
+  EXPECT_TRUE(t.starts.empty());
+  // Up front, also for a track it would add nothing to (no mark).
+  Track unmarked = walk;
+  unmarked.marks.clear();
+  EXPECT_THROW(AddParticleStarts(grid, nullptr, o, &unmarked), std::invalid_argument);
+}
+
+// Invalid settings are refused, naming the field (issue 17:
+// MapChangeOptions had no IsValid; AddChangeEvidence checked part of it).
+TEST(MapChanges, InvalidOptionsAreRefusedNamingTheField) {
+  using testing::Refuses;
+  std::string error;
+  EXPECT_TRUE(MapChangeOptions().IsValid(&error)) << error;
+  const char* name = "MapChangeOptions";
+  MapChangeOptions o;
+  o.min_move_m = -1;
+  EXPECT_TRUE(Refuses(o, name, "min_move_m"));
+  o = {};
+  o.min_mahalanobis2 = std::nan("");
+  EXPECT_TRUE(Refuses(o, name, "min_mahalanobis2"));
+  o = {};
+  o.near_radius_m = 0;
+  EXPECT_TRUE(Refuses(o, name, "near_radius_m"));
+  o = {};
+  o.gone_walked_near_m = -10;
+  EXPECT_TRUE(Refuses(o, name, "gone_walked_near_m"));
+  o = {};
+  o.confirm_block_s = std::numeric_limits<double>::infinity();
+  EXPECT_TRUE(Refuses(o, name, "confirm_block_s"));
+  o = {};
+  o.confirm_z = 0;
+  EXPECT_TRUE(Refuses(o, name, "confirm_z"));
+  o = {};
+  o.confirm_min_blocks = 0;
+  EXPECT_TRUE(Refuses(o, name, "confirm_min_blocks"));
+  o = {};
+  o.min_move_m = 0;  // every significant displacement is a move
+  o.min_mahalanobis2 = 0;
+  EXPECT_TRUE(o.IsValid(&error)) << error;
+  // CompareMaps, AddChangeEvidence and WriteMapChanges refuse them.
+  const LandmarkMap empty;
+  MapChanges c = CompareMaps(empty, empty);
+  o = {};
+  o.min_move_m = std::nan("");
+  EXPECT_THROW(CompareMaps(empty, empty, o), std::invalid_argument);
+  EXPECT_THROW(AddChangeEvidence({}, {}, empty, o, &c), std::invalid_argument);
+  testing::TempDir dir("changes_invalid");
+  WriteMapChanges(dir.File("ok.json"), c, "prev/map.json", MapChangeOptions());
+  EXPECT_THROW(WriteMapChanges(dir.File("bad.json"), c, "prev/map.json", o), std::invalid_argument);
+  EXPECT_FALSE(std::filesystem::exists(dir.File("bad.json")));
 }
 
 TEST(MapBuilder, RejectsInvalidOptionsAndTracks) {

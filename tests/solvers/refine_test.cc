@@ -11,8 +11,11 @@
 #include <set>
 
 #include <cmath>
+#include <limits>
 #include <random>
 #include <string>
+
+#include "test_util.h"
 
 namespace iloc {
 namespace {
@@ -309,6 +312,43 @@ TEST(RefineWeight, WithAFloorPlanTheStartIsChosenTooAndAppliesWithAPlanOnly) {
   map.refine_heading_drift_rad_per_sqrt_m = -1;  // none recorded
   EXPECT_EQ(RefineHeadingDrift(map, with_plan),
             with_plan.solver.heading_drift_sigma_rad_per_sqrt_m);
+}
+
+// Invalid settings are refused, naming the field (issue 17:
+// RefineWeightOptions had no IsValid; drifts that were not > 0 were dropped
+// silently).
+TEST(RefineWeight, InvalidOptionsAreRefusedNamingTheField) {
+  using testing::Refuses;
+  std::string error;
+  EXPECT_TRUE(RefineWeightOptions().IsValid(&error)) << error;
+  EXPECT_TRUE(SigmaOnly().IsValid(&error)) << error;  // no drift candidates
+  const char* name = "RefineWeightOptions";
+  RefineWeightOptions o;
+  o.candidates_db.clear();
+  EXPECT_TRUE(Refuses(o, name, "candidates_db"));
+  o = {};
+  o.candidates_db = {4, 0};
+  EXPECT_TRUE(Refuses(o, name, "candidates_db"));
+  o.candidates_db = {4, std::numeric_limits<double>::infinity()};
+  EXPECT_TRUE(Refuses(o, name, "candidates_db"));
+  o = {};
+  o.heading_drift_candidates_deg = {3, -6};
+  EXPECT_TRUE(Refuses(o, name, "heading_drift_candidates_deg"));
+  o = {};
+  o.folds = 1;
+  o.min_sessions = 1;
+  EXPECT_TRUE(Refuses(o, name, "folds"));
+  o = {};
+  o.folds = 3;
+  o.min_sessions = 2;  // a fold without a session
+  EXPECT_TRUE(Refuses(o, name, "min_sessions"));
+  // The choice refuses them (it made no choice for one fold, and dropped
+  // a drift that was not > 0).
+  std::vector<ModelChoice> choices;
+  EXPECT_THROW(ChooseRefineSettings({}, Build(), {}, {}, o, &choices), std::invalid_argument);
+  o = SigmaOnly();
+  o.heading_drift_candidates_deg = {0};
+  EXPECT_THROW(ChooseRefineSettings({}, Build(), {}, {}, o, &choices), std::invalid_argument);
 }
 
 TEST(RefineWeight, TooFewMarkedSessionsMakeNoChoice) {

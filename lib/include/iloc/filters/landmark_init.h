@@ -38,6 +38,9 @@ struct LandmarkInitOptions {
   double max_sigma_m = 1e9;
   int starts = 12;      ///< starting points on a ring around the centroid
   int iterations = 15;  ///< Gauss-Newton iterations per start
+
+  /// False (with *error naming the field) for invalid settings.
+  bool IsValid(std::string* error) const;
 };
 
 struct LandmarkInitResult {
@@ -48,6 +51,7 @@ struct LandmarkInitResult {
   double rms_sigma = 0;                                     ///< RMS whitened residual of the best
 };
 
+/// @throws std::invalid_argument for invalid options.
 LandmarkInitResult InitializeLandmark(const std::vector<RangeObservation>& obs,
                                       const LandmarkInitOptions& options = {});
 
@@ -74,6 +78,8 @@ struct RssiInitResult {
 /// RSSI over the walk places the landmark. Multi-start Gauss-Newton on (x,
 /// y, A); the same spread and residual tests as InitializeLandmark, the
 /// ambiguity test on the cost difference (ambiguity_chi2).
+/// @throws std::invalid_argument for a gamma or prior that is not finite and
+/// positive, a reading that is not finite, or invalid options.
 RssiInitResult InitializeLandmarkRssi(const std::vector<RssiObservation>& obs, double gamma,
                                       double a_prior_dbm, double a_prior_sigma_db,
                                       const LandmarkInitOptions& options = {});

@@ -32,6 +32,9 @@ struct IlcImportOptions {
   /// false (default): the first malformed line throws ParseError.
   /// true: malformed lines are logged with file and line, counted, skipped.
   bool skip_malformed = false;
+
+  /// False (with *error naming the field) for invalid settings.
+  bool IsValid(std::string* error) const;
 };
 
 /// What an import saw; the counts add up over several traces with `+=`.
@@ -55,7 +58,8 @@ struct IlcImportStats {
   IlcImportStats& operator+=(const IlcImportStats& other);
 };
 
-/// Reads one ILC path file. @throws ParseError naming the file and line.
+/// Reads one ILC path file. @throws ParseError naming the file and line;
+/// std::invalid_argument for invalid options.
 Session ReadIlcTrace(const std::string& path, const IlcImportOptions& options = {},
                      IlcImportStats* stats = nullptr);
 

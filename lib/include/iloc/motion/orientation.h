@@ -142,7 +142,11 @@ struct HeadingOptions {
   OrientationEkfOptions ekf;
   double declination_radians = 0;
   double accel_mag_time_constant_s = 0.3;  ///< low-pass of the baseline
+
+  /// False (with *error naming the field) for invalid settings.
+  bool IsValid(std::string* error) const;
 };
+/// @throws std::invalid_argument for invalid options.
 std::vector<double> ComputeWalkingYaw(const std::vector<ImuSample>& imu,
                                       const HeadingOptions& options);
 

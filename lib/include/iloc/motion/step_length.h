@@ -9,6 +9,7 @@
 /// Either is multiplied by `scale` (a per-session factor the offline solver
 /// estimates; 1 by default).
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -26,11 +27,31 @@ struct StepLengthOptions {
   double weinberg_k = 0.45;
   double scale = 1.0;
   double min_m = 0.2, max_m = 1.5;  ///< physiological clamp
+
+  /// False (with *error naming the field) for invalid settings.
+  bool IsValid(std::string* error) const;
 };
 
+inline bool StepLengthOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& what) {
+    if (error != nullptr) *error = "StepLengthOptions: " + what;
+    return false;
+  };
+  auto positive = [](double v) { return std::isfinite(v) && v > 0; };
+  if (!positive(constant_m)) return fail("constant_m must be finite and > 0");
+  if (!positive(weinberg_k)) return fail("weinberg_k must be finite and > 0");
+  if (!positive(scale)) return fail("scale must be finite and > 0");
+  if (!positive(min_m)) return fail("min_m must be finite and > 0");
+  if (!(std::isfinite(max_m) && max_m >= min_m)) return fail("max_m must be finite and >= min_m");
+  return true;
+}
+
 /// The length of one step given the activity extremes over it (m/s^2).
+/// @throws std::invalid_argument for invalid options.
 inline double StepLength(const StepLengthOptions& o, double activity_max_mps2,
                          double activity_min_mps2) {
+  std::string error;
+  if (!o.IsValid(&error)) throw std::invalid_argument(error);
   double length = o.constant_m;
   if (o.model == StepLengthModel::kWeinberg) {
     const double range = std::max(0.0, activity_max_mps2 - activity_min_mps2);

@@ -54,6 +54,9 @@ struct KnnOptions {
   bool distinct_locations = false;
   MissingPolicy missing = MissingPolicy::kFixed;
   double missing_dbm = -105;
+
+  /// False (with *error naming the field) for invalid settings.
+  bool IsValid(std::string* error) const;
 };
 
 /// Fingerprint KNN in signal space (Euclidean over all APs, not heard =
@@ -62,6 +65,8 @@ struct KnnOptions {
 /// the k neighbours; the position from the neighbours in that floor.
 class KnnLocator : public Locator {
  public:
+  /// @throws std::invalid_argument for invalid options or an empty training
+  /// set.
   KnnLocator(const RadioDataset& train, const KnnOptions& options);
   LocationEstimate Locate(const std::vector<double>& rssi_dbm) const override;
 

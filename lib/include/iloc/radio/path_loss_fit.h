@@ -3,6 +3,7 @@
 /// The least-squares fit with Ceres lives in iloc::solvers
 /// (path_loss_fit_ls.h); this is the data and the thesis's brute force.
 
+#include <string>
 #include <vector>
 
 #include "iloc/radio/path_loss.h"
@@ -48,10 +49,14 @@ struct GridFitOptions {
   /// error stays within this (m). Without it the spread alone drifts to the
   /// grid's edge.
   double max_abs_mean_m = 0.5;
+
+  /// False (with *error naming the field) for invalid settings.
+  bool IsValid(std::string* error) const;
 };
 
 /// The thesis's brute force: the (A, gamma) that minimises the spread (SD)
-/// of the distance error. @throws std::invalid_argument with no samples.
+/// of the distance error. @throws std::invalid_argument with no samples or
+/// invalid options.
 PathLossFit FitPathLossGrid(const std::vector<RangeSample>& samples,
                             const GridFitOptions& options = {});
 

@@ -34,6 +34,9 @@ struct VenueOptions {
   int moved_aps = 0;
   double move_m = 8;
   int removed_aps = 0;
+
+  /// False (with *error naming the field) for invalid settings.
+  bool IsValid(std::string* error) const;
 };
 
 /// The scenario names `MakeScenario` accepts.

@@ -40,6 +40,9 @@ struct RadioOptions {
   double scan_interval_min_s = 2.0;      ///< scans every U(min, max) s
   double scan_interval_max_s = 4.0;
   double device_offset_sigma_db = 3.0;  ///< per-device RSSI offset spread
+
+  /// False (with *error naming the field) for invalid settings.
+  bool IsValid(std::string* error) const;
 };
 
 /// A spot where steel or concrete bends the magnetic field (earth frame).
@@ -60,6 +63,9 @@ struct ImuOptions {
   double declination_degrees = 0.0;  ///< magnetic north vs map +y
   double gravity_mps2 = 9.81;
   std::vector<MagneticDisturbance> disturbances;
+
+  /// False (with *error naming the field) for invalid settings.
+  bool IsValid(std::string* error) const;
 };
 
 /// One walker carrying one device along one route: one session.
@@ -106,7 +112,8 @@ struct Simulation {
 
 /// Runs a scenario. Deterministic: the same scenario and seed give the same
 /// output, bit for bit. @throws std::invalid_argument for an inconsistent
-/// scenario (a route with fewer than two points, a non-positive rate, ...).
+/// scenario (a route with fewer than two points, a non-positive rate, ...),
+/// naming the invalid RadioOptions or ImuOptions field.
 Simulation Simulate(const Scenario& scenario, std::uint64_t seed);
 
 /// The RSSI the radio model predicts without any noise (no shadowing, no

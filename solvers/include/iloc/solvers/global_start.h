@@ -26,6 +26,9 @@ struct ParticleStartOptions {
   ParticleMapMatcherOptions matcher;  ///< its documented defaults
   /// Also a start from the particles weighed by the map's WiFi (needs a map).
   bool with_wifi = true;
+
+  /// False (with *error naming the field) for invalid settings.
+  bool IsValid(std::string* error) const;
 };
 
 /// Adds to `track` (Track::starts) one start from the particles over `plan`

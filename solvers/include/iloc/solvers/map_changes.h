@@ -45,6 +45,9 @@ struct MapChangeOptions {
   double confirm_block_s = 10.0;
   int confirm_min_blocks = 3;
   double confirm_z = 3.0;
+
+  /// False (with *error naming the field) for invalid settings.
+  bool IsValid(std::string* error) const;
 };
 
 /// What tonight's build saw of one changed AP.
@@ -96,6 +99,7 @@ struct MapChanges {
   bool has_evidence = false;
 };
 
+/// @throws std::invalid_argument for invalid options.
 MapChanges CompareMaps(const LandmarkMap& previous, const LandmarkMap& current,
                        const MapChangeOptions& options = {});
 
@@ -108,7 +112,7 @@ MapChanges CompareMaps(const LandmarkMap& previous, const LandmarkMap& current,
 /// `heard`, when given, counts each BSSID's readings in tonight's raw scans
 /// (the tracks keep only the strongest readings of a scan: an AP heard in
 /// every scan can be cut from them). @throws std::invalid_argument for
-/// options that are not finite and positive.
+/// invalid options.
 void AddChangeEvidence(const std::vector<Track>& tonight, const std::vector<RefinedTrack>& refined,
                        const LandmarkMap& current, const MapChangeOptions& options,
                        MapChanges* changes,
@@ -128,6 +132,7 @@ double LengthWithin(const std::vector<Eigen::Vector2d>& path, const Eigen::Vecto
                     double radius_m);
 
 /// `iloc.changes/1` (docs/map-format.md), written atomically.
+/// @throws std::invalid_argument for invalid options.
 void WriteMapChanges(const std::string& path, const MapChanges& changes,
                      const std::string& previous_path, const MapChangeOptions& options);
 

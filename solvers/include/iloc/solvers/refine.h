@@ -112,6 +112,9 @@ struct RefineWeightOptions {
   int folds = 2;
   /// Fewer sessions with two marks or more than this: no choice is made.
   std::size_t min_sessions = 4;
+
+  /// False (with *error naming the field) for invalid settings.
+  bool IsValid(std::string* error) const;
 };
 
 /// What ChooseRefineSettings chose (0 / empty: no choice could be made).
@@ -139,6 +142,7 @@ struct RefineChoice {
 /// a plan, and "refine_heading_drift" when there are drift candidates) with the criterion and every
 /// candidate's mean error (and the dead reckoning's at the same marks); when no choice could be
 /// made, the result is empty and their `chosen` says why.
+/// @throws std::invalid_argument for invalid options (RefineWeightOptions::IsValid).
 RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBuilderOptions& build,
                                   const PriorMap& prior, const std::vector<std::string>& set_aside,
                                   const RefineWeightOptions& options,

@@ -4,7 +4,9 @@
 /// positions (residual in dB, where the noise is close to Gaussian; rho =
 /// Cauchy by default), started from the linear lateration, solved by Ceres.
 
+#include <limits>
 #include <memory>
+#include <string>
 
 #include "iloc/radio/locators.h"
 
@@ -20,10 +22,15 @@ struct RobustLaterationOptions {
   double sigma_db = 4.0;
   /// Cap of the linear starting point's distances (m).
   double max_distance_m = std::numeric_limits<double>::infinity();
+
+  /// False (with *error naming the field) for invalid settings.
+  bool IsValid(std::string* error) const;
 };
 
 class RobustLaterationLocator : public Locator {
  public:
+  /// @throws std::invalid_argument for invalid options, or path-loss models
+  /// that are not one or one per AP.
   RobustLaterationLocator(std::vector<std::optional<Eigen::Vector2d>> ap_xy,
                           std::vector<PathLossParams> params,
                           const RobustLaterationOptions& options);
