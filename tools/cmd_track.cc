@@ -26,6 +26,10 @@
 namespace iloc::tools {
 namespace {
 
+// The key of a session's phone in a map's device offsets: build-map's
+// (Track::device), "unknown" for a session without a device id.
+std::string DeviceKey(const Session& s) { return s.device.id.empty() ? "unknown" : s.device.id; }
+
 RangeSlamOptions OptionsFromFlags(const Args& args) {
   RangeSlamOptions o;
   o.distance_sigma_fraction = args.GetDouble("odometry-sigma-fraction", 0, 1);
@@ -140,8 +144,8 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
   std::unordered_map<std::string, const MapAp*> model_aps;  // per reading: no linear Find
   if (model != nullptr) {
     for (const MapAp& ap : model->aps) model_aps[ap.id] = &ap;
-    if (model->device_offsets_db.count(s.device.id)) {
-      device_offset = model->device_offsets_db.at(s.device.id);
+    if (model->device_offsets_db.count(DeviceKey(s))) {
+      device_offset = model->device_offsets_db.at(DeviceKey(s));
     }
   }
   ekf->SetPose({s.marks.front().x_m, s.marks.front().y_m, start_yaw},
@@ -209,7 +213,7 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
     if (model != nullptr) {
       po.rssi_sigma_db = args.Has("rssi-sigma-db") ? sigma_db : po.rssi_sigma_db;
       po.wifi_weight = args.GetDouble("wifi-weight", 0, 100);
-      wifi = WifiEvidenceFromMap(in.scans, *model, s.device.id.empty() ? "unknown" : s.device.id);
+      wifi = WifiEvidenceFromMap(in.scans, *model, DeviceKey(s));
     }
     const MapMatchedPath path = MatchParticles(in.steps, in.start_t_ns, in.start_xy_m,
                                                {walkable, model != nullptr ? &wifi : nullptr}, po);
@@ -367,7 +371,7 @@ int TrackSessions(const Args& args, const std::string& method) {
     // auto: a phone whose offset the loaded map already knows (build-map
     // estimated it) is read through that offset, not a state.
     RangeSlamOptions o = options;
-    if (o.estimate_rssi_offset && args.Has("map") && model.device_offsets_db.count(s.device.id) &&
+    if (o.estimate_rssi_offset && args.Has("map") && model.device_offsets_db.count(DeviceKey(s)) &&
         args.Get("rssi-offset") == "auto") {
       o.estimate_rssi_offset = false;
     }
@@ -381,7 +385,7 @@ int TrackSessions(const Args& args, const std::string& method) {
       map = ekf.Map();
       have_map = true;
       // The map's powers are read by this phone through its estimated offset.
-      if (o.estimate_rssi_offset) estimated_offsets[s.device.id] = ekf.rssi_offset_db();
+      if (o.estimate_rssi_offset) estimated_offsets[DeviceKey(s)] = ekf.rssi_offset_db();
     }
   });
   progress.Done();
@@ -485,7 +489,9 @@ Command MakeTrackCommand() {
        "session: RSSI noise about the model (dB): shadowing plus walls and model error "
        "(--method particle: 6)",
        "5"},
-      {"min-rssi-dbm", "DBM", "session: weaker readings are not used (dBm)", "-80"},
+      {"min-rssi-dbm", "DBM",
+       "session: weaker readings are not used (dBm; refine's particles read the default)",
+       DefaultText(TrackFromSessionOptions{}.particle_min_rssi_dbm)},
       {"rssi-offset", "auto|on|off",
        "session: the device's RSSI offset in the state (auto: on with --landmark-power unless "
        "--map knows this device's offset)",

@@ -46,8 +46,9 @@ std::size_t AddParticleStarts(const WalkableGrid& plan, const LandmarkMap* map,
   }
   if (after.empty()) return 0;
   // The particles' heading bias is about their steps' headings; the solver's
-  // is about the track's dead reckoning (its heading started at the session's
-  // start): the mean turn between the two along the walk.
+  // is about the track's dead reckoning (another PDR run, or a dead
+  // reckoning given by the caller): the mean turn between the two along the
+  // walk (about 0 for TrackFromSession's two runs of one session).
   double yaw_offset = 0;
   if (same) {
     double c = 0, sn = 0;

@@ -27,7 +27,8 @@ MapBuilderOptions RefineSolverDefaults() {
 
 bool RefineOptions::IsValid(std::string* error) const {
   if (!solver.IsValid(error)) return false;
-  if (!particles.IsValid(error)) return false;
+  // The particles' settings matter only where they run.
+  if (global_start && solver.walkable != nullptr && !particles.IsValid(error)) return false;
   if (!(max_ap_sigma_m > 0)) {
     if (error != nullptr) *error = "max_ap_sigma_m must be > 0";
     return false;

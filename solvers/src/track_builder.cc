@@ -76,6 +76,7 @@ ParticleInput ParticleInputFromSession(const Session& s, const PdrTrajectory& pd
   in.steps.reserve(pdr.steps.size());
   for (const PdrStep& st : pdr.steps) in.steps.push_back({st.t_ns, st.length_m, st.yaw_radians});
   for (const WifiScan& w : s.scans) {
+    if (w.t_ns < in.start_t_ns) continue;  // heard before the start, not at it
     ParticleInput::Scan scan{w.t_ns, {}};
     for (const WifiReading& r : w.readings) {
       if (w.t_ns - r.last_seen_t_ns > kNsPerSecond || !std::isfinite(r.rssi_dbm) ||
@@ -226,7 +227,7 @@ Track TrackFromSession(const Session& s, const TrackFromSessionOptions& o) {
   }
   if (o.keep_particle_input && !s.marks.empty()) {
     // PDR from the first mark, as `iloc track --method particle` runs it
-    // (its heading starts there, not at the session's start).
+    // (its steps start there).
     const MarkedLocation& m = s.marks.front();
     tr.particle_input = ParticleInputFromSession(s, RunPdr(s, pdr_options, m.t_ns, m.x_m, m.y_m),
                                                  o.particle_min_rssi_dbm);

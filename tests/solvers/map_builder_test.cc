@@ -767,9 +767,24 @@ TEST(MapBuilder, ParticleStartsReadTheSessionAsTrackDoes) {
   const WalkableGrid grid(plan, 0.25, 5.0);
   TrackFromSessionOptions to;
   to.node_every_s = 1.0;
+  EXPECT_FALSE(TrackFromSession(s, to).particle_input.has_value());  // off by default
+  to.keep_particle_input = true;
   Track t = TrackFromSession(s, to);
   ASSERT_TRUE(t.particle_input.has_value());
+  // The track's dead reckoning turned by 0.3 rad about the first mark: the
+  // same paths, their heading bias about that dead reckoning 0.3 rad less.
+  Track turned = t;
+  const Eigen::Rotation2Dd R(0.3);
+  const Eigen::Vector2d pivot(s.marks.front().x_m, s.marks.front().y_m);
+  for (Eigen::Vector2d& p : turned.dr_path_xy_m) p = pivot + R * (p - pivot);
+  for (Eigen::Vector2d& p : turned.dr_xy_m) p = pivot + R * (p - pivot);
   ASSERT_EQ(AddParticleStarts(grid, &map, {}, &t), 2u);
+  ASSERT_EQ(AddParticleStarts(grid, &map, {}, &turned), 2u);
+  for (std::size_t k = 0; k < 2; ++k) {
+    EXPECT_NEAR(turned.starts[k].heading_bias_radians, t.starts[k].heading_bias_radians - 0.3, 1e-6)
+        << t.starts[k].how;
+    EXPECT_LT((turned.starts[k].node_xy_m.back() - t.starts[k].node_xy_m.back()).norm(), 1e-9);
+  }
   // What the track command runs.
   PdrOptions po;
   po.heading.source = DefaultHeadingSource(s.imu);

@@ -351,6 +351,25 @@ TEST(RefineWeight, InvalidOptionsAreRefusedNamingTheField) {
   EXPECT_THROW(ChooseRefineSettings({}, Build(), {}, {}, o, &choices), std::invalid_argument);
 }
 
+// The particles' settings are checked only where the particles run: with
+// a floor plan and global_start.
+TEST(RefineOptions, ParticleSettingsMatterOnlyWhereTheParticlesRun) {
+  FloorPlan plan;
+  plan.width_m = 10;
+  plan.height_m = 10;
+  plan.outline = {Polygon{Ring{{0, 0}, {10, 0}, {10, 10}, {0, 10}}}};
+  const WalkableGrid grid(plan, 0.5, 1.0);
+  RefineOptions o;
+  o.particles.matcher.particles = 1;  // invalid
+  std::string error;
+  EXPECT_TRUE(o.IsValid(&error)) << error;  // no plan: no particles
+  o.solver.walkable = &grid;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("particles"), std::string::npos) << error;
+  o.global_start = false;
+  EXPECT_TRUE(o.IsValid(&error)) << error;
+}
+
 TEST(RefineWeight, TooFewMarkedSessionsMakeNoChoice) {
   ModelChoice m;
   EXPECT_EQ(Chosen(MakeWalks(7, 3, 4.0, 0.0), &m), 0.0);

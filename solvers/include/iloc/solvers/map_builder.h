@@ -123,8 +123,10 @@ struct TrackFromSessionOptions {
   /// Also keep the session as the particle matcher reads it
   /// (Track::particle_input, ParticleInputFromSession), with readings at
   /// least particle_min_rssi_dbm strong: what `iloc track --method particle`
-  /// reads (its --min-rssi-dbm default). Only a session with marks.
-  bool keep_particle_input = true;
+  /// reads (its --min-rssi-dbm default). Only a session with marks; it
+  /// costs a second PDR run and a copy of the readings, so it is off unless
+  /// the particles will run (a floor plan: build-map and refine set it).
+  bool keep_particle_input = false;
   double particle_min_rssi_dbm = -80.0;
 
   /// False (with *error naming the field) for invalid settings.
@@ -140,7 +142,8 @@ Track TrackFromSession(const Session& session, const TrackFromSessionOptions& op
 /// Session -> the particle matcher's input: `pdr_from_first_mark`'s steps
 /// (PDR started at the first mark) and each scan's readings heard at most
 /// 1 s before the scan completed and at least min_rssi_dbm strong (weaker and
-/// stale ones repeat an old spot). @throws std::invalid_argument without marks.
+/// stale ones repeat an old spot; non-finite ones are left out), from the
+/// first mark's time on. @throws std::invalid_argument without marks.
 ParticleInput ParticleInputFromSession(const Session& session,
                                        const PdrTrajectory& pdr_from_first_mark,
                                        double min_rssi_dbm);
