@@ -26,10 +26,6 @@
 namespace iloc::tools {
 namespace {
 
-// The key of a session's phone in a map's device offsets: build-map's
-// (Track::device), "unknown" for a session without a device id.
-std::string DeviceKey(const Session& s) { return s.device.id.empty() ? "unknown" : s.device.id; }
-
 RangeSlamOptions OptionsFromFlags(const Args& args) {
   RangeSlamOptions o;
   o.distance_sigma_fraction = args.GetDouble("odometry-sigma-fraction", 0, 1);
@@ -144,9 +140,8 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
   std::unordered_map<std::string, const MapAp*> model_aps;  // per reading: no linear Find
   if (model != nullptr) {
     for (const MapAp& ap : model->aps) model_aps[ap.id] = &ap;
-    if (model->device_offsets_db.count(DeviceKey(s))) {
-      device_offset = model->device_offsets_db.at(DeviceKey(s));
-    }
+    const auto dev = model->device_offsets_db.find(s.DeviceKey());
+    if (dev != model->device_offsets_db.end()) device_offset = dev->second;
   }
   ekf->SetPose({s.marks.front().x_m, s.marks.front().y_m, start_yaw},
                Eigen::Vector3d(0.01, 0.01, 0.05).asDiagonal());
@@ -213,7 +208,7 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
     if (model != nullptr) {
       po.rssi_sigma_db = args.Has("rssi-sigma-db") ? sigma_db : po.rssi_sigma_db;
       po.wifi_weight = args.GetDouble("wifi-weight", 0, 100);
-      wifi = WifiEvidenceFromMap(in.scans, *model, DeviceKey(s));
+      wifi = WifiEvidenceFromMap(in.scans, *model, s.DeviceKey());
     }
     const MapMatchedPath path = MatchParticles(in.steps, in.start_t_ns, in.start_xy_m,
                                                {walkable, model != nullptr ? &wifi : nullptr}, po);
@@ -371,7 +366,7 @@ int TrackSessions(const Args& args, const std::string& method) {
     // auto: a phone whose offset the loaded map already knows (build-map
     // estimated it) is read through that offset, not a state.
     RangeSlamOptions o = options;
-    if (o.estimate_rssi_offset && args.Has("map") && model.device_offsets_db.count(DeviceKey(s)) &&
+    if (o.estimate_rssi_offset && args.Has("map") && model.device_offsets_db.count(s.DeviceKey()) &&
         args.Get("rssi-offset") == "auto") {
       o.estimate_rssi_offset = false;
     }
@@ -385,7 +380,7 @@ int TrackSessions(const Args& args, const std::string& method) {
       map = ekf.Map();
       have_map = true;
       // The map's powers are read by this phone through its estimated offset.
-      if (o.estimate_rssi_offset) estimated_offsets[DeviceKey(s)] = ekf.rssi_offset_db();
+      if (o.estimate_rssi_offset) estimated_offsets[s.DeviceKey()] = ekf.rssi_offset_db();
     }
   });
   progress.Done();

@@ -97,7 +97,7 @@ RadioDataset MakeFingerprintTable(const MapBuildResult& r,
     const auto it = sessions.find(tr.id);
     if (it == sessions.end()) continue;
     const Session& s = it->second;
-    const auto off = r.map.device_offsets_db.find(s.device.id.empty() ? "unknown" : s.device.id);
+    const auto off = r.map.device_offsets_db.find(s.DeviceKey());
     const double offset = off == r.map.device_offsets_db.end() ? 0.0 : off->second;
     std::set<std::pair<std::string, TimeNs>> seen;  // cached repeats count once
     for (const WifiScan& w : s.scans) {

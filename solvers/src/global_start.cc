@@ -3,10 +3,9 @@
 #include "iloc/solvers/global_start.h"
 
 #include <cmath>
-#include <cstdint>
 #include <stdexcept>
 #include <string>
-#include <unordered_map>
+#include <vector>
 
 #include "piecewise_path.h"
 
@@ -65,24 +64,21 @@ std::size_t AddParticleStarts(const WalkableGrid& plan, const LandmarkMap* map,
     if (c != 0 || sn != 0) yaw_offset = std::atan2(sn, c);
   }
   WifiEvidence wifi;
-  if (map != nullptr && options.with_wifi && same) {
-    wifi = WifiEvidenceFromMap(t.particle_input->scans, *map, t.device);
-  } else if (map != nullptr && options.with_wifi) {
-    std::unordered_map<std::string, std::uint32_t> index;
-    wifi.aps = MatcherApsFromMap(*map, &index);
-    const auto dev = map->device_offsets_db.find(t.device);
-    if (dev != map->device_offsets_db.end()) wifi.device_offset_db = dev->second;
-    std::vector<MatcherScan> by_node(t.num_nodes());
-    for (const TrackReading& r : t.readings) {
-      const auto it = index.find(r.landmark);
-      if (it == index.end()) continue;
-      by_node[static_cast<std::size_t>(r.node)].readings.push_back({it->second, r.value});
+  if (map != nullptr && options.with_wifi) {
+    // Without the session: the track's readings grouped by node, one scan each.
+    std::vector<ParticleInput::Scan> by_node;
+    if (!same) {
+      std::vector<ParticleInput::Scan> nodes(t.num_nodes());
+      for (const TrackReading& r : t.readings) {
+        nodes[static_cast<std::size_t>(r.node)].readings.push_back({r.landmark, r.value});
+      }
+      for (std::size_t n = 0; n < nodes.size(); ++n) {
+        if (nodes[n].readings.empty() || t.node_t_ns[n] < t0) continue;
+        nodes[n].t_ns = t.node_t_ns[n];
+        by_node.push_back(std::move(nodes[n]));
+      }
     }
-    for (std::size_t n = 0; n < by_node.size(); ++n) {
-      if (by_node[n].readings.empty() || t.node_t_ns[n] < t0) continue;
-      by_node[n].t_ns = t.node_t_ns[n];
-      wifi.scans.push_back(std::move(by_node[n]));
-    }
+    wifi = WifiEvidenceFromMap(same ? t.particle_input->scans : by_node, *map, t.device);
   }
   // Nodes up to the first mark: its position, shifted by the dead reckoning
   // (the particles start there); the same in every start.

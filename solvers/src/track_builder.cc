@@ -108,7 +108,7 @@ Track TrackFromSession(const Session& s, const TrackFromSessionOptions& o) {
   }
   Track tr;
   tr.id = s.id;
-  tr.device = s.device.id.empty() ? "unknown" : s.device.id;
+  tr.device = s.DeviceKey();
   tr.kind = MeasurementKind::kRssi;
   tr.dr_t_ns.push_back(t0);
   tr.dr_path_xy_m.push_back(shift);

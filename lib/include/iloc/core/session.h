@@ -44,6 +44,9 @@ struct Session {
   TimeNs EndTime() const;
   /// Total number of WiFi readings over all scans.
   std::size_t NumReadings() const;
+  /// The key of this session's phone in a map's device offsets: its id, or
+  /// "unknown" when it has none.
+  std::string DeviceKey() const { return device.id.empty() ? "unknown" : device.id; }
 };
 
 }  // namespace iloc
