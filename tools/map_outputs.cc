@@ -212,11 +212,12 @@ void WriteMapOutputs(const std::string& dir, const MapBuildResult& r,
   const fs::path trajectories = fs::path(dir) / "trajectories";
   // What would make a move fail is refused before anything is written: a
   // folder where a file goes, trajectories/ not a folder or on another
-  // filesystem than DIR (a rename cannot cross one).
+  // filesystem than DIR (a rename cannot cross one). A trajectories/ that is
+  // not there yet is made only when the build moves in: a run that fails
+  // while writing (a full disk) leaves no empty one behind.
   if (fs::exists(Status(trajectories)) && !fs::is_directory(trajectories, ec)) {
     throw UsageError(trajectories.string() + ": exists and is not a folder");
   }
-  EnsureDirectory(trajectories.string());
   struct stat a {
   }, b{};
   if (::stat(dir.c_str(), &a) == 0 && ::stat(trajectories.c_str(), &b) == 0 &&
@@ -261,6 +262,7 @@ void WriteMapOutputs(const std::string& dir, const MapBuildResult& r,
   // are removed: they would read as part of this map.
   std::vector<std::string> moved;
   try {
+    fs::create_directory(trajectories);  // no error if it is there
     for (const fs::path& rel : names) {
       if (fs::exists(Status(stage / rel))) {
         fs::rename(stage / rel, fs::path(dir) / rel);

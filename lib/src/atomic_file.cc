@@ -122,9 +122,14 @@ void ReplaceAtomically(const fs::path& target, const std::string& path,
     {
       std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
       if (!out) throw std::runtime_error(path + ": cannot open for writing");
+      errno = 0;
       write(out);
       out.flush();
-      if (!out) throw std::runtime_error(path + ": write failed");
+      if (!out) {  // the stream keeps no reason; the failed write's errno does
+        const int why = errno;
+        throw std::runtime_error(path + ": write failed" +
+                                 (why != 0 ? std::string(": ") + std::strerror(why) : ""));
+      }
     }
     const mode_t mode = had ? (old_st.st_mode & 07777) : 0644;
     if (::chmod(tmp.c_str(), mode) != 0) {

@@ -1688,6 +1688,43 @@ TEST(Cli, BuildMapRefusesWhatItCannotSolve) {
   EXPECT_FALSE(std::filesystem::exists(dir.File("m4")));
 }
 
+// A disk that fills while build-map writes: files stop growing past a few
+// kilobytes (ulimit -f, with SIGXFSZ ignored so that a write fails as on a
+// full disk). The run fails naming the file; a folder it made is gone again
+// (no empty trajectories/ in it), and a previous build stays byte for byte.
+TEST(Cli, BuildMapOnAFullDiskLeavesNothingBehind) {
+  testing::TempDir dir("build_map_full");
+  const std::string session =
+      std::string(ILOC_TEST_DATA_DIR) + "/corridor/corridor-walker-1.session.jsonl";
+  const std::string full = "trap '' XFSZ; ulimit -f 8; exec ";
+  int code = 0;
+  testing::Run(full + std::string(ILOC_BINARY) + " build-map --input " + session +
+                   " --anchors first --quiet --out " + dir.File("new") + " 2>" +
+                   dir.File("new.err"),
+               &code);
+  EXPECT_NE(code, 0);
+  EXPECT_NE(testing::ReadText(dir.File("new.err")).find("write failed: File too large"),
+            std::string::npos)
+      << testing::ReadText(dir.File("new.err"));
+  EXPECT_FALSE(std::filesystem::exists(dir.File("new")));
+  // Over a build that stands (the failed run asks for another one).
+  const Result r = Iloc(
+      "build-map --input " + session + " --anchors first --quiet --out " + dir.File("old"), dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::string map = testing::ReadText(dir.File("old/map.json"));
+  const std::string trajectory =
+      testing::ReadText(dir.File("old/trajectories/corridor-walker-1.csv"));
+  testing::Run(full + std::string(ILOC_BINARY) + " build-map --input " + session +
+                   " --anchors all --quiet --out " + dir.File("old") + " 2>" + dir.File("old.err"),
+               &code);
+  EXPECT_NE(code, 0);
+  EXPECT_EQ(testing::ReadText(dir.File("old/map.json")), map);
+  EXPECT_EQ(testing::ReadText(dir.File("old/trajectories/corridor-walker-1.csv")), trajectory);
+  for (const auto& e : std::filesystem::directory_iterator(dir.File("old"))) {
+    EXPECT_NE(e.path().filename().string().rfind(".staging-", 0), 0u) << e.path();
+  }
+}
+
 TEST(Cli, BuildMapOnPlaza1EstimatesTheRangeCalibration) {
   const std::string plaza = testing::SharedData("plaza");
   if (plaza.empty()) GTEST_SKIP() << "../shared/data/plaza is missing";
