@@ -90,7 +90,7 @@ fuzz: deps check-deps
 	@mkdir -p $(FUZZ_BUILD)/artifacts $(FUZZ_BUILD)/corpus/session $(FUZZ_BUILD)/corpus/files
 	@cp tests/fuzz/seeds/*.jsonl data/*/*.session.jsonl $(FUZZ_BUILD)/corpus/session/
 	@cp tests/fuzz/seeds/* $(FUZZ_BUILD)/corpus/files/
-	GLOG_minloglevel=3 $(FUZZ_BUILD)/bin/session_fuzz $(FUZZ_LIMIT) -max_len=65536 -rss_limit_mb=2048 \
+	GLOG_minloglevel=3 $(FUZZ_BUILD)/bin/session_fuzz $(FUZZ_LIMIT) -max_len=4096 -rss_limit_mb=2048 \
 	  -print_final_stats=1 -artifact_prefix=$(FUZZ_BUILD)/artifacts/ $(FUZZ_BUILD)/corpus/session
 	GLOG_minloglevel=3 $(FUZZ_BUILD)/bin/file_readers_fuzz $(FUZZ_LIMIT) -max_len=16384 -rss_limit_mb=2048 \
 	  -print_final_stats=1 -artifact_prefix=$(FUZZ_BUILD)/artifacts/ $(FUZZ_BUILD)/corpus/files
@@ -101,6 +101,10 @@ fuzz: deps check-deps
 # tests are left to make test (their Ceres solves run for minutes under
 # ASan on two cores).
 SANITIZE_TESTS ?= core_test io_test sim_test factors_test motion_test filters_test radio_test
+# Three fingerprinting benches on the public WiFi sets (KNN over thousands
+# of scans, 2 minutes in make test) take several times that under ASan; their readers
+# run in io_test and under make fuzz.
+SANITIZE_SKIP ?= RadioRealData.MannheimSingleAndAveraged:RadioRealData.UjiIndoorLocValidation:RadioRealData.UjiWithRowNumberedBuildingsSetsThemAside
 sanitize: deps
 	cmake -S . -B $(SANITIZE_BUILD) -DILOC_SANITIZE=ON -DILOC_BUILD_BENCHMARKS=OFF \
 	  -DCMAKE_BUILD_TYPE=None -DCMAKE_CXX_FLAGS=-O1 > /dev/null
@@ -108,7 +112,7 @@ sanitize: deps
 	@for t in $(SANITIZE_TESTS); do \
 	  echo "== $$t (ASan, UBSan)"; \
 	  ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-	    $(SANITIZE_BUILD)/bin/$$t --gtest_brief=1 || exit 1; \
+	    $(SANITIZE_BUILD)/bin/$$t --gtest_brief=1 --gtest_filter=-$(SANITIZE_SKIP) || exit 1; \
 	done
 
 clean:

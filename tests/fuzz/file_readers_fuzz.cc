@@ -7,11 +7,14 @@
 // (iloc::ParseError, std::invalid_argument); a crash, a sanitizer report or
 // any other exception is a bug. `make fuzz` runs it.
 
+#include <signal.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <cstddef>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <stdexcept>
@@ -31,10 +34,27 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// A folder of this process's own, made once.
+// A folder of this process's own, made once. It is in
+// memory (/dev/shm) where the system has it: on a disk file system each
+// input's fifteen truncate-and-write cycles cost most of the time (perf: 60 %
+// in ext4 truncation and write-back, 111 inputs/s).
 const fs::path& Work() {
   static const fs::path dir = [] {
-    fs::path d = fs::temp_directory_path() / ("iloc-fuzz-" + std::to_string(getpid()));
+    std::error_code ec;
+    const fs::path base = fs::is_directory("/dev/shm", ec) && access("/dev/shm", W_OK) == 0
+                              ? fs::path("/dev/shm")
+                              : fs::temp_directory_path();
+    // libFuzzer ends with _Exit (no atexit), so each run first removes the
+    // folders of runs whose process is gone.
+    for (const auto& entry : fs::directory_iterator(base, ec)) {
+      const std::string name = entry.path().filename().string();
+      if (name.rfind("iloc-fuzz-", 0) != 0) continue;
+      const long pid = std::strtol(name.c_str() + 10, nullptr, 10);
+      if (pid > 0 && kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH) {
+        fs::remove_all(entry.path(), ec);
+      }
+    }
+    fs::path d = base / ("iloc-fuzz-" + std::to_string(getpid()));
     fs::create_directories(d);
     return d;
   }();
