@@ -6,6 +6,7 @@ add_library(iloc_core
   src/range_slam.cc
   src/particle_map_matcher.cc
   src/ilc_reader.cc
+  src/file_walk.cc
   src/orientation.cc
   src/map_io.cc
   src/floor_plan.cc

@@ -707,6 +707,7 @@ int RunBuild(const Args& args, bool refine) {
     }
     // summary.json without the timings: every file in DIR is a function of
     // the inputs, so a rerun writes the same folder.
+    if (!SkippedInputsSoFar().empty()) out["skipped_inputs"] = SkippedInputsSoFar();
     nlohmann::json kept = out;
     kept.erase("solve_seconds");
     kept.erase("covariance_seconds");

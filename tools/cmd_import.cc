@@ -21,7 +21,7 @@ int RunImport(const Args& args) {
 
   std::vector<std::string> traces;
   for (const std::string& input : args.GetAll("input")) {
-    const std::vector<std::string> found = FindIlcTraces(input);
+    const std::vector<std::string> found = FindIlcInputs(input);
     traces.insert(traces.end(), found.begin(), found.end());
   }
   // All or nothing: every trace is read and checked before any is written,

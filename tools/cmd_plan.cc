@@ -56,7 +56,7 @@ int RunPlan(const Args& args) {
       format == "ilc" ? std::vector<std::string>{} : CollectSessionFiles(args.GetAll("input"));
   if (format == "ilc") {
     for (const std::string& in : args.GetAll("input")) {
-      for (const std::string& t : FindIlcTraces(in)) files.push_back(t);
+      for (const std::string& t : FindIlcInputs(in)) files.push_back(t);
     }
     if (files.empty()) throw UsageError("--input: no ILC traces found");
   }

@@ -30,8 +30,20 @@ Command MakeReportCommand();
 Command MakePlanCommand();
 
 /// Session files named by `paths`: files as given, directories searched
-/// (recursively) for *.session.jsonl, sorted. @throws UsageError if none.
+/// (recursively, through linked folders) for *.session.jsonl, sorted. ILC
+/// path files found beside them are skipped with a warning on stderr and
+/// in the JSON the command prints (skipped_inputs). @throws UsageError if
+/// a directory has none.
 std::vector<std::string> CollectSessionFiles(const std::vector<std::string>& paths);
+
+/// FindIlcTraces, with the session files found beside the traces said as
+/// CollectSessionFiles says ILC files.
+std::vector<std::string> FindIlcInputs(const std::string& path);
+
+/// What CollectSessionFiles and FindIlcInputs have skipped so far (a JSON
+/// array of {folder, count, format, reads_them, files}); PrintJson adds it
+/// to an object as skipped_inputs.
+const nlohmann::json& SkippedInputsSoFar();
 
 /// Calls `fn` for each session of `format` ("ilc" or "session") under the
 /// input paths, one at a time. @throws ParseError / UsageError.

@@ -15,6 +15,7 @@
 #include <iostream>
 
 #include "commands.h"
+#include "iloc/io/file_walk.h"
 #include "iloc/io/ilc_reader.h"
 #include "iloc/io/session_io.h"
 
@@ -22,24 +23,59 @@ namespace iloc::tools {
 
 namespace fs = std::filesystem;
 
+namespace {
+
+// The inputs of the other format found in the folders read (all of them, in
+// the order found), for the JSON the command prints.
+nlohmann::json& SkippedInputs() {
+  static nlohmann::json skipped = nlohmann::json::array();
+  return skipped;
+}
+
+// Says on stderr, and keeps for the JSON, that `files` under `folder` were
+// left out: they are of the other format.
+void NoteSkipped(const std::string& folder, const std::vector<std::string>& files,
+                 const std::string& what, const std::string& flag) {
+  if (files.empty()) return;
+  std::cerr << "iloc: warning: " << folder << ": " << files.size() << " " << what << " skipped ("
+            << flag << " reads those), e.g. " << files.front() << "\n";
+  nlohmann::json shown = nlohmann::json::array();
+  for (std::size_t i = 0; i < files.size() && i < 10; ++i) shown.push_back(files[i]);
+  SkippedInputs().push_back({{"folder", folder},
+                             {"count", files.size()},
+                             {"format", what},
+                             {"reads_them", flag},
+                             {"files", shown}});
+}
+
+bool IsSessionFileName(const std::string& name) {
+  const std::string suffix = kSessionSuffix;
+  return name.size() > suffix.size() &&
+         name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+}  // namespace
+
 std::vector<std::string> CollectSessionFiles(const std::vector<std::string>& paths) {
   std::vector<std::string> files;
-  const std::string suffix = kSessionSuffix;
   for (const std::string& p : paths) {
     std::error_code ec;
     if (fs::is_directory(p, ec)) {
-      std::vector<std::string> found;
-      for (const auto& e : fs::recursive_directory_iterator(p, ec)) {
-        const std::string name = e.path().filename().string();
-        if (e.is_regular_file() && name.size() > suffix.size() &&
-            name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0) {
-          found.push_back(e.path().string());
+      std::vector<std::string> found, traces;
+      for (const std::string& f : RegularFilesUnder(p)) {
+        if (IsSessionFileName(fs::path(f).filename().string())) {
+          found.push_back(f);
+        } else if (IsIlcPathFile(f)) {
+          traces.push_back(f);
         }
       }
       if (found.empty()) {
-        throw UsageError(p + ": no session files (*" + suffix + ") in it");
+        throw UsageError(p + ": no session files (*" + kSessionSuffix + ") in it" +
+                         (traces.empty() ? std::string()
+                                         : " (" + std::to_string(traces.size()) +
+                                               " ILC path file(s): --format ilc reads those)"));
       }
-      std::sort(found.begin(), found.end());
+      NoteSkipped(p, traces, "ILC path file(s)", "--format ilc");
       files.insert(files.end(), found.begin(), found.end());
     } else if (fs::exists(p, ec)) {
       files.push_back(p);
@@ -48,6 +84,14 @@ std::vector<std::string> CollectSessionFiles(const std::vector<std::string>& pat
     }
   }
   return files;
+}
+
+std::vector<std::string> FindIlcInputs(const std::string& path) {
+  std::vector<std::string> sessions;
+  std::vector<std::string> traces = FindIlcTraces(path, &sessions);
+  NoteSkipped(path, sessions, std::string("session file(s) (*") + kSessionSuffix + ")",
+              "--format session");
+  return traces;
 }
 
 namespace {
@@ -68,7 +112,7 @@ void ForEachSession(const std::string& format, const std::vector<std::string>& i
   if (format == "ilc") {
     std::vector<std::string> traces;
     for (const std::string& input : inputs) {
-      const std::vector<std::string> found = FindIlcTraces(input);
+      const std::vector<std::string> found = FindIlcInputs(input);
       traces.insert(traces.end(), found.begin(), found.end());
     }
     for (const std::string& t : traces) fn(Warned(ReadIlcTrace(t), t));
@@ -241,8 +285,19 @@ OutputLock::~OutputLock() {
 }
 
 void PrintJson(const nlohmann::json& j) {
+  // Inputs of the other format left out of a folder are part of every
+  // command's answer (also said on stderr as they are found).
+  const nlohmann::json* shown = &j;
+  nlohmann::json with;
+  if (j.is_object() && !SkippedInputs().empty() && !j.contains("skipped_inputs")) {
+    with = j;
+    with["skipped_inputs"] = SkippedInputs();
+    shown = &with;
+  }
   // Invalid UTF-8 (a file name, say) is replaced, not thrown on.
-  std::cout << j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
+  std::cout << shown->dump(2, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
 }
+
+const nlohmann::json& SkippedInputsSoFar() { return SkippedInputs(); }
 
 }  // namespace iloc::tools

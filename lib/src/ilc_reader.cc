@@ -13,6 +13,8 @@
 #include "iloc/core/errors.h"
 #include "iloc/core/wifi.h"
 #include "iloc/io/atomic_file.h"
+#include "iloc/io/file_walk.h"
+#include "iloc/io/session_io.h"
 #include "text_lines.h"
 
 namespace iloc {
@@ -288,7 +290,22 @@ Session ReadIlcTrace(const std::string& path, const IlcImportOptions& options,
   return session;
 }
 
-std::vector<std::string> FindIlcTraces(const std::string& path) {
+bool IsIlcPathFile(const std::string& path) {
+  if (fs::path(path).extension() != ".txt") return false;
+  std::ifstream in(path);
+  std::string first;
+  std::getline(in, first);
+  std::size_t digits = 0;
+  while (digits < first.size() && std::isdigit(static_cast<unsigned char>(first[digits]))) {
+    ++digits;
+  }
+  const bool header = first.rfind("#", 0) == 0;
+  const bool data = digits > 0 && digits < first.size() && first[digits] == '\t';
+  return header || data;
+}
+
+std::vector<std::string> FindIlcTraces(const std::string& path,
+                                       std::vector<std::string>* session_files) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw ParseError(path, 0, "no such file or directory");
   std::vector<std::string> files;
@@ -296,29 +313,29 @@ std::vector<std::string> FindIlcTraces(const std::string& path) {
     files.push_back(path);
     return files;
   }
-  // In a directory, a .txt is a path file when its first line is a '#'
-  // header or a "<digits>\t" data line (SOURCE.txt, README.txt are not).
-  for (const auto& entry : fs::recursive_directory_iterator(path, ec)) {
-    if (!entry.is_regular_file() || entry.path().extension() != ".txt") {
-      continue;
-    }
-    std::ifstream in(entry.path());
-    std::string first;
-    std::getline(in, first);
-    std::size_t digits = 0;
-    while (digits < first.size() && std::isdigit(static_cast<unsigned char>(first[digits]))) {
-      ++digits;
-    }
-    const bool header = first.rfind("#", 0) == 0;
-    const bool data = digits > 0 && digits < first.size() && first[digits] == '\t';
-    if (header || data) {
-      files.push_back(entry.path().string());
+  std::vector<std::string> sessions;
+  const std::string suffix = kSessionSuffix;
+  for (const std::string& f : RegularFilesUnder(path)) {
+    if (IsIlcPathFile(f)) {
+      files.push_back(f);
+    } else if (f.size() > suffix.size() &&
+               f.compare(f.size() - suffix.size(), suffix.size(), suffix) == 0) {
+      sessions.push_back(f);
     } else {
-      VLOG(1) << entry.path().string() << ": not an ILC path file, skipped";
+      VLOG(1) << f << ": not an ILC path file, skipped";
     }
   }
-  std::sort(files.begin(), files.end());
-  if (files.empty()) throw ParseError(path, 0, "no ILC path files (*.txt) found");
+  if (files.empty()) {
+    throw ParseError(
+        path, 0,
+        "no ILC path files (*.txt) found" +
+            (sessions.empty() ? std::string()
+                              : " (" + std::to_string(sessions.size()) + " session file(s) " +
+                                    kSessionSuffix + ": --format session reads those)"));
+  }
+  if (session_files != nullptr) {
+    session_files->insert(session_files->end(), sessions.begin(), sessions.end());
+  }
   return files;
 }
 

@@ -198,6 +198,40 @@ TEST(IlcReader, FindsTracesRecursivelySorted) {
   }
 }
 
+// A floor's traces linked in from elsewhere are found; a link back up the
+// tree is walked once, not forever; session files beside the traces are
+// returned apart (the command says it skipped them), other files ignored.
+TEST(IlcReader, FollowsLinkedFoldersOnceAndSetsSessionFilesApart) {
+  testing::TempDir dir("find_links");
+  namespace fs = std::filesystem;
+  fs::create_directories(dir.path() / "elsewhere");
+  fs::create_directories(dir.path() / "floor");
+  testing::WriteText((dir.path() / "elsewhere/t1.txt").string(), kTrace);
+  testing::WriteText((dir.path() / "floor/t0.txt").string(), kTrace);
+  testing::WriteText((dir.path() / "floor/README.txt").string(), "About these traces\n");
+  testing::WriteText((dir.path() / "floor/w.session.jsonl").string(), "{}\n");
+  fs::create_directory_symlink(dir.path() / "elsewhere", dir.path() / "floor/linked");
+  fs::create_directory_symlink(dir.path() / "floor", dir.path() / "floor/loop");
+  std::vector<std::string> sessions;
+  const auto files = FindIlcTraces((dir.path() / "floor").string(), &sessions);
+  ASSERT_EQ(files.size(), 2u);
+  EXPECT_EQ(files[0], (dir.path() / "floor/linked/t1.txt").string());
+  EXPECT_EQ(files[1], (dir.path() / "floor/t0.txt").string());
+  ASSERT_EQ(sessions.size(), 1u);
+  EXPECT_EQ(sessions[0], (dir.path() / "floor/w.session.jsonl").string());
+  EXPECT_TRUE(IsIlcPathFile((dir.path() / "floor/t0.txt").string()));
+  EXPECT_FALSE(IsIlcPathFile((dir.path() / "floor/README.txt").string()));
+  // Only session files: the error says which format they are.
+  fs::create_directories(dir.path() / "sessions");
+  testing::WriteText((dir.path() / "sessions/w.session.jsonl").string(), "{}\n");
+  try {
+    FindIlcTraces((dir.path() / "sessions").string());
+    ADD_FAILURE() << "no traces, no error";
+  } catch (const ParseError& e) {
+    EXPECT_NE(std::string(e.what()).find("1 session file(s)"), std::string::npos) << e.what();
+  }
+}
+
 // --- the shared ILC recordings ----------------------------------------------
 
 // Counts made by grep/awk/sort, independently of the importer.

@@ -421,6 +421,77 @@ namespace iloc {
 namespace {
 
 // data/README.md says how the sample was made; that must stay true.
+// import says, on stderr and in its JSON, that a trace jumps ten days (a
+// valid trace that looks wrong), and still writes it.
+TEST(Cli, ImportWarnsOfATimeJump) {
+  testing::TempDir dir("import_jump");
+  testing::WriteText(
+      dir.File("jump.txt"),
+      std::string(kTrace) +
+          "1575006014177\tTYPE_WIFI\tA\t04:40:a9:a1:89:00\t-50\t5300\t1575006013701\n");
+  const Result r = Iloc(
+      "import --format ilc --input " + dir.File("jump.txt") + " --out " + dir.File("o") + " --json",
+      dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json w = nlohmann::json::parse(r.out)["warnings"];
+  ASSERT_EQ(w.size(), 1u) << r.out;
+  EXPECT_NE(w[0].get<std::string>().find("scans: a gap of 864000.0 s"), std::string::npos) << w;
+  EXPECT_NE(r.err.find("warning: " + dir.File("jump.txt") + ": scans: a gap"), std::string::npos)
+      << r.err;
+  EXPECT_TRUE(std::filesystem::exists(dir.File("o/jump.session.jsonl")));
+}
+
+// A folder holding both formats: each command reads its own, and says on
+// stderr and in its JSON how many of the other it skipped; folders linked
+// in are followed.
+TEST(Cli, AFolderOfBothFormatsSaysWhatItSkippedAndLinkedFoldersAreRead) {
+  testing::TempDir dir("both_formats");
+  namespace fs = std::filesystem;
+  fs::create_directories(dir.path() / "in");
+  testing::WriteText(dir.File("in/t1.txt"), kTrace);
+  testing::WriteText(dir.File("in/t2.txt"), kTrace);
+  Result r = Iloc("import --format ilc --input " + dir.File("in/t1.txt") + " --out " +
+                      dir.File("mixed") + " --quiet",
+                  dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  fs::copy_file(dir.File("in/t2.txt"), dir.File("mixed/t2.txt"));
+  r = Iloc("validate --input " + dir.File("mixed") + " --json", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["files"].size(), 1u);
+  ASSERT_EQ(j["skipped_inputs"].size(), 1u) << r.out;
+  EXPECT_EQ(j["skipped_inputs"][0]["count"], 1);
+  EXPECT_EQ(j["skipped_inputs"][0]["files"][0], dir.File("mixed/t2.txt"));
+  EXPECT_NE(r.err.find("1 ILC path file(s) skipped (--format ilc reads those)"), std::string::npos)
+      << r.err;
+  r = Iloc(
+      "import --format ilc --input " + dir.File("mixed") + " --out " + dir.File("o2") + " --json",
+      dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["sessions"], 1);
+  ASSERT_EQ(j["skipped_inputs"].size(), 1u) << r.out;
+  EXPECT_EQ(j["skipped_inputs"][0]["files"][0], dir.File("mixed/t1.session.jsonl"));
+  EXPECT_NE(r.err.find("1 session file(s)"), std::string::npos) << r.err;
+  // One format alone: nothing skipped, nothing said.
+  r = Iloc("validate --input " + dir.File("o2") + " --json", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_FALSE(nlohmann::json::parse(r.out).contains("skipped_inputs")) << r.out;
+  EXPECT_EQ(r.err.find("skipped"), std::string::npos) << r.err;
+  // A folder that holds only a link to the traces' folder.
+  fs::create_directories(dir.path() / "floor");
+  fs::create_directory_symlink(dir.path() / "in", dir.path() / "floor/traces");
+  r = Iloc(
+      "import --format ilc --input " + dir.File("floor") + " --out " + dir.File("o3") + " --json",
+      dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["sessions"], 2);
+  // Traces where sessions were asked for: the error says what is there.
+  r = Iloc("validate --input " + dir.File("in"), dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("2 ILC path file(s): --format ilc reads those"), std::string::npos) << r.err;
+}
+
 TEST(Cli, BundledSampleIsRemadeBitForBitByTheSimulator) {
   testing::TempDir dir("data");
   int code = 0;

@@ -63,8 +63,17 @@ struct IlcImportStats {
 Session ReadIlcTrace(const std::string& path, const IlcImportOptions& options = {},
                      IlcImportStats* stats = nullptr);
 
-/// The traces under `path`: the file itself, or every *.txt below a
-/// directory (recursively), sorted. @throws ParseError if there are none.
-std::vector<std::string> FindIlcTraces(const std::string& path);
+/// Whether `path` is an ILC path file by its name and first line: a .txt
+/// whose first line is a '#' header or a "<digits>\t" data line (SOURCE.txt,
+/// README.txt are not).
+bool IsIlcPathFile(const std::string& path);
+
+/// The traces under `path`: the file itself, or every ILC path file below a
+/// directory (recursively, through linked folders: RegularFilesUnder),
+/// sorted. The session files (*.session.jsonl) found beside them, of the
+/// other format, are appended to `session_files` when given (a command says
+/// how many it skipped). @throws ParseError if there are none.
+std::vector<std::string> FindIlcTraces(const std::string& path,
+                                       std::vector<std::string>* session_files = nullptr);
 
 }  // namespace iloc
