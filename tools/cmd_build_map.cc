@@ -329,12 +329,21 @@ nlohmann::json SummaryJson(const MapBuildResult& r) {
   auto landmark_rows = [](const std::vector<DroppedLandmark>& list) {
     nlohmann::json rows = nlohmann::json::array();
     for (const DroppedLandmark& d : list) {
-      rows.push_back({{"id", d.id}, {"readings", d.readings}, {"reason", d.reason}});
+      rows.push_back(
+          {{"id", d.id}, {"readings", d.readings}, {"reason", d.reason}, {"kind", d.kind}});
     }
     return rows;
   };
   const nlohmann::json dropped = landmark_rows(r.dropped);
   j["aps_dropped"] = r.dropped.size();
+  // Every AP heard is in the map (aps) or here, counted by why.
+  nlohmann::json by_kind = nlohmann::json::object();
+  for (const auto* list : {&r.dropped, &r.excluded_aps}) {
+    for (const DroppedLandmark& d : *list) {
+      by_kind[d.kind] = by_kind.value(d.kind, 0) + 1;
+    }
+  }
+  j["aps_left_out"] = {{"total", r.dropped.size() + r.excluded_aps.size()}, {"by_reason", by_kind}};
   j["readings_dropped"] = s.readings_dropped;
   j["dropped"] = dropped;
   if (!r.unplaced_sessions.empty()) j["unplaced_sessions"] = r.unplaced_sessions;

@@ -1848,8 +1848,23 @@ std::string SummaryHtml(const Data& d, const std::string& dir) {
   num("mark_error_mean_m", "%.2f", "error at scored marks, mean (m)");
   num("dr_mark_error_mean_m", "%.2f", "dead reckoning at scored marks, mean (m)");
   num("aps_solved", "%.0f", "landmarks in the solve (those the data did not place are left out)");
-  num("aps_dropped", "%.0f",
-      "landmarks left out (too few readings, too little spread, or not placed)");
+  if (s.contains("aps_left_out") && s["aps_left_out"].is_object() &&
+      s["aps_left_out"].value("by_reason", nlohmann::json()).is_object() &&
+      s["aps_left_out"].value("total", nlohmann::json()).is_number()) {
+    // The summary's own count, by reason: the same numbers as summary.json.
+    std::string why;
+    for (const auto& [kind, n] : s["aps_left_out"]["by_reason"].items()) {
+      if (!n.is_number()) continue;
+      std::string label = kind;
+      std::replace(label.begin(), label.end(), '_', ' ');
+      why += (why.empty() ? "" : ", ") + label + " " + Fmt("%.0f", n.get<double>());
+    }
+    row("landmarks left out", Fmt("%.0f", s["aps_left_out"]["total"].get<double>()) +
+                                  (why.empty() ? "" : " (" + why + ")"));
+  } else {
+    num("aps_dropped", "%.0f",
+        "landmarks left out (too few readings, too little spread, or not placed)");
+  }
   if (s.contains("gauge") && s["gauge"].is_string()) row("gauge", s["gauge"].get<std::string>());
   if (d.plan) {
     row("floor plan", d.plan_dir + " (" + std::to_string(d.plan->obstacles.size()) + " shops; " +

@@ -492,7 +492,7 @@ void Builder::CollectLandmarks() {
       std::ostringstream s;
       s << "map position too uncertain (sigma " << std::sqrt(ap.prior->covariance_m2.trace())
         << " m > " << prior_.max_ap_sigma_m << " m)";
-      res_.dropped.push_back({id, ap.obs.size(), s.str()});
+      res_.dropped.push_back({id, ap.obs.size(), s.str(), "prior_too_uncertain"});
       res_.summary.readings_dropped += ap.obs.size();
       continue;
     }
@@ -502,18 +502,20 @@ void Builder::CollectLandmarks() {
         const Vec2& n = nodes_[ti][tracks_[ti].readings[r].node];
         where.push_back({n[0], n[1]});
       }
-      std::string reason;
+      std::string reason, kind;
       if (ap.obs.size() < o_.min_readings) {
         reason = "read " + std::to_string(ap.obs.size()) + " times (fewer than " +
                  std::to_string(o_.min_readings) + ")";
+        kind = "few_readings";
       } else if (SmallerSpread(where) < o_.min_spread_m) {
         std::ostringstream s;
         s << "read from positions too close to a line (spread " << SmallerSpread(where) << " m < "
           << o_.min_spread_m << " m)";
         reason = s.str();
+        kind = "collinear";
       }
       if (!reason.empty()) {
-        res_.dropped.push_back({id, ap.obs.size(), reason});
+        res_.dropped.push_back({id, ap.obs.size(), reason, kind});
         res_.summary.readings_dropped += ap.obs.size();
         continue;
       }
@@ -1301,7 +1303,7 @@ void Builder::Collect() {
         std::ostringstream why;
         why << "not placed by the data: position sigma " << sigma << " m > " << o_.max_ap_sigma_m
             << " m";
-        res_.dropped.push_back({ap.id, ap.obs.size(), why.str()});
+        res_.dropped.push_back({ap.id, ap.obs.size(), why.str(), "not_placed"});
         ++res_.summary.aps_unplaced;
         continue;
       }
@@ -1802,7 +1804,7 @@ MapBuildResult SolveSettingAside(const std::vector<Track>& tracks, const MapBuil
     }
     for (const Outlier* o : aps_out) {
       aside.aps.insert(o->id);
-      excluded_aps.push_back({o->id, o->readings, o->reason});
+      excluded_aps.push_back({o->id, o->readings, o->reason, "path_loss_does_not_fit"});
     }
   }
 }

@@ -1037,6 +1037,52 @@ TEST(Cli, BuildMapSetsAsideAWalkThatDoesNotFit) {
   EXPECT_EQ(r.code, 1);
 }
 
+// One AP count for one build: every AP the sessions heard is in map.json
+// (summary aps, the EKF seed, the report's landmarks) or left out, counted
+// by reason in summary.json and the report alike.
+TEST(Cli, EveryApHeardIsInTheMapOrLeftOutByReason) {
+  testing::TempDir dir("ap_count");
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  const Result r = Iloc("build-map --input " + data + " --out " + dir.File("m") +
+                            " --json --quiet --refine-weight off",
+                        dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  std::set<std::string> heard;
+  for (const char* walker : {"1", "2", "3"}) {
+    const std::string text =
+        testing::ReadText(data + "/corridor-walker-" + std::string(walker) + ".session.jsonl");
+    static const std::regex bssid("\"bssid\":\"([^\"]+)\"");
+    for (std::sregex_iterator it(text.begin(), text.end(), bssid), end; it != end; ++it) {
+      heard.insert((*it)[1].str());
+    }
+  }
+  const nlohmann::json summary =
+      nlohmann::json::parse(testing::ReadText(dir.File("m/summary.json")));
+  const nlohmann::json map = nlohmann::json::parse(testing::ReadText(dir.File("m/map.json")));
+  const nlohmann::json seed = nlohmann::json::parse(testing::ReadText(dir.File("m/ekf_seed.json")));
+  const nlohmann::json& left = summary["aps_left_out"];
+  ASSERT_TRUE(left["total"].is_number()) << summary.dump(1);
+  EXPECT_GT(left["total"].get<int>(), 0);  // the corridor has one read from a line
+  EXPECT_EQ(summary["aps"].get<std::size_t>() + left["total"].get<std::size_t>(), heard.size());
+  EXPECT_EQ(map["landmarks"].size(), summary["aps"].get<std::size_t>());
+  EXPECT_EQ(seed["landmarks"].size(), summary["aps"].get<std::size_t>());
+  std::map<std::string, int> counted;
+  for (const char* list : {"dropped", "excluded_aps"}) {
+    for (const nlohmann::json& d : summary[list]) ++counted[d["kind"].get<std::string>()];
+  }
+  int sum = 0;
+  for (const auto& [kind, n] : left["by_reason"].items()) {
+    EXPECT_EQ(counted[kind], n.get<int>()) << kind;
+    sum += n.get<int>();
+  }
+  EXPECT_EQ(sum, left["total"].get<int>());
+  const std::string report = testing::ReadText(dir.File("m/report.html"));
+  EXPECT_NE(report.find("<th>landmarks</th><td>" + summary["aps"].dump() + " WiFi APs"),
+            std::string::npos);
+  EXPECT_NE(report.find("<th>landmarks left out</th><td>" + left["total"].dump() + " ("),
+            std::string::npos);
+}
+
 // The heading drift is chosen per run (auto, the default) and summary.json
 // says which, by what criterion and with both scores; off and on force it.
 TEST(Cli, BuildMapChoosesTheHeadingDriftAndSaysWhy) {

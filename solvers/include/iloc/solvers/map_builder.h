@@ -390,10 +390,16 @@ struct PriorMap {
   bool IsValid(std::string* error) const;
 };
 
+/// An AP left out of the map, and why: `reason` for people, `kind` a fixed
+/// key to count by (summary.json's aps_left_out): "few_readings",
+/// "collinear" (read from too near a line), "not_placed" (its position
+/// sigma after the solve too large), "prior_too_uncertain" (a refinement's
+/// map position), "path_loss_does_not_fit" (excluded_aps).
 struct DroppedLandmark {
   std::string id;
   std::size_t readings = 0;
   std::string reason;
+  std::string kind;
 };
 
 /// A session left out of the solve because it did not fit
