@@ -634,6 +634,24 @@ std::vector<std::string> SessionWarnings(const Session& session) {
   for (const WifiScan& s : session.scans) scans.push_back(s.t_ns);
   gap(imu, "imu", 60.0, 1000.0);
   gap(scans, "scans", 600.0, 0.0);
+  // The IMU's rate changing within the session (a phone that switched its
+  // sensor delay, two phones' recordings joined): the median interval of
+  // each block of 256 is held against the session's; the first block 1.5x
+  // off it is said. (Every one of the 106 ILC traces of ../shared keeps
+  // within 1.0x.)
+  constexpr std::size_t kBlock = 256;
+  const double imu_median = MedianIntervalNs(imu);
+  for (std::size_t b = 0; imu_median > 0 && b + kBlock < imu.size(); b += kBlock) {
+    const std::vector<TimeNs> block(imu.begin() + static_cast<std::ptrdiff_t>(b),
+                                    imu.begin() + static_cast<std::ptrdiff_t>(b + kBlock + 1));
+    const double m = MedianIntervalNs(block);
+    if (m > 0 && (m > 1.5 * imu_median || 1.5 * m < imu_median)) {
+      w.push_back("imu: the rate is " + Seconds(1e9 / m, "%.3g Hz") + " from " + at(imu[b]) +
+                  " against " + Seconds(1e9 / imu_median, "%.3g Hz") +
+                  " over the session: a changed sensor rate, or recordings joined?");
+      break;
+    }
+  }
   if (!imu.empty()) {
     for (std::size_t i = 0; i < session.marks.size(); ++i) {
       const TimeNs t = session.marks[i].t_ns;

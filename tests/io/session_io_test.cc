@@ -153,6 +153,34 @@ void ExpectRejected(const std::string& text, std::size_t line, const std::string
   }
 }
 
+// A valid session whose IMU changes its rate part way is said (a warning,
+// not a refusal); a steady one, or one with jittered intervals, is not.
+TEST(SessionIo, WarnsOfAnImuRateThatChanges) {
+  Session s;
+  s.id = "rate";
+  TimeNs t = 0;
+  for (int i = 0; i < 1500; ++i) {
+    ImuSample x;
+    // 50 Hz with intervals of 18 to 22 ms.
+    t += 20000000 + 1000000 * (i % 5 - 2);
+    x.t_ns = t;
+    s.imu.push_back(x);
+  }
+  for (const std::string& w : SessionWarnings(s)) {
+    EXPECT_EQ(w.find("rate"), std::string::npos) << w;
+  }
+  for (int i = 0; i < 300; ++i) {  // then 100 Hz
+    ImuSample x;
+    t += 10000000;
+    x.t_ns = t;
+    s.imu.push_back(x);
+  }
+  const std::vector<std::string> w = SessionWarnings(s);
+  ASSERT_EQ(w.size(), 1u);
+  EXPECT_NE(w[0].find("imu: the rate is 100 Hz from 30.4 s against 50 Hz"), std::string::npos)
+      << w[0];
+}
+
 TEST(SessionIoRejects, WrongType) {
   ExpectRejected(WithLine(3, R"({"k":"imu","t_ns":"soon","acc":[1,2,3]})"), 3,
                  "field 't_ns': expected an integer");
