@@ -608,6 +608,35 @@ int RunBuild(const Args& args, bool refine) {
   r.map.frame = plaza ? "plaza" : (in.tracks.empty() ? "map" : "session");
   nlohmann::json out = SummaryJson(r);
   out["fixes"] = n_fixes;
+  if (!refine && r.map.kind == MeasurementKind::kRssi && !in.sessions.empty()) {
+    // APs the sessions heard that never reached the solve: every reading
+    // left out by the tracks (weaker than their floor, too old, beyond a
+    // scan's strongest) or heard only in sessions set aside or unplaced.
+    std::set<std::string> accounted;
+    for (const MapAp& a : r.map.aps) accounted.insert(a.id);
+    for (const auto* list : {&r.dropped, &r.excluded_aps}) {
+      for (const DroppedLandmark& d : *list) accounted.insert(d.id);
+    }
+    std::set<std::string> unused;
+    for (const auto& [id, session] : in.sessions) {
+      for (const WifiScan& scan : session.scans) {
+        for (const WifiReading& reading : scan.readings) {
+          if (!accounted.count(reading.bssid)) unused.insert(reading.bssid);
+        }
+      }
+    }
+    if (!unused.empty()) {
+      nlohmann::json& left = out["aps_left_out"];
+      left["by_reason"]["no_usable_readings"] = unused.size();
+      left["total"] = left["total"].get<std::size_t>() + unused.size();
+      nlohmann::json ids = nlohmann::json::array();
+      for (const std::string& id : unused) {
+        if (ids.size() == 20) break;
+        ids.push_back(id);
+      }
+      left["no_usable_readings_ids"] = ids;  // the first 20, in id order
+    }
+  }
   if (refine && prior_map.kind == MeasurementKind::kRssi) {
     // Which sigma weighed the map's WiFi, and where it came from.
     out["rssi_sigma_db"] = RefineRssiSigmaDb(prior_map, refine_options);

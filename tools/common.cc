@@ -13,6 +13,8 @@
 #include <cstring>
 #include <filesystem>
 #include <iostream>
+#include <map>
+#include <set>
 
 #include "commands.h"
 #include "iloc/io/file_walk.h"
@@ -34,8 +36,16 @@ nlohmann::json& SkippedInputs() {
 
 // Says on stderr, and keeps for the JSON, that `files` under `folder` were
 // left out: they are of the other format.
-void NoteSkipped(const std::string& folder, const std::vector<std::string>& files,
+void NoteSkipped(const std::string& folder, const std::vector<std::string>& all,
                  const std::string& what, const std::string& flag) {
+  // Each file once, however many inputs reach it (a folder given twice, or
+  // with a sub-folder of its own).
+  static std::set<std::string> noted;
+  std::vector<std::string> files;
+  for (const std::string& f : all) {
+    std::error_code ec;
+    if (noted.insert(fs::weakly_canonical(f, ec).string()).second) files.push_back(f);
+  }
   if (files.empty()) return;
   std::cerr << "iloc: warning: " << folder << ": " << files.size() << " " << what << " skipped ("
             << flag << " reads those), e.g. " << files.front() << "\n";
@@ -48,22 +58,21 @@ void NoteSkipped(const std::string& folder, const std::vector<std::string>& file
                              {"files", shown}});
 }
 
-bool IsSessionFileName(const std::string& name) {
-  const std::string suffix = kSessionSuffix;
-  return name.size() > suffix.size() &&
-         name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0;
-}
-
 }  // namespace
 
 std::vector<std::string> CollectSessionFiles(const std::vector<std::string>& paths) {
   std::vector<std::string> files;
+  // Files found in folders by their real path: one reached again under
+  // another name (through a link from another input folder) is read once.
+  // The same name twice (a folder given twice) stays twice, as a file named
+  // twice does: the commands refuse that.
+  std::map<std::string, std::string> walked;  // real path -> the name first found
   for (const std::string& p : paths) {
     std::error_code ec;
     if (fs::is_directory(p, ec)) {
       std::vector<std::string> found, traces;
       for (const std::string& f : RegularFilesUnder(p)) {
-        if (IsSessionFileName(fs::path(f).filename().string())) {
+        if (IsSessionFileName(f)) {
           found.push_back(f);
         } else if (IsIlcPathFile(f)) {
           traces.push_back(f);
@@ -76,7 +85,10 @@ std::vector<std::string> CollectSessionFiles(const std::vector<std::string>& pat
                                                " ILC path file(s): --format ilc reads those)"));
       }
       NoteSkipped(p, traces, "ILC path file(s)", "--format ilc");
-      files.insert(files.end(), found.begin(), found.end());
+      for (const std::string& f : found) {
+        const auto [it, fresh] = walked.emplace(fs::weakly_canonical(f, ec).string(), f);
+        if (fresh || it->second == f) files.push_back(f);
+      }
     } else if (fs::exists(p, ec)) {
       files.push_back(p);
     } else {
@@ -289,7 +301,8 @@ void PrintJson(const nlohmann::json& j) {
   // command's answer (also said on stderr as they are found).
   const nlohmann::json* shown = &j;
   nlohmann::json with;
-  if (j.is_object() && !SkippedInputs().empty() && !j.contains("skipped_inputs")) {
+  if (j.is_object() && !SkippedInputs().empty() && !j.contains("skipped_inputs") &&
+      !j.contains("error")) {
     with = j;
     with["skipped_inputs"] = SkippedInputs();
     shown = &with;

@@ -122,14 +122,21 @@ void ReplaceAtomically(const fs::path& target, const std::string& path,
     {
       std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
       if (!out) throw std::runtime_error(path + ": cannot open for writing");
-      errno = 0;
-      write(out);
-      out.flush();
-      if (!out) {  // the stream keeps no reason; the failed write's errno does
-        const int why = errno;
+      // The stream keeps no reason; errno does, as the failing call left it
+      // (the first write that failed, or the close: a quota, NFS). A stream
+      // that failed without a system call (the writer's own) gives none.
+      const auto fail = [&path](int why) {
         throw std::runtime_error(path + ": write failed" +
                                  (why != 0 ? std::string(": ") + std::strerror(why) : ""));
-      }
+      };
+      errno = 0;
+      write(out);
+      if (!out) fail(errno);
+      out.flush();
+      if (!out) fail(errno);
+      errno = 0;
+      out.close();
+      if (!out) fail(errno);
     }
     const mode_t mode = had ? (old_st.st_mode & 07777) : 0644;
     if (::chmod(tmp.c_str(), mode) != 0) {

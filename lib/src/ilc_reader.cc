@@ -314,12 +314,10 @@ std::vector<std::string> FindIlcTraces(const std::string& path,
     return files;
   }
   std::vector<std::string> sessions;
-  const std::string suffix = kSessionSuffix;
   for (const std::string& f : RegularFilesUnder(path)) {
     if (IsIlcPathFile(f)) {
       files.push_back(f);
-    } else if (f.size() > suffix.size() &&
-               f.compare(f.size() - suffix.size(), suffix.size(), suffix) == 0) {
+    } else if (IsSessionFileName(f)) {
       sessions.push_back(f);
     } else {
       VLOG(1) << f << ": not an ILC path file, skipped";

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <limits>
 #include <ostream>
 #include <set>
@@ -602,6 +603,13 @@ std::string Seconds(double s, const char* format = "%.1f s") {
 
 }  // namespace
 
+bool IsSessionFileName(const std::string& path) {
+  const std::string name = std::filesystem::path(path).filename().string();
+  const std::string suffix = kSessionSuffix;
+  return name.size() > suffix.size() &&
+         name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
 double ImuRateHz(const Session& session) {
   std::vector<TimeNs> t;
   t.reserve(session.imu.size());
@@ -636,12 +644,18 @@ std::vector<std::string> SessionWarnings(const Session& session) {
   gap(scans, "scans", 600.0, 0.0);
   // The IMU's rate changing within the session (a phone that switched its
   // sensor delay, two phones' recordings joined): the median interval of
-  // each block of 256 is held against the session's; the first block 1.5x
-  // off it is said. (Every one of the 106 ILC traces of ../shared keeps
-  // within 1.0x.)
+  // each block of 256 (and of the last 256) is held against the session's;
+  // the first block 1.5x off it is said. (In each of the 106 ILC traces of
+  // ../shared every block's median is the trace's own, 20 ms.)
   constexpr std::size_t kBlock = 256;
   const double imu_median = MedianIntervalNs(imu);
-  for (std::size_t b = 0; imu_median > 0 && b + kBlock < imu.size(); b += kBlock) {
+  std::vector<std::size_t> starts;
+  for (std::size_t b = 0; b + kBlock < imu.size(); b += kBlock) starts.push_back(b);
+  if (!starts.empty() && starts.back() + kBlock + 1 < imu.size()) {
+    starts.push_back(imu.size() - kBlock - 1);
+  }
+  for (const std::size_t b : starts) {
+    if (!(imu_median > 0)) break;
     const std::vector<TimeNs> block(imu.begin() + static_cast<std::ptrdiff_t>(b),
                                     imu.begin() + static_cast<std::ptrdiff_t>(b + kBlock + 1));
     const double m = MedianIntervalNs(block);

@@ -7,10 +7,10 @@
 // (iloc::ParseError, std::invalid_argument); a crash, a sanitizer report or
 // any other exception is a bug. `make fuzz` runs it.
 
-#include <signal.h>
+#include <fcntl.h>
+#include <sys/file.h>
 #include <unistd.h>
 
-#include <cerrno>
 #include <cstddef>
 #include <cstdint>
 #include <cstdio>
@@ -19,6 +19,7 @@
 #include <fstream>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "iloc/core/errors.h"
 #include "iloc/io/floor_plan.h"
@@ -45,17 +46,20 @@ const fs::path& Work() {
                               ? fs::path("/dev/shm")
                               : fs::temp_directory_path();
     // libFuzzer ends with _Exit (no atexit), so each run first removes the
-    // folders of runs whose process is gone.
+    // folders of runs that are gone: a live run holds a lock on its folder's
+    // .lock (released by the kernel when it ends, however it ends).
+    std::vector<fs::path> stale;
     for (const auto& entry : fs::directory_iterator(base, ec)) {
-      const std::string name = entry.path().filename().string();
-      if (name.rfind("iloc-fuzz-", 0) != 0) continue;
-      const long pid = std::strtol(name.c_str() + 10, nullptr, 10);
-      if (pid > 0 && kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH) {
-        fs::remove_all(entry.path(), ec);
-      }
+      if (entry.path().filename().string().rfind("iloc-fuzz-", 0) != 0) continue;
+      const int fd = ::open((entry.path() / ".lock").c_str(), O_RDWR | O_CLOEXEC);
+      if (fd >= 0 && ::flock(fd, LOCK_EX | LOCK_NB) == 0) stale.push_back(entry.path());
+      if (fd >= 0) ::close(fd);
     }
+    for (const fs::path& p : stale) fs::remove_all(p, ec);
     fs::path d = base / ("iloc-fuzz-" + std::to_string(getpid()));
     fs::create_directories(d);
+    const int lock = ::open((d / ".lock").c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0600);
+    if (lock < 0 || ::flock(lock, LOCK_EX) != 0) std::abort();  // kept open while the run lives
     return d;
   }();
   return dir;

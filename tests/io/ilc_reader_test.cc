@@ -212,11 +212,16 @@ TEST(IlcReader, FollowsLinkedFoldersOnceAndSetsSessionFilesApart) {
   testing::WriteText((dir.path() / "floor/w.session.jsonl").string(), "{}\n");
   fs::create_directory_symlink(dir.path() / "elsewhere", dir.path() / "floor/linked");
   fs::create_directory_symlink(dir.path() / "floor", dir.path() / "floor/loop");
+  // A link to a folder inside: that folder's files keep their own names.
+  fs::create_directories(dir.path() / "floor/sub");
+  testing::WriteText((dir.path() / "floor/sub/t2.txt").string(), kTrace);
+  fs::create_directory_symlink(dir.path() / "floor/sub", dir.path() / "floor/alias");
   std::vector<std::string> sessions;
   const auto files = FindIlcTraces((dir.path() / "floor").string(), &sessions);
-  ASSERT_EQ(files.size(), 2u);
+  ASSERT_EQ(files.size(), 3u);
   EXPECT_EQ(files[0], (dir.path() / "floor/linked/t1.txt").string());
-  EXPECT_EQ(files[1], (dir.path() / "floor/t0.txt").string());
+  EXPECT_EQ(files[1], (dir.path() / "floor/sub/t2.txt").string());
+  EXPECT_EQ(files[2], (dir.path() / "floor/t0.txt").string());
   ASSERT_EQ(sessions.size(), 1u);
   EXPECT_EQ(sessions[0], (dir.path() / "floor/w.session.jsonl").string());
   EXPECT_TRUE(IsIlcPathFile((dir.path() / "floor/t0.txt").string()));

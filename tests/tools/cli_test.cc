@@ -420,7 +420,6 @@ TEST(Cli, ImportIlcWritesSessionsAndSummary) {
 namespace iloc {
 namespace {
 
-// data/README.md says how the sample was made; that must stay true.
 // import says, on stderr and in its JSON, that a trace jumps ten days (a
 // valid trace that looks wrong), and still writes it.
 TEST(Cli, ImportWarnsOfATimeJump) {
@@ -478,6 +477,12 @@ TEST(Cli, AFolderOfBothFormatsSaysWhatItSkippedAndLinkedFoldersAreRead) {
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_FALSE(nlohmann::json::parse(r.out).contains("skipped_inputs")) << r.out;
   EXPECT_EQ(r.err.find("skipped"), std::string::npos) << r.err;
+  // A folder that links to another input folder: its sessions are read once.
+  fs::create_directories(dir.path() / "also");
+  fs::create_directory_symlink(dir.path() / "o2", dir.path() / "also/o2");
+  r = Iloc("validate --input " + dir.File("o2") + " " + dir.File("also") + " --json", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["files"].size(), 1u) << r.out;
   // A folder that holds only a link to the traces' folder.
   fs::create_directories(dir.path() / "floor");
   fs::create_directory_symlink(dir.path() / "in", dir.path() / "floor/traces");
@@ -492,6 +497,7 @@ TEST(Cli, AFolderOfBothFormatsSaysWhatItSkippedAndLinkedFoldersAreRead) {
   EXPECT_NE(r.err.find("2 ILC path file(s): --format ilc reads those"), std::string::npos) << r.err;
 }
 
+// data/README.md says how the sample was made; that must stay true.
 TEST(Cli, BundledSampleIsRemadeBitForBitByTheSimulator) {
   testing::TempDir dir("data");
   int code = 0;
@@ -1043,19 +1049,37 @@ TEST(Cli, BuildMapSetsAsideAWalkThatDoesNotFit) {
 TEST(Cli, EveryApHeardIsInTheMapOrLeftOutByReason) {
   testing::TempDir dir("ap_count");
   const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
-  const Result r = Iloc("build-map --input " + data + " --out " + dir.File("m") +
+  // The corridor's sessions, walker 1 also hearing one AP only at -99 dBm
+  // (below the tracks' floor): heard, but with no reading to solve with.
+  std::filesystem::create_directories(dir.path() / "in");
+  std::set<std::string> heard;
+  for (const char* walker : {"1", "2", "3"}) {
+    const std::string name = "corridor-walker-" + std::string(walker) + ".session.jsonl";
+    std::istringstream in(testing::ReadText(data + "/" + name));
+    std::string line, text;
+    int added = 0;
+    while (std::getline(in, line)) {
+      nlohmann::json j = nlohmann::json::parse(line);
+      if (j.value("k", "") == "scan") {
+        if (walker == std::string("1") && added < 3) {
+          j["readings"].push_back({{"bssid", "02:1c:03:00:00:fe"},
+                                   {"ssid", "faint"},
+                                   {"rssi_dbm", -99},
+                                   {"freq_mhz", 2412},
+                                   {"last_seen_t_ns", j["t_ns"]}});
+          ++added;
+        }
+        for (const nlohmann::json& r : j["readings"]) heard.insert(r["bssid"].get<std::string>());
+      }
+      if (j.value("k", "") == "end") j["readings"] = j["readings"].get<int>() + added;
+      text += j.dump() + "\n";
+    }
+    testing::WriteText(dir.File("in/" + name), text);
+  }
+  const Result r = Iloc("build-map --input " + dir.File("in") + " --out " + dir.File("m") +
                             " --json --quiet --refine-weight off",
                         dir);
   ASSERT_EQ(r.code, 0) << r.err;
-  std::set<std::string> heard;
-  for (const char* walker : {"1", "2", "3"}) {
-    const std::string text =
-        testing::ReadText(data + "/corridor-walker-" + std::string(walker) + ".session.jsonl");
-    static const std::regex bssid("\"bssid\":\"([^\"]+)\"");
-    for (std::sregex_iterator it(text.begin(), text.end(), bssid), end; it != end; ++it) {
-      heard.insert((*it)[1].str());
-    }
-  }
   const nlohmann::json summary =
       nlohmann::json::parse(testing::ReadText(dir.File("m/summary.json")));
   const nlohmann::json map = nlohmann::json::parse(testing::ReadText(dir.File("m/map.json")));
@@ -1063,6 +1087,8 @@ TEST(Cli, EveryApHeardIsInTheMapOrLeftOutByReason) {
   const nlohmann::json& left = summary["aps_left_out"];
   ASSERT_TRUE(left["total"].is_number()) << summary.dump(1);
   EXPECT_GT(left["total"].get<int>(), 0);  // the corridor has one read from a line
+  EXPECT_EQ(left["by_reason"]["no_usable_readings"], 1) << left;
+  EXPECT_EQ(left["no_usable_readings_ids"], nlohmann::json::array({"02:1c:03:00:00:fe"}));
   EXPECT_EQ(summary["aps"].get<std::size_t>() + left["total"].get<std::size_t>(), heard.size());
   EXPECT_EQ(map["landmarks"].size(), summary["aps"].get<std::size_t>());
   EXPECT_EQ(seed["landmarks"].size(), summary["aps"].get<std::size_t>());
@@ -1071,6 +1097,7 @@ TEST(Cli, EveryApHeardIsInTheMapOrLeftOutByReason) {
     for (const nlohmann::json& d : summary[list]) ++counted[d["kind"].get<std::string>()];
   }
   int sum = 0;
+  counted["no_usable_readings"] = 1;
   for (const auto& [kind, n] : left["by_reason"].items()) {
     EXPECT_EQ(counted[kind], n.get<int>()) << kind;
     sum += n.get<int>();

@@ -18,6 +18,10 @@ inline constexpr const char* kSessionFormat = "iloc.session/1";
 /// The file-name suffix the tools use for session files.
 inline constexpr const char* kSessionSuffix = ".session.jsonl";
 
+/// Whether the file name of `path` is a session file's: something, then
+/// kSessionSuffix.
+bool IsSessionFileName(const std::string& path);
+
 /// Reads and validates a session file.
 /// Rejects (never sorts) records out of time order; see the format document
 /// for every rule.
