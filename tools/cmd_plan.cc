@@ -126,16 +126,24 @@ int RunPlan(const Args& args) {
         }
       }
     }
+    bool quiet = false, progress_given = false;
     for (const std::string& e : extra) {
       std::istringstream words(e);
       std::string w;
-      while (words >> w) argv.push_back(w);
+      while (words >> w) {
+        quiet = quiet || w == "--quiet";
+        progress_given = progress_given || w == "--progress" || w.rfind("--progress=", 0) == 0;
+        argv.push_back(w);
+      }
     }
     // A job's log gets a progress line per stage (and every 10 s while one
-    // runs), each with its elapsed time; no warnings (--quiet).
-    argv.push_back("--quiet");
-    argv.push_back("--progress");
-    argv.push_back("log");
+    // runs), each with its elapsed time; no warnings (--quiet). Unless the
+    // build flags say otherwise: a flag given twice would fail every job.
+    if (!quiet) argv.push_back("--quiet");
+    if (!progress_given) {
+      argv.push_back("--progress");
+      argv.push_back("log");
+    }
     std::string line;
     for (const std::string& a : argv) line += (line.empty() ? "" : " ") + ShellQuote(a);
     text += line + "\n";

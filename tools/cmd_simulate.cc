@@ -1,5 +1,6 @@
 // iloc simulate: writes simulated sessions and their ground truth.
 
+#include <algorithm>
 #include <filesystem>
 #include <iostream>
 
@@ -23,6 +24,9 @@ int RunSimulate(const Args& args) {
   venue.duration_s = args.GetDouble("duration-s", 10, 7200);
   venue.width_m = args.GetDouble("width-m", 10, 1e4);
   venue.height_m = args.GetDouble("height-m", 10, 1e4);
+  // A floor smaller than one corridor block (20 m) holds one block its size.
+  venue.corridor_spacing_m =
+      std::min(venue.corridor_spacing_m, std::min(venue.width_m, venue.height_m));
   venue.imu_rate_hz = args.GetDouble("imu-rate-hz", 1, 1000);
   venue.scan_interval_s = args.GetDouble("scan-interval-s", 0.1, 600);
   venue.moved_aps = static_cast<int>(args.GetInt("moved-aps", 0, 65535));

@@ -72,6 +72,14 @@ TEST(Cli, BadFlagsExitOneWithAReason) {
   EXPECT_NE(r.err.find("--format: 'csv' is not one of ilc"), std::string::npos) << r.err;
   r = Iloc("simulate --scenario corridor --out " + dir.File("o") + " --seed -3", dir);
   EXPECT_EQ(r.code, 1);
+  // A venue floor smaller than a corridor block (but within the flags'
+  // bounds) is one block its size, not an error.
+  r = Iloc(
+      "simulate --scenario venue --width-m 15 --height-m 12 --sessions 1 --aps 4 "
+      "--duration-s 30 --quiet --out " +
+          dir.File("small"),
+      dir);
+  EXPECT_EQ(r.code, 0) << r.err;
   r = Iloc("simulate --scenario corridor --aps 5 --out " + dir.File("o"), dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("--scenario venue only"), std::string::npos) << r.err;
@@ -1476,6 +1484,22 @@ TEST(Cli, PlanWritesOneBuildMapPerFloorThatRuns) {
   testing::Run("cd / && " + lines[1], &code);  // job index 1, run from elsewhere
   ASSERT_EQ(code, 0) << lines[1];
   EXPECT_TRUE(std::filesystem::exists(j["jobs"][1]["out"].get<std::string>() + "/map.json"));
+  // Build flags that name --progress or --quiet replace the plan's own
+  // (a flag given twice would fail every job).
+  r = Iloc("plan --input " + data + "/corridor --out-root " + dir.File("maps3") +
+               " --build-flags='--progress off --quiet' --iloc " + ILOC_BINARY + " --json",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json quiet_jobs = nlohmann::json::parse(r.out);
+  ASSERT_EQ(quiet_jobs["count"], 1);
+  std::string job;
+  for (const auto& a : quiet_jobs["jobs"][0]["argv"]) job += a.get<std::string>() + " ";
+  EXPECT_NE(job.find("--progress off --quiet "), std::string::npos) << job;
+  EXPECT_EQ(job.find("--progress log"), std::string::npos) << job;
+  int quiet_code = 0;
+  const std::string quiet_out = testing::Run("cd / && " + job + " 2>&1", &quiet_code);
+  EXPECT_EQ(quiet_code, 0) << quiet_out;
+  EXPECT_TRUE(std::filesystem::exists(dir.File("maps3/corridor_F1/map.json"))) << quiet_out;
   // The next night: each job warm-starts from its floor's map when there is one.
   r = Iloc("plan --input " + data + "/corridor --out-root " + dir.File("maps2") + " --prior-root " +
                dir.File("maps"),
