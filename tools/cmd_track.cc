@@ -31,6 +31,7 @@ RangeSlamOptions OptionsFromFlags(const Args& args) {
   o.distance_sigma_fraction = args.GetDouble("odometry-sigma-fraction", 0, 1);
   o.heading_sigma_per_m = args.GetDouble("heading-sigma-per-m", 0, 1);
   o.gate = args.GetDouble("gate", 0, 1e6);
+  o.rssi_iterations = static_cast<int>(args.GetInt("rssi-iterations", 1, 100));
   o.estimate_range_calibration = args.Flag("range-calibration");
   // Sessions (noisy RSSI ranges) wait for more and wider-spread readings
   // before placing a landmark than Plaza's radio ranges need.
@@ -465,6 +466,10 @@ Command MakeTrackCommand() {
       {"odometry-sigma-fraction", "F", "odometry distance noise, fraction of the distance", "0.05"},
       {"heading-sigma-per-m", "R", "heading noise per metre travelled (rad/m)", "0.01"},
       {"gate", "D2", "innovation gate, squared Mahalanobis (0 = off)", "9"},
+      {"rssi-iterations", "N",
+       "session --measurement rssi: Gauss-Newton iterations of each RSSI update (an iterated "
+       "EKF, relinearised at each estimate); 1 = the EKF",
+       "1"},
       {"range-calibration", "", "estimate a range scale and offset in the state"},
       {"init-min-observations", "N",
        "delayed initialisation: buffered ranges needed "

@@ -20,6 +20,9 @@ bool RangeSlamOptions::IsValid(std::string* error) const {
     return fail("the odometry sigmas must be finite and >= 0");
   }
   if (!nonneg(gate)) return fail("gate: must be finite and >= 0 (0: no gate)");
+  if (rssi_iterations < 1 || rssi_iterations > 100) {
+    return fail("rssi_iterations: must be in [1, 100]");
+  }
   if (max_buffer < 1) return fail("max_buffer: must be at least 1");
   if (!nonneg(buffer_spacing_m)) return fail("buffer_spacing_m: must be finite and >= 0");
   if (!positive(odometry_scale_sigma) || !positive(rssi_offset_sigma_db) ||
@@ -254,19 +257,59 @@ bool RangeSlamEkf::CorrectRssi(const std::string& id, double rssi_dbm, double si
     throw std::logic_error("RangeSlamEkf: landmark '" + id +
                            "' was placed from ranges and has no power for an RSSI correction");
   }
-  const double a = power ? x_(j + 2) : a_dbm;
-  const Eigen::Vector2d delta = x_.segment<2>(j) - x_.head<2>();
-  const double d = std::max(delta.norm(), 0.5);
-  // d h / d m = -10 gamma / (ln 10 d^2) (m - p); the pose takes the opposite.
-  const double g = -10.0 * gamma / (std::log(10.0) * d * d);
+  // h(x) = A + offset - 10 gamma log10 |m - p| and its Jacobian at x.
   Eigen::MatrixXd H = Eigen::MatrixXd::Zero(1, x_.size());
-  H(0, 0) = -g * delta.x();
-  H(0, 1) = -g * delta.y();
-  H(0, j) = g * delta.x();
-  H(0, j + 1) = g * delta.y();
-  if (power) H(0, j + 2) = 1.0;
-  if (rssi_ >= 0) H(0, rssi_) = 1.0;
-  return CorrectScalar(H, rssi_dbm - (a + offset - 10.0 * gamma * std::log10(d)), sigma_db);
+  auto linearise = [&](const Eigen::VectorXd& x) {
+    const double a = power ? x(j + 2) : a_dbm;
+    const Eigen::Vector2d delta = x.segment<2>(j) - x.head<2>();
+    const double d = std::max(delta.norm(), 0.5);
+    // d h / d m = -10 gamma / (ln 10 d^2) (m - p); the pose takes the opposite.
+    const double g = -10.0 * gamma / (std::log(10.0) * d * d);
+    H.setZero();
+    H(0, 0) = -g * delta.x();
+    H(0, 1) = -g * delta.y();
+    H(0, j) = g * delta.x();
+    H(0, j + 1) = g * delta.y();
+    if (power) H(0, j + 2) = 1.0;
+    if (rssi_ >= 0) H(0, rssi_) = 1.0;
+    return a + (rssi_ >= 0 ? x(rssi_) : 0.0) - 10.0 * gamma * std::log10(d);
+  };
+  const double h0 = linearise(x_);
+  if (options_.rssi_iterations <= 1) return CorrectScalar(H, rssi_dbm - h0, sigma_db);
+  // Iterated EKF (Gauss-Newton on the prior and this reading): x_{i+1} =
+  // x0 + K_i (z - h(x_i) - H_i (x0 - x_i)), then P from the last H and K.
+  {
+    const Eigen::VectorXd PHt0 = P_ * H.transpose();
+    const double d2 =
+        (rssi_dbm - h0) * (rssi_dbm - h0) / (H.row(0).dot(PHt0) + sigma_db * sigma_db);
+    if (options_.gate > 0 && d2 > options_.gate) {
+      ++gated_;
+      return false;
+    }
+  }
+  const Eigen::VectorXd x0 = x_;
+  Eigen::VectorXd xi = x_;
+  for (int it = 0; it < options_.rssi_iterations; ++it) {
+    const double h = it == 0 ? h0 : linearise(xi);
+    const Eigen::VectorXd PHt = P_ * H.row(0).transpose();
+    const double S = H.row(0).dot(PHt) + sigma_db * sigma_db;
+    const double y = rssi_dbm - h - H.row(0).dot(x0 - xi);
+    const Eigen::VectorXd next = x0 + PHt * (y / S);
+    const double step = (next - xi).norm();
+    xi = next;
+    if (step < 1e-6) break;
+  }
+  // The covariance update at the last linearisation point, as the EKF's.
+  linearise(xi);
+  x_ = xi;
+  Eigen::VectorXd y(1);
+  y(0) = 0.0;  // the mean is already updated: only P changes
+  Eigen::MatrixXd R(1, 1);
+  R(0, 0) = sigma_db * sigma_db;
+  EkfCorrect(y, H, R, 0.0, &x_, &P_);
+  x_(2) = NormalizeAngle(x_(2));
+  ++corrections_;
+  return true;
 }
 
 bool RangeSlamEkf::CorrectRange(const std::string& id, double range_m, double sigma_m) {

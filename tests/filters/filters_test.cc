@@ -504,6 +504,50 @@ double RssiSquare(unsigned seed, double offset_db, RangeSlamEkf* ekf, RangeSlamE
   return e;
 }
 
+// The iterated update is the Gauss-Newton solution of the prior and the
+// reading: at its estimate the gradient of the MAP cost vanishes,
+// P0^-1 (x - x0) = H(x)^T (z - h(x)) / R. The EKF's single linearisation is
+// off it when the reading is strongly non-linear (a landmark close by).
+TEST(RangeSlamEkf, IteratedRssiUpdateReachesTheMapEstimate) {
+  SlamMap map;
+  map.landmarks = {{"ap", {2, 0}}};
+  map.covariance = Eigen::Matrix2d::Identity();
+  const double a = -40, gamma = 3, sigma = 2;
+  const double z = a - 10 * gamma * std::log10(0.8);  // heard as if 0.8 m away
+  Eigen::Matrix<double, 5, 5> P0 = Eigen::Matrix<double, 5, 5>::Identity();
+  P0(2, 2) = 0.01;
+  Eigen::Matrix<double, 5, 1> x0;
+  x0 << 0, 0, 0, 2, 0;
+  // The MAP cost's gradient at x (heading and landmark included).
+  auto gradient = [&](const Eigen::Matrix<double, 5, 1>& x) {
+    const Eigen::Vector2d delta = x.segment<2>(3) - x.head<2>();
+    const double d = delta.norm();
+    const double h = a - 10 * gamma * std::log10(d);
+    const double g = -10.0 * gamma / (std::log(10.0) * d * d);
+    Eigen::Matrix<double, 1, 5> H;
+    H << -g * delta.x(), -g * delta.y(), 0, g * delta.x(), g * delta.y();
+    return Eigen::Matrix<double, 5, 1>(P0.inverse() * (x - x0) -
+                                       H.transpose() * (z - h) / (sigma * sigma));
+  };
+  double norms[2];
+  for (const int iterations : {1, 50}) {
+    RangeSlamOptions o;
+    o.gate = 0;
+    o.rssi_iterations = iterations;
+    RangeSlamEkf ekf(o);
+    ekf.SetPose(Eigen::Vector3d::Zero(), P0.topLeftCorner<3, 3>());
+    ekf.LoadMap(map);
+    ASSERT_TRUE(ekf.CorrectRssi("ap", z, sigma, a, gamma));
+    Eigen::Vector2d m;
+    ASSERT_TRUE(ekf.Landmark("ap", &m));
+    Eigen::Matrix<double, 5, 1> x;
+    x << ekf.pose(), m;
+    norms[iterations == 1 ? 0 : 1] = gradient(x).norm();
+  }
+  EXPECT_LT(norms[1], 1e-6);
+  EXPECT_GT(norms[0], 1e-2);  // the EKF's one step is not there
+}
+
 TEST(RangeSlamEkf, AMapLandmarkWithoutAPowerSigmaGetsTheOptionsOne) {
   SlamMap map;
   map.landmarks = {{"ap", {3, 4}, -42.0, std::numeric_limits<double>::quiet_NaN()},

@@ -27,6 +27,10 @@ struct RangeSlamOptions {
   double heading_sigma_per_m = 0.01;
   /// Innovation gate (squared Mahalanobis, 1 dof): 9 = 3 sigma; 0: none.
   double gate = 9.0;
+  /// CorrectRssi: Gauss-Newton iterations of the update (an iterated EKF:
+  /// the path-loss model relinearised at each new estimate); 1 = the EKF.
+  /// The gate reads the first linearisation's innovation.
+  int rssi_iterations = 1;
   LandmarkInitOptions init;
   /// At most this many buffered observations per unseen landmark.
   std::size_t max_buffer = 200;
