@@ -82,14 +82,27 @@ format-check: check-deps
 # differential session reader (fast path = nlohmann::json alone) and the
 # file readers (ILC trace, map.json, floor plan, radio map, truth, Plaza,
 # Oxford, the WiFi sets), each FUZZ_SECONDS from the
-# seeds in tests/fuzz/seeds and data/. A finding stops make, its input in
+# seeds in tests/fuzz/seeds, data/ and the first 4 KB of a few files of
+# ../shared when it is there. A finding stops make, its input in
 # $(FUZZ_BUILD)/artifacts/.
+SHARED ?= ../shared/data
+SHARED_SEEDS = $(SHARED)/ilc/site2/F3/path_data_files/5dd38ffd27889b0006b76aca.txt \
+  $(SHARED)/ilc/site2/F4/geojson_map.json $(SHARED)/plaza/Plaza1_TD.txt \
+  $(SHARED)/plaza/Plaza1_GT.txt $(SHARED)/steps/oxford/validation/user2_hand_1506421987098.csv \
+  $(SHARED)/wifi/feng/database_office_train.csv $(SHARED)/wifi/feng/AP_position.txt \
+  $(SHARED)/wifi/sodindoorloc/CETC331/Training_CETC331.csv \
+  $(SHARED)/wifi/mannheim/accessPointLocations.txt
 fuzz: deps check-deps
 	CC=clang CXX=clang++ cmake -S . -B $(FUZZ_BUILD) -DILOC_FUZZ=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo > /dev/null
 	cmake --build $(FUZZ_BUILD) -j $(JOBS)
 	@mkdir -p $(FUZZ_BUILD)/artifacts $(FUZZ_BUILD)/corpus/session $(FUZZ_BUILD)/corpus/files
 	@cp tests/fuzz/seeds/*.jsonl data/*/*.session.jsonl $(FUZZ_BUILD)/corpus/session/
 	@cp tests/fuzz/seeds/* $(FUZZ_BUILD)/corpus/files/
+	@# Small real files too, when ../shared is there: the first 4 KB of a few
+	@# of its recordings (read in place, never committed).
+	@for f in $(SHARED_SEEDS); do \
+	  if [ -f "$$f" ]; then head -c 4096 "$$f" > $(FUZZ_BUILD)/corpus/files/shared-$$(echo "$$f" | tr '/' '_'); fi; \
+	done
 	GLOG_minloglevel=3 $(FUZZ_BUILD)/bin/session_fuzz $(FUZZ_LIMIT) -max_len=4096 -rss_limit_mb=2048 \
 	  -print_final_stats=1 -artifact_prefix=$(FUZZ_BUILD)/artifacts/ $(FUZZ_BUILD)/corpus/session
 	GLOG_minloglevel=3 $(FUZZ_BUILD)/bin/file_readers_fuzz $(FUZZ_LIMIT) -max_len=16384 -rss_limit_mb=2048 \

@@ -645,7 +645,7 @@ std::vector<std::string> SessionWarnings(const Session& session) {
   // The IMU's rate changing within the session (a phone that switched its
   // sensor delay, two phones' recordings joined): the median interval of
   // each block of 256 (and of the last 256) is held against the session's;
-  // the first block 1.5x off it is said. (In each of the 106 ILC traces of
+  // the first block 1.5x off it is said. (In each of the 119 ILC traces of
   // ../shared every block's median is the trace's own, 20 ms.)
   constexpr std::size_t kBlock = 256;
   const double imu_median = MedianIntervalNs(imu);
