@@ -35,10 +35,10 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// A folder of this process's own, made once. It is in
-// memory (/dev/shm) where the system has it: on a disk file system each
-// input's fifteen truncate-and-write cycles cost most of the time (perf: 60 %
-// in ext4 truncation and write-back, 111 inputs/s).
+// A folder of this process's own, made once. It is in memory (/dev/shm)
+// where the system has it: on ext4 each input's fifteen truncate-and-write
+// cycles put a third of perf's samples in system calls (open 16 %, truncate
+// 11 %, write-back 8.5 %) and ran 111 inputs/s, against 428 on tmpfs.
 const fs::path& Work() {
   static const fs::path dir = [] {
     std::error_code ec;
