@@ -40,6 +40,56 @@ function(iloc_warnings target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic)
 endfunction()
 
+# iloc_module(NAME SOURCES ... [DEPS iloc::x ...] [PRIVATE_DEPS ...]
+#             [INCLUDE_DIR dir]): one module of the library (docs/modules.md)
+# as the static library iloc::NAME, its public headers under INCLUDE_DIR
+# (default: lib/include). Its dependencies are declared here and nowhere
+# else, and the build holds the module to them: the module's objects are
+# also linked alone into a shared library with --no-undefined against
+# DEPS and PRIVATE_DEPS only (iloc_NAME_link_check), so a call into a
+# module it does not declare fails the build, and the test
+# module_dependencies fails on an #include of one.
+function(iloc_module name)
+  cmake_parse_arguments(M "" "INCLUDE_DIR" "SOURCES;DEPS;PRIVATE_DEPS" ${ARGN})
+  if(NOT M_INCLUDE_DIR)
+    set(M_INCLUDE_DIR ${PROJECT_SOURCE_DIR}/lib/include)
+  endif()
+  # For the test module_dependencies: NAME=its iloc modules.
+  set(iloc_deps "")
+  foreach(dep IN LISTS M_DEPS M_PRIVATE_DEPS)
+    if(dep MATCHES "^iloc::(.+)$")
+      list(APPEND iloc_deps ${CMAKE_MATCH_1})
+    endif()
+  endforeach()
+  string(REPLACE ";" "," iloc_deps "${iloc_deps}")
+  set_property(GLOBAL APPEND PROPERTY ILOC_MODULE_DEPS "${name}=${iloc_deps}")
+  add_library(iloc_${name}_objects OBJECT ${M_SOURCES})
+  target_compile_features(iloc_${name}_objects PUBLIC cxx_std_17)
+  target_include_directories(iloc_${name}_objects
+    PUBLIC $<BUILD_INTERFACE:${M_INCLUDE_DIR}>
+    PRIVATE ${PROJECT_SOURCE_DIR}/lib/src)
+  target_link_libraries(iloc_${name}_objects PUBLIC ${M_DEPS} PRIVATE ${M_PRIVATE_DEPS})
+  iloc_warnings(iloc_${name}_objects)
+  add_library(iloc_${name} STATIC $<TARGET_OBJECTS:iloc_${name}_objects>)
+  add_library(iloc::${name} ALIAS iloc_${name})
+  set_target_properties(iloc_${name} PROPERTIES EXPORT_NAME ${name})
+  target_compile_features(iloc_${name} PUBLIC cxx_std_17)
+  target_include_directories(iloc_${name} PUBLIC
+    $<BUILD_INTERFACE:${M_INCLUDE_DIR}>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  target_link_libraries(iloc_${name} PUBLIC ${M_DEPS} PRIVATE ${M_PRIVATE_DEPS})
+  install(TARGETS iloc_${name} EXPORT ilocTargets
+    ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+    LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+  # Sanitizer and fuzzer objects need their runtimes, which only an
+  # executable links: no link check there.
+  if(NOT ILOC_SANITIZE AND NOT ILOC_FUZZ)
+    add_library(iloc_${name}_link_check SHARED $<TARGET_OBJECTS:iloc_${name}_objects>)
+    target_link_libraries(iloc_${name}_link_check PRIVATE ${M_DEPS} ${M_PRIVATE_DEPS})
+    target_link_options(iloc_${name}_link_check PRIVATE -Wl,--no-undefined)
+  endif()
+endfunction()
+
 # The shared recordings live beside the project (never in it). The tests
 # extract their zip archives into the build tree on first use
 # (tests/test_util.h SharedZip), so a ../shared that appears after
@@ -57,6 +107,12 @@ endif()
 add_subdirectory(lib)
 add_subdirectory(factors)
 add_subdirectory(solvers)
+# Every module (iloc/iloc.h includes every public header).
+add_library(iloc_all INTERFACE)
+add_library(iloc::all ALIAS iloc_all)
+set_target_properties(iloc_all PROPERTIES EXPORT_NAME all)
+target_link_libraries(iloc_all INTERFACE iloc::solvers iloc::sim)
+install(TARGETS iloc_all EXPORT ilocTargets)
 add_subdirectory(tools)
 
 if(ILOC_BUILD_TESTS)
@@ -70,7 +126,8 @@ if(ILOC_BUILD_BENCHMARKS)
   endif()
 endif()
 
-# Package export: find_package(iloc) + iloc::core / iloc::factors / iloc::solvers.
+# Package export: find_package(iloc) + iloc::<module> (docs/modules.md); iloc::solvers
+# brings every module.
 install(EXPORT ilocTargets
         NAMESPACE iloc::
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/iloc)

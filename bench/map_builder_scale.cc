@@ -16,6 +16,7 @@
 #include "iloc/sim/scenarios.h"
 #include "iloc/sim/simulator.h"
 #include "iloc/solvers/map_builder.h"
+#include "iloc/solvers/track_builder.h"
 
 namespace {
 

@@ -5,7 +5,8 @@ set_target_properties(iloc_factors PROPERTIES EXPORT_NAME factors)
 target_include_directories(iloc_factors INTERFACE
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(iloc_factors INTERFACE iloc::core Ceres::ceres)
+target_link_libraries(iloc_factors INTERFACE iloc::core iloc::radio Ceres::ceres)
+set_property(GLOBAL APPEND PROPERTY ILOC_MODULE_DEPS "factors=core,radio")
 
 install(TARGETS iloc_factors EXPORT ilocTargets)
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

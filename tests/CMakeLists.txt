@@ -24,10 +24,10 @@ iloc_add_test(core_test
 iloc_add_test(io_test
   SOURCES io/session_io_test.cc io/ilc_reader_test.cc io/ground_truth_io_test.cc
           io/atomic_file_test.cc io/floor_plan_test.cc
-  LIBS iloc::core nlohmann_json::nlohmann_json)
+  LIBS iloc::io nlohmann_json::nlohmann_json)
 iloc_add_test(sim_test
   SOURCES sim/simulator_test.cc
-  LIBS iloc::core)
+  LIBS iloc::sim iloc::io)
 iloc_add_test(factors_test
   SOURCES factors/position_prior_factor_test.cc factors/rssi_factor_test.cc
           factors/range_factor_test.cc factors/odometry_factor_test.cc
@@ -36,7 +36,7 @@ iloc_add_test(factors_test
   LIBS iloc::solvers)
 iloc_add_test(tools_test
   SOURCES tools/cli_test.cc tools/report_test.cc
-  LIBS iloc_report iloc::solvers iloc::core nlohmann_json::nlohmann_json)
+  LIBS iloc_report iloc::solvers iloc::sim nlohmann_json::nlohmann_json)
 add_dependencies(tools_test iloc)
 
 # The build-map report in a real browser (headless Chromium).
@@ -55,6 +55,14 @@ add_test(NAME plan_runs_as_slurm_job_array
 set_tests_properties(plan_runs_as_slurm_job_array PROPERTIES
   SKIP_RETURN_CODE 77 TIMEOUT 600 LABELS cluster)
 
+# Each module includes only the modules it declares (iloc_module's DEPS),
+# and iloc/iloc.h includes every public header (docs/modules.md).
+get_property(iloc_module_deps GLOBAL PROPERTY ILOC_MODULE_DEPS)
+add_test(NAME module_dependencies
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+    "-DMODULE_DEPS=${iloc_module_deps}"
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/modules/check_module_includes.cmake)
+
 # A separate project links the installed package (find_package(iloc)).
 add_test(NAME consumer_build_against_install
   COMMAND ${CMAKE_COMMAND}
@@ -68,7 +76,7 @@ set_tests_properties(consumer_build_against_install PROPERTIES TIMEOUT 600)
 iloc_add_test(motion_test
   SOURCES motion/step_detector_test.cc motion/orientation_test.cc motion/pdr_test.cc
           motion/oxford_reader_test.cc motion/motion_real_data_test.cc
-  LIBS iloc::core)
+  LIBS iloc::motion iloc::io iloc::sim)
 
 iloc_add_test(radio_test
   SOURCES radio/radio_test.cc radio/wifi_datasets_test.cc radio/radio_real_data_test.cc
@@ -79,11 +87,11 @@ iloc_add_test(radio_solvers_test
 
 iloc_add_test(filters_test
   SOURCES filters/filters_test.cc
-  LIBS iloc::core)
+  LIBS iloc::filters iloc::io)
 
 iloc_add_test(map_builder_test
   SOURCES solvers/map_builder_test.cc
-  LIBS iloc::solvers nlohmann_json::nlohmann_json)
+  LIBS iloc::solvers iloc::sim nlohmann_json::nlohmann_json)
 iloc_add_test(refine_test
   SOURCES solvers/refine_test.cc
   LIBS iloc::solvers)

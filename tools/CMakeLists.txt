@@ -1,7 +1,7 @@
 # The report (SVG figures and the HTML page), also used by the tests.
 add_library(iloc_report STATIC svg.cc report.cc report_index.cc)
 target_include_directories(iloc_report PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(iloc_report PUBLIC iloc::solvers iloc::core nlohmann_json::nlohmann_json)
+target_link_libraries(iloc_report PUBLIC iloc::solvers iloc::sim nlohmann_json::nlohmann_json)
 iloc_warnings(iloc_report)
 
 add_executable(iloc
@@ -23,7 +23,7 @@ add_executable(iloc
   cmd_report.cc
   map_outputs.cc
   scoring.cc)
-target_link_libraries(iloc PRIVATE iloc_report iloc::solvers iloc::core glog::glog
+target_link_libraries(iloc PRIVATE iloc_report iloc::solvers iloc::sim glog::glog
   nlohmann_json::nlohmann_json)
 iloc_warnings(iloc)
 install(TARGETS iloc RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

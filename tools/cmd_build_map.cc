@@ -15,7 +15,7 @@
 #include "iloc/core/angles.h"
 #include "iloc/io/atomic_file.h"
 #include "iloc/io/ground_truth_io.h"
-#include "iloc/io/floor_plan.h"
+#include "iloc/core/walkable_grid.h"
 #include "iloc/io/map_io.h"
 #include "iloc/io/plaza_reader.h"
 #include "iloc/io/radio_map_io.h"
@@ -25,6 +25,7 @@
 #include "iloc/solvers/map_builder.h"
 #include "iloc/solvers/map_changes.h"
 #include "iloc/solvers/refine.h"
+#include "iloc/solvers/track_builder.h"
 #include "map_outputs.h"
 #include "scoring.h"
 

@@ -7,6 +7,7 @@
 #include "commands.h"
 #include "iloc/radio/path_loss_fit.h"
 #include "iloc/solvers/path_loss_fit_ls.h"
+#include "iloc/radio/path_loss.h"
 #include "radio_common.h"
 
 namespace iloc::tools {

@@ -15,13 +15,15 @@
 #include "iloc/io/ground_truth_io.h"
 #include "iloc/filters/particle_map_matcher.h"
 #include "iloc/io/atomic_file.h"
-#include "iloc/io/floor_plan.h"
+#include "iloc/core/walkable_grid.h"
+#include "iloc/filters/range_slam.h"
 #include "iloc/io/map_io.h"
 #include "iloc/io/plaza_reader.h"
 #include "iloc/motion/pdr.h"
 #include "iloc/core/angles.h"
 #include "iloc/radio/path_loss.h"
 #include "iloc/solvers/map_builder.h"
+#include "iloc/solvers/track_builder.h"
 
 namespace iloc::tools {
 namespace {

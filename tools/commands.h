@@ -11,7 +11,7 @@
 #include "iloc/core/ground_truth.h"
 #include "args.h"
 #include "iloc/core/session.h"
-#include "iloc/io/floor_plan.h"
+#include "iloc/core/walkable_grid.h"
 
 namespace iloc::tools {
 

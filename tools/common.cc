@@ -18,6 +18,7 @@
 
 #include "commands.h"
 #include "iloc/io/file_walk.h"
+#include "iloc/io/floor_plan.h"
 #include "iloc/io/ilc_reader.h"
 #include "iloc/io/session_io.h"
 

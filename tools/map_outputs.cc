@@ -14,6 +14,7 @@
 #include "iloc/io/map_io.h"
 #include "iloc/io/radio_map_io.h"
 #include "iloc/solvers/fingerprint_table.h"
+#include "iloc/radio/path_loss.h"
 #include "report.h"
 
 namespace iloc::tools {

@@ -1,4 +1,5 @@
 #include "iloc/solvers/fingerprint_table.h"
+#include "iloc/radio/path_loss.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,6 +1,7 @@
 // Starts for the refinement from the particle map matcher.
 
 #include "iloc/solvers/global_start.h"
+#include "iloc/solvers/track_builder.h"
 
 #include <cmath>
 #include <stdexcept>

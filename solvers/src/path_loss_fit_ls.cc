@@ -7,6 +7,7 @@
 #include <string>
 
 #include "iloc/solvers/solver_options.h"
+#include "iloc/radio/path_loss.h"
 
 namespace iloc {
 namespace {

@@ -5,6 +5,8 @@
 #include <set>
 #include <stdexcept>
 
+#include "iloc/solvers/track_builder.h"
+
 #include "iloc/solvers/map_builder.h"
 #include "piecewise_path.h"
 

@@ -13,6 +13,7 @@
 #include <iloc/io/session_io.h>
 #include <iloc/solvers/map_builder.h>
 #include <iloc/solvers/refine.h>
+#include <iloc/solvers/track_builder.h>
 
 int main(int argc, char** argv) {
   if (argc != 2) {

@@ -1,4 +1,5 @@
 #include "iloc/factors/range_factor.h"
+#include "iloc/radio/path_loss.h"
 
 #include <gtest/gtest.h>
 

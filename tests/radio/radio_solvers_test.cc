@@ -7,6 +7,7 @@
 #include "iloc/factors/rssi_factor.h"
 #include "iloc/solvers/path_loss_fit_ls.h"
 #include "iloc/solvers/robust_lateration.h"
+#include "iloc/radio/path_loss.h"
 #include "jacobian_check.h"
 #include "test_util.h"
 

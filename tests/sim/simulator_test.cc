@@ -10,6 +10,7 @@
 #include "iloc/core/angles.h"
 #include "iloc/io/session_io.h"
 #include "iloc/sim/scenarios.h"
+#include "iloc/radio/path_loss.h"
 #include "test_util.h"
 
 namespace iloc {

@@ -4,7 +4,8 @@
 #include "iloc/solvers/refine.h"
 
 #include "iloc/core/angles.h"
-#include "iloc/io/floor_plan.h"
+#include "iloc/core/walkable_grid.h"
+#include "iloc/solvers/track_builder.h"
 
 #include <gtest/gtest.h>
 

@@ -26,6 +26,7 @@
 #include "iloc/io/map_io.h"
 #include "iloc/io/session_io.h"
 #include "iloc/solvers/map_builder.h"
+#include "iloc/solvers/track_builder.h"
 #include "test_util.h"
 
 namespace iloc {

@@ -20,6 +20,7 @@
 #include <ceres/autodiff_cost_function.h>
 
 #include "iloc/factors/rssi_factor.h"
+#include "iloc/radio/path_loss.h"
 
 namespace iloc {
 

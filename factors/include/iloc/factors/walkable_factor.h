@@ -19,7 +19,7 @@
 #include <ceres/cubic_interpolation.h>
 
 #include "iloc/factors/whitening.h"
-#include "iloc/io/floor_plan.h"
+#include "iloc/core/walkable_grid.h"
 
 namespace iloc {
 

@@ -10,7 +10,7 @@
 
 #include <Eigen/Core>
 
-#include "iloc/radio/path_loss.h"
+#include "iloc/core/path_loss_params.h"
 
 namespace iloc {
 

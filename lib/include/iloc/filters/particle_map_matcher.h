@@ -2,7 +2,7 @@
 /// Map matching by a particle filter: dead-reckoning steps, each particle
 /// with its own heading bias, step-length scale and a random walk on the
 /// heading, weighed by how far its step ends (and its midpoint) lie from
-/// where people walk (a floor plan, io/floor_plan.h) and, with a map, by
+/// where people walk (a floor plan, core/walkable_grid.h) and, with a map, by
 /// how well each WiFi scan fits the map's path-loss prediction at the
 /// particle. The output is the weighted mean of the surviving particles'
 /// ancestral paths: a smoother (every step's estimate uses the whole walk),
@@ -19,7 +19,7 @@
 
 #include "iloc/core/landmark_map.h"
 #include "iloc/core/time.h"
-#include "iloc/io/floor_plan.h"
+#include "iloc/core/walkable_grid.h"
 
 namespace iloc {
 
@@ -125,7 +125,7 @@ struct MapMatchedPath {
 
 /// What weighs the particles; null members are left out, at least one is needed.
 struct MatcherEvidence {
-  const WalkableGrid* plan = nullptr;  ///< the floor plan (io/floor_plan.h)
+  const WalkableGrid* plan = nullptr;  ///< the floor plan (core/walkable_grid.h)
   const WifiEvidence* wifi = nullptr;
 };
 

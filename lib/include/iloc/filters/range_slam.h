@@ -14,7 +14,8 @@
 #include <Eigen/Core>
 
 #include "iloc/filters/landmark_init.h"
-#include "iloc/io/floor_plan.h"
+#include "iloc/core/landmark_map.h"
+#include "iloc/core/walkable_grid.h"
 
 namespace iloc {
 
@@ -83,6 +84,13 @@ struct SlamMap {
   std::vector<MapLandmark> landmarks;
   Eigen::MatrixXd covariance;  ///< 2N x 2N, landmark order
 };
+
+/// The EKF's view of a map (io/map_io.h reads and writes maps): landmark
+/// means and a 2N x 2N covariance (the joint one when the map has it, else
+/// block-diagonal from the marginals).
+SlamMap ToSlamMap(const LandmarkMap& map);
+/// An EKF map part as a map (marginals from the joint covariance).
+LandmarkMap FromSlamMap(const SlamMap& slam, const std::string& frame, MeasurementKind kind);
 
 class RangeSlamEkf {
  public:

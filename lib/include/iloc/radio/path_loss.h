@@ -13,16 +13,12 @@
 
 #include <cmath>
 
+#include "iloc/core/path_loss_params.h"
+
 namespace iloc {
 
 constexpr double kMinDistanceM = 0.1;
 constexpr double kSpeedOfLightMps = 299792458.0;
-
-/// Reference-form parameters.
-struct PathLossParams {
-  double a_dbm = -40.0;  ///< RSSI at 1 m (dBm)
-  double gamma = 3.0;    ///< path-loss exponent (2-6 indoors)
-};
 
 /// Thesis-form parameters.
 struct ThesisPathLoss {

@@ -17,7 +17,7 @@
 
 #include "iloc/core/landmark_map.h"
 #include "iloc/filters/particle_map_matcher.h"
-#include "iloc/io/floor_plan.h"
+#include "iloc/core/walkable_grid.h"
 #include "iloc/solvers/map_builder.h"
 
 namespace iloc {

@@ -5,7 +5,7 @@
 /// and step-length scale, and the trajectories (docs/offline-solver.md).
 ///
 /// Use:
-///   std::vector<Track> tracks = {TrackFromSession(s1, {}), ...};
+///   std::vector<Track> tracks = {TrackFromSession(s1, {}), ...};  // track_builder.h
 ///   MapBuilderOptions options;             // documented defaults
 ///   MapBuildResult r = BuildMap(tracks, options);
 ///   if (r.summary.IsSolutionUsable()) WriteLandmarkMap(path, r.map);
@@ -23,145 +23,12 @@
 #include <ceres/solver.h>
 
 #include "iloc/core/landmark_map.h"
-#include "iloc/io/floor_plan.h"
-#include "iloc/core/session.h"
 #include "iloc/core/time.h"
-#include "iloc/filters/particle_map_matcher.h"
-#include "iloc/io/plaza_reader.h"
-#include "iloc/motion/pdr.h"
+#include "iloc/core/walkable_grid.h"
 #include "iloc/radio/path_loss.h"
+#include "iloc/solvers/track.h"
 
 namespace iloc {
-
-/// One reading of landmark `landmark` from pose node `node`.
-struct TrackReading {
-  int node = 0;
-  std::string landmark;  ///< BSSID or beacon id
-  double value = 0;      ///< dBm (kRssi) or m (kRange)
-  /// Where it was heard relative to the node, by the dead reckoning (m).
-  Eigen::Vector2d lever_m = Eigen::Vector2d::Zero();
-};
-
-/// A marked location (anchor candidate) at pose node `node`.
-struct TrackMark {
-  int node = 0;
-  Eigen::Vector2d xy_m = Eigen::Vector2d::Zero();
-};
-
-/// A position fix at pose node `node` (e.g. fingerprint KNN on a radio map):
-/// a robust position prior.
-struct TrackFix {
-  int node = 0;
-  Eigen::Vector2d xy_m = Eigen::Vector2d::Zero();
-  double sigma_m = 4.0;
-};
-
-/// One session prepared for the offline problem.
-struct Track {
-  std::string id;
-  std::string device;  ///< RSSI offsets are estimated per device
-  MeasurementKind kind = MeasurementKind::kRssi;
-  std::vector<TimeNs> node_t_ns;         ///< increasing
-  std::vector<Eigen::Vector2d> dr_xy_m;  ///< dead reckoning at the nodes
-  /// Odometry node k -> k+1 (size nodes - 1): its covariance (m^2).
-  std::vector<Eigen::Matrix2d> delta_covariance_m2;
-  std::vector<TrackReading> readings;
-  std::vector<TrackMark> marks;
-  std::vector<TrackFix> fixes;
-  /// A known start position (Plaza: the first GT row), used as the gauge
-  /// when there are no anchors.
-  std::optional<Eigen::Vector2d> known_start_xy_m;
-  /// The dead reckoning starts with a known heading (Plaza: the first GT
-  /// row): the heading bias is then held by start_heading_sigma_radians.
-  bool known_start_heading = false;
-  /// The dead reckoning at full rate (steps or odometry rows), for refined
-  /// trajectories between nodes.
-  std::vector<TimeNs> dr_t_ns;
-  std::vector<Eigen::Vector2d> dr_path_xy_m;
-  /// Starts from a global search (AddParticleStarts, solvers/global_start.h):
-  /// refinement against a held map with a floor plan also solves from each
-  /// and keeps the lowest cost.
-  struct Start {
-    std::string how;                         ///< e.g. "particles+plan"
-    std::vector<Eigen::Vector2d> node_xy_m;  ///< one per node
-    double heading_bias_radians = 0, step_scale = 1;
-  };
-  std::vector<Start> starts;
-  /// The session as the particle matcher reads it (TrackFromSessionOptions::
-  /// keep_particle_input): the particle starts then follow the same steps
-  /// and scans as `iloc track --method particle`; without it, the full-rate
-  /// dead reckoning and the readings grouped by node.
-  std::optional<ParticleInput> particle_input;
-
-  std::size_t num_nodes() const { return node_t_ns.size(); }
-};
-
-struct TrackFromSessionOptions {
-  PdrOptions pdr;  ///< heading source auto-chosen when left at its default
-  /// A reading counts once per (BSSID, last-seen), at its last-seen time;
-  /// first seen more than this before its scan, it is left out.
-  double max_reading_age_s = 5.0;
-  /// Reading times closer than this share a pose node (s); each reading
-  /// keeps its own place through a lever from the node (dead reckoning).
-  double node_merge_s = 1.0;
-  /// Also a node every this many seconds of the walk (0: none), so that a
-  /// floor plan constrains the path between scans too. These times join the
-  /// readings' clusters (node_merge_s): with both at 1 s, a node about every
-  /// 2 s between scans.
-  double node_every_s = 0.0;
-  double min_rssi_dbm = -95.0;
-  /// Only the strongest readings of each scan (0 = all): the errors of one
-  /// scan's readings are not independent (walls, other floors, the body),
-  /// and hundreds of weak ones would outweigh the odometry.
-  std::size_t max_readings_per_scan = 20;
-  /// Per-step odometry noise added on top of PDR's own (independent steps
-  /// understate drift): step length (m) and heading (rad).
-  double step_length_sigma_m = 0.1;
-  double heading_sigma_radians = 4.6 * 3.14159265358979323846 / 180.0;
-  /// Floor on a node-to-node odometry sigma (m), e.g. standing still.
-  double min_sigma_m = 0.05;
-  /// Also keep the session as the particle matcher reads it
-  /// (Track::particle_input, ParticleInputFromSession), with readings at
-  /// least particle_min_rssi_dbm strong: what `iloc track --method particle`
-  /// reads (its --min-rssi-dbm default). Only a session with marks; it
-  /// costs a second PDR run and a copy of the readings, so it is off unless
-  /// the particles will run (a floor plan: build-map and refine set it).
-  bool keep_particle_input = false;
-  double particle_min_rssi_dbm = -80.0;
-
-  /// False (with *error naming the field) for invalid settings.
-  bool IsValid(std::string* error) const;
-};
-
-/// Session -> track: PDR from the session start, placed so that it passes
-/// through the first mark (at (0, 0) without marks); nodes at scans with
-/// usable readings and at marks. @throws std::invalid_argument if the
-/// session has no IMU (PDR is impossible) or the options are invalid.
-Track TrackFromSession(const Session& session, const TrackFromSessionOptions& options = {});
-
-/// Session -> the particle matcher's input: `pdr_from_first_mark`'s steps
-/// (PDR started at the first mark) and each scan's readings heard at most
-/// 1 s before the scan completed and at least min_rssi_dbm strong (weaker and
-/// stale ones repeat an old spot; non-finite ones are left out), from the
-/// first mark's time on. @throws std::invalid_argument without marks.
-ParticleInput ParticleInputFromSession(const Session& session,
-                                       const PdrTrajectory& pdr_from_first_mark,
-                                       double min_rssi_dbm);
-
-struct TrackFromPlazaOptions {
-  double distance_sigma_m = 0.01;  ///< per odometry row
-  double distance_sigma_fraction = 0.05;
-  double heading_sigma_per_m = 0.01;  ///< rad per m travelled
-  double min_sigma_m = 0.02;
-
-  /// False (with *error naming the field) for invalid settings.
-  bool IsValid(std::string* error) const;
-};
-
-/// Plaza odometry + ranges -> track (kRange). The start pose is the first GT
-/// row when present (else the origin, heading 0).
-Track TrackFromPlaza(const PlazaData& data, const std::string& id,
-                     const TrackFromPlazaOptions& options = {});
 
 /// Which marks become anchors (position priors); the others are kept for
 /// scoring.

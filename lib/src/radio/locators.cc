@@ -1,4 +1,5 @@
 #include "iloc/radio/locators.h"
+#include "iloc/radio/path_loss.h"
 
 #include <algorithm>
 #include <cmath>

@@ -5,7 +5,7 @@
 #include <stdexcept>
 #include <string>
 
-#include "random.h"
+#include "internal/random.h"
 
 namespace iloc {
 

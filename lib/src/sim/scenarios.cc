@@ -8,7 +8,7 @@
 #include <stdexcept>
 
 #include "iloc/core/angles.h"
-#include "random.h"
+#include "internal/random.h"
 
 namespace iloc {
 namespace {

@@ -15,7 +15,8 @@
 #include <Eigen/Geometry>
 
 #include "iloc/core/angles.h"
-#include "random.h"
+#include "iloc/radio/path_loss.h"
+#include "internal/random.h"
 
 namespace iloc {
 namespace {

@@ -1,4 +1,5 @@
 #include "iloc/radio/path_loss_fit.h"
+#include "iloc/radio/path_loss.h"
 
 #include <cmath>
 #include <limits>
