@@ -4,7 +4,10 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
+#include <fstream>
 #include <sstream>
+
+#include <nlohmann/json.hpp>
 
 namespace iloc::tools {
 
@@ -67,12 +70,93 @@ void Args::Parse(int argc, char** argv, int first) {
     }
   }
   if (help_) return;
+  const auto file = std::find_if(values_.begin(), values_.end(),
+                                 [](const auto& v) { return v.first == "options"; });
+  if (file != values_.end()) ReadOptionsFile(file->second.back());
   for (const FlagSpec& s : specs_) {
     if (s.required && !Has(s.name)) {
       throw UsageError("missing required flag --" + s.name + " " + s.value_name + " (see iloc " +
                        command_ + " --help)");
     }
   }
+}
+
+void Args::ReadOptionsFile(const std::string& path) {
+  const std::string where = "--options " + path;
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw UsageError(where + ": cannot be read");
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(in);
+  } catch (const nlohmann::json::exception& e) {
+    throw UsageError(where + ": not JSON (" + e.what() + ")");
+  }
+  // A build's summary.json holds the flags it was given as "options".
+  if (j.is_object() && j.contains("options") && j["options"].is_object()) j = j["options"];
+  if (!j.is_object()) {
+    throw UsageError(where + ": expected an object of flags, {\"flag-name\": value, ...}");
+  }
+  // One value as a flag's word: a string as it is, a number as written.
+  auto word = [&](const std::string& key, const nlohmann::json& v) {
+    if (v.is_string()) return v.get<std::string>();
+    if (v.is_number_integer() || v.is_number_unsigned()) return v.dump();
+    if (v.is_number_float()) {
+      std::ostringstream os;
+      os.precision(17);
+      os << v.get<double>();
+      return os.str();
+    }
+    throw UsageError(where + ": \"" + key + "\" takes a string or a number, not " + v.dump());
+  };
+  for (const auto& [key, value] : j.items()) {
+    const FlagSpec* spec = Find(key);
+    if (spec == nullptr || key == "options") {
+      throw UsageError(where + ": unknown flag \"" + key + "\" for 'iloc " + command_ +
+                       "' (see iloc " + command_ + " --help)");
+    }
+    // The command line wins.
+    if (std::any_of(values_.begin(), values_.end(),
+                    [&](const auto& v) { return v.first == key; })) {
+      continue;
+    }
+    std::vector<std::string> vals;
+    if (spec->value_name.empty()) {
+      if (!value.is_boolean()) {
+        throw UsageError(where + ": \"" + key + "\" is a flag without a value: true or false");
+      }
+      if (value.get<bool>()) values_.emplace_back(key, std::vector<std::string>{"true"});
+      continue;
+    }
+    if (value.is_array()) {
+      if (!spec->multi) throw UsageError(where + ": \"" + key + "\" takes one value, not a list");
+      for (const nlohmann::json& v : value) vals.push_back(word(key, v));
+      if (vals.empty()) throw UsageError(where + ": \"" + key + "\" needs a value");
+    } else {
+      vals.push_back(word(key, value));
+    }
+    values_.emplace_back(key, std::move(vals));
+  }
+}
+
+std::vector<Args::GivenFlag> Args::Given() const {
+  std::vector<GivenFlag> given;
+  for (const FlagSpec& s : specs_) {
+    if (s.name == "options") continue;
+    for (const auto& v : values_) {
+      if (v.first == s.name) given.push_back({s.name, v.second, !s.value_name.empty(), s.multi});
+    }
+  }
+  return given;
+}
+
+std::vector<std::pair<std::string, std::string>> Args::Defaults() const {
+  std::vector<std::pair<std::string, std::string>> out;
+  for (const FlagSpec& s : specs_) {
+    const bool given = std::any_of(values_.begin(), values_.end(),
+                                   [&](const auto& v) { return v.first == s.name; });
+    if (!given && !s.default_value.empty()) out.emplace_back(s.name, s.default_value);
+  }
+  return out;
 }
 
 bool Args::Has(const std::string& name) const {
@@ -181,7 +265,11 @@ std::vector<FlagSpec> CommonFlags(bool always_json) {
        "auto is tty on a terminal, log otherwise (with --quiet: off, unless given as tty or log)",
        "auto"},
       {"progress-every-s", "S", "with log progress, a line at least this often while a stage runs",
-       "10"}};
+       "10"},
+      {"options", "FILE",
+       "more flags from a JSON object {\"flag-name\": value}: a string or number, true for a "
+       "flag without a value, a list for one with several; the command line wins. A build's "
+       "summary.json (its \"options\") reruns that build"}};
 }
 
 }  // namespace iloc::tools

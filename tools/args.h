@@ -12,6 +12,7 @@
 #include <set>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace iloc::tools {
@@ -55,11 +56,26 @@ class Args {
   /// the mode it ran, they do not apply).
   std::vector<std::string> Unused() const;
   bool help_requested() const { return help_; }
+  /// The flags given (on the command line or by --options), in the order
+  /// of the command's flags, without --options itself: replayed by
+  /// --options, they rerun the command.
+  struct GivenFlag {
+    std::string name;
+    std::vector<std::string> values;
+    bool takes_value = true;  ///< false: a flag without a value (given = on)
+    bool multi = false;
+  };
+  std::vector<GivenFlag> Given() const;
+  /// The default of every flag not given that has one.
+  std::vector<std::pair<std::string, std::string>> Defaults() const;
   /// The subcommand these flags are for ("build-map").
   const std::string& command() const { return command_; }
 
  private:
   const FlagSpec* Find(const std::string& name) const;
+  /// Adds the flags of a JSON object (--options) not given already.
+  /// @throws UsageError naming the file and the key.
+  void ReadOptionsFile(const std::string& path);
   std::string command_;
   std::vector<FlagSpec> specs_;
   std::vector<std::pair<std::string, std::vector<std::string>>> values_;

@@ -609,6 +609,9 @@ int RunBuild(const Args& args, bool refine) {
   r.map.frame = plaza ? "plaza" : (in.tracks.empty() ? "map" : "session");
   nlohmann::json out = SummaryJson(r);
   out["fixes"] = n_fixes;
+  // The flags given and the version: summary.json alone reruns the build
+  // (`iloc build-map --options DIR/summary.json`).
+  out.update(RunOptionsJson(args));
   if (!refine && r.map.kind == MeasurementKind::kRssi && !in.sessions.empty()) {
     // APs the sessions heard that never reached the solve: every reading
     // left out by the tracks (weaker than their floor, too old, beyond a

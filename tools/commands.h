@@ -146,5 +146,10 @@ class OutputLock {
 
 /// Prints `j` on stdout (pretty, one object).
 void PrintJson(const nlohmann::json& j);
+/// What a run was asked for, for its summary: {"options": the flags given
+/// (a string, a list for a flag with several values, true for one without
+/// a value: `--options` reads it back and reruns the command),
+/// "option_defaults": every other flag's default, "version"}.
+nlohmann::json RunOptionsJson(const Args& args);
 
 }  // namespace iloc::tools

@@ -17,6 +17,7 @@
 #include <set>
 
 #include "commands.h"
+#include "iloc/core/version.h"
 #include "iloc/io/file_walk.h"
 #include "iloc/io/floor_plan.h"
 #include "iloc/io/ilc_reader.h"
@@ -295,6 +296,21 @@ OutputLock::~OutputLock() {
   if (fd_ < 0) return;
   std::remove(path_.c_str());  // while still holding it: the next run makes its own
   ::close(fd_);
+}
+
+nlohmann::json RunOptionsJson(const Args& args) {
+  nlohmann::json given = nlohmann::json::object(), defaults = nlohmann::json::object();
+  for (const Args::GivenFlag& f : args.Given()) {
+    if (!f.takes_value) {
+      given[f.name] = true;
+    } else if (f.multi) {
+      given[f.name] = f.values;
+    } else {
+      given[f.name] = f.values.back();
+    }
+  }
+  for (const auto& [name, value] : args.Defaults()) defaults[name] = value;
+  return {{"options", given}, {"option_defaults", defaults}, {"version", Version()}};
 }
 
 void PrintJson(const nlohmann::json& j) {

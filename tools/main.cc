@@ -176,7 +176,8 @@ int main(int argc, char** argv) {
         return 0;
       }
       if (args.Flag("quiet")) FLAGS_minloglevel = google::GLOG_ERROR;
-      (void)args.Flag("json");  // meaningful everywhere (some commands always print JSON)
+      (void)args.Flag("json");    // meaningful everywhere (some commands always print JSON)
+      (void)args.Has("options");  // read by Parse
       // Checked for every command; those without progress have none to show.
       (void)args.GetChoice("progress", {"auto", "tty", "log", "off"});
       (void)args.GetDouble("progress-every-s", 0, 1e6);

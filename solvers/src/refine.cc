@@ -130,6 +130,34 @@ MapBuildResult RefineTrack(Track track, const LandmarkMap& map, const RefineOpti
   return BuildMap({track}, o, prior);
 }
 
+bool RefineSessionOptions::IsValid(std::string* error) const {
+  if (!track.IsValid(error)) return false;
+  RefineOptions r = refine;
+  r.solver.walkable = floor_plan;
+  if (!r.IsValid(error)) return false;
+  if (floor_plan != nullptr && !(plan_node_every_s > 0 && std::isfinite(plan_node_every_s))) {
+    if (error != nullptr) *error = "plan_node_every_s must be finite and > 0";
+    return false;
+  }
+  return true;
+}
+
+MapBuildResult RefineSession(const Session& session, const LandmarkMap& map,
+                             const RefineSessionOptions& options) {
+  std::string error;
+  if (!options.IsValid(&error)) throw std::invalid_argument(error);
+  TrackFromSessionOptions read = options.track;
+  RefineOptions refine = options.refine;
+  if (options.floor_plan != nullptr) {
+    // The particles read the session as `iloc track --method particle`
+    // does, and the plan holds the walk between scans too.
+    read.keep_particle_input = true;
+    read.node_every_s = options.plan_node_every_s;
+    refine.solver.walkable = options.floor_plan;
+  }
+  return RefineTrack(TrackFromSession(session, read), map, refine);
+}
+
 namespace {
 
 std::string Fmt6(double v) {

@@ -20,12 +20,13 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usage: build_map_example DIR\n");
     return 2;
   }
+  std::vector<iloc::Session> sessions;
   std::vector<iloc::Track> tracks;
   for (const auto& entry : std::filesystem::directory_iterator(argv[1])) {
     const std::string name = entry.path().string();
     if (name.size() < 14 || name.compare(name.size() - 14, 14, ".session.jsonl") != 0) continue;
-    const iloc::Session session = iloc::ReadSession(name);
-    tracks.push_back(iloc::TrackFromSession(session));  // PDR, nodes, readings
+    sessions.push_back(iloc::ReadSession(name));
+    tracks.push_back(iloc::TrackFromSession(sessions.back()));  // PDR, nodes, readings
   }
   iloc::MapBuilderOptions options;                     // documented defaults
   options.anchors = iloc::AnchorPolicy::Parse("all");  // every mark fixes the walk
@@ -38,9 +39,10 @@ int main(int argc, char** argv) {
   std::printf("AP %s at (%.1f, %.1f) m, sigma %.2f m, A %.1f dBm, gamma %.2f\n", ap.id.c_str(),
               found->xy_m.x(), found->xy_m.y(), std::sqrt(found->covariance_m2.trace()),
               found->path_loss.a_dbm, found->path_loss.gamma);
-  // Refine: one session against the map held, from its first mark, with
-  // refine's defaults (and the map's RSSI sigma when it records one).
-  const iloc::MapBuildResult refined = iloc::RefineTrack(tracks.front(), result.map);
+  // Refine: one session against the map held, from its first mark, as
+  // `iloc refine` does with its defaults (and the map's RSSI sigma when it
+  // records one).
+  const iloc::MapBuildResult refined = iloc::RefineSession(sessions.front(), result.map);
   if (!refined.summary.IsSolutionUsable() || refined.tracks.size() != 1) return 1;
   const iloc::RefinedTrack& walk = refined.tracks.front();
   std::printf("refined %s: %zu nodes, step scale %.2f, RSSI sigma %.0f dB\n", walk.id.c_str(),

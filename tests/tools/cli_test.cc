@@ -23,9 +23,11 @@
 #include <nlohmann/json.hpp>
 
 #include "iloc/io/floor_plan.h"
+#include "iloc/io/ilc_reader.h"
 #include "iloc/io/map_io.h"
 #include "iloc/io/session_io.h"
 #include "iloc/solvers/map_builder.h"
+#include "iloc/solvers/refine.h"
 #include "iloc/solvers/track_builder.h"
 #include "test_util.h"
 
@@ -213,6 +215,90 @@ TEST(Cli, BuildMapWithItsDefaultsIsTheLibrarysBuildMap) {
               1e-12);
   EXPECT_NEAR(MapBuilderOptions{}.heading_bias_sigma_radians * 180 / 3.14159265358979323846,
               std::stod(default_of("heading-bias-sigma-deg")), 1e-9);
+}
+
+// --options FILE (#17): a build's summary.json records the flags it was
+// given, the other flags' defaults and the version, and reruns it.
+TEST(Cli, ABuildsSummaryRerunsItThroughOptions) {
+  testing::TempDir dir("options");
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  Result r = Iloc("build-map --input " + data + " --heading-drift off --refine-weight off " +
+                      "--rssi-sigma-db 5 --out " + dir.File("a") + " --quiet",
+                  dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json a = nlohmann::json::parse(testing::ReadText(dir.File("a/summary.json")));
+  ASSERT_TRUE(a.contains("options")) << a.dump();
+  const nlohmann::json& given = a["options"];
+  EXPECT_EQ(given["input"], nlohmann::json::array({data}));
+  EXPECT_EQ(given["rssi-sigma-db"], "5");
+  EXPECT_EQ(given["quiet"], true);
+  EXPECT_FALSE(given.contains("threads"));  // not given: among the defaults
+  EXPECT_EQ(a["option_defaults"]["threads"], std::to_string(MapBuilderOptions{}.threads));
+  EXPECT_FALSE(a["option_defaults"].contains("rssi-sigma-db"));
+  EXPECT_FALSE(a["version"].get<std::string>().empty());
+  // The rerun from the summary alone, into another folder (the command
+  // line wins over the file): the same map, byte for byte.
+  r = Iloc("build-map --options " + dir.File("a/summary.json") + " --out " + dir.File("b"), dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(testing::ReadText(dir.File("a/map.json")), testing::ReadText(dir.File("b/map.json")));
+  const nlohmann::json b = nlohmann::json::parse(testing::ReadText(dir.File("b/summary.json")));
+  EXPECT_EQ(b["options"]["out"], dir.File("b"));
+  EXPECT_EQ(b["options"]["rssi-sigma-db"], "5");
+  // A different value from the file changes the build: it is read.
+  {
+    std::ofstream f(dir.File("sigma.json"));
+    f << "{\"input\": [\"" << data << "\"], \"heading-drift\": \"off\", "
+      << "\"refine-weight\": \"off\", \"rssi-sigma-db\": 12, \"quiet\": true}";
+  }
+  r = Iloc("build-map --options " + dir.File("sigma.json") + " --out " + dir.File("c"), dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json c = nlohmann::json::parse(testing::ReadText(dir.File("c/summary.json")));
+  EXPECT_EQ(c["options"]["rssi-sigma-db"], "12");
+  EXPECT_NE(testing::ReadText(dir.File("a/map.json")), testing::ReadText(dir.File("c/map.json")));
+}
+
+TEST(Cli, AnOptionsFileThatDoesNotFitIsRefusedNamingTheFileAndTheFlag) {
+  testing::TempDir dir("options-bad");
+  auto write = [&](const std::string& name, const std::string& text) {
+    std::ofstream(dir.File(name)) << text;
+    return dir.File(name);
+  };
+  const std::string out = " --out " + dir.File("o") + " --scenario attic";
+  struct Case {
+    std::string text, message;
+  };
+  for (const Case& c : std::vector<Case>{
+           {"{\"sead\": 3}", "unknown flag \"sead\" for 'iloc simulate'"},
+           {"{\"seed\": [1, 2]}", "\"seed\" takes one value, not a list"},
+           {"{\"seed\": {\"a\": 1}}", "\"seed\" takes a string or a number"},
+           {"{\"quiet\": \"yes\"}", "\"quiet\" is a flag without a value: true or false"},
+           {"[1, 2]", "expected an object of flags"},
+           {"{\"seed\": ", "not JSON"},
+           {"{\"options\": {\"options\": \"x\"}}", "unknown flag \"options\""},
+       }) {
+    const std::string file = write("bad.json", c.text);
+    const Result r = Iloc("simulate --options " + file + out, dir);
+    EXPECT_EQ(r.code, 1) << c.text;
+    EXPECT_NE(r.err.find("--options " + file), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find(c.message), std::string::npos) << c.text << ": " << r.err;
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir.File("o")));
+  Result r = Iloc("simulate --options " + dir.File("none.json") + out, dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("cannot be read"), std::string::npos) << r.err;
+  // A good file: its values are used, the command line's win.
+  const std::string file = write("good.json", "{\"seed\": 11, \"quiet\": true}");
+  ASSERT_EQ(
+      Iloc("simulate --options " + file + " --scenario attic --out " + dir.File("a"), dir).code, 0);
+  ASSERT_EQ(Iloc("simulate --scenario attic --seed 11 --quiet --out " + dir.File("b"), dir).code,
+            0);
+  ASSERT_EQ(
+      Iloc("simulate --options " + file + " --seed 12 --scenario attic --out " + dir.File("c"), dir)
+          .code,
+      0);
+  const std::string a = testing::ReadText(dir.File("a/attic-survey.session.jsonl"));
+  EXPECT_EQ(a, testing::ReadText(dir.File("b/attic-survey.session.jsonl")));
+  EXPECT_NE(a, testing::ReadText(dir.File("c/attic-survey.session.jsonl")));
 }
 
 TEST(Cli, SimulateIsDeterministic) {
@@ -840,6 +926,63 @@ TEST(Cli, TrackScoresEachMarkBetweenTheStepsAroundIt) {
   EXPECT_GT(between, 5u);  // so the next step's end would score otherwise
 }
 
+// The refined trajectory's CSV (t_s,x_m,y_m,...) as (time, position).
+std::vector<std::pair<double, Eigen::Vector2d>> ReadTrajectoryCsv(const std::string& path) {
+  std::istringstream csv(testing::ReadText(path));
+  std::string line;
+  std::getline(csv, line);  // the header
+  std::vector<std::pair<double, Eigen::Vector2d>> rows;
+  while (std::getline(csv, line)) {
+    double t, x, y;
+    if (std::sscanf(line.c_str(), "%lf,%lf,%lf", &t, &x, &y) == 3) rows.push_back({t, {x, y}});
+  }
+  return rows;
+}
+
+// The largest distance between the command's refined walk and the library's.
+double LargestGap(const std::vector<std::pair<double, Eigen::Vector2d>>& cli,
+                  const MapBuildResult& lib) {
+  double gap = 0;
+  for (const auto& [t, xy] : cli) {
+    gap = std::max(
+        gap,
+        (lib.tracks.front().PositionAt(static_cast<TimeNs>(std::llround(t * 1e9))) - xy).norm());
+  }
+  return gap;
+}
+
+// RefineSession (#17): a C++ caller gets what `iloc refine` gives, with the
+// command's defaults as the struct's.
+TEST(Cli, RefineSessionIsWhatIlocRefineDoesWithItsDefaults) {
+  testing::TempDir dir("refine_session");
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor/corridor-walker-";
+  Result r = Iloc("build-map --input " + data + "1.session.jsonl " + data +
+                      "2.session.jsonl --out " + dir.File("m") + " --quiet",
+                  dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::string session = data + "3.session.jsonl";
+  r = Iloc("refine --input " + session + " --map " + dir.File("m/map.json") + " --out " +
+               dir.File("r.csv") + " --quiet",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto cli = ReadTrajectoryCsv(dir.File("r.csv"));
+  ASSERT_GT(cli.size(), 100u);
+  const LandmarkMap map = ReadLandmarkMap(dir.File("m/map.json"));
+  const MapBuildResult lib = RefineSession(ReadSession(session), map);
+  ASSERT_TRUE(lib.summary.IsSolutionUsable()) << lib.summary.message;
+  ASSERT_EQ(lib.tracks.size(), 1u);
+  // The CSV's 1 ms times and 1 mm positions are the only difference.
+  EXPECT_LT(LargestGap(cli, lib), 5e-3);
+  // So the comparison can fail: a refinement with another setting is not it.
+  RefineSessionOptions other;
+  other.refine.solver.rssi_sigma_db = 1.0;
+  other.refine.use_map_rssi_sigma = false;
+  EXPECT_GT(LargestGap(cli, RefineSession(ReadSession(session), map, other)), 0.01);
+  RefineSessionOptions bad;
+  bad.track.node_merge_s = -1;
+  EXPECT_THROW(RefineSession(ReadSession(session), map, bad), std::invalid_argument);
+}
+
 // A floor plan (ILC site2 F3): build-map and refine keep the poses where
 // people walk, and refine tries several starts (map matching has minima).
 TEST(Cli, RefineWithAFloorPlanKeepsTheWalkInTheCorridors) {
@@ -875,6 +1018,16 @@ TEST(Cli, RefineWithAFloorPlanKeepsTheWalkInTheCorridors) {
   r = refine("r.csv", "");
   ASSERT_EQ(r.code, 0) << r.err;
   const nlohmann::json j = nlohmann::json::parse(r.out);
+  {
+    // The library's RefineSession with the plan gives the same walk.
+    RefineSessionOptions o;
+    const WalkableGrid plan(ReadIlcFloorPlan(floor), 0.25);
+    o.floor_plan = &plan;
+    const MapBuildResult lib = RefineSession(ReadIlcTrace(p + "5dd398d327889b0006b76b87.txt"),
+                                             ReadLandmarkMap(dir.File("m/map.json")), o);
+    ASSERT_TRUE(lib.summary.IsSolutionUsable()) << lib.summary.message;
+    EXPECT_LT(LargestGap(ReadTrajectoryCsv(dir.File("r.csv")), lib), 5e-3);
+  }
   // 7 heading biases x 3 step scales, and the particles' path over the
   // plan; none over the plan with the map's WiFi: read as `iloc track
   // --method particle` reads it (fresh readings of -80 dBm or more), this
@@ -1991,8 +2144,10 @@ TEST(Cli, NightlyRunsReportMovedAndRemovedApsAndLockTheirFolder) {
   nlohmann::json s1 = nlohmann::json::parse(testing::ReadText(dir.File("map1/summary.json")));
   nlohmann::json s2 = nlohmann::json::parse(testing::ReadText(dir.File("map1b/summary.json")));
   EXPECT_FALSE(s1.contains("solve_seconds"));  // timings only on stdout
-  s1.erase("out");
-  s2.erase("out");
+  for (nlohmann::json* s : {&s1, &s2}) {       // the folder's name
+    s->erase("out");
+    (*s)["options"].erase("out");
+  }
   EXPECT_EQ(s1, s2);
   // A folder another run holds (here this test, with flock) is refused;
   // the message names the holder's pid from the file.

@@ -3,10 +3,9 @@
 /// runs), and the choice, by held-out marks, of how much a map's WiFi is
 /// worth to it (docs/offline-solver.md, "How much the WiFi weighs").
 ///
-/// Use:
+/// Use (RefineSession reads the session as `iloc refine` does):
 ///   LandmarkMap map = ReadLandmarkMap("map.json");
-///   Track t = TrackFromSession(session, {});
-///   MapBuildResult r = RefineTrack(t, map, RefineOptions());
+///   MapBuildResult r = RefineSession(ReadSession("walk.session.jsonl"), map);
 ///   if (r.summary.IsSolutionUsable()) { ... r.tracks.front() ... }
 ///
 /// RSSI readings of one walk are not independent: a map AP placed a few
@@ -25,6 +24,7 @@
 #include "iloc/core/landmark_map.h"
 #include "iloc/solvers/global_start.h"
 #include "iloc/solvers/map_builder.h"
+#include "iloc/solvers/track_builder.h"
 
 namespace iloc {
 
@@ -86,6 +86,36 @@ std::string RefineStartFrom(const LandmarkMap& map, const RefineOptions& options
 /// @throws std::invalid_argument for invalid options, or a map of the
 /// other kind.
 MapBuildResult RefineTrack(Track track, const LandmarkMap& map, const RefineOptions& options = {});
+
+/// RefineSession's settings, `iloc refine`'s defaults: how the session is
+/// read (solvers/track_builder.h), the refinement, and a floor plan.
+struct RefineSessionOptions {
+  TrackFromSessionOptions track;
+  RefineOptions refine;
+  /// A floor plan (io/floor_plan.h reads one; not owned): every pose is
+  /// kept where people walk, the particles give the global start, and the
+  /// walk gets a pose node at least every plan_node_every_s (`iloc refine
+  /// --floor-plan-node-s`), so that the plan holds it between scans too.
+  const WalkableGrid* floor_plan = nullptr;
+  double plan_node_every_s = 1.0;
+
+  /// False (with *error naming the field) for invalid settings.
+  bool IsValid(std::string* error) const;
+};
+
+/// One session smoothed against `map`, as `iloc refine --input SESSION
+/// --map MAP [--floor-plan DIR]` does with its defaults (and the same flags
+/// set in `options`): the track read from the session, with a floor plan
+/// also the particle matcher's input and the extra pose nodes, then
+/// RefineTrack.
+/// Use:
+///   RefineSessionOptions o;
+///   MapBuildResult r = RefineSession(ReadSession(path), ReadLandmarkMap(map), o);
+///   if (r.summary.IsSolutionUsable()) { ... r.tracks.front() ... }
+/// @throws std::invalid_argument for invalid options, a session without IMU
+/// or a map of the other kind.
+MapBuildResult RefineSession(const Session& session, const LandmarkMap& map,
+                             const RefineSessionOptions& options = {});
 
 struct RefineWeightOptions {
   /// RSSI sigmas tried (dB): the per-reading noise, doubled three times,
