@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.16)
-project(iloc VERSION 0.1.0 LANGUAGES CXX)
+project(iloc VERSION 0.2.0 LANGUAGES CXX)
 
 # Release unless asked otherwise.
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
@@ -138,7 +138,8 @@ configure_package_config_file(
 write_basic_package_version_file(
   ${CMAKE_CURRENT_BINARY_DIR}/ilocConfigVersion.cmake
   VERSION ${PROJECT_VERSION}
-  COMPATIBILITY SameMajorVersion)
+  # 0.x: a minor release may break the API (0.2 split the library into modules).
+  COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/ilocConfig.cmake
               ${CMAKE_CURRENT_BINARY_DIR}/ilocConfigVersion.cmake
         DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/iloc)

@@ -26,7 +26,7 @@ iloc_module(io
 iloc_module(filters
   SOURCES src/filters/ekf.cc src/filters/landmark_init.cc src/filters/particle_map_matcher.cc
           src/filters/range_slam.cc src/filters/slam_map.cc
-  DEPS iloc::core iloc::radio)
+  DEPS iloc::core)
 
 iloc_module(sim
   SOURCES src/sim/scenarios.cc src/sim/simulator.cc

@@ -91,8 +91,11 @@ void Args::ReadOptionsFile(const std::string& path) {
   } catch (const nlohmann::json::exception& e) {
     throw UsageError(where + ": not JSON (" + e.what() + ")");
   }
-  // A build's summary.json holds the flags it was given as "options".
-  if (j.is_object() && j.contains("options") && j["options"].is_object()) j = j["options"];
+  // A build's summary.json (its "version" beside them) holds the flags it
+  // was given as "options".
+  if (j.is_object() && j.contains("version") && j.contains("options") && j["options"].is_object()) {
+    j = j["options"];
+  }
   if (!j.is_object()) {
     throw UsageError(where + ": expected an object of flags, {\"flag-name\": value, ...}");
   }
@@ -100,12 +103,7 @@ void Args::ReadOptionsFile(const std::string& path) {
   auto word = [&](const std::string& key, const nlohmann::json& v) {
     if (v.is_string()) return v.get<std::string>();
     if (v.is_number_integer() || v.is_number_unsigned()) return v.dump();
-    if (v.is_number_float()) {
-      std::ostringstream os;
-      os.precision(17);
-      os << v.get<double>();
-      return os.str();
-    }
+    if (v.is_number_float()) return v.dump();  // the shortest text that reads back the same
     throw UsageError(where + ": \"" + key + "\" takes a string or a number, not " + v.dump());
   };
   for (const auto& [key, value] : j.items()) {
@@ -114,27 +112,24 @@ void Args::ReadOptionsFile(const std::string& path) {
       throw UsageError(where + ": unknown flag \"" + key + "\" for 'iloc " + command_ +
                        "' (see iloc " + command_ + " --help)");
     }
-    // The command line wins.
-    if (std::any_of(values_.begin(), values_.end(),
-                    [&](const auto& v) { return v.first == key; })) {
-      continue;
-    }
+    // Every value is checked, also those the command line overrides.
     std::vector<std::string> vals;
     if (spec->value_name.empty()) {
       if (!value.is_boolean()) {
         throw UsageError(where + ": \"" + key + "\" is a flag without a value: true or false");
       }
-      if (value.get<bool>()) values_.emplace_back(key, std::vector<std::string>{"true"});
-      continue;
-    }
-    if (value.is_array()) {
+      if (value.get<bool>()) vals.push_back("true");
+    } else if (value.is_array()) {
       if (!spec->multi) throw UsageError(where + ": \"" + key + "\" takes one value, not a list");
       for (const nlohmann::json& v : value) vals.push_back(word(key, v));
       if (vals.empty()) throw UsageError(where + ": \"" + key + "\" needs a value");
     } else {
       vals.push_back(word(key, value));
     }
-    values_.emplace_back(key, std::move(vals));
+    // The command line wins (a list too: it replaces the file's).
+    const bool given =
+        std::any_of(values_.begin(), values_.end(), [&](const auto& v) { return v.first == key; });
+    if (!given && !vals.empty()) values_.emplace_back(key, std::move(vals));
   }
 }
 
@@ -208,6 +203,18 @@ double Args::GetDouble(const std::string& name, double lo, double hi) const {
   return v;
 }
 
+double Args::GetFinite(const std::string& name) const {
+  const std::string s = Get(name);
+  char* end = nullptr;
+  errno = 0;
+  const double v = std::strtod(s.c_str(), &end);
+  const bool hex = s.find_first_of("xX") != std::string::npos;
+  if (s.empty() || *end != '\0' || errno != 0 || hex || !std::isfinite(v)) {
+    throw UsageError("--" + name + ": '" + s + "' is not a number");
+  }
+  return v;
+}
+
 long long Args::GetInt(const std::string& name, long long lo, long long hi) const {
   const std::string s = Get(name);
   char* end = nullptr;
@@ -268,8 +275,9 @@ std::vector<FlagSpec> CommonFlags(bool always_json) {
        "10"},
       {"options", "FILE",
        "more flags from a JSON object {\"flag-name\": value}: a string or number, true for a "
-       "flag without a value, a list for one with several; the command line wins. A build's "
-       "summary.json (its \"options\") reruns that build"}};
+       "flag without a value, a list for one with several; a flag on the command line wins "
+       "(a list replaces the file's). A build's summary.json (its \"options\") reruns that "
+       "build, its paths read as they were given"}};
 }
 
 }  // namespace iloc::tools

@@ -47,6 +47,9 @@ class Args {
   /// Numeric values, checked to lie in [lo, hi]. @throws UsageError.
   double GetDouble(const std::string& name, double lo, double hi) const;
   long long GetInt(const std::string& name, long long lo, long long hi) const;
+  /// A finite number; its bounds are the caller's (an options struct's
+  /// IsValid: option_flags.h). @throws UsageError.
+  double GetFinite(const std::string& name) const;
   /// The value, which must be one of `choices`. @throws UsageError.
   std::string GetChoice(const std::string& name, const std::vector<std::string>& choices) const;
 

@@ -27,10 +27,257 @@
 #include "iloc/solvers/refine.h"
 #include "iloc/solvers/track_builder.h"
 #include "map_outputs.h"
+#include "option_flags.h"
 #include "scoring.h"
 
 namespace iloc::tools {
 namespace {
+
+// The map builder's flags, bound to MapBuilderOptions (option_flags.h): the
+// defaults that --help shows are those of the struct the command starts
+// from (BuildMapDefaults(), RefineSolverDefaults()). The plan's sigma is
+// bound apart: it applies only with --floor-plan.
+OptionFlags<MapBuilderOptions> MapBuilderFlags() {
+  using O = MapBuilderOptions;
+  const double deg = kPi / 180;
+  OptionFlags<O> f;
+  f.Custom(
+      {"anchors", "WHICH", "marks used as anchors: none|all|first|first-last|every:K"}, "anchors",
+      [](const O& o) { return o.anchors.ToString(); },
+      [](const Args& args, O* o) {
+        try {
+          o->anchors = AnchorPolicy::Parse(args.Get("anchors"));
+        } catch (const std::invalid_argument& e) {
+          throw UsageError(std::string("--") + e.what());
+        }
+      });
+  f.Number("anchor-sigma-m", "M", "anchor (marked location) sigma (m)", "anchor_sigma_m",
+           [](O& o) -> double& { return o.anchor_sigma_m; });
+  f.Number("rssi-sigma-db", "DB", "RSSI noise (dB)", "rssi_sigma_db",
+           [](O& o) -> double& { return o.rssi_sigma_db; });
+  f.Number("range-sigma-m", "M", "range noise (m, plaza)", "range_sigma_m",
+           [](O& o) -> double& { return o.range_sigma_m; });
+  f.Choice<O::Loss>(
+      "loss", "LOSS", "robust loss on the radio residuals", "loss",
+      [](O& o) -> O::Loss& { return o.loss; },
+      {{"cauchy", O::Loss::kCauchy}, {"huber", O::Loss::kHuber}, {"none", O::Loss::kNone}});
+  f.Number("loss-scale", "SIGMAS", "robust loss scale, in sigmas", "loss_scale",
+           [](O& o) -> double& { return o.loss_scale; });
+  // Given explicitly, --a-dbm and --gamma start a shared pair even against
+  // a prior map (else the map's medians do).
+  f.Custom(
+      {"a-dbm", "DBM",
+       "path-loss A (RSSI at 1 m, dBm): start value and prior mean (a shared pair "
+       "against a map starts from the map's median unless this or --gamma is given)"},
+      "initial_path_loss.a_dbm",
+      [](const O& o) { return FlagNumberText(o.initial_path_loss.a_dbm); },
+      [](const Args& args, O* o) {
+        o->initial_path_loss.a_dbm = args.GetFinite("a-dbm");
+        o->shared_path_loss_from_prior = false;
+      });
+  f.Number("a-sigma-db", "DB", "prior sigma of A (dB)", "path_loss_a_sigma_db",
+           [](O& o) -> double& { return o.path_loss_a_sigma_db; });
+  f.Custom(
+      {"gamma", "G", "path-loss exponent: start value"}, "initial_path_loss.gamma",
+      [](const O& o) { return FlagNumberText(o.initial_path_loss.gamma); },
+      [](const Args& args, O* o) {
+        o->initial_path_loss.gamma = args.GetFinite("gamma");
+        o->shared_path_loss_from_prior = false;
+      });
+  f.Number("device-offset-sigma-db", "DB", "prior sigma of each device's RSSI offset (dB)",
+           "device_offset_sigma_db", [](O& o) -> double& { return o.device_offset_sigma_db; });
+  f.Custom(
+      {"path-loss", "MODEL",
+       "per-ap (A, gamma per AP) | shared (one pair) | fixed (held at --a-dbm, --gamma: a "
+       "known model)"},
+      "per_ap_path_loss",
+      [](const O& o) {
+        return std::string(o.fixed_path_loss ? "fixed" : o.per_ap_path_loss ? "per-ap" : "shared");
+      },
+      [](const Args& args, O* o) {
+        const std::string model = args.GetChoice("path-loss", {"per-ap", "shared", "fixed"});
+        o->per_ap_path_loss = model == "per-ap";
+        o->fixed_path_loss = model == "fixed";
+      });
+  f.Custom(
+      {"shared-path-loss", "", "the same as --path-loss shared"}, "",
+      [](const O&) { return std::string(); },
+      [](const Args& args, O* o) {
+        if (args.Has("path-loss")) {
+          throw UsageError("--shared-path-loss and --path-loss exclude each other");
+        }
+        o->per_ap_path_loss = false;
+        o->fixed_path_loss = false;
+      });
+  f.Custom(
+      {"range-calibration", "WHEN", "estimate a range scale and offset: auto (plaza) | on | off"},
+      "estimate_range_calibration", [](const O&) { return std::string("auto"); },
+      [](const Args& args, O* o) {
+        const std::string cal = args.GetChoice("range-calibration", {"auto", "on", "off"});
+        if (cal != "auto") o->estimate_range_calibration = cal == "on";
+      });
+  f.OnOff("coarse-to-fine", "first solve with loose sigmas and held path loss", "coarse_to_fine",
+          [](O& o) -> bool& { return o.coarse_to_fine; });
+  f.Integer<int>(
+      "max-iterations", "N", "Levenberg-Marquardt iterations per stage", "max_iterations",
+      [](O& o) -> int& { return o.max_iterations; }, 1, 1000000);
+  f.Choice<bool>("set-aside", "HOW",
+                 "on: a session, AP or device that does not fit is set aside (with its reason in "
+                 "summary.json) and the rest solved again; off: it makes the solution not usable",
+                 "set_aside_outliers", [](O& o) -> bool& { return o.set_aside_outliers; },
+                 {{"on", true}, {"off", false}});
+  f.Integer<int>(
+      "threads", "N", "threads for Ceres (more than the machine's cores are not used)", "threads",
+      [](O& o) -> int& { return o.threads; }, 1, 256);
+  f.Choice<ceres::LinearSolverType>(
+      "linear-solver", "NAME",
+      "sparse-normal-cholesky (exact, SuiteSparse), cgnr (conjugate gradients, less memory on "
+      "large jobs) or dense-qr (tiny problems)",
+      "linear_solver", [](O& o) -> ceres::LinearSolverType& { return o.linear_solver; },
+      {{"sparse-normal-cholesky", ceres::SPARSE_NORMAL_CHOLESKY},
+       {"cgnr", ceres::CGNR},
+       {"dense-qr", ceres::DENSE_QR}});
+  f.OnOff("covariance", "AP covariances (ceres::Covariance)", "compute_covariance",
+          [](O& o) -> bool& { return o.compute_covariance; });
+  // The heading: its bias, then the drift's size, then whether it drifts
+  // (which reads both).
+  f.Custom(
+      {"heading-bias", "ON", "estimate a heading bias per session: on|off"},
+      "estimate_heading_bias",
+      [](const O& o) { return std::string(o.estimate_heading_bias ? "on" : "off"); },
+      [](const Args& args, O* o) {
+        o->estimate_heading_bias = args.GetChoice("heading-bias", {"on", "off"}) == "on";
+        // No bias, nothing for a drift to turn.
+        if (!o->estimate_heading_bias) o->choose_heading_drift = false;
+      });
+  f.Number(
+      "heading-bias-sigma-deg", "DEG", "prior sigma of the heading bias (degrees)",
+      "heading_bias_sigma_radians", [](O& o) -> double& { return o.heading_bias_sigma_radians; },
+      deg);
+  f.Custom(
+      {"heading-drift-deg", "DEG",
+       "the heading drift's random walk per square-root metre walked (given alone: "
+       "--heading-drift on)"},
+      "auto_heading_drift_sigma_rad_per_sqrt_m heading_drift_sigma_rad_per_sqrt_m",
+      [deg](const O& o) { return FlagNumberText(o.auto_heading_drift_sigma_rad_per_sqrt_m / deg); },
+      [deg](const Args& args, O* o) {
+        const double drift = args.GetFinite("heading-drift-deg") * deg;
+        if (drift > 0) o->auto_heading_drift_sigma_rad_per_sqrt_m = drift;
+        if (!args.Has("heading-drift")) {  // alone: on at this size (0: off)
+          o->heading_drift_sigma_rad_per_sqrt_m = drift;
+          o->choose_heading_drift = false;
+        }
+      });
+  f.Custom(
+      {"heading-drift", "HOW",
+       "with --heading-bias on, whether the heading also drifts (a random walk of "
+       "--heading-drift-deg per square-root metre walked): off | on | auto (solved both "
+       "ways with blocks of readings held out; the model that predicts them better is "
+       "kept, summary.json models)"},
+      "heading_drift_sigma_rad_per_sqrt_m",
+      [](const O& o) {
+        return std::string(o.choose_heading_drift                     ? "auto"
+                           : o.heading_drift_sigma_rad_per_sqrt_m > 0 ? "on"
+                                                                      : "off");
+      },
+      [](const Args& args, O* o) {
+        const std::string mode = args.GetChoice("heading-drift", {"auto", "on", "off"});
+        if (mode != "off" && !o->estimate_heading_bias) {
+          throw UsageError("--heading-drift " + mode +
+                           " needs --heading-bias on (the drift turns the bias)");
+        }
+        if (mode != "off" && args.Has("heading-drift-deg") &&
+            !(args.GetFinite("heading-drift-deg") > 0)) {
+          throw UsageError("--heading-drift " + mode + " needs --heading-drift-deg > 0");
+        }
+        o->choose_heading_drift = mode == "auto";
+        o->heading_drift_sigma_rad_per_sqrt_m =
+            mode == "on" ? o->auto_heading_drift_sigma_rad_per_sqrt_m : 0.0;
+      });
+  f.Custom(
+      {"step-scale", "WHEN",
+       "estimate a step-length scale per session: auto (unless it trades exactly with an "
+       "estimated range scale) | on | off"},
+      "estimate_step_scale",
+      [](const O& o) {
+        return std::string(!o.estimate_step_scale ? "off" : o.force_step_scale ? "on" : "auto");
+      },
+      [](const Args& args, O* o) {
+        const std::string scale = args.GetChoice("step-scale", {"auto", "on", "off"});
+        o->estimate_step_scale = scale != "off";
+        o->force_step_scale = scale == "on";
+      });
+  f.Integer<std::size_t>(
+      "min-readings", "N", "APs read fewer times are not used", "min_readings",
+      [](O& o) -> std::size_t& { return o.min_readings; }, 1, 1000000000);
+  f.Number("max-ap-sigma-out-m", "M",
+           "solved APs with a larger position sigma are left out of the map (m)", "max_ap_sigma_m",
+           [](O& o) -> double& { return o.max_ap_sigma_m; });
+  f.Number("min-spread-m", "M",
+           "APs read from a smaller spread (the smaller principal spread of the reading "
+           "positions) are not used (m)",
+           "min_spread_m", [](O& o) -> double& { return o.min_spread_m; });
+  return f;
+}
+
+// build-map's own (WiFi sessions): the choice of refine's settings.
+OptionFlags<MapBuilderOptions> RefineWeightFlags() {
+  OptionFlags<MapBuilderOptions> f;
+  f.Choice<bool>("refine-weight", "HOW",
+                 "sessions: the RSSI sigma (4, 8, 16, 32 dB, or 1000: the WiFi ignored) that "
+                 "iloc refine uses against this map, with --floor-plan the start it keeps, and "
+                 "the heading drift it models (off, 3, 6, 12 deg per sqrt(m)), chosen by "
+                 "held-out marks (half the sessions refined against a map of the others; "
+                 "map.json refine_rssi_sigma_db, refine_start and "
+                 "refine_heading_drift_deg_per_sqrt_m, summary.json models)",
+                 "choose_refine_rssi_sigma",
+                 [](MapBuilderOptions& o) -> bool& { return o.choose_refine_rssi_sigma; },
+                 {{"auto", true}, {"off", false}});
+  return f;
+}
+
+OptionFlags<MapBuilderOptions> FloorPlanFlags() {
+  OptionFlags<MapBuilderOptions> f;
+  f.Number("walkable-sigma-m", "M",
+           "with --floor-plan: how far outside the walkable area a pose may be (m)",
+           "walkable_sigma_m", [](MapBuilderOptions& o) -> double& { return o.walkable_sigma_m; });
+  return f;
+}
+
+// How build-map and refine read sessions into tracks (TrackFromSessionOptions).
+OptionFlags<TrackFromSessionOptions> TrackFlags() {
+  using O = TrackFromSessionOptions;
+  OptionFlags<O> f;
+  f.Integer<std::size_t>(
+      "max-readings-per-scan", "N", "sessions: only the N strongest readings of a scan (0 = all)",
+      "max_readings_per_scan", [](O& o) -> std::size_t& { return o.max_readings_per_scan; }, 0,
+      1000000);
+  f.Number("min-rssi-dbm", "DBM", "sessions: weaker readings are not used (dBm)", "min_rssi_dbm",
+           [](O& o) -> double& { return o.min_rssi_dbm; });
+  f.Number("node-merge-s", "S", "sessions: readings heard closer in time share a pose node (s)",
+           "node_merge_s", [](O& o) -> double& { return o.node_merge_s; });
+  f.Number("max-reading-age-s", "S",
+           "sessions: readings first reported longer after they were heard are not used (s)",
+           "max_reading_age_s", [](O& o) -> double& { return o.max_reading_age_s; });
+  f.Number("step-sigma-m", "M", "sessions: odometry noise per step, length (m)",
+           "step_length_sigma_m", [](O& o) -> double& { return o.step_length_sigma_m; });
+  f.Number(
+      "heading-sigma-deg", "DEG", "sessions: odometry noise per step, heading (degrees)",
+      "heading_sigma_radians", [](O& o) -> double& { return o.heading_sigma_radians; }, kPi / 180);
+  return f;
+}
+
+// The command's map builder options: its defaults (build-map's or
+// refine's), then the flags given.
+MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza, bool refine) {
+  MapBuilderOptions o = refine ? RefineSolverDefaults() : BuildMapDefaults();
+  // Range beacons: no refine settings to choose (they are for WiFi), and
+  // the range calibration estimated unless --range-calibration says.
+  if (plaza) o.choose_refine_rssi_sigma = false;
+  o.estimate_range_calibration = plaza;
+  MapBuilderFlags().Apply(args, &o);
+  return o;
+}
 
 struct Inputs {
   std::vector<Track> tracks;
@@ -71,13 +318,7 @@ Inputs LoadInputs(const Args& args) {
     in.have_truth = true;
   }
   TrackFromSessionOptions track_options;
-  track_options.step_length_sigma_m = args.GetDouble("step-sigma-m", 0.001, 10);
-  track_options.max_readings_per_scan =
-      static_cast<std::size_t>(args.GetInt("max-readings-per-scan", 0, 100000));
-  track_options.min_rssi_dbm = args.GetDouble("min-rssi-dbm", -150, 0);
-  track_options.node_merge_s = args.GetDouble("node-merge-s", 0, 60);
-  track_options.max_reading_age_s = args.GetDouble("max-reading-age-s", 0, 3600);
-  track_options.heading_sigma_radians = args.GetDouble("heading-sigma-deg", 0.01, 90) * kPi / 180;
+  TrackFlags().Apply(args, &track_options);
   // The particles read the session as `iloc track --method particle` does:
   // only with a floor plan (refine's particle starts and their choice).
   track_options.keep_particle_input = args.Has("floor-plan");
@@ -106,82 +347,6 @@ Inputs LoadInputs(const Args& args) {
     CheckTruthCovers(in.truth, args.Get("truth"), ids);
   }
   return in;
-}
-
-MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza) {
-  MapBuilderOptions o;
-  o.rssi_sigma_db = args.GetDouble("rssi-sigma-db", 0.1, 1000);
-  o.range_sigma_m = args.GetDouble("range-sigma-m", 0.01, 100);
-  const std::string loss = args.GetChoice("loss", {"cauchy", "huber", "none"});
-  o.loss = loss == "huber"    ? MapBuilderOptions::Loss::kHuber
-           : loss == "cauchy" ? MapBuilderOptions::Loss::kCauchy
-                              : MapBuilderOptions::Loss::kNone;
-  o.loss_scale = args.GetDouble("loss-scale", 0.01, 100);
-  const std::string model = args.GetChoice("path-loss", {"per-ap", "shared", "fixed"});
-  if (args.Flag("shared-path-loss") && model != "per-ap") {
-    throw UsageError("--shared-path-loss and --path-loss exclude each other");
-  }
-  o.per_ap_path_loss = model == "per-ap" && !args.Flag("shared-path-loss");
-  o.fixed_path_loss = model == "fixed";
-  // Given explicitly, --a-dbm and --gamma start a shared pair even against
-  // a prior map (else the map's medians do).
-  o.shared_path_loss_from_prior = !args.Has("a-dbm") && !args.Has("gamma");
-  o.initial_path_loss.a_dbm = args.GetDouble("a-dbm", -120, 20);
-  o.initial_path_loss.gamma = args.GetDouble("gamma", 1, 8);
-  if (!o.fixed_path_loss &&
-      (o.initial_path_loss.gamma < o.gamma_min || o.initial_path_loss.gamma > o.gamma_max)) {
-    throw UsageError("--gamma " + args.Get("gamma") + ": an estimated exponent starts within [" +
-                     Fmt("%g", o.gamma_min) + ", " + Fmt("%g", o.gamma_max) +
-                     "], where its prior keeps it (--path-loss fixed holds any value)");
-  }
-  o.path_loss_a_sigma_db = args.GetDouble("a-sigma-db", 0.01, 100);
-  o.device_offset_sigma_db = args.GetDouble("device-offset-sigma-db", 0.01, 100);
-  o.anchor_sigma_m = args.GetDouble("anchor-sigma-m", 0.001, 100);
-  try {
-    o.anchors = AnchorPolicy::Parse(args.Get("anchors"));
-  } catch (const std::invalid_argument& e) {
-    throw UsageError(std::string("--") + e.what());
-  }
-  const std::string cal = args.GetChoice("range-calibration", {"auto", "on", "off"});
-  o.estimate_range_calibration = cal == "on" || (cal == "auto" && plaza);
-  o.coarse_to_fine = args.GetChoice("coarse-to-fine", {"on", "off"}) == "on";
-  o.max_iterations = static_cast<int>(args.GetInt("max-iterations", 1, 10000));
-  o.set_aside_outliers = args.GetChoice("set-aside", {"on", "off"}) == "on";
-  o.threads = static_cast<int>(args.GetInt("threads", 1, 256));
-  const std::string solver =
-      args.GetChoice("linear-solver", {"sparse-normal-cholesky", "cgnr", "dense-qr"});
-  o.linear_solver = solver == "cgnr"       ? ceres::CGNR
-                    : solver == "dense-qr" ? ceres::DENSE_QR
-                                           : ceres::SPARSE_NORMAL_CHOLESKY;
-  o.compute_covariance = args.GetChoice("covariance", {"on", "off"}) == "on";
-  o.min_readings = static_cast<std::size_t>(args.GetInt("min-readings", 1, 1000000));
-  o.min_spread_m = args.GetDouble("min-spread-m", 0, 1000);
-  o.max_ap_sigma_m = args.GetDouble("max-ap-sigma-out-m", 0.01, 1e12);
-  o.estimate_heading_bias = args.GetChoice("heading-bias", {"on", "off"}) == "on";
-  o.heading_bias_sigma_radians = args.GetDouble("heading-bias-sigma-deg", 0.01, 180) * kPi / 180;
-  // Heading drift: off, on at --heading-drift-deg, or chosen by held-out
-  // readings between the two (auto). A --heading-drift-deg given alone
-  // means on, as it did before there was a choice.
-  const double drift = args.GetDouble("heading-drift-deg", 0, 180) * kPi / 180;
-  const std::string drift_mode = args.Has("heading-drift") || !args.Has("heading-drift-deg")
-                                     ? args.GetChoice("heading-drift", {"auto", "on", "off"})
-                                     : std::string(drift > 0 ? "on" : "off");
-  if (drift_mode != "off" && !o.estimate_heading_bias && args.Has("heading-drift")) {
-    throw UsageError("--heading-drift " + drift_mode +
-                     " needs --heading-bias on (the drift turns "
-                     "the bias)");
-  }
-  if (drift_mode != "off" && !(drift > 0)) {
-    throw UsageError("--heading-drift " + drift_mode + " needs --heading-drift-deg > 0");
-  }
-  o.heading_drift_sigma_rad_per_sqrt_m = drift_mode == "on" ? drift : 0.0;
-  o.choose_heading_drift = drift_mode == "auto" && o.estimate_heading_bias;
-  o.auto_heading_drift_sigma_rad_per_sqrt_m =
-      drift > 0 ? drift : o.auto_heading_drift_sigma_rad_per_sqrt_m;
-  const std::string scale = args.GetChoice("step-scale", {"auto", "on", "off"});
-  o.estimate_step_scale = scale != "off";
-  o.force_step_scale = scale == "on";
-  return o;
 }
 
 // The folder of each input: the input itself when it is a folder, else the
@@ -478,10 +643,10 @@ int RunBuild(const Args& args, bool refine) {
     throw UsageError("iloc refine takes one session (" + std::to_string(in.tracks.size()) +
                      " given)");
   }
-  MapBuilderOptions options = OptionsFromFlags(args, plaza);
+  MapBuilderOptions options = OptionsFromFlags(args, plaza, refine);
   if (walkable) {
     options.walkable = walkable.get();
-    options.walkable_sigma_m = args.GetDouble("walkable-sigma-m", 0.01, 100);
+    FloorPlanFlags().Apply(args, &options);
   }
   SolveProgress progress(args);
   options.callback = &progress;
@@ -531,7 +696,7 @@ int RunBuild(const Args& args, bool refine) {
     refine_options.use_map_start = keep == "map";
     options.refine_start_from = keep == "particles+plan" ? keep : "";
   } else if (!plaza) {
-    options.choose_refine_rssi_sigma = args.GetChoice("refine-weight", {"auto", "off"}) == "auto";
+    RefineWeightFlags().Apply(args, &options);
   }
   const std::string fixes = args.GetChoice("fixes", {"none", "wknn"});
   std::size_t n_fixes = 0;
@@ -763,82 +928,15 @@ int RunBuild(const Args& args, bool refine) {
   return r.summary.IsSolutionUsable() ? 0 : 2;
 }
 
-std::vector<FlagSpec> SharedFlags() {
-  // One home for the defaults: the library's option structs. A default
-  // changed there is the command's too (a library caller and the command
-  // build the same map from the same sessions and flags left out).
-  const MapBuilderOptions mb;
-  const TrackFromSessionOptions ts;
-  return {
+// The flags build-map and refine share, with `defaults`' values (the
+// struct the command starts from) shown as theirs.
+std::vector<FlagSpec> SharedFlags(const MapBuilderOptions& defaults) {
+  std::vector<FlagSpec> flags = {
       {"format", "FORMAT", "session|ilc|plaza (plaza: PATH is a file prefix)", "session"},
-      {"anchors", "WHICH", "marks used as anchors: none|all|first|first-last|every:K", "all"},
-      {"anchor-sigma-m", "M", "anchor (marked location) sigma (m)", DefaultText(mb.anchor_sigma_m)},
-      {"truth", "FILE", "iloc.truth/1 (simulator) for scoring"},
-      {"rssi-sigma-db", "DB", "RSSI noise (dB)", DefaultText(mb.rssi_sigma_db)},
-      {"range-sigma-m", "M", "range noise (m, plaza)", DefaultText(mb.range_sigma_m)},
-      {"loss", "LOSS", "robust loss on the radio residuals: cauchy|huber|none", "cauchy"},
-      {"loss-scale", "SIGMAS", "robust loss scale, in sigmas", DefaultText(mb.loss_scale)},
-      {"a-dbm", "DBM",
-       "path-loss A (RSSI at 1 m, dBm): start value and prior mean (a shared pair "
-       "against a map starts from the map's median unless this or --gamma is given)",
-       DefaultText(mb.initial_path_loss.a_dbm)},
-      {"a-sigma-db", "DB", "prior sigma of A (dB)", DefaultText(mb.path_loss_a_sigma_db)},
-      {"gamma", "G", "path-loss exponent: start value", DefaultText(mb.initial_path_loss.gamma)},
-      {"device-offset-sigma-db", "DB", "prior sigma of each device's RSSI offset (dB)",
-       DefaultText(mb.device_offset_sigma_db)},
-      {"path-loss", "MODEL",
-       "per-ap (A, gamma per AP) | shared (one pair) | fixed (held at "
-       "--a-dbm, --gamma: a known model)",
-       "per-ap"},
-      {"shared-path-loss", "", "the same as --path-loss shared"},
-      {"range-calibration", "WHEN", "estimate a range scale and offset: auto (plaza) | on | off",
-       "auto"},
-      {"coarse-to-fine", "ON", "first solve with loose sigmas and held path loss: on|off", "off"},
-      {"max-iterations", "N", "Levenberg-Marquardt iterations per stage",
-       DefaultText(mb.max_iterations)},
-      {"set-aside", "HOW",
-       "on: a session, AP or device that does not fit is set aside (with its "
-       "reason in summary.json) and the rest solved again; off: it makes the "
-       "solution not usable",
-       "on"},
-      {"threads", "N", "threads for Ceres (more than the machine's cores are not used)",
-       DefaultText(mb.threads)},
-      {"linear-solver", "NAME",
-       "sparse-normal-cholesky (exact, SuiteSparse) | cgnr (conjugate "
-       "gradients, less memory on large jobs) | dense-qr (tiny problems)",
-       "sparse-normal-cholesky"},
-      {"covariance", "ON", "AP covariances (ceres::Covariance): on|off", "on"},
-      {"max-readings-per-scan", "N", "sessions: only the N strongest readings of a scan (0 = all)",
-       DefaultText(static_cast<double>(ts.max_readings_per_scan))},
-      {"min-rssi-dbm", "DBM", "sessions: weaker readings are not used (dBm)",
-       DefaultText(ts.min_rssi_dbm)},
-      {"node-merge-s", "S", "sessions: readings heard closer in time share a pose node (s)",
-       DefaultText(ts.node_merge_s)},
-      {"max-reading-age-s", "S",
-       "sessions: readings first reported longer after they were "
-       "heard are not used (s)",
-       DefaultText(ts.max_reading_age_s)},
-      {"step-sigma-m", "M", "sessions: odometry noise per step, length (m)",
-       DefaultText(ts.step_length_sigma_m)},
-      {"heading-sigma-deg", "DEG", "sessions: odometry noise per step, heading (degrees)",
-       DefaultText(ts.heading_sigma_radians * 180 / kPi)},
-      {"heading-bias", "ON", "estimate a heading bias per session: on|off", "on"},
-      {"heading-bias-sigma-deg", "DEG", "prior sigma of the heading bias (degrees)",
-       DefaultText(mb.heading_bias_sigma_radians * 180 / kPi)},
-      {"heading-drift", "HOW",
-       "with --heading-bias on, whether the heading also drifts (a random "
-       "walk of --heading-drift-deg per square-root metre walked): off | on "
-       "| auto (solved both ways with blocks of readings held out; the "
-       "model that predicts them better is kept, summary.json models)",
-       "auto"},
-      {"heading-drift-deg", "DEG",
-       "the heading drift's random walk per square-root metre walked "
-       "(given alone: --heading-drift on)",
-       DefaultText(mb.auto_heading_drift_sigma_rad_per_sqrt_m * 180 / kPi)},
-      {"step-scale", "WHEN",
-       "estimate a step-length scale per session: auto (unless it trades "
-       "exactly with an estimated range scale) | on | off",
-       "auto"},
+      {"truth", "FILE", "iloc.truth/1 (simulator) for scoring"}};
+  for (FlagSpec& f : MapBuilderFlags().Specs(defaults)) flags.push_back(std::move(f));
+  for (FlagSpec& f : TrackFlags().Specs(TrackFromSessionOptions{})) flags.push_back(std::move(f));
+  const std::vector<FlagSpec> rest = {
       {"fixes", "KIND",
        "position fixes from the map's radio map: none | wknn (fingerprint "
        "weighted KNN per scan, a robust prior)",
@@ -846,26 +944,15 @@ std::vector<FlagSpec> SharedFlags() {
       {"radio-map", "FILE", "radio map for --fixes (default: radio_map.json beside the map)"},
       {"fix-cells", "WHICH", "radio map cells for --fixes: walk (measured) | all", "walk"},
       {"fix-sigma-m", "M", "fix sigma (m), Cauchy loss at 1 sigma", "4"},
-      {"min-readings", "N", "APs read fewer times are not used",
-       DefaultText(static_cast<double>(mb.min_readings))},
-      {"max-ap-sigma-out-m", "M",
-       "solved APs with a larger position sigma are left out of the "
-       "map (m)",
-       DefaultText(mb.max_ap_sigma_m)},
-      {"min-spread-m", "M",
-       "APs read from a smaller spread (the smaller principal "
-       "spread of the reading positions) are not used (m)",
-       DefaultText(mb.min_spread_m)},
       {"floor-plan", "DIR",
        "sessions: a floor plan (an ILC floor folder: geojson_map.json, "
        "floor_info.json); every pose is kept where people walk"},
-      {"walkable-sigma-m", "M",
-       "with --floor-plan: how far outside the walkable area a pose "
-       "may be (m)",
-       DefaultText(mb.walkable_sigma_m)},
       {"floor-plan-cell-m", "M", "with --floor-plan: the plan's raster cell (m)", "0.25"},
-      {"floor-plan-node-s", "S", "with --floor-plan: a pose node at least every S seconds", "1"},
-  };
+      {"floor-plan-node-s", "S", "with --floor-plan: a pose node at least every S seconds",
+       FlagNumberText(RefineSessionOptions{}.plan_node_every_s)}};
+  flags.insert(flags.end(), rest.begin(), rest.end());
+  for (FlagSpec& f : FloorPlanFlags().Specs(defaults)) flags.push_back(std::move(f));
+  return flags;
 }
 
 }  // namespace
@@ -884,7 +971,8 @@ Command MakeBuildMapCommand() {
       "DIR/readings.csv, DIR/convergence.csv, DIR/summary.json and DIR/report.html\n"
       "(docs/map-format.md); with --prior-map also DIR/changes.json. Prints the JSON\n"
       "summary. Exit 2 (nothing written) when the solution is not usable.";
-  c.flags = SharedFlags();
+  c.flags = SharedFlags(BuildMapDefaults());
+  for (FlagSpec& f : RefineWeightFlags().Specs(BuildMapDefaults())) c.flags.push_back(f);
   c.flags.insert(
       c.flags.begin(),
       {{"input", "PATH", "sessions, ILC traces, folders, or Plaza prefixes", "", true, true},
@@ -908,18 +996,7 @@ Command MakeBuildMapCommand() {
        {"release-moved", "ON",
         "with --prior-map: prior APs that tonight's readings alone "
         "place elsewhere lose their prior (on|off)",
-        "on"},
-       {"refine-weight", "HOW",
-        "sessions: the RSSI sigma (4, 8, 16, 32 dB, or 1000: "
-        "the WiFi ignored) that iloc refine "
-        "uses against this map, with --floor-plan the "
-        "start it keeps, and the heading drift it models "
-        "(off, 3, 6, 12 deg per sqrt(m)), chosen by held-out "
-        "marks (half the sessions refined against a map of "
-        "the others; map.json refine_rssi_sigma_db, "
-        "refine_start and refine_heading_drift_deg_per_sqrt_m, "
-        "summary.json models): auto | off",
-        "auto"}});
+        "on"}});
   c.run = [](const Args& args) { return RunBuild(args, false); };
   return c;
 }
@@ -936,16 +1013,14 @@ Command MakeRefineCommand() {
       "holds the map's own pairs instead).\n"
       "Writes the refined trajectory (CSV: t_s,x_m,y_m) to --out; prints a JSON summary with\n"
       "mark_error_mean_m over the marks not used as anchors.";
-  c.flags = SharedFlags();
+  // Refine's defaults (RefineSolverDefaults): the first mark the only
+  // anchor, one (A, gamma) for the session against the held map (measured
+  // better than the map's per-AP pairs held: ILC five-fold, venue; docs),
+  // and a constant heading bias (a drift choice would cost five
+  // multi-start solves).
+  c.flags = SharedFlags(RefineSolverDefaults());
   for (FlagSpec& f : c.flags) {
-    if (f.name == "anchors") f.default_value = "first";
-    // One (A, gamma) for the session against the held map: measured better
-    // than the map's per-AP pairs held (ILC five-fold, venue; docs).
-    if (f.name == "path-loss") f.default_value = "shared";
-    // One session against a held map: a constant bias (a choice would cost
-    // five multi-start solves).
     if (f.name == "heading-drift") {
-      f.default_value = "off";
       f.help +=
           "; neither this nor --heading-drift-deg given: the map's "
           "refine_heading_drift_deg_per_sqrt_m (chosen by held-out marks when it was "

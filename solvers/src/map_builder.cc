@@ -66,6 +66,29 @@ AnchorPolicy AnchorPolicy::Parse(const std::string& text) {
   return p;
 }
 
+MapBuilderOptions BuildMapDefaults() {
+  MapBuilderOptions o;
+  o.choose_heading_drift = true;
+  o.choose_refine_rssi_sigma = true;
+  return o;
+}
+
+std::string AnchorPolicy::ToString() const {
+  switch (kind) {
+    case kNone:
+      return "none";
+    case kAll:
+      return "all";
+    case kFirst:
+      return "first";
+    case kFirstLast:
+      return "first-last";
+    case kEvery:
+      return "every:" + std::to_string(every);
+  }
+  return "all";
+}
+
 bool AnchorPolicy::IsAnchor(std::size_t i, std::size_t n) const {
   switch (kind) {
     case kNone:
@@ -122,8 +145,11 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
   }
   if (!fixed_path_loss &&
       (initial_path_loss.gamma < gamma_min || initial_path_loss.gamma > gamma_max)) {
-    return fail(
-        "initial_path_loss.gamma must be within [gamma_min, gamma_max] (or fixed_path_loss)");
+    std::ostringstream m;
+    m << "initial_path_loss.gamma (" << initial_path_loss.gamma
+      << ") must be within [gamma_min, gamma_max] = [" << gamma_min << ", " << gamma_max
+      << "], where its prior keeps an estimated exponent (or fixed_path_loss)";
+    return fail(m.str());
   }
   if (!positive(device_offset_sigma_db)) return fail("device_offset_sigma_db must be > 0");
   if (!positive(heading_bias_sigma_radians)) return fail("heading_bias_sigma_radians must be > 0");
@@ -234,14 +260,14 @@ std::string MapBuildSummary::FullReport() const {
 
 // ---------------------------------------------------------------- solver
 
+namespace {
+
 using builder_internal::Builder;
 using builder_internal::Holdout;
 using builder_internal::kSessionPriorName;
 using builder_internal::Outlier;
 using builder_internal::SetAside;
 using builder_internal::Vec2;
-
-namespace {
 
 // Solves, setting aside what does not fit (MapBuilderOptions::
 // set_aside_outliers); *final_aside (when given) gets what the returned

@@ -35,6 +35,8 @@
 namespace iloc {
 namespace builder_internal {
 
+namespace {
+
 // `problem` again, its parameter blocks in one array in the order its
 // residual blocks first use them (residual blocks, manifolds, bounds and
 // constant blocks alike; the cost and loss functions shared, not owned). ceres::Covariance
@@ -104,6 +106,8 @@ class ContiguousCopy {
   std::unordered_map<const double*, double*> to_copy_;
   std::unique_ptr<ceres::Problem> copy_;
 };
+
+}  // namespace
 
 void Builder::ComputeCovariance() {
   const auto t0 = std::chrono::steady_clock::now();

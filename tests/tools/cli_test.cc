@@ -175,9 +175,9 @@ TEST(Cli, ValidateWarnsOfATimeJumpAndInfoKeepsTheImuRate) {
 TEST(Cli, BuildMapWithItsDefaultsIsTheLibrarysBuildMap) {
   testing::TempDir dir("defaults");
   const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
-  Result r = Iloc("build-map --input " + data + " --heading-drift off --refine-weight off --out " +
-                      dir.File("m") + " --quiet",
-                  dir);
+  // No flag: the command's defaults are BuildMapDefaults() (the heading
+  // drift chosen by held-out readings on this data).
+  Result r = Iloc("build-map --input " + data + " --out " + dir.File("m") + " --quiet", dir);
   ASSERT_EQ(r.code, 0) << r.err;
   const LandmarkMap cli = ReadLandmarkMap(dir.File("m/map.json"));
   std::vector<Track> tracks;
@@ -185,7 +185,15 @@ TEST(Cli, BuildMapWithItsDefaultsIsTheLibrarysBuildMap) {
     tracks.push_back(TrackFromSession(
         ReadSession(data + "/corridor-walker-" + std::string(w) + ".session.jsonl")));
   }
-  const MapBuildResult lib = BuildMap(tracks, MapBuilderOptions{});
+  const MapBuildResult lib = BuildMap(tracks, BuildMapDefaults());
+  ASSERT_FALSE(lib.summary.models.empty());  // the drift's choice ran
+  // So the comparison can fail: the struct's plain defaults build another map.
+  const MapBuildResult plain = BuildMap(tracks, MapBuilderOptions{});
+  double moved = 0;
+  for (const MapAp& ap : plain.map.aps) {
+    if (const MapAp* c = cli.Find(ap.id)) moved = std::max(moved, (c->xy_m - ap.xy_m).norm());
+  }
+  EXPECT_GT(moved, 1e-3);
   ASSERT_TRUE(lib.summary.IsSolutionUsable()) << lib.summary.message;
   ASSERT_EQ(cli.aps.size(), lib.map.aps.size());
   for (const MapAp& ap : lib.map.aps) {
@@ -203,7 +211,7 @@ TEST(Cli, BuildMapWithItsDefaultsIsTheLibrarysBuildMap) {
     EXPECT_NE(help.find(shown), std::string::npos) << shown;
   }
   auto default_of = [&](const std::string& flag) {
-    const std::size_t at = help.find("--" + flag + " ");
+    const std::size_t at = help.find("\n  --" + flag + " ");  // its own line
     if (at == std::string::npos) return std::string();
     const std::size_t d = help.find("[default: ", at);
     const std::size_t e = help.find(']', d);
@@ -215,6 +223,40 @@ TEST(Cli, BuildMapWithItsDefaultsIsTheLibrarysBuildMap) {
               1e-12);
   EXPECT_NEAR(MapBuilderOptions{}.heading_bias_sigma_radians * 180 / 3.14159265358979323846,
               std::stod(default_of("heading-bias-sigma-deg")), 1e-9);
+  EXPECT_EQ(default_of("heading-drift"), "auto");
+  EXPECT_EQ(default_of("refine-weight"), "auto");
+  // refine's defaults are RefineSolverDefaults()'s, shown by its --help.
+  r = Iloc("refine --help", dir);
+  ASSERT_EQ(r.code, 0);
+  const std::string refine_help = r.out + r.err;
+  auto refine_default = [&](const std::string& flag) {
+    const std::size_t at = refine_help.find("\n  --" + flag + " ");
+    const std::size_t d = refine_help.find("[default: ", at);
+    return at == std::string::npos || d == std::string::npos
+               ? std::string()
+               : refine_help.substr(d + 10, refine_help.find(']', d) - d - 10);
+  };
+  EXPECT_EQ(refine_default("anchors"), RefineSolverDefaults().anchors.ToString());
+  EXPECT_EQ(refine_default("anchors"), "first");
+  EXPECT_EQ(refine_default("path-loss"), "shared");
+  EXPECT_EQ(refine_default("heading-drift"), "off");
+  // A flag's bounds are the struct's IsValid, reported naming the flag.
+  r = Iloc("build-map --input " + data + " --out " + dir.File("bad") + " --rssi-sigma-db 0", dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--rssi-sigma-db 0: rssi_sigma_db must be > 0"), std::string::npos) << r.err;
+  r = Iloc("build-map --input " + data + " --out " + dir.File("bad") + " --gamma 9", dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--gamma 9: initial_path_loss.gamma (9) must be within"), std::string::npos)
+      << r.err;
+  r = Iloc("refine --input " + data + "/corridor-walker-1.session.jsonl --map " +
+               dir.File("m/map.json") + " --out " + dir.File("r.csv") +
+               " --heading-bias off --heading-drift-deg 2",
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--heading-drift-deg 2: heading_drift_sigma_rad_per_sqrt_m needs"),
+            std::string::npos)
+      << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir.File("bad")));
 }
 
 // --options FILE (#17): a build's summary.json records the flags it was
@@ -248,12 +290,12 @@ TEST(Cli, ABuildsSummaryRerunsItThroughOptions) {
   {
     std::ofstream f(dir.File("sigma.json"));
     f << "{\"input\": [\"" << data << "\"], \"heading-drift\": \"off\", "
-      << "\"refine-weight\": \"off\", \"rssi-sigma-db\": 12, \"quiet\": true}";
+      << "\"refine-weight\": \"off\", \"rssi-sigma-db\": 12.5, \"quiet\": true}";
   }
   r = Iloc("build-map --options " + dir.File("sigma.json") + " --out " + dir.File("c"), dir);
   ASSERT_EQ(r.code, 0) << r.err;
   const nlohmann::json c = nlohmann::json::parse(testing::ReadText(dir.File("c/summary.json")));
-  EXPECT_EQ(c["options"]["rssi-sigma-db"], "12");
+  EXPECT_EQ(c["options"]["rssi-sigma-db"], "12.5");  // as written, not 12.5000000000000000
   EXPECT_NE(testing::ReadText(dir.File("a/map.json")), testing::ReadText(dir.File("c/map.json")));
 }
 
@@ -282,8 +324,19 @@ TEST(Cli, AnOptionsFileThatDoesNotFitIsRefusedNamingTheFileAndTheFlag) {
     EXPECT_NE(r.err.find("--options " + file), std::string::npos) << r.err;
     EXPECT_NE(r.err.find(c.message), std::string::npos) << c.text << ": " << r.err;
   }
+  // A value the command line overrides is checked too.
+  Result r =
+      Iloc("simulate --options " + write("over.json", "{\"seed\": {\"a\": 1}}") + " --seed 3" + out,
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("\"seed\" takes a string or a number"), std::string::npos) << r.err;
+  // An object with "options" but no "version" is not a summary: its
+  // "options" is a flag the command does not have.
+  r = Iloc("simulate --options " + write("mixed.json", "{\"options\": {\"seed\": 1}}") + out, dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("unknown flag \"options\""), std::string::npos) << r.err;
   EXPECT_FALSE(std::filesystem::exists(dir.File("o")));
-  Result r = Iloc("simulate --options " + dir.File("none.json") + out, dir);
+  r = Iloc("simulate --options " + dir.File("none.json") + out, dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("cannot be read"), std::string::npos) << r.err;
   // A good file: its values are used, the command line's win.

@@ -6,7 +6,7 @@
 ///
 /// Use:
 ///   std::vector<Track> tracks = {TrackFromSession(s1, {}), ...};  // track_builder.h
-///   MapBuilderOptions options;             // documented defaults
+///   MapBuilderOptions options = BuildMapDefaults();  // iloc build-map's
 ///   MapBuildResult r = BuildMap(tracks, options);
 ///   if (r.summary.IsSolutionUsable()) WriteLandmarkMap(path, r.map);
 ///
@@ -37,6 +37,8 @@ struct AnchorPolicy {
   int every = 1;  ///< kEvery: marks 0, K, 2K, ...
   /// Parses "none|all|first|first-last|every:K". @throws std::invalid_argument.
   static AnchorPolicy Parse(const std::string& text);
+  /// The text Parse reads back ("every:3").
+  std::string ToString() const;
   bool IsAnchor(std::size_t mark_index, std::size_t num_marks) const;
 };
 
@@ -397,6 +399,13 @@ struct MapBuildResult {
   /// Filled when MapBuilderOptions::record_convergence.
   ConvergenceTrace convergence;
 };
+
+/// The nightly map job's settings, `iloc build-map`'s defaults (its --help
+/// shows them): MapBuilderOptions' with the heading drift and, for WiFi
+/// sessions, refine's RSSI sigma and start chosen by held-out data
+/// (choose_heading_drift, choose_refine_rssi_sigma). A library caller that
+/// passes these builds the command's map from the same sessions.
+MapBuilderOptions BuildMapDefaults();
 
 /// Builds and solves the joint problem. Landmarks read too few times or from
 /// too little spread are left out (result.dropped); sessions and APs that do
