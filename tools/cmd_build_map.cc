@@ -9,6 +9,11 @@
 #include <set>
 #include <sstream>
 
+#include <chrono>
+#include <condition_variable>
+#include <mutex>
+#include <thread>
+
 #include <unistd.h>
 
 #include "commands.h"
@@ -326,12 +331,20 @@ Inputs LoadInputs(const Args& args) {
   if (args.Has("floor-plan"))
     track_options.node_every_s = args.GetDouble("floor-plan-node-s", 0.1, 60);
   Progress progress(args, "reading", 0);
+  std::map<std::string, std::string> recordings;  // RecordingKey -> session id
   ForEachSession(format, args.GetAll("input"), [&](const Session& s) {
     progress.Step(s.id);
     if (in.sessions.count(s.id) > 0) {
       throw UsageError("session '" + s.id +
                        "' is given twice (the same file twice, or two "
                        "files with one id): it would be counted twice");
+    }
+    // A copy under another name (an ILC trace's id is its file name).
+    const auto [same, fresh] = recordings.emplace(RecordingKey(s), s.id);
+    if (!fresh) {
+      throw UsageError("sessions '" + same->second + "' and '" + s.id +
+                       "' are one recording (the same device, times and readings: a copy under "
+                       "another name): it would be counted twice");
     }
     try {
       in.tracks.push_back(TrackFromSession(s, track_options));
@@ -462,34 +475,38 @@ void Score(const Inputs& in, const MapBuildResult& r, nlohmann::json* out) {
 
 nlohmann::json SummaryJson(const MapBuildResult& r) {
   const MapBuildSummary& s = r.summary;
-  nlohmann::json j = {{"sessions", s.sessions},
-                      // One count of the map's APs, the same as map.json's
-                      // and the report's; the solve's (placed or not) apart.
-                      {"aps", r.map.aps.size()},
-                      {"aps_solved", s.aps},
-                      {"poses", s.poses},
-                      {"residuals", s.residuals},
-                      {"radio_residuals", s.rssi_residuals},
-                      {"map_readings", s.map_readings},
-                      {"odometry_residuals", s.odometry_residuals},
-                      {"walkable_residuals", s.walkable_residuals},
-                      {"starts_tried", s.starts_tried},
-                      {"start_kept", s.start_kept},
-                      {"start_kept_how", s.start_kept_how},
-                      {"initial_cost", s.initial_cost},
-                      {"final_cost", s.final_cost},
-                      {"iterations", s.coarse.iterations.size() + s.fine.iterations.size()},
-                      {"solve_seconds", s.solve_seconds},
-                      {"covariance_seconds", s.covariance_seconds},
-                      {"gauge", s.gauge},
-                      {"covariance", s.covariance},
-                      {"aps_trilaterated", s.aps_trilaterated},
-                      {"aps_centroid", s.aps_centroid},
-                      {"aps_unplaced", s.aps_unplaced},
-                      {"median_radio_residual_sigmas", s.median_radio_residual_sigmas},
-                      {"converged", s.converged},
-                      {"rounds", s.rounds},
-                      {"usable", s.IsSolutionUsable()}};
+  nlohmann::json j = {
+      {"sessions", s.sessions},
+      // One count of the map's APs, the same as map.json's
+      // and the report's; the solve's (placed or not) apart.
+      {"aps", r.map.aps.size()},
+      {"aps_solved", s.aps},
+      {"poses", s.poses},
+      {"residuals", s.residuals},
+      {"radio_residuals", s.rssi_residuals},
+      {"map_readings", s.map_readings},
+      {"odometry_residuals", s.odometry_residuals},
+      {"walkable_residuals", s.walkable_residuals},
+      {"starts_tried", s.starts_tried},
+      {"start_kept", s.start_kept},
+      {"start_kept_how", s.start_kept_how},
+      {"initial_cost", s.initial_cost},
+      {"final_cost", s.final_cost},
+      // A start kept as it is was not solved: no iterations.
+      {"iterations", s.start_kept_unsolved ? std::size_t{0}
+                                           : s.coarse.iterations.size() + s.fine.iterations.size()},
+      {"start_kept_unsolved", s.start_kept_unsolved},
+      {"solve_seconds", s.solve_seconds},
+      {"covariance_seconds", s.covariance_seconds},
+      {"gauge", s.gauge},
+      {"covariance", s.covariance},
+      {"aps_trilaterated", s.aps_trilaterated},
+      {"aps_centroid", s.aps_centroid},
+      {"aps_unplaced", s.aps_unplaced},
+      {"median_radio_residual_sigmas", s.median_radio_residual_sigmas},
+      {"converged", s.converged},
+      {"rounds", s.rounds},
+      {"usable", s.IsSolutionUsable()}};
   if (!s.message.empty()) j["message"] = s.message;
   if (!s.warnings.empty()) j["warnings"] = s.warnings;
   auto landmark_rows = [](const std::vector<DroppedLandmark>& list) {
@@ -568,23 +585,41 @@ nlohmann::json SummaryJson(const MapBuildResult& r) {
 // cost, elapsed" of the current solve; in a log, the first iteration of the
 // run, then every --progress-every-s, and a line when all solves are done
 // (a build runs several: the model choices, the refine starts).
+// The solves' progress (a Ceres callback on the solves of the main thread:
+// the map's and its model choices' map solves). In a log, a line at least
+// every --progress-every-s also while no solve reports (the held-out
+// refinements run on worker threads without it): a nightly job's log never
+// goes quiet for minutes.
 class SolveProgress : public ceres::IterationCallback {
  public:
-  explicit SolveProgress(const Args& args) : out_(args), start_s_(ElapsedSeconds()) {}
+  explicit SolveProgress(const Args& args)
+      : out_(args),
+        every_s_(args.GetDouble("progress-every-s", 0, 1e6)),
+        start_s_(ElapsedSeconds()) {
+    if (out_.log() && every_s_ > 0) heartbeat_ = std::thread([this] { Beat(); });
+  }
+  ~SolveProgress() override { Done(); }
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
+    const std::lock_guard<std::mutex> lock(mutex_);
     ++iterations_;
     if (s.iteration == 0) ++solves_;
     if (out_.on()) {
-      out_.Show("solve " + std::to_string(solves_) + ": iteration " + std::to_string(s.iteration) +
-                    ", cost " + Fmt("%.6g", s.cost) + ", " +
-                    Fmt("%.1f", s.cumulative_time_in_seconds) + " s",
-                iterations_ == 1);
+      last_ = "solve " + std::to_string(solves_) + ": iteration " + std::to_string(s.iteration) +
+              ", cost " + Fmt("%.6g", s.cost) + ", " + Fmt("%.1f", s.cumulative_time_in_seconds) +
+              " s";
+      out_.Show(last_, iterations_ == 1);
+      last_shown_s_ = ElapsedSeconds();
     }
     return ceres::SOLVER_CONTINUE;
   }
   void Done() {
-    if (done_) return;
-    done_ = true;
+    {
+      const std::lock_guard<std::mutex> lock(mutex_);
+      if (done_) return;
+      done_ = true;
+    }
+    wake_.notify_all();
+    if (heartbeat_.joinable()) heartbeat_.join();
     out_.Clear();
     if (out_.log() && iterations_ > 0) {
       out_.Show("solve: " + std::to_string(iterations_) + " iterations in " +
@@ -593,67 +628,64 @@ class SolveProgress : public ceres::IterationCallback {
                 true);
     }
   }
+  long iterations() const { return iterations_; }
+  long solves() const { return solves_; }
 
  private:
+  void Beat() {
+    std::unique_lock<std::mutex> lock(mutex_);
+    while (!done_) {
+      wake_.wait_for(lock, std::chrono::milliseconds(250));
+      if (done_) break;
+      if (ElapsedSeconds() - last_shown_s_ < every_s_) continue;
+      out_.Show("solving (" + (last_.empty() ? std::string("no solve yet") : "last: " + last_) +
+                    "), " + Fmt("%.0f", ElapsedSeconds() - start_s_) + " s in",
+                true);
+      last_shown_s_ = ElapsedSeconds();
+    }
+  }
   ProgressOutput out_;
+  double every_s_;
   double start_s_;
+  double last_shown_s_ = ElapsedSeconds();
+  std::string last_;
   long iterations_ = 0, solves_ = 0;
   bool done_ = false;
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  std::thread heartbeat_;
 };
 
-int RunBuild(const Args& args, bool refine) {
-  const bool plaza = args.Get("format") == "plaza";
-  // A folder this run creates goes again if the run writes nothing into it
-  // (destroyed after the lock, whose file goes first): a failed build leaves
-  // no empty folder behind.
-  struct RemoveIfLeftEmpty {
-    std::string dir;
-    ~RemoveIfLeftEmpty() {
-      std::error_code ec;
-      if (!dir.empty() && std::filesystem::is_empty(dir, ec) && !ec) {
-        std::filesystem::remove(dir, ec);
-      }
-    }
-  } created;
-  // One run at a time writes an output folder.
-  std::unique_ptr<OutputLock> lock;
-  if (!refine) {
-    std::error_code ec;
-    if (!std::filesystem::exists(args.Get("out"), ec)) created.dir = args.Get("out");
-    EnsureDirectory(args.Get("out"));
-    lock = std::make_unique<OutputLock>(args.Get("out"));
-  }
-  // Every flag is checked before the work starts: a bad one must not cost a
-  // solve, nor leave some files written.
-  const double grid_m = refine ? 0.0 : args.GetDouble("grid-m", 0.25, 100);
-  const double moved_threshold_m = refine ? 0.0 : args.GetDouble("moved-threshold-m", 0, 1e6);
-  const double changes_near_m = refine ? 0.0 : args.GetDouble("changes-near-m", 0.1, 1e4);
-  if (refine) CheckOutputFile(args.Get("out"));
-  if (args.Get("fixes") != "none" && plaza) {
-    throw UsageError("--fixes needs WiFi sessions (--format session or ilc), not ranges");
-  }
-  // A floor plan: every pose is kept where people can walk (map matching).
+// One build-map or refine run: what its stages share.
+struct BuildRun {
+  explicit BuildRun(const Args& a) : args(a) {}
+  const Args& args;
+  bool refine = false, plaza = false;
   std::unique_ptr<WalkableGrid> walkable;
-  if (args.Has("floor-plan")) {
-    if (plaza) throw UsageError("--floor-plan needs sessions or ILC traces, not Plaza");
-    walkable = LoadFloorPlan(args.Get("floor-plan"), args.GetDouble("floor-plan-cell-m", 0.05, 10));
-  }
-  Inputs in = LoadInputs(args);
-  if (refine && in.tracks.size() != 1) {
-    throw UsageError("iloc refine takes one session (" + std::to_string(in.tracks.size()) +
-                     " given)");
-  }
-  MapBuilderOptions options = OptionsFromFlags(args, plaza, refine);
-  if (walkable) {
-    options.walkable = walkable.get();
-    FloorPlanFlags().Apply(args, &options);
-  }
-  SolveProgress progress(args);
-  options.callback = &progress;
+  Inputs in;
+  MapBuilderOptions options;
   LandmarkMap prior_map;
-  PriorMap prior;
-  const std::string prior_flag = refine ? "map" : "prior-map";
+  PriorMap prior;  // .map points at prior_map
+  std::string prior_flag;
+  RefineOptions refine_options;
+  double grid_m = 0, moved_threshold_m = 0, changes_near_m = 0;
+  std::size_t n_fixes = 0;
+};
+
+// --map (refine) or --prior-map (build-map).
+void ReadPriorMap(BuildRun* b) {
+  const Args& args = b->args;
+  const bool refine = b->refine, plaza = b->plaza;
+  LandmarkMap& prior_map = b->prior_map;
+  PriorMap& prior = b->prior;
+  const std::string& prior_flag = b->prior_flag;
+  const double moved_threshold_m = b->moved_threshold_m;
   if (args.Has(prior_flag)) {
+    std::error_code ec;
+    if (std::filesystem::is_directory(args.Get(prior_flag), ec)) {
+      throw UsageError("--" + prior_flag + " " + args.Get(prior_flag) + ": a folder; its map is " +
+                       (std::filesystem::path(args.Get(prior_flag)) / "map.json").string());
+    }
     prior_map = ReadLandmarkMap(args.Get(prior_flag));
     const MeasurementKind kind = plaza ? MeasurementKind::kRange : MeasurementKind::kRssi;
     if (prior_map.kind != kind) {
@@ -671,9 +703,18 @@ int RunBuild(const Args& args, bool refine) {
       prior.release_moved = args.GetChoice("release-moved", {"on", "off"}) == "on";
     }
   }
+}
+
+// Refine's own settings (build-map's: the choice of them).
+void SetRefineOptions(BuildRun* b) {
+  const Args& args = b->args;
+  const bool refine = b->refine, plaza = b->plaza;
+  const PriorMap& prior = b->prior;
+  const std::unique_ptr<WalkableGrid>& walkable = b->walkable;
+  RefineOptions& refine_options = b->refine_options;
+  MapBuilderOptions& options = b->options;
   // Refine: global, then local (the particles' paths as further starts,
   // RefineTrack), with the map's RSSI sigma unless one is given.
-  RefineOptions refine_options;
   if (refine) {
     refine_options.hold_map = prior.hold;
     refine_options.max_ap_sigma_m = prior.max_ap_sigma_m;
@@ -698,8 +739,17 @@ int RunBuild(const Args& args, bool refine) {
   } else if (!plaza) {
     RefineWeightFlags().Apply(args, &options);
   }
+}
+
+// --fixes: fingerprint fixes from the map's radio map.
+void AddFixes(BuildRun* b) {
+  const Args& args = b->args;
+  const PriorMap& prior = b->prior;
+  const LandmarkMap& prior_map = b->prior_map;
+  const std::string& prior_flag = b->prior_flag;
+  Inputs& in = b->in;
+  std::size_t& n_fixes = b->n_fixes;
   const std::string fixes = args.GetChoice("fixes", {"none", "wknn"});
-  std::size_t n_fixes = 0;
   if (fixes != "none") {
     if (prior.map == nullptr) throw UsageError("--fixes needs a map (--map / --prior-map)");
     const std::string table_path =
@@ -726,9 +776,16 @@ int RunBuild(const Args& args, bool refine) {
       n_fixes += AddFingerprintFixes(in.sessions.at(t.id), table, *locator, prior_map, sigma, &t);
     }
   }
+}
+
+void CheckRadioMapGrid(const BuildRun& b) {
+  const Inputs& in = b.in;
+  const MapBuilderOptions& options = b.options;
+  const PriorMap& prior = b.prior;
+  const double grid_m = b.grid_m;
   // The radio map's grid over the walks (their dead reckoning; the solve
   // moves them little) must fit: found now, not after an hour's solve.
-  if (!refine && !plaza) {
+  {
     Eigen::Vector2d lo(1e300, 1e300), hi(-1e300, -1e300);
     std::map<std::string, std::size_t> readings;
     for (const Track& t : in.tracks) {
@@ -758,26 +815,13 @@ int RunBuild(const Args& args, bool refine) {
                        "use a coarser --grid-m");
     }
   }
-  MapBuildResult r;
-  try {
-    if (refine) {
-      refine_options.solver = options;
-      r = RefineTrack(in.tracks.front(), prior_map, refine_options);
-    } else {
-      r = BuildMap(in.tracks, options, prior);
-    }
-  } catch (const std::invalid_argument& e) {
-    progress.Done();
-    throw UsageError(e.what());
-  }
-  progress.Done();
-  r.map.frame = plaza ? "plaza" : (in.tracks.empty() ? "map" : "session");
-  nlohmann::json out = SummaryJson(r);
-  out["fixes"] = n_fixes;
-  // The flags given and the version: summary.json alone reruns the build
-  // (`iloc build-map --options DIR/summary.json`).
-  out.update(RunOptionsJson(args));
-  if (!refine && r.map.kind == MeasurementKind::kRssi && !in.sessions.empty()) {
+}
+
+// summary "aps_left_out": the APs heard that never reached the solve.
+void AddApsLeftOut(const BuildRun& b, const MapBuildResult& r, nlohmann::json* json) {
+  const Inputs& in = b.in;
+  nlohmann::json& out = *json;
+  if (r.map.kind == MeasurementKind::kRssi && !in.sessions.empty()) {
     // APs the sessions heard that never reached the solve: every reading
     // left out by the tracks (weaker than their floor, too old, beyond a
     // scan's strongest) or heard only in sessions set aside or unplaced.
@@ -806,7 +850,16 @@ int RunBuild(const Args& args, bool refine) {
       left["no_usable_readings_ids"] = ids;  // the first 20, in id order
     }
   }
-  if (refine && prior_map.kind == MeasurementKind::kRssi) {
+}
+
+// refine: which sigma, drift and start it used, and where each came from.
+void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann::json* json) {
+  const Args& args = b.args;
+  const LandmarkMap& prior_map = b.prior_map;
+  const RefineOptions& refine_options = b.refine_options;
+  const std::unique_ptr<WalkableGrid>& walkable = b.walkable;
+  nlohmann::json& out = *json;
+  if (prior_map.kind == MeasurementKind::kRssi) {
     // Which sigma weighed the map's WiFi, and where it came from.
     out["rssi_sigma_db"] = RefineRssiSigmaDb(prior_map, refine_options);
     const bool applies = MapSettingsApply(prior_map, refine_options);
@@ -844,7 +897,197 @@ int RunBuild(const Args& args, bool refine) {
                                                                        : "default";
     }
   }
-  Score(in, r, &out);
+}
+
+// build-map's folder: the map and its products, summary.json, changes.json.
+void WriteBuildFolder(const BuildRun& b, const MapBuildResult& r, nlohmann::json* json) {
+  const Args& args = b.args;
+  const bool plaza = b.plaza;
+  const Inputs& in = b.in;
+  const LandmarkMap& prior_map = b.prior_map;
+  const PriorMap& prior = b.prior;
+  const std::string& prior_flag = b.prior_flag;
+  const double grid_m = b.grid_m, moved_threshold_m = b.moved_threshold_m,
+               changes_near_m = b.changes_near_m;
+  nlohmann::json& out = *json;
+  const std::string dir = args.Get("out");
+  // The report draws the plan under its figures (iloc report finds it here).
+  if (args.Has("floor-plan")) {
+    // Read above, so it exists: canonical resolves links and "..".
+    out["floor_plan"] = std::filesystem::canonical(args.Get("floor-plan")).string();
+  } else if (!plaza) {
+    // Not given, but one lies beside the inputs (an ILC floor folder
+    // holds its plan beside path_data_files/): the report draws it; the
+    // solve did not use it.
+    const std::string beside = FloorPlanBesideInputs(args.GetAll("input"));
+    if (!beside.empty()) out["floor_plan_beside_inputs"] = beside;
+  }
+  // The report draws the simulator's walls and true APs from it.
+  // (Plaza's truth comes with its files; --truth is not read for it.)
+  if (args.Has("truth") && !plaza) {
+    out["truth"] = std::filesystem::canonical(args.Get("truth")).string();
+  } else if (!plaza) {
+    std::set<std::string> ids;
+    for (const Track& t : in.tracks) ids.insert(t.id);
+    const std::string beside = TruthBesideInputs(args.GetAll("input"), ids);
+    if (!beside.empty()) out["truth_beside_inputs"] = beside;
+  }
+  std::function<void(const std::string&)> write_changes;
+  MapChangeOptions co;
+  MapChanges changes;
+  if (prior.map != nullptr) {
+    // Nightly runs: what changed since the previous map.
+    co.min_move_m = moved_threshold_m;
+    co.near_radius_m = changes_near_m;
+    changes = CompareMaps(prior_map, r.map, co);
+    // Per changed AP what tonight saw of it: an operator judges by it.
+    // Readings heard: every reading of tonight's raw scans (the tracks
+    // keep a scan's strongest only); ranges: the tracks'.
+    std::map<std::string, std::size_t> heard;
+    for (const auto& [id, session] : in.sessions) {
+      for (const WifiScan& scan : session.scans) {
+        for (const WifiReading& w : scan.readings) ++heard[w.bssid];
+      }
+    }
+    AddChangeEvidence(in.tracks, r.tracks, r.map, co, &changes,
+                      in.sessions.empty() ? nullptr : &heard);
+    write_changes = [&](const std::string& stage) {
+      WriteMapChanges(stage + "/changes.json", changes, args.Get(prior_flag), co);
+    };
+    out["changes"] = {{"added", changes.added.size()},
+                      {"removed", changes.removed.size()},
+                      {"moved", changes.moved.size()},
+                      {"unchanged", changes.kept.size()},
+                      {"removed_confirmed", CountConfirmed(changes.removed)},
+                      {"moved_confirmed", CountConfirmed(changes.moved)}};
+  }
+  // summary.json without the timings: every file in DIR is a function of
+  // the inputs, so a rerun writes the same folder.
+  if (!SkippedInputsSoFar().empty()) out["skipped_inputs"] = SkippedInputsSoFar();
+  nlohmann::json kept = out;
+  kept.erase("solve_seconds");
+  kept.erase("covariance_seconds");
+  ProgressOutput writing(args);
+  writing.Show("writing " + dir, true);
+  WriteMapOutputs(dir, r, in.tracks, in.sessions, in.have_truth ? &in.truth : nullptr, kept, grid_m,
+                  write_changes);
+  writing.Clear();
+}
+
+// build-map's output folder while the run writes it: one run at a time
+// (OutputLock), and a folder this run created goes again if the run wrote
+// nothing into it (after the lock, whose file goes first): a failed build
+// leaves no empty folder behind.
+class BuildFolder {
+ public:
+  explicit BuildFolder(const std::string& dir) {
+    std::error_code ec;
+    if (!std::filesystem::exists(dir, ec)) created_ = dir;
+    EnsureDirectory(dir);
+    try {
+      lock_ = std::make_unique<OutputLock>(dir);
+    } catch (...) {
+      RemoveIfLeftEmpty();
+      throw;
+    }
+  }
+  ~BuildFolder() {
+    lock_.reset();
+    RemoveIfLeftEmpty();
+  }
+  BuildFolder(const BuildFolder&) = delete;
+  BuildFolder& operator=(const BuildFolder&) = delete;
+
+ private:
+  void RemoveIfLeftEmpty() {
+    std::error_code ec;
+    if (!created_.empty() && std::filesystem::is_empty(created_, ec) && !ec) {
+      std::filesystem::remove(created_, ec);
+    }
+  }
+  std::string created_;
+  std::unique_ptr<OutputLock> lock_;
+};
+
+// The flags read before the inputs: every one is checked before the work
+// starts (a bad one must not cost a solve, nor leave some files written).
+void ReadRunFlags(BuildRun* b) {
+  const Args& args = b->args;
+  if (!b->refine) {
+    b->grid_m = args.GetDouble("grid-m", 0.25, 100);
+    b->moved_threshold_m = args.GetDouble("moved-threshold-m", 0, 1e6);
+    b->changes_near_m = args.GetDouble("changes-near-m", 0.1, 1e4);
+  } else {
+    CheckOutputFile(args.Get("out"));
+  }
+  if (args.Get("fixes") != "none" && b->plaza) {
+    throw UsageError("--fixes needs WiFi sessions (--format session or ilc), not ranges");
+  }
+  // A floor plan: every pose is kept where people can walk (map matching).
+  if (args.Has("floor-plan")) {
+    if (b->plaza) throw UsageError("--floor-plan needs sessions or ILC traces, not Plaza");
+    b->walkable =
+        LoadFloorPlan(args.Get("floor-plan"), args.GetDouble("floor-plan-cell-m", 0.05, 10));
+  }
+  b->prior_flag = b->refine ? "map" : "prior-map";
+}
+
+// The solve: refine's one track against the map, or build-map's all.
+MapBuildResult Solve(BuildRun* b, SolveProgress* progress) {
+  MapBuildResult r;
+  try {
+    if (b->refine) {
+      b->refine_options.solver = b->options;
+      r = RefineTrack(b->in.tracks.front(), b->prior_map, b->refine_options);
+    } else {
+      r = BuildMap(b->in.tracks, b->options, b->prior);
+    }
+  } catch (const std::invalid_argument& e) {
+    progress->Done();
+    throw UsageError(e.what());
+  }
+  progress->Done();
+  r.map.frame = b->plaza ? "plaza" : (b->in.tracks.empty() ? "map" : "session");
+  return r;
+}
+
+int RunBuild(const Args& args, bool refine) {
+  BuildRun b(args);
+  b.refine = refine;
+  b.plaza = args.Get("format") == "plaza";
+  std::unique_ptr<BuildFolder> folder;
+  if (!refine) folder = std::make_unique<BuildFolder>(args.Get("out"));
+  ReadRunFlags(&b);
+  b.in = LoadInputs(args);
+  if (refine && b.in.tracks.size() != 1) {
+    throw UsageError("iloc refine takes one session (" + std::to_string(b.in.tracks.size()) +
+                     " given)");
+  }
+  b.options = OptionsFromFlags(args, b.plaza, refine);
+  if (b.walkable) {
+    b.options.walkable = b.walkable.get();
+    FloorPlanFlags().Apply(args, &b.options);
+  }
+  SolveProgress progress(args);
+  b.options.callback = &progress;
+  ReadPriorMap(&b);
+  SetRefineOptions(&b);
+  AddFixes(&b);
+  if (!refine && !b.plaza) CheckRadioMapGrid(b);
+  const MapBuildResult r = Solve(&b, &progress);
+  nlohmann::json out = SummaryJson(r);
+  out["fixes"] = b.n_fixes;
+  // The flags given and the version: summary.json alone reruns the build
+  // (`iloc build-map --options DIR/summary.json`).
+  out.update(RunOptionsJson(args));
+  // Every solve of the main thread (the map's, the model choices' map
+  // solves), as stderr's progress counts them; "iterations" is the final
+  // map solve's.
+  out["solves"] = progress.solves();
+  out["iterations_all_solves"] = progress.iterations();
+  if (!refine) AddApsLeftOut(b, r, &out);
+  if (refine) AddRefineSettingsUsed(b, r, &out);
+  Score(b.in, r, &out);
   // The folder, also when nothing is written: iloc report --plan-root
   // matches a task's log to its plan line by it.
   if (!refine) out["out"] = args.Get("out");
@@ -861,68 +1104,7 @@ int RunBuild(const Args& args, bool refine) {
   } else if (refine) {
     WriteTrajectory(args.Get("out"), r.tracks.front());
   } else {
-    const std::string dir = args.Get("out");
-    // The report draws the plan under its figures (iloc report finds it here).
-    if (args.Has("floor-plan")) {
-      // Read above, so it exists: canonical resolves links and "..".
-      out["floor_plan"] = std::filesystem::canonical(args.Get("floor-plan")).string();
-    } else if (!plaza) {
-      // Not given, but one lies beside the inputs (an ILC floor folder
-      // holds its plan beside path_data_files/): the report draws it; the
-      // solve did not use it.
-      const std::string beside = FloorPlanBesideInputs(args.GetAll("input"));
-      if (!beside.empty()) out["floor_plan_beside_inputs"] = beside;
-    }
-    // The report draws the simulator's walls and true APs from it.
-    // (Plaza's truth comes with its files; --truth is not read for it.)
-    if (args.Has("truth") && !plaza) {
-      out["truth"] = std::filesystem::canonical(args.Get("truth")).string();
-    } else if (!plaza) {
-      std::set<std::string> ids;
-      for (const Track& t : in.tracks) ids.insert(t.id);
-      const std::string beside = TruthBesideInputs(args.GetAll("input"), ids);
-      if (!beside.empty()) out["truth_beside_inputs"] = beside;
-    }
-    std::function<void(const std::string&)> write_changes;
-    MapChangeOptions co;
-    MapChanges changes;
-    if (prior.map != nullptr) {
-      // Nightly runs: what changed since the previous map.
-      co.min_move_m = moved_threshold_m;
-      co.near_radius_m = changes_near_m;
-      changes = CompareMaps(prior_map, r.map, co);
-      // Per changed AP what tonight saw of it: an operator judges by it.
-      // Readings heard: every reading of tonight's raw scans (the tracks
-      // keep a scan's strongest only); ranges: the tracks'.
-      std::map<std::string, std::size_t> heard;
-      for (const auto& [id, session] : in.sessions) {
-        for (const WifiScan& scan : session.scans) {
-          for (const WifiReading& w : scan.readings) ++heard[w.bssid];
-        }
-      }
-      AddChangeEvidence(in.tracks, r.tracks, r.map, co, &changes,
-                        in.sessions.empty() ? nullptr : &heard);
-      write_changes = [&](const std::string& stage) {
-        WriteMapChanges(stage + "/changes.json", changes, args.Get(prior_flag), co);
-      };
-      out["changes"] = {{"added", changes.added.size()},
-                        {"removed", changes.removed.size()},
-                        {"moved", changes.moved.size()},
-                        {"unchanged", changes.kept.size()},
-                        {"removed_confirmed", CountConfirmed(changes.removed)},
-                        {"moved_confirmed", CountConfirmed(changes.moved)}};
-    }
-    // summary.json without the timings: every file in DIR is a function of
-    // the inputs, so a rerun writes the same folder.
-    if (!SkippedInputsSoFar().empty()) out["skipped_inputs"] = SkippedInputsSoFar();
-    nlohmann::json kept = out;
-    kept.erase("solve_seconds");
-    kept.erase("covariance_seconds");
-    ProgressOutput writing(args);
-    writing.Show("writing " + dir, true);
-    WriteMapOutputs(dir, r, in.tracks, in.sessions, in.have_truth ? &in.truth : nullptr, kept,
-                    grid_m, write_changes);
-    writing.Clear();
+    WriteBuildFolder(b, r, &out);
   }
   PrintJson(out);
   return r.summary.IsSolutionUsable() ? 0 : 2;

@@ -11,7 +11,8 @@ namespace iloc::tools {
 namespace {
 
 int RunInfo(const Args& args) {
-  const std::vector<std::string> files = CollectSessionFiles(args.GetAll("input"));
+  const std::string reads_ilc = "iloc import --format ilc";
+  const std::vector<std::string> files = CollectSessionFiles(args.GetAll("input"), reads_ilc);
   nlohmann::json rows = nlohmann::json::array();
   std::set<std::string> all_bssids;
   std::size_t imu = 0, scans = 0, readings = 0, marks = 0;
@@ -22,7 +23,7 @@ int RunInfo(const Args& args) {
                 "dur_s", "imu", "imu_hz", "scans", "readings", "aps", "marks");
   }
   for (const std::string& file : files) {
-    const Session s = ReadSession(file);
+    const Session s = ReadSessionFile(file, reads_ilc);
     std::set<std::string> bssids;
     for (const WifiScan& scan : s.scans) {
       for (const WifiReading& r : scan.readings) bssids.insert(r.bssid);

@@ -169,7 +169,7 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
       const WifiScan& w = s.scans[scan];
       for (const WifiReading& r : w.readings) {
         // Fresh, strong enough readings only: stale ones repeat an old spot.
-        if (w.t_ns - r.last_seen_t_ns > kNsPerSecond || r.rssi_dbm < min_rssi) continue;
+        if (!IsFreshReading(w, r) || r.rssi_dbm < min_rssi) continue;
         // New landmarks start only from strong readings (short, sharp ranges).
         Eigen::Vector2d known;
         if (r.rssi_dbm < init_min_rssi && !ekf->Landmark(r.bssid, &known)) continue;
@@ -238,12 +238,7 @@ nlohmann::json TrackSession(const Args& args, const std::string& method, const S
   // for the particles, which are not one Gaussian).
   char buf[256];
   // An id with a comma, quote or line break is quoted (RFC 4180).
-  std::string csv_id = s.id;
-  if (csv_id.find_first_of(",\"\r\n") != std::string::npos) {
-    std::string q = "\"";
-    for (char c : csv_id) q += c == '"' ? std::string("\"\"") : std::string(1, c);
-    csv_id = q + "\"";
-  }
+  const std::string csv_id = CsvField(s.id);
   for (std::size_t k = 0; k < poses.size() && csv != nullptr; ++k) {
     if (method == "particle") {
       std::snprintf(buf, sizeof(buf), ",%.3f,%.3f,%.3f,,\n", NsToSeconds(poses[k].first),

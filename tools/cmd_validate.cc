@@ -1,20 +1,40 @@
 // iloc validate: checks session files against iloc.session/1.
 
 #include <iostream>
+#include <map>
 
 #include "commands.h"
+#include "iloc/core/errors.h"
 #include "iloc/io/session_io.h"
 
 namespace iloc::tools {
 namespace {
 
 int RunValidate(const Args& args) {
-  const std::vector<std::string> files = CollectSessionFiles(args.GetAll("input"));
+  const std::string reads_ilc = "iloc import --format ilc";
+  const std::vector<std::string> files = CollectSessionFiles(args.GetAll("input"), reads_ilc);
   nlohmann::json report = nlohmann::json::array();
+  std::map<std::string, std::string> ids;         // session id -> its first file
+  std::map<std::string, std::string> recordings;  // RecordingKey -> its first file
   for (const std::string& file : files) {
     // ReadSession throws ParseError "file:line: what"; main prints it and
     // exits 1, so the first bad file ends the run.
-    const Session s = ReadSession(file);
+    const Session s = ReadSessionFile(file, reads_ilc);
+    // One id, one walk: build-map and refine refuse two files with one id.
+    const auto [first, fresh] = ids.emplace(s.id, file);
+    if (!fresh) {
+      throw ParseError(file, 0,
+                       "session id '" + s.id + "' is also " + first->second +
+                           "'s (the same file twice, or two files with one id): a map build "
+                           "would refuse them");
+    }
+    const auto [same, new_recording] = recordings.emplace(RecordingKey(s), file);
+    if (!new_recording) {
+      throw ParseError(file, 0,
+                       "the same recording as " + same->second +
+                           " (the same device, times and readings under another id): a map build "
+                           "would refuse them");
+    }
     // Valid, but odd: said, not refused (exit 0).
     const std::vector<std::string> warnings = SessionWarnings(s);
     report.push_back({{"file", file},

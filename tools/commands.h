@@ -34,7 +34,23 @@ Command MakePlanCommand();
 /// path files found beside them are skipped with a warning on stderr and
 /// in the JSON the command prints (skipped_inputs). @throws UsageError if
 /// a directory has none.
-std::vector<std::string> CollectSessionFiles(const std::vector<std::string>& paths);
+/// `reads_ilc`: what reads the ILC path files found instead ("--format ilc",
+/// or for commands without --format "iloc import --format ilc").
+std::vector<std::string> CollectSessionFiles(const std::vector<std::string>& paths,
+                                             const std::string& reads_ilc = "--format ilc");
+/// What tells one recording from another whatever its id (an ILC trace's id
+/// is its file name, so a copy under another name has another id): its
+/// device, start and end times, its counts of IMU samples, scans, readings
+/// and marks, and a hash of its readings and accelerations. Two sessions
+/// with one key are one walk twice.
+std::string RecordingKey(const Session& s);
+
+/// A text field of a CSV row, quoted (RFC 4180) when it has to be.
+std::string CsvField(const std::string& s);
+
+/// ReadSession, whose error for an ILC path file says what reads it.
+/// @throws ParseError.
+Session ReadSessionFile(const std::string& path, const std::string& reads_ilc = "--format ilc");
 
 /// FindIlcTraces, with the session files found beside the traces said as
 /// CollectSessionFiles says ILC files.

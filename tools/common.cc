@@ -10,13 +10,16 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdint>
 #include <cstring>
 #include <filesystem>
 #include <iostream>
 #include <map>
 #include <set>
+#include <sstream>
 
 #include "commands.h"
+#include "iloc/core/errors.h"
 #include "iloc/core/version.h"
 #include "iloc/io/file_walk.h"
 #include "iloc/io/floor_plan.h"
@@ -62,7 +65,8 @@ void NoteSkipped(const std::string& folder, const std::vector<std::string>& all,
 
 }  // namespace
 
-std::vector<std::string> CollectSessionFiles(const std::vector<std::string>& paths) {
+std::vector<std::string> CollectSessionFiles(const std::vector<std::string>& paths,
+                                             const std::string& reads_ilc) {
   std::vector<std::string> files;
   // Files found in folders by their real path: one reached again under
   // another name (through a link from another input folder) is read once.
@@ -82,11 +86,12 @@ std::vector<std::string> CollectSessionFiles(const std::vector<std::string>& pat
       }
       if (found.empty()) {
         throw UsageError(p + ": no session files (*" + kSessionSuffix + ") in it" +
-                         (traces.empty() ? std::string()
-                                         : " (" + std::to_string(traces.size()) +
-                                               " ILC path file(s): --format ilc reads those)"));
+                         (traces.empty()
+                              ? std::string()
+                              : " (" + std::to_string(traces.size()) +
+                                    " ILC path file(s): " + reads_ilc + " reads those)"));
       }
-      NoteSkipped(p, traces, "ILC path file(s)", "--format ilc");
+      NoteSkipped(p, traces, "ILC path file(s)", reads_ilc);
       for (const std::string& f : found) {
         const auto [it, fresh] = walked.emplace(fs::weakly_canonical(f, ec).string(), f);
         if (fresh || it->second == f) files.push_back(f);
@@ -121,6 +126,46 @@ const Session& Warned(const Session& s, const std::string& path) {
 
 }  // namespace
 
+std::string CsvField(const std::string& s) {
+  if (s.find_first_of(",\"\r\n") == std::string::npos) return s;
+  std::string q = "\"";
+  for (char c : s) q += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return q + "\"";
+}
+
+std::string RecordingKey(const Session& s) {
+  // FNV-1a over the readings and the IMU samples' values.
+  std::uint64_t h = 1469598103934665603ull;
+  auto mix = [&h](const void* data, std::size_t n) {
+    const unsigned char* p = static_cast<const unsigned char*>(data);
+    for (std::size_t i = 0; i < n; ++i) h = (h ^ p[i]) * 1099511628211ull;
+  };
+  for (const WifiScan& scan : s.scans) {
+    for (const WifiReading& r : scan.readings) {
+      mix(r.bssid.data(), r.bssid.size());
+      mix(&r.rssi_dbm, sizeof(r.rssi_dbm));
+    }
+  }
+  for (const ImuSample& m : s.imu) mix(m.accel_mps2.data(), 3 * sizeof(double));
+  std::ostringstream key;
+  key << s.DeviceKey() << '|' << s.StartTime() << '|' << s.EndTime() << '|' << s.imu.size() << '|'
+      << s.scans.size() << '|' << s.NumReadings() << '|' << s.marks.size() << '|' << h;
+  return key.str();
+}
+
+Session ReadSessionFile(const std::string& path, const std::string& reads_ilc) {
+  try {
+    return ReadSession(path);
+  } catch (const ParseError& e) {
+    // An ILC trace given where sessions are read: say what reads it.
+    if (IsIlcPathFile(path)) {
+      throw ParseError(e.path(), e.line(),
+                       e.reason() + " (an ILC path file: " + reads_ilc + " reads it)");
+    }
+    throw;
+  }
+}
+
 void ForEachSession(const std::string& format, const std::vector<std::string>& inputs,
                     const std::function<void(const Session&)>& fn) {
   if (format == "ilc") {
@@ -131,7 +176,7 @@ void ForEachSession(const std::string& format, const std::vector<std::string>& i
     }
     for (const std::string& t : traces) fn(Warned(ReadIlcTrace(t), t));
   } else if (format == "session") {
-    for (const std::string& f : CollectSessionFiles(inputs)) fn(Warned(ReadSession(f), f));
+    for (const std::string& f : CollectSessionFiles(inputs)) fn(Warned(ReadSessionFile(f), f));
   } else {
     throw UsageError("--format: '" + format + "' is not one of ilc|session");
   }
@@ -193,9 +238,13 @@ void CheckTruthCovers(const GroundTruth& truth, const std::string& path,
 
 void EnsureDirectory(const std::string& dir) {
   std::error_code ec;
+  if (fs::exists(dir, ec) && !fs::is_directory(dir, ec)) {
+    throw UsageError(dir + ": cannot create the output directory: a file of that name exists");
+  }
   fs::create_directories(dir, ec);
-  if (!fs::is_directory(dir, ec)) {
-    throw UsageError(dir + ": cannot create the output directory");
+  if (!fs::is_directory(dir)) {
+    throw UsageError(dir + ": cannot create the output directory" +
+                     (ec ? ": " + ec.message() : std::string()));
   }
 }
 

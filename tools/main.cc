@@ -184,8 +184,10 @@ int main(int argc, char** argv) {
       const int code = c.run(args);
       // A flag the run never read does not apply to what it did: say so
       // rather than let the user think it took effect.
-      for (const std::string& f : args.Unused()) {
-        PrintError(c.name, "warning: --" + f + " does not apply here and was ignored");
+      if (!args.Flag("quiet")) {
+        for (const std::string& f : args.Unused()) {
+          PrintError(c.name, "warning: --" + f + " does not apply here and was ignored");
+        }
       }
       return code;
     } catch (const iloc::tools::UsageError& e) {

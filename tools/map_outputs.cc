@@ -34,14 +34,6 @@ Eigen::Vector2d TrueAt(const SessionTruth& truth, TimeNs t) {
   return {a.x_m + w * (b.x_m - a.x_m), a.y_m + w * (b.y_m - a.y_m)};
 }
 
-// A text field of a CSV row, quoted (RFC 4180) when it has to be.
-std::string CsvField(const std::string& s) {
-  if (s.find_first_of(",\"\r\n") == std::string::npos) return s;
-  std::string q = "\"";
-  for (char c : s) q += c == '"' ? std::string("\"\"") : std::string(1, c);
-  return q + "\"";
-}
-
 const SessionTruth* FindTruth(const GroundTruth* truth, const std::string& id) {
   if (truth == nullptr) return nullptr;
   for (const SessionTruth& s : truth->sessions) {

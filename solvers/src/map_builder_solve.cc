@@ -108,6 +108,7 @@ double Builder::MultiStartRefinement(const ceres::Solver::Options& so,
         res_.summary.starts_tried = 2;
         res_.summary.start_kept = 1;
         res_.summary.start_kept_how = from;
+        res_.summary.start_kept_unsolved = true;
         return seconds;
       }
       ceres::Solver::Summary sum;
@@ -542,8 +543,11 @@ MapBuildResult Builder::Run() {
   {
     const ceres::TerminationType last =
         released_resolve_ ? last_termination_ : res_.summary.fine.termination_type;
-    const bool capped = last == ceres::NO_CONVERGENCE;
-    res_.summary.converged = last == ceres::CONVERGENCE;
+    // A start kept as it is: no solve made the answer (the dead
+    // reckoning's, replaced, does not count).
+    const bool unsolved = res_.summary.start_kept_unsolved && !released_resolve_;
+    const bool capped = !unsolved && last == ceres::NO_CONVERGENCE;
+    res_.summary.converged = unsolved || last == ceres::CONVERGENCE;
     if (capped) {
       res_.summary.warnings.push_back(
           "the solve stopped at the iteration cap (" + std::to_string(o_.max_iterations) +

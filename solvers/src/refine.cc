@@ -335,12 +335,13 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
                 std::to_string(options.min_sessions) + " needed)");
   }
   // The maps: as the build was run (its heading drift as chosen, its prior
-  // map), without this choice, progress, convergence record or the joint
+  // map), without this choice, convergence record or the joint
   // covariance (marginals are what a refinement reads).
   MapBuilderOptions fold_build = build;
   fold_build.choose_refine_rssi_sigma = false;
   fold_build.choose_heading_drift = false;
-  fold_build.callback = nullptr;
+  // The fold maps' solves report to the build's callback (progress; the
+  // same thread); the refinements, on worker threads, do not.
   fold_build.record_convergence = false;
   fold_build.max_joint_covariance_aps = 0;
   // The refinements: the build's settings with refine's own (the first

@@ -81,8 +81,7 @@ ParticleInput ParticleInputFromSession(const Session& s, const PdrTrajectory& pd
     if (w.t_ns < in.start_t_ns) continue;  // heard before the start, not at it
     ParticleInput::Scan scan{w.t_ns, {}};
     for (const WifiReading& r : w.readings) {
-      if (w.t_ns - r.last_seen_t_ns > kNsPerSecond || !std::isfinite(r.rssi_dbm) ||
-          r.rssi_dbm < min_rssi_dbm) {
+      if (!IsFreshReading(w, r) || !std::isfinite(r.rssi_dbm) || r.rssi_dbm < min_rssi_dbm) {
         continue;
       }
       scan.readings.push_back({r.bssid, r.rssi_dbm});

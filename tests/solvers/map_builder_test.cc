@@ -893,6 +893,25 @@ TEST(MapBuilder, ParticleStartsLetTheRefinementLeaveTheWrongBasin) {
   ASSERT_TRUE(as_is.summary.IsSolutionUsable()) << as_is.summary.FullReport();
   EXPECT_EQ(as_is.summary.starts_tried, 2u);
   EXPECT_EQ(as_is.summary.start_kept_how, "particles+plan as is");
+  // No solve made it: what the summary says of convergence is not the
+  // discarded dead reckoning's solve's (here capped at one iteration).
+  EXPECT_TRUE(as_is.summary.start_kept_unsolved);
+  EXPECT_FALSE(alone.summary.start_kept_unsolved);
+  {
+    MapBuilderOptions capped = o;
+    capped.refine_start_from = "particles+plan as is";
+    capped.max_iterations = 1;
+    const MapBuildResult one = BuildMap({t}, capped, PriorMap{&map.map, true});
+    EXPECT_TRUE(one.summary.start_kept_unsolved);
+    EXPECT_TRUE(one.summary.converged);
+    for (const std::string& w : one.summary.warnings) {
+      EXPECT_EQ(w.find("iteration cap"), std::string::npos) << w;
+    }
+    capped.refine_start_from = "particles+plan";  // solved: the cap is its own
+    const MapBuildResult solved = BuildMap({t}, capped, PriorMap{&map.map, true});
+    EXPECT_FALSE(solved.summary.start_kept_unsolved);
+    EXPECT_FALSE(solved.summary.converged);
+  }
   ASSERT_EQ(as_is.tracks[0].node_xy_m.size(), t.starts[0].node_xy_m.size());
   for (std::size_t k = 0; k < t.starts[0].node_xy_m.size(); ++k) {
     EXPECT_EQ(as_is.tracks[0].node_xy_m[k], t.starts[0].node_xy_m[k]) << k;

@@ -187,6 +187,11 @@ TEST(Cli, BuildMapWithItsDefaultsIsTheLibrarysBuildMap) {
   }
   const MapBuildResult lib = BuildMap(tracks, BuildMapDefaults());
   ASSERT_FALSE(lib.summary.models.empty());  // the drift's choice ran
+  // ... in solves of its own, which the summary counts beside the map's.
+  const nlohmann::json summary =
+      nlohmann::json::parse(testing::ReadText(dir.File("m/summary.json")));
+  EXPECT_GE(summary["solves"].get<int>(), 5) << summary["solves"];  // 2 x 2 folds, the map
+  EXPECT_GT(summary["iterations_all_solves"].get<int>(), summary["iterations"].get<int>());
   // So the comparison can fail: the struct's plain defaults build another map.
   const MapBuildResult plain = BuildMap(tracks, MapBuilderOptions{});
   double moved = 0;
@@ -375,6 +380,80 @@ const char* kTrace =
     "1574142014177\tTYPE_WIFI\tA\t04:40:a9:a1:89:00\t-49\t5300\t1574142013701\n"
     "1574142014177\tTYPE_WIFI\tB\t04:40:a9:a1:89:01\t-60\t5300\t1574142013701\n"
     "1574142015000\tTYPE_MYSTERY\t1\n";
+
+// What a new user met (F8, session 15): validate and info point an ILC
+// trace to what reads it, validate refuses one id twice as build-map does,
+// and an output folder that is a file says so.
+TEST(Cli, ValidateSaysWhatReadsAnIlcTraceAndRefusesOneIdTwice) {
+  testing::TempDir dir("validate_ilc");
+  std::filesystem::create_directories(dir.File("in"));
+  std::filesystem::create_directories(dir.File("twice"));
+  testing::WriteText(dir.File("in/t1.txt"), kTrace);
+  for (const char* command : {"validate", "info"}) {
+    Result r = Iloc(std::string(command) + " --input " + dir.File("in"), dir);
+    EXPECT_EQ(r.code, 1) << command;
+    EXPECT_NE(r.err.find("ILC path file(s): iloc import --format ilc reads those"),
+              std::string::npos)
+        << command << ": " << r.err;
+    r = Iloc(std::string(command) + " --input " + dir.File("in/t1.txt"), dir);
+    EXPECT_EQ(r.code, 1) << command;
+    EXPECT_NE(r.err.find(dir.File("in/t1.txt") + ":1:"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("(an ILC path file: iloc import --format ilc reads it)"),
+              std::string::npos)
+        << command << ": " << r.err;
+  }
+  // build-map, which has --format, names its own flag.
+  Result r = Iloc("build-map --input " + dir.File("in/t1.txt") + " --out " + dir.File("m"), dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("(an ILC path file: --format ilc reads it)"), std::string::npos) << r.err;
+  // One session id in two files.
+  const std::string walk =
+      std::string(ILOC_TEST_DATA_DIR) + "/corridor/corridor-walker-1.session.jsonl";
+  testing::WriteText(dir.File("twice/a.session.jsonl"), testing::ReadText(walk));
+  testing::WriteText(dir.File("twice/b.session.jsonl"), testing::ReadText(walk));
+  r = Iloc("validate --input " + dir.File("twice"), dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("session id 'corridor-walker-1' is also"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(dir.File("twice/a.session.jsonl")), std::string::npos) << r.err;
+  EXPECT_EQ(Iloc("validate --input " + walk, dir).code, 0);
+  // One ILC trace copied under another name: another id (the file name),
+  // one recording; refused by build-map and validate alike.
+  std::filesystem::create_directories(dir.File("copies"));
+  const std::string trace = testing::SharedData("ilc/site2/F3");
+  if (!trace.empty()) {
+    const std::string t = trace + "/path_data_files/5dd38ffd27889b0006b76aca.txt";
+    std::filesystem::copy_file(t, dir.File("copies/a.txt"));
+    std::filesystem::copy_file(t, dir.File("copies/b.txt"));
+    r = Iloc("build-map --format ilc --input " + dir.File("copies") + " --out " + dir.File("cm"),
+             dir);
+    EXPECT_EQ(r.code, 1);
+    EXPECT_NE(r.err.find("sessions 'a' and 'b' are one recording"), std::string::npos) << r.err;
+    EXPECT_FALSE(std::filesystem::exists(dir.File("cm")));
+    ASSERT_EQ(Iloc("import --format ilc --input " + dir.File("copies") + " --out " +
+                       dir.File("copies_s") + " --quiet",
+                   dir)
+                  .code,
+              0);
+    r = Iloc("validate --input " + dir.File("copies_s"), dir);
+    EXPECT_EQ(r.code, 1);
+    EXPECT_NE(r.err.find("the same recording as"), std::string::npos) << r.err;
+  }
+  // --map naming the build's folder.
+  r = Iloc("refine --input " + walk + " --map " + dir.File("twice") + " --out " + dir.File("r.csv"),
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("a folder; its map is " + dir.File("twice") + "/map.json"),
+            std::string::npos)
+      << r.err;
+  // --out naming a file.
+  testing::WriteText(dir.File("file"), "x");
+  r = Iloc("build-map --input " + walk + " --out " + dir.File("file"), dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("cannot create the output directory: a file of that name exists"),
+            std::string::npos)
+      << r.err;
+  EXPECT_EQ(testing::ReadText(dir.File("file")), "x");
+}
 
 // Progress a nightly job's log can keep (#20): with stderr not a terminal
 // (auto = log) whole lines with the elapsed time, one per stage's start and
@@ -609,8 +688,11 @@ TEST(Cli, AFolderOfBothFormatsSaysWhatItSkippedAndLinkedFoldersAreRead) {
   ASSERT_EQ(j["skipped_inputs"].size(), 1u) << r.out;
   EXPECT_EQ(j["skipped_inputs"][0]["count"], 1);
   EXPECT_EQ(j["skipped_inputs"][0]["files"][0], dir.File("mixed/t2.txt"));
-  EXPECT_NE(r.err.find("1 ILC path file(s) skipped (--format ilc reads those)"), std::string::npos)
+  // validate has no --format: it names the command that reads them.
+  EXPECT_NE(r.err.find("1 ILC path file(s) skipped (iloc import --format ilc reads those)"),
+            std::string::npos)
       << r.err;
+  EXPECT_EQ(j["skipped_inputs"][0]["reads_them"], "iloc import --format ilc");
   r = Iloc(
       "import --format ilc --input " + dir.File("mixed") + " --out " + dir.File("o2") + " --json",
       dir);
@@ -642,7 +724,9 @@ TEST(Cli, AFolderOfBothFormatsSaysWhatItSkippedAndLinkedFoldersAreRead) {
   // Traces where sessions were asked for: the error says what is there.
   r = Iloc("validate --input " + dir.File("in"), dir);
   EXPECT_EQ(r.code, 1);
-  EXPECT_NE(r.err.find("2 ILC path file(s): --format ilc reads those"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("2 ILC path file(s): iloc import --format ilc reads those"),
+            std::string::npos)
+      << r.err;
 }
 
 // data/README.md says how the sample was made; that must stay true.
@@ -1784,6 +1868,10 @@ TEST(Cli, BadInputIsRefusedBeforeAnythingIsWritten) {
   r = Iloc("track --method dr --format session --input " + w1 + " --range-sigma-m 3", dir);
   EXPECT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.err.find("--range-sigma-m does not apply here"), std::string::npos) << r.err;
+  // --quiet silences it with the other warnings.
+  r = Iloc("track --method dr --format session --input " + w1 + " --range-sigma-m 3 --quiet", dir);
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err.find("does not apply"), std::string::npos) << r.err;
   r = Iloc("simulate --scenario venue --duration-s 0x10 --out " + dir.File("hex"), dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("--duration-s: '0x10' is not a number"), std::string::npos) << r.err;

@@ -47,4 +47,12 @@ struct WifiScan {
   std::vector<WifiReading> readings;
 };
 
+/// A reading heard at most 1 s before its scan completed: the filters and
+/// the particles read only these (an older one is Android's cache repeating
+/// an old spot; the offline solver has its own, longer, age limit:
+/// TrackFromSessionOptions::max_reading_age_s).
+inline bool IsFreshReading(const WifiScan& scan, const WifiReading& reading) {
+  return scan.t_ns - reading.last_seen_t_ns <= kNsPerSecond;
+}
+
 }  // namespace iloc

@@ -333,15 +333,21 @@ struct MapBuildSummary {
   /// deg, scaled by S", or a Track::Start's `how`).
   std::size_t starts_tried = 0, start_kept = 0;
   std::string start_kept_how;
+  /// The kept start was kept as it is (a start named "... as is"): no local
+  /// solve made the result, so it reports no iterations, and the iteration
+  /// cap of the dead reckoning's solve, which it replaced, does not apply.
+  bool start_kept_unsolved = false;
   std::size_t readings_dropped = 0;
   /// AP initialisation: multi-start trilateration accepted, or the centroid
   /// of the strongest readings where it was refused (ambiguous, poor fit).
   std::size_t aps_trilaterated = 0, aps_centroid = 0;
   /// APs solved for but left out of the map (sigma above max_ap_sigma_m).
   std::size_t aps_unplaced = 0;
-  /// Ceres stopped at MapBuilderOptions::max_iterations before any of its
-  /// convergence tests held (a warning says so; the solution may still be
-  /// usable, but a longer solve reaches a lower cost).
+  /// False: Ceres stopped at MapBuilderOptions::max_iterations before any
+  /// of its convergence tests held, in the solve whose answer is kept (a
+  /// warning says so; the solution may still be usable, but a longer solve
+  /// reaches a lower cost). True also when no solve made the answer
+  /// (start_kept_unsolved).
   bool converged = true;
   /// Solves run: 1 + rounds of setting aside what did not fit.
   std::size_t rounds = 1;
