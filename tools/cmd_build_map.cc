@@ -44,7 +44,6 @@ namespace {
 // bound apart: it applies only with --floor-plan.
 OptionFlags<MapBuilderOptions> MapBuilderFlags() {
   using O = MapBuilderOptions;
-  const double deg = kPi / 180;
   OptionFlags<O> f;
   f.Custom(
       {"anchors", "WHICH", "marks used as anchors: none|all|first|first-last|every:K"}, "anchors",
@@ -125,7 +124,7 @@ OptionFlags<MapBuilderOptions> MapBuilderFlags() {
           [](O& o) -> bool& { return o.coarse_to_fine; });
   f.Integer<int>(
       "max-iterations", "N", "Levenberg-Marquardt iterations per stage", "max_iterations",
-      [](O& o) -> int& { return o.max_iterations; }, 1, 1000000);
+      [](O& o) -> int& { return o.max_iterations; }, 1, 100000);
   f.Choice<bool>("set-aside", "HOW",
                  "on: a session, AP or device that does not fit is set aside (with its reason in "
                  "summary.json) and the rest solved again; off: it makes the solution not usable",
@@ -158,15 +157,18 @@ OptionFlags<MapBuilderOptions> MapBuilderFlags() {
   f.Number(
       "heading-bias-sigma-deg", "DEG", "prior sigma of the heading bias (degrees)",
       "heading_bias_sigma_radians", [](O& o) -> double& { return o.heading_bias_sigma_radians; },
-      deg);
+      kPi, 180);
   f.Custom(
       {"heading-drift-deg", "DEG",
        "the heading drift's random walk per square-root metre walked (given alone: "
        "--heading-drift on)"},
       "auto_heading_drift_sigma_rad_per_sqrt_m heading_drift_sigma_rad_per_sqrt_m",
-      [deg](const O& o) { return FlagNumberText(o.auto_heading_drift_sigma_rad_per_sqrt_m / deg); },
-      [deg](const Args& args, O* o) {
-        const double drift = args.GetFinite("heading-drift-deg") * deg;
+      [](const O& o) {
+        return FlagNumberText(o.auto_heading_drift_sigma_rad_per_sqrt_m * 180 / kPi);
+      },
+      [](const Args& args, O* o) {
+        const double drift = args.GetFinite("heading-drift-deg") * kPi / 180;
+        if (drift < 0) throw UsageError("--heading-drift-deg: must be >= 0");
         if (drift > 0) o->auto_heading_drift_sigma_rad_per_sqrt_m = drift;
         if (!args.Has("heading-drift")) {  // alone: on at this size (0: off)
           o->heading_drift_sigma_rad_per_sqrt_m = drift;
@@ -268,7 +270,7 @@ OptionFlags<TrackFromSessionOptions> TrackFlags() {
            "step_length_sigma_m", [](O& o) -> double& { return o.step_length_sigma_m; });
   f.Number(
       "heading-sigma-deg", "DEG", "sessions: odometry noise per step, heading (degrees)",
-      "heading_sigma_radians", [](O& o) -> double& { return o.heading_sigma_radians; }, kPi / 180);
+      "heading_sigma_radians", [](O& o) -> double& { return o.heading_sigma_radians; }, kPi, 180);
   return f;
 }
 
@@ -342,8 +344,8 @@ Inputs LoadInputs(const Args& args) {
     // A copy under another name (an ILC trace's id is its file name).
     const auto [same, fresh] = recordings.emplace(RecordingKey(s), s.id);
     if (!fresh) {
-      throw UsageError("sessions '" + same->second + "' and '" + s.id +
-                       "' are one recording (the same device, times and readings: a copy under "
+      throw UsageError("sessions '" + same->second + "' and '" + s.id + "' (" + s.source +
+                       ") are one recording (the same device, times and readings: a copy under "
                        "another name): it would be counted twice");
     }
     try {
@@ -607,8 +609,8 @@ class SolveProgress : public ceres::IterationCallback {
       last_ = "solve " + std::to_string(solves_) + ": iteration " + std::to_string(s.iteration) +
               ", cost " + Fmt("%.6g", s.cost) + ", " + Fmt("%.1f", s.cumulative_time_in_seconds) +
               " s";
-      out_.Show(last_, iterations_ == 1);
-      last_shown_s_ = ElapsedSeconds();
+      // The heartbeat's clock counts lines written, not iterations seen.
+      if (out_.Show(last_, iterations_ == 1)) last_shown_s_ = ElapsedSeconds();
     }
     return ceres::SOLVER_CONTINUE;
   }

@@ -110,7 +110,8 @@ class ProgressOutput {
   explicit ProgressOutput(const Args& args);
   /// Shows `text`: on a tty always (rewriting the line); in a log when
   /// `force` or when --progress-every-s has passed since the last line.
-  void Show(const std::string& text, bool force);
+  /// Returns whether a line was written.
+  bool Show(const std::string& text, bool force);
   /// Ends a tty line (nothing in a log or when nothing was shown).
   void Clear();
   bool on() const { return mode_ != Mode::kOff; }

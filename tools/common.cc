@@ -270,18 +270,22 @@ ProgressOutput::ProgressOutput(const Args& args)
   }
 }
 
-void ProgressOutput::Show(const std::string& text, bool force) {
+bool ProgressOutput::Show(const std::string& text, bool force) {
   if (mode_ == Mode::kTty) {
     std::fprintf(stderr, "\r\033[K%s", text.c_str());
     std::fflush(stderr);
     shown_ = true;
-  } else if (mode_ == Mode::kLog) {
+    return true;
+  }
+  if (mode_ == Mode::kLog) {
     const double now = ElapsedSeconds();
-    if (!force && now - last_s_ < every_s_) return;
+    if (!force && now - last_s_ < every_s_) return false;
     last_s_ = now;
     std::fprintf(stderr, "iloc %s: %.1f s: %s\n", command_.c_str(), now, text.c_str());
     std::fflush(stderr);
+    return true;
   }
+  return false;
 }
 
 void ProgressOutput::Clear() {

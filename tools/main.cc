@@ -184,10 +184,11 @@ int main(int argc, char** argv) {
       const int code = c.run(args);
       // A flag the run never read does not apply to what it did: say so
       // rather than let the user think it took effect.
-      if (!args.Flag("quiet")) {
-        for (const std::string& f : args.Unused()) {
-          PrintError(c.name, "warning: --" + f + " does not apply here and was ignored");
-        }
+      // Also under --quiet (a nightly job's flags are worth a line in its
+      // log): a flag that does not apply is the command line's mistake, not
+      // the data's.
+      for (const std::string& f : args.Unused()) {
+        PrintError(c.name, "warning: --" + f + " does not apply here and was ignored");
       }
       return code;
     } catch (const iloc::tools::UsageError& e) {

@@ -39,18 +39,19 @@ class OptionFlags {
   template <class T>
   using Field = std::function<T&(Options&)>;
 
-  /// A number; the field holds the flag's value times `to_field` (e.g.
-  /// degrees on the command line, radians in the struct).
+  /// A number; the field holds the flag's value times `times`, divided by
+  /// `over` (degrees on the command line, radians in the struct: kPi, 180,
+  /// computed as the library writes v * kPi / 180, bit for bit).
   OptionFlags& Number(const std::string& name, const std::string& value_name,
                       const std::string& help, const std::string& field_name, Field<double> field,
-                      double to_field = 1.0) {
+                      double times = 1.0, double over = 1.0) {
     Bind b{{name, value_name, help}, field_name, {}, {}};
-    b.show = [field, to_field](const Options& o) {
+    b.show = [field, times, over](const Options& o) {
       Options copy = o;
-      return FlagNumberText(field(copy) / to_field);
+      return FlagNumberText(field(copy) * over / times);
     };
-    b.set = [name, field, to_field](const Args& args, Options* o) {
-      field(*o) = args.GetFinite(name) * to_field;
+    b.set = [name, field, times, over](const Args& args, Options* o) {
+      field(*o) = args.GetFinite(name) * times / over;
     };
     binds_.push_back(std::move(b));
     return *this;

@@ -143,6 +143,9 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
   if (!std::isfinite(initial_path_loss.a_dbm) || !std::isfinite(initial_path_loss.gamma)) {
     return fail("initial_path_loss must be finite");
   }
+  if (!(initial_path_loss.gamma > 0)) {
+    return fail("initial_path_loss.gamma must be > 0 (a path-loss exponent)");
+  }
   if (!fixed_path_loss &&
       (initial_path_loss.gamma < gamma_min || initial_path_loss.gamma > gamma_max)) {
     std::ostringstream m;
@@ -177,7 +180,9 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
   if (min_readings < 1) return fail("min_readings must be >= 1");
   if (coarse_to_fine && !(coarse_sigma_factor >= 1))
     return fail("coarse_sigma_factor must be >= 1");
-  if (max_iterations < 1) return fail("max_iterations must be >= 1");
+  if (max_iterations < 1 || max_iterations > 100000) {
+    return fail("max_iterations must be in [1, 100000]");
+  }
   if (!(function_tolerance > 0 && function_tolerance < 1)) {
     return fail("function_tolerance must be in (0, 1)");
   }

@@ -35,11 +35,13 @@ bool TrackFromSessionOptions::IsValid(std::string* error) const {
     return false;
   };
   auto positive = [](double v) { return std::isfinite(v) && v > 0; };
-  if (!(max_reading_age_s >= 0) || !std::isfinite(max_reading_age_s)) {
-    return fail("max_reading_age_s must be finite and >= 0");
+  // Times become nanoseconds (int64): bounded well inside them.
+  if (!(max_reading_age_s >= 0 && max_reading_age_s <= 86400)) {
+    return fail("max_reading_age_s must be in [0, 86400] s");
   }
-  if (!(node_merge_s >= 0) || !std::isfinite(node_merge_s))
-    return fail("node_merge_s must be finite and >= 0");
+  if (!(node_merge_s >= 0 && node_merge_s <= 3600)) {
+    return fail("node_merge_s must be in [0, 3600] s");
+  }
   if (!(node_every_s >= 0 && node_every_s <= 3600))
     return fail("node_every_s must be in [0, 3600] s");
   if (!std::isfinite(min_rssi_dbm)) return fail("min_rssi_dbm must be finite");

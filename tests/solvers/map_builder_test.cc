@@ -902,6 +902,8 @@ TEST(MapBuilder, ParticleStartsLetTheRefinementLeaveTheWrongBasin) {
     capped.refine_start_from = "particles+plan as is";
     capped.max_iterations = 1;
     const MapBuildResult one = BuildMap({t}, capped, PriorMap{&map.map, true});
+    // The dead reckoning's solve, which it replaced, did stop at the cap.
+    EXPECT_EQ(one.summary.fine.termination_type, ceres::NO_CONVERGENCE);
     EXPECT_TRUE(one.summary.start_kept_unsolved);
     EXPECT_TRUE(one.summary.converged);
     for (const std::string& w : one.summary.warnings) {

@@ -253,6 +253,16 @@ TEST(Cli, BuildMapWithItsDefaultsIsTheLibrarysBuildMap) {
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("--gamma 9: initial_path_loss.gamma (9) must be within"), std::string::npos)
       << r.err;
+  // Values that would overflow a time in nanoseconds, or no exponent.
+  for (const auto& [flag, message] : std::vector<std::pair<std::string, std::string>>{
+           {"--node-merge-s 1e10", "--node-merge-s 1e10: node_merge_s must be in [0, 3600] s"},
+           {"--max-reading-age-s 1e12",
+            "--max-reading-age-s 1e12: max_reading_age_s must be in [0, 86400] s"},
+           {"--path-loss fixed --gamma 0", "--gamma 0: initial_path_loss.gamma must be > 0"}}) {
+    r = Iloc("build-map --input " + data + " --out " + dir.File("bad") + " " + flag, dir);
+    EXPECT_EQ(r.code, 1) << flag;
+    EXPECT_NE(r.err.find(message), std::string::npos) << flag << ": " << r.err;
+  }
   r = Iloc("refine --input " + data + "/corridor-walker-1.session.jsonl --map " +
                dir.File("m/map.json") + " --out " + dir.File("r.csv") +
                " --heading-bias off --heading-drift-deg 2",
@@ -419,25 +429,29 @@ TEST(Cli, ValidateSaysWhatReadsAnIlcTraceAndRefusesOneIdTwice) {
   // One ILC trace copied under another name: another id (the file name),
   // one recording; refused by build-map and validate alike.
   std::filesystem::create_directories(dir.File("copies"));
-  const std::string trace = testing::SharedData("ilc/site2/F3");
-  if (!trace.empty()) {
-    const std::string t = trace + "/path_data_files/5dd38ffd27889b0006b76aca.txt";
-    std::filesystem::copy_file(t, dir.File("copies/a.txt"));
-    std::filesystem::copy_file(t, dir.File("copies/b.txt"));
-    r = Iloc("build-map --format ilc --input " + dir.File("copies") + " --out " + dir.File("cm"),
-             dir);
-    EXPECT_EQ(r.code, 1);
-    EXPECT_NE(r.err.find("sessions 'a' and 'b' are one recording"), std::string::npos) << r.err;
-    EXPECT_FALSE(std::filesystem::exists(dir.File("cm")));
-    ASSERT_EQ(Iloc("import --format ilc --input " + dir.File("copies") + " --out " +
-                       dir.File("copies_s") + " --quiet",
-                   dir)
-                  .code,
-              0);
-    r = Iloc("validate --input " + dir.File("copies_s"), dir);
-    EXPECT_EQ(r.code, 1);
-    EXPECT_NE(r.err.find("the same recording as"), std::string::npos) << r.err;
-  }
+  // (kTrace: the same small trace under two names; a session copied with
+  // another id for build-map, which reads kTrace's too few sensors.)
+  testing::WriteText(dir.File("copies/a.txt"), kTrace);
+  testing::WriteText(dir.File("copies/b.txt"), kTrace);
+  std::filesystem::create_directories(dir.File("renamed"));
+  testing::WriteText(dir.File("renamed/a.session.jsonl"), testing::ReadText(walk));
+  testing::WriteText(
+      dir.File("renamed/b.session.jsonl"),
+      std::regex_replace(testing::ReadText(walk), std::regex("\"id\":\"corridor-walker-1\""),
+                         "\"id\":\"copy\""));
+  r = Iloc("build-map --input " + dir.File("renamed") + " --out " + dir.File("cm"), dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("sessions 'corridor-walker-1' and 'copy' ("), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(") are one recording"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir.File("cm")));
+  ASSERT_EQ(Iloc("import --format ilc --input " + dir.File("copies") + " --out " +
+                     dir.File("copies_s") + " --quiet",
+                 dir)
+                .code,
+            0);
+  r = Iloc("validate --input " + dir.File("copies_s"), dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("the same recording as"), std::string::npos) << r.err;
   // --map naming the build's folder.
   r = Iloc("refine --input " + walk + " --map " + dir.File("twice") + " --out " + dir.File("r.csv"),
            dir);
@@ -1868,10 +1882,10 @@ TEST(Cli, BadInputIsRefusedBeforeAnythingIsWritten) {
   r = Iloc("track --method dr --format session --input " + w1 + " --range-sigma-m 3", dir);
   EXPECT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.err.find("--range-sigma-m does not apply here"), std::string::npos) << r.err;
-  // --quiet silences it with the other warnings.
+  // Also under --quiet: the command line's mistake, not the data's.
   r = Iloc("track --method dr --format session --input " + w1 + " --range-sigma-m 3 --quiet", dir);
   EXPECT_EQ(r.code, 0) << r.err;
-  EXPECT_EQ(r.err.find("does not apply"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("--range-sigma-m does not apply here"), std::string::npos) << r.err;
   r = Iloc("simulate --scenario venue --duration-s 0x10 --out " + dir.File("hex"), dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("--duration-s: '0x10' is not a number"), std::string::npos) << r.err;

@@ -214,7 +214,9 @@ struct MapBuilderOptions {
   /// trace) exceeds this are left out of the map and listed as dropped:
   /// the data did not place them (needs compute_covariance).
   double max_ap_sigma_m = 10.0;
-  /// Called once per solver iteration (progress), may be empty.
+  /// Called once per solver iteration (progress), may be empty: the map's
+  /// solves, and those of the model choices' fold maps (the same thread);
+  /// not the held-out refinements, which run on worker threads.
   ceres::IterationCallback* callback = nullptr;
   /// Record each AP's position per iteration (MapBuildResult::convergence;
   /// Ceres then copies the state back every iteration).
