@@ -188,14 +188,24 @@ std::string Args::Get(const std::string& name) const {
 
 bool Args::Flag(const std::string& name) const { return Has(name); }
 
-double Args::GetDouble(const std::string& name, double lo, double hi) const {
-  const std::string s = Get(name);
+namespace {
+
+// A finite decimal number, all of `s`; strtod also reads hexadecimal
+// ("0x10" = 16), which is not what a user means.
+bool ParseFinite(const std::string& s, double* v) {
   char* end = nullptr;
   errno = 0;
-  const double v = std::strtod(s.c_str(), &end);
-  // strtod also reads hexadecimal ("0x10" = 16): not what a user means.
+  *v = std::strtod(s.c_str(), &end);
   const bool hex = s.find_first_of("xX") != std::string::npos;
-  if (s.empty() || *end != '\0' || errno != 0 || hex || !std::isfinite(v) || v < lo || v > hi) {
+  return !s.empty() && *end == '\0' && errno == 0 && !hex && std::isfinite(*v);
+}
+
+}  // namespace
+
+double Args::GetDouble(const std::string& name, double lo, double hi) const {
+  const std::string s = Get(name);
+  double v = 0;
+  if (!ParseFinite(s, &v) || v < lo || v > hi) {
     std::ostringstream msg;
     msg << "--" << name << ": '" << s << "' is not a number in [" << lo << ", " << hi << "]";
     throw UsageError(msg.str());
@@ -205,13 +215,8 @@ double Args::GetDouble(const std::string& name, double lo, double hi) const {
 
 double Args::GetFinite(const std::string& name) const {
   const std::string s = Get(name);
-  char* end = nullptr;
-  errno = 0;
-  const double v = std::strtod(s.c_str(), &end);
-  const bool hex = s.find_first_of("xX") != std::string::npos;
-  if (s.empty() || *end != '\0' || errno != 0 || hex || !std::isfinite(v)) {
-    throw UsageError("--" + name + ": '" + s + "' is not a number");
-  }
+  double v = 0;
+  if (!ParseFinite(s, &v)) throw UsageError("--" + name + ": '" + s + "' is not a number");
   return v;
 }
 

@@ -8,6 +8,7 @@
 // booleans `--name`. A multi-valued flag takes every following word that
 // does not start with "--".
 
+#include <cstdio>
 #include <functional>
 #include <set>
 #include <stdexcept>
@@ -97,6 +98,13 @@ struct Command {
   /// Its report is JSON with or without --json (build-map, refine, track).
   bool always_json = false;
 };
+
+/// A number as --help shows a default ("%.6g").
+inline std::string DefaultText(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%.6g", v);
+  return buf;
+}
 
 /// Flags every command has; --json's help says whether it changes anything.
 std::vector<FlagSpec> CommonFlags(bool always_json = false);

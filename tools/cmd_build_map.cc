@@ -73,8 +73,7 @@ OptionFlags<MapBuilderOptions> MapBuilderFlags() {
       {"a-dbm", "DBM",
        "path-loss A (RSSI at 1 m, dBm): start value and prior mean (a shared pair "
        "against a map starts from the map's median unless this or --gamma is given)"},
-      "initial_path_loss.a_dbm",
-      [](const O& o) { return FlagNumberText(o.initial_path_loss.a_dbm); },
+      "initial_path_loss.a_dbm", [](const O& o) { return DefaultText(o.initial_path_loss.a_dbm); },
       [](const Args& args, O* o) {
         o->initial_path_loss.a_dbm = args.GetFinite("a-dbm");
         o->shared_path_loss_from_prior = false;
@@ -83,7 +82,7 @@ OptionFlags<MapBuilderOptions> MapBuilderFlags() {
            [](O& o) -> double& { return o.path_loss_a_sigma_db; });
   f.Custom(
       {"gamma", "G", "path-loss exponent: start value"}, "initial_path_loss.gamma",
-      [](const O& o) { return FlagNumberText(o.initial_path_loss.gamma); },
+      [](const O& o) { return DefaultText(o.initial_path_loss.gamma); },
       [](const Args& args, O* o) {
         o->initial_path_loss.gamma = args.GetFinite("gamma");
         o->shared_path_loss_from_prior = false;
@@ -163,9 +162,7 @@ OptionFlags<MapBuilderOptions> MapBuilderFlags() {
        "the heading drift's random walk per square-root metre walked (given alone: "
        "--heading-drift on)"},
       "auto_heading_drift_sigma_rad_per_sqrt_m heading_drift_sigma_rad_per_sqrt_m",
-      [](const O& o) {
-        return FlagNumberText(o.auto_heading_drift_sigma_rad_per_sqrt_m * 180 / kPi);
-      },
+      [](const O& o) { return DefaultText(o.auto_heading_drift_sigma_rad_per_sqrt_m * 180 / kPi); },
       [](const Args& args, O* o) {
         const double drift = args.GetFinite("heading-drift-deg") * kPi / 180;
         if (drift < 0) throw UsageError("--heading-drift-deg: must be >= 0");
@@ -1133,7 +1130,7 @@ std::vector<FlagSpec> SharedFlags(const MapBuilderOptions& defaults) {
        "floor_info.json); every pose is kept where people walk"},
       {"floor-plan-cell-m", "M", "with --floor-plan: the plan's raster cell (m)", "0.25"},
       {"floor-plan-node-s", "S", "with --floor-plan: a pose node at least every S seconds",
-       FlagNumberText(RefineSessionOptions{}.plan_node_every_s)}};
+       DefaultText(RefineSessionOptions{}.plan_node_every_s)}};
   flags.insert(flags.end(), rest.begin(), rest.end());
   for (FlagSpec& f : FloorPlanFlags().Specs(defaults)) flags.push_back(std::move(f));
   return flags;

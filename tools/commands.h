@@ -90,7 +90,6 @@ std::string Fmt(const char* format, double v);  ///< defined in svg.cc (the repo
 /// A flag's default as the help shows it and the parser reads it back, from
 /// the library's option struct (one home for defaults): %.6g, so 4.6 degrees
 /// in radians and back is "4.6".
-inline std::string DefaultText(double v) { return Fmt("%.6g", v); }
 
 /// Creates `dir` (and parents). @throws UsageError if it is not possible.
 void EnsureDirectory(const std::string& dir);

@@ -15,7 +15,6 @@
 //   MapBuilderOptions o;  f.Apply(args, &o);        // the run
 
 #include <cstddef>
-#include <cstdio>
 #include <functional>
 #include <sstream>
 #include <string>
@@ -25,13 +24,6 @@
 #include "args.h"
 
 namespace iloc::tools {
-
-/// "%.6g": a default as --help shows it.
-inline std::string FlagNumberText(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof(buf), "%.6g", v);
-  return buf;
-}
 
 template <class Options>
 class OptionFlags {
@@ -48,7 +40,7 @@ class OptionFlags {
     Bind b{{name, value_name, help}, field_name, {}, {}};
     b.show = [field, times, over](const Options& o) {
       Options copy = o;
-      return FlagNumberText(field(copy) * over / times);
+      return DefaultText(field(copy) * over / times);
     };
     b.set = [name, field, times, over](const Args& args, Options* o) {
       field(*o) = args.GetFinite(name) * times / over;
