@@ -1,7 +1,7 @@
 # The library's modules (docs/modules.md), each with the modules it may use.
 # The sources of module M are src/M/, its headers include/iloc/M/.
 iloc_module(core
-  SOURCES src/core/session.cc src/core/version.cc src/core/walkable_grid.cc
+  SOURCES src/core/scoring.cc src/core/session.cc src/core/version.cc src/core/walkable_grid.cc
   DEPS Eigen3::Eigen)
 target_compile_definitions(iloc_core_objects PRIVATE ILOC_VERSION_STRING="${PROJECT_VERSION}")
 
@@ -15,7 +15,7 @@ iloc_module(motion
   DEPS iloc::core)
 
 iloc_module(io
-  SOURCES src/io/atomic_file.cc src/io/file_walk.cc src/io/floor_plan.cc
+  SOURCES src/io/csv.cc src/io/atomic_file.cc src/io/file_walk.cc src/io/floor_plan.cc
           src/io/ground_truth_io.cc src/io/ilc_reader.cc src/io/map_io.cc
           src/io/oxford_reader.cc src/io/plaza_reader.cc src/io/radio_map_io.cc
           src/io/session_fast_parse.cc src/io/session_io.cc src/io/session_rules.cc

@@ -95,3 +95,6 @@ iloc_add_test(map_builder_test
 iloc_add_test(refine_test
   SOURCES solvers/refine_test.cc
   LIBS iloc::solvers)
+iloc_add_test(session_tracker_test
+  SOURCES solvers/session_tracker_test.cc
+  LIBS iloc::solvers)

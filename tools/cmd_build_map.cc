@@ -27,6 +27,7 @@
 #include "iloc/solvers/fingerprint_table.h"
 #include "iloc/solvers/global_start.h"
 #include "iloc/solvers/radio_locators.h"
+#include "iloc/solvers/build_outputs.h"
 #include "iloc/solvers/map_builder.h"
 #include "iloc/solvers/map_changes.h"
 #include "iloc/solvers/refine.h"
@@ -428,7 +429,7 @@ void Score(const Inputs& in, const MapBuildResult& r, nlohmann::json* out) {
   std::map<std::string, const Track*> tracks;
   for (const Track& t : in.tracks) tracks[t.id] = &t;
   std::vector<double> mark_err, dr_mark_err;
-  Scores sc;
+  ScoreInput sc;
   for (std::size_t k = 0; k < r.tracks.size(); ++k) {
     const RefinedTrack& rt = r.tracks[k];
     const Track& t = *tracks.at(rt.id);
@@ -1101,7 +1102,7 @@ int RunBuild(const Args& args, bool refine) {
     std::cerr << "iloc " << (refine ? "refine" : "build-map")
               << ": solution not usable, nothing written: " << why << "\n";
   } else if (refine) {
-    WriteTrajectory(args.Get("out"), r.tracks.front());
+    WriteTrajectoryCsv(args.Get("out"), r.tracks.front());
   } else {
     WriteBuildFolder(b, r, &out);
   }

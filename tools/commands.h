@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "iloc/io/csv.h"
 #include "iloc/core/ground_truth.h"
 #include "args.h"
 #include "iloc/core/session.h"
@@ -44,9 +45,6 @@ std::vector<std::string> CollectSessionFiles(const std::vector<std::string>& pat
 /// and marks, and a hash of its readings and accelerations. Two sessions
 /// with one key are one walk twice.
 std::string RecordingKey(const Session& s);
-
-/// A text field of a CSV row, quoted (RFC 4180) when it has to be.
-std::string CsvField(const std::string& s);
 
 /// ReadSession, whose error for an ILC path file says what reads it.
 /// @throws ParseError.

@@ -126,13 +126,6 @@ const Session& Warned(const Session& s, const std::string& path) {
 
 }  // namespace
 
-std::string CsvField(const std::string& s) {
-  if (s.find_first_of(",\"\r\n") == std::string::npos) return s;
-  std::string q = "\"";
-  for (char c : s) q += c == '"' ? std::string("\"\"") : std::string(1, c);
-  return q + "\"";
-}
-
 std::string RecordingKey(const Session& s) {
   // FNV-1a over the readings and the IMU samples' values.
   std::uint64_t h = 1469598103934665603ull;

@@ -14,12 +14,6 @@
 
 namespace iloc::tools {
 
-/// A refined trajectory as CSV at the dead reckoning's rate: t_s, x_m, y_m
-/// (refined), dr_x_m, dr_y_m (dead reckoning alone from the same start) and,
-/// when `truth` is given, true_x_m, true_y_m. Written atomically.
-void WriteTrajectory(const std::string& path, const RefinedTrack& track,
-                     const SessionTruth* truth = nullptr);
-
 /// Everything build-map writes (docs/map-format.md, "Output folder"):
 /// map.json, ekf_seed.json, trajectories/SESSION.csv, marks.csv,
 /// readings.csv, convergence.csv, radio_map.json (RSSI maps), summary.json

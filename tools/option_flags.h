@@ -143,7 +143,9 @@ class OptionFlags {
       std::istringstream fields(b.field_name);
       for (std::string f; fields >> f;) {
         if (what.compare(0, f.size(), f) != 0) continue;
-        if (what.size() > f.size() && what[f.size()] != ' ' && what[f.size()] != ',') continue;
+        if (what.size() > f.size() && what[f.size()] != ' ' && what[f.size()] != ',' &&
+            what[f.size()] != ':')
+          continue;
         if (named == nullptr || (args.Has(b.spec.name) && !args.Has(named->spec.name))) named = &b;
       }
     }

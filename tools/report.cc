@@ -16,6 +16,7 @@
 
 #include "iloc/core/errors.h"
 #include "iloc/io/atomic_file.h"
+#include "iloc/io/csv.h"
 #include "iloc/io/floor_plan.h"
 #include "iloc/io/ground_truth_io.h"
 #include "iloc/io/map_io.h"
@@ -38,90 +39,6 @@ const char* const kTruth = "#111111";
 const char* const kSessionColours[] = {"#1f77b4", "#2ca02c", "#d62728", "#9467bd",
                                        "#8c564b", "#e377c2", "#17becf", "#bcbd22",
                                        "#7f7f7f", "#ff7f0e", "#393b79", "#637939"};
-
-// A CSV file with a header row, as build-map writes them.
-struct Table {
-  std::string path;
-  std::vector<std::string> header;
-  std::vector<std::vector<std::string>> rows;
-  std::vector<std::size_t> lines;  // each row's line number in the file
-
-  int Column(const std::string& name, bool required = true) const {
-    for (std::size_t i = 0; i < header.size(); ++i) {
-      if (header[i] == name) return static_cast<int>(i);
-    }
-    if (required) throw ParseError(path, 1, "no column '" + name + "'");
-    return -1;
-  }
-  double Number(std::size_t row, int col) const {
-    const std::string& s = rows[row][static_cast<std::size_t>(col)];
-    char* end = nullptr;
-    const double v = std::strtod(s.c_str(), &end);
-    // Positions, times and costs of a real run stay far inside 1e12: beyond,
-    // distances between them would overflow.
-    if (s.empty() || end != s.c_str() + s.size() || !std::isfinite(v) || std::abs(v) > 1e12) {
-      throw ParseError(path, lines[row],
-                       "column '" + header[static_cast<std::size_t>(col)] +
-                           "': not a finite number within 1e12: '" + s + "'");
-    }
-    return v;
-  }
-};
-
-// One CSV line (RFC 4180 quoting: "a,b" and "" inside quotes), or false
-// when a quote is not closed.
-bool SplitCsv(const std::string& line, std::vector<std::string>* out) {
-  out->clear();
-  std::string field;
-  bool quoted = false;
-  for (std::size_t i = 0; i < line.size(); ++i) {
-    const char c = line[i];
-    if (quoted) {
-      if (c == '"' && i + 1 < line.size() && line[i + 1] == '"') {
-        field += '"';
-        ++i;
-      } else if (c == '"') {
-        quoted = false;
-      } else {
-        field += c;
-      }
-    } else if (c == '"') {
-      quoted = true;
-    } else if (c == ',') {
-      out->push_back(field);
-      field.clear();
-    } else {
-      field += c;
-    }
-  }
-  out->push_back(field);
-  return !quoted;
-}
-
-Table ReadTable(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw ParseError(path, 0, "cannot open");
-  Table t;
-  t.path = path;
-  std::string line;
-  if (!std::getline(in, line)) throw ParseError(path, 1, "empty file (no header row)");
-  if (!SplitCsv(line, &t.header)) throw ParseError(path, 1, "a quote is not closed");
-  std::size_t n = 1;
-  std::vector<std::string> f;
-  while (std::getline(in, line)) {
-    ++n;
-    if (line.empty()) continue;
-    if (!SplitCsv(line, &f)) throw ParseError(path, n, "a quote is not closed");
-    if (f.size() != t.header.size()) {
-      throw ParseError(
-          path, n,
-          std::to_string(f.size()) + " fields, the header has " + std::to_string(t.header.size()));
-    }
-    t.rows.push_back(f);
-    t.lines.push_back(n);
-  }
-  return t;
-}
 
 struct Walk {
   std::string id;
@@ -224,7 +141,7 @@ Changes ReadChanges(const std::string& path) {
   if (!j.contains("format") || j["format"] != "iloc.changes/1")
     fail("format", "not \"iloc.changes/1\"");
   auto number = [&](const nlohmann::json& v, const std::string& field) {
-    // Finite and within 1e12, as Table::Number: a span of +-1e308 is finite
+    // Finite and within 1e12, as CsvTable::Number: a span of +-1e308 is finite
     // at both ends but not its width.
     if (!v.is_number() || !std::isfinite(v.get<double>()) || std::abs(v.get<double>()) > 1e12) {
       fail(field, "not a finite number within 1e12");
@@ -446,7 +363,7 @@ Data Load(const std::string& dir, const GroundTruth* truth, const ReportOptions&
     }
     std::sort(files.begin(), files.end());
     for (const fs::path& f : files) {
-      const Table t = ReadTable(f.string());
+      const CsvTable t = ReadCsvTable(f.string());
       Walk w;
       w.id = f.stem().string();
       const int ct = t.Column("t_s"), cx = t.Column("x_m"), cy = t.Column("y_m");
@@ -462,7 +379,7 @@ Data Load(const std::string& dir, const GroundTruth* truth, const ReportOptions&
     }
   }
   if (!floor_only && fs::exists(dir + "/marks.csv")) {
-    const Table t = ReadTable(dir + "/marks.csv");
+    const CsvTable t = ReadCsvTable(dir + "/marks.csv");
     const int cs = t.Column("session"), ct = t.Column("t_s"), mx = t.Column("mark_x_m"),
               my = t.Column("mark_y_m"), cx = t.Column("x_m"), cy = t.Column("y_m"),
               dx = t.Column("dr_x_m"), dy = t.Column("dr_y_m"), ca = t.Column("anchor");
@@ -478,7 +395,7 @@ Data Load(const std::string& dir, const GroundTruth* truth, const ReportOptions&
     }
   }
   if (!floor_only && fs::exists(dir + "/readings.csv")) {
-    const Table t = ReadTable(dir + "/readings.csv");
+    const CsvTable t = ReadCsvTable(dir + "/readings.csv");
     const int cs = t.Column("session"), cl = t.Column("landmark"), cv = t.Column("value"),
               cx = t.Column("x_m"), cy = t.Column("y_m"), cd = t.Column("distance_m"),
               cp = t.Column("predicted");
@@ -495,7 +412,7 @@ Data Load(const std::string& dir, const GroundTruth* truth, const ReportOptions&
     }
   }
   if (!floor_only && fs::exists(dir + "/convergence.csv")) {
-    const Table t = ReadTable(dir + "/convergence.csv");
+    const CsvTable t = ReadCsvTable(dir + "/convergence.csv");
     const int ci = t.Column("iteration"), cc = t.Column("cost"), cl = t.Column("landmark"),
               cx = t.Column("x_m"), cy = t.Column("y_m");
     for (std::size_t r = 0; r < t.rows.size(); ++r) {

@@ -27,7 +27,9 @@
 #include "iloc/io/map_io.h"
 #include "iloc/io/session_io.h"
 #include "iloc/solvers/map_builder.h"
+#include "iloc/io/csv.h"
 #include "iloc/solvers/refine.h"
+#include "iloc/solvers/session_tracker.h"
 #include "iloc/solvers/track_builder.h"
 #include "test_util.h"
 
@@ -172,6 +174,46 @@ TEST(Cli, ValidateWarnsOfATimeJumpAndInfoKeepsTheImuRate) {
 // leaves to its caller, off). The help shows those defaults. Before, the
 // command's heading sigma (4.6 deg) and heading-bias prior (11.5 deg) were
 // not the library's (0.08 rad, 0.2 rad), nor its threads (2 against 1).
+TEST(Cli, TrackWithItsDefaultsIsTheLibrarysSessionTracker) {
+  testing::TempDir dir("track_defaults");
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  // Multi-user EKF with no flag: SessionTrackerOptions{} over the three
+  // walkers in the order the folder is read.
+  Result r = Iloc("track --method multi-user-ekf --format session --input " + data + " --out " +
+                      dir.File("t.csv") + " --save-map " + dir.File("m.json") + " --quiet",
+                  dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const CsvTable cli = ReadCsvTable(dir.File("t.csv"));
+  SessionTrackerOptions o;
+  o.method = TrackMethod::kMultiUserEkf;
+  SessionTracker tracker(o, nullptr, nullptr);
+  std::vector<SessionTrack> lib;
+  for (const char* w : {"1", "2", "3"}) {
+    lib.push_back(
+        tracker.Track(ReadSession(data + "/corridor-walker-" + std::string(w) + ".session.jsonl")));
+  }
+  std::size_t row = 0;
+  double gap = 0;
+  for (const SessionTrack& t : lib) {
+    for (std::size_t k = 0; k < t.t_ns.size(); ++k, ++row) {
+      ASSERT_LT(row, cli.rows.size());
+      EXPECT_EQ(cli.rows[row][0], t.session_id);
+      gap = std::max(gap, std::abs(cli.Number(row, cli.Column("x_m")) - t.xy_m[k].x()));
+      gap = std::max(gap, std::abs(cli.Number(row, cli.Column("y_m")) - t.xy_m[k].y()));
+      gap = std::max(gap, std::abs(cli.Number(row, cli.Column("sigma_x_m")) -
+                                   std::sqrt(t.covariance[k](0, 0))));
+    }
+  }
+  EXPECT_EQ(row, cli.rows.size());
+  EXPECT_LE(gap, 0.0005 + 1e-9);  // the CSV's rounding
+  EXPECT_EQ(ReadLandmarkMap(dir.File("m.json")).aps.size(), tracker.MadeMap().aps.size());
+  // So the comparison can fail: another setting moves the path.
+  o.rssi_sigma_db = 8;
+  SessionTracker other(o, nullptr, nullptr);
+  const SessionTrack moved = other.Track(ReadSession(data + "/corridor-walker-1.session.jsonl"));
+  EXPECT_GT((moved.xy_m.back() - lib[0].xy_m.back()).norm(), 0.001);
+}
+
 TEST(Cli, BuildMapWithItsDefaultsIsTheLibrarysBuildMap) {
   testing::TempDir dir("defaults");
   const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";

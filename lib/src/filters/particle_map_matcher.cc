@@ -5,6 +5,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "iloc/core/angles.h"
 #include "internal/random.h"
 
 namespace iloc {
@@ -45,6 +46,17 @@ bool ParticleMapMatcherOptions::IsValid(std::string* error) const {
     return false;
   };
   if (particles < 10 || particles > 1000000) return fail("particles must be in [10, 1e6]");
+  // A scale's spread beyond 1, a bias beyond half a turn, or jitter beyond a
+  // building's size describe no walk: bounded so a slip of the finger is
+  // refused, not run.
+  if (!(step_scale_sigma >= 0 && step_scale_sigma <= 1))
+    return fail("step_scale_sigma must be within [0, 1]");
+  if (!(step_scale >= 0.2 && step_scale <= 5)) return fail("step_scale must be within [0.2, 5]");
+  if (!(heading_bias_sigma_rad >= 0 && heading_bias_sigma_rad <= kPi + 1e-12))
+    return fail("heading_bias_sigma_rad must be within [0, pi]");
+  if (!(resample_jitter_m >= 0 && resample_jitter_m <= 100))
+    return fail("resample_jitter_m must be within [0, 100]");
+  if (!(wifi_weight >= 0 && wifi_weight <= 100)) return fail("wifi_weight must be within [0, 100]");
   for (double v : {start_sigma_m, heading_bias_sigma_rad, step_scale_sigma, heading_walk_rad,
                    step_noise_fraction, resample_jitter_m}) {
     if (!(v >= 0) || !std::isfinite(v)) return fail("the sigmas must be finite and >= 0");

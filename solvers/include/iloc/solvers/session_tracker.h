@@ -1,0 +1,162 @@
+#pragma once
+/// Causal tracking of recorded sessions, as `iloc track --format session`
+/// runs it: each session starts at its first mark; pedestrian dead reckoning
+/// predicts, and fresh WiFi readings correct an EKF with the APs as
+/// landmarks (single-user, or multi-user: each session continues from the
+/// map the previous one left), or particles match the walk to a floor plan
+/// and/or a map's WiFi (docs/filters.md).
+///
+///   SessionTracker tracker(options, &map, &walkable);   // both may be null
+///   for (const Session& s : sessions) {
+///     const SessionTrack t = tracker.Track(s);
+///     t.PositionAt(time, nullptr);
+///   }
+///   LandmarkMap made = tracker.MadeMap();               // the filters' map
+
+#include <cstddef>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "iloc/core/ground_truth.h"
+#include "iloc/core/landmark_map.h"
+#include "iloc/core/path_loss_params.h"
+#include "iloc/core/scoring.h"
+#include "iloc/core/session.h"
+#include "iloc/core/time.h"
+#include "iloc/core/walkable_grid.h"
+#include "iloc/filters/particle_map_matcher.h"
+#include "iloc/filters/range_slam.h"
+#include "iloc/solvers/track_builder.h"
+
+namespace iloc {
+
+enum class TrackMethod { kDeadReckoning, kEkfSlam, kMultiUserEkf, kParticle };
+/// "dr", "ekf-slam", "multi-user-ekf", "particle".
+const char* ToString(TrackMethod method);
+
+/// An estimate the tracker puts in the filter's state, or not; kAuto
+/// decides by the rule the option names.
+enum class StateSwitch { kAuto, kOn, kOff };
+
+/// How a reading corrects the filter: in dB (the path loss of the distance)
+/// or as a range (RSSI -> metres through the path-loss model, the thesis's).
+enum class RssiMeasurement { kRssi, kRange };
+
+struct SessionTrackerOptions {
+  TrackMethod method = TrackMethod::kEkfSlam;
+  /// The EKF. Sessions' noisy RSSI ranges wait for more and wider-spread
+  /// readings before a landmark is placed than Plaza's radio ranges, and a
+  /// step-length scale is in the state (Weinberg's k is not the walker's).
+  RangeSlamOptions filter = SessionFilterDefaults();
+  RssiMeasurement measurement = RssiMeasurement::kRssi;
+  /// The path loss of APs the map does not carry (all of them without one).
+  PathLossParams path_loss{-40.0, 3.0};
+  double rssi_sigma_db = 5.0;  ///< RSSI noise about the model (the EKF)
+  /// Weaker readings are not used (the particles' input reads the same).
+  double min_rssi_dbm = TrackFromSessionOptions{}.particle_min_rssi_dbm;
+  /// New landmarks start only from readings this strong (short, sharp ranges).
+  double init_min_rssi_dbm = -78.0;
+  /// With a floor plan: how far outside the walkable area a pose may be
+  /// (the EKF's correction and the particles' likelihood).
+  double walkable_sigma_m = 0.5;
+  /// Each landmark's RSSI at 1 m in the state; auto: in the RSSI form.
+  StateSwitch landmark_power = StateSwitch::kAuto;
+  /// The device's RSSI offset in the state; auto: with the landmark power,
+  /// unless the map already knows this device's offset (build-map
+  /// estimated it: the phone is read through it).
+  StateSwitch rssi_offset = StateSwitch::kAuto;
+  /// kParticle. Its walkable_sigma_m is walkable_sigma_m above.
+  ParticleMapMatcherOptions particles;
+
+  /// The filter for the sessions of `device` against `map` (may be null):
+  /// `filter` with the auto switches decided.
+  RangeSlamOptions FilterFor(const LandmarkMap* map, const std::string& device) const;
+
+  /// False (with *error naming the field) for invalid settings.
+  bool IsValid(std::string* error) const;
+
+  /// RangeSlamOptions{} with the sessions' landmark initialisation (6
+  /// readings spread over 2 m) and the odometry scale in the state.
+  static RangeSlamOptions SessionFilterDefaults();
+};
+
+/// One tracked session: the pose after every step (the particles: their
+/// path's points), from the first mark on.
+struct SessionTrack {
+  std::string session_id;
+  TrackMethod method = TrackMethod::kEkfSlam;
+  TimeNs start_t_ns = 0;  ///< the first mark
+  Eigen::Vector2d start_xy_m = Eigen::Vector2d::Zero();
+  std::vector<TimeNs> t_ns;
+  std::vector<Eigen::Vector2d> xy_m;
+  /// The filter's 1-sigma position covariance at each pose; none for the
+  /// particles, which are not one Gaussian.
+  std::vector<Eigen::Matrix2d> covariance;
+  bool has_covariance = false;
+  Eigen::Matrix2d final_covariance = Eigen::Matrix2d::Identity();
+
+  std::size_t steps = 0;  ///< PDR steps
+  std::size_t readings_used = 0, readings_gated = 0, landmarks_initialised = 0;
+  double odometry_scale = 1.0, rssi_offset_db = 0.0;
+  std::size_t walkable_corrections = 0, particle_resamples = 0, particle_scans_used = 0;
+  double seconds = 0;  ///< the filter's wall time
+  /// The filter's landmarks at the end (id -> position).
+  std::map<std::string, Eigen::Vector2d> landmarks;
+
+  /// The position at time t: linear between the poses around it (the walker
+  /// is between two steps' ends; refine scores its path the same way), the
+  /// first mark before the first step, the last pose after the last. *cov
+  /// (may be null) gets the next pose's covariance (identity without).
+  Eigen::Vector2d PositionAt(TimeNs t, Eigen::Matrix2d* cov) const;
+};
+
+/// The distance from the track to every mark after the first (the filter
+/// used only the first).
+std::vector<double> MarkErrorsM(const SessionTrack& track, const Session& session);
+
+/// The track against the simulator's truth: the trajectory from the first
+/// mark on and the APs the filter placed (ScoreInput), and the filter's
+/// consistency over the same poses.
+struct SessionTrackTruthScore {
+  ScoreInput input;
+  std::size_t poses = 0;
+  double nees_mean = 0;          ///< 2 for a consistent filter (covariance only)
+  double inside_2sigma_pct = 0;  ///< 86.5 % expected (covariance only)
+  std::vector<double> landmark_errors_m;
+};
+SessionTrackTruthScore ScoreAgainstTruth(const SessionTrack& track, const SessionTruth& truth,
+                                         const std::vector<TrueAp>& aps);
+
+class SessionTracker {
+ public:
+  /// `map` and `walkable` may be null; both must outlive the tracker.
+  /// @throws std::invalid_argument for invalid options, or kParticle with
+  /// neither a floor plan nor a map.
+  SessionTracker(SessionTrackerOptions options, const LandmarkMap* map,
+                 const WalkableGrid* walkable);
+
+  /// Tracks one session from its first mark.
+  /// @throws std::invalid_argument for a session without marks.
+  SessionTrack Track(const Session& session);
+
+  /// Whether the filters made a map (EKF SLAM, or a map loaded).
+  bool has_map() const { return has_slam_map_; }
+  /// The landmarks the last filter left (multi-user: every session's), with
+  /// the path loss the filter read them by and the devices' offsets (the
+  /// loaded map's, then the ones estimated).
+  LandmarkMap MadeMap() const;
+
+ private:
+  SessionTrackerOptions options_;
+  const LandmarkMap* model_;
+  const WalkableGrid* walkable_;
+  SlamMap slam_map_;
+  bool has_slam_map_ = false;
+  std::map<std::string, double> estimated_offsets_;  // device -> the filter's offset
+};
+
+}  // namespace iloc

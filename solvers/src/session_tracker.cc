@@ -1,0 +1,295 @@
+#include "iloc/solvers/session_tracker.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <iterator>
+#include <stdexcept>
+#include <unordered_map>
+
+#include "iloc/core/angles.h"
+#include "iloc/core/wifi.h"
+#include "iloc/motion/orientation.h"
+#include "iloc/motion/pdr.h"
+#include "iloc/radio/path_loss.h"
+
+namespace iloc {
+
+const char* ToString(TrackMethod method) {
+  switch (method) {
+    case TrackMethod::kDeadReckoning:
+      return "dr";
+    case TrackMethod::kEkfSlam:
+      return "ekf-slam";
+    case TrackMethod::kMultiUserEkf:
+      return "multi-user-ekf";
+    case TrackMethod::kParticle:
+      return "particle";
+  }
+  return "?";
+}
+
+RangeSlamOptions SessionTrackerOptions::SessionFilterDefaults() {
+  RangeSlamOptions o;
+  o.init.min_observations = 6;
+  o.init.min_spread_m = 2.0;
+  o.estimate_odometry_scale = true;
+  return o;
+}
+
+RangeSlamOptions SessionTrackerOptions::FilterFor(const LandmarkMap* map,
+                                                  const std::string& device) const {
+  RangeSlamOptions o = filter;
+  const bool rssi = measurement == RssiMeasurement::kRssi;
+  o.estimate_landmark_power =
+      landmark_power == StateSwitch::kOn || (landmark_power == StateSwitch::kAuto && rssi);
+  if (rssi) {
+    o.estimate_rssi_offset = rssi_offset == StateSwitch::kOn ||
+                             (rssi_offset == StateSwitch::kAuto && o.estimate_landmark_power);
+  }
+  if (o.estimate_rssi_offset && rssi_offset == StateSwitch::kAuto && map != nullptr &&
+      map->device_offsets_db.count(device) > 0) {
+    o.estimate_rssi_offset = false;
+  }
+  return o;
+}
+
+bool SessionTrackerOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& what) {
+    if (error != nullptr) *error = "SessionTrackerOptions: " + what;
+    return false;
+  };
+  auto within = [](double v, double lo, double hi) { return v >= lo && v <= hi; };
+  std::string inner;
+  if (!filter.IsValid(&inner)) {
+    const std::string prefix = "RangeSlamOptions: ";
+    if (inner.compare(0, prefix.size(), prefix) == 0) inner = inner.substr(prefix.size());
+    return fail("filter." + inner);
+  }
+  if (!particles.IsValid(&inner)) return fail("particles." + inner);
+  if (!within(path_loss.a_dbm, -120, 20)) return fail("path_loss.a_dbm must be within [-120, 20]");
+  if (!within(path_loss.gamma, 1, 8)) return fail("path_loss.gamma must be within [1, 8]");
+  if (!within(rssi_sigma_db, 0.1, 30)) return fail("rssi_sigma_db must be within [0.1, 30]");
+  if (!within(min_rssi_dbm, -150, 0)) return fail("min_rssi_dbm must be within [-150, 0]");
+  if (!within(init_min_rssi_dbm, -150, 0)) {
+    return fail("init_min_rssi_dbm must be within [-150, 0]");
+  }
+  if (!within(walkable_sigma_m, 0.01, 100)) {
+    return fail("walkable_sigma_m must be within [0.01, 100]");
+  }
+  if (landmark_power == StateSwitch::kOn && measurement != RssiMeasurement::kRssi) {
+    return fail("landmark_power on needs the rssi measurement");
+  }
+  return true;
+}
+
+Eigen::Vector2d SessionTrack::PositionAt(TimeNs t, Eigen::Matrix2d* cov) const {
+  if (cov != nullptr) *cov = Eigen::Matrix2d::Identity();
+  if (t_ns.empty()) return start_xy_m;
+  const auto it = std::lower_bound(t_ns.begin(), t_ns.end(), t);
+  const std::size_t i = std::min<std::size_t>(it - t_ns.begin(), t_ns.size() - 1);
+  if (cov != nullptr && has_covariance) *cov = covariance[i];
+  if (it == t_ns.end() || *it == t) return xy_m[i];
+  const bool first = it == t_ns.begin();
+  const TimeNs ta = first ? start_t_ns : *std::prev(it);
+  const Eigen::Vector2d a = first ? start_xy_m : xy_m[i - 1];
+  if (t <= ta) return a;
+  const double f = static_cast<double>(t - ta) / static_cast<double>(*it - ta);
+  return a + f * (xy_m[i] - a);
+}
+
+std::vector<double> MarkErrorsM(const SessionTrack& track, const Session& s) {
+  std::vector<double> errors;
+  for (std::size_t i = 1; i < s.marks.size(); ++i) {
+    errors.push_back((track.PositionAt(s.marks[i].t_ns, nullptr) -
+                      Eigen::Vector2d(s.marks[i].x_m, s.marks[i].y_m))
+                         .norm());
+  }
+  return errors;
+}
+
+SessionTrackTruthScore ScoreAgainstTruth(const SessionTrack& track, const SessionTruth& truth,
+                                         const std::vector<TrueAp>& aps) {
+  SessionTrackTruthScore out;
+  double nees = 0;
+  std::size_t inside = 0;
+  for (const TruePose& p : truth.trajectory) {
+    if (p.t_ns < track.start_t_ns) continue;
+    Eigen::Matrix2d cov;
+    const Eigen::Vector2d e = track.PositionAt(p.t_ns, &cov);
+    out.input.est.push_back(e);
+    out.input.truth.push_back({p.x_m, p.y_m});
+    const Eigen::Vector2d err = e - Eigen::Vector2d(p.x_m, p.y_m);
+    const double q = err.dot(cov.inverse() * err);
+    nees += q;
+    inside += q <= 4.0;
+    ++out.poses;
+  }
+  if (out.poses > 0) {
+    out.nees_mean = nees / out.poses;
+    out.inside_2sigma_pct = 100.0 * inside / out.poses;
+  }
+  for (const TrueAp& ap : aps) {
+    const auto it = track.landmarks.find(ap.bssid);
+    if (it == track.landmarks.end()) continue;
+    out.input.landmarks.push_back({it->second, {ap.x_m, ap.y_m}});
+    out.landmark_errors_m.push_back((it->second - Eigen::Vector2d(ap.x_m, ap.y_m)).norm());
+  }
+  return out;
+}
+
+SessionTracker::SessionTracker(SessionTrackerOptions options, const LandmarkMap* map,
+                               const WalkableGrid* walkable)
+    : options_(std::move(options)), model_(map), walkable_(walkable) {
+  std::string error;
+  if (!options_.IsValid(&error)) throw std::invalid_argument(error);
+  if (options_.method == TrackMethod::kParticle && walkable == nullptr && map == nullptr) {
+    throw std::invalid_argument("particle tracking needs a floor plan, a map or both");
+  }
+  if (map != nullptr) {
+    slam_map_ = ToSlamMap(*map);
+    has_slam_map_ = true;
+  }
+}
+
+namespace {
+
+// The EKF over the steps, corrected by the scans between them.
+void FilterSession(const Session& s, const PdrTrajectory& pdr, const SessionTrackerOptions& o,
+                   const LandmarkMap* model, const WalkableGrid* walkable, RangeSlamEkf* ekf,
+                   SessionTrack* out) {
+  const bool dr = o.method == TrackMethod::kDeadReckoning;
+  const bool rssi_form = o.measurement == RssiMeasurement::kRssi;
+  double device_offset = 0;
+  std::unordered_map<std::string, const MapAp*> model_aps;  // per reading: no linear Find
+  if (model != nullptr) {
+    for (const MapAp& ap : model->aps) model_aps[ap.id] = &ap;
+    const auto dev = model->device_offsets_db.find(s.DeviceKey());
+    if (dev != model->device_offsets_db.end()) device_offset = dev->second;
+  }
+  std::size_t scan = 0;
+  auto correct_until = [&](TimeNs t) {
+    for (; scan < s.scans.size() && s.scans[scan].t_ns <= t; ++scan) {
+      if (dr) continue;
+      const WifiScan& w = s.scans[scan];
+      for (const WifiReading& r : w.readings) {
+        // Fresh, strong enough readings only: stale ones repeat an old spot.
+        if (!IsFreshReading(w, r) || r.rssi_dbm < o.min_rssi_dbm) continue;
+        // New landmarks start only from strong readings (short, sharp ranges).
+        Eigen::Vector2d known;
+        if (r.rssi_dbm < o.init_min_rssi_dbm && !ekf->Landmark(r.bssid, &known)) continue;
+        if (rssi_form) {
+          // A map from build-map carries per-AP path loss and device offsets.
+          const auto ap = model_aps.find(r.bssid);
+          const PathLossParams p = ap != model_aps.end() ? ap->second->path_loss : o.path_loss;
+          out->readings_used += ekf->CorrectRssi(r.bssid, r.rssi_dbm - device_offset,
+                                                 o.rssi_sigma_db, p.a_dbm, p.gamma);
+          continue;
+        }
+        const double d = DistanceFromRssiM(r.rssi_dbm, o.path_loss);
+        const double sd = std::max(0.5, DistanceSigmaM(r.rssi_dbm, o.path_loss, o.rssi_sigma_db));
+        out->readings_used += ekf->CorrectRange(r.bssid, d, sd);
+      }
+    }
+  };
+  double last_yaw = pdr.steps.empty() ? 0.0 : pdr.steps.front().yaw_radians;
+  for (const PdrStep& step : pdr.steps) {
+    correct_until(step.t_ns);
+    ekf->PredictTurnThenMove(step.length_m, NormalizeAngle(step.yaw_radians - last_yaw));
+    last_yaw = step.yaw_radians;
+    if (walkable != nullptr && !dr) {
+      out->walkable_corrections += ekf->CorrectWalkable(*walkable, o.walkable_sigma_m);
+    }
+    out->t_ns.push_back(step.t_ns);
+    out->xy_m.push_back(ekf->pose().head<2>());
+    out->covariance.push_back(ekf->pose_covariance().topLeftCorner<2, 2>());
+  }
+  correct_until(s.EndTime());
+  out->has_covariance = true;
+}
+
+// Particles over the floor plan and/or the WiFi against the map: a smoother.
+void MatchSession(const Session& s, const PdrTrajectory& pdr, const SessionTrackerOptions& o,
+                  const LandmarkMap* model, const WalkableGrid* walkable, SessionTrack* out) {
+  // The session as the refinement's particle starts read it too.
+  const ParticleInput in = ParticleInputFromSession(s, pdr, o.min_rssi_dbm);
+  ParticleMapMatcherOptions po = o.particles;
+  if (walkable != nullptr) po.walkable_sigma_m = o.walkable_sigma_m;
+  // With a map, fresh readings of the map's APs weigh the particles too.
+  WifiEvidence wifi;
+  if (model != nullptr) wifi = WifiEvidenceFromMap(in.scans, *model, s.DeviceKey());
+  const MapMatchedPath path = MatchParticles(in.steps, in.start_t_ns, in.start_xy_m,
+                                             {walkable, model != nullptr ? &wifi : nullptr}, po);
+  out->particle_scans_used = path.scans_used;
+  out->particle_resamples = path.resamples;
+  for (std::size_t k = 1; k < path.t_ns.size(); ++k) {
+    out->t_ns.push_back(path.t_ns[k]);
+    out->xy_m.push_back(path.xy_m[k]);
+  }
+}
+
+}  // namespace
+
+SessionTrack SessionTracker::Track(const Session& s) {
+  if (s.marks.empty()) {
+    throw std::invalid_argument("session '" + s.id + "' has no marks: the start is unknown");
+  }
+  const RangeSlamOptions filter_options = options_.FilterFor(model_, s.DeviceKey());
+  RangeSlamEkf ekf(filter_options);
+  // Multi-user: each session continues from the map the last one left.
+  if (options_.method == TrackMethod::kMultiUserEkf && has_slam_map_) ekf.LoadMap(slam_map_);
+  PdrOptions pdr_options;
+  pdr_options.heading.source = DefaultHeadingSource(s.imu);
+  const PdrTrajectory pdr =
+      RunPdr(s, pdr_options, s.marks.front().t_ns, s.marks.front().x_m, s.marks.front().y_m);
+  SessionTrack out;
+  out.session_id = s.id;
+  out.method = options_.method;
+  out.start_t_ns = s.marks.front().t_ns;
+  out.start_xy_m = {s.marks.front().x_m, s.marks.front().y_m};
+  out.steps = pdr.steps.size();
+  const double start_yaw = pdr.steps.empty() ? 0.0 : pdr.steps.front().yaw_radians;
+  ekf.SetPose({s.marks.front().x_m, s.marks.front().y_m, start_yaw},
+              Eigen::Vector3d(0.01, 0.01, 0.05).asDiagonal());
+  const auto t0 = std::chrono::steady_clock::now();
+  if (options_.method == TrackMethod::kParticle) {
+    MatchSession(s, pdr, options_, model_, walkable_, &out);
+  } else {
+    FilterSession(s, pdr, options_, model_, walkable_, &ekf, &out);
+  }
+  out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  out.readings_gated = ekf.gated();
+  out.landmarks_initialised = ekf.num_landmarks();
+  out.odometry_scale = ekf.odometry_scale();
+  out.rssi_offset_db = ekf.rssi_offset_db();
+  out.final_covariance = ekf.pose_covariance().topLeftCorner<2, 2>();
+  const SlamMap made = ekf.Map();
+  for (const MapLandmark& l : made.landmarks) out.landmarks[l.id] = l.xy_m;
+  if (options_.method == TrackMethod::kEkfSlam || options_.method == TrackMethod::kMultiUserEkf) {
+    slam_map_ = made;
+    has_slam_map_ = true;
+    // The map's powers are read by this phone through its estimated offset.
+    if (filter_options.estimate_rssi_offset) estimated_offsets_[s.DeviceKey()] = out.rssi_offset_db;
+  }
+  return out;
+}
+
+LandmarkMap SessionTracker::MadeMap() const {
+  LandmarkMap out = FromSlamMap(slam_map_, "session", MeasurementKind::kRssi);
+  const bool power = options_.FilterFor(nullptr, "").estimate_landmark_power;
+  // The model the filter used: the loaded map's where it had one.
+  for (std::size_t i = 0; i < out.aps.size(); ++i) {
+    MapAp& ap = out.aps[i];
+    const MapAp* known = model_ != nullptr ? model_->Find(ap.id) : nullptr;
+    const double a_estimated = slam_map_.landmarks[i].a_dbm;  // per-landmark power, when estimated
+    ap.path_loss = known != nullptr ? known->path_loss : options_.path_loss;
+    if (power && std::isfinite(a_estimated)) ap.path_loss.a_dbm = a_estimated;
+  }
+  if (model_ != nullptr) out.device_offsets_db = model_->device_offsets_db;
+  for (const auto& [device, offset] : estimated_offsets_) {
+    if (!out.device_offsets_db.count(device)) out.device_offsets_db[device] = offset;
+  }
+  return out;
+}
+
+}  // namespace iloc

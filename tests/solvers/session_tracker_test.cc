@@ -1,0 +1,234 @@
+// Causal tracking of sessions (solvers/session_tracker.h), the scores it is
+// reported by (core/scoring.h) and the CSV module (io/csv.h).
+
+#include "iloc/solvers/session_tracker.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "iloc/core/errors.h"
+#include "iloc/core/scoring.h"
+#include "iloc/io/csv.h"
+#include "iloc/io/ground_truth_io.h"
+#include "iloc/io/session_io.h"
+#include "test_util.h"
+
+namespace iloc {
+namespace {
+
+Session Walker(int n) {
+  return ReadSession(std::string(ILOC_TEST_DATA_DIR) + "/corridor/corridor-walker-" +
+                     std::to_string(n) + ".session.jsonl");
+}
+
+TEST(SessionTracker, DeadReckoningReadsNoWifiAndTheFilterDoes) {
+  const Session s = Walker(1);
+  SessionTrackerOptions o;
+  o.method = TrackMethod::kDeadReckoning;
+  const SessionTrack dr = SessionTracker(o, nullptr, nullptr).Track(s);
+  o.method = TrackMethod::kEkfSlam;
+  const SessionTrack ekf = SessionTracker(o, nullptr, nullptr).Track(s);
+  for (const SessionTrack* t : {&dr, &ekf}) {
+    ASSERT_EQ(t->t_ns.size(), t->steps);
+    ASSERT_EQ(t->covariance.size(), t->steps);
+    EXPECT_GT(t->steps, 10u);
+    // At the first mark the track is the mark.
+    EXPECT_LT((t->PositionAt(s.marks.front().t_ns, nullptr) -
+               Eigen::Vector2d(s.marks.front().x_m, s.marks.front().y_m))
+                  .norm(),
+              1e-9);
+    EXPECT_EQ(MarkErrorsM(*t, s).size(), s.marks.size() - 1);
+  }
+  EXPECT_EQ(dr.readings_used, 0u);
+  EXPECT_EQ(dr.landmarks_initialised, 0u);
+  EXPECT_GT(ekf.readings_used, 10u);
+  EXPECT_GT(ekf.landmarks_initialised, 0u);
+  EXPECT_EQ(ekf.landmarks.size(), ekf.landmarks_initialised);
+  // The WiFi moved the path: the two tracks differ.
+  EXPECT_GT((dr.xy_m.back() - ekf.xy_m.back()).norm(), 0.05);
+}
+
+TEST(SessionTracker, MultiUserContinuesFromThePreviousSessionsMap) {
+  SessionTrackerOptions o;
+  o.method = TrackMethod::kMultiUserEkf;
+  SessionTracker multi(o, nullptr, nullptr);
+  const SessionTrack a = multi.Track(Walker(1));
+  EXPECT_EQ(multi.MadeMap().aps.size(), a.landmarks_initialised);
+  const SessionTrack b = multi.Track(Walker(2));
+  o.method = TrackMethod::kEkfSlam;
+  SessionTracker single(o, nullptr, nullptr);
+  (void)single.Track(Walker(1));
+  const SessionTrack c = single.Track(Walker(2));
+  // The second session starts from the first one's landmarks, or from none.
+  for (const auto& [id, xy] : a.landmarks) EXPECT_EQ(b.landmarks.count(id), 1u) << id;
+  EXPECT_GT(b.landmarks.size(), c.landmarks.size());
+  EXPECT_TRUE(multi.has_map());
+}
+
+TEST(SessionTracker, TheAutoSwitchesFollowTheirRules) {
+  SessionTrackerOptions o;
+  LandmarkMap map;
+  map.device_offsets_db["phone"] = 3.0;
+  // RSSI form: the landmarks' power, and with it the device's offset, unless
+  // the map already knows this device's.
+  EXPECT_TRUE(o.FilterFor(nullptr, "phone").estimate_landmark_power);
+  EXPECT_TRUE(o.FilterFor(nullptr, "phone").estimate_rssi_offset);
+  EXPECT_TRUE(o.FilterFor(&map, "other").estimate_rssi_offset);
+  EXPECT_FALSE(o.FilterFor(&map, "phone").estimate_rssi_offset);
+  o.rssi_offset = StateSwitch::kOn;
+  EXPECT_TRUE(o.FilterFor(&map, "phone").estimate_rssi_offset);
+  // Ranges: neither.
+  o = {};
+  o.measurement = RssiMeasurement::kRange;
+  EXPECT_FALSE(o.FilterFor(nullptr, "phone").estimate_landmark_power);
+  EXPECT_FALSE(o.FilterFor(nullptr, "phone").estimate_rssi_offset);
+  // The sessions' filter waits for more readings than RangeSlamOptions{}.
+  EXPECT_GT(o.filter.init.min_observations, RangeSlamOptions{}.init.min_observations);
+  EXPECT_TRUE(o.filter.estimate_odometry_scale);
+}
+
+TEST(SessionTracker, InvalidOptionsAreRefusedNamingTheField) {
+  auto refused = [](const SessionTrackerOptions& o, const std::string& field) {
+    std::string error;
+    if (o.IsValid(&error)) return false;
+    EXPECT_NE(error.find(field), std::string::npos) << error;
+    return true;
+  };
+  SessionTrackerOptions o;
+  EXPECT_TRUE(o.IsValid(nullptr));
+  o.path_loss.gamma = 9;
+  EXPECT_TRUE(refused(o, "path_loss.gamma"));
+  o = {};
+  o.rssi_sigma_db = 0;
+  EXPECT_TRUE(refused(o, "rssi_sigma_db"));
+  o = {};
+  o.walkable_sigma_m = std::nan("");
+  EXPECT_TRUE(refused(o, "walkable_sigma_m"));
+  o = {};
+  o.filter.gate = -1;
+  EXPECT_TRUE(refused(o, "filter.gate"));
+  o = {};
+  o.particles.particles = 1;
+  EXPECT_TRUE(refused(o, "particles.particles"));
+  o = {};
+  o.measurement = RssiMeasurement::kRange;
+  o.landmark_power = StateSwitch::kOn;
+  EXPECT_TRUE(refused(o, "landmark_power"));
+  EXPECT_THROW(SessionTracker(o, nullptr, nullptr), std::invalid_argument);
+  // Particles need something to match against.
+  o = {};
+  o.method = TrackMethod::kParticle;
+  EXPECT_THROW(SessionTracker(o, nullptr, nullptr), std::invalid_argument);
+  // A session without marks has no start.
+  Session no_marks = Walker(1);
+  no_marks.marks.clear();
+  SessionTracker t(SessionTrackerOptions{}, nullptr, nullptr);
+  EXPECT_THROW(t.Track(no_marks), std::invalid_argument);
+}
+
+TEST(SessionTracker, ScoredAgainstTruthTheFilterIsConsistentOnTheCorridor) {
+  const std::string dir = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  const GroundTruth truth = ReadGroundTruth(dir + "/truth.json");
+  const Session s = Walker(1);
+  const SessionTruth* st = nullptr;
+  for (const SessionTruth& c : truth.sessions) {
+    if (c.session_id == s.id) st = &c;
+  }
+  ASSERT_NE(st, nullptr);
+  SessionTracker tracker(SessionTrackerOptions{}, nullptr, nullptr);
+  const SessionTrack t = tracker.Track(s);
+  const SessionTrackTruthScore score = ScoreAgainstTruth(t, *st, truth.aps);
+  EXPECT_GT(score.poses, 100u);
+  EXPECT_EQ(score.input.est.size(), score.poses);
+  EXPECT_GT(score.nees_mean, 0.0);
+  EXPECT_LE(score.inside_2sigma_pct, 100.0);
+  EXPECT_EQ(score.landmark_errors_m.size(), score.input.landmarks.size());
+  // The same track scored against itself: no error, every pose inside.
+  SessionTruth self = *st;
+  self.trajectory.clear();
+  for (std::size_t k = 0; k < t.t_ns.size(); ++k) {
+    TruePose p;
+    p.t_ns = t.t_ns[k];
+    p.x_m = t.xy_m[k].x();
+    p.y_m = t.xy_m[k].y();
+    self.trajectory.push_back(p);
+  }
+  const SessionTrackTruthScore zero = ScoreAgainstTruth(t, self, {});
+  EXPECT_LT(zero.nees_mean, 1e-12);
+  EXPECT_EQ(zero.inside_2sigma_pct, 100.0);
+}
+
+TEST(Scores, AlignmentTakesOutTheGaugeAndTheScale) {
+  ScoreInput in;
+  const double c = std::cos(0.3), s = std::sin(0.3);
+  for (int i = 0; i < 20; ++i) {
+    const Eigen::Vector2d p(i, (i % 5) * 0.7);
+    in.est.push_back(p);
+    // The truth: the estimate turned, moved and 1.25 times as large.
+    in.truth.push_back(1.25 * Eigen::Vector2d(c * p.x() - s * p.y(), s * p.x() + c * p.y()) +
+                       Eigen::Vector2d(3, -2));
+  }
+  in.landmarks.push_back({in.est[3], in.truth[3]});
+  const Scores sc = Score(in);
+  ASSERT_TRUE(sc.has_trajectory);
+  ASSERT_TRUE(sc.has_landmarks);
+  EXPECT_GT(sc.trajectory_rmse_m, 1.0);
+  EXPECT_GT(sc.trajectory_rmse_aligned_m, 0.1);  // a rigid alignment leaves the scale
+  EXPECT_LT(sc.trajectory_rmse_similarity_m, 1e-9);
+  EXPECT_NEAR(sc.similarity_scale, 1.25, 1e-9);
+  EXPECT_LT(sc.landmark_rmse_similarity_m, 1e-9);
+  EXPECT_NEAR(sc.final_error_m, (in.est.back() - in.truth.back()).norm(), 1e-12);
+  EXPECT_FALSE(Score(ScoreInput{}).has_trajectory);
+}
+
+TEST(Csv, FieldsRoundTripThroughQuoting) {
+  for (const std::string f : {"plain", "a,b", "say \"hi\"", "line\nbreak", ""}) {
+    std::vector<std::string> fields;
+    ASSERT_TRUE(SplitCsvLine(CsvField(f) + "," + CsvField("x"), &fields));
+    ASSERT_EQ(fields.size(), 2u);
+    EXPECT_EQ(fields[0], f);
+  }
+  EXPECT_EQ(CsvField("plain"), "plain");
+  EXPECT_EQ(CsvField("a,b"), "\"a,b\"");
+  EXPECT_EQ(CsvQuoted("12"), "\"12\"");
+  EXPECT_EQ(CsvQuoted("say \"hi\""), "\"say \"\"hi\"\"\"");
+  std::vector<std::string> fields;
+  EXPECT_FALSE(SplitCsvLine("\"open,1", &fields));
+}
+
+TEST(Csv, TablesNameTheFileLineAndColumn) {
+  testing::TempDir dir("csv");
+  testing::WriteText(dir.File("ok.csv"), "id,x\n\"a,b\",1.5\n\nc,2\n");
+  const CsvTable t = ReadCsvTable(dir.File("ok.csv"));
+  ASSERT_EQ(t.rows.size(), 2u);
+  EXPECT_EQ(t.rows[0][0], "a,b");
+  EXPECT_EQ(t.lines[1], 4u);  // the empty line is skipped, not renumbered
+  EXPECT_EQ(t.Number(1, t.Column("x")), 2.0);
+  EXPECT_EQ(t.Column("y", false), -1);
+  auto message = [](auto f) {
+    try {
+      f();
+    } catch (const ParseError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(message([&] { t.Column("y"); }).find("no column 'y'"), std::string::npos);
+  testing::WriteText(dir.File("bad.csv"), "id,x\na,1\nb,nan\n");
+  const CsvTable b = ReadCsvTable(dir.File("bad.csv"));
+  const std::string m = message([&] { b.Number(1, 1); });
+  EXPECT_NE(m.find("bad.csv:3"), std::string::npos) << m;
+  EXPECT_NE(m.find("column 'x'"), std::string::npos) << m;
+  testing::WriteText(dir.File("short.csv"), "id,x\na\n");
+  EXPECT_NE(message([&] { ReadCsvTable(dir.File("short.csv")); }).find("short.csv:2"),
+            std::string::npos);
+  testing::WriteText(dir.File("quote.csv"), "id,x\n\"a,1\n");
+  EXPECT_NE(message([&] { ReadCsvTable(dir.File("quote.csv")); }).find("quote is not closed"),
+            std::string::npos);
+}
+
+}  // namespace
+}  // namespace iloc
