@@ -13,40 +13,30 @@ namespace {
 
 namespace fs = std::filesystem;
 
-int RunImport(const Args& args) {
-  args.GetChoice("format", {"ilc"});
-  const std::string out_dir = args.Get("out");
-  IlcImportOptions options;
-  options.skip_malformed = args.Flag("skip-malformed");
-
-  std::vector<std::string> traces;
-  for (const std::string& input : args.GetAll("input")) {
-    const std::vector<std::string> found = FindIlcInputs(input);
-    traces.insert(traces.end(), found.begin(), found.end());
-  }
-  // All or nothing: every trace is read and checked before any is written,
-  // so a bad one (or a duplicate id) leaves the output folder as it was
-  // (not even created). Then each is read again and written atomically
-  // (one trace in memory at a time); only a write error (a full disk) can
-  // then stop the import, after complete files.
-  IlcImportStats stats;
+// Every trace read and checked before any is written: a bad one (or a
+// duplicate id) leaves the output folder as it was (not even created).
+void CheckTraces(const Args& args, const std::vector<std::string>& traces,
+                 const IlcImportOptions& options, IlcImportStats* stats) {
   std::map<std::string, std::string> ids;  // session id -> the trace that gave it
-  {
-    Progress check(args, "check", traces.size());
-    for (const std::string& trace : traces) {
-      check.Step(fs::path(trace).filename().string());
-      const Session session = ReadIlcTrace(trace, options, &stats);
-      const auto [it, fresh] = ids.emplace(session.id, trace);
-      if (!fresh) {
-        throw UsageError(trace + ": its session id '" + session.id + "' is also that of " +
-                         it->second + ": both would be written to " + session.id + kSessionSuffix);
-      }
+  Progress check(args, "check", traces.size());
+  for (const std::string& trace : traces) {
+    check.Step(fs::path(trace).filename().string());
+    const Session session = ReadIlcTrace(trace, options, stats);
+    const auto [it, fresh] = ids.emplace(session.id, trace);
+    if (!fresh) {
+      throw UsageError(trace + ": its session id '" + session.id + "' is also that of " +
+                       it->second + ": both would be written to " + session.id + kSessionSuffix);
     }
-    check.Done();
   }
+  check.Done();
+}
+
+// Each trace read again and written atomically (one in memory at a time);
+// only a write error (a full disk) can stop it, after complete files.
+void WriteSessions(const Args& args, const std::vector<std::string>& traces,
+                   const IlcImportOptions& options, const std::string& out_dir,
+                   nlohmann::json* files, nlohmann::json* warnings) {
   EnsureDirectory(out_dir);
-  nlohmann::json files = nlohmann::json::array();
-  nlohmann::json warnings = nlohmann::json::array();  // valid, but odd (SessionWarnings)
   Progress progress(args, "import", traces.size());
   for (const std::string& trace : traces) {
     progress.Step(fs::path(trace).filename().string());
@@ -54,40 +44,16 @@ int RunImport(const Args& args) {
     Session session = ReadIlcTrace(trace, options, &again);
     const std::string out = (fs::path(out_dir) / (session.id + kSessionSuffix)).string();
     WriteSession(out, session);
-    files.push_back(out);
+    files->push_back(out);
     for (const std::string& w : SessionWarnings(session)) {
       std::cerr << "iloc import: warning: " << trace << ": " << w << "\n";
-      warnings.push_back(trace + ": " + w);
+      warnings->push_back(trace + ": " + w);
     }
   }
   progress.Done();
-  for (const std::string& f : stats.unterminated_files) {
-    std::cerr << "iloc import: warning: " << f
-              << ": the last line has no line break; the file may be cut off (its last value "
-                 "may be short)\n";
-  }
+}
 
-  nlohmann::json skipped = nlohmann::json::object();
-  for (const auto& [type, n] : stats.skipped_by_type) skipped[type] = n;
-  if (args.Flag("json")) {
-    PrintJson({{"sessions", stats.traces},
-               {"imu_samples", stats.imu_samples},
-               {"scans", stats.scans},
-               {"readings", stats.readings},
-               {"marks", stats.marks},
-               {"lines", stats.lines},
-               {"skipped_lines", stats.skipped_lines},
-               {"skipped_by_type", skipped},
-               {"malformed_lines", stats.malformed_lines},
-               {"duplicate_readings", stats.duplicate_readings},
-               {"stale_readings", stats.stale_readings},
-               {"out_of_order_lines", stats.out_of_order_lines},
-               {"unterminated_files", stats.unterminated_files},
-               {"out", out_dir},
-               {"files", files},
-               {"warnings", warnings}});
-    return 0;
-  }
+void PrintImportText(const IlcImportStats& stats, const std::string& out_dir, bool skip_malformed) {
   std::cout << "imported " << stats.traces << " trace(s) into " << out_dir << "\n"
             << "  imu samples         " << stats.imu_samples << "\n"
             << "  wifi scans          " << stats.scans << "\n"
@@ -100,9 +66,51 @@ int RunImport(const Args& args) {
   for (const auto& [type, n] : stats.skipped_by_type) {
     std::cout << "    " << type << " " << n << "\n";
   }
-  if (options.skip_malformed) {
-    std::cout << "  malformed (skipped) " << stats.malformed_lines << "\n";
+  if (skip_malformed) std::cout << "  malformed (skipped) " << stats.malformed_lines << "\n";
+}
+
+int RunImport(const Args& args) {
+  args.GetChoice("format", {"ilc"});
+  const std::string out_dir = args.Get("out");
+  IlcImportOptions options;
+  options.skip_malformed = args.Flag("skip-malformed");
+  std::vector<std::string> traces;
+  for (const std::string& input : args.GetAll("input")) {
+    const std::vector<std::string> found = FindIlcInputs(input);
+    traces.insert(traces.end(), found.begin(), found.end());
   }
+  IlcImportStats stats;
+  CheckTraces(args, traces, options, &stats);
+  nlohmann::json files = nlohmann::json::array();
+  nlohmann::json warnings = nlohmann::json::array();  // valid, but odd (SessionWarnings)
+  WriteSessions(args, traces, options, out_dir, &files, &warnings);
+  for (const std::string& f : stats.unterminated_files) {
+    std::cerr << "iloc import: warning: " << f
+              << ": the last line has no line break; the file may be cut off (its last value "
+                 "may be short)\n";
+  }
+  nlohmann::json skipped = nlohmann::json::object();
+  for (const auto& [type, n] : stats.skipped_by_type) skipped[type] = n;
+  if (!args.Flag("json")) {
+    PrintImportText(stats, out_dir, options.skip_malformed);
+    return 0;
+  }
+  PrintJson({{"sessions", stats.traces},
+             {"imu_samples", stats.imu_samples},
+             {"scans", stats.scans},
+             {"readings", stats.readings},
+             {"marks", stats.marks},
+             {"lines", stats.lines},
+             {"skipped_lines", stats.skipped_lines},
+             {"skipped_by_type", skipped},
+             {"malformed_lines", stats.malformed_lines},
+             {"duplicate_readings", stats.duplicate_readings},
+             {"stale_readings", stats.stale_readings},
+             {"out_of_order_lines", stats.out_of_order_lines},
+             {"unterminated_files", stats.unterminated_files},
+             {"out", out_dir},
+             {"files", files},
+             {"warnings", warnings}});
   return 0;
 }
 

@@ -14,17 +14,8 @@
 namespace iloc::tools {
 namespace {
 
-int RunLocate(const Args& args) {
-  if (args.Has("out")) CheckOutputFile(args.Get("out"));
-  const std::string format =
-      args.GetChoice("format", {"uji", "sod", "mannheim", "feng", "session", "radiomap"});
-  const std::string test_format =
-      args.Has("test-format")
-          ? args.GetChoice("test-format", {"uji", "sod", "mannheim", "feng", "session"})
-          : format;
-  if (test_format == "radiomap" && args.Has("test")) {
-    throw UsageError("--format radiomap: give the test set's format with --test-format");
-  }
+// The locator the flags describe.
+LocatorSpec LocatorFromFlags(const Args& args) {
   LocatorSpec setup;
   setup.method = args.GetChoice("method", LocatorMethods());
   // --k: 10 neighbours for knn/wknn, the 3 loudest APs for ap-knn
@@ -40,42 +31,56 @@ int RunLocate(const Args& args) {
   setup.knn.metric = metric == "manhattan"  ? SignalMetric::kManhattan
                      : metric == "sorensen" ? SignalMetric::kSorensen
                                             : SignalMetric::kEuclidean;
-  const bool average = args.Flag("average") || setup.method == "lateration-avg";
-  const std::string aps = args.Has("aps") ? args.Get("aps") : "";
-  RadioDataset train = LoadRadioDataset(format, args.Get("train"), aps);
-  RadioDataset test;
+  return setup;
+}
+
+// The training and test sets (--test, or scan I of every spot held out),
+// with labels that cannot be trusted (numbered row by row, or never
+// matching the test set's) set aside before they steer the neighbours.
+struct LocateSets {
+  RadioDataset train, test;
   LabelCheck labels;
-  if (args.Has("holdout-scan")) {
-    // The spots are found by their location ids, which carry the labels:
-    // labels that cannot be trusted are set aside before the split.
-    labels = TrustLabels(&train, nullptr);
-    // Scan I of every spot is the test set; the others train.
-    const long held = args.GetInt("holdout-scan", 0, 1000);
-    if (args.Has("test")) throw UsageError("--holdout-scan and --test exclude each other");
-    test = train;
-    test.samples.clear();
-    std::vector<RadioSample> kept;
-    std::map<std::string, long> seen;
-    for (RadioSample& r : train.samples) {
-      (seen[r.location]++ == held ? test.samples : kept).push_back(std::move(r));
-    }
-    train.samples = std::move(kept);
-    if (test.samples.empty()) throw UsageError("--holdout-scan: no spot has that many scans");
-  } else {
+};
+
+LocateSets LoadSets(const Args& args) {
+  const std::string format =
+      args.GetChoice("format", {"uji", "sod", "mannheim", "feng", "session", "radiomap"});
+  const std::string test_format =
+      args.Has("test-format")
+          ? args.GetChoice("test-format", {"uji", "sod", "mannheim", "feng", "session"})
+          : format;
+  if (test_format == "radiomap" && args.Has("test")) {
+    throw UsageError("--format radiomap: give the test set's format with --test-format");
+  }
+  const std::string aps = args.Has("aps") ? args.Get("aps") : "";
+  LocateSets sets;
+  sets.train = LoadRadioDataset(format, args.Get("train"), aps);
+  if (!args.Has("holdout-scan")) {
     if (!args.Has("test"))
       throw UsageError("missing required flag --test FILE (or --holdout-scan I)");
-    test = AlignAps(LoadRadioDataset(test_format, args.Get("test"), aps), train);
+    sets.test = AlignAps(LoadRadioDataset(test_format, args.Get("test"), aps), sets.train);
+    sets.labels = TrustLabels(&sets.train, &sets.test);
+    return sets;
   }
-  // Labels that cannot be trusted (numbered row by row, or never matching
-  // the test set's) must not steer the neighbours: set aside, said.
-  if (!args.Has("holdout-scan")) labels = TrustLabels(&train, &test);
-  if (!args.Flag("quiet")) {
-    for (const std::string& w : labels.warnings) std::cerr << "iloc locate: warning: " << w << "\n";
+  // The spots are found by their location ids, which carry the labels:
+  // labels that cannot be trusted are set aside before the split.
+  sets.labels = TrustLabels(&sets.train, nullptr);
+  const long held = args.GetInt("holdout-scan", 0, 1000);
+  if (args.Has("test")) throw UsageError("--holdout-scan and --test exclude each other");
+  sets.test = sets.train;
+  sets.test.samples.clear();
+  std::vector<RadioSample> kept;
+  std::map<std::string, long> seen;
+  for (RadioSample& r : sets.train.samples) {
+    (seen[r.location]++ == held ? sets.test.samples : kept).push_back(std::move(r));
   }
-  const auto locator = MakeLocator(setup, train);
-  const std::vector<LocateRecord> records = EvaluateLocator(*locator, test, average);
-  const ErrorSummary s = Summarise(records, train.has_buildings, train.has_floors);
+  sets.train.samples = std::move(kept);
+  if (sets.test.samples.empty()) throw UsageError("--holdout-scan: no spot has that many scans");
+  return sets;
+}
 
+nlohmann::json LocateJson(const LocatorSpec& setup, const ErrorSummary& s, bool average,
+                          const LocateSets& sets) {
   nlohmann::json within = nlohmann::json::object();
   for (int r = 0; r <= 10; ++r) within[std::to_string(r)] = s.within_pct[r];
   nlohmann::json out = {{"method", setup.method}, {"n", s.n},           {"mean_m", s.mean_m},
@@ -89,32 +94,61 @@ int RunLocate(const Args& args) {
   auto verdict = [](bool trusted, bool has) {
     return !trusted ? "set aside" : has ? "trusted" : "none";
   };
-  out["labels"] = {{"buildings", verdict(labels.buildings_trusted, train.has_buildings)},
-                   {"floors", verdict(labels.floors_trusted, train.has_floors)}};
-  out["warnings"] = labels.warnings;
+  out["labels"] = {{"buildings", verdict(sets.labels.buildings_trusted, sets.train.has_buildings)},
+                   {"floors", verdict(sets.labels.floors_trusted, sets.train.has_floors)}};
+  out["warnings"] = sets.labels.warnings;
+  return out;
+}
+
+// --out: one row per test point.
+void WriteLocateCsv(const std::string& path, const std::vector<LocateRecord>& records) {
+  std::string csv =
+      "location,true_x_m,true_y_m,true_floor,true_building,x_m,y_m,floor,building,error_m\n";
+  char buf[512];
+  for (const LocateRecord& r : records) {
+    std::snprintf(buf, sizeof(buf), ",%.3f,%.3f,%d,%d,%.3f,%.3f,%d,%d,%.3f\n", r.true_x_m,
+                  r.true_y_m, r.true_floor, r.true_building, r.estimate.x_m, r.estimate.y_m,
+                  r.estimate.floor, r.estimate.building, r.error_m);
+    csv += CsvQuoted(r.location) + buf;
+  }
+  WriteStringAtomically(path, csv);
+}
+
+void PrintLocateText(const LocatorSpec& setup, const ErrorSummary& s, bool average) {
+  std::printf("%s on %zu test %s: mean %.2f m, median %.2f m, p90 %.2f m", setup.method.c_str(),
+              s.n, average ? "locations" : "scans", s.mean_m, s.median_m, s.p90_m);
+  if (s.building_hit_pct >= 0) std::printf(", building hit %.1f %%", s.building_hit_pct);
+  if (s.floor_hit_pct >= 0) std::printf(", floor hit %.1f %%", s.floor_hit_pct);
+  std::printf("\nwithin 0..10 m (%%):");
+  for (int r = 0; r <= 10; ++r) std::printf(" %.1f", s.within_pct[r]);
+  std::printf("\n");
+}
+
+int RunLocate(const Args& args) {
+  if (args.Has("out")) CheckOutputFile(args.Get("out"));
+  const LocatorSpec setup = LocatorFromFlags(args);
+  const bool average = args.Flag("average") || setup.method == "lateration-avg";
+  const LocateSets sets = LoadSets(args);
+  if (!args.Flag("quiet")) {
+    for (const std::string& w : sets.labels.warnings)
+      std::cerr << "iloc locate: warning: " << w << "\n";
+  }
+  const auto locator = MakeLocator(setup, sets.train);
+  const std::vector<LocateRecord> records = EvaluateLocator(*locator, sets.test, average);
+  const ErrorSummary s = Summarise(records, sets.train.has_buildings, sets.train.has_floors);
+  nlohmann::json out = LocateJson(setup, s, average, sets);
   if (args.Has("by-ap-count")) {
     const int repeats = static_cast<int>(args.GetInt("by-ap-count", 1, 1000));
-    if (train.NumAps() > 64) throw UsageError("--by-ap-count: more than 64 APs; too many subsets");
+    if (sets.train.NumAps() > 64)
+      throw UsageError("--by-ap-count: more than 64 APs; too many subsets");
     const std::vector<double> curve = ErrorByApCount(
-        train, test, repeats, 2014, [&](const RadioDataset& tr) { return MakeLocator(setup, tr); },
-        average);
+        sets.train, sets.test, repeats, 2014,
+        [&](const RadioDataset& tr) { return MakeLocator(setup, tr); }, average);
     nlohmann::json c = nlohmann::json::object();
     for (std::size_t n = 1; n < curve.size(); ++n) c[std::to_string(n)] = curve[n];
     out["mean_m_by_ap_count"] = c;
   }
-  if (args.Has("out")) {
-    std::string csv =
-        "location,true_x_m,true_y_m,true_floor,true_building,x_m,y_m,floor,building,error_m\n";
-    char buf[512];
-    for (const LocateRecord& r : records) {
-      std::snprintf(buf, sizeof(buf), "\"%s\",%.3f,%.3f,%d,%d,%.3f,%.3f,%d,%d,%.3f\n",
-                    r.location.c_str(), r.true_x_m, r.true_y_m, r.true_floor, r.true_building,
-                    r.estimate.x_m, r.estimate.y_m, r.estimate.floor, r.estimate.building,
-                    r.error_m);
-      csv += buf;
-    }
-    WriteStringAtomically(args.Get("out"), csv);
-  }
+  if (args.Has("out")) WriteLocateCsv(args.Get("out"), records);
   // A point that hears no AP of the training set has no estimate: the
   // figures would be inf/NaN, so say so and exit 2 (not usable).
   std::size_t unlocated = 0;
@@ -129,15 +163,9 @@ int RunLocate(const Args& args) {
   }
   if (args.Flag("json")) {
     PrintJson(out);
-    return usable ? 0 : 2;
+  } else {
+    PrintLocateText(setup, s, average);
   }
-  std::printf("%s on %zu test %s: mean %.2f m, median %.2f m, p90 %.2f m", setup.method.c_str(),
-              s.n, average ? "locations" : "scans", s.mean_m, s.median_m, s.p90_m);
-  if (s.building_hit_pct >= 0) std::printf(", building hit %.1f %%", s.building_hit_pct);
-  if (s.floor_hit_pct >= 0) std::printf(", floor hit %.1f %%", s.floor_hit_pct);
-  std::printf("\nwithin 0..10 m (%%):");
-  for (int r = 0; r <= 10; ++r) std::printf(" %.1f", s.within_pct[r]);
-  std::printf("\n");
   return usable ? 0 : 2;
 }
 

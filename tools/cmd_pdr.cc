@@ -44,6 +44,61 @@ double HeadingRmsDeg(const Session& s, const SessionTruth& truth, const PdrOptio
   return n == 0 ? std::nan("") : RadiansToDegrees(std::sqrt(sum / n));
 }
 
+// PDR from the first mark when there is one (nothing else is taken from
+// the marks: no rotation or scale is fitted), else from the first sample.
+PdrTrajectory PdrFromFirstMark(const Session& s, const PdrOptions& options) {
+  TimeNs t0 = s.imu.empty() ? s.StartTime() : s.imu.front().t_ns;
+  double x0 = 0, y0 = 0;
+  if (!s.marks.empty()) {
+    t0 = s.marks.front().t_ns;
+    x0 = s.marks.front().x_m;
+    y0 = s.marks.front().y_m;
+  }
+  return RunPdr(s, options, t0, x0, y0);
+}
+
+// One trajectory of --out's iloc.pdr/1 file.
+nlohmann::json TrajectoryJson(const Session& s, const PdrTrajectory& pdr,
+                              const PdrOptions& options) {
+  nlohmann::json steps = nlohmann::json::array();
+  for (const PdrStep& p : pdr.steps) {
+    steps.push_back({p.t_ns, p.x_m, p.y_m, p.yaw_radians, p.length_m, p.covariance_m2(0, 0),
+                     p.covariance_m2(0, 1), p.covariance_m2(1, 1)});
+  }
+  return {{"session", s.id},
+          {"heading", HeadingSourceName(options.heading.source)},
+          {"start", {pdr.start_t_ns, pdr.start_x_m, pdr.start_y_m}},
+          {"steps", steps}};
+}
+
+void WritePdrFile(const std::string& path, const nlohmann::json& trajectories) {
+  const nlohmann::json doc = {
+      {"format", "iloc.pdr/1"},
+      {"columns",
+       {"t_ns", "x_m", "y_m", "yaw_radians", "length_m", "cov_xx_m2", "cov_xy_m2", "cov_yy_m2"}},
+      {"trajectories", trajectories}};
+  WriteStringAtomically(path, doc.dump(1) + "\n");
+}
+
+// The text report: a line per trace (with --per-trace), then the totals.
+void PrintPdrText(const nlohmann::json& out, const nlohmann::json& rows, std::size_t traces,
+                  const std::string& used, const Stats& st) {
+  for (const auto& r : rows) {
+    std::printf("%-28s steps %5zu  segments %3zu  mean %6.2f m  median %6.2f m\n",
+                r["trace"].get<std::string>().c_str(), r["steps"].get<std::size_t>(),
+                r["segments"].get<std::size_t>(), r["segment_error_mean_m"].get<double>(),
+                r["segment_error_median_m"].get<double>());
+  }
+  std::printf(
+      "%zu trace(s), %zu segments, heading %s: segment error mean %.2f m, median %.2f m, "
+      "p90 %.2f m\n",
+      traces, st.n, used.c_str(), st.mean, st.median, st.p90);
+  if (out.contains("heading_rms_deg_mean")) {
+    std::printf("heading rms against the simulator's truth: %.2f deg\n",
+                out["heading_rms_deg_mean"].get<double>());
+  }
+}
+
 int RunPdrCommand(const Args& args) {
   const std::string format = args.GetChoice("format", {"ilc", "session"});
   if (args.Has("out")) CheckOutputFile(args.Get("out"));
@@ -65,16 +120,7 @@ int RunPdrCommand(const Args& args) {
     PdrOptions options = base_options;
     if (auto_heading) options.heading.source = DefaultHeadingSource(s.imu);
     ++sources_used[HeadingSourceName(options.heading.source)];
-    // Start at the first mark when there is one (nothing else is taken
-    // from the marks: no rotation or scale is fitted).
-    TimeNs t0 = s.imu.empty() ? s.StartTime() : s.imu.front().t_ns;
-    double x0 = 0, y0 = 0;
-    if (!s.marks.empty()) {
-      t0 = s.marks.front().t_ns;
-      x0 = s.marks.front().x_m;
-      y0 = s.marks.front().y_m;
-    }
-    const PdrTrajectory pdr = RunPdr(s, options, t0, x0, y0);
+    const PdrTrajectory pdr = PdrFromFirstMark(s, options);
     const std::vector<double> errors = SegmentErrors(pdr, s.marks);
     all_errors.insert(all_errors.end(), errors.begin(), errors.end());
     const Stats st = Summarise(errors);
@@ -93,28 +139,11 @@ int RunPdrCommand(const Args& args) {
       }
     }
     rows.push_back(row);
-    if (args.Has("out")) {
-      nlohmann::json steps = nlohmann::json::array();
-      for (const PdrStep& p : pdr.steps) {
-        steps.push_back({p.t_ns, p.x_m, p.y_m, p.yaw_radians, p.length_m, p.covariance_m2(0, 0),
-                         p.covariance_m2(0, 1), p.covariance_m2(1, 1)});
-      }
-      trajectories.push_back({{"session", s.id},
-                              {"heading", HeadingSourceName(options.heading.source)},
-                              {"start", {pdr.start_t_ns, pdr.start_x_m, pdr.start_y_m}},
-                              {"steps", steps}});
-    }
+    if (args.Has("out")) trajectories.push_back(TrajectoryJson(s, pdr, options));
   });
   progress.Done();
 
-  if (args.Has("out")) {
-    const nlohmann::json doc = {
-        {"format", "iloc.pdr/1"},
-        {"columns",
-         {"t_ns", "x_m", "y_m", "yaw_radians", "length_m", "cov_xx_m2", "cov_xy_m2", "cov_yy_m2"}},
-        {"trajectories", trajectories}};
-    WriteStringAtomically(args.Get("out"), doc.dump(1) + "\n");
-  }
+  if (args.Has("out")) WritePdrFile(args.Get("out"), trajectories);
   const Stats st = Summarise(all_errors);
   std::string used;
   for (const auto& [name, n] : sources_used) used += (used.empty() ? "" : ",") + name;
@@ -130,22 +159,7 @@ int RunPdrCommand(const Args& args) {
     PrintJson(out);
     return 0;
   }
-  if (args.Flag("per-trace")) {
-    for (const auto& r : rows) {
-      std::printf("%-28s steps %5zu  segments %3zu  mean %6.2f m  median %6.2f m\n",
-                  r["trace"].get<std::string>().c_str(), r["steps"].get<std::size_t>(),
-                  r["segments"].get<std::size_t>(), r["segment_error_mean_m"].get<double>(),
-                  r["segment_error_median_m"].get<double>());
-    }
-  }
-  std::printf(
-      "%zu trace(s), %zu segments, heading %s: segment error mean %.2f m, median %.2f m, "
-      "p90 %.2f m\n",
-      traces, st.n, used.c_str(), st.mean, st.median, st.p90);
-  if (!heading_rms.empty()) {
-    std::printf("heading rms against the simulator's truth: %.2f deg\n",
-                out["heading_rms_deg_mean"].get<double>());
-  }
+  PrintPdrText(out, args.Flag("per-trace") ? rows : nlohmann::json::array(), traces, used, st);
   return 0;
 }
 

@@ -46,24 +46,28 @@ std::string Slug(const std::string& s) {
   return out;
 }
 
-int RunPlan(const Args& args) {
-  const std::string format = args.GetChoice("format", {"session", "ilc"});
-  const std::string by = args.GetChoice("by", {"floor", "building"});
-  const std::string root =
-      std::filesystem::absolute(args.Get("out-root")).lexically_normal().string();
-  if (args.Has("out")) CheckOutputFile(args.Get("out"));
-  std::vector<std::string> files =
-      format == "ilc" ? std::vector<std::string>{} : CollectSessionFiles(args.GetAll("input"));
-  if (format == "ilc") {
-    for (const std::string& in : args.GetAll("input")) {
-      for (const std::string& t : FindIlcInputs(in)) files.push_back(t);
-    }
-    if (files.empty()) throw UsageError("--input: no ILC traces found");
+// The files the plan reads: session files, or ILC traces.
+std::vector<std::string> PlanInputs(const Args& args, const std::string& format) {
+  if (format != "ilc") return CollectSessionFiles(args.GetAll("input"));
+  std::vector<std::string> files;
+  for (const std::string& in : args.GetAll("input")) {
+    for (const std::string& t : FindIlcInputs(in)) files.push_back(t);
   }
-  // Group by (building, floor): every file is read in full, so a bad one
-  // fails the plan, not a job on the cluster hours later.
-  std::map<std::string, std::vector<std::string>> groups;
-  std::map<std::string, std::pair<std::string, std::string>> names;
+  if (files.empty()) throw UsageError("--input: no ILC traces found");
+  return files;
+}
+
+// The sessions grouped by (building, floor), or building: every file is
+// read in full, so a bad one fails the plan, not a job on the cluster
+// hours later.
+struct PlanGroups {
+  std::map<std::string, std::vector<std::string>> inputs;            // key -> absolute paths
+  std::map<std::string, std::pair<std::string, std::string>> names;  // key -> building, floor
+};
+
+PlanGroups GroupSessions(const Args& args, const std::vector<std::string>& files,
+                         const std::string& format, const std::string& by) {
+  PlanGroups g;
   std::map<std::string, std::string> ids;  // session id -> file
   std::set<std::string> seen_files;
   Progress progress(args, "reading", files.size());
@@ -84,72 +88,95 @@ int RunPlan(const Args& args) {
     const std::string key =
         by == "floor" ? Slug(s.building) + "_" + Slug(s.floor) : Slug(s.building);
     // Absolute: a job runs from wherever the scheduler starts it.
-    groups[key].push_back(std::filesystem::absolute(f).lexically_normal().string());
-    names[key] = {s.building, by == "floor" ? s.floor : ""};
+    g.inputs[key].push_back(std::filesystem::absolute(f).lexically_normal().string());
+    g.names[key] = {s.building, by == "floor" ? s.floor : ""};
   }
   progress.Done();
-  const std::vector<std::string> extra =
-      args.Has("build-flags") ? args.GetAll("build-flags") : std::vector<std::string>{};
+  return g;
+}
+
+// A floor's plan (an ILC floor folder): ROOT/BUILDING/FLOOR, else
+// ROOT/FLOOR; "" when there is none.
+std::string FloorPlanFor(const Args& args, const std::pair<std::string, std::string>& name) {
+  const std::filesystem::path plans = std::filesystem::absolute(args.Get("floor-plans"));
+  auto plain = [](const std::string& n) {
+    return n.find('/') == std::string::npos && n.find('\\') == std::string::npos && n != "." &&
+           n != "..";
+  };
+  for (const std::filesystem::path& dir : {plans / name.first / name.second, plans / name.second}) {
+    if (!name.second.empty() && plain(name.second) && plain(name.first) && IsIlcFloorPlanDir(dir)) {
+      return dir.lexically_normal().string();
+    }
+  }
+  return "";
+}
+
+// One job's build-map command.
+std::vector<std::string> JobArgv(const Args& args, const std::string& format, const std::string& by,
+                                 const std::string& key, const std::string& out,
+                                 const PlanGroups& g) {
+  const std::vector<std::string>& inputs = g.inputs.at(key);
+  std::vector<std::string> argv = {args.Get("iloc"), "build-map", "--format", format,
+                                   "--out",          out,         "--input"};
+  argv.insert(argv.end(), inputs.begin(), inputs.end());
+  if (args.Has("prior-root")) {
+    // Nightly runs: warm-start from last night's map of the same floor.
+    const std::string prior = (std::filesystem::absolute(args.Get("prior-root")) / key / "map.json")
+                                  .lexically_normal()
+                                  .string();
+    if (std::filesystem::exists(prior)) {
+      argv.push_back("--prior-map");
+      argv.push_back(prior);
+    }
+  }
+  if (args.Has("floor-plans") && by == "floor") {
+    const std::string plan = FloorPlanFor(args, g.names.at(key));
+    if (!plan.empty()) {
+      argv.push_back("--floor-plan");
+      argv.push_back(plan);
+    }
+  }
+  bool quiet = false, progress_given = false;
+  for (const std::string& e :
+       args.Has("build-flags") ? args.GetAll("build-flags") : std::vector<std::string>{}) {
+    std::istringstream words(e);
+    std::string w;
+    while (words >> w) {
+      quiet = quiet || w == "--quiet";
+      progress_given = progress_given || w == "--progress" || w.rfind("--progress=", 0) == 0;
+      argv.push_back(w);
+    }
+  }
+  // A job's log gets a progress line per stage (and every 10 s while one
+  // runs), each with its elapsed time; no warnings (--quiet). Unless the
+  // build flags say otherwise: a flag given twice would fail every job.
+  if (!quiet) argv.push_back("--quiet");
+  if (!progress_given) {
+    argv.push_back("--progress");
+    argv.push_back("log");
+  }
+  return argv;
+}
+
+int RunPlan(const Args& args) {
+  const std::string format = args.GetChoice("format", {"session", "ilc"});
+  const std::string by = args.GetChoice("by", {"floor", "building"});
+  const std::string root =
+      std::filesystem::absolute(args.Get("out-root")).lexically_normal().string();
+  if (args.Has("out")) CheckOutputFile(args.Get("out"));
+  const PlanGroups groups = GroupSessions(args, PlanInputs(args, format), format, by);
   std::string text;
   nlohmann::json jobs = nlohmann::json::array();
   std::size_t index = 0;
-  for (const auto& [key, inputs] : groups) {
+  for (const auto& [key, inputs] : groups.inputs) {
     const std::string out = (std::filesystem::path(root) / key).string();
-    std::vector<std::string> argv = {args.Get("iloc"), "build-map", "--format", format,
-                                     "--out",          out,         "--input"};
-    argv.insert(argv.end(), inputs.begin(), inputs.end());
-    if (args.Has("prior-root")) {
-      // Nightly runs: warm-start from last night's map of the same floor.
-      const std::string prior =
-          (std::filesystem::absolute(args.Get("prior-root")) / key / "map.json")
-              .lexically_normal()
-              .string();
-      if (std::filesystem::exists(prior)) {
-        argv.push_back("--prior-map");
-        argv.push_back(prior);
-      }
-    }
-    if (args.Has("floor-plans") && by == "floor") {
-      // A floor's plan (an ILC floor folder): ROOT/BUILDING/FLOOR, else ROOT/FLOOR.
-      const std::filesystem::path plans = std::filesystem::absolute(args.Get("floor-plans"));
-      for (const std::filesystem::path& dir :
-           {plans / names[key].first / names[key].second, plans / names[key].second}) {
-        auto plain = [](const std::string& n) {
-          return n.find('/') == std::string::npos && n.find('\\') == std::string::npos &&
-                 n != "." && n != "..";
-        };
-        if (!names[key].second.empty() && plain(names[key].second) && plain(names[key].first) &&
-            IsIlcFloorPlanDir(dir)) {
-          argv.push_back("--floor-plan");
-          argv.push_back(dir.lexically_normal().string());
-          break;
-        }
-      }
-    }
-    bool quiet = false, progress_given = false;
-    for (const std::string& e : extra) {
-      std::istringstream words(e);
-      std::string w;
-      while (words >> w) {
-        quiet = quiet || w == "--quiet";
-        progress_given = progress_given || w == "--progress" || w.rfind("--progress=", 0) == 0;
-        argv.push_back(w);
-      }
-    }
-    // A job's log gets a progress line per stage (and every 10 s while one
-    // runs), each with its elapsed time; no warnings (--quiet). Unless the
-    // build flags say otherwise: a flag given twice would fail every job.
-    if (!quiet) argv.push_back("--quiet");
-    if (!progress_given) {
-      argv.push_back("--progress");
-      argv.push_back("log");
-    }
+    const std::vector<std::string> argv = JobArgv(args, format, by, key, out, groups);
     std::string line;
     for (const std::string& a : argv) line += (line.empty() ? "" : " ") + ShellQuote(a);
     text += line + "\n";
     jobs.push_back({{"index", index++},
-                    {"building", names[key].first},
-                    {"floor", names[key].second},
+                    {"building", groups.names.at(key).first},
+                    {"floor", groups.names.at(key).second},
                     {"sessions", inputs.size()},
                     {"out", out},
                     {"argv", argv}});

@@ -32,70 +32,101 @@ std::size_t CountSessionSteps(const Session& s, const StepDetectorOptions& o) {
   return DetectSteps(t, a, o).size();
 }
 
+// Oxford step-count recordings: a row each, with the truth's count and
+// the error where the recording has one.
+nlohmann::json OxfordRows(const Args& args, const StepDetectorOptions& options,
+                          std::vector<double>* errors) {
+  nlohmann::json rows = nlohmann::json::array();
+  std::vector<std::string> recordings;
+  for (const std::string& in : args.GetAll("input")) {
+    for (const std::string& r : FindOxfordRecordings(in)) recordings.push_back(r);
+  }
+  for (const std::string& path : recordings) {
+    const AccelRecording rec = ReadOxfordRecording(path);
+    const std::size_t steps = DetectSteps(rec.t_ns, rec.accel_mps2, options).size();
+    nlohmann::json row = {{"recording", rec.name}, {"steps", steps}};
+    if (rec.truth_steps > 0) {
+      const double e = 100.0 * std::abs(static_cast<double>(steps) - rec.truth_steps) /
+                       static_cast<double>(rec.truth_steps);
+      row["truth_steps"] = rec.truth_steps;
+      row["error_pct"] = e;
+      errors->push_back(e);
+    }
+    if (rec.oxford_steps >= 0) row["oxford_algorithm_steps"] = rec.oxford_steps;
+    if (rec.android_steps >= 0) row["android_steps"] = rec.android_steps;
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+// Sessions: the true steps from a truth file (simulated sessions), if given.
+nlohmann::json SessionRows(const Args& args, const std::string& format,
+                           const StepDetectorOptions& options, std::vector<double>* errors) {
+  nlohmann::json rows = nlohmann::json::array();
+  GroundTruth truth;
+  const bool have_truth = args.Has("truth");
+  if (have_truth) truth = ReadGroundTruth(args.Get("truth"));
+  Progress progress(args, "steps", 0);
+  ForEachSession(format, args.GetAll("input"), [&](const Session& s) {
+    progress.Step(s.id);
+    const std::size_t steps = CountSessionSteps(s, options);
+    nlohmann::json row = {{"session", s.id}, {"steps", steps}};
+    if (have_truth) {
+      for (const SessionTruth& st : truth.sessions) {
+        if (st.session_id != s.id || st.step_t_ns.empty()) continue;
+        const double n = static_cast<double>(st.step_t_ns.size());
+        row["truth_steps"] = st.step_t_ns.size();
+        row["error_pct"] = 100.0 * std::abs(static_cast<double>(steps) - n) / n;
+        errors->push_back(row["error_pct"]);
+      }
+    }
+    rows.push_back(row);
+  });
+  progress.Done();
+  return rows;
+}
+
+// The text report: a line per recording, then the totals.
+void PrintStepsText(const nlohmann::json& out, const nlohmann::json& rows, std::size_t total) {
+  for (const auto& r : rows) {
+    std::cout << r.value("recording", r.value("session", std::string())) << ": " << r["steps"]
+              << " steps";
+    if (r.contains("truth_steps")) {
+      std::printf(" (truth %d, error %.2f %%)", r["truth_steps"].get<int>(),
+                  r["error_pct"].get<double>());
+    }
+    std::cout << "\n";
+  }
+  std::cout << rows.size() << " recording(s), " << total << " steps";
+  if (out.contains("median_error_pct")) {
+    std::printf("; error median %.2f %%, mean %.2f %%, worst %.2f %%",
+                out["median_error_pct"].get<double>(), out["mean_error_pct"].get<double>(),
+                out["worst_error_pct"].get<double>());
+  }
+  std::cout << "\n";
+}
+
 int RunSteps(const Args& args) {
   const std::string format = args.GetChoice("format", {"oxford", "ilc", "session"});
   const StepDetectorOptions options = OptionsFromFlags(args);
   const bool json = args.Flag("json");
-  nlohmann::json rows = nlohmann::json::array();
-  std::size_t total = 0;
   std::vector<double> errors;
-  if (format == "oxford") {
-    std::vector<std::string> recordings;
-    for (const std::string& in : args.GetAll("input")) {
-      for (const std::string& r : FindOxfordRecordings(in)) recordings.push_back(r);
-    }
-    for (const std::string& path : recordings) {
-      const AccelRecording rec = ReadOxfordRecording(path);
-      const std::size_t steps = DetectSteps(rec.t_ns, rec.accel_mps2, options).size();
-      total += steps;
-      nlohmann::json row = {{"recording", rec.name}, {"steps", steps}};
-      if (rec.truth_steps > 0) {
-        const double e = 100.0 * std::abs(static_cast<double>(steps) - rec.truth_steps) /
-                         static_cast<double>(rec.truth_steps);
-        row["truth_steps"] = rec.truth_steps;
-        row["error_pct"] = e;
-        errors.push_back(e);
+  const nlohmann::json rows = format == "oxford" ? OxfordRows(args, options, &errors)
+                                                 : SessionRows(args, format, options, &errors);
+  std::size_t total = 0;
+  for (const auto& r : rows) total += r["steps"].get<std::size_t>();
+  if (format == "oxford" && rows.size() == 1) {  // one recording: its own object
+    if (json) {
+      PrintJson(rows[0]);
+    } else {
+      std::cout << rows[0]["recording"].get<std::string>() << ": " << total << " steps";
+      if (rows[0].contains("truth_steps")) {
+        std::cout << " (truth " << rows[0]["truth_steps"] << ", error "
+                  << rows[0]["error_pct"].get<double>() << " %)";
       }
-      if (rec.oxford_steps >= 0) row["oxford_algorithm_steps"] = rec.oxford_steps;
-      if (rec.android_steps >= 0) row["android_steps"] = rec.android_steps;
-      rows.push_back(row);
+      std::cout << "\n";
     }
-    if (rows.size() == 1) {  // one recording: its own object
-      if (json) {
-        PrintJson(rows[0]);
-      } else {
-        std::cout << rows[0]["recording"].get<std::string>() << ": " << total << " steps";
-        if (rows[0].contains("truth_steps")) {
-          std::cout << " (truth " << rows[0]["truth_steps"] << ", error "
-                    << rows[0]["error_pct"].get<double>() << " %)";
-        }
-        std::cout << "\n";
-      }
-      return 0;
-    }
-  } else {
-    // Simulated sessions: the true steps from a truth file, if given.
-    GroundTruth truth;
-    const bool have_truth = args.Has("truth");
-    if (have_truth) truth = ReadGroundTruth(args.Get("truth"));
-    Progress progress(args, "steps", 0);
-    ForEachSession(format, args.GetAll("input"), [&](const Session& s) {
-      progress.Step(s.id);
-      const std::size_t steps = CountSessionSteps(s, options);
-      total += steps;
-      nlohmann::json row = {{"session", s.id}, {"steps", steps}};
-      if (have_truth) {
-        for (const SessionTruth& st : truth.sessions) {
-          if (st.session_id != s.id || st.step_t_ns.empty()) continue;
-          const double n = static_cast<double>(st.step_t_ns.size());
-          row["truth_steps"] = st.step_t_ns.size();
-          row["error_pct"] = 100.0 * std::abs(static_cast<double>(steps) - n) / n;
-          errors.push_back(row["error_pct"]);
-        }
-      }
-      rows.push_back(row);
-    });
-    progress.Done();
+    return 0;
   }
   nlohmann::json out = {{"steps", total}, {"recordings", rows.size()}};
   if (!errors.empty()) {
@@ -108,22 +139,7 @@ int RunSteps(const Args& args) {
   if (json) {
     PrintJson(out);
   } else {
-    for (const auto& r : rows) {
-      std::cout << r.value("recording", r.value("session", std::string())) << ": " << r["steps"]
-                << " steps";
-      if (r.contains("truth_steps")) {
-        std::printf(" (truth %d, error %.2f %%)", r["truth_steps"].get<int>(),
-                    r["error_pct"].get<double>());
-      }
-      std::cout << "\n";
-    }
-    std::cout << rows.size() << " recording(s), " << total << " steps";
-    if (!errors.empty()) {
-      std::printf("; error median %.2f %%, mean %.2f %%, worst %.2f %%",
-                  out["median_error_pct"].get<double>(), out["mean_error_pct"].get<double>(),
-                  out["worst_error_pct"].get<double>());
-    }
-    std::cout << "\n";
+    PrintStepsText(out, rows, total);
   }
   return 0;
 }
