@@ -475,38 +475,35 @@ void Score(const Inputs& in, const MapBuildResult& r, nlohmann::json* out) {
 
 nlohmann::json SummaryJson(const MapBuildResult& r) {
   const MapBuildSummary& s = r.summary;
-  nlohmann::json j = {
-      {"sessions", s.sessions},
-      // One count of the map's APs, the same as map.json's
-      // and the report's; the solve's (placed or not) apart.
-      {"aps", r.map.aps.size()},
-      {"aps_solved", s.aps},
-      {"poses", s.poses},
-      {"residuals", s.residuals},
-      {"radio_residuals", s.rssi_residuals},
-      {"map_readings", s.map_readings},
-      {"odometry_residuals", s.odometry_residuals},
-      {"walkable_residuals", s.walkable_residuals},
-      {"starts_tried", s.starts_tried},
-      {"start_kept", s.start_kept},
-      {"start_kept_how", s.start_kept_how},
-      {"initial_cost", s.initial_cost},
-      {"final_cost", s.final_cost},
-      // A start kept as it is was not solved: no iterations.
-      {"iterations", s.start_kept_unsolved ? std::size_t{0}
-                                           : s.coarse.iterations.size() + s.fine.iterations.size()},
-      {"start_kept_unsolved", s.start_kept_unsolved},
-      {"solve_seconds", s.solve_seconds},
-      {"covariance_seconds", s.covariance_seconds},
-      {"gauge", s.gauge},
-      {"covariance", s.covariance},
-      {"aps_trilaterated", s.aps_trilaterated},
-      {"aps_centroid", s.aps_centroid},
-      {"aps_unplaced", s.aps_unplaced},
-      {"median_radio_residual_sigmas", s.median_radio_residual_sigmas},
-      {"converged", s.converged},
-      {"rounds", s.rounds},
-      {"usable", s.IsSolutionUsable()}};
+  nlohmann::json j = {{"sessions", s.sessions},
+                      // One count of the map's APs, the same as map.json's
+                      // and the report's; the solve's (placed or not) apart.
+                      {"aps", r.map.aps.size()},
+                      {"aps_solved", s.aps},
+                      {"poses", s.poses},
+                      {"residuals", s.residuals},
+                      {"radio_residuals", s.rssi_residuals},
+                      {"map_readings", s.map_readings},
+                      {"odometry_residuals", s.odometry_residuals},
+                      {"walkable_residuals", s.walkable_residuals},
+                      {"starts_tried", s.starts_tried},
+                      {"start_kept", s.start_kept},
+                      {"start_kept_how", s.start_kept_how},
+                      {"initial_cost", s.initial_cost},
+                      {"final_cost", s.final_cost},
+                      {"iterations", s.iterations()},
+                      {"start_kept_unsolved", s.start_kept_unsolved},
+                      {"solve_seconds", s.solve_seconds},
+                      {"covariance_seconds", s.covariance_seconds},
+                      {"gauge", s.gauge},
+                      {"covariance", s.covariance},
+                      {"aps_trilaterated", s.aps_trilaterated},
+                      {"aps_centroid", s.aps_centroid},
+                      {"aps_unplaced", s.aps_unplaced},
+                      {"median_radio_residual_sigmas", s.median_radio_residual_sigmas},
+                      {"converged", s.converged},
+                      {"rounds", s.rounds},
+                      {"usable", s.IsSolutionUsable()}};
   if (!s.message.empty()) j["message"] = s.message;
   if (!s.warnings.empty()) j["warnings"] = s.warnings;
   auto landmark_rows = [](const std::vector<DroppedLandmark>& list) {
@@ -602,6 +599,8 @@ class SolveProgress : public ceres::IterationCallback {
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
     const std::lock_guard<std::mutex> lock(mutex_);
     ++iterations_;
+    // Steps as MapBuildSummary::iterations() counts them: not iteration 0.
+    if (s.iteration > 0) ++steps_;
     if (s.iteration == 0) ++solves_;
     if (out_.on()) {
       last_ = "solve " + std::to_string(solves_) + ": iteration " + std::to_string(s.iteration) +
@@ -622,13 +621,13 @@ class SolveProgress : public ceres::IterationCallback {
     if (heartbeat_.joinable()) heartbeat_.join();
     out_.Clear();
     if (out_.log() && iterations_ > 0) {
-      out_.Show("solve: " + std::to_string(iterations_) + " iterations in " +
-                    std::to_string(solves_) + (solves_ == 1 ? " solve, " : " solves, ") +
+      out_.Show("solve: " + std::to_string(steps_) + " iterations in " + std::to_string(solves_) +
+                    (solves_ == 1 ? " solve, " : " solves, ") +
                     Fmt("%.1f", ElapsedSeconds() - start_s_) + " s",
                 true);
     }
   }
-  long iterations() const { return iterations_; }
+  long iterations() const { return steps_; }
   long solves() const { return solves_; }
 
  private:
@@ -649,7 +648,7 @@ class SolveProgress : public ceres::IterationCallback {
   double start_s_;
   double last_shown_s_ = ElapsedSeconds();
   std::string last_;
-  long iterations_ = 0, solves_ = 0;
+  long iterations_ = 0, steps_ = 0, solves_ = 0;  // callbacks, steps (not iteration 0), solves
   bool done_ = false;
   std::mutex mutex_;
   std::condition_variable wake_;

@@ -240,12 +240,21 @@ bool MapBuildSummary::IsSolutionUsable() const {
   return message.empty() && fine.IsSolutionUsable() && std::isfinite(final_cost);
 }
 
+std::size_t MapBuildSummary::iterations() const {
+  if (start_kept_unsolved) return 0;
+  std::size_t n = 0;
+  for (const ceres::Solver::Summary* stage : {&coarse, &fine}) {
+    if (!stage->iterations.empty()) n += stage->iterations.size() - 1;
+  }
+  return n;
+}
+
 std::string MapBuildSummary::BriefReport() const {
   std::ostringstream s;
   s << "iloc map build: " << sessions << " sessions, " << aps << " APs, " << poses << " poses, "
     << residuals << " residuals; cost " << initial_cost << " -> " << final_cost << " in "
-    << (coarse.iterations.size() + fine.iterations.size()) << " iterations, " << solve_seconds
-    << " s; gauge: " << gauge << "; " << (IsSolutionUsable() ? "usable" : "NOT usable: " + message);
+    << iterations() << " iterations, " << solve_seconds << " s; gauge: " << gauge << "; "
+    << (IsSolutionUsable() ? "usable" : "NOT usable: " + message);
   return s.str();
 }
 

@@ -946,6 +946,13 @@ TEST(MapBuilder, TheIterationCapIsAWarning) {
       capped.summary.warnings.begin(), capped.summary.warnings.end(),
       [](const std::string& w) { return w.find("iteration cap (2)") != std::string::npos; }))
       << capped.summary.FullReport();
+  // Its count is the steps taken, as the cap counts them: Ceres' iteration
+  // 0 (the start's evaluation) is not one.
+  EXPECT_EQ(capped.summary.iterations(), 2u);
+  EXPECT_EQ(capped.summary.fine.iterations.size(), 3u);
+  EXPECT_NE(capped.summary.BriefReport().find(" in 2 iterations"), std::string::npos)
+      << capped.summary.BriefReport();
+  EXPECT_EQ(full.summary.iterations() + 1, full.summary.fine.iterations.size());
 }
 
 // Loose sigmas and held path loss first, then the model: the same answer

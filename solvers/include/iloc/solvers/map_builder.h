@@ -374,6 +374,12 @@ struct MapBuildSummary {
   /// Median |whitened radio residual| at the solution (0.67 when it fits).
   double median_radio_residual_sigmas = 0;
 
+  /// Levenberg-Marquardt steps of the solve whose answer is kept (its
+  /// coarse and fine stages), as max_iterations counts them: Ceres' own
+  /// iteration 0, the start's evaluation, is not one; 0 for a start kept as
+  /// it is (start_kept_unsolved).
+  std::size_t iterations() const;
+
   bool IsSolutionUsable() const;
   std::string BriefReport() const;
   std::string FullReport() const;
