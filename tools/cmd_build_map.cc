@@ -473,111 +473,6 @@ void Score(const Inputs& in, const MapBuildResult& r, nlohmann::json* out) {
   AddScores(sc, out);
 }
 
-nlohmann::json SummaryJson(const MapBuildResult& r) {
-  const MapBuildSummary& s = r.summary;
-  nlohmann::json j = {{"sessions", s.sessions},
-                      // One count of the map's APs, the same as map.json's
-                      // and the report's; the solve's (placed or not) apart.
-                      {"aps", r.map.aps.size()},
-                      {"aps_solved", s.aps},
-                      {"poses", s.poses},
-                      {"residuals", s.residuals},
-                      {"radio_residuals", s.rssi_residuals},
-                      {"map_readings", s.map_readings},
-                      {"odometry_residuals", s.odometry_residuals},
-                      {"walkable_residuals", s.walkable_residuals},
-                      {"starts_tried", s.starts_tried},
-                      {"start_kept", s.start_kept},
-                      {"start_kept_how", s.start_kept_how},
-                      {"initial_cost", s.initial_cost},
-                      {"final_cost", s.final_cost},
-                      {"iterations", s.iterations()},
-                      {"start_kept_unsolved", s.start_kept_unsolved},
-                      {"solve_seconds", s.solve_seconds},
-                      {"covariance_seconds", s.covariance_seconds},
-                      {"gauge", s.gauge},
-                      {"covariance", s.covariance},
-                      {"aps_trilaterated", s.aps_trilaterated},
-                      {"aps_centroid", s.aps_centroid},
-                      {"aps_unplaced", s.aps_unplaced},
-                      {"median_radio_residual_sigmas", s.median_radio_residual_sigmas},
-                      {"converged", s.converged},
-                      {"rounds", s.rounds},
-                      {"usable", s.IsSolutionUsable()}};
-  if (!s.message.empty()) j["message"] = s.message;
-  if (!s.warnings.empty()) j["warnings"] = s.warnings;
-  auto landmark_rows = [](const std::vector<DroppedLandmark>& list) {
-    nlohmann::json rows = nlohmann::json::array();
-    for (const DroppedLandmark& d : list) {
-      rows.push_back(
-          {{"id", d.id}, {"readings", d.readings}, {"reason", d.reason}, {"kind", d.kind}});
-    }
-    return rows;
-  };
-  const nlohmann::json dropped = landmark_rows(r.dropped);
-  j["aps_dropped"] = r.dropped.size();
-  // Every AP heard is in the map (aps) or here, counted by why.
-  nlohmann::json by_kind = nlohmann::json::object();
-  for (const auto* list : {&r.dropped, &r.excluded_aps}) {
-    for (const DroppedLandmark& d : *list) {
-      by_kind[d.kind] = by_kind.value(d.kind, 0) + 1;
-    }
-  }
-  j["aps_left_out"] = {{"total", r.dropped.size() + r.excluded_aps.size()}, {"by_reason", by_kind}};
-  j["readings_dropped"] = s.readings_dropped;
-  j["dropped"] = dropped;
-  if (!r.unplaced_sessions.empty()) j["unplaced_sessions"] = r.unplaced_sessions;
-  // Set aside because they did not fit: the map is built from the rest.
-  nlohmann::json excluded_sessions = nlohmann::json::array();
-  for (const ExcludedSession& e : r.excluded_sessions) {
-    excluded_sessions.push_back({{"session", e.id}, {"reason", e.reason}});
-  }
-  j["excluded_sessions"] = excluded_sessions;
-  j["excluded_aps"] = landmark_rows(r.excluded_aps);
-  nlohmann::json loosened = nlohmann::json::array();
-  for (const LoosenedPrior& l : r.loosened) {
-    loosened.push_back({{"session", l.session},
-                        {"prior", l.what},
-                        {"estimate", l.value},
-                        {"sigmas", l.sigmas},
-                        {"sigma_from", l.sigma_from},
-                        {"sigma_to", l.sigma_to}});
-  }
-  j["loosened_priors"] = loosened;
-  nlohmann::json models = nlohmann::json::array();
-  for (const ModelChoice& m : s.models) {
-    nlohmann::json evidence = nlohmann::json::object();
-    for (const auto& [candidate, score] : m.evidence) {
-      evidence[candidate] =
-          std::isfinite(score) ? nlohmann::json(score) : nlohmann::json("not usable");
-    }
-    models.push_back({{"model", m.model},
-                      {"chosen", m.chosen},
-                      {"criterion", m.criterion},
-                      {"evidence", evidence}});
-  }
-  j["models"] = models;
-  if (!r.released.empty()) j["released"] = r.released;  // moved since the prior map
-  if (r.map.kind == MeasurementKind::kRange) {
-    j["range_scale"] = r.map.range_scale;
-    j["range_offset_m"] = r.map.range_offset_m;
-  } else {
-    j["device_offsets_db"] = r.map.device_offsets_db;
-  }
-  nlohmann::json rows = nlohmann::json::array();
-  for (const RefinedTrack& t : r.tracks) {
-    rows.push_back({{"session", t.id},
-                    {"poses", t.node_t_ns.size()},
-                    {"heading_bias_deg", t.heading_bias_radians * 180.0 / 3.14159265358979323846},
-                    {"step_scale", t.step_scale},
-                    {"radio_readings", t.radio_readings},
-                    {"median_radio_residual_sigmas", t.median_radio_residual_sigmas},
-                    {"anchors", t.anchor_marks.size()}});
-  }
-  j["per_session"] = rows;
-  return j;
-}
-
 // The solver's progress while Ceres works (ProgressOutput): "iteration,
 // cost, elapsed" of the current solve; in a log, the first iteration of the
 // run, then every --progress-every-s, and a line when all solves are done
@@ -1074,7 +969,7 @@ int RunBuild(const Args& args, bool refine) {
   AddFixes(&b);
   if (!refine && !b.plaza) CheckRadioMapGrid(b);
   const MapBuildResult r = Solve(&b, &progress);
-  nlohmann::json out = SummaryJson(r);
+  nlohmann::json out = nlohmann::json::parse(BuildSummaryJson(r));
   out["fixes"] = b.n_fixes;
   // The flags given and the version: summary.json alone reruns the build
   // (`iloc build-map --options DIR/summary.json`).

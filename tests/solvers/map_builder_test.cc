@@ -22,6 +22,7 @@
 #include "iloc/io/radio_map_io.h"
 #include "iloc/io/session_io.h"
 #include "iloc/core/walkable_grid.h"
+#include "iloc/solvers/build_outputs.h"
 #include "iloc/solvers/fingerprint_table.h"
 #include "iloc/solvers/global_start.h"
 #include "iloc/solvers/map_changes.h"
@@ -953,6 +954,14 @@ TEST(MapBuilder, TheIterationCapIsAWarning) {
   EXPECT_NE(capped.summary.BriefReport().find(" in 2 iterations"), std::string::npos)
       << capped.summary.BriefReport();
   EXPECT_EQ(full.summary.iterations() + 1, full.summary.fine.iterations.size());
+  // summary.json's library part says the same.
+  const nlohmann::json j = nlohmann::json::parse(BuildSummaryJson(capped));
+  EXPECT_EQ(j["iterations"].get<std::size_t>(), 2u);
+  EXPECT_FALSE(j["converged"].get<bool>());
+  EXPECT_EQ(j["aps"].get<std::size_t>(), capped.map.aps.size());
+  EXPECT_EQ(j["per_session"].size(), capped.tracks.size());
+  EXPECT_EQ(j["usable"].get<bool>(), capped.summary.IsSolutionUsable());
+  EXPECT_EQ(j["warnings"].size(), capped.summary.warnings.size());
 }
 
 // Loose sigmas and held path loss first, then the model: the same answer

@@ -36,7 +36,15 @@ void WriteReadingsCsv(const std::string& path, const MapBuildResult& result,
 /// convergence.csv: each landmark's position after every solver iteration.
 void WriteConvergenceCsv(const std::string& path, const ConvergenceTrace& trace);
 
-/// All of the above into `dir` (which must exist): map.json (marginal
+/// summary.json's part that the build makes (docs/map-format.md): the
+/// counts, costs and iterations, what was left out and why (dropped,
+/// aps_left_out, excluded_sessions, excluded_aps, loosened_priors), the
+/// models chosen with their evidence, the device offsets or range
+/// calibration, and a row per session; as one JSON object's text (the
+/// command adds its options, version and scores).
+std::string BuildSummaryJson(const MapBuildResult& result);
+
+/// The files above (not summary.json) into `dir` (which must exist): map.json (marginal
 /// covariances), ekf_seed.json (joint), trajectories/ (made), marks.csv,
 /// readings.csv, convergence.csv, and radio_map.json on a `grid_m` grid for
 /// an RSSI map. `truth` (may be null) adds true positions to the
