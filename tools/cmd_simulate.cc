@@ -5,6 +5,7 @@
 #include <iostream>
 
 #include "commands.h"
+#include "option_flags.h"
 #include "iloc/io/ground_truth_io.h"
 #include "iloc/io/session_io.h"
 #include "iloc/sim/scenarios.h"
@@ -14,36 +15,61 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// The venue's flags, bound to VenueOptions (its defaults and bounds);
+// --imu-rate-hz applies to every scenario.
+OptionFlags<VenueOptions> VenueFlags() {
+  using O = VenueOptions;
+  OptionFlags<O> f;
+  f.Integer<int>(
+      "sessions", "N", "venue: number of walkers/sessions", "sessions",
+      [](O& o) -> int& { return o.sessions; }, 1, 10000);
+  f.Integer<int>(
+      "aps", "N", "venue: number of access points", "aps", [](O& o) -> int& { return o.aps; }, 1,
+      65535);
+  f.Number("duration-s", "S", "venue: length of each session (s, at most 7200)", "duration_s",
+           [](O& o) -> double& { return o.duration_s; });
+  f.Number("width-m", "M", "venue: floor width (m)", "width_m",
+           [](O& o) -> double& { return o.width_m; });
+  f.Number("height-m", "M", "venue: floor height (m)", "height_m",
+           [](O& o) -> double& { return o.height_m; });
+  f.Number("scan-interval-s", "S", "venue: mean WiFi scan interval (s)", "scan_interval_s",
+           [](O& o) -> double& { return o.scan_interval_s; });
+  f.Integer<int>(
+      "moved-aps", "N", "venue: the first N APs moved (a later night of the same seed)",
+      "moved_aps", [](O& o) -> int& { return o.moved_aps; }, 0, 65535);
+  f.Number("move-m", "M", "venue: how far the moved APs moved (m)", "move_m",
+           [](O& o) -> double& { return o.move_m; });
+  f.Integer<int>(
+      "removed-aps", "N", "venue: the last N APs removed", "removed_aps",
+      [](O& o) -> int& { return o.removed_aps; }, 0, 65535);
+  return f;
+}
+
+OptionFlags<VenueOptions> ImuRateFlags() {
+  OptionFlags<VenueOptions> f;
+  f.Number("imu-rate-hz", "HZ", "IMU sample rate (Hz)", "imu_rate_hz",
+           [](VenueOptions& o) -> double& { return o.imu_rate_hz; });
+  return f;
+}
+
 int RunSimulate(const Args& args) {
   const std::string name = args.GetChoice("scenario", ScenarioNames());
   const auto seed =
       static_cast<std::uint64_t>(args.GetInt("seed", 0, std::numeric_limits<long long>::max()));
-  VenueOptions venue;
-  venue.sessions = static_cast<int>(args.GetInt("sessions", 1, 10000));
-  venue.aps = static_cast<int>(args.GetInt("aps", 1, 65535));
-  venue.duration_s = args.GetDouble("duration-s", 10, 7200);
-  venue.width_m = args.GetDouble("width-m", 10, 1e4);
-  venue.height_m = args.GetDouble("height-m", 10, 1e4);
-  // A floor smaller than one corridor block (20 m) holds one block its size.
-  venue.corridor_spacing_m =
-      std::min(venue.corridor_spacing_m, std::min(venue.width_m, venue.height_m));
-  venue.imu_rate_hz = args.GetDouble("imu-rate-hz", 1, 1000);
-  venue.scan_interval_s = args.GetDouble("scan-interval-s", 0.1, 600);
-  venue.moved_aps = static_cast<int>(args.GetInt("moved-aps", 0, 65535));
-  venue.move_m = args.GetDouble("move-m", 0, 1e4);
-  venue.removed_aps = static_cast<int>(args.GetInt("removed-aps", 0, 65535));
-  const bool venue_flags_given =
-      args.Has("sessions") || args.Has("aps") || args.Has("duration-s") || args.Has("width-m") ||
-      args.Has("height-m") || args.Has("scan-interval-s") || args.Has("moved-aps") ||
-      args.Has("removed-aps") || args.Has("move-m");
-  if (name != "venue" && venue_flags_given) {
+  if (name != "venue" && VenueFlags().AnyGiven(args)) {
     throw UsageError(
         "--sessions, --aps, --duration-s, --width-m, --height-m, "
         "--scan-interval-s, --moved-aps, --move-m and --removed-aps apply to "
         "--scenario venue only");
   }
+  VenueOptions venue;
+  ImuRateFlags().Apply(args, &venue);
+  VenueFlags().Apply(args, &venue, [](VenueOptions* v) {
+    // A floor smaller than one corridor block (20 m) holds one block its size.
+    v->corridor_spacing_m = std::min(v->corridor_spacing_m, std::min(v->width_m, v->height_m));
+  });
   // The whole simulation is held in memory before it is written.
-  const double samples = venue.sessions * venue.duration_s * args.GetDouble("imu-rate-hz", 1, 1000);
+  const double samples = venue.sessions * venue.duration_s * venue.imu_rate_hz;
   if (name == "venue" && samples > 5e7) {
     throw UsageError("--sessions x --duration-s x --imu-rate-hz = " + std::to_string(samples) +
                      " IMU samples; more than 5e7 do not fit in memory (write fewer, longer "
@@ -95,7 +121,6 @@ int RunSimulate(const Args& args) {
 }  // namespace
 
 Command MakeSimulateCommand() {
-  const VenueOptions v;
   Command c;
   c.name = "simulate";
   c.summary = "write simulated sessions and their ground truth from a seed";
@@ -109,17 +134,10 @@ Command MakeSimulateCommand() {
       {"scenario", "NAME", "thesis-sim|attic|corridor|venue", "", true},
       {"seed", "N", "random seed", "1"},
       {"out", "DIR", "output directory (created if missing)", "", true},
-      {"imu-rate-hz", "HZ", "IMU sample rate (Hz)", "50"},
-      {"sessions", "N", "venue: number of walkers/sessions", std::to_string(v.sessions)},
-      {"aps", "N", "venue: number of access points", std::to_string(v.aps)},
-      {"duration-s", "S", "venue: length of each session (s, at most 7200)", "180"},
-      {"width-m", "M", "venue: floor width (m)", "120"},
-      {"height-m", "M", "venue: floor height (m)", "80"},
-      {"scan-interval-s", "S", "venue: mean WiFi scan interval (s)", "3"},
-      {"moved-aps", "N", "venue: the first N APs moved (a later night of the same seed)", "0"},
-      {"move-m", "M", "venue: how far the moved APs moved (m)", "8"},
-      {"removed-aps", "N", "venue: the last N APs removed", "0"},
   };
+  const VenueOptions defaults;
+  for (FlagSpec& f : ImuRateFlags().Specs(defaults)) c.flags.push_back(std::move(f));
+  for (FlagSpec& f : VenueFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   c.run = RunSimulate;
   return c;
 }

@@ -51,7 +51,7 @@ OptionFlags<SessionTrackerOptions> FilterFlags() {
       "filter.init", [](O& o) -> int& { return o.filter.init.min_observations; }, 3, 1000);
   f.Number("init-min-spread-m", "M",
            "delayed initialisation: smaller principal spread of their positions, m (plaza: 1.5)",
-           "filter.init", [](O& o) -> double& { return o.filter.init.min_spread_m; });
+           "filter.init.min_spread_m", [](O& o) -> double& { return o.filter.init.min_spread_m; });
   // auto: the struct's (sessions: on, plaza: off).
   f.Custom(
       {"odometry-scale", "WHEN",
@@ -91,34 +91,10 @@ OptionFlags<SessionTrackerOptions> SessionFlags() {
   const std::vector<std::pair<std::string, StateSwitch>> switches = {
       {"auto", StateSwitch::kAuto}, {"on", StateSwitch::kOn}, {"off", StateSwitch::kOff}};
   f.Choice<StateSwitch>(
-      "rssi-offset", "WHEN",
-      "session: the device's RSSI offset in the state (auto: on with --landmark-power unless "
-      "--map knows this device's offset)",
-      "rssi_offset", [](O& o) -> StateSwitch& { return o.rssi_offset; }, switches);
-  f.Choice<StateSwitch>(
       "landmark-power", "WHEN",
       "session, rssi form: each landmark's RSSI at 1 m in the state, placed from the readings' "
       "shape (auto: on)",
       "landmark_power", [](O& o) -> StateSwitch& { return o.landmark_power; }, switches);
-  f.Number("landmark-power-sigma-db", "DB",
-           "prior sigma of a new landmark's RSSI at 1 m around --a-dbm",
-           "filter.landmark_power_sigma_db",
-           [](O& o) -> double& { return o.filter.landmark_power_sigma_db; });
-  f.Number("init-ambiguity-chi2", "X",
-           "with --landmark-power: refuse a landmark while another place fits within X "
-           "(chi-square)",
-           "filter.init", [](O& o) -> double& { return o.filter.init.ambiguity_chi2; });
-  f.Custom(
-      {"init-max-sigma-m", "M", "place a landmark only if its position sigma is below this (m)"},
-      "filter.init",
-      [](const O& o) {
-        return o.filter.init.max_sigma_m >= LandmarkInitOptions{}.max_sigma_m
-                   ? std::string("none")
-                   : DefaultText(o.filter.init.max_sigma_m);
-      },
-      [](const Args& args, O* o) {
-        o->filter.init.max_sigma_m = args.GetFinite("init-max-sigma-m");
-      });
   f.Number("init-min-rssi-dbm", "DBM",
            "session: new landmarks start only from readings this strong (dBm)", "init_min_rssi_dbm",
            [](O& o) -> double& { return o.init_min_rssi_dbm; });
@@ -130,7 +106,49 @@ OptionFlags<SessionTrackerOptions> SessionFlags() {
   return f;
 }
 
-// With --floor-plan only (otherwise it does not apply).
+// The RSSI form only: the device's offset in the state.
+OptionFlags<SessionTrackerOptions> RssiOffsetFlags() {
+  using O = SessionTrackerOptions;
+  OptionFlags<O> f;
+  const std::vector<std::pair<std::string, StateSwitch>> switches = {
+      {"auto", StateSwitch::kAuto}, {"on", StateSwitch::kOn}, {"off", StateSwitch::kOff}};
+  f.Choice<StateSwitch>(
+      "rssi-offset", "WHEN",
+      "session: the device's RSSI offset in the state (auto: on with --landmark-power unless "
+      "--map knows this device's offset)",
+      "rssi_offset", [](O& o) -> StateSwitch& { return o.rssi_offset; }, switches);
+  return f;
+}
+
+// With each landmark's power in the state only (its prior and how a
+// landmark is placed from the readings' shape).
+OptionFlags<SessionTrackerOptions> PowerFlags() {
+  using O = SessionTrackerOptions;
+  OptionFlags<O> f;
+  f.Number("landmark-power-sigma-db", "DB",
+           "prior sigma of a new landmark's RSSI at 1 m around --a-dbm",
+           "filter.landmark_power_sigma_db",
+           [](O& o) -> double& { return o.filter.landmark_power_sigma_db; });
+  f.Number("init-ambiguity-chi2", "X",
+           "with --landmark-power: refuse a landmark while another place fits within X "
+           "(chi-square)",
+           "filter.init.ambiguity_chi2",
+           [](O& o) -> double& { return o.filter.init.ambiguity_chi2; });
+  f.Custom(
+      {"init-max-sigma-m", "M", "place a landmark only if its position sigma is below this (m)"},
+      "filter.init.max_sigma_m",
+      [](const O& o) {
+        return o.filter.init.max_sigma_m >= LandmarkInitOptions{}.max_sigma_m
+                   ? std::string("none")
+                   : DefaultText(o.filter.init.max_sigma_m);
+      },
+      [](const Args& args, O* o) {
+        o->filter.init.max_sigma_m = args.GetFinite("init-max-sigma-m");
+      });
+  return f;
+}
+
+// With a floor plan only (otherwise it does not apply).
 OptionFlags<SessionTrackerOptions> WalkableFlags() {
   OptionFlags<SessionTrackerOptions> f;
   f.Number("walkable-sigma-m", "M",
@@ -147,10 +165,6 @@ OptionFlags<ParticleMapMatcherOptions> ParticleFlags() {
   f.Integer<int>(
       "particles", "N", "--method particle: particles", "particles",
       [](O& o) -> int& { return o.particles; }, 10, 1000000);
-  f.Number("wifi-weight", "W",
-           "--method particle with --map: exponent on each scan's WiFi likelihood over its "
-           "number of readings (a scan weighs as one reading; 0 = the floor plan alone)",
-           "wifi_weight", [](O& o) -> double& { return o.wifi_weight; });
   f.Integer<std::uint64_t>(
       "seed", "N", "--method particle: random seed", "seed",
       [](O& o) -> std::uint64_t& { return o.seed; }, 0, 1000000000);
@@ -165,6 +179,17 @@ OptionFlags<ParticleMapMatcherOptions> ParticleFlags() {
   f.Number(
       "heading-bias-sigma-deg", "DEG", "--method particle: prior sigma of the heading bias (deg)",
       "heading_bias_sigma_rad", [](O& o) -> double& { return o.heading_bias_sigma_rad; }, kPi, 180);
+  return f;
+}
+
+// --method particle with --map only.
+OptionFlags<ParticleMapMatcherOptions> ParticleWifiFlags() {
+  using O = ParticleMapMatcherOptions;
+  OptionFlags<O> f;
+  f.Number("wifi-weight", "W",
+           "--method particle with --map: exponent on each scan's WiFi likelihood over its "
+           "number of readings (a scan weighs as one reading; 0 = the floor plan alone)",
+           "wifi_weight", [](O& o) -> double& { return o.wifi_weight; });
   return f;
 }
 
@@ -294,9 +319,13 @@ SessionTrackerOptions SessionOptionsFromFlags(const Args& args, TrackMethod meth
   o.method = method;
   FilterFlags().Apply(args, &o);
   SessionFlags().Apply(args, &o);
+  // Flags read only where they apply: the others are reported as not
+  // applying (main.cc), not silently taken.
+  if (o.measurement == RssiMeasurement::kRssi) RssiOffsetFlags().Apply(args, &o);
+  if (o.FilterFor(nullptr, "").estimate_landmark_power) PowerFlags().Apply(args, &o);
   if (args.Has("floor-plan")) {
     WalkableFlags().Apply(args, &o);
-  } else if (args.Has("walkable-sigma-m") && method == TrackMethod::kParticle) {
+  } else if (method == TrackMethod::kParticle && args.Has("walkable-sigma-m")) {
     throw UsageError("--walkable-sigma-m needs --floor-plan DIR");
   }
   if (method == TrackMethod::kParticle) {
@@ -304,6 +333,7 @@ SessionTrackerOptions SessionOptionsFromFlags(const Args& args, TrackMethod meth
       throw UsageError("--method particle needs --floor-plan DIR, --map FILE or both");
     }
     ParticleFlags().Apply(args, &o.particles);
+    if (args.Has("map")) ParticleWifiFlags().Apply(args, &o.particles);
     // The particles' own RSSI sigma unless one is given.
     if (args.Has("map") && args.Has("rssi-sigma-db")) o.particles.rssi_sigma_db = o.rssi_sigma_db;
   }
@@ -422,8 +452,11 @@ Command MakeTrackCommand() {
   const SessionTrackerOptions defaults;
   for (FlagSpec& f : FilterFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : SessionFlags().Specs(defaults)) c.flags.push_back(std::move(f));
+  for (FlagSpec& f : RssiOffsetFlags().Specs(defaults)) c.flags.push_back(std::move(f));
+  for (FlagSpec& f : PowerFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : WalkableFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : ParticleFlags().Specs(defaults.particles)) c.flags.push_back(std::move(f));
+  for (FlagSpec& f : ParticleWifiFlags().Specs(defaults.particles)) c.flags.push_back(std::move(f));
   c.run = [](const Args& args) {
     const std::string method =
         args.GetChoice("method", {"dr", "ekf-slam", "multi-user-ekf", "particle"});

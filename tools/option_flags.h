@@ -122,12 +122,23 @@ class OptionFlags {
   /// Sets the field of every flag given (in the table's order), then checks
   /// the struct: its IsValid message, as a usage error naming the flag of
   /// the field it names. @throws UsageError.
-  void Apply(const Args& args, Options* o) const {
+  /// `adjust` (may be empty) runs after the flags are set and before the
+  /// check: what the command derives from them (a venue's corridor spacing
+  /// from its size).
+  void Apply(const Args& args, Options* o, const std::function<void(Options*)>& adjust = {}) const {
     for (const Bind& b : binds_) {
       if (args.Has(b.spec.name)) b.set(args, o);
     }
+    if (adjust) adjust(o);
     std::string error;
     if (!o->IsValid(&error)) throw UsageError(NameTheFlag(args, error));
+  }
+
+  /// Whether any of the table's flags is given.
+  bool AnyGiven(const Args& args) const {
+    bool any = false;
+    for (const Bind& b : binds_) any = args.Has(b.spec.name) || any;
+    return any;
   }
 
   /// `error` (an IsValid message, "XOptions: field ...") with the flag of

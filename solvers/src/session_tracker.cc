@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <iterator>
 #include <stdexcept>
 #include <unordered_map>
@@ -43,10 +44,9 @@ RangeSlamOptions SessionTrackerOptions::FilterFor(const LandmarkMap* map,
   const bool rssi = measurement == RssiMeasurement::kRssi;
   o.estimate_landmark_power =
       landmark_power == StateSwitch::kOn || (landmark_power == StateSwitch::kAuto && rssi);
-  if (rssi) {
-    o.estimate_rssi_offset = rssi_offset == StateSwitch::kOn ||
-                             (rssi_offset == StateSwitch::kAuto && o.estimate_landmark_power);
-  }
+  o.estimate_rssi_offset =
+      rssi && (rssi_offset == StateSwitch::kOn ||
+               (rssi_offset == StateSwitch::kAuto && o.estimate_landmark_power));
   if (o.estimate_rssi_offset && rssi_offset == StateSwitch::kAuto && map != nullptr &&
       map->device_offsets_db.count(device) > 0) {
     o.estimate_rssi_offset = false;
@@ -60,6 +60,30 @@ bool SessionTrackerOptions::IsValid(std::string* error) const {
     return false;
   };
   auto within = [](double v, double lo, double hi) { return v >= lo && v <= hi; };
+  // The filter's noise and priors within what describes a walk (the
+  // command's former flag ranges): beyond, the filter runs but its answer
+  // is nonsense (infinite sigmas, no landmark ever placed).
+  const struct {
+    const char* name;
+    double value, lo, hi;
+  } bounded[] = {
+      {"filter.distance_sigma_fraction", filter.distance_sigma_fraction, 0, 1},
+      {"filter.heading_sigma_per_m", filter.heading_sigma_per_m, 0, 1},
+      {"filter.gate", filter.gate, 0, 1e6},
+      {"filter.odometry_scale_sigma", filter.odometry_scale_sigma, 0.001, 10},
+      {"filter.map_power_sigma_db", filter.map_power_sigma_db, 0.01, 100},
+      {"filter.landmark_power_sigma_db", filter.landmark_power_sigma_db, 0.1, 30},
+      {"filter.init.min_spread_m", filter.init.min_spread_m, 0, 1000},
+      {"filter.init.ambiguity_chi2", filter.init.ambiguity_chi2, 0, 1e6},
+      {"filter.init.max_sigma_m", filter.init.max_sigma_m, 0.01, 1e300},
+  };
+  for (const auto& b : bounded) {
+    if (!within(b.value, b.lo, b.hi)) {
+      char range[96];
+      std::snprintf(range, sizeof(range), " must be within [%g, %g]", b.lo, b.hi);
+      return fail(std::string(b.name) + range);
+    }
+  }
   std::string inner;
   if (!filter.IsValid(&inner)) {
     const std::string prefix = "RangeSlamOptions: ";
@@ -79,6 +103,9 @@ bool SessionTrackerOptions::IsValid(std::string* error) const {
   }
   if (landmark_power == StateSwitch::kOn && measurement != RssiMeasurement::kRssi) {
     return fail("landmark_power on needs the rssi measurement");
+  }
+  if (rssi_offset == StateSwitch::kOn && measurement != RssiMeasurement::kRssi) {
+    return fail("rssi_offset on needs the rssi measurement");
   }
   return true;
 }

@@ -443,6 +443,19 @@ TEST(Simulator, InvalidVenueOptionsAreRefusedNamingTheField) {
   v = {};
   v.scan_interval_s = -3;
   EXPECT_TRUE(Refuses(v, name, "scan_interval_s"));
+  // What a simulated floor can be (and what fits in memory).
+  v = {};
+  v.duration_s = 5;
+  EXPECT_TRUE(Refuses(v, name, "duration_s must be within [10, 7200]"));
+  v = {};
+  v.imu_rate_hz = 2000;
+  EXPECT_TRUE(Refuses(v, name, "imu_rate_hz must be within [1, 1000]"));
+  v = {};
+  v.sessions = 20000;
+  EXPECT_TRUE(Refuses(v, name, "sessions must be within [1, 10000]"));
+  v = {};
+  v.move_m = 2e4;
+  EXPECT_TRUE(Refuses(v, name, "move_m"));
   v = {};
   v.moved_aps = -1;
   EXPECT_TRUE(Refuses(v, name, "moved_aps"));

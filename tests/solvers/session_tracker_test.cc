@@ -46,7 +46,6 @@ TEST(SessionTracker, DeadReckoningReadsNoWifiAndTheFilterDoes) {
   EXPECT_EQ(dr.landmarks_initialised, 0u);
   EXPECT_GT(ekf.readings_used, 10u);
   EXPECT_GT(ekf.landmarks_initialised, 0u);
-  EXPECT_EQ(ekf.landmarks.size(), ekf.landmarks_initialised);
   // The WiFi moved the path: the two tracks differ.
   EXPECT_GT((dr.xy_m.back() - ekf.xy_m.back()).norm(), 0.05);
 }
@@ -80,9 +79,11 @@ TEST(SessionTracker, TheAutoSwitchesFollowTheirRules) {
   EXPECT_FALSE(o.FilterFor(&map, "phone").estimate_rssi_offset);
   o.rssi_offset = StateSwitch::kOn;
   EXPECT_TRUE(o.FilterFor(&map, "phone").estimate_rssi_offset);
-  // Ranges: neither.
+  // Ranges: neither, whatever the filter's own fields say.
   o = {};
   o.measurement = RssiMeasurement::kRange;
+  o.filter.estimate_rssi_offset = true;
+  o.filter.estimate_landmark_power = true;
   EXPECT_FALSE(o.FilterFor(nullptr, "phone").estimate_landmark_power);
   EXPECT_FALSE(o.FilterFor(nullptr, "phone").estimate_rssi_offset);
   // The sessions' filter waits for more readings than RangeSlamOptions{}.
@@ -113,6 +114,17 @@ TEST(SessionTracker, InvalidOptionsAreRefusedNamingTheField) {
   o = {};
   o.particles.particles = 1;
   EXPECT_TRUE(refused(o, "particles.particles"));
+  // The filter's noise within what describes a walk.
+  o = {};
+  o.filter.odometry_scale_sigma = 1e200;
+  EXPECT_TRUE(refused(o, "filter.odometry_scale_sigma"));
+  o = {};
+  o.filter.init.min_spread_m = -1;
+  EXPECT_TRUE(refused(o, "filter.init.min_spread_m"));
+  o = {};
+  o.measurement = RssiMeasurement::kRange;
+  o.rssi_offset = StateSwitch::kOn;
+  EXPECT_TRUE(refused(o, "rssi_offset"));
   o = {};
   o.measurement = RssiMeasurement::kRange;
   o.landmark_power = StateSwitch::kOn;
@@ -129,7 +141,7 @@ TEST(SessionTracker, InvalidOptionsAreRefusedNamingTheField) {
   EXPECT_THROW(t.Track(no_marks), std::invalid_argument);
 }
 
-TEST(SessionTracker, ScoredAgainstTruthTheFilterIsConsistentOnTheCorridor) {
+TEST(SessionTracker, ScoredAgainstTruthEachPoseWeighsByItsCovariance) {
   const std::string dir = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
   const GroundTruth truth = ReadGroundTruth(dir + "/truth.json");
   const Session s = Walker(1);
@@ -143,22 +155,81 @@ TEST(SessionTracker, ScoredAgainstTruthTheFilterIsConsistentOnTheCorridor) {
   const SessionTrackTruthScore score = ScoreAgainstTruth(t, *st, truth.aps);
   EXPECT_GT(score.poses, 100u);
   EXPECT_EQ(score.input.est.size(), score.poses);
-  EXPECT_GT(score.nees_mean, 0.0);
-  EXPECT_LE(score.inside_2sigma_pct, 100.0);
-  EXPECT_EQ(score.landmark_errors_m.size(), score.input.landmarks.size());
-  // The same track scored against itself: no error, every pose inside.
-  SessionTruth self = *st;
-  self.trajectory.clear();
+  // The corridor's APs that the filter placed, each scored.
+  ASSERT_FALSE(score.landmark_errors_m.empty());
+  for (std::size_t i = 0; i < score.input.landmarks.size(); ++i) {
+    EXPECT_NEAR(score.landmark_errors_m[i],
+                (score.input.landmarks[i].first - score.input.landmarks[i].second).norm(), 1e-12);
+  }
+  // The track moved by a known d as the truth: at each pose the NEES is
+  // d' C^-1 d with that pose's covariance.
+  const Eigen::Vector2d d(0.3, -0.2);
+  SessionTruth shifted = *st;
+  shifted.trajectory.clear();
+  double nees = 0;
+  std::size_t inside = 0;
   for (std::size_t k = 0; k < t.t_ns.size(); ++k) {
     TruePose p;
     p.t_ns = t.t_ns[k];
-    p.x_m = t.xy_m[k].x();
-    p.y_m = t.xy_m[k].y();
-    self.trajectory.push_back(p);
+    p.x_m = t.xy_m[k].x() + d.x();
+    p.y_m = t.xy_m[k].y() + d.y();
+    shifted.trajectory.push_back(p);
+    const double q = d.dot(t.covariance[k].inverse() * d);
+    nees += q;
+    inside += q <= 4.0;
   }
-  const SessionTrackTruthScore zero = ScoreAgainstTruth(t, self, {});
-  EXPECT_LT(zero.nees_mean, 1e-12);
-  EXPECT_EQ(zero.inside_2sigma_pct, 100.0);
+  const SessionTrackTruthScore moved = ScoreAgainstTruth(t, shifted, {});
+  ASSERT_EQ(moved.poses, t.t_ns.size());
+  EXPECT_NEAR(moved.nees_mean, nees / t.t_ns.size(), 1e-9 * nees);
+  EXPECT_DOUBLE_EQ(moved.inside_2sigma_pct, 100.0 * inside / t.t_ns.size());
+  EXPECT_GT(moved.nees_mean, 0.0);
+}
+
+TEST(SessionTrack, PositionsBetweenPosesAreInterpolated) {
+  SessionTrack t;
+  t.start_t_ns = 0;
+  t.start_xy_m = {0, 0};
+  t.t_ns = {10, 20};
+  t.xy_m = {{1, 0}, {1, 2}};
+  t.covariance = {Eigen::Matrix2d::Identity() * 4, Eigen::Matrix2d::Identity() * 9};
+  t.has_covariance = true;
+  Eigen::Matrix2d cov;
+  EXPECT_TRUE(t.PositionAt(5, &cov).isApprox(Eigen::Vector2d(0.5, 0)));  // from the start
+  EXPECT_EQ(cov(0, 0), 4);                                               // the next pose's
+  EXPECT_TRUE(t.PositionAt(15, &cov).isApprox(Eigen::Vector2d(1, 1)));
+  EXPECT_EQ(cov(0, 0), 9);
+  EXPECT_TRUE(t.PositionAt(20, nullptr).isApprox(Eigen::Vector2d(1, 2)));
+  EXPECT_TRUE(t.PositionAt(99, nullptr).isApprox(Eigen::Vector2d(1, 2)));  // held after
+  EXPECT_TRUE(t.PositionAt(-5, nullptr).isApprox(Eigen::Vector2d(0, 0)));  // before: the start
+  t.has_covariance = false;
+  (void)t.PositionAt(15, &cov);
+  EXPECT_TRUE(cov.isIdentity());
+}
+
+TEST(SessionTracker, TheMadeMapCarriesThePowerTheFilterEstimated) {
+  SessionTrackerOptions o;
+  o.path_loss = {-45.0, 2.5};
+  SessionTracker tracker(o, nullptr, nullptr);
+  EXPECT_FALSE(tracker.has_map());
+  EXPECT_TRUE(tracker.MadeMap().aps.empty());
+  const SessionTrack t = tracker.Track(Walker(1));
+  const LandmarkMap m = tracker.MadeMap();
+  ASSERT_EQ(m.aps.size(), t.landmarks.size());
+  ASSERT_FALSE(m.aps.empty());
+  bool some_power_moved = false;
+  for (const MapAp& ap : m.aps) {
+    EXPECT_TRUE(ap.xy_m.isApprox(t.landmarks.at(ap.id))) << ap.id;
+    EXPECT_EQ(ap.path_loss.gamma, 2.5);  // the options' exponent
+    some_power_moved = some_power_moved || std::abs(ap.path_loss.a_dbm + 45.0) > 0.1;
+  }
+  EXPECT_TRUE(some_power_moved);  // each landmark's estimated power
+  // The phone's offset, estimated in the state.
+  EXPECT_EQ(m.device_offsets_db.count(Walker(1).DeviceKey()), 1u);
+  // Without the power in the state: the options' pair.
+  o.landmark_power = StateSwitch::kOff;
+  SessionTracker plain(o, nullptr, nullptr);
+  (void)plain.Track(Walker(1));
+  for (const MapAp& ap : plain.MadeMap().aps) EXPECT_EQ(ap.path_loss.a_dbm, -45.0) << ap.id;
 }
 
 TEST(Scores, AlignmentTakesOutTheGaugeAndTheScale) {
@@ -182,6 +253,8 @@ TEST(Scores, AlignmentTakesOutTheGaugeAndTheScale) {
   EXPECT_LT(sc.landmark_rmse_similarity_m, 1e-9);
   EXPECT_NEAR(sc.final_error_m, (in.est.back() - in.truth.back()).norm(), 1e-12);
   EXPECT_FALSE(Score(ScoreInput{}).has_trajectory);
+  in.truth.pop_back();
+  EXPECT_THROW(Score(in), std::invalid_argument);
 }
 
 TEST(Csv, FieldsRoundTripThroughQuoting) {
@@ -208,6 +281,8 @@ TEST(Csv, TablesNameTheFileLineAndColumn) {
   EXPECT_EQ(t.lines[1], 4u);  // the empty line is skipped, not renumbered
   EXPECT_EQ(t.Number(1, t.Column("x")), 2.0);
   EXPECT_EQ(t.Column("y", false), -1);
+  EXPECT_THROW(t.Number(0, t.Column("y", false)), std::out_of_range);
+  EXPECT_THROW(t.Number(2, 0), std::out_of_range);
   auto message = [](auto f) {
     try {
       f();

@@ -88,6 +88,14 @@ TEST(Cli, BadFlagsExitOneWithAReason) {
   r = Iloc("simulate --scenario corridor --aps 5 --out " + dir.File("o"), dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("--scenario venue only"), std::string::npos) << r.err;
+  // The bounds are VenueOptions', named by the flag.
+  r = Iloc("simulate --scenario venue --width-m 5 --out " + dir.File("o"), dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--width-m 5: width_m must be within [10, 1e4]"), std::string::npos)
+      << r.err;
+  r = Iloc("simulate --scenario thesis-sim --imu-rate-hz 5000 --out " + dir.File("o"), dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--imu-rate-hz 5000: imu_rate_hz"), std::string::npos) << r.err;
   r = Iloc("validate", dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("missing required flag --input"), std::string::npos) << r.err;
@@ -168,12 +176,9 @@ TEST(Cli, ValidateWarnsOfATimeJumpAndInfoKeepsTheImuRate) {
       << r.err;
 }
 
-// One home for the defaults (issue 17): build-map with every flag left out
-// builds the map a library caller gets from TrackFromSession and BuildMap
-// with default options (the command's model choices, which the library
-// leaves to its caller, off). The help shows those defaults. Before, the
-// command's heading sigma (4.6 deg) and heading-bias prior (11.5 deg) were
-// not the library's (0.08 rad, 0.2 rad), nor its threads (2 against 1).
+// One home for the defaults (issue 17): track with every flag left out is
+// the library's SessionTracker with SessionTrackerOptions{}; a flag that
+// does not apply to the run is said, not silently taken.
 TEST(Cli, TrackWithItsDefaultsIsTheLibrarysSessionTracker) {
   testing::TempDir dir("track_defaults");
   const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
@@ -192,6 +197,7 @@ TEST(Cli, TrackWithItsDefaultsIsTheLibrarysSessionTracker) {
     lib.push_back(
         tracker.Track(ReadSession(data + "/corridor-walker-" + std::string(w) + ".session.jsonl")));
   }
+  ASSERT_GT(cli.rows.size(), 100u);
   std::size_t row = 0;
   double gap = 0;
   for (const SessionTrack& t : lib) {
@@ -202,11 +208,42 @@ TEST(Cli, TrackWithItsDefaultsIsTheLibrarysSessionTracker) {
       gap = std::max(gap, std::abs(cli.Number(row, cli.Column("y_m")) - t.xy_m[k].y()));
       gap = std::max(gap, std::abs(cli.Number(row, cli.Column("sigma_x_m")) -
                                    std::sqrt(t.covariance[k](0, 0))));
+      gap = std::max(gap, std::abs(cli.Number(row, cli.Column("sigma_y_m")) -
+                                   std::sqrt(t.covariance[k](1, 1))));
     }
   }
   EXPECT_EQ(row, cli.rows.size());
   EXPECT_LE(gap, 0.0005 + 1e-9);  // the CSV's rounding
-  EXPECT_EQ(ReadLandmarkMap(dir.File("m.json")).aps.size(), tracker.MadeMap().aps.size());
+  const LandmarkMap saved = ReadLandmarkMap(dir.File("m.json"));
+  const LandmarkMap made = tracker.MadeMap();
+  ASSERT_EQ(saved.aps.size(), made.aps.size());
+  for (const MapAp& ap : made.aps) {
+    const MapAp* s = saved.Find(ap.id);
+    ASSERT_NE(s, nullptr) << ap.id;
+    EXPECT_LT((s->xy_m - ap.xy_m).norm(), 1e-6) << ap.id;
+    EXPECT_NEAR(s->path_loss.a_dbm, ap.path_loss.a_dbm, 1e-6) << ap.id;
+  }
+  EXPECT_EQ(saved.device_offsets_db.size(), made.device_offsets_db.size());
+  // Flags that do not apply to the run are said: the plan's sigma without a
+  // plan, the device offset with ranges, the power's prior without it.
+  for (const std::string& extra :
+       {std::string(" --method ekf-slam --walkable-sigma-m 2"),
+        std::string(" --method ekf-slam --measurement range --rssi-offset on"),
+        std::string(" --method ekf-slam --landmark-power off --landmark-power-sigma-db 3")}) {
+    r = Iloc("track --format session --input " + data + "/corridor-walker-1.session.jsonl" + extra,
+             dir);
+    EXPECT_EQ(r.code, 0) << extra << r.err;
+    const std::string flag = extra.substr(extra.rfind("--"), extra.rfind(' ') - extra.rfind("--"));
+    EXPECT_NE(r.err.find(flag + " does not apply here"), std::string::npos) << extra << r.err;
+  }
+  // Out of its range, a flag is refused by name.
+  r = Iloc(
+      "track --method ekf-slam --format session --input " + data + " --odometry-scale-sigma 1e200",
+      dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--odometry-scale-sigma 1e200: filter.odometry_scale_sigma must be within"),
+            std::string::npos)
+      << r.err;
   // So the comparison can fail: another setting moves the path.
   o.rssi_sigma_db = 8;
   SessionTracker other(o, nullptr, nullptr);
@@ -214,6 +251,12 @@ TEST(Cli, TrackWithItsDefaultsIsTheLibrarysSessionTracker) {
   EXPECT_GT((moved.xy_m.back() - lib[0].xy_m.back()).norm(), 0.001);
 }
 
+// One home for the defaults (issue 17): build-map with every flag left out
+// builds the map a library caller gets from TrackFromSession and BuildMap
+// with default options (the command's model choices, which the library
+// leaves to its caller, off). The help shows those defaults. Before, the
+// command's heading sigma (4.6 deg) and heading-bias prior (11.5 deg) were
+// not the library's (0.08 rad, 0.2 rad), nor its threads (2 against 1).
 TEST(Cli, BuildMapWithItsDefaultsIsTheLibrarysBuildMap) {
   testing::TempDir dir("defaults");
   const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";

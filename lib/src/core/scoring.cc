@@ -1,6 +1,8 @@
 #include "iloc/core/scoring.h"
 
 #include <cmath>
+#include <stdexcept>
+#include <string>
 
 #include "iloc/core/alignment.h"
 
@@ -18,6 +20,10 @@ double Rms(const std::vector<Eigen::Vector2d>& a, const std::vector<Eigen::Vecto
 }  // namespace
 
 Scores Score(const ScoreInput& in) {
+  if (in.est.size() != in.truth.size()) {
+    throw std::invalid_argument("Score: " + std::to_string(in.est.size()) + " estimates but " +
+                                std::to_string(in.truth.size()) + " true points");
+  }
   Scores out;
   const Rigid2d identity;
   const Rigid2d T = AlignRigid2d(in.est, in.truth);

@@ -53,7 +53,7 @@ bool ParticleMapMatcherOptions::IsValid(std::string* error) const {
     return fail("step_scale_sigma must be within [0, 1]");
   if (!(step_scale >= 0.2 && step_scale <= 5)) return fail("step_scale must be within [0.2, 5]");
   if (!(heading_bias_sigma_rad >= 0 && heading_bias_sigma_rad <= kPi + 1e-12))
-    return fail("heading_bias_sigma_rad must be within [0, pi]");
+    return fail("heading_bias_sigma_rad must be within [0, pi] (180 degrees)");
   if (!(resample_jitter_m >= 0 && resample_jitter_m <= 100))
     return fail("resample_jitter_m must be within [0, 100]");
   if (!(wifi_weight >= 0 && wifi_weight <= 100)) return fail("wifi_weight must be within [0, 100]");

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
+#include <stdexcept>
 
 #include "iloc/core/errors.h"
 
@@ -55,6 +56,10 @@ int CsvTable::Column(const std::string& name, bool required) const {
 }
 
 double CsvTable::Number(std::size_t row, int col) const {
+  if (row >= rows.size() || col < 0 || static_cast<std::size_t>(col) >= rows[row].size()) {
+    throw std::out_of_range(path + ": no row " + std::to_string(row) + ", column " +
+                            std::to_string(col));
+  }
   const std::string& s = rows[row][static_cast<std::size_t>(col)];
   char* end = nullptr;
   const double v = std::strtod(s.c_str(), &end);

@@ -309,11 +309,16 @@ bool VenueOptions::IsValid(std::string* error) const {
     return false;
   };
   auto positive = [](double v) { return std::isfinite(v) && v > 0; };
-  if (sessions < 1) return fail("sessions must be at least 1");
-  if (aps < 1) return fail("aps must be at least 1");
+  auto within = [](double v, double lo, double hi) { return v >= lo && v <= hi; };
+  // The bounds are what a simulated floor can be (and what fits in memory).
+  if (sessions < 1 || sessions > 10000) return fail("sessions must be within [1, 10000]");
+  if (aps < 1 || aps > 65535) return fail("aps must be within [1, 65535]");
   if (!positive(duration_s)) return fail("duration_s must be finite and > 0");
+  if (!within(duration_s, 10, 7200)) return fail("duration_s must be within [10, 7200] s");
   if (!positive(width_m)) return fail("width_m must be finite and > 0");
+  if (!within(width_m, 10, 1e4)) return fail("width_m must be within [10, 1e4] m");
   if (!positive(height_m)) return fail("height_m must be finite and > 0");
+  if (!within(height_m, 10, 1e4)) return fail("height_m must be within [10, 1e4] m");
   if (!(corridor_spacing_m >= 4 && std::isfinite(corridor_spacing_m))) {
     return fail("corridor_spacing_m must be finite and >= 4 m");
   }
@@ -323,11 +328,15 @@ bool VenueOptions::IsValid(std::string* error) const {
         "corridor block)");
   }
   if (!positive(imu_rate_hz)) return fail("imu_rate_hz must be finite and > 0");
+  if (!within(imu_rate_hz, 1, 1000)) return fail("imu_rate_hz must be within [1, 1000] Hz");
   if (!positive(scan_interval_s)) return fail("scan_interval_s must be finite and > 0");
+  if (!within(scan_interval_s, 0.1, 600))
+    return fail("scan_interval_s must be within [0.1, 600] s");
   if (moved_aps < 0) return fail("moved_aps must be >= 0");
   if (removed_aps < 0) return fail("removed_aps must be >= 0");
   if (moved_aps > aps - removed_aps) return fail("moved_aps + removed_aps must be at most aps");
-  if (!(std::isfinite(move_m) && move_m >= 0)) return fail("move_m must be finite and >= 0");
+  if (!(std::isfinite(move_m) && move_m >= 0 && move_m <= 1e4))
+    return fail("move_m must be finite and within [0, 1e4] m");
   return true;
 }
 

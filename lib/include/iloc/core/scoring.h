@@ -36,6 +36,7 @@ struct Scores {
   double ap_error_mean_m = kNone;
 };
 
+/// @throws std::invalid_argument when est and truth differ in size.
 Scores Score(const ScoreInput& input);
 
 }  // namespace iloc

@@ -21,7 +21,9 @@ std::string CsvQuoted(const std::string& s);
 /// closed.
 bool SplitCsvLine(const std::string& line, std::vector<std::string>* fields);
 
-/// A CSV file with a header row; empty lines are skipped.
+/// A CSV file with a header row; empty lines are skipped. Rows are read
+/// line by line: a quoted field may hold commas and quotes but not a line
+/// break (iloc's writers write none; such a row is "a quote is not closed").
 struct CsvTable {
   std::string path;
   std::vector<std::string> header;
@@ -31,7 +33,8 @@ struct CsvTable {
   /// The column named `name`; -1 when there is none and it is not required.
   /// @throws ParseError (line 1) for a required column that is not there.
   int Column(const std::string& name, bool required = true) const;
-  /// The number in row `row`, column `col`: finite and within 1e12 (a real
+  /// The number in row `row`, column `col` (std::out_of_range outside the
+  /// table, e.g. the -1 of a missing column): finite and within 1e12 (a real
   /// run's positions, times and costs stay far inside; beyond, distances
   /// between them would overflow). @throws ParseError naming the line and
   /// the column.

@@ -73,7 +73,9 @@ struct SessionTrackerOptions {
   ParticleMapMatcherOptions particles;
 
   /// The filter for the sessions of `device` against `map` (may be null):
-  /// `filter` with the auto switches decided.
+  /// `filter` with the switches decided. Its estimate_landmark_power and
+  /// estimate_rssi_offset are the switches' (landmark_power, rssi_offset),
+  /// whatever `filter` holds.
   RangeSlamOptions FilterFor(const LandmarkMap* map, const std::string& device) const;
 
   /// False (with *error naming the field) for invalid settings.
@@ -93,12 +95,14 @@ struct SessionTrack {
   Eigen::Vector2d start_xy_m = Eigen::Vector2d::Zero();
   std::vector<TimeNs> t_ns;
   std::vector<Eigen::Vector2d> xy_m;
-  /// The filter's 1-sigma position covariance at each pose; none for the
+  /// The filter's position covariance at each pose (m^2); none for the
   /// particles, which are not one Gaussian.
   std::vector<Eigen::Matrix2d> covariance;
   bool has_covariance = false;
   Eigen::Matrix2d final_covariance = Eigen::Matrix2d::Identity();
 
+  /// For the particles, the counts and estimates of the filter below are
+  /// its start's (no EKF runs): readings_used 0, odometry_scale 1, ...
   std::size_t steps = 0;  ///< PDR steps
   std::size_t readings_used = 0, readings_gated = 0, landmarks_initialised = 0;
   double odometry_scale = 1.0, rssi_offset_db = 0.0;
@@ -140,12 +144,14 @@ class SessionTracker {
                  const WalkableGrid* walkable);
 
   /// Tracks one session from its first mark.
-  /// @throws std::invalid_argument for a session without marks.
+  /// @throws std::invalid_argument for a session without marks, or a map
+  /// whose landmarks lack what the filter needs (RangeSlamEkf::LoadMap).
   SessionTrack Track(const Session& session);
 
   /// Whether the filters made a map (EKF SLAM, or a map loaded).
   bool has_map() const { return has_slam_map_; }
-  /// The landmarks the last filter left (multi-user: every session's), with
+  /// The landmarks the last filter left (multi-user: every session's;
+  /// empty while has_map() is false), with
   /// the path loss the filter read them by and the devices' offsets (the
   /// loaded map's, then the ones estimated).
   LandmarkMap MadeMap() const;
