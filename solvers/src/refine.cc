@@ -239,17 +239,9 @@ Scored ScoreSession(Track t, const LandmarkMap& map, const std::vector<Candidate
   return out;
 }
 
-}  // namespace
-
-RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBuilderOptions& build,
-                                  const PriorMap& prior, const std::vector<std::string>& set_aside,
-                                  const RefineWeightOptions& options,
-                                  std::vector<ModelChoice>* choices) {
-  std::string error;
-  if (!options.IsValid(&error)) throw std::invalid_argument(error);
-  const bool plan = build.walkable != nullptr;
-  // The candidates, simplest first: the smallest sigma, the lowest cost of
-  // all starts before the particles' start alone.
+// The candidates, simplest first: the smallest sigma, the lowest cost of
+// all starts before the particles' start alone.
+std::vector<Candidate> RefineCandidates(const RefineWeightOptions& options, bool plan) {
   std::vector<double> sigmas = options.candidates_db;
   std::sort(sigmas.begin(), sigmas.end());
   std::vector<Candidate> cand;
@@ -273,7 +265,25 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
       cand.push_back({sigmas.back(), as_is, as_is});
     }
   }
-  const std::size_t nc = cand.size();
+  return cand;
+}
+
+// The heading drifts to try (degrees per sqrt(m)): only where the
+// refinement estimates a heading bias (the drift turns it).
+std::vector<double> DriftCandidates(const MapBuilderOptions& build,
+                                    const RefineWeightOptions& options) {
+  std::vector<double> drifts =
+      build.estimate_heading_bias ? options.heading_drift_candidates_deg : std::vector<double>{};
+  std::sort(drifts.begin(), drifts.end());
+  drifts.erase(std::remove_if(drifts.begin(), drifts.end(), [](double d) { return !(d > 0); }),
+               drifts.end());
+  drifts.erase(std::unique(drifts.begin(), drifts.end()), drifts.end());
+  return drifts;
+}
+
+// The choices this makes, each with its criterion and nothing chosen yet.
+std::vector<ModelChoice> DescribeChoices(const RefineWeightOptions& options, bool plan,
+                                         bool drifts) {
   std::ostringstream criterion;
   criterion << "held-out marks: the sessions with two marks or more in " << options.folds
             << " folds, each refined from its first mark against a map of the other sessions "
@@ -290,26 +300,317 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
                        "average is lower by two standard errors of the paired differences "
                        "(z_particles_plan_as_is_vs_chosen >= 2): then the lowest of those"
                      : ")");
-  choices->clear();
-  choices->push_back({"refine_rssi_sigma_db", "", criterion.str(), {}});
-  if (plan) choices->push_back({"refine_start", "", criterion.str(), {}});
-  // The heading drift: only where the refinement estimates a heading bias
-  // (the drift turns it).
-  std::vector<double> drifts =
-      build.estimate_heading_bias ? options.heading_drift_candidates_deg : std::vector<double>{};
-  std::sort(drifts.begin(), drifts.end());
-  drifts.erase(std::remove_if(drifts.begin(), drifts.end(), [](double d) { return !(d > 0); }),
-               drifts.end());
-  drifts.erase(std::unique(drifts.begin(), drifts.end()), drifts.end());
-  if (!drifts.empty()) {
+  std::vector<ModelChoice> choices;
+  choices.push_back({"refine_rssi_sigma_db", "", criterion.str(), {}});
+  if (plan) choices.push_back({"refine_start", "", criterion.str(), {}});
+  if (drifts) {
     std::ostringstream dc;
     dc << "held-out marks: with the chosen sigma" << (plan ? " and start" : "")
        << ", each heading drift (degrees per sqrt(m) walked) refines the same held-out sessions "
           "against the same fold maps; scored as the sigma (a drift that fails a walk by its "
           "dead reckoning); the lowest average of off and the drifts is chosen (a tie: off, then "
           "the smaller drift)";
-    choices->push_back({"refine_heading_drift", "", dc.str(), {}});
+    choices.push_back({"refine_heading_drift", "", dc.str(), {}});
   }
+  return choices;
+}
+
+// The refinements: the build's settings with refine's own (the first mark
+// the only anchor, one shared path-loss pair, a constant heading bias), as
+// `iloc refine` runs with the same flags.
+RefineOptions HeldOutRefineOptions(const MapBuilderOptions& build) {
+  RefineOptions refine;
+  refine.solver = build;
+  refine.solver.anchors.kind = AnchorPolicy::kFirst;
+  refine.solver.per_ap_path_loss = false;
+  refine.solver.heading_drift_sigma_rad_per_sqrt_m = 0.0;
+  refine.solver.choose_heading_drift = false;
+  refine.solver.choose_refine_rssi_sigma = false;
+  refine.solver.callback = nullptr;
+  refine.solver.record_convergence = false;
+  refine.solver.compute_covariance = false;
+  refine.use_map_rssi_sigma = false;
+  refine.use_map_start = false;
+  refine.use_map_heading_drift = false;
+  return refine;
+}
+
+// The fold's sessions `order`, refined with every candidate by `threads`
+// workers (each solve on one thread); gathered in order, so the result does
+// not depend on them.
+std::vector<Scored> ScoreFold(const std::vector<Track>& tracks, const LandmarkMap& map,
+                              const std::vector<std::size_t>& order,
+                              const std::vector<Candidate>& cands, bool plan,
+                              const RefineOptions& refine, int threads) {
+  std::vector<Scored> scored(order.size());
+  const std::size_t workers = std::max<std::size_t>(
+      1, std::min<std::size_t>(static_cast<std::size_t>(std::max(1, threads)), order.size()));
+  std::atomic<std::size_t> next{0};
+  std::mutex error_mutex;
+  std::exception_ptr error;  // the first a worker met, thrown after all joined
+  auto work = [&] {
+    RefineOptions mine = refine;
+    mine.solver.threads = 1;
+    for (std::size_t j = next++; j < order.size(); j = next++) {
+      try {
+        scored[j] = ScoreSession(tracks[order[j]], map, cands, plan, mine);
+      } catch (...) {
+        const std::lock_guard<std::mutex> lock(error_mutex);
+        if (!error) error = std::current_exception();
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  try {
+    for (std::size_t w = 1; w < workers; ++w) pool.emplace_back(work);
+  } catch (...) {  // no thread for it: the others (and this one) do the work
+  }
+  work();
+  for (std::thread& th : pool) th.join();
+  if (error) std::rethrow_exception(error);
+  return scored;
+}
+
+// Per session refined by a candidate at least: its mean error per candidate
+// (the dead reckoning's for a candidate that failed it), its dead
+// reckoning's, and its fold.
+struct FoldEvidence {
+  std::vector<std::vector<double>> per_session;
+  std::vector<double> per_session_dr;
+  std::vector<LandmarkMap> fold_maps;
+  std::vector<std::vector<std::size_t>> fold_scored;  // per fold map: the sessions scored
+  std::vector<std::size_t> candidate_failed;
+  double dr_average_sum = 0;
+  std::size_t marks = 0, failed = 0, maps = 0;
+};
+
+FoldEvidence ScoreFolds(const std::vector<Track>& tracks, const std::vector<std::size_t>& held,
+                        const std::set<std::string>& aside, const MapBuilderOptions& build,
+                        const PriorMap& prior, const RefineWeightOptions& options,
+                        const std::vector<Candidate>& cand) {
+  const bool plan = build.walkable != nullptr;
+  // The maps: as the build was run (its heading drift as chosen, its prior
+  // map), without this choice, convergence record or the joint
+  // covariance (marginals are what a refinement reads).
+  MapBuilderOptions fold_build = build;
+  fold_build.choose_refine_rssi_sigma = false;
+  fold_build.choose_heading_drift = false;
+  // The fold maps' solves report to the build's callback (progress; the
+  // same thread); the refinements, on worker threads, do not.
+  fold_build.record_convergence = false;
+  fold_build.max_joint_covariance_aps = 0;
+  const RefineOptions refine = HeldOutRefineOptions(build);
+  FoldEvidence ev;
+  ev.candidate_failed.assign(cand.size(), 0);
+  for (int fold = 0; fold < options.folds; ++fold) {
+    std::set<std::size_t> test;
+    for (std::size_t j = static_cast<std::size_t>(fold); j < held.size();
+         j += static_cast<std::size_t>(options.folds)) {
+      test.insert(held[j]);
+    }
+    std::vector<Track> train;
+    for (std::size_t i = 0; i < tracks.size(); ++i) {
+      if (!test.count(i) && !aside.count(tracks[i].id)) train.push_back(tracks[i]);
+    }
+    MapBuildResult fit;
+    try {
+      fit = BuildMap(train, fold_build, prior);
+    } catch (const std::invalid_argument&) {
+      continue;
+    }
+    if (!fit.summary.IsSolutionUsable()) continue;
+    ++ev.maps;
+    const std::vector<std::size_t> order(test.begin(), test.end());
+    const std::vector<Scored> scored_sessions =
+        ScoreFold(tracks, fit.map, order, cand, plan, refine, build.threads);
+    std::vector<std::size_t> kept;
+    for (std::size_t j = 0; j < order.size(); ++j) {
+      const Scored& sc = scored_sessions[j];
+      if (!sc.refined) {
+        ++ev.failed;  // no candidate refined it: it says nothing about the choice
+        continue;
+      }
+      if (sc.marks == 0) continue;
+      for (std::size_t c = 0; c < cand.size(); ++c) ev.candidate_failed[c] += sc.ok[c] ? 0 : 1;
+      ev.per_session.push_back(sc.err);
+      ev.per_session_dr.push_back(sc.dr_err);
+      kept.push_back(order[j]);
+      ev.dr_average_sum += sc.dr_err;
+      ev.marks += sc.marks;
+    }
+    ev.fold_maps.push_back(std::move(fit.map));
+    ev.fold_scored.push_back(std::move(kept));
+  }
+  return ev;
+}
+
+// Each candidate's average over the sessions of their mean mark error.
+std::vector<double> Averages(const std::vector<std::vector<double>>& errs) {
+  const double ns = static_cast<double>(errs.size());
+  std::vector<double> average(errs.front().size(), 0.0);
+  for (const auto& e : errs) {
+    for (std::size_t c = 0; c < e.size(); ++c) average[c] += e[c] / ns;
+  }
+  return average;
+}
+
+// The lowest average (a tie: the first, the simpler).
+std::size_t Lowest(const std::vector<double>& average) {
+  std::size_t best = 0;
+  for (std::size_t c = 0; c < average.size(); ++c) {
+    if (average[c] < average[best]) best = c;
+  }
+  return best;
+}
+
+// The paired z of candidate c's excess error over candidate b's.
+double PairedZ(const std::vector<std::vector<double>>& errs, const std::vector<double>& average,
+               std::size_t c, std::size_t b) {
+  const double ns = static_cast<double>(errs.size());
+  const double mean = average[c] - average[b];
+  double var = 0;
+  for (const auto& e : errs) var += (e[c] - e[b] - mean) * (e[c] - e[b] - mean);
+  const double se = std::sqrt(var / (ns - 1) / ns);
+  return se > 0 ? mean / se : 0.0;
+}
+
+// The lowest average is chosen (a tie: the simpler). The paired z of the
+// simplest against it is evidence, not a rule: one walk that a candidate
+// sends 30 m off makes the per-session differences heavy-tailed, and a
+// standard-error rule then keeps the simplest against most walks' evidence.
+// No harm, with a plan: the particles' path over the plan, kept as it is,
+// is what the refinements start from or compete with; another candidate is
+// chosen only when the held-out marks find it better by two standard errors
+// (the paired z of the kept path's excess error over it), and then the
+// lowest of those. A margin within the noise of ~20 walks is no reason to
+// move a path that keeps to the corridors.
+std::size_t ChooseCandidate(const std::vector<Candidate>& cand,
+                            const std::vector<std::vector<double>>& per_session,
+                            const std::vector<double>& average, std::size_t keep_as_is) {
+  std::size_t chosen = Lowest(average);
+  if (keep_as_is < cand.size() && per_session.size() >= 2) {
+    chosen = keep_as_is;
+    for (std::size_t c = 0; c < cand.size(); ++c) {
+      if (PairedZ(per_session, average, keep_as_is, c) >= 2.0 && average[c] < average[chosen]) {
+        chosen = c;
+      }
+    }
+  }
+  return chosen;
+}
+
+// The sigma's and start's evidence: every candidate's average, the dead
+// reckoning's, the failures, and the paired z against the simplest (and
+// the path kept as it is).
+std::vector<std::pair<std::string, double>> CandidateEvidence(const std::vector<Candidate>& cand,
+                                                              const FoldEvidence& ev,
+                                                              const std::vector<double>& average,
+                                                              std::size_t chosen,
+                                                              std::size_t keep_as_is) {
+  const std::size_t nc = cand.size();
+  const std::vector<std::vector<double>>& per_session = ev.per_session;
+  // How many sessions the chosen candidate placed better than the simplest.
+  std::size_t better = 0;
+  for (const auto& e : per_session) better += e[chosen] < e[0] ? 1 : 0;
+  const double ns = static_cast<double>(per_session.size());
+  std::vector<std::pair<std::string, double>> evidence;
+  for (std::size_t c = 0; c < nc; ++c) evidence.push_back({cand[c].key, average[c]});
+  evidence.push_back({"dead_reckoning", ev.dr_average_sum / ns});
+  evidence.push_back({"fold_maps", static_cast<double>(ev.maps)});
+  for (std::size_t c = 0; c < nc; ++c) {
+    evidence.push_back({"failed " + cand[c].key, static_cast<double>(ev.candidate_failed[c])});
+  }
+  // Against the smallest sigma (the per-reading noise): the paired z of its
+  // excess error over the choice's, and the sessions the choice placed better.
+  evidence.push_back({"z_smallest_sigma_vs_chosen", PairedZ(per_session, average, 0, chosen)});
+  if (keep_as_is < nc) {
+    evidence.push_back(
+        {"z_particles_plan_as_is_vs_chosen", PairedZ(per_session, average, keep_as_is, chosen)});
+  }
+  evidence.push_back({"sessions_better_than_smallest_sigma", static_cast<double>(better)});
+  evidence.push_back({"sessions", static_cast<double>(per_session.size())});
+  evidence.push_back({"marks", static_cast<double>(ev.marks)});
+  evidence.push_back({"sessions_not_refined", static_cast<double>(ev.failed)});
+  // Six significant digits: the fold maps' Ceres sums differ in the last
+  // bits between runs on several threads, and a rerun writes the same file.
+  for (auto& [key, v] : evidence) v = std::stod(Fmt6(v));
+  return evidence;
+}
+
+// The heading drift, with the chosen sigma and start, on the same fold maps
+// and sessions; off is the chosen candidate's error. Sets r's drift and the
+// last choice's result and evidence; a failure leaves the sigma and start as
+// chosen.
+void ChooseDrift(const std::vector<Track>& tracks, const MapBuilderOptions& build,
+                 const Candidate& chosen_cand, std::size_t chosen, const FoldEvidence& ev,
+                 const std::vector<double>& drifts, RefineChoice* r, ModelChoice* choice) {
+  const bool plan = build.walkable != nullptr;
+  std::vector<Candidate> with_drift;
+  for (double deg : drifts) {
+    with_drift.push_back({chosen_cand.sigma_db, chosen_cand.start, Fmt6(deg), deg * kPi / 180.0});
+  }
+  const std::size_t nd = with_drift.size() + 1;
+  std::vector<std::vector<double>> drift_errs;
+  std::vector<std::size_t> drift_failed(nd, 0);  // [0], off: in the sigma's evidence
+  std::vector<std::vector<Scored>> scored_folds;
+  const RefineOptions refine = HeldOutRefineOptions(build);
+  try {
+    for (std::size_t f = 0; f < ev.fold_maps.size(); ++f) {
+      scored_folds.push_back(ScoreFold(tracks, ev.fold_maps[f], ev.fold_scored[f], with_drift, plan,
+                                       refine, build.threads));
+    }
+  } catch (const std::exception& e) {
+    choice->chosen = std::string("none: ") + e.what();
+    return;
+  }
+  std::size_t s = 0;
+  for (const std::vector<Scored>& scored : scored_folds) {
+    for (const Scored& sc : scored) {
+      std::vector<double> e = {ev.per_session[s][chosen]};
+      for (std::size_t d = 0; d + 1 < nd; ++d) {
+        const bool ok = sc.refined && sc.marks > 0 && sc.ok[d];
+        // A drift that fails the walk leaves its user the dead reckoning.
+        e.push_back(ok ? sc.err[d] : ev.per_session_dr[s]);
+        drift_failed[d + 1] += ok ? 0 : 1;
+      }
+      drift_errs.push_back(std::move(e));
+      ++s;
+    }
+  }
+  const std::vector<double> drift_average = Averages(drift_errs);
+  const std::size_t best = Lowest(drift_average);
+  std::vector<std::pair<std::string, double>> drift_evidence = {{"off", drift_average[0]}};
+  for (std::size_t d = 1; d < nd; ++d) {
+    drift_evidence.push_back({with_drift[d - 1].key, drift_average[d]});
+  }
+  for (std::size_t d = 1; d < nd; ++d) {
+    drift_evidence.push_back(
+        {"failed " + with_drift[d - 1].key, static_cast<double>(drift_failed[d])});
+  }
+  drift_evidence.push_back({"z_off_vs_chosen", PairedZ(drift_errs, drift_average, 0, best)});
+  std::size_t drift_better = 0;
+  for (const auto& e : drift_errs) drift_better += e[best] < e[0] ? 1 : 0;
+  drift_evidence.push_back({"sessions_better_than_off", static_cast<double>(drift_better)});
+  drift_evidence.push_back({"sessions", static_cast<double>(ev.per_session.size())});
+  for (auto& [key, v] : drift_evidence) v = std::stod(Fmt6(v));
+  r->heading_drift_rad_per_sqrt_m = best == 0 ? 0.0 : with_drift[best - 1].drift_rad_per_sqrt_m;
+  choice->chosen = best == 0 ? "off" : with_drift[best - 1].key;
+  choice->evidence = drift_evidence;
+}
+
+}  // namespace
+
+RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBuilderOptions& build,
+                                  const PriorMap& prior, const std::vector<std::string>& set_aside,
+                                  const RefineWeightOptions& options,
+                                  std::vector<ModelChoice>* choices) {
+  std::string error;
+  if (!options.IsValid(&error)) throw std::invalid_argument(error);
+  const bool plan = build.walkable != nullptr;
+  const std::vector<Candidate> cand = RefineCandidates(options, plan);
+  const std::size_t nc = cand.size();
+  const std::vector<double> drifts = DriftCandidates(build, options);
+  *choices = DescribeChoices(options, plan, !drifts.empty());
   auto none = [&](const std::string& why) {
     for (ModelChoice& m : *choices) m.chosen = "none: " + why;
     return RefineChoice{};
@@ -334,263 +635,34 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
     return none(std::to_string(held.size()) + " session(s) with two marks or more (" +
                 std::to_string(options.min_sessions) + " needed)");
   }
-  // The maps: as the build was run (its heading drift as chosen, its prior
-  // map), without this choice, convergence record or the joint
-  // covariance (marginals are what a refinement reads).
-  MapBuilderOptions fold_build = build;
-  fold_build.choose_refine_rssi_sigma = false;
-  fold_build.choose_heading_drift = false;
-  // The fold maps' solves report to the build's callback (progress; the
-  // same thread); the refinements, on worker threads, do not.
-  fold_build.record_convergence = false;
-  fold_build.max_joint_covariance_aps = 0;
-  // The refinements: the build's settings with refine's own (the first
-  // mark the only anchor, one shared path-loss pair, a constant heading
-  // bias), as `iloc refine` runs with the same flags.
-  RefineOptions refine;
-  refine.solver = build;
-  refine.solver.anchors.kind = AnchorPolicy::kFirst;
-  refine.solver.per_ap_path_loss = false;
-  refine.solver.heading_drift_sigma_rad_per_sqrt_m = 0.0;
-  refine.solver.choose_heading_drift = false;
-  refine.solver.choose_refine_rssi_sigma = false;
-  refine.solver.callback = nullptr;
-  refine.solver.record_convergence = false;
-  refine.solver.compute_covariance = false;
-  refine.use_map_rssi_sigma = false;
-  refine.use_map_start = false;
-  refine.use_map_heading_drift = false;
-  // The fold's sessions, refined with every candidate by `threads` workers
-  // (each solve on one thread); gathered in order, so the result does not
-  // depend on them.
-  auto score_fold = [&](const LandmarkMap& map, const std::vector<std::size_t>& order,
-                        const std::vector<Candidate>& cands) {
-    std::vector<Scored> scored(order.size());
-    const std::size_t workers = std::max<std::size_t>(
-        1,
-        std::min<std::size_t>(static_cast<std::size_t>(std::max(1, build.threads)), order.size()));
-    std::atomic<std::size_t> next{0};
-    std::mutex error_mutex;
-    std::exception_ptr error;  // the first a worker met, thrown after all joined
-    auto work = [&] {
-      RefineOptions mine = refine;
-      mine.solver.threads = 1;
-      for (std::size_t j = next++; j < order.size(); j = next++) {
-        try {
-          scored[j] = ScoreSession(tracks[order[j]], map, cands, plan, mine);
-        } catch (...) {
-          const std::lock_guard<std::mutex> lock(error_mutex);
-          if (!error) error = std::current_exception();
-        }
-      }
-    };
-    std::vector<std::thread> pool;
-    try {
-      for (std::size_t w = 1; w < workers; ++w) pool.emplace_back(work);
-    } catch (...) {  // no thread for it: the others (and this one) do the work
-    }
-    work();
-    for (std::thread& th : pool) th.join();
-    if (error) std::rethrow_exception(error);
-    return scored;
-  };
-  // Per session refined by a candidate at least: its mean error per
-  // candidate (the dead reckoning's for a candidate that failed it), its
-  // dead reckoning's, and its fold.
-  std::vector<std::vector<double>> per_session;
-  std::vector<double> per_session_dr;
-  std::vector<LandmarkMap> fold_maps;
-  std::vector<std::vector<std::size_t>> fold_scored;  // per fold map: the sessions scored
-  std::vector<std::size_t> candidate_failed(nc, 0);
-  double dr_average_sum = 0;
-  std::size_t marks = 0, failed = 0, maps = 0;
-  for (int fold = 0; fold < options.folds; ++fold) {
-    std::set<std::size_t> test;
-    for (std::size_t j = static_cast<std::size_t>(fold); j < held.size();
-         j += static_cast<std::size_t>(options.folds)) {
-      test.insert(held[j]);
-    }
-    std::vector<Track> train;
-    for (std::size_t i = 0; i < tracks.size(); ++i) {
-      if (!test.count(i) && !aside.count(tracks[i].id)) train.push_back(tracks[i]);
-    }
-    MapBuildResult fit;
-    try {
-      fit = BuildMap(train, fold_build, prior);
-    } catch (const std::invalid_argument&) {
-      continue;
-    }
-    if (!fit.summary.IsSolutionUsable()) continue;
-    ++maps;
-    const std::vector<std::size_t> order(test.begin(), test.end());
-    const std::vector<Scored> scored_sessions = score_fold(fit.map, order, cand);
-    std::vector<std::size_t> kept;
-    for (std::size_t j = 0; j < order.size(); ++j) {
-      const Scored& sc = scored_sessions[j];
-      if (!sc.refined) {
-        ++failed;  // no candidate refined it: it says nothing about the choice
-        continue;
-      }
-      if (sc.marks == 0) continue;
-      for (std::size_t c = 0; c < nc; ++c) candidate_failed[c] += sc.ok[c] ? 0 : 1;
-      per_session.push_back(sc.err);
-      per_session_dr.push_back(sc.dr_err);
-      kept.push_back(order[j]);
-      dr_average_sum += sc.dr_err;
-      marks += sc.marks;
-    }
-    fold_maps.push_back(std::move(fit.map));
-    fold_scored.push_back(std::move(kept));
-  }
-  const std::size_t sessions = per_session.size();
+  const FoldEvidence ev = ScoreFolds(tracks, held, aside, build, prior, options, cand);
+  const std::size_t sessions = ev.per_session.size();
   if (sessions < options.min_sessions) {
     return none(std::to_string(sessions) + " held-out session(s) refined (" +
-                std::to_string(options.min_sessions) + " needed; " + std::to_string(maps) + " of " +
-                std::to_string(options.folds) + " fold maps usable, " + std::to_string(failed) +
-                " session(s) refined by no candidate)");
+                std::to_string(options.min_sessions) + " needed; " + std::to_string(ev.maps) +
+                " of " + std::to_string(options.folds) + " fold maps usable, " +
+                std::to_string(ev.failed) + " session(s) refined by no candidate)");
   }
-  // Each candidate's average over the sessions of their mean mark error;
-  // the lowest is chosen (a tie: the simpler). The paired z of the simplest
-  // against it is evidence, not a rule: one walk that a candidate sends 30 m
-  // off makes the per-session differences heavy-tailed, and a standard-error
-  // rule then keeps the simplest against most walks' evidence.
-  const double ns = static_cast<double>(sessions);
-  auto averages = [&](const std::vector<std::vector<double>>& errs) {
-    std::vector<double> average(errs.front().size(), 0.0);
-    for (const auto& e : errs) {
-      for (std::size_t c = 0; c < e.size(); ++c) average[c] += e[c] / ns;
-    }
-    return average;
-  };
-  auto lowest = [](const std::vector<double>& average) {
-    std::size_t best = 0;
-    for (std::size_t c = 0; c < average.size(); ++c) {
-      if (average[c] < average[best]) best = c;
-    }
-    return best;
-  };
-  // The paired z of candidate c's excess error over candidate b's.
-  auto paired_z = [&](const std::vector<std::vector<double>>& errs,
-                      const std::vector<double>& average, std::size_t c, std::size_t b) {
-    const double mean = average[c] - average[b];
-    double var = 0;
-    for (const auto& e : errs) var += (e[c] - e[b] - mean) * (e[c] - e[b] - mean);
-    const double se = std::sqrt(var / (ns - 1) / ns);
-    return se > 0 ? mean / se : 0.0;
-  };
-  const std::vector<double> average = averages(per_session);
-  std::size_t chosen = lowest(average);
-  // No harm, with a plan: the particles' path over the plan, kept as it is,
-  // is what the refinements start from or compete with; another candidate
-  // is chosen only when the held-out marks find it better by two standard
-  // errors (the paired z of the kept path's excess error over it), and
-  // then the lowest of those. A margin within the noise of ~20 walks is no
-  // reason to move a path that keeps to the corridors.
+  const std::vector<double> average = Averages(ev.per_session);
   std::size_t keep_as_is = nc;
   for (std::size_t c = 0; c < nc; ++c) {
     if (cand[c].start == std::string("particles+plan") + kStartAsIs) keep_as_is = c;
   }
-  if (keep_as_is < nc && sessions >= 2) {
-    chosen = keep_as_is;
-    for (std::size_t c = 0; c < nc; ++c) {
-      if (paired_z(per_session, average, keep_as_is, c) >= 2.0 && average[c] < average[chosen]) {
-        chosen = c;
-      }
-    }
-  }
-  // How many sessions the chosen candidate placed better than the simplest.
-  std::size_t better = 0;
-  for (const auto& e : per_session) better += e[chosen] < e[0] ? 1 : 0;
-  const double dr_average = dr_average_sum / ns;
-  std::vector<std::pair<std::string, double>> evidence;
-  for (std::size_t c = 0; c < nc; ++c) {
-    evidence.push_back({cand[c].key, average[c]});
-  }
-  evidence.push_back({"dead_reckoning", dr_average});
-  evidence.push_back({"fold_maps", static_cast<double>(maps)});
-  for (std::size_t c = 0; c < nc; ++c) {
-    evidence.push_back({"failed " + cand[c].key, static_cast<double>(candidate_failed[c])});
-  }
-  // Against the smallest sigma (the per-reading noise): the paired z of its
-  // excess error over the choice's, and the sessions the choice placed better.
-  evidence.push_back({"z_smallest_sigma_vs_chosen", paired_z(per_session, average, 0, chosen)});
-  if (keep_as_is < nc) {
-    evidence.push_back(
-        {"z_particles_plan_as_is_vs_chosen", paired_z(per_session, average, keep_as_is, chosen)});
-  }
-  evidence.push_back({"sessions_better_than_smallest_sigma", static_cast<double>(better)});
-  evidence.push_back({"sessions", static_cast<double>(sessions)});
-  evidence.push_back({"marks", static_cast<double>(marks)});
-  evidence.push_back({"sessions_not_refined", static_cast<double>(failed)});
+  const std::size_t chosen = ChooseCandidate(cand, ev.per_session, average, keep_as_is);
   RefineChoice r;
   r.rssi_sigma_db = cand[chosen].sigma_db;
   if (plan) r.start = cand[chosen].start.empty() ? "lowest-cost" : cand[chosen].start;
-  // Six significant digits: the fold maps' Ceres sums differ in the last
-  // bits between runs on several threads, and a rerun writes the same file.
-  for (auto& [key, v] : evidence) v = std::stod(Fmt6(v));
+  const auto evidence = CandidateEvidence(cand, ev, average, chosen, keep_as_is);
   for (ModelChoice& m : *choices) m.evidence = evidence;
   std::ostringstream text;
   text << r.rssi_sigma_db;
   (*choices)[0].chosen = text.str();
   if (plan) (*choices)[1].chosen = r.start;
-  const bool as_is = IsKeptAsIs(cand[chosen].start);
-  if (!drifts.empty() && as_is) {
+  if (!drifts.empty() && IsKeptAsIs(cand[chosen].start)) {
     r.heading_drift_rad_per_sqrt_m = 0.0;
     choices->back().chosen = "off: the start is kept as it is (no local solve to drift)";
   } else if (!drifts.empty()) {
-    // The heading drift, with the chosen sigma and start, on the same fold
-    // maps and sessions; off is the chosen candidate's error above.
-    std::vector<Candidate> with_drift;
-    for (double deg : drifts) {
-      with_drift.push_back(
-          {cand[chosen].sigma_db, cand[chosen].start, Fmt6(deg), deg * kPi / 180.0});
-    }
-    const std::size_t nd = with_drift.size() + 1;
-    std::vector<std::vector<double>> drift_errs;
-    std::vector<std::size_t> drift_failed(nd, 0);  // [0], off: in the sigma's evidence
-    std::size_t s = 0;
-    // A failure here leaves the sigma and start as chosen.
-    std::vector<std::vector<Scored>> scored_folds;
-    try {
-      for (std::size_t f = 0; f < fold_maps.size(); ++f) {
-        scored_folds.push_back(score_fold(fold_maps[f], fold_scored[f], with_drift));
-      }
-    } catch (const std::exception& e) {
-      choices->back().chosen = std::string("none: ") + e.what();
-      return r;
-    }
-    for (const std::vector<Scored>& scored : scored_folds) {
-      for (const Scored& sc : scored) {
-        std::vector<double> e = {per_session[s][chosen]};
-        for (std::size_t d = 0; d + 1 < nd; ++d) {
-          const bool ok = sc.refined && sc.marks > 0 && sc.ok[d];
-          // A drift that fails the walk leaves its user the dead reckoning.
-          e.push_back(ok ? sc.err[d] : per_session_dr[s]);
-          drift_failed[d + 1] += ok ? 0 : 1;
-        }
-        drift_errs.push_back(std::move(e));
-        ++s;
-      }
-    }
-    const std::vector<double> drift_average = averages(drift_errs);
-    const std::size_t best = lowest(drift_average);
-    std::vector<std::pair<std::string, double>> drift_evidence = {{"off", drift_average[0]}};
-    for (std::size_t d = 1; d < nd; ++d) {
-      drift_evidence.push_back({with_drift[d - 1].key, drift_average[d]});
-    }
-    for (std::size_t d = 1; d < nd; ++d) {
-      drift_evidence.push_back(
-          {"failed " + with_drift[d - 1].key, static_cast<double>(drift_failed[d])});
-    }
-    drift_evidence.push_back({"z_off_vs_chosen", paired_z(drift_errs, drift_average, 0, best)});
-    std::size_t drift_better = 0;
-    for (const auto& e : drift_errs) drift_better += e[best] < e[0] ? 1 : 0;
-    drift_evidence.push_back({"sessions_better_than_off", static_cast<double>(drift_better)});
-    drift_evidence.push_back({"sessions", static_cast<double>(sessions)});
-    for (auto& [key, v] : drift_evidence) v = std::stod(Fmt6(v));
-    r.heading_drift_rad_per_sqrt_m = best == 0 ? 0.0 : with_drift[best - 1].drift_rad_per_sqrt_m;
-    choices->back().chosen = best == 0 ? "off" : with_drift[best - 1].key;
-    choices->back().evidence = drift_evidence;
+    ChooseDrift(tracks, build, cand[chosen], chosen, ev, drifts, &r, &choices->back());
   }
   return r;
 }
