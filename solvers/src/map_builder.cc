@@ -283,6 +283,95 @@ using builder_internal::Outlier;
 using builder_internal::SetAside;
 using builder_internal::Vec2;
 
+// One round's actions on what did not fit.
+struct RoundActions {
+  std::vector<std::size_t> loosen_now;  // indices into the outliers: priors to loosen
+  std::vector<std::pair<std::string, std::string>> sessions_out;  // id, why
+  std::vector<const Outlier*> aps_out;
+};
+
+RoundActions Triage(const std::vector<Outlier>& out, const SetAside& aside,
+                    const std::vector<Track>& tracks) {
+  // What to do with what does not fit: loosen priors the data contradicts
+  // (once per prior), set aside every AP out, then the worst session out.
+  RoundActions next;
+  std::vector<std::size_t>& loosen_now = next.loosen_now;
+  std::vector<const Outlier*>& aps_out = next.aps_out;
+  std::vector<std::pair<std::string, std::string>>& sessions_out = next.sessions_out;
+  const Outlier* worst_session = nullptr;
+  const Outlier* worst_device = nullptr;
+  std::vector<const Outlier*> implausible;
+  // A session whose step scale is implausible goes whatever its priors:
+  // loosening them would only cost a round.
+  std::set<std::string> implausible_ids;
+  for (const Outlier& o : out) {
+    if (o.kind == Outlier::kSessionImplausible) implausible_ids.insert(o.id);
+  }
+  for (const Outlier& o : out) {
+    switch (o.kind) {
+      case Outlier::kSessionPrior:
+        if (implausible_ids.count(o.id) > 0) break;
+        if (aside.loosen.count(o.id) == 0 || aside.loosen.at(o.id)[o.prior] == 1.0) {
+          loosen_now.push_back(static_cast<std::size_t>(&o - out.data()));
+          break;
+        }
+        [[fallthrough]];
+      case Outlier::kSessionFit:
+        if (worst_session == nullptr || o.score > worst_session->score) worst_session = &o;
+        break;
+      case Outlier::kSessionImplausible:
+        implausible.push_back(&o);
+        break;
+      case Outlier::kAp:
+        aps_out.push_back(&o);
+        break;
+      case Outlier::kDevice:
+        if (worst_device == nullptr || o.score > worst_device->score) worst_device = &o;
+        break;
+    }
+  }
+  // Sessions to set aside this round: the worst one, or a bad device's.
+  // An absurd AP raises every session's residuals: sessions wait for the
+  // APs to go.
+  if (loosen_now.empty() && aps_out.empty() && !implausible.empty()) {
+    for (const Outlier* o : implausible) sessions_out.push_back({o->id, o->reason});
+  } else if (loosen_now.empty() && aps_out.empty() && worst_session != nullptr) {
+    sessions_out.push_back({worst_session->id, worst_session->reason});
+  } else if (loosen_now.empty() && aps_out.empty() && worst_device != nullptr) {
+    for (const Track& t : tracks) {
+      if (t.device == worst_device->id && aside.sessions.count(t.id) == 0) {
+        sessions_out.push_back({t.id, "its device does not fit: " + worst_device->reason});
+      }
+    }
+  }
+  return next;
+}
+
+// What was set aside or loosened is said where a reader looks.
+void WarnOfWhatWasSetAside(const std::vector<LoosenedPrior>& loosened,
+                           const std::vector<ExcludedSession>& excluded_sessions,
+                           const std::vector<DroppedLandmark>& excluded_aps,
+                           std::vector<std::string>* warnings) {
+  // What was set aside or loosened is said where a reader looks.
+  for (const LoosenedPrior& lp : loosened) {
+    std::ostringstream w;
+    w << "session '" << lp.session << "': its " << lp.what << " prior was loosened (estimate "
+      << lp.value << ", " << lp.sigmas << " sigma of the prior; sigma " << lp.sigma_from << " -> "
+      << lp.sigma_to << ")";
+    warnings->push_back(w.str());
+  }
+  if (!excluded_sessions.empty()) {
+    warnings->push_back(std::to_string(excluded_sessions.size()) +
+                        " session(s) set aside, not fitting (excluded_sessions); first: " +
+                        excluded_sessions.front().reason);
+  }
+  if (!excluded_aps.empty()) {
+    warnings->push_back(std::to_string(excluded_aps.size()) +
+                        " AP(s) set aside, not fitting (excluded_aps); first '" +
+                        excluded_aps.front().id + "': " + excluded_aps.front().reason);
+  }
+}
+
 // Solves, setting aside what does not fit (MapBuilderOptions::
 // set_aside_outliers); *final_aside (when given) gets what the returned
 // result left out.
@@ -318,58 +407,11 @@ MapBuildResult SolveSettingAside(const std::vector<Track>& tracks, const MapBuil
         return p;
       }
     }
-    // What to do with what does not fit: loosen priors the data contradicts
-    // (once per prior), set aside every AP out, then the worst session out.
-    std::vector<std::size_t> loosen_now;
-    const Outlier* worst_session = nullptr;
-    std::vector<const Outlier*> aps_out;
-    const Outlier* worst_device = nullptr;
-    std::vector<const Outlier*> implausible;
     const std::vector<Outlier>& out = builder.outliers();
-    // A session whose step scale is implausible goes whatever its priors:
-    // loosening them would only cost a round.
-    std::set<std::string> implausible_ids;
-    for (const Outlier& o : out) {
-      if (o.kind == Outlier::kSessionImplausible) implausible_ids.insert(o.id);
-    }
-    for (const Outlier& o : out) {
-      switch (o.kind) {
-        case Outlier::kSessionPrior:
-          if (implausible_ids.count(o.id) > 0) break;
-          if (aside.loosen.count(o.id) == 0 || aside.loosen.at(o.id)[o.prior] == 1.0) {
-            loosen_now.push_back(static_cast<std::size_t>(&o - out.data()));
-            break;
-          }
-          [[fallthrough]];
-        case Outlier::kSessionFit:
-          if (worst_session == nullptr || o.score > worst_session->score) worst_session = &o;
-          break;
-        case Outlier::kSessionImplausible:
-          implausible.push_back(&o);
-          break;
-        case Outlier::kAp:
-          aps_out.push_back(&o);
-          break;
-        case Outlier::kDevice:
-          if (worst_device == nullptr || o.score > worst_device->score) worst_device = &o;
-          break;
-      }
-    }
-    // Sessions to set aside this round: the worst one, or a bad device's.
-    std::vector<std::pair<std::string, std::string>> sessions_out;
-    // An absurd AP raises every session's residuals: sessions wait for the
-    // APs to go.
-    if (loosen_now.empty() && aps_out.empty() && !implausible.empty()) {
-      for (const Outlier* o : implausible) sessions_out.push_back({o->id, o->reason});
-    } else if (loosen_now.empty() && aps_out.empty() && worst_session != nullptr) {
-      sessions_out.push_back({worst_session->id, worst_session->reason});
-    } else if (loosen_now.empty() && aps_out.empty() && worst_device != nullptr) {
-      for (const Track& t : tracks) {
-        if (t.device == worst_device->id && aside.sessions.count(t.id) == 0) {
-          sessions_out.push_back({t.id, "its device does not fit: " + worst_device->reason});
-        }
-      }
-    }
+    const RoundActions next = Triage(out, aside, tracks);
+    const std::vector<std::size_t>& loosen_now = next.loosen_now;
+    const std::vector<std::pair<std::string, std::string>>& sessions_out = next.sessions_out;
+    const std::vector<const Outlier*>& aps_out = next.aps_out;
     const bool act = !loosen_now.empty() || !sessions_out.empty() || !aps_out.empty();
     std::string too_little;
     const double keep = 1.0 - options.max_set_aside_fraction;
@@ -396,25 +438,7 @@ MapBuildResult SolveSettingAside(const std::vector<Track>& tracks, const MapBuil
         r.summary.message +=
             " (still, after " + std::to_string(round) + " round(s) of setting aside)";
       }
-      // What was set aside or loosened is said where a reader looks.
-      for (const LoosenedPrior& lp : loosened) {
-        std::ostringstream w;
-        w << "session '" << lp.session << "': its " << lp.what << " prior was loosened (estimate "
-          << lp.value << ", " << lp.sigmas << " sigma of the prior; sigma " << lp.sigma_from
-          << " -> " << lp.sigma_to << ")";
-        r.summary.warnings.push_back(w.str());
-      }
-      if (!excluded_sessions.empty()) {
-        r.summary.warnings.push_back(
-            std::to_string(excluded_sessions.size()) +
-            " session(s) set aside, not fitting (excluded_sessions); first: " +
-            excluded_sessions.front().reason);
-      }
-      if (!excluded_aps.empty()) {
-        r.summary.warnings.push_back(std::to_string(excluded_aps.size()) +
-                                     " AP(s) set aside, not fitting (excluded_aps); first '" +
-                                     excluded_aps.front().id + "': " + excluded_aps.front().reason);
-      }
+      WarnOfWhatWasSetAside(loosened, excluded_sessions, excluded_aps, &r.summary.warnings);
       r.excluded_sessions = std::move(excluded_sessions);
       r.excluded_aps = std::move(excluded_aps);
       r.loosened = std::move(loosened);
