@@ -23,4 +23,18 @@ message(STATUS "${last_output}")
 if(NOT last_output MATCHES "build_map_example: ok")
   message(FATAL_ERROR "build_map_example did not report ok: ${last_output}")
 endif()
+# The command and the library on the same files: a map of the folder, then
+# one session refined by `iloc refine` and by RefineSession.
+run(${ILOC_BINARY} build-map --input ${DATA_DIR} --out ${WORK_DIR}/map --quiet)
+file(GLOB sessions ${DATA_DIR}/*.session.jsonl)
+list(SORT sessions)
+list(GET sessions 0 session)
+run(${ILOC_BINARY} refine --input ${session} --map ${WORK_DIR}/map/map.json
+    --out ${WORK_DIR}/cli.csv --quiet)
+run(${WORK_DIR}/build/refine_example ${WORK_DIR}/map/map.json ${session} ${WORK_DIR}/cli.csv
+    ${WORK_DIR}/lib.csv)
+message(STATUS "${last_output}")
+if(NOT last_output MATCHES "refine_example: ok")
+  message(FATAL_ERROR "refine_example did not report ok: ${last_output}")
+endif()
 file(REMOVE_RECURSE ${WORK_DIR})
