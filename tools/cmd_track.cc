@@ -21,6 +21,11 @@
 namespace iloc::tools {
 namespace {
 
+// auto|on|off for an estimate in the state.
+std::vector<std::pair<std::string, StateSwitch>> StateSwitches() {
+  return {{"auto", StateSwitch::kAuto}, {"on", StateSwitch::kOn}, {"off", StateSwitch::kOff}};
+}
+
 // The filter's flags (SessionTrackerOptions::filter), for plaza and
 // sessions. Their defaults are the struct's: the sessions' unless the
 // command starts from PlazaDefaults().
@@ -88,13 +93,11 @@ OptionFlags<SessionTrackerOptions> SessionFlags() {
   f.Number("min-rssi-dbm", "DBM",
            "session: weaker readings are not used (dBm; refine's particles read the default)",
            "min_rssi_dbm", [](O& o) -> double& { return o.min_rssi_dbm; });
-  const std::vector<std::pair<std::string, StateSwitch>> switches = {
-      {"auto", StateSwitch::kAuto}, {"on", StateSwitch::kOn}, {"off", StateSwitch::kOff}};
   f.Choice<StateSwitch>(
       "landmark-power", "WHEN",
       "session, rssi form: each landmark's RSSI at 1 m in the state, placed from the readings' "
       "shape (auto: on)",
-      "landmark_power", [](O& o) -> StateSwitch& { return o.landmark_power; }, switches);
+      "landmark_power", [](O& o) -> StateSwitch& { return o.landmark_power; }, StateSwitches());
   f.Number("init-min-rssi-dbm", "DBM",
            "session: new landmarks start only from readings this strong (dBm)", "init_min_rssi_dbm",
            [](O& o) -> double& { return o.init_min_rssi_dbm; });
@@ -110,13 +113,11 @@ OptionFlags<SessionTrackerOptions> SessionFlags() {
 OptionFlags<SessionTrackerOptions> RssiOffsetFlags() {
   using O = SessionTrackerOptions;
   OptionFlags<O> f;
-  const std::vector<std::pair<std::string, StateSwitch>> switches = {
-      {"auto", StateSwitch::kAuto}, {"on", StateSwitch::kOn}, {"off", StateSwitch::kOff}};
   f.Choice<StateSwitch>(
       "rssi-offset", "WHEN",
       "session: the device's RSSI offset in the state (auto: on with --landmark-power unless "
       "--map knows this device's offset)",
-      "rssi_offset", [](O& o) -> StateSwitch& { return o.rssi_offset; }, switches);
+      "rssi_offset", [](O& o) -> StateSwitch& { return o.rssi_offset; }, StateSwitches());
   return f;
 }
 
