@@ -94,8 +94,18 @@ double Builder::MultiStartRefinement(const ceres::Solver::Options& so,
     const std::string& from = o_.refine_start_from;
     const bool as_is = IsKeptAsIs(from);
     const std::string name = as_is ? from.substr(0, from.size() - kStartAsIs.size()) : from;
-    for (const Track::Start& st : t.starts) {
-      if (st.how != name || st.node_xy_m.size() != init.size()) continue;
+    auto find = [&](const std::string& how) -> const Track::Start* {
+      for (const Track::Start& st : t.starts) {
+        if (st.how == how && st.node_xy_m.size() == init.size()) return &st;
+      }
+      return nullptr;
+    };
+    const Track::Start* found = find(name);
+    // No start over the plan and the map's WiFi: the walk heard none of the
+    // map's APs, and the particles over the plan are that path.
+    if (found == nullptr && name == "particles+plan+wifi") found = find("particles+plan");
+    if (found != nullptr) {
+      const Track::Start& st = *found;
       place_on(st);
       if (as_is) {
         // The start kept as the particles left it (no local solve): the
@@ -107,7 +117,7 @@ double Builder::MultiStartRefinement(const ceres::Solver::Options& so,
         res_.summary.final_cost = cost;
         res_.summary.starts_tried = 2;
         res_.summary.start_kept = 1;
-        res_.summary.start_kept_how = from;
+        res_.summary.start_kept_how = st.how + kStartAsIs;
         res_.summary.start_kept_unsolved = true;
         return seconds;
       }

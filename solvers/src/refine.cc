@@ -54,6 +54,9 @@ bool RefineWeightOptions::IsValid(std::string* error) const {
           "tried)");
     }
   }
+  if (no_harm_start != "particles+plan" && no_harm_start != "particles+plan+wifi") {
+    return fail("no_harm_start must be particles+plan or particles+plan+wifi");
+  }
   if (folds < 2) return fail("folds must be at least 2");
   if (min_sessions < static_cast<std::size_t>(folds)) {
     return fail("min_sessions must be at least folds (a session per fold)");
@@ -296,9 +299,13 @@ std::vector<ModelChoice> DescribeChoices(const RefineWeightOptions& options, boo
                "fails a walk scored by its dead reckoning) and averaged over the sessions; "
                "the lowest average is chosen (a tie: the smaller sigma"
             << (plan ? ", the lowest cost before the particles' start); with the plan, the "
-                       "particles' path over the plan kept as it is unless another candidate's "
-                       "average is lower by two standard errors of the paired differences "
-                       "(z_particles_plan_as_is_vs_chosen >= 2): then the lowest of those"
+                       "particles' path over the plan" +
+                           std::string(options.no_harm_start == "particles+plan+wifi"
+                                           ? " and the map's WiFi"
+                                           : "") +
+                           " kept as it is unless another candidate's average is lower by two "
+                           "standard errors of the paired differences (z_kept_as_is_vs_chosen "
+                           ">= 2): then the lowest of those"
                      : ")");
   std::vector<ModelChoice> choices;
   choices.push_back({"refine_rssi_sigma_db", "", criterion.str(), {}});
@@ -525,7 +532,7 @@ std::vector<std::pair<std::string, double>> CandidateEvidence(const std::vector<
   evidence.push_back({"z_smallest_sigma_vs_chosen", PairedZ(per_session, average, 0, chosen)});
   if (keep_as_is < nc) {
     evidence.push_back(
-        {"z_particles_plan_as_is_vs_chosen", PairedZ(per_session, average, keep_as_is, chosen)});
+        {"z_kept_as_is_vs_chosen", PairedZ(per_session, average, keep_as_is, chosen)});
   }
   evidence.push_back({"sessions_better_than_smallest_sigma", static_cast<double>(better)});
   evidence.push_back({"sessions", static_cast<double>(per_session.size())});
@@ -646,7 +653,7 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
   const std::vector<double> average = Averages(ev.per_session);
   std::size_t keep_as_is = nc;
   for (std::size_t c = 0; c < nc; ++c) {
-    if (cand[c].start == std::string("particles+plan") + kStartAsIs) keep_as_is = c;
+    if (cand[c].start == options.no_harm_start + kStartAsIs) keep_as_is = c;
   }
   const std::size_t chosen = ChooseCandidate(cand, ev.per_session, average, keep_as_is);
   RefineChoice r;

@@ -898,6 +898,22 @@ TEST(MapBuilder, ParticleStartsLetTheRefinementLeaveTheWrongBasin) {
   // discarded dead reckoning's solve's (here capped at one iteration).
   EXPECT_TRUE(as_is.summary.start_kept_unsolved);
   EXPECT_FALSE(alone.summary.start_kept_unsolved);
+  // The walk heard none of the map's APs (no scan here), so there is no
+  // start over the plan and the WiFi: asked for, the path over the plan is
+  // that path, not the dead reckoning's multi-start.
+  o.refine_start_from = "particles+plan+wifi as is";
+  const MapBuildResult wifi_as_is = BuildMap({t}, o, PriorMap{&map.map, true});
+  ASSERT_TRUE(wifi_as_is.summary.IsSolutionUsable()) << wifi_as_is.summary.FullReport();
+  EXPECT_EQ(wifi_as_is.summary.start_kept_how, "particles+plan as is");
+  EXPECT_TRUE(wifi_as_is.summary.start_kept_unsolved);
+  ASSERT_EQ(wifi_as_is.tracks[0].node_xy_m.size(), as_is.tracks[0].node_xy_m.size());
+  for (std::size_t k = 0; k < as_is.tracks[0].node_xy_m.size(); ++k) {
+    EXPECT_EQ(wifi_as_is.tracks[0].node_xy_m[k], as_is.tracks[0].node_xy_m[k]) << k;
+  }
+  o.refine_start_from = "particles+plan+wifi";
+  const MapBuildResult wifi_alone = BuildMap({t}, o, PriorMap{&map.map, true});
+  EXPECT_EQ(wifi_alone.summary.start_kept_how, "particles+plan");
+  EXPECT_EQ(wifi_alone.summary.final_cost, alone.summary.final_cost);
   {
     MapBuilderOptions capped = o;
     capped.refine_start_from = "particles+plan as is";

@@ -257,18 +257,19 @@ TEST(RefineWeight, WithAFloorPlanTheStartIsChosenTooAndAppliesWithAPlanOnly) {
                           "particles+plan as is", "particles+plan+wifi as is"}) {
     Evidence(choices[0], key);  // present
   }
-  // No harm: the particles' path over the plan kept as it is, unless the
-  // candidate chosen beats it by two standard errors; then that candidate
-  // has the lowest average of those that do (a start kept as it is has no
-  // sigma in its key).
+  // No harm: the particles' path (RefineWeightOptions::no_harm_start) kept
+  // as it is, unless the candidate chosen beats it by two standard errors;
+  // then that candidate has the lowest average of those that do (a start
+  // kept as it is has no sigma in its key).
+  const std::string kept = SigmaOnly().no_harm_start + " as is";
   const bool as_is = r.start.size() > 6 && r.start.substr(r.start.size() - 6) == " as is";
   const std::string chosen_key = as_is ? r.start : choices[0].chosen + " " + r.start;
-  const double z = Evidence(choices[0], "z_particles_plan_as_is_vs_chosen");
-  if (r.start == "particles+plan as is") {
+  const double z = Evidence(choices[0], "z_kept_as_is_vs_chosen");
+  if (r.start == kept) {
     EXPECT_EQ(z, 0.0);
   } else {
     EXPECT_GE(z, 2.0) << r.start;
-    EXPECT_LT(Evidence(choices[0], chosen_key), Evidence(choices[0], "particles+plan as is"));
+    EXPECT_LT(Evidence(choices[0], chosen_key), Evidence(choices[0], kept));
   }
   LandmarkMap map;
   map.refine_rssi_sigma_db = 16;
@@ -335,6 +336,9 @@ TEST(RefineWeight, InvalidOptionsAreRefusedNamingTheField) {
   o = {};
   o.heading_drift_candidates_deg = {3, -6};
   EXPECT_TRUE(Refuses(o, name, "heading_drift_candidates_deg"));
+  o = {};
+  o.no_harm_start = "lowest-cost";  // not a path kept as it is
+  EXPECT_TRUE(Refuses(o, name, "no_harm_start"));
   o = {};
   o.folds = 1;
   o.min_sessions = 1;

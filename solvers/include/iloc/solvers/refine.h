@@ -130,6 +130,11 @@ struct RefineWeightOptions {
   /// they are, not refined ("... as is", with the largest sigma): a
   /// smoother that held-out marks find worse than its start keeps the start.
   bool try_particle_start = true;
+  /// With a floor plan, the path kept as it is unless another candidate
+  /// beats it by two standard errors (no harm): the particles' path over
+  /// the plan ("particles+plan") or over the plan and the map's WiFi
+  /// ("particles+plan+wifi").
+  std::string no_harm_start = "particles+plan+wifi";
   /// Heading drifts tried (degrees per square-root metre walked) besides
   /// off, once the sigma and start are chosen, with them: a phone's yaw
   /// drifts (gyro bias, magnetic disturbance) by an amount that depends on
