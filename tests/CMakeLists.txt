@@ -70,7 +70,6 @@ add_test(NAME consumer_build_against_install
     -DCONSUMER_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
     -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_work
     -DDATA_DIR=${PROJECT_SOURCE_DIR}/data/corridor
-    -DILOC_BINARY=$<TARGET_FILE:iloc>
     -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
 set_tests_properties(consumer_build_against_install PROPERTIES TIMEOUT 600)
 

@@ -101,8 +101,9 @@ double Builder::MultiStartRefinement(const ceres::Solver::Options& so,
       return nullptr;
     };
     const Track::Start* found = find(name);
-    // No start over the plan and the map's WiFi: the walk heard none of the
-    // map's APs, and the particles over the plan are that path.
+    // No start over the plan and the map's WiFi (the walk heard none of the
+    // map's APs, no map, or no WiFi start asked for): the particles over the
+    // plan are that path. start_kept_how says which start was used.
     if (found == nullptr && name == "particles+plan+wifi") found = find("particles+plan");
     if (found != nullptr) {
       const Track::Start& st = *found;
@@ -129,8 +130,10 @@ double Builder::MultiStartRefinement(const ceres::Solver::Options& so,
         SetState(best_state);
         res_.summary.start_kept = 0;
         res_.summary.start_kept_how = "dead reckoning";
-        res_.summary.warnings.push_back("the refinement from the start '" + st.how +
-                                        "' was not usable; the dead reckoning's solve is kept");
+        res_.summary.warnings.push_back(
+            "the refinement from the start '" + st.how +
+            (st.how != name ? "' (for '" + name + "')" : std::string("'")) +
+            " was not usable; the dead reckoning's solve is kept");
         return seconds;
       }
       res_.summary.fine = sum;

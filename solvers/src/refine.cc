@@ -485,8 +485,10 @@ double PairedZ(const std::vector<std::vector<double>>& errs, const std::vector<d
 // simplest against it is evidence, not a rule: one walk that a candidate
 // sends 30 m off makes the per-session differences heavy-tailed, and a
 // standard-error rule then keeps the simplest against most walks' evidence.
-// No harm, with a plan: the particles' path over the plan, kept as it is,
-// is what the refinements start from or compete with; another candidate is
+// No harm, with a plan: the particles' path kept as it is
+// (RefineWeightOptions::no_harm_start, over the plan and the map's WiFi by
+// default) is what the refinements start from or compete with; another
+// candidate is
 // chosen only when the held-out marks find it better by two standard errors
 // (the paired z of the kept path's excess error over it), and then the
 // lowest of those. A margin within the noise of ~20 walks is no reason to

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <iterator>
+#include <limits>
 #include <stdexcept>
 #include <unordered_map>
 
@@ -75,7 +76,8 @@ bool SessionTrackerOptions::IsValid(std::string* error) const {
       {"filter.landmark_power_sigma_db", filter.landmark_power_sigma_db, 0.1, 30},
       {"filter.init.min_spread_m", filter.init.min_spread_m, 0, 1000},
       {"filter.init.ambiguity_chi2", filter.init.ambiguity_chi2, 0, 1e6},
-      {"filter.init.max_sigma_m", filter.init.max_sigma_m, 0.01, 1e300},
+      {"filter.init.max_sigma_m", filter.init.max_sigma_m, 0.01,
+       std::numeric_limits<double>::infinity()},  // infinity: no limit
   };
   for (const auto& b : bounded) {
     if (!within(b.value, b.lo, b.hi)) {

@@ -9,6 +9,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <exception>
 #include <string>
 
 #include <iloc/io/csv.h>
@@ -17,7 +18,9 @@
 #include <iloc/solvers/build_outputs.h>
 #include <iloc/solvers/refine.h>
 
-int main(int argc, char** argv) {
+namespace {
+
+int Run(int argc, char** argv) {
   if (argc != 5) {
     std::fprintf(stderr, "usage: refine_example MAP SESSION CLI_CSV OUT_CSV\n");
     return 2;
@@ -55,4 +58,15 @@ int main(int argc, char** argv) {
   }
   std::printf("refine_example: ok (%zu rows, largest gap %.4f m)\n", cli.rows.size(), gap);
   return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    return Run(argc, argv);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "refine_example: %s\n", e.what());
+    return 1;
+  }
 }

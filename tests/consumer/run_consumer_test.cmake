@@ -25,6 +25,8 @@ if(NOT last_output MATCHES "build_map_example: ok")
 endif()
 # The command and the library on the same files: a map of the folder, then
 # one session refined by `iloc refine` and by RefineSession.
+# The installed command: what a user of the package runs.
+set(ILOC_BINARY ${WORK_DIR}/prefix/bin/iloc)
 run(${ILOC_BINARY} build-map --input ${DATA_DIR} --out ${WORK_DIR}/map --quiet)
 file(GLOB sessions ${DATA_DIR}/*.session.jsonl)
 list(SORT sessions)

@@ -912,6 +912,7 @@ TEST(MapBuilder, ParticleStartsLetTheRefinementLeaveTheWrongBasin) {
   }
   o.refine_start_from = "particles+plan+wifi";
   const MapBuildResult wifi_alone = BuildMap({t}, o, PriorMap{&map.map, true});
+  ASSERT_TRUE(wifi_alone.summary.IsSolutionUsable()) << wifi_alone.summary.FullReport();
   EXPECT_EQ(wifi_alone.summary.start_kept_how, "particles+plan");
   EXPECT_EQ(wifi_alone.summary.final_cost, alone.summary.final_cost);
   {

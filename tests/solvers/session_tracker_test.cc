@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -118,6 +119,11 @@ TEST(SessionTracker, InvalidOptionsAreRefusedNamingTheField) {
   o = {};
   o.filter.odometry_scale_sigma = 1e200;
   EXPECT_TRUE(refused(o, "filter.odometry_scale_sigma"));
+  o = {};
+  o.filter.init.max_sigma_m = std::numeric_limits<double>::infinity();  // no limit
+  EXPECT_TRUE(o.IsValid(nullptr));
+  o.filter.init.max_sigma_m = 0.001;
+  EXPECT_TRUE(refused(o, "filter.init.max_sigma_m"));
   o = {};
   o.filter.init.min_spread_m = -1;
   EXPECT_TRUE(refused(o, "filter.init.min_spread_m"));

@@ -149,9 +149,12 @@ struct MapBuilderOptions {
   /// of all starts). The plan enters the cost only at the nodes, so a path
   /// that cuts through a wall between two nodes costs no more than one that
   /// keeps to the corridors: the cost cannot arbitrate between basins that
-  /// the particles, which never cross a wall, can. Without that start (no
-  /// mark, too few steps, no global start run), the lowest cost of the
-  /// other starts, as when empty; when its solve is not usable, the dead
+  /// the particles, which never cross a wall, can. "particles+plan+wifi"
+  /// missing (the walk heard none of the map's APs, no map, or no WiFi
+  /// start asked for): the "particles+plan" start, which is that path.
+  /// Without that start either (no mark, too few steps, no global start
+  /// run), the lowest cost of the other starts, as when empty; when its
+  /// solve is not usable, the dead
   /// reckoning's solve (a warning). summary.start_kept_how says which.
   /// A name followed by kStartAsIs (" as is"): that start kept as it is,
   /// without the local solve (the held-out marks may find the particles'

@@ -169,7 +169,10 @@ struct RefineChoice {
 /// runs), and scored by their mean error at their other marks (a candidate
 /// that fails a walk by the walk's dead reckoning: what its user is left
 /// with), averaged over the sessions. The lowest average is chosen (a tie:
-/// the smaller sigma, the lowest cost before the particles' start). Then, with
+/// the smaller sigma, the lowest cost before the particles' start); with a
+/// plan, options.no_harm_start kept as it is unless another candidate's
+/// average is lower by two standard errors of the paired differences, then
+/// the lowest of those. Then, with
 /// the chosen sigma and start, each heading drift candidate is scored on the
 /// same fold maps and sessions, and the lowest average of them and off is
 /// chosen (a tie: off, then the smaller drift). `choices` gets one
