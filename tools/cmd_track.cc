@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <memory>
+#include <optional>
 #include <set>
 
 #include "commands.h"
@@ -202,12 +203,12 @@ SessionTrackerOptions PlazaDefaults() {
   return o;
 }
 
-int TrackPlaza(const Args& args, const std::string& method) {
+int TrackPlaza(const Args& args, const std::string& method, const LandmarkMap* map) {
   const PlazaData d = ReadPlaza(args.Get("input"));
   SessionTrackerOptions options = PlazaDefaults();
   FilterFlags().Apply(args, &options);
   RangeSlamEkf ekf(options.filter);
-  if (args.Has("map")) ekf.LoadMap(ToSlamMap(ReadLandmarkMap(args.Get("map"))));
+  if (map != nullptr) ekf.LoadMap(ToSlamMap(*map));
   Eigen::Vector3d start = Eigen::Vector3d::Zero();
   if (!d.truth.empty()) start << d.truth[0].x_m, d.truth[0].y_m, d.truth[0].yaw_radians;
   ekf.SetPose(start, Eigen::Vector3d(1e-4, 1e-4, 1e-4).asDiagonal());
@@ -341,16 +342,14 @@ SessionTrackerOptions SessionOptionsFromFlags(const Args& args, TrackMethod meth
   return o;
 }
 
-int TrackSessions(const Args& args, TrackMethod method) {
+int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model) {
   GroundTruth truth;
   if (args.Has("truth")) truth = ReadGroundTruth(args.Get("truth"));
   const SessionTrackerOptions options = SessionOptionsFromFlags(args, method);
-  LandmarkMap model;
-  if (args.Has("map")) model = ReadLandmarkMap(args.Get("map"));
   // A floor plan: each step is kept where people walk (map matching).
   std::unique_ptr<WalkableGrid> walkable;
   if (args.Has("floor-plan")) walkable = LoadFloorPlan(args.Get("floor-plan"), 0.25);
-  SessionTracker tracker(options, args.Has("map") ? &model : nullptr, walkable.get());
+  SessionTracker tracker(options, model, walkable.get());
   nlohmann::json rows = nlohmann::json::array();
   std::set<std::string> seen;
   std::string csv = "session,t_s,x_m,y_m,sigma_x_m,sigma_y_m\n";  // --out
@@ -381,7 +380,7 @@ int TrackSessions(const Args& args, TrackMethod method) {
   return 0;
 }
 
-// What the method and format cannot do, and a --map of the other kind.
+// What the method and format cannot do.
 void CheckTrackOutputs(const Args& args, const std::string& method, const std::string& format) {
   if (method == "particle" && format != "session") {
     throw UsageError("--method particle needs --format session");
@@ -398,18 +397,21 @@ void CheckTrackOutputs(const Args& args, const std::string& method, const std::s
       throw UsageError("--out: the tracked poses are written for --format session");
     CheckOutputFile(args.Get("out"));
   }
-  if (args.Has("map")) {
-    // A map of the other kind would be used silently otherwise.
-    const LandmarkMap m = ReadLandmarkMap(args.Get("map"));
-    const MeasurementKind want =
-        format == "plaza" ? MeasurementKind::kRange : MeasurementKind::kRssi;
-    if (m.kind != want) {
-      throw UsageError("--map " + args.Get("map") + ": a " +
-                       (m.kind == MeasurementKind::kRange ? "range-beacon" : "WiFi RSSI") +
-                       " map, but --format " + format + " needs a " +
-                       (want == MeasurementKind::kRange ? "range-beacon" : "WiFi RSSI") + " map");
-    }
+}
+
+// --map, read once, refused when of the other kind (it would be used
+// silently otherwise); empty without --map.
+std::optional<LandmarkMap> ReadTrackMap(const Args& args, const std::string& format) {
+  if (!args.Has("map")) return std::nullopt;
+  LandmarkMap m = ReadLandmarkMap(args.Get("map"));
+  const MeasurementKind want = format == "plaza" ? MeasurementKind::kRange : MeasurementKind::kRssi;
+  if (m.kind != want) {
+    throw UsageError("--map " + args.Get("map") + ": a " +
+                     (m.kind == MeasurementKind::kRange ? "range-beacon" : "WiFi RSSI") +
+                     " map, but --format " + format + " needs a " +
+                     (want == MeasurementKind::kRange ? "range-beacon" : "WiFi RSSI") + " map");
   }
+  return m;
 }
 
 }  // namespace
@@ -463,17 +465,19 @@ Command MakeTrackCommand() {
         args.GetChoice("method", {"dr", "ekf-slam", "multi-user-ekf", "particle"});
     const std::string format = args.GetChoice("format", {"plaza", "session"});
     CheckTrackOutputs(args, method, format);
+    const std::optional<LandmarkMap> map = ReadTrackMap(args, format);
+    const LandmarkMap* model = map ? &*map : nullptr;
     if (format == "session") {
       const TrackMethod m = method == "dr"         ? TrackMethod::kDeadReckoning
                             : method == "ekf-slam" ? TrackMethod::kEkfSlam
                             : method == "particle" ? TrackMethod::kParticle
                                                    : TrackMethod::kMultiUserEkf;
-      return TrackSessions(args, m);
+      return TrackSessions(args, m, model);
     }
     if (method == "multi-user-ekf" && !args.Has("map")) {
       throw UsageError("--method multi-user-ekf needs --map FILE (a map saved by an earlier run)");
     }
-    return TrackPlaza(args, method);
+    return TrackPlaza(args, method, model);
   };
   return c;
 }
