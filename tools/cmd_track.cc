@@ -53,6 +53,15 @@ OptionFlags<SessionTrackerOptions> FilterFlags() {
         o->filter.estimate_range_calibration = args.Flag("range-calibration");
       });
   f.Integer<int>(
+      "landmark-check-window", "N",
+      "take a landmark out of the state (and place it afresh) when its last N normalised "
+      "squared innovations fail the chi-square test at --landmark-check-level; 0 = no check",
+      "filter.landmark_check_window", [](O& o) -> int& { return o.filter.landmark_check_window; },
+      0, 10000);
+  f.Number("landmark-check-level", "P", "the landmark check's chi-square level, in (0.5, 1)",
+           "filter.landmark_check_level",
+           [](O& o) -> double& { return o.filter.landmark_check_level; });
+  f.Integer<int>(
       "init-min-observations", "N", "delayed initialisation: buffered ranges needed (plaza: 3)",
       "filter.init", [](O& o) -> int& { return o.filter.init.min_observations; }, 3, 1000);
   f.Number("init-min-spread-m", "M",
@@ -91,6 +100,10 @@ OptionFlags<SessionTrackerOptions> SessionFlags() {
            "session: RSSI noise about the model (dB): shadowing plus walls and model error "
            "(--method particle: 6)",
            "rssi_sigma_db", [](O& o) -> double& { return o.rssi_sigma_db; });
+  f.Number("scan-weight", "W",
+           "session EKF: a scan's readings weigh together as W readings (each one's variance "
+           "times n / W for n > W readings of known landmarks); 0 = each reading independent",
+           "scan_weight", [](O& o) -> double& { return o.scan_weight; });
   f.Number("min-rssi-dbm", "DBM",
            "session: weaker readings are not used (dBm; refine's particles read the default)",
            "min_rssi_dbm", [](O& o) -> double& { return o.min_rssi_dbm; });
@@ -147,6 +160,11 @@ OptionFlags<SessionTrackerOptions> PowerFlags() {
       [](const Args& args, O* o) {
         o->filter.init.max_sigma_m = args.GetFinite("init-max-sigma-m");
       });
+  f.Number("init-max-sigma-fraction", "F",
+           "with --landmark-power: place a landmark only if its position sigma is below this "
+           "fraction of its distance to the nearest place it was read from (at least 1 m)",
+           "filter.init.max_sigma_fraction",
+           [](O& o) -> double& { return o.filter.init.max_sigma_fraction; });
   return f;
 }
 
@@ -154,9 +172,15 @@ OptionFlags<SessionTrackerOptions> PowerFlags() {
 OptionFlags<SessionTrackerOptions> WalkableFlags() {
   OptionFlags<SessionTrackerOptions> f;
   f.Number("walkable-sigma-m", "M",
-           "with --floor-plan: how far outside the walkable area a pose may be (m)",
+           "with --floor-plan, --method particle: how far outside the walkable area a pose may "
+           "be (m)",
            "walkable_sigma_m",
            [](SessionTrackerOptions& o) -> double& { return o.walkable_sigma_m; });
+  f.Number("ekf-walkable-sigma-m", "M",
+           "with --floor-plan, the EKF: sigma of its correction towards the walkable area after "
+           "each step (m)",
+           "ekf_walkable_sigma_m",
+           [](SessionTrackerOptions& o) -> double& { return o.ekf_walkable_sigma_m; });
   return f;
 }
 
@@ -261,6 +285,8 @@ nlohmann::json SessionRow(const SessionTrack& t, const Session& s, const GroundT
                         {"readings_used", t.readings_used},
                         {"readings_gated", t.readings_gated},
                         {"landmarks_initialised", t.landmarks_initialised},
+                        {"landmarks_reset", t.landmarks_reset},
+                        {"landmarks_dropped", t.landmarks_dropped},
                         {"odometry_scale", t.odometry_scale},
                         {"rssi_offset_db", t.rssi_offset_db},
                         {"walkable_corrections", t.walkable_corrections},

@@ -35,6 +35,10 @@ RangeSlamOptions SessionTrackerOptions::SessionFilterDefaults() {
   RangeSlamOptions o;
   o.init.min_observations = 6;
   o.init.min_spread_m = 2.0;
+  // Chosen on simulator seeds 1-3 (thesis-sim and venue) among 0.1-0.5:
+  // without it landmarks were placed with sigmas of 6-11 m and the EKF was
+  // worse than dead reckoning on 15 of 18 walks (docs/filters.md).
+  o.init.max_sigma_fraction = 0.3;
   o.estimate_odometry_scale = true;
   return o;
 }
@@ -100,8 +104,12 @@ bool SessionTrackerOptions::IsValid(std::string* error) const {
   if (!within(init_min_rssi_dbm, -150, 0)) {
     return fail("init_min_rssi_dbm must be within [-150, 0]");
   }
+  if (!within(scan_weight, 0, 1000)) return fail("scan_weight must be within [0, 1000]");
   if (!within(walkable_sigma_m, 0.01, 100)) {
     return fail("walkable_sigma_m must be within [0.01, 100]");
+  }
+  if (!within(ekf_walkable_sigma_m, 0.01, 100)) {
+    return fail("ekf_walkable_sigma_m must be within [0.01, 100]");
   }
   if (landmark_power == StateSwitch::kOn && measurement != RssiMeasurement::kRssi) {
     return fail("landmark_power on needs the rssi measurement");
@@ -201,6 +209,18 @@ void FilterSession(const Session& s, const PdrTrajectory& pdr, const SessionTrac
     for (; scan < s.scans.size() && s.scans[scan].t_ns <= t; ++scan) {
       if (dr) continue;
       const WifiScan& w = s.scans[scan];
+      // A scan's readings share errors (the phone's orientation, the body,
+      // walls near the walker): together they weigh as scan_weight readings.
+      double inflate = 1;
+      if (o.scan_weight > 0) {
+        int n = 0;
+        Eigen::Vector2d known;
+        for (const WifiReading& r : w.readings) {
+          n += IsFreshReading(w, r) && r.rssi_dbm >= o.min_rssi_dbm &&
+               ekf->Landmark(r.bssid, &known);
+        }
+        inflate = std::sqrt(std::max(1.0, n / o.scan_weight));
+      }
       for (const WifiReading& r : w.readings) {
         // Fresh, strong enough readings only: stale ones repeat an old spot.
         if (!IsFreshReading(w, r) || r.rssi_dbm < o.min_rssi_dbm) continue;
@@ -212,11 +232,12 @@ void FilterSession(const Session& s, const PdrTrajectory& pdr, const SessionTrac
           const auto ap = model_aps.find(r.bssid);
           const PathLossParams p = ap != model_aps.end() ? ap->second->path_loss : o.path_loss;
           out->readings_used += ekf->CorrectRssi(r.bssid, r.rssi_dbm - device_offset,
-                                                 o.rssi_sigma_db, p.a_dbm, p.gamma);
+                                                 o.rssi_sigma_db * inflate, p.a_dbm, p.gamma);
           continue;
         }
         const double d = DistanceFromRssiM(r.rssi_dbm, o.path_loss);
-        const double sd = std::max(0.5, DistanceSigmaM(r.rssi_dbm, o.path_loss, o.rssi_sigma_db));
+        const double sd =
+            std::max(0.5, DistanceSigmaM(r.rssi_dbm, o.path_loss, o.rssi_sigma_db)) * inflate;
         out->readings_used += ekf->CorrectRange(r.bssid, d, sd);
       }
     }
@@ -227,7 +248,7 @@ void FilterSession(const Session& s, const PdrTrajectory& pdr, const SessionTrac
     ekf->PredictTurnThenMove(step.length_m, NormalizeAngle(step.yaw_radians - last_yaw));
     last_yaw = step.yaw_radians;
     if (walkable != nullptr && !dr) {
-      out->walkable_corrections += ekf->CorrectWalkable(*walkable, o.walkable_sigma_m);
+      out->walkable_corrections += ekf->CorrectWalkable(*walkable, o.ekf_walkable_sigma_m);
     }
     out->t_ns.push_back(step.t_ns);
     out->xy_m.push_back(ekf->pose().head<2>());
@@ -289,6 +310,8 @@ SessionTrack SessionTracker::Track(const Session& s) {
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   out.readings_gated = ekf.gated();
   out.landmarks_initialised = ekf.num_landmarks();
+  out.landmarks_reset = ekf.landmarks_reset();
+  out.landmarks_dropped = ekf.landmarks_dropped();
   out.odometry_scale = ekf.odometry_scale();
   out.rssi_offset_db = ekf.rssi_offset_db();
   out.final_covariance = ekf.pose_covariance().topLeftCorner<2, 2>();

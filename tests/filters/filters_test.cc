@@ -4,6 +4,7 @@
 #include <limits>
 #include <random>
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 
 #include "iloc/core/alignment.h"
@@ -461,6 +462,90 @@ TEST(InitializeLandmarkRssi, RecoversPositionAndPowerAndRefusesALine) {
   const RssiInitResult uncertain = InitializeLandmarkRssi(corner, gamma, -40, 8, tight);
   EXPECT_FALSE(uncertain.ok);
   EXPECT_NE(uncertain.reason.find("uncertain"), std::string::npos) << uncertain.reason;
+  // ... and a bound relative to the distance to the nearest reading (the
+  // EKF's linearisation holds only while the sigma is small against it):
+  // just above the fit's ratio it is placed, just below it is not.
+  const double sigma =
+      std::sqrt(Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(ok.covariance.topLeftCorner<2, 2>())
+                    .eigenvalues()(1));
+  double nearest = 1e9;
+  for (const RssiObservation& o : corner)
+    nearest = std::min(nearest, (o.from_xy_m - ok.xy_m).norm());
+  const double ratio = sigma / std::max(1.0, nearest);
+  LandmarkInitOptions relative;
+  relative.max_sigma_fraction = 1.01 * ratio;
+  EXPECT_TRUE(InitializeLandmarkRssi(corner, gamma, -40, 8, relative).ok);
+  relative.max_sigma_fraction = 0.99 * ratio;
+  const RssiInitResult near = InitializeLandmarkRssi(corner, gamma, -40, 8, relative);
+  EXPECT_FALSE(near.ok);
+  EXPECT_NE(near.reason.find("for its distance"), std::string::npos) << near.reason;
+  relative.max_sigma_fraction = 0;
+  EXPECT_THROW(InitializeLandmarkRssi(corner, gamma, -40, 8, relative), std::invalid_argument);
+}
+
+// A map landmark 12 m from its AP, held with a tight covariance: its
+// readings' innovations stay far beyond what the filter expects. The check
+// takes it out and places it afresh from the readings; without the check
+// it stays where it was (its readings are all gated).
+TEST(RangeSlamEkf, ALandmarkWhoseInnovationsStayLargeIsPlacedAfresh) {
+  const Eigen::Vector2d ap(12, 10), wrong(24, 10);
+  auto run = [&](RangeSlamEkf* ekf) {
+    SlamMap map;
+    map.landmarks.push_back({"ap", wrong});
+    map.covariance = Eigen::Matrix2d::Identity() * 0.01;
+    ekf->LoadMap(map);
+    Eigen::Vector3d pose(0, 0, 0);
+    ekf->SetPose(pose, Eigen::Matrix3d::Identity() * 1e-4);
+    std::mt19937 rng(5);
+    std::normal_distribution<double> n(0, 1);
+    // Four laps of a 20 m square around the AP, a reading every metre.
+    for (int lap = 0; lap < 4; ++lap) {
+      for (int side = 0; side < 4; ++side) {
+        for (int k = 0; k < 20; ++k) {
+          ekf->Predict(1.0, k == 19 ? kPi / 2 : 0.0);
+          pose(0) += std::cos(pose(2));
+          pose(1) += std::sin(pose(2));
+          if (k == 19) pose(2) += kPi / 2;
+          const double d = (ap - pose.head<2>()).norm();
+          ekf->CorrectRssi("ap", -40 - 30 * std::log10(d) + 2 * n(rng), 2.0, -40, 3.0);
+        }
+      }
+    }
+  };
+  RangeSlamOptions o;
+  o.distance_sigma_fraction = 0.01;
+  o.heading_sigma_per_m = 0.001;
+  RangeSlamEkf held(o);
+  run(&held);
+  Eigen::Vector2d xy;
+  ASSERT_TRUE(held.Landmark("ap", &xy));
+  EXPECT_EQ(held.landmarks_reset(), 0u);
+  EXPECT_LT((xy - wrong).norm(), 1.0) << xy.transpose();
+  o.landmark_check_window = 5;
+  RangeSlamEkf checked(o);
+  run(&checked);
+  EXPECT_GE(checked.landmarks_reset(), 1u);
+  EXPECT_EQ(checked.landmarks_dropped(), 0u);
+  ASSERT_TRUE(checked.Landmark("ap", &xy));
+  EXPECT_LT((xy - ap).norm(), 2.0) << xy.transpose();
+  // With no reset allowed the AP is dropped at the first failed check and
+  // not used again.
+  o.max_landmark_resets = 0;
+  RangeSlamEkf dropped(o);
+  run(&dropped);
+  EXPECT_EQ(dropped.landmarks_reset(), 1u);
+  EXPECT_EQ(dropped.landmarks_dropped(), 1u);
+  EXPECT_FALSE(dropped.Landmark("ap", &xy));
+  EXPECT_EQ(dropped.num_landmarks(), 0u);
+  // The check's options are checked.
+  std::string error;
+  o.landmark_check_level = 1.0;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("landmark_check_level"), std::string::npos) << error;
+  o = {};
+  o.landmark_check_window = -1;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("landmark_check_window"), std::string::npos) << error;
 }
 
 // A square walk (25 m sides, four laps) with a heading bias in the

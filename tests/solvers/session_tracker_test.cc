@@ -25,9 +25,19 @@ Session Walker(int n) {
                      std::to_string(n) + ".session.jsonl");
 }
 
+// The corridor's landmarks are placed only without the default bound on
+// their sigma against their distance (SessionFilterDefaults: the walkers
+// pass them along one line), so tests of what the filter does with them
+// lift it.
+SessionTrackerOptions Placing() {
+  SessionTrackerOptions o;
+  o.filter.init.max_sigma_fraction = std::numeric_limits<double>::infinity();
+  return o;
+}
+
 TEST(SessionTracker, DeadReckoningReadsNoWifiAndTheFilterDoes) {
   const Session s = Walker(1);
-  SessionTrackerOptions o;
+  SessionTrackerOptions o = Placing();
   o.method = TrackMethod::kDeadReckoning;
   const SessionTrack dr = SessionTracker(o, nullptr, nullptr).Track(s);
   o.method = TrackMethod::kEkfSlam;
@@ -52,7 +62,7 @@ TEST(SessionTracker, DeadReckoningReadsNoWifiAndTheFilterDoes) {
 }
 
 TEST(SessionTracker, MultiUserContinuesFromThePreviousSessionsMap) {
-  SessionTrackerOptions o;
+  SessionTrackerOptions o = Placing();
   o.method = TrackMethod::kMultiUserEkf;
   SessionTracker multi(o, nullptr, nullptr);
   const SessionTrack a = multi.Track(Walker(1));
@@ -92,6 +102,42 @@ TEST(SessionTracker, TheAutoSwitchesFollowTheirRules) {
   EXPECT_TRUE(o.filter.estimate_odometry_scale);
 }
 
+// Against a map of the true APs, a scan's readings weigh together as
+// scan_weight readings: the same readings correct the pose, and it keeps a
+// wider covariance than when each reading counts on its own.
+TEST(SessionTracker, AScansReadingsWeighTogetherAsScanWeightReadings) {
+  const GroundTruth truth =
+      ReadGroundTruth(std::string(ILOC_TEST_DATA_DIR) + "/corridor/truth.json");
+  LandmarkMap map;
+  for (const TrueAp& ap : truth.aps) {
+    MapAp m;
+    m.id = ap.bssid;
+    m.xy_m = {ap.x_m, ap.y_m};
+    m.covariance_m2 = Eigen::Matrix2d::Identity() * 0.25;
+    m.path_loss = {ap.a_dbm, ap.gamma};
+    map.aps.push_back(m);
+  }
+  SessionTrackerOptions o;
+  o.method = TrackMethod::kMultiUserEkf;
+  o.landmark_power = StateSwitch::kOff;
+  o.scan_weight = 0;
+  const SessionTrack each = SessionTracker(o, &map, nullptr).Track(Walker(1));
+  o.scan_weight = 1;
+  const SessionTrack one = SessionTracker(o, &map, nullptr).Track(Walker(1));
+  ASSERT_GT(each.readings_used, 20u);
+  EXPECT_EQ(one.readings_used + one.readings_gated, each.readings_used + each.readings_gated);
+  double wider = 0;
+  for (std::size_t i = 0; i < each.covariance.size(); ++i) {
+    wider += one.covariance[i].trace() > each.covariance[i].trace();
+  }
+  EXPECT_GT(wider, 0.9 * static_cast<double>(each.covariance.size()));
+  EXPECT_GT(one.final_covariance.trace(), 2 * each.final_covariance.trace());
+  o.scan_weight = -1;
+  std::string error;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("scan_weight"), std::string::npos) << error;
+}
+
 TEST(SessionTracker, InvalidOptionsAreRefusedNamingTheField) {
   auto refused = [](const SessionTrackerOptions& o, const std::string& field) {
     std::string error;
@@ -109,6 +155,9 @@ TEST(SessionTracker, InvalidOptionsAreRefusedNamingTheField) {
   o = {};
   o.walkable_sigma_m = std::nan("");
   EXPECT_TRUE(refused(o, "walkable_sigma_m"));
+  o = {};
+  o.ekf_walkable_sigma_m = 0;
+  EXPECT_TRUE(refused(o, "ekf_walkable_sigma_m"));
   o = {};
   o.filter.gate = -1;
   EXPECT_TRUE(refused(o, "filter.gate"));
@@ -156,7 +205,7 @@ TEST(SessionTracker, ScoredAgainstTruthEachPoseWeighsByItsCovariance) {
     if (c.session_id == s.id) st = &c;
   }
   ASSERT_NE(st, nullptr);
-  SessionTracker tracker(SessionTrackerOptions{}, nullptr, nullptr);
+  SessionTracker tracker(Placing(), nullptr, nullptr);
   const SessionTrack t = tracker.Track(s);
   const SessionTrackTruthScore score = ScoreAgainstTruth(t, *st, truth.aps);
   EXPECT_GT(score.poses, 100u);
@@ -213,7 +262,7 @@ TEST(SessionTrack, PositionsBetweenPosesAreInterpolated) {
 }
 
 TEST(SessionTracker, TheMadeMapCarriesThePowerTheFilterEstimated) {
-  SessionTrackerOptions o;
+  SessionTrackerOptions o = Placing();
   o.path_loss = {-45.0, 2.5};
   SessionTracker tracker(o, nullptr, nullptr);
   EXPECT_FALSE(tracker.has_map());

@@ -18,6 +18,7 @@
 #include <map>
 #include <set>
 #include <sstream>
+#include <limits>
 #include <string>
 #include <vector>
 #include <nlohmann/json.hpp>
@@ -244,8 +245,9 @@ TEST(Cli, TrackWithItsDefaultsIsTheLibrarysSessionTracker) {
   EXPECT_NE(r.err.find("--odometry-scale-sigma 1e200: filter.odometry_scale_sigma must be within"),
             std::string::npos)
       << r.err;
-  // So the comparison can fail: another setting moves the path.
-  o.rssi_sigma_db = 8;
+  // So the comparison can fail: another setting moves the path (the
+  // corridor's landmarks are placed only without the sigma bound).
+  o.filter.init.max_sigma_fraction = std::numeric_limits<double>::infinity();
   SessionTracker other(o, nullptr, nullptr);
   const SessionTrack moved = other.Track(ReadSession(data + "/corridor-walker-1.session.jsonl"));
   EXPECT_GT((moved.xy_m.back() - lib[0].xy_m.back()).norm(), 0.001);
@@ -926,8 +928,11 @@ namespace {
 TEST(Cli, TrackSessionsMultiUserContinuesTheMap) {
   testing::TempDir dir("track");
   const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  // The corridor's landmarks are placed only without the default bound on
+  // their sigma against their distance.
+  const std::string placing = " --init-max-sigma-fraction 1e9";
   Result r = Iloc("track --method multi-user-ekf --format session --input " + data + " --truth " +
-                      data + "/truth.json --save-map " + dir.File("map.json") + " --json",
+                      data + "/truth.json --save-map " + dir.File("map.json") + " --json" + placing,
                   dir);
   ASSERT_EQ(r.code, 0) << r.err;
   const nlohmann::json j = nlohmann::json::parse(r.out);
@@ -946,7 +951,8 @@ TEST(Cli, TrackSessionsMultiUserContinuesTheMap) {
   EXPECT_EQ(rows[2]["mark_errors_m"].size(), 22u);
   // The saved map starts a later run.
   r = Iloc("track --method multi-user-ekf --format session --input " + data +
-               "/corridor-walker-1.session.jsonl --map " + dir.File("map.json") + " --json",
+               "/corridor-walker-1.session.jsonl --map " + dir.File("map.json") + " --json" +
+               placing,
            dir);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_GE(nlohmann::json::parse(r.out)["landmarks_initialised"].get<int>(),
@@ -959,13 +965,17 @@ TEST(Cli, TrackSessionsMultiUserContinuesTheMap) {
 
 // Issue #5's must-show on the bundled corridor (thesis Figs. 4.16-4.18):
 // dead reckoning, EKF SLAM and multi-user EKF SLAM over the three walkers,
-// scored at the marks the filters do not use.
+// scored at the marks the filters do not use. Since issue 19 the defaults
+// place none of the corridor's landmarks (their sigma is large against
+// their distance: the walkers pass them along one line), so the filters
+// are dead reckoning there, no worse; the thesis's figures need that bound
+// lifted and each reading weighed alone.
 TEST(Cli, TrackCorridorMultiUserBeatsSingleUserBeatsDeadReckoning) {
   testing::TempDir dir("corridor");
   const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
-  auto per_walker = [&](const std::string& method) {
+  auto per_walker = [&](const std::string& method, const std::string& extra) {
     Result r = Iloc("track --method " + method + " --format session --input " + data + " --truth " +
-                        data + "/truth.json --json",
+                        data + "/truth.json --json" + extra,
                     dir);
     EXPECT_EQ(r.code, 0) << r.err;
     std::vector<double> e;
@@ -977,9 +987,13 @@ TEST(Cli, TrackCorridorMultiUserBeatsSingleUserBeatsDeadReckoning) {
     e.resize(3);
     return e;
   };
-  const std::vector<double> dr = per_walker("dr"), ekf = per_walker("ekf-slam"),
-                            mu = per_walker("multi-user-ekf");
+  const std::string placing = " --init-max-sigma-fraction 1e9 --scan-weight 0";
+  const std::vector<double> dr = per_walker("dr", ""), ekf = per_walker("ekf-slam", placing),
+                            mu = per_walker("multi-user-ekf", placing);
   auto mean = [](const std::vector<double>& v) { return (v[0] + v[1] + v[2]) / 3; };
+  // With the defaults: no harm.
+  EXPECT_LE(mean(per_walker("ekf-slam", "")), mean(dr) + 1e-9);
+  EXPECT_LE(mean(per_walker("multi-user-ekf", "")), mean(dr) + 1e-9);
   EXPECT_LT(mean(ekf), mean(dr)) << "ekf " << mean(ekf) << " dr " << mean(dr);
   // Walker 1 has no map before it: multi-user is single-user there.
   EXPECT_NEAR(mu[0], ekf[0], 1e-9);

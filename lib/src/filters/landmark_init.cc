@@ -4,6 +4,7 @@
 #include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -142,6 +143,9 @@ bool LandmarkInitOptions::IsValid(std::string* error) const {
   if (!nonneg(distinct_m)) return fail("distinct_m must be finite and >= 0");
   if (!nonneg(ambiguity_chi2)) return fail("ambiguity_chi2 must be finite and >= 0");
   if (!(max_sigma_m > 0)) return fail("max_sigma_m must be > 0 (infinity: no limit)");
+  if (!(max_sigma_fraction > 0)) {
+    return fail("max_sigma_fraction must be > 0 (infinity: no limit)");
+  }
   return true;
 }
 
@@ -245,8 +249,16 @@ RssiInitResult InitializeLandmarkRssi(const std::vector<RssiObservation>& obs, d
     return res;
   }
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> pos(res.covariance.topLeftCorner<2, 2>());
-  if (std::sqrt(std::max(0.0, pos.eigenvalues()(1))) > o.max_sigma_m) {
+  const double sigma = std::sqrt(std::max(0.0, pos.eigenvalues()(1)));
+  if (sigma > o.max_sigma_m) {
     res.reason = "position too uncertain";
+    return res;
+  }
+  double nearest = std::numeric_limits<double>::infinity();
+  for (const RssiObservation& ob : obs)
+    nearest = std::min(nearest, (ob.from_xy_m - res.xy_m).norm());
+  if (sigma > o.max_sigma_fraction * std::max(1.0, nearest)) {
+    res.reason = "position too uncertain for its distance";
     return res;
   }
   res.ok = true;

@@ -8,6 +8,24 @@
 
 namespace iloc {
 
+namespace {
+
+// The chi-square quantile at `level` for k degrees of freedom, by Wilson and
+// Hilferty's cube-root normal approximation (within 1 % from k = 3 on at
+// the levels the check uses); the normal quantile by bisection on erfc.
+double ChiSquareQuantile(int k, double level) {
+  double lo = -10, hi = 10;
+  for (int i = 0; i < 100; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (0.5 * std::erfc(-mid / std::sqrt(2.0)) < level ? lo : hi) = mid;
+  }
+  const double z = 0.5 * (lo + hi), c = 2.0 / (9.0 * k);
+  const double root = 1.0 - c + z * std::sqrt(c);
+  return k * root * root * root;
+}
+
+}  // namespace
+
 bool RangeSlamOptions::IsValid(std::string* error) const {
   auto fail = [&](const std::string& what) {
     if (error != nullptr) *error = "RangeSlamOptions: " + what;
@@ -24,6 +42,13 @@ bool RangeSlamOptions::IsValid(std::string* error) const {
     return fail("rssi_iterations: must be in [1, 100]");
   }
   if (max_buffer < 1) return fail("max_buffer: must be at least 1");
+  if (landmark_check_window < 0 || landmark_check_window > 10000) {
+    return fail("landmark_check_window: must be in [0, 10000] (0: no check)");
+  }
+  if (!(landmark_check_level > 0.5 && landmark_check_level < 1)) {
+    return fail("landmark_check_level: must be in (0.5, 1)");
+  }
+  if (max_landmark_resets < 0) return fail("max_landmark_resets: must be >= 0");
   if (!nonneg(buffer_spacing_m)) return fail("buffer_spacing_m: must be finite and >= 0");
   if (!positive(odometry_scale_sigma) || !positive(rssi_offset_sigma_db) ||
       !positive(scale_sigma) || !positive(offset_sigma_m) || !positive(landmark_power_sigma_db) ||
@@ -110,6 +135,7 @@ void RangeSlamEkf::LoadMap(const SlamMap& map) {
     index_[map.landmarks[i].id] = static_cast<int>(ids_.size());
     ids_.push_back(map.landmarks[i].id);
     has_power_.push_back(L == 3);
+    nis_.emplace_back();
     pending_.erase(map.landmarks[i].id);
     pending_rssi_.erase(map.landmarks[i].id);
   }
@@ -180,6 +206,43 @@ void RangeSlamEkf::AppendLandmark(const std::string& id, const Eigen::VectorXd& 
   index_[id] = static_cast<int>(ids_.size());
   ids_.push_back(id);
   has_power_.push_back(false);
+  nis_.emplace_back();
+}
+
+void RangeSlamEkf::RemoveLandmark(int landmark) {
+  const int j = Index(landmark), L = Stride();
+  const int n = static_cast<int>(x_.size()), tail = n - j - L;
+  Eigen::VectorXd x(n - L);
+  x << x_.head(j), x_.tail(tail);
+  Eigen::MatrixXd P(n - L, n - L);
+  P.topLeftCorner(j, j) = P_.topLeftCorner(j, j);
+  P.topRightCorner(j, tail) = P_.topRightCorner(j, tail);
+  P.bottomLeftCorner(tail, j) = P_.bottomLeftCorner(tail, j);
+  P.bottomRightCorner(tail, tail) = P_.bottomRightCorner(tail, tail);
+  x_ = std::move(x);
+  P_ = std::move(P);
+  ids_.erase(ids_.begin() + landmark);
+  has_power_.erase(has_power_.begin() + landmark);
+  nis_.erase(nis_.begin() + landmark);
+  index_.clear();
+  for (std::size_t i = 0; i < ids_.size(); ++i) index_[ids_[i]] = static_cast<int>(i);
+}
+
+bool RangeSlamEkf::CheckLandmark(int landmark, double nis) {
+  const int window = options_.landmark_check_window;
+  if (window <= 0) return false;
+  std::vector<double>& recent = nis_[landmark];
+  recent.push_back(nis);
+  if (static_cast<int>(recent.size()) > window) recent.erase(recent.begin());
+  if (static_cast<int>(recent.size()) < window) return false;
+  double sum = 0;
+  for (double v : recent) sum += v;
+  if (!(sum > ChiSquareQuantile(window, options_.landmark_check_level))) return false;
+  const std::string id = ids_[landmark];
+  RemoveLandmark(landmark);
+  ++resets_;
+  if (++resets_of_[id] > options_.max_landmark_resets) dropped_[id] = true;
+  return true;
 }
 
 void RangeSlamEkf::BufferForInit(const std::string& id, double range_m, double sigma_m) {
@@ -223,7 +286,20 @@ void RangeSlamEkf::BufferRssiForInit(const std::string& id, double rssi_dbm, dou
   }
 }
 
-bool RangeSlamEkf::CorrectScalar(const Eigen::MatrixXd& H, double innovation, double sigma) {
+bool RangeSlamEkf::CorrectScalar(int landmark, const Eigen::MatrixXd& H, double innovation,
+                                 double sigma) {
+  if (options_.landmark_check_window > 0) {
+    // The innovation's predicted variance from H's few non-zero columns.
+    std::vector<int> nz;
+    for (int c = 0; c < H.cols(); ++c) {
+      if (H(0, c) != 0) nz.push_back(c);
+    }
+    double s2 = sigma * sigma;
+    for (int a : nz) {
+      for (int b : nz) s2 += H(0, a) * P_(a, b) * H(0, b);
+    }
+    if (CheckLandmark(landmark, innovation * innovation / s2)) return false;
+  }
   Eigen::VectorXd y(1);
   y(0) = innovation;
   Eigen::MatrixXd R(1, 1);
@@ -238,8 +314,29 @@ bool RangeSlamEkf::CorrectScalar(const Eigen::MatrixXd& H, double innovation, do
   return true;
 }
 
+double RangeSlamEkf::LineariseRssi(int landmark, double a_dbm, double gamma,
+                                   const Eigen::VectorXd& x, Eigen::MatrixXd* H) const {
+  // h(x) = A + offset - 10 gamma log10 |m - p| and its Jacobian at x.
+  const bool power = options_.estimate_landmark_power;
+  const int j = Index(landmark);
+  const double a = power ? x(j + 2) : a_dbm;
+  const Eigen::Vector2d delta = x.segment<2>(j) - x.head<2>();
+  const double d = std::max(delta.norm(), 0.5);
+  // d h / d m = -10 gamma / (ln 10 d^2) (m - p); the pose takes the opposite.
+  const double g = -10.0 * gamma / (std::log(10.0) * d * d);
+  H->setZero(1, x.size());
+  (*H)(0, 0) = -g * delta.x();
+  (*H)(0, 1) = -g * delta.y();
+  (*H)(0, j) = g * delta.x();
+  (*H)(0, j + 1) = g * delta.y();
+  if (power) (*H)(0, j + 2) = 1.0;
+  if (rssi_ >= 0) (*H)(0, rssi_) = 1.0;
+  return a + (rssi_ >= 0 ? x(rssi_) : 0.0) - 10.0 * gamma * std::log10(d);
+}
+
 bool RangeSlamEkf::CorrectRssi(const std::string& id, double rssi_dbm, double sigma_db,
                                double a_dbm, double gamma) {
+  if (dropped_.count(id)) return false;
   auto it = index_.find(id);
   const double offset = rssi_offset_db();
   const bool power = options_.estimate_landmark_power;
@@ -252,36 +349,23 @@ bool RangeSlamEkf::CorrectRssi(const std::string& id, double rssi_dbm, double si
     BufferForInit(id, d, std::max(0.5, d * std::log(10.0) * sigma_db / (10.0 * gamma)));
     return false;
   }
-  const int j = Index(it->second);
   if (power && !has_power_[it->second]) {
     throw std::logic_error("RangeSlamEkf: landmark '" + id +
                            "' was placed from ranges and has no power for an RSSI correction");
   }
-  // h(x) = A + offset - 10 gamma log10 |m - p| and its Jacobian at x.
   Eigen::MatrixXd H = Eigen::MatrixXd::Zero(1, x_.size());
   auto linearise = [&](const Eigen::VectorXd& x) {
-    const double a = power ? x(j + 2) : a_dbm;
-    const Eigen::Vector2d delta = x.segment<2>(j) - x.head<2>();
-    const double d = std::max(delta.norm(), 0.5);
-    // d h / d m = -10 gamma / (ln 10 d^2) (m - p); the pose takes the opposite.
-    const double g = -10.0 * gamma / (std::log(10.0) * d * d);
-    H.setZero();
-    H(0, 0) = -g * delta.x();
-    H(0, 1) = -g * delta.y();
-    H(0, j) = g * delta.x();
-    H(0, j + 1) = g * delta.y();
-    if (power) H(0, j + 2) = 1.0;
-    if (rssi_ >= 0) H(0, rssi_) = 1.0;
-    return a + (rssi_ >= 0 ? x(rssi_) : 0.0) - 10.0 * gamma * std::log10(d);
+    return LineariseRssi(it->second, a_dbm, gamma, x, &H);
   };
   const double h0 = linearise(x_);
-  if (options_.rssi_iterations <= 1) return CorrectScalar(H, rssi_dbm - h0, sigma_db);
+  if (options_.rssi_iterations <= 1) return CorrectScalar(it->second, H, rssi_dbm - h0, sigma_db);
   // Iterated EKF (Gauss-Newton on the prior and this reading): x_{i+1} =
   // x0 + K_i (z - h(x_i) - H_i (x0 - x_i)), then P from the last H and K.
   {
     const Eigen::VectorXd PHt0 = P_ * H.transpose();
     const double d2 =
         (rssi_dbm - h0) * (rssi_dbm - h0) / (H.row(0).dot(PHt0) + sigma_db * sigma_db);
+    if (CheckLandmark(it->second, d2)) return false;
     if (options_.gate > 0 && d2 > options_.gate) {
       ++gated_;
       return false;
@@ -313,6 +397,7 @@ bool RangeSlamEkf::CorrectRssi(const std::string& id, double rssi_dbm, double si
 }
 
 bool RangeSlamEkf::CorrectRange(const std::string& id, double range_m, double sigma_m) {
+  if (dropped_.count(id)) return false;
   auto it = index_.find(id);
   if (it == index_.end()) {
     const Eigen::Vector2d cal = range_calibration();
@@ -332,7 +417,7 @@ bool RangeSlamEkf::CorrectRange(const std::string& id, double range_m, double si
     H(0, cal_) = h;
     H(0, cal_ + 1) = 1.0;
   }
-  return CorrectScalar(H, range_m - (cal(0) * h + cal(1)), sigma_m);
+  return CorrectScalar(it->second, H, range_m - (cal(0) * h + cal(1)), sigma_m);
 }
 
 bool RangeSlamEkf::CorrectWalkable(const WalkableGrid& grid, double sigma_m) {

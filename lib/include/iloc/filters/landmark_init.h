@@ -36,6 +36,12 @@ struct LandmarkInitOptions {
   /// below this (m): a landmark placed from weak geometry pulls the pose
   /// more than it helps (InitializeLandmarkRssi only).
   double max_sigma_m = 1e9;
+  /// ... and below this fraction of the distance from the estimate to the
+  /// nearest place it was read from (at least 1 m): the EKF linearises the
+  /// log-distance model there, which holds only while the landmark's
+  /// uncertainty is small against its distance (InitializeLandmarkRssi
+  /// only; infinity: no limit).
+  double max_sigma_fraction = 1e9;
   int starts = 12;      ///< starting points on a ring around the centroid
   int iterations = 15;  ///< Gauss-Newton iterations per start
 

@@ -58,6 +58,18 @@ struct RangeSlamOptions {
   /// phone that placed it, the AP's transmit power and its first wall.
   bool estimate_landmark_power = false;
   double landmark_power_sigma_db = 8.0;
+  /// A landmark whose innovations stay too large for the filter's own
+  /// uncertainty is taken out of the state and placed afresh from new
+  /// readings: its last `landmark_check_window` squared innovations
+  /// (normalised by their predicted variance, gated ones included), which
+  /// for a consistent filter are chi-square with one degree of freedom each,
+  /// are summed and tested against the chi-square quantile at
+  /// `landmark_check_level`. A wrong early landmark otherwise pulls every
+  /// later pose. 0: no check. After `max_landmark_resets` the AP is no
+  /// longer used in this run.
+  int landmark_check_window = 0;
+  double landmark_check_level = 0.99;
+  int max_landmark_resets = 2;
   /// A loaded map landmark without a power variance gets this sigma (dB):
   /// build-map's maps give none. 4 dB measured better than 2 dB on the
   /// seeded runs of venue seeds 1-3 (7.08 / 5.51 / 4.30 -> 6.99 / 4.71 /
@@ -141,12 +153,26 @@ class RangeSlamEkf {
   const std::vector<std::string>& landmark_ids() const { return ids_; }
   SlamMap Map() const;
   std::size_t gated() const { return gated_; }
+  /// Landmarks taken out by the innovation check (landmark_check_window),
+  /// and the APs no longer used after max_landmark_resets.
+  std::size_t landmarks_reset() const { return resets_; }
+  std::size_t landmarks_dropped() const { return dropped_.size(); }
   std::size_t corrections() const { return corrections_; }
 
  private:
   void Augment(const std::string& id, const Eigen::Vector2d& xy, const Eigen::Matrix2d& cov);
-  /// One scalar measurement with Jacobian H (1 x n): gated EKF correction.
-  bool CorrectScalar(const Eigen::MatrixXd& H, double innovation, double sigma);
+  /// One scalar measurement of landmark number `landmark` with Jacobian H
+  /// (1 x n): gated EKF correction, then the landmark's innovation check.
+  bool CorrectScalar(int landmark, const Eigen::MatrixXd& H, double innovation, double sigma);
+  /// Records a normalised squared innovation of landmark `landmark`; true
+  /// if the check then took the landmark out of the state.
+  bool CheckLandmark(int landmark, double nis);
+  /// Takes landmark `landmark` out of the state (marginalises it).
+  void RemoveLandmark(int landmark);
+  /// h(x) of an RSSI reading of landmark number `landmark` and its Jacobian
+  /// row (1 x n) at x.
+  double LineariseRssi(int landmark, double a_dbm, double gamma, const Eigen::VectorXd& x,
+                       Eigen::MatrixXd* H) const;
   /// Buffers (pose, range) for an unseen landmark and tries to initialise it.
   void BufferForInit(const std::string& id, double range_m, double sigma_m);
   /// The same for an RSSI reading when the landmark power is estimated.
@@ -168,11 +194,14 @@ class RangeSlamEkf {
   Eigen::VectorXd x_;
   Eigen::MatrixXd P_;
   std::vector<std::string> ids_;
-  std::vector<bool> has_power_;       // per landmark: its A is estimated (RSSI-placed or loaded)
-  std::map<std::string, int> index_;  // id -> landmark number
+  std::vector<bool> has_power_;  // per landmark: its A is estimated (RSSI-placed or loaded)
+  std::vector<std::vector<double>> nis_;  // per landmark: its last normalised squared innovations
+  std::map<std::string, int> resets_of_;  // id -> times taken out by the check
+  std::map<std::string, bool> dropped_;   // ids no longer used (too many resets)
+  std::map<std::string, int> index_;      // id -> landmark number
   std::map<std::string, std::vector<RangeObservation>> pending_;
   std::map<std::string, std::vector<RssiObservation>> pending_rssi_;
-  std::size_t gated_ = 0, corrections_ = 0;
+  std::size_t gated_ = 0, corrections_ = 0, resets_ = 0;
 };
 
 }  // namespace iloc
