@@ -10,6 +10,7 @@
 #   particle+plan    track --method particle --floor-plan
 #   particle+map     the same with --map (the plan map)
 #   ekf-seeded       track --method multi-user-ekf --map ekf_seed.json (no-plan map)
+#   ekf-seeded+plan  the same with --floor-plan (the same map: what the plan adds to the EKF)
 # A run that exits non-zero, reports "usable": false or scores no finite
 # error is FAILED: counted per floor and method, never in a mean. "same
 # traces" is over the traces where all six succeeded. Errors are per
@@ -71,6 +72,8 @@ for d in $FLOORS; do
           --input "$session" --floor-plan "$d" --map "$F/$k/mp/map.json" --json
         run ekf-seeded "$R.ekf-seeded" "$ILOC" track --method multi-user-ekf --format session \
           --input "$session" --map "$F/$k/m/ekf_seed.json" --json
+        run ekf-seeded+plan "$R.ekf-seeded+plan" "$ILOC" track --method multi-user-ekf \
+          --format session --input "$session" --map "$F/$k/m/ekf_seed.json" --floor-plan "$d" --json
       fi
       i=$((i + 1))
     done
@@ -79,7 +82,8 @@ done
 python3 - "$WORK/runs" "$(($(date +%s) - START))" <<'PY'
 import bisect, csv, json, math, statistics, sys
 from collections import defaultdict
-METHODS = ['pdr', 'refine', 'refine+plan', 'particle+plan', 'particle+map', 'ekf-seeded']
+METHODS = ['pdr', 'refine', 'refine+plan', 'particle+plan', 'particle+map', 'ekf-seeded',
+           'ekf-seeded+plan']
 
 def load(path):
     try:
@@ -143,8 +147,8 @@ for line in open(sys.argv[1]):
 def table(label, keys):
     same = [k for k in keys if all(runs[k][m]['ok'] for m in METHODS)]
     print(f'{label}: {len(keys)} traces, {len(same)} with every method ok')
-    print(f'  {"":<34}{"per waypoint":^18}  |{"same traces":^14}')
-    print(f'  {"method":<14}{"runs":>5}{"failed":>7}{"wpts":>6}{"mean m":>8}{"median m":>10}  |'
+    print(f'  {"":<36}{"per waypoint":^18}  |{"same traces":^14}')
+    print(f'  {"method":<16}{"runs":>5}{"failed":>7}{"wpts":>6}{"mean m":>8}{"median m":>10}  |'
           f'{"wpts":>6}{"mean m":>8}{"wall s":>9}')
     for m in METHODS:
         rs = [runs[k][m] for k in keys]
@@ -155,7 +159,7 @@ def table(label, keys):
         smean = sum(runs[k][m]['n'] * runs[k][m]['mean'] for k in same) / sn if sn else float('nan')
         mean = sum(r['n'] * r['mean'] for r in ok) / n if n else float('nan')
         med = statistics.median(errs) if errs else float('nan')
-        print(f'  {m:<14}{len(rs):>5}{len(rs) - len(ok):>7}{n:>6}{mean:>8.2f}{med:>10.2f}  |'
+        print(f'  {m:<16}{len(rs):>5}{len(rs) - len(ok):>7}{n:>6}{mean:>8.2f}{med:>10.2f}  |'
               f'{sn:>6}{smean:>8.2f}{sum(r["wall"] for r in rs):>9.1f}')
 
 for floor in floors:

@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <cstdint>
 #include <cstdio>
 #include <memory>
@@ -53,15 +54,6 @@ OptionFlags<SessionTrackerOptions> FilterFlags() {
         o->filter.estimate_range_calibration = args.Flag("range-calibration");
       });
   f.Integer<int>(
-      "landmark-check-window", "N",
-      "take a landmark out of the state (and place it afresh) when its last N normalised "
-      "squared innovations fail the chi-square test at --landmark-check-level; 0 = no check",
-      "filter.landmark_check_window", [](O& o) -> int& { return o.filter.landmark_check_window; },
-      0, 10000);
-  f.Number("landmark-check-level", "P", "the landmark check's chi-square level, in (0.5, 1)",
-           "filter.landmark_check_level",
-           [](O& o) -> double& { return o.filter.landmark_check_level; });
-  f.Integer<int>(
       "init-min-observations", "N", "delayed initialisation: buffered ranges needed (plaza: 3)",
       "filter.init", [](O& o) -> int& { return o.filter.init.min_observations; }, 3, 1000);
   f.Number("init-min-spread-m", "M",
@@ -100,10 +92,6 @@ OptionFlags<SessionTrackerOptions> SessionFlags() {
            "session: RSSI noise about the model (dB): shadowing plus walls and model error "
            "(--method particle: 6)",
            "rssi_sigma_db", [](O& o) -> double& { return o.rssi_sigma_db; });
-  f.Number("scan-weight", "W",
-           "session EKF: a scan's readings weigh together as W readings (each one's variance "
-           "times n / W for n > W readings of known landmarks); 0 = each reading independent",
-           "scan_weight", [](O& o) -> double& { return o.scan_weight; });
   f.Number("min-rssi-dbm", "DBM",
            "session: weaker readings are not used (dBm; refine's particles read the default)",
            "min_rssi_dbm", [](O& o) -> double& { return o.min_rssi_dbm; });
@@ -160,15 +148,26 @@ OptionFlags<SessionTrackerOptions> PowerFlags() {
       [](const Args& args, O* o) {
         o->filter.init.max_sigma_m = args.GetFinite("init-max-sigma-m");
       });
-  f.Number("init-max-sigma-fraction", "F",
-           "with --landmark-power: place a landmark only if its position sigma is below this "
-           "fraction of its distance to the nearest place it was read from (at least 1 m)",
-           "filter.init.max_sigma_fraction",
-           [](O& o) -> double& { return o.filter.init.max_sigma_fraction; });
+  f.Custom(
+      {"init-max-sigma-fraction", "F",
+       "with --landmark-power: place a landmark only if its position sigma is below this "
+       "fraction of its distance to the nearest place it was read from (at least 1 m); none: no "
+       "bound"},
+      "filter.init.max_sigma_fraction",
+      [](const O& o) {
+        return std::isinf(o.filter.init.max_sigma_fraction)
+                   ? std::string("none")
+                   : DefaultText(o.filter.init.max_sigma_fraction);
+      },
+      [](const Args& args, O* o) {
+        o->filter.init.max_sigma_fraction = args.Get("init-max-sigma-fraction") == "none"
+                                                ? std::numeric_limits<double>::infinity()
+                                                : args.GetFinite("init-max-sigma-fraction");
+      });
   return f;
 }
 
-// With a floor plan only (otherwise it does not apply).
+// --method particle with a floor plan only (otherwise it does not apply).
 OptionFlags<SessionTrackerOptions> WalkableFlags() {
   OptionFlags<SessionTrackerOptions> f;
   f.Number("walkable-sigma-m", "M",
@@ -176,11 +175,44 @@ OptionFlags<SessionTrackerOptions> WalkableFlags() {
            "be (m)",
            "walkable_sigma_m",
            [](SessionTrackerOptions& o) -> double& { return o.walkable_sigma_m; });
+  return f;
+}
+
+// The EKF's corrections (not dead reckoning), sessions and plaza.
+OptionFlags<SessionTrackerOptions> CheckFlags() {
+  using O = SessionTrackerOptions;
+  OptionFlags<O> f;
+  f.Integer<int>(
+      "landmark-check-window", "N",
+      "take a landmark out of the state (and place it afresh) when its last N normalised "
+      "squared innovations fail the chi-square test at --landmark-check-level; 0 = no check",
+      "filter.landmark_check_window", [](O& o) -> int& { return o.filter.landmark_check_window; },
+      0, 10000);
+  f.Number("landmark-check-level", "P", "the landmark check's chi-square level, in (0.5, 1)",
+           "filter.landmark_check_level",
+           [](O& o) -> double& { return o.filter.landmark_check_level; });
+  return f;
+}
+
+// The session EKF (ekf-slam, multi-user-ekf) only.
+OptionFlags<SessionTrackerOptions> EkfSessionFlags() {
+  using O = SessionTrackerOptions;
+  OptionFlags<O> f;
+  f.Number("scan-weight", "W",
+           "session EKF: a scan's readings of landmarks in the state weigh together as W readings "
+           "(each one's variance times n / W for n > W); 0 = each reading alone, else >= 1",
+           "scan_weight", [](O& o) -> double& { return o.scan_weight; });
+  return f;
+}
+
+// The session EKF with a floor plan only.
+OptionFlags<SessionTrackerOptions> EkfWalkableFlags() {
+  using O = SessionTrackerOptions;
+  OptionFlags<O> f;
   f.Number("ekf-walkable-sigma-m", "M",
-           "with --floor-plan, the EKF: sigma of its correction towards the walkable area after "
-           "each step (m)",
-           "ekf_walkable_sigma_m",
-           [](SessionTrackerOptions& o) -> double& { return o.ekf_walkable_sigma_m; });
+           "session EKF with --floor-plan: sigma of its correction towards the walkable area "
+           "after each step (m)",
+           "ekf_walkable_sigma_m", [](O& o) -> double& { return o.ekf_walkable_sigma_m; });
   return f;
 }
 
@@ -231,6 +263,7 @@ int TrackPlaza(const Args& args, const std::string& method, const LandmarkMap* m
   const PlazaData d = ReadPlaza(args.Get("input"));
   SessionTrackerOptions options = PlazaDefaults();
   FilterFlags().Apply(args, &options);
+  if (method != "dr") CheckFlags().Apply(args, &options);
   RangeSlamEkf ekf(options.filter);
   if (map != nullptr) ekf.LoadMap(ToSlamMap(*map));
   Eigen::Vector3d start = Eigen::Vector3d::Zero();
@@ -266,6 +299,9 @@ int TrackPlaza(const Args& args, const std::string& method, const LandmarkMap* m
                         {"ranges_gated", ekf.gated()},
                         {"unsorted_ranges_sorted", d.unsorted_ranges},
                         {"landmarks_initialised", ekf.num_landmarks()},
+                        {"landmarks_placed", ekf.landmarks_placed()},
+                        {"landmarks_reset", ekf.landmarks_reset()},
+                        {"landmarks_dropped", ekf.landmarks_dropped()},
                         {"range_scale", ekf.range_calibration()(0)},
                         {"range_offset_m", ekf.range_calibration()(1)},
                         {"seconds", seconds}};
@@ -285,6 +321,7 @@ nlohmann::json SessionRow(const SessionTrack& t, const Session& s, const GroundT
                         {"readings_used", t.readings_used},
                         {"readings_gated", t.readings_gated},
                         {"landmarks_initialised", t.landmarks_initialised},
+                        {"landmarks_placed", t.landmarks_placed},
                         {"landmarks_reset", t.landmarks_reset},
                         {"landmarks_dropped", t.landmarks_dropped},
                         {"odometry_scale", t.odometry_scale},
@@ -351,7 +388,13 @@ SessionTrackerOptions SessionOptionsFromFlags(const Args& args, TrackMethod meth
   // applying (main.cc), not silently taken.
   if (o.measurement == RssiMeasurement::kRssi) RssiOffsetFlags().Apply(args, &o);
   if (o.FilterFor(nullptr, "").estimate_landmark_power) PowerFlags().Apply(args, &o);
-  if (args.Has("floor-plan")) {
+  const bool ekf = method == TrackMethod::kEkfSlam || method == TrackMethod::kMultiUserEkf;
+  if (ekf) {
+    CheckFlags().Apply(args, &o);
+    EkfSessionFlags().Apply(args, &o);
+    if (args.Has("floor-plan")) EkfWalkableFlags().Apply(args, &o);
+  }
+  if (method == TrackMethod::kParticle && args.Has("floor-plan")) {
     WalkableFlags().Apply(args, &o);
   } else if (method == TrackMethod::kParticle && args.Has("walkable-sigma-m")) {
     throw UsageError("--walkable-sigma-m needs --floor-plan DIR");
@@ -483,6 +526,9 @@ Command MakeTrackCommand() {
   for (FlagSpec& f : SessionFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : RssiOffsetFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : PowerFlags().Specs(defaults)) c.flags.push_back(std::move(f));
+  for (FlagSpec& f : CheckFlags().Specs(defaults)) c.flags.push_back(std::move(f));
+  for (FlagSpec& f : EkfSessionFlags().Specs(defaults)) c.flags.push_back(std::move(f));
+  for (FlagSpec& f : EkfWalkableFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : WalkableFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : ParticleFlags().Specs(defaults.particles)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : ParticleWifiFlags().Specs(defaults.particles)) c.flags.push_back(std::move(f));

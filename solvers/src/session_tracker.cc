@@ -35,9 +35,10 @@ RangeSlamOptions SessionTrackerOptions::SessionFilterDefaults() {
   RangeSlamOptions o;
   o.init.min_observations = 6;
   o.init.min_spread_m = 2.0;
-  // Chosen on simulator seeds 1-3 (thesis-sim and venue) among 0.1-0.5:
-  // without it landmarks were placed with sigmas of 6-11 m and the EKF was
-  // worse than dead reckoning on 15 of 18 walks (docs/filters.md).
+  // Chosen on simulator seeds 1-3 (thesis-sim and venue) among 0.1, 0.2,
+  // 0.3, 0.5, 1 and none: without it landmarks were placed with sigmas of
+  // 6-11 m and the EKF was worse than dead reckoning on 15 of 18 walks of
+  // seeds 1-9 (docs/filters.md).
   o.init.max_sigma_fraction = 0.3;
   o.estimate_odometry_scale = true;
   return o;
@@ -82,6 +83,8 @@ bool SessionTrackerOptions::IsValid(std::string* error) const {
       {"filter.init.ambiguity_chi2", filter.init.ambiguity_chi2, 0, 1e6},
       {"filter.init.max_sigma_m", filter.init.max_sigma_m, 0.01,
        std::numeric_limits<double>::infinity()},  // infinity: no limit
+      {"filter.init.max_sigma_fraction", filter.init.max_sigma_fraction, 0.01,
+       std::numeric_limits<double>::infinity()},
   };
   for (const auto& b : bounded) {
     if (!within(b.value, b.lo, b.hi)) {
@@ -104,7 +107,9 @@ bool SessionTrackerOptions::IsValid(std::string* error) const {
   if (!within(init_min_rssi_dbm, -150, 0)) {
     return fail("init_min_rssi_dbm must be within [-150, 0]");
   }
-  if (!within(scan_weight, 0, 1000)) return fail("scan_weight must be within [0, 1000]");
+  if (!(scan_weight == 0 || within(scan_weight, 1, 1000))) {
+    return fail("scan_weight must be 0 (each reading alone) or within [1, 1000]");
+  }
   if (!within(walkable_sigma_m, 0.01, 100)) {
     return fail("walkable_sigma_m must be within [0.01, 100]");
   }
@@ -226,18 +231,22 @@ void FilterSession(const Session& s, const PdrTrajectory& pdr, const SessionTrac
         if (!IsFreshReading(w, r) || r.rssi_dbm < o.min_rssi_dbm) continue;
         // New landmarks start only from strong readings (short, sharp ranges).
         Eigen::Vector2d known;
-        if (r.rssi_dbm < o.init_min_rssi_dbm && !ekf->Landmark(r.bssid, &known)) continue;
+        const bool in_state = ekf->Landmark(r.bssid, &known);
+        if (r.rssi_dbm < o.init_min_rssi_dbm && !in_state) continue;
+        // Only the corrections share the scan's weight: a reading buffered to
+        // place a new landmark keeps its own sigma.
+        const double k = in_state ? inflate : 1.0;
         if (rssi_form) {
           // A map from build-map carries per-AP path loss and device offsets.
           const auto ap = model_aps.find(r.bssid);
           const PathLossParams p = ap != model_aps.end() ? ap->second->path_loss : o.path_loss;
           out->readings_used += ekf->CorrectRssi(r.bssid, r.rssi_dbm - device_offset,
-                                                 o.rssi_sigma_db * inflate, p.a_dbm, p.gamma);
+                                                 o.rssi_sigma_db * k, p.a_dbm, p.gamma);
           continue;
         }
         const double d = DistanceFromRssiM(r.rssi_dbm, o.path_loss);
         const double sd =
-            std::max(0.5, DistanceSigmaM(r.rssi_dbm, o.path_loss, o.rssi_sigma_db)) * inflate;
+            std::max(0.5, DistanceSigmaM(r.rssi_dbm, o.path_loss, o.rssi_sigma_db)) * k;
         out->readings_used += ekf->CorrectRange(r.bssid, d, sd);
       }
     }
@@ -310,6 +319,7 @@ SessionTrack SessionTracker::Track(const Session& s) {
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   out.readings_gated = ekf.gated();
   out.landmarks_initialised = ekf.num_landmarks();
+  out.landmarks_placed = ekf.landmarks_placed();
   out.landmarks_reset = ekf.landmarks_reset();
   out.landmarks_dropped = ekf.landmarks_dropped();
   out.odometry_scale = ekf.odometry_scale();

@@ -488,11 +488,15 @@ TEST(InitializeLandmarkRssi, RecoversPositionAndPowerAndRefusesALine) {
 // takes it out and places it afresh from the readings; without the check
 // it stays where it was (its readings are all gated).
 TEST(RangeSlamEkf, ALandmarkWhoseInnovationsStayLargeIsPlacedAfresh) {
-  const Eigen::Vector2d ap(12, 10), wrong(24, 10);
+  // Between two landmarks the map has right: taking it out shifts the
+  // state of the one after it.
+  const Eigen::Vector2d ap(12, 10), wrong(24, 10), left(-3, 10), right(12, 24);
   auto run = [&](RangeSlamEkf* ekf) {
     SlamMap map;
+    map.landmarks.push_back({"left", left});
     map.landmarks.push_back({"ap", wrong});
-    map.covariance = Eigen::Matrix2d::Identity() * 0.01;
+    map.landmarks.push_back({"right", right});
+    map.covariance = Eigen::MatrixXd::Identity(6, 6) * 0.01;
     ekf->LoadMap(map);
     Eigen::Vector3d pose(0, 0, 0);
     ekf->SetPose(pose, Eigen::Matrix3d::Identity() * 1e-4);
@@ -506,8 +510,12 @@ TEST(RangeSlamEkf, ALandmarkWhoseInnovationsStayLargeIsPlacedAfresh) {
           pose(0) += std::cos(pose(2));
           pose(1) += std::sin(pose(2));
           if (k == 19) pose(2) += kPi / 2;
-          const double d = (ap - pose.head<2>()).norm();
-          ekf->CorrectRssi("ap", -40 - 30 * std::log10(d) + 2 * n(rng), 2.0, -40, 3.0);
+          for (const auto& [id, xy] : {std::pair<std::string, Eigen::Vector2d>{"left", left},
+                                       {"ap", ap},
+                                       {"right", right}}) {
+            const double d = (xy - pose.head<2>()).norm();
+            ekf->CorrectRssi(id, -40 - 30 * std::log10(d) + 2 * n(rng), 2.0, -40, 3.0);
+          }
         }
       }
     }
@@ -528,15 +536,25 @@ TEST(RangeSlamEkf, ALandmarkWhoseInnovationsStayLargeIsPlacedAfresh) {
   EXPECT_EQ(checked.landmarks_dropped(), 0u);
   ASSERT_TRUE(checked.Landmark("ap", &xy));
   EXPECT_LT((xy - ap).norm(), 2.0) << xy.transpose();
-  // With no reset allowed the AP is dropped at the first failed check and
-  // not used again.
+  // The others kept their places (and their rows) through the removal.
+  for (const auto& [id, truth] :
+       {std::pair<std::string, Eigen::Vector2d>{"left", left}, {"right", right}}) {
+    ASSERT_TRUE(checked.Landmark(id, &xy)) << id;
+    EXPECT_LT((xy - truth).norm(), 0.5) << id << " " << xy.transpose();
+  }
+  EXPECT_EQ(checked.num_landmarks(), 3u);
+  EXPECT_EQ(checked.landmarks_placed(), checked.landmarks_reset());
+  // With no reset allowed an AP is dropped at its first failed check and
+  // not used again: the wrong one, and any the pose it pulled before its
+  // window filled then contradicts.
   o.max_landmark_resets = 0;
   RangeSlamEkf dropped(o);
   run(&dropped);
-  EXPECT_EQ(dropped.landmarks_reset(), 1u);
-  EXPECT_EQ(dropped.landmarks_dropped(), 1u);
+  EXPECT_GE(dropped.landmarks_reset(), 1u);
+  EXPECT_EQ(dropped.landmarks_dropped(), dropped.landmarks_reset());
   EXPECT_FALSE(dropped.Landmark("ap", &xy));
-  EXPECT_EQ(dropped.num_landmarks(), 0u);
+  EXPECT_EQ(dropped.num_landmarks(), 3u - dropped.landmarks_dropped());
+  EXPECT_EQ(dropped.landmarks_placed(), 0u);
   // The check's options are checked.
   std::string error;
   o.landmark_check_level = 1.0;

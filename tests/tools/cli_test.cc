@@ -183,52 +183,68 @@ TEST(Cli, ValidateWarnsOfATimeJumpAndInfoKeepsTheImuRate) {
 TEST(Cli, TrackWithItsDefaultsIsTheLibrarysSessionTracker) {
   testing::TempDir dir("track_defaults");
   const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
-  // Multi-user EKF with no flag: SessionTrackerOptions{} over the three
-  // walkers in the order the folder is read.
-  Result r = Iloc("track --method multi-user-ekf --format session --input " + data + " --out " +
-                      dir.File("t.csv") + " --save-map " + dir.File("m.json") + " --quiet",
-                  dir);
-  ASSERT_EQ(r.code, 0) << r.err;
-  const CsvTable cli = ReadCsvTable(dir.File("t.csv"));
+  // Multi-user EKF with no flag (and with only the landmarks' sigma bound
+  // lifted, so the corridor's landmarks are placed and every other default
+  // acts): SessionTrackerOptions{} over the three walkers in the order the
+  // folder is read.
+  auto compare = [&](const std::string& extra, const SessionTrackerOptions& o,
+                     std::vector<SessionTrack>* lib) {
+    Result r =
+        Iloc("track --method multi-user-ekf --format session --input " + data + " --out " +
+                 dir.File("t.csv") + " --save-map " + dir.File("m.json") + " --quiet" + extra,
+             dir);
+    ASSERT_EQ(r.code, 0) << r.err;
+    const CsvTable cli = ReadCsvTable(dir.File("t.csv"));
+    SessionTracker tracker(o, nullptr, nullptr);
+    for (const char* w : {"1", "2", "3"}) {
+      lib->push_back(tracker.Track(
+          ReadSession(data + "/corridor-walker-" + std::string(w) + ".session.jsonl")));
+    }
+    ASSERT_GT(cli.rows.size(), 100u);
+    std::size_t row = 0;
+    double gap = 0;
+    for (const SessionTrack& t : *lib) {
+      for (std::size_t k = 0; k < t.t_ns.size(); ++k, ++row) {
+        ASSERT_LT(row, cli.rows.size());
+        EXPECT_EQ(cli.rows[row][0], t.session_id);
+        gap = std::max(gap, std::abs(cli.Number(row, cli.Column("x_m")) - t.xy_m[k].x()));
+        gap = std::max(gap, std::abs(cli.Number(row, cli.Column("y_m")) - t.xy_m[k].y()));
+        gap = std::max(gap, std::abs(cli.Number(row, cli.Column("sigma_x_m")) -
+                                     std::sqrt(t.covariance[k](0, 0))));
+        gap = std::max(gap, std::abs(cli.Number(row, cli.Column("sigma_y_m")) -
+                                     std::sqrt(t.covariance[k](1, 1))));
+      }
+    }
+    EXPECT_EQ(row, cli.rows.size());
+    EXPECT_LE(gap, 0.0005 + 1e-9);  // the CSV's rounding
+    const LandmarkMap saved = ReadLandmarkMap(dir.File("m.json"));
+    const LandmarkMap made = tracker.MadeMap();
+    ASSERT_EQ(saved.aps.size(), made.aps.size());
+    for (const MapAp& ap : made.aps) {
+      const MapAp* s = saved.Find(ap.id);
+      ASSERT_NE(s, nullptr) << ap.id;
+      EXPECT_LT((s->xy_m - ap.xy_m).norm(), 1e-6) << ap.id;
+      EXPECT_NEAR(s->path_loss.a_dbm, ap.path_loss.a_dbm, 1e-6) << ap.id;
+    }
+    EXPECT_EQ(saved.device_offsets_db.size(), made.device_offsets_db.size());
+  };
   SessionTrackerOptions o;
   o.method = TrackMethod::kMultiUserEkf;
-  SessionTracker tracker(o, nullptr, nullptr);
-  std::vector<SessionTrack> lib;
-  for (const char* w : {"1", "2", "3"}) {
-    lib.push_back(
-        tracker.Track(ReadSession(data + "/corridor-walker-" + std::string(w) + ".session.jsonl")));
-  }
-  ASSERT_GT(cli.rows.size(), 100u);
-  std::size_t row = 0;
-  double gap = 0;
-  for (const SessionTrack& t : lib) {
-    for (std::size_t k = 0; k < t.t_ns.size(); ++k, ++row) {
-      ASSERT_LT(row, cli.rows.size());
-      EXPECT_EQ(cli.rows[row][0], t.session_id);
-      gap = std::max(gap, std::abs(cli.Number(row, cli.Column("x_m")) - t.xy_m[k].x()));
-      gap = std::max(gap, std::abs(cli.Number(row, cli.Column("y_m")) - t.xy_m[k].y()));
-      gap = std::max(gap, std::abs(cli.Number(row, cli.Column("sigma_x_m")) -
-                                   std::sqrt(t.covariance[k](0, 0))));
-      gap = std::max(gap, std::abs(cli.Number(row, cli.Column("sigma_y_m")) -
-                                   std::sqrt(t.covariance[k](1, 1))));
-    }
-  }
-  EXPECT_EQ(row, cli.rows.size());
-  EXPECT_LE(gap, 0.0005 + 1e-9);  // the CSV's rounding
-  const LandmarkMap saved = ReadLandmarkMap(dir.File("m.json"));
-  const LandmarkMap made = tracker.MadeMap();
-  ASSERT_EQ(saved.aps.size(), made.aps.size());
-  for (const MapAp& ap : made.aps) {
-    const MapAp* s = saved.Find(ap.id);
-    ASSERT_NE(s, nullptr) << ap.id;
-    EXPECT_LT((s->xy_m - ap.xy_m).norm(), 1e-6) << ap.id;
-    EXPECT_NEAR(s->path_loss.a_dbm, ap.path_loss.a_dbm, 1e-6) << ap.id;
-  }
-  EXPECT_EQ(saved.device_offsets_db.size(), made.device_offsets_db.size());
+  std::vector<SessionTrack> lib, placing;
+  compare("", o, &lib);
+  o.filter.init.max_sigma_fraction = std::numeric_limits<double>::infinity();
+  compare(" --init-max-sigma-fraction none", o, &placing);
+  std::size_t placed = 0;
+  for (const SessionTrack& t : placing) placed += t.landmarks_placed;
+  EXPECT_GT(placed, 0u);
+  Result r;
   // Flags that do not apply to the run are said: the plan's sigma without a
   // plan, the device offset with ranges, the power's prior without it.
   for (const std::string& extra :
        {std::string(" --method ekf-slam --walkable-sigma-m 2"),
+        std::string(" --method ekf-slam --ekf-walkable-sigma-m 2"),
+        std::string(" --method dr --scan-weight 3"),
+        std::string(" --method dr --landmark-check-window 5"),
         std::string(" --method ekf-slam --measurement range --rssi-offset on"),
         std::string(" --method ekf-slam --landmark-power off --landmark-power-sigma-db 3")}) {
     r = Iloc("track --format session --input " + data + "/corridor-walker-1.session.jsonl" + extra,
@@ -245,12 +261,12 @@ TEST(Cli, TrackWithItsDefaultsIsTheLibrarysSessionTracker) {
   EXPECT_NE(r.err.find("--odometry-scale-sigma 1e200: filter.odometry_scale_sigma must be within"),
             std::string::npos)
       << r.err;
-  // So the comparison can fail: another setting moves the path (the
-  // corridor's landmarks are placed only without the sigma bound).
-  o.filter.init.max_sigma_fraction = std::numeric_limits<double>::infinity();
+  // So the comparison can fail: other settings move the path.
+  o.scan_weight = 0;
   SessionTracker other(o, nullptr, nullptr);
   const SessionTrack moved = other.Track(ReadSession(data + "/corridor-walker-1.session.jsonl"));
-  EXPECT_GT((moved.xy_m.back() - lib[0].xy_m.back()).norm(), 0.001);
+  EXPECT_GT((moved.xy_m.back() - placing[0].xy_m.back()).norm(), 0.001);
+  EXPECT_GT((placing[0].xy_m.back() - lib[0].xy_m.back()).norm(), 0.001);
 }
 
 // One home for the defaults (issue 17): build-map with every flag left out

@@ -11,8 +11,9 @@ namespace iloc {
 namespace {
 
 // The chi-square quantile at `level` for k degrees of freedom, by Wilson and
-// Hilferty's cube-root normal approximation (within 1 % from k = 3 on at
-// the levels the check uses); the normal quantile by bisection on erfc.
+// Hilferty's cube-root normal approximation (within 1 % for k >= 3 at
+// levels up to 0.99, a few per cent beyond); the normal quantile by
+// bisection on erfc.
 double ChiSquareQuantile(int k, double level) {
   double lo = -10, hi = 10;
   for (int i = 0; i < 100; ++i) {
@@ -72,6 +73,10 @@ RangeSlamEkf::RangeSlamEkf(const RangeSlamOptions& options) : options_(options) 
   }
   if (options.estimate_rssi_offset) rssi_ = next++;
   base_ = next;
+  if (options.landmark_check_window > 0) {
+    check_quantile_ =
+        ChiSquareQuantile(options.landmark_check_window, options.landmark_check_level);
+  }
   x_ = Eigen::VectorXd::Zero(base_);
   P_ = Eigen::MatrixXd::Zero(base_, base_);
   if (odo_ >= 0) {
@@ -207,6 +212,7 @@ void RangeSlamEkf::AppendLandmark(const std::string& id, const Eigen::VectorXd& 
   ids_.push_back(id);
   has_power_.push_back(false);
   nis_.emplace_back();
+  ++placed_;
 }
 
 void RangeSlamEkf::RemoveLandmark(int landmark) {
@@ -237,7 +243,7 @@ bool RangeSlamEkf::CheckLandmark(int landmark, double nis) {
   if (static_cast<int>(recent.size()) < window) return false;
   double sum = 0;
   for (double v : recent) sum += v;
-  if (!(sum > ChiSquareQuantile(window, options_.landmark_check_level))) return false;
+  if (!(sum > check_quantile_)) return false;
   const std::string id = ids_[landmark];
   RemoveLandmark(landmark);
   ++resets_;

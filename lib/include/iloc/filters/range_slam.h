@@ -65,8 +65,12 @@ struct RangeSlamOptions {
   /// for a consistent filter are chi-square with one degree of freedom each,
   /// are summed and tested against the chi-square quantile at
   /// `landmark_check_level`. A wrong early landmark otherwise pulls every
-  /// later pose. 0: no check. After `max_landmark_resets` the AP is no
-  /// longer used in this run.
+  /// later pose. 0: no check. The AP is no longer used by this filter (one
+  /// session) when the check fails it for the (max_landmark_resets + 1)-th
+  /// time; a removal counts as a reset either way. The reading that failed
+  /// the check corrects nothing. A loaded map's landmark is checked too: once
+  /// taken out it is placed afresh from this session's readings, or missing
+  /// from the map this filter saves.
   int landmark_check_window = 0;
   double landmark_check_level = 0.99;
   int max_landmark_resets = 2;
@@ -156,13 +160,15 @@ class RangeSlamEkf {
   /// Landmarks taken out by the innovation check (landmark_check_window),
   /// and the APs no longer used after max_landmark_resets.
   std::size_t landmarks_reset() const { return resets_; }
+  /// Landmarks placed from buffered readings (not loaded from a map).
+  std::size_t landmarks_placed() const { return placed_; }
   std::size_t landmarks_dropped() const { return dropped_.size(); }
   std::size_t corrections() const { return corrections_; }
 
  private:
   void Augment(const std::string& id, const Eigen::Vector2d& xy, const Eigen::Matrix2d& cov);
   /// One scalar measurement of landmark number `landmark` with Jacobian H
-  /// (1 x n): gated EKF correction, then the landmark's innovation check.
+  /// (1 x n): the landmark's innovation check, then the gated correction.
   bool CorrectScalar(int landmark, const Eigen::MatrixXd& H, double innovation, double sigma);
   /// Records a normalised squared innovation of landmark `landmark`; true
   /// if the check then took the landmark out of the state.
@@ -201,7 +207,8 @@ class RangeSlamEkf {
   std::map<std::string, int> index_;      // id -> landmark number
   std::map<std::string, std::vector<RangeObservation>> pending_;
   std::map<std::string, std::vector<RssiObservation>> pending_rssi_;
-  std::size_t gated_ = 0, corrections_ = 0, resets_ = 0;
+  std::size_t gated_ = 0, corrections_ = 0, resets_ = 0, placed_ = 0;
+  double check_quantile_ = 0;  // the chi-square quantile of the landmark check
 };
 
 }  // namespace iloc

@@ -56,13 +56,15 @@ struct SessionTrackerOptions {
   /// The path loss of APs the map does not carry (all of them without one).
   PathLossParams path_loss{-40.0, 3.0};
   double rssi_sigma_db = 5.0;  ///< RSSI noise about the model (the EKF)
-  /// The EKF: the readings of one scan (of landmarks in the state) weigh
-  /// together as this many readings: with n of them, each one's variance is
-  /// multiplied by n / scan_weight (when n > scan_weight). They share errors
-  /// (the phone's orientation, the walker's body, walls near the walker), so
-  /// 30 readings of one scan are not 30 independent ones; the particles
-  /// weigh a scan as one reading too. 0: every reading independent. 1 was
-  /// chosen on ILC site2/F3 and simulator seeds 1-3 (docs/filters.md).
+  /// The EKF: the readings of one scan that correct landmarks in the state
+  /// weigh together as this many readings: with n of them, each one's
+  /// variance is multiplied by n / scan_weight (when n > scan_weight); a
+  /// reading buffered to place a new landmark keeps its own. They share
+  /// errors (the phone's orientation, the walker's body, walls near the
+  /// walker), so 30 readings of one scan are not 30 independent ones; the
+  /// particles weigh a scan as one reading too. 0: every reading alone.
+  /// 1 was chosen on ILC site2/F3 (the map-seeded EKF 4.83 -> 3.44 m);
+  /// simulator seeds 1-3 prefer 0 a little (docs/filters.md).
   double scan_weight = 1.0;
   /// Weaker readings are not used (the particles' input reads the same).
   double min_rssi_dbm = TrackFromSessionOptions{}.particle_min_rssi_dbm;
@@ -74,7 +76,8 @@ struct SessionTrackerOptions {
   /// With a floor plan, the EKF: the sigma of its correction towards the
   /// walkable area after each step. Made once per step, so it is counted
   /// step after step as if independent: wider than the particles' sigma. 5
-  /// was chosen on ILC site2/F3 among 0.5-5 (docs/filters.md).
+  /// was chosen on ILC site2/F3 among 0.5-5 (F4 would choose 2;
+  /// docs/filters.md).
   double ekf_walkable_sigma_m = 5.0;
   /// Each landmark's RSSI at 1 m in the state; auto: in the RSSI form.
   StateSwitch landmark_power = StateSwitch::kAuto;
@@ -119,9 +122,11 @@ struct SessionTrack {
   /// its start's (no EKF runs): readings_used 0, odometry_scale 1, ...
   std::size_t steps = 0;  ///< PDR steps
   std::size_t readings_used = 0, readings_gated = 0, landmarks_initialised = 0;
-  /// Landmarks the innovation check took out (RangeSlamOptions::
-  /// landmark_check_window), and APs no longer used after too many resets.
-  std::size_t landmarks_reset = 0, landmarks_dropped = 0;
+  /// Landmarks this session placed (landmarks_initialised counts those in
+  /// the state at the end, a loaded map's included), those the innovation
+  /// check took out (RangeSlamOptions::landmark_check_window), and the APs
+  /// it stopped using after too many resets.
+  std::size_t landmarks_placed = 0, landmarks_reset = 0, landmarks_dropped = 0;
   double odometry_scale = 1.0, rssi_offset_db = 0.0;
   std::size_t walkable_corrections = 0, particle_resamples = 0, particle_scans_used = 0;
   double seconds = 0;  ///< the filter's wall time
