@@ -247,7 +247,7 @@ bool RangeSlamEkf::CheckLandmark(int landmark, double nis) {
   const std::string id = ids_[landmark];
   RemoveLandmark(landmark);
   ++resets_;
-  if (++resets_of_[id] > options_.max_landmark_resets) dropped_[id] = true;
+  if (++resets_of_[id] > options_.max_landmark_resets) dropped_.insert(id);
   return true;
 }
 

@@ -8,6 +8,7 @@
 
 #include <limits>
 #include <map>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -203,7 +204,7 @@ class RangeSlamEkf {
   std::vector<bool> has_power_;  // per landmark: its A is estimated (RSSI-placed or loaded)
   std::vector<std::vector<double>> nis_;  // per landmark: its last normalised squared innovations
   std::map<std::string, int> resets_of_;  // id -> times taken out by the check
-  std::map<std::string, bool> dropped_;   // ids no longer used (too many resets)
+  std::set<std::string> dropped_;         // ids no longer used (too many resets)
   std::map<std::string, int> index_;      // id -> landmark number
   std::map<std::string, std::vector<RangeObservation>> pending_;
   std::map<std::string, std::vector<RssiObservation>> pending_rssi_;
