@@ -2,8 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
+#include <vector>
+
+#include <Eigen/Eigenvalues>
 
 #include "iloc/core/angles.h"
 #include "internal/random.h"
@@ -112,6 +116,93 @@ double ScanLogLikelihood(const MatcherScan& scan, const WifiEvidence& wifi,
           0.5 * std::log(inv_var);
   }
   return ll;
+}
+
+bool PositionPosteriorOnGrid(const MatcherScan* scan, const MatcherEvidence& evidence,
+                             const ParticleMapMatcherOptions& o, Eigen::Vector2d* mean,
+                             Eigen::Matrix2d* covariance) {
+  const bool use_wifi = scan != nullptr && evidence.wifi != nullptr && o.wifi_weight > 0 &&
+                        scan->readings.size() >= static_cast<std::size_t>(o.min_scan_readings);
+  const WalkableGrid* plan = evidence.plan;
+  if (!use_wifi && plan == nullptr) return false;
+  if (!mean->allFinite() || !covariance->allFinite()) return false;
+  // The strongest readings, as the particles read a scan.
+  MatcherScan kept;
+  double weight = 0;
+  if (use_wifi) {
+    for (const auto& [ap, rssi] : scan->readings) {
+      if (ap >= evidence.wifi->aps.size() || !std::isfinite(rssi)) {
+        throw std::invalid_argument(
+            "PositionPosteriorOnGrid: a reading of an unknown landmark or a non-finite RSSI");
+      }
+    }
+    kept = *scan;
+    std::stable_sort(kept.readings.begin(), kept.readings.end(),
+                     [](const auto& x, const auto& y) { return x.second > y.second; });
+    if (kept.readings.size() > static_cast<std::size_t>(o.max_scan_readings)) {
+      kept.readings.resize(static_cast<std::size_t>(o.max_scan_readings));
+    }
+    weight = o.wifi_weight / static_cast<double>(kept.readings.size());
+  }
+  const double inv2s2 = 1.0 / (2.0 * o.walkable_sigma_m * o.walkable_sigma_m);
+  // The prior's principal axes: p = mean + V diag(s) u, u in [-3.5, 3.5]^2.
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(*covariance);
+  if (eig.info() != Eigen::Success || !(eig.eigenvalues().minCoeff() > 0)) return false;
+  const Eigen::Vector2d sd = eig.eigenvalues().cwiseSqrt();
+  constexpr double kHalfWidth = 3.5, kMaxSpacingM = 0.5;
+  constexpr int kMaxPoints = 41;
+  int points[2];
+  double step[2];  // in sigmas
+  for (int a = 0; a < 2; ++a) {
+    const int wanted = static_cast<int>(std::ceil(2 * kHalfWidth * sd(a) / kMaxSpacingM)) + 1;
+    points[a] = std::min(kMaxPoints, std::max(3, wanted | 1));  // odd: the mean is a point
+    step[a] = 2 * kHalfWidth / (points[a] - 1);
+  }
+  std::vector<double> lw;
+  std::vector<Eigen::Vector2d> at;
+  lw.reserve(static_cast<std::size_t>(points[0] * points[1]));
+  at.reserve(lw.capacity());
+  double best = -std::numeric_limits<double>::infinity();
+  bool off_plan = false;
+  for (int i = 0; i < points[0]; ++i) {
+    for (int j = 0; j < points[1]; ++j) {
+      const Eigen::Vector2d u(-kHalfWidth + i * step[0], -kHalfWidth + j * step[1]);
+      const Eigen::Vector2d p = *mean + eig.eigenvectors() * sd.cwiseProduct(u);
+      double l = -0.5 * u.squaredNorm();
+      if (use_wifi) l += weight * ScanLogLikelihood(kept, *evidence.wifi, p, o);
+      if (plan != nullptr) {
+        const double d = plan->DistanceAt(p);
+        off_plan = off_plan || d > 0;
+        l -= d * d * inv2s2;
+      }
+      if (!std::isfinite(l)) return false;
+      best = std::max(best, l);
+      lw.push_back(l);
+      at.push_back(p);
+    }
+  }
+  if (!use_wifi && !off_plan) return false;  // walkable everywhere: the plan says nothing
+  double total = 0;
+  Eigen::Vector2d m = Eigen::Vector2d::Zero();
+  for (std::size_t k = 0; k < lw.size(); ++k) {
+    lw[k] = std::exp(lw[k] - best);
+    total += lw[k];
+    m += lw[k] * at[k];
+  }
+  m /= total;
+  Eigen::Matrix2d c = Eigen::Matrix2d::Zero();
+  for (std::size_t k = 0; k < lw.size(); ++k) {
+    c += lw[k] / total * (at[k] - m) * (at[k] - m).transpose();
+  }
+  // A cell's own spread (uniform over its width) along each axis.
+  for (int a = 0; a < 2; ++a) {
+    const double h = step[a] * sd(a);
+    c += h * h / 12.0 * eig.eigenvectors().col(a) * eig.eigenvectors().col(a).transpose();
+  }
+  if (!m.allFinite() || !c.allFinite()) return false;
+  *mean = m;
+  *covariance = 0.5 * (c + c.transpose());
+  return true;
 }
 
 MapMatchedPath MatchParticles(const std::vector<MatcherStep>& steps, TimeNs start_t_ns,

@@ -3,6 +3,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include <Eigen/Cholesky>
+
 #include "iloc/core/angles.h"
 #include "iloc/filters/ekf.h"
 
@@ -457,6 +459,39 @@ bool RangeSlamEkf::Landmark(const std::string& id, Eigen::Vector2d* xy,
   const int j = Index(it->second);
   *xy = x_.segment<2>(j);
   if (cov != nullptr) *cov = P_.block<2, 2>(j, j);
+  return true;
+}
+
+bool RangeSlamEkf::SetPositionMarginal(const Eigen::Vector2d& mean,
+                                       const Eigen::Matrix2d& covariance) {
+  if (!mean.allFinite() || !covariance.allFinite()) return false;
+  if (std::abs(covariance(0, 1) - covariance(1, 0)) >
+      1e-9 * (std::abs(covariance(0, 0)) + std::abs(covariance(1, 1)))) {
+    return false;
+  }
+  const Eigen::LLT<Eigen::Matrix2d> new_llt(covariance);
+  const Eigen::LLT<Eigen::Matrix2d> old_llt(P_.topLeftCorner<2, 2>());
+  if (new_llt.info() != Eigen::Success || old_llt.info() != Eigen::Success) return false;
+  // Q = P_{:,p} P_pp^-1, the regression of the whole state on the position.
+  const Eigen::MatrixXd Q = old_llt.solve(P_.leftCols<2>().transpose()).transpose();
+  const Eigen::Vector2d shift = mean - x_.head<2>();
+  const Eigen::Matrix2d widen = covariance - P_.topLeftCorner<2, 2>();
+  x_ += Q * shift;
+  P_ += Q * widen * Q.transpose();
+  P_ = 0.5 * (P_ + P_.transpose()).eval();
+  x_.head<2>() = mean;  // exactly, whatever the rounding of Q's first rows
+  P_.topLeftCorner<2, 2>() = covariance;
+  x_(2) = NormalizeAngle(x_(2));
+  ++corrections_;
+  return true;
+}
+
+bool RangeSlamEkf::LandmarkPower(const std::string& id, double* a_dbm) const {
+  auto it = index_.find(id);
+  if (it == index_.end() || !options_.estimate_landmark_power || !has_power_[it->second]) {
+    return false;
+  }
+  *a_dbm = x_(Index(it->second) + 2);
   return true;
 }
 

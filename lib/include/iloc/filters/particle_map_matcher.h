@@ -150,4 +150,24 @@ inline MapMatchedPath MatchToFloorPlan(const std::vector<MatcherStep>& steps, Ti
 double ScanLogLikelihood(const MatcherScan& scan, const WifiEvidence& wifi,
                          const Eigen::Vector2d& p, const ParticleMapMatcherOptions& options);
 
+/// The posterior of a position given a Gaussian prior (*mean, *covariance)
+/// and what the particles weigh one pose by: a scan (may be null) against
+/// evidence.wifi, weighed as the particles weigh it (its max_scan_readings
+/// strongest readings, ScanLogLikelihood times wifi_weight over their
+/// number), and evidence.plan (may be null) as exp(-d^2 / (2
+/// walkable_sigma_m^2)) with d the distance to the walkable area. Bayes's
+/// rule on a grid over the prior's 3.5-sigma square in its principal axes
+/// (at most 41 x 41 points, at most 0.5 m apart), then the posterior's mean
+/// and covariance (each cell's own spread included). The EKF's update where
+/// a linearised one fails: the RSSI is strongly non-linear over an
+/// uncertain pose or near an AP, and a wall truncates the Gaussian. Returns
+/// false, leaving both as they were, when nothing weighs (no scan of at
+/// least min_scan_readings readings with wifi_weight > 0, and no plan or
+/// one walkable everywhere on the grid), for a prior that is not positive
+/// definite, or a posterior that is not finite. @throws
+/// std::invalid_argument for a reading of a landmark not in evidence.wifi.
+bool PositionPosteriorOnGrid(const MatcherScan* scan, const MatcherEvidence& evidence,
+                             const ParticleMapMatcherOptions& options, Eigen::Vector2d* mean,
+                             Eigen::Matrix2d* covariance);
+
 }  // namespace iloc

@@ -144,7 +144,24 @@ class RangeSlamEkf {
   bool CorrectRssi(const std::string& id, double rssi_dbm, double sigma_db, double a_dbm,
                    double gamma);
 
+  /// The position's marginal replaced by (mean, covariance), the rest of
+  /// the state (heading, scales, landmarks) moved through its Gaussian
+  /// conditional on the position: with p the position and Q = P_{:,p}
+  /// P_pp^-1, x += Q (mean - x_p) and P += Q (covariance - P_pp) Q^T. The
+  /// update a numerical posterior of the position makes (ScanPosteriorOnGrid,
+  /// particle_map_matcher.h): Bayes's rule on the position, moment-matched,
+  /// where a linearised update of a strongly non-linear measurement is not.
+  /// Not gated. False (nothing changed) for a non-finite mean or a
+  /// covariance that is not symmetric positive definite.
+  bool SetPositionMarginal(const Eigen::Vector2d& mean, const Eigen::Matrix2d& covariance);
+  /// Landmark `id`'s RSSI at 1 m in the state; false if it is not in the
+  /// state or its power is not estimated.
+  bool LandmarkPower(const std::string& id, double* a_dbm) const;
+
   Eigen::Vector3d pose() const { return x_.head<3>(); }
+  /// The whole state and its covariance, laid out as the class comment says.
+  const Eigen::VectorXd& state() const { return x_; }
+  const Eigen::MatrixXd& covariance() const { return P_; }
   /// The range calibration (scale, offset m); (1, 0) when not estimated.
   Eigen::Vector2d range_calibration() const;
   /// The odometry distance scale; 1 when not estimated.
