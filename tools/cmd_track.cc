@@ -90,7 +90,7 @@ OptionFlags<SessionTrackerOptions> SessionFlags() {
            [](O& o) -> double& { return o.path_loss.gamma; });
   f.Number("rssi-sigma-db", "DB",
            "session: RSSI noise about the model (dB): shadowing plus walls and model error "
-           "(--method particle: 6)",
+           "(--method particle, and the EKF's grid update: 6)",
            "rssi_sigma_db", [](O& o) -> double& { return o.rssi_sigma_db; });
   f.Number("min-rssi-dbm", "DBM",
            "session: weaker readings are not used (dBm; refine's particles read the default)",
@@ -198,9 +198,26 @@ OptionFlags<SessionTrackerOptions> CheckFlags() {
 OptionFlags<SessionTrackerOptions> EkfSessionFlags() {
   using O = SessionTrackerOptions;
   OptionFlags<O> f;
+  f.Choice<ScanUpdate>(
+      "scan-update", "HOW",
+      "session EKF, rssi form: a scan's readings of landmarks in the state correct it one by one "
+      "(readings, linearised) or update the position at once by their likelihood on a grid, as "
+      "the particles weigh a scan (grid); auto: grid with --map",
+      "scan_update", [](O& o) -> ScanUpdate& { return o.scan_update; },
+      {{"auto", ScanUpdate::kAuto},
+       {"readings", ScanUpdate::kReadings},
+       {"grid", ScanUpdate::kGrid}});
+  return f;
+}
+
+// The session EKF taking scans in reading by reading (not by the grid).
+OptionFlags<SessionTrackerOptions> EkfReadingsFlags() {
+  using O = SessionTrackerOptions;
+  OptionFlags<O> f;
   f.Number("scan-weight", "W",
-           "session EKF: a scan's readings of landmarks in the state weigh together as W readings "
-           "(each one's variance times n / W for n > W); 0 = each reading alone, else >= 1",
+           "session EKF with --scan-update readings: a scan's readings of landmarks in the state "
+           "weigh together as W readings (each one's variance times n / W for n > W); 0 = each "
+           "reading alone, else >= 1",
            "scan_weight", [](O& o) -> double& { return o.scan_weight; });
   return f;
 }
@@ -211,7 +228,8 @@ OptionFlags<SessionTrackerOptions> EkfWalkableFlags() {
   OptionFlags<O> f;
   f.Number("ekf-walkable-sigma-m", "M",
            "session EKF with --floor-plan: sigma of its correction towards the walkable area "
-           "after each step (m)",
+           "after each step (m; with the grid update, of the plan's weight exp(-d^2 / 2 sigma^2) "
+           "on the grid)",
            "ekf_walkable_sigma_m", [](O& o) -> double& { return o.ekf_walkable_sigma_m; });
   return f;
 }
@@ -386,12 +404,19 @@ SessionTrackerOptions SessionOptionsFromFlags(const Args& args, TrackMethod meth
   SessionFlags().Apply(args, &o);
   // Flags read only where they apply: the others are reported as not
   // applying (main.cc), not silently taken.
-  if (o.measurement == RssiMeasurement::kRssi) RssiOffsetFlags().Apply(args, &o);
-  if (o.FilterFor(nullptr, "").estimate_landmark_power) PowerFlags().Apply(args, &o);
   const bool ekf = method == TrackMethod::kEkfSlam || method == TrackMethod::kMultiUserEkf;
+  if (ekf) EkfSessionFlags().Apply(args, &o);  // --scan-update, which the next rules read
+  const bool grid = ekf && o.UsesGrid(args.Has("map"));
+  if (o.measurement == RssiMeasurement::kRssi && !grid) RssiOffsetFlags().Apply(args, &o);
+  if (o.FilterFor(nullptr, "").estimate_landmark_power) PowerFlags().Apply(args, &o);
   if (ekf) {
     CheckFlags().Apply(args, &o);
-    EkfSessionFlags().Apply(args, &o);
+    if (grid) {
+      // The grid reads a scan as the particles do, with their sigma unless one is given.
+      if (args.Has("rssi-sigma-db")) o.particles.rssi_sigma_db = o.rssi_sigma_db;
+    } else {
+      EkfReadingsFlags().Apply(args, &o);
+    }
     if (args.Has("floor-plan")) EkfWalkableFlags().Apply(args, &o);
   }
   if (method == TrackMethod::kParticle && args.Has("floor-plan")) {
@@ -528,6 +553,7 @@ Command MakeTrackCommand() {
   for (FlagSpec& f : PowerFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : CheckFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : EkfSessionFlags().Specs(defaults)) c.flags.push_back(std::move(f));
+  for (FlagSpec& f : EkfReadingsFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : EkfWalkableFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : WalkableFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : ParticleFlags().Specs(defaults.particles)) c.flags.push_back(std::move(f));

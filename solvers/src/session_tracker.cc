@@ -44,6 +44,11 @@ RangeSlamOptions SessionTrackerOptions::SessionFilterDefaults() {
   return o;
 }
 
+bool SessionTrackerOptions::UsesGrid(bool with_map) const {
+  return measurement == RssiMeasurement::kRssi &&
+         (scan_update == ScanUpdate::kGrid || (scan_update == ScanUpdate::kAuto && with_map));
+}
+
 RangeSlamOptions SessionTrackerOptions::FilterFor(const LandmarkMap* map,
                                                   const std::string& device) const {
   RangeSlamOptions o = filter;
@@ -57,6 +62,9 @@ RangeSlamOptions SessionTrackerOptions::FilterFor(const LandmarkMap* map,
       map->device_offsets_db.count(device) > 0) {
     o.estimate_rssi_offset = false;
   }
+  // The grid profiles each scan's offset: a session's one in the state would
+  // never be corrected.
+  if (rssi_offset == StateSwitch::kAuto && UsesGrid(map != nullptr)) o.estimate_rssi_offset = false;
   return o;
 }
 
@@ -118,6 +126,9 @@ bool SessionTrackerOptions::IsValid(std::string* error) const {
   }
   if (landmark_power == StateSwitch::kOn && measurement != RssiMeasurement::kRssi) {
     return fail("landmark_power on needs the rssi measurement");
+  }
+  if (scan_update == ScanUpdate::kGrid && measurement != RssiMeasurement::kRssi) {
+    return fail("scan_update grid needs the rssi measurement");
   }
   if (rssi_offset == StateSwitch::kOn && measurement != RssiMeasurement::kRssi) {
     return fail("rssi_offset on needs the rssi measurement");
@@ -188,6 +199,11 @@ SessionTracker::SessionTracker(SessionTrackerOptions options, const LandmarkMap*
   if (options_.method == TrackMethod::kParticle && walkable == nullptr && map == nullptr) {
     throw std::invalid_argument("particle tracking needs a floor plan, a map or both");
   }
+  if (options_.rssi_offset == StateSwitch::kOn && options_.UsesGrid(map != nullptr)) {
+    throw std::invalid_argument(
+        "SessionTrackerOptions: rssi_offset on needs scan_update readings (the grid update "
+        "profiles each scan's offset instead)");
+  }
   if (map != nullptr) {
     slam_map_ = ToSlamMap(*map);
     has_slam_map_ = true;
@@ -195,6 +211,43 @@ SessionTracker::SessionTracker(SessionTrackerOptions options, const LandmarkMap*
 }
 
 namespace {
+
+// One scan by its likelihood on a grid: the readings of landmarks in the
+// state update the position at once, as the particles weigh them; readings
+// of the others are buffered to place them.
+void GridScanUpdate(const WifiScan& w, const SessionTrackerOptions& o,
+                    const std::unordered_map<std::string, const MapAp*>& model_aps,
+                    double device_offset, RangeSlamEkf* ekf, SessionTrack* out) {
+  WifiEvidence wifi;
+  wifi.device_offset_db = device_offset + ekf->rssi_offset_db();
+  MatcherScan ms{w.t_ns, {}};
+  for (const WifiReading& r : w.readings) {
+    if (!IsFreshReading(w, r) || r.rssi_dbm < o.min_rssi_dbm) continue;
+    const auto ap = model_aps.find(r.bssid);
+    const PathLossParams p = ap != model_aps.end() ? ap->second->path_loss : o.path_loss;
+    Eigen::Vector2d xy;
+    Eigen::Matrix2d cov;
+    if (!ekf->Landmark(r.bssid, &xy, &cov)) {
+      // New landmarks start only from strong readings (short, sharp ranges).
+      if (r.rssi_dbm >= o.init_min_rssi_dbm) {
+        out->readings_used += ekf->CorrectRssi(r.bssid, r.rssi_dbm - device_offset, o.rssi_sigma_db,
+                                               p.a_dbm, p.gamma);
+      }
+      continue;
+    }
+    double a = p.a_dbm;
+    ekf->LandmarkPower(r.bssid, &a);  // the state's, when it holds one
+    ms.readings.push_back({static_cast<std::uint32_t>(wifi.aps.size()), r.rssi_dbm});
+    wifi.aps.push_back({xy, std::sqrt(std::max(0.0, 0.5 * cov.trace())), a, p.gamma});
+  }
+  Eigen::Vector2d mean = ekf->pose().head<2>();
+  Eigen::Matrix2d cov = ekf->pose_covariance().topLeftCorner<2, 2>();
+  if (PositionPosteriorOnGrid(&ms, {nullptr, &wifi}, o.particles, &mean, &cov) &&
+      ekf->SetPositionMarginal(mean, cov)) {
+    out->readings_used +=
+        std::min(ms.readings.size(), static_cast<std::size_t>(o.particles.max_scan_readings));
+  }
+}
 
 // The EKF over the steps, corrected by the scans between them.
 void FilterSession(const Session& s, const PdrTrajectory& pdr, const SessionTrackerOptions& o,
@@ -209,11 +262,16 @@ void FilterSession(const Session& s, const PdrTrajectory& pdr, const SessionTrac
     const auto dev = model->device_offsets_db.find(s.DeviceKey());
     if (dev != model->device_offsets_db.end()) device_offset = dev->second;
   }
+  const bool grid = !dr && o.UsesGrid(model != nullptr);
   std::size_t scan = 0;
   auto correct_until = [&](TimeNs t) {
     for (; scan < s.scans.size() && s.scans[scan].t_ns <= t; ++scan) {
       if (dr) continue;
       const WifiScan& w = s.scans[scan];
+      if (grid) {
+        GridScanUpdate(w, o, model_aps, device_offset, ekf, out);
+        continue;
+      }
       // A scan's readings share errors (the phone's orientation, the body,
       // walls near the walker): together they weigh as scan_weight readings.
       double inflate = 1;
@@ -256,7 +314,17 @@ void FilterSession(const Session& s, const PdrTrajectory& pdr, const SessionTrac
     correct_until(step.t_ns);
     ekf->PredictTurnThenMove(step.length_m, NormalizeAngle(step.yaw_radians - last_yaw));
     last_yaw = step.yaw_radians;
-    if (walkable != nullptr && !dr) {
+    if (walkable != nullptr && !dr && grid) {
+      // The plan as the particles weigh a pose, on the grid: a wall
+      // truncates the Gaussian instead of pulling it by a slope.
+      ParticleMapMatcherOptions po = o.particles;
+      po.walkable_sigma_m = o.ekf_walkable_sigma_m;
+      Eigen::Vector2d mean = ekf->pose().head<2>();
+      Eigen::Matrix2d cov = ekf->pose_covariance().topLeftCorner<2, 2>();
+      out->walkable_corrections +=
+          PositionPosteriorOnGrid(nullptr, {walkable, nullptr}, po, &mean, &cov) &&
+          ekf->SetPositionMarginal(mean, cov);
+    } else if (walkable != nullptr && !dr) {
       out->walkable_corrections += ekf->CorrectWalkable(*walkable, o.ekf_walkable_sigma_m);
     }
     out->t_ns.push_back(step.t_ns);

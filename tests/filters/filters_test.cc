@@ -751,6 +751,130 @@ TEST(RangeSlamEkf, CorrectWalkablePullsAPoseOutOfAShop) {
   EXPECT_EQ(free.pose(), Eigen::Vector3d(4.0, 5.0, 0.0));
 }
 
+// Replacing the position's marginal by a linear position fix's posterior
+// gives the whole state that fix's Kalman update gives: the heading, the
+// odometry scale and the landmarks move through their correlation with the
+// position.
+TEST(RangeSlamEkf, SetPositionMarginalIsTheKalmanUpdateOfAPositionFix) {
+  RangeSlamOptions o;
+  o.estimate_odometry_scale = true;
+  RangeSlamEkf ekf(o);
+  ekf.SetPose({0.0, 0.0, 0.3}, Eigen::Vector3d(0.04, 0.04, 0.01).asDiagonal());
+  SlamMap map;
+  map.landmarks = {{"a", {6.0, 2.0}}, {"b", {3.0, -5.0}}};
+  map.covariance = Eigen::MatrixXd::Identity(4, 4) * 0.5;
+  ekf.LoadMap(map);
+  for (int k = 0; k < 6; ++k) {  // steps and ranges: the state gets correlated
+    ekf.PredictTurnThenMove(0.8, 0.05);
+    ekf.CorrectRange("a", 5.5 - 0.4 * k, 0.3);
+    ekf.CorrectRange("b", 5.0 + 0.3 * k, 0.3);
+  }
+  const Eigen::VectorXd x = ekf.state();
+  const Eigen::MatrixXd P = ekf.covariance();
+  ASSERT_GT(std::abs(P(0, 5)) + std::abs(P(1, 6)) + std::abs(P(2, 0)), 1e-4);
+  // A fix z of the position with noise R, as the EKF would take it.
+  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(2, x.size());
+  H(0, 0) = H(1, 1) = 1;
+  Eigen::Matrix2d R;
+  R << 0.3, 0.1, 0.1, 0.5;
+  const Eigen::Vector2d z = x.head<2>() + Eigen::Vector2d(0.7, -0.4);
+  const Eigen::MatrixXd K = P * H.transpose() * (H * P * H.transpose() + R).inverse();
+  const Eigen::VectorXd x1 = x + K * (z - x.head<2>());
+  const Eigen::MatrixXd P1 = P - K * H * P;
+  ASSERT_TRUE(ekf.SetPositionMarginal(x1.head<2>(), P1.topLeftCorner<2, 2>()));
+  EXPECT_LT((ekf.state() - x1).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_LT((ekf.covariance() - P1).cwiseAbs().maxCoeff(), 1e-9);
+  // A covariance that is no covariance changes nothing.
+  const Eigen::VectorXd before = ekf.state();
+  Eigen::Matrix2d bad;
+  bad << 1.0, 2.0, 2.0, 1.0;  // not positive definite
+  EXPECT_FALSE(ekf.SetPositionMarginal({1, 1}, bad));
+  EXPECT_FALSE(ekf.SetPositionMarginal({std::nan(""), 1}, Eigen::Matrix2d::Identity()));
+  EXPECT_EQ(ekf.state(), before);
+  double a = 0;
+  EXPECT_FALSE(ekf.LandmarkPower("a", &a));  // positions only: no power in the state
+}
+
+// Eight APs round (5, 0); a scan heard at (3, 2) without noise.
+WifiEvidence EightApsAndAScanAt(const Eigen::Vector2d& at, MatcherScan* scan) {
+  WifiEvidence wifi;
+  for (int a = 0; a < 8; ++a) {
+    const double angle = a * kPi / 4;
+    wifi.aps.push_back({{5 + 12 * std::cos(angle), 12 * std::sin(angle)}, 0.0, -40, 3.0});
+  }
+  scan->readings.clear();
+  for (std::uint32_t a = 0; a < wifi.aps.size(); ++a) {
+    scan->readings.push_back(
+        {a, -40 - 30 * std::log10(std::max(1.0, (wifi.aps[a].xy_m - at).norm()))});
+  }
+  return wifi;
+}
+
+TEST(PositionPosteriorOnGrid, AScanMovesAnUncertainPositionToWhereItWasHeard) {
+  const Eigen::Vector2d heard(3, 2);
+  MatcherScan scan;
+  const WifiEvidence wifi = EightApsAndAScanAt(heard, &scan);
+  ParticleMapMatcherOptions o;
+  o.wifi_weight = 8;  // the eight readings at full weight, 1 dB each: a sharp likelihood
+  o.rssi_sigma_db = 1;
+  Eigen::Vector2d mean(7, -1);
+  Eigen::Matrix2d cov = Eigen::Matrix2d::Identity() * 9.0;
+  ASSERT_TRUE(PositionPosteriorOnGrid(&scan, {nullptr, &wifi}, o, &mean, &cov));
+  EXPECT_LT((mean - heard).norm(), 0.3) << mean.transpose();
+  EXPECT_LT(cov.trace(), 0.5);
+  // At the default weight (a scan as one reading) it moves less, the same way.
+  Eigen::Vector2d soft(7, -1);
+  Eigen::Matrix2d soft_cov = Eigen::Matrix2d::Identity() * 9.0;
+  ASSERT_TRUE(PositionPosteriorOnGrid(&scan, {nullptr, &wifi}, {}, &soft, &soft_cov));
+  EXPECT_LT((soft - heard).norm(), (Eigen::Vector2d(7, -1) - heard).norm());
+  EXPECT_GT((soft - heard).norm(), (mean - heard).norm());
+  // Too few readings, no weight, or no evidence: nothing changes.
+  MatcherScan two = scan;
+  two.readings.resize(2);
+  Eigen::Vector2d m(7, -1);
+  Eigen::Matrix2d c = Eigen::Matrix2d::Identity();
+  EXPECT_FALSE(PositionPosteriorOnGrid(&two, {nullptr, &wifi}, o, &m, &c));
+  ParticleMapMatcherOptions none;
+  none.wifi_weight = 0;
+  EXPECT_FALSE(PositionPosteriorOnGrid(&scan, {nullptr, &wifi}, none, &m, &c));
+  EXPECT_FALSE(PositionPosteriorOnGrid(nullptr, {nullptr, &wifi}, o, &m, &c));
+  c << 1.0, 2.0, 2.0, 1.0;
+  EXPECT_FALSE(PositionPosteriorOnGrid(&scan, {nullptr, &wifi}, o, &m, &c));
+  EXPECT_EQ(m, Eigen::Vector2d(7, -1));
+  // A reading of a landmark the evidence does not hold is refused.
+  MatcherScan unknown = scan;
+  unknown.readings[0].first = 99;
+  c = Eigen::Matrix2d::Identity();
+  EXPECT_THROW(PositionPosteriorOnGrid(&unknown, {nullptr, &wifi}, o, &m, &c),
+               std::invalid_argument);
+}
+
+TEST(PositionPosteriorOnGrid, APlanTruncatesTheGaussianAtAWall) {
+  FloorPlan plan;
+  plan.width_m = 20;
+  plan.height_m = 10;
+  plan.outline = {{{{0, 0}, {20, 0}, {20, 10}, {0, 10}}}};
+  plan.obstacles = {{{{8, 3}, {12, 3}, {12, 7}, {8, 7}}}};  // a shop
+  const WalkableGrid grid(plan, 0.1, 5.0);
+  ParticleMapMatcherOptions o;
+  o.walkable_sigma_m = 0.1;
+  // On the middle of the shop's 4 m south wall, 0.5 m of spread along it
+  // and 1 m across: what is left is south of it, a half-normal (mean 0.8
+  // sigma out, variance 0.36 sigma^2).
+  Eigen::Vector2d mean(10, 3);
+  Eigen::Matrix2d cov = Eigen::Vector2d(0.25, 1.0).asDiagonal();
+  ASSERT_TRUE(PositionPosteriorOnGrid(nullptr, {&grid, nullptr}, o, &mean, &cov));
+  EXPECT_NEAR(mean.y(), 3.0 - 0.8, 0.15);
+  EXPECT_NEAR(mean.x(), 10.0, 0.02);   // not along the wall
+  EXPECT_NEAR(cov(1, 1), 0.36, 0.08);  // surer across it
+  EXPECT_NEAR(cov(0, 0), 0.25, 0.03);  // as sure as before along it
+  // Where the whole prior is walkable the plan says nothing.
+  Eigen::Vector2d open(4, 5);
+  Eigen::Matrix2d small = Eigen::Matrix2d::Identity() * 0.25;
+  EXPECT_FALSE(PositionPosteriorOnGrid(nullptr, {&grid, nullptr}, o, &open, &small));
+  EXPECT_EQ(open, Eigen::Vector2d(4, 5));
+}
+
 // An L of 2 m wide corridors (east along y 0..2, then north along x 38..40)
 // around a block nobody walks into; the walk's dead reckoning turns 10 degrees
 // off and strides 8 % long.

@@ -86,6 +86,16 @@ TEST(SessionTracker, TheAutoSwitchesFollowTheirRules) {
   // the map already knows this device's.
   EXPECT_TRUE(o.FilterFor(nullptr, "phone").estimate_landmark_power);
   EXPECT_TRUE(o.FilterFor(nullptr, "phone").estimate_rssi_offset);
+  // Against a map the grid takes the scans in and profiles each one's
+  // offset: none in the state.
+  EXPECT_TRUE(o.UsesGrid(true));
+  EXPECT_FALSE(o.UsesGrid(false));
+  EXPECT_FALSE(o.FilterFor(&map, "other").estimate_rssi_offset);
+  SessionTrackerOptions on = o;
+  on.rssi_offset = StateSwitch::kOn;  // refused against a map (the grid), taken without one
+  EXPECT_THROW(SessionTracker(on, &map, nullptr), std::invalid_argument);
+  EXPECT_NO_THROW(SessionTracker(on, nullptr, nullptr));
+  o.scan_update = ScanUpdate::kReadings;
   EXPECT_TRUE(o.FilterFor(&map, "other").estimate_rssi_offset);
   EXPECT_FALSE(o.FilterFor(&map, "phone").estimate_rssi_offset);
   o.rssi_offset = StateSwitch::kOn;
@@ -120,6 +130,7 @@ TEST(SessionTracker, AScansReadingsWeighTogetherAsScanWeightReadings) {
   SessionTrackerOptions o;
   o.method = TrackMethod::kMultiUserEkf;
   o.landmark_power = StateSwitch::kOff;
+  o.scan_update = ScanUpdate::kReadings;  // the grid weighs a scan as one look by itself
   o.scan_weight = 0;
   const SessionTrack each = SessionTracker(o, &map, nullptr).Track(Walker(1));
   o.scan_weight = 1;

@@ -1041,10 +1041,53 @@ TEST(Cli, TrackSeededByBuildMapEstimatesOnlyUnknownPhoneOffsets) {
     EXPECT_EQ(t.code, 0) << t.err;
     return t.code == 0 ? nlohmann::json::parse(t.out)["rssi_offset_db"].get<double>() : -999.0;
   };
-  EXPECT_EQ(offset("2", ""), 0.0);  // phone b: in the map
-  EXPECT_NE(offset("3", ""), 0.0);  // phone c: not in the map
-  EXPECT_NE(offset("2", " --rssi-offset on"), 0.0);
-  EXPECT_EQ(offset("3", " --rssi-offset off"), 0.0);
+  const std::string readings = " --scan-update readings";
+  EXPECT_EQ(offset("2", readings), 0.0);  // phone b: in the map
+  EXPECT_NE(offset("3", readings), 0.0);  // phone c: not in the map
+  EXPECT_NE(offset("2", readings + " --rssi-offset on"), 0.0);
+  EXPECT_EQ(offset("3", readings + " --rssi-offset off"), 0.0);
+  // The grid (the default against a map) profiles each scan's offset: none
+  // in the state, and --rssi-offset does not apply.
+  EXPECT_EQ(offset("3", ""), 0.0);
+  Result t = Iloc("track --method multi-user-ekf --format session --input " + data +
+                      "/corridor-walker-3.session.jsonl --map " + dir.File("m/ekf_seed.json") +
+                      " --json --rssi-offset on",
+                  dir);
+  EXPECT_NE(t.err.find("--rssi-offset does not apply here"), std::string::npos) << t.err;
+}
+
+// Against a map the EKF takes each scan in by its likelihood on a grid (the
+// default): corridor walker 3 against a map of walkers 1-2 ends nearer its
+// marks than with one linearised correction per reading, and its covariance
+// holds its errors (NEES, 2 for a consistent filter, not far above).
+TEST(Cli, TrackAgainstAMapByTheGridIsNearerAndConsistent) {
+  testing::TempDir dir("grid");
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  Result r = BuildCorridorMapOfWalkers12(data, dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  auto track = [&](const std::string& extra) {
+    Result t = Iloc("track --method multi-user-ekf --format session --input " + data +
+                        "/corridor-walker-3.session.jsonl --truth " + data + "/truth.json --map " +
+                        dir.File("m/ekf_seed.json") + " --json" + extra,
+                    dir);
+    EXPECT_EQ(t.code, 0) << t.err;
+    return t.code == 0 ? nlohmann::json::parse(t.out) : nlohmann::json::object();
+  };
+  const nlohmann::json grid = track("");
+  const nlohmann::json readings = track(" --scan-update readings");
+  ASSERT_TRUE(grid.contains("nees_mean") && readings.contains("nees_mean"));
+  EXPECT_EQ(grid["mark_errors_m"], track(" --scan-update grid")["mark_errors_m"]);  // the default
+  EXPECT_LT(grid["mark_error_mean_m"].get<double>(), readings["mark_error_mean_m"].get<double>());
+  EXPECT_LT(grid["nees_mean"].get<double>(), 3.0);
+  EXPECT_GT(readings["nees_mean"].get<double>(), 3.0);
+  EXPECT_GT(grid["readings_used"].get<int>(), 50);
+  // --scan-weight is the readings' update's; with the grid it does not apply.
+  Result t = Iloc("track --method multi-user-ekf --format session --input " + data +
+                      "/corridor-walker-3.session.jsonl --map " + dir.File("m/ekf_seed.json") +
+                      " --json --scan-weight 3",
+                  dir);
+  EXPECT_EQ(t.code, 0) << t.err;
+  EXPECT_NE(t.err.find("--scan-weight does not apply here"), std::string::npos) << t.err;
 }
 
 // Particles weighed by the WiFi against a build-map map (no floor plan):

@@ -42,6 +42,13 @@ const char* ToString(TrackMethod method);
 /// decides by the rule the option names.
 enum class StateSwitch { kAuto, kOn, kOff };
 
+/// How the EKF takes in a scan's readings of the landmarks in its state: one
+/// linearised correction per reading, or one update of the position by the
+/// scan's likelihood on a grid (ScanPosteriorOnGrid, RangeSlamEkf::
+/// SetPositionMarginal); kAuto: the grid against a map (`--map`), the
+/// readings otherwise.
+enum class ScanUpdate { kAuto, kReadings, kGrid };
+
 /// How a reading corrects the filter: in dB (the path loss of the distance)
 /// or as a range (RSSI -> metres through the path-loss model, the thesis's).
 enum class RssiMeasurement { kRssi, kRange };
@@ -66,6 +73,15 @@ struct SessionTrackerOptions {
   /// 1 was chosen on ILC site2/F3 (the map-seeded EKF 4.83 -> 3.44 m);
   /// simulator seeds 1-3 prefer 0 a little (docs/filters.md).
   double scan_weight = 1.0;
+  /// kGrid (kAuto with a map): a scan's readings of landmarks in the state
+  /// (the strongest `particles.max_scan_readings`, scans of at least
+  /// `particles.min_scan_readings`) update the position by their likelihood
+  /// as the particles weigh it (`particles`' rssi_sigma_db, rssi_offset_sigma_db,
+  /// rssi_dof, wifi_weight), the rest of the state through its correlation
+  /// with the position; readings of landmarks not yet in the state are
+  /// buffered as before, and neither the gate nor the landmark check reads
+  /// the grid's readings. RSSI form only. Chosen on ILC site2/F3 (docs/filters.md).
+  ScanUpdate scan_update = ScanUpdate::kAuto;
   /// Weaker readings are not used (the particles' input reads the same).
   double min_rssi_dbm = TrackFromSessionOptions{}.particle_min_rssi_dbm;
   /// New landmarks start only from readings this strong (short, sharp ranges).
@@ -74,16 +90,19 @@ struct SessionTrackerOptions {
   /// (the particles' likelihood).
   double walkable_sigma_m = 0.5;
   /// With a floor plan, the EKF: the sigma of its correction towards the
-  /// walkable area after each step. Made once per step, so it is counted
-  /// step after step as if independent: wider than the particles' sigma. 5
-  /// was chosen on ILC site2/F3 among 0.5-5 (F4 would choose 2;
-  /// docs/filters.md).
+  /// walkable area after each step (linearised; with the grid, the plan's
+  /// weight exp(-d^2 / 2 sigma^2) on the grid, as the particles weigh a
+  /// pose). Made once per step, so it is counted step after step as if
+  /// independent: wider than the particles' sigma. 5 was chosen on ILC
+  /// site2/F3 among 0.5-5 (F4 would choose 2), and again with the grid
+  /// among 0.5, 2, 5 and 10 (docs/filters.md).
   double ekf_walkable_sigma_m = 5.0;
   /// Each landmark's RSSI at 1 m in the state; auto: in the RSSI form.
   StateSwitch landmark_power = StateSwitch::kAuto;
   /// The device's RSSI offset in the state; auto: with the landmark power,
   /// unless the map already knows this device's offset (build-map
-  /// estimated it: the phone is read through it).
+  /// estimated it: the phone is read through it) or the grid takes the
+  /// scans in (it profiles each scan's offset; on is refused there).
   StateSwitch rssi_offset = StateSwitch::kAuto;
   /// kParticle. Its walkable_sigma_m is walkable_sigma_m above.
   ParticleMapMatcherOptions particles;
@@ -93,6 +112,10 @@ struct SessionTrackerOptions {
   /// estimate_rssi_offset are the switches' (landmark_power, rssi_offset),
   /// whatever `filter` holds.
   RangeSlamOptions FilterFor(const LandmarkMap* map, const std::string& device) const;
+
+  /// Whether the EKF takes scans in by the grid (scan_update, the RSSI
+  /// form) when it tracks against a map (`with_map`) or not.
+  bool UsesGrid(bool with_map) const;
 
   /// False (with *error naming the field) for invalid settings.
   bool IsValid(std::string* error) const;
