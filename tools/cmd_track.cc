@@ -117,8 +117,8 @@ OptionFlags<SessionTrackerOptions> RssiOffsetFlags() {
   OptionFlags<O> f;
   f.Choice<StateSwitch>(
       "rssi-offset", "WHEN",
-      "session: the device's RSSI offset in the state (auto: on with --landmark-power unless "
-      "--map knows this device's offset)",
+      "session EKF: the device's RSSI offset in the state (auto: on with --landmark-power unless "
+      "--map knows this device's offset; not with the grid update, which profiles each scan's)",
       "rssi_offset", [](O& o) -> StateSwitch& { return o.rssi_offset; }, StateSwitches());
   return f;
 }
@@ -198,27 +198,21 @@ OptionFlags<SessionTrackerOptions> CheckFlags() {
 OptionFlags<SessionTrackerOptions> EkfSessionFlags() {
   using O = SessionTrackerOptions;
   OptionFlags<O> f;
+  f.Number("scan-weight", "W",
+           "session EKF: a scan's readings of landmarks in the state weigh together as W readings "
+           "(each one's variance times n / W for n > W); 0 = each reading alone, else >= 1 (with "
+           "the grid update: the landmarks this filter places)",
+           "scan_weight", [](O& o) -> double& { return o.scan_weight; });
   f.Choice<ScanUpdate>(
       "scan-update", "HOW",
-      "session EKF, rssi form: a scan's readings of landmarks in the state correct it one by one "
-      "(readings, linearised) or update the position at once by their likelihood on a grid, as "
-      "the particles weigh a scan (grid); auto: grid with --map",
+      "session EKF, rssi form: a scan's readings of the loaded map's landmarks correct it one by "
+      "one (readings, linearised) or update the position at once by their likelihood on a grid, "
+      "as the particles weigh a scan, the map's landmarks then held as loaded (grid); auto: grid "
+      "for multi-user-ekf with --map",
       "scan_update", [](O& o) -> ScanUpdate& { return o.scan_update; },
       {{"auto", ScanUpdate::kAuto},
        {"readings", ScanUpdate::kReadings},
        {"grid", ScanUpdate::kGrid}});
-  return f;
-}
-
-// The session EKF taking scans in reading by reading (not by the grid).
-OptionFlags<SessionTrackerOptions> EkfReadingsFlags() {
-  using O = SessionTrackerOptions;
-  OptionFlags<O> f;
-  f.Number("scan-weight", "W",
-           "session EKF with --scan-update readings: a scan's readings of landmarks in the state "
-           "weigh together as W readings (each one's variance times n / W for n > W); 0 = each "
-           "reading alone, else >= 1",
-           "scan_weight", [](O& o) -> double& { return o.scan_weight; });
   return f;
 }
 
@@ -407,16 +401,12 @@ SessionTrackerOptions SessionOptionsFromFlags(const Args& args, TrackMethod meth
   const bool ekf = method == TrackMethod::kEkfSlam || method == TrackMethod::kMultiUserEkf;
   if (ekf) EkfSessionFlags().Apply(args, &o);  // --scan-update, which the next rules read
   const bool grid = ekf && o.UsesGrid(args.Has("map"));
-  if (o.measurement == RssiMeasurement::kRssi && !grid) RssiOffsetFlags().Apply(args, &o);
-  if (o.FilterFor(nullptr, "").estimate_landmark_power) PowerFlags().Apply(args, &o);
+  if (ekf && o.measurement == RssiMeasurement::kRssi && !grid) RssiOffsetFlags().Apply(args, &o);
+  if (ekf && o.FilterFor(nullptr, "").estimate_landmark_power) PowerFlags().Apply(args, &o);
   if (ekf) {
     CheckFlags().Apply(args, &o);
-    if (grid) {
-      // The grid reads a scan as the particles do, with their sigma unless one is given.
-      if (args.Has("rssi-sigma-db")) o.particles.rssi_sigma_db = o.rssi_sigma_db;
-    } else {
-      EkfReadingsFlags().Apply(args, &o);
-    }
+    // The grid reads a scan as the particles do, with their sigma unless one is given.
+    if (grid && args.Has("rssi-sigma-db")) o.particles.rssi_sigma_db = o.rssi_sigma_db;
     if (args.Has("floor-plan")) EkfWalkableFlags().Apply(args, &o);
   }
   if (method == TrackMethod::kParticle && args.Has("floor-plan")) {
@@ -553,7 +543,6 @@ Command MakeTrackCommand() {
   for (FlagSpec& f : PowerFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : CheckFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : EkfSessionFlags().Specs(defaults)) c.flags.push_back(std::move(f));
-  for (FlagSpec& f : EkfReadingsFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : EkfWalkableFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : WalkableFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : ParticleFlags().Specs(defaults.particles)) c.flags.push_back(std::move(f));

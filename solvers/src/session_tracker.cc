@@ -45,8 +45,10 @@ RangeSlamOptions SessionTrackerOptions::SessionFilterDefaults() {
 }
 
 bool SessionTrackerOptions::UsesGrid(bool with_map) const {
-  return measurement == RssiMeasurement::kRssi &&
-         (scan_update == ScanUpdate::kGrid || (scan_update == ScanUpdate::kAuto && with_map));
+  const bool ekf = method == TrackMethod::kEkfSlam || method == TrackMethod::kMultiUserEkf;
+  return ekf && measurement == RssiMeasurement::kRssi &&
+         (scan_update == ScanUpdate::kGrid ||
+          (scan_update == ScanUpdate::kAuto && with_map && method == TrackMethod::kMultiUserEkf));
 }
 
 RangeSlamOptions SessionTrackerOptions::FilterFor(const LandmarkMap* map,
@@ -212,9 +214,10 @@ SessionTracker::SessionTracker(SessionTrackerOptions options, const LandmarkMap*
 
 namespace {
 
-// One scan by its likelihood on a grid: the readings of landmarks in the
-// state update the position at once, as the particles weigh them; readings
-// of the others are buffered to place them.
+// One scan's readings of the loaded map's landmarks by their likelihood on
+// a grid: they update the position at once, as the particles weigh them.
+// The map's landmarks are held (read with their spread); readings of the
+// others are left to the per-reading corrections.
 void GridScanUpdate(const WifiScan& w, const SessionTrackerOptions& o,
                     const std::unordered_map<std::string, const MapAp*>& model_aps,
                     double device_offset, RangeSlamEkf* ekf, SessionTrack* out) {
@@ -222,19 +225,12 @@ void GridScanUpdate(const WifiScan& w, const SessionTrackerOptions& o,
   wifi.device_offset_db = device_offset + ekf->rssi_offset_db();
   MatcherScan ms{w.t_ns, {}};
   for (const WifiReading& r : w.readings) {
-    if (!IsFreshReading(w, r) || r.rssi_dbm < o.min_rssi_dbm) continue;
+    if (!IsFreshReading(w, r) || r.rssi_dbm < o.min_rssi_dbm || !ekf->FromMap(r.bssid)) continue;
     const auto ap = model_aps.find(r.bssid);
     const PathLossParams p = ap != model_aps.end() ? ap->second->path_loss : o.path_loss;
     Eigen::Vector2d xy;
     Eigen::Matrix2d cov;
-    if (!ekf->Landmark(r.bssid, &xy, &cov)) {
-      // New landmarks start only from strong readings (short, sharp ranges).
-      if (r.rssi_dbm >= o.init_min_rssi_dbm) {
-        out->readings_used += ekf->CorrectRssi(r.bssid, r.rssi_dbm - device_offset, o.rssi_sigma_db,
-                                               p.a_dbm, p.gamma);
-      }
-      continue;
-    }
+    ekf->Landmark(r.bssid, &xy, &cov);
     double a = p.a_dbm;
     ekf->LandmarkPower(r.bssid, &a);  // the state's, when it holds one
     ms.readings.push_back({static_cast<std::uint32_t>(wifi.aps.size()), r.rssi_dbm});
@@ -268,10 +264,10 @@ void FilterSession(const Session& s, const PdrTrajectory& pdr, const SessionTrac
     for (; scan < s.scans.size() && s.scans[scan].t_ns <= t; ++scan) {
       if (dr) continue;
       const WifiScan& w = s.scans[scan];
-      if (grid) {
-        GridScanUpdate(w, o, model_aps, device_offset, ekf, out);
-        continue;
-      }
+      // With the grid, the map's landmarks first, all at once; the rest
+      // below, one by one.
+      if (grid) GridScanUpdate(w, o, model_aps, device_offset, ekf, out);
+      auto by_grid = [&](const WifiReading& r) { return grid && ekf->FromMap(r.bssid); };
       // A scan's readings share errors (the phone's orientation, the body,
       // walls near the walker): together they weigh as scan_weight readings.
       double inflate = 1;
@@ -280,13 +276,13 @@ void FilterSession(const Session& s, const PdrTrajectory& pdr, const SessionTrac
         Eigen::Vector2d known;
         for (const WifiReading& r : w.readings) {
           n += IsFreshReading(w, r) && r.rssi_dbm >= o.min_rssi_dbm &&
-               ekf->Landmark(r.bssid, &known);
+               ekf->Landmark(r.bssid, &known) && !by_grid(r);
         }
         inflate = std::sqrt(std::max(1.0, n / o.scan_weight));
       }
       for (const WifiReading& r : w.readings) {
         // Fresh, strong enough readings only: stale ones repeat an old spot.
-        if (!IsFreshReading(w, r) || r.rssi_dbm < o.min_rssi_dbm) continue;
+        if (!IsFreshReading(w, r) || r.rssi_dbm < o.min_rssi_dbm || by_grid(r)) continue;
         // New landmarks start only from strong readings (short, sharp ranges).
         Eigen::Vector2d known;
         const bool in_state = ekf->Landmark(r.bssid, &known);

@@ -822,6 +822,14 @@ TEST(PositionPosteriorOnGrid, AScanMovesAnUncertainPositionToWhereItWasHeard) {
   ASSERT_TRUE(PositionPosteriorOnGrid(&scan, {nullptr, &wifi}, o, &mean, &cov));
   EXPECT_LT((mean - heard).norm(), 0.3) << mean.transpose();
   EXPECT_LT(cov.trace(), 0.5);
+  // The same from a small, turned prior near the place: it stays near.
+  const Eigen::Rotation2Dd turn(0.7);
+  Eigen::Vector2d near = heard + Eigen::Vector2d(0.2, -0.1);
+  Eigen::Matrix2d small = turn.toRotationMatrix() * Eigen::Vector2d(0.01, 0.04).asDiagonal() *
+                          turn.toRotationMatrix().transpose();
+  ASSERT_TRUE(PositionPosteriorOnGrid(&scan, {nullptr, &wifi}, o, &near, &small));
+  EXPECT_LT((near - heard).norm(), 0.2);
+  EXPECT_LT(small.trace(), 0.05);
   // At the default weight (a scan as one reading) it moves less, the same way.
   Eigen::Vector2d soft(7, -1);
   Eigen::Matrix2d soft_cov = Eigen::Matrix2d::Identity() * 9.0;
@@ -868,6 +876,22 @@ TEST(PositionPosteriorOnGrid, APlanTruncatesTheGaussianAtAWall) {
   EXPECT_NEAR(mean.x(), 10.0, 0.02);   // not along the wall
   EXPECT_NEAR(cov(1, 1), 0.36, 0.08);  // surer across it
   EXPECT_NEAR(cov(0, 0), 0.25, 0.03);  // as sure as before along it
+  // Evidence that weighs every point alike (the wall's weight at a huge
+  // sigma) returns the prior, however small and however turned: the grid's
+  // own bias is taken off.
+  o.walkable_sigma_m = 1e6;
+  for (double sd : {0.05, 0.3, 4.0}) {
+    const Eigen::Rotation2Dd turn(0.5);
+    const Eigen::Matrix2d tilted = turn.toRotationMatrix() *
+                                   Eigen::Vector2d(sd * sd, 4 * sd * sd).asDiagonal() *
+                                   turn.toRotationMatrix().transpose();
+    Eigen::Vector2d m(10, 3);
+    Eigen::Matrix2d c = tilted;
+    ASSERT_TRUE(PositionPosteriorOnGrid(nullptr, {&grid, nullptr}, o, &m, &c)) << sd;
+    EXPECT_LT((m - Eigen::Vector2d(10, 3)).norm(), 1e-6 * sd) << sd;
+    EXPECT_LT((c - tilted).norm(), 1e-6 * tilted.norm()) << sd;
+  }
+  o.walkable_sigma_m = 0.1;
   // Where the whole prior is walkable the plan says nothing.
   Eigen::Vector2d open(4, 5);
   Eigen::Matrix2d small = Eigen::Matrix2d::Identity() * 0.25;

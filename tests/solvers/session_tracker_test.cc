@@ -86,11 +86,20 @@ TEST(SessionTracker, TheAutoSwitchesFollowTheirRules) {
   // the map already knows this device's.
   EXPECT_TRUE(o.FilterFor(nullptr, "phone").estimate_landmark_power);
   EXPECT_TRUE(o.FilterFor(nullptr, "phone").estimate_rssi_offset);
-  // Against a map the grid takes the scans in and profiles each one's
-  // offset: none in the state.
+  // Multi-user against a map: the grid takes the scans in and profiles each
+  // one's offset, none in the state. Not for one session alone, nor for the
+  // particles or dead reckoning, even when asked.
+  EXPECT_FALSE(o.UsesGrid(true));  // ekf-slam
+  o.method = TrackMethod::kMultiUserEkf;
   EXPECT_TRUE(o.UsesGrid(true));
   EXPECT_FALSE(o.UsesGrid(false));
   EXPECT_FALSE(o.FilterFor(&map, "other").estimate_rssi_offset);
+  for (TrackMethod m : {TrackMethod::kParticle, TrackMethod::kDeadReckoning}) {
+    SessionTrackerOptions other = o;
+    other.method = m;
+    other.scan_update = ScanUpdate::kGrid;
+    EXPECT_FALSE(other.UsesGrid(true)) << ToString(m);
+  }
   SessionTrackerOptions on = o;
   on.rssi_offset = StateSwitch::kOn;  // refused against a map (the grid), taken without one
   EXPECT_THROW(SessionTracker(on, &map, nullptr), std::invalid_argument);

@@ -1081,13 +1081,34 @@ TEST(Cli, TrackAgainstAMapByTheGridIsNearerAndConsistent) {
   EXPECT_LT(grid["nees_mean"].get<double>(), 3.0);
   EXPECT_GT(readings["nees_mean"].get<double>(), 3.0);
   EXPECT_GT(grid["readings_used"].get<int>(), 50);
-  // --scan-weight is the readings' update's; with the grid it does not apply.
-  Result t = Iloc("track --method multi-user-ekf --format session --input " + data +
-                      "/corridor-walker-3.session.jsonl --map " + dir.File("m/ekf_seed.json") +
-                      " --json --scan-weight 3",
+  // The map's landmarks are held as loaded (the readings' update moves them).
+  auto saved = [&](const std::string& extra) {
+    Result t = Iloc("track --method multi-user-ekf --format session --input " + data +
+                        "/corridor-walker-3.session.jsonl --map " + dir.File("m/ekf_seed.json") +
+                        " --save-map " + dir.File("s.json") + " --json" + extra,
+                    dir);
+    EXPECT_EQ(t.code, 0) << t.err;
+    return ReadLandmarkMap(dir.File("s.json"));
+  };
+  const LandmarkMap seed = ReadLandmarkMap(dir.File("m/ekf_seed.json"));
+  auto moved_m = [&](const LandmarkMap& m) {
+    double most = 0;
+    for (const MapAp& ap : seed.aps) {
+      const MapAp* now = m.Find(ap.id);
+      EXPECT_NE(now, nullptr) << ap.id;
+      if (now != nullptr) most = std::max(most, (now->xy_m - ap.xy_m).norm());
+    }
+    return most;
+  };
+  EXPECT_LT(moved_m(saved("")), 1e-6);
+  EXPECT_GT(moved_m(saved(" --scan-update readings")), 0.05);
+  // The particles have no offset state: the flag does not apply there.
+  Result t = Iloc("track --method particle --format session --input " + data +
+                      "/corridor-walker-3.session.jsonl --map " + dir.File("m/map.json") +
+                      " --json --rssi-offset on",
                   dir);
   EXPECT_EQ(t.code, 0) << t.err;
-  EXPECT_NE(t.err.find("--scan-weight does not apply here"), std::string::npos) << t.err;
+  EXPECT_NE(t.err.find("--rssi-offset does not apply here"), std::string::npos) << t.err;
 }
 
 // Particles weighed by the WiFi against a build-map map (no floor plan):

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 
 #include "iloc/core/angles.h"
@@ -135,6 +136,13 @@ bool PositionPosteriorOnGrid(const MatcherScan* scan, const MatcherEvidence& evi
         throw std::invalid_argument(
             "PositionPosteriorOnGrid: a reading of an unknown landmark or a non-finite RSSI");
       }
+      const MatcherAp& a = evidence.wifi->aps[ap];
+      if (!a.xy_m.allFinite() || !std::isfinite(a.a_dbm) || !(a.gamma > 0) ||
+          !std::isfinite(a.gamma) || !(a.position_sigma_m >= 0) ||
+          !std::isfinite(a.position_sigma_m)) {
+        throw std::invalid_argument("PositionPosteriorOnGrid: landmark " + std::to_string(ap) +
+                                    " needs a finite position, A, gamma > 0 and spread >= 0");
+      }
     }
     kept = *scan;
     std::stable_sort(kept.readings.begin(), kept.readings.end(),
@@ -149,16 +157,20 @@ bool PositionPosteriorOnGrid(const MatcherScan* scan, const MatcherEvidence& evi
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(*covariance);
   if (eig.info() != Eigen::Success || !(eig.eigenvalues().minCoeff() > 0)) return false;
   const Eigen::Vector2d sd = eig.eigenvalues().cwiseSqrt();
+  // At least 15 points an axis (half a sigma apart), more down to 0.5 m
+  // apart for a wide prior, at most 41: odd, so the mean is a point.
   constexpr double kHalfWidth = 3.5, kMaxSpacingM = 0.5;
-  constexpr int kMaxPoints = 41;
+  constexpr int kMinPoints = 15, kMaxPoints = 41;
   int points[2];
   double step[2];  // in sigmas
   for (int a = 0; a < 2; ++a) {
-    const int wanted = static_cast<int>(std::ceil(2 * kHalfWidth * sd(a) / kMaxSpacingM)) + 1;
-    points[a] = std::min(kMaxPoints, std::max(3, wanted | 1));  // odd: the mean is a point
+    const double wanted = std::ceil(2 * kHalfWidth * sd(a) / kMaxSpacingM) + 1;
+    points[a] =
+        static_cast<int>(std::min<double>(kMaxPoints, std::max<double>(kMinPoints, wanted)));
+    points[a] |= 1;
     step[a] = 2 * kHalfWidth / (points[a] - 1);
   }
-  std::vector<double> lw;
+  std::vector<double> lw, prior;  // log-posterior and prior weight at each point
   std::vector<Eigen::Vector2d> at;
   lw.reserve(static_cast<std::size_t>(points[0] * points[1]));
   at.reserve(lw.capacity());
@@ -169,6 +181,7 @@ bool PositionPosteriorOnGrid(const MatcherScan* scan, const MatcherEvidence& evi
       const Eigen::Vector2d u(-kHalfWidth + i * step[0], -kHalfWidth + j * step[1]);
       const Eigen::Vector2d p = *mean + eig.eigenvectors() * sd.cwiseProduct(u);
       double l = -0.5 * u.squaredNorm();
+      prior.push_back(std::exp(l));
       if (use_wifi) l += weight * ScanLogLikelihood(kept, *evidence.wifi, p, o);
       if (plan != nullptr) {
         const double d = plan->DistanceAt(p);
@@ -194,14 +207,28 @@ bool PositionPosteriorOnGrid(const MatcherScan* scan, const MatcherEvidence& evi
   for (std::size_t k = 0; k < lw.size(); ++k) {
     c += lw[k] / total * (at[k] - m) * (at[k] - m).transpose();
   }
-  // A cell's own spread (uniform over its width) along each axis.
-  for (int a = 0; a < 2; ++a) {
-    const double h = step[a] * sd(a);
-    c += h * h / 12.0 * eig.eigenvectors().col(a) * eig.eigenvectors().col(a).transpose();
+  // The grid's own bias (a finite square, finite spacing) measured on the
+  // prior alone and taken off: evidence that weighs every point alike
+  // returns the prior exactly, however often it is applied.
+  double total0 = 0;
+  Eigen::Vector2d m0 = Eigen::Vector2d::Zero();
+  for (std::size_t k = 0; k < prior.size(); ++k) {
+    total0 += prior[k];
+    m0 += prior[k] * at[k];
   }
-  if (!m.allFinite() || !c.allFinite()) return false;
+  m0 /= total0;
+  Eigen::Matrix2d c0 = Eigen::Matrix2d::Zero();
+  for (std::size_t k = 0; k < prior.size(); ++k) {
+    c0 += prior[k] / total0 * (at[k] - m0) * (at[k] - m0).transpose();
+  }
+  m += *mean - m0;
+  c += *covariance - c0;
+  c = 0.5 * (c + c.transpose()).eval();
+  if (!m.allFinite() || !c.allFinite() || Eigen::LLT<Eigen::Matrix2d>(c).info() != Eigen::Success) {
+    return false;
+  }
   *mean = m;
-  *covariance = 0.5 * (c + c.transpose());
+  *covariance = c;
   return true;
 }
 

@@ -157,15 +157,20 @@ double ScanLogLikelihood(const MatcherScan& scan, const WifiEvidence& wifi,
 /// number), and evidence.plan (may be null) as exp(-d^2 / (2
 /// walkable_sigma_m^2)) with d the distance to the walkable area. Bayes's
 /// rule on a grid over the prior's 3.5-sigma square in its principal axes
-/// (at most 41 x 41 points, at most 0.5 m apart), then the posterior's mean
-/// and covariance (each cell's own spread included). The EKF's update where
+/// (15 to 41 points an axis: half a sigma apart, or closer, down to 0.5 m,
+/// for a wide prior), then the posterior's mean and covariance, less the
+/// grid's own bias (the same moments of the prior alone on the same points:
+/// evidence that weighs every point alike returns the prior exactly). The
+/// EKF's update where
 /// a linearised one fails: the RSSI is strongly non-linear over an
 /// uncertain pose or near an AP, and a wall truncates the Gaussian. Returns
 /// false, leaving both as they were, when nothing weighs (no scan of at
 /// least min_scan_readings readings with wifi_weight > 0, and no plan or
 /// one walkable everywhere on the grid), for a prior that is not positive
 /// definite, or a posterior that is not finite. @throws
-/// std::invalid_argument for a reading of a landmark not in evidence.wifi.
+/// std::invalid_argument for a reading of a landmark not in evidence.wifi,
+/// a non-finite RSSI, or a landmark read without a finite position, A,
+/// gamma > 0 and spread >= 0.
 bool PositionPosteriorOnGrid(const MatcherScan* scan, const MatcherEvidence& evidence,
                              const ParticleMapMatcherOptions& options, Eigen::Vector2d* mean,
                              Eigen::Matrix2d* covariance);

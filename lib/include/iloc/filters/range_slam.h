@@ -148,7 +148,7 @@ class RangeSlamEkf {
   /// the state (heading, scales, landmarks) moved through its Gaussian
   /// conditional on the position: with p the position and Q = P_{:,p}
   /// P_pp^-1, x += Q (mean - x_p) and P += Q (covariance - P_pp) Q^T. The
-  /// update a numerical posterior of the position makes (ScanPosteriorOnGrid,
+  /// update a numerical posterior of the position makes (PositionPosteriorOnGrid,
   /// particle_map_matcher.h): Bayes's rule on the position, moment-matched,
   /// where a linearised update of a strongly non-linear measurement is not.
   /// Not gated. False (nothing changed) for a non-finite mean or a
@@ -157,6 +157,9 @@ class RangeSlamEkf {
   /// Landmark `id`'s RSSI at 1 m in the state; false if it is not in the
   /// state or its power is not estimated.
   bool LandmarkPower(const std::string& id, double* a_dbm) const;
+  /// Whether landmark `id` is in the state from a loaded map (LoadMap), not
+  /// placed by this filter.
+  bool FromMap(const std::string& id) const;
 
   Eigen::Vector3d pose() const { return x_.head<3>(); }
   /// The whole state and its covariance, laid out as the class comment says.
@@ -219,6 +222,7 @@ class RangeSlamEkf {
   Eigen::MatrixXd P_;
   std::vector<std::string> ids_;
   std::vector<bool> has_power_;  // per landmark: its A is estimated (RSSI-placed or loaded)
+  std::vector<bool> loaded_;     // per landmark: it came from LoadMap
   std::vector<std::vector<double>> nis_;  // per landmark: its last normalised squared innovations
   std::map<std::string, int> resets_of_;  // id -> times taken out by the check
   std::set<std::string> dropped_;         // ids no longer used (too many resets)

@@ -42,11 +42,11 @@ const char* ToString(TrackMethod method);
 /// decides by the rule the option names.
 enum class StateSwitch { kAuto, kOn, kOff };
 
-/// How the EKF takes in a scan's readings of the landmarks in its state: one
+/// How the EKF takes in a scan's readings of a loaded map's landmarks: one
 /// linearised correction per reading, or one update of the position by the
-/// scan's likelihood on a grid (ScanPosteriorOnGrid, RangeSlamEkf::
-/// SetPositionMarginal); kAuto: the grid against a map (`--map`), the
-/// readings otherwise.
+/// scan's likelihood on a grid (PositionPosteriorOnGrid, RangeSlamEkf::
+/// SetPositionMarginal); kAuto: the grid for multi-user-ekf against a map
+/// (`--map`), the readings otherwise.
 enum class ScanUpdate { kAuto, kReadings, kGrid };
 
 /// How a reading corrects the filter: in dB (the path loss of the distance)
@@ -73,14 +73,18 @@ struct SessionTrackerOptions {
   /// 1 was chosen on ILC site2/F3 (the map-seeded EKF 4.83 -> 3.44 m);
   /// simulator seeds 1-3 prefer 0 a little (docs/filters.md).
   double scan_weight = 1.0;
-  /// kGrid (kAuto with a map): a scan's readings of landmarks in the state
-  /// (the strongest `particles.max_scan_readings`, scans of at least
-  /// `particles.min_scan_readings`) update the position by their likelihood
-  /// as the particles weigh it (`particles`' rssi_sigma_db, rssi_offset_sigma_db,
-  /// rssi_dof, wifi_weight), the rest of the state through its correlation
-  /// with the position; readings of landmarks not yet in the state are
-  /// buffered as before, and neither the gate nor the landmark check reads
-  /// the grid's readings. RSSI form only. Chosen on ILC site2/F3 (docs/filters.md).
+  /// kGrid (kAuto: multi-user-ekf with a map): a scan's readings of the
+  /// loaded map's landmarks (the strongest `particles.max_scan_readings`,
+  /// scans of at least `particles.min_scan_readings`) update the position
+  /// at once by their likelihood as the particles weigh it (`particles`'
+  /// rssi_sigma_db, rssi_offset_sigma_db, rssi_dof, wifi_weight: not
+  /// rssi_sigma_db above), and the rest of the state through its
+  /// correlation with the position. The map's landmarks are then held as
+  /// loaded (read with their spread; not refined, not gated, not checked);
+  /// readings of the landmarks this filter places are corrected one by one
+  /// as with kReadings. The RSSI form of the EKF methods only; no session
+  /// offset in the state (rssi_offset). Chosen on ILC site2/F3
+  /// (docs/filters.md).
   ScanUpdate scan_update = ScanUpdate::kAuto;
   /// Weaker readings are not used (the particles' input reads the same).
   double min_rssi_dbm = TrackFromSessionOptions{}.particle_min_rssi_dbm;
