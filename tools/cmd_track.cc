@@ -89,8 +89,9 @@ OptionFlags<SessionTrackerOptions> SessionFlags() {
   f.Number("gamma", "G", "session: path-loss exponent of APs no map gives", "path_loss.gamma",
            [](O& o) -> double& { return o.path_loss.gamma; });
   f.Number("rssi-sigma-db", "DB",
-           "session: RSSI noise about the model (dB): shadowing plus walls and model error "
-           "(--method particle, and the EKF's grid update: 6)",
+           "session: RSSI noise about the model (dB): shadowing plus walls and model error; "
+           "--method particle and the EKF's grid update (multi-user-ekf with --map) use 6 unless "
+           "this is given",
            "rssi_sigma_db", [](O& o) -> double& { return o.rssi_sigma_db; });
   f.Number("min-rssi-dbm", "DBM",
            "session: weaker readings are not used (dBm; refine's particles read the default)",
@@ -203,12 +204,20 @@ OptionFlags<SessionTrackerOptions> EkfSessionFlags() {
            "(each one's variance times n / W for n > W); 0 = each reading alone, else >= 1 (with "
            "the grid update: the landmarks this filter places)",
            "scan_weight", [](O& o) -> double& { return o.scan_weight; });
+  return f;
+}
+
+// multi-user-ekf only (the grid reads a map).
+OptionFlags<SessionTrackerOptions> MultiUserFlags() {
+  using O = SessionTrackerOptions;
+  OptionFlags<O> f;
   f.Choice<ScanUpdate>(
       "scan-update", "HOW",
-      "session EKF, rssi form: a scan's readings of the loaded map's landmarks correct it one by "
-      "one (readings, linearised) or update the position at once by their likelihood on a grid, "
-      "as the particles weigh a scan, the map's landmarks then held as loaded (grid); auto: grid "
-      "for multi-user-ekf with --map",
+      "multi-user-ekf with --map, rssi form: a scan's readings of the map's landmarks correct the "
+      "EKF one by one, linearised, and move those landmarks (readings), or update the position "
+      "at once by their likelihood on a grid as the particles weigh a scan, the map's landmarks "
+      "held as the map has them (grid, and auto); readings of landmarks the filter places are "
+      "corrected one by one either way; the report's scan_update says which ran",
       "scan_update", [](O& o) -> ScanUpdate& { return o.scan_update; },
       {{"auto", ScanUpdate::kAuto},
        {"readings", ScanUpdate::kReadings},
@@ -327,21 +336,25 @@ int TrackPlaza(const Args& args, const std::string& method, const LandmarkMap* m
 
 // One session's row of the report.
 nlohmann::json SessionRow(const SessionTrack& t, const Session& s, const GroundTruth* truth) {
-  nlohmann::json row = {{"session", s.id},
-                        {"method", ToString(t.method)},
-                        {"steps", t.steps},
-                        {"readings_used", t.readings_used},
-                        {"readings_gated", t.readings_gated},
-                        {"landmarks_initialised", t.landmarks_initialised},
-                        {"landmarks_placed", t.landmarks_placed},
-                        {"landmarks_reset", t.landmarks_reset},
-                        {"landmarks_dropped", t.landmarks_dropped},
-                        {"odometry_scale", t.odometry_scale},
-                        {"rssi_offset_db", t.rssi_offset_db},
-                        {"walkable_corrections", t.walkable_corrections},
-                        {"particle_resamples", t.particle_resamples},
-                        {"particle_scans_used", t.particle_scans_used},
-                        {"seconds", t.seconds}};
+  nlohmann::json row = {
+      {"session", s.id},
+      {"method", ToString(t.method)},
+      {"steps", t.steps},
+      {"readings_used", t.readings_used},
+      {"readings_gated", t.readings_gated},
+      {"landmarks_initialised", t.landmarks_initialised},
+      {"landmarks_placed", t.landmarks_placed},
+      {"landmarks_reset", t.landmarks_reset},
+      {"landmarks_dropped", t.landmarks_dropped},
+      {"odometry_scale", t.odometry_scale},
+      {"rssi_offset_db", t.rssi_offset_db},
+      {"scan_update", t.method == TrackMethod::kEkfSlam || t.method == TrackMethod::kMultiUserEkf
+                          ? (t.scan_update_grid ? "grid" : "readings")
+                          : "none"},
+      {"walkable_corrections", t.walkable_corrections},
+      {"particle_resamples", t.particle_resamples},
+      {"particle_scans_used", t.particle_scans_used},
+      {"seconds", t.seconds}};
   const std::vector<double> mark_errors = MarkErrorsM(t, s);
   if (!mark_errors.empty()) {
     row["mark_error_mean_m"] = Summarise(mark_errors).mean;
@@ -399,12 +412,13 @@ SessionTrackerOptions SessionOptionsFromFlags(const Args& args, TrackMethod meth
   // Flags read only where they apply: the others are reported as not
   // applying (main.cc), not silently taken.
   const bool ekf = method == TrackMethod::kEkfSlam || method == TrackMethod::kMultiUserEkf;
-  if (ekf) EkfSessionFlags().Apply(args, &o);  // --scan-update, which the next rules read
+  if (method == TrackMethod::kMultiUserEkf) MultiUserFlags().Apply(args, &o);  // read below
   const bool grid = ekf && o.UsesGrid(args.Has("map"));
   if (ekf && o.measurement == RssiMeasurement::kRssi && !grid) RssiOffsetFlags().Apply(args, &o);
   if (ekf && o.FilterFor(nullptr, "").estimate_landmark_power) PowerFlags().Apply(args, &o);
   if (ekf) {
     CheckFlags().Apply(args, &o);
+    EkfSessionFlags().Apply(args, &o);
     // The grid reads a scan as the particles do, with their sigma unless one is given.
     if (grid && args.Has("rssi-sigma-db")) o.particles.rssi_sigma_db = o.rssi_sigma_db;
     if (args.Has("floor-plan")) EkfWalkableFlags().Apply(args, &o);
@@ -543,6 +557,7 @@ Command MakeTrackCommand() {
   for (FlagSpec& f : PowerFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : CheckFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : EkfSessionFlags().Specs(defaults)) c.flags.push_back(std::move(f));
+  for (FlagSpec& f : MultiUserFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : EkfWalkableFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : WalkableFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : ParticleFlags().Specs(defaults.particles)) c.flags.push_back(std::move(f));

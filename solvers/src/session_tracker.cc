@@ -45,10 +45,8 @@ RangeSlamOptions SessionTrackerOptions::SessionFilterDefaults() {
 }
 
 bool SessionTrackerOptions::UsesGrid(bool with_map) const {
-  const bool ekf = method == TrackMethod::kEkfSlam || method == TrackMethod::kMultiUserEkf;
-  return ekf && measurement == RssiMeasurement::kRssi &&
-         (scan_update == ScanUpdate::kGrid ||
-          (scan_update == ScanUpdate::kAuto && with_map && method == TrackMethod::kMultiUserEkf));
+  return method == TrackMethod::kMultiUserEkf && measurement == RssiMeasurement::kRssi &&
+         with_map && scan_update != ScanUpdate::kReadings;
 }
 
 RangeSlamOptions SessionTrackerOptions::FilterFor(const LandmarkMap* map,
@@ -132,6 +130,9 @@ bool SessionTrackerOptions::IsValid(std::string* error) const {
   if (scan_update == ScanUpdate::kGrid && measurement != RssiMeasurement::kRssi) {
     return fail("scan_update grid needs the rssi measurement");
   }
+  if (scan_update == ScanUpdate::kGrid && method == TrackMethod::kEkfSlam) {
+    return fail("scan_update grid needs the multi-user-ekf method (the grid reads a map)");
+  }
   if (rssi_offset == StateSwitch::kOn && measurement != RssiMeasurement::kRssi) {
     return fail("rssi_offset on needs the rssi measurement");
   }
@@ -201,6 +202,10 @@ SessionTracker::SessionTracker(SessionTrackerOptions options, const LandmarkMap*
   if (options_.method == TrackMethod::kParticle && walkable == nullptr && map == nullptr) {
     throw std::invalid_argument("particle tracking needs a floor plan, a map or both");
   }
+  if (options_.scan_update == ScanUpdate::kGrid && options_.method == TrackMethod::kMultiUserEkf &&
+      map == nullptr) {
+    throw std::invalid_argument("SessionTrackerOptions: scan_update grid needs a map");
+  }
   if (options_.rssi_offset == StateSwitch::kOn && options_.UsesGrid(map != nullptr)) {
     throw std::invalid_argument(
         "SessionTrackerOptions: rssi_offset on needs scan_update readings (the grid update "
@@ -214,10 +219,12 @@ SessionTracker::SessionTracker(SessionTrackerOptions options, const LandmarkMap*
 
 namespace {
 
-// One scan's readings of the loaded map's landmarks by their likelihood on
-// a grid: they update the position at once, as the particles weigh them.
-// The map's landmarks are held (read with their spread); readings of the
-// others are left to the per-reading corrections.
+// One scan's readings of the map's landmarks (the tracker's map, not the one
+// the previous session left) by their likelihood on a grid: they update the
+// position at once, as the particles weigh them. The map's landmarks are
+// held (read with their spread); readings of the others, placed by the
+// filter in this session or an earlier one, are left to the per-reading
+// corrections.
 void GridScanUpdate(const WifiScan& w, const SessionTrackerOptions& o,
                     const std::unordered_map<std::string, const MapAp*>& model_aps,
                     double device_offset, RangeSlamEkf* ekf, SessionTrack* out) {
@@ -225,12 +232,12 @@ void GridScanUpdate(const WifiScan& w, const SessionTrackerOptions& o,
   wifi.device_offset_db = device_offset + ekf->rssi_offset_db();
   MatcherScan ms{w.t_ns, {}};
   for (const WifiReading& r : w.readings) {
-    if (!IsFreshReading(w, r) || r.rssi_dbm < o.min_rssi_dbm || !ekf->FromMap(r.bssid)) continue;
+    if (!IsFreshReading(w, r) || r.rssi_dbm < o.min_rssi_dbm) continue;
     const auto ap = model_aps.find(r.bssid);
-    const PathLossParams p = ap != model_aps.end() ? ap->second->path_loss : o.path_loss;
     Eigen::Vector2d xy;
     Eigen::Matrix2d cov;
-    ekf->Landmark(r.bssid, &xy, &cov);
+    if (ap == model_aps.end() || !ekf->Landmark(r.bssid, &xy, &cov)) continue;
+    const PathLossParams p = ap->second->path_loss;
     double a = p.a_dbm;
     ekf->LandmarkPower(r.bssid, &a);  // the state's, when it holds one
     ms.readings.push_back({static_cast<std::uint32_t>(wifi.aps.size()), r.rssi_dbm});
@@ -267,7 +274,10 @@ void FilterSession(const Session& s, const PdrTrajectory& pdr, const SessionTrac
       // With the grid, the map's landmarks first, all at once; the rest
       // below, one by one.
       if (grid) GridScanUpdate(w, o, model_aps, device_offset, ekf, out);
-      auto by_grid = [&](const WifiReading& r) { return grid && ekf->FromMap(r.bssid); };
+      auto by_grid = [&](const WifiReading& r) {
+        Eigen::Vector2d xy;
+        return grid && model_aps.count(r.bssid) > 0 && ekf->Landmark(r.bssid, &xy);
+      };
       // A scan's readings share errors (the phone's orientation, the body,
       // walls near the walker): together they weigh as scan_weight readings.
       double inflate = 1;
@@ -371,6 +381,7 @@ SessionTrack SessionTracker::Track(const Session& s) {
   out.start_t_ns = s.marks.front().t_ns;
   out.start_xy_m = {s.marks.front().x_m, s.marks.front().y_m};
   out.steps = pdr.steps.size();
+  out.scan_update_grid = options_.UsesGrid(model_ != nullptr);
   const double start_yaw = pdr.steps.empty() ? 0.0 : pdr.steps.front().yaw_radians;
   ekf.SetPose({s.marks.front().x_m, s.marks.front().y_m, start_yaw},
               Eigen::Vector3d(0.01, 0.01, 0.05).asDiagonal());

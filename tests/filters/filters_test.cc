@@ -810,6 +810,41 @@ WifiEvidence EightApsAndAScanAt(const Eigen::Vector2d& at, MatcherScan* scan) {
   return wifi;
 }
 
+// PositionPosteriorOnGrid's answer (mean, cov) against the posterior of the
+// prior (prior_mean, prior_cov) and the scan summed on a 5 mm square of 3 m
+// round it.
+void ExpectBayesOnAFineSquare(const MatcherScan& scan, const WifiEvidence& wifi,
+                              const ParticleMapMatcherOptions& o, const Eigen::Vector2d& prior_mean,
+                              const Eigen::Matrix2d& prior_cov, const Eigen::Vector2d& mean,
+                              const Eigen::Matrix2d& cov) {
+  const double step = 0.005;
+  const Eigen::Matrix2d prior_inv = prior_cov.inverse();
+  std::vector<std::pair<Eigen::Vector2d, double>> pts;
+  double best = -1e300;
+  for (double x = mean.x() - 1.5; x <= mean.x() + 1.5; x += step) {
+    for (double y = mean.y() - 1.5; y <= mean.y() + 1.5; y += step) {
+      const Eigen::Vector2d p(x, y);
+      const double l = -0.5 * (p - prior_mean).dot(prior_inv * (p - prior_mean)) +
+                       o.wifi_weight / static_cast<double>(scan.readings.size()) *
+                           ScanLogLikelihood(scan, wifi, p, o);
+      pts.push_back({p, l});
+      best = std::max(best, l);
+    }
+  }
+  double total = 0;
+  Eigen::Vector2d m = Eigen::Vector2d::Zero();
+  for (auto& [p, l] : pts) {
+    l = std::exp(l - best);
+    total += l;
+    m += l * p;
+  }
+  m /= total;
+  Eigen::Matrix2d c = Eigen::Matrix2d::Zero();
+  for (const auto& [p, l] : pts) c += l / total * (p - m) * (p - m).transpose();
+  EXPECT_LT((mean - m).norm(), 0.1 * std::sqrt(c.trace())) << m.transpose();
+  EXPECT_LT((cov - c).norm(), 0.15 * c.norm()) << "\n" << cov << "\n" << c;
+}
+
 TEST(PositionPosteriorOnGrid, AScanMovesAnUncertainPositionToWhereItWasHeard) {
   const Eigen::Vector2d heard(3, 2);
   MatcherScan scan;
@@ -822,14 +857,22 @@ TEST(PositionPosteriorOnGrid, AScanMovesAnUncertainPositionToWhereItWasHeard) {
   ASSERT_TRUE(PositionPosteriorOnGrid(&scan, {nullptr, &wifi}, o, &mean, &cov));
   EXPECT_LT((mean - heard).norm(), 0.3) << mean.transpose();
   EXPECT_LT(cov.trace(), 0.5);
+  // Against Bayes's rule summed on a fine square (5 mm) round it: the same
+  // mean and covariance, though the posterior is far narrower than the
+  // prior's grid (its second pass).
+  ExpectBayesOnAFineSquare(scan, wifi, o, Eigen::Vector2d(7, -1), Eigen::Matrix2d::Identity() * 9.0,
+                           mean, cov);
   // The same from a small, turned prior near the place: it stays near.
   const Eigen::Rotation2Dd turn(0.7);
   Eigen::Vector2d near = heard + Eigen::Vector2d(0.2, -0.1);
   Eigen::Matrix2d small = turn.toRotationMatrix() * Eigen::Vector2d(0.01, 0.04).asDiagonal() *
                           turn.toRotationMatrix().transpose();
+  const Eigen::Vector2d near0 = near;
+  const Eigen::Matrix2d small0 = small;
   ASSERT_TRUE(PositionPosteriorOnGrid(&scan, {nullptr, &wifi}, o, &near, &small));
-  EXPECT_LT((near - heard).norm(), 0.2);
-  EXPECT_LT(small.trace(), 0.05);
+  EXPECT_LT((near - heard).norm(), (near0 - heard).norm());
+  EXPECT_LT(small.trace(), small0.trace());
+  ExpectBayesOnAFineSquare(scan, wifi, o, near0, small0, near, small);
   // At the default weight (a scan as one reading) it moves less, the same way.
   Eigen::Vector2d soft(7, -1);
   Eigen::Matrix2d soft_cov = Eigen::Matrix2d::Identity() * 9.0;

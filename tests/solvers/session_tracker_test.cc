@@ -78,6 +78,59 @@ TEST(SessionTracker, MultiUserContinuesFromThePreviousSessionsMap) {
   EXPECT_TRUE(multi.has_map());
 }
 
+// With the grid against a map, the map's landmarks are held as the map
+// has them, while the landmarks the filter places are corrected reading by
+// reading, in the session that placed them and in the next ones.
+TEST(SessionTracker, TheGridHoldsTheMapAndRefinesWhatTheFilterPlaced) {
+  const GroundTruth truth =
+      ReadGroundTruth(std::string(ILOC_TEST_DATA_DIR) + "/corridor/truth.json");
+  LandmarkMap map;  // every other true AP: the filter places some of the rest
+  for (std::size_t i = 0; i < truth.aps.size(); i += 2) {
+    MapAp m;
+    m.id = truth.aps[i].bssid;
+    m.xy_m = {truth.aps[i].x_m, truth.aps[i].y_m};
+    m.covariance_m2 = Eigen::Matrix2d::Identity() * 0.25;
+    m.path_loss = {truth.aps[i].a_dbm, truth.aps[i].gamma};
+    map.aps.push_back(m);
+  }
+  SessionTrackerOptions o = Placing();
+  o.method = TrackMethod::kMultiUserEkf;
+  ASSERT_TRUE(o.UsesGrid(true));
+  SessionTracker tracker(o, &map, nullptr);
+  const SessionTrack a = tracker.Track(Walker(1));
+  const SessionTrack b = tracker.Track(Walker(2));
+  ASSERT_GT(a.landmarks_placed, 0u);
+  for (const MapAp& ap : map.aps) {
+    ASSERT_EQ(b.landmarks.count(ap.id), 1u) << ap.id;
+    EXPECT_EQ(b.landmarks.at(ap.id), ap.xy_m) << ap.id;  // held
+  }
+  double moved = 0;  // the first session's own landmarks, in the second
+  for (const auto& [id, xy] : a.landmarks) {
+    if (map.Find(id) != nullptr) continue;
+    ASSERT_EQ(b.landmarks.count(id), 1u) << id;
+    moved = std::max(moved, (b.landmarks.at(id) - xy).norm());
+  }
+  EXPECT_GT(moved, 0.01);
+  // The same readings by the readings' update move the map's landmarks.
+  o.scan_update = ScanUpdate::kReadings;
+  SessionTracker readings(o, &map, nullptr);
+  const SessionTrack r = readings.Track(Walker(1));
+  double map_moved = 0;
+  for (const MapAp& ap : map.aps) {
+    if (r.landmarks.count(ap.id) > 0) {
+      map_moved = std::max(map_moved, (r.landmarks.at(ap.id) - ap.xy_m).norm());
+    }
+  }
+  EXPECT_GT(map_moved, 0.01);
+  // The grid reads a map: not for one session alone, nor without a map.
+  o.scan_update = ScanUpdate::kGrid;
+  EXPECT_THROW(SessionTracker(o, nullptr, nullptr), std::invalid_argument);
+  o.method = TrackMethod::kEkfSlam;
+  std::string error;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("scan_update"), std::string::npos) << error;
+}
+
 TEST(SessionTracker, TheAutoSwitchesFollowTheirRules) {
   SessionTrackerOptions o;
   LandmarkMap map;

@@ -1081,6 +1081,8 @@ TEST(Cli, TrackAgainstAMapByTheGridIsNearerAndConsistent) {
   EXPECT_LT(grid["nees_mean"].get<double>(), 3.0);
   EXPECT_GT(readings["nees_mean"].get<double>(), 3.0);
   EXPECT_GT(grid["readings_used"].get<int>(), 50);
+  EXPECT_EQ(grid["scan_update"], "grid");
+  EXPECT_EQ(readings["scan_update"], "readings");
   // The map's landmarks are held as loaded (the readings' update moves them).
   auto saved = [&](const std::string& extra) {
     Result t = Iloc("track --method multi-user-ekf --format session --input " + data +

@@ -119,6 +119,67 @@ double ScanLogLikelihood(const MatcherScan& scan, const WifiEvidence& wifi,
   return ll;
 }
 
+namespace {
+
+// Weighted points of a grid over `center` +- 3.5 sigma of `span` in its
+// principal axes: 15 to 41 points an axis, half a sigma apart or closer,
+// down to 0.5 m. `log_weight` gives each point's log-weight (minus any
+// constant). Returns false for a span that is not positive definite or a
+// non-finite weight; *spacing gets the larger spacing, in sigmas of span.
+template <typename LogWeight>
+bool GridMoments(const Eigen::Vector2d& center, const Eigen::Matrix2d& span, LogWeight log_weight,
+                 Eigen::Vector2d* mean, Eigen::Matrix2d* cov, double* spacing) {
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(span);
+  if (eig.info() != Eigen::Success || !(eig.eigenvalues().minCoeff() > 0)) return false;
+  const Eigen::Vector2d sd = eig.eigenvalues().cwiseSqrt();
+  constexpr double kHalfWidth = 3.5, kMaxSpacingM = 0.5;
+  constexpr int kMinPoints = 15, kMaxPoints = 41;
+  int points[2];
+  double step[2];  // in sigmas
+  *spacing = 0;
+  for (int a = 0; a < 2; ++a) {
+    const double wanted = std::ceil(2 * kHalfWidth * sd(a) / kMaxSpacingM) + 1;
+    points[a] =
+        static_cast<int>(std::min<double>(kMaxPoints, std::max<double>(kMinPoints, wanted)));
+    points[a] |= 1;  // odd: the centre is a point
+    step[a] = 2 * kHalfWidth / (points[a] - 1);
+    *spacing = std::max(*spacing, step[a]);
+  }
+  std::vector<double> lw;
+  std::vector<Eigen::Vector2d> at;
+  lw.reserve(static_cast<std::size_t>(points[0] * points[1]));
+  at.reserve(lw.capacity());
+  double best = -std::numeric_limits<double>::infinity();
+  for (int i = 0; i < points[0]; ++i) {
+    for (int j = 0; j < points[1]; ++j) {
+      const Eigen::Vector2d u(-kHalfWidth + i * step[0], -kHalfWidth + j * step[1]);
+      const Eigen::Vector2d p = center + eig.eigenvectors() * sd.cwiseProduct(u);
+      const double l = log_weight(p);
+      if (!std::isfinite(l)) return false;
+      best = std::max(best, l);
+      lw.push_back(l);
+      at.push_back(p);
+    }
+  }
+  double total = 0;
+  Eigen::Vector2d m = Eigen::Vector2d::Zero();
+  for (std::size_t k = 0; k < lw.size(); ++k) {
+    lw[k] = std::exp(lw[k] - best);
+    total += lw[k];
+    m += lw[k] * at[k];
+  }
+  m /= total;
+  Eigen::Matrix2d c = Eigen::Matrix2d::Zero();
+  for (std::size_t k = 0; k < lw.size(); ++k) {
+    c += lw[k] / total * (at[k] - m) * (at[k] - m).transpose();
+  }
+  *mean = m;
+  *cov = 0.5 * (c + c.transpose());
+  return m.allFinite() && cov->allFinite();
+}
+
+}  // namespace
+
 bool PositionPosteriorOnGrid(const MatcherScan* scan, const MatcherEvidence& evidence,
                              const ParticleMapMatcherOptions& o, Eigen::Vector2d* mean,
                              Eigen::Matrix2d* covariance) {
@@ -152,77 +213,57 @@ bool PositionPosteriorOnGrid(const MatcherScan* scan, const MatcherEvidence& evi
     }
     weight = o.wifi_weight / static_cast<double>(kept.readings.size());
   }
+  const Eigen::LLT<Eigen::Matrix2d> prior_llt(*covariance);
+  if (prior_llt.info() != Eigen::Success) return false;
+  const Eigen::Vector2d mu = *mean;
   const double inv2s2 = 1.0 / (2.0 * o.walkable_sigma_m * o.walkable_sigma_m);
-  // The prior's principal axes: p = mean + V diag(s) u, u in [-3.5, 3.5]^2.
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(*covariance);
-  if (eig.info() != Eigen::Success || !(eig.eigenvalues().minCoeff() > 0)) return false;
-  const Eigen::Vector2d sd = eig.eigenvalues().cwiseSqrt();
-  // At least 15 points an axis (half a sigma apart), more down to 0.5 m
-  // apart for a wide prior, at most 41: odd, so the mean is a point.
-  constexpr double kHalfWidth = 3.5, kMaxSpacingM = 0.5;
-  constexpr int kMinPoints = 15, kMaxPoints = 41;
-  int points[2];
-  double step[2];  // in sigmas
-  for (int a = 0; a < 2; ++a) {
-    const double wanted = std::ceil(2 * kHalfWidth * sd(a) / kMaxSpacingM) + 1;
-    points[a] =
-        static_cast<int>(std::min<double>(kMaxPoints, std::max<double>(kMinPoints, wanted)));
-    points[a] |= 1;
-    step[a] = 2 * kHalfWidth / (points[a] - 1);
-  }
-  std::vector<double> lw, prior;  // log-posterior and prior weight at each point
-  std::vector<Eigen::Vector2d> at;
-  lw.reserve(static_cast<std::size_t>(points[0] * points[1]));
-  at.reserve(lw.capacity());
-  double best = -std::numeric_limits<double>::infinity();
   bool off_plan = false;
-  for (int i = 0; i < points[0]; ++i) {
-    for (int j = 0; j < points[1]; ++j) {
-      const Eigen::Vector2d u(-kHalfWidth + i * step[0], -kHalfWidth + j * step[1]);
-      const Eigen::Vector2d p = *mean + eig.eigenvectors() * sd.cwiseProduct(u);
-      double l = -0.5 * u.squaredNorm();
-      prior.push_back(std::exp(l));
-      if (use_wifi) l += weight * ScanLogLikelihood(kept, *evidence.wifi, p, o);
-      if (plan != nullptr) {
-        const double d = plan->DistanceAt(p);
-        off_plan = off_plan || d > 0;
-        l -= d * d * inv2s2;
-      }
-      if (!std::isfinite(l)) return false;
-      best = std::max(best, l);
-      lw.push_back(l);
-      at.push_back(p);
+  auto evidence_at = [&](const Eigen::Vector2d& p) {
+    double l = 0;
+    if (use_wifi) l += weight * ScanLogLikelihood(kept, *evidence.wifi, p, o);
+    if (plan != nullptr) {
+      const double d = plan->DistanceAt(p);
+      off_plan = off_plan || d > 0;
+      l -= d * d * inv2s2;
     }
+    return l;
+  };
+  auto log_prior = [&](const Eigen::Vector2d& p) {
+    return -0.5 * prior_llt.matrixL().solve(p - mu).squaredNorm();
+  };
+  // First over the prior. The grid's own bias (a finite square, finite
+  // spacing), measured on the prior alone on the same points, is taken off:
+  // evidence that weighs every point alike returns the prior exactly.
+  Eigen::Vector2d m, m0;
+  Eigen::Matrix2d c, c0;
+  double h = 0;
+  if (!GridMoments(
+          mu, *covariance, [&](const Eigen::Vector2d& p) { return log_prior(p) + evidence_at(p); },
+          &m, &c, &h) ||
+      !GridMoments(mu, *covariance, log_prior, &m0, &c0, &h)) {
+    return false;
   }
   if (!use_wifi && !off_plan) return false;  // walkable everywhere: the plan says nothing
-  double total = 0;
-  Eigen::Vector2d m = Eigen::Vector2d::Zero();
-  for (std::size_t k = 0; k < lw.size(); ++k) {
-    lw[k] = std::exp(lw[k] - best);
-    total += lw[k];
-    m += lw[k] * at[k];
-  }
-  m /= total;
-  Eigen::Matrix2d c = Eigen::Matrix2d::Zero();
-  for (std::size_t k = 0; k < lw.size(); ++k) {
-    c += lw[k] / total * (at[k] - m) * (at[k] - m).transpose();
-  }
-  // The grid's own bias (a finite square, finite spacing) measured on the
-  // prior alone and taken off: evidence that weighs every point alike
-  // returns the prior exactly, however often it is applied.
-  double total0 = 0;
-  Eigen::Vector2d m0 = Eigen::Vector2d::Zero();
-  for (std::size_t k = 0; k < prior.size(); ++k) {
-    total0 += prior[k];
-    m0 += prior[k] * at[k];
-  }
-  m0 /= total0;
-  Eigen::Matrix2d c0 = Eigen::Matrix2d::Zero();
-  for (std::size_t k = 0; k < prior.size(); ++k) {
-    c0 += prior[k] / total0 * (at[k] - m0) * (at[k] - m0).transpose();
-  }
-  m += *mean - m0;
+  m += mu - m0;
   c += *covariance - c0;
+  // A posterior within about a spacing and a half of the grid (in the
+  // prior's sigmas) is not resolved by it: once more, over the posterior
+  // widened by a spacing, the prior read as a weight (no bias to take off:
+  // the posterior lies well inside that grid).
+  const Eigen::Matrix2d L = prior_llt.matrixL();
+  const Eigen::Matrix2d whitened =
+      L.triangularView<Eigen::Lower>().solve(L.triangularView<Eigen::Lower>().solve(c).transpose());
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> post(0.5 *
+                                                            (whitened + whitened.transpose()));
+  if (post.info() != Eigen::Success || post.eigenvalues().minCoeff() < 2.25 * h * h) {
+    const Eigen::Matrix2d span = c + h * h * *covariance;
+    double h2 = 0;
+    if (!GridMoments(
+            m, span, [&](const Eigen::Vector2d& p) { return log_prior(p) + evidence_at(p); }, &m,
+            &c, &h2)) {
+      return false;
+    }
+  }
   c = 0.5 * (c + c.transpose()).eval();
   if (!m.allFinite() || !c.allFinite() || Eigen::LLT<Eigen::Matrix2d>(c).info() != Eigen::Success) {
     return false;

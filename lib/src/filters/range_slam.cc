@@ -142,7 +142,6 @@ void RangeSlamEkf::LoadMap(const SlamMap& map) {
     index_[map.landmarks[i].id] = static_cast<int>(ids_.size());
     ids_.push_back(map.landmarks[i].id);
     has_power_.push_back(L == 3);
-    loaded_.push_back(true);
     nis_.emplace_back();
     pending_.erase(map.landmarks[i].id);
     pending_rssi_.erase(map.landmarks[i].id);
@@ -214,7 +213,6 @@ void RangeSlamEkf::AppendLandmark(const std::string& id, const Eigen::VectorXd& 
   index_[id] = static_cast<int>(ids_.size());
   ids_.push_back(id);
   has_power_.push_back(false);
-  loaded_.push_back(false);
   nis_.emplace_back();
   ++placed_;
 }
@@ -233,7 +231,6 @@ void RangeSlamEkf::RemoveLandmark(int landmark) {
   P_ = std::move(P);
   ids_.erase(ids_.begin() + landmark);
   has_power_.erase(has_power_.begin() + landmark);
-  loaded_.erase(loaded_.begin() + landmark);
   nis_.erase(nis_.begin() + landmark);
   index_.clear();
   for (std::size_t i = 0; i < ids_.size(); ++i) index_[ids_[i]] = static_cast<int>(i);
@@ -496,11 +493,6 @@ bool RangeSlamEkf::LandmarkPower(const std::string& id, double* a_dbm) const {
   }
   *a_dbm = x_(Index(it->second) + 2);
   return true;
-}
-
-bool RangeSlamEkf::FromMap(const std::string& id) const {
-  auto it = index_.find(id);
-  return it != index_.end() && loaded_[it->second];
 }
 
 SlamMap RangeSlamEkf::Map() const {

@@ -157,9 +157,6 @@ class RangeSlamEkf {
   /// Landmark `id`'s RSSI at 1 m in the state; false if it is not in the
   /// state or its power is not estimated.
   bool LandmarkPower(const std::string& id, double* a_dbm) const;
-  /// Whether landmark `id` is in the state from a loaded map (LoadMap), not
-  /// placed by this filter.
-  bool FromMap(const std::string& id) const;
 
   Eigen::Vector3d pose() const { return x_.head<3>(); }
   /// The whole state and its covariance, laid out as the class comment says.
@@ -222,7 +219,6 @@ class RangeSlamEkf {
   Eigen::MatrixXd P_;
   std::vector<std::string> ids_;
   std::vector<bool> has_power_;  // per landmark: its A is estimated (RSSI-placed or loaded)
-  std::vector<bool> loaded_;     // per landmark: it came from LoadMap
   std::vector<std::vector<double>> nis_;  // per landmark: its last normalised squared innovations
   std::map<std::string, int> resets_of_;  // id -> times taken out by the check
   std::set<std::string> dropped_;         // ids no longer used (too many resets)

@@ -73,18 +73,20 @@ struct SessionTrackerOptions {
   /// 1 was chosen on ILC site2/F3 (the map-seeded EKF 4.83 -> 3.44 m);
   /// simulator seeds 1-3 prefer 0 a little (docs/filters.md).
   double scan_weight = 1.0;
-  /// kGrid (kAuto: multi-user-ekf with a map): a scan's readings of the
-  /// loaded map's landmarks (the strongest `particles.max_scan_readings`,
-  /// scans of at least `particles.min_scan_readings`) update the position
-  /// at once by their likelihood as the particles weigh it (`particles`'
-  /// rssi_sigma_db, rssi_offset_sigma_db, rssi_dof, wifi_weight: not
-  /// rssi_sigma_db above), and the rest of the state through its
-  /// correlation with the position. The map's landmarks are then held as
-  /// loaded (read with their spread; not refined, not gated, not checked);
-  /// readings of the landmarks this filter places are corrected one by one
-  /// as with kReadings. The RSSI form of the EKF methods only; no session
-  /// offset in the state (rssi_offset). Chosen on ILC site2/F3
-  /// (docs/filters.md).
+  /// kGrid (and kAuto: multi-user-ekf with a map): a scan's readings of the
+  /// map's landmarks (the tracker's map, not the one an earlier session
+  /// left; the strongest `particles.max_scan_readings`, scans of at least
+  /// `particles.min_scan_readings`) update the position at once by their
+  /// likelihood as the particles weigh it (`particles`' rssi_sigma_db,
+  /// rssi_offset_sigma_db, rssi_dof, wifi_weight: not rssi_sigma_db
+  /// above), and the rest of the state through its correlation with the
+  /// position. The map's landmarks are then held as loaded (read with their
+  /// spread; not refined, gated or checked). Readings of the landmarks the
+  /// filter places are corrected one by one as with kReadings, in this
+  /// session and the next ones. The RSSI form of multi-user-ekf with a map
+  /// only (kGrid is refused for ekf-slam and, by SessionTracker, without a
+  /// map); no session offset in the state (rssi_offset). Chosen on ILC
+  /// site2/F3 (docs/filters.md).
   ScanUpdate scan_update = ScanUpdate::kAuto;
   /// Weaker readings are not used (the particles' input reads the same).
   double min_rssi_dbm = TrackFromSessionOptions{}.particle_min_rssi_dbm;
@@ -155,6 +157,9 @@ struct SessionTrack {
   /// it stopped using after too many resets.
   std::size_t landmarks_placed = 0, landmarks_reset = 0, landmarks_dropped = 0;
   double odometry_scale = 1.0, rssi_offset_db = 0.0;
+  /// The EKF took the map's readings in by the grid (ScanUpdate), not one
+  /// by one.
+  bool scan_update_grid = false;
   std::size_t walkable_corrections = 0, particle_resamples = 0, particle_scans_used = 0;
   double seconds = 0;  ///< the filter's wall time
   /// The filter's landmarks at the end (id -> position).
