@@ -8,6 +8,7 @@
 #include <cmath>
 #include <random>
 
+#include "iloc/filters/particle_map_matcher.h"
 #include "iloc/filters/range_slam.h"
 
 namespace {
@@ -66,6 +67,63 @@ BENCHMARK(BM_EkfSlamRssiUpdateWithLandmarkPower)
     ->Arg(10)
     ->Arg(100)
     ->Arg(1000)
+    ->Unit(benchmark::kMicrosecond);
+
+// One step and one scan of 20 readings against a map of N landmarks (the
+// seeded EKF's case), taken in reading by reading (state.range(1) = 0) or
+// at once by the grid (1): items are scans.
+void BM_SeededScan(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const bool grid = state.range(1) == 1;
+  iloc::SlamMap map;
+  std::mt19937 rng(1);
+  std::uniform_real_distribution<double> u(-30, 30);
+  for (int i = 0; i < n; ++i) {
+    iloc::MapLandmark l{std::to_string(i), {u(rng), u(rng)}};
+    l.a_dbm = -40;
+    l.a_variance_db2 = 4;
+    map.landmarks.push_back(l);
+  }
+  map.covariance = Eigen::MatrixXd::Identity(2 * n, 2 * n) * 0.5;
+  iloc::RangeSlamOptions o;
+  o.estimate_landmark_power = true;
+  iloc::RangeSlamEkf ekf(o);
+  ekf.LoadMap(map);
+  ekf.SetPose({0, 0, 0}, Eigen::Matrix3d::Identity() * 4.0);
+  const int per_scan = std::min(n, 20);
+  int k = 0;
+  for (auto _ : state) {
+    ekf.PredictTurnThenMove(0.7, 0.001);
+    const Eigen::Vector2d p = ekf.pose().head<2>();
+    iloc::WifiEvidence wifi;
+    iloc::MatcherScan scan;
+    for (int r = 0; r < per_scan; ++r) {
+      const iloc::MapLandmark& l = map.landmarks[(k + r) % n];
+      const double rssi = -40 - 30 * std::log10(std::max((l.xy_m - p).norm(), 1.0));
+      if (grid) {
+        Eigen::Vector2d xy;
+        Eigen::Matrix2d cov;
+        ekf.Landmark(l.id, &xy, &cov);
+        scan.readings.push_back({static_cast<std::uint32_t>(wifi.aps.size()), rssi});
+        wifi.aps.push_back({xy, std::sqrt(0.5 * cov.trace()), -40, 3.0});
+      } else {
+        ekf.CorrectRssi(l.id, rssi, 5.0 * std::sqrt(per_scan), -40, 3.0);
+      }
+    }
+    if (grid) {
+      Eigen::Vector2d mean = p;
+      Eigen::Matrix2d cov = ekf.pose_covariance().topLeftCorner<2, 2>();
+      if (iloc::PositionPosteriorOnGrid(&scan, {nullptr, &wifi}, {}, &mean, &cov)) {
+        ekf.SetPositionMarginal(mean, cov);
+      }
+    }
+    k += per_scan;
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_SeededScan)
+    ->ArgsProduct({{10, 100, 1000}, {0, 1}})
+    ->ArgNames({"landmarks", "grid"})
     ->Unit(benchmark::kMicrosecond);
 
 }  // namespace

@@ -4,6 +4,7 @@
 #include <stdexcept>
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 
 #include "iloc/core/angles.h"
 #include "iloc/filters/ekf.h"
@@ -475,10 +476,20 @@ bool RangeSlamEkf::SetPositionMarginal(const Eigen::Vector2d& mean,
   // Q = P_{:,p} P_pp^-1, the regression of the whole state on the position.
   const Eigen::MatrixXd Q = old_llt.solve(P_.leftCols<2>().transpose()).transpose();
   const Eigen::Vector2d shift = mean - x_.head<2>();
-  const Eigen::Matrix2d widen = covariance - P_.topLeftCorner<2, 2>();
+  // P += Q W Q^T as two symmetric rank-one terms (W = sum s_i v_i v_i^T):
+  // O(n^2), and exactly symmetric (u u^T is).
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> w(covariance - P_.topLeftCorner<2, 2>());
   x_ += Q * shift;
-  P_ += Q * widen * Q.transpose();
-  P_ = 0.5 * (P_ + P_.transpose()).eval();
+  for (int i = 0; i < 2; ++i) {
+    const double s = w.eigenvalues()(i);
+    if (s == 0) continue;
+    const Eigen::VectorXd u = Q * (w.eigenvectors().col(i) * std::sqrt(std::abs(s)));
+    if (s > 0) {
+      P_.noalias() += u * u.transpose();
+    } else {
+      P_.noalias() -= u * u.transpose();
+    }
+  }
   x_.head<2>() = mean;  // exactly, whatever the rounding of Q's first rows
   P_.topLeftCorner<2, 2>() = covariance;
   x_(2) = NormalizeAngle(x_(2));
