@@ -1807,6 +1807,11 @@ std::string SummaryHtml(const Data& d, const std::string& dir) {
       if (w.is_string()) row("warning", w.get<std::string>());
     }
   }
+  if (s.contains("notes") && s["notes"].is_array()) {
+    for (const auto& w : s["notes"]) {
+      if (w.is_string()) row("note", w.get<std::string>());
+    }
+  }
   h += "</table>\n";
   return h;
 }

@@ -177,6 +177,7 @@ std::string BuildSummaryJson(const MapBuildResult& r) {
                       {"usable", s.IsSolutionUsable()}};
   if (!s.message.empty()) j["message"] = s.message;
   if (!s.warnings.empty()) j["warnings"] = s.warnings;
+  if (!s.notes.empty()) j["notes"] = s.notes;
   auto landmark_rows = [](const std::vector<DroppedLandmark>& list) {
     nlohmann::json rows = nlohmann::json::array();
     for (const DroppedLandmark& d : list) {

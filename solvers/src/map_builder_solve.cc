@@ -421,6 +421,30 @@ void Builder::PlaceSessions() {
   for (const auto& a : anchors_) scale_fixed = scale_fixed || a.size() >= 2;
   scale_free_.assign(tracks_.size(),
                      o_.estimate_step_scale && (scale_fixed || o_.force_step_scale));
+  // Where every anchor (and known start) of the placed sessions is at one
+  // place, with RSSI and no prior map, a map k times larger fits the
+  // readings as well with A shifted by 10 gamma log10 k: its scale rests on
+  // the step length's and A's priors alone (thesis-sim seed 9: the PDR 20 %
+  // short, the map as short, every residual fine).
+  if (kind_ == MeasurementKind::kRssi && prior_.map == nullptr) {
+    std::vector<Eigen::Vector2d> places;
+    for (std::size_t ti = 0; ti < tracks_.size(); ++ti) {
+      if (!placed_[ti]) continue;
+      const Track& t = tracks_[ti];
+      for (std::size_t k : anchors_[ti]) places.push_back(t.marks[k].xy_m);
+      if (t.known_start_xy_m) places.push_back(*t.known_start_xy_m);
+    }
+    bool one_place = true;
+    for (const Eigen::Vector2d& p : places)
+      one_place = one_place && (p - places.front()).norm() < 1.0;
+    if (!places.empty() && one_place) {
+      res_.summary.notes.push_back(
+          "the map's scale rests on the priors alone: every anchor is within 1 m of one place and "
+          "there is no prior map, and RSSI cannot fix a scale (a map k times larger fits as well "
+          "with A shifted by 10 gamma log10 k), so distances carry the step length's error; a "
+          "second anchor elsewhere or --prior-map fixes it");
+    }
+  }
 }
 
 // After the solve: the placeholders of a build without covariances, an

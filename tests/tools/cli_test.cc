@@ -1606,6 +1606,35 @@ TEST(Cli, EveryApHeardIsInTheMapOrLeftOutByReason) {
 
 // The heading drift is chosen per run (auto, the default) and summary.json
 // says which, by what criterion and with both scores; off and on force it.
+// One session anchored at its first mark only: RSSI cannot fix the map's
+// scale, and summary.json, the JSON and the report say so in a note that
+// leaves the map usable; a second anchor elsewhere removes it.
+TEST(Cli, BuildMapSaysWhenOnlyThePriorsHoldTheScale) {
+  testing::TempDir dir("scale_note");
+  const std::string walk =
+      std::string(ILOC_TEST_DATA_DIR) + "/corridor/corridor-walker-1.session.jsonl";
+  auto build = [&](const std::string& anchors, const std::string& out) {
+    Result r = Iloc("build-map --input " + walk + " --anchors " + anchors + " --out " +
+                        dir.File(out) + " --quiet --json",
+                    dir);
+    EXPECT_EQ(r.code, 0) << r.err;
+    return r.code == 0 ? nlohmann::json::parse(r.out) : nlohmann::json::object();
+  };
+  const nlohmann::json first = build("first", "first");
+  ASSERT_TRUE(first.contains("notes")) << first.dump();
+  ASSERT_EQ(first["notes"].size(), 1u);
+  EXPECT_NE(first["notes"][0].get<std::string>().find("scale rests on the priors"),
+            std::string::npos);
+  EXPECT_TRUE(first["usable"].get<bool>());
+  EXPECT_FALSE(first.contains("warnings"));
+  const nlohmann::json summary =
+      nlohmann::json::parse(testing::ReadText(dir.File("first/summary.json")));
+  EXPECT_EQ(summary["notes"], first["notes"]);
+  EXPECT_NE(testing::ReadText(dir.File("first/report.html")).find("scale rests on the priors"),
+            std::string::npos);
+  EXPECT_FALSE(build("all", "all").contains("notes"));
+}
+
 TEST(Cli, BuildMapChoosesTheHeadingDriftAndSaysWhy) {
   testing::TempDir dir("drift");
   const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";

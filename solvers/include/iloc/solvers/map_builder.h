@@ -374,6 +374,10 @@ struct MapBuildSummary {
   /// usable (`message` names them). Then notes that leave it usable: a prior
   /// map none of whose landmarks was read, covariances not computed.
   std::vector<std::string> warnings;
+  /// What a user should know that leaves the solution as usable: e.g. that
+  /// nothing but the priors holds the map's scale (every anchor at one
+  /// place, no prior map, RSSI only).
+  std::vector<std::string> notes;
   /// Median |whitened radio residual| at the solution (0.67 when it fits).
   double median_radio_residual_sigmas = 0;
 
