@@ -421,8 +421,19 @@ LandmarkMap SessionTracker::MadeMap() const {
     const double a_estimated = slam_map_.landmarks[i].a_dbm;  // per-landmark power, when estimated
     ap.path_loss = known != nullptr ? known->path_loss : options_.path_loss;
     if (power && std::isfinite(a_estimated)) ap.path_loss.a_dbm = a_estimated;
+    if (known != nullptr) {  // what built it (the filter's own readings are not counted)
+      ap.readings = known->readings;
+      ap.sessions = known->sessions;
+    }
   }
-  if (model_ != nullptr) out.device_offsets_db = model_->device_offsets_db;
+  if (model_ != nullptr) {
+    // The map's frame and how to refine against it come with it.
+    out.frame = model_->frame;
+    out.device_offsets_db = model_->device_offsets_db;
+    out.refine_rssi_sigma_db = model_->refine_rssi_sigma_db;
+    out.refine_start = model_->refine_start;
+    out.refine_heading_drift_rad_per_sqrt_m = model_->refine_heading_drift_rad_per_sqrt_m;
+  }
   for (const auto& [device, offset] : estimated_offsets_) {
     if (!out.device_offsets_db.count(device)) out.device_offsets_db[device] = offset;
   }

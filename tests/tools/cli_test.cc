@@ -1102,7 +1102,17 @@ TEST(Cli, TrackAgainstAMapByTheGridIsNearerAndConsistent) {
     }
     return most;
   };
-  EXPECT_LT(moved_m(saved("")), 1e-6);
+  const LandmarkMap held = saved("");
+  EXPECT_LT(moved_m(held), 1e-6);
+  // What the map knew comes with it: its frame, refine settings, readings.
+  EXPECT_EQ(held.frame, seed.frame);
+  EXPECT_EQ(held.refine_rssi_sigma_db, seed.refine_rssi_sigma_db);
+  for (const MapAp& ap : seed.aps) {
+    const MapAp* now = held.Find(ap.id);
+    ASSERT_NE(now, nullptr);
+    EXPECT_EQ(now->readings, ap.readings) << ap.id;
+    EXPECT_EQ(now->sessions, ap.sessions) << ap.id;
+  }
   EXPECT_GT(moved_m(saved(" --scan-update readings")), 0.05);
   // The particles have no offset state: the flag does not apply there.
   Result t = Iloc("track --method particle --format session --input " + data +

@@ -207,7 +207,9 @@ class SessionTracker {
   /// The landmarks the last filter left (multi-user: every session's;
   /// empty while has_map() is false), with
   /// the path loss the filter read them by and the devices' offsets (the
-  /// loaded map's, then the ones estimated).
+  /// loaded map's, then the ones estimated). With a loaded map, also its
+  /// frame, its refine settings and its landmarks' readings and sessions
+  /// (what built them; the filter's own readings are not counted).
   LandmarkMap MadeMap() const;
 
  private:
