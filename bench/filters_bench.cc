@@ -13,6 +13,22 @@
 
 namespace {
 
+// n landmarks uniform over [-half, half]^2 m, each with A = -40 dBm (4 dB^2)
+// and `variance` m^2 on each axis.
+iloc::SlamMap PoweredMap(int n, double half, double variance) {
+  iloc::SlamMap map;
+  std::mt19937 rng(1);
+  std::uniform_real_distribution<double> u(-half, half);
+  for (int i = 0; i < n; ++i) {
+    iloc::MapLandmark l{std::to_string(i), {u(rng), u(rng)}};
+    l.a_dbm = -40;
+    l.a_variance_db2 = 4;
+    map.landmarks.push_back(l);
+  }
+  map.covariance = Eigen::MatrixXd::Identity(2 * n, 2 * n) * variance;
+  return map;
+}
+
 void BM_EkfSlamUpdate(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
   iloc::SlamMap map;
@@ -38,16 +54,7 @@ BENCHMARK(BM_EkfSlamUpdate)->Arg(10)->Arg(100)->Arg(1000)->Unit(benchmark::kMicr
 // state ([x, y, A] per landmark) and the device offset.
 void BM_EkfSlamRssiUpdateWithLandmarkPower(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
-  iloc::SlamMap map;
-  std::mt19937 rng(1);
-  std::uniform_real_distribution<double> u(-50, 50);
-  for (int i = 0; i < n; ++i) {
-    iloc::MapLandmark l{std::to_string(i), {u(rng), u(rng)}};
-    l.a_dbm = -40;
-    l.a_variance_db2 = 4;
-    map.landmarks.push_back(l);
-  }
-  map.covariance = Eigen::MatrixXd::Identity(2 * n, 2 * n);
+  const iloc::SlamMap map = PoweredMap(n, 50, 1.0);
   iloc::RangeSlamOptions o;
   o.estimate_landmark_power = true;
   o.estimate_rssi_offset = true;
@@ -75,16 +82,7 @@ BENCHMARK(BM_EkfSlamRssiUpdateWithLandmarkPower)
 void BM_SeededScan(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
   const bool grid = state.range(1) == 1;
-  iloc::SlamMap map;
-  std::mt19937 rng(1);
-  std::uniform_real_distribution<double> u(-30, 30);
-  for (int i = 0; i < n; ++i) {
-    iloc::MapLandmark l{std::to_string(i), {u(rng), u(rng)}};
-    l.a_dbm = -40;
-    l.a_variance_db2 = 4;
-    map.landmarks.push_back(l);
-  }
-  map.covariance = Eigen::MatrixXd::Identity(2 * n, 2 * n) * 0.5;
+  const iloc::SlamMap map = PoweredMap(n, 30, 0.5);
   iloc::RangeSlamOptions o;
   o.estimate_landmark_power = true;
   iloc::RangeSlamEkf ekf(o);
