@@ -160,10 +160,11 @@ double ScanLogLikelihood(const MatcherScan& scan, const WifiEvidence& wifi,
 /// (15 to 41 points an axis: half a sigma apart, or closer, down to 0.5 m,
 /// for a wide prior), then the posterior's mean and covariance, less the
 /// grid's own bias (the same moments of the prior alone on the same points:
-/// evidence that weighs every point alike returns the prior exactly). The
-/// EKF's update where
-/// a linearised one fails: the RSSI is strongly non-linear over an
-/// uncertain pose or near an AP, and a wall truncates the Gaussian. Returns
+/// evidence that weighs every point alike returns the prior exactly). A
+/// posterior within a spacing and a half of that grid is summed again, on a
+/// grid over it. The EKF's update where a linearised one fails: the RSSI is
+/// strongly non-linear over an uncertain pose or near an AP, and a wall
+/// truncates the Gaussian. Returns
 /// false, leaving both as they were, when nothing weighs (no scan of at
 /// least min_scan_readings readings with wifi_weight > 0, and no plan or
 /// one walkable everywhere on the grid), for a prior that is not positive
