@@ -452,17 +452,21 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
   std::set<std::string> seen;
   std::string csv = "session,t_s,x_m,y_m,sigma_x_m,sigma_y_m\n";  // --out
   Progress progress(args, "tracking", 0);
-  ForEachSession("session", args.GetAll("input"), [&](const Session& s) {
-    progress.Step(s.id);
-    if (!seen.insert(s.id).second) {
-      throw UsageError("session '" + s.id + "' is given twice: the map would learn from it twice");
-    }
-    if (s.marks.empty())
-      throw UsageError("session '" + s.id + "' has no marks: the start is unknown");
-    const SessionTrack t = tracker.Track(s);
-    rows.push_back(SessionRow(t, s, args.Has("truth") ? &truth : nullptr));
-    if (args.Has("out")) AppendPoses(t, &csv);
-  });
+  ForEachSession(
+      "session", args.GetAll("input"),
+      [&](const Session& s) {
+        progress.Step(s.id);
+        if (!seen.insert(s.id).second) {
+          throw UsageError("session '" + s.id +
+                           "' is given twice: the map would learn from it twice");
+        }
+        if (s.marks.empty())
+          throw UsageError("session '" + s.id + "' has no marks: the start is unknown");
+        const SessionTrack t = tracker.Track(s);
+        rows.push_back(SessionRow(t, s, args.Has("truth") ? &truth : nullptr));
+        if (args.Has("out")) AppendPoses(t, &csv);
+      },
+      "iloc import");  // track reads sessions only
   progress.Done();
   if (args.Has("truth")) CheckTruthCovers(truth, args.Get("truth"), {seen.begin(), seen.end()});
   if (args.Has("save-map") && tracker.has_map()) {

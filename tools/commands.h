@@ -61,8 +61,11 @@ const nlohmann::json& SkippedInputsSoFar();
 
 /// Calls `fn` for each session of `format` ("ilc" or "session") under the
 /// input paths, one at a time. @throws ParseError / UsageError.
+/// `reads_ilc`: what an ILC file given as a session is pointed to (a
+/// command without --format ilc points to `iloc import`).
 void ForEachSession(const std::string& format, const std::vector<std::string>& inputs,
-                    const std::function<void(const Session&)>& fn);
+                    const std::function<void(const Session&)>& fn,
+                    const std::string& reads_ilc = "--format ilc");
 
 /// Median, mean and maximum of a list (0s for an empty list).
 struct Stats {

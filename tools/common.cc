@@ -160,7 +160,7 @@ Session ReadSessionFile(const std::string& path, const std::string& reads_ilc) {
 }
 
 void ForEachSession(const std::string& format, const std::vector<std::string>& inputs,
-                    const std::function<void(const Session&)>& fn) {
+                    const std::function<void(const Session&)>& fn, const std::string& reads_ilc) {
   if (format == "ilc") {
     std::vector<std::string> traces;
     for (const std::string& input : inputs) {
@@ -169,7 +169,9 @@ void ForEachSession(const std::string& format, const std::vector<std::string>& i
     }
     for (const std::string& t : traces) fn(Warned(ReadIlcTrace(t), t));
   } else if (format == "session") {
-    for (const std::string& f : CollectSessionFiles(inputs)) fn(Warned(ReadSessionFile(f), f));
+    for (const std::string& f : CollectSessionFiles(inputs, reads_ilc)) {
+      fn(Warned(ReadSessionFile(f, reads_ilc), f));
+    }
   } else {
     throw UsageError("--format: '" + format + "' is not one of ilc|session");
   }

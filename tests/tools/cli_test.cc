@@ -519,6 +519,11 @@ TEST(Cli, ValidateSaysWhatReadsAnIlcTraceAndRefusesOneIdTwice) {
   Result r = Iloc("build-map --input " + dir.File("in/t1.txt") + " --out " + dir.File("m"), dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("(an ILC path file: --format ilc reads it)"), std::string::npos) << r.err;
+  // track, which reads sessions only, points to iloc import (it had named a
+  // --format ilc it does not have).
+  r = Iloc("track --method dr --format session --input " + dir.File("in/t1.txt"), dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("(an ILC path file: iloc import reads it)"), std::string::npos) << r.err;
   // One session id in two files.
   const std::string walk =
       std::string(ILOC_TEST_DATA_DIR) + "/corridor/corridor-walker-1.session.jsonl";

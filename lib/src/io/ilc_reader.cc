@@ -327,9 +327,11 @@ std::vector<std::string> FindIlcTraces(const std::string& path,
     throw ParseError(
         path, 0,
         "no ILC path files (*.txt) found" +
-            (sessions.empty() ? std::string()
-                              : " (" + std::to_string(sessions.size()) + " session file(s) " +
-                                    kSessionSuffix + ": --format session reads those)"));
+            (sessions.empty()
+                 ? std::string()
+                 : " (" + std::to_string(sessions.size()) + " session file(s) " + kSessionSuffix +
+                       ": already sessions, read as --format session; no import "
+                       "needed)"));
   }
   if (session_files != nullptr) {
     session_files->insert(session_files->end(), sessions.begin(), sessions.end());
