@@ -239,11 +239,11 @@ bool PositionPosteriorOnGrid(const MatcherScan* scan, const MatcherEvidence& evi
   double h = 0;
   if (!GridMoments(
           mu, *covariance, [&](const Eigen::Vector2d& p) { return log_prior(p) + evidence_at(p); },
-          &m, &c, &h) ||
-      !GridMoments(mu, *covariance, log_prior, &m0, &c0, &h)) {
+          &m, &c, &h)) {
     return false;
   }
   if (!use_wifi && !off_plan) return false;  // walkable everywhere: the plan says nothing
+  if (!GridMoments(mu, *covariance, log_prior, &m0, &c0, &h)) return false;
   m += mu - m0;
   c += *covariance - c0;
   // A posterior within about a spacing and a half of the grid (in the
