@@ -1089,15 +1089,21 @@ TEST(Cli, TrackAgainstAMapByTheGridIsNearerAndConsistent) {
   EXPECT_EQ(grid["scan_update"], "grid");
   EXPECT_EQ(readings["scan_update"], "readings");
   // The map's landmarks are held as loaded (the readings' update moves them).
+  // The seed with a frame and refine settings of its own (the corridor's
+  // build records none), so that their passing through is seen.
+  LandmarkMap seed = ReadLandmarkMap(dir.File("m/ekf_seed.json"));
+  seed.frame = "corridor-building";
+  seed.refine_rssi_sigma_db = 7.0;
+  seed.refine_heading_drift_rad_per_sqrt_m = 0.01;
+  WriteLandmarkMap(dir.File("seed.json"), seed);
   auto saved = [&](const std::string& extra) {
     Result t = Iloc("track --method multi-user-ekf --format session --input " + data +
-                        "/corridor-walker-3.session.jsonl --map " + dir.File("m/ekf_seed.json") +
+                        "/corridor-walker-3.session.jsonl --map " + dir.File("seed.json") +
                         " --save-map " + dir.File("s.json") + " --json" + extra,
                     dir);
     EXPECT_EQ(t.code, 0) << t.err;
     return ReadLandmarkMap(dir.File("s.json"));
   };
-  const LandmarkMap seed = ReadLandmarkMap(dir.File("m/ekf_seed.json"));
   auto moved_m = [&](const LandmarkMap& m) {
     double most = 0;
     for (const MapAp& ap : seed.aps) {
@@ -1110,11 +1116,13 @@ TEST(Cli, TrackAgainstAMapByTheGridIsNearerAndConsistent) {
   const LandmarkMap held = saved("");
   EXPECT_LT(moved_m(held), 1e-6);
   // What the map knew comes with it: its frame, refine settings, readings.
-  EXPECT_EQ(held.frame, seed.frame);
-  EXPECT_EQ(held.refine_rssi_sigma_db, seed.refine_rssi_sigma_db);
+  EXPECT_EQ(held.frame, "corridor-building");
+  EXPECT_EQ(held.refine_rssi_sigma_db, 7.0);
+  EXPECT_NEAR(held.refine_heading_drift_rad_per_sqrt_m, 0.01, 1e-9);
   for (const MapAp& ap : seed.aps) {
     const MapAp* now = held.Find(ap.id);
     ASSERT_NE(now, nullptr);
+    ASSERT_GT(ap.readings, 0u) << ap.id;
     EXPECT_EQ(now->readings, ap.readings) << ap.id;
     EXPECT_EQ(now->sessions, ap.sessions) << ap.id;
   }
