@@ -146,7 +146,10 @@ void Builder::ComputeCovariance() {
     b = copy(b);
   }
   // Nothing free (a held map): nothing to compute.
-  res_.summary.covariance_ok = blocks.empty() || cov.Compute(blocks, copy.problem());
+  {
+    const SerialOpenMp serial;
+    res_.summary.covariance_ok = blocks.empty() || cov.Compute(blocks, copy.problem());
+  }
   if (res_.summary.covariance_ok) {
     cov_aps_ = free;
     joint_cov_ = Eigen::MatrixXd::Zero(2 * free.size(), 2 * free.size());
@@ -289,7 +292,7 @@ std::size_t Builder::ReleaseMovedLandmarks() {
     for (const Vec2& start : {ap.xy, Vec2{ap.prior->xy_m.x(), ap.prior->xy_m.y()}}) {
       xy = start;
       ceres::Solver::Summary sum;
-      ceres::Solve(so, &local, &sum);
+      SolveProblem(so, &local, &sum);
       if (sum.IsSolutionUsable() && sum.final_cost < best_cost) {
         best_cost = sum.final_cost;
         best = xy;

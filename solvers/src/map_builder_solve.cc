@@ -70,7 +70,7 @@ double Builder::MultiStartRefinement(const ceres::Solver::Options& so,
   double seconds = 0;
   auto solve_from_here = [&](const std::string& how) {
     ceres::Solver::Summary sum;
-    ceres::Solve(so, problem_.get(), &sum);
+    SolveProblem(so, problem_.get(), &sum);
     seconds += sum.total_time_in_seconds;
     ++tried;
     if (sum.IsSolutionUsable() && sum.final_cost < best.final_cost) {
@@ -123,7 +123,7 @@ double Builder::MultiStartRefinement(const ceres::Solver::Options& so,
         return seconds;
       }
       ceres::Solver::Summary sum;
-      ceres::Solve(so, problem_.get(), &sum);
+      SolveProblem(so, problem_.get(), &sum);
       seconds += sum.total_time_in_seconds;
       res_.summary.starts_tried = 2;
       if (!sum.IsSolutionUsable()) {  // the dead reckoning's solve stays
@@ -529,7 +529,7 @@ MapBuildResult Builder::Run() {
   if (o_.coarse_to_fine) {
     ceres::Problem coarse(po);
     Assemble(&coarse, o_.coarse_sigma_factor, true);
-    ceres::Solve(so, &coarse, &res_.summary.coarse);
+    SolveProblem(so, &coarse, &res_.summary.coarse);
   }
   ceres::Solver::Options fine_options = so;
   std::unique_ptr<ConvergenceRecorder> recorder;
@@ -546,7 +546,7 @@ MapBuildResult Builder::Run() {
   }
   const std::vector<std::vector<double>> start_state =
       o_.walkable != nullptr ? State() : std::vector<std::vector<double>>{};
-  ceres::Solve(fine_options, problem_.get(), &res_.summary.fine);
+  SolveProblem(fine_options, problem_.get(), &res_.summary.fine);
   res_.summary.final_cost = res_.summary.fine.final_cost;
   res_.summary.solve_seconds = std::max(0.0, res_.summary.coarse.total_time_in_seconds) +
                                res_.summary.fine.total_time_in_seconds;
@@ -559,7 +559,7 @@ MapBuildResult Builder::Run() {
     if (ReleaseMovedLandmarks() > 0) {
       ceres::Solver::Summary again;
       if (recorder) recorder->Continue();
-      ceres::Solve(fine_options, problem_.get(), &again);
+      SolveProblem(fine_options, problem_.get(), &again);
       res_.summary.final_cost = again.final_cost;
       res_.summary.solve_seconds += again.total_time_in_seconds;
       if (!again.IsSolutionUsable()) res_.summary.message = "Ceres: " + again.message;

@@ -48,7 +48,7 @@ void Solve(const std::vector<const RangeSample*>& samples, const LsFitOptions& o
   ceres::Solver::Options options = DefaultSolverOptions();
   options.linear_solver_type = ceres::DENSE_QR;
   ceres::Solver::Summary summary;
-  ceres::Solve(options, &problem, &summary);
+  SolveProblem(options, &problem, &summary);
 }
 
 }  // namespace

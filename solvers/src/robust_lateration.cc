@@ -71,7 +71,7 @@ LocationEstimate RobustLaterationLocator::Locate(const std::vector<double>& rssi
   options.linear_solver_type = ceres::DENSE_QR;
   options.max_num_iterations = 50;
   ceres::Solver::Summary summary;
-  ceres::Solve(options, &problem, &summary);
+  SolveProblem(options, &problem, &summary);
   if (!summary.IsSolutionUsable()) return start;
   LocationEstimate est;
   est.x_m = xy[0];

@@ -1,6 +1,32 @@
 #include "iloc/solvers/solver_options.h"
 
+#include <ceres/problem.h>
+
+// libgomp's, in the process when CHOLMOD was built with OpenMP (Debian's is).
+// Weak: without an OpenMP runtime they are null and nothing is changed.
+extern "C" {
+int omp_get_max_active_levels(void) __attribute__((weak));
+void omp_set_max_active_levels(int) __attribute__((weak));
+}
+
 namespace iloc {
+
+SerialOpenMp::SerialOpenMp() {
+  if (omp_set_max_active_levels == nullptr || omp_get_max_active_levels == nullptr) return;
+  saved_levels_ = omp_get_max_active_levels();
+  omp_set_max_active_levels(0);
+  active_ = true;
+}
+
+SerialOpenMp::~SerialOpenMp() {
+  if (active_) omp_set_max_active_levels(saved_levels_);
+}
+
+void SolveProblem(const ceres::Solver::Options& options, ceres::Problem* problem,
+                  ceres::Solver::Summary* summary) {
+  const SerialOpenMp serial;
+  ceres::Solve(options, problem, summary);
+}
 
 ceres::Solver::Options DefaultSolverOptions() {
   ceres::Solver::Options options;

@@ -16,4 +16,27 @@ ceres::Solver::Options DefaultSolverOptions();
 /// library present). On false, `*error` says what is missing.
 bool CheckSolverOptions(const ceres::Solver::Options& options, std::string* error);
 
+/// While one of these lives, the OpenMP parallel regions that its thread
+/// starts run on one thread (max-active-levels 0; the value before is
+/// restored at its end). libgomp keeps the setting per thread, so other
+/// threads are not touched. Without an OpenMP runtime in the process it does
+/// nothing. Why: Debian's CHOLMOD (SuiteSparse 5.12) zeroes each supernode in
+/// a parallel loop of a fixed 4 threads; on 2 cores that made Ceres's
+/// factorisation 2.3x slower (bench/map_scale.sh, docs/offline-solver.md).
+class SerialOpenMp {
+ public:
+  SerialOpenMp();
+  ~SerialOpenMp();
+  SerialOpenMp(const SerialOpenMp&) = delete;
+  SerialOpenMp& operator=(const SerialOpenMp&) = delete;
+
+ private:
+  bool active_ = false;
+  int saved_levels_ = 0;
+};
+
+/// ceres::Solve in a SerialOpenMp scope (Ceres factorises in the calling thread).
+void SolveProblem(const ceres::Solver::Options& options, ceres::Problem* problem,
+                  ceres::Solver::Summary* summary);
+
 }  // namespace iloc
