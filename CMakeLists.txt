@@ -35,6 +35,24 @@ find_package(glog REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(Threads REQUIRED)
 
+# The BLAS of CHOLMOD's dense kernels (Ceres's sparse Cholesky spends most of
+# its time there). Debian's Ceres links ATLAS's libf77blas, built for a
+# generic CPU, and CHOLMOD's dgemm_/dsyrk_ bind to whichever BLAS the
+# executable loads first; OpenBLAS, linked first here, made the 1M-residual
+# solve 1.4x faster for the same answer (docs/offline-solver.md).
+find_library(ILOC_OPENBLAS_LIBRARY NAMES openblas)
+add_library(iloc_blas INTERFACE)
+set_target_properties(iloc_blas PROPERTIES EXPORT_NAME blas)
+if(ILOC_OPENBLAS_LIBRARY)
+  target_link_options(iloc_blas INTERFACE
+    "SHELL:-Wl,--push-state,--no-as-needed ${ILOC_OPENBLAS_LIBRARY} -Wl,--pop-state")
+  message(STATUS "BLAS for CHOLMOD: ${ILOC_OPENBLAS_LIBRARY}")
+else()
+  message(STATUS "OpenBLAS not found (Debian: libopenblas-dev): CHOLMOD keeps the BLAS "
+                 "that Ceres links, about 1.4x slower on large maps")
+endif()
+install(TARGETS iloc_blas EXPORT ilocTargets)
+
 # Warnings for our own targets only.
 function(iloc_warnings target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic)

@@ -13,9 +13,10 @@ DEMO_OUT ?= $(BUILD)/demo
 # Everything the build, the tests and the benchmarks need (Debian 12);
 # chromium (and a font) only for the test that opens the HTML report;
 # munge and Slurm only for the test that runs a plan as a job array
-# (tests/cluster/; it starts and stops its own daemons).
+# (tests/cluster/; it starts and stops its own daemons); OpenBLAS for
+# CHOLMOD's dense kernels (CMakeLists.txt says why).
 DEB_PACKAGES := cmake make g++ pkg-config libceres-dev libeigen3-dev \
-  libsuitesparse-dev libgoogle-glog-dev libgflags-dev nlohmann-json3-dev \
+  libsuitesparse-dev libopenblas-dev libgoogle-glog-dev libgflags-dev nlohmann-json3-dev \
   libgtest-dev libgmock-dev libbenchmark-dev chromium fonts-dejavu-core \
   munge slurmctld slurmd slurm-client
 
