@@ -17,7 +17,7 @@ DEMO_OUT ?= $(BUILD)/demo
 # CHOLMOD's dense kernels (CMakeLists.txt says why).
 DEB_PACKAGES := cmake make g++ pkg-config libceres-dev libeigen3-dev \
   libsuitesparse-dev libopenblas-dev libgoogle-glog-dev libgflags-dev nlohmann-json3-dev \
-  libgtest-dev libgmock-dev libbenchmark-dev chromium fonts-dejavu-core \
+  libgtest-dev libgmock-dev libbenchmark-dev libsimdjson-dev chromium fonts-dejavu-core \
   munge slurmctld slurmd slurm-client
 
 # make fuzz / make sanitize only: clang with libFuzzer and the sanitizers;

@@ -4,6 +4,13 @@ target_link_libraries(session_io_bench PRIVATE iloc::io iloc::sim benchmark::ben
 target_compile_definitions(session_io_bench PRIVATE
   ILOC_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 iloc_warnings(session_io_bench)
+# simdjson (Debian: libsimdjson-dev) only for the measurement of what a reader
+# on it could reach (issue 20); the reader itself does not use it.
+find_package(simdjson QUIET)
+if(simdjson_FOUND)
+  target_link_libraries(session_io_bench PRIVATE simdjson::simdjson)
+  target_compile_definitions(session_io_bench PRIVATE ILOC_BENCH_SIMDJSON)
+endif()
 
 add_executable(step_counter_cv step_counter_cv.cc)
 target_link_libraries(step_counter_cv PRIVATE iloc::io iloc::motion)
