@@ -1,10 +1,14 @@
 #!/bin/sh
-# Nightly change detection on the simulated venue (issue 7): night 1 as
-# simulated, night 2 with 5 APs moved by 8 m and 3 removed; build-map on
-# night 1, then on night 2 with night 1's map as the prior; changes.json is
-# scored against the truth of both nights.
+# Nightly change detection on the simulated venue (issues 7, 20). Per seed:
+# night 0 as simulated; night 1 (its own walkers, routes and noise over the
+# same building, APs and shadowing) with 5 APs moved by 8 m, 3 removed and 3
+# added; and night 1 again with nothing changed. build-map on night 0, then
+# on each night 1 with night 0's map as the prior. changes.json is scored
+# against the truth: per kind (moved, removed, added) what was listed and
+# what was confirmed, against what changed; the unchanged night should list
+# nothing confirmed.
 # Usage: bench/nightly_eval.sh BUILD_DIR [SEED...]   (default seeds 1-6)
-# Extra build-map flags for night 2 in $EXTRA, e.g. EXTRA="--release-moved off".
+# Extra build-map flags for night 1 in $EXTRA, e.g. EXTRA="--release-moved off".
 set -eu
 ILOC="$1/bin/iloc"
 shift
@@ -14,26 +18,35 @@ for seed in $SEEDS; do
   D=$W/seed$seed
   rm -rf "$D"
   mkdir -p "$D"
-  "$ILOC" simulate --scenario venue --seed "$seed" --out "$D/n1" --quiet > /dev/null
-  "$ILOC" simulate --scenario venue --seed "$seed" --moved-aps 5 --move-m 8 --removed-aps 3 \
-    --out "$D/n2" --quiet > /dev/null
-  "$ILOC" build-map --input "$D/n1" --out "$D/m1" --quiet > /dev/null
-  # shellcheck disable=SC2086
-  "$ILOC" build-map --input "$D/n2" --prior-map "$D/m1/map.json" --out "$D/m2" --quiet \
-    ${EXTRA:-} > /dev/null
+  "$ILOC" simulate --scenario venue --seed "$seed" --out "$D/n0" --quiet > /dev/null
+  "$ILOC" simulate --scenario venue --seed "$seed" --night 1 --moved-aps 5 --move-m 8 \
+    --removed-aps 3 --added-aps 3 --out "$D/n1" --quiet > /dev/null
+  "$ILOC" simulate --scenario venue --seed "$seed" --night 1 --out "$D/n1same" --quiet > /dev/null
+  "$ILOC" build-map --input "$D/n0" --out "$D/m0" --quiet > /dev/null
+  for n in n1 n1same; do
+    # shellcheck disable=SC2086
+    "$ILOC" build-map --input "$D/$n" --prior-map "$D/m0/map.json" --out "$D/m_$n" --quiet \
+      ${EXTRA:-} > /dev/null
+  done
   python3 - "$D" "$seed" <<'PY'
 import json, math, sys
 D, seed = sys.argv[1:3]
-c = json.load(open(f'{D}/m2/changes.json'))
-a1 = {a['bssid']: (a['x_m'], a['y_m']) for a in json.load(open(f'{D}/n1/truth.json'))['aps']}
-a2 = {a['bssid']: (a['x_m'], a['y_m']) for a in json.load(open(f'{D}/n2/truth.json'))['aps']}
-moved = {b: math.dist(a1[b], a2[b]) for b in a1 if b in a2 and math.dist(a1[b], a2[b]) > 0.01}
-flagged = {m['id'] for m in c['moved']}
-big = [b for b in moved if moved[b] >= 5]
-false = [b for b in flagged if b not in moved]
-gone = [b for b in a1 if b not in a2]
-print(f'seed {seed}: moved >= 5 m flagged {sum(b in flagged for b in big)}/{len(big)}, '
-      f'unmoved flagged {len(false)}, removed found {sum(r["id"] in gone for r in c["removed"])}/{len(gone)}, '
-      f'added {len(c["added"])}')
+def truth(n):
+    return {a['bssid']: (a['x_m'], a['y_m']) for a in json.load(open(f'{D}/{n}/truth.json'))['aps']}
+t0 = truth('n0')
+for n in ('n1', 'n1same'):
+    t1 = truth(n)
+    c = json.load(open(f'{D}/m_{n}/changes.json'))
+    true = {'moved': {b for b in t0 if b in t1 and math.dist(t0[b], t1[b]) > 0.01},
+            'removed': {b for b in t0 if b not in t1},
+            'added': {b for b in t1 if b not in t0}}
+    out = []
+    for kind in ('moved', 'removed', 'added'):
+        listed = {a['id'] for a in c[kind]}
+        # Added APs have no verdict: listed is all there is.
+        confirmed = {a['id'] for a in c[kind] if a.get('verdict', 'confirmed') == 'confirmed'}
+        out.append(f'{kind} true {len(true[kind])} listed {len(listed)} ({len(listed & true[kind])} right) '
+                   f'confirmed {len(confirmed)} ({len(confirmed & true[kind])} right)')
+    print(f'seed {seed} {n}: ' + '; '.join(out))
 PY
 done

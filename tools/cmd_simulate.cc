@@ -42,6 +42,14 @@ OptionFlags<VenueOptions> VenueFlags() {
   f.Integer<int>(
       "removed-aps", "N", "venue: the last N APs removed", "removed_aps",
       [](O& o) -> int& { return o.removed_aps; }, 0, 65535);
+  f.Integer<int>(
+      "added-aps", "N", "venue: N new APs (BSSIDs after the last index) at places of their own",
+      "added_aps", [](O& o) -> int& { return o.added_aps; }, 0, 65535);
+  f.Integer<int>(
+      "night", "N",
+      "venue: night N of the same seed: its own walkers, routes and noise over the same "
+      "building, APs, shadowing and phones (0: the seed's own)",
+      "night", [](O& o) -> int& { return o.night; }, 0, 1000);
   return f;
 }
 
@@ -59,8 +67,8 @@ int RunSimulate(const Args& args) {
   if (name != "venue" && VenueFlags().AnyGiven(args)) {
     throw UsageError(
         "--sessions, --aps, --duration-s, --width-m, --height-m, "
-        "--scan-interval-s, --moved-aps, --move-m and --removed-aps apply to "
-        "--scenario venue only");
+        "--scan-interval-s, --moved-aps, --move-m, --removed-aps, --added-aps and --night "
+        "apply to --scenario venue only");
   }
   VenueOptions venue;
   ImuRateFlags().Apply(args, &venue);

@@ -469,11 +469,68 @@ TEST(Simulator, InvalidVenueOptionsAreRefusedNamingTheField) {
   v = {};
   v.move_m = std::nan("");
   EXPECT_TRUE(Refuses(v, name, "move_m"));
+  v = {};
+  v.added_aps = -1;
+  EXPECT_TRUE(Refuses(v, name, "added_aps"));
+  v = {};
+  v.night = -1;
+  EXPECT_TRUE(Refuses(v, name, "night"));
   // MakeScenario refuses them for the venue (the other scenarios do not read them).
   v = {};
   v.scan_interval_s = std::numeric_limits<double>::infinity();
   EXPECT_THROW(MakeScenario("venue", kSeed, v), std::invalid_argument);
   EXPECT_NO_THROW(MakeScenario("attic", kSeed, v));
+}
+
+// A later night of the same venue: the same building, APs, shadowing and
+// phones, its own walkers, routes and noise; night 0 is the seed's own.
+// Added APs get BSSIDs no earlier night had.
+TEST(Simulator, ALaterNightHasItsOwnWalkersOverTheSameVenue) {
+  VenueOptions v;
+  v.sessions = 2;
+  v.duration_s = 60;
+  const Simulation n0 = Simulate(MakeScenario("venue", kSeed, v), kSeed);
+  v.night = 1;
+  const Scenario s1 = MakeScenario("venue", kSeed, v);
+  const Simulation n1 = Simulate(s1, kSeed);
+  EXPECT_EQ(s1.first_session_stream, 1000001u);
+  ASSERT_EQ(n1.truth.aps.size(), n0.truth.aps.size());
+  for (std::size_t i = 0; i < n0.truth.aps.size(); ++i) {
+    EXPECT_EQ(n1.truth.aps[i].bssid, n0.truth.aps[i].bssid);
+    EXPECT_EQ(n1.truth.aps[i].x_m, n0.truth.aps[i].x_m);
+  }
+  EXPECT_EQ(n1.truth.device_offsets_db, n0.truth.device_offsets_db);
+  ASSERT_EQ(n1.sessions.size(), 2u);
+  EXPECT_EQ(n1.sessions[0].id, "venue-n1-1");
+  EXPECT_EQ(n0.sessions[0].id, "venue-1");
+  // Other walks: they start elsewhere or later, and read other values.
+  ASSERT_FALSE(n0.sessions[0].scans.empty());
+  ASSERT_FALSE(n1.sessions[0].scans.empty());
+  ASSERT_FALSE(n0.truth.sessions[0].trajectory.empty());
+  ASSERT_FALSE(n1.truth.sessions[0].trajectory.empty());
+  const TruePose& a = n0.truth.sessions[0].trajectory.front();
+  const TruePose& b = n1.truth.sessions[0].trajectory.front();
+  EXPECT_TRUE(a.x_m != b.x_m || a.y_m != b.y_m || a.t_ns != b.t_ns);
+  auto rssi_sum = [](const Session& x) {
+    double sum = 0;
+    for (const WifiScan& scan : x.scans) {
+      for (const WifiReading& r : scan.readings) sum += r.rssi_dbm;
+    }
+    return sum;
+  };
+  EXPECT_NE(rssi_sum(n1.sessions[0]), rssi_sum(n0.sessions[0]));
+  EXPECT_NE(rssi_sum(n0.sessions[0]), 0.0);
+  // Night 0 given explicitly is the seed's own, bit for bit.
+  v.night = 0;
+  const Simulation again = Simulate(MakeScenario("venue", kSeed, v), kSeed);
+  EXPECT_EQ(again.sessions[0].imu.size(), n0.sessions[0].imu.size());
+  EXPECT_EQ(again.sessions[0].imu.back().accel_mps2, n0.sessions[0].imu.back().accel_mps2);
+  // Added APs: after the others, with new indices.
+  v.added_aps = 2;
+  const Scenario added = MakeScenario("venue", kSeed, v);
+  ASSERT_EQ(added.aps.size(), 42u);
+  EXPECT_EQ(added.aps[40].bssid, "02:1c:04:00:00:28");  // index 40
+  EXPECT_EQ(added.aps[39].x_m, n0.truth.aps[39].x_m);
 }
 
 TEST(PredictRssi, LogDistanceMinusWalls) {

@@ -244,6 +244,11 @@ Scenario Venue(std::uint64_t seed, const VenueOptions& v) {
     ap.y_m = std::clamp(ap.y_m + v.move_m * std::sin(dir), 0.5, v.height_m - 0.5);
   }
   sc.aps.resize(sc.aps.size() - static_cast<std::size_t>(v.removed_aps));
+  for (int i = 0; i < v.added_aps; ++i) {
+    sc.aps.push_back(MakeAp(4, v.aps + i, change.Uniform(0.5, v.width_m - 0.5),
+                            change.Uniform(0.5, v.height_m - 0.5), change.Uniform(-45.0, -35.0),
+                            change.Uniform(2.0, 3.5), &change));
+  }
   const int spots = std::max(1, static_cast<int>(v.width_m * v.height_m / 400));
   for (int i = 0; i < spots; ++i) {
     const double strength = rng.Uniform(15.0, 40.0);
@@ -254,20 +259,26 @@ Scenario Venue(std::uint64_t seed, const VenueOptions& v) {
                                    rng.Uniform(-10.0, 10.0)});
   }
   // Random walks on the corridor grid (no immediate backtracking), long
-  // enough for the duration; a mark at every intersection.
+  // enough for the duration; a mark at every intersection. A later night
+  // draws its walkers from a stream of its own (night 0 goes on with the
+  // layout's, as it always did), and its sessions' noise too.
+  Rng night_rng = Rng::Derive(seed, 2000 + static_cast<std::uint64_t>(v.night));
+  Rng& walk_rng = v.night == 0 ? rng : night_rng;
+  sc.first_session_stream = 1 + 1000000ULL * static_cast<std::uint64_t>(v.night);
+  const std::string night = v.night == 0 ? "" : "n" + std::to_string(v.night) + "-";
   for (int w = 0; w < v.sessions; ++w) {
     WalkPlan plan;
-    plan.session_id = "venue-" + std::to_string(w + 1);
-    plan.walker_id = "walker-" + std::to_string(w + 1);
+    plan.session_id = "venue-" + night + std::to_string(w + 1);
+    plan.walker_id = "walker-" + night + std::to_string(w + 1);
     plan.device_id = "sim-phone-" + std::string(1, static_cast<char>('a' + w % 4));
-    plan.step_length_m = rng.Uniform(0.65, 0.85);
-    plan.cadence_hz = rng.Uniform(1.65, 2.0);
-    plan.pitch_degrees = rng.Uniform(10.0, 35.0);
-    plan.start_time_s = 3600.0 * w;
+    plan.step_length_m = walk_rng.Uniform(0.65, 0.85);
+    plan.cadence_hz = walk_rng.Uniform(1.65, 2.0);
+    plan.pitch_degrees = walk_rng.Uniform(10.0, 35.0);
+    plan.start_time_s = 3600.0 * w + 86400.0 * v.night;
     const double target_m =
         std::max(0.0, v.duration_s - 2 * plan.stand_s) * plan.step_length_m * plan.cadence_hz;
-    int ci = static_cast<int>(rng.Index(nx + 1));
-    int cj = static_cast<int>(rng.Index(ny + 1));
+    int ci = static_cast<int>(walk_rng.Index(nx + 1));
+    int cj = static_cast<int>(walk_rng.Index(ny + 1));
     int pi = -1, pj = -1;
     double length = 0;
     plan.route_xy_m = {ci * s, cj * s};
@@ -280,7 +291,7 @@ Scenario Venue(std::uint64_t seed, const VenueOptions& v) {
         if (ni == pi && nj == pj) continue;
         options[n_options++] = d;
       }
-      const int d = options[rng.Index(n_options)];
+      const int d = options[walk_rng.Index(n_options)];
       pi = ci;
       pj = cj;
       ci += di[d];
@@ -335,6 +346,10 @@ bool VenueOptions::IsValid(std::string* error) const {
   if (moved_aps < 0) return fail("moved_aps must be >= 0");
   if (removed_aps < 0) return fail("removed_aps must be >= 0");
   if (moved_aps > aps - removed_aps) return fail("moved_aps + removed_aps must be at most aps");
+  if (added_aps < 0 || aps + added_aps > 65535) {
+    return fail("added_aps must be >= 0, and aps + added_aps at most 65535");
+  }
+  if (night < 0 || night > 1000) return fail("night must be within [0, 1000]");
   if (!(std::isfinite(move_m) && move_m >= 0 && move_m <= 1e4))
     return fail("move_m must be finite and within [0, 1e4] m");
   return true;

@@ -522,7 +522,8 @@ Simulation Simulate(const Scenario& scenario, std::uint64_t seed) {
   truth.aps = scenario.aps;
   truth.shadowing_sigma_db = r.shadowing_sigma_db;
 
-  // Stream 0: radio fields and devices; stream 1 + i: session i.
+  // Stream 0: radio fields and devices; stream first_session_stream + i:
+  // session i.
   Rng world = Rng::Derive(seed, 0);
   std::vector<ShadowingField> shadowing;
   shadowing.reserve(scenario.aps.size());
@@ -544,7 +545,7 @@ Simulation Simulate(const Scenario& scenario, std::uint64_t seed) {
   for (const SurveyPlan& s : scenario.surveys) add_device(s.device_id);
 
   const SessionSimulator simulator(scenario, shadowing, devices);
-  std::uint64_t stream = 1;
+  std::uint64_t stream = scenario.first_session_stream;
   auto new_session = [&](const std::string& id, const std::string& device) {
     Session session;
     session.id = id;

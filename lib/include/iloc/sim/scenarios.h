@@ -34,6 +34,15 @@ struct VenueOptions {
   int moved_aps = 0;
   double move_m = 8;
   int removed_aps = 0;
+  /// New since that night: `added_aps` APs (the next indices, so BSSIDs no
+  /// earlier night had) at places of their own.
+  int added_aps = 0;
+  /// Which night of the same venue: 0 is the seed's own walkers; night N > 0
+  /// has walkers, routes and reading noise of its own (sessions
+  /// "venue-nN-<k>", N days later) over the same building, APs, static
+  /// shadowing and phones. Two nights with no change then differ only as
+  /// two real nights would.
+  int night = 0;
 
   /// False (with *error naming the field) for invalid settings.
   bool IsValid(std::string* error) const;

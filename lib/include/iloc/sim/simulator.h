@@ -103,6 +103,9 @@ struct Scenario {
   std::vector<WalkPlan> walks;
   std::vector<SurveyPlan> surveys;
   double truth_rate_hz = 10.0;  ///< ground-truth trajectory sampling
+  /// The random stream of the first session (walks, then surveys, one
+  /// each); the others follow. Streams below it belong to earlier nights.
+  std::uint64_t first_session_stream = 1;
 };
 
 struct Simulation {
