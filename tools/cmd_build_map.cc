@@ -843,8 +843,17 @@ void WriteBuildFolder(const BuildRun& b, const MapBuildResult& r, nlohmann::json
         for (const WifiReading& w : scan.readings) ++heard[w.bssid];
       }
     }
+    // The previous night's folder (beside its map.json): what it heard and
+    // did not place, and where it walked, for the verdicts on added APs. A
+    // folder that cannot be read gives no verdicts, and a note says why.
+    PreviousNight previous;
+    try {
+      previous = ReadPreviousNight(args.Get(prior_flag), prior_map);
+    } catch (const std::exception& e) {
+      out["notes"].push_back(std::string("added APs have no verdicts: ") + e.what());
+    }
     AddChangeEvidence(in.tracks, r.tracks, r.map, co, &changes,
-                      in.sessions.empty() ? nullptr : &heard);
+                      in.sessions.empty() ? nullptr : &heard, &previous);
     write_changes = [&](const std::string& stage) {
       WriteMapChanges(stage + "/changes.json", changes, args.Get(prior_flag), co);
     };
@@ -854,6 +863,7 @@ void WriteBuildFolder(const BuildRun& b, const MapBuildResult& r, nlohmann::json
                       {"unchanged", changes.kept.size()},
                       {"removed_confirmed", CountConfirmed(changes.removed)},
                       {"moved_confirmed", CountConfirmed(changes.moved)}};
+    if (changes.previous_night) out["changes"]["added_confirmed"] = CountConfirmed(changes.added);
   }
   // summary.json without the timings: every file in DIR is a function of
   // the inputs, so a rerun writes the same folder.

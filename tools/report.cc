@@ -89,6 +89,7 @@ struct Changes {
   std::size_t added = 0, removed = 0, moved = 0, unchanged = 0;
   // changes.json's "confirmed" counts, when it has them.
   std::optional<std::size_t> removed_confirmed, moved_confirmed;
+  std::optional<std::size_t> added_confirmed;  // with the previous night's folder only
 };
 
 // A polygon of the floor plan with its bounding box (to skip the ones a
@@ -246,6 +247,10 @@ Changes ReadChanges(const std::string& path) {
         fail(std::string("confirmed.") + key, "not a count");
       }
       *to = k[key].get<std::size_t>();
+    }
+    if (k.contains("added")) {
+      if (!k["added"].is_number_unsigned()) fail("confirmed.added", "not a count");
+      c.added_confirmed = k["added"].get<std::size_t>();
     }
   }
   return c;
@@ -1292,7 +1297,9 @@ std::optional<Section> ChangesSection(const Data& d, std::vector<Figure>* figure
   const Changes& c = *d.changes;
   h += "<p class=\"lead\">Since the previous map" +
        (c.previous_map.empty() ? std::string() : " (" + XmlEscape(c.previous_map) + ")") + ": " +
-       std::to_string(c.added) + " new, " + std::to_string(c.removed) + " gone" +
+       std::to_string(c.added) + " new" +
+       (c.added_confirmed ? " (" + std::to_string(*c.added_confirmed) + " confirmed)" : "") + ", " +
+       std::to_string(c.removed) + " gone" +
        (c.removed_confirmed ? " (" + std::to_string(*c.removed_confirmed) + " confirmed)" : "") +
        ", " + std::to_string(c.moved) + " moved" +
        (c.moved_confirmed ? " (" + std::to_string(*c.moved_confirmed) + " confirmed)" : "") + ", " +
@@ -1302,7 +1309,9 @@ std::optional<Section> ChangesSection(const Data& d, std::vector<Figure>* figure
          XmlEscape(
              "Confirmed by tonight's evidence: a gone AP not heard over enough walking near "
              "it; a moved AP whose readings tonight alone place it at tonight's position "
-             "rather than the previous one. Unconfirmed: tonight's data do not show it, "
+             "rather than the previous one; a new AP (when the previous night's folder is "
+             "beside its map) that the previous night walked near and never heard. "
+             "Unconfirmed: tonight's data do not show it, "
              "either way (too little walking near it, heard but not mapped, or readings that "
              "fit both places); the reason says which. A confirmed move can still be an AP "
              "the previous map placed badly: tonight's readings tell where it is, not where "
@@ -1449,6 +1458,7 @@ std::optional<Section> ChangesSection(const Data& d, std::vector<Figure>* figure
       if (!a.reason.empty()) evidence += "; " + a.reason;
     } else if (a.kind == "new") {
       evidence = "not in the previous map";
+      if (!a.reason.empty()) evidence += "; " + a.reason;
     } else {
       std::string why;
       if (excluded.count(a.id)) {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <map>
 #include <stdexcept>
 #include <string>
@@ -11,7 +12,10 @@
 #include <Eigen/LU>
 #include <nlohmann/json.hpp>
 
+#include "iloc/core/errors.h"
 #include "iloc/io/atomic_file.h"
+#include "iloc/io/csv.h"
+#include "iloc/radio/path_loss.h"
 
 namespace iloc {
 
@@ -83,19 +87,28 @@ double LengthWithin(const std::vector<Eigen::Vector2d>& path, const Eigen::Vecto
 
 namespace {
 
-// One of tonight's readings of an AP where tonight's refined walk puts it
-// (as the solve placed it: the node plus the reading's lever), the device's
-// offset taken off an RSSI.
+// One of a night's readings of an AP where its refined walk puts it (as the
+// solve placed it: the node plus the reading's lever), the device's offset
+// taken off an RSSI.
 struct PlacedReading {
   Eigen::Vector2d xy_m;
   double value = 0;
   std::pair<std::size_t, long long> block;  // (session, confirm_block_s window)
 };
 
-// The readings-alone test of a moved AP (MapChangeOptions::confirm_*).
-void TestMove(const std::vector<PlacedReading>& readings, const LandmarkMap& current, double gamma,
-              const MapChangeOptions& o, MovedAp* m) {
-  ChangeEvidence& e = m->evidence;
+// The readings-alone test (MapChangeOptions::confirm_*): readings of one AP
+// where a night's refined walks put them (the node plus the reading's
+// lever), the device's offset taken off an RSSI, in blocks of
+// (session, confirm_block_s window).
+struct BlockTest {
+  std::size_t blocks = 0;
+  double gain = 0;  // mean per block of SS(worse) - SS(better)
+  double z = 0;     // Wilcoxon's signed-rank z of the per-block gains
+};
+
+BlockTest TestPositions(const std::vector<PlacedReading>& readings, const LandmarkMap& current,
+                        double gamma, const Eigen::Vector2d& better, const Eigen::Vector2d& worse) {
+  BlockTest t;
   const bool range = current.kind == MeasurementKind::kRange;
   // Squared residuals at a position. RSSI: A profiled (the mean of rssi +
   // 10 gamma log10 d); ranges: the map's calibration, nothing profiled.
@@ -111,15 +124,16 @@ void TestMove(const std::vector<PlacedReading>& readings, const LandmarkMap& cur
     a = range ? 0.0 : a / static_cast<double>(readings.size());
     for (double& v : *r) v = (v - a) * (v - a);
   };
-  std::vector<double> from, to;
+  std::vector<double> at_worse, at_better;
   if (!readings.empty()) {
-    residuals(m->from_m, &from);
-    residuals(m->to_m, &to);
+    residuals(worse, &at_worse);
+    residuals(better, &at_better);
   }
-  std::map<std::pair<std::size_t, long long>, double>
-      gain;  // per block: SS(previous) - SS(tonight)
-  for (std::size_t i = 0; i < readings.size(); ++i) gain[readings[i].block] += from[i] - to[i];
-  e.test_blocks = gain.size();
+  std::map<std::pair<std::size_t, long long>, double> gain;  // per block
+  for (std::size_t i = 0; i < readings.size(); ++i) {
+    gain[readings[i].block] += at_worse[i] - at_better[i];
+  }
+  t.blocks = gain.size();
   // Wilcoxon's signed-rank test on the per-block gains (normal
   // approximation): one block near the AP gains far more than the others,
   // so a mean's standard error would hide a real move; ranks do not.
@@ -129,45 +143,89 @@ void TestMove(const std::vector<PlacedReading>& readings, const LandmarkMap& cur
     total += v;
     if (v != 0) g.push_back(v);
   }
-  e.test_gain_db2 = gain.empty() ? 0.0 : total / static_cast<double>(gain.size());
+  t.gain = gain.empty() ? 0.0 : total / static_cast<double>(gain.size());
   std::vector<std::size_t> order(g.size());
-  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
   std::sort(order.begin(), order.end(),
             [&](std::size_t a, std::size_t b) { return std::abs(g[a]) < std::abs(g[b]); });
   double w_plus = 0;
-  for (std::size_t i = 0; i < order.size();) {
-    std::size_t j = i;
-    while (j + 1 < order.size() && std::abs(g[order[j + 1]]) == std::abs(g[order[i]])) ++j;
-    const double rank = 0.5 * static_cast<double>(i + j) + 1.0;  // ties: their mean rank
-    for (std::size_t k = i; k <= j; ++k) {
-      if (g[order[k]] > 0) w_plus += rank;
+  for (std::size_t k = 0; k < order.size();) {
+    std::size_t l = k;
+    while (l + 1 < order.size() && std::abs(g[order[l + 1]]) == std::abs(g[order[k]])) ++l;
+    const double rank = 0.5 * static_cast<double>(k + l) + 1.0;  // ties: their mean rank
+    for (std::size_t q = k; q <= l; ++q) {
+      if (g[order[q]] > 0) w_plus += rank;
     }
-    i = j + 1;
+    k = l + 1;
   }
   const double n = static_cast<double>(g.size());
   const double sd = std::sqrt(n * (n + 1) * (2 * n + 1) / 24.0);
-  e.test_z = sd > 0 ? (w_plus - n * (n + 1) / 4.0) / sd : 0.0;
-  char buf[200];
-  if (static_cast<int>(gain.size()) < o.confirm_min_blocks) {
+  t.z = sd > 0 ? (w_plus - n * (n + 1) / 4.0) / sd : 0.0;
+  return t;
+}
+
+// A moved AP: tonight's readings alone must place it at tonight's position
+// rather than the previous one; and, when the previous night's readings are
+// at hand (`previous`, its own gamma), those alone must place it at the
+// previous position rather than tonight's. A move is two places each
+// night's own readings tell apart; an AP the previous map placed badly
+// fails the second half (its readings fit tonight's position as well).
+void TestMove(const std::vector<PlacedReading>& readings, const LandmarkMap& current, double gamma,
+              const std::vector<PlacedReading>* previous, double previous_gamma,
+              const MapChangeOptions& o, MovedAp* m) {
+  ChangeEvidence& e = m->evidence;
+  const bool range = current.kind == MeasurementKind::kRange;
+  const char* unit = range ? "m^2" : "dB^2";
+  const BlockTest t = TestPositions(readings, current, gamma, m->to_m, m->from_m);
+  e.test_blocks = t.blocks;
+  e.test_gain_db2 = t.gain;
+  e.test_z = t.z;
+  char buf[300];
+  if (static_cast<int>(t.blocks) < o.confirm_min_blocks) {
     e.verdict = "unconfirmed";
     std::snprintf(
         buf, sizeof buf,
         "tonight's readings alone cannot tell: %zu readings in %zu blocks of %.0f s (%d needed)",
-        readings.size(), gain.size(), o.confirm_block_s, o.confirm_min_blocks);
-  } else if (e.test_z >= o.confirm_z) {
-    e.verdict = "confirmed";
-    std::snprintf(buf, sizeof buf,
-                  "tonight's readings alone place it at tonight's position: %.1f %s better per "
-                  "block than at the previous one, z %.1f over %zu blocks",
-                  e.test_gain_db2, range ? "m^2" : "dB^2", e.test_z, gain.size());
-  } else {
+        readings.size(), t.blocks, o.confirm_block_s, o.confirm_min_blocks);
+    e.reason = buf;
+    return;
+  }
+  if (t.z < o.confirm_z) {
     e.verdict = "unconfirmed";
     std::snprintf(buf, sizeof buf,
                   "tonight's readings alone do not tell tonight's position from the previous one: "
                   "z %.1f (%.1f needed) over %zu blocks",
-                  e.test_z, o.confirm_z, gain.size());
+                  t.z, o.confirm_z, t.blocks);
+    e.reason = buf;
+    return;
   }
+  std::snprintf(buf, sizeof buf,
+                "tonight's readings alone place it at tonight's position: %.1f %s better per "
+                "block than at the previous one, z %.1f over %zu blocks",
+                t.gain, unit, t.z, t.blocks);
   e.reason = buf;
+  if (previous == nullptr) {
+    e.verdict = "confirmed";
+    return;
+  }
+  const BlockTest p = TestPositions(*previous, current, previous_gamma, m->from_m, m->to_m);
+  e.previous_test_blocks = p.blocks;
+  e.previous_test_gain_db2 = p.gain;
+  e.previous_test_z = p.z;
+  if (static_cast<int>(p.blocks) >= o.confirm_min_blocks && p.z >= o.confirm_z) {
+    e.verdict = "confirmed";
+    std::snprintf(buf, sizeof buf,
+                  "; and the previous night's alone at the previous one: z %.1f over %zu blocks",
+                  p.z, p.blocks);
+  } else {
+    e.verdict = "unconfirmed";
+    std::snprintf(buf, sizeof buf,
+                  "; but the previous night's readings alone do not place it at the previous "
+                  "position (z %.1f over %zu blocks, %.1f needed): the previous map may have "
+                  "placed it badly",
+                  p.z, p.blocks, o.confirm_z);
+  }
+  e.reason += buf;
 }
 
 void JudgeRemoved(const MapChangeOptions& o, ChangedMapAp* ap) {
@@ -189,11 +247,114 @@ void JudgeRemoved(const MapChangeOptions& o, ChangedMapAp* ap) {
   e.reason = buf;
 }
 
+// An added AP is new when the previous night walked near tonight's position
+// and did not hear it (the mirror of a gone AP's verdict).
+void JudgeAdded(const MapChangeOptions& o, const PreviousNight& previous, ChangedMapAp* ap) {
+  ChangeEvidence& e = ap->evidence;
+  const auto heard = previous.unplaced.find(ap->id);
+  e.readings_previous = heard == previous.unplaced.end() ? 0 : heard->second;
+  e.walked_near_previous_m = 0;
+  for (const std::vector<Eigen::Vector2d>& walk : previous.walks) {
+    e.walked_near_previous_m += LengthWithin(walk, ap->xy_m, o.near_radius_m);
+  }
+  char buf[200];
+  if (e.readings_previous > 0) {
+    e.verdict = "unconfirmed";
+    std::snprintf(buf, sizeof buf,
+                  "not new: the previous night heard it %zu times and did not place it",
+                  e.readings_previous);
+  } else if (e.walked_near_previous_m < o.gone_walked_near_m) {
+    e.verdict = "unconfirmed";
+    std::snprintf(buf, sizeof buf,
+                  "the previous night did not hear it, but walked only %.1f m within %.0f m "
+                  "(%.0f m needed)",
+                  e.walked_near_previous_m, o.near_radius_m, o.gone_walked_near_m);
+  } else {
+    e.verdict = "confirmed";
+    std::snprintf(buf, sizeof buf,
+                  "the previous night walked %.1f m within %.0f m and never heard it",
+                  e.walked_near_previous_m, o.near_radius_m);
+  }
+  e.reason = buf;
+}
+
 }  // namespace
+
+PreviousNight ReadPreviousNight(const std::string& map_path, const LandmarkMap& previous_map) {
+  namespace fs = std::filesystem;
+  PreviousNight p;
+  const fs::path dir = fs::path(map_path).parent_path();
+  const fs::path summary = dir / "summary.json", walks = dir / "trajectories";
+  std::error_code ec;
+  if (!fs::is_regular_file(summary, ec) || !fs::is_directory(walks, ec)) return p;
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(ReadFileToString(summary.string()));
+  } catch (const nlohmann::json::exception& e) {
+    throw ParseError(summary.string(), 0, std::string("malformed JSON: ") + e.what());
+  }
+  if (!j.is_object()) throw ParseError(summary.string(), 0, "expected a JSON object");
+  if (j.contains("dropped")) {
+    const nlohmann::json& d = j["dropped"];
+    if (!d.is_array()) throw ParseError(summary.string(), 0, "field 'dropped': expected an array");
+    for (std::size_t i = 0; i < d.size(); ++i) {
+      const nlohmann::json& x = d[i];
+      if (!x.is_object() || !x.contains("id") || !x["id"].is_string() || !x.contains("readings") ||
+          !x["readings"].is_number_unsigned()) {
+        throw ParseError(summary.string(), 0,
+                         "field 'dropped[" + std::to_string(i) +
+                             "]': expected {\"id\": string, \"readings\": count}");
+      }
+      p.unplaced[x["id"].get<std::string>()] += x["readings"].get<std::size_t>();
+    }
+  }
+  std::vector<fs::path> files;
+  for (const fs::directory_entry& f : fs::directory_iterator(walks, ec)) {
+    if (f.path().extension() == ".csv") files.push_back(f.path());
+  }
+  std::sort(files.begin(), files.end());
+  for (const fs::path& f : files) {
+    const CsvTable t = ReadCsvTable(f.string());
+    const int x = t.Column("x_m"), y = t.Column("y_m");
+    std::vector<Eigen::Vector2d> walk;
+    for (std::size_t r = 0; r < t.rows.size(); ++r) {
+      walk.emplace_back(t.Number(r, x), t.Number(r, y));
+    }
+    p.walks.push_back(std::move(walk));
+  }
+  const fs::path readings = dir / "readings.csv";
+  if (fs::is_regular_file(readings, ec)) {
+    const CsvTable t = ReadCsvTable(readings.string());
+    const int session = t.Column("session"), time = t.Column("t_s"), id = t.Column("landmark"),
+              value = t.Column("value"), x = t.Column("x_m"), y = t.Column("y_m"),
+              distance = t.Column("distance_m"), predicted = t.Column("predicted");
+    const bool range = previous_map.kind == MeasurementKind::kRange;
+    for (std::size_t r = 0; r < t.rows.size(); ++r) {
+      const std::string& bssid = t.rows[r][static_cast<std::size_t>(id)];
+      const MapAp* ap = previous_map.Find(bssid);
+      if (ap == nullptr) continue;  // not in that map: no position to test against
+      PreviousNight::Reading rd;
+      rd.session = t.rows[r][static_cast<std::size_t>(session)];
+      rd.t_s = t.Number(r, time);
+      rd.xy_m = {t.Number(r, x), t.Number(r, y)};
+      rd.value = t.Number(r, value);
+      if (!range) {
+        // predicted = the law at distance_m + the device's offset.
+        rd.value -= t.Number(r, predicted) -
+                    PredictRssiDbm(t.Number(r, distance), ap->path_loss.a_dbm, ap->path_loss.gamma);
+      }
+      p.readings[bssid].push_back(rd);
+    }
+    for (const MapAp& ap : previous_map.aps) p.gamma[ap.id] = ap.path_loss.gamma;
+  }
+  p.present = true;
+  return p;
+}
 
 void AddChangeEvidence(const std::vector<Track>& tonight, const std::vector<RefinedTrack>& refined,
                        const LandmarkMap& current, const MapChangeOptions& o, MapChanges* c,
-                       const std::map<std::string, std::size_t>* heard_raw) {
+                       const std::map<std::string, std::size_t>* heard_raw,
+                       const PreviousNight* previous) {
   std::string error;
   if (!o.IsValid(&error)) throw std::invalid_argument(error);
   std::map<std::string, std::size_t> heard;
@@ -214,7 +375,11 @@ void AddChangeEvidence(const std::vector<Track>& tonight, const std::vector<Refi
       e.walked_near_m += LengthWithin(t.node_xy_m, at, o.near_radius_m);
     return e;
   };
-  for (ChangedMapAp& a : c->added) a.evidence = evidence(a.id, a.xy_m);
+  for (ChangedMapAp& a : c->added) {
+    a.evidence = evidence(a.id, a.xy_m);
+    if (previous != nullptr && previous->present) JudgeAdded(o, *previous, &a);
+  }
+  c->previous_night = previous != nullptr && previous->present;
   for (ChangedMapAp& a : c->removed) {
     a.evidence = evidence(a.id, a.xy_m);
     JudgeRemoved(o, &a);
@@ -253,11 +418,42 @@ void AddChangeEvidence(const std::vector<Track>& tonight, const std::vector<Refi
           {at, x.value - offset, {session, static_cast<long long>(std::floor(since / block_ns))}});
     }
   }
+  // The previous night's readings of each moved AP, in blocks as tonight's.
+  std::map<std::string, std::vector<PlacedReading>> previous_placed;
+  if (previous != nullptr && previous->present) {
+    for (const MovedAp& m : c->moved) {
+      const auto r = previous->readings.find(m.id);
+      if (r == previous->readings.end() || r->second.empty()) continue;
+      std::map<std::string, std::pair<std::size_t, double>> sessions;  // index, first t_s
+      for (const PreviousNight::Reading& x : r->second) {
+        auto [it, added] = sessions.emplace(x.session, std::make_pair(sessions.size(), x.t_s));
+        if (!added) it->second.second = std::min(it->second.second, x.t_s);
+      }
+      std::vector<PlacedReading>& out = previous_placed[m.id];
+      for (const PreviousNight::Reading& x : r->second) {
+        const auto& [index, first] = sessions.at(x.session);
+        if (!x.xy_m.allFinite() || !std::isfinite(x.value)) continue;
+        out.push_back(
+            {x.xy_m,
+             x.value,
+             {index, static_cast<long long>(std::floor((x.t_s - first) / o.confirm_block_s))}});
+      }
+    }
+  }
   for (MovedAp& m : c->moved) {
     m.evidence = evidence(m.id, m.from_m);
     m.evidence.walked_near_to_m = evidence(m.id, m.to_m).walked_near_m;
     const MapAp* now = current.Find(m.id);
-    TestMove(placed[m.id], current, now != nullptr ? now->path_loss.gamma : 3.0, o, &m);
+    const std::vector<PlacedReading>* before = nullptr;
+    const auto pr = previous_placed.find(m.id);
+    if (pr != previous_placed.end()) before = &pr->second;
+    double before_gamma = 3.0;
+    if (before != nullptr) {
+      const auto g = previous->gamma.find(m.id);
+      if (g != previous->gamma.end()) before_gamma = g->second;
+    }
+    TestMove(placed[m.id], current, now != nullptr ? now->path_loss.gamma : 3.0, before,
+             before_gamma, o, &m);
   }
   c->has_evidence = true;
 }
@@ -279,12 +475,16 @@ void WriteMapChanges(const std::string& path, const MapChanges& c, const std::st
       (*j)["reason"] = e.reason;
     }
   };
-  auto ap_json = [&](const ChangedMapAp& ap) {
+  auto ap_json = [&](const ChangedMapAp& ap, bool added) {
     json j{{"id", ap.id},
            {"x_m", ap.xy_m.x()},
            {"y_m", ap.xy_m.y()},
            {"cov_m2", cov_json(ap.covariance_m2)}};
     add_evidence(ap.evidence, &j);
+    if (added && c.has_evidence && !ap.evidence.verdict.empty()) {
+      j["readings_previous_night"] = ap.evidence.readings_previous;
+      j["walked_near_previous_night_m"] = ap.evidence.walked_near_previous_m;
+    }
     return j;
   };
   auto move_json = [&](const MovedAp& m) {
@@ -301,6 +501,11 @@ void WriteMapChanges(const std::string& path, const MapChanges& c, const std::st
       j["test_blocks"] = m.evidence.test_blocks;
       j["test_gain_db2"] = m.evidence.test_gain_db2;
       j["test_z"] = m.evidence.test_z;
+      if (m.evidence.previous_test_blocks > 0) {
+        j["previous_test_blocks"] = m.evidence.previous_test_blocks;
+        j["previous_test_gain_db2"] = m.evidence.previous_test_gain_db2;
+        j["previous_test_z"] = m.evidence.previous_test_z;
+      }
     }
     return j;
   };
@@ -318,13 +523,15 @@ void WriteMapChanges(const std::string& path, const MapChanges& c, const std::st
   j["added"] = json::array();
   j["removed"] = json::array();
   j["moved"] = json::array();
-  for (const ChangedMapAp& ap : c.added) j["added"].push_back(ap_json(ap));
-  for (const ChangedMapAp& ap : c.removed) j["removed"].push_back(ap_json(ap));
+  for (const ChangedMapAp& ap : c.added) j["added"].push_back(ap_json(ap, true));
+  for (const ChangedMapAp& ap : c.removed) j["removed"].push_back(ap_json(ap, false));
   for (const MovedAp& m : c.moved) j["moved"].push_back(move_json(m));
   j["unchanged"] = c.kept.size();
   // What an operator should check: the changes tonight's evidence confirms.
   if (c.has_evidence) {
     j["confirmed"] = {{"removed", CountConfirmed(c.removed)}, {"moved", CountConfirmed(c.moved)}};
+    // Added APs have verdicts only when the previous night's folder was read.
+    if (c.previous_night) j["confirmed"]["added"] = CountConfirmed(c.added);
   }
   WriteStringAtomically(path, j.dump(1) + "\n");
 }

@@ -1512,6 +1512,84 @@ TEST(MapChanges, EvidenceSaysHowFarTonightWalkedNearEachChangeAndItsReadings) {
   EXPECT_FALSE(bare["thresholds"].contains("near_radius_m"));
 }
 
+// An added AP is new only when the previous night walked near tonight's
+// position and did not hear it: "left" was heard and left out then, "far"
+// was where the previous night never went, "new" is new. The previous night
+// is read from beside its map.json (summary.json's dropped, trajectories/).
+TEST(MapChanges, AddedApsAreNewOnlyWhereThePreviousNightWalkedAndHeardNothing) {
+  auto ap = [](const std::string& id, double x, double y) {
+    return ChangeTestAp(id, x, y, 30, {0.25, 0.25});
+  };
+  LandmarkMap before, after;
+  before.aps = {ap("kept", 0, 0)};
+  after.aps = {ap("kept", 0, 0), ap("left", 20, 2), ap("far", 20, 60), ap("new", 30, -3)};
+  testing::TempDir dir("previous_night");
+  std::filesystem::create_directories(dir.File("prev/trajectories"));
+  testing::WriteText(dir.File("prev/summary.json"),
+                     R"({"dropped": [{"id": "left", "kind": "few_readings", "readings": 4}]})");
+  // The previous night walked y = 0 from x = 0 to 40.
+  std::string csv = "t_s,x_m,y_m,dr_x_m,dr_y_m\n";
+  for (int i = 0; i <= 40; ++i) csv += std::to_string(i) + "," + std::to_string(i) + ",0,0,0\n";
+  testing::WriteText(dir.File("prev/trajectories/a.csv"), csv);
+  // Its readings: the device's offset (2 dB: predicted less the law) comes
+  // off; a landmark not in its map is skipped.
+  const double law =
+      PredictRssiDbm(10.0, before.aps[0].path_loss.a_dbm, before.aps[0].path_loss.gamma);
+  testing::WriteText(dir.File("prev/readings.csv"),
+                     "session,t_s,landmark,value,x_m,y_m,distance_m,predicted\n"
+                     "a,1.5,kept,-60.00,10.000,0.000,10.000," +
+                         std::to_string(law + 2.0) +
+                         "\n"
+                         "a,2.5,other,-70.00,11.000,0.000,10.000,-71.00\n");
+  const PreviousNight previous = ReadPreviousNight(dir.File("prev/map.json"), before);
+  ASSERT_TRUE(previous.present);
+  ASSERT_EQ(previous.readings.size(), 1u);
+  ASSERT_EQ(previous.readings.at("kept").size(), 1u);
+  EXPECT_NEAR(previous.readings.at("kept")[0].value, -62.0, 1e-5);
+  EXPECT_EQ(previous.readings.at("kept")[0].xy_m, Eigen::Vector2d(10, 0));
+  EXPECT_EQ(previous.readings.at("kept")[0].t_s, 1.5);
+  EXPECT_EQ(previous.gamma.at("kept"), before.aps[0].path_loss.gamma);
+  EXPECT_EQ(previous.unplaced.at("left"), 4u);
+  ASSERT_EQ(previous.walks.size(), 1u);
+  EXPECT_EQ(previous.walks[0].size(), 41u);
+  // No folder beside the map: nothing known, no verdicts.
+  EXPECT_FALSE(ReadPreviousNight(dir.File("elsewhere/map.json"), before).present);
+
+  RefinedTrack walk;
+  for (int i = 0; i <= 40; ++i) walk.node_xy_m.push_back({i, 1});
+  Track t;
+  t.id = "s";
+  MapChangeOptions o;
+  MapChanges c = CompareMaps(before, after, o);
+  AddChangeEvidence({t}, {walk}, after, o, &c, nullptr, &previous);
+  std::map<std::string, ChangeEvidence> added;
+  for (const ChangedMapAp& a : c.added) added[a.id] = a.evidence;
+  ASSERT_EQ(added.size(), 3u);
+  EXPECT_EQ(added["left"].verdict, "unconfirmed");
+  EXPECT_EQ(added["left"].readings_previous, 4u);
+  EXPECT_EQ(added["far"].verdict, "unconfirmed");
+  EXPECT_EQ(added["far"].walked_near_previous_m, 0.0);
+  EXPECT_EQ(added["new"].verdict, "confirmed") << added["new"].reason;
+  // The chord of the 10 m circle 3 m off the walk.
+  EXPECT_NEAR(added["new"].walked_near_previous_m, 2 * std::sqrt(91.0), 1e-9);
+  EXPECT_EQ(CountConfirmed(c.added), 1u);
+  WriteMapChanges(dir.File("changes.json"), c, "prev/map.json", o);
+  const nlohmann::json j = nlohmann::json::parse(testing::ReadText(dir.File("changes.json")));
+  EXPECT_EQ(j["confirmed"]["added"], 1);
+  // Without the previous night, added APs have no verdict (as before).
+  MapChanges bare = CompareMaps(before, after, o);
+  AddChangeEvidence({t}, {walk}, after, o, &bare);
+  EXPECT_TRUE(bare.added[0].evidence.verdict.empty());
+  // A summary.json that is not JSON is an error naming the file.
+  testing::WriteText(dir.File("prev/summary.json"), "{");
+  try {
+    ReadPreviousNight(dir.File("prev/map.json"), before);
+    ADD_FAILURE() << "no error";
+  } catch (const ParseError& e) {
+    EXPECT_NE(std::string(e.what()).find("summary.json"), std::string::npos) << e.what();
+  }
+}
+
 // The verdicts: a gone AP is confirmed only when tonight walked near it and
 // did not hear it; a moved AP only when tonight's readings alone place it at
 // tonight's position rather than the previous one. A walk of 181 s at 1 m/s
@@ -1523,8 +1601,10 @@ TEST(MapChanges, VerdictsConfirmOnlyWhatTonightsEvidenceShows) {
   auto ap = [](const std::string& id, double x, double y) {
     return ChangeTestAp(id, x, y, 60, {0.25, 0.25});
   };
+  // `previous`: the previous night's readings of the mover, in its walk
+  // (the same route) where the previous map's AP is (30, -8).
   auto night = [&](const Eigen::Vector2d& truth, std::uint32_t seed, bool turn = true,
-                   bool range = false) {
+                   bool range = false, const PreviousNight* previous = nullptr) {
     LandmarkMap before, after;
     before.kind = after.kind = range ? MeasurementKind::kRange : MeasurementKind::kRssi;
     before.aps = {ap("mover", 30, -8), ap("passed", 20, 3), ap("far", 20, 50), ap("heard", 40, 2)};
@@ -1548,8 +1628,25 @@ TEST(MapChanges, VerdictsConfirmOnlyWhatTonightsEvidenceShows) {
     }
     MapChangeOptions o;
     MapChanges c = CompareMaps(before, after, o);
-    AddChangeEvidence({t}, {walk}, after, o, &c);
+    AddChangeEvidence({t}, {walk}, after, o, &c, nullptr, previous);
     return c;
+  };
+  // The previous night's readings (offsets already off) of an AP at `truth`
+  // along the same walk, with its gamma.
+  auto previous_night = [](const Eigen::Vector2d& truth, std::uint32_t seed) {
+    PreviousNight p;
+    p.present = true;
+    std::mt19937 rng(seed);
+    std::normal_distribution<double> noise(0.0, 4.0);
+    for (int i = 0; i <= 180; ++i) {
+      const int u = (i - 30) % 60;
+      const Eigen::Vector2d at =
+          i > 30 ? Eigen::Vector2d(30, u <= 30 ? u : 60 - u) : Eigen::Vector2d(i, 0);
+      const double d = std::max((at - truth).norm(), 1.0);
+      p.readings["mover"].push_back({"p", 100.0 + i, at, -40 - 30 * std::log10(d) + noise(rng)});
+    }
+    p.gamma["mover"] = 3.0;
+    return p;
   };
   // Really moved to (30, 8): tonight's readings alone say so.
   MapChanges c = night({30, 8}, 1);
@@ -1567,6 +1664,22 @@ TEST(MapChanges, VerdictsConfirmOnlyWhatTonightsEvidenceShows) {
   EXPECT_EQ(ranged.moved[0].evidence.verdict, "confirmed") << ranged.moved[0].evidence.reason;
   EXPECT_NE(ranged.moved[0].evidence.reason.find("m^2 better per block"), std::string::npos);
   EXPECT_EQ(night({30, -8}, 1, true, true).moved[0].evidence.verdict, "unconfirmed");
+  // With the previous night's readings: a real move (they follow (30, -8))
+  // stays confirmed; an AP that was at (30, 8) both nights, which the
+  // previous map put at (30, -8), is not: its readings then fit tonight's
+  // position as well.
+  const PreviousNight moved_then = previous_night({30, -8}, 2);
+  MapChanges both = night({30, 8}, 1, true, false, &moved_then);
+  EXPECT_EQ(both.moved[0].evidence.verdict, "confirmed") << both.moved[0].evidence.reason;
+  EXPECT_EQ(both.moved[0].evidence.previous_test_blocks, 19u);
+  EXPECT_GT(both.moved[0].evidence.previous_test_z, 3.0);
+  const PreviousNight there_then = previous_night({30, 8}, 2);
+  MapChanges bad_map = night({30, 8}, 1, true, false, &there_then);
+  EXPECT_EQ(bad_map.moved[0].evidence.verdict, "unconfirmed");
+  EXPECT_LT(bad_map.moved[0].evidence.previous_test_z, 0.0);
+  EXPECT_NE(bad_map.moved[0].evidence.reason.find("the previous map may have placed it badly"),
+            std::string::npos)
+      << bad_map.moved[0].evidence.reason;
   // A position the readings cannot tell from the previous one: a straight
   // walk along y = 0 hears (30, 8) and (30, -8) alike (the mirror image).
   MapChanges mirror = night({30, 8}, 1, false);

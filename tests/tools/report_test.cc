@@ -308,6 +308,24 @@ TEST(Report, ChangesWithEvidenceDrawEllipsesAndTellStrongFromWeak) {
       << sec;
   EXPECT_NE(sec.find("weak: only 0 m walked within 10 m of tonight&#39;s position"),
             std::string::npos);
+  // With the previous night (it walked y = 12 past the new AP and never
+  // heard it): the new AP's verdict and reason, and its count in the lead.
+  {
+    PreviousNight previous;
+    previous.present = true;
+    previous.walks = {{{0, 12}, {60, 12}}};
+    MapChanges with = CompareMaps(before, after, o);
+    AddChangeEvidence({t}, {walk}, after, o, &with, nullptr, &previous);
+    WriteMapChanges(out + "/changes.json", with, "/maps/night1/map.json", o);
+    const std::string s2 = SectionOf(MakeReport(out, nullptr), "changes");
+    EXPECT_NE(s2.find(": 1 new (1 confirmed), 3 gone (1 confirmed)"), std::string::npos)
+        << s2.substr(0, 600);
+    EXPECT_NE(s2.find("<td>confirmed</td><td>not in the previous map; the previous night walked "
+                      "20.0 m within 10 m and never heard it</td>"),
+              std::string::npos)
+        << s2;
+    WriteMapChanges(out + "/changes.json", c, "/maps/night1/map.json", o);
+  }
   // The ellipses: the moved AP's previous (dashed, major axis along y:
   // sigma 2 m) and tonight's (solid), the gone APs' previous, the new AP's
   // tonight's; unchanged APs have none in this figure.

@@ -34,7 +34,9 @@ struct MapChangeOptions {
   /// not past its rim).
   double gone_walked_near_m = 10.0;
   /// A moved AP is confirmed when tonight's readings of it alone place it at
-  /// tonight's position rather than at the previous one: its readings in
+  /// tonight's position rather than at the previous one (and, with the
+  /// previous night's readings, PreviousNight, those alone place it at the
+  /// previous position rather than tonight's, by the same test): its readings in
   /// blocks of confirm_block_s seconds of each walk, each block's squared
   /// residual (A profiled, tonight's gamma) at the previous position minus
   /// at tonight's, at least confirm_min_blocks blocks, and Wilcoxon's
@@ -50,6 +52,38 @@ struct MapChangeOptions {
   bool IsValid(std::string* error) const;
 };
 
+/// What the previous night's build left beside its map.json (its output
+/// folder): the BSSIDs it heard and did not place (summary.json's
+/// `dropped`) and its refined walks (trajectories/). An AP in tonight's map
+/// and not in the previous one is new only if the previous night did not
+/// hear it where it walked: without this, every AP a sparse night left out
+/// and a denser one placed was listed as added.
+struct PreviousNight {
+  bool present = false;                             ///< the folder had both; else nothing is known
+  std::map<std::string, std::size_t> unplaced;      ///< BSSID -> readings heard
+  std::vector<std::vector<Eigen::Vector2d>> walks;  ///< refined, one per session
+  /// Its readings of each mapped AP (readings.csv) where its refined walks
+  /// put them, the device's offset taken off (value less the difference of
+  /// readings.csv's `predicted` and the map's law at `distance_m`), and each
+  /// AP's gamma: a moved AP is confirmed only when these alone also place
+  /// it at the previous position. Empty without readings.csv.
+  struct Reading {
+    std::string session;
+    double t_s = 0;
+    Eigen::Vector2d xy_m = Eigen::Vector2d::Zero();
+    double value = 0;
+  };
+  std::map<std::string, std::vector<Reading>> readings;
+  std::map<std::string, double> gamma;
+};
+
+/// The previous night beside `map_path` (DIR/map.json -> DIR/summary.json,
+/// DIR/trajectories/*.csv and, when there, DIR/readings.csv), whose map is
+/// `previous_map` (its path loss and kind). Not present when summary.json or
+/// trajectories/ is missing. @throws ParseError naming the file and line
+/// for one that cannot be read.
+PreviousNight ReadPreviousNight(const std::string& map_path, const LandmarkMap& previous_map);
+
 /// What tonight's build saw of one changed AP.
 struct ChangeEvidence {
   /// All of tonight's readings of its BSSID in the input (every session,
@@ -64,7 +98,17 @@ struct ChangeEvidence {
   double walked_near_m = 0;
   /// Moved APs: the same near tonight's position.
   double walked_near_to_m = 0;
-  /// Removed and moved APs: "confirmed" or "unconfirmed", and why in words.
+  /// Added APs, from the previous night (PreviousNight): its readings of the
+  /// BSSID (heard, not placed) and the metres it walked within
+  /// near_radius_m of tonight's position.
+  std::size_t readings_previous = 0;
+  double walked_near_previous_m = 0;
+  /// Moved APs with the previous night's readings: the same test as
+  /// test_* on them, for the previous position over tonight's.
+  std::size_t previous_test_blocks = 0;
+  double previous_test_gain_db2 = 0, previous_test_z = 0;
+  /// "confirmed" or "unconfirmed" (added APs: only with a PreviousNight),
+  /// and why in words.
   std::string verdict, reason;
   /// Moved APs, the readings-alone test: blocks, the mean per-block gain in
   /// squared residual (dB^2) of tonight's position over the previous one,
@@ -97,6 +141,8 @@ struct MapChanges {
   /// AddChangeEvidence filled the evidence of added, removed and moved
   /// (WriteMapChanges writes it only then).
   bool has_evidence = false;
+  /// ... with a PreviousNight present: the added APs have verdicts too.
+  bool previous_night = false;
 };
 
 /// @throws std::invalid_argument for invalid options.
@@ -113,10 +159,14 @@ MapChanges CompareMaps(const LandmarkMap& previous, const LandmarkMap& current,
 /// (the tracks keep only the strongest readings of a scan: an AP heard in
 /// every scan can be cut from them). @throws std::invalid_argument for
 /// invalid options.
+/// `previous`, when given, is the previous night: each added AP is then
+/// confirmed only when that night walked at least gone_walked_near_m within
+/// near_radius_m of tonight's position and did not hear it at all.
 void AddChangeEvidence(const std::vector<Track>& tonight, const std::vector<RefinedTrack>& refined,
                        const LandmarkMap& current, const MapChangeOptions& options,
                        MapChanges* changes,
-                       const std::map<std::string, std::size_t>* heard = nullptr);
+                       const std::map<std::string, std::size_t>* heard = nullptr,
+                       const PreviousNight* previous = nullptr);
 
 /// How many of `aps` (ChangedMapAp or MovedAp) have the verdict "confirmed".
 template <typename Change>
