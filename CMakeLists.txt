@@ -38,18 +38,20 @@ find_package(Threads REQUIRED)
 # The BLAS of CHOLMOD's dense kernels (Ceres's sparse Cholesky spends most of
 # its time there). Debian's Ceres links ATLAS's libf77blas, built for a
 # generic CPU, and CHOLMOD's dgemm_/dsyrk_ bind to whichever BLAS the
-# executable loads first; OpenBLAS, linked first here, made the 1M-residual
-# solve 1.4x faster for the same answer (docs/offline-solver.md).
+# executable loads first; OpenBLAS, linked first here, made the solve 1.5x
+# faster at 0.3M residuals and 1.2x at 1M (after SerialOpenMp), for the
+# same answer (docs/offline-solver.md). The build's only: an installed
+# iloc's consumers link their own BLAS.
 find_library(ILOC_OPENBLAS_LIBRARY NAMES openblas)
 add_library(iloc_blas INTERFACE)
 set_target_properties(iloc_blas PROPERTIES EXPORT_NAME blas)
 if(ILOC_OPENBLAS_LIBRARY)
   target_link_options(iloc_blas INTERFACE
-    "SHELL:-Wl,--push-state,--no-as-needed ${ILOC_OPENBLAS_LIBRARY} -Wl,--pop-state")
+    "$<BUILD_INTERFACE:SHELL:-Wl,--push-state,--no-as-needed ${ILOC_OPENBLAS_LIBRARY} -Wl,--pop-state>")
   message(STATUS "BLAS for CHOLMOD: ${ILOC_OPENBLAS_LIBRARY}")
 else()
   message(STATUS "OpenBLAS not found (Debian: libopenblas-dev): CHOLMOD keeps the BLAS "
-                 "that Ceres links, about 1.4x slower on large maps")
+                 "that Ceres links, 1.2-1.5x slower on large maps")
 endif()
 install(TARGETS iloc_blas EXPORT ilocTargets)
 

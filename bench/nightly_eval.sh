@@ -8,9 +8,12 @@
 # what was confirmed, against what changed; the unchanged night should list
 # nothing confirmed.
 # Usage: bench/nightly_eval.sh BUILD_DIR [SEED...]   (default seeds 1-6)
-# Extra build-map flags for night 1 in $EXTRA, e.g. EXTRA="--release-moved off".
+# Extra build-map flags for night 1 in $EXTRA, e.g. EXTRA="--release-moved off";
+# $BUILD_ILOC: another iloc for the build-map steps (e.g. an older one, to
+# compare on the same nights).
 set -eu
 ILOC="$1/bin/iloc"
+BUILD=${BUILD_ILOC:-$ILOC}
 shift
 SEEDS=${*:-1 2 3 4 5 6}
 W=${TMPDIR:-/tmp}/iloc_nightly_eval
@@ -22,10 +25,10 @@ for seed in $SEEDS; do
   "$ILOC" simulate --scenario venue --seed "$seed" --night 1 --moved-aps 5 --move-m 8 \
     --removed-aps 3 --added-aps 3 --out "$D/n1" --quiet > /dev/null
   "$ILOC" simulate --scenario venue --seed "$seed" --night 1 --out "$D/n1same" --quiet > /dev/null
-  "$ILOC" build-map --input "$D/n0" --out "$D/m0" --quiet > /dev/null
+  "$BUILD" build-map --input "$D/n0" --out "$D/m0" --quiet > /dev/null
   for n in n1 n1same; do
     # shellcheck disable=SC2086
-    "$ILOC" build-map --input "$D/$n" --prior-map "$D/m0/map.json" --out "$D/m_$n" --quiet \
+    "$BUILD" build-map --input "$D/$n" --prior-map "$D/m0/map.json" --out "$D/m_$n" --quiet \
       ${EXTRA:-} > /dev/null
   done
   python3 - "$D" "$seed" <<'PY'
@@ -43,7 +46,7 @@ for n in ('n1', 'n1same'):
     out = []
     for kind in ('moved', 'removed', 'added'):
         listed = {a['id'] for a in c[kind]}
-        # Added APs have no verdict: listed is all there is.
+        # Without a verdict (an older changes.json), listed counts as confirmed.
         confirmed = {a['id'] for a in c[kind] if a.get('verdict', 'confirmed') == 'confirmed'}
         out.append(f'{kind} true {len(true[kind])} listed {len(listed)} ({len(listed & true[kind])} right) '
                    f'confirmed {len(confirmed)} ({len(confirmed & true[kind])} right)')

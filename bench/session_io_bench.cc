@@ -129,7 +129,7 @@ void BM_SimdjsonRecordsNoChecks(benchmark::State& state) {
             scan.readings.push_back(std::move(w));
           }
         } else if (kind == "imu") {
-          double v[4];
+          double v[4] = {0, 0, 0, 0};
           int n = 0;
           for (auto x : field.value().get_array()) {
             if (n < 4) v[n] = x.get_double();

@@ -711,6 +711,24 @@ void CheckRadioMapGrid(const BuildRun& b) {
   }
 }
 
+// Every landmark the inputs heard and how often: RSSI, every reading of the
+// raw scans (the tracks keep a scan's strongest only); ranges, the tracks'.
+std::map<std::string, std::size_t> HeardCounts(const Inputs& in, MeasurementKind kind) {
+  std::map<std::string, std::size_t> heard;
+  if (kind == MeasurementKind::kRssi && !in.sessions.empty()) {
+    for (const auto& [id, session] : in.sessions) {
+      for (const WifiScan& scan : session.scans) {
+        for (const WifiReading& w : scan.readings) ++heard[w.bssid];
+      }
+    }
+  } else {
+    for (const Track& t : in.tracks) {
+      for (const TrackReading& x : t.readings) ++heard[x.landmark];
+    }
+  }
+  return heard;
+}
+
 // summary "aps_left_out": the APs heard that never reached the solve.
 void AddApsLeftOut(const BuildRun& b, const MapBuildResult& r, nlohmann::json* json) {
   const Inputs& in = b.in;
@@ -837,20 +855,25 @@ void WriteBuildFolder(const BuildRun& b, const MapBuildResult& r, nlohmann::json
     // Per changed AP what tonight saw of it: an operator judges by it.
     // Readings heard: every reading of tonight's raw scans (the tracks
     // keep a scan's strongest only); ranges: the tracks'.
-    std::map<std::string, std::size_t> heard;
-    for (const auto& [id, session] : in.sessions) {
-      for (const WifiScan& scan : session.scans) {
-        for (const WifiReading& w : scan.readings) ++heard[w.bssid];
-      }
-    }
+    const std::map<std::string, std::size_t> heard = HeardCounts(in, r.map.kind);
     // The previous night's folder (beside its map.json): what it heard and
     // did not place, and where it walked, for the verdicts on added APs. A
     // folder that cannot be read gives no verdicts, and a note says why.
     PreviousNight previous;
     try {
-      previous = ReadPreviousNight(args.Get(prior_flag), prior_map);
+      std::set<std::string> moved;
+      for (const MovedAp& m : changes.moved) moved.insert(m.id);
+      previous = ReadPreviousNight(args.Get(prior_flag), prior_map, moved);
     } catch (const std::exception& e) {
-      out["notes"].push_back(std::string("added APs have no verdicts: ") + e.what());
+      previous.missing = e.what();
+    }
+    if (!previous.present) {
+      const std::string note =
+          "changes.json: added APs have no verdict and no move can be confirmed without the "
+          "previous night's build folder: " +
+          previous.missing;
+      out["notes"].push_back(note);
+      if (!args.Flag("quiet")) std::cerr << "iloc build-map: warning: " << note << "\n";
     }
     AddChangeEvidence(in.tracks, r.tracks, r.map, co, &changes,
                       in.sessions.empty() ? nullptr : &heard, &previous);
@@ -962,6 +985,21 @@ int RunBuild(const Args& args, bool refine) {
   std::unique_ptr<BuildFolder> folder;
   if (!refine) folder = std::make_unique<BuildFolder>(args.Get("out"));
   ReadRunFlags(&b);
+  if (!refine && args.Has(b.prior_flag)) {
+    // Tonight's folder replacing the previous night's would leave
+    // changes.json naming a map.json that holds tonight's map.
+    namespace fs = std::filesystem;
+    std::error_code e1, e2;
+    const fs::path prior_dir =
+        fs::weakly_canonical(fs::absolute(args.Get(b.prior_flag)).parent_path(), e1);
+    const fs::path out_dir = fs::weakly_canonical(fs::absolute(args.Get("out")), e2);
+    if (!e1 && !e2 && prior_dir == out_dir) {
+      throw UsageError("--out " + args.Get("out") + " is the folder of --" + b.prior_flag + " " +
+                       args.Get(b.prior_flag) +
+                       ": tonight's build would replace the map it is compared with; write it "
+                       "to a folder of its own");
+    }
+  }
   b.in = LoadInputs(args);
   if (refine && b.in.tracks.size() != 1) {
     throw UsageError("iloc refine takes one session (" + std::to_string(b.in.tracks.size()) +
@@ -990,6 +1028,9 @@ int RunBuild(const Args& args, bool refine) {
   out["solves"] = progress.solves();
   out["iterations_all_solves"] = progress.iterations();
   if (!refine) AddApsLeftOut(b, r, &out);
+  // What tonight heard, for the next night's verdicts on its new APs
+  // (map_changes.h PreviousNight).
+  if (!refine) out["heard"] = HeardCounts(b.in, r.map.kind);
   if (refine) AddRefineSettingsUsed(b, r, &out);
   Score(b.in, r, &out);
   // The folder, also when nothing is written: iloc report --plan-root

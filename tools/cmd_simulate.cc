@@ -48,7 +48,7 @@ OptionFlags<VenueOptions> VenueFlags() {
   f.Integer<int>(
       "night", "N",
       "venue: night N of the same seed: its own walkers, routes and noise over the same "
-      "building, APs, shadowing and phones (0: the seed's own)",
+      "building, APs and shadowing (the same phones with as many APs) (0: the seed's own)",
       "night", [](O& o) -> int& { return o.night; }, 0, 1000);
   return f;
 }

@@ -1313,9 +1313,10 @@ std::optional<Section> ChangesSection(const Data& d, std::vector<Figure>* figure
              "beside its map) that the previous night walked near and never heard. "
              "Unconfirmed: tonight's data do not show it, "
              "either way (too little walking near it, heard but not mapped, or readings that "
-             "fit both places); the reason says which. A confirmed move can still be an AP "
-             "the previous map placed badly: tonight's readings tell where it is, not where "
-             "it was.") +
+             "fit both places); the reason says which. A move is confirmed only when the "
+             "previous night's readings (its build folder beside its map) also place it where "
+             "the previous map has it: one night's readings tell where it is, not where it "
+             "was.") +
          "</p>\n";
   }
   std::string rule = "An AP moved when its displacement is at least ";

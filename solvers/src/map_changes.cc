@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <map>
 #include <stdexcept>
@@ -106,10 +107,18 @@ struct BlockTest {
   double z = 0;     // Wilcoxon's signed-rank z of the per-block gains
 };
 
-BlockTest TestPositions(const std::vector<PlacedReading>& readings, const LandmarkMap& current,
-                        double gamma, const Eigen::Vector2d& better, const Eigen::Vector2d& worse) {
+// A night's model of its readings: RSSI (A profiled, the AP's gamma) or
+// ranges (that night's calibration, nothing profiled).
+struct NightModel {
+  bool range = false;
+  double gamma = 3.0, range_scale = 1.0, range_offset_m = 0.0;
+};
+
+BlockTest TestPositions(const std::vector<PlacedReading>& readings, const NightModel& model,
+                        const Eigen::Vector2d& better, const Eigen::Vector2d& worse) {
   BlockTest t;
-  const bool range = current.kind == MeasurementKind::kRange;
+  const bool range = model.range;
+  const double gamma = model.gamma;
   // Squared residuals at a position. RSSI: A profiled (the mean of rssi +
   // 10 gamma log10 d); ranges: the map's calibration, nothing profiled.
   auto residuals = [&](const Eigen::Vector2d& at, std::vector<double>* r) {
@@ -117,7 +126,7 @@ BlockTest TestPositions(const std::vector<PlacedReading>& readings, const Landma
     double a = 0;
     for (const PlacedReading& x : readings) {
       const double d = (x.xy_m - at).norm();
-      r->push_back(range ? x.value - (current.range_scale * d + current.range_offset_m)
+      r->push_back(range ? x.value - (model.range_scale * d + model.range_offset_m)
                          : x.value + 10.0 * gamma * std::log10(std::max(d, 1.0)));
       a += r->back();
     }
@@ -170,13 +179,12 @@ BlockTest TestPositions(const std::vector<PlacedReading>& readings, const Landma
 // previous position rather than tonight's. A move is two places each
 // night's own readings tell apart; an AP the previous map placed badly
 // fails the second half (its readings fit tonight's position as well).
-void TestMove(const std::vector<PlacedReading>& readings, const LandmarkMap& current, double gamma,
-              const std::vector<PlacedReading>* previous, double previous_gamma,
+void TestMove(const std::vector<PlacedReading>& readings, const NightModel& tonight,
+              const std::vector<PlacedReading>* previous, const NightModel& before,
               const MapChangeOptions& o, MovedAp* m) {
   ChangeEvidence& e = m->evidence;
-  const bool range = current.kind == MeasurementKind::kRange;
-  const char* unit = range ? "m^2" : "dB^2";
-  const BlockTest t = TestPositions(readings, current, gamma, m->to_m, m->from_m);
+  const char* unit = tonight.range ? "m^2" : "dB^2";
+  const BlockTest t = TestPositions(readings, tonight, m->to_m, m->from_m);
   e.test_blocks = t.blocks;
   e.test_gain_db2 = t.gain;
   e.test_z = t.z;
@@ -194,7 +202,7 @@ void TestMove(const std::vector<PlacedReading>& readings, const LandmarkMap& cur
     e.verdict = "unconfirmed";
     std::snprintf(buf, sizeof buf,
                   "tonight's readings alone do not tell tonight's position from the previous one: "
-                  "z %.1f (%.1f needed) over %zu blocks",
+                  "z %.2f (%.1f needed) over %zu blocks",
                   t.z, o.confirm_z, t.blocks);
     e.reason = buf;
     return;
@@ -204,11 +212,17 @@ void TestMove(const std::vector<PlacedReading>& readings, const LandmarkMap& cur
                 "block than at the previous one, z %.1f over %zu blocks",
                 t.gain, unit, t.z, t.blocks);
   e.reason = buf;
-  if (previous == nullptr) {
-    e.verdict = "confirmed";
+  if (previous == nullptr || previous->empty()) {
+    // Tonight's readings say where it is, not where it was: a previous
+    // estimate that was off looks the same.
+    e.verdict = "unconfirmed";
+    e.reason +=
+        "; but the previous night's readings of it are not at hand (readings.csv beside "
+        "its map) to show it was at the previous position";
     return;
   }
-  const BlockTest p = TestPositions(*previous, current, previous_gamma, m->from_m, m->to_m);
+  const BlockTest p = TestPositions(*previous, before, m->from_m, m->to_m);
+  e.previous_tested = true;
   e.previous_test_blocks = p.blocks;
   e.previous_test_gain_db2 = p.gain;
   e.previous_test_z = p.z;
@@ -217,11 +231,17 @@ void TestMove(const std::vector<PlacedReading>& readings, const LandmarkMap& cur
     std::snprintf(buf, sizeof buf,
                   "; and the previous night's alone at the previous one: z %.1f over %zu blocks",
                   p.z, p.blocks);
+  } else if (static_cast<int>(p.blocks) < o.confirm_min_blocks) {
+    e.verdict = "unconfirmed";
+    std::snprintf(buf, sizeof buf,
+                  "; but the previous night's readings of it are too few to tell: %zu blocks of "
+                  "%.0f s (%d needed)",
+                  p.blocks, o.confirm_block_s, o.confirm_min_blocks);
   } else {
     e.verdict = "unconfirmed";
     std::snprintf(buf, sizeof buf,
                   "; but the previous night's readings alone do not place it at the previous "
-                  "position (z %.1f over %zu blocks, %.1f needed): the previous map may have "
+                  "position (z %.2f over %zu blocks, %.1f needed): the previous map may have "
                   "placed it badly",
                   p.z, p.blocks, o.confirm_z);
   }
@@ -249,10 +269,14 @@ void JudgeRemoved(const MapChangeOptions& o, ChangedMapAp* ap) {
 
 // An added AP is new when the previous night walked near tonight's position
 // and did not hear it (the mirror of a gone AP's verdict).
+std::string Times(std::size_t n) {
+  return n == 1 ? std::string("once") : std::to_string(n) + " times";
+}
+
 void JudgeAdded(const MapChangeOptions& o, const PreviousNight& previous, ChangedMapAp* ap) {
   ChangeEvidence& e = ap->evidence;
-  const auto heard = previous.unplaced.find(ap->id);
-  e.readings_previous = heard == previous.unplaced.end() ? 0 : heard->second;
+  const auto heard = previous.heard.find(ap->id);
+  e.readings_previous = heard == previous.heard.end() ? 0 : heard->second;
   e.walked_near_previous_m = 0;
   for (const std::vector<Eigen::Vector2d>& walk : previous.walks) {
     e.walked_near_previous_m += LengthWithin(walk, ap->xy_m, o.near_radius_m);
@@ -260,9 +284,8 @@ void JudgeAdded(const MapChangeOptions& o, const PreviousNight& previous, Change
   char buf[200];
   if (e.readings_previous > 0) {
     e.verdict = "unconfirmed";
-    std::snprintf(buf, sizeof buf,
-                  "not new: the previous night heard it %zu times and did not place it",
-                  e.readings_previous);
+    std::snprintf(buf, sizeof buf, "not new: the previous night heard it %s and did not map it",
+                  Times(e.readings_previous).c_str());
   } else if (e.walked_near_previous_m < o.gone_walked_near_m) {
     e.verdict = "unconfirmed";
     std::snprintf(buf, sizeof buf,
@@ -280,13 +303,17 @@ void JudgeAdded(const MapChangeOptions& o, const PreviousNight& previous, Change
 
 }  // namespace
 
-PreviousNight ReadPreviousNight(const std::string& map_path, const LandmarkMap& previous_map) {
+PreviousNight ReadPreviousNight(const std::string& map_path, const LandmarkMap& previous_map,
+                                const std::set<std::string>& readings_of) {
   namespace fs = std::filesystem;
   PreviousNight p;
   const fs::path dir = fs::path(map_path).parent_path();
   const fs::path summary = dir / "summary.json", walks = dir / "trajectories";
   std::error_code ec;
-  if (!fs::is_regular_file(summary, ec) || !fs::is_directory(walks, ec)) return p;
+  if (!fs::is_regular_file(summary, ec) || !fs::is_directory(walks, ec)) {
+    p.missing = "no build folder beside " + map_path + " (summary.json and trajectories/)";
+    return p;
+  }
   nlohmann::json j;
   try {
     j = nlohmann::json::parse(ReadFileToString(summary.string()));
@@ -294,19 +321,18 @@ PreviousNight ReadPreviousNight(const std::string& map_path, const LandmarkMap& 
     throw ParseError(summary.string(), 0, std::string("malformed JSON: ") + e.what());
   }
   if (!j.is_object()) throw ParseError(summary.string(), 0, "expected a JSON object");
-  if (j.contains("dropped")) {
-    const nlohmann::json& d = j["dropped"];
-    if (!d.is_array()) throw ParseError(summary.string(), 0, "field 'dropped': expected an array");
-    for (std::size_t i = 0; i < d.size(); ++i) {
-      const nlohmann::json& x = d[i];
-      if (!x.is_object() || !x.contains("id") || !x["id"].is_string() || !x.contains("readings") ||
-          !x["readings"].is_number_unsigned()) {
-        throw ParseError(summary.string(), 0,
-                         "field 'dropped[" + std::to_string(i) +
-                             "]': expected {\"id\": string, \"readings\": count}");
-      }
-      p.unplaced[x["id"].get<std::string>()] += x["readings"].get<std::size_t>();
+  if (!j.contains("heard")) {
+    p.missing = summary.string() + " does not say what that night heard (a build before 'heard')";
+    return p;
+  }
+  const nlohmann::json& heard = j["heard"];
+  if (!heard.is_object())
+    throw ParseError(summary.string(), 0, "field 'heard': expected an object");
+  for (const auto& [bssid, n] : heard.items()) {
+    if (!n.is_number_unsigned()) {
+      throw ParseError(summary.string(), 0, "field 'heard." + bssid + "': expected a count");
     }
+    p.heard[bssid] = n.get<std::size_t>();
   }
   std::vector<fs::path> files;
   for (const fs::directory_entry& f : fs::directory_iterator(walks, ec)) {
@@ -322,30 +348,75 @@ PreviousNight ReadPreviousNight(const std::string& map_path, const LandmarkMap& 
     }
     p.walks.push_back(std::move(walk));
   }
+  p.range_scale = previous_map.range_scale;
+  p.range_offset_m = previous_map.range_offset_m;
+  for (const MapAp& ap : previous_map.aps) p.gamma[ap.id] = ap.path_loss.gamma;
   const fs::path readings = dir / "readings.csv";
-  if (fs::is_regular_file(readings, ec)) {
-    const CsvTable t = ReadCsvTable(readings.string());
-    const int session = t.Column("session"), time = t.Column("t_s"), id = t.Column("landmark"),
-              value = t.Column("value"), x = t.Column("x_m"), y = t.Column("y_m"),
-              distance = t.Column("distance_m"), predicted = t.Column("predicted");
+  if (!readings_of.empty() && fs::is_regular_file(readings, ec)) {
+    // Line by line, keeping the rows of readings_of only: the file has
+    // every reading of that night (a million at scale).
+    const std::string path = readings.string();
+    const std::string text = ReadFileToString(path);
+    std::vector<std::string> f;
+    std::size_t line_no = 0, begin = 0;
+    int session = -1, time = -1, id = -1, value = -1, x = -1, y = -1, distance = -1, predicted = -1;
+    std::size_t fields = 0;
     const bool range = previous_map.kind == MeasurementKind::kRange;
-    for (std::size_t r = 0; r < t.rows.size(); ++r) {
-      const std::string& bssid = t.rows[r][static_cast<std::size_t>(id)];
+    auto number = [&](int col, const char* name) {
+      const std::string& v = f[static_cast<std::size_t>(col)];
+      char* end = nullptr;
+      const double d = std::strtod(v.c_str(), &end);
+      if (v.empty() || end != v.c_str() + v.size() || !std::isfinite(d) || std::abs(d) > 1e12) {
+        throw ParseError(
+            path, line_no,
+            std::string("column '") + name + "': expected a finite number, got '" + v + "'");
+      }
+      return d;
+    };
+    while (begin < text.size()) {
+      std::size_t end = text.find('\n', begin);
+      if (end == std::string::npos) end = text.size();
+      std::string line = text.substr(begin, end - begin);
+      begin = end + 1;
+      ++line_no;
+      if (!line.empty() && line.back() == '\r') line.pop_back();
+      if (line.empty()) continue;
+      if (!SplitCsvLine(line, &f)) throw ParseError(path, line_no, "a quote is not closed");
+      if (session < 0) {  // the header
+        auto col = [&](const char* name) {
+          const auto it = std::find(f.begin(), f.end(), name);
+          if (it == f.end()) {
+            throw ParseError(path, line_no, std::string("no column '") + name + "'");
+          }
+          return static_cast<int>(it - f.begin());
+        };
+        session = col("session"), time = col("t_s"), id = col("landmark"), value = col("value"),
+        x = col("x_m"), y = col("y_m"), distance = col("distance_m"), predicted = col("predicted");
+        fields = f.size();
+        continue;
+      }
+      if (f.size() != fields) {
+        throw ParseError(
+            path, line_no,
+            std::to_string(f.size()) + " fields, the header has " + std::to_string(fields));
+      }
+      const std::string& bssid = f[static_cast<std::size_t>(id)];
+      if (!readings_of.count(bssid)) continue;
       const MapAp* ap = previous_map.Find(bssid);
       if (ap == nullptr) continue;  // not in that map: no position to test against
       PreviousNight::Reading rd;
-      rd.session = t.rows[r][static_cast<std::size_t>(session)];
-      rd.t_s = t.Number(r, time);
-      rd.xy_m = {t.Number(r, x), t.Number(r, y)};
-      rd.value = t.Number(r, value);
+      rd.session = f[static_cast<std::size_t>(session)];
+      rd.t_s = number(time, "t_s");
+      rd.xy_m = {number(x, "x_m"), number(y, "y_m")};
+      rd.value = number(value, "value");
       if (!range) {
         // predicted = the law at distance_m + the device's offset.
-        rd.value -= t.Number(r, predicted) -
-                    PredictRssiDbm(t.Number(r, distance), ap->path_loss.a_dbm, ap->path_loss.gamma);
+        rd.value -= number(predicted, "predicted") - PredictRssiDbm(number(distance, "distance_m"),
+                                                                    ap->path_loss.a_dbm,
+                                                                    ap->path_loss.gamma);
       }
-      p.readings[bssid].push_back(rd);
+      p.readings[bssid].push_back(std::move(rd));
     }
-    for (const MapAp& ap : previous_map.aps) p.gamma[ap.id] = ap.path_loss.gamma;
   }
   p.present = true;
   return p;
@@ -418,7 +489,9 @@ void AddChangeEvidence(const std::vector<Track>& tonight, const std::vector<Refi
           {at, x.value - offset, {session, static_cast<long long>(std::floor(since / block_ns))}});
     }
   }
-  // The previous night's readings of each moved AP, in blocks as tonight's.
+  // The previous night's readings of each moved AP, in blocks of
+  // confirm_block_s from the first of them in each session (readings.csv
+  // has the readings' times, not the sessions' starts).
   std::map<std::string, std::vector<PlacedReading>> previous_placed;
   if (previous != nullptr && previous->present) {
     for (const MovedAp& m : c->moved) {
@@ -432,7 +505,6 @@ void AddChangeEvidence(const std::vector<Track>& tonight, const std::vector<Refi
       std::vector<PlacedReading>& out = previous_placed[m.id];
       for (const PreviousNight::Reading& x : r->second) {
         const auto& [index, first] = sessions.at(x.session);
-        if (!x.xy_m.allFinite() || !std::isfinite(x.value)) continue;
         out.push_back(
             {x.xy_m,
              x.value,
@@ -447,13 +519,18 @@ void AddChangeEvidence(const std::vector<Track>& tonight, const std::vector<Refi
     const std::vector<PlacedReading>* before = nullptr;
     const auto pr = previous_placed.find(m.id);
     if (pr != previous_placed.end()) before = &pr->second;
-    double before_gamma = 3.0;
+    NightModel model_tonight, model_before;
+    model_tonight.range = model_before.range = current.kind == MeasurementKind::kRange;
+    model_tonight.gamma = now != nullptr ? now->path_loss.gamma : 3.0;
+    model_tonight.range_scale = current.range_scale;
+    model_tonight.range_offset_m = current.range_offset_m;
     if (before != nullptr) {
       const auto g = previous->gamma.find(m.id);
-      if (g != previous->gamma.end()) before_gamma = g->second;
+      if (g != previous->gamma.end()) model_before.gamma = g->second;
+      model_before.range_scale = previous->range_scale;
+      model_before.range_offset_m = previous->range_offset_m;
     }
-    TestMove(placed[m.id], current, now != nullptr ? now->path_loss.gamma : 3.0, before,
-             before_gamma, o, &m);
+    TestMove(placed[m.id], model_tonight, before, model_before, o, &m);
   }
   c->has_evidence = true;
 }
@@ -501,7 +578,7 @@ void WriteMapChanges(const std::string& path, const MapChanges& c, const std::st
       j["test_blocks"] = m.evidence.test_blocks;
       j["test_gain_db2"] = m.evidence.test_gain_db2;
       j["test_z"] = m.evidence.test_z;
-      if (m.evidence.previous_test_blocks > 0) {
+      if (m.evidence.previous_tested) {
         j["previous_test_blocks"] = m.evidence.previous_test_blocks;
         j["previous_test_gain_db2"] = m.evidence.previous_test_gain_db2;
         j["previous_test_z"] = m.evidence.previous_test_z;

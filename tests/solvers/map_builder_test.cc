@@ -1525,8 +1525,7 @@ TEST(MapChanges, AddedApsAreNewOnlyWhereThePreviousNightWalkedAndHeardNothing) {
   after.aps = {ap("kept", 0, 0), ap("left", 20, 2), ap("far", 20, 60), ap("new", 30, -3)};
   testing::TempDir dir("previous_night");
   std::filesystem::create_directories(dir.File("prev/trajectories"));
-  testing::WriteText(dir.File("prev/summary.json"),
-                     R"({"dropped": [{"id": "left", "kind": "few_readings", "readings": 4}]})");
+  testing::WriteText(dir.File("prev/summary.json"), R"({"heard": {"left": 4, "kept": 90}})");
   // The previous night walked y = 0 from x = 0 to 40.
   std::string csv = "t_s,x_m,y_m,dr_x_m,dr_y_m\n";
   for (int i = 0; i <= 40; ++i) csv += std::to_string(i) + "," + std::to_string(i) + ",0,0,0\n";
@@ -1541,7 +1540,8 @@ TEST(MapChanges, AddedApsAreNewOnlyWhereThePreviousNightWalkedAndHeardNothing) {
                          std::to_string(law + 2.0) +
                          "\n"
                          "a,2.5,other,-70.00,11.000,0.000,10.000,-71.00\n");
-  const PreviousNight previous = ReadPreviousNight(dir.File("prev/map.json"), before);
+  const PreviousNight previous =
+      ReadPreviousNight(dir.File("prev/map.json"), before, {"kept", "other"});
   ASSERT_TRUE(previous.present);
   ASSERT_EQ(previous.readings.size(), 1u);
   ASSERT_EQ(previous.readings.at("kept").size(), 1u);
@@ -1549,11 +1549,19 @@ TEST(MapChanges, AddedApsAreNewOnlyWhereThePreviousNightWalkedAndHeardNothing) {
   EXPECT_EQ(previous.readings.at("kept")[0].xy_m, Eigen::Vector2d(10, 0));
   EXPECT_EQ(previous.readings.at("kept")[0].t_s, 1.5);
   EXPECT_EQ(previous.gamma.at("kept"), before.aps[0].path_loss.gamma);
-  EXPECT_EQ(previous.unplaced.at("left"), 4u);
+  EXPECT_EQ(previous.heard.at("left"), 4u);
   ASSERT_EQ(previous.walks.size(), 1u);
   EXPECT_EQ(previous.walks[0].size(), 41u);
-  // No folder beside the map: nothing known, no verdicts.
-  EXPECT_FALSE(ReadPreviousNight(dir.File("elsewhere/map.json"), before).present);
+  // No folder beside the map, or one from a build that did not record what
+  // it heard: nothing known, and why.
+  const PreviousNight none = ReadPreviousNight(dir.File("elsewhere/map.json"), before);
+  EXPECT_FALSE(none.present);
+  EXPECT_NE(none.missing.find("no build folder beside"), std::string::npos) << none.missing;
+  std::filesystem::create_directories(dir.File("old/trajectories"));
+  testing::WriteText(dir.File("old/summary.json"), R"({"dropped": []})");
+  const PreviousNight old = ReadPreviousNight(dir.File("old/map.json"), before);
+  EXPECT_FALSE(old.present);
+  EXPECT_NE(old.missing.find("does not say what that night heard"), std::string::npos);
 
   RefinedTrack walk;
   for (int i = 0; i <= 40; ++i) walk.node_xy_m.push_back({i, 1});
@@ -1580,7 +1588,10 @@ TEST(MapChanges, AddedApsAreNewOnlyWhereThePreviousNightWalkedAndHeardNothing) {
   MapChanges bare = CompareMaps(before, after, o);
   AddChangeEvidence({t}, {walk}, after, o, &bare);
   EXPECT_TRUE(bare.added[0].evidence.verdict.empty());
-  // A summary.json that is not JSON is an error naming the file.
+  // A summary.json that is not JSON, or whose heard is not counts, is an
+  // error naming the file.
+  testing::WriteText(dir.File("prev/summary.json"), R"({"heard": {"left": -1}})");
+  EXPECT_THROW(ReadPreviousNight(dir.File("prev/map.json"), before), ParseError);
   testing::WriteText(dir.File("prev/summary.json"), "{");
   try {
     ReadPreviousNight(dir.File("prev/map.json"), before);
@@ -1633,7 +1644,7 @@ TEST(MapChanges, VerdictsConfirmOnlyWhatTonightsEvidenceShows) {
   };
   // The previous night's readings (offsets already off) of an AP at `truth`
   // along the same walk, with its gamma.
-  auto previous_night = [](const Eigen::Vector2d& truth, std::uint32_t seed) {
+  auto previous_night = [](const Eigen::Vector2d& truth, std::uint32_t seed, bool range = false) {
     PreviousNight p;
     p.present = true;
     std::mt19937 rng(seed);
@@ -1643,15 +1654,28 @@ TEST(MapChanges, VerdictsConfirmOnlyWhatTonightsEvidenceShows) {
       const Eigen::Vector2d at =
           i > 30 ? Eigen::Vector2d(30, u <= 30 ? u : 60 - u) : Eigen::Vector2d(i, 0);
       const double d = std::max((at - truth).norm(), 1.0);
-      p.readings["mover"].push_back({"p", 100.0 + i, at, -40 - 30 * std::log10(d) + noise(rng)});
+      p.readings["mover"].push_back(
+          {"p", 100.0 + i, at,
+           range ? d + 0.25 * noise(rng) : -40 - 30 * std::log10(d) + noise(rng)});
     }
     p.gamma["mover"] = 3.0;
     return p;
   };
-  // Really moved to (30, 8): tonight's readings alone say so.
-  MapChanges c = night({30, 8}, 1);
+  // Really moved to (30, 8): tonight's readings alone say so, and the
+  // previous night's (which follow (30, -8)) say it was at (30, -8).
+  const PreviousNight moved_then = previous_night({30, -8}, 2);
+  MapChanges c = night({30, 8}, 1, true, false, &moved_then);
   ASSERT_EQ(c.moved.size(), 1u);
   EXPECT_EQ(c.moved[0].evidence.verdict, "confirmed") << c.moved[0].evidence.reason;
+  // Without the previous night's readings tonight's cannot tell a move from
+  // a previous estimate that was off: not confirmed, and the reason says so.
+  MapChanges alone = night({30, 8}, 1);
+  EXPECT_EQ(alone.moved[0].evidence.verdict, "unconfirmed");
+  EXPECT_GT(alone.moved[0].evidence.test_z, 3.0);
+  EXPECT_NE(
+      alone.moved[0].evidence.reason.find("the previous night's readings of it are not at hand"),
+      std::string::npos)
+      << alone.moved[0].evidence.reason;
   EXPECT_EQ(c.moved[0].evidence.test_blocks, 19u);  // 181 s in blocks of 10 s
   EXPECT_GT(c.moved[0].evidence.test_z, 3.0);
   EXPECT_GT(c.moved[0].evidence.test_gain_db2, 0.0);
@@ -1660,7 +1684,8 @@ TEST(MapChanges, VerdictsConfirmOnlyWhatTonightsEvidenceShows) {
   EXPECT_EQ(still.moved[0].evidence.verdict, "unconfirmed");
   EXPECT_LT(still.moved[0].evidence.test_z, 0.0);
   // Ranges (a beacon map): the distances themselves, nothing profiled.
-  MapChanges ranged = night({30, 8}, 1, true, true);
+  const PreviousNight ranged_then = previous_night({30, -8}, 2, true);
+  MapChanges ranged = night({30, 8}, 1, true, true, &ranged_then);
   EXPECT_EQ(ranged.moved[0].evidence.verdict, "confirmed") << ranged.moved[0].evidence.reason;
   EXPECT_NE(ranged.moved[0].evidence.reason.find("m^2 better per block"), std::string::npos);
   EXPECT_EQ(night({30, -8}, 1, true, true).moved[0].evidence.verdict, "unconfirmed");
@@ -1668,7 +1693,6 @@ TEST(MapChanges, VerdictsConfirmOnlyWhatTonightsEvidenceShows) {
   // stays confirmed; an AP that was at (30, 8) both nights, which the
   // previous map put at (30, -8), is not: its readings then fit tonight's
   // position as well.
-  const PreviousNight moved_then = previous_night({30, -8}, 2);
   MapChanges both = night({30, 8}, 1, true, false, &moved_then);
   EXPECT_EQ(both.moved[0].evidence.verdict, "confirmed") << both.moved[0].evidence.reason;
   EXPECT_EQ(both.moved[0].evidence.previous_test_blocks, 19u);

@@ -49,12 +49,14 @@ TEST(SerialOpenMp, KeepsItsThreadsParallelRegionsToOneThreadAndRestores) {
     EXPECT_EQ(omp_get_max_active_levels(), 0) << "the nested scope's end restored it too early";
     // Another thread (a second solve) has its own setting, and its scope
     // does not change this thread's.
-    int other_inside = -1;
-    std::thread other([&other_inside] {
+    int other_before = -1, other_inside = -1;
+    std::thread other([&other_before, &other_inside] {
+      other_before = omp_get_max_active_levels();  // not this thread's 0
       const SerialOpenMp inner;
       other_inside = omp_get_max_active_levels();
     });
     other.join();
+    EXPECT_EQ(other_before, before) << "an OpenMP runtime that keeps the setting for the process";
     EXPECT_EQ(other_inside, 0);
     EXPECT_EQ(omp_get_max_active_levels(), 0);
   }

@@ -2473,10 +2473,44 @@ TEST(Cli, NightlyRunsReportMovedAndRemovedApsAndLockTheirFolder) {
       "build-map --input " + dir.File("night1") + " --out " + dir.File("map1") + " --json --quiet",
       dir);
   ASSERT_EQ(r.code, 0) << r.err << r.out;
+  // Tonight's folder over the previous night's: refused, nothing read.
+  r = Iloc("build-map --input " + dir.File("night2") + " --prior-map " + dir.File("map1/map.json") +
+               " --out " + dir.File("map1") + " --quiet",
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("is the folder of --prior-map"), std::string::npos) << r.err;
+  // The previous map alone (its build folder elsewhere): said on stderr and
+  // in the notes; added APs get no verdict, no move is confirmed.
+  std::filesystem::create_directories(dir.File("alone"));
+  std::filesystem::copy_file(dir.File("map1/map.json"), dir.File("alone/map.json"));
+  r = Iloc("build-map --input " + dir.File("night2") + " --prior-map " +
+               dir.File("alone/map.json") + " --out " + dir.File("map_alone") + " --json",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("warning: changes.json: added APs have no verdict"), std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("no build folder beside"), std::string::npos) << r.err;
+  {
+    const nlohmann::json alone =
+        nlohmann::json::parse(testing::ReadText(dir.File("map_alone/changes.json")));
+    EXPECT_EQ(alone["confirmed"]["moved"], 0);
+    EXPECT_FALSE(alone["confirmed"].contains("added"));
+    const nlohmann::json summary =
+        nlohmann::json::parse(testing::ReadText(dir.File("map_alone/summary.json")));
+    ASSERT_TRUE(summary.contains("notes"));
+    EXPECT_NE(summary["notes"].dump().find("no build folder beside"), std::string::npos);
+  }
   r = Iloc("build-map --input " + dir.File("night2") + " --prior-map " + dir.File("map1/map.json") +
                " --out " + dir.File("map2") + " --json --quiet",
            dir);
   ASSERT_EQ(r.code, 0) << r.err << r.out;
+  // What each night heard, for the next night's verdicts on new APs.
+  {
+    const nlohmann::json s1 =
+        nlohmann::json::parse(testing::ReadText(dir.File("map1/summary.json")));
+    ASSERT_TRUE(s1["heard"].is_object());
+    EXPECT_GE(s1["heard"].size(), 18u);  // 20 APs, all but a few heard
+  }
   const nlohmann::json changes =
       nlohmann::json::parse(testing::ReadText(dir.File("map2/changes.json")));
   EXPECT_EQ(changes["format"], "iloc.changes/1");

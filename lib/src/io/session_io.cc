@@ -380,8 +380,11 @@ Session ParseSessionImpl(const std::string& text, const std::string& name, bool 
   // grow as they come). Growing by doubling (copies, and fresh pages each
   // time) had the reader at 147 MB/s; reserved, 547 MB/s
   // (bench/session_io_bench, a 22.5 MB session).
-  session.imu.reserve(CountOf(text, "{\"k\":\"imu\""));
-  session.scans.reserve(CountOf(text, "{\"k\":\"scan\""));
+  // At most one record per 32 bytes (the shortest the writer writes is
+  // longer), so a file of the bare pattern cannot reserve ten times its size.
+  const std::size_t most = text.size() / 32 + 1;
+  session.imu.reserve(std::min(most, CountOf(text, "{\"k\":\"imu\"")));
+  session.scans.reserve(std::min(most, CountOf(text, "{\"k\":\"scan\"")));
   std::size_t line_no = 0;
   bool have_header = false;
   bool have_end = false;

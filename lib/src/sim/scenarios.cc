@@ -262,7 +262,8 @@ Scenario Venue(std::uint64_t seed, const VenueOptions& v) {
   // enough for the duration; a mark at every intersection. A later night
   // draws its walkers from a stream of its own (night 0 goes on with the
   // layout's, as it always did), and its sessions' noise too.
-  Rng night_rng = Rng::Derive(seed, 2000 + static_cast<std::uint64_t>(v.night));
+  // (A stream id above any session's: night N's sessions take 1 + 1e6 N on.)
+  Rng night_rng = Rng::Derive(seed, (1ULL << 40) + static_cast<std::uint64_t>(v.night));
   Rng& walk_rng = v.night == 0 ? rng : night_rng;
   sc.first_session_stream = 1 + 1000000ULL * static_cast<std::uint64_t>(v.night);
   const std::string night = v.night == 0 ? "" : "n" + std::to_string(v.night) + "-";
@@ -346,7 +347,7 @@ bool VenueOptions::IsValid(std::string* error) const {
   if (moved_aps < 0) return fail("moved_aps must be >= 0");
   if (removed_aps < 0) return fail("removed_aps must be >= 0");
   if (moved_aps > aps - removed_aps) return fail("moved_aps + removed_aps must be at most aps");
-  if (added_aps < 0 || aps + added_aps > 65535) {
+  if (added_aps < 0 || added_aps > 65535 - aps) {
     return fail("added_aps must be >= 0, and aps + added_aps at most 65535");
   }
   if (night < 0 || night > 1000) return fail("night must be within [0, 1000]");

@@ -39,9 +39,11 @@ struct VenueOptions {
   int added_aps = 0;
   /// Which night of the same venue: 0 is the seed's own walkers; night N > 0
   /// has walkers, routes and reading noise of its own (sessions
-  /// "venue-nN-<k>", N days later) over the same building, APs, static
-  /// shadowing and phones. Two nights with no change then differ only as
-  /// two real nights would.
+  /// "venue-nN-<k>", N days later) over the same building, APs and static
+  /// shadowing. Two nights with no change then differ only as two real
+  /// nights would. The phones (device offsets) are the same when the
+  /// nights have as many APs (removed_aps == added_aps): they are drawn
+  /// after one shadowing field per AP.
   int night = 0;
 
   /// False (with *error naming the field) for invalid settings.

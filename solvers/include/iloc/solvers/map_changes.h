@@ -8,6 +8,7 @@
 /// it): its readings, and how far tonight's refined walks went near it.
 
 #include <map>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -53,20 +54,22 @@ struct MapChangeOptions {
 };
 
 /// What the previous night's build left beside its map.json (its output
-/// folder): the BSSIDs it heard and did not place (summary.json's
-/// `dropped`) and its refined walks (trajectories/). An AP in tonight's map
-/// and not in the previous one is new only if the previous night did not
-/// hear it where it walked: without this, every AP a sparse night left out
-/// and a denser one placed was listed as added.
+/// folder): every BSSID it heard in its raw scans, with how often
+/// (summary.json's `heard`), its refined walks (trajectories/) and its
+/// readings (readings.csv). An AP in tonight's map and not in the previous
+/// one is new only if the previous night did not hear it where it walked
+/// (without this every AP a sparse night left out and a denser one placed
+/// was "added"); a move is confirmed only if the previous night's readings
+/// alone place the AP where the previous map has it.
 struct PreviousNight {
-  bool present = false;                             ///< the folder had both; else nothing is known
-  std::map<std::string, std::size_t> unplaced;      ///< BSSID -> readings heard
+  bool present = false;                      ///< summary.json with `heard`, and trajectories/
+  std::string missing;                       ///< when not present: what was missing, in words
+  std::map<std::string, std::size_t> heard;  ///< BSSID -> raw readings
   std::vector<std::vector<Eigen::Vector2d>> walks;  ///< refined, one per session
   /// Its readings of each mapped AP (readings.csv) where its refined walks
   /// put them, the device's offset taken off (value less the difference of
   /// readings.csv's `predicted` and the map's law at `distance_m`), and each
-  /// AP's gamma: a moved AP is confirmed only when these alone also place
-  /// it at the previous position. Empty without readings.csv.
+  /// AP's gamma. Empty without readings.csv.
   struct Reading {
     std::string session;
     double t_s = 0;
@@ -75,14 +78,18 @@ struct PreviousNight {
   };
   std::map<std::string, std::vector<Reading>> readings;
   std::map<std::string, double> gamma;
+  double range_scale = 1.0, range_offset_m = 0.0;  ///< its map's (beacon maps)
 };
 
 /// The previous night beside `map_path` (DIR/map.json -> DIR/summary.json,
 /// DIR/trajectories/*.csv and, when there, DIR/readings.csv), whose map is
-/// `previous_map` (its path loss and kind). Not present when summary.json or
-/// trajectories/ is missing. @throws ParseError naming the file and line
-/// for one that cannot be read.
-PreviousNight ReadPreviousNight(const std::string& map_path, const LandmarkMap& previous_map);
+/// `previous_map` (its path loss, kind and range calibration). Only the
+/// readings of `readings_of` are kept (the moved APs: readings.csv has every
+/// reading of the night). Not present (with `missing` saying why) when
+/// summary.json, its `heard` or trajectories/ is missing.
+/// @throws ParseError naming the file and line for one that cannot be read.
+PreviousNight ReadPreviousNight(const std::string& map_path, const LandmarkMap& previous_map,
+                                const std::set<std::string>& readings_of = {});
 
 /// What tonight's build saw of one changed AP.
 struct ChangeEvidence {
@@ -98,13 +105,14 @@ struct ChangeEvidence {
   double walked_near_m = 0;
   /// Moved APs: the same near tonight's position.
   double walked_near_to_m = 0;
-  /// Added APs, from the previous night (PreviousNight): its readings of the
-  /// BSSID (heard, not placed) and the metres it walked within
-  /// near_radius_m of tonight's position.
+  /// Added APs, from the previous night (PreviousNight): its raw readings of
+  /// the BSSID and the metres it walked within near_radius_m of tonight's
+  /// position.
   std::size_t readings_previous = 0;
   double walked_near_previous_m = 0;
   /// Moved APs with the previous night's readings: the same test as
   /// test_* on them, for the previous position over tonight's.
+  bool previous_tested = false;
   std::size_t previous_test_blocks = 0;
   double previous_test_gain_db2 = 0, previous_test_z = 0;
   /// "confirmed" or "unconfirmed" (added APs: only with a PreviousNight),
@@ -159,9 +167,12 @@ MapChanges CompareMaps(const LandmarkMap& previous, const LandmarkMap& current,
 /// (the tracks keep only the strongest readings of a scan: an AP heard in
 /// every scan can be cut from them). @throws std::invalid_argument for
 /// invalid options.
-/// `previous`, when given, is the previous night: each added AP is then
+/// `previous` is the previous night: with it (present), each added AP is
 /// confirmed only when that night walked at least gone_walked_near_m within
-/// near_radius_m of tonight's position and did not hear it at all.
+/// near_radius_m of tonight's position and did not hear it at all; a moved
+/// AP needs the previous night's readings of it (readings.csv) to be
+/// confirmed at all: tonight's alone cannot tell a move from a previous
+/// estimate that was off.
 void AddChangeEvidence(const std::vector<Track>& tonight, const std::vector<RefinedTrack>& refined,
                        const LandmarkMap& current, const MapChangeOptions& options,
                        MapChanges* changes,

@@ -18,8 +18,10 @@ bool CheckSolverOptions(const ceres::Solver::Options& options, std::string* erro
 
 /// While one of these lives, the OpenMP parallel regions that its thread
 /// starts run on one thread (max-active-levels 0; the value before is
-/// restored at its end). libgomp keeps the setting per thread, so other
-/// threads are not touched. Without an OpenMP runtime in the process it does
+/// restored at its end). libgomp keeps the setting per thread (GCC 11 and
+/// later; Debian 12 has GCC 12's), so other threads are not touched; with
+/// an older libgomp the setting is the process's and two solves in
+/// parallel could restore it under each other. Without an OpenMP runtime in the process it does
 /// nothing. Why: Debian's CHOLMOD (SuiteSparse 5.12) zeroes each supernode in
 /// a parallel loop of a fixed 4 threads; on 2 cores that made Ceres's
 /// factorisation 2.3x slower (bench/map_scale.sh, docs/offline-solver.md).
