@@ -856,9 +856,9 @@ void WriteBuildFolder(const BuildRun& b, const MapBuildResult& r, nlohmann::json
     // Readings heard: every reading of tonight's raw scans (the tracks
     // keep a scan's strongest only); ranges: the tracks'.
     const std::map<std::string, std::size_t> heard = HeardCounts(in, r.map.kind);
-    // The previous night's folder (beside its map.json): what it heard and
-    // did not place, and where it walked, for the verdicts on added APs. A
-    // folder that cannot be read gives no verdicts, and a note says why.
+    // The previous night's folder (beside its map.json): what it heard,
+    // where it walked and its readings, for the verdicts on added and moved
+    // APs. A folder that cannot be read gives none, and a note says why.
     PreviousNight previous;
     try {
       std::set<std::string> moved;
@@ -867,11 +867,16 @@ void WriteBuildFolder(const BuildRun& b, const MapBuildResult& r, nlohmann::json
     } catch (const std::exception& e) {
       previous.missing = e.what();
     }
+    std::string note;
     if (!previous.present) {
-      const std::string note =
+      note =
           "changes.json: added APs have no verdict and no move can be confirmed without the "
           "previous night's build folder: " +
           previous.missing;
+    } else if (!previous.readings_note.empty()) {
+      note = "changes.json: " + previous.readings_note;
+    }
+    if (!note.empty()) {
       out["notes"].push_back(note);
       if (!args.Flag("quiet")) std::cerr << "iloc build-map: warning: " << note << "\n";
     }
@@ -990,8 +995,9 @@ int RunBuild(const Args& args, bool refine) {
     // changes.json naming a map.json that holds tonight's map.
     namespace fs = std::filesystem;
     std::error_code e1, e2;
+    // The map itself resolved (a link to a night's map.json is that night's).
     const fs::path prior_dir =
-        fs::weakly_canonical(fs::absolute(args.Get(b.prior_flag)).parent_path(), e1);
+        fs::weakly_canonical(fs::absolute(args.Get(b.prior_flag)), e1).parent_path();
     const fs::path out_dir = fs::weakly_canonical(fs::absolute(args.Get("out")), e2);
     if (!e1 && !e2 && prior_dir == out_dir) {
       throw UsageError("--out " + args.Get("out") + " is the folder of --" + b.prior_flag + " " +

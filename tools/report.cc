@@ -1307,16 +1307,14 @@ std::optional<Section> ChangesSection(const Data& d, std::vector<Figure>* figure
   if (c.removed_confirmed || c.moved_confirmed) {
     h += "<p>" +
          XmlEscape(
-             "Confirmed by tonight's evidence: a gone AP not heard over enough walking near "
+             "Confirmed by the nights' evidence: a gone AP not heard over enough walking near "
              "it; a moved AP whose readings tonight alone place it at tonight's position "
-             "rather than the previous one; a new AP (when the previous night's folder is "
-             "beside its map) that the previous night walked near and never heard. "
-             "Unconfirmed: tonight's data do not show it, "
-             "either way (too little walking near it, heard but not mapped, or readings that "
-             "fit both places); the reason says which. A move is confirmed only when the "
-             "previous night's readings (its build folder beside its map) also place it where "
-             "the previous map has it: one night's readings tell where it is, not where it "
-             "was.") +
+             "rather than the previous one, and the previous night's alone at the previous "
+             "one (one night's readings tell where it is, not where it was); a new AP that "
+             "the previous night walked near and never heard. Both need the previous night's "
+             "build folder beside its map. Unconfirmed: the data do not show it, either way "
+             "(too little walking near it, heard but not mapped, readings that fit both "
+             "places, or no previous night's folder); the reason says which.") +
          "</p>\n";
   }
   std::string rule = "An AP moved when its displacement is at least ";

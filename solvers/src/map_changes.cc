@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <stdexcept>
 #include <string>
@@ -217,8 +218,8 @@ void TestMove(const std::vector<PlacedReading>& readings, const NightModel& toni
     // estimate that was off looks the same.
     e.verdict = "unconfirmed";
     e.reason +=
-        "; but the previous night's readings of it are not at hand (readings.csv beside "
-        "its map) to show it was at the previous position";
+        "; but there are no readings of it from the previous night (its build folder's "
+        "readings.csv) to show it was at the previous position";
     return;
   }
   const BlockTest p = TestPositions(*previous, before, m->from_m, m->to_m);
@@ -307,7 +308,11 @@ PreviousNight ReadPreviousNight(const std::string& map_path, const LandmarkMap& 
                                 const std::set<std::string>& readings_of) {
   namespace fs = std::filesystem;
   PreviousNight p;
-  const fs::path dir = fs::path(map_path).parent_path();
+  // Beside the map itself (a link to a night's map.json names that night).
+  std::error_code link_ec;
+  fs::path resolved = fs::weakly_canonical(fs::absolute(map_path), link_ec);
+  if (link_ec) resolved = map_path;
+  const fs::path dir = resolved.parent_path();
   const fs::path summary = dir / "summary.json", walks = dir / "trajectories";
   std::error_code ec;
   if (!fs::is_regular_file(summary, ec) || !fs::is_directory(walks, ec)) {
@@ -352,15 +357,22 @@ PreviousNight ReadPreviousNight(const std::string& map_path, const LandmarkMap& 
   p.range_offset_m = previous_map.range_offset_m;
   for (const MapAp& ap : previous_map.aps) p.gamma[ap.id] = ap.path_loss.gamma;
   const fs::path readings = dir / "readings.csv";
-  if (!readings_of.empty() && fs::is_regular_file(readings, ec)) {
-    // Line by line, keeping the rows of readings_of only: the file has
-    // every reading of that night (a million at scale).
-    const std::string path = readings.string();
-    const std::string text = ReadFileToString(path);
+  p.present = true;
+  if (readings_of.empty()) return p;
+  // Its readings, line by line, keeping the rows of readings_of only (the
+  // file has every reading of that night: a million at scale). A file that
+  // cannot be read costs the moves their confirmation, not the rest.
+  const std::string path = readings.string();
+  std::ifstream in(path, std::ios::binary);
+  if (!fs::is_regular_file(readings, ec) || !in) {
+    p.readings_note = "no " + path + ": no move can be confirmed";
+    return p;
+  }
+  try {
+    std::string line;
     std::vector<std::string> f;
-    std::size_t line_no = 0, begin = 0;
+    std::size_t line_no = 0, fields = 0;
     int session = -1, time = -1, id = -1, value = -1, x = -1, y = -1, distance = -1, predicted = -1;
-    std::size_t fields = 0;
     const bool range = previous_map.kind == MeasurementKind::kRange;
     auto number = [&](int col, const char* name) {
       const std::string& v = f[static_cast<std::size_t>(col)];
@@ -369,18 +381,26 @@ PreviousNight ReadPreviousNight(const std::string& map_path, const LandmarkMap& 
       if (v.empty() || end != v.c_str() + v.size() || !std::isfinite(d) || std::abs(d) > 1e12) {
         throw ParseError(
             path, line_no,
-            std::string("column '") + name + "': expected a finite number, got '" + v + "'");
+            std::string("column '") + name + "': '" + v + "' is not a finite number within 1e12");
       }
       return d;
     };
-    while (begin < text.size()) {
-      std::size_t end = text.find('\n', begin);
-      if (end == std::string::npos) end = text.size();
-      std::string line = text.substr(begin, end - begin);
-      begin = end + 1;
+    while (std::getline(in, line)) {
       ++line_no;
       if (!line.empty() && line.back() == '\r') line.pop_back();
       if (line.empty()) continue;
+      if (session >= 0) {
+        // The landmark is the third field: skip other APs' rows unsplit
+        // when no quote comes before it.
+        const std::size_t c1 = line.find(','),
+                          c2 = c1 == std::string::npos ? std::string::npos : line.find(',', c1 + 1);
+        if (id == 2 && c2 != std::string::npos && line.find('"') > c2) {
+          const std::size_t c3 = line.find(',', c2 + 1);
+          const std::string bssid =
+              line.substr(c2 + 1, (c3 == std::string::npos ? line.size() : c3) - c2 - 1);
+          if (!readings_of.count(bssid)) continue;
+        }
+      }
       if (!SplitCsvLine(line, &f)) throw ParseError(path, line_no, "a quote is not closed");
       if (session < 0) {  // the header
         auto col = [&](const char* name) {
@@ -417,8 +437,11 @@ PreviousNight ReadPreviousNight(const std::string& map_path, const LandmarkMap& 
       }
       p.readings[bssid].push_back(std::move(rd));
     }
+    if (session < 0) throw ParseError(path, 0, "empty file (no header row)");
+  } catch (const ParseError& e) {
+    p.readings.clear();
+    p.readings_note = std::string(e.what()) + ": no move can be confirmed";
   }
-  p.present = true;
   return p;
 }
 
@@ -505,6 +528,9 @@ void AddChangeEvidence(const std::vector<Track>& tonight, const std::vector<Refi
       std::vector<PlacedReading>& out = previous_placed[m.id];
       for (const PreviousNight::Reading& x : r->second) {
         const auto& [index, first] = sessions.at(x.session);
+        if (!x.xy_m.allFinite() || !std::isfinite(x.value) || !std::isfinite(x.t_s - first)) {
+          continue;
+        }
         out.push_back(
             {x.xy_m,
              x.value,

@@ -1515,14 +1515,16 @@ TEST(MapChanges, EvidenceSaysHowFarTonightWalkedNearEachChangeAndItsReadings) {
 // An added AP is new only when the previous night walked near tonight's
 // position and did not hear it: "left" was heard and left out then, "far"
 // was where the previous night never went, "new" is new. The previous night
-// is read from beside its map.json (summary.json's dropped, trajectories/).
+// is read from beside its map.json (summary.json's heard, trajectories/,
+// readings.csv), also through a link to it.
 TEST(MapChanges, AddedApsAreNewOnlyWhereThePreviousNightWalkedAndHeardNothing) {
   auto ap = [](const std::string& id, double x, double y) {
     return ChangeTestAp(id, x, y, 30, {0.25, 0.25});
   };
   LandmarkMap before, after;
-  before.aps = {ap("kept", 0, 0)};
-  after.aps = {ap("kept", 0, 0), ap("left", 20, 2), ap("far", 20, 60), ap("new", 30, -3)};
+  before.aps = {ap("kept", 0, 0), ap("other", 5, 5)};
+  after.aps = {ap("kept", 0, 0), ap("other", 5, 5), ap("left", 20, 2), ap("far", 20, 60),
+               ap("new", 30, -3)};
   testing::TempDir dir("previous_night");
   std::filesystem::create_directories(dir.File("prev/trajectories"));
   testing::WriteText(dir.File("prev/summary.json"), R"({"heard": {"left": 4, "kept": 90}})");
@@ -1540,15 +1542,41 @@ TEST(MapChanges, AddedApsAreNewOnlyWhereThePreviousNightWalkedAndHeardNothing) {
                          std::to_string(law + 2.0) +
                          "\n"
                          "a,2.5,other,-70.00,11.000,0.000,10.000,-71.00\n");
-  const PreviousNight previous =
-      ReadPreviousNight(dir.File("prev/map.json"), before, {"kept", "other"});
+  const PreviousNight previous = ReadPreviousNight(dir.File("prev/map.json"), before, {"kept"});
   ASSERT_TRUE(previous.present);
-  ASSERT_EQ(previous.readings.size(), 1u);
+  EXPECT_TRUE(previous.readings_note.empty()) << previous.readings_note;
+  ASSERT_EQ(previous.readings.size(), 1u);  // "other" is in its map but not asked for
   ASSERT_EQ(previous.readings.at("kept").size(), 1u);
   EXPECT_NEAR(previous.readings.at("kept")[0].value, -62.0, 1e-5);
   EXPECT_EQ(previous.readings.at("kept")[0].xy_m, Eigen::Vector2d(10, 0));
   EXPECT_EQ(previous.readings.at("kept")[0].t_s, 1.5);
   EXPECT_EQ(previous.gamma.at("kept"), before.aps[0].path_loss.gamma);
+  EXPECT_TRUE(ReadPreviousNight(dir.File("prev/map.json"), before).readings.empty());
+  EXPECT_EQ(ReadPreviousNight(dir.File("prev/map.json"), before, {"kept", "other"})
+                .readings.at("other")
+                .size(),
+            1u);
+  // Through a link to its map.json: the folder the map is in.
+  testing::WriteText(dir.File("prev/map.json"), "{}");  // what the link names
+  std::filesystem::create_directories(dir.File("latest"));
+  std::filesystem::create_symlink(dir.File("prev/map.json"), dir.File("latest/map.json"));
+  EXPECT_TRUE(ReadPreviousNight(dir.File("latest/map.json"), before).present);
+  // A bad row: its file and line named, the moves' readings dropped, the
+  // rest (heard, walks) kept.
+  testing::WriteText(dir.File("prev/readings.csv"),
+                     "session,t_s,landmark,value,x_m,y_m,distance_m,predicted\n"
+                     "a,1.5,kept,-60.00,ten,0.000,10.000,-60\n");
+  const PreviousNight bad_row = ReadPreviousNight(dir.File("prev/map.json"), before, {"kept"});
+  EXPECT_TRUE(bad_row.present);
+  EXPECT_TRUE(bad_row.readings.empty());
+  EXPECT_NE(bad_row.readings_note.find("readings.csv:2"), std::string::npos)
+      << bad_row.readings_note;
+  EXPECT_NE(bad_row.readings_note.find("column 'x_m'"), std::string::npos);
+  EXPECT_EQ(bad_row.heard.at("left"), 4u);
+  testing::WriteText(dir.File("prev/readings.csv"), "");
+  EXPECT_NE(ReadPreviousNight(dir.File("prev/map.json"), before, {"kept"})
+                .readings_note.find("no header row"),
+            std::string::npos);
   EXPECT_EQ(previous.heard.at("left"), 4u);
   ASSERT_EQ(previous.walks.size(), 1u);
   EXPECT_EQ(previous.walks[0].size(), 41u);
@@ -1591,7 +1619,12 @@ TEST(MapChanges, AddedApsAreNewOnlyWhereThePreviousNightWalkedAndHeardNothing) {
   // A summary.json that is not JSON, or whose heard is not counts, is an
   // error naming the file.
   testing::WriteText(dir.File("prev/summary.json"), R"({"heard": {"left": -1}})");
-  EXPECT_THROW(ReadPreviousNight(dir.File("prev/map.json"), before), ParseError);
+  try {
+    ReadPreviousNight(dir.File("prev/map.json"), before);
+    ADD_FAILURE() << "no error";
+  } catch (const ParseError& e) {
+    EXPECT_NE(std::string(e.what()).find("'heard.left'"), std::string::npos) << e.what();
+  }
   testing::WriteText(dir.File("prev/summary.json"), "{");
   try {
     ReadPreviousNight(dir.File("prev/map.json"), before);
@@ -1672,9 +1705,8 @@ TEST(MapChanges, VerdictsConfirmOnlyWhatTonightsEvidenceShows) {
   MapChanges alone = night({30, 8}, 1);
   EXPECT_EQ(alone.moved[0].evidence.verdict, "unconfirmed");
   EXPECT_GT(alone.moved[0].evidence.test_z, 3.0);
-  EXPECT_NE(
-      alone.moved[0].evidence.reason.find("the previous night's readings of it are not at hand"),
-      std::string::npos)
+  EXPECT_NE(alone.moved[0].evidence.reason.find("no readings of it from the previous night"),
+            std::string::npos)
       << alone.moved[0].evidence.reason;
   EXPECT_EQ(c.moved[0].evidence.test_blocks, 19u);  // 181 s in blocks of 10 s
   EXPECT_GT(c.moved[0].evidence.test_z, 3.0);

@@ -2479,6 +2479,13 @@ TEST(Cli, NightlyRunsReportMovedAndRemovedApsAndLockTheirFolder) {
            dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("is the folder of --prior-map"), std::string::npos) << r.err;
+  // ... also through a link to its map, or written as map1/.
+  std::filesystem::create_symlink(dir.File("map1/map.json"), dir.File("latest.json"));
+  r = Iloc("build-map --input " + dir.File("night2") + " --prior-map " + dir.File("latest.json") +
+               " --out " + dir.File("map1/") + " --quiet",
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("is the folder of --prior-map"), std::string::npos) << r.err;
   // The previous map alone (its build folder elsewhere): said on stderr and
   // in the notes; added APs get no verdict, no move is confirmed.
   std::filesystem::create_directories(dir.File("alone"));
@@ -2509,7 +2516,9 @@ TEST(Cli, NightlyRunsReportMovedAndRemovedApsAndLockTheirFolder) {
     const nlohmann::json s1 =
         nlohmann::json::parse(testing::ReadText(dir.File("map1/summary.json")));
     ASSERT_TRUE(s1["heard"].is_object());
-    EXPECT_GE(s1["heard"].size(), 18u);  // 20 APs, all but a few heard
+    // Every AP heard: those mapped and those left out.
+    EXPECT_EQ(s1["heard"].size(),
+              s1["aps"].get<std::size_t>() + s1["aps_left_out"]["total"].get<std::size_t>());
   }
   const nlohmann::json changes =
       nlohmann::json::parse(testing::ReadText(dir.File("map2/changes.json")));

@@ -79,9 +79,13 @@ struct PreviousNight {
   std::map<std::string, std::vector<Reading>> readings;
   std::map<std::string, double> gamma;
   double range_scale = 1.0, range_offset_m = 0.0;  ///< its map's (beacon maps)
+  /// When its readings.csv was missing or could not be read: why (no move
+  /// can then be confirmed; the rest stands).
+  std::string readings_note;
 };
 
-/// The previous night beside `map_path` (DIR/map.json -> DIR/summary.json,
+/// The previous night beside `map_path` (a link resolved; DIR/map.json ->
+/// DIR/summary.json,
 /// DIR/trajectories/*.csv and, when there, DIR/readings.csv), whose map is
 /// `previous_map` (its path loss, kind and range calibration). Only the
 /// readings of `readings_of` are kept (the moved APs: readings.csv has every
