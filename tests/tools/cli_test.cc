@@ -2457,6 +2457,67 @@ TEST(Cli, BuildMapOnPlaza1EstimatesTheRangeCalibration) {
   EXPECT_EQ(j["covariance"], "joint");  // 4 beacons: the EKF seed has their joint covariance
 }
 
+// Two simulated nights of one venue (issue 20): night 1 has its own walkers
+// and noise, 5 APs moved by 8 m, 3 removed and 3 added; the same night with
+// nothing changed must confirm nothing, and on the changed one every
+// confirmed change must be a true one (bench/nightly_eval.sh scores 12
+// seeds: docs/map-format.md).
+TEST(Cli, TwoSimulatedNightsConfirmOnlyTrueChanges) {
+  testing::TempDir dir("two_nights");
+  const std::string sim = std::string(ILOC_BINARY) + " simulate --scenario venue --seed 2 --quiet ";
+  int code = 0;
+  testing::Run(sim + "--out " + dir.File("n0"), &code);
+  ASSERT_EQ(code, 0);
+  testing::Run(sim + "--night 1 --moved-aps 5 --move-m 8 --removed-aps 3 --added-aps 3 --out " +
+                   dir.File("n1"),
+               &code);
+  ASSERT_EQ(code, 0);
+  testing::Run(sim + "--night 1 --out " + dir.File("same"), &code);
+  ASSERT_EQ(code, 0);
+  Result r =
+      Iloc("build-map --input " + dir.File("n0") + " --out " + dir.File("m0") + " --quiet", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  auto truth = [&](const std::string& night) {
+    std::map<std::string, Eigen::Vector2d> aps;
+    const nlohmann::json t =
+        nlohmann::json::parse(testing::ReadText(dir.File(night + "/truth.json")));
+    for (const auto& a : t["aps"]) {
+      aps[a["bssid"].get<std::string>()] =
+          Eigen::Vector2d(a["x_m"].get<double>(), a["y_m"].get<double>());
+    }
+    return aps;
+  };
+  const auto t0 = truth("n0");
+  for (const std::string night : {"n1", "same"}) {
+    r = Iloc("build-map --input " + dir.File(night) + " --prior-map " + dir.File("m0/map.json") +
+                 " --out " + dir.File("m_" + night) + " --quiet",
+             dir);
+    ASSERT_EQ(r.code, 0) << r.err;
+    const auto t1 = truth(night);
+    const nlohmann::json c =
+        nlohmann::json::parse(testing::ReadText(dir.File("m_" + night + "/changes.json")));
+    std::size_t confirmed = 0;
+    for (const char* kind : {"moved", "removed", "added"}) {
+      for (const auto& a : c[kind]) {
+        if (a["verdict"] != "confirmed") continue;
+        ++confirmed;
+        const std::string id = a["id"].get<std::string>();
+        const std::string k = kind;
+        const bool real = k == "removed" ? t1.count(id) == 0
+                          : k == "added" ? t0.count(id) == 0
+                                         : t1.count(id) && (t0.at(id) - t1.at(id)).norm() > 1;
+        EXPECT_TRUE(real) << night << ": " << kind << " " << id << " confirmed: " << a["reason"];
+      }
+    }
+    if (night == "same") {
+      EXPECT_EQ(confirmed, 0u) << c["confirmed"];
+    } else {
+      EXPECT_GE(c["confirmed"]["removed"].get<int>(), 1) << c["confirmed"];
+      EXPECT_GE(c["confirmed"]["added"].get<int>(), 1) << c["confirmed"];
+    }
+  }
+}
+
 TEST(Cli, NightlyRunsReportMovedAndRemovedApsAndLockTheirFolder) {
   testing::TempDir dir("nightly");
   const std::string sim = std::string(ILOC_BINARY) +
