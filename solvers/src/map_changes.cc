@@ -249,12 +249,17 @@ void TestMove(const std::vector<PlacedReading>& readings, const NightModel& toni
   e.reason += buf;
 }
 
+std::string Times(std::size_t n) {
+  return n == 1 ? std::string("once") : std::to_string(n) + " times";
+}
+
 void JudgeRemoved(const MapChangeOptions& o, ChangedMapAp* ap) {
   ChangeEvidence& e = ap->evidence;
   char buf[200];
   if (e.readings_heard > 0) {
     e.verdict = "unconfirmed";
-    std::snprintf(buf, sizeof buf, "heard %zu times tonight but not mapped", e.readings_heard);
+    std::snprintf(buf, sizeof buf, "heard %s tonight but not mapped",
+                  Times(e.readings_heard).c_str());
   } else if (e.walked_near_m < o.gone_walked_near_m) {
     e.verdict = "unconfirmed";
     std::snprintf(buf, sizeof buf,
@@ -270,10 +275,6 @@ void JudgeRemoved(const MapChangeOptions& o, ChangedMapAp* ap) {
 
 // An added AP is new when the previous night walked near tonight's position
 // and did not hear it (the mirror of a gone AP's verdict).
-std::string Times(std::size_t n) {
-  return n == 1 ? std::string("once") : std::to_string(n) + " times";
-}
-
 void JudgeAdded(const MapChangeOptions& o, const PreviousNight& previous, ChangedMapAp* ap) {
   ChangeEvidence& e = ap->evidence;
   const auto heard = previous.heard.find(ap->id);
