@@ -557,6 +557,9 @@ struct BuildRun {
   bool refine = false, plaza = false;
   std::unique_ptr<WalkableGrid> walkable;
   Inputs in;
+  /// Every landmark the inputs heard and how often (HeardCounts), once the
+  /// map is solved: summary.json's `heard` and changes.json's evidence.
+  std::map<std::string, std::size_t> heard;
   MapBuilderOptions options;
   LandmarkMap prior_map;
   PriorMap prior;  // .map points at prior_map
@@ -855,7 +858,7 @@ void WriteBuildFolder(const BuildRun& b, const MapBuildResult& r, nlohmann::json
     // Per changed AP what tonight saw of it: an operator judges by it.
     // Readings heard: every reading of tonight's raw scans (the tracks
     // keep a scan's strongest only); ranges: the tracks'.
-    const std::map<std::string, std::size_t> heard = HeardCounts(in, r.map.kind);
+    const std::map<std::string, std::size_t>& heard = b.heard;
     // The previous night's folder (beside its map.json): what it heard,
     // where it walked and its readings, for the verdicts on added and moved
     // APs. A folder that cannot be read gives none, and a note says why.
@@ -1036,7 +1039,10 @@ int RunBuild(const Args& args, bool refine) {
   if (!refine) AddApsLeftOut(b, r, &out);
   // What tonight heard, for the next night's verdicts on its new APs
   // (map_changes.h PreviousNight).
-  if (!refine) out["heard"] = HeardCounts(b.in, r.map.kind);
+  if (!refine) {
+    b.heard = HeardCounts(b.in, r.map.kind);
+    out["heard"] = b.heard;
+  }
   if (refine) AddRefineSettingsUsed(b, r, &out);
   Score(b.in, r, &out);
   // The folder, also when nothing is written: iloc report --plan-root
