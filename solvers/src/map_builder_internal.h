@@ -27,6 +27,9 @@ using Vec2 = std::array<double, 2>;
 
 // Sigma of the one-sided penalty keeping gamma inside its bounds.
 inline constexpr double kGammaPenaltySigma = 0.1;
+// Sigma of the prior holding a gauge no measurement sees (the mean heading
+// bias of a map anchored at one place): held, not weighed.
+inline constexpr double kHeldGaugeSigmaRad = 1e-3;
 
 struct ApState {
   std::string id;
@@ -181,6 +184,7 @@ class Builder {
   std::set<std::string> free_devices_;
   std::vector<bool> placed_;
   std::vector<bool> scale_free_;  // per track: step-length scale estimated
+  bool hold_rotation_ = false;    // the sessions' mean heading bias held at 0 (PlaceSessions)
   std::vector<std::vector<Eigen::Vector2d>> initial_nodes_;
   std::vector<std::unique_ptr<ceres::LossFunction>> losses_;
   ceres::LossFunction* fix_loss_ = nullptr;           // owned by losses_

@@ -493,6 +493,19 @@ void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
       }
     }
   }
+  if (hold_rotation_) {
+    std::vector<double*> biases;
+    for (std::size_t ti = 0; ti < tracks_.size(); ++ti) {
+      if (placed_[ti] && P->HasParameterBlock(session_[ti].data()))
+        biases.push_back(session_[ti].data());
+    }
+    if (!biases.empty()) {
+      P->AddResidualBlock(
+          new MeanPriorFactor(static_cast<int>(biases.size()), 2, 0, 0.0, kHeldGaugeSigmaRad),
+          nullptr, biases);
+      if (count) ++sm.anchor_residuals;
+    }
+  }
   AddLandmarkAndModelPriors(P, hold_path_loss, count);
 }
 

@@ -260,5 +260,41 @@ TEST(RandomWalkFactor, JacobiansMatchNumericDiffAndBadSigmasThrow) {
   }
 }
 
+TEST(MeanPriorFactor, ResidualIsTheWhitenedMeanOfOneCoordinate) {
+  // Three blocks of {bias, scale}: only the biases' mean counts.
+  const MeanPriorFactor f(3, 2, 0, 0.1, 0.01);
+  const double a[2] = {0.3, 1.0}, b[2] = {-0.1, 7.0}, c[2] = {0.4, -3.0};
+  const double* blocks[3] = {a, b, c};
+  double r = 0, ja[2], jb[2], jc[2];
+  double* jac[3] = {ja, jb, jc};
+  ASSERT_TRUE(f.Evaluate(blocks, &r, jac));
+  EXPECT_NEAR(r, ((0.3 - 0.1 + 0.4) / 3 - 0.1) / 0.01, 1e-12);
+  for (const double* j : {ja, jb, jc}) {
+    EXPECT_NEAR(j[0], 1.0 / (3 * 0.01), 1e-12);
+    EXPECT_EQ(j[1], 0.0);
+  }
+  // Turning every block's bias by the same amount moves the mean by it.
+  const double a2[2] = {0.3 + 0.05, 1.0}, b2[2] = {-0.1 + 0.05, 7.0}, c2[2] = {0.4 + 0.05, -3.0};
+  const double* turned[3] = {a2, b2, c2};
+  double r2 = 0;
+  ASSERT_TRUE(f.Evaluate(turned, &r2, nullptr));
+  EXPECT_NEAR(r2 - r, 0.05 / 0.01, 1e-9);
+  testing::ExpectJacobiansMatchNumericDiff(&f, {a, b, c});
+  // A null Jacobian (a constant block) is skipped.
+  double* some[3] = {ja, nullptr, jc};
+  EXPECT_TRUE(f.Evaluate(blocks, &r, some));
+}
+
+TEST(MeanPriorFactor, RejectsBadShapesAndSigmas) {
+  EXPECT_THROW(MeanPriorFactor(0, 2, 0, 0.0, 1.0), std::invalid_argument);
+  EXPECT_THROW(MeanPriorFactor(2, 0, 0, 0.0, 1.0), std::invalid_argument);
+  EXPECT_THROW(MeanPriorFactor(2, 2, 2, 0.0, 1.0), std::invalid_argument);
+  EXPECT_THROW(MeanPriorFactor(2, 2, -1, 0.0, 1.0), std::invalid_argument);
+  EXPECT_THROW(MeanPriorFactor(2, 2, 0, kNan, 1.0), std::invalid_argument);
+  for (const double bad : {0.0, -1.0, kNan, kInf}) {
+    EXPECT_THROW(MeanPriorFactor(2, 2, 0, 0.0, bad), std::invalid_argument) << bad;
+  }
+}
+
 }  // namespace
 }  // namespace iloc

@@ -724,6 +724,61 @@ TEST(MapBuilder, AHeadingBiasTheDataContradictsLoosensItsPrior) {
   EXPECT_FALSE(BuildMap({sc.track}, veto).summary.IsSolutionUsable());
 }
 
+// One walk marked once: RSSI cannot see the map turned about that mark, so
+// the turn is the dead reckoning's (its heading bias held at 0), even when
+// that heading is 0.3 rad off; said in the notes. With a second mark
+// elsewhere the turn is seen and the bias undoes it.
+TEST(MapBuilder, ATurnNoMeasurementSeesIsHeldAtTheDeadReckonings) {
+  Scene sc = MakeScene(52, 2.0, 1.0, 1000);
+  ASSERT_EQ(sc.track.marks.size(), 1u);
+  const Eigen::Rotation2Dd R(0.3);
+  const Eigen::Vector2d o = sc.track.dr_xy_m.front();
+  for (Eigen::Vector2d& p : sc.track.dr_xy_m) p = o + R * (p - o);
+  for (Eigen::Vector2d& p : sc.track.dr_path_xy_m) p = o + R * (p - o);
+  const MapBuildResult r = BuildMap({sc.track}, QuietOptions());
+  ASSERT_TRUE(r.summary.IsSolutionUsable()) << r.summary.FullReport();
+  EXPECT_NEAR(r.tracks[0].heading_bias_radians, 0.0, 2e-3);
+  auto has_note = [](const MapBuildResult& m) {
+    return std::any_of(m.summary.notes.begin(), m.summary.notes.end(), [](const std::string& n) {
+      return n.find("turn about its one anchored place is held") != std::string::npos;
+    });
+  };
+  EXPECT_TRUE(has_note(r)) << r.summary.FullReport();
+  // The map turned with the dead reckoning: each AP near its true place
+  // turned by 0.3 rad about the mark.
+  for (const SceneAp& ap : sc.aps) {
+    const auto it = std::find_if(r.map.aps.begin(), r.map.aps.end(),
+                                 [&](const MapAp& m) { return m.id == ap.id; });
+    ASSERT_NE(it, r.map.aps.end()) << ap.id;
+    EXPECT_LT((it->xy_m - (o + R * (ap.xy - o))).norm(), 1.0) << ap.id;
+  }
+  // A second mark at the far end: the turn is seen.
+  sc.track.marks.push_back({static_cast<int>(sc.truth.size()) - 1, sc.truth.back()});
+  const MapBuildResult two = BuildMap({sc.track}, QuietOptions());
+  ASSERT_TRUE(two.summary.IsSolutionUsable()) << two.summary.FullReport();
+  EXPECT_NEAR(two.tracks[0].heading_bias_radians, -0.3, 0.03);
+  EXPECT_FALSE(has_note(two));
+}
+
+// Two walks marked once, at one place, one of them turned 0.2 rad: their
+// shared APs show the turn between them, and the turn of both together is
+// held where their heading biases average 0 (not at the first walk's).
+TEST(MapBuilder, TheHeldTurnIsTheWalksMeanHeading) {
+  Scene a = MakeScene(53, 2.0, 1.0, 1000), b = MakeScene(54, 2.0, 1.0, 1000);
+  b.track.id = "walk-b";
+  const Eigen::Rotation2Dd R(0.2);
+  const Eigen::Vector2d o = b.track.dr_xy_m.front();
+  for (Eigen::Vector2d& p : b.track.dr_xy_m) p = o + R * (p - o);
+  for (Eigen::Vector2d& p : b.track.dr_path_xy_m) p = o + R * (p - o);
+  const MapBuildResult r = BuildMap({a.track, b.track}, QuietOptions());
+  ASSERT_TRUE(r.summary.IsSolutionUsable()) << r.summary.FullReport();
+  ASSERT_EQ(r.tracks.size(), 2u);
+  const double ba = r.tracks[0].heading_bias_radians, bb = r.tracks[1].heading_bias_radians;
+  EXPECT_NEAR(ba + bb, 0.0, 4e-3);
+  EXPECT_NEAR(bb - ba, -0.2, 0.03);
+  EXPECT_GT(ba, 0.07);
+}
+
 // A refine whose step scale is beyond what a step counter can be wrong by
 // (the odometry says 0.35 m per metre walked: a scale of 2.9) is not usable,
 // loosened prior or not, and says it is implausible.

@@ -1645,8 +1645,11 @@ TEST(Cli, BuildMapSaysWhenOnlyThePriorsHoldTheScale) {
   };
   const nlohmann::json first = build("first", "first");
   ASSERT_TRUE(first.contains("notes")) << first.dump();
-  ASSERT_EQ(first["notes"].size(), 1u);
-  EXPECT_NE(first["notes"][0].get<std::string>().find("scale rests on the priors"),
+  // The scale's note, and the turn's: held at the dead reckoning's.
+  ASSERT_EQ(first["notes"].size(), 2u);
+  EXPECT_NE(first["notes"][0].get<std::string>().find("turn about its one anchored place"),
+            std::string::npos);
+  EXPECT_NE(first["notes"][1].get<std::string>().find("scale rests on the priors"),
             std::string::npos);
   EXPECT_TRUE(first["usable"].get<bool>());
   EXPECT_FALSE(first.contains("warnings"));
@@ -1656,6 +1659,29 @@ TEST(Cli, BuildMapSaysWhenOnlyThePriorsHoldTheScale) {
   EXPECT_NE(testing::ReadText(dir.File("first/report.html")).find("scale rests on the priors"),
             std::string::npos);
   EXPECT_FALSE(build("all", "all").contains("notes"));
+}
+
+// Thesis-sim seed 4: one walk, anchored at its first mark only. Its dead
+// reckoning's heading is within 0.3 degrees of the truth all along; the turn
+// about that mark that no reading sees used to be left wherever the solver
+// stopped (a heading bias of -2.4 degrees), and the map then placed the other
+// marks worse than the dead reckoning (1.22 against 1.01 m). Held, the
+// heading bias is 0 and the map places them better.
+TEST(Cli, AMapAnchoredAtOnePlaceKeepsTheDeadReckoningsTurn) {
+  testing::TempDir dir("held_turn");
+  ASSERT_EQ(
+      Iloc("simulate --scenario thesis-sim --seed 4 --quiet --out " + dir.File("sim"), dir).code,
+      0);
+  const Result r =
+      Iloc("build-map --input " + dir.File("sim") + " --truth " + dir.File("sim/truth.json") +
+               " --anchors first --out " + dir.File("map") + " --quiet --json",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  ASSERT_EQ(j["per_session"].size(), 1u);
+  const nlohmann::json& s = j["per_session"][0];
+  EXPECT_NEAR(s["heading_bias_deg"].get<double>(), 0.0, 0.1) << s;
+  EXPECT_LT(s["mark_error_mean_m"].get<double>(), s["dr_mark_error_mean_m"].get<double>()) << s;
 }
 
 TEST(Cli, BuildMapChoosesTheHeadingDriftAndSaysWhy) {

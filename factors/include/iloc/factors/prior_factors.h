@@ -19,13 +19,22 @@
 ///        (gamma - gamma_min) / gamma_sigma   if gamma < gamma_min
 ///        0                                   otherwise       [dimensionless]
 /// Blocks, in order: path_loss[2] = {A (dBm at 1 m), gamma}.
+///
+/// MeanPriorFactor: a Gaussian prior on the mean of one coordinate over n
+/// parameter blocks of one size (a gauge no measurement sees, which each of
+/// the blocks can take: the turn of a map anchored at one place, which every
+/// session's heading bias can absorb):
+///   r = ((1/n) sum_i x_i[index] - mean) / sigma               [dimensionless]
+/// Blocks, in order: x_1[size] ... x_n[size] (units of mean and sigma).
 
 #include <ceres/autodiff_cost_function.h>
+#include <ceres/cost_function.h>
 
 #include <Eigen/Core>
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "iloc/factors/whitening.h"
 
@@ -140,6 +149,42 @@ class PathLossPriorFactor {
 
  private:
   double a_mean_dbm_, inv_a_sigma_, gamma_min_, gamma_max_, inv_gamma_sigma_;
+};
+
+class MeanPriorFactor : public ceres::CostFunction {
+ public:
+  /// @param num_blocks n, >= 1; @param block_size each block's size, >= 1;
+  /// @param index the coordinate, in [0, block_size); @param mean finite;
+  /// @param sigma finite and > 0. @throws std::invalid_argument otherwise.
+  MeanPriorFactor(int num_blocks, int block_size, int index, double mean, double sigma)
+      : n_(num_blocks), size_(block_size), index_(index), mean_(mean) {
+    if (num_blocks < 1 || block_size < 1 || index < 0 || index >= block_size) {
+      throw std::invalid_argument(
+          "MeanPriorFactor: needs a block or more, and an index within the block size");
+    }
+    if (!std::isfinite(mean)) throw std::invalid_argument("MeanPriorFactor: mean is not finite");
+    inv_sigma_ = internal::InverseSigma(sigma, "MeanPriorFactor");
+    set_num_residuals(1);
+    mutable_parameter_block_sizes()->assign(static_cast<std::size_t>(n_), size_);
+  }
+
+  bool Evaluate(double const* const* parameters, double* residuals,
+                double** jacobians) const override {
+    double sum = 0;
+    for (int i = 0; i < n_; ++i) sum += parameters[i][index_];
+    residuals[0] = (sum / n_ - mean_) * inv_sigma_;
+    if (jacobians != nullptr) {
+      for (int i = 0; i < n_; ++i) {
+        if (jacobians[i] == nullptr) continue;
+        for (int k = 0; k < size_; ++k) jacobians[i][k] = k == index_ ? inv_sigma_ / n_ : 0.0;
+      }
+    }
+    return true;
+  }
+
+ private:
+  int n_, size_, index_;
+  double mean_, inv_sigma_ = 1;
 };
 
 }  // namespace iloc
