@@ -10,7 +10,8 @@
 #   particle+plan    track --method particle --floor-plan
 #   particle+map     the same with --map (the plan map)
 #   ekf-seeded       track --method multi-user-ekf --map ekf_seed.json (no-plan map)
-#   ekf-seeded+plan  the same with --floor-plan (the same map: what the plan adds to the EKF)
+#   ekf-seeded+plan  the same with --floor-plan, seeded by the plan map's ekf_seed.json (whose
+#                    ekf_grid_rssi_sigma_db was chosen tracking with the plan)
 # A run that exits non-zero, reports "usable": false or scores no finite
 # error is FAILED: counted per floor and method, never in a mean. "same
 # traces" is over the traces where all six succeeded. Errors are per
@@ -73,7 +74,7 @@ for d in $FLOORS; do
         run ekf-seeded "$R.ekf-seeded" "$ILOC" track --method multi-user-ekf --format session \
           --input "$session" --map "$F/$k/m/ekf_seed.json" --json
         run ekf-seeded+plan "$R.ekf-seeded+plan" "$ILOC" track --method multi-user-ekf \
-          --format session --input "$session" --map "$F/$k/m/ekf_seed.json" --floor-plan "$d" --json
+          --format session --input "$session" --map "$F/$k/mp/ekf_seed.json" --floor-plan "$d" --json
       fi
       i=$((i + 1))
     done

@@ -31,6 +31,8 @@
 #include "iloc/solvers/map_builder.h"
 #include "iloc/solvers/map_changes.h"
 #include "iloc/solvers/refine.h"
+#include "iloc/solvers/seeded_ekf_choice.h"
+#include "iloc/solvers/session_tracker.h"
 #include "iloc/solvers/track_builder.h"
 #include "map_outputs.h"
 #include "option_flags.h"
@@ -986,6 +988,43 @@ MapBuildResult Solve(BuildRun* b, SolveProgress* progress) {
   return r;
 }
 
+// How the map-seeded EKF weighs this map's WiFi (ekf_grid_rssi_sigma_db),
+// measured on the fold maps refine's settings were chosen on with `iloc
+// track`'s defaults and the build's floor plan (solvers/seeded_ekf_choice.h).
+// A night that could not choose keeps its prior map's.
+void ChooseEkfGrid(const BuildRun& b, MapBuildResult* r) {
+  if (r->map.kind != MeasurementKind::kRssi || !r->summary.IsSolutionUsable()) return;
+  if (!r->fold_maps.empty()) {
+    SessionTrackerOptions tracker;
+    tracker.method = TrackMethod::kMultiUserEkf;
+    SeededEkfWifiOptions o;
+    o.threads = std::max(1, b.options.threads);
+    ModelChoice choice;
+    double sigma = -1;
+    try {
+      sigma =
+          ChooseSeededEkfWifi(b.in.sessions, r->fold_maps, tracker, b.walkable.get(), o, &choice);
+    } catch (const std::exception& e) {
+      // An optional step: the map stands without it.
+      choice.model = "ekf_grid_rssi_sigma_db";
+      choice.chosen = std::string("none: ") + e.what();
+    }
+    if (sigma >= 0) {
+      r->map.ekf_grid_rssi_sigma_db = sigma;
+      r->map.ekf_grid_with_plan = b.walkable != nullptr;
+    } else if (b.prior.map != nullptr && b.prior_map.ekf_grid_rssi_sigma_db >= 0) {
+      r->map.ekf_grid_rssi_sigma_db = b.prior_map.ekf_grid_rssi_sigma_db;
+      r->map.ekf_grid_with_plan = b.prior_map.ekf_grid_with_plan;
+      choice.chosen += "; the prior map's setting is kept";
+    }
+    r->summary.models.push_back(choice);
+  } else if (b.prior.map != nullptr && b.prior_map.ekf_grid_rssi_sigma_db >= 0) {
+    r->map.ekf_grid_rssi_sigma_db = b.prior_map.ekf_grid_rssi_sigma_db;
+    r->map.ekf_grid_with_plan = b.prior_map.ekf_grid_with_plan;
+  }
+  r->fold_maps.clear();  // not needed past the choice
+}
+
 int RunBuild(const Args& args, bool refine) {
   BuildRun b(args);
   b.refine = refine;
@@ -1025,7 +1064,8 @@ int RunBuild(const Args& args, bool refine) {
   SetRefineOptions(&b);
   AddFixes(&b);
   if (!refine && !b.plaza) CheckRadioMapGrid(b);
-  const MapBuildResult r = Solve(&b, &progress);
+  MapBuildResult r = Solve(&b, &progress);
+  if (!refine && !b.plaza) ChooseEkfGrid(b, &r);
   nlohmann::json out = nlohmann::json::parse(BuildSummaryJson(r));
   out["fixes"] = b.n_fixes;
   // The flags given and the version: summary.json alone reruns the build

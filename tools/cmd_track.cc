@@ -440,10 +440,43 @@ SessionTrackerOptions SessionOptionsFromFlags(const Args& args, TrackMethod meth
   return o;
 }
 
+// The map-seeded EKF's grid sigma: --rssi-sigma-db, else the map's
+// ekf_grid_rssi_sigma_db when it was chosen tracking as this run does (with
+// a floor plan or without), else the particles' default. Returns the JSON's
+// grid_rssi_sigma_db and grid_rssi_sigma_from (null: no grid update).
+nlohmann::json ApplyMapGridSigma(const Args& args, TrackMethod method, const LandmarkMap* model,
+                                 SessionTrackerOptions* o) {
+  if (method != TrackMethod::kMultiUserEkf || model == nullptr || !o->UsesGrid(true)) return {};
+  std::string from = "default";
+  const bool plan = args.Has("floor-plan");
+  if (args.Has("rssi-sigma-db")) {
+    from = "--rssi-sigma-db";
+  } else if (model->ekf_grid_rssi_sigma_db >= 0 && model->ekf_grid_with_plan == plan) {
+    from = "map (ekf_grid_rssi_sigma_db)";
+    if (model->ekf_grid_rssi_sigma_db > 0) {
+      o->particles.rssi_sigma_db = model->ekf_grid_rssi_sigma_db;
+    } else {
+      o->particles.wifi_weight = 0;  // the map's WiFi measured to mislead: not used
+    }
+  } else if (model->ekf_grid_rssi_sigma_db >= 0) {
+    from = std::string("default (the map's was chosen ") +
+           (model->ekf_grid_with_plan ? "with" : "without") + " a floor plan)";
+  }
+  nlohmann::json j;
+  if (o->particles.wifi_weight == 0) {
+    j["grid_rssi_sigma_db"] = "off";
+  } else {
+    j["grid_rssi_sigma_db"] = o->particles.rssi_sigma_db;
+  }
+  j["grid_rssi_sigma_from"] = from;
+  return j;
+}
+
 int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model) {
   GroundTruth truth;
   if (args.Has("truth")) truth = ReadGroundTruth(args.Get("truth"));
-  const SessionTrackerOptions options = SessionOptionsFromFlags(args, method);
+  SessionTrackerOptions options = SessionOptionsFromFlags(args, method);
+  const nlohmann::json grid_sigma = ApplyMapGridSigma(args, method, model, &options);
   // A floor plan: each step is kept where people walk (map matching).
   std::unique_ptr<WalkableGrid> walkable;
   if (args.Has("floor-plan")) walkable = LoadFloorPlan(args.Get("floor-plan"), 0.25);
@@ -478,6 +511,7 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
   nlohmann::json out = {
       {"method", ToString(method)}, {"sessions", rows.size()}, {"per_session", rows}};
   if (rows.size() == 1) out = rows[0];
+  if (!grid_sigma.is_null()) out.update(grid_sigma);
   PrintJson(out);  // the report is JSON with or without --json
   return 0;
 }

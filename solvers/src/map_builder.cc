@@ -603,9 +603,10 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
     std::vector<ModelChoice> choices;
     RefineChoice chosen;
     try {
-      chosen = ChooseRefineSettings(tracks, build, prior, aside, {}, &choices);
+      chosen = ChooseRefineSettings(tracks, build, prior, aside, {}, &choices, &r.fold_maps);
     } catch (const std::exception& e) {
       // An optional step: the map stands without it.
+      r.fold_maps.clear();
       choices = {{"refine_rssi_sigma_db", std::string("none: ") + e.what(), "", {}}};
       if (options.walkable != nullptr) {
         choices.push_back({"refine_start", choices.front().chosen, "", {}});

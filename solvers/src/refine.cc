@@ -386,6 +386,7 @@ struct FoldEvidence {
   std::vector<double> per_session_dr;
   std::vector<LandmarkMap> fold_maps;
   std::vector<std::vector<std::size_t>> fold_scored;  // per fold map: the sessions scored
+  std::vector<std::vector<std::size_t>> fold_held;    // per fold map: the sessions held out
   std::vector<std::size_t> candidate_failed;
   double dr_average_sum = 0;
   std::size_t marks = 0, failed = 0, maps = 0;
@@ -447,6 +448,7 @@ FoldEvidence ScoreFolds(const std::vector<Track>& tracks, const std::vector<std:
     }
     ev.fold_maps.push_back(std::move(fit.map));
     ev.fold_scored.push_back(std::move(kept));
+    ev.fold_held.push_back(order);
   }
   return ev;
 }
@@ -612,7 +614,8 @@ void ChooseDrift(const std::vector<Track>& tracks, const MapBuilderOptions& buil
 RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBuilderOptions& build,
                                   const PriorMap& prior, const std::vector<std::string>& set_aside,
                                   const RefineWeightOptions& options,
-                                  std::vector<ModelChoice>* choices) {
+                                  std::vector<ModelChoice>* choices,
+                                  std::vector<FoldMap>* fold_maps) {
   std::string error;
   if (!options.IsValid(&error)) throw std::invalid_argument(error);
   const bool plan = build.walkable != nullptr;
@@ -645,6 +648,13 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
                 std::to_string(options.min_sessions) + " needed)");
   }
   const FoldEvidence ev = ScoreFolds(tracks, held, aside, build, prior, options, cand);
+  if (fold_maps != nullptr) {
+    for (std::size_t f = 0; f < ev.fold_maps.size(); ++f) {
+      FoldMap fm{ev.fold_maps[f], {}};
+      for (std::size_t i : ev.fold_held[f]) fm.held_out.push_back(tracks[i].id);
+      fold_maps->push_back(std::move(fm));
+    }
+  }
   const std::size_t sessions = ev.per_session.size();
   if (sessions < options.min_sessions) {
     return none(std::to_string(sessions) + " held-out session(s) refined (" +

@@ -427,12 +427,15 @@ LandmarkMap SessionTracker::MadeMap() const {
     }
   }
   if (model_ != nullptr) {
-    // The map's frame and how to refine against it come with it.
+    // The map's frame, how to refine against it and how much the seeded
+    // EKF weighs its WiFi come with it.
     out.frame = model_->frame;
     out.device_offsets_db = model_->device_offsets_db;
     out.refine_rssi_sigma_db = model_->refine_rssi_sigma_db;
     out.refine_start = model_->refine_start;
     out.refine_heading_drift_rad_per_sqrt_m = model_->refine_heading_drift_rad_per_sqrt_m;
+    out.ekf_grid_rssi_sigma_db = model_->ekf_grid_rssi_sigma_db;
+    out.ekf_grid_with_plan = model_->ekf_grid_with_plan;
   }
   for (const auto& [device, offset] : estimated_offsets_) {
     if (!out.device_offsets_db.count(device)) out.device_offsets_db[device] = offset;

@@ -1335,9 +1335,13 @@ TEST(MapBuilder, MapFileRoundTripKeepsEverything) {
   r.map.refine_rssi_sigma_db = 16;
   r.map.refine_start = "particles+plan";
   r.map.refine_heading_drift_rad_per_sqrt_m = 6.0 * kPi / 180;
+  r.map.ekf_grid_rssi_sigma_db = 12;
+  r.map.ekf_grid_with_plan = true;
   testing::TempDir dir("map");
   WriteLandmarkMap(dir.File("map.json"), r.map);
   const LandmarkMap back = ReadLandmarkMap(dir.File("map.json"));
+  EXPECT_EQ(back.ekf_grid_rssi_sigma_db, 12.0);
+  EXPECT_TRUE(back.ekf_grid_with_plan);
   EXPECT_EQ(back.refine_rssi_sigma_db, 16.0);
   EXPECT_EQ(back.refine_start, "particles+plan");
   EXPECT_NEAR(back.refine_heading_drift_rad_per_sqrt_m, 6.0 * kPi / 180, 1e-15);
@@ -1386,6 +1390,28 @@ TEST(MapBuilder, MapFileRoundTripKeepsEverything) {
   }
   refused(",\"kind\":\"range\",\"refine_heading_drift_deg_per_sqrt_m\":6", ",\"cov_m2\":[1,0,1]",
           "refine_heading_drift_deg_per_sqrt_m");
+  // The seeded EKF's grid sigma: 0 (off) or a sigma, beside whether it was
+  // chosen with a plan; neither alone.
+  const std::string lm = ",\"cov_m2\":[1,0,1],\"a_dbm\":-40,\"gamma\":3";
+  for (const char* bad : {"-1", "0.05", "1e6", "\"12\""}) {
+    refused(std::string(",\"ekf_grid_rssi_sigma_db\":") + bad + ",\"ekf_grid_with_plan\":false", lm,
+            "ekf_grid_rssi_sigma_db");
+  }
+  refused(",\"ekf_grid_rssi_sigma_db\":12", lm, "ekf_grid_with_plan");
+  refused(",\"ekf_grid_rssi_sigma_db\":12,\"ekf_grid_with_plan\":1", lm, "ekf_grid_with_plan");
+  refused(",\"ekf_grid_with_plan\":true", lm, "needs ekf_grid_rssi_sigma_db");
+  refused(",\"kind\":\"range\",\"ekf_grid_rssi_sigma_db\":0,\"ekf_grid_with_plan\":false",
+          ",\"cov_m2\":[1,0,1]", "ekf_grid_rssi_sigma_db");
+  {
+    testing::WriteText(dir.File("off.json"),
+                       "{\"format\":\"iloc.map/1\",\"ekf_grid_rssi_sigma_db\":0,"
+                       "\"ekf_grid_with_plan\":false,\"landmarks\":[{\"id\":\"a\",\"x_m\":1,"
+                       "\"y_m\":2" +
+                           lm + "}]}");
+    const LandmarkMap off = ReadLandmarkMap(dir.File("off.json"));
+    EXPECT_EQ(off.ekf_grid_rssi_sigma_db, 0.0);
+    EXPECT_FALSE(off.ekf_grid_with_plan);
+  }
   // Chosen with the sigma: not without it.
   refused(",\"refine_heading_drift_deg_per_sqrt_m\":6",
           ",\"cov_m2\":[1,0,1],\"a_dbm\":-40,\"gamma\":3", "needs refine_rssi_sigma_db");

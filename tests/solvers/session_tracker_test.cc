@@ -15,6 +15,7 @@
 #include "iloc/io/csv.h"
 #include "iloc/io/ground_truth_io.h"
 #include "iloc/io/session_io.h"
+#include "iloc/solvers/seeded_ekf_choice.h"
 #include "test_util.h"
 
 namespace iloc {
@@ -129,6 +130,65 @@ TEST(SessionTracker, TheGridHoldsTheMapAndRefinesWhatTheFilterPlaced) {
   std::string error;
   EXPECT_FALSE(o.IsValid(&error));
   EXPECT_NE(error.find("scan_update"), std::string::npos) << error;
+}
+
+// The seeded EKF's WiFi weight, chosen by what it does for held-out walks:
+// against a map of the true APs the WiFi helps and a sigma is chosen, no
+// worse than the dead reckoning; against the same map with every AP 25 m
+// off it misleads, and "off" (the map's WiFi not used) is chosen.
+TEST(ChooseSeededEkfWifi, TheMapsWifiWeighsWhatItDoesForHeldOutWalks) {
+  const GroundTruth truth =
+      ReadGroundTruth(std::string(ILOC_TEST_DATA_DIR) + "/corridor/truth.json");
+  FoldMap fold;
+  for (const TrueAp& ap : truth.aps) {
+    MapAp m;
+    m.id = ap.bssid;
+    m.xy_m = {ap.x_m, ap.y_m};
+    m.covariance_m2 = Eigen::Matrix2d::Identity() * 0.25;
+    m.path_loss = {ap.a_dbm, ap.gamma};
+    fold.map.aps.push_back(m);
+  }
+  std::map<std::string, Session> sessions;
+  for (int n = 1; n <= 3; ++n) {
+    Session s = Walker(n);
+    ASSERT_GE(s.marks.size(), 2u);
+    fold.held_out.push_back(s.id);
+    sessions[s.id] = std::move(s);
+  }
+  SeededEkfWifiOptions options;
+  options.min_sessions = 3;
+  auto evidence = [](const ModelChoice& c, const std::string& key) {
+    for (const auto& [k, v] : c.evidence) {
+      if (k == key) return v;
+    }
+    ADD_FAILURE() << "no evidence " << key;
+    return std::nan("");
+  };
+  ModelChoice right;
+  const double sigma =
+      ChooseSeededEkfWifi(sessions, {fold}, SessionTrackerOptions{}, nullptr, options, &right);
+  EXPECT_EQ(right.model, "ekf_grid_rssi_sigma_db");
+  EXPECT_GT(sigma, 0) << right.chosen;
+  EXPECT_LT(evidence(right, right.chosen), evidence(right, "dead_reckoning"));
+  EXPECT_EQ(evidence(right, "sessions"), 3.0);
+  FoldMap off = fold;
+  for (MapAp& ap : off.map.aps) ap.xy_m.x() += 25.0;
+  ModelChoice wrong;
+  EXPECT_EQ(ChooseSeededEkfWifi(sessions, {off}, SessionTrackerOptions{}, nullptr, options, &wrong),
+            0.0)
+      << wrong.chosen;
+  EXPECT_EQ(wrong.chosen, "off");
+  EXPECT_LT(evidence(wrong, "off"), evidence(wrong, "6"));
+  // Too few held-out walks: no choice, and why.
+  options.min_sessions = 4;
+  ModelChoice none;
+  EXPECT_EQ(ChooseSeededEkfWifi(sessions, {fold}, SessionTrackerOptions{}, nullptr, options, &none),
+            -1.0);
+  EXPECT_EQ(none.chosen.rfind("none: 3 held-out session(s)", 0), 0u) << none.chosen;
+  options.rssi_sigma_db = {12.0, 6.0};
+  EXPECT_THROW(
+      ChooseSeededEkfWifi(sessions, {fold}, SessionTrackerOptions{}, nullptr, options, &none),
+      std::invalid_argument);
 }
 
 TEST(SessionTracker, TheAutoSwitchesFollowTheirRules) {

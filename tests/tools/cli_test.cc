@@ -1095,6 +1095,9 @@ TEST(Cli, TrackAgainstAMapByTheGridIsNearerAndConsistent) {
   seed.frame = "corridor-building";
   seed.refine_rssi_sigma_db = 7.0;
   seed.refine_heading_drift_rad_per_sqrt_m = 0.01;
+  // Measured with a plan: this run without one keeps the default sigma.
+  seed.ekf_grid_rssi_sigma_db = 12.0;
+  seed.ekf_grid_with_plan = true;
   WriteLandmarkMap(dir.File("seed.json"), seed);
   auto saved = [&](const std::string& extra) {
     Result t = Iloc("track --method multi-user-ekf --format session --input " + data +
@@ -1119,6 +1122,8 @@ TEST(Cli, TrackAgainstAMapByTheGridIsNearerAndConsistent) {
   EXPECT_EQ(held.frame, "corridor-building");
   EXPECT_EQ(held.refine_rssi_sigma_db, 7.0);
   EXPECT_NEAR(held.refine_heading_drift_rad_per_sqrt_m, 0.01, 1e-9);
+  EXPECT_EQ(held.ekf_grid_rssi_sigma_db, 12.0);
+  EXPECT_TRUE(held.ekf_grid_with_plan);
   for (const MapAp& ap : seed.aps) {
     const MapAp* now = held.Find(ap.id);
     ASSERT_NE(now, nullptr);
@@ -2488,6 +2493,77 @@ TEST(Cli, BuildMapOnPlaza1EstimatesTheRangeCalibration) {
 // nothing changed must confirm nothing, and on the changed one every
 // confirmed change must be a true one (bench/nightly_eval.sh scores 12
 // seeds: docs/map-format.md).
+// build-map measures how much the map-seeded EKF should weigh its WiFi on
+// held-out walks and records it; track uses it unless --rssi-sigma-db is
+// given, and only when tracking as it was measured (with a plan or without),
+// saying where its sigma came from.
+TEST(Cli, TheSeededEkfWeighsTheMapsWifiAsTheMapMeasured) {
+  testing::TempDir dir("ekf_grid");
+  ASSERT_EQ(
+      Iloc("simulate --scenario venue --seed 3 --sessions 6 --quiet --out " + dir.File("sim"), dir)
+          .code,
+      0);
+  Result r =
+      Iloc("build-map --input " + dir.File("sim") + " --out " + dir.File("map") + " --quiet --json",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json built = nlohmann::json::parse(r.out);
+  nlohmann::json choice;
+  for (const nlohmann::json& m : built["models"]) {
+    if (m["model"] == "ekf_grid_rssi_sigma_db") choice = m;
+  }
+  ASSERT_TRUE(choice.is_object()) << built["models"].dump();
+  const nlohmann::json& ev = choice["evidence"];
+  for (const char* k : {"6", "12", "24", "off", "dead_reckoning", "sessions"}) {
+    ASSERT_TRUE(ev.contains(k)) << k << " " << ev.dump();
+  }
+  // The lowest average is the one chosen.
+  double lowest = 1e9;
+  std::string best;
+  for (const char* k : {"6", "12", "24", "off"}) {
+    if (ev[k].get<double>() < lowest) lowest = ev[k].get<double>(), best = k;
+  }
+  EXPECT_EQ(choice["chosen"], best);
+  const nlohmann::json map =
+      nlohmann::json::parse(testing::ReadText(dir.File("map/ekf_seed.json")));
+  ASSERT_TRUE(map.contains("ekf_grid_rssi_sigma_db")) << map.dump().substr(0, 300);
+  EXPECT_EQ(map["ekf_grid_with_plan"], false);
+  const double chosen = best == "off" ? 0.0 : std::stod(best);
+  EXPECT_EQ(map["ekf_grid_rssi_sigma_db"].get<double>(), chosen);
+  const std::string walk = dir.File("sim/venue-1.session.jsonl");
+  auto track = [&](const std::string& seed, const std::string& more) {
+    Result t = Iloc("track --method multi-user-ekf --format session --input " + walk + " --map " +
+                        seed + " --json" + more,
+                    dir);
+    EXPECT_EQ(t.code, 0) << t.err;
+    return t.code == 0 ? nlohmann::json::parse(t.out) : nlohmann::json::object();
+  };
+  nlohmann::json t = track(dir.File("map/ekf_seed.json"), "");
+  EXPECT_EQ(t["grid_rssi_sigma_from"], "map (ekf_grid_rssi_sigma_db)");
+  if (chosen > 0) {
+    EXPECT_EQ(t["grid_rssi_sigma_db"].get<double>(), chosen);
+  } else {
+    EXPECT_EQ(t["grid_rssi_sigma_db"], "off");
+  }
+  t = track(dir.File("map/ekf_seed.json"), " --rssi-sigma-db 9");
+  EXPECT_EQ(t["grid_rssi_sigma_from"], "--rssi-sigma-db");
+  EXPECT_EQ(t["grid_rssi_sigma_db"].get<double>(), 9.0);
+  // Measured with a plan: not for tracking without one.
+  nlohmann::json edited = map;
+  edited["ekf_grid_with_plan"] = true;
+  testing::WriteText(dir.File("with_plan.json"), edited.dump());
+  t = track(dir.File("with_plan.json"), "");
+  EXPECT_EQ(t["grid_rssi_sigma_from"], "default (the map's was chosen with a floor plan)");
+  // Measured to mislead: the map's WiFi is not used, and the walk is its
+  // dead reckoning.
+  edited["ekf_grid_with_plan"] = false;
+  edited["ekf_grid_rssi_sigma_db"] = 0;
+  testing::WriteText(dir.File("off.json"), edited.dump());
+  t = track(dir.File("off.json"), "");
+  EXPECT_EQ(t["grid_rssi_sigma_db"], "off");
+  EXPECT_EQ(t["readings_used"], 0) << t.dump();
+}
+
 TEST(Cli, TwoSimulatedNightsConfirmOnlyTrueChanges) {
   testing::TempDir dir("two_nights");
   const std::string sim = std::string(ILOC_BINARY) + " simulate --scenario venue --seed 2 --quiet ";

@@ -60,6 +60,10 @@ void WriteLandmarkMap(const std::string& path, const LandmarkMap& map) {
   if (map.kind == MeasurementKind::kRssi && !map.refine_start.empty()) {
     j["refine_start"] = map.refine_start;
   }
+  if (map.kind == MeasurementKind::kRssi && map.ekf_grid_rssi_sigma_db >= 0) {
+    j["ekf_grid_rssi_sigma_db"] = map.ekf_grid_rssi_sigma_db;
+    j["ekf_grid_with_plan"] = map.ekf_grid_with_plan;
+  }
   if (map.kind == MeasurementKind::kRssi && map.refine_heading_drift_rad_per_sqrt_m >= 0) {
     // Ten significant digits: a value written in degrees reads back as written.
     char deg[32];
@@ -106,7 +110,9 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
                                               "joint_covariance_m2",
                                               "refine_rssi_sigma_db",
                                               "refine_start",
-                                              "refine_heading_drift_deg_per_sqrt_m"};
+                                              "refine_heading_drift_deg_per_sqrt_m",
+                                              "ekf_grid_rssi_sigma_db",
+                                              "ekf_grid_with_plan"};
   for (const auto& [key, value] : j.items()) {
     if (!known.count(key)) fail(key, "unknown field");
   }
@@ -218,6 +224,21 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
     if (!j.contains("refine_rssi_sigma_db"))
       fail(key, "needs refine_rssi_sigma_db (chosen with it)");
     map.refine_heading_drift_rad_per_sqrt_m = deg * kPi / 180.0;
+  }
+  if (j.contains("ekf_grid_rssi_sigma_db")) {
+    const char* key = "ekf_grid_rssi_sigma_db";
+    if (map.kind != MeasurementKind::kRssi) fail(key, "only in an rssi map");
+    map.ekf_grid_rssi_sigma_db = number(j, key, "");
+    if (!(map.ekf_grid_rssi_sigma_db == 0 ||
+          (map.ekf_grid_rssi_sigma_db >= 0.1 && map.ekf_grid_rssi_sigma_db <= 1000))) {
+      fail(key, "expected 0 (the WiFi not used) or a sigma in [0.1, 1000] dB");
+    }
+    if (!j.contains("ekf_grid_with_plan") || !j["ekf_grid_with_plan"].is_boolean()) {
+      fail("ekf_grid_with_plan", "expected true or false beside ekf_grid_rssi_sigma_db");
+    }
+    map.ekf_grid_with_plan = j["ekf_grid_with_plan"].get<bool>();
+  } else if (j.contains("ekf_grid_with_plan")) {
+    fail("ekf_grid_with_plan", "needs ekf_grid_rssi_sigma_db (chosen with it)");
   }
   if (j.contains("range_calibration")) {
     const json& rc = j["range_calibration"];

@@ -61,6 +61,7 @@
 #include "iloc/solvers/radio_locators.h"
 #include "iloc/solvers/refine.h"
 #include "iloc/solvers/robust_lateration.h"
+#include "iloc/solvers/seeded_ekf_choice.h"
 #include "iloc/solvers/session_tracker.h"
 #include "iloc/solvers/solver_options.h"
 #include "iloc/solvers/track.h"

@@ -53,6 +53,14 @@ struct LandmarkMap {
   /// path, refined locally), either followed by " as is" (kept, not refined).
   /// Empty: none recorded.
   std::string refine_start;
+  /// kRssi: how the map-seeded EKF's grid update (multi-user-ekf --map)
+  /// weighs this map's WiFi, chosen by held-out marks when it was built: a
+  /// scan's RSSI sigma (dB), or 0: the WiFi not used (the dead reckoning,
+  /// with the floor plan when there is one). Negative: none recorded.
+  /// ekf_grid_with_plan: chosen tracking with the build's floor plan, so it
+  /// applies to tracking with a plan (and otherwise to tracking without).
+  double ekf_grid_rssi_sigma_db = -1.0;
+  bool ekf_grid_with_plan = false;
   /// kRssi: the heading drift (a random walk of the heading, rad per
   /// square-root metre walked; 0 = off) a refinement against this map
   /// models, chosen by held-out marks with the sigma and start. Negative:

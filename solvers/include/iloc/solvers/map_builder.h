@@ -400,6 +400,13 @@ struct ConvergenceTrace {
   std::vector<std::vector<Eigen::Vector2d>> ap_xy_m;  ///< [entry][ap]
 };
 
+/// A map of some of the build's sessions and the sessions it was not built
+/// from (held out to score a setting on).
+struct FoldMap {
+  LandmarkMap map;
+  std::vector<std::string> held_out;  ///< session ids, each with two marks or more
+};
+
 struct MapBuildResult {
   LandmarkMap map;
   std::vector<RefinedTrack> tracks;
@@ -419,6 +426,10 @@ struct MapBuildResult {
   MapBuildSummary summary;
   /// Filled when MapBuilderOptions::record_convergence.
   ConvergenceTrace convergence;
+  /// The usable fold maps the refine settings were chosen on
+  /// (choose_refine_rssi_sigma), for other choices on the same folds
+  /// (ChooseSeededEkfWifi, solvers/session_tracker.h).
+  std::vector<FoldMap> fold_maps;
 };
 
 /// The nightly map job's settings, `iloc build-map`'s defaults (its --help

@@ -179,11 +179,13 @@ struct RefineChoice {
 /// ModelChoice per setting ("refine_rssi_sigma_db", "refine_start" with
 /// a plan, and "refine_heading_drift" when there are drift candidates) with the criterion and every
 /// candidate's mean error (and the dead reckoning's at the same marks); when no choice could be
-/// made, the result is empty and their `chosen` says why.
+/// made, the result is empty and their `chosen` says why. `fold_maps`, when
+/// given, gets the usable fold maps and the sessions each held out.
 /// @throws std::invalid_argument for invalid options (RefineWeightOptions::IsValid).
 RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBuilderOptions& build,
                                   const PriorMap& prior, const std::vector<std::string>& set_aside,
                                   const RefineWeightOptions& options,
-                                  std::vector<ModelChoice>* choices);
+                                  std::vector<ModelChoice>* choices,
+                                  std::vector<FoldMap>* fold_maps = nullptr);
 
 }  // namespace iloc

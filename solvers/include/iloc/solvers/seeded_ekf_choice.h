@@ -1,0 +1,63 @@
+#pragma once
+/// How much the map-seeded EKF weighs the map's WiFi, measured when the map
+/// is built (LandmarkMap::ekf_grid_rssi_sigma_db).
+///
+/// The grid update (session_tracker.h, ScanUpdate::kGrid) weighs each scan by
+/// the particles' likelihood, with a per-reading sigma. How far a scan can be
+/// trusted is a property of the map and the venue: on ILC site2/F4 (five-fold,
+/// with the floor plan) 6 dB pulled walks off by their map's errors (4.70 m,
+/// dead reckoning 4.47 m) where 24 dB gave 3.87 m, while on F3 the sigma
+/// barely mattered (2.60-2.65 m). So build-map measures it on its own
+/// sessions, on the fold maps it chose refine's settings on: each fold's
+/// held-out sessions tracked from their first mark against the map of the
+/// other sessions (multi-user-ekf --map, one session per tracker, with the
+/// build's floor plan when it has one), with every candidate, scored by
+/// their mean error at their other marks and averaged over the sessions.
+///
+///   std::vector<ModelChoice> models;
+///   const double sigma = ChooseSeededEkfWifi(sessions, result.fold_maps,
+///                                            tracker_options, plan, {}, &choice);
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include "iloc/core/session.h"
+#include "iloc/core/walkable_grid.h"
+#include "iloc/solvers/map_builder.h"
+#include "iloc/solvers/session_tracker.h"
+
+namespace iloc {
+
+struct SeededEkfWifiOptions {
+  /// The grid's per-reading RSSI sigma (dB): the particles' 6, doubled
+  /// twice; and "off" (the map's WiFi not used: the dead reckoning, with the
+  /// plan when there is one), which a map whose WiFi misleads its held-out
+  /// walks chooses.
+  std::vector<double> rssi_sigma_db = {6.0, 12.0, 24.0};
+  bool try_off = true;
+  /// Fewer scored sessions: no choice (a note in the model's `chosen`).
+  std::size_t min_sessions = 4;
+  int threads = 1;
+
+  /// False (with *error naming the field) for invalid settings.
+  bool IsValid(std::string* error) const;
+};
+
+/// Chooses the seeded EKF's grid sigma on `folds` (MapBuildResult::
+/// fold_maps) with the held-out `sessions` (by id; those missing or with
+/// fewer than two marks are skipped), tracked with `base` (its method set to
+/// multi-user-ekf, its grid sigma and WiFi weight the candidate's) and
+/// `plan` (may be null). The lowest average of the sessions' mean mark errors
+/// is chosen; a tie: the smaller sigma, "off" last. A session a candidate
+/// cannot track is scored there by its dead reckoning. Returns the sigma
+/// (0: off), or -1 when no choice could be made; `choice` (model
+/// "ekf_grid_rssi_sigma_db") gets the criterion, every candidate's average
+/// and the dead reckoning's, and why when none was made.
+/// @throws std::invalid_argument for invalid options.
+double ChooseSeededEkfWifi(const std::map<std::string, Session>& sessions,
+                           const std::vector<FoldMap>& folds, const SessionTrackerOptions& base,
+                           const WalkableGrid* plan, const SeededEkfWifiOptions& options,
+                           ModelChoice* choice);
+
+}  // namespace iloc

@@ -1,0 +1,186 @@
+#include "iloc/solvers/seeded_ekf_choice.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <exception>
+#include <mutex>
+#include <numeric>
+#include <sstream>
+#include <stdexcept>
+#include <thread>
+
+namespace iloc {
+
+bool SeededEkfWifiOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& m) {
+    if (error != nullptr) *error = "SeededEkfWifiOptions: " + m;
+    return false;
+  };
+  if (rssi_sigma_db.empty() && !try_off) return fail("no candidates");
+  for (double s : rssi_sigma_db) {
+    if (!(s > 0) || !std::isfinite(s)) return fail("rssi_sigma_db must be finite and > 0");
+  }
+  if (!std::is_sorted(rssi_sigma_db.begin(), rssi_sigma_db.end())) {
+    return fail("rssi_sigma_db must be in increasing order (a tie keeps the smaller)");
+  }
+  if (min_sessions < 1) return fail("min_sessions must be at least 1");
+  if (threads < 1) return fail("threads must be at least 1");
+  return true;
+}
+
+namespace {
+
+// Six significant digits (the fold maps' Ceres sums differ in the last bits).
+double Rounded(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%.6g", v);
+  return std::strtod(buf, nullptr);
+}
+
+std::string Name(double sigma) {
+  if (sigma == 0) return "off";
+  std::ostringstream s;
+  s << sigma;
+  return s.str();
+}
+
+struct Job {
+  const Session* session;
+  const LandmarkMap* map;
+};
+
+}  // namespace
+
+double ChooseSeededEkfWifi(const std::map<std::string, Session>& sessions,
+                           const std::vector<FoldMap>& folds, const SessionTrackerOptions& base,
+                           const WalkableGrid* plan, const SeededEkfWifiOptions& options,
+                           ModelChoice* choice) {
+  std::string error;
+  if (!options.IsValid(&error)) throw std::invalid_argument(error);
+  std::vector<double> cand = options.rssi_sigma_db;
+  if (options.try_off) cand.push_back(0.0);
+  const std::size_t nc = cand.size();
+  choice->model = "ekf_grid_rssi_sigma_db";
+  choice->evidence.clear();
+  {
+    std::ostringstream c;
+    c << "held-out marks: each fold map's held-out sessions (two marks or more) tracked from "
+         "their first mark against it (multi-user-ekf --map"
+      << (plan != nullptr ? " --floor-plan" : "")
+      << "), by every candidate: the grid's RSSI sigma (";
+    for (std::size_t i = 0; i < options.rssi_sigma_db.size(); ++i) {
+      c << (i > 0 ? ", " : "") << options.rssi_sigma_db[i];
+    }
+    c << " dB)" << (options.try_off ? " or off (the map's WiFi not used)" : "")
+      << "; the lowest average of the sessions' mean errors at their other marks (a tie: the "
+         "smaller sigma, off last; a session a candidate cannot track scored by its dead "
+         "reckoning)";
+    choice->criterion = c.str();
+  }
+  std::vector<Job> jobs;
+  for (const FoldMap& f : folds) {
+    for (const std::string& id : f.held_out) {
+      const auto it = sessions.find(id);
+      if (it != sessions.end() && it->second.marks.size() >= 2)
+        jobs.push_back({&it->second, &f.map});
+    }
+  }
+  if (jobs.size() < options.min_sessions) {
+    choice->chosen = "none: " + std::to_string(jobs.size()) +
+                     " held-out session(s) with two marks or more (" +
+                     std::to_string(options.min_sessions) + " needed)";
+    return -1;
+  }
+  // Per job: each candidate's mean mark error (NaN: failed), then the dead
+  // reckoning's. Every tracker tracks one session, as `iloc track --map` does.
+  std::vector<std::vector<double>> err(jobs.size(), std::vector<double>(nc + 1, NAN));
+  std::vector<std::size_t> marks(jobs.size(), 0);
+  auto mean_error = [&](const Job& job, const SessionTrackerOptions& o) {
+    SessionTracker tracker(o, job.map, plan);
+    const std::vector<double> e = MarkErrorsM(tracker.Track(*job.session), *job.session);
+    return e.empty() ? NAN : std::accumulate(e.begin(), e.end(), 0.0) / e.size();
+  };
+  std::atomic<std::size_t> next{0};
+  std::mutex error_mutex;
+  std::exception_ptr thrown;  // not a candidate's failure: a fault, thrown after all joined
+  auto work = [&] {
+    for (std::size_t j = next++; j < jobs.size(); j = next++) {
+      try {
+        marks[j] = jobs[j].session->marks.size() - 1;
+        for (std::size_t c = 0; c <= nc; ++c) {
+          SessionTrackerOptions o = base;
+          if (c == nc) {
+            o.method = TrackMethod::kDeadReckoning;
+          } else {
+            o.method = TrackMethod::kMultiUserEkf;
+            o.scan_update = ScanUpdate::kGrid;
+            if (cand[c] > 0) {
+              o.particles.rssi_sigma_db = cand[c];
+            } else {
+              o.particles.wifi_weight = 0;
+            }
+          }
+          try {
+            err[j][c] = mean_error(jobs[j], o);
+          } catch (const std::invalid_argument&) {
+            // This candidate cannot track the session (NaN: scored below).
+          }
+        }
+      } catch (...) {
+        const std::lock_guard<std::mutex> lock(error_mutex);
+        if (!thrown) thrown = std::current_exception();
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  const std::size_t workers =
+      std::min<std::size_t>(static_cast<std::size_t>(options.threads), jobs.size());
+  try {
+    for (std::size_t w = 1; w < workers; ++w) pool.emplace_back(work);
+  } catch (...) {  // no thread for it: the others (and this one) do the work
+  }
+  work();
+  for (std::thread& th : pool) th.join();
+  if (thrown) std::rethrow_exception(thrown);
+  // Sessions the dead reckoning scores; a candidate that failed one is
+  // scored there by it.
+  std::vector<double> average(nc + 1, 0.0);
+  std::vector<std::size_t> failed(nc, 0);
+  std::size_t scored = 0, scored_marks = 0;
+  for (std::size_t j = 0; j < jobs.size(); ++j) {
+    if (!std::isfinite(err[j][nc])) continue;
+    ++scored;
+    scored_marks += marks[j];
+    for (std::size_t c = 0; c <= nc; ++c) {
+      const bool ok = std::isfinite(err[j][c]);
+      if (c < nc && !ok) ++failed[c];
+      average[c] += ok ? err[j][c] : err[j][nc];
+    }
+  }
+  if (scored < options.min_sessions) {
+    choice->chosen = "none: " + std::to_string(scored) + " held-out session(s) scored (" +
+                     std::to_string(options.min_sessions) + " needed)";
+    return -1;
+  }
+  for (double& a : average) a /= static_cast<double>(scored);
+  std::size_t best = 0;
+  for (std::size_t c = 1; c < nc; ++c) {
+    if (average[c] < average[best]) best = c;  // strictly: a tie keeps the earlier
+  }
+  for (std::size_t c = 0; c < nc; ++c) {
+    choice->evidence.push_back({Name(cand[c]), Rounded(average[c])});
+    if (failed[c] > 0) {
+      choice->evidence.push_back({"failed " + Name(cand[c]), static_cast<double>(failed[c])});
+    }
+  }
+  choice->evidence.push_back({"dead_reckoning", Rounded(average[nc])});
+  choice->evidence.push_back({"fold_maps", static_cast<double>(folds.size())});
+  choice->evidence.push_back({"sessions", static_cast<double>(scored)});
+  choice->evidence.push_back({"marks", static_cast<double>(scored_marks)});
+  choice->chosen = Name(cand[best]);
+  return cand[best];
+}
+
+}  // namespace iloc
