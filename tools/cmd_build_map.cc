@@ -236,7 +236,9 @@ OptionFlags<MapBuilderOptions> RefineWeightFlags() {
                  "the heading drift it models (off, 3, 6, 12 deg per sqrt(m)), chosen by "
                  "held-out marks (half the sessions refined against a map of the others; "
                  "map.json refine_rssi_sigma_db, refine_start and "
-                 "refine_heading_drift_deg_per_sqrt_m, summary.json models)",
+                 "refine_heading_drift_deg_per_sqrt_m, summary.json models); on the same "
+                 "halves, the grid sigma of the map-seeded EKF (6, 12, 24 dB or off; "
+                 "ekf_grid_rssi_sigma_db, with --floor-plan for tracking with the plan)",
                  "choose_refine_rssi_sigma",
                  [](MapBuilderOptions& o) -> bool& { return o.choose_refine_rssi_sigma; },
                  {{"auto", true}, {"off", false}});
@@ -1018,9 +1020,18 @@ void ChooseEkfGrid(const BuildRun& b, MapBuildResult* r) {
       choice.chosen += "; the prior map's setting is kept";
     }
     r->summary.models.push_back(choice);
-  } else if (b.prior.map != nullptr && b.prior_map.ekf_grid_rssi_sigma_db >= 0) {
-    r->map.ekf_grid_rssi_sigma_db = b.prior_map.ekf_grid_rssi_sigma_db;
-    r->map.ekf_grid_with_plan = b.prior_map.ekf_grid_with_plan;
+  } else {
+    // No fold maps: refine's choice made none (its models entry says why).
+    ModelChoice none{"ekf_grid_rssi_sigma_db",
+                     "none: no fold maps (made with refine's settings; see refine_rssi_sigma_db)",
+                     "",
+                     {}};
+    if (b.prior.map != nullptr && b.prior_map.ekf_grid_rssi_sigma_db >= 0) {
+      r->map.ekf_grid_rssi_sigma_db = b.prior_map.ekf_grid_rssi_sigma_db;
+      r->map.ekf_grid_with_plan = b.prior_map.ekf_grid_with_plan;
+      none.chosen += "; the prior map's setting is kept";
+    }
+    if (b.options.choose_refine_rssi_sigma) r->summary.models.push_back(none);
   }
   r->fold_maps.clear();  // not needed past the choice
 }
@@ -1098,10 +1109,25 @@ int RunBuild(const Args& args, bool refine) {
     }
     std::cerr << "iloc " << (refine ? "refine" : "build-map")
               << ": solution not usable, nothing written: " << why << "\n";
-  } else if (refine) {
-    WriteTrajectoryCsv(args.Get("out"), r.tracks.front());
   } else {
-    WriteBuildFolder(b, r, &out);
+    if (refine) {
+      WriteTrajectoryCsv(args.Get("out"), r.tracks.front());
+    } else {
+      WriteBuildFolder(b, r, &out);
+    }
+    // A usable result's warnings (the iteration cap, a loosened prior, what
+    // was set aside) on stderr too, where a nightly job's log keeps them.
+    if (!args.Flag("quiet")) {
+      const std::size_t shown = std::min<std::size_t>(r.summary.warnings.size(), 10);
+      for (std::size_t i = 0; i < shown; ++i) {
+        std::cerr << "iloc " << (refine ? "refine" : "build-map")
+                  << ": warning: " << r.summary.warnings[i] << "\n";
+      }
+      if (r.summary.warnings.size() > shown) {
+        std::cerr << "iloc " << (refine ? "refine" : "build-map") << ": warning: and "
+                  << r.summary.warnings.size() - shown << " more (the JSON's warnings)\n";
+      }
+    }
   }
   PrintJson(out);
   return r.summary.IsSolutionUsable() ? 0 : 2;

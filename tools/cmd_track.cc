@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <iostream>
 #include <limits>
 #include <cstdint>
 #include <cstdio>
@@ -90,8 +91,10 @@ OptionFlags<SessionTrackerOptions> SessionFlags() {
            [](O& o) -> double& { return o.path_loss.gamma; });
   f.Number("rssi-sigma-db", "DB",
            "session: RSSI noise about the model (dB): shadowing plus walls and model error; "
-           "--method particle and the EKF's grid update (multi-user-ekf with --map) use 6 unless "
-           "this is given",
+           "--method particle uses 6 unless this is given, and the EKF's grid update "
+           "(multi-user-ekf with --map) the map's ekf_grid_rssi_sigma_db when the map measured it "
+           "tracking as this run does (with a floor plan or without; 0 there: the map's WiFi not "
+           "used), else 6",
            "rssi_sigma_db", [](O& o) -> double& { return o.rssi_sigma_db; });
   f.Number("min-rssi-dbm", "DBM",
            "session: weaker readings are not used (dBm; refine's particles read the default)",
@@ -461,6 +464,12 @@ nlohmann::json ApplyMapGridSigma(const Args& args, TrackMethod method, const Lan
   } else if (model->ekf_grid_rssi_sigma_db >= 0) {
     from = std::string("default (the map's was chosen ") +
            (model->ekf_grid_with_plan ? "with" : "without") + " a floor plan)";
+    // Said where a log keeps it: the map's measurement does not apply here.
+    std::cerr << "iloc track: warning: the map's ekf_grid_rssi_sigma_db was measured "
+              << (model->ekf_grid_with_plan ? "with" : "without") << " a floor plan; tracking "
+              << (plan ? "with" : "without") << " one uses the default "
+              << o->particles.rssi_sigma_db << " dB (build the map " << (plan ? "with" : "without")
+              << " --floor-plan to measure it for this)\n";
   }
   nlohmann::json j;
   if (o->particles.wifi_weight == 0) {
@@ -510,6 +519,24 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
   if (args.Has("out")) WriteStringAtomically(args.Get("out"), csv);
   nlohmann::json out = {
       {"method", ToString(method)}, {"sessions", rows.size()}, {"per_session", rows}};
+  // Over every session: the mean over all their marks after the first (each
+  // mark weighs alike, as bench/ilc_floors.sh pools them), and over the
+  // sessions of each session's mean.
+  double sum = 0, session_sum = 0;
+  std::size_t marks = 0, scored = 0;
+  for (const nlohmann::json& row : rows) {
+    if (!row.contains("mark_errors_m")) continue;
+    for (const nlohmann::json& e : row["mark_errors_m"]) sum += e.get<double>();
+    marks += row["mark_errors_m"].size();
+    session_sum += row["mark_error_mean_m"].get<double>();
+    ++scored;
+  }
+  if (marks > 0) {
+    out["marks_scored"] = marks;
+    out["mark_error_mean_m"] = sum / static_cast<double>(marks);
+    out["sessions_scored"] = scored;
+    out["session_mark_error_mean_m"] = session_sum / static_cast<double>(scored);
+  }
   if (rows.size() == 1) out = rows[0];
   if (!grid_sigma.is_null()) out.update(grid_sigma);
   PrintJson(out);  // the report is JSON with or without --json

@@ -185,6 +185,7 @@ class Builder {
   std::vector<bool> placed_;
   std::vector<bool> scale_free_;  // per track: step-length scale estimated
   bool hold_rotation_ = false;    // the sessions' mean heading bias held at 0 (PlaceSessions)
+  ceres::ResidualBlockId gauge_block_ = nullptr;  // that hold in the fine problem
   std::vector<std::vector<Eigen::Vector2d>> initial_nodes_;
   std::vector<std::unique_ptr<ceres::LossFunction>> losses_;
   ceres::LossFunction* fix_loss_ = nullptr;           // owned by losses_

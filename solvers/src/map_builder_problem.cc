@@ -440,6 +440,7 @@ void Builder::AddLandmarkAndModelPriors(ceres::Problem* P, bool hold_path_loss, 
 void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
   MapBuildSummary& sm = res_.summary;
   const bool count = P == problem_.get();  // the fine problem: counted, its radio blocks kept
+  if (count) gauge_block_ = nullptr;       // set below when this problem holds the turn
   // One loss object for all radio residuals (the problem does not own it).
   ceres::LossFunction* loss = Loss(f);
   if (loss != nullptr) losses_.emplace_back(loss);
@@ -494,16 +495,22 @@ void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
     }
   }
   if (hold_rotation_) {
+    // The turn at its priors' mode: the biases' mean weighted by their
+    // priors' information (a loosened prior weighs less).
     std::vector<double*> biases;
+    std::vector<double> weights;
     for (std::size_t ti = 0; ti < tracks_.size(); ++ti) {
-      if (placed_[ti] && P->HasParameterBlock(session_[ti].data()))
+      if (placed_[ti] && P->HasParameterBlock(session_[ti].data())) {
         biases.push_back(session_[ti].data());
+        const double sigma = SessionPriorSigma(ti, 0);
+        weights.push_back(1.0 / (sigma * sigma));
+      }
     }
     if (!biases.empty()) {
-      P->AddResidualBlock(
-          new MeanPriorFactor(static_cast<int>(biases.size()), 2, 0, 0.0, kHeldGaugeSigmaRad),
-          nullptr, biases);
-      if (count) ++sm.anchor_residuals;
+      const ceres::ResidualBlockId id = P->AddResidualBlock(
+          new MeanPriorFactor(weights, 2, 0, 0.0, kHeldGaugeSigmaRad), nullptr, biases);
+      // Held for the solve, not for the covariance (ComputeCovariance).
+      if (count) gauge_block_ = id;
     }
   }
   AddLandmarkAndModelPriors(P, hold_path_loss, count);

@@ -428,12 +428,15 @@ void Builder::PlaceSessions() {
   // 10 gamma log10 k.
   std::vector<Eigen::Vector2d> places;
   bool headings_known = false;  // a known start heading, a fix or a plan turns the map
+  bool fixes = false;           // a fix or a plan also scales it
   for (std::size_t ti = 0; ti < tracks_.size(); ++ti) {
     if (!placed_[ti]) continue;
     const Track& t = tracks_[ti];
     for (std::size_t k : anchors_[ti]) places.push_back(t.marks[k].xy_m);
-    if (t.known_start_xy_m) places.push_back(*t.known_start_xy_m);
+    // A known start holds a session only without anchors (Assemble).
+    if (t.known_start_xy_m && anchors_[ti].empty()) places.push_back(*t.known_start_xy_m);
     headings_known = headings_known || t.known_start_heading || !t.fixes.empty();
+    fixes = fixes || !t.fixes.empty();
   }
   bool one_place = !places.empty() && prior_.map == nullptr;
   for (const Eigen::Vector2d& p : places)
@@ -442,18 +445,20 @@ void Builder::PlaceSessions() {
   // left it in that flat valley (thesis-sim seeds 4 and 6, one walk and one
   // mark: its heading bias at -2.4 and -3.0 degrees, the dead reckoning's
   // heading within 0.3 of the truth all along). It is held at its priors'
-  // mode: the sessions' heading biases average 0 (Assemble).
+  // mode: the sessions' heading biases, weighted by their priors' information,
+  // average 0 (Assemble); the covariance keeps the valley's width.
   hold_rotation_ =
       one_place && !headings_known && o_.walkable == nullptr && o_.estimate_heading_bias;
   if (hold_rotation_) {
     res_.summary.notes.push_back(
         "the map's turn about its one anchored place is held at the dead reckoning's headings "
-        "(the sessions' heading biases average 0): no reading or mark can see it; a second anchor "
+        "(the sessions' heading biases, weighted by their priors, average 0): no reading or mark "
+        "can see it; a second anchor "
         "elsewhere, a floor plan or --prior-map fixes it");
   }
   // Its scale rests on the step length's and A's priors alone (thesis-sim
   // seed 9: the PDR 20 % short, the map as short, every residual fine).
-  if (kind_ == MeasurementKind::kRssi && one_place) {
+  if (kind_ == MeasurementKind::kRssi && one_place && !fixes && o_.walkable == nullptr) {
     res_.summary.notes.push_back(
         "the map's scale rests on the priors alone: every anchor is within 1 m of one place and "
         "there is no prior map, and RSSI cannot fix a scale (a map k times larger fits as well "

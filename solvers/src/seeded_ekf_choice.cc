@@ -20,7 +20,8 @@ bool SeededEkfWifiOptions::IsValid(std::string* error) const {
   };
   if (rssi_sigma_db.empty() && !try_off) return fail("no candidates");
   for (double s : rssi_sigma_db) {
-    if (!(s > 0) || !std::isfinite(s)) return fail("rssi_sigma_db must be finite and > 0");
+    // The bounds of track's --rssi-sigma-db and of the map file's field.
+    if (!(s >= 0.1 && s <= 30)) return fail("rssi_sigma_db must be within [0.1, 30]");
   }
   if (!std::is_sorted(rssi_sigma_db.begin(), rssi_sigma_db.end())) {
     return fail("rssi_sigma_db must be in increasing order (a tie keeps the smaller)");
@@ -59,6 +60,12 @@ double ChooseSeededEkfWifi(const std::map<std::string, Session>& sessions,
                            ModelChoice* choice) {
   std::string error;
   if (!options.IsValid(&error)) throw std::invalid_argument(error);
+  {
+    // Bad tracker options are the caller's fault, not a candidate's.
+    SessionTrackerOptions check = base;
+    check.method = TrackMethod::kMultiUserEkf;
+    if (!check.IsValid(&error)) throw std::invalid_argument(error);
+  }
   std::vector<double> cand = options.rssi_sigma_db;
   if (options.try_off) cand.push_back(0.0);
   const std::size_t nc = cand.size();
@@ -94,7 +101,8 @@ double ChooseSeededEkfWifi(const std::map<std::string, Session>& sessions,
     return -1;
   }
   // Per job: each candidate's mean mark error (NaN: failed), then the dead
-  // reckoning's. Every tracker tracks one session, as `iloc track --map` does.
+  // reckoning's. Each tracker tracks one session, as `iloc track --map` does
+  // a session given alone.
   std::vector<std::vector<double>> err(jobs.size(), std::vector<double>(nc + 1, NAN));
   std::vector<std::size_t> marks(jobs.size(), 0);
   auto mean_error = [&](const Job& job, const SessionTrackerOptions& o) {

@@ -262,7 +262,7 @@ TEST(RandomWalkFactor, JacobiansMatchNumericDiffAndBadSigmasThrow) {
 
 TEST(MeanPriorFactor, ResidualIsTheWhitenedMeanOfOneCoordinate) {
   // Three blocks of {bias, scale}: only the biases' mean counts.
-  const MeanPriorFactor f(3, 2, 0, 0.1, 0.01);
+  const MeanPriorFactor f({1.0, 1.0, 1.0}, 2, 0, 0.1, 0.01);
   const double a[2] = {0.3, 1.0}, b[2] = {-0.1, 7.0}, c[2] = {0.4, -3.0};
   const double* blocks[3] = {a, b, c};
   double r = 0, ja[2], jb[2], jc[2];
@@ -283,16 +283,28 @@ TEST(MeanPriorFactor, ResidualIsTheWhitenedMeanOfOneCoordinate) {
   // A null Jacobian (a constant block) is skipped.
   double* some[3] = {ja, nullptr, jc};
   EXPECT_TRUE(f.Evaluate(blocks, &r, some));
+  // Weighted: a block with 4 times the weight counts 4 times.
+  const MeanPriorFactor w({4.0, 1.0}, 2, 0, 0.0, 0.5);
+  const double* two[2] = {a, b};
+  double rw = 0, jw0[2], jw1[2];
+  double* jw[2] = {jw0, jw1};
+  ASSERT_TRUE(w.Evaluate(two, &rw, jw));
+  EXPECT_NEAR(rw, (4 * 0.3 + 1 * -0.1) / 5 / 0.5, 1e-12);
+  EXPECT_NEAR(jw0[0], 4.0 / 5 / 0.5, 1e-12);
+  EXPECT_NEAR(jw1[0], 1.0 / 5 / 0.5, 1e-12);
+  testing::ExpectJacobiansMatchNumericDiff(&w, {a, b});
 }
 
 TEST(MeanPriorFactor, RejectsBadShapesAndSigmas) {
-  EXPECT_THROW(MeanPriorFactor(0, 2, 0, 0.0, 1.0), std::invalid_argument);
-  EXPECT_THROW(MeanPriorFactor(2, 0, 0, 0.0, 1.0), std::invalid_argument);
-  EXPECT_THROW(MeanPriorFactor(2, 2, 2, 0.0, 1.0), std::invalid_argument);
-  EXPECT_THROW(MeanPriorFactor(2, 2, -1, 0.0, 1.0), std::invalid_argument);
-  EXPECT_THROW(MeanPriorFactor(2, 2, 0, kNan, 1.0), std::invalid_argument);
+  const std::vector<double> two = {1.0, 1.0};
+  EXPECT_THROW(MeanPriorFactor({}, 2, 0, 0.0, 1.0), std::invalid_argument);
+  EXPECT_THROW(MeanPriorFactor(two, 0, 0, 0.0, 1.0), std::invalid_argument);
+  EXPECT_THROW(MeanPriorFactor(two, 2, 2, 0.0, 1.0), std::invalid_argument);
+  EXPECT_THROW(MeanPriorFactor(two, 2, -1, 0.0, 1.0), std::invalid_argument);
+  EXPECT_THROW(MeanPriorFactor(two, 2, 0, kNan, 1.0), std::invalid_argument);
   for (const double bad : {0.0, -1.0, kNan, kInf}) {
-    EXPECT_THROW(MeanPriorFactor(2, 2, 0, 0.0, bad), std::invalid_argument) << bad;
+    EXPECT_THROW(MeanPriorFactor(two, 2, 0, 0.0, bad), std::invalid_argument) << bad;
+    EXPECT_THROW(MeanPriorFactor({1.0, bad}, 2, 0, 0.0, 1.0), std::invalid_argument) << bad;
   }
 }
 

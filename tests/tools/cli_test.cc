@@ -619,9 +619,19 @@ TEST(Cli, ProgressIsWholeLinesInALogAndOneLineOnATerminal) {
            dir);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.err.find("\r\033[Ksolve 1: iteration 0"), std::string::npos) << r.err;
-  EXPECT_EQ(r.err.find("iloc build-map: "), std::string::npos) << r.err;
-  // The last line shown ("writing DIR") is cleared before the JSON.
-  EXPECT_EQ(r.err.substr(r.err.rfind('\r')), "\r\033[K") << r.err;
+  // The last line shown ("writing DIR") is cleared before the JSON; the
+  // build's warnings (covariances off) follow it as whole lines.
+  const std::size_t cleared = r.err.rfind('\r');
+  ASSERT_NE(cleared, std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find("iloc build-map: "), r.err.find("iloc build-map: ", cleared)) << r.err;
+  EXPECT_EQ(r.err.substr(cleared, 4), "\r\033[K") << r.err;
+  std::istringstream after(r.err.substr(cleared + 4));
+  std::size_t warned = 0;
+  for (std::string line; std::getline(after, line);) {
+    EXPECT_EQ(line.rfind("iloc build-map: warning: ", 0), 0u) << line;
+    ++warned;
+  }
+  EXPECT_GE(warned, 1u) << r.err;
   // --quiet with a mode named (a plan's jobs): the progress lines, no warnings.
   r = Iloc("build-map --input " + in + " --out " + dir.File("m") +
                " --covariance off --quiet "
@@ -970,6 +980,19 @@ TEST(Cli, TrackSessionsMultiUserContinuesTheMap) {
     EXPECT_TRUE(rows[2].contains(key)) << key;
   }
   EXPECT_EQ(rows[2]["mark_errors_m"].size(), 22u);
+  // Over all sessions: every mark after each first weighs alike, and the
+  // sessions' means are averaged alike.
+  double sum = 0, means = 0;
+  std::size_t marks = 0;
+  for (const auto& row : rows) {
+    for (const auto& e : row["mark_errors_m"]) sum += e.get<double>();
+    marks += row["mark_errors_m"].size();
+    means += row["mark_error_mean_m"].get<double>();
+  }
+  EXPECT_EQ(j["marks_scored"].get<std::size_t>(), marks);
+  EXPECT_NEAR(j["mark_error_mean_m"].get<double>(), sum / marks, 1e-12);
+  EXPECT_EQ(j["sessions_scored"], 3);
+  EXPECT_NEAR(j["session_mark_error_mean_m"].get<double>(), means / 3, 1e-12);
   // The saved map starts a later run.
   r = Iloc("track --method multi-user-ekf --format session --input " + data +
                "/corridor-walker-1.session.jsonl --map " + dir.File("map.json") + " --json" +
@@ -2488,15 +2511,31 @@ TEST(Cli, BuildMapOnPlaza1EstimatesTheRangeCalibration) {
   EXPECT_EQ(j["covariance"], "joint");  // 4 beacons: the EKF seed has their joint covariance
 }
 
-// Two simulated nights of one venue (issue 20): night 1 has its own walkers
-// and noise, 5 APs moved by 8 m, 3 removed and 3 added; the same night with
-// nothing changed must confirm nothing, and on the changed one every
-// confirmed change must be a true one (bench/nightly_eval.sh scores 12
-// seeds: docs/map-format.md).
 // build-map measures how much the map-seeded EKF should weigh its WiFi on
 // held-out walks and records it; track uses it unless --rssi-sigma-db is
 // given, and only when tracking as it was measured (with a plan or without),
 // saying where its sigma came from.
+// A usable build's warnings reach stderr (a nightly job's log), unless
+// --quiet: here the iteration cap.
+TEST(Cli, BuildMapWarnsOnStderrWhenItStopsAtTheIterationCap) {
+  testing::TempDir dir("cap");
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  Result r = Iloc("build-map --input " + data + " --out " + dir.File("m") +
+                      " --max-iterations 2 --refine-weight off --json",
+                  dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_FALSE(j["converged"].get<bool>());
+  EXPECT_NE(r.err.find("iloc build-map: warning: the solve stopped at the iteration cap (2)"),
+            std::string::npos)
+      << r.err;
+  r = Iloc("build-map --input " + data + " --out " + dir.File("q") +
+               " --max-iterations 2 --refine-weight off --json --quiet",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err.find("warning"), std::string::npos) << r.err;
+}
+
 TEST(Cli, TheSeededEkfWeighsTheMapsWifiAsTheMapMeasured) {
   testing::TempDir dir("ekf_grid");
   ASSERT_EQ(
@@ -2552,10 +2591,20 @@ TEST(Cli, TheSeededEkfWeighsTheMapsWifiAsTheMapMeasured) {
   nlohmann::json edited = map;
   edited["ekf_grid_with_plan"] = true;
   testing::WriteText(dir.File("with_plan.json"), edited.dump());
-  t = track(dir.File("with_plan.json"), "");
+  {
+    Result w = Iloc("track --method multi-user-ekf --format session --input " + walk + " --map " +
+                        dir.File("with_plan.json") + " --json",
+                    dir);
+    ASSERT_EQ(w.code, 0) << w.err;
+    t = nlohmann::json::parse(w.out);
+    EXPECT_NE(
+        w.err.find("warning: the map's ekf_grid_rssi_sigma_db was measured with a floor plan"),
+        std::string::npos)
+        << w.err;
+  }
   EXPECT_EQ(t["grid_rssi_sigma_from"], "default (the map's was chosen with a floor plan)");
-  // Measured to mislead: the map's WiFi is not used, and the walk is its
-  // dead reckoning.
+  // Measured to mislead: the map's WiFi is not used (this walk hears no AP
+  // the map lacks: no landmark of the filter's own either).
   edited["ekf_grid_with_plan"] = false;
   edited["ekf_grid_rssi_sigma_db"] = 0;
   testing::WriteText(dir.File("off.json"), edited.dump());
@@ -2564,6 +2613,11 @@ TEST(Cli, TheSeededEkfWeighsTheMapsWifiAsTheMapMeasured) {
   EXPECT_EQ(t["readings_used"], 0) << t.dump();
 }
 
+// Two simulated nights of one venue (issue 20): night 1 has its own walkers
+// and noise, 5 APs moved by 8 m, 3 removed and 3 added; the same night with
+// nothing changed must confirm nothing, and on the changed one every
+// confirmed change must be a true one (bench/nightly_eval.sh scores 12
+// seeds: docs/map-format.md).
 TEST(Cli, TwoSimulatedNightsConfirmOnlyTrueChanges) {
   testing::TempDir dir("two_nights");
   const std::string sim = std::string(ILOC_BINARY) + " simulate --scenario venue --seed 2 --quiet ";

@@ -229,9 +229,10 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
     const char* key = "ekf_grid_rssi_sigma_db";
     if (map.kind != MeasurementKind::kRssi) fail(key, "only in an rssi map");
     map.ekf_grid_rssi_sigma_db = number(j, key, "");
+    // The bounds of track's --rssi-sigma-db.
     if (!(map.ekf_grid_rssi_sigma_db == 0 ||
-          (map.ekf_grid_rssi_sigma_db >= 0.1 && map.ekf_grid_rssi_sigma_db <= 1000))) {
-      fail(key, "expected 0 (the WiFi not used) or a sigma in [0.1, 1000] dB");
+          (map.ekf_grid_rssi_sigma_db >= 0.1 && map.ekf_grid_rssi_sigma_db <= 30))) {
+      fail(key, "expected 0 (the WiFi not used) or a sigma in [0.1, 30] dB");
     }
     if (!j.contains("ekf_grid_with_plan") || !j["ekf_grid_with_plan"].is_boolean()) {
       fail("ekf_grid_with_plan", "expected true or false beside ekf_grid_rssi_sigma_db");

@@ -20,11 +20,12 @@
 ///        0                                   otherwise       [dimensionless]
 /// Blocks, in order: path_loss[2] = {A (dBm at 1 m), gamma}.
 ///
-/// MeanPriorFactor: a Gaussian prior on the mean of one coordinate over n
-/// parameter blocks of one size (a gauge no measurement sees, which each of
-/// the blocks can take: the turn of a map anchored at one place, which every
-/// session's heading bias can absorb):
-///   r = ((1/n) sum_i x_i[index] - mean) / sigma               [dimensionless]
+/// MeanPriorFactor: a Gaussian prior on the weighted mean of one coordinate
+/// over n parameter blocks of one size (a gauge no measurement sees, which
+/// each of the blocks can take: the turn of a map anchored at one place,
+/// which every session's heading bias can absorb; weighted by the blocks'
+/// own prior information, the mean held is where their priors put it):
+///   r = (sum_i w_i x_i[index] / sum_i w_i - mean) / sigma     [dimensionless]
 /// Blocks, in order: x_1[size] ... x_n[size] (units of mean and sigma).
 
 #include <ceres/autodiff_cost_function.h>
@@ -153,38 +154,52 @@ class PathLossPriorFactor {
 
 class MeanPriorFactor : public ceres::CostFunction {
  public:
-  /// @param num_blocks n, >= 1; @param block_size each block's size, >= 1;
-  /// @param index the coordinate, in [0, block_size); @param mean finite;
-  /// @param sigma finite and > 0. @throws std::invalid_argument otherwise.
-  MeanPriorFactor(int num_blocks, int block_size, int index, double mean, double sigma)
-      : n_(num_blocks), size_(block_size), index_(index), mean_(mean) {
-    if (num_blocks < 1 || block_size < 1 || index < 0 || index >= block_size) {
+  /// @param weights w_i, one per block, each finite and > 0 (n = their
+  /// number, >= 1); @param block_size each block's size, >= 1; @param index
+  /// the coordinate, in [0, block_size); @param mean finite; @param sigma
+  /// finite and > 0. @throws std::invalid_argument otherwise.
+  MeanPriorFactor(const std::vector<double>& weights, int block_size, int index, double mean,
+                  double sigma)
+      : size_(block_size), index_(index), mean_(mean) {
+    if (weights.empty() || block_size < 1 || index < 0 || index >= block_size) {
       throw std::invalid_argument(
           "MeanPriorFactor: needs a block or more, and an index within the block size");
     }
+    double total = 0;
+    for (double w : weights) {
+      if (!(w > 0) || !std::isfinite(w)) {
+        throw std::invalid_argument("MeanPriorFactor: weights must be finite and > 0");
+      }
+      total += w;
+    }
     if (!std::isfinite(mean)) throw std::invalid_argument("MeanPriorFactor: mean is not finite");
-    inv_sigma_ = internal::InverseSigma(sigma, "MeanPriorFactor");
+    const double inv_sigma = internal::InverseSigma(sigma, "MeanPriorFactor");
+    inv_sigma_ = inv_sigma;
+    for (double w : weights) coefficient_.push_back(w / total * inv_sigma);
     set_num_residuals(1);
-    mutable_parameter_block_sizes()->assign(static_cast<std::size_t>(n_), size_);
+    mutable_parameter_block_sizes()->assign(weights.size(), size_);
   }
 
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override {
-    double sum = 0;
-    for (int i = 0; i < n_; ++i) sum += parameters[i][index_];
-    residuals[0] = (sum / n_ - mean_) * inv_sigma_;
+    double r = -mean_ * inv_sigma_;
+    for (std::size_t i = 0; i < coefficient_.size(); ++i) {
+      r += coefficient_[i] * parameters[i][index_];
+    }
+    residuals[0] = r;
     if (jacobians != nullptr) {
-      for (int i = 0; i < n_; ++i) {
+      for (std::size_t i = 0; i < coefficient_.size(); ++i) {
         if (jacobians[i] == nullptr) continue;
-        for (int k = 0; k < size_; ++k) jacobians[i][k] = k == index_ ? inv_sigma_ / n_ : 0.0;
+        for (int k = 0; k < size_; ++k) jacobians[i][k] = k == index_ ? coefficient_[i] : 0.0;
       }
     }
     return true;
   }
 
  private:
-  int n_, size_, index_;
+  int size_, index_;
   double mean_, inv_sigma_ = 1;
+  std::vector<double> coefficient_;  // w_i / sum w / sigma
 };
 
 }  // namespace iloc

@@ -55,8 +55,9 @@ struct LandmarkMap {
   std::string refine_start;
   /// kRssi: how the map-seeded EKF's grid update (multi-user-ekf --map)
   /// weighs this map's WiFi, chosen by held-out marks when it was built: a
-  /// scan's RSSI sigma (dB), or 0: the WiFi not used (the dead reckoning,
-  /// with the floor plan when there is one). Negative: none recorded.
+  /// scan's RSSI sigma (dB, at most 30), or 0: the map's WiFi not used (the
+  /// dead reckoning, with the floor plan when there is one; landmarks the
+  /// filter places itself are still used). Negative: none recorded.
   /// ekf_grid_with_plan: chosen tracking with the build's floor plan, so it
   /// applies to tracking with a plan (and otherwise to tracking without).
   double ekf_grid_rssi_sigma_db = -1.0;

@@ -428,7 +428,7 @@ struct MapBuildResult {
   ConvergenceTrace convergence;
   /// The usable fold maps the refine settings were chosen on
   /// (choose_refine_rssi_sigma), for other choices on the same folds
-  /// (ChooseSeededEkfWifi, solvers/session_tracker.h).
+  /// (ChooseSeededEkfWifi, solvers/seeded_ekf_choice.h).
   std::vector<FoldMap> fold_maps;
 };
 

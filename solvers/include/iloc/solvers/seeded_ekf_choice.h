@@ -14,9 +14,16 @@
 /// build's floor plan when it has one), with every candidate, scored by
 /// their mean error at their other marks and averaged over the sessions.
 ///
-///   std::vector<ModelChoice> models;
+///   ModelChoice choice;
 ///   const double sigma = ChooseSeededEkfWifi(sessions, result.fold_maps,
 ///                                            tracker_options, plan, {}, &choice);
+///
+/// What it measures differs from what `iloc track` runs in two ways: the fold
+/// maps carry each AP's marginal covariance only (ekf_seed.json also the
+/// joint one, which the grid update does not read: it holds the map's
+/// landmarks and reads their spread), and each held-out session is tracked
+/// alone (a track run given several sessions carries the landmarks the
+/// filter placed from one to the next).
 
 #include <map>
 #include <string>
@@ -30,10 +37,11 @@
 namespace iloc {
 
 struct SeededEkfWifiOptions {
-  /// The grid's per-reading RSSI sigma (dB): the particles' 6, doubled
-  /// twice; and "off" (the map's WiFi not used: the dead reckoning, with the
-  /// plan when there is one), which a map whose WiFi misleads its held-out
-  /// walks chooses.
+  /// The grid's per-reading RSSI sigma (dB), within [0.1, 30]: the
+  /// particles' 6, doubled twice; and "off" (the map's WiFi not used: the
+  /// dead reckoning, with the plan when there is one, and the filter's own
+  /// landmarks of APs the map lacks, as without a map), which a map whose
+  /// WiFi misleads its held-out walks chooses.
   std::vector<double> rssi_sigma_db = {6.0, 12.0, 24.0};
   bool try_off = true;
   /// Fewer scored sessions: no choice (a note in the model's `chosen`).
