@@ -36,6 +36,23 @@ SessionTrackerOptions Placing() {
   return o;
 }
 
+// The corridor's true APs as a map (every `every`-th), each with a 0.5 m
+// spread.
+LandmarkMap TrueCorridorMap(std::size_t every = 1) {
+  const GroundTruth truth =
+      ReadGroundTruth(std::string(ILOC_TEST_DATA_DIR) + "/corridor/truth.json");
+  LandmarkMap map;
+  for (std::size_t i = 0; i < truth.aps.size(); i += every) {
+    MapAp m;
+    m.id = truth.aps[i].bssid;
+    m.xy_m = {truth.aps[i].x_m, truth.aps[i].y_m};
+    m.covariance_m2 = Eigen::Matrix2d::Identity() * 0.25;
+    m.path_loss = {truth.aps[i].a_dbm, truth.aps[i].gamma};
+    map.aps.push_back(m);
+  }
+  return map;
+}
+
 TEST(SessionTracker, DeadReckoningReadsNoWifiAndTheFilterDoes) {
   const Session s = Walker(1);
   SessionTrackerOptions o = Placing();
@@ -85,15 +102,7 @@ TEST(SessionTracker, MultiUserContinuesFromThePreviousSessionsMap) {
 TEST(SessionTracker, TheGridHoldsTheMapAndRefinesWhatTheFilterPlaced) {
   const GroundTruth truth =
       ReadGroundTruth(std::string(ILOC_TEST_DATA_DIR) + "/corridor/truth.json");
-  LandmarkMap map;  // every other true AP: the filter places some of the rest
-  for (std::size_t i = 0; i < truth.aps.size(); i += 2) {
-    MapAp m;
-    m.id = truth.aps[i].bssid;
-    m.xy_m = {truth.aps[i].x_m, truth.aps[i].y_m};
-    m.covariance_m2 = Eigen::Matrix2d::Identity() * 0.25;
-    m.path_loss = {truth.aps[i].a_dbm, truth.aps[i].gamma};
-    map.aps.push_back(m);
-  }
+  const LandmarkMap map = TrueCorridorMap(2);  // every other: the filter places some of the rest
   SessionTrackerOptions o = Placing();
   o.method = TrackMethod::kMultiUserEkf;
   ASSERT_TRUE(o.UsesGrid(true));
@@ -137,17 +146,7 @@ TEST(SessionTracker, TheGridHoldsTheMapAndRefinesWhatTheFilterPlaced) {
 // worse than the dead reckoning; against the same map with every AP 25 m
 // off it misleads, and "off" (the map's WiFi not used) is chosen.
 TEST(ChooseSeededEkfWifi, TheMapsWifiWeighsWhatItDoesForHeldOutWalks) {
-  const GroundTruth truth =
-      ReadGroundTruth(std::string(ILOC_TEST_DATA_DIR) + "/corridor/truth.json");
-  FoldMap fold;
-  for (const TrueAp& ap : truth.aps) {
-    MapAp m;
-    m.id = ap.bssid;
-    m.xy_m = {ap.x_m, ap.y_m};
-    m.covariance_m2 = Eigen::Matrix2d::Identity() * 0.25;
-    m.path_loss = {ap.a_dbm, ap.gamma};
-    fold.map.aps.push_back(m);
-  }
+  FoldMap fold{TrueCorridorMap(), {}};
   std::map<std::string, Session> sessions;
   for (int n = 1; n <= 3; ++n) {
     Session s = Walker(n);
@@ -238,17 +237,7 @@ TEST(SessionTracker, TheAutoSwitchesFollowTheirRules) {
 // scan_weight readings: the same readings correct the pose, and it keeps a
 // wider covariance than when each reading counts on its own.
 TEST(SessionTracker, AScansReadingsWeighTogetherAsScanWeightReadings) {
-  const GroundTruth truth =
-      ReadGroundTruth(std::string(ILOC_TEST_DATA_DIR) + "/corridor/truth.json");
-  LandmarkMap map;
-  for (const TrueAp& ap : truth.aps) {
-    MapAp m;
-    m.id = ap.bssid;
-    m.xy_m = {ap.x_m, ap.y_m};
-    m.covariance_m2 = Eigen::Matrix2d::Identity() * 0.25;
-    m.path_loss = {ap.a_dbm, ap.gamma};
-    map.aps.push_back(m);
-  }
+  const LandmarkMap map = TrueCorridorMap();
   SessionTrackerOptions o;
   o.method = TrackMethod::kMultiUserEkf;
   o.landmark_power = StateSwitch::kOff;
