@@ -29,10 +29,11 @@ std::vector<std::pair<std::string, StateSwitch>> StateSwitches() {
   return {{"auto", StateSwitch::kAuto}, {"on", StateSwitch::kOn}, {"off", StateSwitch::kOff}};
 }
 
-// The filter's flags (SessionTrackerOptions::filter), for plaza and
-// sessions. Their defaults are the struct's: the sessions' unless the
-// command starts from PlazaDefaults().
-OptionFlags<SessionTrackerOptions> FilterFlags() {
+// The dead reckoning's noise (SessionTrackerOptions::filter): the EKF's
+// prediction, and the dead reckoning's covariance (--method dr). Their
+// defaults are the struct's: the sessions' unless the command starts from
+// PlazaDefaults().
+OptionFlags<SessionTrackerOptions> MotionNoiseFlags() {
   using O = SessionTrackerOptions;
   OptionFlags<O> f;
   f.Number("odometry-sigma-fraction", "F", "odometry distance noise, fraction of the distance",
@@ -41,6 +42,27 @@ OptionFlags<SessionTrackerOptions> FilterFlags() {
   f.Number("heading-sigma-per-m", "R", "heading noise per metre travelled (rad/m)",
            "filter.heading_sigma_per_m",
            [](O& o) -> double& { return o.filter.heading_sigma_per_m; });
+  // auto: the struct's (sessions: on, plaza: off).
+  f.Custom(
+      {"odometry-scale", "WHEN",
+       "estimate a scale on the odometry distances in the state: auto (sessions: on, "
+       "plaza: off) | on | off"},
+      "filter.estimate_odometry_scale", [](const O&) { return std::string("auto"); },
+      [](const Args& args, O* o) {
+        const std::string v = args.GetChoice("odometry-scale", {"auto", "on", "off"});
+        if (v != "auto") o->filter.estimate_odometry_scale = v == "on";
+      });
+  f.Number("odometry-scale-sigma", "S", "prior sigma of the odometry scale (around 1)",
+           "filter.odometry_scale_sigma",
+           [](O& o) -> double& { return o.filter.odometry_scale_sigma; });
+  return f;
+}
+
+// The EKF's own flags (SessionTrackerOptions::filter), for plaza and
+// sessions; not the dead reckoning's or the particles'.
+OptionFlags<SessionTrackerOptions> FilterFlags() {
+  using O = SessionTrackerOptions;
+  OptionFlags<O> f;
   f.Number("gate", "D2", "innovation gate, squared Mahalanobis (0 = off)", "filter.gate",
            [](O& o) -> double& { return o.filter.gate; });
   f.Integer<int>(
@@ -60,19 +82,6 @@ OptionFlags<SessionTrackerOptions> FilterFlags() {
   f.Number("init-min-spread-m", "M",
            "delayed initialisation: smaller principal spread of their positions, m (plaza: 1.5)",
            "filter.init.min_spread_m", [](O& o) -> double& { return o.filter.init.min_spread_m; });
-  // auto: the struct's (sessions: on, plaza: off).
-  f.Custom(
-      {"odometry-scale", "WHEN",
-       "estimate a scale on the odometry distances in the state: auto (sessions: on, "
-       "plaza: off) | on | off"},
-      "filter.estimate_odometry_scale", [](const O&) { return std::string("auto"); },
-      [](const Args& args, O* o) {
-        const std::string v = args.GetChoice("odometry-scale", {"auto", "on", "off"});
-        if (v != "auto") o->filter.estimate_odometry_scale = v == "on";
-      });
-  f.Number("odometry-scale-sigma", "S", "prior sigma of the odometry scale (around 1)",
-           "filter.odometry_scale_sigma",
-           [](O& o) -> double& { return o.filter.odometry_scale_sigma; });
   f.Number("map-power-sigma-db", "DB",
            "multi-user-ekf with --map and --landmark-power: sigma of a map landmark's RSSI at "
            "1 m where the map gives none (build-map's maps)",
@@ -81,7 +90,18 @@ OptionFlags<SessionTrackerOptions> FilterFlags() {
   return f;
 }
 
-// What reads a session's WiFi (SessionTrackerOptions).
+// Which of a session's readings are used: the EKF's and the particles'.
+OptionFlags<SessionTrackerOptions> ReadingFlags() {
+  using O = SessionTrackerOptions;
+  OptionFlags<O> f;
+  f.Number("min-rssi-dbm", "DBM",
+           "session: weaker readings are not used (dBm; refine's particles read the default)",
+           "min_rssi_dbm", [](O& o) -> double& { return o.min_rssi_dbm; });
+  return f;
+}
+
+// How the EKF reads a session's WiFi (SessionTrackerOptions); its
+// --rssi-sigma-db is also the particles' with --map.
 OptionFlags<SessionTrackerOptions> SessionFlags() {
   using O = SessionTrackerOptions;
   OptionFlags<O> f;
@@ -96,9 +116,6 @@ OptionFlags<SessionTrackerOptions> SessionFlags() {
            "tracking as this run does (with a floor plan or without; 0 there: the map's WiFi not "
            "used), else 6",
            "rssi_sigma_db", [](O& o) -> double& { return o.rssi_sigma_db; });
-  f.Number("min-rssi-dbm", "DBM",
-           "session: weaker readings are not used (dBm; refine's particles read the default)",
-           "min_rssi_dbm", [](O& o) -> double& { return o.min_rssi_dbm; });
   f.Choice<StateSwitch>(
       "landmark-power", "WHEN",
       "session, rssi form: each landmark's RSSI at 1 m in the state, placed from the readings' "
@@ -286,8 +303,11 @@ SessionTrackerOptions PlazaDefaults() {
 int TrackPlaza(const Args& args, const std::string& method, const LandmarkMap* map) {
   const PlazaData d = ReadPlaza(args.Get("input"));
   SessionTrackerOptions options = PlazaDefaults();
-  FilterFlags().Apply(args, &options);
-  if (method != "dr") CheckFlags().Apply(args, &options);
+  MotionNoiseFlags().Apply(args, &options);
+  if (method != "dr") {
+    FilterFlags().Apply(args, &options);
+    CheckFlags().Apply(args, &options);
+  }
   RangeSlamEkf ekf(options.filter);
   if (map != nullptr) ekf.LoadMap(ToSlamMap(*map));
   Eigen::Vector3d start = Eigen::Vector3d::Zero();
@@ -410,11 +430,17 @@ void AppendPoses(const SessionTrack& t, std::string* csv) {
 SessionTrackerOptions SessionOptionsFromFlags(const Args& args, TrackMethod method) {
   SessionTrackerOptions o;
   o.method = method;
-  FilterFlags().Apply(args, &o);
-  SessionFlags().Apply(args, &o);
   // Flags read only where they apply: the others are reported as not
   // applying (main.cc), not silently taken.
   const bool ekf = method == TrackMethod::kEkfSlam || method == TrackMethod::kMultiUserEkf;
+  if (method != TrackMethod::kParticle) MotionNoiseFlags().Apply(args, &o);
+  if (method != TrackMethod::kDeadReckoning) ReadingFlags().Apply(args, &o);
+  if (ekf) {
+    FilterFlags().Apply(args, &o);
+    SessionFlags().Apply(args, &o);
+  } else if (method == TrackMethod::kParticle && args.Has("map") && args.Has("rssi-sigma-db")) {
+    o.rssi_sigma_db = args.GetDouble("rssi-sigma-db", 0.1, 30);
+  }
   if (method == TrackMethod::kMultiUserEkf) MultiUserFlags().Apply(args, &o);  // read below
   const bool grid = ekf && o.UsesGrid(args.Has("map"));
   if (ekf && o.measurement == RssiMeasurement::kRssi && !grid) RssiOffsetFlags().Apply(args, &o);
@@ -616,7 +642,9 @@ Command MakeTrackCommand() {
       {"range-sigma-m", "M", "plaza: range noise (m)", "0.5"},
   };
   const SessionTrackerOptions defaults;
+  for (FlagSpec& f : MotionNoiseFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : FilterFlags().Specs(defaults)) c.flags.push_back(std::move(f));
+  for (FlagSpec& f : ReadingFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : SessionFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : RssiOffsetFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : PowerFlags().Specs(defaults)) c.flags.push_back(std::move(f));
@@ -632,7 +660,9 @@ Command MakeTrackCommand() {
         args.GetChoice("method", {"dr", "ekf-slam", "multi-user-ekf", "particle"});
     const std::string format = args.GetChoice("format", {"plaza", "session"});
     CheckTrackOutputs(args, method, format);
-    const std::optional<LandmarkMap> map = ReadTrackMap(args, format);
+    // Dead reckoning reads no map: --map does not apply to it (main.cc says so).
+    const std::optional<LandmarkMap> map =
+        method == "dr" ? std::nullopt : ReadTrackMap(args, format);
     const LandmarkMap* model = map ? &*map : nullptr;
     if (format == "session") {
       const TrackMethod m = method == "dr"         ? TrackMethod::kDeadReckoning

@@ -246,7 +246,15 @@ TEST(Cli, TrackWithItsDefaultsIsTheLibrarysSessionTracker) {
         std::string(" --method dr --scan-weight 3"),
         std::string(" --method dr --landmark-check-window 5"),
         std::string(" --method ekf-slam --measurement range --rssi-offset on"),
-        std::string(" --method ekf-slam --landmark-power off --landmark-power-sigma-db 3")}) {
+        std::string(" --method ekf-slam --landmark-power off --landmark-power-sigma-db 3"),
+        // The dead reckoning reads no WiFi and no map; the particles have
+        // none of the EKF's settings.
+        std::string(" --method dr --rssi-sigma-db 3"),
+        std::string(" --method dr --min-rssi-dbm -80"), std::string(" --method dr --gate 4"),
+        std::string(" --method dr --map " + dir.File("m.json")),
+        std::string(" --method particle --map " + dir.File("m.json") + " --gate 4"),
+        std::string(" --method particle --map " + dir.File("m.json") +
+                    " --odometry-scale-sigma 0.1")}) {
     r = Iloc("track --format session --input " + data + "/corridor-walker-1.session.jsonl" + extra,
              dir);
     EXPECT_EQ(r.code, 0) << extra << r.err;
