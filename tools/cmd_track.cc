@@ -111,7 +111,7 @@ OptionFlags<SessionTrackerOptions> SessionFlags() {
            [](O& o) -> double& { return o.path_loss.gamma; });
   f.Number("rssi-sigma-db", "DB",
            "session: RSSI noise about the model (dB): shadowing plus walls and model error; "
-           "--method particle uses 6 unless this is given, and the EKF's grid update "
+           "--method particle with --map uses 6 unless this is given, and the EKF's grid update "
            "(multi-user-ekf with --map) the map's ekf_grid_rssi_sigma_db when the map measured it "
            "tracking as this run does (with a floor plan or without; 0 there: the map's WiFi not "
            "used), else 6",
@@ -434,7 +434,8 @@ SessionTrackerOptions SessionOptionsFromFlags(const Args& args, TrackMethod meth
   // applying (main.cc), not silently taken.
   const bool ekf = method == TrackMethod::kEkfSlam || method == TrackMethod::kMultiUserEkf;
   if (method != TrackMethod::kParticle) MotionNoiseFlags().Apply(args, &o);
-  if (method != TrackMethod::kDeadReckoning) ReadingFlags().Apply(args, &o);
+  // The particles read a scan's readings only against a map.
+  if (ekf || (method == TrackMethod::kParticle && args.Has("map"))) ReadingFlags().Apply(args, &o);
   if (ekf) {
     FilterFlags().Apply(args, &o);
     SessionFlags().Apply(args, &o);
@@ -490,12 +491,15 @@ nlohmann::json ApplyMapGridSigma(const Args& args, TrackMethod method, const Lan
   } else if (model->ekf_grid_rssi_sigma_db >= 0) {
     from = std::string("default (the map's was chosen ") +
            (model->ekf_grid_with_plan ? "with" : "without") + " a floor plan)";
-    // Said where a log keeps it: the map's measurement does not apply here.
-    std::cerr << "iloc track: warning: the map's ekf_grid_rssi_sigma_db was measured "
-              << (model->ekf_grid_with_plan ? "with" : "without") << " a floor plan; tracking "
-              << (plan ? "with" : "without") << " one uses the default "
-              << o->particles.rssi_sigma_db << " dB (build the map " << (plan ? "with" : "without")
-              << " --floor-plan to measure it for this)\n";
+    // Said where a log keeps it (unless --quiet): the map's measurement does
+    // not apply here.
+    if (!args.Flag("quiet")) {
+      std::cerr << "iloc track: warning: the map's ekf_grid_rssi_sigma_db was measured "
+                << (model->ekf_grid_with_plan ? "with" : "without") << " a floor plan; tracking "
+                << (plan ? "with" : "without") << " one uses the default "
+                << o->particles.rssi_sigma_db << " dB (build the map "
+                << (plan ? "with" : "without") << " --floor-plan to measure it for this)\n";
+    }
   }
   nlohmann::json j;
   if (o->particles.wifi_weight == 0) {
@@ -514,7 +518,10 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
   const nlohmann::json grid_sigma = ApplyMapGridSigma(args, method, model, &options);
   // A floor plan: each step is kept where people walk (map matching).
   std::unique_ptr<WalkableGrid> walkable;
-  if (args.Has("floor-plan")) walkable = LoadFloorPlan(args.Get("floor-plan"), 0.25);
+  // The dead reckoning keeps to no plan: --floor-plan does not apply to it.
+  if (method != TrackMethod::kDeadReckoning && args.Has("floor-plan")) {
+    walkable = LoadFloorPlan(args.Get("floor-plan"), 0.25);
+  }
   SessionTracker tracker(options, model, walkable.get());
   nlohmann::json rows = nlohmann::json::array();
   std::set<std::string> seen;

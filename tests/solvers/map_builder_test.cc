@@ -752,6 +752,19 @@ TEST(MapBuilder, ATurnNoMeasurementSeesIsHeldAtTheDeadReckonings) {
     ASSERT_NE(it, r.map.aps.end()) << ap.id;
     EXPECT_LT((it->xy_m - (o + R * (ap.xy - o))).norm(), 1.0) << ap.id;
   }
+  // The hold sets where the solve stops, not how sure the map is of its
+  // turn: the AP farthest from the mark is uncertain across the line to it
+  // by about its distance times the heading prior (11.5 degrees), not by
+  // the hold's 1e-3 rad.
+  const MapAp* far = nullptr;
+  for (const MapAp& m : r.map.aps) {
+    if (far == nullptr || (m.xy_m - o).norm() > (far->xy_m - o).norm()) far = &m;
+  }
+  ASSERT_NE(far, nullptr);
+  const Eigen::Vector2d along = (far->xy_m - o).normalized();
+  const Eigen::Vector2d across(-along.y(), along.x());
+  const double d = (far->xy_m - o).norm();
+  EXPECT_GT(std::sqrt(across.dot(far->covariance_m2 * across)), 0.1 * d) << d;
   // A second mark at the far end: the turn is seen.
   sc.track.marks.push_back({static_cast<int>(sc.truth.size()) - 1, sc.truth.back()});
   const MapBuildResult two = BuildMap({sc.track}, QuietOptions());

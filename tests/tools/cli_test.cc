@@ -261,6 +261,24 @@ TEST(Cli, TrackWithItsDefaultsIsTheLibrarysSessionTracker) {
     const std::string flag = extra.substr(extra.rfind("--"), extra.rfind(' ') - extra.rfind("--"));
     EXPECT_NE(r.err.find(flag + " does not apply here"), std::string::npos) << extra << r.err;
   }
+  // And flags that act are taken, without a word: the dead reckoning's noise
+  // widens its covariance; the particles read the readings with a map.
+  const std::string walk1 = data + "/corridor-walker-1.session.jsonl";
+  const std::string truth = " --truth " + data + "/truth.json";
+  r = Iloc("track --method dr --format session --input " + walk1 + truth + " --json", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const double dr_sigma = nlohmann::json::parse(r.out)["final_sigma_x_m"].get<double>();
+  r = Iloc("track --method dr --format session --input " + walk1 + truth +
+               " --json --heading-sigma-per-m 0.1 --odometry-scale-sigma 0.3",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err.find("does not apply"), std::string::npos) << r.err;
+  EXPECT_GT(nlohmann::json::parse(r.out)["final_sigma_x_m"].get<double>(), dr_sigma + 0.1);
+  r = Iloc("track --method particle --format session --input " + walk1 + " --map " +
+               dir.File("m.json") + " --json --min-rssi-dbm -70 --rssi-sigma-db 9",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err.find("does not apply"), std::string::npos) << r.err;
   // Out of its range, a flag is refused by name.
   r = Iloc(
       "track --method ekf-slam --format session --input " + data + " --odometry-scale-sigma 1e200",
@@ -2519,10 +2537,6 @@ TEST(Cli, BuildMapOnPlaza1EstimatesTheRangeCalibration) {
   EXPECT_EQ(j["covariance"], "joint");  // 4 beacons: the EKF seed has their joint covariance
 }
 
-// build-map measures how much the map-seeded EKF should weigh its WiFi on
-// held-out walks and records it; track uses it unless --rssi-sigma-db is
-// given, and only when tracking as it was measured (with a plan or without),
-// saying where its sigma came from.
 // A usable build's warnings reach stderr (a nightly job's log), unless
 // --quiet: here the iteration cap.
 TEST(Cli, BuildMapWarnsOnStderrWhenItStopsAtTheIterationCap) {
@@ -2544,6 +2558,10 @@ TEST(Cli, BuildMapWarnsOnStderrWhenItStopsAtTheIterationCap) {
   EXPECT_EQ(r.err.find("warning"), std::string::npos) << r.err;
 }
 
+// build-map measures how much the map-seeded EKF should weigh its WiFi on
+// held-out walks and records it; track uses it unless --rssi-sigma-db is
+// given, and only when tracking as it was measured (with a plan or without),
+// saying where its sigma came from.
 TEST(Cli, TheSeededEkfWeighsTheMapsWifiAsTheMapMeasured) {
   testing::TempDir dir("ekf_grid");
   ASSERT_EQ(
