@@ -996,13 +996,17 @@ MapBuildResult Solve(BuildRun* b, SolveProgress* progress) {
 // A night that could not choose keeps its prior map's.
 void ChooseEkfGrid(const BuildRun& b, MapBuildResult* r) {
   if (r->map.kind != MeasurementKind::kRssi || !r->summary.IsSolutionUsable()) return;
+  // No fold maps: refine's choice made none (its models entry says why).
+  ModelChoice choice{"ekf_grid_rssi_sigma_db",
+                     "none: no fold maps (made with refine's settings; see refine_rssi_sigma_db)",
+                     "",
+                     {}};
+  double sigma = -1;
   if (!r->fold_maps.empty()) {
     SessionTrackerOptions tracker;
     tracker.method = TrackMethod::kMultiUserEkf;
     SeededEkfWifiOptions o;
     o.threads = std::max(1, b.options.threads);
-    ModelChoice choice;
-    double sigma = -1;
     try {
       sigma =
           ChooseSeededEkfWifi(b.in.sessions, r->fold_maps, tracker, b.walkable.get(), o, &choice);
@@ -1011,27 +1015,18 @@ void ChooseEkfGrid(const BuildRun& b, MapBuildResult* r) {
       choice.model = "ekf_grid_rssi_sigma_db";
       choice.chosen = std::string("none: ") + e.what();
     }
-    if (sigma >= 0) {
-      r->map.ekf_grid_rssi_sigma_db = sigma;
-      r->map.ekf_grid_with_plan = b.walkable != nullptr;
-    } else if (b.prior.map != nullptr && b.prior_map.ekf_grid_rssi_sigma_db >= 0) {
-      r->map.ekf_grid_rssi_sigma_db = b.prior_map.ekf_grid_rssi_sigma_db;
-      r->map.ekf_grid_with_plan = b.prior_map.ekf_grid_with_plan;
-      choice.chosen += "; the prior map's setting is kept";
-    }
+  }
+  if (sigma >= 0) {
+    r->map.ekf_grid_rssi_sigma_db = sigma;
+    r->map.ekf_grid_with_plan = b.walkable != nullptr;
+  } else if (b.prior.map != nullptr && b.prior_map.ekf_grid_rssi_sigma_db >= 0) {
+    r->map.ekf_grid_rssi_sigma_db = b.prior_map.ekf_grid_rssi_sigma_db;
+    r->map.ekf_grid_with_plan = b.prior_map.ekf_grid_with_plan;
+    choice.chosen += "; the prior map's setting is kept";
+  }
+  // Said where a choice was asked for (refine's, whose fold maps it uses).
+  if (!r->fold_maps.empty() || b.options.choose_refine_rssi_sigma) {
     r->summary.models.push_back(choice);
-  } else {
-    // No fold maps: refine's choice made none (its models entry says why).
-    ModelChoice none{"ekf_grid_rssi_sigma_db",
-                     "none: no fold maps (made with refine's settings; see refine_rssi_sigma_db)",
-                     "",
-                     {}};
-    if (b.prior.map != nullptr && b.prior_map.ekf_grid_rssi_sigma_db >= 0) {
-      r->map.ekf_grid_rssi_sigma_db = b.prior_map.ekf_grid_rssi_sigma_db;
-      r->map.ekf_grid_with_plan = b.prior_map.ekf_grid_with_plan;
-      none.chosen += "; the prior map's setting is kept";
-    }
-    if (b.options.choose_refine_rssi_sigma) r->summary.models.push_back(none);
   }
   r->fold_maps.clear();  // not needed past the choice
 }

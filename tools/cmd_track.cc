@@ -439,8 +439,6 @@ SessionTrackerOptions SessionOptionsFromFlags(const Args& args, TrackMethod meth
   if (ekf) {
     FilterFlags().Apply(args, &o);
     SessionFlags().Apply(args, &o);
-  } else if (method == TrackMethod::kParticle && args.Has("map") && args.Has("rssi-sigma-db")) {
-    o.rssi_sigma_db = args.GetDouble("rssi-sigma-db", 0.1, 30);
   }
   if (method == TrackMethod::kMultiUserEkf) MultiUserFlags().Apply(args, &o);  // read below
   const bool grid = ekf && o.UsesGrid(args.Has("map"));
@@ -464,8 +462,11 @@ SessionTrackerOptions SessionOptionsFromFlags(const Args& args, TrackMethod meth
     }
     ParticleFlags().Apply(args, &o.particles);
     if (args.Has("map")) ParticleWifiFlags().Apply(args, &o.particles);
-    // The particles' own RSSI sigma unless one is given.
-    if (args.Has("map") && args.Has("rssi-sigma-db")) o.particles.rssi_sigma_db = o.rssi_sigma_db;
+    // The particles' own RSSI sigma unless one is given (with --map: they read
+    // no WiFi without one), within the EKF's bounds for the same flag.
+    if (args.Has("map") && args.Has("rssi-sigma-db")) {
+      o.particles.rssi_sigma_db = args.GetDouble("rssi-sigma-db", 0.1, 30);
+    }
   }
   return o;
 }

@@ -4,17 +4,15 @@
 #include "iloc/solvers/refine.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <exception>
 #include <set>
 #include <sstream>
-#include <mutex>
 #include <stdexcept>
-#include <thread>
 
 #include "iloc/core/angles.h"
+#include "parallel_for.h"
 
 namespace iloc {
 
@@ -350,31 +348,11 @@ std::vector<Scored> ScoreFold(const std::vector<Track>& tracks, const LandmarkMa
                               const std::vector<Candidate>& cands, bool plan,
                               const RefineOptions& refine, int threads) {
   std::vector<Scored> scored(order.size());
-  const std::size_t workers = std::max<std::size_t>(
-      1, std::min<std::size_t>(static_cast<std::size_t>(std::max(1, threads)), order.size()));
-  std::atomic<std::size_t> next{0};
-  std::mutex error_mutex;
-  std::exception_ptr error;  // the first a worker met, thrown after all joined
-  auto work = [&] {
-    RefineOptions mine = refine;
-    mine.solver.threads = 1;
-    for (std::size_t j = next++; j < order.size(); j = next++) {
-      try {
-        scored[j] = ScoreSession(tracks[order[j]], map, cands, plan, mine);
-      } catch (...) {
-        const std::lock_guard<std::mutex> lock(error_mutex);
-        if (!error) error = std::current_exception();
-      }
-    }
-  };
-  std::vector<std::thread> pool;
-  try {
-    for (std::size_t w = 1; w < workers; ++w) pool.emplace_back(work);
-  } catch (...) {  // no thread for it: the others (and this one) do the work
-  }
-  work();
-  for (std::thread& th : pool) th.join();
-  if (error) std::rethrow_exception(error);
+  RefineOptions one_thread = refine;
+  one_thread.solver.threads = 1;
+  solvers_internal::ParallelFor(order.size(), threads, [&](std::size_t j) {
+    scored[j] = ScoreSession(tracks[order[j]], map, cands, plan, one_thread);
+  });
   return scored;
 }
 

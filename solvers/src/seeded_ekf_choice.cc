@@ -1,15 +1,12 @@
 #include "iloc/solvers/seeded_ekf_choice.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <cstdio>
-#include <exception>
-#include <mutex>
 #include <numeric>
 #include <sstream>
 #include <stdexcept>
-#include <thread>
+#include "parallel_for.h"
 
 namespace iloc {
 
@@ -110,48 +107,29 @@ double ChooseSeededEkfWifi(const std::map<std::string, Session>& sessions,
     const std::vector<double> e = MarkErrorsM(tracker.Track(*job.session), *job.session);
     return e.empty() ? NAN : std::accumulate(e.begin(), e.end(), 0.0) / e.size();
   };
-  std::atomic<std::size_t> next{0};
-  std::mutex error_mutex;
-  std::exception_ptr thrown;  // not a candidate's failure: a fault, thrown after all joined
-  auto work = [&] {
-    for (std::size_t j = next++; j < jobs.size(); j = next++) {
-      try {
-        marks[j] = jobs[j].session->marks.size() - 1;
-        for (std::size_t c = 0; c <= nc; ++c) {
-          SessionTrackerOptions o = base;
-          if (c == nc) {
-            o.method = TrackMethod::kDeadReckoning;
-          } else {
-            o.method = TrackMethod::kMultiUserEkf;
-            o.scan_update = ScanUpdate::kGrid;
-            if (cand[c] > 0) {
-              o.particles.rssi_sigma_db = cand[c];
-            } else {
-              o.particles.wifi_weight = 0;
-            }
-          }
-          try {
-            err[j][c] = mean_error(jobs[j], o);
-          } catch (const std::invalid_argument&) {
-            // This candidate cannot track the session (NaN: scored below).
-          }
+  // A fault (not a candidate's failure) is thrown after every thread joined.
+  solvers_internal::ParallelFor(jobs.size(), options.threads, [&](std::size_t j) {
+    marks[j] = jobs[j].session->marks.size() - 1;
+    for (std::size_t c = 0; c <= nc; ++c) {
+      SessionTrackerOptions o = base;
+      if (c == nc) {
+        o.method = TrackMethod::kDeadReckoning;
+      } else {
+        o.method = TrackMethod::kMultiUserEkf;
+        o.scan_update = ScanUpdate::kGrid;
+        if (cand[c] > 0) {
+          o.particles.rssi_sigma_db = cand[c];
+        } else {
+          o.particles.wifi_weight = 0;
         }
-      } catch (...) {
-        const std::lock_guard<std::mutex> lock(error_mutex);
-        if (!thrown) thrown = std::current_exception();
+      }
+      try {
+        err[j][c] = mean_error(jobs[j], o);
+      } catch (const std::invalid_argument&) {
+        // This candidate cannot track the session (NaN: scored below).
       }
     }
-  };
-  std::vector<std::thread> pool;
-  const std::size_t workers =
-      std::min<std::size_t>(static_cast<std::size_t>(options.threads), jobs.size());
-  try {
-    for (std::size_t w = 1; w < workers; ++w) pool.emplace_back(work);
-  } catch (...) {  // no thread for it: the others (and this one) do the work
-  }
-  work();
-  for (std::thread& th : pool) th.join();
-  if (thrown) std::rethrow_exception(thrown);
+  });
   // Sessions the dead reckoning scores; a candidate that failed one is
   // scored there by it.
   std::vector<double> average(nc + 1, 0.0);
