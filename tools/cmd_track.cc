@@ -42,6 +42,33 @@ OptionFlags<SessionTrackerOptions> MotionNoiseFlags() {
   f.Number("heading-sigma-per-m", "R", "heading noise per metre travelled (rad/m)",
            "filter.heading_sigma_per_m",
            [](O& o) -> double& { return o.filter.heading_sigma_per_m; });
+  // measured: SessionTrackerOptions::measure_heading_error; a number: that
+  // sigma for every session.
+  f.Custom(
+      {"heading-error", "WHEN",
+       "the measured heading's error as a Gauss-Markov process: measured (each session's "
+       "heading source against its gyroscope) | off (the random walk of --heading-sigma-per-m "
+       "alone) | a sigma in degrees for every session",
+       "measured"},
+      "measure_heading_error", [](const O&) { return std::string("measured"); },
+      [](const Args& args, O* o) {
+        const std::string v = args.Get("heading-error");
+        if (v == "measured") return;
+        o->measure_heading_error = false;
+        o->filter.heading_error_sigma_rad = 0;
+        if (v == "off") return;
+        o->filter.heading_error_sigma_rad = args.GetDouble("heading-error", 0, 90) * kPi / 180.0;
+      });
+  f.Number("heading-error-length-m", "M",
+           "with --heading-error DEG: the error's correlation length (m walked)",
+           "filter.heading_error_length_m",
+           [](O& o) -> double& { return o.filter.heading_error_length_m; });
+  f.Number(
+      "heading-bias-sigma-deg", "DEG",
+      "prior sigma of the measured heading's constant bias, in the state (deg); 0: not "
+      "estimated",
+      "filter.heading_bias_sigma_rad",
+      [](O& o) -> double& { return o.filter.heading_bias_sigma_rad; }, kPi, 180.0);
   // auto: the struct's (sessions: on, plaza: off).
   f.Custom(
       {"odometry-scale", "WHEN",
@@ -378,6 +405,11 @@ nlohmann::json SessionRow(const SessionTrack& t, const Session& s, const GroundT
       {"particle_resamples", t.particle_resamples},
       {"particle_scans_used", t.particle_scans_used},
       {"seconds", t.seconds}};
+  if (t.method != TrackMethod::kParticle) {  // the EKF's (dr's covariance too)
+    row["heading_error_sigma_deg"] = t.heading_error_sigma_rad * 180.0 / kPi;
+    row["heading_error_length_m"] = t.heading_error_length_m;
+    row["heading_error_from"] = t.heading_error_measured ? "measured" : "options";
+  }
   const std::vector<double> mark_errors = MarkErrorsM(t, s);
   if (!mark_errors.empty()) {
     row["mark_error_mean_m"] = Summarise(mark_errors).mean;

@@ -193,6 +193,63 @@ TEST(RangeSlamEkf, InvalidOptionsAreRefusedNamingTheField) {
   EXPECT_THROW(RangeSlamEkf{o}, std::invalid_argument);
 }
 
+// PredictStep along an absolute measured heading (a rotation vector): its
+// error is a Gauss-Markov process, so the heading's variance settles at the
+// error's, where the increments' random walk grows without end; a constant
+// bias in the state grows the cross-track variance with the distance; and
+// without either it is PredictTurnThenMove by the measured turn.
+TEST(RangeSlamEkf, AMeasuredHeadingsErrorStaysBoundedAndItsBiasDoesNot) {
+  auto walk = [](const RangeSlamOptions& o, bool by_turns) {
+    RangeSlamEkf ekf(o);
+    ekf.SetPose({0, 0, 0}, Eigen::Vector3d(0.01, 0.01, 0.04).asDiagonal());
+    double yaw = 0;
+    for (int k = 1; k <= 500; ++k) {
+      const double next = 0.05 * std::sin(k / 10.0);
+      if (by_turns) {
+        ekf.PredictTurnThenMove(0.7, next - yaw);
+      } else {
+        ekf.PredictStep(0.7, next);
+      }
+      yaw = next;
+    }
+    EXPECT_NEAR(ekf.pose()(2), yaw, 1e-12) << "the mean follows the measured heading";
+    return ekf;
+  };
+  RangeSlamOptions o;
+  const RangeSlamEkf by_turns = walk(o, true), plain = walk(o, false);
+  EXPECT_LT((by_turns.state() - plain.state()).norm(), 1e-12);
+  EXPECT_LT((by_turns.covariance() - plain.covariance()).norm(), 1e-12);
+  const double st = o.heading_sigma_rad + o.heading_sigma_per_m * 0.7;
+  EXPECT_NEAR(plain.covariance()(2, 2), 0.04 + 500 * st * st, 1e-9);  // a random walk
+
+  o.heading_error_sigma_rad = 0.2;
+  o.heading_error_length_m = 5.0;
+  const RangeSlamEkf gm = walk(o, false);
+  const double phi = std::exp(-0.7 / 5.0);
+  EXPECT_NEAR(gm.covariance()(2, 2), 0.04 + st * st / (1 - phi * phi), 1e-6);
+
+  o.heading_bias_sigma_rad = 0.1;
+  const RangeSlamEkf biased = walk(o, false);
+  const double walked = 500 * 0.7, bias_var = 0.1 * 0.1 * walked * walked;
+  EXPECT_GT(biased.covariance()(1, 1), 0.9 * bias_var);
+  // The Gauss-Markov error alone: cross-track variance 2 sigma^2 length
+  // distance for a walk much longer than the length.
+  EXPECT_NEAR(gm.covariance()(1, 1), 2 * 0.04 * 5.0 * walked, 0.1 * 2 * 0.04 * 5.0 * walked);
+  EXPECT_LT(gm.covariance()(1, 1), 0.2 * bias_var);
+  EXPECT_EQ(biased.heading_bias_rad(), 0.0);  // nothing measured it
+  EXPECT_GT(biased.covariance()(2, 2), 0.1 * 0.1 + 0.04 - 1e-9);
+
+  o = RangeSlamOptions{};
+  std::string error;
+  o.heading_error_length_m = 0;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("heading_error_length_m"), std::string::npos) << error;
+  o = RangeSlamOptions{};
+  o.heading_bias_sigma_rad = -1;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("heading_bias_sigma_rad"), std::string::npos) << error;
+}
+
 TEST(RangeSlamEkf, BeatsDeadReckoningAndInitialisesBothBeacons) {
   RangeSlamEkf ekf, dr;
   const CircleRun r = Circle(3, &ekf, &dr);

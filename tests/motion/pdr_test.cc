@@ -2,10 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <string>
 
+#include "iloc/core/angles.h"
 #include "iloc/sim/simulator.h"
 #include "test_util.h"
 
@@ -109,6 +111,93 @@ TEST(Pdr, InvalidOptionsAreRefusedNamingTheField) {
   o = ConstantSteps(HeadingSource::kAccelMag);
   o.step_length.scale = 0;
   EXPECT_THROW(RunPdr(s, o, 0, 0, 0), std::invalid_argument);
+}
+
+// A walk 60 m east and back, with or without two strong magnetic
+// disturbances beside the corridor (the rotation vector follows the
+// disturbed compass, simulator.h).
+Simulation DisturbedWalk(bool disturbed) {
+  Scenario sc;
+  sc.name = "heading-error-test";
+  WalkPlan plan;
+  plan.session_id = "walk";
+  plan.walker_id = "w";
+  plan.device_id = "phone";
+  plan.route_xy_m = {0, 0, 60, 0, 0, 0};
+  sc.walks.push_back(plan);
+  if (disturbed) {
+    for (double x : {15.0, 40.0}) {
+      MagneticDisturbance d;
+      d.x_m = x;
+      d.y_m = 1.0;
+      d.radius_m = 3.0;
+      d.east_ut = 25.0;
+      d.north_ut = -15.0;
+      sc.imu.disturbances.push_back(d);
+    }
+  }
+  return Simulate(sc, 7);
+}
+
+// The PDR's heading error against the simulator's truth, its slow part (the
+// session's mean) taken out: what EstimateHeadingError measures without it.
+double TrueVaryingHeadingErrorRad(const Simulation& sim, const PdrTrajectory& pdr) {
+  const std::vector<TruePose>& truth = sim.truth.sessions[0].trajectory;
+  std::vector<double> e;
+  for (const PdrStep& step : pdr.steps) {
+    auto it = std::lower_bound(truth.begin(), truth.end(), step.t_ns,
+                               [](const TruePose& p, TimeNs t) { return p.t_ns < t; });
+    if (it == truth.end()) break;
+    e.push_back(NormalizeAngle(step.yaw_radians - it->yaw_radians));
+  }
+  double mean = 0, ss = 0;
+  for (double v : e) mean += v / e.size();
+  for (double v : e) ss += (v - mean) * (v - mean);
+  return std::sqrt(ss / e.size());
+}
+
+// Without ground truth, against the gyroscope: a disturbed walk's heading
+// error is measured near its true size, and far above an undisturbed one's.
+TEST(HeadingError, MeasuresTheSourcesErrorAgainstTheGyroscope) {
+  double sigma[2], truth[2];
+  for (bool disturbed : {false, true}) {
+    const Simulation sim = DisturbedWalk(disturbed);
+    const Session& s = sim.sessions[0];
+    PdrOptions o;
+    o.heading.source = HeadingSource::kRotationVector;
+    const PdrTrajectory pdr = RunPdr(s, o, s.marks.front().t_ns, 0, 0);
+    const HeadingErrorEstimate e = EstimateHeadingError(s.imu, pdr);
+    ASSERT_TRUE(e.valid);
+    EXPECT_GT(e.steps, 100u);
+    EXPECT_GE(e.length_m, HeadingErrorOptions{}.min_length_m);
+    EXPECT_LE(e.length_m, HeadingErrorOptions{}.max_length_m);
+    sigma[disturbed] = e.sigma_rad;
+    truth[disturbed] = TrueVaryingHeadingErrorRad(sim, pdr);
+  }
+  EXPECT_GT(truth[1], 3 * truth[0]) << "the disturbances must turn the rotation vector";
+  EXPECT_GT(sigma[1], 0.5 * truth[1]) << sigma[1] << " vs " << truth[1];
+  EXPECT_LT(sigma[1], 2.0 * truth[1]) << sigma[1] << " vs " << truth[1];
+  EXPECT_GT(sigma[1], 3 * sigma[0]) << sigma[1] << " vs " << sigma[0];
+  EXPECT_LT(sigma[0], 3.0 * kPi / 180.0);
+}
+
+TEST(HeadingError, NothingIsMeasuredWithoutAGyroscopeOrSteps) {
+  const Simulation sim = DisturbedWalk(true);
+  Session s = sim.sessions[0];
+  PdrOptions o;
+  o.heading.source = HeadingSource::kRotationVector;
+  const PdrTrajectory pdr = RunPdr(s, o, s.marks.front().t_ns, 0, 0);
+  for (ImuSample& m : s.imu) m.fields = static_cast<std::uint8_t>(m.fields & ~kImuGyro);
+  EXPECT_FALSE(EstimateHeadingError(s.imu, pdr).valid);
+  PdrTrajectory few = pdr;
+  few.steps.resize(HeadingErrorOptions{}.min_steps - 1);
+  EXPECT_FALSE(EstimateHeadingError(sim.sessions[0].imu, few).valid);
+  HeadingErrorOptions bad;
+  bad.detrend_window_s = 0;
+  std::string error;
+  EXPECT_FALSE(bad.IsValid(&error));
+  EXPECT_NE(error.find("detrend_window_s"), std::string::npos) << error;
+  EXPECT_THROW(EstimateHeadingError(sim.sessions[0].imu, pdr, bad), std::invalid_argument);
 }
 
 TEST(SegmentErrors, DisplacementDifferenceBetweenMarks) {

@@ -1039,7 +1039,10 @@ TEST(Cli, TrackSessionsMultiUserContinuesTheMap) {
 // place none of the corridor's landmarks (their sigma is large against
 // their distance: the walkers pass them along one line), so the filters
 // are dead reckoning there, no worse; the thesis's figures need that bound
-// lifted and each reading weighed alone.
+// lifted, each reading weighed alone and the thesis's heading model (a
+// random walk of the increments: no measured Gauss-Markov error, no bias
+// in the state; with those the EKF places its landmarks but ends 4.49 m
+// from the marks against the dead reckoning's 4.18, docs/filters.md).
 TEST(Cli, TrackCorridorMultiUserBeatsSingleUserBeatsDeadReckoning) {
   testing::TempDir dir("corridor");
   const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
@@ -1057,7 +1060,9 @@ TEST(Cli, TrackCorridorMultiUserBeatsSingleUserBeatsDeadReckoning) {
     e.resize(3);
     return e;
   };
-  const std::string placing = " --init-max-sigma-fraction 1e9 --scan-weight 0";
+  const std::string placing =
+      " --init-max-sigma-fraction 1e9 --scan-weight 0 --heading-error off "
+      "--heading-bias-sigma-deg 0";
   const std::vector<double> dr = per_walker("dr", ""), ekf = per_walker("ekf-slam", placing),
                             mu = per_walker("multi-user-ekf", placing);
   auto mean = [](const std::vector<double>& v) { return (v[0] + v[1] + v[2]) / 3; };
@@ -1113,7 +1118,11 @@ TEST(Cli, TrackSeededByBuildMapEstimatesOnlyUnknownPhoneOffsets) {
 // Against a map the EKF takes each scan in by its likelihood on a grid (the
 // default): corridor walker 3 against a map of walkers 1-2 ends nearer its
 // marks than with one linearised correction per reading, and its covariance
-// holds its errors (NEES, 2 for a consistent filter, not far above).
+// holds its errors (NEES, 2 for a consistent filter, not far above), with
+// the random walk heading the grid was chosen with. (With the measured
+// heading error, the default since, both are consistent here and the
+// readings nearer: the next test; ILC site2/F4 still prefers the grid,
+// docs/filters.md.)
 TEST(Cli, TrackAgainstAMapByTheGridIsNearerAndConsistent) {
   testing::TempDir dir("grid");
   const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
@@ -1122,7 +1131,8 @@ TEST(Cli, TrackAgainstAMapByTheGridIsNearerAndConsistent) {
   auto track = [&](const std::string& extra) {
     Result t = Iloc("track --method multi-user-ekf --format session --input " + data +
                         "/corridor-walker-3.session.jsonl --truth " + data + "/truth.json --map " +
-                        dir.File("m/ekf_seed.json") + " --json" + extra,
+                        dir.File("m/ekf_seed.json") +
+                        " --json --heading-error off --heading-bias-sigma-deg 0" + extra,
                     dir);
     EXPECT_EQ(t.code, 0) << t.err;
     return t.code == 0 ? nlohmann::json::parse(t.out) : nlohmann::json::object();
@@ -1188,6 +1198,77 @@ TEST(Cli, TrackAgainstAMapByTheGridIsNearerAndConsistent) {
                   dir);
   EXPECT_EQ(t.code, 0) << t.err;
   EXPECT_NE(t.err.find("--rssi-offset does not apply here"), std::string::npos) << t.err;
+}
+
+// Each session measures its heading source's error against its gyroscope
+// (a Gauss-Markov process in the filter) and the filter carries a constant
+// heading bias: on venue seed 9 (a seed nothing was chosen on) the dead
+// reckoning's covariance then holds its errors (mean NEES <= 3, 2 for a
+// consistent filter), where the increments' random walk alone does not
+// (6.0); the path itself is the same. Corridor walker 3 against a map of
+// walkers 1-2: the readings' update, overconfident with the random walk
+// (the test above), is consistent with it.
+TEST(Cli, TrackMeasuresTheHeadingsErrorAndItsCovarianceHoldsTheErrors) {
+  testing::TempDir dir("heading-error");
+  Result r = Iloc("simulate --scenario venue --seed 9 --quiet --out " + dir.File("v"), dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  auto dr = [&](const std::string& extra) {
+    Result t = Iloc("track --method dr --format session --input " + dir.File("v") + " --truth " +
+                        dir.File("v/truth.json") + " --json" + extra,
+                    dir);
+    EXPECT_EQ(t.code, 0) << t.err;
+    return t.code == 0 ? nlohmann::json::parse(t.out) : nlohmann::json::object();
+  };
+  auto mean_nees = [](const nlohmann::json& j) {
+    double sum = 0;
+    for (const auto& row : j["per_session"]) sum += row["nees_mean"].get<double>();
+    return sum / j["per_session"].size();
+  };
+  const nlohmann::json measured = dr(""),
+                       walk = dr(" --heading-error off --heading-bias-sigma-deg 0");
+  ASSERT_EQ(measured["per_session"].size(), 6u);
+  ASSERT_EQ(walk["per_session"].size(), 6u);
+  EXPECT_LE(mean_nees(measured), 3.0);
+  EXPECT_GT(mean_nees(walk), 3.0);
+  for (std::size_t i = 0; i < 6; ++i) {
+    const auto& m = measured["per_session"][i];
+    EXPECT_EQ(m["heading_error_from"], "measured");
+    EXPECT_GT(m["heading_error_sigma_deg"].get<double>(), 3.0);  // the disturbed compass
+    EXPECT_EQ(walk["per_session"][i]["heading_error_from"], "options");
+    EXPECT_EQ(walk["per_session"][i]["heading_error_sigma_deg"].get<double>(), 0.0);
+    const auto a = m["mark_errors_m"].get<std::vector<double>>();
+    const auto b = walk["per_session"][i]["mark_errors_m"].get<std::vector<double>>();
+    ASSERT_EQ(a.size(), b.size());
+    for (std::size_t k = 0; k < a.size(); ++k) EXPECT_NEAR(a[k], b[k], 1e-9);
+  }
+  const nlohmann::json fixed = dr(" --heading-error 12");
+  EXPECT_EQ(fixed["per_session"][0]["heading_error_from"], "options");
+  EXPECT_NEAR(fixed["per_session"][0]["heading_error_sigma_deg"].get<double>(), 12.0, 1e-9);
+  r = Iloc(
+      "track --method dr --format session --input " + dir.File("v") + " --heading-error sometimes",
+      dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--heading-error"), std::string::npos) << r.err;
+  r = Iloc("track --method dr --format session --input " + dir.File("v") +
+               " --heading-bias-sigma-deg 1e200",
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("filter.heading_bias_sigma_rad must be within"), std::string::npos) << r.err;
+
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  r = BuildCorridorMapOfWalkers12(data, dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  auto readings = [&](const std::string& extra) {
+    Result t = Iloc("track --method multi-user-ekf --format session --input " + data +
+                        "/corridor-walker-3.session.jsonl --truth " + data + "/truth.json --map " +
+                        dir.File("m/ekf_seed.json") + " --json --scan-update readings" + extra,
+                    dir);
+    EXPECT_EQ(t.code, 0) << t.err;
+    return t.code == 0 ? nlohmann::json::parse(t.out) : nlohmann::json::object();
+  };
+  EXPECT_LT(readings("")["nees_mean"].get<double>(), 3.0);
+  EXPECT_GT(readings(" --heading-error off --heading-bias-sigma-deg 0")["nees_mean"].get<double>(),
+            3.0);
 }
 
 // Particles weighed by the WiFi against a build-map map (no floor plan):

@@ -41,6 +41,12 @@ bool RangeSlamOptions::IsValid(std::string* error) const {
       !nonneg(heading_sigma_per_m)) {
     return fail("the odometry sigmas must be finite and >= 0");
   }
+  if (!nonneg(heading_error_sigma_rad) || !positive(heading_error_length_m) ||
+      !nonneg(heading_bias_sigma_rad)) {
+    return fail(
+        "heading_error_sigma_rad and heading_bias_sigma_rad must be finite and >= 0, "
+        "heading_error_length_m > 0");
+  }
   if (!nonneg(gate)) return fail("gate: must be finite and >= 0 (0: no gate)");
   if (rssi_iterations < 1 || rssi_iterations > 100) {
     return fail("rssi_iterations: must be in [1, 100]");
@@ -70,6 +76,7 @@ RangeSlamEkf::RangeSlamEkf(const RangeSlamOptions& options) : options_(options) 
   // Layout: pose, [odometry scale], [range scale, range offset], landmarks.
   int next = 3;
   if (options.estimate_odometry_scale) odo_ = next++;
+  if (options.heading_bias_sigma_rad > 0) hb_ = next++;
   if (options.estimate_range_calibration) {
     cal_ = next;
     next += 2;
@@ -86,6 +93,7 @@ RangeSlamEkf::RangeSlamEkf(const RangeSlamOptions& options) : options_(options) 
     x_(odo_) = 1.0;
     P_(odo_, odo_) = options.odometry_scale_sigma * options.odometry_scale_sigma;
   }
+  if (hb_ >= 0) P_(hb_, hb_) = options.heading_bias_sigma_rad * options.heading_bias_sigma_rad;
   if (rssi_ >= 0) P_(rssi_, rssi_) = options.rssi_offset_sigma_db * options.rssi_offset_sigma_db;
   if (cal_ >= 0) {
     x_(cal_) = 1.0;
@@ -102,9 +110,14 @@ Eigen::Vector2d RangeSlamEkf::range_calibration() const {
 
 void RangeSlamEkf::SetPose(const Eigen::Vector3d& pose, const Eigen::Matrix3d& covariance) {
   x_.head<3>() = pose;
+  measured_yaw_ = pose(2);
   P_.topLeftCorner<3, 3>() = covariance;
   P_.topRightCorner(3, P_.cols() - 3).setZero();
   P_.bottomLeftCorner(P_.rows() - 3, 3).setZero();
+  if (hb_ >= 0) {
+    P_(2, 2) += P_(hb_, hb_);
+    P_(2, hb_) = P_(hb_, 2) = -P_(hb_, hb_);
+  }
 }
 
 void RangeSlamEkf::LoadMap(const SlamMap& map) {
@@ -149,7 +162,8 @@ void RangeSlamEkf::LoadMap(const SlamMap& map) {
   }
 }
 
-void RangeSlamEkf::PredictMotion(double d_measured, double dtheta, bool turn_first) {
+void RangeSlamEkf::PredictMotion(double d_measured, double dtheta, bool turn_first, double phi,
+                                 double extra_heading_var) {
   const double k = odometry_scale();
   const double d = k * d_measured;
   const double theta0 = x_(2);
@@ -159,11 +173,21 @@ void RangeSlamEkf::PredictMotion(double d_measured, double dtheta, bool turn_fir
   x_(1) += d * s;
   x_(2) = NormalizeAngle(theta0 + dtheta);
   // Jacobians w.r.t. the state (A, eq. 3.3.18, plus the odometry scale) and
-  // the controls (d, dtheta). Only the pose rows change.
+  // the controls (d, dtheta). Only the pose rows change. With phi < 1 the
+  // turn dtheta holds -(1 - phi) theta0 (PredictStep), so d theta' / d
+  // theta0 = phi, and the move's heading with it.
   const int n = static_cast<int>(x_.size());
   Eigen::MatrixXd A = Eigen::MatrixXd::Identity(3, n);
-  A(0, 2) = -d * s;
-  A(1, 2) = d * c;
+  const double move_phi = turn_first ? phi : 1.0;
+  A(0, 2) = -d * s * move_phi;
+  A(1, 2) = d * c * move_phi;
+  A(2, 2) = phi;
+  // PredictStep with the bias c: d theta' / d c = -(1 - phi).
+  if (hb_ >= 0 && phi < 1) {
+    A(2, hb_) = -(1 - phi);
+    A(0, hb_) = d * s * (1 - phi);
+    A(1, hb_) = -d * c * (1 - phi);
+  }
   if (odo_ >= 0) {
     A(0, odo_) = d_measured * c;
     A(1, odo_) = d_measured * s;
@@ -173,17 +197,46 @@ void RangeSlamEkf::PredictMotion(double d_measured, double dtheta, bool turn_fir
   const double sd =
       options_.distance_sigma_m + options_.distance_sigma_fraction * std::abs(d_measured);
   const double st = options_.heading_sigma_rad + options_.heading_sigma_per_m * std::abs(d);
-  const Eigen::Matrix2d Q = Eigen::Vector2d(sd * sd, st * st).asDiagonal();
+  // With the bias in the state (PredictStep), the increments' random walk
+  // is the bias's: it wanders, and the heading with it, undecayed.
+  const bool walk_bias = hb_ >= 0 && phi < 1;
+  const Eigen::Matrix2d Q =
+      Eigen::Vector2d(sd * sd, (walk_bias ? 0.0 : st * st) + extra_heading_var).asDiagonal();
   // P = F P F^T + W Q W^T, F = I except its pose rows A.
   const Eigen::MatrixXd AP = A * P_;                // 3 x n
   const Eigen::Matrix3d APAt = AP * A.transpose();  // 3 x 3
   P_.topRows(3) = AP;
   P_.leftCols(3) = AP.transpose();
   P_.topLeftCorner<3, 3>() = APAt + W * Q * W.transpose();
+  if (walk_bias) {
+    // c' = c + w: theta' = ... - c' moves by -w, the position with it.
+    const Eigen::Vector3d g(d * s, -d * c, -1.0);
+    const double q = st * st;
+    P_.topLeftCorner<3, 3>() += q * g * g.transpose();
+    P_.block<3, 1>(0, hb_) += q * g;
+    P_.block<1, 3>(hb_, 0) += q * g.transpose();
+    P_(hb_, hb_) += q;
+  }
 }
 
 void RangeSlamEkf::Predict(double d, double dtheta) { PredictMotion(d, dtheta, false); }
 void RangeSlamEkf::PredictTurnThenMove(double d, double dtheta) { PredictMotion(d, dtheta, true); }
+
+void RangeSlamEkf::PredictStep(double d, double measured_yaw) {
+  const double before = measured_yaw_;
+  measured_yaw_ = measured_yaw;
+  const double sigma = options_.heading_error_sigma_rad;
+  if (!(sigma > 0)) {
+    PredictMotion(d, NormalizeAngle(measured_yaw - before), true);
+    return;
+  }
+  // theta' = yaw + phi (theta - yaw_before): the error theta - yaw decays.
+  const double phi = std::exp(-std::abs(odometry_scale() * d) / options_.heading_error_length_m);
+  const double bias = heading_bias_rad();
+  const double error = NormalizeAngle(x_(2) - before + bias);
+  const double turn = NormalizeAngle(measured_yaw - bias + phi * error - x_(2));
+  PredictMotion(d, turn, true, phi, (1 - phi * phi) * sigma * sigma);
+}
 
 void RangeSlamEkf::Augment(const std::string& id, const Eigen::Vector2d& xy,
                            const Eigen::Matrix2d& cov) {

@@ -28,6 +28,39 @@ double MeanYaw(const std::vector<double>& yaw, std::size_t begin, std::size_t en
   return c == 0 && s == 0 ? std::nan("") : std::atan2(s, c);
 }
 
+// The rotation about the vertical integrated from the gyroscope, per sample
+// (radians, from 0 at the first sample with both; NaN before): the rate
+// projected on the up direction the low-passed accelerometer gives (time
+// constant 1 s), so that a gyro bias tilting an integrated attitude does not
+// leak into the yaw when the walker turns. A gap over 1 s is not integrated.
+std::vector<double> GyroVerticalYaw(const std::vector<ImuSample>& imu) {
+  std::vector<double> yaw(imu.size(), std::nan(""));
+  Eigen::Vector3d up = Eigen::Vector3d::Zero();
+  bool have_up = false, started = false;
+  double psi = 0;
+  TimeNs last_up = 0, last_gyro = 0;
+  for (std::size_t i = 0; i < imu.size(); ++i) {
+    const ImuSample& s = imu[i];
+    if (s.Has(kImuAccel) && s.accel_mps2.allFinite()) {
+      const double dt = have_up ? NsToSeconds(s.t_ns - last_up) : 0.0;
+      const double w = have_up && dt >= 0 && dt < 1.0 ? 1.0 - std::exp(-dt / 1.0) : 1.0;
+      up += w * (s.accel_mps2 - up);
+      have_up = true;
+      last_up = s.t_ns;
+    }
+    if (s.Has(kImuGyro) && s.gyro_radps.allFinite() && have_up && up.norm() > 1e-6) {
+      if (started) {
+        const double dt = NsToSeconds(s.t_ns - last_gyro);
+        if (dt > 0 && dt < 1.0) psi += s.gyro_radps.dot(up.normalized()) * dt;
+      }
+      started = true;
+      last_gyro = s.t_ns;
+    }
+    if (started) yaw[i] = psi;
+  }
+  return yaw;
+}
+
 }  // namespace
 
 Eigen::Vector2d PdrTrajectory::PositionAt(TimeNs t) const {
@@ -141,6 +174,87 @@ PdrTrajectory RunPdr(const Session& session, const PdrOptions& options, TimeNs t
     prev_t = t;
     first = false;
   }
+  return out;
+}
+
+bool HeadingErrorOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& what) {
+    if (error != nullptr) *error = "HeadingErrorOptions: " + what;
+    return false;
+  };
+  if (!(detrend_window_s > 0) || !std::isfinite(detrend_window_s)) {
+    return fail("detrend_window_s: must be finite and > 0");
+  }
+  if (min_steps < 3) return fail("min_steps: must be at least 3");
+  if (!(min_length_m > 0) || !(max_length_m >= min_length_m) || !std::isfinite(max_length_m)) {
+    return fail("min_length_m, max_length_m: must be finite with 0 < min <= max");
+  }
+  return true;
+}
+
+HeadingErrorEstimate EstimateHeadingError(const std::vector<ImuSample>& imu,
+                                          const PdrTrajectory& pdr,
+                                          const HeadingErrorOptions& options) {
+  std::string error;
+  if (!options.IsValid(&error)) throw std::invalid_argument(error);
+  HeadingErrorEstimate out;
+  const bool gyro_recorded =
+      std::any_of(imu.begin(), imu.end(), [](const ImuSample& s) { return s.Has(kImuGyro); });
+  if (pdr.steps.size() < options.min_steps || !gyro_recorded) return out;
+  const std::vector<double> gyro = GyroVerticalYaw(imu);
+  // The difference at each step, unwrapped, and the distance walked.
+  std::vector<double> diff, t_s;
+  double walked_m = 0;
+  TimeNs prev_t = pdr.start_t_ns;
+  for (const PdrStep& step : pdr.steps) {
+    const std::size_t k = std::min(IndexAt(imu, step.t_ns), imu.size() - 1);
+    const std::size_t k_prev = std::min(IndexAt(imu, prev_t), k);
+    prev_t = step.t_ns;
+    const double g = MeanYaw(gyro, k_prev, k);
+    if (std::isnan(g)) continue;
+    double d = NormalizeAngle(step.yaw_radians - g);
+    if (!diff.empty()) d = diff.back() + NormalizeAngle(d - diff.back());
+    diff.push_back(d);
+    t_s.push_back(NsToSeconds(step.t_ns - pdr.start_t_ns));
+    walked_m += step.length_m;
+  }
+  const std::size_t n = diff.size();
+  if (n < options.min_steps) return out;
+  // Its slow part (the gyro's start and its drift, about linear): a line
+  // fitted over +-detrend_window_s around each step, read at the step; a
+  // running median would lag a drift near the ends.
+  std::vector<double> residual(n);
+  std::size_t lo = 0, hi = 0;
+  double s0 = 0, st = 0, stt = 0, sd = 0, std_ = 0;  // sums over [lo, hi)
+  for (std::size_t i = 0; i < n; ++i) {
+    while (hi < n && t_s[hi] <= t_s[i] + options.detrend_window_s) {
+      s0 += 1, st += t_s[hi], stt += t_s[hi] * t_s[hi], sd += diff[hi], std_ += t_s[hi] * diff[hi];
+      ++hi;
+    }
+    while (t_s[lo] < t_s[i] - options.detrend_window_s) {
+      s0 -= 1, st -= t_s[lo], stt -= t_s[lo] * t_s[lo], sd -= diff[lo], std_ -= t_s[lo] * diff[lo];
+      ++lo;
+    }
+    // Centred on t_i, so that the sums stay well conditioned.
+    const double mt = st / s0, md = sd / s0;
+    const double var_t = stt / s0 - mt * mt, cov = std_ / s0 - mt * md;
+    const double slope = var_t > 1e-9 ? cov / var_t : 0.0;
+    residual[i] = diff[i] - (md + slope * (t_s[i] - mt));
+  }
+  double ss = 0;
+  for (double r : residual) ss += r * r;
+  const double var = ss / n;
+  // The correlation length: the first lag whose autocorrelation < 1/e.
+  std::size_t lag = 1;
+  for (; lag < n / 2 && var > 0; ++lag) {
+    double c = 0;
+    for (std::size_t i = 0; i + lag < n; ++i) c += residual[i] * residual[i + lag];
+    if (c / ((n - lag) * var) < std::exp(-1.0)) break;
+  }
+  out.valid = true;
+  out.steps = n;
+  out.sigma_rad = std::sqrt(var);
+  out.length_m = std::clamp(lag * walked_m / n, options.min_length_m, options.max_length_m);
   return out;
 }
 

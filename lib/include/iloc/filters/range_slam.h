@@ -27,6 +27,24 @@ struct RangeSlamOptions {
   double distance_sigma_fraction = 0.05;
   double heading_sigma_rad = 0.002;
   double heading_sigma_per_m = 0.01;
+  /// PredictStep: the measured heading is absolute (a compass, a phone's
+  /// rotation vector) and its error b is a Gauss-Markov process in the
+  /// distance walked, not a random walk: stationary sigma
+  /// heading_error_sigma_rad, correlation length heading_error_length_m
+  /// (b' = phi b + w, phi = exp(-d / length), var w = (1 - phi^2) sigma^2).
+  /// The heading's uncertainty then stays bounded while the position's
+  /// grows by the error's correlated stretches (a compass disturbance
+  /// turns a few steps together). 0: the increments' random walk alone.
+  double heading_error_sigma_rad = 0.0;
+  double heading_error_length_m = 5.0;
+  /// PredictStep: the measured heading's constant part of the error (a
+  /// declination, how the phone sits in the hand) in the state, prior 0 +-
+  /// this sigma: the measured heading is the true one plus this bias plus the
+  /// Gauss-Markov error. 0: not in the state. It decays nowhere, so the
+  /// position's uncertainty grows with the distance from the start; the
+  /// increments' noise (heading_sigma_rad, heading_sigma_per_m) is then its
+  /// random walk (the phone shifts in the hand), not the heading's.
+  double heading_bias_sigma_rad = 0.0;
   /// Innovation gate (squared Mahalanobis, 1 dof): 9 = 3 sigma; 0: none.
   double gate = 9.0;
   /// CorrectRssi: Gauss-Newton iterations of the update (an iterated EKF:
@@ -113,7 +131,9 @@ class RangeSlamEkf {
  public:
   explicit RangeSlamEkf(const RangeSlamOptions& options = {});
 
-  /// Sets the pose and its covariance (3x3). Keeps the landmarks.
+  /// Sets the pose and its covariance (3x3). Keeps the landmarks. With the
+  /// heading bias in the state the heading is a measured one: its variance
+  /// gains the bias's, with which it is anti-correlated (theta = yaw - c).
   void SetPose(const Eigen::Vector3d& pose, const Eigen::Matrix3d& covariance);
   /// Adds the landmarks of a saved map (multi-user SLAM); their covariance
   /// with the pose starts at zero. With estimate_landmark_power every
@@ -127,6 +147,14 @@ class RangeSlamEkf {
   void Predict(double distance_m, double dtheta_rad);
   /// PDR step: turn by `dtheta_rad`, then move `distance_m`.
   void PredictTurnThenMove(double distance_m, double dtheta_rad);
+  /// PDR step along an absolute measured heading: with
+  /// heading_error_sigma_rad > 0, theta' = yaw + phi (theta - yaw_before) +
+  /// w (the heading error decays towards the measurement, see the option),
+  /// then move; otherwise PredictTurnThenMove by the measured turn. The
+  /// first call's yaw_before is SetPose's heading. With the heading bias c
+  /// in the state (heading_bias_sigma_rad): theta' = yaw - c + phi (theta -
+  /// yaw_before + c) + w.
+  void PredictStep(double distance_m, double measured_yaw_rad);
 
   /// A range to landmark `id` with noise sigma. Returns true if it was
   /// used to correct the state (false: buffered, gated, or not yet known).
@@ -166,6 +194,8 @@ class RangeSlamEkf {
   Eigen::Vector2d range_calibration() const;
   /// The odometry distance scale; 1 when not estimated.
   double odometry_scale() const;
+  /// The measured heading's bias (rad); 0 when not estimated.
+  double heading_bias_rad() const { return hb_ >= 0 ? x_(hb_) : 0.0; }
   /// The device RSSI offset (dB); 0 when not estimated.
   double rssi_offset_db() const { return rssi_ >= 0 ? x_(rssi_) : 0.0; }
   Eigen::Matrix3d pose_covariance() const { return P_.topLeftCorner<3, 3>(); }
@@ -208,13 +238,18 @@ class RangeSlamEkf {
                       const Eigen::MatrixXd& covariance);
   int Stride() const { return options_.estimate_landmark_power ? 3 : 2; }
   int Index(int landmark) const { return base_ + Stride() * landmark; }
-  void PredictMotion(double distance_m, double dtheta_rad, bool turn_first);
+  /// phi: the heading error's decay over this motion (1: a random walk);
+  /// extra_heading_var: its process variance beyond the increments'.
+  void PredictMotion(double distance_m, double dtheta_rad, bool turn_first, double phi = 1.0,
+                     double extra_heading_var = 0.0);
 
   RangeSlamOptions options_;
-  int odo_ = -1;   // index of the odometry scale, -1 if none
-  int cal_ = -1;   // index of the range scale (offset follows), -1 if none
-  int rssi_ = -1;  // index of the device RSSI offset, -1 if none
-  int base_ = 3;   // index of the first landmark
+  int odo_ = -1;             // index of the odometry scale, -1 if none
+  int hb_ = -1;              // index of the measured heading's bias, -1 if none
+  int cal_ = -1;             // index of the range scale (offset follows), -1 if none
+  int rssi_ = -1;            // index of the device RSSI offset, -1 if none
+  int base_ = 3;             // index of the first landmark
+  double measured_yaw_ = 0;  // PredictStep's last measured heading
   Eigen::VectorXd x_;
   Eigen::MatrixXd P_;
   std::vector<std::string> ids_;

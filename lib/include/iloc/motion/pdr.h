@@ -67,6 +67,37 @@ struct PdrTrajectory {
 PdrTrajectory RunPdr(const Session& session, const PdrOptions& options, TimeNs t0_ns, double x0_m,
                      double y0_m);
 
+/// How far a PDR's measured heading strays, measured without ground truth:
+/// the heading source (a rotation vector or a compass fusion, absolute but
+/// turned by magnetic disturbances) against the gyroscope's rate about the
+/// vertical (the low-passed accelerometer's up), integrated (locally exact,
+/// drifting slowly), both averaged over each step's
+/// interval. Their difference, with its slow part (the gyro's drift and
+/// start) taken out by a line fitted over +-detrend_window_s, is the
+/// source's error as it varies: `sigma_rad` its RMS and `length_m` the
+/// distance walked over which its autocorrelation falls below 1/e (the
+/// Gauss-Markov model of RangeSlamOptions::heading_error_sigma_rad).
+/// Not valid (nothing measured) without a gyroscope, a magnetometer to start
+/// its integration, or min_steps steps.
+struct HeadingErrorOptions {
+  double detrend_window_s = 30.0;
+  std::size_t min_steps = 30;
+  double min_length_m = 1.0, max_length_m = 50.0;  ///< length_m is clamped to these
+
+  /// False (with *error naming the field) for invalid settings.
+  bool IsValid(std::string* error) const;
+};
+struct HeadingErrorEstimate {
+  bool valid = false;
+  double sigma_rad = 0;
+  double length_m = 0;
+  std::size_t steps = 0;  ///< the steps it was measured on
+};
+/// @throws std::invalid_argument for invalid options.
+HeadingErrorEstimate EstimateHeadingError(const std::vector<ImuSample>& imu,
+                                          const PdrTrajectory& pdr,
+                                          const HeadingErrorOptions& options = {});
+
 /// Displacement error between consecutive marks (ILC's segment metric):
 /// |(pdr(t_{i+1}) - pdr(t_i)) - (mark_{i+1} - mark_i)| for each pair.
 std::vector<double> SegmentErrors(const PdrTrajectory& pdr,

@@ -103,6 +103,16 @@ struct SessionTrackerOptions {
   /// site2/F3 among 0.5-5 (F4 would choose 2), and again with the grid
   /// among 0.5, 2, 5 and 10 (docs/filters.md).
   double ekf_walkable_sigma_m = 5.0;
+  /// The EKF and the dead reckoning's covariance: the measured heading's
+  /// error as a Gauss-Markov process (RangeSlamOptions::
+  /// heading_error_sigma_rad, _length_m) whose sigma and length each
+  /// session measures (EstimateHeadingError: its heading source against its
+  /// gyroscope), replacing `filter`'s; and the first heading's variance at
+  /// least that sigma squared. Not for a gyroscope heading (it has no
+  /// absolute error to measure) or a session it cannot measure: `filter`'s
+  /// then. False: `filter`'s always.
+  bool measure_heading_error = true;
+  HeadingErrorOptions heading_error;
   /// Each landmark's RSSI at 1 m in the state; auto: in the RSSI form.
   StateSwitch landmark_power = StateSwitch::kAuto;
   /// The device's RSSI offset in the state; auto: with the landmark power,
@@ -157,6 +167,11 @@ struct SessionTrack {
   /// it stopped using after too many resets.
   std::size_t landmarks_placed = 0, landmarks_reset = 0, landmarks_dropped = 0;
   double odometry_scale = 1.0, rssi_offset_db = 0.0;
+  /// The heading error model the EKF used (RangeSlamOptions::
+  /// heading_error_sigma_rad, _length_m; sigma 0: the random walk alone),
+  /// and whether this session measured it (measure_heading_error).
+  double heading_error_sigma_rad = 0.0, heading_error_length_m = 0.0;
+  bool heading_error_measured = false;
   /// The EKF took the map's readings in by the grid (ScanUpdate), not one
   /// by one.
   bool scan_update_grid = false;
