@@ -39,36 +39,11 @@ OptionFlags<SessionTrackerOptions> MotionNoiseFlags() {
   f.Number("odometry-sigma-fraction", "F", "odometry distance noise, fraction of the distance",
            "filter.distance_sigma_fraction",
            [](O& o) -> double& { return o.filter.distance_sigma_fraction; });
-  f.Number("heading-sigma-per-m", "R", "heading noise per metre travelled (rad/m)",
+  f.Number("heading-sigma-per-m", "R",
+           "heading noise per metre travelled (rad/m; sessions: the random walk of the heading's "
+           "bias)",
            "filter.heading_sigma_per_m",
            [](O& o) -> double& { return o.filter.heading_sigma_per_m; });
-  // measured: SessionTrackerOptions::measure_heading_error; a number: that
-  // sigma for every session.
-  f.Custom(
-      {"heading-error", "WHEN",
-       "the measured heading's error as a Gauss-Markov process: measured (each session's "
-       "heading source against its gyroscope) | off (the random walk of --heading-sigma-per-m "
-       "alone) | a sigma in degrees for every session",
-       "measured"},
-      "measure_heading_error", [](const O&) { return std::string("measured"); },
-      [](const Args& args, O* o) {
-        const std::string v = args.Get("heading-error");
-        if (v == "measured") return;
-        o->measure_heading_error = false;
-        o->filter.heading_error_sigma_rad = 0;
-        if (v == "off") return;
-        o->filter.heading_error_sigma_rad = args.GetDouble("heading-error", 0, 90) * kPi / 180.0;
-      });
-  f.Number("heading-error-length-m", "M",
-           "with --heading-error DEG: the error's correlation length (m walked)",
-           "filter.heading_error_length_m",
-           [](O& o) -> double& { return o.filter.heading_error_length_m; });
-  f.Number(
-      "heading-bias-sigma-deg", "DEG",
-      "prior sigma of the measured heading's constant bias, in the state (deg); 0: not "
-      "estimated",
-      "filter.heading_bias_sigma_rad",
-      [](O& o) -> double& { return o.filter.heading_bias_sigma_rad; }, kPi, 180.0);
   // auto: the struct's (sessions: on, plaza: off).
   f.Custom(
       {"odometry-scale", "WHEN",
@@ -82,6 +57,48 @@ OptionFlags<SessionTrackerOptions> MotionNoiseFlags() {
   f.Number("odometry-scale-sigma", "S", "prior sigma of the odometry scale (around 1)",
            "filter.odometry_scale_sigma",
            [](O& o) -> double& { return o.filter.odometry_scale_sigma; });
+  return f;
+}
+
+// The sessions' absolute heading (PredictStep): its error and bias. Not
+// Plaza's, whose odometry turns are relative.
+OptionFlags<SessionTrackerOptions> HeadingErrorFlags() {
+  using O = SessionTrackerOptions;
+  OptionFlags<O> f;
+  // measured: SessionTrackerOptions::measure_heading_error; a number: that
+  // sigma for every session.
+  f.Custom(
+      {"heading-error", "WHEN",
+       "the measured heading's error as a Gauss-Markov process: measured (each session's "
+       "heading source against its gyroscope) | off (the random walk of --heading-sigma-per-m "
+       "alone) | a sigma in degrees for every session",
+       "measured"},
+      "measure_heading_error", [](const O&) { return std::string("measured"); },
+      [](const Args& args, O* o) {
+        const std::string v = args.Get("heading-error");
+        if (v == "measured") {
+          if (args.Has("heading-error-length-m")) {
+            throw UsageError(
+                "--heading-error-length-m applies only with --heading-error DEG "
+                "(measured: each session measures its own length)");
+          }
+          return;
+        }
+        o->measure_heading_error = false;
+        o->filter.heading_error_sigma_rad = 0;
+        if (v == "off") return;
+        o->filter.heading_error_sigma_rad = args.GetDouble("heading-error", 0, 90) * kPi / 180.0;
+      });
+  f.Number("heading-error-length-m", "M",
+           "with --heading-error DEG: the error's correlation length (m walked)",
+           "filter.heading_error_length_m",
+           [](O& o) -> double& { return o.filter.heading_error_length_m; });
+  f.Number(
+      "ekf-heading-bias-sigma-deg", "DEG",
+      "prior sigma of the measured heading's constant bias in the EKF's state (deg; the "
+      "particles' is --heading-bias-sigma-deg); 0: not estimated",
+      "filter.heading_bias_sigma_rad",
+      [](O& o) -> double& { return o.filter.heading_bias_sigma_rad; }, kPi, 180.0);
   return f;
 }
 
@@ -465,7 +482,10 @@ SessionTrackerOptions SessionOptionsFromFlags(const Args& args, TrackMethod meth
   // Flags read only where they apply: the others are reported as not
   // applying (main.cc), not silently taken.
   const bool ekf = method == TrackMethod::kEkfSlam || method == TrackMethod::kMultiUserEkf;
-  if (method != TrackMethod::kParticle) MotionNoiseFlags().Apply(args, &o);
+  if (method != TrackMethod::kParticle) {
+    MotionNoiseFlags().Apply(args, &o);
+    HeadingErrorFlags().Apply(args, &o);
+  }
   // The particles read a scan's readings only against a map.
   if (ekf || (method == TrackMethod::kParticle && args.Has("map"))) ReadingFlags().Apply(args, &o);
   if (ekf) {
@@ -683,6 +703,7 @@ Command MakeTrackCommand() {
   };
   const SessionTrackerOptions defaults;
   for (FlagSpec& f : MotionNoiseFlags().Specs(defaults)) c.flags.push_back(std::move(f));
+  for (FlagSpec& f : HeadingErrorFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : FilterFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : ReadingFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : SessionFlags().Specs(defaults)) c.flags.push_back(std::move(f));

@@ -41,11 +41,11 @@ RangeSlamOptions SessionTrackerOptions::SessionFilterDefaults() {
   // seeds 1-9 (docs/filters.md).
   o.init.max_sigma_fraction = 0.3;
   o.estimate_odometry_scale = true;
-  // The measured heading's constant bias in the state (PredictStep): 10 deg
-  // was chosen on simulator seeds 1-3 among 0, 3, 6, 10, 15 and 20 (the
-  // lowest mean ratio of the EKF's mark error to the dead reckoning's; every
-  // NEES within [0.2, 1.6] there); ILC's offline heading biases spread by
-  // 7 deg on site2/F3 (docs/filters.md).
+  // The measured heading's constant bias in the state (PredictStep): 12 deg
+  // was chosen on simulator seeds 1-3 among 0, 3, 6, 8, 10, 12, 15 and 20
+  // (the lowest mean ratio of the EKF's mark error to the dead reckoning's
+  // where they differ; every mean NEES within [0.2, 1.7] there); ILC's
+  // offline heading biases spread by 7 deg on site2/F3 (docs/filters.md).
   o.heading_bias_sigma_rad = 12.0 * kPi / 180.0;
   return o;
 }
@@ -117,7 +117,11 @@ bool SessionTrackerOptions::IsValid(std::string* error) const {
     return fail("filter." + inner);
   }
   if (!particles.IsValid(&inner)) return fail("particles." + inner);
-  if (!heading_error.IsValid(&inner)) return fail("heading_error." + inner);
+  if (!heading_error.IsValid(&inner)) {
+    const std::string prefix = "HeadingErrorOptions: ";
+    if (inner.compare(0, prefix.size(), prefix) == 0) inner = inner.substr(prefix.size());
+    return fail("heading_error." + inner);
+  }
   if (!within(path_loss.a_dbm, -120, 20)) return fail("path_loss.a_dbm must be within [-120, 20]");
   if (!within(path_loss.gamma, 1, 8)) return fail("path_loss.gamma must be within [1, 8]");
   if (!within(rssi_sigma_db, 0.1, 30)) return fail("rssi_sigma_db must be within [0.1, 30]");
@@ -381,10 +385,13 @@ SessionTrack SessionTracker::Track(const Session& s) {
       RunPdr(s, pdr_options, s.marks.front().t_ns, s.marks.front().x_m, s.marks.front().y_m);
   RangeSlamOptions filter_options = options_.FilterFor(model_, s.DeviceKey());
   SessionTrack out;
-  if (options_.measure_heading_error && pdr_options.heading.source != HeadingSource::kGyro) {
+  // The particles have their own heading model: nothing to measure for them.
+  if (options_.measure_heading_error && options_.method != TrackMethod::kParticle &&
+      pdr_options.heading.source != HeadingSource::kGyro) {
     const HeadingErrorEstimate e = EstimateHeadingError(s.imu, pdr, options_.heading_error);
     if (e.valid) {
-      filter_options.heading_error_sigma_rad = e.sigma_rad;
+      // Within the bounds IsValid holds the options to.
+      filter_options.heading_error_sigma_rad = std::min(e.sigma_rad, kPi / 2);
       filter_options.heading_error_length_m = e.length_m;
       out.heading_error_measured = true;
     }
@@ -401,8 +408,10 @@ SessionTrack SessionTracker::Track(const Session& s) {
   out.steps = pdr.steps.size();
   out.scan_update_grid = options_.UsesGrid(model_ != nullptr);
   const double start_yaw = pdr.steps.empty() ? 0.0 : pdr.steps.front().yaw_radians;
-  // Variances. The first heading is the source's: at least its error's; a
-  // bias in the state adds its own (RangeSlamEkf::SetPose), else 0.05 holds it.
+  // Variances. The first heading is the source's: at least its measured
+  // error's and (0.05 rad)^2; a bias in the state adds its own
+  // (RangeSlamEkf::SetPose), else 0.05 rad^2 (13 deg, the former start)
+  // stands for it.
   const double heading_var =
       std::max(filter_options.heading_bias_sigma_rad > 0 ? 0.0025 : 0.05,
                filter_options.heading_error_sigma_rad * filter_options.heading_error_sigma_rad);

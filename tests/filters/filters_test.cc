@@ -236,7 +236,6 @@ TEST(RangeSlamEkf, AMeasuredHeadingsErrorStaysBoundedAndItsBiasDoesNot) {
   // distance for a walk much longer than the length.
   EXPECT_NEAR(gm.covariance()(1, 1), 2 * 0.04 * 5.0 * walked, 0.1 * 2 * 0.04 * 5.0 * walked);
   EXPECT_LT(gm.covariance()(1, 1), 0.2 * bias_var);
-  EXPECT_EQ(biased.heading_bias_rad(), 0.0);  // nothing measured it
   EXPECT_GT(biased.covariance()(2, 2), 0.1 * 0.1 + 0.04 - 1e-9);
 
   o = RangeSlamOptions{};
@@ -248,6 +247,90 @@ TEST(RangeSlamEkf, AMeasuredHeadingsErrorStaysBoundedAndItsBiasDoesNot) {
   o.heading_bias_sigma_rad = -1;
   EXPECT_FALSE(o.IsValid(&error));
   EXPECT_NE(error.find("heading_bias_sigma_rad"), std::string::npos) << error;
+}
+
+// PredictStep's covariance is the spread of the errors its model makes: many
+// walks whose measured heading carries a bias (with its random walk) and a
+// Gauss-Markov error drawn as the options say, dead-reckoned along it,
+// end where the filter's covariance says (its Jacobians and the bias
+// walk's noise, each sign of them).
+TEST(RangeSlamEkf, PredictStepsCovarianceIsTheSpreadOfItsModelsErrors) {
+  RangeSlamOptions o;
+  o.distance_sigma_m = 0;
+  o.distance_sigma_fraction = 0;
+  o.heading_error_sigma_rad = 0.08;
+  o.heading_error_length_m = 4.0;
+  o.heading_bias_sigma_rad = 0.06;
+  const int steps = 150;
+  const double step_m = 0.7, st = o.heading_sigma_rad + o.heading_sigma_per_m * step_m;
+  const double phi = std::exp(-step_m / o.heading_error_length_m);
+  auto truth_heading = [](int k) { return 0.03 * k; };  // a wide turn
+  std::mt19937 rng(11);
+  std::normal_distribution<double> n01(0, 1);
+  Eigen::Matrix2d spread = Eigen::Matrix2d::Zero();
+  const int walks = 4000;
+  std::vector<double> yaw(steps + 1);
+  for (int w = 0; w < walks; ++w) {
+    double c = o.heading_bias_sigma_rad * n01(rng), g = o.heading_error_sigma_rad * n01(rng);
+    Eigen::Vector2d truth(0, 0), dr(0, 0);
+    for (int k = 1; k <= steps; ++k) {
+      c += st * n01(rng);
+      g = phi * g + std::sqrt(1 - phi * phi) * o.heading_error_sigma_rad * n01(rng);
+      const double h = truth_heading(k), y = h + c + g;
+      truth += step_m * Eigen::Vector2d(std::cos(h), std::sin(h));
+      dr += step_m * Eigen::Vector2d(std::cos(y), std::sin(y));
+    }
+    spread += (dr - truth) * (dr - truth).transpose() / walks;
+  }
+  // The filter along the measurement-free mean: the truth's headings.
+  RangeSlamEkf ekf(o);
+  ekf.SetPose({0, 0, truth_heading(0)},
+              Eigen::Vector3d(1e-10, 1e-10, std::pow(o.heading_error_sigma_rad, 2)).asDiagonal());
+  for (int k = 1; k <= steps; ++k) ekf.PredictStep(step_m, truth_heading(k));
+  const Eigen::Matrix2d cov = ekf.pose_covariance().topLeftCorner<2, 2>();
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_NEAR(cov(i, i), spread(i, i), 0.1 * spread(i, i)) << i << "\n" << cov << "\n" << spread;
+  }
+  EXPECT_NEAR(cov(0, 1), spread(0, 1), 0.1 * std::sqrt(spread(0, 0) * spread(1, 1)));
+}
+
+// A phone whose heading reads 0.15 rad left of the walk, around a 20 m square
+// among three known beacons: the bias in the state learns it (yaw = theta +
+// c), and the path ends nearer than without it.
+TEST(RangeSlamEkf, TheHeadingBiasInTheStateLearnsAConstantTurn) {
+  const double bias = 0.15;
+  auto run = [&](double bias_sigma, double* learned) {
+    RangeSlamOptions o;
+    o.heading_error_sigma_rad = 0.02;
+    o.heading_bias_sigma_rad = bias_sigma;
+    RangeSlamEkf ekf(o);
+    SlamMap map;
+    map.landmarks.push_back({"a", {-5, -5}});
+    map.landmarks.push_back({"b", {25, 0}});
+    map.landmarks.push_back({"c", {10, 25}});
+    map.covariance = Eigen::MatrixXd::Identity(6, 6) * 1e-4;
+    ekf.LoadMap(map);
+    ekf.SetPose({0, 0, bias}, Eigen::Vector3d(1e-4, 1e-4, 1e-4).asDiagonal());
+    if (bias_sigma > 0) {  // theta = yaw - c: anti-correlated with the bias
+      EXPECT_NEAR(ekf.covariance()(2, 3), -bias_sigma * bias_sigma, 1e-12);
+    }
+    Eigen::Vector2d p(0, 0);
+    for (int side = 0; side < 8; ++side) {
+      const double heading = (side % 4) * kPi / 2;
+      for (int k = 0; k < 29; ++k) {
+        p += 0.7 * Eigen::Vector2d(std::cos(heading), std::sin(heading));
+        ekf.PredictStep(0.7, NormalizeAngle(heading + bias));
+        for (const MapLandmark& l : map.landmarks) ekf.CorrectRange(l.id, (p - l.xy_m).norm(), 0.3);
+      }
+    }
+    *learned = ekf.heading_bias_rad();
+    return (ekf.pose().head<2>() - p).norm();
+  };
+  double learned = 0, none = 0;
+  const double with_bias = run(0.2, &learned), without = run(0, &none);
+  EXPECT_NEAR(learned, bias, 0.03);
+  EXPECT_EQ(none, 0.0);  // not in the state
+  EXPECT_LT(with_bias, 0.5 * without) << with_bias << " vs " << without;
 }
 
 TEST(RangeSlamEkf, BeatsDeadReckoningAndInitialisesBothBeacons) {

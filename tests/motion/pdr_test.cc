@@ -6,6 +6,7 @@
 #include <cmath>
 #include <limits>
 #include <string>
+#include <utility>
 
 #include "iloc/core/angles.h"
 #include "iloc/sim/simulator.h"
@@ -140,20 +141,32 @@ Simulation DisturbedWalk(bool disturbed) {
 }
 
 // The PDR's heading error against the simulator's truth, its slow part (the
-// session's mean) taken out: what EstimateHeadingError measures without it.
-double TrueVaryingHeadingErrorRad(const Simulation& sim, const PdrTrajectory& pdr) {
+// session's mean) taken out: what EstimateHeadingError measures without it,
+// its RMS (rad) and the distance (m) over which its autocorrelation falls
+// below 1/e.
+std::pair<double, double> TrueVaryingHeadingError(const Simulation& sim, const PdrTrajectory& pdr) {
   const std::vector<TruePose>& truth = sim.truth.sessions[0].trajectory;
   std::vector<double> e;
+  double walked = 0;
   for (const PdrStep& step : pdr.steps) {
     auto it = std::lower_bound(truth.begin(), truth.end(), step.t_ns,
                                [](const TruePose& p, TimeNs t) { return p.t_ns < t; });
     if (it == truth.end()) break;
     e.push_back(NormalizeAngle(step.yaw_radians - it->yaw_radians));
+    walked += step.length_m;
   }
-  double mean = 0, ss = 0;
-  for (double v : e) mean += v / e.size();
-  for (double v : e) ss += (v - mean) * (v - mean);
-  return std::sqrt(ss / e.size());
+  const std::size_t n = e.size();
+  double mean = 0, var = 0;
+  for (double v : e) mean += v / n;
+  for (double& v : e) v -= mean;
+  for (double v : e) var += v * v / n;
+  std::size_t lag = 1;
+  for (; lag < n / 2; ++lag) {
+    double c = 0;
+    for (std::size_t i = 0; i + lag < n; ++i) c += e[i] * e[i + lag];
+    if (c / ((n - lag) * var) < std::exp(-1.0)) break;
+  }
+  return {std::sqrt(var), lag * walked / n};
 }
 
 // Without ground truth, against the gyroscope: a disturbed walk's heading
@@ -169,10 +182,14 @@ TEST(HeadingError, MeasuresTheSourcesErrorAgainstTheGyroscope) {
     const HeadingErrorEstimate e = EstimateHeadingError(s.imu, pdr);
     ASSERT_TRUE(e.valid);
     EXPECT_GT(e.steps, 100u);
-    EXPECT_GE(e.length_m, HeadingErrorOptions{}.min_length_m);
-    EXPECT_LE(e.length_m, HeadingErrorOptions{}.max_length_m);
     sigma[disturbed] = e.sigma_rad;
-    truth[disturbed] = TrueVaryingHeadingErrorRad(sim, pdr);
+    const auto [true_sigma, true_length] = TrueVaryingHeadingError(sim, pdr);
+    truth[disturbed] = true_sigma;
+    if (disturbed) {  // a disturbance turns the heading over metres, not a step
+      EXPECT_GT(e.length_m, 0.5 * true_length) << e.length_m << " vs " << true_length;
+      EXPECT_LT(e.length_m, 2.0 * true_length) << e.length_m << " vs " << true_length;
+      EXPECT_GT(e.length_m, 1.5);
+    }
   }
   EXPECT_GT(truth[1], 3 * truth[0]) << "the disturbances must turn the rotation vector";
   EXPECT_GT(sigma[1], 0.5 * truth[1]) << sigma[1] << " vs " << truth[1];

@@ -291,6 +291,15 @@ TEST(SessionTracker, InvalidOptionsAreRefusedNamingTheField) {
   o.filter.odometry_scale_sigma = 1e200;
   EXPECT_TRUE(refused(o, "filter.odometry_scale_sigma"));
   o = {};
+  o.filter.heading_error_length_m = 0.01;
+  EXPECT_TRUE(refused(o, "filter.heading_error_length_m"));
+  o = {};
+  o.filter.heading_bias_sigma_rad = 2.0;  // beyond 90 deg
+  EXPECT_TRUE(refused(o, "filter.heading_bias_sigma_rad"));
+  o = {};
+  o.heading_error.max_length_m = 5000;
+  EXPECT_TRUE(refused(o, "heading_error.min_length_m, max_length_m"));
+  o = {};
   o.filter.init.max_sigma_m = std::numeric_limits<double>::infinity();  // no limit
   EXPECT_TRUE(o.IsValid(nullptr));
   o.filter.init.max_sigma_m = 0.001;

@@ -1041,7 +1041,7 @@ TEST(Cli, TrackSessionsMultiUserContinuesTheMap) {
 // are dead reckoning there, no worse; the thesis's figures need that bound
 // lifted, each reading weighed alone and the thesis's heading model (a
 // random walk of the increments: no measured Gauss-Markov error, no bias
-// in the state; with those the EKF places its landmarks but ends 4.49 m
+// in the state; with those the EKF places its landmarks but ends 4.53 m
 // from the marks against the dead reckoning's 4.18, docs/filters.md).
 TEST(Cli, TrackCorridorMultiUserBeatsSingleUserBeatsDeadReckoning) {
   testing::TempDir dir("corridor");
@@ -1062,7 +1062,7 @@ TEST(Cli, TrackCorridorMultiUserBeatsSingleUserBeatsDeadReckoning) {
   };
   const std::string placing =
       " --init-max-sigma-fraction 1e9 --scan-weight 0 --heading-error off "
-      "--heading-bias-sigma-deg 0";
+      "--ekf-heading-bias-sigma-deg 0";
   const std::vector<double> dr = per_walker("dr", ""), ekf = per_walker("ekf-slam", placing),
                             mu = per_walker("multi-user-ekf", placing);
   auto mean = [](const std::vector<double>& v) { return (v[0] + v[1] + v[2]) / 3; };
@@ -1132,7 +1132,7 @@ TEST(Cli, TrackAgainstAMapByTheGridIsNearerAndConsistent) {
     Result t = Iloc("track --method multi-user-ekf --format session --input " + data +
                         "/corridor-walker-3.session.jsonl --truth " + data + "/truth.json --map " +
                         dir.File("m/ekf_seed.json") +
-                        " --json --heading-error off --heading-bias-sigma-deg 0" + extra,
+                        " --json --heading-error off --ekf-heading-bias-sigma-deg 0" + extra,
                     dir);
     EXPECT_EQ(t.code, 0) << t.err;
     return t.code == 0 ? nlohmann::json::parse(t.out) : nlohmann::json::object();
@@ -1225,7 +1225,7 @@ TEST(Cli, TrackMeasuresTheHeadingsErrorAndItsCovarianceHoldsTheErrors) {
     return sum / j["per_session"].size();
   };
   const nlohmann::json measured = dr(""),
-                       walk = dr(" --heading-error off --heading-bias-sigma-deg 0");
+                       walk = dr(" --heading-error off --ekf-heading-bias-sigma-deg 0");
   ASSERT_EQ(measured["per_session"].size(), 6u);
   ASSERT_EQ(walk["per_session"].size(), 6u);
   EXPECT_LE(mean_nees(measured), 3.0);
@@ -1250,7 +1250,7 @@ TEST(Cli, TrackMeasuresTheHeadingsErrorAndItsCovarianceHoldsTheErrors) {
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("--heading-error"), std::string::npos) << r.err;
   r = Iloc("track --method dr --format session --input " + dir.File("v") +
-               " --heading-bias-sigma-deg 1e200",
+               " --ekf-heading-bias-sigma-deg 1e200",
            dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("filter.heading_bias_sigma_rad must be within"), std::string::npos) << r.err;
@@ -1267,8 +1267,9 @@ TEST(Cli, TrackMeasuresTheHeadingsErrorAndItsCovarianceHoldsTheErrors) {
     return t.code == 0 ? nlohmann::json::parse(t.out) : nlohmann::json::object();
   };
   EXPECT_LT(readings("")["nees_mean"].get<double>(), 3.0);
-  EXPECT_GT(readings(" --heading-error off --heading-bias-sigma-deg 0")["nees_mean"].get<double>(),
-            3.0);
+  EXPECT_GT(
+      readings(" --heading-error off --ekf-heading-bias-sigma-deg 0")["nees_mean"].get<double>(),
+      3.0);
 }
 
 // Particles weighed by the WiFi against a build-map map (no floor plan):

@@ -73,7 +73,8 @@ bool RangeSlamOptions::IsValid(std::string* error) const {
 RangeSlamEkf::RangeSlamEkf(const RangeSlamOptions& options) : options_(options) {
   std::string error;
   if (!options.IsValid(&error)) throw std::invalid_argument(error);
-  // Layout: pose, [odometry scale], [range scale, range offset], landmarks.
+  // Layout: pose, [odometry scale], [heading bias], [range scale, range
+  // offset], [RSSI offset], landmarks.
   int next = 3;
   if (options.estimate_odometry_scale) odo_ = next++;
   if (options.heading_bias_sigma_rad > 0) hb_ = next++;
@@ -110,13 +111,16 @@ Eigen::Vector2d RangeSlamEkf::range_calibration() const {
 
 void RangeSlamEkf::SetPose(const Eigen::Vector3d& pose, const Eigen::Matrix3d& covariance) {
   x_.head<3>() = pose;
-  measured_yaw_ = pose(2);
   P_.topLeftCorner<3, 3>() = covariance;
   P_.topRightCorner(3, P_.cols() - 3).setZero();
   P_.bottomLeftCorner(P_.rows() - 3, 3).setZero();
+  measured_yaw_ = pose(2);
   if (hb_ >= 0) {
-    P_(2, 2) += P_(hb_, hb_);
-    P_(2, hb_) = P_(hb_, 2) = -P_(hb_, hb_);
+    // theta = yaw - c - g: the heading moves with -c, whatever c knows.
+    const int n = static_cast<int>(x_.size());
+    measured_yaw_ = NormalizeAngle(pose(2) + x_(hb_));
+    for (int j = 3; j < n; ++j) P_(2, j) = P_(j, 2) = -P_(hb_, j);
+    P_(2, 2) = covariance(2, 2) + P_(hb_, hb_);
   }
 }
 
@@ -163,7 +167,7 @@ void RangeSlamEkf::LoadMap(const SlamMap& map) {
 }
 
 void RangeSlamEkf::PredictMotion(double d_measured, double dtheta, bool turn_first, double phi,
-                                 double extra_heading_var) {
+                                 double extra_heading_var, bool absolute_heading) {
   const double k = odometry_scale();
   const double d = k * d_measured;
   const double theta0 = x_(2);
@@ -183,7 +187,7 @@ void RangeSlamEkf::PredictMotion(double d_measured, double dtheta, bool turn_fir
   A(1, 2) = d * c * move_phi;
   A(2, 2) = phi;
   // PredictStep with the bias c: d theta' / d c = -(1 - phi).
-  if (hb_ >= 0 && phi < 1) {
+  if (hb_ >= 0 && absolute_heading) {
     A(2, hb_) = -(1 - phi);
     A(0, hb_) = d * s * (1 - phi);
     A(1, hb_) = -d * c * (1 - phi);
@@ -199,7 +203,7 @@ void RangeSlamEkf::PredictMotion(double d_measured, double dtheta, bool turn_fir
   const double st = options_.heading_sigma_rad + options_.heading_sigma_per_m * std::abs(d);
   // With the bias in the state (PredictStep), the increments' random walk
   // is the bias's: it wanders, and the heading with it, undecayed.
-  const bool walk_bias = hb_ >= 0 && phi < 1;
+  const bool walk_bias = hb_ >= 0 && absolute_heading;
   const Eigen::Matrix2d Q =
       Eigen::Vector2d(sd * sd, (walk_bias ? 0.0 : st * st) + extra_heading_var).asDiagonal();
   // P = F P F^T + W Q W^T, F = I except its pose rows A.
@@ -227,7 +231,7 @@ void RangeSlamEkf::PredictStep(double d, double measured_yaw) {
   measured_yaw_ = measured_yaw;
   const double sigma = options_.heading_error_sigma_rad;
   if (!(sigma > 0)) {
-    PredictMotion(d, NormalizeAngle(measured_yaw - before), true);
+    PredictMotion(d, NormalizeAngle(measured_yaw - before), true, 1.0, 0.0, true);
     return;
   }
   // theta' = yaw + phi (theta - yaw_before): the error theta - yaw decays.
@@ -235,7 +239,7 @@ void RangeSlamEkf::PredictStep(double d, double measured_yaw) {
   const double bias = heading_bias_rad();
   const double error = NormalizeAngle(x_(2) - before + bias);
   const double turn = NormalizeAngle(measured_yaw - bias + phi * error - x_(2));
-  PredictMotion(d, turn, true, phi, (1 - phi * phi) * sigma * sigma);
+  PredictMotion(d, turn, true, phi, (1 - phi * phi) * sigma * sigma, true);
 }
 
 void RangeSlamEkf::Augment(const std::string& id, const Eigen::Vector2d& xy,

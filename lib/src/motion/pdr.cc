@@ -186,8 +186,8 @@ bool HeadingErrorOptions::IsValid(std::string* error) const {
     return fail("detrend_window_s: must be finite and > 0");
   }
   if (min_steps < 3) return fail("min_steps: must be at least 3");
-  if (!(min_length_m > 0) || !(max_length_m >= min_length_m) || !std::isfinite(max_length_m)) {
-    return fail("min_length_m, max_length_m: must be finite with 0 < min <= max");
+  if (!(min_length_m >= 0.1) || !(max_length_m >= min_length_m) || !(max_length_m <= 1000)) {
+    return fail("min_length_m, max_length_m: must be within [0.1, 1000] m with min <= max");
   }
   return true;
 }
@@ -211,7 +211,9 @@ HeadingErrorEstimate EstimateHeadingError(const std::vector<ImuSample>& imu,
     const std::size_t k_prev = std::min(IndexAt(imu, prev_t), k);
     prev_t = step.t_ns;
     const double g = MeanYaw(gyro, k_prev, k);
-    if (std::isnan(g)) continue;
+    if (std::isnan(g) || !std::isfinite(step.yaw_radians) || !std::isfinite(step.length_m)) {
+      continue;
+    }
     double d = NormalizeAngle(step.yaw_radians - g);
     if (!diff.empty()) d = diff.back() + NormalizeAngle(d - diff.back());
     diff.push_back(d);
@@ -235,7 +237,7 @@ HeadingErrorEstimate EstimateHeadingError(const std::vector<ImuSample>& imu,
       s0 -= 1, st -= t_s[lo], stt -= t_s[lo] * t_s[lo], sd -= diff[lo], std_ -= t_s[lo] * diff[lo];
       ++lo;
     }
-    // Centred on t_i, so that the sums stay well conditioned.
+    // The line through the window's means, read at t_i.
     const double mt = st / s0, md = sd / s0;
     const double var_t = stt / s0 - mt * mt, cov = std_ / s0 - mt * md;
     const double slope = var_t > 1e-9 ? cov / var_t : 0.0;
@@ -244,9 +246,11 @@ HeadingErrorEstimate EstimateHeadingError(const std::vector<ImuSample>& imu,
   double ss = 0;
   for (double r : residual) ss += r * r;
   const double var = ss / n;
-  // The correlation length: the first lag whose autocorrelation < 1/e.
+  // The correlation length: the first lag whose autocorrelation < 1/e (no
+  // further than the clamp reaches).
+  const double step_m = walked_m / n;
   std::size_t lag = 1;
-  for (; lag < n / 2 && var > 0; ++lag) {
+  for (; lag < n / 2 && var > 0 && lag * step_m <= options.max_length_m; ++lag) {
     double c = 0;
     for (std::size_t i = 0; i + lag < n; ++i) c += residual[i] * residual[i + lag];
     if (c / ((n - lag) * var) < std::exp(-1.0)) break;
@@ -254,7 +258,7 @@ HeadingErrorEstimate EstimateHeadingError(const std::vector<ImuSample>& imu,
   out.valid = true;
   out.steps = n;
   out.sigma_rad = std::sqrt(var);
-  out.length_m = std::clamp(lag * walked_m / n, options.min_length_m, options.max_length_m);
+  out.length_m = std::clamp(lag * step_m, options.min_length_m, options.max_length_m);
   return out;
 }
 

@@ -2,8 +2,10 @@
 /// Range-only EKF SLAM (SPEC §4, thesis §3.3-3.4): state q = [x, y, theta,
 /// m1x, m1y, ...] and covariance P. Landmarks are known by id (a BSSID or a
 /// beacon id); unseen ones are initialised late, from buffered (pose,
-/// range) pairs (landmark_init.h). With estimate_range_calibration the state
-/// also holds [scale, offset] after the pose. A saved map (landmark means, their joint
+/// range) pairs (landmark_init.h). Between the pose and the landmarks, in
+/// this order, as the options ask: the odometry scale, the measured
+/// heading's bias, the range calibration [scale, offset], the device's RSSI
+/// offset. A saved map (landmark means, their joint
 /// covariance, ids) starts the next session: multi-user EKF SLAM.
 
 #include <limits>
@@ -32,9 +34,10 @@ struct RangeSlamOptions {
   /// distance walked, not a random walk: stationary sigma
   /// heading_error_sigma_rad, correlation length heading_error_length_m
   /// (b' = phi b + w, phi = exp(-d / length), var w = (1 - phi^2) sigma^2).
-  /// The heading's uncertainty then stays bounded while the position's
-  /// grows by the error's correlated stretches (a compass disturbance
-  /// turns a few steps together). 0: the increments' random walk alone.
+  /// This error's part of the heading's uncertainty then stays bounded
+  /// while the position's grows by its correlated stretches (a compass
+  /// disturbance turns a few steps together). 0: the increments' random
+  /// walk alone.
   double heading_error_sigma_rad = 0.0;
   double heading_error_length_m = 5.0;
   /// PredictStep: the measured heading's constant part of the error (a
@@ -132,8 +135,9 @@ class RangeSlamEkf {
   explicit RangeSlamEkf(const RangeSlamOptions& options = {});
 
   /// Sets the pose and its covariance (3x3). Keeps the landmarks. With the
-  /// heading bias in the state the heading is a measured one: its variance
-  /// gains the bias's, with which it is anti-correlated (theta = yaw - c).
+  /// heading bias c in the state the heading is a measured one minus c:
+  /// its variance gains c's and its covariances are c's, negated (theta =
+  /// yaw - c); PredictStep's next turn starts from theta + c.
   void SetPose(const Eigen::Vector3d& pose, const Eigen::Matrix3d& covariance);
   /// Adds the landmarks of a saved map (multi-user SLAM); their covariance
   /// with the pose starts at zero. With estimate_landmark_power every
@@ -240,8 +244,9 @@ class RangeSlamEkf {
   int Index(int landmark) const { return base_ + Stride() * landmark; }
   /// phi: the heading error's decay over this motion (1: a random walk);
   /// extra_heading_var: its process variance beyond the increments'.
+  /// absolute_heading: PredictStep's (the increments' noise walks the bias).
   void PredictMotion(double distance_m, double dtheta_rad, bool turn_first, double phi = 1.0,
-                     double extra_heading_var = 0.0);
+                     double extra_heading_var = 0.0, bool absolute_heading = false);
 
   RangeSlamOptions options_;
   int odo_ = -1;             // index of the odometry scale, -1 if none

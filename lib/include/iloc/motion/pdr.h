@@ -77,12 +77,16 @@ PdrTrajectory RunPdr(const Session& session, const PdrOptions& options, TimeNs t
 /// source's error as it varies: `sigma_rad` its RMS and `length_m` the
 /// distance walked over which its autocorrelation falls below 1/e (the
 /// Gauss-Markov model of RangeSlamOptions::heading_error_sigma_rad).
-/// Not valid (nothing measured) without a gyroscope, a magnetometer to start
-/// its integration, or min_steps steps.
+/// Not valid (nothing measured) without a gyroscope or with fewer than
+/// min_steps steps; steps with a non-finite yaw or length are skipped. The
+/// source's yaw must be the step's mean (StepTiming::kMeanOverStep, the
+/// default), as the gyro's is. A gap in the IMU over 1 s loses the turn
+/// made in it: the difference then steps, and the sigma comes out larger.
 struct HeadingErrorOptions {
   double detrend_window_s = 30.0;
   std::size_t min_steps = 30;
-  double min_length_m = 1.0, max_length_m = 50.0;  ///< length_m is clamped to these
+  /// length_m is clamped to these (within [0.1, 1000] m).
+  double min_length_m = 1.0, max_length_m = 50.0;
 
   /// False (with *error naming the field) for invalid settings.
   bool IsValid(std::string* error) const;
