@@ -76,6 +76,36 @@ BENCHMARK(BM_EkfSlamRssiUpdateWithLandmarkPower)
     ->Arg(1000)
     ->Unit(benchmark::kMicrosecond);
 
+// The same with the sessions' heading model (issue 19): a PDR step along an
+// absolute heading whose error is a Gauss-Markov process, the heading's bias
+// in the state, and the step scale.
+void BM_EkfSlamRssiUpdateWithHeadingBias(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const iloc::SlamMap map = PoweredMap(n, 50, 1.0);
+  iloc::RangeSlamOptions o;
+  o.estimate_landmark_power = true;
+  o.estimate_rssi_offset = true;
+  o.estimate_odometry_scale = true;
+  o.heading_error_sigma_rad = 0.1;
+  o.heading_bias_sigma_rad = 0.2;
+  iloc::RangeSlamEkf ekf(o);
+  ekf.LoadMap(map);
+  ekf.SetPose({0, 0, 0}, Eigen::Matrix3d::Identity() * 0.01);
+  int k = 0;
+  for (auto _ : state) {
+    ekf.PredictStep(0.7, 0.001 * k);
+    const int id = k++ % n;
+    const double d = (map.landmarks[id].xy_m - ekf.pose().head<2>()).norm();
+    ekf.CorrectRssi(map.landmarks[id].id, -40 - 30 * std::log10(std::max(d, 0.5)), 5.0, -40, 3.0);
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_EkfSlamRssiUpdateWithHeadingBias)
+    ->Arg(10)
+    ->Arg(100)
+    ->Arg(1000)
+    ->Unit(benchmark::kMicrosecond);
+
 // One step and one scan of 20 readings against a map of N landmarks (the
 // seeded EKF's case), taken in reading by reading (state.range(1) = 0) or
 // at once by the grid (1): items are scans.
