@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <iostream>
 #include <limits>
 #include <cstdint>
@@ -69,34 +70,49 @@ OptionFlags<SessionTrackerOptions> HeadingErrorFlags() {
   // sigma for every session.
   f.Custom(
       {"heading-error", "WHEN",
-       "the measured heading's error as a Gauss-Markov process: measured (each session's "
-       "heading source against its gyroscope) | off (the random walk of --heading-sigma-per-m "
-       "alone) | a sigma in degrees for every session",
+       "sessions: the measured heading's error as a Gauss-Markov process: measured (each "
+       "session's heading source against its gyroscope; a session without one: off) | off "
+       "(the random walk of --heading-sigma-per-m alone) | a sigma in degrees (0-90) for every "
+       "session",
        "measured"},
       "measure_heading_error", [](const O&) { return std::string("measured"); },
       [](const Args& args, O* o) {
         const std::string v = args.Get("heading-error");
-        if (v == "measured") {
-          if (args.Has("heading-error-length-m")) {
-            throw UsageError(
-                "--heading-error-length-m applies only with --heading-error DEG "
-                "(measured: each session measures its own length)");
-          }
-          return;
-        }
+        if (v == "measured") return;
         o->measure_heading_error = false;
         o->filter.heading_error_sigma_rad = 0;
         if (v == "off") return;
+        char* end = nullptr;
+        std::strtod(v.c_str(), &end);
+        if (v.empty() || end == v.c_str() || *end != '\0') {
+          throw UsageError("--heading-error '" + v +
+                           "': not measured, off or a number of degrees (0-90)");
+        }
         o->filter.heading_error_sigma_rad = args.GetDouble("heading-error", 0, 90) * kPi / 180.0;
       });
-  f.Number("heading-error-length-m", "M",
-           "with --heading-error DEG: the error's correlation length (m walked)",
-           "filter.heading_error_length_m",
-           [](O& o) -> double& { return o.filter.heading_error_length_m; });
+  // Only with a given sigma: a measured one comes with its own length.
+  f.Custom(
+      {"heading-error-length-m", "M",
+       "sessions, with --heading-error DEG: the error's correlation length (0.1-1000 m "
+       "walked)"},
+      "filter.heading_error_length_m",
+      [](const O& o) { return DefaultText(o.filter.heading_error_length_m); },
+      [](const Args& args, O* o) {
+        if (!args.Has("heading-error-length-m")) return;
+        const std::string v = args.Get("heading-error");
+        if (v == "measured" || v == "off") {
+          throw UsageError("--heading-error-length-m applies only with --heading-error DEG (" + v +
+                           ": " +
+                           (v == "off" ? std::string("no error to correlate")
+                                       : std::string("each session measures its own")) +
+                           ")");
+        }
+        o->filter.heading_error_length_m = args.GetFinite("heading-error-length-m");
+      });
   f.Number(
       "ekf-heading-bias-sigma-deg", "DEG",
-      "prior sigma of the measured heading's constant bias in the EKF's state (deg; the "
-      "particles' is --heading-bias-sigma-deg); 0: not estimated",
+      "sessions: prior sigma of the measured heading's constant bias in the EKF's state "
+      "(0-90 deg; the particles' is --heading-bias-sigma-deg); 0: not estimated",
       "filter.heading_bias_sigma_rad",
       [](O& o) -> double& { return o.filter.heading_bias_sigma_rad; }, kPi, 180.0);
   return f;
@@ -425,7 +441,7 @@ nlohmann::json SessionRow(const SessionTrack& t, const Session& s, const GroundT
   if (t.method != TrackMethod::kParticle) {  // the EKF's (dr's covariance too)
     row["heading_error_sigma_deg"] = t.heading_error_sigma_rad * 180.0 / kPi;
     row["heading_error_length_m"] = t.heading_error_length_m;
-    row["heading_error_from"] = t.heading_error_measured ? "measured" : "options";
+    row["heading_error_from"] = t.heading_error_from;
   }
   const std::vector<double> mark_errors = MarkErrorsM(t, s);
   if (!mark_errors.empty()) {

@@ -385,15 +385,17 @@ SessionTrack SessionTracker::Track(const Session& s) {
       RunPdr(s, pdr_options, s.marks.front().t_ns, s.marks.front().x_m, s.marks.front().y_m);
   RangeSlamOptions filter_options = options_.FilterFor(model_, s.DeviceKey());
   SessionTrack out;
+  out.heading_error_from = filter_options.heading_error_sigma_rad > 0 ? "given" : "off";
   // The particles have their own heading model: nothing to measure for them.
   if (options_.measure_heading_error && options_.method != TrackMethod::kParticle &&
       pdr_options.heading.source != HeadingSource::kGyro) {
     const HeadingErrorEstimate e = EstimateHeadingError(s.imu, pdr, options_.heading_error);
+    out.heading_error_from = "not measured";
     if (e.valid) {
       // Within the bounds IsValid holds the options to.
       filter_options.heading_error_sigma_rad = std::min(e.sigma_rad, kPi / 2);
       filter_options.heading_error_length_m = e.length_m;
-      out.heading_error_measured = true;
+      out.heading_error_from = "measured";
     }
   }
   out.heading_error_sigma_rad = filter_options.heading_error_sigma_rad;

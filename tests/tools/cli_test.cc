@@ -1234,7 +1234,7 @@ TEST(Cli, TrackMeasuresTheHeadingsErrorAndItsCovarianceHoldsTheErrors) {
     const auto& m = measured["per_session"][i];
     EXPECT_EQ(m["heading_error_from"], "measured");
     EXPECT_GT(m["heading_error_sigma_deg"].get<double>(), 3.0);  // the disturbed compass
-    EXPECT_EQ(walk["per_session"][i]["heading_error_from"], "options");
+    EXPECT_EQ(walk["per_session"][i]["heading_error_from"], "off");
     EXPECT_EQ(walk["per_session"][i]["heading_error_sigma_deg"].get<double>(), 0.0);
     const auto a = m["mark_errors_m"].get<std::vector<double>>();
     const auto b = walk["per_session"][i]["mark_errors_m"].get<std::vector<double>>();
@@ -1242,13 +1242,43 @@ TEST(Cli, TrackMeasuresTheHeadingsErrorAndItsCovarianceHoldsTheErrors) {
     for (std::size_t k = 0; k < a.size(); ++k) EXPECT_NEAR(a[k], b[k], 1e-9);
   }
   const nlohmann::json fixed = dr(" --heading-error 12");
-  EXPECT_EQ(fixed["per_session"][0]["heading_error_from"], "options");
+  EXPECT_EQ(fixed["per_session"][0]["heading_error_from"], "given");
   EXPECT_NEAR(fixed["per_session"][0]["heading_error_sigma_deg"].get<double>(), 12.0, 1e-9);
   r = Iloc(
       "track --method dr --format session --input " + dir.File("v") + " --heading-error sometimes",
       dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("--heading-error"), std::string::npos) << r.err;
+  // A length only goes with a given sigma, also when measured is the default.
+  for (const char* with : {"", " --heading-error off", " --heading-error measured"}) {
+    r = Iloc("track --method dr --format session --input " + dir.File("v") + with +
+                 " --heading-error-length-m 7",
+             dir);
+    EXPECT_EQ(r.code, 1) << with;
+    EXPECT_NE(r.err.find("--heading-error-length-m applies only with --heading-error DEG"),
+              std::string::npos)
+        << r.err;
+  }
+  EXPECT_NEAR(dr(" --heading-error 12 --heading-error-length-m 7")["per_session"][0]
+                                                                  ["heading_error_length_m"]
+                                                                      .get<double>(),
+              7.0, 1e-12);
+  // A session without a gyroscope says it was not measured.
+  {
+    std::ifstream in(dir.File("v/venue-1.session.jsonl"));
+    std::ofstream out(dir.File("nogyro.session.jsonl"));
+    std::string line;
+    while (std::getline(in, line)) {
+      nlohmann::json j = nlohmann::json::parse(line);
+      if (j.value("k", "") == "imu") j.erase("gyr");
+      out << j.dump() << "\n";
+    }
+  }
+  r = Iloc(
+      "track --method dr --format session --input " + dir.File("nogyro.session.jsonl") + " --json",
+      dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["heading_error_from"], "not measured");
   r = Iloc("track --method dr --format session --input " + dir.File("v") +
                " --ekf-heading-bias-sigma-deg 1e200",
            dir);

@@ -169,9 +169,11 @@ struct SessionTrack {
   double odometry_scale = 1.0, rssi_offset_db = 0.0;
   /// The heading error model the EKF used (RangeSlamOptions::
   /// heading_error_sigma_rad, _length_m; sigma 0: the random walk alone),
-  /// and whether this session measured it (measure_heading_error).
+  /// and where it came from: "measured" (measure_heading_error), "not
+  /// measured" (asked, but no gyroscope, or too few steps: the options'),
+  /// "given" (the options' sigma) or "off" (sigma 0 by the options).
   double heading_error_sigma_rad = 0.0, heading_error_length_m = 0.0;
-  bool heading_error_measured = false;
+  std::string heading_error_from = "off";
   /// The EKF took the map's readings in by the grid (ScanUpdate), not one
   /// by one.
   bool scan_update_grid = false;
