@@ -15,9 +15,11 @@
 namespace iloc {
 namespace {
 
-Simulation Walk(const std::vector<double>& route, std::uint64_t seed) {
+Simulation Walk(const std::vector<double>& route, std::uint64_t seed,
+                const std::vector<MagneticDisturbance>& disturbances = {}) {
   Scenario sc;
   sc.name = "pdr-test";
+  sc.imu.disturbances = disturbances;
   WalkPlan plan;
   plan.session_id = "walk";
   plan.walker_id = "w";
@@ -118,26 +120,17 @@ TEST(Pdr, InvalidOptionsAreRefusedNamingTheField) {
 // disturbances beside the corridor (the rotation vector follows the
 // disturbed compass, simulator.h).
 Simulation DisturbedWalk(bool disturbed) {
-  Scenario sc;
-  sc.name = "heading-error-test";
-  WalkPlan plan;
-  plan.session_id = "walk";
-  plan.walker_id = "w";
-  plan.device_id = "phone";
-  plan.route_xy_m = {0, 0, 60, 0, 0, 0};
-  sc.walks.push_back(plan);
-  if (disturbed) {
-    for (double x : {15.0, 40.0}) {
-      MagneticDisturbance d;
-      d.x_m = x;
-      d.y_m = 1.0;
-      d.radius_m = 3.0;
-      d.east_ut = 25.0;
-      d.north_ut = -15.0;
-      sc.imu.disturbances.push_back(d);
-    }
+  std::vector<MagneticDisturbance> spots;
+  for (double x : {15.0, 40.0}) {
+    MagneticDisturbance d;
+    d.x_m = x;
+    d.y_m = 1.0;
+    d.radius_m = 3.0;
+    d.east_ut = 25.0;
+    d.north_ut = -15.0;
+    if (disturbed) spots.push_back(d);
   }
-  return Simulate(sc, 7);
+  return Walk({0, 0, 60, 0, 0, 0}, 7, spots);
 }
 
 // The PDR's heading error against the simulator's truth, its slow part (the
