@@ -71,7 +71,8 @@ OptionFlags<SessionTrackerOptions> HeadingErrorFlags() {
   f.Custom(
       {"heading-error", "WHEN",
        "sessions: the measured heading's error as a Gauss-Markov process: measured (each "
-       "session's heading source against its gyroscope; a session without one: off) | off "
+       "session's heading source against its gyroscope; without one or under 30 steps: off) | "
+       "off "
        "(the random walk of --heading-sigma-per-m alone) | a sigma in degrees (0-90) for every "
        "session",
        "measured"},
