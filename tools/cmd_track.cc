@@ -246,6 +246,23 @@ OptionFlags<SessionTrackerOptions> PowerFlags() {
                                                 ? std::numeric_limits<double>::infinity()
                                                 : args.GetFinite("init-max-sigma-fraction");
       });
+  f.Custom(
+      {"loaded-max-sigma-fraction", "F",
+       "multi-user-ekf: a landmark an earlier session's filter placed (not a --map landmark) "
+       "corrects only readings taken where its position sigma relative to the pose is below "
+       "this fraction of its distance (at least 1 m), the test a new landmark passes; the others "
+       "wait (readings_deferred); none: no test"},
+      "filter.loaded_max_sigma_fraction",
+      [](const O& o) {
+        return std::isinf(o.filter.loaded_max_sigma_fraction)
+                   ? std::string("none")
+                   : DefaultText(o.filter.loaded_max_sigma_fraction);
+      },
+      [](const Args& args, O* o) {
+        o->filter.loaded_max_sigma_fraction = args.Get("loaded-max-sigma-fraction") == "none"
+                                                  ? std::numeric_limits<double>::infinity()
+                                                  : args.GetFinite("loaded-max-sigma-fraction");
+      });
   return f;
 }
 
@@ -426,6 +443,7 @@ nlohmann::json SessionRow(const SessionTrack& t, const Session& s, const GroundT
       {"steps", t.steps},
       {"readings_used", t.readings_used},
       {"readings_gated", t.readings_gated},
+      {"readings_deferred", t.readings_deferred},
       {"landmarks_initialised", t.landmarks_initialised},
       {"landmarks_placed", t.landmarks_placed},
       {"landmarks_reset", t.landmarks_reset},

@@ -47,6 +47,11 @@ RangeSlamOptions SessionTrackerOptions::SessionFilterDefaults() {
   // where they differ; every mean NEES within [0.2, 1.7] there); ILC's
   // offline heading biases spread by 7 deg on site2/F3 (docs/filters.md).
   o.heading_bias_sigma_rad = 12.0 * kPi / 180.0;
+  // A loaded landmark is read only where a new one could be placed: its
+  // sigma against the distance, as init.max_sigma_fraction (chosen on
+  // simulator seeds 1-3 and fresh venue seeds 11, 13, 15, 17 and 19;
+  // docs/filters.md).
+  o.loaded_max_sigma_fraction = o.init.max_sigma_fraction;
   return o;
 }
 
@@ -101,6 +106,8 @@ bool SessionTrackerOptions::IsValid(std::string* error) const {
       {"filter.init.max_sigma_m", filter.init.max_sigma_m, 0.01,
        std::numeric_limits<double>::infinity()},  // infinity: no limit
       {"filter.init.max_sigma_fraction", filter.init.max_sigma_fraction, 0.01,
+       std::numeric_limits<double>::infinity()},
+      {"filter.loaded_max_sigma_fraction", filter.loaded_max_sigma_fraction, 0.01,
        std::numeric_limits<double>::infinity()},
   };
   for (const auto& b : bounded) {
@@ -427,6 +434,7 @@ SessionTrack SessionTracker::Track(const Session& s) {
   }
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   out.readings_gated = ekf.gated();
+  out.readings_deferred = ekf.deferred();
   out.landmarks_initialised = ekf.num_landmarks();
   out.landmarks_placed = ekf.landmarks_placed();
   out.landmarks_reset = ekf.landmarks_reset();

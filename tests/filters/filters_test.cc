@@ -546,6 +546,7 @@ TEST(RangeSlamEkf, RssiMeasurementFormInitialisesAndCorrects) {
     }
   }
   EXPECT_EQ(ekf.num_landmarks(), 3u);
+  for (const MapLandmark& l : ekf.Map().landmarks) EXPECT_TRUE(l.placed_by_filter) << l.id;
   const double slam = (ekf.pose().head<2>() - truth.head<2>()).norm();
   const double dead = (dr.pose().head<2>() - truth.head<2>()).norm();
   EXPECT_LT(slam, 0.5 * dead) << "slam " << slam << " dr " << dead;
@@ -789,6 +790,51 @@ TEST(RangeSlamEkf, IteratedRssiUpdateReachesTheMapEstimate) {
   }
   EXPECT_LT(norms[1], 1e-6);
   EXPECT_GT(norms[0], 1e-2);  // the EKF's one step is not there
+}
+
+// A landmark an earlier session's filter placed corrects only where its
+// position relative to the pose is known to within loaded_max_sigma_fraction
+// of its distance; an offline map's landmarks, and this filter's own, are not
+// tested.
+TEST(RangeSlamEkf, AnEarlierFiltersLandmarkWaitsUntilItIsKnownForItsDistance) {
+  auto reading = [](const Eigen::Vector2d& at, bool by_filter, double fraction,
+                    std::size_t* deferred) {
+    SlamMap map;
+    map.landmarks = {{"ap", at}};
+    map.landmarks[0].placed_by_filter = by_filter;
+    map.covariance = 9.0 * Eigen::Matrix2d::Identity();  // 3 m
+    RangeSlamOptions o;
+    o.gate = 0;
+    o.loaded_max_sigma_fraction = fraction;
+    RangeSlamEkf ekf(o);
+    ekf.SetPose(Eigen::Vector3d::Zero(), 0.01 * Eigen::Matrix3d::Identity());
+    ekf.LoadMap(map);
+    // Heard as if 1 m away.
+    const bool used = ekf.CorrectRssi("ap", -40.0, 4.0, -40.0, 3.0);
+    *deferred = ekf.deferred();
+    EXPECT_EQ(ekf.Map().landmarks.at(0).placed_by_filter, by_filter);
+    if (!used) {
+      EXPECT_EQ(ekf.pose(), Eigen::Vector3d::Zero());
+    }
+    return used;
+  };
+  std::size_t deferred = 0;
+  // 3 m (and the pose's 0.1 m) against 0.3 x 4 m: it waits.
+  EXPECT_FALSE(reading({4, 0}, true, 0.3, &deferred));
+  EXPECT_EQ(deferred, 1u);
+  // An offline map's landmark, no test, or a looser one: it corrects.
+  EXPECT_TRUE(reading({4, 0}, false, 0.3, &deferred));
+  EXPECT_EQ(deferred, 0u);
+  EXPECT_TRUE(reading({4, 0}, true, std::numeric_limits<double>::infinity(), &deferred));
+  EXPECT_TRUE(reading({4, 0}, true, 0.8, &deferred));
+  // Far enough for its sigma: 3.0 m < 0.3 x 12 m.
+  EXPECT_TRUE(reading({12, 0}, true, 0.3, &deferred));
+  EXPECT_EQ(deferred, 0u);
+  RangeSlamOptions bad;
+  bad.loaded_max_sigma_fraction = 0;
+  std::string error;
+  EXPECT_FALSE(bad.IsValid(&error));
+  EXPECT_NE(error.find("loaded_max_sigma_fraction"), std::string::npos) << error;
 }
 
 TEST(RangeSlamEkf, AMapLandmarkWithoutAPowerSigmaGetsTheOptionsOne) {

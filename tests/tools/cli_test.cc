@@ -1302,6 +1302,65 @@ TEST(Cli, TrackMeasuresTheHeadingsErrorAndItsCovarianceHoldsTheErrors) {
       3.0);
 }
 
+// Multi-user EKF: a landmark one walk placed metres off corrects a later
+// walker only where it is known well enough for its distance (the test a
+// new landmark passes). On venue seed 15 walker 2 places one AP 8 m off
+// (its sigma about 6 m) and walkers 4 and 5, reading it from a few metres,
+// went from 9.6 and 5.6 m to 24 and 10 m with it; with the test the
+// multi-user run is within 1 % of the single-user one. The map's own
+// landmarks (build-map's) are not tested: seeded, the readings' update is
+// the same with the test and without.
+TEST(Cli, MultiUserReadsAnEarlierWalksLandmarkOnlyWhereItIsKnownForItsDistance) {
+  testing::TempDir dir("loaded-sigma");
+  Result r = Iloc("simulate --scenario venue --seed 15 --quiet --out " + dir.File("v"), dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  auto track = [&](const std::string& method, const std::string& extra) {
+    Result t = Iloc("track --method " + method + " --format session --input " + dir.File("v") +
+                        " --truth " + dir.File("v/truth.json") + " --json" + extra,
+                    dir);
+    EXPECT_EQ(t.code, 0) << t.err;
+    return t.code == 0 ? nlohmann::json::parse(t.out) : nlohmann::json::object();
+  };
+  auto mean = [](const nlohmann::json& j) {
+    double sum = 0;
+    for (const auto& row : j["per_session"]) sum += row["mark_error_mean_m"].get<double>();
+    return sum / j["per_session"].size();
+  };
+  const nlohmann::json single = track("ekf-slam", ""), multi = track("multi-user-ekf", ""),
+                       untested = track("multi-user-ekf", " --loaded-max-sigma-fraction none");
+  ASSERT_EQ(multi["per_session"].size(), 6u);
+  ASSERT_EQ(untested["per_session"].size(), 6u);
+  EXPECT_LE(mean(multi), 1.01 * mean(single));
+  EXPECT_GT(mean(untested), 1.2 * mean(single));
+  std::size_t deferred = 0;
+  for (const auto& row : multi["per_session"])
+    deferred += row["readings_deferred"].get<std::size_t>();
+  EXPECT_GT(deferred, 0u);
+  for (const auto& row : untested["per_session"]) EXPECT_EQ(row["readings_deferred"], 0);
+  for (const auto& row : single["per_session"]) EXPECT_EQ(row["readings_deferred"], 0);
+  r = Iloc("track --method multi-user-ekf --format session --input " + dir.File("v") +
+               " --loaded-max-sigma-fraction 0",
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("filter.loaded_max_sigma_fraction must be within"), std::string::npos)
+      << r.err;
+
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  r = BuildCorridorMapOfWalkers12(data, dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  auto seeded = [&](const std::string& extra) {
+    Result t = Iloc("track --method multi-user-ekf --format session --input " + data +
+                        "/corridor-walker-3.session.jsonl --truth " + data + "/truth.json --map " +
+                        dir.File("m/ekf_seed.json") + " --json --scan-update readings" + extra,
+                    dir);
+    EXPECT_EQ(t.code, 0) << t.err;
+    return t.code == 0 ? nlohmann::json::parse(t.out) : nlohmann::json::object();
+  };
+  const nlohmann::json with = seeded(""), without = seeded(" --loaded-max-sigma-fraction none");
+  EXPECT_EQ(with["readings_deferred"], 0);
+  EXPECT_EQ(with["mark_errors_m"], without["mark_errors_m"]);
+}
+
 // Particles weighed by the WiFi against a build-map map (no floor plan):
 // corridor walker 3 against a map of walkers 1-2 ends nearer its marks than
 // its dead reckoning.

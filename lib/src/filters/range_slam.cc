@@ -65,6 +65,9 @@ bool RangeSlamOptions::IsValid(std::string* error) const {
       !positive(map_power_sigma_db)) {
     return fail("the prior sigmas must be positive");
   }
+  if (!(loaded_max_sigma_fraction > 0)) {
+    return fail("loaded_max_sigma_fraction: must be > 0 (infinity: no test)");
+  }
   std::string inner;
   if (!init.IsValid(&inner)) return fail("init: " + inner);
   return true;
@@ -160,6 +163,8 @@ void RangeSlamEkf::LoadMap(const SlamMap& map) {
     index_[map.landmarks[i].id] = static_cast<int>(ids_.size());
     ids_.push_back(map.landmarks[i].id);
     has_power_.push_back(L == 3);
+    tested_.push_back(map.landmarks[i].placed_by_filter);
+    by_filter_.push_back(map.landmarks[i].placed_by_filter);
     nis_.emplace_back();
     pending_.erase(map.landmarks[i].id);
     pending_rssi_.erase(map.landmarks[i].id);
@@ -271,6 +276,8 @@ void RangeSlamEkf::AppendLandmark(const std::string& id, const Eigen::VectorXd& 
   index_[id] = static_cast<int>(ids_.size());
   ids_.push_back(id);
   has_power_.push_back(false);
+  tested_.push_back(false);
+  by_filter_.push_back(true);
   nis_.emplace_back();
   ++placed_;
 }
@@ -289,6 +296,8 @@ void RangeSlamEkf::RemoveLandmark(int landmark) {
   P_ = std::move(P);
   ids_.erase(ids_.begin() + landmark);
   has_power_.erase(has_power_.begin() + landmark);
+  tested_.erase(tested_.begin() + landmark);
+  by_filter_.erase(by_filter_.begin() + landmark);
   nis_.erase(nis_.begin() + landmark);
   index_.clear();
   for (std::size_t i = 0; i < ids_.size(); ++i) index_[ids_[i]] = static_cast<int>(i);
@@ -309,6 +318,18 @@ bool RangeSlamEkf::CheckLandmark(int landmark, double nis) {
   ++resets_;
   if (++resets_of_[id] > options_.max_landmark_resets) dropped_.insert(id);
   return true;
+}
+
+bool RangeSlamEkf::TooUncertainForItsDistance(int landmark) const {
+  if (!tested_[landmark] || !std::isfinite(options_.loaded_max_sigma_fraction)) return false;
+  const int j = Index(landmark);
+  // Cov(m - p) = P_mm + P_pp - P_mp - P_pm.
+  const Eigen::Matrix2d relative =
+      P_.block<2, 2>(j, j) + P_.topLeftCorner<2, 2>() - P_.block<2, 2>(j, 0) - P_.block<2, 2>(0, j);
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(relative);
+  const double sigma = std::sqrt(std::max(0.0, eig.eigenvalues()(1)));
+  const double distance = (x_.segment<2>(j) - x_.head<2>()).norm();
+  return sigma > options_.loaded_max_sigma_fraction * std::max(1.0, distance);
 }
 
 void RangeSlamEkf::BufferForInit(const std::string& id, double range_m, double sigma_m) {
@@ -418,6 +439,10 @@ bool RangeSlamEkf::CorrectRssi(const std::string& id, double rssi_dbm, double si
   if (power && !has_power_[it->second]) {
     throw std::logic_error("RangeSlamEkf: landmark '" + id +
                            "' was placed from ranges and has no power for an RSSI correction");
+  }
+  if (TooUncertainForItsDistance(it->second)) {
+    ++deferred_;
+    return false;
   }
   Eigen::MatrixXd H = Eigen::MatrixXd::Zero(1, x_.size());
   auto linearise = [&](const Eigen::VectorXd& x) {
@@ -569,6 +594,7 @@ SlamMap RangeSlamEkf::Map() const {
   map.covariance = Eigen::MatrixXd::Zero(2 * n, 2 * n);
   for (int i = 0; i < n; ++i) {
     MapLandmark l{ids_[i], x_.segment<2>(Index(i))};
+    l.placed_by_filter = by_filter_[i];
     if (options_.estimate_landmark_power && has_power_[i]) {
       l.a_dbm = x_(Index(i) + 2);
       l.a_variance_db2 = P_(Index(i) + 2, Index(i) + 2);

@@ -102,6 +102,19 @@ struct RangeSlamOptions {
   /// 3.86 m) and ILC (5.34 -> 4.75 m), the corridor 2.35 -> 2.42 m
   /// (docs/filters.md).
   double map_power_sigma_db = 4.0;
+  /// A landmark an earlier session's filter placed (LoadMap of a map whose
+  /// landmark has placed_by_filter: the map the last session left) corrects
+  /// only readings taken where its position relative to the pose is known
+  /// to within this fraction of their distance (the larger principal sigma
+  /// of landmark minus pose, against max(1 m, distance)): the test a new
+  /// landmark passes when it is placed (init.max_sigma_fraction). Nearer,
+  /// the log-distance model linearised about the landmark's mean does not
+  /// hold, and a landmark one walk placed metres off drags the next
+  /// walker's pose with it (its cross-covariance with this pose starts at
+  /// zero); such a reading waits (deferred()). Not tested: the landmarks
+  /// this filter places (it tracks their covariance with the pose since)
+  /// and an offline map's. Infinity: no test.
+  double loaded_max_sigma_fraction = std::numeric_limits<double>::infinity();
 
   /// False (with *error naming the field) for invalid settings.
   bool IsValid(std::string* error) const;
@@ -115,6 +128,9 @@ struct MapLandmark {
   /// (estimate_landmark_power) or the map has it; NaN when unknown.
   double a_dbm = std::numeric_limits<double>::quiet_NaN();
   double a_variance_db2 = std::numeric_limits<double>::quiet_NaN();
+  /// Placed by a filter from one session's readings (Map() of the session
+  /// that placed it), not by the offline solver from every session's.
+  bool placed_by_filter = false;
 };
 
 /// The map part of an EKF state: landmarks and their joint covariance.
@@ -216,6 +232,9 @@ class RangeSlamEkf {
   std::size_t landmarks_placed() const { return placed_; }
   std::size_t landmarks_dropped() const { return dropped_.size(); }
   std::size_t corrections() const { return corrections_; }
+  /// Readings of loaded landmarks too uncertain for their distance
+  /// (loaded_max_sigma_fraction), not used.
+  std::size_t deferred() const { return deferred_; }
 
  private:
   void Augment(const std::string& id, const Eigen::Vector2d& xy, const Eigen::Matrix2d& cov);
@@ -231,6 +250,9 @@ class RangeSlamEkf {
   /// row (1 x n) at x.
   double LineariseRssi(int landmark, double a_dbm, double gamma, const Eigen::VectorXd& x,
                        Eigen::MatrixXd* H) const;
+  /// True if a reading of landmark number `landmark` from the pose must
+  /// wait (loaded_max_sigma_fraction).
+  bool TooUncertainForItsDistance(int landmark) const;
   /// Buffers (pose, range) for an unseen landmark and tries to initialise it.
   void BufferForInit(const std::string& id, double range_m, double sigma_m);
   /// The same for an RSSI reading when the landmark power is estimated.
@@ -259,13 +281,15 @@ class RangeSlamEkf {
   Eigen::MatrixXd P_;
   std::vector<std::string> ids_;
   std::vector<bool> has_power_;  // per landmark: its A is estimated (RSSI-placed or loaded)
+  std::vector<bool> tested_;     // per landmark: an earlier filter's (loaded_max_sigma_fraction)
+  std::vector<bool> by_filter_;  // per landmark: placed by a filter (this one or an earlier)
   std::vector<std::vector<double>> nis_;  // per landmark: its last normalised squared innovations
   std::map<std::string, int> resets_of_;  // id -> times taken out by the check
   std::set<std::string> dropped_;         // ids no longer used (too many resets)
   std::map<std::string, int> index_;      // id -> landmark number
   std::map<std::string, std::vector<RangeObservation>> pending_;
   std::map<std::string, std::vector<RssiObservation>> pending_rssi_;
-  std::size_t gated_ = 0, corrections_ = 0, resets_ = 0, placed_ = 0;
+  std::size_t gated_ = 0, corrections_ = 0, resets_ = 0, placed_ = 0, deferred_ = 0;
   double check_quantile_ = 0;  // the chi-square quantile of the landmark check
 };
 

@@ -161,6 +161,9 @@ struct SessionTrack {
   /// its start's (no EKF runs): readings_used 0, odometry_scale 1, ...
   std::size_t steps = 0;  ///< PDR steps
   std::size_t readings_used = 0, readings_gated = 0, landmarks_initialised = 0;
+  /// Readings of loaded landmarks (the map's, the last session's) that
+  /// waited: too uncertain for their distance (loaded_max_sigma_fraction).
+  std::size_t readings_deferred = 0;
   /// Landmarks this session placed (landmarks_initialised counts those in
   /// the state at the end, a loaded map's included), those the innovation
   /// check took out (RangeSlamOptions::landmark_check_window), and the APs
