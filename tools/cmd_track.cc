@@ -246,21 +246,32 @@ OptionFlags<SessionTrackerOptions> PowerFlags() {
                                                 ? std::numeric_limits<double>::infinity()
                                                 : args.GetFinite("init-max-sigma-fraction");
       });
+  return f;
+}
+
+// Multi-user EKF with each landmark's power in the state: how it reads the
+// landmarks an earlier session placed.
+OptionFlags<SessionTrackerOptions> LoadedLandmarkFlags() {
+  using O = SessionTrackerOptions;
+  OptionFlags<O> f;
   f.Custom(
       {"loaded-max-sigma-fraction", "F",
-       "multi-user-ekf: a landmark an earlier session's filter placed (not a --map landmark) "
-       "corrects only readings taken where its position sigma relative to the pose is below "
-       "this fraction of its distance (at least 1 m), the test a new landmark passes; the others "
-       "wait (readings_deferred); none: no test"},
+       "multi-user-ekf: a landmark an earlier session's filter placed (not a --map file's) "
+       "corrects an RSSI reading only where its position sigma relative to the pose is below "
+       "this fraction of their distance (at least 1 m); the others are skipped "
+       "(readings_deferred); init: --init-max-sigma-fraction's; none: no test"},
       "filter.loaded_max_sigma_fraction",
       [](const O& o) {
-        return std::isinf(o.filter.loaded_max_sigma_fraction)
-                   ? std::string("none")
-                   : DefaultText(o.filter.loaded_max_sigma_fraction);
+        const double f = o.filter.loaded_max_sigma_fraction;
+        return std::isnan(f)   ? std::string("init")
+               : std::isinf(f) ? std::string("none")
+                               : DefaultText(f);
       },
       [](const Args& args, O* o) {
-        o->filter.loaded_max_sigma_fraction = args.Get("loaded-max-sigma-fraction") == "none"
-                                                  ? std::numeric_limits<double>::infinity()
+        const std::string v = args.Get("loaded-max-sigma-fraction");
+        o->filter.loaded_max_sigma_fraction = v == "none" ? std::numeric_limits<double>::infinity()
+                                              : v == "init"
+                                                  ? std::numeric_limits<double>::quiet_NaN()
                                                   : args.GetFinite("loaded-max-sigma-fraction");
       });
   return f;
@@ -531,6 +542,9 @@ SessionTrackerOptions SessionOptionsFromFlags(const Args& args, TrackMethod meth
   const bool grid = ekf && o.UsesGrid(args.Has("map"));
   if (ekf && o.measurement == RssiMeasurement::kRssi && !grid) RssiOffsetFlags().Apply(args, &o);
   if (ekf && o.FilterFor(nullptr, "").estimate_landmark_power) PowerFlags().Apply(args, &o);
+  if (method == TrackMethod::kMultiUserEkf && o.FilterFor(nullptr, "").estimate_landmark_power) {
+    LoadedLandmarkFlags().Apply(args, &o);
+  }
   if (ekf) {
     CheckFlags().Apply(args, &o);
     EkfSessionFlags().Apply(args, &o);
@@ -747,6 +761,7 @@ Command MakeTrackCommand() {
   for (FlagSpec& f : CheckFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : EkfSessionFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : MultiUserFlags().Specs(defaults)) c.flags.push_back(std::move(f));
+  for (FlagSpec& f : LoadedLandmarkFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : EkfWalkableFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : WalkableFlags().Specs(defaults)) c.flags.push_back(std::move(f));
   for (FlagSpec& f : ParticleFlags().Specs(defaults.particles)) c.flags.push_back(std::move(f));

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <cstdio>
 #include <iterator>
 #include <limits>
@@ -47,11 +48,12 @@ RangeSlamOptions SessionTrackerOptions::SessionFilterDefaults() {
   // where they differ; every mean NEES within [0.2, 1.7] there); ILC's
   // offline heading biases spread by 7 deg on site2/F3 (docs/filters.md).
   o.heading_bias_sigma_rad = 12.0 * kPi / 180.0;
-  // A loaded landmark is read only where a new one could be placed: its
-  // sigma against the distance, as init.max_sigma_fraction (chosen on
-  // simulator seeds 1-3 and fresh venue seeds 11, 13, 15, 17 and 19;
-  // docs/filters.md).
-  o.loaded_max_sigma_fraction = o.init.max_sigma_fraction;
+  // An earlier walk's landmark is read only where its sigma relative to
+  // the pose meets init.max_sigma_fraction (NaN: init's, so that
+  // --init-max-sigma-fraction none lifts both; chosen on simulator seeds
+  // 1-3 and fresh venue seeds 11, 13, 15, 17 and 19 among 0.2, 0.3, 0.5, 1
+  // and none; docs/filters.md).
+  o.loaded_max_sigma_fraction = std::numeric_limits<double>::quiet_NaN();
   return o;
 }
 
@@ -108,10 +110,11 @@ bool SessionTrackerOptions::IsValid(std::string* error) const {
       {"filter.init.max_sigma_fraction", filter.init.max_sigma_fraction, 0.01,
        std::numeric_limits<double>::infinity()},
       {"filter.loaded_max_sigma_fraction", filter.loaded_max_sigma_fraction, 0.01,
-       std::numeric_limits<double>::infinity()},
+       std::numeric_limits<double>::infinity()},  // NaN: init's
   };
   for (const auto& b : bounded) {
-    if (!within(b.value, b.lo, b.hi)) {
+    const bool inits = std::strcmp(b.name, "filter.loaded_max_sigma_fraction") == 0;
+    if (!within(b.value, b.lo, b.hi) && !(inits && std::isnan(b.value))) {
       char range[96];
       std::snprintf(range, sizeof(range), " must be within [%g, %g]", b.lo, b.hi);
       return fail(std::string(b.name) + range);
@@ -307,7 +310,7 @@ void FilterSession(const Session& s, const PdrTrajectory& pdr, const SessionTrac
         Eigen::Vector2d known;
         for (const WifiReading& r : w.readings) {
           n += IsFreshReading(w, r) && r.rssi_dbm >= o.min_rssi_dbm &&
-               ekf->Landmark(r.bssid, &known) && !by_grid(r);
+               ekf->Landmark(r.bssid, &known) && !by_grid(r) && !ekf->Defers(r.bssid);
         }
         inflate = std::sqrt(std::max(1.0, n / o.scan_weight));
       }

@@ -792,25 +792,31 @@ TEST(RangeSlamEkf, IteratedRssiUpdateReachesTheMapEstimate) {
   EXPECT_GT(norms[0], 1e-2);  // the EKF's one step is not there
 }
 
-// A landmark an earlier session's filter placed corrects only where its
-// position relative to the pose is known to within loaded_max_sigma_fraction
-// of its distance; an offline map's landmarks, and this filter's own, are not
-// tested.
-TEST(RangeSlamEkf, AnEarlierFiltersLandmarkWaitsUntilItIsKnownForItsDistance) {
+// With each landmark's power in the state, a landmark an earlier session's
+// filter placed corrects an RSSI reading only where its position relative to
+// the pose is known to within loaded_max_sigma_fraction of their distance
+// (NaN: init's); an offline map's landmarks, and this filter's own, are not
+// tested, and nor is anything without the power in the state.
+TEST(RangeSlamEkf, AnEarlierFiltersLandmarkIsReadOnlyWhereItIsKnownForItsDistance) {
   auto reading = [](const Eigen::Vector2d& at, bool by_filter, double fraction,
-                    std::size_t* deferred) {
+                    std::size_t* deferred, bool power = true) {
     SlamMap map;
-    map.landmarks = {{"ap", at}};
+    map.landmarks = {{"ap", at, -40.0, 1.0}};
     map.landmarks[0].placed_by_filter = by_filter;
     map.covariance = 9.0 * Eigen::Matrix2d::Identity();  // 3 m
     RangeSlamOptions o;
     o.gate = 0;
+    o.estimate_landmark_power = power;
+    o.init.max_sigma_fraction = 0.3;  // the sessions' (the library's is none)
     o.loaded_max_sigma_fraction = fraction;
     RangeSlamEkf ekf(o);
     ekf.SetPose(Eigen::Vector3d::Zero(), 0.01 * Eigen::Matrix3d::Identity());
     ekf.LoadMap(map);
+    const bool defers = ekf.Defers("ap");
+    EXPECT_FALSE(ekf.Defers("unknown"));
     // Heard as if 1 m away.
     const bool used = ekf.CorrectRssi("ap", -40.0, 4.0, -40.0, 3.0);
+    EXPECT_EQ(defers, !used);  // no gate: a reading not skipped corrects
     *deferred = ekf.deferred();
     EXPECT_EQ(ekf.Map().landmarks.at(0).placed_by_filter, by_filter);
     if (!used) {
@@ -819,17 +825,60 @@ TEST(RangeSlamEkf, AnEarlierFiltersLandmarkWaitsUntilItIsKnownForItsDistance) {
     return used;
   };
   std::size_t deferred = 0;
-  // 3 m (and the pose's 0.1 m) against 0.3 x 4 m: it waits.
+  // 3 m (and the pose's 0.1 m) against 0.3 x 4 m: skipped.
   EXPECT_FALSE(reading({4, 0}, true, 0.3, &deferred));
   EXPECT_EQ(deferred, 1u);
-  // An offline map's landmark, no test, or a looser one: it corrects.
+  // NaN is init's bound (0.3 here; below, none when lifted).
+  EXPECT_FALSE(reading({4, 0}, true, std::numeric_limits<double>::quiet_NaN(), &deferred));
+  // An offline map's landmark, no test, a looser one, no power: it corrects.
   EXPECT_TRUE(reading({4, 0}, false, 0.3, &deferred));
   EXPECT_EQ(deferred, 0u);
   EXPECT_TRUE(reading({4, 0}, true, std::numeric_limits<double>::infinity(), &deferred));
-  EXPECT_TRUE(reading({4, 0}, true, 0.8, &deferred));
+  EXPECT_TRUE(reading({4, 0}, true, 0.9, &deferred));
+  EXPECT_TRUE(reading({4, 0}, true, 0.3, &deferred, false));
   // Far enough for its sigma: 3.0 m < 0.3 x 12 m.
   EXPECT_TRUE(reading({12, 0}, true, 0.3, &deferred));
   EXPECT_EQ(deferred, 0u);
+  {
+    RangeSlamOptions o;
+    o.estimate_landmark_power = true;
+    o.init.max_sigma_fraction = std::numeric_limits<double>::infinity();
+    o.loaded_max_sigma_fraction = std::numeric_limits<double>::quiet_NaN();
+    RangeSlamEkf ekf(o);
+    SlamMap map;
+    map.landmarks = {{"ap", {4, 0}, -40.0, 1.0}};
+    map.landmarks[0].placed_by_filter = true;
+    map.covariance = 9.0 * Eigen::Matrix2d::Identity();
+    ekf.LoadMap(map);
+    EXPECT_FALSE(ekf.Defers("ap"));  // init's bound lifted: this one too
+  }
+  // The flags follow their landmarks when one is taken out: an offline
+  // map's landmark fails the innovation check and goes, and the earlier
+  // filter's one behind it is still tested.
+  {
+    RangeSlamOptions o;
+    o.gate = 0;
+    o.estimate_landmark_power = true;
+    o.loaded_max_sigma_fraction = 0.3;
+    o.landmark_check_window = 1;
+    RangeSlamEkf ekf(o);
+    ekf.SetPose(Eigen::Vector3d::Zero(), 0.01 * Eigen::Matrix3d::Identity());
+    SlamMap map;
+    map.landmarks = {{"offline", {2, 0}, -40.0, 1.0}, {"earlier", {0, 4}, -40.0, 1.0}};
+    map.landmarks[1].placed_by_filter = true;
+    map.covariance = 0.01 * Eigen::MatrixXd::Identity(4, 4);
+    map.covariance.block<2, 2>(2, 2) = 9.0 * Eigen::Matrix2d::Identity();
+    ekf.LoadMap(map);
+    EXPECT_FALSE(ekf.Defers("offline"));
+    EXPECT_TRUE(ekf.Defers("earlier"));
+    EXPECT_FALSE(ekf.CorrectRssi("offline", -100.0, 1.0, -40.0, 3.0));  // 51 dB off: taken out
+    EXPECT_EQ(ekf.landmarks_reset(), 1u);
+    ASSERT_EQ(ekf.num_landmarks(), 1u);
+    EXPECT_TRUE(ekf.Defers("earlier"));
+    EXPECT_FALSE(ekf.CorrectRssi("earlier", -40.0, 4.0, -40.0, 3.0));
+    EXPECT_EQ(ekf.deferred(), 1u);
+    EXPECT_TRUE(ekf.Map().landmarks.at(0).placed_by_filter);
+  }
   RangeSlamOptions bad;
   bad.loaded_max_sigma_fraction = 0;
   std::string error;

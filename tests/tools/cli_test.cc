@@ -1321,6 +1321,11 @@ TEST(Cli, MultiUserReadsAnEarlierWalksLandmarkOnlyWhereItIsKnownForItsDistance) 
     EXPECT_EQ(t.code, 0) << t.err;
     return t.code == 0 ? nlohmann::json::parse(t.out) : nlohmann::json::object();
   };
+  auto errors = [](const nlohmann::json& j) {
+    std::vector<std::vector<double>> e;
+    for (const auto& row : j["per_session"]) e.push_back(row["mark_errors_m"]);
+    return e;
+  };
   auto mean = [](const nlohmann::json& j) {
     double sum = 0;
     for (const auto& row : j["per_session"]) sum += row["mark_error_mean_m"].get<double>();
@@ -1344,6 +1349,27 @@ TEST(Cli, MultiUserReadsAnEarlierWalksLandmarkOnlyWhereItIsKnownForItsDistance) 
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("filter.loaded_max_sigma_fraction must be within"), std::string::npos)
       << r.err;
+  // It is init's bound unless given: lifting that one lifts both (the
+  // thesis figures' settings).
+  const nlohmann::json lifted = track("multi-user-ekf", " --init-max-sigma-fraction none"),
+                       lifted_both = track(
+                           "multi-user-ekf",
+                           " --init-max-sigma-fraction none --loaded-max-sigma-fraction none");
+  EXPECT_EQ(errors(lifted), errors(lifted_both));
+  EXPECT_EQ(errors(track("multi-user-ekf", " --loaded-max-sigma-fraction 0.3")), errors(multi));
+  // Only where it applies: the multi-user EKF with each landmark's power.
+  for (const char* elsewhere :
+       {"--method ekf-slam", "--method multi-user-ekf --landmark-power off"}) {
+    r = Iloc(std::string("track ") + elsewhere + " --format session --input " + dir.File("v") +
+                 " --loaded-max-sigma-fraction 0.5",
+             dir);
+    EXPECT_EQ(r.code, 0) << r.err;
+    EXPECT_NE(r.err.find("--loaded-max-sigma-fraction does not apply here"), std::string::npos)
+        << elsewhere << ": " << r.err;
+  }
+  for (const auto& row : track("multi-user-ekf", " --landmark-power off")["per_session"]) {
+    EXPECT_EQ(row["readings_deferred"], 0);
+  }
 
   const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
   r = BuildCorridorMapOfWalkers12(data, dir);

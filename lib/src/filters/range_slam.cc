@@ -65,8 +65,8 @@ bool RangeSlamOptions::IsValid(std::string* error) const {
       !positive(map_power_sigma_db)) {
     return fail("the prior sigmas must be positive");
   }
-  if (!(loaded_max_sigma_fraction > 0)) {
-    return fail("loaded_max_sigma_fraction: must be > 0 (infinity: no test)");
+  if (!(loaded_max_sigma_fraction > 0) && !std::isnan(loaded_max_sigma_fraction)) {
+    return fail("loaded_max_sigma_fraction: must be > 0 (NaN: init's; infinity: no test)");
   }
   std::string inner;
   if (!init.IsValid(&inner)) return fail("init: " + inner);
@@ -320,8 +320,18 @@ bool RangeSlamEkf::CheckLandmark(int landmark, double nis) {
   return true;
 }
 
+bool RangeSlamEkf::Defers(const std::string& id) const {
+  const auto it = index_.find(id);
+  return it != index_.end() && TooUncertainForItsDistance(it->second);
+}
+
 bool RangeSlamEkf::TooUncertainForItsDistance(int landmark) const {
-  if (!tested_[landmark] || !std::isfinite(options_.loaded_max_sigma_fraction)) return false;
+  const double fraction = std::isnan(options_.loaded_max_sigma_fraction)
+                              ? options_.init.max_sigma_fraction
+                              : options_.loaded_max_sigma_fraction;
+  if (!options_.estimate_landmark_power || !tested_[landmark] || !std::isfinite(fraction)) {
+    return false;
+  }
   const int j = Index(landmark);
   // Cov(m - p) = P_mm + P_pp - P_mp - P_pm.
   const Eigen::Matrix2d relative =
@@ -329,7 +339,7 @@ bool RangeSlamEkf::TooUncertainForItsDistance(int landmark) const {
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(relative);
   const double sigma = std::sqrt(std::max(0.0, eig.eigenvalues()(1)));
   const double distance = (x_.segment<2>(j) - x_.head<2>()).norm();
-  return sigma > options_.loaded_max_sigma_fraction * std::max(1.0, distance);
+  return sigma > fraction * std::max(1.0, distance);
 }
 
 void RangeSlamEkf::BufferForInit(const std::string& id, double range_m, double sigma_m) {

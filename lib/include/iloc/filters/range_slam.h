@@ -102,18 +102,21 @@ struct RangeSlamOptions {
   /// 3.86 m) and ILC (5.34 -> 4.75 m), the corridor 2.35 -> 2.42 m
   /// (docs/filters.md).
   double map_power_sigma_db = 4.0;
-  /// A landmark an earlier session's filter placed (LoadMap of a map whose
-  /// landmark has placed_by_filter: the map the last session left) corrects
-  /// only readings taken where its position relative to the pose is known
-  /// to within this fraction of their distance (the larger principal sigma
-  /// of landmark minus pose, against max(1 m, distance)): the test a new
-  /// landmark passes when it is placed (init.max_sigma_fraction). Nearer,
-  /// the log-distance model linearised about the landmark's mean does not
-  /// hold, and a landmark one walk placed metres off drags the next
-  /// walker's pose with it (its cross-covariance with this pose starts at
-  /// zero); such a reading waits (deferred()). Not tested: the landmarks
-  /// this filter places (it tracks their covariance with the pose since)
-  /// and an offline map's. Infinity: no test.
+  /// With estimate_landmark_power: a landmark an earlier session's filter
+  /// placed (LoadMap of a landmark with placed_by_filter: the map the last
+  /// session left) corrects an RSSI reading only where its position
+  /// relative to the pose is known to within this fraction of their
+  /// distance (the larger principal sigma of landmark minus pose, against
+  /// max(1 m, distance)). It is the bound a new landmark's own sigma meets
+  /// against the places it was read from (init.max_sigma_fraction), asked
+  /// again of the next walker. Nearer, the log-distance model linearised
+  /// about the landmark's mean does not hold, and a landmark one walk placed
+  /// metres off drags the next walker's pose with it (its covariance with
+  /// this pose starts at zero); such a reading is skipped (deferred()). Not
+  /// tested: the landmarks this filter places (it tracks their covariance
+  /// with its poses) and a map file's (iloc.map/1 keeps no placed_by_filter:
+  /// build-map's, or a saved filter map reloaded). NaN: the same as
+  /// init.max_sigma_fraction; infinity: no test.
   double loaded_max_sigma_fraction = std::numeric_limits<double>::infinity();
 
   /// False (with *error naming the field) for invalid settings.
@@ -232,9 +235,12 @@ class RangeSlamEkf {
   std::size_t landmarks_placed() const { return placed_; }
   std::size_t landmarks_dropped() const { return dropped_.size(); }
   std::size_t corrections() const { return corrections_; }
-  /// Readings of loaded landmarks too uncertain for their distance
-  /// (loaded_max_sigma_fraction), not used.
+  /// RSSI readings of an earlier filter's landmarks too uncertain for their
+  /// distance (loaded_max_sigma_fraction), skipped.
   std::size_t deferred() const { return deferred_; }
+  /// True if an RSSI reading of landmark `id` from the pose now would be
+  /// skipped (loaded_max_sigma_fraction); false when it is not in the state.
+  bool Defers(const std::string& id) const;
 
  private:
   void Augment(const std::string& id, const Eigen::Vector2d& xy, const Eigen::Matrix2d& cov);
@@ -250,8 +256,8 @@ class RangeSlamEkf {
   /// row (1 x n) at x.
   double LineariseRssi(int landmark, double a_dbm, double gamma, const Eigen::VectorXd& x,
                        Eigen::MatrixXd* H) const;
-  /// True if a reading of landmark number `landmark` from the pose must
-  /// wait (loaded_max_sigma_fraction).
+  /// True if an RSSI reading of landmark number `landmark` from the pose
+  /// is skipped (loaded_max_sigma_fraction).
   bool TooUncertainForItsDistance(int landmark) const;
   /// Buffers (pose, range) for an unseen landmark and tries to initialise it.
   void BufferForInit(const std::string& id, double range_m, double sigma_m);
