@@ -1085,6 +1085,18 @@ Result BuildCorridorMapOfWalkers12(const std::string& data, const testing::TempD
               dir);
 }
 
+// Corridor walker 3 tracked by the multi-user EKF against dir/m (the map of
+// walkers 1-2), a scan's readings of the map's landmarks one by one.
+nlohmann::json TrackCorridorWalker3ByReadings(const std::string& data, const testing::TempDir& dir,
+                                              const std::string& extra) {
+  Result t = Iloc("track --method multi-user-ekf --format session --input " + data +
+                      "/corridor-walker-3.session.jsonl --truth " + data + "/truth.json --map " +
+                      dir.File("m/ekf_seed.json") + " --json --scan-update readings" + extra,
+                  dir);
+  EXPECT_EQ(t.code, 0) << t.err;
+  return t.code == 0 ? nlohmann::json::parse(t.out) : nlohmann::json::object();
+}
+
 // A map from build-map knows the offsets of the phones it saw: those are
 // read through them; a phone it does not know gets the offset state.
 TEST(Cli, TrackSeededByBuildMapEstimatesOnlyUnknownPhoneOffsets) {
@@ -1289,12 +1301,7 @@ TEST(Cli, TrackMeasuresTheHeadingsErrorAndItsCovarianceHoldsTheErrors) {
   r = BuildCorridorMapOfWalkers12(data, dir);
   ASSERT_EQ(r.code, 0) << r.err;
   auto readings = [&](const std::string& extra) {
-    Result t = Iloc("track --method multi-user-ekf --format session --input " + data +
-                        "/corridor-walker-3.session.jsonl --truth " + data + "/truth.json --map " +
-                        dir.File("m/ekf_seed.json") + " --json --scan-update readings" + extra,
-                    dir);
-    EXPECT_EQ(t.code, 0) << t.err;
-    return t.code == 0 ? nlohmann::json::parse(t.out) : nlohmann::json::object();
+    return TrackCorridorWalker3ByReadings(data, dir, extra);
   };
   EXPECT_LT(readings("")["nees_mean"].get<double>(), 3.0);
   EXPECT_GT(
@@ -1374,15 +1381,9 @@ TEST(Cli, MultiUserReadsAnEarlierWalksLandmarkOnlyWhereItIsKnownForItsDistance) 
   const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
   r = BuildCorridorMapOfWalkers12(data, dir);
   ASSERT_EQ(r.code, 0) << r.err;
-  auto seeded = [&](const std::string& extra) {
-    Result t = Iloc("track --method multi-user-ekf --format session --input " + data +
-                        "/corridor-walker-3.session.jsonl --truth " + data + "/truth.json --map " +
-                        dir.File("m/ekf_seed.json") + " --json --scan-update readings" + extra,
-                    dir);
-    EXPECT_EQ(t.code, 0) << t.err;
-    return t.code == 0 ? nlohmann::json::parse(t.out) : nlohmann::json::object();
-  };
-  const nlohmann::json with = seeded(""), without = seeded(" --loaded-max-sigma-fraction none");
+  const nlohmann::json with = TrackCorridorWalker3ByReadings(data, dir, ""),
+                       without = TrackCorridorWalker3ByReadings(
+                           data, dir, " --loaded-max-sigma-fraction none");
   EXPECT_EQ(with["readings_deferred"], 0);
   EXPECT_EQ(with["mark_errors_m"], without["mark_errors_m"]);
 }
