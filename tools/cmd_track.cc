@@ -259,7 +259,8 @@ OptionFlags<SessionTrackerOptions> LoadedLandmarkFlags() {
        "multi-user-ekf: a landmark an earlier session's filter placed (not a --map file's) "
        "corrects an RSSI reading only where its position sigma relative to the pose is below "
        "this fraction of their distance (at least 1 m); the others are skipped "
-       "(readings_deferred); init: --init-max-sigma-fraction's; none: no test"},
+       "(readings_deferred); a number >= 0.01, init (--init-max-sigma-fraction's) or none (no "
+       "test)"},
       "filter.loaded_max_sigma_fraction",
       [](const O& o) {
         const double f = o.filter.loaded_max_sigma_fraction;

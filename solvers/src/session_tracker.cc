@@ -451,7 +451,11 @@ SessionTrack SessionTracker::Track(const Session& s) {
     slam_map_ = made;
     has_slam_map_ = true;
     // The map's powers are read by this phone through its estimated offset.
-    if (filter_options.estimate_rssi_offset) estimated_offsets_[s.DeviceKey()] = out.rssi_offset_db;
+    // A session that corrected nothing learned nothing of its phone: it
+    // keeps the estimate an earlier one made.
+    if (filter_options.estimate_rssi_offset && out.readings_used > 0) {
+      estimated_offsets_[s.DeviceKey()] = out.rssi_offset_db;
+    }
   }
   return out;
 }

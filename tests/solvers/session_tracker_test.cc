@@ -409,8 +409,18 @@ TEST(SessionTracker, TheMadeMapCarriesThePowerTheFilterEstimated) {
     some_power_moved = some_power_moved || std::abs(ap.path_loss.a_dbm + 45.0) > 0.1;
   }
   EXPECT_TRUE(some_power_moved);  // each landmark's estimated power
-  // The phone's offset, estimated in the state.
-  EXPECT_EQ(m.device_offsets_db.count(Walker(1).DeviceKey()), 1u);
+  // The phone's offset, estimated in the state; a later session of the
+  // same phone that reads no WiFi keeps it.
+  ASSERT_EQ(m.device_offsets_db.count(Walker(1).DeviceKey()), 1u);
+  const double offset = m.device_offsets_db.at(Walker(1).DeviceKey());
+  EXPECT_NE(offset, 0.0);
+  EXPECT_NEAR(offset, t.rssi_offset_db, 1e-12);
+  Session deaf = Walker(1);
+  deaf.id += "-deaf";
+  deaf.scans.clear();
+  const SessionTrack d = tracker.Track(deaf);
+  EXPECT_EQ(d.readings_used, 0u);
+  EXPECT_NEAR(tracker.MadeMap().device_offsets_db.at(Walker(1).DeviceKey()), offset, 1e-12);
   // Without the power in the state: the options' pair.
   o.landmark_power = StateSwitch::kOff;
   SessionTracker plain(o, nullptr, nullptr);
