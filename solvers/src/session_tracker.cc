@@ -412,7 +412,11 @@ SessionTrack SessionTracker::Track(const Session& s) {
   out.heading_error_length_m = filter_options.heading_error_length_m;
   RangeSlamEkf ekf(filter_options);
   // Multi-user: each session continues from the map the last one left.
-  if (options_.method == TrackMethod::kMultiUserEkf && has_slam_map_) ekf.LoadMap(slam_map_);
+  std::map<std::string, std::size_t> readings_before;  // per loaded landmark
+  if (options_.method == TrackMethod::kMultiUserEkf && has_slam_map_) {
+    ekf.LoadMap(slam_map_);
+    for (const MapLandmark& l : slam_map_.landmarks) readings_before[l.id] = l.readings;
+  }
   out.session_id = s.id;
   out.method = options_.method;
   out.start_t_ns = s.marks.front().t_ns;
@@ -448,6 +452,14 @@ SessionTrack SessionTracker::Track(const Session& s) {
   const SlamMap made = ekf.Map();
   for (const MapLandmark& l : made.landmarks) out.landmarks[l.id] = l.xy_m;
   if (options_.method == TrackMethod::kEkfSlam || options_.method == TrackMethod::kMultiUserEkf) {
+    if (options_.method == TrackMethod::kEkfSlam) landmark_sessions_.clear();  // its own map
+    for (const MapLandmark& l : made.landmarks) {
+      const auto before = readings_before.find(l.id);
+      if (l.readings > (before == readings_before.end() ? 0 : before->second)) {
+        std::vector<std::string>& by = landmark_sessions_[l.id];
+        if (std::find(by.begin(), by.end(), s.id) == by.end()) by.push_back(s.id);
+      }
+    }
     slam_map_ = made;
     has_slam_map_ = true;
     // The map's powers are read by this phone through its estimated offset.
@@ -473,6 +485,10 @@ LandmarkMap SessionTracker::MadeMap() const {
     if (known != nullptr) {  // what built it (the filter's own readings are not counted)
       ap.readings = known->readings;
       ap.sessions = known->sessions;
+    } else {  // what placed and corrected it in the filters
+      ap.readings = slam_map_.landmarks[i].readings;
+      const auto by = landmark_sessions_.find(ap.id);
+      if (by != landmark_sessions_.end()) ap.sessions = by->second;
     }
   }
   if (model_ != nullptr) {

@@ -94,6 +94,22 @@ TEST(SessionTracker, MultiUserContinuesFromThePreviousSessionsMap) {
   for (const auto& [id, xy] : a.landmarks) EXPECT_EQ(b.landmarks.count(id), 1u) << id;
   EXPECT_GT(b.landmarks.size(), c.landmarks.size());
   EXPECT_TRUE(multi.has_map());
+  // The made map says which readings and sessions placed and corrected each
+  // landmark: both walkers for some, and no more than its walkers.
+  const std::string w1 = Walker(1).id, w2 = Walker(2).id;
+  std::size_t by_both = 0;
+  for (const MapAp& ap : multi.MadeMap().aps) {
+    EXPECT_GE(ap.readings, static_cast<std::size_t>(o.filter.init.min_observations)) << ap.id;
+    ASSERT_FALSE(ap.sessions.empty()) << ap.id;
+    for (const std::string& id : ap.sessions) EXPECT_TRUE(id == w1 || id == w2) << id;
+    by_both += ap.sessions.size() == 2;
+  }
+  EXPECT_GT(by_both, 0u);
+  // A single-user map is its last session's.
+  for (const MapAp& ap : single.MadeMap().aps) {
+    EXPECT_EQ(ap.sessions, std::vector<std::string>{w2}) << ap.id;
+    EXPECT_GE(ap.readings, static_cast<std::size_t>(o.filter.init.min_observations)) << ap.id;
+  }
 }
 
 // With the grid against a map, the map's landmarks are held as the map

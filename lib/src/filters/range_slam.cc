@@ -165,6 +165,7 @@ void RangeSlamEkf::LoadMap(const SlamMap& map) {
     has_power_.push_back(L == 3);
     tested_.push_back(map.landmarks[i].placed_by_filter);
     by_filter_.push_back(map.landmarks[i].placed_by_filter);
+    readings_.push_back(map.landmarks[i].readings);
     nis_.emplace_back();
     pending_.erase(map.landmarks[i].id);
     pending_rssi_.erase(map.landmarks[i].id);
@@ -248,16 +249,16 @@ void RangeSlamEkf::PredictStep(double d, double measured_yaw) {
 }
 
 void RangeSlamEkf::Augment(const std::string& id, const Eigen::Vector2d& xy,
-                           const Eigen::Matrix2d& cov) {
+                           const Eigen::Matrix2d& cov, std::size_t readings) {
   Eigen::Vector3d mean(xy.x(), xy.y(), 0.0);
   Eigen::Matrix3d c = Eigen::Matrix3d::Zero();
   c.topLeftCorner<2, 2>() = cov;
   c(2, 2) = 1.0;  // a power nobody reads (range corrections)
-  AppendLandmark(id, mean.head(Stride()), c.topLeftCorner(Stride(), Stride()));
+  AppendLandmark(id, mean.head(Stride()), c.topLeftCorner(Stride(), Stride()), readings);
 }
 
 void RangeSlamEkf::AppendLandmark(const std::string& id, const Eigen::VectorXd& mean,
-                                  const Eigen::MatrixXd& cov) {
+                                  const Eigen::MatrixXd& cov, std::size_t readings) {
   // The landmark was placed relative to poses the filter has correlated
   // with the current one: approximate m = p_now + delta, delta ~ N(., cov)
   // independent, so P_mm = P_pp + cov and P_m* = P_p* (the pose's rows).
@@ -278,6 +279,7 @@ void RangeSlamEkf::AppendLandmark(const std::string& id, const Eigen::VectorXd& 
   has_power_.push_back(false);
   tested_.push_back(false);
   by_filter_.push_back(true);
+  readings_.push_back(readings);
   nis_.emplace_back();
   ++placed_;
 }
@@ -298,6 +300,7 @@ void RangeSlamEkf::RemoveLandmark(int landmark) {
   has_power_.erase(has_power_.begin() + landmark);
   tested_.erase(tested_.begin() + landmark);
   by_filter_.erase(by_filter_.begin() + landmark);
+  readings_.erase(readings_.begin() + landmark);
   nis_.erase(nis_.begin() + landmark);
   index_.clear();
   for (std::size_t i = 0; i < ids_.size(); ++i) index_[ids_[i]] = static_cast<int>(i);
@@ -351,7 +354,7 @@ void RangeSlamEkf::BufferForInit(const std::string& id, double range_m, double s
   if (buffer.size() > options_.max_buffer) buffer.erase(buffer.begin());
   const LandmarkInitResult init = InitializeLandmark(buffer, options_.init);
   if (init.ok) {
-    Augment(id, init.xy_m, init.covariance_m2);
+    Augment(id, init.xy_m, init.covariance_m2, buffer.size());
     pending_.erase(id);
   }
 }
@@ -370,7 +373,8 @@ void RangeSlamEkf::BufferRssiForInit(const std::string& id, double rssi_dbm, dou
   const RssiInitResult init =
       InitializeLandmarkRssi(buffer, gamma, a_dbm, options_.landmark_power_sigma_db, options_.init);
   if (init.ok) {
-    AppendLandmark(id, Eigen::Vector3d(init.xy_m.x(), init.xy_m.y(), init.a_dbm), init.covariance);
+    AppendLandmark(id, Eigen::Vector3d(init.xy_m.x(), init.xy_m.y(), init.a_dbm), init.covariance,
+                   buffer.size());
     has_power_.back() = true;
     // A was fitted to rssi - offset (the estimate now), yet it gets no
     // covariance with the offset: the offset stays a power shared by every
@@ -408,6 +412,7 @@ bool RangeSlamEkf::CorrectScalar(int landmark, const Eigen::MatrixXd& H, double 
     return false;
   }
   ++corrections_;
+  ++readings_[landmark];
   return true;
 }
 
@@ -494,6 +499,7 @@ bool RangeSlamEkf::CorrectRssi(const std::string& id, double rssi_dbm, double si
   EkfCorrect(y, H, R, 0.0, &x_, &P_);
   x_(2) = NormalizeAngle(x_(2));
   ++corrections_;
+  ++readings_[index_.at(id)];
   return true;
 }
 
@@ -605,6 +611,7 @@ SlamMap RangeSlamEkf::Map() const {
   for (int i = 0; i < n; ++i) {
     MapLandmark l{ids_[i], x_.segment<2>(Index(i))};
     l.placed_by_filter = by_filter_[i];
+    l.readings = readings_[i];
     if (options_.estimate_landmark_power && has_power_[i]) {
       l.a_dbm = x_(Index(i) + 2);
       l.a_variance_db2 = P_(Index(i) + 2, Index(i) + 2);

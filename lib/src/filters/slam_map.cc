@@ -10,6 +10,7 @@ SlamMap ToSlamMap(const LandmarkMap& map) {
   const Eigen::Index n = static_cast<Eigen::Index>(map.aps.size());
   for (const MapAp& ap : map.aps) {
     MapLandmark l{ap.id, ap.xy_m};
+    l.readings = ap.readings;
     if (map.kind == MeasurementKind::kRssi) {
       l.a_dbm = ap.path_loss.a_dbm;
       if (std::isfinite(ap.a_sigma_db)) l.a_variance_db2 = ap.a_sigma_db * ap.a_sigma_db;
@@ -36,6 +37,7 @@ LandmarkMap FromSlamMap(const SlamMap& slam, const std::string& frame, Measureme
     ap.id = slam.landmarks[i].id;
     ap.xy_m = slam.landmarks[i].xy_m;
     ap.covariance_m2 = slam.covariance.block<2, 2>(2 * i, 2 * i);
+    ap.readings = slam.landmarks[i].readings;
     if (std::isfinite(slam.landmarks[i].a_dbm)) ap.path_loss.a_dbm = slam.landmarks[i].a_dbm;
     if (std::isfinite(slam.landmarks[i].a_variance_db2) && slam.landmarks[i].a_variance_db2 > 0) {
       ap.a_sigma_db = std::sqrt(slam.landmarks[i].a_variance_db2);

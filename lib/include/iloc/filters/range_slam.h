@@ -134,6 +134,9 @@ struct MapLandmark {
   /// Placed by a filter from one session's readings (Map() of the session
   /// that placed it), not by the offline solver from every session's.
   bool placed_by_filter = false;
+  /// The readings that placed it and that it corrected in the filters that
+  /// held it (a map's own count when loaded from one, plus this filter's).
+  std::size_t readings = 0;
 };
 
 /// The map part of an EKF state: landmarks and their joint covariance.
@@ -243,7 +246,8 @@ class RangeSlamEkf {
   bool Defers(const std::string& id) const;
 
  private:
-  void Augment(const std::string& id, const Eigen::Vector2d& xy, const Eigen::Matrix2d& cov);
+  void Augment(const std::string& id, const Eigen::Vector2d& xy, const Eigen::Matrix2d& cov,
+               std::size_t readings);
   /// One scalar measurement of landmark number `landmark` with Jacobian H
   /// (1 x n): the landmark's innovation check, then the gated correction.
   bool CorrectScalar(int landmark, const Eigen::MatrixXd& H, double innovation, double sigma);
@@ -265,9 +269,9 @@ class RangeSlamEkf {
   void BufferRssiForInit(const std::string& id, double rssi_dbm, double sigma_db, double a_dbm,
                          double gamma);
   /// Appends a landmark block: mean, covariance (its own), the pose's rows
-  /// as the position's cross-covariances.
+  /// as the position's cross-covariances; `readings` placed it.
   void AppendLandmark(const std::string& id, const Eigen::VectorXd& mean,
-                      const Eigen::MatrixXd& covariance);
+                      const Eigen::MatrixXd& covariance, std::size_t readings);
   int Stride() const { return options_.estimate_landmark_power ? 3 : 2; }
   int Index(int landmark) const { return base_ + Stride() * landmark; }
   /// phi: the heading error's decay over this motion (1: a random walk);
@@ -289,6 +293,7 @@ class RangeSlamEkf {
   std::vector<bool> has_power_;  // per landmark: its A is estimated (RSSI-placed or loaded)
   std::vector<bool> tested_;     // per landmark: an earlier filter's (loaded_max_sigma_fraction)
   std::vector<bool> by_filter_;  // per landmark: placed by a filter (this one or an earlier)
+  std::vector<std::size_t> readings_;     // per landmark: readings that placed or corrected it
   std::vector<std::vector<double>> nis_;  // per landmark: its last normalised squared innovations
   std::map<std::string, int> resets_of_;  // id -> times taken out by the check
   std::set<std::string> dropped_;         // ids no longer used (too many resets)

@@ -239,6 +239,9 @@ class SessionTracker {
   SlamMap slam_map_;
   bool has_slam_map_ = false;
   std::map<std::string, double> estimated_offsets_;  // device -> the filter's offset
+  // Landmark id -> the sessions whose readings placed or corrected it (the
+  // made map's; for ekf-slam, the last session's alone).
+  std::map<std::string, std::vector<std::string>> landmark_sessions_;
 };
 
 }  // namespace iloc
