@@ -452,20 +452,32 @@ SessionTrack SessionTracker::Track(const Session& s) {
   const SlamMap made = ekf.Map();
   for (const MapLandmark& l : made.landmarks) out.landmarks[l.id] = l.xy_m;
   if (options_.method == TrackMethod::kEkfSlam || options_.method == TrackMethod::kMultiUserEkf) {
-    if (options_.method == TrackMethod::kEkfSlam) landmark_sessions_.clear();  // its own map
+    // The sessions behind each landmark of the made map: a landmark placed
+    // here (also one taken out and placed afresh) is this session's alone;
+    // one it loaded gains this session when its readings corrected it.
+    std::map<std::string, std::vector<std::string>> sessions;
     for (const MapLandmark& l : made.landmarks) {
+      std::vector<std::string>& by = sessions[l.id];
+      if (ekf.placed_ids().count(l.id) > 0) {
+        by = {s.id};
+        continue;
+      }
+      const auto earlier = landmark_sessions_.find(l.id);
+      if (earlier != landmark_sessions_.end()) by = earlier->second;
       const auto before = readings_before.find(l.id);
-      if (l.readings > (before == readings_before.end() ? 0 : before->second)) {
-        std::vector<std::string>& by = landmark_sessions_[l.id];
-        if (std::find(by.begin(), by.end(), s.id) == by.end()) by.push_back(s.id);
+      if (l.readings > (before == readings_before.end() ? 0 : before->second) &&
+          std::find(by.begin(), by.end(), s.id) == by.end()) {
+        by.push_back(s.id);
       }
     }
+    landmark_sessions_ = std::move(sessions);
     slam_map_ = made;
     has_slam_map_ = true;
     // The map's powers are read by this phone through its estimated offset.
-    // A session that corrected nothing learned nothing of its phone: it
-    // keeps the estimate an earlier one made.
-    if (filter_options.estimate_rssi_offset && out.readings_used > 0) {
+    // A session that neither corrected nor placed anything learned nothing
+    // of its phone: it keeps the estimate an earlier one made.
+    if (filter_options.estimate_rssi_offset &&
+        (out.readings_used > 0 || ekf.placed_ids().size() > 0)) {
       estimated_offsets_[s.DeviceKey()] = out.rssi_offset_db;
     }
   }
@@ -482,7 +494,8 @@ LandmarkMap SessionTracker::MadeMap() const {
     const double a_estimated = slam_map_.landmarks[i].a_dbm;  // per-landmark power, when estimated
     ap.path_loss = known != nullptr ? known->path_loss : options_.path_loss;
     if (power && std::isfinite(a_estimated)) ap.path_loss.a_dbm = a_estimated;
-    if (known != nullptr) {  // what built it (the filter's own readings are not counted)
+    if (known != nullptr && !slam_map_.landmarks[i].placed_by_filter) {
+      // What built it (the filter's own readings are not counted).
       ap.readings = known->readings;
       ap.sessions = known->sessions;
     } else {  // what placed and corrected it in the filters

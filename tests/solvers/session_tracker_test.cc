@@ -434,9 +434,23 @@ TEST(SessionTracker, TheMadeMapCarriesThePowerTheFilterEstimated) {
   Session deaf = Walker(1);
   deaf.id += "-deaf";
   deaf.scans.clear();
-  const SessionTrack d = tracker.Track(deaf);
-  EXPECT_EQ(d.readings_used, 0u);
-  EXPECT_NEAR(tracker.MadeMap().device_offsets_db.at(Walker(1).DeviceKey()), offset, 1e-12);
+  {
+    SessionTrackerOptions mo = o;
+    mo.method = TrackMethod::kMultiUserEkf;
+    SessionTracker multi(mo, nullptr, nullptr);
+    const SessionTrack first = multi.Track(Walker(1));
+    const SessionTrack d = multi.Track(deaf);
+    EXPECT_EQ(d.readings_used, 0u);
+    EXPECT_EQ(d.landmarks_placed, 0u);
+    EXPECT_NEAR(multi.MadeMap().device_offsets_db.at(Walker(1).DeviceKey()), first.rssi_offset_db,
+                1e-12);
+  }
+  // Each landmark's readings: those that placed it (at least init's number)
+  // and the corrections.
+  std::size_t readings = 0;
+  for (const MapAp& ap : m.aps) readings += ap.readings;
+  EXPECT_GE(readings, t.readings_used +
+                          m.aps.size() * static_cast<std::size_t>(o.filter.init.min_observations));
   // Without the power in the state: the options' pair.
   o.landmark_power = StateSwitch::kOff;
   SessionTracker plain(o, nullptr, nullptr);

@@ -282,6 +282,7 @@ void RangeSlamEkf::AppendLandmark(const std::string& id, const Eigen::VectorXd& 
   readings_.push_back(readings);
   nis_.emplace_back();
   ++placed_;
+  placed_ids_.insert(id);
 }
 
 void RangeSlamEkf::RemoveLandmark(int landmark) {

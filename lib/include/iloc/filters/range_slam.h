@@ -134,8 +134,8 @@ struct MapLandmark {
   /// Placed by a filter from one session's readings (Map() of the session
   /// that placed it), not by the offline solver from every session's.
   bool placed_by_filter = false;
-  /// The readings that placed it and that it corrected in the filters that
-  /// held it (a map's own count when loaded from one, plus this filter's).
+  /// The readings that placed it and that it corrected, counted on from a
+  /// loaded map's (LoadMap) by the filters that held it.
   std::size_t readings = 0;
 };
 
@@ -236,6 +236,8 @@ class RangeSlamEkf {
   std::size_t landmarks_reset() const { return resets_; }
   /// Landmarks placed from buffered readings (not loaded from a map).
   std::size_t landmarks_placed() const { return placed_; }
+  /// The ids of the landmarks placed by this filter (not loaded), each once.
+  const std::set<std::string>& placed_ids() const { return placed_ids_; }
   std::size_t landmarks_dropped() const { return dropped_.size(); }
   std::size_t corrections() const { return corrections_; }
   /// RSSI readings of an earlier filter's landmarks too uncertain for their
@@ -301,6 +303,7 @@ class RangeSlamEkf {
   std::map<std::string, std::vector<RangeObservation>> pending_;
   std::map<std::string, std::vector<RssiObservation>> pending_rssi_;
   std::size_t gated_ = 0, corrections_ = 0, resets_ = 0, placed_ = 0, deferred_ = 0;
+  std::set<std::string> placed_ids_;
   double check_quantile_ = 0;  // the chi-square quantile of the landmark check
 };
 
