@@ -776,6 +776,10 @@ Command MakeTrackCommand() {
     const std::optional<LandmarkMap> map =
         method == "dr" ? std::nullopt : ReadTrackMap(args, format);
     const LandmarkMap* model = map ? &*map : nullptr;
+    if (format == "session" && method == "ekf-slam" && model != nullptr) {
+      std::cerr << "iloc track: note: --method ekf-slam takes --map's path loss and phone "
+                   "offsets, not its landmarks (--method multi-user-ekf starts from them)\n";
+    }
     if (format == "session") {
       const TrackMethod m = method == "dr"         ? TrackMethod::kDeadReckoning
                             : method == "ekf-slam" ? TrackMethod::kEkfSlam

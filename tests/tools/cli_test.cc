@@ -1386,6 +1386,15 @@ TEST(Cli, MultiUserReadsAnEarlierWalksLandmarkOnlyWhereItIsKnownForItsDistance) 
                            data, dir, " --loaded-max-sigma-fraction none");
   EXPECT_EQ(with["readings_deferred"], 0);
   EXPECT_EQ(with["mark_errors_m"], without["mark_errors_m"]);
+  // The single-user filter reads a map's model, not its landmarks, and says so.
+  r = Iloc("track --method ekf-slam --format session --input " + data +
+               "/corridor-walker-3.session.jsonl --map " + dir.File("m/ekf_seed.json"),
+           dir);
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("--method ekf-slam takes --map's path loss and phone offsets, not its "
+                       "landmarks"),
+            std::string::npos)
+      << r.err;
 }
 
 // Particles weighed by the WiFi against a build-map map (no floor plan):
