@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <cstring>
 #include <cstdio>
 #include <iterator>
 #include <limits>
@@ -93,6 +92,7 @@ bool SessionTrackerOptions::IsValid(std::string* error) const {
   const struct {
     const char* name;
     double value, lo, hi;
+    bool nan_is_a_choice = false;  // NaN names another field's value
   } bounded[] = {
       {"filter.distance_sigma_fraction", filter.distance_sigma_fraction, 0, 1},
       {"filter.heading_sigma_per_m", filter.heading_sigma_per_m, 0, 1},
@@ -110,11 +110,10 @@ bool SessionTrackerOptions::IsValid(std::string* error) const {
       {"filter.init.max_sigma_fraction", filter.init.max_sigma_fraction, 0.01,
        std::numeric_limits<double>::infinity()},
       {"filter.loaded_max_sigma_fraction", filter.loaded_max_sigma_fraction, 0.01,
-       std::numeric_limits<double>::infinity()},  // NaN: init's
+       std::numeric_limits<double>::infinity(), true},  // NaN: init's
   };
   for (const auto& b : bounded) {
-    const bool inits = std::strcmp(b.name, "filter.loaded_max_sigma_fraction") == 0;
-    if (!within(b.value, b.lo, b.hi) && !(inits && std::isnan(b.value))) {
+    if (!within(b.value, b.lo, b.hi) && !(b.nan_is_a_choice && std::isnan(b.value))) {
       char range[96];
       std::snprintf(range, sizeof(range), " must be within [%g, %g]", b.lo, b.hi);
       return fail(std::string(b.name) + range);
@@ -477,7 +476,7 @@ SessionTrack SessionTracker::Track(const Session& s) {
     // A session that neither corrected nor placed anything learned nothing
     // of its phone: it keeps the estimate an earlier one made.
     if (filter_options.estimate_rssi_offset &&
-        (out.readings_used > 0 || ekf.placed_ids().size() > 0)) {
+        (out.readings_used > 0 || !ekf.placed_ids().empty())) {
       estimated_offsets_[s.DeviceKey()] = out.rssi_offset_db;
     }
   }
