@@ -95,15 +95,21 @@ OptionFlags<MapBuilderOptions> MapBuilderFlags() {
   f.Custom(
       {"path-loss", "MODEL",
        "per-ap (A, gamma per AP) | shared (one pair) | fixed (held at --a-dbm, --gamma: a "
-       "known model)"},
-      "per_ap_path_loss",
+       "known model) | auto (per-ap or shared, solved both ways with blocks of readings held "
+       "out; shared unless per-ap predicts them better, summary.json models)"},
+      "per_ap_path_loss choose_path_loss",
       [](const O& o) {
-        return std::string(o.fixed_path_loss ? "fixed" : o.per_ap_path_loss ? "per-ap" : "shared");
+        return std::string(o.fixed_path_loss      ? "fixed"
+                           : o.choose_path_loss   ? "auto"
+                           : o.per_ap_path_loss ? "per-ap"
+                                                : "shared");
       },
       [](const Args& args, O* o) {
-        const std::string model = args.GetChoice("path-loss", {"per-ap", "shared", "fixed"});
-        o->per_ap_path_loss = model == "per-ap";
+        const std::string model =
+            args.GetChoice("path-loss", {"per-ap", "shared", "fixed", "auto"});
+        o->per_ap_path_loss = model == "per-ap" || model == "auto";
         o->fixed_path_loss = model == "fixed";
+        o->choose_path_loss = model == "auto";
       });
   f.Custom(
       {"shared-path-loss", "", "the same as --path-loss shared"}, "",
@@ -114,6 +120,7 @@ OptionFlags<MapBuilderOptions> MapBuilderFlags() {
         }
         o->per_ap_path_loss = false;
         o->fixed_path_loss = false;
+        o->choose_path_loss = false;
       });
   f.Custom(
       {"range-calibration", "WHEN", "estimate a range scale and offset: auto (plaza) | on | off"},

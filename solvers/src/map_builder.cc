@@ -202,7 +202,7 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
                                 auto_heading_drift_sigma_rad_per_sqrt_m > 0)) {
     return fail("auto_heading_drift_sigma_rad_per_sqrt_m must be finite and > 0");
   }
-  if (choose_heading_drift && !(holdout_folds >= 2 && holdout_folds <= 100 &&
+  if ((choose_heading_drift || choose_path_loss) && !(holdout_folds >= 2 && holdout_folds <= 100 &&
                                 holdout_block_s >= 0.1 && holdout_block_s <= 1e6)) {
     return fail("need holdout_folds in [2, 100] and holdout_block_s in [0.1, 1e6] s");
   }
@@ -479,56 +479,51 @@ MapBuildResult SolveSettingAside(const std::vector<Track>& tracks, const MapBuil
 
 namespace {
 
-// BuildMap without the refine weight's choice.
-MapBuildResult BuildMapChoosingDrift(const std::vector<Track>& tracks,
-                                     const MapBuilderOptions& options, const PriorMap& prior) {
-  if (!options.choose_heading_drift || !options.estimate_heading_bias) {
-    return SolveSettingAside(tracks, options, prior);
-  }
-  // Heading drift off or on, chosen by held-out readings. First the data
-  // with drift off, setting aside what does not fit: that also fixes what
-  // both candidates leave out, so they are scored on the same readings.
-  MapBuilderOptions off = options;
-  off.heading_drift_sigma_rad_per_sqrt_m = 0.0;
-  SetAside aside;
-  MapBuildResult r = SolveSettingAside(tracks, off, prior, &aside);
-  // Each candidate solved with alternate blocks of every walk's readings
-  // left out (a fold each), the held-out readings scored at its solution.
-  const std::vector<double> candidates = {0.0, options.auto_heading_drift_sigma_rad_per_sqrt_m};
-  std::vector<Builder::BlockCosts> blocks(candidates.size());
-  std::vector<bool> usable(candidates.size(), true);
-  for (std::size_t c = 0; c < candidates.size(); ++c) {
-    MapBuilderOptions o = options;
-    o.heading_drift_sigma_rad_per_sqrt_m = candidates[c];
+// Two models of the same data, each solved holdout_folds times with
+// alternate blocks of every walk's radio readings left out; the held-out
+// readings' robust cost at each solution, paired per block.
+struct HeldOutComparison {
+  bool usable[2] = {true, true};
+  double cost_per_reading[2] = {0, 0};  // over the blocks both scored
+  std::size_t blocks = 0, readings = 0;
+  double z = 0;  // mean (simpler − richer) per block over its standard error
+  bool scored = false;
+};
+
+HeldOutComparison CompareByHeldOutReadings(const std::vector<Track>& tracks,
+                                           const PriorMap& prior, const SetAside& aside,
+                                           const MapBuilderOptions& simpler,
+                                           const MapBuilderOptions& richer) {
+  HeldOutComparison cmp;
+  Builder::BlockCosts blocks[2];
+  const MapBuilderOptions* models[2] = {&simpler, &richer};
+  for (int c = 0; c < 2; ++c) {
+    MapBuilderOptions o = *models[c];
     o.compute_covariance = false;
     o.record_convergence = false;
-    for (int fold = 0; fold < options.holdout_folds && usable[c]; ++fold) {
-      const Holdout h{static_cast<TimeNs>(options.holdout_block_s * 1e9), options.holdout_folds,
-                      fold};
+    for (int fold = 0; fold < o.holdout_folds && cmp.usable[c]; ++fold) {
+      const Holdout h{static_cast<TimeNs>(o.holdout_block_s * 1e9), o.holdout_folds, fold};
       try {
         Builder b(tracks, o, prior, aside, &h);
         const MapBuildResult fit = b.Run();
-        usable[c] = fit.summary.fine.IsSolutionUsable();
+        cmp.usable[c] = fit.summary.fine.IsSolutionUsable();
         blocks[c].insert(b.held_out_blocks().begin(), b.held_out_blocks().end());
       } catch (const std::invalid_argument&) {
-        usable[c] = false;
+        cmp.usable[c] = false;
       }
     }
   }
-  // Paired over the blocks both scored: on only when its held-out cost is
-  // lower by more than two standard errors of the mean difference (off
-  // otherwise: the simpler model unless the data ask for more).
   std::vector<double> d;
-  double sum_off = 0, sum_on = 0;
-  std::size_t readings = 0;
+  double sum[2] = {0, 0};
   for (const auto& [key, v] : blocks[0]) {
     const auto it = blocks[1].find(key);
     if (it == blocks[1].end()) continue;
     d.push_back(v.second - it->second.second);
-    sum_off += v.second;
-    sum_on += it->second.second;
-    readings += v.first;
+    sum[0] += v.second;
+    sum[1] += it->second.second;
+    cmp.readings += v.first;
   }
+  cmp.blocks = d.size();
   double mean = 0, se = 0;
   for (double x : d) mean += x / static_cast<double>(d.size());
   if (d.size() >= 2) {
@@ -536,46 +531,137 @@ MapBuildResult BuildMapChoosingDrift(const std::vector<Track>& tracks,
     for (double x : d) var += (x - mean) * (x - mean) / static_cast<double>(d.size() - 1);
     se = std::sqrt(var / static_cast<double>(d.size()));
   }
-  const bool scored = usable[0] && usable[1] && d.size() >= 2;
-  const double z = scored && se > 0 ? mean / se : 0.0;
-  bool on = scored && z > 2.0;
+  cmp.scored = cmp.usable[0] && cmp.usable[1] && d.size() >= 2;
+  cmp.z = cmp.scored && se > 0 ? mean / se : 0.0;
+  const double per = cmp.readings > 0 ? 1.0 / static_cast<double>(cmp.readings) : 0.0;
+  for (int c = 0; c < 2; ++c) {
+    cmp.cost_per_reading[c] =
+        cmp.usable[c] ? sum[c] * per : std::numeric_limits<double>::infinity();
+  }
+  return cmp;
+}
+
+std::string HeldOutCriterion(const MapBuilderOptions& o) {
+  std::ostringstream c;
+  c << "held-out readings: alternate blocks of " << o.holdout_block_s
+    << " s of each walk left out (" << o.holdout_folds << " folds), each model scored by their "
+    << "robust cost at its solution";
+  return c.str();
+}
+
+// The path-loss model: one (A, gamma) per AP, or one pair for the floor.
+// The per-AP solve (the most flexible: it sets the fewest APs aside) fixes
+// what both candidates leave out; shared is kept unless per-AP predicts the
+// held-out readings better by more than two standard errors of the paired
+// per-block difference (the simpler model unless the data ask for more).
+// On success `options` and `aside` become the chosen model's.
+ModelChoice ChoosePathLoss(const std::vector<Track>& tracks, const PriorMap& prior,
+                           MapBuilderOptions* options, SetAside* aside, MapBuildResult* r) {
+  MapBuilderOptions shared = *options;
+  shared.per_ap_path_loss = false;
+  const HeldOutComparison cmp = CompareByHeldOutReadings(tracks, prior, *aside, shared, *options);
+  bool per_ap = !cmp.scored || cmp.z > 2.0;
+  ModelChoice m;
+  m.model = "path_loss";
+  m.criterion = HeldOutCriterion(*options) +
+                "; per-ap (A and gamma per AP) only when lower than shared (one pair) by more "
+                "than 2 standard errors of the paired per-block difference";
+  m.evidence = {{"shared", cmp.cost_per_reading[0]},
+                {"per-ap", cmp.cost_per_reading[1]},
+                {"blocks", static_cast<double>(cmp.blocks)},
+                {"readings", static_cast<double>(cmp.readings)},
+                {"z", cmp.z}};
+  if (!cmp.scored) {
+    r->summary.warnings.push_back(
+        "path loss: no choice could be made (a candidate's held-out solve was not usable, or "
+        "fewer than two blocks were scored by both: walks shorter than " +
+        std::to_string(2 * options->holdout_block_s) + " s?); per-ap kept");
+  } else if (!per_ap) {
+    SetAside shared_aside;
+    MapBuildResult r_shared = SolveSettingAside(tracks, shared, prior, &shared_aside);
+    if (r_shared.summary.IsSolutionUsable() || !r->summary.IsSolutionUsable()) {
+      *r = std::move(r_shared);
+      *aside = std::move(shared_aside);
+      *options = shared;
+    } else {
+      per_ap = true;
+      r->summary.warnings.push_back(
+          "path loss: shared predicted the held-out readings as well, but its solve with every "
+          "reading was not usable (" +
+          r_shared.summary.message + "); per-ap kept");
+    }
+  }
+  m.chosen = per_ap ? "per-ap" : "shared";
+  return m;
+}
+
+// Heading drift off or on, chosen by held-out readings, from `off`'s
+// solution `r` (drift off) and what it set aside.
+ModelChoice ChooseHeadingDrift(const std::vector<Track>& tracks, const PriorMap& prior,
+                               const MapBuilderOptions& off, const SetAside& aside,
+                               MapBuildResult* r) {
+  MapBuilderOptions with = off;
+  with.heading_drift_sigma_rad_per_sqrt_m = off.auto_heading_drift_sigma_rad_per_sqrt_m;
+  const HeldOutComparison cmp = CompareByHeldOutReadings(tracks, prior, aside, off, with);
+  // On only when its held-out cost is lower by more than two standard
+  // errors of the mean difference (off otherwise: the simpler model unless
+  // the data ask for more).
+  bool on = cmp.scored && cmp.z > 2.0;
   ModelChoice m;
   m.model = "heading_drift";
   std::ostringstream criterion;
-  criterion << "held-out readings: alternate blocks of " << options.holdout_block_s
-            << " s of each walk left out (" << options.holdout_folds << " folds), each model "
-            << "scored by their robust cost at its solution; on (" << candidates[1] * 180.0 / kPi
+  criterion << HeldOutCriterion(off) << "; on ("
+            << with.heading_drift_sigma_rad_per_sqrt_m * 180.0 / kPi
             << " deg per sqrt(m)) only when lower than off by more than 2 standard errors of "
             << "the paired per-block difference";
   m.criterion = criterion.str();
-  const double per = readings > 0 ? 1.0 / static_cast<double>(readings) : 0.0;
-  m.evidence = {{"off", usable[0] ? sum_off * per : std::numeric_limits<double>::infinity()},
-                {"on", usable[1] ? sum_on * per : std::numeric_limits<double>::infinity()},
-                {"blocks", static_cast<double>(d.size())},
-                {"readings", static_cast<double>(readings)},
-                {"z", z}};
+  m.evidence = {{"off", cmp.cost_per_reading[0]},
+                {"on", cmp.cost_per_reading[1]},
+                {"blocks", static_cast<double>(cmp.blocks)},
+                {"readings", static_cast<double>(cmp.readings)},
+                {"z", cmp.z}};
   if (on) {
-    MapBuilderOptions with = options;
-    with.heading_drift_sigma_rad_per_sqrt_m = candidates[1];
     MapBuildResult r_on = SolveSettingAside(tracks, with, prior);
-    if (r_on.summary.IsSolutionUsable() || !r.summary.IsSolutionUsable()) {
-      r = std::move(r_on);
+    if (r_on.summary.IsSolutionUsable() || !r->summary.IsSolutionUsable()) {
+      *r = std::move(r_on);
     } else {
       on = false;
-      r.summary.warnings.push_back(
+      r->summary.warnings.push_back(
           "heading drift: on predicted the held-out readings better, but its solve with every "
           "reading was not usable (" +
           r_on.summary.message + "); off kept");
     }
   }
-  if (!scored) {
-    r.summary.warnings.push_back(
+  if (!cmp.scored) {
+    r->summary.warnings.push_back(
         "heading drift: no choice could be made (a candidate's held-out solve was not usable, or "
         "fewer than two blocks were scored by both: walks shorter than " +
-        std::to_string(2 * options.holdout_block_s) + " s?); off kept");
+        std::to_string(2 * off.holdout_block_s) + " s?); off kept");
   }
   m.chosen = on ? "on" : "off";
-  r.summary.models.push_back(m);
+  return m;
+}
+
+// BuildMap without the refine weight's choice: the path-loss model, then
+// the heading drift, each chosen by held-out readings when asked. First the
+// data with drift off and per-AP path loss, setting aside what does not
+// fit: that also fixes what the candidates leave out, so they are scored on
+// the same readings.
+MapBuildResult BuildMapChoosingModels(const std::vector<Track>& tracks,
+                                      const MapBuilderOptions& options, const PriorMap& prior) {
+  const bool rssi = !tracks.empty() && tracks.front().kind == MeasurementKind::kRssi;
+  const bool path_loss = options.choose_path_loss && rssi && !options.fixed_path_loss;
+  const bool drift = options.choose_heading_drift && options.estimate_heading_bias;
+  if (!path_loss && !drift) return SolveSettingAside(tracks, options, prior);
+  MapBuilderOptions base = options;
+  if (path_loss) base.per_ap_path_loss = true;
+  if (drift) base.heading_drift_sigma_rad_per_sqrt_m = 0.0;
+  SetAside aside;
+  MapBuildResult r = SolveSettingAside(tracks, base, prior, &aside);
+  std::vector<ModelChoice> models;
+  if (path_loss) models.push_back(ChoosePathLoss(tracks, prior, &base, &aside, &r));
+  if (drift) models.push_back(ChooseHeadingDrift(tracks, prior, base, aside, &r));
+  r.summary.models.insert(r.summary.models.begin(), models.begin(), models.end());
   return r;
 }
 
@@ -585,7 +671,7 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
                         const PriorMap& prior) {
   std::string error;
   if (!options.IsValid(&error)) throw std::invalid_argument(error);
-  MapBuildResult r = BuildMapChoosingDrift(tracks, options, prior);
+  MapBuildResult r = BuildMapChoosingModels(tracks, options, prior);
   // How much the map's WiFi weighs in a refinement against it: chosen by
   // held-out marks on these sessions (solvers/refine.h), recorded in the map.
   const bool rssi = !tracks.empty() && tracks.front().kind == MeasurementKind::kRssi;
@@ -596,6 +682,7 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
         build.heading_drift_sigma_rad_per_sqrt_m =
             m.chosen == "on" ? options.auto_heading_drift_sigma_rad_per_sqrt_m : 0.0;
       }
+      if (m.model == "path_loss") build.per_ap_path_loss = m.chosen == "per-ap";
     }
     std::vector<std::string> aside;
     for (const ExcludedSession& e : r.excluded_sessions) aside.push_back(e.id);

@@ -10,6 +10,7 @@
 #include <limits>
 #include <map>
 #include <random>
+#include <set>
 
 #include <nlohmann/json.hpp>
 
@@ -678,6 +679,70 @@ TEST(MapBuilderRealData, PlazaHeadingDriftIsChosenByHeldOutRanges) {
   const PlazaScores constant = ScorePlaza(drifted, bias_only);
   EXPECT_GT(constant.trajectory_m, 0.40);  // a constant bias cannot follow the walk
   EXPECT_GT(constant.landmarks_m, chosen.landmarks_m);
+}
+
+// Per-AP or shared path loss, chosen by held-out readings: the scene's APs
+// have their own pairs (A -36..-42 dBm, gamma 2.6..3.4) and per-AP is
+// chosen; the same walk with every AP at one pair chooses shared. Either
+// way the map is the chosen model's own solve, and the evidence says why.
+const ModelChoice* FindModel(const MapBuildResult& r, const std::string& name) {
+  for (const ModelChoice& m : r.summary.models) {
+    if (m.model == name) return &m;
+  }
+  return nullptr;
+}
+double Evidence(const ModelChoice& m, const std::string& key) {
+  for (const auto& [k, v] : m.evidence) {
+    if (k == key) return v;
+  }
+  return std::numeric_limits<double>::quiet_NaN();
+}
+
+TEST(MapBuilder, PathLossPerApOrSharedIsChosenByHeldOutReadings) {
+  MapBuilderOptions o = QuietOptions();
+  o.choose_path_loss = true;
+  o.choose_heading_drift = true;  // chosen after it, on the chosen model
+  Scene own = MakeScene(61, 2.0);
+  Scene one = own;
+  std::mt19937 rng(62);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  for (TrackReading& r : one.track.readings) {
+    const auto ap = std::find_if(one.aps.begin(), one.aps.end(),
+                                 [&](const SceneAp& a) { return a.id == r.landmark; });
+    const double d = (one.truth[static_cast<std::size_t>(r.node)] - ap->xy).norm();
+    r.value = -40.0 - 30.0 * std::log10(std::max(d, 0.1)) + 2.0 * n01(rng);
+  }
+  for (const Scene* sc : {&own, &one}) {
+    const bool per_ap = sc == &own;
+    SCOPED_TRACE(per_ap ? "own pairs" : "one pair");
+    const MapBuildResult r = BuildMap({sc->track}, o);
+    ASSERT_TRUE(r.summary.IsSolutionUsable()) << r.summary.FullReport();
+    ASSERT_GE(r.summary.models.size(), 2u);
+    EXPECT_EQ(r.summary.models[0].model, "path_loss");  // first: the drift's uses it
+    const ModelChoice* m = FindModel(r, "path_loss");
+    ASSERT_NE(m, nullptr);
+    EXPECT_EQ(m->chosen, per_ap ? "per-ap" : "shared");
+    const double z = Evidence(*m, "z");
+    if (per_ap) {
+      EXPECT_GT(z, 2.0);
+      EXPECT_LT(Evidence(*m, "per-ap"), Evidence(*m, "shared"));
+    } else {
+      EXPECT_LT(z, 2.0);
+    }
+    EXPECT_GE(Evidence(*m, "blocks"), 2.0);
+    // The map is that model's: the same as a build told to use it.
+    MapBuilderOptions told = o;
+    told.choose_path_loss = false;
+    told.per_ap_path_loss = per_ap;
+    const MapBuildResult t = BuildMap({sc->track}, told);
+    ASSERT_EQ(r.map.aps.size(), t.map.aps.size());
+    std::set<double> gammas;
+    for (std::size_t i = 0; i < r.map.aps.size(); ++i) {
+      EXPECT_LT((r.map.aps[i].xy_m - t.map.aps[i].xy_m).norm(), 1e-6) << r.map.aps[i].id;
+      gammas.insert(r.map.aps[i].path_loss.gamma);
+    }
+    EXPECT_EQ(gammas.size(), per_ap ? r.map.aps.size() : 1u);
+  }
 }
 
 // When what does not fit is most of the input, the model is wrong: nothing

@@ -72,6 +72,15 @@ struct MapBuilderOptions {
   double loss_scale = 2.0;
   // --- Which unknowns ---
   bool per_ap_path_loss = true;  ///< else one (A, gamma) for all APs
+  /// Per-AP or shared path loss chosen by the data instead (RSSI, not
+  /// fixed_path_loss; per_ap_path_loss is then not used): the held-out
+  /// readings of choose_heading_drift (holdout_block_s, holdout_folds), per
+  /// AP solved first (it sets the fewest APs aside), then both scored on
+  /// what it kept; shared unless per-AP's held-out cost is lower by more
+  /// than 2 standard errors of the paired per-block difference
+  /// (summary.models "path_loss"). 2 x folds solves more, one more when
+  /// shared is chosen. Before the drift's choice, which then uses it.
+  bool choose_path_loss = false;
   /// Hold the path-loss parameters at initial_path_loss (a known model, as
   /// the EKF assumes one).
   bool fixed_path_loss = false;
