@@ -1988,6 +1988,29 @@ TEST(Cli, BuildMapChoosesTheHeadingDriftAndSaysWhy) {
            dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("--heading-bias on"), std::string::npos) << r.err;
+  // --path-loss auto: the path-loss model first, then the drift, each with
+  // its evidence; the map is the chosen model's (one gamma when shared).
+  r = Iloc("build-map --input " + data + " --out " + dir.File("pl") +
+               " --json --quiet --refine-weight off --path-loss auto",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  j = nlohmann::json::parse(r.out);
+  ASSERT_EQ(j["models"].size(), 2u) << r.out;
+  const nlohmann::json& pl = j["models"][0];
+  EXPECT_EQ(pl["model"], "path_loss");
+  EXPECT_EQ(j["models"][1]["model"], "heading_drift");
+  EXPECT_EQ(pl["chosen"], pl["evidence"]["z"].get<double>() > 2.0 ? "per-ap" : "shared") << pl;
+  ASSERT_TRUE(pl["evidence"]["shared"].is_number()) << pl;
+  ASSERT_TRUE(pl["evidence"]["per-ap"].is_number()) << pl;
+  const LandmarkMap made = ReadLandmarkMap(dir.File("pl/map.json"));
+  std::set<double> gammas;
+  for (const MapAp& ap : made.aps) gammas.insert(ap.path_loss.gamma);
+  ASSERT_GE(made.aps.size(), 2u);
+  EXPECT_EQ(gammas.size() == 1, pl["chosen"] == "shared") << gammas.size();
+  r = Iloc("build-map --input " + data + " --out " + dir.File("bad") + " --path-loss sometimes",
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("auto"), std::string::npos) << r.err;
 }
 
 TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
