@@ -99,8 +99,8 @@ OptionFlags<MapBuilderOptions> MapBuilderFlags() {
        "out; shared unless per-ap predicts them better, summary.json models)"},
       "per_ap_path_loss choose_path_loss",
       [](const O& o) {
-        return std::string(o.fixed_path_loss      ? "fixed"
-                           : o.choose_path_loss   ? "auto"
+        return std::string(o.fixed_path_loss    ? "fixed"
+                           : o.choose_path_loss ? "auto"
                            : o.per_ap_path_loss ? "per-ap"
                                                 : "shared");
       },

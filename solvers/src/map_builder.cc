@@ -202,8 +202,9 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
                                 auto_heading_drift_sigma_rad_per_sqrt_m > 0)) {
     return fail("auto_heading_drift_sigma_rad_per_sqrt_m must be finite and > 0");
   }
-  if ((choose_heading_drift || choose_path_loss) && !(holdout_folds >= 2 && holdout_folds <= 100 &&
-                                holdout_block_s >= 0.1 && holdout_block_s <= 1e6)) {
+  if ((choose_heading_drift || choose_path_loss) &&
+      !(holdout_folds >= 2 && holdout_folds <= 100 && holdout_block_s >= 0.1 &&
+        holdout_block_s <= 1e6)) {
     return fail("need holdout_folds in [2, 100] and holdout_block_s in [0.1, 1e6] s");
   }
   if (!(std::isfinite(loosen_prior_factor) && loosen_prior_factor >= 1)) {
@@ -490,9 +491,8 @@ struct HeldOutComparison {
   bool scored = false;
 };
 
-HeldOutComparison CompareByHeldOutReadings(const std::vector<Track>& tracks,
-                                           const PriorMap& prior, const SetAside& aside,
-                                           const MapBuilderOptions& simpler,
+HeldOutComparison CompareByHeldOutReadings(const std::vector<Track>& tracks, const PriorMap& prior,
+                                           const SetAside& aside, const MapBuilderOptions& simpler,
                                            const MapBuilderOptions& richer) {
   HeldOutComparison cmp;
   Builder::BlockCosts blocks[2];
