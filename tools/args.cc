@@ -160,6 +160,17 @@ bool Args::Has(const std::string& name) const {
                      [&](const auto& v) { return v.first == name; });
 }
 
+void Args::CheckOnly(const std::function<void()>& check) const {
+  const std::set<std::string> asked = asked_;
+  try {
+    check();
+  } catch (...) {
+    asked_ = asked;
+    throw;
+  }
+  asked_ = asked;
+}
+
 std::vector<std::string> Args::Unused() const {
   std::vector<std::string> unused;
   for (const auto& v : values_) {

@@ -54,6 +54,12 @@ class Args {
   /// The value, which must be one of `choices`. @throws UsageError.
   std::string GetChoice(const std::string& name, const std::vector<std::string>& choices) const;
 
+  /// Runs `check`, which reads flags to check their values, without
+  /// counting what it reads as used: a flag that does not apply in the mode
+  /// run still gets Unused()'s warning, and a malformed value is still an
+  /// error. @throws what `check` throws.
+  void CheckOnly(const std::function<void()>& check) const;
+
   /// The flags section of `iloc <command> --help`.
   std::string Help() const;
   /// Flags given on the command line that the command never looked at (in

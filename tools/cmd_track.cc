@@ -570,6 +570,24 @@ SessionTrackerOptions SessionOptionsFromFlags(const Args& args, TrackMethod meth
       o.particles.rssi_sigma_db = args.GetDouble("rssi-sigma-db", 0.1, 30);
     }
   }
+  // Every given value is checked, also where its flag does not apply (a
+  // typo is a typo): each table applied to a copy of the run's options, so
+  // its bounds are checked in the run's context. The check does not count
+  // as applying a flag (main.cc still says it was ignored).
+  args.CheckOnly([&args, &o] {
+    for (const OptionFlags<SessionTrackerOptions>& group :
+         {MotionNoiseFlags(), HeadingErrorFlags(), ReadingFlags(), FilterFlags(), SessionFlags(),
+          MultiUserFlags(), RssiOffsetFlags(), PowerFlags(), LoadedLandmarkFlags(), CheckFlags(),
+          EkfSessionFlags(), EkfWalkableFlags(), WalkableFlags()}) {
+      SessionTrackerOptions copy = o;
+      group.Apply(args, &copy);
+    }
+    for (const OptionFlags<ParticleMapMatcherOptions>& group :
+         {ParticleFlags(), ParticleWifiFlags()}) {
+      ParticleMapMatcherOptions copy = o.particles;
+      group.Apply(args, &copy);
+    }
+  });
   return o;
 }
 
@@ -673,7 +691,15 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
     out["sessions_scored"] = scored;
     out["session_mark_error_mean_m"] = session_sum / static_cast<double>(scored);
   }
-  if (rows.size() == 1) out = rows[0];
+  // One session: its row's fields at the top level too (as before), and the
+  // same per_session as with many, so a script reads either the same way.
+  if (rows.size() == 1) {
+    nlohmann::json one = rows[0];
+    for (const auto& [key, value] : out.items()) {
+      if (!one.contains(key)) one[key] = value;
+    }
+    out = std::move(one);
+  }
   if (!grid_sigma.is_null()) out.update(grid_sigma);
   PrintJson(out);  // the report is JSON with or without --json
   return 0;

@@ -216,19 +216,30 @@ void CheckOutputFile(const std::string& path) {
 
 void CheckTruthCovers(const GroundTruth& truth, const std::string& path,
                       const std::vector<std::string>& session_ids) {
-  std::string theirs, ours;
   for (const SessionTruth& st : truth.sessions) {
     for (const std::string& id : session_ids) {
       if (st.session_id == id) return;
     }
-    if (theirs.size() < 120) theirs += (theirs.empty() ? "" : ", ") + st.session_id;
   }
-  for (const std::string& id : session_ids) {
-    if (ours.size() < 120) ours += (ours.empty() ? "" : ", ") + id;
-  }
-  throw UsageError("--truth " + path + ": none of its sessions (" +
-                   (theirs.empty() ? std::string("none") : theirs) + ") is among the input's (" +
-                   ours + "): nothing could be scored");
+  // Up to about 120 characters of names, then how many more.
+  auto list = [](const std::vector<std::string>& ids) {
+    std::string text;
+    std::size_t shown = 0;
+    for (const std::string& id : ids) {
+      if (text.size() >= 120) break;
+      text += (text.empty() ? "" : ", ") + id;
+      ++shown;
+    }
+    if (ids.empty()) return std::string("none");
+    if (shown < ids.size()) text += " and " + std::to_string(ids.size() - shown) + " more";
+    return text;
+  };
+  std::vector<std::string> theirs;
+  for (const SessionTruth& st : truth.sessions) theirs.push_back(st.session_id);
+  throw UsageError("--truth " + path + ": none of its " + std::to_string(theirs.size()) +
+                   " session(s) (" + list(theirs) + ") is among the input's " +
+                   std::to_string(session_ids.size()) + " (" + list(session_ids) +
+                   "): nothing could be scored");
 }
 
 void EnsureDirectory(const std::string& dir) {

@@ -239,13 +239,12 @@ TEST(Cli, TrackWithItsDefaultsIsTheLibrarysSessionTracker) {
   EXPECT_GT(placed, 0u);
   Result r;
   // Flags that do not apply to the run are said: the plan's sigma without a
-  // plan, the device offset with ranges, the power's prior without it.
+  // plan, the power's prior without it.
   for (const std::string& extra :
        {std::string(" --method ekf-slam --walkable-sigma-m 2"),
         std::string(" --method ekf-slam --ekf-walkable-sigma-m 2"),
         std::string(" --method dr --scan-weight 3"),
         std::string(" --method dr --landmark-check-window 5"),
-        std::string(" --method ekf-slam --measurement range --rssi-offset on"),
         std::string(" --method ekf-slam --landmark-power off --landmark-power-sigma-db 3"),
         // The dead reckoning reads no WiFi and no map; the particles have
         // none of the EKF's settings.
@@ -261,13 +260,37 @@ TEST(Cli, TrackWithItsDefaultsIsTheLibrarysSessionTracker) {
     const std::string flag = extra.substr(extra.rfind("--"), extra.rfind(' ') - extra.rfind("--"));
     EXPECT_NE(r.err.find(flag + " does not apply here"), std::string::npos) << extra << r.err;
   }
+  // Where a flag does not apply, its value is still checked: a typo is a
+  // typo (exit 1, the flag named), not a warning; so is asking for what the
+  // run contradicts (a device offset on ranges).
+  for (const std::string& extra :
+       {std::string(" --method ekf-slam --loaded-max-sigma-fraction abc"),
+        std::string(" --method ekf-slam --measurement range --rssi-offset on"),
+        std::string(" --method dr --rssi-sigma-db -3"), std::string(" --method dr --gate x"),
+        std::string(" --method particle --map " + dir.File("m.json") +
+                    " --ekf-heading-bias-sigma-deg -1"),
+        std::string(" --method ekf-slam --particles 0")}) {
+    r = Iloc("track --format session --input " + data + "/corridor-walker-1.session.jsonl" + extra,
+             dir);
+    EXPECT_EQ(r.code, 1) << extra << r.err;
+    const std::string flag = extra.substr(extra.rfind("--"), extra.rfind(' ') - extra.rfind("--"));
+    EXPECT_NE(r.err.find(flag), std::string::npos) << extra << r.err;
+    EXPECT_EQ(r.err.find("does not apply"), std::string::npos) << extra << r.err;
+  }
   // And flags that act are taken, without a word: the dead reckoning's noise
   // widens its covariance; the particles read the readings with a map.
   const std::string walk1 = data + "/corridor-walker-1.session.jsonl";
   const std::string truth = " --truth " + data + "/truth.json";
   r = Iloc("track --method dr --format session --input " + walk1 + truth + " --json", dir);
   ASSERT_EQ(r.code, 0) << r.err;
-  const double dr_sigma = nlohmann::json::parse(r.out)["final_sigma_x_m"].get<double>();
+  const nlohmann::json one = nlohmann::json::parse(r.out);
+  const double dr_sigma = one["final_sigma_x_m"].get<double>();
+  // One session: its fields at the top level and the same per_session as
+  // with many.
+  ASSERT_EQ(one["per_session"].size(), 1u) << one;
+  EXPECT_EQ(one["per_session"][0]["final_sigma_x_m"], one["final_sigma_x_m"]);
+  EXPECT_EQ(one["sessions"], 1);
+  EXPECT_EQ(one["session"], "corridor-walker-1") << one;
   r = Iloc("track --method dr --format session --input " + walk1 + truth +
                " --json --heading-sigma-per-m 0.1 --odometry-scale-sigma 0.3",
            dir);
@@ -2486,9 +2509,30 @@ TEST(Cli, BadInputIsRefusedBeforeAnythingIsWritten) {
                  "/attic/truth.json --quiet",
              dir);
     EXPECT_EQ(r.code, 1) << cmd;
-    EXPECT_NE(r.err.find("none of its sessions (attic-survey) is among the input's"),
+    EXPECT_NE(r.err.find("none of its 1 session(s) (attic-survey) is among the input's 1 ("),
               std::string::npos)
         << r.err;
+  }
+  {  // Many sessions: the list stops and says how many it left out.
+    nlohmann::json many = nlohmann::json::parse(
+        testing::ReadText(std::string(ILOC_TEST_DATA_DIR) + "/attic/truth.json"));
+    const nlohmann::json one = many["sessions"][0];
+    many["sessions"] = nlohmann::json::array();
+    for (int i = 0; i < 30; ++i) {
+      nlohmann::json st = one;
+      st["session_id"] = "other-walk-" + std::to_string(i);
+      many["sessions"].push_back(st);
+    }
+    testing::WriteText(dir.File("many_truth.json"), many.dump());
+    r = Iloc("track --method dr --format session --input " + w1 + " --truth " +
+                 dir.File("many_truth.json"),
+             dir);
+    EXPECT_EQ(r.code, 1);
+    EXPECT_NE(r.err.find("none of its 30 session(s) (other-walk-0, other-walk-1, "),
+              std::string::npos)
+        << r.err;
+    EXPECT_NE(r.err.find(" more) is among the input's 1 ("), std::string::npos) << r.err;
+    EXPECT_EQ(r.err.find("other-walk-29"), std::string::npos) << r.err;
   }
   EXPECT_FALSE(std::filesystem::exists(dir.File("wrong_truth/map.json")));
   // A map that gives the session nothing (no landmark, or every one too
