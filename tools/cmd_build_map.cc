@@ -93,6 +93,22 @@ OptionFlags<MapBuilderOptions> MapBuilderFlags() {
   f.Number("device-offset-sigma-db", "DB", "prior sigma of each device's RSSI offset (dB)",
            "device_offset_sigma_db", [](O& o) -> double& { return o.device_offset_sigma_db; });
   f.Custom(
+      {"device-offsets", "HOW",
+       "an RSSI offset per device: on | off (held at the prior map's, else 0 dB) | auto "
+       "(with two devices or more, solved both ways with blocks of readings held out; off "
+       "unless on predicts them better, summary.json models; one device: on)"},
+      "estimate_device_offsets choose_device_offsets",
+      [](const O& o) {
+        return std::string(o.choose_device_offsets     ? "auto"
+                           : o.estimate_device_offsets ? "on"
+                                                       : "off");
+      },
+      [](const Args& args, O* o) {
+        const std::string how = args.GetChoice("device-offsets", {"on", "off", "auto"});
+        o->estimate_device_offsets = how != "off";
+        o->choose_device_offsets = how == "auto";
+      });
+  f.Custom(
       {"path-loss", "MODEL",
        "per-ap (A, gamma per AP) | shared (one pair) | fixed (held at --a-dbm, --gamma: a "
        "known model) | auto (per-ap or shared, solved both ways with blocks of readings held "
@@ -292,6 +308,12 @@ MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza, bool refine) {
   if (plaza) o.choose_refine_rssi_sigma = false;
   o.estimate_range_calibration = plaza;
   MapBuilderFlags().Apply(args, &o);
+  // Against the map refine holds, per-AP holds the map's pairs and its
+  // devices' offsets: neither is then the richer model to choose.
+  if (refine && (o.choose_path_loss || o.choose_device_offsets)) {
+    throw UsageError(std::string(o.choose_path_loss ? "--path-loss" : "--device-offsets") +
+                     " auto: build-map chooses it; refine takes per-ap, shared, on or off");
+  }
   return o;
 }
 

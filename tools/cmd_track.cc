@@ -579,7 +579,9 @@ SessionTrackerOptions SessionOptionsFromFlags(const Args& args, TrackMethod meth
          {MotionNoiseFlags(), HeadingErrorFlags(), ReadingFlags(), FilterFlags(), SessionFlags(),
           MultiUserFlags(), RssiOffsetFlags(), PowerFlags(), LoadedLandmarkFlags(), CheckFlags(),
           EkfSessionFlags(), EkfWalkableFlags(), WalkableFlags()}) {
+      // Where the table applies: its flags' bounds, not the method's.
       SessionTrackerOptions copy = o;
+      copy.method = TrackMethod::kMultiUserEkf;
       group.Apply(args, &copy);
     }
     for (const OptionFlags<ParticleMapMatcherOptions>& group :

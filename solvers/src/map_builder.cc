@@ -202,7 +202,10 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
                                 auto_heading_drift_sigma_rad_per_sqrt_m > 0)) {
     return fail("auto_heading_drift_sigma_rad_per_sqrt_m must be finite and > 0");
   }
-  if ((choose_heading_drift || choose_path_loss) &&
+  if (choose_path_loss && fixed_path_loss) {
+    return fail("choose_path_loss and fixed_path_loss exclude each other");
+  }
+  if ((choose_heading_drift || choose_path_loss || choose_device_offsets) &&
       !(holdout_folds >= 2 && holdout_folds <= 100 && holdout_block_s >= 0.1 &&
         holdout_block_s <= 1e6)) {
     return fail("need holdout_folds in [2, 100] and holdout_block_s in [0.1, 1e6] s");
@@ -541,127 +544,137 @@ HeldOutComparison CompareByHeldOutReadings(const std::vector<Track>& tracks, con
   return cmp;
 }
 
-std::string HeldOutCriterion(const MapBuilderOptions& o) {
-  std::ostringstream c;
-  c << "held-out readings: alternate blocks of " << o.holdout_block_s
-    << " s of each walk left out (" << o.holdout_folds << " folds), each model scored by their "
-    << "robust cost at its solution";
-  return c.str();
-}
+// One model choice by held-out readings between a simpler and a richer
+// model (the same data, the same set-aside readings): the richer is kept
+// only when its held-out cost is lower by more than two standard errors of
+// the paired per-block difference (the simpler model unless the data ask
+// for more). `*r` was solved with candidate `solved` (0 simpler, 1 richer)
+// and `*aside` is what that solve set aside; when the other is chosen it is
+// solved again with every reading, and on success *r, *aside and *options
+// become its. What the choice warns goes to `warnings`, not into *r, which a
+// later choice may replace.
+struct Candidate {
+  std::string name;
+  MapBuilderOptions options;
+  std::string detail = "";  // said after its name in the criterion
+};
 
-// The path-loss model: one (A, gamma) per AP, or one pair for the floor.
-// The per-AP solve (the most flexible: it sets the fewest APs aside) fixes
-// what both candidates leave out; shared is kept unless per-AP predicts the
-// held-out readings better by more than two standard errors of the paired
-// per-block difference (the simpler model unless the data ask for more).
-// On success `options` and `aside` become the chosen model's.
-ModelChoice ChoosePathLoss(const std::vector<Track>& tracks, const PriorMap& prior,
-                           MapBuilderOptions* options, SetAside* aside, MapBuildResult* r) {
-  MapBuilderOptions shared = *options;
-  shared.per_ap_path_loss = false;
-  const HeldOutComparison cmp = CompareByHeldOutReadings(tracks, prior, *aside, shared, *options);
-  bool per_ap = !cmp.scored || cmp.z > 2.0;
+ModelChoice ChooseByHeldOutReadings(const std::vector<Track>& tracks, const PriorMap& prior,
+                                    const std::string& model, const std::string& what,
+                                    const Candidate& simpler, const Candidate& richer, int solved,
+                                    MapBuilderOptions* options, SetAside* aside, MapBuildResult* r,
+                                    std::vector<std::string>* warnings) {
+  const Candidate* cand[2] = {&simpler, &richer};
+  const HeldOutComparison cmp =
+      CompareByHeldOutReadings(tracks, prior, *aside, simpler.options, richer.options);
+  int chosen = cmp.scored ? (cmp.z > 2.0 ? 1 : 0) : solved;
   ModelChoice m;
-  m.model = "path_loss";
-  m.criterion = HeldOutCriterion(*options) +
-                "; per-ap (A and gamma per AP) only when lower than shared (one pair) by more "
-                "than 2 standard errors of the paired per-block difference";
-  m.evidence = {{"shared", cmp.cost_per_reading[0]},
-                {"per-ap", cmp.cost_per_reading[1]},
-                {"blocks", static_cast<double>(cmp.blocks)},
-                {"readings", static_cast<double>(cmp.readings)},
-                {"z", cmp.z}};
-  if (!cmp.scored) {
-    r->summary.warnings.push_back(
-        "path loss: no choice could be made (a candidate's held-out solve was not usable, or "
-        "fewer than two blocks were scored by both: walks shorter than " +
-        std::to_string(2 * options->holdout_block_s) + " s?); per-ap kept");
-  } else if (!per_ap) {
-    SetAside shared_aside;
-    MapBuildResult r_shared = SolveSettingAside(tracks, shared, prior, &shared_aside);
-    if (r_shared.summary.IsSolutionUsable() || !r->summary.IsSolutionUsable()) {
-      *r = std::move(r_shared);
-      *aside = std::move(shared_aside);
-      *options = shared;
-    } else {
-      per_ap = true;
-      r->summary.warnings.push_back(
-          "path loss: shared predicted the held-out readings as well, but its solve with every "
-          "reading was not usable (" +
-          r_shared.summary.message + "); per-ap kept");
-    }
-  }
-  m.chosen = per_ap ? "per-ap" : "shared";
-  return m;
-}
-
-// Heading drift off or on, chosen by held-out readings, from `off`'s
-// solution `r` (drift off) and what it set aside.
-ModelChoice ChooseHeadingDrift(const std::vector<Track>& tracks, const PriorMap& prior,
-                               const MapBuilderOptions& off, const SetAside& aside,
-                               MapBuildResult* r) {
-  MapBuilderOptions with = off;
-  with.heading_drift_sigma_rad_per_sqrt_m = off.auto_heading_drift_sigma_rad_per_sqrt_m;
-  const HeldOutComparison cmp = CompareByHeldOutReadings(tracks, prior, aside, off, with);
-  // On only when its held-out cost is lower by more than two standard
-  // errors of the mean difference (off otherwise: the simpler model unless
-  // the data ask for more).
-  bool on = cmp.scored && cmp.z > 2.0;
-  ModelChoice m;
-  m.model = "heading_drift";
+  m.model = model;
   std::ostringstream criterion;
-  criterion << HeldOutCriterion(off) << "; on ("
-            << with.heading_drift_sigma_rad_per_sqrt_m * 180.0 / kPi
-            << " deg per sqrt(m)) only when lower than off by more than 2 standard errors of "
-            << "the paired per-block difference";
+  criterion << "held-out readings: alternate blocks of " << simpler.options.holdout_block_s
+            << " s of each walk left out (" << simpler.options.holdout_folds
+            << " folds), each model scored by their robust cost at its solution; " << richer.name
+            << richer.detail << " only when lower than " << simpler.name
+            << " by more than 2 standard errors of the paired per-block difference";
   m.criterion = criterion.str();
-  m.evidence = {{"off", cmp.cost_per_reading[0]},
-                {"on", cmp.cost_per_reading[1]},
+  m.evidence = {{simpler.name, cmp.cost_per_reading[0]},
+                {richer.name, cmp.cost_per_reading[1]},
                 {"blocks", static_cast<double>(cmp.blocks)},
                 {"readings", static_cast<double>(cmp.readings)},
                 {"z", cmp.z}};
-  if (on) {
-    MapBuildResult r_on = SolveSettingAside(tracks, with, prior);
-    if (r_on.summary.IsSolutionUsable() || !r->summary.IsSolutionUsable()) {
-      *r = std::move(r_on);
+  if (!cmp.scored) {
+    warnings->push_back(
+        what +
+        ": no choice could be made (a candidate's held-out solve was not usable, or fewer than "
+        "two blocks were scored by both: walks shorter than " +
+        std::to_string(2 * simpler.options.holdout_block_s) + " s?); " + cand[solved]->name +
+        " kept");
+  } else if (chosen != solved) {
+    SetAside other_aside;
+    MapBuildResult other;
+    std::string failed;
+    bool threw = false;
+    try {
+      other = SolveSettingAside(tracks, cand[chosen]->options, prior, &other_aside);
+      if (!other.summary.IsSolutionUsable()) failed = other.summary.message;
+    } catch (const std::invalid_argument& e) {
+      failed = e.what();
+      threw = true;
+    }
+    // Taken when usable, or when the one it would replace is not either.
+    if (!threw && (failed.empty() || !r->summary.IsSolutionUsable())) {
+      *r = std::move(other);
+      *aside = std::move(other_aside);
+      *options = cand[chosen]->options;
     } else {
-      on = false;
-      r->summary.warnings.push_back(
-          "heading drift: on predicted the held-out readings better, but its solve with every "
-          "reading was not usable (" +
-          r_on.summary.message + "); off kept");
+      warnings->push_back(what + ": " + cand[chosen]->name + " predicted the held-out readings " +
+                          (chosen == 1 ? "better" : "as well") +
+                          ", but its solve with every reading was not usable (" + failed + "); " +
+                          cand[solved]->name + " kept");
+      chosen = solved;
     }
   }
-  if (!cmp.scored) {
-    r->summary.warnings.push_back(
-        "heading drift: no choice could be made (a candidate's held-out solve was not usable, or "
-        "fewer than two blocks were scored by both: walks shorter than " +
-        std::to_string(2 * off.holdout_block_s) + " s?); off kept");
-  }
-  m.chosen = on ? "on" : "off";
+  m.chosen = cand[chosen]->name;
   return m;
 }
 
-// BuildMap without the refine weight's choice: the path-loss model, then
-// the heading drift, each chosen by held-out readings when asked. First the
-// data with drift off and per-AP path loss, setting aside what does not
-// fit: that also fixes what the candidates leave out, so they are scored on
-// the same readings.
+// BuildMap without the refine weight's choice: the path-loss model, the
+// device offsets, then the heading drift, each chosen by held-out readings
+// when asked, each on the models chosen before it. First the data with the
+// most flexible path loss and offsets and drift off, setting aside what
+// does not fit: that also fixes what the candidates leave out, so they are
+// scored on the same readings. `*chosen` gets the options the map was
+// solved with.
 MapBuildResult BuildMapChoosingModels(const std::vector<Track>& tracks,
-                                      const MapBuilderOptions& options, const PriorMap& prior) {
+                                      const MapBuilderOptions& options, const PriorMap& prior,
+                                      MapBuilderOptions* chosen) {
   const bool rssi = !tracks.empty() && tracks.front().kind == MeasurementKind::kRssi;
-  const bool path_loss = options.choose_path_loss && rssi && !options.fixed_path_loss;
+  // Against a held map (refine) per-AP holds the map's pairs: it is then
+  // not the richer model, and neither are the offsets of the devices it
+  // knows, so neither is chosen there.
+  const bool path_loss =
+      options.choose_path_loss && rssi && !options.fixed_path_loss && !prior.hold;
+  std::set<std::string> devices;
+  for (const Track& t : tracks) devices.insert(t.device);
+  // One device: its offset and the APs' common level are one unknown, which
+  // only the priors divide; nothing held out can tell the models apart.
+  const bool offsets = options.choose_device_offsets && rssi && options.estimate_device_offsets &&
+                       devices.size() >= 2 && !prior.hold;
   const bool drift = options.choose_heading_drift && options.estimate_heading_bias;
-  if (!path_loss && !drift) return SolveSettingAside(tracks, options, prior);
+  *chosen = options;
+  if (!path_loss && !offsets && !drift) return SolveSettingAside(tracks, options, prior);
   MapBuilderOptions base = options;
   if (path_loss) base.per_ap_path_loss = true;
   if (drift) base.heading_drift_sigma_rad_per_sqrt_m = 0.0;
   SetAside aside;
   MapBuildResult r = SolveSettingAside(tracks, base, prior, &aside);
   std::vector<ModelChoice> models;
-  if (path_loss) models.push_back(ChoosePathLoss(tracks, prior, &base, &aside, &r));
-  if (drift) models.push_back(ChooseHeadingDrift(tracks, prior, base, aside, &r));
+  std::vector<std::string> warnings;
+  if (path_loss) {
+    Candidate shared{"shared", base};
+    shared.options.per_ap_path_loss = false;
+    models.push_back(ChooseByHeldOutReadings(tracks, prior, "path_loss", "path loss", shared,
+                                             {"per-ap", base}, 1, &base, &aside, &r, &warnings));
+  }
+  if (offsets) {
+    Candidate none{"off", base};
+    none.options.estimate_device_offsets = false;
+    models.push_back(ChooseByHeldOutReadings(tracks, prior, "device_offsets", "device offsets",
+                                             none, {"on", base}, 1, &base, &aside, &r, &warnings));
+  }
+  if (drift) {
+    Candidate on{"on", base};
+    on.options.heading_drift_sigma_rad_per_sqrt_m = base.auto_heading_drift_sigma_rad_per_sqrt_m;
+    std::ostringstream size;
+    size << " (" << on.options.heading_drift_sigma_rad_per_sqrt_m * 180.0 / kPi
+         << " deg per sqrt(m))";
+    on.detail = size.str();
+    models.push_back(ChooseByHeldOutReadings(tracks, prior, "heading_drift", "heading drift",
+                                             {"off", base}, on, 0, &base, &aside, &r, &warnings));
+  }
   r.summary.models.insert(r.summary.models.begin(), models.begin(), models.end());
+  r.summary.warnings.insert(r.summary.warnings.end(), warnings.begin(), warnings.end());
+  *chosen = base;
   return r;
 }
 
@@ -671,19 +684,14 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
                         const PriorMap& prior) {
   std::string error;
   if (!options.IsValid(&error)) throw std::invalid_argument(error);
-  MapBuildResult r = BuildMapChoosingModels(tracks, options, prior);
+  MapBuilderOptions chosen_models;
+  MapBuildResult r = BuildMapChoosingModels(tracks, options, prior, &chosen_models);
   // How much the map's WiFi weighs in a refinement against it: chosen by
   // held-out marks on these sessions (solvers/refine.h), recorded in the map.
   const bool rssi = !tracks.empty() && tracks.front().kind == MeasurementKind::kRssi;
   if (options.choose_refine_rssi_sigma && rssi && !prior.hold && r.summary.IsSolutionUsable()) {
-    MapBuilderOptions build = options;
-    for (const ModelChoice& m : r.summary.models) {
-      if (m.model == "heading_drift") {
-        build.heading_drift_sigma_rad_per_sqrt_m =
-            m.chosen == "on" ? options.auto_heading_drift_sigma_rad_per_sqrt_m : 0.0;
-      }
-      if (m.model == "path_loss") build.per_ap_path_loss = m.chosen == "per-ap";
-    }
+    // The fold maps as the map was solved: the models chosen above.
+    const MapBuilderOptions& build = chosen_models;
     std::vector<std::string> aside;
     for (const ExcludedSession& e : r.excluded_sessions) aside.push_back(e.id);
     for (const std::string& id : r.unplaced_sessions) aside.push_back(id);

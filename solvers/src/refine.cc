@@ -331,6 +331,7 @@ RefineOptions HeldOutRefineOptions(const MapBuilderOptions& build) {
   refine.solver.heading_drift_sigma_rad_per_sqrt_m = 0.0;
   refine.solver.choose_heading_drift = false;
   refine.solver.choose_path_loss = false;
+  refine.solver.choose_device_offsets = false;
   refine.solver.choose_refine_rssi_sigma = false;
   refine.solver.callback = nullptr;
   refine.solver.record_convergence = false;
@@ -383,6 +384,7 @@ FoldEvidence ScoreFolds(const std::vector<Track>& tracks, const std::vector<std:
   fold_build.choose_refine_rssi_sigma = false;
   fold_build.choose_heading_drift = false;
   fold_build.choose_path_loss = false;
+  fold_build.choose_device_offsets = false;
   // The fold maps' solves report to the build's callback (progress; the
   // same thread); the refinements, on worker threads, do not.
   fold_build.record_convergence = false;

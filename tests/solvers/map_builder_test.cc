@@ -717,8 +717,9 @@ TEST(MapBuilder, PathLossPerApOrSharedIsChosenByHeldOutReadings) {
     SCOPED_TRACE(per_ap ? "own pairs" : "one pair");
     const MapBuildResult r = BuildMap({sc->track}, o);
     ASSERT_TRUE(r.summary.IsSolutionUsable()) << r.summary.FullReport();
-    ASSERT_GE(r.summary.models.size(), 2u);
+    ASSERT_EQ(r.summary.models.size(), 2u);             // one device: its offset is not chosen
     EXPECT_EQ(r.summary.models[0].model, "path_loss");  // first: the drift's uses it
+    EXPECT_EQ(r.summary.models[1].model, "heading_drift");
     const ModelChoice* m = FindModel(r, "path_loss");
     ASSERT_NE(m, nullptr);
     EXPECT_EQ(m->chosen, per_ap ? "per-ap" : "shared");
@@ -743,6 +744,39 @@ TEST(MapBuilder, PathLossPerApOrSharedIsChosenByHeldOutReadings) {
     }
     EXPECT_EQ(gammas.size(), per_ap ? r.map.aps.size() : 1u);
   }
+}
+
+// Device offsets on or off, chosen by held-out readings with two phones:
+// one reading 8 dB stronger than the other chooses on, and the offset is
+// found; two phones alike choose off, the offsets held at 0 dB (and not
+// written).
+TEST(MapBuilder, DeviceOffsetsAreChosenByHeldOutReadings) {
+  MapBuilderOptions o = QuietOptions();
+  o.choose_device_offsets = true;
+  for (const double offset : {8.0, 0.0}) {
+    SCOPED_TRACE(offset);
+    Scene a = MakeScene(71, 2.0), b = MakeScene(72, 2.0);
+    a.track.id = "walk-a";
+    b.track.id = "walk-b";
+    b.track.device = "phone-b";
+    for (TrackReading& r : b.track.readings) r.value += offset;
+    const MapBuildResult r = BuildMap({a.track, b.track}, o);
+    ASSERT_TRUE(r.summary.IsSolutionUsable()) << r.summary.FullReport();
+    const ModelChoice* m = FindModel(r, "device_offsets");
+    ASSERT_NE(m, nullptr);
+    EXPECT_EQ(m->chosen, offset > 0 ? "on" : "off");
+    EXPECT_EQ(offset > 0, Evidence(*m, "z") > 2.0) << Evidence(*m, "z");
+    if (offset > 0) {
+      ASSERT_EQ(r.map.device_offsets_db.size(), 2u);
+      EXPECT_NEAR(r.map.device_offsets_db.at("phone-b") - r.map.device_offsets_db.at("phone"),
+                  offset, 1.0);
+    } else {
+      EXPECT_TRUE(r.map.device_offsets_db.empty());  // held at 0 dB, not estimated
+    }
+  }
+  // One phone: nothing to choose.
+  const MapBuildResult one = BuildMap({MakeScene(71, 2.0).track}, o);
+  EXPECT_EQ(FindModel(one, "device_offsets"), nullptr);
 }
 
 // When what does not fit is most of the input, the model is wrong: nothing

@@ -251,6 +251,7 @@ TEST(Cli, TrackWithItsDefaultsIsTheLibrarysSessionTracker) {
         std::string(" --method dr --rssi-sigma-db 3"),
         std::string(" --method dr --min-rssi-dbm -80"), std::string(" --method dr --gate 4"),
         std::string(" --method dr --map " + dir.File("m.json")),
+        std::string(" --method ekf-slam --scan-update grid"),
         std::string(" --method particle --map " + dir.File("m.json") + " --gate 4"),
         std::string(" --method particle --map " + dir.File("m.json") +
                     " --odometry-scale-sigma 0.1")}) {
@@ -2022,7 +2023,9 @@ TEST(Cli, BuildMapChoosesTheHeadingDriftAndSaysWhy) {
   const nlohmann::json& pl = j["models"][0];
   EXPECT_EQ(pl["model"], "path_loss");
   EXPECT_EQ(j["models"][1]["model"], "heading_drift");
-  EXPECT_EQ(pl["chosen"], pl["evidence"]["z"].get<double>() > 2.0 ? "per-ap" : "shared") << pl;
+  // The corridor's APs have their own pairs: per-ap (measured z 5.5).
+  EXPECT_EQ(pl["chosen"], "per-ap") << pl;
+  EXPECT_GT(pl["evidence"]["z"].get<double>(), 2.0) << pl;
   ASSERT_TRUE(pl["evidence"]["shared"].is_number()) << pl;
   ASSERT_TRUE(pl["evidence"]["per-ap"].is_number()) << pl;
   const LandmarkMap made = ReadLandmarkMap(dir.File("pl/map.json"));
@@ -2034,6 +2037,14 @@ TEST(Cli, BuildMapChoosesTheHeadingDriftAndSaysWhy) {
            dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("auto"), std::string::npos) << r.err;
+  // Refine holds the map's pairs: nothing for auto to choose between.
+  for (const char* flag : {"--path-loss auto", "--device-offsets auto"}) {
+    r = Iloc("refine --input " + data + "/corridor-walker-3.session.jsonl --map " +
+                 dir.File("pl/map.json") + " --out " + dir.File("r.csv") + " " + std::string(flag),
+             dir);
+    EXPECT_EQ(r.code, 1) << flag;
+    EXPECT_NE(r.err.find("build-map chooses it"), std::string::npos) << r.err;
+  }
 }
 
 TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {

@@ -73,13 +73,15 @@ struct MapBuilderOptions {
   // --- Which unknowns ---
   bool per_ap_path_loss = true;  ///< else one (A, gamma) for all APs
   /// Per-AP or shared path loss chosen by the data instead (RSSI, not
-  /// fixed_path_loss; per_ap_path_loss is then not used): the held-out
-  /// readings of choose_heading_drift (holdout_block_s, holdout_folds), per
-  /// AP solved first (it sets the fewest APs aside), then both scored on
-  /// what it kept; shared unless per-AP's held-out cost is lower by more
-  /// than 2 standard errors of the paired per-block difference
+  /// fixed_path_loss, not against a held prior map; per_ap_path_loss is then
+  /// not used): the held-out readings of choose_heading_drift
+  /// (holdout_block_s, holdout_folds), per AP solved first (it sets the
+  /// fewest APs aside), then both scored on what it kept; shared only when
+  /// per-AP's held-out cost is not lower by more than 2 standard errors of
+  /// the paired per-block difference, per-AP when nothing could be scored
   /// (summary.models "path_loss"). 2 x folds solves more, one more when
-  /// shared is chosen. Before the drift's choice, which then uses it.
+  /// shared is chosen. Before the offsets' and the drift's choices, which
+  /// then use it.
   bool choose_path_loss = false;
   /// Hold the path-loss parameters at initial_path_loss (a known model, as
   /// the EKF assumes one).
@@ -91,6 +93,15 @@ struct MapBuilderOptions {
   /// for devices it knows). With the A priors this fixes their common level.
   bool estimate_device_offsets = true;
   double device_offset_sigma_db = 6.0;
+  /// With estimate_device_offsets and two devices or more (RSSI, not
+  /// against a held prior map): offsets on or off (held at the prior map's
+  /// value, else 0 dB) chosen by the held-out readings of
+  /// choose_heading_drift; off unless on's held-out cost is lower by more
+  /// than 2 standard errors, on when nothing could be scored
+  /// (summary.models "device_offsets", after "path_loss", before
+  /// "heading_drift"). One device: not chosen (its offset and the APs'
+  /// level are one unknown).
+  bool choose_device_offsets = false;
   bool estimate_heading_bias = true;
   double heading_bias_sigma_radians = 11.5 * 3.14159265358979323846 / 180.0;
   /// Heading drift: when > 0, each odometry displacement k turns by the
