@@ -310,9 +310,12 @@ MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza, bool refine) {
   MapBuilderFlags().Apply(args, &o);
   // Against the map refine holds, per-AP holds the map's pairs and its
   // devices' offsets: neither is then the richer model to choose.
-  if (refine && (o.choose_path_loss || o.choose_device_offsets)) {
-    throw UsageError(std::string(o.choose_path_loss ? "--path-loss" : "--device-offsets") +
-                     " auto: build-map chooses it; refine takes per-ap, shared, on or off");
+  if (refine && o.choose_path_loss) {
+    throw UsageError(
+        "--path-loss auto: build-map chooses it; refine takes per-ap, shared or fixed");
+  }
+  if (refine && o.choose_device_offsets) {
+    throw UsageError("--device-offsets auto: build-map chooses it; refine takes on or off");
   }
   return o;
 }
@@ -819,6 +822,19 @@ void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann:
                   " dB was chosen for refinements " +
                   (prior_map.refine_start.empty() ? "without" : "with") + " a floor plan)"
             : "default";
+    // Said where a log keeps it, as track says it of the grid's sigma: the
+    // default can be far from what the map measured for the other mode.
+    if (!args.Has("rssi-sigma-db") && !applies && prior_map.refine_rssi_sigma_db > 0 &&
+        !args.Flag("quiet")) {
+      const bool map_plan = !prior_map.refine_start.empty();
+      std::cerr << "iloc refine: warning: the map's refine_rssi_sigma_db ("
+                << Fmt("%g", prior_map.refine_rssi_sigma_db) << " dB) was chosen for refinements "
+                << (map_plan ? "with" : "without") << " a floor plan; this one, "
+                << (map_plan ? "without" : "with") << " one, uses the default "
+                << Fmt("%g", RefineRssiSigmaDb(prior_map, refine_options)) << " dB (build the map "
+                << (map_plan ? "without" : "with")
+                << " --floor-plan to choose it for this, or give --rssi-sigma-db)\n";
+    }
     // The heading drift modelled, and where it came from (with
     // --heading-drift auto, the one the held-out readings chose).
     double drift = RefineHeadingDrift(prior_map, refine_options);

@@ -14,6 +14,7 @@
 #include <unordered_map>
 #include <unordered_set>
 #include <numeric>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <stdexcept>
@@ -642,7 +643,24 @@ MapBuildResult BuildMapChoosingModels(const std::vector<Track>& tracks,
                        devices.size() >= 2 && !prior.hold;
   const bool drift = options.choose_heading_drift && options.estimate_heading_bias;
   *chosen = options;
-  if (!path_loss && !offsets && !drift) return SolveSettingAside(tracks, options, prior);
+  // Offsets asked for but not chosen (one device): said in models, so a
+  // user sees why.
+  std::optional<ModelChoice> one_device;
+  if (options.choose_device_offsets && rssi && options.estimate_device_offsets && !offsets &&
+      !prior.hold) {
+    std::ostringstream why;
+    why << "not chosen: one device, whose offset and the APs' common level are one unknown "
+        << "(only the priors divide them: the offset 0 +- " << options.device_offset_sigma_db
+        << " dB, each A " << options.initial_path_loss.a_dbm << " +- "
+        << options.path_loss_a_sigma_db << " dB)";
+    one_device = ModelChoice{
+        "device_offsets", "on", why.str(), {{"devices", static_cast<double>(devices.size())}}};
+  }
+  if (!path_loss && !offsets && !drift) {
+    MapBuildResult r = SolveSettingAside(tracks, options, prior);
+    if (one_device) r.summary.models.insert(r.summary.models.begin(), *one_device);
+    return r;
+  }
   MapBuilderOptions base = options;
   if (path_loss) base.per_ap_path_loss = true;
   if (drift) base.heading_drift_sigma_rad_per_sqrt_m = 0.0;
@@ -661,6 +679,8 @@ MapBuildResult BuildMapChoosingModels(const std::vector<Track>& tracks,
     none.options.estimate_device_offsets = false;
     models.push_back(ChooseByHeldOutReadings(tracks, prior, "device_offsets", "device offsets",
                                              none, {"on", base}, 1, &base, &aside, &r, &warnings));
+  } else if (one_device) {
+    models.push_back(*one_device);
   }
   if (drift) {
     Candidate on{"on", base};

@@ -749,7 +749,7 @@ TEST(MapBuilder, PathLossPerApOrSharedIsChosenByHeldOutReadings) {
 // Device offsets on or off, chosen by held-out readings with two phones:
 // one reading 8 dB stronger than the other chooses on, and the offset is
 // found; two phones alike choose off, the offsets held at 0 dB (and not
-// written).
+// written). One phone is not chosen for, and models says why.
 TEST(MapBuilder, DeviceOffsetsAreChosenByHeldOutReadings) {
   MapBuilderOptions o = QuietOptions();
   o.choose_device_offsets = true;
@@ -774,9 +774,13 @@ TEST(MapBuilder, DeviceOffsetsAreChosenByHeldOutReadings) {
       EXPECT_TRUE(r.map.device_offsets_db.empty());  // held at 0 dB, not estimated
     }
   }
-  // One phone: nothing to choose.
+  // One phone: nothing to choose, and models says so.
   const MapBuildResult one = BuildMap({MakeScene(71, 2.0).track}, o);
-  EXPECT_EQ(FindModel(one, "device_offsets"), nullptr);
+  const ModelChoice* m = FindModel(one, "device_offsets");
+  ASSERT_NE(m, nullptr);
+  EXPECT_EQ(m->chosen, "on");
+  EXPECT_NE(m->criterion.find("not chosen: one device"), std::string::npos) << m->criterion;
+  EXPECT_EQ(one.map.device_offsets_db.size(), 1u);
 }
 
 // When what does not fit is most of the input, the model is wrong: nothing

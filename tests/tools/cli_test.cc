@@ -2132,6 +2132,21 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
       EXPECT_EQ(j16["mark_error_mean_m"], rj["mark_error_mean_m"]);
     }
   }
+  // Chosen for refinements with a floor plan: without one, the default, and
+  // stderr says so (unless --quiet).
+  map["refine_start"] = "particles+plan";
+  testing::WriteText(dir.File("m16p.json"), map.dump());
+  r = Iloc("refine --input " + data + "/corridor-walker-3.session.jsonl --map " +
+               dir.File("m16p.json") + " --out " + dir.File("w3p.csv") + " --json",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["rssi_sigma_db"], 4.0);
+  EXPECT_NE(r.err.find("warning: the map's refine_rssi_sigma_db (16 dB) was chosen for "
+                       "refinements with a floor plan; this one, without one, uses the "
+                       "default 4 dB"),
+            std::string::npos)
+      << r.err;
+  map.erase("refine_start");
   // The heading drift likewise: none recorded, refine's own (off); the
   // map's unless --heading-drift or --heading-drift-deg is given.
   EXPECT_EQ(rj["heading_drift_from"], "default");
