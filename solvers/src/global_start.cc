@@ -103,6 +103,14 @@ std::size_t AddParticleStarts(const WalkableGrid& plan, const LandmarkMap* map,
     for (std::size_t n = before.size(); n < t.num_nodes(); ++n) {
       s.node_xy_m.push_back(internal::PathAt(path.t_ns, path.xy_m, t.node_t_ns[n]));
     }
+    // Its path as `iloc track --method particle` reports it (SessionTrack):
+    // from the first mark, then each step's pose.
+    s.path_t_ns = {t0};
+    s.path_xy_m = {first.xy_m};
+    for (std::size_t k = 1; k < path.t_ns.size(); ++k) {
+      s.path_t_ns.push_back(path.t_ns[k]);
+      s.path_xy_m.push_back(path.xy_m[k]);
+    }
     t.starts.push_back(std::move(s));
     ++added;
   }

@@ -218,6 +218,9 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
 }
 
 Eigen::Vector2d RefinedTrack::PositionAt(TimeNs t) const {
+  if (!kept_path_t_ns.empty() && t >= kept_path_t_ns.front()) {
+    return internal::PathAt(kept_path_t_ns, kept_path_xy_m, t);
+  }
   if (node_t_ns.empty()) return Eigen::Vector2d::Zero();
   double w;
   const std::size_t j = internal::Bracket(node_t_ns, t, &w);

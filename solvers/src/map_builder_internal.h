@@ -164,6 +164,10 @@ class Builder {
   const Holdout* holdout_;                                     // null: every reading in the solve
   std::vector<std::pair<int, const TrackReading*>> held_out_;  // (track, reading)
   BlockCosts held_out_blocks_;
+  // The full-rate path of a start kept as it is (track 0), for its
+  // RefinedTrack.
+  std::vector<TimeNs> kept_path_t_ns_;
+  std::vector<Eigen::Vector2d> kept_path_xy_m_;
   std::vector<Outlier> outliers_;
   bool released_resolve_ = false;                                 // a release's second solve ran
   ceres::TerminationType last_termination_ = ceres::CONVERGENCE;  // of that solve

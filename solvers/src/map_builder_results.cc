@@ -251,6 +251,10 @@ void Builder::Collect() {
     }
     r.dr_t_ns = t.dr_t_ns;
     r.dr_path_xy_m = t.dr_path_xy_m;
+    if (ti == 0 && res_.summary.start_kept_unsolved) {
+      r.kept_path_t_ns = kept_path_t_ns_;
+      r.kept_path_xy_m = kept_path_xy_m_;
+    }
     res_.tracks.push_back(std::move(r));
   }
 }

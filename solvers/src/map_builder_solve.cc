@@ -120,6 +120,8 @@ double Builder::MultiStartRefinement(const ceres::Solver::Options& so,
         res_.summary.start_kept = 1;
         res_.summary.start_kept_how = st.how + kStartAsIs;
         res_.summary.start_kept_unsolved = true;
+        kept_path_t_ns_ = st.path_t_ns;
+        kept_path_xy_m_ = st.path_xy_m;
         return seconds;
       }
       ceres::Solver::Summary sum;
@@ -606,9 +608,28 @@ MapBuildResult Builder::Run() {
     const bool capped = !unsolved && last == ceres::NO_CONVERGENCE;
     res_.summary.converged = unsolved || last == ceres::CONVERGENCE;
     if (capped) {
-      res_.summary.warnings.push_back(
-          "the solve stopped at the iteration cap (" + std::to_string(o_.max_iterations) +
-          ") before converging: a longer solve (--max-iterations) reaches a lower cost");
+      // How much it was still falling, so a user can judge whether a longer
+      // solve (--max-iterations) is worth it: the best cost over the last
+      // ten steps against the best before them.
+      std::string falling;
+      const std::vector<ceres::IterationSummary>& it = res_.summary.fine.iterations;
+      if (!released_resolve_ && it.size() >= 2) {
+        const std::size_t from = it.size() > 11 ? it.size() - 11 : 0;
+        double before = it[from].cost, best = before;
+        for (std::size_t k = 0; k <= from; ++k) before = std::min(before, it[k].cost);
+        for (std::size_t k = from; k < it.size(); ++k) best = std::min(best, it[k].cost);
+        if (before > 0 && std::isfinite(before) && std::isfinite(best)) {
+          std::ostringstream f;
+          f.precision(2);
+          f << "; over its last " << (it.size() - 1 - from) << " steps its lowest cost fell by "
+            << std::fixed << 100.0 * (before - best) / before << " %";
+          falling = f.str();
+        }
+      }
+      res_.summary.warnings.push_back("the solve stopped at the iteration cap (" +
+                                      std::to_string(o_.max_iterations) +
+                                      ") before converging" + falling +
+                                      " (--max-iterations for a longer solve)");
     }
   }
   if (o_.compute_covariance && res_.summary.message.empty()) {

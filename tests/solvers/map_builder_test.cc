@@ -1069,6 +1069,30 @@ TEST(MapBuilder, ParticleStartsLetTheRefinementLeaveTheWrongBasin) {
   // discarded dead reckoning's solve's (here capped at one iteration).
   EXPECT_TRUE(as_is.summary.start_kept_unsolved);
   EXPECT_FALSE(alone.summary.start_kept_unsolved);
+  // And it is reported along the start's own path, as `iloc track` reports
+  // the particles, not along the dead reckoning bent through its nodes: a
+  // path with a pose between each two, 0.25 m aside, is followed there.
+  {
+    Track dense = t;
+    Track::Start& st = dense.starts[0];
+    ASSERT_GE(st.path_t_ns.size(), 10u);
+    std::vector<TimeNs> pt;
+    std::vector<Eigen::Vector2d> pxy;
+    for (std::size_t k = 0; k + 1 < st.path_t_ns.size(); ++k) {
+      pt.push_back(st.path_t_ns[k]);
+      pxy.push_back(st.path_xy_m[k]);
+      pt.push_back((st.path_t_ns[k] + st.path_t_ns[k + 1]) / 2);
+      pxy.push_back((st.path_xy_m[k] + st.path_xy_m[k + 1]) / 2 + Eigen::Vector2d(0, 0.25));
+    }
+    st.path_t_ns = pt;
+    st.path_xy_m = pxy;
+    const MapBuildResult kept = BuildMap({dense}, o, PriorMap{&map.map, true});
+    ASSERT_TRUE(kept.summary.start_kept_unsolved);
+    for (std::size_t k = 0; k < pt.size(); ++k) {
+      EXPECT_LT((kept.tracks[0].PositionAt(pt[k]) - pxy[k]).norm(), 1e-9) << k;
+    }
+    EXPECT_TRUE(alone.tracks[0].kept_path_t_ns.empty());  // solved: its nodes
+  }
   // The walk heard none of the map's APs (no scan here), so there is no
   // start over the plan and the WiFi: asked for, the path over the plan is
   // that path, not the dead reckoning's multi-start.
@@ -1135,6 +1159,13 @@ TEST(MapBuilder, TheIterationCapIsAWarning) {
       capped.summary.warnings.begin(), capped.summary.warnings.end(),
       [](const std::string& w) { return w.find("iteration cap (2)") != std::string::npos; }))
       << capped.summary.FullReport();
+  // With how much it was still falling: two steps from the start fall far.
+  for (const std::string& w : capped.summary.warnings) {
+    const std::size_t at = w.find("over its last 2 steps its lowest cost fell by ");
+    if (w.find("iteration cap") == std::string::npos) continue;
+    ASSERT_NE(at, std::string::npos) << w;
+    EXPECT_GT(std::stod(w.substr(at + 46)), 1.0) << w;
+  }
   // Its count is the steps taken, as the cap counts them: Ceres' iteration
   // 0 (the start's evaluation) is not one.
   EXPECT_EQ(capped.summary.iterations(), 2u);

@@ -325,7 +325,8 @@ struct RefinedTrack {
   /// residual| at the solution (0.67 when they fit; 0 without readings).
   std::size_t radio_readings = 0;
   double median_radio_residual_sigmas = 0;
-  /// Position at t (full rate between nodes, held outside).
+  /// Position at t (full rate between nodes, held outside; along
+  /// kept_path from its first time on when there is one).
   Eigen::Vector2d PositionAt(TimeNs t_ns) const;
   /// Dead reckoning alone at t, started where the solver's initial guess
   /// starts (the first anchor, the known start, or the session's origin):
@@ -335,6 +336,12 @@ struct RefinedTrack {
   // Full-rate dead reckoning (from the track), for PositionAt.
   std::vector<TimeNs> dr_t_ns;
   std::vector<Eigen::Vector2d> dr_path_xy_m;
+  /// A start kept as it is (MapBuildSummary::start_kept_unsolved) with a
+  /// path of its own (Track::Start::path_t_ns): that path, linear between
+  /// its poses and held after the last, as `iloc track` reports it. Empty
+  /// otherwise.
+  std::vector<TimeNs> kept_path_t_ns;
+  std::vector<Eigen::Vector2d> kept_path_xy_m;
 };
 
 /// A model chosen by the data (MapBuilderOptions::choose_heading_drift), with

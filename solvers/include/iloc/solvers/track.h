@@ -68,6 +68,12 @@ struct Track {
     std::string how;                         ///< e.g. "particles+plan"
     std::vector<Eigen::Vector2d> node_xy_m;  ///< one per node
     double heading_bias_radians = 0, step_scale = 1;
+    /// Its own full-rate path where it has one (the particles' poses, from
+    /// the first mark): a start kept as it is (MapBuilderOptions::
+    /// refine_start_from "... as is") is reported along it, not along the
+    /// dead reckoning bent through its nodes. Empty: none.
+    std::vector<TimeNs> path_t_ns;
+    std::vector<Eigen::Vector2d> path_xy_m;
   };
   std::vector<Start> starts;
   /// The session as the particle matcher reads it (TrackFromSessionOptions::
