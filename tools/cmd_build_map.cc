@@ -394,6 +394,7 @@ Inputs LoadInputs(const Args& args) {
     std::vector<std::string> ids;
     for (const Track& t : in.tracks) ids.push_back(t.id);
     CheckTruthCovers(in.truth, args.Get("truth"), ids);
+    for (const auto& [id, s] : in.sessions) CheckTruthOverlaps(in.truth, args.Get("truth"), s);
   }
   return in;
 }

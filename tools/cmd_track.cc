@@ -660,6 +660,7 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
         }
         if (s.marks.empty())
           throw UsageError("session '" + s.id + "' has no marks: the start is unknown");
+        if (args.Has("truth")) CheckTruthOverlaps(truth, args.Get("truth"), s);
         const SessionTrack t = tracker.Track(s);
         rows.push_back(SessionRow(t, s, args.Has("truth") ? &truth : nullptr));
         if (args.Has("out")) AppendPoses(t, &csv);

@@ -100,6 +100,11 @@ void EnsureDirectory(const std::string& dir);
 void CheckTruthCovers(const GroundTruth& truth, const std::string& path,
                       const std::vector<std::string>& session_ids);
 
+/// --truth FILE's entry for session `s`, when it has one, must overlap its
+/// recording in time: a truth of another recording under the same id would
+/// silently score nothing. @throws UsageError naming the file and session.
+void CheckTruthOverlaps(const GroundTruth& truth, const std::string& path, const Session& s);
+
 /// Where progress goes (--progress, --quiet). tty: one line on stderr
 /// rewritten in place; log: whole lines "iloc CMD: 12.3 s: what" (elapsed
 /// since the process started) at a stage's start and end and at most every

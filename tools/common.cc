@@ -242,6 +242,23 @@ void CheckTruthCovers(const GroundTruth& truth, const std::string& path,
                    "): nothing could be scored");
 }
 
+void CheckTruthOverlaps(const GroundTruth& truth, const std::string& path, const Session& s) {
+  for (const SessionTruth& st : truth.sessions) {
+    if (st.session_id != s.id || st.trajectory.empty()) continue;
+    const TimeNs a = s.StartTime(), b = s.EndTime();
+    for (const TruePose& p : st.trajectory) {
+      if (p.t_ns >= a && p.t_ns <= b) return;
+    }
+    char span[160];
+    std::snprintf(span, sizeof(span), "%.3f to %.3f s, the recording %.3f to %.3f s",
+                  NsToSeconds(st.trajectory.front().t_ns), NsToSeconds(st.trajectory.back().t_ns),
+                  NsToSeconds(a), NsToSeconds(b));
+    throw UsageError("--truth " + path + ": session '" + s.id + "': none of its " +
+                     std::to_string(st.trajectory.size()) + " true poses falls within the " +
+                     "recording (the truth " + span + "): the truth of another recording?");
+  }
+}
+
 void EnsureDirectory(const std::string& dir) {
   std::error_code ec;
   if (fs::exists(dir, ec) && !fs::is_directory(dir, ec)) {

@@ -2539,6 +2539,26 @@ TEST(Cli, BadInputIsRefusedBeforeAnythingIsWritten) {
               std::string::npos)
         << r.err;
   }
+  {  // The session's id, but another recording's times: refused, not
+     // silently scored by nothing.
+    nlohmann::json other = nlohmann::json::parse(
+        testing::ReadText(std::string(ILOC_TEST_DATA_DIR) + "/corridor/truth.json"));
+    for (nlohmann::json& st : other["sessions"]) {
+      for (nlohmann::json& p : st["trajectory"]) {  // [t_ns, x, y, yaw]
+        p[0] = p[0].get<std::int64_t>() + 1000000000000000LL;
+      }
+    }
+    testing::WriteText(dir.File("shifted_truth.json"), other.dump());
+    for (const std::string& cmd : {"build-map --out " + dir.File("shifted"),
+                                   std::string("track --method dr --format session")}) {
+      r = Iloc(cmd + " --input " + w1 + " --truth " + dir.File("shifted_truth.json") + " --quiet",
+               dir);
+      EXPECT_EQ(r.code, 1) << cmd;
+      EXPECT_NE(r.err.find("none of its"), std::string::npos) << r.err;
+      EXPECT_NE(r.err.find("true poses falls within the recording"), std::string::npos) << r.err;
+    }
+    EXPECT_FALSE(std::filesystem::exists(dir.File("shifted/map.json")));
+  }
   {  // Many sessions: the list stops and says how many it left out.
     nlohmann::json many = nlohmann::json::parse(
         testing::ReadText(std::string(ILOC_TEST_DATA_DIR) + "/attic/truth.json"));
