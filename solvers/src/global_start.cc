@@ -99,17 +99,18 @@ std::size_t AddParticleStarts(const WalkableGrid& plan, const LandmarkMap* map,
     s.how = use_wifi ? "particles+plan+wifi" : "particles+plan";
     s.heading_bias_radians = path.heading_bias_radians + yaw_offset;
     s.step_scale = path.step_scale;
-    s.node_xy_m = before;
-    for (std::size_t n = before.size(); n < t.num_nodes(); ++n) {
-      s.node_xy_m.push_back(internal::PathAt(path.t_ns, path.xy_m, t.node_t_ns[n]));
-    }
     // Its path as `iloc track --method particle` reports it (SessionTrack):
-    // from the first mark, then each step's pose.
+    // from the first mark, then each step's pose; the nodes from the first
+    // mark on lie on it.
     s.path_t_ns = {t0};
     s.path_xy_m = {first.xy_m};
     for (std::size_t k = 1; k < path.t_ns.size(); ++k) {
       s.path_t_ns.push_back(path.t_ns[k]);
       s.path_xy_m.push_back(path.xy_m[k]);
+    }
+    s.node_xy_m = before;
+    for (std::size_t n = before.size(); n < t.num_nodes(); ++n) {
+      s.node_xy_m.push_back(internal::PathAt(s.path_t_ns, s.path_xy_m, t.node_t_ns[n]));
     }
     t.starts.push_back(std::move(s));
     ++added;

@@ -597,16 +597,17 @@ ModelChoice ChooseByHeldOutReadings(const std::vector<Track>& tracks, const Prio
     SetAside other_aside;
     MapBuildResult other;
     std::string failed;
-    bool threw = false;
+    bool threw = false, usable = false;
     try {
       other = SolveSettingAside(tracks, cand[chosen]->options, prior, &other_aside);
-      if (!other.summary.IsSolutionUsable()) failed = other.summary.message;
+      usable = other.summary.IsSolutionUsable();
+      if (!usable) failed = other.summary.message;
     } catch (const std::invalid_argument& e) {
       failed = e.what();
       threw = true;
     }
     // Taken when usable, or when the one it would replace is not either.
-    if (!threw && (failed.empty() || !r->summary.IsSolutionUsable())) {
+    if (!threw && (usable || !r->summary.IsSolutionUsable())) {
       *r = std::move(other);
       *aside = std::move(other_aside);
       *options = cand[chosen]->options;
@@ -638,19 +639,29 @@ MapBuildResult BuildMapChoosingModels(const std::vector<Track>& tracks,
   // knows, so neither is chosen there.
   const bool path_loss =
       options.choose_path_loss && rssi && !options.fixed_path_loss && !prior.hold;
-  std::set<std::string> devices;
-  for (const Track& t : tracks) devices.insert(t.device);
-  // One device: its offset and the APs' common level are one unknown, which
-  // only the priors divide; nothing held out can tell the models apart.
-  const bool offsets = options.choose_device_offsets && rssi && options.estimate_device_offsets &&
-                       devices.size() >= 2 && !prior.hold;
+  const bool offsets_asked =
+      options.choose_device_offsets && rssi && options.estimate_device_offsets && !prior.hold;
   const bool drift = options.choose_heading_drift && options.estimate_heading_bias;
   *chosen = options;
-  // Offsets asked for but not chosen (one device): said in models, so a
-  // user sees why.
+  if (!path_loss && !offsets_asked && !drift) return SolveSettingAside(tracks, options, prior);
+  MapBuilderOptions base = options;
+  if (path_loss) base.per_ap_path_loss = true;
+  if (drift) base.heading_drift_sigma_rad_per_sqrt_m = 0.0;
+  SetAside aside;
+  MapBuildResult r = SolveSettingAside(tracks, base, prior, &aside);
+  // The devices of the sessions the solve kept and placed. One device: its
+  // offset and the APs' common level are one unknown, which only the
+  // priors divide; nothing held out can tell the models apart, and models
+  // says so.
+  std::set<std::string> left_out(r.unplaced_sessions.begin(), r.unplaced_sessions.end());
+  for (const ExcludedSession& e : r.excluded_sessions) left_out.insert(e.id);
+  std::set<std::string> devices;
+  for (const Track& t : tracks) {
+    if (!left_out.count(t.id)) devices.insert(t.device);
+  }
+  const bool offsets = offsets_asked && devices.size() >= 2;
   std::optional<ModelChoice> one_device;
-  if (options.choose_device_offsets && rssi && options.estimate_device_offsets && !offsets &&
-      !prior.hold) {
+  if (offsets_asked && !offsets) {
     std::ostringstream why;
     why << "not chosen: one device, whose offset and the APs' common level are one unknown "
         << "(only the priors divide them: the offset 0 +- " << options.device_offset_sigma_db
@@ -659,16 +670,6 @@ MapBuildResult BuildMapChoosingModels(const std::vector<Track>& tracks,
     one_device = ModelChoice{
         "device_offsets", "on", why.str(), {{"devices", static_cast<double>(devices.size())}}};
   }
-  if (!path_loss && !offsets && !drift) {
-    MapBuildResult r = SolveSettingAside(tracks, options, prior);
-    if (one_device) r.summary.models.insert(r.summary.models.begin(), *one_device);
-    return r;
-  }
-  MapBuilderOptions base = options;
-  if (path_loss) base.per_ap_path_loss = true;
-  if (drift) base.heading_drift_sigma_rad_per_sqrt_m = 0.0;
-  SetAside aside;
-  MapBuildResult r = SolveSettingAside(tracks, base, prior, &aside);
   std::vector<ModelChoice> models;
   std::vector<std::string> warnings;
   if (path_loss) {

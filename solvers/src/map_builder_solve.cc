@@ -120,8 +120,13 @@ double Builder::MultiStartRefinement(const ceres::Solver::Options& so,
         res_.summary.start_kept = 1;
         res_.summary.start_kept_how = st.how + kStartAsIs;
         res_.summary.start_kept_unsolved = true;
-        kept_path_t_ns_ = st.path_t_ns;
-        kept_path_xy_m_ = st.path_xy_m;
+        // Its own path, when it is one (as many poses as times, in time
+        // order); else it is reported along its nodes.
+        if (st.path_xy_m.size() == st.path_t_ns.size() &&
+            std::is_sorted(st.path_t_ns.begin(), st.path_t_ns.end())) {
+          kept_path_t_ns_ = st.path_t_ns;
+          kept_path_xy_m_ = st.path_xy_m;
+        }
         return seconds;
       }
       ceres::Solver::Summary sum;
@@ -613,7 +618,7 @@ MapBuildResult Builder::Run() {
       // ten steps against the best before them.
       std::string falling;
       const std::vector<ceres::IterationSummary>& it = res_.summary.fine.iterations;
-      if (!released_resolve_ && it.size() >= 2) {
+      if (it.size() >= 2) {
         const std::size_t from = it.size() > 11 ? it.size() - 11 : 0;
         double before = it[from].cost, best = before;
         for (std::size_t k = 0; k <= from; ++k) before = std::min(before, it[k].cost);
@@ -627,9 +632,8 @@ MapBuildResult Builder::Run() {
         }
       }
       res_.summary.warnings.push_back("the solve stopped at the iteration cap (" +
-                                      std::to_string(o_.max_iterations) +
-                                      ") before converging" + falling +
-                                      " (--max-iterations for a longer solve)");
+                                      std::to_string(o_.max_iterations) + ") before converging" +
+                                      falling + " (--max-iterations for a longer solve)");
     }
   }
   if (o_.compute_covariance && res_.summary.message.empty()) {

@@ -332,6 +332,9 @@ RefineOptions HeldOutRefineOptions(const MapBuilderOptions& build) {
   refine.solver.choose_heading_drift = false;
   refine.solver.choose_path_loss = false;
   refine.solver.choose_device_offsets = false;
+  // Refine's own: each device's offset fitted (the map keeps none when the
+  // build chose them off).
+  refine.solver.estimate_device_offsets = true;
   refine.solver.choose_refine_rssi_sigma = false;
   refine.solver.callback = nullptr;
   refine.solver.record_convergence = false;

@@ -701,7 +701,8 @@ double Evidence(const ModelChoice& m, const std::string& key) {
 TEST(MapBuilder, PathLossPerApOrSharedIsChosenByHeldOutReadings) {
   MapBuilderOptions o = QuietOptions();
   o.choose_path_loss = true;
-  o.choose_heading_drift = true;  // chosen after it, on the chosen model
+  o.choose_device_offsets = true;  // one phone: not chosen, and said
+  o.choose_heading_drift = true;   // chosen after both, on the chosen model
   Scene own = MakeScene(61, 2.0);
   Scene one = own;
   std::mt19937 rng(62);
@@ -717,9 +718,11 @@ TEST(MapBuilder, PathLossPerApOrSharedIsChosenByHeldOutReadings) {
     SCOPED_TRACE(per_ap ? "own pairs" : "one pair");
     const MapBuildResult r = BuildMap({sc->track}, o);
     ASSERT_TRUE(r.summary.IsSolutionUsable()) << r.summary.FullReport();
-    ASSERT_EQ(r.summary.models.size(), 2u);             // one device: its offset is not chosen
-    EXPECT_EQ(r.summary.models[0].model, "path_loss");  // first: the drift's uses it
-    EXPECT_EQ(r.summary.models[1].model, "heading_drift");
+    ASSERT_EQ(r.summary.models.size(), 3u);
+    EXPECT_EQ(r.summary.models[0].model, "path_loss");  // first: the others use it
+    EXPECT_EQ(r.summary.models[1].model, "device_offsets");
+    EXPECT_EQ(r.summary.models[1].criterion.rfind("not chosen: one device", 0), 0u);
+    EXPECT_EQ(r.summary.models[2].model, "heading_drift");
     const ModelChoice* m = FindModel(r, "path_loss");
     ASSERT_NE(m, nullptr);
     EXPECT_EQ(m->chosen, per_ap ? "per-ap" : "shared");
@@ -980,9 +983,12 @@ TEST(MapBuilder, ParticleStartsReadTheSessionAsTrackDoes) {
           std::upper_bound(path.t_ns.begin(), path.t_ns.end(), tn) - path.t_ns.begin();
       Eigen::Vector2d want = path.xy_m.back();  // held after the last step
       if (k < path.t_ns.size()) {
+        // As track reports it: from the mark (not the particles' mean
+        // start) to the first step.
+        const Eigen::Vector2d a = k == 1 ? Eigen::Vector2d(m0.x_m, m0.y_m) : path.xy_m[k - 1];
         const double f = static_cast<double>(tn - path.t_ns[k - 1]) /
                          static_cast<double>(path.t_ns[k] - path.t_ns[k - 1]);
-        want = path.xy_m[k - 1] + f * (path.xy_m[k] - path.xy_m[k - 1]);
+        want = a + f * (path.xy_m[k] - a);
       }
       EXPECT_LT((st.node_xy_m[n] - want).norm(), 1e-6) << st.how << " node " << n;
       ++compared;
