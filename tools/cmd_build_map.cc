@@ -308,6 +308,16 @@ MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza, bool refine) {
   if (plaza) o.choose_refine_rssi_sigma = false;
   o.estimate_range_calibration = plaza;
   MapBuilderFlags().Apply(args, &o);
+  // The range model's flags on WiFi: read by the table, but they change
+  // nothing; said as main.cc says it of a flag never read (also --quiet).
+  if (!plaza) {
+    for (const char* flag : {"range-sigma-m", "range-calibration"}) {
+      if (args.Has(flag)) {
+        std::cerr << "iloc " << args.command() << ": warning: --" << flag
+                  << " does not apply here and was ignored (ranges: --format plaza)\n";
+      }
+    }
+  }
   // Against the map refine holds, per-AP holds the map's pairs and its
   // devices' offsets: neither is then the richer model to choose.
   if (refine && o.choose_path_loss) {
@@ -1000,8 +1010,17 @@ void ReadRunFlags(BuildRun* b) {
   const Args& args = b->args;
   if (!b->refine) {
     b->grid_m = args.GetDouble("grid-m", 0.25, 100);
-    b->moved_threshold_m = args.GetDouble("moved-threshold-m", 0, 1e6);
-    b->changes_near_m = args.GetDouble("changes-near-m", 0.1, 1e4);
+    // Only with a prior map; without one they are still checked, and said
+    // not to apply.
+    auto read_prior_flags = [&] {
+      b->moved_threshold_m = args.GetDouble("moved-threshold-m", 0, 1e6);
+      b->changes_near_m = args.GetDouble("changes-near-m", 0.1, 1e4);
+    };
+    if (args.Has("prior-map")) {
+      read_prior_flags();
+    } else {
+      args.CheckOnly(read_prior_flags);
+    }
   } else {
     CheckOutputFile(args.Get("out"));
   }

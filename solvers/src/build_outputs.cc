@@ -1,6 +1,7 @@
 #include "iloc/solvers/build_outputs.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <stdexcept>
@@ -220,8 +221,18 @@ std::string BuildSummaryJson(const MapBuildResult& r) {
   for (const ModelChoice& m : s.models) {
     nlohmann::json evidence = nlohmann::json::object();
     for (const auto& [candidate, score] : m.evidence) {
-      evidence[candidate] =
-          std::isfinite(score) ? nlohmann::json(score) : nlohmann::json("not usable");
+      // Counts (blocks, readings, sessions, marks, ...) as integers.
+      const bool count = candidate == "blocks" || candidate == "readings" ||
+                         candidate == "devices" || candidate == "marks" ||
+                         candidate == "sessions" || candidate == "fold_maps" ||
+                         candidate.rfind("failed ", 0) == 0 || candidate.rfind("sessions_", 0) == 0;
+      if (!std::isfinite(score)) {
+        evidence[candidate] = "not usable";
+      } else if (count && score == std::floor(score) && std::abs(score) < 1e15) {
+        evidence[candidate] = static_cast<long long>(score);
+      } else {
+        evidence[candidate] = score;
+      }
     }
     models.push_back({{"model", m.model},
                       {"chosen", m.chosen},

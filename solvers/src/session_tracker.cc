@@ -114,8 +114,13 @@ bool SessionTrackerOptions::IsValid(std::string* error) const {
   };
   for (const auto& b : bounded) {
     if (!within(b.value, b.lo, b.hi) && !(b.nan_is_a_choice && std::isnan(b.value))) {
+      // Without an upper bound, no "inf" a user might type and be refused.
       char range[96];
-      std::snprintf(range, sizeof(range), " must be within [%g, %g]", b.lo, b.hi);
+      if (std::isinf(b.hi)) {
+        std::snprintf(range, sizeof(range), " must be at least %g", b.lo);
+      } else {
+        std::snprintf(range, sizeof(range), " must be within [%g, %g]", b.lo, b.hi);
+      }
       return fail(std::string(b.name) + range);
     }
   }

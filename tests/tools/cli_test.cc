@@ -278,6 +278,14 @@ TEST(Cli, TrackWithItsDefaultsIsTheLibrarysSessionTracker) {
     EXPECT_NE(r.err.find(flag), std::string::npos) << extra << r.err;
     EXPECT_EQ(r.err.find("does not apply"), std::string::npos) << extra << r.err;
   }
+  // A bound without an upper end names none (an "inf" typed would be refused).
+  r = Iloc("track --format session --input " + data +
+               "/corridor-walker-1.session.jsonl --method multi-user-ekf "
+               "--loaded-max-sigma-fraction 0.005",
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("must be at least 0.01"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find("inf"), std::string::npos) << r.err;
   // And flags that act are taken, without a word: the dead reckoning's noise
   // widens its covariance; the particles read the readings with a map.
   const std::string walk1 = data + "/corridor-walker-1.session.jsonl";
@@ -1378,7 +1386,7 @@ TEST(Cli, MultiUserReadsAnEarlierWalksLandmarkOnlyWhereItIsKnownForItsDistance) 
                " --loaded-max-sigma-fraction 0",
            dir);
   EXPECT_EQ(r.code, 1);
-  EXPECT_NE(r.err.find("filter.loaded_max_sigma_fraction must be within"), std::string::npos)
+  EXPECT_NE(r.err.find("filter.loaded_max_sigma_fraction must be at least 0.01"), std::string::npos)
       << r.err;
   // It is init's bound unless given: lifting that one lifts both (the
   // thesis figures' settings).
@@ -1987,6 +1995,10 @@ TEST(Cli, BuildMapChoosesTheHeadingDriftAndSaysWhy) {
   // On only by more than two standard errors of the paired difference.
   EXPECT_EQ(m["chosen"], m["evidence"]["z"].get<double>() > 2.0 ? "on" : "off");
   EXPECT_GE(m["evidence"]["blocks"].get<double>(), 2.0);
+  // Counts are integers, scores are not.
+  EXPECT_TRUE(m["evidence"]["blocks"].is_number_integer()) << m;
+  EXPECT_TRUE(m["evidence"]["readings"].is_number_integer()) << m;
+  EXPECT_TRUE(m["evidence"]["z"].is_number_float()) << m;
   EXPECT_NE(m["criterion"].get<std::string>().find("held-out"), std::string::npos);
   r = Iloc("build-map --input " + data + " --out " + dir.File("off") +
                " --json --quiet --heading-drift off --refine-weight off",
@@ -2478,6 +2490,22 @@ TEST(Cli, BadInputIsRefusedBeforeAnythingIsWritten) {
   r = Iloc("track --method dr --format session --input " + w1 + " --range-sigma-m 3 --quiet", dir);
   EXPECT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.err.find("--range-sigma-m does not apply here"), std::string::npos) << r.err;
+  // build-map: the range model's flags on WiFi, and the nightly flags
+  // without a prior map, are said not to apply (a bad value is still an
+  // error, before any solve).
+  r = Iloc("build-map --input " + w1 + " --out " + dir.File("na") +
+               " --quiet --range-sigma-m 1 --moved-threshold-m 5 --changes-near-m 9",
+           dir);
+  EXPECT_EQ(r.code, 0) << r.err;
+  for (const char* flag : {"--range-sigma-m", "--moved-threshold-m", "--changes-near-m"}) {
+    EXPECT_NE(r.err.find(std::string(flag) + " does not apply here"), std::string::npos)
+        << flag << r.err;
+  }
+  r = Iloc("build-map --input " + w1 + " --out " + dir.File("na2") + " --moved-threshold-m -1",
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--moved-threshold-m"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir.File("na2/map.json")));
   r = Iloc("simulate --scenario venue --duration-s 0x10 --out " + dir.File("hex"), dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("--duration-s: '0x10' is not a number"), std::string::npos) << r.err;
