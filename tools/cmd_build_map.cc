@@ -668,10 +668,9 @@ void SetRefineOptions(BuildRun* b) {
     refine_options.use_map_heading_drift =
         !args.Has("heading-drift") && !args.Has("heading-drift-deg");
     const std::string keep = args.GetChoice("keep-start", {"map", "lowest-cost", "particles+plan"});
-    if (keep != "map" && !walkable) {
+    if (keep == "particles+plan" && !walkable) {
       throw UsageError("--keep-start " + keep +
-                       " chooses between the starts a floor plan gives: "
-                       "it needs --floor-plan");
+                       " is a start the floor plan gives: " + "it needs --floor-plan");
     }
     if (keep == "particles+plan" && !refine_options.global_start) {
       throw UsageError(
@@ -819,7 +818,6 @@ void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann:
   const Args& args = b.args;
   const LandmarkMap& prior_map = b.prior_map;
   const RefineOptions& refine_options = b.refine_options;
-  const std::unique_ptr<WalkableGrid>& walkable = b.walkable;
   nlohmann::json& out = *json;
   if (prior_map.kind == MeasurementKind::kRssi) {
     // Which sigma weighed the map's WiFi, and where it came from.
@@ -831,13 +829,13 @@ void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann:
         : prior_map.refine_rssi_sigma_db > 0
             ? std::string("default (the map's ") + Fmt("%g", prior_map.refine_rssi_sigma_db) +
                   " dB was chosen for refinements " +
-                  (prior_map.refine_start.empty() ? "without" : "with") + " a floor plan)"
+                  (prior_map.RefineChosenWithPlan() ? "with" : "without") + " a floor plan)"
             : "default";
     // Said where a log keeps it, as track says it of the grid's sigma: the
     // default can be far from what the map measured for the other mode.
     if (!args.Has("rssi-sigma-db") && !applies && prior_map.refine_rssi_sigma_db > 0 &&
         !args.Flag("quiet")) {
-      const bool map_plan = !prior_map.refine_start.empty();
+      const bool map_plan = prior_map.RefineChosenWithPlan();
       std::cerr << "iloc refine: warning: the map's refine_rssi_sigma_db ("
                 << Fmt("%g", prior_map.refine_rssi_sigma_db) << " dB) was chosen for refinements "
                 << (map_plan ? "with" : "without") << " a floor plan; this one, "
@@ -863,7 +861,13 @@ void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann:
                                         refine_options.solver.estimate_heading_bias
                                     ? "map (refine_heading_drift_deg_per_sqrt_m)"
                                     : "default";
-    if (walkable) {
+    if (r.summary.start_kept_how == LandmarkMap::kRefineDeadReckoningAsIs && !args.Flag("quiet")) {
+      std::cerr << "iloc refine: note: the map's held-out marks did not find its WiFi better than "
+                   "the dead reckoning without a floor plan (map.json refine_start): the walk is "
+                   "its dead reckoning through its first mark (give --floor-plan, or "
+                   "--keep-start lowest-cost to refine against the map's WiFi anyway)\n";
+    }
+    {
       // The policy asked for; start_kept_how says which start was kept.
       const std::string from = RefineStartFrom(prior_map, refine_options);
       out["keep_start"] = from.empty() ? "lowest-cost" : from;
@@ -1314,12 +1318,14 @@ Command MakeRefineCommand() {
                                     "lowest cost: particles | off",
                                     "particles"},
                                    {"keep-start", "HOW",
-                                    "with --floor-plan, which start's "
-                                    "solution is kept: map (the map's "
-                                    "refine_start, chosen by held-out marks; "
-                                    "else lowest-cost) | lowest-cost (of all "
-                                    "starts) | particles+plan (the particles' "
-                                    "path over the plan, refined alone)",
+                                    "which start's solution is kept: map (the "
+                                    "map's refine_start, chosen by held-out "
+                                    "marks: without --floor-plan the lowest "
+                                    "cost or the dead reckoning as it is; else "
+                                    "lowest-cost) | lowest-cost (of all "
+                                    "starts) | particles+plan (with "
+                                    "--floor-plan: the particles' path over "
+                                    "the plan, refined alone)",
                                     "map"}});
   c.run = [](const Args& args) { return RunBuild(args, true); };
   return c;

@@ -133,7 +133,7 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
     return fail(
         "refine_start_from must be empty, 'particles+plan' or 'particles+plan+wifi', "
         "either optionally followed by '" +
-        std::string(kStartAsIs) + "'");
+        std::string(kStartAsIs) + "', or '" + LandmarkMap::kRefineDeadReckoningAsIs + "'");
   }
   if (!positive(range_sigma_m)) return fail("range_sigma_m must be > 0");
   if (loss != Loss::kNone && !positive(loss_scale)) return fail("loss_scale must be > 0");
@@ -727,9 +727,7 @@ MapBuildResult BuildMap(const std::vector<Track>& tracks, const MapBuilderOption
       // An optional step: the map stands without it.
       r.fold_maps.clear();
       choices = {{"refine_rssi_sigma_db", std::string("none: ") + e.what(), "", {}}};
-      if (options.walkable != nullptr) {
-        choices.push_back({"refine_start", choices.front().chosen, "", {}});
-      }
+      choices.push_back({"refine_start", choices.front().chosen, "", {}});
       if (options.estimate_heading_bias &&
           !RefineWeightOptions().heading_drift_candidates_deg.empty()) {
         choices.push_back({"refine_heading_drift", choices.front().chosen, "", {}});

@@ -148,6 +148,10 @@ class Builder {
   void CheckPriors();
   double MultiStartRefinement(const ceres::Solver::Options& so,
                               const std::vector<std::vector<double>>& start_state);
+  /// refine_start_from == LandmarkMap::kRefineDeadReckoningAsIs: one session
+  /// against a held map kept as its dead reckoning (the state before the
+  /// first solve), reported along its dead-reckoned path.
+  void KeepDeadReckoningAsIs(const std::vector<std::vector<double>>& start_state);
   /// Every parameter block's values, in the problem's block order.
   std::vector<std::vector<double>> State() const;
   void SetState(const std::vector<std::vector<double>>& state);

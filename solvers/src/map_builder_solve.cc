@@ -47,6 +47,40 @@ ceres::Solver::Options Builder::SolverOptions() const {
   return so;
 }
 
+void Builder::KeepDeadReckoningAsIs(const std::vector<std::vector<double>>& start_state) {
+  if (prior_.map == nullptr || !prior_.hold || tracks_.size() != 1 || !placed_[0] ||
+      !res_.summary.fine.IsSolutionUsable()) {
+    return;
+  }
+  // The state before the first solve: the walk's nodes where its dead
+  // reckoning through the first mark puts them, no heading bias, unit step
+  // scale, no drift. Its cost under this model is recorded; the solve
+  // summary stays the first solve's (usable, as checked above).
+  SetState(start_state);
+  const Track& t = tracks_[0];
+  const std::vector<Eigen::Vector2d>& init = initial_nodes_[0];
+  for (std::size_t k = 0; k < init.size(); ++k) nodes_[0][k] = {init[k].x(), init[k].y()};
+  session_[0] = {0.0, 1.0};
+  std::fill(drift_[0].begin(), drift_[0].end(), 0.0);
+  double cost = 0;
+  problem_->Evaluate(ceres::Problem::EvaluateOptions(), &cost, nullptr, nullptr, nullptr);
+  res_.summary.final_cost = cost;
+  res_.summary.starts_tried = 1;
+  res_.summary.start_kept = 0;
+  res_.summary.start_kept_how = LandmarkMap::kRefineDeadReckoningAsIs;
+  res_.summary.start_kept_unsolved = true;
+  // Reported along the dead-reckoned path itself, placed as the nodes are
+  // (RefinedTrack::DeadReckoningAt): the refinement is the dead reckoning.
+  if (!t.dr_t_ns.empty() && t.dr_path_xy_m.size() == t.dr_t_ns.size() && !init.empty() &&
+      std::is_sorted(t.dr_t_ns.begin(), t.dr_t_ns.end())) {
+    const Eigen::Vector2d shift =
+        init.front() - internal::PathAt(t.dr_t_ns, t.dr_path_xy_m, t.node_t_ns.front());
+    kept_path_t_ns_ = t.dr_t_ns;
+    kept_path_xy_m_.clear();
+    for (const Eigen::Vector2d& p : t.dr_path_xy_m) kept_path_xy_m_.push_back(p + shift);
+  }
+}
+
 // One session against a held map with a floor plan: solve again from
 // other heading biases and step scales (the walk turned and stretched about
 // its first anchor) and keep the lowest cost. Returns the extra solve time.
@@ -571,13 +605,18 @@ MapBuildResult Builder::Run() {
     fine_options.update_state_every_iteration = true;
     fine_options.callbacks.push_back(recorder.get());
   }
+  const bool dead_reckoning_as_is = o_.refine_start_from == LandmarkMap::kRefineDeadReckoningAsIs;
   const std::vector<std::vector<double>> start_state =
-      o_.walkable != nullptr ? State() : std::vector<std::vector<double>>{};
+      o_.walkable != nullptr || dead_reckoning_as_is ? State() : std::vector<std::vector<double>>{};
   SolveProblem(fine_options, problem_.get(), &res_.summary.fine);
   res_.summary.final_cost = res_.summary.fine.final_cost;
   res_.summary.solve_seconds = std::max(0.0, res_.summary.coarse.total_time_in_seconds) +
                                res_.summary.fine.total_time_in_seconds;
-  res_.summary.solve_seconds += MultiStartRefinement(so, start_state);
+  if (dead_reckoning_as_is) {
+    KeepDeadReckoningAsIs(start_state);
+  } else {
+    res_.summary.solve_seconds += MultiStartRefinement(so, start_state);
+  }
   if (!res_.summary.fine.IsSolutionUsable()) {
     res_.summary.message = "Ceres: " + res_.summary.fine.message;
   }

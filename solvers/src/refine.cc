@@ -55,6 +55,9 @@ bool RefineWeightOptions::IsValid(std::string* error) const {
   if (no_harm_start != "particles+plan" && no_harm_start != "particles+plan+wifi") {
     return fail("no_harm_start must be particles+plan or particles+plan+wifi");
   }
+  if (!(std::isfinite(no_harm_z) && no_harm_z >= 0)) {
+    return fail("no_harm_z must be finite and >= 0");
+  }
   if (folds < 2) return fail("folds must be at least 2");
   if (min_sessions < static_cast<std::size_t>(folds)) {
     return fail("min_sessions must be at least folds (a session per fold)");
@@ -63,9 +66,8 @@ bool RefineWeightOptions::IsValid(std::string* error) const {
 }
 
 bool MapSettingsApply(const LandmarkMap& map, const RefineOptions& options) {
-  // refine_start is recorded exactly when the choice was made with a plan.
   return map.refine_rssi_sigma_db > 0 &&
-         map.refine_start.empty() == (options.solver.walkable == nullptr);
+         map.RefineChosenWithPlan() == (options.solver.walkable != nullptr);
 }
 
 double RefineRssiSigmaDb(const LandmarkMap& map, const RefineOptions& options) {
@@ -89,7 +91,16 @@ double RefineHeadingDrift(const LandmarkMap& map, const RefineOptions& options) 
 
 std::string RefineStartFrom(const LandmarkMap& map, const RefineOptions& options) {
   if (options.use_map_start && MapSettingsApply(map, options)) {
-    return map.refine_start == "lowest-cost" ? std::string() : map.refine_start;
+    if (map.refine_start == "lowest-cost") return std::string();
+    // A path kept as it is reads no sigma: a caller who gives one
+    // (use_map_rssi_sigma off) asks for a solve, from that start (the dead
+    // reckoning's: the lowest cost).
+    if (IsKeptAsIs(map.refine_start) && !options.use_map_rssi_sigma) {
+      return map.refine_start == LandmarkMap::kRefineDeadReckoningAsIs
+                 ? std::string()
+                 : map.refine_start.substr(0, map.refine_start.size() - kStartAsIs.size());
+    }
+    return map.refine_start;
   }
   return options.solver.refine_start_from;
 }
@@ -266,6 +277,12 @@ std::vector<Candidate> RefineCandidates(const RefineWeightOptions& options, bool
       cand.push_back({sigmas.back(), as_is, as_is});
     }
   }
+  // Without a plan, the dead reckoning through the first mark kept as it
+  // is: what the walk's user has without the map (the no-harm reference).
+  if (!plan && !sigmas.empty()) {
+    cand.push_back({sigmas.back(), LandmarkMap::kRefineDeadReckoningAsIs,
+                    LandmarkMap::kRefineDeadReckoningAsIs});
+  }
   return cand;
 }
 
@@ -292,29 +309,32 @@ std::vector<ModelChoice> DescribeChoices(const RefineWeightOptions& options, boo
             << (plan ? " and start (the lowest cost of all starts, or the particles' path "
                        "over the plan, or over the plan and the map's WiFi, refined alone; or "
                        "either path as it is, not refined; with the floor plan)"
-                     : "")
+                     : ", or the dead reckoning through the first mark kept as it is")
             << ", scored per session by the mean error at its other marks (a candidate that "
                "fails a walk scored by its dead reckoning) and averaged over the sessions; "
-               "the lowest average is chosen (a tie: the smaller sigma"
-            << (plan ? ", the lowest cost before the particles' start); with the plan, the "
-                       "particles' path over the plan" +
+               "averaged over the sessions; "
+            << (plan ? "with the plan, the particles' path over the plan" +
                            std::string(options.no_harm_start == "particles+plan+wifi"
                                            ? " and the map's WiFi"
                                            : "") +
-                           " kept as it is unless another candidate's average is lower by two "
-                           "standard errors of the paired differences (z_kept_as_is_vs_chosen "
-                           ">= 2): then the lowest of those"
-                     : ")");
+                           " kept as it is"
+                     : "the dead reckoning kept as it is")
+            << " unless another candidate's average is lower by " << options.no_harm_z
+            << " standard errors of the paired differences (z_kept_as_is_vs_chosen >= "
+            << options.no_harm_z << "): then the lowest of those (a tie: the smaller sigma"
+            << (plan ? ", the lowest cost before the particles' start)" : ")");
   std::vector<ModelChoice> choices;
   choices.push_back({"refine_rssi_sigma_db", "", criterion.str(), {}});
-  if (plan) choices.push_back({"refine_start", "", criterion.str(), {}});
+  choices.push_back({"refine_start", "", criterion.str(), {}});
   if (drifts) {
     std::ostringstream dc;
     dc << "held-out marks: with the chosen sigma" << (plan ? " and start" : "")
        << ", each heading drift (degrees per sqrt(m) walked) refines the same held-out sessions "
           "against the same fold maps; scored as the sigma (a drift that fails a walk by its "
-          "dead reckoning); the lowest average of off and the drifts is chosen (a tie: off, then "
-          "the smaller drift)";
+          "dead reckoning); off unless a drift's average is lower by "
+       << options.no_harm_z
+       << " standard errors of the paired differences (z_off_vs_chosen), then the lowest of "
+          "those (a tie: the smaller drift)";
     choices.push_back({"refine_heading_drift", "", dc.str(), {}});
   }
   return choices;
@@ -468,41 +488,43 @@ double PairedZ(const std::vector<std::vector<double>>& errs, const std::vector<d
   return se > 0 ? mean / se : 0.0;
 }
 
-// The lowest average is chosen (a tie: the simpler). The paired z of the
-// simplest against it is evidence, not a rule: one walk that a candidate
-// sends 30 m off makes the per-session differences heavy-tailed, and a
-// standard-error rule then keeps the simplest against most walks' evidence.
-// No harm, with a plan: the particles' path kept as it is
-// (RefineWeightOptions::no_harm_start, over the plan and the map's WiFi by
-// default) is what the refinements start from or compete with; another
-// candidate is
-// chosen only when the held-out marks find it better by two standard errors
-// (the paired z of the kept path's excess error over it), and then the
-// lowest of those. A margin within the noise of ~20 walks is no reason to
-// move a path that keeps to the corridors.
-std::size_t ChooseCandidate(const std::vector<Candidate>& cand,
-                            const std::vector<std::vector<double>>& per_session,
-                            const std::vector<double>& average, std::size_t keep_as_is) {
-  std::size_t chosen = Lowest(average);
-  if (keep_as_is < cand.size() && per_session.size() >= 2) {
-    chosen = keep_as_is;
-    for (std::size_t c = 0; c < cand.size(); ++c) {
-      if (PairedZ(per_session, average, keep_as_is, c) >= 2.0 && average[c] < average[chosen]) {
-        chosen = c;
-      }
+// No harm: the reference candidate (without a plan the dead reckoning
+// through the first mark kept as it is; with one the particles' path kept
+// as it is, RefineWeightOptions::no_harm_start; off for the heading drift)
+// is chosen unless another candidate's held-out average is lower by
+// `min_z` standard errors of the paired per-session differences (the
+// paired z of the reference's excess error over it), and then the lowest of
+// those. A margin within the noise of ~20 walks is no reason to move a path
+// from the one its user would otherwise have: on ILC F8 the lowest average
+// without a plan, 1 % below the dead reckoning's on the fold's own walks,
+// refined the held-out walks worse than dead reckoning. One walk that a
+// candidate sends 30 m off makes the differences heavy-tailed and their
+// standard error large: the rule then keeps the reference, which is the
+// direction of no harm (a rule that kept the smallest sigma within one
+// standard error of the lowest, tried before, kept the riskiest candidate
+// instead). min_z 0: the lowest average.
+std::size_t ChooseCandidate(const std::vector<std::vector<double>>& per_session,
+                            const std::vector<double>& average, std::size_t reference,
+                            double min_z) {
+  if (reference >= average.size() || per_session.size() < 2) return Lowest(average);
+  std::size_t chosen = reference;
+  for (std::size_t c = 0; c < average.size(); ++c) {
+    if (c != reference && PairedZ(per_session, average, reference, c) >= min_z &&
+        average[c] < average[chosen]) {
+      chosen = c;
     }
   }
   return chosen;
 }
 
 // The sigma's and start's evidence: every candidate's average, the dead
-// reckoning's, the failures, and the paired z against the simplest (and
-// the path kept as it is).
+// reckoning's, the failures, and the paired z against the simplest and
+// against the no-harm reference (the path kept as it is).
 std::vector<std::pair<std::string, double>> CandidateEvidence(const std::vector<Candidate>& cand,
                                                               const FoldEvidence& ev,
                                                               const std::vector<double>& average,
                                                               std::size_t chosen,
-                                                              std::size_t keep_as_is) {
+                                                              std::size_t reference) {
   const std::size_t nc = cand.size();
   const std::vector<std::vector<double>>& per_session = ev.per_session;
   // How many sessions the chosen candidate placed better than the simplest.
@@ -519,9 +541,12 @@ std::vector<std::pair<std::string, double>> CandidateEvidence(const std::vector<
   // Against the smallest sigma (the per-reading noise): the paired z of its
   // excess error over the choice's, and the sessions the choice placed better.
   evidence.push_back({"z_smallest_sigma_vs_chosen", PairedZ(per_session, average, 0, chosen)});
-  if (keep_as_is < nc) {
+  if (reference < nc) {
     evidence.push_back(
-        {"z_kept_as_is_vs_chosen", PairedZ(per_session, average, keep_as_is, chosen)});
+        {"z_kept_as_is_vs_chosen", PairedZ(per_session, average, reference, chosen)});
+    // Against the lowest average: how far the rule was from taking it.
+    evidence.push_back(
+        {"z_kept_as_is_vs_lowest", PairedZ(per_session, average, reference, Lowest(average))});
   }
   evidence.push_back({"sessions_better_than_smallest_sigma", static_cast<double>(better)});
   evidence.push_back({"sessions", static_cast<double>(per_session.size())});
@@ -539,7 +564,8 @@ std::vector<std::pair<std::string, double>> CandidateEvidence(const std::vector<
 // chosen.
 void ChooseDrift(const std::vector<Track>& tracks, const MapBuilderOptions& build,
                  const Candidate& chosen_cand, std::size_t chosen, const FoldEvidence& ev,
-                 const std::vector<double>& drifts, RefineChoice* r, ModelChoice* choice) {
+                 const std::vector<double>& drifts, double min_z, RefineChoice* r,
+                 ModelChoice* choice) {
   const bool plan = build.walkable != nullptr;
   std::vector<Candidate> with_drift;
   for (double deg : drifts) {
@@ -574,7 +600,8 @@ void ChooseDrift(const std::vector<Track>& tracks, const MapBuilderOptions& buil
     }
   }
   const std::vector<double> drift_average = Averages(drift_errs);
-  const std::size_t best = Lowest(drift_average);
+  // Off unless a drift is better by min_z standard errors (no harm).
+  const std::size_t best = ChooseCandidate(drift_errs, drift_average, 0, min_z);
   std::vector<std::pair<std::string, double>> drift_evidence = {{"off", drift_average[0]}};
   for (std::size_t d = 1; d < nd; ++d) {
     drift_evidence.push_back({with_drift[d - 1].key, drift_average[d]});
@@ -648,25 +675,35 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
                 std::to_string(ev.failed) + " session(s) refined by no candidate)");
   }
   const std::vector<double> average = Averages(ev.per_session);
-  std::size_t keep_as_is = nc;
+  // The no-harm reference: with a plan the particles' path kept as it is,
+  // without one the dead reckoning kept as it is (without either, as with
+  // try_particle_start off, the lowest average).
+  std::size_t reference = nc;
   for (std::size_t c = 0; c < nc; ++c) {
-    if (cand[c].start == options.no_harm_start + kStartAsIs) keep_as_is = c;
+    if (cand[c].start == (plan ? options.no_harm_start + kStartAsIs
+                               : std::string(LandmarkMap::kRefineDeadReckoningAsIs))) {
+      reference = c;
+    }
   }
-  const std::size_t chosen = ChooseCandidate(cand, ev.per_session, average, keep_as_is);
+  const std::size_t chosen = ChooseCandidate(ev.per_session, average, reference, options.no_harm_z);
   RefineChoice r;
   r.rssi_sigma_db = cand[chosen].sigma_db;
-  if (plan) r.start = cand[chosen].start.empty() ? "lowest-cost" : cand[chosen].start;
-  const auto evidence = CandidateEvidence(cand, ev, average, chosen, keep_as_is);
+  // Without a plan the map records a start only when it is the dead
+  // reckoning (LandmarkMap::RefineChosenWithPlan).
+  const std::string start = cand[chosen].start.empty() ? "lowest-cost" : cand[chosen].start;
+  if (plan || IsKeptAsIs(start)) r.start = start;
+  const auto evidence = CandidateEvidence(cand, ev, average, chosen, reference);
   for (ModelChoice& m : *choices) m.evidence = evidence;
   std::ostringstream text;
   text << r.rssi_sigma_db;
   (*choices)[0].chosen = text.str();
-  if (plan) (*choices)[1].chosen = r.start;
+  (*choices)[1].chosen = start;
   if (!drifts.empty() && IsKeptAsIs(cand[chosen].start)) {
     r.heading_drift_rad_per_sqrt_m = 0.0;
     choices->back().chosen = "off: the start is kept as it is (no local solve to drift)";
   } else if (!drifts.empty()) {
-    ChooseDrift(tracks, build, cand[chosen], chosen, ev, drifts, &r, &choices->back());
+    ChooseDrift(tracks, build, cand[chosen], chosen, ev, drifts, options.no_harm_z, &r,
+                &choices->back());
   }
   return r;
 }

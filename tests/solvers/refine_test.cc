@@ -102,17 +102,6 @@ RefineWeightOptions SigmaOnly() {
   return w;
 }
 
-double Chosen(const std::vector<Track>& tracks, ModelChoice* m) {
-  std::vector<ModelChoice> choices;
-  const RefineChoice r = ChooseRefineSettings(tracks, Build(), {}, {}, SigmaOnly(), &choices);
-  // Without a floor plan and drift candidates only the sigma is chosen.
-  EXPECT_EQ(choices.size(), 1u);
-  EXPECT_LT(r.heading_drift_rad_per_sqrt_m, 0.0);
-  EXPECT_TRUE(r.start.empty());
-  *m = choices.at(0);
-  return r.rssi_sigma_db;
-}
-
 double Evidence(const ModelChoice& m, const std::string& key) {
   for (const auto& [k, v] : m.evidence) {
     if (k == key) return v;
@@ -125,6 +114,35 @@ std::string Text(const ModelChoice& m) {
   std::string s = m.chosen + ":";
   for (const auto& [k, v] : m.evidence) s += " " + k + "=" + std::to_string(v);
   return s;
+}
+
+const std::string kDeadReckoning = LandmarkMap::kRefineDeadReckoningAsIs;
+
+// The sigma chosen without a plan (0: none); *start gets the start chosen
+// ("lowest-cost" or the dead reckoning kept as it is).
+double Chosen(const std::vector<Track>& tracks, ModelChoice* m, std::string* start = nullptr,
+              RefineWeightOptions w = SigmaOnly()) {
+  std::vector<ModelChoice> choices;
+  const RefineChoice r = ChooseRefineSettings(tracks, Build(), {}, {}, w, &choices);
+  // Without a floor plan and drift candidates: the sigma and the start.
+  EXPECT_EQ(choices.size(), 2u);
+  EXPECT_LT(r.heading_drift_rad_per_sqrt_m, 0.0);
+  *m = choices.at(0);
+  if (start != nullptr) *start = choices.at(1).chosen;
+  EXPECT_EQ(choices.at(1).model, "refine_start");
+  if (r.rssi_sigma_db > 0) {
+    // The map records a start without a plan only when it is the dead
+    // reckoning (LandmarkMap::RefineChosenWithPlan stays false).
+    EXPECT_EQ(r.start, choices.at(1).chosen == kDeadReckoning ? kDeadReckoning : "");
+    // No harm: the dead reckoning kept as it is unless another beats it by
+    // w.no_harm_z standard errors.
+    if (choices.at(1).chosen != kDeadReckoning) {
+      EXPECT_GE(Evidence(*m, "z_kept_as_is_vs_chosen"), w.no_harm_z) << Text(*m);
+    } else {
+      EXPECT_EQ(r.rssi_sigma_db, 1000.0);
+    }
+  }
+  return r.rssi_sigma_db;
 }
 
 // Independent 4 dB readings: each weighs about what its noise says; a
@@ -155,16 +173,41 @@ TEST(RefineWeight, ReadingsThatShareAnErrorWeighLess) {
 }
 
 // Offsets per walk and AP so large that the map's WiFi misleads: the
-// choice falls back to the dead reckoning (1000 dB, the WiFi all but
-// ignored), which places the walks as their odometry does.
+// choice falls back to the dead reckoning kept as it is, which places the
+// walks exactly as their odometry does.
 TEST(RefineWeight, WiFiThatMisleadsFallsBackToDeadReckoning) {
   ModelChoice m;
-  const double sigma = Chosen(MakeWalks(7, 8, 4.0, 25.0), &m);
+  std::string start;
+  const double sigma = Chosen(MakeWalks(11, 8, 4.0, 25.0), &m, &start);
   RecordProperty("choice", Text(m));
+  EXPECT_EQ(start, kDeadReckoning) << Text(m);
   EXPECT_EQ(sigma, 1000.0) << Text(m);
-  EXPECT_NEAR(Evidence(m, "1000"), Evidence(m, "dead_reckoning"),
-              0.05 * Evidence(m, "dead_reckoning"));
-  EXPECT_LT(Evidence(m, "1000"), Evidence(m, "32"));
+  EXPECT_NEAR(Evidence(m, kDeadReckoning), Evidence(m, "dead_reckoning"), 1e-5);
+  EXPECT_LT(Evidence(m, kDeadReckoning), Evidence(m, "32"));
+}
+
+// No harm without a plan: 10 dB offsets per walk and AP, where 1000 dB's
+// held-out average is the lowest, 1 % below the dead reckoning's, but
+// within the noise of the paired differences: the dead reckoning kept as it
+// is stays unless another is better by two standard errors. The lowest
+// average (no_harm_z 0, the rule before) takes 1000 dB; "always the lowest"
+// fails this test.
+TEST(RefineWeight, ALeadWithinTheNoiseKeepsTheDeadReckoning) {
+  const std::vector<Track> walks = MakeWalks(17, 8, 4.0, 10.0);
+  ModelChoice m;
+  std::string start;
+  EXPECT_EQ(Chosen(walks, &m, &start), 1000.0) << Text(m);
+  EXPECT_EQ(start, kDeadReckoning) << Text(m);
+  EXPECT_LT(Evidence(m, "1000"), Evidence(m, kDeadReckoning)) << Text(m);
+  EXPECT_EQ(Evidence(m, "z_kept_as_is_vs_chosen"), 0.0);
+  const double z_lowest = Evidence(m, "z_kept_as_is_vs_lowest");
+  EXPECT_GT(z_lowest, 0.0);
+  EXPECT_LT(z_lowest, 2.0);
+  RefineWeightOptions lowest = SigmaOnly();
+  lowest.no_harm_z = 0;
+  EXPECT_EQ(Chosen(walks, &m, &start, lowest), 1000.0) << Text(m);
+  EXPECT_EQ(start, "lowest-cost");
+  EXPECT_EQ(Evidence(m, "z_kept_as_is_vs_chosen"), z_lowest);
 }
 
 // The held-out sessions are refined by several workers; the choice and
@@ -178,9 +221,9 @@ TEST(RefineWeight, TheSameChoiceOnOneThreadOrTwo) {
   const RefineChoice b = ChooseRefineSettings(walks, o, {}, {}, {}, &two);
   EXPECT_EQ(a.rssi_sigma_db, b.rssi_sigma_db);
   EXPECT_EQ(a.heading_drift_rad_per_sqrt_m, b.heading_drift_rad_per_sqrt_m);
-  // The sigma and the heading drift.
-  ASSERT_EQ(one.size(), 2u);
-  ASSERT_EQ(two.size(), 2u);
+  // The sigma, the start and the heading drift.
+  ASSERT_EQ(one.size(), 3u);
+  ASSERT_EQ(two.size(), 3u);
   // (Ceres on two threads sums the map's Jacobians in another order: the
   // errors agree to rounding.)
   for (std::size_t m = 0; m < one.size(); ++m) {
@@ -203,13 +246,15 @@ TEST(RefineWeight, AHeadingThatDriftsIsModelled) {
   std::vector<ModelChoice> choices;
   const RefineChoice r = ChooseRefineSettings(MakeWalks(7, 8, 4.0, 0.0, 2.0 * kPi / 180), Build(),
                                               {}, {}, {}, &choices);
-  ASSERT_EQ(choices.size(), 2u);
-  const ModelChoice& m = choices[1];
+  ASSERT_EQ(choices.size(), 3u);
+  const ModelChoice& m = choices[2];
   RecordProperty("choice", Text(m));
   EXPECT_EQ(m.model, "refine_heading_drift");
   EXPECT_NE(m.chosen, "off") << Text(m);
   EXPECT_GT(r.heading_drift_rad_per_sqrt_m, 0.0);
   EXPECT_LT(Evidence(m, m.chosen), 0.9 * Evidence(m, "off")) << Text(m);
+  // No harm: off unless a drift is better by two standard errors.
+  EXPECT_GE(Evidence(m, "z_off_vs_chosen"), 2.0) << Text(m);
   // "off" is the chosen sigma's own error.
   EXPECT_EQ(Evidence(m, "off"), Evidence(choices[0], choices[0].chosen));
   EXPECT_EQ(Evidence(m, "sessions"), 8.0);
@@ -221,11 +266,14 @@ TEST(RefineWeight, AHeadingThatDoesNotDriftIsNotGivenALargeDrift) {
   std::vector<ModelChoice> choices;
   const RefineChoice r =
       ChooseRefineSettings(MakeWalks(7, 8, 4.0, 0.0), Build(), {}, {}, {}, &choices);
-  ASSERT_EQ(choices.size(), 2u);
-  const ModelChoice& m = choices[1];
+  ASSERT_EQ(choices.size(), 3u);
+  const ModelChoice& m = choices[2];
   RecordProperty("choice", Text(m));
   EXPECT_LT(r.heading_drift_rad_per_sqrt_m, 12.0 * kPi / 180) << Text(m);
   EXPECT_NE(m.chosen, "12") << Text(m);
+  if (m.chosen != "off") {
+    EXPECT_GE(Evidence(m, "z_off_vs_chosen"), 2.0) << Text(m);
+  }
   EXPECT_GT(Evidence(m, "12"), Evidence(m, "off")) << Text(m);
 }
 
@@ -340,6 +388,11 @@ TEST(RefineWeight, InvalidOptionsAreRefusedNamingTheField) {
   o.no_harm_start = "lowest-cost";  // not a path kept as it is
   EXPECT_TRUE(Refuses(o, name, "no_harm_start"));
   o = {};
+  o.no_harm_z = -1;
+  EXPECT_TRUE(Refuses(o, name, "no_harm_z"));
+  o.no_harm_z = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_TRUE(Refuses(o, name, "no_harm_z"));
+  o = {};
   o.folds = 1;
   o.min_sessions = 1;
   EXPECT_TRUE(Refuses(o, name, "folds"));
@@ -392,8 +445,9 @@ TEST(RefineWeight, TheMapCarriesItsSigmaToTheRefinement) {
   o.choose_refine_rssi_sigma = true;
   const MapBuildResult r = BuildMap(walks, o);
   ASSERT_TRUE(r.summary.IsSolutionUsable()) << r.summary.message;
-  ASSERT_GE(r.summary.models.size(), 2u);
-  EXPECT_EQ(r.summary.models[r.summary.models.size() - 2].model, "refine_rssi_sigma_db");
+  ASSERT_GE(r.summary.models.size(), 3u);
+  EXPECT_EQ(r.summary.models[r.summary.models.size() - 3].model, "refine_rssi_sigma_db");
+  EXPECT_EQ(r.summary.models[r.summary.models.size() - 2].model, "refine_start");
   EXPECT_EQ(r.summary.models.back().model, "refine_heading_drift");
   EXPECT_GT(r.map.refine_rssi_sigma_db, 4.0);
   EXPECT_GE(r.map.refine_heading_drift_rad_per_sqrt_m, 0.0);
@@ -408,6 +462,65 @@ TEST(RefineWeight, TheMapCarriesItsSigmaToTheRefinement) {
   ASSERT_EQ(refined.tracks.size(), 1u);
   // Refine's own defaults: the first mark is the only anchor.
   EXPECT_EQ(refined.tracks.front().anchor_marks, std::vector<std::size_t>{0});
+}
+
+// A map whose held-out marks chose the dead reckoning (without a plan):
+// refine keeps the walk's dead reckoning through its first mark exactly,
+// reported along its path; a caller who gives its own sigma gets a solve.
+// The choice applies without a plan only.
+TEST(RefineWeight, ADeadReckoningKeptAsIsIsTheDeadReckoning) {
+  std::vector<Track> walks = MakeWalks(7, 5, 4.0, 6.0);
+  const Track held = walks.back();
+  walks.pop_back();
+  MapBuilderOptions o = Build();
+  o.choose_refine_rssi_sigma = false;
+  MapBuildResult built = BuildMap(walks, o);
+  ASSERT_TRUE(built.summary.IsSolutionUsable()) << built.summary.message;
+  LandmarkMap map = built.map;
+  map.refine_rssi_sigma_db = 1000;
+  map.refine_start = kDeadReckoning;
+  map.refine_heading_drift_rad_per_sqrt_m = 0;
+  EXPECT_FALSE(map.RefineChosenWithPlan());
+  RefineOptions ro;
+  ro.solver.threads = 1;
+  EXPECT_TRUE(MapSettingsApply(map, ro));
+  EXPECT_EQ(RefineStartFrom(map, ro), kDeadReckoning);
+  const MapBuildResult kept = RefineTrack(held, map, ro);
+  ASSERT_TRUE(kept.summary.IsSolutionUsable()) << kept.summary.message;
+  ASSERT_EQ(kept.tracks.size(), 1u);
+  EXPECT_EQ(kept.summary.start_kept_how, kDeadReckoning);
+  EXPECT_TRUE(kept.summary.start_kept_unsolved);
+  const RefinedTrack& t = kept.tracks.front();
+  double moved = 0;
+  for (std::size_t k = 0; k < held.node_t_ns.size(); ++k) {
+    const TimeNs tm = held.node_t_ns[k];
+    EXPECT_NEAR((t.PositionAt(tm) - t.DeadReckoningAt(tm)).norm(), 0.0, 1e-9) << k;
+    EXPECT_NEAR((t.PositionAt(tm) - held.dr_xy_m[k]).norm(), 0.0, 1e-9) << k;
+  }
+  EXPECT_EQ(t.step_scale, 1.0);
+  EXPECT_EQ(t.heading_bias_radians, 0.0);
+  // Given a sigma of its own, the refinement solves (the lowest cost): the
+  // walk moves off its dead reckoning.
+  ro.use_map_rssi_sigma = false;
+  ro.solver.rssi_sigma_db = 8;
+  EXPECT_EQ(RefineStartFrom(map, ro), "");
+  const MapBuildResult solved = RefineTrack(held, map, ro);
+  ASSERT_TRUE(solved.summary.IsSolutionUsable()) << solved.summary.message;
+  EXPECT_FALSE(solved.summary.start_kept_unsolved);
+  for (std::size_t k = 0; k < held.node_t_ns.size(); ++k) {
+    const TimeNs tm = held.node_t_ns[k];
+    moved = std::max(moved, (solved.tracks.front().PositionAt(tm) - held.dr_xy_m[k]).norm());
+  }
+  EXPECT_GT(moved, 0.5);
+  // Chosen without a plan: not for a refinement with one.
+  FloorPlan room;
+  room.width_m = 32;
+  room.height_m = 22;
+  room.outline = {Polygon{Ring{{-1, -1}, {31, -1}, {31, 21}, {-1, 21}}}};
+  const WalkableGrid grid(room, 0.25, 5.0);
+  RefineOptions with_plan;
+  with_plan.solver.walkable = &grid;
+  EXPECT_FALSE(MapSettingsApply(map, with_plan));
 }
 
 }  // namespace

@@ -2192,6 +2192,48 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
       EXPECT_NE(jd["mark_error_mean_m"], rj["mark_error_mean_m"]) << flag;
     }
   }
+  // A map whose held-out marks chose the dead reckoning (without a plan):
+  // refine keeps it as it is, exactly; a sigma given asks for a solve, and
+  // so does --keep-start lowest-cost; particles+plan needs a plan.
+  map.erase("refine_heading_drift_deg_per_sqrt_m");
+  map["refine_rssi_sigma_db"] = 1000;
+  map["refine_start"] = "dead-reckoning as is";
+  testing::WriteText(dir.File("mdr.json"), map.dump());
+  for (const std::string& flag : {std::string(""), std::string(" --rssi-sigma-db 16"),
+                                  std::string(" --keep-start lowest-cost")}) {
+    r = Iloc("refine --input " + data + "/corridor-walker-3.session.jsonl --map " +
+                 dir.File("mdr.json") + " --out " + dir.File("w3dr.csv") + " --json" + flag,
+             dir);
+    ASSERT_EQ(r.code, 0) << flag << r.err;
+    const nlohmann::json jr = nlohmann::json::parse(r.out);
+    EXPECT_TRUE(jr["usable"].get<bool>()) << flag;
+    if (flag.empty()) {
+      EXPECT_EQ(jr["start_kept_how"], "dead-reckoning as is");
+      EXPECT_EQ(jr["keep_start"], "dead-reckoning as is");
+      EXPECT_EQ(jr["keep_start_from"], "map (refine_start)");
+      EXPECT_NEAR(jr["mark_error_mean_m"].get<double>(), jr["dr_mark_error_mean_m"].get<double>(),
+                  1e-9);
+      EXPECT_NE(r.err.find("the walk is its dead reckoning through its first mark"),
+                std::string::npos)
+          << r.err;
+    } else {
+      EXPECT_EQ(r.err.find("the walk is its dead reckoning"), std::string::npos) << r.err;
+      EXPECT_NE(jr["start_kept_how"], "dead-reckoning as is") << flag;
+      EXPECT_EQ(jr["keep_start"], "lowest-cost") << flag;
+      EXPECT_GT(std::abs(jr["mark_error_mean_m"].get<double>() -
+                         jr["dr_mark_error_mean_m"].get<double>()),
+                1e-6)
+          << flag;
+    }
+  }
+  r = Iloc("refine --input " + data + "/corridor-walker-3.session.jsonl --map " +
+               dir.File("mdr.json") + " --out " + dir.File("w3dr.csv") +
+               " --quiet --keep-start particles+plan",
+           dir);
+  EXPECT_EQ(r.code, 1);  // a usage error
+  EXPECT_NE(r.err.find("--keep-start particles+plan is a start the floor plan gives"),
+            std::string::npos)
+      << r.err;
 }
 
 // A floor plan beside the inputs (an ILC floor folder holds geojson_map.json

@@ -209,10 +209,12 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
     // IsRefineStartName, which this library module cannot include).
     const std::string& st = map.refine_start;
     if (st != "lowest-cost" && st != "particles+plan" && st != "particles+plan+wifi" &&
-        st != "particles+plan as is" && st != "particles+plan+wifi as is") {
+        st != "particles+plan as is" && st != "particles+plan+wifi as is" &&
+        st != LandmarkMap::kRefineDeadReckoningAsIs) {
       fail("refine_start",
            "expected 'lowest-cost', 'particles+plan' or 'particles+plan+wifi' "
-           "(the last two optionally followed by ' as is')");
+           "(the last two optionally followed by ' as is'), or '" +
+               std::string(LandmarkMap::kRefineDeadReckoningAsIs) + "'");
     }
   }
   if (j.contains("refine_heading_drift_deg_per_sqrt_m")) {

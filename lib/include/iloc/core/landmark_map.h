@@ -51,8 +51,18 @@ struct LandmarkMap {
   /// chosen by held-out marks with the sigma: "lowest-cost" (of all starts),
   /// "particles+plan" or "particles+plan+wifi" (the particle map matcher's
   /// path, refined locally), either followed by " as is" (kept, not refined).
-  /// Empty: none recorded.
+  /// Without a plan: kRefineDeadReckoningAsIs when the held-out marks did
+  /// not find the map's WiFi better than the dead reckoning, else empty.
+  /// Empty: none recorded (or, without a plan, the lowest cost).
   std::string refine_start;
+  /// The refine_start that keeps the dead reckoning through the first mark
+  /// as it is (no local solve; chosen without a floor plan).
+  static constexpr const char* kRefineDeadReckoningAsIs = "dead-reckoning as is";
+  /// Whether the refine settings were chosen with a floor plan (then
+  /// refine_start names the plan's start policy).
+  bool RefineChosenWithPlan() const {
+    return !refine_start.empty() && refine_start != kRefineDeadReckoningAsIs;
+  }
   /// kRssi: how the map-seeded EKF's grid update (multi-user-ekf --map)
   /// weighs this map's WiFi, chosen by held-out marks when it was built: a
   /// scan's RSSI sigma (dB, at most 30), or 0: the map's WiFi not used (the

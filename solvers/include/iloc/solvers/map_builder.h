@@ -52,12 +52,13 @@ inline bool IsKeptAsIs(const std::string& name) {
 }
 /// Whether `name` is a refinement start MapBuilderOptions::refine_start_from
 /// may name: empty (the lowest cost of all starts), "particles+plan" or
-/// "particles+plan+wifi", the last two optionally followed by kStartAsIs.
+/// "particles+plan+wifi", the last two optionally followed by kStartAsIs,
+/// or LandmarkMap::kRefineDeadReckoningAsIs.
 inline bool IsRefineStartName(const std::string& name) {
   for (const char* base : {"particles+plan", "particles+plan+wifi"}) {
     if (name == base || name == base + kStartAsIs) return true;
   }
-  return name.empty();
+  return name.empty() || name == LandmarkMap::kRefineDeadReckoningAsIs;
 }
 
 struct MapBuilderOptions {

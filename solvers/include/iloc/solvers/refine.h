@@ -76,8 +76,11 @@ double RefineRssiSigmaDb(const LandmarkMap& map, const RefineOptions& options);
 /// The heading drift (rad per sqrt(m); 0 = off) RefineTrack models with
 /// these options against `map`.
 double RefineHeadingDrift(const LandmarkMap& map, const RefineOptions& options);
-/// The start a refinement with a floor plan keeps ("" = the lowest cost of
-/// all starts; MapBuilderOptions::refine_start_from).
+/// The start a refinement keeps ("" = the lowest cost of all starts;
+/// MapBuilderOptions::refine_start_from): the map's refine_start where it
+/// applies, but a path the map keeps as it is (which reads no sigma) only
+/// with the map's sigma: given another (use_map_rssi_sigma off), that start
+/// refined (the dead reckoning's: the lowest cost).
 std::string RefineStartFrom(const LandmarkMap& map, const RefineOptions& options);
 
 /// One track smoothed against `map` (BuildMap with the map held and the
@@ -135,6 +138,13 @@ struct RefineWeightOptions {
   /// the plan ("particles+plan") or over the plan and the map's WiFi
   /// ("particles+plan+wifi").
   std::string no_harm_start = "particles+plan+wifi";
+  /// No harm: the reference is chosen unless another candidate's held-out
+  /// average error is lower by this many standard errors of the paired
+  /// per-session differences (then the lowest of those). The reference is
+  /// the path kept as it is with a plan (no_harm_start), the largest sigma
+  /// without one (all but the dead reckoning through the first mark), and
+  /// off for the heading drift. 0: the lowest average.
+  double no_harm_z = 2.0;
   /// Heading drifts tried (degrees per square-root metre walked) besides
   /// off, once the sigma and start are chosen, with them: a phone's yaw
   /// drifts (gyro bias, magnetic disturbance) by an amount that depends on
@@ -155,7 +165,9 @@ struct RefineWeightOptions {
 /// What ChooseRefineSettings chose (0 / empty: no choice could be made).
 struct RefineChoice {
   double rssi_sigma_db = 0;
-  std::string start;  ///< with a floor plan: "lowest-cost" or a particle start (IsRefineStartName)
+  /// With a floor plan: "lowest-cost" or a particle start (IsRefineStartName);
+  /// without: LandmarkMap::kRefineDeadReckoningAsIs or empty (the lowest cost).
+  std::string start;
   /// The heading drift chosen (rad per sqrt(m); 0 = off; negative: none).
   double heading_drift_rad_per_sqrt_m = -1.0;
 };
@@ -168,14 +180,14 @@ struct RefineChoice {
 /// policy; the floor plan and particle starts as `iloc refine --floor-plan`
 /// runs), and scored by their mean error at their other marks (a candidate
 /// that fails a walk by the walk's dead reckoning: what its user is left
-/// with), averaged over the sessions. The lowest average is chosen (a tie:
-/// the smaller sigma, the lowest cost before the particles' start); with a
-/// plan, options.no_harm_start kept as it is unless another candidate's
-/// average is lower by two standard errors of the paired differences, then
-/// the lowest of those. Then, with
+/// with), averaged over the sessions. No harm: the reference (with a plan
+/// options.no_harm_start kept as it is; without one the largest sigma) is
+/// chosen unless another candidate's average is lower by
+/// options.no_harm_z standard errors of the paired differences, then the
+/// lowest of those. Then, with
 /// the chosen sigma and start, each heading drift candidate is scored on the
-/// same fold maps and sessions, and the lowest average of them and off is
-/// chosen (a tie: off, then the smaller drift). `choices` gets one
+/// same fold maps and sessions, and off is kept unless a drift's average is
+/// lower by as many standard errors (then the lowest). `choices` gets one
 /// ModelChoice per setting ("refine_rssi_sigma_db", "refine_start" with
 /// a plan, and "refine_heading_drift" when there are drift candidates) with the criterion and every
 /// candidate's mean error (and the dead reckoning's at the same marks); when no choice could be
