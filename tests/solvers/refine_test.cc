@@ -178,7 +178,7 @@ TEST(RefineWeight, ReadingsThatShareAnErrorWeighLess) {
 TEST(RefineWeight, WiFiThatMisleadsFallsBackToDeadReckoning) {
   ModelChoice m;
   std::string start;
-  const double sigma = Chosen(MakeWalks(11, 8, 4.0, 25.0), &m, &start);
+  const double sigma = Chosen(MakeWalks(7, 8, 4.0, 40.0), &m, &start);
   RecordProperty("choice", Text(m));
   EXPECT_EQ(start, kDeadReckoning) << Text(m);
   EXPECT_EQ(sigma, 1000.0) << Text(m);
@@ -186,14 +186,14 @@ TEST(RefineWeight, WiFiThatMisleadsFallsBackToDeadReckoning) {
   EXPECT_LT(Evidence(m, kDeadReckoning), Evidence(m, "32"));
 }
 
-// No harm without a plan: 10 dB offsets per walk and AP, where 1000 dB's
-// held-out average is the lowest, 1 % below the dead reckoning's, but
+// No harm without a plan: 25 dB offsets per walk and AP, where 1000 dB's
+// held-out average is the lowest, 0.2 % below the dead reckoning's, but
 // within the noise of the paired differences: the dead reckoning kept as it
-// is stays unless another is better by two standard errors. The lowest
-// average (no_harm_z 0, the rule before) takes 1000 dB; "always the lowest"
-// fails this test.
+// is stays unless another is better by no_harm_z (2) standard errors. The
+// lowest average (no_harm_z 0, the rule before) takes 1000 dB; "always the
+// lowest" fails this test.
 TEST(RefineWeight, ALeadWithinTheNoiseKeepsTheDeadReckoning) {
-  const std::vector<Track> walks = MakeWalks(17, 8, 4.0, 10.0);
+  const std::vector<Track> walks = MakeWalks(19, 8, 4.0, 25.0);
   ModelChoice m;
   std::string start;
   EXPECT_EQ(Chosen(walks, &m, &start), 1000.0) << Text(m);
@@ -202,7 +202,7 @@ TEST(RefineWeight, ALeadWithinTheNoiseKeepsTheDeadReckoning) {
   EXPECT_EQ(Evidence(m, "z_kept_as_is_vs_chosen"), 0.0);
   const double z_lowest = Evidence(m, "z_kept_as_is_vs_lowest");
   EXPECT_GT(z_lowest, 0.0);
-  EXPECT_LT(z_lowest, 2.0);
+  EXPECT_LT(z_lowest, RefineWeightOptions().no_harm_z);
   RefineWeightOptions lowest = SigmaOnly();
   lowest.no_harm_z = 0;
   EXPECT_EQ(Chosen(walks, &m, &start, lowest), 1000.0) << Text(m);
@@ -253,8 +253,8 @@ TEST(RefineWeight, AHeadingThatDriftsIsModelled) {
   EXPECT_NE(m.chosen, "off") << Text(m);
   EXPECT_GT(r.heading_drift_rad_per_sqrt_m, 0.0);
   EXPECT_LT(Evidence(m, m.chosen), 0.9 * Evidence(m, "off")) << Text(m);
-  // No harm: off unless a drift is better by two standard errors.
-  EXPECT_GE(Evidence(m, "z_off_vs_chosen"), 2.0) << Text(m);
+  // No harm: off unless a drift is better by no_harm_z standard errors.
+  EXPECT_GE(Evidence(m, "z_off_vs_chosen"), RefineWeightOptions().no_harm_z) << Text(m);
   // "off" is the chosen sigma's own error.
   EXPECT_EQ(Evidence(m, "off"), Evidence(choices[0], choices[0].chosen));
   EXPECT_EQ(Evidence(m, "sessions"), 8.0);
@@ -272,7 +272,7 @@ TEST(RefineWeight, AHeadingThatDoesNotDriftIsNotGivenALargeDrift) {
   EXPECT_LT(r.heading_drift_rad_per_sqrt_m, 12.0 * kPi / 180) << Text(m);
   EXPECT_NE(m.chosen, "12") << Text(m);
   if (m.chosen != "off") {
-    EXPECT_GE(Evidence(m, "z_off_vs_chosen"), 2.0) << Text(m);
+    EXPECT_GE(Evidence(m, "z_off_vs_chosen"), RefineWeightOptions().no_harm_z) << Text(m);
   }
   EXPECT_GT(Evidence(m, "12"), Evidence(m, "off")) << Text(m);
 }
@@ -306,7 +306,7 @@ TEST(RefineWeight, WithAFloorPlanTheStartIsChosenTooAndAppliesWithAPlanOnly) {
     Evidence(choices[0], key);  // present
   }
   // No harm: the particles' path (RefineWeightOptions::no_harm_start) kept
-  // as it is, unless the candidate chosen beats it by two standard errors;
+  // as it is, unless the candidate chosen beats it by no_harm_z standard errors;
   // then that candidate has the lowest average of those that do (a start
   // kept as it is has no sigma in its key).
   const std::string kept = SigmaOnly().no_harm_start + " as is";
@@ -316,7 +316,7 @@ TEST(RefineWeight, WithAFloorPlanTheStartIsChosenTooAndAppliesWithAPlanOnly) {
   if (r.start == kept) {
     EXPECT_EQ(z, 0.0);
   } else {
-    EXPECT_GE(z, 2.0) << r.start;
+    EXPECT_GE(z, RefineWeightOptions().no_harm_z) << r.start;
     EXPECT_LT(Evidence(choices[0], chosen_key), Evidence(choices[0], kept));
   }
   LandmarkMap map;

@@ -134,16 +134,19 @@ struct RefineWeightOptions {
   /// smoother that held-out marks find worse than its start keeps the start.
   bool try_particle_start = true;
   /// With a floor plan, the path kept as it is unless another candidate
-  /// beats it by two standard errors (no harm): the particles' path over
-  /// the plan ("particles+plan") or over the plan and the map's WiFi
+  /// beats it by no_harm_z standard errors (no harm): the particles' path
+  /// over the plan ("particles+plan") or over the plan and the map's WiFi
   /// ("particles+plan+wifi").
   std::string no_harm_start = "particles+plan+wifi";
   /// No harm: the reference is chosen unless another candidate's held-out
   /// average error is lower by this many standard errors of the paired
   /// per-session differences (then the lowest of those). The reference is
-  /// the path kept as it is with a plan (no_harm_start), the largest sigma
-  /// without one (all but the dead reckoning through the first mark), and
-  /// off for the heading drift. 0: the lowest average.
+  /// the path kept as it is: with a plan no_harm_start, without one the dead
+  /// reckoning through the first mark (LandmarkMap::
+  /// kRefineDeadReckoningAsIs); off for the heading drift. 0: the lowest
+  /// average. 2, as the plan's rule was and build-map's held-out readings
+  /// are; 1 (the one-standard-error rule) was tried and refined ILC F3's
+  /// held-out walks worse than their dead reckoning (3.110 m against 3.091).
   double no_harm_z = 2.0;
   /// Heading drifts tried (degrees per square-root metre walked) besides
   /// off, once the sigma and start are chosen, with them: a phone's yaw
