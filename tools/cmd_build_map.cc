@@ -823,9 +823,17 @@ void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann:
     // Which sigma weighed the map's WiFi, and where it came from.
     out["rssi_sigma_db"] = RefineRssiSigmaDb(prior_map, refine_options);
     const bool applies = MapSettingsApply(prior_map, refine_options);
+    // The map's sigma goes with its start kept as it is, which --keep-start
+    // replaced (RefineRssiSigmaDb).
+    const bool kept_start_replaced =
+        applies && IsKeptAsIs(prior_map.refine_start) && !refine_options.use_map_start;
     out["rssi_sigma_from"] =
         args.Has("rssi-sigma-db") ? "--rssi-sigma-db"
-        : applies                 ? "map (refine_rssi_sigma_db)"
+        : kept_start_replaced
+            ? std::string("default (the map's ") + Fmt("%g", prior_map.refine_rssi_sigma_db) +
+                  " dB goes with its start '" + prior_map.refine_start +
+                  "', which --keep-start replaced)"
+        : applies ? "map (refine_rssi_sigma_db)"
         : prior_map.refine_rssi_sigma_db > 0
             ? std::string("default (the map's ") + Fmt("%g", prior_map.refine_rssi_sigma_db) +
                   " dB was chosen for refinements " +
@@ -865,15 +873,22 @@ void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann:
       std::cerr << "iloc refine: note: the map's held-out marks did not find its WiFi better than "
                    "the dead reckoning without a floor plan (map.json refine_start): the walk is "
                    "its dead reckoning through its first mark (give --floor-plan, or "
-                   "--keep-start lowest-cost to refine against the map's WiFi anyway)\n";
+                   "--rssi-sigma-db S to refine against the map's WiFi at S dB anyway)\n";
     }
     {
       // The policy asked for; start_kept_how says which start was kept.
       const std::string from = RefineStartFrom(prior_map, refine_options);
       out["keep_start"] = from.empty() ? "lowest-cost" : from;
-      out["keep_start_from"] = refine_options.use_map_start && applies ? "map (refine_start)"
-                               : args.Has("keep-start")                ? "--keep-start"
-                                                                       : "default";
+      // A start the map keeps as it is reads no sigma: with --rssi-sigma-db
+      // it is refined instead (RefineStartFrom).
+      const bool refined_instead = refine_options.use_map_start && applies &&
+                                   IsKeptAsIs(prior_map.refine_start) &&
+                                   !refine_options.use_map_rssi_sigma;
+      out["keep_start_from"] = refined_instead ? "map (refine_start '" + prior_map.refine_start +
+                                                     "', refined instead: --rssi-sigma-db given)"
+                               : refine_options.use_map_start && applies ? "map (refine_start)"
+                               : args.Has("keep-start")                  ? "--keep-start"
+                                                                         : "default";
     }
   }
 }

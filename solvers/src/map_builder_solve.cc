@@ -48,8 +48,22 @@ ceres::Solver::Options Builder::SolverOptions() const {
 }
 
 void Builder::KeepDeadReckoningAsIs(const std::vector<std::vector<double>>& start_state) {
-  if (prior_.map == nullptr || !prior_.hold || tracks_.size() != 1 || !placed_[0] ||
-      !res_.summary.fine.IsSolutionUsable()) {
+  if (!res_.summary.fine.IsSolutionUsable()) return;  // reported as not usable
+  // What the choice scored: one walk against a held map, placed through its
+  // first mark alone (its dead reckoning is then in the map's frame), no
+  // fingerprint fixes. Anything else is solved, and says so.
+  const char* why = prior_.map == nullptr || !prior_.hold ? "the map is not held"
+                    : tracks_.size() != 1                 ? "more than one walk"
+                    : !placed_[0]                         ? "the walk was not placed"
+                    : anchors_[0].empty()       ? "the walk has no mark to place its dead reckoning"
+                    : anchors_[0].size() > 1    ? "more marks than the first are anchors"
+                    : !tracks_[0].fixes.empty() ? "fingerprint fixes are given"
+                                                : nullptr;
+  if (why != nullptr) {
+    res_.summary.warnings.push_back(std::string("the start '") +
+                                    LandmarkMap::kRefineDeadReckoningAsIs +
+                                    "' does not apply here (" + why +
+                                    "): the refinement is solved from the dead reckoning instead");
     return;
   }
   // The state before the first solve: the walk's nodes where its dead
@@ -126,8 +140,19 @@ double Builder::MultiStartRefinement(const ceres::Solver::Options& so,
   // (the cost does not arbitrate between basins; see refine_start_from).
   if (!o_.refine_start_from.empty()) {
     const std::string& from = o_.refine_start_from;
-    const bool as_is = IsKeptAsIs(from);
-    const std::string name = as_is ? from.substr(0, from.size() - kStartAsIs.size()) : from;
+    // A path kept as it is was scored placed through the first mark alone,
+    // without fixes: anchored at more marks (or given fixes) it would miss
+    // them, so it is refined from instead, and said.
+    const char* not_as_is = anchors_[0].size() > 1 ? "more marks than the first are anchors"
+                            : !t.fixes.empty()     ? "fingerprint fixes are given"
+                                                   : nullptr;
+    const bool as_is = IsKeptAsIs(from) && not_as_is == nullptr;
+    const std::string name =
+        IsKeptAsIs(from) ? from.substr(0, from.size() - kStartAsIs.size()) : from;
+    if (IsKeptAsIs(from) && !as_is) {
+      res_.summary.warnings.push_back("the start '" + from + "' does not apply here (" + not_as_is +
+                                      "): the refinement is solved from it instead");
+    }
     auto find = [&](const std::string& how) -> const Track::Start* {
       for (const Track::Start& st : t.starts) {
         if (st.how == how && st.node_xy_m.size() == init.size()) return &st;

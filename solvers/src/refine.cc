@@ -312,7 +312,6 @@ std::vector<ModelChoice> DescribeChoices(const RefineWeightOptions& options, boo
                      : ", or the dead reckoning through the first mark kept as it is")
             << ", scored per session by the mean error at its other marks (a candidate that "
                "fails a walk scored by its dead reckoning) and averaged over the sessions; "
-               "averaged over the sessions; "
             << (plan ? "with the plan, the particles' path over the plan" +
                            std::string(options.no_harm_start == "particles+plan+wifi"
                                            ? " and the map's WiFi"

@@ -525,3 +525,59 @@ TEST(RefineWeight, ADeadReckoningKeptAsIsIsTheDeadReckoning) {
 
 }  // namespace
 }  // namespace iloc
+
+namespace iloc {
+namespace {
+
+// A path kept as it is was scored placed through the first mark alone: a
+// refinement anchored at every mark is solved from it instead (it would
+// miss them), with a warning; with the plan's particles and without a plan's
+// dead reckoning alike.
+TEST(RefineWeight, APathKeptAsIsIsRefinedWhereMoreMarksAreAnchors) {
+  std::vector<Track> walks = MakeWalks(7, 5, 4.0, 6.0);
+  const Track held = walks.back();
+  walks.pop_back();
+  MapBuilderOptions o = Build();
+  o.choose_refine_rssi_sigma = false;
+  const MapBuildResult built = BuildMap(walks, o);
+  ASSERT_TRUE(built.summary.IsSolutionUsable()) << built.summary.message;
+  FloorPlan room;
+  room.width_m = 32;
+  room.height_m = 22;
+  room.outline = {Polygon{Ring{{-1, -1}, {31, -1}, {31, 21}, {-1, 21}}}};
+  const WalkableGrid grid(room, 0.25, 5.0);
+  for (const bool plan : {true, false}) {
+    RefineOptions ro;
+    ro.solver.threads = 1;
+    ro.solver.rssi_sigma_db = 16;
+    ro.use_map_start = false;
+    ro.use_map_rssi_sigma = false;
+    ro.use_map_heading_drift = false;
+    ro.solver.walkable = plan ? &grid : nullptr;
+    ro.solver.refine_start_from = plan ? "particles+plan as is" : kDeadReckoning;
+    const MapBuildResult kept = RefineTrack(held, built.map, ro);
+    ASSERT_TRUE(kept.summary.IsSolutionUsable()) << plan << kept.summary.message;
+    EXPECT_TRUE(kept.summary.start_kept_unsolved) << plan;
+    EXPECT_TRUE(kept.summary.warnings.empty()) << plan;
+    ro.solver.anchors.kind = AnchorPolicy::kAll;  // refine's default is kFirst
+    const MapBuildResult solved = RefineTrack(held, built.map, ro);
+    EXPECT_FALSE(solved.summary.start_kept_unsolved) << plan;
+    bool said = false;
+    for (const std::string& w : solved.summary.warnings) {
+      said |= w.find("does not apply here (more marks than the first are anchors)") !=
+              std::string::npos;
+    }
+    EXPECT_TRUE(said) << plan;
+    if (!solved.summary.IsSolutionUsable()) continue;
+    // Its marks, now anchors, are held.
+    const RefinedTrack& t = solved.tracks.front();
+    for (const auto& m : held.marks) {
+      EXPECT_LT((t.PositionAt(held.node_t_ns[static_cast<std::size_t>(m.node)]) - m.xy_m).norm(),
+                2.0)
+          << plan;
+    }
+  }
+}
+
+}  // namespace
+}  // namespace iloc

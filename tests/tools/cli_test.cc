@@ -2218,6 +2218,20 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
           << r.err;
     } else {
       EXPECT_EQ(r.err.find("the walk is its dead reckoning"), std::string::npos) << r.err;
+      // Where the sigma and the start came from, said as they were used.
+      if (flag == " --rssi-sigma-db 16") {
+        EXPECT_EQ(jr["rssi_sigma_db"], 16.0);
+        EXPECT_EQ(jr["rssi_sigma_from"], "--rssi-sigma-db");
+        EXPECT_EQ(jr["keep_start_from"],
+                  "map (refine_start 'dead-reckoning as is', refined instead: --rssi-sigma-db "
+                  "given)");
+      } else {
+        EXPECT_EQ(jr["rssi_sigma_db"], 4.0);
+        EXPECT_EQ(jr["rssi_sigma_from"],
+                  "default (the map's 1000 dB goes with its start 'dead-reckoning as is', which "
+                  "--keep-start replaced)");
+        EXPECT_EQ(jr["keep_start_from"], "--keep-start");
+      }
       EXPECT_NE(jr["start_kept_how"], "dead-reckoning as is") << flag;
       EXPECT_EQ(jr["keep_start"], "lowest-cost") << flag;
       EXPECT_GT(std::abs(jr["mark_error_mean_m"].get<double>() -
@@ -2225,6 +2239,22 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
                 1e-6)
           << flag;
     }
+  }
+  // Anchored at every mark, the walk is not what the choice scored: solved
+  // (at the map's 1000 dB, which may not be usable: the JSON still comes),
+  // and said.
+  r = Iloc("refine --input " + data + "/corridor-walker-3.session.jsonl --map " +
+               dir.File("mdr.json") + " --out " + dir.File("w3dr.csv") +
+               " --json --quiet --anchors all",
+           dir);
+  ASSERT_TRUE(r.code == 0 || r.code == 2) << r.err;
+  {
+    const nlohmann::json ja = nlohmann::json::parse(r.out);
+    EXPECT_NE(ja["start_kept_how"], "dead-reckoning as is");
+    EXPECT_NE(ja["warnings"].dump().find("'dead-reckoning as is' does not apply here (more marks "
+                                         "than the first are anchors)"),
+              std::string::npos)
+        << ja["warnings"].dump();
   }
   r = Iloc("refine --input " + data + "/corridor-walker-3.session.jsonl --map " +
                dir.File("mdr.json") + " --out " + dir.File("w3dr.csv") +
