@@ -53,8 +53,9 @@ struct RefineOptions {
   /// Use the map's RSSI sigma (LandmarkMap::refine_rssi_sigma_db, chosen by
   /// held-out marks when the map was built) instead of solver.rssi_sigma_db
   /// when the map has one chosen as this refinement runs (with a floor plan
-  /// or without: MapSettingsApply); and, with a floor plan, the map's start
-  /// (LandmarkMap::refine_start) instead of solver.refine_start_from.
+  /// or without: MapSettingsApply); and the map's start
+  /// (LandmarkMap::refine_start, RefineStartFrom) instead of
+  /// solver.refine_start_from.
   bool use_map_rssi_sigma = true;
   bool use_map_start = true;
   /// Likewise the map's heading drift (LandmarkMap::
@@ -184,15 +185,16 @@ struct RefineChoice {
 /// runs), and scored by their mean error at their other marks (a candidate
 /// that fails a walk by the walk's dead reckoning: what its user is left
 /// with), averaged over the sessions. No harm: the reference (with a plan
-/// options.no_harm_start kept as it is; without one the largest sigma) is
+/// options.no_harm_start kept as it is; without one the dead reckoning
+/// kept as it is, LandmarkMap::kRefineDeadReckoningAsIs) is
 /// chosen unless another candidate's average is lower by
 /// options.no_harm_z standard errors of the paired differences, then the
 /// lowest of those. Then, with
 /// the chosen sigma and start, each heading drift candidate is scored on the
 /// same fold maps and sessions, and off is kept unless a drift's average is
 /// lower by as many standard errors (then the lowest). `choices` gets one
-/// ModelChoice per setting ("refine_rssi_sigma_db", "refine_start" with
-/// a plan, and "refine_heading_drift" when there are drift candidates) with the criterion and every
+/// ModelChoice per setting ("refine_rssi_sigma_db", "refine_start", and
+/// "refine_heading_drift" when there are drift candidates) with the criterion and every
 /// candidate's mean error (and the dead reckoning's at the same marks); when no choice could be
 /// made, the result is empty and their `chosen` says why. `fold_maps`, when
 /// given, gets the usable fold maps and the sessions each held out.
