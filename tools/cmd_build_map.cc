@@ -1071,6 +1071,21 @@ MapBuildResult Solve(BuildRun* b, SolveProgress* progress) {
   }
   progress->Done();
   r.map.frame = b->plaza ? "plaza" : (b->in.tracks.empty() ? "map" : "session");
+  // The floor its sessions name (a night's keeps the prior map's when they
+  // name none or several); a session of another floor than the held or
+  // prior map's is said.
+  std::vector<std::string> floors;
+  for (const auto& [id, s] : b->in.sessions) {
+    floors.push_back(s.floor);
+    if (b->prior.map != nullptr) {
+      const std::string w = OtherFloorWarning(b->prior_map, s);
+      if (!w.empty()) r.summary.warnings.push_back(w);
+    }
+  }
+  if (!b->refine) {
+    r.map.floor = CommonFloor(floors);
+    if (r.map.floor.empty() && b->prior.map != nullptr) r.map.floor = b->prior_map.floor;
+  }
   return r;
 }
 

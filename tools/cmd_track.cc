@@ -648,6 +648,7 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
   SessionTracker tracker(options, model, walkable.get());
   nlohmann::json rows = nlohmann::json::array();
   std::set<std::string> seen;
+  std::vector<std::string> warnings;  // a session of another floor than the map's
   std::string csv = "session,t_s,x_m,y_m,sigma_x_m,sigma_y_m\n";  // --out
   Progress progress(args, "tracking", 0);
   ForEachSession(
@@ -661,6 +662,10 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
         if (s.marks.empty())
           throw UsageError("session '" + s.id + "' has no marks: the start is unknown");
         if (args.Has("truth")) CheckTruthOverlaps(truth, args.Get("truth"), s);
+        if (model != nullptr) {
+          const std::string w = OtherFloorWarning(*model, s);
+          if (!w.empty()) warnings.push_back(w);
+        }
         const SessionTrack t = tracker.Track(s);
         rows.push_back(SessionRow(t, s, args.Has("truth") ? &truth : nullptr));
         if (args.Has("out")) AppendPoses(t, &csv);
@@ -676,6 +681,12 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
   if (args.Has("out")) WriteStringAtomically(args.Get("out"), csv);
   nlohmann::json out = {
       {"method", ToString(method)}, {"sessions", rows.size()}, {"per_session", rows}};
+  if (!warnings.empty()) {
+    out["warnings"] = warnings;
+    if (!args.Flag("quiet")) {
+      for (const std::string& w : warnings) std::cerr << "iloc track: warning: " << w << "\n";
+    }
+  }
   // Over every session: the mean over all their marks after the first (each
   // mark weighs alike, as bench/ilc_floors.sh pools them), and over the
   // sessions of each session's mean.

@@ -11,6 +11,7 @@
 #include "iloc/io/csv.h"
 #include "iloc/core/ground_truth.h"
 #include "args.h"
+#include "iloc/core/landmark_map.h"
 #include "iloc/core/session.h"
 #include "iloc/core/walkable_grid.h"
 
@@ -104,6 +105,11 @@ void CheckTruthCovers(const GroundTruth& truth, const std::string& path,
 /// recording in time: a truth of another recording under the same id would
 /// silently score nothing. @throws UsageError naming the file and session.
 void CheckTruthOverlaps(const GroundTruth& truth, const std::string& path, const Session& s);
+/// The floor every one of `floors` names (LandmarkMap::floor), or "" when
+/// one names none or two differ.
+std::string CommonFloor(const std::vector<std::string>& floors);
+/// A warning when session `s` names a floor and the map another; "" if not.
+std::string OtherFloorWarning(const LandmarkMap& map, const Session& s);
 
 /// Where progress goes (--progress, --quiet). tty: one line on stderr
 /// rewritten in place; log: whole lines "iloc CMD: 12.3 s: what" (elapsed

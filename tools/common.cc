@@ -242,6 +242,20 @@ void CheckTruthCovers(const GroundTruth& truth, const std::string& path,
                    "): nothing could be scored");
 }
 
+std::string CommonFloor(const std::vector<std::string>& floors) {
+  if (floors.empty() || floors.front().empty()) return "";
+  for (const std::string& f : floors) {
+    if (f != floors.front()) return "";
+  }
+  return floors.front();
+}
+
+std::string OtherFloorWarning(const LandmarkMap& map, const Session& s) {
+  if (map.floor.empty() || s.floor.empty() || s.floor == map.floor) return "";
+  return "session '" + s.id + "' was recorded on floor '" + s.floor + "', the map on floor '" +
+         map.floor + "': a map of another floor?";
+}
+
 void CheckTruthOverlaps(const GroundTruth& truth, const std::string& path, const Session& s) {
   for (const SessionTruth& st : truth.sessions) {
     if (st.session_id != s.id || st.trajectory.empty()) continue;

@@ -1490,9 +1490,16 @@ TEST(MapBuilder, MapFileRoundTripKeepsEverything) {
   r.map.refine_heading_drift_rad_per_sqrt_m = 6.0 * kPi / 180;
   r.map.ekf_grid_rssi_sigma_db = 12;
   r.map.ekf_grid_with_plan = true;
+  r.map.floor = "F7";
   testing::TempDir dir("map");
   WriteLandmarkMap(dir.File("map.json"), r.map);
   const LandmarkMap back = ReadLandmarkMap(dir.File("map.json"));
+  EXPECT_EQ(back.floor, "F7");
+  // Without a plan the dead reckoning kept as it is is the one start.
+  r.map.refine_start = LandmarkMap::kRefineDeadReckoningAsIs;
+  WriteLandmarkMap(dir.File("dr.json"), r.map);
+  EXPECT_EQ(ReadLandmarkMap(dir.File("dr.json")).refine_start, "dead-reckoning as is");
+  EXPECT_FALSE(ReadLandmarkMap(dir.File("dr.json")).RefineChosenWithPlan());
   EXPECT_EQ(back.ekf_grid_rssi_sigma_db, 12.0);
   EXPECT_TRUE(back.ekf_grid_with_plan);
   EXPECT_EQ(back.refine_rssi_sigma_db, 16.0);
@@ -1536,6 +1543,7 @@ TEST(MapBuilder, MapFileRoundTripKeepsEverything) {
           "refine_rssi_sigma_db");
   refused(",\"refine_start\":\"best\"", ",\"cov_m2\":[1,0,1],\"a_dbm\":-40,\"gamma\":3",
           "refine_start");
+  refused(",\"floor\":3", ",\"cov_m2\":[1,0,1],\"a_dbm\":-40,\"gamma\":3", "floor");
   // The refinement's heading drift: degrees in [0, 180], in an rssi map.
   for (const char* bad : {"-1", "181", "\"6\"", "null"}) {
     refused(std::string(",\"refine_heading_drift_deg_per_sqrt_m\":") + bad,

@@ -2080,6 +2080,36 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
   }
   EXPECT_EQ(j["sessions"], 3);
   EXPECT_TRUE(j["usable"].get<bool>());
+  {
+    // The map records the floor its sessions name; a session of another
+    // floor is said by refine and track (JSON warnings and stderr).
+    const nlohmann::json m = nlohmann::json::parse(testing::ReadText(out + "/map.json"));
+    EXPECT_EQ(m["floor"], "F1");
+    std::string other = testing::ReadText(data + "/corridor-walker-3.session.jsonl");
+    const std::size_t at = other.find("\"floor\":\"F1\"");
+    ASSERT_NE(at, std::string::npos);
+    other.replace(at, 12, "\"floor\":\"F2\"");
+    testing::WriteText(dir.File("other-floor.session.jsonl"), other);
+    const std::string said =
+        "session 'corridor-walker-3' was recorded on floor 'F2', the map on floor 'F1'";
+    Result o = Iloc("refine --input " + dir.File("other-floor.session.jsonl") + " --map " + out +
+                        "/map.json --out " + dir.File("other.csv") + " --json",
+                    dir);
+    EXPECT_NE(o.err.find(said), std::string::npos) << o.err;
+    EXPECT_NE(nlohmann::json::parse(o.out)["warnings"].dump().find(said), std::string::npos);
+    o = Iloc("track --method multi-user-ekf --format session --input " +
+                 dir.File("other-floor.session.jsonl") + " --map " + out + "/ekf_seed.json --json",
+             dir);
+    ASSERT_EQ(o.code, 0) << o.err;
+    EXPECT_NE(o.err.find("iloc track: warning: " + said), std::string::npos) << o.err;
+    EXPECT_NE(nlohmann::json::parse(o.out)["warnings"].dump().find(said), std::string::npos);
+    // The map's own floor: nothing said.
+    o = Iloc("track --method multi-user-ekf --format session --input " + data +
+                 "/corridor-walker-3.session.jsonl --map " + out + "/ekf_seed.json --json",
+             dir);
+    EXPECT_EQ(o.err.find("recorded on floor"), std::string::npos) << o.err;
+    EXPECT_FALSE(nlohmann::json::parse(o.out).contains("warnings"));
+  }
   EXPECT_LT(j["final_cost"].get<double>(), j["initial_cost"].get<double>());
   // All marks anchored: the walks follow the truth within a few metres.
   EXPECT_LT(j["trajectory_rmse_aligned_m"].get<double>(), 2.0);  // measured 1.64 m

@@ -35,6 +35,7 @@ void WriteLandmarkMap(const std::string& path, const LandmarkMap& map) {
   json j;
   j["format"] = kMapFormat;
   j["frame"] = map.frame;
+  if (!map.floor.empty()) j["floor"] = map.floor;
   j["kind"] = map.kind == MeasurementKind::kRssi ? "rssi" : "range";
   json lms = json::array();
   for (const MapAp& ap : map.aps) {
@@ -103,6 +104,7 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
   }
   static const std::set<std::string> known = {"format",
                                               "frame",
+                                              "floor",
                                               "kind",
                                               "landmarks",
                                               "device_offsets_db",
@@ -118,6 +120,7 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
   }
   LandmarkMap map;
   map.frame = internal::OptionalString(j, "frame", "", path, "frame");
+  map.floor = internal::OptionalString(j, "floor", "", path, "floor");
   const std::string kind = internal::OptionalString(j, "kind", "rssi", path, "kind");
   if (kind != "rssi" && kind != "range") fail("kind", "expected 'rssi' or 'range'");
   map.kind = kind == "rssi" ? MeasurementKind::kRssi : MeasurementKind::kRange;

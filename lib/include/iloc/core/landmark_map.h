@@ -36,6 +36,10 @@ struct MapAp {
 
 struct LandmarkMap {
   std::string frame;
+  /// The floor its sessions were recorded on (Session::floor) when they all
+  /// name the same one; empty: none named, or several. refine and track
+  /// warn of a session recorded on another.
+  std::string floor;
   MeasurementKind kind = MeasurementKind::kRssi;
   std::vector<MapAp> aps;
   /// Device id -> RSSI offset (dB) relative to the map's reference device.
