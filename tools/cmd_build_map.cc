@@ -1310,8 +1310,9 @@ Command MakeRefineCommand() {
       "offsets held (--hold fixed) or as priors (--hold soft), and one path-loss pair (A,\n"
       "gamma) fitted for the session, started from the map's medians (--path-loss per-ap\n"
       "holds the map's own pairs instead).\n"
-      "Writes the refined trajectory (CSV: t_s,x_m,y_m) to --out; prints a JSON summary with\n"
-      "mark_error_mean_m over the marks not used as anchors.";
+      "Writes the refined trajectory (CSV: t_s,x_m,y_m,dr_x_m,dr_y_m: the refined position and\n"
+      "the dead reckoning's) to --out; prints a JSON summary with mark_error_mean_m over the\n"
+      "marks not used as anchors.";
   // Refine's defaults (RefineSolverDefaults): the first mark the only
   // anchor, one (A, gamma) for the session against the held map (measured
   // better than the map's per-AP pairs held: ILC five-fold, venue; docs),

@@ -191,6 +191,16 @@ Stats Summarise(std::vector<double> v) {
 }
 
 std::unique_ptr<WalkableGrid> LoadFloorPlan(const std::string& dir, double cell_m) {
+  // The floor's folder, not one of its files: said before a file in it is.
+  std::error_code ec;
+  if (!std::filesystem::exists(dir, ec)) {
+    throw UsageError("--floor-plan " + dir + ": no such folder (the floor's folder, with " +
+                     "geojson_map.json and floor_info.json)");
+  }
+  if (!std::filesystem::is_directory(dir, ec)) {
+    throw UsageError("--floor-plan " + dir + ": a file; expected the floor's folder (with " +
+                     "geojson_map.json and floor_info.json)");
+  }
   try {
     return std::make_unique<WalkableGrid>(ReadIlcFloorPlan(dir), cell_m);
   } catch (const std::invalid_argument& e) {

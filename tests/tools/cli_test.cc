@@ -1753,6 +1753,14 @@ TEST(Cli, RefineWithAFloorPlanKeepsTheWalkInTheCorridors) {
            dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("floor_info.json"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("no_plan: no such folder"), std::string::npos) << r.err;
+  // One of the plan's files given for its folder: said so.
+  testing::WriteText(dir.File("geojson_map.json"), "{}");
+  r = Iloc("refine --format ilc --input nowhere --map nowhere --out " + dir.File("x.csv") +
+               " --floor-plan " + dir.File("geojson_map.json"),
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("a file; expected the floor's folder"), std::string::npos) << r.err;
 }
 
 TEST(Cli, PlanGivesEachFloorItsFloorPlan) {
