@@ -652,7 +652,7 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
   std::string csv = "session,t_s,x_m,y_m,sigma_x_m,sigma_y_m\n";  // --out
   Progress progress(args, "tracking", 0);
   ForEachSession(
-      "session", args.GetAll("input"),
+      args.Get("format"), args.GetAll("input"),
       [&](const Session& s) {
         progress.Step(s.id);
         if (!seen.insert(s.id).second) {
@@ -721,8 +721,8 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
 
 // What the method and format cannot do.
 void CheckTrackOutputs(const Args& args, const std::string& method, const std::string& format) {
-  if (method == "particle" && format != "session") {
-    throw UsageError("--method particle needs --format session");
+  if (method == "particle" && format == "plaza") {
+    throw UsageError("--method particle needs --format session or ilc");
   }
   if (method == "particle" && args.Has("save-map")) {
     throw UsageError("--save-map: map matching (--method particle) makes no map");
@@ -732,8 +732,8 @@ void CheckTrackOutputs(const Args& args, const std::string& method, const std::s
     CheckOutputFile(args.Get("save-map"));
   }
   if (args.Has("out")) {
-    if (format != "session")
-      throw UsageError("--out: the tracked poses are written for --format session");
+    if (format == "plaza")
+      throw UsageError("--out: the tracked poses are written for --format session or ilc");
     CheckOutputFile(args.Get("out"));
   }
 }
@@ -769,13 +769,15 @@ Command MakeTrackCommand() {
       "--format session: PATH... are session files or folders; each starts at its first\n"
       "mark; PDR predicts, fresh RSSI readings become ranges through the path-loss model;\n"
       "with multi-user-ekf each session continues from the map the previous one left.\n"
+      "--format ilc: PATH... are ILC traces or folders of them, read as iloc import reads them\n"
+      "and tracked as sessions.\n"
       "The report on stdout is always one JSON object (with or without --json).";
   c.flags = {
       {"method", "METHOD",
        "dr|ekf-slam|multi-user-ekf|particle (session: map matching over --floor-plan, and "
        "with --map WiFi against the map)",
        "", true},
-      {"format", "FORMAT", "plaza|session", "plaza"},
+      {"format", "FORMAT", "plaza|session|ilc", "plaza"},
       {"input", "PATH", "recording (plaza: the file prefix); session: files or folders", "", true,
        true},
       {"map", "FILE",
@@ -810,17 +812,17 @@ Command MakeTrackCommand() {
   c.run = [](const Args& args) {
     const std::string method =
         args.GetChoice("method", {"dr", "ekf-slam", "multi-user-ekf", "particle"});
-    const std::string format = args.GetChoice("format", {"plaza", "session"});
+    const std::string format = args.GetChoice("format", {"plaza", "session", "ilc"});
     CheckTrackOutputs(args, method, format);
     // Dead reckoning reads no map: --map does not apply to it (main.cc says so).
     const std::optional<LandmarkMap> map =
         method == "dr" ? std::nullopt : ReadTrackMap(args, format);
     const LandmarkMap* model = map ? &*map : nullptr;
-    if (format == "session" && method == "ekf-slam" && model != nullptr) {
+    if (format != "plaza" && method == "ekf-slam" && model != nullptr) {
       std::cerr << "iloc track: note: --method ekf-slam takes --map's path loss and phone "
                    "offsets, not its landmarks (--method multi-user-ekf starts from them)\n";
     }
-    if (format == "session") {
+    if (format != "plaza") {
       const TrackMethod m = method == "dr"         ? TrackMethod::kDeadReckoning
                             : method == "ekf-slam" ? TrackMethod::kEkfSlam
                             : method == "particle" ? TrackMethod::kParticle

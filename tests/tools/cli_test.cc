@@ -3355,3 +3355,43 @@ TEST(Cli, NightlyRunsReportMovedAndRemovedApsAndLockTheirFolder) {
 
 }  // namespace
 }  // namespace iloc
+
+namespace iloc {
+namespace {
+
+// track reads ILC traces itself (--format ilc) as iloc import writes them:
+// the same walk, the same figures (new user: only session files were read).
+TEST(Cli, TrackReadsIlcTracesAsImportWritesThem) {
+  const std::string floor = testing::SharedData("ilc/site2/F3");
+  if (floor.empty()) GTEST_SKIP() << "../shared/data/ilc is missing";
+  testing::TempDir dir("track_ilc");
+  std::string trace;
+  for (const auto& e : std::filesystem::directory_iterator(floor + "/path_data_files")) {
+    if (e.path().extension() == ".txt" && (trace.empty() || e.path().string() < trace)) {
+      trace = e.path().string();
+    }
+  }
+  ASSERT_FALSE(trace.empty());
+  Result r =
+      Iloc("import --format ilc --input " + trace + " --out " + dir.File("s") + " --quiet", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  for (const char* method : {"dr", "particle"}) {
+    const std::string plan = std::string(method) == "particle" ? " --floor-plan " + floor : "";
+    r = Iloc(std::string("track --method ") + method + " --format ilc --input " + trace + plan +
+                 " --json --quiet",
+             dir);
+    ASSERT_EQ(r.code, 0) << r.err;
+    const nlohmann::json ilc = nlohmann::json::parse(r.out);
+    r = Iloc(std::string("track --method ") + method + " --format session --input " +
+                 dir.File("s") + plan + " --json --quiet",
+             dir);
+    ASSERT_EQ(r.code, 0) << r.err;
+    const nlohmann::json session = nlohmann::json::parse(r.out);
+    EXPECT_EQ(ilc["session"], session["session"]) << method;
+    EXPECT_GT(ilc["marks_scored"].get<int>(), 0) << method;
+    EXPECT_EQ(ilc["mark_error_mean_m"], session["mark_error_mean_m"]) << method;
+  }
+}
+
+}  // namespace
+}  // namespace iloc
