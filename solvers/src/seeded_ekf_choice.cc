@@ -24,6 +24,9 @@ bool SeededEkfWifiOptions::IsValid(std::string* error) const {
     return fail("rssi_sigma_db must be in increasing order (a tie keeps the smaller)");
   }
   if (min_sessions < 1) return fail("min_sessions must be at least 1");
+  if (!(std::isfinite(no_harm_z) && no_harm_z >= 0)) {
+    return fail("no_harm_z must be finite and >= 0");
+  }
   if (threads < 1) return fail("threads must be at least 1");
   return true;
 }
@@ -78,9 +81,19 @@ double ChooseSeededEkfWifi(const std::map<std::string, Session>& sessions,
       c << (i > 0 ? ", " : "") << options.rssi_sigma_db[i];
     }
     c << " dB)" << (options.try_off ? " or off (the map's WiFi not used)" : "")
-      << "; the lowest average of the sessions' mean errors at their other marks (a tie: the "
-         "smaller sigma, off last; a session a candidate cannot track scored by its dead "
-         "reckoning)";
+      << "; the sessions' mean errors at their other marks averaged (a session a candidate "
+         "cannot track scored by its dead reckoning); "
+      << (options.try_off && options.no_harm_z > 0
+              ? "off unless a sigma's average is lower by " +
+                    [&] {
+                      std::ostringstream z;
+                      z << options.no_harm_z;
+                      return z.str();
+                    }() +
+                    " standard errors of the paired per-session differences "
+                    "(z_off_vs_chosen), then the lowest of those (a tie: the "
+                    "smaller sigma)"
+              : "the lowest (a tie: the smaller sigma, off last)");
     choice->criterion = c.str();
   }
   std::vector<Job> jobs;
@@ -134,15 +147,18 @@ double ChooseSeededEkfWifi(const std::map<std::string, Session>& sessions,
   // scored there by it.
   std::vector<double> average(nc + 1, 0.0);
   std::vector<std::size_t> failed(nc, 0);
+  std::vector<std::vector<double>> per_session;  // scored sessions: each candidate's error
   std::size_t scored = 0, scored_marks = 0;
   for (std::size_t j = 0; j < jobs.size(); ++j) {
     if (!std::isfinite(err[j][nc])) continue;
     ++scored;
     scored_marks += marks[j];
+    per_session.emplace_back();
     for (std::size_t c = 0; c <= nc; ++c) {
       const bool ok = std::isfinite(err[j][c]);
       if (c < nc && !ok) ++failed[c];
       average[c] += ok ? err[j][c] : err[j][nc];
+      per_session.back().push_back(ok ? err[j][c] : err[j][nc]);
     }
   }
   if (scored < options.min_sessions) {
@@ -151,9 +167,30 @@ double ChooseSeededEkfWifi(const std::map<std::string, Session>& sessions,
     return -1;
   }
   for (double& a : average) a /= static_cast<double>(scored);
-  std::size_t best = 0;
+  std::size_t lowest = 0;
   for (std::size_t c = 1; c < nc; ++c) {
-    if (average[c] < average[best]) best = c;  // strictly: a tie keeps the earlier
+    if (average[c] < average[lowest]) lowest = c;  // strictly: a tie keeps the earlier
+  }
+  // The paired z of candidate a's excess error over b's.
+  auto paired_z = [&](std::size_t a, std::size_t b) {
+    const double n = static_cast<double>(per_session.size());
+    const double mean = average[a] - average[b];
+    double var = 0;
+    for (const auto& e : per_session) var += (e[a] - e[b] - mean) * (e[a] - e[b] - mean);
+    const double se = n > 1 ? std::sqrt(var / (n - 1) / n) : 0.0;
+    return se > 0 ? mean / se : 0.0;
+  };
+  // With no_harm_z > 0: off (the map's WiFi not used) unless a sigma is
+  // better by no_harm_z standard errors, then the lowest of those. Not the
+  // default (SeededEkfWifiOptions::no_harm_z): measured on ILC it cost the
+  // filter more than it spared it.
+  std::size_t best = lowest;
+  if (options.try_off && options.no_harm_z > 0) {
+    const std::size_t off = nc - 1;
+    best = off;
+    for (std::size_t c = 0; c + 1 < nc; ++c) {
+      if (paired_z(off, c) >= options.no_harm_z && average[c] < average[best]) best = c;
+    }
   }
   for (std::size_t c = 0; c < nc; ++c) {
     choice->evidence.push_back({Name(cand[c]), Rounded(average[c])});
@@ -162,6 +199,10 @@ double ChooseSeededEkfWifi(const std::map<std::string, Session>& sessions,
     }
   }
   choice->evidence.push_back({"dead_reckoning", Rounded(average[nc])});
+  if (options.try_off) {
+    choice->evidence.push_back({"z_off_vs_chosen", Rounded(paired_z(nc - 1, best))});
+    choice->evidence.push_back({"z_off_vs_lowest", Rounded(paired_z(nc - 1, lowest))});
+  }
   choice->evidence.push_back({"fold_maps", static_cast<double>(folds.size())});
   choice->evidence.push_back({"sessions", static_cast<double>(scored)});
   choice->evidence.push_back({"marks", static_cast<double>(scored_marks)});

@@ -186,6 +186,20 @@ TEST(ChooseSeededEkfWifi, TheMapsWifiWeighsWhatItDoesForHeldOutWalks) {
   EXPECT_GT(sigma, 0) << right.chosen;
   EXPECT_LT(evidence(right, right.chosen), evidence(right, "dead_reckoning"));
   EXPECT_EQ(evidence(right, "sessions"), 3.0);
+  // No harm, when asked (no_harm_z > 0; 0, the default, is the lowest
+  // average): off unless a sigma beats it by no_harm_z standard errors of
+  // the paired differences; asked for more than these walks show, off.
+  EXPECT_GT(evidence(right, "z_off_vs_chosen"), 0.0);
+  EXPECT_EQ(evidence(right, "z_off_vs_chosen"), evidence(right, "z_off_vs_lowest"));
+  SeededEkfWifiOptions strict = options;
+  strict.no_harm_z = 1e6;
+  ModelChoice kept;
+  EXPECT_EQ(ChooseSeededEkfWifi(sessions, {fold}, SessionTrackerOptions{}, nullptr, strict, &kept),
+            0.0)
+      << kept.chosen;
+  EXPECT_EQ(kept.chosen, "off");
+  EXPECT_EQ(evidence(kept, "z_off_vs_chosen"), 0.0);
+  EXPECT_LT(evidence(kept, right.chosen), evidence(kept, "off"));
   FoldMap off = fold;
   for (MapAp& ap : off.map.aps) ap.xy_m.x() += 25.0;
   ModelChoice wrong;
@@ -200,6 +214,11 @@ TEST(ChooseSeededEkfWifi, TheMapsWifiWeighsWhatItDoesForHeldOutWalks) {
   EXPECT_EQ(ChooseSeededEkfWifi(sessions, {fold}, SessionTrackerOptions{}, nullptr, options, &none),
             -1.0);
   EXPECT_EQ(none.chosen.rfind("none: 3 held-out session(s)", 0), 0u) << none.chosen;
+  options.no_harm_z = -1;
+  EXPECT_THROW(
+      ChooseSeededEkfWifi(sessions, {fold}, SessionTrackerOptions{}, nullptr, options, &none),
+      std::invalid_argument);
+  options.no_harm_z = 2;
   options.rssi_sigma_db = {12.0, 6.0};
   EXPECT_THROW(
       ChooseSeededEkfWifi(sessions, {fold}, SessionTrackerOptions{}, nullptr, options, &none),

@@ -44,6 +44,16 @@ struct SeededEkfWifiOptions {
   /// WiFi misleads its held-out walks chooses.
   std::vector<double> rssi_sigma_db = {6.0, 12.0, 24.0};
   bool try_off = true;
+  /// No harm: with try_off and no_harm_z > 0, off is chosen unless a
+  /// sigma's average is lower by this many standard errors of the paired
+  /// per-session differences (then the lowest of those); 0: the lowest
+  /// average (a tie: the smaller sigma, off last). 0 by default: 2, as
+  /// refine's choice uses (RefineWeightOptions::no_harm_z), was measured on
+  /// the ILC five-fold (docs/filters.md) and kept the map-seeded EKF no
+  /// worse than dead reckoning on F8 (4.277 -> 4.218 m) but cost it its gains
+  /// on F3 (3.012 -> 3.091) and F7 (4.575 -> 4.895), and with the plan on F8
+  /// (3.744 -> 3.904).
+  double no_harm_z = 0.0;
   /// Fewer scored sessions: no choice (a note in the model's `chosen`).
   std::size_t min_sessions = 4;
   int threads = 1;
@@ -57,7 +67,9 @@ struct SeededEkfWifiOptions {
 /// fewer than two marks are skipped), tracked with `base` (its method set to
 /// multi-user-ekf, its grid sigma and WiFi weight the candidate's) and
 /// `plan` (may be null). The lowest average of the sessions' mean mark errors
-/// is chosen; a tie: the smaller sigma, "off" last. A session a candidate
+/// is chosen (a tie: the smaller sigma, "off" last); with options.no_harm_z
+/// > 0, "off" unless a sigma's average is lower by that many standard errors
+/// of the paired differences, then the lowest of those. A session a candidate
 /// cannot track is scored there by its dead reckoning. Returns the sigma
 /// (0: off), or -1 when no choice could be made; `choice` (model
 /// "ekf_grid_rssi_sigma_db") gets the criterion, every candidate's average
