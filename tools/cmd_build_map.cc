@@ -1079,7 +1079,8 @@ MapBuildResult Solve(BuildRun* b, SolveProgress* progress) {
     floors.push_back(s.floor);
     if (b->prior.map != nullptr) {
       const std::string w = OtherFloorWarning(b->prior_map, s);
-      if (!w.empty()) r.summary.warnings.push_back(w);
+      // First: stderr shows the first ten.
+      if (!w.empty()) r.summary.warnings.insert(r.summary.warnings.begin(), w);
     }
   }
   if (!b->refine) {
@@ -1193,24 +1194,10 @@ int RunBuild(const Args& args, bool refine) {
   // The folder, also when nothing is written: iloc report --plan-root
   // matches a task's log to its plan line by it.
   if (!refine) out["out"] = args.Get("out");
-  if (!r.summary.IsSolutionUsable()) {
-    // Nothing written: a previous map or trajectory in the way stays as it was.
-    out["written"] = false;
-    // The message names the warnings that made it not usable.
-    std::string why = r.summary.message;
-    if (why.empty()) {
-      for (const std::string& w : r.summary.warnings) why += (why.empty() ? "" : "; ") + w;
-    }
-    std::cerr << "iloc " << (refine ? "refine" : "build-map")
-              << ": solution not usable, nothing written: " << why << "\n";
-  } else {
-    if (refine) {
-      WriteTrajectoryCsv(args.Get("out"), r.tracks.front());
-    } else {
-      WriteBuildFolder(b, r, &out);
-    }
-    // A usable result's warnings (the iteration cap, a loosened prior, what
-    // was set aside) on stderr too, where a nightly job's log keeps them.
+  // The warnings (the iteration cap, a loosened prior, what was set aside,
+  // a session of another floor) on stderr too, where a nightly job's log
+  // keeps them.
+  auto print_warnings = [&] {
     if (!args.Flag("quiet")) {
       const std::size_t shown = std::min<std::size_t>(r.summary.warnings.size(), 10);
       for (std::size_t i = 0; i < shown; ++i) {
@@ -1222,6 +1209,26 @@ int RunBuild(const Args& args, bool refine) {
                   << r.summary.warnings.size() - shown << " more (the JSON's warnings)\n";
       }
     }
+  };
+  if (!r.summary.IsSolutionUsable()) {
+    // Nothing written: a previous map or trajectory in the way stays as it was.
+    out["written"] = false;
+    // The message names the warnings that made it not usable; with a
+    // message of its own they follow it.
+    std::string why = r.summary.message;
+    if (why.empty()) {
+      for (const std::string& w : r.summary.warnings) why += (why.empty() ? "" : "; ") + w;
+    }
+    std::cerr << "iloc " << (refine ? "refine" : "build-map")
+              << ": solution not usable, nothing written: " << why << "\n";
+    if (!r.summary.message.empty()) print_warnings();
+  } else {
+    if (refine) {
+      WriteTrajectoryCsv(args.Get("out"), r.tracks.front());
+    } else {
+      WriteBuildFolder(b, r, &out);
+    }
+    print_warnings();
   }
   PrintJson(out);
   return r.summary.IsSolutionUsable() ? 0 : 2;

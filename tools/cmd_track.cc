@@ -670,7 +670,7 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
         rows.push_back(SessionRow(t, s, args.Has("truth") ? &truth : nullptr));
         if (args.Has("out")) AppendPoses(t, &csv);
       },
-      "iloc import");  // track reads sessions only
+      "--format ilc");  // what reads ILC traces given with --format session
   progress.Done();
   if (args.Has("truth")) CheckTruthCovers(truth, args.Get("truth"), {seen.begin(), seen.end()});
   if (args.Has("save-map") && tracker.has_map()) {
@@ -778,18 +778,18 @@ Command MakeTrackCommand() {
        "with --map WiFi against the map)",
        "", true},
       {"format", "FORMAT", "plaza|session|ilc", "plaza"},
-      {"input", "PATH", "recording (plaza: the file prefix); session: files or folders", "", true,
-       true},
+      {"input", "PATH", "recording (plaza: the file prefix); session, ilc: files or folders", "",
+       true, true},
       {"map", "FILE",
        "iloc.map/1 map to start from (multi-user-ekf); particle: the APs its "
        "readings are weighed against"},
       {"save-map", "FILE", "write the landmarks and their covariance (iloc.map/1)"},
       {"out", "FILE",
-       "session: write the tracked poses, one row per step (CSV: session,t_s,x_m,"
+       "session, ilc: write the tracked poses, one row per step (CSV: session,t_s,x_m,"
        "y_m,sigma_x_m,sigma_y_m; no sigmas for particles)"},
-      {"truth", "FILE", "session: iloc.truth/1 for scoring"},
+      {"truth", "FILE", "session, ilc: iloc.truth/1 for scoring"},
       {"floor-plan", "DIR",
-       "session: a floor plan (an ILC floor folder); every step of the "
+       "session, ilc: a floor plan (an ILC floor folder); every step of the "
        "filters is kept where people walk"},
       {"range-sigma-m", "M", "plaza: range noise (m)", "0.5"},
   };

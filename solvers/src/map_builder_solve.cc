@@ -274,6 +274,9 @@ double Builder::SessionPriorSigma(std::size_t ti, int which) const {
 
 void Builder::CheckPriors() {
   std::vector<std::string>& w = res_.summary.warnings;
+  // Only what this check finds makes the solution unusable: warnings from
+  // before it (a start that did not apply, ...) are not estimates.
+  const std::size_t before = w.size();
   auto describe = [](const std::string& what, double value, double z, double mean) {
     std::ostringstream s;
     s << what << " " << value << " is " << z << " sigma from its prior " << mean;
@@ -412,11 +415,11 @@ void Builder::CheckPriors() {
       w.push_back(s.str());
     }
   }
-  if (!w.empty() && res_.summary.message.empty()) {
-    res_.summary.message = std::to_string(w.size()) +
+  if (w.size() > before && res_.summary.message.empty()) {
+    res_.summary.message = std::to_string(w.size() - before) +
                            " estimate(s) far outside their priors (the assumed RSSI level, "
                            "path loss or odometry does not fit the data): " +
-                           w.front();
+                           w[before];
   }
 }
 

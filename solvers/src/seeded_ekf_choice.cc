@@ -185,7 +185,7 @@ double ChooseSeededEkfWifi(const std::map<std::string, Session>& sessions,
   // default (SeededEkfWifiOptions::no_harm_z): measured on ILC it cost the
   // filter more than it spared it.
   std::size_t best = lowest;
-  if (options.try_off && options.no_harm_z > 0) {
+  if (options.try_off && options.no_harm_z > 0 && per_session.size() >= 2) {
     const std::size_t off = nc - 1;
     best = off;
     for (std::size_t c = 0; c + 1 < nc; ++c) {

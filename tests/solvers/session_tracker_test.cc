@@ -200,6 +200,15 @@ TEST(ChooseSeededEkfWifi, TheMapsWifiWeighsWhatItDoesForHeldOutWalks) {
   EXPECT_EQ(kept.chosen, "off");
   EXPECT_EQ(evidence(kept, "z_off_vs_chosen"), 0.0);
   EXPECT_LT(evidence(kept, right.chosen), evidence(kept, "off"));
+  // A bar the lowest clears: the lowest.
+  strict.no_harm_z = 0.5 * evidence(right, "z_off_vs_lowest");
+  ASSERT_GT(strict.no_harm_z, 0.0);
+  ModelChoice cleared;
+  EXPECT_EQ(
+      ChooseSeededEkfWifi(sessions, {fold}, SessionTrackerOptions{}, nullptr, strict, &cleared),
+      sigma)
+      << cleared.chosen;
+  EXPECT_EQ(cleared.chosen, right.chosen);
   FoldMap off = fold;
   for (MapAp& ap : off.map.aps) ap.xy_m.x() += 25.0;
   ModelChoice wrong;

@@ -577,11 +577,10 @@ TEST(Cli, ValidateSaysWhatReadsAnIlcTraceAndRefusesOneIdTwice) {
   Result r = Iloc("build-map --input " + dir.File("in/t1.txt") + " --out " + dir.File("m"), dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("(an ILC path file: --format ilc reads it)"), std::string::npos) << r.err;
-  // track, which reads sessions only, points to iloc import (it had named a
-  // --format ilc it does not have).
+  // track too, now that it has --format ilc (it pointed to iloc import).
   r = Iloc("track --method dr --format session --input " + dir.File("in/t1.txt"), dir);
   EXPECT_EQ(r.code, 1);
-  EXPECT_NE(r.err.find("(an ILC path file: iloc import reads it)"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("(an ILC path file: --format ilc reads it)"), std::string::npos) << r.err;
   // One session id in two files.
   const std::string walk =
       std::string(ILOC_TEST_DATA_DIR) + "/corridor/corridor-walker-1.session.jsonl";
@@ -2111,6 +2110,13 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
     ASSERT_EQ(o.code, 0) << o.err;
     EXPECT_NE(o.err.find("iloc track: warning: " + said), std::string::npos) << o.err;
     EXPECT_NE(nlohmann::json::parse(o.out)["warnings"].dump().find(said), std::string::npos);
+    // A map saved by track keeps the floor.
+    o = Iloc("track --method multi-user-ekf --format session --input " + data +
+                 "/corridor-walker-3.session.jsonl --map " + out + "/ekf_seed.json --save-map " +
+                 dir.File("saved.json") + " --json --quiet",
+             dir);
+    ASSERT_EQ(o.code, 0) << o.err;
+    EXPECT_EQ(nlohmann::json::parse(testing::ReadText(dir.File("saved.json")))["floor"], "F1");
     // The map's own floor: nothing said.
     o = Iloc("track --method multi-user-ekf --format session --input " + data +
                  "/corridor-walker-3.session.jsonl --map " + out + "/ekf_seed.json --json",
@@ -2279,13 +2285,13 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
     }
   }
   // Anchored at every mark, the walk is not what the choice scored: solved
-  // (at the map's 1000 dB, which may not be usable: the JSON still comes),
-  // and said.
+  // and said; the warning is not an estimate outside its prior (it made the
+  // refinement unusable before CheckPriors counted only its own).
   r = Iloc("refine --input " + data + "/corridor-walker-3.session.jsonl --map " +
                dir.File("mdr.json") + " --out " + dir.File("w3dr.csv") +
                " --json --quiet --anchors all",
            dir);
-  ASSERT_TRUE(r.code == 0 || r.code == 2) << r.err;
+  ASSERT_EQ(r.code, 0) << r.err;
   {
     const nlohmann::json ja = nlohmann::json::parse(r.out);
     EXPECT_NE(ja["start_kept_how"], "dead-reckoning as is");
