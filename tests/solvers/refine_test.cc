@@ -95,6 +95,30 @@ MapBuilderOptions Build() {
   return o;
 }
 
+// The walks' room as a floor plan, with a metre's margin.
+FloorPlan Room() {
+  FloorPlan room;
+  room.width_m = 32;
+  room.height_m = 22;
+  room.outline = {Polygon{Ring{{-1, -1}, {31, -1}, {31, 21}, {-1, 21}}}};
+  return room;
+}
+
+// A map of walks 1..n-1 (no refine choice) and the last walk, held out.
+struct HeldOut {
+  Track held;
+  MapBuildResult built;
+};
+HeldOut MapOfAllButTheLast(std::uint64_t seed, int walks, double walk_ap_db) {
+  std::vector<Track> w = MakeWalks(seed, walks, 4.0, walk_ap_db);
+  HeldOut h{w.back(), {}};
+  w.pop_back();
+  MapBuilderOptions o = Build();
+  o.choose_refine_rssi_sigma = false;
+  h.built = BuildMap(w, o);
+  return h;
+}
+
 // The sigma alone (no heading drift candidates).
 RefineWeightOptions SigmaOnly() {
   RefineWeightOptions w;
@@ -281,11 +305,7 @@ TEST(RefineWeight, AHeadingThatDoesNotDriftIsNotGivenALargeDrift) {
 // candidates, on two threads; what the map records applies only to
 // refinements with a plan, as it was measured.
 TEST(RefineWeight, WithAFloorPlanTheStartIsChosenTooAndAppliesWithAPlanOnly) {
-  FloorPlan room;
-  room.width_m = 32;
-  room.height_m = 22;
-  room.outline = {Polygon{Ring{{-1, -1}, {31, -1}, {31, 21}, {-1, 21}}}};
-  const WalkableGrid grid(room, 0.25, 5.0);
+  const WalkableGrid grid(Room(), 0.25, 5.0);
   MapBuilderOptions o = Build();
   o.walkable = &grid;
   o.threads = 2;
@@ -469,14 +489,10 @@ TEST(RefineWeight, TheMapCarriesItsSigmaToTheRefinement) {
 // reported along its path; a caller who gives its own sigma gets a solve.
 // The choice applies without a plan only.
 TEST(RefineWeight, ADeadReckoningKeptAsIsIsTheDeadReckoning) {
-  std::vector<Track> walks = MakeWalks(7, 5, 4.0, 6.0);
-  const Track held = walks.back();
-  walks.pop_back();
-  MapBuilderOptions o = Build();
-  o.choose_refine_rssi_sigma = false;
-  MapBuildResult built = BuildMap(walks, o);
-  ASSERT_TRUE(built.summary.IsSolutionUsable()) << built.summary.message;
-  LandmarkMap map = built.map;
+  const HeldOut h = MapOfAllButTheLast(7, 5, 6.0);
+  const Track& held = h.held;
+  ASSERT_TRUE(h.built.summary.IsSolutionUsable()) << h.built.summary.message;
+  LandmarkMap map = h.built.map;
   map.refine_rssi_sigma_db = 1000;
   map.refine_start = kDeadReckoning;
   map.refine_heading_drift_rad_per_sqrt_m = 0;
@@ -513,39 +529,22 @@ TEST(RefineWeight, ADeadReckoningKeptAsIsIsTheDeadReckoning) {
   }
   EXPECT_GT(moved, 0.5);
   // Chosen without a plan: not for a refinement with one.
-  FloorPlan room;
-  room.width_m = 32;
-  room.height_m = 22;
-  room.outline = {Polygon{Ring{{-1, -1}, {31, -1}, {31, 21}, {-1, 21}}}};
-  const WalkableGrid grid(room, 0.25, 5.0);
+  const WalkableGrid grid(Room(), 0.25, 5.0);
   RefineOptions with_plan;
   with_plan.solver.walkable = &grid;
   EXPECT_FALSE(MapSettingsApply(map, with_plan));
 }
-
-}  // namespace
-}  // namespace iloc
-
-namespace iloc {
-namespace {
 
 // A path kept as it is was scored placed through the first mark alone: a
 // refinement anchored at every mark is solved from it instead (it would
 // miss them), with a warning; with the plan's particles and without a plan's
 // dead reckoning alike.
 TEST(RefineWeight, APathKeptAsIsIsRefinedWhereMoreMarksAreAnchors) {
-  std::vector<Track> walks = MakeWalks(7, 5, 4.0, 6.0);
-  const Track held = walks.back();
-  walks.pop_back();
-  MapBuilderOptions o = Build();
-  o.choose_refine_rssi_sigma = false;
-  const MapBuildResult built = BuildMap(walks, o);
+  const HeldOut h = MapOfAllButTheLast(7, 5, 6.0);
+  const Track& held = h.held;
+  const MapBuildResult& built = h.built;
   ASSERT_TRUE(built.summary.IsSolutionUsable()) << built.summary.message;
-  FloorPlan room;
-  room.width_m = 32;
-  room.height_m = 22;
-  room.outline = {Polygon{Ring{{-1, -1}, {31, -1}, {31, 21}, {-1, 21}}}};
-  const WalkableGrid grid(room, 0.25, 5.0);
+  const WalkableGrid grid(Room(), 0.25, 5.0);
   for (const bool plan : {true, false}) {
     RefineOptions ro;
     ro.solver.threads = 1;
