@@ -12,6 +12,7 @@
 #include <stdexcept>
 
 #include "iloc/core/angles.h"
+#include "held_out_choice.h"
 #include "parallel_for.h"
 
 namespace iloc {
@@ -467,26 +468,6 @@ std::vector<double> Averages(const std::vector<std::vector<double>>& errs) {
   return average;
 }
 
-// The lowest average (a tie: the first, the simpler).
-std::size_t Lowest(const std::vector<double>& average) {
-  std::size_t best = 0;
-  for (std::size_t c = 0; c < average.size(); ++c) {
-    if (average[c] < average[best]) best = c;
-  }
-  return best;
-}
-
-// The paired z of candidate c's excess error over candidate b's.
-double PairedZ(const std::vector<std::vector<double>>& errs, const std::vector<double>& average,
-               std::size_t c, std::size_t b) {
-  const double ns = static_cast<double>(errs.size());
-  const double mean = average[c] - average[b];
-  double var = 0;
-  for (const auto& e : errs) var += (e[c] - e[b] - mean) * (e[c] - e[b] - mean);
-  const double se = std::sqrt(var / (ns - 1) / ns);
-  return se > 0 ? mean / se : 0.0;
-}
-
 // No harm: the reference candidate (without a plan the dead reckoning
 // through the first mark kept as it is; with one the particles' path kept
 // as it is, RefineWeightOptions::no_harm_start; off for the heading drift)
@@ -501,20 +482,11 @@ double PairedZ(const std::vector<std::vector<double>>& errs, const std::vector<d
 // standard error large: the rule then keeps the reference, which is the
 // direction of no harm (a rule that kept the smallest sigma within one
 // standard error of the lowest, tried before, kept the riskiest candidate
-// instead). min_z 0: the lowest average.
-std::size_t ChooseCandidate(const std::vector<std::vector<double>>& per_session,
-                            const std::vector<double>& average, std::size_t reference,
-                            double min_z) {
-  if (reference >= average.size() || per_session.size() < 2) return Lowest(average);
-  std::size_t chosen = reference;
-  for (std::size_t c = 0; c < average.size(); ++c) {
-    if (c != reference && PairedZ(per_session, average, reference, c) >= min_z &&
-        average[c] < average[chosen]) {
-      chosen = c;
-    }
-  }
-  return chosen;
-}
+// instead). min_z 0: the lowest average (a tie with the reference: the reference).
+// (solvers_internal::ChooseNoHarm, shared with the seeded EKF's choice.)
+using solvers_internal::ChooseNoHarm;
+using solvers_internal::Lowest;
+using solvers_internal::PairedZ;
 
 // The sigma's and start's evidence: every candidate's average, the dead
 // reckoning's, the failures, and the paired z against the simplest and
@@ -600,7 +572,7 @@ void ChooseDrift(const std::vector<Track>& tracks, const MapBuilderOptions& buil
   }
   const std::vector<double> drift_average = Averages(drift_errs);
   // Off unless a drift is better by min_z standard errors (no harm).
-  const std::size_t best = ChooseCandidate(drift_errs, drift_average, 0, min_z);
+  const std::size_t best = ChooseNoHarm(drift_errs, drift_average, 0, min_z);
   std::vector<std::pair<std::string, double>> drift_evidence = {{"off", drift_average[0]}};
   for (std::size_t d = 1; d < nd; ++d) {
     drift_evidence.push_back({with_drift[d - 1].key, drift_average[d]});
@@ -684,7 +656,7 @@ RefineChoice ChooseRefineSettings(const std::vector<Track>& tracks, const MapBui
       reference = c;
     }
   }
-  const std::size_t chosen = ChooseCandidate(ev.per_session, average, reference, options.no_harm_z);
+  const std::size_t chosen = ChooseNoHarm(ev.per_session, average, reference, options.no_harm_z);
   RefineChoice r;
   r.rssi_sigma_db = cand[chosen].sigma_db;
   // Without a plan the map records a start only when it is the dead

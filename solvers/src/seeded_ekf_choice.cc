@@ -6,6 +6,7 @@
 #include <numeric>
 #include <sstream>
 #include <stdexcept>
+#include "held_out_choice.h"
 #include "parallel_for.h"
 
 namespace iloc {
@@ -167,31 +168,20 @@ double ChooseSeededEkfWifi(const std::map<std::string, Session>& sessions,
     return -1;
   }
   for (double& a : average) a /= static_cast<double>(scored);
-  std::size_t lowest = 0;
-  for (std::size_t c = 1; c < nc; ++c) {
-    if (average[c] < average[lowest]) lowest = c;  // strictly: a tie keeps the earlier
-  }
-  // The paired z of candidate a's excess error over b's.
+  // The candidates' averages (average[nc] is the dead reckoning's).
+  const std::vector<double> cand_average(average.begin(), average.begin() + nc);
+  const std::size_t lowest = solvers_internal::Lowest(cand_average);
   auto paired_z = [&](std::size_t a, std::size_t b) {
-    const double n = static_cast<double>(per_session.size());
-    const double mean = average[a] - average[b];
-    double var = 0;
-    for (const auto& e : per_session) var += (e[a] - e[b] - mean) * (e[a] - e[b] - mean);
-    const double se = n > 1 ? std::sqrt(var / (n - 1) / n) : 0.0;
-    return se > 0 ? mean / se : 0.0;
+    return solvers_internal::PairedZ(per_session, cand_average, a, b);
   };
   // With no_harm_z > 0: off (the map's WiFi not used) unless a sigma is
   // better by no_harm_z standard errors, then the lowest of those. Not the
   // default (SeededEkfWifiOptions::no_harm_z): measured on ILC it cost the
   // filter more than it spared it.
-  std::size_t best = lowest;
-  if (options.try_off && options.no_harm_z > 0 && per_session.size() >= 2) {
-    const std::size_t off = nc - 1;
-    best = off;
-    for (std::size_t c = 0; c + 1 < nc; ++c) {
-      if (paired_z(off, c) >= options.no_harm_z && average[c] < average[best]) best = c;
-    }
-  }
+  const std::size_t best =
+      options.try_off && options.no_harm_z > 0
+          ? solvers_internal::ChooseNoHarm(per_session, cand_average, nc - 1, options.no_harm_z)
+          : lowest;
   for (std::size_t c = 0; c < nc; ++c) {
     choice->evidence.push_back({Name(cand[c]), Rounded(average[c])});
     if (failed[c] > 0) {
