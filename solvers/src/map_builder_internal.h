@@ -152,6 +152,9 @@ class Builder {
   /// against a held map kept as its dead reckoning (the state before the
   /// first solve), reported along its dead-reckoned path.
   void KeepDeadReckoningAsIs(const std::vector<std::vector<double>>& start_state);
+  /// Why a start kept as it is (scored placed through the first mark
+  /// alone, without fixes) does not fit the first walk; null when it does.
+  const char* KeptAsIsDoesNotFit() const;
   /// Every parameter block's values, in the problem's block order.
   std::vector<std::vector<double>> State() const;
   void SetState(const std::vector<std::vector<double>>& state);

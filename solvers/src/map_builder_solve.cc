@@ -47,6 +47,12 @@ ceres::Solver::Options Builder::SolverOptions() const {
   return so;
 }
 
+const char* Builder::KeptAsIsDoesNotFit() const {
+  return anchors_[0].size() > 1      ? "more marks than the first are anchors"
+         : !tracks_[0].fixes.empty() ? "fingerprint fixes are given"
+                                     : nullptr;
+}
+
 void Builder::KeepDeadReckoningAsIs(const std::vector<std::vector<double>>& start_state) {
   if (!res_.summary.fine.IsSolutionUsable()) return;  // reported as not usable
   // What the choice scored: one walk against a held map, placed through its
@@ -55,10 +61,8 @@ void Builder::KeepDeadReckoningAsIs(const std::vector<std::vector<double>>& star
   const char* why = prior_.map == nullptr || !prior_.hold ? "the map is not held"
                     : tracks_.size() != 1                 ? "more than one walk"
                     : !placed_[0]                         ? "the walk was not placed"
-                    : anchors_[0].empty()       ? "the walk has no mark to place its dead reckoning"
-                    : anchors_[0].size() > 1    ? "more marks than the first are anchors"
-                    : !tracks_[0].fixes.empty() ? "fingerprint fixes are given"
-                                                : nullptr;
+                    : anchors_[0].empty() ? "the walk has no mark to place its dead reckoning"
+                                          : KeptAsIsDoesNotFit();
   if (why != nullptr) {
     res_.summary.warnings.push_back(std::string("the start '") +
                                     LandmarkMap::kRefineDeadReckoningAsIs +
@@ -143,9 +147,7 @@ double Builder::MultiStartRefinement(const ceres::Solver::Options& so,
     // A path kept as it is was scored placed through the first mark alone,
     // without fixes: anchored at more marks (or given fixes) it would miss
     // them, so it is refined from instead, and said.
-    const char* not_as_is = anchors_[0].size() > 1 ? "more marks than the first are anchors"
-                            : !t.fixes.empty()     ? "fingerprint fixes are given"
-                                                   : nullptr;
+    const char* not_as_is = KeptAsIsDoesNotFit();
     const bool as_is = IsKeptAsIs(from) && not_as_is == nullptr;
     const std::string name =
         IsKeptAsIs(from) ? from.substr(0, from.size() - kStartAsIs.size()) : from;
