@@ -243,6 +243,12 @@ OptionFlags<MapBuilderOptions> MapBuilderFlags() {
   f.Number("max-ap-sigma-out-m", "M",
            "solved APs with a larger position sigma are left out of the map (m)", "max_ap_sigma_m",
            [](O& o) -> double& { return o.max_ap_sigma_m; });
+  f.Integer<int>(
+      "reseed-rounds", "N",
+      "after the joint solve, each AP searched for over the region its readings were taken in "
+      "(all else held) and moved where they fit clearly better; the problem solved again and "
+      "kept only at a lower cost; up to N times (0: off; summary aps_reseeded)",
+      "reseed_rounds", [](O& o) -> int& { return o.reseed_rounds; }, 0, 100);
   f.Number("min-spread-m", "M",
            "APs read from a smaller spread (the smaller principal spread of the reading "
            "positions) are not used (m)",

@@ -171,6 +171,8 @@ std::string BuildSummaryJson(const MapBuildResult& r) {
                       {"covariance", s.covariance},
                       {"aps_trilaterated", s.aps_trilaterated},
                       {"aps_centroid", s.aps_centroid},
+                      {"aps_reseeded", s.aps_reseeded},
+                      {"reseed_solves", s.reseed_solves},
                       {"aps_unplaced", s.aps_unplaced},
                       {"median_radio_residual_sigmas", s.median_radio_residual_sigmas},
                       {"converged", s.converged},

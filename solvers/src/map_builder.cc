@@ -167,6 +167,10 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
         "bias)");
   }
   if (!positive(step_scale_sigma)) return fail("step_scale_sigma must be > 0");
+  if (reseed_rounds < 0) return fail("reseed_rounds must be >= 0");
+  if (!(reseed_min_gain >= 0) || !std::isfinite(reseed_min_gain)) {
+    return fail("reseed_min_gain must be finite and >= 0");
+  }
   if (!positive(range_scale_sigma) || !positive(range_offset_sigma_m)) {
     return fail("range_scale_sigma and range_offset_sigma_m must be > 0");
   }

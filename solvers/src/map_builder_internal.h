@@ -40,6 +40,13 @@ struct ApState {
   const MapAp* prior = nullptr;
 };
 
+// One reading of an AP as the landmark re-seeding sees it: where it was
+// heard and its value (RSSI less the device's offset, or the range).
+struct SeenFrom {
+  Eigen::Vector2d xy;
+  double value;
+};
+
 double SmallerSpread(const std::vector<Eigen::Vector2d>& p);
 
 // Dead reckoning bent through the anchors: the correction at each anchor,
@@ -162,6 +169,18 @@ class Builder {
   // alone (poses held as solved); those that moved significantly lose their
   // prior, and the problem is solved again. Returns how many.
   std::size_t ReleaseMovedLandmarks();
+  // Each AP the map does not hold searched for over the region its readings
+  // were taken in, everything else held as solved; those that fit clearly
+  // better elsewhere are moved there (map_builder_reseed.cc). Returns how
+  // many.
+  std::size_t ReseedLandmarks();
+  // The robust cost of `seen` with the AP at c, with the path loss *pl_in
+  // when given, else the model's (the AP's own profiled out when it is
+  // free; *pl_out: the pair used), and A's prior.
+  double ReseedCost(const ApState& ap, const std::vector<SeenFrom>& seen, const Eigen::Vector2d& c,
+                    const ceres::LossFunction* loss, const Vec2* pl_in, Vec2* pl_out) const;
+  // Re-seeds and solves again while the joint cost falls (Run).
+  void ReseedAndSolve(const ceres::Solver::Options& so, ConvergenceRecorder* recorder);
   void Collect();
 
   const std::vector<Track>& tracks_;

@@ -642,6 +642,7 @@ MapBuildResult Builder::Run() {
   res_.summary.final_cost = res_.summary.fine.final_cost;
   res_.summary.solve_seconds = std::max(0.0, res_.summary.coarse.total_time_in_seconds) +
                                res_.summary.fine.total_time_in_seconds;
+  ReseedAndSolve(fine_options, recorder.get());
   if (dead_reckoning_as_is) {
     KeepDeadReckoningAsIs(start_state);
   } else {

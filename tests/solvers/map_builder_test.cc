@@ -1189,6 +1189,65 @@ TEST(MapBuilder, TheIterationCapIsAWarning) {
   EXPECT_EQ(j["warnings"].size(), capped.summary.warnings.size());
 }
 
+// A joint solve from trilaterated starts can converge in another basin: on
+// thesis-sim seed 4 an AP ends metres from where its readings put it, the
+// walk bent to fit. Each AP searched for over the region its readings
+// cover, with everything else held, is moved, and the solve from there
+// converges at a lower cost, which is kept; the APs are nearer the truth.
+// Where every AP already sits in its basin nothing moves and the answer is
+// the same.
+TEST(MapBuilder, ReseedingLeavesTheBasinAJointSolveSettledIn) {
+  const Simulation sim = Simulate(MakeScenario("thesis-sim", 4), 4);
+  ASSERT_EQ(sim.sessions.size(), 1u);
+  const Track t = TrackFromSession(sim.sessions.front(), TrackFromSessionOptions());
+  MapBuilderOptions o;
+  o.threads = 1;
+  o.anchors = AnchorPolicy::Parse("first");
+  o.reseed_rounds = 0;
+  const MapBuildResult off = BuildMap({t}, o);
+  o.reseed_rounds = 2;
+  const MapBuildResult on = BuildMap({t}, o);
+  ASSERT_TRUE(off.summary.IsSolutionUsable()) << off.summary.FullReport();
+  ASSERT_TRUE(on.summary.IsSolutionUsable()) << on.summary.FullReport();
+  ASSERT_TRUE(off.summary.converged);
+  EXPECT_EQ(off.summary.aps_reseeded, 0u);
+  EXPECT_EQ(off.summary.reseed_solves, 0u);
+  EXPECT_GT(on.summary.aps_reseeded, 0u);
+  EXPECT_GE(on.summary.reseed_solves, 1u);
+  EXPECT_LT(on.summary.final_cost, off.summary.final_cost - 10.0)
+      << off.summary.final_cost << " -> " << on.summary.final_cost;
+  EXPECT_TRUE(on.summary.converged);
+  // One trace: the kept solve's iterations follow the first's.
+  EXPECT_GT(on.summary.fine.iterations.size(), off.summary.fine.iterations.size());
+  auto ap_error = [&](const MapBuildResult& r) {
+    double sum = 0;
+    std::size_t n = 0;
+    for (const TrueAp& ap : sim.truth.aps) {
+      for (const MapAp& m : r.map.aps) {
+        if (m.id != ap.bssid) continue;
+        sum += (m.xy_m - Eigen::Vector2d(ap.x_m, ap.y_m)).norm();
+        ++n;
+      }
+    }
+    EXPECT_EQ(n, sim.truth.aps.size());
+    return sum / static_cast<double>(std::max<std::size_t>(1, n));
+  };
+  EXPECT_LT(ap_error(on), 0.8 * ap_error(off)) << ap_error(off) << " -> " << ap_error(on);
+
+  const Scene sc = MakeScene(49, 2.0);
+  MapBuilderOptions q = QuietOptions();
+  q.reseed_rounds = 0;
+  const MapBuildResult plain = BuildMap({sc.track}, q);
+  q.reseed_rounds = 2;
+  const MapBuildResult again = BuildMap({sc.track}, q);
+  EXPECT_EQ(again.summary.aps_reseeded, 0u);
+  EXPECT_EQ(again.summary.final_cost, plain.summary.final_cost);
+  ASSERT_EQ(again.map.aps.size(), plain.map.aps.size());
+  for (std::size_t i = 0; i < plain.map.aps.size(); ++i) {
+    EXPECT_EQ(again.map.aps[i].xy_m, plain.map.aps[i].xy_m) << plain.map.aps[i].id;
+  }
+}
+
 // Loose sigmas and held path loss first, then the model: the same answer
 // as one stage on a problem that does not need it, reported as two stages.
 TEST(MapBuilder, CoarseToFineReachesTheSameSolution) {
@@ -1318,6 +1377,16 @@ TEST(MapBuilder, RejectsInvalidOptionsAndTracks) {
     o.function_tolerance = tolerance;
     EXPECT_FALSE(o.IsValid(&error)) << tolerance;
     EXPECT_NE(error.find("function_tolerance"), std::string::npos) << error;
+  }
+  o = MapBuilderOptions();
+  o.reseed_rounds = -1;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("reseed_rounds"), std::string::npos) << error;
+  for (double gain : {-1.0, std::nan("")}) {
+    o = MapBuilderOptions();
+    o.reseed_min_gain = gain;
+    EXPECT_FALSE(o.IsValid(&error)) << gain;
+    EXPECT_NE(error.find("reseed_min_gain"), std::string::npos) << error;
   }
   EXPECT_THROW(BuildMap({}, MapBuilderOptions()), std::invalid_argument);
   // The other option structs a library caller can set say what is wrong too.

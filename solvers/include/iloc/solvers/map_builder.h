@@ -132,6 +132,22 @@ struct MapBuilderOptions {
   /// (LandmarkMap::refine_rssi_sigma_db, refine_start; summary.models).
   /// RSSI maps only.
   bool choose_refine_rssi_sigma = false;
+  /// Landmark re-seeding: after the joint solve, each AP that no held map
+  /// or map prior places is searched for on a grid over the region its
+  /// readings were taken in (its own path loss profiled out; the poses,
+  /// devices and calibration held as solved). Where its readings' robust
+  /// cost is lower by more than reseed_min_gain somewhere the grid tells
+  /// apart from where it is, it is moved there, and the problem is solved
+  /// again; that solution is kept only if its joint cost is lower (else the
+  /// one before is restored). Up to reseed_rounds times; not in the
+  /// held-out solves that choose a model (summary aps_reseeded,
+  /// reseed_solves). A joint solve from trilaterated starts can converge
+  /// with an AP metres from where its readings put it and the walk bent to
+  /// fit (thesis-sim seed 4). Off (0) by default: on the ILC floors the
+  /// lower costs it reached did not place held-out walks better (refine
+  /// with the plan on F4 3.336 -> 3.420 m, docs/offline-solver.md).
+  int reseed_rounds = 0;
+  double reseed_min_gain = 2.0;
   bool estimate_step_scale = true;
   double step_scale_sigma = 0.2;  ///< prior around 1
   /// Estimate it even when nothing but its prior fixes the map's scale.
@@ -374,6 +390,9 @@ struct MapBuildSummary {
   /// AP initialisation: multi-start trilateration accepted, or the centroid
   /// of the strongest readings where it was refused (ambiguous, poor fit).
   std::size_t aps_trilaterated = 0, aps_centroid = 0;
+  /// Landmark re-seeding (MapBuilderOptions::reseed_rounds): APs moved in
+  /// the rounds kept, and the solves it ran (kept or not).
+  std::size_t aps_reseeded = 0, reseed_solves = 0;
   /// APs solved for but left out of the map (sigma above max_ap_sigma_m).
   std::size_t aps_unplaced = 0;
   /// False: Ceres stopped at MapBuilderOptions::max_iterations before any
