@@ -21,6 +21,55 @@ const FlagSpec* Args::Find(const std::string& name) const {
   return nullptr;
 }
 
+namespace {
+
+// Levenshtein distance, with a swap of two neighbours counting one.
+std::size_t EditDistance(const std::string& a, const std::string& b) {
+  std::vector<std::vector<std::size_t>> d(a.size() + 1, std::vector<std::size_t>(b.size() + 1));
+  for (std::size_t i = 0; i <= a.size(); ++i) d[i][0] = i;
+  for (std::size_t j = 0; j <= b.size(); ++j) d[0][j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      const std::size_t cost = a[i - 1] == b[j - 1] ? 0 : 1;
+      d[i][j] = std::min({d[i - 1][j] + 1, d[i][j - 1] + 1, d[i - 1][j - 1] + cost});
+      if (i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1]) {
+        d[i][j] = std::min(d[i][j], d[i - 2][j - 2] + 1);
+      }
+    }
+  }
+  return d[a.size()][b.size()];
+}
+
+}  // namespace
+
+std::string Args::DidYouMean(const std::string& name) const {
+  // The flags it begins (an abbreviation) or that begin with it less a
+  // unit; else the nearest within a third of its length (at least 2).
+  std::vector<std::string> near;
+  for (const FlagSpec& s : specs_) {
+    if (name.size() >= 3 && s.name.rfind(name, 0) == 0) near.push_back(s.name);
+  }
+  if (near.empty()) {
+    const std::size_t limit = std::max<std::size_t>(2, name.size() / 3);
+    std::size_t best = limit + 1;
+    for (const FlagSpec& s : specs_) {
+      const std::size_t d = EditDistance(name, s.name);
+      if (d > limit) continue;
+      if (d < best) {
+        best = d;
+        near.clear();
+      }
+      if (d == best) near.push_back(s.name);
+    }
+  }
+  if (near.empty() || near.size() > 3) return " (";
+  std::string text = " (did you mean ";
+  for (std::size_t i = 0; i < near.size(); ++i) {
+    text += (i == 0 ? "--" : i + 1 == near.size() ? " or --" : ", --") + near[i];
+  }
+  return text + "? ";
+}
+
 void Args::Parse(int argc, char** argv, int first) {
   for (int i = first; i < argc; ++i) {
     std::string word = argv[i];
@@ -43,8 +92,8 @@ void Args::Parse(int argc, char** argv, int first) {
     }
     const FlagSpec* spec = Find(name);
     if (spec == nullptr) {
-      throw UsageError("unknown flag --" + name + " for 'iloc " + command_ + "' (see iloc " +
-                       command_ + " --help)");
+      throw UsageError("unknown flag --" + name + " for 'iloc " + command_ + "'" +
+                       DidYouMean(name) + "see iloc " + command_ + " --help)");
     }
     if (spec->value_name.empty()) {
       if (inline_value) {
@@ -109,8 +158,8 @@ void Args::ReadOptionsFile(const std::string& path) {
   for (const auto& [key, value] : j.items()) {
     const FlagSpec* spec = Find(key);
     if (spec == nullptr || key == "options") {
-      throw UsageError(where + ": unknown flag \"" + key + "\" for 'iloc " + command_ +
-                       "' (see iloc " + command_ + " --help)");
+      throw UsageError(where + ": unknown flag \"" + key + "\" for 'iloc " + command_ + "'" +
+                       DidYouMean(key) + "see iloc " + command_ + " --help)");
     }
     // Every value is checked, also those the command line overrides.
     std::vector<std::string> vals;

@@ -83,6 +83,10 @@ class Args {
 
  private:
   const FlagSpec* Find(const std::string& name) const;
+  /// For an unknown flag: " (did you mean --x?" with the flags nearest to
+  /// `name` (by edit distance, or those it begins), else " (", to be
+  /// followed by "see iloc COMMAND --help)".
+  std::string DidYouMean(const std::string& name) const;
   /// Adds the flags of a JSON object (--options) not given already.
   /// @throws UsageError naming the file and the key.
   void ReadOptionsFile(const std::string& path);

@@ -73,6 +73,16 @@ TEST(Cli, BadFlagsExitOneWithAReason) {
   Result r = Iloc("import --format ilc --out x --bogus 1", dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("unknown flag --bogus"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("(see iloc import --help)"), std::string::npos) << r.err;  // nothing near
+  // A misspelt or cut flag: the nearest named, in a file of options too.
+  for (const auto& [typed, meant] : std::vector<std::pair<std::string, std::string>>{
+           {"--ancors first", "(did you mean --anchors? see iloc build-map --help)"},
+           {"--rssi-sigma 8", "(did you mean --rssi-sigma-db? "},
+           {"--floorplan x", "(did you mean --floor-plan? "}}) {
+    r = Iloc("build-map --input x --out y " + typed, dir);
+    EXPECT_EQ(r.code, 1) << typed;
+    EXPECT_NE(r.err.find(meant), std::string::npos) << r.err;
+  }
   r = Iloc("import --format csv --input a --out b", dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("--format: 'csv' is not one of ilc"), std::string::npos) << r.err;
@@ -486,7 +496,7 @@ TEST(Cli, AnOptionsFileThatDoesNotFitIsRefusedNamingTheFileAndTheFlag) {
     std::string text, message;
   };
   for (const Case& c : std::vector<Case>{
-           {"{\"sead\": 3}", "unknown flag \"sead\" for 'iloc simulate'"},
+           {"{\"sead\": 3}", "unknown flag \"sead\" for 'iloc simulate' (did you mean --seed?"},
            {"{\"seed\": [1, 2]}", "\"seed\" takes one value, not a list"},
            {"{\"seed\": {\"a\": 1}}", "\"seed\" takes a string or a number"},
            {"{\"quiet\": \"yes\"}", "\"quiet\" is a flag without a value: true or false"},
