@@ -9,6 +9,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "iloc/io/atomic_file.h"
+
 namespace iloc::tools {
 
 Args::Args(std::string command, std::vector<FlagSpec> specs)
@@ -133,7 +135,7 @@ void Args::Parse(int argc, char** argv, int first) {
 void Args::ReadOptionsFile(const std::string& path) {
   const std::string where = "--options " + path;
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw UsageError(where + ": cannot be read");
+  if (!in) throw UsageError(where + ": cannot be read (" + WhyCannotOpen(path) + ")");
   nlohmann::json j;
   try {
     j = nlohmann::json::parse(in);

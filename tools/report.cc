@@ -128,7 +128,7 @@ struct Data {
 // naming what is wrong.
 Changes ReadChanges(const std::string& path) {
   std::ifstream in(path);
-  if (!in) throw std::runtime_error("cannot open");
+  if (!in) throw std::runtime_error(WhyCannotOpen(path));
   nlohmann::json j;
   try {
     j = nlohmann::json::parse(in);
@@ -1980,7 +1980,7 @@ double JsonNumber(const nlohmann::json& j, const char* key) {
 nlohmann::json ReadJsonObjectFile(const std::string& path, std::string* why) {
   std::ifstream in(path);
   if (!in) {
-    *why = "cannot be opened";
+    *why = WhyCannotOpen(path);
     return nlohmann::json();
   }
   try {

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <functional>
 
 #include <fcntl.h>
 #include <sys/stat.h>
@@ -11,6 +12,7 @@
 #include <unistd.h>
 #include <stdexcept>
 
+#include "iloc/io/csv.h"
 #include "test_util.h"
 
 namespace iloc {
@@ -188,6 +190,42 @@ TEST(WriteFileAtomically, ADirectoryIsRefusedAndDashIsStandardOutput) {
   WriteStringAtomically("-", "to stdout");
   EXPECT_EQ(::testing::internal::GetCapturedStdout(), "to stdout");
   EXPECT_FALSE(std::filesystem::exists("-"));
+}
+
+// Every reader says why a file cannot be opened in the same words: gone,
+// a folder, or the system's reason.
+TEST(ReadFileToString, SaysWhyAFileCannotBeOpened) {
+  testing::TempDir dir("reads");
+  std::filesystem::create_directories(dir.path() / "sub");
+  auto why = [](const std::function<void()>& read) {
+    try {
+      read();
+    } catch (const std::exception& e) {
+      return std::string(e.what());
+    }
+    return std::string("read");
+  };
+  EXPECT_NE(why([&] {
+              ReadFileToString(dir.File("gone.json"));
+            }).find(dir.File("gone.json") + ": no such file or directory"),
+            std::string::npos);
+  EXPECT_NE(why([&] {
+              ReadCsvTable(dir.File("gone.csv"));
+            }).find(dir.File("gone.csv") + ": no such file or directory"),
+            std::string::npos);
+  EXPECT_NE(why([&] { ReadFileToString(dir.File("sub")); }).find("sub: is a directory"),
+            std::string::npos);
+  EXPECT_NE(why([&] { ReadCsvTable(dir.File("sub")); }).find("is a directory"), std::string::npos);
+  EXPECT_EQ(WhyCannotOpen(dir.File("gone")), "no such file or directory");
+  EXPECT_EQ(WhyCannotOpen(dir.File("sub")), "is a directory");
+  testing::WriteText(dir.File("there.txt"), "x\n");
+  EXPECT_EQ(ReadFileToString(dir.File("there.txt")), "x\n");
+  // Unreadable (not for root, who reads anything).
+  ::chmod(dir.File("there.txt").c_str(), 0);
+  if (::access(dir.File("there.txt").c_str(), R_OK) != 0) {
+    EXPECT_NE(why([&] { ReadFileToString(dir.File("there.txt")); }).find("cannot open: "),
+              std::string::npos);
+  }
 }
 
 }  // namespace

@@ -224,11 +224,20 @@ void WriteStringAtomically(const std::string& path, const std::string& contents)
   WriteFileAtomically(path, [&](std::ostream& out) { out << contents; });
 }
 
+std::string WhyCannotOpen(const std::string& path) {
+  const int why = errno;
+  std::error_code ec;
+  const fs::file_status st = fs::status(path, ec);
+  if (!fs::exists(st)) return "no such file or directory";
+  if (fs::is_directory(st)) return "is a directory";
+  return std::string("cannot open: ") + std::strerror(why != 0 ? why : EACCES);
+}
+
 std::string ReadFileToString(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw ParseError(path, 0, "cannot open file");
   std::error_code ec;
   if (fs::is_directory(path, ec)) throw ParseError(path, 0, "is a directory");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw ParseError(path, 0, WhyCannotOpen(path));
   std::string text;
   in.seekg(0, std::ios::end);
   const std::streamoff size = in.tellg();

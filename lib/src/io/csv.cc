@@ -2,10 +2,12 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <stdexcept>
 
 #include "iloc/core/errors.h"
+#include "iloc/io/atomic_file.h"
 
 namespace iloc {
 
@@ -72,8 +74,10 @@ double CsvTable::Number(std::size_t row, int col) const {
 }
 
 CsvTable ReadCsvTable(const std::string& path) {
+  std::error_code ec;
   std::ifstream in(path);
-  if (!in) throw ParseError(path, 0, "cannot open");
+  if (!in || std::filesystem::is_directory(path, ec))
+    throw ParseError(path, 0, WhyCannotOpen(path));
   CsvTable t;
   t.path = path;
   std::string line;

@@ -24,7 +24,13 @@ void WriteFileAtomically(const std::string& path, const std::function<void(std::
 /// Convenience: writes `contents` atomically.
 void WriteStringAtomically(const std::string& path, const std::string& contents);
 
-/// Reads a whole file. @throws ParseError (line 0) when it cannot be opened.
+/// Reads a whole file. @throws ParseError (line 0) when it cannot be opened
+/// (its message WhyCannotOpen's).
 std::string ReadFileToString(const std::string& path);
+
+/// Why `path` cannot be opened for reading, in the words every reader uses:
+/// "no such file or directory", "is a directory", or "cannot open: " and
+/// the system's reason (permission denied, ...).
+std::string WhyCannotOpen(const std::string& path);
 
 }  // namespace iloc
