@@ -1080,9 +1080,10 @@ MapBuildResult Solve(BuildRun* b, SolveProgress* progress) {
   // The floor its sessions name (a night's keeps the prior map's when they
   // name none or several); a session of another floor than the held or
   // prior map's is said.
-  std::vector<std::string> floors;
+  std::vector<std::string> floors, buildings;
   for (const auto& [id, s] : b->in.sessions) {
     floors.push_back(s.floor);
+    buildings.push_back(s.building);
     if (b->prior.map != nullptr) {
       const std::string w = OtherFloorWarning(b->prior_map, s);
       // First: stderr shows the first ten.
@@ -1090,8 +1091,10 @@ MapBuildResult Solve(BuildRun* b, SolveProgress* progress) {
     }
   }
   if (!b->refine) {
-    r.map.floor = CommonFloor(floors);
+    r.map.floor = CommonName(floors);
     if (r.map.floor.empty() && b->prior.map != nullptr) r.map.floor = b->prior_map.floor;
+    r.map.building = CommonName(buildings);
+    if (r.map.building.empty() && b->prior.map != nullptr) r.map.building = b->prior_map.building;
   }
   return r;
 }

@@ -105,10 +105,11 @@ void CheckTruthCovers(const GroundTruth& truth, const std::string& path,
 /// recording in time: a truth of another recording under the same id would
 /// silently score nothing. @throws UsageError naming the file and session.
 void CheckTruthOverlaps(const GroundTruth& truth, const std::string& path, const Session& s);
-/// The floor every one of `floors` names (LandmarkMap::floor), or "" when
-/// one names none or two differ.
-std::string CommonFloor(const std::vector<std::string>& floors);
-/// A warning when session `s` names a floor and the map another; "" if not.
+/// The name every one of `names` gives (the sessions' floors or buildings:
+/// LandmarkMap::floor, building), or "" when one gives none or two differ.
+std::string CommonName(const std::vector<std::string>& names);
+/// A warning when session `s` names a building and the map another, or a
+/// floor and the map another; "" if not.
 std::string OtherFloorWarning(const LandmarkMap& map, const Session& s);
 
 /// Where progress goes (--progress, --quiet). tty: one line on stderr

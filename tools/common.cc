@@ -252,15 +252,19 @@ void CheckTruthCovers(const GroundTruth& truth, const std::string& path,
                    "): nothing could be scored");
 }
 
-std::string CommonFloor(const std::vector<std::string>& floors) {
-  if (floors.empty() || floors.front().empty()) return "";
-  for (const std::string& f : floors) {
-    if (f != floors.front()) return "";
+std::string CommonName(const std::vector<std::string>& names) {
+  if (names.empty() || names.front().empty()) return "";
+  for (const std::string& n : names) {
+    if (n != names.front()) return "";
   }
-  return floors.front();
+  return names.front();
 }
 
 std::string OtherFloorWarning(const LandmarkMap& map, const Session& s) {
+  if (!map.building.empty() && !s.building.empty() && s.building != map.building) {
+    return "session '" + s.id + "' was recorded in building '" + s.building +
+           "', the map in building '" + map.building + "': a map of another building?";
+  }
   if (map.floor.empty() || s.floor.empty() || s.floor == map.floor) return "";
   return "session '" + s.id + "' was recorded on floor '" + s.floor + "', the map on floor '" +
          map.floor + "': a map of another floor?";

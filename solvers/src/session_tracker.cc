@@ -513,6 +513,7 @@ LandmarkMap SessionTracker::MadeMap() const {
     // EKF weighs its WiFi come with it.
     out.frame = model_->frame;
     out.floor = model_->floor;
+    out.building = model_->building;
     out.device_offsets_db = model_->device_offsets_db;
     out.refine_rssi_sigma_db = model_->refine_rssi_sigma_db;
     out.refine_start = model_->refine_start;

@@ -1560,10 +1560,12 @@ TEST(MapBuilder, MapFileRoundTripKeepsEverything) {
   r.map.ekf_grid_rssi_sigma_db = 12;
   r.map.ekf_grid_with_plan = true;
   r.map.floor = "F7";
+  r.map.building = "site2";
   testing::TempDir dir("map");
   WriteLandmarkMap(dir.File("map.json"), r.map);
   const LandmarkMap back = ReadLandmarkMap(dir.File("map.json"));
   EXPECT_EQ(back.floor, "F7");
+  EXPECT_EQ(back.building, "site2");
   // Without a plan the dead reckoning kept as it is is the one start.
   r.map.refine_start = LandmarkMap::kRefineDeadReckoningAsIs;
   WriteLandmarkMap(dir.File("dr.json"), r.map);

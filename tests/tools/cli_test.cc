@@ -2102,6 +2102,7 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
     // floor is said by refine and track (JSON warnings and stderr).
     const nlohmann::json m = nlohmann::json::parse(testing::ReadText(out + "/map.json"));
     EXPECT_EQ(m["floor"], "F1");
+    EXPECT_EQ(m["building"], "corridor");
     std::string other = testing::ReadText(data + "/corridor-walker-3.session.jsonl");
     const std::size_t at = other.find("\"floor\":\"F1\"");
     ASSERT_NE(at, std::string::npos);
@@ -2114,6 +2115,19 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
                     dir);
     EXPECT_NE(o.err.find(said), std::string::npos) << o.err;
     EXPECT_NE(nlohmann::json::parse(o.out)["warnings"].dump().find(said), std::string::npos);
+    // The same floor's name in another building: said as such.
+    std::string elsewhere = testing::ReadText(data + "/corridor-walker-3.session.jsonl");
+    const std::size_t b = elsewhere.find("\"building\":\"corridor\"");
+    ASSERT_NE(b, std::string::npos);
+    elsewhere.replace(b, 21, "\"building\":\"the-mall\"");
+    testing::WriteText(dir.File("other-building.session.jsonl"), elsewhere);
+    o = Iloc("refine --input " + dir.File("other-building.session.jsonl") + " --map " + out +
+                 "/map.json --out " + dir.File("elsewhere.csv") + " --json",
+             dir);
+    EXPECT_NE(o.err.find("session 'corridor-walker-3' was recorded in building 'the-mall', the "
+                         "map in building 'corridor': a map of another building?"),
+              std::string::npos)
+        << o.err;
     o = Iloc("track --method multi-user-ekf --format session --input " +
                  dir.File("other-floor.session.jsonl") + " --map " + out + "/ekf_seed.json --json",
              dir);

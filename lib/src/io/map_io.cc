@@ -36,6 +36,7 @@ void WriteLandmarkMap(const std::string& path, const LandmarkMap& map) {
   j["format"] = kMapFormat;
   j["frame"] = map.frame;
   if (!map.floor.empty()) j["floor"] = map.floor;
+  if (!map.building.empty()) j["building"] = map.building;
   j["kind"] = map.kind == MeasurementKind::kRssi ? "rssi" : "range";
   json lms = json::array();
   for (const MapAp& ap : map.aps) {
@@ -105,6 +106,7 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
   static const std::set<std::string> known = {"format",
                                               "frame",
                                               "floor",
+                                              "building",
                                               "kind",
                                               "landmarks",
                                               "device_offsets_db",
@@ -121,6 +123,7 @@ LandmarkMap ReadLandmarkMap(const std::string& path) {
   LandmarkMap map;
   map.frame = internal::OptionalString(j, "frame", "", path, "frame");
   map.floor = internal::OptionalString(j, "floor", "", path, "floor");
+  map.building = internal::OptionalString(j, "building", "", path, "building");
   const std::string kind = internal::OptionalString(j, "kind", "rssi", path, "kind");
   if (kind != "rssi" && kind != "range") fail("kind", "expected 'rssi' or 'range'");
   map.kind = kind == "rssi" ? MeasurementKind::kRssi : MeasurementKind::kRange;

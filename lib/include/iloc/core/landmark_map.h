@@ -40,6 +40,8 @@ struct LandmarkMap {
   /// name the same one; empty: none named, or several. refine and track
   /// warn of a session recorded on another.
   std::string floor;
+  /// The building they were recorded in (Session::building), the same way.
+  std::string building;
   MeasurementKind kind = MeasurementKind::kRssi;
   std::vector<MapAp> aps;
   /// Device id -> RSSI offset (dB) relative to the map's reference device.
