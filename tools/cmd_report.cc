@@ -128,9 +128,13 @@ int RunReport(const Args& args) {
   o.max_sessions = static_cast<std::size_t>(args.GetInt("max-sessions", 1, 1000));
   o.max_ap_panels = static_cast<std::size_t>(args.GetInt("max-aps", 1, 1000));
   o.max_cells = static_cast<std::size_t>(args.GetInt("max-cells", 3, 2000));
-  // The plan drawn under the figures; without it, the one summary.json names
-  // (a plan that cannot be read is said on the page, not an error).
-  if (args.Has("floor-plan")) o.floor_plan = args.Get("floor-plan");
+  // The plan drawn under the figures. One given here must be a floor's
+  // folder, as for every command; without it, the one summary.json names
+  // (which, moved or unreadable since, is said on the page, not an error).
+  if (args.Has("floor-plan")) {
+    o.floor_plan = args.Get("floor-plan");
+    CheckFloorPlanFolder(o.floor_plan);
+  }
   std::vector<std::string> figures;
   const std::string html = MakeReport(dir, have_truth ? &truth : nullptr, o, &figures);
   const std::string out = args.Get("out");
@@ -184,8 +188,8 @@ Command MakeReportCommand() {
              {"max-cells", "N", "fingerprint cells in the similarity matrix", "150"},
              {"floor-plan", "DIR",
               "an ILC floor folder (geojson_map.json, floor_info.json) drawn "
-              "under the figures (default: summary.json's floor_plan, which "
-              "build-map --floor-plan records)"},
+              "under the figures; no such folder is an error (default: summary.json's "
+              "floor_plan, which build-map --floor-plan records; gone since, the page says so)"},
              {"plan", "FILE",
               "with --plan-root: iloc plan's --out (line K+1 = job K; floors that "
               "built nothing are listed as failed)"},

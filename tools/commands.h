@@ -86,6 +86,9 @@ bool IsIlcFloorPlanDir(const std::filesystem::path& dir);
 /// @throws UsageError naming the flag for a plan with nothing walkable;
 /// ParseError (file, field) for a bad file.
 std::unique_ptr<WalkableGrid> LoadFloorPlan(const std::string& dir, double cell_m);
+/// --floor-plan DIR must name an existing folder (not a file).
+/// @throws UsageError saying which.
+void CheckFloorPlanFolder(const std::string& dir);
 
 /// One number printf-formatted (`format` takes one double, e.g. "%.2f").
 std::string Fmt(const char* format, double v);  ///< defined in svg.cc (the report library)

@@ -190,7 +190,7 @@ Stats Summarise(std::vector<double> v) {
   return s;
 }
 
-std::unique_ptr<WalkableGrid> LoadFloorPlan(const std::string& dir, double cell_m) {
+void CheckFloorPlanFolder(const std::string& dir) {
   // The floor's folder, not one of its files: said before a file in it is.
   std::error_code ec;
   if (!std::filesystem::exists(dir, ec)) {
@@ -201,6 +201,10 @@ std::unique_ptr<WalkableGrid> LoadFloorPlan(const std::string& dir, double cell_
     throw UsageError("--floor-plan " + dir + ": a file; expected the floor's folder (with " +
                      "geojson_map.json and floor_info.json)");
   }
+}
+
+std::unique_ptr<WalkableGrid> LoadFloorPlan(const std::string& dir, double cell_m) {
+  CheckFloorPlanFolder(dir);
   try {
     return std::make_unique<WalkableGrid>(ReadIlcFloorPlan(dir), cell_m);
   } catch (const std::invalid_argument& e) {

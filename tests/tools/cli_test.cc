@@ -2506,6 +2506,21 @@ TEST(Cli, BuildMapWritesAReportAndIlocReportRemakesIt) {
   r = Iloc("report --map " + dir.File("nowhere") + " --out " + dir.File("bad.html"), dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("is not a folder"), std::string::npos) << r.err;
+  // A floor plan given here is checked as every command checks it (before
+  // the folder's files are read).
+  r = Iloc("report --map " + out + " --floor-plan " + dir.File("no-plan") + " --out " +
+               dir.File("bad.html"),
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--floor-plan " + dir.File("no-plan") + ": no such folder"),
+            std::string::npos)
+      << r.err;
+  r = Iloc(
+      "report --map " + out + " --floor-plan " + out + "/map.json --out " + dir.File("bad.html"),
+      dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("a file; expected the floor's folder"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir.File("bad.html")));
 }
 
 // iloc plan: one build-map command per floor; line K+1 is job K, runnable

@@ -596,15 +596,28 @@ TEST(Report, BuildMapRecordsItsFloorPlanForIlocReport) {
   testing::Run(iloc + " report --map " + dir.File("m") + " --out " + dir.File("again.html"), &code);
   ASSERT_EQ(code, 0);
   EXPECT_TRUE(testing::ReadText(dir.File("again.html")) == page);  // (no diff of 1 MB pages)
-  // Overridden by a plan that is not there: said, and drawn without it.
-  testing::Run(iloc + " report --map " + dir.File("m") + " --out " + dir.File("none.html") +
-                   " --floor-plan " + dir.File("nowhere") + " 2>&1",
-               &code);
+  // Overridden by a plan that is not there: refused as every command
+  // refuses it, and no page written.
+  const std::string said =
+      testing::Run(iloc + " report --map " + dir.File("m") + " --out " + dir.File("none.html") +
+                       " --floor-plan " + dir.File("nowhere") + " 2>&1",
+                   &code);
+  EXPECT_EQ(code, 1);
+  EXPECT_NE(said.find("--floor-plan " + dir.File("nowhere") + ": no such folder"),
+            std::string::npos)
+      << said;
+  EXPECT_FALSE(std::filesystem::exists(dir.File("none.html")));
+  // One the summary names that has gone since: said on the page, which is
+  // drawn without it.
+  nlohmann::json moved = summary;
+  moved["floor_plan"] = dir.File("nowhere");
+  testing::WriteText(dir.File("m/summary.json"), moved.dump());
+  testing::Run(iloc + " report --map " + dir.File("m") + " --out " + dir.File("none.html"), &code);
   EXPECT_EQ(code, 0);
   const std::string without = testing::ReadText(dir.File("none.html"));
   EXPECT_EQ(without.find("class=\"plan-"), std::string::npos);
   EXPECT_NE(without.find("<p class=\"note\">The floor plan " + dir.File("nowhere") +
-                         " (--floor-plan) could not be read ("),
+                         " (summary.json floor_plan) could not be read ("),
             std::string::npos);
 }
 
