@@ -22,6 +22,7 @@
 #include "iloc/io/map_io.h"
 #include "iloc/io/radio_map_io.h"
 #include "iloc/radio/path_loss.h"
+#include "iloc/solvers/map_builder.h"
 #include "iloc/solvers/radio_locators.h"
 #include "report_html.h"
 #include "svg.h"
@@ -1710,9 +1711,23 @@ Section SetAsideSection(const Data& d, const ReportOptions& o) {
   }
   if (heading("Models chosen (models)", "models chosen", n_models == 0)) {
     t += TableHead({"model", "chosen", "criterion", "evidence"});
+    // A refinement start kept as it is runs no solve: the sigma chosen
+    // beside it weighs nothing (it is what a solve asked for would use).
+    std::string kept_as_is;
+    for (const nlohmann::json* row : model_rows) {
+      if (str(*row, "model") == "refine_start" && IsKeptAsIs(str(*row, "chosen"))) {
+        kept_as_is = str(*row, "chosen");
+      }
+    }
     for (const nlohmann::json* row : model_rows) {
       const nlohmann::json& m = *row;
       const std::string chosen = str(m, "chosen");
+      const std::string shown =
+          str(m, "model") == "refine_rssi_sigma_db" && !kept_as_is.empty()
+              ? chosen + " (not used while the start '" + kept_as_is +
+                    "' is kept: a refinement solved against this map, e.g. --keep-start "
+                    "lowest-cost, uses it)"
+              : chosen;
       std::string ev;
       if (m.is_object() && m.contains("evidence") && m["evidence"].is_object()) {
         for (const auto& [candidate, score] : m["evidence"].items()) {
@@ -1723,7 +1738,7 @@ Section SetAsideSection(const Data& d, const ReportOptions& o) {
           ev += (ev.empty() ? "" : "<br>") + (candidate == chosen ? "<b>" + one + "</b>" : one);
         }
       }
-      t += "<tr>" + Td(str(m, "model")) + Td(chosen) + Td(str(m, "criterion")) + "<td>" + ev +
+      t += "<tr>" + Td(str(m, "model")) + Td(shown) + Td(str(m, "criterion")) + "<td>" + ev +
            "</td></tr>\n";
     }
     t += "</table>\n";

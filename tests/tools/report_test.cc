@@ -454,6 +454,20 @@ TEST(Report, SetAsideSectionListsEachExcludedSessionWithItsReason) {
   EXPECT_NE(traj.find("ghost (set aside)"), std::string::npos);
   EXPECT_EQ(Occurrences(traj, "stroke=\"#9a9a9a\""), 1u);
   EXPECT_EQ(Occurrences(FigureOf(html, "floor"), "<polyline fill=\"none\" stroke=\"#9a9a9a\""), 1u);
+  // A refinement start kept as it is: the sigma chosen beside it is said
+  // not to be used by it; with a solved start it is shown as it is.
+  auto refine_models = [&](const std::string& start) {
+    nlohmann::json s = summary;
+    s["models"] = {{{"model", "refine_rssi_sigma_db"}, {"chosen", "1000"}, {"evidence", {}}},
+                   {{"model", "refine_start"}, {"chosen", start}, {"evidence", {}}}};
+    WriteBuildFolder(out, s);
+    return SectionOf(MakeReport(out, nullptr), "set-aside");
+  };
+  EXPECT_NE(refine_models("dead-reckoning as is")
+                .find("<td>1000 (not used while the start &#39;dead-reckoning as is&#39; is kept"),
+            std::string::npos);
+  EXPECT_NE(refine_models("lowest-cost").find("<td>refine_rssi_sigma_db</td><td>1000</td>"),
+            std::string::npos);
   // Nothing set aside: the section says so; no summary: one line.
   WriteBuildFolder(out, {{"sessions", 1}, {"excluded_sessions", nlohmann::json::array()}});
   const std::string nothing = SectionOf(MakeReport(out, nullptr), "set-aside");
