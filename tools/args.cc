@@ -49,12 +49,14 @@ std::string Args::DidYouMean(const std::string& name) const {
   // unit; else the nearest within a third of its length (at least 2).
   std::vector<std::string> near;
   for (const FlagSpec& s : specs_) {
+    if (s.name == name) continue;  // known, refused where it stands (an options file's "options")
     if (name.size() >= 3 && s.name.rfind(name, 0) == 0) near.push_back(s.name);
   }
   if (near.empty()) {
     const std::size_t limit = std::max<std::size_t>(2, name.size() / 3);
     std::size_t best = limit + 1;
     for (const FlagSpec& s : specs_) {
+      if (s.name == name) continue;
       const std::size_t d = EditDistance(name, s.name);
       if (d > limit) continue;
       if (d < best) {

@@ -314,6 +314,12 @@ MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza, bool refine) {
   if (plaza) o.choose_refine_rssi_sigma = false;
   o.estimate_range_calibration = plaza;
   MapBuilderFlags().Apply(args, &o);
+  // Against the map refine holds no AP is re-seeded.
+  if (refine && args.Has("reseed-rounds") && o.reseed_rounds > 0) {
+    std::cerr << "iloc " << args.command()
+              << ": warning: --reseed-rounds does not apply here and was ignored (refine holds "
+                 "the map's APs)\n";
+  }
   // The range model's flags on WiFi: read by the table, but they change
   // nothing; said as main.cc says it of a flag never read (also --quiet).
   if (!plaza) {

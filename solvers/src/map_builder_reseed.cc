@@ -201,6 +201,9 @@ void Builder::ReseedAndSolve(const ceres::Solver::Options& so, ConvergenceRecord
     const std::size_t traced = res_.convergence.cost.size();
     const std::size_t moved = ReseedLandmarks();
     if (moved == 0) return;
+    // One trace: the solve's iteration 0 is not a new entry, as its
+    // iterations below are merged without it.
+    if (recorder != nullptr) recorder->Continue();
     ceres::Solver::Summary again;
     SolveProblem(so, problem_.get(), &again);
     res_.summary.solve_seconds += again.total_time_in_seconds;

@@ -1217,8 +1217,12 @@ TEST(MapBuilder, ReseedingLeavesTheBasinAJointSolveSettledIn) {
   EXPECT_LT(on.summary.final_cost, off.summary.final_cost - 10.0)
       << off.summary.final_cost << " -> " << on.summary.final_cost;
   EXPECT_TRUE(on.summary.converged);
-  // One trace: the kept solve's iterations follow the first's.
+  // One trace: the kept solve's iterations follow the first's, and the APs'
+  // recorded paths keep step with them (convergence.csv).
   EXPECT_GT(on.summary.fine.iterations.size(), off.summary.fine.iterations.size());
+  EXPECT_EQ(on.convergence.ap_xy_m.size(), on.summary.fine.iterations.size());
+  EXPECT_EQ(on.convergence.cost.size(), on.summary.fine.iterations.size());
+  EXPECT_EQ(off.convergence.ap_xy_m.size(), off.summary.fine.iterations.size());
   auto ap_error = [&](const MapBuildResult& r) {
     double sum = 0;
     std::size_t n = 0;
@@ -1241,6 +1245,7 @@ TEST(MapBuilder, ReseedingLeavesTheBasinAJointSolveSettledIn) {
   q.reseed_rounds = 2;
   const MapBuildResult again = BuildMap({sc.track}, q);
   EXPECT_EQ(again.summary.aps_reseeded, 0u);
+  EXPECT_EQ(again.summary.reseed_solves, 0u);  // no round tried, none rejected
   EXPECT_EQ(again.summary.final_cost, plain.summary.final_cost);
   ASSERT_EQ(again.map.aps.size(), plain.map.aps.size());
   for (std::size_t i = 0; i < plain.map.aps.size(); ++i) {

@@ -502,7 +502,8 @@ TEST(Cli, AnOptionsFileThatDoesNotFitIsRefusedNamingTheFileAndTheFlag) {
            {"{\"quiet\": \"yes\"}", "\"quiet\" is a flag without a value: true or false"},
            {"[1, 2]", "expected an object of flags"},
            {"{\"seed\": ", "not JSON"},
-           {"{\"options\": {\"options\": \"x\"}}", "unknown flag \"options\""},
+           {"{\"options\": {\"options\": \"x\"}}",
+            "unknown flag \"options\" for 'iloc simulate' (see iloc simulate --help)"},
        }) {
     const std::string file = write("bad.json", c.text);
     const Result r = Iloc("simulate --options " + file + out, dir);

@@ -228,9 +228,15 @@ std::string WhyCannotOpen(const std::string& path) {
   const int why = errno;
   std::error_code ec;
   const fs::file_status st = fs::status(path, ec);
-  if (!fs::exists(st)) return "no such file or directory";
   if (fs::is_directory(st)) return "is a directory";
-  return std::string("cannot open: ") + std::strerror(why != 0 ? why : EACCES);
+  if (fs::exists(st)) {
+    return std::string("cannot open: ") + std::strerror(why != 0 && why != ENOENT ? why : EACCES);
+  }
+  // Not there, or a folder on the way that cannot be searched.
+  if (ec && ec != std::errc::no_such_file_or_directory && ec != std::errc::not_a_directory) {
+    return "cannot open: " + ec.message();
+  }
+  return "no such file or directory";
 }
 
 std::string ReadFileToString(const std::string& path) {

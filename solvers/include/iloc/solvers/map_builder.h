@@ -132,15 +132,16 @@ struct MapBuilderOptions {
   /// (LandmarkMap::refine_rssi_sigma_db, refine_start; summary.models).
   /// RSSI maps only.
   bool choose_refine_rssi_sigma = false;
-  /// Landmark re-seeding: after the joint solve, each AP that no held map
-  /// or map prior places is searched for on a grid over the region its
+  /// Landmark re-seeding: after the joint solve, when no map is held, each
+  /// AP without a map prior is searched for on a grid over the region its
   /// readings were taken in (its own path loss profiled out; the poses,
   /// devices and calibration held as solved). Where its readings' robust
   /// cost is lower by more than reseed_min_gain somewhere the grid tells
   /// apart from where it is, it is moved there, and the problem is solved
   /// again; that solution is kept only if its joint cost is lower (else the
   /// one before is restored). Up to reseed_rounds times; not in the
-  /// held-out solves that choose a model (summary aps_reseeded,
+  /// held-out-readings solves that choose a model (the fold maps of the
+  /// refine settings' choice are; summary aps_reseeded,
   /// reseed_solves). A joint solve from trilaterated starts can converge
   /// with an AP metres from where its readings put it and the walk bent to
   /// fit (thesis-sim seed 4). Off (0) by default: on the ILC floors the
