@@ -1094,6 +1094,14 @@ MapBuildResult Solve(BuildRun* b, SolveProgress* progress) {
       const std::string w = OtherFloorWarning(b->prior_map, s);
       // First: stderr shows the first ten.
       if (!w.empty()) r.summary.warnings.insert(r.summary.warnings.begin(), w);
+      // A walk of another floor or building that heard none of the map's
+      // APs: nothing ties it to this map, and a floor plan would only fit
+      // it into corridors it never walked. Not usable, whatever else held.
+      if (!w.empty() && b->refine && r.summary.map_readings == 0) {
+        r.summary.message = w + " It heard none of the map's landmarks: it was not refined " +
+                            "against this map (a map of its own floor refines it)" +
+                            (r.summary.message.empty() ? "" : "; " + r.summary.message);
+      }
     }
   }
   if (!b->refine) {

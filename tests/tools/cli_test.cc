@@ -2116,6 +2116,23 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
                     dir);
     EXPECT_NE(o.err.find(said), std::string::npos) << o.err;
     EXPECT_NE(nlohmann::json::parse(o.out)["warnings"].dump().find(said), std::string::npos);
+    // Of another floor and hearing none of the map's APs: not usable, and
+    // the floor said first.
+    std::string unheard = other;
+    for (std::size_t at = unheard.find("02:1c:03:"); at != std::string::npos;
+         at = unheard.find("02:1c:03:", at)) {
+      unheard.replace(at, 9, "02:ff:03:");
+    }
+    testing::WriteText(dir.File("unheard.session.jsonl"), unheard);
+    o = Iloc("refine --input " + dir.File("unheard.session.jsonl") + " --map " + out +
+                 "/map.json --out " + dir.File("unheard.csv") + " --json",
+             dir);
+    EXPECT_EQ(o.code, 2) << o.err;
+    EXPECT_NE(o.err.find(said + ": a map of another floor? It heard none of the map's landmarks: "
+                                "it was not refined against this map"),
+              std::string::npos)
+        << o.err;
+    EXPECT_FALSE(std::filesystem::exists(dir.File("unheard.csv")));
     // The same floor's name in another building: said as such.
     std::string elsewhere = testing::ReadText(data + "/corridor-walker-3.session.jsonl");
     const std::size_t b = elsewhere.find("\"building\":\"corridor\"");
