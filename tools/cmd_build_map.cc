@@ -679,18 +679,19 @@ void SetRefineOptions(BuildRun* b) {
     refine_options.use_map_rssi_sigma = !args.Has("rssi-sigma-db");
     refine_options.use_map_heading_drift =
         !args.Has("heading-drift") && !args.Has("heading-drift-deg");
-    const std::string keep = args.GetChoice("keep-start", {"map", "lowest-cost", "particles+plan"});
-    if (keep == "particles+plan" && !walkable) {
+    const std::string keep = args.GetChoice(
+        "keep-start", {"map", "lowest-cost", "particles+plan", "particles+plan+wifi"});
+    const bool particles = keep == "particles+plan" || keep == "particles+plan+wifi";
+    if (particles && !walkable) {
       throw UsageError("--keep-start " + keep +
                        " is a start the floor plan gives: " + "it needs --floor-plan");
     }
-    if (keep == "particles+plan" && !refine_options.global_start) {
-      throw UsageError(
-          "--keep-start particles+plan needs the particles' path: not with "
-          "--global-start off");
+    if (particles && !refine_options.global_start) {
+      throw UsageError("--keep-start " + keep +
+                       " needs the particles' path: not with --global-start off");
     }
     refine_options.use_map_start = keep == "map";
-    options.refine_start_from = keep == "particles+plan" ? keep : "";
+    options.refine_start_from = particles ? keep : "";
   } else if (!plaza) {
     RefineWeightFlags().Apply(args, &options);
   }
@@ -1386,7 +1387,10 @@ Command MakeRefineCommand() {
                                     "lowest-cost) | lowest-cost (of all "
                                     "starts) | particles+plan (with "
                                     "--floor-plan: the particles' path over "
-                                    "the plan, refined alone)",
+                                    "the plan, refined alone) | "
+                                    "particles+plan+wifi (over the plan and "
+                                    "the map's WiFi, refined alone; the map's "
+                                    "'... as is' starts: map)",
                                     "map"}});
   c.run = [](const Args& args) { return RunBuild(args, true); };
   return c;

@@ -1727,6 +1727,17 @@ TEST(Cli, RefineWithAFloorPlanKeepsTheWalkInTheCorridors) {
   EXPECT_EQ(k["keep_start_from"], "--keep-start");
   EXPECT_EQ(k["starts_tried"], 2);
   EXPECT_EQ(k["start_kept_how"], "particles+plan");
+  // The particles over the plan and the map's WiFi, by name too; this walk
+  // hears none of the three traces' APs the map kept, so (as documented)
+  // that start is the plan's alone, and the JSON says no reading was used.
+  r = refine("r4.csv", " --quiet --keep-start particles+plan+wifi");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json w = nlohmann::json::parse(r.out);
+  EXPECT_EQ(w["keep_start"], "particles+plan+wifi");
+  EXPECT_EQ(w["map_readings"], 0);
+  EXPECT_EQ(w["start_kept_how"], "particles+plan") << w.dump();
+  EXPECT_NE(w["warnings"].dump().find("no reading of the map's landmarks was used"),
+            std::string::npos);
   r = Iloc("refine --format ilc --input " + p + "5dd398d327889b0006b76b87.txt --map " +
                dir.File("m/map.json") + " --out " + dir.File("r3.csv") +
                " --keep-start particles+plan",
