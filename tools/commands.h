@@ -86,7 +86,8 @@ bool IsIlcFloorPlanDir(const std::filesystem::path& dir);
 /// @throws UsageError naming the flag for a plan with nothing walkable;
 /// ParseError (file, field) for a bad file.
 std::unique_ptr<WalkableGrid> LoadFloorPlan(const std::string& dir, double cell_m);
-/// --floor-plan DIR must name an existing folder (not a file).
+/// --floor-plan DIR must name an existing folder (not a file) with the
+/// plan's two files.
 /// @throws UsageError saying which.
 void CheckFloorPlanFolder(const std::string& dir);
 

@@ -201,6 +201,12 @@ void CheckFloorPlanFolder(const std::string& dir) {
     throw UsageError("--floor-plan " + dir + ": a file; expected the floor's folder (with " +
                      "geojson_map.json and floor_info.json)");
   }
+  for (const char* file : {"floor_info.json", "geojson_map.json"}) {
+    if (!std::filesystem::exists(std::filesystem::path(dir) / file, ec)) {
+      throw UsageError("--floor-plan " + dir + ": no " + file + " in it (the floor's folder " +
+                       "has geojson_map.json and floor_info.json)");
+    }
+  }
 }
 
 std::unique_ptr<WalkableGrid> LoadFloorPlan(const std::string& dir, double cell_m) {

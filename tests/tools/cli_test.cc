@@ -2549,6 +2549,11 @@ TEST(Cli, BuildMapWritesAReportAndIlocReportRemakesIt) {
       dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("a file; expected the floor's folder"), std::string::npos) << r.err;
+  // A folder without the plan's files (the site's, say): named, as refine does.
+  r = Iloc("report --map " + out + " --floor-plan " + out + " --out " + dir.File("bad.html"), dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--floor-plan " + out + ": no floor_info.json in it"), std::string::npos)
+      << r.err;
   EXPECT_FALSE(std::filesystem::exists(dir.File("bad.html")));
 }
 
