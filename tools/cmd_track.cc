@@ -18,6 +18,7 @@
 #include "iloc/core/walkable_grid.h"
 #include "iloc/io/atomic_file.h"
 #include "iloc/io/ground_truth_io.h"
+#include "iloc/io/ilc_reader.h"
 #include "iloc/io/map_io.h"
 #include "iloc/io/plaza_reader.h"
 #include "iloc/solvers/session_tracker.h"
@@ -813,6 +814,21 @@ Command MakeTrackCommand() {
     const std::string method =
         args.GetChoice("method", {"dr", "ekf-slam", "multi-user-ekf", "particle"});
     const std::string format = args.GetChoice("format", {"plaza", "session", "ilc"});
+    // Plaza (the default) reads a file prefix: a trace of another format
+    // given without --format is said as what it is.
+    if (format == "plaza") {
+      for (const std::string& in : args.GetAll("input")) {
+        const bool session =
+            in.size() > 14 && in.compare(in.size() - 14, 14, ".session.jsonl") == 0;
+        if (IsIlcPathFile(in) || session) {
+          throw UsageError("--input " + in + ": " +
+                           (session ? "a session file: --format session"
+                                    : "an ILC path file: "
+                                      "--format ilc") +
+                           " reads it (track's default --format is plaza, a file prefix)");
+        }
+      }
+    }
     CheckTrackOutputs(args, method, format);
     // Dead reckoning reads no map: --map does not apply to it (main.cc says so).
     const std::optional<LandmarkMap> map =

@@ -74,6 +74,12 @@ TEST(Cli, BadFlagsExitOneWithAReason) {
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("unknown flag --bogus"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("(see iloc import --help)"), std::string::npos) << r.err;  // nothing near
+  // A session given to track without --format (plaza, a file prefix): said.
+  r = Iloc("track --method dr --input " + dir.File("walk.session.jsonl"), dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("walk.session.jsonl: a session file: --format session reads it"),
+            std::string::npos)
+      << r.err;
   // A misspelt or cut flag: the nearest named, in a file of options too.
   for (const auto& [typed, meant] : std::vector<std::pair<std::string, std::string>>{
            {"--ancors first", "(did you mean --anchors? see iloc build-map --help)"},
