@@ -1712,7 +1712,8 @@ Section SetAsideSection(const Data& d, const ReportOptions& o) {
   if (heading("Models chosen (models)", "models chosen", n_models == 0)) {
     t += TableHead({"model", "chosen", "criterion", "evidence"});
     // A refinement start kept as it is runs no solve: the sigma chosen
-    // beside it weighs nothing (it is what a solve asked for would use).
+    // beside it weighs nothing then (cmd_build_map.cc AddRefineSettingsUsed
+    // says which sigma a refinement used).
     std::string kept_as_is;
     for (const nlohmann::json* row : model_rows) {
       if (str(*row, "model") == "refine_start" && IsKeptAsIs(str(*row, "chosen"))) {
@@ -1725,8 +1726,9 @@ Section SetAsideSection(const Data& d, const ReportOptions& o) {
       const std::string shown =
           str(m, "model") == "refine_rssi_sigma_db" && !kept_as_is.empty()
               ? chosen + " (not used while the start '" + kept_as_is +
-                    "' is kept: a refinement solved against this map, e.g. --keep-start "
-                    "lowest-cost, uses it)"
+                    "' is kept; a refinement solved where that start does not apply, e.g. "
+                    "with --anchors all, weighs the WiFi by it, --keep-start lowest-cost by "
+                    "refine's default)"
               : chosen;
       std::string ev;
       if (m.is_object() && m.contains("evidence") && m["evidence"].is_object()) {
