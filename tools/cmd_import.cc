@@ -84,11 +84,7 @@ int RunImport(const Args& args) {
   nlohmann::json files = nlohmann::json::array();
   nlohmann::json warnings = nlohmann::json::array();  // valid, but odd (SessionWarnings)
   WriteSessions(args, traces, options, out_dir, &files, &warnings);
-  for (const std::string& f : stats.unterminated_files) {
-    std::cerr << "iloc import: warning: " << f
-              << ": the last line has no line break; the file may be cut off (its last value "
-                 "may be short)\n";
-  }
+  WarnCutShort(stats, "iloc import");
   nlohmann::json skipped = nlohmann::json::object();
   for (const auto& [type, n] : stats.skipped_by_type) skipped[type] = n;
   if (!args.Flag("json")) {
@@ -108,6 +104,7 @@ int RunImport(const Args& args) {
              {"stale_readings", stats.stale_readings},
              {"out_of_order_lines", stats.out_of_order_lines},
              {"unterminated_files", stats.unterminated_files},
+             {"unended_files", stats.unended_files},
              {"out", out_dir},
              {"files", files},
              {"warnings", warnings}});

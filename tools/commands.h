@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "iloc/io/csv.h"
+#include "iloc/io/ilc_reader.h"
 #include "iloc/core/ground_truth.h"
 #include "args.h"
 #include "iloc/core/landmark_map.h"
@@ -86,6 +87,9 @@ bool IsIlcFloorPlanDir(const std::filesystem::path& dir);
 /// @throws UsageError naming the flag for a plan with nothing walkable;
 /// ParseError (file, field) for a bad file.
 std::unique_ptr<WalkableGrid> LoadFloorPlan(const std::string& dir, double cell_m);
+/// Says on stderr (as `who`) which ILC traces look cut short: no line break
+/// at the end, or no endTime header line.
+void WarnCutShort(const IlcImportStats& stats, const std::string& who);
 /// --floor-plan DIR must name an existing folder (not a file) with the
 /// plan's two files.
 /// @throws UsageError saying which.

@@ -113,6 +113,19 @@ std::vector<std::string> FindIlcInputs(const std::string& path) {
   return traces;
 }
 
+void WarnCutShort(const IlcImportStats& stats, const std::string& who) {
+  for (const std::string& f : stats.unterminated_files) {
+    std::cerr << who << ": warning: " << f
+              << ": the last line has no line break; the file may be cut off (its last value "
+                 "may be short)\n";
+  }
+  for (const std::string& f : stats.unended_files) {
+    std::cerr << who << ": warning: " << f
+              << ": no endTime header line (the recorder writes it last); the trace may be cut "
+                 "short\n";
+  }
+}
+
 namespace {
 
 // A valid session that looks wrong (SessionWarnings) is said on stderr by
@@ -167,7 +180,12 @@ void ForEachSession(const std::string& format, const std::vector<std::string>& i
       const std::vector<std::string> found = FindIlcInputs(input);
       traces.insert(traces.end(), found.begin(), found.end());
     }
-    for (const std::string& t : traces) fn(Warned(ReadIlcTrace(t), t));
+    for (const std::string& t : traces) {
+      IlcImportStats stats;
+      const Session s = ReadIlcTrace(t, {}, &stats);
+      WarnCutShort(stats, "iloc");
+      fn(Warned(s, t));
+    }
   } else if (format == "session") {
     for (const std::string& f : CollectSessionFiles(inputs, reads_ilc)) {
       fn(Warned(ReadSessionFile(f, reads_ilc), f));

@@ -131,6 +131,19 @@ TEST(IlcReader, AFileWithoutItsLastLineBreakIsReportedAsPossiblyCutOff) {
   EXPECT_TRUE(stats.unterminated_files.empty());
   ReadIlcTrace(cut, {}, &stats);
   EXPECT_EQ(stats.unterminated_files, std::vector<std::string>{cut});
+  EXPECT_TRUE(stats.unended_files.empty());  // its endTime line is there
+  // Cut at a line break: every line whole, but no endTime line.
+  const std::string shorter = dir.File("shorter.txt");
+  std::string lines = kTrace;
+  const std::size_t end = lines.find("#\tendTime:");
+  ASSERT_NE(end, std::string::npos);
+  testing::WriteText(shorter, lines.substr(0, end));
+  IlcImportStats more;
+  ReadIlcTrace(shorter, {}, &more);
+  EXPECT_TRUE(more.unterminated_files.empty());
+  EXPECT_EQ(more.unended_files, std::vector<std::string>{shorter});
+  stats += more;
+  EXPECT_EQ(stats.unended_files, std::vector<std::string>{shorter});
 }
 
 TEST(IlcReader, MalformedLinesNameFileAndLine) {

@@ -795,6 +795,24 @@ TEST(Cli, ImportIlcWritesSessionsAndSummary) {
   EXPECT_EQ(j["imu_samples"], 4);
   EXPECT_EQ(j["skipped_by_type"]["TYPE_MYSTERY"], 2);
   EXPECT_EQ(Iloc("validate --input " + dir.File("out/t1.session.jsonl"), dir).code, 0);
+  // These traces have no endTime line (the recorder writes it last): said
+  // as possibly cut short, by import and by every command reading them.
+  EXPECT_EQ(j["unended_files"].size(), 2u);
+  EXPECT_NE(r.err.find("t1.txt: no endTime header line (the recorder writes it last); the trace "
+                       "may be cut short"),
+            std::string::npos)
+      << r.err;
+  const Result tracked =
+      Iloc("track --method dr --format ilc --input " + dir.File("in/t1.txt") + " --json", dir);
+  EXPECT_NE(tracked.err.find("t1.txt: no endTime header line"), std::string::npos) << tracked.err;
+  std::filesystem::create_directories(dir.path() / "whole");
+  testing::WriteText(dir.File("whole/t3.txt"), std::string(kTrace) + "#\tendTime:1574142016000\n");
+  r = Iloc(
+      "import --format ilc --input " + dir.File("whole") + " --out " + dir.File("out3") + " --json",
+      dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(nlohmann::json::parse(r.out)["unended_files"].empty());
+  EXPECT_EQ(r.err.find("endTime"), std::string::npos) << r.err;
 
   // A malformed line: exit 1, file and line named, nothing written for it.
   testing::WriteText(dir.File("bad.txt"),

@@ -101,6 +101,7 @@ IlcImportStats& IlcImportStats::operator+=(const IlcImportStats& o) {
   out_of_order_lines += o.out_of_order_lines;
   unterminated_files.insert(unterminated_files.end(), o.unterminated_files.begin(),
                             o.unterminated_files.end());
+  unended_files.insert(unended_files.end(), o.unended_files.begin(), o.unended_files.end());
   return *this;
 }
 
@@ -126,6 +127,7 @@ Session ReadIlcTrace(const std::string& path, const IlcImportOptions& options,
   std::map<TimeNs, WifiScan> scans;
   std::vector<MarkedLocation> marks;  // in line order; stable-sorted by time below
   std::string brand, model;
+  bool started = false, ended = false;  // the startTime / endTime header lines
   std::vector<std::string_view> f;
   TimeNs last_t = std::numeric_limits<TimeNs>::min();
 
@@ -140,6 +142,8 @@ Session ReadIlcTrace(const std::string& path, const IlcImportOptions& options,
         if (!(v = HeaderValue(token, "FloorName")).empty()) session.floor = v;
         if (!(v = HeaderValue(token, "Brand")).empty()) brand = v;
         if (!(v = HeaderValue(token, "Model")).empty()) model = v;
+        if (!HeaderValue(token, "startTime").empty()) started = true;
+        if (!HeaderValue(token, "endTime").empty()) ended = true;
       }
       return;
     }
@@ -286,6 +290,7 @@ Session ReadIlcTrace(const std::string& path, const IlcImportOptions& options,
   stats.scans = session.scans.size();
   stats.readings = session.NumReadings();
   stats.marks = session.marks.size();
+  if (started && !ended) stats.unended_files.push_back(path);
   if (stats_out != nullptr) *stats_out += stats;
   return session;
 }
