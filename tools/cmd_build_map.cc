@@ -1099,8 +1099,9 @@ MapBuildResult Solve(BuildRun* b, SolveProgress* progress) {
       // APs: nothing ties it to this map, and a floor plan would only fit
       // it into corridors it never walked. Not usable, whatever else held.
       if (!w.empty() && b->refine && r.summary.map_readings == 0) {
-        r.summary.message = w + " It heard none of the map's landmarks: it was not refined " +
-                            "against this map (a map of its own floor refines it)" +
+        r.summary.message = w + " None of its readings of the map's landmarks could be used: " +
+                            "it was not refined against this map (a map of its own floor " +
+                            "refines it)" +
                             (r.summary.message.empty() ? "" : "; " + r.summary.message);
       }
     }

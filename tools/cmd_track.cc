@@ -21,6 +21,7 @@
 #include "iloc/io/ilc_reader.h"
 #include "iloc/io/map_io.h"
 #include "iloc/io/plaza_reader.h"
+#include "iloc/io/session_io.h"
 #include "iloc/solvers/session_tracker.h"
 
 namespace iloc::tools {
@@ -818,14 +819,13 @@ Command MakeTrackCommand() {
     // given without --format is said as what it is.
     if (format == "plaza") {
       for (const std::string& in : args.GetAll("input")) {
-        const bool session =
-            in.size() > 14 && in.compare(in.size() - 14, 14, ".session.jsonl") == 0;
+        const bool session = IsSessionFileName(in);
         if (IsIlcPathFile(in) || session) {
           throw UsageError("--input " + in + ": " +
                            (session ? "a session file: --format session"
                                     : "an ILC path file: "
                                       "--format ilc") +
-                           " reads it (track's default --format is plaza, a file prefix)");
+                           " reads it (--format plaza, the default, reads a file prefix)");
         }
       }
     }

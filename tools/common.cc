@@ -120,6 +120,11 @@ void WarnCutShort(const IlcImportStats& stats, const std::string& who) {
                  "may be short)\n";
   }
   for (const std::string& f : stats.unended_files) {
+    // Cut mid-line, it lacks both: said once.
+    if (std::find(stats.unterminated_files.begin(), stats.unterminated_files.end(), f) !=
+        stats.unterminated_files.end()) {
+      continue;
+    }
     std::cerr << who << ": warning: " << f
               << ": no endTime header line (the recorder writes it last); the trace may be cut "
                  "short\n";

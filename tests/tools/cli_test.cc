@@ -1762,6 +1762,24 @@ TEST(Cli, RefineWithAFloorPlanKeepsTheWalkInTheCorridors) {
   EXPECT_EQ(w["start_kept_how"], "particles+plan") << w.dump();
   EXPECT_NE(w["warnings"].dump().find("no reading of the map's landmarks was used"),
             std::string::npos);
+  // The same walk said to be of another floor: with none of its readings
+  // of the map's APs used, the plan alone would fit it into this floor's
+  // corridors; not usable, even with the plan (exit 2, no CSV).
+  std::string text = testing::ReadText(p + "5dd398d327889b0006b76b87.txt");
+  const std::size_t at = text.find("FloorName:F3");
+  ASSERT_NE(at, std::string::npos);
+  text.replace(at, 12, "FloorName:F7");
+  testing::WriteText(dir.File("elsewhere.txt"), text);
+  r = Iloc("refine --format ilc --input " + dir.File("elsewhere.txt") + " --map " +
+               dir.File("m/map.json") + " --floor-plan " + floor + " --out " +
+               dir.File("elsewhere.csv") + " --json",
+           dir);
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("the map on floor 'F3': a map of another floor? None of its readings of "
+                       "the map's landmarks could be used"),
+            std::string::npos)
+      << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir.File("elsewhere.csv")));
   r = Iloc("refine --format ilc --input " + p + "5dd398d327889b0006b76b87.txt --map " +
                dir.File("m/map.json") + " --out " + dir.File("r3.csv") +
                " --keep-start particles+plan",
@@ -2163,8 +2181,8 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
                  "/map.json --out " + dir.File("unheard.csv") + " --json",
              dir);
     EXPECT_EQ(o.code, 2) << o.err;
-    EXPECT_NE(o.err.find(said + ": a map of another floor? It heard none of the map's landmarks: "
-                                "it was not refined against this map"),
+    EXPECT_NE(o.err.find(said + ": a map of another floor? None of its readings of the map's "
+                                "landmarks could be used: it was not refined against this map"),
               std::string::npos)
         << o.err;
     EXPECT_FALSE(std::filesystem::exists(dir.File("unheard.csv")));
