@@ -425,14 +425,14 @@ MapBuildResult SolveSettingAside(const std::vector<Track>& tracks, const MapBuil
     const std::vector<std::pair<std::string, std::string>>& sessions_out = next.sessions_out;
     const std::vector<const Outlier*>& aps_out = next.aps_out;
     const bool act = !loosen_now.empty() || !sessions_out.empty() || !aps_out.empty();
-    std::string too_little;
+    std::string too_little, first;  // first: the first session's reason
     const double keep = 1.0 - options.max_set_aside_fraction;
     if (!sessions_out.empty() &&
         static_cast<double>(session_ids.size() - aside.sessions.size() - sessions_out.size()) <
             keep * static_cast<double>(session_ids.size())) {
       too_little = "setting aside " + std::to_string(aside.sessions.size() + sessions_out.size()) +
-                   " of " + std::to_string(session_ids.size()) +
-                   " session(s) would leave too few; the first: " + sessions_out.front().second;
+                   " of " + std::to_string(session_ids.size()) + " session(s) would leave too few";
+      first = sessions_out.front().second;
     }
     if (too_little.empty() && !aps_out.empty() &&
         static_cast<double>(excluded_aps.size() + aps_out.size()) >
@@ -445,7 +445,11 @@ MapBuildResult SolveSettingAside(const std::vector<Track>& tracks, const MapBuil
                       !too_little.empty();
     if (stop) {
       if (!too_little.empty() && !r.summary.message.empty()) {
-        r.summary.message += " (" + too_little + ": nothing more is set aside)";
+        // The first's reason, unless the message says it already (one
+        // session refined: the message is its reason).
+        const bool said = first.empty() || r.summary.message.find(first) != std::string::npos;
+        r.summary.message += " (" + too_little + (said ? "" : "; the first: " + first) +
+                             ": nothing more is set aside)";
       } else if (act && round >= options.max_set_aside_rounds && !r.summary.message.empty()) {
         r.summary.message +=
             " (still, after " + std::to_string(round) + " round(s) of setting aside)";

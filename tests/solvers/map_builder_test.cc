@@ -799,6 +799,8 @@ TEST(MapBuilder, SettingAsideStopsWhenTooLittleWouldBeLeft) {
   EXPECT_TRUE(r.excluded_aps.empty());
   EXPECT_NE(r.summary.message.find("session(s) would leave too few"), std::string::npos)
       << r.summary.message;
+  // One session: the message is its reason, said once.
+  EXPECT_EQ(r.summary.message.find("; the first: "), std::string::npos) << r.summary.message;
 }
 
 // A prior the data contradicts is loosened, not held: a phone whose compass
