@@ -1222,10 +1222,13 @@ int RunBuild(const Args& args, bool refine) {
   // The warnings (the iteration cap, a loosened prior, what was set aside,
   // a session of another floor) on stderr too, where a nightly job's log
   // keeps them.
-  auto print_warnings = [&] {
+  // On stderr, those the message printed before says already are not
+  // repeated (the JSON keeps every one).
+  auto print_warnings = [&](const std::string& said) {
     if (!args.Flag("quiet")) {
       const std::size_t shown = std::min<std::size_t>(r.summary.warnings.size(), 10);
       for (std::size_t i = 0; i < shown; ++i) {
+        if (!said.empty() && said.find(r.summary.warnings[i]) != std::string::npos) continue;
         std::cerr << "iloc " << (refine ? "refine" : "build-map")
                   << ": warning: " << r.summary.warnings[i] << "\n";
       }
@@ -1246,14 +1249,14 @@ int RunBuild(const Args& args, bool refine) {
     }
     std::cerr << "iloc " << (refine ? "refine" : "build-map")
               << ": solution not usable, nothing written: " << why << "\n";
-    if (!r.summary.message.empty()) print_warnings();
+    if (!r.summary.message.empty()) print_warnings(why);
   } else {
     if (refine) {
       WriteTrajectoryCsv(args.Get("out"), r.tracks.front());
     } else {
       WriteBuildFolder(b, r, &out);
     }
-    print_warnings();
+    print_warnings("");
   }
   PrintJson(out);
   return r.summary.IsSolutionUsable() ? 0 : 2;

@@ -2185,6 +2185,10 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
                                 "landmarks could be used: it was not refined against this map"),
               std::string::npos)
         << o.err;
+    // Said once on stderr: the warning the message gives is not repeated
+    // (the JSON's warnings keep it).
+    EXPECT_EQ(o.err.find(said, o.err.find(said) + 1), std::string::npos) << o.err;
+    EXPECT_NE(nlohmann::json::parse(o.out)["warnings"].dump().find(said), std::string::npos);
     EXPECT_FALSE(std::filesystem::exists(dir.File("unheard.csv")));
     // The same floor's name in another building: said as such.
     std::string elsewhere = testing::ReadText(data + "/corridor-walker-3.session.jsonl");
