@@ -10,6 +10,9 @@
 #include <memory>
 #include <optional>
 #include <set>
+#include <sstream>
+#include <string>
+#include <vector>
 
 #include "commands.h"
 #include "option_flags.h"
@@ -600,7 +603,7 @@ SessionTrackerOptions SessionOptionsFromFlags(const Args& args, TrackMethod meth
 // a floor plan or without), else the particles' default. Returns the JSON's
 // grid_rssi_sigma_db and grid_rssi_sigma_from (null: no grid update).
 nlohmann::json ApplyMapGridSigma(const Args& args, TrackMethod method, const LandmarkMap* model,
-                                 SessionTrackerOptions* o) {
+                                 SessionTrackerOptions* o, std::vector<std::string>* warnings) {
   if (method != TrackMethod::kMultiUserEkf || model == nullptr || !o->UsesGrid(true)) return {};
   std::string from = "default";
   const bool plan = args.Has("floor-plan");
@@ -616,15 +619,15 @@ nlohmann::json ApplyMapGridSigma(const Args& args, TrackMethod method, const Lan
   } else if (model->ekf_grid_rssi_sigma_db >= 0) {
     from = std::string("default (the map's was chosen ") +
            (model->ekf_grid_with_plan ? "with" : "without") + " a floor plan)";
-    // Said where a log keeps it (unless --quiet): the map's measurement does
-    // not apply here.
-    if (!args.Flag("quiet")) {
-      std::cerr << "iloc track: warning: the map's ekf_grid_rssi_sigma_db was measured "
-                << (model->ekf_grid_with_plan ? "with" : "without") << " a floor plan; tracking "
-                << (plan ? "with" : "without") << " one uses the default "
-                << o->particles.rssi_sigma_db << " dB (build the map "
-                << (plan ? "with" : "without") << " --floor-plan to measure it for this)\n";
-    }
+    // Said in the JSON and where a log keeps it (unless --quiet): the map's
+    // measurement does not apply here.
+    std::ostringstream w;
+    w << "the map's ekf_grid_rssi_sigma_db was measured "
+      << (model->ekf_grid_with_plan ? "with" : "without") << " a floor plan; tracking "
+      << (plan ? "with" : "without") << " one uses the default " << o->particles.rssi_sigma_db
+      << " dB (build the map " << (plan ? "with" : "without")
+      << " --floor-plan to measure it for this)";
+    warnings->push_back(w.str());
   }
   nlohmann::json j;
   if (o->particles.wifi_weight == 0) {
@@ -640,7 +643,10 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
   GroundTruth truth;
   if (args.Has("truth")) truth = ReadGroundTruth(args.Get("truth"));
   SessionTrackerOptions options = SessionOptionsFromFlags(args, method);
-  const nlohmann::json grid_sigma = ApplyMapGridSigma(args, method, model, &options);
+  // Said in the JSON and on stderr: a session of another floor than the
+  // map's, a grid sigma the map measured for the other mode.
+  std::vector<std::string> warnings;
+  const nlohmann::json grid_sigma = ApplyMapGridSigma(args, method, model, &options, &warnings);
   // A floor plan: each step is kept where people walk (map matching).
   std::unique_ptr<WalkableGrid> walkable;
   // The dead reckoning keeps to no plan: --floor-plan does not apply to it.
@@ -650,7 +656,6 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
   SessionTracker tracker(options, model, walkable.get());
   nlohmann::json rows = nlohmann::json::array();
   std::set<std::string> seen;
-  std::vector<std::string> warnings;  // a session of another floor than the map's
   std::string csv = "session,t_s,x_m,y_m,sigma_x_m,sigma_y_m\n";  // --out
   Progress progress(args, "tracking", 0);
   ForEachSession(

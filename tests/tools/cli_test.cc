@@ -3210,6 +3210,10 @@ TEST(Cli, TheSeededEkfWeighsTheMapsWifiAsTheMapMeasured) {
         w.err.find("warning: the map's ekf_grid_rssi_sigma_db was measured with a floor plan"),
         std::string::npos)
         << w.err;
+    // In the JSON too, as refine's and build-map's warnings are.
+    EXPECT_NE(t["warnings"].dump().find("ekf_grid_rssi_sigma_db was measured with a floor plan"),
+              std::string::npos)
+        << t.dump();
   }
   EXPECT_EQ(t["grid_rssi_sigma_from"], "default (the map's was chosen with a floor plan)");
   // Measured to mislead: the map's WiFi is not used (this walk hears no AP
