@@ -553,11 +553,18 @@ void Builder::CheckWhatWasMapped() {
   // Against a map, not one reading of its landmarks used: the answer is not
   // tied to the map (dead reckoning, or the session's own new APs).
   if (prior_.map != nullptr && res_.summary.map_readings == 0 && res_.summary.message.empty()) {
+    // The landmarks left out are the map's (too uncertain to refine
+    // against) and the session's own APs the map does not hold.
+    std::set<std::string> in_map;
+    for (const MapAp& ap : prior_.map->aps) in_map.insert(ap.id);
+    std::size_t map_left_out = 0;
+    for (const DroppedLandmark& d : res_.dropped) map_left_out += in_map.count(d.id);
     const std::string what =
         "no reading of the map's landmarks was used (" + std::to_string(prior_.map->aps.size()) +
-        " in the map, " + std::to_string(res_.dropped.size()) +
-        " landmark(s) left out; an empty "
-        "map, a session without scans or away from the map, or every landmark too uncertain)";
+        " in the map, " + std::to_string(map_left_out) + " of them left out, and " +
+        std::to_string(res_.dropped.size() - map_left_out) +
+        " AP(s) the map does not hold; an empty map, a session without scans or away from the "
+        "map, or every landmark too uncertain)";
     // A floor plan or fingerprint fixes still tie the walk down: then it is
     // only a warning.
     if (prior_.require_readings && res_.summary.walkable_residuals == 0 &&

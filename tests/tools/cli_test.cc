@@ -2866,6 +2866,26 @@ TEST(Cli, BadInputIsRefusedBeforeAnythingIsWritten) {
     EXPECT_EQ(r.code, 2) << map << r.out;
     EXPECT_FALSE(nlohmann::json::parse(r.out)["usable"].get<bool>()) << map;
     EXPECT_NE(r.out.find("no reading of the map's landmarks was used"), std::string::npos) << r.out;
+    // The landmarks left out are counted apart: the map's, and the
+    // session's own APs the map does not hold (every one, against the
+    // empty map).
+    if (map == dir.File("empty.json")) {
+      EXPECT_NE(r.out.find("(0 in the map, 0 of them left out, and "), std::string::npos) << r.out;
+      EXPECT_EQ(r.out.find("and 0 AP(s) the map does not hold"), std::string::npos) << r.out;
+    } else {
+      // Every landmark of the map without covariances is too uncertain.
+      const std::size_t at = r.out.find("no reading of the map's landmarks was used (");
+      ASSERT_NE(at, std::string::npos);
+      int in_map = -1, left_out = -1;
+      ASSERT_EQ(std::sscanf(r.out.c_str() + at,
+                            "no reading of the map's landmarks was used (%d "
+                            "in the map, %d of them left out",
+                            &in_map, &left_out),
+                2)
+          << r.out;
+      EXPECT_GT(in_map, 0);
+      EXPECT_EQ(left_out, in_map);
+    }
     EXPECT_FALSE(std::filesystem::exists(dir.File("dr.csv")));
   }
   testing::WriteText(dir.File("kind.json"),
