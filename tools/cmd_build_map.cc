@@ -560,6 +560,7 @@ class SolveProgress : public ceres::IterationCallback {
       last_ = "solve " + std::to_string(solves_) + ": iteration " + std::to_string(s.iteration) +
               ", cost " + Fmt("%.6g", s.cost) + ", " + Fmt("%.1f", s.cumulative_time_in_seconds) +
               " s";
+      last_s_ = ElapsedSeconds();
       // The heartbeat's clock counts lines written, not iterations seen.
       if (out_.Show(last_, iterations_ == 1)) last_shown_s_ = ElapsedSeconds();
     }
@@ -591,8 +592,15 @@ class SolveProgress : public ceres::IterationCallback {
       wake_.wait_for(lock, std::chrono::milliseconds(250));
       if (done_) break;
       if (ElapsedSeconds() - last_shown_s_ < every_s_) continue;
-      out_.Show("solving (" + (last_.empty() ? std::string("no solve yet") : "last: " + last_) +
-                    "), " + Fmt("%.0f", ElapsedSeconds() - start_s_) + " s in",
+      // How long ago the last iteration came: a line that repeats it is
+      // not a solve stuck at that iteration (refinements on worker threads
+      // and the covariances report none).
+      const double now = ElapsedSeconds();
+      out_.Show("solving, " + Fmt("%.0f", now - start_s_) + " s in (" +
+                    (last_.empty() ? std::string("no solve yet")
+                                   : "last solver iteration " + Fmt("%.0f", now - last_s_) +
+                                         " s ago: " + last_) +
+                    ")",
                 true);
       last_shown_s_ = ElapsedSeconds();
     }
@@ -601,6 +609,7 @@ class SolveProgress : public ceres::IterationCallback {
   double every_s_;
   double start_s_;
   double last_shown_s_ = ElapsedSeconds();
+  double last_s_ = 0;  // when last_ came
   std::string last_;
   long iterations_ = 0, steps_ = 0, solves_ = 0;  // callbacks, steps (not iteration 0), solves
   bool done_ = false;
