@@ -1021,7 +1021,7 @@ class BuildFolder {
     if (!std::filesystem::exists(dir, ec)) created_ = dir;
     EnsureDirectory(dir);
     try {
-      lock_ = std::make_unique<OutputLock>(dir);
+      lock_ = std::make_unique<OutputLock>(dir, created_);
     } catch (...) {
       RemoveIfLeftEmpty();
       throw;

@@ -168,10 +168,13 @@ class Progress {
 /// Holds DIR/.iloc.lock (flock) while a run writes DIR: a second run on the
 /// same folder fails at once (UsageError naming the holder's pid); the
 /// kernel drops the lock of a process that dies, so a file left behind is
-/// simply taken.
+/// simply taken. A run stopped by SIGINT, SIGTERM or SIGHUP (Ctrl-C, a
+/// scheduler's kill) removes the lock file, and `created_dir` (the folder
+/// the run made for its outputs; may be empty) when nothing else is in it,
+/// before it dies of the signal.
 class OutputLock {
  public:
-  explicit OutputLock(const std::string& dir);
+  explicit OutputLock(const std::string& dir, const std::string& created_dir = "");
   ~OutputLock();
   OutputLock(const OutputLock&) = delete;
   OutputLock& operator=(const OutputLock&) = delete;

@@ -399,7 +399,42 @@ void Progress::Done() {
   }
 }
 
-OutputLock::OutputLock(const std::string& dir) : path_(dir + "/.iloc.lock") {
+namespace {
+
+// What a run stopped by a signal removes (OutputLock): fixed buffers, as
+// only async-signal-safe calls (unlink, rmdir, signal, raise) may run in
+// the handler.
+char g_lock_file[4096];
+char g_created_dir[4096];
+volatile sig_atomic_t g_armed = 0;
+
+extern "C" void RemoveLockAndDie(int sig) {
+  if (g_armed) {
+    ::unlink(g_lock_file);
+    if (g_created_dir[0] != '\0') ::rmdir(g_created_dir);  // only if empty
+  }
+  ::signal(sig, SIG_DFL);
+  ::raise(sig);
+}
+
+void ArmSignalCleanup(const std::string& lock_file, const std::string& created_dir) {
+  g_armed = 0;
+  if (lock_file.size() >= sizeof(g_lock_file) || created_dir.size() >= sizeof(g_created_dir)) {
+    return;  // a path that long: the lock file stays behind, as before
+  }
+  std::memcpy(g_lock_file, lock_file.c_str(), lock_file.size() + 1);
+  std::memcpy(g_created_dir, created_dir.c_str(), created_dir.size() + 1);
+  struct sigaction sa {};
+  sa.sa_handler = RemoveLockAndDie;
+  sigemptyset(&sa.sa_mask);
+  for (int sig : {SIGINT, SIGTERM, SIGHUP}) ::sigaction(sig, &sa, nullptr);
+  g_armed = 1;
+}
+
+}  // namespace
+
+OutputLock::OutputLock(const std::string& dir, const std::string& created_dir)
+    : path_(dir + "/.iloc.lock") {
   // flock(2): the kernel holds the lock for as long as the descriptor is
   // open and drops it when the process dies, so two runs can never both
   // hold it (a pid file could be taken by two runs that found it stale at
@@ -427,10 +462,12 @@ OutputLock::OutputLock(const std::string& dir) : path_(dir + "/.iloc.lock") {
     fd_ = -1;
     throw UsageError(path_ + ": cannot write the lock file: " + std::strerror(errno));
   }
+  ArmSignalCleanup(path_, created_dir);
 }
 
 OutputLock::~OutputLock() {
   if (fd_ < 0) return;
+  g_armed = 0;
   std::remove(path_.c_str());  // while still holding it: the next run makes its own
   ::close(fd_);
 }

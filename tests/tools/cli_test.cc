@@ -3449,6 +3449,22 @@ TEST(Cli, NightlyRunsReportMovedAndRemovedApsAndLockTheirFolder) {
            dir);
   EXPECT_EQ(r.code, 0) << r.err;
   EXPECT_FALSE(std::filesystem::exists(dir.File("map1/.iloc.lock")));
+  // A run killed while it works (a scheduler's SIGTERM, as soon as its lock
+  // is there): it dies of the signal, and takes its lock file and the
+  // folder it made (still empty: outputs come at the end) with it.
+  {
+    int code = 0;
+    const std::string killed = dir.File("killed");
+    const std::string out = testing::Run(
+        "sh -c '" + std::string(ILOC_BINARY) + " build-map --input " + dir.File("night1") +
+            " --out " + killed + " --quiet >/dev/null 2>&1 & p=$!; i=0; while [ ! -e " + killed +
+            "/.iloc.lock ] && [ $i -lt 3000 ]; do sleep 0.01; i=$((i+1)); done; kill -TERM $p; "
+            "wait $p; echo $?' 2>/dev/null",
+        &code);
+    EXPECT_EQ(out, "143\n");  // 128 + SIGTERM: killed mid-run, not finished
+    EXPECT_FALSE(std::filesystem::exists(killed + "/.iloc.lock"));
+    EXPECT_FALSE(std::filesystem::exists(killed));
+  }
   // The folder is replaced as a whole. A night's run into map2 (which holds
   // changes.json) that cannot write its trajectories leaves map2 as it was;
   // a later run without --prior-map leaves no stale changes.json behind.
