@@ -658,26 +658,38 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
   std::set<std::string> seen;
   std::string csv = "session,t_s,x_m,y_m,sigma_x_m,sigma_y_m\n";  // --out
   Progress progress(args, "tracking", 0);
-  ForEachSession(
-      args.Get("format"), args.GetAll("input"),
-      [&](const Session& s) {
-        progress.Step(s.id);
-        if (!seen.insert(s.id).second) {
-          throw UsageError("session '" + s.id +
-                           "' is given twice: the map would learn from it twice");
-        }
-        if (s.marks.empty())
-          throw UsageError("session '" + s.id + "' has no marks: the start is unknown");
-        if (args.Has("truth")) CheckTruthOverlaps(truth, args.Get("truth"), s);
-        if (model != nullptr) {
-          const std::string w = OtherFloorWarning(*model, s);
-          if (!w.empty()) warnings.push_back(w);
-        }
-        const SessionTrack t = tracker.Track(s);
-        rows.push_back(SessionRow(t, s, args.Has("truth") ? &truth : nullptr));
-        if (args.Has("out")) AppendPoses(t, &csv);
-      },
-      "--format ilc");  // what reads ILC traces given with --format session
+  auto print_warnings = [&] {
+    if (args.Flag("quiet")) return;
+    for (const std::string& w : warnings) std::cerr << "iloc track: warning: " << w << "\n";
+  };
+  // A session that fails stops the run; what was warned of before it is
+  // still said on stderr, before the error.
+  try {
+    ForEachSession(
+        args.Get("format"), args.GetAll("input"),
+        [&](const Session& s) {
+          progress.Step(s.id);
+          if (!seen.insert(s.id).second) {
+            throw UsageError("session '" + s.id +
+                             "' is given twice: the map would learn from it twice");
+          }
+          if (s.marks.empty())
+            throw UsageError("session '" + s.id + "' has no marks: the start is unknown");
+          if (args.Has("truth")) CheckTruthOverlaps(truth, args.Get("truth"), s);
+          if (model != nullptr) {
+            const std::string w = OtherFloorWarning(*model, s);
+            if (!w.empty()) warnings.push_back(w);
+          }
+          const SessionTrack t = tracker.Track(s);
+          rows.push_back(SessionRow(t, s, args.Has("truth") ? &truth : nullptr));
+          if (args.Has("out")) AppendPoses(t, &csv);
+        },
+        "--format ilc");  // what reads ILC traces given with --format session
+  } catch (...) {
+    progress.Done();
+    print_warnings();
+    throw;
+  }
   progress.Done();
   if (args.Has("truth")) CheckTruthCovers(truth, args.Get("truth"), {seen.begin(), seen.end()});
   if (args.Has("save-map") && tracker.has_map()) {
@@ -690,9 +702,7 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
       {"method", ToString(method)}, {"sessions", rows.size()}, {"per_session", rows}};
   if (!warnings.empty()) {
     out["warnings"] = warnings;
-    if (!args.Flag("quiet")) {
-      for (const std::string& w : warnings) std::cerr << "iloc track: warning: " << w << "\n";
-    }
+    print_warnings();
   }
   // Over every session: the mean over all their marks after the first (each
   // mark weighs alike, as bench/ilc_floors.sh pools them), and over the

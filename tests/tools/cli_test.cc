@@ -2209,6 +2209,17 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
     ASSERT_EQ(o.code, 0) << o.err;
     EXPECT_NE(o.err.find("iloc track: warning: " + said), std::string::npos) << o.err;
     EXPECT_NE(nlohmann::json::parse(o.out)["warnings"].dump().find(said), std::string::npos);
+    // A later session that stops the run (given twice): what was warned of
+    // before it is still said, before the error.
+    o = Iloc("track --method multi-user-ekf --format session --input " +
+                 dir.File("other-floor.session.jsonl") + " " +
+                 dir.File("other-floor.session.jsonl") + " --map " + out + "/ekf_seed.json --json",
+             dir);
+    EXPECT_EQ(o.code, 1) << o.err;
+    const std::size_t warned = o.err.find("iloc track: warning: " + said);
+    ASSERT_NE(warned, std::string::npos) << o.err;
+    EXPECT_GT(o.err.find("is given twice"), warned) << o.err;
+    EXPECT_NE(o.err.find("is given twice"), std::string::npos) << o.err;
     // A map saved by track keeps the floor.
     o = Iloc("track --method multi-user-ekf --format session --input " + data +
                  "/corridor-walker-3.session.jsonl --map " + out + "/ekf_seed.json --save-map " +
