@@ -224,6 +224,11 @@ OptionFlags<SessionTrackerOptions> PowerFlags() {
            "(chi-square)",
            "filter.init.ambiguity_chi2",
            [](O& o) -> double& { return o.filter.init.ambiguity_chi2; });
+  f.Number("init-min-likelihood-share", "S",
+           "with --landmark-power: place a landmark only if this share of its readings' "
+           "likelihood over the area they allow lies within 3 sigma of the fit; 0: no test",
+           "filter.init.min_likelihood_share",
+           [](O& o) -> double& { return o.filter.init.min_likelihood_share; });
   f.Custom(
       {"init-max-sigma-m", "M", "place a landmark only if its position sigma is below this (m)"},
       "filter.init.max_sigma_m",

@@ -40,6 +40,12 @@ RangeSlamOptions SessionTrackerOptions::SessionFilterDefaults() {
   // 6-11 m and the EKF was worse than dead reckoning on 15 of 18 walks of
   // seeds 1-9 (docs/filters.md).
   o.init.max_sigma_fraction = 0.3;
+  // A landmark is placed only where its fit's Gaussian is the readings'
+  // likelihood: 0.9 of it near the fit. Chosen on the fresh venue seeds
+  // 11-39 odd and thesis-sim seeds 1-3 among 0.3, 0.5, 0.7 and 0.9 (no walk
+  // worse than its dead reckoning from 0.7 on, then the lowest mean ratio
+  // of the EKF's mark error to the dead reckoning's; docs/filters.md).
+  o.init.min_likelihood_share = 0.9;
   o.estimate_odometry_scale = true;
   // The measured heading's constant bias in the state (PredictStep): 12 deg
   // was chosen on simulator seeds 1-3 among 0, 3, 6, 8, 10, 12, 15 and 20
@@ -105,6 +111,7 @@ bool SessionTrackerOptions::IsValid(std::string* error) const {
       {"filter.landmark_power_sigma_db", filter.landmark_power_sigma_db, 0.1, 30},
       {"filter.init.min_spread_m", filter.init.min_spread_m, 0, 1000},
       {"filter.init.ambiguity_chi2", filter.init.ambiguity_chi2, 0, 1e6},
+      {"filter.init.min_likelihood_share", filter.init.min_likelihood_share, 0, 1},
       {"filter.init.max_sigma_m", filter.init.max_sigma_m, 0.01,
        std::numeric_limits<double>::infinity()},  // infinity: no limit
       {"filter.init.max_sigma_fraction", filter.init.max_sigma_fraction, 0.01,

@@ -108,6 +108,11 @@ TEST(InitializeLandmark, InvalidOptionsAreRefusedNamingTheField) {
   EXPECT_TRUE(Refuses(o, name, "max_sigma_m"));
   o.max_sigma_m = std::numeric_limits<double>::infinity();  // no limit
   EXPECT_TRUE(o.IsValid(&error)) << error;
+  o = {};
+  o.min_likelihood_share = -0.1;
+  EXPECT_TRUE(Refuses(o, name, "min_likelihood_share"));
+  o.min_likelihood_share = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_TRUE(Refuses(o, name, "min_likelihood_share"));
   // Both initialisations refuse them.
   const std::vector<RangeObservation> ranges = {
       {{0, 0}, 5, 0.3}, {{10, 0}, 5, 0.3}, {{5, 8}, 5, 0.3}};
@@ -622,6 +627,61 @@ TEST(InitializeLandmarkRssi, RecoversPositionAndPowerAndRefusesALine) {
   EXPECT_NE(near.reason.find("for its distance"), std::string::npos) << near.reason;
   relative.max_sigma_fraction = 0;
   EXPECT_THROW(InitializeLandmarkRssi(corner, gamma, -40, 8, relative), std::invalid_argument);
+}
+
+// Weak readings around a loop (14 of them, -64 to -78 dBm: what the
+// session EKF buffered on simulated venue seed 26, walker 2, for an AP 30 m
+// outside the loop): the fit finds a minimum inside the loop with a sigma
+// of 2 m, yet the likelihood is hardly lower 30 m away. The Gaussian the EKF
+// would carry is not the landmark: refused by the likelihood-share test,
+// while readings around a near AP keep their landmark.
+TEST(InitializeLandmarkRssi, RefusesAFitWhoseLikelihoodIsMostlyElsewhere) {
+  const double loop[14][4] = {
+      {66.10, 60.00, -74, 5.13},  {79.63, 59.15, -78, 5.66}, {79.63, 56.49, -77, 5.79},
+      {79.53, 53.16, -73, 6.48},  {79.43, 49.17, -71, 7.20}, {79.32, 45.17, -66, 9.71},
+      {79.25, 41.84, -64, 11.67}, {76.08, 40.61, -76, 6.43}, {71.42, 40.75, -71, 7.35},
+      {68.77, 40.82, -77, 5.97},  {64.11, 40.94, -76, 6.02}, {60.29, 41.91, -76, 5.95},
+      {62.74, 47.29, -75, 5.73},  {69.25, 60.96, -73, 5.84}};
+  std::vector<RssiObservation> far;
+  for (const auto& r : loop) far.push_back({{r[0], r[1]}, r[2], r[3]});
+  LandmarkInitOptions o;  // the session EKF's placement tests, without this one
+  o.min_observations = 6;
+  o.min_spread_m = 2.0;
+  o.max_sigma_fraction = 0.3;
+  const RssiInitResult placed = InitializeLandmarkRssi(far, 3, -40, 8, o);
+  ASSERT_TRUE(placed.ok) << placed.reason;
+  // Inside the loop, 29 m from the AP (89.2, 26.1), with a sigma of 2 m.
+  EXPECT_GT((placed.xy_m - Eigen::Vector2d(89.2, 26.1)).norm(), 20.0) << placed.xy_m.transpose();
+  EXPECT_LT(std::sqrt(placed.covariance(0, 0)), 3.0);
+  o.min_likelihood_share = 0.9;
+  const RssiInitResult refused = InitializeLandmarkRssi(far, 3, -40, 8, o);
+  EXPECT_FALSE(refused.ok);
+  EXPECT_NE(refused.reason.find("likelihood is away from the fit"), std::string::npos)
+      << refused.reason;
+  // Even at a share of 0.3 (most of it is elsewhere).
+  o.min_likelihood_share = 0.3;
+  EXPECT_FALSE(InitializeLandmarkRssi(far, 3, -40, 8, o).ok);
+  // Readings around an AP 2-8 m away (RecoversPositionAndPowerAndRefusesALine's
+  // corner): placed with the test as without it.
+  std::mt19937 rng(11);
+  std::normal_distribution<double> noise(0.0, 2.0);
+  const Eigen::Vector2d ap(8, 6);
+  std::vector<RssiObservation> corner;
+  for (int i = 0; i < 30; ++i) {
+    const double s = i * 0.7;
+    const Eigen::Vector2d p = i < 15 ? Eigen::Vector2d(s, 0) : Eigen::Vector2d(10, s - 10);
+    corner.push_back({p, -31 - 30 * std::log10((ap - p).norm()) + noise(rng), 2.0});
+  }
+  LandmarkInitOptions d;
+  d.min_likelihood_share = 0.9;
+  const RssiInitResult near = InitializeLandmarkRssi(corner, 3, -40, 8, d);
+  ASSERT_TRUE(near.ok) << near.reason;
+  EXPECT_LT((near.xy_m - ap).norm(), 1.5);
+  const RssiInitResult without = InitializeLandmarkRssi(corner, 3, -40, 8);
+  ASSERT_TRUE(without.ok);
+  EXPECT_EQ(near.xy_m, without.xy_m);
+  o.min_likelihood_share = 1.5;
+  EXPECT_THROW(InitializeLandmarkRssi(corner, 3, -40, 8, o), std::invalid_argument);
 }
 
 // A map landmark 12 m from its AP, held with a tight covariance: its

@@ -248,8 +248,11 @@ TEST(Cli, TrackWithItsDefaultsIsTheLibrarysSessionTracker) {
   o.method = TrackMethod::kMultiUserEkf;
   std::vector<SessionTrack> lib, placing;
   compare("", o, &lib);
+  // Both placement bounds lifted, so that the corridor's walks place
+  // landmarks (they pass their APs along one line: a mirror on either side).
   o.filter.init.max_sigma_fraction = std::numeric_limits<double>::infinity();
-  compare(" --init-max-sigma-fraction none", o, &placing);
+  o.filter.init.min_likelihood_share = 0;
+  compare(" --init-max-sigma-fraction none --init-min-likelihood-share 0", o, &placing);
   std::size_t placed = 0;
   for (const SessionTrack& t : placing) placed += t.landmarks_placed;
   EXPECT_GT(placed, 0u);
@@ -1103,9 +1106,10 @@ TEST(Cli, TrackSessionsMultiUserContinuesTheMap) {
 // dead reckoning, EKF SLAM and multi-user EKF SLAM over the three walkers,
 // scored at the marks the filters do not use. Since issue 19 the defaults
 // place none of the corridor's landmarks (their sigma is large against
-// their distance: the walkers pass them along one line), so the filters
-// are dead reckoning there, no worse; the thesis's figures need that bound
-// lifted, each reading weighed alone and the thesis's heading model (a
+// their distance: the walkers pass them along one line, and most of their
+// likelihood is in the mirror), so the filters are dead reckoning there, no
+// worse; the thesis's figures need both bounds lifted, each reading weighed
+// alone and the thesis's heading model (a
 // random walk of the increments: no measured Gauss-Markov error, no bias
 // in the state; with those the EKF places its landmarks but ends 4.53 m
 // from the marks against the dead reckoning's 4.18, docs/filters.md).
@@ -1127,8 +1131,8 @@ TEST(Cli, TrackCorridorMultiUserBeatsSingleUserBeatsDeadReckoning) {
     return e;
   };
   const std::string placing =
-      " --init-max-sigma-fraction 1e9 --scan-weight 0 --heading-error off "
-      "--ekf-heading-bias-sigma-deg 0";
+      " --init-max-sigma-fraction 1e9 --init-min-likelihood-share 0 --scan-weight 0 "
+      "--heading-error off --ekf-heading-bias-sigma-deg 0";
   const std::vector<double> dr = per_walker("dr", ""), ekf = per_walker("ekf-slam", placing),
                             mu = per_walker("multi-user-ekf", placing);
   auto mean = [](const std::vector<double>& v) { return (v[0] + v[1] + v[2]) / 3; };
@@ -1383,13 +1387,50 @@ TEST(Cli, TrackMeasuresTheHeadingsErrorAndItsCovarianceHoldsTheErrors) {
 // multi-user run is within 1 % of the single-user one. The map's own
 // landmarks (build-map's) are not tested: seeded, the readings' update is
 // the same with the test and without.
+// Venue seed 26: walker 2's EKF placed an AP 30 m from where it is, from
+// weak readings around a loop whose likelihood is hardly lower there, and
+// ended twice as far from its marks as its dead reckoning. With the
+// likelihood-share test it places none and is its dead reckoning.
+TEST(Cli, TheSessionEkfPlacesNoLandmarkItsReadingsCannotLocate) {
+  testing::TempDir dir("likelihood-share");
+  Result r = Iloc("simulate --scenario venue --seed 26 --quiet --out " + dir.File("v"), dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  auto walker2 = [&](const std::string& method, const std::string& extra) {
+    Result t = Iloc("track --method " + method + " --format session --input " +
+                        dir.File("v/venue-2.session.jsonl") + " --truth " +
+                        dir.File("v/truth.json") + " --json" + extra,
+                    dir);
+    EXPECT_EQ(t.code, 0) << t.err;
+    return t.code == 0 ? nlohmann::json::parse(t.out)["per_session"][0] : nlohmann::json();
+  };
+  const nlohmann::json dr = walker2("dr", ""), ekf = walker2("ekf-slam", ""),
+                       before = walker2("ekf-slam", " --init-min-likelihood-share 0");
+  ASSERT_FALSE(ekf.is_null());
+  ASSERT_FALSE(before.is_null());
+  EXPECT_EQ(ekf["landmarks_placed"], 0);
+  EXPECT_LE(ekf["mark_error_mean_m"].get<double>(), dr["mark_error_mean_m"].get<double>() + 1e-9);
+  EXPECT_EQ(before["landmarks_placed"], 1);
+  EXPECT_GT(before["landmark_error_mean_m"].get<double>(), 20.0);
+  EXPECT_GT(before["mark_error_mean_m"].get<double>(), 1.5 * dr["mark_error_mean_m"].get<double>());
+  r = Iloc("track --method ekf-slam --format session --input " + dir.File("v") +
+               " --init-min-likelihood-share 2",
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("filter.init.min_likelihood_share must be within [0, 1]"), std::string::npos)
+      << r.err;
+}
+
 TEST(Cli, MultiUserReadsAnEarlierWalksLandmarkOnlyWhereItIsKnownForItsDistance) {
   testing::TempDir dir("loaded-sigma");
   Result r = Iloc("simulate --scenario venue --seed 15 --quiet --out " + dir.File("v"), dir);
   ASSERT_EQ(r.code, 0) << r.err;
+  // Walker 2's landmark, which the test below is about, is one the
+  // likelihood-share test refuses (most of its likelihood is elsewhere):
+  // without that test here.
   auto track = [&](const std::string& method, const std::string& extra) {
     Result t = Iloc("track --method " + method + " --format session --input " + dir.File("v") +
-                        " --truth " + dir.File("v/truth.json") + " --json" + extra,
+                        " --truth " + dir.File("v/truth.json") +
+                        " --json --init-min-likelihood-share 0" + extra,
                     dir);
     EXPECT_EQ(t.code, 0) << t.err;
     return t.code == 0 ? nlohmann::json::parse(t.out) : nlohmann::json::object();

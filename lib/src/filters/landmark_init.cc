@@ -99,6 +99,49 @@ struct RssiProblem {
     }
     return A;
   }
+  // The cost at p with A at its best, in one pass: with u_i = rssi_i +
+  // 10 gamma log10 d_i and weights w_i (the prior's u = a0), the cost is
+  // sum w u^2 - (sum w u)^2 / sum w.
+  double ProfiledCost(const Eigen::Vector2d& p) const {
+    const double wp = 1.0 / (sa * sa);
+    double sw = wp, swu = wp * a0, swu2 = wp * a0 * a0;
+    for (const RssiObservation& o : obs) {
+      const double w = 1.0 / (o.sigma_db * o.sigma_db);
+      const double d2 = std::max((p - o.from_xy_m).squaredNorm(), kMinD * kMinD);
+      const double u = o.rssi_dbm + 5.0 * gamma * std::log10(d2);
+      sw += w;
+      swu += w * u;
+      swu2 += w * u * u;
+    }
+    return std::max(0.0, swu2 - swu * swu / sw);
+  }
+  // The share of the position's likelihood on a grid over [lo, hi] (at
+  // most kCells cells an axis) that lies within `radius` of `center`, the
+  // radius at least two cells (so that a tight minimum is not missed
+  // between the points).
+  double ShareNear(const Eigen::Vector2d& lo, const Eigen::Vector2d& hi,
+                   const Eigen::Vector2d& center, double radius) const {
+    constexpr int kCells = 40;
+    const Eigen::Vector2d step = ((hi - lo) / kCells).cwiseMax(0.25);
+    const double r = std::max(radius, 2.0 * step.maxCoeff());
+    std::vector<std::pair<double, bool>> at;  // cost, near
+    double best = std::numeric_limits<double>::infinity();
+    for (double x = lo.x(); x <= hi.x() + 1e-9; x += step.x()) {
+      for (double y = lo.y(); y <= hi.y() + 1e-9; y += step.y()) {
+        const Eigen::Vector2d p(x, y);
+        const double c = ProfiledCost(p);
+        best = std::min(best, c);
+        at.push_back({c, (p - center).norm() <= r});
+      }
+    }
+    double total = 0, near = 0;
+    for (const auto& [c, in] : at) {
+      const double w = std::exp(-0.5 * (c - best));
+      total += w;
+      if (in) near += w;
+    }
+    return total > 0 ? near / total : 0.0;
+  }
   // Gauss-Newton with step halving; returns the point, *info = J^T W J there.
   Eigen::Vector3d Solve(Eigen::Vector3d q, int iterations, Eigen::Matrix3d* info) const {
     double cost = Cost(q);
@@ -142,6 +185,9 @@ bool LandmarkInitOptions::IsValid(std::string* error) const {
   if (!nonneg(ambiguity_ratio)) return fail("ambiguity_ratio must be finite and >= 0");
   if (!nonneg(distinct_m)) return fail("distinct_m must be finite and >= 0");
   if (!nonneg(ambiguity_chi2)) return fail("ambiguity_chi2 must be finite and >= 0");
+  if (!(min_likelihood_share >= 0 && min_likelihood_share <= 1)) {
+    return fail("min_likelihood_share must be within [0, 1]");
+  }
   if (!(max_sigma_m > 0)) return fail("max_sigma_m must be > 0 (infinity: no limit)");
   if (!(max_sigma_fraction > 0)) {
     return fail("max_sigma_fraction must be > 0 (infinity: no limit)");
@@ -260,6 +306,22 @@ RssiInitResult InitializeLandmarkRssi(const std::vector<RssiObservation>& obs, d
   if (sigma > o.max_sigma_fraction * std::max(1.0, nearest)) {
     res.reason = "position too uncertain for its distance";
     return res;
+  }
+  if (o.min_likelihood_share > 0) {
+    const RssiObservation* weakest = &obs.front();
+    Eigen::Vector2d lo = obs.front().from_xy_m, hi = lo;
+    for (const RssiObservation& ob : obs) {
+      if (ob.rssi_dbm < weakest->rssi_dbm) weakest = &ob;
+      lo = lo.cwiseMin(ob.from_xy_m);
+      hi = hi.cwiseMax(ob.from_xy_m);
+    }
+    const double reach = range_for(weakest->rssi_dbm);
+    lo = lo.cwiseMin(res.xy_m) - Eigen::Vector2d::Constant(reach);
+    hi = hi.cwiseMax(res.xy_m) + Eigen::Vector2d::Constant(reach);
+    if (problem.ShareNear(lo, hi, res.xy_m, 3.0 * sigma) < o.min_likelihood_share) {
+      res.reason = "ambiguous: most of its readings' likelihood is away from the fit";
+      return res;
+    }
   }
   res.ok = true;
   return res;
