@@ -171,7 +171,8 @@ class Progress {
 /// simply taken. A run stopped by SIGINT, SIGTERM or SIGHUP (Ctrl-C, a
 /// scheduler's kill) removes the lock file, and `created_dir` (the folder
 /// the run made for its outputs; may be empty) when nothing else is in it,
-/// before it dies of the signal.
+/// before it dies of the signal; a signal the run ignores (nohup) stays
+/// ignored. One lock per process is cleaned up so (a second one is not).
 class OutputLock {
  public:
   explicit OutputLock(const std::string& dir, const std::string& created_dir = "");
@@ -182,6 +183,7 @@ class OutputLock {
  private:
   std::string path_;
   int fd_ = -1;
+  bool armed_ = false;  // this lock's signal cleanup is armed
 };
 
 /// Prints `j` on stdout (pretty, one object).

@@ -7,6 +7,7 @@
 #include <fstream>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -402,10 +403,14 @@ void Progress::Done() {
 namespace {
 
 // What a run stopped by a signal removes (OutputLock): fixed buffers, as
-// only async-signal-safe calls (unlink, rmdir, signal, raise) may run in
-// the handler.
+// only async-signal-safe calls (unlink, rmdir, sigaction, raise) may run in
+// the handler. One lock at a time (a run writes one folder): a second
+// OutputLock while one is armed is not armed (its file stays behind on a
+// signal, as before).
+constexpr int kCleanupSignals[] = {SIGINT, SIGTERM, SIGHUP};
 char g_lock_file[4096];
 char g_created_dir[4096];
+struct sigaction g_previous[3];
 volatile sig_atomic_t g_armed = 0;
 
 extern "C" void RemoveLockAndDie(int sig) {
@@ -413,22 +418,40 @@ extern "C" void RemoveLockAndDie(int sig) {
     ::unlink(g_lock_file);
     if (g_created_dir[0] != '\0') ::rmdir(g_created_dir);  // only if empty
   }
-  ::signal(sig, SIG_DFL);
+  // Die of the signal as the run would have without this handler.
+  for (int k = 0; k < 3; ++k) {
+    if (kCleanupSignals[k] == sig) ::sigaction(sig, &g_previous[k], nullptr);
+  }
   ::raise(sig);
 }
 
-void ArmSignalCleanup(const std::string& lock_file, const std::string& created_dir) {
-  g_armed = 0;
+// True if armed: the caller then disarms (DisarmSignalCleanup).
+bool ArmSignalCleanup(const std::string& lock_file, const std::string& created_dir) {
+  if (g_armed) return false;
   if (lock_file.size() >= sizeof(g_lock_file) || created_dir.size() >= sizeof(g_created_dir)) {
-    return;  // a path that long: the lock file stays behind, as before
+    return false;  // a path that long: the lock file stays behind, as before
   }
   std::memcpy(g_lock_file, lock_file.c_str(), lock_file.size() + 1);
   std::memcpy(g_created_dir, created_dir.c_str(), created_dir.size() + 1);
   struct sigaction sa {};
   sa.sa_handler = RemoveLockAndDie;
   sigemptyset(&sa.sa_mask);
-  for (int sig : {SIGINT, SIGTERM, SIGHUP}) ::sigaction(sig, &sa, nullptr);
+  for (int k = 0; k < 3; ++k) {
+    ::sigaction(kCleanupSignals[k], nullptr, &g_previous[k]);
+    // A signal the run was started to ignore (nohup, a background job of a
+    // script) stays ignored.
+    if (g_previous[k].sa_handler == SIG_IGN) continue;
+    ::sigaction(kCleanupSignals[k], &sa, nullptr);
+  }
+  std::atomic_signal_fence(std::memory_order_seq_cst);  // the paths before the flag
   g_armed = 1;
+  return true;
+}
+
+void DisarmSignalCleanup() {
+  g_armed = 0;
+  std::atomic_signal_fence(std::memory_order_seq_cst);
+  for (int k = 0; k < 3; ++k) ::sigaction(kCleanupSignals[k], &g_previous[k], nullptr);
 }
 
 }  // namespace
@@ -462,12 +485,12 @@ OutputLock::OutputLock(const std::string& dir, const std::string& created_dir)
     fd_ = -1;
     throw UsageError(path_ + ": cannot write the lock file: " + std::strerror(errno));
   }
-  ArmSignalCleanup(path_, created_dir);
+  armed_ = ArmSignalCleanup(path_, created_dir);
 }
 
 OutputLock::~OutputLock() {
   if (fd_ < 0) return;
-  g_armed = 0;
+  if (armed_) DisarmSignalCleanup();
   std::remove(path_.c_str());  // while still holding it: the next run makes its own
   ::close(fd_);
 }

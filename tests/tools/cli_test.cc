@@ -3517,6 +3517,27 @@ TEST(Cli, NightlyRunsReportMovedAndRemovedApsAndLockTheirFolder) {
     EXPECT_FALSE(std::filesystem::exists(killed + "/.iloc.lock"));
     EXPECT_FALSE(std::filesystem::exists(killed));
   }
+  // A run started with SIGHUP ignored (nohup) keeps ignoring it: the
+  // hang-up does not stop it, and it writes its map.
+  {
+    int code = 0;
+    const std::string kept = dir.File("nohup");
+    const std::string out = testing::Run(
+        "sh -c 'trap \"\" HUP; " + std::string(ILOC_BINARY) + " build-map --input " +
+            dir.File("night1") + " --out " + kept +
+            " --quiet >/dev/null 2>&1 & p=$!; i=0; while [ ! -e " + kept +
+            "/.iloc.lock ] && [ $i -lt 3000 ]; do sleep 0.01; i=$((i+1)); done; kill -HUP $p; "
+            "sleep 0.05; if [ -e " +
+            kept +
+            "/.iloc.lock ]; then echo held; fi; "
+            "wait $p; echo $?' 2>/dev/null",
+        &code);
+    // Its lock is still there after the hang-up (not taken away by a
+    // handler), and the run ends well.
+    EXPECT_EQ(out, "held\n0\n");
+    EXPECT_TRUE(std::filesystem::exists(kept + "/map.json"));
+    EXPECT_FALSE(std::filesystem::exists(kept + "/.iloc.lock"));
+  }
   // The folder is replaced as a whole. A night's run into map2 (which holds
   // changes.json) that cannot write its trajectories leaves map2 as it was;
   // a later run without --prior-map leaves no stale changes.json behind.
