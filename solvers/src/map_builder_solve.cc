@@ -563,8 +563,8 @@ void Builder::CheckWhatWasMapped() {
         "no reading of the map's landmarks was used (" + std::to_string(prior_.map->aps.size()) +
         " in the map, " + std::to_string(map_left_out) + " of them left out, and " +
         std::to_string(res_.dropped.size() - map_left_out) +
-        " AP(s) the map does not hold; an empty map, a session without scans or away from the "
-        "map, or every landmark too uncertain)";
+        " of the session's own APs (not in the map) left out; an empty map, a session without "
+        "scans or away from the map, or every landmark too uncertain)";
     // A floor plan or fingerprint fixes still tie the walk down: then it is
     // only a warning.
     if (prior_.require_readings && res_.summary.walkable_residuals == 0 &&

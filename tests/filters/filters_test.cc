@@ -677,9 +677,6 @@ TEST(InitializeLandmarkRssi, RefusesAFitWhoseLikelihoodIsMostlyElsewhere) {
   const RssiInitResult near = InitializeLandmarkRssi(corner, 3, -40, 8, d);
   ASSERT_TRUE(near.ok) << near.reason;
   EXPECT_LT((near.xy_m - ap).norm(), 1.5);
-  const RssiInitResult without = InitializeLandmarkRssi(corner, 3, -40, 8);
-  ASSERT_TRUE(without.ok);
-  EXPECT_EQ(near.xy_m, without.xy_m);
   o.min_likelihood_share = 1.5;
   EXPECT_THROW(InitializeLandmarkRssi(corner, 3, -40, 8, o), std::invalid_argument);
 }

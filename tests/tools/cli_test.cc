@@ -2923,7 +2923,7 @@ TEST(Cli, BadInputIsRefusedBeforeAnythingIsWritten) {
     // empty map).
     if (map == dir.File("empty.json")) {
       EXPECT_NE(r.out.find("(0 in the map, 0 of them left out, and "), std::string::npos) << r.out;
-      EXPECT_EQ(r.out.find("and 0 AP(s) the map does not hold"), std::string::npos) << r.out;
+      EXPECT_EQ(r.out.find("and 0 of the session's own APs"), std::string::npos) << r.out;
     } else {
       // Every landmark of the map without covariances is too uncertain.
       const std::size_t at = r.out.find("no reading of the map's landmarks was used (");

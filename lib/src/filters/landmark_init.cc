@@ -100,47 +100,58 @@ struct RssiProblem {
     return A;
   }
   // The cost at p with A at its best, in one pass: with u_i = rssi_i +
-  // 10 gamma log10 d_i and weights w_i (the prior's u = a0), the cost is
-  // sum w u^2 - (sum w u)^2 / sum w.
+  // 10 gamma log10 d_i - a0 and weights w_i (the prior's u = 0, weight
+  // 1 / sa^2), the cost is sum w u^2 - (sum w u)^2 / sum w (about a0, so
+  // that the difference keeps its digits).
   double ProfiledCost(const Eigen::Vector2d& p) const {
-    const double wp = 1.0 / (sa * sa);
-    double sw = wp, swu = wp * a0, swu2 = wp * a0 * a0;
+    double sw = 1.0 / (sa * sa), swu = 0, swu2 = 0;
     for (const RssiObservation& o : obs) {
       const double w = 1.0 / (o.sigma_db * o.sigma_db);
       const double d2 = std::max((p - o.from_xy_m).squaredNorm(), kMinD * kMinD);
-      const double u = o.rssi_dbm + 5.0 * gamma * std::log10(d2);
+      const double u = o.rssi_dbm + 5.0 * gamma * std::log10(d2) - a0;
       sw += w;
       swu += w * u;
       swu2 += w * u * u;
     }
     return std::max(0.0, swu2 - swu * swu / sw);
   }
-  // The share of the position's likelihood on a grid over [lo, hi] (at
-  // most kCells cells an axis) that lies within `radius` of `center`, the
-  // radius at least two cells (so that a tight minimum is not missed
-  // between the points).
+  // The share of the position's likelihood over [lo, hi] that lies within
+  // `radius` of `center`: inside, a fine grid (41 points an axis over the
+  // disk's square); outside, a coarse one over the box (41 points an axis),
+  // each point weighed by its cell's area. The disk is at least 1.5 coarse
+  // cells wide, so that a coarse point next to a tight minimum, which
+  // stands for a cell mostly outside it, is not counted against it.
   double ShareNear(const Eigen::Vector2d& lo, const Eigen::Vector2d& hi,
                    const Eigen::Vector2d& center, double radius) const {
-    constexpr int kCells = 40;
-    const Eigen::Vector2d step = ((hi - lo) / kCells).cwiseMax(0.25);
-    const double r = std::max(radius, 2.0 * step.maxCoeff());
-    std::vector<std::pair<double, bool>> at;  // cost, near
+    constexpr int kPoints = 41;
+    const Eigen::Vector2d coarse = (hi - lo) / (kPoints - 1);
+    const double r = std::max(radius, 1.5 * coarse.maxCoeff());
+    const double fine = 2.0 * r / (kPoints - 1);
+    std::vector<std::pair<double, double>> near, far;  // cost, cell area
     double best = std::numeric_limits<double>::infinity();
-    for (double x = lo.x(); x <= hi.x() + 1e-9; x += step.x()) {
-      for (double y = lo.y(); y <= hi.y() + 1e-9; y += step.y()) {
-        const Eigen::Vector2d p(x, y);
-        const double c = ProfiledCost(p);
-        best = std::min(best, c);
-        at.push_back({c, (p - center).norm() <= r});
+    for (int i = 0; i < kPoints; ++i) {
+      for (int j = 0; j < kPoints; ++j) {
+        const Eigen::Vector2d p = center + Eigen::Vector2d(-r + i * fine, -r + j * fine);
+        if ((p - center).norm() > r) continue;
+        near.push_back({ProfiledCost(p), fine * fine});
+        best = std::min(best, near.back().first);
       }
     }
-    double total = 0, near = 0;
-    for (const auto& [c, in] : at) {
-      const double w = std::exp(-0.5 * (c - best));
-      total += w;
-      if (in) near += w;
+    for (int i = 0; i < kPoints; ++i) {
+      for (int j = 0; j < kPoints; ++j) {
+        const Eigen::Vector2d q = lo + Eigen::Vector2d(i * coarse.x(), j * coarse.y());
+        if ((q - center).norm() <= r) continue;
+        far.push_back({ProfiledCost(q), coarse.x() * coarse.y()});
+        best = std::min(best, far.back().first);
+      }
     }
-    return total > 0 ? near / total : 0.0;
+    auto mass = [&](const std::vector<std::pair<double, double>>& points) {
+      double m = 0;
+      for (const auto& [c, area] : points) m += area * std::exp(-0.5 * (c - best));
+      return m;
+    };
+    const double in = mass(near), out = mass(far);
+    return in + out > 0 ? in / (in + out) : 0.0;
   }
   // Gauss-Newton with step halving; returns the point, *info = J^T W J there.
   Eigen::Vector3d Solve(Eigen::Vector3d q, int iterations, Eigen::Matrix3d* info) const {
