@@ -1005,8 +1005,13 @@ void WriteBuildFolder(const BuildRun& b, const MapBuildResult& r, nlohmann::json
   kept.erase("covariance_seconds");
   ProgressOutput writing(args);
   writing.Show("writing " + dir, true);
-  WriteMapOutputs(dir, r, in.tracks, in.sessions, in.have_truth ? &in.truth : nullptr, kept, grid_m,
-                  write_changes);
+  {
+    // A stop signal now would leave a half-written staging folder: it
+    // waits for the folder to be whole.
+    const DeferStopSignals whole;
+    WriteMapOutputs(dir, r, in.tracks, in.sessions, in.have_truth ? &in.truth : nullptr, kept,
+                    grid_m, write_changes);
+  }
   writing.Clear();
 }
 

@@ -186,6 +186,18 @@ class OutputLock {
   bool armed_ = false;  // this lock's signal cleanup is armed
 };
 
+/// While it lives, a SIGINT / SIGTERM / SIGHUP that an armed OutputLock
+/// would act on waits: the run writes its outputs whole (the staging folder
+/// renamed into place), then dies of the signal as OutputLock says (the
+/// folder, no longer empty, stays). Outside a signal handler only.
+class DeferStopSignals {
+ public:
+  DeferStopSignals();
+  ~DeferStopSignals();
+  DeferStopSignals(const DeferStopSignals&) = delete;
+  DeferStopSignals& operator=(const DeferStopSignals&) = delete;
+};
+
 /// Prints `j` on stdout (pretty, one object).
 void PrintJson(const nlohmann::json& j);
 /// What a run was asked for, for its summary: {"options": the flags given

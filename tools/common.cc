@@ -412,8 +412,16 @@ char g_lock_file[4096];
 char g_created_dir[4096];
 struct sigaction g_previous[3];
 volatile sig_atomic_t g_armed = 0;
+// While the outputs are written (DeferStopSignals), a stop signal waits
+// for the write to end.
+volatile sig_atomic_t g_defer = 0;
+volatile sig_atomic_t g_pending = 0;
 
 extern "C" void RemoveLockAndDie(int sig) {
+  if (g_defer) {
+    g_pending = sig;
+    return;
+  }
   if (g_armed) {
     ::unlink(g_lock_file);
     if (g_created_dir[0] != '\0') ::rmdir(g_created_dir);  // only if empty
@@ -435,6 +443,8 @@ bool ArmSignalCleanup(const std::string& lock_file, const std::string& created_d
   std::memcpy(g_created_dir, created_dir.c_str(), created_dir.size() + 1);
   struct sigaction sa {};
   sa.sa_handler = RemoveLockAndDie;
+  // A write a deferred signal interrupts goes on (DeferStopSignals).
+  sa.sa_flags = SA_RESTART;
   sigemptyset(&sa.sa_mask);
   for (int k = 0; k < 3; ++k) {
     ::sigaction(kCleanupSignals[k], nullptr, &g_previous[k]);
@@ -455,6 +465,22 @@ void DisarmSignalCleanup() {
 }
 
 }  // namespace
+
+DeferStopSignals::DeferStopSignals() {
+  g_pending = 0;
+  std::atomic_signal_fence(std::memory_order_seq_cst);
+  g_defer = 1;
+}
+
+DeferStopSignals::~DeferStopSignals() {
+  g_defer = 0;
+  std::atomic_signal_fence(std::memory_order_seq_cst);
+  const int sig = g_pending;
+  if (sig != 0) {
+    g_pending = 0;
+    RemoveLockAndDie(sig);  // the outputs are whole: the folder stays
+  }
+}
 
 OutputLock::OutputLock(const std::string& dir, const std::string& created_dir)
     : path_(dir + "/.iloc.lock") {

@@ -3517,6 +3517,30 @@ TEST(Cli, NightlyRunsReportMovedAndRemovedApsAndLockTheirFolder) {
     EXPECT_FALSE(std::filesystem::exists(killed + "/.iloc.lock"));
     EXPECT_FALSE(std::filesystem::exists(killed));
   }
+  // Killed while it writes (as soon as it says "writing"): the outputs are
+  // whole or absent, never a staging folder left half-written; it still
+  // dies of the signal when the signal came during the write.
+  {
+    int code = 0;
+    const std::string late = dir.File("late");
+    const std::string out = testing::Run(
+        "sh -c '" + std::string(ILOC_BINARY) + " build-map --input " + dir.File("night1") +
+            " --out " + late + " --progress log >/dev/null 2>" + dir.File("late.err") +
+            " & p=$!; i=0; while ! grep -q \"writing \" " + dir.File("late.err") +
+            " 2>/dev/null && [ $i -lt 6000 ]; do sleep 0.005; i=$((i+1)); done; kill -TERM $p; "
+            "wait $p; echo $?' 2>/dev/null",
+        &code);
+    EXPECT_TRUE(out == "143\n" || out == "0\n") << out;
+    std::size_t staging = 0;
+    std::error_code ec;
+    for (const auto& e : std::filesystem::directory_iterator(late, ec)) {
+      staging += e.path().filename().string().rfind(".staging", 0) == 0;
+    }
+    EXPECT_EQ(staging, 0u);
+    EXPECT_TRUE(std::filesystem::exists(late + "/map.json"));
+    EXPECT_TRUE(std::filesystem::exists(late + "/summary.json"));
+    EXPECT_FALSE(std::filesystem::exists(late + "/.iloc.lock"));
+  }
   // A run started with SIGHUP ignored (nohup) keeps ignoring it: the
   // hang-up does not stop it, and it writes its map.
   {
