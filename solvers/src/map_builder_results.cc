@@ -137,6 +137,13 @@ void Builder::ComputeCovariance() {
                                nullptr, ap.xy.data());
   }
   const bool joint = free.size() <= o_.max_joint_covariance_aps;
+  if (!joint) {
+    res_.summary.warnings.push_back(
+        std::to_string(free.size()) + " APs solved, more than the " +
+        std::to_string(o_.max_joint_covariance_aps) +
+        " of a joint covariance: the map has their marginals only, and so has the EKF seed "
+        "(its landmarks start uncorrelated)");
+  }
   std::vector<std::pair<const double*, const double*>> blocks;
   for (std::size_t a = 0; a < free.size(); ++a) {
     for (std::size_t b = joint ? a : a; b < (joint ? free.size() : a + 1); ++b) {

@@ -158,6 +158,25 @@ TEST(MapBuilder, TheSameBuildGivesTheSameCovarianceWhereverItsBlocksLie) {
   }
 }
 
+// More APs than a joint covariance is computed for: the marginals only, and
+// a warning that says so (the EKF seed's landmarks start uncorrelated).
+TEST(MapBuilder, MoreApsThanTheJointCovarianceTakesIsWarnedOf) {
+  Scene a = MakeScene(11, 2.0);
+  const MapBuildResult joint = BuildMap({a.track}, QuietOptions());
+  ASSERT_GT(joint.map.aps.size(), 2u);
+  ASSERT_GT(joint.map.joint_covariance_m2.size(), 0);
+  for (const std::string& w : joint.summary.warnings)
+    EXPECT_EQ(w.find("of a joint covariance"), std::string::npos) << w;
+  MapBuilderOptions o = QuietOptions();
+  o.max_joint_covariance_aps = 2;
+  const MapBuildResult marginal = BuildMap({a.track}, o);
+  EXPECT_EQ(marginal.map.joint_covariance_m2.size(), 0);
+  bool warned = false;
+  for (const std::string& w : marginal.summary.warnings)
+    warned |= w.find("more than the 2 of a joint covariance") != std::string::npos;
+  EXPECT_TRUE(warned);
+}
+
 TEST(MapBuilder, RecordsEachApsPathToItsSolution) {
   const Scene sc = MakeScene(11, 2.0);
   MapBuilderOptions o = QuietOptions();
