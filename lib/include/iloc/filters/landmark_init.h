@@ -44,14 +44,16 @@ struct LandmarkInitOptions {
   double max_sigma_fraction = 1e9;
   /// InitializeLandmarkRssi: accept only if at least this share of the
   /// position's likelihood over the whole area the readings allow lies
-  /// near the fit (within 3 of its larger sigmas, at least two grid cells):
-  /// the likelihood with A profiled (its prior included) on a grid over the
-  /// readings' box widened by the distance the prior power gives the
-  /// weakest reading (1-50 m), at most 40 cells an axis. The EKF carries
-  /// the landmark as the fit's Gaussian, which holds 99 % within 3 sigma;
-  /// weak, far readings can fit a minimum with a sigma of 2 m while the
-  /// likelihood is hardly lower 30 m away, and then the Gaussian is not
-  /// the landmark. 0: no test.
+  /// near the fit, within 3 of its larger sigmas (at least 1.5 cells of the
+  /// coarse grid). The likelihood has A profiled, its prior included. It
+  /// covers the readings' box widened by the distance the prior power gives
+  /// the weakest reading (1-50 m): a fine grid (41 points an axis) over the
+  /// disk near the fit, a coarse one (41 points an axis) over the rest of
+  /// the box, each point weighed by its cell's area. The EKF carries the
+  /// landmark as the fit's Gaussian, which holds 99 % within 3 sigma. Weak,
+  /// far readings can fit a minimum with a sigma of 2 m while the likelihood
+  /// is hardly lower 30 m away; then the Gaussian is not the landmark.
+  /// 0: no test.
   double min_likelihood_share = 0.0;
   int starts = 12;      ///< starting points on a ring around the centroid
   int iterations = 15;  ///< Gauss-Newton iterations per start
