@@ -35,7 +35,8 @@ iloc_add_test(factors_test
           factors/whitening_test.cc factors/walkable_factor_test.cc solvers/solver_options_test.cc
   LIBS iloc::solvers)
 iloc_add_test(tools_test
-  SOURCES tools/cli_test.cc tools/report_test.cc
+  SOURCES tools/cli_test.cc tools/report_test.cc tools/output_lock_test.cc
+          ${PROJECT_SOURCE_DIR}/tools/output_lock.cc
   LIBS iloc_report iloc::solvers iloc::sim nlohmann_json::nlohmann_json)
 add_dependencies(tools_test iloc)
 

@@ -8,6 +8,7 @@ add_executable(iloc
   main.cc
   args.cc
   common.cc
+  output_lock.cc
   radio_common.cc
   cmd_import.cc
   cmd_fit_pathloss.cc

@@ -1022,6 +1022,9 @@ void WriteBuildFolder(const BuildRun& b, const MapBuildResult& r, nlohmann::json
 class BuildFolder {
  public:
   explicit BuildFolder(const std::string& dir) {
+    // A stop signal between the folder's making and the lock's arming
+    // waits, so that the folder goes with the lock.
+    const DeferStopSignals armed_first;
     std::error_code ec;
     if (!std::filesystem::exists(dir, ec)) created_ = dir;
     EnsureDirectory(dir);

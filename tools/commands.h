@@ -12,6 +12,7 @@
 #include "iloc/io/ilc_reader.h"
 #include "iloc/core/ground_truth.h"
 #include "args.h"
+#include "output_lock.h"
 #include "iloc/core/landmark_map.h"
 #include "iloc/core/session.h"
 #include "iloc/core/walkable_grid.h"
@@ -163,39 +164,6 @@ class Progress {
   std::size_t total_, done_ = 0;
   double start_s_;
   bool finished_ = false;
-};
-
-/// Holds DIR/.iloc.lock (flock) while a run writes DIR: a second run on the
-/// same folder fails at once (UsageError naming the holder's pid); the
-/// kernel drops the lock of a process that dies, so a file left behind is
-/// simply taken. A run stopped by SIGINT, SIGTERM or SIGHUP (Ctrl-C, a
-/// scheduler's kill) removes the lock file, and `created_dir` (the folder
-/// the run made for its outputs; may be empty) when nothing else is in it,
-/// before it dies of the signal; a signal the run ignores (nohup) stays
-/// ignored. One lock per process is cleaned up so (a second one is not).
-class OutputLock {
- public:
-  explicit OutputLock(const std::string& dir, const std::string& created_dir = "");
-  ~OutputLock();
-  OutputLock(const OutputLock&) = delete;
-  OutputLock& operator=(const OutputLock&) = delete;
-
- private:
-  std::string path_;
-  int fd_ = -1;
-  bool armed_ = false;  // this lock's signal cleanup is armed
-};
-
-/// While it lives, a SIGINT / SIGTERM / SIGHUP that an armed OutputLock
-/// would act on waits: the run writes its outputs whole (the staging folder
-/// renamed into place), then dies of the signal as OutputLock says (the
-/// folder, no longer empty, stays). Outside a signal handler only.
-class DeferStopSignals {
- public:
-  DeferStopSignals();
-  ~DeferStopSignals();
-  DeferStopSignals(const DeferStopSignals&) = delete;
-  DeferStopSignals& operator=(const DeferStopSignals&) = delete;
 };
 
 /// Prints `j` on stdout (pretty, one object).

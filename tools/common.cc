@@ -1,18 +1,10 @@
-#include <fcntl.h>
-#include <signal.h>
-#include <sys/file.h>
 #include <unistd.h>
 
-#include <cerrno>
-#include <fstream>
-
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdint>
-#include <cstring>
 #include <filesystem>
 #include <iostream>
 #include <map>
@@ -398,127 +390,6 @@ void Progress::Done() {
                   Fmt("%.1f", ElapsedSeconds() - start_s_) + " s",
               true);
   }
-}
-
-namespace {
-
-// What a run stopped by a signal removes (OutputLock): fixed buffers, as
-// only async-signal-safe calls (unlink, rmdir, sigaction, raise) may run in
-// the handler. One lock at a time (a run writes one folder): a second
-// OutputLock while one is armed is not armed (its file stays behind on a
-// signal, as before).
-constexpr int kCleanupSignals[] = {SIGINT, SIGTERM, SIGHUP};
-char g_lock_file[4096];
-char g_created_dir[4096];
-struct sigaction g_previous[3];
-volatile sig_atomic_t g_armed = 0;
-// While the outputs are written (DeferStopSignals), a stop signal waits
-// for the write to end.
-volatile sig_atomic_t g_defer = 0;
-volatile sig_atomic_t g_pending = 0;
-
-extern "C" void RemoveLockAndDie(int sig) {
-  if (g_defer) {
-    g_pending = sig;
-    return;
-  }
-  if (g_armed) {
-    ::unlink(g_lock_file);
-    if (g_created_dir[0] != '\0') ::rmdir(g_created_dir);  // only if empty
-  }
-  // Die of the signal as the run would have without this handler.
-  for (int k = 0; k < 3; ++k) {
-    if (kCleanupSignals[k] == sig) ::sigaction(sig, &g_previous[k], nullptr);
-  }
-  ::raise(sig);
-}
-
-// True if armed: the caller then disarms (DisarmSignalCleanup).
-bool ArmSignalCleanup(const std::string& lock_file, const std::string& created_dir) {
-  if (g_armed) return false;
-  if (lock_file.size() >= sizeof(g_lock_file) || created_dir.size() >= sizeof(g_created_dir)) {
-    return false;  // a path that long: the lock file stays behind, as before
-  }
-  std::memcpy(g_lock_file, lock_file.c_str(), lock_file.size() + 1);
-  std::memcpy(g_created_dir, created_dir.c_str(), created_dir.size() + 1);
-  struct sigaction sa {};
-  sa.sa_handler = RemoveLockAndDie;
-  // A write a deferred signal interrupts goes on (DeferStopSignals).
-  sa.sa_flags = SA_RESTART;
-  sigemptyset(&sa.sa_mask);
-  for (int k = 0; k < 3; ++k) {
-    ::sigaction(kCleanupSignals[k], nullptr, &g_previous[k]);
-    // A signal the run was started to ignore (nohup, a background job of a
-    // script) stays ignored.
-    if (g_previous[k].sa_handler == SIG_IGN) continue;
-    ::sigaction(kCleanupSignals[k], &sa, nullptr);
-  }
-  std::atomic_signal_fence(std::memory_order_seq_cst);  // the paths before the flag
-  g_armed = 1;
-  return true;
-}
-
-void DisarmSignalCleanup() {
-  g_armed = 0;
-  std::atomic_signal_fence(std::memory_order_seq_cst);
-  for (int k = 0; k < 3; ++k) ::sigaction(kCleanupSignals[k], &g_previous[k], nullptr);
-}
-
-}  // namespace
-
-DeferStopSignals::DeferStopSignals() {
-  g_pending = 0;
-  std::atomic_signal_fence(std::memory_order_seq_cst);
-  g_defer = 1;
-}
-
-DeferStopSignals::~DeferStopSignals() {
-  g_defer = 0;
-  std::atomic_signal_fence(std::memory_order_seq_cst);
-  const int sig = g_pending;
-  if (sig != 0) {
-    g_pending = 0;
-    RemoveLockAndDie(sig);  // the outputs are whole: the folder stays
-  }
-}
-
-OutputLock::OutputLock(const std::string& dir, const std::string& created_dir)
-    : path_(dir + "/.iloc.lock") {
-  // flock(2): the kernel holds the lock for as long as the descriptor is
-  // open and drops it when the process dies, so two runs can never both
-  // hold it (a pid file could be taken by two runs that found it stale at
-  // once). The pid inside is only for the message.
-  fd_ = ::open(path_.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-  if (fd_ < 0) throw UsageError(path_ + ": cannot create the lock file: " + std::strerror(errno));
-  if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
-    const int why = errno;
-    std::ifstream in(path_);
-    long holder = 0;
-    in >> holder;
-    ::close(fd_);
-    fd_ = -1;
-    if (why == EWOULDBLOCK) {
-      throw UsageError(dir + ": another iloc run" +
-                       (holder > 0 ? " (pid " + std::to_string(holder) + ")" : std::string()) +
-                       " is writing this folder (" + path_ + ")");
-    }
-    throw UsageError(path_ + ": cannot lock: " + std::strerror(why));
-  }
-  const std::string pid = std::to_string(::getpid()) + "\n";
-  if (::ftruncate(fd_, 0) != 0 ||
-      ::write(fd_, pid.data(), pid.size()) != static_cast<ssize_t>(pid.size())) {
-    ::close(fd_);
-    fd_ = -1;
-    throw UsageError(path_ + ": cannot write the lock file: " + std::strerror(errno));
-  }
-  armed_ = ArmSignalCleanup(path_, created_dir);
-}
-
-OutputLock::~OutputLock() {
-  if (fd_ < 0) return;
-  if (armed_) DisarmSignalCleanup();
-  std::remove(path_.c_str());  // while still holding it: the next run makes its own
-  ::close(fd_);
 }
 
 nlohmann::json RunOptionsJson(const Args& args) {
