@@ -1259,14 +1259,15 @@ int RunBuild(const Args& args, bool refine) {
     // Nothing written: a previous map or trajectory in the way stays as it was.
     out["written"] = false;
     // The message names the warnings that made it not usable; with a
-    // message of its own they follow it.
+    // message of its own the others (a prior loosened on the way, what was
+    // set aside) come before it, so that the verdict is the last line.
     std::string why = r.summary.message;
     if (why.empty()) {
       for (const std::string& w : r.summary.warnings) why += (why.empty() ? "" : "; ") + w;
     }
+    if (!r.summary.message.empty()) print_warnings(why);
     std::cerr << "iloc " << (refine ? "refine" : "build-map")
               << ": solution not usable, nothing written: " << why << "\n";
-    if (!r.summary.message.empty()) print_warnings(why);
   } else {
     if (refine) {
       WriteTrajectoryCsv(args.Get("out"), r.tracks.front());

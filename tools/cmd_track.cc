@@ -691,7 +691,7 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
         },
         "--format ilc");  // what reads ILC traces given with --format session
   } catch (...) {
-    progress.Done();
+    progress.Abandon();
     print_warnings();
     throw;
   }

@@ -157,6 +157,9 @@ class Progress {
   void Step(const std::string& item);
   /// Ends the stage: a tty line is cleared; a log gets "what: N done in T s".
   void Done();
+  /// Ends a stage that failed: a tty line is cleared, and no "done" line
+  /// counts the item that failed as done.
+  void Abandon();
 
  private:
   ProgressOutput out_;

@@ -392,6 +392,12 @@ void Progress::Done() {
   }
 }
 
+void Progress::Abandon() {
+  if (finished_) return;
+  finished_ = true;
+  out_.Clear();
+}
+
 nlohmann::json RunOptionsJson(const Args& args) {
   nlohmann::json given = nlohmann::json::object(), defaults = nlohmann::json::object();
   for (const Args::GivenFlag& f : args.Given()) {

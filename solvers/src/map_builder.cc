@@ -595,12 +595,13 @@ ModelChoice ChooseByHeldOutReadings(const std::vector<Track>& tracks, const Prio
                 {"readings", static_cast<double>(cmp.readings)},
                 {"z", cmp.z}};
   if (!cmp.scored) {
+    std::ostringstream shortest;  // "20", not std::to_string's "20.000000"
+    shortest << 2 * simpler.options.holdout_block_s;
     warnings->push_back(
         what +
         ": no choice could be made (a candidate's held-out solve was not usable, or fewer than "
         "two blocks were scored by both: walks shorter than " +
-        std::to_string(2 * simpler.options.holdout_block_s) + " s?); " + cand[solved]->name +
-        " kept");
+        shortest.str() + " s?); " + cand[solved]->name + " kept");
   } else if (chosen != solved) {
     SetAside other_aside;
     MapBuildResult other;

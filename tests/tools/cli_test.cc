@@ -2261,6 +2261,15 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
     ASSERT_NE(warned, std::string::npos) << o.err;
     EXPECT_GT(o.err.find("is given twice"), warned) << o.err;
     EXPECT_NE(o.err.find("is given twice"), std::string::npos) << o.err;
+    // A log of the progress does not count the session that failed as done.
+    o = Iloc("track --method multi-user-ekf --format session --input " +
+                 dir.File("other-floor.session.jsonl") + " " +
+                 dir.File("other-floor.session.jsonl") + " --map " + out +
+                 "/ekf_seed.json --progress log",
+             dir);
+    EXPECT_EQ(o.code, 1) << o.err;
+    EXPECT_NE(o.err.find("tracking 1 "), std::string::npos) << o.err;
+    EXPECT_EQ(o.err.find(" done in "), std::string::npos) << o.err;
     // A map saved by track keeps the floor.
     o = Iloc("track --method multi-user-ekf --format session --input " + data +
                  "/corridor-walker-3.session.jsonl --map " + out + "/ekf_seed.json --save-map " +
@@ -2819,6 +2828,14 @@ TEST(Cli, BadInputIsRefusedBeforeAnythingIsWritten) {
       << r.err;
   EXPECT_FALSE(nlohmann::json::parse(r.out)["usable"].get<bool>());
   EXPECT_FALSE(std::filesystem::exists(dir.File("none/map.json")));
+  // Without --quiet the other warnings (here the drift that could not be
+  // chosen, walks of under 20 s) come first: the verdict is the last line.
+  r = Iloc("build-map --input " + data + " --min-readings 1000000 --out " + dir.File("none"), dir);
+  EXPECT_EQ(r.code, 2);
+  const std::size_t verdict = r.err.rfind("iloc build-map: solution not usable");
+  ASSERT_NE(verdict, std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find('\n', verdict), r.err.size() - 1) << r.err;
+  EXPECT_NE(r.err.find("walks shorter than 20 s?"), std::string::npos) << r.err;
   // A bad flag value is found before the solve, not after the map is written.
   ASSERT_EQ(Iloc("build-map --input " + data + " --out " + dir.File("m1") + " --quiet", dir).code,
             0);
