@@ -352,17 +352,36 @@ void Builder::CheckPriors() {
         outliers_.push_back(o);
       }
     }
-    if (n_a > 0) {
-      std::ostringstream s;
-      s << n_a << " AP(s) with A beyond " << o_.max_prior_sigmas << " sigma of its prior (worst '"
-        << a_id << "', " << worst_a << " sigma)";
-      w.push_back(s.str());
-    }
-    if (n_g > 0) {
-      std::ostringstream s;
-      s << n_g << " AP(s) with gamma outside [" << o_.gamma_min << ", " << o_.gamma_max
-        << "] (worst '" << g_id << "', " << worst_g * kGammaPenaltySigma << " beyond)";
-      w.push_back(s.str());
+    if (!o_.per_ap_path_loss) {
+      // One pair for every AP: said once, as the pair's, not as each AP's.
+      const std::size_t n = n_a > 0 ? n_a : n_g;
+      if (n_a > 0) {
+        std::ostringstream s;
+        s << "the shared path-loss pair's A " << shared_pl_[0] << " dBm is " << worst_a
+          << " sigma from its prior " << shared_a_prior_ << " (one pair for " << n << " AP(s))";
+        w.push_back(s.str());
+      }
+      if (n_g > 0) {
+        std::ostringstream s;
+        s << "the shared path-loss pair's gamma " << shared_pl_[1] << " is outside ["
+          << o_.gamma_min << ", " << o_.gamma_max << "] (one pair for " << n
+          << " AP(s)): the readings do not fall with the distance to the APs as a path-loss "
+             "model would";
+        w.push_back(s.str());
+      }
+    } else {
+      if (n_a > 0) {
+        std::ostringstream s;
+        s << n_a << " AP(s) with A beyond " << o_.max_prior_sigmas << " sigma of its prior (worst '"
+          << a_id << "', " << worst_a << " sigma)";
+        w.push_back(s.str());
+      }
+      if (n_g > 0) {
+        std::ostringstream s;
+        s << n_g << " AP(s) with gamma outside [" << o_.gamma_min << ", " << o_.gamma_max
+          << "] (worst '" << g_id << "', " << worst_g * kGammaPenaltySigma << " beyond)";
+        w.push_back(s.str());
+      }
     }
   }
   for (const std::string& dev : free_devices_) {
@@ -419,9 +438,10 @@ void Builder::CheckPriors() {
   }
   if (w.size() > before && res_.summary.message.empty()) {
     res_.summary.message = std::to_string(w.size() - before) +
-                           " estimate(s) far outside their priors (the assumed RSSI level, "
-                           "path loss or odometry does not fit the data): " +
-                           w[before];
+                           " check(s) found estimates far outside their priors or readings "
+                           "that do not fit (the assumed RSSI level, path loss or odometry "
+                           "does not fit the data): " +
+                           w[before] + (w.size() - before > 1 ? "; ..." : "");
   }
 }
 

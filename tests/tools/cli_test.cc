@@ -1708,6 +1708,38 @@ TEST(Cli, RefineSessionIsWhatIlocRefineDoesWithItsDefaults) {
 
 // A floor plan (ILC site2 F3): build-map and refine keep the poses where
 // people walk, and refine tries several starts (map matching has minima).
+// A refined session whose readings do not fall with distance (every RSSI
+// -60 dBm): refine's one shared path-loss pair leaves gamma's bounds, and
+// the message says so once, as the pair's, not as each AP's.
+TEST(Cli, RefineNamesTheSharedPathLossPairThatDoesNotFit) {
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  testing::TempDir dir("shared_pair");
+  Result r = Iloc("build-map --input " + data + "/corridor-walker-1.session.jsonl " + data +
+                      "/corridor-walker-2.session.jsonl --out " + dir.File("m") + " --quiet",
+                  dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::string walk = testing::ReadText(data + "/corridor-walker-3.session.jsonl");
+  std::string flat;
+  std::size_t from = 0, at;
+  while ((at = walk.find("\"rssi_dbm\":", from)) != std::string::npos) {
+    const std::size_t value = at + 11, end = walk.find_first_of(",}", value);
+    flat += walk.substr(from, value - from) + "-60";
+    from = end;
+  }
+  flat += walk.substr(from);
+  ASSERT_NE(flat, walk);
+  testing::WriteText(dir.File("flat.session.jsonl"), flat);
+  r = Iloc("refine --input " + dir.File("flat.session.jsonl") + " --map " + dir.File("m/map.json") +
+               " --out " + dir.File("f.csv") + " --json",
+           dir);
+  EXPECT_EQ(r.code, 2) << r.err;
+  const std::string message = nlohmann::json::parse(r.out)["message"].get<std::string>();
+  EXPECT_NE(message.find("the shared path-loss pair's gamma"), std::string::npos) << message;
+  EXPECT_NE(message.find("1 check(s)"), std::string::npos) << message;
+  EXPECT_EQ(message.find("AP(s) with gamma"), std::string::npos) << message;
+  EXPECT_NE(r.err.find("solution not usable, nothing written"), std::string::npos) << r.err;
+}
+
 TEST(Cli, RefineWithAFloorPlanKeepsTheWalkInTheCorridors) {
   const std::string floor = testing::SharedData("ilc/site2/F3");
   if (floor.empty()) GTEST_SKIP() << "../shared/data/ilc is missing";
