@@ -608,10 +608,24 @@ SessionTrackerOptions SessionOptionsFromFlags(const Args& args, TrackMethod meth
 // a floor plan or without), else the particles' default. Returns the JSON's
 // grid_rssi_sigma_db and grid_rssi_sigma_from (null: no grid update).
 nlohmann::json ApplyMapGridSigma(const Args& args, TrackMethod method, const LandmarkMap* model,
-                                 SessionTrackerOptions* o, std::vector<std::string>* warnings) {
+                                 SessionTrackerOptions* o, std::vector<std::string>* warnings,
+                                 std::vector<std::string>* notes) {
+  const bool plan = args.Has("floor-plan");
+  // The particles weigh the map's WiFi by the same likelihood as the
+  // seeded EKF's grid: where the map measured it to mislead walks like this
+  // one (with or without a plan alike), that is said; the particles still
+  // use it at their own sigma (their defaults are measured on their own).
+  if (method == TrackMethod::kParticle && model != nullptr && !args.Has("rssi-sigma-db") &&
+      model->ekf_grid_rssi_sigma_db == 0 && model->ekf_grid_with_plan == plan) {
+    std::ostringstream w;
+    w << "the map measured its WiFi to place its own held-out walks no better than without it "
+         "(ekf_grid_rssi_sigma_db 0, measured "
+      << (plan ? "with" : "without") << " a floor plan); the particles weigh it at their default "
+      << o->particles.rssi_sigma_db << " dB (leave out --map, or give --rssi-sigma-db)";
+    warnings->push_back(w.str());
+  }
   if (method != TrackMethod::kMultiUserEkf || model == nullptr || !o->UsesGrid(true)) return {};
   std::string from = "default";
-  const bool plan = args.Has("floor-plan");
   if (args.Has("rssi-sigma-db")) {
     from = "--rssi-sigma-db";
   } else if (model->ekf_grid_rssi_sigma_db >= 0 && model->ekf_grid_with_plan == plan) {
@@ -620,6 +634,11 @@ nlohmann::json ApplyMapGridSigma(const Args& args, TrackMethod method, const Lan
       o->particles.rssi_sigma_db = model->ekf_grid_rssi_sigma_db;
     } else {
       o->particles.wifi_weight = 0;  // the map's WiFi measured to mislead: not used
+      notes->push_back(
+          "the map's WiFi is not used: when the map was built, its held-out walks were placed no "
+          "better with it (ekf_grid_rssi_sigma_db 0); the filter keeps the dead reckoning" +
+          std::string(plan ? " on the plan" : "") +
+          " and its own landmarks of APs the map lacks (give --rssi-sigma-db DB to use it)");
     }
   } else if (model->ekf_grid_rssi_sigma_db >= 0) {
     from = std::string("default (the map's was chosen ") +
@@ -650,8 +669,9 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
   SessionTrackerOptions options = SessionOptionsFromFlags(args, method);
   // Said in the JSON and on stderr: a session of another floor than the
   // map's, a grid sigma the map measured for the other mode.
-  std::vector<std::string> warnings;
-  const nlohmann::json grid_sigma = ApplyMapGridSigma(args, method, model, &options, &warnings);
+  std::vector<std::string> warnings, notes;
+  const nlohmann::json grid_sigma =
+      ApplyMapGridSigma(args, method, model, &options, &warnings, &notes);
   // A floor plan: each step is kept where people walk (map matching).
   std::unique_ptr<WalkableGrid> walkable;
   // The dead reckoning keeps to no plan: --floor-plan does not apply to it.
@@ -667,6 +687,9 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
     if (args.Flag("quiet")) return;
     for (const std::string& w : warnings) std::cerr << "iloc track: warning: " << w << "\n";
   };
+  if (!args.Flag("quiet")) {
+    for (const std::string& n : notes) std::cerr << "iloc track: note: " << n << "\n";
+  }
   // A session that fails stops the run; what was warned of before it is
   // still said on stderr, before the error.
   try {
@@ -709,6 +732,7 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
     out["warnings"] = warnings;
     print_warnings();
   }
+  if (!notes.empty()) out["notes"] = notes;
   // Over every session: the mean over all their marks after the first (each
   // mark weighs alike, as bench/ilc_floors.sh pools them), and over the
   // sessions of each session's mean.

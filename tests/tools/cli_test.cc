@@ -3345,6 +3345,32 @@ TEST(Cli, TheSeededEkfWeighsTheMapsWifiAsTheMapMeasured) {
   t = track(dir.File("off.json"), "");
   EXPECT_EQ(t["grid_rssi_sigma_db"], "off");
   EXPECT_EQ(t["readings_used"], 0) << t.dump();
+  // Said, not silent: a note on stderr and in the JSON.
+  EXPECT_NE(t["notes"].dump().find("the map's WiFi is not used"), std::string::npos) << t.dump();
+  {
+    Result w = Iloc("track --method multi-user-ekf --format session --input " + walk + " --map " +
+                        dir.File("off.json"),
+                    dir);
+    ASSERT_EQ(w.code, 0) << w.err;
+    EXPECT_NE(w.err.find("iloc track: note: the map's WiFi is not used"), std::string::npos)
+        << w.err;
+    // The particles read the same likelihood: where the map measured its
+    // WiFi to mislead, a warning says they use it all the same.
+    w = Iloc("track --method particle --format session --input " + walk + " --map " +
+                 dir.File("off.json"),
+             dir);
+    ASSERT_EQ(w.code, 0) << w.err;
+    EXPECT_NE(w.err.find("warning: the map measured its WiFi to place its own held-out walks no "
+                         "better"),
+              std::string::npos)
+        << w.err;
+    // Not where the map measured it worth a sigma.
+    w = Iloc("track --method particle --format session --input " + walk + " --map " +
+                 dir.File("map/ekf_seed.json"),
+             dir);
+    ASSERT_EQ(w.code, 0) << w.err;
+    EXPECT_EQ(chosen == 0, w.err.find("measured its WiFi to place") != std::string::npos) << w.err;
+  }
 }
 
 // Two simulated nights of one venue (issue 20): night 1 has its own walkers
