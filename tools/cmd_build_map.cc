@@ -279,6 +279,12 @@ OptionFlags<MapBuilderOptions> FloorPlanFlags() {
   f.Number("walkable-sigma-m", "M",
            "with --floor-plan: how far outside the walkable area a pose may be (m)",
            "walkable_sigma_m", [](MapBuilderOptions& o) -> double& { return o.walkable_sigma_m; });
+  f.Number("disagreement-margin-m", "M",
+           "refine with --floor-plan: a refined path farther on average than this (m) plus 1.5 "
+           "times its dead reckoning's distance to the particles over the plan from both of them "
+           "is not usable (0 = off)",
+           "refine_disagreement_margin_m",
+           [](MapBuilderOptions& o) -> double& { return o.refine_disagreement_margin_m; });
   return f;
 }
 

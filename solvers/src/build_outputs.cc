@@ -181,6 +181,7 @@ std::string BuildSummaryJson(const MapBuildResult& r) {
   if (!s.message.empty()) j["message"] = s.message;
   if (!s.warnings.empty()) j["warnings"] = s.warnings;
   if (!s.notes.empty()) j["notes"] = s.notes;
+  if (!s.agreement_m.empty()) j["agreement_m"] = s.agreement_m;
   auto landmark_rows = [](const std::vector<DroppedLandmark>& list) {
     nlohmann::json rows = nlohmann::json::array();
     for (const DroppedLandmark& d : list) {

@@ -199,6 +199,10 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
   if (!(max_set_aside_fraction >= 0 && max_set_aside_fraction < 1)) {
     return fail("max_set_aside_fraction must be in [0, 1)");
   }
+  if (!(refine_disagreement_factor >= 0 && std::isfinite(refine_disagreement_factor) &&
+        refine_disagreement_margin_m >= 0 && std::isfinite(refine_disagreement_margin_m))) {
+    return fail("refine_disagreement_factor and refine_disagreement_margin_m must be finite, >= 0");
+  }
   if (!(min_plausible_step_scale > 0 && min_plausible_step_scale < 1 &&
         max_plausible_step_scale > 1 && std::isfinite(max_plausible_step_scale))) {
     return fail("need 0 < min_plausible_step_scale < 1 < max_plausible_step_scale, finite");

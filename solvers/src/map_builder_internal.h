@@ -153,6 +153,9 @@ class Builder {
   ceres::Solver::Options SolverOptions() const;
   void ComputeCovariance();
   void CheckPriors();
+  // A refinement with a plan against its two independent estimates
+  // (MapBuilderOptions::refine_disagreement_margin_m).
+  void CheckAgreement();
   double MultiStartRefinement(const ceres::Solver::Options& so,
                               const std::vector<std::vector<double>>& start_state);
   /// refine_start_from == LandmarkMap::kRefineDeadReckoningAsIs: one session

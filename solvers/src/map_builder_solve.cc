@@ -274,6 +274,48 @@ double Builder::SessionPriorSigma(std::size_t ti, int which) const {
   return sigma;
 }
 
+void Builder::CheckAgreement() {
+  if (o_.walkable == nullptr || prior_.map == nullptr || !prior_.hold || tracks_.size() != 1 ||
+      !placed_[0]) {
+    return;
+  }
+  const Track& t = tracks_[0];
+  const std::vector<Eigen::Vector2d>& dr = initial_nodes_[0];
+  const Track::Start* particles = nullptr;
+  for (const Track::Start& st : t.starts) {
+    if (st.how == "particles+plan" && st.node_xy_m.size() == dr.size()) particles = &st;
+  }
+  if (particles == nullptr || dr.empty() || nodes_[0].size() != dr.size()) return;
+  double to_dr = 0, to_particles = 0, between = 0;
+  for (std::size_t k = 0; k < dr.size(); ++k) {
+    const Eigen::Vector2d p(nodes_[0][k][0], nodes_[0][k][1]);
+    to_dr += (p - dr[k]).norm();
+    to_particles += (p - particles->node_xy_m[k]).norm();
+    between += (dr[k] - particles->node_xy_m[k]).norm();
+  }
+  const double n = static_cast<double>(dr.size());
+  to_dr /= n;
+  to_particles /= n;
+  between /= n;
+  res_.summary.agreement_m = {{"dead_reckoning", to_dr},
+                              {"particles+plan", to_particles},
+                              {"dead_reckoning_to_particles", between}};
+  if (o_.refine_disagreement_margin_m <= 0) return;
+  const double bound = o_.refine_disagreement_factor * between + o_.refine_disagreement_margin_m;
+  if (std::min(to_dr, to_particles) <= bound) return;
+  std::ostringstream s;
+  s.precision(3);
+  s << "the refined path is far from both estimates of the walk that do not rest on the map's "
+       "radio model: on average "
+    << to_dr << " m from its dead reckoning and " << to_particles
+    << " m from the particles over the plan, which are " << between
+    << " m from each other (the bound: " << o_.refine_disagreement_factor << " x " << between
+    << " + " << o_.refine_disagreement_margin_m << " m); kept start: '"
+    << res_.summary.start_kept_how << "'";
+  res_.summary.warnings.push_back(s.str());
+  if (res_.summary.message.empty()) res_.summary.message = s.str();
+}
+
 void Builder::CheckPriors() {
   std::vector<std::string>& w = res_.summary.warnings;
   // Only what this check finds makes the solution unusable: warnings from
@@ -698,6 +740,7 @@ MapBuildResult Builder::Run() {
     }
   }
   CheckPriors();
+  CheckAgreement();
   if (holdout_ != nullptr) ScoreHeldOut();
   // The solve that ended the work stopped at the cap (a multi-start keeps
   // its best start's summary; a release's second solve is appended).

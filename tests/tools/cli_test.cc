@@ -1708,6 +1708,63 @@ TEST(Cli, RefineSessionIsWhatIlocRefineDoesWithItsDefaults) {
 
 // A floor plan (ILC site2 F3): build-map and refine keep the poses where
 // people walk, and refine tries several starts (map matching has minima).
+// A refinement with a plan that the map's radio model pulls far from both
+// estimates of the walk that do not rest on it (its dead reckoning and the
+// particles over the plan) is not usable (issue 15, "an honest usable").
+// Here the map's APs are moved 30 m east: the walk refined against them
+// lands metres from both.
+TEST(Cli, RefineFarFromItsDeadReckoningAndTheParticlesIsNotUsable) {
+  const std::string floor = testing::SharedData("ilc/site2/F3");
+  if (floor.empty()) GTEST_SKIP() << "../shared/data/ilc is missing";
+  testing::TempDir dir("disagree");
+  const std::string p = floor + "/path_data_files/";
+  Result r = Iloc("build-map --format ilc --input " + p + "5dd38ffd27889b0006b76aca.txt " + p +
+                      "5dd38fff44333f00067aa387.txt " + p + "5dd3901227889b0006b76ad4.txt --out " +
+                      dir.File("m") + " --floor-plan " + floor + " --quiet",
+                  dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  nlohmann::json map = nlohmann::json::parse(testing::ReadText(dir.File("m/map.json")));
+  for (nlohmann::json& l : map["landmarks"]) l["x_m"] = l["x_m"].get<double>() + 30.0;
+  testing::WriteText(dir.File("moved.json"), map.dump());
+  auto refine = [&](const std::string& extra) {
+    return Iloc("refine --format ilc --input " + p + "5dd38fff44333f00067aa387.txt --map " +
+                    dir.File("moved.json") + " --floor-plan " + floor + " --out " +
+                    dir.File("r.csv") + " --json --quiet" + extra,
+                dir);
+  };
+  // Off: usable, and the three distances reported.
+  r = refine(" --disagreement-margin-m 0");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json off = nlohmann::json::parse(r.out);
+  ASSERT_TRUE(off.contains("agreement_m")) << off;
+  const double to_dr = off["agreement_m"]["dead_reckoning"].get<double>();
+  const double to_particles = off["agreement_m"]["particles+plan"].get<double>();
+  const double between = off["agreement_m"]["dead_reckoning_to_particles"].get<double>();
+  // Pulled by the moved APs: metres from both, and placed worse than its
+  // dead reckoning.
+  const double beyond = std::min(to_dr, to_particles) - 1.5 * between;
+  ASSERT_GT(beyond, 0.4) << off["agreement_m"];
+  EXPECT_GT(off["mark_error_mean_m"].get<double>(), off["dr_mark_error_mean_m"].get<double>());
+  // A margin just under how far it is: not usable, nothing written, the
+  // reason said; just over: usable.
+  std::filesystem::remove(dir.File("r.csv"));
+  r = refine(" --disagreement-margin-m " + std::to_string(beyond - 0.2));
+  EXPECT_EQ(r.code, 2) << r.err;
+  const nlohmann::json on = nlohmann::json::parse(r.out);
+  EXPECT_FALSE(on["usable"].get<bool>());
+  EXPECT_NE(on["message"].get<std::string>().find("far from both estimates of the walk"),
+            std::string::npos)
+      << on["message"];
+  EXPECT_FALSE(std::filesystem::exists(dir.File("r.csv")));
+  r = refine(" --disagreement-margin-m " + std::to_string(beyond + 0.2));
+  EXPECT_EQ(r.code, 0) << r.err;
+  // Without the plan there is no particle path to check against.
+  r = Iloc("refine --format ilc --input " + p + "5dd38fff44333f00067aa387.txt --map " +
+               dir.File("moved.json") + " --out " + dir.File("r2.csv") + " --json --quiet",
+           dir);
+  EXPECT_FALSE(nlohmann::json::parse(r.out).contains("agreement_m"));
+}
+
 // A refined session whose readings do not fall with distance (every RSSI
 // -60 dBm): refine's one shared path-loss pair leaves gamma's bounds, and
 // the message says so once, as the pair's, not as each AP's.

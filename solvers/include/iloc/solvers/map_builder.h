@@ -198,6 +198,22 @@ struct MapBuilderOptions {
   /// without the local solve (the held-out marks may find the particles'
   /// path better than any refinement of it: ChooseRefineSettings).
   std::string refine_start_from;
+  /// A refinement with a floor plan (one session, the map held, the
+  /// particles' "particles+plan" start made) is checked against the two
+  /// estimates of the walk that do not rest on the map's radio model: its
+  /// dead reckoning through the first mark and the particles over the plan.
+  /// With d the mean distance over the walk's nodes from the kept path to
+  /// each, and d0 theirs to each other, a path farther from both than
+  /// refine_disagreement_factor x d0 + refine_disagreement_margin_m is not
+  /// usable (summary.agreement_m has the three; a warning says why). A
+  /// margin of 0 switches the check off. 1.5 and 2 m were chosen on ILC
+  /// site2 F3 / F4 (each held-out trace of the five-fold refined with the
+  /// plan against its fold's map built without one, so that the lowest cost
+  /// of all starts is kept): the most runs flagged with none flagged that
+  /// had placed its walk better than its dead reckoning (docs/
+  /// offline-solver.md).
+  double refine_disagreement_factor = 1.5;
+  double refine_disagreement_margin_m = 2.0;
   // --- Landmarks left out ---
   std::size_t min_readings = 5;
   double min_spread_m = 1.0;  ///< smaller principal spread of reading positions
@@ -407,6 +423,11 @@ struct MapBuildSummary {
   /// Models chosen by the data, with their evidence.
   std::vector<ModelChoice> models;
   std::string gauge;  ///< how the gauge was fixed
+  /// A refinement with a floor plan: the mean distance (m) over the walk's
+  /// nodes from the kept path to "dead_reckoning" and to "particles+plan",
+  /// and "dead_reckoning_to_particles" between those two
+  /// (MapBuilderOptions::refine_disagreement_margin_m). Empty otherwise.
+  std::map<std::string, double> agreement_m;
   double initial_cost = 0, final_cost = 0;
   double solve_seconds = 0, covariance_seconds = 0;
   bool covariance_ok = false;
