@@ -1042,6 +1042,9 @@ class BuildFolder {
     }
   }
   ~BuildFolder() {
+    // A stop signal between the lock's removal and the folder's waits for
+    // the folder's (then the run dies of it).
+    const DeferStopSignals folder_too;
     lock_.reset();
     RemoveIfLeftEmpty();
   }

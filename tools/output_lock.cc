@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <optional>
 #include <string>
 
 #include "args.h"
@@ -34,26 +35,45 @@ constexpr int kCleanupSignals[] = {SIGINT, SIGTERM, SIGHUP};
 char g_lock_file[4096];
 char g_created_dir[4096];
 struct sigaction g_previous[3];
-bool g_installed = false;  // touched outside the handler only
-volatile sig_atomic_t g_armed = 0;
+// Touched by the main thread only (outside the handler).
+bool g_installed = false;
+bool g_restore_when_done = false;  // disarmed while a defer lived
+// Read by the handler on whichever thread takes the signal: lock-free
+// atomics (sequentially consistent), which a handler may use, not volatile
+// flags, which order nothing between threads.
+std::atomic<int> g_armed{0};
 // While a DeferStopSignals lives (depth > 0), a stop signal waits for it.
-volatile sig_atomic_t g_defer_depth = 0;
-volatile sig_atomic_t g_pending = 0;
+std::atomic<int> g_defer_depth{0};
+std::atomic<int> g_pending{0};
+static_assert(std::atomic<int>::is_always_lock_free, "a handler needs lock-free atomics");
 
-extern "C" void RemoveLockAndDie(int sig) {
-  if (g_defer_depth > 0) {
-    g_pending = sig;
-    return;
-  }
-  if (g_armed) {
+void RestoreHandlers() {
+  for (int k = 0; k < 3; ++k) ::sigaction(kCleanupSignals[k], &g_previous[k], nullptr);
+  g_installed = false;
+  g_restore_when_done = false;
+}
+
+// Cleans up what is armed, then dies of `sig` as the run would have
+// without the handler.
+void Die(int sig) {
+  if (g_armed.load() != 0) {
     ::unlink(g_lock_file);
     if (g_created_dir[0] != '\0') ::rmdir(g_created_dir);  // only if empty
   }
-  // Die of the signal as the run would have without this handler.
   for (int k = 0; k < 3; ++k) {
     if (kCleanupSignals[k] == sig) ::sigaction(sig, &g_previous[k], nullptr);
   }
   ::raise(sig);
+}
+
+// The signal is recorded first, then the depth read: a defer that ends on
+// another thread meanwhile either sees it (and acts) or ended before the
+// read here (and this acts); exchange makes one of them act, never both.
+extern "C" void RemoveLockAndDie(int sig) {
+  g_pending.store(sig);
+  if (g_defer_depth.load() > 0) return;
+  const int s = g_pending.exchange(0);
+  if (s != 0) Die(s);
 }
 
 void InstallStopHandlers() {
@@ -71,47 +91,50 @@ void InstallStopHandlers() {
     ::sigaction(kCleanupSignals[k], &sa, nullptr);
   }
   g_installed = true;
+  g_restore_when_done = false;
 }
 
 // True if armed: the caller then disarms (DisarmSignalCleanup).
 bool ArmSignalCleanup(const std::string& lock_file, const std::string& created_dir) {
-  if (g_armed) return false;
+  if (g_armed.load() != 0) return false;
   if (lock_file.size() >= sizeof(g_lock_file) || created_dir.size() >= sizeof(g_created_dir)) {
     return false;  // a path that long: the lock file stays behind, as before
   }
   InstallStopHandlers();
   std::memcpy(g_lock_file, lock_file.c_str(), lock_file.size() + 1);
   std::memcpy(g_created_dir, created_dir.c_str(), created_dir.size() + 1);
-  std::atomic_signal_fence(std::memory_order_seq_cst);  // the paths before the flag
-  g_armed = 1;
+  g_armed.store(1);  // seq_cst: the paths are written before any thread sees it
   return true;
 }
 
+// The handlers go back to the run's previous ones, once no defer lives (a
+// defer keeps them, so that a signal in the rest of it still waits).
 void DisarmSignalCleanup() {
-  g_armed = 0;
-  std::atomic_signal_fence(std::memory_order_seq_cst);
+  g_armed.store(0);
   if (!g_installed) return;
-  for (int k = 0; k < 3; ++k) ::sigaction(kCleanupSignals[k], &g_previous[k], nullptr);
-  g_installed = false;
+  if (g_defer_depth.load() > 0) {
+    g_restore_when_done = true;
+    return;
+  }
+  RestoreHandlers();
 }
 
 }  // namespace
 
-DeferStopSignals::DeferStopSignals() {
+DeferStopSignals::DeferStopSignals() : installed_(!g_installed) {
   InstallStopHandlers();
-  if (g_defer_depth == 0) g_pending = 0;
-  std::atomic_signal_fence(std::memory_order_seq_cst);
-  g_defer_depth = g_defer_depth + 1;
+  g_defer_depth.fetch_add(1);
 }
 
 DeferStopSignals::~DeferStopSignals() {
-  g_defer_depth = g_defer_depth - 1;
-  std::atomic_signal_fence(std::memory_order_seq_cst);
-  if (g_defer_depth > 0) return;  // the outermost one acts
-  const int sig = g_pending;
-  if (sig != 0) {
-    g_pending = 0;
-    RemoveLockAndDie(sig);  // what is armed now is cleaned up, then the run dies
+  if (g_defer_depth.fetch_sub(1) != 1) return;  // the outermost one acts
+  const int sig = g_pending.exchange(0);
+  if (sig != 0) Die(sig);  // what is armed now is cleaned up, then the run dies
+  // Handlers that nothing armed needs any more go back: those a lock
+  // disarmed meanwhile, or those this defer installed for nothing (a lock
+  // refused).
+  if ((g_restore_when_done || installed_) && g_installed && g_armed.load() == 0) {
+    RestoreHandlers();
   }
 }
 
@@ -153,7 +176,13 @@ OutputLock::OutputLock(const std::string& dir, const std::string& created_dir)
 
 OutputLock::~OutputLock() {
   if (fd_ < 0) return;
-  if (armed_) DisarmSignalCleanup();
+  // A stop signal between the disarming and the file's removal waits
+  // for the removal (then the run dies of it).
+  std::optional<DeferStopSignals> removed_first;
+  if (armed_) {
+    removed_first.emplace();
+    DisarmSignalCleanup();
+  }
   std::remove(path_.c_str());  // while still holding it: the next run makes its own
   ::close(fd_);
 }

@@ -35,13 +35,17 @@ class OutputLock {
 /// run's folder and lock file to arming their cleanup, which a signal must
 /// not cut in two. It installs the stop handler process-wide, so a signal
 /// that another thread receives waits too. They nest (the outermost acts).
-/// Outside a signal handler only.
+/// On the main thread only, outside a signal handler (the signal itself may
+/// come on any thread).
 class DeferStopSignals {
  public:
   DeferStopSignals();
   ~DeferStopSignals();
   DeferStopSignals(const DeferStopSignals&) = delete;
   DeferStopSignals& operator=(const DeferStopSignals&) = delete;
+
+ private:
+  bool installed_;  // this one installed the handlers
 };
 
 }  // namespace iloc::tools

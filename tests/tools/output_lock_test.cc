@@ -91,6 +91,63 @@ TEST(OutputLock, NestedDefersActAtTheOutermost) {
   EXPECT_TRUE(fs::exists(inner_done));
 }
 
+TEST(OutputLock, ADeferThatOutlivesTheLockStillHoldsTheSignal) {
+  testing::TempDir tmp("outlives");
+  const std::string dir = tmp.File("out"), after = tmp.File("after");
+  EXPECT_EXIT(
+      {
+        fs::create_directory(dir);
+        auto lock = std::make_unique<OutputLock>(dir, dir);
+        {
+          const DeferStopSignals folder_too;
+          lock.reset();  // disarmed and removed while the defer lives
+          StopSignalOnAnotherThread();
+          fs::remove(dir);
+          testing::WriteText(after, "1");  // the signal waited
+        }
+        std::exit(0);
+      },
+      ::testing::KilledBySignal(SIGTERM), "");
+  EXPECT_TRUE(fs::exists(after));
+  EXPECT_FALSE(fs::exists(dir));
+}
+
+TEST(OutputLock, HandlersGoBackOnceNothingIsArmed) {
+  testing::TempDir tmp("back");
+  const std::string lock_file = tmp.File(".iloc.lock");
+  const int held = ::open(lock_file.c_str(), O_RDWR | O_CREAT, 0644);
+  ASSERT_GE(held, 0);
+  ASSERT_EQ(::flock(held, LOCK_EX | LOCK_NB), 0);
+  auto default_action = [] {
+    struct sigaction now {};
+    ::sigaction(SIGTERM, nullptr, &now);
+    return now.sa_handler == SIG_DFL;
+  };
+  EXPECT_EXIT(
+      {
+        bool ok = default_action();
+        {
+          // A refused lock: the handlers its defer installed go back.
+          const DeferStopSignals armed_first;
+          ok = ok && !default_action();
+          try {
+            OutputLock lock(tmp.path().string());
+          } catch (const UsageError&) {
+          }
+        }
+        ok = ok && default_action();
+        {
+          // A lock taken and released: back too.
+          fs::create_directory(tmp.File("free"));
+          OutputLock lock(tmp.File("free"));
+          ok = ok && !default_action();
+        }
+        std::exit(ok && default_action() ? 0 : 1);
+      },
+      ::testing::ExitedWithCode(0), "");
+  ::close(held);
+}
+
 TEST(OutputLock, ASignalOutsideADeferCleansUpAtOnce) {
   testing::TempDir tmp("at_once");
   const std::string dir = tmp.File("out"), after = tmp.File("after");
