@@ -282,7 +282,7 @@ OptionFlags<MapBuilderOptions> FloorPlanFlags() {
   f.Number("disagreement-margin-m", "M",
            "refine with --floor-plan: a refined path farther on average than this (m) plus 1.5 "
            "times its dead reckoning's distance to the particles over the plan from both of them "
-           "is not usable (0 = off)",
+           "is not usable (M >= 0; 0 = off)",
            "refine_disagreement_margin_m",
            [](MapBuilderOptions& o) -> double& { return o.refine_disagreement_margin_m; });
   return f;

@@ -405,10 +405,12 @@ void Builder::CheckPriors() {
       }
       if (n_g > 0) {
         std::ostringstream s;
+        const bool low = shared_pl_[1] < o_.gamma_min;
         s << "the shared path-loss pair's gamma " << shared_pl_[1] << " is outside ["
-          << o_.gamma_min << ", " << o_.gamma_max << "] (one pair for " << n
-          << " AP(s)): the readings do not fall with the distance to the APs as a path-loss "
-             "model would";
+          << o_.gamma_min << ", " << o_.gamma_max << "] by " << worst_g * kGammaPenaltySigma
+          << " (one pair for " << n << " AP(s)): the readings fall " << (low ? "less" : "more")
+          << " steeply with the distance to the APs than a path-loss "
+          << "model allows";
         w.push_back(s.str());
       }
     } else {

@@ -362,6 +362,11 @@ RefineOptions HeldOutRefineOptions(const MapBuilderOptions& build) {
   refine.use_map_rssi_sigma = false;
   refine.use_map_start = false;
   refine.use_map_heading_drift = false;
+  // Each candidate is scored by where it places the held-out marks, as it
+  // is: the check against the walk's independent estimates (which refuses a
+  // refinement at use) is not part of what the build measures, so that the
+  // map's choices are those made without it.
+  refine.solver.refine_disagreement_margin_m = 0.0;
   return refine;
 }
 

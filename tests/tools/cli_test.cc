@@ -1762,6 +1762,7 @@ TEST(Cli, RefineFarFromItsDeadReckoningAndTheParticlesIsNotUsable) {
   r = Iloc("refine --format ilc --input " + p + "5dd38fff44333f00067aa387.txt --map " +
                dir.File("moved.json") + " --out " + dir.File("r2.csv") + " --json --quiet",
            dir);
+  ASSERT_TRUE(r.code == 0 || r.code == 2) << r.err;
   EXPECT_FALSE(nlohmann::json::parse(r.out).contains("agreement_m"));
 }
 

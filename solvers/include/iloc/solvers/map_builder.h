@@ -201,7 +201,11 @@ struct MapBuilderOptions {
   /// A refinement with a floor plan (one session, the map held, the
   /// particles' "particles+plan" start made) is checked against the two
   /// estimates of the walk that do not rest on the map's radio model: its
-  /// dead reckoning through the first mark and the particles over the plan.
+  /// dead reckoning through its anchors (the first mark alone, refine's
+  /// default) and the particles over the plan. Not with --hold soft (the
+  /// map not held) nor without the particles' start. Not in the held-out
+  /// refinements that choose a map's refine settings
+  /// (ChooseRefineSettings), which score each candidate as it places marks.
   /// With d the mean distance over the walk's nodes from the kept path to
   /// each, and d0 theirs to each other, a path farther from both than
   /// refine_disagreement_factor x d0 + refine_disagreement_margin_m is not
