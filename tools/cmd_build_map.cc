@@ -652,12 +652,7 @@ void ReadPriorMap(BuildRun* b) {
   const std::string& prior_flag = b->prior_flag;
   const double moved_threshold_m = b->moved_threshold_m;
   if (args.Has(prior_flag)) {
-    std::error_code ec;
-    if (std::filesystem::is_directory(args.Get(prior_flag), ec)) {
-      throw UsageError("--" + prior_flag + " " + args.Get(prior_flag) + ": a folder; its map is " +
-                       (std::filesystem::path(args.Get(prior_flag)) / "map.json").string());
-    }
-    prior_map = ReadLandmarkMap(args.Get(prior_flag));
+    prior_map = ReadLandmarkMap(args.Get(prior_flag));  // its path checked in RunBuild
     const MeasurementKind kind = plaza ? MeasurementKind::kRange : MeasurementKind::kRssi;
     if (prior_map.kind != kind) {
       throw UsageError("--" + prior_flag + " " + args.Get(prior_flag) + ": a " +
@@ -1189,6 +1184,19 @@ int RunBuild(const Args& args, bool refine) {
   std::unique_ptr<BuildFolder> folder;
   if (!refine) folder = std::make_unique<BuildFolder>(args.Get("out"));
   ReadRunFlags(&b);
+  // The map's path checked before the inputs are read (which may take
+  // long): a typo is said at once.
+  if (args.Has(b.prior_flag)) {
+    std::error_code ec;
+    const std::string& path = args.Get(b.prior_flag);
+    if (std::filesystem::is_directory(path, ec)) {
+      throw UsageError("--" + b.prior_flag + " " + path + ": a folder; its map is " +
+                       (std::filesystem::path(path) / "map.json").string());
+    }
+    if (!std::filesystem::exists(path, ec)) {
+      throw UsageError("--" + b.prior_flag + " " + path + ": no such file");
+    }
+  }
   if (!refine && args.Has(b.prior_flag)) {
     // Tonight's folder replacing the previous night's would leave
     // changes.json naming a map.json that holds tonight's map.

@@ -644,6 +644,14 @@ TEST(Cli, ValidateSaysWhatReadsAnIlcTraceAndRefusesOneIdTwice) {
   EXPECT_NE(r.err.find("a folder; its map is " + dir.File("twice") + "/map.json"),
             std::string::npos)
       << r.err;
+  // A --map that does not exist is said before the input is read (here an
+  // input that does not exist either: the map's error comes first).
+  r = Iloc("refine --input " + dir.File("no_walk.jsonl") + " --map " + dir.File("no_map.json") +
+               " --out " + dir.File("r.csv"),
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--map " + dir.File("no_map.json") + ": no such file"), std::string::npos)
+      << r.err;
   // --out naming a file.
   testing::WriteText(dir.File("file"), "x");
   r = Iloc("build-map --input " + walk + " --out " + dir.File("file"), dir);
