@@ -15,9 +15,10 @@
 # A run that exits non-zero, reports "usable": false or scores no finite
 # error is FAILED: counted per floor and method, never in a mean. "same
 # traces" is over the traces where all six succeeded. Errors are per
-# waypoint (pooled); refine reports only its mean, so its median comes from
-# its CSV interpolated at the waypoint times (the largest gap to refine's
-# own mean is printed). Wall seconds are each command's, loading included.
+# waypoint (pooled); refine's median comes from its CSV interpolated at the
+# waypoint times (the largest gap to refine's own mean is printed; refine's
+# JSON also has each mark's error, per_session mark_errors_m, since
+# 2026-12-25, which this script does not read yet). Wall seconds are each command's, loading included.
 # Also per floor: build-map (defaults) on the whole floor once, and the fold
 # builds, with wall time and peak memory (/usr/bin/time).
 # Usage: ilc_floors.sh ILOC_BINARY FLOOR_DIR... [-- refine flags...]

@@ -511,6 +511,9 @@ void Score(const Inputs& in, const MapBuildResult& r, nlohmann::json* out) {
     if (!errs.empty()) {
       row["mark_error_mean_m"] = Summarise(errs).mean;
       row["dr_mark_error_mean_m"] = Summarise(dr_errs).mean;
+      // Each scored mark's error, in time order, as track reports them.
+      row["mark_errors_m"] = errs;
+      row["dr_mark_errors_m"] = dr_errs;
       mark_err.insert(mark_err.end(), errs.begin(), errs.end());
       dr_mark_err.insert(dr_mark_err.end(), dr_errs.begin(), dr_errs.end());
     }

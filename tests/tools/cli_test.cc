@@ -1696,6 +1696,22 @@ TEST(Cli, RefineSessionIsWhatIlocRefineDoesWithItsDefaults) {
                dir.File("r.csv") + " --quiet",
            dir);
   ASSERT_EQ(r.code, 0) << r.err;
+  {
+    // Each mark after the first (the anchor) scored, as track reports them:
+    // the walk's 23 marks give 22, whose mean is the reported one.
+    const nlohmann::json j = nlohmann::json::parse(r.out);
+    const nlohmann::json& row = j["per_session"][0];
+    ASSERT_EQ(row["mark_errors_m"].size(), 22u) << row;
+    ASSERT_EQ(row["dr_mark_errors_m"].size(), 22u);
+    EXPECT_EQ(j["marks_scored"], 22);
+    double sum = 0, dr_sum = 0;
+    for (std::size_t k = 0; k < 22; ++k) {
+      sum += row["mark_errors_m"][k].get<double>();
+      dr_sum += row["dr_mark_errors_m"][k].get<double>();
+    }
+    EXPECT_NEAR(sum / 22, row["mark_error_mean_m"].get<double>(), 1e-9);
+    EXPECT_NEAR(dr_sum / 22, row["dr_mark_error_mean_m"].get<double>(), 1e-9);
+  }
   const auto cli = ReadTrajectoryCsv(dir.File("r.csv"));
   ASSERT_GT(cli.size(), 100u);
   const LandmarkMap map = ReadLandmarkMap(dir.File("m/map.json"));
