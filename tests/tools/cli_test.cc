@@ -1730,8 +1730,17 @@ TEST(Cli, RefineSessionIsWhatIlocRefineDoesWithItsDefaults) {
   EXPECT_THROW(RefineSession(ReadSession(session), map, bad), std::invalid_argument);
 }
 
-// A floor plan (ILC site2 F3): build-map and refine keep the poses where
-// people walk, and refine tries several starts (map matching has minima).
+// The map of three ILC site2 F3 traces built with the floor plan into
+// DIR/m (the floor-plan refine tests' map); `extra` flags are added.
+Result BuildF3ThreeTraceMap(const std::string& floor, const testing::TempDir& dir,
+                            const std::string& extra) {
+  const std::string p = floor + "/path_data_files/";
+  return Iloc("build-map --format ilc --input " + p + "5dd38ffd27889b0006b76aca.txt " + p +
+                  "5dd38fff44333f00067aa387.txt " + p + "5dd3901227889b0006b76ad4.txt --out " +
+                  dir.File("m") + " --floor-plan " + floor + " --quiet" + extra,
+              dir);
+}
+
 // A refinement with a plan that the map's radio model pulls far from both
 // estimates of the walk that do not rest on it (its dead reckoning and the
 // particles over the plan) is not usable (issue 15, "an honest usable").
@@ -1742,10 +1751,7 @@ TEST(Cli, RefineFarFromItsDeadReckoningAndTheParticlesIsNotUsable) {
   if (floor.empty()) GTEST_SKIP() << "../shared/data/ilc is missing";
   testing::TempDir dir("disagree");
   const std::string p = floor + "/path_data_files/";
-  Result r = Iloc("build-map --format ilc --input " + p + "5dd38ffd27889b0006b76aca.txt " + p +
-                      "5dd38fff44333f00067aa387.txt " + p + "5dd3901227889b0006b76ad4.txt --out " +
-                      dir.File("m") + " --floor-plan " + floor + " --quiet",
-                  dir);
+  Result r = BuildF3ThreeTraceMap(floor, dir, "");
   ASSERT_EQ(r.code, 0) << r.err;
   nlohmann::json map = nlohmann::json::parse(testing::ReadText(dir.File("m/map.json")));
   for (nlohmann::json& l : map["landmarks"]) l["x_m"] = l["x_m"].get<double>() + 30.0;
@@ -1822,15 +1828,14 @@ TEST(Cli, RefineNamesTheSharedPathLossPairThatDoesNotFit) {
   EXPECT_NE(r.err.find("solution not usable, nothing written"), std::string::npos) << r.err;
 }
 
+// A floor plan (ILC site2 F3): build-map and refine keep the poses where
+// people walk, and refine tries several starts (map matching has minima).
 TEST(Cli, RefineWithAFloorPlanKeepsTheWalkInTheCorridors) {
   const std::string floor = testing::SharedData("ilc/site2/F3");
   if (floor.empty()) GTEST_SKIP() << "../shared/data/ilc is missing";
   testing::TempDir dir("floor_plan");
   const std::string p = floor + "/path_data_files/";
-  Result r = Iloc("build-map --format ilc --input " + p + "5dd38ffd27889b0006b76aca.txt " + p +
-                      "5dd38fff44333f00067aa387.txt " + p + "5dd3901227889b0006b76ad4.txt --out " +
-                      dir.File("m") + " --floor-plan " + floor + " --quiet --json",
-                  dir);
+  Result r = BuildF3ThreeTraceMap(floor, dir, " --json");
   ASSERT_EQ(r.code, 0) << r.err;
   const nlohmann::json built = nlohmann::json::parse(r.out);
   EXPECT_GT(built["walkable_residuals"].get<int>(), 0);
