@@ -128,7 +128,11 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
     return false;
   };
   auto positive = [](double v) { return std::isfinite(v) && v > 0; };
-  if (!positive(rssi_sigma_db)) return fail("rssi_sigma_db must be > 0");
+  // The map file's bounds for refine_rssi_sigma_db: 1000 dB is the WiFi
+  // ignored already, and no receiver reports to a tenth of a dB.
+  if (!(rssi_sigma_db >= 0.1 && rssi_sigma_db <= 1000)) {
+    return fail("rssi_sigma_db must be within [0.1, 1000] dB");
+  }
   if (!IsRefineStartName(refine_start_from)) {
     return fail(
         "refine_start_from must be empty, 'particles+plan' or 'particles+plan+wifi', "

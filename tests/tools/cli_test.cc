@@ -116,6 +116,16 @@ TEST(Cli, BadFlagsExitOneWithAReason) {
   r = Iloc("validate", dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("missing required flag --input"), std::string::npos) << r.err;
+  // An RSSI sigma beyond what a map may record for refine (1000 dB: the
+  // WiFi ignored) is refused by name, and no folder is made.
+  const std::string corridor = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  r = Iloc("build-map --input " + corridor + " --out " + dir.File("wide") + " --rssi-sigma-db 5000",
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--rssi-sigma-db 5000: rssi_sigma_db must be within [0.1, 1000] dB"),
+            std::string::npos)
+      << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir.File("wide")));
 }
 
 TEST(Cli, SimulateThenValidateThenInfo) {

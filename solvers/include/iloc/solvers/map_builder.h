@@ -63,7 +63,7 @@ inline bool IsRefineStartName(const std::string& name) {
 
 struct MapBuilderOptions {
   // --- Measurements ---
-  double rssi_sigma_db = 4.0;
+  double rssi_sigma_db = 4.0;  ///< within [0.1, 1000] (1000: the WiFi ignored)
   double range_sigma_m = 0.5;
   /// Robust loss on the radio residuals. Cauchy: on ILC it halved the
   /// refined error of Huber's (docs/offline-solver.md); the same on Plaza
