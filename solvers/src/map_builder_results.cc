@@ -146,7 +146,7 @@ void Builder::ComputeCovariance() {
   }
   std::vector<std::pair<const double*, const double*>> blocks;
   for (std::size_t a = 0; a < free.size(); ++a) {
-    for (std::size_t b = joint ? a : a; b < (joint ? free.size() : a + 1); ++b) {
+    for (std::size_t b = a; b < (joint ? free.size() : a + 1); ++b) {
       blocks.push_back({aps_[free[a]].xy.data(), aps_[free[b]].xy.data()});
     }
   }
