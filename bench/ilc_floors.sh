@@ -15,10 +15,10 @@
 # A run that exits non-zero, reports "usable": false or scores no finite
 # error is FAILED: counted per floor and method, never in a mean. "same
 # traces" is over the traces where all six succeeded. Errors are per
-# waypoint (pooled); refine's median comes from its CSV interpolated at the
-# waypoint times (the largest gap to refine's own mean is printed; refine's
-# JSON also has each mark's error, per_session mark_errors_m, since
-# 2026-12-25, which this script does not read yet). Wall seconds are each command's, loading included.
+# waypoint (pooled); refine's come from its JSON (per_session
+# mark_errors_m), else from its CSV interpolated at the waypoint times; the
+# largest gap between the CSV's mean and refine's own is printed as a check.
+# Wall seconds are each command's, loading included.
 # Also per floor: build-map (defaults) on the whole floor once, and the fold
 # builds, with wall time and peak memory (/usr/bin/time).
 # Usage: ilc_floors.sh ILOC_BINARY FLOOR_DIR... [-- refine flags...]
@@ -131,12 +131,18 @@ for line in open(sys.argv[1]):
     if rc == 0 and r is not None and r.get('usable') is not False:
         if kind.startswith('refine'):
             n = r.get('marks_scored', 0)
-            res['errs'] = csv_errors(out + '.csv', session) if n else []
             res['mean'] = r.get('mark_error_mean_m', 0.0) if n else 0.0
-            if len(res['errs']) != n:
-                print(f'note: {out}: {n} marks scored, {len(res["errs"])} waypoints after the first')
+            rows = r.get('per_session') or [{}]
+            res['errs'] = rows[0].get('mark_errors_m', []) if n else []
+            # The CSV interpolated at the waypoint times: a check of the
+            # JSON's errors, and their source for a binary that has none.
+            from_csv = csv_errors(out + '.csv', session) if n else []
+            if not res['errs']:
+                res['errs'] = from_csv
+            if len(from_csv) != n:
+                print(f'note: {out}: {n} marks scored, {len(from_csv)} waypoints after the first')
             elif n:
-                gap = max(gap, abs(statistics.fmean(res['errs']) - res['mean']))
+                gap = max(gap, abs(statistics.fmean(from_csv) - res['mean']))
         else:
             res['errs'] = r.get('mark_errors_m', [])
             res['mean'] = statistics.fmean(res['errs']) if res['errs'] else 0.0
@@ -181,7 +187,7 @@ for floor in floors:
     table(floor, [k for k in runs if k[0] == floor])
 if len(floors) > 1:
     table('all ' + ' '.join(floors), list(runs))
-print(f'refine medians from its CSV: mean at most {gap:.3f} m from refine\'s own; '
+print(f'refine\'s CSV at the waypoints: mean at most {gap:.3f} m from refine\'s own; '
       f'pdr = track --method dr; total wall {sys.argv[2]} s')
 if failed_list:
     print(f'failed runs ({len(failed_list)}):')
