@@ -633,6 +633,7 @@ struct BuildRun {
   const Args& args;
   bool refine = false, plaza = false;
   std::unique_ptr<WalkableGrid> walkable;
+  std::string plan_floor;  ///< the floor the plan names (FloorPlan::floor)
   Inputs in;
   /// Every landmark the inputs heard and how often (HeardCounts), once the
   /// map is solved: summary.json's `heard` and changes.json's evidence.
@@ -1086,8 +1087,8 @@ void ReadRunFlags(BuildRun* b) {
   // A floor plan: every pose is kept where people can walk (map matching).
   if (args.Has("floor-plan")) {
     if (b->plaza) throw UsageError("--floor-plan needs sessions or ILC traces, not Plaza");
-    b->walkable =
-        LoadFloorPlan(args.Get("floor-plan"), args.GetDouble("floor-plan-cell-m", 0.05, 10));
+    b->walkable = LoadFloorPlan(args.Get("floor-plan"),
+                                args.GetDouble("floor-plan-cell-m", 0.05, 10), &b->plan_floor);
   }
   b->prior_flag = b->refine ? "map" : "prior-map";
 }
@@ -1115,6 +1116,10 @@ MapBuildResult Solve(BuildRun* b, SolveProgress* progress) {
   for (const auto& [id, s] : b->in.sessions) {
     floors.push_back(s.floor);
     buildings.push_back(s.building);
+    if (b->walkable) {
+      const std::string w = OtherFloorPlanWarning(b->args.Get("floor-plan"), b->plan_floor, s);
+      if (!w.empty()) r.summary.warnings.insert(r.summary.warnings.begin(), w);
+    }
     if (b->prior.map != nullptr) {
       const std::string w = OtherFloorWarning(b->prior_map, s);
       // First: stderr shows the first ten.

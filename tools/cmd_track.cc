@@ -674,9 +674,10 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
       ApplyMapGridSigma(args, method, model, &options, &warnings, &notes);
   // A floor plan: each step is kept where people walk (map matching).
   std::unique_ptr<WalkableGrid> walkable;
+  std::string plan_floor;  // the floor the plan names
   // The dead reckoning keeps to no plan: --floor-plan does not apply to it.
   if (method != TrackMethod::kDeadReckoning && args.Has("floor-plan")) {
-    walkable = LoadFloorPlan(args.Get("floor-plan"), 0.25);
+    walkable = LoadFloorPlan(args.Get("floor-plan"), 0.25, &plan_floor);
   }
   SessionTracker tracker(options, model, walkable.get());
   nlohmann::json rows = nlohmann::json::array();
@@ -706,6 +707,10 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
           if (args.Has("truth")) CheckTruthOverlaps(truth, args.Get("truth"), s);
           if (model != nullptr) {
             const std::string w = OtherFloorWarning(*model, s);
+            if (!w.empty()) warnings.push_back(w);
+          }
+          if (walkable != nullptr) {
+            const std::string w = OtherFloorPlanWarning(args.Get("floor-plan"), plan_floor, s);
             if (!w.empty()) warnings.push_back(w);
           }
           const SessionTrack t = tracker.Track(s);

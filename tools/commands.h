@@ -84,10 +84,12 @@ void CheckOutputFile(const std::string& path);
 /// floor_info.json, regular files); false when it cannot be looked at.
 bool IsIlcFloorPlanDir(const std::filesystem::path& dir);
 
-/// --floor-plan DIR (an ILC floor folder) rasterised at cell_m.
+/// --floor-plan DIR (an ILC floor folder) rasterised at cell_m; *floor
+/// (if given) gets the floor the plan names (FloorPlan::floor).
 /// @throws UsageError naming the flag for a plan with nothing walkable;
 /// ParseError (file, field) for a bad file.
-std::unique_ptr<WalkableGrid> LoadFloorPlan(const std::string& dir, double cell_m);
+std::unique_ptr<WalkableGrid> LoadFloorPlan(const std::string& dir, double cell_m,
+                                            std::string* floor = nullptr);
 /// Says on stderr (as `who`) which ILC traces look cut short: no line break
 /// at the end, or no endTime header line.
 void WarnCutShort(const IlcImportStats& stats, const std::string& who);
@@ -120,6 +122,10 @@ std::string CommonName(const std::vector<std::string>& names);
 /// A warning when session `s` names a building and the map another, or a
 /// floor and the map another; "" if not.
 std::string OtherFloorWarning(const LandmarkMap& map, const Session& s);
+/// A warning when session `s` names a floor and the floor plan in folder
+/// `dir` (--floor-plan) names another, `plan_floor`; "" if not.
+std::string OtherFloorPlanWarning(const std::string& dir, const std::string& plan_floor,
+                                  const Session& s);
 
 /// Where progress goes (--progress, --quiet). tty: one line on stderr
 /// rewritten in place; log: whole lines "iloc CMD: 12.3 s: what" (elapsed

@@ -225,10 +225,13 @@ void CheckFloorPlanFolder(const std::string& dir) {
   }
 }
 
-std::unique_ptr<WalkableGrid> LoadFloorPlan(const std::string& dir, double cell_m) {
+std::unique_ptr<WalkableGrid> LoadFloorPlan(const std::string& dir, double cell_m,
+                                            std::string* floor) {
   CheckFloorPlanFolder(dir);
   try {
-    return std::make_unique<WalkableGrid>(ReadIlcFloorPlan(dir), cell_m);
+    const FloorPlan plan = ReadIlcFloorPlan(dir);
+    if (floor != nullptr) *floor = plan.floor;
+    return std::make_unique<WalkableGrid>(plan, cell_m);
   } catch (const std::invalid_argument& e) {
     throw UsageError("--floor-plan " + dir + ": " + e.what());
   }
@@ -294,6 +297,13 @@ std::string OtherFloorWarning(const LandmarkMap& map, const Session& s) {
   if (map.floor.empty() || s.floor.empty() || s.floor == map.floor) return "";
   return "session '" + s.id + "' was recorded on floor '" + s.floor + "', the map on floor '" +
          map.floor + "': a map of another floor?";
+}
+
+std::string OtherFloorPlanWarning(const std::string& dir, const std::string& plan_floor,
+                                  const Session& s) {
+  if (plan_floor.empty() || s.floor.empty() || s.floor == plan_floor) return "";
+  return "session '" + s.id + "' was recorded on floor '" + s.floor + "', the floor plan " + dir +
+         " is of floor '" + plan_floor + "': a plan of another floor?";
 }
 
 void CheckTruthOverlaps(const GroundTruth& truth, const std::string& path, const Session& s) {

@@ -14,17 +14,22 @@ namespace iloc {
 namespace {
 
 // A 20 m x 10 m floor (lon 0..2, lat 0..1 in the file) with a 4 m x 4 m shop
-// at x 8..12, y 3..7.
-void WritePlan(const std::string& dir, const std::string& shop_type = "Polygon") {
+// at x 8..12, y 3..7; the features' properties as given.
+void WritePlan(const std::string& dir, const std::string& shop_type = "Polygon",
+               const std::string& outline_properties = "{}",
+               const std::string& shop_properties = "{}") {
   std::filesystem::create_directories(dir);
   testing::WriteText(dir + "/floor_info.json", R"({"map_info": {"width": 20, "height": 10}})");
   const std::string shop = R"([[0.8,0.3],[1.2,0.3],[1.2,0.7],[0.8,0.7],[0.8,0.3]])";
   testing::WriteText(dir + "/geojson_map.json",
                      R"({"type":"FeatureCollection","features":[
-    {"type":"Feature","properties":{},"geometry":{"type":"MultiPolygon","coordinates":
+    {"type":"Feature","properties":)" +
+                         outline_properties +
+                         R"(,"geometry":{"type":"MultiPolygon","coordinates":
       [[[[0,0],[2,0],[2,1],[0,1],[0,0]]]]}},
-    {"type":"Feature","properties":{},"geometry":{"type":")" +
-                         shop_type + R"(","coordinates":[)" + shop + R"(]}}]})");
+    {"type":"Feature","properties":)" +
+                         shop_properties + R"(,"geometry":{"type":")" + shop_type +
+                         R"(","coordinates":[)" + shop + R"(]}}]})");
 }
 
 TEST(FloorPlan, ReadsTheIlcLayoutOntoTheFloorsMetres) {
@@ -51,6 +56,20 @@ TEST(FloorPlan, ReadsTheIlcLayoutOntoTheFloorsMetres) {
   EXPECT_EQ(grid.DistanceAt({5, 5}), 0.0);
   // 200 m^2 less the shop's 16.
   EXPECT_NEAR(grid.walkable_fraction(), 184.0 / 200.0, 0.01);
+  EXPECT_EQ(plan.floor, "");  // no feature names one
+}
+
+// The floor a plan names (the tools warn when a session names another): its
+// features' "floor" property when they agree, none when two differ.
+TEST(FloorPlan, NamesTheFloorItsFeaturesAgreeOn) {
+  testing::TempDir dir("plan_floor");
+  WritePlan(dir.File("a"), "Polygon", R"({"floor": "F4", "name": "outline"})",
+            R"({"floor": "F4"})");
+  EXPECT_EQ(ReadIlcFloorPlan(dir.File("a")).floor, "F4");
+  WritePlan(dir.File("b"), "Polygon", R"({"floor": "F4"})", R"({"floor": "F5"})");
+  EXPECT_EQ(ReadIlcFloorPlan(dir.File("b")).floor, "");
+  WritePlan(dir.File("c"), "Polygon", R"({"floor": "F4"})", R"({"floor": 4})");  // not a name
+  EXPECT_EQ(ReadIlcFloorPlan(dir.File("c")).floor, "F4");
 }
 
 TEST(FloorPlan, BadFilesAreRefusedNamingTheField) {

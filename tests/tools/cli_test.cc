@@ -2640,6 +2640,49 @@ TEST(Cli, BuildMapFindsAFloorPlanBesideItsInputsForTheReport) {
   EXPECT_EQ(testing::ReadText(dir.File("m0/map.json")), testing::ReadText(dir.File("m1/map.json")));
 }
 
+// A floor plan that names another floor than a session's (the geojson's
+// features' "floor", as ILC's do) is warned of by track, refine and
+// build-map, in the JSON and on stderr; one of the session's floor is not.
+TEST(Cli, AFloorPlanOfAnotherFloorIsWarnedOf) {
+  testing::TempDir dir("plan_floor");
+  const std::string walk =
+      std::string(ILOC_TEST_DATA_DIR) + "/corridor/corridor-walker-1.session.jsonl";  // F1
+  auto plan = [&](const std::string& name, const std::string& floor) {
+    std::filesystem::create_directories(dir.File(name));
+    testing::WriteText(dir.File(name + "/geojson_map.json"),
+                       "{\"type\":\"FeatureCollection\",\"features\":[{\"type\":\"Feature\","
+                       "\"geometry\":{\"type\":\"Polygon\",\"coordinates\":[[[-70,-10],[20,-10],"
+                       "[20,40],[-70,40],[-70,-10]]]},\"properties\":{\"floor\":\"" +
+                           floor + "\"}}]}");
+    testing::WriteText(dir.File(name + "/floor_info.json"),
+                       "{\"map_info\": {\"width\": 90, \"height\": 50}}");
+    return dir.File(name);
+  };
+  const std::string f2 = plan("f2", "F2"), f1 = plan("f1", "F1");
+  const std::string said = "was recorded on floor 'F1', the floor plan " + f2 +
+                           " is of floor 'F2': a plan of another floor?";
+  Result r = Iloc("track --method particle --format session --input " + walk + " --floor-plan " +
+                      f2 + " --json",
+                  dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find(said), std::string::npos) << r.err;
+  EXPECT_NE(nlohmann::json::parse(r.out)["warnings"].dump().find("a plan of another floor"),
+            std::string::npos)
+      << r.out;
+  r = Iloc("track --method particle --format session --input " + walk + " --floor-plan " + f1 +
+               " --json",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err.find("a plan of another floor"), std::string::npos) << r.err;
+  r = Iloc("build-map --input " + walk + " --floor-plan " + f2 + " --out " + dir.File("m") +
+               " --refine-weight off --json",
+           dir);
+  EXPECT_NE(r.err.find(said), std::string::npos) << r.err;
+  // (Walked 55 m west of a plan that spans 90 m east, the walk's step scale
+  // doubles and the build is not usable: the warning is in its report still.)
+  EXPECT_NE(nlohmann::json::parse(r.out)["warnings"].dump().find(said), std::string::npos) << r.out;
+}
+
 // The simulator's truth.json beside the sessions (iloc simulate writes it
 // there) is recorded for the report, which draws the walls and true APs from
 // it and says the solve did not use it; --truth is recorded as `truth`; a

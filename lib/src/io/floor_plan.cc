@@ -93,11 +93,21 @@ FloorPlan ReadIlcFloorPlan(const std::string& dir) {
     FieldError(geo_path, "features", "expected a non-empty array");
   }
   std::vector<std::vector<Polygon>> features;
+  // The floor its features name: one name, or none when two differ.
+  std::vector<std::string> floors;
   for (std::size_t i = 0; i < g["features"].size(); ++i) {
     const std::string field = "features[" + std::to_string(i) + "].geometry";
     const json& f = g["features"][i];
     if (!f.is_object() || !f.contains("geometry")) FieldError(geo_path, field, "missing");
     features.push_back(ReadGeometry(f["geometry"], geo_path, field));
+    if (f.contains("properties") && f["properties"].is_object() &&
+        f["properties"].contains("floor") && f["properties"]["floor"].is_string()) {
+      floors.push_back(f["properties"]["floor"].get<std::string>());
+    }
+  }
+  if (!floors.empty() && std::all_of(floors.begin(), floors.end(),
+                                     [&](const std::string& f) { return f == floors.front(); })) {
+    plan.floor = floors.front();
   }
   // The outline: the largest feature. The transform: its bounding box (and
   // every feature's) onto [0, width] x [0, height].

@@ -7,6 +7,7 @@
 /// (factors/walkable_factor.h) penalises poses by it. Reading a plan from
 /// a file is io/floor_plan.h.
 
+#include <string>
 #include <vector>
 
 #include <Eigen/Core>
@@ -22,6 +23,9 @@ struct FloorPlan {
   double width_m = 0, height_m = 0;
   std::vector<Polygon> outline;    ///< walkable inside (the largest feature)
   std::vector<Polygon> obstacles;  ///< not walkable (every other feature)
+  /// The floor the plan names (ILC: its features' "floor" property, when
+  /// they all give the same); "" when it names none.
+  std::string floor;
 };
 
 class WalkableGrid {
