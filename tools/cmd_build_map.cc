@@ -850,6 +850,10 @@ void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann:
     // Which sigma weighed the map's WiFi, and where it came from.
     out["rssi_sigma_db"] = RefineRssiSigmaDb(prior_map, refine_options);
     const bool applies = MapSettingsApply(prior_map, refine_options);
+    // Chosen with a plan, refined without one: the dead reckoning as it is
+    // (MapSettingsForThePlanOnly), said with the start below.
+    const bool plan_only = refine_options.use_map_start && refine_options.use_map_rssi_sigma &&
+                           MapSettingsForThePlanOnly(prior_map, refine_options);
     // The map's sigma goes with its start kept as it is, which --keep-start
     // replaced (RefineRssiSigmaDb).
     const bool kept_start_replaced =
@@ -860,7 +864,9 @@ void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann:
             ? std::string("default (the map's ") + Fmt("%g", prior_map.refine_rssi_sigma_db) +
                   " dB goes with its start '" + prior_map.refine_start +
                   "', which --keep-start replaced)"
-        : applies ? "map (refine_rssi_sigma_db)"
+        : applies   ? "map (refine_rssi_sigma_db)"
+        : plan_only ? "map (its settings chosen with a floor plan: the dead reckoning kept as it "
+                      "is without one, the WiFi ignored)"
         : prior_map.refine_rssi_sigma_db > 0
             ? std::string("default (the map's ") + Fmt("%g", prior_map.refine_rssi_sigma_db) +
                   " dB was chosen for refinements " +
@@ -868,8 +874,8 @@ void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann:
             : "default";
     // Said where a log keeps it, as track says it of the grid's sigma: the
     // default can be far from what the map measured for the other mode.
-    if (!args.Has("rssi-sigma-db") && !applies && prior_map.refine_rssi_sigma_db > 0 &&
-        !args.Flag("quiet")) {
+    if (!args.Has("rssi-sigma-db") && !applies && !plan_only &&
+        prior_map.refine_rssi_sigma_db > 0 && !args.Flag("quiet")) {
       const bool map_plan = prior_map.RefineChosenWithPlan();
       std::cerr << "iloc refine: warning: the map's refine_rssi_sigma_db ("
                 << Fmt("%g", prior_map.refine_rssi_sigma_db) << " dB) was chosen for refinements "
@@ -897,10 +903,19 @@ void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann:
                                     ? "map (refine_heading_drift_deg_per_sqrt_m)"
                                     : "default";
     if (r.summary.start_kept_how == LandmarkMap::kRefineDeadReckoningAsIs && !args.Flag("quiet")) {
-      std::cerr << "iloc refine: note: the map's held-out marks did not find its WiFi better than "
-                   "the dead reckoning without a floor plan (map.json refine_start): the walk is "
-                   "its dead reckoning through its first mark (give --floor-plan, or "
-                   "--rssi-sigma-db S to refine against the map's WiFi at S dB anyway)\n";
+      if (plan_only) {
+        std::cerr << "iloc refine: note: the map's refine settings were chosen for refinements "
+                     "with a floor plan; nothing measured how its WiFi places a walk without one "
+                     "(on site2's floors the maps built without a plan all kept the dead "
+                     "reckoning): the walk is its dead reckoning through its first mark (give "
+                     "--floor-plan, build the map without --floor-plan to measure it, or "
+                     "--rssi-sigma-db S to refine against the map's WiFi at S dB anyway)\n";
+      } else {
+        std::cerr << "iloc refine: note: the map's held-out marks did not find its WiFi better "
+                     "than the dead reckoning without a floor plan (map.json refine_start): the "
+                     "walk is its dead reckoning through its first mark (give --floor-plan, or "
+                     "--rssi-sigma-db S to refine against the map's WiFi at S dB anyway)\n";
+      }
     }
     {
       // The policy asked for; start_kept_how says which start was kept.
@@ -914,8 +929,10 @@ void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann:
       out["keep_start_from"] = refined_instead ? "map (refine_start '" + prior_map.refine_start +
                                                      "', refined instead: --rssi-sigma-db given)"
                                : refine_options.use_map_start && applies ? "map (refine_start)"
-                               : args.Has("keep-start")                  ? "--keep-start"
-                                                                         : "default";
+                               : plan_only ? "map (its settings chosen with a floor plan: the "
+                                             "dead reckoning as it is without one)"
+                               : args.Has("keep-start") ? "--keep-start"
+                                                        : "default";
     }
   }
 }

@@ -71,11 +71,23 @@ bool MapSettingsApply(const LandmarkMap& map, const RefineOptions& options) {
          map.RefineChosenWithPlan() == (options.solver.walkable != nullptr);
 }
 
+bool MapSettingsForThePlanOnly(const LandmarkMap& map, const RefineOptions& options) {
+  return map.refine_rssi_sigma_db > 0 && map.RefineChosenWithPlan() &&
+         options.solver.walkable == nullptr;
+}
+
 double RefineRssiSigmaDb(const LandmarkMap& map, const RefineOptions& options) {
   // A start kept as it is was scored at the largest sigma (no solve read
   // it): that sigma goes with that start only, not with a solve from
   // another start the caller asked for.
   if (IsKeptAsIs(map.refine_start) && !options.use_map_start) return options.solver.rssi_sigma_db;
+  // The dead reckoning kept where the map's settings are the plan's
+  // (RefineStartFrom): scored as a map that chose it records it, at the
+  // largest sigma (the WiFi ignored), not tested against the default.
+  if (options.use_map_start && options.use_map_rssi_sigma &&
+      MapSettingsForThePlanOnly(map, options)) {
+    return RefineWeightOptions().candidates_db.back();
+  }
   return options.use_map_rssi_sigma && MapSettingsApply(map, options)
              ? map.refine_rssi_sigma_db
              : options.solver.rssi_sigma_db;
@@ -102,6 +114,10 @@ std::string RefineStartFrom(const LandmarkMap& map, const RefineOptions& options
                  : map.refine_start.substr(0, map.refine_start.size() - kStartAsIs.size());
     }
     return map.refine_start;
+  }
+  if (options.use_map_start && options.use_map_rssi_sigma &&
+      MapSettingsForThePlanOnly(map, options)) {
+    return LandmarkMap::kRefineDeadReckoningAsIs;
   }
   return options.solver.refine_start_from;
 }

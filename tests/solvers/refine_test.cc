@@ -358,7 +358,10 @@ TEST(RefineWeight, WithAFloorPlanTheStartIsChosenTooAndAppliesWithAPlanOnly) {
   map.refine_start = "particles+plan";
   map.refine_rssi_sigma_db = 16;
   EXPECT_FALSE(MapSettingsApply(map, without));
-  EXPECT_EQ(RefineRssiSigmaDb(map, without), without.solver.rssi_sigma_db);
+  // Without a plan nothing measured the map's WiFi: the dead reckoning is
+  // kept, at the largest sigma (the WiFi ignored).
+  EXPECT_EQ(RefineStartFrom(map, without), LandmarkMap::kRefineDeadReckoningAsIs);
+  EXPECT_EQ(RefineRssiSigmaDb(map, without), RefineWeightOptions().candidates_db.back());
   // Chosen without a plan: the reverse; "lowest-cost" is the empty policy.
   map.refine_start.clear();
   EXPECT_TRUE(MapSettingsApply(map, without));
@@ -487,7 +490,8 @@ TEST(RefineWeight, TheMapCarriesItsSigmaToTheRefinement) {
 // A map whose held-out marks chose the dead reckoning (without a plan):
 // refine keeps the walk's dead reckoning through its first mark exactly,
 // reported along its path; a caller who gives its own sigma gets a solve.
-// The choice applies without a plan only.
+// The choice applies without a plan only. A map whose settings were chosen
+// with a plan keeps the dead reckoning too, refined without one.
 TEST(RefineWeight, ADeadReckoningKeptAsIsIsTheDeadReckoning) {
   const HeldOut h = MapOfAllButTheLast(7, 5, 6.0);
   const Track& held = h.held;
@@ -533,6 +537,37 @@ TEST(RefineWeight, ADeadReckoningKeptAsIsIsTheDeadReckoning) {
   RefineOptions with_plan;
   with_plan.solver.walkable = &grid;
   EXPECT_FALSE(MapSettingsApply(map, with_plan));
+  EXPECT_FALSE(MapSettingsForThePlanOnly(map, with_plan));
+  EXPECT_FALSE(MapSettingsForThePlanOnly(map, ro));
+
+  // Chosen with a plan and refined without one: nothing measured the map's
+  // WiFi without a plan, so the walk is its dead reckoning as it is, not a
+  // solve at the default sigma; given a sigma, it is solved.
+  LandmarkMap plan_map = h.built.map;
+  plan_map.refine_rssi_sigma_db = 1000;
+  plan_map.refine_start = "particles+plan+wifi as is";
+  ASSERT_TRUE(plan_map.RefineChosenWithPlan());
+  RefineOptions no_plan;
+  no_plan.solver.threads = 1;
+  EXPECT_FALSE(MapSettingsApply(plan_map, no_plan));
+  EXPECT_TRUE(MapSettingsForThePlanOnly(plan_map, no_plan));
+  EXPECT_FALSE(MapSettingsForThePlanOnly(plan_map, with_plan));
+  EXPECT_EQ(RefineStartFrom(plan_map, no_plan), kDeadReckoning);
+  EXPECT_EQ(RefineRssiSigmaDb(plan_map, no_plan), RefineWeightOptions().candidates_db.back());
+  const MapBuildResult as_is = RefineTrack(held, plan_map, no_plan);
+  ASSERT_TRUE(as_is.summary.IsSolutionUsable()) << as_is.summary.message;
+  EXPECT_EQ(as_is.summary.start_kept_how, kDeadReckoning);
+  for (std::size_t k = 0; k < held.node_t_ns.size(); ++k) {
+    EXPECT_NEAR((as_is.tracks.front().PositionAt(held.node_t_ns[k]) - held.dr_xy_m[k]).norm(), 0.0,
+                1e-9)
+        << k;
+  }
+  no_plan.use_map_rssi_sigma = false;  // --rssi-sigma-db
+  no_plan.solver.rssi_sigma_db = 8;
+  EXPECT_EQ(RefineStartFrom(plan_map, no_plan), "");
+  no_plan.use_map_rssi_sigma = true;
+  no_plan.use_map_start = false;  // --keep-start
+  EXPECT_EQ(RefineStartFrom(plan_map, no_plan), no_plan.solver.refine_start_from);
 }
 
 // A path kept as it is was scored placed through the first mark alone: a

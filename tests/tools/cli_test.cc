@@ -438,7 +438,9 @@ TEST(Cli, BuildMapWithItsDefaultsIsTheLibrarysBuildMap) {
   // A flag's bounds are the struct's IsValid, reported naming the flag.
   r = Iloc("build-map --input " + data + " --out " + dir.File("bad") + " --rssi-sigma-db 0", dir);
   EXPECT_EQ(r.code, 1);
-  EXPECT_NE(r.err.find("--rssi-sigma-db 0: rssi_sigma_db must be > 0"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("--rssi-sigma-db 0: rssi_sigma_db must be within [0.1, 1000] dB"),
+            std::string::npos)
+      << r.err;
   r = Iloc("build-map --input " + data + " --out " + dir.File("bad") + " --gamma 9", dir);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find("--gamma 9: initial_path_loss.gamma (9) must be within"), std::string::npos)
@@ -2477,20 +2479,30 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
       EXPECT_EQ(j16["mark_error_mean_m"], rj["mark_error_mean_m"]);
     }
   }
-  // Chosen for refinements with a floor plan: without one, the default, and
-  // stderr says so (unless --quiet).
+  // Chosen for refinements with a floor plan: nothing measured the map's
+  // WiFi without one, so the walk is its dead reckoning as it is (the WiFi
+  // ignored), and stderr says so (unless --quiet); --rssi-sigma-db solves.
   map["refine_start"] = "particles+plan";
   testing::WriteText(dir.File("m16p.json"), map.dump());
   r = Iloc("refine --input " + data + "/corridor-walker-3.session.jsonl --map " +
                dir.File("m16p.json") + " --out " + dir.File("w3p.csv") + " --json",
            dir);
   ASSERT_EQ(r.code, 0) << r.err;
-  EXPECT_EQ(nlohmann::json::parse(r.out)["rssi_sigma_db"], 4.0);
-  EXPECT_NE(r.err.find("warning: the map's refine_rssi_sigma_db (16 dB) was chosen for "
-                       "refinements with a floor plan; this one, without one, uses the "
-                       "default 4 dB"),
+  const nlohmann::json jp = nlohmann::json::parse(r.out);
+  EXPECT_EQ(jp["rssi_sigma_db"], 1000.0);
+  EXPECT_EQ(jp["keep_start"], "dead-reckoning as is");
+  EXPECT_EQ(jp["mark_error_mean_m"], jp["dr_mark_error_mean_m"]);
+  EXPECT_NE(r.err.find("note: the map's refine settings were chosen for refinements with a "
+                       "floor plan; nothing measured how its WiFi places a walk without one"),
             std::string::npos)
       << r.err;
+  EXPECT_EQ(r.err.find("did not find its WiFi better"), std::string::npos) << r.err;
+  r = Iloc("refine --input " + data + "/corridor-walker-3.session.jsonl --map " +
+               dir.File("m16p.json") + " --out " + dir.File("w3p.csv") +
+               " --json --quiet --rssi-sigma-db 4",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["mark_error_mean_m"], rj["mark_error_mean_m"]);
   map.erase("refine_start");
   // The heading drift likewise: none recorded, refine's own (off); the
   // map's unless --heading-drift or --heading-drift-deg is given.
