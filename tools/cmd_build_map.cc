@@ -635,6 +635,9 @@ struct BuildRun {
   std::unique_ptr<WalkableGrid> walkable;
   std::string plan_floor;  ///< the floor the plan names (FloorPlan::floor)
   Inputs in;
+  /// Sessions of another floor than the plan's, left out before the solve
+  /// (SetAsideOtherFloors).
+  std::vector<ExcludedSession> other_floor;
   /// Every landmark the inputs heard and how often (HeardCounts), once the
   /// map is solved: summary.json's `heard` and changes.json's evidence.
   std::map<std::string, std::size_t> heard;
@@ -1110,6 +1113,40 @@ void ReadRunFlags(BuildRun* b) {
   b->prior_flag = b->refine ? "map" : "prior-map";
 }
 
+// Sessions that name another floor than the floor plan's: a plan of
+// another floor fits a walk into corridors it never walked. build-map sets
+// them aside (excluded_sessions, with the reason) and maps the rest; refine,
+// whose one session it is, and a build left with none refuse (exit 1).
+void SetAsideOtherFloors(BuildRun* b) {
+  if (!b->walkable || b->plan_floor.empty()) return;
+  const std::string dir = b->args.Get("floor-plan");
+  std::vector<Track> kept;
+  std::string first;  // the first session set aside, what is wrong
+  for (Track& t : b->in.tracks) {
+    const auto s = b->in.sessions.find(t.id);
+    const std::string w =
+        s == b->in.sessions.end() ? "" : OtherFloorPlanWarning(dir, b->plan_floor, s->second);
+    if (w.empty()) {
+      kept.push_back(std::move(t));
+      continue;
+    }
+    if (b->refine) {
+      throw UsageError(w +
+                       " (a plan of another floor fits the walk into corridors it never "
+                       "walked: give its own floor's plan)");
+    }
+    if (first.empty()) first = w;
+    b->other_floor.push_back({t.id, w + " Set aside: a plan of another floor fits a walk into "
+                                        "corridors it never walked."});
+    b->in.sessions.erase(s);
+  }
+  if (kept.empty()) {
+    throw UsageError("no session was recorded on the floor plan's floor: " + first +
+                     " (give the sessions' own floor's plan)");
+  }
+  b->in.tracks = std::move(kept);
+}
+
 // The solve: refine's one track against the map, or build-map's all.
 MapBuildResult Solve(BuildRun* b, SolveProgress* progress) {
   MapBuildResult r;
@@ -1126,6 +1163,12 @@ MapBuildResult Solve(BuildRun* b, SolveProgress* progress) {
   }
   progress->Done();
   r.map.frame = b->plaza ? "plaza" : (b->in.tracks.empty() ? "map" : "session");
+  // Set aside before the solve: said first, as the solve's own are.
+  r.excluded_sessions.insert(r.excluded_sessions.begin(), b->other_floor.begin(),
+                             b->other_floor.end());
+  for (auto e = b->other_floor.rbegin(); e != b->other_floor.rend(); ++e) {
+    r.summary.warnings.insert(r.summary.warnings.begin(), e->reason);
+  }
   // The floor its sessions name (a night's keeps the prior map's when they
   // name none or several); a session of another floor than the held or
   // prior map's is said.
@@ -1133,10 +1176,6 @@ MapBuildResult Solve(BuildRun* b, SolveProgress* progress) {
   for (const auto& [id, s] : b->in.sessions) {
     floors.push_back(s.floor);
     buildings.push_back(s.building);
-    if (b->walkable) {
-      const std::string w = OtherFloorPlanWarning(b->args.Get("floor-plan"), b->plan_floor, s);
-      if (!w.empty()) r.summary.warnings.insert(r.summary.warnings.begin(), w);
-    }
     if (b->prior.map != nullptr) {
       const std::string w = OtherFloorWarning(b->prior_map, s);
       // First: stderr shows the first ten.
@@ -1239,6 +1278,7 @@ int RunBuild(const Args& args, bool refine) {
     }
   }
   b.in = LoadInputs(args);
+  SetAsideOtherFloors(&b);
   if (refine && b.in.tracks.size() != 1) {
     throw UsageError("iloc refine takes one session (" + std::to_string(b.in.tracks.size()) +
                      " given)");

@@ -709,9 +709,15 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
             const std::string w = OtherFloorWarning(*model, s);
             if (!w.empty()) warnings.push_back(w);
           }
+          // A plan of another floor fits the walk into corridors it never
+          // walked: refused, as refine does.
           if (walkable != nullptr) {
             const std::string w = OtherFloorPlanWarning(args.Get("floor-plan"), plan_floor, s);
-            if (!w.empty()) warnings.push_back(w);
+            if (!w.empty()) {
+              throw UsageError(w +
+                               " (a plan of another floor fits the walk into corridors it "
+                               "never walked: give its own floor's plan)");
+            }
           }
           const SessionTrack t = tracker.Track(s);
           rows.push_back(SessionRow(t, s, args.Has("truth") ? &truth : nullptr));

@@ -122,8 +122,9 @@ std::string CommonName(const std::vector<std::string>& names);
 /// A warning when session `s` names a building and the map another, or a
 /// floor and the map another; "" if not.
 std::string OtherFloorWarning(const LandmarkMap& map, const Session& s);
-/// A warning when session `s` names a floor and the floor plan in folder
-/// `dir` (--floor-plan) names another, `plan_floor`; "" if not.
+/// What is wrong when session `s` names a floor and the floor plan in
+/// folder `dir` (--floor-plan) names another, `plan_floor`; "" if not.
+/// track and refine refuse such a session, build-map sets it aside.
 std::string OtherFloorPlanWarning(const std::string& dir, const std::string& plan_floor,
                                   const Session& s);
 

@@ -70,6 +70,8 @@ TEST(FloorPlan, NamesTheFloorItsFeaturesAgreeOn) {
   EXPECT_EQ(ReadIlcFloorPlan(dir.File("b")).floor, "");
   WritePlan(dir.File("c"), "Polygon", R"({"floor": "F4"})", R"({"floor": 4})");  // not a name
   EXPECT_EQ(ReadIlcFloorPlan(dir.File("c")).floor, "F4");
+  WritePlan(dir.File("d"), "Polygon", R"({"floor": "F4"})", R"({"floor": ""})");  // none
+  EXPECT_EQ(ReadIlcFloorPlan(dir.File("d")).floor, "F4");
 }
 
 TEST(FloorPlan, BadFilesAreRefusedNamingTheField) {

@@ -2653,12 +2653,14 @@ TEST(Cli, BuildMapFindsAFloorPlanBesideItsInputsForTheReport) {
 }
 
 // A floor plan that names another floor than a session's (the geojson's
-// features' "floor", as ILC's do) is warned of by track, refine and
-// build-map, in the JSON and on stderr; one of the session's floor is not.
-TEST(Cli, AFloorPlanOfAnotherFloorIsWarnedOf) {
+// features' "floor", as ILC's do) fits the walk into corridors it never
+// walked: track and refine refuse the session (exit 1, naming both floors),
+// build-map sets it aside (excluded_sessions, a warning) and maps the rest,
+// or refuses when none is left. A session of the plan's floor is tracked.
+TEST(Cli, AFloorPlanOfAnotherFloorIsRefusedOrSetAside) {
   testing::TempDir dir("plan_floor");
-  const std::string walk =
-      std::string(ILOC_TEST_DATA_DIR) + "/corridor/corridor-walker-1.session.jsonl";  // F1
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  const std::string walk = data + "/corridor-walker-1.session.jsonl";  // F1
   auto plan = [&](const std::string& name, const std::string& floor) {
     std::filesystem::create_directories(dir.File(name));
     testing::WriteText(dir.File(name + "/geojson_map.json"),
@@ -2671,28 +2673,57 @@ TEST(Cli, AFloorPlanOfAnotherFloorIsWarnedOf) {
     return dir.File(name);
   };
   const std::string f2 = plan("f2", "F2"), f1 = plan("f1", "F1");
-  const std::string said = "was recorded on floor 'F1', the floor plan " + f2 +
-                           " is of floor 'F2': a plan of another floor?";
+  const std::string said =
+      "session 'corridor-walker-1' was recorded on floor 'F1', the floor plan " + f2 +
+      " is of floor 'F2': a plan of another floor?";
   Result r = Iloc("track --method particle --format session --input " + walk + " --floor-plan " +
                       f2 + " --json",
                   dir);
-  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find(said), std::string::npos) << r.err;
-  EXPECT_NE(nlohmann::json::parse(r.out)["warnings"].dump().find("a plan of another floor"),
-            std::string::npos)
-      << r.out;
   r = Iloc("track --method particle --format session --input " + walk + " --floor-plan " + f1 +
                " --json",
            dir);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_EQ(r.err.find("a plan of another floor"), std::string::npos) << r.err;
-  r = Iloc("build-map --input " + walk + " --floor-plan " + f2 + " --out " + dir.File("m") +
-               " --refine-weight off --json",
+  // refine, against a map of the corridor's walks built without a plan.
+  r = Iloc("build-map --input " + data + " --out " + dir.File("m") + " --refine-weight off --quiet",
            dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  r = Iloc("refine --input " + walk + " --map " + dir.File("m/map.json") + " --floor-plan " + f2 +
+               " --out " + dir.File("r.csv"),
+           dir);
+  EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.err.find(said), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir.File("r.csv")));
+  // build-map: a walk of floor F2 beside walker 1 (F1) over F1's plan is set
+  // aside with its reason; F2's plan alone leaves nothing to map.
+  const std::string text = testing::ReadText(data + "/corridor-walker-2.session.jsonl");
+  const std::size_t at = text.find("\"floor\":\"F1\"");
+  ASSERT_NE(at, std::string::npos);
+  testing::WriteText(dir.File("w2.session.jsonl"),
+                     text.substr(0, at) + "\"floor\":\"F2\"" + text.substr(at + 12));
+  r = Iloc("build-map --input " + walk + " " + dir.File("w2.session.jsonl") + " --floor-plan " +
+               f1 + " --out " + dir.File("b") + " --refine-weight off --json",
+           dir);
   // (Walked 55 m west of a plan that spans 90 m east, the walk's step scale
-  // doubles and the build is not usable: the warning is in its report still.)
-  EXPECT_NE(nlohmann::json::parse(r.out)["warnings"].dump().find(said), std::string::npos) << r.out;
+  // doubles and the build is not usable, exit 2: what was set aside is in
+  // its report still.)
+  EXPECT_EQ(r.code, 2) << r.err;
+  const nlohmann::json b = nlohmann::json::parse(r.out);
+  ASSERT_EQ(b["excluded_sessions"].size(), 1u) << r.out;
+  EXPECT_EQ(b["excluded_sessions"][0]["session"], "corridor-walker-2");
+  EXPECT_NE(b["excluded_sessions"][0]["reason"].get<std::string>().find(
+                "was recorded on floor 'F2', the floor plan " + f1 + " is of floor 'F1'"),
+            std::string::npos)
+      << r.out;
+  EXPECT_NE(r.err.find("Set aside: a plan of another floor"), std::string::npos) << r.err;
+  r = Iloc("build-map --input " + walk + " --floor-plan " + f2 + " --out " + dir.File("c"), dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("no session was recorded on the floor plan's floor: " + said),
+            std::string::npos)
+      << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir.File("c")));
 }
 
 // The simulator's truth.json beside the sessions (iloc simulate writes it

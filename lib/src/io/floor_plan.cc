@@ -101,7 +101,8 @@ FloorPlan ReadIlcFloorPlan(const std::string& dir) {
     if (!f.is_object() || !f.contains("geometry")) FieldError(geo_path, field, "missing");
     features.push_back(ReadGeometry(f["geometry"], geo_path, field));
     if (f.contains("properties") && f["properties"].is_object() &&
-        f["properties"].contains("floor") && f["properties"]["floor"].is_string()) {
+        f["properties"].contains("floor") && f["properties"]["floor"].is_string() &&
+        !f["properties"]["floor"].get<std::string>().empty()) {
       floors.push_back(f["properties"]["floor"].get<std::string>());
     }
   }
