@@ -136,7 +136,10 @@ for line in open(sys.argv[1]):
             res['errs'] = rows[0].get('mark_errors_m', []) if n else []
             # The CSV interpolated at the waypoint times: a check of the
             # JSON's errors, and their source for a binary that has none.
-            from_csv = csv_errors(out + '.csv', session) if n else []
+            try:
+                from_csv = csv_errors(out + '.csv', session) if n else []
+            except (OSError, ValueError, KeyError):
+                from_csv = []
             if not res['errs']:
                 res['errs'] = from_csv
             if len(from_csv) != n:

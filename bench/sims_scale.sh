@@ -6,8 +6,9 @@
 # out), the similarity scale (the factor the walk must be stretched by to fit
 # the truth: 1 is the true scale), how often each is the best, and the
 # correlation between the scale DR needs and the correction each method
-# applied (DR's similarity scale over the method's): near 1 if a method
-# recovers the walk's scale, near 0 if its scale moves are noise.
+# applied (DR's similarity scale over the method's): near 0 when a method's
+# scale moves do not follow what the walk needs (high when they do, or when
+# it moves every walk by one factor: read it with the scale column).
 # Usage: [SEEDS="10 11 ..."] bench/sims_scale.sh BUILD_DIR
 #        (seeds 10-49 by default: no table or default of the project used
 #        them; writes under $TMPDIR or /tmp)
@@ -35,13 +36,19 @@ rows = []
 for s in seeds:
     D = f'{W}/thesis-sim-{s}'
     r = [json.load(open(f'{D}.{m}.json'))['per_session'][0] for m in ('dr', 'ekf-slam')]
-    off = json.load(open(f'{D}.off.json'))
+    try:
+        off = json.load(open(f'{D}.off.json'))
+    except (OSError, ValueError):
+        off = {'error': 'no JSON report'}
     if not off.get('usable'):
-        print(f'seed {s}: the offline solve is not usable ({off.get("message", "")[:80]}): left out')
+        why = off.get('message') or off.get('error') or ''
+        print(f'seed {s}: the offline solve is not usable ({why[:80]}): left out')
         continue
     r.append(off)
     rows.append([(x['mark_error_mean_m'], x['trajectory_rmse_similarity_m'], x['similarity_scale'])
                  for x in r])
+if not rows:
+    sys.exit('no seed with a usable offline solve: nothing to tabulate')
 print(f'thesis-sim, {len(rows)} seeds ({seeds[0]}-{seeds[-1]}), anchored at the first mark')
 print('| method | mark error mean m | best on marks | similarity RMSE mean m | best in shape |'
       ' similarity scale mean (sd) | corr(needed, applied) |')

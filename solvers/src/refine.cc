@@ -42,8 +42,9 @@ bool RefineWeightOptions::IsValid(std::string* error) const {
   };
   if (candidates_db.empty()) return fail("candidates_db must not be empty");
   for (double sigma : candidates_db) {
-    if (!(std::isfinite(sigma) && sigma > 0)) {
-      return fail("candidates_db: every sigma must be finite and > 0");
+    // MapBuilderOptions::rssi_sigma_db's bounds, which each is solved at.
+    if (!(sigma >= 0.1 && sigma <= 1000)) {
+      return fail("candidates_db: every sigma must be within [0.1, 1000] dB");
     }
   }
   for (double drift : heading_drift_candidates_deg) {

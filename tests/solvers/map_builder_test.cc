@@ -1393,6 +1393,10 @@ TEST(MapBuilder, RejectsInvalidOptionsAndTracks) {
   EXPECT_NE(error.find("rssi_sigma_db"), std::string::npos);
   o.rssi_sigma_db = 1000;  // the WiFi ignored: refine's largest candidate
   EXPECT_TRUE(o.IsValid(&error)) << error;
+  o.rssi_sigma_db = 0.1;
+  EXPECT_TRUE(o.IsValid(&error)) << error;
+  o.rssi_sigma_db = 0.09;
+  EXPECT_FALSE(o.IsValid(&error));
   o.rssi_sigma_db = 5000;  // beyond what a map file may record for refine
   EXPECT_FALSE(o.IsValid(&error));
   EXPECT_NE(error.find("[0.1, 1000]"), std::string::npos) << error;

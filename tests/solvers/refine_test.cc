@@ -404,6 +404,8 @@ TEST(RefineWeight, InvalidOptionsAreRefusedNamingTheField) {
   EXPECT_TRUE(Refuses(o, name, "candidates_db"));
   o.candidates_db = {4, std::numeric_limits<double>::infinity()};
   EXPECT_TRUE(Refuses(o, name, "candidates_db"));
+  o.candidates_db = {4, 5000};  // beyond the sigma a solve takes (and a map records)
+  EXPECT_TRUE(Refuses(o, name, "candidates_db"));
   o = {};
   o.heading_drift_candidates_deg = {3, -6};
   EXPECT_TRUE(Refuses(o, name, "heading_drift_candidates_deg"));
