@@ -1191,6 +1191,23 @@ MapBuildResult Solve(BuildRun* b, SolveProgress* progress) {
       }
     }
   }
+  // Sessions of several floors in one build: the map is one plane, in which
+  // an AP heard from two floors is placed between them. Said, with how to
+  // build one map per floor.
+  std::map<std::string, int> per_floor;
+  for (const std::string& f : floors) {
+    if (!f.empty()) ++per_floor[f];
+  }
+  if (!b->refine && per_floor.size() >= 2) {
+    std::ostringstream w;
+    w << "the sessions were recorded on " << per_floor.size() << " floors (";
+    for (auto f = per_floor.begin(); f != per_floor.end(); ++f) {
+      w << (f == per_floor.begin() ? "" : ", ") << f->first << ": " << f->second;
+    }
+    w << "): the map is one floor's plane, and an AP heard from two floors is placed between "
+         "them (iloc plan writes one build-map per floor)";
+    r.summary.warnings.insert(r.summary.warnings.begin(), w.str());
+  }
   if (!b->refine) {
     r.map.floor = CommonName(floors);
     if (r.map.floor.empty() && b->prior.map != nullptr) r.map.floor = b->prior_map.floor;

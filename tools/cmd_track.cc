@@ -680,6 +680,12 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
     walkable = LoadFloorPlan(args.Get("floor-plan"), 0.25, &plan_floor);
   }
   SessionTracker tracker(options, model, walkable.get());
+  // EKF SLAM's sessions that used none of their readings (no landmark met
+  // the initialisation's bounds): their walks are their dead reckoning,
+  // said once after them (a map's WiFi left unused says so above).
+  const bool filter_without_map =
+      model == nullptr && (method == TrackMethod::kEkfSlam || method == TrackMethod::kMultiUserEkf);
+  std::size_t dead_reckoned = 0;
   nlohmann::json rows = nlohmann::json::array();
   std::set<std::string> seen;
   std::string csv = "session,t_s,x_m,y_m,sigma_x_m,sigma_y_m\n";  // --out
@@ -720,6 +726,7 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
             }
           }
           const SessionTrack t = tracker.Track(s);
+          if (filter_without_map && t.readings_used == 0) ++dead_reckoned;
           rows.push_back(SessionRow(t, s, args.Has("truth") ? &truth : nullptr));
           if (args.Has("out")) AppendPoses(t, &csv);
         },
@@ -737,6 +744,15 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
   // Written only once every session has been tracked: a failed run leaves
   // no partial trajectory file.
   if (args.Has("out")) WriteStringAtomically(args.Get("out"), csv);
+  if (dead_reckoned > 0) {
+    std::ostringstream n;
+    n << "the EKF used no reading on " << dead_reckoned << " of " << rows.size()
+      << " session(s): no landmark was placed (none met the initialisation's bounds, "
+         "--init-max-sigma-fraction and --init-min-likelihood-share), so those walks are their "
+         "dead reckoning (readings_used 0)";
+    notes.push_back(n.str());
+    if (!args.Flag("quiet")) std::cerr << "iloc track: note: " << notes.back() << "\n";
+  }
   nlohmann::json out = {
       {"method", ToString(method)}, {"sessions", rows.size()}, {"per_session", rows}};
   if (!warnings.empty()) {

@@ -2726,6 +2726,60 @@ TEST(Cli, AFloorPlanOfAnotherFloorIsRefusedOrSetAside) {
   EXPECT_FALSE(std::filesystem::exists(dir.File("c")));
 }
 
+// Sessions of several floors in one build-map: one plane holds the APs of
+// both, so it is said, with the counts per floor and how to build one map
+// per floor; a build of one floor says nothing of it.
+TEST(Cli, BuildMapOfSessionsOfSeveralFloorsSaysSo) {
+  testing::TempDir dir("floors");
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  const std::string text = testing::ReadText(data + "/corridor-walker-2.session.jsonl");
+  const std::size_t at = text.find("\"floor\":\"F1\"");
+  ASSERT_NE(at, std::string::npos);
+  testing::WriteText(dir.File("w2.session.jsonl"),
+                     text.substr(0, at) + "\"floor\":\"F2\"" + text.substr(at + 12));
+  const std::string said =
+      "the sessions were recorded on 2 floors (F1: 1, F2: 1): the map is one floor's plane";
+  Result r = Iloc("build-map --input " + data + "/corridor-walker-1.session.jsonl " +
+                      dir.File("w2.session.jsonl") + " --out " + dir.File("m") +
+                      " --refine-weight off --json",
+                  dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find(said), std::string::npos) << r.err;
+  EXPECT_NE(nlohmann::json::parse(r.out)["warnings"].dump().find(said), std::string::npos);
+  EXPECT_FALSE(nlohmann::json::parse(testing::ReadText(dir.File("m/map.json"))).contains("floor"));
+  r = Iloc("build-map --input " + data + "/corridor-walker-1.session.jsonl " + data +
+               "/corridor-walker-2.session.jsonl --out " + dir.File("one") +
+               " --refine-weight off --quiet",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(testing::ReadText(dir.File("one/summary.json")).find("floors ("), std::string::npos);
+}
+
+// EKF SLAM on sessions where no landmark meets the initialisation's bounds
+// (the corridor's walkers pass their APs along one line) uses no reading:
+// a note says those walks are their dead reckoning, counted; where
+// landmarks are placed (the bound off) there is none.
+TEST(Cli, EkfSlamThatUsesNoReadingSaysItIsTheDeadReckoning) {
+  testing::TempDir dir("ekf_dr");
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  Result r = Iloc("track --method ekf-slam --format session --input " + data + " --json", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  for (const nlohmann::json& row : j["per_session"]) EXPECT_EQ(row["readings_used"], 0);
+  ASSERT_TRUE(j.contains("notes")) << r.out;
+  EXPECT_NE(j["notes"].dump().find("the EKF used no reading on 3 of 3 session(s)"),
+            std::string::npos)
+      << j["notes"].dump();
+  EXPECT_NE(r.err.find("note: the EKF used no reading on 3 of 3"), std::string::npos) << r.err;
+  r = Iloc("track --method ekf-slam --format session --input " + data +
+               " --json --init-max-sigma-fraction none --scan-weight 0",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json placed = nlohmann::json::parse(r.out);
+  for (const nlohmann::json& row : placed["per_session"]) EXPECT_GT(row["readings_used"], 0);
+  EXPECT_FALSE(placed.contains("notes")) << placed["notes"].dump();
+}
+
 // The simulator's truth.json beside the sessions (iloc simulate writes it
 // there) is recorded for the report, which draws the walls and true APs from
 // it and says the solve did not use it; --truth is recorded as `truth`; a
