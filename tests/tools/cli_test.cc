@@ -1934,9 +1934,10 @@ TEST(Cli, RefineWithAFloorPlanKeepsTheWalkInTheCorridors) {
   EXPECT_EQ(w["start_kept_how"], "particles+plan") << w.dump();
   EXPECT_NE(w["warnings"].dump().find("no reading of the map's landmarks was used"),
             std::string::npos);
-  // The same walk said to be of another floor: with none of its readings
-  // of the map's APs used, the plan alone would fit it into this floor's
-  // corridors; not usable, even with the plan (exit 2, no CSV).
+  // The same walk said to be of another floor: this floor's plan would fit
+  // it into corridors it never walked, refused (exit 1, no CSV); without the
+  // plan, none of its readings of the map's APs used, it is not usable
+  // either (exit 2, no CSV).
   std::string text = testing::ReadText(p + "5dd398d327889b0006b76b87.txt");
   const std::size_t at = text.find("FloorName:F3");
   ASSERT_NE(at, std::string::npos);
@@ -1945,6 +1946,15 @@ TEST(Cli, RefineWithAFloorPlanKeepsTheWalkInTheCorridors) {
   r = Iloc("refine --format ilc --input " + dir.File("elsewhere.txt") + " --map " +
                dir.File("m/map.json") + " --floor-plan " + floor + " --out " +
                dir.File("elsewhere.csv") + " --json",
+           dir);
+  EXPECT_EQ(r.code, 1) << r.err;
+  EXPECT_NE(r.err.find("session 'elsewhere' was recorded on floor 'F7', the floor plan " + floor +
+                       " is of floor 'F3': a plan of another floor?"),
+            std::string::npos)
+      << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir.File("elsewhere.csv")));
+  r = Iloc("refine --format ilc --input " + dir.File("elsewhere.txt") + " --map " +
+               dir.File("m/map.json") + " --out " + dir.File("elsewhere.csv") + " --json",
            dir);
   EXPECT_EQ(r.code, 2) << r.err;
   EXPECT_NE(r.err.find("the map on floor 'F3': a map of another floor? None of its readings of "
