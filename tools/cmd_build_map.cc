@@ -1173,13 +1173,13 @@ MapBuildResult Solve(BuildRun* b, SolveProgress* progress) {
   // name none or several); a session of another floor than the held or
   // prior map's is said.
   std::vector<std::string> floors, buildings;
+  std::vector<std::string> other_map_floor;  // one warning for all (stderr shows ten)
   for (const auto& [id, s] : b->in.sessions) {
     floors.push_back(s.floor);
     buildings.push_back(s.building);
     if (b->prior.map != nullptr) {
       const std::string w = OtherFloorWarning(b->prior_map, s);
-      // First: stderr shows the first ten.
-      if (!w.empty()) r.summary.warnings.insert(r.summary.warnings.begin(), w);
+      if (!w.empty()) other_map_floor.push_back(w);
       // A walk of another floor or building that heard none of the map's
       // APs: nothing ties it to this map, and a floor plan would only fit
       // it into corridors it never walked. Not usable, whatever else held.
@@ -1190,6 +1190,15 @@ MapBuildResult Solve(BuildRun* b, SolveProgress* progress) {
                             (r.summary.message.empty() ? "" : "; " + r.summary.message);
       }
     }
+  }
+  // First: stderr shows the first ten.
+  if (!other_map_floor.empty()) {
+    std::string w = other_map_floor.front();
+    if (other_map_floor.size() > 1) {
+      w += " (and " + std::to_string(other_map_floor.size() - 1) +
+           " more session(s) recorded on another floor or building than the map's)";
+    }
+    r.summary.warnings.insert(r.summary.warnings.begin(), w);
   }
   // Sessions of several floors in one build: the map is one plane, in which
   // an AP heard from two floors is placed between them. Said, with how to

@@ -2763,6 +2763,27 @@ TEST(Cli, BuildMapOfSessionsOfSeveralFloorsSaysSo) {
            dir);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_EQ(testing::ReadText(dir.File("one/summary.json")).find("floors ("), std::string::npos);
+  // Against a prior map of F1, two walks of F2: one warning for both, not
+  // one per session.
+  const std::string one = testing::ReadText(data + "/corridor-walker-1.session.jsonl");
+  const std::size_t at1 = one.find("\"floor\":\"F1\"");
+  ASSERT_NE(at1, std::string::npos);
+  testing::WriteText(dir.File("w1.session.jsonl"),
+                     one.substr(0, at1) + "\"floor\":\"F2\"" + one.substr(at1 + 12));
+  r = Iloc("build-map --input " + dir.File("w1.session.jsonl") + " " +
+               dir.File("w2.session.jsonl") + " --prior-map " + dir.File("one/map.json") +
+               " --out " + dir.File("night") + " --refine-weight off --json",
+           dir);
+  const nlohmann::json night = nlohmann::json::parse(r.out);
+  int other = 0;
+  for (const nlohmann::json& w : night["warnings"]) {
+    other += w.get<std::string>().find("a map of another floor?") != std::string::npos;
+  }
+  EXPECT_EQ(other, 1) << night["warnings"].dump();
+  EXPECT_NE(night["warnings"].dump().find(
+                "(and 1 more session(s) recorded on another floor or building than the map's)"),
+            std::string::npos)
+      << night["warnings"].dump();
 }
 
 // EKF SLAM on sessions where no landmark meets the initialisation's bounds
