@@ -291,6 +291,12 @@ void LoadPlan(const ReportOptions& o, Data* d) {
                        "); the figures are drawn without it.");
     return;
   }
+  // A plan of another floor than the map's: drawn as given, and said.
+  if (!d->plan->floor.empty() && !d->map.floor.empty() && d->plan->floor != d->map.floor) {
+    d->notes.push_back("The floor plan " + dir + " (" + from + ") is of floor '" + d->plan->floor +
+                       "', the map of floor '" + d->map.floor +
+                       "': a plan of another floor? It is drawn under the figures as given.");
+  }
   auto add = [&](const std::vector<iloc::Polygon>& list, bool walkable) {
     for (std::size_t i = 0; i < list.size(); ++i) {
       const iloc::Polygon& poly = list[i];

@@ -490,8 +490,9 @@ TEST(Report, SetAsideSectionListsEachExcludedSessionWithItsReason) {
             std::string::npos);
 }
 
-// An ILC floor folder of a square floor (100 x 80 m) with two shops.
-void WritePlan(const std::string& dir) {
+// An ILC floor folder of a square floor (100 x 80 m) with two shops; its
+// outline names `floor` when one is given (ILC's features do).
+void WritePlan(const std::string& dir, const std::string& floor = "") {
   std::filesystem::create_directories(dir);
   // lon/lat spanning [0, 100] x [0, 80] m of the waypoints' frame.
   auto ll = [](double x, double y) { return nlohmann::json{120.0 + x * 1e-5, 30.0 + y * 1e-5}; };
@@ -505,6 +506,7 @@ void WritePlan(const std::string& dir) {
                     {"geometry", {{"type", "Polygon"}, {"coordinates", square(5, 25, 25, 40)}}}},
                    {{"type", "Feature"},
                     {"geometry", {{"type", "Polygon"}, {"coordinates", square(50, 10, 90, 18)}}}}};
+  if (!floor.empty()) g["features"][0]["properties"] = {{"floor", floor}};
   testing::WriteText(dir + "/geojson_map.json", g.dump());
   testing::WriteText(dir + "/floor_info.json", "{\"map_info\": {\"width\": 100, \"height\": 80}}");
 }
@@ -541,6 +543,25 @@ TEST(Report, FloorPlanNamedInTheSummaryIsDrawnUnderTheMapFigures) {
   }
   EXPECT_NE(html.find("<th>floor plan</th><td>" + dir.File("F1") + " (2 shops; 100 x 80 m)</td>"),
             std::string::npos);
+  EXPECT_EQ(html.find("a plan of another floor"), std::string::npos);
+  {
+    // A plan that names another floor than the map's: drawn, and said.
+    nlohmann::json map = nlohmann::json::parse(testing::ReadText(out + "/map.json"));
+    map["floor"] = "F1";
+    testing::WriteText(out + "/map.json", map.dump());
+    WritePlan(dir.File("F2"), "F2");
+    ReportOptions other;
+    other.floor_plan = dir.File("F2");
+    const std::string page = MakeReport(out, nullptr, other);
+    EXPECT_NE(page.find("class=\"plan-"), std::string::npos);
+    EXPECT_NE(page.find("The floor plan " + dir.File("F2") +
+                        " (--floor-plan) is of floor &#39;F2&#39;, the map of floor &#39;F1&#39;: "
+                        "a plan of another floor?"),
+              std::string::npos);
+    WritePlan(dir.File("F1b"), "F1");  // the map's floor: nothing said
+    other.floor_plan = dir.File("F1b");
+    EXPECT_EQ(MakeReport(out, nullptr, other).find("a plan of another floor"), std::string::npos);
+  }
   // --floor-plan overrides; one that cannot be read is one line, no plan.
   ReportOptions o;
   o.floor_plan = dir.File("nowhere");
