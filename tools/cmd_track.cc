@@ -728,6 +728,13 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
           const SessionTrack t = tracker.Track(s);
           if (filter_without_map && t.readings_used == 0) ++dead_reckoned;
           rows.push_back(SessionRow(t, s, args.Has("truth") ? &truth : nullptr));
+          // A walk with no step (a trace cut short, a phone at rest): said,
+          // not a silent row that stays at its first mark.
+          if (t.steps == 0) {
+            warnings.push_back("session '" + s.id +
+                               "': no step was detected, so its walk stays at its first mark "
+                               "(a trace cut short, or a phone at rest?)");
+          }
           if (args.Has("out")) AppendPoses(t, &csv);
         },
         "--format ilc");  // what reads ILC traces given with --format session

@@ -2786,6 +2786,44 @@ TEST(Cli, BuildMapOfSessionsOfSeveralFloorsSaysSo) {
       << night["warnings"].dump();
 }
 
+// A session in which no step is detected (here a walk's header, first mark
+// and the samples among its first 40 lines: under a second) is tracked, and
+// the warning says its walk stays at its first mark; a walk is not warned.
+TEST(Cli, TrackSaysWhenASessionHasNoStep) {
+  testing::TempDir dir("no_step");
+  const std::string walk =
+      std::string(ILOC_TEST_DATA_DIR) + "/corridor/corridor-walker-1.session.jsonl";
+  std::istringstream in(testing::ReadText(walk));
+  std::string line, head;
+  int imu = 0, marks = 0;
+  for (int i = 0; i < 40 && std::getline(in, line); ++i) {
+    const bool is_imu = line.find("\"k\":\"imu\"") != std::string::npos;
+    const bool is_mark = line.find("\"k\":\"mark\"") != std::string::npos;
+    if (i > 0 && !is_imu && !is_mark) continue;  // the header, marks and samples only
+    imu += is_imu;
+    marks += is_mark;
+    head += line + "\n";
+  }
+  ASSERT_EQ(marks, 1);
+  testing::WriteText(dir.File("cut.session.jsonl"),
+                     head + "{\"k\":\"end\",\"imu\":" + std::to_string(imu) +
+                         ",\"scans\":0,\"marks\":1,\"readings\":0}\n");
+  Result r = Iloc(
+      "track --method dr --format session --input " + dir.File("cut.session.jsonl") + " --json",
+      dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["per_session"][0]["steps"], 0);
+  const std::string said =
+      "session 'corridor-walker-1': no step was detected, so its walk stays "
+      "at its first mark";
+  EXPECT_NE(j["warnings"].dump().find(said), std::string::npos) << r.out;
+  EXPECT_NE(r.err.find(said), std::string::npos) << r.err;
+  r = Iloc("track --method dr --format session --input " + walk + " --json", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err.find("no step was detected"), std::string::npos) << r.err;
+}
+
 // EKF SLAM on sessions where no landmark meets the initialisation's bounds
 // (the corridor's walkers pass their APs along one line) uses no reading:
 // a note says those walks are their dead reckoning, counted; where
