@@ -1163,11 +1163,17 @@ MapBuildResult Solve(BuildRun* b, SolveProgress* progress) {
   }
   progress->Done();
   r.map.frame = b->plaza ? "plaza" : (b->in.tracks.empty() ? "map" : "session");
-  // Set aside before the solve: said first, as the solve's own are.
+  // Set aside before the solve: said first, as the solve's own are, in one
+  // warning (excluded_sessions lists each).
   r.excluded_sessions.insert(r.excluded_sessions.begin(), b->other_floor.begin(),
                              b->other_floor.end());
-  for (auto e = b->other_floor.rbegin(); e != b->other_floor.rend(); ++e) {
-    r.summary.warnings.insert(r.summary.warnings.begin(), e->reason);
+  if (!b->other_floor.empty()) {
+    std::string w = b->other_floor.front().reason;
+    if (b->other_floor.size() > 1) {
+      w += " (and " + std::to_string(b->other_floor.size() - 1) +
+           " more session(s) of another floor than the plan's: excluded_sessions)";
+    }
+    r.summary.warnings.insert(r.summary.warnings.begin(), w);
   }
   // The floor its sessions name (a night's keeps the prior map's when they
   // name none or several); a session of another floor than the held or

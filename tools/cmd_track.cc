@@ -754,9 +754,9 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
   if (dead_reckoned > 0) {
     std::ostringstream n;
     n << "the EKF used no reading on " << dead_reckoned << " of " << rows.size()
-      << " session(s): no landmark was placed (none met the initialisation's bounds, "
-         "--init-max-sigma-fraction and --init-min-likelihood-share), so those walks are their "
-         "dead reckoning (readings_used 0)";
+      << " session(s), so those walks are their dead reckoning (readings_used 0): no landmark "
+         "was placed (e.g. none met the initialisation's bounds, --init-max-sigma-fraction and "
+         "--init-min-likelihood-share, or no reading above --min-rssi-dbm)";
     notes.push_back(n.str());
     if (!args.Flag("quiet")) std::cerr << "iloc track: note: " << notes.back() << "\n";
   }

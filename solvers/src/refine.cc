@@ -87,7 +87,8 @@ double RefineRssiSigmaDb(const LandmarkMap& map, const RefineOptions& options) {
   // largest sigma (the WiFi ignored), not tested against the default.
   if (options.use_map_start && options.use_map_rssi_sigma &&
       MapSettingsForThePlanOnly(map, options)) {
-    return RefineWeightOptions().candidates_db.back();
+    const std::vector<double> c = RefineWeightOptions().candidates_db;
+    return *std::max_element(c.begin(), c.end());
   }
   return options.use_map_rssi_sigma && MapSettingsApply(map, options)
              ? map.refine_rssi_sigma_db

@@ -2501,7 +2501,15 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
   const nlohmann::json jp = nlohmann::json::parse(r.out);
   EXPECT_EQ(jp["rssi_sigma_db"], 1000.0);
   EXPECT_EQ(jp["keep_start"], "dead-reckoning as is");
-  EXPECT_EQ(jp["mark_error_mean_m"], jp["dr_mark_error_mean_m"]);
+  EXPECT_NE(jp["rssi_sigma_from"].get<std::string>().find("chosen with a floor plan"),
+            std::string::npos)
+      << jp.dump();
+  EXPECT_NE(jp["keep_start_from"].get<std::string>().find("chosen with a floor plan"),
+            std::string::npos)
+      << jp.dump();
+  EXPECT_NEAR(jp["mark_error_mean_m"].get<double>(), jp["dr_mark_error_mean_m"].get<double>(),
+              1e-9);
+  EXPECT_EQ(r.err.find("uses the default"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("note: the map's refine settings were chosen for refinements with a "
                        "floor plan; nothing measured how its WiFi places a walk without one"),
             std::string::npos)
@@ -2721,6 +2729,7 @@ TEST(Cli, AFloorPlanOfAnotherFloorIsRefusedOrSetAside) {
   // its report still.)
   EXPECT_EQ(r.code, 2) << r.err;
   const nlohmann::json b = nlohmann::json::parse(r.out);
+  EXPECT_EQ(b["sessions"], 1) << r.out;  // walker 1 alone was solved
   ASSERT_EQ(b["excluded_sessions"].size(), 1u) << r.out;
   EXPECT_EQ(b["excluded_sessions"][0]["session"], "corridor-walker-2");
   EXPECT_NE(b["excluded_sessions"][0]["reason"].get<std::string>().find(
@@ -2774,6 +2783,7 @@ TEST(Cli, BuildMapOfSessionsOfSeveralFloorsSaysSo) {
                dir.File("w2.session.jsonl") + " --prior-map " + dir.File("one/map.json") +
                " --out " + dir.File("night") + " --refine-weight off --json",
            dir);
+  ASSERT_NE(r.code, 1) << r.err;
   const nlohmann::json night = nlohmann::json::parse(r.out);
   int other = 0;
   for (const nlohmann::json& w : night["warnings"]) {

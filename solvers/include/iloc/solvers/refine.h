@@ -55,7 +55,9 @@ struct RefineOptions {
   /// when the map has one chosen as this refinement runs (with a floor plan
   /// or without: MapSettingsApply); and the map's start
   /// (LandmarkMap::refine_start, RefineStartFrom) instead of
-  /// solver.refine_start_from.
+  /// solver.refine_start_from. Against a map whose settings were chosen with
+  /// a plan, without one, both together keep the dead reckoning as it is
+  /// (MapSettingsForThePlanOnly).
   bool use_map_rssi_sigma = true;
   bool use_map_start = true;
   /// Likewise the map's heading drift (LandmarkMap::
