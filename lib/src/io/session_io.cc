@@ -437,8 +437,18 @@ Session ParseSessionImpl(const std::string& text, const std::string& name, bool 
       const std::string what = e.what();
       const std::size_t column = what.find("column ");
       const std::size_t colon = column == std::string::npos ? column : what.find(": ", column);
+      // A first line that opens a multi-line JSON document: another file
+      // (a map.json, a summary.json) given where a session goes.
+      const std::size_t first = line.find_first_not_of(" \t\r");
+      const bool document = !have_header && first != std::string::npos &&
+                            (line[first] == '{' || line[first] == '[') &&
+                            line.find_first_not_of(" \t\r", first + 1) == std::string::npos;
       where.Fail("malformed JSON at column " + std::to_string(e.byte) + ": " +
-                 (colon == std::string::npos ? what : what.substr(colon + 2)));
+                 (colon == std::string::npos ? what : what.substr(colon + 2)) +
+                 (document ? " (a session file is one JSON object per line, its header first "
+                             "(iloc.session/1); this one opens a JSON document over several "
+                             "lines: a map.json or summary.json? a map is given with --map)"
+                           : ""));
     } catch (const json::exception& e) {
       // e.g. out_of_range 406: a number too large for a double.
       const std::string what = e.what();
