@@ -190,12 +190,15 @@ TEST(SessionIoRejects, WrongType) {
                  "field 't_ns': expected an integer");
 }
 
-TEST(SessionIoRejects, NanAndInfinity) {
-  // A JSON document over several lines (a map.json given as a session):
-  // said, with what a session file is.
+// A JSON document over several lines (a map.json given as a session): said,
+// with what a session file is and where a map goes.
+TEST(SessionIoRejects, AJsonDocumentOverSeveralLines) {
   ExpectRejected("{\n  \"format\": \"iloc.map/1\",\n  \"landmarks\": []\n}\n", 1,
                  "this one opens a JSON document over several lines: a map.json or "
                  "summary.json? a map is given with --map");
+}
+
+TEST(SessionIoRejects, NanAndInfinity) {
   // JSON has no NaN: the literal is malformed JSON.
   ExpectRejected(WithLine(3, R"({"k":"imu","t_ns":1,"acc":[NaN,2,3]})"), 3, "malformed JSON");
   // A number too large for a double is not finite.
