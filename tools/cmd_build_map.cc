@@ -855,8 +855,7 @@ void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann:
     const bool applies = MapSettingsApply(prior_map, refine_options);
     // Chosen with a plan, refined without one: the dead reckoning as it is
     // (MapSettingsForThePlanOnly), said with the start below.
-    const bool plan_only = refine_options.use_map_start && refine_options.use_map_rssi_sigma &&
-                           MapSettingsForThePlanOnly(prior_map, refine_options);
+    const bool plan_only = MapSettingsForThePlanOnly(prior_map, refine_options);
     // The map's sigma goes with its start kept as it is, which --keep-start
     // replaced (RefineRssiSigmaDb).
     const bool kept_start_replaced =

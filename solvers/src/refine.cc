@@ -73,8 +73,8 @@ bool MapSettingsApply(const LandmarkMap& map, const RefineOptions& options) {
 }
 
 bool MapSettingsForThePlanOnly(const LandmarkMap& map, const RefineOptions& options) {
-  return map.refine_rssi_sigma_db > 0 && map.RefineChosenWithPlan() &&
-         options.solver.walkable == nullptr;
+  return options.use_map_start && options.use_map_rssi_sigma && map.refine_rssi_sigma_db > 0 &&
+         map.RefineChosenWithPlan() && options.solver.walkable == nullptr;
 }
 
 double RefineRssiSigmaDb(const LandmarkMap& map, const RefineOptions& options) {
@@ -85,8 +85,7 @@ double RefineRssiSigmaDb(const LandmarkMap& map, const RefineOptions& options) {
   // The dead reckoning kept where the map's settings are the plan's
   // (RefineStartFrom): scored as a map that chose it records it, at the
   // largest sigma (the WiFi ignored), not tested against the default.
-  if (options.use_map_start && options.use_map_rssi_sigma &&
-      MapSettingsForThePlanOnly(map, options)) {
+  if (MapSettingsForThePlanOnly(map, options)) {
     const std::vector<double> c = RefineWeightOptions().candidates_db;
     return *std::max_element(c.begin(), c.end());
   }
@@ -117,8 +116,7 @@ std::string RefineStartFrom(const LandmarkMap& map, const RefineOptions& options
     }
     return map.refine_start;
   }
-  if (options.use_map_start && options.use_map_rssi_sigma &&
-      MapSettingsForThePlanOnly(map, options)) {
+  if (MapSettingsForThePlanOnly(map, options)) {
     return LandmarkMap::kRefineDeadReckoningAsIs;
   }
   return options.solver.refine_start_from;

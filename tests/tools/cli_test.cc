@@ -51,6 +51,18 @@ Result Iloc(const std::string& args, const testing::TempDir& dir) {
   return {code, out, testing::ReadText(err_file)};
 }
 
+// Writes session file `walk` (a bundled corridor walk, whose header names
+// floor F1) to `out` as recorded on `floor`; false if its header names none.
+bool WriteWalkOnFloor(const std::string& walk, const std::string& floor, const std::string& out) {
+  std::string text = testing::ReadText(walk);
+  const std::string f1 = "\"floor\":\"F1\"";
+  const std::size_t at = text.find(f1);
+  if (at == std::string::npos) return false;
+  text.replace(at, f1.size(), "\"floor\":\"" + floor + "\"");
+  testing::WriteText(out, text);
+  return true;
+}
+
 TEST(Cli, HelpListsCommandsAndUnknownCommandFails) {
   testing::TempDir dir("help");
   Result r = Iloc("help", dir);
@@ -2339,11 +2351,8 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
     const nlohmann::json m = nlohmann::json::parse(testing::ReadText(out + "/map.json"));
     EXPECT_EQ(m["floor"], "F1");
     EXPECT_EQ(m["building"], "corridor");
-    std::string other = testing::ReadText(data + "/corridor-walker-3.session.jsonl");
-    const std::size_t at = other.find("\"floor\":\"F1\"");
-    ASSERT_NE(at, std::string::npos);
-    other.replace(at, 12, "\"floor\":\"F2\"");
-    testing::WriteText(dir.File("other-floor.session.jsonl"), other);
+    ASSERT_TRUE(WriteWalkOnFloor(data + "/corridor-walker-3.session.jsonl", "F2",
+                                 dir.File("other-floor.session.jsonl")));
     const std::string said =
         "session 'corridor-walker-3' was recorded on floor 'F2', the map on floor 'F1'";
     Result o = Iloc("refine --input " + dir.File("other-floor.session.jsonl") + " --map " + out +
@@ -2353,7 +2362,7 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
     EXPECT_NE(nlohmann::json::parse(o.out)["warnings"].dump().find(said), std::string::npos);
     // Of another floor and hearing none of the map's APs: not usable, and
     // the floor said first.
-    std::string unheard = other;
+    std::string unheard = testing::ReadText(dir.File("other-floor.session.jsonl"));
     for (std::size_t at = unheard.find("02:1c:03:"); at != std::string::npos;
          at = unheard.find("02:1c:03:", at)) {
       unheard.replace(at, 9, "02:ff:03:");
@@ -2716,11 +2725,8 @@ TEST(Cli, AFloorPlanOfAnotherFloorIsRefusedOrSetAside) {
   EXPECT_FALSE(std::filesystem::exists(dir.File("r.csv")));
   // build-map: a walk of floor F2 beside walker 1 (F1) over F1's plan is set
   // aside with its reason; F2's plan alone leaves nothing to map.
-  const std::string text = testing::ReadText(data + "/corridor-walker-2.session.jsonl");
-  const std::size_t at = text.find("\"floor\":\"F1\"");
-  ASSERT_NE(at, std::string::npos);
-  testing::WriteText(dir.File("w2.session.jsonl"),
-                     text.substr(0, at) + "\"floor\":\"F2\"" + text.substr(at + 12));
+  ASSERT_TRUE(WriteWalkOnFloor(data + "/corridor-walker-2.session.jsonl", "F2",
+                               dir.File("w2.session.jsonl")));
   r = Iloc("build-map --input " + walk + " " + dir.File("w2.session.jsonl") + " --floor-plan " +
                f1 + " --out " + dir.File("b") + " --refine-weight off --json",
            dir);
@@ -2751,11 +2757,8 @@ TEST(Cli, AFloorPlanOfAnotherFloorIsRefusedOrSetAside) {
 TEST(Cli, BuildMapOfSessionsOfSeveralFloorsSaysSo) {
   testing::TempDir dir("floors");
   const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
-  const std::string text = testing::ReadText(data + "/corridor-walker-2.session.jsonl");
-  const std::size_t at = text.find("\"floor\":\"F1\"");
-  ASSERT_NE(at, std::string::npos);
-  testing::WriteText(dir.File("w2.session.jsonl"),
-                     text.substr(0, at) + "\"floor\":\"F2\"" + text.substr(at + 12));
+  ASSERT_TRUE(WriteWalkOnFloor(data + "/corridor-walker-2.session.jsonl", "F2",
+                               dir.File("w2.session.jsonl")));
   const std::string said =
       "the sessions were recorded on 2 floors (F1: 1, F2: 1): the map is one floor's plane";
   Result r = Iloc("build-map --input " + data + "/corridor-walker-1.session.jsonl " +
@@ -2774,11 +2777,8 @@ TEST(Cli, BuildMapOfSessionsOfSeveralFloorsSaysSo) {
   EXPECT_EQ(testing::ReadText(dir.File("one/summary.json")).find("floors ("), std::string::npos);
   // Against a prior map of F1, two walks of F2: one warning for both, not
   // one per session.
-  const std::string one = testing::ReadText(data + "/corridor-walker-1.session.jsonl");
-  const std::size_t at1 = one.find("\"floor\":\"F1\"");
-  ASSERT_NE(at1, std::string::npos);
-  testing::WriteText(dir.File("w1.session.jsonl"),
-                     one.substr(0, at1) + "\"floor\":\"F2\"" + one.substr(at1 + 12));
+  ASSERT_TRUE(WriteWalkOnFloor(data + "/corridor-walker-1.session.jsonl", "F2",
+                               dir.File("w1.session.jsonl")));
   r = Iloc("build-map --input " + dir.File("w1.session.jsonl") + " " +
                dir.File("w2.session.jsonl") + " --prior-map " + dir.File("one/map.json") +
                " --out " + dir.File("night") + " --refine-weight off --json",

@@ -73,10 +73,11 @@ struct RefineOptions {
 /// these options: they were chosen with a floor plan (refine_start is then
 /// recorded) or without, and apply only to refinements alike.
 bool MapSettingsApply(const LandmarkMap& map, const RefineOptions& options);
-/// Whether the map's settings were chosen with a floor plan and this
-/// refinement has none: nothing then measured how its WiFi places a walk
-/// without a plan, and RefineStartFrom keeps the dead reckoning as it is
-/// (unless the caller gives a sigma or a start of its own). Every ILC floor
+/// Whether the map's settings were chosen with a floor plan, this
+/// refinement has none and takes the map's sigma and start
+/// (use_map_rssi_sigma, use_map_start: no sigma or start of the caller's
+/// own): nothing then measured how its WiFi places a walk without a plan,
+/// and RefineStartFrom keeps the dead reckoning as it is. Every ILC floor
 /// of site2 (F3, F4, F7, F8: 20 maps built without a plan) chose that where
 /// it was measured, and the default sigma (4 dB) placed a held-out F7 walk
 /// 14.6 m off where its dead reckoning was 7.8 m (new user, 2026-12-25).
@@ -94,8 +95,7 @@ double RefineHeadingDrift(const LandmarkMap& map, const RefineOptions& options);
 /// applies, but a path the map keeps as it is (which reads no sigma) only
 /// with the map's sigma: given another (use_map_rssi_sigma off), that start
 /// refined (the dead reckoning's: the lowest cost). The dead reckoning kept
-/// as it is where MapSettingsForThePlanOnly, with the map's sigma and start
-/// asked for.
+/// as it is where MapSettingsForThePlanOnly.
 std::string RefineStartFrom(const LandmarkMap& map, const RefineOptions& options);
 
 /// One track smoothed against `map` (BuildMap with the map held and the
