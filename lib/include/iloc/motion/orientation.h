@@ -76,9 +76,14 @@ struct OrientationEkfOptions {
   double initial_bias_sigma_radps = 0.003;
   bool estimate_bias = true;
   /// Gravity-direction noise (unit vector, ~rad) at rest, and its growth per
-  /// m/s^2 that |a| departs from gravity.
+  /// m/s^2 that |a| departs from gravity. 0.05 (it was 0.15): a walker's
+  /// bounce departs by several m/s^2, and 0.15 all but switched the
+  /// accelerometer off while walking, leaving the tilt to the gyroscope's
+  /// bias and the compass's tilt compensation to that tilt (docs/motion.md:
+  /// chosen on corridor seeds 11-19 odd and ILC F3/F4, reported on the even
+  /// seeds, the table's scenarios and F7/F8).
   double accel_sigma = 0.03;
-  double accel_sigma_per_mps2 = 0.15;
+  double accel_sigma_per_mps2 = 0.05;
   /// Magnetometer yaw noise (rad): large, so that yaw follows the compass
   /// slowly and the gyroscope carries the turns. Defaults chosen on the ILC
   /// traces and the simulator together (docs/motion.md).
