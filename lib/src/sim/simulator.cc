@@ -95,25 +95,44 @@ Eigen::Vector3d GaitAcceleration(double vertical, double gait, double phase) {
           0.35 * vertical * std::sin(phase), gait * 0.4 * std::sin(phase / 2)};
 }
 
-// The vertical amplitude whose steady walking gives an activity |a - g|
-// (the norm of GaitAcceleration) with range `range_mps2` over a stride.
-// Above about 0.5 m/s^2 the range grows monotonically with the amplitude
-// (below, the fixed sway dominates); the targets are at least 2 m/s^2, so
-// bisection over [0, 4 range + 1] finds it.
-double GaitAmplitudeForActivityRange(double range_mps2) {
-  auto range_of = [](double vertical) {
-    double lo = 1e300, hi = 0;
-    for (int i = 0; i < 720; ++i) {  // two steps: the sway has half the rate
-      const double n = GaitAcceleration(vertical, 1.0, 4 * 3.14159265358979323846 * i / 720).norm();
-      lo = std::min(lo, n);
-      hi = std::max(hi, n);
+// The low-pass a phone's step counter smooths its activity with before it
+// reads a stride's extremes (motion/step_detector.h's default time
+// constant). Weinberg's k is published for filtered accelerations, so the
+// walker's relation holds for the activity as the counter measures it.
+constexpr double kCounterSmoothingS = 0.045;
+
+// The range over a stride of the activity |a - g| (the norm of
+// GaitAcceleration) of steady walking with vertical amplitude `vertical` at
+// `cadence_hz`, sampled at `rate_hz` and smoothed by the counter's low-pass
+// (kCounterSmoothingS): the extremes over the last two strides of eight,
+// once the filter has settled.
+double MeasuredActivityRange(double vertical, double cadence_hz, double rate_hz) {
+  const double dt = 1.0 / rate_hz;
+  const double gain = 1.0 - std::exp(-dt / kCounterSmoothingS);
+  const int per_stride = std::max(4, static_cast<int>(std::ceil(rate_hz / cadence_hz)));
+  double smoothed = GaitAcceleration(vertical, 1.0, 0.0).norm();
+  double lo = 1e300, hi = 0;
+  for (int i = 0; i < 8 * per_stride; ++i) {
+    const double phase = 2 * 3.14159265358979323846 * cadence_hz * dt * i;
+    smoothed += gain * (GaitAcceleration(vertical, 1.0, phase).norm() - smoothed);
+    if (i >= 6 * per_stride) {
+      lo = std::min(lo, smoothed);
+      hi = std::max(hi, smoothed);
     }
-    return hi - lo;
-  };
-  double a = 0.0, b = 4.0 * range_mps2 + 1.0;
+  }
+  return hi - lo;
+}
+
+// The vertical amplitude whose steady walking gives a measured activity
+// range (MeasuredActivityRange) of `range_mps2`. Above about 0.5 m/s^2 the
+// range grows monotonically with the amplitude (below, the fixed sway
+// dominates); the targets are at least 2 m/s^2, so bisection over
+// [0, 8 range + 1] finds it (the low-pass takes about a third off at 50 Hz).
+double GaitAmplitudeForActivityRange(double range_mps2, double cadence_hz, double rate_hz) {
+  double a = 0.0, b = 8.0 * range_mps2 + 1.0;
   for (int it = 0; it < 60; ++it) {
     const double m = 0.5 * (a + b);
-    (range_of(m) < range_mps2 ? a : b) = m;
+    (MeasuredActivityRange(m, cadence_hz, rate_hz) < range_mps2 ? a : b) = m;
   }
   return 0.5 * (a + b);
 }
@@ -301,12 +320,14 @@ class SessionSimulator {
     // relation L = k (a_max - a_min)^(1/4) with a k of its own (published
     // values are 0.41-0.5), the range clamped to what phones record
     // (2-12 m/s^2). a_max - a_min is the range of the orientation-free
-    // activity |a - g| over a stride (motion/step_length.h), which the
-    // waveform below makes smaller than its vertical amplitude: the
-    // amplitude is solved for so that the activity has that range.
+    // activity |a - g| over a stride (motion/step_length.h) as the step
+    // counter measures it, sampled and smoothed, which the waveform below
+    // makes smaller than its vertical amplitude: the amplitude is solved for
+    // so that the measured activity has that range.
     const double weinberg_k = rng->Uniform(0.42, 0.50);
     const double gait_accel = GaitAmplitudeForActivityRange(
-        std::clamp(std::pow(plan.step_length_m / weinberg_k, 4.0), 2.0, 12.0));
+        std::clamp(std::pow(plan.step_length_m / weinberg_k, 4.0), 2.0, 12.0), plan.cadence_hz,
+        sc_.imu.rate_hz);
 
     // Attitude per tick (gait sway on pitch and roll).
     std::vector<Eigen::Matrix3d> attitude(n);
