@@ -227,7 +227,9 @@ OptionFlags<MapBuilderOptions> MapBuilderFlags() {
   f.Custom(
       {"step-scale", "WHEN",
        "estimate a step-length scale per session: auto (unless it trades exactly with an "
-       "estimated range scale) | on | off"},
+       "estimated range scale; with RSSI and every anchor at one place, the scales' mean held at "
+       "1, as nothing but the priors sees it) | on (estimated, the mean left to the priors) | "
+       "off"},
       "estimate_step_scale",
       [](const O& o) {
         return std::string(!o.estimate_step_scale ? "off" : o.force_step_scale ? "on" : "auto");

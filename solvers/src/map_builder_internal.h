@@ -30,6 +30,7 @@ inline constexpr double kGammaPenaltySigma = 0.1;
 // Sigma of the prior holding a gauge no measurement sees (the mean heading
 // bias of a map anchored at one place): held, not weighed.
 inline constexpr double kHeldGaugeSigmaRad = 1e-3;
+inline constexpr double kHeldGaugeScale = 1e-3;  // sigma of a held scale mean
 
 struct ApState {
   std::string id;
@@ -218,7 +219,8 @@ class Builder {
   std::vector<bool> placed_;
   std::vector<bool> scale_free_;  // per track: step-length scale estimated
   bool hold_rotation_ = false;    // the sessions' mean heading bias held at 0 (PlaceSessions)
-  ceres::ResidualBlockId gauge_block_ = nullptr;  // that hold in the fine problem
+  bool hold_scale_ = false;       // the free step scales' mean held at 1 (PlaceSessions)
+  std::vector<ceres::ResidualBlockId> gauge_blocks_;  // those holds in the fine problem
   std::vector<std::vector<Eigen::Vector2d>> initial_nodes_;
   std::vector<std::unique_ptr<ceres::LossFunction>> losses_;
   ceres::LossFunction* fix_loss_ = nullptr;           // owned by losses_

@@ -440,7 +440,7 @@ void Builder::AddLandmarkAndModelPriors(ceres::Problem* P, bool hold_path_loss, 
 void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
   MapBuildSummary& sm = res_.summary;
   const bool count = P == problem_.get();  // the fine problem: counted, its radio blocks kept
-  if (count) gauge_block_ = nullptr;       // set below when this problem holds the turn
+  if (count) gauge_blocks_.clear();       // set below when this problem holds the turn or scale
   // One loss object for all radio residuals (the problem does not own it).
   ceres::LossFunction* loss = Loss(f);
   if (loss != nullptr) losses_.emplace_back(loss);
@@ -510,7 +510,26 @@ void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
       const ceres::ResidualBlockId id = P->AddResidualBlock(
           new MeanPriorFactor(weights, 2, 0, 0.0, kHeldGaugeSigmaRad), nullptr, biases);
       // Held for the solve, not for the covariance (ComputeCovariance).
-      if (count) gauge_block_ = id;
+      if (count) gauge_blocks_.push_back(id);
+    }
+  }
+  if (hold_scale_) {
+    // The scale at its priors' mode, 1 (the dead reckoning's own): the free
+    // scales' mean weighted by their priors' information. Sessions that
+    // share APs still fix their relative scales.
+    std::vector<double*> scales;
+    std::vector<double> weights;
+    for (std::size_t ti = 0; ti < tracks_.size(); ++ti) {
+      if (placed_[ti] && scale_free_[ti] && P->HasParameterBlock(session_[ti].data())) {
+        scales.push_back(session_[ti].data());
+        const double sigma = SessionPriorSigma(ti, 1);
+        weights.push_back(1.0 / (sigma * sigma));
+      }
+    }
+    if (!scales.empty()) {
+      const ceres::ResidualBlockId id = P->AddResidualBlock(
+          new MeanPriorFactor(weights, 2, 1, 1.0, kHeldGaugeScale), nullptr, scales);
+      if (count) gauge_blocks_.push_back(id);
     }
   }
   AddLandmarkAndModelPriors(P, hold_path_loss, count);

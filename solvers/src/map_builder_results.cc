@@ -111,14 +111,12 @@ class ContiguousCopy {
 
 void Builder::ComputeCovariance() {
   const auto t0 = std::chrono::steady_clock::now();
-  // The held turn (hold_rotation_) fixed where the solve stops in a valley
-  // the data do not see; the covariance keeps that valley's width, as the
-  // heading priors alone give it (an AP far from the one anchored place is
+  // The held turn and scale (hold_rotation_, hold_scale_) fixed where the
+  // solve stops in a valley the data do not see; the covariance keeps that
+  // valley's width, as the heading and scale priors alone give it (an AP far from the one anchored place is
   // uncertain across the line to it by the map's turn).
-  if (gauge_block_ != nullptr) {
-    problem_->RemoveResidualBlock(gauge_block_);
-    gauge_block_ = nullptr;
-  }
+  for (ceres::ResidualBlockId id : gauge_blocks_) problem_->RemoveResidualBlock(id);
+  gauge_blocks_.clear();
   std::vector<int> free;
   for (std::size_t i = 0; i < aps_.size(); ++i) {
     if (problem_->HasParameterBlock(aps_[i].xy.data()) &&

@@ -592,13 +592,26 @@ void Builder::PlaceSessions() {
         "elsewhere, a floor plan or --prior-map fixes it");
   }
   // Its scale rests on the step length's and A's priors alone (thesis-sim
-  // seed 9: the PDR 20 % short, the map as short, every residual fine).
+  // seed 9: the PDR 20 % short, the map as short, every residual fine). It
+  // is a gauge as the turn is: left free, the solve moved it by what A's
+  // prior and the phones' offsets happened to favour (thesis-sim seeds
+  // 10-49: a scale 8 % from the dead reckoning's in the mean, correlated
+  // -0.19 with the correction the walk needed). It is held at the step
+  // scales' prior mode, 1: the dead reckoning's own calibration.
+  // (force_step_scale, `--step-scale on`, leaves it to the priors.)
+  hold_scale_ = kind_ == MeasurementKind::kRssi && one_place && !fixes && o_.walkable == nullptr &&
+                !o_.force_step_scale &&
+                std::find(scale_free_.begin(), scale_free_.end(), true) != scale_free_.end();
   if (kind_ == MeasurementKind::kRssi && one_place && !fixes && o_.walkable == nullptr) {
     res_.summary.notes.push_back(
         "the map's scale rests on the priors alone: every anchor is within 1 m of one place and "
         "there is no prior map, and RSSI cannot fix a scale (a map k times larger fits as well "
-        "with A shifted by 10 gamma log10 k), so distances carry the step length's error; a "
-        "second anchor elsewhere or --prior-map fixes it");
+        "with A shifted by 10 gamma log10 k), so " +
+        std::string(hold_scale_ ? "it is held at the dead reckoning's (the step scales' mean at 1) "
+                                  "and "
+                                : "") +
+        "distances carry the step length's error; a second anchor elsewhere or --prior-map fixes "
+        "it");
   }
 }
 

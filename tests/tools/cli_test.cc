@@ -2223,9 +2223,14 @@ TEST(Cli, BuildMapSaysWhenOnlyThePriorsHoldTheScale) {
 // reckoning's heading is within 0.3 degrees of the truth all along; the turn
 // about that mark that no reading sees used to be left wherever the solver
 // stopped (a heading bias of -2.4 degrees), and the map then placed the other
-// marks worse than the dead reckoning (1.22 against 1.01 m). Held, the
-// heading bias is 0 and the map places them better.
-TEST(Cli, AMapAnchoredAtOnePlaceKeepsTheDeadReckoningsTurn) {
+// marks worse than the dead reckoning (1.22 against 1.01 m). Its scale is
+// such a gauge too (RSSI fits a map k times larger with A shifted): left
+// free, the solve stretched the walk by 8.5 % (step scale 1.085) and placed
+// the marks at 2.41 m against the dead reckoning's 1.06. Held, the heading
+// bias is 0 and the step scale 1, and the marks are placed about as the dead
+// reckoning places them (1.12 m: the walk's own scale error, which nothing
+// here can see, is most of it).
+TEST(Cli, AMapAnchoredAtOnePlaceKeepsTheDeadReckoningsTurnAndScale) {
   testing::TempDir dir("held_turn");
   ASSERT_EQ(
       Iloc("simulate --scenario thesis-sim --seed 4 --quiet --out " + dir.File("sim"), dir).code,
@@ -2239,7 +2244,24 @@ TEST(Cli, AMapAnchoredAtOnePlaceKeepsTheDeadReckoningsTurn) {
   ASSERT_EQ(j["per_session"].size(), 1u);
   const nlohmann::json& s = j["per_session"][0];
   EXPECT_NEAR(s["heading_bias_deg"].get<double>(), 0.0, 0.1) << s;
-  EXPECT_LT(s["mark_error_mean_m"].get<double>(), s["dr_mark_error_mean_m"].get<double>()) << s;
+  EXPECT_NEAR(s["step_scale"].get<double>(), 1.0, 1e-3) << s;
+  EXPECT_LT(s["mark_error_mean_m"].get<double>(), 1.25 * s["dr_mark_error_mean_m"].get<double>())
+      << s;
+  ASSERT_TRUE(j.contains("notes")) << j;
+  bool scale_note = false;
+  for (const auto& n : j["notes"]) {
+    scale_note = scale_note || n.get<std::string>().find("held at the dead reckoning's (the step "
+                                                         "scales' mean at 1)") != std::string::npos;
+  }
+  EXPECT_TRUE(scale_note) << j["notes"];
+  // --step-scale on leaves the mean to the priors: the scale moves again.
+  const Result on =
+      Iloc("build-map --input " + dir.File("sim") + " --anchors first --step-scale on --out " +
+               dir.File("map_on") + " --quiet --json",
+           dir);
+  ASSERT_EQ(on.code, 0) << on.err;
+  const nlohmann::json jo = nlohmann::json::parse(on.out);
+  EXPECT_GT(std::abs(jo["per_session"][0]["step_scale"].get<double>() - 1.0), 0.02) << jo;
 }
 
 TEST(Cli, BuildMapChoosesTheHeadingDriftAndSaysWhy) {

@@ -151,7 +151,10 @@ struct MapBuilderOptions {
   double reseed_min_gain = 2.0;
   bool estimate_step_scale = true;
   double step_scale_sigma = 0.2;  ///< prior around 1
-  /// Estimate it even when nothing but its prior fixes the map's scale.
+  /// Estimate it even when it trades exactly with an estimated range scale,
+  /// and leave the scales' mean to the priors where, with RSSI, every anchor
+  /// is at one place (else held at 1 there: a gauge, as the turn is;
+  /// docs/offline-solver.md).
   bool force_step_scale = false;
   /// kRange: estimate one range scale and offset for all readings.
   bool estimate_range_calibration = false;
