@@ -50,14 +50,18 @@ OptionFlags<SessionTrackerOptions> MotionNoiseFlags() {
            "bias)",
            "filter.heading_sigma_per_m",
            [](O& o) -> double& { return o.filter.heading_sigma_per_m; });
-  // auto: the struct's (sessions: on, plaza: off).
+  // auto: sessions SessionTrackerOptions::odometry_scale's rule, plaza off.
   f.Custom(
       {"odometry-scale", "WHEN",
-       "estimate a scale on the odometry distances in the state: auto (sessions: on, "
-       "plaza: off) | on | off"},
+       "estimate a scale on the odometry distances in the state: auto (sessions: with --map, or "
+       "with --landmark-power off: without a map the filter's own landmarks' power trades with "
+       "it; plaza: off) | on | off"},
       "filter.estimate_odometry_scale", [](const O&) { return std::string("auto"); },
       [](const Args& args, O* o) {
         const std::string v = args.GetChoice("odometry-scale", {"auto", "on", "off"});
+        o->odometry_scale = v == "auto" ? StateSwitch::kAuto
+                            : v == "on" ? StateSwitch::kOn
+                                        : StateSwitch::kOff;
         if (v != "auto") o->filter.estimate_odometry_scale = v == "on";
       });
   f.Number("odometry-scale-sigma", "S", "prior sigma of the odometry scale (around 1)",

@@ -46,7 +46,6 @@ RangeSlamOptions SessionTrackerOptions::SessionFilterDefaults() {
   // worse than its dead reckoning from 0.7 on, then the lowest mean ratio
   // of the EKF's mark error to the dead reckoning's; docs/filters.md).
   o.init.min_likelihood_share = 0.9;
-  o.estimate_odometry_scale = true;
   // The measured heading's constant bias in the state (PredictStep): 12 deg
   // was chosen on simulator seeds 1-3 among 0, 3, 6, 8, 10, 12, 15 and 20
   // (the lowest mean ratio of the EKF's mark error to the dead reckoning's
@@ -83,6 +82,9 @@ RangeSlamOptions SessionTrackerOptions::FilterFor(const LandmarkMap* map,
   // The grid profiles each scan's offset: a session's one in the state would
   // never be corrected.
   if (rssi_offset == StateSwitch::kAuto && UsesGrid(map != nullptr)) o.estimate_rssi_offset = false;
+  o.estimate_odometry_scale =
+      odometry_scale == StateSwitch::kOn ||
+      (odometry_scale == StateSwitch::kAuto && (map != nullptr || !o.estimate_landmark_power));
   return o;
 }
 

@@ -274,7 +274,21 @@ TEST(SessionTracker, TheAutoSwitchesFollowTheirRules) {
   EXPECT_FALSE(o.FilterFor(nullptr, "phone").estimate_rssi_offset);
   // The sessions' filter waits for more readings than RangeSlamOptions{}.
   EXPECT_GT(o.filter.init.min_observations, RangeSlamOptions{}.init.min_observations);
-  EXPECT_TRUE(o.filter.estimate_odometry_scale);
+  // The odometry scale: auto with a map, or with the landmarks' power held
+  // (the RSSI form without a map trades the two); on and off whatever the
+  // map, and whatever the filter's own field says.
+  o = {};
+  o.filter.estimate_odometry_scale = true;
+  EXPECT_FALSE(o.FilterFor(nullptr, "phone").estimate_odometry_scale);
+  EXPECT_TRUE(o.FilterFor(&map, "phone").estimate_odometry_scale);
+  o.landmark_power = StateSwitch::kOff;
+  EXPECT_TRUE(o.FilterFor(nullptr, "phone").estimate_odometry_scale);
+  o = {};
+  o.odometry_scale = StateSwitch::kOn;
+  EXPECT_TRUE(o.FilterFor(nullptr, "phone").estimate_odometry_scale);
+  o.odometry_scale = StateSwitch::kOff;
+  o.filter.estimate_odometry_scale = true;
+  EXPECT_FALSE(o.FilterFor(&map, "phone").estimate_odometry_scale);
 }
 
 // Against a map of the true APs, a scan's readings weigh together as
