@@ -53,9 +53,10 @@ OptionFlags<SessionTrackerOptions> MotionNoiseFlags() {
   // auto: sessions SessionTrackerOptions::odometry_scale's rule, plaza off.
   f.Custom(
       {"odometry-scale", "WHEN",
-       "estimate a scale on the odometry distances in the state: auto (sessions: with --map, or "
-       "with --landmark-power off: without a map the filter's own landmarks' power trades with "
-       "it; plaza: off) | on | off"},
+       "a scale on the odometry distances in the state: auto (sessions: estimated with --map, "
+       "with --landmark-power off, or for a multi-user walk after landmarks were left; else "
+       "carried, never corrected, as the filter's own landmarks' power trades with it; plaza: "
+       "off) | on (estimated) | off"},
       "filter.estimate_odometry_scale", [](const O&) { return std::string("auto"); },
       [](const Args& args, O* o) {
         const std::string v = args.GetChoice("odometry-scale", {"auto", "on", "off"});
@@ -67,6 +68,11 @@ OptionFlags<SessionTrackerOptions> MotionNoiseFlags() {
   f.Number("odometry-scale-sigma", "S", "prior sigma of the odometry scale (around 1)",
            "filter.odometry_scale_sigma",
            [](O& o) -> double& { return o.filter.odometry_scale_sigma; });
+  f.Number("odometry-scale-consider-sigma", "S",
+           "sessions, --odometry-scale auto where nothing measures the scale: the sigma it is "
+           "carried with, never corrected (the spread of walkers' step length)",
+           "odometry_scale_consider_sigma",
+           [](O& o) -> double& { return o.odometry_scale_consider_sigma; });
   return f;
 }
 

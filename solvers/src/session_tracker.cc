@@ -82,9 +82,10 @@ RangeSlamOptions SessionTrackerOptions::FilterFor(const LandmarkMap* map,
   // The grid profiles each scan's offset: a session's one in the state would
   // never be corrected.
   if (rssi_offset == StateSwitch::kAuto && UsesGrid(map != nullptr)) o.estimate_rssi_offset = false;
-  o.estimate_odometry_scale =
-      odometry_scale == StateSwitch::kOn ||
-      (odometry_scale == StateSwitch::kAuto && (map != nullptr || !o.estimate_landmark_power));
+  o.estimate_odometry_scale = odometry_scale != StateSwitch::kOff;
+  o.odometry_scale_consider = odometry_scale == StateSwitch::kAuto && map == nullptr &&
+                              o.estimate_landmark_power;
+  if (o.odometry_scale_consider) o.odometry_scale_sigma = odometry_scale_consider_sigma;
   return o;
 }
 
@@ -109,6 +110,7 @@ bool SessionTrackerOptions::IsValid(std::string* error) const {
       {"filter.heading_bias_sigma_rad", filter.heading_bias_sigma_rad, 0, kPi / 2},
       {"filter.gate", filter.gate, 0, 1e6},
       {"filter.odometry_scale_sigma", filter.odometry_scale_sigma, 0.001, 10},
+      {"odometry_scale_consider_sigma", odometry_scale_consider_sigma, 0.001, 10},
       {"filter.map_power_sigma_db", filter.map_power_sigma_db, 0.01, 100},
       {"filter.landmark_power_sigma_db", filter.landmark_power_sigma_db, 0.1, 30},
       {"filter.init.min_spread_m", filter.init.min_spread_m, 0, 1000},

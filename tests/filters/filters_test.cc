@@ -50,6 +50,32 @@ TEST(EkfCorrect, MatchesTheClosedFormKalmanFilter) {
   EXPECT_EQ(x2, before);
 }
 
+// A consider parameter (Schmidt-Kalman): the second state, correlated with
+// the observed first, is neither moved nor narrowed; the first is corrected
+// as the full filter corrects it, and their covariance is (I - K H) P's.
+TEST(EkfCorrect, AConsiderParameterStaysAsItIsAndKeepsItsVariance) {
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(2);
+  Eigen::MatrixXd P(2, 2);
+  P << 2, 1, 1, 3;
+  Eigen::MatrixXd H(1, 2);
+  H << 1, 0;
+  const Eigen::MatrixXd R = Eigen::MatrixXd::Identity(1, 1);
+  Eigen::VectorXd y(1);
+  y << 1.0;
+  EXPECT_NEAR(EkfCorrect(y, H, R, 0, &x, &P, 1), 1.0 / 3.0, 1e-12);
+  EXPECT_NEAR(x(0), 2.0 / 3.0, 1e-12);
+  EXPECT_EQ(x(1), 0.0);
+  EXPECT_NEAR(P(0, 0), 2.0 / 3.0, 1e-12);
+  EXPECT_NEAR(P(0, 1), 1.0 / 3.0, 1e-12);
+  EXPECT_NEAR(P(1, 0), 1.0 / 3.0, 1e-12);
+  EXPECT_NEAR(P(1, 1), 3.0, 1e-12);
+  // Out of range: no consider parameter.
+  x.setZero();
+  P << 2, 1, 1, 3;
+  EkfCorrect(y, H, R, 0, &x, &P, 5);
+  EXPECT_NEAR(x(1), 1.0 / 3.0, 1e-12);
+}
+
 TEST(InitializeLandmark, RecoversAKnownApAndRefusesALine) {
   std::mt19937 rng(5);
   std::normal_distribution<double> noise(0.0, 0.3);
@@ -1041,6 +1067,42 @@ TEST(RangeSlamEkf, CorrectWalkablePullsAPoseOutOfAShop) {
   free.SetPose({4.0, 5.0, 0.0}, Eigen::Vector3d(4.0, 4.0, 0.01).asDiagonal());
   EXPECT_FALSE(free.CorrectWalkable(grid, 0.3));
   EXPECT_EQ(free.pose(), Eigen::Vector3d(4.0, 5.0, 0.0));
+}
+
+// The odometry scale as a consider parameter: carried at 1 with its prior
+// variance through steps, range corrections and a position fix, never
+// corrected, while it widens the pose's covariance beyond that of a filter
+// without it; estimated, the same corrections move it.
+TEST(RangeSlamEkf, AConsideredOdometryScaleIsCarriedNeverCorrected) {
+  auto run = [](bool in_state, bool consider) {
+    RangeSlamOptions o;
+    o.estimate_odometry_scale = in_state;
+    o.odometry_scale_consider = consider;
+    o.odometry_scale_sigma = 0.1;
+    RangeSlamEkf ekf(o);
+    ekf.SetPose({0.0, 0.0, 0.3}, Eigen::Vector3d(0.04, 0.04, 0.01).asDiagonal());
+    SlamMap map;
+    map.landmarks = {{"a", {6.0, 2.0}}, {"b", {3.0, -5.0}}};
+    map.covariance = Eigen::MatrixXd::Identity(4, 4) * 0.5;
+    ekf.LoadMap(map);
+    for (int k = 0; k < 6; ++k) {
+      ekf.PredictTurnThenMove(0.8, 0.05);
+      ekf.CorrectRange("a", 5.5 - 0.4 * k, 0.3);
+      ekf.CorrectRange("b", 5.0 + 0.3 * k, 0.3);
+    }
+    EXPECT_TRUE(ekf.SetPositionMarginal(ekf.pose().head<2>() + Eigen::Vector2d(0.3, 0.1),
+                                        0.5 * ekf.pose_covariance().topLeftCorner<2, 2>()));
+    for (int k = 0; k < 4; ++k) ekf.PredictTurnThenMove(0.8, 0.0);
+    return ekf;
+  };
+  const RangeSlamEkf considered = run(true, true), estimated = run(true, false),
+                     without = run(false, false);
+  EXPECT_EQ(considered.odometry_scale(), 1.0);
+  EXPECT_NEAR(considered.covariance()(3, 3), 0.01, 1e-15);
+  EXPECT_GT(std::abs(estimated.odometry_scale() - 1.0), 1e-4);
+  EXPECT_LT(estimated.covariance()(3, 3), 0.01);
+  const double wide = considered.pose_covariance().topLeftCorner(2, 2).trace();
+  EXPECT_GT(wide, without.pose_covariance().topLeftCorner(2, 2).trace());
 }
 
 // Replacing the position's marginal by a linear position fix's posterior

@@ -274,18 +274,24 @@ TEST(SessionTracker, TheAutoSwitchesFollowTheirRules) {
   EXPECT_FALSE(o.FilterFor(nullptr, "phone").estimate_rssi_offset);
   // The sessions' filter waits for more readings than RangeSlamOptions{}.
   EXPECT_GT(o.filter.init.min_observations, RangeSlamOptions{}.init.min_observations);
-  // The odometry scale: auto with a map, or with the landmarks' power held
-  // (the RSSI form without a map trades the two); on and off whatever the
-  // map, and whatever the filter's own field says.
+  // The odometry scale: in the state unless off; auto estimates it with a
+  // map or with the landmarks' power held, and only considers it without
+  // a map in the RSSI form (which trades the two); on estimates it, off
+  // leaves it out, whatever the map and the filter's own fields say.
   o = {};
-  o.filter.estimate_odometry_scale = true;
-  EXPECT_FALSE(o.FilterFor(nullptr, "phone").estimate_odometry_scale);
-  EXPECT_TRUE(o.FilterFor(&map, "phone").estimate_odometry_scale);
-  o.landmark_power = StateSwitch::kOff;
+  o.filter.estimate_odometry_scale = false;
   EXPECT_TRUE(o.FilterFor(nullptr, "phone").estimate_odometry_scale);
+  EXPECT_TRUE(o.FilterFor(nullptr, "phone").odometry_scale_consider);
+  EXPECT_EQ(o.FilterFor(nullptr, "phone").odometry_scale_sigma, o.odometry_scale_consider_sigma);
+  EXPECT_FALSE(o.FilterFor(&map, "phone").odometry_scale_consider);
+  EXPECT_EQ(o.FilterFor(&map, "phone").odometry_scale_sigma, o.filter.odometry_scale_sigma);
+  o.landmark_power = StateSwitch::kOff;
+  EXPECT_FALSE(o.FilterFor(nullptr, "phone").odometry_scale_consider);
   o = {};
   o.odometry_scale = StateSwitch::kOn;
+  o.filter.odometry_scale_consider = true;
   EXPECT_TRUE(o.FilterFor(nullptr, "phone").estimate_odometry_scale);
+  EXPECT_FALSE(o.FilterFor(nullptr, "phone").odometry_scale_consider);
   o.odometry_scale = StateSwitch::kOff;
   o.filter.estimate_odometry_scale = true;
   EXPECT_FALSE(o.FilterFor(&map, "phone").estimate_odometry_scale);

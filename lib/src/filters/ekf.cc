@@ -5,13 +5,14 @@
 namespace iloc {
 
 double EkfCorrect(const Eigen::VectorXd& y, const Eigen::MatrixXd& H, const Eigen::MatrixXd& R,
-                  double gate, Eigen::VectorXd* x, Eigen::MatrixXd* P) {
+                  double gate, Eigen::VectorXd* x, Eigen::MatrixXd* P, int consider) {
   const Eigen::MatrixXd PHt = (*P) * H.transpose();
   const Eigen::MatrixXd S = H * PHt + R;
   const Eigen::LDLT<Eigen::MatrixXd> ldlt(S);
   const double d2 = y.dot(ldlt.solve(y));
   if (gate > 0 && d2 > gate) return d2;
-  const Eigen::MatrixXd K = ldlt.solve(PHt.transpose()).transpose();
+  Eigen::MatrixXd K = ldlt.solve(PHt.transpose()).transpose();
+  if (consider >= 0 && consider < K.rows()) K.row(consider).setZero();
   *x += K * y;
   // Joseph form expanded: (I - KH) P (I - KH)^T + K R K^T
   //   = P - K (HP) - (HP)^T K^T + K S K^T   (exact for any K),

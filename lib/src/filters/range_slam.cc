@@ -80,6 +80,7 @@ RangeSlamEkf::RangeSlamEkf(const RangeSlamOptions& options) : options_(options) 
   // offset], [RSSI offset], landmarks.
   int next = 3;
   if (options.estimate_odometry_scale) odo_ = next++;
+  if (options.odometry_scale_consider) consider_ = odo_;
   if (options.heading_bias_sigma_rad > 0) hb_ = next++;
   if (options.estimate_range_calibration) {
     cal_ = next;
@@ -406,7 +407,7 @@ bool RangeSlamEkf::CorrectScalar(int landmark, const Eigen::MatrixXd& H, double 
   y(0) = innovation;
   Eigen::MatrixXd R(1, 1);
   R(0, 0) = sigma * sigma;
-  const double d2 = EkfCorrect(y, H, R, options_.gate, &x_, &P_);
+  const double d2 = EkfCorrect(y, H, R, options_.gate, &x_, &P_, consider_);
   x_(2) = NormalizeAngle(x_(2));
   if (options_.gate > 0 && d2 > options_.gate) {
     ++gated_;
@@ -482,8 +483,9 @@ bool RangeSlamEkf::CorrectRssi(const std::string& id, double rssi_dbm, double si
   Eigen::VectorXd xi = x_;
   for (int it = 0; it < options_.rssi_iterations; ++it) {
     const double h = it == 0 ? h0 : linearise(xi);
-    const Eigen::VectorXd PHt = P_ * H.row(0).transpose();
+    Eigen::VectorXd PHt = P_ * H.row(0).transpose();
     const double S = H.row(0).dot(PHt) + sigma_db * sigma_db;
+    if (consider_ >= 0) PHt(consider_) = 0;  // the gain's row (EkfCorrect)
     const double y = rssi_dbm - h - H.row(0).dot(x0 - xi);
     const Eigen::VectorXd next = x0 + PHt * (y / S);
     const double step = (next - xi).norm();
@@ -497,7 +499,7 @@ bool RangeSlamEkf::CorrectRssi(const std::string& id, double rssi_dbm, double si
   y(0) = 0.0;  // the mean is already updated: only P changes
   Eigen::MatrixXd R(1, 1);
   R(0, 0) = sigma_db * sigma_db;
-  EkfCorrect(y, H, R, 0.0, &x_, &P_);
+  EkfCorrect(y, H, R, 0.0, &x_, &P_, consider_);
   x_(2) = NormalizeAngle(x_(2));
   ++corrections_;
   ++readings_[index_.at(id)];
@@ -547,7 +549,7 @@ bool RangeSlamEkf::CorrectWalkable(const WalkableGrid& grid, double sigma_m) {
   y(0) = -d;
   Eigen::MatrixXd R(1, 1);
   R(0, 0) = sigma_m * sigma_m;
-  EkfCorrect(y, H, R, 0.0, &x_, &P_);
+  EkfCorrect(y, H, R, 0.0, &x_, &P_, consider_);
   x_(2) = NormalizeAngle(x_(2));
   return true;
 }
@@ -573,7 +575,8 @@ bool RangeSlamEkf::SetPositionMarginal(const Eigen::Vector2d& mean,
   const Eigen::LLT<Eigen::Matrix2d> old_llt(P_.topLeftCorner<2, 2>());
   if (new_llt.info() != Eigen::Success || old_llt.info() != Eigen::Success) return false;
   // Q = P_{:,p} P_pp^-1, the regression of the whole state on the position.
-  const Eigen::MatrixXd Q = old_llt.solve(P_.leftCols<2>().transpose()).transpose();
+  Eigen::MatrixXd Q = old_llt.solve(P_.leftCols<2>().transpose()).transpose();
+  if (consider_ >= 0) Q.row(consider_).setZero();  // a consider parameter stays as it is
   const Eigen::Vector2d shift = mean - x_.head<2>();
   // P += Q W Q^T as two symmetric rank-one terms (W = sum s_i v_i v_i^T):
   // O(n^2), and exactly symmetric (u u^T is).

@@ -10,8 +10,12 @@ namespace iloc {
 /// K = P H^T S^-1, x += K y, P = (I - K H) P (I - K H)^T + K R K^T, then
 /// symmetrised. Returns the squared Mahalanobis distance y^T S^-1 y.
 /// If `gate` > 0 and that distance exceeds it, nothing changes (an outlier)
-/// and the distance is returned.
+/// and the distance is returned. A `consider` index in [0, x.size()) is a
+/// consider parameter (the Schmidt-Kalman filter): its row of K is zeroed,
+/// so the correction never moves it or its variance, while its uncertainty
+/// still widens the others' through their covariance (Joseph's form holds
+/// for any gain); -1: none.
 double EkfCorrect(const Eigen::VectorXd& y, const Eigen::MatrixXd& H, const Eigen::MatrixXd& R,
-                  double gate, Eigen::VectorXd* x, Eigen::MatrixXd* P);
+                  double gate, Eigen::VectorXd* x, Eigen::MatrixXd* P, int consider = -1);
 
 }  // namespace iloc

@@ -67,6 +67,13 @@ struct RangeSlamOptions {
   /// a wheel-radius error): prior 1 +- odometry_scale_sigma.
   bool estimate_odometry_scale = false;
   double odometry_scale_sigma = 0.15;
+  /// With estimate_odometry_scale: the scale is a consider parameter (the
+  /// Schmidt-Kalman filter): in the state at 1 +- odometry_scale_sigma, so
+  /// that its uncertainty widens the poses' covariance as the walk goes,
+  /// but never corrected. For a scale nothing observes: RSSI read by
+  /// landmarks whose power is in the state fits a walk k times longer as
+  /// well (SessionTrackerOptions::odometry_scale).
+  bool odometry_scale_consider = false;
   /// Estimate the device's RSSI offset (dB) for CorrectRssi: prior 0 +-
   /// rssi_offset_sigma_db.
   bool estimate_rssi_offset = false;
@@ -284,6 +291,7 @@ class RangeSlamEkf {
 
   RangeSlamOptions options_;
   int odo_ = -1;             // index of the odometry scale, -1 if none
+  int consider_ = -1;  // a consider parameter: odo_ with odometry_scale_consider, else -1
   int hb_ = -1;              // index of the measured heading's bias, -1 if none
   int cal_ = -1;             // index of the range scale (offset follows), -1 if none
   int rssi_ = -1;            // index of the device RSSI offset, -1 if none

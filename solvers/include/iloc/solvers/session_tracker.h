@@ -120,22 +120,30 @@ struct SessionTrackerOptions {
   /// estimated it: the phone is read through it) or the grid takes the
   /// scans in (it profiles each scan's offset; on is refused there).
   StateSwitch rssi_offset = StateSwitch::kAuto;
-  /// A scale on the odometry distances in the state; auto: with a map, or
-  /// with the landmarks' RSSI at 1 m not in the state. Without a map, the
-  /// filter places every landmark itself and estimates each one's power:
-  /// a walk k times longer fits every reading as well with each power
-  /// shifted by 10 gamma log10 k, so the scale is a gauge nothing sees,
-  /// and the filter moved it by what its priors and early landmarks
-  /// favoured (docs/filters.md: thesis-sim seeds 11-49 odd, the summed
-  /// excess over DR's mark error 4.71 -> 1.17 m).
+  /// A scale on the odometry distances in the state (on: estimated). auto:
+  /// estimated with a map or with the landmarks' RSSI at 1 m not in the
+  /// state; else a consider parameter (RangeSlamOptions::
+  /// odometry_scale_consider: its uncertainty carried, never corrected).
+  /// There the filter places every landmark itself (multi-user: earlier
+  /// walks did) and estimates each one's power: a walk k times longer fits
+  /// every reading as well with each power shifted by 10 gamma log10 k, so
+  /// the scale is a gauge nothing sees, and the filter had moved it by what
+  /// its priors and early landmarks favoured (docs/filters.md).
   StateSwitch odometry_scale = StateSwitch::kAuto;
+  /// The considered scale's sigma: the spread of Weinberg's k between
+  /// walkers (published 0.41-0.5: 5.7 % of its middle for a uniform spread),
+  /// what the walk's length may be off by when nothing measures it. With
+  /// filter.odometry_scale_sigma's 0.15 the poses' covariance was 3-5 times
+  /// too wide (mean NEES 0.4 on thesis-sim seeds 11-49 odd; docs/filters.md).
+  double odometry_scale_consider_sigma = 0.057;
   /// kParticle. Its walkable_sigma_m is walkable_sigma_m above.
   ParticleMapMatcherOptions particles;
 
   /// The filter for the sessions of `device` against `map` (may be null):
   /// `filter` with the switches decided. Its estimate_landmark_power,
-  /// estimate_rssi_offset and estimate_odometry_scale are the switches'
-  /// (landmark_power, rssi_offset, odometry_scale), whatever `filter` holds.
+  /// estimate_rssi_offset, estimate_odometry_scale and
+  /// odometry_scale_consider are the switches' (landmark_power,
+  /// rssi_offset, odometry_scale), whatever `filter` holds.
   RangeSlamOptions FilterFor(const LandmarkMap* map, const std::string& device) const;
 
   /// Whether the EKF takes scans in by the grid (scan_update, the RSSI
