@@ -53,10 +53,10 @@ OptionFlags<SessionTrackerOptions> MotionNoiseFlags() {
   // auto: sessions SessionTrackerOptions::odometry_scale's rule, plaza off.
   f.Custom(
       {"odometry-scale", "WHEN",
-       "a scale on the odometry distances in the state: auto (sessions: estimated with --map, "
-       "with --landmark-power off, or for a multi-user walk after landmarks were left; else "
-       "carried, never corrected, as the filter's own landmarks' power trades with it; plaza: "
-       "off) | on (estimated) | off"},
+       "a scale on the odometry distances in the state: auto (sessions: estimated by "
+       "multi-user-ekf with --map, or with --landmark-power off; else carried at "
+       "--odometry-scale-consider-sigma, never corrected, as the filter's own landmarks' power "
+       "trades with it; plaza: off) | on (estimated) | off"},
       "filter.estimate_odometry_scale", [](const O&) { return std::string("auto"); },
       [](const Args& args, O* o) {
         const std::string v = args.GetChoice("odometry-scale", {"auto", "on", "off"});
@@ -65,7 +65,9 @@ OptionFlags<SessionTrackerOptions> MotionNoiseFlags() {
                                         : StateSwitch::kOff;
         if (v != "auto") o->filter.estimate_odometry_scale = v == "on";
       });
-  f.Number("odometry-scale-sigma", "S", "prior sigma of the odometry scale (around 1)",
+  f.Number("odometry-scale-sigma", "S",
+           "prior sigma of an estimated odometry scale (around 1; a carried one has "
+           "--odometry-scale-consider-sigma)",
            "filter.odometry_scale_sigma",
            [](O& o) -> double& { return o.filter.odometry_scale_sigma; });
   f.Number("odometry-scale-consider-sigma", "S",

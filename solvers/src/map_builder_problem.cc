@@ -494,43 +494,31 @@ void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
       }
     }
   }
-  if (hold_rotation_) {
-    // The turn at its priors' mode: the biases' mean weighted by their
-    // priors' information (a loosened prior weighs less).
-    std::vector<double*> biases;
+  // A gauge held at its priors' mode: coordinate `index` of the sessions'
+  // blocks (where `free`), its mean weighted by their priors' information
+  // (a loosened prior weighs less) at `mean`. Held for the solve, not for
+  // the covariance (ComputeCovariance).
+  auto hold_mean = [&](int index, double mean, double sigma, auto free) {
+    std::vector<double*> blocks;
     std::vector<double> weights;
     for (std::size_t ti = 0; ti < tracks_.size(); ++ti) {
-      if (placed_[ti] && P->HasParameterBlock(session_[ti].data())) {
-        biases.push_back(session_[ti].data());
-        const double sigma = SessionPriorSigma(ti, 0);
-        weights.push_back(1.0 / (sigma * sigma));
+      if (placed_[ti] && free(ti) && P->HasParameterBlock(session_[ti].data())) {
+        blocks.push_back(session_[ti].data());
+        const double prior = SessionPriorSigma(ti, index);
+        weights.push_back(1.0 / (prior * prior));
       }
     }
-    if (!biases.empty()) {
-      const ceres::ResidualBlockId id = P->AddResidualBlock(
-          new MeanPriorFactor(weights, 2, 0, 0.0, kHeldGaugeSigmaRad), nullptr, biases);
-      // Held for the solve, not for the covariance (ComputeCovariance).
-      if (count) gauge_blocks_.push_back(id);
-    }
-  }
+    if (blocks.empty()) return;
+    const ceres::ResidualBlockId id = P->AddResidualBlock(
+        new MeanPriorFactor(weights, 2, index, mean, sigma), nullptr, blocks);
+    if (count) gauge_blocks_.push_back(id);
+  };
+  // The turn: the heading biases' mean at 0.
+  if (hold_rotation_) hold_mean(0, 0.0, kHeldGaugeSigmaRad, [](std::size_t) { return true; });
+  // The scale, at 1 (the dead reckoning's own): the free step scales' mean.
+  // Sessions that share APs still fix their relative scales.
   if (hold_scale_) {
-    // The scale at its priors' mode, 1 (the dead reckoning's own): the free
-    // scales' mean weighted by their priors' information. Sessions that
-    // share APs still fix their relative scales.
-    std::vector<double*> scales;
-    std::vector<double> weights;
-    for (std::size_t ti = 0; ti < tracks_.size(); ++ti) {
-      if (placed_[ti] && scale_free_[ti] && P->HasParameterBlock(session_[ti].data())) {
-        scales.push_back(session_[ti].data());
-        const double sigma = SessionPriorSigma(ti, 1);
-        weights.push_back(1.0 / (sigma * sigma));
-      }
-    }
-    if (!scales.empty()) {
-      const ceres::ResidualBlockId id = P->AddResidualBlock(
-          new MeanPriorFactor(weights, 2, 1, 1.0, kHeldGaugeScale), nullptr, scales);
-      if (count) gauge_blocks_.push_back(id);
-    }
+    hold_mean(1, 1.0, kHeldGaugeScale, [&](std::size_t ti) { return scale_free_[ti]; });
   }
   AddLandmarkAndModelPriors(P, hold_path_loss, count);
 }

@@ -82,9 +82,14 @@ RangeSlamOptions SessionTrackerOptions::FilterFor(const LandmarkMap* map,
   // The grid profiles each scan's offset: a session's one in the state would
   // never be corrected.
   if (rssi_offset == StateSwitch::kAuto && UsesGrid(map != nullptr)) o.estimate_rssi_offset = false;
+  // What measures the scale: a map's landmarks (multi-user loads them;
+  // ekf-slam takes only a map's path loss) or landmarks' powers not in the
+  // state (their ranges are then metres). Dead reckoning has neither.
+  const bool scale_measured =
+      method != TrackMethod::kDeadReckoning &&
+      ((method == TrackMethod::kMultiUserEkf && map != nullptr) || !o.estimate_landmark_power);
   o.estimate_odometry_scale = odometry_scale != StateSwitch::kOff;
-  o.odometry_scale_consider = odometry_scale == StateSwitch::kAuto && map == nullptr &&
-                              o.estimate_landmark_power;
+  o.odometry_scale_consider = odometry_scale == StateSwitch::kAuto && !scale_measured;
   if (o.odometry_scale_consider) o.odometry_scale_sigma = odometry_scale_consider_sigma;
   return o;
 }

@@ -69,11 +69,9 @@ TEST(EkfCorrect, AConsiderParameterStaysAsItIsAndKeepsItsVariance) {
   EXPECT_NEAR(P(0, 1), 1.0 / 3.0, 1e-12);
   EXPECT_NEAR(P(1, 0), 1.0 / 3.0, 1e-12);
   EXPECT_NEAR(P(1, 1), 3.0, 1e-12);
-  // Out of range: no consider parameter.
-  x.setZero();
-  P << 2, 1, 1, 3;
-  EkfCorrect(y, H, R, 0, &x, &P, 5);
-  EXPECT_NEAR(x(1), 1.0 / 3.0, 1e-12);
+  // An index outside the state is refused.
+  EXPECT_THROW(EkfCorrect(y, H, R, 0, &x, &P, 2), std::invalid_argument);
+  EXPECT_THROW(EkfCorrect(y, H, R, 0, &x, &P, -2), std::invalid_argument);
 }
 
 TEST(InitializeLandmark, RecoversAKnownApAndRefusesALine) {
@@ -1069,6 +1067,23 @@ TEST(RangeSlamEkf, CorrectWalkablePullsAPoseOutOfAShop) {
   EXPECT_EQ(free.pose(), Eigen::Vector3d(4.0, 5.0, 0.0));
 }
 
+// Two mapped landmarks, six steps and twelve ranges from `o`'s filter: a
+// state whose pose, odometry scale and landmarks are correlated.
+RangeSlamEkf CorrelatedByRanges(const RangeSlamOptions& o) {
+  RangeSlamEkf ekf(o);
+  ekf.SetPose({0.0, 0.0, 0.3}, Eigen::Vector3d(0.04, 0.04, 0.01).asDiagonal());
+  SlamMap map;
+  map.landmarks = {{"a", {6.0, 2.0}}, {"b", {3.0, -5.0}}};
+  map.covariance = Eigen::MatrixXd::Identity(4, 4) * 0.5;
+  ekf.LoadMap(map);
+  for (int k = 0; k < 6; ++k) {
+    ekf.PredictTurnThenMove(0.8, 0.05);
+    ekf.CorrectRange("a", 5.5 - 0.4 * k, 0.3);
+    ekf.CorrectRange("b", 5.0 + 0.3 * k, 0.3);
+  }
+  return ekf;
+}
+
 // The odometry scale as a consider parameter: carried at 1 with its prior
 // variance through steps, range corrections and a position fix, never
 // corrected, while it widens the pose's covariance beyond that of a filter
@@ -1079,17 +1094,7 @@ TEST(RangeSlamEkf, AConsideredOdometryScaleIsCarriedNeverCorrected) {
     o.estimate_odometry_scale = in_state;
     o.odometry_scale_consider = consider;
     o.odometry_scale_sigma = 0.1;
-    RangeSlamEkf ekf(o);
-    ekf.SetPose({0.0, 0.0, 0.3}, Eigen::Vector3d(0.04, 0.04, 0.01).asDiagonal());
-    SlamMap map;
-    map.landmarks = {{"a", {6.0, 2.0}}, {"b", {3.0, -5.0}}};
-    map.covariance = Eigen::MatrixXd::Identity(4, 4) * 0.5;
-    ekf.LoadMap(map);
-    for (int k = 0; k < 6; ++k) {
-      ekf.PredictTurnThenMove(0.8, 0.05);
-      ekf.CorrectRange("a", 5.5 - 0.4 * k, 0.3);
-      ekf.CorrectRange("b", 5.0 + 0.3 * k, 0.3);
-    }
+    RangeSlamEkf ekf = CorrelatedByRanges(o);
     EXPECT_TRUE(ekf.SetPositionMarginal(ekf.pose().head<2>() + Eigen::Vector2d(0.3, 0.1),
                                         0.5 * ekf.pose_covariance().topLeftCorner<2, 2>()));
     for (int k = 0; k < 4; ++k) ekf.PredictTurnThenMove(0.8, 0.0);
@@ -1105,6 +1110,41 @@ TEST(RangeSlamEkf, AConsideredOdometryScaleIsCarriedNeverCorrected) {
   EXPECT_GT(wide, without.pose_covariance().topLeftCorner(2, 2).trace());
 }
 
+// With a considered scale, the position's marginal replaced is the
+// Schmidt-Kalman update of the equivalent position fix: the gain's scale
+// row zeroed, Joseph's form (EkfCorrect with the consider index).
+TEST(RangeSlamEkf, SetPositionMarginalOfAConsideredScaleIsTheSchmidtUpdate) {
+  RangeSlamOptions o;
+  o.estimate_odometry_scale = true;
+  o.odometry_scale_consider = true;
+  RangeSlamEkf ekf = CorrelatedByRanges(o);
+  Eigen::VectorXd x = ekf.state();
+  Eigen::MatrixXd P = ekf.covariance();
+  ASSERT_GT(std::abs(P(3, 0)) + std::abs(P(3, 1)), 1e-4);  // the scale is correlated
+  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(2, x.size());
+  H(0, 0) = H(1, 1) = 1;
+  Eigen::MatrixXd R(2, 2);
+  R << 0.3, 0.1, 0.1, 0.5;
+  Eigen::VectorXd y(2);
+  y << 0.7, -0.4;
+  // The full update's position marginal is the Schmidt update's too.
+  const Eigen::MatrixXd S = H * P * H.transpose() + R;
+  const Eigen::Vector2d mean = x.head<2>() + (P * H.transpose() * S.inverse() * y).head<2>();
+  const Eigen::Matrix2d cov =
+      (P - P * H.transpose() * S.inverse() * H * P).topLeftCorner<2, 2>();
+  EkfCorrect(y, H, R, 0, &x, &P, 3);
+  ASSERT_TRUE(ekf.SetPositionMarginal(mean, 0.5 * (cov + cov.transpose())));
+  EXPECT_LT((ekf.state() - x).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_LT((ekf.covariance() - P).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_EQ(ekf.odometry_scale(), 1.0);
+  // A consider parameter needs the scale in the state.
+  RangeSlamOptions bad;
+  bad.odometry_scale_consider = true;
+  std::string error;
+  EXPECT_FALSE(bad.IsValid(&error));
+  EXPECT_NE(error.find("odometry_scale_consider"), std::string::npos) << error;
+}
+
 // Replacing the position's marginal by a linear position fix's posterior
 // gives the whole state that fix's Kalman update gives: the heading, the
 // odometry scale and the landmarks move through their correlation with the
@@ -1112,17 +1152,7 @@ TEST(RangeSlamEkf, AConsideredOdometryScaleIsCarriedNeverCorrected) {
 TEST(RangeSlamEkf, SetPositionMarginalIsTheKalmanUpdateOfAPositionFix) {
   RangeSlamOptions o;
   o.estimate_odometry_scale = true;
-  RangeSlamEkf ekf(o);
-  ekf.SetPose({0.0, 0.0, 0.3}, Eigen::Vector3d(0.04, 0.04, 0.01).asDiagonal());
-  SlamMap map;
-  map.landmarks = {{"a", {6.0, 2.0}}, {"b", {3.0, -5.0}}};
-  map.covariance = Eigen::MatrixXd::Identity(4, 4) * 0.5;
-  ekf.LoadMap(map);
-  for (int k = 0; k < 6; ++k) {  // steps and ranges: the state gets correlated
-    ekf.PredictTurnThenMove(0.8, 0.05);
-    ekf.CorrectRange("a", 5.5 - 0.4 * k, 0.3);
-    ekf.CorrectRange("b", 5.0 + 0.3 * k, 0.3);
-  }
+  RangeSlamEkf ekf = CorrelatedByRanges(o);
   const Eigen::VectorXd x = ekf.state();
   const Eigen::MatrixXd P = ekf.covariance();
   ASSERT_GT(std::abs(P(0, 5)) + std::abs(P(1, 6)) + std::abs(P(2, 0)), 1e-4);

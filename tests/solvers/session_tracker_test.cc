@@ -274,19 +274,26 @@ TEST(SessionTracker, TheAutoSwitchesFollowTheirRules) {
   EXPECT_FALSE(o.FilterFor(nullptr, "phone").estimate_rssi_offset);
   // The sessions' filter waits for more readings than RangeSlamOptions{}.
   EXPECT_GT(o.filter.init.min_observations, RangeSlamOptions{}.init.min_observations);
-  // The odometry scale: in the state unless off; auto estimates it with a
-  // map or with the landmarks' power held, and only considers it without
-  // a map in the RSSI form (which trades the two); on estimates it, off
+  // The odometry scale: in the state unless off; auto estimates it where
+  // something measures it (multi-user with a map's landmarks, or the
+  // landmarks' power held) and considers it elsewhere (ekf-slam takes only
+  // a map's path loss; dead reckoning reads nothing); on estimates it, off
   // leaves it out, whatever the map and the filter's own fields say.
   o = {};
   o.filter.estimate_odometry_scale = false;
   EXPECT_TRUE(o.FilterFor(nullptr, "phone").estimate_odometry_scale);
   EXPECT_TRUE(o.FilterFor(nullptr, "phone").odometry_scale_consider);
   EXPECT_EQ(o.FilterFor(nullptr, "phone").odometry_scale_sigma, o.odometry_scale_consider_sigma);
+  o.method = TrackMethod::kEkfSlam;
+  EXPECT_TRUE(o.FilterFor(&map, "phone").odometry_scale_consider);
+  o.method = TrackMethod::kMultiUserEkf;
+  EXPECT_TRUE(o.FilterFor(nullptr, "phone").odometry_scale_consider);
   EXPECT_FALSE(o.FilterFor(&map, "phone").odometry_scale_consider);
   EXPECT_EQ(o.FilterFor(&map, "phone").odometry_scale_sigma, o.filter.odometry_scale_sigma);
   o.landmark_power = StateSwitch::kOff;
   EXPECT_FALSE(o.FilterFor(nullptr, "phone").odometry_scale_consider);
+  o.method = TrackMethod::kDeadReckoning;
+  EXPECT_TRUE(o.FilterFor(nullptr, "phone").odometry_scale_consider);
   o = {};
   o.odometry_scale = StateSwitch::kOn;
   o.filter.odometry_scale_consider = true;

@@ -1,18 +1,25 @@
 #include "iloc/filters/ekf.h"
 
+#include <stdexcept>
+#include <string>
+
 #include <Eigen/Cholesky>
 
 namespace iloc {
 
 double EkfCorrect(const Eigen::VectorXd& y, const Eigen::MatrixXd& H, const Eigen::MatrixXd& R,
                   double gate, Eigen::VectorXd* x, Eigen::MatrixXd* P, int consider) {
+  if (consider < -1 || consider >= x->size()) {
+    throw std::invalid_argument("EkfCorrect: consider index " + std::to_string(consider) +
+                                " outside the state (size " + std::to_string(x->size()) + ")");
+  }
   const Eigen::MatrixXd PHt = (*P) * H.transpose();
   const Eigen::MatrixXd S = H * PHt + R;
   const Eigen::LDLT<Eigen::MatrixXd> ldlt(S);
   const double d2 = y.dot(ldlt.solve(y));
   if (gate > 0 && d2 > gate) return d2;
   Eigen::MatrixXd K = ldlt.solve(PHt.transpose()).transpose();
-  if (consider >= 0 && consider < K.rows()) K.row(consider).setZero();
+  if (consider >= 0) K.row(consider).setZero();
   *x += K * y;
   // Joseph form expanded: (I - KH) P (I - KH)^T + K R K^T
   //   = P - K (HP) - (HP)^T K^T + K S K^T   (exact for any K),

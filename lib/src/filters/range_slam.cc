@@ -60,6 +60,9 @@ bool RangeSlamOptions::IsValid(std::string* error) const {
   }
   if (max_landmark_resets < 0) return fail("max_landmark_resets: must be >= 0");
   if (!nonneg(buffer_spacing_m)) return fail("buffer_spacing_m: must be finite and >= 0");
+  if (odometry_scale_consider && !estimate_odometry_scale) {
+    return fail("odometry_scale_consider needs estimate_odometry_scale (a scale in the state)");
+  }
   if (!positive(odometry_scale_sigma) || !positive(rssi_offset_sigma_db) ||
       !positive(scale_sigma) || !positive(offset_sigma_m) || !positive(landmark_power_sigma_db) ||
       !positive(map_power_sigma_db)) {
@@ -575,8 +578,12 @@ bool RangeSlamEkf::SetPositionMarginal(const Eigen::Vector2d& mean,
   const Eigen::LLT<Eigen::Matrix2d> old_llt(P_.topLeftCorner<2, 2>());
   if (new_llt.info() != Eigen::Success || old_llt.info() != Eigen::Success) return false;
   // Q = P_{:,p} P_pp^-1, the regression of the whole state on the position.
-  Eigen::MatrixXd Q = old_llt.solve(P_.leftCols<2>().transpose()).transpose();
-  if (consider_ >= 0) Q.row(consider_).setZero();  // a consider parameter stays as it is
+  const Eigen::MatrixXd Q = old_llt.solve(P_.leftCols<2>().transpose()).transpose();
+  // A consider parameter (Schmidt-Kalman): its mean and variance stay as
+  // they are, its covariances with the rest are the full update's (the
+  // zeroed gain row changes only its own diagonal; EkfCorrect).
+  const double consider_mean = consider_ >= 0 ? x_(consider_) : 0.0;
+  const double consider_var = consider_ >= 0 ? P_(consider_, consider_) : 0.0;
   const Eigen::Vector2d shift = mean - x_.head<2>();
   // P += Q W Q^T as two symmetric rank-one terms (W = sum s_i v_i v_i^T):
   // O(n^2), and exactly symmetric (u u^T is).
@@ -594,6 +601,10 @@ bool RangeSlamEkf::SetPositionMarginal(const Eigen::Vector2d& mean,
   }
   x_.head<2>() = mean;  // exactly, whatever the rounding of Q's first rows
   P_.topLeftCorner<2, 2>() = covariance;
+  if (consider_ >= 0) {
+    x_(consider_) = consider_mean;
+    P_(consider_, consider_) = consider_var;
+  }
   x_(2) = NormalizeAngle(x_(2));
   ++corrections_;
   return true;

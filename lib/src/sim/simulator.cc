@@ -104,18 +104,18 @@ constexpr double kCounterSmoothingS = 0.045;
 // The range over a stride of the activity |a - g| (the norm of
 // GaitAcceleration) of steady walking with vertical amplitude `vertical` at
 // `cadence_hz`, sampled at `rate_hz` and smoothed by the counter's low-pass
-// (kCounterSmoothingS): the extremes over the last two strides of eight,
-// once the filter has settled.
+// (kCounterSmoothingS): the extremes over the last two steps of eight,
+// once the filter has settled (the norm repeats every step).
 double MeasuredActivityRange(double vertical, double cadence_hz, double rate_hz) {
   const double dt = 1.0 / rate_hz;
   const double gain = 1.0 - std::exp(-dt / kCounterSmoothingS);
-  const int per_stride = std::max(4, static_cast<int>(std::ceil(rate_hz / cadence_hz)));
+  const int per_step = std::max(4, static_cast<int>(std::ceil(rate_hz / cadence_hz)));
   double smoothed = GaitAcceleration(vertical, 1.0, 0.0).norm();
   double lo = 1e300, hi = 0;
-  for (int i = 0; i < 8 * per_stride; ++i) {
+  for (int i = 0; i < 8 * per_step; ++i) {
     const double phase = 2 * 3.14159265358979323846 * cadence_hz * dt * i;
     smoothed += gain * (GaitAcceleration(vertical, 1.0, phase).norm() - smoothed);
-    if (i >= 6 * per_stride) {
+    if (i >= 6 * per_step) {
       lo = std::min(lo, smoothed);
       hi = std::max(hi, smoothed);
     }
@@ -127,7 +127,8 @@ double MeasuredActivityRange(double vertical, double cadence_hz, double rate_hz)
 // range (MeasuredActivityRange) of `range_mps2`. Above about 0.5 m/s^2 the
 // range grows monotonically with the amplitude (below, the fixed sway
 // dominates); the targets are at least 2 m/s^2, so bisection over
-// [0, 8 range + 1] finds it (the low-pass takes about a third off at 50 Hz).
+// [0, 8 range + 1] finds it (the low-pass takes about a quarter off the
+// range at 50 Hz).
 double GaitAmplitudeForActivityRange(double range_mps2, double cadence_hz, double rate_hz) {
   double a = 0.0, b = 8.0 * range_mps2 + 1.0;
   for (int it = 0; it < 60; ++it) {

@@ -14,7 +14,8 @@ namespace iloc {
 /// consider parameter (the Schmidt-Kalman filter): its row of K is zeroed,
 /// so the correction never moves it or its variance, while its uncertainty
 /// still widens the others' through their covariance (Joseph's form holds
-/// for any gain); -1: none.
+/// for any gain); -1: none. @throws std::invalid_argument for an index
+/// outside [-1, x.size()).
 double EkfCorrect(const Eigen::VectorXd& y, const Eigen::MatrixXd& H, const Eigen::MatrixXd& R,
                   double gate, Eigen::VectorXd* x, Eigen::MatrixXd* P, int consider = -1);
 

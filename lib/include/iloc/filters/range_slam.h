@@ -212,6 +212,8 @@ class RangeSlamEkf {
   /// update a numerical posterior of the position makes (PositionPosteriorOnGrid,
   /// particle_map_matcher.h): Bayes's rule on the position, moment-matched,
   /// where a linearised update of a strongly non-linear measurement is not.
+  /// A considered odometry scale keeps its mean and variance, its
+  /// covariances with the rest the update's (the Schmidt-Kalman filter's).
   /// Not gated. False (nothing changed) for a non-finite mean or a
   /// covariance that is not symmetric positive definite.
   bool SetPositionMarginal(const Eigen::Vector2d& mean, const Eigen::Matrix2d& covariance);

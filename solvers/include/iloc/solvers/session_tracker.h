@@ -121,20 +121,25 @@ struct SessionTrackerOptions {
   /// scans in (it profiles each scan's offset; on is refused there).
   StateSwitch rssi_offset = StateSwitch::kAuto;
   /// A scale on the odometry distances in the state (on: estimated). auto:
-  /// estimated with a map or with the landmarks' RSSI at 1 m not in the
-  /// state; else a consider parameter (RangeSlamOptions::
-  /// odometry_scale_consider: its uncertainty carried, never corrected).
-  /// There the filter places every landmark itself (multi-user: earlier
-  /// walks did) and estimates each one's power: a walk k times longer fits
-  /// every reading as well with each power shifted by 10 gamma log10 k, so
-  /// the scale is a gauge nothing sees, and the filter had moved it by what
-  /// its priors and early landmarks favoured (docs/filters.md).
+  /// estimated where something measures it (multi-user with a map's
+  /// landmarks, or the landmarks' RSSI at 1 m not in the state); else a
+  /// consider parameter (RangeSlamOptions::odometry_scale_consider: its
+  /// uncertainty carried, never corrected), also for dead reckoning. There
+  /// the filter places every landmark itself (multi-user: earlier walks
+  /// did; ekf-slam takes only a map's path loss) and estimates each one's
+  /// power: a walk k times longer fits every reading as well with each
+  /// power shifted by 10 gamma log10 k, so the scale is a gauge nothing
+  /// sees, and the filter had moved it by what its priors and early
+  /// landmarks favoured (docs/filters.md). A floor plan is not counted.
   StateSwitch odometry_scale = StateSwitch::kAuto;
-  /// The considered scale's sigma: the spread of Weinberg's k between
-  /// walkers (published 0.41-0.5: 5.7 % of its middle for a uniform spread),
-  /// what the walk's length may be off by when nothing measures it. With
-  /// filter.odometry_scale_sigma's 0.15 the poses' covariance was 3-5 times
-  /// too wide (mean NEES 0.4 on thesis-sim seeds 11-49 odd; docs/filters.md).
+  /// The considered scale's sigma (it replaces filter.odometry_scale_sigma
+  /// there): the spread of Weinberg's k between walkers (published
+  /// 0.41-0.5: 5.7 % of its middle for a uniform spread), what the walk's
+  /// length may be off by when nothing measures it. At 0.15 the pose's
+  /// covariance was so wide that the filter's own landmarks pulled it
+  /// further (shape 0.727 against 0.441 m on thesis-sim seeds 11-49 odd;
+  /// docs/filters.md); at 0.057 venue seed 9's dead reckoning has a mean
+  /// NEES of 3.46 (1.82 at 0.15).
   double odometry_scale_consider_sigma = 0.057;
   /// kParticle. Its walkable_sigma_m is walkable_sigma_m above.
   ParticleMapMatcherOptions particles;
