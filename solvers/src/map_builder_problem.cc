@@ -440,7 +440,7 @@ void Builder::AddLandmarkAndModelPriors(ceres::Problem* P, bool hold_path_loss, 
 void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
   MapBuildSummary& sm = res_.summary;
   const bool count = P == problem_.get();  // the fine problem: counted, its radio blocks kept
-  if (count) gauge_blocks_.clear();       // set below when this problem holds the turn or scale
+  if (count) gauge_blocks_.clear();        // set below when this problem holds the turn or scale
   // One loss object for all radio residuals (the problem does not own it).
   ceres::LossFunction* loss = Loss(f);
   if (loss != nullptr) losses_.emplace_back(loss);
@@ -509,8 +509,8 @@ void Builder::Assemble(ceres::Problem* P, double f, bool hold_path_loss) {
       }
     }
     if (blocks.empty()) return;
-    const ceres::ResidualBlockId id = P->AddResidualBlock(
-        new MeanPriorFactor(weights, 2, index, mean, sigma), nullptr, blocks);
+    const ceres::ResidualBlockId id =
+        P->AddResidualBlock(new MeanPriorFactor(weights, 2, index, mean, sigma), nullptr, blocks);
     if (count) gauge_blocks_.push_back(id);
   };
   // The turn: the heading biases' mean at 0.

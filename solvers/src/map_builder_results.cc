@@ -113,8 +113,8 @@ void Builder::ComputeCovariance() {
   const auto t0 = std::chrono::steady_clock::now();
   // The held turn and scale (hold_rotation_, hold_scale_) fixed where the
   // solve stops in a valley the data do not see; the covariance keeps that
-  // valley's width, as the heading and scale priors alone give it (an AP far from the one anchored place is
-  // uncertain across the line to it by the map's turn).
+  // valley's width, as the heading and scale priors alone give it (an AP far from the one anchored
+  // place is uncertain across the line to it by the map's turn).
   for (ceres::ResidualBlockId id : gauge_blocks_) problem_->RemoveResidualBlock(id);
   gauge_blocks_.clear();
   std::vector<int> free;

@@ -1130,8 +1130,7 @@ TEST(RangeSlamEkf, SetPositionMarginalOfAConsideredScaleIsTheSchmidtUpdate) {
   // The full update's position marginal is the Schmidt update's too.
   const Eigen::MatrixXd S = H * P * H.transpose() + R;
   const Eigen::Vector2d mean = x.head<2>() + (P * H.transpose() * S.inverse() * y).head<2>();
-  const Eigen::Matrix2d cov =
-      (P - P * H.transpose() * S.inverse() * H * P).topLeftCorner<2, 2>();
+  const Eigen::Matrix2d cov = (P - P * H.transpose() * S.inverse() * H * P).topLeftCorner<2, 2>();
   EkfCorrect(y, H, R, 0, &x, &P, 3);
   ASSERT_TRUE(ekf.SetPositionMarginal(mean, 0.5 * (cov + cov.transpose())));
   EXPECT_LT((ekf.state() - x).cwiseAbs().maxCoeff(), 1e-9);

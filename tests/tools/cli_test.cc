@@ -2262,8 +2262,9 @@ TEST(Cli, AMapAnchoredAtOnePlaceKeepsTheDeadReckoningsTurnAndScale) {
   ASSERT_TRUE(j.contains("notes")) << j;
   bool scale_note = false;
   for (const auto& n : j["notes"]) {
-    scale_note = scale_note || n.get<std::string>().find("held at the dead reckoning's (the step "
-                                                         "scales' mean at 1)") != std::string::npos;
+    scale_note = scale_note || n.get<std::string>().find(
+                                   "held at the dead reckoning's (the step "
+                                   "scales' mean at 1)") != std::string::npos;
   }
   EXPECT_TRUE(scale_note) << j["notes"];
   // --step-scale on leaves the mean to the priors: the scale moves again.

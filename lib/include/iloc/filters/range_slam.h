@@ -293,7 +293,7 @@ class RangeSlamEkf {
 
   RangeSlamOptions options_;
   int odo_ = -1;             // index of the odometry scale, -1 if none
-  int consider_ = -1;  // a consider parameter: odo_ with odometry_scale_consider, else -1
+  int consider_ = -1;        // a consider parameter: odo_ with odometry_scale_consider, else -1
   int hb_ = -1;              // index of the measured heading's bias, -1 if none
   int cal_ = -1;             // index of the range scale (offset follows), -1 if none
   int rssi_ = -1;            // index of the device RSSI offset, -1 if none
