@@ -595,14 +595,16 @@ void Builder::PlaceSessions() {
   // seed 9: the PDR 20 % short, the map as short, every residual fine). It
   // is a gauge as the turn is: left free, the solve moved it by what A's
   // prior and the phones' offsets happened to favour (thesis-sim seeds
-  // 10-49: a scale 8 % from the dead reckoning's in the mean, correlated
-  // -0.19 with the correction the walk needed). It is held at the step
-  // scales' prior mode, 1: the dead reckoning's own calibration.
-  // (force_step_scale, `--step-scale on`, leaves it to the priors.)
-  hold_scale_ = kind_ == MeasurementKind::kRssi && one_place && !fixes && o_.walkable == nullptr &&
-                !o_.force_step_scale &&
+  // 10-49: its spread over the walks 0.082 against the dead reckoning's
+  // 0.048, correlated -0.19 with the correction the walk needed). It is
+  // held at the step scales' prior mode, 1: the dead reckoning's own
+  // calibration. (force_step_scale, `--step-scale on`, leaves it to the
+  // priors.)
+  const bool scale_gauge =
+      kind_ == MeasurementKind::kRssi && one_place && !fixes && o_.walkable == nullptr;
+  hold_scale_ = scale_gauge && !o_.force_step_scale &&
                 std::find(scale_free_.begin(), scale_free_.end(), true) != scale_free_.end();
-  if (kind_ == MeasurementKind::kRssi && one_place && !fixes && o_.walkable == nullptr) {
+  if (scale_gauge) {
     res_.summary.notes.push_back(
         "the map's scale rests on the priors alone: every anchor is within 1 m of one place and "
         "there is no prior map, and RSSI cannot fix a scale (a map k times larger fits as well "
