@@ -91,7 +91,19 @@ RangeSlamOptions SessionTrackerOptions::FilterFor(const LandmarkMap* map,
   o.estimate_odometry_scale = odometry_scale != StateSwitch::kOff;
   o.odometry_scale_consider = odometry_scale == StateSwitch::kAuto && !scale_measured;
   if (o.odometry_scale_consider) o.odometry_scale_sigma = odometry_scale_consider_sigma;
+  // Held, its increments' random walk is the heading's (PredictMotion):
+  // estimated as the bias's it let the early landmarks bend the walk
+  // (docs/filters.md).
+  if (HeldTurnSigma(map) > 0 || heading_bias == StateSwitch::kOff) o.heading_bias_sigma_rad = 0;
   return o;
+}
+
+double SessionTrackerOptions::HeldTurnSigma(const LandmarkMap* map) const {
+  // What measures the turn about the first mark: only a map's landmarks.
+  const bool turn_measured = method == TrackMethod::kMultiUserEkf && map != nullptr;
+  return heading_bias == StateSwitch::kAuto && !turn_measured && method != TrackMethod::kParticle
+             ? filter.heading_bias_sigma_rad
+             : 0.0;
 }
 
 bool SessionTrackerOptions::IsValid(std::string* error) const {
@@ -446,10 +458,11 @@ SessionTrack SessionTracker::Track(const Session& s) {
   const double start_yaw = pdr.steps.empty() ? 0.0 : pdr.steps.front().yaw_radians;
   // Variances. The first heading is the source's: at least its measured
   // error's and (0.05 rad)^2; a bias in the state adds its own
-  // (RangeSlamEkf::SetPose), else 0.05 rad^2 (13 deg, the former start)
-  // stands for it.
+  // (RangeSlamEkf::SetPose), a held one is the reported turn's (below),
+  // else 0.05 rad^2 (13 deg, the former start) stands for it.
+  const double held_turn = options_.HeldTurnSigma(model_);
   const double heading_var =
-      std::max(filter_options.heading_bias_sigma_rad > 0 ? 0.0025 : 0.05,
+      std::max(filter_options.heading_bias_sigma_rad > 0 || held_turn > 0 ? 0.0025 : 0.05,
                filter_options.heading_error_sigma_rad * filter_options.heading_error_sigma_rad);
   ekf.SetPose({s.marks.front().x_m, s.marks.front().y_m, start_yaw},
               Eigen::Vector3d(0.01, 0.01, heading_var).asDiagonal());
@@ -460,6 +473,16 @@ SessionTrack SessionTracker::Track(const Session& s) {
     FilterSession(s, pdr, options_, model_, walkable_, &ekf, &out);
   }
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  // A held bias: the reported covariances carry the turn about the first
+  // mark, its gauge (x - x0 turned by b ~ N(0, held_turn^2): J = perp(x - x0)).
+  auto with_turn = [&](const Eigen::Vector2d& xy, Eigen::Matrix2d* cov) {
+    const Eigen::Vector2d j(-(xy.y() - out.start_xy_m.y()), xy.x() - out.start_xy_m.x());
+    *cov += held_turn * held_turn * j * j.transpose();
+  };
+  if (held_turn > 0) {
+    for (std::size_t i = 0; i < out.covariance.size(); ++i)
+      with_turn(out.xy_m[i], &out.covariance[i]);
+  }
   out.readings_gated = ekf.gated();
   out.readings_deferred = ekf.deferred();
   out.landmarks_initialised = ekf.num_landmarks();
@@ -469,6 +492,7 @@ SessionTrack SessionTracker::Track(const Session& s) {
   out.odometry_scale = ekf.odometry_scale();
   out.rssi_offset_db = ekf.rssi_offset_db();
   out.final_covariance = ekf.pose_covariance().topLeftCorner<2, 2>();
+  if (held_turn > 0) with_turn(ekf.pose().head<2>(), &out.final_covariance);
   const SlamMap made = ekf.Map();
   for (const MapLandmark& l : made.landmarks) out.landmarks[l.id] = l.xy_m;
   if (options_.method == TrackMethod::kEkfSlam || options_.method == TrackMethod::kMultiUserEkf) {

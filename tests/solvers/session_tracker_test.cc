@@ -79,6 +79,41 @@ TEST(SessionTracker, DeadReckoningReadsNoWifiAndTheFilterDoes) {
   EXPECT_GT((dr.xy_m.back() - ekf.xy_m.back()).norm(), 0.05);
 }
 
+// Without a map the heading bias is held (SessionTrackerOptions::
+// heading_bias): the filter's estimate is the same whatever its sigma, and
+// each reported covariance carries the turn about the first mark,
+// sigma^2 J J^T with J = perp(x - x0); estimated (on), the bias moves the
+// path.
+TEST(SessionTracker, AHeldHeadingBiasIsTheTurnAboutTheFirstMarkInTheCovariance) {
+  const Session s = Walker(1);
+  SessionTrackerOptions o = Placing();
+  o.method = TrackMethod::kEkfSlam;
+  o.filter.heading_bias_sigma_rad = 0.2;
+  const SessionTrack held = SessionTracker(o, nullptr, nullptr).Track(s);
+  o.filter.heading_bias_sigma_rad = 1e-9;
+  const SessionTrack bare = SessionTracker(o, nullptr, nullptr).Track(s);
+  o.filter.heading_bias_sigma_rad = 0.2;
+  o.heading_bias = StateSwitch::kOn;
+  const SessionTrack estimated = SessionTracker(o, nullptr, nullptr).Track(s);
+  ASSERT_GT(held.readings_used, 10u);
+  ASSERT_EQ(held.xy_m.size(), bare.xy_m.size());
+  const Eigen::Vector2d x0 = held.start_xy_m;
+  double far = 0;
+  for (std::size_t i = 0; i < held.xy_m.size(); ++i) {
+    EXPECT_LT((held.xy_m[i] - bare.xy_m[i]).norm(), 1e-9);
+    const Eigen::Vector2d j(-(held.xy_m[i].y() - x0.y()), held.xy_m[i].x() - x0.x());
+    const Eigen::Matrix2d turn = 0.04 * j * j.transpose();
+    EXPECT_LT((held.covariance[i] - bare.covariance[i] - turn).cwiseAbs().maxCoeff(), 1e-6);
+    far = std::max(far, j.norm());
+  }
+  ASSERT_GT(far, 5.0);  // the walk leaves its first mark
+  double moved = 0;
+  for (std::size_t i = 0; i < held.xy_m.size(); ++i) {
+    moved = std::max(moved, (estimated.xy_m[i] - held.xy_m[i]).norm());
+  }
+  EXPECT_GT(moved, 0.05);
+}
+
 TEST(SessionTracker, MultiUserContinuesFromThePreviousSessionsMap) {
   SessionTrackerOptions o = Placing();
   o.method = TrackMethod::kMultiUserEkf;
@@ -302,6 +337,31 @@ TEST(SessionTracker, TheAutoSwitchesFollowTheirRules) {
   o.odometry_scale = StateSwitch::kOff;
   o.filter.estimate_odometry_scale = true;
   EXPECT_FALSE(o.FilterFor(&map, "phone").estimate_odometry_scale);
+  // The heading bias: auto estimates it only where a map's landmarks
+  // measure the turn (multi-user with a map) and holds it elsewhere (out of
+  // the state, its sigma the reported turn's); on estimates it, off puts it
+  // nowhere.
+  o = {};
+  const double sigma = o.filter.heading_bias_sigma_rad;
+  ASSERT_GT(sigma, 0);
+  for (TrackMethod m : {TrackMethod::kDeadReckoning, TrackMethod::kEkfSlam}) {
+    o.method = m;
+    for (const LandmarkMap* with :
+         {static_cast<const LandmarkMap*>(nullptr), static_cast<const LandmarkMap*>(&map)}) {
+      EXPECT_EQ(o.FilterFor(with, "phone").heading_bias_sigma_rad, 0);
+      EXPECT_EQ(o.HeldTurnSigma(with), sigma);
+    }
+  }
+  o.method = TrackMethod::kMultiUserEkf;
+  EXPECT_EQ(o.HeldTurnSigma(nullptr), sigma);
+  EXPECT_EQ(o.FilterFor(&map, "phone").heading_bias_sigma_rad, sigma);
+  EXPECT_EQ(o.HeldTurnSigma(&map), 0);
+  o.heading_bias = StateSwitch::kOn;
+  EXPECT_EQ(o.FilterFor(nullptr, "phone").heading_bias_sigma_rad, sigma);
+  EXPECT_EQ(o.HeldTurnSigma(nullptr), 0);
+  o.heading_bias = StateSwitch::kOff;
+  EXPECT_EQ(o.FilterFor(&map, "phone").heading_bias_sigma_rad, 0);
+  EXPECT_EQ(o.HeldTurnSigma(nullptr), 0);
 }
 
 // Against a map of the true APs, a scan's readings weigh together as

@@ -141,6 +141,19 @@ struct SessionTrackerOptions {
   /// docs/filters.md); at 0.057 venue seed 9's dead reckoning has a mean
   /// NEES of 3.46 (1.82 at 0.15).
   double odometry_scale_consider_sigma = 0.057;
+  /// The measured heading's constant bias (filter.heading_bias_sigma_rad >
+  /// 0; on: estimated in the state, off: nowhere). auto: estimated where a
+  /// map's landmarks measure it (multi-user with a map); else held: not in
+  /// the filter's state, the walk's turn about its first mark the measured
+  /// heading's, and its sigma added to each reported pose covariance as
+  /// that turn's (HeldTurnSigma). Landmarks the filter placed itself (this
+  /// walk's, or earlier walks' without a map) fit a walk turned about its
+  /// first mark as well, turned with it: the turn is a gauge nothing sees,
+  /// as build-map holds it at one anchored place. In the state, estimated
+  /// or only carried (a consider parameter), its uncertainty let the
+  /// filter's own early landmarks pull the poses (docs/filters.md). A floor
+  /// plan is not counted, as for the scale.
+  StateSwitch heading_bias = StateSwitch::kAuto;
   /// kParticle. Its walkable_sigma_m is walkable_sigma_m above.
   ParticleMapMatcherOptions particles;
 
@@ -148,8 +161,14 @@ struct SessionTrackerOptions {
   /// `filter` with the switches decided. Its estimate_landmark_power,
   /// estimate_rssi_offset, estimate_odometry_scale and
   /// odometry_scale_consider are the switches' (landmark_power,
-  /// rssi_offset, odometry_scale), whatever `filter` holds.
+  /// rssi_offset, odometry_scale), whatever `filter` holds; its
+  /// heading_bias_sigma_rad is 0 unless heading_bias has the bias estimated.
   RangeSlamOptions FilterFor(const LandmarkMap* map, const std::string& device) const;
+  /// The sigma (rad) of the turn about the first mark that the reported
+  /// covariances carry for a held heading bias (heading_bias); 0 where the
+  /// bias is estimated or off, and for the particles (their own heading
+  /// model).
+  double HeldTurnSigma(const LandmarkMap* map) const;
 
   /// Whether the EKF takes scans in by the grid (scan_update, the RSSI
   /// form) when it tracks against a map (`with_map`) or not.
