@@ -1459,7 +1459,8 @@ TEST(Cli, TheSessionEkfPlacesNoLandmarkItsReadingsCannotLocate) {
   EXPECT_LE(ekf["mark_error_mean_m"].get<double>(), dr["mark_error_mean_m"].get<double>() + 1e-9);
   EXPECT_EQ(before["landmarks_placed"], 1);
   EXPECT_GT(before["landmark_error_mean_m"].get<double>(), 5.0);
-  EXPECT_GT(before["mark_error_mean_m"].get<double>(), 1.05 * dr["mark_error_mean_m"].get<double>());
+  EXPECT_GT(before["mark_error_mean_m"].get<double>(),
+            1.05 * dr["mark_error_mean_m"].get<double>());
   r = Iloc("track --method ekf-slam --format session --input " + dir.File("v") +
                " --init-min-likelihood-share 2",
            dir);
