@@ -47,7 +47,7 @@ OptionFlags<SessionTrackerOptions> MotionNoiseFlags() {
            [](O& o) -> double& { return o.filter.distance_sigma_fraction; });
   f.Number("heading-sigma-per-m", "R",
            "heading noise per metre travelled (rad/m; sessions: the random walk of the heading's "
-           "bias)",
+           "bias where the bias is estimated, else of the heading, decaying with its error)",
            "filter.heading_sigma_per_m",
            [](O& o) -> double& { return o.filter.heading_sigma_per_m; });
   // auto: sessions SessionTrackerOptions::odometry_scale's rule, plaza off.

@@ -99,7 +99,9 @@ RangeSlamOptions SessionTrackerOptions::FilterFor(const LandmarkMap* map,
 }
 
 double SessionTrackerOptions::HeldTurnSigma(const LandmarkMap* map) const {
-  // What measures the turn about the first mark: only a map's landmarks.
+  // What measures the turn about the first mark: a map's landmarks. An
+  // earlier walk's (multi-user without a map) would measure it against
+  // that walk's frame: estimated there it was worse (docs/filters.md).
   const bool turn_measured = method == TrackMethod::kMultiUserEkf && map != nullptr;
   return heading_bias == StateSwitch::kAuto && !turn_measured && method != TrackMethod::kParticle
              ? filter.heading_bias_sigma_rad
@@ -493,7 +495,20 @@ SessionTrack SessionTracker::Track(const Session& s) {
   out.rssi_offset_db = ekf.rssi_offset_db();
   out.final_covariance = ekf.pose_covariance().topLeftCorner<2, 2>();
   if (held_turn > 0) with_turn(ekf.pose().head<2>(), &out.final_covariance);
-  const SlamMap made = ekf.Map();
+  SlamMap made = ekf.Map();
+  if (held_turn > 0) {
+    // The landmarks this walk placed turn with it about its first mark: the
+    // map it leaves (the next walk's, --save-map's) carries that turn,
+    // jointly (sigma^2 g g^T, g their J's).
+    Eigen::VectorXd g = Eigen::VectorXd::Zero(made.covariance.rows());
+    for (std::size_t i = 0; i < made.landmarks.size(); ++i) {
+      if (ekf.placed_ids().count(made.landmarks[i].id) == 0) continue;
+      const Eigen::Vector2d& l = made.landmarks[i].xy_m;
+      g.segment<2>(2 * static_cast<Eigen::Index>(i)) =
+          Eigen::Vector2d(-(l.y() - out.start_xy_m.y()), l.x() - out.start_xy_m.x());
+    }
+    made.covariance += held_turn * held_turn * g * g.transpose();
+  }
   for (const MapLandmark& l : made.landmarks) out.landmarks[l.id] = l.xy_m;
   if (options_.method == TrackMethod::kEkfSlam || options_.method == TrackMethod::kMultiUserEkf) {
     // The sessions behind each landmark of the made map: a landmark placed

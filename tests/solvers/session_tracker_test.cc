@@ -85,13 +85,21 @@ TEST(SessionTracker, DeadReckoningReadsNoWifiAndTheFilterDoes) {
 // sigma^2 J J^T with J = perp(x - x0); estimated (on), the bias moves the
 // path.
 TEST(SessionTracker, AHeldHeadingBiasIsTheTurnAboutTheFirstMarkInTheCovariance) {
-  const Session s = Walker(1);
+  // Away from the origin, so that a turn about it is not one about the
+  // first mark.
+  Session s = Walker(1);
+  for (MarkedLocation& m : s.marks) {
+    m.x_m += 25.0;
+    m.y_m -= 40.0;
+  }
   SessionTrackerOptions o = Placing();
   o.method = TrackMethod::kEkfSlam;
   o.filter.heading_bias_sigma_rad = 0.2;
-  const SessionTrack held = SessionTracker(o, nullptr, nullptr).Track(s);
+  SessionTracker held_tracker(o, nullptr, nullptr);
+  const SessionTrack held = held_tracker.Track(s);
   o.filter.heading_bias_sigma_rad = 1e-9;
-  const SessionTrack bare = SessionTracker(o, nullptr, nullptr).Track(s);
+  SessionTracker bare_tracker(o, nullptr, nullptr);
+  const SessionTrack bare = bare_tracker.Track(s);
   o.filter.heading_bias_sigma_rad = 0.2;
   o.heading_bias = StateSwitch::kOn;
   const SessionTrack estimated = SessionTracker(o, nullptr, nullptr).Track(s);
@@ -107,6 +115,27 @@ TEST(SessionTracker, AHeldHeadingBiasIsTheTurnAboutTheFirstMarkInTheCovariance) 
     far = std::max(far, j.norm());
   }
   ASSERT_GT(far, 5.0);  // the walk leaves its first mark
+  EXPECT_LT((held.start_xy_m - Eigen::Vector2d(s.marks.front().x_m, s.marks.front().y_m)).norm(),
+            1e-12);
+  // The final pose (after the scans past the last step; this walk ends
+  // 1-2 m from its first mark) carries its turn too: rank one.
+  const Eigen::Matrix2d d = held.final_covariance - bare.final_covariance;
+  EXPECT_GT(d.trace(), 0.04 * 0.5 * 0.5);
+  EXPECT_LT(d.trace(), 0.04 * far * far);
+  EXPECT_LT(std::abs(d.determinant()), 1e-6 * d.trace() * d.trace());
+  // The map it leaves: each landmark it placed turns with it.
+  const LandmarkMap held_map = held_tracker.MadeMap(), bare_map = bare_tracker.MadeMap();
+  ASSERT_FALSE(held_map.aps.empty());
+  ASSERT_EQ(held_map.aps.size(), bare_map.aps.size());
+  for (std::size_t i = 0; i < held_map.aps.size(); ++i) {
+    const Eigen::Vector2d l = held_map.aps[i].xy_m - x0;
+    const Eigen::Vector2d j_l(-l.y(), l.x());
+    EXPECT_LT((held_map.aps[i].covariance_m2 - bare_map.aps[i].covariance_m2 -
+               0.04 * j_l * j_l.transpose())
+                  .cwiseAbs()
+                  .maxCoeff(),
+              1e-6);
+  }
   double moved = 0;
   for (std::size_t i = 0; i < held.xy_m.size(); ++i) {
     moved = std::max(moved, (estimated.xy_m[i] - held.xy_m[i]).norm());

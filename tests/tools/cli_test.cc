@@ -1318,11 +1318,12 @@ TEST(Cli, TrackAgainstAMapByTheGridIsNearerAndConsistent) {
 }
 
 // Each session measures its heading source's error against its gyroscope
-// (a Gauss-Markov process in the filter) and the filter carries a constant
-// heading bias: on venue seed 9 (a seed nothing was chosen on) the dead
-// reckoning's covariance then all but holds its errors (mean NEES 3.46, 2
-// for a consistent filter), where the increments' random walk alone does
-// not (12.4); the path itself is the same. Corridor walker 3 against a map of
+// (a Gauss-Markov process in the filter) and the covariance carries a
+// constant heading bias (held: the turn about the first mark): on venue
+// seed 9 (a seed nothing was chosen on) the dead reckoning's covariance
+// then all but holds its errors (mean NEES 3.91, 2 for a consistent
+// filter), where the increments' random walk alone does not (12.4); the
+// path itself is the same. Corridor walker 3 against a map of
 // walkers 1-2: the readings' update, overconfident with the random walk
 // (the test above), is less so with it.
 TEST(Cli, TrackMeasuresTheHeadingsErrorAndItsCovarianceHoldsTheErrors) {
@@ -1345,10 +1346,12 @@ TEST(Cli, TrackMeasuresTheHeadingsErrorAndItsCovarianceHoldsTheErrors) {
                        walk = dr(" --heading-error off --ekf-heading-bias-sigma-deg 0");
   ASSERT_EQ(measured["per_session"].size(), 6u);
   ASSERT_EQ(walk["per_session"].size(), 6u);
-  // Mean NEES 3.46 measured (walker 6 alone 8.2), 12.4 with the random
-  // walk: since the odometry scale is carried at 5.7 % (the walkers' k
-  // spread) rather than 15 % the dead reckoning's covariance is narrower,
-  // and venue seed 9's walkers are not all within it (1.82 at 15 %).
+  // Mean NEES 3.91 measured, 12.4 with the random walk. Since the
+  // odometry scale is carried at 5.7 % (the walkers' k spread) rather than
+  // 15 % the dead reckoning's covariance is narrower, and venue seed 9's
+  // walkers are not all within it (1.82 at 15 %). Since the heading bias is
+  // held out of the state (session 31) its random walk decays with the
+  // heading's error: 3.46 while it was the bias's.
   EXPECT_LE(mean_nees(measured), 4.0);
   EXPECT_GT(mean_nees(walk), 3 * mean_nees(measured));
   for (std::size_t i = 0; i < 6; ++i) {

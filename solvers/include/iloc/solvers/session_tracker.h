@@ -139,20 +139,24 @@ struct SessionTrackerOptions {
   /// covariance was so wide that the filter's own landmarks pulled it
   /// further (shape 0.727 against 0.441 m on thesis-sim seeds 11-49 odd;
   /// docs/filters.md); at 0.057 venue seed 9's dead reckoning has a mean
-  /// NEES of 3.46 (1.82 at 0.15).
+  /// NEES of 3.91 (3.46 with the heading bias in the state; 1.82 at 0.15).
   double odometry_scale_consider_sigma = 0.057;
   /// The measured heading's constant bias (filter.heading_bias_sigma_rad >
   /// 0; on: estimated in the state, off: nowhere). auto: estimated where a
   /// map's landmarks measure it (multi-user with a map); else held: not in
   /// the filter's state, the walk's turn about its first mark the measured
   /// heading's, and its sigma added to each reported pose covariance as
-  /// that turn's (HeldTurnSigma). Landmarks the filter placed itself (this
-  /// walk's, or earlier walks' without a map) fit a walk turned about its
-  /// first mark as well, turned with it: the turn is a gauge nothing sees,
-  /// as build-map holds it at one anchored place. In the state, estimated
-  /// or only carried (a consider parameter), its uncertainty let the
-  /// filter's own early landmarks pull the poses (docs/filters.md). A floor
-  /// plan is not counted, as for the scale.
+  /// that turn's (HeldTurnSigma), as is the map it leaves (the landmarks it
+  /// placed turn with it, jointly). Landmarks the filter placed itself fit
+  /// a walk turned about its first mark as well, turned with it: the turn
+  /// is a gauge nothing sees, as build-map holds it at one anchored place.
+  /// In the state, estimated or only carried (a consider parameter), its
+  /// uncertainty let the filter's own early landmarks pull the poses
+  /// (docs/filters.md). Multi-user without a map: an earlier walk's
+  /// landmarks measure a later walk's turn against that walk's frame;
+  /// estimated there it was worse (venue seeds, docs/filters.md), so it is
+  /// held too. A floor plan is not counted, as for the scale (not
+  /// measured: the chosen-on runs have none).
   StateSwitch heading_bias = StateSwitch::kAuto;
   /// kParticle. Its walkable_sigma_m is walkable_sigma_m above.
   ParticleMapMatcherOptions particles;
