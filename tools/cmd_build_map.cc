@@ -308,8 +308,23 @@ OptionFlags<TrackFromSessionOptions> TrackFlags() {
   f.Number("step-sigma-m", "M", "sessions: odometry noise per step, length (m)",
            "step_length_sigma_m", [](O& o) -> double& { return o.step_length_sigma_m; });
   f.Number(
-      "heading-sigma-deg", "DEG", "sessions: odometry noise per step, heading (degrees)",
+      "heading-sigma-deg", "DEG",
+      "sessions: odometry noise per step, heading (degrees), where the heading error is not "
+      "measured",
       "heading_sigma_radians", [](O& o) -> double& { return o.heading_sigma_radians; }, kPi, 180);
+  f.Custom(
+      {"heading-error", "WHEN",
+       "sessions: the odometry's heading error: measured (each session's heading source "
+       "against its gyroscope, as the EKF reads it: a Gauss-Markov process correlated "
+       "within each node-to-node displacement; a gyroscope heading or under 30 steps: "
+       "--heading-sigma-deg) | off (--heading-sigma-deg per step, independent)",
+       "measured"},
+      "measure_heading_error",
+      [](const O& o) { return std::string(o.measure_heading_error ? "measured" : "off"); },
+      [](const Args& args, O* o) {
+        o->measure_heading_error =
+            args.GetChoice("heading-error", {"measured", "off"}) == "measured";
+      });
   return f;
 }
 

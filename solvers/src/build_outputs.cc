@@ -252,13 +252,19 @@ std::string BuildSummaryJson(const MapBuildResult& r) {
   }
   nlohmann::json rows = nlohmann::json::array();
   for (const RefinedTrack& t : r.tracks) {
-    rows.push_back({{"session", t.id},
-                    {"poses", t.node_t_ns.size()},
-                    {"heading_bias_deg", t.heading_bias_radians * 180.0 / kPi},
-                    {"step_scale", t.step_scale},
-                    {"radio_readings", t.radio_readings},
-                    {"median_radio_residual_sigmas", t.median_radio_residual_sigmas},
-                    {"anchors", t.anchor_marks.size()}});
+    nlohmann::json row = {{"session", t.id},
+                          {"poses", t.node_t_ns.size()},
+                          {"heading_bias_deg", t.heading_bias_radians * 180.0 / kPi},
+                          {"step_scale", t.step_scale},
+                          {"radio_readings", t.radio_readings},
+                          {"median_radio_residual_sigmas", t.median_radio_residual_sigmas},
+                          {"anchors", t.anchor_marks.size()}};
+    if (!t.heading_error_from.empty()) {
+      row["heading_error_from"] = t.heading_error_from;
+      row["heading_error_sigma_deg"] = t.heading_error_sigma_rad * 180.0 / kPi;
+      row["heading_error_length_m"] = t.heading_error_length_m;
+    }
+    rows.push_back(row);
   }
   j["per_session"] = rows;
   return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);

@@ -249,6 +249,9 @@ void Builder::Collect() {
     r.dr_node_xy_m = initial_nodes_[ti];
     r.heading_bias_radians = session_[ti][0];
     r.step_scale = session_[ti][1];
+    r.heading_error_from = t.heading_error_from;
+    r.heading_error_sigma_rad = t.heading_error_sigma_rad;
+    r.heading_error_length_m = t.heading_error_length_m;
     r.anchor_marks = anchors_[ti];
     if (ti < session_fit_.size()) {
       r.radio_readings = session_fit_[ti].first;

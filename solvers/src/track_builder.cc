@@ -48,6 +48,11 @@ bool TrackFromSessionOptions::IsValid(std::string* error) const {
   if (!std::isfinite(particle_min_rssi_dbm)) return fail("particle_min_rssi_dbm must be finite");
   if (!positive(step_length_sigma_m)) return fail("step_length_sigma_m must be > 0");
   if (!positive(heading_sigma_radians)) return fail("heading_sigma_radians must be > 0");
+  if (!positive(measured_heading_floor_radians)) {
+    return fail("measured_heading_floor_radians must be > 0");
+  }
+  std::string inner;
+  if (!heading_error.IsValid(&inner)) return fail("heading_error: " + inner);
   if (!positive(min_sigma_m)) return fail("min_sigma_m must be > 0");
   return true;
 }
@@ -207,13 +212,46 @@ Track TrackFromSession(const Session& s, const TrackFromSessionOptions& o) {
            1;
   };
   // Odometry covariance: the steps between consecutive nodes.
+  // The heading's error, measured (TrackFromSessionOptions::
+  // measure_heading_error).
+  HeadingErrorEstimate he;
+  tr.heading_error_from = "off";
+  if (o.measure_heading_error) {
+    tr.heading_error_from = "not measured";
+    if (pdr_options.heading.source != HeadingSource::kGyro) {
+      he = EstimateHeadingError(s.imu, pdr, o.heading_error);
+    }
+    if (he.valid) {
+      tr.heading_error_from = "measured";
+      tr.heading_error_sigma_rad = he.sigma_rad;
+      tr.heading_error_length_m = he.length_m;
+    }
+  }
   std::size_t step = 0;
   while (step < pdr.steps.size() && !times.empty() && pdr.steps[step].t_ns <= times.front()) ++step;
   for (std::size_t k = 0; k + 1 < times.size(); ++k) {
     Eigen::Matrix2d cov = o.min_sigma_m * o.min_sigma_m * Eigen::Matrix2d::Identity();
+    std::vector<Eigen::Vector2d> lateral;  // d displacement / d heading, per step
+    std::vector<double> along;             // distance walked at each step
+    double walked = 0;
     for (; step < pdr.steps.size() && pdr.steps[step].t_ns <= times[k + 1]; ++step) {
-      AddStepNoise(pdr.steps[step].length_m, pdr.steps[step].yaw_radians, o.step_length_sigma_m,
-                   o.heading_sigma_radians, &cov);
+      const PdrStep& st = pdr.steps[step];
+      AddStepNoise(st.length_m, st.yaw_radians, o.step_length_sigma_m,
+                   he.valid ? o.measured_heading_floor_radians : o.heading_sigma_radians, &cov);
+      if (he.valid) {
+        walked += st.length_m;
+        lateral.push_back(st.length_m *
+                          Eigen::Vector2d(-std::sin(st.yaw_radians), std::cos(st.yaw_radians)));
+        along.push_back(walked);
+      }
+    }
+    // The measured error, correlated between the displacement's steps.
+    for (std::size_t i = 0; i < lateral.size(); ++i) {
+      for (std::size_t j = 0; j < lateral.size(); ++j) {
+        const double c =
+            he.sigma_rad * he.sigma_rad * std::exp(-std::abs(along[i] - along[j]) / he.length_m);
+        cov += c * lateral[i] * lateral[j].transpose();
+      }
     }
     tr.delta_covariance_m2.push_back(cov);
   }

@@ -22,6 +22,8 @@
 #include "iloc/io/plaza_reader.h"
 #include "iloc/io/radio_map_io.h"
 #include "iloc/io/session_io.h"
+#include "iloc/motion/orientation.h"
+#include "iloc/motion/pdr.h"
 #include "iloc/core/walkable_grid.h"
 #include "iloc/solvers/build_outputs.h"
 #include "iloc/solvers/fingerprint_table.h"
@@ -1530,6 +1532,77 @@ TEST(TrackFromSession, NodesAtMarksAndCovariancesFromTheSteps) {
     EXPECT_NE(std::string(e.what()).find("marks 1 and 2 are at one time"), std::string::npos)
         << e.what();
   }
+}
+
+// The odometry's heading error as the session measures it (the EKF's
+// EstimateHeadingError): each displacement's covariance is the floor, the
+// steps' own noise (step length, the measured floor on the heading) and
+// the measured Gauss-Markov error, sigma^2 exp(-|s_i - s_j| / length)
+// between its steps i, j (s the distance walked), recomputed here from the
+// PDR steps; off, every step's heading sigma alone.
+TEST(TrackFromSession, TheMeasuredHeadingErrorIsCorrelatedWithinADisplacement) {
+  const Session s =
+      ReadSession(std::string(ILOC_TEST_DATA_DIR) + "/corridor/corridor-walker-1.session.jsonl");
+  TrackFromSessionOptions o;
+  ASSERT_TRUE(o.measure_heading_error);
+  const Track t = TrackFromSession(s, o);
+  PdrOptions po = o.pdr;
+  po.heading.source = DefaultHeadingSource(s.imu);
+  ASSERT_NE(po.heading.source, HeadingSource::kGyro);
+  const PdrTrajectory pdr = RunPdr(s, po, s.StartTime(), 0.0, 0.0);
+  const HeadingErrorEstimate he = EstimateHeadingError(s.imu, pdr, o.heading_error);
+  ASSERT_TRUE(he.valid);
+  EXPECT_EQ(t.heading_error_from, "measured");
+  EXPECT_EQ(t.heading_error_sigma_rad, he.sigma_rad);
+  EXPECT_EQ(t.heading_error_length_m, he.length_m);
+  auto white = [](const PdrStep& st, double sl, double sh) {
+    Eigen::Matrix2d j;
+    j << std::cos(st.yaw_radians), -st.length_m * std::sin(st.yaw_radians),
+        std::sin(st.yaw_radians), st.length_m * std::cos(st.yaw_radians);
+    return Eigen::Matrix2d(j * Eigen::Vector2d(sl * sl, sh * sh).asDiagonal() * j.transpose());
+  };
+  std::size_t step = 0, correlated = 0;
+  while (step < pdr.steps.size() && pdr.steps[step].t_ns <= t.node_t_ns.front()) ++step;
+  for (std::size_t k = 0; k + 1 < t.node_t_ns.size(); ++k) {
+    Eigen::Matrix2d want = o.min_sigma_m * o.min_sigma_m * Eigen::Matrix2d::Identity();
+    std::vector<const PdrStep*> in;
+    for (; step < pdr.steps.size() && pdr.steps[step].t_ns <= t.node_t_ns[k + 1]; ++step) {
+      in.push_back(&pdr.steps[step]);
+      want += white(pdr.steps[step], o.step_length_sigma_m, o.measured_heading_floor_radians);
+    }
+    double si = 0;
+    for (const PdrStep* a : in) {
+      si += a->length_m;
+      double sj = 0;
+      for (const PdrStep* b : in) {
+        sj += b->length_m;
+        const Eigen::Vector2d ja =
+            a->length_m * Eigen::Vector2d(-std::sin(a->yaw_radians), std::cos(a->yaw_radians));
+        const Eigen::Vector2d jb =
+            b->length_m * Eigen::Vector2d(-std::sin(b->yaw_radians), std::cos(b->yaw_radians));
+        want += he.sigma_rad * he.sigma_rad * std::exp(-std::abs(si - sj) / he.length_m) * ja *
+                jb.transpose();
+      }
+    }
+    correlated += in.size() >= 2;
+    EXPECT_LT((t.delta_covariance_m2[k] - want).cwiseAbs().maxCoeff(), 1e-12) << k;
+  }
+  EXPECT_GT(correlated, 5u);
+  // Off: the per-step heading sigma, independent, for every session.
+  o.measure_heading_error = false;
+  const Track off = TrackFromSession(s, o);
+  EXPECT_EQ(off.heading_error_from, "off");
+  EXPECT_EQ(off.heading_error_sigma_rad, 0.0);
+  ASSERT_EQ(off.delta_covariance_m2.size(), t.delta_covariance_m2.size());
+  double apart = 0;
+  for (std::size_t k = 0; k < t.delta_covariance_m2.size(); ++k) {
+    apart = std::max(apart, (off.delta_covariance_m2[k] - t.delta_covariance_m2[k]).norm());
+  }
+  EXPECT_GT(apart, 1e-3);
+  o.measured_heading_floor_radians = 0;
+  std::string error;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_NE(error.find("measured_heading_floor_radians"), std::string::npos) << error;
 }
 
 // Plaza: each odometry row adds its along-track (distance sigma) and

@@ -394,8 +394,16 @@ TEST(Cli, BuildMapWithItsDefaultsIsTheLibrarysBuildMap) {
       nlohmann::json::parse(testing::ReadText(dir.File("m/summary.json")));
   EXPECT_GE(summary["solves"].get<int>(), 5) << summary["solves"];  // 2 x 2 folds, the map
   EXPECT_GT(summary["iterations_all_solves"].get<int>(), summary["iterations"].get<int>());
-  // So the comparison can fail: the struct's plain defaults build another map.
-  const MapBuildResult plain = BuildMap(tracks, MapBuilderOptions{});
+  // So the comparison can fail: the model the choice refused builds
+  // another map. (Since the odometry carries each session's measured
+  // heading error the choice is off here, z 1.2, was on at z 3.9: the
+  // struct's plain defaults, which do not choose, build this map too.)
+  MapBuilderOptions drifting;
+  drifting.heading_drift_sigma_rad_per_sqrt_m =
+      BuildMapDefaults().auto_heading_drift_sigma_rad_per_sqrt_m;
+  ASSERT_EQ(summary["models"][0]["model"], "heading_drift");
+  ASSERT_EQ(summary["models"][0]["chosen"], "off");
+  const MapBuildResult plain = BuildMap(tracks, drifting);
   double moved = 0;
   for (const MapAp& ap : plain.map.aps) {
     if (const MapAp* c = cli.Find(ap.id)) moved = std::max(moved, (c->xy_m - ap.xy_m).norm());

@@ -48,6 +48,12 @@ struct Track {
   std::vector<Eigen::Vector2d> dr_xy_m;  ///< dead reckoning at the nodes
   /// Odometry node k -> k+1 (size nodes - 1): its covariance (m^2).
   std::vector<Eigen::Matrix2d> delta_covariance_m2;
+  /// The heading error the odometry covariance models
+  /// (TrackFromSessionOptions::measure_heading_error): "measured" (sigma,
+  /// correlation length), "not measured" (asked, but a gyroscope heading or
+  /// too few steps: the per-step sigma) or "off"; empty for Plaza.
+  std::string heading_error_from;
+  double heading_error_sigma_rad = 0, heading_error_length_m = 0;
   std::vector<TrackReading> readings;
   std::vector<TrackMark> marks;
   std::vector<TrackFix> fixes;

@@ -34,9 +34,22 @@ struct TrackFromSessionOptions {
   /// and hundreds of weak ones would outweigh the odometry.
   std::size_t max_readings_per_scan = 20;
   /// Per-step odometry noise added on top of PDR's own (independent steps
-  /// understate drift): step length (m) and heading (rad).
+  /// understate drift): step length (m) and heading (rad). The heading's
+  /// sigma is for a session whose heading error is not measured (below).
   double step_length_sigma_m = 0.1;
   double heading_sigma_radians = 4.6 * 3.14159265358979323846 / 180.0;
+  /// The odometry's heading error as the session measures it (its heading
+  /// source against its gyroscope: EstimateHeadingError, what the EKF
+  /// reads): a Gauss-Markov process in the distance walked, sigma and
+  /// correlation length the session's, correlated across the steps of each
+  /// node-to-node displacement (consecutive displacements are independent
+  /// factors), plus measured_heading_floor_radians per step. Not for a
+  /// gyroscope heading (nothing to measure it against) or a session too
+  /// short to measure (heading_error.min_steps): heading_sigma_radians
+  /// there. False: heading_sigma_radians for every session.
+  bool measure_heading_error = true;
+  HeadingErrorOptions heading_error;
+  double measured_heading_floor_radians = 1.0 * 3.14159265358979323846 / 180.0;
   /// Floor on a node-to-node odometry sigma (m), e.g. standing still.
   double min_sigma_m = 0.05;
   /// Also keep the session as the particle matcher reads it
