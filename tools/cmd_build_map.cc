@@ -315,9 +315,10 @@ OptionFlags<TrackFromSessionOptions> TrackFlags() {
   f.Custom(
       {"heading-error", "WHEN",
        "sessions: the odometry's heading error: measured (each session's heading source "
-       "against its gyroscope, as the EKF reads it: a Gauss-Markov process correlated "
-       "within each node-to-node displacement; a gyroscope heading or under 30 steps: "
-       "--heading-sigma-deg) | off (--heading-sigma-deg per step, independent)",
+       "against its gyroscope, as the EKF measures it: a Gauss-Markov process correlated "
+       "within each node-to-node displacement, plus 1 deg per step; no gyroscope or under "
+       "30 steps: --heading-sigma-deg) | off (--heading-sigma-deg per step, independent; "
+       "track's --heading-error also takes a sigma in degrees, build-map's does not)",
        "measured"},
       "measure_heading_error",
       [](const O& o) { return std::string(o.measure_heading_error ? "measured" : "off"); },

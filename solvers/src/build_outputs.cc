@@ -260,9 +260,15 @@ std::string BuildSummaryJson(const MapBuildResult& r) {
                           {"median_radio_residual_sigmas", t.median_radio_residual_sigmas},
                           {"anchors", t.anchor_marks.size()}};
     if (!t.heading_error_from.empty()) {
+      // The measured error's sigma and length only where measured; the
+      // per-step sigma always (the floor beside a measured error, else the
+      // whole model).
       row["heading_error_from"] = t.heading_error_from;
-      row["heading_error_sigma_deg"] = t.heading_error_sigma_rad * 180.0 / kPi;
-      row["heading_error_length_m"] = t.heading_error_length_m;
+      if (t.heading_error_from == "measured") {
+        row["heading_error_sigma_deg"] = t.heading_error_sigma_rad * 180.0 / kPi;
+        row["heading_error_length_m"] = t.heading_error_length_m;
+      }
+      row["heading_sigma_per_step_deg"] = t.heading_sigma_per_step_rad * 180.0 / kPi;
     }
     rows.push_back(row);
   }

@@ -252,6 +252,7 @@ void Builder::Collect() {
     r.heading_error_from = t.heading_error_from;
     r.heading_error_sigma_rad = t.heading_error_sigma_rad;
     r.heading_error_length_m = t.heading_error_length_m;
+    r.heading_sigma_per_step_rad = t.heading_sigma_per_step_rad;
     r.anchor_marks = anchors_[ti];
     if (ti < session_fit_.size()) {
       r.radio_readings = session_fit_[ti].first;

@@ -7,6 +7,7 @@
 
 #include "iloc/solvers/track_builder.h"
 
+#include "iloc/core/angles.h"
 #include "iloc/solvers/map_builder.h"
 #include "piecewise_path.h"
 
@@ -211,49 +212,49 @@ Track TrackFromSession(const Session& s, const TrackFromSessionOptions& o) {
                             cluster_start.begin()) -
            1;
   };
-  // Odometry covariance: the steps between consecutive nodes.
   // The heading's error, measured (TrackFromSessionOptions::
-  // measure_heading_error).
+  // measure_heading_error): not without a gyroscope or with too few steps.
   HeadingErrorEstimate he;
   tr.heading_error_from = "off";
   if (o.measure_heading_error) {
     tr.heading_error_from = "not measured";
-    if (pdr_options.heading.source != HeadingSource::kGyro) {
-      he = EstimateHeadingError(s.imu, pdr, o.heading_error);
-    }
+    he = EstimateHeadingError(s.imu, pdr, o.heading_error);
     if (he.valid) {
       tr.heading_error_from = "measured";
+      // Within the small angles the covariance is linearised for, as the
+      // EKF bounds it.
+      he.sigma_rad = std::min(he.sigma_rad, kPi / 2);
       tr.heading_error_sigma_rad = he.sigma_rad;
       tr.heading_error_length_m = he.length_m;
     }
   }
+  tr.heading_sigma_per_step_rad =
+      he.valid ? o.measured_heading_floor_radians : o.heading_sigma_radians;
+  // Odometry covariance: the steps between consecutive nodes. The measured
+  // error between steps i and j of one displacement, sigma^2 exp(-|s_i -
+  // s_j| / length) a_i a_j^T (a = d displacement / d heading), summed in
+  // O(n) by the kernel's recursion: S_i = a_i + r_i S_{i-1} with r_i =
+  // exp(-(s_i - s_{i-1}) / length) holds sum_{j <= i} of a_j's weights, and
+  // the double sum is sum_i (a_i S_i^T + S_i a_i^T - a_i a_i^T).
   std::size_t step = 0;
   while (step < pdr.steps.size() && !times.empty() && pdr.steps[step].t_ns <= times.front()) ++step;
   for (std::size_t k = 0; k + 1 < times.size(); ++k) {
     Eigen::Matrix2d cov = o.min_sigma_m * o.min_sigma_m * Eigen::Matrix2d::Identity();
-    std::vector<Eigen::Vector2d> lateral;  // d displacement / d heading, per step
-    std::vector<double> along;             // distance walked at each step
-    double walked = 0;
+    Eigen::Matrix2d correlated = Eigen::Matrix2d::Zero();
+    Eigen::Vector2d sum = Eigen::Vector2d::Zero();
+    bool first = true;
     for (; step < pdr.steps.size() && pdr.steps[step].t_ns <= times[k + 1]; ++step) {
       const PdrStep& st = pdr.steps[step];
       AddStepNoise(st.length_m, st.yaw_radians, o.step_length_sigma_m,
-                   he.valid ? o.measured_heading_floor_radians : o.heading_sigma_radians, &cov);
-      if (he.valid) {
-        walked += st.length_m;
-        lateral.push_back(st.length_m *
-                          Eigen::Vector2d(-std::sin(st.yaw_radians), std::cos(st.yaw_radians)));
-        along.push_back(walked);
-      }
+                   tr.heading_sigma_per_step_rad, &cov);
+      if (!he.valid) continue;
+      const Eigen::Vector2d a =
+          st.length_m * Eigen::Vector2d(-std::sin(st.yaw_radians), std::cos(st.yaw_radians));
+      sum = a + (first ? 0.0 : std::exp(-st.length_m / he.length_m)) * sum;
+      first = false;
+      correlated += a * sum.transpose() + sum * a.transpose() - a * a.transpose();
     }
-    // The measured error, correlated between the displacement's steps.
-    for (std::size_t i = 0; i < lateral.size(); ++i) {
-      for (std::size_t j = 0; j < lateral.size(); ++j) {
-        const double c =
-            he.sigma_rad * he.sigma_rad * std::exp(-std::abs(along[i] - along[j]) / he.length_m);
-        cov += c * lateral[i] * lateral[j].transpose();
-      }
-    }
-    tr.delta_covariance_m2.push_back(cov);
+    tr.delta_covariance_m2.push_back(cov + he.sigma_rad * he.sigma_rad * correlated);
   }
   for (const Timed& r : readings) {
     const int node = node_of(r.t);

@@ -1585,7 +1585,7 @@ TEST(TrackFromSession, TheMeasuredHeadingErrorIsCorrelatedWithinADisplacement) {
       }
     }
     correlated += in.size() >= 2;
-    EXPECT_LT((t.delta_covariance_m2[k] - want).cwiseAbs().maxCoeff(), 1e-12) << k;
+    EXPECT_LT((t.delta_covariance_m2[k] - want).cwiseAbs().maxCoeff(), 1e-9 * want.norm()) << k;
   }
   EXPECT_GT(correlated, 5u);
   // Off: the per-step heading sigma, independent, for every session.
@@ -1599,6 +1599,21 @@ TEST(TrackFromSession, TheMeasuredHeadingErrorIsCorrelatedWithinADisplacement) {
     apart = std::max(apart, (off.delta_covariance_m2[k] - t.delta_covariance_m2[k]).norm());
   }
   EXPECT_GT(apart, 1e-3);
+  // Without a gyroscope nothing measures it: the per-step sigma, as off.
+  o.measure_heading_error = true;
+  Session no_gyro = s;
+  for (ImuSample& x : no_gyro.imu) x.fields &= static_cast<std::uint8_t>(~kImuGyro);
+  o.measure_heading_error = false;
+  const Track off_no_gyro = TrackFromSession(no_gyro, o);
+  o.measure_heading_error = true;
+  const Track unmeasured = TrackFromSession(no_gyro, o);
+  EXPECT_EQ(unmeasured.heading_error_from, "not measured");
+  EXPECT_EQ(unmeasured.heading_sigma_per_step_rad, o.heading_sigma_radians);
+  EXPECT_EQ(t.heading_sigma_per_step_rad, o.measured_heading_floor_radians);
+  ASSERT_EQ(unmeasured.delta_covariance_m2.size(), off_no_gyro.delta_covariance_m2.size());
+  for (std::size_t k = 0; k < unmeasured.delta_covariance_m2.size(); ++k) {
+    EXPECT_EQ(unmeasured.delta_covariance_m2[k], off_no_gyro.delta_covariance_m2[k]) << k;
+  }
   o.measured_heading_floor_radians = 0;
   std::string error;
   EXPECT_FALSE(o.IsValid(&error));

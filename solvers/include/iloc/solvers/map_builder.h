@@ -364,6 +364,7 @@ struct RefinedTrack {
   /// The heading error its odometry modelled (Track::heading_error_from).
   std::string heading_error_from;
   double heading_error_sigma_rad = 0, heading_error_length_m = 0;
+  double heading_sigma_per_step_rad = 0;
   std::vector<std::size_t> anchor_marks;  ///< indices of marks used as anchors
   /// The session's radio readings in the solve and their median |whitened
   /// residual| at the solution (0.67 when they fit; 0 without readings).

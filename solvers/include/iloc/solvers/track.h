@@ -50,10 +50,13 @@ struct Track {
   std::vector<Eigen::Matrix2d> delta_covariance_m2;
   /// The heading error the odometry covariance models
   /// (TrackFromSessionOptions::measure_heading_error): "measured" (sigma,
-  /// correlation length), "not measured" (asked, but a gyroscope heading or
-  /// too few steps: the per-step sigma) or "off"; empty for Plaza.
+  /// correlation length; 0 otherwise), "not measured" (asked, but no
+  /// gyroscope or too few steps) or "off"; empty for Plaza. And the
+  /// independent per-step heading sigma it used besides (the measured
+  /// floor, else heading_sigma_radians).
   std::string heading_error_from;
   double heading_error_sigma_rad = 0, heading_error_length_m = 0;
+  double heading_sigma_per_step_rad = 0;
   std::vector<TrackReading> readings;
   std::vector<TrackMark> marks;
   std::vector<TrackFix> fixes;

@@ -39,14 +39,18 @@ struct TrackFromSessionOptions {
   double step_length_sigma_m = 0.1;
   double heading_sigma_radians = 4.6 * 3.14159265358979323846 / 180.0;
   /// The odometry's heading error as the session measures it (its heading
-  /// source against its gyroscope: EstimateHeadingError, what the EKF
-  /// reads): a Gauss-Markov process in the distance walked, sigma and
+  /// source against its gyroscope: EstimateHeadingError, as the EKF
+  /// measures it from the first mark): a Gauss-Markov process in the
+  /// distance walked, sigma and
   /// correlation length the session's, correlated across the steps of each
   /// node-to-node displacement (consecutive displacements are independent
-  /// factors), plus measured_heading_floor_radians per step. Not for a
-  /// gyroscope heading (nothing to measure it against) or a session too
-  /// short to measure (heading_error.min_steps): heading_sigma_radians
-  /// there. False: heading_sigma_radians for every session.
+  /// factors, so the walk's odometry is the tighter the denser its nodes:
+  /// a floor plan's node every second cuts it short), plus
+  /// measured_heading_floor_radians per step; sigma at most 90 deg. Not
+  /// for a session without a gyroscope (nothing to measure it against) or
+  /// too short to measure (heading_error.min_steps):
+  /// heading_sigma_radians there. False: heading_sigma_radians for every
+  /// session.
   bool measure_heading_error = true;
   HeadingErrorOptions heading_error;
   double measured_heading_floor_radians = 1.0 * 3.14159265358979323846 / 180.0;
