@@ -134,20 +134,14 @@ OptionFlags<SessionTrackerOptions> HeadingErrorFlags() {
       "filter.heading_bias_sigma_rad",
       [](O& o) -> double& { return o.filter.heading_bias_sigma_rad; }, kPi, 180.0);
   // auto: SessionTrackerOptions::heading_bias's rule.
-  f.Custom(
-      {"ekf-heading-bias", "WHEN",
-       "sessions: the measured heading's constant bias: auto (estimated in the EKF's state "
-       "by multi-user-ekf with --map; else held: the turn about the first mark the measured "
-       "heading's, as the filter's own landmarks turn with the walk, its "
-       "--ekf-heading-bias-sigma-deg added to the reported covariance) | on (estimated) | "
-       "off (neither)"},
-      "heading_bias", [](const O&) { return std::string("auto"); },
-      [](const Args& args, O* o) {
-        const std::string v = args.GetChoice("ekf-heading-bias", {"auto", "on", "off"});
-        o->heading_bias = v == "auto" ? StateSwitch::kAuto
-                          : v == "on" ? StateSwitch::kOn
-                                      : StateSwitch::kOff;
-      });
+  f.Choice<StateSwitch>(
+      "ekf-heading-bias", "WHEN",
+      "sessions: the measured heading's constant bias: auto (estimated in the EKF's state by "
+      "multi-user-ekf with --map; else held: the turn about the first mark the measured "
+      "heading's, as the filter's own landmarks turn with the walk, its "
+      "--ekf-heading-bias-sigma-deg added to the reported covariance) | on (estimated) | off "
+      "(neither)",
+      "heading_bias", [](O& o) -> StateSwitch& { return o.heading_bias; }, StateSwitches());
   return f;
 }
 

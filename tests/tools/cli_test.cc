@@ -1334,6 +1334,38 @@ TEST(Cli, TrackAgainstAMapByTheGridIsNearerAndConsistent) {
 // path itself is the same. Corridor walker 3 against a map of
 // walkers 1-2: the readings' update, overconfident with the random walk
 // (the test above), is less so with it.
+// --ekf-heading-bias: auto holds the bias without a map (the turn in the
+// covariance only), on estimates it and moves the path, off leaves the
+// turn out of the covariance too; anything else is refused.
+TEST(Cli, TrackHoldsOrEstimatesTheHeadingBiasAsAsked) {
+  testing::TempDir dir("heading-bias");
+  const std::string walker =
+      std::string(ILOC_TEST_DATA_DIR) + "/corridor/corridor-walker-1.session.jsonl";
+  auto track = [&](const std::string& extra) {
+    Result t = Iloc("track --method ekf-slam --format session --input " + walker + " --truth " +
+                        std::string(ILOC_TEST_DATA_DIR) +
+                        "/corridor/truth.json --json --init-max-sigma-fraction none" + extra,
+                    dir);
+    EXPECT_EQ(t.code, 0) << t.err;
+    return t.code == 0 ? nlohmann::json::parse(t.out)["per_session"][0] : nlohmann::json();
+  };
+  const nlohmann::json held = track(""), on = track(" --ekf-heading-bias on"),
+                       off = track(" --ekf-heading-bias off");
+  ASSERT_FALSE(held.is_null());
+  ASSERT_FALSE(on.is_null());
+  ASSERT_FALSE(off.is_null());
+  ASSERT_GT(held["readings_used"].get<int>(), 10);
+  EXPECT_NE(held["mark_errors_m"], on["mark_errors_m"]);
+  // Off starts from the former 13 deg heading instead of the held turn.
+  EXPECT_NE(held["final_sigma_x_m"], off["final_sigma_x_m"]);
+  Result r = Iloc("track --method ekf-slam --format session --input " + walker +
+                      " --ekf-heading-bias sometimes",
+                  dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("--ekf-heading-bias: 'sometimes' is not one of"), std::string::npos)
+      << r.err;
+}
+
 TEST(Cli, TrackMeasuresTheHeadingsErrorAndItsCovarianceHoldsTheErrors) {
   testing::TempDir dir("heading-error");
   Result r = Iloc("simulate --scenario venue --seed 9 --quiet --out " + dir.File("v"), dir);
