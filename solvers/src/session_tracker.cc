@@ -477,8 +477,11 @@ SessionTrack SessionTracker::Track(const Session& s) {
   out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   // A held bias: the reported covariances carry the turn about the first
   // mark, its gauge (x - x0 turned by b ~ N(0, held_turn^2): J = perp(x - x0)).
+  auto turn_of = [&](const Eigen::Vector2d& xy) {  // d xy / d turn
+    return Eigen::Vector2d(-(xy.y() - out.start_xy_m.y()), xy.x() - out.start_xy_m.x());
+  };
   auto with_turn = [&](const Eigen::Vector2d& xy, Eigen::Matrix2d* cov) {
-    const Eigen::Vector2d j(-(xy.y() - out.start_xy_m.y()), xy.x() - out.start_xy_m.x());
+    const Eigen::Vector2d j = turn_of(xy);
     *cov += held_turn * held_turn * j * j.transpose();
   };
   if (held_turn > 0) {
@@ -503,9 +506,7 @@ SessionTrack SessionTracker::Track(const Session& s) {
     Eigen::VectorXd g = Eigen::VectorXd::Zero(made.covariance.rows());
     for (std::size_t i = 0; i < made.landmarks.size(); ++i) {
       if (ekf.placed_ids().count(made.landmarks[i].id) == 0) continue;
-      const Eigen::Vector2d& l = made.landmarks[i].xy_m;
-      g.segment<2>(2 * static_cast<Eigen::Index>(i)) =
-          Eigen::Vector2d(-(l.y() - out.start_xy_m.y()), l.x() - out.start_xy_m.x());
+      g.segment<2>(2 * static_cast<Eigen::Index>(i)) = turn_of(made.landmarks[i].xy_m);
     }
     made.covariance += held_turn * held_turn * g * g.transpose();
   }

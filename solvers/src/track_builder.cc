@@ -241,8 +241,7 @@ Track TrackFromSession(const Session& s, const TrackFromSessionOptions& o) {
   for (std::size_t k = 0; k + 1 < times.size(); ++k) {
     Eigen::Matrix2d cov = o.min_sigma_m * o.min_sigma_m * Eigen::Matrix2d::Identity();
     Eigen::Matrix2d correlated = Eigen::Matrix2d::Zero();
-    Eigen::Vector2d sum = Eigen::Vector2d::Zero();
-    bool first = true;
+    Eigen::Vector2d sum = Eigen::Vector2d::Zero();  // S_0 = 0
     for (; step < pdr.steps.size() && pdr.steps[step].t_ns <= times[k + 1]; ++step) {
       const PdrStep& st = pdr.steps[step];
       AddStepNoise(st.length_m, st.yaw_radians, o.step_length_sigma_m,
@@ -250,8 +249,7 @@ Track TrackFromSession(const Session& s, const TrackFromSessionOptions& o) {
       if (!he.valid) continue;
       const Eigen::Vector2d a =
           st.length_m * Eigen::Vector2d(-std::sin(st.yaw_radians), std::cos(st.yaw_radians));
-      sum = a + (first ? 0.0 : std::exp(-st.length_m / he.length_m)) * sum;
-      first = false;
+      sum = a + std::exp(-st.length_m / he.length_m) * sum;
       correlated += a * sum.transpose() + sum * a.transpose() - a * a.transpose();
     }
     tr.delta_covariance_m2.push_back(cov + he.sigma_rad * he.sigma_rad * correlated);
