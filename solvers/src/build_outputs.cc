@@ -225,10 +225,11 @@ std::string BuildSummaryJson(const MapBuildResult& r) {
     nlohmann::json evidence = nlohmann::json::object();
     for (const auto& [candidate, score] : m.evidence) {
       // Counts (blocks, readings, sessions, marks, ...) as integers.
-      const bool count = candidate == "blocks" || candidate == "readings" ||
-                         candidate == "devices" || candidate == "marks" ||
-                         candidate == "sessions" || candidate == "fold_maps" ||
-                         candidate.rfind("failed ", 0) == 0 || candidate.rfind("sessions_", 0) == 0;
+      const bool count =
+          candidate == "blocks" || candidate == "readings" || candidate == "devices" ||
+          candidate == "marks" || candidate == "sessions" || candidate == "fold_maps" ||
+          candidate.rfind("failed ", 0) == 0 || candidate.rfind("sessions_", 0) == 0 ||
+          candidate.rfind("held_out_solves", 0) == 0;
       if (!std::isfinite(score)) {
         evidence[candidate] = "not usable";
       } else if (count && score == std::floor(score) && std::abs(score) < 1e15) {

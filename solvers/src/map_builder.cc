@@ -512,7 +512,17 @@ struct HeldOutComparison {
   std::size_t blocks = 0, readings = 0;
   double z = 0;  // mean (simpler − richer) per block over its standard error
   bool scored = false;
+  int solves = 0, unconverged = 0;  // held-out solves, and those stopped at their cap
 };
+
+// A model is scored at its solution: the held-out solves get this many times
+// the full solve's iteration cap (Ceres stops at convergence, so a solve that
+// converges costs no more), since a comparison of two solves stopped part way
+// compares where each happened to stop.
+constexpr int kHeldOutIterationFactor = 10;
+int HeldOutIterations(const MapBuilderOptions& o) {
+  return std::min(100000, kHeldOutIterationFactor * o.max_iterations);
+}
 
 HeldOutComparison CompareByHeldOutReadings(const std::vector<Track>& tracks, const PriorMap& prior,
                                            const SetAside& aside, const MapBuilderOptions& simpler,
@@ -524,12 +534,16 @@ HeldOutComparison CompareByHeldOutReadings(const std::vector<Track>& tracks, con
     MapBuilderOptions o = *models[c];
     o.compute_covariance = false;
     o.record_convergence = false;
+    o.max_iterations = HeldOutIterations(o);
     for (int fold = 0; fold < o.holdout_folds && cmp.usable[c]; ++fold) {
       const Holdout h{static_cast<TimeNs>(o.holdout_block_s * 1e9), o.holdout_folds, fold};
       try {
         Builder b(tracks, o, prior, aside, &h);
         const MapBuildResult fit = b.Run();
         cmp.usable[c] = fit.summary.fine.IsSolutionUsable();
+        ++cmp.solves;
+        // Stopped at the cap (a failed solve is not usable, said apart).
+        if (cmp.usable[c] && !fit.summary.converged) ++cmp.unconverged;
         blocks[c].insert(b.held_out_blocks().begin(), b.held_out_blocks().end());
       } catch (const std::invalid_argument&) {
         cmp.usable[c] = false;
@@ -593,15 +607,25 @@ ModelChoice ChooseByHeldOutReadings(const std::vector<Track>& tracks, const Prio
   std::ostringstream criterion;
   criterion << "held-out readings: alternate blocks of " << simpler.options.holdout_block_s
             << " s of each walk left out (" << simpler.options.holdout_folds
-            << " folds), each model scored by their robust cost at its solution; " << richer.name
-            << richer.detail << " only when lower than " << simpler.name
+            << " folds), each model scored by their robust cost at its solution (solved with "
+            << kHeldOutIterationFactor << " times the iteration cap, to convergence); "
+            << richer.name << richer.detail << " only when lower than " << simpler.name
             << " by more than 2 standard errors of the paired per-block difference";
   m.criterion = criterion.str();
   m.evidence = {{simpler.name, cmp.cost_per_reading[0]},
                 {richer.name, cmp.cost_per_reading[1]},
                 {"blocks", static_cast<double>(cmp.blocks)},
                 {"readings", static_cast<double>(cmp.readings)},
-                {"z", cmp.z}};
+                {"z", cmp.z},
+                {"held_out_solves", static_cast<double>(cmp.solves)},
+                {"held_out_solves_unconverged", static_cast<double>(cmp.unconverged)}};
+  if (cmp.unconverged > 0) {
+    std::ostringstream cap;
+    cap << what << ": " << cmp.unconverged << " of " << cmp.solves
+        << " held-out solves stopped at their iteration cap (" << HeldOutIterations(simpler.options)
+        << ") before converging: the choice compares unfinished solves (--max-iterations)";
+    warnings->push_back(cap.str());
+  }
   if (!cmp.scored) {
     std::ostringstream shortest;  // "20", not std::to_string's "20.000000"
     shortest << 2 * simpler.options.holdout_block_s;
