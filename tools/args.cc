@@ -1,9 +1,11 @@
 #include "args.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -135,6 +137,7 @@ void Args::Parse(int argc, char** argv, int first) {
 }
 
 void Args::ReadOptionsFile(const std::string& path) {
+  options_file_ = path;
   const std::string where = "--options " + path;
   std::ifstream in(path, std::ios::binary);
   if (!in) throw UsageError(where + ": cannot be read (" + WhyCannotOpen(path) + ")");
@@ -182,8 +185,66 @@ void Args::ReadOptionsFile(const std::string& path) {
     // The command line wins (a list too: it replaces the file's).
     const bool given =
         std::any_of(values_.begin(), values_.end(), [&](const auto& v) { return v.first == key; });
-    if (!given && !vals.empty()) values_.emplace_back(key, std::move(vals));
+    if (!given && !vals.empty()) {
+      values_.emplace_back(key, std::move(vals));
+      from_file_.insert(key);
+    }
   }
+}
+
+std::string Args::FromOptionsFile(const std::string& message) const {
+  // Errors about the file itself name it already.
+  if (options_file_.empty() || message.find("--options " + options_file_) != std::string::npos) {
+    return "";
+  }
+  auto flag_char = [](char ch) {
+    return std::isalnum(static_cast<unsigned char>(ch)) || ch == '-' || ch == '_';
+  };
+  // `what` in the message as a whole word: not inside a longer flag name or
+  // path (--floor-plan is not --floor-plan-cell-m).
+  auto appears = [&](const std::string& what) {
+    for (std::size_t at = message.find(what); at != std::string::npos;
+         at = message.find(what, at + 1)) {
+      const std::size_t after = at + what.size();
+      const bool starts = at == 0 || !flag_char(message[at - 1]) || what.front() == '-';
+      const bool ends =
+          after == message.size() ||
+          (!flag_char(message[after]) && message[after] != '/' &&
+           !(message[after] == '.' && after + 1 < message.size() && flag_char(message[after + 1])));
+      if (starts && ends) return true;
+    }
+    return false;
+  };
+  // First a flag named, then a path the file gave (a value with '/' or '.'
+  // in it and a letter: not a number, nor a word such as "off").
+  std::string blamed, path;
+  for (const auto& [name, vals] : values_) {
+    if (from_file_.count(name) && appears("--" + name)) {
+      blamed = name;
+      break;
+    }
+  }
+  for (const auto& [name, vals] : values_) {
+    if (!from_file_.count(name)) continue;
+    for (const std::string& v : vals) {
+      const bool pathy = v.find_first_of("/.") != std::string::npos &&
+                         std::any_of(v.begin(), v.end(), [](char ch) {
+                           return std::isalpha(static_cast<unsigned char>(ch));
+                         });
+      if (!pathy || !appears(v)) continue;
+      if (blamed.empty()) blamed = name;
+      if (blamed == name) path = v;
+    }
+  }
+  if (blamed.empty()) return "";
+  std::string said = " (--" + blamed + " came from --options " + options_file_;
+  if (!path.empty() && std::filesystem::path(path).is_relative()) {
+    std::error_code ec;
+    const std::string cwd = std::filesystem::current_path(ec).string();
+    said += "; a relative path there is read from the current folder";
+    if (!ec) said += ", " + cwd;
+  }
+  return said + ")";
 }
 
 std::vector<Args::GivenFlag> Args::Given() const {

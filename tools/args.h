@@ -80,6 +80,12 @@ class Args {
   std::vector<std::pair<std::string, std::string>> Defaults() const;
   /// The subcommand these flags are for ("build-map").
   const std::string& command() const { return command_; }
+  /// For an error `message` that names a flag --options gave (as --NAME, or
+  /// a path it gave, as a whole word): " (--NAME came from --options FILE)",
+  /// with "; a relative path there is read from the current folder, DIR"
+  /// when the path named is relative; else "" (also for errors about the
+  /// file itself, which name it).
+  std::string FromOptionsFile(const std::string& message) const;
 
  private:
   const FlagSpec* Find(const std::string& name) const;
@@ -94,6 +100,8 @@ class Args {
   std::vector<FlagSpec> specs_;
   std::vector<std::pair<std::string, std::vector<std::string>>> values_;
   mutable std::set<std::string> asked_;  // flags the command looked at
+  std::string options_file_;             // --options, when given
+  std::set<std::string> from_file_;      // the flags it gave
   bool help_ = false;
 };
 

@@ -340,17 +340,17 @@ MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza, bool refine) {
   MapBuilderFlags().Apply(args, &o);
   // Against the map refine holds no AP is re-seeded.
   if (refine && args.Has("reseed-rounds") && o.reseed_rounds > 0) {
-    std::cerr << "iloc " << args.command()
-              << ": warning: --reseed-rounds does not apply here and was ignored (refine holds "
-                 "the map's APs)\n";
+    Warn("iloc " + args.command(),
+         "--reseed-rounds does not apply here and was ignored (refine holds the map's APs)");
   }
   // The range model's flags on WiFi: read by the table, but they change
   // nothing; said as main.cc says it of a flag never read (also --quiet).
   if (!plaza) {
     for (const char* flag : {"range-sigma-m", "range-calibration"}) {
       if (args.Has(flag)) {
-        std::cerr << "iloc " << args.command() << ": warning: --" << flag
-                  << " does not apply here and was ignored (ranges: --format plaza)\n";
+        Warn("iloc " + args.command(), std::string("--") + flag +
+                                           " does not apply here and was ignored (ranges: "
+                                           "--format plaza)");
       }
     }
   }
@@ -895,15 +895,16 @@ void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann:
     // Said where a log keeps it, as track says it of the grid's sigma: the
     // default can be far from what the map measured for the other mode.
     if (!args.Has("rssi-sigma-db") && !applies && !plan_only &&
-        prior_map.refine_rssi_sigma_db > 0 && !args.Flag("quiet")) {
+        prior_map.refine_rssi_sigma_db > 0) {
       const bool map_plan = prior_map.RefineChosenWithPlan();
-      std::cerr << "iloc refine: warning: the map's refine_rssi_sigma_db ("
-                << Fmt("%g", prior_map.refine_rssi_sigma_db) << " dB) was chosen for refinements "
-                << (map_plan ? "with" : "without") << " a floor plan; this one, "
-                << (map_plan ? "without" : "with") << " one, uses the default "
-                << Fmt("%g", RefineRssiSigmaDb(prior_map, refine_options)) << " dB (build the map "
-                << (map_plan ? "without" : "with")
-                << " --floor-plan to choose it for this, or give --rssi-sigma-db)\n";
+      std::ostringstream w;
+      w << "the map's refine_rssi_sigma_db (" << Fmt("%g", prior_map.refine_rssi_sigma_db)
+        << " dB) was chosen for refinements " << (map_plan ? "with" : "without")
+        << " a floor plan; this one, " << (map_plan ? "without" : "with")
+        << " one, uses the default " << Fmt("%g", RefineRssiSigmaDb(prior_map, refine_options))
+        << " dB (build the map " << (map_plan ? "without" : "with")
+        << " --floor-plan to choose it for this, or give --rssi-sigma-db)";
+      Warn("iloc refine", w.str(), !args.Flag("quiet"));
     }
     // The heading drift modelled, and where it came from (with
     // --heading-drift auto, the one the held-out readings chose).
@@ -922,6 +923,19 @@ void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann:
                                         refine_options.solver.estimate_heading_bias
                                     ? "map (refine_heading_drift_deg_per_sqrt_m)"
                                     : "default";
+    if (r.summary.start_kept_how == LandmarkMap::kRefineDeadReckoningAsIs) {
+      // The walk is its dead reckoning: what only shapes the smoothing did
+      // nothing, which a flag given for it should hear.
+      for (const char* flag : {"heading-error", "heading-drift", "heading-drift-deg"}) {
+        if (args.Has(flag)) {
+          Warn("iloc refine",
+               std::string("--") + flag +
+                   " changed nothing: the walk is its dead reckoning through its first mark, "
+                   "kept as it is (no smoothing)",
+               !args.Flag("quiet"));
+        }
+      }
+    }
     if (r.summary.start_kept_how == LandmarkMap::kRefineDeadReckoningAsIs && !args.Flag("quiet")) {
       if (plan_only) {
         std::cerr << "iloc refine: note: the map's refine settings were chosen for refinements "
@@ -1042,6 +1056,8 @@ void WriteBuildFolder(const BuildRun& b, const MapBuildResult& r, nlohmann::json
   // summary.json without the timings: every file in DIR is a function of
   // the inputs, so a rerun writes the same folder.
   if (!SkippedInputsSoFar().empty()) out["skipped_inputs"] = SkippedInputsSoFar();
+  // Always an array: with what the inputs and flags warned of on stderr.
+  WithSaidWarnings(&out);
   nlohmann::json kept = out;
   kept.erase("solve_seconds");
   kept.erase("covariance_seconds");
@@ -1407,6 +1423,7 @@ int RunBuild(const Args& args, bool refine) {
     }
     print_warnings("");
   }
+  WithSaidWarnings(&out);  // always an array, also when nothing was written
   PrintJson(out);
   return r.summary.IsSolutionUsable() ? 0 : 2;
 }

@@ -783,10 +783,8 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
   }
   nlohmann::json out = {
       {"method", ToString(method)}, {"sessions", rows.size()}, {"per_session", rows}};
-  if (!warnings.empty()) {
-    out["warnings"] = warnings;
-    print_warnings();
-  }
+  out["warnings"] = warnings;  // always an array (PrintJson adds the inputs' warnings)
+  print_warnings();
   if (!notes.empty()) out["notes"] = notes;
   // Over every session: the mean over all their marks after the first (each
   // mark weighs alike, as bench/ilc_floors.sh pools them), and over the

@@ -90,6 +90,14 @@ bool IsIlcFloorPlanDir(const std::filesystem::path& dir);
 /// ParseError (file, field) for a bad file.
 std::unique_ptr<WalkableGrid> LoadFloorPlan(const std::string& dir, double cell_m,
                                             std::string* floor = nullptr);
+/// Says "who: warning: what" on stderr (unless `print` is false: --quiet)
+/// and keeps `what` for the JSON the command prints: WithSaidWarnings adds
+/// every warning said so far to its "warnings", where a nightly job reads
+/// them, as it reads the solver's own.
+void Warn(const std::string& who, const std::string& what, bool print = true);
+/// `j["warnings"]` (made an array if absent) with the warnings Warn has
+/// kept that it lacks, in the order said.
+void WithSaidWarnings(nlohmann::json* j);
 /// Says on stderr (as `who`) which ILC traces look cut short: no line break
 /// at the end, or no endTime header line.
 void WarnCutShort(const IlcImportStats& stats, const std::string& who);

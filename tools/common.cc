@@ -106,11 +106,32 @@ std::vector<std::string> FindIlcInputs(const std::string& path) {
   return traces;
 }
 
+namespace {
+
+std::vector<std::string>& SaidWarnings() {
+  static std::vector<std::string> said;
+  return said;
+}
+
+}  // namespace
+
+void Warn(const std::string& who, const std::string& what, bool print) {
+  if (print) std::cerr << who << ": warning: " << what << "\n";
+  SaidWarnings().push_back(what);
+}
+
+void WithSaidWarnings(nlohmann::json* j) {
+  nlohmann::json& w = (*j)["warnings"];
+  if (!w.is_array()) w = nlohmann::json::array();
+  for (const std::string& said : SaidWarnings()) {
+    if (std::find(w.begin(), w.end(), said) == w.end()) w.push_back(said);
+  }
+}
+
 void WarnCutShort(const IlcImportStats& stats, const std::string& who) {
   for (const std::string& f : stats.unterminated_files) {
-    std::cerr << who << ": warning: " << f
-              << ": the last line has no line break; the file may be cut off (its last value "
-                 "may be short)\n";
+    Warn(who, f + ": the last line has no line break; the file may be cut off (its last value "
+                  "may be short)");
   }
   for (const std::string& f : stats.unended_files) {
     // Cut mid-line, it lacks both: said once.
@@ -118,9 +139,8 @@ void WarnCutShort(const IlcImportStats& stats, const std::string& who) {
         stats.unterminated_files.end()) {
       continue;
     }
-    std::cerr << who << ": warning: " << f
-              << ": no endTime header line (the recorder writes it last); the trace may be cut "
-                 "short\n";
+    Warn(who, f + ": no endTime header line (the recorder writes it last); the trace may be cut "
+                  "short");
   }
 }
 
@@ -129,9 +149,7 @@ namespace {
 // A valid session that looks wrong (SessionWarnings) is said on stderr by
 // every command that reads it, not only by validate.
 const Session& Warned(const Session& s, const std::string& path) {
-  for (const std::string& w : SessionWarnings(s)) {
-    std::cerr << "iloc: warning: " << path << ": " << w << "\n";
-  }
+  for (const std::string& w : SessionWarnings(s)) Warn("iloc", path + ": " + w);
   return s;
 }
 
@@ -432,6 +450,12 @@ void PrintJson(const nlohmann::json& j) {
       !j.contains("error")) {
     with = j;
     with["skipped_inputs"] = SkippedInputs();
+    shown = &with;
+  }
+  // So are the warnings said on stderr on the way (Warn).
+  if (j.is_object() && !SaidWarnings().empty() && !j.contains("error")) {
+    if (shown != &with) with = j;
+    WithSaidWarnings(&with);
     shown = &with;
   }
   // Invalid UTF-8 (a file name, say) is replaced, not thrown on.

@@ -164,7 +164,8 @@ int main(int argc, char** argv) {
     for (const auto& f : iloc::tools::CommonFlags(c.always_json)) flags.push_back(f);
     iloc::tools::Args args(c.name, flags);
     const bool json = c.always_json || JsonAsked(argc, argv);
-    auto fail = [&](const std::string& what) {
+    auto fail = [&](const std::string& raw) {
+      const std::string what = raw + args.FromOptionsFile(raw);
       PrintError(c.name, what);
       if (json) PrintJsonError(c.name, what, argc, argv);
       return 1;

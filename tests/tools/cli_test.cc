@@ -524,6 +524,28 @@ TEST(Cli, ABuildsSummaryRerunsItThroughOptions) {
   const nlohmann::json c = nlohmann::json::parse(testing::ReadText(dir.File("c/summary.json")));
   EXPECT_EQ(c["options"]["rssi-sigma-db"], "12.5");  // as written, not 12.5000000000000000
   EXPECT_NE(testing::ReadText(dir.File("a/map.json")), testing::ReadText(dir.File("c/map.json")));
+  // A relative input in the file that is not there from here: the error
+  // says the path came from the file and where relative paths are read.
+  {
+    std::ofstream f(dir.File("rel.json"));
+    f << "{\"input\": [\"no-such-folder/walks\"], \"heading-drift\": \"off\", \"quiet\": "
+         "true}";
+  }
+  r = Iloc("build-map --options " + dir.File("rel.json") + " --out " + dir.File("d"), dir);
+  EXPECT_EQ(r.code, 1) << r.err;
+  EXPECT_NE(r.err.find("no-such-folder/walks"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("--input came from --options " + dir.File("rel.json") +
+                       "; a relative path there is read from the current folder"),
+            std::string::npos)
+      << r.err;
+  // An error the file's flags did not cause says nothing of the file
+  // (--heading-drift-deg is not --heading-drift, and "off" is no path).
+  r = Iloc("build-map --options " + dir.File("rel.json") + " --input " + data +
+               " --heading-drift-deg -1 --out " + dir.File("e"),
+           dir);
+  EXPECT_EQ(r.code, 1) << r.err;
+  EXPECT_NE(r.err.find("--heading-drift-deg"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find("came from --options"), std::string::npos) << r.err;
 }
 
 TEST(Cli, AnOptionsFileThatDoesNotFitIsRefusedNamingTheFileAndTheFlag) {
@@ -927,8 +949,10 @@ TEST(Cli, ImportWarnsOfATimeJump) {
       dir);
   ASSERT_EQ(r.code, 0) << r.err;
   const nlohmann::json w = nlohmann::json::parse(r.out)["warnings"];
-  ASSERT_EQ(w.size(), 1u) << r.out;
+  // The gap, and (the trace has no endTime line) that it may be cut short.
+  ASSERT_EQ(w.size(), 2u) << r.out;
   EXPECT_NE(w[0].get<std::string>().find("scans: a gap of 864000.0 s"), std::string::npos) << w;
+  EXPECT_NE(w[1].get<std::string>().find("no endTime header line"), std::string::npos) << w;
   EXPECT_NE(r.err.find("warning: " + dir.File("jump.txt") + ": scans: a gap"), std::string::npos)
       << r.err;
   EXPECT_TRUE(std::filesystem::exists(dir.File("o/jump.session.jsonl")));
@@ -2270,7 +2294,7 @@ TEST(Cli, BuildMapSaysWhenOnlyThePriorsHoldTheScale) {
   EXPECT_NE(first["notes"][1].get<std::string>().find("scale rests on the priors"),
             std::string::npos);
   EXPECT_TRUE(first["usable"].get<bool>());
-  EXPECT_FALSE(first.contains("warnings"));
+  EXPECT_EQ(first["warnings"], nlohmann::json::array());  // always there, empty
   const nlohmann::json summary =
       nlohmann::json::parse(testing::ReadText(dir.File("first/summary.json")));
   EXPECT_EQ(summary["notes"], first["notes"]);
@@ -2515,7 +2539,7 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
                  "/corridor-walker-3.session.jsonl --map " + out + "/ekf_seed.json --json",
              dir);
     EXPECT_EQ(o.err.find("recorded on floor"), std::string::npos) << o.err;
-    EXPECT_FALSE(nlohmann::json::parse(o.out).contains("warnings"));
+    EXPECT_EQ(nlohmann::json::parse(o.out)["warnings"], nlohmann::json::array());
   }
   EXPECT_LT(j["final_cost"].get<double>(), j["initial_cost"].get<double>());
   // All marks anchored: the walks follow the truth within a few metres.
@@ -2654,11 +2678,25 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
   map["refine_rssi_sigma_db"] = 1000;
   map["refine_start"] = "dead-reckoning as is";
   testing::WriteText(dir.File("mdr.json"), map.dump());
-  for (const std::string& flag : {std::string(""), std::string(" --rssi-sigma-db 16"),
-                                  std::string(" --keep-start lowest-cost")}) {
+  for (const std::string& flag :
+       {std::string(""), std::string(" --rssi-sigma-db 16"),
+        std::string(" --keep-start lowest-cost"), std::string(" --heading-error off")}) {
     r = Iloc("refine --input " + data + "/corridor-walker-3.session.jsonl --map " +
                  dir.File("mdr.json") + " --out " + dir.File("w3dr.csv") + " --json" + flag,
              dir);
+    if (flag == " --heading-error off") {
+      // Kept as it is, the walk had no smoothing for the flag to shape: said,
+      // in the JSON too.
+      ASSERT_EQ(r.code, 0) << r.err;
+      const nlohmann::json jh = nlohmann::json::parse(r.out);
+      EXPECT_EQ(jh["start_kept_how"], "dead-reckoning as is");
+      EXPECT_NE(jh["warnings"].dump().find("--heading-error changed nothing: the walk is its dead "
+                                           "reckoning"),
+                std::string::npos)
+          << jh["warnings"].dump();
+      EXPECT_NE(r.err.find("--heading-error changed nothing"), std::string::npos) << r.err;
+      continue;
+    }
     ASSERT_EQ(r.code, 0) << flag << r.err;
     const nlohmann::json jr = nlohmann::json::parse(r.out);
     EXPECT_TRUE(jr["usable"].get<bool>()) << flag;
@@ -3227,6 +3265,12 @@ TEST(Cli, BadInputIsRefusedBeforeAnythingIsWritten) {
     EXPECT_NE(r.err.find(std::string(flag) + " does not apply here"), std::string::npos)
         << flag << r.err;
   }
+  // What build-map says of the range flags on stderr is in its JSON too,
+  // where a nightly job reads the warnings (a flag never read is said only
+  // on stderr, after the run: main.cc).
+  EXPECT_NE(testing::ReadText(dir.File("na/summary.json"))
+                .find("--range-sigma-m does not apply here and was ignored"),
+            std::string::npos);
   r = Iloc("build-map --input " + w1 + " --out " + dir.File("na2") + " --moved-threshold-m -1",
            dir);
   EXPECT_EQ(r.code, 1);
