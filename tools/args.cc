@@ -226,11 +226,16 @@ std::string Args::FromOptionsFile(const std::string& message) const {
   }
   for (const auto& [name, vals] : values_) {
     if (!from_file_.count(name)) continue;
+    const FlagSpec* spec = Find(name);
+    const bool takes_path =
+        spec != nullptr &&
+        (spec->value_name == "PATH" || spec->value_name == "FILE" || spec->value_name == "DIR");
     for (const std::string& v : vals) {
-      const bool pathy = v.find_first_of("/.") != std::string::npos &&
-                         std::any_of(v.begin(), v.end(), [](char ch) {
-                           return std::isalpha(static_cast<unsigned char>(ch));
-                         });
+      const bool pathy =
+          v.size() >= 2 && (takes_path || (v.find_first_of("/.") != std::string::npos &&
+                                           std::any_of(v.begin(), v.end(), [](char ch) {
+                                             return std::isalpha(static_cast<unsigned char>(ch));
+                                           })));
       if (!pathy || !appears(v)) continue;
       if (blamed.empty()) blamed = name;
       if (blamed == name) path = v;

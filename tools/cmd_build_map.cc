@@ -923,15 +923,16 @@ void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann:
                                         refine_options.solver.estimate_heading_bias
                                     ? "map (refine_heading_drift_deg_per_sqrt_m)"
                                     : "default";
-    if (r.summary.start_kept_how == LandmarkMap::kRefineDeadReckoningAsIs) {
-      // The walk is its dead reckoning: what only shapes the smoothing did
-      // nothing, which a flag given for it should hear.
-      for (const char* flag : {"heading-error", "heading-drift", "heading-drift-deg"}) {
+    if (IsKeptAsIs(r.summary.start_kept_how)) {
+      // A start kept as it is (the dead reckoning, the particles' path):
+      // what only shapes the smoothing did nothing, which a flag given for
+      // it should hear.
+      for (const char* flag :
+           {"heading-error", "heading-drift", "heading-drift-deg", "heading-sigma-deg"}) {
         if (args.Has(flag)) {
           Warn("iloc refine",
-               std::string("--") + flag +
-                   " changed nothing: the walk is its dead reckoning through its first mark, "
-                   "kept as it is (no smoothing)",
+               std::string("--") + flag + " changed nothing: the walk is its start '" +
+                   r.summary.start_kept_how + "' kept as it is (no smoothing)",
                !args.Flag("quiet"));
         }
       }

@@ -501,9 +501,14 @@ nlohmann::json SessionRow(const SessionTrack& t, const Session& s, const GroundT
       {"particle_scans_used", t.particle_scans_used},
       {"seconds", t.seconds}};
   if (t.method != TrackMethod::kParticle) {  // the EKF's (dr's covariance too)
-    row["heading_error_sigma_deg"] = t.heading_error_sigma_rad * 180.0 / kPi;
-    row["heading_error_length_m"] = t.heading_error_length_m;
     row["heading_error_from"] = t.heading_error_from;
+    // The process's sigma and length only where one is modelled (measured
+    // or given), as build-map's per_session: without one, 0 deg would read
+    // as a perfect heading.
+    if (t.heading_error_from == "measured" || t.heading_error_from == "given") {
+      row["heading_error_sigma_deg"] = t.heading_error_sigma_rad * 180.0 / kPi;
+      row["heading_error_length_m"] = t.heading_error_length_m;
+    }
   }
   const std::vector<double> mark_errors = MarkErrorsM(t, s);
   if (!mark_errors.empty()) {

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <random>
 #include <string>
 #include <utility>
 
@@ -189,6 +190,60 @@ TEST(HeadingError, MeasuresTheSourcesErrorAgainstTheGyroscope) {
   EXPECT_LT(sigma[1], 2.0 * truth[1]) << sigma[1] << " vs " << truth[1];
   EXPECT_GT(sigma[1], 3 * sigma[0]) << sigma[1] << " vs " << sigma[0];
   EXPECT_LT(sigma[0], 3.0 * kPi / 180.0);
+}
+
+// A heading source whose error is a known Gauss-Markov process (sigma,
+// length) against a gyroscope that is exact: EstimateHeadingError gives
+// both back. The detrending takes part of a slow error with the drift
+// (read off the residual alone, on venue-like steps, sigma came out 5-18 %
+// and the length 4-36 % short at 3-8 m); the estimate undoes that through
+// the detrending's own operator, so it holds at every length.
+TEST(HeadingError, RecoversAKnownGaussMarkovErrorThroughTheDetrending) {
+  const double sigma = 10.0 * kPi / 180.0, step_s = 0.55;
+  const std::size_t steps = 1500;
+  // 100 Hz, at rest, not turning: the gyro's yaw is 0 throughout.
+  const TimeNs t0 = 1'000'000'000;
+  const TimeNs end = t0 + static_cast<TimeNs>((steps + 2) * step_s * 1e9);
+  std::vector<ImuSample> imu;
+  imu.reserve(static_cast<std::size_t>((end - t0) / 10'000'000) + 1);
+  for (TimeNs t = t0; t <= end; t += 10'000'000) {
+    ImuSample m;
+    m.t_ns = t;
+    m.accel_mps2 = Eigen::Vector3d(0, 0, 9.81);
+    m.fields = kImuAccel | kImuGyro;
+    imu.push_back(m);
+  }
+  for (double length : {2.0, 5.0, 10.0}) {
+    double sigma_sum = 0, length_sum = 0;
+    const int seeds = 12;
+    for (int seed = 0; seed < seeds; ++seed) {
+      // The draws from mt19937's own output (its sequence is fixed by the
+      // standard; the library's distributions are not).
+      std::mt19937 rng(static_cast<unsigned>(100 + seed));
+      auto uniform = [&] { return (static_cast<double>(rng()) + 0.5) / 4294967296.0; };
+      auto normal = [&] {
+        return std::sqrt(-2.0 * std::log(uniform())) * std::cos(2.0 * kPi * uniform());
+      };
+      PdrTrajectory pdr;
+      pdr.start_t_ns = t0;
+      double e = sigma * normal();
+      for (std::size_t k = 0; k < steps; ++k) {
+        PdrStep st;
+        st.t_ns = t0 + static_cast<TimeNs>((k + 1) * step_s * 1e9);
+        st.yaw_radians = e;                   // the gyro's yaw is 0 throughout
+        st.length_m = 0.5 + 0.4 * uniform();  // steps of 0.5-0.9 m
+        pdr.steps.push_back(st);
+        const double rho = std::exp(-st.length_m / length);
+        e = rho * e + std::sqrt(1 - rho * rho) * sigma * normal();
+      }
+      const HeadingErrorEstimate est = EstimateHeadingError(imu, pdr);
+      ASSERT_TRUE(est.valid);
+      sigma_sum += est.sigma_rad / sigma;
+      length_sum += est.length_m / length;
+    }
+    EXPECT_NEAR(sigma_sum / seeds, 1.0, 0.07) << "length " << length;
+    EXPECT_NEAR(length_sum / seeds, 1.0, 0.15) << "length " << length;
+  }
 }
 
 TEST(HeadingError, NothingIsMeasuredWithoutAGyroscopeOrSteps) {

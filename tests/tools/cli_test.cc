@@ -1410,20 +1410,24 @@ TEST(Cli, TrackMeasuresTheHeadingsErrorAndItsCovarianceHoldsTheErrors) {
                        walk = dr(" --heading-error off --ekf-heading-bias-sigma-deg 0");
   ASSERT_EQ(measured["per_session"].size(), 6u);
   ASSERT_EQ(walk["per_session"].size(), 6u);
-  // Mean NEES 3.91 measured, 12.4 with the random walk. Since the
+  // Mean NEES 3.07 measured, 12.4 with the random walk. Since the
   // odometry scale is carried at 5.7 % (the walkers' k spread) rather than
   // 15 % the dead reckoning's covariance is narrower, and venue seed 9's
   // walkers are not all within it (1.82 at 15 %). Since the heading bias is
   // held out of the state (session 31) its random walk decays with the
-  // heading's error: 3.46 while it was the bias's.
-  EXPECT_LE(mean_nees(measured), 4.0);
+  // heading's error: 3.46 while it was the bias's, 3.91 before the error
+  // was read through its detrending (session 32).
+  EXPECT_LE(mean_nees(measured), 3.3);
   EXPECT_GT(mean_nees(walk), 3 * mean_nees(measured));
   for (std::size_t i = 0; i < 6; ++i) {
     const auto& m = measured["per_session"][i];
     EXPECT_EQ(m["heading_error_from"], "measured");
     EXPECT_GT(m["heading_error_sigma_deg"].get<double>(), 3.0);  // the disturbed compass
     EXPECT_EQ(walk["per_session"][i]["heading_error_from"], "off");
-    EXPECT_EQ(walk["per_session"][i]["heading_error_sigma_deg"].get<double>(), 0.0);
+    // No process modelled: no sigma or length given (0 would read as a
+    // perfect heading).
+    EXPECT_FALSE(walk["per_session"][i].contains("heading_error_sigma_deg"));
+    EXPECT_FALSE(walk["per_session"][i].contains("heading_error_length_m"));
     const auto a = m["mark_errors_m"].get<std::vector<double>>();
     const auto b = walk["per_session"][i]["mark_errors_m"].get<std::vector<double>>();
     ASSERT_EQ(a.size(), b.size());
@@ -1490,13 +1494,11 @@ TEST(Cli, TrackMeasuresTheHeadingsErrorAndItsCovarianceHoldsTheErrors) {
 
 // Multi-user EKF: a landmark one walk placed metres off corrects a later
 // walker only where it is known well enough for its distance (the test a
-// new landmark passes). Venue seed 33 (with the heading bias held without
-// a map, session 31): without the test the multi-user walks are 7.20 m
-// from their marks, with it 7.00, as single-user. The harm it prevents
-// shrank once the walk's turn no longer followed the early landmarks: on
-// seed 26, 5.44 m without the test against 4.07 single-user before, 4.20
-// against 4.12 now; over venue seeds 10-42 (the likelihood-share test
-// off) it is at most 4 % (docs/filters.md). The map's own landmarks
+// new landmark passes). Venue seed 26 (with the heading's error read
+// through its detrending, session 32): without the test the multi-user
+// walks are 4.61 m from their marks, with it 4.09, single-user 4.11. The
+// seed moves with the filter: 26 showed it first (5.44 against 4.07), then
+// 33 (7.20 against 7.00 in session 31, all three 7.24 now). The map's own landmarks
 // (build-map's) are not tested: seeded, the readings' update is the same
 // with the test and without.
 // Venue seed 42 (the simulator of 33ce668; seed 26's walker 2 had shown it
@@ -1538,7 +1540,7 @@ TEST(Cli, TheSessionEkfPlacesNoLandmarkItsReadingsCannotLocate) {
 
 TEST(Cli, MultiUserReadsAnEarlierWalksLandmarkOnlyWhereItIsKnownForItsDistance) {
   testing::TempDir dir("loaded-sigma");
-  Result r = Iloc("simulate --scenario venue --seed 33 --quiet --out " + dir.File("v"), dir);
+  Result r = Iloc("simulate --scenario venue --seed 26 --quiet --out " + dir.File("v"), dir);
   ASSERT_EQ(r.code, 0) << r.err;
   // The landmarks the test below is about are ones the likelihood-share
   // test refuses (most of their likelihood is elsewhere): without that
@@ -1852,7 +1854,7 @@ Result BuildF3ThreeTraceMap(const std::string& floor, const testing::TempDir& di
 // A refinement with a plan that the map's radio model pulls far from both
 // estimates of the walk that do not rest on it (its dead reckoning and the
 // particles over the plan) is not usable (issue 15, "an honest usable").
-// Here the map's APs are moved 30 m east: the walk refined against them
+// Here the map's APs are moved 30 m west: the walk refined against them
 // lands metres from both.
 TEST(Cli, RefineFarFromItsDeadReckoningAndTheParticlesIsNotUsable) {
   const std::string floor = testing::SharedData("ilc/site2/F3");
@@ -1862,7 +1864,7 @@ TEST(Cli, RefineFarFromItsDeadReckoningAndTheParticlesIsNotUsable) {
   Result r = BuildF3ThreeTraceMap(floor, dir, "");
   ASSERT_EQ(r.code, 0) << r.err;
   nlohmann::json map = nlohmann::json::parse(testing::ReadText(dir.File("m/map.json")));
-  for (nlohmann::json& l : map["landmarks"]) l["x_m"] = l["x_m"].get<double>() + 30.0;
+  for (nlohmann::json& l : map["landmarks"]) l["x_m"] = l["x_m"].get<double>() - 30.0;
   testing::WriteText(dir.File("moved.json"), map.dump());
   auto refine = [&](const std::string& extra) {
     return Iloc("refine --format ilc --input " + p + "5dd38fff44333f00067aa387.txt --map " +
@@ -2690,8 +2692,8 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
       ASSERT_EQ(r.code, 0) << r.err;
       const nlohmann::json jh = nlohmann::json::parse(r.out);
       EXPECT_EQ(jh["start_kept_how"], "dead-reckoning as is");
-      EXPECT_NE(jh["warnings"].dump().find("--heading-error changed nothing: the walk is its dead "
-                                           "reckoning"),
+      EXPECT_NE(jh["warnings"].dump().find("--heading-error changed nothing: the walk is its "
+                                           "start 'dead-reckoning as is' kept as it is"),
                 std::string::npos)
           << jh["warnings"].dump();
       EXPECT_NE(r.err.find("--heading-error changed nothing"), std::string::npos) << r.err;

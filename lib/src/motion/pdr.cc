@@ -61,6 +61,102 @@ std::vector<double> GyroVerticalYaw(const std::vector<ImuSample>& imu) {
   return yaw;
 }
 
+// The detrending EstimateHeadingError applies (a line fitted over a window
+// of the steps, read at each step) as a linear operator, row by row: row i
+// holds the window [lo, hi) and the line's coefficients there, so that the
+// residual at i is d_i - sum_k h_ik d_k with h_ik = 1 / n + (t_i - mt) (t_k
+// - mt) / (n var_t).
+struct DetrendRow {
+  std::size_t lo = 0, hi = 0;
+  double t = 0, mt = 0, var_t = 0;
+  double Coefficient(double t_k) const {
+    const double n = static_cast<double>(hi - lo);
+    return 1.0 / n + (var_t > 1e-9 ? (t - mt) * (t_k - mt) / (n * var_t) : 0.0);
+  }
+};
+
+// K v for the unit exponential kernel K_jk = exp(-|s_j - s_k| / length) at
+// increasing positions s, given decay[j] = exp(-(s_j - s_{j-1}) / length):
+// O(n) by the kernel's recursions forward and back (each pass sums one side,
+// the diagonal counted once).
+std::vector<double> KernelTimes(const std::vector<double>& decay, const std::vector<double>& v) {
+  const std::size_t n = v.size();
+  std::vector<double> forward(n), out(n);
+  double f = 0;
+  for (std::size_t j = 0; j < n; ++j) forward[j] = f = v[j] + (j > 0 ? decay[j] * f : 0.0);
+  double b = 0;
+  for (std::size_t j = n; j-- > 0;) {
+    b = v[j] + (j + 1 < n ? decay[j + 1] * b : 0.0);
+    out[j] = forward[j] + b - v[j];
+  }
+  return out;
+}
+
+// Where an autocorrelation, given lag by lag from lag 1, first falls below
+// 1/e, interpolated between the lags around it (lag 0 is 1); `censored`
+// when it never does.
+double OneOverECrossing(const std::vector<double>& rho, bool* censored) {
+  const double target = std::exp(-1.0);
+  double prev = 1.0;
+  for (std::size_t l = 0; l < rho.size(); ++l) {
+    if (rho[l] < target) {
+      *censored = false;
+      return static_cast<double>(l) + (prev - target) / (prev - rho[l]);
+    }
+    prev = rho[l];
+  }
+  *censored = true;
+  return static_cast<double>(rho.size());
+}
+
+// What the detrended residual of a unit Gauss-Markov error of correlation
+// `length` (m walked) is expected to show at the steps (positions s, times
+// t, the detrending `rows`): its variance and its autocorrelation at lags 1
+// to max_lag, averaged over at most kRows rows spread over the walk (each
+// exact: a_i^T K a_j with a_i = e_i - h_i).
+struct ExpectedResidual {
+  double variance = 0;
+  std::vector<double> rho;
+};
+ExpectedResidual ExpectResidual(const std::vector<double>& s, const std::vector<double>& t,
+                                const std::vector<DetrendRow>& rows, std::size_t max_lag,
+                                double length) {
+  constexpr std::size_t kRows = 64;
+  const std::size_t n = s.size();
+  const std::size_t every = (n + kRows - 1) / kRows;
+  std::vector<double> cov(max_lag + 1, 0.0), count(max_lag + 1, 0.0), a(n, 0.0), decay(n, 0.0),
+      p0(n + 1, 0.0), p1(n + 1, 0.0);
+  for (std::size_t j = 1; j < n; ++j) decay[j] = std::exp(-(s[j] - s[j - 1]) / length);
+  for (std::size_t i = 0; i < n; i += every) {
+    const DetrendRow& r = rows[i];
+    std::fill(a.begin(), a.end(), 0.0);
+    for (std::size_t k = r.lo; k < r.hi; ++k) a[k] = -r.Coefficient(t[k]);
+    a[i] += 1.0;
+    const std::vector<double> ka = KernelTimes(decay, a);
+    // Prefix sums of ka and t ka: each row's line over its window in O(1).
+    p0[0] = p1[0] = 0;
+    for (std::size_t k = 0; k < n; ++k) {
+      p0[k + 1] = p0[k] + ka[k];
+      p1[k + 1] = p1[k] + t[k] * ka[k];
+    }
+    for (std::size_t lag = 0; lag <= max_lag && i + lag < n; ++lag) {
+      const DetrendRow& q = rows[i + lag];
+      const double m = static_cast<double>(q.hi - q.lo);
+      const double sum = p0[q.hi] - p0[q.lo], tsum = p1[q.hi] - p1[q.lo];
+      const double line =
+          sum / m + (q.var_t > 1e-9 ? (q.t - q.mt) * (tsum - q.mt * sum) / (m * q.var_t) : 0.0);
+      cov[lag] += ka[i + lag] - line;
+      count[lag] += 1;
+    }
+  }
+  ExpectedResidual e;
+  e.variance = cov[0] / count[0];
+  for (std::size_t lag = 1; lag <= max_lag; ++lag) {
+    e.rho.push_back(count[lag] > 0 && e.variance > 0 ? cov[lag] / count[lag] / e.variance : 0.0);
+  }
+  return e;
+}
+
 }  // namespace
 
 Eigen::Vector2d PdrTrajectory::PositionAt(TimeNs t) const {
@@ -203,7 +299,7 @@ HeadingErrorEstimate EstimateHeadingError(const std::vector<ImuSample>& imu,
   if (pdr.steps.size() < options.min_steps || !gyro_recorded) return out;
   const std::vector<double> gyro = GyroVerticalYaw(imu);
   // The difference at each step, unwrapped, and the distance walked.
-  std::vector<double> diff, t_s;
+  std::vector<double> diff, t_s, walked;  // walked: m, to each step
   double walked_m = 0;
   TimeNs prev_t = pdr.start_t_ns;
   for (const PdrStep& step : pdr.steps) {
@@ -219,6 +315,7 @@ HeadingErrorEstimate EstimateHeadingError(const std::vector<ImuSample>& imu,
     diff.push_back(d);
     t_s.push_back(NsToSeconds(step.t_ns - pdr.start_t_ns));
     walked_m += step.length_m;
+    walked.push_back(walked_m);
   }
   const std::size_t n = diff.size();
   if (n < options.min_steps) return out;
@@ -226,6 +323,7 @@ HeadingErrorEstimate EstimateHeadingError(const std::vector<ImuSample>& imu,
   // fitted over +-detrend_window_s around each step, read at the step; a
   // running median would lag a drift near the ends.
   std::vector<double> residual(n);
+  std::vector<DetrendRow> rows(n);
   std::size_t lo = 0, hi = 0;
   double s0 = 0, st = 0, stt = 0, sd = 0, std_ = 0;  // sums over [lo, hi)
   for (std::size_t i = 0; i < n; ++i) {
@@ -242,23 +340,64 @@ HeadingErrorEstimate EstimateHeadingError(const std::vector<ImuSample>& imu,
     const double var_t = stt / s0 - mt * mt, cov = std_ / s0 - mt * md;
     const double slope = var_t > 1e-9 ? cov / var_t : 0.0;
     residual[i] = diff[i] - (md + slope * (t_s[i] - mt));
+    rows[i] = {lo, hi, t_s[i], mt, var_t};
   }
   double ss = 0;
   for (double r : residual) ss += r * r;
   const double var = ss / n;
-  // The correlation length: the first lag whose autocorrelation < 1/e (no
-  // further than the clamp reaches).
+  // The residual's autocorrelation, lag by lag, until it falls below 1/e
+  // (no further than the clamp reaches).
   const double step_m = walked_m / n;
-  std::size_t lag = 1;
-  for (; lag < n / 2 && var > 0 && lag * step_m <= options.max_length_m; ++lag) {
+  std::size_t max_lag = 1;
+  while (max_lag + 1 < n / 2 && (max_lag + 1) * step_m <= options.max_length_m) ++max_lag;
+  std::vector<double> rho;
+  for (std::size_t lag = 1; lag <= max_lag && var > 0; ++lag) {
     double c = 0;
     for (std::size_t i = 0; i + lag < n; ++i) c += residual[i] * residual[i + lag];
-    if (c / ((n - lag) * var) < std::exp(-1.0)) break;
+    rho.push_back(c / ((n - lag) * var));
+    if (rho.back() < std::exp(-1.0)) break;
   }
+  bool censored = true;
+  const double crossing = OneOverECrossing(rho, &censored);
+  // The detrending takes part of the error with the drift: the slower the
+  // error, the more (about a tenth of the sigma and a fifth of the length
+  // at 5 m with the 30 s default). The length is the one whose detrended
+  // residual is expected to cross 1/e where this one does (the crossing
+  // grows with it: bisection on its log), and sigma^2 the variance over what
+  // the detrending leaves of a unit one at that length, at most a doubling
+  // of the sigma. Read as it is where the detrending cannot be undone: no
+  // error at all
+  // (the shortest length), never below 1/e within the lags scanned (the
+  // length they reach), or more correlated than any process up to
+  // max_length_m leaves after the detrending (a short walk, whose windows
+  // span most of it: what is left is the gyro's, not the source's).
+  double length = var > 0 ? (censored ? static_cast<double>(max_lag) : crossing) * step_m
+                          : options.min_length_m;
+  bool through = false;
+  if (!censored && var > 0 && walked_m > 0) {
+    // The lags that can tell the crossing is beyond this one's.
+    const std::size_t lags = std::min(max_lag, static_cast<std::size_t>(std::floor(crossing)) + 2);
+    auto beyond = [&](double l) {  // expected to cross later than this residual does
+      bool c = true;
+      const double at = OneOverECrossing(ExpectResidual(walked, t_s, rows, lags, l).rho, &c);
+      return c || at > crossing;
+    };
+    if (beyond(options.max_length_m)) {
+      double lo_l = std::log(0.01), hi_l = std::log(options.max_length_m);
+      for (int it = 0; it < 24; ++it) {  // log(length) to 1e-6
+        const double mid = 0.5 * (lo_l + hi_l);
+        (beyond(std::exp(mid)) ? hi_l : lo_l) = mid;
+      }
+      length = std::exp(0.5 * (lo_l + hi_l));
+      through = true;
+    }
+  }
+  length = std::clamp(length, options.min_length_m, options.max_length_m);
+  const double kept = through ? ExpectResidual(walked, t_s, rows, 0, length).variance : 1.0;
   out.valid = true;
   out.steps = n;
-  out.sigma_rad = std::sqrt(var);
-  out.length_m = std::clamp(lag * step_m, options.min_length_m, options.max_length_m);
+  out.sigma_rad = std::sqrt(var / std::clamp(kept, 0.25, 1.0));
+  out.length_m = length;
   return out;
 }
 

@@ -74,9 +74,18 @@ PdrTrajectory RunPdr(const Session& session, const PdrOptions& options, TimeNs t
 /// drifting slowly), both averaged over each step's
 /// interval. Their difference, with its slow part (the gyro's drift and
 /// start) taken out by a line fitted over +-detrend_window_s, is the
-/// source's error as it varies: `sigma_rad` its RMS and `length_m` the
-/// distance walked over which its autocorrelation falls below 1/e (the
-/// Gauss-Markov model of RangeSlamOptions::heading_error_sigma_rad).
+/// source's error as it varies, as a Gauss-Markov process (the model of
+/// RangeSlamOptions::heading_error_sigma_rad): `length_m` the correlation
+/// length (m walked) whose detrended residual is expected to cross 1/e in
+/// its autocorrelation where this residual does, and `sigma_rad` the
+/// residual's RMS over the share of a unit process's variance the
+/// detrending leaves at that length (at most a doubling of the RMS). The
+/// detrending takes part of a slow error with the drift: read off the
+/// residual alone, on venue-like steps, sigma came out 5-18 % and the length
+/// 4-36 % short at 3-8 m. The expectations are computed through the
+/// detrending's own operator, on at most 64 rows spread over the walk; an
+/// autocorrelation that never falls below 1/e within the lags scanned gives
+/// the length they reach.
 /// Not valid (nothing measured) without a gyroscope or with fewer than
 /// min_steps steps; steps with a non-finite yaw or length are skipped. The
 /// source's yaw must be the step's mean (StepTiming::kMeanOverStep, the
