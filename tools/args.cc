@@ -215,8 +215,9 @@ std::string Args::FromOptionsFile(const std::string& message) const {
     }
     return false;
   };
-  // First a flag named, then a path the file gave (a value with '/' or '.'
-  // in it and a letter: not a number, nor a word such as "off").
+  // First a flag named, then a path the file gave: a value of a PATH / FILE
+  // / DIR flag, or one with '/' or '.' in it and a letter (not a number, nor
+  // a word such as "off").
   std::string blamed, path;
   for (const auto& [name, vals] : values_) {
     if (from_file_.count(name) && appears("--" + name)) {

@@ -366,10 +366,9 @@ HeadingErrorEstimate EstimateHeadingError(const std::vector<ImuSample>& imu,
   // grows with it: bisection on its log), and sigma^2 the variance over what
   // the detrending leaves of a unit one at that length, at most a doubling
   // of the sigma. Read as it is where the detrending cannot be undone: no
-  // error at all
-  // (the shortest length), never below 1/e within the lags scanned (the
-  // length they reach), or more correlated than any process up to
-  // max_length_m leaves after the detrending (a short walk, whose windows
+  // error at all (the shortest length), never below 1/e within the lags
+  // scanned (the length they reach), or more correlated than any process up
+  // to max_length_m leaves after the detrending (a short walk, whose windows
   // span most of it: what is left is the gyro's, not the source's).
   double length = var > 0 ? (censored ? static_cast<double>(max_lag) : crossing) * step_m
                           : options.min_length_m;
