@@ -104,6 +104,7 @@ int RunImport(const Args& args) {
              {"stale_readings", stats.stale_readings},
              {"out_of_order_lines", stats.out_of_order_lines},
              {"unterminated_files", stats.unterminated_files},
+             {"cut_files", stats.cut_files},
              {"unended_files", stats.unended_files},
              {"out", out_dir},
              {"files", files},

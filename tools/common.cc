@@ -130,8 +130,12 @@ void WithSaidWarnings(nlohmann::json* j) {
 
 void WarnCutShort(const IlcImportStats& stats, const std::string& who) {
   for (const std::string& f : stats.unterminated_files) {
-    Warn(who, f + ": the last line has no line break; the file may be cut off (its last value "
-                  "may be short)");
+    const bool cut =
+        std::find(stats.cut_files.begin(), stats.cut_files.end(), f) != stats.cut_files.end();
+    Warn(who, f + (cut ? ": the last line has no line break and does not parse: the file is cut "
+                         "off there, and that fragment was left out"
+                       : ": the last line has no line break; the file may be cut off (its last "
+                         "value may be short)"));
   }
   for (const std::string& f : stats.unended_files) {
     // Cut mid-line, it lacks both: said once.

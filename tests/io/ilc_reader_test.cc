@@ -146,6 +146,48 @@ TEST(IlcReader, AFileWithoutItsLastLineBreakIsReportedAsPossiblyCutOff) {
   EXPECT_EQ(stats.unended_files, std::vector<std::string>{shorter});
 }
 
+// Cut off mid-line (a recorder killed while writing): the fragment that is
+// its last line is left out and said, not an error that loses the trace; a
+// malformed line before it is still one.
+TEST(IlcReader, AFileCutOffMidLineLosesOnlyTheFragment) {
+  testing::TempDir dir("ilc_cut_mid");
+  const std::string whole = dir.File("whole.txt"), cut = dir.File("cut.txt");
+  const std::string text = kTrace;
+  const std::size_t at = text.find("1574142016828\tTYPE_WAYPOINT");
+  ASSERT_NE(at, std::string::npos);
+  // "1574142016828\tTYPE_WAYPOINT": too few fields to be a waypoint.
+  testing::WriteText(whole, text.substr(0, at) + "1574142016300\tTYPE_BLUE\ta\tb\tc\n");
+  testing::WriteText(cut, text.substr(0, at + 27));
+  IlcImportStats a, b;
+  const Session full = ReadIlcTrace(whole, {}, &a);
+  const Session s = ReadIlcTrace(cut, {}, &b);
+  EXPECT_TRUE(a.cut_files.empty());
+  EXPECT_EQ(b.unterminated_files, std::vector<std::string>{cut});
+  EXPECT_EQ(b.cut_files, std::vector<std::string>{cut});
+  EXPECT_EQ(b.malformed_lines, 0u);
+  // Everything before the fragment, as read without it: one mark short of
+  // kTrace's two, the same readings and samples.
+  EXPECT_EQ(s.marks.size(), 1u);
+  EXPECT_EQ(s.marks.size(), full.marks.size());
+  EXPECT_EQ(s.imu.size(), full.imu.size());
+  EXPECT_EQ(s.NumReadings(), full.NumReadings());
+  // Cut inside a line's last number it still parses: kept, nothing cut.
+  const std::string short_value = dir.File("short_value.txt");
+  testing::WriteText(short_value, text.substr(0, at + 43));  // "...\t97.64"
+  IlcImportStats c;
+  EXPECT_EQ(ReadIlcTrace(short_value, {}, &c).marks.size(), 2u);
+  EXPECT_TRUE(c.cut_files.empty());
+  // A malformed line that is not the last is an error, cut off or not.
+  const std::string bad = dir.File("bad.txt");
+  testing::WriteText(bad, "1574142012001\tTYPE_ACCELEROMETER\t0.1\n" + text.substr(0, at + 27));
+  try {
+    ReadIlcTrace(bad);
+    ADD_FAILURE() << "no error";
+  } catch (const ParseError& e) {
+    EXPECT_EQ(e.line(), 1u) << e.what();
+  }
+}
+
 TEST(IlcReader, MalformedLinesNameFileAndLine) {
   ExpectMalformed("1574142017000\tTYPE_ACCELEROMETER\t0.1\tabc\t9.8\t2",
                   "field 4 'abc' is not a finite number");

@@ -102,6 +102,7 @@ IlcImportStats& IlcImportStats::operator+=(const IlcImportStats& o) {
   unterminated_files.insert(unterminated_files.end(), o.unterminated_files.begin(),
                             o.unterminated_files.end());
   unended_files.insert(unended_files.end(), o.unended_files.begin(), o.unended_files.end());
+  cut_files.insert(cut_files.end(), o.cut_files.begin(), o.cut_files.end());
   return *this;
 }
 
@@ -118,7 +119,13 @@ Session ReadIlcTrace(const std::string& path, const IlcImportOptions& options,
   const std::string text = ReadFileToString(path);
   IlcImportStats stats;
   stats.traces = 1;
-  if (!text.empty() && text.back() != '\n') stats.unterminated_files.push_back(path);
+  const bool unterminated = !text.empty() && text.back() != '\n';
+  if (unterminated) stats.unterminated_files.push_back(path);
+  // A file cut off mid-line: its last line, a fragment, is left out where
+  // it does not parse (said by the warning on unterminated files), not an
+  // error that would lose the whole trace.
+  const std::size_t cut_line =
+      unterminated ? static_cast<std::size_t>(std::count(text.begin(), text.end(), '\n')) + 1 : 0;
   Session session;
   session.id = fs::path(path).stem().string();
   session.source = "ilc:" + fs::path(path).filename().string();
@@ -149,6 +156,10 @@ Session ReadIlcTrace(const std::string& path, const IlcImportOptions& options,
     }
     // A malformed line either throws or is skipped, as the options say.
     auto malformed = [&](const std::string& what) {
+      if (line_no == cut_line) {
+        stats.cut_files.push_back(path);
+        return;
+      }
       if (!options.skip_malformed) throw ParseError(path, line_no, what);
       LOG(WARNING) << path << ":" << line_no << ": " << what << " (skipped)";
       ++stats.malformed_lines;
