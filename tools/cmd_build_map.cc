@@ -937,20 +937,22 @@ void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann:
         }
       }
     }
-    if (r.summary.start_kept_how == LandmarkMap::kRefineDeadReckoningAsIs && !args.Flag("quiet")) {
-      if (plan_only) {
-        std::cerr << "iloc refine: note: the map's refine settings were chosen for refinements "
-                     "with a floor plan; nothing measured how its WiFi places a walk without one "
-                     "(on site2's floors the maps built without a plan all kept the dead "
-                     "reckoning): the walk is its dead reckoning through its first mark (give "
-                     "--floor-plan, build the map without --floor-plan to measure it, or "
-                     "--rssi-sigma-db S to refine against the map's WiFi at S dB anyway)\n";
-      } else {
-        std::cerr << "iloc refine: note: the map's held-out marks did not find its WiFi better "
-                     "than the dead reckoning without a floor plan (map.json refine_start): the "
-                     "walk is its dead reckoning through its first mark (give --floor-plan, or "
-                     "--rssi-sigma-db S to refine against the map's WiFi at S dB anyway)\n";
-      }
+    if (r.summary.start_kept_how == LandmarkMap::kRefineDeadReckoningAsIs) {
+      // In the JSON's notes as on stderr.
+      const std::string note =
+          plan_only
+              ? "the map's refine settings were chosen for refinements with a floor plan; "
+                "nothing measured how its WiFi places a walk without one (on site2's floors the "
+                "maps built without a plan all kept the dead reckoning): the walk is its dead "
+                "reckoning through its first mark (give --floor-plan, build the map without "
+                "--floor-plan to measure it, or --rssi-sigma-db S to refine against the map's "
+                "WiFi at S dB anyway)"
+              : "the map's held-out marks did not find its WiFi better than the dead reckoning "
+                "without a floor plan (map.json refine_start): the walk is its dead reckoning "
+                "through its first mark (give --floor-plan, or --rssi-sigma-db S to refine "
+                "against the map's WiFi at S dB anyway)";
+      out["notes"].push_back(note);
+      if (!args.Flag("quiet")) std::cerr << "iloc refine: note: " << note << "\n";
     }
     {
       // The policy asked for; start_kept_how says which start was kept.
