@@ -147,6 +147,13 @@ OptionFlags<MapBuilderOptions> MapBuilderFlags() {
       });
   f.OnOff("coarse-to-fine", "first solve with loose sigmas and held path loss", "coarse_to_fine",
           [](O& o) -> bool& { return o.coarse_to_fine; });
+  f.Choice<O::MultiStart>(
+      "multi-start", "WHEN",
+      "where no map is held, solve both from the trilaterated start and through the coarse "
+      "stage (--coarse-to-fine says which first), each re-seeded, and keep the lower cost "
+      "(summary starts_tried, start_kept_how); auto: where a walk has fewer than two anchors",
+      "multi_start", [](O& o) -> O::MultiStart& { return o.multi_start; },
+      {{"auto", O::MultiStart::kAuto}, {"on", O::MultiStart::kOn}, {"off", O::MultiStart::kOff}});
   f.Integer<int>(
       "max-iterations", "N", "Levenberg-Marquardt iterations per stage", "max_iterations",
       [](O& o) -> int& { return o.max_iterations; }, 1, 100000);
@@ -245,12 +252,21 @@ OptionFlags<MapBuilderOptions> MapBuilderFlags() {
   f.Number("max-ap-sigma-out-m", "M",
            "solved APs with a larger position sigma are left out of the map (m)", "max_ap_sigma_m",
            [](O& o) -> double& { return o.max_ap_sigma_m; });
-  f.Integer<int>(
-      "reseed-rounds", "N",
-      "after the joint solve, each AP searched for over the region its readings were taken in "
-      "(all else held) and moved where they fit clearly better; the problem solved again and "
-      "kept only at a lower cost; up to N times (0: off; summary aps_reseeded)",
-      "reseed_rounds", [](O& o) -> int& { return o.reseed_rounds; }, 0, 100);
+  f.Custom(
+      {"reseed-rounds", "N",
+       "after the joint solve, each AP searched for over the region its readings were taken in "
+       "(all else held) and moved where they fit clearly better; the problem solved again and "
+       "kept only at a lower cost; up to N times (0: off; auto: 5 where the two starts of "
+       "--multi-start run, else 0; summary aps_reseeded)"},
+      "reseed_rounds",
+      [](const O& o) {
+        return o.reseed_rounds < 0 ? std::string("auto") : std::to_string(o.reseed_rounds);
+      },
+      [](const Args& args, O* o) {
+        o->reseed_rounds = args.Get("reseed-rounds") == "auto"
+                               ? -1
+                               : static_cast<int>(args.GetInt("reseed-rounds", 0, 100));
+      });
   f.Number("min-spread-m", "M",
            "APs read from a smaller spread (the smaller principal spread of the reading "
            "positions) are not used (m)",
@@ -342,6 +358,11 @@ MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza, bool refine) {
   if (refine && args.Has("reseed-rounds") && o.reseed_rounds > 0) {
     Warn("iloc " + args.command(),
          "--reseed-rounds does not apply here and was ignored (refine holds the map's APs)");
+  }
+  if (refine && args.Has("multi-start") && o.multi_start == MapBuilderOptions::MultiStart::kOn) {
+    Warn("iloc " + args.command(),
+         "--multi-start does not apply here and was ignored (refine holds the map's APs; its "
+         "starts are the walk's: --global-start, --keep-start)");
   }
   // The range model's flags on WiFi: read by the table, but they change
   // nothing; said as main.cc says it of a flag never read (also --quiet).

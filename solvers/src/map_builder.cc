@@ -171,7 +171,7 @@ bool MapBuilderOptions::IsValid(std::string* error) const {
         "bias)");
   }
   if (!positive(step_scale_sigma)) return fail("step_scale_sigma must be > 0");
-  if (reseed_rounds < 0) return fail("reseed_rounds must be >= 0");
+  if (reseed_rounds < -1) return fail("reseed_rounds must be >= 0, or -1 (auto)");
   if (!(reseed_min_gain >= 0) || !std::isfinite(reseed_min_gain)) {
     return fail("reseed_min_gain must be finite and >= 0");
   }

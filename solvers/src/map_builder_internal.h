@@ -185,6 +185,18 @@ class Builder {
                     const ceres::LossFunction* loss, const Vec2* pl_in, Vec2* pl_out) const;
   // Re-seeds and solves again while the joint cost falls (Run).
   void ReseedAndSolve(const ceres::Solver::Options& so, ConvergenceRecorder* recorder);
+  // One start of the joint solve from the current state: the coarse stage
+  // (when asked), the solve, the re-seeding; into res_.summary.
+  void SolveFromStart(bool coarse_first, const ceres::Solver::Options& so,
+                      const ceres::Solver::Options& fine_options, ConvergenceRecorder* recorder,
+                      std::vector<std::vector<double>>* after_coarse);
+  // Whether the two starts run (MapBuilderOptions::multi_start).
+  bool TwoStarts() const;
+  // MapBuilderOptions::multi_start: the other start, and the lower cost kept.
+  void SolveFromTheOtherStart(const std::vector<std::vector<double>>& initial,
+                              const ceres::Solver::Options& so,
+                              const ceres::Solver::Options& fine_options,
+                              ConvergenceRecorder* recorder);
   void Collect();
 
   const std::vector<Track>& tracks_;
@@ -223,9 +235,12 @@ class Builder {
   std::vector<ceres::ResidualBlockId> gauge_blocks_;  // those holds in the fine problem
   std::vector<std::vector<Eigen::Vector2d>> initial_nodes_;
   std::vector<std::unique_ptr<ceres::LossFunction>> losses_;
-  ceres::LossFunction* fix_loss_ = nullptr;           // owned by losses_
-  ceres::LossFunction* prior_loss_ = nullptr;         // owned by losses_
-  std::unique_ptr<ceres::Problem> problem_;           // the fine stage's, for covariance
+  ceres::LossFunction* fix_loss_ = nullptr;    // owned by losses_
+  ceres::LossFunction* prior_loss_ = nullptr;  // owned by losses_
+  std::unique_ptr<ceres::Problem> problem_;    // the fine stage's, for covariance
+  // MapBuilderOptions::reseed_rounds, auto resolved (Run).
+  static constexpr int kAutoReseedRounds = 5;
+  int reseed_rounds_ = 0;
   std::vector<int> cov_aps_;                          // APs with a computed covariance
   std::vector<ceres::ResidualBlockId> radio_blocks_;  // the fine problem's radio residuals
   std::map<std::ptrdiff_t, ceres::ResidualBlockId> prior_blocks_;  // AP index -> its map prior

@@ -195,7 +195,7 @@ void Builder::ReseedAndSolve(const ceres::Solver::Options& so, ConvergenceRecord
   // The held-out solves that choose a model compare the models from the
   // same starts; the build they choose for is re-seeded.
   if (holdout_ != nullptr) return;
-  for (int round = 0; round < o_.reseed_rounds; ++round) {
+  for (int round = 0; round < reseed_rounds_; ++round) {
     if (!res_.summary.fine.IsSolutionUsable()) return;
     const std::vector<std::vector<double>> before = State();
     const std::size_t traced = res_.convergence.cost.size();

@@ -655,6 +655,84 @@ void Builder::CheckWhatWasMapped() {
   }
 }
 
+bool Builder::TwoStarts() const {
+  using M = MapBuilderOptions::MultiStart;
+  if (o_.multi_start == M::kOff || holdout_ != nullptr || (prior_.map != nullptr && prior_.hold)) {
+    return false;
+  }
+  if (o_.multi_start == M::kOn) return true;
+  // Auto: a walk that no two of its marks hold.
+  for (std::size_t ti = 0; ti < tracks_.size(); ++ti) {
+    if (placed_[ti] && anchors_[ti].size() < 2) return true;
+  }
+  return false;
+}
+
+void Builder::SolveFromStart(bool coarse_first, const ceres::Solver::Options& so,
+                             const ceres::Solver::Options& fine_options,
+                             ConvergenceRecorder* recorder,
+                             std::vector<std::vector<double>>* after_coarse) {
+  res_.summary.coarse = ceres::Solver::Summary();
+  if (coarse_first) {
+    ceres::Problem::Options po;
+    po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+    ceres::Problem coarse(po);
+    Assemble(&coarse, o_.coarse_sigma_factor, true);
+    SolveProblem(so, &coarse, &res_.summary.coarse);
+    res_.summary.solve_seconds += std::max(0.0, res_.summary.coarse.total_time_in_seconds);
+  }
+  if (after_coarse != nullptr) *after_coarse = State();
+  SolveProblem(fine_options, problem_.get(), &res_.summary.fine);
+  res_.summary.final_cost = res_.summary.fine.final_cost;
+  res_.summary.solve_seconds += res_.summary.fine.total_time_in_seconds;
+  ReseedAndSolve(fine_options, recorder);
+}
+
+void Builder::SolveFromTheOtherStart(const std::vector<std::vector<double>>& initial,
+                                     const ceres::Solver::Options& so,
+                                     const ceres::Solver::Options& fine_options,
+                                     ConvergenceRecorder* recorder) {
+  // The first start's solution, restored in full unless the other's cost
+  // is lower.
+  const std::vector<std::vector<double>> first = State();
+  const ceres::Solver::Summary first_coarse = res_.summary.coarse;
+  const ceres::Solver::Summary first_fine = res_.summary.fine;
+  const double first_cost = res_.summary.final_cost;
+  const std::size_t first_reseeded = res_.summary.aps_reseeded;
+  const bool first_usable = first_fine.IsSolutionUsable() && std::isfinite(first_cost);
+  // The trace is the kept start's own.
+  std::vector<double> first_trace_cost;
+  std::vector<std::vector<Eigen::Vector2d>> first_trace_xy;
+  std::swap(first_trace_cost, res_.convergence.cost);
+  std::swap(first_trace_xy, res_.convergence.ap_xy_m);
+  const bool coarse_first = !o_.coarse_to_fine;
+  SetState(initial);
+  res_.summary.aps_reseeded = 0;
+  SolveFromStart(coarse_first, so, fine_options, recorder, nullptr);
+  const std::string names[2] = {"trilaterated", "coarse-to-fine"};
+  res_.summary.starts_tried = 2;
+  // Lower by more than the solves resolve (Ceres stops where a step gains
+  // less than function_tolerance of the cost): else the same basin, and the
+  // first is kept.
+  const bool other =
+      res_.summary.fine.IsSolutionUsable() && std::isfinite(res_.summary.final_cost) &&
+      (!first_usable || res_.summary.final_cost < first_cost * (1.0 - o_.function_tolerance));
+  if (other) {
+    res_.summary.start_kept = 1;
+    res_.summary.start_kept_how = names[coarse_first ? 1 : 0];
+    return;
+  }
+  SetState(first);
+  res_.summary.coarse = first_coarse;
+  res_.summary.fine = first_fine;
+  res_.summary.final_cost = first_cost;
+  res_.summary.aps_reseeded = first_reseeded;
+  std::swap(first_trace_cost, res_.convergence.cost);
+  std::swap(first_trace_xy, res_.convergence.ap_xy_m);
+  res_.summary.start_kept = 0;
+  res_.summary.start_kept_how = names[coarse_first ? 0 : 1];
+}
+
 MapBuildResult Builder::Run() {
   std::string error;
   if (!o_.IsValid(&error)) throw std::invalid_argument(error);
@@ -703,11 +781,11 @@ MapBuildResult Builder::Run() {
   }
   problem_->Evaluate(ceres::Problem::EvaluateOptions(), &res_.summary.initial_cost, nullptr,
                      nullptr, nullptr);
-  if (o_.coarse_to_fine) {
-    ceres::Problem coarse(po);
-    Assemble(&coarse, o_.coarse_sigma_factor, true);
-    SolveProblem(so, &coarse, &res_.summary.coarse);
-  }
+  // The state every start begins from (the other start's, with two).
+  const bool two_starts = TwoStarts();
+  reseed_rounds_ = o_.reseed_rounds >= 0 ? o_.reseed_rounds : two_starts ? kAutoReseedRounds : 0;
+  std::vector<std::vector<double>> initial_state;
+  if (two_starts) initial_state = State();
   ceres::Solver::Options fine_options = so;
   std::unique_ptr<ConvergenceRecorder> recorder;
   if (o_.record_convergence) {
@@ -722,13 +800,10 @@ MapBuildResult Builder::Run() {
     fine_options.callbacks.push_back(recorder.get());
   }
   const bool dead_reckoning_as_is = o_.refine_start_from == LandmarkMap::kRefineDeadReckoningAsIs;
-  const std::vector<std::vector<double>> start_state =
-      o_.walkable != nullptr || dead_reckoning_as_is ? State() : std::vector<std::vector<double>>{};
-  SolveProblem(fine_options, problem_.get(), &res_.summary.fine);
-  res_.summary.final_cost = res_.summary.fine.final_cost;
-  res_.summary.solve_seconds = std::max(0.0, res_.summary.coarse.total_time_in_seconds) +
-                               res_.summary.fine.total_time_in_seconds;
-  ReseedAndSolve(fine_options, recorder.get());
+  std::vector<std::vector<double>> start_state;  // after the coarse stage
+  SolveFromStart(o_.coarse_to_fine, so, fine_options, recorder.get(),
+                 o_.walkable != nullptr || dead_reckoning_as_is ? &start_state : nullptr);
+  if (two_starts) SolveFromTheOtherStart(initial_state, so, fine_options, recorder.get());
   if (dead_reckoning_as_is) {
     KeepDeadReckoningAsIs(start_state);
   } else {

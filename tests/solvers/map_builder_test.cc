@@ -1176,6 +1176,7 @@ TEST(MapBuilder, ParticleStartsLetTheRefinementLeaveTheWrongBasin) {
 TEST(MapBuilder, TheIterationCapIsAWarning) {
   const Scene sc = MakeScene(49, 2.0);
   MapBuilderOptions o = QuietOptions();
+  o.multi_start = MapBuilderOptions::MultiStart::kOff;  // one start: its single stage's two steps
   const MapBuildResult full = BuildMap({sc.track}, o);
   ASSERT_TRUE(full.summary.IsSolutionUsable()) << full.summary.FullReport();
   EXPECT_TRUE(full.summary.converged);
@@ -1226,6 +1227,7 @@ TEST(MapBuilder, ReseedingLeavesTheBasinAJointSolveSettledIn) {
   MapBuilderOptions o;
   o.threads = 1;
   o.anchors = AnchorPolicy::Parse("first");
+  o.multi_start = MapBuilderOptions::MultiStart::kOff;  // the one start re-seeded or not
   o.reseed_rounds = 0;
   const MapBuildResult off = BuildMap({t}, o);
   o.reseed_rounds = 2;
@@ -1263,6 +1265,7 @@ TEST(MapBuilder, ReseedingLeavesTheBasinAJointSolveSettledIn) {
 
   const Scene sc = MakeScene(49, 2.0);
   MapBuilderOptions q = QuietOptions();
+  q.multi_start = MapBuilderOptions::MultiStart::kOff;
   q.reseed_rounds = 0;
   const MapBuildResult plain = BuildMap({sc.track}, q);
   q.reseed_rounds = 2;
@@ -1276,11 +1279,93 @@ TEST(MapBuilder, ReseedingLeavesTheBasinAJointSolveSettledIn) {
   }
 }
 
+// Two starts, the lower cost kept: on thesis-sim seed 5 the solve from the
+// trilaterated APs settles in a basin the coarse stage avoids; with both
+// starts the build keeps the coarse one's solution, whichever runs first,
+// and reports it. Where both reach the same cost the first is kept.
+TEST(MapBuilder, TwoStartsKeepTheLowerCost) {
+  const Simulation sim = Simulate(MakeScenario("thesis-sim", 5), 5);
+  ASSERT_EQ(sim.sessions.size(), 1u);
+  const Track t = TrackFromSession(sim.sessions.front(), TrackFromSessionOptions());
+  MapBuilderOptions o;
+  o.threads = 1;
+  o.anchors = AnchorPolicy::Parse("first");
+  o.reseed_rounds = 0;
+  o.multi_start = MapBuilderOptions::MultiStart::kOff;
+  const MapBuildResult plain = BuildMap({t}, o);
+  o.coarse_to_fine = true;
+  const MapBuildResult coarse = BuildMap({t}, o);
+  o.coarse_to_fine = false;
+  o.multi_start = MapBuilderOptions::MultiStart::kOn;
+  const MapBuildResult both = BuildMap({t}, o);
+  o.coarse_to_fine = true;
+  const MapBuildResult both_coarse_first = BuildMap({t}, o);
+  for (const MapBuildResult* r : {&plain, &coarse, &both, &both_coarse_first}) {
+    ASSERT_TRUE(r->summary.IsSolutionUsable()) << r->summary.FullReport();
+  }
+  // The basin: the coarse start ends clearly lower.
+  ASSERT_LT(coarse.summary.final_cost, plain.summary.final_cost - 10.0)
+      << plain.summary.final_cost << " vs " << coarse.summary.final_cost;
+  EXPECT_EQ(plain.summary.starts_tried, 0u);
+  for (const MapBuildResult* r : {&both, &both_coarse_first}) {
+    EXPECT_EQ(r->summary.starts_tried, 2u);
+    EXPECT_EQ(r->summary.start_kept_how, "coarse-to-fine");
+    EXPECT_NEAR(r->summary.final_cost, coarse.summary.final_cost, 1e-6 * coarse.summary.final_cost);
+    // The kept start's own stages and trace.
+    EXPECT_FALSE(r->summary.coarse.iterations.empty());
+    EXPECT_EQ(r->convergence.cost.size(), r->summary.fine.iterations.size());
+    EXPECT_EQ(r->convergence.ap_xy_m.size(), r->summary.fine.iterations.size());
+    ASSERT_EQ(r->map.aps.size(), coarse.map.aps.size());
+    for (std::size_t i = 0; i < coarse.map.aps.size(); ++i) {
+      EXPECT_LT((r->map.aps[i].xy_m - coarse.map.aps[i].xy_m).norm(), 1e-3) << coarse.map.aps[i].id;
+    }
+  }
+  // Auto (the default): this walk, anchored at its first mark alone, gets
+  // both starts, each re-seeded; held at every mark it gets one, as it is.
+  MapBuilderOptions a;
+  a.threads = 1;
+  a.anchors = AnchorPolicy::Parse("first");
+  const MapBuildResult first_only = BuildMap({t}, a);
+  EXPECT_EQ(first_only.summary.starts_tried, 2u);
+  EXPECT_GE(first_only.summary.reseed_solves, 1u);
+  EXPECT_LE(first_only.summary.final_cost, coarse.summary.final_cost * (1.0 + 1e-6));
+  a.anchors = AnchorPolicy::Parse("all");
+  const MapBuildResult every = BuildMap({t}, a);
+  a.multi_start = MapBuilderOptions::MultiStart::kOff;
+  a.reseed_rounds = 0;
+  const MapBuildResult every_one = BuildMap({t}, a);
+  EXPECT_EQ(every.summary.starts_tried, 0u);
+  EXPECT_EQ(every.summary.reseed_solves, 0u);
+  EXPECT_EQ(every.summary.final_cost, every_one.summary.final_cost);
+  EXPECT_EQ(both.summary.start_kept, 1u);               // the second start
+  EXPECT_EQ(both_coarse_first.summary.start_kept, 0u);  // the first
+  EXPECT_GE(both.summary.solve_seconds, both.summary.fine.total_time_in_seconds);
+
+  // A problem with one basin: both starts end at the same cost, and the
+  // first is kept (the same map as one start alone).
+  const Scene sc = MakeScene(33, 2.0);
+  MapBuilderOptions q = QuietOptions();
+  q.multi_start = MapBuilderOptions::MultiStart::kOff;
+  const MapBuildResult one = BuildMap({sc.track}, q);
+  q.multi_start = MapBuilderOptions::MultiStart::kOn;
+  const MapBuildResult two = BuildMap({sc.track}, q);
+  ASSERT_TRUE(two.summary.IsSolutionUsable()) << two.summary.FullReport();
+  EXPECT_EQ(two.summary.starts_tried, 2u);
+  EXPECT_EQ(two.summary.start_kept, 0u);
+  EXPECT_EQ(two.summary.start_kept_how, "trilaterated");
+  EXPECT_EQ(two.summary.final_cost, one.summary.final_cost);
+  ASSERT_EQ(two.map.aps.size(), one.map.aps.size());
+  for (std::size_t i = 0; i < one.map.aps.size(); ++i) {
+    EXPECT_EQ(two.map.aps[i].xy_m, one.map.aps[i].xy_m) << one.map.aps[i].id;
+  }
+}
+
 // Loose sigmas and held path loss first, then the model: the same answer
 // as one stage on a problem that does not need it, reported as two stages.
 TEST(MapBuilder, CoarseToFineReachesTheSameSolution) {
   const Scene sc = MakeScene(33, 2.0);
   MapBuilderOptions o = QuietOptions();
+  o.multi_start = MapBuilderOptions::MultiStart::kOff;  // each schedule alone
   const MapBuildResult one = BuildMap({sc.track}, o);
   o.coarse_to_fine = true;
   const MapBuildResult two = BuildMap({sc.track}, o);
@@ -1416,7 +1501,7 @@ TEST(MapBuilder, RejectsInvalidOptionsAndTracks) {
     EXPECT_NE(error.find("function_tolerance"), std::string::npos) << error;
   }
   o = MapBuilderOptions();
-  o.reseed_rounds = -1;
+  o.reseed_rounds = -2;  // -1 is auto
   EXPECT_FALSE(o.IsValid(&error));
   EXPECT_NE(error.find("reseed_rounds"), std::string::npos) << error;
   for (double gain : {-1.0, std::nan("")}) {

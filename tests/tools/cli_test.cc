@@ -1792,6 +1792,50 @@ double LargestGap(const std::vector<std::pair<double, Eigen::Vector2d>>& cli,
   return gap;
 }
 
+// --multi-start and --reseed-rounds: auto runs both starts where a walk has
+// one anchor (re-seeded), not where every mark holds it; a bad count is a
+// usage error naming the flag; refine, which holds the map, says they do not
+// apply.
+TEST(Cli, TheMultiStartRunsWhereAWalkHasOneAnchor) {
+  testing::TempDir dir("multi_start");
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor/corridor-walker-";
+  const std::string in = "build-map --input " + data + "1.session.jsonl " + data +
+                         "2.session.jsonl --quiet --json --out ";
+  auto build = [&](const std::string& out, const std::string& extra) {
+    Result r = Iloc(in + dir.File(out) + extra, dir);
+    EXPECT_EQ(r.code, 0) << r.err;
+    return r.code == 0 ? nlohmann::json::parse(r.out) : nlohmann::json::object();
+  };
+  const nlohmann::json first = build("first", " --anchors first");
+  EXPECT_EQ(first["starts_tried"], 2);
+  EXPECT_TRUE(first["start_kept_how"] == "trilaterated" ||
+              first["start_kept_how"] == "coarse-to-fine")
+      << first["start_kept_how"];
+  EXPECT_EQ(first["option_defaults"]["multi-start"], "auto");
+  EXPECT_EQ(first["option_defaults"]["reseed-rounds"], "auto");
+  const nlohmann::json off = build("off", " --anchors first --multi-start off --reseed-rounds 0");
+  EXPECT_EQ(off["starts_tried"], 0);
+  EXPECT_EQ(off["reseed_solves"], 0);
+  EXPECT_LE(first["final_cost"].get<double>(), off["final_cost"].get<double>() * (1 + 1e-6));
+  const nlohmann::json all = build("all", " --anchors all");
+  EXPECT_EQ(all["starts_tried"], 0);
+  EXPECT_EQ(all["reseed_solves"], 0);
+  Result bad = Iloc(in + dir.File("bad") + " --reseed-rounds -3", dir);
+  EXPECT_NE(bad.code, 0);
+  EXPECT_NE(bad.err.find("--reseed-rounds"), std::string::npos) << bad.err;
+  Result r = Iloc("refine --input " + data + "3.session.jsonl --map " + dir.File("all/map.json") +
+                      " --out " + dir.File("r.csv") + " --quiet --multi-start on",
+                  dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  bool said = false;
+  for (const auto& w : j["warnings"]) {
+    said =
+        said || w.get<std::string>().find("--multi-start does not apply here") != std::string::npos;
+  }
+  EXPECT_TRUE(said) << j["warnings"];
+}
+
 // RefineSession (#17): a C++ caller gets what `iloc refine` gives, with the
 // command's defaults as the struct's.
 TEST(Cli, RefineSessionIsWhatIlocRefineDoesWithItsDefaults) {

@@ -144,10 +144,13 @@ struct MapBuilderOptions {
   /// refine settings' choice are; summary aps_reseeded,
   /// reseed_solves). A joint solve from trilaterated starts can converge
   /// with an AP metres from where its readings put it and the walk bent to
-  /// fit (thesis-sim seed 4). Off (0) by default: on the ILC floors the
-  /// lower costs it reached did not place held-out walks better (refine
-  /// with the plan on F4 3.336 -> 3.420 m, docs/offline-solver.md).
-  int reseed_rounds = 0;
+  /// fit (thesis-sim seed 4). The rounds stop where no AP moves or the
+  /// cost does not fall. -1 (auto, the default): 5 where the two starts run
+  /// (multi_start; on the simulated venue and thesis-sim 1-9, 2 and 5 rounds
+  /// gave the same maps), else 0: on the ILC floors, whose walks every
+  /// waypoint holds, the lower costs it reached did not place held-out walks
+  /// better (docs/offline-solver.md).
+  int reseed_rounds = -1;
   double reseed_min_gain = 2.0;
   bool estimate_step_scale = true;
   double step_scale_sigma = 0.2;  ///< prior around 1
@@ -231,6 +234,19 @@ struct MapBuilderOptions {
   /// 0.3M residuals (docs/offline-solver.md).
   bool coarse_to_fine = false;
   double coarse_sigma_factor = 3.0;
+  /// Two starts: where no map is held, the problem is solved (and
+  /// re-seeded, reseed_rounds) both from the trilaterated start and through
+  /// the coarse stage (coarse_to_fine says which comes first), and the
+  /// solution with the lower joint cost is kept: the same residuals, so the
+  /// costs compare. One start's basin can hold an AP metres from where its
+  /// readings put it and the walk bent to fit; the other's often does not
+  /// (summary starts_tried, start_kept_how). Not in the held-out solves
+  /// that choose a model (they compare models from the same start). Auto:
+  /// where a walk is anchored at fewer than two marks, so that nothing but
+  /// its readings holds its shape (with two marks or more the marks do, and
+  /// on the ILC floors the lower cost the search reached placed held-out
+  /// walks worse; docs/offline-solver.md).
+  enum class MultiStart { kAuto, kOn, kOff } multi_start = MultiStart::kAuto;
   int max_iterations = 100;
   /// Ceres's function tolerance: the solve stops when an iteration lowers
   /// the cost by less than this fraction of it.
@@ -407,7 +423,8 @@ struct MapBuildSummary {
   std::size_t walkable_residuals = 0;
   /// Refinement starts tried (multi-start with a floor plan) and the one kept;
   /// how the kept one began ("dead reckoning", "dead reckoning turned by B
-  /// deg, scaled by S", or a Track::Start's `how`).
+  /// deg, scaled by S", or a Track::Start's `how`). A build's two starts
+  /// (MapBuilderOptions::multi_start): "trilaterated" or "coarse-to-fine".
   std::size_t starts_tried = 0, start_kept = 0;
   std::string start_kept_how;
   /// The kept start was kept as it is (a start named "... as is"): no local
