@@ -132,10 +132,9 @@ void WarnCutShort(const IlcImportStats& stats, const std::string& who) {
   for (const std::string& f : stats.unterminated_files) {
     const bool cut =
         std::find(stats.cut_files.begin(), stats.cut_files.end(), f) != stats.cut_files.end();
-    Warn(who, f + (cut ? ": the last line has no line break and does not parse: the file is cut "
-                         "off there, and that fragment was left out"
-                       : ": the last line has no line break; the file may be cut off (its last "
-                         "value may be short)"));
+    Warn(who, f + (cut ? ": the last line has no line break: the file is cut off there, and "
+                         "that line (a fragment, or a value perhaps cut short) was left out"
+                       : ": the last line has no line break; the file may be cut off"));
   }
   for (const std::string& f : stats.unended_files) {
     // Cut mid-line, it lacks both: said once.

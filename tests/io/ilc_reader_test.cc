@@ -161,7 +161,6 @@ TEST(IlcReader, AFileCutOffMidLineLosesOnlyTheFragment) {
   IlcImportStats a, b;
   const Session full = ReadIlcTrace(whole, {}, &a);
   const Session s = ReadIlcTrace(cut, {}, &b);
-  EXPECT_TRUE(a.cut_files.empty());
   EXPECT_EQ(b.unterminated_files, std::vector<std::string>{cut});
   EXPECT_EQ(b.cut_files, std::vector<std::string>{cut});
   EXPECT_EQ(b.malformed_lines, 0u);
@@ -171,12 +170,33 @@ TEST(IlcReader, AFileCutOffMidLineLosesOnlyTheFragment) {
   EXPECT_EQ(s.marks.size(), full.marks.size());
   EXPECT_EQ(s.imu.size(), full.imu.size());
   EXPECT_EQ(s.NumReadings(), full.NumReadings());
-  // Cut inside a line's last number it still parses: kept, nothing cut.
+  // Cut inside a line's last number it would parse, its y short (97.64 of
+  // 97.64365, or 9 of it): left out too, not a mark in the wrong place.
   const std::string short_value = dir.File("short_value.txt");
   testing::WriteText(short_value, text.substr(0, at + 43));  // "...\t97.64"
   IlcImportStats c;
-  EXPECT_EQ(ReadIlcTrace(short_value, {}, &c).marks.size(), 2u);
-  EXPECT_TRUE(c.cut_files.empty());
+  EXPECT_EQ(ReadIlcTrace(short_value, {}, &c).marks.size(), 1u);
+  EXPECT_EQ(c.cut_files, std::vector<std::string>{short_value});
+  // A header line last, unterminated, is read (kTrace without its final
+  // line break): nothing left out, and its endTime seen.
+  const std::string header_last = dir.File("header_last.txt");
+  testing::WriteText(header_last, text.substr(0, text.size() - 1));
+  IlcImportStats e;
+  EXPECT_EQ(ReadIlcTrace(header_last, {}, &e).marks.size(), 2u);
+  EXPECT_TRUE(e.cut_files.empty());
+  EXPECT_TRUE(e.unended_files.empty());
+  EXPECT_EQ(e.unterminated_files, std::vector<std::string>{header_last});
+  // CRLF line ends, cut mid-line: the same.
+  std::string crlf;
+  for (char ch : text.substr(0, at + 27)) {
+    if (ch == '\n') crlf += '\r';
+    crlf += ch;
+  }
+  const std::string cut_crlf = dir.File("cut_crlf.txt");
+  testing::WriteText(cut_crlf, crlf);
+  IlcImportStats g;
+  EXPECT_EQ(ReadIlcTrace(cut_crlf, {}, &g).marks.size(), 1u);
+  EXPECT_EQ(g.cut_files, std::vector<std::string>{cut_crlf});
   // A malformed line that is not the last is an error, cut off or not.
   const std::string bad = dir.File("bad.txt");
   testing::WriteText(bad, "1574142012001\tTYPE_ACCELEROMETER\t0.1\n" + text.substr(0, at + 27));

@@ -121,9 +121,11 @@ Session ReadIlcTrace(const std::string& path, const IlcImportOptions& options,
   stats.traces = 1;
   const bool unterminated = !text.empty() && text.back() != '\n';
   if (unterminated) stats.unterminated_files.push_back(path);
-  // A file cut off mid-line: its last line, a fragment, is left out where
-  // it does not parse (said by the warning on unterminated files), not an
-  // error that would lose the whole trace.
+  // A file cut off (the recorder ends every line, and writes endTime last):
+  // its last data line may be a fragment, or parse with a value cut short
+  // (a waypoint's y, which would anchor the walk wrong). It is left out and
+  // said (the warning on unterminated files), not an error that would lose
+  // the whole trace; a header line is read.
   const std::size_t cut_line =
       unterminated ? static_cast<std::size_t>(std::count(text.begin(), text.end(), '\n')) + 1 : 0;
   Session session;
@@ -142,6 +144,10 @@ Session ReadIlcTrace(const std::string& path, const IlcImportOptions& options,
     ++stats.lines;
     if (line.empty()) return;
     internal::SplitFields(line, '\t', "", &f);
+    if (line_no == cut_line && line[0] != '#') {
+      stats.cut_files.push_back(path);
+      return;
+    }
     if (line[0] == '#') {
       for (std::string_view token : f) {
         std::string v;
@@ -156,10 +162,6 @@ Session ReadIlcTrace(const std::string& path, const IlcImportOptions& options,
     }
     // A malformed line either throws or is skipped, as the options say.
     auto malformed = [&](const std::string& what) {
-      if (line_no == cut_line) {
-        stats.cut_files.push_back(path);
-        return;
-      }
       if (!options.skip_malformed) throw ParseError(path, line_no, what);
       LOG(WARNING) << path << ":" << line_no << ": " << what << " (skipped)";
       ++stats.malformed_lines;

@@ -54,8 +54,8 @@ struct IlcImportStats {
   /// Files whose last line has no line break: probably cut off (the last
   /// value may be a prefix of what was written). Their names.
   std::vector<std::string> unterminated_files;
-  /// Of those, the ones whose last line did not parse (a fragment of a
-  /// line): it was left out, not an error. Their names.
+  /// Of those, the ones whose last line was a data line: it was left out
+  /// (a fragment, or a value perhaps cut short), not an error. Their names.
   std::vector<std::string> cut_files;
   /// Files with a startTime header line but no endTime one (the recorder
   /// writes it last): probably cut short at a line break. Their names.
