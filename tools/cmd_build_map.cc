@@ -253,7 +253,7 @@ OptionFlags<MapBuilderOptions> MapBuilderFlags() {
            "solved APs with a larger position sigma are left out of the map (m)", "max_ap_sigma_m",
            [](O& o) -> double& { return o.max_ap_sigma_m; });
   f.Custom(
-      {"reseed-rounds", "N",
+      {"reseed-rounds", "N|auto",
        "after the joint solve, each AP searched for over the region its readings were taken in "
        "(all else held) and moved where they fit clearly better; the problem solved again and "
        "kept only at a lower cost; up to N times (0: off; auto: 5 where the two starts of "
@@ -263,9 +263,16 @@ OptionFlags<MapBuilderOptions> MapBuilderFlags() {
         return o.reseed_rounds < 0 ? std::string("auto") : std::to_string(o.reseed_rounds);
       },
       [](const Args& args, O* o) {
-        o->reseed_rounds = args.Get("reseed-rounds") == "auto"
-                               ? -1
-                               : static_cast<int>(args.GetInt("reseed-rounds", 0, 100));
+        const std::string v = args.Get("reseed-rounds");
+        if (v == "auto") {
+          o->reseed_rounds = -1;
+          return;
+        }
+        try {
+          o->reseed_rounds = static_cast<int>(args.GetInt("reseed-rounds", 0, 100));
+        } catch (const UsageError&) {
+          throw UsageError("--reseed-rounds: '" + v + "' is not auto or an integer in [0, 100]");
+        }
       });
   f.Number("min-spread-m", "M",
            "APs read from a smaller spread (the smaller principal spread of the reading "
@@ -354,15 +361,17 @@ MapBuilderOptions OptionsFromFlags(const Args& args, bool plaza, bool refine) {
   if (plaza) o.choose_refine_rssi_sigma = false;
   o.estimate_range_calibration = plaza;
   MapBuilderFlags().Apply(args, &o);
-  // Against the map refine holds no AP is re-seeded.
-  if (refine && args.Has("reseed-rounds") && o.reseed_rounds > 0) {
+  // Against the map refine holds (--hold fixed, the default) no AP is
+  // re-seeded and no second start is solved.
+  const bool held = refine && !(args.Has("hold") && args.Get("hold") == "soft");
+  if (held && args.Has("reseed-rounds") && o.reseed_rounds != 0) {
     Warn("iloc " + args.command(),
          "--reseed-rounds does not apply here and was ignored (refine holds the map's APs)");
   }
-  if (refine && args.Has("multi-start") && o.multi_start == MapBuilderOptions::MultiStart::kOn) {
+  if (held && args.Has("multi-start") && o.multi_start != MapBuilderOptions::MultiStart::kOff) {
     Warn("iloc " + args.command(),
-         "--multi-start does not apply here and was ignored (refine holds the map's APs; its "
-         "starts are the walk's: --global-start, --keep-start)");
+         "--multi-start does not apply here and was ignored (refine holds the map's APs, "
+         "--hold fixed; its starts are the walk's: --global-start, --keep-start)");
   }
   // The range model's flags on WiFi: read by the table, but they change
   // nothing; said as main.cc says it of a flag never read (also --quiet).

@@ -21,6 +21,11 @@ MapBuilderOptions RefineSolverDefaults() {
   MapBuilderOptions o;
   o.anchors.kind = AnchorPolicy::kFirst;
   o.per_ap_path_loss = false;
+  // A refinement's starts are the walk's (MultiStartRefinement, with a
+  // plan); with the map soft (its APs free) nothing measured the build's
+  // two starts or re-seeding: off unless asked for.
+  o.multi_start = MapBuilderOptions::MultiStart::kOff;
+  o.reseed_rounds = 0;
   return o;
 }
 

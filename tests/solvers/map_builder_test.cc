@@ -1339,13 +1339,16 @@ TEST(MapBuilder, TwoStartsKeepTheLowerCost) {
   EXPECT_EQ(every.summary.final_cost, every_one.summary.final_cost);
   EXPECT_EQ(both.summary.start_kept, 1u);               // the second start
   EXPECT_EQ(both_coarse_first.summary.start_kept, 0u);  // the first
-  EXPECT_GE(both.summary.solve_seconds, both.summary.fine.total_time_in_seconds);
+  // The kept start's own counts: the coarse start's, as run alone.
+  EXPECT_EQ(both.summary.iterations(), coarse.summary.iterations());
+  EXPECT_EQ(both_coarse_first.summary.iterations(), coarse.summary.iterations());
 
   // A problem with one basin: both starts end at the same cost, and the
   // first is kept (the same map as one start alone).
   const Scene sc = MakeScene(33, 2.0);
   MapBuilderOptions q = QuietOptions();
   q.multi_start = MapBuilderOptions::MultiStart::kOff;
+  q.reseed_rounds = 0;  // the starts alone
   const MapBuildResult one = BuildMap({sc.track}, q);
   q.multi_start = MapBuilderOptions::MultiStart::kOn;
   const MapBuildResult two = BuildMap({sc.track}, q);
@@ -1354,6 +1357,11 @@ TEST(MapBuilder, TwoStartsKeepTheLowerCost) {
   EXPECT_EQ(two.summary.start_kept, 0u);
   EXPECT_EQ(two.summary.start_kept_how, "trilaterated");
   EXPECT_EQ(two.summary.final_cost, one.summary.final_cost);
+  // The first's stages and trace restored: one stage, its iterations.
+  EXPECT_TRUE(two.summary.coarse.iterations.empty());
+  EXPECT_EQ(two.summary.iterations(), one.summary.iterations());
+  EXPECT_EQ(two.convergence.cost.size(), two.summary.fine.iterations.size());
+  EXPECT_EQ(two.convergence.cost, one.convergence.cost);
   ASSERT_EQ(two.map.aps.size(), one.map.aps.size());
   for (std::size_t i = 0; i < one.map.aps.size(); ++i) {
     EXPECT_EQ(two.map.aps[i].xy_m, one.map.aps[i].xy_m) << one.map.aps[i].id;

@@ -1820,9 +1820,16 @@ TEST(Cli, TheMultiStartRunsWhereAWalkHasOneAnchor) {
   const nlohmann::json all = build("all", " --anchors all");
   EXPECT_EQ(all["starts_tried"], 0);
   EXPECT_EQ(all["reseed_solves"], 0);
-  Result bad = Iloc(in + dir.File("bad") + " --reseed-rounds -3", dir);
-  EXPECT_NE(bad.code, 0);
-  EXPECT_NE(bad.err.find("--reseed-rounds"), std::string::npos) << bad.err;
+  for (const char* v : {"-3", "x", "101"}) {
+    Result bad = Iloc(in + dir.File("bad") + " --reseed-rounds " + v, dir);
+    EXPECT_NE(bad.code, 0) << v;
+    EXPECT_NE(bad.err.find("--reseed-rounds: '" + std::string(v) +
+                           "' is not auto or an integer in [0, 100]"),
+              std::string::npos)
+        << bad.err;
+  }
+  const nlohmann::json given = build("given", " --anchors first --reseed-rounds auto");
+  EXPECT_EQ(given["final_cost"], first["final_cost"]);
   Result r = Iloc("refine --input " + data + "3.session.jsonl --map " + dir.File("all/map.json") +
                       " --out " + dir.File("r.csv") + " --quiet --multi-start on",
                   dir);

@@ -415,7 +415,9 @@ struct ModelChoice {
 };
 
 struct MapBuildSummary {
-  ceres::Solver::Summary coarse, fine;  ///< coarse is empty without coarse-to-fine
+  /// The kept start's stages: coarse is empty unless that start ran the
+  /// coarse stage (coarse_to_fine, or the coarse start of multi_start kept).
+  ceres::Solver::Summary coarse, fine;
   std::size_t sessions = 0, aps = 0, poses = 0, residuals = 0;
   std::size_t rssi_residuals = 0, odometry_residuals = 0, anchor_residuals = 0;
   std::size_t fix_residuals = 0;
