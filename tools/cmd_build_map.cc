@@ -904,6 +904,9 @@ void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann:
     // Chosen with a plan, refined without one: the dead reckoning as it is
     // (MapSettingsForThePlanOnly), said with the start below.
     const bool plan_only = MapSettingsForThePlanOnly(prior_map, refine_options);
+    // Chosen without a plan, refined with one: the particles' path over the
+    // plan and the map's WiFi as it is (MapSettingsWithoutThePlan).
+    const bool without_plan = MapSettingsWithoutThePlan(prior_map, refine_options);
     // The map's sigma goes with its start kept as it is, which --keep-start
     // replaced (RefineRssiSigmaDb).
     const bool kept_start_replaced =
@@ -917,6 +920,9 @@ void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann:
         : applies   ? "map (refine_rssi_sigma_db)"
         : plan_only ? "map (its settings chosen with a floor plan: the dead reckoning kept as it "
                       "is without one, the WiFi ignored)"
+        : without_plan
+            ? "map (its settings chosen without a floor plan: with one, the particles' path over "
+              "the plan and the map's WiFi kept as it is, no sigma read)"
         : prior_map.refine_rssi_sigma_db > 0
             ? std::string("default (the map's ") + Fmt("%g", prior_map.refine_rssi_sigma_db) +
                   " dB was chosen for refinements " +
@@ -924,7 +930,7 @@ void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann:
             : "default";
     // Said where a log keeps it, as track says it of the grid's sigma: the
     // default can be far from what the map measured for the other mode.
-    if (!args.Has("rssi-sigma-db") && !applies && !plan_only &&
+    if (!args.Has("rssi-sigma-db") && !applies && !plan_only && !without_plan &&
         prior_map.refine_rssi_sigma_db > 0) {
       const bool map_plan = prior_map.RefineChosenWithPlan();
       std::ostringstream w;
@@ -984,6 +990,18 @@ void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann:
       out["notes"].push_back(note);
       if (!args.Flag("quiet")) std::cerr << "iloc refine: note: " << note << "\n";
     }
+    if (without_plan && IsKeptAsIs(r.summary.start_kept_how)) {
+      const std::string note =
+          "the map's refine settings were chosen for refinements without a floor plan; nothing "
+          "measured how its WiFi places a walk over one: the walk is the particles' path over the "
+          "plan (and the map's WiFi) kept as it is, '" +
+          r.summary.start_kept_how +
+          "', as every map built with a plan on site2's floors chose (build the map with "
+          "--floor-plan to measure it, or --rssi-sigma-db S to refine against the map's WiFi at "
+          "S dB)";
+      out["notes"].push_back(note);
+      if (!args.Flag("quiet")) std::cerr << "iloc refine: note: " << note << "\n";
+    }
     {
       // The policy asked for; start_kept_how says which start was kept.
       const std::string from = RefineStartFrom(prior_map, refine_options);
@@ -998,6 +1016,9 @@ void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann:
                                : refine_options.use_map_start && applies ? "map (refine_start)"
                                : plan_only ? "map (its settings chosen with a floor plan: the "
                                              "dead reckoning as it is without one)"
+                               : without_plan
+                                   ? "map (its settings chosen without a floor plan: with one, "
+                                     "the particles' path as it is)"
                                : args.Has("keep-start") ? "--keep-start"
                                                         : "default";
     }

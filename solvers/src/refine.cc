@@ -82,6 +82,11 @@ bool MapSettingsForThePlanOnly(const LandmarkMap& map, const RefineOptions& opti
          map.RefineChosenWithPlan() && options.solver.walkable == nullptr;
 }
 
+bool MapSettingsWithoutThePlan(const LandmarkMap& map, const RefineOptions& options) {
+  return options.use_map_start && options.use_map_rssi_sigma && map.refine_rssi_sigma_db > 0 &&
+         !map.RefineChosenWithPlan() && options.solver.walkable != nullptr;
+}
+
 double RefineRssiSigmaDb(const LandmarkMap& map, const RefineOptions& options) {
   // A start kept as it is was scored at the largest sigma (no solve read
   // it): that sigma goes with that start only, not with a solve from
@@ -90,7 +95,7 @@ double RefineRssiSigmaDb(const LandmarkMap& map, const RefineOptions& options) {
   // The dead reckoning kept where the map's settings are the plan's
   // (RefineStartFrom): scored as a map that chose it records it, at the
   // largest sigma (the WiFi ignored), not tested against the default.
-  if (MapSettingsForThePlanOnly(map, options)) {
+  if (MapSettingsForThePlanOnly(map, options) || MapSettingsWithoutThePlan(map, options)) {
     const std::vector<double> c = RefineWeightOptions().candidates_db;
     return *std::max_element(c.begin(), c.end());
   }
@@ -124,6 +129,7 @@ std::string RefineStartFrom(const LandmarkMap& map, const RefineOptions& options
   if (MapSettingsForThePlanOnly(map, options)) {
     return LandmarkMap::kRefineDeadReckoningAsIs;
   }
+  if (MapSettingsWithoutThePlan(map, options)) return kPlanOnlyFallbackStart;
   return options.solver.refine_start_from;
 }
 

@@ -362,11 +362,13 @@ TEST(RefineWeight, WithAFloorPlanTheStartIsChosenTooAndAppliesWithAPlanOnly) {
   // kept, at the largest sigma (the WiFi ignored).
   EXPECT_EQ(RefineStartFrom(map, without), LandmarkMap::kRefineDeadReckoningAsIs);
   EXPECT_EQ(RefineRssiSigmaDb(map, without), RefineWeightOptions().candidates_db.back());
-  // Chosen without a plan: the reverse; "lowest-cost" is the empty policy.
+  // Chosen without a plan: the reverse (with a plan the particles' path
+  // over it and the map's WiFi as it is, MapSettingsWithoutThePlan);
+  // "lowest-cost" (a choice made with a plan) is the empty policy.
   map.refine_start.clear();
   EXPECT_TRUE(MapSettingsApply(map, without));
   EXPECT_FALSE(MapSettingsApply(map, with_plan));
-  EXPECT_EQ(RefineStartFrom(map, with_plan), "");
+  EXPECT_EQ(RefineStartFrom(map, with_plan), kPlanOnlyFallbackStart);
   map.refine_start = "lowest-cost";
   EXPECT_EQ(RefineStartFrom(map, with_plan), "");
   // The drift as the sigma: where the settings apply, unless told not to,
@@ -541,6 +543,34 @@ TEST(RefineWeight, ADeadReckoningKeptAsIsIsTheDeadReckoning) {
   EXPECT_FALSE(MapSettingsApply(map, with_plan));
   EXPECT_FALSE(MapSettingsForThePlanOnly(map, with_plan));
   EXPECT_FALSE(MapSettingsForThePlanOnly(map, ro));
+  // With one, nothing measured the map's WiFi over a plan: the particles'
+  // path over the plan and the map's WiFi as it is (what every map built
+  // with a plan on site2 chose), not a solve at the default sigma; given a
+  // sigma or a start of the caller's, those.
+  EXPECT_TRUE(MapSettingsWithoutThePlan(map, with_plan));
+  EXPECT_FALSE(MapSettingsWithoutThePlan(map, RefineOptions()));  // no plan
+  EXPECT_EQ(RefineStartFrom(map, with_plan), kPlanOnlyFallbackStart);
+  EXPECT_EQ(RefineRssiSigmaDb(map, with_plan), RefineWeightOptions().candidates_db.back());
+  with_plan.solver.threads = 1;
+  const MapBuildResult over = RefineTrack(held, map, with_plan);
+  EXPECT_EQ(over.summary.start_kept_how, kPlanOnlyFallbackStart);
+  EXPECT_TRUE(over.summary.start_kept_unsolved);
+  // Here (one room, little WiFi) that path is far from both the dead
+  // reckoning and the plan's particles: the agreement check flags it.
+  EXPECT_FALSE(over.summary.IsSolutionUsable());
+  EXPECT_NE(over.summary.message.find("far from both estimates"), std::string::npos)
+      << over.summary.message;
+  {
+    RefineOptions own = with_plan;
+    own.use_map_rssi_sigma = false;  // --rssi-sigma-db
+    EXPECT_FALSE(MapSettingsWithoutThePlan(map, own));
+    EXPECT_EQ(RefineStartFrom(map, own), own.solver.refine_start_from);
+    EXPECT_EQ(RefineRssiSigmaDb(map, own), own.solver.rssi_sigma_db);
+    own = with_plan;
+    own.use_map_start = false;  // --keep-start
+    EXPECT_FALSE(MapSettingsWithoutThePlan(map, own));
+    EXPECT_EQ(RefineStartFrom(map, own), own.solver.refine_start_from);
+  }
 
   // Chosen with a plan and refined without one: nothing measured the map's
   // WiFi without a plan, so the walk is its dead reckoning as it is, not a
@@ -554,6 +584,8 @@ TEST(RefineWeight, ADeadReckoningKeptAsIsIsTheDeadReckoning) {
   EXPECT_FALSE(MapSettingsApply(plan_map, no_plan));
   EXPECT_TRUE(MapSettingsForThePlanOnly(plan_map, no_plan));
   EXPECT_FALSE(MapSettingsForThePlanOnly(plan_map, with_plan));
+  EXPECT_FALSE(MapSettingsWithoutThePlan(plan_map, with_plan));
+  EXPECT_FALSE(MapSettingsWithoutThePlan(plan_map, no_plan));
   EXPECT_EQ(RefineStartFrom(plan_map, no_plan), kDeadReckoning);
   EXPECT_EQ(RefineRssiSigmaDb(plan_map, no_plan), RefineWeightOptions().candidates_db.back());
   const MapBuildResult as_is = RefineTrack(held, plan_map, no_plan);

@@ -1902,6 +1902,60 @@ Result BuildF3ThreeTraceMap(const std::string& floor, const testing::TempDir& di
               dir);
 }
 
+// A map whose refine settings were chosen without a floor plan, refined
+// with one: nothing measured its WiFi over a plan, so the walk is the
+// particles' path over the plan and the map's WiFi as it is (what every
+// map built with a plan chose on site2), said in the JSON's notes, not a
+// solve at the default sigma with a warning; --rssi-sigma-db still solves.
+TEST(Cli, AMapChosenWithoutAPlanRefinedWithOneKeepsTheParticles) {
+  const std::string floor = testing::SharedData("ilc/site2/F3");
+  if (floor.empty()) GTEST_SKIP() << "../shared/data/ilc is missing";
+  testing::TempDir dir("without_plan");
+  std::vector<std::string> traces;
+  for (const auto& e : std::filesystem::directory_iterator(floor + "/path_data_files")) {
+    traces.push_back(e.path().string());
+  }
+  std::sort(traces.begin(), traces.end());
+  ASSERT_GE(traces.size(), 9u);
+  std::string in;  // eight: enough held-out walks for the refine settings' choice
+  for (std::size_t i = 0; i < 8; ++i) in += " " + traces[i];
+  Result r =
+      Iloc("build-map --format ilc --input" + in + " --out " + dir.File("m") + " --quiet", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const LandmarkMap map = ReadLandmarkMap(dir.File("m/map.json"));
+  ASSERT_GT(map.refine_rssi_sigma_db, 0);
+  ASSERT_FALSE(map.RefineChosenWithPlan());
+  auto refine = [&](const std::string& extra) {
+    return Iloc("refine --format ilc --input " + traces[8] + " --map " + dir.File("m/map.json") +
+                    " --floor-plan " + floor + " --out " + dir.File("r.csv") + " --json" + extra,
+                dir);
+  };
+  r = refine("");
+  ASSERT_TRUE(r.code == 0 || r.code == 2) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["keep_start"], "particles+plan+wifi as is");
+  EXPECT_NE(j["keep_start_from"].get<std::string>().find("chosen without a floor plan"),
+            std::string::npos)
+      << j["keep_start_from"];
+  EXPECT_TRUE(j["start_kept_how"] == "particles+plan+wifi as is" ||
+              j["start_kept_how"] == "particles+plan as is")
+      << j["start_kept_how"];
+  ASSERT_TRUE(j.contains("notes")) << j;
+  EXPECT_NE(j["notes"].dump().find("the particles' path over the plan"), std::string::npos)
+      << j["notes"];
+  EXPECT_NE(r.err.find("iloc refine: note: the map's refine settings were chosen for "
+                       "refinements without a floor plan"),
+            std::string::npos)
+      << r.err;
+  EXPECT_EQ(j["warnings"].dump().find("uses the default"), std::string::npos) << j["warnings"];
+  r = refine(" --quiet --rssi-sigma-db 8");
+  ASSERT_TRUE(r.code == 0 || r.code == 2) << r.err;
+  const nlohmann::json own = nlohmann::json::parse(r.out);
+  EXPECT_EQ(own["keep_start"], "lowest-cost");
+  EXPECT_EQ(own["rssi_sigma_db"], 8.0);
+  EXPECT_FALSE(own["start_kept_unsolved"].get<bool>());
+}
+
 // A refinement with a plan that the map's radio model pulls far from both
 // estimates of the walk that do not rest on it (its dead reckoning and the
 // particles over the plan) is not usable (issue 15, "an honest usable").

@@ -82,10 +82,21 @@ bool MapSettingsApply(const LandmarkMap& map, const RefineOptions& options);
 /// it was measured, and the default sigma (4 dB) placed a held-out F7 walk
 /// 14.6 m off where its dead reckoning was 7.8 m (new user, 2026-12-25).
 bool MapSettingsForThePlanOnly(const LandmarkMap& map, const RefineOptions& options);
+/// The mirror: the map's settings were chosen without a floor plan, this
+/// refinement has one and takes the map's sigma and start. Nothing measured
+/// how the map's WiFi places a walk over a plan; RefineStartFrom keeps
+/// kPlanOnlyFallbackStart, what every map of site2's floors built with a
+/// plan chose (20 of 20 fold maps, F3 F4 F7 F8, 2026-12-25); the default
+/// sigma (4 dB) from the lowest-cost start had placed held-out F8 walks
+/// worse (a new user: 2 of 3 not usable).
+bool MapSettingsWithoutThePlan(const LandmarkMap& map, const RefineOptions& options);
+/// RefineStartFrom's start where MapSettingsWithoutThePlan.
+inline const std::string kPlanOnlyFallbackStart = "particles+plan+wifi as is";
 /// The RSSI sigma RefineTrack uses with these options against `map` (a
 /// map's sigma that came with a start kept as it is only with that start;
 /// the largest of RefineWeightOptions::candidates_db, the WiFi ignored, with
-/// the dead reckoning kept where MapSettingsForThePlanOnly).
+/// the dead reckoning kept where MapSettingsForThePlanOnly, and with the
+/// particles' path kept where MapSettingsWithoutThePlan).
 double RefineRssiSigmaDb(const LandmarkMap& map, const RefineOptions& options);
 /// The heading drift (rad per sqrt(m); 0 = off) RefineTrack models with
 /// these options against `map`.
@@ -95,7 +106,8 @@ double RefineHeadingDrift(const LandmarkMap& map, const RefineOptions& options);
 /// applies, but a path the map keeps as it is (which reads no sigma) only
 /// with the map's sigma: given another (use_map_rssi_sigma off), that start
 /// refined (the dead reckoning's: the lowest cost). The dead reckoning kept
-/// as it is where MapSettingsForThePlanOnly.
+/// as it is where MapSettingsForThePlanOnly; kPlanOnlyFallbackStart where
+/// MapSettingsWithoutThePlan.
 std::string RefineStartFrom(const LandmarkMap& map, const RefineOptions& options);
 
 /// One track smoothed against `map` (BuildMap with the map held and the
