@@ -1213,6 +1213,21 @@ TEST(MapBuilder, TheIterationCapIsAWarning) {
   EXPECT_EQ(j["warnings"].size(), capped.summary.warnings.size());
 }
 
+// thesis-sim's one walk for `seed`, and options that anchor it at its first
+// mark alone (single-threaded: the same answer every run).
+Track ThesisSimWalk(std::uint64_t seed) {
+  const Simulation sim = Simulate(MakeScenario("thesis-sim", seed), seed);
+  EXPECT_EQ(sim.sessions.size(), 1u);
+  return TrackFromSession(sim.sessions.front(), TrackFromSessionOptions());
+}
+
+MapBuilderOptions FirstMarkOnly() {
+  MapBuilderOptions o;
+  o.threads = 1;
+  o.anchors = AnchorPolicy::Parse("first");
+  return o;
+}
+
 // A joint solve from trilaterated starts can converge in another basin: on
 // thesis-sim seed 4 an AP ends metres from where its readings put it, the
 // walk bent to fit. Each AP searched for over the region its readings
@@ -1222,11 +1237,8 @@ TEST(MapBuilder, TheIterationCapIsAWarning) {
 // the same.
 TEST(MapBuilder, ReseedingLeavesTheBasinAJointSolveSettledIn) {
   const Simulation sim = Simulate(MakeScenario("thesis-sim", 4), 4);
-  ASSERT_EQ(sim.sessions.size(), 1u);
-  const Track t = TrackFromSession(sim.sessions.front(), TrackFromSessionOptions());
-  MapBuilderOptions o;
-  o.threads = 1;
-  o.anchors = AnchorPolicy::Parse("first");
+  const Track t = ThesisSimWalk(4);
+  MapBuilderOptions o = FirstMarkOnly();
   o.multi_start = MapBuilderOptions::MultiStart::kOff;  // the one start re-seeded or not
   o.reseed_rounds = 0;
   const MapBuildResult off = BuildMap({t}, o);
@@ -1284,12 +1296,8 @@ TEST(MapBuilder, ReseedingLeavesTheBasinAJointSolveSettledIn) {
 // starts the build keeps the coarse one's solution, whichever runs first,
 // and reports it. Where both reach the same cost the first is kept.
 TEST(MapBuilder, TwoStartsKeepTheLowerCost) {
-  const Simulation sim = Simulate(MakeScenario("thesis-sim", 5), 5);
-  ASSERT_EQ(sim.sessions.size(), 1u);
-  const Track t = TrackFromSession(sim.sessions.front(), TrackFromSessionOptions());
-  MapBuilderOptions o;
-  o.threads = 1;
-  o.anchors = AnchorPolicy::Parse("first");
+  const Track t = ThesisSimWalk(5);
+  MapBuilderOptions o = FirstMarkOnly();
   o.reseed_rounds = 0;
   o.multi_start = MapBuilderOptions::MultiStart::kOff;
   const MapBuildResult plain = BuildMap({t}, o);
@@ -1322,9 +1330,7 @@ TEST(MapBuilder, TwoStartsKeepTheLowerCost) {
   }
   // Auto (the default): this walk, anchored at its first mark alone, gets
   // both starts, each re-seeded; held at every mark it gets one, as it is.
-  MapBuilderOptions a;
-  a.threads = 1;
-  a.anchors = AnchorPolicy::Parse("first");
+  MapBuilderOptions a = FirstMarkOnly();
   const MapBuildResult first_only = BuildMap({t}, a);
   EXPECT_EQ(first_only.summary.starts_tried, 2u);
   EXPECT_GE(first_only.summary.reseed_solves, 1u);
