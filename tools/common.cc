@@ -45,14 +45,17 @@ void NoteSkipped(const std::string& folder, const std::vector<std::string>& all,
     if (noted.insert(fs::weakly_canonical(f, ec).string()).second) files.push_back(f);
   }
   if (files.empty()) return;
-  std::cerr << "iloc: warning: " << folder << ": " << files.size() << " " << what << " skipped ("
-            << flag << " reads those), e.g. " << files.front() << "\n";
+  // Kept for the JSON's warnings as well as skipped_inputs.
+  Warn("iloc",
+       folder + ": " + std::to_string(files.size()) + " " + what + " skipped" +
+           (flag.empty() ? std::string(" (nothing reads those)") : " (" + flag + " reads those)") +
+           ", e.g. " + files.front());
   nlohmann::json shown = nlohmann::json::array();
   for (std::size_t i = 0; i < files.size() && i < 10; ++i) shown.push_back(files[i]);
   SkippedInputs().push_back({{"folder", folder},
                              {"count", files.size()},
                              {"format", what},
-                             {"reads_them", flag},
+                             {"reads_them", flag.empty() ? nlohmann::json() : nlohmann::json(flag)},
                              {"files", shown}});
 }
 
@@ -99,10 +102,14 @@ std::vector<std::string> CollectSessionFiles(const std::vector<std::string>& pat
 }
 
 std::vector<std::string> FindIlcInputs(const std::string& path) {
-  std::vector<std::string> sessions;
-  std::vector<std::string> traces = FindIlcTraces(path, &sessions);
+  std::vector<std::string> sessions, other;
+  std::vector<std::string> traces = FindIlcTraces(path, &sessions, &other);
   NoteSkipped(path, sessions, std::string("session file(s) (*") + kSessionSuffix + ")",
               "--format session");
+  NoteSkipped(path, other,
+              "*.txt file(s) that are not ILC path files (empty, or their first line neither a "
+              "'#' header nor '<unix_ms>\\t<TYPE>')",
+              "");
   return traces;
 }
 

@@ -958,6 +958,27 @@ TEST(Cli, ImportWarnsOfATimeJump) {
   EXPECT_TRUE(std::filesystem::exists(dir.File("o/jump.session.jsonl")));
 }
 
+// A *.txt in an ILC folder that is not a trace (empty, notes): skipped and
+// said, on stderr and in the JSON (it had been skipped in silence).
+TEST(Cli, TextFilesThatAreNotTracesAreSaidToBeSkipped) {
+  testing::TempDir dir("junk_txt");
+  std::filesystem::create_directories(dir.path() / "in");
+  testing::WriteText(dir.File("in/t1.txt"), kTrace);
+  testing::WriteText(dir.File("in/empty.txt"), "");
+  testing::WriteText(dir.File("in/notes.txt"), "walked by Ann, phone in hand\n");
+  testing::WriteText(dir.File("in/plan.png"), "not text");
+  Result r = Iloc(
+      "import --format ilc --input " + dir.File("in") + " --out " + dir.File("o") + " --json", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["sessions"], 1);
+  ASSERT_EQ(j["skipped_inputs"].size(), 1u) << r.out;
+  EXPECT_EQ(j["skipped_inputs"][0]["count"], 2);  // the two .txt, not the .png
+  EXPECT_TRUE(j["skipped_inputs"][0]["reads_them"].is_null());
+  EXPECT_NE(r.err.find("2 *.txt file(s) that are not ILC path files"), std::string::npos) << r.err;
+  EXPECT_NE(j["warnings"].dump().find("not ILC path files"), std::string::npos) << j["warnings"];
+}
+
 // A folder holding both formats: each command reads its own, and says on
 // stderr and in its JSON how many of the other it skipped; folders linked
 // in are followed.

@@ -323,7 +323,8 @@ bool IsIlcPathFile(const std::string& path) {
 }
 
 std::vector<std::string> FindIlcTraces(const std::string& path,
-                                       std::vector<std::string>* session_files) {
+                                       std::vector<std::string>* session_files,
+                                       std::vector<std::string>* other_txt) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw ParseError(path, 0, "no such file or directory");
   std::vector<std::string> files;
@@ -339,6 +340,7 @@ std::vector<std::string> FindIlcTraces(const std::string& path,
       sessions.push_back(f);
     } else {
       VLOG(1) << f << ": not an ILC path file, skipped";
+      if (other_txt != nullptr && fs::path(f).extension() == ".txt") other_txt->push_back(f);
     }
   }
   if (files.empty()) {

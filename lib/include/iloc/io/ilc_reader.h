@@ -78,8 +78,11 @@ bool IsIlcPathFile(const std::string& path);
 /// directory (recursively, through linked folders: RegularFilesUnder),
 /// sorted. The session files (*.session.jsonl) found beside them, of the
 /// other format, are appended to `session_files` when given (a command says
-/// how many it skipped). @throws ParseError if there are none.
+/// how many it skipped); the *.txt files that are not ILC path files (empty,
+/// or no header or data line first: a README.txt, a file cut to nothing) to
+/// `other_txt`. @throws ParseError if there are none.
 std::vector<std::string> FindIlcTraces(const std::string& path,
-                                       std::vector<std::string>* session_files = nullptr);
+                                       std::vector<std::string>* session_files = nullptr,
+                                       std::vector<std::string>* other_txt = nullptr);
 
 }  // namespace iloc
