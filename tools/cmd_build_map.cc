@@ -1002,7 +1002,20 @@ void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann:
       out["notes"].push_back(note);
       if (!args.Flag("quiet")) std::cerr << "iloc refine: note: " << note << "\n";
     }
-    {
+    if (!b.prior.hold) {
+      // --hold soft: the walk's starts (the map's refine_start, the
+      // particles' paths, turned dead reckonings) are searched only against
+      // a held map; here one solve from the dead reckoning.
+      out["keep_start"] = "dead reckoning (--hold soft: one solve from it)";
+      out["keep_start_from"] = "--hold soft";
+      if (args.Has("floor-plan") || args.Has("keep-start")) {
+        Warn("iloc refine",
+             "--hold soft: the walk is solved once from its dead reckoning; the map's "
+             "refine_start, --keep-start and the particles' starts over --floor-plan apply with "
+             "--hold fixed only",
+             !args.Flag("quiet"));
+      }
+    } else {
       // The policy asked for; start_kept_how says which start was kept.
       const std::string from = RefineStartFrom(prior_map, refine_options);
       out["keep_start"] = from.empty() ? "lowest-cost" : from;

@@ -1975,6 +1975,15 @@ TEST(Cli, AMapChosenWithoutAPlanRefinedWithOneKeepsTheParticles) {
   EXPECT_EQ(own["keep_start"], "lowest-cost");
   EXPECT_EQ(own["rssi_sigma_db"], 8.0);
   EXPECT_FALSE(own["start_kept_unsolved"].get<bool>());
+  // --hold soft searches no start: the JSON says so, and a warning that the
+  // plan's starts apply with --hold fixed only.
+  r = refine(" --quiet --hold soft");
+  ASSERT_TRUE(r.code == 0 || r.code == 2) << r.err;
+  const nlohmann::json soft = nlohmann::json::parse(r.out);
+  EXPECT_EQ(soft["keep_start_from"], "--hold soft");
+  EXPECT_EQ(soft["starts_tried"], 0);
+  EXPECT_NE(soft["warnings"].dump().find("apply with --hold fixed only"), std::string::npos)
+      << soft["warnings"];
 }
 
 // A refinement with a plan that the map's radio model pulls far from both
