@@ -77,14 +77,18 @@ bool MapSettingsApply(const LandmarkMap& map, const RefineOptions& options) {
          map.RefineChosenWithPlan() == (options.solver.walkable != nullptr);
 }
 
+// Both fallbacks keep a start as it is, which needs the map held (a soft
+// map's refinement is solved: KeepDeadReckoningAsIs, MultiStartRefinement).
 bool MapSettingsForThePlanOnly(const LandmarkMap& map, const RefineOptions& options) {
-  return options.use_map_start && options.use_map_rssi_sigma && map.refine_rssi_sigma_db > 0 &&
-         map.RefineChosenWithPlan() && options.solver.walkable == nullptr;
+  return options.hold_map && options.use_map_start && options.use_map_rssi_sigma &&
+         map.refine_rssi_sigma_db > 0 && map.RefineChosenWithPlan() &&
+         options.solver.walkable == nullptr;
 }
 
 bool MapSettingsWithoutThePlan(const LandmarkMap& map, const RefineOptions& options) {
-  return options.use_map_start && options.use_map_rssi_sigma && map.refine_rssi_sigma_db > 0 &&
-         !map.RefineChosenWithPlan() && options.solver.walkable != nullptr;
+  return options.hold_map && options.use_map_start && options.use_map_rssi_sigma &&
+         map.refine_rssi_sigma_db > 0 && !map.RefineChosenWithPlan() &&
+         options.solver.walkable != nullptr;
 }
 
 double RefineRssiSigmaDb(const LandmarkMap& map, const RefineOptions& options) {

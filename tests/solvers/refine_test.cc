@@ -570,6 +570,14 @@ TEST(RefineWeight, ADeadReckoningKeptAsIsIsTheDeadReckoning) {
     own.use_map_start = false;  // --keep-start
     EXPECT_FALSE(MapSettingsWithoutThePlan(map, own));
     EXPECT_EQ(RefineStartFrom(map, own), own.solver.refine_start_from);
+    // A soft map (--hold soft) keeps no start as it is: solved, at the
+    // default sigma, not the WiFi ignored.
+    own = with_plan;
+    own.hold_map = false;
+    EXPECT_FALSE(MapSettingsWithoutThePlan(map, own));
+    EXPECT_FALSE(MapSettingsForThePlanOnly(map, own));
+    EXPECT_EQ(RefineStartFrom(map, own), own.solver.refine_start_from);
+    EXPECT_EQ(RefineRssiSigmaDb(map, own), own.solver.rssi_sigma_db);
   }
 
   // Chosen with a plan and refined without one: nothing measured the map's

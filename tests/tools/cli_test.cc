@@ -1982,6 +1982,7 @@ TEST(Cli, AMapChosenWithoutAPlanRefinedWithOneKeepsTheParticles) {
   const nlohmann::json soft = nlohmann::json::parse(r.out);
   EXPECT_EQ(soft["keep_start_from"], "--hold soft");
   EXPECT_EQ(soft["starts_tried"], 0);
+  EXPECT_EQ(soft["rssi_sigma_db"], 4.0);  // refine's default: the WiFi read, not ignored
   EXPECT_NE(soft["warnings"].dump().find("apply with --hold fixed only"), std::string::npos)
       << soft["warnings"];
 }

@@ -89,6 +89,8 @@ bool MapSettingsForThePlanOnly(const LandmarkMap& map, const RefineOptions& opti
 /// plan chose (20 of 20 fold maps, F3 F4 F7 F8, 2026-12-25); the default
 /// sigma (4 dB) from the lowest-cost start had placed held-out F8 walks
 /// worse (a new user: 2 of 3 not usable).
+/// Both only with the map held (hold_map): a soft map's refinement is
+/// solved, at the map's sigma where it applies, else the default.
 bool MapSettingsWithoutThePlan(const LandmarkMap& map, const RefineOptions& options);
 /// RefineStartFrom's start where MapSettingsWithoutThePlan.
 inline const std::string kPlanOnlyFallbackStart = "particles+plan+wifi as is";
