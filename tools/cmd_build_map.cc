@@ -973,6 +973,11 @@ void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann:
         }
       }
     }
+    // A note: in the JSON's notes as on stderr.
+    auto say_note = [&](const std::string& note) {
+      out["notes"].push_back(note);
+      if (!args.Flag("quiet")) std::cerr << "iloc refine: note: " << note << "\n";
+    };
     if (r.summary.start_kept_how == LandmarkMap::kRefineDeadReckoningAsIs) {
       // In the JSON's notes as on stderr.
       const std::string note =
@@ -987,8 +992,7 @@ void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann:
                 "without a floor plan (map.json refine_start): the walk is its dead reckoning "
                 "through its first mark (give --floor-plan, or --rssi-sigma-db S to refine "
                 "against the map's WiFi at S dB anyway)";
-      out["notes"].push_back(note);
-      if (!args.Flag("quiet")) std::cerr << "iloc refine: note: " << note << "\n";
+      say_note(note);
     }
     if (without_plan && IsKeptAsIs(r.summary.start_kept_how)) {
       const std::string note =
@@ -999,8 +1003,7 @@ void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann:
           "', as every map built with a plan on site2's floors chose (build the map with "
           "--floor-plan to measure it, or --rssi-sigma-db S to refine against the map's WiFi at "
           "S dB)";
-      out["notes"].push_back(note);
-      if (!args.Flag("quiet")) std::cerr << "iloc refine: note: " << note << "\n";
+      say_note(note);
     }
     if (!b.prior.hold) {
       // --hold soft: the walk's starts (the map's refine_start, the
