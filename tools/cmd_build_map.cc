@@ -159,7 +159,9 @@ OptionFlags<MapBuilderOptions> MapBuilderFlags() {
       [](O& o) -> int& { return o.max_iterations; }, 1, 100000);
   f.Choice<bool>("set-aside", "HOW",
                  "on: a session, AP or device that does not fit is set aside (with its reason in "
-                 "summary.json) and the rest solved again; off: it makes the solution not usable",
+                 "summary.json) and the rest solved again, and build-map sets aside an input file "
+                 "that cannot be read or tracked (its file and line in excluded_sessions); off: "
+                 "the one makes the solution not usable, the other is an error",
                  "set_aside_outliers", [](O& o) -> bool& { return o.set_aside_outliers; },
                  {{"on", true}, {"off", false}});
   f.Integer<int>(
@@ -401,9 +403,30 @@ struct Inputs {
   GroundTruth truth;  // simulator truth (--truth), or Plaza's
   bool have_truth = false;
   std::map<std::string, Session> sessions;  // kept for the radio map
+  /// Input files that could not be read or made into a track, set aside
+  /// (build-map with --set-aside on): one bad trace does not sink a night.
+  std::vector<ExcludedSession> unreadable;
 };
 
-Inputs LoadInputs(const Args& args) {
+// The id an unreadable input would have had: an ILC trace's is its file
+// name, a session file's its name less ".session.jsonl" (its header, which
+// names it, may be what is broken).
+std::string IdOfFile(const std::string& path) {
+  std::string name = std::filesystem::path(path).filename().string();
+  for (const std::string ext : {".session.jsonl", ".jsonl", ".txt"}) {
+    if (name.size() > ext.size() && name.compare(name.size() - ext.size(), ext.size(), ext) == 0) {
+      return name.substr(0, name.size() - ext.size());
+    }
+  }
+  return name;
+}
+
+// `set_aside`: a file that cannot be read (ParseError) or a session that
+// makes no track (std::invalid_argument from TrackFromSession) is set aside
+// in Inputs::unreadable with its reason, and the rest read on; when nothing
+// is left, the first one's error is thrown. Without it, the first is an
+// error (refine's one session; build-map --set-aside off).
+Inputs LoadInputs(const Args& args, bool set_aside) {
   Inputs in;
   const std::string format = args.GetChoice("format", {"session", "ilc", "plaza"});
   if (format == "plaza") {
@@ -444,28 +467,49 @@ Inputs LoadInputs(const Args& args) {
     track_options.node_every_s = args.GetDouble("floor-plan-node-s", 0.1, 60);
   Progress progress(args, "reading", 0);
   std::map<std::string, std::string> recordings;  // RecordingKey -> session id
-  ForEachSession(format, args.GetAll("input"), [&](const Session& s) {
-    progress.Step(s.id);
-    if (in.sessions.count(s.id) > 0) {
-      throw UsageError("session '" + s.id +
-                       "' is given twice (the same file twice, or two "
-                       "files with one id): it would be counted twice");
-    }
-    // A copy under another name (an ILC trace's id is its file name).
-    const auto [same, fresh] = recordings.emplace(RecordingKey(s), s.id);
-    if (!fresh) {
-      throw UsageError("sessions '" + same->second + "' and '" + s.id + "' (" + s.source +
-                       ") are one recording (the same device, times and readings: a copy under "
-                       "another name): it would be counted twice");
-    }
-    try {
-      in.tracks.push_back(TrackFromSession(s, track_options));
-    } catch (const std::invalid_argument& e) {
-      throw UsageError(std::string(e.what()));
-    }
-    in.sessions[s.id] = s;
-  });
+  std::string first_error;                        // the first input set aside, its error as thrown
+  auto aside = [&](const std::string& id, const std::string& error) {
+    if (first_error.empty()) first_error = error;
+    in.unreadable.push_back({id, error +
+                                     " (set aside: it could not be read or tracked; --set-aside "
+                                     "off makes it an error)"});
+  };
+  const std::function<void(const ParseError&)> unreadable = [&](const ParseError& e) {
+    aside(IdOfFile(e.path()), e.what());
+  };
+  ForEachSession(
+      format, args.GetAll("input"),
+      [&](const Session& s) {
+        progress.Step(s.id);
+        if (in.sessions.count(s.id) > 0) {
+          throw UsageError("session '" + s.id +
+                           "' is given twice (the same file twice, or two "
+                           "files with one id): it would be counted twice");
+        }
+        // A copy under another name (an ILC trace's id is its file name).
+        const auto [same, fresh] = recordings.emplace(RecordingKey(s), s.id);
+        if (!fresh) {
+          throw UsageError("sessions '" + same->second + "' and '" + s.id + "' (" + s.source +
+                           ") are one recording (the same device, times and readings: a copy under "
+                           "another name): it would be counted twice");
+        }
+        try {
+          in.tracks.push_back(TrackFromSession(s, track_options));
+        } catch (const std::invalid_argument& e) {
+          if (!set_aside) throw UsageError(std::string(e.what()));
+          aside(s.id, e.what());
+          return;
+        }
+        in.sessions[s.id] = s;
+      },
+      "--format ilc", set_aside ? unreadable : nullptr);
   progress.Done();
+  if (in.tracks.empty() && !first_error.empty()) {
+    throw UsageError(first_error + (in.unreadable.size() > 1
+                                        ? " (and " + std::to_string(in.unreadable.size() - 1) +
+                                              " more input(s) set aside: nothing left to map)"
+                                        : " (nothing left to map)"));
+  }
   if (args.Has("truth")) {
     std::vector<std::string> ids;
     for (const Track& t : in.tracks) ids.push_back(t.id);
@@ -1270,11 +1314,21 @@ MapBuildResult Solve(BuildRun* b, SolveProgress* progress) {
   // warning (excluded_sessions lists each).
   r.excluded_sessions.insert(r.excluded_sessions.begin(), b->other_floor.begin(),
                              b->other_floor.end());
+  r.excluded_sessions.insert(r.excluded_sessions.begin(), b->in.unreadable.begin(),
+                             b->in.unreadable.end());
   if (!b->other_floor.empty()) {
     std::string w = b->other_floor.front().reason;
     if (b->other_floor.size() > 1) {
       w += " (and " + std::to_string(b->other_floor.size() - 1) +
            " more session(s) of another floor than the plan's: excluded_sessions)";
+    }
+    r.summary.warnings.insert(r.summary.warnings.begin(), w);
+  }
+  if (!b->in.unreadable.empty()) {
+    std::string w = b->in.unreadable.front().reason;
+    if (b->in.unreadable.size() > 1) {
+      w += " (and " + std::to_string(b->in.unreadable.size() - 1) +
+           " more input(s) that could not be read or tracked: excluded_sessions)";
     }
     r.summary.warnings.insert(r.summary.warnings.begin(), w);
   }
@@ -1412,7 +1466,10 @@ int RunBuild(const Args& args, bool refine) {
                        "to a folder of its own");
     }
   }
-  b.in = LoadInputs(args);
+  // build-map sets an unreadable input aside as it sets aside one that does
+  // not fit (--set-aside); refine's one session is an error.
+  b.in = LoadInputs(args, !refine && (!args.Has("set-aside") ||
+                                      args.GetChoice("set-aside", {"on", "off"}) == "on"));
   SetAsideOtherFloors(&b);
   if (refine && b.in.tracks.size() != 1) {
     throw UsageError("iloc refine takes one session (" + std::to_string(b.in.tracks.size()) +

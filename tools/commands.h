@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "iloc/core/errors.h"
 #include "iloc/io/csv.h"
 #include "iloc/io/ilc_reader.h"
 #include "iloc/core/ground_truth.h"
@@ -65,10 +66,14 @@ const nlohmann::json& SkippedInputsSoFar();
 /// Calls `fn` for each session of `format` ("ilc" or "session") under the
 /// input paths, one at a time. @throws ParseError / UsageError.
 /// `reads_ilc`: what an ILC file given as a session is pointed to (a
-/// command without --format ilc points to `iloc import`).
+/// command without --format ilc points to `iloc import`). `unreadable`
+/// (when given) gets the ParseError of a file that cannot be read (the
+/// file and line in its message), and the others are read on; without it
+/// the first such error is thrown.
 void ForEachSession(const std::string& format, const std::vector<std::string>& inputs,
                     const std::function<void(const Session&)>& fn,
-                    const std::string& reads_ilc = "--format ilc");
+                    const std::string& reads_ilc = "--format ilc",
+                    const std::function<void(const ParseError&)>& unreadable = nullptr);
 
 /// Median, mean and maximum of a list (0s for an empty list).
 struct Stats {

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <iostream>
 #include <map>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -199,7 +200,18 @@ Session ReadSessionFile(const std::string& path, const std::string& reads_ilc) {
 }
 
 void ForEachSession(const std::string& format, const std::vector<std::string>& inputs,
-                    const std::function<void(const Session&)>& fn, const std::string& reads_ilc) {
+                    const std::function<void(const Session&)>& fn, const std::string& reads_ilc,
+                    const std::function<void(const ParseError&)>& unreadable) {
+  // One file read; its ParseError to `unreadable` when there is one.
+  auto read = [&](const std::function<Session()>& file) -> std::optional<Session> {
+    if (!unreadable) return file();
+    try {
+      return file();
+    } catch (const ParseError& e) {
+      unreadable(e);
+      return std::nullopt;
+    }
+  };
   if (format == "ilc") {
     std::vector<std::string> traces;
     for (const std::string& input : inputs) {
@@ -208,13 +220,15 @@ void ForEachSession(const std::string& format, const std::vector<std::string>& i
     }
     for (const std::string& t : traces) {
       IlcImportStats stats;
-      const Session s = ReadIlcTrace(t, {}, &stats);
+      const std::optional<Session> s = read([&] { return ReadIlcTrace(t, {}, &stats); });
+      if (!s) continue;
       WarnCutShort(stats, "iloc");
-      fn(Warned(s, t));
+      fn(Warned(*s, t));
     }
   } else if (format == "session") {
     for (const std::string& f : CollectSessionFiles(inputs, reads_ilc)) {
-      fn(Warned(ReadSessionFile(f, reads_ilc), f));
+      const std::optional<Session> s = read([&] { return ReadSessionFile(f, reads_ilc); });
+      if (s) fn(Warned(*s, f));
     }
   } else {
     throw UsageError("--format: '" + format + "' is not one of ilc|session");

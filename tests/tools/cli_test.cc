@@ -3009,6 +3009,80 @@ TEST(Cli, AFloorPlanOfAnotherFloorIsRefusedOrSetAside) {
   EXPECT_FALSE(std::filesystem::exists(dir.File("c")));
 }
 
+// An input that cannot be read (a line broken in the middle of a file) or
+// that makes no track (no IMU samples) does not sink the night's build:
+// build-map sets it aside, with the file and line, in excluded_sessions and
+// warnings, and maps the rest. --set-aside off makes it the error it was;
+// with nothing left to map it is one (exit 1, nothing written).
+TEST(Cli, AnUnreadableInputIsSetAsideAndTheRestMapped) {
+  testing::TempDir dir("unreadable");
+  namespace fs = std::filesystem;
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  fs::create_directories(dir.path() / "in");
+  for (int w = 1; w <= 3; ++w) {
+    const std::string name = "corridor-walker-" + std::to_string(w) + ".session.jsonl";
+    std::ifstream from(data + "/" + name);
+    std::ofstream to(dir.File("in/" + name));
+    std::string line;
+    for (int n = 1; std::getline(from, line); ++n) {
+      if (w == 2 && n == 5) line = "{\"k\":\"imu\",\"t_ns\":";  // broken mid-file
+      // No IMU, and an end record that counts none.
+      if (w == 3 && line.find("\"k\":\"imu\"") != std::string::npos) continue;
+      if (w == 3 && line.find("\"k\":\"end\"") != std::string::npos) {
+        const std::size_t at = line.find("\"imu\":");
+        line.replace(at, line.find(',', at) - at, "\"imu\":0");
+      }
+      to << line << "\n";
+    }
+  }
+  Result r = Iloc("build-map --input " + dir.File("in") + " --out " + dir.File("m") +
+                      " --refine-weight off --json",
+                  dir);
+  ASSERT_TRUE(r.code == 0 || r.code == 2) << r.code << r.err;
+  nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["sessions"], 1) << r.out;  // walker 1 alone was solved
+  ASSERT_EQ(j["excluded_sessions"].size(), 2u) << r.out;
+  EXPECT_EQ(j["excluded_sessions"][0]["session"], "corridor-walker-2");
+  const std::string broken = j["excluded_sessions"][0]["reason"];
+  EXPECT_NE(broken.find(dir.File("in/corridor-walker-2.session.jsonl") + ":5: "), std::string::npos)
+      << broken;
+  EXPECT_NE(broken.find("set aside: it could not be read"), std::string::npos) << broken;
+  EXPECT_EQ(j["excluded_sessions"][1]["session"], "corridor-walker-3");
+  EXPECT_NE(j["excluded_sessions"][1]["reason"].get<std::string>().find("no IMU samples"),
+            std::string::npos)
+      << j["excluded_sessions"][1];
+  EXPECT_NE(j["warnings"].dump().find("(and 1 more input(s) that could not be read or tracked"),
+            std::string::npos)
+      << j["warnings"];
+  EXPECT_NE(r.err.find(":5: "), std::string::npos) << r.err;
+  const nlohmann::json summary =
+      nlohmann::json::parse(testing::ReadText(dir.File("m/summary.json")));
+  EXPECT_EQ(summary["excluded_sessions"], j["excluded_sessions"]);
+  // --set-aside off: the broken file is the error, naming its line.
+  r = Iloc("build-map --input " + dir.File("in") + " --out " + dir.File("off") +
+               " --set-aside off --refine-weight off",
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("corridor-walker-2.session.jsonl:5: "), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir.File("off")));
+  // Nothing left: an error, naming the first, and nothing written.
+  r = Iloc("build-map --input " + dir.File("in/corridor-walker-2.session.jsonl") + " " +
+               dir.File("in/corridor-walker-3.session.jsonl") + " --out " + dir.File("none"),
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("corridor-walker-2.session.jsonl:5: "), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("(and 1 more input(s) set aside: nothing left to map)"), std::string::npos)
+      << r.err;
+  EXPECT_FALSE(fs::exists(dir.File("none")));
+  // refine's one session: the error it was.
+  r = Iloc("refine --input " + dir.File("in/corridor-walker-2.session.jsonl") + " --map " +
+               dir.File("m/map.json") + " --out " + dir.File("r.csv"),
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("corridor-walker-2.session.jsonl:5: "), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir.File("r.csv")));
+}
+
 // Sessions of several floors in one build-map: one plane holds the APs of
 // both, so it is said, with the counts per floor and how to build one map
 // per floor; a build of one floor says nothing of it.
