@@ -408,15 +408,16 @@ struct Inputs {
   std::vector<ExcludedSession> unreadable;
 };
 
-// The id an unreadable input would have had: an ILC trace's is its file
-// name, a session file's its name less ".session.jsonl" (its header, which
-// names it, may be what is broken).
-std::string IdOfFile(const std::string& path) {
-  std::string name = std::filesystem::path(path).filename().string();
-  for (const std::string ext : {".session.jsonl", ".jsonl", ".txt"}) {
-    if (name.size() > ext.size() && name.compare(name.size() - ext.size(), ext.size(), ext) == 0) {
-      return name.substr(0, name.size() - ext.size());
-    }
+// The id an unreadable input is set aside under: an ILC trace's own (its
+// file name less the extension), a session file's name less
+// ".session.jsonl" (its header, which names it, may be what is broken).
+std::string IdOfFile(const std::string& path, bool ilc) {
+  const std::filesystem::path p(path);
+  if (ilc) return p.stem().string();
+  std::string name = p.filename().string();
+  const std::string ext = ".session.jsonl";
+  if (name.size() > ext.size() && name.compare(name.size() - ext.size(), ext.size(), ext) == 0) {
+    return name.substr(0, name.size() - ext.size());
   }
   return name;
 }
@@ -467,21 +468,29 @@ Inputs LoadInputs(const Args& args, bool set_aside) {
     track_options.node_every_s = args.GetDouble("floor-plan-node-s", 0.1, 60);
   Progress progress(args, "reading", 0);
   std::map<std::string, std::string> recordings;  // RecordingKey -> session id
-  std::string first_error;                        // the first input set aside, its error as thrown
+  {
+    // Settings that fail every session are the user's error, not the inputs'.
+    std::string error;
+    if (!track_options.IsValid(&error)) throw UsageError(error);
+  }
+  std::string first_error;    // the first input set aside, its error as thrown
+  std::set<std::string> ids;  // every session read, tracked or set aside
   auto aside = [&](const std::string& id, const std::string& error) {
     if (first_error.empty()) first_error = error;
     in.unreadable.push_back({id, error +
                                      " (set aside: it could not be read or tracked; --set-aside "
                                      "off makes it an error)"});
   };
+  std::map<std::size_t, std::string> unread_files;  // in.unreadable index -> its file
   const std::function<void(const ParseError&)> unreadable = [&](const ParseError& e) {
-    aside(IdOfFile(e.path()), e.what());
+    unread_files[in.unreadable.size()] = e.path();
+    aside(IdOfFile(e.path(), format == "ilc"), e.what());
   };
-  ForEachSession(
+  ForEachSessionFile(
       format, args.GetAll("input"),
-      [&](const Session& s) {
+      [&](const Session& s, const std::string& file) {
         progress.Step(s.id);
-        if (in.sessions.count(s.id) > 0) {
+        if (!ids.insert(s.id).second) {
           throw UsageError("session '" + s.id +
                            "' is given twice (the same file twice, or two "
                            "files with one id): it would be counted twice");
@@ -497,23 +506,39 @@ Inputs LoadInputs(const Args& args, bool set_aside) {
           in.tracks.push_back(TrackFromSession(s, track_options));
         } catch (const std::invalid_argument& e) {
           if (!set_aside) throw UsageError(std::string(e.what()));
-          aside(s.id, e.what());
+          aside(s.id, file + ": " + e.what());
           return;
         }
         in.sessions[s.id] = s;
       },
       "--format ilc", set_aside ? unreadable : nullptr);
   progress.Done();
-  if (in.tracks.empty() && !first_error.empty()) {
-    throw UsageError(first_error + (in.unreadable.size() > 1
-                                        ? " (and " + std::to_string(in.unreadable.size() - 1) +
-                                              " more input(s) set aside: nothing left to map)"
-                                        : " (nothing left to map)"));
+  // A file set aside under a name a session read has (its header named it
+  // otherwise): its path, so that the report greys out no walk it mapped.
+  for (const auto& [i, file] : unread_files) {
+    if (ids.count(in.unreadable[i].id) > 0) in.unreadable[i].id = file;
+  }
+  // As the solve's own setting aside (MapBuilderOptions::
+  // max_set_aside_fraction): more than half of the inputs unreadable is not
+  // one bad file but a broken night, and mapping the rest would hide it.
+  const std::size_t all = in.tracks.size() + in.unreadable.size();
+  if (!first_error.empty() &&
+      static_cast<double>(in.unreadable.size()) >
+          MapBuilderOptions{}.max_set_aside_fraction * static_cast<double>(all)) {
+    throw UsageError(first_error + " (" + std::to_string(in.unreadable.size()) + " of " +
+                     std::to_string(all) +
+                     " inputs could not be read or tracked: too few left to map)");
   }
   if (args.Has("truth")) {
     std::vector<std::string> ids;
     for (const Track& t : in.tracks) ids.push_back(t.id);
-    CheckTruthCovers(in.truth, args.Get("truth"), ids);
+    try {
+      CheckTruthCovers(in.truth, args.Get("truth"), ids);
+    } catch (const UsageError& e) {
+      if (in.unreadable.empty()) throw;
+      throw UsageError(std::string(e.what()) + " (" + std::to_string(in.unreadable.size()) +
+                       " input(s) set aside, unreadable: excluded_sessions)");
+    }
     for (const auto& [id, s] : in.sessions) CheckTruthOverlaps(in.truth, args.Get("truth"), s);
   }
   return in;

@@ -74,6 +74,11 @@ void ForEachSession(const std::string& format, const std::vector<std::string>& i
                     const std::function<void(const Session&)>& fn,
                     const std::string& reads_ilc = "--format ilc",
                     const std::function<void(const ParseError&)>& unreadable = nullptr);
+/// The same, `fn` also given the file each session was read from.
+void ForEachSessionFile(const std::string& format, const std::vector<std::string>& inputs,
+                        const std::function<void(const Session&, const std::string&)>& fn,
+                        const std::string& reads_ilc = "--format ilc",
+                        const std::function<void(const ParseError&)>& unreadable = nullptr);
 
 /// Median, mean and maximum of a list (0s for an empty list).
 struct Stats {

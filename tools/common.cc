@@ -202,12 +202,23 @@ Session ReadSessionFile(const std::string& path, const std::string& reads_ilc) {
 void ForEachSession(const std::string& format, const std::vector<std::string>& inputs,
                     const std::function<void(const Session&)>& fn, const std::string& reads_ilc,
                     const std::function<void(const ParseError&)>& unreadable) {
-  // One file read; its ParseError to `unreadable` when there is one.
-  auto read = [&](const std::function<Session()>& file) -> std::optional<Session> {
+  ForEachSessionFile(
+      format, inputs, [&](const Session& s, const std::string&) { fn(s); }, reads_ilc, unreadable);
+}
+
+void ForEachSessionFile(const std::string& format, const std::vector<std::string>& inputs,
+                        const std::function<void(const Session&, const std::string&)>& fn,
+                        const std::string& reads_ilc,
+                        const std::function<void(const ParseError&)>& unreadable) {
+  // One file read; its ParseError to `unreadable` when there is one, but
+  // for a file that is no session of this build at all (its header line, an
+  // ILC trace given as a session): a wrong input, not a broken recording.
+  auto read = [&](const std::function<Session()>& file, bool ilc) -> std::optional<Session> {
     if (!unreadable) return file();
     try {
       return file();
     } catch (const ParseError& e) {
+      if (!ilc && (e.line() == 1 || IsIlcPathFile(e.path()))) throw;
       unreadable(e);
       return std::nullopt;
     }
@@ -220,15 +231,15 @@ void ForEachSession(const std::string& format, const std::vector<std::string>& i
     }
     for (const std::string& t : traces) {
       IlcImportStats stats;
-      const std::optional<Session> s = read([&] { return ReadIlcTrace(t, {}, &stats); });
+      const std::optional<Session> s = read([&] { return ReadIlcTrace(t, {}, &stats); }, true);
       if (!s) continue;
       WarnCutShort(stats, "iloc");
-      fn(Warned(*s, t));
+      fn(Warned(*s, t), t);
     }
   } else if (format == "session") {
     for (const std::string& f : CollectSessionFiles(inputs, reads_ilc)) {
-      const std::optional<Session> s = read([&] { return ReadSessionFile(f, reads_ilc); });
-      if (s) fn(Warned(*s, f));
+      const std::optional<Session> s = read([&] { return ReadSessionFile(f, reads_ilc); }, false);
+      if (s) fn(Warned(*s, f), f);
     }
   } else {
     throw UsageError("--format: '" + format + "' is not one of ilc|session");

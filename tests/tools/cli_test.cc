@@ -3013,73 +3013,99 @@ TEST(Cli, AFloorPlanOfAnotherFloorIsRefusedOrSetAside) {
 // that makes no track (no IMU samples) does not sink the night's build:
 // build-map sets it aside, with the file and line, in excluded_sessions and
 // warnings, and maps the rest. --set-aside off makes it the error it was;
-// with nothing left to map it is one (exit 1, nothing written).
+// so do more than half of the inputs set aside, a file that is no session
+// (its header line) and refine's one session (exit 1, nothing written).
 TEST(Cli, AnUnreadableInputIsSetAsideAndTheRestMapped) {
   testing::TempDir dir("unreadable");
   namespace fs = std::filesystem;
   const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
-  fs::create_directories(dir.path() / "in");
-  for (int w = 1; w <= 3; ++w) {
+  // Walker w's file in folder `to`, broken: "line" (line 5 cut mid-record),
+  // "imu" (no IMU, and an end record that counts none), "header", or "".
+  auto walker = [&](int w, const std::string& to, const std::string& broken) {
     const std::string name = "corridor-walker-" + std::to_string(w) + ".session.jsonl";
+    fs::create_directories(dir.path() / to);
     std::ifstream from(data + "/" + name);
-    std::ofstream to(dir.File("in/" + name));
+    std::ofstream out(dir.File(to + "/" + name));
     std::string line;
     for (int n = 1; std::getline(from, line); ++n) {
-      if (w == 2 && n == 5) line = "{\"k\":\"imu\",\"t_ns\":";  // broken mid-file
-      // No IMU, and an end record that counts none.
-      if (w == 3 && line.find("\"k\":\"imu\"") != std::string::npos) continue;
-      if (w == 3 && line.find("\"k\":\"end\"") != std::string::npos) {
+      if (broken == "line" && n == 5) line = "{\"k\":\"imu\",\"t_ns\":";
+      if (broken == "header" && n == 1) line = "{\"k\":\"imu\"}";
+      if (broken == "imu" && line.find("\"k\":\"imu\"") != std::string::npos) continue;
+      if (broken == "imu" && line.find("\"k\":\"end\"") != std::string::npos) {
         const std::size_t at = line.find("\"imu\":");
         line.replace(at, line.find(',', at) - at, "\"imu\":0");
       }
-      to << line << "\n";
+      out << line << "\n";
     }
-  }
-  Result r = Iloc("build-map --input " + dir.File("in") + " --out " + dir.File("m") +
+    return dir.File(to + "/" + name);
+  };
+  const std::string broken = walker(2, "a", "line");
+  walker(1, "a", "");
+  walker(3, "a", "");
+  Result r = Iloc("build-map --input " + dir.File("a") + " --out " + dir.File("m") +
                       " --refine-weight off --json",
                   dir);
-  ASSERT_TRUE(r.code == 0 || r.code == 2) << r.code << r.err;
+  ASSERT_EQ(r.code, 0) << r.err;
   nlohmann::json j = nlohmann::json::parse(r.out);
-  EXPECT_EQ(j["sessions"], 1) << r.out;  // walker 1 alone was solved
-  ASSERT_EQ(j["excluded_sessions"].size(), 2u) << r.out;
+  EXPECT_EQ(j["sessions"], 2) << r.out;
+  ASSERT_EQ(j["excluded_sessions"].size(), 1u) << r.out;
   EXPECT_EQ(j["excluded_sessions"][0]["session"], "corridor-walker-2");
-  const std::string broken = j["excluded_sessions"][0]["reason"];
-  EXPECT_NE(broken.find(dir.File("in/corridor-walker-2.session.jsonl") + ":5: "), std::string::npos)
-      << broken;
-  EXPECT_NE(broken.find("set aside: it could not be read"), std::string::npos) << broken;
-  EXPECT_EQ(j["excluded_sessions"][1]["session"], "corridor-walker-3");
-  EXPECT_NE(j["excluded_sessions"][1]["reason"].get<std::string>().find("no IMU samples"),
-            std::string::npos)
-      << j["excluded_sessions"][1];
-  EXPECT_NE(j["warnings"].dump().find("(and 1 more input(s) that could not be read or tracked"),
-            std::string::npos)
-      << j["warnings"];
-  EXPECT_NE(r.err.find(":5: "), std::string::npos) << r.err;
+  const std::string why = j["excluded_sessions"][0]["reason"];
+  EXPECT_NE(why.find(broken + ":5: "), std::string::npos) << why;
+  EXPECT_NE(why.find("set aside: it could not be read"), std::string::npos) << why;
+  EXPECT_NE(j["warnings"].dump().find(broken + ":5: "), std::string::npos) << j["warnings"];
+  EXPECT_NE(r.err.find(broken + ":5: "), std::string::npos) << r.err;
   const nlohmann::json summary =
       nlohmann::json::parse(testing::ReadText(dir.File("m/summary.json")));
   EXPECT_EQ(summary["excluded_sessions"], j["excluded_sessions"]);
+  // A session that makes no track: set aside too, its file named.
+  const std::string no_imu = walker(3, "b", "imu");
+  walker(1, "b", "");
+  walker(2, "b", "");
+  r = Iloc("build-map --input " + dir.File("b") + " --out " + dir.File("n") +
+               " --refine-weight off --json",
+           dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  j = nlohmann::json::parse(r.out);
+  ASSERT_EQ(j["excluded_sessions"].size(), 1u) << r.out;
+  EXPECT_EQ(j["excluded_sessions"][0]["session"], "corridor-walker-3");
+  EXPECT_NE(
+      j["excluded_sessions"][0]["reason"].get<std::string>().find(no_imu + ": session "
+                                                                           "'corridor-walker-3': "
+                                                                           "no IMU samples"),
+      std::string::npos)
+      << j["excluded_sessions"][0];
   // --set-aside off: the broken file is the error, naming its line.
-  r = Iloc("build-map --input " + dir.File("in") + " --out " + dir.File("off") +
+  r = Iloc("build-map --input " + dir.File("a") + " --out " + dir.File("off") +
                " --set-aside off --refine-weight off",
            dir);
   EXPECT_EQ(r.code, 1);
-  EXPECT_NE(r.err.find("corridor-walker-2.session.jsonl:5: "), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(broken + ":5: "), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir.File("off")));
-  // Nothing left: an error, naming the first, and nothing written.
-  r = Iloc("build-map --input " + dir.File("in/corridor-walker-2.session.jsonl") + " " +
-               dir.File("in/corridor-walker-3.session.jsonl") + " --out " + dir.File("none"),
+  // Two of three set aside: too few left, an error naming the first.
+  r = Iloc("build-map --input " + broken + " " + no_imu + " " +
+               dir.File("a/corridor-walker-1.session.jsonl") + " --out " + dir.File("few"),
            dir);
   EXPECT_EQ(r.code, 1);
-  EXPECT_NE(r.err.find("corridor-walker-2.session.jsonl:5: "), std::string::npos) << r.err;
-  EXPECT_NE(r.err.find("(and 1 more input(s) set aside: nothing left to map)"), std::string::npos)
+  EXPECT_NE(r.err.find(broken + ":5: "), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("(2 of 3 inputs could not be read or tracked: too few left to map)"),
+            std::string::npos)
       << r.err;
-  EXPECT_FALSE(fs::exists(dir.File("none")));
-  // refine's one session: the error it was.
-  r = Iloc("refine --input " + dir.File("in/corridor-walker-2.session.jsonl") + " --map " +
-               dir.File("m/map.json") + " --out " + dir.File("r.csv"),
+  EXPECT_FALSE(fs::exists(dir.File("few")));
+  // A file that is no session at all (its header): the wrong input, an error.
+  const std::string header = walker(3, "c", "header");
+  r = Iloc("build-map --input " + header + " " + dir.File("a/corridor-walker-1.session.jsonl") +
+               " " + dir.File("a/corridor-walker-3.session.jsonl") + " --out " + dir.File("h"),
            dir);
   EXPECT_EQ(r.code, 1);
-  EXPECT_NE(r.err.find("corridor-walker-2.session.jsonl:5: "), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(header + ":1: "), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir.File("h")));
+  // refine's one session: the error it was.
+  r = Iloc("refine --input " + broken + " --map " + dir.File("m/map.json") + " --out " +
+               dir.File("r.csv"),
+           dir);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find(broken + ":5: "), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir.File("r.csv")));
 }
 
