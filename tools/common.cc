@@ -231,15 +231,20 @@ void ForEachSessionFile(const std::string& format, const std::vector<std::string
     }
     for (const std::string& t : traces) {
       IlcImportStats stats;
-      const std::optional<Session> s = read([&] { return ReadIlcTrace(t, {}, &stats); }, true);
+      std::optional<Session> s = read([&] { return ReadIlcTrace(t, {}, &stats); }, true);
       if (!s) continue;
       WarnCutShort(stats, "iloc");
-      fn(Warned(*s, t), t);
+      Warned(*s, t);
+      LeaveOutMarksOutsideImu(&*s);  // said by Warned
+      fn(*s, t);
     }
   } else if (format == "session") {
     for (const std::string& f : CollectSessionFiles(inputs, reads_ilc)) {
-      const std::optional<Session> s = read([&] { return ReadSessionFile(f, reads_ilc); }, false);
-      if (s) fn(Warned(*s, f), f);
+      std::optional<Session> s = read([&] { return ReadSessionFile(f, reads_ilc); }, false);
+      if (!s) continue;
+      Warned(*s, f);
+      LeaveOutMarksOutsideImu(&*s);  // said by Warned
+      fn(*s, f);
     }
   } else {
     throw UsageError("--format: '" + format + "' is not one of ilc|session");

@@ -181,6 +181,43 @@ TEST(SessionIo, WarnsOfAnImuRateThatChanges) {
       << w[0];
 }
 
+// A mark more than 1 s outside the IMU's time span is said, its time from
+// the IMU's first sample (not from the mark, which would move the session's
+// start), and LeaveOutMarksOutsideImu takes it out; one within 1 s stays.
+TEST(SessionIo, AMarkOutsideTheImuSpanIsSaidAndLeftOut) {
+  Session s;
+  s.id = "late";
+  for (int i = 0; i <= 100; ++i) {
+    ImuSample x;
+    x.t_ns = 1000000000000LL + 20000000LL * i;  // 1000 s to 1002 s
+    s.imu.push_back(x);
+  }
+  auto mark = [](TimeNs t) {
+    MarkedLocation m;
+    m.t_ns = t;
+    return m;
+  };
+  s.marks = {mark(1000000000000LL), mark(1002500000000LL), mark(1012000000000LL),
+             mark(1000000000LL)};
+  const std::vector<std::string> w = SessionWarnings(s);
+  ASSERT_EQ(w.size(), 2u);
+  EXPECT_NE(w[0].find("marks[2] at 12.0 s from the IMU's first sample lies outside its time span "
+                      "(0 s to 2.0 s): no dead reckoning reaches it, so build-map, refine and "
+                      "track leave it out"),
+            std::string::npos)
+      << w[0];
+  EXPECT_NE(w[1].find("marks[3] at -999.0 s"), std::string::npos) << w[1];
+  EXPECT_EQ(LeaveOutMarksOutsideImu(&s), 2u);
+  ASSERT_EQ(s.marks.size(), 2u);
+  EXPECT_EQ(s.marks[1].t_ns, 1002500000000LL);  // 0.5 s after the IMU: kept
+  EXPECT_EQ(LeaveOutMarksOutsideImu(&s), 0u);
+  EXPECT_TRUE(SessionWarnings(s).empty());
+  Session none;
+  none.marks = {mark(5)};
+  EXPECT_EQ(LeaveOutMarksOutsideImu(&none), 0u);  // no IMU: nothing to hold them to
+  EXPECT_EQ(none.marks.size(), 1u);
+}
+
 TEST(SessionIoRejects, WrongType) {
   ExpectRejected(WithLine(3, R"({"k":"imu","t_ns":"soon","acc":[1,2,3]})"), 3,
                  "field 't_ns': expected an integer");

@@ -3009,6 +3009,50 @@ TEST(Cli, AFloorPlanOfAnotherFloorIsRefusedOrSetAside) {
   EXPECT_FALSE(std::filesystem::exists(dir.File("c")));
 }
 
+// A mark at a time the walk was not recorded (a waypoint an hour after its
+// trace ended, 500 m off) is left out by build-map and track, and said:
+// it had been scored at the walk's clamped end (and anchored a build).
+TEST(Cli, AMarkOutsideTheRecordingIsLeftOut) {
+  testing::TempDir dir("late_mark");
+  const std::string walk =
+      std::string(ILOC_TEST_DATA_DIR) + "/corridor/corridor-walker-1.session.jsonl";
+  std::istringstream in(testing::ReadText(walk));
+  std::ostringstream out;
+  std::string line;
+  long long last = 0;
+  while (std::getline(in, line)) {
+    const nlohmann::json r = nlohmann::json::parse(line);
+    if (r.contains("t_ns")) last = std::max(last, r["t_ns"].get<long long>());
+    if (r.value("k", "") == "end") {
+      out << "{\"k\":\"mark\",\"t_ns\":" << last + 3600000000000LL << ",\"x_m\":500,\"y_m\":500}\n";
+      nlohmann::json end = r;
+      end["marks"] = r["marks"].get<int>() + 1;
+      line = end.dump();
+    }
+    out << line << "\n";
+  }
+  testing::WriteText(dir.File("late.session.jsonl"), out.str());
+  Result a = Iloc("track --method dr --format session --input " + walk + " --json", dir);
+  Result b = Iloc(
+      "track --method dr --format session --input " + dir.File("late.session.jsonl") + " --json",
+      dir);
+  ASSERT_EQ(a.code, 0) << a.err;
+  ASSERT_EQ(b.code, 0) << b.err;
+  const nlohmann::json ja = nlohmann::json::parse(a.out), jb = nlohmann::json::parse(b.out);
+  EXPECT_EQ(jb["per_session"][0]["mark_errors_m"], ja["per_session"][0]["mark_errors_m"]);
+  EXPECT_NE(jb["warnings"].dump().find("no dead reckoning reaches it, so build-map, refine and "
+                                       "track leave it out"),
+            std::string::npos)
+      << jb["warnings"];
+  Result m = Iloc("build-map --input " + dir.File("late.session.jsonl") + " --anchors all --out " +
+                      dir.File("m") + " --refine-weight off --json",
+                  dir);
+  ASSERT_TRUE(m.code == 0 || m.code == 2) << m.err;
+  const nlohmann::json jm = nlohmann::json::parse(m.out);
+  EXPECT_EQ(jm["per_session"][0]["anchors"], ja["per_session"][0]["mark_errors_m"].size() + 1)
+      << m.out;  // every mark of the walk, the late one not
+}
+
 // An input that cannot be read (a line broken in the middle of a file) or
 // that makes no track (no IMU samples) does not sink the night's build:
 // build-map sets it aside, with the file and line, in excluded_sessions and

@@ -639,6 +639,13 @@ bool IsSessionFileName(const std::string& path) {
          name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
+namespace {
+// More than 1 s outside the IMU's span [first, last] (its timestamps sorted).
+bool OutsideImu(TimeNs t, TimeNs first, TimeNs last) {
+  return t < first - 1000000000LL || t > last + 1000000000LL;
+}
+}  // namespace
+
 double ImuRateHz(const Session& session) {
   std::vector<TimeNs> t;
   t.reserve(session.imu.size());
@@ -696,16 +703,31 @@ std::vector<std::string> SessionWarnings(const Session& session) {
     }
   }
   if (!imu.empty()) {
+    // Times from the IMU's first sample: a mark far off would move t0.
+    auto from_imu = [&](TimeNs t) { return Seconds(NsToSeconds(t - imu.front())); };
     for (std::size_t i = 0; i < session.marks.size(); ++i) {
       const TimeNs t = session.marks[i].t_ns;
-      if (t < imu.front() - 1000000000LL || t > imu.back() + 1000000000LL) {
-        w.push_back("marks[" + std::to_string(i) + "] at " + at(t) +
-                    " lies outside the IMU's time span (" + at(imu.front()) + " to " +
-                    at(imu.back()) + "): no dead reckoning reaches it");
+      if (OutsideImu(t, imu.front(), imu.back())) {
+        w.push_back("marks[" + std::to_string(i) + "] at " + from_imu(t) +
+                    " from the IMU's first sample lies outside its time span (0 s to " +
+                    from_imu(imu.back()) +
+                    "): no dead reckoning reaches it, so build-map, refine and track leave it "
+                    "out");
       }
     }
   }
   return w;
+}
+
+std::size_t LeaveOutMarksOutsideImu(Session* session) {
+  if (session->imu.empty()) return 0;
+  const TimeNs first = session->imu.front().t_ns, last = session->imu.back().t_ns;
+  const std::size_t before = session->marks.size();
+  session->marks.erase(
+      std::remove_if(session->marks.begin(), session->marks.end(),
+                     [&](const MarkedLocation& m) { return OutsideImu(m.t_ns, first, last); }),
+      session->marks.end());
+  return before - session->marks.size();
 }
 
 }  // namespace iloc

@@ -53,6 +53,13 @@ void ValidateSession(const Session& session);
 /// The IMU rate from the median interval (ImuRateHz) is not fooled by them.
 std::vector<std::string> SessionWarnings(const Session& session);
 
+/// Takes out the marks that lie more than 1 s outside the IMU's time span
+/// (SessionWarnings says each): no dead reckoning reaches them, so as an
+/// anchor one would pull the walk to a place at a time it was not walked,
+/// and as a score one would be read at the walk's clamped end. Returns how
+/// many were taken out (none without IMU samples).
+std::size_t LeaveOutMarksOutsideImu(Session* session);
+
 /// The IMU's sampling rate from its median interval (0 below two samples).
 double ImuRateHz(const Session& session);
 
