@@ -1,8 +1,10 @@
 // iloc track: dead reckoning and (multi-user) EKF SLAM over recordings.
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
+#include <iomanip>
 #include <iostream>
 #include <limits>
 #include <cstdint>
@@ -478,6 +480,24 @@ int TrackPlaza(const Args& args, const std::string& method, const LandmarkMap* m
   return 0;
 }
 
+// The EKF's innovations larger than its covariance predicts: their mean
+// NIS above what n chi-square(1) readings reach once in a thousand
+// (chi-square(n) / n at 0.999; the gate cuts their tail, so a consistent
+// filter stays below it). Empty when consistent or under 10 readings.
+std::string NisWarning(const std::string& session, const SessionTrack& t) {
+  if (t.nis_readings < 10 || !std::isfinite(t.nis_mean)) return "";
+  const int n = static_cast<int>(std::min<std::size_t>(t.nis_readings, 1000000));
+  const double bound = ChiSquareQuantile(n, 0.999) / n;
+  if (!(t.nis_mean > bound)) return "";
+  std::ostringstream w;
+  w << std::setprecision(3) << "session '" << session
+    << "': the EKF's innovations are larger than its covariance predicts (mean NIS " << t.nis_mean
+    << " over " << t.nis_readings << " readings; a consistent filter's is about 1, under " << bound
+    << " here): its reported uncertainty is too small (overconfident), its landmarks or "
+       "its RSSI noise (--rssi-sigma-db) wrong for this walk";
+  return w.str();
+}
+
 // One session's row of the report.
 nlohmann::json SessionRow(const SessionTrack& t, const Session& s, const GroundTruth* truth) {
   nlohmann::json row = {
@@ -486,6 +506,8 @@ nlohmann::json SessionRow(const SessionTrack& t, const Session& s, const GroundT
       {"steps", t.steps},
       {"readings_used", t.readings_used},
       {"readings_gated", t.readings_gated},
+      {"nis_readings", t.nis_readings},
+      {"nis_mean", std::isfinite(t.nis_mean) ? nlohmann::json(t.nis_mean) : nlohmann::json()},
       {"readings_deferred", t.readings_deferred},
       {"landmarks_initialised", t.landmarks_initialised},
       {"landmarks_placed", t.landmarks_placed},
@@ -753,6 +775,8 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
           }
           const SessionTrack t = tracker.Track(s);
           if (filter_without_map && t.readings_used == 0) ++dead_reckoned;
+          const std::string nis = NisWarning(s.id, t);
+          if (!nis.empty()) warnings.push_back(nis);
           rows.push_back(SessionRow(t, s, args.Has("truth") ? &truth : nullptr));
           // A walk with no step (a trace cut short, a phone at rest): said,
           // not a silent row that stays at its first mark.

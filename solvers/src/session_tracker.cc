@@ -358,6 +358,7 @@ void FilterSession(const Session& s, const PdrTrajectory& pdr, const SessionTrac
         // Only the corrections share the scan's weight: a reading buffered to
         // place a new landmark keeps its own sigma.
         const double k = in_state ? inflate : 1.0;
+        ekf->set_nis_noise_share(1.0 / (k * k));  // the NIS reads the reading's own sigma
         if (rssi_form) {
           // A map from build-map carries per-AP path loss and device offsets.
           const auto ap = model_aps.find(r.bssid);
@@ -489,6 +490,8 @@ SessionTrack SessionTracker::Track(const Session& s) {
       with_turn(out.xy_m[i], &out.covariance[i]);
   }
   out.readings_gated = ekf.gated();
+  out.nis_readings = ekf.nis_readings();
+  if (out.nis_readings > 0) out.nis_mean = ekf.nis_sum() / static_cast<double>(out.nis_readings);
   out.readings_deferred = ekf.deferred();
   out.landmarks_initialised = ekf.num_landmarks();
   out.landmarks_placed = ekf.landmarks_placed();

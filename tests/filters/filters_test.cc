@@ -323,6 +323,48 @@ TEST(RangeSlamEkf, PredictStepsCovarianceIsTheSpreadOfItsModelsErrors) {
   EXPECT_NEAR(cov(0, 1), spread(0, 1), 0.1 * std::sqrt(spread(0, 0) * spread(1, 1)));
 }
 
+// The NIS over the readings corrected with: about 1 where the readings'
+// noise is the sigma given (a little under: the 3-sigma gate cuts the
+// tail), about 4 where the sigma given is half the noise (overconfident);
+// the noise share leaves the down-weighting out (a sigma given twice the
+// noise, its reading's own share a quarter: about 1 again). Gated readings
+// are not in it.
+TEST(RangeSlamEkf, TheNisMeasuresHowTheInnovationsFitTheCovariance) {
+  auto run = [](double given_db, double share) {
+    RangeSlamOptions o;
+    o.estimate_landmark_power = false;
+    RangeSlamEkf ekf(o);
+    SlamMap map;
+    map.landmarks.push_back({"a", {12, 0}});
+    map.landmarks.push_back({"b", {0, 9}});
+    map.covariance = Eigen::MatrixXd::Identity(4, 4) * 1e-6;
+    ekf.LoadMap(map);
+    ekf.SetPose({0, 0, 0}, Eigen::Vector3d(0.04, 0.04, 1e-4).asDiagonal());
+    ekf.set_nis_noise_share(share);
+    std::mt19937 rng(11);
+    std::normal_distribution<double> noise(0.0, 3.0);  // dB
+    const Eigen::Vector2d p(0, 0);
+    for (int k = 0; k < 400; ++k) {
+      ekf.Predict(0.0, 0.0);
+      for (const MapLandmark& l : map.landmarks) {
+        const double h = -40.0 - 30.0 * std::log10((l.xy_m - p).norm());
+        ekf.CorrectRssi(l.id, h + noise(rng), given_db, -40.0, 3.0);
+      }
+    }
+    EXPECT_EQ(ekf.nis_readings() + ekf.gated(), 800u);
+    return ekf.nis_sum() / static_cast<double>(ekf.nis_readings());
+  };
+  const double fits = run(3.0, 1.0), overconfident = run(1.5, 1.0), shared = run(6.0, 0.25);
+  // What `iloc track` warns above: n chi-square(1) readings' mean at 0.999.
+  const double bound = ChiSquareQuantile(800, 0.999) / 800;
+  EXPECT_GT(fits, 0.85);
+  EXPECT_LT(fits, std::min(1.05, bound));
+  EXPECT_GT(overconfident, 2.0);  // 4 less the gated tail (beyond 4.5 dB)
+  EXPECT_GT(shared, 0.85);
+  EXPECT_LT(shared, bound);
+  EXPECT_NEAR(ChiSquareQuantile(10, 0.99), 23.21, 0.25);  // the table's value
+}
+
 // A phone whose heading reads 0.15 rad left of the walk, around a 20 m square
 // among three known beacons: the bias in the state learns it (yaw = theta +
 // c), and the path ends nearer than without it.

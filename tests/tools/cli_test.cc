@@ -3009,6 +3009,40 @@ TEST(Cli, AFloorPlanOfAnotherFloorIsRefusedOrSetAside) {
   EXPECT_FALSE(std::filesystem::exists(dir.File("c")));
 }
 
+// The EKF's NIS per session (its innovations against its covariance, each
+// reading at its own sigma): in the JSON, and a warning where it is above
+// what a consistent filter reaches (an RSSI sigma of 0.5 dB against the
+// simulator's shadowing: overconfident); none at the default 5 dB; null
+// where the EKF corrected with no reading (the defaults place no landmark
+// on the corridor: dead reckoning).
+TEST(Cli, TrackSaysWhereTheEkfsInnovationsOutgrowItsCovariance) {
+  testing::TempDir dir("nis");
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  const std::string placed = "track --method ekf-slam --format session --input " + data +
+                             " --init-max-sigma-fraction none --json";
+  Result r = Iloc(placed + " --rssi-sigma-db 0.5", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  nlohmann::json j = nlohmann::json::parse(r.out);
+  const nlohmann::json& w1 = j["per_session"][0];
+  ASSERT_TRUE(w1["nis_mean"].is_number()) << w1;
+  EXPECT_GT(w1["nis_readings"].get<int>(), 10);
+  EXPECT_GT(w1["nis_mean"].get<double>(), 2.0);
+  EXPECT_NE(j["warnings"].dump().find("session 'corridor-walker-1': the EKF's innovations are "
+                                      "larger than its covariance predicts (mean NIS"),
+            std::string::npos)
+      << j["warnings"];
+  r = Iloc(placed, dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  j = nlohmann::json::parse(r.out);
+  EXPECT_LT(j["per_session"][0]["nis_mean"].get<double>(), 1.0) << j["per_session"][0];
+  EXPECT_EQ(j["warnings"].dump().find("mean NIS"), std::string::npos) << j["warnings"];
+  r = Iloc("track --method ekf-slam --format session --input " + data + " --json", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["per_session"][0]["nis_readings"], 0);
+  EXPECT_TRUE(j["per_session"][0]["nis_mean"].is_null()) << j["per_session"][0];
+}
+
 // A mark at a time the walk was not recorded (a waypoint an hour after its
 // trace ended, 500 m off) is left out by build-map and track, and said:
 // it had been scored at the walk's clamped end (and anchored a build).

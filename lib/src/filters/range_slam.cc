@@ -11,12 +11,8 @@
 
 namespace iloc {
 
-namespace {
-
-// The chi-square quantile at `level` for k degrees of freedom, by Wilson and
-// Hilferty's cube-root normal approximation (within 1 % for k >= 3 at
-// levels up to 0.99, a few per cent beyond); the normal quantile by
-// bisection on erfc.
+// Wilson and Hilferty's cube-root normal approximation; the normal quantile
+// by bisection on erfc.
 double ChiSquareQuantile(int k, double level) {
   double lo = -10, hi = 10;
   for (int i = 0; i < 100; ++i) {
@@ -27,8 +23,6 @@ double ChiSquareQuantile(int k, double level) {
   const double root = 1.0 - c + z * std::sqrt(c);
   return k * root * root * root;
 }
-
-}  // namespace
 
 bool RangeSlamOptions::IsValid(std::string* error) const {
   auto fail = [&](const std::string& what) {
@@ -392,19 +386,24 @@ void RangeSlamEkf::BufferRssiForInit(const std::string& id, double rssi_dbm, dou
   }
 }
 
+double RangeSlamEkf::PredictedVariance(const Eigen::MatrixXd& H) const {
+  std::vector<int> nz;
+  for (int c = 0; c < H.cols(); ++c) {
+    if (H(0, c) != 0) nz.push_back(c);
+  }
+  double s2 = 0;
+  for (int a : nz) {
+    for (int b : nz) s2 += H(0, a) * P_(a, b) * H(0, b);
+  }
+  return s2;
+}
+
 bool RangeSlamEkf::CorrectScalar(int landmark, const Eigen::MatrixXd& H, double innovation,
                                  double sigma) {
-  if (options_.landmark_check_window > 0) {
-    // The innovation's predicted variance from H's few non-zero columns.
-    std::vector<int> nz;
-    for (int c = 0; c < H.cols(); ++c) {
-      if (H(0, c) != 0) nz.push_back(c);
-    }
-    double s2 = sigma * sigma;
-    for (int a : nz) {
-      for (int b : nz) s2 += H(0, a) * P_(a, b) * H(0, b);
-    }
-    if (CheckLandmark(landmark, innovation * innovation / s2)) return false;
+  const double hph = PredictedVariance(H);
+  if (options_.landmark_check_window > 0 &&
+      CheckLandmark(landmark, innovation * innovation / (hph + sigma * sigma))) {
+    return false;
   }
   Eigen::VectorXd y(1);
   y(0) = innovation;
@@ -416,6 +415,8 @@ bool RangeSlamEkf::CorrectScalar(int landmark, const Eigen::MatrixXd& H, double 
     ++gated_;
     return false;
   }
+  nis_sum_ += innovation * innovation / (hph + nis_share_ * sigma * sigma);
+  ++nis_readings_;
   ++corrections_;
   ++readings_[landmark];
   return true;
@@ -474,13 +475,15 @@ bool RangeSlamEkf::CorrectRssi(const std::string& id, double rssi_dbm, double si
   // x0 + K_i (z - h(x_i) - H_i (x0 - x_i)), then P from the last H and K.
   {
     const Eigen::VectorXd PHt0 = P_ * H.transpose();
-    const double d2 =
-        (rssi_dbm - h0) * (rssi_dbm - h0) / (H.row(0).dot(PHt0) + sigma_db * sigma_db);
+    const double hph = H.row(0).dot(PHt0), y2 = (rssi_dbm - h0) * (rssi_dbm - h0);
+    const double d2 = y2 / (hph + sigma_db * sigma_db);
     if (CheckLandmark(it->second, d2)) return false;
     if (options_.gate > 0 && d2 > options_.gate) {
       ++gated_;
       return false;
     }
+    nis_sum_ += y2 / (hph + nis_share_ * sigma_db * sigma_db);
+    ++nis_readings_;
   }
   const Eigen::VectorXd x0 = x_;
   Eigen::VectorXd xi = x_;

@@ -22,6 +22,11 @@
 
 namespace iloc {
 
+/// The chi-square quantile at `level` for k degrees of freedom, by Wilson
+/// and Hilferty's cube-root normal approximation (within 1 % for k >= 3 at
+/// levels up to 0.99, a few per cent beyond).
+double ChiSquareQuantile(int k, double level);
+
 struct RangeSlamOptions {
   /// Odometry noise per prediction: sigma_d = distance_sigma_m + fraction * d,
   /// sigma_theta = heading_sigma_rad + heading_per_m * d.
@@ -249,6 +254,21 @@ class RangeSlamEkf {
   const std::set<std::string>& placed_ids() const { return placed_ids_; }
   std::size_t landmarks_dropped() const { return dropped_.size(); }
   std::size_t corrections() const { return corrections_; }
+  /// The readings' normalised innovation squared, y^2 / (H P H^T + share
+  /// R) at the first linearisation, summed over the scalar corrections made
+  /// (CorrectRssi, CorrectRange; not gated ones, not the plan's, not
+  /// SetPositionMarginal), and their number: a consistent filter's mean is
+  /// about 1 (a chi-square with one degree of freedom each; a little less
+  /// with the gate, which cuts its tail), larger where the covariance is
+  /// too small for the innovations (overconfident), smaller where the
+  /// readings' noise is smaller than R says.
+  double nis_sum() const { return nis_sum_; }
+  std::size_t nis_readings() const { return nis_readings_; }
+  /// The share of the next corrections' R that is the reading's own noise
+  /// (1, the default: all of it); the rest down-weighs the update (a scan's
+  /// readings sharing their errors weigh as fewer: SessionTrackerOptions::
+  /// scan_weight), and the NIS leaves it out.
+  void set_nis_noise_share(double share) { nis_share_ = share; }
   /// RSSI readings of an earlier filter's landmarks too uncertain for their
   /// distance (loaded_max_sigma_fraction), skipped.
   std::size_t deferred() const { return deferred_; }
@@ -262,6 +282,8 @@ class RangeSlamEkf {
   /// One scalar measurement of landmark number `landmark` with Jacobian H
   /// (1 x n): the landmark's innovation check, then the gated correction.
   bool CorrectScalar(int landmark, const Eigen::MatrixXd& H, double innovation, double sigma);
+  /// H P H^T for a measurement row H (1 x n), from its non-zero columns.
+  double PredictedVariance(const Eigen::MatrixXd& H) const;
   /// Records a normalised squared innovation of landmark `landmark`; true
   /// if the check then took the landmark out of the state.
   bool CheckLandmark(int landmark, double nis);
@@ -313,6 +335,8 @@ class RangeSlamEkf {
   std::map<std::string, std::vector<RangeObservation>> pending_;
   std::map<std::string, std::vector<RssiObservation>> pending_rssi_;
   std::size_t gated_ = 0, corrections_ = 0, resets_ = 0, placed_ = 0, deferred_ = 0;
+  double nis_sum_ = 0, nis_share_ = 1;
+  std::size_t nis_readings_ = 0;
   std::set<std::string> placed_ids_;
   double check_quantile_ = 0;  // the chi-square quantile of the landmark check
 };

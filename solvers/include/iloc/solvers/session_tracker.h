@@ -14,6 +14,7 @@
 ///   LandmarkMap made = tracker.MadeMap();               // the filters' map
 
 #include <cstddef>
+#include <limits>
 #include <map>
 #include <optional>
 #include <string>
@@ -206,6 +207,14 @@ struct SessionTrack {
   /// its start's (no EKF runs): readings_used 0, odometry_scale 1, ...
   std::size_t steps = 0;  ///< PDR steps
   std::size_t readings_used = 0, readings_gated = 0, landmarks_initialised = 0;
+  /// The EKF's normalised innovation squared over the readings it corrected
+  /// with one by one (RangeSlamEkf::nis_sum / nis_readings), each reading at
+  /// its own sigma (rssi_sigma_db, not the scan weight's down-weighting):
+  /// the mean is about 1 for a filter whose covariance and noise fit its
+  /// innovations; NaN with no such reading (dead reckoning, the grid update
+  /// alone, the particles).
+  double nis_mean = std::numeric_limits<double>::quiet_NaN();
+  std::size_t nis_readings = 0;
   /// Readings of loaded landmarks (the map's, the last session's) that
   /// waited: too uncertain for their distance (loaded_max_sigma_fraction).
   std::size_t readings_deferred = 0;
