@@ -1063,6 +1063,16 @@ void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann:
                 "against the map's WiFi at S dB anyway)";
       say_note(note);
     }
+    if (IsKeptAsIs(r.summary.start_kept_how) &&
+        r.summary.start_kept_how != LandmarkMap::kRefineDeadReckoningAsIs && !without_plan &&
+        !args.Has("keep-start") && r.summary.start_kept_how == prior_map.refine_start) {
+      // The map's own choice (its held-out walks): what the JSON's solve
+      // fields then describe.
+      say_note("the walk is its start '" + r.summary.start_kept_how +
+               "' kept as it is, as the map's held-out walks chose (map.json refine_start): no "
+               "local solve ran (start_kept_unsolved), so converged, iterations and the radio "
+               "residuals describe that path against the map, not a smoothing of it");
+    }
     if (without_plan && IsKeptAsIs(r.summary.start_kept_how)) {
       const std::string note =
           "the map's refine settings were chosen for refinements without a floor plan; nothing "
@@ -1453,6 +1463,29 @@ void ChooseEkfGrid(const BuildRun& b, MapBuildResult* r) {
     r->summary.models.push_back(choice);
   }
   r->fold_maps.clear();  // not needed past the choice
+  // The map's own held-out walks found its WiFi of no use where no plan
+  // carries it: said by the build (a new user on F8 read `usable: true` and
+  // learned it from refine's note only). The APs stand either way.
+  const bool refine_dr = r->map.refine_start == LandmarkMap::kRefineDeadReckoningAsIs;
+  const bool ekf_none = sigma == 0;
+  if (refine_dr || ekf_none) {
+    std::ostringstream w;
+    w << "on the map's held-out walks (each refined against a map of the others) its WiFi "
+         "placed the marks no better than ";
+    if (refine_dr && ekf_none) {
+      w << "their dead reckoning, for refine (refine_start '" << r->map.refine_start
+        << "') and for the map-seeded EKF (ekf_grid_rssi_sigma_db 0): both keep the dead "
+           "reckoning";
+    } else if (refine_dr) {
+      w << "their dead reckoning: refine keeps it (refine_start '" << r->map.refine_start << "')";
+    } else {
+      w << (b.walkable ? "the plan alone" : "their dead reckoning")
+        << ": the map-seeded EKF leaves the map's WiFi out (ekf_grid_rssi_sigma_db 0)";
+    }
+    w << "; the APs are mapped, but this map's radio model does not locate new walks here"
+      << (b.walkable ? "" : " (with --floor-plan, refine and the particles use the plan)");
+    r->summary.warnings.push_back(w.str());
+  }
 }
 
 int RunBuild(const Args& args, bool refine) {

@@ -1946,6 +1946,18 @@ TEST(Cli, AMapChosenWithoutAPlanRefinedWithOneKeepsTheParticles) {
   const LandmarkMap map = ReadLandmarkMap(dir.File("m/map.json"));
   ASSERT_GT(map.refine_rssi_sigma_db, 0);
   ASSERT_FALSE(map.RefineChosenWithPlan());
+  {
+    // The build says where its held-out walks found its WiFi of no use.
+    const nlohmann::json summary =
+        nlohmann::json::parse(testing::ReadText(dir.File("m/summary.json")));
+    const bool said = summary["warnings"].dump().find(
+                          "its WiFi placed the marks no better "
+                          "than") != std::string::npos;
+    EXPECT_EQ(said, map.refine_start == LandmarkMap::kRefineDeadReckoningAsIs ||
+                        map.ekf_grid_rssi_sigma_db == 0)
+        << summary["warnings"] << " refine_start " << map.refine_start << ", ekf grid "
+        << map.ekf_grid_rssi_sigma_db;
+  }
   auto refine = [&](const std::string& extra) {
     return Iloc("refine --format ilc --input " + traces[8] + " --map " + dir.File("m/map.json") +
                     " --floor-plan " + floor + " --out " + dir.File("r.csv") + " --json" + extra,
@@ -2122,6 +2134,16 @@ TEST(Cli, RefineWithAFloorPlanKeepsTheWalkInTheCorridors) {
   // walk hears none of the map's APs.
   EXPECT_EQ(j["starts_tried"], 22);
   EXPECT_TRUE(j.contains("start_kept_how"));
+  {
+    // A start kept as it is by the map's choice says that no solve ran.
+    const LandmarkMap m = ReadLandmarkMap(dir.File("m/map.json"));
+    const bool as_is =
+        j["start_kept_unsolved"].get<bool>() && j["start_kept_how"] == m.refine_start;
+    EXPECT_EQ(j.value("notes", nlohmann::json::array()).dump().find("no local solve ran") !=
+                  std::string::npos,
+              as_is)
+        << j.value("notes", nlohmann::json::array()) << " refine_start " << m.refine_start;
+  }
   // This walk hears none of the map's APs (among its 20 strongest per
   // scan): the plan refines it, and the summary says the map did not.
   EXPECT_EQ(j["map_readings"], 0);
