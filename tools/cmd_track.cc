@@ -658,6 +658,9 @@ SessionTrackerOptions SessionOptionsFromFlags(const Args& args, TrackMethod meth
 nlohmann::json ApplyMapGridSigma(const Args& args, TrackMethod method, const LandmarkMap* model,
                                  SessionTrackerOptions* o, std::vector<std::string>* warnings,
                                  std::vector<std::string>* notes) {
+  // Dead reckoning reads neither map nor plan (main.cc says --floor-plan was
+  // ignored, as --map: not read here).
+  if (method == TrackMethod::kDeadReckoning) return {};
   const bool plan = args.Has("floor-plan");
   // The particles weigh the map's WiFi by the same likelihood as the
   // seeded EKF's grid: where the map measured it to mislead walks like this

@@ -3592,6 +3592,20 @@ TEST(Cli, BadInputIsRefusedBeforeAnythingIsWritten) {
   r = Iloc("track --method dr --format session --input " + w1 + " --range-sigma-m 3 --quiet", dir);
   EXPECT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.err.find("--range-sigma-m does not apply here"), std::string::npos) << r.err;
+  // Dead reckoning keeps to no plan (a new user on F8 had read it silently).
+  std::filesystem::create_directories(dir.path() / "plan");
+  testing::WriteText(dir.File("plan/geojson_map.json"),
+                     "{\"type\":\"FeatureCollection\",\"features\":[{\"type\":\"Feature\","
+                     "\"geometry\":{\"type\":\"Polygon\",\"coordinates\":[[[-70,-10],[20,-10],"
+                     "[20,40],[-70,40],[-70,-10]]]},\"properties\":{}}]}");
+  testing::WriteText(dir.File("plan/floor_info.json"),
+                     "{\"map_info\": {\"width\": 90, \"height\": 50}}");
+  r = Iloc("track --method dr --format session --input " + w1 + " --floor-plan " +
+               dir.File("plan") + " --quiet",
+           dir);
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("--floor-plan does not apply here and was ignored"), std::string::npos)
+      << r.err;
   // build-map: the range model's flags on WiFi, and the nightly flags
   // without a prior map, are said not to apply (a bad value is still an
   // error, before any solve).
