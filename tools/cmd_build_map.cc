@@ -1524,16 +1524,17 @@ int RunBuild(const Args& args, bool refine) {
                        "to a folder of its own");
     }
   }
+  // The solver's flags checked before the inputs are read too (a bad
+  // --max-iterations or --anchors had been said after reading every trace).
+  b.options = OptionsFromFlags(args, b.plaza, refine);
   // build-map sets an unreadable input aside as it sets aside one that does
   // not fit (--set-aside); refine's one session is an error.
-  b.in = LoadInputs(args, !refine && (!args.Has("set-aside") ||
-                                      args.GetChoice("set-aside", {"on", "off"}) == "on"));
+  b.in = LoadInputs(args, !refine && b.options.set_aside_outliers);
   SetAsideOtherFloors(&b);
   if (refine && b.in.tracks.size() != 1) {
     throw UsageError("iloc refine takes one session (" + std::to_string(b.in.tracks.size()) +
                      " given)");
   }
-  b.options = OptionsFromFlags(args, b.plaza, refine);
   if (b.walkable) {
     b.options.walkable = b.walkable.get();
     FloorPlanFlags().Apply(args, &b.options);
