@@ -700,16 +700,19 @@ class SolveProgress : public ceres::IterationCallback {
     }
     wake_.notify_all();
     if (heartbeat_.joinable()) heartbeat_.join();
+    wall_s_ = ElapsedSeconds() - start_s_;
     out_.Clear();
     if (out_.log() && iterations_ > 0) {
       out_.Show("solve: " + std::to_string(steps_) + " iterations in " + std::to_string(solves_) +
-                    (solves_ == 1 ? " solve, " : " solves, ") +
-                    Fmt("%.1f", ElapsedSeconds() - start_s_) + " s",
+                    (solves_ == 1 ? " solve, " : " solves, ") + Fmt("%.1f", wall_s_) + " s",
                 true);
     }
   }
   long iterations() const { return steps_; }
   long solves() const { return solves_; }
+  /// From the start to Done (the model choices, held-out refinements and
+  /// covariances included): the time stderr's last line gives.
+  double wall_seconds() const { return wall_s_; }
 
  private:
   void Beat() {
@@ -736,6 +739,7 @@ class SolveProgress : public ceres::IterationCallback {
   double start_s_;
   double last_shown_s_ = ElapsedSeconds();
   double last_s_ = 0;  // when last_ came
+  double wall_s_ = 0;  // start to Done
   std::string last_;
   long iterations_ = 0, steps_ = 0, solves_ = 0;  // callbacks, steps (not iteration 0), solves
   bool done_ = false;
@@ -1209,6 +1213,7 @@ void WriteBuildFolder(const BuildRun& b, const MapBuildResult& r, nlohmann::json
   WithSaidWarnings(&out);
   nlohmann::json kept = out;
   kept.erase("solve_seconds");
+  kept.erase("solve_wall_seconds");
   kept.erase("covariance_seconds");
   ProgressOutput writing(args);
   writing.Show("writing " + dir, true);
@@ -1557,6 +1562,7 @@ int RunBuild(const Args& args, bool refine) {
   // map solve's.
   out["solves"] = progress.solves();
   out["iterations_all_solves"] = progress.iterations();
+  out["solve_wall_seconds"] = progress.wall_seconds();  // solve_seconds: the map's final solve
   if (!refine) AddApsLeftOut(b, r, &out);
   // What tonight heard, for the next night's verdicts on its new APs
   // (map_changes.h PreviousNight).

@@ -2612,6 +2612,13 @@ TEST(Cli, BuildMapWritesTheMapAndItsProductsAndOthersReadThem) {
   }
   EXPECT_EQ(j["sessions"], 3);
   EXPECT_TRUE(j["usable"].get<bool>());
+  // The whole solve phase (model choices and their held-out refinements
+  // too) against the map's final solve alone; neither in summary.json.
+  EXPECT_GT(j["solve_wall_seconds"].get<double>(), j["solve_seconds"].get<double>());
+  {
+    const nlohmann::json summary = nlohmann::json::parse(testing::ReadText(out + "/summary.json"));
+    EXPECT_FALSE(summary.contains("solve_wall_seconds"));
+  }
   {
     // The map records the floor its sessions name; a session of another
     // floor is said by refine and track (JSON warnings and stderr).
