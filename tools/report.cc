@@ -1943,7 +1943,21 @@ std::string MakeReport(const std::string& dir, const GroundTruth* truth,
       "report: " +
       XmlEscape(fs::path(shown).filename().string()) + "</title>\n<style>\n" + kPageCss + kStyle +
       "</style>\n</head>\n<body>\n<h1>iloc map report</h1>\n" + SummaryHtml(d, shown);
-  for (const std::string& note : d.notes) html += "<p class=\"note\">" + XmlEscape(note) + "</p>\n";
+  std::vector<std::string> notes = d.notes;
+  if (!d.walks.empty() && CollectErrors(d).refined.empty()) {
+    // The two error figures are left out: said, not a silent gap (a new
+    // user on F8 looked for the one the help promises).
+    bool marks = false;
+    for (const Mark& m : d.marks) marks = marks || m.anchor;
+    notes.push_back(
+        std::string("No position was scored: ") +
+        (marks ? "every mark anchored its walk (--anchors all, build-map's default), so none is "
+                 "left to score"
+               : "the walks have no marks and no truth") +
+        "; the error along each walk and its CDF are not drawn (build with --anchors first, or "
+        "give --truth, to score them).");
+  }
+  for (const std::string& note : notes) html += "<p class=\"note\">" + XmlEscape(note) + "</p>\n";
   html += "<nav>";
   for (const Part& p : parts) html += "<a href=\"#" + p.id + "\">" + XmlEscape(p.title) + "</a>";
   html += "</nav>\n";

@@ -684,6 +684,28 @@ TEST(Report, ErrorAlongNamesEachSessionInFull) {
   EXPECT_NE(fig.find("<title>" + id + ": dead reckoning</title>"), std::string::npos);
 }
 
+// Every mark an anchor (build-map's default --anchors all): no error is
+// scored, and the page says why its two error figures are missing; one
+// mark left to score draws them and says nothing.
+TEST(Report, NoScoredMarkSaysWhyTheErrorFiguresAreMissing) {
+  testing::TempDir dir("no_scores");
+  const std::string out = dir.File("map");
+  WriteBuildFolder(out, {{"sessions", 1}});
+  const std::string header = "session,t_s,mark_x_m,mark_y_m,x_m,y_m,dr_x_m,dr_y_m,anchor\n";
+  testing::WriteText(out + "/marks.csv",
+                     header + "walker-1,0,5,20,5,20,5,21,1\nwalker-1,20,35,20,35,21,37,22,1\n");
+  std::string page = MakeReport(out, nullptr);
+  EXPECT_TRUE(FigureOf(page, "error-along").empty());
+  EXPECT_NE(page.find("No position was scored: every mark anchored its walk (--anchors all, "
+                      "build-map&#39;s default)"),
+            std::string::npos);
+  testing::WriteText(out + "/marks.csv",
+                     header + "walker-1,0,5,20,5,20,5,21,1\nwalker-1,20,35,20,35,21,37,22,0\n");
+  page = MakeReport(out, nullptr);
+  EXPECT_FALSE(FigureOf(page, "error-along").empty());
+  EXPECT_EQ(page.find("No position was scored"), std::string::npos);
+}
+
 // A walk with too little data (three seconds standing still: one pose)
 // says so in its panel instead of drawing an empty one.
 TEST(Report, AWalkWithTooLittleDataSaysSoInItsPanel) {
