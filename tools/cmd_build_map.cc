@@ -1069,7 +1069,8 @@ void AddRefineSettingsUsed(const BuildRun& b, const MapBuildResult& r, nlohmann:
     }
     if (IsKeptAsIs(r.summary.start_kept_how) &&
         r.summary.start_kept_how != LandmarkMap::kRefineDeadReckoningAsIs && !without_plan &&
-        !args.Has("keep-start") && r.summary.start_kept_how == prior_map.refine_start) {
+        (!args.Has("keep-start") || args.Get("keep-start") == "map") &&
+        r.summary.start_kept_how == prior_map.refine_start) {
       // The map's own choice (its held-out walks): what the JSON's solve
       // fields then describe.
       say_note("the walk is its start '" + r.summary.start_kept_how +
@@ -1472,7 +1473,7 @@ void ChooseEkfGrid(const BuildRun& b, MapBuildResult* r) {
   // carries it: said by the build (a new user on F8 read `usable: true` and
   // learned it from refine's note only). The APs stand either way.
   const bool refine_dr = r->map.refine_start == LandmarkMap::kRefineDeadReckoningAsIs;
-  const bool ekf_none = sigma == 0;
+  const bool ekf_none = r->map.ekf_grid_rssi_sigma_db == 0;  // tonight's, or the prior map's
   if (refine_dr || ekf_none) {
     std::ostringstream w;
     w << "on the map's held-out walks (each refined against a map of the others) its WiFi "

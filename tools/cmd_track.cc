@@ -760,7 +760,9 @@ int TrackSessions(const Args& args, TrackMethod method, const LandmarkMap* model
                              "' is given twice: the map would learn from it twice");
           }
           if (s.marks.empty())
-            throw UsageError("session '" + s.id + "' has no marks: the start is unknown");
+            throw UsageError("session '" + s.id +
+                             "' has no marks within its IMU's time span (those outside it are "
+                             "left out): the start is unknown");
           if (args.Has("truth")) CheckTruthOverlaps(truth, args.Get("truth"), s);
           if (model != nullptr) {
             const std::string w = OtherFloorWarning(*model, s);

@@ -69,16 +69,20 @@ const nlohmann::json& SkippedInputsSoFar();
 /// command without --format ilc points to `iloc import`). `unreadable`
 /// (when given) gets the ParseError of a file that cannot be read (the
 /// file and line in its message), and the others are read on; without it
-/// the first such error is thrown.
+/// the first such error is thrown. Marks outside the IMU's time span are
+/// left out (LeaveOutMarksOutsideImu) unless `keep_all_marks` (the radio
+/// datasets, which label scans by marks and need no dead reckoning).
 void ForEachSession(const std::string& format, const std::vector<std::string>& inputs,
                     const std::function<void(const Session&)>& fn,
                     const std::string& reads_ilc = "--format ilc",
-                    const std::function<void(const ParseError&)>& unreadable = nullptr);
+                    const std::function<void(const ParseError&)>& unreadable = nullptr,
+                    bool keep_all_marks = false);
 /// The same, `fn` also given the file each session was read from.
 void ForEachSessionFile(const std::string& format, const std::vector<std::string>& inputs,
                         const std::function<void(const Session&, const std::string&)>& fn,
                         const std::string& reads_ilc = "--format ilc",
-                        const std::function<void(const ParseError&)>& unreadable = nullptr);
+                        const std::function<void(const ParseError&)>& unreadable = nullptr,
+                        bool keep_all_marks = false);
 
 /// Median, mean and maximum of a list (0s for an empty list).
 struct Stats {

@@ -201,15 +201,17 @@ Session ReadSessionFile(const std::string& path, const std::string& reads_ilc) {
 
 void ForEachSession(const std::string& format, const std::vector<std::string>& inputs,
                     const std::function<void(const Session&)>& fn, const std::string& reads_ilc,
-                    const std::function<void(const ParseError&)>& unreadable) {
+                    const std::function<void(const ParseError&)>& unreadable, bool keep_all_marks) {
   ForEachSessionFile(
-      format, inputs, [&](const Session& s, const std::string&) { fn(s); }, reads_ilc, unreadable);
+      format, inputs, [&](const Session& s, const std::string&) { fn(s); }, reads_ilc, unreadable,
+      keep_all_marks);
 }
 
 void ForEachSessionFile(const std::string& format, const std::vector<std::string>& inputs,
                         const std::function<void(const Session&, const std::string&)>& fn,
                         const std::string& reads_ilc,
-                        const std::function<void(const ParseError&)>& unreadable) {
+                        const std::function<void(const ParseError&)>& unreadable,
+                        bool keep_all_marks) {
   // One file read; its ParseError to `unreadable` when there is one, but
   // for a file that is no session of this build at all (its header line, an
   // ILC trace given as a session): a wrong input, not a broken recording.
@@ -235,7 +237,7 @@ void ForEachSessionFile(const std::string& format, const std::vector<std::string
       if (!s) continue;
       WarnCutShort(stats, "iloc");
       Warned(*s, t);
-      LeaveOutMarksOutsideImu(&*s);  // said by Warned
+      if (!keep_all_marks) LeaveOutMarksOutsideImu(&*s);  // said by Warned
       fn(*s, t);
     }
   } else if (format == "session") {
@@ -243,7 +245,7 @@ void ForEachSessionFile(const std::string& format, const std::vector<std::string
       std::optional<Session> s = read([&] { return ReadSessionFile(f, reads_ilc); }, false);
       if (!s) continue;
       Warned(*s, f);
-      LeaveOutMarksOutsideImu(&*s);  // said by Warned
+      if (!keep_all_marks) LeaveOutMarksOutsideImu(&*s);  // said by Warned
       fn(*s, f);
     }
   } else {

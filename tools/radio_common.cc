@@ -16,7 +16,11 @@ RadioDataset LoadRadioDataset(const std::string& format, const std::string& path
   if (format == "feng") return ReadFeng(path, aps);
   if (format == "session") {
     std::vector<Session> sessions;
-    ForEachSession("session", {path}, [&](const Session& s) { sessions.push_back(s); });
+    // Every mark: a scan is labelled by the mark before it, no dead
+    // reckoning needed (a survey may scan on after the IMU stops).
+    ForEachSession(
+        "session", {path}, [&](const Session& s) { sessions.push_back(s); }, "--format ilc",
+        nullptr, true);
     if (aps.empty()) return RadioDatasetFromSessions(sessions);
     const GroundTruth truth = ReadGroundTruth(aps);
     return RadioDatasetFromSessions(sessions, &truth);

@@ -330,9 +330,10 @@ TEST(RangeSlamEkf, PredictStepsCovarianceIsTheSpreadOfItsModelsErrors) {
 // noise, its reading's own share a quarter: about 1 again). Gated readings
 // are not in it.
 TEST(RangeSlamEkf, TheNisMeasuresHowTheInnovationsFitTheCovariance) {
-  auto run = [](double given_db, double share) {
+  auto run = [](double given_db, double share, int iterations = 1) {
     RangeSlamOptions o;
     o.estimate_landmark_power = false;
+    o.rssi_iterations = iterations;
     RangeSlamEkf ekf(o);
     SlamMap map;
     map.landmarks.push_back({"a", {12, 0}});
@@ -363,6 +364,12 @@ TEST(RangeSlamEkf, TheNisMeasuresHowTheInnovationsFitTheCovariance) {
   EXPECT_GT(shared, 0.85);
   EXPECT_LT(shared, bound);
   EXPECT_NEAR(ChiSquareQuantile(10, 0.99), 23.21, 0.25);  // the table's value
+  EXPECT_THROW(ChiSquareQuantile(0, 0.99), std::invalid_argument);
+  // The iterated update reads its first linearisation's innovation alike.
+  const double iterated = run(3.0, 1.0, 3), iterated_over = run(1.5, 1.0, 3);
+  EXPECT_GT(iterated, 0.85);
+  EXPECT_LT(iterated, bound);
+  EXPECT_GT(iterated_over, 2.0);
 }
 
 // A phone whose heading reads 0.15 rad left of the walk, around a 20 m square

@@ -202,8 +202,8 @@ TEST(SessionIo, AMarkOutsideTheImuSpanIsSaidAndLeftOut) {
   const std::vector<std::string> w = SessionWarnings(s);
   ASSERT_EQ(w.size(), 2u);
   EXPECT_NE(w[0].find("marks[2] at 12.0 s from the IMU's first sample lies outside its time span "
-                      "(0 s to 2.0 s): no dead reckoning reaches it, so build-map, refine and "
-                      "track leave it out"),
+                      "(0 s to 2.0 s): no dead reckoning reaches it, so the commands that "
+                      "dead-reckon the walk (build-map, refine, track, pdr, steps) leave it out"),
             std::string::npos)
       << w[0];
   EXPECT_NE(w[1].find("marks[3] at -999.0 s"), std::string::npos) << w[1];

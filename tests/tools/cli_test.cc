@@ -3103,10 +3103,30 @@ TEST(Cli, AMarkOutsideTheRecordingIsLeftOut) {
   ASSERT_EQ(b.code, 0) << b.err;
   const nlohmann::json ja = nlohmann::json::parse(a.out), jb = nlohmann::json::parse(b.out);
   EXPECT_EQ(jb["per_session"][0]["mark_errors_m"], ja["per_session"][0]["mark_errors_m"]);
-  EXPECT_NE(jb["warnings"].dump().find("no dead reckoning reaches it, so build-map, refine and "
-                                       "track leave it out"),
+  EXPECT_NE(jb["warnings"].dump().find("no dead reckoning reaches it, so the commands that "
+                                       "dead-reckon the walk (build-map, refine, track, pdr, "
+                                       "steps) leave it out"),
             std::string::npos)
       << jb["warnings"];
+  // Its only mark outside the span: no start, said so.
+  std::string only;
+  {
+    std::istringstream lines(out.str());
+    while (std::getline(lines, line)) {
+      nlohmann::json r = nlohmann::json::parse(line);
+      if (r.value("k", "") == "mark" && r["x_m"] != 500) continue;
+      if (r.value("k", "") == "end") r["marks"] = 1;
+      only += r.dump() + "\n";
+    }
+  }
+  testing::WriteText(dir.File("only.session.jsonl"), only);
+  Result o = Iloc(
+      "track --method dr --format session --input " + dir.File("only.session.jsonl") + " --json",
+      dir);
+  EXPECT_EQ(o.code, 1);
+  EXPECT_NE(o.err.find("has no marks within its IMU's time span (those outside it are left out)"),
+            std::string::npos)
+      << o.err;
   Result m = Iloc("build-map --input " + dir.File("late.session.jsonl") + " --anchors all --out " +
                       dir.File("m") + " --refine-weight off --json",
                   dir);

@@ -8,13 +8,15 @@
 namespace iloc {
 
 double EkfCorrect(const Eigen::VectorXd& y, const Eigen::MatrixXd& H, const Eigen::MatrixXd& R,
-                  double gate, Eigen::VectorXd* x, Eigen::MatrixXd* P, int consider) {
+                  double gate, Eigen::VectorXd* x, Eigen::MatrixXd* P, int consider,
+                  Eigen::MatrixXd* hph) {
   if (consider < -1 || consider >= x->size()) {
     throw std::invalid_argument("EkfCorrect: consider index " + std::to_string(consider) +
                                 " outside the state (size " + std::to_string(x->size()) + ")");
   }
   const Eigen::MatrixXd PHt = (*P) * H.transpose();
   const Eigen::MatrixXd S = H * PHt + R;
+  if (hph != nullptr) *hph = S - R;
   const Eigen::LDLT<Eigen::MatrixXd> ldlt(S);
   const double d2 = y.dot(ldlt.solve(y));
   if (gate > 0 && d2 > gate) return d2;

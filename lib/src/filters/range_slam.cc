@@ -14,6 +14,9 @@ namespace iloc {
 // Wilson and Hilferty's cube-root normal approximation; the normal quantile
 // by bisection on erfc.
 double ChiSquareQuantile(int k, double level) {
+  if (k < 1 || !(level > 0 && level < 1)) {
+    throw std::invalid_argument("ChiSquareQuantile: needs k >= 1 and a level in (0, 1)");
+  }
   double lo = -10, hi = 10;
   for (int i = 0; i < 100; ++i) {
     const double mid = 0.5 * (lo + hi);
@@ -400,22 +403,22 @@ double RangeSlamEkf::PredictedVariance(const Eigen::MatrixXd& H) const {
 
 bool RangeSlamEkf::CorrectScalar(int landmark, const Eigen::MatrixXd& H, double innovation,
                                  double sigma) {
-  const double hph = PredictedVariance(H);
   if (options_.landmark_check_window > 0 &&
-      CheckLandmark(landmark, innovation * innovation / (hph + sigma * sigma))) {
+      CheckLandmark(landmark, innovation * innovation / (PredictedVariance(H) + sigma * sigma))) {
     return false;
   }
   Eigen::VectorXd y(1);
   y(0) = innovation;
   Eigen::MatrixXd R(1, 1);
   R(0, 0) = sigma * sigma;
-  const double d2 = EkfCorrect(y, H, R, options_.gate, &x_, &P_, consider_);
+  Eigen::MatrixXd hph;
+  const double d2 = EkfCorrect(y, H, R, options_.gate, &x_, &P_, consider_, &hph);
   x_(2) = NormalizeAngle(x_(2));
   if (options_.gate > 0 && d2 > options_.gate) {
     ++gated_;
     return false;
   }
-  nis_sum_ += innovation * innovation / (hph + nis_share_ * sigma * sigma);
+  nis_sum_ += innovation * innovation / (hph(0, 0) + nis_share_ * sigma * sigma);
   ++nis_readings_;
   ++corrections_;
   ++readings_[landmark];

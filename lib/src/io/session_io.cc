@@ -711,8 +711,8 @@ std::vector<std::string> SessionWarnings(const Session& session) {
         w.push_back("marks[" + std::to_string(i) + "] at " + from_imu(t) +
                     " from the IMU's first sample lies outside its time span (0 s to " +
                     from_imu(imu.back()) +
-                    "): no dead reckoning reaches it, so build-map, refine and track leave it "
-                    "out");
+                    "): no dead reckoning reaches it, so the commands that dead-reckon the "
+                    "walk (build-map, refine, track, pdr, steps) leave it out");
       }
     }
   }

@@ -15,8 +15,10 @@ namespace iloc {
 /// so the correction never moves it or its variance, while its uncertainty
 /// still widens the others' through their covariance (Joseph's form holds
 /// for any gain); -1: none. @throws std::invalid_argument for an index
-/// outside [-1, x.size()).
+/// outside [-1, x.size()). `hph` (may be null) gets H P H^T (before the
+/// correction; its (0, 0) for a scalar measurement, the NIS's).
 double EkfCorrect(const Eigen::VectorXd& y, const Eigen::MatrixXd& H, const Eigen::MatrixXd& R,
-                  double gate, Eigen::VectorXd* x, Eigen::MatrixXd* P, int consider = -1);
+                  double gate, Eigen::VectorXd* x, Eigen::MatrixXd* P, int consider = -1,
+                  Eigen::MatrixXd* hph = nullptr);
 
 }  // namespace iloc

@@ -24,7 +24,8 @@ namespace iloc {
 
 /// The chi-square quantile at `level` for k degrees of freedom, by Wilson
 /// and Hilferty's cube-root normal approximation (within 1 % for k >= 3 at
-/// levels up to 0.99, a few per cent beyond).
+/// levels up to 0.99, a few per cent beyond). @throws std::invalid_argument
+/// for k < 1 or a level outside (0, 1).
 double ChiSquareQuantile(int k, double level);
 
 struct RangeSlamOptions {
