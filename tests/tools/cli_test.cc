@@ -1957,6 +1957,18 @@ TEST(Cli, AMapChosenWithoutAPlanRefinedWithOneKeepsTheParticles) {
                         map.ekf_grid_rssi_sigma_db == 0)
         << summary["warnings"] << " refine_start " << map.refine_start << ", ekf grid "
         << map.ekf_grid_rssi_sigma_db;
+    // These eight walks (measured 2026-12-25): refine keeps the dead
+    // reckoning, the seeded EKF reads the map's WiFi.
+    if (map.refine_start == LandmarkMap::kRefineDeadReckoningAsIs &&
+        map.ekf_grid_rssi_sigma_db > 0) {
+      EXPECT_NE(summary["warnings"].dump().find(
+                    "placed the marks no better than their dead reckoning: refine keeps it "
+                    "(refine_start 'dead-reckoning as is'); the APs are mapped, but this map's "
+                    "radio model does not locate new walks here (with --floor-plan, refine and "
+                    "the particles use the plan)"),
+                std::string::npos)
+          << summary["warnings"];
+    }
   }
   auto refine = [&](const std::string& extra) {
     return Iloc("refine --format ilc --input " + traces[8] + " --map " + dir.File("m/map.json") +
@@ -2135,14 +2147,31 @@ TEST(Cli, RefineWithAFloorPlanKeepsTheWalkInTheCorridors) {
   EXPECT_EQ(j["starts_tried"], 22);
   EXPECT_TRUE(j.contains("start_kept_how"));
   {
-    // A start kept as it is by the map's choice says that no solve ran.
-    const LandmarkMap m = ReadLandmarkMap(dir.File("m/map.json"));
-    const bool as_is =
-        j["start_kept_unsolved"].get<bool>() && j["start_kept_how"] == m.refine_start;
-    EXPECT_EQ(j.value("notes", nlohmann::json::array()).dump().find("no local solve ran") !=
-                  std::string::npos,
-              as_is)
-        << j.value("notes", nlohmann::json::array()) << " refine_start " << m.refine_start;
+    // A start kept as it is by the map's choice says that no solve ran
+    // (three walks choose none: the choice written into a copy of the map).
+    EXPECT_EQ(j.value("notes", nlohmann::json::array()).dump().find("no local solve ran"),
+              std::string::npos);
+    nlohmann::json chose = nlohmann::json::parse(testing::ReadText(dir.File("m/map.json")));
+    chose["refine_start"] = "particles+plan as is";
+    chose["refine_rssi_sigma_db"] = 8;
+    testing::WriteText(dir.File("chose.json"), chose.dump());
+    for (const std::string keep : {"", " --keep-start map", " --keep-start lowest-cost"}) {
+      const Result k =
+          Iloc("refine --format ilc --input " + p + "5dd398d327889b0006b76b87.txt --map " +
+                   dir.File("chose.json") + " --floor-plan " + floor + " --out " +
+                   dir.File("k.csv") + " --json --quiet" + keep,
+               dir);
+      ASSERT_EQ(k.code, 0) << keep << k.err;
+      const nlohmann::json jk = nlohmann::json::parse(k.out);
+      const bool said = jk.value("notes", nlohmann::json::array())
+                            .dump()
+                            .find(
+                                "kept as it is, as the map's held-out walks chose (map.json "
+                                "refine_start): no local solve ran") != std::string::npos;
+      EXPECT_EQ(said, keep != " --keep-start lowest-cost")
+          << keep << jk.value("notes", nlohmann::json::array());
+      if (said) EXPECT_EQ(jk["start_kept_how"], "particles+plan as is");
+    }
   }
   // This walk hears none of the map's APs (among its 20 strongest per
   // scan): the plan refines it, and the summary says the map did not.
