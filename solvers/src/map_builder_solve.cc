@@ -620,7 +620,9 @@ void Builder::PlaceSessions() {
 // After the solve: the placeholders of a build without covariances, an
 // empty map, and a refinement that no reading of the map tied down.
 void Builder::CheckWhatWasMapped() {
-  if (!o_.compute_covariance && !res_.map.aps.empty()) {
+  // A held map (refine's) keeps its own covariances: nothing is a placeholder.
+  const bool held = prior_.map != nullptr && prior_.hold;
+  if (!o_.compute_covariance && !res_.map.aps.empty() && !held) {
     res_.summary.warnings.push_back(
         "AP covariances not computed: every landmark's cov_m2 is a 1e4 m^2 placeholder (refine "
         "and the EKF will not trust these positions) and the EKF seed has no joint covariance");

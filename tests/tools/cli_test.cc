@@ -3067,6 +3067,29 @@ TEST(Cli, AFloorPlanOfAnotherFloorIsRefusedOrSetAside) {
   EXPECT_FALSE(std::filesystem::exists(dir.File("c")));
 }
 
+// --covariance off: build-map says its map's APs carry placeholder
+// covariances; refine, which holds the map's own and writes no map, does
+// not (a helper found the build's warning in refine's JSON).
+TEST(Cli, RefineWithoutCovariancesDoesNotWarnOfTheMapsPlaceholders) {
+  testing::TempDir dir("no_cov");
+  const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
+  const std::string said = "AP covariances not computed";
+  Result r = Iloc("build-map --input " + data + " --out " + dir.File("m") +
+                      " --refine-weight off --covariance off --quiet --json",
+                  dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(nlohmann::json::parse(r.out)["warnings"].dump().find(said), std::string::npos) << r.out;
+  r = Iloc(
+      "build-map --input " + data + " --out " + dir.File("m2") + " --refine-weight off --quiet",
+      dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  r = Iloc("refine --input " + data + "/corridor-walker-1.session.jsonl --map " +
+               dir.File("m2/map.json") + " --out " + dir.File("r.csv") + " --covariance off --json",
+           dir);
+  ASSERT_TRUE(r.code == 0 || r.code == 2) << r.err;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["warnings"].dump().find(said), std::string::npos) << r.out;
+}
+
 // The EKF's NIS per session (its innovations against its covariance, each
 // reading at its own sigma): in the JSON, and a warning where it is above
 // what a consistent filter reaches (an RSSI sigma of 0.5 dB against the
