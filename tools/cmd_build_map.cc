@@ -424,9 +424,10 @@ std::string IdOfFile(const std::string& path, bool ilc) {
 
 // `set_aside`: a file that cannot be read (ParseError) or a session that
 // makes no track (std::invalid_argument from TrackFromSession) is set aside
-// in Inputs::unreadable with its reason, and the rest read on; when nothing
-// is left, the first one's error is thrown. Without it, the first is an
-// error (refine's one session; build-map --set-aside off).
+// in Inputs::unreadable with its reason, and the rest read on; when more
+// than half are set aside (none left, too), the first one's error is
+// thrown. Without it, the first is an error (refine's one session;
+// build-map --set-aside off).
 Inputs LoadInputs(const Args& args, bool set_aside) {
   Inputs in;
   const std::string format = args.GetChoice("format", {"session", "ilc", "plaza"});
