@@ -53,6 +53,22 @@ Result Iloc(const std::string& args, const testing::TempDir& dir) {
 
 // Writes session file `walk` (a bundled corridor walk, whose header names
 // floor F1) to `out` as recorded on `floor`; false if its header names none.
+// An ILC floor plan folder DIR/name whose one walkable polygon covers the
+// bundled corridor's walks (x -70..20 m, y -10..40 m), its feature naming
+// `floor` (none when empty). Returns the folder.
+std::string WriteCorridorPlan(const testing::TempDir& dir, const std::string& name,
+                              const std::string& floor) {
+  std::filesystem::create_directories(dir.File(name));
+  testing::WriteText(dir.File(name + "/geojson_map.json"),
+                     "{\"type\":\"FeatureCollection\",\"features\":[{\"type\":\"Feature\","
+                     "\"geometry\":{\"type\":\"Polygon\",\"coordinates\":[[[-70,-10],[20,-10],"
+                     "[20,40],[-70,40],[-70,-10]]]},\"properties\":{" +
+                         (floor.empty() ? "" : "\"floor\":\"" + floor + "\"") + "}}]}");
+  testing::WriteText(dir.File(name + "/floor_info.json"),
+                     "{\"map_info\": {\"width\": 90, \"height\": 50}}");
+  return dir.File(name);
+}
+
 bool WriteWalkOnFloor(const std::string& walk, const std::string& floor, const std::string& out) {
   std::string text = testing::ReadText(walk);
   const std::string f1 = "\"floor\":\"F1\"";
@@ -3006,15 +3022,7 @@ TEST(Cli, AFloorPlanOfAnotherFloorIsRefusedOrSetAside) {
   const std::string data = std::string(ILOC_TEST_DATA_DIR) + "/corridor";
   const std::string walk = data + "/corridor-walker-1.session.jsonl";  // F1
   auto plan = [&](const std::string& name, const std::string& floor) {
-    std::filesystem::create_directories(dir.File(name));
-    testing::WriteText(dir.File(name + "/geojson_map.json"),
-                       "{\"type\":\"FeatureCollection\",\"features\":[{\"type\":\"Feature\","
-                       "\"geometry\":{\"type\":\"Polygon\",\"coordinates\":[[[-70,-10],[20,-10],"
-                       "[20,40],[-70,40],[-70,-10]]]},\"properties\":{\"floor\":\"" +
-                           floor + "\"}}]}");
-    testing::WriteText(dir.File(name + "/floor_info.json"),
-                       "{\"map_info\": {\"width\": 90, \"height\": 50}}");
-    return dir.File(name);
+    return WriteCorridorPlan(dir, name, floor);
   };
   const std::string f2 = plan("f2", "F2"), f1 = plan("f1", "F1");
   const std::string said =
@@ -3672,15 +3680,8 @@ TEST(Cli, BadInputIsRefusedBeforeAnythingIsWritten) {
   EXPECT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.err.find("--range-sigma-m does not apply here"), std::string::npos) << r.err;
   // Dead reckoning keeps to no plan (a new user on F8 had read it silently).
-  std::filesystem::create_directories(dir.path() / "plan");
-  testing::WriteText(dir.File("plan/geojson_map.json"),
-                     "{\"type\":\"FeatureCollection\",\"features\":[{\"type\":\"Feature\","
-                     "\"geometry\":{\"type\":\"Polygon\",\"coordinates\":[[[-70,-10],[20,-10],"
-                     "[20,40],[-70,40],[-70,-10]]]},\"properties\":{}}]}");
-  testing::WriteText(dir.File("plan/floor_info.json"),
-                     "{\"map_info\": {\"width\": 90, \"height\": 50}}");
   r = Iloc("track --method dr --format session --input " + w1 + " --floor-plan " +
-               dir.File("plan") + " --quiet",
+               WriteCorridorPlan(dir, "plan", "") + " --quiet",
            dir);
   EXPECT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.err.find("--floor-plan does not apply here and was ignored"), std::string::npos)
